@@ -1,0 +1,1 @@
+"""Subcommands of ``certgrasp``; each module here is discovered automatically by :mod:`scripts.cli`."""
