@@ -1,0 +1,20 @@
+"""Physical defaults shared by the certifier and the environment (one place for each number)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Defaults:
+    """Default physical parameters, SI units (metres, radians)."""
+
+    #: Radius of the disk fingers in simulation; certificates plan against the object dilated by it.
+    finger_radius: float = 0.005
+    #: Half-width of the square workspace centred on the nominal object pose.
+    workspace_half_width: float = 0.15
+    #: Number of fingers when a caller does not say.
+    n_fingers: int = 3
+
+
+DEFAULTS = Defaults()
