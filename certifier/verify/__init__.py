@@ -1,0 +1,12 @@
+"""Independent verifier of cages and certified-grasp plans (shares only geometry with the MIPs).
+
+Three-valued: CERTIFIED is a proof (every approximation is conservative), REFUTED carries a real
+witness (an escape path re-checked with the exact geometry), UNKNOWN reports the resolution reached.
+"""
+
+from certifier.verify.cage import find_escape, is_caged_fast, verify_cage
+from certifier.verify.exact import check_path, finger_clearances
+from certifier.verify.types import CageResult, PlanResult, PropertyResult, StepSummary, Verdict, VerifierConfig
+
+__all__ = ["CageResult", "PlanResult", "PropertyResult", "StepSummary", "Verdict", "VerifierConfig",
+           "check_path", "find_escape", "finger_clearances", "is_caged_fast", "verify_cage"]

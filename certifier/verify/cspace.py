@@ -1,0 +1,238 @@
+"""Conservative orientation slices of the object's configuration space, built lazily.
+
+The circle of orientations is cut into ``J`` closed intervals ``I_j = [θ_c − δ, θ_c + δ]``. For each
+interval the translations of the object form a planar slice; both approximations below hold for
+*every* θ in the interval and for every finger position within ``motion`` of the given ones.
+
+* ``mode="over"`` (used to certify): obstacles are the cores of the real C-obstacles. With
+  ``A = O ⊕ B(r)`` (disk fingers of radius r), a point x of ``erode(R(θ_c)A, d)`` with
+  ``d = (r_max + r)·δ + motion`` lies in ``R(θ)A`` shifted by any finger motion ≤ ``motion``, since
+  rotating x by at most δ moves it by at most ``|x|·δ``. The dilation uses the inner chord polygon
+  of shapely's buffer, and the erosion is enlarged by ``1/cos(α/2)`` (α = arc step) so that chord
+  artefacts never enlarge the core. Free slices are therefore super-sets of the true free space.
+* ``mode="under"`` (used to refute): obstacles are ``R(θ_c)O ⊕ B(r + r_max·δ + motion + clearance)``,
+  enlarged by ``1/cos(α/2)`` so the polygon contains the true disk dilation; every point of the free
+  slice is truly collision-free for every θ in the interval.
+
+Slices are linked into a graph: two free polygons are adjacent when they touch (closed sets) in
+the same slice or in neighbouring intervals (which share their boundary angle; the circle wraps).
+A component touching the workspace box boundary has escaped: the box lies beyond every finger's reach.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+import shapely
+from shapely.geometry import Polygon, box
+
+from certifier.geometry import Shape
+
+Node = tuple[int, int]  # (interval index j, polygon index within the slice)
+
+
+def slice_center(j: int, n_intervals: int) -> float:
+    """Centre angle of interval ``j`` of ``n_intervals`` covering [-pi, pi)."""
+    return -math.pi + (j + 0.5) * 2 * math.pi / n_intervals
+
+
+def slice_of(theta: float, n_intervals: int) -> list[int]:
+    """Intervals whose closed range contains ``theta`` (two when it lies on a shared boundary)."""
+    w = 2 * math.pi / n_intervals
+    x = ((theta + math.pi) % (2 * math.pi)) / w
+    j = int(math.floor(x)) % n_intervals
+    out = [j]
+    frac = x - math.floor(x)
+    if frac < 1e-12:
+        out.append((j - 1) % n_intervals)
+    elif frac > 1 - 1e-12:
+        out.append((j + 1) % n_intervals)
+    return out
+
+
+@dataclass
+class SliceSpace:
+    """Lazily built conservative slices for fixed fingers (with an optional motion allowance)."""
+
+    shape: Shape
+    fingers: np.ndarray                    # (N, 2) world frame (a sub-step's midpoint positions)
+    finger_radius: float
+    n_intervals: int
+    bounds: tuple[float, float, float, float]  # workspace box (xmin, ymin, xmax, ymax), world frame
+    mode: str = "over"
+    motion: float = 0.0                     # finger displacement allowance (metres)
+    quad_segs: int = 8
+    abs_margin: float = 1e-7
+    clearance: float = 0.0                  # extra margin of the under-approximation
+    _slices: dict[int, list[Polygon]] = field(default_factory=dict, repr=False)
+    _body: object = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.mode not in ("over", "under"):
+            raise ValueError(f"SliceSpace mode must be 'over' or 'under', got {self.mode!r}")
+        self.fingers = np.asarray(self.fingers, dtype=float).reshape(-1, 2)
+        self._box = box(*self.bounds)
+        self._body = _obstacle_body(self.shape, self.finger_radius, self.n_intervals, self.mode, self.motion,
+                                    self.quad_segs, self.abs_margin, self.clearance)
+
+    @property
+    def half_width(self) -> float:
+        """Half-width δ (radians) of every orientation interval."""
+        return math.pi / self.n_intervals
+
+    @property
+    def margin(self) -> float:
+        """The translation margin d used for erosion (over) or dilation (under), metres."""
+        return _margin(self.shape, self.finger_radius, self.n_intervals, self.mode, self.motion,
+                       self.quad_segs, self.abs_margin, self.clearance)
+
+    @property
+    def slices_built(self) -> int:
+        """How many slices have been computed so far."""
+        return len(self._slices)
+
+    def theta_range(self, j: int) -> tuple[float, float]:
+        """Closed orientation range of interval ``j``."""
+        c = slice_center(j, self.n_intervals)
+        return (c - self.half_width, c + self.half_width)
+
+    def obstacles(self, j: int) -> shapely.Geometry:
+        """Union of the (approximate) C-obstacles of all fingers in slice ``j``."""
+        body = self._body
+        if body.is_empty or len(self.fingers) == 0:
+            return Polygon()
+        th = slice_center(j, self.n_intervals)
+        c, s = math.cos(th), math.sin(th)
+        rot = np.array([[c, -s], [s, c]])
+        parts = []
+        for p in self.fingers:
+            parts.append(shapely.transform(body, lambda xy, p=p: p[None, :] - xy @ rot.T))
+        return shapely.union_all(parts)
+
+    def slice(self, j: int) -> list[Polygon]:
+        """The free polygons (closed) of slice ``j``: the box minus the obstacles, cached."""
+        j %= self.n_intervals
+        got = self._slices.get(j)
+        if got is None:
+            free = self._box.difference(self.obstacles(j))
+            got = [g for g in getattr(free, "geoms", [free]) if isinstance(g, Polygon) and not g.is_empty]
+            for g in got:
+                shapely.prepare(g)
+            self._slices[j] = got
+        return got
+
+    def escapes(self, node: Node) -> bool:
+        """Whether the free polygon touches the workspace box boundary."""
+        x0, y0, x1, y1 = self.slice(node[0])[node[1]].bounds
+        b = self.bounds
+        tol = 1e-12 * max(1.0, max(abs(v) for v in b))
+        return x0 <= b[0] + tol or y0 <= b[1] + tol or x1 >= b[2] - tol or y1 >= b[3] - tol
+
+    def neighbours(self, node: Node) -> list[Node]:
+        """Free polygons touching ``node`` in the same or an adjacent interval."""
+        j, i = node
+        poly = self.slice(j)[i]
+        out = []
+        js = {j, (j - 1) % self.n_intervals, (j + 1) % self.n_intervals}
+        for jj in sorted(js):
+            for k, other in enumerate(self.slice(jj)):
+                if jj == j and k == i:
+                    continue
+                if _bounds_touch(poly.bounds, other.bounds) and other.intersects(poly):
+                    out.append((jj, k))
+        return out
+
+    def nodes_at(self, x: float, y: float, theta: float) -> list[Node]:
+        """Free polygons containing the translation (x, y) in the intervals containing ``theta``."""
+        pt = shapely.Point(x, y)
+        return [(j, i) for j in slice_of(theta, self.n_intervals) for i, g in enumerate(self.slice(j))
+                if g.covers(pt)]
+
+    def flood(self, seeds: list[Node], max_slices: int = 200_000, stop_on_escape: bool = True) -> FloodResult:
+        """Breadth-first search of the slice graph from ``seeds``."""
+        parent: dict[Node, Node | None] = {s: None for s in seeds}
+        queue = deque(seeds)
+        escape: Node | None = None
+        while queue:
+            node = queue.popleft()
+            if self.escapes(node):
+                escape = node
+                if stop_on_escape:
+                    break
+            if self.slices_built > max_slices:
+                return FloodResult(parent, escape, exhausted=True)
+            for nb in self.neighbours(node):
+                if nb not in parent:
+                    parent[nb] = node
+                    queue.append(nb)
+        return FloodResult(parent, escape, exhausted=False)
+
+    def polygon(self, node: Node) -> Polygon:
+        """The free polygon of a node."""
+        return self.slice(node[0])[node[1]]
+
+
+@dataclass
+class FloodResult:
+    """Reached nodes (with BFS parents), the first escaping node found, and whether the budget ran out."""
+
+    parent: dict[Node, Node | None]
+    escape: Node | None
+    exhausted: bool
+
+    @property
+    def nodes(self) -> list[Node]:
+        """All reached nodes."""
+        return list(self.parent)
+
+    def path_to(self, node: Node) -> list[Node]:
+        """Seed-to-node chain of nodes."""
+        chain = [node]
+        while self.parent[chain[-1]] is not None:
+            chain.append(self.parent[chain[-1]])
+        return chain[::-1]
+
+
+def _bounds_touch(a: tuple[float, ...], b: tuple[float, ...]) -> bool:
+    return a[0] <= b[2] and b[0] <= a[2] and a[1] <= b[3] and b[1] <= a[3]
+
+
+def _chord_factor(quad_segs: int) -> float:
+    return 1.0 / math.cos((math.pi / 2) / quad_segs / 2)
+
+
+def _margin(shape: Shape, r: float, n: int, mode: str, motion: float, quad_segs: int, abs_margin: float,
+            clearance: float) -> float:
+    delta = math.pi / n
+    if mode == "over":
+        return ((shape.circumradius + r) * delta + motion) * _chord_factor(quad_segs) + abs_margin
+    return (r + shape.circumradius * delta + motion + clearance) * _chord_factor(quad_segs) + abs_margin
+
+
+_BODY_CACHE: dict[tuple, shapely.Geometry] = {}
+
+
+def _obstacle_body(shape: Shape, r: float, n: int, mode: str, motion: float, quad_segs: int,
+                   abs_margin: float, clearance: float) -> shapely.Geometry:
+    """The body-frame obstacle polygon (core or dilation) shared by all slices, cached."""
+    from certifier.geometry.shape import shape_digest
+
+    key = (shape_digest(shape), r, n, mode, motion, quad_segs, abs_margin, clearance)
+    got = _BODY_CACHE.get(key)
+    if got is not None:
+        return got
+    d = _margin(shape, r, n, mode, motion, quad_segs, abs_margin, clearance)
+    poly = shape.polygon
+    if mode == "over":
+        inner = poly.buffer(r, quad_segs=quad_segs) if r > 0 else poly  # chord polygon ⊂ O ⊕ B(r)
+        body = inner.buffer(-d, quad_segs=quad_segs)
+    else:
+        body = poly.buffer(d, quad_segs=quad_segs)
+    if len(_BODY_CACHE) > 256:
+        _BODY_CACHE.clear()
+    shapely.prepare(body)
+    _BODY_CACHE[key] = body
+    return body

@@ -1,0 +1,123 @@
+"""Exact (floating-point) geometry of disk fingers against the object: clearances and path checks.
+
+These functions decide collisions from the true object polygon, not from the inflated planning
+shape, so the verifier never relies on obstacles larger than the real ones.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+
+from certifier.geometry import Shape
+from certifier.geometry.shape import shape_digest
+
+
+@lru_cache(maxsize=64)
+def _edges(digest: str, shape: Shape) -> tuple[np.ndarray, np.ndarray, tuple[tuple[np.ndarray, np.ndarray], ...]]:
+    """Outer boundary edges (starts, vectors) and per-part half-planes (unit normals, offsets)."""
+    ring = shape.boundary
+    starts = ring.copy()
+    vecs = np.roll(ring, -1, axis=0) - ring
+    halfplanes = []
+    for part in shape.parts:
+        e = np.roll(part, -1, axis=0) - part
+        n = np.column_stack([e[:, 1], -e[:, 0]]) / np.linalg.norm(e, axis=1)[:, None]
+        halfplanes.append((n, np.einsum("ij,ij->i", n, part)))
+    return starts, vecs, tuple(halfplanes)
+
+
+def body_signed_distance(shape: Shape, u: np.ndarray) -> np.ndarray:
+    """Signed distance (metres, negative inside) of body-frame points ``u`` (..., 2) to the object."""
+    starts, vecs, halfplanes = _edges(shape_digest(shape), shape)
+    u = np.asarray(u, dtype=float)
+    flat = u.reshape(-1, 2)
+    rel = flat[:, None, :] - starts[None, :, :]
+    lam = np.clip(np.einsum("mkj,kj->mk", rel, vecs) / np.einsum("kj,kj->k", vecs, vecs), 0.0, 1.0)
+    d = np.sqrt(np.min(np.sum((rel - lam[..., None] * vecs[None]) ** 2, axis=2), axis=1))
+    inside = np.zeros(len(flat), dtype=bool)
+    for n, b in halfplanes:
+        inside |= np.all(flat @ n.T <= b[None, :], axis=1)
+    return np.where(inside, -d, d).reshape(u.shape[:-1])
+
+
+def body_points(fingers: np.ndarray, poses: np.ndarray) -> np.ndarray:
+    """Fingers (N, 2) in the body frame of each pose (M, 3): array (M, N, 2), u = R(θ)ᵀ(p − t)."""
+    poses = np.atleast_2d(np.asarray(poses, dtype=float))
+    fingers = np.asarray(fingers, dtype=float).reshape(-1, 2)
+    d = fingers[None, :, :] - poses[:, None, :2]
+    c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
+    return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], axis=-1)
+
+
+def finger_clearances(shape: Shape, fingers: np.ndarray, finger_radius: float, poses: np.ndarray) -> np.ndarray:
+    """Gap (metres) between each disk finger and the object at each pose: (M, N); negative = penetration."""
+    if np.asarray(fingers).size == 0:
+        return np.zeros((len(np.atleast_2d(poses)), 0))
+    return body_signed_distance(shape, body_points(fingers, poses)) - finger_radius
+
+
+def interpolate_path(path: np.ndarray, fingers: np.ndarray, step: float) -> np.ndarray:
+    """Samples along a piecewise-linear pose path, no finger moving more than ``step`` in the body frame."""
+    path = np.asarray(path, dtype=float)
+    fingers = np.asarray(fingers, dtype=float).reshape(-1, 2)
+    out = [path[:1]]
+    for a, b in zip(path[:-1], path[1:], strict=True):
+        reach = 0.0
+        if len(fingers):
+            reach = float(np.max(np.linalg.norm(fingers - a[:2], axis=1))) + float(np.linalg.norm(b[:2] - a[:2]))
+        bound = float(np.linalg.norm(b[:2] - a[:2])) + abs(b[2] - a[2]) * reach
+        n = max(1, math.ceil(bound / step))
+        s = np.linspace(0.0, 1.0, n + 1)[1:, None]
+        out.append(a + s * (b - a))
+    return np.vstack(out)
+
+
+def check_path(shape: Shape, fingers: np.ndarray, finger_radius: float, path: np.ndarray,
+               step: float = 1e-5, tol: float = 1e-9) -> tuple[bool, float]:
+    """Whether a pose path stays collision-free with static disk fingers, sampled at ``step``.
+
+    Returns (ok, smallest clearance in metres). Touching (clearance >= -tol) is allowed.
+    """
+    samples = interpolate_path(path, fingers, step)
+    if np.asarray(fingers).size == 0:
+        return True, math.inf
+    best = math.inf
+    for chunk in np.array_split(samples, max(1, len(samples) // 20_000 + 1)):
+        c = finger_clearances(shape, fingers, finger_radius, chunk)
+        best = min(best, float(c.min()))
+    return best >= -tol, best
+
+
+def wrap_angle(theta: float | np.ndarray) -> float | np.ndarray:
+    """Angle(s) mapped to [-pi, pi)."""
+    return (np.asarray(theta) + math.pi) % (2 * math.pi) - math.pi if isinstance(theta, np.ndarray) else \
+        (float(theta) + math.pi) % (2 * math.pi) - math.pi
+
+
+@lru_cache(maxsize=64)
+def _symmetries(digest: str, shape: Shape, max_order: int = 12) -> tuple[float, ...]:
+    from certifier.geometry.transforms import placed_polygon
+
+    poly = shape.polygon
+    for n in range(max_order, 1, -1):
+        ok = all(placed_polygon(shape, (0.0, 0.0, 2 * math.pi * k / n)).symmetric_difference(poly).area
+                 <= 1e-9 * poly.area for k in range(1, n))
+        if ok:
+            return tuple(2 * math.pi * k / n for k in range(n))
+    return (0.0,)
+
+
+def rotational_symmetries(shape: Shape) -> tuple[float, ...]:
+    """Rotations about the centroid (radians, including 0) that map the object onto itself."""
+    return _symmetries(shape_digest(shape), shape)
+
+
+def pose_distance_mod_symmetry(shape: Shape, pose: np.ndarray, goal: np.ndarray) -> tuple[float, float]:
+    """(translation distance, smallest orientation difference over the object's rotational symmetries)."""
+    pose, goal = np.asarray(pose, dtype=float), np.asarray(goal, dtype=float)
+    dxy = float(np.linalg.norm(pose[:2] - goal[:2]))
+    dth = min(abs(wrap_angle(pose[2] - goal[2] - s)) for s in rotational_symmetries(shape))
+    return dxy, float(dth)
