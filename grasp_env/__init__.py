@@ -1,0 +1,46 @@
+"""Gymnasium environments for certified sensorless grasping; importing this registers them.
+
+Ids (namespace ``grasp_env``, string entry points):
+
+* ``grasp_env/SensorlessGrasp-v0``: the default T with 3 fingers and a ±1 cm, ±0.1 rad pose box.
+* ``grasp_env/SensorlessGraspEasy-v0``: a debugging variant — the 6 cm square, 4 fingers, a
+  ±5 mm, ±0.05 rad pose box and 100-step episodes.
+
+``gym.make("grasp_env:grasp_env/SensorlessGrasp-v0")`` imports the package first (useful in
+subprocesses). Every keyword of :class:`grasp_env.config.EnvConfig` can be overridden in ``gym.make``.
+"""
+
+from __future__ import annotations
+
+from gymnasium.envs.registration import register, registry
+
+from grasp_env.config import EnvConfig
+
+ENTRY_POINT = "grasp_env.env:SensorlessGraspEnv"
+
+#: id -> keyword arguments of the registered variants (all JSON-serialisable).
+VARIANTS: dict[str, dict] = {
+    "grasp_env/SensorlessGrasp-v0": {},
+    "grasp_env/SensorlessGraspEasy-v0": {
+        "shape": "square",
+        "n_fingers": 4,
+        "init_pose_set": {"kind": "box", "half_widths": [0.005, 0.005, 0.05], "center": [0.0, 0.0, 0.0]},
+        "episode_steps": 100,
+    },
+}
+
+for _id, _kwargs in VARIANTS.items():
+    if _id not in registry:
+        register(id=_id, entry_point=ENTRY_POINT, kwargs=dict(_kwargs), nondeterministic=False)
+
+
+def __getattr__(name: str):
+    # Lazy: ``import grasp_env`` stays cheap (pymunk loads only when an environment is built).
+    if name == "SensorlessGraspEnv":
+        from grasp_env.env import SensorlessGraspEnv
+
+        return SensorlessGraspEnv
+    raise AttributeError(name)
+
+
+__all__ = ["ENTRY_POINT", "VARIANTS", "EnvConfig", "SensorlessGraspEnv"]

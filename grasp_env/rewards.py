@@ -1,0 +1,99 @@
+"""Pose error, the success test, the built-in rewards and the certifier-oracle reward hook.
+
+Definitions (all deterministic functions of the simulator state):
+
+* **Pose error** to the goal ``g``: translation ``e_t = ||(x, y) - (g_x, g_y)||`` (m) and rotation
+  ``e_r = |wrap(theta - g_theta)|`` (rad, wrapped to [0, pi]).
+* **Immobilised** (probe test): with the fingers held where they are, every probe displacement
+  ``delta_u = (u_x eps_t, u_y eps_t, u_theta eps_r) / ||u||`` for the 26 directions
+  ``u in {-1, 0, 1}^3 \\ {0}`` makes some finger penetrate the object at least ``probe_penetration``
+  deeper than it does now. This is a finite local test, not a certificate: it says that the
+  object cannot move by the probe size in any probe direction.
+* **Success**: ``e_t <= success_translation_tol`` and ``e_r <= success_rotation_tol`` and immobilised.
+* ``"sparse"`` reward: 1.0 on success, else 0.0.
+* ``"dense"`` reward: ``float(success) - 0.5 * (e_t / workspace_half_width + e_r / pi)``, in
+  [-1, 1]; the cost part is 0 at the goal and -1 at the farthest corner of the workspace turned
+  by pi.
+* ``"certificate"`` / ``"tracking"``: supplied by a :class:`RewardOracle` (the certifier oracle of a
+  later issue); without one, the environment refuses these modes with :class:`OracleUnavailableError`.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from grasp_env.clearance import ShapeDistance
+from grasp_env.config import EnvConfig
+
+
+class OracleUnavailableError(ValueError):
+    """A reward mode needs a certifier oracle that was not supplied (or is not implemented yet)."""
+
+
+@runtime_checkable
+class RewardOracle(Protocol):
+    """What the environment needs from a certifier oracle for ``"certificate"``/``"tracking"`` rewards."""
+
+    def reset(self, certificate: Any, shape: Any, config: EnvConfig) -> None:
+        """Start an episode (certificate may be ``None``)."""
+
+    def reward(self, object_pose: np.ndarray, fingers: np.ndarray, step: int) -> tuple[float, dict[str, float]]:
+        """Reward of the state after ``step`` control steps, and named terms (same keys every call)."""
+
+
+def wrap_angle(a: float) -> float:
+    """``a`` wrapped to [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def pose_error(pose: np.ndarray, goal: tuple[float, float, float]) -> tuple[float, float]:
+    """Translation (m) and absolute wrapped rotation (rad) error of ``pose`` to ``goal``."""
+    et = math.hypot(pose[0] - goal[0], pose[1] - goal[1])
+    return et, abs(wrap_angle(pose[2] - goal[2]))
+
+
+def probe_directions() -> np.ndarray:
+    """The 26 unit directions of {-1, 0, 1}^3 without 0, shape (26, 3)."""
+    u = np.array([d for d in itertools.product((-1.0, 0.0, 1.0), repeat=3) if any(d)])
+    return u / np.linalg.norm(u, axis=1, keepdims=True)
+
+
+class SuccessTest:
+    """Pose tolerance plus the immobilisation probe, for one shape and configuration."""
+
+    def __init__(self, distance: ShapeDistance, config: EnvConfig) -> None:
+        """Precompute the probe displacements."""
+        self._distance = distance
+        self._cfg = config
+        scale = np.array([config.probe_translation, config.probe_translation, config.probe_rotation])
+        self._deltas = probe_directions() * scale
+
+    def within_tolerance(self, et: float, er: float) -> bool:
+        """Whether the pose error is inside the success tolerance."""
+        return et <= self._cfg.success_translation_tol and er <= self._cfg.success_rotation_tol
+
+    def immobilised(self, pose: np.ndarray, fingers: np.ndarray) -> bool:
+        """The probe test of the module docstring."""
+        r = self._cfg.finger_radius
+        now = np.maximum(r - self._distance.signed_distance(pose[None, :], fingers)[0], 0.0)
+        moved = r - self._distance.signed_distance(pose[None, :] + self._deltas, fingers)
+        deeper = (moved - now[None, :]) >= self._cfg.probe_penetration
+        return bool(np.all(deeper.any(axis=1)))
+
+    def __call__(self, pose: np.ndarray, fingers: np.ndarray, et: float, er: float) -> bool:
+        """Success: within tolerance and immobilised (the probe runs only inside the tolerance)."""
+        return self.within_tolerance(et, er) and self.immobilised(pose, fingers)
+
+
+def builtin_reward(mode: str, success: bool, et: float, er: float, config: EnvConfig) -> tuple[float, dict]:
+    """Reward and its terms for ``"sparse"`` or ``"dense"`` (see the module docstring)."""
+    cost = float(0.5 * (et / config.workspace_half_width + er / math.pi))
+    if mode == "sparse":
+        return float(success), {"success": float(success), "pose_cost": cost}
+    if mode == "dense":
+        return float(success) - cost, {"success": float(success), "pose_cost": cost}
+    raise ValueError(f"not a built-in reward mode: {mode!r}")
