@@ -1,0 +1,229 @@
+"""The certification pipeline: trajectory MIP → independent verifier → refinement → :class:`Certificate`.
+
+:func:`certify` solves the MIP (feasibility first; optionally improves the L1 path length under a
+time limit), hands the plan to :func:`certifier.verify.verify_plan`, and when the verifier does not
+certify all three properties, refines the model with the counterexample (a no-good cut on the
+combinatorics of the step the verifier blames, or of the whole plan when it names none, plus a
+doubled loop-overlap margin) and re-solves, until certified or the refinement budget is spent.
+The result is CERTIFIED only if the verifier said so; a MIP time limit, an infeasible MIP or a
+missing verifier give an uncertified result with the reason.
+
+:func:`maximize_theta` bisects the initial orientation uncertainty ``theta0`` (the schedule scaled
+with it) for the largest value that still certifies.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+from tqdm import tqdm
+
+from certifier.certificate import Certificate, unverified_verdicts
+from certifier.geometry import Shape
+from certifier.mip.grasp import GraspConfig, GraspPlan, solve_grasp
+from certifier.mip.solve import SolverOptions
+
+
+@dataclass(frozen=True)
+class CertifyOptions:
+    """Budgets of one certification run."""
+
+    grasp: GraspConfig = GraspConfig()
+    solver: SolverOptions = SolverOptions(time_limit=60.0)
+    #: Extra seconds for improving the L1 path length after a feasible plan (0: feasibility only).
+    improve_seconds: float = 0.0
+    #: Re-solves after a verifier rejection.
+    max_refinements: int = 3
+    #: ``certifier.verify.VerifierConfig`` or None for its defaults.
+    verifier_config: Any = None
+
+
+@dataclass(frozen=True)
+class Iteration:
+    """One solve + verify round."""
+
+    index: int
+    mip_status: str
+    build_seconds: float
+    solve_seconds: float
+    verify_seconds: float
+    verdicts: dict[str, str]
+    action: str
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready."""
+        return dict(self.__dict__)
+
+
+@dataclass(frozen=True)
+class CertifyResult:
+    """Outcome of :func:`certify`. ``certified`` is True only with a verifier-confirmed certificate."""
+
+    certified: bool
+    reason: str
+    certificate: Certificate | None
+    iterations: tuple[Iteration, ...] = ()
+    seconds: float = 0.0
+
+    @property
+    def build_seconds(self) -> float:
+        """Total model-building time over all iterations."""
+        return sum(i.build_seconds for i in self.iterations)
+
+    @property
+    def solve_seconds(self) -> float:
+        """Total HiGHS time over all iterations."""
+        return sum(i.solve_seconds for i in self.iterations)
+
+    @property
+    def verify_seconds(self) -> float:
+        """Total verifier time over all iterations."""
+        return sum(i.verify_seconds for i in self.iterations)
+
+
+def _verify(shape: Shape, plan: GraspPlan, radius: float, config: Any) -> tuple[Any | None, str]:
+    """Run the independent verifier; ``(None, reason)`` when it is not available."""
+    try:
+        from certifier.verify import verify_plan
+    except ImportError as exc:
+        return None, f"independent verifier unavailable ({exc}); plan not certified"
+    kwargs = {} if config is None else {"config": config}
+    return verify_plan(shape, plan.waypoints, finger_radius=radius, goal=(0.0, 0.0, 0.0), **kwargs), ""
+
+
+def _blamed_step(plan_result: Any, n_steps: int) -> int | None:
+    """The step a failing property's details name (keys 'step' or 'waypoint'), if any."""
+    for prop in (plan_result.invariance, plan_result.convergence, plan_result.observability):
+        if prop.verdict.value == "CERTIFIED":
+            continue
+        for key in ("step", "waypoint"):
+            v = (prop.details or {}).get(key)
+            if isinstance(v, int) and 0 <= v < n_steps:
+                return v
+            if isinstance(v, int) and v == n_steps:
+                return n_steps - 1
+    return None
+
+
+def _certificate(shape: Shape, cfg: GraspConfig, plan: GraspPlan, stats: dict, plan_result: Any | None,
+                 reason: str) -> Certificate:
+    cert = Certificate(
+        shape=shape, n_fingers=cfg.n_fingers, finger_radius=cfg.finger_radius, waypoints=plan.waypoints,
+        theta_schedule=plan.theta_schedule, goal_pose=(0.0, 0.0, 0.0), goal_contacts=plan.goal_contacts,
+        limit_rule=cfg.limit_rule, initial_set=None, verdicts=unverified_verdicts(reason), solver_stats=stats,
+    )
+    return cert if plan_result is None else cert.with_verification(plan_result)
+
+
+def certify(shape: Shape, options: CertifyOptions = CertifyOptions(), progress: bool = False) -> CertifyResult:
+    """Plan, verify and refine until certified or out of budget. Never labels an unverified plan certified."""
+    t_start = time.perf_counter()
+    cfg = options.grasp
+    iterations: list[Iteration] = []
+    last_cert: Certificate | None = None
+    reason = ""
+    bar = tqdm(total=options.max_refinements + 1, desc=f"certify {shape.name}", disable=not progress)
+    for k in range(options.max_refinements + 1):
+        out = solve_grasp(shape, cfg, options.solver)
+        res = out.result
+        if res.has_solution and options.improve_seconds > 0 and cfg.objective == "none":
+            better = solve_grasp(shape, replace(cfg, objective="l1"),
+                                 replace(options.solver, time_limit=options.improve_seconds))
+            if better.result.has_solution:
+                out = better
+                res = replace(better.result, build_seconds=better.result.build_seconds + res.build_seconds,
+                              solve_seconds=better.result.solve_seconds + res.solve_seconds)
+        if not res.has_solution:
+            iterations.append(Iteration(k, res.status, res.build_seconds, res.solve_seconds, 0.0, {}, "stop"))
+            reason = f"not certifiable: {out.reason}" if res.status == "infeasible" else f"uncertified: {out.reason}"
+            if k > 0 and res.status == "infeasible":
+                reason = "not certified: refinement cuts exhausted the MIP's feasible set (" + out.reason + ")"
+            break
+        plan = out.plan
+        stats = {**res.to_dict(), "n_regions": out.model.n_regions, "goal_candidates": len(out.model.candidates),
+                 "iteration": k}
+        t_v = time.perf_counter()
+        plan_result, missing = _verify(shape, plan, cfg.finger_radius, options.verifier_config)
+        v_seconds = time.perf_counter() - t_v
+        last_cert = _certificate(shape, cfg, plan, stats, plan_result, missing)
+        verdicts = {p: v["verdict"] for p, v in last_cert.verdicts.items()}
+        if plan_result is None:
+            iterations.append(Iteration(k, res.status, res.build_seconds, res.solve_seconds, v_seconds, verdicts,
+                                        "stop"))
+            reason = missing
+            break
+        if last_cert.is_certified:
+            iterations.append(Iteration(k, res.status, res.build_seconds, res.solve_seconds, v_seconds, verdicts,
+                                        "certified"))
+            reason = "certified by the independent verifier"
+            break
+        step = _blamed_step(plan_result, cfg.n_steps)
+        comb = plan.combinatorics
+        cut = comb[step] if step is not None else tuple(x for t in sorted(comb) for x in comb[t])
+        action = (f"no-good cut on step {step}" if step is not None else "no-good cut on the whole plan")
+        action += f", loop margin {cfg.loop_margin:g} -> {2 * cfg.loop_margin:g}"
+        iterations.append(Iteration(k, res.status, res.build_seconds, res.solve_seconds, v_seconds, verdicts, action))
+        reason = "not certified: " + "; ".join(f"{p} {v}" for p, v in last_cert.failed_properties().items())
+        cfg = replace(cfg, nogoods=cfg.nogoods + (cut,), loop_margin=2 * cfg.loop_margin)
+        bar.update(1)
+    bar.close()
+    if last_cert is not None:
+        last_cert = replace(last_cert, solver_stats={**last_cert.solver_stats,
+                                                     "iterations": [i.to_dict() for i in iterations]})
+    certified = last_cert is not None and last_cert.is_certified
+    if not certified and iterations and iterations[-1].action not in ("stop", "certified"):
+        reason += f" (after {len(iterations)} iterations, refinement budget exhausted)"
+    return CertifyResult(certified, reason, last_cert, tuple(iterations), time.perf_counter() - t_start)
+
+
+@dataclass(frozen=True)
+class MaximizeResult:
+    """Outcome of :func:`maximize_theta`: the largest certified theta0 and every trial."""
+
+    best_theta0: float | None
+    best: CertifyResult | None
+    trials: tuple[tuple[float, bool, str], ...] = field(default_factory=tuple)
+
+
+def maximize_theta(shape: Shape, options: CertifyOptions = CertifyOptions(), lo: float = math.radians(2.0),
+                   hi: float = math.radians(45.0), tol: float = math.radians(1.0),
+                   progress: bool = False) -> MaximizeResult:
+    """Bisection over theta0 in [lo, hi] (schedule scaled with theta0) for the largest certified value.
+
+    Assumes certifiability is monotone in theta0 (a smaller uncertainty is easier); each trial is a
+    full :func:`certify` run, so every reported value is verifier-confirmed.
+    """
+    if not (0 < lo < hi < math.pi / 2):
+        raise ValueError(f"need 0 < lo < hi < pi/2, got lo={lo}, hi={hi}")
+    trials: list[tuple[float, bool, str]] = []
+    best: CertifyResult | None = None
+    best_theta: float | None = None
+
+    def attempt(theta: float) -> bool:
+        nonlocal best, best_theta
+        r = certify(shape, replace(options, grasp=replace(options.grasp, theta0=theta, schedule=None)))
+        trials.append((theta, r.certified, r.reason))
+        if r.certified and (best_theta is None or theta > best_theta):
+            best, best_theta = r, theta
+        return r.certified
+
+    n_iter = max(1, math.ceil(math.log2((hi - lo) / tol))) + 2
+    with tqdm(total=n_iter, desc=f"maximize theta0 {shape.name}", disable=not progress) as bar:
+        if attempt(hi):
+            return MaximizeResult(best_theta, best, tuple(trials))
+        bar.update(1)
+        if not attempt(lo):
+            return MaximizeResult(None, None, tuple(trials))
+        bar.update(1)
+        a, b = lo, hi
+        while b - a > tol:
+            mid = 0.5 * (a + b)
+            if attempt(mid):
+                a = mid
+            else:
+                b = mid
+            bar.update(1)
+    return MaximizeResult(best_theta, best, tuple(trials))
