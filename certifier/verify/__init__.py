@@ -10,3 +10,7 @@ from certifier.verify.types import CageResult, PlanResult, PropertyResult, StepS
 
 __all__ = ["CageResult", "PlanResult", "PropertyResult", "StepSummary", "Verdict", "VerifierConfig",
            "check_path", "find_escape", "finger_clearances", "is_caged_fast", "verify_cage"]
+
+from certifier.verify.plan import verify_plan  # noqa: E402
+
+__all__ += ["verify_plan"]

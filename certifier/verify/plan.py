@@ -1,0 +1,281 @@
+"""Verification of an open-loop finger plan: invariance, convergence and observability.
+
+Model: the object is quasi-static and sensorless, so in the worst case it may be anywhere in its
+free component at every instant. Fingers move along straight segments between waypoints with one
+common parameter per segment. Each segment is cut into sub-steps in which no finger moves more
+than ``motion_step``; for a sub-step the slices of :mod:`certifier.verify.cspace` are built at the
+sub-step's mid positions with the half-motion as an extra erosion, so every slice over-approximates
+the free space at *every* instant of the sub-step. The reachable set ``R_k`` is the union of the
+components of sub-step k that meet ``R_{k-1}`` (a configuration at the shared instant belongs to
+both sub-steps' free sets, and a continuous motion inside one sub-step stays in one component).
+``R_0`` is the caged component of the nominal pose at the first waypoint: the certified initial set.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import replace
+
+import numpy as np
+import shapely
+from shapely.geometry import Polygon, box
+
+from certifier.geometry import Shape
+from certifier.pose_set import PoseBox, PoseSlice, SlicedPoseSet
+from certifier.verify.cage import as_pose, check_radius, verify_cage, workspace
+from certifier.verify.cspace import Node, SliceSpace, slice_of
+from certifier.verify.exact import finger_clearances, wrap_angle
+from certifier.verify.observe import consistent_pose_search
+from certifier.verify.types import PlanResult, PropertyResult, StepSummary, Verdict, VerifierConfig
+
+Reach = dict[int, shapely.Geometry]  # interval index -> union of reachable translation polygons
+
+
+def as_waypoints(waypoints: object) -> np.ndarray:
+    """Waypoints as a finite float (T+1, N, 2) array with T >= 0 and N >= 1."""
+    try:
+        w = np.asarray(waypoints, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError("waypoints must be an array (T+1, N, 2) of finger positions") from exc
+    if w.ndim != 3 or w.shape[2] != 2 or w.shape[0] < 1 or w.shape[1] < 1:
+        raise ValueError(f"waypoints must have shape (T+1, N, 2) with N >= 1, got {w.shape}")
+    if not np.all(np.isfinite(w)):
+        raise ValueError("waypoints must be finite")
+    return w
+
+
+def verify_plan(shape: Shape, waypoints: object, finger_radius: float = 0.0,
+                goal: Sequence[float] = (0.0, 0.0, 0.0), config: VerifierConfig | None = None,
+                nominal: Sequence[float] = (0.0, 0.0, 0.0), progress: bool = False) -> PlanResult:
+    """Verify a finger plan for every pose of the caged component of ``nominal`` at the first waypoint."""
+    config = config or VerifierConfig()
+    t0 = time.perf_counter()
+    w = as_waypoints(waypoints)
+    r = check_radius(finger_radius)
+    g, q0 = as_pose(goal), as_pose(nominal)
+    n = config.plan_theta_intervals
+    bounds, _, _ = workspace(shape, w.reshape(-1, 2), r, config.escape_margin)
+    unknown = PropertyResult(Verdict.UNKNOWN, "not evaluated: invariance is not certified")
+    observability = consistent_pose_search(shape, w[-1], r, g, config)
+
+    def done(inv, conv, init=None, err=None, steps=()):
+        return PlanResult(inv, conv, observability, init, err, tuple(steps), time.perf_counter() - t0)
+
+    gap = finger_clearances(shape, w[0], r, q0)[0]
+    if gap.min() < -1e-9:
+        k = int(np.argmin(gap))
+        inv = PropertyResult(Verdict.REFUTED, f"the nominal pose is in collision with finger {k} at the first "
+                             f"waypoint (penetration {-gap[k] * 1e3:.3g} mm)", witness={"finger": k})
+        return done(inv, inv)
+    start = SliceSpace(shape, w[0], r, n, bounds, "over", quad_segs=config.quad_segs, abs_margin=config.abs_margin)
+    flood = start.flood(start.nodes_at(*q0), config.max_slices)
+    if flood.escape is not None or flood.exhausted:
+        inv = _static_refutation(shape, w[0], r, q0, config, 0, 0.0)
+        conv = inv if inv.verdict is Verdict.REFUTED else unknown
+        return done(inv, conv)
+    reach = _union_by_slice(start, flood.nodes)
+    initial = initial_set(shape, w[0], r, n, bounds, reach, config)
+    steps = [_summary(0, 0, reach, g, n)]
+    segments = range(len(w) - 1)
+    if progress:
+        from tqdm import tqdm
+
+        segments = tqdm(segments, desc="verify plan", unit="segment")
+    for t in segments:
+        a, b = w[t], w[t + 1]
+        move = float(np.max(np.linalg.norm(b - a, axis=1)))
+        m = max(1, math.ceil(move / config.motion_step))
+        for k in range(m):
+            mid = a + (k + 0.5) / m * (b - a)
+            space = SliceSpace(shape, mid, r, n, bounds, "over", motion=move / (2 * m),
+                               quad_segs=config.quad_segs, abs_margin=config.abs_margin)
+            reach, failure = _advance(space, reach, config)
+            if failure == "escape":
+                inv = _escape_verdict(shape, w, r, q0, config, t, k, m)
+                conv = inv if inv.verdict is Verdict.REFUTED else unknown
+                return done(inv, conv, initial, None, steps)
+            if failure == "empty":
+                inv = PropertyResult(Verdict.REFUTED, f"no collision-free pose remains in segment {t}, sub-step {k}: "
+                                     "the fingers would crush the object", witness={"segment": t, "substep": k})
+                return done(inv, inv, initial, None, steps)
+            if failure == "budget":
+                inv = PropertyResult(Verdict.UNKNOWN, f"slice budget exhausted in segment {t}, sub-step {k}")
+                return done(inv, unknown, initial, None, steps)
+        steps.append(_summary(t + 1, m, reach, g, n))
+    final = SliceSpace(shape, w[-1], r, n, bounds, "over", quad_segs=config.quad_segs, abs_margin=config.abs_margin)
+    reach, failure = _advance(final, reach, config)
+    if failure == "empty":
+        inv = PropertyResult(Verdict.REFUTED, "no collision-free pose remains at the last waypoint: the fingers "
+                             "would crush the object", witness={"segment": len(w) - 1, "substep": 0})
+        return done(inv, inv, initial, None, steps)
+    if failure is not None:  # the static end state lies inside the last sub-step's set; keep it honest
+        inv = PropertyResult(Verdict.UNKNOWN, f"final static check failed ({failure})")
+        return done(inv, unknown, initial, None, steps)
+    inv = PropertyResult(Verdict.CERTIFIED,
+                         f"the over-approximate reachable set stays bounded through all {len(w) - 1} segments "
+                         f"({sum(s.substeps for s in steps)} sub-steps of at most {config.motion_step * 1e3:.3g} mm, "
+                         f"{n} orientation intervals)",
+                         details={"theta_intervals": n, "motion_step_mm": config.motion_step * 1e3})
+    conv, err = _convergence(shape, w[-1], r, g, final, reach, config)
+    steps.append(_summary(len(w) - 1, 0, reach, g, n))
+    return done(inv, conv, initial, err, steps)
+
+
+def _advance(space: SliceSpace, reach: Reach, config: VerifierConfig) -> tuple[Reach, str | None]:
+    """Components of ``space`` meeting ``reach``, flood-filled; failure is 'escape', 'empty' or 'budget'."""
+    seeds: list[Node] = []
+    for j, geom in reach.items():
+        for i, poly in enumerate(space.slice(j)):
+            if poly.intersects(geom):
+                seeds.append((j, i))
+    if not seeds:
+        return {}, "empty"
+    flood = space.flood(seeds, config.max_slices)
+    if flood.exhausted:
+        return reach, "budget"
+    if flood.escape is not None:
+        return reach, "escape"
+    return _union_by_slice(space, flood.nodes), None
+
+
+def _union_by_slice(space: SliceSpace, nodes: list[Node]) -> Reach:
+    by: dict[int, list[Polygon]] = {}
+    for j, i in nodes:
+        by.setdefault(j, []).append(space.polygon((j, i)))
+    out = {}
+    for j, polys in by.items():
+        geom = shapely.union_all(polys) if len(polys) > 1 else polys[0]
+        shapely.prepare(geom)
+        out[j] = geom
+    return out
+
+
+def _theta_bounds(reach: Reach, n: int, ref: float) -> tuple[float, float]:
+    w = 2 * math.pi / n
+    offs = [wrap_angle(-math.pi + (j + 0.5) * w - ref) for j in reach]
+    return (ref + min(offs) - w / 2, ref + max(offs) + w / 2)
+
+
+def _summary(waypoint: int, substeps: int, reach: Reach, g: np.ndarray, n: int) -> StepSummary:
+    xy = 0.0
+    for geom in reach.values():
+        pts = shapely.get_coordinates(geom)
+        xy = max(xy, float(np.max(np.linalg.norm(pts - g[:2], axis=1))))
+    area = sum(geom.area for geom in reach.values()) * (2 * math.pi / n)
+    return StepSummary(waypoint, substeps, len(reach), _theta_bounds(reach, n, float(g[2])), xy, float(area))
+
+
+def _convergence(shape: Shape, fingers: np.ndarray, r: float, g: np.ndarray, final: SliceSpace, reach: Reach,
+                 config: VerifierConfig) -> tuple[PropertyResult, tuple[float, float]]:
+    n = final.n_intervals
+    s = _summary(0, 0, reach, g, n)
+    lo, hi = s.theta_range
+    eps_xy, eps_th = float(s.max_xy_error), float(max(abs(lo - g[2]), abs(hi - g[2])))
+    err = (eps_xy, eps_th)
+    details = {"eps_mm": eps_xy * 1e3, "eps_deg": math.degrees(eps_th), "slices": len(reach)}
+    gap = finger_clearances(shape, fingers, r, g)[0]
+    if gap.min() < -1e-9:
+        return PropertyResult(Verdict.REFUTED, f"the final fingers penetrate the object at the goal "
+                              f"(finger {int(np.argmin(gap))}, {-gap.min() * 1e3:.3g} mm)", details=details), err
+    pt = shapely.Point(g[0], g[1])
+    if not any(j in reach and reach[j].covers(pt) for j in slice_of(float(g[2]), n)):
+        return PropertyResult(Verdict.REFUTED, "the goal lies outside the over-approximate final reachable set, "
+                              "so no initial pose ends there", witness={"theta_range": [lo, hi]}, details=details), err
+    if eps_xy <= config.convergence_tol_xy and eps_th <= config.convergence_tol_theta:
+        return PropertyResult(Verdict.CERTIFIED, f"every reachable final pose lies within {eps_xy * 1e3:.3g} mm and "
+                              f"{math.degrees(eps_th):.3g} deg of the goal", details=details), err
+    return PropertyResult(Verdict.UNKNOWN, f"the final reachable set is only bounded by {eps_xy * 1e3:.3g} mm and "
+                          f"{math.degrees(eps_th):.3g} deg (tolerance {config.convergence_tol_xy * 1e3:.3g} mm, "
+                          f"{math.degrees(config.convergence_tol_theta):.3g} deg)", details=details), err
+
+
+def _static_refutation(shape: Shape, fingers: np.ndarray, r: float, q: np.ndarray, config: VerifierConfig,
+                       segment: int, s: float) -> PropertyResult:
+    """Invariance verdict from a static cage check of the fingers frozen at one instant."""
+    cfg = replace(config, max_theta_intervals=max(config.max_theta_intervals, config.theta_intervals))
+    res = verify_cage(shape, fingers, r, q, cfg)
+    where = f"segment {segment} at s = {s:.3g}" if segment or s else "the first waypoint"
+    if res.verdict is Verdict.REFUTED:
+        return PropertyResult(Verdict.REFUTED, f"the object at the nominal pose can escape at {where}: {res.reason}",
+                              witness={"segment": segment, "s": s, "escape_path": res.escape_path},
+                              details=dict(res.resolution))
+    return PropertyResult(Verdict.UNKNOWN, f"the reachable set reaches the escape boundary at {where}; "
+                          f"static check: {res.verdict.value} ({res.reason})", details=dict(res.resolution))
+
+
+def _escape_verdict(shape: Shape, w: np.ndarray, r: float, q0: np.ndarray, config: VerifierConfig,
+                    t: int, k: int, m: int) -> PropertyResult:
+    """Look for a real escape: the object resting at the nominal pose, untouched until the failing sub-step."""
+    s = (k + 1) / m
+    samples = [w[i] + u * (w[i + 1] - w[i]) for i in range(t + 1)
+               for u in np.linspace(0, 1 if i < t else s, 200)]
+    clear = float(finger_clearances(shape, np.vstack(samples), r, q0).min())
+    if clear < 0:
+        return PropertyResult(Verdict.UNKNOWN, f"the over-approximate reachable set reaches the escape boundary in "
+                              f"segment {t}, sub-step {k}; no real escape found (the nominal pose is pushed before)",
+                              witness={"segment": t, "substep": k})
+    fingers = w[t] + s * (w[t + 1] - w[t])
+    return _static_refutation(shape, fingers, r, q0, config, t, s)
+
+
+def initial_set(shape: Shape, fingers: np.ndarray, r: float, n: int, bounds: tuple[float, float, float, float],
+                reach: Reach, config: VerifierConfig) -> SlicedPoseSet | None:
+    """The certified initial set: the caged component intersected with the surely-free slices.
+
+    Every pose in it is collision-free and in the caged component. One polygon (the largest piece)
+    per orientation interval, plus the largest θ-symmetric PoseBox around the nominal pose.
+    """
+    under = SliceSpace(shape, fingers, r, n, bounds, "under", quad_segs=config.quad_segs,
+                       abs_margin=config.abs_margin, clearance=0.0)
+    pieces: dict[int, Polygon] = {}
+    for j, geom in reach.items():
+        free = under.slice(j)
+        if not free:
+            continue
+        inter = geom.intersection(shapely.union_all(free))
+        polys = [p for p in getattr(inter, "geoms", [inter]) if isinstance(p, Polygon) and p.area > 0]
+        if polys:
+            pieces[j] = max(polys, key=lambda p: p.area)
+    if not pieces:
+        return None
+    slices = tuple(PoseSlice(*under.theta_range(j), pieces[j]) for j in sorted(pieces, key=under.theta_range))
+    return SlicedPoseSet(slices, _inscribed_box(pieces, under))
+
+
+def _inscribed_box(pieces: dict[int, Polygon], space: SliceSpace) -> PoseBox | None:
+    """Largest box [±h]x[±h]x[±hθ] around the origin inside the sliced set (hθ a multiple of the interval)."""
+    n = space.n_intervals
+    w = 2 * math.pi / n
+    centre = slice_of(0.0, n)
+    right = max(centre) if len(centre) > 1 else centre[0]
+    best, best_vol = None, 0.0
+    common: shapely.Geometry | None = None
+    for m in range(1, n // 2 + 1):
+        js = [(right - m + k) % n for k in range(2 * m)] if len(centre) > 1 else \
+             [(right - m + 1 + k) % n for k in range(2 * m - 1)]
+        if any(j not in pieces for j in js):
+            break
+        common = pieces[js[0]]
+        for j in js[1:]:
+            common = common.intersection(pieces[j])
+        hth = m * w if len(centre) > 1 else (m - 0.5) * w
+        h = _square_half_size(common)
+        if h > 0 and h * h * hth > best_vol:
+            best, best_vol = PoseBox((h, h, hth)), h * h * hth
+    return best
+
+
+def _square_half_size(poly: shapely.Geometry) -> float:
+    """Largest h with the square [±h]^2 inside ``poly`` (0 if the origin is outside)."""
+    if poly.is_empty or not poly.covers(shapely.Point(0.0, 0.0)):
+        return 0.0
+    lo, hi = 0.0, max(abs(v) for v in poly.bounds)
+    for _ in range(30):
+        mid = (lo + hi) / 2
+        if poly.covers(box(-mid, -mid, mid, mid)):
+            lo = mid
+        else:
+            hi = mid
+    return lo
