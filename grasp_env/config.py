@@ -6,12 +6,14 @@ metres, radians, seconds, kilograms. :meth:`EnvConfig.validate` rejects bad comb
 ``ValueError`` naming the field, before any physics is built.
 
 The physical numbers below were fixed by measurement (see ``tests/test_env_physics.py`` and the
-benchmark ``python -m scripts.bench_env``): 10 substeps of 10 ms per 10 Hz control step keep a
-finger at the 5 cm/s speed limit to 0.5 mm of travel per substep (a tenth of the 5 mm finger radius,
-so it cannot tunnel). A four-finger pinwheel squeeze of the 6 cm square from 30 poses in
-±2 mm x ±0.08 rad ends within 0.02 mm and 0.0011 rad of the goal with a 10 µm collision slop and 30
-solver iterations, with at most 0.012 mm penetration (a 0.1 mm slop leaves 0.1 mm penetration and
-0.01 rad error; more substeps change little).
+benchmark ``python -m scripts.bench_env``). 20 substeps of 5 ms per 10 Hz control step keep a
+finger at the 5 cm/s speed limit to 0.25 mm of travel per substep (a twentieth of the 5 mm finger
+radius, so it cannot tunnel). Kinematic fingers that pinch the object press about one substep of
+travel into it before the solver pushes it out: in the four-finger pinwheel squeeze of the easy
+variant the deepest penetration was 0.45 / 0.20 / 0.07 mm with 10 / 20 / 50 substeps (0.15 / 0.10 /
+0.04 mm when success is declared). With the fingers held after the squeeze, a 10 µm collision slop
+and 30 solver iterations leave 0.02 mm and 0.001 rad of pose error and 0.012 mm penetration
+(a 0.1 mm slop: 0.1 mm and 0.01 rad).
 """
 
 from __future__ import annotations
@@ -79,7 +81,7 @@ class EnvConfig:
 
     # ---- physics ----------------------------------------------------------------------------
     #: pymunk steps per control step (sim rate = control_hz * substeps).
-    substeps: int = 10
+    substeps: int = 20
     #: Solver iterations per pymunk step.
     iterations: int = 30
     #: Allowed overlap before contacts push back (m); pymunk's default 0.1 is meant for pixels.
@@ -160,7 +162,8 @@ class EnvConfig:
         _choice("table_model", self.table_model, TABLE_MODELS)
         _choice("certificate_sampling", self.certificate_sampling, CERTIFICATE_SAMPLING)
         if not isinstance(self.shape, str | dict):
-            raise ValueError(f"shape must be a name, a JSON path or a shape dict, got {type(self.shape).__name__}")
+            raise ValueError("shape must be a name, a JSON path or a shape dict, "
+                             f"got {type(self.shape).__name__}")
         if not isinstance(self.n_fingers, int) or isinstance(self.n_fingers, bool) or self.n_fingers < 1:
             raise ValueError(f"n_fingers must be a positive integer, got {self.n_fingers!r}")
         for name in ("substeps", "iterations", "episode_steps", "max_pose_draws", "render_size", "obs_size"):
@@ -177,7 +180,8 @@ class EnvConfig:
             if not isinstance(v, int | float) or isinstance(v, bool) or not math.isfinite(v):
                 raise ValueError(f"{name} must be a finite number, got {v!r}")
             if (name in positive and v <= 0) or v < 0:
-                raise ValueError(f"{name} must be {'positive' if name in positive else 'non-negative'}, got {v}")
+                kind = "positive" if name in positive else "non-negative"
+                raise ValueError(f"{name} must be {kind}, got {v}")
         if len(self.goal_pose) != 3 or not all(math.isfinite(v) for v in self.goal_pose):
             raise ValueError(f"goal_pose must be three finite numbers (x, y, theta), got {self.goal_pose}")
         if max(abs(self.goal_pose[0]), abs(self.goal_pose[1])) >= self.workspace_half_width:
@@ -188,8 +192,9 @@ class EnvConfig:
         limit = 0.5 * self.finger_radius if self.finger_radius > 0 else 5e-4
         if travel > limit:
             raise ValueError(
-                f"a finger at speed_limit={self.speed_limit} m/s moves {travel * 1e3:.3g} mm per pymunk step, "
-                f"more than {limit * 1e3:.3g} mm (half the finger radius): it could tunnel through the object; "
+                f"a finger at speed_limit={self.speed_limit} m/s moves {travel * 1e3:.3g} mm per pymunk "
+                f"step, more than {limit * 1e3:.3g} mm (half the finger radius): it could tunnel through "
+                "the object; "
                 "raise substeps or control_hz, or lower speed_limit"
             )
         if self.certificate is not None and not isinstance(self.certificate, str):

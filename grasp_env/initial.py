@@ -33,10 +33,13 @@ CERTIFICATE_FIELDS = ("shape", "n_fingers", "finger_radius", "waypoints", "initi
 def load_certificate(source: Any) -> Any:
     """A certificate object from a path (via ``certifier.certificate``) or the object itself."""
     if isinstance(source, str | Path):
+        if not Path(source).is_file():
+            raise FormatError(f"certificate file not found: {source}")
         try:
             from certifier.certificate import Certificate
         except ImportError as exc:  # the certificate module lands in a parallel issue
-            raise FormatError(f"cannot load certificate {source}: certifier.certificate is not available") from exc
+            raise FormatError(f"cannot load certificate {source}: "
+                              "certifier.certificate is not available") from exc
         return Certificate.from_json(str(source))
     return source
 
@@ -51,13 +54,15 @@ def check_certificate(cert: Any, shape: Shape, config: EnvConfig) -> np.ndarray:
     except (TypeError, ValueError) as exc:
         raise FormatError(f"malformed certificate: waypoints are not numeric ({exc})") from exc
     if waypoints.ndim != 3 or waypoints.shape[2] != 2 or waypoints.shape[0] < 1:
-        raise FormatError(f"malformed certificate: waypoints must have shape (T+1, N, 2), got {waypoints.shape}")
+        raise FormatError("malformed certificate: waypoints must have shape (T+1, N, 2), "
+                          f"got {waypoints.shape}")
     if not np.all(np.isfinite(waypoints)):
         raise FormatError("malformed certificate: waypoints contain NaN or inf")
     if not isinstance(cert.initial_set, PoseBox | SlicedPoseSet):
         raise FormatError("malformed certificate: initial_set must be a PoseBox or SlicedPoseSet")
     if not bool(cert.is_certified):
-        raise ValueError("the certificate is not certified (not all verifier verdicts are CERTIFIED); refusing it")
+        raise ValueError("the certificate is not certified (not all verifier verdicts are CERTIFIED); "
+                         "refusing it")
     if not isinstance(cert.shape, Shape) or shape_digest(cert.shape) != shape_digest(shape):
         name = getattr(cert.shape, "name", "?")
         raise ValueError(f"the certificate is for shape {name!r}, the environment simulates {shape.name!r}")
@@ -78,7 +83,8 @@ def certificate_pose_set(cert: Any, config: EnvConfig) -> PoseSet:
     init = cert.initial_set
     if config.certificate_sampling == "inscribed_box" and isinstance(init, SlicedPoseSet):
         if init.inscribed_box is None:
-            raise FormatError("the certificate's initial set has no inscribed box; use certificate_sampling='slices'")
+            raise FormatError("the certificate's initial set has no inscribed box; "
+                              "use certificate_sampling='slices'")
         return init.inscribed_box
     return init
 
@@ -95,7 +101,8 @@ def max_translation(pose_set: PoseSet) -> float:
     if isinstance(pose_set, PoseBox):
         c, h = np.abs(pose_set.center[:2]), np.asarray(pose_set.half_widths[:2])
         return float(np.hypot(*(c + h)))
-    return float(max(np.linalg.norm(np.asarray(s.polygon.exterior.coords), axis=1).max() for s in pose_set.slices))
+    return float(max(np.linalg.norm(np.asarray(s.polygon.exterior.coords), axis=1).max()
+                     for s in pose_set.slices))
 
 
 def open_hand(shape: Shape, config: EnvConfig, pose_set: PoseSet) -> np.ndarray:
@@ -104,7 +111,8 @@ def open_hand(shape: Shape, config: EnvConfig, pose_set: PoseSet) -> np.ndarray:
     limit = config.workspace_half_width - config.finger_radius
     if radius > limit:
         raise ValueError(f"the open hand needs a circle of radius {radius:.4g} m around the initial set, "
-                         f"but the workspace allows {limit:.4g} m; shrink init_pose_set or enlarge the workspace")
+                         f"but the workspace allows {limit:.4g} m; shrink init_pose_set or enlarge the "
+                         "workspace")
     angles = math.pi / 2 + 2 * math.pi * np.arange(config.n_fingers) / config.n_fingers
     return radius * np.column_stack([np.cos(angles), np.sin(angles)])
 
@@ -121,7 +129,8 @@ def sample_pose(rng: np.random.Generator, pose_set: PoseSet, fingers: np.ndarray
                      f"{config.max_pose_draws} draws; the initial set overlaps the initial fingers")
 
 
-def check_explicit_pose(pose: Any, fingers: np.ndarray, distance: ShapeDistance, config: EnvConfig) -> np.ndarray:
+def check_explicit_pose(pose: Any, fingers: np.ndarray, distance: ShapeDistance,
+                        config: EnvConfig) -> np.ndarray:
     """Validate a pose from ``reset(options={"initial_pose": ...})``: finite, in the workspace, no overlap."""
     try:
         arr = np.asarray(pose, dtype=float).reshape(3)
@@ -133,5 +142,6 @@ def check_explicit_pose(pose: Any, fingers: np.ndarray, distance: ShapeDistance,
         raise ValueError(f"initial_pose {arr.tolist()} lies outside the workspace")
     gap = distance.signed_distance(arr[None, :], fingers).min()
     if gap < config.finger_radius:
-        raise ValueError(f"initial_pose {arr.tolist()} overlaps a finger (clearance {gap - config.finger_radius:.3g} m)")
+        raise ValueError(f"initial_pose {arr.tolist()} overlaps a finger "
+                         f"(clearance {gap - config.finger_radius:.3g} m)")
     return arr

@@ -141,7 +141,8 @@ class GraspScene:
         if len(goals) != len(self.fingers):
             raise ValueError(f"expected {len(self.fingers)} finger targets, got {len(goals)}")
         inv_t = 1.0 / (self._dt * self._substeps)
-        vel = [((g[0] - p[0]) * inv_t, (g[1] - p[1]) * inv_t) for g, p in zip(goals, self._positions, strict=True)]
+        vel = [((g[0] - p[0]) * inv_t, (g[1] - p[1]) * inv_t)
+               for g, p in zip(goals, self._positions, strict=True)]
         dt = self._dt
         if _LIB is None or self.space._bodies_to_check:  # first step: let pymunk validate bodies
             for fb, v in zip(self.fingers, vel, strict=True):

@@ -2,7 +2,8 @@
 
 The frame shows exactly the workspace square, y up: the table, the optional initial set (its
 translation region shaded, with outlines of the object at the extreme orientations), the goal pose
-as a green ghost (filled below the object, outlined above it), the object (one filled polygon per convex part, a dot at its centroid and a tick
+as a green ghost (filled below the object, outlined above it), the object (one filled polygon per
+convex part, a dot at its centroid and a tick
 along its body x axis) and the fingers as red disks (at least 2 px wide).
 """
 
@@ -114,7 +115,8 @@ class Renderer:
         if isinstance(pose_set, PoseBox):
             cx, cy, ct = pose_set.center
             hx, hy, ht = pose_set.half_widths
-            regions = [np.array([[cx - hx, cy - hy], [cx + hx, cy - hy], [cx + hx, cy + hy], [cx - hx, cy + hy]])]
+            regions = [np.array([[cx - hx, cy - hy], [cx + hx, cy - hy], [cx + hx, cy + hy],
+                                 [cx - hx, cy + hy]])]
             centre, thetas = np.array([cx, cy]), (ct - ht, ct + ht)
         else:
             regions = [np.asarray(s.polygon.exterior.coords)[:-1] for s in pose_set.slices]

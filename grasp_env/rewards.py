@@ -41,7 +41,8 @@ class RewardOracle(Protocol):
     def reset(self, certificate: Any, shape: Any, config: EnvConfig) -> None:
         """Start an episode (certificate may be ``None``)."""
 
-    def reward(self, object_pose: np.ndarray, fingers: np.ndarray, step: int) -> tuple[float, dict[str, float]]:
+    def reward(self, object_pose: np.ndarray, fingers: np.ndarray,
+               step: int) -> tuple[float, dict[str, float]]:
         """Reward of the state after ``step`` control steps, and named terms (same keys every call)."""
 
 

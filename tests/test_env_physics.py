@@ -1,0 +1,156 @@
+"""Physical sanity of the simulated table, fingers and object (numbers in the comments are measured)."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import grasp_env  # noqa: F401  (registers the ids)
+from grasp_env.clearance import ShapeDistance
+from grasp_env.config import GRAVITY
+
+MAIN, EASY = "grasp_env/SensorlessGrasp-v0", "grasp_env/SensorlessGraspEasy-v0"
+#: A first-order form-closure ("pinwheel") grasp of the 6 cm square by 5 mm disks: one finger per
+#: face, offset 1 cm so that the four contact normals are not concurrent.
+PINWHEEL = np.array([[0.01, 0.035], [-0.035, -0.01], [-0.01, -0.035], [0.035, 0.01]])
+
+
+def synchronous_action(env: gym.Env, goals: np.ndarray) -> np.ndarray:
+    """Delta action moving all fingers toward ``goals`` with one common s (straight segments)."""
+    u = env.unwrapped
+    pos = u.scene.finger_positions
+    step = u.config.max_step_travel
+    d = goals - pos
+    longest = np.linalg.norm(d, axis=1).max()
+    if longest > step:
+        d *= step / longest
+    return (d / step).astype(np.float32)
+
+
+@pytest.mark.parametrize("table_model", ["quasi_static", "coulomb"])
+@pytest.mark.parametrize("radius", [0.005, 0.0])
+def test_no_tunnelling_at_max_speed_and_pushing_moves_the_object(table_model: str, radius: float) -> None:
+    env = gym.make(MAIN, n_fingers=1, finger_radius=radius, table_model=table_model)
+    _, info = env.reset(seed=0, options={"initial_pose": [0.0, 0.0, 0.0]})
+    dist = ShapeDistance(env.unwrapped.shape)
+    down = np.array([[0.0, -1.0]], np.float32)  # full speed straight down through the T's stem
+    start = info["object_pose"]
+    worst = math.inf
+    for _ in range(60):
+        *_, term, trunc, info = env.step(down)
+        finger, pose = info["fingers"], info["object_pose"]
+        worst = min(worst, float(dist.signed_distance(pose[None], finger)[0, 0]) - radius)
+        assert finger[0, 1] > pose[1], "finger passed the object's centre: it tunnelled"
+        if term:
+            break
+    assert worst > -5e-4, f"penetration {-worst * 1e3:.3f} mm"
+    assert start[1] - info["object_pose"][1] > 0.02  # pushed by more than 2 cm
+
+
+@pytest.mark.parametrize("table_model", ["quasi_static", "coulomb"])
+def test_object_stays_still_when_fingers_are_still(table_model: str) -> None:
+    env = gym.make(MAIN, table_model=table_model)
+    _, info = env.reset(seed=5)
+    still = np.zeros(env.action_space.shape, np.float32)
+    for _ in range(30):
+        *_, info2 = env.step(still)
+    np.testing.assert_array_equal(info2["object_pose"], info["object_pose"])
+
+
+@pytest.mark.parametrize("table_model", ["quasi_static", "coulomb"])
+def test_object_comes_to_rest_after_a_push(table_model: str) -> None:
+    env = gym.make(MAIN, n_fingers=1, table_model=table_model)
+    env.reset(seed=0, options={"initial_pose": [0.0, 0.0, 0.0]})
+    for _ in range(15):
+        *_, info = env.step(np.array([[0.0, -1.0]], np.float32))
+    assert info["n_contacts"] > 0
+    still = np.zeros((1, 2), np.float32)
+    for _ in range(10):
+        *_, info = env.step(still)
+    rest = info["object_pose"]
+    for _ in range(20):
+        *_, info = env.step(still)
+    assert np.abs(info["object_pose"] - rest).max() < 1e-6
+
+
+def test_coulomb_table_friction_stopping_distance() -> None:
+    env = gym.make(MAIN, n_fingers=1, table_model="coulomb", table_friction=0.5).unwrapped
+    env.reset(seed=0, options={"initial_pose": [0.0, 0.0, 0.0]})
+    v = 0.2
+    env.scene.body.velocity = (v, 0.0)
+    for _ in range(20):
+        env.scene.step_raw()
+    travelled = env.scene.object_pose[0]
+    expected = v * v / (2 * 0.5 * GRAVITY)  # 4.1 mm
+    # pymunk integrates positions before applying the friction impulse: at most one extra step of travel
+    assert expected - 1e-9 <= travelled <= expected + v * env.config.sim_dt + 1e-9
+
+
+def test_quasi_static_object_keeps_no_velocity() -> None:
+    env = gym.make(MAIN, n_fingers=1).unwrapped
+    env.reset(seed=0, options={"initial_pose": [0.0, 0.0, 0.0]})
+    env.scene.body.velocity = (0.2, 0.0)
+    env.scene.step_raw()
+    assert abs(env.scene.object_pose[0]) < 0.2 * env.config.sim_dt + 1e-12
+    before = env.scene.object_pose
+    env.scene.step_raw()
+    np.testing.assert_array_equal(env.scene.object_pose, before)
+
+
+def test_squeeze_converges_to_the_goal_grasp_with_small_penetration() -> None:
+    env = gym.make(EASY, reward_mode="sparse")
+    errors, depth = [], 0.0
+    for seed in range(6):
+        env.reset(seed=seed)
+        for _ in range(env.unwrapped.config.episode_steps):
+            _, reward, term, trunc, info = env.step(synchronous_action(env, PINWHEEL))
+            depth = max(depth, info["penetration"])
+            if term or trunc:
+                break
+        assert term and info["is_success"] and reward == 1.0, info
+        errors.append((info["translation_error"], info["rotation_error"]))
+    errors = np.array(errors)
+    assert errors[:, 0].max() < 5e-4 and errors[:, 1].max() < 0.02
+    # measured with 20 substeps: <= 0.2 mm transient (kinematic fingers press ~one substep of travel
+    # into the pinched object before the solver pushes it out), ~0.1 mm when success is declared
+    assert depth < 3e-4 and info["penetration"] < 2e-4
+
+
+def test_fingers_that_do_not_immobilise_give_no_success() -> None:
+    env = gym.make(EASY)
+    _, info = env.reset(seed=0, options={"initial_pose": [0.0, 0.0, 0.0]})
+    assert info["translation_error"] == 0.0 and not info["is_success"]  # in tolerance, but free
+    # three fingers touching three faces leave the fourth side open: still not immobilised
+    three = PINWHEEL.copy()
+    three[3] = [0.06, 0.0]
+    for _ in range(30):
+        *_, info = env.step(synchronous_action(env, three))
+    assert info["translation_error"] < 3e-3 and not info["is_success"]
+
+
+def test_speed_limit_and_workspace_clamp() -> None:
+    env = gym.make(MAIN)
+    env.reset(seed=0)
+    u = env.unwrapped
+    rng = np.random.default_rng(0)
+    prev = u.scene.finger_positions
+    for _ in range(100):
+        *_, info = env.step(rng.uniform(-3, 3, env.action_space.shape).astype(np.float32))
+        moved = np.linalg.norm(info["fingers"] - prev, axis=1)
+        assert moved.max() <= u.config.max_step_travel + 1e-12
+        assert np.abs(info["fingers"]).max() <= u.config.workspace_half_width - u.config.finger_radius + 1e-12
+        prev = info["fingers"]
+
+
+def test_absolute_mode_reaches_targets_exactly() -> None:
+    env = gym.make(MAIN, action_mode="absolute")
+    env.reset(seed=0)
+    u = env.unwrapped
+    a = np.array([[0.5, 0.6], [-0.6, -0.5], [0.6, -0.6]], np.float32)
+    lim = u.config.workspace_half_width - u.config.finger_radius
+    for _ in range(40):
+        *_, info = env.step(a)
+    np.testing.assert_array_equal(info["fingers"], a.astype(np.float64) * lim)
