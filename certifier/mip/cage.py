@@ -52,6 +52,7 @@ from typing import Any
 
 import numpy as np
 import pyomo.environ as pyo
+import shapely
 
 from certifier.constants import DEFAULTS
 from certifier.errors import InfeasibleError
@@ -412,7 +413,8 @@ def build_cage_model(shape: Shape, n_fingers: int, options: CageOptions,
 
     # --- non-penetration at the nominal pose (CT6) ----------------------------------------------------
     np_shape = dilated_shape(shape, o.finger_radius) if o.finger_radius > 0 else shape
-    regions = _regions(np_shape, box)
+    free_area = shapely.box(*box).difference(np_shape.polygon).area
+    regions = _regions(np_shape, box) if free_area > 1e-12 else []
     contradiction = None if regions else (f"the workspace box ±{w:g} m leaves no free space around the object "
                                           "for the fingers")
     m.R = pyo.Var(slot_ids, range(len(regions)), domain=pyo.Binary)
