@@ -56,8 +56,11 @@ def test_removing_a_finger_gives_a_real_escape_path():
     assert_real_escape(SQUARE, fingers, 0.0, (0.0, 0.0, 0.0), res.escape_path)
 
 
-@pytest.mark.parametrize("fingers", [np.array([[0.04, 0.0]]), square_cage(0.033 * 1.6)],
-                         ids=["one finger", "spread wider than the square"])
+@pytest.mark.parametrize(
+    "fingers",
+    [np.array([[0.04, 0.0]]), square_cage(0.033 * 1.6)],
+    ids=["one finger", "spread wider than the square"],
+)
 def test_open_hands_are_refuted(fingers):
     res = verify_cage(SQUARE, fingers)
     assert res.verdict is Verdict.REFUTED, res.reason
@@ -80,8 +83,9 @@ def test_finer_slices_never_turn_certified_into_refuted(a):
 
 
 def test_refinement_reaches_a_verdict_the_coarse_pass_cannot():
-    coarse = verify_cage(SQUARE, square_cage(0.041), config=VerifierConfig(theta_intervals=16,
-                                                                              max_theta_intervals=16))
+    coarse = verify_cage(
+        SQUARE, square_cage(0.041), config=VerifierConfig(theta_intervals=16, max_theta_intervals=16)
+    )
     assert coarse.verdict is Verdict.UNKNOWN and coarse.resolution["theta_intervals"] == 16
     fine = verify_cage(SQUARE, square_cage(0.041), config=VerifierConfig(theta_intervals=16))
     assert fine.verdict is Verdict.CERTIFIED and fine.resolution["theta_intervals"] > 16
@@ -175,9 +179,12 @@ def test_cage_file_round_trip_and_malformed_files(tmp_path):
     cage = read_cage_file(path)
     assert cage.shape == SQUARE and np.allclose(cage.fingers, square_cage())
     assert cage.finger_radius == 0.001 and cage.pose == (0.0, 0.0, 0.1) and cage.mip["status"] == "optimal"
-    for text, message in [("{oops", "malformed JSON"), ('{"format": "other", "version": 1}', "format"),
-                          ('{"format": "certgrasp.cage", "version": 2}', "version"),
-                          ('{"format": "certgrasp.cage", "version": 1, "fingers": []}', "shape")]:
+    for text, message in [
+        ("{oops", "malformed JSON"),
+        ('{"format": "other", "version": 1}', "format"),
+        ('{"format": "certgrasp.cage", "version": 2}', "version"),
+        ('{"format": "certgrasp.cage", "version": 1, "fingers": []}', "shape"),
+    ]:
         with pytest.raises(FormatError, match=message):
             read_cage_file(text)
     good = path.read_text()
@@ -202,3 +209,34 @@ def test_cli_exit_status(tmp_path, capsys):
     assert main(["verify-cage", str(broken)]) == 2
     err = capsys.readouterr().err
     assert "malformed JSON" in err and "Traceback" not in err
+
+
+@pytest.mark.slow
+def test_no_configuration_is_both_certified_and_refuted_across_resolutions():
+    """Cross-check of the two sound halves on seeded random near-contact finger placements."""
+    from certifier.geometry import shape_names
+    from certifier.verify import finger_clearances
+
+    rng = np.random.default_rng(1)
+    seen = set()
+    for trial in range(60):
+        shape = get_shape(shape_names()[trial % len(shape_names())])
+        n = int(rng.integers(3, 6))
+        ring = shape.polygon.exterior
+        fingers = np.array(
+            [ring.interpolate((k + rng.uniform(-0.3, 0.3)) / n, normalized=True).coords[0] for k in range(n)]
+        ) * (1 + rng.uniform(0.02, 0.15, (n, 1)))
+        radius = float(rng.choice([0.0, 0.003]))
+        if finger_clearances(shape, fingers, radius, np.zeros(3)).min() < 0:
+            continue
+        verdicts = set()
+        for j in (32, 128, 512):
+            res = verify_cage(
+                shape, fingers, radius, config=VerifierConfig(theta_intervals=j, max_theta_intervals=j)
+            )
+            verdicts.add(res.verdict)
+            if res.verdict is Verdict.REFUTED:
+                assert_real_escape(shape, fingers, radius, (0.0, 0.0, 0.0), res.escape_path, max_step=1e-3)
+        assert not {Verdict.CERTIFIED, Verdict.REFUTED} <= verdicts, (shape.name, fingers.tolist(), radius)
+        seen |= verdicts
+    assert {Verdict.CERTIFIED, Verdict.REFUTED} <= seen

@@ -6,11 +6,27 @@ witness (an escape path re-checked with the exact geometry), UNKNOWN reports the
 
 from certifier.verify.cage import find_escape, is_caged_fast, verify_cage
 from certifier.verify.exact import check_path, finger_clearances
-from certifier.verify.types import CageResult, PlanResult, PropertyResult, StepSummary, Verdict, VerifierConfig
+from certifier.verify.plan import verify_plan
+from certifier.verify.types import (
+    CageResult,
+    PlanResult,
+    PropertyResult,
+    StepSummary,
+    Verdict,
+    VerifierConfig,
+)
 
-__all__ = ["CageResult", "PlanResult", "PropertyResult", "StepSummary", "Verdict", "VerifierConfig",
-           "check_path", "find_escape", "finger_clearances", "is_caged_fast", "verify_cage"]
-
-from certifier.verify.plan import verify_plan  # noqa: E402
-
-__all__ += ["verify_plan"]
+__all__ = [
+    "CageResult",
+    "PlanResult",
+    "PropertyResult",
+    "StepSummary",
+    "Verdict",
+    "VerifierConfig",
+    "check_path",
+    "find_escape",
+    "finger_clearances",
+    "is_caged_fast",
+    "verify_cage",
+    "verify_plan",
+]

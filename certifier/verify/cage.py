@@ -68,8 +68,9 @@ def check_radius(finger_radius: float) -> float:
     return r
 
 
-def workspace(shape: Shape, fingers: np.ndarray, finger_radius: float, margin: float
-              ) -> tuple[tuple[float, float, float, float], np.ndarray, float]:
+def workspace(
+    shape: Shape, fingers: np.ndarray, finger_radius: float, margin: float
+) -> tuple[tuple[float, float, float, float], np.ndarray, float]:
     """(box bounds, finger centre, reach): beyond ``reach`` from the centre the object touches no finger."""
     centre = fingers.mean(axis=0)
     reach = float(np.max(np.linalg.norm(fingers - centre, axis=1))) + shape.circumradius + finger_radius
@@ -77,8 +78,13 @@ def workspace(shape: Shape, fingers: np.ndarray, finger_radius: float, margin: f
     return (centre[0] - w, centre[1] - w, centre[0] + w, centre[1] + w), centre, reach
 
 
-def verify_cage(shape: Shape, fingers: object, finger_radius: float = 0.0,
-                pose: Sequence[float] = (0.0, 0.0, 0.0), config: VerifierConfig | None = None) -> CageResult:
+def verify_cage(
+    shape: Shape,
+    fingers: object,
+    finger_radius: float = 0.0,
+    pose: Sequence[float] = (0.0, 0.0, 0.0),
+    config: VerifierConfig | None = None,
+) -> CageResult:
     """Decide whether static disk fingers cage the object at ``pose`` (three-valued, sound both ways)."""
     config = config or VerifierConfig()
     t0 = time.perf_counter()
@@ -89,12 +95,19 @@ def verify_cage(shape: Shape, fingers: object, finger_radius: float = 0.0,
         gap = finger_clearances(shape, fingers, r, q)[0]
         k = int(np.argmin(gap))
         if gap[k] < -PENETRATION_TOL:
-            return CageResult(Verdict.UNKNOWN, f"the pose is in collision: finger {k} penetrates the object by "
-                              f"{-gap[k] * 1e3:.4g} mm", seconds=time.perf_counter() - t0)
+            return CageResult(
+                Verdict.UNKNOWN,
+                f"the pose is in collision: finger {k} penetrates the object by {-gap[k] * 1e3:.4g} mm",
+                seconds=time.perf_counter() - t0,
+            )
     if len(fingers) == 0:
         path = np.vstack([q, q + np.array([1.0, 0.0, 0.0])])
-        return CageResult(Verdict.REFUTED, "no fingers: the object translates away freely",
-                          escape_path=path, seconds=time.perf_counter() - t0)
+        return CageResult(
+            Verdict.REFUTED,
+            "no fingers: the object translates away freely",
+            escape_path=path,
+            seconds=time.perf_counter() - t0,
+        )
     bounds, centre, reach = workspace(shape, fingers, r, config.escape_margin)
     if np.linalg.norm(q[:2] - centre) >= reach:
         out = q.copy()
@@ -102,38 +115,61 @@ def verify_cage(shape: Shape, fingers: object, finger_radius: float = 0.0,
         path = np.vstack([q, out])
         ok, _ = check_path(shape, fingers, r, path, config.path_check_step)
         if ok:
-            return CageResult(Verdict.REFUTED, "the object is already beyond the reach of every finger",
-                              escape_path=path, seconds=time.perf_counter() - t0)
+            return CageResult(
+                Verdict.REFUTED,
+                "the object is already beyond the reach of every finger",
+                escape_path=path,
+                seconds=time.perf_counter() - t0,
+            )
     n = config.theta_intervals
     res: dict[str, float] = {}
     while n <= config.max_theta_intervals:
-        over = SliceSpace(shape, fingers, r, n, bounds, "over", quad_segs=config.quad_segs,
-                          abs_margin=config.abs_margin)
-        res = {"theta_intervals": n, "theta_width_deg": math.degrees(2 * over.half_width),
-               "erosion_mm": over.margin * 1e3}
+        over = SliceSpace(
+            shape, fingers, r, n, bounds, "over", quad_segs=config.quad_segs, abs_margin=config.abs_margin
+        )
+        res = {
+            "theta_intervals": n,
+            "theta_width_deg": math.degrees(2 * over.half_width),
+            "erosion_mm": over.margin * 1e3,
+        }
         seeds = over.nodes_at(q[0], q[1], q[2])
         flood = over.flood(seeds, config.max_slices)
         if flood.exhausted:
-            return CageResult(Verdict.UNKNOWN, f"slice budget of {config.max_slices} exhausted at {n} intervals",
-                              resolution=res, seconds=time.perf_counter() - t0)
+            return CageResult(
+                Verdict.UNKNOWN,
+                f"slice budget of {config.max_slices} exhausted at {n} intervals",
+                resolution=res,
+                seconds=time.perf_counter() - t0,
+            )
         if seeds and flood.escape is None:
             extent = theta_extent(sorted({j for j, _ in flood.nodes}), n, q[2])
             return CageResult(
                 Verdict.CERTIFIED,
                 f"the over-approximate free component of the pose ({len(flood.nodes)} polygons in "
                 f"{len({j for j, _ in flood.nodes})} of {n} orientation intervals) never reaches the escape "
-                f"boundary {reach * 1e3:.1f} mm + {config.escape_margin * 1e3:.1f} mm from the fingers' centre",
-                theta_extent=extent, resolution=res, seconds=time.perf_counter() - t0)
+                f"boundary {reach * 1e3:.1f} mm + {config.escape_margin * 1e3:.1f} mm "
+                "from the fingers' centre",
+                theta_extent=extent,
+                resolution=res,
+                seconds=time.perf_counter() - t0,
+            )
         path = find_escape(shape, fingers, r, q, n, bounds, config)
         if path is not None:
             return CageResult(
                 Verdict.REFUTED,
                 f"escape path of {len(path)} poses through surely-free slices at {n} orientation intervals, "
                 f"re-checked collision-free every {config.path_check_step * 1e6:.0f} um",
-                escape_path=path, resolution=res, seconds=time.perf_counter() - t0)
+                escape_path=path,
+                resolution=res,
+                seconds=time.perf_counter() - t0,
+            )
         n *= 2
-    return CageResult(Verdict.UNKNOWN, "neither a proof nor a real escape found at the finest resolution",
-                      resolution=res, seconds=time.perf_counter() - t0)
+    return CageResult(
+        Verdict.UNKNOWN,
+        "neither a proof nor a real escape found at the finest resolution",
+        resolution=res,
+        seconds=time.perf_counter() - t0,
+    )
 
 
 def theta_extent(indices: list[int], n: int, theta: float) -> tuple[float, float]:
@@ -154,12 +190,28 @@ def theta_extent(indices: list[int], n: int, theta: float) -> tuple[float, float
     return (float(lo), float(hi))
 
 
-def find_escape(shape: Shape, fingers: np.ndarray, r: float, q: np.ndarray, n: int,
-                bounds: tuple[float, float, float, float], config: VerifierConfig,
-                space: SliceSpace | None = None) -> np.ndarray | None:
+def find_escape(
+    shape: Shape,
+    fingers: np.ndarray,
+    r: float,
+    q: np.ndarray,
+    n: int,
+    bounds: tuple[float, float, float, float],
+    config: VerifierConfig,
+    space: SliceSpace | None = None,
+) -> np.ndarray | None:
     """A real escape path (k, 3) from ``q``, or None: walk the surely-free slice graph, then check exactly."""
-    under = space or SliceSpace(shape, fingers, r, n, bounds, "under", quad_segs=config.quad_segs,
-                                abs_margin=config.abs_margin, clearance=config.refuter_clearance)
+    under = space or SliceSpace(
+        shape,
+        fingers,
+        r,
+        n,
+        bounds,
+        "under",
+        quad_segs=config.quad_segs,
+        abs_margin=config.abs_margin,
+        clearance=config.refuter_clearance,
+    )
     start = _join(shape, fingers, r, q, under, config)
     if start is None:
         return None
@@ -172,8 +224,15 @@ def find_escape(shape: Shape, fingers: np.ndarray, r: float, q: np.ndarray, n: i
     return path if ok else None
 
 
-def _join(shape: Shape, fingers: np.ndarray, r: float, q: np.ndarray, under: SliceSpace,
-          config: VerifierConfig, tries: int = 6) -> tuple[Node, np.ndarray] | None:
+def _join(
+    shape: Shape,
+    fingers: np.ndarray,
+    r: float,
+    q: np.ndarray,
+    under: SliceSpace,
+    config: VerifierConfig,
+    tries: int = 6,
+) -> tuple[Node, np.ndarray] | None:
     """A surely-free polygon reachable from ``q`` by an exactly checked straight translation."""
     pt = Point(q[0], q[1])
     cands = []
@@ -212,14 +271,23 @@ def chain_to_path(space: SliceSpace, chain: list[Node], q: np.ndarray, xy: np.nd
     return np.vstack(poses)
 
 
-def is_caged_fast(shape: Shape, fingers: object, finger_radius: float = 0.0,
-                  pose: Sequence[float] = (0.0, 0.0, 0.0), n_intervals: int = 64,
-                  escape_margin: float = 0.01, max_slices: int = 2048) -> bool | None:
+def is_caged_fast(
+    shape: Shape,
+    fingers: object,
+    finger_radius: float = 0.0,
+    pose: Sequence[float] = (0.0, 0.0, 0.0),
+    n_intervals: int = 64,
+    escape_margin: float = 0.01,
+    max_slices: int = 2048,
+    quad_segs: int = 4,
+) -> bool | None:
     """Quick three-valued cage test for per-step reward oracles.
 
     True: proven caged (the over-approximate component over all orientations at ``n_intervals`` is
     bounded). False: surely not caged (the object can translate out at its current orientation
     through surely-free space). None: undecided at this resolution (or the pose is in collision).
+    Cost grows with the number of orientation intervals the caged component spans; coarser
+    ``n_intervals`` is faster but certifies only looser cages.
     """
     fingers = as_fingers(fingers)
     r = check_radius(finger_radius)
@@ -231,13 +299,13 @@ def is_caged_fast(shape: Shape, fingers: object, finger_radius: float = 0.0,
     bounds, centre, reach = workspace(shape, fingers, r, escape_margin)
     if np.linalg.norm(q[:2] - centre) >= reach:
         return False
-    over = SliceSpace(shape, fingers, r, n_intervals, bounds, "over")
+    under = SliceSpace(shape, fingers, r, n_intervals, bounds, "under", clearance=0.0, quad_segs=quad_segs)
+    for node in under.nodes_at(q[0], q[1], q[2]):
+        if under.escapes(node):  # a straight-ish translation at fixed θ inside surely-free space
+            return False
+    over = SliceSpace(shape, fingers, r, n_intervals, bounds, "over", quad_segs=quad_segs)
     seeds = over.nodes_at(q[0], q[1], q[2])
     flood = over.flood(seeds, max_slices)
     if seeds and flood.escape is None and not flood.exhausted:
         return True
-    under = SliceSpace(shape, fingers, r, n_intervals, bounds, "under", clearance=0.0)
-    for node in under.nodes_at(q[0], q[1], q[2]):
-        if under.escapes(node):
-            return False
     return None

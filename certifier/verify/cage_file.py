@@ -32,13 +32,23 @@ class CageFile:
     mip: dict[str, Any] = field(default_factory=dict)
 
 
-def write_cage_file(path: str | Path | None, shape: Shape, fingers: Any, finger_radius: float = 0.0,
-                    pose: Any = (0.0, 0.0, 0.0), mip: dict[str, Any] | None = None) -> str:
+def write_cage_file(
+    path: str | Path | None,
+    shape: Shape,
+    fingers: Any,
+    finger_radius: float = 0.0,
+    pose: Any = (0.0, 0.0, 0.0),
+    mip: dict[str, Any] | None = None,
+) -> str:
     """Serialise a cage; write it to ``path`` unless None; return the JSON text."""
     data = {
-        "format": CAGE_FORMAT, "version": CAGE_VERSION, "shape": shape.to_dict(),
+        "format": CAGE_FORMAT,
+        "version": CAGE_VERSION,
+        "shape": shape.to_dict(),
         "fingers": np.asarray(fingers, dtype=float).reshape(-1, 2).tolist(),
-        "finger_radius": float(finger_radius), "pose": [float(v) for v in pose], "mip": dict(mip or {}),
+        "finger_radius": float(finger_radius),
+        "pose": [float(v) for v in pose],
+        "mip": dict(mip or {}),
     }
     text = json.dumps(data, indent=2)
     if path is not None:
@@ -65,7 +75,9 @@ def read_cage_file(path_or_text: str | Path) -> CageFile:
     if data.get("format") != CAGE_FORMAT:
         raise FormatError(f"{source}: format is {data.get('format')!r}, expected {CAGE_FORMAT!r}")
     if data.get("version") != CAGE_VERSION:
-        raise FormatError(f"{source}: version {data.get('version')!r} is not supported (expected {CAGE_VERSION})")
+        raise FormatError(
+            f"{source}: version {data.get('version')!r} is not supported (expected {CAGE_VERSION})"
+        )
     for key in ("shape", "fingers"):
         if key not in data:
             raise FormatError(f"{source}: missing field {key!r}")
@@ -93,7 +105,9 @@ def _numbers(value: Any, source: str, what: str) -> np.ndarray:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
         raise FormatError(f"{source}: {what!r} must contain numbers") from exc
-    if not np.all(np.isfinite(arr)) or any(isinstance(v, bool) for v in np.ravel(np.asarray(value, dtype=object))):
+    if not np.all(np.isfinite(arr)) or any(
+        isinstance(v, bool) for v in np.ravel(np.asarray(value, dtype=object))
+    ):
         raise FormatError(f"{source}: {what!r} must contain finite numbers")
     if arr.ndim == 0 and not math.isfinite(float(arr)):
         raise FormatError(f"{source}: {what!r} must be finite")

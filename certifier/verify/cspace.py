@@ -30,6 +30,7 @@ import shapely
 from shapely.geometry import Polygon, box
 
 from certifier.geometry import Shape
+from certifier.geometry.shape import shape_digest
 
 Node = tuple[int, int]  # (interval index j, polygon index within the slice)
 
@@ -58,25 +59,35 @@ class SliceSpace:
     """Lazily built conservative slices for fixed fingers (with an optional motion allowance)."""
 
     shape: Shape
-    fingers: np.ndarray                    # (N, 2) world frame (a sub-step's midpoint positions)
+    fingers: np.ndarray  # (N, 2) world frame (a sub-step's midpoint positions)
     finger_radius: float
     n_intervals: int
     bounds: tuple[float, float, float, float]  # workspace box (xmin, ymin, xmax, ymax), world frame
     mode: str = "over"
-    motion: float = 0.0                     # finger displacement allowance (metres)
+    motion: float = 0.0  # finger displacement allowance (metres)
     quad_segs: int = 8
     abs_margin: float = 1e-7
-    clearance: float = 0.0                  # extra margin of the under-approximation
+    clearance: float = 0.0  # extra margin of the under-approximation
     _slices: dict[int, list[Polygon]] = field(default_factory=dict, repr=False)
     _body: object = field(default=None, repr=False)
+    _bounds: dict[int, np.ndarray] = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
         if self.mode not in ("over", "under"):
             raise ValueError(f"SliceSpace mode must be 'over' or 'under', got {self.mode!r}")
         self.fingers = np.asarray(self.fingers, dtype=float).reshape(-1, 2)
         self._box = box(*self.bounds)
-        self._body = _obstacle_body(self.shape, self.finger_radius, self.n_intervals, self.mode, self.motion,
-                                    self.quad_segs, self.abs_margin, self.clearance)
+        self._body_key = (
+            shape_digest(self.shape),
+            self.finger_radius,
+            self.n_intervals,
+            self.mode,
+            self.motion,
+            self.quad_segs,
+            self.abs_margin,
+            self.clearance,
+        )
+        self._body = _obstacle_body(self.shape, *self._body_key[1:])
 
     @property
     def half_width(self) -> float:
@@ -86,8 +97,16 @@ class SliceSpace:
     @property
     def margin(self) -> float:
         """The translation margin d used for erosion (over) or dilation (under), metres."""
-        return _margin(self.shape, self.finger_radius, self.n_intervals, self.mode, self.motion,
-                       self.quad_segs, self.abs_margin, self.clearance)
+        return _margin(
+            self.shape,
+            self.finger_radius,
+            self.n_intervals,
+            self.mode,
+            self.motion,
+            self.quad_segs,
+            self.abs_margin,
+            self.clearance,
+        )
 
     @property
     def slices_built(self) -> int:
@@ -104,12 +123,25 @@ class SliceSpace:
         body = self._body
         if body.is_empty or len(self.fingers) == 0:
             return Polygon()
+        ring = _rotated_ring(body, self.n_intervals, j, self._body_key)
+        if ring is not None:  # simple polygon body: build all finger copies in one vectorised call
+            polys = shapely.polygons(self.fingers[:, None, :] + ring[None, :, :])
+            b = shapely.bounds(polys)
+            if len(polys) == 1:
+                return polys[0]
+            overlap = (
+                (b[:, None, 0] <= b[None, :, 2])
+                & (b[None, :, 0] <= b[:, None, 2])
+                & (b[:, None, 1] <= b[None, :, 3])
+                & (b[None, :, 1] <= b[:, None, 3])
+            )
+            if overlap.sum() == len(polys):  # bounding boxes pairwise disjoint: a valid multipolygon
+                return shapely.multipolygons(polys)
+            return shapely.union_all(polys)
         th = slice_center(j, self.n_intervals)
         c, s = math.cos(th), math.sin(th)
         rot = np.array([[c, -s], [s, c]])
-        parts = []
-        for p in self.fingers:
-            parts.append(shapely.transform(body, lambda xy, p=p: p[None, :] - xy @ rot.T))
+        parts = [shapely.transform(body, lambda xy, p=p: p[None, :] - xy @ rot.T) for p in self.fingers]
         return shapely.union_all(parts)
 
     def slice(self, j: int) -> list[Polygon]:
@@ -119,14 +151,14 @@ class SliceSpace:
         if got is None:
             free = self._box.difference(self.obstacles(j))
             got = [g for g in getattr(free, "geoms", [free]) if isinstance(g, Polygon) and not g.is_empty]
-            for g in got:
-                shapely.prepare(g)
             self._slices[j] = got
+            self._bounds[j] = shapely.bounds(np.array(got, dtype=object)) if got else np.zeros((0, 4))
         return got
 
     def escapes(self, node: Node) -> bool:
         """Whether the free polygon touches the workspace box boundary."""
-        x0, y0, x1, y1 = self.slice(node[0])[node[1]].bounds
+        self.slice(node[0])
+        x0, y0, x1, y1 = self._bounds[node[0] % self.n_intervals][node[1]]
         b = self.bounds
         tol = 1e-12 * max(1.0, max(abs(v) for v in b))
         return x0 <= b[0] + tol or y0 <= b[1] + tol or x1 >= b[2] - tol or y1 >= b[3] - tol
@@ -135,21 +167,32 @@ class SliceSpace:
         """Free polygons touching ``node`` in the same or an adjacent interval."""
         j, i = node
         poly = self.slice(j)[i]
+        pb = self._bounds[j][i]
         out = []
         js = {j, (j - 1) % self.n_intervals, (j + 1) % self.n_intervals}
         for jj in sorted(js):
-            for k, other in enumerate(self.slice(jj)):
+            others = self.slice(jj)
+            ob = self._bounds[jj]
+            hit = np.nonzero(
+                (ob[:, 0] <= pb[2]) & (pb[0] <= ob[:, 2]) & (ob[:, 1] <= pb[3]) & (pb[1] <= ob[:, 3])
+            )[0]
+            for k in hit:
                 if jj == j and k == i:
                     continue
-                if _bounds_touch(poly.bounds, other.bounds) and other.intersects(poly):
-                    out.append((jj, k))
+                other = others[k]
+                if other.intersects(poly):
+                    out.append((jj, int(k)))
         return out
 
     def nodes_at(self, x: float, y: float, theta: float) -> list[Node]:
         """Free polygons containing the translation (x, y) in the intervals containing ``theta``."""
         pt = shapely.Point(x, y)
-        return [(j, i) for j in slice_of(theta, self.n_intervals) for i, g in enumerate(self.slice(j))
-                if g.covers(pt)]
+        return [
+            (j, i)
+            for j in slice_of(theta, self.n_intervals)
+            for i, g in enumerate(self.slice(j))
+            if g.covers(pt)
+        ]
 
     def flood(self, seeds: list[Node], max_slices: int = 200_000, stop_on_escape: bool = True) -> FloodResult:
         """Breadth-first search of the slice graph from ``seeds``."""
@@ -204,8 +247,16 @@ def _chord_factor(quad_segs: int) -> float:
     return 1.0 / math.cos((math.pi / 2) / quad_segs / 2)
 
 
-def _margin(shape: Shape, r: float, n: int, mode: str, motion: float, quad_segs: int, abs_margin: float,
-            clearance: float) -> float:
+def _margin(
+    shape: Shape,
+    r: float,
+    n: int,
+    mode: str,
+    motion: float,
+    quad_segs: int,
+    abs_margin: float,
+    clearance: float,
+) -> float:
     delta = math.pi / n
     if mode == "over":
         return ((shape.circumradius + r) * delta + motion) * _chord_factor(quad_segs) + abs_margin
@@ -215,11 +266,17 @@ def _margin(shape: Shape, r: float, n: int, mode: str, motion: float, quad_segs:
 _BODY_CACHE: dict[tuple, shapely.Geometry] = {}
 
 
-def _obstacle_body(shape: Shape, r: float, n: int, mode: str, motion: float, quad_segs: int,
-                   abs_margin: float, clearance: float) -> shapely.Geometry:
+def _obstacle_body(
+    shape: Shape,
+    r: float,
+    n: int,
+    mode: str,
+    motion: float,
+    quad_segs: int,
+    abs_margin: float,
+    clearance: float,
+) -> shapely.Geometry:
     """The body-frame obstacle polygon (core or dilation) shared by all slices, cached."""
-    from certifier.geometry.shape import shape_digest
-
     key = (shape_digest(shape), r, n, mode, motion, quad_segs, abs_margin, clearance)
     got = _BODY_CACHE.get(key)
     if got is not None:
@@ -236,3 +293,23 @@ def _obstacle_body(shape: Shape, r: float, n: int, mode: str, motion: float, qua
     shapely.prepare(body)
     _BODY_CACHE[key] = body
     return body
+
+
+_RING_CACHE: dict[tuple, np.ndarray | None] = {}
+
+
+def _rotated_ring(body: shapely.Geometry, n: int, j: int, key: tuple) -> np.ndarray | None:
+    """``-R(θ_j) @ ring`` of a hole-free single-polygon body (None for other bodies), cached."""
+    k = (key, j)
+    if k in _RING_CACHE:
+        return _RING_CACHE[k]
+    ring = None
+    if isinstance(body, Polygon) and not body.interiors:
+        th = slice_center(j, n)
+        c, s = math.cos(th), math.sin(th)
+        xy = np.asarray(body.exterior.coords)
+        ring = -(xy @ np.array([[c, -s], [s, c]]).T)
+    if len(_RING_CACHE) > 100_000:
+        _RING_CACHE.clear()
+    _RING_CACHE[k] = ring
+    return ring

@@ -16,7 +16,9 @@ from certifier.geometry.shape import shape_digest
 
 
 @lru_cache(maxsize=64)
-def _edges(digest: str, shape: Shape) -> tuple[np.ndarray, np.ndarray, tuple[tuple[np.ndarray, np.ndarray], ...]]:
+def _edges(
+    digest: str, shape: Shape
+) -> tuple[np.ndarray, np.ndarray, tuple[tuple[np.ndarray, np.ndarray], ...]]:
     """Outer boundary edges (starts, vectors) and per-part half-planes (unit normals, offsets)."""
     ring = shape.boundary
     starts = ring.copy()
@@ -52,7 +54,9 @@ def body_points(fingers: np.ndarray, poses: np.ndarray) -> np.ndarray:
     return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], axis=-1)
 
 
-def finger_clearances(shape: Shape, fingers: np.ndarray, finger_radius: float, poses: np.ndarray) -> np.ndarray:
+def finger_clearances(
+    shape: Shape, fingers: np.ndarray, finger_radius: float, poses: np.ndarray
+) -> np.ndarray:
     """Gap (metres) between each disk finger and the object at each pose: (M, N); negative = penetration."""
     if np.asarray(fingers).size == 0:
         return np.zeros((len(np.atleast_2d(poses)), 0))
@@ -67,7 +71,9 @@ def interpolate_path(path: np.ndarray, fingers: np.ndarray, step: float) -> np.n
     for a, b in zip(path[:-1], path[1:], strict=True):
         reach = 0.0
         if len(fingers):
-            reach = float(np.max(np.linalg.norm(fingers - a[:2], axis=1))) + float(np.linalg.norm(b[:2] - a[:2]))
+            reach = float(np.max(np.linalg.norm(fingers - a[:2], axis=1))) + float(
+                np.linalg.norm(b[:2] - a[:2])
+            )
         bound = float(np.linalg.norm(b[:2] - a[:2])) + abs(b[2] - a[2]) * reach
         n = max(1, math.ceil(bound / step))
         s = np.linspace(0.0, 1.0, n + 1)[1:, None]
@@ -75,8 +81,14 @@ def interpolate_path(path: np.ndarray, fingers: np.ndarray, step: float) -> np.n
     return np.vstack(out)
 
 
-def check_path(shape: Shape, fingers: np.ndarray, finger_radius: float, path: np.ndarray,
-               step: float = 1e-5, tol: float = 1e-9) -> tuple[bool, float]:
+def check_path(
+    shape: Shape,
+    fingers: np.ndarray,
+    finger_radius: float,
+    path: np.ndarray,
+    step: float = 1e-5,
+    tol: float = 1e-9,
+) -> tuple[bool, float]:
     """Whether a pose path stays collision-free with static disk fingers, sampled at ``step``.
 
     Returns (ok, smallest clearance in metres). Touching (clearance >= -tol) is allowed.
@@ -93,8 +105,11 @@ def check_path(shape: Shape, fingers: np.ndarray, finger_radius: float, path: np
 
 def wrap_angle(theta: float | np.ndarray) -> float | np.ndarray:
     """Angle(s) mapped to [-pi, pi)."""
-    return (np.asarray(theta) + math.pi) % (2 * math.pi) - math.pi if isinstance(theta, np.ndarray) else \
-        (float(theta) + math.pi) % (2 * math.pi) - math.pi
+    return (
+        (np.asarray(theta) + math.pi) % (2 * math.pi) - math.pi
+        if isinstance(theta, np.ndarray)
+        else (float(theta) + math.pi) % (2 * math.pi) - math.pi
+    )
 
 
 @lru_cache(maxsize=64)
@@ -103,8 +118,11 @@ def _symmetries(digest: str, shape: Shape, max_order: int = 12) -> tuple[float, 
 
     poly = shape.polygon
     for n in range(max_order, 1, -1):
-        ok = all(placed_polygon(shape, (0.0, 0.0, 2 * math.pi * k / n)).symmetric_difference(poly).area
-                 <= 1e-9 * poly.area for k in range(1, n))
+        ok = all(
+            placed_polygon(shape, (0.0, 0.0, 2 * math.pi * k / n)).symmetric_difference(poly).area
+            <= 1e-9 * poly.area
+            for k in range(1, n)
+        )
         if ok:
             return tuple(2 * math.pi * k / n for k in range(n))
     return (0.0,)

@@ -20,20 +20,27 @@ from certifier.verify.exact import finger_clearances, pose_distance_mod_symmetry
 from certifier.verify.types import PropertyResult, Verdict, VerifierConfig
 
 
-def consistent_pose_search(shape: Shape, fingers: np.ndarray, finger_radius: float, goal: np.ndarray,
-                           config: VerifierConfig) -> PropertyResult:
+def consistent_pose_search(
+    shape: Shape, fingers: np.ndarray, finger_radius: float, goal: np.ndarray, config: VerifierConfig
+) -> PropertyResult:
     """Three-valued observability of ``goal`` from the final finger positions."""
     tol = config.contact_tol
     fingers = np.asarray(fingers, dtype=float).reshape(-1, 2)
     if len(fingers) == 0:
-        return PropertyResult(Verdict.REFUTED, "no fingers: every pose is consistent",
-                              witness=(np.asarray(goal) + np.array([1.0, 0.0, 0.0])).tolist())
+        return PropertyResult(
+            Verdict.REFUTED,
+            "no fingers: every pose is consistent",
+            witness=(np.asarray(goal) + np.array([1.0, 0.0, 0.0])).tolist(),
+        )
     gap = finger_clearances(shape, fingers, finger_radius, goal)[0]
     if np.max(np.abs(gap)) > tol:
         k = int(np.argmax(np.abs(gap)))
-        return PropertyResult(Verdict.REFUTED, f"at the goal finger {k} is {gap[k] * 1e3:+.3f} mm from the object "
-                              f"(contact tolerance {tol * 1e3:.3g} mm): the goal is not the contact state",
-                              details={"goal_clearances_mm": (gap * 1e3).tolist()})
+        return PropertyResult(
+            Verdict.REFUTED,
+            f"at the goal finger {k} is {gap[k] * 1e3:+.3f} mm from the object "
+            f"(contact tolerance {tol * 1e3:.3g} mm): the goal is not the contact state",
+            details={"goal_clearances_mm": (gap * 1e3).tolist()},
+        )
     rho = shape.circumradius + finger_radius + tol
     lo = fingers.max(axis=0) - rho
     hi = fingers.min(axis=0) + rho
@@ -52,17 +59,26 @@ def consistent_pose_search(shape: Shape, fingers: np.ndarray, finger_radius: flo
         if len(cells) == 0 or h <= config.observability_min_cell:
             break
         if len(cells) * 8 > config.observability_max_cells:
-            return PropertyResult(Verdict.UNKNOWN, f"{len(cells)} candidate cells at cell size {2 * h * 1e3:.3g} mm: "
-                                  "budget exhausted (the consistent set is not isolated)",
-                                  details={"cells": int(len(cells)), "cell_mm": 2 * h * 1e3})
+            return PropertyResult(
+                Verdict.UNKNOWN,
+                f"{len(cells)} candidate cells at cell size {2 * h * 1e3:.3g} mm: "
+                "budget exhausted (the consistent set is not isolated)",
+                details={"cells": int(len(cells)), "cell_mm": 2 * h * 1e3},
+            )
         h, hth = h / 2, hth / 2
         off = np.array([[dx, dy, dt] for dx in (-1, 1) for dy in (-1, 1) for dt in (-1, 1)], dtype=float)
         cells = (cells[:, None, :] + off[None] * np.array([h, h, hth])).reshape(-1, 3)
-    details = {"cells": int(len(cells)), "cell_mm": 2 * h * 1e3, "cell_deg": math.degrees(2 * hth),
-               "levels": levels, "contact_tol_mm": tol * 1e3}
+    details = {
+        "cells": int(len(cells)),
+        "cell_mm": 2 * h * 1e3,
+        "cell_deg": math.degrees(2 * hth),
+        "levels": levels,
+        "contact_tol_mm": tol * 1e3,
+    }
     if len(cells) == 0:  # cannot happen when the goal itself is consistent; keep the logic honest
-        return PropertyResult(Verdict.UNKNOWN, "no consistent cell survived, although the goal is consistent",
-                              details=details)
+        return PropertyResult(
+            Verdict.UNKNOWN, "no consistent cell survived, although the goal is consistent", details=details
+        )
     dist = np.array([pose_distance_mod_symmetry(shape, c, goal) for c in cells])
     near = (dist[:, 0] <= config.observability_radius_xy) & (dist[:, 1] <= config.observability_radius_theta)
     eps_xy = float(np.max(dist[near, 0])) + h * math.sqrt(2) if near.any() else math.nan
@@ -73,31 +89,45 @@ def consistent_pose_search(shape: Shape, fingers: np.ndarray, finger_radius: flo
             Verdict.CERTIFIED,
             f"every pose touching all {len(fingers)} fingers within {tol * 1e3:.3g} mm lies within "
             f"{eps_xy * 1e3:.3g} mm and {math.degrees(eps_th):.3g} deg of the goal (up to symmetry)",
-            details=details)
+            details=details,
+        )
     far = cells[~near]
     gaps = np.max(np.abs(finger_clearances(shape, fingers, finger_radius, far)), axis=1)
     order = np.argsort(gaps)
     candidates = [far[i] for i in order[:5]] + list(_spread(far, 20))
     box = np.array([4 * h, 4 * h, 4 * hth])
     for c in candidates:
-        sol = least_squares(lambda q: finger_clearances(shape, fingers, finger_radius, q)[0], c,
-                            bounds=(c - box, c + box), x_scale=np.array([1.0, 1.0, 1.0 / max(rho, 1e-9)]))
+        sol = least_squares(
+            lambda q: finger_clearances(shape, fingers, finger_radius, q)[0],
+            c,
+            bounds=(c - box, c + box),
+            x_scale=np.array([1.0, 1.0, 1.0 / max(rho, 1e-9)]),
+        )
         for q in (c, sol.x):
             gap = finger_clearances(shape, fingers, finger_radius, q)[0]
             dxy, dth = pose_distance_mod_symmetry(shape, q, goal)
-            if np.max(np.abs(gap)) <= tol and (dxy > config.observability_radius_xy
-                                               or dth > config.observability_radius_theta):
+            if np.max(np.abs(gap)) <= tol and (
+                dxy > config.observability_radius_xy or dth > config.observability_radius_theta
+            ):
                 return PropertyResult(
                     Verdict.REFUTED,
-                    f"another pose {np.round(q, 5).tolist()} touches every finger (within {tol * 1e3:.3g} mm): "
+                    f"another pose {np.round(q, 5).tolist()} touches every finger "
+                    f"(within {tol * 1e3:.3g} mm): "
                     f"{dxy * 1e3:.3g} mm, {math.degrees(dth):.3g} deg from the goal",
-                    witness=np.asarray(q).tolist(), details={**details, "witness_clearances_mm": (gap * 1e3).tolist()})
-    return PropertyResult(Verdict.UNKNOWN, f"{int((~near).sum())} candidate cells far from the goal could not be "
-                          f"resolved at cell size {2 * h * 1e3:.3g} mm", details=details)
+                    witness=np.asarray(q).tolist(),
+                    details={**details, "witness_clearances_mm": (gap * 1e3).tolist()},
+                )
+    return PropertyResult(
+        Verdict.UNKNOWN,
+        f"{int((~near).sum())} candidate cells far from the goal could not be "
+        f"resolved at cell size {2 * h * 1e3:.3g} mm",
+        details=details,
+    )
 
 
-def _survivors(shape: Shape, fingers: np.ndarray, r: float, cells: np.ndarray, h: float, hth: float,
-               tol: float) -> np.ndarray:
+def _survivors(
+    shape: Shape, fingers: np.ndarray, r: float, cells: np.ndarray, h: float, hth: float, tol: float
+) -> np.ndarray:
     out = []
     for chunk in np.array_split(cells, max(1, len(cells) // 50_000 + 1)):
         if len(chunk) == 0:

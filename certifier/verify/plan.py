@@ -46,9 +46,15 @@ def as_waypoints(waypoints: object) -> np.ndarray:
     return w
 
 
-def verify_plan(shape: Shape, waypoints: object, finger_radius: float = 0.0,
-                goal: Sequence[float] = (0.0, 0.0, 0.0), config: VerifierConfig | None = None,
-                nominal: Sequence[float] = (0.0, 0.0, 0.0), progress: bool = False) -> PlanResult:
+def verify_plan(
+    shape: Shape,
+    waypoints: object,
+    finger_radius: float = 0.0,
+    goal: Sequence[float] = (0.0, 0.0, 0.0),
+    config: VerifierConfig | None = None,
+    nominal: Sequence[float] = (0.0, 0.0, 0.0),
+    progress: bool = False,
+) -> PlanResult:
     """Verify a finger plan for every pose of the caged component of ``nominal`` at the first waypoint."""
     config = config or VerifierConfig()
     t0 = time.perf_counter()
@@ -66,10 +72,16 @@ def verify_plan(shape: Shape, waypoints: object, finger_radius: float = 0.0,
     gap = finger_clearances(shape, w[0], r, q0)[0]
     if gap.min() < -1e-9:
         k = int(np.argmin(gap))
-        inv = PropertyResult(Verdict.REFUTED, f"the nominal pose is in collision with finger {k} at the first "
-                             f"waypoint (penetration {-gap[k] * 1e3:.3g} mm)", witness={"finger": k})
+        inv = PropertyResult(
+            Verdict.REFUTED,
+            f"the nominal pose is in collision with finger {k} at the first "
+            f"waypoint (penetration {-gap[k] * 1e3:.3g} mm)",
+            witness={"finger": k},
+        )
         return done(inv, inv)
-    start = SliceSpace(shape, w[0], r, n, bounds, "over", quad_segs=config.quad_segs, abs_margin=config.abs_margin)
+    start = SliceSpace(
+        shape, w[0], r, n, bounds, "over", quad_segs=config.quad_segs, abs_margin=config.abs_margin
+    )
     flood = start.flood(start.nodes_at(*q0), config.max_slices)
     if flood.escape is not None or flood.exhausted:
         inv = _static_refutation(shape, w[0], r, q0, config, 0, 0.0)
@@ -89,35 +101,55 @@ def verify_plan(shape: Shape, waypoints: object, finger_radius: float = 0.0,
         m = max(1, math.ceil(move / config.motion_step))
         for k in range(m):
             mid = a + (k + 0.5) / m * (b - a)
-            space = SliceSpace(shape, mid, r, n, bounds, "over", motion=move / (2 * m),
-                               quad_segs=config.quad_segs, abs_margin=config.abs_margin)
+            space = SliceSpace(
+                shape,
+                mid,
+                r,
+                n,
+                bounds,
+                "over",
+                motion=move / (2 * m),
+                quad_segs=config.quad_segs,
+                abs_margin=config.abs_margin,
+            )
             reach, failure = _advance(space, reach, config)
             if failure == "escape":
                 inv = _escape_verdict(shape, w, r, q0, config, t, k, m)
                 conv = inv if inv.verdict is Verdict.REFUTED else unknown
                 return done(inv, conv, initial, None, steps)
             if failure == "empty":
-                inv = PropertyResult(Verdict.REFUTED, f"no collision-free pose remains in segment {t}, sub-step {k}: "
-                                     "the fingers would crush the object", witness={"segment": t, "substep": k})
+                inv = PropertyResult(
+                    Verdict.REFUTED,
+                    f"no collision-free pose remains in segment {t}, sub-step {k}: "
+                    "the fingers would crush the object",
+                    witness={"segment": t, "substep": k},
+                )
                 return done(inv, inv, initial, None, steps)
             if failure == "budget":
                 inv = PropertyResult(Verdict.UNKNOWN, f"slice budget exhausted in segment {t}, sub-step {k}")
                 return done(inv, unknown, initial, None, steps)
         steps.append(_summary(t + 1, m, reach, g, n))
-    final = SliceSpace(shape, w[-1], r, n, bounds, "over", quad_segs=config.quad_segs, abs_margin=config.abs_margin)
+    final = SliceSpace(
+        shape, w[-1], r, n, bounds, "over", quad_segs=config.quad_segs, abs_margin=config.abs_margin
+    )
     reach, failure = _advance(final, reach, config)
     if failure == "empty":
-        inv = PropertyResult(Verdict.REFUTED, "no collision-free pose remains at the last waypoint: the fingers "
-                             "would crush the object", witness={"segment": len(w) - 1, "substep": 0})
+        inv = PropertyResult(
+            Verdict.REFUTED,
+            "no collision-free pose remains at the last waypoint: the fingers would crush the object",
+            witness={"segment": len(w) - 1, "substep": 0},
+        )
         return done(inv, inv, initial, None, steps)
     if failure is not None:  # the static end state lies inside the last sub-step's set; keep it honest
         inv = PropertyResult(Verdict.UNKNOWN, f"final static check failed ({failure})")
         return done(inv, unknown, initial, None, steps)
-    inv = PropertyResult(Verdict.CERTIFIED,
-                         f"the over-approximate reachable set stays bounded through all {len(w) - 1} segments "
-                         f"({sum(s.substeps for s in steps)} sub-steps of at most {config.motion_step * 1e3:.3g} mm, "
-                         f"{n} orientation intervals)",
-                         details={"theta_intervals": n, "motion_step_mm": config.motion_step * 1e3})
+    inv = PropertyResult(
+        Verdict.CERTIFIED,
+        f"the over-approximate reachable set stays bounded through all {len(w) - 1} segments "
+        f"({sum(s.substeps for s in steps)} sub-steps of at most {config.motion_step * 1e3:.3g} mm, "
+        f"{n} orientation intervals)",
+        details={"theta_intervals": n, "motion_step_mm": config.motion_step * 1e3},
+    )
     conv, err = _convergence(shape, w[-1], r, g, final, reach, config)
     steps.append(_summary(len(w) - 1, 0, reach, g, n))
     return done(inv, conv, initial, err, steps)
@@ -167,8 +199,15 @@ def _summary(waypoint: int, substeps: int, reach: Reach, g: np.ndarray, n: int) 
     return StepSummary(waypoint, substeps, len(reach), _theta_bounds(reach, n, float(g[2])), xy, float(area))
 
 
-def _convergence(shape: Shape, fingers: np.ndarray, r: float, g: np.ndarray, final: SliceSpace, reach: Reach,
-                 config: VerifierConfig) -> tuple[PropertyResult, tuple[float, float]]:
+def _convergence(
+    shape: Shape,
+    fingers: np.ndarray,
+    r: float,
+    g: np.ndarray,
+    final: SliceSpace,
+    reach: Reach,
+    config: VerifierConfig,
+) -> tuple[PropertyResult, tuple[float, float]]:
     n = final.n_intervals
     s = _summary(0, 0, reach, g, n)
     lo, hi = s.theta_range
@@ -177,58 +216,103 @@ def _convergence(shape: Shape, fingers: np.ndarray, r: float, g: np.ndarray, fin
     details = {"eps_mm": eps_xy * 1e3, "eps_deg": math.degrees(eps_th), "slices": len(reach)}
     gap = finger_clearances(shape, fingers, r, g)[0]
     if gap.min() < -1e-9:
-        return PropertyResult(Verdict.REFUTED, f"the final fingers penetrate the object at the goal "
-                              f"(finger {int(np.argmin(gap))}, {-gap.min() * 1e3:.3g} mm)", details=details), err
+        return PropertyResult(
+            Verdict.REFUTED,
+            f"the final fingers penetrate the object at the goal "
+            f"(finger {int(np.argmin(gap))}, {-gap.min() * 1e3:.3g} mm)",
+            details=details,
+        ), err
     pt = shapely.Point(g[0], g[1])
     if not any(j in reach and reach[j].covers(pt) for j in slice_of(float(g[2]), n)):
-        return PropertyResult(Verdict.REFUTED, "the goal lies outside the over-approximate final reachable set, "
-                              "so no initial pose ends there", witness={"theta_range": [lo, hi]}, details=details), err
+        return PropertyResult(
+            Verdict.REFUTED,
+            "the goal lies outside the over-approximate final reachable set, so no initial pose ends there",
+            witness={"theta_range": [lo, hi]},
+            details=details,
+        ), err
     if eps_xy <= config.convergence_tol_xy and eps_th <= config.convergence_tol_theta:
-        return PropertyResult(Verdict.CERTIFIED, f"every reachable final pose lies within {eps_xy * 1e3:.3g} mm and "
-                              f"{math.degrees(eps_th):.3g} deg of the goal", details=details), err
-    return PropertyResult(Verdict.UNKNOWN, f"the final reachable set is only bounded by {eps_xy * 1e3:.3g} mm and "
-                          f"{math.degrees(eps_th):.3g} deg (tolerance {config.convergence_tol_xy * 1e3:.3g} mm, "
-                          f"{math.degrees(config.convergence_tol_theta):.3g} deg)", details=details), err
+        return PropertyResult(
+            Verdict.CERTIFIED,
+            f"every reachable final pose lies within {eps_xy * 1e3:.3g} mm and "
+            f"{math.degrees(eps_th):.3g} deg of the goal",
+            details=details,
+        ), err
+    return PropertyResult(
+        Verdict.UNKNOWN,
+        f"the final reachable set is only bounded by {eps_xy * 1e3:.3g} mm and "
+        f"{math.degrees(eps_th):.3g} deg (tolerance {config.convergence_tol_xy * 1e3:.3g} mm, "
+        f"{math.degrees(config.convergence_tol_theta):.3g} deg)",
+        details=details,
+    ), err
 
 
-def _static_refutation(shape: Shape, fingers: np.ndarray, r: float, q: np.ndarray, config: VerifierConfig,
-                       segment: int, s: float) -> PropertyResult:
+def _static_refutation(
+    shape: Shape, fingers: np.ndarray, r: float, q: np.ndarray, config: VerifierConfig, segment: int, s: float
+) -> PropertyResult:
     """Invariance verdict from a static cage check of the fingers frozen at one instant."""
     cfg = replace(config, max_theta_intervals=max(config.max_theta_intervals, config.theta_intervals))
     res = verify_cage(shape, fingers, r, q, cfg)
     where = f"segment {segment} at s = {s:.3g}" if segment or s else "the first waypoint"
     if res.verdict is Verdict.REFUTED:
-        return PropertyResult(Verdict.REFUTED, f"the object at the nominal pose can escape at {where}: {res.reason}",
-                              witness={"segment": segment, "s": s, "escape_path": res.escape_path},
-                              details=dict(res.resolution))
-    return PropertyResult(Verdict.UNKNOWN, f"the reachable set reaches the escape boundary at {where}; "
-                          f"static check: {res.verdict.value} ({res.reason})", details=dict(res.resolution))
+        return PropertyResult(
+            Verdict.REFUTED,
+            f"the object at the nominal pose can escape at {where}: {res.reason}",
+            witness={"segment": segment, "s": s, "escape_path": res.escape_path},
+            details=dict(res.resolution),
+        )
+    return PropertyResult(
+        Verdict.UNKNOWN,
+        f"the reachable set reaches the escape boundary at {where}; "
+        f"static check: {res.verdict.value} ({res.reason})",
+        details=dict(res.resolution),
+    )
 
 
-def _escape_verdict(shape: Shape, w: np.ndarray, r: float, q0: np.ndarray, config: VerifierConfig,
-                    t: int, k: int, m: int) -> PropertyResult:
-    """Look for a real escape: the object resting at the nominal pose, untouched until the failing sub-step."""
+def _escape_verdict(
+    shape: Shape, w: np.ndarray, r: float, q0: np.ndarray, config: VerifierConfig, t: int, k: int, m: int
+) -> PropertyResult:
+    """Look for a real escape: the object rests at the nominal pose, untouched until the failing sub-step."""
     s = (k + 1) / m
-    samples = [w[i] + u * (w[i + 1] - w[i]) for i in range(t + 1)
-               for u in np.linspace(0, 1 if i < t else s, 200)]
+    samples = [
+        w[i] + u * (w[i + 1] - w[i]) for i in range(t + 1) for u in np.linspace(0, 1 if i < t else s, 200)
+    ]
     clear = float(finger_clearances(shape, np.vstack(samples), r, q0).min())
     if clear < 0:
-        return PropertyResult(Verdict.UNKNOWN, f"the over-approximate reachable set reaches the escape boundary in "
-                              f"segment {t}, sub-step {k}; no real escape found (the nominal pose is pushed before)",
-                              witness={"segment": t, "substep": k})
+        return PropertyResult(
+            Verdict.UNKNOWN,
+            f"the over-approximate reachable set reaches the escape boundary in "
+            f"segment {t}, sub-step {k}; no real escape found (the nominal pose is pushed before)",
+            witness={"segment": t, "substep": k},
+        )
     fingers = w[t] + s * (w[t + 1] - w[t])
     return _static_refutation(shape, fingers, r, q0, config, t, s)
 
 
-def initial_set(shape: Shape, fingers: np.ndarray, r: float, n: int, bounds: tuple[float, float, float, float],
-                reach: Reach, config: VerifierConfig) -> SlicedPoseSet | None:
+def initial_set(
+    shape: Shape,
+    fingers: np.ndarray,
+    r: float,
+    n: int,
+    bounds: tuple[float, float, float, float],
+    reach: Reach,
+    config: VerifierConfig,
+) -> SlicedPoseSet | None:
     """The certified initial set: the caged component intersected with the surely-free slices.
 
     Every pose in it is collision-free and in the caged component. One polygon (the largest piece)
     per orientation interval, plus the largest θ-symmetric PoseBox around the nominal pose.
     """
-    under = SliceSpace(shape, fingers, r, n, bounds, "under", quad_segs=config.quad_segs,
-                       abs_margin=config.abs_margin, clearance=0.0)
+    under = SliceSpace(
+        shape,
+        fingers,
+        r,
+        n,
+        bounds,
+        "under",
+        quad_segs=config.quad_segs,
+        abs_margin=config.abs_margin,
+        clearance=0.0,
+    )
     pieces: dict[int, Polygon] = {}
     for j, geom in reach.items():
         free = under.slice(j)
@@ -253,8 +337,11 @@ def _inscribed_box(pieces: dict[int, Polygon], space: SliceSpace) -> PoseBox | N
     best, best_vol = None, 0.0
     common: shapely.Geometry | None = None
     for m in range(1, n // 2 + 1):
-        js = [(right - m + k) % n for k in range(2 * m)] if len(centre) > 1 else \
-             [(right - m + 1 + k) % n for k in range(2 * m - 1)]
+        js = (
+            [(right - m + k) % n for k in range(2 * m)]
+            if len(centre) > 1
+            else [(right - m + 1 + k) % n for k in range(2 * m - 1)]
+        )
         if any(j not in pieces for j in js):
             break
         common = pieces[js[0]]

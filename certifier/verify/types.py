@@ -12,7 +12,7 @@ import numpy as np
 from certifier.pose_set import SlicedPoseSet
 
 
-class Verdict(str, Enum):
+class Verdict(str, Enum):  # noqa: UP042 - the contract fixes str + Enum
     """Three-valued outcome: a proof, a real counterexample, or neither at the resolution reached."""
 
     CERTIFIED = "CERTIFIED"
@@ -64,8 +64,16 @@ class VerifierConfig:
             raise ValueError("VerifierConfig: need 4 <= theta_intervals <= max_theta_intervals")
         if self.plan_theta_intervals < 4:
             raise ValueError("VerifierConfig: plan_theta_intervals must be at least 4")
-        for name in ("abs_margin", "escape_margin", "refuter_clearance", "path_check_step", "motion_step",
-                     "contact_tol", "observability_min_cell", "observability_start_cell"):
+        for name in (
+            "abs_margin",
+            "escape_margin",
+            "refuter_clearance",
+            "path_check_step",
+            "motion_step",
+            "contact_tol",
+            "observability_min_cell",
+            "observability_start_cell",
+        ):
             if not getattr(self, name) > 0:
                 raise ValueError(f"VerifierConfig: {name} must be positive")
         if self.quad_segs < 2:
@@ -98,10 +106,12 @@ class CageResult:
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary."""
         return {
-            "verdict": self.verdict.value, "reason": self.reason,
+            "verdict": self.verdict.value,
+            "reason": self.reason,
             "escape_path": None if self.escape_path is None else np.asarray(self.escape_path).tolist(),
             "theta_extent": None if self.theta_extent is None else list(self.theta_extent),
-            "resolution": dict(self.resolution), "seconds": self.seconds,
+            "resolution": dict(self.resolution),
+            "seconds": self.seconds,
         }
 
 
@@ -121,7 +131,12 @@ class PropertyResult:
             w = w.tolist()
         elif isinstance(w, dict):
             w = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in w.items()}
-        return {"verdict": self.verdict.value, "reason": self.reason, "witness": w, "details": dict(self.details)}
+        return {
+            "verdict": self.verdict.value,
+            "reason": self.reason,
+            "witness": w,
+            "details": dict(self.details),
+        }
 
 
 @dataclass(frozen=True)
@@ -151,9 +166,14 @@ class PlanResult:
     @property
     def is_certified(self) -> bool:
         """True only when all three properties are CERTIFIED."""
-        return all(p.verdict is Verdict.CERTIFIED for p in (self.invariance, self.convergence, self.observability))
+        return all(
+            p.verdict is Verdict.CERTIFIED for p in (self.invariance, self.convergence, self.observability)
+        )
 
     def verdicts(self) -> dict[str, dict[str, Any]]:
         """The three property results as JSON-ready dicts, keyed by property name."""
-        return {"invariance": self.invariance.to_dict(), "convergence": self.convergence.to_dict(),
-                "observability": self.observability.to_dict()}
+        return {
+            "invariance": self.invariance.to_dict(),
+            "convergence": self.convergence.to_dict(),
+            "observability": self.observability.to_dict(),
+        }
