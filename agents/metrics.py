@@ -1,0 +1,131 @@
+"""Metric functions of the comparison: success intervals, final pose error, per-episode records, summaries.
+
+Definitions (stated once, used by the harness and the README):
+
+* **Success rate** with the Wilson score 95% interval (z = 1.96).
+* **Final pose L1 error** ``|Δx| + |Δy| + r·|Δθ|`` in metres, with ``Δθ`` wrapped to [-π, π) and
+  ``r`` the object's circumradius (largest distance of a point of the object from its centroid),
+  so that ``r·|Δθ|`` is the largest displacement the rotation error causes on the object.
+* **Cage violation**: an episode in which the per-step oracle reported the object not caged at
+  least once (``None`` when no oracle was run).
+* **Tracking distance**: mean over time steps and fingers of the distance between the agent's
+  fingers and the certified trajectory at the same control step (the reference is held at its
+  last point after it ends).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+#: z value of the two-sided 95% normal quantile used by the Wilson interval.
+Z_95 = 1.959963984540054
+
+
+def wilson_interval(successes: int, n: int, z: float = Z_95) -> tuple[float, float]:
+    """Wilson score interval ``(lo, hi)`` of a binomial proportion; ``(0, 1)`` when ``n == 0``."""
+    if n < 0 or successes < 0 or successes > n:
+        raise ValueError(f"need 0 <= successes <= n, got successes={successes}, n={n}")
+    if n == 0:
+        return 0.0, 1.0
+    p = successes / n
+    z2 = z * z
+    denom = 1.0 + z2 / n
+    centre = (p + z2 / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n)) / denom
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def wrap_angle(a: float) -> float:
+    """``a`` wrapped to [-π, π)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def pose_l1_error(pose: Any, goal: Any, radius: float) -> float:
+    """``|Δx| + |Δy| + radius·|wrap(Δθ)|`` (metres) between ``pose`` and ``goal``."""
+    p, g = np.asarray(pose, dtype=float), np.asarray(goal, dtype=float)
+    if p.shape != (3,) or g.shape != (3,):
+        raise ValueError(f"poses must be (x, y, theta), got shapes {p.shape} and {g.shape}")
+    if radius < 0 or not math.isfinite(radius):
+        raise ValueError(f"radius must be finite and non-negative, got {radius}")
+    return float(abs(p[0] - g[0]) + abs(p[1] - g[1]) + radius * abs(wrap_angle(float(p[2] - g[2]))))
+
+
+def tracking_distance(fingers: Any, reference: Any) -> float:
+    """Mean finger distance (m) of a trajectory ``(T+1, N, 2)`` to a reference ``(K+1, N, 2)`` step by step.
+
+    Steps past the end of the reference compare with its last point; a reference longer than the
+    trajectory is cut to the trajectory's length.
+    """
+    f, r = np.asarray(fingers, dtype=float), np.asarray(reference, dtype=float)
+    if f.ndim != 3 or r.ndim != 3 or f.shape[1:] != r.shape[1:] or f.shape[2] != 2:
+        raise ValueError(f"trajectories must be (T+1, N, 2) with the same N, got {f.shape} and {r.shape}")
+    idx = np.minimum(np.arange(len(f)), len(r) - 1)
+    return float(np.linalg.norm(f - r[idx], axis=2).mean())
+
+
+@dataclass
+class EpisodeRecord:
+    """Everything the harness keeps of one episode."""
+
+    agent: str
+    shape: str
+    pose_set: str
+    seed: int
+    initial_pose: np.ndarray
+    final_pose: np.ndarray
+    success: bool
+    length: int
+    fingers: np.ndarray                    #: (T+1, N, 2) finger positions, reset included
+    l1_error: float
+    inference_seconds: float               #: total time spent in the agent's act/predict
+    caged_violation: bool | None = None    #: None: no per-step oracle was run
+    certified: bool | None = None          #: None: the episode-level oracle was not run
+    tracking: float | None = None          #: mean distance to the certified trajectory (m)
+    extra: dict = field(default_factory=dict)
+
+    def row(self) -> dict[str, Any]:
+        """A flat CSV row (no trajectory)."""
+        return {
+            "agent": self.agent, "shape": self.shape, "pose_set": self.pose_set, "seed": self.seed,
+            "x0": float(self.initial_pose[0]), "y0": float(self.initial_pose[1]),
+            "theta0": float(self.initial_pose[2]),
+            "x": float(self.final_pose[0]), "y": float(self.final_pose[1]), "theta": float(self.final_pose[2]),
+            "success": int(self.success), "length": self.length, "l1_error": self.l1_error,
+            "inference_ms_per_step": 1e3 * self.inference_seconds / max(self.length, 1),
+            "cage_violation": "" if self.caged_violation is None else int(self.caged_violation),
+            "certified": "" if self.certified is None else int(self.certified),
+            "tracking": "" if self.tracking is None else self.tracking,
+        }
+
+
+def _rate(values: list[bool | None]) -> tuple[float, int]:
+    known = [bool(v) for v in values if v is not None]
+    return (float(np.mean(known)) if known else float("nan")), len(known)
+
+
+def summarise(records: list[EpisodeRecord]) -> dict[str, Any]:
+    """Aggregate metrics of one group of episodes (one agent × shape × pose set)."""
+    if not records:
+        raise ValueError("summarise needs at least one episode")
+    n = len(records)
+    k = sum(r.success for r in records)
+    lo, hi = wilson_interval(k, n)
+    l1 = np.array([r.l1_error for r in records])
+    viol, n_viol = _rate([r.caged_violation for r in records])
+    cert, n_cert = _rate([r.certified for r in records])
+    track = [r.tracking for r in records if r.tracking is not None]
+    steps = sum(r.length for r in records)
+    return {
+        "agent": records[0].agent, "shape": records[0].shape, "pose_set": records[0].pose_set,
+        "episodes": n, "success_rate": k / n, "success_lo": lo, "success_hi": hi,
+        "l1_median": float(np.median(l1)), "l1_p90": float(np.percentile(l1, 90)),
+        "cage_violation_rate": viol, "cage_checked": n_viol,
+        "certified_share": cert, "certified_checked": n_cert,
+        "tracking_mean": float(np.mean(track)) if track else float("nan"),
+        "length_mean": float(np.mean([r.length for r in records])),
+        "inference_ms_per_step": 1e3 * sum(r.inference_seconds for r in records) / max(steps, 1),
+    }
