@@ -167,10 +167,10 @@ def test_is_caged_fast_agrees_and_is_fast():
     assert is_caged_fast(SQUARE, square_cage(0.0528)) in (False, None)
     times = []
     for _ in range(30):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         is_caged_fast(SQUARE, square_cage())
-        times.append(time.perf_counter() - t0)
-    assert np.median(times) < 0.05
+        times.append(time.process_time() - t0)
+    assert np.median(times) < 0.05  # CPU seconds; the machine is shared, wall time is not meaningful
 
 
 def test_cage_file_round_trip_and_malformed_files(tmp_path):
