@@ -52,6 +52,7 @@ class Iteration:
     verify_seconds: float
     verdicts: dict[str, str]
     action: str
+    reasons: dict[str, str] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready."""
@@ -165,7 +166,8 @@ def certify(shape: Shape, options: CertifyOptions = CertifyOptions(), progress: 
         cut = comb[step] if step is not None else tuple(x for t in sorted(comb) for x in comb[t])
         action = (f"no-good cut on step {step}" if step is not None else "no-good cut on the whole plan")
         action += f", loop margin {cfg.loop_margin:g} -> {2 * cfg.loop_margin:g}"
-        iterations.append(Iteration(k, res.status, res.build_seconds, res.solve_seconds, v_seconds, verdicts, action))
+        iterations.append(Iteration(k, res.status, res.build_seconds, res.solve_seconds, v_seconds, verdicts, action,
+                                    last_cert.failed_properties()))
         reason = "not certified: " + "; ".join(f"{p} {v}" for p, v in last_cert.failed_properties().items())
         cfg = replace(cfg, nogoods=cfg.nogoods + (cut,), loop_margin=2 * cfg.loop_margin)
         bar.update(1)

@@ -116,6 +116,8 @@ class GraspConfig:
     #: Segments per quarter circle of the outer (planning) and inner (loop) disk dilations.
     dilation_segments: int = 2
     max_goal_candidates: int = 40
+    #: Fix finger 0 to the first goal contact (removes the cyclic relabelling symmetry).
+    symmetry_breaking: bool = True
     gripper: GripperLimits = GripperLimits()
     #: Combinatorial solutions excluded by refinement: tuples of (variable name, index) set to 1.
     nogoods: tuple[tuple[tuple[str, tuple], ...], ...] = ()
@@ -413,6 +415,12 @@ class _Builder:
                     M = self.W + abs(float(pt[ax]))
                     m.cons.add(m.p[n, T, ax] - float(pt[ax]) <= M * (1 - m.assign[n, kj]))
                     m.cons.add(float(pt[ax]) - m.p[n, T, ax] <= M * (1 - m.assign[n, kj]))
+        g = cfg.gripper
+        if cfg.symmetry_breaking and not g.parallel_pairs and not g.fixed_fingers:
+            # fingers are interchangeable up to a cyclic shift (which keeps the loop order and winding):
+            # let finger 0 hold the first contact of the chosen goal grasp
+            for k in range(len(self.candidates)):
+                m.cons.add(m.assign[0, k, 0] == m.goal[k])
         self.goal_index = idx
 
     def _gripper(self) -> None:

@@ -1,0 +1,51 @@
+"""``certgrasp verify``: re-check a certificate file (format, hash, and optionally the verifier again)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+NAME = "verify"
+HELP = "load a certificate, check its format and hash, and re-run the independent verifier on its plan"
+EXAMPLES = """examples:
+  certgrasp verify plan.json
+  certgrasp verify plan.json --no-rerun --plot plan.png"""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Certificate path and options."""
+    parser.add_argument("certificate", help="certificate JSON written by 'certgrasp certify'")
+    parser.add_argument("--no-rerun", action="store_true", help="only check the file, do not re-run the verifier")
+    parser.add_argument("--plot", default=None, help="draw the plan (Fig. 3-8 style) to this PNG")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the sampled initial poses in the plot")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Exit 0 if the certificate is valid and (re-)verified, 2 otherwise."""
+    from certifier.certificate import Certificate
+    from certifier.errors import FormatError
+
+    try:
+        cert = Certificate.from_json(args.certificate, require_certified=True)
+    except FormatError as exc:
+        print(f"REJECTED: {exc}")
+        return 2
+    print(f"{args.certificate}: {cert.shape.name}, {cert.n_fingers} fingers (radius {cert.finger_radius * 1e3:g} mm), "
+          f"{cert.n_steps} steps, rule {cert.limit_rule}, digest {cert.digest()[:16]}")
+    lo, hi = cert.initial_set.theta_range
+    print(f"stored verdicts: all CERTIFIED; initial set theta in [{math.degrees(lo):.2f}, {math.degrees(hi):.2f}] deg")
+    if args.plot:
+        from scripts.plan_figure import plan_figure
+
+        plan_figure(cert, args.plot, seed=args.seed)
+        print(f"wrote {args.plot}")
+    if args.no_rerun:
+        return 0
+    result = cert.reverify()
+    for name, v in result.verdicts().items():
+        print(f"  {name}: {v['verdict']} - {v['reason']}")
+    if not result.is_certified:
+        print("REJECTED: the verifier no longer certifies this plan")
+        return 2
+    print("CERTIFIED (re-verified)")
+    return 0
