@@ -21,32 +21,33 @@ class ShapeDistance:
         self._a = ring
         self._ab = np.roll(ring, -1, axis=0) - ring
         self._ab_len2 = np.einsum("ij,ij->i", self._ab, self._ab)
-        normals, offsets, owner = [], [], []
-        for k, part in enumerate(shape.parts):
+        normals, offsets = [], []
+        for part in shape.parts:
             e = np.roll(part, -1, axis=0) - part
             n = np.column_stack([e[:, 1], -e[:, 0]]) / np.linalg.norm(e, axis=1)[:, None]
             normals.append(n)
             offsets.append(np.einsum("ij,ij->i", n, part))
-            owner.append(np.full(len(part), k))
         self._normals = np.vstack(normals)
         self._offsets = np.concatenate(offsets)
-        self._owner = np.concatenate(owner)
-        self._n_parts = len(shape.parts)
+        self._inv_len2 = 1.0 / self._ab_len2
+        bounds = np.cumsum([0] + [len(p) for p in shape.parts])
+        self._part_slices = [slice(int(lo), int(hi)) for lo, hi in zip(bounds[:-1], bounds[1:], strict=True)]
 
     def signed_distance(self, poses: np.ndarray, points: np.ndarray) -> np.ndarray:
         """Signed distances (P, M) from world ``points`` (M, 2) to the object at ``poses`` (P, 3)."""
-        poses = np.atleast_2d(np.asarray(poses, dtype=float))
+        poses = np.asarray(poses, dtype=float).reshape(-1, 3)
         points = np.asarray(points, dtype=float).reshape(-1, 2)
-        c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
-        d = points[None, :, :] - poses[:, None, :2]                      # (P, M, 2)
-        q = np.stack([c[:, None] * d[..., 0] + s[:, None] * d[..., 1],
-                      -s[:, None] * d[..., 0] + c[:, None] * d[..., 1]], axis=-1)  # body frame
-        rel = q[:, :, None, :] - self._a[None, None, :, :]               # (P, M, E, 2)
-        t = np.clip(np.einsum("pmek,ek->pme", rel, self._ab) / self._ab_len2, 0.0, 1.0)
-        diff = rel - t[..., None] * self._ab
-        dist = np.sqrt(np.einsum("pmek,pmek->pme", diff, diff).min(axis=-1))
-        side = np.einsum("pmk,hk->pmh", q, self._normals) - self._offsets  # (P, M, H)
+        c, s = np.cos(poses[:, 2:3]), np.sin(poses[:, 2:3])               # (P, 1)
+        dx = points[None, :, 0] - poses[:, 0:1]                            # (P, M)
+        dy = points[None, :, 1] - poses[:, 1:2]
+        qx, qy = c * dx + s * dy, c * dy - s * dx                          # body frame
+        rx = qx[..., None] - self._a[:, 0]                                 # (P, M, E)
+        ry = qy[..., None] - self._a[:, 1]
+        t = np.clip((rx * self._ab[:, 0] + ry * self._ab[:, 1]) * self._inv_len2, 0.0, 1.0)
+        ex, ey = rx - t * self._ab[:, 0], ry - t * self._ab[:, 1]
+        dist = np.sqrt((ex * ex + ey * ey).min(axis=-1))
+        side = qx[..., None] * self._normals[:, 0] + qy[..., None] * self._normals[:, 1] - self._offsets
         inside = np.zeros(dist.shape, dtype=bool)
-        for k in range(self._n_parts):
-            inside |= np.all(side[..., self._owner == k] <= 0.0, axis=-1)
+        for sl in self._part_slices:
+            inside |= side[..., sl].max(axis=-1) <= 0.0
         return np.where(inside, -dist, dist)

@@ -154,6 +154,9 @@ class SensorlessGraspEnv(gym.Env):
         else:
             open_hand(self.shape, cfg, self._default_pose_set)  # fail at construction, not at reset
         self._limit = cfg.workspace_half_width - cfg.finger_radius
+        self._inv_w = 1.0 / cfg.workspace_half_width
+        self._max_travel = cfg.max_step_travel
+        self._absolute = cfg.action_mode == "absolute"
         self._renderer = None
         self._scene: GraspScene | None = None
         self._step = 0
@@ -192,12 +195,10 @@ class SensorlessGraspEnv(gym.Env):
         return self._get_renderer().frame(size, self._scene.object_pose, self._scene.finger_positions, init)
 
     def _proprio(self) -> np.ndarray:
-        n = 2 * self.config.n_fingers
-        out = np.empty(n + 1, dtype=np.float32)
-        out[:n] = np.ravel(self._scene.finger_list)
-        out[:n] *= 1.0 / self.config.workspace_half_width
-        out[n] = min(self._step / self.config.episode_steps, 1.0)
-        return out
+        inv_w = self._inv_w
+        vals = [c * inv_w for p in self._scene.finger_list for c in p]
+        vals.append(min(self._step / self.config.episode_steps, 1.0))
+        return np.array(vals, dtype=np.float32)
 
     def _observation(self, pose: np.ndarray) -> Any:
         obs_type = self.config.obs_type
@@ -216,14 +217,15 @@ class SensorlessGraspEnv(gym.Env):
     def _evaluate(self) -> tuple[np.ndarray, dict[str, Any], bool]:
         """Object pose, the info dict and success, from the current scene."""
         scene = self._scene
-        pose = scene.object_pose
-        pose[2] = wrap_angle(pose[2])
+        x, y, th = scene.pose_tuple()
+        pose_t = (x, y, wrap_angle(th))
+        et, er = pose_error(pose_t, self.config.goal_pose)
+        pose = np.array(pose_t)
         fingers = scene.finger_positions
-        et, er = pose_error(pose, self.config.goal_pose)
         success = self._success(pose, fingers, et, er)
         n_contacts, depth = scene.contacts()
         info = {
-            "object_pose": pose.copy(),
+            "object_pose": np.array(pose_t),
             "goal_pose": np.array(self.config.goal_pose),
             "fingers": fingers,
             "translation_error": et,
@@ -289,8 +291,7 @@ class SensorlessGraspEnv(gym.Env):
         flat = a.ravel().tolist()
         if not all(map(math.isfinite, flat)):
             raise ValueError("action contains NaN or inf; the simulation was not stepped")
-        step, lim = self.config.max_step_travel, self._limit
-        absolute = self.config.action_mode == "absolute"
+        step, lim, absolute = self._max_travel, self._limit, self._absolute
         targets = []
         for i, (px, py) in enumerate(self._scene.finger_list):
             ax = min(max(flat[2 * i], -1.0), 1.0)
@@ -307,7 +308,7 @@ class SensorlessGraspEnv(gym.Env):
         if self._scene is None:
             raise RuntimeError("call reset() before step()")
         targets = self._targets(action)
-        self._scene.move_fingers(targets)
+        self._scene.move_fingers_unchecked(targets)
         self._step += 1
         pose, info, success = self._evaluate()
         reward, terms = self._reward(pose, info)

@@ -77,6 +77,8 @@ class GraspScene:
         self.shape = shape
         self._dt = config.sim_dt
         self._substeps = config.substeps
+        self._substep_range = range(config.substeps)
+        self._inv_control_dt = 1.0 / (config.sim_dt * config.substeps)
         space = pymunk.Space()
         space.gravity = (0.0, 0.0)
         space.iterations = config.iterations
@@ -140,28 +142,31 @@ class GraspScene:
         goals = [(float(t[0]), float(t[1])) for t in targets]
         if len(goals) != len(self.fingers):
             raise ValueError(f"expected {len(self.fingers)} finger targets, got {len(goals)}")
-        inv_t = 1.0 / (self._dt * self._substeps)
-        vel = [((g[0] - p[0]) * inv_t, (g[1] - p[1]) * inv_t)
-               for g, p in zip(goals, self._positions, strict=True)]
+        self.move_fingers_unchecked(goals)
+
+    def move_fingers_unchecked(self, goals: list[tuple[float, float]]) -> None:
+        """:meth:`move_fingers` for a list of N ``(x, y)`` float tuples (no validation; hot path)."""
+        inv_t = self._inv_control_dt
         dt = self._dt
         if _LIB is None or self.space._bodies_to_check:  # first step: let pymunk validate bodies
-            for fb, v in zip(self.fingers, vel, strict=True):
-                fb.velocity = v
+            for fb, g, p in zip(self.fingers, goals, self._positions, strict=True):
+                fb.velocity = ((g[0] - p[0]) * inv_t, (g[1] - p[1]) * inv_t)
             for _ in range(self._substeps):
                 self.space.step(dt)
             for fb, g in zip(self.fingers, goals, strict=True):
                 fb.velocity = (0.0, 0.0)
                 fb.position = g
         else:
-            lib, handles = _LIB, self._handles
-            for h, v in zip(handles, vel, strict=True):
-                lib.cpBodySetVelocity(h, v)
+            lib = _LIB
+            set_v, set_p, step = lib.cpBodySetVelocity, lib.cpBodySetPosition, lib.cpSpaceStep
+            for h, g, p in zip(self._handles, goals, self._positions, strict=True):
+                set_v(h, ((g[0] - p[0]) * inv_t, (g[1] - p[1]) * inv_t))
             space = self.space._space
-            for _ in range(self._substeps):
-                lib.cpSpaceStep(space, dt)
-            for h, g in zip(handles, goals, strict=True):
-                lib.cpBodySetVelocity(h, (0.0, 0.0))
-                lib.cpBodySetPosition(h, g)
+            for _ in self._substep_range:
+                step(space, dt)
+            for h, g in zip(self._handles, goals, strict=True):
+                set_v(h, (0.0, 0.0))
+                set_p(h, g)
         self._positions = goals
 
     def step_raw(self, substeps: int | None = None) -> None:
@@ -188,12 +193,16 @@ class GraspScene:
     @property
     def object_pose(self) -> np.ndarray:
         """The object pose ``(x, y, theta)`` as a fresh float64 array (theta is not wrapped)."""
+        return np.array(self.pose_tuple())
+
+    def pose_tuple(self) -> tuple[float, float, float]:
+        """The object pose as three Python floats (theta is not wrapped)."""
         b = self.body
         if _LIB is None:
             x, y = b.position
-            return np.array([x, y, b.angle])
+            return float(x), float(y), float(b.angle)
         p = _LIB.cpBodyGetPosition(b._body)
-        return np.array([p.x, p.y, _LIB.cpBodyGetAngle(b._body)])
+        return p.x, p.y, _LIB.cpBodyGetAngle(b._body)
 
     def contacts(self) -> tuple[int, float]:
         """Number of finger-object contact points and the largest penetration depth (m) among them."""

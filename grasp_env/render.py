@@ -107,7 +107,8 @@ class Renderer:
         for p in self._to_px(np.asarray(fingers, dtype=float), size):
             pygame.draw.circle(surf, pal.finger, p, rad)
         pygame.draw.rect(surf, pal.border, pygame.Rect(0, 0, size, size), width)
-        return np.ascontiguousarray(pygame.surfarray.array3d(surf).transpose(1, 0, 2))
+        # tobytes is row-major RGB already (5-10x faster than surfarray + transpose); copy -> writable
+        return np.frombuffer(pygame.image.tobytes(surf, "RGB"), np.uint8).reshape(size, size, 3).copy()
 
     def _draw_initial_set(self, surf: object, size: int, pose_set: PoseSet, width: int) -> None:
         pygame = _pygame()

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Sequence
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -51,10 +52,10 @@ def wrap_angle(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-def pose_error(pose: np.ndarray, goal: tuple[float, float, float]) -> tuple[float, float]:
-    """Translation (m) and absolute wrapped rotation (rad) error of ``pose`` to ``goal``."""
-    et = math.hypot(pose[0] - goal[0], pose[1] - goal[1])
-    return et, abs(wrap_angle(pose[2] - goal[2]))
+def pose_error(pose: Sequence[float], goal: Sequence[float]) -> tuple[float, float]:
+    """Translation (m) and absolute wrapped rotation (rad) error of ``pose`` to ``goal`` (Python floats)."""
+    et = math.hypot(float(pose[0]) - goal[0], float(pose[1]) - goal[1])
+    return et, abs(wrap_angle(float(pose[2]) - goal[2]))
 
 
 def probe_directions() -> np.ndarray:
@@ -71,7 +72,8 @@ class SuccessTest:
         self._distance = distance
         self._cfg = config
         scale = np.array([config.probe_translation, config.probe_translation, config.probe_rotation])
-        self._deltas = probe_directions() * scale
+        # row 0: the current pose; rows 1..26: the probe displacements
+        self._deltas = np.vstack([np.zeros(3), probe_directions() * scale])
 
     def within_tolerance(self, et: float, er: float) -> bool:
         """Whether the pose error is inside the success tolerance."""
@@ -79,10 +81,10 @@ class SuccessTest:
 
     def immobilised(self, pose: np.ndarray, fingers: np.ndarray) -> bool:
         """The probe test of the module docstring."""
-        r = self._cfg.finger_radius
-        now = np.maximum(r - self._distance.signed_distance(pose[None, :], fingers)[0], 0.0)
-        moved = r - self._distance.signed_distance(pose[None, :] + self._deltas, fingers)
-        deeper = (moved - now[None, :]) >= self._cfg.probe_penetration
+        sd = self._distance.signed_distance(pose[None, :] + self._deltas, fingers)
+        depth = self._cfg.finger_radius - sd
+        now = np.maximum(depth[0], 0.0)
+        deeper = (depth[1:] - now[None, :]) >= self._cfg.probe_penetration
         return bool(np.all(deeper.any(axis=1)))
 
     def __call__(self, pose: np.ndarray, fingers: np.ndarray, et: float, er: float) -> bool:

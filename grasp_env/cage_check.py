@@ -1,0 +1,218 @@
+"""A fast, conservative cage test on a band of orientation slices around the object's orientation.
+
+Written for the per-step reward oracle (it shares no code with the independent verifier, against
+which it is tested). For fixed disk fingers the configuration space of the object is cut into
+``n_intervals`` closed orientation intervals ``I_j`` of half-width δ. In interval j the free
+translations are *over*-approximated by the box minus the obstacle cores
+``p − R(θ_j)·core``, ``core = erode(O ⊕ B(r), e)`` with ``e = (R + r)·δ / cos(α/2)``
+(R the circumradius, α the buffer's arc step): a point of the core is inside the real C-obstacle for
+every θ in ``I_j`` (rotating it by at most δ moves it by at most ``(R + r)·δ``), so every truly free
+pose of the interval lies in the free polygons. The dilation ``O ⊕ B(r)`` is shapely's chord polygon,
+which lies inside the true disk dilation, and chord artefacts of the erosion are absorbed by the
+``1/cos(α/2)`` factor, so both approximations only shrink the obstacles.
+
+Starting from the free polygon that holds the object, a flood fill over free polygons that touch
+(in one slice or in neighbouring slices, which share their boundary angle) is confined to the band
+``j0 − M .. j0 + M``. If the component reaches neither the escape box (beyond every finger's reach)
+nor the band's outer slices, it is a bounded component of an over-approximation of the free space
+over *all* orientations, hence the object is **caged** (a proof). Otherwise the band is doubled up
+to ``max_half_band`` (the full circle when that covers it); when the budget is spent, or the
+component reaches the escape box, the answer is "not proven caged" — conservative, never optimistic.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+from shapely.geometry import Polygon, box
+
+from certifier.geometry import Shape
+
+#: Absolute extra erosion (metres) absorbing floating-point error.
+ABS_MARGIN = 1e-7
+
+
+@dataclass(frozen=True)
+class BandCageConfig:
+    """Resolution and budget of :class:`BandCage`."""
+
+    #: Orientation intervals covering [-pi, pi).
+    n_intervals: int = 128
+    #: Largest half-band (intervals on each side of the object's) before giving up.
+    max_half_band: int = 16
+    #: Segments per quarter circle of the shapely buffers (fewer = faster, slightly more conservative).
+    quad_segs: int = 2
+    #: Distance (m) beyond every finger's reach at which a component counts as escaped.
+    escape_margin: float = 0.01
+
+    def __post_init__(self) -> None:
+        if self.n_intervals < 8:
+            raise ValueError(f"BandCageConfig: n_intervals must be >= 8, got {self.n_intervals}")
+        if self.max_half_band < 1:
+            raise ValueError(f"BandCageConfig: max_half_band must be >= 1, got {self.max_half_band}")
+        if self.quad_segs < 1:
+            raise ValueError(f"BandCageConfig: quad_segs must be >= 1, got {self.quad_segs}")
+        if not self.escape_margin > 0:
+            raise ValueError("BandCageConfig: escape_margin must be positive")
+
+
+@dataclass(frozen=True)
+class CageSignal:
+    """Outcome of one :meth:`BandCage.check`.
+
+    ``caged`` is True only for a proof. ``area`` is the area (m²) of the over-approximate free
+    polygon holding the object in its own orientation slice (0 when the pose is in collision with an
+    obstacle core). ``half_band`` is the band reached, ``slices`` the slices built.
+    """
+
+    caged: bool
+    reason: str
+    area: float
+    half_band: int
+    slices: int
+
+
+class BandCage:
+    """Conservative cage test for one shape and finger radius (body geometry precomputed)."""
+
+    def __init__(self, shape: Shape, finger_radius: float, config: BandCageConfig = BandCageConfig()) -> None:
+        """Precompute the eroded obstacle body."""
+        r = float(finger_radius)
+        if not (r >= 0 and math.isfinite(r)):
+            raise ValueError(f"finger_radius must be finite and non-negative, got {finger_radius}")
+        self.shape, self.radius, self.config = shape, r, config
+        n, q = config.n_intervals, config.quad_segs
+        chord = 1.0 / math.cos((math.pi / 2) / q / 2)
+        dilated = shape.polygon.buffer(r, quad_segs=q) if r > 0 else shape.polygon
+        self.erosion = (shape.circumradius + r) * (math.pi / n) * chord + ABS_MARGIN
+        core = dilated.buffer(-self.erosion, quad_segs=q)
+        self._rings = [np.asarray(p.exterior.coords)[:-1] for p in getattr(core, "geoms", [core])
+                       if isinstance(p, Polygon) and not p.is_empty]
+        self._rotated: dict[int, list[np.ndarray]] = {}
+
+    # ------------------------------------------------------------------------------------------
+    def _interval(self, theta: float) -> int:
+        n = self.config.n_intervals
+        return int(math.floor(((theta + math.pi) % (2 * math.pi)) / (2 * math.pi / n))) % n
+
+    def _obstacle_rings(self, j: int) -> list[np.ndarray]:
+        """Rings of ``-R(θ_j)·core`` (the C-obstacle of a finger at the origin), cached per interval."""
+        got = self._rotated.get(j)
+        if got is None:
+            th = -math.pi + (j + 0.5) * 2 * math.pi / self.config.n_intervals
+            c, s = math.cos(th), math.sin(th)
+            m = np.array([[-c, s], [-s, -c]])                 # x -> -R(θ) x
+            got = [ring @ m.T for ring in self._rings]
+            self._rotated[j] = got
+        return got
+
+    def check(self, pose: np.ndarray, fingers: np.ndarray) -> CageSignal:
+        """Whether the fingers provably cage the object at ``pose`` (see the module docstring)."""
+        cfg = self.config
+        fingers = np.asarray(fingers, dtype=float).reshape(-1, 2)
+        x, y, theta = (float(v) for v in pose)
+        if len(fingers) == 0 or not self._rings:
+            return CageSignal(False, "no fingers" if len(fingers) == 0 else "empty obstacle core", 0.0, 0, 0)
+        centre = fingers.mean(axis=0)
+        reach = float(np.linalg.norm(fingers - centre, axis=1).max()) + self.shape.circumradius + self.radius
+        if math.hypot(x - centre[0], y - centre[1]) >= reach:
+            return CageSignal(False, "the object is beyond every finger's reach", 0.0, 0, 0)
+        half = reach + cfg.escape_margin
+        frame = box(centre[0] - half, centre[1] - half, centre[0] + half, centre[1] + half)
+        bounds = (centre[0] - half, centre[1] - half, centre[0] + half, centre[1] + half)
+        space = _Slices(self, fingers, frame, bounds)
+        n = cfg.n_intervals
+        j0 = self._interval(theta)
+        point = shapely.Point(x, y)
+        seeds = [(0, i) for i, g in enumerate(space.polygons(j0)) if g.covers(point)]
+        if not seeds:
+            return CageSignal(False, "the pose lies in an obstacle core (in collision)", 0.0, 0, space.built)
+        area = float(sum(space.polygons(j0)[i].area for _, i in seeds))
+        m = 1
+        while True:
+            full = 2 * m + 1 >= n
+            outcome = _band_flood(space, j0, seeds, None if full else m)
+            if outcome == "closed":
+                return CageSignal(True, f"bounded component within ±{m} of {n} orientation intervals",
+                                  area, m, space.built)
+            if outcome == "escape":
+                return CageSignal(False, "the over-approximate component reaches the escape box", area, m,
+                                  space.built)
+            if full or m >= cfg.max_half_band:
+                return CageSignal(False, f"undecided within ±{m} orientation intervals (conservatively not "
+                                  "caged)", area, m, space.built)
+            m = min(2 * m, cfg.max_half_band)
+
+
+class _Slices:
+    """Free polygons of the slices for one finger placement, built lazily."""
+
+    def __init__(self, cage: BandCage, fingers: np.ndarray, frame: Polygon,
+                 bounds: tuple[float, float, float, float]) -> None:
+        self.cage, self.fingers, self.frame, self.bounds = cage, fingers, frame, bounds
+        self._free: dict[int, list[Polygon]] = {}
+        self._boxes: dict[int, np.ndarray] = {}
+
+    @property
+    def built(self) -> int:
+        return len(self._free)
+
+    def polygons(self, j: int) -> list[Polygon]:
+        j %= self.cage.config.n_intervals
+        got = self._free.get(j)
+        if got is None:
+            rings = self.cage._obstacle_rings(j)
+            obstacles = [shapely.polygons(self.fingers[:, None, :] + ring[None, :, :]) for ring in rings]
+            union = shapely.union_all(np.concatenate(obstacles))
+            free = self.frame.difference(union)
+            got = [g for g in getattr(free, "geoms", [free]) if isinstance(g, Polygon) and not g.is_empty]
+            self._free[j] = got
+            self._boxes[j] = shapely.bounds(np.array(got, dtype=object)) if got else np.zeros((0, 4))
+        return got
+
+    def boxes(self, j: int) -> np.ndarray:
+        self.polygons(j)
+        return self._boxes[j % self.cage.config.n_intervals]
+
+    def escapes(self, j: int, i: int) -> bool:
+        x0, y0, x1, y1 = self.boxes(j)[i]
+        b = self.bounds
+        tol = 1e-12
+        return x0 <= b[0] + tol or y0 <= b[1] + tol or x1 >= b[2] - tol or y1 >= b[3] - tol
+
+
+def _band_flood(space: _Slices, j0: int, seeds: list[tuple[int, int]], m: int | None) -> str:
+    """Flood from ``seeds`` (offset k, polygon i) within offsets [-m, m] (all when None).
+
+    Returns 'closed', 'escape' or 'open' (the component reaches the band's outer slices).
+    """
+    n = space.cage.config.n_intervals
+    seen = set(seeds)
+    stack = list(seeds)
+    while stack:
+        k, i = stack.pop()
+        j = j0 + k
+        if space.escapes(j, i):
+            return "escape"
+        if m is not None and abs(k) >= m:
+            return "open"
+        poly = space.polygons(j)[i]
+        pb = space.boxes(j)[i]
+        for dk in (-1, 0, 1):
+            kk = k + dk
+            if m is None:
+                kk = (kk + n // 2) % n - n // 2 if n > 2 else kk   # wrap on the full circle
+            ob = space.boxes(j0 + kk)
+            hit = np.nonzero((ob[:, 0] <= pb[2]) & (pb[0] <= ob[:, 2]) & (ob[:, 1] <= pb[3]) & (pb[1] <= ob[:, 3]))[0]
+            others = space.polygons(j0 + kk)
+            for ii in hit:
+                node = (kk, int(ii))
+                if node in seen or (dk == 0 and ii == i):
+                    continue
+                if others[ii].intersects(poly):
+                    seen.add(node)
+                    stack.append(node)
+    return "closed"

@@ -1,0 +1,249 @@
+"""Environment throughput against raw pymunk stepping of the same scene, measured in the same run.
+
+Two scenarios, each repeated and reported as the median:
+
+* ``random``: seeded uniform random delta actions on the chosen id (few contacts);
+* ``squeeze``: the easy variant's four fingers squeeze the square onto a pinwheel grasp and hold it
+  (contacts on every step after the first few), a worst case for the physics.
+
+For each run the same action sequence drives (a) the environment (``step`` with proprio
+observations, no rendering, unwrapped, and through ``gym.make``'s wrappers), (b) "raw": a fresh
+:class:`GraspScene` of the same initial state stepped with the same finger targets and the same
+substeps through the same Chipmunk calls the environment uses, and (c) "raw_public": the same
+through pymunk's public ``Space.step`` and attribute setters. The ratio env/raw is the overhead of
+everything that is not physics. Also reported: the cost of one ``rgb_array`` frame and of one
+96 px pixel observation.
+
+Run: ``python -m scripts.bench_env`` (or ``certgrasp bench-env``); writes
+``out/bench_env/bench_env.json`` and ``.csv``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import platform
+import statistics
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+DEFAULT_OUT = "out/bench_env"
+#: The squeeze scenario's goal (a first-order form-closure grasp of the 6 cm square, 5 mm disks).
+PINWHEEL = np.array([[0.01, 0.035], [-0.035, -0.01], [-0.01, -0.035], [0.035, 0.01]])
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One benchmark workload."""
+
+    name: str
+    env_id: str
+
+
+def _random_actions(env, steps: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    return rng.uniform(-1.0, 1.0, (steps, *env.action_space.shape)).astype(np.float32)
+
+
+def _squeeze_actions(env, steps: int) -> np.ndarray:
+    """Synchronous straight-line delta actions to the pinwheel grasp, then zeros (finger kinematics only)."""
+    pos = env.scene.finger_positions
+    step = env.config.max_step_travel
+    out = np.zeros((steps, *env.action_space.shape), np.float32)
+    for t in range(steps):
+        d = PINWHEEL - pos
+        longest = np.linalg.norm(d, axis=1).max()
+        if longest < 1e-12:
+            break
+        d = d * min(1.0, step / longest)
+        out[t] = d / step
+        pos = pos + d
+    return out
+
+
+def _make(env_id: str, steps: int, wrapped: bool):
+    import gymnasium as gym
+
+    import grasp_env  # noqa: F401
+
+    env = gym.make(env_id, episode_steps=steps + 1, obs_type="proprio")
+    return env if wrapped else env.unwrapped
+
+
+def _time_env(env, actions: np.ndarray, seed: int) -> float:
+    """Seconds for all actions. Episodes are not reset on termination (the squeeze holds its grasp
+    after success), so the raw replay of the same targets stays the same physical run."""
+    env.reset(seed=seed)
+    step = env.step
+    t0 = time.perf_counter()
+    for a in actions:
+        step(a)
+    return time.perf_counter() - t0
+
+
+def _targets(env, actions: np.ndarray, seed: int) -> list:
+    env.reset(seed=seed)
+    out = []
+    for a in actions:
+        env.step(a)
+        out.append(list(env.scene.finger_list))
+    return out
+
+
+def _fresh_scene(env, seed: int):
+    from grasp_env.physics import GraspScene
+
+    _, info = env.reset(seed=seed)
+    return GraspScene(env.shape, env.config, info["object_pose"], info["fingers"])
+
+
+def _time_raw(scene, targets: list) -> float:
+    move = scene.move_fingers
+    t0 = time.perf_counter()
+    for goals in targets:
+        move(goals)
+    return time.perf_counter() - t0
+
+
+def _time_raw_public(scene, targets: list) -> float:
+    space, fingers = scene.space, scene.fingers
+    dt, k = scene.config.sim_dt, scene.config.substeps
+    inv_t = 1.0 / (dt * k)
+    pos = scene.finger_list
+    t0 = time.perf_counter()
+    for goals in targets:
+        for fb, g, p in zip(fingers, goals, pos, strict=True):
+            fb.velocity = ((g[0] - p[0]) * inv_t, (g[1] - p[1]) * inv_t)
+        for _ in range(k):
+            space.step(dt)
+        for fb, g in zip(fingers, goals, strict=True):
+            fb.velocity = (0.0, 0.0)
+            fb.position = g
+        pos = goals
+    return time.perf_counter() - t0
+
+
+def _time_frames(env_id: str, frames: int, seed: int) -> dict[str, float]:
+    import gymnasium as gym
+
+    env = gym.make(env_id, render_mode="rgb_array").unwrapped
+    env.reset(seed=seed)
+    env.render()  # first frame creates the surface
+    t0 = time.perf_counter()
+    for _ in range(frames):
+        env.render()
+    render_ms = (time.perf_counter() - t0) / frames * 1e3
+    pix = gym.make(env_id, obs_type="pixels").unwrapped
+    pix.reset(seed=seed)
+    zero = np.zeros(pix.action_space.shape, np.float32)
+    t0 = time.perf_counter()
+    for _ in range(frames):
+        pix.step(zero)
+    pixel_step_ms = (time.perf_counter() - t0) / frames * 1e3
+    return {"rgb_array_frame_ms": render_ms, "render_size": env.config.render_size,
+            "pixels_obs_step_ms": pixel_step_ms, "obs_size": pix.config.obs_size}
+
+
+def run_benchmark(env_id: str, steps: int, repeats: int, seed: int, frames: int) -> dict:
+    """Medians over ``repeats`` of every throughput in the module docstring."""
+    from tqdm import tqdm
+
+    scenarios = [Scenario("random", env_id), Scenario("squeeze", "grasp_env/SensorlessGraspEasy-v0")]
+    results = []
+    for sc in scenarios:
+        rows = []
+        for r in tqdm(range(repeats), desc=f"bench {sc.name}", leave=False):
+            env = _make(sc.env_id, steps, wrapped=False)
+            env.reset(seed=seed + r)
+            actions = (_random_actions(env, steps, seed + r) if sc.name == "random"
+                       else _squeeze_actions(env, steps))
+            n = len(actions)
+            t_env = _time_env(env, actions, seed + r)
+            t_wrapped = _time_env(_make(sc.env_id, steps, wrapped=True), actions, seed + r)
+            targets = _targets(env, actions, seed + r)
+            t_raw = _time_raw(_fresh_scene(env, seed + r), targets)
+            t_pub = _time_raw_public(_fresh_scene(env, seed + r), targets)
+            rows.append({"steps": n, "env": n / t_env, "env_wrapped": n / t_wrapped,
+                         "raw": n / t_raw, "raw_public": n / t_pub})
+        keys = ("env", "env_wrapped", "raw", "raw_public")
+        med = {k: statistics.median(row[k] for row in rows) for k in keys}
+        ratio = statistics.median(row["env"] / row["raw"] for row in rows)
+        ratio_pub = statistics.median(row["env"] / row["raw_public"] for row in rows)
+        results.append({"scenario": sc.name, "env_id": sc.env_id, "steps": rows[0]["steps"],
+                        "repeats": repeats, "env_steps_per_s": med["env"],
+                        "env_wrapped_steps_per_s": med["env_wrapped"], "raw_steps_per_s": med["raw"],
+                        "raw_public_steps_per_s": med["raw_public"], "ratio_env_to_raw": ratio,
+                        "ratio_env_to_raw_public": ratio_pub, "runs": rows})
+    env = _make(env_id, steps, wrapped=False)
+    return {
+        "config": {"env_id": env_id, "substeps": env.config.substeps, "control_hz": env.config.control_hz,
+                   "iterations": env.config.iterations, "seed": seed},
+        "machine": {"python": platform.python_version(), "platform": platform.platform(),
+                    "cpus": os.cpu_count(), "load_average_1min_at_end": os.getloadavg()[0]},
+        "scenarios": results,
+        "render": _time_frames(env_id, frames, seed),
+    }
+
+
+def save(report: dict, out: Path) -> tuple[Path, Path]:
+    """Write the JSON report and a CSV with one row per scenario."""
+    out.mkdir(parents=True, exist_ok=True)
+    jpath, cpath = out / "bench_env.json", out / "bench_env.csv"
+    jpath.write_text(json.dumps(report, indent=2) + "\n")
+    cols = ["scenario", "env_id", "steps", "repeats", "env_steps_per_s", "env_wrapped_steps_per_s",
+            "raw_steps_per_s", "raw_public_steps_per_s", "ratio_env_to_raw", "ratio_env_to_raw_public"]
+    with cpath.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=cols, extrasaction="ignore")
+        w.writeheader()
+        w.writerows(report["scenarios"])
+    return jpath, cpath
+
+
+def print_report(report: dict) -> None:
+    """A short human-readable table."""
+    c = report["config"]
+    print(f"substeps={c['substeps']} control_hz={c['control_hz']} iterations={c['iterations']} "
+          "(median of runs)")
+    print(f"{'scenario':<9} {'env/s':>9} {'wrapped/s':>10} {'raw/s':>9} {'public/s':>9} {'env/raw':>8} "
+          f"{'env/pub':>8}")
+    for s in report["scenarios"]:
+        print(f"{s['scenario']:<9} {s['env_steps_per_s']:>9.0f} {s['env_wrapped_steps_per_s']:>10.0f} "
+              f"{s['raw_steps_per_s']:>9.0f} {s['raw_public_steps_per_s']:>9.0f} "
+              f"{s['ratio_env_to_raw']:>8.2f} {s['ratio_env_to_raw_public']:>8.2f}")
+    print(f"load average (1 min) at the end: {report['machine']['load_average_1min_at_end']:.2f} "
+          f"on {report['machine']['cpus']} CPUs (other work on the machine slows every column)")
+    r = report["render"]
+    print(f"rgb_array frame {r['render_size']} px: {r['rgb_array_frame_ms']:.2f} ms; "
+          f"step with {r['obs_size']} px pixel obs: {r['pixels_obs_step_ms']:.2f} ms")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of the benchmark."""
+    parser.add_argument("--env-id", default="grasp_env/SensorlessGrasp-v0", help="id for the random scenario")
+    parser.add_argument("--steps", type=int, default=5000, help="control steps per run (default 5000)")
+    parser.add_argument("--repeats", type=int, default=5, help="runs per scenario; the median is reported")
+    parser.add_argument("--frames", type=int, default=200, help="frames for the rendering cost")
+    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    parser.add_argument("--out", default=DEFAULT_OUT, help=f"output directory (default {DEFAULT_OUT})")
+
+
+def main(args: argparse.Namespace) -> int:
+    """Run, print and save."""
+    if args.steps < 1 or args.repeats < 1 or args.frames < 1:
+        raise ValueError("--steps, --repeats and --frames must be positive")
+    report = run_benchmark(args.env_id, args.steps, args.repeats, args.seed, args.frames)
+    print_report(report)
+    for p in save(report, Path(args.out)):
+        print(f"wrote {p}")
+    return 0
+
+
+if __name__ == "__main__":
+    _parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    add_arguments(_parser)
+    raise SystemExit(main(_parser.parse_args()))
