@@ -100,8 +100,11 @@ def test_quasi_static_object_keeps_no_velocity() -> None:
     np.testing.assert_array_equal(env.scene.object_pose, before)
 
 
-def test_squeeze_converges_to_the_goal_grasp_with_small_penetration() -> None:
-    env = gym.make(EASY, reward_mode="sparse")
+@pytest.mark.parametrize("table_model, finger_friction", [("quasi_static", 0.0), ("quasi_static", 0.3),
+                                                          ("coulomb", 0.0)])
+def test_squeeze_converges_to_the_goal_grasp_with_small_penetration(table_model: str,
+                                                                    finger_friction: float) -> None:
+    env = gym.make(EASY, reward_mode="sparse", table_model=table_model, finger_friction=finger_friction)
     errors, depth = [], 0.0
     for seed in range(6):
         env.reset(seed=seed)
@@ -154,3 +157,25 @@ def test_absolute_mode_reaches_targets_exactly() -> None:
     for _ in range(40):
         *_, info = env.step(a)
     np.testing.assert_array_equal(info["fingers"], a.astype(np.float64) * lim)
+
+
+def test_pushing_the_object_out_of_the_workspace_terminates() -> None:
+    env = gym.make(MAIN, n_fingers=1)
+    env.reset(seed=0, options={"initial_pose": [0.0, 0.0, 0.0]})
+    w = env.unwrapped.config.workspace_half_width
+    for _ in range(80):
+        _, reward, term, trunc, info = env.step(np.array([[0.0, -1.0]], np.float32))
+        if term:
+            break
+    assert term and not trunc and not info["is_success"] and reward == 0.0
+    assert abs(info["object_pose"][1]) > w
+
+
+def test_truncation_after_episode_steps() -> None:
+    env = gym.make(MAIN, episode_steps=5, obs_type="proprio")
+    obs, _ = env.reset(seed=0)
+    assert obs[-1] == 0.0
+    zero = np.zeros(env.action_space.shape, np.float32)
+    flags = [env.step(zero)[3] for _ in range(5)]
+    assert flags == [False] * 4 + [True]
+    assert env.step(zero)[0][-1] == 1.0  # the elapsed fraction saturates at 1
