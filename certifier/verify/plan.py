@@ -123,6 +123,7 @@ def verify_plan(
                     f"no collision-free pose remains in segment {t}, sub-step {k}: "
                     "the fingers would crush the object",
                     witness={"segment": t, "substep": k},
+                    details={"step": t},
                 )
                 return done(inv, inv, initial, None, steps)
             if failure == "budget":
@@ -138,6 +139,7 @@ def verify_plan(
             Verdict.REFUTED,
             "no collision-free pose remains at the last waypoint: the fingers would crush the object",
             witness={"segment": len(w) - 1, "substep": 0},
+            details={"step": len(w) - 2},
         )
         return done(inv, inv, initial, None, steps)
     if failure is not None:  # the static end state lies inside the last sub-step's set; keep it honest
@@ -152,6 +154,17 @@ def verify_plan(
     )
     conv, err = _convergence(shape, w[-1], r, g, final, reach, config)
     steps.append(_summary(len(w) - 1, 0, reach, g, n))
+    if (
+        observability.verdict is Verdict.REFUTED
+        and observability.witness is not None
+        and len(observability.witness) == 3
+    ):
+        # say whether the other consistent pose could actually be reached from the initial set
+        x, y, th = (float(v) for v in observability.witness)
+        reachable = any(j in reach and reach[j].covers(shapely.Point(x, y)) for j in slice_of(th, n))
+        observability = replace(
+            observability, details={**observability.details, "witness_reachable": reachable}
+        )
     return done(inv, conv, initial, err, steps)
 
 
@@ -258,13 +271,13 @@ def _static_refutation(
             Verdict.REFUTED,
             f"the object at the nominal pose can escape at {where}: {res.reason}",
             witness={"segment": segment, "s": s, "escape_path": res.escape_path},
-            details=dict(res.resolution),
+            details={**res.resolution, "step": segment},
         )
     return PropertyResult(
         Verdict.UNKNOWN,
         f"the reachable set reaches the escape boundary at {where}; "
         f"static check: {res.verdict.value} ({res.reason})",
-        details=dict(res.resolution),
+        details={**res.resolution, "step": segment},
     )
 
 
@@ -273,16 +286,20 @@ def _escape_verdict(
 ) -> PropertyResult:
     """Look for a real escape: the object rests at the nominal pose, untouched until the failing sub-step."""
     s = (k + 1) / m
-    samples = [
-        w[i] + u * (w[i + 1] - w[i]) for i in range(t + 1) for u in np.linspace(0, 1 if i < t else s, 200)
-    ]
-    clear = float(finger_clearances(shape, np.vstack(samples), r, q0).min())
-    if clear < 0:
+    clear = math.inf
+    for i in range(t + 1):  # every finger sampled at least every path_check_step along its segment
+        end = 1.0 if i < t else s
+        move = float(np.max(np.linalg.norm(w[i + 1] - w[i], axis=1))) * end
+        us = np.linspace(0.0, end, max(2, math.ceil(move / config.path_check_step) + 1))
+        pts = (w[i][None] + us[:, None, None] * (w[i + 1] - w[i])[None]).reshape(-1, 2)
+        clear = min(clear, float(finger_clearances(shape, pts, r, q0).min()))
+    if clear < -1e-9:
         return PropertyResult(
             Verdict.UNKNOWN,
             f"the over-approximate reachable set reaches the escape boundary in "
             f"segment {t}, sub-step {k}; no real escape found (the nominal pose is pushed before)",
             witness={"segment": t, "substep": k},
+            details={"step": t},
         )
     fingers = w[t] + s * (w[t + 1] - w[t])
     return _static_refutation(shape, fingers, r, q0, config, t, s)
