@@ -1,0 +1,1 @@
+"""Learned agents: behaviour cloning, DAgger (certified expert as labeller), PPO (with history stacking)."""

@@ -1,0 +1,51 @@
+"""Rolling an agent out in an environment and recording (observation, action) episodes."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from agents.base import Agent
+
+
+@dataclass
+class Episode:
+    """One recorded episode: observations (T+1, d), executed actions (T, N, 2), labels (T, N, 2) or None."""
+
+    observations: np.ndarray
+    actions: np.ndarray
+    labels: np.ndarray | None
+    success: bool
+    seed: int
+
+
+def rollout(env: gym.Env, actor: Agent, seed: int, labeller: Agent | None = None,
+            choose: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+            reset_options: dict[str, Any] | None = None) -> Episode:
+    """Run one episode; with a ``labeller`` every visited observation is also labelled by it.
+
+    ``choose(actor_action, label)`` picks the executed action (default: the actor's).
+    """
+    obs, info = env.reset(seed=seed, options=reset_options)
+    actor.reset(seed)
+    if labeller is not None:
+        labeller.reset(seed)
+    observations, actions, labels = [np.asarray(obs, np.float32)], [], []
+    done = False
+    while not done:
+        a = actor.act(obs)
+        if labeller is not None:
+            lab = labeller.act(obs)
+            labels.append(lab)
+            if choose is not None:
+                a = choose(a, lab)
+        obs, _, terminated, truncated, info = env.step(a)
+        observations.append(np.asarray(obs, np.float32))
+        actions.append(np.asarray(a, np.float32))
+        done = terminated or truncated
+    return Episode(np.stack(observations), np.stack(actions), np.stack(labels) if labels else None,
+                   bool(info.get("is_success", False)), seed)
