@@ -62,8 +62,11 @@ class EnvConfig:
     #: ``certificate=`` keyword of the environment instead; objects are not JSON-serialisable).
     certificate: str | None = None
     #: Clearance (m) between the open-hand fingers and the farthest point the object can reach from
-    #: its initial set; also the minimum finger clearance of a sampled initial pose.
+    #: its initial set.
     open_hand_margin: float = 0.01
+    #: Smallest gap (m) between a sampled initial pose and any finger disk (poses closer are redrawn;
+    #: certificate fingers may start a few millimetres from the object).
+    min_initial_clearance: float = 1e-4
     #: Rejection-sampling budget for an initial pose that overlaps no finger.
     max_pose_draws: int = 1000
     #: Episode length in control steps (the env truncates itself; the elapsed fraction in the
@@ -174,7 +177,7 @@ class EnvConfig:
                     "success_translation_tol", "success_rotation_tol", "probe_translation",
                     "probe_rotation", "probe_penetration")
         non_negative = ("finger_radius", "table_friction", "object_friction", "finger_friction",
-                        "open_hand_margin")
+                        "open_hand_margin", "min_initial_clearance")
         for name in positive + non_negative:
             v = getattr(self, name)
             if not isinstance(v, int | float) or isinstance(v, bool) or not math.isfinite(v):

@@ -38,9 +38,9 @@ Translation error <= ``success_translation_tol`` (3 mm), rotation error <= ``suc
 
 ## Starting State
 Object pose: sampled with ``self.np_random`` from ``init_pose_set`` (a pose box by default), or from
-the certified initial set of a certificate (its slices or its inscribed box); never closer than
-``open_hand_margin`` to a finger. Fingers: the certificate's first waypoints, else the open hand of
-:mod:`grasp_env.initial`.
+the certified initial set of a certificate (its slices or its inscribed box); poses closer than
+``min_initial_clearance`` to a finger disk are redrawn. Fingers: the certificate's first
+waypoints, else the open hand of :mod:`grasp_env.initial`.
 
 ## Episode End
 Terminated on success or when the object centre leaves the workspace square. Truncated after
@@ -100,6 +100,8 @@ from grasp_env.rewards import (
 )
 
 RESET_OPTIONS = ("initial_pose", "certificate")
+#: Distance (m) below which a finger counts as on its waypoint (float32 actions resolve ~1e-10 m).
+WAYPOINT_TOL = 1e-9
 
 
 def resolve_shape(spec: str | dict) -> Shape:
@@ -331,6 +333,29 @@ class SensorlessGraspEnv(gym.Env):
     def close(self) -> None:
         """Release the renderer (safe to call more than once)."""
         self._renderer = None
+
+    def action_toward(self, targets: Any) -> np.ndarray:
+        """The delta action that moves all fingers toward ``targets`` (N, 2) with one common s.
+
+        Every finger moves along its straight segment to its target by the same fraction
+        ``s = min(1, step / longest)`` of the way, where ``longest`` is the longest remaining segment:
+        repeated calls follow a certificate's synchronous segment at the speed limit and end on the
+        waypoint to float32 resolution of the action (< 1 nm; treat a waypoint as reached when
+        every finger is within :data:`WAYPOINT_TOL` of it). Only for ``action_mode="delta"``.
+        """
+        if self._absolute:
+            raise ValueError("action_toward() builds delta actions; this environment uses "
+                             "action_mode='absolute'")
+        if self._scene is None:
+            raise RuntimeError("call reset() before action_toward()")
+        goal = np.asarray(targets, dtype=float)
+        if goal.shape != self.action_space.shape or not np.all(np.isfinite(goal)):
+            raise ValueError(f"targets must be finite with shape {self.action_space.shape}")
+        d = goal - self._scene.finger_positions
+        longest = float(np.linalg.norm(d, axis=1).max())
+        if longest > self._max_travel:
+            d *= self._max_travel / longest
+        return (d / self._max_travel).astype(np.float32)
 
     @property
     def certificate(self) -> Any:

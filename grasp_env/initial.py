@@ -9,8 +9,9 @@
   the farthest distance from the origin that the object can cover from any pose of the initial set
   (largest translation of the set plus the shape's circumradius). So no initial pose can touch a
   finger, whatever its orientation.
-* Sampling draws from the set with the environment's generator and rejects poses closer than
-  ``open_hand_margin`` to a finger (relevant for certificate fingers, which may be close).
+* Sampling draws from the set with the environment's generator and redraws poses whose gap to a
+  finger disk is below ``min_initial_clearance`` (relevant for certificate fingers, which may start
+  a few millimetres from the object).
 """
 
 from __future__ import annotations
@@ -58,11 +59,11 @@ def check_certificate(cert: Any, shape: Shape, config: EnvConfig) -> np.ndarray:
                           f"got {waypoints.shape}")
     if not np.all(np.isfinite(waypoints)):
         raise FormatError("malformed certificate: waypoints contain NaN or inf")
-    if not isinstance(cert.initial_set, PoseBox | SlicedPoseSet):
-        raise FormatError("malformed certificate: initial_set must be a PoseBox or SlicedPoseSet")
     if not bool(cert.is_certified):
         raise ValueError("the certificate is not certified (not all verifier verdicts are CERTIFIED); "
                          "refusing it")
+    if not isinstance(cert.initial_set, PoseBox | SlicedPoseSet):
+        raise FormatError("malformed certificate: initial_set must be a PoseBox or SlicedPoseSet")
     if not isinstance(cert.shape, Shape) or shape_digest(cert.shape) != shape_digest(shape):
         name = getattr(cert.shape, "name", "?")
         raise ValueError(f"the certificate is for shape {name!r}, the environment simulates {shape.name!r}")
@@ -72,6 +73,10 @@ def check_certificate(cert: Any, shape: Shape, config: EnvConfig) -> np.ndarray:
     if abs(float(cert.finger_radius) - config.finger_radius) > 1e-12:
         raise ValueError(f"the certificate assumes finger_radius={cert.finger_radius}, the environment "
                          f"{config.finger_radius}; pass finger_radius={cert.finger_radius}")
+    goal = getattr(cert, "goal_pose", config.goal_pose)
+    if not np.allclose(np.asarray(goal, dtype=float), config.goal_pose, rtol=0.0, atol=1e-9):
+        raise ValueError(f"the certificate's goal pose {tuple(goal)} differs from the environment's "
+                         f"goal_pose {config.goal_pose}")
     limit = config.workspace_half_width - config.finger_radius
     if np.abs(waypoints).max() > limit + 1e-12:
         raise ValueError(f"certificate waypoints leave the workspace (|coordinate| > {limit:.4g} m)")
@@ -119,8 +124,8 @@ def open_hand(shape: Shape, config: EnvConfig, pose_set: PoseSet) -> np.ndarray:
 
 def sample_pose(rng: np.random.Generator, pose_set: PoseSet, fingers: np.ndarray, distance: ShapeDistance,
                 config: EnvConfig) -> np.ndarray:
-    """A pose of ``pose_set`` at least ``finger_radius + open_hand_margin`` from every finger."""
-    need = config.finger_radius + config.open_hand_margin
+    """A pose of ``pose_set`` whose gap to every finger disk is at least ``min_initial_clearance``."""
+    need = config.finger_radius + config.min_initial_clearance
     for _ in range(config.max_pose_draws):
         pose = np.asarray(pose_set.sample(rng), dtype=float)
         if distance.signed_distance(pose[None, :], fingers).min() >= need:

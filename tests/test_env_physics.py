@@ -11,6 +11,7 @@ import pytest
 import grasp_env  # noqa: F401  (registers the ids)
 from grasp_env.clearance import ShapeDistance
 from grasp_env.config import GRAVITY
+from grasp_env.env import WAYPOINT_TOL
 
 MAIN, EASY = "grasp_env/SensorlessGrasp-v0", "grasp_env/SensorlessGraspEasy-v0"
 #: A first-order form-closure ("pinwheel") grasp of the 6 cm square by 5 mm disks: one finger per
@@ -20,14 +21,26 @@ PINWHEEL = np.array([[0.01, 0.035], [-0.035, -0.01], [-0.01, -0.035], [0.035, 0.
 
 def synchronous_action(env: gym.Env, goals: np.ndarray) -> np.ndarray:
     """Delta action moving all fingers toward ``goals`` with one common s (straight segments)."""
+    return env.unwrapped.action_toward(goals)
+
+
+def test_action_toward_follows_a_synchronous_segment_at_the_speed_limit() -> None:
+    env = gym.make(EASY)
+    _, info = env.reset(seed=0)
+    start = info["fingers"]
+    goal = start * 0.6 + np.array([0.004, -0.002])
     u = env.unwrapped
-    pos = u.scene.finger_positions
-    step = u.config.max_step_travel
-    d = goals - pos
-    longest = np.linalg.norm(d, axis=1).max()
-    if longest > step:
-        d *= step / longest
-    return (d / step).astype(np.float32)
+    steps = 0
+    while steps < 40:
+        *_, info = env.step(u.action_toward(goal))
+        steps += 1
+        s = (info["fingers"] - start) / (goal - start)
+        assert np.ptp(s) < 1e-6  # one common parameter s for every finger and coordinate
+        if np.abs(info["fingers"] - goal).max() <= WAYPOINT_TOL:
+            break
+    assert np.abs(info["fingers"] - goal).max() <= WAYPOINT_TOL
+    longest = np.linalg.norm(goal - start, axis=1).max()
+    assert steps <= math.ceil(longest / u.config.max_step_travel) + 1
 
 
 @pytest.mark.parametrize("table_model", ["quasi_static", "coulomb"])
