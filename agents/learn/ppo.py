@@ -21,6 +21,7 @@ import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv
 from tqdm import tqdm
 
 from agents.base import Agent
@@ -35,7 +36,10 @@ class PPOConfig:
 
     total_steps: int = 1_000_000
     history: int = 1
-    n_steps: int = 2048
+    #: Environments stepped together (DummyVecEnv, one process): batches the policy's forward passes.
+    n_envs: int = 8
+    #: Rollout length per environment (n_envs * n_steps samples per update).
+    n_steps: int = 256
     batch_size: int = 256
     n_epochs: int = 10
     learning_rate: float = 3e-4
@@ -151,7 +155,7 @@ def train_ppo(make_env: Callable[[], gym.Env], n_fingers: int, config: PPOConfig
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    env = wrap_env(make_env(), config.history)
+    env = DummyVecEnv([lambda: wrap_env(make_env(), config.history) for _ in range(config.n_envs)])
     model = PPO("MlpPolicy", env, n_steps=config.n_steps, batch_size=config.batch_size, n_epochs=config.n_epochs,
                 learning_rate=config.learning_rate, gamma=config.gamma, ent_coef=config.ent_coef,
                 seed=config.seed, device="cpu", verbose=0)

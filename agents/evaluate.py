@@ -1,0 +1,298 @@
+"""The comparison harness: every agent × shape × initial-pose set on the same fixed seeds.
+
+For each shape the certificate (the certified plan and its verifier-computed initial set) defines
+the finger count, the finger radius and three pose sets: ``certified`` (samples of the certified
+initial set), ``box1.5`` and ``box2`` (its largest inscribed pose box scaled by 1.5 and 2). The
+initial poses of a (shape, pose set) cell are drawn once from a seeded Generator and replayed for
+every agent (each must be clear of both finger starts, see :mod:`agents.zoo`). Per episode the
+harness records the final pose, success (the environment's test), the L1 error
+(:mod:`agents.metrics`, r = circumradius), the finger trajectory, the per-step cage flag of the
+conservative band-cage oracle, the tracking distance to the certified reference, inference time,
+and for the first ``certify_episodes`` episodes of each cell whether the independent verifier
+certifies the agent's own finger trajectory.
+
+Outputs (:func:`write_outputs`): ``episodes.csv``, ``summary.csv``, ``results.md`` and the plots of
+:mod:`agents.eval_plots`.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import time
+import zlib
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from agents.base import Agent
+from agents.metrics import EpisodeRecord, pose_l1_error, summarise, tracking_distance
+from agents.zoo import AgentContext, build_agent, start_of
+from certifier.pose_set import PoseBox, PoseSet
+from grasp_env.cage_check import BandCage
+from grasp_env.config import EnvConfig
+from grasp_env.env import SensorlessGraspEnv, resolve_shape
+from grasp_env.reference import timed_plan
+
+DEFAULT_AGENTS = ("expert", "force_closure", "centroid", "goldberg", "random", "bc", "dagger",
+                  "ppo-sparse", "ppo-dense", "ppo-certificate", "ppo-tracking", "ppo-sparse-h4")
+POSE_SETS = ("certified", "box1.5", "box2")
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """What to evaluate and how much."""
+
+    shapes: tuple[str, ...] = ("T", "square", "L")
+    agents: tuple[str, ...] = DEFAULT_AGENTS
+    pose_sets: tuple[str, ...] = POSE_SETS
+    episodes: int = 100
+    seed: int = 0
+    episode_steps: int = 200
+    #: Episodes per cell whose trajectory the independent verifier checks (0 = off).
+    certify_episodes: int = 10
+    #: Run the per-step band-cage oracle (cage-violation metric).
+    check_cage: bool = True
+    models_dir: str = "out/models"
+    #: Directory with ``SHAPE.json`` certificates; None = the shipped plan library.
+    certificates_dir: str | None = None
+    #: Episodes drawn per agent in the trajectory overlays.
+    overlay_episodes: int = 30
+
+
+@dataclass
+class EvalResult:
+    """Episode records, group summaries, agents skipped (with the reason), wall time."""
+
+    records: list[EpisodeRecord] = field(default_factory=list)
+    summaries: list[dict[str, Any]] = field(default_factory=list)
+    skipped: list[dict[str, str]] = field(default_factory=list)
+    references: dict[str, np.ndarray] = field(default_factory=dict)
+    seconds: float = 0.0
+
+
+def load_certificate(shape_name: str, certificates_dir: str | None) -> Any:
+    """The certified certificate of ``shape_name`` from ``certificates_dir/SHAPE.json`` or the plan library."""
+    from certifier.certificate import Certificate
+
+    if certificates_dir is not None:
+        path = Path(certificates_dir) / f"{shape_name.replace(':', '_')}.json"
+        if not path.is_file():
+            raise FileNotFoundError(f"no certificate {path} for shape {shape_name!r}")
+        return Certificate.from_json(path)
+    from agents.plan_library import get_certificate
+
+    return get_certificate(shape_name)
+
+
+def pose_set_named(name: str, certificate: Any) -> PoseSet:
+    """``certified`` = the certificate's initial set; ``boxF`` = its inscribed box scaled by F."""
+    init = certificate.initial_set
+    if name == "certified":
+        return init
+    if name.startswith("box"):
+        try:
+            factor = float(name[3:])
+        except ValueError as exc:
+            raise ValueError(f"pose set {name!r}: expected 'certified' or 'boxF' (e.g. box1.5)") from exc
+        box = init.inscribed_box
+        if not isinstance(box, PoseBox) or factor <= 0:
+            raise ValueError(f"pose set {name!r} needs the certificate's inscribed box and a positive factor")
+        return box.scaled(factor)
+    raise ValueError(f"unknown pose set {name!r}; use 'certified' or 'boxF'")
+
+
+def theta_half_width(pose_set: PoseSet) -> float:
+    """Largest |θ| of the set around the nominal 0 (rad)."""
+    if isinstance(pose_set, PoseBox):
+        return abs(pose_set.center[2]) + pose_set.half_widths[2]
+    lo, hi = pose_set.theta_range
+    return max(abs(lo), abs(hi))
+
+
+def _cell_seed(seed: int, *names: str) -> np.random.Generator:
+    """A Generator for one cell, stable across runs and independent of dict order."""
+    return np.random.default_rng([seed] + [zlib.crc32(n.encode()) for n in names])
+
+
+def draw_poses(envs: list[SensorlessGraspEnv], pose_set: PoseSet, n: int, rng: np.random.Generator,
+               max_draws: int = 100_000) -> np.ndarray:
+    """``n`` poses of ``pose_set`` that every env in ``envs`` accepts as an explicit initial pose."""
+    poses = []
+    for _ in range(max_draws):
+        if len(poses) == n:
+            break
+        pose = np.asarray(pose_set.sample(rng), dtype=float)
+        try:
+            for env in envs:
+                env.reset(seed=0, options={"initial_pose": pose.tolist()})
+        except ValueError:
+            continue
+        poses.append(pose)
+    if len(poses) < n:
+        raise ValueError(f"only {len(poses)} of {n} poses of the set are clear of the finger starts")
+    return np.array(poses)
+
+
+def run_episode(env: SensorlessGraspEnv, agent: Agent, seed: int, pose: np.ndarray,
+                cage: BandCage | None) -> tuple[dict[str, Any], np.ndarray, list[bool] | None, float]:
+    """One episode from ``pose``: final info, fingers (T+1, N, 2), per-step cage flags, inference seconds."""
+    obs, info = env.reset(seed=seed, options={"initial_pose": pose.tolist()})
+    agent.reset(seed)
+    fingers = [info["fingers"].copy()]
+    flags = [cage.check(info["object_pose"], info["fingers"]).caged] if cage is not None else None
+    spent, done = 0.0, False
+    while not done:
+        t0 = time.perf_counter()
+        action = agent.act(obs)
+        spent += time.perf_counter() - t0
+        obs, _, terminated, truncated, info = env.step(action)
+        fingers.append(info["fingers"].copy())
+        if flags is not None:
+            flags.append(cage.check(info["object_pose"], info["fingers"]).caged)
+        done = terminated or truncated
+    return info, np.stack(fingers), flags, spent
+
+
+def cage_violation(flags: list[bool] | None) -> bool | None:
+    """True when the oracle could not prove a cage at some step after the first caged one, or never."""
+    if flags is None:
+        return None
+    if True not in flags:
+        return True
+    first = flags.index(True)
+    return not all(flags[first:])
+
+
+def episode_certifier() -> Any:
+    """The episode-level oracle ``f(shape, fingers (T+1, N, 2), finger_radius) -> bool`` (verifier-backed)."""
+    try:
+        from agents.episode_oracle import certify_trajectory   # the certifier-in-the-environment issue
+    except ImportError:
+        certify_trajectory = None
+    if certify_trajectory is not None:
+        return lambda shape, fingers, radius: bool(getattr(certify_trajectory(shape, fingers, radius),
+                                                           "is_certified", False))
+    from agents.trajectory import simplify_trajectory
+    from certifier.verify import verify_plan
+
+    def check(shape: Any, fingers: np.ndarray, radius: float) -> bool:
+        return bool(verify_plan(shape, simplify_trajectory(fingers), finger_radius=radius).is_certified)
+
+    return check
+
+
+def _configs(shape_name: str, cert: Any, pose_set: PoseSet, cfg: EvalConfig) -> tuple[EnvConfig, EnvConfig]:
+    common = {"shape": shape_name, "n_fingers": int(cert.n_fingers), "finger_radius": float(cert.finger_radius),
+              "episode_steps": cfg.episode_steps}
+    return (EnvConfig.from_kwargs(**common),
+            EnvConfig.from_kwargs(**common, init_pose_set=pose_set.to_dict()))
+
+
+def evaluate(cfg: EvalConfig, progress: bool = True) -> EvalResult:
+    """Run the whole comparison (see the module docstring)."""
+    t_start = time.time()
+    res = EvalResult()
+    certify = episode_certifier() if cfg.certify_episodes > 0 else None
+    cells = [(s, p) for s in cfg.shapes for p in cfg.pose_sets]
+    bar = tqdm(total=len(cells) * len(cfg.agents) * cfg.episodes, desc="evaluate", unit="ep", disable=not progress)
+    for shape_name in cfg.shapes:
+        shape = resolve_shape(shape_name)
+        cert = load_certificate(shape_name, cfg.certificates_dir)
+        cage = BandCage(shape, float(cert.finger_radius)) if cfg.check_cage else None
+        for set_name in cfg.pose_sets:
+            pose_set = pose_set_named(set_name, cert)
+            cert_cfg, open_cfg = _configs(shape_name, cert, pose_set, cfg)
+            envs = {"certificate": SensorlessGraspEnv(certificate=cert, **cert_cfg.to_dict()),
+                    "open_hand": SensorlessGraspEnv(**open_cfg.to_dict())}
+            reference = timed_plan(np.asarray(cert.waypoints), cert_cfg.max_step_travel, 0.95).trajectory(
+                cfg.episode_steps)
+            res.references[shape_name] = reference
+            rng = _cell_seed(cfg.seed, shape_name, set_name)
+            poses = draw_poses(list(envs.values()), pose_set, cfg.episodes, rng)
+            seeds = [int(v) for v in rng.integers(0, 2**31 - 1, cfg.episodes)]
+            ctx = AgentContext(shape, shape_name, cert, cert_cfg, open_cfg, theta_half_width(pose_set),
+                               Path(cfg.models_dir), cfg.seed)
+            for agent_name in cfg.agents:
+                agent = build_agent(agent_name, ctx)
+                if agent is None:
+                    res.skipped.append({"agent": agent_name, "shape": shape_name, "reason": "no trained model"})
+                    bar.update(cfg.episodes)
+                    continue
+                env = envs[start_of(agent_name)]
+                group = []
+                for i, (pose, seed) in enumerate(zip(poses, seeds, strict=True)):
+                    info, fingers, flags, spent = run_episode(env, agent, seed, pose, cage)
+                    certified = None
+                    if certify is not None and i < cfg.certify_episodes:
+                        certified = certify(shape, fingers, float(cert.finger_radius))
+                    final = np.asarray(info["object_pose"], float)
+                    group.append(EpisodeRecord(
+                        agent=agent_name, shape=shape_name, pose_set=set_name, seed=seed, initial_pose=pose,
+                        final_pose=final, success=bool(info["is_success"]), length=len(fingers) - 1,
+                        fingers=fingers, l1_error=pose_l1_error(final, cert_cfg.goal_pose, shape.circumradius),
+                        inference_seconds=spent, caged_violation=cage_violation(flags), certified=certified,
+                        tracking=tracking_distance(fingers, reference)))
+                    bar.update(1)
+                res.records += group
+                res.summaries.append(summarise(group))
+            for env in envs.values():
+                env.close()
+    bar.close()
+    res.seconds = time.time() - t_start
+    return res
+
+
+SUMMARY_COLUMNS = ("agent", "shape", "pose_set", "episodes", "success_rate", "success_lo", "success_hi",
+                   "l1_median", "l1_p90", "cage_violation_rate", "cage_checked", "certified_share",
+                   "certified_checked", "tracking_mean", "length_mean", "inference_ms_per_step")
+
+
+def markdown_table(summaries: list[dict[str, Any]]) -> str:
+    """The results table: success [Wilson 95%], L1 median / p90 (mm), violations, certified share, ..."""
+    head = ("| agent | shape | pose set | n | success [95% CI] | L1 median mm | L1 p90 mm | cage violation "
+            "| certified (n) | tracking mm | length | ms/step |")
+    lines = [head, "|" + "---|" * 12]
+
+    def pct(v: float) -> str:
+        return "–" if v != v else f"{100 * v:.0f}%"
+
+    for s in summaries:
+        lines.append(
+            f"| {s['agent']} | {s['shape']} | {s['pose_set']} | {s['episodes']} | "
+            f"{100 * s['success_rate']:.0f}% [{100 * s['success_lo']:.0f}, {100 * s['success_hi']:.0f}] | "
+            f"{1e3 * s['l1_median']:.2f} | {1e3 * s['l1_p90']:.2f} | {pct(s['cage_violation_rate'])} | "
+            f"{pct(s['certified_share'])} ({s['certified_checked']}) | {1e3 * s['tracking_mean']:.1f} | "
+            f"{s['length_mean']:.0f} | {s['inference_ms_per_step']:.3f} |")
+    return "\n".join(lines) + "\n"
+
+
+def write_outputs(res: EvalResult, cfg: EvalConfig, out_dir: str | Path, plots: bool = True) -> dict[str, Path]:
+    """Write ``episodes.csv``, ``summary.csv``, ``results.md`` (+ plots); returns the paths."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {"episodes": out / "episodes.csv", "summary": out / "summary.csv", "table": out / "results.md"}
+    if res.records:
+        with open(paths["episodes"], "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=list(res.records[0].row()))
+            w.writeheader()
+            w.writerows(r.row() for r in res.records)
+    with open(paths["summary"], "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(SUMMARY_COLUMNS))
+        w.writeheader()
+        w.writerows({k: s[k] for k in SUMMARY_COLUMNS} for s in res.summaries)
+    skipped = "".join(f"- {s['agent']} on {s['shape']}: {s['reason']}\n" for s in
+                      {(d["agent"], d["shape"]): d for d in res.skipped}.values())
+    text = markdown_table(res.summaries)
+    if skipped:
+        text += "\nNot evaluated:\n" + skipped
+    text += f"\nEvaluation wall time {res.seconds:.0f} s. Configuration: `{json.dumps(asdict(cfg))}`\n"
+    paths["table"].write_text(text)
+    if plots and res.records:
+        from agents.eval_plots import plot_all
+
+        paths.update(plot_all(res, cfg, out))
+    return paths

@@ -1,0 +1,105 @@
+"""Every agent of the comparison by name, built for one shape, its certificate and an evaluation pose set.
+
+Names: ``expert`` (certified plan), the classic baselines ``force_closure``, ``centroid``,
+``goldberg``, ``random``, and learned agents loaded from a models directory laid out by
+``scripts/train_all.py`` / ``certgrasp train``: ``MODELS/SHAPE/NAME/`` holding ``policy.pt`` (BC,
+DAgger) or ``model.zip`` (PPO) plus ``train.json``. Learned names are ``bc``, ``dagger`` and
+``ppo-REWARD`` or ``ppo-REWARD-hK`` (history of K observations).
+
+Each agent also says where its fingers start: ``"certificate"`` (the certificate's first waypoints,
+as in the demonstrations and in training) or ``"open_hand"`` (the environment's open hand around
+the evaluated pose set, for the classic baselines, which plan their own approach).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from agents.base import Agent
+from certifier.geometry import Shape
+from grasp_env.config import EnvConfig
+
+CLASSIC = ("force_closure", "centroid", "goldberg", "random")
+REWARDS = ("sparse", "dense", "certificate", "tracking")
+
+
+@dataclass(frozen=True)
+class AgentContext:
+    """What a builder needs: shape, certificate, env configs of both starts, pose-set θ half-width, models."""
+
+    shape: Shape
+    shape_name: str
+    certificate: Any
+    cert_config: EnvConfig
+    open_config: EnvConfig
+    theta_half_width: float
+    models_dir: Path
+    seed: int = 0
+
+
+def model_dir(models_dir: str | Path, shape_name: str, agent: str) -> Path:
+    """Directory of a learned agent's files."""
+    return Path(models_dir) / shape_name.replace(":", "_") / agent
+
+
+def is_learned(name: str) -> bool:
+    """Whether ``name`` is a learned agent (loaded from the models directory)."""
+    return name in ("bc", "dagger") or name.startswith("ppo-")
+
+
+def start_of(name: str) -> str:
+    """``"open_hand"`` for the classic baselines, ``"certificate"`` otherwise."""
+    return "open_hand" if name in CLASSIC else "certificate"
+
+
+def build_agent(name: str, ctx: AgentContext) -> Agent | None:
+    """The agent ``name`` for ``ctx``; ``None`` when a learned agent has no trained model for this shape."""
+    from agents.baselines import CentroidAgent, ForceClosureAgent, GoldbergAgent, RandomAgent
+
+    if name == "expert":
+        from agents.expert import CertifiedExpert
+
+        return CertifiedExpert(ctx.certificate, ctx.cert_config)
+    if name == "force_closure":
+        return ForceClosureAgent(ctx.shape, ctx.open_config)
+    if name == "centroid":
+        return CentroidAgent(ctx.shape, ctx.open_config)
+    if name == "goldberg":
+        return GoldbergAgent(ctx.shape, ctx.open_config, ctx.theta_half_width)
+    if name == "random":
+        return RandomAgent(ctx.open_config.n_fingers, ctx.seed)
+    if not is_learned(name):
+        raise ValueError(f"unknown agent {name!r}; known: expert, {', '.join(CLASSIC)}, bc, dagger, "
+                         f"ppo-REWARD[-hK] with REWARD in {REWARDS}")
+    d = model_dir(ctx.models_dir, ctx.shape_name, name)
+    meta_path = d / "train.json"
+    if not meta_path.is_file():
+        return None
+    meta = json.loads(meta_path.read_text())
+    n = ctx.cert_config.n_fingers
+    if name in ("bc", "dagger"):
+        from agents.learn.policy import TorchPolicyAgent
+
+        agent = TorchPolicyAgent.load(d / "policy.pt")
+    else:
+        from agents.learn.ppo import SB3Agent
+
+        agent = SB3Agent.load(d / "model.zip", n, int(meta["history"]))
+    agent.name = name
+    return agent
+
+
+def parse_ppo_name(name: str) -> tuple[str, int]:
+    """``ppo-REWARD[-hK]`` -> (reward mode, history length)."""
+    parts = name.split("-")
+    if len(parts) not in (2, 3) or parts[0] != "ppo" or parts[1] not in REWARDS:
+        raise ValueError(f"PPO agent names are ppo-REWARD or ppo-REWARD-hK with REWARD in {REWARDS}, got {name!r}")
+    history = 1
+    if len(parts) == 3:
+        if not (parts[2].startswith("h") and parts[2][1:].isdigit() and int(parts[2][1:]) >= 1):
+            raise ValueError(f"history suffix must be hK with K >= 1, got {parts[2]!r}")
+        history = int(parts[2][1:])
+    return parts[1], history
