@@ -38,7 +38,8 @@ def _chipmunk_lib():
         from pymunk._chipmunk import lib
     except ImportError:  # pragma: no cover - depends on the pymunk build
         return None
-    needed = ("cpSpaceStep", "cpBodySetVelocity", "cpBodySetPosition", "cpBodyGetPosition", "cpBodyGetAngle")
+    needed = ("cpSpaceStep", "cpBodySetVelocity", "cpBodySetPosition", "cpBodyGetPosition", "cpBodyGetAngle",
+              "cpArbiterGetCount", "cpArbiterGetDepth")
     return lib if all(hasattr(lib, n) for n in needed) else None
 
 
@@ -207,12 +208,17 @@ class GraspScene:
     def contacts(self) -> tuple[int, float]:
         """Number of finger-object contact points and the largest penetration depth (m) among them."""
         found = [0, 0.0]
+        lib = _LIB
 
         def visit(arbiter: pymunk.Arbiter) -> None:
-            for pt in arbiter.contact_point_set.points:
-                found[0] += 1
-                if -pt.distance > found[1]:
-                    found[1] = -pt.distance
+            if lib is not None:  # direct calls: no ContactPointSet objects (~10x cheaper)
+                h = arbiter._arbiter
+                depths = [-lib.cpArbiterGetDepth(h, i) for i in range(lib.cpArbiterGetCount(h))]
+            else:
+                depths = [-pt.distance for pt in arbiter.contact_point_set.points]
+            found[0] += len(depths)
+            if depths and max(depths) > found[1]:
+                found[1] = max(depths)
 
         self.body.each_arbiter(visit)
         return found[0], found[1]

@@ -74,13 +74,21 @@ class SuccessTest:
         scale = np.array([config.probe_translation, config.probe_translation, config.probe_rotation])
         # row 0: the current pose; rows 1..26: the probe displacements
         self._deltas = np.vstack([np.zeros(3), probe_directions() * scale])
+        self._last_key: tuple[bytes, bytes] | None = None
+        self._last_answer = False
 
     def within_tolerance(self, et: float, er: float) -> bool:
         """Whether the pose error is inside the success tolerance."""
         return et <= self._cfg.success_translation_tol and er <= self._cfg.success_rotation_tol
 
     def immobilised(self, pose: np.ndarray, fingers: np.ndarray) -> bool:
-        """The probe test of the module docstring."""
+        """The probe test of the module docstring (the last answer is reused for a bit-identical state)."""
+        key = (pose.tobytes(), np.asarray(fingers, dtype=float).tobytes())
+        if key != self._last_key:
+            self._last_key, self._last_answer = key, self._probe(pose, fingers)
+        return self._last_answer
+
+    def _probe(self, pose: np.ndarray, fingers: np.ndarray) -> bool:
         sd = self._distance.signed_distance(pose[None, :] + self._deltas, fingers)
         depth = self._cfg.finger_radius - sd
         now = np.maximum(depth[0], 0.0)
