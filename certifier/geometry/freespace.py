@@ -16,7 +16,6 @@ always kept, so every region is bounded.
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -169,21 +168,36 @@ def _free_space_cached_impl(shape: Shape, box: Box) -> tuple[Region, ...]:
 
 
 def _candidates(side: list[np.ndarray], free: np.ndarray) -> dict[tuple[int, ...], np.ndarray]:
-    """Edge choices (one edge per part) with the free cells each covers; empty/dominated ones dropped."""
-    sizes = [s.shape[0] for s in side]
+    """Edge choices (one edge per part) with the free cells each covers; empty/dominated ones dropped.
+
+    Exhaustive depth-first enumeration, pruned as soon as a partial choice covers no free cell; when
+    even that exceeds :data:`MAX_ENUMERATED` nodes, falls back to one locally optimised choice per
+    free cell.
+    """
     out: dict[tuple[int, ...], np.ndarray] = {}
-    if math.prod(sizes) <= MAX_ENUMERATED:
-        for choice in itertools.product(*(range(n) for n in sizes)):
-            cov = np.logical_and.reduce([side[k][e] for k, e in enumerate(choice)]) & free
-            if cov.any():
-                out[choice] = cov
-    else:
-        # per free cell: greedy coordinate ascent over the edges admissible for that cell
+    budget = [MAX_ENUMERATED]
+
+    def dfs(k: int, choice: tuple[int, ...], cov: np.ndarray) -> bool:
+        if k == len(side):
+            out[choice] = cov
+            return True
+        for e in range(side[k].shape[0]):
+            budget[0] -= 1
+            if budget[0] < 0:
+                return False
+            c = cov & side[k][e]
+            if c.any() and not dfs(k + 1, choice + (e,), c):
+                return False
+        return True
+
+    if not dfs(0, (), free.copy()):
+        out = {}
         for c in np.flatnonzero(free):
             choice = [int(np.flatnonzero(s[:, c])[0]) for s in side]
             for _ in range(3):
                 for k, s in enumerate(side):
-                    rest = np.logical_and.reduce([side[j][e] for j, e in enumerate(choice) if j != k] + [free])
+                    others = [side[j][e] for j, e in enumerate(choice) if j != k]
+                    rest = np.logical_and.reduce(others + [free])
                     opts = np.flatnonzero(s[:, c])
                     choice[k] = int(opts[np.argmax([(s[e] & rest).sum() for e in opts])])
             cov = np.logical_and.reduce([side[k][e] for k, e in enumerate(choice)]) & free
@@ -192,18 +206,19 @@ def _candidates(side: list[np.ndarray], free: np.ndarray) -> dict[tuple[int, ...
 
 
 def _drop_dominated(cand: dict[tuple[int, ...], np.ndarray]) -> dict[tuple[int, ...], np.ndarray]:
-    items = sorted(cand.items(), key=lambda kv: -int(kv[1].sum()))
-    kept: list[tuple[tuple[int, ...], np.ndarray]] = []
-    seen: set[bytes] = set()
-    for key, cov in items:
-        sig = np.packbits(cov).tobytes()
-        if sig in seen:
-            continue
-        if any(np.all(cov <= k_cov) for _, k_cov in kept):
-            continue
-        seen.add(sig)
-        kept.append((key, cov))
-    return dict(kept)
+    """Keep one candidate per distinct coverage, and only those not strictly inside another's."""
+    if not cand:
+        return {}
+    keys = list(cand)
+    C = np.array([cand[k] for k in keys])
+    _, first = np.unique(np.packbits(C, axis=1), axis=0, return_index=True)
+    first = np.sort(first)
+    keys = [keys[i] for i in first]
+    C = C[first].astype(np.float32)
+    outside = C @ (1.0 - C).T  # outside[i, j] = cells covered by i but not by j
+    np.fill_diagonal(outside, 1.0)
+    dominated = np.any(outside == 0, axis=1)  # distinct coverages: i inside j means strictly inside
+    return {k: cand[k] for k, d in zip(keys, dominated, strict=True) if not d}
 
 
 def _set_cover(cand: dict[tuple[int, ...], np.ndarray], free: np.ndarray,

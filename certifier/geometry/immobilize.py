@@ -236,7 +236,8 @@ def _balanced_lambda(normals: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     return res.x[:m]
 
 
-def _rank_witness(lam: np.ndarray, lo: np.ndarray, hi: np.ndarray, complement: np.ndarray) -> np.ndarray | None:
+def _rank_witness(lam: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                  complement: np.ndarray) -> np.ndarray | None:
     """Torques in the intervals balancing ``lam`` whose normal lines are not concurrent, or None."""
     best, best_val = None, 0.0
     for u in complement:
