@@ -11,7 +11,9 @@ observations, no rendering, unwrapped, and through ``gym.make``'s wrappers), (b)
 :class:`GraspScene` of the same initial state stepped with the same finger targets and the same
 substeps through the same Chipmunk calls the environment uses, and (c) "raw_public": the same
 through pymunk's public ``Space.step`` and attribute setters. The ratio env/raw is the overhead of
-everything that is not physics. Also reported: the cost of one ``rgb_array`` frame and of one
+everything that is not physics. Rates are steps per CPU-second of the benchmark process
+(``time.process_time``: the cost on one core even when other jobs share the machine); wall-clock
+rates are saved too. Also reported: the cost of one ``rgb_array`` frame and of one
 96 px pixel observation.
 
 Run: ``python -m scripts.bench_env`` (or ``certgrasp bench-env``); writes
@@ -45,6 +47,19 @@ class Scenario:
     env_id: str
 
 
+class _Clock:
+    """Wall-clock and process CPU time of a block (CPU time is what one core spends, even when
+    other jobs share the machine; wall time is what a user waits)."""
+
+    def __enter__(self) -> _Clock:
+        self._w, self._c = time.perf_counter(), time.process_time()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.wall = time.perf_counter() - self._w
+        self.cpu = max(time.process_time() - self._c, 1e-9)
+
+
 def _random_actions(env, steps: int, seed: int) -> np.ndarray:
     rng = np.random.default_rng(seed)
     return rng.uniform(-1.0, 1.0, (steps, *env.action_space.shape)).astype(np.float32)
@@ -75,15 +90,15 @@ def _make(env_id: str, steps: int, wrapped: bool):
     return env if wrapped else env.unwrapped
 
 
-def _time_env(env, actions: np.ndarray, seed: int) -> float:
-    """Seconds for all actions. Episodes are not reset on termination (the squeeze holds its grasp
-    after success), so the raw replay of the same targets stays the same physical run."""
+def _time_env(env, actions: np.ndarray, seed: int) -> _Clock:
+    """Time all actions. Episodes are not reset on termination (the squeeze holds its grasp after
+    success), so the raw replay of the same targets stays the same physical run."""
     env.reset(seed=seed)
     step = env.step
-    t0 = time.perf_counter()
-    for a in actions:
-        step(a)
-    return time.perf_counter() - t0
+    with _Clock() as clock:
+        for a in actions:
+            step(a)
+    return clock
 
 
 def _targets(env, actions: np.ndarray, seed: int) -> list:
@@ -102,30 +117,30 @@ def _fresh_scene(env, seed: int):
     return GraspScene(env.shape, env.config, info["object_pose"], info["fingers"])
 
 
-def _time_raw(scene, targets: list) -> float:
-    move = scene.move_fingers
-    t0 = time.perf_counter()
-    for goals in targets:
-        move(goals)
-    return time.perf_counter() - t0
+def _time_raw(scene, targets: list) -> _Clock:
+    move = scene.move_fingers_unchecked
+    with _Clock() as clock:
+        for goals in targets:
+            move(goals)
+    return clock
 
 
-def _time_raw_public(scene, targets: list) -> float:
+def _time_raw_public(scene, targets: list) -> _Clock:
     space, fingers = scene.space, scene.fingers
     dt, k = scene.config.sim_dt, scene.config.substeps
     inv_t = 1.0 / (dt * k)
     pos = scene.finger_list
-    t0 = time.perf_counter()
-    for goals in targets:
-        for fb, g, p in zip(fingers, goals, pos, strict=True):
-            fb.velocity = ((g[0] - p[0]) * inv_t, (g[1] - p[1]) * inv_t)
-        for _ in range(k):
-            space.step(dt)
-        for fb, g in zip(fingers, goals, strict=True):
-            fb.velocity = (0.0, 0.0)
-            fb.position = g
-        pos = goals
-    return time.perf_counter() - t0
+    with _Clock() as clock:
+        for goals in targets:
+            for fb, g, p in zip(fingers, goals, pos, strict=True):
+                fb.velocity = ((g[0] - p[0]) * inv_t, (g[1] - p[1]) * inv_t)
+            for _ in range(k):
+                space.step(dt)
+            for fb, g in zip(fingers, goals, strict=True):
+                fb.velocity = (0.0, 0.0)
+                fb.position = g
+            pos = goals
+    return clock
 
 
 def _time_frames(env_id: str, frames: int, seed: int) -> dict[str, float]:
@@ -134,19 +149,19 @@ def _time_frames(env_id: str, frames: int, seed: int) -> dict[str, float]:
     env = gym.make(env_id, render_mode="rgb_array").unwrapped
     env.reset(seed=seed)
     env.render()  # first frame creates the surface
-    t0 = time.perf_counter()
-    for _ in range(frames):
-        env.render()
-    render_ms = (time.perf_counter() - t0) / frames * 1e3
+    with _Clock() as render:
+        for _ in range(frames):
+            env.render()
     pix = gym.make(env_id, obs_type="pixels").unwrapped
     pix.reset(seed=seed)
     zero = np.zeros(pix.action_space.shape, np.float32)
-    t0 = time.perf_counter()
-    for _ in range(frames):
-        pix.step(zero)
-    pixel_step_ms = (time.perf_counter() - t0) / frames * 1e3
-    return {"rgb_array_frame_ms": render_ms, "render_size": env.config.render_size,
-            "pixels_obs_step_ms": pixel_step_ms, "obs_size": pix.config.obs_size}
+    with _Clock() as pixel:
+        for _ in range(frames):
+            pix.step(zero)
+    return {"rgb_array_frame_ms": render.cpu / frames * 1e3,
+            "rgb_array_frame_wall_ms": render.wall / frames * 1e3,
+            "render_size": env.config.render_size, "pixels_obs_step_ms": pixel.cpu / frames * 1e3,
+            "pixels_obs_step_wall_ms": pixel.wall / frames * 1e3, "obs_size": pix.config.obs_size}
 
 
 def run_benchmark(env_id: str, steps: int, repeats: int, seed: int, frames: int) -> dict:
@@ -168,17 +183,23 @@ def run_benchmark(env_id: str, steps: int, repeats: int, seed: int, frames: int)
             targets = _targets(env, actions, seed + r)
             t_raw = _time_raw(_fresh_scene(env, seed + r), targets)
             t_pub = _time_raw_public(_fresh_scene(env, seed + r), targets)
-            rows.append({"steps": n, "env": n / t_env, "env_wrapped": n / t_wrapped,
-                         "raw": n / t_raw, "raw_public": n / t_pub})
+            row = {"steps": n}
+            clocks = (("env", t_env), ("env_wrapped", t_wrapped), ("raw", t_raw), ("raw_public", t_pub))
+            for key, clock in clocks:
+                row[key] = n / clock.cpu
+                row[key + "_wall"] = n / clock.wall
+            rows.append(row)
         keys = ("env", "env_wrapped", "raw", "raw_public")
-        med = {k: statistics.median(row[k] for row in rows) for k in keys}
-        ratio = statistics.median(row["env"] / row["raw"] for row in rows)
-        ratio_pub = statistics.median(row["env"] / row["raw_public"] for row in rows)
-        results.append({"scenario": sc.name, "env_id": sc.env_id, "steps": rows[0]["steps"],
-                        "repeats": repeats, "env_steps_per_s": med["env"],
-                        "env_wrapped_steps_per_s": med["env_wrapped"], "raw_steps_per_s": med["raw"],
-                        "raw_public_steps_per_s": med["raw_public"], "ratio_env_to_raw": ratio,
-                        "ratio_env_to_raw_public": ratio_pub, "runs": rows})
+        med = {k: statistics.median(row[k] for row in rows) for k in keys + tuple(k + "_wall" for k in keys)}
+        results.append({
+            "scenario": sc.name, "env_id": sc.env_id, "steps": rows[0]["steps"], "repeats": repeats,
+            "env_steps_per_s": med["env"], "env_wrapped_steps_per_s": med["env_wrapped"],
+            "raw_steps_per_s": med["raw"], "raw_public_steps_per_s": med["raw_public"],
+            "ratio_env_to_raw": statistics.median(row["env"] / row["raw"] for row in rows),
+            "ratio_env_to_raw_public": statistics.median(row["env"] / row["raw_public"] for row in rows),
+            "env_steps_per_wall_s": med["env_wall"], "raw_steps_per_wall_s": med["raw_wall"],
+            "ratio_env_to_raw_wall": statistics.median(row["env_wall"] / row["raw_wall"] for row in rows),
+            "runs": rows})
     env = _make(env_id, steps, wrapped=False)
     return {
         "config": {"env_id": env_id, "substeps": env.config.substeps, "control_hz": env.config.control_hz,
@@ -196,7 +217,8 @@ def save(report: dict, out: Path) -> tuple[Path, Path]:
     jpath, cpath = out / "bench_env.json", out / "bench_env.csv"
     jpath.write_text(json.dumps(report, indent=2) + "\n")
     cols = ["scenario", "env_id", "steps", "repeats", "env_steps_per_s", "env_wrapped_steps_per_s",
-            "raw_steps_per_s", "raw_public_steps_per_s", "ratio_env_to_raw", "ratio_env_to_raw_public"]
+            "raw_steps_per_s", "raw_public_steps_per_s", "ratio_env_to_raw", "ratio_env_to_raw_public",
+            "env_steps_per_wall_s", "raw_steps_per_wall_s", "ratio_env_to_raw_wall"]
     with cpath.open("w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=cols, extrasaction="ignore")
         w.writeheader()
@@ -208,18 +230,20 @@ def print_report(report: dict) -> None:
     """A short human-readable table."""
     c = report["config"]
     print(f"substeps={c['substeps']} control_hz={c['control_hz']} iterations={c['iterations']} "
-          "(median of runs)")
+          "(median of runs; steps per CPU-second of this process, wall-clock ratio in the last column)")
     print(f"{'scenario':<9} {'env/s':>9} {'wrapped/s':>10} {'raw/s':>9} {'public/s':>9} {'env/raw':>8} "
-          f"{'env/pub':>8}")
+          f"{'env/pub':>8} {'wall env/raw':>13}")
     for s in report["scenarios"]:
         print(f"{s['scenario']:<9} {s['env_steps_per_s']:>9.0f} {s['env_wrapped_steps_per_s']:>10.0f} "
               f"{s['raw_steps_per_s']:>9.0f} {s['raw_public_steps_per_s']:>9.0f} "
-              f"{s['ratio_env_to_raw']:>8.2f} {s['ratio_env_to_raw_public']:>8.2f}")
+              f"{s['ratio_env_to_raw']:>8.2f} {s['ratio_env_to_raw_public']:>8.2f} "
+              f"{s['ratio_env_to_raw_wall']:>13.2f}")
     print(f"load average (1 min) at the end: {report['machine']['load_average_1min_at_end']:.2f} "
           f"on {report['machine']['cpus']} CPUs (other work on the machine slows every column)")
     r = report["render"]
-    print(f"rgb_array frame {r['render_size']} px: {r['rgb_array_frame_ms']:.2f} ms; "
-          f"step with {r['obs_size']} px pixel obs: {r['pixels_obs_step_ms']:.2f} ms")
+    print(f"rgb_array frame {r['render_size']} px: {r['rgb_array_frame_ms']:.2f} ms CPU "
+          f"({r['rgb_array_frame_wall_ms']:.2f} ms wall); step with {r['obs_size']} px pixel obs: "
+          f"{r['pixels_obs_step_ms']:.2f} ms CPU ({r['pixels_obs_step_wall_ms']:.2f} ms wall)")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
