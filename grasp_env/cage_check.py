@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import shapely
-from shapely.geometry import Polygon, box
+from shapely.geometry import Polygon
 
 from certifier.geometry import Shape
 
@@ -89,8 +89,11 @@ class BandCage:
         dilated = shape.polygon.buffer(r, quad_segs=q) if r > 0 else shape.polygon
         self.erosion = (shape.circumradius + r) * (math.pi / n) * chord + ABS_MARGIN
         core = dilated.buffer(-self.erosion, quad_segs=q)
-        self._rings = [np.asarray(p.exterior.coords)[:-1] for p in getattr(core, "geoms", [core])
-                       if isinstance(p, Polygon) and not p.is_empty]
+        self._rings = [
+            np.asarray(p.exterior.coords)[:-1]
+            for p in getattr(core, "geoms", [core])
+            if isinstance(p, Polygon) and not p.is_empty
+        ]
         self._rotated: dict[int, list[np.ndarray]] = {}
 
     # ------------------------------------------------------------------------------------------
@@ -104,10 +107,21 @@ class BandCage:
         if got is None:
             th = -math.pi + (j + 0.5) * 2 * math.pi / self.config.n_intervals
             c, s = math.cos(th), math.sin(th)
-            m = np.array([[-c, s], [-s, -c]])                 # x -> -R(θ) x
+            m = np.array([[-c, s], [-s, -c]])  # x -> -R(θ) x
             got = [ring @ m.T for ring in self._rings]
             self._rotated[j] = got
         return got
+
+    def slice_area(self, pose: np.ndarray, fingers: np.ndarray) -> float:
+        """Area (m²) of the over-approximate bounded free region holding the object in its slice (0: none)."""
+        fingers = np.asarray(fingers, dtype=float).reshape(-1, 2)
+        if len(fingers) == 0 or not self._rings:
+            return 0.0
+        x, y, theta = (float(v) for v in pose)
+        point = shapely.Point(x, y)
+        return float(
+            sum(g.area for g in _Holes(self, fingers).holes(self._interval(theta), 0) if g.covers(point))
+        )
 
     def check(self, pose: np.ndarray, fingers: np.ndarray) -> CageSignal:
         """Whether the fingers provably cage the object at ``pose`` (see the module docstring)."""
@@ -120,99 +134,115 @@ class BandCage:
         reach = float(np.linalg.norm(fingers - centre, axis=1).max()) + self.shape.circumradius + self.radius
         if math.hypot(x - centre[0], y - centre[1]) >= reach:
             return CageSignal(False, "the object is beyond every finger's reach", 0.0, 0, 0)
-        half = reach + cfg.escape_margin
-        frame = box(centre[0] - half, centre[1] - half, centre[0] + half, centre[1] + half)
-        bounds = (centre[0] - half, centre[1] - half, centre[0] + half, centre[1] + half)
-        space = _Slices(self, fingers, frame, bounds)
         n = cfg.n_intervals
         j0 = self._interval(theta)
+        space = _Holes(self, fingers)
         point = shapely.Point(x, y)
-        seeds = [(0, i) for i, g in enumerate(space.polygons(j0)) if g.covers(point)]
+        seeds = [(0, i) for i, g in enumerate(space.holes(j0, 0)) if g.covers(point)]
         if not seeds:
-            return CageSignal(False, "the pose lies in an obstacle core (in collision)", 0.0, 0, space.built)
-        area = float(sum(space.polygons(j0)[i].area for _, i in seeds))
+            return CageSignal(
+                False, "the object's position is in no bounded free region of its slice", 0.0, 0, space.built
+            )
+        area = float(sum(space.holes(j0, 0)[i].area for _, i in seeds))
         m = 1
         while True:
             full = 2 * m + 1 >= n
-            outcome = _band_flood(space, j0, seeds, None if full else m)
-            if outcome == "closed":
-                return CageSignal(True, f"bounded component within ±{m} of {n} orientation intervals",
-                                  area, m, space.built)
-            if outcome == "escape":
-                return CageSignal(False, "the over-approximate component reaches the escape box", area, m,
-                                  space.built)
+            space.prepare(j0, n // 2 if full else m)
+            if _band_flood(space, j0, seeds, None if full else m):
+                return CageSignal(
+                    True, f"bounded component within ±{m} of {n} orientation intervals", area, m, space.built
+                )
             if full or m >= cfg.max_half_band:
-                return CageSignal(False, f"undecided within ±{m} orientation intervals (conservatively not "
-                                  "caged)", area, m, space.built)
+                return CageSignal(
+                    False,
+                    f"undecided within ±{m} orientation intervals (conservatively not caged)",
+                    area,
+                    m,
+                    space.built,
+                )
             m = min(2 * m, cfg.max_half_band)
 
 
-class _Slices:
-    """Free polygons of the slices for one finger placement, built lazily."""
+class _Holes:
+    """Bounded free regions (holes of the obstacle union) of the slices for one finger placement."""
 
-    def __init__(self, cage: BandCage, fingers: np.ndarray, frame: Polygon,
-                 bounds: tuple[float, float, float, float]) -> None:
-        self.cage, self.fingers, self.frame, self.bounds = cage, fingers, frame, bounds
-        self._free: dict[int, list[Polygon]] = {}
+    def __init__(self, cage: BandCage, fingers: np.ndarray) -> None:
+        self.cage, self.fingers = cage, fingers
+        self._holes: dict[int, list[Polygon]] = {}
         self._boxes: dict[int, np.ndarray] = {}
 
     @property
     def built(self) -> int:
-        return len(self._free)
+        return len(self._holes)
 
-    def polygons(self, j: int) -> list[Polygon]:
-        j %= self.cage.config.n_intervals
-        got = self._free.get(j)
-        if got is None:
-            rings = self.cage._obstacle_rings(j)
-            obstacles = [shapely.polygons(self.fingers[:, None, :] + ring[None, :, :]) for ring in rings]
-            union = shapely.union_all(np.concatenate(obstacles))
-            free = self.frame.difference(union)
-            got = [g for g in getattr(free, "geoms", [free]) if isinstance(g, Polygon) and not g.is_empty]
-            self._free[j] = got
-            self._boxes[j] = shapely.bounds(np.array(got, dtype=object)) if got else np.zeros((0, 4))
-        return got
+    def prepare(self, j0: int, m: int) -> None:
+        """Build every missing slice of offsets [-m, m] with one vectorised union."""
+        n = self.cage.config.n_intervals
+        todo = sorted({(j0 + k) % n for k in range(-m, m + 1)} - set(self._holes))
+        if not todo:
+            return
+        rings = self.cage._rings
+        rows = []
+        for j in todo:
+            rot = self.cage._obstacle_rings(j)
+            rows.append(
+                np.concatenate(
+                    [
+                        shapely.polygons(self.fingers[:, None, :] + rot[r][None, :, :])
+                        for r in range(len(rings))
+                    ]
+                )
+            )
+        unions = shapely.union_all(np.array(rows, dtype=object), axis=1)
+        for j, u in zip(todo, unions, strict=True):
+            holes = [
+                Polygon(ring)
+                for poly in getattr(u, "geoms", [u])
+                if isinstance(poly, Polygon)
+                for ring in poly.interiors
+            ]
+            self._holes[j] = holes
+            self._boxes[j] = shapely.bounds(np.array(holes, dtype=object)) if holes else np.zeros((0, 4))
 
-    def boxes(self, j: int) -> np.ndarray:
-        self.polygons(j)
-        return self._boxes[j % self.cage.config.n_intervals]
+    def holes(self, j0: int, k: int) -> list[Polygon]:
+        """Holes of the slice at offset ``k`` from ``j0``."""
+        j = (j0 + k) % self.cage.config.n_intervals
+        if j not in self._holes:
+            self.prepare(j, 0)
+        return self._holes[j]
 
-    def escapes(self, j: int, i: int) -> bool:
-        x0, y0, x1, y1 = self.boxes(j)[i]
-        b = self.bounds
-        tol = 1e-12
-        return x0 <= b[0] + tol or y0 <= b[1] + tol or x1 >= b[2] - tol or y1 >= b[3] - tol
+    def boxes(self, j0: int, k: int) -> np.ndarray:
+        """Bounding boxes of :meth:`holes`."""
+        self.holes(j0, k)
+        return self._boxes[(j0 + k) % self.cage.config.n_intervals]
 
 
-def _band_flood(space: _Slices, j0: int, seeds: list[tuple[int, int]], m: int | None) -> str:
-    """Flood from ``seeds`` (offset k, polygon i) within offsets [-m, m] (all when None).
+def _band_flood(space: _Holes, j0: int, seeds: list[tuple[int, int]], m: int | None) -> bool:
+    """Flood holes from ``seeds`` (offset k, hole i) within offsets [-m, m] (the full circle when None).
 
-    Returns 'closed', 'escape' or 'open' (the component reaches the band's outer slices).
+    True when the component never reaches the band's outer offsets (it is closed in orientation).
     """
     n = space.cage.config.n_intervals
     seen = set(seeds)
     stack = list(seeds)
     while stack:
         k, i = stack.pop()
-        j = j0 + k
-        if space.escapes(j, i):
-            return "escape"
         if m is not None and abs(k) >= m:
-            return "open"
-        poly = space.polygons(j)[i]
-        pb = space.boxes(j)[i]
-        for dk in (-1, 0, 1):
+            return False
+        poly = space.holes(j0, k)[i]
+        pb = space.boxes(j0, k)[i]
+        for dk in (-1, 1):
             kk = k + dk
             if m is None:
-                kk = (kk + n // 2) % n - n // 2 if n > 2 else kk   # wrap on the full circle
-            ob = space.boxes(j0 + kk)
-            hit = np.nonzero((ob[:, 0] <= pb[2]) & (pb[0] <= ob[:, 2]) & (ob[:, 1] <= pb[3]) & (pb[1] <= ob[:, 3]))[0]
-            others = space.polygons(j0 + kk)
+                kk = (kk + n // 2) % n - n // 2  # wrap on the full circle
+            ob = space.boxes(j0, kk)
+            hit = np.nonzero(
+                (ob[:, 0] <= pb[2]) & (pb[0] <= ob[:, 2]) & (ob[:, 1] <= pb[3]) & (pb[1] <= ob[:, 3])
+            )[0]
+            others = space.holes(j0, kk)
             for ii in hit:
                 node = (kk, int(ii))
-                if node in seen or (dk == 0 and ii == i):
-                    continue
-                if others[ii].intersects(poly):
+                if node not in seen and others[ii].intersects(poly):
                     seen.add(node)
                     stack.append(node)
-    return "closed"
+    return True

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+#: Fraction of the speed limit at which the slowest finger follows a plan (headroom for corrections).
+DEFAULT_SPEED_FRACTION = 0.95
 #: Relative slack when counting control steps (a segment of exactly k steps is not rounded to k+1).
 STEP_COUNT_RTOL = 1e-9
 
@@ -26,7 +28,7 @@ STEP_COUNT_RTOL = 1e-9
 class TimedPlan:
     """Waypoints with a whole number of control steps per segment."""
 
-    waypoints: np.ndarray              # (T+1, N, 2) world frame
+    waypoints: np.ndarray  # (T+1, N, 2) world frame
     steps_per_segment: tuple[int, ...]  # k_t >= 1 (0 only for a zero-length segment)
 
     @property

@@ -1,0 +1,308 @@
+"""Certified plans ready to use: shipped certificates for the library shapes and an on-disk cache.
+
+* **Shipped**: ``agents/plans/<shape>.json``, one certificate per library shape that the
+  independent verifier CERTIFIED, built by ``certgrasp plans --rebuild``. For every shape the
+  planning options tried are :data:`LIBRARY_SPECS` (in order; the first that certifies is shipped).
+* **Cache** for other shapes or options: ``$CERTGRASP_CACHE`` or ``~/.cache/certgrasp``, one file
+  per :func:`plan_key` (a hash of the shape's geometry and the planning options).
+* **Loading re-verifies**: :meth:`Certificate.from_json` checks the content hash and refuses
+  verdicts that are not all CERTIFIED; then the plan key stored in the certificate must match the
+  requested shape and options. Any failure raises :class:`FormatError` and the file is not used.
+  ``reverify=True`` additionally re-runs the independent verifier on the stored plan.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any
+
+from certifier.certificate import Certificate
+from certifier.constants import DEFAULTS
+from certifier.errors import FormatError, InfeasibleError
+from certifier.geometry import Shape, get_shape, shape_names
+from certifier.geometry.shape import shape_digest
+
+#: Directory of the certificates shipped with the package.
+PLANS_DIR = Path(__file__).resolve().parent / "plans"
+#: Environment variable naming the cache directory.
+CACHE_ENV = "CERTGRASP_CACHE"
+
+
+@dataclass(frozen=True)
+class PlanSpec:
+    """Planning options of one certificate (what the plan key hashes) and the solver budget."""
+
+    n_fingers: int = 4
+    theta0: float = math.pi / 8
+    n_steps: int = 5
+    limit_rule: str = "isolating"
+    finger_radius: float = DEFAULTS.finger_radius
+    workspace: float = DEFAULTS.workspace_half_width
+    #: Budget (not hashed): HiGHS seconds per solve and verifier-driven refinements.
+    time_limit: float = 90.0
+    max_refinements: int = 3
+
+    def key_fields(self) -> dict[str, Any]:
+        """The fields that define the planning problem (the budget is excluded)."""
+        d = asdict(self)
+        d.pop("time_limit")
+        d.pop("max_refinements")
+        return d
+
+    def certify_options(self) -> Any:
+        """The :class:`certifier.certify.CertifyOptions` of this spec (single-threaded HiGHS)."""
+        from certifier.certify import CertifyOptions
+        from certifier.mip.grasp import GraspConfig
+        from certifier.mip.solve import SolverOptions
+
+        grasp = GraspConfig(
+            n_fingers=self.n_fingers,
+            n_steps=self.n_steps,
+            theta0=self.theta0,
+            finger_radius=self.finger_radius,
+            workspace=self.workspace,
+            limit_rule=self.limit_rule,
+        )
+        return CertifyOptions(
+            grasp=grasp,
+            solver=SolverOptions(time_limit=self.time_limit, threads=1),
+            max_refinements=self.max_refinements,
+        )
+
+
+#: Candidate specs per library shape, tried in order by the library build. Four fingers: with
+#: frictionless point contacts first-order form closure needs four normals (three fingers on the
+#: T are proved infeasible by the trajectory MIP).
+_CANDIDATES = (PlanSpec(theta0=math.pi / 8), PlanSpec(theta0=0.2), PlanSpec(theta0=0.1))
+LIBRARY_SPECS: dict[str, tuple[PlanSpec, ...]] = {name: _CANDIDATES for name in shape_names()}
+
+
+def plan_key(shape: Shape, spec: PlanSpec) -> str:
+    """SHA-256 (hex, 16 chars) of the shape geometry and the planning options."""
+    text = json.dumps({"shape": shape_digest(shape), "spec": spec.key_fields()}, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def cache_dir() -> Path:
+    """The cache directory (``$CERTGRASP_CACHE`` or ``~/.cache/certgrasp``); not created here."""
+    env = os.environ.get(CACHE_ENV)
+    return Path(env) if env else Path.home() / ".cache" / "certgrasp"
+
+
+def shipped_path(name: str) -> Path:
+    """Path of the shipped certificate of library shape ``name``."""
+    return PLANS_DIR / f"{name}.json"
+
+
+def cached_path(shape: Shape, spec: PlanSpec) -> Path:
+    """Path of the cached certificate of ``shape`` planned with ``spec``."""
+    return cache_dir() / f"{_slug(shape.name)}-{plan_key(shape, spec)}.json"
+
+
+def load_checked(
+    path: str | Path, shape: Shape | None = None, spec: PlanSpec | None = None, reverify: bool = False
+) -> Certificate:
+    """Load a stored certificate, refusing corrupted, uncertified or mismatched ones (:class:`FormatError`).
+
+    With ``shape`` (and ``spec``) the certificate must be for that geometry (and those options).
+    """
+    cert = Certificate.from_json(Path(path), require_certified=True)
+    stored = cert.notes.get("plan_key")
+    if shape is not None and shape_digest(cert.shape) != shape_digest(shape):
+        raise FormatError(f"{path}: the certificate is for shape {cert.shape.name!r}, not {shape.name!r}")
+    if spec is not None:
+        want = plan_key(cert.shape, spec)
+        if stored != want:
+            raise FormatError(
+                f"{path}: the certificate was planned with other options (key {stored}, requested {want})"
+            )
+    elif stored is not None:
+        stored_spec = cert.notes.get("plan_spec")
+        if not isinstance(stored_spec, dict) or plan_key(cert.shape, _spec_from(stored_spec)) != stored:
+            raise FormatError(f"{path}: the stored plan key does not match its shape and options")
+    if reverify:
+        res = cert.reverify()
+        if not res.is_certified:
+            raise FormatError(f"{path}: the independent verifier no longer certifies the stored plan")
+    return cert
+
+
+def get_plan(
+    shape: str | Shape,
+    spec: PlanSpec | None = None,
+    solve: bool = False,
+    progress: bool = False,
+    reverify: bool = False,
+) -> Certificate:
+    """A certified plan: shipped (library shape, ``spec`` None), else cached, else solved if ``solve``.
+
+    Raises :class:`FormatError` for a bad stored file, :class:`InfeasibleError` when solving does not
+    certify, and ``ValueError`` when no plan is stored and ``solve`` is False.
+    """
+    name = shape if isinstance(shape, str) else None
+    obj = get_shape(shape) if isinstance(shape, str) else shape
+    if spec is None and name is not None:
+        path = shipped_path(_library_name(name))
+        if path.is_file():
+            return load_checked(path, obj, None, reverify)
+    specs = (spec,) if spec is not None else LIBRARY_SPECS.get(_library_name(name or ""), (PlanSpec(),))
+    for s in specs:
+        path = cached_path(obj, s)
+        if path.is_file():
+            return load_checked(path, obj, s, reverify)
+    if not solve:
+        raise ValueError(
+            f"no certified plan for {obj.name!r} is shipped or cached; run 'certgrasp plans "
+            f"--rebuild --shapes {obj.name}' or call get_plan(..., solve=True)"
+        )
+    reasons = []
+    for s in specs:
+        res = build_plan(obj, s, progress)
+        if res.certified:
+            path = cached_path(obj, s)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            res.certificate.to_json(path)
+            return load_checked(path, obj, s)
+        reasons.append(res.reason)
+    raise InfeasibleError(f"no certified plan for {obj.name!r}: " + " | ".join(reasons))
+
+
+def build_plan(shape: Shape, spec: PlanSpec, progress: bool = False) -> Any:
+    """Run :func:`certifier.certify.certify`; a certified result's certificate carries the plan key."""
+    from certifier.certify import certify
+
+    res = certify(shape, spec.certify_options(), progress=progress)
+    if res.certificate is not None:
+        notes = {
+            **res.certificate.notes,
+            "plan_key": plan_key(shape, spec),
+            "plan_spec": spec.key_fields(),
+            "build_seconds": round(res.seconds, 3),
+        }
+        res = replace(res, certificate=replace(res.certificate, notes=notes))
+    return res
+
+
+@dataclass(frozen=True)
+class BuildRow:
+    """One line of a library build."""
+
+    shape: str
+    certified: bool
+    spec: dict
+    key: str
+    seconds: float
+    reason: str
+    path: str
+
+
+def rebuild_library(
+    names: Sequence[str] | None = None, out_dir: Path = PLANS_DIR, progress: bool = True
+) -> list[BuildRow]:
+    """(Re)build the shipped certificates; writes only verifier-CERTIFIED ones, one tqdm step per attempt."""
+    from tqdm import tqdm
+
+    names = list(names) if names else shape_names()
+    unknown = [n for n in names if _library_name(n) not in LIBRARY_SPECS]
+    if unknown:
+        raise ValueError(f"not library shapes: {unknown}; available: {shape_names()}")
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rows: list[BuildRow] = []
+    total = sum(len(LIBRARY_SPECS[_library_name(n)]) for n in names)
+    with tqdm(total=total, desc="plan library", unit="attempt", disable=not progress) as bar:
+        for n in names:
+            lib = _library_name(n)
+            shape = get_shape(lib)
+            specs = LIBRARY_SPECS[lib]
+            for k, spec in enumerate(specs):
+                bar.set_postfix_str(f"{lib} theta0={spec.theta0:.3f}")
+                t0 = time.perf_counter()
+                res = build_plan(shape, spec)
+                secs = time.perf_counter() - t0
+                bar.update(1)
+                path = ""
+                if res.certified:
+                    dest = out_dir / f"{lib}.json"
+                    res.certificate.to_json(dest)
+                    load_checked(dest, shape, spec)  # what is shipped must load
+                    path = str(dest)
+                rows.append(
+                    BuildRow(
+                        lib, res.certified, spec.key_fields(), plan_key(shape, spec), secs, res.reason, path
+                    )
+                )
+                if res.certified:
+                    bar.update(len(specs) - k - 1)
+                    break
+    return rows
+
+
+def library_status() -> list[dict[str, Any]]:
+    """Per library shape: whether a certificate is shipped, its options, inscribed box and error bound."""
+    out = []
+    for name in shape_names():
+        path = shipped_path(name)
+        row: dict[str, Any] = {"shape": name, "shipped": path.is_file()}
+        if path.is_file():
+            try:
+                cert = load_checked(path, get_shape(name))
+                box = cert.initial_set.inscribed_box
+                row.update(
+                    n_fingers=cert.n_fingers,
+                    key=cert.notes.get("plan_key"),
+                    steps=cert.n_steps,
+                    theta0=cert.notes.get("plan_spec", {}).get("theta0"),
+                    box=None if box is None else box.half_widths,
+                    error_bound=cert.final_error_bound,
+                )
+            except FormatError as exc:
+                row.update(shipped=False, error=str(exc))
+        out.append(row)
+    return out
+
+
+def expert_env(
+    shape: str, env_id: str = "grasp_env/SensorlessGrasp-v0", **env_kwargs: Any
+) -> tuple[Any, Any]:
+    """``(env, expert)`` for a shape with a stored certificate, ready to run without solving a MIP."""
+    import gymnasium as gym
+
+    import grasp_env  # noqa: F401  (registers the environments)
+    from agents.expert import CertifiedExpert
+
+    cert = get_plan(shape)
+    kwargs = {
+        "shape": cert.shape.to_dict(),
+        "n_fingers": cert.n_fingers,
+        "finger_radius": cert.finger_radius,
+        "open_hand_margin": 0.0,
+        **env_kwargs,
+    }
+    env = gym.make(env_id, certificate=cert, **kwargs)
+    return env, CertifiedExpert(cert, env)
+
+
+def _spec_from(d: dict) -> PlanSpec:
+    try:
+        return PlanSpec(**d)
+    except TypeError as exc:
+        raise FormatError(f"malformed plan options {d}: {exc}") from exc
+
+
+def _library_name(name: str) -> str:
+    for n in shape_names():
+        if n.lower() == name.lower():
+            return n
+    return name
+
+
+def _slug(name: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_" else "_" for c in name)

@@ -1,0 +1,282 @@
+"""The certifier as a reward oracle (``reward_mode="certificate"`` / ``"tracking"``) and as an episode judge.
+
+:class:`CertifierOracle` implements :class:`grasp_env.rewards.RewardOracle`.
+
+``"certificate"`` — per step, from the true object pose and the current fingers:
+
+* ``caged`` (0/1), conservative: 1 only with a proof. Fast path: while a certificate is in force
+  (the episode started in its certified initial set and the fingers have stayed within
+  ``track_tol`` of its reference trajectory, :mod:`grasp_env.reference`), the certificate's
+  verified invariance proves the cage. Otherwise the band check of :mod:`grasp_env.cage_check`
+  (over-approximate slices around the current orientation) must prove it.
+* ``contraction`` in [0, 1]: ``1 - a_t / a_ref`` while caged, where ``a_t`` is the area of the
+  over-approximate free region holding the object in its orientation slice and ``a_ref`` the
+  first such area of a caged step in the episode; 0 when not caged.
+* ``goal_grasp`` (0/1): the object is within the success tolerance of the goal, the fingers in
+  contact form a first-order form-closure grasp, and that grasp is observable (the certificate's
+  verified goal waypoints, or the independent verifier's consistent-pose search otherwise).
+
+``reward = w_caged * caged + w_contraction * contraction + goal_bonus * goal_grasp``.
+
+``"tracking"`` — ``reward = -mean_n |p_n - ref_n(k)| / workspace_half_width`` with ``ref(k)`` the
+certified reference after the same number k of control steps (held at the goal afterwards); needs
+a certificate.
+
+:class:`CertifyEpisode` (a wrapper) records the fingers and, at the end of every episode, asks the
+independent verifier whether the recorded trajectory itself certifies the grasp
+(:func:`certifier.trajectory.certify_trajectory`): ``info["certified"]``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from certifier.geometry import Shape
+from certifier.geometry.facets import facets
+from certifier.geometry.immobilize import is_form_closure
+from grasp_env.cage_check import BandCage, BandCageConfig
+from grasp_env.config import EnvConfig
+from grasp_env.reference import DEFAULT_SPEED_FRACTION, TimedPlan, timed_plan
+from grasp_env.rewards import OracleUnavailableError, pose_error
+
+TERM_KEYS_CERTIFICATE = ("caged", "contraction", "free_area_mm2", "goal_grasp", "certificate_path")
+TERM_KEYS_TRACKING = ("tracking_error",)
+
+
+@dataclass(frozen=True)
+class OracleConfig:
+    """Weights and tolerances of :class:`CertifierOracle`."""
+
+    w_caged: float = 0.5
+    w_contraction: float = 0.5
+    goal_bonus: float = 10.0
+    #: Fingers within this (m) of the certified reference keep the certificate in force; below the
+    #: verifier's absolute margin (1e-7 m), which absorbs such deviations.
+    track_tol: float = 5e-8
+    #: A finger counts as touching a facet when its gap is within this (m).
+    contact_tol: float = 3e-4
+    #: Contacts closer than this fraction of a facet's length to its ends are not counted (corner
+    #: contacts have no well-defined normal).
+    facet_end_margin: float = 0.02
+    band: BandCageConfig = field(default_factory=BandCageConfig)
+    speed_fraction: float = DEFAULT_SPEED_FRACTION
+
+
+class CertifierOracle:
+    """Per-step certifier signals for one environment (see the module docstring)."""
+
+    def __init__(self, options: OracleConfig = OracleConfig()) -> None:
+        """Options only; the shape and configuration arrive with :meth:`reset`."""
+        self.options = options
+        self._shape: Shape | None = None
+        self._band: BandCage | None = None
+        self._band_key: tuple | None = None
+        self._config: EnvConfig | None = None
+        self._cert: Any = None
+        self._plan: TimedPlan | None = None
+        self._in_force = False
+        self._a_ref: float | None = None
+        self._observable_cache: dict[bytes, bool] = {}
+
+    # ------------------------------------------------------------------------------------------
+    def reset(self, certificate: Any, shape: Any, config: EnvConfig) -> None:
+        """Start an episode; ``"tracking"`` needs a certificate."""
+        if config.reward_mode == "tracking" and certificate is None:
+            raise OracleUnavailableError(
+                "reward_mode='tracking' needs a certificate (the certified trajectory "
+                "to track is not available); pass certificate=... or "
+                "reset(options={'certificate': ...})"
+            )
+        key = (id(shape), config.finger_radius, self.options.band)
+        if self._band_key != key:
+            self._band = BandCage(shape, config.finger_radius, self.options.band)
+            self._band_key = key
+            self._observable_cache = {}
+        self._shape, self._config, self._cert = shape, config, certificate
+        self._plan = (
+            None
+            if certificate is None
+            else timed_plan(
+                np.asarray(certificate.waypoints, dtype=float),
+                config.max_step_travel,
+                self.options.speed_fraction,
+            )
+        )
+        self._in_force = False
+        self._a_ref = None
+
+    def reward(
+        self, object_pose: np.ndarray, fingers: np.ndarray, step: int
+    ) -> tuple[float, dict[str, float]]:
+        """Reward and terms after ``step`` control steps (``step == 0`` at reset)."""
+        if self._config is None:
+            raise RuntimeError("CertifierOracle.reward called before reset")
+        if self._config.reward_mode == "tracking":
+            err = self.tracking_error(fingers, step)
+            return -err / self._config.workspace_half_width, {"tracking_error": err}
+        return self.certificate_reward(object_pose, fingers, step)
+
+    # ------------------------------------------------------------------------------------------
+    def tracking_error(self, fingers: np.ndarray, step: int) -> float:
+        """Mean distance (m) of the fingers to the certified reference after ``step`` control steps."""
+        if self._plan is None:
+            raise OracleUnavailableError("no certificate: the tracking error is undefined")
+        ref = self._plan.position(step)
+        return float(np.linalg.norm(np.asarray(fingers, dtype=float) - ref, axis=1).mean())
+
+    def caged(self, object_pose: np.ndarray, fingers: np.ndarray, step: int) -> tuple[bool, float, bool]:
+        """(proven caged, free area m², proven by the certificate) for the current state."""
+        pose = np.asarray(object_pose, dtype=float)
+        fingers = np.asarray(fingers, dtype=float)
+        if self._plan is not None:
+            if step == 0:
+                init = getattr(self._cert, "initial_set", None)
+                self._in_force = bool(init is not None and init.contains(pose))
+            if self._in_force and np.abs(fingers - self._plan.position(step)).max() > self.options.track_tol:
+                self._in_force = False  # the certificate covers its own finger trajectory only
+        signal = self._band.check(pose, fingers) if not self._in_force else None
+        if signal is None:
+            area = self._band.slice_area(pose, fingers)
+            return True, area, True
+        return signal.caged, signal.area, False
+
+    def certificate_reward(
+        self, object_pose: np.ndarray, fingers: np.ndarray, step: int
+    ) -> tuple[float, dict[str, float]]:
+        """The ``"certificate"`` reward and its terms."""
+        o = self.options
+        caged, area, by_cert = self.caged(object_pose, fingers, step)
+        contraction = 0.0
+        if caged and area > 0:
+            if self._a_ref is None:
+                self._a_ref = area
+            contraction = float(min(max(1.0 - area / self._a_ref, 0.0), 1.0))
+        goal = self.goal_grasp(object_pose, fingers)
+        reward = o.w_caged * float(caged) + o.w_contraction * contraction + o.goal_bonus * float(goal)
+        return float(reward), {
+            "caged": float(caged),
+            "contraction": contraction,
+            "free_area_mm2": area * 1e6,
+            "goal_grasp": float(goal),
+            "certificate_path": float(by_cert),
+        }
+
+    # ------------------------------------------------------------------------------------------
+    def contacts(self, object_pose: np.ndarray, fingers: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Body-frame contact points and facet normals of the fingers touching facet interiors."""
+        shape, r, o = self._shape, self._config.finger_radius, self.options
+        x, y, th = (float(v) for v in object_pose)
+        c, s = math.cos(th), math.sin(th)
+        d = np.asarray(fingers, dtype=float) - np.array([x, y])
+        body = np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]])
+        points, normals = [], []
+        for f in facets(shape):
+            if f.is_vertex_point:
+                if r == 0:  # a point finger in a concave corner touches both edges
+                    hit = np.linalg.norm(body - f.start, axis=1) <= o.contact_tol
+                    for _ in range(int(hit.sum())):
+                        points.extend([f.start, f.start])
+                        normals.extend(f.normals)
+                continue
+            e = f.end - f.start
+            u = ((body - f.start) @ e) / float(e @ e)
+            foot = f.start + np.clip(u, 0, 1)[:, None] * e
+            gap = np.linalg.norm(body - foot, axis=1) - r
+            ok = (np.abs(gap) <= o.contact_tol) & (u > o.facet_end_margin) & (u < 1 - o.facet_end_margin)
+            ok &= ((body - foot) @ f.normal) > 0  # on the outer side of the facet
+            for k in np.nonzero(ok)[0]:
+                points.append(foot[k])
+                normals.append(f.normal)
+        return np.array(points).reshape(-1, 2), np.array(normals).reshape(-1, 2)
+
+    def goal_grasp(self, object_pose: np.ndarray, fingers: np.ndarray) -> bool:
+        """Within the success tolerance, in first-order form closure, and observable (module docstring)."""
+        cfg = self._config
+        et, er = pose_error(np.asarray(object_pose, dtype=float), cfg.goal_pose)
+        if et > cfg.success_translation_tol or er > cfg.success_rotation_tol:
+            return False
+        points, normals = self.contacts(object_pose, fingers)
+        if len(points) < 4 or not is_form_closure(points, normals):
+            return False
+        return self.observable(np.asarray(fingers, dtype=float))
+
+    def observable(self, fingers: np.ndarray) -> bool:
+        """Whether the goal is the only pose (up to symmetry) consistent with these finger contacts."""
+        cert = self._cert
+        if (
+            cert is not None
+            and np.abs(fingers - np.asarray(cert.waypoints[-1])).max() <= self.options.contact_tol
+            and bool(getattr(cert, "is_certified", False))
+        ):
+            return True  # the certificate's verified observability of its goal waypoints
+        key = np.round(fingers, 6).tobytes()
+        got = self._observable_cache.get(key)
+        if got is None:
+            from certifier.verify import VerifierConfig
+            from certifier.verify.observe import consistent_pose_search
+
+            res = consistent_pose_search(
+                self._shape,
+                fingers,
+                self._config.finger_radius,
+                np.asarray(self._config.goal_pose, dtype=float),
+                VerifierConfig(),
+            )
+            got = res.verdict.value == "CERTIFIED"
+            self._observable_cache[key] = got
+        return got
+
+
+class CertifyEpisode(gym.Wrapper):
+    """Adds ``info["certified"]`` (bool) and ``info["certification"]`` (str) to every step.
+
+    Both are ``False`` / ``""`` until the last step of an episode (terminated or truncated); there
+    the recorded finger trajectory is judged by :func:`certifier.trajectory.certify_trajectory`,
+    started at the episode's true initial pose, with the environment's success tolerances as the
+    convergence tolerances. Verification takes seconds: use it for evaluation, not for training.
+    """
+
+    def __init__(self, env: gym.Env, verifier_config: Any = None) -> None:
+        """Wrap ``env`` (a SensorlessGrasp environment, possibly wrapped)."""
+        super().__init__(env)
+        self.verifier_config = verifier_config
+        self._traj: list[np.ndarray] = []
+        self._initial: np.ndarray | None = None
+        self.last_verdict: Any = None
+
+    def reset(self, **kwargs: Any) -> tuple[Any, dict]:
+        """Reset and start recording."""
+        obs, info = self.env.reset(**kwargs)
+        self._traj = [np.asarray(info["fingers"], dtype=float).copy()]
+        self._initial = np.asarray(info["object_pose"], dtype=float).copy()
+        self.last_verdict = None
+        info["certified"], info["certification"] = False, ""
+        return obs, info
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict]:
+        """Step, record, and judge the trajectory at the end of the episode."""
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self._traj.append(np.asarray(info["fingers"], dtype=float).copy())
+        info["certified"], info["certification"] = False, ""
+        if terminated or truncated:
+            from certifier.trajectory import certify_trajectory
+
+            env = self.env.unwrapped
+            cfg = env.config
+            verdict = certify_trajectory(
+                env.shape,
+                np.stack(self._traj),
+                cfg.finger_radius,
+                goal=cfg.goal_pose,
+                initial_pose=self._initial,
+                config=self.verifier_config,
+                tolerances=(cfg.success_translation_tol, cfg.success_rotation_tol),
+            )
+            self.last_verdict = verdict
+            info["certified"], info["certification"] = bool(verdict.certified), verdict.reason
+        return obs, reward, terminated, truncated, info
