@@ -39,6 +39,8 @@ class CertifyOptions:
     max_refinements: int = 3
     #: ``certifier.verify.VerifierConfig`` or None for its defaults.
     verifier_config: Any = None
+    #: Re-verifications of one plan at doubled orientation resolution when the verdicts are only UNKNOWN.
+    verifier_escalations: int = 1
 
 
 @dataclass(frozen=True)
@@ -95,6 +97,20 @@ def _verify(shape: Shape, plan: GraspPlan, radius: float, config: Any) -> tuple[
     return verify_plan(shape, plan.waypoints, finger_radius=radius, goal=(0.0, 0.0, 0.0), **kwargs), ""
 
 
+def _finer(plan_result: Any | None, config: Any) -> Any | None:
+    """A doubled-resolution verifier config when nothing is REFUTED and something is UNKNOWN, else None."""
+    if plan_result is None or plan_result.is_certified:
+        return None
+    props = (plan_result.invariance, plan_result.convergence, plan_result.observability)
+    if any(p.verdict.value == "REFUTED" for p in props):
+        return None
+    from certifier.verify import VerifierConfig
+
+    base = config or VerifierConfig()
+    return replace(base, plan_theta_intervals=2 * base.plan_theta_intervals,
+                   observability_theta_cells=2 * base.observability_theta_cells)
+
+
 def _blamed_step(plan_result: Any, n_steps: int) -> int | None:
     """The step a failing property's details name (keys 'step' or 'waypoint'), if any."""
     for prop in (plan_result.invariance, plan_result.convergence, plan_result.observability):
@@ -148,6 +164,11 @@ def certify(shape: Shape, options: CertifyOptions = CertifyOptions(), progress: 
                  "iteration": k}
         t_v = time.perf_counter()
         plan_result, missing = _verify(shape, plan, cfg.finger_radius, options.verifier_config)
+        for _ in range(options.verifier_escalations):
+            finer = _finer(plan_result, options.verifier_config)
+            if finer is None:
+                break
+            plan_result, missing = _verify(shape, plan, cfg.finger_radius, finer)
         v_seconds = time.perf_counter() - t_v
         last_cert = _certificate(shape, cfg, plan, stats, plan_result, missing)
         verdicts = {p: v["verdict"] for p, v in last_cert.verdicts.items()}

@@ -172,11 +172,10 @@ def test_square_four_fingers_is_feasible_and_geometrically_sound(square_plan):
 
 def test_square_goal_is_form_closure_and_pinches_span_the_plane(square_plan):
     from certifier.geometry.facets import facets
-    from certifier.geometry.transforms import dilated_shape
 
     shape, cfg, out = square_plan
     plan = out.plan
-    fs = facets(dilated_shape(shape, cfg.finger_radius, cfg.dilation_segments))
+    fs = facets(out.model.planning_shape)
     pts = np.array([c[1] for c in plan.goal_contacts if c is not None])
     nrm = np.array([fs[c[0]].normal for c in plan.goal_contacts if c is not None])
     assert is_form_closure(pts, nrm)
@@ -225,7 +224,6 @@ def test_finger_step_limit_is_respected():
 
 
 def test_time_limit_gives_no_plan_or_a_flagged_one():
-    out = solve_grasp(get_shape("T"), GraspConfig(n_fingers=4, n_steps=3, limit_rule="antipodal"),
-                      SolverOptions(time_limit=0.05))
+    out = solve_grasp(get_shape("square"), GraspConfig(n_fingers=4, n_steps=4), SolverOptions(time_limit=0.05))
     assert out.result.timed_out and out.result.status in ("time_limit_no_solution", "feasible")
     assert (out.plan is None) == (out.result.status == "time_limit_no_solution")

@@ -55,6 +55,7 @@ from certifier.mip.grasp_geometry import (
     contact_elements,
     direction_structure,
     goal_candidates,
+    other_consistent_pose,
 )
 from certifier.mip.solve import SolveResult, SolverOptions, solve
 
@@ -113,9 +114,14 @@ class GraspConfig:
     contact_rho_margin: float = 0.05
     #: Angular tolerance (radians) of "strictly less than π" in the positive-span rule.
     span_tol: float = 1e-3
-    #: Segments per quarter circle of the outer (planning) and inner (loop) disk dilations.
-    dilation_segments: int = 2
-    max_goal_candidates: int = 40
+    #: Segments per quarter circle of the outer (planning) and inner (loop) disk dilations; None: 2 when
+    #: every edge normal is a multiple of 45° (then the polygonal dilation is exact along the edges), else 4.
+    dilation_segments: int | None = None
+    #: Form-closure goal grasps generated (best quality first) and how many observable ones the MIP gets.
+    goal_pool: int = 40
+    max_goal_candidates: int = 4
+    #: Drop goal grasps at which another (non-symmetric) pose touches every finger (global observability).
+    screen_observability: bool = True
     #: Fix finger 0 to the first goal contact (removes the cyclic relabelling symmetry).
     symmetry_breaking: bool = True
     gripper: GripperLimits = GripperLimits()
@@ -186,6 +192,20 @@ def inner_dilation(part: np.ndarray, radius: float, segments_per_quarter: int) -
     return rows.convex_hull_vertices(pts)
 
 
+def _box_rows(A: np.ndarray, b: np.ndarray, half: float) -> np.ndarray:
+    """Mask of the rows ``±x <= half`` / ``±y <= half`` that clip a region to the body-frame box."""
+    axis = (np.abs(np.abs(A[:, 0]) - 1) < 1e-12) | (np.abs(np.abs(A[:, 1]) - 1) < 1e-12)
+    return axis & (np.abs(b - half) < 1e-9)
+
+
+def auto_dilation_segments(shape: Shape) -> int:
+    """2 if every boundary edge normal is a multiple of 45 degrees, else 4 (see GraspConfig)."""
+    b = shape.boundary
+    e = np.roll(b, -1, axis=0) - b
+    ang = np.arctan2(e[:, 1], e[:, 0]) / (math.pi / 4)
+    return 2 if np.all(np.abs(ang - np.round(ang)) < 1e-9) else 4
+
+
 def _common_point(a: np.ndarray, b: np.ndarray) -> np.ndarray | None:
     """A representative point of two overlapping convex polygons (centroid of the intersection)."""
     inter = Polygon(a).intersection(Polygon(b))
@@ -207,8 +227,9 @@ class _Builder:
         self.N, self.T = cfg.n_fingers, cfg.n_steps
         self.th = cfg.thetas + (0.0,)  # th[T] = 0: the goal
         self.W = cfg.workspace
-        self.plan_shape = dilated_shape(shape, cfg.finger_radius, cfg.dilation_segments)
-        self.inner = [inner_dilation(p, cfg.finger_radius, cfg.dilation_segments) for p in shape.parts]
+        self.segs = cfg.dilation_segments or auto_dilation_segments(shape)
+        self.plan_shape = dilated_shape(shape, cfg.finger_radius, self.segs)
+        self.inner = [inner_dilation(p, cfg.finger_radius, self.segs) for p in shape.parts]
         self.R = max(float(np.linalg.norm(p, axis=1).max()) for p in self.plan_shape.parts)
         self.X = self.W + self.R  # bound of witness coordinates
         self.m = pyo.ConcreteModel(name=f"grasp_{shape.name}")
@@ -247,15 +268,16 @@ class _Builder:
         from certifier.geometry.freespace import free_space_regions
 
         m, N, T = self.m, self.N, self.T
-        box = 1.5 * self.W
+        box = 1.5 * self.W  # > √2 W: the box rows of the regions never bind
         regions = free_space_regions(self.plan_shape, (-box, -box, box, box))
         self.n_regions = len(regions)
         m.region = pyo.Var(range(N), range(T), range(len(regions)), domain=pyo.Binary)
         for n, t in itertools.product(range(N), range(T)):
             m.cons.add(sum(m.region[n, t, r] for r in range(len(regions))) == 1)
             for r, reg in enumerate(regions):
+                keep = ~_box_rows(reg.A, reg.b, box)  # always satisfied: |R(θ)ᵀp|∞ <= √2 W < box
                 for tt in (t, t + 1):
-                    A, b = rows.arc_rows(reg.A, reg.b, -self.th[tt], self.th[tt])
+                    A, b = rows.arc_rows(reg.A[keep], reg.b[keep], -self.th[tt], self.th[tt])
                     for a_row, b_row in zip(A, b, strict=True):
                         self.le(a_row, [m.p[n, tt, 0], m.p[n, tt, 1]], float(b_row), [m.region[n, t, r]])
 
@@ -394,13 +416,24 @@ class _Builder:
 
     def _goal(self) -> None:
         cfg, m, N, T = self.cfg, self.m, self.N, self.T
-        self.candidates = goal_candidates(self.elements, N, self.shape.circumradius,
-                                          max_candidates=cfg.max_goal_candidates)
+        pool = goal_candidates(self.elements, N, self.shape.circumradius, max_candidates=cfg.goal_pool)
+        if not pool:
+            raise InfeasibleError(
+                f"no first-order form-closure goal grasp of '{self.shape.name}' with {N} point fingers "
+                f"exists among the sampled contacts (frictionless form closure needs at least 4 contact "
+                f"normals; concave corners count twice)")
+        self.candidates = []
+        for cand in pool:  # best quality first; keep the globally observable ones
+            if len(self.candidates) >= cfg.max_goal_candidates:
+                break
+            if not cfg.screen_observability or other_consistent_pose(
+                    self.shape, cand.points, cfg.finger_radius) is None:
+                self.candidates.append(cand)
         if not self.candidates:
             raise InfeasibleError(
-                f"no first-order form-closure, observable goal grasp of '{self.shape.name}' with "
-                f"{N} point fingers exists among the sampled contacts (frictionless form closure needs "
-                f"at least 4 contact normals; concave corners count twice)")
+                f"none of the {len(pool)} form-closure goal grasps of '{self.shape.name}' with {N} fingers "
+                f"is observable: for each, another pose of the object (not a symmetric copy of the goal) "
+                f"touches every finger")
         idx = [(k, j) for k, cand in enumerate(self.candidates) for j in range(len(cand.points))]
         m.goal = pyo.Var(range(len(self.candidates)), domain=pyo.Binary)
         m.assign = pyo.Var(range(N), idx, domain=pyo.Binary)

@@ -21,7 +21,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 from scipy.spatial import ConvexHull, QhullError
+from shapely.geometry import Point, Polygon
 
 from certifier.geometry import Shape
 
@@ -216,3 +218,87 @@ def goal_candidates(elements: list[ContactElement], n_fingers: int, length: floa
             break
     found.sort(key=lambda c: (-c.quality, len(c.elements)))
     return found[:max_candidates]
+
+
+def shape_symmetries(shape: Shape, tol: float = 1e-6) -> list[float]:
+    """Rotations θ in [0, 2π) about the body origin that map the object onto itself (always includes 0)."""
+    poly = shape.polygon
+    out = []
+    for k in range(360):
+        th = 2 * math.pi * k / 360
+        rot = shapely.affinity.rotate(poly, th, origin=(0, 0), use_radians=True)
+        if rot.symmetric_difference(poly).area <= tol * poly.area:
+            out.append(th)
+    return out
+
+
+def _touching_poses(ring: shapely.Geometry, pts: np.ndarray, th: float) -> shapely.Geometry | None:
+    """Translations at orientation ``th`` where every finger point lies in the placed ``ring``."""
+    rr = shapely.affinity.rotate(ring, th, origin=(0, 0), use_radians=True)
+    refl = shapely.affinity.scale(rr, -1, -1, origin=(0, 0))
+    inter = None
+    for p in pts:
+        piece = shapely.affinity.translate(refl, float(p[0]), float(p[1]))
+        inter = piece if inter is None else inter.intersection(piece)
+        if inter.is_empty:
+            return None
+    return inter
+
+
+def _contact_ring(shape: Shape, finger_radius: float, band: float) -> shapely.Geometry:
+    """Body-frame set of finger centres within ``band`` of distance ``finger_radius`` from the object."""
+    poly = shape.polygon
+    # the outer buffer must contain the true offset (chords lie inside arcs): grow it by 1/cos(half step)
+    segs = 4
+    outer = poly.buffer((finger_radius + band) / math.cos(math.pi / (4 * segs)), quad_segs=segs)
+    inner = poly.buffer(finger_radius - band, quad_segs=segs)  # chords inside: a smaller inner set
+    return outer.difference(inner) if not inner.is_empty else outer
+
+
+def other_consistent_pose(shape: Shape, points: np.ndarray, finger_radius: float, n_theta: int = 180,
+                          contact_tol: float = 2.5e-4, refine: int = 16, levels: int = 2,
+                          goal_radius: tuple[float, float] = (3e-3, math.radians(3.0)),
+                          ) -> tuple[float, float, float] | None:
+    """A pose far from the goal (0, 0, 0) and its symmetric copies at which every finger touches the object.
+
+    Grid search over θ: at a grid orientation the contact band has half-width ``contact_tol`` plus the
+    largest finger displacement over half a grid step, so no consistent pose between grid
+    orientations is missed; flagged orientations are re-examined ``levels`` times on a ``refine``-fold
+    finer grid with the correspondingly thinner band. Returns a pose whose fingers are all within the
+    final band (conservative: it may only nearly touch), or None if only the goal (up to the shape's
+    rotational symmetry) is consistent.
+    """
+    pts = np.asarray(points, float)
+    reach = float(np.linalg.norm(pts, axis=1).max()) + shape.circumradius + finger_radius
+    syms = shape_symmetries(shape)
+
+    def far_pose(th: float, inter: shapely.Geometry, dth: float) -> tuple[float, float, float] | None:
+        near_sym = any(abs(math.remainder(th - s, 2 * math.pi)) <= goal_radius[1] + dth for s in syms)
+        for g in getattr(inter, "geoms", [inter]):
+            if g.is_empty:
+                continue
+            rest = g if not near_sym else g.difference(Point(0.0, 0.0).buffer(goal_radius[0] + reach * dth))
+            if not rest.is_empty and rest.area > 0:
+                c = rest.representative_point()
+                return (float(c.x), float(c.y), th)
+        return None
+
+    def search(centres: np.ndarray, dth: float, level: int) -> tuple[float, float, float] | None:
+        ring = _contact_ring(shape, finger_radius, contact_tol + reach * dth / 2)
+        for th in centres:
+            inter = _touching_poses(ring, pts, float(th))
+            if inter is None:
+                continue
+            hit = far_pose(float(th), inter, dth)
+            if hit is None:
+                continue
+            if level == levels:
+                return hit
+            sub = th - dth / 2 + (np.arange(refine) + 0.5) * dth / refine
+            deeper = search(sub, dth / refine, level + 1)
+            if deeper is not None:
+                return deeper
+        return None
+
+    dth = 2 * math.pi / n_theta
+    return search(-math.pi + (np.arange(n_theta) + 0.5) * dth, dth, 0)

@@ -28,6 +28,8 @@ class SolverOptions:
     threads: int = 1
     seed: int = 0
     tee: bool = False
+    #: Extra HiGHS options as (name, value) pairs, e.g. (("mip_heuristic_effort", 0.3),).
+    highs_options: tuple[tuple[str, object], ...] = ()
 
     def __post_init__(self) -> None:
         if not (self.time_limit > 0 and math.isfinite(self.time_limit)):
@@ -105,7 +107,7 @@ def solve(model: pyo.ConcreteModel, options: SolverOptions = SolverOptions(),
         opt = SolverFactory("highs")
         res = opt.solve(
             model, tee=options.tee, time_limit=options.time_limit, rel_gap=options.rel_gap,
-            threads=options.threads, solver_options={"random_seed": int(options.seed)},
+            threads=options.threads, solver_options={"random_seed": int(options.seed), **dict(options.highs_options)},
             raise_exception_on_nonoptimal_result=False, load_solutions=False,
         )
         seconds = time.perf_counter() - t0
