@@ -347,16 +347,37 @@ def build_cage_model(shape: Shape, n_fingers: int, options: CageOptions,
         A_d, b_d = geo.mink[(i, j)]
         for (s_lo, s_hi, th_lo, th_hi) in geo.intervals:
             arc_cache[(i, j, s_lo)] = arc_rows(A_d, b_d - eta, th_lo, th_hi)
-    for e, (a, b) in enumerate(edges):
-        d_terms = [(m.p[b, 0], m.p[a, 0]), (m.p[b, 1], m.p[a, 1])]
+    # Without the arbitrary-loop extension every edge is used, so the finger offset d_e = p_b − p_a of an
+    # edge lies in some D_ij (|d| <= diameter of O) and the witness offset r_e = p_a − x_e in O's bounding
+    # box: bounded auxiliaries that give much smaller big-M constants than the workspace box.
+    tight = not o.arbitrary_loop
+    if tight:
+        verts = np.vstack(shape.parts)
+        diam = float(np.max(np.linalg.norm(verts[:, None, :] - verts[None, :, :], axis=2)))
+        r_d = min(diam, 2 * w)
+        x0, y0, x1, y1 = shape.bounds
+        m.d = pyo.Var(eid, [0, 1], bounds=(-r_d, r_d))
+        m.r = pyo.Var(eid, [0, 1])
+        for e, (a, b) in enumerate(edges):
+            for c, (lo_c, hi_c) in enumerate(((x0, x1), (y0, y1))):
+                m.r[e, c].setlb(lo_c)
+                m.r[e, c].setub(hi_c)
+                m.con.add(m.d[e, c] == m.p[b, c] - m.p[a, c])
+                m.con.add(m.r[e, c] == m.p[a, c] - m.x[e, c])
+
+    def offset_terms(e: int, vec: np.ndarray) -> Terms:
+        a, b = edges[e]
+        if tight:
+            return [(vec[0], m.d[e, 0]), (vec[1], m.d[e, 1])]
+        return [(vec[0], m.p[b, 0]), (-vec[0], m.p[a, 0]), (vec[1], m.p[b, 1]), (-vec[1], m.p[a, 1])]
+
+    for e in eid:
         for (i, j) in pairs:
             for (s_lo, s_hi, _, _) in geo.intervals:
                 W, rhs = arc_cache[(i, j, s_lo)]
                 gates = [m.E[e, i, j], *interval_gate(s_lo, s_hi)]
                 for wr, br in zip(W, rhs, strict=True):
-                    terms = [(wr[0], d_terms[0][0]), (-wr[0], d_terms[0][1]),
-                             (wr[1], d_terms[1][0]), (-wr[1], d_terms[1][1])]
-                    rows.leq(terms, br, gates)
+                    rows.leq(offset_terms(e, wr), br, gates)
 
     # --- witnesses at θ = 0: x_e ∈ (p_a − P_i) ∩ (p_b − P_j) ----------------------------------------
     for e, (a, b) in enumerate(edges):
@@ -364,8 +385,13 @@ def build_cage_model(shape: Shape, n_fingers: int, options: CageOptions,
             for slot, part in ((a, i), (b, j)):
                 A_p, b_p = geo.part_hrep[part]
                 for ar, br in zip(A_p, b_p, strict=True):
-                    rows.leq([(ar[0], m.p[slot, 0]), (ar[1], m.p[slot, 1]),
-                              (-ar[0], m.x[e, 0]), (-ar[1], m.x[e, 1])], br, [m.E[e, i, j]])
+                    if tight:  # p_a − x = r, p_b − x = d + r
+                        t = [(ar[0], m.r[e, 0]), (ar[1], m.r[e, 1])]
+                        if slot == b:
+                            t += [(ar[0], m.d[e, 0]), (ar[1], m.d[e, 1])]
+                    else:
+                        t = [(ar[0], m.p[slot, 0]), (ar[1], m.p[slot, 1]), (-ar[0], m.x[e, 0]), (-ar[1], m.x[e, 1])]
+                    rows.leq(t, br, [m.E[e, i, j]])
 
     # --- hubs: entry part j, exit part i of each slot ------------------------------------------------
     hub_pairs = sorted(geo.hubs)
