@@ -100,6 +100,8 @@ from grasp_env.rewards import (
 )
 
 RESET_OPTIONS = ("initial_pose", "certificate")
+#: An object pose ``(x, y, theta)`` as Python floats.
+Pose3 = tuple[float, float, float]
 #: Distance (m) below which a finger counts as on its waypoint (float32 actions resolve ~1e-10 m).
 WAYPOINT_TOL = 1e-9
 
@@ -159,6 +161,7 @@ class SensorlessGraspEnv(gym.Env):
         self._inv_w = 1.0 / cfg.workspace_half_width
         self._max_travel = cfg.max_step_travel
         self._absolute = cfg.action_mode == "absolute"
+        self._goal = cfg.goal_pose
         self._renderer = None
         self._scene: GraspScene | None = None
         self._step = 0
@@ -202,7 +205,7 @@ class SensorlessGraspEnv(gym.Env):
         vals.append(min(self._step / self.config.episode_steps, 1.0))
         return np.array(vals, dtype=np.float32)
 
-    def _observation(self, pose: np.ndarray) -> Any:
+    def _observation(self, pose: Pose3) -> Any:
         obs_type = self.config.obs_type
         if obs_type == "pixels":
             return self._frame(self.config.obs_size)
@@ -211,24 +214,23 @@ class SensorlessGraspEnv(gym.Env):
             return proprio
         if obs_type == "state":
             w = self.config.workspace_half_width
-            x, y, th = pose.tolist()
+            x, y, th = pose
             extra = (min(max(x / w, -1.0), 1.0), min(max(y / w, -1.0), 1.0), math.cos(th), math.sin(th))
             return np.concatenate([proprio, np.array(extra, dtype=np.float32)])
         return {"pixels": self._frame(self.config.obs_size), "agent_pos": proprio}
 
-    def _evaluate(self) -> tuple[np.ndarray, dict[str, Any], bool]:
-        """Object pose, the info dict and success, from the current scene."""
+    def _evaluate(self) -> tuple[Pose3, dict[str, Any], bool]:
+        """Object pose (floats, theta wrapped), the info dict and success, from the current scene."""
         scene = self._scene
         x, y, th = scene.pose_tuple()
-        pose_t = (x, y, wrap_angle(th))
-        et, er = pose_error(pose_t, self.config.goal_pose)
-        pose = np.array(pose_t)
+        pose = (x, y, wrap_angle(th))
+        et, er = pose_error(pose, self._goal)
         fingers = scene.finger_positions
         success = self._success(pose, fingers, et, er)
         n_contacts, depth = scene.contacts()
         info = {
-            "object_pose": np.array(pose_t),
-            "goal_pose": np.array(self.config.goal_pose),
+            "object_pose": np.array(pose),
+            "goal_pose": np.array(self._goal),
             "fingers": fingers,
             "translation_error": et,
             "rotation_error": er,
@@ -238,10 +240,10 @@ class SensorlessGraspEnv(gym.Env):
         }
         return pose, info, success
 
-    def _reward(self, pose: np.ndarray, info: dict[str, Any]) -> tuple[float, dict[str, float]]:
+    def _reward(self, pose: Pose3, info: dict[str, Any]) -> tuple[float, dict[str, float]]:
         mode = self.config.reward_mode
         if mode in ORACLE_REWARD_MODES:
-            reward, terms = self._oracle.reward(pose.copy(), info["fingers"].copy(), self._step)
+            reward, terms = self._oracle.reward(np.array(pose), info["fingers"].copy(), self._step)
             return float(reward), dict(terms)
         return builtin_reward(mode, info["is_success"], info["translation_error"], info["rotation_error"],
                               self.config)
@@ -284,13 +286,14 @@ class SensorlessGraspEnv(gym.Env):
         Pure Python on the (N, 2) numbers: for a handful of fingers this is several times faster
         than the equivalent numpy calls.
         """
-        try:
-            a = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"action must be numeric with shape {self.action_space.shape}") from exc
-        if a.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
-        flat = a.ravel().tolist()
+        if type(action) is not np.ndarray or action.dtype.kind != "f":
+            try:
+                action = np.asarray(action, dtype=np.float64)
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"action must be numeric with shape {self.action_space.shape}") from exc
+        if action.shape != self.action_space.shape:
+            raise ValueError(f"action must have shape {self.action_space.shape}, got {action.shape}")
+        flat = action.ravel().tolist()  # exact float32 -> Python float
         if not all(map(math.isfinite, flat)):
             raise ValueError("action contains NaN or inf; the simulation was not stepped")
         step, lim, absolute = self._max_travel, self._limit, self._absolute
@@ -316,8 +319,7 @@ class SensorlessGraspEnv(gym.Env):
         reward, terms = self._reward(pose, info)
         info["reward_terms"] = terms
         w = self.config.workspace_half_width
-        left = max(abs(pose[0]), abs(pose[1])) > w
-        terminated = bool(success or left)
+        terminated = success or abs(pose[0]) > w or abs(pose[1]) > w
         truncated = bool(not terminated and self._step >= self.config.episode_steps)
         return self._observation(pose), reward, terminated, truncated, info
 

@@ -95,9 +95,9 @@ class SuccessTest:
         deeper = (depth[1:] - now[None, :]) >= self._cfg.probe_penetration
         return bool(np.all(deeper.any(axis=1)))
 
-    def __call__(self, pose: np.ndarray, fingers: np.ndarray, et: float, er: float) -> bool:
+    def __call__(self, pose: Sequence[float], fingers: np.ndarray, et: float, er: float) -> bool:
         """Success: within tolerance and immobilised (the probe runs only inside the tolerance)."""
-        return self.within_tolerance(et, er) and self.immobilised(pose, fingers)
+        return self.within_tolerance(et, er) and self.immobilised(np.asarray(pose, dtype=float), fingers)
 
 
 def builtin_reward(mode: str, success: bool, et: float, er: float, config: EnvConfig) -> tuple[float, dict]:
