@@ -29,6 +29,8 @@ from certifier.verify.exact import check_path, finger_clearances, wrap_angle
 from certifier.verify.paths import boundary_point_on_box, path_in_polygon
 from certifier.verify.types import CageResult, Verdict, VerifierConfig
 
+#: Orientation intervals of the thin slice the fast oracle uses to detect a translational escape.
+THIN_INTERVALS = 4096
 #: Penetration (metres) below which an input pose still counts as touching rather than colliding.
 PENETRATION_TOL = 1e-9
 
@@ -125,7 +127,15 @@ def verify_cage(
     res: dict[str, float] = {}
     while n <= config.max_theta_intervals:
         over = SliceSpace(
-            shape, fingers, r, n, bounds, "over", quad_segs=config.quad_segs, abs_margin=config.abs_margin
+            shape,
+            fingers,
+            r,
+            n,
+            bounds,
+            "over",
+            quad_segs=config.quad_segs,
+            abs_margin=config.abs_margin,
+            samples=config.theta_samples,
         )
         res = {
             "theta_intervals": n,
@@ -210,6 +220,7 @@ def find_escape(
         "under",
         quad_segs=config.quad_segs,
         abs_margin=config.abs_margin,
+        samples=config.theta_samples,
         clearance=config.refuter_clearance,
     )
     start = _join(shape, fingers, r, q, under, config)
@@ -276,10 +287,11 @@ def is_caged_fast(
     fingers: object,
     finger_radius: float = 0.0,
     pose: Sequence[float] = (0.0, 0.0, 0.0),
-    n_intervals: int = 64,
+    n_intervals: int = 24,
     escape_margin: float = 0.01,
     max_slices: int = 2048,
     quad_segs: int = 4,
+    samples: int = 4,
 ) -> bool | None:
     """Quick three-valued cage test for per-step reward oracles.
 
@@ -299,11 +311,12 @@ def is_caged_fast(
     bounds, centre, reach = workspace(shape, fingers, r, escape_margin)
     if np.linalg.norm(q[:2] - centre) >= reach:
         return False
-    under = SliceSpace(shape, fingers, r, n_intervals, bounds, "under", clearance=0.0, quad_segs=quad_segs)
+    # a thin orientation interval around the current θ: "translates out without turning"
+    under = SliceSpace(shape, fingers, r, THIN_INTERVALS, bounds, "under", clearance=0.0, quad_segs=quad_segs)
     for node in under.nodes_at(q[0], q[1], q[2]):
         if under.escapes(node):  # a straight-ish translation at fixed θ inside surely-free space
             return False
-    over = SliceSpace(shape, fingers, r, n_intervals, bounds, "over", quad_segs=quad_segs)
+    over = SliceSpace(shape, fingers, r, n_intervals, bounds, "over", quad_segs=quad_segs, samples=samples)
     seeds = over.nodes_at(q[0], q[1], q[2])
     flood = over.flood(seeds, max_slices)
     if seeds and flood.escape is None and not flood.exhausted:

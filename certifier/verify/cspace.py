@@ -14,6 +14,12 @@ interval the translations of the object form a planar slice; both approximations
   enlarged by ``1/cos(α/2)`` so the polygon contains the true disk dilation; every point of the free
   slice is truly collision-free for every θ in the interval.
 
+With ``samples = k > 1`` the rotation margin shrinks k-fold: the core is the erosion of the
+intersection of the k copies ``R(θ_c + φ_i)A`` (φ_i spaced 2δ/k apart, so every θ of the interval is
+within δ/k of one of them) by ``(r_max + r)·δ/k + motion``; the dilated obstacle is the union of the
+k rotated copies of O dilated by ``r + r_max·δ/k + motion + clearance``. The argument above applies
+to the nearest sample, so the slices stay conservative while coarse intervals certify tight cages.
+
 Slices are linked into a graph: two free polygons are adjacent when they touch (closed sets) in
 the same slice or in neighbouring intervals (which share their boundary angle; the circle wraps).
 A component touching the workspace box boundary has escaped: the box lies beyond every finger's reach.
@@ -27,6 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import shapely
+import shapely.affinity
 from shapely.geometry import Polygon, box
 
 from certifier.geometry import Shape
@@ -68,6 +75,7 @@ class SliceSpace:
     quad_segs: int = 8
     abs_margin: float = 1e-7
     clearance: float = 0.0  # extra margin of the under-approximation
+    samples: int = 1  # rotated copies per interval (k-fold smaller rotation margin)
     _slices: dict[int, list[Polygon]] = field(default_factory=dict, repr=False)
     _body: object = field(default=None, repr=False)
     _bounds: dict[int, np.ndarray] = field(default_factory=dict, repr=False)
@@ -86,6 +94,7 @@ class SliceSpace:
             self.quad_segs,
             self.abs_margin,
             self.clearance,
+            self.samples,
         )
         self._body = _obstacle_body(self.shape, *self._body_key[1:])
 
@@ -106,6 +115,7 @@ class SliceSpace:
             self.quad_segs,
             self.abs_margin,
             self.clearance,
+            self.samples,
         )
 
     @property
@@ -256,8 +266,9 @@ def _margin(
     quad_segs: int,
     abs_margin: float,
     clearance: float,
+    samples: int = 1,
 ) -> float:
-    delta = math.pi / n
+    delta = math.pi / n / max(1, samples)
     if mode == "over":
         return ((shape.circumradius + r) * delta + motion) * _chord_factor(quad_segs) + abs_margin
     return (r + shape.circumradius * delta + motion + clearance) * _chord_factor(quad_segs) + abs_margin
@@ -275,18 +286,31 @@ def _obstacle_body(
     quad_segs: int,
     abs_margin: float,
     clearance: float,
+    samples: int = 1,
 ) -> shapely.Geometry:
     """The body-frame obstacle polygon (core or dilation) shared by all slices, cached."""
-    key = (shape_digest(shape), r, n, mode, motion, quad_segs, abs_margin, clearance)
+    key = (shape_digest(shape), r, n, mode, motion, quad_segs, abs_margin, clearance, samples)
     got = _BODY_CACHE.get(key)
     if got is not None:
         return got
-    d = _margin(shape, r, n, mode, motion, quad_segs, abs_margin, clearance)
+    if samples < 1:
+        raise ValueError(f"samples must be at least 1, got {samples}")
+    d = _margin(shape, r, n, mode, motion, quad_segs, abs_margin, clearance, samples)
+    delta = math.pi / n
+    offsets = [-delta + (2 * i + 1) * delta / samples for i in range(samples)]
     poly = shape.polygon
     if mode == "over":
         inner = poly.buffer(r, quad_segs=quad_segs) if r > 0 else poly  # chord polygon ⊂ O ⊕ B(r)
+        if samples > 1:
+            inner = shapely.intersection_all(
+                [shapely.affinity.rotate(inner, phi, origin=(0.0, 0.0), use_radians=True) for phi in offsets]
+            )
         body = inner.buffer(-d, quad_segs=quad_segs)
     else:
+        if samples > 1:
+            poly = shapely.union_all(
+                [shapely.affinity.rotate(poly, phi, origin=(0.0, 0.0), use_radians=True) for phi in offsets]
+            )
         body = poly.buffer(d, quad_segs=quad_segs)
     if len(_BODY_CACHE) > 256:
         _BODY_CACHE.clear()

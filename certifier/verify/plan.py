@@ -80,7 +80,15 @@ def verify_plan(
         )
         return done(inv, inv)
     start = SliceSpace(
-        shape, w[0], r, n, bounds, "over", quad_segs=config.quad_segs, abs_margin=config.abs_margin
+        shape,
+        w[0],
+        r,
+        n,
+        bounds,
+        "over",
+        quad_segs=config.quad_segs,
+        abs_margin=config.abs_margin,
+        samples=config.theta_samples,
     )
     flood = start.flood(start.nodes_at(*q0), config.max_slices)
     if flood.escape is not None or flood.exhausted:
@@ -111,6 +119,7 @@ def verify_plan(
                 motion=move / (2 * m),
                 quad_segs=config.quad_segs,
                 abs_margin=config.abs_margin,
+                samples=config.theta_samples,
             )
             reach, failure = _advance(space, reach, config)
             if failure == "escape":
@@ -131,7 +140,15 @@ def verify_plan(
                 return done(inv, unknown, initial, None, steps)
         steps.append(_summary(t + 1, m, reach, g, n))
     final = SliceSpace(
-        shape, w[-1], r, n, bounds, "over", quad_segs=config.quad_segs, abs_margin=config.abs_margin
+        shape,
+        w[-1],
+        r,
+        n,
+        bounds,
+        "over",
+        quad_segs=config.quad_segs,
+        abs_margin=config.abs_margin,
+        samples=config.theta_samples,
     )
     reach, failure = _advance(final, reach, config)
     if failure == "empty":
@@ -328,6 +345,7 @@ def initial_set(
         "under",
         quad_segs=config.quad_segs,
         abs_margin=config.abs_margin,
+        samples=config.theta_samples,
         clearance=0.0,
     )
     pieces: dict[int, Polygon] = {}

@@ -26,6 +26,8 @@ class VerifierConfig:
 
     #: Orientation intervals covering [-pi, pi) at the first cage-check pass.
     theta_intervals: int = 64
+    #: Rotated copies per interval: the rotation margin of every slice shrinks by this factor.
+    theta_samples: int = 4
     #: Finest number of orientation intervals before the cage check gives up with UNKNOWN.
     max_theta_intervals: int = 1024
     #: Segments per quarter circle of shapely buffers; arc chords are compensated by 1/cos(step/2).
@@ -76,6 +78,8 @@ class VerifierConfig:
         ):
             if not getattr(self, name) > 0:
                 raise ValueError(f"VerifierConfig: {name} must be positive")
+        if self.theta_samples < 1:
+            raise ValueError("VerifierConfig: theta_samples must be at least 1")
         if self.quad_segs < 2:
             raise ValueError("VerifierConfig: quad_segs must be at least 2")
 
