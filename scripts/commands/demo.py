@@ -1,4 +1,4 @@
-"""``certgrasp demo``: the main job on the built-in default shape."""
+"""``certgrasp demo``: the main job — a certified plan, verified, simulated against a classic baseline."""
 
 from __future__ import annotations
 
@@ -7,19 +7,86 @@ import argparse
 from scripts.common import add_out_argument, add_seed_argument, add_shape_argument, load_shape
 
 NAME = "demo"
-HELP = "run the main job on a shape (default: the built-in default)"
-EXAMPLES = "examples:\n  certgrasp demo\n  certgrasp demo --shape square --out out/demo"
+HELP = "certified plan vs force-closure baseline in simulation: table, figures, animation"
+DESCRIPTION = (
+    "The main job. Takes the shipped certificate of the shape (or certifies one, with a progress bar),\n"
+    "re-checks it with the independent verifier, runs the certified expert and the force-closure\n"
+    "baseline from the same uncertain initial poses (drawn from the certified initial set with --seed),\n"
+    "prints success rates and final-pose errors, and writes to --out: certificate.json, plan.png\n"
+    "(Fig. 3-8 style), cspace.png (shape, initial set, C-space slices), errors.png (Fig. 3-10 style),\n"
+    "rollouts.gif (several rollouts overlaid) and results.json. Runs offline on the CPU."
+)
+EXAMPLES = """examples:
+  certgrasp demo
+  certgrasp demo --episodes 20 --out out/quick
+  certgrasp demo --shape square --fingers 4 --seed 3
+  certgrasp demo --certificate plan.json --shape square --fingers 4
+  certgrasp demo --shape my_polygon.json --fingers 4 --time-limit 60"""
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from exc
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Shape, seed and output directory."""
+    """Shape, fingers, episodes, seed, output directory, certificate source, budgets."""
+    from agents.demo import DemoConfig
+
+    d = DemoConfig()
     add_shape_argument(parser)
+    parser.add_argument("--fingers", type=int, default=None,
+                        help="number of fingers N (default: the shipped certificate's; 4 when certifying)")
+    parser.add_argument("--episodes", type=_positive_int, default=d.episodes,
+                        help=f"episodes per method (default: {d.episodes})")
     add_seed_argument(parser)
     add_out_argument(parser, default="out/demo", what="output directory")
+    parser.add_argument("--certificate", default=None, metavar="FILE",
+                        help="use this certificate JSON instead of the shipped one")
+    parser.add_argument("--recertify", action="store_true",
+                        help="ignore shipped and cached certificates and certify from scratch")
+    parser.add_argument("--time-limit", type=float, default=d.certify_time_limit,
+                        help=f"seconds per MIP solve when certifying (default: {d.certify_time_limit:g})")
+    parser.add_argument("--animated", type=int, default=d.animated_rollouts, metavar="K",
+                        help=f"rollouts per method overlaid in rollouts.gif, 0 for none "
+                             f"(default: {d.animated_rollouts})")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
 def run(args: argparse.Namespace) -> int:
-    """Describe the shape (the full pipeline grows here as the certifier and environment land)."""
+    """Run the demo, print the table and the files written; 0 on completion."""
+    from agents.demo import DemoConfig, run_demo
+    from scripts.cli import UserError
+
     shape = load_shape(args.shape)
-    print(f"{shape!r}: {len(shape.parts)} convex parts, circumradius {shape.circumradius * 100:.2f} cm")
+    try:
+        config = DemoConfig(n_fingers=args.fingers, episodes=args.episodes, seed=args.seed,
+                            animated_rollouts=args.animated, certify_time_limit=args.time_limit,
+                            recertify=args.recertify, certificate=args.certificate)
+    except ValueError as exc:
+        raise UserError(str(exc), "see 'certgrasp demo --help'") from exc
+    try:
+        result = run_demo(shape, config, out_dir=args.out, progress=not args.quiet)
+    except ValueError as exc:
+        if type(exc) is not ValueError:  # certifier errors (FormatError, ShapeError) keep their hints
+            raise
+        raise UserError(str(exc), "check --shape, --fingers and --certificate") from exc
+    print()
+    print(result.table())
+    print("L1 = |dx| + |dy| + r|dθ| with r the circumradius; success = within 3 mm and 0.05 rad of the goal, "
+          "immobilised.")
+    if result.final_error_bound is not None:
+        xy, th = result.final_error_bound
+        print(f"verifier's bound on the final pose error of the certified plan: {xy * 1e3:.2f} mm, "
+              f"{th * 57.29577951308232:.2f}°")
+    t = result.timings
+    parts = ", ".join(f"{k} {t[k]:.1f} s" for k in ("certificate", "verify", "rollouts", "figures") if k in t)
+    print(f"time: {t.get('total', 0.0):.1f} s ({parts})")
+    for name, path in result.files.items():
+        print(f"wrote {path}  ({name})")
     return 0
