@@ -134,6 +134,18 @@ def load_checked(
     return cert
 
 
+def find_plan_path(shape: str | Shape, spec: PlanSpec | None = None) -> Path | None:
+    """The stored certificate :func:`get_plan` would load: shipped (library, no ``spec``), else cached."""
+    name = shape if isinstance(shape, str) else None
+    obj = get_shape(shape) if isinstance(shape, str) else shape
+    if spec is None and name is not None and shipped_path(_library_name(name)).is_file():
+        return shipped_path(_library_name(name))
+    for s in _specs_for(obj, name, spec):
+        if cached_path(obj, s).is_file():
+            return cached_path(obj, s)
+    return None
+
+
 def get_plan(
     shape: str | Shape,
     spec: PlanSpec | None = None,
@@ -148,22 +160,19 @@ def get_plan(
     """
     name = shape if isinstance(shape, str) else None
     obj = get_shape(shape) if isinstance(shape, str) else shape
-    if spec is None and name is not None:
-        path = shipped_path(_library_name(name))
-        if path.is_file():
+    path = find_plan_path(shape, spec)
+    if path is not None:
+        if path.parent == PLANS_DIR:
             return load_checked(path, obj, None, reverify)
-    specs = (spec,) if spec is not None else LIBRARY_SPECS.get(_library_name(name or ""), (PlanSpec(),))
-    for s in specs:
-        path = cached_path(obj, s)
-        if path.is_file():
-            return load_checked(path, obj, s, reverify)
+        stored = [s for s in _specs_for(obj, name, spec) if cached_path(obj, s) == path]
+        return load_checked(path, obj, stored[0], reverify)
     if not solve:
         raise ValueError(
             f"no certified plan for {obj.name!r} is shipped or cached; run 'certgrasp plans "
             f"--rebuild --shapes {obj.name}' or call get_plan(..., solve=True)"
         )
     reasons = []
-    for s in specs:
+    for s in _specs_for(obj, name, spec):
         res = build_plan(obj, s, progress)
         if res.certified:
             path = cached_path(obj, s)
@@ -172,6 +181,12 @@ def get_plan(
             return load_checked(path, obj, s)
         reasons.append(res.reason)
     raise InfeasibleError(f"no certified plan for {obj.name!r}: " + " | ".join(reasons))
+
+
+def _specs_for(shape: Shape, name: str | None, spec: PlanSpec | None) -> tuple[PlanSpec, ...]:
+    if spec is not None:
+        return (spec,)
+    return LIBRARY_SPECS.get(_library_name(name or ""), (PlanSpec(),))
 
 
 def build_plan(shape: Shape, spec: PlanSpec, progress: bool = False) -> Any:

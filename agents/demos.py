@@ -1,0 +1,196 @@
+"""Expert demonstrations as Minari datasets (hdf5), built from episode buffers (no jax needed).
+
+:func:`record_demos` rolls the certified expert out from initial poses drawn with a seeded
+generator from the certificate's certified initial set; every episode is reset with its own seed
+and ``options={"initial_pose": ...}``, both stored by Minari, so ``(seed, options, actions)``
+replays it exactly in ``dataset.recover_environment()`` (the environment spec names the
+certificate by its JSON path). Episode metadata adds the initial pose, the certificate's content
+hash, success and the final pose error. :func:`load_demos` returns flat arrays for behaviour
+cloning. Datasets live under ``root`` (or ``$MINARI_DATASETS_PATH``, Minari's default otherwise).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import warnings
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ENV_ID = "grasp_env/SensorlessGrasp-v0"
+
+
+@dataclass(frozen=True)
+class BCArrays:
+    """Transitions of a dataset as arrays: ``observations[i]`` was answered by ``actions[i]``."""
+
+    observations: np.ndarray  # (M, obs_dim) float32
+    actions: np.ndarray  # (M, N, 2) float32
+    episode_ids: np.ndarray  # (M,) int
+    next_observations: np.ndarray
+    terminals: np.ndarray  # (M,) bool
+
+
+@contextmanager
+def dataset_root(root: str | Path | None):
+    """Temporarily point ``MINARI_DATASETS_PATH`` at ``root`` (no change when None)."""
+    if root is None:
+        yield
+        return
+    old = os.environ.get("MINARI_DATASETS_PATH")
+    os.environ["MINARI_DATASETS_PATH"] = str(Path(root).resolve())
+    try:
+        yield
+    finally:
+        if old is None:
+            os.environ.pop("MINARI_DATASETS_PATH", None)
+        else:
+            os.environ["MINARI_DATASETS_PATH"] = old
+
+
+def record_demos(
+    certificate_path: str | Path,
+    dataset_id: str,
+    episodes: int,
+    seed: int = 0,
+    root: str | Path | None = None,
+    env_kwargs: dict | None = None,
+    progress: bool = False,
+) -> Any:
+    """Record ``episodes`` expert rollouts into a new Minari dataset; returns the ``MinariDataset``."""
+    import gymnasium as gym
+    import minari
+    from minari.data_collector import EpisodeBuffer
+    from tqdm import tqdm
+
+    import grasp_env  # noqa: F401
+    from agents.expert import CertifiedExpert
+    from agents.plan_library import load_checked
+    from agents.simulate import sample_initial_poses
+
+    if episodes < 1:
+        raise ValueError(f"episodes must be >= 1, got {episodes}")
+    path = Path(certificate_path).resolve()
+    cert = load_checked(path)
+    kwargs = {
+        "shape": cert.shape.to_dict(),
+        "n_fingers": cert.n_fingers,
+        "finger_radius": cert.finger_radius,
+        "open_hand_margin": 0.0,
+        **(env_kwargs or {}),
+    }
+    env = gym.make(ENV_ID, certificate=str(path), **kwargs)
+    expert = CertifiedExpert(cert, env)
+    rng = np.random.default_rng(seed)
+    poses = sample_initial_poses(
+        cert.initial_set, rng, episodes, cert.shape, np.asarray(cert.waypoints[0]), cert.finger_radius
+    )
+    digest = cert.digest()
+    buffers, metas = [], []
+    for i, pose in enumerate(tqdm(poses, desc=f"demos {dataset_id}", unit="episode", disable=not progress)):
+        ep_seed = seed + i
+        options = {"initial_pose": [float(v) for v in pose]}
+        obs, info = env.reset(seed=ep_seed, options=options)
+        observations, actions, rewards, terms, truncs = [obs], [], [], [], []
+        done = False
+        while not done:
+            action = expert.act(obs)
+            obs, reward, terminated, truncated, info = env.step(action)
+            observations.append(obs)
+            actions.append(action)
+            rewards.append(float(reward))
+            terms.append(bool(terminated))
+            truncs.append(bool(truncated))
+            done = terminated or truncated
+        buffers.append(
+            EpisodeBuffer(
+                id=i,
+                seed=ep_seed,
+                options=options,
+                observations=np.stack(observations),
+                actions=np.stack(actions),
+                rewards=rewards,
+                terminations=terms,
+                truncations=truncs,
+            )
+        )
+        metas.append(
+            {
+                "initial_pose": np.asarray(pose, dtype=float),
+                "certificate_sha256": digest,
+                "success": bool(info["is_success"]),
+                "final_error_mm": 1e3 * float(info["translation_error"]),
+                "final_error_deg": math.degrees(float(info["rotation_error"])),
+            }
+        )
+    with dataset_root(root), warnings.catch_warnings():
+        warnings.filterwarnings(
+            "ignore", message=".*(description|eval_env|author|code_permalink|algorithm).*"
+        )
+        ds = minari.create_dataset_from_buffers(
+            dataset_id,
+            buffers,
+            env=env,
+            algorithm_name="certgrasp certified expert",
+            description=f"Certified expert rollouts on {cert.shape.name!r} ({cert.n_fingers} fingers) from the "
+            f"certified initial set; certificate sha256 {digest}",
+            data_format="hdf5",
+        )
+        ds.storage.update_episode_metadata(metas, range(len(metas)))
+    env.close()
+    return ds
+
+
+def load_dataset(dataset_id: str, root: str | Path | None = None) -> Any:
+    """``minari.load_dataset`` under ``root``."""
+    import minari
+
+    with dataset_root(root):
+        return minari.load_dataset(dataset_id)
+
+
+def episode_metadata(dataset: Any) -> list[dict[str, Any]]:
+    """Per-episode metadata (Minari's seed/options plus ours), in episode order."""
+    return list(dataset.storage.get_episode_metadata(range(dataset.total_episodes)))
+
+
+def load_demos(dataset_id: str, root: str | Path | None = None, only_success: bool = False) -> BCArrays:
+    """All transitions of a dataset as arrays for behaviour cloning."""
+    ds = load_dataset(dataset_id, root)
+    metas = episode_metadata(ds)
+    obs, nxt, act, ids, term = [], [], [], [], []
+    for ep, meta in zip(ds.iterate_episodes(), metas, strict=True):
+        if only_success and not bool(meta.get("success", False)):
+            continue
+        o = np.asarray(ep.observations)
+        obs.append(o[:-1])
+        nxt.append(o[1:])
+        act.append(np.asarray(ep.actions))
+        ids.append(np.full(len(ep.actions), ep.id))
+        term.append(np.asarray(ep.terminations, dtype=bool))
+    if not obs:
+        raise ValueError(f"dataset {dataset_id!r} has no episodes to load")
+    return BCArrays(
+        np.concatenate(obs).astype(np.float32),
+        np.concatenate(act).astype(np.float32),
+        np.concatenate(ids),
+        np.concatenate(nxt).astype(np.float32),
+        np.concatenate(term),
+    )
+
+
+def replay_episode(dataset: Any, episode: Any, meta: dict[str, Any], env: Any = None) -> np.ndarray:
+    """Replay a stored episode's actions from its stored seed and options; returns the observations."""
+    env = env or dataset.recover_environment()
+    options = meta.get("options") or {}
+    options = {k: (np.asarray(v).tolist() if isinstance(v, np.ndarray) else v) for k, v in options.items()}
+    obs, _ = env.reset(seed=int(meta["seed"]), options=options)
+    out = [obs]
+    for a in np.asarray(episode.actions):
+        obs, *_ = env.step(a)
+        out.append(obs)
+    return np.stack(out)

@@ -1,0 +1,61 @@
+"""``certgrasp simulate``: run an agent from many initial poses and report success and final pose error."""
+
+from __future__ import annotations
+
+import argparse
+
+from scripts.common import add_out_argument, add_seed_argument, add_shape_argument
+
+NAME = "simulate"
+HELP = "simulate an agent on a shape from sampled initial poses (success rate, final pose error)"
+EXAMPLES = """examples:
+  certgrasp simulate square --agent expert --episodes 200 --seed 0
+  certgrasp simulate square --pose-set box:5,5,20 --episodes 100 --out out/square_box.csv
+
+--pose-set: 'certified' (the certificate's certified initial set) or box:X,Y,DEG (half-widths in
+millimetres, millimetres and degrees around the nominal pose)."""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Shape, agent, episode count, seed, pose set and the optional per-episode table."""
+    add_shape_argument(parser, positional=True)
+    parser.add_argument(
+        "--agent", default="expert", choices=["expert"], help="agent to run (default: expert)"
+    )
+    parser.add_argument("--episodes", type=int, default=200, help="number of episodes (default: 200)")
+    add_seed_argument(parser)
+    parser.add_argument(
+        "--pose-set", default="certified", help="certified | box:X,Y,DEG (default: certified)"
+    )
+    add_out_argument(parser, what="per-episode CSV table")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Load the shape's certified plan, simulate, print the summary, optionally save the table."""
+    from agents.plan_library import get_plan
+    from agents.simulate import parse_pose_set, simulate, write_table
+    from scripts.cli import UserError
+    from scripts.common import load_shape
+
+    if args.episodes < 1:
+        raise UserError(f"--episodes must be at least 1, got {args.episodes}", "pass a positive number")
+    shape = load_shape(args.shape)
+    try:
+        cert = get_plan(args.shape) if not args.shape.endswith(".json") else get_plan(shape)
+    except ValueError as exc:
+        raise UserError(
+            str(exc), "build the plan first with 'certgrasp plans --rebuild --shapes NAME'"
+        ) from exc
+    try:
+        parse_pose_set(args.pose_set, cert)
+    except ValueError as exc:
+        raise UserError(str(exc), "use --pose-set certified or --pose-set box:5,5,20") from exc
+    outcomes, summary = simulate(cert, args.episodes, args.seed, args.pose_set, args.agent, progress=True)
+    print(
+        f"{cert.shape.name} ({cert.n_fingers} fingers, certificate {cert.digest()[:12]}), agent {args.agent}, "
+        f"pose set {args.pose_set}, seed {args.seed}"
+    )
+    print(summary.line())
+    if args.out:
+        print(f"per-episode table: {write_table(outcomes, args.out)}")
+    return 0

@@ -1,0 +1,112 @@
+"""Simulation validation of the shipped certificates (the thesis' Fig. 3-8/3-9 experiment).
+
+For every library shape with a shipped certificate: the certified expert runs from ``--episodes``
+initial poses drawn from the certified initial set, and from the same number drawn from pose boxes
+``k`` times the certified set's extent (``k`` in ``--scales``; box half-widths are the set's largest
+|x|, |y| and |θ|) to show where the guarantee ends. Writes ``episodes.csv`` (every episode),
+``summary.csv`` (one row per shape and pose set) and ``validation.png`` (success rate against the
+box scale, and the distribution of the final pose error in the certified set) to ``--out``.
+
+    python -m scripts.validate_certificates --episodes 200 --seed 0 --out out/validation
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+
+def set_extent(initial_set) -> tuple[float, float, float]:
+    """Largest |x|, |y| (m) and |θ| (rad) of a sliced initial set."""
+    xs = np.concatenate([np.asarray(s.polygon.exterior.coords) for s in initial_set.slices])
+    lo, hi = initial_set.theta_range
+    return float(np.abs(xs[:, 0]).max()), float(np.abs(xs[:, 1]).max()), float(max(abs(lo), abs(hi)))
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the validation and write the table and plot."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from agents.plan_library import get_plan, library_status
+    from agents.simulate import simulate
+
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--episodes", type=int, default=200)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--scales", type=float, nargs="+", default=[1.5, 2.0, 3.0, 5.0])
+    p.add_argument("--shapes", nargs="+", default=None)
+    p.add_argument("--out", default="out/validation")
+    args = p.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    shapes = args.shapes or [r["shape"] for r in library_status() if r.get("shipped")]
+    summaries, episodes, errors = [], [], {}
+    for name in shapes:
+        cert = get_plan(name)
+        ex, ey, eth = set_extent(cert.initial_set)
+        sets = [("certified", "certified", 1.0)] + [
+            (f"box x{k:g}", f"box:{k * ex * 1e3:.4f},{k * ey * 1e3:.4f},{math.degrees(k * eth):.4f}", k)
+            for k in args.scales
+        ]
+        for label, spec, k in sets:
+            outcomes, s = simulate(cert, args.episodes, args.seed, spec, progress=True)
+            print(f"{name:<10} {label:<10} {s.line()}")
+            summaries.append(
+                {
+                    "shape": name,
+                    "pose_set": label,
+                    "spec": spec,
+                    "scale": k,
+                    **{key: val for key, val in asdict(s).items() if key != "interval"},
+                    "interval_lo": s.interval[0],
+                    "interval_hi": s.interval[1],
+                }
+            )
+            for o in outcomes:
+                episodes.append({"shape": name, "pose_set": label, **asdict(o)})
+            if label == "certified":
+                errors[name] = (
+                    np.array([o.error_mm for o in outcomes]),
+                    np.array([o.error_deg for o in outcomes]),
+                )
+    for fname, rows in (("summary.csv", summaries), ("episodes.csv", episodes)):
+        with (out / fname).open("w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+    for name in shapes:
+        rows = [r for r in summaries if r["shape"] == name]
+        ks = [r["scale"] for r in rows]
+        rate = np.array([r["rate"] for r in rows])
+        lo = rate - np.array([r["interval_lo"] for r in rows])
+        hi = np.array([r["interval_hi"] for r in rows]) - rate
+        axes[0].errorbar(ks, 100 * rate, yerr=100 * np.vstack([lo, hi]), marker="o", capsize=3, label=name)
+        axes[1].hist(errors[name][0], bins=30, alpha=0.6, label=name)
+        axes[2].hist(errors[name][1], bins=30, alpha=0.6, label=name)
+    axes[0].axvline(1.0, color="k", lw=0.8, ls="--")
+    axes[0].set(
+        xlabel="pose set (1 = certified set, k = box k x its extent)",
+        ylabel="success rate (%)",
+        title="expert success, 95% Wilson intervals",
+    )
+    axes[1].set(xlabel="final translation error (mm)", ylabel="episodes", title="in-set final error")
+    axes[2].set(xlabel="final rotation error (deg)", ylabel="episodes", title="in-set final error")
+    for a in axes:
+        a.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "validation.png", dpi=120)
+    print(f"wrote {out / 'summary.csv'}, {out / 'episodes.csv'}, {out / 'validation.png'}")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())
