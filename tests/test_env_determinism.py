@@ -87,3 +87,9 @@ def test_explicit_initial_pose_is_the_observed_pose() -> None:
     np.testing.assert_allclose(obs[n:], [pose[0] / w, pose[1] / w, np.cos(0.05), np.sin(0.05)], atol=1e-7)
     *_, info = env.step(np.zeros(env.action_space.shape, np.float32))
     np.testing.assert_allclose(info["object_pose"], pose, atol=1e-15)
+
+
+def test_pixel_observations_replay_bit_identically() -> None:
+    a = _rollout(IDS[1], 3, steps=30, obs_type="pixels_proprio")
+    b = _rollout(IDS[1], 3, steps=30, obs_type="pixels_proprio")
+    assert _bitwise_equal(a, b)
