@@ -200,8 +200,34 @@ def test_three_fingers_cannot_grasp_a_square_reason_given():
 
 
 def test_isolating_rule_on_the_T_with_three_fingers_is_proved_infeasible():
-    out = solve_grasp(get_shape("T"), GraspConfig(n_fingers=3, n_steps=2), FAST)
-    assert out.result.status == "infeasible" and out.plan is None
+    # without the observability screen the goal grasps exist, so HiGHS itself proves infeasibility
+    out = solve_grasp(get_shape("T"), GraspConfig(n_fingers=3, n_steps=2, screen_observability=False), FAST)
+    assert out.result.status == "infeasible" and out.plan is None and out.model is not None
+    assert out.result.n_binary > 0 and "MIP is infeasible" in out.reason
+
+
+def test_three_finger_goal_grasps_of_the_T_are_not_observable():
+    from certifier.geometry.transforms import dilated_shape
+    from certifier.mip.grasp_geometry import contact_elements, goal_candidates, other_consistent_pose
+
+    shape = get_shape("T")
+    els = contact_elements(dilated_shape(shape, 0.005, 2), shape, 0.005)
+    cands = goal_candidates(els, 3, shape.circumradius)
+    assert cands  # form closure with 3 fingers exists (two concave corners) ...
+    other = other_consistent_pose(shape, cands[0].points, 0.005)
+    assert other is not None  # ... but another pose touches all three fingers
+    # that pose really touches every finger (clearance within the search band)
+    for p in cands[0].points:
+        assert abs(_clearance_at(shape, p, other) - 0.005) < 2e-3
+    out = solve_grasp(shape, GraspConfig(n_fingers=3, n_steps=2), FAST)
+    assert out.model is None and "observable" in out.reason
+
+
+def _clearance_at(shape, finger, pose):
+    obj = shapely.affinity.translate(shapely.affinity.rotate(shape.polygon, pose[2], origin=(0, 0),
+                                                             use_radians=True), pose[0], pose[1])
+    d = obj.exterior.distance(Point(finger))
+    return -d if obj.covers(Point(finger)) else d
 
 
 def test_parallel_jaws_too_narrow_make_the_request_infeasible():
