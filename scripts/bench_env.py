@@ -17,7 +17,8 @@ rates are saved too. Also reported: the cost of one ``rgb_array`` frame and of o
 96 px pixel observation.
 
 Run: ``python -m scripts.bench_env`` (or ``certgrasp bench-env``); writes
-``out/bench_env/bench_env.json`` and ``.csv``.
+``out/bench_env/bench_env.json`` and ``.csv``. ``--physics`` adds the squeeze measurement behind the
+physics defaults (penetration and final pose error per variant, ``physics_sweep.csv``).
 """
 
 from __future__ import annotations
@@ -211,6 +212,52 @@ def run_benchmark(env_id: str, steps: int, repeats: int, seed: int, frames: int)
     }
 
 
+#: Physics variants of the squeeze measurement that fixed the defaults (label, overrides).
+PHYSICS_VARIANTS: tuple[tuple[str, dict], ...] = (
+    ("defaults", {}),
+    ("10 substeps", {"substeps": 10}),
+    ("50 substeps", {"substeps": 50}),
+    ("collision_slop 1e-4", {"collision_slop": 1e-4}),
+    ("10 iterations", {"iterations": 10}),
+    ("finger_friction 0.3", {"finger_friction": 0.3}),
+    ("coulomb table", {"table_model": "coulomb"}),
+)
+
+
+def physics_sweep(seeds: int = 20, steps: int = 40) -> list[dict]:
+    """Pinwheel squeeze of the easy variant from ``seeds`` initial poses, then a hold, per variant.
+
+    Per variant: success rate, deepest transient penetration, penetration when success is first
+    declared, and penetration / pose error after ``steps`` control steps (m, rad).
+    """
+    import gymnasium as gym
+
+    import grasp_env  # noqa: F401
+
+    rows = []
+    for label, overrides in PHYSICS_VARIANTS:
+        env = gym.make("grasp_env/SensorlessGraspEasy-v0", episode_steps=steps + 1, **overrides)
+        u = env.unwrapped
+        success, deepest, at_success, final = 0, 0.0, 0.0, np.zeros(3)
+        for seed in range(seeds):
+            env.reset(seed=seed)
+            first = None
+            for _ in range(steps):
+                info = env.step(u.action_toward(PINWHEEL))[-1]
+                deepest = max(deepest, info["penetration"])
+                if info["is_success"] and first is None:
+                    first = info["penetration"]
+            success += first is not None
+            at_success = max(at_success, first or 0.0)
+            last = [info["penetration"], info["translation_error"], info["rotation_error"]]
+            final = np.maximum(final, last)
+        rows.append({"variant": label, **overrides, "success_rate": success / seeds,
+                     "max_penetration_m": deepest, "penetration_at_success_m": at_success,
+                     "final_penetration_m": final[0], "final_translation_error_m": final[1],
+                     "final_rotation_error_rad": final[2]})
+    return rows
+
+
 def save(report: dict, out: Path) -> tuple[Path, Path]:
     """Write the JSON report and a CSV with one row per scenario."""
     out.mkdir(parents=True, exist_ok=True)
@@ -254,6 +301,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--frames", type=int, default=200, help="frames for the rendering cost")
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     parser.add_argument("--out", default=DEFAULT_OUT, help=f"output directory (default {DEFAULT_OUT})")
+    parser.add_argument("--physics", action="store_true",
+                        help="also run the squeeze measurement behind the physics defaults "
+                             "(physics_sweep.csv)")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -264,6 +314,22 @@ def main(args: argparse.Namespace) -> int:
     print_report(report)
     for p in save(report, Path(args.out)):
         print(f"wrote {p}")
+    if args.physics:
+        rows = physics_sweep()
+        print(f"{'variant':<20} {'success':>7} {'max pen mm':>10} {'pen@success':>11} {'final pen':>9} "
+              f"{'final e_t mm':>12} {'final e_r':>9}")
+        for r in rows:
+            print(f"{r['variant']:<20} {r['success_rate']:>7.2f} {r['max_penetration_m'] * 1e3:>10.3f} "
+                  f"{r['penetration_at_success_m'] * 1e3:>11.3f} {r['final_penetration_m'] * 1e3:>9.3f} "
+                  f"{r['final_translation_error_m'] * 1e3:>12.3f} {r['final_rotation_error_rad']:>9.4f}")
+        path = Path(args.out) / "physics_sweep.csv"
+        cols = ["variant", "success_rate", "max_penetration_m", "penetration_at_success_m",
+                "final_penetration_m", "final_translation_error_m", "final_rotation_error_rad"]
+        with path.open("w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=cols, extrasaction="ignore")
+            w.writeheader()
+            w.writerows(rows)
+        print(f"wrote {path}")
     return 0
 
 
