@@ -7,6 +7,7 @@ import time
 
 import numpy as np
 import pytest
+import shapely
 from shapely.geometry import Point
 
 from certifier.errors import FormatError
@@ -240,3 +241,42 @@ def test_no_configuration_is_both_certified_and_refuted_across_resolutions():
         assert not {Verdict.CERTIFIED, Verdict.REFUTED} <= verdicts, (shape.name, fingers.tolist(), radius)
         seen |= verdicts
     assert {Verdict.CERTIFIED, Verdict.REFUTED} <= seen
+
+
+def test_cage_closed_at_every_fixed_orientation_near_zero_still_leaks_by_turning():
+    """Fingers 4.45 cm out on the axes: no translation at θ = 0 gets the square out, turning 45° does."""
+    from certifier.verify.cspace import SliceSpace
+
+    fingers = square_cage(0.0445)
+    bounds = (-0.2, -0.2, 0.2, 0.2)
+    thin = SliceSpace(SQUARE, fingers, 0.0, 4096, bounds, "over")  # slices only 0.09 deg wide
+    for theta in (0.0, 0.05, -0.05):
+        nodes = thin.nodes_at(0.0, 0.0, theta)
+        assert nodes and not any(thin.escapes(n) for n in nodes)  # a translational cage at that fixed θ
+    res = verify_cage(SQUARE, fingers)
+    assert res.verdict is Verdict.REFUTED
+    assert np.max(np.abs(res.escape_path[:, 2])) > math.radians(30)  # the escape turns the square
+    assert_real_escape(SQUARE, fingers, 0.0, (0.0, 0.0, 0.0), res.escape_path)
+
+
+@pytest.mark.parametrize("samples", [1, 4])
+@pytest.mark.parametrize("name, radius", [("T", 0.0), ("hourglass", 0.003), ("random:3", 0.002)])
+def test_slice_obstacles_are_conservative_for_every_orientation(name, radius, samples):
+    """Brute force: the core lies in the real obstacle, the dilation outside it, for all θ of an interval."""
+    from certifier.verify.cspace import _obstacle_body
+    from certifier.verify.exact import body_signed_distance
+
+    shape = get_shape(name)
+    n = 16
+    phis = np.linspace(-math.pi / n, math.pi / n, 81)
+    core = _obstacle_body(shape, radius, n, "over", 0.0, 8, 1e-7, 0.0, samples)
+    grown = _obstacle_body(shape, radius, n, "under", 0.0, 8, 1e-7, 0.0, samples)
+    rng = np.random.default_rng(0)
+    x0, y0, x1, y1 = core.bounds
+    pts = np.column_stack([rng.uniform(x0, x1, 4000), rng.uniform(y0, y1, 4000)])
+    inside = np.vstack([pts[shapely.contains_xy(core, pts[:, 0], pts[:, 1])], shapely.get_coordinates(core)])
+    ring = shapely.get_coordinates(grown.exterior.segmentize(1e-4))
+    for phi in phis:
+        rot = np.array([[math.cos(phi), -math.sin(phi)], [math.sin(phi), math.cos(phi)]])
+        assert np.max(body_signed_distance(shape, inside @ rot)) <= radius  # in R(φ)O ⊕ B(r)
+        assert np.min(body_signed_distance(shape, ring @ rot)) >= radius  # outside R(φ)O ⊕ B(r)
