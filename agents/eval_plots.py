@@ -48,7 +48,14 @@ def plot_success(res: Any, cfg: Any, out: Path) -> Path:
             lo = np.array([rows[p]["success_lo"] if p in rows else np.nan for p in cfg.pose_sets])
             hi = np.array([rows[p]["success_hi"] if p in rows else np.nan for p in cfg.pose_sets])
             off = (k - len(agents) / 2) * 0.02
-            ax.errorbar(x + off, y, yerr=[y - lo, hi - y], marker="o", capsize=2, label=agent)
+            ax.errorbar(
+                x + off,
+                y,
+                yerr=[np.maximum(y - lo, 0), np.maximum(hi - y, 0)],
+                marker="o",
+                capsize=2,
+                label=agent,
+            )
         ax.set_xticks(x, list(cfg.pose_sets))
         ax.set_title(shape)
         ax.set_xlabel("initial pose set")
@@ -64,12 +71,21 @@ def plot_success(res: Any, cfg: Any, out: Path) -> Path:
 
 def plot_l1(res: Any, shape: str, pose_set: str, out: Path) -> Path | None:
     """Box plot of the final L1 error (mm) per agent for one shape and pose set."""
-    agents = [a for a in _agents(res) if any(r.agent == a and r.shape == shape and r.pose_set == pose_set
-                                                 for r in res.records)]
+    agents = [
+        a
+        for a in _agents(res)
+        if any(r.agent == a and r.shape == shape and r.pose_set == pose_set for r in res.records)
+    ]
     if not agents:
         return None
-    data = [[1e3 * max(r.l1_error, 1e-6) for r in res.records
-             if r.agent == a and r.shape == shape and r.pose_set == pose_set] for a in agents]
+    data = [
+        [
+            1e3 * max(r.l1_error, 1e-6)
+            for r in res.records
+            if r.agent == a and r.shape == shape and r.pose_set == pose_set
+        ]
+        for a in agents
+    ]
     fig, ax = plt.subplots(figsize=(1.0 + 0.8 * len(agents), 4))
     ax.boxplot(data, tick_labels=agents, whis=(5, 95), showfliers=True)
     ax.set_yscale("log")
@@ -96,7 +112,9 @@ def plot_overlay(res: Any, shape_name: str, pose_set: str, n: int, out: Path) ->
         ax.set_visible(False)
     for ax, agent in zip(axes.ravel(), agents, strict=False):
         ax.set_visible(True)
-        recs = [r for r in res.records if r.agent == agent and r.shape == shape_name and r.pose_set == pose_set][:n]
+        recs = [
+            r for r in res.records if r.agent == agent and r.shape == shape_name and r.pose_set == pose_set
+        ][:n]
         for r in recs:
             draw_object(ax, shape, r.final_pose, facecolor="none", edgecolor="0.6", lw=0.4)
         draw_object(ax, shape, (0.0, 0.0, 0.0), facecolor="#9ecae1", edgecolor="#08519c", lw=0.8, alpha=0.5)
@@ -108,7 +126,9 @@ def plot_overlay(res: Any, shape_name: str, pose_set: str, n: int, out: Path) ->
         ax.set_title(f"{agent} ({wins}/{len(recs)} success)", fontsize=8)
         ax.set_aspect("equal")
         ax.tick_params(labelsize=6)
-    fig.suptitle(f"{shape_name}: finger paths and final object poses, {pose_set} initial poses [cm]", fontsize=9)
+    fig.suptitle(
+        f"{shape_name}: finger paths and final object poses, {pose_set} initial poses [cm]", fontsize=9
+    )
     path = out / f"overlay_{shape_name.replace(':', '_')}.png"
     fig.tight_layout()
     fig.savefig(path, dpi=130)

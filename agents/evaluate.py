@@ -7,7 +7,8 @@ initial poses of a (shape, pose set) cell are drawn once from a seeded Generator
 every agent (each must be clear of both finger starts, see :mod:`agents.zoo`). Per episode the
 harness records the final pose, success (the environment's test), the L1 error
 (:mod:`agents.metrics`, r = circumradius), the finger trajectory, the per-step cage flag of the
-conservative band-cage oracle, the tracking distance to the certified reference, inference time,
+certifier oracle (conservative: a proof or nothing), the tracking distance to the certified
+reference, inference time,
 and for the first ``certify_episodes`` episodes of each cell whether the independent verifier
 certifies the agent's own finger trajectory.
 
@@ -18,7 +19,10 @@ Outputs (:func:`write_outputs`): ``episodes.csv``, ``summary.csv``, ``results.md
 from __future__ import annotations
 
 import csv
+import hashlib
+import importlib.util
 import json
+import pickle
 import time
 import zlib
 from dataclasses import asdict, dataclass, field
@@ -30,15 +34,27 @@ from tqdm import tqdm
 
 from agents.base import Agent
 from agents.metrics import EpisodeRecord, pose_l1_error, summarise, tracking_distance
-from agents.zoo import AgentContext, build_agent, start_of
+from agents.zoo import AgentContext, build_agent, is_learned, model_dir, start_of
 from certifier.pose_set import PoseBox, PoseSet
-from grasp_env.cage_check import BandCage
 from grasp_env.config import EnvConfig
 from grasp_env.env import SensorlessGraspEnv, resolve_shape
-from grasp_env.reference import timed_plan
+from grasp_env.oracle import CertifierOracle
+from grasp_env.reference import DEFAULT_SPEED_FRACTION, timed_plan
 
-DEFAULT_AGENTS = ("expert", "force_closure", "centroid", "goldberg", "random", "bc", "dagger",
-                  "ppo-sparse", "ppo-dense", "ppo-certificate", "ppo-tracking", "ppo-sparse-h4")
+DEFAULT_AGENTS = (
+    "expert",
+    "force_closure",
+    "centroid",
+    "goldberg",
+    "random",
+    "bc",
+    "dagger",
+    "ppo-sparse",
+    "ppo-dense",
+    "ppo-certificate",
+    "ppo-tracking",
+    "ppo-sparse-h4",
+)
 POSE_SETS = ("certified", "box1.5", "box2")
 
 
@@ -54,8 +70,12 @@ class EvalConfig:
     episode_steps: int = 200
     #: Episodes per cell whose trajectory the independent verifier checks (0 = off).
     certify_episodes: int = 10
-    #: Run the per-step band-cage oracle (cage-violation metric).
+    #: Run the per-step cage oracle (cage-violation metric) ...
     check_cage: bool = True
+    #: ... every ``cage_stride`` control steps (and at the last step).
+    cage_stride: int = 5
+    #: Directory of finished (agent, shape, pose set) cells, reused when their inputs are unchanged.
+    cache_dir: str | None = "out/eval/cells"
     models_dir: str = "out/models"
     #: Directory with ``SHAPE.json`` certificates; None = the shipped plan library.
     certificates_dir: str | None = None
@@ -75,7 +95,7 @@ class EvalResult:
 
 
 def load_certificate(shape_name: str, certificates_dir: str | None) -> Any:
-    """The certified certificate of ``shape_name`` from ``certificates_dir/SHAPE.json`` or the plan library."""
+    """The certified certificate of ``shape_name`` from ``DIR/SHAPE.json`` or the plan library."""
     from certifier.certificate import Certificate
 
     if certificates_dir is not None:
@@ -83,9 +103,9 @@ def load_certificate(shape_name: str, certificates_dir: str | None) -> Any:
         if not path.is_file():
             raise FileNotFoundError(f"no certificate {path} for shape {shape_name!r}")
         return Certificate.from_json(path)
-    from agents.plan_library import get_certificate
+    from agents.plan_library import get_plan
 
-    return get_certificate(shape_name)
+    return get_plan(shape_name)
 
 
 def pose_set_named(name: str, certificate: Any) -> PoseSet:
@@ -118,8 +138,13 @@ def _cell_seed(seed: int, *names: str) -> np.random.Generator:
     return np.random.default_rng([seed] + [zlib.crc32(n.encode()) for n in names])
 
 
-def draw_poses(envs: list[SensorlessGraspEnv], pose_set: PoseSet, n: int, rng: np.random.Generator,
-               max_draws: int = 100_000) -> np.ndarray:
+def draw_poses(
+    envs: list[SensorlessGraspEnv],
+    pose_set: PoseSet,
+    n: int,
+    rng: np.random.Generator,
+    max_draws: int = 100_000,
+) -> np.ndarray:
     """``n`` poses of ``pose_set`` that every env in ``envs`` accepts as an explicit initial pose."""
     poses = []
     for _ in range(max_draws):
@@ -137,24 +162,46 @@ def draw_poses(envs: list[SensorlessGraspEnv], pose_set: PoseSet, n: int, rng: n
     return np.array(poses)
 
 
-def run_episode(env: SensorlessGraspEnv, agent: Agent, seed: int, pose: np.ndarray,
-                cage: BandCage | None) -> tuple[dict[str, Any], np.ndarray, list[bool] | None, float]:
-    """One episode from ``pose``: final info, fingers (T+1, N, 2), per-step cage flags, inference seconds."""
+def run_episode(
+    env: SensorlessGraspEnv,
+    agent: Agent,
+    seed: int,
+    pose: np.ndarray,
+    oracle: CertifierOracle | None = None,
+    certificate: Any = None,
+    cage_stride: int = 1,
+) -> tuple[dict[str, Any], np.ndarray, list[bool] | None, float]:
+    """One episode from ``pose``: final info, fingers (T+1, N, 2), per-step cage flags, inference seconds.
+
+    The cage flags come from the certifier oracle's conservative ``caged`` term (a proof: the
+    certificate while the fingers follow it, else the band check), computed on the true state.
+    """
     obs, info = env.reset(seed=seed, options={"initial_pose": pose.tolist()})
     agent.reset(seed)
     fingers = [info["fingers"].copy()]
-    flags = [cage.check(info["object_pose"], info["fingers"]).caged] if cage is not None else None
+    flags = None
+    if oracle is not None:
+        oracle.reset(certificate, env.shape, env.config)
+        flags = [_caged(oracle, info, 0)]
+    step = 0
     spent, done = 0.0, False
     while not done:
         t0 = time.perf_counter()
         action = agent.act(obs)
         spent += time.perf_counter() - t0
         obs, _, terminated, truncated, info = env.step(action)
+        step += 1
         fingers.append(info["fingers"].copy())
-        if flags is not None:
-            flags.append(cage.check(info["object_pose"], info["fingers"]).caged)
         done = terminated or truncated
+        if flags is not None and (step % cage_stride == 0 or done):
+            flags.append(_caged(oracle, info, step))
     return info, np.stack(fingers), flags, spent
+
+
+def _caged(oracle: CertifierOracle, info: dict[str, Any], step: int) -> bool:
+    return bool(
+        oracle.caged(np.asarray(info["object_pose"], float), np.asarray(info["fingers"], float), step)[0]
+    )
 
 
 def cage_violation(flags: list[bool] | None) -> bool | None:
@@ -167,78 +214,130 @@ def cage_violation(flags: list[bool] | None) -> bool | None:
     return not all(flags[first:])
 
 
-def episode_certifier() -> Any:
-    """The episode-level oracle ``f(shape, fingers (T+1, N, 2), finger_radius) -> bool`` (verifier-backed)."""
-    try:
-        from agents.episode_oracle import certify_trajectory   # the certifier-in-the-environment issue
-    except ImportError:
-        certify_trajectory = None
-    if certify_trajectory is not None:
-        return lambda shape, fingers, radius: bool(getattr(certify_trajectory(shape, fingers, radius),
-                                                           "is_certified", False))
-    from agents.trajectory import simplify_trajectory
-    from certifier.verify import verify_plan
+def episode_certified(
+    shape: Any, fingers: np.ndarray, radius: float, initial_pose: np.ndarray, config: EnvConfig
+) -> bool:
+    """The episode-level oracle: does the recorded trajectory itself certify the grasp (independent verifier)?
 
-    def check(shape: Any, fingers: np.ndarray, radius: float) -> bool:
-        return bool(verify_plan(shape, simplify_trajectory(fingers), finger_radius=radius).is_certified)
+    Reachable sets start at the caged component of the episode's true initial pose; convergence
+    uses the environment's success tolerances.
+    """
+    from certifier.trajectory import certify_trajectory
 
-    return check
+    verdict = certify_trajectory(
+        shape,
+        fingers,
+        radius,
+        goal=config.goal_pose,
+        initial_pose=initial_pose,
+        tolerances=(config.success_translation_tol, config.success_rotation_tol),
+    )
+    return bool(verdict.certified)
 
 
 def _configs(shape_name: str, cert: Any, pose_set: PoseSet, cfg: EvalConfig) -> tuple[EnvConfig, EnvConfig]:
-    common = {"shape": shape_name, "n_fingers": int(cert.n_fingers), "finger_radius": float(cert.finger_radius),
-              "episode_steps": cfg.episode_steps}
-    return (EnvConfig.from_kwargs(**common),
-            EnvConfig.from_kwargs(**common, init_pose_set=pose_set.to_dict()))
+    common = {
+        "shape": shape_name,
+        "n_fingers": int(cert.n_fingers),
+        "finger_radius": float(cert.finger_radius),
+        "episode_steps": cfg.episode_steps,
+    }
+    return (
+        EnvConfig.from_kwargs(**common),
+        EnvConfig.from_kwargs(**common, init_pose_set=pose_set.to_dict()),
+    )
 
 
-def evaluate(cfg: EvalConfig, progress: bool = True) -> EvalResult:
-    """Run the whole comparison (see the module docstring)."""
+def evaluate(
+    cfg: EvalConfig, progress: bool = True, certificates: dict[str, Any] | None = None
+) -> EvalResult:
+    """Run the whole comparison (see the module docstring).
+
+    ``certificates`` (shape name -> certificate object) overrides :func:`load_certificate`.
+    """
     t_start = time.time()
     res = EvalResult()
-    certify = episode_certifier() if cfg.certify_episodes > 0 else None
     cells = [(s, p) for s in cfg.shapes for p in cfg.pose_sets]
-    bar = tqdm(total=len(cells) * len(cfg.agents) * cfg.episodes, desc="evaluate", unit="ep", disable=not progress)
+    bar = tqdm(
+        total=len(cells) * len(cfg.agents) * cfg.episodes, desc="evaluate", unit="ep", disable=not progress
+    )
     for shape_name in cfg.shapes:
         shape = resolve_shape(shape_name)
-        cert = load_certificate(shape_name, cfg.certificates_dir)
-        cage = BandCage(shape, float(cert.finger_radius)) if cfg.check_cage else None
+        cert = (certificates or {}).get(shape_name) or load_certificate(shape_name, cfg.certificates_dir)
+        oracle = CertifierOracle() if cfg.check_cage else None
         for set_name in cfg.pose_sets:
             pose_set = pose_set_named(set_name, cert)
             cert_cfg, open_cfg = _configs(shape_name, cert, pose_set, cfg)
-            envs = {"certificate": SensorlessGraspEnv(certificate=cert, **cert_cfg.to_dict()),
-                    "open_hand": SensorlessGraspEnv(**open_cfg.to_dict())}
-            reference = timed_plan(np.asarray(cert.waypoints), cert_cfg.max_step_travel, 0.95).trajectory(
-                cfg.episode_steps)
+            envs = {
+                "certificate": SensorlessGraspEnv(**{**cert_cfg.to_dict(), "certificate": cert}),
+                "open_hand": SensorlessGraspEnv(**open_cfg.to_dict()),
+            }
+            reference = timed_plan(
+                np.asarray(cert.waypoints), cert_cfg.max_step_travel, DEFAULT_SPEED_FRACTION
+            ).trajectory(cfg.episode_steps)
             res.references[shape_name] = reference
             rng = _cell_seed(cfg.seed, shape_name, set_name)
             poses = draw_poses(list(envs.values()), pose_set, cfg.episodes, rng)
             seeds = [int(v) for v in rng.integers(0, 2**31 - 1, cfg.episodes)]
-            ctx = AgentContext(shape, shape_name, cert, cert_cfg, open_cfg, theta_half_width(pose_set),
-                               Path(cfg.models_dir), cfg.seed)
+            ctx = AgentContext(
+                shape,
+                shape_name,
+                cert,
+                cert_cfg,
+                open_cfg,
+                theta_half_width(pose_set),
+                Path(cfg.models_dir),
+                cfg.seed,
+            )
             for agent_name in cfg.agents:
                 agent = build_agent(agent_name, ctx)
                 if agent is None:
-                    res.skipped.append({"agent": agent_name, "shape": shape_name, "reason": "no trained model"})
+                    res.skipped.append(
+                        {"agent": agent_name, "shape": shape_name, "reason": "no trained model"}
+                    )
+                    bar.update(cfg.episodes)
+                    continue
+                key = _cell_key(cfg, agent_name, shape_name, set_name, cert, poses, seeds)
+                cached = _load_cell(cfg, key)
+                if cached is not None:
+                    res.records += cached
+                    res.summaries.append(summarise(cached))
                     bar.update(cfg.episodes)
                     continue
                 env = envs[start_of(agent_name)]
                 group = []
                 for i, (pose, seed) in enumerate(zip(poses, seeds, strict=True)):
-                    info, fingers, flags, spent = run_episode(env, agent, seed, pose, cage)
+                    info, fingers, flags, spent = run_episode(
+                        env, agent, seed, pose, oracle, cert, cfg.cage_stride
+                    )
                     certified = None
-                    if certify is not None and i < cfg.certify_episodes:
-                        certified = certify(shape, fingers, float(cert.finger_radius))
+                    if i < cfg.certify_episodes:
+                        certified = episode_certified(
+                            shape, fingers, float(cert.finger_radius), pose, env.config
+                        )
                     final = np.asarray(info["object_pose"], float)
-                    group.append(EpisodeRecord(
-                        agent=agent_name, shape=shape_name, pose_set=set_name, seed=seed, initial_pose=pose,
-                        final_pose=final, success=bool(info["is_success"]), length=len(fingers) - 1,
-                        fingers=fingers, l1_error=pose_l1_error(final, cert_cfg.goal_pose, shape.circumradius),
-                        inference_seconds=spent, caged_violation=cage_violation(flags), certified=certified,
-                        tracking=tracking_distance(fingers, reference)))
+                    group.append(
+                        EpisodeRecord(
+                            agent=agent_name,
+                            shape=shape_name,
+                            pose_set=set_name,
+                            seed=seed,
+                            initial_pose=pose,
+                            final_pose=final,
+                            success=bool(info["is_success"]),
+                            length=len(fingers) - 1,
+                            fingers=fingers,
+                            l1_error=pose_l1_error(final, cert_cfg.goal_pose, shape.circumradius),
+                            inference_seconds=spent,
+                            caged_violation=cage_violation(flags),
+                            certified=certified,
+                            tracking=tracking_distance(fingers, reference),
+                        )
+                    )
                     bar.update(1)
                 res.records += group
                 res.summaries.append(summarise(group))
+                _store_cell(cfg, key, group)
             for env in envs.values():
                 env.close()
     bar.close()
@@ -246,15 +345,86 @@ def evaluate(cfg: EvalConfig, progress: bool = True) -> EvalResult:
     return res
 
 
-SUMMARY_COLUMNS = ("agent", "shape", "pose_set", "episodes", "success_rate", "success_lo", "success_hi",
-                   "l1_median", "l1_p90", "cage_violation_rate", "cage_checked", "certified_share",
-                   "certified_checked", "tracking_mean", "length_mean", "inference_ms_per_step")
+def _cell_key(
+    cfg: EvalConfig, agent: str, shape: str, pose_set: str, cert: Any, poses: np.ndarray, seeds: list[int]
+) -> str:
+    """Hash of everything a cell's episodes depend on (agent files included for learned agents)."""
+    h = hashlib.sha256()
+    for part in (
+        agent,
+        shape,
+        pose_set,
+        cfg.episode_steps,
+        cfg.certify_episodes,
+        cfg.check_cage,
+        cfg.cage_stride,
+    ):
+        h.update(repr(part).encode())
+    h.update(np.asarray(cert.waypoints, dtype=float).tobytes())
+    h.update(np.asarray(poses, dtype=float).tobytes())
+    h.update(repr(seeds).encode())
+    if is_learned(agent):
+        d = model_dir(cfg.models_dir, shape, agent)
+        for f in sorted(d.glob("*")):
+            if f.suffix in (".pt", ".zip", ".json") and not f.name.startswith("checkpoint"):
+                h.update(f.read_bytes())
+    else:
+        for mod in ("agents.expert", "agents.baselines.planned", f"agents.baselines.{_module_of(agent)}"):
+            spec = importlib.util.find_spec(mod)
+            if spec is not None and spec.origin:
+                h.update(Path(spec.origin).read_bytes())
+    return h.hexdigest()[:20]
+
+
+def _module_of(agent: str) -> str:
+    return {"random": "random_agent"}.get(agent, agent)
+
+
+def _load_cell(cfg: EvalConfig, key: str) -> list[EpisodeRecord] | None:
+    if cfg.cache_dir is None:
+        return None
+    path = Path(cfg.cache_dir) / f"{key}.pkl"
+    if not path.is_file():
+        return None
+    with open(path, "rb") as fh:
+        return pickle.load(fh)
+
+
+def _store_cell(cfg: EvalConfig, key: str, group: list[EpisodeRecord]) -> None:
+    if cfg.cache_dir is None:
+        return
+    d = Path(cfg.cache_dir)
+    d.mkdir(parents=True, exist_ok=True)
+    with open(d / f"{key}.pkl", "wb") as fh:
+        pickle.dump(group, fh)
+
+
+SUMMARY_COLUMNS = (
+    "agent",
+    "shape",
+    "pose_set",
+    "episodes",
+    "success_rate",
+    "success_lo",
+    "success_hi",
+    "l1_median",
+    "l1_p90",
+    "cage_violation_rate",
+    "cage_checked",
+    "certified_share",
+    "certified_checked",
+    "tracking_mean",
+    "length_mean",
+    "inference_ms_per_step",
+)
 
 
 def markdown_table(summaries: list[dict[str, Any]]) -> str:
     """The results table: success [Wilson 95%], L1 median / p90 (mm), violations, certified share, ..."""
-    head = ("| agent | shape | pose set | n | success [95% CI] | L1 median mm | L1 p90 mm | cage violation "
-            "| certified (n) | tracking mm | length | ms/step |")
+    head = (
+        "| agent | shape | pose set | n | success [95% CI] | L1 median mm | L1 p90 mm | cage violation "
+        "| certified (n) | tracking mm | length | ms/step |"
+    )
     lines = [head, "|" + "---|" * 12]
 
     def pct(v: float) -> str:
@@ -266,11 +436,14 @@ def markdown_table(summaries: list[dict[str, Any]]) -> str:
             f"{100 * s['success_rate']:.0f}% [{100 * s['success_lo']:.0f}, {100 * s['success_hi']:.0f}] | "
             f"{1e3 * s['l1_median']:.2f} | {1e3 * s['l1_p90']:.2f} | {pct(s['cage_violation_rate'])} | "
             f"{pct(s['certified_share'])} ({s['certified_checked']}) | {1e3 * s['tracking_mean']:.1f} | "
-            f"{s['length_mean']:.0f} | {s['inference_ms_per_step']:.3f} |")
+            f"{s['length_mean']:.0f} | {s['inference_ms_per_step']:.3f} |"
+        )
     return "\n".join(lines) + "\n"
 
 
-def write_outputs(res: EvalResult, cfg: EvalConfig, out_dir: str | Path, plots: bool = True) -> dict[str, Path]:
+def write_outputs(
+    res: EvalResult, cfg: EvalConfig, out_dir: str | Path, plots: bool = True
+) -> dict[str, Path]:
     """Write ``episodes.csv``, ``summary.csv``, ``results.md`` (+ plots); returns the paths."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -284,8 +457,10 @@ def write_outputs(res: EvalResult, cfg: EvalConfig, out_dir: str | Path, plots: 
         w = csv.DictWriter(fh, fieldnames=list(SUMMARY_COLUMNS))
         w.writeheader()
         w.writerows({k: s[k] for k in SUMMARY_COLUMNS} for s in res.summaries)
-    skipped = "".join(f"- {s['agent']} on {s['shape']}: {s['reason']}\n" for s in
-                      {(d["agent"], d["shape"]): d for d in res.skipped}.values())
+    skipped = "".join(
+        f"- {s['agent']} on {s['shape']}: {s['reason']}\n"
+        for s in {(d["agent"], d["shape"]): d for d in res.skipped}.values()
+    )
     text = markdown_table(res.summaries)
     if skipped:
         text += "\nNot evaluated:\n" + skipped

@@ -36,7 +36,9 @@ def wilson_interval(successes: int, n: int, z: float = Z_95) -> tuple[float, flo
     denom = 1.0 + z2 / n
     centre = (p + z2 / (2 * n)) / denom
     half = z * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n)) / denom
-    return max(0.0, centre - half), min(1.0, centre + half)
+    lo = 0.0 if successes == 0 else max(0.0, centre - half)  # exact ends (no rounding residue)
+    hi = 1.0 if successes == n else min(1.0, centre + half)
+    return lo, hi
 
 
 def wrap_angle(a: float) -> float:
@@ -79,22 +81,30 @@ class EpisodeRecord:
     final_pose: np.ndarray
     success: bool
     length: int
-    fingers: np.ndarray                    #: (T+1, N, 2) finger positions, reset included
+    fingers: np.ndarray  #: (T+1, N, 2) finger positions, reset included
     l1_error: float
-    inference_seconds: float               #: total time spent in the agent's act/predict
-    caged_violation: bool | None = None    #: None: no per-step oracle was run
-    certified: bool | None = None          #: None: the episode-level oracle was not run
-    tracking: float | None = None          #: mean distance to the certified trajectory (m)
+    inference_seconds: float  #: total time spent in the agent's act/predict
+    caged_violation: bool | None = None  #: None: no per-step oracle was run
+    certified: bool | None = None  #: None: the episode-level oracle was not run
+    tracking: float | None = None  #: mean distance to the certified trajectory (m)
     extra: dict = field(default_factory=dict)
 
     def row(self) -> dict[str, Any]:
         """A flat CSV row (no trajectory)."""
         return {
-            "agent": self.agent, "shape": self.shape, "pose_set": self.pose_set, "seed": self.seed,
-            "x0": float(self.initial_pose[0]), "y0": float(self.initial_pose[1]),
+            "agent": self.agent,
+            "shape": self.shape,
+            "pose_set": self.pose_set,
+            "seed": self.seed,
+            "x0": float(self.initial_pose[0]),
+            "y0": float(self.initial_pose[1]),
             "theta0": float(self.initial_pose[2]),
-            "x": float(self.final_pose[0]), "y": float(self.final_pose[1]), "theta": float(self.final_pose[2]),
-            "success": int(self.success), "length": self.length, "l1_error": self.l1_error,
+            "x": float(self.final_pose[0]),
+            "y": float(self.final_pose[1]),
+            "theta": float(self.final_pose[2]),
+            "success": int(self.success),
+            "length": self.length,
+            "l1_error": self.l1_error,
             "inference_ms_per_step": 1e3 * self.inference_seconds / max(self.length, 1),
             "cage_violation": "" if self.caged_violation is None else int(self.caged_violation),
             "certified": "" if self.certified is None else int(self.certified),
@@ -120,11 +130,19 @@ def summarise(records: list[EpisodeRecord]) -> dict[str, Any]:
     track = [r.tracking for r in records if r.tracking is not None]
     steps = sum(r.length for r in records)
     return {
-        "agent": records[0].agent, "shape": records[0].shape, "pose_set": records[0].pose_set,
-        "episodes": n, "success_rate": k / n, "success_lo": lo, "success_hi": hi,
-        "l1_median": float(np.median(l1)), "l1_p90": float(np.percentile(l1, 90)),
-        "cage_violation_rate": viol, "cage_checked": n_viol,
-        "certified_share": cert, "certified_checked": n_cert,
+        "agent": records[0].agent,
+        "shape": records[0].shape,
+        "pose_set": records[0].pose_set,
+        "episodes": n,
+        "success_rate": k / n,
+        "success_lo": lo,
+        "success_hi": hi,
+        "l1_median": float(np.median(l1)),
+        "l1_p90": float(np.percentile(l1, 90)),
+        "cage_violation_rate": viol,
+        "cage_checked": n_viol,
+        "certified_share": cert,
+        "certified_checked": n_cert,
         "tracking_mean": float(np.mean(track)) if track else float("nan"),
         "length_mean": float(np.mean([r.length for r in records])),
         "inference_ms_per_step": 1e3 * sum(r.inference_seconds for r in records) / max(steps, 1),

@@ -72,8 +72,10 @@ def build_agent(name: str, ctx: AgentContext) -> Agent | None:
     if name == "random":
         return RandomAgent(ctx.open_config.n_fingers, ctx.seed)
     if not is_learned(name):
-        raise ValueError(f"unknown agent {name!r}; known: expert, {', '.join(CLASSIC)}, bc, dagger, "
-                         f"ppo-REWARD[-hK] with REWARD in {REWARDS}")
+        raise ValueError(
+            f"unknown agent {name!r}; known: expert, {', '.join(CLASSIC)}, bc, dagger, "
+            f"ppo-REWARD[-hK] with REWARD in {REWARDS}"
+        )
     d = model_dir(ctx.models_dir, ctx.shape_name, name)
     meta_path = d / "train.json"
     if not meta_path.is_file():
@@ -96,7 +98,9 @@ def parse_ppo_name(name: str) -> tuple[str, int]:
     """``ppo-REWARD[-hK]`` -> (reward mode, history length)."""
     parts = name.split("-")
     if len(parts) not in (2, 3) or parts[0] != "ppo" or parts[1] not in REWARDS:
-        raise ValueError(f"PPO agent names are ppo-REWARD or ppo-REWARD-hK with REWARD in {REWARDS}, got {name!r}")
+        raise ValueError(
+            f"PPO agent names are ppo-REWARD or ppo-REWARD-hK with REWARD in {REWARDS}, got {name!r}"
+        )
     history = 1
     if len(parts) == 3:
         if not (parts[2].startswith("h") and parts[2][1:].isdigit() and int(parts[2][1:]) >= 1):

@@ -34,7 +34,7 @@ def test_tracking_distance_pads_reference():
     ref = np.zeros((2, 1, 2))
     ref[1, 0] = (1.0, 0.0)
     traj = np.zeros((4, 1, 2))
-    traj[:, 0, 0] = (0.0, 1.0, 1.0, 3.0)   # last step is 2 m beyond the held end of the reference
+    traj[:, 0, 0] = (0.0, 1.0, 1.0, 3.0)  # last step is 2 m beyond the held end of the reference
     assert tracking_distance(traj, ref) == pytest.approx(0.5)
     with pytest.raises(ValueError):
         tracking_distance(np.zeros((3, 2, 2)), ref)
@@ -42,13 +42,31 @@ def test_tracking_distance_pads_reference():
 
 def _rec(success, l1, caged=None, cert=None, length=10):
     z = np.zeros(3)
-    return EpisodeRecord("a", "T", "box", 0, z, z, success, length, np.zeros((length + 1, 1, 2)), l1, 0.01 * length,
-                         caged_violation=caged, certified=cert, tracking=0.002)
+    return EpisodeRecord(
+        "a",
+        "T",
+        "box",
+        0,
+        z,
+        z,
+        success,
+        length,
+        np.zeros((length + 1, 1, 2)),
+        l1,
+        0.01 * length,
+        caged_violation=caged,
+        certified=cert,
+        tracking=0.002,
+    )
 
 
 def test_summarise_hand_made_group():
-    recs = [_rec(True, 0.001, caged=False, cert=True), _rec(True, 0.002, caged=False),
-            _rec(False, 0.010, caged=True, cert=False), _rec(False, 0.020)]
+    recs = [
+        _rec(True, 0.001, caged=False, cert=True),
+        _rec(True, 0.002, caged=False),
+        _rec(False, 0.010, caged=True, cert=False),
+        _rec(False, 0.020),
+    ]
     s = summarise(recs)
     assert s["episodes"] == 4 and s["success_rate"] == 0.5
     assert s["l1_median"] == pytest.approx(0.006)

@@ -1,4 +1,4 @@
-"""Classic open-loop baselines: force closure (Ferrari–Canny), close toward the centroid, Goldberg squeeze, random."""
+"""Classic open-loop baselines: force closure, centroid closing, Goldberg squeeze, random."""
 
 from agents.baselines.centroid import CentroidAgent
 from agents.baselines.force_closure import ForceClosureAgent, ForceClosureConfig, best_grasp, ferrari_canny_q1
@@ -6,5 +6,16 @@ from agents.baselines.goldberg import GoldbergAgent, GoldbergConfig, squeeze_fun
 from agents.baselines.planned import PlannedAgent
 from agents.baselines.random_agent import RandomAgent
 
-__all__ = ["CentroidAgent", "ForceClosureAgent", "ForceClosureConfig", "GoldbergAgent", "GoldbergConfig",
-           "PlannedAgent", "RandomAgent", "best_grasp", "ferrari_canny_q1", "squeeze_function", "squeeze_plan"]
+__all__ = [
+    "CentroidAgent",
+    "ForceClosureAgent",
+    "ForceClosureConfig",
+    "GoldbergAgent",
+    "GoldbergConfig",
+    "PlannedAgent",
+    "RandomAgent",
+    "best_grasp",
+    "ferrari_canny_q1",
+    "squeeze_function",
+    "squeeze_plan",
+]

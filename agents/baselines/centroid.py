@@ -1,4 +1,4 @@
-"""Baseline "close toward the centroid" (baselines.md §3(c)): fingers on a circle close on the nominal centroid.
+"""Baseline "close toward the centroid" (baselines.md §3(c)): fingers on a circle close on the centroid.
 
 Fingers are placed on the open-hand circle at angles ``φ0 + 2πi/N`` and move radially towards the
 nominal centroid, all at once, until each would press ``press`` metres into the *nominal* object
@@ -25,7 +25,9 @@ class CentroidAgent(PlannedAgent):
 
     name = "centroid"
 
-    def __init__(self, shape: Shape, config: EnvConfig, phase: float = math.pi / 2, press: float = PRESS) -> None:
+    def __init__(
+        self, shape: Shape, config: EnvConfig, phase: float = math.pi / 2, press: float = PRESS
+    ) -> None:
         """``phase`` is the angle of finger 0 on the circle (the open hand's own layout by default)."""
         super().__init__(shape, config)
         self.phase, self.press = phase, press

@@ -58,7 +58,9 @@ class Grasp:
     quality: float
 
 
-def contact_candidates(shape: Shape, finger_radius: float, cfg: ForceClosureConfig) -> tuple[np.ndarray, np.ndarray]:
+def contact_candidates(
+    shape: Shape, finger_radius: float, cfg: ForceClosureConfig
+) -> tuple[np.ndarray, np.ndarray]:
     """Candidate contact points (M, 2) and inward unit normals (M, 2) on the object boundary (body frame)."""
     b = shape.boundary
     poly = shape.polygon
@@ -72,12 +74,12 @@ def contact_candidates(shape: Shape, finger_radius: float, cfg: ForceClosureConf
         if usable <= 0:
             continue
         k = max(1, int(usable // cfg.spacing) + 1)
-        outward = np.array([d[1], -d[0]]) / length    # counter-clockwise boundary
+        outward = np.array([d[1], -d[0]]) / length  # counter-clockwise boundary
         for s in np.linspace(cfg.edge_margin, length - cfg.edge_margin, k) if k > 1 else [length / 2]:
             p = a + d * (s / length)
             ray = LineString([tuple(p + outward * (finger_radius + 1e-4)), tuple(p + outward * reach)])
             if ray.distance(poly) < finger_radius:
-                continue       # the normal line is shadowed by another part of the object
+                continue  # the normal line is shadowed by another part of the object
             pts.append(p)
             nrm.append(-outward)
     if len(pts) == 0:
@@ -103,7 +105,7 @@ def ferrari_canny_q1(wrenches: np.ndarray) -> float:
         hull = ConvexHull(wrenches)
     except (QhullError, ValueError):
         return -math.inf
-    offsets = -hull.equations[:, 3]    # a·x + b <= 0 inside, with unit a: distance of origin = -b
+    offsets = -hull.equations[:, 3]  # a·x + b <= 0 inside, with unit a: distance of origin = -b
     return float(offsets.min()) if np.all(offsets > 0) else -float(np.max(-offsets))
 
 
@@ -111,8 +113,9 @@ def _quality(idx: tuple[int, ...], w_by_contact: list[np.ndarray]) -> float:
     return ferrari_canny_q1(np.vstack([w_by_contact[i] for i in idx]))
 
 
-def best_grasp(shape: Shape, n_fingers: int, finger_radius: float,
-               cfg: ForceClosureConfig = ForceClosureConfig()) -> Grasp:
+def best_grasp(
+    shape: Shape, n_fingers: int, finger_radius: float, cfg: ForceClosureConfig = ForceClosureConfig()
+) -> Grasp:
     """The contact tuple of largest Q1 (see the module docstring); deterministic for a given ``cfg.seed``."""
     return _best_grasp_cached(shape_digest(shape), shape, n_fingers, finger_radius, cfg)
 
@@ -126,7 +129,7 @@ def _best_grasp_cached(_digest: str, shape: Shape, n: int, radius: float, cfg: F
     centres = pts - nrm * radius
     sep = 2 * radius + cfg.min_gap
     dist = np.linalg.norm(centres[:, None] - centres[None], axis=2)
-    w = [primitive_wrenches(pts[i:i + 1], nrm[i:i + 1], cfg.mu, shape.circumradius) for i in range(m)]
+    w = [primitive_wrenches(pts[i : i + 1], nrm[i : i + 1], cfg.mu, shape.circumradius) for i in range(m)]
 
     def ok(idx: tuple[int, ...]) -> bool:
         return all(dist[a, b] >= sep for a, b in itertools.combinations(idx, 2))
@@ -147,11 +150,11 @@ def _best_grasp_cached(_digest: str, shape: Shape, n: int, radius: float, cfg: F
                 if q > best_q:
                     best, best_q = idx, q
         improved = best is not None
-        while improved:                 # coordinate ascent: replace one contact at a time
+        while improved:  # coordinate ascent: replace one contact at a time
             improved = False
             for pos in range(n):
                 for cand in range(m):
-                    idx = tuple(sorted(best[:pos] + (cand,) + best[pos + 1:]))
+                    idx = tuple(sorted(best[:pos] + (cand,) + best[pos + 1 :]))
                     if len(set(idx)) == n and ok(idx):
                         q = _quality(idx, w)
                         if q > best_q + 1e-12:
@@ -175,7 +178,9 @@ class ForceClosureAgent(PlannedAgent):
 
     name = "force_closure"
 
-    def __init__(self, shape: Shape, config: EnvConfig, options: ForceClosureConfig = ForceClosureConfig()) -> None:
+    def __init__(
+        self, shape: Shape, config: EnvConfig, options: ForceClosureConfig = ForceClosureConfig()
+    ) -> None:
         """Plans the grasp once (cached per shape, finger count, radius and options)."""
         super().__init__(shape, config)
         self.options = options

@@ -73,17 +73,19 @@ class SqueezeFunction:
     maxima: np.ndarray
 
     def __call__(self, phi: np.ndarray | float) -> np.ndarray:
-        """The stable relative angle reached from ``phi`` (continuous lift: the result is within π of ``phi``)."""
+        """The stable relative angle reached from ``phi`` (lifted to lie within π of ``phi``)."""
         p = np.asarray(phi, float)
         r = np.mod(p, math.pi)
         k = len(self.maxima)
         idx = (np.searchsorted(self.maxima, r, side="right") - 1) % k
         left = self.maxima[idx]
         right = self.maxima[(idx + 1) % k] + np.where(idx + 1 == k, math.pi, 0.0)
-        r_lift = np.where(r < left, r + math.pi, r)          # r inside (left, right)
+        r_lift = np.where(r < left, r + math.pi, r)  # r inside (left, right)
         m = self.minima[idx]
         m_lift = m + math.pi * np.round((r_lift - m) / math.pi)
-        m_lift = np.where(m_lift <= left, m_lift + math.pi, np.where(m_lift >= right, m_lift - math.pi, m_lift))
+        m_lift = np.where(
+            m_lift <= left, m_lift + math.pi, np.where(m_lift >= right, m_lift - math.pi, m_lift)
+        )
         return p + (m_lift - r_lift)
 
     def margin(self, phi: np.ndarray) -> np.ndarray:
@@ -102,7 +104,7 @@ def squeeze_function(shape: Shape) -> SqueezeFunction:
     maxima = phi[is_max]
     if len(maxima) == 0:
         raise ValueError(f"the diameter function of {shape.name!r} is constant: squeezing cannot orient it")
-    maxima = maxima[np.r_[True, np.diff(maxima) > 2 * math.pi / N_GRID]]   # merge plateau duplicates
+    maxima = maxima[np.r_[True, np.diff(maxima) > 2 * math.pi / N_GRID]]  # merge plateau duplicates
     minima = []
     for i, a in enumerate(maxima):
         b = maxima[(i + 1) % len(maxima)] + (math.pi if i + 1 == len(maxima) else 0.0)
@@ -131,9 +133,10 @@ def apply_squeeze(s: SqueezeFunction, alpha: float, thetas: np.ndarray) -> np.nd
     return alpha - s(alpha - np.asarray(thetas, float))
 
 
-def squeeze_plan(shape: Shape, theta_lo: float, theta_hi: float, goal_theta: float = 0.0,
-                 max_squeezes: int = 6) -> list[float]:
-    """Squeeze directions (world, rad) orienting every θ in [theta_lo, theta_hi] alike (mod π), onto the goal if possible."""
+def squeeze_plan(
+    shape: Shape, theta_lo: float, theta_hi: float, goal_theta: float = 0.0, max_squeezes: int = 6
+) -> list[float]:
+    """Squeeze directions (world, rad) that orient all θ in [theta_lo, theta_hi] alike (mod π), at goal."""
     s = squeeze_function(shape)
     states = np.linspace(theta_lo, theta_hi, 721)
     alphas = np.linspace(0.0, math.pi, N_ALPHA, endpoint=False)
@@ -177,9 +180,14 @@ class GoldbergAgent(PlannedAgent):
 
     name = "goldberg"
 
-    def __init__(self, shape: Shape, config: EnvConfig, theta_half_width: float,
-                 options: GoldbergConfig = GoldbergConfig()) -> None:
-        """``theta_half_width``: the orientation uncertainty (rad) the plan must cover around the nominal 0."""
+    def __init__(
+        self,
+        shape: Shape,
+        config: EnvConfig,
+        theta_half_width: float,
+        options: GoldbergConfig = GoldbergConfig(),
+    ) -> None:
+        """``theta_half_width``: orientation uncertainty (rad) to cover around the nominal 0."""
         if config.n_fingers < 2:
             raise ValueError("the Goldberg squeeze needs at least two fingers (a jaw pair)")
         super().__init__(shape, config)

@@ -31,7 +31,9 @@ ARC_STEP = math.radians(15.0)
 def action_towards(target: np.ndarray, fingers: np.ndarray, config: EnvConfig) -> np.ndarray:
     """The action moving ``fingers`` (N, 2) towards ``target`` (N, 2) within one control step."""
     if config.action_mode == "absolute":
-        return np.clip(target / (config.workspace_half_width - config.finger_radius), -1, 1).astype(np.float32)
+        return np.clip(target / (config.workspace_half_width - config.finger_radius), -1, 1).astype(
+            np.float32
+        )
     delta = (target - fingers) / config.max_step_travel
     norms = np.linalg.norm(delta, axis=1, keepdims=True)
     return np.clip(delta / np.maximum(norms, 1.0), -1.0, 1.0).astype(np.float32)
@@ -44,7 +46,9 @@ def decode_proprio(observation: Any, config: EnvConfig) -> tuple[np.ndarray, int
     n = 2 * config.n_fingers
     if obs.shape[0] < n + 1:
         raise ValueError(f"observation of length {obs.shape[0]} has no proprioceptive part of length {n + 1}")
-    return obs[:n].reshape(-1, 2) * config.workspace_half_width, int(round(float(obs[n]) * config.episode_steps))
+    return obs[:n].reshape(-1, 2) * config.workspace_half_width, int(
+        round(float(obs[n]) * config.episode_steps)
+    )
 
 
 def route_via_circle(start: np.ndarray, targets: np.ndarray, radius: float) -> list[np.ndarray]:

@@ -28,13 +28,17 @@ class BCConfig:
     seed: int = 0
 
 
-def episode_arrays(episodes: Sequence[tuple[np.ndarray, np.ndarray]], history: int) -> tuple[np.ndarray, np.ndarray]:
+def episode_arrays(
+    episodes: Sequence[tuple[np.ndarray, np.ndarray]], history: int
+) -> tuple[np.ndarray, np.ndarray]:
     """Stacked inputs (Σ T, k·d) and flat targets (Σ T, 2N) from ``(observations, actions)`` episodes."""
     xs, ys = [], []
     for obs, act in episodes:
         obs, act = np.asarray(obs, np.float32), np.asarray(act, np.float32)
         if len(obs) != len(act) + 1:
-            raise ValueError(f"an episode needs T+1 observations for T actions, got {len(obs)} and {len(act)}")
+            raise ValueError(
+                f"an episode needs T+1 observations for T actions, got {len(obs)} and {len(act)}"
+            )
         xs.append(stack_episode(obs, history)[:-1])
         ys.append(act.reshape(len(act), -1))
     if not xs:
@@ -42,14 +46,20 @@ def episode_arrays(episodes: Sequence[tuple[np.ndarray, np.ndarray]], history: i
     return np.concatenate(xs), np.concatenate(ys)
 
 
-def train_bc(episodes: Sequence[tuple[np.ndarray, np.ndarray]], n_fingers: int, config: BCConfig = BCConfig(),
-             name: str = "bc") -> tuple[TorchPolicyAgent, list[float]]:
+def train_bc(
+    episodes: Sequence[tuple[np.ndarray, np.ndarray]],
+    n_fingers: int,
+    config: BCConfig = BCConfig(),
+    name: str = "bc",
+) -> tuple[TorchPolicyAgent, list[float]]:
     """Fit a policy to the episodes; returns the agent and the per-epoch training losses."""
     import torch
 
     torch.manual_seed(config.seed)
     x, y = episode_arrays(episodes, config.history)
     policy = MLPPolicy(x.shape[1], y.shape[1], config.hidden)
-    losses = fit_regression(policy, x, np.clip(y, -1, 1), config.epochs, config.batch_size, config.lr, config.seed)
+    losses = fit_regression(
+        policy, x, np.clip(y, -1, 1), config.epochs, config.batch_size, config.lr, config.seed
+    )
     policy.eval()
     return TorchPolicyAgent(policy, n_fingers, config.history, name), losses

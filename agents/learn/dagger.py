@@ -35,7 +35,7 @@ class DaggerConfig:
 
 @dataclass
 class DaggerLog:
-    """Per-iteration numbers: learner-free expert share β, success of the executed rollouts, samples, env steps."""
+    """Per-iteration numbers: expert share β, rollout success, samples, env steps."""
 
     beta: list[float] = field(default_factory=list)
     rollout_success: list[float] = field(default_factory=list)
@@ -43,8 +43,13 @@ class DaggerLog:
     env_steps: int = 0
 
 
-def train_dagger(make_env: Callable[[], gym.Env], expert: Agent, n_fingers: int,
-                 config: DaggerConfig = DaggerConfig(), progress: bool = True) -> tuple[TorchPolicyAgent, DaggerLog]:
+def train_dagger(
+    make_env: Callable[[], gym.Env],
+    expert: Agent,
+    n_fingers: int,
+    config: DaggerConfig = DaggerConfig(),
+    progress: bool = True,
+) -> tuple[TorchPolicyAgent, DaggerLog]:
     """Run DAgger; returns the final learner and the log."""
     env = make_env()
     rng = np.random.default_rng(config.seed)
@@ -53,7 +58,7 @@ def train_dagger(make_env: Callable[[], gym.Env], expert: Agent, n_fingers: int,
     learner: TorchPolicyAgent | None = None
     seed = config.seed * 100_000
     for it in tqdm(range(config.iterations), desc="dagger", disable=not progress):
-        beta = 1.0 if it == 0 else config.beta ** it
+        beta = 1.0 if it == 0 else config.beta**it
         actor = expert if learner is None else learner
 
         def choose(a_learner: np.ndarray, a_expert: np.ndarray, beta: float = beta) -> np.ndarray:

@@ -40,7 +40,7 @@ class HistoryBuffer:
 
 
 def stack_episode(observations: np.ndarray, k: int) -> np.ndarray:
-    """Stacked inputs (T, k·d) for every observation of one episode (T, d), as :class:`HistoryBuffer` builds them."""
+    """Stacked inputs (T, k·d) for every observation of one episode (T, d) (as HistoryBuffer)."""
     buf = HistoryBuffer(k)
     obs = np.asarray(observations, dtype=np.float32)
     out = [buf.reset(obs[0])]

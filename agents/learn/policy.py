@@ -36,8 +36,15 @@ class MLPPolicy(nn.Module):
         return self.net(x)
 
 
-def fit_regression(policy: MLPPolicy, inputs: np.ndarray, targets: np.ndarray, epochs: int, batch_size: int,
-                   lr: float, seed: int) -> list[float]:
+def fit_regression(
+    policy: MLPPolicy,
+    inputs: np.ndarray,
+    targets: np.ndarray,
+    epochs: int,
+    batch_size: int,
+    lr: float,
+    seed: int,
+) -> list[float]:
     """Mean-squared-error regression of ``policy`` on (inputs, targets); returns the per-epoch losses."""
     if len(inputs) == 0:
         raise ValueError("no training samples")
@@ -50,7 +57,7 @@ def fit_regression(policy: MLPPolicy, inputs: np.ndarray, targets: np.ndarray, e
         perm = torch.randperm(len(x), generator=gen)
         total = 0.0
         for i in range(0, len(x), batch_size):
-            idx = perm[i:i + batch_size]
+            idx = perm[i : i + batch_size]
             loss = ((policy(x[idx]) - y[idx]) ** 2).mean()
             opt.zero_grad()
             loss.backward()
@@ -87,8 +94,14 @@ class TorchPolicyAgent(Agent):
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         torch.save(self.policy.state_dict(), path)
-        meta = {"obs_dim": self.policy.obs_dim, "act_dim": self.policy.act_dim, "hidden": list(self.policy.hidden),
-                "n_fingers": self.n_fingers, "history": self.history, "name": self.name}
+        meta = {
+            "obs_dim": self.policy.obs_dim,
+            "act_dim": self.policy.act_dim,
+            "hidden": list(self.policy.hidden),
+            "n_fingers": self.n_fingers,
+            "history": self.history,
+            "name": self.name,
+        }
         path.with_suffix(".json").write_text(json.dumps(meta, indent=1))
 
     @classmethod

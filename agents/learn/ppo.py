@@ -1,4 +1,4 @@
-"""PPO (stable-baselines3) on the sensorless-grasp environment, for every reward mode, optionally history-stacked.
+"""PPO (stable-baselines3) on the sensorless-grasp environment, every reward mode, optionally with history.
 
 :func:`train_ppo` trains with a tqdm progress bar, evaluates the deterministic policy every
 ``eval_every`` environment steps on a fixed list of seeds (success rate and mean return), keeps
@@ -84,7 +84,7 @@ class SB3Agent(Agent):
 
 
 def evaluate_success(env: gym.Env, agent: Agent, seeds: list[int]) -> tuple[float, float]:
-    """Success rate and mean return of ``agent`` over episodes reset with ``seeds`` (raw, unwrapped-obs env)."""
+    """Success rate and mean return of ``agent`` over episodes reset with ``seeds`` (raw env)."""
     wins, returns = 0, []
     for s in seeds:
         obs, _ = env.reset(seed=s)
@@ -102,8 +102,9 @@ def evaluate_success(env: gym.Env, agent: Agent, seeds: list[int]) -> tuple[floa
 class _Progress(BaseCallback):
     """tqdm bar, periodic evaluation, checkpoints and the learning curve."""
 
-    def __init__(self, cfg: PPOConfig, make_eval_env: Callable[[], gym.Env], n_fingers: int, out: Path,
-                 progress: bool) -> None:
+    def __init__(
+        self, cfg: PPOConfig, make_eval_env: Callable[[], gym.Env], n_fingers: int, out: Path, progress: bool
+    ) -> None:
         super().__init__()
         self.cfg, self.make_eval_env, self.n_fingers, self.out = cfg, make_eval_env, n_fingers, out
         self.curve: list[dict[str, float]] = []
@@ -123,8 +124,14 @@ class _Progress(BaseCallback):
         agent = SB3Agent(self.model, self.n_fingers, self.cfg.history)
         seeds = list(range(10_000_000, 10_000_000 + self.cfg.eval_episodes))
         rate, ret = evaluate_success(self._eval_env, agent, seeds)
-        self.curve.append({"timesteps": int(self.num_timesteps), "wall_seconds": time.time() - self._t0,
-                           "eval_success": rate, "eval_return": ret})
+        self.curve.append(
+            {
+                "timesteps": int(self.num_timesteps),
+                "wall_seconds": time.time() - self._t0,
+                "eval_success": rate,
+                "eval_return": ret,
+            }
+        )
 
     def _on_step(self) -> bool:
         if self._bar is not None:
@@ -146,9 +153,14 @@ class _Progress(BaseCallback):
             self._bar.close()
 
 
-def train_ppo(make_env: Callable[[], gym.Env], n_fingers: int, config: PPOConfig, out_dir: str | Path,
-              progress: bool = True) -> tuple[SB3Agent, list[dict[str, float]], dict[str, Any]]:
-    """Train PPO; writes ``model.zip``, ``checkpoint_*.zip``, ``learning_curve.csv`` and ``train.json`` to ``out_dir``.
+def train_ppo(
+    make_env: Callable[[], gym.Env],
+    n_fingers: int,
+    config: PPOConfig,
+    out_dir: str | Path,
+    progress: bool = True,
+) -> tuple[SB3Agent, list[dict[str, float]], dict[str, Any]]:
+    """Train PPO; writes ``model.zip``, ``checkpoint_*.zip``, ``learning_curve.csv`` to ``out_dir``.
 
     ``make_env()`` builds one raw environment (it is called for training and for evaluation).
     Returns the agent, the learning curve and a summary (wall time, environment steps, final success).
@@ -156,9 +168,19 @@ def train_ppo(make_env: Callable[[], gym.Env], n_fingers: int, config: PPOConfig
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     env = DummyVecEnv([lambda: wrap_env(make_env(), config.history) for _ in range(config.n_envs)])
-    model = PPO("MlpPolicy", env, n_steps=config.n_steps, batch_size=config.batch_size, n_epochs=config.n_epochs,
-                learning_rate=config.learning_rate, gamma=config.gamma, ent_coef=config.ent_coef,
-                seed=config.seed, device="cpu", verbose=0)
+    model = PPO(
+        "MlpPolicy",
+        env,
+        n_steps=config.n_steps,
+        batch_size=config.batch_size,
+        n_epochs=config.n_epochs,
+        learning_rate=config.learning_rate,
+        gamma=config.gamma,
+        ent_coef=config.ent_coef,
+        seed=config.seed,
+        device="cpu",
+        verbose=0,
+    )
     cb = _Progress(config, make_env, n_fingers, out, progress)
     t0 = time.time()
     model.learn(total_timesteps=config.total_steps, callback=cb)
@@ -168,6 +190,11 @@ def train_ppo(make_env: Callable[[], gym.Env], n_fingers: int, config: PPOConfig
         w = csv.DictWriter(fh, fieldnames=list(cb.curve[0]))
         w.writeheader()
         w.writerows(cb.curve)
-    summary = {"config": asdict(config), "wall_seconds": wall, "env_steps": int(model.num_timesteps),
-               "final_eval_success": cb.curve[-1]["eval_success"], "eval_episodes": config.eval_episodes}
+    summary = {
+        "config": asdict(config),
+        "wall_seconds": wall,
+        "env_steps": int(model.num_timesteps),
+        "final_eval_success": cb.curve[-1]["eval_success"],
+        "eval_episodes": config.eval_episodes,
+    }
     return SB3Agent(model, n_fingers, config.history), cb.curve, summary

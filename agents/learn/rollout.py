@@ -23,9 +23,14 @@ class Episode:
     seed: int
 
 
-def rollout(env: gym.Env, actor: Agent, seed: int, labeller: Agent | None = None,
-            choose: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
-            reset_options: dict[str, Any] | None = None) -> Episode:
+def rollout(
+    env: gym.Env,
+    actor: Agent,
+    seed: int,
+    labeller: Agent | None = None,
+    choose: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+    reset_options: dict[str, Any] | None = None,
+) -> Episode:
     """Run one episode; with a ``labeller`` every visited observation is also labelled by it.
 
     ``choose(actor_action, label)`` picks the executed action (default: the actor's).
@@ -47,5 +52,10 @@ def rollout(env: gym.Env, actor: Agent, seed: int, labeller: Agent | None = None
         observations.append(np.asarray(obs, np.float32))
         actions.append(np.asarray(a, np.float32))
         done = terminated or truncated
-    return Episode(np.stack(observations), np.stack(actions), np.stack(labels) if labels else None,
-                   bool(info.get("is_success", False)), seed)
+    return Episode(
+        np.stack(observations),
+        np.stack(actions),
+        np.stack(labels) if labels else None,
+        bool(info.get("is_success", False)),
+        seed,
+    )

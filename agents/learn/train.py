@@ -1,0 +1,180 @@
+"""One entry point for training any learned agent of the comparison (``certgrasp train``, train_all).
+
+Every learned agent trains in the environment started from the shape's certificate (fingers at
+its first waypoints, poses from its certified initial set), which is also where the evaluation
+runs it. Files go to ``MODELS/SHAPE/NAME/`` (see :mod:`agents.zoo`) with a ``train.json`` holding the
+wall time, environment steps, final evaluation success and the configuration.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents.zoo import model_dir, parse_ppo_name
+
+#: Seeds of the post-training evaluation episodes (disjoint from training seeds).
+EVAL_SEED0 = 10_000_000
+
+
+@dataclass(frozen=True)
+class TrainSpec:
+    """What to train: algorithm (bc | dagger | ppo), reward mode and history for PPO, budgets."""
+
+    algo: str
+    shape: str = "T"
+    reward: str = "sparse"
+    history: int = 1
+    steps: int = 1_000_000  # PPO environment steps
+    episodes: int = 200  # BC: expert episodes; DAgger: episodes per iteration x iterations
+    iterations: int = 5  # DAgger
+    epochs: int = 30  # BC / DAgger
+    eval_episodes: int = 50
+    episode_steps: int = 200
+    seed: int = 0
+
+    @property
+    def name(self) -> str:
+        """The agent name used by the zoo and the tables."""
+        if self.algo in ("bc", "dagger"):
+            return self.algo
+        if self.algo == "ppo":
+            return f"ppo-{self.reward}" + (f"-h{self.history}" if self.history > 1 else "")
+        raise ValueError(f"unknown algorithm {self.algo!r}; use bc, dagger or ppo")
+
+
+def env_factory(shape: str, certificate: Any, reward: str = "sparse", episode_steps: int = 200):
+    """A function building the certificate-started training environment."""
+    from grasp_env.env import SensorlessGraspEnv
+
+    kwargs = {
+        "shape": shape,
+        "n_fingers": int(certificate.n_fingers),
+        "finger_radius": float(certificate.finger_radius),
+        "reward_mode": reward,
+        "episode_steps": episode_steps,
+    }
+
+    def make():
+        oracle = None
+        if reward in ("certificate", "tracking"):
+            from grasp_env.oracle import CertifierOracle
+
+            oracle = CertifierOracle()
+        return SensorlessGraspEnv(certificate=certificate, reward_oracle=oracle, **kwargs)
+
+    return make
+
+
+def _demo_episodes(
+    make_env, expert, n: int, seed: int, dataset: str | None
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(observations, actions) episodes: from Minari ``dataset`` if given, else expert rollouts."""
+    if dataset is not None:
+        from agents.demos import load_episodes  # the demonstrations issue's loader
+
+        return [(ep.observations, ep.actions) for ep in load_episodes(dataset)][:n]
+    from agents.learn.rollout import rollout
+
+    env = make_env()
+    eps = [rollout(env, expert, seed * 100_000 + i) for i in range(n)]
+    return [(e.observations, e.actions) for e in eps]
+
+
+def train_agent(
+    spec: TrainSpec,
+    certificate: Any,
+    models_dir: str | Path,
+    dataset: str | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Train ``spec`` and save it; returns the summary written to ``train.json``."""
+    from agents.expert import CertifiedExpert
+    from agents.learn.bc import BCConfig, train_bc
+    from agents.learn.dagger import DaggerConfig, train_dagger
+    from agents.learn.ppo import PPOConfig, evaluate_success, train_ppo
+
+    out = model_dir(models_dir, spec.shape, spec.name)
+    out.mkdir(parents=True, exist_ok=True)
+    n = int(certificate.n_fingers)
+    make_env = env_factory(spec.shape, certificate, "sparse", spec.episode_steps)
+    t0 = time.time()
+    summary: dict[str, Any] = {"agent": spec.name, "spec": asdict(spec)}
+    if spec.algo in ("bc", "dagger"):
+        expert = CertifiedExpert(certificate, make_env().config)
+        bc_cfg = BCConfig(history=spec.history if spec.history > 1 else 4, epochs=spec.epochs, seed=spec.seed)
+        if spec.algo == "bc":
+            episodes = _demo_episodes(make_env, expert, spec.episodes, spec.seed, dataset)
+            agent, losses = train_bc(episodes, n, bc_cfg)
+            summary.update(
+                env_steps=int(sum(len(a) for _, a in episodes)),
+                final_loss=losses[-1],
+                demonstrations=len(episodes),
+                source=dataset or "expert rollouts",
+            )
+        else:
+            per_it = max(1, spec.episodes // spec.iterations)
+            agent, log = train_dagger(
+                make_env,
+                expert,
+                n,
+                DaggerConfig(spec.iterations, per_it, bc=bc_cfg, seed=spec.seed),
+                progress,
+            )
+            summary.update(
+                env_steps=log.env_steps,
+                rollout_success=log.rollout_success,
+                beta=log.beta,
+                samples=log.samples[-1],
+            )
+        agent.save(out / "policy.pt")
+        history = agent.history
+        summary["wall_seconds"] = time.time() - t0
+        rate, _ = evaluate_success(
+            make_env(), agent, list(range(EVAL_SEED0, EVAL_SEED0 + spec.eval_episodes))
+        )
+        summary["final_eval_success"] = rate
+    else:
+        reward, _ = parse_ppo_name(spec.name)
+        cfg = PPOConfig(
+            total_steps=spec.steps,
+            history=spec.history,
+            seed=spec.seed,
+            eval_every=max(spec.steps // 20, 1),
+            eval_episodes=min(spec.eval_episodes, 20),
+        )
+        make_reward_env = env_factory(spec.shape, certificate, reward, spec.episode_steps)
+        agent, curve, ppo_summary = train_ppo(make_reward_env, n, cfg, out, progress)
+        history = spec.history
+        summary.update(ppo_summary)
+        rate, _ = evaluate_success(
+            make_env(), agent, list(range(EVAL_SEED0, EVAL_SEED0 + spec.eval_episodes))
+        )
+        summary["final_eval_success"] = rate
+        _plot_curve(curve, out / "learning_curve.png", spec.name)
+    summary["history"] = history
+    summary["eval_episodes"] = spec.eval_episodes
+    (out / "train.json").write_text(json.dumps(summary, indent=1, default=float))
+    return summary
+
+
+def _plot_curve(curve: list[dict[str, float]], path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 3.2))
+    ax.plot([c["timesteps"] for c in curve], [c["eval_success"] for c in curve], marker="o", ms=3)
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("evaluation success rate")
+    ax.set_ylim(-0.03, 1.03)
+    ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)

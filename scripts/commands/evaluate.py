@@ -1,0 +1,81 @@
+"""``certgrasp evaluate``: every agent x shape x initial-pose set; CSV, markdown table and plots."""
+
+from __future__ import annotations
+
+import argparse
+
+from scripts.common import add_seed_argument
+
+NAME = "evaluate"
+HELP = "compare certified, classic and learned agents under pose uncertainty (tables and plots)"
+EXAMPLES = """examples:
+  certgrasp evaluate --shapes T square L --episodes 100 --out out/eval
+  certgrasp evaluate --shapes T --agents expert force_closure centroid --episodes 20 --no-certify"""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Shapes, agents, pose sets, budgets, models and certificates, output."""
+    from agents.evaluate import DEFAULT_AGENTS, POSE_SETS, EvalConfig
+
+    d = EvalConfig()
+    parser.add_argument(
+        "--shapes", nargs="+", default=list(d.shapes), help=f"shapes (default: {' '.join(d.shapes)})"
+    )
+    parser.add_argument("--agents", nargs="+", default=list(DEFAULT_AGENTS), help="agents (default: all)")
+    parser.add_argument(
+        "--pose-sets",
+        nargs="+",
+        default=list(POSE_SETS),
+        help="'certified' and/or boxF (inscribed box scaled by F) (default: certified box1.5 box2)",
+    )
+    parser.add_argument(
+        "--episodes", type=int, default=d.episodes, help=f"episodes per cell (default: {d.episodes})"
+    )
+    parser.add_argument(
+        "--certify-episodes",
+        type=int,
+        default=d.certify_episodes,
+        help=f"episodes per cell checked by the episode-level verifier (default: {d.certify_episodes})",
+    )
+    parser.add_argument("--no-certify", action="store_true", help="skip the episode-level verifier")
+    parser.add_argument("--no-cage", action="store_true", help="skip the per-step cage oracle")
+    parser.add_argument(
+        "--models", default=d.models_dir, help=f"trained models directory (default: {d.models_dir})"
+    )
+    parser.add_argument(
+        "--certificates",
+        default=None,
+        help="directory with SHAPE.json certificates (default: the shipped plan library)",
+    )
+    parser.add_argument("--out", default="out/eval", help="output directory (default: out/eval)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_seed_argument(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the harness and write its outputs."""
+    from agents.evaluate import EvalConfig, evaluate, write_outputs
+    from scripts.cli import UserError
+
+    if args.episodes < 1:
+        raise UserError("--episodes must be positive")
+    cfg = EvalConfig(
+        shapes=tuple(args.shapes),
+        agents=tuple(args.agents),
+        pose_sets=tuple(args.pose_sets),
+        episodes=args.episodes,
+        seed=args.seed,
+        certify_episodes=0 if args.no_certify else args.certify_episodes,
+        check_cage=not args.no_cage,
+        models_dir=args.models,
+        certificates_dir=args.certificates,
+    )
+    try:
+        res = evaluate(cfg, progress=not args.quiet)
+    except FileNotFoundError as exc:
+        raise UserError(str(exc), "pass --certificates DIR with SHAPE.json certificates") from exc
+    paths = write_outputs(res, cfg, args.out)
+    print(paths["table"].read_text())
+    for k, p in paths.items():
+        print(f"{k}: {p}")
+    return 0

@@ -1,0 +1,107 @@
+"""The evaluation harness end to end on a tiny budget, and its helpers on hand-made inputs."""
+
+import csv
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agents.evaluate import (
+    EvalConfig,
+    cage_violation,
+    evaluate,
+    markdown_table,
+    pose_set_named,
+    write_outputs,
+)
+from agents.zoo import parse_ppo_name
+from certifier.pose_set import PoseBox
+
+sys.path.insert(0, str(Path(__file__).parent))
+from fake_certificates import square_pinwheel  # noqa: E402
+
+
+def test_cage_violation_definition():
+    assert cage_violation(None) is None
+    assert cage_violation([False, False]) is True  # never caged
+    assert cage_violation([False, True, True]) is False  # caged once reached, and kept
+    assert cage_violation([True, True, False, True]) is True
+
+
+def test_pose_sets_and_names():
+    cert = square_pinwheel()
+    assert pose_set_named("certified", cert) is cert.initial_set
+    b = pose_set_named("box1.5", cert)
+    assert isinstance(b, PoseBox) and b.half_widths == pytest.approx((0.003, 0.003, 0.045))
+    with pytest.raises(ValueError):
+        pose_set_named("ball", cert)
+    assert parse_ppo_name("ppo-certificate-h4") == ("certificate", 4)
+    with pytest.raises(ValueError):
+        parse_ppo_name("ppo-shaped")
+
+
+def test_harness_end_to_end(tmp_path):
+    cfg = EvalConfig(
+        shapes=("square",),
+        agents=("expert", "centroid", "random", "bc"),
+        pose_sets=("certified", "box2"),
+        episodes=3,
+        certify_episodes=1,
+        episode_steps=60,
+        models_dir=str(tmp_path / "models"),
+        cache_dir=str(tmp_path / "cells"),
+    )
+    res = evaluate(cfg, progress=False, certificates={"square": square_pinwheel()})
+    assert len(res.summaries) == 6 and len(res.records) == 18
+    assert {s["agent"] for s in res.skipped} == {"bc"}  # no trained model: reported, not faked
+    # every agent saw the same initial poses in a cell
+    for ps in cfg.pose_sets:
+        poses = [
+            np.array([r.initial_pose for r in res.records if r.agent == a and r.pose_set == ps])
+            for a in ("expert", "centroid", "random")
+        ]
+        assert np.array_equal(poses[0], poses[1]) and np.array_equal(poses[0], poses[2])
+    expert = [r for r in res.records if r.agent == "expert"]
+    assert all(r.tracking < 1e-4 for r in expert)  # the expert follows the reference
+    assert all(r.certified is not None for r in res.records[:1])
+    paths = write_outputs(res, cfg, tmp_path / "out")
+    for key in ("episodes", "summary", "table", "success_plot", "l1_square", "overlay_square"):
+        assert paths[key].is_file() and paths[key].stat().st_size > 0
+    rows = list(csv.DictReader(open(paths["summary"])))
+    assert len(rows) == 6 and float(rows[0]["success_lo"]) <= float(rows[0]["success_rate"])
+    assert "Not evaluated" in paths["table"].read_text()
+    # a second run reuses the stored cells and reproduces the numbers exactly
+    again = evaluate(cfg, progress=False, certificates={"square": square_pinwheel()})
+    assert [s["l1_median"] for s in again.summaries] == [s["l1_median"] for s in res.summaries]
+    fresh = evaluate(
+        replace(cfg, cache_dir=None, agents=("centroid",)),
+        progress=False,
+        certificates={"square": square_pinwheel()},
+    )
+    assert [r.final_pose.tolist() for r in fresh.records] == [
+        r.final_pose.tolist() for r in res.records if r.agent == "centroid"
+    ]
+
+
+def test_markdown_table_formats_a_row():
+    s = {
+        "agent": "a",
+        "shape": "T",
+        "pose_set": "certified",
+        "episodes": 10,
+        "success_rate": 0.8,
+        "success_lo": 0.49,
+        "success_hi": 0.94,
+        "l1_median": 0.0012,
+        "l1_p90": 0.003,
+        "cage_violation_rate": float("nan"),
+        "certified_share": 0.5,
+        "certified_checked": 2,
+        "tracking_mean": 0.001,
+        "length_mean": 50.0,
+        "inference_ms_per_step": 0.1,
+    }
+    row = markdown_table([s]).splitlines()[2]
+    assert "80% [49, 94]" in row and "1.20" in row and "| – |" in row and "50% (2)" in row
