@@ -419,6 +419,57 @@ SUMMARY_COLUMNS = (
 )
 
 
+def paired_comparison(
+    records: list[EpisodeRecord], a: str = "expert", b: str = "force_closure"
+) -> list[dict]:
+    """Per (shape, pose set): median final L1 error of agents ``a`` and ``b`` on the same initial poses,
+    their ratio, and the share of poses on which ``a`` ends closer to the goal than ``b``."""
+    out = []
+    cells = sorted({(r.shape, r.pose_set) for r in records})
+    for shape, ps in cells:
+        ra = {
+            (r.seed, tuple(r.initial_pose)): r
+            for r in records
+            if (r.agent, r.shape, r.pose_set) == (a, shape, ps)
+        }
+        rb = {
+            (r.seed, tuple(r.initial_pose)): r
+            for r in records
+            if (r.agent, r.shape, r.pose_set) == (b, shape, ps)
+        }
+        common = sorted(set(ra) & set(rb))
+        if not common:
+            continue
+        la = np.array([ra[k].l1_error for k in common])
+        lb = np.array([rb[k].l1_error for k in common])
+        out.append(
+            {
+                "shape": shape,
+                "pose_set": ps,
+                "pairs": len(common),
+                f"{a}_l1_median": float(np.median(la)),
+                f"{b}_l1_median": float(np.median(lb)),
+                "ratio": float(np.median(lb) / max(np.median(la), 1e-12)),
+                f"{a}_closer_share": float(np.mean(la < lb)),
+            }
+        )
+    return out
+
+
+def paired_table(rows: list[dict], a: str = "expert", b: str = "force_closure") -> str:
+    """Markdown of :func:`paired_comparison`."""
+    lines = [
+        f"| shape | pose set | pairs | {a} L1 median mm | {b} L1 median mm | ratio {b}/{a} | {a} closer |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['shape']} | {r['pose_set']} | {r['pairs']} | {1e3 * r[f'{a}_l1_median']:.3f} | "
+            f"{1e3 * r[f'{b}_l1_median']:.3f} | {r['ratio']:.1f} | {100 * r[f'{a}_closer_share']:.0f}% |"
+        )
+    return "\n".join(lines) + "\n"
+
+
 def markdown_table(summaries: list[dict[str, Any]]) -> str:
     """The results table: success [Wilson 95%], L1 median / p90 (mm), violations, certified share, ..."""
     head = (
@@ -462,6 +513,10 @@ def write_outputs(
         for s in {(d["agent"], d["shape"]): d for d in res.skipped}.values()
     )
     text = markdown_table(res.summaries)
+    pairs = paired_comparison(res.records)
+    if pairs:
+        text += "\nCertified expert vs force-closure baseline on the same initial poses (final L1 error):\n\n"
+        text += paired_table(pairs)
     if skipped:
         text += "\nNot evaluated:\n" + skipped
     text += f"\nEvaluation wall time {res.seconds:.0f} s. Configuration: `{json.dumps(asdict(cfg))}`\n"

@@ -105,3 +105,18 @@ def test_markdown_table_formats_a_row():
     }
     row = markdown_table([s]).splitlines()[2]
     assert "80% [49, 94]" in row and "1.20" in row and "| – |" in row and "50% (2)" in row
+
+
+def test_paired_comparison_on_hand_made_records():
+    from agents.evaluate import paired_comparison
+    from agents.metrics import EpisodeRecord
+
+    def rec(agent, seed, l1):
+        z = np.zeros(3)
+        return EpisodeRecord(agent, "T", "certified", seed, z + seed, z, True, 1, np.zeros((2, 1, 2)), l1, 0.0)
+
+    recs = [rec("expert", 0, 0.001), rec("expert", 1, 0.002), rec("expert", 2, 0.010),
+            rec("force_closure", 0, 0.010), rec("force_closure", 1, 0.020), rec("force_closure", 2, 0.005)]
+    (row,) = paired_comparison(recs)
+    assert row["pairs"] == 3 and row["ratio"] == pytest.approx(5.0)
+    assert row["expert_closer_share"] == pytest.approx(2 / 3)

@@ -71,14 +71,19 @@ def env_factory(shape: str, certificate: Any, reward: str = "sparse", episode_st
     return make
 
 
-def _demo_episodes(
-    make_env, expert, n: int, seed: int, dataset: str | None
-) -> list[tuple[np.ndarray, np.ndarray]]:
-    """(observations, actions) episodes: from Minari ``dataset`` if given, else expert rollouts."""
+def _demo_episodes(make_env, expert, n: int, seed: int, dataset: str | None,
+                   dataset_root: str | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(observations, actions) episodes: the first ``n`` of Minari ``dataset``, else expert rollouts."""
     if dataset is not None:
-        from agents.demos import load_episodes  # the demonstrations issue's loader
+        from agents.demos import load_demos
 
-        return [(ep.observations, ep.actions) for ep in load_episodes(dataset)][:n]
+        arr = load_demos(dataset, dataset_root)
+        episodes = []
+        for ep in np.unique(arr.episode_ids)[:n]:
+            sel = np.flatnonzero(arr.episode_ids == ep)
+            obs = np.concatenate([arr.observations[sel], arr.next_observations[sel[-1:]]])
+            episodes.append((obs, arr.actions[sel]))
+        return episodes
     from agents.learn.rollout import rollout
 
     env = make_env()
@@ -92,6 +97,7 @@ def train_agent(
     models_dir: str | Path,
     dataset: str | None = None,
     progress: bool = True,
+    dataset_root: str | None = None,
 ) -> dict[str, Any]:
     """Train ``spec`` and save it; returns the summary written to ``train.json``."""
     from agents.expert import CertifiedExpert
@@ -109,7 +115,7 @@ def train_agent(
         expert = CertifiedExpert(certificate, make_env().config)
         bc_cfg = BCConfig(history=spec.history if spec.history > 1 else 4, epochs=spec.epochs, seed=spec.seed)
         if spec.algo == "bc":
-            episodes = _demo_episodes(make_env, expert, spec.episodes, spec.seed, dataset)
+            episodes = _demo_episodes(make_env, expert, spec.episodes, spec.seed, dataset, dataset_root)
             agent, losses = train_bc(episodes, n, bc_cfg)
             summary.update(
                 env_steps=int(sum(len(a) for _, a in episodes)),

@@ -83,7 +83,8 @@ def run(args: argparse.Namespace) -> int:
         eval_episodes=args.eval_episodes,
         seed=args.seed,
     )
-    s = train_agent(spec, cert, args.out, dataset=args.dataset, progress=not args.quiet)
+    s = train_agent(spec, cert, args.out, dataset=args.dataset, progress=not args.quiet,
+                    dataset_root=args.dataset_root)
     print(
         f"{s['agent']} on {args.shape}: {s['env_steps']} environment steps in {s['wall_seconds']:.0f} s; "
         f"final success {100 * s['final_eval_success']:.0f}% over {s['eval_episodes']} episodes"

@@ -1,0 +1,121 @@
+"""Train every learned agent of the comparison with the budgets below, then write a summary.
+
+Run from the repository root (it takes a while; everything single-threaded, progress bars on):
+
+    .venv/bin/python scripts/train_all.py --jobs main           # PPO-dense 1M steps on T
+    .venv/bin/python scripts/train_all.py --jobs rest           # the other PPO variants, BC, DAgger
+    .venv/bin/python scripts/train_all.py --budget smoke        # a seconds-long check of the script
+
+Each job writes ``MODELS/SHAPE/NAME/`` (see :mod:`agents.zoo`); ``MODELS/train_summary.md``
+collects wall time, environment steps and final success of every trained agent found there.
+BC learns from a Minari dataset of expert demonstrations recorded first (``agents.demos``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from agents.learn.train import TrainSpec, train_agent  # noqa: E402
+
+#: Shape of the long PPO runs, and the shapes of the cheap imitation learners.
+PPO_SHAPE = "T"
+IMITATION_SHAPES = ("T", "square", "L")
+
+BUDGETS = {
+    "full": {
+        "main": [TrainSpec("ppo", PPO_SHAPE, reward="dense", steps=1_000_000)],
+        "rest": [
+            TrainSpec("ppo", PPO_SHAPE, reward="sparse", steps=200_000),
+            TrainSpec("ppo", PPO_SHAPE, reward="tracking", steps=200_000),
+            TrainSpec("ppo", PPO_SHAPE, reward="dense", history=4, steps=200_000),
+            TrainSpec("ppo", PPO_SHAPE, reward="certificate", steps=100_000),
+        ]
+        + [TrainSpec("bc", s, episodes=200, epochs=30) for s in IMITATION_SHAPES]
+        + [TrainSpec("dagger", s, episodes=100, iterations=5, epochs=30) for s in IMITATION_SHAPES],
+    },
+    "smoke": {
+        "main": [TrainSpec("ppo", PPO_SHAPE, reward="dense", steps=2048, eval_episodes=2)],
+        "rest": [
+            TrainSpec("bc", PPO_SHAPE, episodes=2, epochs=2, eval_episodes=2),
+            TrainSpec("dagger", PPO_SHAPE, episodes=2, iterations=2, epochs=2, eval_episodes=2),
+        ],
+    },
+}
+
+
+def record_dataset(shape: str, episodes: int, root: Path, seed: int) -> str:
+    """Record (once) the Minari dataset of expert demonstrations BC learns from; returns its id."""
+    from agents.demos import load_dataset, record_demos
+    from agents.plan_library import shipped_path
+
+    dataset_id = f"certgrasp/{shape.lower()}/expert-v0"
+    try:
+        load_dataset(dataset_id, root)
+        return dataset_id
+    except Exception:  # noqa: BLE001 - any failure to open means: record it
+        pass
+    record_demos(shipped_path(shape), dataset_id, episodes, seed=seed, root=root, progress=True)
+    return dataset_id
+
+
+def summary_table(models: Path) -> str:
+    """Markdown table of every ``train.json`` under ``models``."""
+    rows = ["| agent | shape | env steps | wall time s | final success (episodes) |", "|---|---|---|---|---|"]
+    for meta_path in sorted(models.glob("*/*/train.json")):
+        m = json.loads(meta_path.read_text())
+        rows.append(
+            f"| {m['agent']} | {meta_path.parent.parent.name} | {m['env_steps']} | "
+            f"{m['wall_seconds']:.0f} | {100 * m['final_eval_success']:.0f}% ({m['eval_episodes']}) |"
+        )
+    return "\n".join(rows) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the selected jobs."""
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--budget", choices=sorted(BUDGETS), default="full")
+    p.add_argument("--jobs", choices=("main", "rest", "all"), default="all")
+    p.add_argument("--models", default="out/models")
+    p.add_argument("--datasets", default="out/datasets", help="Minari datasets root")
+    p.add_argument("--seed", type=int, default=0)
+    args = p.parse_args(argv)
+    from agents.plan_library import get_plan
+
+    models = Path(args.models)
+    jobs = BUDGETS[args.budget]
+    specs = (jobs["main"] if args.jobs in ("main", "all") else []) + (
+        jobs["rest"] if args.jobs in ("rest", "all") else []
+    )
+    log = models / f"train_log_{args.jobs}.jsonl"
+    models.mkdir(parents=True, exist_ok=True)
+    for spec in specs:
+        spec = replace(spec, seed=args.seed)
+        t0 = time.time()
+        cert = get_plan(spec.shape)
+        dataset = (
+            record_dataset(spec.shape, spec.episodes, Path(args.datasets), args.seed)
+            if spec.algo == "bc"
+            else None
+        )
+        s = train_agent(spec, cert, models, dataset=dataset, dataset_root=args.datasets)
+        s["job_seconds"] = time.time() - t0
+        with open(log, "a") as fh:
+            fh.write(json.dumps({k: v for k, v in s.items() if k != "config"}, default=float) + "\n")
+        print(
+            f"{s['agent']} {spec.shape}: {s['env_steps']} steps, {s['wall_seconds']:.0f} s, "
+            f"success {100 * s['final_eval_success']:.0f}%",
+            flush=True,
+        )
+    (models / "train_summary.md").write_text(summary_table(models))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
