@@ -113,7 +113,8 @@ def test_paired_comparison_on_hand_made_records():
 
     def rec(agent, seed, l1):
         z = np.zeros(3)
-        return EpisodeRecord(agent, "T", "certified", seed, z + seed, z, True, 1, np.zeros((2, 1, 2)), l1, 0.0)
+        return EpisodeRecord(agent, "T", "certified", seed, z + seed, z, True, 1,
+                            np.zeros((2, 1, 2)), l1, 0.0)
 
     recs = [rec("expert", 0, 0.001), rec("expert", 1, 0.002), rec("expert", 2, 0.010),
             rec("force_closure", 0, 0.010), rec("force_closure", 1, 0.020), rec("force_closure", 2, 0.005)]
