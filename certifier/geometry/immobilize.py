@@ -30,11 +30,13 @@ from __future__ import annotations
 
 import itertools
 import math
+import os
+import sys
 from dataclasses import dataclass
 from functools import lru_cache
 
+import highspy
 import numpy as np
-from scipy.optimize import linprog
 
 from certifier.geometry.facets import Facet, _facets_cached
 from certifier.geometry.shape import Shape
@@ -42,7 +44,55 @@ from certifier.geometry.shape import Shape
 #: Tolerance of the positive-span tests (radians for the plane, LP margin for R^3).
 SPAN_TOL = 1e-9
 #: Number of alternative force-balance solutions tried before giving up on a rank-3 witness.
-FC_WITNESS_TRIES = 6
+FC_WITNESS_TRIES = 3
+
+
+_BANNER_DONE = False
+
+
+def _highs() -> highspy.Highs:
+    """A silent single-threaded HiGHS instance (the first one's C-level banner is swallowed)."""
+    global _BANNER_DONE
+    if _BANNER_DONE:
+        h = highspy.Highs()
+    else:
+        sys.stdout.flush()
+        saved, null = os.dup(1), os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, 1)
+        try:
+            h = highspy.Highs()
+        finally:
+            os.dup2(saved, 1)
+            os.close(saved)
+            os.close(null)
+        _BANNER_DONE = True
+    h.silent()
+    h.setOptionValue("threads", 1)
+    return h
+
+
+def solve_lp(c: np.ndarray, A: np.ndarray, row_lo: np.ndarray, row_hi: np.ndarray,
+             lb: np.ndarray, ub: np.ndarray) -> tuple[np.ndarray, float] | None:
+    """``min c.x`` s.t. ``row_lo <= A x <= row_hi``, ``lb <= x <= ub`` with HiGHS (threads=1).
+
+    Infinite bounds are allowed. Returns ``(x, objective)`` at an optimum, None when infeasible or
+    unbounded.
+    """
+    A = np.asarray(A, dtype=float)
+    n = A.shape[1]
+    h = _highs()
+    h.addVars(n, np.asarray(lb, dtype=float), np.asarray(ub, dtype=float))
+    idx = np.arange(n, dtype=np.int32)
+    h.changeColsCost(n, idx, np.asarray(c, dtype=float))
+    A = np.where(np.abs(A) < 1e-14, 0.0, A)
+    nz_r, nz_c = np.nonzero(A)
+    starts = np.searchsorted(nz_r, np.arange(A.shape[0])).astype(np.int32)
+    h.addRows(A.shape[0], np.asarray(row_lo, dtype=float), np.asarray(row_hi, dtype=float), len(nz_r),
+              starts, nz_c.astype(np.int32), A[nz_r, nz_c])
+    h.run()
+    if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+        return None
+    return np.array(h.getSolution().col_value), float(h.getInfo().objective_function_value)
 
 
 def _as_normals(normals: np.ndarray, what: str = "normals") -> np.ndarray:
@@ -87,12 +137,36 @@ def _balance_margin(W: np.ndarray) -> float:
     # variables: lam (k), t
     c = np.zeros(k + 1)
     c[-1] = -1.0
-    A_eq = np.hstack([W, np.zeros((W.shape[0], 1))])
-    A_ub = np.hstack([-np.eye(k), np.ones((k, 1))])  # t - lam <= 0
-    bounds = [(0.0, 1.0)] * k + [(None, 1.0)]
-    res = linprog(c, A_ub=A_ub, b_ub=np.zeros(k), A_eq=A_eq, b_eq=np.zeros(W.shape[0]),
-                  bounds=bounds, method="highs")
-    return float(-res.fun) if res.status == 0 else -1.0
+    A = np.vstack([np.hstack([W, np.zeros((W.shape[0], 1))]),
+                   np.hstack([-np.eye(k), np.ones((k, 1))])])  # W lam = 0; t - lam <= 0
+    lo = np.concatenate([np.zeros(W.shape[0]), np.full(k, -np.inf)])
+    hi = np.zeros(W.shape[0] + k)
+    res = solve_lp(c, A, lo, hi, np.concatenate([np.zeros(k), [-np.inf]]), np.ones(k + 1))
+    return -res[1] if res is not None else -1.0
+
+
+def positively_spans_r3(W: np.ndarray, tol: float = SPAN_TOL) -> bool:
+    """Whether the columns of the 3 x k matrix ``W`` positively span R^3 (exact, no LP).
+
+    A rank-3 set fails to span positively iff some closed half-space ``{x : c . x <= 0}`` holds all
+    columns; such a ``c`` can be taken orthogonal to two independent columns (an extreme ray of the
+    polar cone), so it suffices to test the cross products of all column pairs. Columns are
+    normalised first; ``tol`` is the margin on the normalised products.
+    """
+    W = np.asarray(W, dtype=float)
+    k = W.shape[1]
+    if k < 4:
+        return False
+    U = W / np.linalg.norm(W, axis=0)
+    if np.linalg.svd(U, compute_uv=False)[-1] <= tol:
+        return False
+    ii, jj = np.triu_indices(k, 1)
+    c = np.cross(U[:, ii].T, U[:, jj].T)
+    norms = np.linalg.norm(c, axis=1)
+    c = c[norms > 1e-9]
+    c /= np.linalg.norm(c, axis=1)[:, None]
+    dots = c @ U
+    return bool(np.all(dots.max(axis=1) > tol) and np.all(dots.min(axis=1) < -tol))
 
 
 def is_form_closure(points: np.ndarray, normals: np.ndarray, tol: float = SPAN_TOL) -> bool:
@@ -182,7 +256,7 @@ def _witness_cached(shape: Shape, ids: tuple[int, ...], rho_margin: float, seed:
         lam = _balanced_lambda(normals, lo, hi, None if attempt == 0 else rng.normal(size=m))
         if lam is None:
             return None
-        tau = _rank_witness(lam, lo, hi, complement)
+        tau = _rank_witness(lam, lo, hi, complement, rng)
         if tau is None:
             continue
         points = []
@@ -200,7 +274,9 @@ def _witness_cached(shape: Shape, ids: tuple[int, ...], rho_margin: float, seed:
             slot_i += 1
         pts = np.array(points)
         rows_p = np.repeat(pts, [2 if fs[i].is_vertex_point else 1 for i in ids], axis=0)
-        if is_form_closure(rows_p, normals):
+        W = wrench_matrix(rows_p, normals)
+        W[2] /= scale
+        if positively_spans_r3(W):
             pts.setflags(write=False)
             return pts
     return None
@@ -219,33 +295,38 @@ def _balanced_lambda(normals: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     c[-1] = -1.0
     if direction is not None:
         c[:m] = 1e-3 * direction / np.linalg.norm(direction)
-    A_eq = np.zeros((3, nv))
-    A_eq[0, :m] = normals[:, 0]
-    A_eq[1, :m] = normals[:, 1]
-    A_eq[2, m:2 * m] = 1.0
-    A_ub = np.zeros((3 * m, nv))
+    A = np.zeros((3 + 3 * m, nv))
+    A[0, :m] = normals[:, 0]
+    A[1, :m] = normals[:, 1]
+    A[2, m:2 * m] = 1.0
     for j in range(m):
-        A_ub[j, j], A_ub[j, m + j] = lo[j], -1.0           # lam lo - mu <= 0
-        A_ub[m + j, j], A_ub[m + j, m + j] = -hi[j], 1.0    # mu - lam hi <= 0
-        A_ub[2 * m + j, j], A_ub[2 * m + j, -1] = -1.0, 1.0  # t - lam <= 0
-    bounds = [(0.0, 1.0)] * m + [(None, None)] * m + [(None, 1.0)]
-    res = linprog(c, A_ub=A_ub, b_ub=np.zeros(3 * m), A_eq=A_eq, b_eq=np.zeros(3), bounds=bounds,
-                  method="highs")
-    if res.status != 0 or res.x[-1] <= SPAN_TOL:
+        A[3 + j, j], A[3 + j, m + j] = lo[j], -1.0                # lam lo - mu <= 0
+        A[3 + m + j, j], A[3 + m + j, m + j] = -hi[j], 1.0        # mu - lam hi <= 0
+        A[3 + 2 * m + j, j], A[3 + 2 * m + j, -1] = -1.0, 1.0    # t - lam <= 0
+    row_lo = np.concatenate([np.zeros(3), np.full(3 * m, -np.inf)])
+    row_hi = np.zeros(3 + 3 * m)
+    lb = np.concatenate([np.zeros(m), np.full(m, -np.inf), [-np.inf]])
+    ub = np.concatenate([np.ones(m), np.full(m, np.inf), [1.0]])
+    res = solve_lp(c, A, row_lo, row_hi, lb, ub)
+    if res is None or res[0][-1] <= SPAN_TOL:
         return None
-    return res.x[:m]
+    return res[0][:m]
 
 
-def _rank_witness(lam: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                  complement: np.ndarray) -> np.ndarray | None:
-    """Torques in the intervals balancing ``lam`` whose normal lines are not concurrent, or None."""
+def _rank_witness(lam: np.ndarray, lo: np.ndarray, hi: np.ndarray, complement: np.ndarray,
+                  rng: np.random.Generator) -> np.ndarray | None:
+    """Torques in the intervals balancing ``lam`` whose normal lines are not concurrent, or None.
+
+    Maximises and minimises ``u . tau`` for a random ``u`` in the complement of the concurrent-lines
+    subspace: for almost every ``u`` both optima vanish only if no such torque vector exists.
+    """
+    u = rng.normal(size=len(complement)) @ complement
+    u /= np.linalg.norm(u)
     best, best_val = None, 0.0
-    for u in complement:
-        for sign in (1.0, -1.0):
-            res = linprog(-sign * u, A_eq=lam[None, :], b_eq=[0.0], bounds=list(zip(lo, hi, strict=True)),
-                          method="highs")
-            if res.status == 0 and -res.fun > best_val + 1e-12:
-                best, best_val = res.x, -res.fun
+    for sign in (1.0, -1.0):
+        res = solve_lp(-sign * u, lam[None, :], np.zeros(1), np.zeros(1), lo, hi)
+        if res is not None and -res[1] > best_val:
+            best, best_val = res[0], -res[1]
         if best_val > 1e-6:
             break
     if best is None or best_val <= 1e-9:
