@@ -53,7 +53,7 @@ DEFAULT_AGENTS = (
     "ppo-dense",
     "ppo-certificate",
     "ppo-tracking",
-    "ppo-sparse-h4",
+    "ppo-dense-h4",
 )
 POSE_SETS = ("certified", "box1.5", "box2")
 

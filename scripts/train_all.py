@@ -24,30 +24,34 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from agents.learn.train import TrainSpec, train_agent  # noqa: E402
 
-#: Shape of the long PPO runs, and the shapes of the cheap imitation learners.
+#: Shape of the PPO runs, and the shapes of the cheap imitation learners (overridable on the command line).
 PPO_SHAPE = "T"
 IMITATION_SHAPES = ("T", "square", "L")
 
-BUDGETS = {
-    "full": {
-        "main": [TrainSpec("ppo", PPO_SHAPE, reward="dense", steps=1_000_000)],
-        "rest": [
-            TrainSpec("ppo", PPO_SHAPE, reward="sparse", steps=200_000),
-            TrainSpec("ppo", PPO_SHAPE, reward="tracking", steps=200_000),
-            TrainSpec("ppo", PPO_SHAPE, reward="dense", history=4, steps=200_000),
-            TrainSpec("ppo", PPO_SHAPE, reward="certificate", steps=100_000),
-        ]
-        + [TrainSpec("bc", s, episodes=200, epochs=30) for s in IMITATION_SHAPES]
-        + [TrainSpec("dagger", s, episodes=100, iterations=5, epochs=30) for s in IMITATION_SHAPES],
-    },
-    "smoke": {
-        "main": [TrainSpec("ppo", PPO_SHAPE, reward="dense", steps=2048, eval_episodes=2)],
-        "rest": [
-            TrainSpec("bc", PPO_SHAPE, episodes=2, epochs=2, eval_episodes=2),
-            TrainSpec("dagger", PPO_SHAPE, episodes=2, iterations=2, epochs=2, eval_episodes=2),
-        ],
-    },
-}
+
+def jobs(budget: str, ppo_shape: str = PPO_SHAPE, shapes: tuple[str, ...] = IMITATION_SHAPES) -> dict:
+    """The training jobs of a budget: ``main`` (the 1M-step PPO run) and ``rest``."""
+    if budget == "full":
+        return {
+            "main": [TrainSpec("ppo", ppo_shape, reward="dense", steps=1_000_000)],
+            "rest": [
+                TrainSpec("ppo", ppo_shape, reward="sparse", steps=200_000),
+                TrainSpec("ppo", ppo_shape, reward="tracking", steps=200_000),
+                TrainSpec("ppo", ppo_shape, reward="dense", history=4, steps=200_000),
+                TrainSpec("ppo", ppo_shape, reward="certificate", steps=200_000),
+            ]
+            + [TrainSpec("bc", s, episodes=200, epochs=30) for s in shapes]
+            + [TrainSpec("dagger", s, episodes=100, iterations=5, epochs=30) for s in shapes],
+        }
+    if budget == "smoke":
+        return {
+            "main": [TrainSpec("ppo", ppo_shape, reward="dense", steps=2048, eval_episodes=2)],
+            "rest": [
+                TrainSpec("bc", ppo_shape, episodes=2, epochs=2, eval_episodes=2),
+                TrainSpec("dagger", ppo_shape, episodes=2, iterations=2, epochs=2, eval_episodes=2),
+            ],
+        }
+    raise ValueError(f"unknown budget {budget!r}; use full or smoke")
 
 
 def record_dataset(shape: str, episodes: int, root: Path, seed: int) -> str:
@@ -80,7 +84,9 @@ def summary_table(models: Path) -> str:
 def main(argv: list[str] | None = None) -> int:
     """Run the selected jobs."""
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--budget", choices=sorted(BUDGETS), default="full")
+    p.add_argument("--budget", choices=("full", "smoke"), default="full")
+    p.add_argument("--ppo-shape", default=PPO_SHAPE, help=f"shape of the PPO runs (default: {PPO_SHAPE})")
+    p.add_argument("--shapes", nargs="+", default=list(IMITATION_SHAPES), help="shapes of BC and DAgger")
     p.add_argument("--jobs", choices=("main", "rest", "all"), default="all")
     p.add_argument("--models", default="out/models")
     p.add_argument("--datasets", default="out/datasets", help="Minari datasets root")
@@ -89,10 +95,8 @@ def main(argv: list[str] | None = None) -> int:
     from agents.plan_library import get_plan
 
     models = Path(args.models)
-    jobs = BUDGETS[args.budget]
-    specs = (jobs["main"] if args.jobs in ("main", "all") else []) + (
-        jobs["rest"] if args.jobs in ("rest", "all") else []
-    )
+    selected = jobs(args.budget, args.ppo_shape, tuple(args.shapes))
+    specs = [spec for part in ("main", "rest") if args.jobs in (part, "all") for spec in selected[part]]
     log = models / f"train_log_{args.jobs}.jsonl"
     models.mkdir(parents=True, exist_ok=True)
     for spec in specs:
