@@ -136,8 +136,8 @@ def record_demos(
             buffers,
             env=env,
             algorithm_name="certgrasp certified expert",
-            description=f"Certified expert rollouts on {cert.shape.name!r} ({cert.n_fingers} fingers) from the "
-            f"certified initial set; certificate sha256 {digest}",
+            description=f"Certified-expert rollouts, {cert.shape.name!r} ({cert.n_fingers} fingers) from"
+            f" the certified initial set; certificate sha256 {digest}",
             data_format="hdf5",
         )
         ds.storage.update_episode_metadata(metas, range(len(metas)))

@@ -11,13 +11,15 @@ pose of the interval lies in the free polygons. The dilation ``O ⊕ B(r)`` is s
 which lies inside the true disk dilation, and chord artefacts of the erosion are absorbed by the
 ``1/cos(α/2)`` factor, so both approximations only shrink the obstacles.
 
-Starting from the free polygon that holds the object, a flood fill over free polygons that touch
-(in one slice or in neighbouring slices, which share their boundary angle) is confined to the band
-``j0 − M .. j0 + M``. If the component reaches neither the escape box (beyond every finger's reach)
-nor the band's outer slices, it is a bounded component of an over-approximation of the free space
-over *all* orientations, hence the object is **caged** (a proof). Otherwise the band is doubled up
-to ``max_half_band`` (the full circle when that covers it); when the budget is spent, or the
-component reaches the escape box, the answer is "not proven caged" — conservative, never optimistic.
+The bounded free regions of a slice are the holes of the union of its obstacle cores (the rest of
+the free plane is the unbounded outside). Starting from the hole that holds the object, a flood
+fill over holes of neighbouring slices that intersect it (neighbouring intervals share their
+boundary angle) is confined to the band ``j0 - M .. j0 + M``. A hole that is not strictly inside a
+neighbour's filled obstacle union meets that neighbour's outside: not caged. If the component
+meets no outside and does not reach the band's outer slices, it is a bounded component of an
+over-approximation of the free space over *all* orientations, hence the object is **caged** (a
+proof). Otherwise the band is doubled up to ``max_half_band`` (the full circle when that covers
+it); when the budget is spent the answer is "not proven caged" — conservative, never optimistic.
 """
 
 from __future__ import annotations
@@ -148,7 +150,16 @@ class BandCage:
         while True:
             full = 2 * m + 1 >= n
             space.prepare(j0, n // 2 if full else m)
-            if _band_flood(space, j0, seeds, None if full else m):
+            outcome = _band_flood(space, j0, seeds, None if full else m)
+            if outcome == "outside":
+                return CageSignal(
+                    False,
+                    "the over-approximate component meets the unbounded free region",
+                    area,
+                    m,
+                    space.built,
+                )
+            if outcome == "closed":
                 return CageSignal(
                     True, f"bounded component within ±{m} of {n} orientation intervals", area, m, space.built
                 )
@@ -169,6 +180,7 @@ class _Holes:
     def __init__(self, cage: BandCage, fingers: np.ndarray) -> None:
         self.cage, self.fingers = cage, fingers
         self._holes: dict[int, list[Polygon]] = {}
+        self._filled: dict[int, shapely.Geometry] = {}
         self._boxes: dict[int, np.ndarray] = {}
 
     @property
@@ -201,7 +213,13 @@ class _Holes:
                 if isinstance(poly, Polygon)
                 for ring in poly.interiors
             ]
+            shells = [
+                Polygon(poly.exterior) for poly in getattr(u, "geoms", [u]) if isinstance(poly, Polygon)
+            ]
+            filled = shapely.union_all(shells) if shells else Polygon()
+            shapely.prepare(filled)
             self._holes[j] = holes
+            self._filled[j] = filled
             self._boxes[j] = shapely.bounds(np.array(holes, dtype=object)) if holes else np.zeros((0, 4))
 
     def holes(self, j0: int, k: int) -> list[Polygon]:
@@ -211,16 +229,24 @@ class _Holes:
             self.prepare(j, 0)
         return self._holes[j]
 
+    def filled(self, j0: int, k: int) -> shapely.Geometry:
+        """The obstacle union with its holes filled: its complement is the unbounded free region."""
+        self.holes(j0, k)
+        return self._filled[(j0 + k) % self.cage.config.n_intervals]
+
     def boxes(self, j0: int, k: int) -> np.ndarray:
         """Bounding boxes of :meth:`holes`."""
         self.holes(j0, k)
         return self._boxes[(j0 + k) % self.cage.config.n_intervals]
 
 
-def _band_flood(space: _Holes, j0: int, seeds: list[tuple[int, int]], m: int | None) -> bool:
+def _band_flood(space: _Holes, j0: int, seeds: list[tuple[int, int]], m: int | None) -> str:
     """Flood holes from ``seeds`` (offset k, hole i) within offsets [-m, m] (the full circle when None).
 
-    True when the component never reaches the band's outer offsets (it is closed in orientation).
+    ``"closed"`` when the component never reaches the band's outer offsets and never meets the
+    unbounded free region of a neighbouring slice; ``"outside"`` when it meets one (a hole that is
+    not strictly inside the neighbour's filled obstacle union overlaps that neighbour's outside);
+    ``"open"`` when it reaches the band's outer offsets.
     """
     n = space.cage.config.n_intervals
     seen = set(seeds)
@@ -228,13 +254,15 @@ def _band_flood(space: _Holes, j0: int, seeds: list[tuple[int, int]], m: int | N
     while stack:
         k, i = stack.pop()
         if m is not None and abs(k) >= m:
-            return False
+            return "open"
         poly = space.holes(j0, k)[i]
         pb = space.boxes(j0, k)[i]
         for dk in (-1, 1):
             kk = k + dk
             if m is None:
                 kk = (kk + n // 2) % n - n // 2  # wrap on the full circle
+            if not space.filled(j0, kk).contains_properly(poly):
+                return "outside"
             ob = space.boxes(j0, kk)
             hit = np.nonzero(
                 (ob[:, 0] <= pb[2]) & (pb[0] <= ob[:, 2]) & (ob[:, 1] <= pb[3]) & (pb[1] <= ob[:, 3])
@@ -245,4 +273,4 @@ def _band_flood(space: _Holes, j0: int, seeds: list[tuple[int, int]], m: int | N
                 if node not in seen and others[ii].intersects(poly):
                     seen.add(node)
                     stack.append(node)
-    return True
+    return "closed"

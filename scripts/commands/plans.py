@@ -36,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
             mark = "CERTIFIED" if r.certified else "not certified"
             print(f"{r.shape:<10} theta0={r.spec['theta0']:.3f} {mark:<13} {r.seconds:6.1f} s  {r.reason}")
     print(
-        f"{'shape':<10} {'shipped':<7} {'fingers':>7} {'steps':>5} {'box (mm, mm, deg)':<22} {'error bound':<18}"
+        f"{'shape':<10} {'shipped':<7} {'fingers':>7} {'steps':>5} {'box (mm, mm, deg)':<22} error bound"
     )
     for row in library_status():
         if row.get("shipped"):

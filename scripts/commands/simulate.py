@@ -52,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(str(exc), "use --pose-set certified or --pose-set box:5,5,20") from exc
     outcomes, summary = simulate(cert, args.episodes, args.seed, args.pose_set, args.agent, progress=True)
     print(
-        f"{cert.shape.name} ({cert.n_fingers} fingers, certificate {cert.digest()[:12]}), agent {args.agent}, "
+        f"{cert.shape.name} ({cert.n_fingers} fingers, cert {cert.digest()[:12]}), agent {args.agent}, "
         f"pose set {args.pose_set}, seed {args.seed}"
     )
     print(summary.line())

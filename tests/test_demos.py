@@ -1,0 +1,59 @@
+"""Demonstrations: record a Minari dataset, load it, replay the stored actions from the stored seeds."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from helpers_certificates import square_certificate
+
+from agents.demos import (
+    dataset_root,
+    episode_metadata,
+    load_dataset,
+    load_demos,
+    record_demos,
+    replay_episode,
+)
+
+DATASET = "certgrasp/square/test-v0"
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    root = tmp_path_factory.mktemp("minari")
+    cert = square_certificate()
+    path = root / "square.json"
+    cert.to_json(path)
+    record_demos(path, DATASET, episodes=4, seed=7, root=root)
+    return root, cert
+
+
+def test_round_trip_replays_the_same_observations(recorded):
+    root, cert = recorded
+    ds = load_dataset(DATASET, root)
+    metas = episode_metadata(ds)
+    assert ds.total_episodes == 4 and len(metas) == 4
+    with dataset_root(root):
+        env = ds.recover_environment()
+    assert env.spec.id == "grasp_env/SensorlessGrasp-v0"
+    for k, (ep, meta) in enumerate(zip(ds.iterate_episodes(), metas, strict=True)):
+        assert int(meta["seed"]) == 7 + k
+        assert str(meta["certificate_sha256"]) == cert.digest()
+        assert bool(meta["success"]) and cert.initial_set.contains(meta["initial_pose"])
+        np.testing.assert_array_equal(np.asarray(meta["options"]["initial_pose"]), meta["initial_pose"])
+        np.testing.assert_array_equal(replay_episode(ds, ep, meta, env), ep.observations)
+
+
+def test_bc_arrays(recorded):
+    root, _ = recorded
+    arr = load_demos(DATASET, root)
+    n = len(arr.observations)
+    assert arr.observations.shape == (n, 9) and arr.actions.shape == (n, 4, 2)
+    assert arr.next_observations.shape == (n, 9) and arr.episode_ids.shape == (n,)
+    assert set(arr.episode_ids.tolist()) == {0, 1, 2, 3}
+    assert arr.terminals.sum() == 4  # every expert episode ends in success
+    np.testing.assert_array_equal(
+        arr.observations[1:][arr.episode_ids[1:] == arr.episode_ids[:-1]],
+        arr.next_observations[:-1][arr.episode_ids[1:] == arr.episode_ids[:-1]],
+    )
+    assert np.all(np.abs(arr.actions) <= 1.0)

@@ -1,0 +1,132 @@
+"""The certifier oracle: conservative caged flag (checked against the independent verifier), the
+certificate and tracking rewards, and the episode-level oracle on good and known-bad trajectories."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from helpers_certificates import square_certificate
+
+import grasp_env  # noqa: F401
+from agents.expert import CertifiedExpert
+from certifier.trajectory import certify_trajectory, compress_trajectory
+from certifier.verify import Verdict, finger_clearances, verify_cage
+from grasp_env.cage_check import BandCage
+from grasp_env.oracle import TERM_KEYS_CERTIFICATE, CertifierOracle, CertifyEpisode
+from grasp_env.rewards import OracleUnavailableError
+
+ENV = "grasp_env/SensorlessGrasp-v0"
+
+
+@pytest.fixture(scope="module")
+def cert():
+    return square_certificate()
+
+
+def make_env(cert, **kw):
+    kwargs = {
+        "shape": cert.shape.to_dict(),
+        "n_fingers": 4,
+        "finger_radius": cert.finger_radius,
+        "open_hand_margin": 0.0,
+        **kw,
+    }
+    return gym.make(ENV, certificate=cert, **kwargs)
+
+
+def sampled_states(cert, n, seed):
+    """Collision-free (pose, fingers) states around the plan: scaled and jittered hands, random poses."""
+    rng = np.random.default_rng(seed)
+    goal = cert.waypoints[-1]
+    out = []
+    while len(out) < n:
+        fingers = goal * rng.uniform(1.0, 1.35) + rng.normal(0, 0.002, goal.shape)
+        pose = np.array([*rng.uniform(-0.004, 0.004, 2), rng.uniform(-0.3, 0.3)])
+        if finger_clearances(cert.shape, fingers, cert.finger_radius, pose).min() > 1e-4:
+            out.append((pose, fingers))
+    return out
+
+
+def test_caged_flag_is_never_optimistic_against_the_verifier(cert):
+    band = BandCage(cert.shape, cert.finger_radius)
+    table = {}
+    for pose, fingers in sampled_states(cert, 24, seed=5):
+        flag = band.check(pose, fingers).caged
+        verdict = verify_cage(cert.shape, fingers, cert.finger_radius, pose).verdict
+        table[(flag, verdict)] = table.get((flag, verdict), 0) + 1
+    assert table.get((True, Verdict.REFUTED), 0) == 0, table  # never optimistic
+    assert table.get((True, Verdict.CERTIFIED), 0) >= 3, table  # and not vacuous
+    assert table.get((False, Verdict.REFUTED), 0) >= 3, table
+    agree = table.get((True, Verdict.CERTIFIED), 0) + table.get((False, Verdict.REFUTED), 0)
+    assert agree >= 0.6 * sum(table.values()), table
+
+
+def test_certificate_reward_along_the_expert_episode(cert):
+    env = make_env(cert, reward_mode="certificate", reward_oracle=CertifierOracle())
+    expert = CertifiedExpert(cert, env)
+    obs, info = env.reset(seed=0)
+    terms = [info["reward_terms"]]
+    done = False
+    while not done:
+        obs, reward, term, trunc, info = env.step(expert.act(obs))
+        terms.append(info["reward_terms"])
+        done = term or trunc
+    assert all(tuple(sorted(t)) == tuple(sorted(TERM_KEYS_CERTIFICATE)) for t in terms)
+    assert all(t["caged"] == 1.0 and t["certificate_path"] == 1.0 for t in terms)
+    areas = [t["free_area_mm2"] for t in terms]
+    assert areas[-1] < 0.5 * areas[0]  # the free space contracts
+    assert terms[-1]["contraction"] > 0.5
+    assert info["is_success"] and terms[-1]["goal_grasp"] == 1.0 and reward > 10.0
+    assert sum(t["goal_grasp"] for t in terms[:-2]) == 0
+
+
+def test_leaving_the_certified_trajectory_falls_back_to_the_band_check(cert):
+    oracle = CertifierOracle()
+    env = make_env(cert, reward_mode="certificate", reward_oracle=oracle)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(-np.ones((4, 2)))  # every finger moves away: no longer the plan
+    assert info["reward_terms"]["certificate_path"] == 0.0
+
+
+def test_tracking_reward(cert):
+    env = make_env(cert, reward_mode="tracking", reward_oracle=CertifierOracle())
+    expert = CertifiedExpert(cert, env)
+    obs, _ = env.reset(seed=0)
+    obs, reward, *_ = env.step(expert.act(obs))
+    assert -1e-6 < reward <= 0.0
+    env.reset(seed=0)
+    _, r1, *_ = env.step(np.zeros((4, 2)))
+    _, r2, _, _, info = env.step(np.zeros((4, 2)))
+    assert r2 < r1 < 0 and info["reward_terms"]["tracking_error"] > 0.002
+    with pytest.raises(OracleUnavailableError, match="certificate"):
+        gym.make(
+            "grasp_env/SensorlessGraspEasy-v0", reward_mode="tracking", reward_oracle=CertifierOracle()
+        ).reset()
+
+
+def test_compress_drops_only_motionless_steps():
+    w = np.array([[[0.0, 0.0]], [[1.0, 0.0]], [[1.0, 0.0]], [[2.0, 0.0]], [[2.0, 1e-9]]])
+    np.testing.assert_array_equal(compress_trajectory(w), w[[0, 1, 3]])
+    with pytest.raises(ValueError, match="shape"):
+        compress_trajectory(np.zeros((3, 2)))
+
+
+def test_episode_oracle_certifies_the_expert_and_rejects_known_failures(cert):
+    env = CertifyEpisode(make_env(cert))
+    expert = CertifiedExpert(cert, env)
+    obs, info = env.reset(seed=4)
+    assert info["certified"] is False
+    done = False
+    while not done:
+        obs, _, term, trunc, info = env.step(expert.act(obs))
+        done = term or trunc
+    assert info["certified"] is True, info["certification"]
+    traj = np.stack(env._traj)
+    pose0 = env._initial
+    tol = (0.003, 0.05)
+    open_hand = np.repeat(traj[:1], 5, axis=0)  # never closes
+    v = certify_trajectory(cert.shape, open_hand, cert.finger_radius, initial_pose=pose0, tolerances=tol)
+    assert not v.certified and "observability REFUTED" in v.reason
+    v = certify_trajectory(cert.shape, traj[:, :3], cert.finger_radius, initial_pose=pose0, tolerances=tol)
+    assert not v.certified and v.plan.invariance.verdict is Verdict.REFUTED  # a finger removed

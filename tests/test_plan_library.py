@@ -1,0 +1,102 @@
+"""Plan library: keys, the cache, re-verification on load, and refusal of corrupted or mismatched files."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import pytest
+from helpers_certificates import square_certificate
+
+from agents.plan_library import (
+    PLANS_DIR,
+    PlanSpec,
+    cached_path,
+    find_plan_path,
+    get_plan,
+    library_status,
+    load_checked,
+    plan_key,
+)
+from certifier.errors import FormatError
+from certifier.geometry import get_shape, shape_names
+
+SQUARE = get_shape("square")
+SPEC = PlanSpec(theta0=0.3, n_steps=3)
+
+
+@pytest.fixture()
+def cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("CERTGRASP_CACHE", str(tmp_path / "cache"))
+    return tmp_path / "cache"
+
+
+def stored(spec=SPEC):
+    """The test certificate carrying the plan key of ``spec``."""
+    cert = square_certificate()
+    return replace(cert, notes={"plan_key": plan_key(SQUARE, spec), "plan_spec": spec.key_fields()})
+
+
+def test_plan_key_depends_on_the_problem_not_on_the_budget():
+    assert plan_key(SQUARE, SPEC) == plan_key(SQUARE, replace(SPEC, time_limit=5.0, max_refinements=0))
+    assert plan_key(SQUARE, SPEC) != plan_key(SQUARE, replace(SPEC, theta0=0.31))
+    assert plan_key(SQUARE, SPEC) != plan_key(get_shape("rectangle"), SPEC)
+    assert plan_key(SQUARE, SPEC) != plan_key(SQUARE, replace(SPEC, n_fingers=5))
+
+
+def test_cache_round_trip(cache):
+    path = cached_path(SQUARE, SPEC)
+    assert path.parent == cache and not path.exists()
+    with pytest.raises(ValueError, match="no certified plan"):
+        get_plan(SQUARE, SPEC)
+    path.parent.mkdir(parents=True)
+    stored().to_json(path)
+    assert find_plan_path(SQUARE, SPEC) == path
+    cert = get_plan(SQUARE, SPEC)
+    assert cert.is_certified and cert.digest() == stored().digest()
+
+
+def test_corrupted_cache_file_is_refused(cache):
+    path = cached_path(SQUARE, SPEC)
+    path.parent.mkdir(parents=True)
+    text = stored().to_json()
+    doc = json.loads(text)
+    doc["payload"]["waypoints"][0][0][0] += 1e-3  # an edited plan, old hash
+    path.write_text(json.dumps(doc))
+    with pytest.raises(FormatError, match="hash mismatch"):
+        get_plan(SQUARE, SPEC)
+    path.write_text(text[: len(text) // 2])  # truncated file
+    with pytest.raises(FormatError, match="malformed JSON"):
+        get_plan(SQUARE, SPEC)
+
+
+def test_uncertified_or_mismatched_certificates_are_refused(cache, tmp_path):
+    path = cached_path(SQUARE, SPEC)
+    path.parent.mkdir(parents=True)
+    bad = stored()
+    bad = replace(bad, verdicts={**bad.verdicts, "observability": {"verdict": "UNKNOWN", "reason": "x"}})
+    bad.to_json(path)  # valid hash, but not certified
+    with pytest.raises(FormatError, match="not certified"):
+        get_plan(SQUARE, SPEC)
+    stored(replace(SPEC, theta0=0.1)).to_json(path)  # planned with other options
+    with pytest.raises(FormatError, match="other options"):
+        get_plan(SQUARE, SPEC)
+    other = tmp_path / "other.json"
+    stored().to_json(other)
+    with pytest.raises(FormatError, match="not 'rectangle'"):
+        load_checked(other, get_shape("rectangle"))
+    forged = tmp_path / "forged.json"
+    replace(stored(), notes={"plan_key": "0" * 16, "plan_spec": SPEC.key_fields()}).to_json(forged)
+    with pytest.raises(FormatError, match="does not match"):
+        load_checked(forged)
+
+
+def test_shipped_certificates_load_and_are_certified():
+    status = {row["shape"]: row for row in library_status()}
+    shipped = [name for name, row in status.items() if row["shipped"]]
+    assert set(status) == set(shape_names())
+    assert shipped, f"no certificate is shipped in {PLANS_DIR}"
+    for name in shipped:
+        cert = get_plan(name)
+        assert cert.is_certified and cert.shape.name == name
+        assert cert.notes["plan_key"] == status[name]["key"]
