@@ -8,7 +8,8 @@
 2. **Verification.** The independent verifier re-checks the plan (:meth:`Certificate.reverify`);
    unless all three properties are CERTIFIED the demo stops with a :class:`FormatError`.
 3. **Initial poses.** ``episodes`` poses drawn from the certified initial set with
-   ``numpy.random.default_rng(seed)``; the same poses (and reset seeds) for every method.
+   ``numpy.random.default_rng(seed)``, each accepted by both environments (clear of both finger
+   starts); the same poses (and reset seeds) for every method.
 4. **Rollouts.** The certified expert (:class:`agents.expert.CertifiedExpert`, started at the
    certificate's first waypoints) and the force-closure baseline
    (:class:`agents.baselines.ForceClosureAgent`, started from the open hand around the same
@@ -214,31 +215,6 @@ def env_kwargs(cert: Certificate, config: DemoConfig) -> dict[str, Any]:
             "init_pose_set": cert.initial_set.to_dict(), "episode_steps": config.episode_steps}
 
 
-def sample_initial_poses(initial_set: Any, n: int, rng: np.random.Generator,
-                         admissible: Callable[[np.ndarray], bool], max_draws: int = 100) -> np.ndarray:
-    """``n`` poses of ``initial_set`` accepted by ``admissible`` (drawn in order from ``rng``)."""
-    out: list[np.ndarray] = []
-    draws = 0
-    while len(out) < n:
-        if draws >= max_draws * n:
-            raise ValueError(f"only {len(out)} of {draws} poses drawn from the initial set clear every "
-                             "method's starting fingers")
-        pose = np.asarray(initial_set.sample(rng), dtype=float)
-        draws += 1
-        if admissible(pose):
-            out.append(pose)
-    return np.array(out)
-
-
-def _clears(shape: Shape, finger_sets: list[np.ndarray], radius: float) -> Callable[[np.ndarray], bool]:
-    """Predicate: the object at a pose keeps more than the finger radius from every starting finger."""
-    from grasp_env.clearance import ShapeDistance
-
-    dist = ShapeDistance(shape)
-    fingers = np.concatenate(finger_sets)
-    return lambda pose: bool(dist.signed_distance(pose[None, :], fingers).min() > radius)
-
-
 def summarise_method(name: str, rollouts: list[Rollout], shape: Shape,
                      goal: tuple[float, float, float]) -> MethodSummary:
     """Success count with its Wilson interval and final-pose error statistics."""
@@ -313,6 +289,7 @@ def run_demo(shape: Shape, config: DemoConfig = DemoConfig(), out_dir: str | Pat
 
     import grasp_env  # noqa: F401  (registers the environments)
     from agents.baselines import ForceClosureAgent
+    from agents.evaluate import draw_poses
     from agents.expert import CertifiedExpert
 
     timings: dict[str, float] = {}
@@ -341,18 +318,13 @@ def run_demo(shape: Shape, config: DemoConfig = DemoConfig(), out_dir: str | Pat
         return gym.make(ENV_ID, **kwargs)
 
     env_e, env_b = make_expert_env(), make_baseline_env()
-    env_e.reset(seed=config.seed)
-    env_b.reset(seed=config.seed)
     expert = CertifiedExpert(cert, env_e)
     baseline = ForceClosureAgent(shape, env_b.unwrapped.config)
-    starts = [np.asarray(cert.waypoints[0], float), np.asarray(env_b.unwrapped.scene.finger_positions, float)]
-    env_e.close()
-    env_b.close()
-
     t = time.perf_counter()
     rng = np.random.default_rng(config.seed)
-    poses = sample_initial_poses(cert.initial_set, config.episodes, rng,
-                                 _clears(shape, starts, cert.finger_radius))
+    poses = draw_poses([env_e.unwrapped, env_b.unwrapped], cert.initial_set, config.episodes, rng)
+    env_e.close()
+    env_b.close()
     rollouts = {
         EXPERT: run_rollouts(make_expert_env, expert, poses, config.seed, desc=EXPERT, progress=progress),
         BASELINE: run_rollouts(make_baseline_env, baseline, poses, config.seed, desc=BASELINE,

@@ -24,16 +24,6 @@ EXAMPLES = """examples:
   certgrasp demo --shape my_polygon.json --fingers 4 --time-limit 60"""
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from exc
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Shape, fingers, episodes, seed, output directory, certificate source, budgets."""
     from agents.demo import DemoConfig
@@ -42,7 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_shape_argument(parser)
     parser.add_argument("--fingers", type=int, default=None,
                         help="number of fingers N (default: the shipped certificate's; 4 when certifying)")
-    parser.add_argument("--episodes", type=_positive_int, default=d.episodes,
+    parser.add_argument("--episodes", type=int, default=d.episodes,
                         help=f"episodes per method (default: {d.episodes})")
     add_seed_argument(parser)
     add_out_argument(parser, default="out/demo", what="output directory")
@@ -58,22 +48,41 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
+def _check_arguments(args: argparse.Namespace) -> None:
+    """Reject impossible option values with the option's name (one line and a hint, exit status 2)."""
+    from scripts.cli import UserError
+
+    if args.episodes < 1:
+        raise UserError(f"--episodes must be at least 1, got {args.episodes}", "e.g. --episodes 20")
+    if args.fingers is not None and args.fingers < 2:
+        raise UserError(f"--fingers must be at least 2, got {args.fingers}",
+                        "omit --fingers to use the shipped certificate's finger count")
+    if not args.time_limit > 0:
+        raise UserError(f"--time-limit must be positive, got {args.time_limit:g}", "e.g. --time-limit 60")
+    if args.animated < 0:
+        raise UserError(f"--animated must be 0 or more, got {args.animated}", "use --animated 0 for no GIF")
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the demo, print the table and the files written; 0 on completion."""
     from agents.demo import DemoConfig, run_demo
+    from certifier.errors import FormatError
     from scripts.cli import UserError
 
+    _check_arguments(args)
     shape = load_shape(args.shape)
-    try:
-        config = DemoConfig(n_fingers=args.fingers, episodes=args.episodes, seed=args.seed,
-                            animated_rollouts=args.animated, certify_time_limit=args.time_limit,
-                            recertify=args.recertify, certificate=args.certificate)
-    except ValueError as exc:
-        raise UserError(str(exc), "see 'certgrasp demo --help'") from exc
+    config = DemoConfig(n_fingers=args.fingers, episodes=args.episodes, seed=args.seed,
+                        animated_rollouts=args.animated, certify_time_limit=args.time_limit,
+                        recertify=args.recertify, certificate=args.certificate)
     try:
         result = run_demo(shape, config, out_dir=args.out, progress=not args.quiet)
+    except FormatError as exc:
+        hint = ("pass a certificate written by 'certgrasp certify' for this --shape and --fingers, or omit "
+                "--certificate" if args.certificate else
+                "the stored certificate failed its checks; run again with --recertify")
+        raise UserError(str(exc), hint) from exc
     except ValueError as exc:
-        if type(exc) is not ValueError:  # certifier errors (FormatError, ShapeError) keep their hints
+        if type(exc) is not ValueError:  # ShapeError keeps the CLI frame's hint
             raise
         raise UserError(str(exc), "check --shape, --fingers and --certificate") from exc
     print()

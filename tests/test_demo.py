@@ -1,0 +1,99 @@
+"""``certgrasp demo`` end to end at a tiny size, on a verifier-certified hand-made square plan."""
+
+from __future__ import annotations
+
+import io
+import json
+import re
+import sys
+
+import numpy as np
+import pytest
+from helpers_certificates import square_certificate
+from PIL import Image
+
+from agents.demo import BASELINE, EXPERT, DemoConfig, run_demo
+from certifier.certificate import Certificate
+from scripts.cli import main
+
+EPISODES = 3
+FILES = ("certificate.json", "plan.png", "cspace.png", "errors.png", "rollouts.gif", "results.json")
+
+
+def table_rows(text: str) -> list[str]:
+    """The method rows of the printed table (name, then k/n successes)."""
+    return [line for line in text.splitlines() if re.match(rf"^({EXPERT}|{BASELINE})\s+\d+/\d+", line)]
+
+
+@pytest.fixture(scope="module")
+def cert_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("cert") / "square4.json"
+    square_certificate().to_json(path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def demo_run(cert_file, tmp_path_factory):
+    """One CLI run: (exit status, stdout, output directory)."""
+    out = tmp_path_factory.mktemp("demo")
+    capture = pytest.MonkeyPatch()
+    buf = io.StringIO()
+    capture.setattr(sys, "stdout", buf)
+    try:
+        rc = main(["demo", "--shape", "square", "--fingers", "4", "--certificate", str(cert_file),
+                   "--episodes", str(EPISODES), "--animated", "2", "--seed", "1", "--out", str(out),
+                   "--quiet"])
+    finally:
+        capture.undo()
+    return rc, buf.getvalue(), out
+
+
+def test_demo_writes_every_file_and_a_table(demo_run):
+    rc, text, out = demo_run
+    assert rc == 0
+    for name in FILES:
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    assert "invariance CERTIFIED, convergence CERTIFIED, observability CERTIFIED" in text
+    assert [r.split()[0] for r in table_rows(text)] == [EXPERT, BASELINE]
+
+
+def test_table_numbers_are_the_ones_computed_in_the_run(demo_run, cert_file):
+    _, text, out = demo_run
+    res = json.loads((out / "results.json").read_text())
+    assert res["episodes"] == EPISODES and res["certificate_digest"] == square_certificate().digest()
+    rows = table_rows(text)
+    assert len(rows) == 2
+    for line in rows:
+        name, frac = line.split()[:2]
+        k, n = (int(v) for v in frac.split("/"))
+        m = res["methods"][name]
+        assert (k, n) == (m["successes"], EPISODES)
+        assert f"{m['l1_median'] * 1e3:.2f} mm" in line
+    # the written certificate is the one used, and it still loads as certified
+    assert Certificate.from_json(out / "certificate.json").digest() == square_certificate().digest()
+
+
+def test_animation_overlays_two_panels_and_moves(demo_run):
+    _, _, out = demo_run
+    gif = Image.open(out / "rollouts.gif")
+    assert gif.n_frames > 5
+    gif.seek(0)
+    first = np.asarray(gif.convert("RGB"), dtype=int)
+    gif.seek(gif.n_frames - 1)
+    last = np.asarray(gif.convert("RGB"), dtype=int)
+    assert first.shape[1] > 1.8 * first.shape[0]      # two panels side by side
+    assert np.abs(first - last).sum() > 0             # something moved
+
+
+def test_results_are_computed_not_stored(cert_file):
+    """Another seed draws other initial poses; the certified plan succeeds from each of them."""
+    cfg = DemoConfig(n_fingers=4, episodes=2, seed=7, animated_rollouts=0, certificate=str(cert_file))
+    res = run_demo(square_certificate().shape, cfg, out_dir=None, progress=False, log=lambda _: None)
+    other = run_demo(square_certificate().shape, DemoConfig(**{**cfg.__dict__, "seed": 8}), out_dir=None,
+                     progress=False, log=lambda _: None)
+    assert not np.allclose(res.initial_poses, other.initial_poses)
+    for r in (res, other):
+        assert all(r.certificate.initial_set.contains(p) for p in r.initial_poses)
+        assert np.array_equal(r.initial_poses, np.array([x.initial_pose for x in r.rollouts[BASELINE]]))
+        s = r.summaries[EXPERT]
+        assert s.successes == sum(x.success for x in r.rollouts[EXPERT]) == 2
