@@ -104,3 +104,23 @@ def test_bad_waypoints_are_a_clear_error():
         verify_plan(SQUARE, np.zeros((3, 2)))
     with pytest.raises(ValueError, match="finite"):
         verify_plan(SQUARE, np.full((2, 3, 2), np.nan))
+
+
+def test_hand_opening_mid_plan_is_refuted_at_that_moment():
+    w = closing(GRASP, (1.15, 1.9, 1.15, 1.0))  # caged, opens wide, closes again
+    res = verify_plan(SQUARE, w)
+    assert res.invariance.verdict is Verdict.REFUTED
+    witness = res.invariance.witness
+    assert witness["segment"] == 0 and 0 < witness["s"] <= 1  # the escape opens during the first segment
+    assert res.initial_set is not None  # the start itself was caged
+
+
+def test_finely_sampled_trajectory_gives_the_same_verdicts_with_merged_windows():
+    from certifier.verify.plan import motion_windows
+
+    fine = closing(GRASP, tuple(np.linspace(1.15, 1.0, 120)))
+    windows = motion_windows(fine, 1e-3)
+    assert len(windows) < 20 and max(w.radius for w in windows) <= 0.5e-3 + 1e-12
+    assert windows[0].seg_start == 0 and windows[-1].seg_end == len(fine) - 2 and windows[-1].s_end == 1.0
+    res = verify_plan(SQUARE, fine)
+    assert res.is_certified, (res.invariance.reason, res.convergence.reason)

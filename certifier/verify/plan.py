@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 import shapely
@@ -98,47 +98,48 @@ def verify_plan(
     reach = _union_by_slice(start, flood.nodes)
     initial = initial_set(shape, w[0], r, n, bounds, reach, config)
     steps = [_summary(0, 0, reach, g, n)]
-    segments = range(len(w) - 1)
+    windows = all_windows = motion_windows(w, config.motion_step)
+    n_windows = len(windows)
     if progress:
         from tqdm import tqdm
 
-        segments = tqdm(segments, desc="verify plan", unit="segment")
-    for t in segments:
-        a, b = w[t], w[t + 1]
-        move = float(np.max(np.linalg.norm(b - a, axis=1)))
-        m = max(1, math.ceil(move / config.motion_step))
-        for k in range(m):
-            mid = a + (k + 0.5) / m * (b - a)
-            space = SliceSpace(
-                shape,
-                mid,
-                r,
-                n,
-                bounds,
-                "over",
-                motion=move / (2 * m),
-                quad_segs=config.quad_segs,
-                abs_margin=config.abs_margin,
-                samples=config.theta_samples,
+        windows = tqdm(windows, desc="verify plan", unit="window")
+    count = 0
+    for idx, win in enumerate(windows):
+        space = SliceSpace(
+            shape,
+            win.centres,
+            r,
+            n,
+            bounds,
+            "over",
+            motion=win.radius,
+            quad_segs=config.quad_segs,
+            abs_margin=config.abs_margin,
+            samples=config.theta_samples,
+        )
+        reach, failure = _advance(space, reach, config)
+        count += 1
+        where = f"segments {win.seg_start}-{win.seg_end} (s up to {win.s_end:.3g})"
+        if failure == "escape":
+            later = [(x.seg_end, x.s_end) for x in all_windows[idx:]]
+            inv = _escape_verdict(shape, w, r, q0, config, later)
+            conv = inv if inv.verdict is Verdict.REFUTED else unknown
+            return done(inv, conv, initial, None, steps)
+        if failure == "empty":
+            inv = PropertyResult(
+                Verdict.REFUTED,
+                f"no collision-free pose remains in {where}: the fingers would crush the object",
+                witness={"segment": win.seg_end, "s": win.s_end},
+                details={"step": win.seg_start},
             )
-            reach, failure = _advance(space, reach, config)
-            if failure == "escape":
-                inv = _escape_verdict(shape, w, r, q0, config, t, k, m)
-                conv = inv if inv.verdict is Verdict.REFUTED else unknown
-                return done(inv, conv, initial, None, steps)
-            if failure == "empty":
-                inv = PropertyResult(
-                    Verdict.REFUTED,
-                    f"no collision-free pose remains in segment {t}, sub-step {k}: "
-                    "the fingers would crush the object",
-                    witness={"segment": t, "substep": k},
-                    details={"step": t},
-                )
-                return done(inv, inv, initial, None, steps)
-            if failure == "budget":
-                inv = PropertyResult(Verdict.UNKNOWN, f"slice budget exhausted in segment {t}, sub-step {k}")
-                return done(inv, unknown, initial, None, steps)
-        steps.append(_summary(t + 1, m, reach, g, n))
+            return done(inv, inv, initial, None, steps)
+        if failure == "budget":
+            inv = PropertyResult(Verdict.UNKNOWN, f"slice budget exhausted in {where}")
+            return done(inv, unknown, initial, None, steps)
+        if win.s_end == 1.0:
+            steps.append(_summary(win.seg_end + 1, count, reach, g, n))
+            count = 0
     final = SliceSpace(
         shape,
         w[-1],
@@ -165,9 +166,9 @@ def verify_plan(
     inv = PropertyResult(
         Verdict.CERTIFIED,
         f"the over-approximate reachable set stays bounded through all {len(w) - 1} segments "
-        f"({sum(s.substeps for s in steps)} sub-steps of at most {config.motion_step * 1e3:.3g} mm, "
-        f"{n} orientation intervals)",
-        details={"theta_intervals": n, "motion_step_mm": config.motion_step * 1e3},
+        f"({n_windows} motion windows, every finger within {config.motion_step * 500:.3g} mm of its "
+        f"window centre; {n} orientation intervals)",
+        details={"theta_intervals": n, "motion_step_mm": config.motion_step * 1e3, "windows": n_windows},
     )
     conv, err = _convergence(shape, w[-1], r, g, final, reach, config)
     steps.append(_summary(len(w) - 1, 0, reach, g, n))
@@ -299,10 +300,44 @@ def _static_refutation(
 
 
 def _escape_verdict(
-    shape: Shape, w: np.ndarray, r: float, q0: np.ndarray, config: VerifierConfig, t: int, k: int, m: int
+    shape: Shape,
+    w: np.ndarray,
+    r: float,
+    q0: np.ndarray,
+    config: VerifierConfig,
+    instants: list[tuple[int, float]],
+    max_checks: int = 12,
 ) -> PropertyResult:
-    """Look for a real escape: the object rests at the nominal pose, untouched until the failing sub-step."""
-    s = (k + 1) / m
+    """Look for a real escape at the failing instant or later ones (window ends, in order).
+
+    Witness model: the object rests at the nominal pose, untouched by the moving fingers (checked
+    every ``path_check_step`` of finger motion) until instant (t, s), and escapes from there with
+    the fingers at their positions at that instant (the sensorless worst case).
+    """
+    t0, s0 = instants[0]
+    if len(instants) > max_checks:
+        pick = np.unique(np.linspace(0, len(instants) - 1, max_checks).round().astype(int))
+        instants = [instants[i] for i in pick]
+    last: PropertyResult | None = None
+    for t, s in instants:
+        if _nominal_clearance(shape, w, r, q0, config, t, s) < -1e-9:
+            break
+        last = _static_refutation(shape, w[t] + s * (w[t + 1] - w[t]), r, q0, config, t, s)
+        if last.verdict is Verdict.REFUTED:
+            return last
+    return PropertyResult(
+        Verdict.UNKNOWN,
+        f"the over-approximate reachable set reaches the escape boundary by segment {t0} (s = {s0:.3g}); "
+        "no real escape found" + ("" if last is None else f" (last static check: {last.reason})"),
+        witness={"segment": t0, "s": s0},
+        details={"step": t0},
+    )
+
+
+def _nominal_clearance(
+    shape: Shape, w: np.ndarray, r: float, q0: np.ndarray, config: VerifierConfig, t: int, s: float
+) -> float:
+    """Smallest finger clearance to the object resting at ``q0`` from the start up to instant (t, s)."""
     clear = math.inf
     for i in range(t + 1):  # every finger sampled at least every path_check_step along its segment
         end = 1.0 if i < t else s
@@ -310,16 +345,56 @@ def _escape_verdict(
         us = np.linspace(0.0, end, max(2, math.ceil(move / config.path_check_step) + 1))
         pts = (w[i][None] + us[:, None, None] * (w[i + 1] - w[i])[None]).reshape(-1, 2)
         clear = min(clear, float(finger_clearances(shape, pts, r, q0).min()))
-    if clear < -1e-9:
-        return PropertyResult(
-            Verdict.UNKNOWN,
-            f"the over-approximate reachable set reaches the escape boundary in "
-            f"segment {t}, sub-step {k}; no real escape found (the nominal pose is pushed before)",
-            witness={"segment": t, "substep": k},
-            details={"step": t},
-        )
-    fingers = w[t] + s * (w[t + 1] - w[t])
-    return _static_refutation(shape, fingers, r, q0, config, t, s)
+    return clear
+
+
+@dataclass(frozen=True, eq=False)
+class MotionWindow:
+    """A stretch of the plan in which every finger stays within ``radius`` of its ``centres`` entry."""
+
+    seg_start: int
+    s_start: float
+    seg_end: int
+    s_end: float
+    centres: np.ndarray
+    radius: float
+
+
+def motion_windows(w: np.ndarray, step: float) -> list[MotionWindow]:
+    """Cut the piecewise-linear finger paths into consecutive windows of finger motion radius <= step/2.
+
+    Segments are first cut into equal pieces no longer than ``step``; consecutive pieces (also across
+    waypoints, useful for finely sampled recorded trajectories) are merged while every finger's
+    knots stay in a disk of radius ``step/2``. A linear path between knots stays in their convex
+    hull, hence in that disk, so the window's slices may use the disk centres with that radius.
+    """
+    knots: list[tuple[int, float, np.ndarray]] = [(0, 0.0, w[0])]
+    for t in range(len(w) - 1):
+        move = float(np.max(np.linalg.norm(w[t + 1] - w[t], axis=1)))
+        m = max(1, math.ceil(move / step))
+        for k in range(1, m + 1):
+            knots.append((t, k / m, w[t] + (k / m) * (w[t + 1] - w[t])))
+    out: list[MotionWindow] = []
+    i = 0
+    while i < len(knots) - 1:
+        j = i + 1
+        centres, radius = _disk(knots, i, j)
+        while j + 1 < len(knots):
+            c2, r2 = _disk(knots, i, j + 1)
+            if r2 > step / 2:
+                break
+            j, centres, radius = j + 1, c2, r2
+        seg_start = knots[i][0] if knots[i][1] < 1.0 else knots[i][0] + 1
+        s_start = knots[i][1] if knots[i][1] < 1.0 else 0.0
+        out.append(MotionWindow(seg_start, s_start, knots[j][0], knots[j][1], centres, radius))
+        i = j
+    return out
+
+
+def _disk(knots: list[tuple[int, float, np.ndarray]], i: int, j: int) -> tuple[np.ndarray, float]:
+    pts = np.stack([k[2] for k in knots[i : j + 1]])  # (L, N, 2)
+    centres = (pts.min(axis=0) + pts.max(axis=0)) / 2
+    return centres, float(np.max(np.linalg.norm(pts - centres[None], axis=2)))
 
 
 def initial_set(
