@@ -5,15 +5,17 @@ Every field is a plain JSON value (numbers, strings, lists, dicts, ``None``) so 
 metres, radians, seconds, kilograms. :meth:`EnvConfig.validate` rejects bad combinations with a
 ``ValueError`` naming the field, before any physics is built.
 
-The physical numbers below were fixed by measurement (see ``tests/test_env_physics.py`` and the
-benchmark ``python -m scripts.bench_env``). 20 substeps of 5 ms per 10 Hz control step keep a
-finger at the 5 cm/s speed limit to 0.25 mm of travel per substep (a twentieth of the 5 mm finger
-radius, so it cannot tunnel). Kinematic fingers that pinch the object press about one substep of
-travel into it before the solver pushes it out: in the four-finger pinwheel squeeze of the easy
-variant the deepest penetration was 0.45 / 0.20 / 0.07 mm with 10 / 20 / 50 substeps (0.15 / 0.10 /
-0.04 mm when success is declared). With the fingers held after the squeeze, a 10 µm collision slop
-and 30 solver iterations leave 0.02 mm and 0.001 rad of pose error and 0.012 mm penetration
-(a 0.1 mm slop: 0.1 mm and 0.01 rad).
+The physical numbers below were fixed by measurement (``python -m scripts.bench_env --physics``:
+a four-finger pinwheel squeeze of the easy variant's square from 20 sampled poses, then a hold).
+20 substeps of 5 ms per 10 Hz control step keep a finger at the 5 cm/s speed limit to 0.25 mm of
+travel per substep (a twentieth of the 5 mm finger radius, so it cannot tunnel). Kinematic fingers
+that pinch the object press about one substep of travel into it before the solver pushes it out:
+the deepest penetration was 0.54 / 0.25 / 0.11 mm with 10 / 20 / 50 substeps (0.20 / 0.10 / 0.04 mm
+when success is first declared). After the hold, a 10 µm collision slop leaves 0.010 mm penetration
+and 0.016 mm / 0.0005 rad pose error (a 0.1 mm slop: 0.100 mm and 0.060 mm / 0.0044 rad). 30 solver
+iterations instead of 10 halve the rotation error of an executed certified plan (0.003 vs 0.006
+rad) for ~15 % more physics time in contact. Finger friction 0.3 or a Coulomb table did not jam the
+squeeze (all 20 succeeded).
 """
 
 from __future__ import annotations
