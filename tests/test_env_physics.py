@@ -130,7 +130,7 @@ def test_squeeze_converges_to_the_goal_grasp_with_small_penetration(table_model:
         errors.append((info["translation_error"], info["rotation_error"]))
     errors = np.array(errors)
     assert errors[:, 0].max() < 5e-4 and errors[:, 1].max() < 0.02
-    # measured with 20 substeps: <= 0.2 mm transient (kinematic fingers press ~one substep of travel
+    # measured with 20 substeps: <= 0.25 mm transient (kinematic fingers press ~one substep of travel
     # into the pinched object before the solver pushes it out), ~0.1 mm when success is declared
     assert depth < 3e-4 and info["penetration"] < 2e-4
 
