@@ -37,7 +37,7 @@ from agents.rollouts import Rollout, run_rollouts
 from certifier.certificate import Certificate
 from certifier.constants import DEFAULTS
 from certifier.errors import FormatError, InfeasibleError
-from certifier.geometry import Shape, get_shape, shape_names
+from certifier.geometry import DEFAULT_SHAPE, Shape, get_shape, shape_names
 
 ENV_ID = "grasp_env/SensorlessGrasp-v0"
 #: Name of each compared method in tables and figures, in display order.
@@ -148,6 +148,19 @@ class DemoResult:
 
 # ------------------------------------------------------------------------------------------
 # 1-2. certificate and verification
+def default_demo_shape() -> str:
+    """The library's default shape if the plan library ships its certificate, else the first shipped one.
+
+    So that ``certgrasp demo`` on a fresh clone never has to solve a MIP; the library default when
+    nothing is shipped (the demo then certifies it).
+    """
+    from agents import plan_library as lib
+
+    names = [DEFAULT_SHAPE] + [n for n in shape_names() if n != DEFAULT_SHAPE]
+    shipped = [n for n in names if lib.shipped_path(n).is_file()]
+    return shipped[0] if shipped else DEFAULT_SHAPE
+
+
 def obtain_certificate(shape: Shape, config: DemoConfig, progress: bool = True) -> tuple[Certificate, str]:
     """The certificate the demo runs, with a sentence saying where it came from.
 
@@ -246,7 +259,7 @@ def write_figures(result: DemoResult, out_dir: Path, config: DemoConfig) -> dict
     files: dict[str, Path] = {}
     poses = result.initial_poses[: config.plotted_poses]
     ax = plot_plan(shape, cert.waypoints, initial_poses=poses, finger_radius=cert.finger_radius,
-                   title=f"{shape.name}: certified finger paths, {len(poses)} sampled initial poses")
+                   title=f"{shape.name}: certified plan, {len(poses)} sampled initial poses")
     files["plan"] = Path(save(ax, str(out_dir / "plan.png")))
 
     fig = plt.figure(figsize=(13, 8.4))

@@ -221,10 +221,13 @@ def plot_final_errors(final_poses: Mapping[str, np.ndarray], errors: Mapping[str
         color = METHOD_COLORS[k % len(METHOD_COLORS)]
         ok = np.ones(len(q), bool) if success is None else np.asarray(success[name], bool)
         d = (q[:, :2] - g[:2]) * MM
+        z = 3 + len(names) - k  # the first method (the certified one) on top
         if ok.any():
-            ax_xy.scatter(d[ok, 0], d[ok, 1], s=18, color=color, alpha=0.7, label=f"{name}: success")
+            ax_xy.scatter(d[ok, 0], d[ok, 1], s=18, color=color, alpha=0.7, zorder=z,
+                          label=f"{name}: success")
         if (~ok).any():
-            ax_xy.scatter(d[~ok, 0], d[~ok, 1], s=26, color=color, marker="x", label=f"{name}: failed")
+            ax_xy.scatter(d[~ok, 0], d[~ok, 1], s=26, color=color, marker="x", zorder=z,
+                          label=f"{name}: failed")
     ax_xy.plot(0, 0, "k+", ms=12, mew=1.5)
     ax_xy.set_aspect("equal", adjustable="datalim")
     ax_xy.set_xlabel("final x offset [mm]")

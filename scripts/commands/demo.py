@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from scripts.common import add_out_argument, add_seed_argument, add_shape_argument, load_shape
+from scripts.common import add_out_argument, add_seed_argument, load_shape
 
 NAME = "demo"
 HELP = "certified plan vs force-closure baseline in simulation: table, figures, animation"
@@ -29,7 +29,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from agents.demo import DemoConfig
 
     d = DemoConfig()
-    add_shape_argument(parser)
+    parser.add_argument("--shape", default=None,
+                        help="library shape name (see 'certgrasp shapes'), random:SEED[:N], or a shape "
+                             "JSON file (default: the library default if its certificate is shipped, else "
+                             "the first shipped shape; see 'certgrasp plans')")
     parser.add_argument("--fingers", type=int, default=None,
                         help="number of fingers N (default: the shipped certificate's; 4 when certifying)")
     parser.add_argument("--episodes", type=int, default=d.episodes,
@@ -65,12 +68,12 @@ def _check_arguments(args: argparse.Namespace) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the demo, print the table and the files written; 0 on completion."""
-    from agents.demo import DemoConfig, run_demo
+    from agents.demo import DemoConfig, default_demo_shape, run_demo
     from certifier.errors import FormatError
     from scripts.cli import UserError
 
     _check_arguments(args)
-    shape = load_shape(args.shape)
+    shape = load_shape(args.shape if args.shape is not None else default_demo_shape())
     config = DemoConfig(n_fingers=args.fingers, episodes=args.episodes, seed=args.seed,
                         animated_rollouts=args.animated, certify_time_limit=args.time_limit,
                         recertify=args.recertify, certificate=args.certificate)
