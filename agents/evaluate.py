@@ -332,6 +332,10 @@ def evaluate(
                             caged_violation=cage_violation(flags),
                             certified=certified,
                             tracking=tracking_distance(fingers, reference),
+                            extra={
+                                "final_penetration": float(info["penetration"]),
+                                "final_contacts": int(info["n_contacts"]),
+                            },
                         )
                     )
                     bar.update(1)

@@ -109,6 +109,7 @@ class EpisodeRecord:
             "cage_violation": "" if self.caged_violation is None else int(self.caged_violation),
             "certified": "" if self.certified is None else int(self.certified),
             "tracking": "" if self.tracking is None else self.tracking,
+            **self.extra,
         }
 
 

@@ -1,7 +1,7 @@
 """Baseline "close toward the centroid" (baselines.md §3(c)): fingers on a circle close on the centroid.
 
 Fingers are placed on the open-hand circle at angles ``φ0 + 2πi/N`` and move radially towards the
-nominal centroid, all at once, until each would press ``press`` metres into the *nominal* object
+nominal centroid, all at once, until each touches the *nominal* object (``press`` metres deep, 0 by default)
 along its ray (an open-loop stand-in for the force threshold, which a sensorless agent lacks);
 then they hold. Descent of the formation-scale grasping function; it may break the cage on the way.
 """
@@ -12,12 +12,9 @@ import math
 
 import numpy as np
 
-from agents.baselines.planned import PlannedAgent, ray_extent, route_via_circle
+from agents.baselines.planned import PRESS, PlannedAgent, ray_extent, route_via_circle
 from certifier.geometry import Shape
 from grasp_env.config import EnvConfig
-
-#: Planned penetration (m) into the nominal object at the end of the squeeze.
-PRESS = 0.001
 
 
 class CentroidAgent(PlannedAgent):

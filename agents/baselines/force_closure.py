@@ -13,7 +13,7 @@ baselines.md §3(a), the thesis' comparison of Fig. 3-10.
 * Search: every N-tuple when there are at most ``exhaustive_limit``, otherwise seeded random tuples
   followed by coordinate ascent; finger centres at least ``2·finger_radius + min_gap`` apart.
 * Execution: transfer on the open-hand circle to each contact's normal line, then straight in along
-  the normal until the finger would press ``press`` metres into the nominal object; hold.
+  the normal until the finger touches the nominal object (``press`` deep, 0 by default); hold.
 
 The simulated fingers are frictionless by default while the planner assumes ``mu`` (0.5, the
 authors' value): the baseline is planned as in the literature, not tuned to our physics.
@@ -30,7 +30,7 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 from shapely.geometry import LineString
 
-from agents.baselines.planned import PlannedAgent, route_via_circle
+from agents.baselines.planned import PRESS, PlannedAgent, route_via_circle
 from certifier.geometry import Shape, shape_digest
 from grasp_env.config import EnvConfig
 
@@ -43,7 +43,7 @@ class ForceClosureConfig:
     spacing: float = 0.004
     edge_margin: float = 0.003
     min_gap: float = 0.004
-    press: float = 0.001
+    press: float = PRESS
     exhaustive_limit: int = 5000
     random_tuples: int = 2500
     seed: int = 0

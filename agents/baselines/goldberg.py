@@ -14,7 +14,7 @@ baselines.md §3(b). Planning uses Goldberg's model of a frictionless parallel-j
 
 Execution: fingers 0 and 1 are the jaws; the others stay where they start. For each squeeze the
 pair moves along the open-hand circle to opposite points ``±R u(α)``, closes along the line through
-the nominal centroid until each finger would press ``press`` into the object at its predicted
+the nominal centroid until each finger touches the object (``press`` deep, 0 by default) at its predicted
 orientation, and (except after the last squeeze) opens again. Point fingers are not jaws: the real
 squeeze acts through two contacts on one line, so the model's prediction can fail (and Goldberg
 fixes only the orientation and the coordinate along the squeeze axis, not the position along the
@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import ConvexHull
 
-from agents.baselines.planned import PlannedAgent, ray_extent, route_via_circle
+from agents.baselines.planned import PRESS, PlannedAgent, ray_extent, route_via_circle
 from certifier.geometry import Shape
 from grasp_env.config import EnvConfig
 
@@ -46,7 +46,7 @@ class GoldbergConfig:
     """Options of the squeeze planner and its execution."""
 
     max_squeezes: int = 6
-    press: float = 0.001
+    press: float = PRESS
 
 
 def _hull(shape: Shape) -> np.ndarray:
