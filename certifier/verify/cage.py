@@ -20,6 +20,7 @@ from collections.abc import Sequence
 
 import numpy as np
 import shapely
+import shapely.errors
 import shapely.ops
 from shapely.geometry import Point
 
@@ -230,7 +231,10 @@ def find_escape(
     flood = under.flood([node], config.max_slices)
     if flood.escape is None:
         return None
-    path = chain_to_path(under, flood.path_to(flood.escape), q, xy)
+    try:
+        path = chain_to_path(under, flood.path_to(flood.escape), q, xy)
+    except (ValueError, IndexError, shapely.errors.GEOSException):
+        return None  # a degenerate (rounding-level) contact between polygons: no witness, never a crash
     ok, _ = check_path(shape, fingers, r, path, config.path_check_step)
     return path if ok else None
 
