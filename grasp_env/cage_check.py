@@ -181,6 +181,7 @@ class _Holes:
         self.cage, self.fingers = cage, fingers
         self._holes: dict[int, list[Polygon]] = {}
         self._filled: dict[int, shapely.Geometry] = {}
+        self._unions: dict[int, shapely.Geometry] = {}
         self._boxes: dict[int, np.ndarray] = {}
 
     @property
@@ -213,13 +214,8 @@ class _Holes:
                 if isinstance(poly, Polygon)
                 for ring in poly.interiors
             ]
-            shells = [
-                Polygon(poly.exterior) for poly in getattr(u, "geoms", [u]) if isinstance(poly, Polygon)
-            ]
-            filled = shapely.union_all(shells) if shells else Polygon()
-            shapely.prepare(filled)
             self._holes[j] = holes
-            self._filled[j] = filled
+            self._unions[j] = u
             self._boxes[j] = shapely.bounds(np.array(holes, dtype=object)) if holes else np.zeros((0, 4))
 
     def holes(self, j0: int, k: int) -> list[Polygon]:
@@ -232,7 +228,15 @@ class _Holes:
     def filled(self, j0: int, k: int) -> shapely.Geometry:
         """The obstacle union with its holes filled: its complement is the unbounded free region."""
         self.holes(j0, k)
-        return self._filled[(j0 + k) % self.cage.config.n_intervals]
+        j = (j0 + k) % self.cage.config.n_intervals
+        got = self._filled.get(j)
+        if got is None:
+            u = self._unions[j]
+            shells = [Polygon(p.exterior) for p in getattr(u, "geoms", [u]) if isinstance(p, Polygon)]
+            got = shapely.union_all(shells) if shells else Polygon()
+            shapely.prepare(got)
+            self._filled[j] = got
+        return got
 
     def boxes(self, j0: int, k: int) -> np.ndarray:
         """Bounding boxes of :meth:`holes`."""

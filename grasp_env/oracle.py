@@ -82,6 +82,7 @@ class CertifierOracle:
         self._in_force = False
         self._a_ref: float | None = None
         self._observable_cache: dict[bytes, bool] = {}
+        self._facet_arrays: tuple = ()
 
     # ------------------------------------------------------------------------------------------
     def reset(self, certificate: Any, shape: Any, config: EnvConfig) -> None:
@@ -97,6 +98,16 @@ class CertifierOracle:
             self._band = BandCage(shape, config.finger_radius, self.options.band)
             self._band_key = key
             self._observable_cache = {}
+            fs = facets(shape)
+            edges = [f for f in fs if not f.is_vertex_point]
+            vps = [f for f in fs if f.is_vertex_point]
+            self._facet_arrays = (
+                np.array([f.start for f in edges]),
+                np.array([f.end - f.start for f in edges]),
+                np.array([f.normal for f in edges]),
+                np.array([f.start for f in vps]).reshape(-1, 2),
+                [np.array(f.normals) for f in vps],
+            )
         self._shape, self._config, self._cert = shape, config, certificate
         self._plan = (
             None
@@ -168,31 +179,33 @@ class CertifierOracle:
 
     # ------------------------------------------------------------------------------------------
     def contacts(self, object_pose: np.ndarray, fingers: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Body-frame contact points and facet normals of the fingers touching facet interiors."""
-        shape, r, o = self._shape, self._config.finger_radius, self.options
+        """Body-frame contact points and facet normals of the fingers touching facet interiors.
+
+        A contact needs the finger's gap to the facet within ``contact_tol``, the foot of the
+        perpendicular strictly inside the facet (by ``facet_end_margin``) and the finger on the outer
+        side. A point finger (radius 0) in a concave corner touches both of its edges.
+        """
+        r, o = self._config.finger_radius, self.options
         x, y, th = (float(v) for v in object_pose)
         c, s = math.cos(th), math.sin(th)
         d = np.asarray(fingers, dtype=float) - np.array([x, y])
         body = np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]])
-        points, normals = [], []
-        for f in facets(shape):
-            if f.is_vertex_point:
-                if r == 0:  # a point finger in a concave corner touches both edges
-                    hit = np.linalg.norm(body - f.start, axis=1) <= o.contact_tol
-                    for _ in range(int(hit.sum())):
-                        points.extend([f.start, f.start])
-                        normals.extend(f.normals)
-                continue
-            e = f.end - f.start
-            u = ((body - f.start) @ e) / float(e @ e)
-            foot = f.start + np.clip(u, 0, 1)[:, None] * e
-            gap = np.linalg.norm(body - foot, axis=1) - r
-            ok = (np.abs(gap) <= o.contact_tol) & (u > o.facet_end_margin) & (u < 1 - o.facet_end_margin)
-            ok &= ((body - foot) @ f.normal) > 0  # on the outer side of the facet
-            for k in np.nonzero(ok)[0]:
-                points.append(foot[k])
-                normals.append(f.normal)
-        return np.array(points).reshape(-1, 2), np.array(normals).reshape(-1, 2)
+        start, edge, normal, corners, corner_normals = self._facet_arrays
+        rel = body[:, None, :] - start[None]
+        u = np.einsum("nfk,fk->nf", rel, edge) / np.einsum("fk,fk->f", edge, edge)
+        foot = start[None] + np.clip(u, 0.0, 1.0)[..., None] * edge[None]
+        off = body[:, None, :] - foot
+        gap = np.linalg.norm(off, axis=2) - r
+        ok = (np.abs(gap) <= o.contact_tol) & (u > o.facet_end_margin) & (u < 1 - o.facet_end_margin)
+        ok &= np.einsum("nfk,fk->nf", off, normal) > 0
+        n_idx, f_idx = np.nonzero(ok)
+        points, normals = [foot[n_idx, f_idx]], [normal[f_idx]]
+        if r == 0 and len(corners):
+            near = np.linalg.norm(body[:, None, :] - corners[None], axis=2) <= o.contact_tol
+            for k in np.nonzero(near)[1]:
+                points.append(np.repeat(corners[k : k + 1], 2, axis=0))
+                normals.append(corner_normals[k])
+        return np.vstack(points).reshape(-1, 2), np.vstack(normals).reshape(-1, 2)
 
     def goal_grasp(self, object_pose: np.ndarray, fingers: np.ndarray) -> bool:
         """Within the success tolerance, in first-order form closure, and observable (module docstring)."""
