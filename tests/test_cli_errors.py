@@ -16,7 +16,7 @@ import pytest
 from helpers_certificates import square_certificate
 
 from certifier.certificate import unverified_verdicts
-from scripts.cli import main
+from scripts.cli import _command_modules, main
 
 
 @pytest.fixture(scope="module")
@@ -112,8 +112,7 @@ def test_console_script_exit_status_and_no_traceback(files):
     assert "Traceback" not in proc.stderr and proc.stdout == ""
 
 
-@pytest.mark.parametrize("command", ["demo", "certify", "cage", "simulate", "verify", "verify-cage",
-                                     "shape-info", "plans", "evaluate", "train", "shapes"])
+@pytest.mark.parametrize("command", [m.NAME for m in _command_modules()])
 def test_every_subcommand_has_help_with_examples(command, capsys):
     with pytest.raises(SystemExit) as exc:
         main([command, "--help"])
