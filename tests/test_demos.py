@@ -57,3 +57,23 @@ def test_bc_arrays(recorded):
         arr.next_observations[:-1][arr.episode_ids[1:] == arr.episode_ids[:-1]],
     )
     assert np.all(np.abs(arr.actions) <= 1.0)
+
+
+def test_demos_command(tmp_path, capsys):
+    from scripts.cli import main
+
+    args = [
+        "demos",
+        "--shape",
+        "square",
+        "--episodes",
+        "2",
+        "--out",
+        "certgrasp/square/cli-v0",
+        "--root",
+        str(tmp_path),
+    ]
+    assert main(args) == 0
+    assert "2 episodes" in capsys.readouterr().out
+    assert main(args) == 2  # the id exists: a clear error, not an overwrite
+    assert "already exists" in capsys.readouterr().err

@@ -100,3 +100,12 @@ def test_shipped_certificates_load_and_are_certified():
         cert = get_plan(name)
         assert cert.is_certified and cert.shape.name == name
         assert cert.notes["plan_key"] == status[name]["key"]
+
+
+def test_plans_command_lists_the_library(capsys):
+    from scripts.cli import main
+
+    assert main(["plans"]) == 0
+    out = capsys.readouterr().out
+    assert all(name in out for name in shape_names()) and "yes" in out
+    assert main(["plans", "--rebuild", "--shapes", "nonsense"]) == 2
