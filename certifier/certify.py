@@ -2,9 +2,9 @@
 
 :func:`certify` solves the MIP (feasibility first; optionally improves the L1 path length under a
 time limit), hands the plan to :func:`certifier.verify.verify_plan`, and when the verifier does not
-certify all three properties, refines the model with the counterexample (a no-good cut on the
-combinatorics of the step the verifier blames, or of the whole plan when it names none, plus a
-doubled loop-overlap margin) and re-solves, until certified or the refinement budget is spent.
+certify all three properties, refines the model with the counterexample (when the reachable set escapes during
+the segment the verifier names, that step's loop must persist over a wider orientation interval; when
+that is infeasible or no step is named, a no-good cut on the plan's combinatorics) and re-solves, until certified or the refinement budget is spent.
 The result is CERTIFIED only if the verifier said so; a MIP time limit, an infeasible MIP or a
 missing verifier give an uncertified result with the reason.
 
@@ -39,6 +39,8 @@ class CertifyOptions:
     max_refinements: int = 3
     #: ``certifier.verify.VerifierConfig`` or None for its defaults.
     verifier_config: Any = None
+    #: Factor on the loop-overlap margin after each rejection (1: keep it).
+    margin_growth: float = 1.0
     #: Re-verifications of one plan at doubled orientation resolution when the verdicts are only UNKNOWN.
     verifier_escalations: int = 1
 
@@ -142,6 +144,8 @@ def certify(shape: Shape, options: CertifyOptions = CertifyOptions(), progress: 
     iterations: list[Iteration] = []
     last_cert: Certificate | None = None
     reason = ""
+    fallback: tuple | None = None
+    prev_cfg = cfg
     bar = tqdm(total=options.max_refinements + 1, desc=f"certify {shape.name}", disable=not progress)
     for k in range(options.max_refinements + 1):
         out = solve_grasp(shape, cfg, options.solver)
@@ -153,6 +157,13 @@ def certify(shape: Shape, options: CertifyOptions = CertifyOptions(), progress: 
                 out = better
                 res = replace(better.result, build_seconds=better.result.build_seconds + res.build_seconds,
                               solve_seconds=better.result.solve_seconds + res.solve_seconds)
+        if not res.has_solution and res.status == "infeasible" and fallback is not None:
+            # the tightened step removed every plan: undo it and cut the whole previous plan instead
+            cfg = replace(prev_cfg, nogoods=prev_cfg.nogoods + (fallback,))
+            fallback = None
+            iterations.append(Iteration(k, res.status, res.build_seconds, res.solve_seconds, 0.0, {},
+                                        "tightened step infeasible: undone, no-good cut on the whole plan instead"))
+            continue
         if not res.has_solution:
             iterations.append(Iteration(k, res.status, res.build_seconds, res.solve_seconds, 0.0, {}, "stop"))
             reason = f"not certifiable: {out.reason}" if res.status == "infeasible" else f"uncertified: {out.reason}"
@@ -184,13 +195,28 @@ def certify(shape: Shape, options: CertifyOptions = CertifyOptions(), progress: 
             break
         step = _blamed_step(plan_result, cfg.n_steps)
         comb = plan.combinatorics
-        cut = comb[step] if step is not None else tuple(x for t in sorted(comb) for x in comb[t])
-        action = (f"no-good cut on step {step}" if step is not None else "no-good cut on the whole plan")
-        action += f", loop margin {cfg.loop_margin:g} -> {2 * cfg.loop_margin:g}"
+        whole = tuple(x for t in sorted(comb) for x in comb[t])
+        grow = options.margin_growth
+        if step is not None and plan_result.invariance.verdict.value != "CERTIFIED":
+            # the reachable set leaves the loop's orientation range during segment `step`: make that
+            # step's loop persist over a wider orientation interval (a tighter step), re-solve
+            widen = list(cfg.loop_widen or (0.0,) * cfg.n_steps)
+            extra = max(cfg.thetas[step], math.radians(2.0))
+            widen[step] += extra
+            new_cfg = replace(cfg, loop_widen=tuple(widen))
+            action = f"loop of step {step} widened by {math.degrees(extra):.2f} deg"
+            fallback = whole
+        else:
+            new_cfg = replace(cfg, nogoods=cfg.nogoods + (whole,))
+            action = "no-good cut on the whole plan"
+            fallback = None
+        if grow != 1.0:
+            new_cfg = replace(new_cfg, loop_margin=grow * cfg.loop_margin)
+            action += f", loop margin {cfg.loop_margin:g} -> {grow * cfg.loop_margin:g}"
         iterations.append(Iteration(k, res.status, res.build_seconds, res.solve_seconds, v_seconds, verdicts, action,
                                     last_cert.failed_properties()))
         reason = "not certified: " + "; ".join(f"{p} {v}" for p, v in last_cert.failed_properties().items())
-        cfg = replace(cfg, nogoods=cfg.nogoods + (cut,), loop_margin=2 * cfg.loop_margin)
+        prev_cfg, cfg = cfg, new_cfg
         bar.update(1)
     bar.close()
     if last_cert is not None:

@@ -70,19 +70,27 @@ def run_instance(shape, n_fingers: int, args) -> dict:
     """Certify one instance (isolating rule first; the antipodal rule if the isolating MIP is infeasible)."""
     rules = ["isolating", "antipodal"] if args.rule == "both" else [args.rule]
     t0 = time.perf_counter()
-    result, rule = None, rules[0]
-    for rule in rules:
-        cfg = GraspConfig(n_fingers=n_fingers, n_steps=args.steps, theta0=math.radians(args.theta0), limit_rule=rule)
-        opts = CertifyOptions(grasp=cfg, solver=SolverOptions(time_limit=args.time_limit, seed=args.seed),
-                              max_refinements=args.refinements)
-        result = certify(shape, opts)
-        if result.certified or not (result.iterations and result.iterations[0].mip_status == "infeasible"):
-            break
+    result, rule, theta0 = None, rules[0], args.theta0[0]
+    build = solve = verify = 0.0
+    n_iter = 0
+    for theta0 in args.theta0:  # largest first: the first certified value is the reported th_1
+        for rule in rules:
+            cfg = GraspConfig(n_fingers=n_fingers, n_steps=args.steps, theta0=math.radians(theta0), limit_rule=rule)
+            opts = CertifyOptions(grasp=cfg, solver=SolverOptions(time_limit=args.time_limit, seed=args.seed),
+                                  max_refinements=args.refinements)
+            result = certify(shape, opts)
+            build, solve, verify = (build + result.build_seconds, solve + result.solve_seconds,
+                                    verify + result.verify_seconds)
+            n_iter += len(result.iterations)
+            if result.certified or not (result.iterations and result.iterations[0].mip_status == "infeasible"):
+                break
+        if result.certified or result.certificate is None and "form-closure" in result.reason \
+                or "observable" in result.reason and result.certificate is None:
+            break  # certified, or no goal grasp at all (independent of th_1)
     row = {k: "" for k in FIELDS}
     row.update(shape=shape.name, fingers=n_fingers, steps=args.steps, rule=rule, certified=result.certified,
-               iterations=len(result.iterations), build_s=round(result.build_seconds, 3),
-               solve_s=round(result.solve_seconds, 3), verify_s=round(result.verify_seconds, 3),
-               total_s=round(time.perf_counter() - t0, 3), theta1_deg=args.theta0,
+               iterations=n_iter, build_s=round(build, 3), solve_s=round(solve, 3), verify_s=round(verify, 3),
+               total_s=round(time.perf_counter() - t0, 3), theta1_deg=theta0 if result.certified else "",
                status=result.iterations[-1].mip_status if result.iterations else "no-model",
                reason=result.reason[:300])
     cert = result.certificate
@@ -111,13 +119,13 @@ def run_instance(shape, n_fingers: int, args) -> dict:
 
 def summary(rows: list[dict]) -> str:
     """Markdown: per-instance table, then time-to-certificate statistics per finger count."""
-    lines = ["| shape | N | rule | status | certified | iters | bin/rows | build s | solve s | verify s | total s | "
+    lines = ["| shape | N | rule | status | certified | th1 deg | iters | bin/rows | build s | solve s | verify s | total s | "
              "init θ (deg) | box ±mm,±mm,±deg | final mm/deg | check | reason |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(
             f"| {r['shape']} | {r['fingers']} | {r['rule']} | {r['status']} | {'yes' if r['certified'] else 'no'} | "
-            f"{r['iterations']} | {r['n_binary']}/{r['n_rows']} | {r['build_s']} | {r['solve_s']} | {r['verify_s']} | "
+            f"{r['theta1_deg']} | {r['iterations']} | {r['n_binary']}/{r['n_rows']} | {r['build_s']} | {r['solve_s']} | {r['verify_s']} | "
             f"{r['total_s']} | {r['init_theta_lo_deg']}..{r['init_theta_hi_deg']} | "
             f"{r['box_x_mm']},{r['box_y_mm']},{r['box_theta_deg']} | {r['final_err_mm']}/{r['final_err_deg']} | "
             f"{r['check_failures']}/{r['check_poses']} {r['observable_check']} | "
@@ -146,14 +154,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--random", type=int, default=12, help="number of seeded random polygons random:0..K-1")
     p.add_argument("--random-fingers", nargs="*", type=int, default=[4])
     p.add_argument("--steps", type=int, default=5)
-    p.add_argument("--theta0", type=float, default=22.5, help="th_1 in degrees")
+    p.add_argument("--theta0", type=float, nargs="*", default=[22.5, 15.0, 7.5],
+                   help="th_1 values in degrees, tried largest first until one certifies (default: 22.5 15 7.5)")
     p.add_argument("--rule", choices=("isolating", "antipodal", "both"), default="both")
-    p.add_argument("--time-limit", type=float, default=30.0, help="seconds per MIP solve")
-    p.add_argument("--refinements", type=int, default=1)
+    p.add_argument("--time-limit", type=float, default=15.0, help="seconds per MIP solve")
+    p.add_argument("--refinements", type=int, default=2)
     p.add_argument("--n-check", type=int, default=500)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="out/bench")
     args = p.parse_args(argv)
+    args.theta0 = sorted(args.theta0, reverse=True)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     jobs = [(get_shape(s), n) for s in (args.shapes if args.shapes is not None else shape_names()) for n in args.fingers]

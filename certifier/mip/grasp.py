@@ -20,7 +20,8 @@ Constraint groups (all rows exact over orientation intervals through :func:`rows
    (``x_n`` the intersection witness of fingers n and n+1, ``c_n = p_n − k`` with ``k`` a point common to
    the two parts used by finger n) winds once around the nominal configuration (signed crossings of a
    ray at a generic angle).
-4. **Limit orientations** at (0, 0, ±th_t): fingers touch contact elements (major facets, concave
+4. **Limit orientations** at (x, y, ±th_t) (translation within ±``pinch_translation``, default 0 as in the
+   thesis): fingers touch contact elements (major facets, concave
    corners); the touched normal directions must satisfy the limit rule — ``"isolating"``: positively
    span the plane (every covered direction has a covered successor less than π counter-clockwise);
    ``"antipodal"``: isolating *or* containing an antipodal pair (the thesis' weaker rule).
@@ -110,6 +111,8 @@ class GraspConfig:
     #: Minimum distance (metres) of enclosure polyline points strictly left of the ray line.
     ray_margin: float = 1e-4
     ray_angle: float = 0.37
+    #: Largest translation (metres, per axis) of the pinched poses (x, y, ±th_t); 0 pins them to (0, 0).
+    pinch_translation: float = 0.0
     #: Contacts at limit orientations stay this fraction of a facet's length away from its ends.
     contact_rho_margin: float = 0.05
     #: Angular tolerance (radians) of "strictly less than π" in the positive-span rule.
@@ -119,12 +122,16 @@ class GraspConfig:
     dilation_segments: int | None = None
     #: Form-closure goal grasps generated (best quality first) and how many observable ones the MIP gets.
     goal_pool: int = 40
+    #: Facet parameters at which goal contacts are sampled.
+    goal_rhos: tuple[float, ...] = (0.2, 0.35, 0.5, 0.65, 0.8)
     max_goal_candidates: int = 4
     #: Drop goal grasps at which another (non-symmetric) pose touches every finger (global observability).
     screen_observability: bool = True
     #: Fix finger 0 to the first goal contact (removes the cyclic relabelling symmetry).
     symmetry_breaking: bool = True
     gripper: GripperLimits = GripperLimits()
+    #: Per step, extra orientation (radians) beyond ±th_t over which the loop must persist (refinement).
+    loop_widen: tuple[float, ...] | None = None
     #: Combinatorial solutions excluded by refinement: tuples of (variable name, index) set to 1.
     nogoods: tuple[tuple[tuple[str, tuple], ...], ...] = ()
 
@@ -142,6 +149,8 @@ class GraspConfig:
             raise ValueError(f"the orientation schedule must be non-negative and non-increasing, got {sched}")
         if max(sched) >= math.pi / 2:
             raise ValueError("orientation half-widths must be below pi/2")
+        if self.loop_widen is not None and (len(self.loop_widen) != self.n_steps or min(self.loop_widen) < 0):
+            raise ValueError("loop_widen needs one non-negative entry per step")
 
     @property
     def thetas(self) -> tuple[float, ...]:
@@ -305,7 +314,7 @@ class _Builder:
         for n, t in itertools.product(range(N), range(T)):
             nxt, prv = (n + 1) % N, (n - 1) % N
             m.cons.add(sum(m.H[n, t, ij] for ij in pairs) == 1)
-            th = self.th[t]
+            th = self.th[t] + (cfg.loop_widen[t] if cfg.loop_widen else 0.0)
             for ij in pairs:
                 A, b = rows.arc_rows(D[ij][0], D[ij][1] - cfg.loop_margin, -th, th)
                 for tt in (t, t + 1):
@@ -375,6 +384,8 @@ class _Builder:
         m.c = pyo.Var(range(N), sides, range(E), domain=pyo.Binary)
         m.rho = pyo.Var(range(N), sides, range(E), bounds=(0, 1))
         m.cov = pyo.Var(sides, range(Dn), bounds=(0, 1))
+        # translation of the pinched pose (x, y, ±th_t); 0 pins it to the nominal translation (thesis)
+        m.q = pyo.Var(sides, range(2), bounds=(-cfg.pinch_translation, cfg.pinch_translation))
         lo_r, hi_r = cfg.contact_rho_margin, 1 - cfg.contact_rho_margin
         for n, side in itertools.product(range(N), sides):
             t, s = side
@@ -393,8 +404,8 @@ class _Builder:
                 target += [(m.rho[n, side, f], float((Rot @ (el.end - el.start))[ax]))
                            for f, el in enumerate(self.elements) if not el.is_vertex_point]
                 gate_terms = [m.c[n, side, f] for f in range(E)]
-                M = self.W + self.R
-                expr = m.p[n, t, ax] - sum(c * v for v, c in target)
+                M = self.W + self.R + cfg.pinch_translation
+                expr = m.p[n, t, ax] - m.q[side, ax] - sum(c * v for v, c in target)
                 m.cons.add(expr <= M * (1 - sum(gate_terms)))
                 m.cons.add(-expr <= M * (1 - sum(gate_terms)))
         m.anti = pyo.Var(sides, domain=pyo.Binary)
@@ -416,7 +427,8 @@ class _Builder:
 
     def _goal(self) -> None:
         cfg, m, N, T = self.cfg, self.m, self.N, self.T
-        pool = goal_candidates(self.elements, N, self.shape.circumradius, max_candidates=cfg.goal_pool)
+        pool = goal_candidates(self.elements, N, self.shape.circumradius, rhos=cfg.goal_rhos,
+                               max_candidates=cfg.goal_pool)
         if not pool:
             raise InfeasibleError(
                 f"no first-order form-closure goal grasp of '{self.shape.name}' with {N} point fingers "
