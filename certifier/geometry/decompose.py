@@ -67,6 +67,8 @@ def convex_decomposition(poly: np.ndarray) -> list[np.ndarray]:
     A polygon that is already convex is returned as a single part.
     """
     poly = np.asarray(poly, dtype=float)
+    if poly.ndim != 2 or poly.shape[1] != 2 or len(poly) < 3:
+        raise ShapeError(f"convex decomposition needs a (k >= 3, 2) vertex array, got shape {poly.shape}")
     if _is_convex_ccw(poly):
         return [poly.copy()]
     pieces = _triangles_as_indices(poly)

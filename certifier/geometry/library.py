@@ -94,6 +94,9 @@ LIBRARY: dict[str, Callable[[], Shape]] = {
     "cross": cross,
 }
 
+#: Largest vertex count of :func:`random_polygon` (more gives sub-millimetre parts and slow decomposition).
+MAX_RANDOM_VERTICES = 200
+
 #: The built-in default shape used by the demo and by ``gym.make`` without a shape.
 DEFAULT_SHAPE = "T"
 
@@ -108,13 +111,16 @@ def get_shape(name: str) -> Shape:
 
     Raises :class:`ShapeError` naming the available shapes when the name is unknown.
     """
+    if not isinstance(name, str):
+        raise ShapeError(f"shape name must be a string, got {type(name).__name__}")
     if name.lower().startswith("random:"):
         fields = name.split(":")
         try:
             seed = int(fields[1])
             n = int(fields[2]) if len(fields) > 2 else 8
         except (IndexError, ValueError) as exc:
-            raise ShapeError(f"bad random shape spec {name!r}; use random:SEED or random:SEED:NVERTICES") from exc
+            raise ShapeError(f"bad random shape spec {name!r}; "
+                             "use random:SEED or random:SEED:NVERTICES") from exc
         return random_polygon(seed, n_vertices=n)
     for key, make in LIBRARY.items():
         if key.lower() == name.lower():
@@ -135,12 +141,18 @@ def random_polygon(
     the gaps) and at random radii around ``mean_radius`` (``spikiness`` in [0, 1] is the relative
     standard deviation, clipped to [0.2, 1.8] x mean). The polygon is decomposed into convex parts.
     """
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ShapeError(f"random polygon seed must be a non-negative integer, got {seed!r}")
+    if isinstance(n_vertices, bool) or not isinstance(n_vertices, (int, np.integer)):
+        raise ShapeError(f"random polygon vertex count must be an integer, got {n_vertices!r}")
     if n_vertices < 3:
         raise ShapeError(f"random polygon needs at least 3 vertices, got {n_vertices}")
+    if n_vertices > MAX_RANDOM_VERTICES:
+        raise ShapeError(f"random polygon supports at most {MAX_RANDOM_VERTICES} vertices, got {n_vertices}")
     if not (0.0 <= irregularity <= 1.0 and 0.0 <= spikiness <= 1.0):
         raise ShapeError("irregularity and spikiness must lie in [0, 1]")
-    if not mean_radius > 0:
-        raise ShapeError("mean_radius must be positive")
+    if not (mean_radius > 0 and math.isfinite(mean_radius)):
+        raise ShapeError(f"mean_radius must be a positive number of metres, got {mean_radius!r}")
     rng = np.random.default_rng(seed)
     step = 2 * math.pi / n_vertices
     gaps = rng.uniform(step * (1 - irregularity), step * (1 + irregularity), n_vertices)

@@ -58,10 +58,12 @@ def _check_simple(poly: np.ndarray, what: str) -> None:
     if np.any(gaps < MIN_VERTEX_GAP):
         i = int(np.argmin(gaps))
         raise ShapeError(f"{what}: repeated vertex {poly[i].tolist()} (consecutive vertices coincide)")
-    for i in range(len(poly)):
-        for j in range(i + 1, len(poly)):
-            if np.linalg.norm(poly[i] - poly[j]) < MIN_VERTEX_GAP:
-                raise ShapeError(f"{what}: repeated vertex {poly[i].tolist()} (vertices {i} and {j})")
+    from scipy.spatial import cKDTree
+
+    close = sorted(cKDTree(poly).query_pairs(MIN_VERTEX_GAP))  # O(k log k), not a double loop
+    if close:
+        i, j = close[0]
+        raise ShapeError(f"{what}: repeated vertex {poly[i].tolist()} (vertices {i} and {j})")
     area = abs(signed_area(poly))
     if area < MIN_PART_AREA and abs(Polygon(poly).buffer(0).area) < MIN_PART_AREA:
         raise ShapeError(f"{what}: zero-area (degenerate) polygon, area {area:.3g} m^2")
@@ -132,6 +134,9 @@ class Shape:
         dilated planning shapes), and their union must be connected and free of holes. With
         ``recenter`` (default) the shape is translated so that its area centroid is the body origin.
         """
+        if isinstance(parts, (str, bytes)) or not isinstance(parts, Iterable):
+            raise ShapeError(f"{name}: parts must be a list of polygons (lists of [x, y] vertices), "
+                             f"got {type(parts).__name__}")
         arrays = [normalise_convex_part(p, f"{name}: part {i}") for i, p in enumerate(parts)]
         if not arrays:
             raise ShapeError(f"{name}: a shape needs at least one part")
@@ -169,7 +174,11 @@ class Shape:
         _check_simple(poly, name)
         if signed_area(poly) < 0:
             poly = poly[::-1]
-        return cls.from_parts(convex_decomposition(poly), name=name, recenter=recenter)
+        try:
+            return cls.from_parts(convex_decomposition(poly), name=name, recenter=recenter)
+        except ShapeError as exc:
+            raise ShapeError(f"{name}: the convex decomposition of this valid polygon gave an invalid part "
+                             f"({exc}); simplify the polygon (fewer or less clustered vertices)") from exc
 
     # ----------------------------------------------------------------------------------------
     # derived geometry
@@ -246,7 +255,7 @@ class Shape:
         """Load from a JSON string or a path to a JSON file; errors name the file and the problem."""
         text = str(text_or_path)
         source = "shape JSON"
-        if not text.lstrip().startswith("{"):
+        if not text.lstrip().startswith(("{", "[")):
             path = Path(text)
             if not path.is_file():
                 raise FormatError(f"shape file not found: {path}")
