@@ -29,8 +29,9 @@ on their targets. Actions outside [-1, 1] are clipped; NaN/inf actions or a wron
 ## Rewards (``reward_mode``)
 ``"sparse"``: 1 on success, else 0. ``"dense"``: ``success - 0.5 (e_t / w + e_r / pi)``.
 ``"certificate"`` and ``"tracking"`` come from a certifier oracle passed as ``reward_oracle=``
-(:class:`grasp_env.rewards.RewardOracle`); without one these modes raise at construction.
-See :mod:`grasp_env.rewards` for the exact definitions.
+(:class:`grasp_env.rewards.RewardOracle`), by default :class:`grasp_env.oracle.CertifierOracle`
+(``"tracking"`` with it needs a certificate at construction). See :mod:`grasp_env.rewards` and
+:mod:`grasp_env.oracle` for the exact definitions.
 
 ## Success Criteria
 Translation error <= ``success_translation_tol`` (3 mm), rotation error <= ``success_rotation_tol``
@@ -139,9 +140,12 @@ class SensorlessGraspEnv(gym.Env):
         self.shape = resolve_shape(cfg.shape)
         if cfg.reward_mode in ORACLE_REWARD_MODES:
             if reward_oracle is None:
-                raise OracleUnavailableError(
-                    f"reward_mode={cfg.reward_mode!r} needs a certifier reward oracle (reward_oracle=...), "
-                    "which is not available yet; use reward_mode='sparse' or 'dense'")
+                if cfg.reward_mode == "tracking" and certificate is None and cfg.certificate is None:
+                    raise OracleUnavailableError("reward_mode='tracking' needs a certificate (certificate=...): "
+                                                 "without one the certified trajectory is not available")
+                from grasp_env.oracle import CertifierOracle  # the default certifier oracle
+
+                reward_oracle = CertifierOracle()
             if not isinstance(reward_oracle, RewardOracle):
                 raise ValueError("reward_oracle must implement reset(certificate, shape, config) and "
                                  "reward(object_pose, fingers, step) -> (float, dict)")
