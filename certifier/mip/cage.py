@@ -53,6 +53,7 @@ from typing import Any
 import numpy as np
 import pyomo.environ as pyo
 import shapely
+from shapely.geometry import Polygon
 
 from certifier.constants import DEFAULTS
 from certifier.errors import InfeasibleError
@@ -63,6 +64,9 @@ from certifier.mip.rows import arc_rows, big_m, rotate
 from certifier.mip.solve import SolveResult, SolverOptions, solve
 
 MODES = ("limits", "fence")
+STRATEGIES = ("portfolio", "full")
+#: Share of the time limit given to the restricted (largest-part) model of the portfolio.
+PORTFOLIO_FIRST_SHARE = 0.3
 OBJECTIVES = ("none", "min_spread_l1", "max_spread_l1", "min_spread_linf")
 #: Status values of :class:`CageSolution`.
 STATUSES = ("found", "infeasible", "timed_out", "error")
@@ -104,6 +108,12 @@ class CageOptions:
     jaw_opening: tuple[float, float] = (0.0, 2 * DEFAULTS.workspace_half_width)
     #: Linear objective on the free fingers' spread about the object centroid.
     objective: str = "none"
+    #: Convex parts the loop may pass through (None: all). Any subset is sound: its C-obstacles are
+    #: contained in the real ones; non-penetration always uses the whole object.
+    loop_parts: tuple[int, ...] | None = None
+    #: "portfolio": try a loop through the largest part first (a share of the time limit), then the
+    #: full model; "full": only the full model.
+    strategy: str = "portfolio"
     #: Finger 0 has the lowest y (valid under cyclic relabelling; off with jaws or fixed fingers).
     symmetry_breaking: bool = True
     #: HiGHS settings (single thread, seeded, time limit).
@@ -112,6 +122,8 @@ class CageOptions:
     def __post_init__(self) -> None:
         if self.mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
+        if self.strategy not in STRATEGIES:
+            raise ValueError(f"strategy must be one of {STRATEGIES}, got {self.strategy!r}")
         if self.objective not in OBJECTIVES:
             raise ValueError(f"objective must be one of {OBJECTIVES}, got {self.objective!r}")
         if not (self.workspace_half_width > 0 and math.isfinite(self.workspace_half_width)):
@@ -281,7 +293,10 @@ def build_cage_model(shape: Shape, n_fingers: int, options: CageOptions,
     n_slots = n_fingers + len(fixed_env)
     edges = _edges(n_slots, o.arbitrary_loop)
     mparts = geo.n_parts
-    pairs = [(i, j) for i in range(mparts) for j in range(mparts)]
+    allowed = list(range(mparts)) if o.loop_parts is None else sorted(set(o.loop_parts))
+    if any(not 0 <= i < mparts for i in allowed) or not allowed:
+        raise ValueError(f"loop_parts must name parts of the shape (0..{mparts - 1}), got {o.loop_parts}")
+    pairs = [(i, j) for i in allowed for j in allowed]
     w = o.workspace_half_width
     box = (-w, -w, w, w)
     # C-space box of witnesses / cap points: x = p − R(θ) v with |p| <= w, |v| <= circumradius
@@ -394,12 +409,12 @@ def build_cage_model(shape: Shape, n_fingers: int, options: CageOptions,
                     rows.leq(t, br, [m.E[e, i, j]])
 
     # --- hubs: entry part j, exit part i of each slot ------------------------------------------------
-    hub_pairs = sorted(geo.hubs)
+    hub_pairs = sorted(hp for hp in geo.hubs if hp[0] in allowed and hp[1] in allowed)
     m.w = pyo.Var(slot_ids, hub_pairs, bounds=(0, 1))
     for k in slot_ids:
-        for part in range(mparts):
-            entry = sum(m.E[e, i, part] for e in in_e[k] for i in range(mparts))
-            exit_ = sum(m.E[e, part, j] for e in out_e[k] for j in range(mparts))
+        for part in allowed:
+            entry = sum(m.E[e, i, part] for e in in_e[k] for i in allowed)
+            exit_ = sum(m.E[e, part, j] for e in out_e[k] for j in allowed)
             m.con.add(sum(m.w[k, jj, ii] for (jj, ii) in hub_pairs if jj == part) == entry)
             m.con.add(sum(m.w[k, jj, ii] for (jj, ii) in hub_pairs if ii == part) == exit_)
 
@@ -455,11 +470,11 @@ def build_cage_model(shape: Shape, n_fingers: int, options: CageOptions,
     if not fence:
         caps = [s for s in range(S) if s not in (mid,)]
         m.cpt = pyo.Var(caps, [0, 1], bounds=cbox)
-        m.used = pyo.Var(slot_ids, range(mparts), bounds=(0, 1))
+        m.used = pyo.Var(slot_ids, allowed, bounds=(0, 1))
         for k in slot_ids:
-            for part in range(mparts):
-                m.con.add(m.used[k, part] >= sum(m.E[e, i, part] for e in in_e[k] for i in range(mparts)))
-                m.con.add(m.used[k, part] >= sum(m.E[e, part, j] for e in out_e[k] for j in range(mparts)))
+            for part in allowed:
+                m.con.add(m.used[k, part] >= sum(m.E[e, i, part] for e in in_e[k] for i in allowed))
+                m.con.add(m.used[k, part] >= sum(m.E[e, part, j] for e in out_e[k] for j in allowed))
         for s in caps:
             if s > mid:
                 gate = m.a[s] - (m.a[s + 1] if s + 1 < S else 0)
@@ -467,7 +482,7 @@ def build_cage_model(shape: Shape, n_fingers: int, options: CageOptions,
                 gate = m.a[s] - (m.a[s - 1] if s - 1 >= 0 else 0)
             th = float(geo.thetas[s])
             for k in slot_ids:
-                for part in range(mparts):
+                for part in allowed:
                     A_p, b_p = geo.part_hrep[part]
                     A_rot = rotate(A_p, th)  # a · R(θ)ᵀ y = (R(θ) a) · y
                     for ar, br in zip(A_rot, b_p, strict=True):
@@ -584,8 +599,27 @@ def synthesize_cage(shape: Shape, n_fingers: int, options: CageOptions = CageOpt
     """
     if not isinstance(n_fingers, (int, np.integer)) or n_fingers < 0:
         raise ValueError(f"n_fingers must be a non-negative integer, got {n_fingers!r}")
-    model = build_cage_model(shape, int(n_fingers), options)
-    return _solve_model(model, options, tuple(range(int(n_fingers))))
+    n = int(n_fingers)
+    order = tuple(range(n))
+    if options.strategy == "full" or options.loop_parts is not None or len(shape.parts) == 1:
+        return _solve_model(build_cage_model(shape, n, options), options, order)
+    # portfolio: first a loop through the largest convex part only (a sound restriction, much easier
+    # to solve), then the full model with the remaining time
+    t0 = time.perf_counter()
+    largest = int(np.argmax([Polygon(p).area for p in shape.parts]))
+    budget = options.solver.time_limit
+    first = replace(options, loop_parts=(largest,),
+                    solver=replace(options.solver, time_limit=max(budget * PORTFOLIO_FIRST_SHARE, 0.1)))
+    sol = _solve_model(build_cage_model(shape, n, first), first, order)
+    spent = time.perf_counter() - t0
+    if sol.found or (sol.status == "infeasible" and sol.solve is None):
+        return replace(sol, options=options, reason=sol.reason + f" (loop restricted to the largest part {largest})")
+    rest = replace(options, solver=replace(options.solver, time_limit=max(budget - spent, 0.1)))
+    full = _solve_model(build_cage_model(shape, n, rest), rest, order)
+    if full.solve is not None and sol.solve is not None:  # report the time of both stages
+        full = replace(full, solve=replace(full.solve, solve_seconds=full.solve.solve_seconds + sol.solve.solve_seconds,
+                                           build_seconds=full.solve.build_seconds + sol.solve.build_seconds))
+    return replace(full, options=options)
 
 
 def _solve_model(model: _Model, options: CageOptions, order: tuple[int, ...]) -> CageSolution:
