@@ -130,3 +130,12 @@ def test_episode_oracle_certifies_the_expert_and_rejects_known_failures(cert):
     assert not v.certified and "observability REFUTED" in v.reason
     v = certify_trajectory(cert.shape, traj[:, :3], cert.finger_radius, initial_pose=pose0, tolerances=tol)
     assert not v.certified and v.plan.invariance.verdict is Verdict.REFUTED  # a finger removed
+
+
+def test_oracle_is_the_default_for_oracle_reward_modes(cert):
+    env = make_env(cert, reward_mode="certificate")
+    _, info = env.reset(seed=0)
+    assert isinstance(env.unwrapped._oracle, CertifierOracle) and info["reward_terms"]["caged"] == 1.0
+    assert make_env(cert, reward_mode="tracking").reset(seed=0)[1]["reward_terms"]["tracking_error"] == 0.0
+    with pytest.raises(OracleUnavailableError, match="needs a certificate"):
+        gym.make(ENV, reward_mode="tracking")
