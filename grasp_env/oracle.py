@@ -39,6 +39,7 @@ import numpy as np
 from certifier.geometry import Shape
 from certifier.geometry.facets import facets
 from certifier.geometry.immobilize import is_form_closure
+from certifier.geometry.shape import shape_digest
 from grasp_env.cage_check import BandCage, BandCageConfig
 from grasp_env.config import EnvConfig
 from grasp_env.reference import DEFAULT_SPEED_FRACTION, TimedPlan, timed_plan
@@ -93,7 +94,7 @@ class CertifierOracle:
                 "to track is not available); pass certificate=... or "
                 "reset(options={'certificate': ...})"
             )
-        key = (id(shape), config.finger_radius, self.options.band)
+        key = (shape_digest(shape), config.finger_radius, self.options.band)
         if self._band_key != key:
             self._band = BandCage(shape, config.finger_radius, self.options.band)
             self._band_key = key

@@ -109,3 +109,27 @@ def test_plans_command_lists_the_library(capsys):
     out = capsys.readouterr().out
     assert all(name in out for name in shape_names()) and "yes" in out
     assert main(["plans", "--rebuild", "--shapes", "nonsense"]) == 2
+
+
+def test_solving_writes_the_cache_and_failures_are_clear(cache, monkeypatch):
+    import agents.plan_library as lib
+    from certifier.certify import CertifyResult
+    from certifier.errors import InfeasibleError
+
+    calls = []
+
+    def fake_certify(shape, spec, progress=False):
+        calls.append(spec)
+        return CertifyResult(True, "certified by the independent verifier", stored(spec))
+
+    monkeypatch.setattr(lib, "build_plan", fake_certify)
+    cert = get_plan(SQUARE, SPEC, solve=True)
+    assert calls == [SPEC] and cached_path(SQUARE, SPEC).is_file() and cert.is_certified
+    assert (
+        get_plan(SQUARE, SPEC, solve=True).digest() == cert.digest() and len(calls) == 1
+    )  # served from cache
+    monkeypatch.setattr(
+        lib, "build_plan", lambda shape, spec, progress=False: CertifyResult(False, "MIP infeasible", None)
+    )
+    with pytest.raises(InfeasibleError, match="MIP infeasible"):
+        get_plan(SQUARE, replace(SPEC, theta0=0.25), solve=True)
