@@ -146,8 +146,9 @@ def test_table_agrees_with_random_contact_sampling_on_the_i_beam():
     rng = np.random.default_rng(1)
     multisets = itertools.chain.from_iterable(
         itertools.combinations_with_replacement(range(len(fs)), size) for size in (3, 4))
-    spanning = [ids for ids in multisets
-                if positively_spans_plane(np.array([n for i in ids for n in fs[i].normals]))]
+    spanning = [ids for ids in multisets  # (a corner point is never listed twice)
+                if not any(fs[i].is_vertex_point and ids.count(i) > 1 for i in ids)
+                and positively_spans_plane(np.array([n for i in ids for n in fs[i].normals]))]
     negatives = [ids for ids in spanning if ids not in listed]
     positives = [ids for ids in spanning if ids in listed]
     assert len(negatives) > 20 and len(positives) > 20

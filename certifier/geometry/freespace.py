@@ -280,6 +280,8 @@ def _reduced_region(A: np.ndarray, b: np.ndarray, n_box: int) -> Region | None:
         if i < n_box or on.sum() >= 2:
             keep.append(i)
     A2, b2 = A[keep].copy(), b[keep].copy()
+    if abs(Polygon(halfplane_vertices(A2, b2)).area - Polygon(verts).area) > SLIVER_AREA:
+        A2, b2, keep = A.copy(), b.copy(), list(range(len(b)))  # a needed row looked redundant: keep all
     A2.setflags(write=False)
     b2.setflags(write=False)
     return Region(A=A2, b=b2, box_rows=tuple(i < n_box for i in keep))

@@ -37,6 +37,7 @@ from functools import lru_cache
 
 import highspy
 import numpy as np
+from tqdm import tqdm
 
 from certifier.geometry.facets import Facet, _facets_cached
 from certifier.geometry.shape import Shape
@@ -45,6 +46,8 @@ from certifier.geometry.shape import Shape
 SPAN_TOL = 1e-9
 #: Number of alternative force-balance solutions tried before giving up on a rank-3 witness.
 FC_WITNESS_TRIES = 3
+#: Tables with at least this many candidate sets show a progress bar.
+TQDM_MIN_SETS = 5000
 
 
 _BANNER_DONE = False
@@ -352,9 +355,10 @@ class ImmobilizationTable:
     ``translational``: distinct facets whose normals positively span R^2. ``antipodal``: distinct
     facets containing an antipodal pair (the thesis' weaker pinch rule). ``form_closure``: distinct
     facets on which some choice of contact points is first-order form closure.
-    ``form_closure_repeated``: the same for multisets with a repeated facet (two or more contacts on
-    one edge), e.g. a triangle needs one. Every listed form-closure set has a confirmed witness
-    (:func:`form_closure_witness`).
+    ``form_closure_repeated``: the same for multisets with a repeated edge (two or more contacts on
+    one edge), e.g. a triangle needs one; vertex points are never repeated (same point, same
+    wrenches). Every listed form-closure set has a confirmed witness (:func:`form_closure_witness`).
+    A superset of a listed set is listed too (sets are not minimal).
     """
 
     translational: tuple[tuple[int, ...], ...]
@@ -389,17 +393,23 @@ def _table_cached(shape: Shape, max_size: int, rho_margin: float) -> Immobilizat
     L = len(fs)
     trans, anti, fc, fc_rep = [], [], [], []
     fc_found: set[tuple[int, ...]] = set()
-    for size in range(2, max_size + 1):
-        for ids in itertools.combinations_with_replacement(range(L), size):
-            distinct = len(set(ids)) == size
-            if distinct:
-                if positively_spans_plane(_set_normals(fs, ids)):
-                    trans.append(ids)
-                if any((a, b) in anti_pairs for a, b in itertools.combinations(ids, 2)):
-                    anti.append(ids)
-            if _contains_found(ids, fc_found) or form_closure_witness(shape, ids, rho_margin) is not None:
-                fc_found.add(ids)
-                (fc if distinct else fc_rep).append(ids)
+    total = sum(math.comb(L + size - 1, size) for size in range(2, max_size + 1))
+    multisets = itertools.chain.from_iterable(
+        itertools.combinations_with_replacement(range(L), size) for size in range(2, max_size + 1))
+    for ids in tqdm(multisets, total=total, desc=f"immobilisation table {shape.name}", unit="set",
+                    disable=total < TQDM_MIN_SETS, leave=False):
+        size = len(ids)
+        if any(fs[i].is_vertex_point and ids.count(i) > 1 for i in set(ids)):
+            continue  # a second contact at the same corner point adds nothing
+        distinct = len(set(ids)) == size
+        if distinct:
+            if positively_spans_plane(_set_normals(fs, ids)):
+                trans.append(ids)
+            if any((a, b) in anti_pairs for a, b in itertools.combinations(ids, 2)):
+                anti.append(ids)
+        if _contains_found(ids, fc_found) or form_closure_witness(shape, ids, rho_margin) is not None:
+            fc_found.add(ids)
+            (fc if distinct else fc_rep).append(ids)
     return ImmobilizationTable(translational=tuple(trans), antipodal=tuple(anti), form_closure=tuple(fc),
                                form_closure_repeated=tuple(fc_rep), max_size=max_size, rho_margin=rho_margin)
 
