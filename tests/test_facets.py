@@ -153,3 +153,35 @@ def test_facets_are_cached_and_immutable():
     assert a is not b and all(x is y for x, y in zip(a, b, strict=True))
     with pytest.raises(ValueError):
         a[0].normal[0] = 5.0
+
+
+# ------------------------------------------------------------------------------------------------
+# the ``certgrasp shape-info`` command (it reports these facets, relations, tables and regions)
+
+
+def test_shape_info_json_reports_facets_tables_and_regions(capsys, tmp_path):
+    import json
+
+    from scripts.cli import main
+
+    assert main(["shape-info", "T", "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert len(info["facets"]) == 10 and sum(f["vertex_point"] for f in info["facets"]) == 2
+    assert len(info["free_space"]["regions"]) == 6
+    assert len(info["immobilization"]["form_closure"]) > 0
+    expected = sorted(contact_relations(get_shape("T")).antipodal)
+    assert sorted(map(tuple, info["relations"]["antipodal"])) == expected
+    path = tmp_path / "sq.json"
+    get_shape("square").to_json(path)
+    assert main(["shape-info", str(path), "--box", "0.1"]) == 0
+    out = capsys.readouterr().out
+    assert "4 convex regions" in out and "form_closure" in out
+
+
+def test_shape_info_bad_input_is_one_line_error(capsys):
+    from scripts.cli import main
+
+    assert main(["shape-info", "no-such-shape"]) == 2
+    assert main(["shape-info", "T", "--box", "-1"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown shape" in err and "--box" in err and "Traceback" not in err
