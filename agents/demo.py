@@ -16,7 +16,8 @@
    initial set) in ``grasp_env/SensorlessGrasp-v0``, one episode per pose.
 5. **Outputs** in ``out_dir``: ``certificate.json``, ``plan.png`` (Fig. 3-8 style: sampled initial
    poses in grey, the goal, the finger paths), ``cspace.png`` (shape, initial set, C-space slices
-   with the loop), ``errors.png`` (Fig. 3-10 style final-pose comparison), ``rollouts.gif``
+   with the loop), ``funnel.png`` (the enclosed free component at θ = 0 at every waypoint),
+   ``errors.png`` (Fig. 3-10 style final-pose comparison), ``rollouts.gif``
    (several simultaneous rollouts of each method overlaid) and ``results.json``.
 """
 
@@ -253,6 +254,7 @@ def write_figures(result: DemoResult, out_dir: Path, config: DemoConfig) -> dict
         plot_cspace_loop,
         plot_final_errors,
         plot_initial_set_stack,
+        plot_plan_cspace,
     )
 
     shape, cert = result.shape, result.certificate
@@ -275,6 +277,10 @@ def write_figures(result: DemoResult, out_dir: Path, config: DemoConfig) -> dict
         ax.set_title(f"waypoint 0 zoomed, θ = {math.degrees(theta):+.1f}° (yellow: free, enclosed)",
                      fontsize=9)
     files["cspace"] = Path(save(fig, str(out_dir / "cspace.png")))
+    fig = plot_plan_cspace(shape, cert.waypoints, cert.theta_schedule, cert.finger_radius,
+                           orientations=(0.0,), zoom=True)
+    fig.suptitle("the funnel: the object's free component at θ = 0 at every waypoint (zoomed)", fontsize=10)
+    files["funnel"] = Path(save(fig, str(out_dir / "funnel.png")))
 
     goal = cert.goal_pose
     finals = {name: np.array([r.final_pose for r in rs]) for name, rs in result.rollouts.items()}

@@ -142,22 +142,33 @@ def component_view(component: Polygon | None, box_half_width: float, factor: flo
 
 def plot_plan_cspace(shape: Shape, waypoints: np.ndarray, theta_schedule: Sequence[float],
                      finger_radius: float = 0.0, steps: Sequence[int] | None = None,
-                     box_half_width: float = 0.15) -> Figure:
-    """A grid of C-space slices: for each shown waypoint, the slices at -θ_t, 0 and +θ_t of its schedule.
+                     box_half_width: float = 0.15, orientations: Sequence[float] = (-1.0, 0.0, 1.0),
+                     zoom: bool = False) -> Figure:
+    """C-space slices of a plan: at each shown waypoint ``t``, slices at orientations ``k·θ_t``.
 
-    ``theta_schedule[t]`` is the orientation half-width of waypoint ``t`` (0 at the goal).
+    ``k`` runs over ``orientations``; ``theta_schedule[t]`` is the orientation half-width of
+    waypoint ``t`` (0 at the goal). One row per waypoint, or with a single orientation one row of
+    waypoints (the funnel: the enclosed
+    free component shrinking from waypoint to waypoint). ``zoom`` zooms each slice onto its
+    enclosed free component.
     """
     waypoints = np.asarray(waypoints, dtype=float)
     n_wp = waypoints.shape[0]
     sched = list(theta_schedule) + [0.0] * max(0, n_wp - len(theta_schedule))
     steps = list(range(n_wp)) if steps is None else list(steps)
-    fig, axes = plt.subplots(len(steps), 3, figsize=(9, 3 * len(steps)), squeeze=False)
-    view = 1.15 * (np.abs(waypoints).max() + shape.circumradius + finger_radius)
-    for row, t in zip(axes, steps, strict=True):
-        th = float(sched[t])
-        for ax, theta in zip(row, (-th, 0.0, th), strict=True):
+    ks = list(orientations)
+    if len(ks) == 1:
+        fig, axes = plt.subplots(1, len(steps), figsize=(3 * len(steps), 3.2), squeeze=False)
+        grid = [[ax] for ax in axes[0]]
+    else:
+        fig, axes = plt.subplots(len(steps), len(ks), figsize=(3 * len(ks), 3 * len(steps)), squeeze=False)
+        grid = list(axes)
+    view = None if zoom else 1.15 * (np.abs(waypoints).max() + shape.circumradius + finger_radius)
+    for row, t in zip(grid, steps, strict=True):
+        for ax, k in zip(row, ks, strict=True):
+            theta = k * float(sched[t])
             plot_cspace_loop(shape, waypoints[t], theta, finger_radius, ax, box_half_width,
-                             view_half_width=view)
+                             view_half_width=view, zoom=zoom)
             ax.set_title(f"waypoint {t}, θ = {np.degrees(theta):+.1f}°", fontsize=9)
     return fig
 

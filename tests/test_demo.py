@@ -17,7 +17,8 @@ from certifier.certificate import Certificate
 from scripts.cli import main
 
 EPISODES = 3
-FILES = ("certificate.json", "plan.png", "cspace.png", "errors.png", "rollouts.gif", "results.json")
+FILES = ("certificate.json", "plan.png", "cspace.png", "funnel.png", "errors.png", "rollouts.gif",
+         "results.json")
 
 
 def table_rows(text: str) -> list[str]:

@@ -13,8 +13,9 @@ DESCRIPTION = (
     "re-checks it with the independent verifier, runs the certified expert and the force-closure\n"
     "baseline from the same uncertain initial poses (drawn from the certified initial set with --seed),\n"
     "prints success rates and final-pose errors, and writes to --out: certificate.json, plan.png\n"
-    "(Fig. 3-8 style), cspace.png (shape, initial set, C-space slices), errors.png (Fig. 3-10 style),\n"
-    "rollouts.gif (several rollouts overlaid) and results.json. Runs offline on the CPU."
+    "(Fig. 3-8 style), cspace.png (shape, initial set, C-space slices), funnel.png (the caged free\n"
+    "component at every waypoint), errors.png (Fig. 3-10 style), rollouts.gif (several rollouts\n"
+    "overlaid) and results.json. Runs offline on the CPU."
 )
 EXAMPLES = """examples:
   certgrasp demo
