@@ -80,7 +80,10 @@ class PlanSpec:
 #: Candidate specs per library shape, tried in order by the library build. Four fingers: with
 #: frictionless point contacts first-order form closure needs four normals (three fingers on the
 #: T are proved infeasible by the trajectory MIP).
-_CANDIDATES = (PlanSpec(theta0=math.pi / 8), PlanSpec(theta0=0.2), PlanSpec(theta0=0.1))
+#: Larger initial orientation uncertainty first; a sixth step gives the MIP room where five are not enough.
+_CANDIDATES = tuple(
+    PlanSpec(theta0=theta0, n_steps=steps) for theta0 in (math.pi / 8, 0.2, 0.1) for steps in (5, 6)
+)
 LIBRARY_SPECS: dict[str, tuple[PlanSpec, ...]] = {name: _CANDIDATES for name in shape_names()}
 
 
