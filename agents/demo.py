@@ -95,6 +95,8 @@ class MethodSummary:
     l1_max: float
     translation_median: float
     rotation_median: float
+    translation_max: float
+    rotation_max: float
     mean_steps: float
 
     @property
@@ -239,7 +241,8 @@ def summarise_method(name: str, rollouts: list[Rollout], shape: Shape,
     dth = np.array([abs(r.final_info["rotation_error"]) for r in rollouts])
     steps = float(np.mean([r.n_steps for r in rollouts]))
     return MethodSummary(name, n, k, wilson_interval(k, n), float(np.median(l1)), float(l1.max()),
-                         float(np.median(dxy)), float(np.median(dth)), steps)
+                         float(np.median(dxy)), float(np.median(dth)), float(dxy.max()), float(dth.max()),
+                         steps)
 
 
 # ------------------------------------------------------------------------------------------
@@ -274,7 +277,7 @@ def write_figures(result: DemoResult, out_dir: Path, config: DemoConfig) -> dict
     for k, theta in enumerate((0.0, -th0, th0)):
         ax = plot_cspace_loop(shape, fingers0, theta, cert.finger_radius, fig.add_subplot(2, 3, 4 + k),
                               zoom=True)
-        ax.set_title(f"waypoint 0 zoomed, θ = {math.degrees(theta):+.1f}° (yellow: free, enclosed)",
+        ax.set_title(f"waypoint 0, θ = {math.degrees(theta):+.1f}°, zoomed on the pose (yellow: free)",
                      fontsize=9)
     files["cspace"] = Path(save(fig, str(out_dir / "cspace.png")))
     fig = plot_plan_cspace(shape, cert.waypoints, cert.theta_schedule, cert.finger_radius,

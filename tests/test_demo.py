@@ -6,6 +6,7 @@ import io
 import json
 import re
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -98,3 +99,16 @@ def test_results_are_computed_not_stored(cert_file):
         assert np.array_equal(r.initial_poses, np.array([x.initial_pose for x in r.rollouts[BASELINE]]))
         s = r.summaries[EXPERT]
         assert s.successes == sum(x.success for x in r.rollouts[EXPERT]) == 2
+
+
+def test_docs_links_and_pictures_exist():
+    """Every relative link and picture of the docs points at a file (the README draft's pictures too)."""
+    docs = Path(__file__).resolve().parents[1] / "docs"
+    pages = sorted(docs.glob("*.md"))
+    assert (docs / "README_draft.md") in pages
+    for page in pages:
+        for target in re.findall(r"\]\(([^)#\s]+)\)", page.read_text()):
+            if "://" not in target:
+                assert (page.parent / target).is_file(), f"{page.name}: broken link {target}"
+    for img in (docs / "img").iterdir():
+        assert img.stat().st_size < 1_000_000, f"{img.name} is larger than 1 MB"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 
 from scripts.common import add_out_argument, add_seed_argument, load_shape
 
@@ -69,7 +70,7 @@ def _check_arguments(args: argparse.Namespace) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the demo, print the table and the files written; 0 on completion."""
-    from agents.demo import DemoConfig, default_demo_shape, run_demo
+    from agents.demo import EXPERT, DemoConfig, default_demo_shape, run_demo
     from certifier.errors import FormatError
     from scripts.cli import UserError
 
@@ -93,10 +94,14 @@ def run(args: argparse.Namespace) -> int:
     print(result.table())
     print("L1 = |dx| + |dy| + r|dθ| with r the circumradius; success = within 3 mm and 0.05 rad of the goal, "
           "immobilised.")
+    expert = result.summaries[EXPERT]
+    print(f"largest final error of the certified plan in simulation: {expert.translation_max * 1e3:.2f} mm, "
+          f"{math.degrees(expert.rotation_max):.2f}°", end="")
     if result.final_error_bound is not None:
         xy, th = result.final_error_bound
-        print(f"verifier's bound on the final pose error of the certified plan: {xy * 1e3:.2f} mm, "
-              f"{th * 57.29577951308232:.2f}°")
+        print(f" (the verifier's bound: {xy * 1e3:.2f} mm, {math.degrees(th):.2f}°)")
+    else:
+        print()
     t = result.timings
     parts = ", ".join(f"{k} {t[k]:.1f} s" for k in ("certificate", "verify", "rollouts", "figures") if k in t)
     print(f"time: {t.get('total', 0.0):.1f} s ({parts})")
