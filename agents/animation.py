@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 from PIL import Image, ImageDraw
+from tqdm import tqdm
 
 from certifier.geometry import Shape
 from certifier.geometry.transforms import placed_parts
@@ -90,12 +91,12 @@ class _Panel:
 def animate_rollouts(shape: Shape, panels: Sequence[tuple[str, Sequence]], path: str | Path,
                      finger_radius: float = 0.0, goal: Sequence[float] = (0.0, 0.0, 0.0),
                      view_half_width: float | None = None, control_dt: float = 0.1,
-                     style: AnimationStyle = AnimationStyle()) -> Path:
+                     style: AnimationStyle = AnimationStyle(), progress: bool = False) -> Path:
     """Write a GIF of ``panels`` = [(title, rollouts), ...] side by side and return its path.
 
     Each rollout needs ``object_poses`` (S+1, 3) and ``fingers`` (S+1, N, 2); ``control_dt`` (s)
     labels the frames with time; the view is a square of ``view_half_width`` (m) around the goal
-    (default: everything that moves, plus 10 %).
+    (default: everything that moves, plus 10 %); ``progress`` shows a bar over the frames.
     """
     if not panels or any(len(r) == 0 for _, r in panels):
         raise ValueError("animate_rollouts needs at least one panel and one rollout per panel")
@@ -108,7 +109,8 @@ def animate_rollouts(shape: Shape, panels: Sequence[tuple[str, Sequence]], path:
         view_half_width = 1.1 * max(reach, travel)
     panel = _Panel(shape, view_half_width, style)
     images = []
-    for s in frame_indices(length, style):
+    for s in tqdm(frame_indices(length, style), desc="animation", unit="frame", disable=not progress,
+                  leave=False):
         tiles = [panel.draw(title, f"step {s}   t = {s * control_dt:.1f} s", goal, poses[:, s], fingers[:, s],
                             finger_radius) for title, poses, fingers in data]
         width = sum(t.width for t in tiles) + 4 * (len(tiles) - 1)

@@ -118,6 +118,8 @@ class DemoResult:
     summaries: dict[str, MethodSummary]
     final_error_bound: tuple[float, float] | None
     timings: dict[str, float]
+    #: Seconds per control step of the simulated episodes.
+    control_dt: float = 0.1
     files: dict[str, Path] = field(default_factory=dict)
 
     def table(self) -> str:
@@ -247,7 +249,8 @@ def summarise_method(name: str, rollouts: list[Rollout], shape: Shape,
 
 # ------------------------------------------------------------------------------------------
 # 5. figures
-def write_figures(result: DemoResult, out_dir: Path, config: DemoConfig) -> dict[str, Path]:
+def write_figures(result: DemoResult, out_dir: Path, config: DemoConfig,
+                  progress: bool = False) -> dict[str, Path]:
     """Plan, C-space, error and animation files of a demo result."""
     import matplotlib.pyplot as plt
 
@@ -299,7 +302,8 @@ def write_figures(result: DemoResult, out_dir: Path, config: DemoConfig) -> dict
         panels = [(f"{name}: {k} rollouts overlaid", rs[:k]) for name, rs in result.rollouts.items()]
         files["animation"] = animate_rollouts(
             shape, panels, out_dir / "rollouts.gif", finger_radius=cert.finger_radius, goal=goal,
-            control_dt=0.1, style=AnimationStyle(stride=config.animation_stride))
+            control_dt=result.control_dt, style=AnimationStyle(stride=config.animation_stride),
+            progress=progress)
     return files
 
 
@@ -341,6 +345,7 @@ def run_demo(shape: Shape, config: DemoConfig = DemoConfig(), out_dir: str | Pat
 
     env_e, env_b = make_expert_env(), make_baseline_env()
     expert = CertifiedExpert(cert, env_e)
+    control_dt = env_e.unwrapped.config.control_dt
     baseline = ForceClosureAgent(shape, env_b.unwrapped.config)
     t = time.perf_counter()
     rng = np.random.default_rng(config.seed)
@@ -356,14 +361,14 @@ def run_demo(shape: Shape, config: DemoConfig = DemoConfig(), out_dir: str | Pat
     goal = cert.goal_pose
     summaries = {name: summarise_method(name, rs, shape, goal) for name, rs in rollouts.items()}
     result = DemoResult(shape, cert, source, verdicts, poses, rollouts, summaries,
-                        plan_result.final_error_bound, timings)
+                        plan_result.final_error_bound, timings, control_dt)
     if out_dir is not None:
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         t = time.perf_counter()
         result.files["certificate"] = out / "certificate.json"
         cert.to_json(result.files["certificate"])
-        result.files.update(write_figures(result, out, config))
+        result.files.update(write_figures(result, out, config, progress))
         timings["figures"] = time.perf_counter() - t
         result.files["results"] = out / "results.json"
         timings["total"] = time.perf_counter() - t0

@@ -112,3 +112,21 @@ def test_docs_links_and_pictures_exist():
                 assert (page.parent / target).is_file(), f"{page.name}: broken link {target}"
     for img in (docs / "img").iterdir():
         assert img.stat().st_size < 1_000_000, f"{img.name} is larger than 1 MB"
+
+
+@pytest.mark.slow
+def test_shape_without_shipped_certificate_is_certified_then_cached(tmp_path, monkeypatch, capsys):
+    """A custom polygon: the first run certifies (MIP -> verifier) and caches, the second reuses the cache."""
+    from certifier.geometry import Shape
+
+    monkeypatch.setenv("CERTGRASP_CACHE", str(tmp_path / "cache"))
+    shape_file = tmp_path / "box7x5.json"
+    Shape.from_polygon([[0, 0], [0.07, 0], [0.07, 0.05], [0, 0.05]], name="box7x5").to_json(shape_file)
+    argv = ["demo", "--shape", str(shape_file), "--fingers", "4", "--episodes", "2", "--animated", "0",
+            "--quiet", "--out", str(tmp_path / "out")]
+    assert main(argv) == 0
+    first = capsys.readouterr().out
+    assert "certified in this run" in first and "invariance CERTIFIED" in first
+    assert main(argv) == 0
+    assert "cached certificate" in capsys.readouterr().out
+    assert len(list((tmp_path / "cache").glob("*.json"))) == 1
