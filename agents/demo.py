@@ -27,7 +27,7 @@ import json
 import math
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -166,14 +166,16 @@ def default_demo_shape() -> str:
     return shipped[0] if shipped else DEFAULT_SHAPE
 
 
-def obtain_certificate(shape: Shape, config: DemoConfig, progress: bool = True) -> tuple[Certificate, str]:
+def obtain_certificate(shape: Shape, config: DemoConfig, progress: bool = True,
+                       log: Callable[[str], None] = print) -> tuple[Certificate, str]:
     """The certificate the demo runs, with a sentence saying where it came from.
 
     ``config.certificate`` (a file) if given; else the plan library's shipped certificate of a
     library shape (when its finger count and radius match the request and ``recertify`` is off);
-    else a cached or newly certified plan (:func:`agents.plan_library.get_plan` with ``solve=True``;
-    the MIP → verifier → refinement pipeline, with a progress bar). :class:`InfeasibleError` when no
-    plan certifies; :class:`FormatError` for a bad file.
+    else a cached or newly certified plan for the first of :func:`candidate_specs` that certifies
+    (:func:`agents.plan_library.build_plan`: MIP → verifier → refinement, with a progress bar; the
+    result is cached). :class:`InfeasibleError` when no plan certifies; :class:`FormatError` for a
+    bad file.
     """
     from agents import plan_library as lib
 
@@ -186,19 +188,36 @@ def obtain_certificate(shape: Shape, config: DemoConfig, progress: bool = True) 
         cert = lib.load_checked(lib.shipped_path(shape.name), shape)
         if _matches(cert, config):
             return cert, f"shipped certificate {lib.shipped_path(shape.name).name} of the plan library"
-    spec = lib.PlanSpec(n_fingers=config.n_fingers or lib.PlanSpec().n_fingers,
-                        finger_radius=config.finger_radius, time_limit=config.certify_time_limit)
-    cached = lib.cached_path(shape, spec)
-    if cached.is_file() and not config.recertify:
-        return lib.load_checked(cached, shape, spec), f"cached certificate {cached}"
+    specs = candidate_specs(shape, config, in_library)
+    for spec in specs:
+        cached = lib.cached_path(shape, spec)
+        if cached.is_file() and not config.recertify:
+            return lib.load_checked(cached, shape, spec), f"cached certificate {cached}"
+    log(f"no shipped or cached certificate for {shape.name!r} with {specs[0].n_fingers} fingers: certifying "
+        f"(up to {len(specs)} planning option(s), MIP time limit {config.certify_time_limit:g} s per solve)")
     t = time.perf_counter()
-    res = lib.build_plan(shape, spec, progress=progress)
-    if not res.certified or res.certificate is None:
-        raise InfeasibleError(f"no certificate for {shape.name!r} with {spec.n_fingers} fingers: "
-                              f"{res.reason}")
-    cached.parent.mkdir(parents=True, exist_ok=True)
-    res.certificate.to_json(cached)
-    return res.certificate, f"certified in this run ({time.perf_counter() - t:.1f} s), cached as {cached}"
+    reasons = []
+    for spec in specs:
+        res = lib.build_plan(shape, spec, progress=progress)
+        if res.certified and res.certificate is not None:
+            cached = lib.cached_path(shape, spec)
+            cached.parent.mkdir(parents=True, exist_ok=True)
+            res.certificate.to_json(cached)
+            return res.certificate, (f"certified in this run ({time.perf_counter() - t:.1f} s), cached as "
+                                     f"{cached}")
+        reasons.append(f"theta0={spec.theta0:.3g}, {spec.n_steps} steps: {res.reason}")
+    raise InfeasibleError(f"no certificate for {shape.name!r} with {specs[0].n_fingers} fingers: "
+                          + " | ".join(reasons))
+
+
+def candidate_specs(shape: Shape, config: DemoConfig, in_library: bool) -> list[Any]:
+    """Planning options to try, in order: the plan library's candidates of a library shape (else its
+    default), with the requested finger count, finger radius and MIP time limit."""
+    from agents import plan_library as lib
+
+    base = lib.LIBRARY_SPECS.get(shape.name, (lib.PlanSpec(),)) if in_library else (lib.PlanSpec(),)
+    return [replace(s, n_fingers=config.n_fingers or s.n_fingers, finger_radius=config.finger_radius,
+                    time_limit=config.certify_time_limit) for s in base]
 
 
 def _matches(cert: Certificate, config: DemoConfig) -> bool:
@@ -320,7 +339,7 @@ def run_demo(shape: Shape, config: DemoConfig = DemoConfig(), out_dir: str | Pat
 
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
-    cert, source = obtain_certificate(shape, config, progress)
+    cert, source = obtain_certificate(shape, config, progress, log)
     timings["certificate"] = time.perf_counter() - t0
     log(f"certificate: {source}")
 
