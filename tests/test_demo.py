@@ -130,3 +130,30 @@ def test_shape_without_shipped_certificate_is_certified_then_cached(tmp_path, mo
     assert main(argv) == 0
     assert "cached certificate" in capsys.readouterr().out
     assert len(list((tmp_path / "cache").glob("*.json"))) == 1
+
+
+def test_cspace_helpers_tell_an_enclosed_component_from_an_open_one():
+    from certifier.plotting_extra import (
+        angular_order,
+        component_view,
+        disk_c_obstacles,
+        free_component_at,
+        loop_overlaps,
+    )
+
+    cert = square_certificate()
+    for scale, enclosed in ((1.0, True), (3.0, False)):
+        fingers = np.asarray(cert.waypoints[0]) * scale
+        obstacles = disk_c_obstacles(cert.shape, fingers, 0.0, cert.finger_radius)
+        overlaps = loop_overlaps(obstacles, angular_order(fingers))
+        comp = free_component_at(obstacles, 0.15)
+        assert comp is not None and comp.area > 0
+        assert (component_view(comp, 0.15) is not None) is enclosed
+        assert all(not ov.is_empty for ov in overlaps) is enclosed
+
+
+def test_animation_frames_cover_every_stride_and_hold_the_end():
+    from agents.animation import AnimationStyle, frame_indices
+
+    assert frame_indices(10, AnimationStyle(stride=3, hold_frames=2)) == [0, 3, 6, 9, 9, 9]
+    assert frame_indices(9, AnimationStyle(stride=4, hold_frames=0)) == [0, 4, 8]
