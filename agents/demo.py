@@ -205,9 +205,20 @@ def obtain_certificate(shape: Shape, config: DemoConfig, progress: bool = True,
             res.certificate.to_json(cached)
             return res.certificate, (f"certified in this run ({time.perf_counter() - t:.1f} s), cached as "
                                      f"{cached}")
-        reasons.append(f"theta0={spec.theta0:.3g}, {spec.n_steps} steps: {res.reason}")
+        reasons.append((f"theta0={spec.theta0:.3g} rad, {spec.n_steps} steps", res.reason))
     raise InfeasibleError(f"no certificate for {shape.name!r} with {specs[0].n_fingers} fingers: "
-                          + " | ".join(reasons))
+                          + _grouped(reasons))
+
+
+def _grouped(reasons: list[tuple[str, str]]) -> str:
+    """Failure reasons with identical texts merged: 'reason (options a; b)' joined by ' | '."""
+    by_reason: dict[str, list[str]] = {}
+    for option, reason in reasons:
+        by_reason.setdefault(reason, []).append(option)
+    if len(by_reason) == 1:
+        (reason, options), = by_reason.items()
+        return f"{reason} (all {len(options)} planning option(s))"
+    return " | ".join(f"{reason} ({'; '.join(options)})" for reason, options in by_reason.items())
 
 
 def candidate_specs(shape: Shape, config: DemoConfig, in_library: bool) -> list[Any]:

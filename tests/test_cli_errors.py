@@ -119,3 +119,14 @@ def test_every_subcommand_has_help_with_examples(command, capsys):
     assert exc.value.code == 0
     text = capsys.readouterr().out
     assert "examples:" in text and f"certgrasp {command}" in text.split("examples:")[1]
+
+
+def test_uncertifiable_request_is_one_line(tmp_path, monkeypatch, capsys):
+    """Three fingers on the square: no form-closure goal exists, the MIP is infeasible for every option."""
+    monkeypatch.setenv("CERTGRASP_CACHE", str(tmp_path))
+    argv = ["demo", "--shape", "square", "--fingers", "3", "--quiet", "--out", str(tmp_path)]
+    rc, err, _ = _run(argv, capsys)
+    assert rc == 2 and len(err) == 2, err
+    assert err[0].startswith("certgrasp: error: no certificate for 'square' with 3 fingers"), err[0]
+    assert err[1].startswith("hint: ")
+    assert not list(tmp_path.glob("*.json"))   # nothing uncertified was cached
