@@ -151,7 +151,7 @@ def plot_plan(shape: Shape, waypoints: np.ndarray, initial_poses: np.ndarray | N
     if initial_poses is not None:
         for q in initial_poses:
             for part in placed_parts(shape, q):
-                _fill(ax, part, facecolor="none", edgecolor="grey", alpha=0.25, lw=0.6)
+                _fill(ax, part, facecolor="none", edgecolor="grey", alpha=0.35, lw=0.6, zorder=3)
     draw_object(ax, shape, goal, alpha=0.8)
     for n in range(waypoints.shape[1]):
         path = waypoints[:, n, :] * CM
