@@ -88,6 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--ppo-shape", default=PPO_SHAPE, help=f"shape of the PPO runs (default: {PPO_SHAPE})")
     p.add_argument("--shapes", nargs="+", default=list(IMITATION_SHAPES), help="shapes of BC and DAgger")
     p.add_argument("--jobs", choices=("main", "rest", "all"), default="all")
+    p.add_argument("--agents", nargs="+", default=None, help="only these agent names (e.g. bc dagger ppo-sparse)")
     p.add_argument("--models", default="out/models")
     p.add_argument("--datasets", default="out/datasets", help="Minari datasets root")
     p.add_argument("--seed", type=int, default=0)
@@ -97,7 +98,9 @@ def main(argv: list[str] | None = None) -> int:
     models = Path(args.models)
     selected = jobs(args.budget, args.ppo_shape, tuple(args.shapes))
     specs = [spec for part in ("main", "rest") if args.jobs in (part, "all") for spec in selected[part]]
-    log = models / f"train_log_{args.jobs}.jsonl"
+    if args.agents:
+        specs = [spec for spec in specs if spec.name in args.agents]
+    log = models / "train_log.jsonl"
     models.mkdir(parents=True, exist_ok=True)
     for spec in specs:
         spec = replace(spec, seed=args.seed)
