@@ -88,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--ppo-shape", default=PPO_SHAPE, help=f"shape of the PPO runs (default: {PPO_SHAPE})")
     p.add_argument("--shapes", nargs="+", default=list(IMITATION_SHAPES), help="shapes of BC and DAgger")
     p.add_argument("--jobs", choices=("main", "rest", "all"), default="all")
-    p.add_argument("--agents", nargs="+", default=None, help="only these agent names (e.g. bc dagger ppo-sparse)")
+    p.add_argument("--agents", nargs="+", default=None, help="only these agents (e.g. bc dagger)")
     p.add_argument("--models", default="out/models")
     p.add_argument("--datasets", default="out/datasets", help="Minari datasets root")
     p.add_argument("--seed", type=int, default=0)
