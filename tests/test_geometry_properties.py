@@ -23,6 +23,7 @@ from certifier.geometry import (
 )
 from certifier.geometry.decompose import convex_decomposition
 from certifier.geometry.facets import RELATIONS
+from certifier.geometry.transforms import dilated_shape
 
 SETTINGS = dict(derandomize=True, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 AREA_TOL = 1e-12  # m^2
@@ -119,6 +120,13 @@ def test_convex_decomposition_is_exact_and_convex(n, gaps, radii):
 @given(st.integers(0, 10**6), st.integers(3, 10), st.floats(0.0, 1.0), st.floats(0.0, 1.0))
 def test_random_polygon_free_space_cover(seed, n, irr, spk):
     _check_free_space(_make((seed, n, irr, spk)))
+
+
+@settings(max_examples=15, **SETTINGS)
+@given(st.integers(0, 10**6), st.integers(3, 9), st.floats(0.002, 0.01))
+def test_dilated_random_polygon_free_space_cover(seed, n, radius):
+    """The planning shapes (overlapping dilated parts, many short edges) are covered exactly too."""
+    _check_free_space(dilated_shape(random_polygon(seed, n_vertices=n), radius))
 
 
 def test_library_shapes_satisfy_the_same_properties():

@@ -31,6 +31,8 @@ Box = tuple[float, float, float, float]
 
 #: Largest number of edge choices enumerated exhaustively (product of part edge counts).
 MAX_ENUMERATED = 20000
+#: Largest candidate count whose pairwise dominance is checked (a matrix product of that size).
+MAX_DOMINANCE = 600
 #: Largest candidate count for which the set cover is solved exactly by MILP.
 MAX_EXACT_CANDIDATES = 3000
 #: Time limit (s) of the exact set-cover MILP; the greedy cover is kept if it runs out.
@@ -170,9 +172,11 @@ def _free_space_cached_impl(shape: Shape, box: Box) -> tuple[Region, ...]:
 def _candidates(side: list[np.ndarray], free: np.ndarray) -> dict[tuple[int, ...], np.ndarray]:
     """Edge choices (one edge per part) with the free cells each covers; empty/dominated ones dropped.
 
-    Exhaustive depth-first enumeration, pruned as soon as a partial choice covers no free cell; when
-    even that exceeds :data:`MAX_ENUMERATED` nodes, falls back to one locally optimised choice per
-    free cell.
+    Depth-first enumeration over the parts. At each level, partial choices whose coverage is empty,
+    equal to or strictly inside a sibling's are pruned (any completion of a dominated choice is
+    dominated by the same completion of the dominating one), so the result still contains every
+    maximal region. If even that exceeds :data:`MAX_ENUMERATED` nodes, falls back to one locally
+    optimised choice per still-uncovered free cell.
     """
     out: dict[tuple[int, ...], np.ndarray] = {}
     budget = [MAX_ENUMERATED]
@@ -181,43 +185,57 @@ def _candidates(side: list[np.ndarray], free: np.ndarray) -> dict[tuple[int, ...
         if k == len(side):
             out[choice] = cov
             return True
-        for e in range(side[k].shape[0]):
+        options = {e: cov & side[k][e] for e in range(side[k].shape[0])}
+        options = _drop_dominated({(e,): c for e, c in options.items() if c.any()})
+        for (e,), c in options.items():
             budget[0] -= 1
-            if budget[0] < 0:
-                return False
-            c = cov & side[k][e]
-            if c.any() and not dfs(k + 1, choice + (e,), c):
+            if budget[0] < 0 or not dfs(k + 1, choice + (e,), c):
                 return False
         return True
 
     if not dfs(0, (), free.copy()):
         out = {}
+        covered = ~free
         for c in np.flatnonzero(free):
+            if covered[c]:
+                continue
             choice = [int(np.flatnonzero(s[:, c])[0]) for s in side]
             for _ in range(3):
                 for k, s in enumerate(side):
                     others = [side[j][e] for j, e in enumerate(choice) if j != k]
                     rest = np.logical_and.reduce(others + [free])
                     opts = np.flatnonzero(s[:, c])
-                    choice[k] = int(opts[np.argmax([(s[e] & rest).sum() for e in opts])])
+                    choice[k] = int(opts[np.argmax((s[opts] & rest).sum(axis=1))])
             cov = np.logical_and.reduce([side[k][e] for k, e in enumerate(choice)]) & free
             out[tuple(choice)] = cov
+            covered |= cov
     return _drop_dominated(out)
 
 
 def _drop_dominated(cand: dict[tuple[int, ...], np.ndarray]) -> dict[tuple[int, ...], np.ndarray]:
-    """Keep one candidate per distinct coverage, and only those not strictly inside another's."""
+    """Keep one candidate per distinct coverage, and (for up to :data:`MAX_DOMINANCE` of them) only
+    those not strictly inside another's; the set cover ignores any dominated ones left over."""
     if not cand:
         return {}
     keys = list(cand)
-    C = np.array([cand[k] for k in keys])
-    _, first = np.unique(np.packbits(C, axis=1), axis=0, return_index=True)
-    first = np.sort(first)
+    packed = np.packbits(np.array([cand[k] for k in keys]), axis=1)
+    seen: dict[bytes, int] = {}
+    for i, row in enumerate(packed):
+        seen.setdefault(row.tobytes(), i)
+    first = sorted(seen.values())
     keys = [keys[i] for i in first]
-    C = C[first].astype(np.float32)
-    outside = C @ (1.0 - C).T  # outside[i, j] = cells covered by i but not by j
-    np.fill_diagonal(outside, 1.0)
-    dominated = np.any(outside == 0, axis=1)  # distinct coverages: i inside j means strictly inside
+    if len(keys) > MAX_DOMINANCE:
+        return {k: cand[k] for k in keys}
+    packed = packed[first]
+    n = len(keys)
+    not_packed = ~packed
+    dominated = np.zeros(n, dtype=bool)
+    block = max(1, int(2e7 // max(1, n * packed.shape[1])))
+    for s in range(0, n, block):
+        # outside[i, j]: some cell is covered by i but not by j (bitwise on packed rows, no BLAS)
+        outside = np.any(packed[s:s + block, None, :] & not_packed[None, :, :], axis=2)
+        outside[np.arange(outside.shape[0]), np.arange(s, s + outside.shape[0])] = True
+        dominated[s:s + block] = ~np.all(outside, axis=1)  # distinct coverages: inside means strictly
     return {k: cand[k] for k, d in zip(keys, dominated, strict=True) if not d}
 
 
