@@ -240,8 +240,8 @@ def test_parallel_jaws_too_narrow_make_the_request_infeasible():
                                                           max_opening=0.05)), FAST)
 
 
-def test_finger_step_limit_is_respected():
-    free = solve_grasp(get_shape("square"), GraspConfig(n_fingers=4, n_steps=2), FAST)
+def test_finger_step_limit_is_respected(square_plan):
+    free = square_plan[2]
     assert np.abs(np.diff(free.plan.waypoints, axis=0)).max() > 0.015  # the limit below is binding
     out = solve_grasp(get_shape("square"),
                       GraspConfig(n_fingers=4, n_steps=2, gripper=GripperLimits(max_step=0.015)), FAST)
@@ -250,6 +250,6 @@ def test_finger_step_limit_is_respected():
 
 
 def test_time_limit_gives_no_plan_or_a_flagged_one():
-    out = solve_grasp(get_shape("square"), GraspConfig(n_fingers=4, n_steps=4), SolverOptions(time_limit=0.05))
+    out = solve_grasp(get_shape("square"), GraspConfig(n_fingers=4, n_steps=3), SolverOptions(time_limit=0.02))
     assert out.result.timed_out and out.result.status in ("time_limit_no_solution", "feasible")
     assert (out.plan is None) == (out.result.status == "time_limit_no_solution")
