@@ -270,17 +270,19 @@ def _greedy_cover(cov: np.ndarray, free: np.ndarray, areas: np.ndarray) -> list[
 
 
 def _exact_cover(cov: np.ndarray, free: np.ndarray, upper: int) -> list[int] | None:
-    from scipy.optimize import Bounds, LinearConstraint, milp
+    """Minimum set cover by MILP (HiGHS, threads=1, time-limited); None if no better point found."""
+    from certifier.geometry.immobilize import solve_lp
 
-    rows = cov[:, free].T.astype(float)  # free cells x candidates
+    rows = np.unique(cov[:, free].T, axis=0).astype(float)  # distinct free-cell rows x candidates
     n = cov.shape[0]
-    res = milp(c=np.ones(n), integrality=np.ones(n), bounds=Bounds(0, 1),
-               constraints=[LinearConstraint(rows, lb=1.0, ub=np.inf),
-                            LinearConstraint(np.ones((1, n)), lb=0, ub=upper)],
-               options={"time_limit": SET_COVER_TIME_LIMIT, "presolve": True})
-    if res.x is None:
+    A = np.vstack([rows, np.ones((1, n))])
+    row_lo = np.concatenate([np.ones(len(rows)), [0.0]])
+    row_hi = np.concatenate([np.full(len(rows), np.inf), [upper - 1]])
+    res = solve_lp(np.ones(n), A, row_lo, row_hi, np.zeros(n), np.ones(n), integer=np.ones(n, dtype=bool),
+                   time_limit=SET_COVER_TIME_LIMIT)
+    if res is None:
         return None
-    pick = [i for i in range(n) if res.x[i] > 0.5]
+    pick = [i for i in range(n) if res[0][i] > 0.5]
     if not np.all(np.any(cov[pick], axis=0) | ~free):
         return None
     return pick

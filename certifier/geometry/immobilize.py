@@ -75,11 +75,13 @@ def _highs() -> highspy.Highs:
 
 
 def solve_lp(c: np.ndarray, A: np.ndarray, row_lo: np.ndarray, row_hi: np.ndarray,
-             lb: np.ndarray, ub: np.ndarray) -> tuple[np.ndarray, float] | None:
+             lb: np.ndarray, ub: np.ndarray, integer: np.ndarray | None = None,
+             time_limit: float | None = None) -> tuple[np.ndarray, float] | None:
     """``min c.x`` s.t. ``row_lo <= A x <= row_hi``, ``lb <= x <= ub`` with HiGHS (threads=1).
 
-    Infinite bounds are allowed. Returns ``(x, objective)`` at an optimum, None when infeasible or
-    unbounded.
+    Infinite bounds are allowed; ``integer`` (bool mask) makes it a MILP. Returns ``(x, objective)``
+    at an optimum (or, for a MILP stopped by ``time_limit``, the incumbent), None when infeasible,
+    unbounded or without a feasible point.
     """
     A = np.asarray(A, dtype=float)
     n = A.shape[1]
@@ -87,15 +89,24 @@ def solve_lp(c: np.ndarray, A: np.ndarray, row_lo: np.ndarray, row_hi: np.ndarra
     h.addVars(n, np.asarray(lb, dtype=float), np.asarray(ub, dtype=float))
     idx = np.arange(n, dtype=np.int32)
     h.changeColsCost(n, idx, np.asarray(c, dtype=float))
+    if integer is not None:
+        kinds = np.where(np.asarray(integer, dtype=bool), highspy.HighsVarType.kInteger,
+                         highspy.HighsVarType.kContinuous)
+        h.changeColsIntegrality(n, idx, kinds)
+    if time_limit is not None:
+        h.setOptionValue("time_limit", float(time_limit))
     A = np.where(np.abs(A) < 1e-14, 0.0, A)
     nz_r, nz_c = np.nonzero(A)
     starts = np.searchsorted(nz_r, np.arange(A.shape[0])).astype(np.int32)
     h.addRows(A.shape[0], np.asarray(row_lo, dtype=float), np.asarray(row_hi, dtype=float), len(nz_r),
               starts, nz_c.astype(np.int32), A[nz_r, nz_c])
     h.run()
-    if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
-        return None
-    return np.array(h.getSolution().col_value), float(h.getInfo().objective_function_value)
+    status = h.getModelStatus()
+    if status == highspy.HighsModelStatus.kOptimal or (
+            integer is not None and status == highspy.HighsModelStatus.kTimeLimit
+            and h.getInfo().primal_solution_status == 2):  # 2 = feasible incumbent
+        return np.array(h.getSolution().col_value), float(h.getInfo().objective_function_value)
+    return None
 
 
 def _as_normals(normals: np.ndarray, what: str = "normals") -> np.ndarray:
