@@ -6,8 +6,14 @@ some edge of ``P_k``. Hence, choosing one edge ``e_k`` per part, the convex set
 ``box ∩ H(e_1) ∩ ... ∩ H(e_K)`` is disjoint from ``interior(O)`` by construction, and the union over
 all choices is exactly ``box \\ interior(O)``. The cells of the arrangement of all edge lines inside
 the box are each wholly inside or outside every such set, so picking few choices that cover every
-free cell is a set-cover problem: solved exactly with a small MILP (scipy's HiGHS) when the candidate
-list is small, greedily otherwise, then pruned of redundant regions.
+free cell is a set-cover problem: solved exactly with a small MILP (HiGHS, one thread) when the
+candidate list is small, greedily otherwise, then pruned of redundant regions. The count is thus
+optimal over this candidate family (one supporting edge line per part), not a proven global minimum
+convex cover; for a convex k-gon it is k, which is the true minimum.
+
+Tolerance: arrangement cells smaller than :data:`SLIVER_AREA` (1e-14 m^2) are ignored, so the union
+equals ``box \\ interior(O)`` up to such slivers (measured symmetric differences
+are ~1e-16 m^2; the tests assert < 1e-12 m^2).
 
 Regions may overlap each other (that only gives the planner more freedom); together they cover
 ``box \\ interior(O)`` and none meets ``interior(O)``. Rows are unit-normalised; the four box rows are
