@@ -150,6 +150,43 @@ def plot(rows: list[Row], out: Path) -> None:
     plt.close(fig)
 
 
+def agreement(cfg: BenchConfig, per_shape: int = 40, seed: int = 0) -> list[dict]:
+    """Verification mode vs the verifier on random finger placements around every library shape.
+
+    Fingers are drawn on the object's boundary offset by ``U(0.5, 4) mm``, roughly evenly spaced along it
+    with seeded jitter; placements in collision are skipped. Each placement the verifier CERTIFIES is given to
+    :func:`check_cage_mip` with the default options and, if rejected, with finer slices, smaller margins
+    and the arbitrary-loop extension
+    (to tell which sufficient condition is the stricter one).
+    """
+    from certifier.mip.cage import check_cage_mip
+    from certifier.verify.exact import finger_clearances
+
+    rng = np.random.default_rng(seed)
+    out = []
+    fine = CageOptions(n_slices=13, theta_max=math.pi / 2, overlap_margin=1e-4, cap_margin=1e-4, ray_margin=1e-4,
+                       arbitrary_loop=True,
+                       solver=SolverOptions(time_limit=cfg.time_limit))
+    default = CageOptions(n_slices=cfg.n_slices, solver=SolverOptions(time_limit=cfg.time_limit))
+    for name in tqdm(shape_names(), desc="agreement", file=sys.stderr):
+        shape = get_shape(name)
+        for _ in range(per_shape):
+            n = int(rng.integers(3, 5))
+            ring = shape.polygon.buffer(float(rng.uniform(5e-4, 4e-3)), quad_segs=4).exterior
+            t = (np.arange(n) + rng.uniform(-0.3, 0.3, n) + rng.uniform()) / n % 1.0
+            f = np.array([ring.interpolate(float(x), normalized=True).coords[0] for x in t])
+            if finger_clearances(shape, f, 0.0, np.zeros(3))[0].min() < 1e-6:
+                continue
+            v = verify_cage(shape, f)
+            if v.verdict.value != "CERTIFIED":
+                continue
+            a = check_cage_mip(shape, f, default)
+            b = a if a.found else check_cage_mip(shape, f, fine)
+            out.append({"shape": name, "n": n, "fingers": f.round(5).tolist(), "default": a.status,
+                        "fine": b.status, "extent_deg": _deg(v.theta_extent)})
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and write the CSV, the figures and the summary."""
     d = BenchConfig()
@@ -161,11 +198,28 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--time-limit", type=float, default=d.time_limit, help="per-instance solver limit [s]")
     ap.add_argument("--no-library", action="store_true", help="skip the library shapes")
     ap.add_argument("--out", default=d.out)
+    ap.add_argument("--agreement", type=int, default=0, metavar="K",
+                    help="instead: K random placements per library shape, verifier vs MIP verification mode")
     a = ap.parse_args(argv)
     cfg = BenchConfig(seeds=a.seeds, fingers=tuple(a.fingers), n_vertices=a.vertices, n_slices=a.slices,
                       time_limit=a.time_limit, library=not a.no_library, out=a.out)
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
+    if a.agreement:
+        import json
+
+        res = agreement(cfg, per_shape=a.agreement)
+        (out / "agreement.json").write_text(json.dumps(res, indent=1) + "\n")
+        acc = sum(r["default"] == "found" for r in res)
+        fine = sum(r["fine"] == "found" for r in res)
+        print(f"{len(res)} verifier-CERTIFIED placements; MIP verification mode accepts {acc} with the default "
+              f"options, {fine} with finer slices / smaller margins")
+        for name in shape_names():
+            sub = [r for r in res if r["shape"] == name]
+            if sub:
+                print(f"  {name}: {len(sub)} certified, accepted {sum(r['default'] == 'found' for r in sub)} / "
+                      f"fine {sum(r['fine'] == 'found' for r in sub)}")
+        return 0
     jobs = [(s, seed, n) for s, seed in _instances(cfg) for n in cfg.fingers]
     rows: list[Row] = []
     t0 = time.perf_counter()
