@@ -177,3 +177,18 @@ def test_bad_arguments_raise_clear_errors():
         form_closure_witness(s, (0, 1, 2, 3), rho_margin=0.7)
     with pytest.raises(ValueError, match="must both be"):
         is_form_closure(np.zeros((4, 2)), AXES[:3])
+
+
+def test_minimal_sets():
+    sq = immobilization_table(get_shape("square"))
+    assert set(sq.minimal("antipodal")) == {(0, 2), (1, 3)}
+    assert sq.minimal("form_closure") == ((0, 1, 2, 3),)
+    tab = immobilization_table(get_shape("T"))
+    mins = tab.minimal("translational")
+    assert 0 < len(mins) < len(tab.translational)
+    for m in mins:  # no listed set is a proper subset of a minimal one
+        assert not any(set(t) < set(m) for t in tab.translational)
+    for s in tab.translational:  # every listed set contains a minimal one
+        assert any(set(m) <= set(s) for m in mins)
+    with pytest.raises(ValueError, match="unknown immobilisation table"):
+        tab.minimal("rotational")

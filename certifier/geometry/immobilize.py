@@ -379,6 +379,17 @@ class ImmobilizationTable:
     max_size: int = 4
     rho_margin: float = 0.0
 
+    def minimal(self, kind: str) -> tuple[tuple[int, ...], ...]:
+        """The sets of table ``kind`` with no proper sub-multiset in the same table (or, for
+        ``form_closure_repeated``, in either form-closure table)."""
+        kinds = ("translational", "antipodal", "form_closure", "form_closure_repeated")
+        if kind not in kinds:
+            raise ValueError(f"unknown immobilisation table {kind!r}; expected one of {', '.join(kinds)}")
+        pool = set(getattr(self, kind))
+        if kind.startswith("form_closure"):
+            pool = set(self.form_closure) | set(self.form_closure_repeated)
+        return tuple(s for s in getattr(self, kind) if not any(_is_sub_multiset(t, s) for t in pool))
+
 
 def _set_normals(fs: tuple[Facet, ...], ids: tuple[int, ...]) -> np.ndarray:
     return np.array([n for i in ids for n in fs[i].normals])
@@ -423,6 +434,18 @@ def _table_cached(shape: Shape, max_size: int, rho_margin: float) -> Immobilizat
             (fc if distinct else fc_rep).append(ids)
     return ImmobilizationTable(translational=tuple(trans), antipodal=tuple(anti), form_closure=tuple(fc),
                                form_closure_repeated=tuple(fc_rep), max_size=max_size, rho_margin=rho_margin)
+
+
+def _is_sub_multiset(small: tuple[int, ...], big: tuple[int, ...]) -> bool:
+    """Whether ``small`` is a proper sub-multiset of ``big`` (both sorted tuples)."""
+    if len(small) >= len(big):
+        return False
+    rest = list(big)
+    for x in small:
+        if x not in rest:
+            return False
+        rest.remove(x)
+    return True
 
 
 def _contains_found(ids: tuple[int, ...], found: set[tuple[int, ...]]) -> bool:
