@@ -303,7 +303,8 @@ def _reduced_region(A: np.ndarray, b: np.ndarray, n_box: int) -> Region | None:
     scale = max(1.0, float(np.abs(verts).max()))
     for i, (a, c) in enumerate(zip(A, b, strict=True)):
         on = np.abs(verts @ a - c) <= 1e-12 * scale
-        if i < n_box or on.sum() >= 2:
+        duplicate = any(np.allclose(A[j], a, atol=1e-12) and abs(b[j] - c) <= 1e-12 * scale for j in keep)
+        if i < n_box or (on.sum() >= 2 and not duplicate):
             keep.append(i)
     A2, b2 = A[keep].copy(), b[keep].copy()
     if abs(Polygon(halfplane_vertices(A2, b2)).area - Polygon(verts).area) > SLIVER_AREA:

@@ -65,6 +65,8 @@ def collect(shape, half_width: float, max_size: int) -> dict[str, Any]:
             "max_size": table.max_size,
             **{kind: [list(s) for s in getattr(table, kind)]
                for kind in ("translational", "antipodal", "form_closure", "form_closure_repeated")},
+            "minimal": {kind: [list(s) for s in table.minimal(kind)]
+                        for kind in ("translational", "antipodal", "form_closure", "form_closure_repeated")},
         },
         "free_space": {
             "box": list(box),
@@ -98,9 +100,10 @@ def _print_text(info: dict[str, Any]) -> None:
     imm = info["immobilization"]
     print(f"\nimmobilisation tables (facet sets of size 2..{imm['max_size']}):")
     for kind in ("translational", "antipodal", "form_closure", "form_closure_repeated"):
-        sets = imm[kind]
-        ex = ", ".join(str(tuple(s)) for s in sets[:N_EXAMPLES])
-        print(f"  {kind:<22} {len(sets):>6} sets" + (f"  e.g. {ex}" if sets else ""))
+        sets, minimal = imm[kind], imm["minimal"][kind]
+        ex = ", ".join(str(tuple(s)) for s in minimal[:N_EXAMPLES])
+        examples = f"  e.g. {ex}" if sets else ""
+        print(f"  {kind:<22} {len(sets):>6} sets, {len(minimal):>5} minimal{examples}")
     fsp = info["free_space"]
     print(f"\nfree space in box {fsp['box']} m: {len(fsp['regions'])} convex regions (A p <= b)")
     for k, r in enumerate(fsp["regions"]):
