@@ -9,6 +9,7 @@ from certifier.geometry import (
     Shape,
     box_from_half_width,
     facet_interval,
+    facet_regions,
     facets,
     free_space_regions,
     get_shape,
@@ -88,6 +89,10 @@ def test_every_facet_touches_some_region_and_intervals_are_on_the_facet():
         regions = free_space_regions(s, BOX)
         touched = region_facets(s, regions)
         assert set().union(*touched) == {f.index for f in facets(s)}
+        by_facet = facet_regions(s, regions)
+        assert all(by_facet[i] for i in range(len(by_facet)))
+        assert {(r, i) for r, ts in enumerate(touched) for i in ts} == {
+            (r, i) for i, rs in enumerate(by_facet) for r in rs}
         for r, ts in zip(regions, touched, strict=True):
             for i in ts:
                 f = facets(s)[i]

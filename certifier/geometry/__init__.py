@@ -5,6 +5,7 @@ from certifier.geometry.freespace import (
     Region,
     box_from_half_width,
     facet_interval,
+    facet_regions,
     free_space_regions,
     region_facets,
 )
@@ -19,7 +20,7 @@ from certifier.geometry.library import DEFAULT_SHAPE, get_shape, random_polygon,
 from certifier.geometry.shape import GEOM_TOL, Shape, rotation, shape_digest
 
 __all__ = ["DEFAULT_SHAPE", "GEOM_TOL", "ContactRelations", "Facet", "ImmobilizationTable", "Region",
-           "Shape", "box_from_half_width", "contact_relations", "facet_interval", "facets",
+           "Shape", "box_from_half_width", "contact_relations", "facet_interval", "facet_regions", "facets",
            "form_closure_witness", "free_space_regions", "get_shape", "immobilization_table",
            "is_form_closure", "positively_spans_plane", "random_polygon", "region_facets", "rotation",
            "shape_digest", "shape_names"]

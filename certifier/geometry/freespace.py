@@ -371,3 +371,13 @@ def region_facets(shape: Shape, regions: list[Region], min_length: float = 1e-6)
                 touched.add(f.index)
         out.append(frozenset(touched))
     return out
+
+
+def facet_regions(shape: Shape, regions: list[Region], min_length: float = 1e-6) -> list[frozenset[int]]:
+    """For each facet of ``facets(shape)``, the indices of the regions touching it (inverse of
+    :func:`region_facets`)."""
+    out: list[set[int]] = [set() for _ in _facets_cached(shape)]
+    for r, touched in enumerate(region_facets(shape, regions, min_length)):
+        for f in touched:
+            out[f].add(r)
+    return [frozenset(s) for s in out]
