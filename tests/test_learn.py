@@ -75,7 +75,9 @@ def test_dagger_aggregates_labelled_data():
         make,
         teacher,
         3,
-        DaggerConfig(iterations=3, episodes_per_iteration=2, bc=BCConfig(epochs=2, hidden=(16,))),
+        DaggerConfig(
+            iterations=3, episodes_per_iteration=2, bc=BCConfig(epochs=2, hidden=(16,), min_updates=50)
+        ),
         progress=False,
     )
     assert log.beta == [1.0, 0.5, 0.25]

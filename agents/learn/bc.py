@@ -7,6 +7,7 @@ data are episodes of observations (T+1, d) and actions (T, N, 2): the Minari dem
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -23,6 +24,9 @@ class BCConfig:
     history: int = 4
     hidden: tuple[int, ...] = (128, 128)
     epochs: int = 30
+    #: At least this many gradient updates whatever the data size (short plans give few samples:
+    #: 30 epochs of 786 samples are only 90 updates, which left the policy underfitted).
+    min_updates: int = 3000
     batch_size: int = 256
     lr: float = 1e-3
     seed: int = 0
@@ -59,7 +63,13 @@ def train_bc(
     x, y = episode_arrays(episodes, config.history)
     policy = MLPPolicy(x.shape[1], y.shape[1], config.hidden)
     losses = fit_regression(
-        policy, x, np.clip(y, -1, 1), config.epochs, config.batch_size, config.lr, config.seed
+        policy, x, np.clip(y, -1, 1), _epochs(config, len(x)), config.batch_size, config.lr, config.seed
     )
     policy.eval()
     return TorchPolicyAgent(policy, n_fingers, config.history, name), losses
+
+
+def _epochs(config: BCConfig, n_samples: int) -> int:
+    """``config.epochs``, raised so that training makes at least ``config.min_updates`` gradient steps."""
+    per_epoch = max(1, math.ceil(n_samples / config.batch_size))
+    return max(config.epochs, math.ceil(config.min_updates / per_epoch))
