@@ -97,14 +97,14 @@ def sample_initial_poses(
     shape: Any,
     fingers: np.ndarray,
     finger_radius: float,
-    max_draws: int = 100_000,
+    max_draws: int = 2_000_000,
 ) -> np.ndarray:
     """``n`` poses of ``pose_set`` that do not overlap the disk fingers (redrawn otherwise)."""
     dist = ShapeDistance(shape)
     out: list[np.ndarray] = []
     draws = 0
     while len(out) < n:
-        batch = np.atleast_2d(pose_set.sample(rng, max(n - len(out), 1)))
+        batch = np.atleast_2d(pose_set.sample(rng, max(n - len(out), 1024)))
         draws += len(batch)
         ok = dist.signed_distance(batch, fingers).min(axis=1) >= finger_radius
         out.extend(batch[ok])
