@@ -102,7 +102,7 @@ def _print_text(info: dict[str, Any]) -> None:
     for kind in ("translational", "antipodal", "form_closure", "form_closure_repeated"):
         sets, minimal = imm[kind], imm["minimal"][kind]
         ex = ", ".join(str(tuple(s)) for s in minimal[:N_EXAMPLES])
-        examples = f"  e.g. {ex}" if sets else ""
+        examples = f"  e.g. {ex}" if minimal else ""
         print(f"  {kind:<22} {len(sets):>6} sets, {len(minimal):>5} minimal{examples}")
     fsp = info["free_space"]
     print(f"\nfree space in box {fsp['box']} m: {len(fsp['regions'])} convex regions (A p <= b)")
