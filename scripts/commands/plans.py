@@ -34,7 +34,8 @@ def run(args: argparse.Namespace) -> int:
             raise UserError(str(exc), "run 'certgrasp shapes' for the library names") from exc
         for r in rows:
             mark = "CERTIFIED" if r.certified else "not certified"
-            print(f"{r.shape:<10} theta0={r.spec['theta0']:.3f} {mark:<13} {r.seconds:6.1f} s  {r.reason}")
+            spec = f"theta0={r.spec['theta0']:.3f} steps={r.spec['n_steps']}"
+            print(f"{r.shape:<10} {spec} {mark:<13} {r.seconds:6.1f} s  {r.reason}")
     print(
         f"{'shape':<10} {'shipped':<7} {'fingers':>7} {'steps':>5} {'box (mm, mm, deg)':<22} error bound"
     )
