@@ -114,16 +114,22 @@ class BandCage:
             self._rotated[j] = got
         return got
 
-    def slice_area(self, pose: np.ndarray, fingers: np.ndarray) -> float:
-        """Area (m²) of the over-approximate bounded free region holding the object in its slice (0: none)."""
+    def slice_holes(self, fingers: np.ndarray, theta: float) -> list[Polygon]:
+        """The over-approximate bounded free regions (holes) of the slice holding orientation ``theta``."""
         fingers = np.asarray(fingers, dtype=float).reshape(-1, 2)
         if len(fingers) == 0 or not self._rings:
-            return 0.0
+            return []
+        return _Holes(self, fingers).holes(self._interval(theta), 0)
+
+    def slice_area(self, pose: np.ndarray, fingers: np.ndarray, holes: list[Polygon] | None = None) -> float:
+        """Area (m²) of the over-approximate bounded free region holding the object in its slice (0: none).
+
+        ``holes`` may pass precomputed :meth:`slice_holes` of the same fingers and slice.
+        """
         x, y, theta = (float(v) for v in pose)
+        holes = self.slice_holes(fingers, theta) if holes is None else holes
         point = shapely.Point(x, y)
-        return float(
-            sum(g.area for g in _Holes(self, fingers).holes(self._interval(theta), 0) if g.covers(point))
-        )
+        return float(sum(g.area for g in holes if g.covers(point)))
 
     def check(self, pose: np.ndarray, fingers: np.ndarray) -> CageSignal:
         """Whether the fingers provably cage the object at ``pose`` (see the module docstring)."""

@@ -11,7 +11,9 @@
   (over-approximate slices around the current orientation) must prove it.
 * ``contraction`` in [0, 1]: ``1 - a_t / a_ref`` while caged, where ``a_t`` is the area of the
   over-approximate free region holding the object in its orientation slice and ``a_ref`` the
-  first such area of a caged step in the episode; 0 when not caged.
+  first such area of a caged step in the episode; 0 when not caged. While the certificate is in
+  force the slice is that of the reference fingers (within ``track_tol`` of the real ones), cached
+  per (step, orientation slice) for all episodes of the certificate.
 * ``goal_grasp`` (0/1): the object is within the success tolerance of the goal, the fingers in
   contact form a first-order form-closure grasp, and that grasp is observable (the certificate's
   verified goal waypoints, or the independent verifier's consistent-pose search otherwise).
@@ -47,6 +49,9 @@ from grasp_env.rewards import OracleUnavailableError, pose_error
 
 TERM_KEYS_CERTIFICATE = ("caged", "contraction", "free_area_mm2", "goal_grasp", "certificate_path")
 TERM_KEYS_TRACKING = ("tracking_error",)
+#: Observability verdicts of finger placements off the certificate are cached on this grid (m): a
+#: placement within half a cell of a searched one reuses its verdict (the search costs seconds).
+OBSERVABLE_CACHE_GRID = 1e-4
 
 
 @dataclass(frozen=True)
@@ -84,6 +89,7 @@ class CertifierOracle:
         self._a_ref: float | None = None
         self._observable_cache: dict[bytes, bool] = {}
         self._facet_arrays: tuple = ()
+        self._ref_holes: dict[tuple[int, int], list] = {}
 
     # ------------------------------------------------------------------------------------------
     def reset(self, certificate: Any, shape: Any, config: EnvConfig) -> None:
@@ -109,6 +115,8 @@ class CertifierOracle:
                 np.array([f.start for f in vps]).reshape(-1, 2),
                 [np.array(f.normals) for f in vps],
             )
+        if certificate is not self._cert:
+            self._ref_holes = {}
         self._shape, self._config, self._cert = shape, config, certificate
         self._plan = (
             None
@@ -151,10 +159,16 @@ class CertifierOracle:
                 self._in_force = bool(init is not None and init.contains(pose))
             if self._in_force and np.abs(fingers - self._plan.position(step)).max() > self.options.track_tol:
                 self._in_force = False  # the certificate covers its own finger trajectory only
-        signal = self._band.check(pose, fingers) if not self._in_force else None
-        if signal is None:
-            area = self._band.slice_area(pose, fingers)
-            return True, area, True
+        if self._in_force:
+            # The fingers are on the reference (within track_tol): the holes of the reference fingers
+            # at this step and slice serve every episode of the certificate.
+            k = min(step, self._plan.n_steps)
+            key = (k, self._band._interval(float(pose[2])))
+            holes = self._ref_holes.get(key)
+            if holes is None:
+                holes = self._ref_holes[key] = self._band.slice_holes(self._plan.position(k), float(pose[2]))
+            return True, self._band.slice_area(pose, fingers, holes), True
+        signal = self._band.check(pose, fingers)
         return signal.caged, signal.area, False
 
     def certificate_reward(
@@ -228,7 +242,7 @@ class CertifierOracle:
             and bool(getattr(cert, "is_certified", False))
         ):
             return True  # the certificate's verified observability of its goal waypoints
-        key = np.round(fingers, 6).tobytes()
+        key = np.round(fingers / OBSERVABLE_CACHE_GRID).astype(np.int64).tobytes()
         got = self._observable_cache.get(key)
         if got is None:
             from certifier.verify import VerifierConfig
