@@ -62,7 +62,7 @@ POSE_SETS = ("certified", "box1.5", "box2")
 class EvalConfig:
     """What to evaluate and how much."""
 
-    shapes: tuple[str, ...] = ("T", "square", "L")
+    shapes: tuple[str, ...] = ("square", "rectangle", "triangle")
     agents: tuple[str, ...] = DEFAULT_AGENTS
     pose_sets: tuple[str, ...] = POSE_SETS
     episodes: int = 100
@@ -95,7 +95,11 @@ class EvalResult:
 
 
 def load_certificate(shape_name: str, certificates_dir: str | None) -> Any:
-    """The certified certificate of ``shape_name`` from ``DIR/SHAPE.json`` or the plan library."""
+    """The certified certificate of ``shape_name`` from ``certificates_dir/SHAPE.json`` or the plan library.
+
+    The plan library returns the shipped or cached certificate, or solves and verifies one (and
+    caches it) when neither exists; a certificate the verifier does not certify is never returned.
+    """
     from certifier.certificate import Certificate
 
     if certificates_dir is not None:
@@ -105,7 +109,7 @@ def load_certificate(shape_name: str, certificates_dir: str | None) -> Any:
         return Certificate.from_json(path)
     from agents.plan_library import get_plan
 
-    return get_plan(shape_name)
+    return get_plan(shape_name, solve=True)
 
 
 def pose_set_named(name: str, certificate: Any) -> PoseSet:

@@ -2,7 +2,7 @@
 
 Run from the repository root (it takes a while; everything single-threaded, progress bars on):
 
-    .venv/bin/python scripts/train_all.py --jobs main           # PPO-dense 1M steps on T
+    .venv/bin/python scripts/train_all.py --jobs main           # PPO-dense 1M steps on the square
     .venv/bin/python scripts/train_all.py --jobs rest           # the other PPO variants, BC, DAgger
     .venv/bin/python scripts/train_all.py --budget smoke        # a seconds-long check of the script
 
@@ -19,14 +19,15 @@ import sys
 import time
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from agents.learn.train import TrainSpec, train_agent  # noqa: E402
 
 #: Shape of the PPO runs, and the shapes of the cheap imitation learners (overridable on the command line).
-PPO_SHAPE = "T"
-IMITATION_SHAPES = ("T", "square", "L")
+PPO_SHAPE = "square"
+IMITATION_SHAPES = ("square", "rectangle", "triangle")
 
 
 def jobs(budget: str, ppo_shape: str = PPO_SHAPE, shapes: tuple[str, ...] = IMITATION_SHAPES) -> dict:
@@ -54,10 +55,9 @@ def jobs(budget: str, ppo_shape: str = PPO_SHAPE, shapes: tuple[str, ...] = IMIT
     raise ValueError(f"unknown budget {budget!r}; use full or smoke")
 
 
-def record_dataset(shape: str, episodes: int, root: Path, seed: int) -> str:
+def record_dataset(shape: str, certificate: Any, episodes: int, root: Path, seed: int) -> str:
     """Record (once) the Minari dataset of expert demonstrations BC learns from; returns its id."""
     from agents.demos import load_dataset, record_demos
-    from agents.plan_library import shipped_path
 
     dataset_id = f"certgrasp/{shape.lower()}/expert-v0"
     try:
@@ -65,7 +65,10 @@ def record_dataset(shape: str, episodes: int, root: Path, seed: int) -> str:
         return dataset_id
     except Exception:  # noqa: BLE001 - any failure to open means: record it
         pass
-    record_demos(shipped_path(shape), dataset_id, episodes, seed=seed, root=root, progress=True)
+    cert_path = root / "certificates" / f"{shape}.json"
+    cert_path.parent.mkdir(parents=True, exist_ok=True)
+    certificate.to_json(cert_path)
+    record_demos(cert_path, dataset_id, episodes, seed=seed, root=root, progress=True)
     return dataset_id
 
 
@@ -105,9 +108,9 @@ def main(argv: list[str] | None = None) -> int:
     for spec in specs:
         spec = replace(spec, seed=args.seed)
         t0 = time.time()
-        cert = get_plan(spec.shape)
+        cert = get_plan(spec.shape, solve=True)
         dataset = (
-            record_dataset(spec.shape, spec.episodes, Path(args.datasets), args.seed)
+            record_dataset(spec.shape, cert, spec.episodes, Path(args.datasets), args.seed)
             if spec.algo == "bc"
             else None
         )

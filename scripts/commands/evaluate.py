@@ -9,8 +9,8 @@ from scripts.common import add_seed_argument
 NAME = "evaluate"
 HELP = "compare certified, classic and learned agents under pose uncertainty (tables and plots)"
 EXAMPLES = """examples:
-  certgrasp evaluate --shapes T square L --episodes 100 --out out/eval
-  certgrasp evaluate --shapes T --agents expert force_closure centroid --episodes 20 --no-certify"""
+  certgrasp evaluate --shapes square rectangle triangle --episodes 100 --out out/eval
+  certgrasp evaluate --shapes square --agents expert force_closure centroid --episodes 20 --no-certify"""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
