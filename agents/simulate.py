@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import csv
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +24,8 @@ from certifier.pose_set import PoseBox, PoseSet
 from grasp_env.clearance import ShapeDistance
 
 AGENTS = ("expert",)
+#: Control steps the expert holds the goal grasp after the plan in ``to_completion`` runs.
+HOLD_STEPS = 10
 
 
 @dataclass(frozen=True)
@@ -182,8 +184,14 @@ def simulate(
     agent: str = "expert",
     env_kwargs: dict | None = None,
     progress: bool = False,
+    to_completion: bool = False,
 ) -> tuple[list[EpisodeOutcome], SimulationSummary]:
-    """Run ``episodes`` episodes of ``agent`` on the certificate's shape (see the module docstring)."""
+    """Run ``episodes`` episodes of ``agent`` on the certificate's shape (see the module docstring).
+
+    ``to_completion``: the environment's success tolerances are made negligible, so no episode ends
+    early on success; every episode runs the whole plan plus :data:`HOLD_STEPS` and ``success``
+    then means that the final pose error lies within the certificate's verified final error bound.
+    """
     import gymnasium as gym
     from tqdm import tqdm
 
@@ -200,6 +208,17 @@ def simulate(
     }
     env = gym.make("grasp_env/SensorlessGrasp-v0", certificate=certificate, **kwargs)
     pol = make_agent(agent, certificate, env)
+    if to_completion:
+        if certificate.final_error_bound is None:
+            raise ValueError("the certificate has no final error bound to compare with")
+        kwargs.update(
+            success_translation_tol=1e-12,
+            success_rotation_tol=1e-12,
+            episode_steps=int(pol.n_steps) + HOLD_STEPS,
+        )
+        env.close()
+        env = gym.make("grasp_env/SensorlessGrasp-v0", certificate=certificate, **kwargs)
+        pol = make_agent(agent, certificate, env)
     rng = np.random.default_rng(seed)
     sset = parse_pose_set(pose_set, certificate)
     fingers0 = np.asarray(certificate.waypoints[0], dtype=float)
@@ -211,7 +230,14 @@ def simulate(
             poses, desc=f"simulate {certificate.shape.name} {pose_set}", unit="episode", disable=not progress
         )
     ):
-        outcomes.append(run_episode(env, pol, pose, seed + i, i, init is not None and init.contains(pose)))
+        out = run_episode(env, pol, pose, seed + i, i, init is not None and init.contains(pose))
+        if to_completion:
+            bound_mm, bound_rad = certificate.final_error_bound
+            within = out.error_mm <= 1e3 * bound_mm and out.error_deg <= math.degrees(bound_rad)
+            out = replace(
+                out, success=bool(within), note="to completion: success = within the certified bound"
+            )
+        outcomes.append(out)
     env.close()
     return outcomes, summarise(outcomes)
 

@@ -3,9 +3,11 @@
 For every library shape with a shipped certificate: the certified expert runs from ``--episodes``
 initial poses drawn from the certified initial set, and from the same number drawn from pose boxes
 ``k`` times the certified set's extent (``k`` in ``--scales``; box half-widths are the set's largest
-|x|, |y| and |θ|) to show where the guarantee ends. Writes ``episodes.csv`` (every episode),
-``summary.csv`` (one row per shape and pose set) and ``validation.png`` (success rate against the
-box scale, and the distribution of the final pose error in the certified set) to ``--out``.
+|x|, |y| and |θ|) to show where the guarantee ends; the in-set poses are also run to completion
+(no early success termination) to compare the final error with the certified bound. Writes
+``episodes.csv`` (every episode), ``summary.csv`` (one row per shape and pose set) and
+``validation.png`` (success rate against the box scale, and the distribution of the final pose
+error of the completed in-set runs) to ``--out``.
 
     python -m scripts.validate_certificates --episodes 200 --seed 0 --out out/validation
 """
@@ -52,12 +54,14 @@ def main(argv: list[str] | None = None) -> int:
     for name in shapes:
         cert = get_plan(name)
         ex, ey, eth = set_extent(cert.initial_set)
-        sets = [("certified", "certified", 1.0)] + [
+        sets = [("certified", "certified", 1.0), ("to completion", "certified", 1.0)] + [
             (f"box x{k:g}", f"box:{k * ex * 1e3:.4f},{k * ey * 1e3:.4f},{math.degrees(k * eth):.4f}", k)
             for k in args.scales
         ]
         for label, spec, k in sets:
-            outcomes, s = simulate(cert, args.episodes, args.seed, spec, progress=True)
+            outcomes, s = simulate(
+                cert, args.episodes, args.seed, spec, progress=True, to_completion=label == "to completion"
+            )
             print(f"{name:<10} {label:<10} {s.line()}")
             summaries.append(
                 {
@@ -72,7 +76,7 @@ def main(argv: list[str] | None = None) -> int:
             )
             for o in outcomes:
                 episodes.append({"shape": name, "pose_set": label, **asdict(o)})
-            if label == "certified":
+            if label == "to completion":
                 errors[name] = (
                     np.array([o.error_mm for o in outcomes]),
                     np.array([o.error_deg for o in outcomes]),
@@ -84,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
             w.writerows(rows)
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
     for name in shapes:
-        rows = [r for r in summaries if r["shape"] == name]
+        rows = [r for r in summaries if r["shape"] == name and r["pose_set"] != "to completion"]
         ks = [r["scale"] for r in rows]
         rate = np.array([r["rate"] for r in rows])
         lo = rate - np.array([r["interval_lo"] for r in rows])
@@ -98,8 +102,10 @@ def main(argv: list[str] | None = None) -> int:
         ylabel="success rate (%)",
         title="expert success, 95% Wilson intervals",
     )
-    axes[1].set(xlabel="final translation error (mm)", ylabel="episodes", title="in-set final error")
-    axes[2].set(xlabel="final rotation error (deg)", ylabel="episodes", title="in-set final error")
+    axes[1].set(
+        xlabel="final translation error (mm)", ylabel="episodes", title="in-set error, plan completed"
+    )
+    axes[2].set(xlabel="final rotation error (deg)", ylabel="episodes", title="in-set error, plan completed")
     for a in axes:
         a.legend(fontsize=8)
     fig.tight_layout()

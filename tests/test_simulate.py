@@ -64,3 +64,12 @@ def test_simulate_command(capsys, tmp_path):
     out = capsys.readouterr().out
     assert "success 3/3" in out and (tmp_path / "s.csv").is_file()
     assert main(["simulate", "square", "--episodes", "2", "--pose-set", "box:bad"]) == 2
+
+
+def test_to_completion_runs_the_whole_plan_and_compares_with_the_certified_bound(cert):
+    outcomes, summary = simulate(cert, 4, seed=5, to_completion=True)
+    bound_mm, bound_rad = cert.final_error_bound
+    assert len({o.steps for o in outcomes}) == 1                 # nobody stopped early on success
+    for o in outcomes:
+        assert o.success == (o.error_mm <= 1e3 * bound_mm and o.error_deg <= math.degrees(bound_rad))
+    assert summary.successes == 4

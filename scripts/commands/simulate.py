@@ -27,6 +27,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--pose-set", default="certified", help="certified | box:X,Y,DEG (default: certified)"
     )
+    parser.add_argument(
+        "--to-completion",
+        action="store_true",
+        help="run every episode through the whole plan (no early success termination); "
+        "success = final error within the certificate's verified bound",
+    )
     add_out_argument(parser, what="per-episode CSV table")
 
 
@@ -50,7 +56,15 @@ def run(args: argparse.Namespace) -> int:
         parse_pose_set(args.pose_set, cert)
     except ValueError as exc:
         raise UserError(str(exc), "use --pose-set certified or --pose-set box:5,5,20") from exc
-    outcomes, summary = simulate(cert, args.episodes, args.seed, args.pose_set, args.agent, progress=True)
+    outcomes, summary = simulate(
+        cert,
+        args.episodes,
+        args.seed,
+        args.pose_set,
+        args.agent,
+        progress=True,
+        to_completion=args.to_completion,
+    )
     print(
         f"{cert.shape.name} ({cert.n_fingers} fingers, cert {cert.digest()[:12]}), agent {args.agent}, "
         f"pose set {args.pose_set}, seed {args.seed}"
