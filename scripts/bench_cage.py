@@ -64,7 +64,9 @@ class Row:
 
 
 def _instances(cfg: BenchConfig) -> list[tuple[Shape, int]]:
-    shapes: list[tuple[Shape, int]] = [(random_polygon(s, n_vertices=cfg.n_vertices), s) for s in range(cfg.seeds)]
+    shapes: list[tuple[Shape, int]] = [
+        (random_polygon(s, n_vertices=cfg.n_vertices), s) for s in range(cfg.seeds)
+    ]
     if cfg.library:
         shapes += [(get_shape(n), -1) for n in shape_names()]
     return shapes
@@ -83,12 +85,25 @@ def run_instance(shape: Shape, seed: int, n: int, cfg: BenchConfig) -> Row:
     if sol.found:
         res = verify_cage(shape, sol.slots)
         verdict, vs, extent, reason = res.verdict.value, res.seconds, res.theta_extent, res.reason
-    return Row(shape=shape.name, seed=seed, n_parts=len(shape.parts), n_fingers=n, n_slices=cfg.n_slices,
-               n_binary=st.n_binary if st else 0, n_continuous=st.n_continuous if st else 0,
-               n_rows=st.n_rows if st else 0, build_s=st.build_seconds if st else 0.0,
-               solve_s=st.solve_seconds if st else 0.0, status=sol.status, timed_out=sol.timed_out,
-               verdict=verdict, verify_s=vs, mip_limits_deg=_deg(sol.limits), verifier_extent_deg=_deg(extent),
-               verifier_reason=reason[:200])
+    return Row(
+        shape=shape.name,
+        seed=seed,
+        n_parts=len(shape.parts),
+        n_fingers=n,
+        n_slices=cfg.n_slices,
+        n_binary=st.n_binary if st else 0,
+        n_continuous=st.n_continuous if st else 0,
+        n_rows=st.n_rows if st else 0,
+        build_s=st.build_seconds if st else 0.0,
+        solve_s=st.solve_seconds if st else 0.0,
+        status=sol.status,
+        timed_out=sol.timed_out,
+        verdict=verdict,
+        verify_s=vs,
+        mip_limits_deg=_deg(sol.limits),
+        verifier_extent_deg=_deg(extent),
+        verifier_reason=reason[:200],
+    )
 
 
 def summarise(rows: list[Row]) -> str:
@@ -99,14 +114,19 @@ def summarise(rows: list[Row]) -> str:
         t = np.array([r.solve_s for r in sub])
         counts = {s: sum(r.status == s for r in sub) for s in ("found", "infeasible", "timed_out", "error")}
         ver = {v: sum(r.verdict == v for r in sub) for v in ("CERTIFIED", "REFUTED", "UNKNOWN")}
-        lines.append(f"N={n}: {len(sub)} instances; found {counts['found']}, infeasible {counts['infeasible']}, "
-                     f"timed out {counts['timed_out']}, error {counts['error']}; verifier on found: "
-                     f"CERTIFIED {ver['CERTIFIED']}, REFUTED {ver['REFUTED']}, UNKNOWN {ver['UNKNOWN']}; "
-                     f"solve time median {np.median(t):.2f} s, p90 {np.percentile(t, 90):.2f} s")
+        lines.append(
+            f"N={n}: {len(sub)} instances; found {counts['found']}, infeasible {counts['infeasible']}, "
+            f"timed out {counts['timed_out']}, error {counts['error']}; verifier on found: "
+            f"CERTIFIED {ver['CERTIFIED']}, REFUTED {ver['REFUTED']}, UNKNOWN {ver['UNKNOWN']}; "
+            f"solve time median {np.median(t):.2f} s, p90 {np.percentile(t, 90):.2f} s"
+        )
     build = sum(r.build_s for r in rows)
     total = build + sum(r.solve_s for r in rows)
-    lines.append(f"Pyomo build time {build:.1f} s of {total:.1f} s build+solve ({100 * build / max(total, 1e-9):.1f} %);"
-                 " Pyomo->HiGHS translation is inside the solve wall time")
+    lines.append(
+        f"Pyomo build time {build:.1f} s of {total:.1f} s build+solve "
+        f"({100 * build / max(total, 1e-9):.1f} %);"
+        " Pyomo->HiGHS translation is inside the solve wall time"
+    )
     return "\n".join(lines)
 
 
@@ -121,8 +141,12 @@ def plot(rows: list[Row], out: Path) -> None:
     fig, ax = plt.subplots(figsize=(6, 4))
     t_all = [r.solve_s for r in rows]
     bins = np.logspace(np.log10(max(min(t_all), 1e-3)), np.log10(max(t_all) + 1e-3), 20)
-    ax.hist([[r.solve_s for r in rows if r.n_fingers == n] for n in fingers], bins=bins, stacked=True,
-            label=[f"N = {n}" for n in fingers])
+    ax.hist(
+        [[r.solve_s for r in rows if r.n_fingers == n] for n in fingers],
+        bins=bins,
+        stacked=True,
+        label=[f"N = {n}" for n in fingers],
+    )
     ax.set_xscale("log")
     ax.set_xlabel("solve time [s] (time limit hits at the right edge)")
     ax.set_ylabel("instances")
@@ -138,8 +162,14 @@ def plot(rows: list[Row], out: Path) -> None:
         for status, mk in markers.items():
             sub = [r for r in rows if r.n_fingers == n and r.status == status]
             if sub:
-                ax.scatter([r.n_binary for r in sub], [r.solve_s for r in sub], marker=mk, s=22,
-                           color=f"C{fingers.index(n)}", label=f"N={n} {status}")
+                ax.scatter(
+                    [r.n_binary for r in sub],
+                    [r.solve_s for r in sub],
+                    marker=mk,
+                    s=22,
+                    color=f"C{fingers.index(n)}",
+                    label=f"N={n} {status}",
+                )
     ax.set_yscale("log")
     ax.set_xlabel("problem complexity γ = number of binaries")
     ax.set_ylabel("solve time [s]")
@@ -164,9 +194,15 @@ def agreement(cfg: BenchConfig, per_shape: int = 40, seed: int = 0) -> list[dict
 
     rng = np.random.default_rng(seed)
     out = []
-    fine = CageOptions(n_slices=13, theta_max=math.pi / 2, overlap_margin=1e-4, cap_margin=1e-4, ray_margin=1e-4,
-                       arbitrary_loop=True,
-                       solver=SolverOptions(time_limit=cfg.time_limit))
+    fine = CageOptions(
+        n_slices=13,
+        theta_max=math.pi / 2,
+        overlap_margin=1e-4,
+        cap_margin=1e-4,
+        ray_margin=1e-4,
+        arbitrary_loop=True,
+        solver=SolverOptions(time_limit=cfg.time_limit),
+    )
     default = CageOptions(n_slices=cfg.n_slices, solver=SolverOptions(time_limit=cfg.time_limit))
     for name in tqdm(shape_names(), desc="agreement", file=sys.stderr):
         shape = get_shape(name)
@@ -182,8 +218,16 @@ def agreement(cfg: BenchConfig, per_shape: int = 40, seed: int = 0) -> list[dict
                 continue
             a = check_cage_mip(shape, f, default)
             b = a if a.found else check_cage_mip(shape, f, fine)
-            out.append({"shape": name, "n": n, "fingers": f.round(5).tolist(), "default": a.status,
-                        "fine": b.status, "extent_deg": _deg(v.theta_extent)})
+            out.append(
+                {
+                    "shape": name,
+                    "n": n,
+                    "fingers": f.round(5).tolist(),
+                    "default": a.status,
+                    "fine": b.status,
+                    "extent_deg": _deg(v.theta_extent),
+                }
+            )
     return out
 
 
@@ -198,11 +242,23 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--time-limit", type=float, default=d.time_limit, help="per-instance solver limit [s]")
     ap.add_argument("--no-library", action="store_true", help="skip the library shapes")
     ap.add_argument("--out", default=d.out)
-    ap.add_argument("--agreement", type=int, default=0, metavar="K",
-                    help="instead: K random placements per library shape, verifier vs MIP verification mode")
+    ap.add_argument(
+        "--agreement",
+        type=int,
+        default=0,
+        metavar="K",
+        help="instead: K random placements per library shape, verifier vs MIP verification mode",
+    )
     a = ap.parse_args(argv)
-    cfg = BenchConfig(seeds=a.seeds, fingers=tuple(a.fingers), n_vertices=a.vertices, n_slices=a.slices,
-                      time_limit=a.time_limit, library=not a.no_library, out=a.out)
+    cfg = BenchConfig(
+        seeds=a.seeds,
+        fingers=tuple(a.fingers),
+        n_vertices=a.vertices,
+        n_slices=a.slices,
+        time_limit=a.time_limit,
+        library=not a.no_library,
+        out=a.out,
+    )
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
     if a.agreement:
@@ -212,13 +268,17 @@ def main(argv: list[str] | None = None) -> int:
         (out / "agreement.json").write_text(json.dumps(res, indent=1) + "\n")
         acc = sum(r["default"] == "found" for r in res)
         fine = sum(r["fine"] == "found" for r in res)
-        print(f"{len(res)} verifier-CERTIFIED placements; MIP verification mode accepts {acc} with the default "
-              f"options, {fine} with finer slices / smaller margins")
+        print(
+            f"{len(res)} verifier-CERTIFIED placements; MIP verification mode accepts {acc} with the default "
+            f"options, {fine} with finer slices / smaller margins"
+        )
         for name in shape_names():
             sub = [r for r in res if r["shape"] == name]
             if sub:
-                print(f"  {name}: {len(sub)} certified, accepted {sum(r['default'] == 'found' for r in sub)} / "
-                      f"fine {sum(r['fine'] == 'found' for r in sub)}")
+                print(
+                    f"  {name}: {len(sub)} certified, accepted {sum(r['default'] == 'found' for r in sub)} / "
+                    f"fine {sum(r['fine'] == 'found' for r in sub)}"
+                )
         return 0
     jobs = [(s, seed, n) for s, seed in _instances(cfg) for n in cfg.fingers]
     rows: list[Row] = []

@@ -37,7 +37,7 @@ def _check_semantics(shape, sol: CageSolution) -> None:
         assert signed_distance(shape, (0, 0, 0), p) >= r - 1e-6
     lo, hi = sol.limits
     for th in np.linspace(lo, hi, 13):
-        for (a, b, i, j) in sol.loop:  # the selected C-obstacle polygons overlap (depth margin > 0)
+        for a, b, i, j in sol.loop:  # the selected C-obstacle polygons overlap (depth margin > 0)
             pa = Polygon(c_obstacle_parts(shape, sol.slots[a], th)[i])
             pb = Polygon(c_obstacle_parts(shape, sol.slots[b], th)[j])
             assert pa.intersection(pb).area > 1e-8, (a, b, i, j, th)
@@ -49,8 +49,9 @@ def _verified(shape, sol: CageSolution) -> Verdict:
     return res.verdict
 
 
-@pytest.mark.parametrize("name, n, mode", [("square", 4, "limits"), ("triangle", 3, "limits"),
-                                           ("square", 4, "fence")])
+@pytest.mark.parametrize(
+    "name, n, mode", [("square", 4, "limits"), ("triangle", 3, "limits"), ("square", 4, "fence")]
+)
 def test_synthesised_cage_is_certified_by_the_verifier(name, n, mode):
     shape = get_shape(name)
     sol = synthesize_cage(shape, n, _opts(mode=mode, n_slices=9 if mode == "fence" else 7))
@@ -97,7 +98,9 @@ def test_workspace_too_small_is_not_cageable():
 
 
 def test_contradictory_jaw_limits_are_not_cageable():
-    sol = synthesize_cage(get_shape("rectangle"), 4, _opts(n_slices=3, jaw_pairs=((0, 1),), jaw_opening=(0.1, 0.05)))
+    sol = synthesize_cage(
+        get_shape("rectangle"), 4, _opts(n_slices=3, jaw_pairs=((0, 1),), jaw_opening=(0.1, 0.05))
+    )
     assert sol.status == "infeasible" and "contradictory jaw limits" in sol.reason
 
 
@@ -137,7 +140,9 @@ def test_cli_writes_cage_file_and_plot_and_reports_infeasible(tmp_path, capsys):
     from scripts.cli import main
 
     out, png = tmp_path / "cage.json", tmp_path / "cage.png"
-    rc = main(["cage", "square", "--fingers", "4", "--out", str(out), "--plot", str(png), "--time-limit", "30"])
+    rc = main(
+        ["cage", "square", "--fingers", "4", "--out", str(out), "--plot", str(png), "--time-limit", "30"]
+    )
     text = capsys.readouterr().out
     assert rc == 0 and "MIP: found" in text and "verifier: CERTIFIED" in text
     cage = read_cage_file(out)

@@ -127,7 +127,9 @@ class CageOptions:
         if self.objective not in OBJECTIVES:
             raise ValueError(f"objective must be one of {OBJECTIVES}, got {self.objective!r}")
         if not (self.workspace_half_width > 0 and math.isfinite(self.workspace_half_width)):
-            raise ValueError(f"workspace_half_width must be positive and finite, got {self.workspace_half_width}")
+            raise ValueError(
+                f"workspace_half_width must be positive and finite, got {self.workspace_half_width}"
+            )
         for name in ("finger_radius", "overlap_margin", "cap_margin", "ray_margin"):
             v = getattr(self, name)
             if not (v >= 0 and math.isfinite(v)):
@@ -138,7 +140,9 @@ class CageOptions:
             raise ValueError(f"n_slices must be an odd integer >= 3, got {self.n_slices}")
         if len(self.jaw_opening) != 2 or not all(math.isfinite(v) for v in self.jaw_opening):
             raise ValueError(f"jaw_opening must be a finite (min, max) pair, got {self.jaw_opening}")
-        fixed = np.asarray(self.fixed_fingers, dtype=float).reshape(-1, 2) if len(self.fixed_fingers) else None
+        fixed = (
+            np.asarray(self.fixed_fingers, dtype=float).reshape(-1, 2) if len(self.fixed_fingers) else None
+        )
         if fixed is not None and not np.all(np.isfinite(fixed)):
             raise ValueError("fixed_fingers must be finite (x, y) pairs")
 
@@ -186,11 +190,14 @@ class CageSolution:
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary (fingers, loop, limits, solver statistics)."""
         return {
-            "status": self.status, "reason": self.reason,
+            "status": self.status,
+            "reason": self.reason,
             "fingers": None if self.fingers is None else self.fingers.tolist(),
             "slots": None if self.slots is None else self.slots.tolist(),
-            "loop": [list(e) for e in self.loop], "limits": None if self.limits is None else list(self.limits),
-            "thetas": list(self.thetas), "solve": None if self.solve is None else self.solve.to_dict(),
+            "loop": [list(e) for e in self.loop],
+            "limits": None if self.limits is None else list(self.limits),
+            "thetas": list(self.thetas),
+            "solve": None if self.solve is None else self.solve.to_dict(),
             "order": list(self.order),
         }
 
@@ -267,21 +274,24 @@ def _edges(n_slots: int, arbitrary: bool) -> list[tuple[int, int]]:
 
 
 def _between(k: int, m: int, n_slots: int) -> list[int]:
-    out, l = [], (k + 1) % n_slots
-    while l != m:
-        out.append(l)
-        l = (l + 1) % n_slots
+    out, slot = [], (k + 1) % n_slots
+    while slot != m:
+        out.append(slot)
+        slot = (slot + 1) % n_slots
     return out
 
 
 def _regions(shape: Shape, box: tuple[float, float, float, float]) -> list[tuple[np.ndarray, np.ndarray]]:
     from certifier.geometry.freespace import free_space_regions
 
-    return [(np.asarray(r.A, dtype=float), np.asarray(r.b, dtype=float)) for r in free_space_regions(shape, box)]
+    return [
+        (np.asarray(r.A, dtype=float), np.asarray(r.b, dtype=float)) for r in free_space_regions(shape, box)
+    ]
 
 
-def build_cage_model(shape: Shape, n_fingers: int, options: CageOptions,
-                     fixed_free: np.ndarray | None = None) -> _Model:
+def build_cage_model(
+    shape: Shape, n_fingers: int, options: CageOptions, fixed_free: np.ndarray | None = None
+) -> _Model:
     """Build the caging MIP for ``n_fingers`` free fingers (fixed to ``fixed_free`` in verification mode)."""
     t0 = time.perf_counter()
     o = options
@@ -358,9 +368,9 @@ def build_cage_model(shape: Shape, n_fingers: int, options: CageOptions,
     # --- persistent intersections over every active interval (CT1, CT9-CT11) --------------------------
     eta = o.overlap_margin
     arc_cache = {}
-    for (i, j) in pairs:
+    for i, j in pairs:
         A_d, b_d = geo.mink[(i, j)]
-        for (s_lo, s_hi, th_lo, th_hi) in geo.intervals:
+        for s_lo, _s_hi, th_lo, th_hi in geo.intervals:
             arc_cache[(i, j, s_lo)] = arc_rows(A_d, b_d - eta, th_lo, th_hi)
     # Without the arbitrary-loop extension every edge is used, so the finger offset d_e = p_b − p_a of an
     # edge lies in some D_ij (|d| <= diameter of O) and the witness offset r_e = p_a − x_e in O's bounding
@@ -387,8 +397,8 @@ def build_cage_model(shape: Shape, n_fingers: int, options: CageOptions,
         return [(vec[0], m.p[b, 0]), (-vec[0], m.p[a, 0]), (vec[1], m.p[b, 1]), (-vec[1], m.p[a, 1])]
 
     for e in eid:
-        for (i, j) in pairs:
-            for (s_lo, s_hi, _, _) in geo.intervals:
+        for i, j in pairs:
+            for s_lo, s_hi, _, _ in geo.intervals:
                 W, rhs = arc_cache[(i, j, s_lo)]
                 gates = [m.E[e, i, j], *interval_gate(s_lo, s_hi)]
                 for wr, br in zip(W, rhs, strict=True):
@@ -396,7 +406,7 @@ def build_cage_model(shape: Shape, n_fingers: int, options: CageOptions,
 
     # --- witnesses at θ = 0: x_e ∈ (p_a − P_i) ∩ (p_b − P_j) ----------------------------------------
     for e, (a, b) in enumerate(edges):
-        for (i, j) in pairs:
+        for i, j in pairs:
             for slot, part in ((a, i), (b, j)):
                 A_p, b_p = geo.part_hrep[part]
                 for ar, br in zip(A_p, b_p, strict=True):
@@ -405,7 +415,12 @@ def build_cage_model(shape: Shape, n_fingers: int, options: CageOptions,
                         if slot == b:
                             t += [(ar[0], m.d[e, 0]), (ar[1], m.d[e, 1])]
                     else:
-                        t = [(ar[0], m.p[slot, 0]), (ar[1], m.p[slot, 1]), (-ar[0], m.x[e, 0]), (-ar[1], m.x[e, 1])]
+                        t = [
+                            (ar[0], m.p[slot, 0]),
+                            (ar[1], m.p[slot, 1]),
+                            (-ar[0], m.x[e, 0]),
+                            (-ar[1], m.x[e, 1]),
+                        ]
                     rows.leq(t, br, [m.E[e, i, j]])
 
     # --- hubs: entry part j, exit part i of each slot ------------------------------------------------
@@ -456,8 +471,11 @@ def build_cage_model(shape: Shape, n_fingers: int, options: CageOptions,
     np_shape = dilated_shape(shape, o.finger_radius) if o.finger_radius > 0 else shape
     free_area = shapely.box(*box).difference(np_shape.polygon).area
     regions = _regions(np_shape, box) if free_area > 1e-12 else []
-    contradiction = None if regions else (f"the workspace box ±{w:g} m leaves no free space around the object "
-                                          "for the fingers")
+    contradiction = (
+        None
+        if regions
+        else (f"the workspace box ±{w:g} m leaves no free space around the object for the fingers")
+    )
     m.R = pyo.Var(slot_ids, range(len(regions)), domain=pyo.Binary)
     for k in slot_ids:
         if regions:
@@ -486,19 +504,34 @@ def build_cage_model(shape: Shape, n_fingers: int, options: CageOptions,
                     A_p, b_p = geo.part_hrep[part]
                     A_rot = rotate(A_p, th)  # a · R(θ)ᵀ y = (R(θ) a) · y
                     for ar, br in zip(A_rot, b_p, strict=True):
-                        rows.leq([(ar[0], m.p[k, 0]), (ar[1], m.p[k, 1]), (-ar[0], m.cpt[s, 0]),
-                                  (-ar[1], m.cpt[s, 1])], br - o.cap_margin, [m.used[k, part], gate])
+                        rows.leq(
+                            [
+                                (ar[0], m.p[k, 0]),
+                                (ar[1], m.p[k, 1]),
+                                (-ar[0], m.cpt[s, 0]),
+                                (-ar[1], m.cpt[s, 1]),
+                            ],
+                            br - o.cap_margin,
+                            [m.used[k, part], gate],
+                        )
 
     # --- kinematic options ----------------------------------------------------------------------------
     lo_open, hi_open = o.jaw_opening
-    for (ja, jb) in o.jaw_pairs:
+    for ja, jb in o.jaw_pairs:
         if not (0 <= ja < n_fingers and 0 <= jb < n_fingers and ja != jb):
-            raise ValueError(f"jaw pair {(ja, jb)} must name two different free fingers in 0..{n_fingers - 1}")
+            raise ValueError(
+                f"jaw pair {(ja, jb)} must name two different free fingers in 0..{n_fingers - 1}"
+            )
         m.con.add(m.p[ja, 1] - m.p[jb, 1] == 0)
         m.con.add(m.p[jb, 0] - m.p[ja, 0] >= lo_open)
         m.con.add(m.p[jb, 0] - m.p[ja, 0] <= hi_open)
-    if (o.symmetry_breaking and fixed_free is None and not o.jaw_pairs and not len(fixed_env)
-            and not o.arbitrary_loop):
+    if (
+        o.symmetry_breaking
+        and fixed_free is None
+        and not o.jaw_pairs
+        and not len(fixed_env)
+        and not o.arbitrary_loop
+    ):
         for k in range(1, n_fingers):
             m.con.add(m.p[0, 1] <= m.p[k, 1])
 
@@ -528,8 +561,17 @@ def build_cage_model(shape: Shape, n_fingers: int, options: CageOptions,
                 m.con.add(m.t[k, c] <= m.p[k, c] + 2 * w * (1 - m.sgn[k, c]))
                 m.con.add(m.t[k, c] <= -m.p[k, c] + 2 * w * m.sgn[k, c])
         m.obj = pyo.Objective(expr=sum(m.t[k, c] for k in free for c in (0, 1)), sense=pyo.maximize)
-    return _Model(m=m, geo=geo, n_free=n_fingers, slots=n_slots, edges=edges, pairs=pairs, fixed=fixed_env,
-                  build_seconds=time.perf_counter() - t0, contradiction=contradiction or rows.contradiction)
+    return _Model(
+        m=m,
+        geo=geo,
+        n_free=n_fingers,
+        slots=n_slots,
+        edges=edges,
+        pairs=pairs,
+        fixed=fixed_env,
+        build_seconds=time.perf_counter() - t0,
+        contradiction=contradiction or rows.contradiction,
+    )
 
 
 # ------------------------------------------------------------------------------------------------
@@ -537,19 +579,40 @@ def _read(model: _Model, res: SolveResult, options: CageOptions, order: tuple[in
     m, geo = model.m, model.geo
     thetas = tuple(float(t) for t in geo.thetas)
     if res.status == "error":
-        return CageSolution("error", f"solver error: {res.message}", None, solve=res, options=options,
-                            thetas=thetas, order=order)
+        return CageSolution(
+            "error",
+            f"solver error: {res.message}",
+            None,
+            solve=res,
+            options=options,
+            thetas=thetas,
+            order=order,
+        )
     if res.status == "infeasible":
-        return CageSolution("infeasible", _infeasible_reason(model, options), None, solve=res, options=options,
-                            thetas=thetas, order=order)
+        return CageSolution(
+            "infeasible",
+            _infeasible_reason(model, options),
+            None,
+            solve=res,
+            options=options,
+            thetas=thetas,
+            order=order,
+        )
     if not res.has_solution:
-        return CageSolution("timed_out", f"time limit of {options.solver.time_limit:g} s reached without a cage "
-                            "(the question is undecided, not 'not cageable')", None, solve=res, options=options,
-                            thetas=thetas, order=order)
+        return CageSolution(
+            "timed_out",
+            f"time limit of {options.solver.time_limit:g} s reached without a cage "
+            "(the question is undecided, not 'not cageable')",
+            None,
+            solve=res,
+            options=options,
+            thetas=thetas,
+            order=order,
+        )
     slots = np.array([[pyo.value(m.p[k, c]) for c in (0, 1)] for k in range(model.slots)])
     loop, wit = [], []
     for e, (a, b) in enumerate(model.edges):
-        for (i, j) in model.pairs:
+        for i, j in model.pairs:
             if pyo.value(m.E[e, i, j]) > 0.5:
                 loop.append((a, b, i, j))
                 wit.append([pyo.value(m.x[e, 0]), pyo.value(m.x[e, 1])])
@@ -564,13 +627,25 @@ def _read(model: _Model, res: SolveResult, options: CageOptions, order: tuple[in
         where += ", closed by caps at both ends"
     else:
         where += " (fence)"
-    reason = (f"{n} finger(s) satisfy the sufficient caging conditions: loop through slots "
-              f"{[e[0] for e in loop]}, {where}")
+    reason = (
+        f"{n} finger(s) satisfy the sufficient caging conditions: loop through slots "
+        f"{[e[0] for e in loop]}, {where}"
+    )
     if res.timed_out:
         reason += f"; objective not proven optimal within {options.solver.time_limit:g} s (gap {res.gap})"
-    return CageSolution("found", reason, slots[:n].copy(), slots=slots, loop=tuple(loop),
-                        witnesses=np.array(wit), limits=limits, thetas=thetas, solve=res, options=options,
-                        order=order)
+    return CageSolution(
+        "found",
+        reason,
+        slots[:n].copy(),
+        slots=slots,
+        loop=tuple(loop),
+        witnesses=np.array(wit),
+        limits=limits,
+        thetas=thetas,
+        solve=res,
+        options=options,
+        order=order,
+    )
 
 
 def _infeasible_reason(model: _Model, o: CageOptions) -> str:
@@ -587,8 +662,12 @@ def _infeasible_reason(model: _Model, o: CageOptions) -> str:
         hint = " (a single C-obstacle is simply connected and cannot enclose the object)"
     elif o.jaw_pairs and o.jaw_opening[0] > o.jaw_opening[1]:
         hint = " (contradictory jaw limits: minimum opening exceeds maximum)"
-    return ("not cageable under these constraints: no placement satisfies the sufficient caging conditions ("
-            + ", ".join(what) + ")" + hint)
+    return (
+        "not cageable under these constraints: no placement satisfies the sufficient caging conditions ("
+        + ", ".join(what)
+        + ")"
+        + hint
+    )
 
 
 def synthesize_cage(shape: Shape, n_fingers: int, options: CageOptions = CageOptions()) -> CageSolution:
@@ -608,24 +687,41 @@ def synthesize_cage(shape: Shape, n_fingers: int, options: CageOptions = CageOpt
     t0 = time.perf_counter()
     largest = int(np.argmax([Polygon(p).area for p in shape.parts]))
     budget = options.solver.time_limit
-    first = replace(options, loop_parts=(largest,),
-                    solver=replace(options.solver, time_limit=max(budget * PORTFOLIO_FIRST_SHARE, 0.1)))
+    first = replace(
+        options,
+        loop_parts=(largest,),
+        solver=replace(options.solver, time_limit=max(budget * PORTFOLIO_FIRST_SHARE, 0.1)),
+    )
     sol = _solve_model(build_cage_model(shape, n, first), first, order)
     spent = time.perf_counter() - t0
     if sol.found or (sol.status == "infeasible" and sol.solve is None):
-        return replace(sol, options=options, reason=sol.reason + f" (loop restricted to the largest part {largest})")
+        return replace(
+            sol, options=options, reason=sol.reason + f" (loop restricted to the largest part {largest})"
+        )
     rest = replace(options, solver=replace(options.solver, time_limit=max(budget - spent, 0.1)))
     full = _solve_model(build_cage_model(shape, n, rest), rest, order)
     if full.solve is not None and sol.solve is not None:  # report the time of both stages
-        full = replace(full, solve=replace(full.solve, solve_seconds=full.solve.solve_seconds + sol.solve.solve_seconds,
-                                           build_seconds=full.solve.build_seconds + sol.solve.build_seconds))
+        full = replace(
+            full,
+            solve=replace(
+                full.solve,
+                solve_seconds=full.solve.solve_seconds + sol.solve.solve_seconds,
+                build_seconds=full.solve.build_seconds + sol.solve.build_seconds,
+            ),
+        )
     return replace(full, options=options)
 
 
 def _solve_model(model: _Model, options: CageOptions, order: tuple[int, ...]) -> CageSolution:
     if model.contradiction:
-        return CageSolution("infeasible", f"not cageable under these constraints: {model.contradiction}", None,
-                            options=options, thetas=tuple(float(t) for t in model.geo.thetas), order=order)
+        return CageSolution(
+            "infeasible",
+            f"not cageable under these constraints: {model.contradiction}",
+            None,
+            options=options,
+            thetas=tuple(float(t) for t in model.geo.thetas),
+            order=order,
+        )
     res = solve(model.m, options.solver, build_seconds=model.build_seconds)
     return _read(model, res, options, order)
 
@@ -641,8 +737,9 @@ def _cyclic_orders(n: int) -> list[tuple[int, ...]]:
     return out
 
 
-def check_cage_mip(shape: Shape, fingers: Any, options: CageOptions = CageOptions(),
-                   max_orders: int = 12) -> CageSolution:
+def check_cage_mip(
+    shape: Shape, fingers: Any, options: CageOptions = CageOptions(), max_orders: int = 12
+) -> CageSolution:
     """Verification mode: do the fixed ``fingers`` (N, 2) satisfy the model's sufficient caging conditions?
 
     Fingers are first ordered by angle about the object centroid; if that cyclic order fails, the other
@@ -656,10 +753,16 @@ def check_cage_mip(shape: Shape, fingers: Any, options: CageOptions = CageOption
     inside = [k for k, p in enumerate(pts) if point_in_object(np_shape, (0, 0, 0), p, tol=-1e-9)]
     w = options.workspace_half_width
     if inside:
-        return CageSolution("infeasible", f"finger(s) {inside} penetrate the object at the nominal pose", None,
-                            options=options)
+        return CageSolution(
+            "infeasible",
+            f"finger(s) {inside} penetrate the object at the nominal pose",
+            None,
+            options=options,
+        )
     if np.any(np.abs(pts) > w + 1e-12):
-        return CageSolution("infeasible", f"finger(s) outside the workspace box ±{w:g} m", None, options=options)
+        return CageSolution(
+            "infeasible", f"finger(s) outside the workspace box ±{w:g} m", None, options=options
+        )
     base = np.argsort(np.arctan2(pts[:, 1], pts[:, 0]), kind="stable")
     opts = replace(options, symmetry_breaking=False, objective="none")
     last: CageSolution | None = None
@@ -676,6 +779,8 @@ def check_cage_mip(shape: Shape, fingers: Any, options: CageOptions = CageOption
     assert last is not None
     reason = last.reason
     if last.status == "infeasible":
-        reason = (f"rejected after {min(len(_cyclic_orders(len(pts))), max_orders)} cyclic order(s) in "
-                  f"{time.perf_counter() - t0:.2f} s: " + reason)
+        reason = (
+            f"rejected after {min(len(_cyclic_orders(len(pts))), max_orders)} cyclic order(s) in "
+            f"{time.perf_counter() - t0:.2f} s: " + reason
+        )
     return replace(last, reason=reason)

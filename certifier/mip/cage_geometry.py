@@ -34,15 +34,15 @@ MIN_SHARED_EDGE = 1e-6
 class CageGeometry:
     """Precomputed constants of one caging model (see the module docstring)."""
 
-    part_hrep: tuple[tuple[np.ndarray, np.ndarray], ...]            # (A_i, b_i) per part
-    part_bounds: np.ndarray                                        # (M, 4) xmin, ymin, xmax, ymax
-    mink: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]]     # (i, j) -> H-rep of P_j ⊕ (−P_i)
-    hubs: dict[tuple[int, int], np.ndarray]                        # (entry j, exit i) -> body point
-    thetas: np.ndarray                                             # slice orientations, sorted
-    intervals: tuple[tuple[int, int, float, float], ...]           # (s, s', θ_lo, θ_hi)
-    mid: int                                                       # index of the slice θ = 0
-    ray: np.ndarray                                                # unit ray direction u
-    ray_normal: np.ndarray                                         # u rotated by +90°
+    part_hrep: tuple[tuple[np.ndarray, np.ndarray], ...]  # (A_i, b_i) per part
+    part_bounds: np.ndarray  # (M, 4) xmin, ymin, xmax, ymax
+    mink: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]]  # (i, j) -> H-rep of P_j ⊕ (−P_i)
+    hubs: dict[tuple[int, int], np.ndarray]  # (entry j, exit i) -> body point
+    thetas: np.ndarray  # slice orientations, sorted
+    intervals: tuple[tuple[int, int, float, float], ...]  # (s, s', θ_lo, θ_hi)
+    mid: int  # index of the slice θ = 0
+    ray: np.ndarray  # unit ray direction u
+    ray_normal: np.ndarray  # u rotated by +90°
 
     @property
     def n_parts(self) -> int:
@@ -51,7 +51,10 @@ class CageGeometry:
 
 
 def part_hubs(shape: Shape) -> dict[tuple[int, int], np.ndarray]:
-    """Hub body points for (entry part, exit part): the centroid if equal, the shared-edge midpoint if adjacent."""
+    """Hub body points for (entry part, exit part).
+
+    The centroid of the part if the two are equal, the midpoint of the shared edge if they are adjacent.
+    """
     polys = [Polygon(p) for p in shape.parts]
     hubs: dict[tuple[int, int], np.ndarray] = {}
     for i, p in enumerate(shape.parts):
@@ -59,8 +62,11 @@ def part_hubs(shape: Shape) -> dict[tuple[int, int], np.ndarray]:
     for i in range(len(polys)):
         for j in range(i + 1, len(polys)):
             shared = polys[i].intersection(polys[j])
-            lines = [g for g in getattr(shared, "geoms", [shared])
-                     if g.geom_type == "LineString" and g.length > MIN_SHARED_EDGE]
+            lines = [
+                g
+                for g in getattr(shared, "geoms", [shared])
+                if g.geom_type == "LineString" and g.length > MIN_SHARED_EDGE
+            ]
             if not lines:
                 continue
             longest = max(lines, key=lambda g: g.length)
@@ -92,13 +98,26 @@ def slice_angles(n_slices: int, theta_max: float, fence: bool) -> tuple[np.ndarr
     return thetas, tuple(intervals), mid
 
 
-def cage_geometry(shape: Shape, n_slices: int, theta_max: float, fence: bool, ray_angle: float) -> CageGeometry:
+def cage_geometry(
+    shape: Shape, n_slices: int, theta_max: float, fence: bool, ray_angle: float
+) -> CageGeometry:
     """All constants of the caging model for ``shape`` (the loop shape: point-finger C-obstacles)."""
     hrep = tuple(halfplanes(p) for p in shape.parts)
     bounds = np.array([[p[:, 0].min(), p[:, 1].min(), p[:, 0].max(), p[:, 1].max()] for p in shape.parts])
     m = len(shape.parts)
-    mink = {(i, j): minkowski_difference_hrep(shape.parts[i], shape.parts[j]) for i in range(m) for j in range(m)}
+    mink = {
+        (i, j): minkowski_difference_hrep(shape.parts[i], shape.parts[j]) for i in range(m) for j in range(m)
+    }
     thetas, intervals, mid = slice_angles(n_slices, theta_max, fence)
     u = np.array([math.cos(ray_angle), math.sin(ray_angle)])
-    return CageGeometry(part_hrep=hrep, part_bounds=bounds, mink=mink, hubs=part_hubs(shape), thetas=thetas,
-                        intervals=intervals, mid=mid, ray=u, ray_normal=np.array([-u[1], u[0]]))
+    return CageGeometry(
+        part_hrep=hrep,
+        part_bounds=bounds,
+        mink=mink,
+        hubs=part_hubs(shape),
+        thetas=thetas,
+        intervals=intervals,
+        mid=mid,
+        ray=u,
+        ray_normal=np.array([-u[1], u[0]]),
+    )

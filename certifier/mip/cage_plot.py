@@ -1,4 +1,4 @@
-"""Picture of a cage found by the caging MIP: the object with the fingers, and C-space slices with the loop."""
+"""Picture of a cage found by the caging MIP: the object, the fingers, C-space slices with the loop."""
 
 from __future__ import annotations
 
@@ -30,8 +30,9 @@ def loop_polyline(shape: Shape, sol: CageSolution) -> np.ndarray:
     return np.array(pts)
 
 
-def plot_cage(shape: Shape, sol: CageSolution, path: str, box_half_width: float | None = None,
-              title: str | None = None) -> str:
+def plot_cage(
+    shape: Shape, sol: CageSolution, path: str, box_half_width: float | None = None, title: str | None = None
+) -> str:
     """Save a PNG: workspace view (object, fingers) and C-space slices at θ_L, 0, θ_U with the θ = 0 loop."""
     import matplotlib.pyplot as plt
 

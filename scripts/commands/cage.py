@@ -22,7 +22,7 @@ EXAMPLES = """examples:
   certgrasp cage random:3 --fingers 3 --objective min_spread_l1 --time-limit 20
   certgrasp cage triangle --fingers 3 --mode fence --slices 9
   certgrasp cage T --fingers 2 --wall -0.03 --wall-points 5 --arbitrary-loop
-  certgrasp cage rectangle --fingers 4 --jaw 0,1 --jaw 2,3 --jaw-opening 0.02,0.12"""
+  certgrasp cage rectangle --fingers 4 --jaw 0,1 --jaw 3,2 --jaw-opening 0.02,0.12"""
 
 
 def _pair(text: str) -> tuple[float, float]:
@@ -37,7 +37,9 @@ def _index_pair(text: str) -> tuple[int, int]:
     try:
         a, b = (int(v) for v in text.split(","))
     except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"expected two comma-separated finger indices, got {text!r}") from exc
+        raise argparse.ArgumentTypeError(
+            f"expected two comma-separated finger indices, got {text!r}"
+        ) from exc
     return a, b
 
 
@@ -48,30 +50,72 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     d = CageOptions()
     add_shape_argument(parser, positional=True)
     parser.add_argument("--fingers", type=int, default=3, help="number of free point fingers (default: 3)")
-    parser.add_argument("--slices", type=int, default=d.n_slices, help=f"orientation slices, odd (default: {d.n_slices})")
-    parser.add_argument("--mode", choices=("limits", "fence"), default=d.mode,
-                        help="cage closed by limit orientations, or a full rotational fence (default: limits)")
-    parser.add_argument("--theta-max", type=float, default=math.degrees(d.theta_max),
-                        help=f"orientation range ± in degrees for mode limits (default: {math.degrees(d.theta_max):g})")
-    parser.add_argument("--workspace", type=float, default=d.workspace_half_width,
-                        help=f"half-width of the square finger workspace in metres (default: {d.workspace_half_width:g})")
-    parser.add_argument("--finger-radius", type=float, default=0.0, help="disk finger radius in metres (default: 0)")
-    parser.add_argument("--objective", choices=OBJECTIVES, default="none", help="linear objective (default: none)")
-    parser.add_argument("--arbitrary-loop", action="store_true", help="allow fingers that are not on the loop")
-    parser.add_argument("--wall", type=float, default=None, metavar="Y",
-                        help="add a fixed wall of points at height Y (metres) as environment fingers")
+    parser.add_argument(
+        "--slices", type=int, default=d.n_slices, help=f"orientation slices, odd (default: {d.n_slices})"
+    )
+    parser.add_argument(
+        "--mode",
+        choices=("limits", "fence"),
+        default=d.mode,
+        help="cage closed by limit orientations, or a full rotational fence (default: limits)",
+    )
+    parser.add_argument(
+        "--theta-max",
+        type=float,
+        default=math.degrees(d.theta_max),
+        help=f"orientation range ± in degrees for mode limits (default: {math.degrees(d.theta_max):g})",
+    )
+    parser.add_argument(
+        "--workspace",
+        type=float,
+        default=d.workspace_half_width,
+        help=f"half-width of the square finger workspace in metres (default: {d.workspace_half_width:g})",
+    )
+    parser.add_argument(
+        "--finger-radius", type=float, default=0.0, help="disk finger radius in metres (default: 0)"
+    )
+    parser.add_argument(
+        "--objective", choices=OBJECTIVES, default="none", help="linear objective (default: none)"
+    )
+    parser.add_argument(
+        "--arbitrary-loop", action="store_true", help="allow fingers that are not on the loop"
+    )
+    parser.add_argument(
+        "--wall",
+        type=float,
+        default=None,
+        metavar="Y",
+        help="add a fixed wall of points at height Y (metres) as environment fingers",
+    )
     parser.add_argument("--wall-points", type=int, default=5, help="points sampling the wall (default: 5)")
-    parser.add_argument("--jaw", type=_index_pair, action="append", default=[], metavar="A,B",
-                        help="fingers A and B form a parallel jaw (same y, bounded opening); repeatable")
-    parser.add_argument("--jaw-opening", type=_pair, default=d.jaw_opening, metavar="MIN,MAX",
-                        help="jaw opening limits in metres")
-    parser.add_argument("--time-limit", type=float, default=60.0, help="solver time limit in seconds (default: 60)")
+    parser.add_argument(
+        "--jaw",
+        type=_index_pair,
+        action="append",
+        default=[],
+        metavar="A,B",
+        help="fingers A and B form a parallel jaw (same y, bounded opening); repeatable",
+    )
+    parser.add_argument(
+        "--jaw-opening",
+        type=_pair,
+        default=d.jaw_opening,
+        metavar="MIN,MAX",
+        help="jaw opening limits in metres",
+    )
+    parser.add_argument(
+        "--time-limit", type=float, default=60.0, help="solver time limit in seconds (default: 60)"
+    )
     add_out_argument(parser, what="cage JSON file (certgrasp.cage)")
-    parser.add_argument("--plot", default=None, metavar="FILE", help="save a PNG of the cage and C-space slices")
+    parser.add_argument(
+        "--plot", default=None, metavar="FILE", help="save a PNG of the cage and C-space slices"
+    )
     parser.add_argument("--no-verify", action="store_true", help="skip the independent verifier")
 
 
-def wall_points(shape_bounds: tuple[float, float, float, float], y: float, n: int) -> tuple[tuple[float, float], ...]:
+def wall_points(
+    shape_bounds: tuple[float, float, float, float], y: float, n: int
+) -> tuple[tuple[float, float], ...]:
     """``n`` fixed points at height ``y`` spanning the object's x-extent (a wall sampled as fingers)."""
     if n < 1:
         raise ValueError(f"--wall-points must be at least 1, got {n}")
@@ -87,18 +131,27 @@ def run(args: argparse.Namespace) -> int:
     shape = load_shape(args.shape)
     fixed = wall_points(shape.bounds, args.wall, args.wall_points) if args.wall is not None else ()
     options = CageOptions(
-        n_slices=args.slices, theta_max=math.radians(args.theta_max), mode=args.mode,
-        workspace_half_width=args.workspace, finger_radius=args.finger_radius, objective=args.objective,
-        arbitrary_loop=args.arbitrary_loop, fixed_fingers=fixed, jaw_pairs=tuple(args.jaw),
-        jaw_opening=tuple(args.jaw_opening), solver=SolverOptions(time_limit=args.time_limit),
+        n_slices=args.slices,
+        theta_max=math.radians(args.theta_max),
+        mode=args.mode,
+        workspace_half_width=args.workspace,
+        finger_radius=args.finger_radius,
+        objective=args.objective,
+        arbitrary_loop=args.arbitrary_loop,
+        fixed_fingers=fixed,
+        jaw_pairs=tuple(args.jaw),
+        jaw_opening=tuple(args.jaw_opening),
+        solver=SolverOptions(time_limit=args.time_limit),
     )
     sol = synthesize_cage(shape, args.fingers, options)
     st = sol.solve
     size = f"{st.n_binary} binaries, {st.n_continuous} continuous, {st.n_rows} rows" if st else "not solved"
     print(f"MIP: {sol.status} — {sol.reason}")
     if st:
-        print(f"     {size}; build {st.build_seconds:.2f} s, solve {st.solve_seconds:.2f} s"
-              + (" (timed out)" if st.timed_out else ""))
+        print(
+            f"     {size}; build {st.build_seconds:.2f} s, solve {st.solve_seconds:.2f} s"
+            + (" (timed out)" if st.timed_out else "")
+        )
     if sol.status == "timed_out":
         print("certgrasp: the time limit was reached without a cage; try --time-limit or fewer slices")
         return 3
@@ -116,8 +169,13 @@ def run(args: argparse.Namespace) -> int:
     if args.out:
         from certifier.verify.cage_file import write_cage_file
 
-        write_cage_file(args.out, shape, sol.slots, finger_radius=args.finger_radius,
-                        mip={**sol.to_dict(), "verifier": verdict})
+        write_cage_file(
+            args.out,
+            shape,
+            sol.slots,
+            finger_radius=args.finger_radius,
+            mip={**sol.to_dict(), "verifier": verdict},
+        )
         print(f"wrote {args.out}")
     if args.plot:
         from certifier.mip.cage_plot import plot_cage
