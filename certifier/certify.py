@@ -137,8 +137,13 @@ def _certificate(shape: Shape, cfg: GraspConfig, plan: GraspPlan, stats: dict, p
     return cert if plan_result is None else cert.with_verification(plan_result)
 
 
-def certify(shape: Shape, options: CertifyOptions = CertifyOptions(), progress: bool = False) -> CertifyResult:
-    """Plan, verify and refine until certified or out of budget. Never labels an unverified plan certified."""
+def certify(shape: Shape, options: CertifyOptions = CertifyOptions(), progress: bool = False,
+            goal_cache: dict | None = None) -> CertifyResult:
+    """Plan, verify and refine until certified or out of budget. Never labels an unverified plan certified.
+
+    ``goal_cache``: a caller-owned dict reusing screened goal grasps across calls (one is made per call).
+    """
+    goal_cache = {} if goal_cache is None else goal_cache
     t_start = time.perf_counter()
     cfg = options.grasp
     iterations: list[Iteration] = []
@@ -148,11 +153,11 @@ def certify(shape: Shape, options: CertifyOptions = CertifyOptions(), progress: 
     prev_cfg = cfg
     bar = tqdm(total=options.max_refinements + 1, desc=f"certify {shape.name}", disable=not progress)
     for k in range(options.max_refinements + 1):
-        out = solve_grasp(shape, cfg, options.solver)
+        out = solve_grasp(shape, cfg, options.solver, goal_cache)
         res = out.result
         if res.has_solution and options.improve_seconds > 0 and cfg.objective == "none":
             better = solve_grasp(shape, replace(cfg, objective="l1"),
-                                 replace(options.solver, time_limit=options.improve_seconds))
+                                 replace(options.solver, time_limit=options.improve_seconds), goal_cache)
             if better.result.has_solution:
                 out = better
                 res = replace(better.result, build_seconds=better.result.build_seconds + res.build_seconds,
@@ -250,10 +255,12 @@ def maximize_theta(shape: Shape, options: CertifyOptions = CertifyOptions(), lo:
     trials: list[tuple[float, bool, str]] = []
     best: CertifyResult | None = None
     best_theta: float | None = None
+    cache: dict = {}
 
     def attempt(theta: float) -> bool:
         nonlocal best, best_theta
-        r = certify(shape, replace(options, grasp=replace(options.grasp, theta0=theta, schedule=None)))
+        r = certify(shape, replace(options, grasp=replace(options.grasp, theta0=theta, schedule=None)),
+                    goal_cache=cache)
         trials.append((theta, r.certified, r.reason))
         if r.certified and (best_theta is None or theta > best_theta):
             best, best_theta = r, theta

@@ -73,12 +73,13 @@ def run_instance(shape, n_fingers: int, args) -> dict:
     result, rule, theta0 = None, rules[0], args.theta0[0]
     build = solve = verify = 0.0
     n_iter = 0
+    cache: dict = {}  # screened goal grasps, shared by the trials of this instance
     for theta0 in args.theta0:  # largest first: the first certified value is the reported th_1
         for rule in rules:
             cfg = GraspConfig(n_fingers=n_fingers, n_steps=args.steps, theta0=math.radians(theta0), limit_rule=rule)
             opts = CertifyOptions(grasp=cfg, solver=SolverOptions(time_limit=args.time_limit, seed=args.seed),
                                   max_refinements=args.refinements)
-            result = certify(shape, opts)
+            result = certify(shape, opts, goal_cache=cache)
             build, solve, verify = (build + result.build_seconds, solve + result.solve_seconds,
                                     verify + result.verify_seconds)
             n_iter += len(result.iterations)

@@ -231,8 +231,8 @@ def _common_point(a: np.ndarray, b: np.ndarray) -> np.ndarray | None:
 class _Builder:
     """Adds the constraint groups to one Pyomo model (kept as a class to share bounds and indices)."""
 
-    def __init__(self, shape: Shape, cfg: GraspConfig) -> None:
-        self.shape, self.cfg = shape, cfg
+    def __init__(self, shape: Shape, cfg: GraspConfig, goal_cache: dict | None = None) -> None:
+        self.shape, self.cfg, self.goal_cache = shape, cfg, goal_cache
         self.N, self.T = cfg.n_fingers, cfg.n_steps
         self.th = cfg.thetas + (0.0,)  # th[T] = 0: the goal
         self.W = cfg.workspace
@@ -427,25 +427,20 @@ class _Builder:
 
     def _goal(self) -> None:
         cfg, m, N, T = self.cfg, self.m, self.N, self.T
-        pool = goal_candidates(self.elements, N, self.shape.circumradius, rhos=cfg.goal_rhos,
-                               max_candidates=cfg.goal_pool)
-        if not pool:
-            raise InfeasibleError(
-                f"no first-order form-closure goal grasp of '{self.shape.name}' with {N} point fingers "
-                f"exists among the sampled contacts (frictionless form closure needs at least 4 contact "
-                f"normals; concave corners count twice)")
-        self.candidates = []
-        for cand in pool:  # best quality first; keep the globally observable ones
-            if len(self.candidates) >= cfg.max_goal_candidates:
-                break
-            if not cfg.screen_observability or other_consistent_pose(
-                    self.shape, cand.points, cfg.finger_radius) is None:
-                self.candidates.append(cand)
-        if not self.candidates:
-            raise InfeasibleError(
-                f"none of the {len(pool)} form-closure goal grasps of '{self.shape.name}' with {N} fingers "
-                f"is observable: for each, another pose of the object (not a symmetric copy of the goal) "
-                f"touches every finger")
+        key = (self.shape.name, shape_key(self.shape), N, cfg.finger_radius, self.segs, cfg.goal_rhos,
+               cfg.goal_pool, cfg.max_goal_candidates, cfg.screen_observability)
+        if self.goal_cache is not None and key in self.goal_cache:
+            found = self.goal_cache[key]
+        else:
+            try:
+                found = select_goal_grasps(self.shape, self.elements, cfg)
+            except InfeasibleError as exc:
+                found = exc
+            if self.goal_cache is not None:
+                self.goal_cache[key] = found
+        if isinstance(found, InfeasibleError):
+            raise InfeasibleError(str(found))
+        self.candidates = list(found)
         idx = [(k, j) for k, cand in enumerate(self.candidates) for j in range(len(cand.points))]
         m.goal = pyo.Var(range(len(self.candidates)), domain=pyo.Binary)
         m.assign = pyo.Var(range(N), idx, domain=pyo.Binary)
@@ -516,9 +511,41 @@ class _Builder:
             m.obj = pyo.Objective(expr=0.0, sense=pyo.minimize)
 
 
-def build_grasp_model(shape: Shape, config: GraspConfig = GraspConfig()) -> GraspModel:
-    """Build the trajectory MIP. Raises :class:`InfeasibleError` when no goal grasp exists."""
-    return _Builder(shape, config).build()
+def shape_key(shape: Shape) -> tuple:
+    """Hashable identity of a shape's geometry."""
+    return tuple(tuple(map(tuple, np.round(p, 12))) for p in shape.parts)
+
+
+def select_goal_grasps(shape: Shape, elements: list[ContactElement], cfg: GraspConfig) -> list[GoalCandidate]:
+    """Form-closure goal grasps, best first, keeping the globally observable ones (InfeasibleError if none)."""
+    N = cfg.n_fingers
+    pool = goal_candidates(elements, N, shape.circumradius, rhos=cfg.goal_rhos, max_candidates=cfg.goal_pool)
+    if not pool:
+        raise InfeasibleError(
+            f"no first-order form-closure goal grasp of '{shape.name}' with {N} point fingers "
+            f"exists among the sampled contacts (frictionless form closure needs at least 4 contact "
+            f"normals; concave corners count twice)")
+    chosen = []
+    for cand in pool:  # best quality first; keep the globally observable ones
+        if len(chosen) >= cfg.max_goal_candidates:
+            break
+        if not cfg.screen_observability or other_consistent_pose(shape, cand.points, cfg.finger_radius) is None:
+            chosen.append(cand)
+    if not chosen:
+        raise InfeasibleError(
+            f"none of the {len(pool)} form-closure goal grasps of '{shape.name}' with {N} fingers "
+            f"is observable: for each, another pose of the object (not a symmetric copy of the goal) "
+            f"touches every finger")
+    return chosen
+
+
+def build_grasp_model(shape: Shape, config: GraspConfig = GraspConfig(), goal_cache: dict | None = None) -> GraspModel:
+    """Build the trajectory MIP. Raises :class:`InfeasibleError` when no goal grasp exists.
+
+    ``goal_cache`` (a dict owned by the caller) reuses the screened goal grasps between builds that
+    differ only in schedule, rule or refinement cuts.
+    """
+    return _Builder(shape, config, goal_cache).build()
 
 
 def _on(v) -> bool:
@@ -560,12 +587,12 @@ class GraspSolveOutcome:
     reason: str = ""
 
 
-def solve_grasp(shape: Shape, config: GraspConfig = GraspConfig(),
-                options: SolverOptions = SolverOptions()) -> GraspSolveOutcome:
+def solve_grasp(shape: Shape, config: GraspConfig = GraspConfig(), options: SolverOptions = SolverOptions(),
+                goal_cache: dict | None = None) -> GraspSolveOutcome:
     """Build and solve; a missing goal grasp becomes an infeasible outcome with the reason."""
     t0 = time.perf_counter()
     try:
-        gm = build_grasp_model(shape, config)
+        gm = build_grasp_model(shape, config, goal_cache)
     except InfeasibleError as exc:
         res = SolveResult("infeasible", None, None, None, time.perf_counter() - t0, 0.0, 0, 0, 0, False, str(exc))
         return GraspSolveOutcome(res, None, None, str(exc))
