@@ -62,18 +62,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "_run", None):
         parser.print_help()
         return 0
+    usage_hint = f"run 'certgrasp {args.command} --help' for the options and examples"
     try:
         return int(args._run(args) or 0)
     except UserError as exc:
-        _report(str(exc), exc.hint)
+        _report(str(exc), exc.hint or usage_hint)
     except ShapeError as exc:
         _report(str(exc), "check the polygon, or run 'certgrasp shapes' for the built-in names")
     except FormatError as exc:
-        _report(str(exc), "the file is malformed or was modified; regenerate it")
+        hint = ("check the path" if "not found" in str(exc)
+                else "the file is malformed or was modified; regenerate it")
+        _report(str(exc), hint)
     except InfeasibleError as exc:
         _report(str(exc), "relax the request (more fingers, smaller uncertainty, larger workspace)")
     except (FileNotFoundError, IsADirectoryError, PermissionError) as exc:
         _report(f"{exc.strerror}: {exc.filename}", "check the path")
+    except ValueError as exc:  # invalid option values rejected by the library's own checks
+        _report(str(exc), usage_hint)
     except KeyboardInterrupt:
         _report("interrupted", "")
         return 130
@@ -87,4 +92,7 @@ def _report(message: str, hint: str) -> None:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    # Re-import so that ``python -m scripts.cli`` and the commands share one ``UserError`` class.
+    from scripts.cli import main as _main
+
+    sys.exit(_main())

@@ -65,16 +65,11 @@ CASES = [
     ("plans --rebuild --shapes nosuch", "not library shapes"),
     pytest.param("verify {tampered}", "hash mismatch", marks=pytest.mark.xfail(
         strict=True, reason="'certgrasp verify' prints 'REJECTED: ...' on stdout, not the error/hint lines")),
-    pytest.param("evaluate --episodes 0", "--episodes", marks=pytest.mark.xfail(
-        strict=True, reason="'certgrasp evaluate' raises UserError without a hint")),
-    pytest.param("train --algo bc --steps 0", "--steps", marks=pytest.mark.xfail(
-        strict=True, reason="'certgrasp train' raises UserError without a hint")),
-    pytest.param("certify square --fingers 1", "n_fingers", marks=pytest.mark.xfail(
-        strict=True, reason="a plain ValueError from GraspConfig escapes the CLI frame as a traceback")),
-    pytest.param("certify square --steps 0", "n_steps", marks=pytest.mark.xfail(
-        strict=True, reason="a plain ValueError from theta_schedule escapes the CLI frame as a traceback")),
-    pytest.param("cage square --wall 0.1 --wall-points 0", "--wall-points", marks=pytest.mark.xfail(
-        strict=True, reason="the ValueError of wall_points escapes the CLI frame as a traceback")),
+    pytest.param("evaluate --episodes 0", "--episodes"),
+    pytest.param("train --algo bc --steps 0", "--steps"),
+    pytest.param("certify square --fingers 1", "n_fingers"),
+    pytest.param("certify square --steps 0", "n_steps"),
+    pytest.param("cage square --wall 0.1 --wall-points 0", "--wall-points"),
 ]
 
 
