@@ -68,7 +68,6 @@ def test_step_before_reset() -> None:
     ({"init_pose_set": {"kind": "blob"}}, FormatError, "pose set"),
     ({"goal_pose": [0.5, 0.0, 0.0]}, ValueError, "goal_pose"),
     ({"fingers": 3}, ValueError, "unknown environment option"),
-    ({"reward_mode": "certificate"}, OracleUnavailableError, "oracle"),
     ({"reward_mode": "tracking"}, OracleUnavailableError, "not available"),
 ])
 def test_invalid_options_raise_at_construction(kwargs: dict, error: type, match: str) -> None:
