@@ -36,10 +36,11 @@ def jobs(budget: str, ppo_shape: str = PPO_SHAPE, shapes: tuple[str, ...] = IMIT
         return {
             "main": [TrainSpec("ppo", ppo_shape, reward="dense", steps=1_000_000)],
             "rest": [
-                TrainSpec("ppo", ppo_shape, reward="sparse", steps=200_000),
-                TrainSpec("ppo", ppo_shape, reward="tracking", steps=200_000),
-                TrainSpec("ppo", ppo_shape, reward="dense", history=4, steps=200_000),
-                TrainSpec("ppo", ppo_shape, reward="certificate", steps=200_000),
+                TrainSpec("ppo", ppo_shape, reward="sparse", steps=150_000),
+                TrainSpec("ppo", ppo_shape, reward="tracking", steps=150_000),
+                TrainSpec("ppo", ppo_shape, reward="dense", history=4, steps=150_000),
+                # the certifier oracle costs ~9 ms per step (measured): a smaller budget
+                TrainSpec("ppo", ppo_shape, reward="certificate", steps=50_000),
             ]
             + [TrainSpec("bc", s, episodes=200, epochs=30) for s in shapes]
             + [TrainSpec("dagger", s, episodes=100, iterations=5, epochs=30) for s in shapes],

@@ -159,10 +159,13 @@ def train_ppo(
     config: PPOConfig,
     out_dir: str | Path,
     progress: bool = True,
+    make_eval_env: Callable[[], gym.Env] | None = None,
 ) -> tuple[SB3Agent, list[dict[str, float]], dict[str, Any]]:
     """Train PPO; writes ``model.zip``, ``checkpoint_*.zip``, ``learning_curve.csv`` to ``out_dir``.
 
-    ``make_env()`` builds one raw environment (it is called for training and for evaluation).
+    ``make_env()`` builds one raw training environment; ``make_eval_env()`` (default: ``make_env``)
+    the environment of the periodic evaluation (success does not depend on the reward mode, so a
+    cheap sparse-reward environment saves the oracle's cost).
     Returns the agent, the learning curve and a summary (wall time, environment steps, final success).
     """
     out = Path(out_dir)
@@ -181,7 +184,7 @@ def train_ppo(
         device="cpu",
         verbose=0,
     )
-    cb = _Progress(config, make_env, n_fingers, out, progress)
+    cb = _Progress(config, make_eval_env or make_env, n_fingers, out, progress)
     t0 = time.time()
     model.learn(total_timesteps=config.total_steps, callback=cb)
     wall = time.time() - t0

@@ -71,8 +71,9 @@ def env_factory(shape: str, certificate: Any, reward: str = "sparse", episode_st
     return make
 
 
-def _demo_episodes(make_env, expert, n: int, seed: int, dataset: str | None,
-                   dataset_root: str | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
+def _demo_episodes(
+    make_env, expert, n: int, seed: int, dataset: str | None, dataset_root: str | None = None
+) -> list[tuple[np.ndarray, np.ndarray]]:
     """(observations, actions) episodes: the first ``n`` of Minari ``dataset``, else expert rollouts."""
     if dataset is not None:
         from agents.demos import load_demos
@@ -155,7 +156,7 @@ def train_agent(
             eval_episodes=min(spec.eval_episodes, 20),
         )
         make_reward_env = env_factory(spec.shape, certificate, reward, spec.episode_steps)
-        agent, curve, ppo_summary = train_ppo(make_reward_env, n, cfg, out, progress)
+        agent, curve, ppo_summary = train_ppo(make_reward_env, n, cfg, out, progress, make_eval_env=make_env)
         history = spec.history
         summary.update(ppo_summary)
         rate, _ = evaluate_success(
