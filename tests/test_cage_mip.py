@@ -122,6 +122,21 @@ def test_min_spread_objective_is_no_wider_than_the_feasibility_cage():
     assert _verified(shape, best) == Verdict.CERTIFIED
 
 
+def test_wall_and_jaw_options_give_certified_cages():
+    shape = get_shape("square")
+    wall = ((-0.03, -0.035), (0.0, -0.035), (0.03, -0.035))
+    sol = synthesize_cage(shape, 3, _opts(mode="fence", n_slices=9, fixed_fingers=wall, arbitrary_loop=True))
+    assert sol.found, sol.reason
+    np.testing.assert_allclose(sol.slots[3:], np.array(wall))  # the wall stays where it is
+    assert _verified(shape, sol) == Verdict.CERTIFIED
+    tri = get_shape("triangle")
+    jaw = synthesize_cage(tri, 3, _opts(jaw_pairs=((1, 0),), jaw_opening=(0.02, 0.1)))
+    assert jaw.found, jaw.reason
+    f = jaw.fingers
+    assert abs(f[0, 1] - f[1, 1]) < 1e-7 and 0.02 - 1e-7 <= f[0, 0] - f[1, 0] <= 0.1 + 1e-7
+    assert _verified(tri, jaw) == Verdict.CERTIFIED
+
+
 def test_bad_options_raise_value_errors():
     with pytest.raises(ValueError, match="odd"):
         CageOptions(n_slices=4)

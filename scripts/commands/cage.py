@@ -21,8 +21,8 @@ EXAMPLES = """examples:
   certgrasp cage T --fingers 4 --slices 7 --out cage.json --plot cage.png
   certgrasp cage random:3 --fingers 3 --objective min_spread_l1 --time-limit 20
   certgrasp cage triangle --fingers 3 --mode fence --slices 9
-  certgrasp cage T --fingers 2 --wall -0.03 --wall-points 5 --arbitrary-loop
-  certgrasp cage rectangle --fingers 4 --jaw 0,1 --jaw 3,2 --jaw-opening 0.02,0.12"""
+  certgrasp cage square --fingers 3 --wall -0.035 --wall-points 3 --mode fence --slices 9 --arbitrary-loop
+  certgrasp cage triangle --fingers 3 --jaw 1,0 --jaw-opening 0.02,0.1"""
 
 
 def _pair(text: str) -> tuple[float, float]:
