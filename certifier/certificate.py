@@ -51,7 +51,7 @@ def _jsonable(obj: Any) -> Any:
         return int(obj)
     if isinstance(obj, (np.bool_,)):
         return bool(obj)
-    if hasattr(obj, "value") and isinstance(getattr(obj, "value"), str):  # enums such as Verdict
+    if hasattr(obj, "value") and isinstance(obj.value, str):  # enums such as Verdict
         return obj.value
     return obj
 
@@ -71,10 +71,10 @@ class Certificate:
     shape: Shape
     n_fingers: int
     finger_radius: float
-    waypoints: np.ndarray                                   # (T+1, N, 2), world frame
+    waypoints: np.ndarray  # (T+1, N, 2), world frame
     theta_schedule: tuple[float, ...]
     goal_pose: tuple[float, float, float]
-    goal_contacts: tuple[tuple[int, tuple[float, float]] | None, ...]   # per finger: (facet, point) or None
+    goal_contacts: tuple[tuple[int, tuple[float, float]] | None, ...]  # per finger: (facet, point) or None
     limit_rule: str
     initial_set: SlicedPoseSet | None
     verdicts: dict[str, dict[str, Any]]
@@ -115,32 +115,40 @@ class Certificate:
     def is_certified(self) -> bool:
         """True only when the verifier returned CERTIFIED for all three properties and an initial set."""
         return self.initial_set is not None and all(
-            self.verdicts[p]["verdict"] == "CERTIFIED" for p in PROPERTIES)
+            self.verdicts[p]["verdict"] == "CERTIFIED" for p in PROPERTIES
+        )
 
     def failed_properties(self) -> dict[str, str]:
         """Property name -> 'VERDICT: reason' for every property that is not CERTIFIED."""
-        return {p: f"{self.verdicts[p]['verdict']}: {self.verdicts[p].get('reason', '')}"
-                for p in PROPERTIES if self.verdicts[p]["verdict"] != "CERTIFIED"}
+        return {
+            p: f"{self.verdicts[p]['verdict']}: {self.verdicts[p].get('reason', '')}"
+            for p in PROPERTIES
+            if self.verdicts[p]["verdict"] != "CERTIFIED"
+        }
 
     # ---------------------------------------------------------------------------------------
     def payload(self) -> dict[str, Any]:
         """The hashed content as plain JSON types."""
-        return _jsonable({
-            "shape": self.shape.to_dict(),
-            "n_fingers": self.n_fingers,
-            "finger_radius": self.finger_radius,
-            "waypoints": self.waypoints,
-            "theta_schedule": list(self.theta_schedule),
-            "goal_pose": list(self.goal_pose),
-            "goal_contacts": [None if c is None else {"facet": int(c[0]), "point": list(c[1])}
-                              for c in self.goal_contacts],
-            "limit_rule": self.limit_rule,
-            "initial_set": None if self.initial_set is None else self.initial_set.to_dict(),
-            "verdicts": self.verdicts,
-            "solver_stats": self.solver_stats,
-            "final_error_bound": None if self.final_error_bound is None else list(self.final_error_bound),
-            "notes": self.notes,
-        })
+        return _jsonable(
+            {
+                "shape": self.shape.to_dict(),
+                "n_fingers": self.n_fingers,
+                "finger_radius": self.finger_radius,
+                "waypoints": self.waypoints,
+                "theta_schedule": list(self.theta_schedule),
+                "goal_pose": list(self.goal_pose),
+                "goal_contacts": [
+                    None if c is None else {"facet": int(c[0]), "point": list(c[1])}
+                    for c in self.goal_contacts
+                ],
+                "limit_rule": self.limit_rule,
+                "initial_set": None if self.initial_set is None else self.initial_set.to_dict(),
+                "verdicts": self.verdicts,
+                "solver_stats": self.solver_stats,
+                "final_error_bound": None if self.final_error_bound is None else list(self.final_error_bound),
+                "notes": self.notes,
+            }
+        )
 
     def digest(self) -> str:
         """SHA-256 of the canonical payload."""
@@ -149,8 +157,12 @@ class Certificate:
     def to_json(self, path: str | Path | None = None, indent: int | None = 1) -> str:
         """Serialise (optionally write to ``path``); returns the text."""
         payload = self.payload()
-        doc = {"format": CERTIFICATE_FORMAT, "version": CERTIFICATE_VERSION, "payload": payload,
-               "sha256": _hash(payload)}
+        doc = {
+            "format": CERTIFICATE_FORMAT,
+            "version": CERTIFICATE_VERSION,
+            "payload": payload,
+            "sha256": _hash(payload),
+        }
         text = json.dumps(doc, indent=indent, allow_nan=False)
         if path is not None:
             Path(path).write_text(text + "\n")
@@ -171,8 +183,10 @@ class Certificate:
         if not isinstance(doc, dict) or doc.get("format") != CERTIFICATE_FORMAT:
             raise FormatError(f"{source}: not a certgrasp certificate (format field missing or wrong)")
         if doc.get("version") != CERTIFICATE_VERSION:
-            raise FormatError(f"{source}: certificate version {doc.get('version')!r}, this program reads "
-                              f"version {CERTIFICATE_VERSION}")
+            raise FormatError(
+                f"{source}: certificate version {doc.get('version')!r}, this program reads "
+                f"version {CERTIFICATE_VERSION}"
+            )
         payload = doc.get("payload")
         if not isinstance(payload, dict) or not isinstance(doc.get("sha256"), str):
             raise FormatError(f"{source}: certificate needs a 'payload' object and a 'sha256' string")
@@ -190,16 +204,21 @@ class Certificate:
 
     def with_verification(self, plan_result: Any) -> Certificate:
         """A copy carrying the verdicts, initial set and error bound of a :class:`PlanResult`."""
-        return replace(self, verdicts=plan_result.verdicts(), initial_set=plan_result.initial_set,
-                       final_error_bound=plan_result.final_error_bound)
+        return replace(
+            self,
+            verdicts=plan_result.verdicts(),
+            initial_set=plan_result.initial_set,
+            final_error_bound=plan_result.final_error_bound,
+        )
 
     def reverify(self, config: Any = None) -> Any:
         """Re-run the independent verifier on the stored plan; returns its ``PlanResult``."""
         from certifier.verify import verify_plan  # the verifier package, imported lazily
 
         kwargs = {} if config is None else {"config": config}
-        return verify_plan(self.shape, self.waypoints, finger_radius=self.finger_radius,
-                           goal=self.goal_pose, **kwargs)
+        return verify_plan(
+            self.shape, self.waypoints, finger_radius=self.finger_radius, goal=self.goal_pose, **kwargs
+        )
 
 
 def unverified_verdicts(reason: str) -> dict[str, dict[str, Any]]:
@@ -220,18 +239,27 @@ def _read(path_or_text: str | Path) -> tuple[str, str]:
 def _from_payload(p: dict, source: str) -> Certificate:
     try:
         shape = Shape.from_dict(p["shape"])
-        contacts = tuple(None if c is None else (int(c["facet"]), (float(c["point"][0]), float(c["point"][1])))
-                         for c in p["goal_contacts"])
+        contacts = tuple(
+            None if c is None else (int(c["facet"]), (float(c["point"][0]), float(c["point"][1])))
+            for c in p["goal_contacts"]
+        )
         init = p["initial_set"]
         init_set = None if init is None else pose_set_from_dict(init)
         if init_set is not None and not isinstance(init_set, SlicedPoseSet):
             raise FormatError("initial_set must be a sliced pose set")
         feb = p.get("final_error_bound")
         return Certificate(
-            shape=shape, n_fingers=int(p["n_fingers"]), finger_radius=float(p["finger_radius"]),
-            waypoints=np.asarray(p["waypoints"], dtype=float), theta_schedule=tuple(p["theta_schedule"]),
-            goal_pose=tuple(p["goal_pose"]), goal_contacts=contacts, limit_rule=str(p["limit_rule"]),
-            initial_set=init_set, verdicts=dict(p["verdicts"]), solver_stats=dict(p.get("solver_stats") or {}),
+            shape=shape,
+            n_fingers=int(p["n_fingers"]),
+            finger_radius=float(p["finger_radius"]),
+            waypoints=np.asarray(p["waypoints"], dtype=float),
+            theta_schedule=tuple(p["theta_schedule"]),
+            goal_pose=tuple(p["goal_pose"]),
+            goal_contacts=contacts,
+            limit_rule=str(p["limit_rule"]),
+            initial_set=init_set,
+            verdicts=dict(p["verdicts"]),
+            solver_stats=dict(p.get("solver_stats") or {}),
             final_error_bound=None if feb is None else (float(feb[0]), float(feb[1])),
             notes=dict(p.get("notes") or {}),
         )

@@ -2,9 +2,10 @@
 
 :func:`certify` solves the MIP (feasibility first; optionally improves the L1 path length under a
 time limit), hands the plan to :func:`certifier.verify.verify_plan`, and when the verifier does not
-certify all three properties, refines the model with the counterexample (when the reachable set escapes during
-the segment the verifier names, that step's loop must persist over a wider orientation interval; when
-that is infeasible or no step is named, a no-good cut on the plan's combinatorics) and re-solves, until certified or the refinement budget is spent.
+certify all three properties, refines the model with the counterexample (when the reachable set
+escapes during the segment the verifier names, that step's loop must persist over a wider
+orientation interval; when that is infeasible or no step is named, a no-good cut on the plan's
+combinatorics) and re-solves, until certified or the refinement budget is spent.
 The result is CERTIFIED only if the verifier said so; a MIP time limit, an infeasible MIP or a
 missing verifier give an uncertified result with the reason.
 
@@ -109,8 +110,11 @@ def _finer(plan_result: Any | None, config: Any) -> Any | None:
     from certifier.verify import VerifierConfig
 
     base = config or VerifierConfig()
-    return replace(base, plan_theta_intervals=2 * base.plan_theta_intervals,
-                   observability_theta_cells=2 * base.observability_theta_cells)
+    return replace(
+        base,
+        plan_theta_intervals=2 * base.plan_theta_intervals,
+        observability_theta_cells=2 * base.observability_theta_cells,
+    )
 
 
 def _blamed_step(plan_result: Any, n_steps: int) -> int | None:
@@ -127,18 +131,31 @@ def _blamed_step(plan_result: Any, n_steps: int) -> int | None:
     return None
 
 
-def _certificate(shape: Shape, cfg: GraspConfig, plan: GraspPlan, stats: dict, plan_result: Any | None,
-                 reason: str) -> Certificate:
+def _certificate(
+    shape: Shape, cfg: GraspConfig, plan: GraspPlan, stats: dict, plan_result: Any | None, reason: str
+) -> Certificate:
     cert = Certificate(
-        shape=shape, n_fingers=cfg.n_fingers, finger_radius=cfg.finger_radius, waypoints=plan.waypoints,
-        theta_schedule=plan.theta_schedule, goal_pose=(0.0, 0.0, 0.0), goal_contacts=plan.goal_contacts,
-        limit_rule=cfg.limit_rule, initial_set=None, verdicts=unverified_verdicts(reason), solver_stats=stats,
+        shape=shape,
+        n_fingers=cfg.n_fingers,
+        finger_radius=cfg.finger_radius,
+        waypoints=plan.waypoints,
+        theta_schedule=plan.theta_schedule,
+        goal_pose=(0.0, 0.0, 0.0),
+        goal_contacts=plan.goal_contacts,
+        limit_rule=cfg.limit_rule,
+        initial_set=None,
+        verdicts=unverified_verdicts(reason),
+        solver_stats=stats,
     )
     return cert if plan_result is None else cert.with_verification(plan_result)
 
 
-def certify(shape: Shape, options: CertifyOptions = CertifyOptions(), progress: bool = False,
-            goal_cache: dict | None = None) -> CertifyResult:
+def certify(
+    shape: Shape,
+    options: CertifyOptions = CertifyOptions(),
+    progress: bool = False,
+    goal_cache: dict | None = None,
+) -> CertifyResult:
     """Plan, verify and refine until certified or out of budget. Never labels an unverified plan certified.
 
     ``goal_cache``: a caller-owned dict reusing screened goal grasps across calls (one is made per call).
@@ -156,28 +173,54 @@ def certify(shape: Shape, options: CertifyOptions = CertifyOptions(), progress: 
         out = solve_grasp(shape, cfg, options.solver, goal_cache)
         res = out.result
         if res.has_solution and options.improve_seconds > 0 and cfg.objective == "none":
-            better = solve_grasp(shape, replace(cfg, objective="l1"),
-                                 replace(options.solver, time_limit=options.improve_seconds), goal_cache)
+            better = solve_grasp(
+                shape,
+                replace(cfg, objective="l1"),
+                replace(options.solver, time_limit=options.improve_seconds),
+                goal_cache,
+            )
             if better.result.has_solution:
                 out = better
-                res = replace(better.result, build_seconds=better.result.build_seconds + res.build_seconds,
-                              solve_seconds=better.result.solve_seconds + res.solve_seconds)
+                res = replace(
+                    better.result,
+                    build_seconds=better.result.build_seconds + res.build_seconds,
+                    solve_seconds=better.result.solve_seconds + res.solve_seconds,
+                )
         if not res.has_solution and res.status == "infeasible" and fallback is not None:
             # the tightened step removed every plan: undo it and cut the whole previous plan instead
             cfg = replace(prev_cfg, nogoods=prev_cfg.nogoods + (fallback,))
             fallback = None
-            iterations.append(Iteration(k, res.status, res.build_seconds, res.solve_seconds, 0.0, {},
-                                        "tightened step infeasible: undone, no-good cut on the whole plan instead"))
+            iterations.append(
+                Iteration(
+                    k,
+                    res.status,
+                    res.build_seconds,
+                    res.solve_seconds,
+                    0.0,
+                    {},
+                    "tightened step infeasible: undone, no-good cut on the whole plan instead",
+                )
+            )
             continue
         if not res.has_solution:
             iterations.append(Iteration(k, res.status, res.build_seconds, res.solve_seconds, 0.0, {}, "stop"))
-            reason = f"not certifiable: {out.reason}" if res.status == "infeasible" else f"uncertified: {out.reason}"
+            reason = (
+                f"not certifiable: {out.reason}"
+                if res.status == "infeasible"
+                else f"uncertified: {out.reason}"
+            )
             if k > 0 and res.status == "infeasible":
-                reason = "not certified: refinement cuts exhausted the MIP's feasible set (" + out.reason + ")"
+                reason = (
+                    "not certified: refinement cuts exhausted the MIP's feasible set (" + out.reason + ")"
+                )
             break
         plan = out.plan
-        stats = {**res.to_dict(), "n_regions": out.model.n_regions, "goal_candidates": len(out.model.candidates),
-                 "iteration": k}
+        stats = {
+            **res.to_dict(),
+            "n_regions": out.model.n_regions,
+            "goal_candidates": len(out.model.candidates),
+            "iteration": k,
+        }
         t_v = time.perf_counter()
         plan_result, missing = _verify(shape, plan, cfg.finger_radius, options.verifier_config)
         for _ in range(options.verifier_escalations):
@@ -189,13 +232,17 @@ def certify(shape: Shape, options: CertifyOptions = CertifyOptions(), progress: 
         last_cert = _certificate(shape, cfg, plan, stats, plan_result, missing)
         verdicts = {p: v["verdict"] for p, v in last_cert.verdicts.items()}
         if plan_result is None:
-            iterations.append(Iteration(k, res.status, res.build_seconds, res.solve_seconds, v_seconds, verdicts,
-                                        "stop"))
+            iterations.append(
+                Iteration(k, res.status, res.build_seconds, res.solve_seconds, v_seconds, verdicts, "stop")
+            )
             reason = missing
             break
         if last_cert.is_certified:
-            iterations.append(Iteration(k, res.status, res.build_seconds, res.solve_seconds, v_seconds, verdicts,
-                                        "certified"))
+            iterations.append(
+                Iteration(
+                    k, res.status, res.build_seconds, res.solve_seconds, v_seconds, verdicts, "certified"
+                )
+            )
             reason = "certified by the independent verifier"
             break
         step = _blamed_step(plan_result, cfg.n_steps)
@@ -218,15 +265,27 @@ def certify(shape: Shape, options: CertifyOptions = CertifyOptions(), progress: 
         if grow != 1.0:
             new_cfg = replace(new_cfg, loop_margin=grow * cfg.loop_margin)
             action += f", loop margin {cfg.loop_margin:g} -> {grow * cfg.loop_margin:g}"
-        iterations.append(Iteration(k, res.status, res.build_seconds, res.solve_seconds, v_seconds, verdicts, action,
-                                    last_cert.failed_properties()))
+        iterations.append(
+            Iteration(
+                k,
+                res.status,
+                res.build_seconds,
+                res.solve_seconds,
+                v_seconds,
+                verdicts,
+                action,
+                last_cert.failed_properties(),
+            )
+        )
         reason = "not certified: " + "; ".join(f"{p} {v}" for p, v in last_cert.failed_properties().items())
         prev_cfg, cfg = cfg, new_cfg
         bar.update(1)
     bar.close()
     if last_cert is not None:
-        last_cert = replace(last_cert, solver_stats={**last_cert.solver_stats,
-                                                     "iterations": [i.to_dict() for i in iterations]})
+        last_cert = replace(
+            last_cert,
+            solver_stats={**last_cert.solver_stats, "iterations": [i.to_dict() for i in iterations]},
+        )
     certified = last_cert is not None and last_cert.is_certified
     if not certified and iterations and iterations[-1].action not in ("stop", "certified"):
         reason += f" (after {len(iterations)} iterations, refinement budget exhausted)"
@@ -242,9 +301,14 @@ class MaximizeResult:
     trials: tuple[tuple[float, bool, str], ...] = field(default_factory=tuple)
 
 
-def maximize_theta(shape: Shape, options: CertifyOptions = CertifyOptions(), lo: float = math.radians(2.0),
-                   hi: float = math.radians(45.0), tol: float = math.radians(1.0),
-                   progress: bool = False) -> MaximizeResult:
+def maximize_theta(
+    shape: Shape,
+    options: CertifyOptions = CertifyOptions(),
+    lo: float = math.radians(2.0),
+    hi: float = math.radians(45.0),
+    tol: float = math.radians(1.0),
+    progress: bool = False,
+) -> MaximizeResult:
     """Bisection over theta0 in [lo, hi] (schedule scaled with theta0) for the largest certified value.
 
     Assumes certifiability is monotone in theta0 (a smaller uncertainty is easier); each trial is a
@@ -259,8 +323,11 @@ def maximize_theta(shape: Shape, options: CertifyOptions = CertifyOptions(), lo:
 
     def attempt(theta: float) -> bool:
         nonlocal best, best_theta
-        r = certify(shape, replace(options, grasp=replace(options.grasp, theta0=theta, schedule=None)),
-                    goal_cache=cache)
+        r = certify(
+            shape,
+            replace(options, grasp=replace(options.grasp, theta0=theta, schedule=None)),
+            goal_cache=cache,
+        )
         trials.append((theta, r.certified, r.reason))
         if r.certified and (best_theta is None or theta > best_theta):
             best, best_theta = r, theta

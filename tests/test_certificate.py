@@ -16,21 +16,38 @@ from certifier.pose_set import PoseBox, PoseSlice, SlicedPoseSet
 
 
 def _verdicts(value: str) -> dict:
-    return {p: {"verdict": value, "reason": f"test {value}", "witness": None, "details": {"eps_mm": 0.4}}
-            for p in ("invariance", "convergence", "observability")}
+    return {
+        p: {"verdict": value, "reason": f"test {value}", "witness": None, "details": {"eps_mm": 0.4}}
+        for p in ("invariance", "convergence", "observability")
+    }
 
 
 def _cert(verdicts: dict | None = None, with_set: bool = True) -> Certificate:
-    init = SlicedPoseSet((PoseSlice(-0.1, 0.0, box(-1e-3, -1e-3, 1e-3, 1e-3)),
-                          PoseSlice(0.0, 0.1, box(-2e-3, -1e-3, 1e-3, 2e-3))),
-                         PoseBox((1e-3, 1e-3, 0.1)))
-    wp = np.array([[[0.04, 0.0], [0.0, 0.04], [-0.04, 0.0], [0.0, -0.04]],
-                   [[0.035, 0.01], [-0.01, 0.035], [-0.035, -0.01], [0.01, -0.035]]])
+    init = SlicedPoseSet(
+        (
+            PoseSlice(-0.1, 0.0, box(-1e-3, -1e-3, 1e-3, 1e-3)),
+            PoseSlice(0.0, 0.1, box(-2e-3, -1e-3, 1e-3, 2e-3)),
+        ),
+        PoseBox((1e-3, 1e-3, 0.1)),
+    )
+    wp = np.array(
+        [
+            [[0.04, 0.0], [0.0, 0.04], [-0.04, 0.0], [0.0, -0.04]],
+            [[0.035, 0.01], [-0.01, 0.035], [-0.035, -0.01], [0.01, -0.035]],
+        ]
+    )
     return Certificate(
-        shape=get_shape("square"), n_fingers=4, finger_radius=0.005, waypoints=wp, theta_schedule=(0.3,),
-        goal_pose=(0.0, 0.0, 0.0), goal_contacts=((2, (0.035, 0.01)), (4, (-0.01, 0.035)), None, (0, (0.01, -0.035))),
-        limit_rule="isolating", initial_set=init if with_set else None,
-        verdicts=verdicts or _verdicts("CERTIFIED"), solver_stats={"status": "optimal", "gap": 0.0},
+        shape=get_shape("square"),
+        n_fingers=4,
+        finger_radius=0.005,
+        waypoints=wp,
+        theta_schedule=(0.3,),
+        goal_pose=(0.0, 0.0, 0.0),
+        goal_contacts=((2, (0.035, 0.01)), (4, (-0.01, 0.035)), None, (0, (0.01, -0.035))),
+        limit_rule="isolating",
+        initial_set=init if with_set else None,
+        verdicts=verdicts or _verdicts("CERTIFIED"),
+        solver_stats={"status": "optimal", "gap": 0.0},
         final_error_bound=(4e-4, 0.012),
     )
 
@@ -42,7 +59,10 @@ def test_round_trip_preserves_everything(tmp_path):
     d = Certificate.from_json(path)
     assert d.is_certified and d.digest() == c.digest()
     assert np.array_equal(d.waypoints, c.waypoints) and d.goal_contacts == c.goal_contacts
-    assert d.initial_set.theta_range == (-0.1, 0.1) and d.initial_set.inscribed_box == c.initial_set.inscribed_box
+    assert (
+        d.initial_set.theta_range == (-0.1, 0.1)
+        and d.initial_set.inscribed_box == c.initial_set.inscribed_box
+    )
     assert d.final_error_bound == c.final_error_bound and d.limit_rule == "isolating"
     assert Certificate.from_json(c.to_json()).digest() == c.digest()  # text works as well as a path
 
@@ -65,7 +85,11 @@ def test_uncertified_certificate_cannot_be_loaded_as_certified():
         with pytest.raises(FormatError, match="not certified"):
             Certificate.from_json(text)
         c = Certificate.from_json(text, require_certified=False)
-        assert not c.is_certified and set(c.failed_properties()) == {"invariance", "convergence", "observability"}
+        assert not c.is_certified and set(c.failed_properties()) == {
+            "invariance",
+            "convergence",
+            "observability",
+        }
     # one property short is enough to refuse
     mixed = _verdicts("CERTIFIED")
     mixed["observability"] = {"verdict": "UNKNOWN", "reason": "budget"}

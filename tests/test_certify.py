@@ -15,8 +15,9 @@ from certifier.geometry.transforms import point_in_object
 from certifier.mip.grasp import GraspConfig, GripperLimits
 from certifier.mip.solve import SolverOptions
 
-OPTS = CertifyOptions(grasp=GraspConfig(n_fingers=4, n_steps=2), solver=SolverOptions(time_limit=60),
-                      max_refinements=2)
+OPTS = CertifyOptions(
+    grasp=GraspConfig(n_fingers=4, n_steps=2), solver=SolverOptions(time_limit=60), max_refinements=2
+)
 
 
 @pytest.fixture(scope="module")
@@ -64,8 +65,14 @@ def test_contradictory_gripper_limits_are_not_certifiable():
 
 
 def test_time_limit_never_yields_a_certificate():
-    r = certify(get_shape("square"), CertifyOptions(grasp=GraspConfig(n_fingers=4, n_steps=4),
-                                                    solver=SolverOptions(time_limit=0.05), max_refinements=0))
+    r = certify(
+        get_shape("square"),
+        CertifyOptions(
+            grasp=GraspConfig(n_fingers=4, n_steps=4),
+            solver=SolverOptions(time_limit=0.05),
+            max_refinements=0,
+        ),
+    )
     assert not r.certified
     if r.certificate is None:
         assert r.reason.startswith("uncertified") and "time limit" in r.reason
@@ -85,7 +92,9 @@ def test_uncertified_result_cannot_be_loaded_as_certified(square_result):
 
 @pytest.mark.slow
 def test_maximize_theta_reports_a_verified_largest_value():
-    res = maximize_theta(get_shape("square"), OPTS, lo=math.radians(5), hi=math.radians(40), tol=math.radians(5))
+    res = maximize_theta(
+        get_shape("square"), OPTS, lo=math.radians(5), hi=math.radians(40), tol=math.radians(5)
+    )
     assert res.best is not None and res.best.certified
     certified = [t for t, ok, _ in res.trials if ok]
     assert res.best_theta0 == max(certified)

@@ -12,8 +12,7 @@ from shapely.geometry import Point, Polygon
 
 from certifier.geometry import get_shape, rotation
 from certifier.geometry.immobilize import is_form_closure, positively_spans_plane
-from certifier.mip import SolverOptions, solve
-from certifier.mip import rows
+from certifier.mip import SolverOptions, rows, solve
 from certifier.mip.grasp import GraspConfig, GripperLimits, solve_grasp, theta_schedule
 
 FAST = SolverOptions(time_limit=60.0)
@@ -186,11 +185,16 @@ def test_square_goal_is_form_closure_and_pinches_span_the_plane(square_plan):
     # every limit orientation: touched normals positively span the plane and fingers touch
     th = plan.theta_schedule
     for (step, side), touched in plan.limit_contacts.items():
-        normals = np.array([fs[f].normals[k] for f in touched if f is not None for k in range(len(fs[f].normals))])
+        normals = np.array(
+            [fs[f].normals[k] for f in touched if f is not None for k in range(len(fs[f].normals))]
+        )
         assert positively_spans_plane(normals @ rotation(side * th[step]).T)
         for n, f in enumerate(touched):
             if f is not None:
-                assert abs(_clearance(shape, plan.waypoints[step, n], side * th[step]) - cfg.finger_radius) < 5e-4
+                assert (
+                    abs(_clearance(shape, plan.waypoints[step, n], side * th[step]) - cfg.finger_radius)
+                    < 5e-4
+                )
 
 
 def test_three_fingers_cannot_grasp_a_square_reason_given():
@@ -224,8 +228,9 @@ def test_three_finger_goal_grasps_of_the_T_are_not_observable():
 
 
 def _clearance_at(shape, finger, pose):
-    obj = shapely.affinity.translate(shapely.affinity.rotate(shape.polygon, pose[2], origin=(0, 0),
-                                                             use_radians=True), pose[0], pose[1])
+    obj = shapely.affinity.translate(
+        shapely.affinity.rotate(shape.polygon, pose[2], origin=(0, 0), use_radians=True), pose[0], pose[1]
+    )
     d = obj.exterior.distance(Point(finger))
     return -d if obj.covers(Point(finger)) else d
 
@@ -235,21 +240,30 @@ def test_parallel_jaws_too_narrow_make_the_request_infeasible():
     out = solve_grasp(get_shape("square"), GraspConfig(n_fingers=4, n_steps=2, gripper=g), FAST)
     assert out.result.status == "infeasible"
     with pytest.raises(ValueError, match="min_opening"):
-        solve_grasp(get_shape("square"), GraspConfig(
-            n_fingers=4, n_steps=2, gripper=GripperLimits(parallel_pairs=((0, 2),), min_opening=0.1,
-                                                          max_opening=0.05)), FAST)
+        solve_grasp(
+            get_shape("square"),
+            GraspConfig(
+                n_fingers=4,
+                n_steps=2,
+                gripper=GripperLimits(parallel_pairs=((0, 2),), min_opening=0.1, max_opening=0.05),
+            ),
+            FAST,
+        )
 
 
 def test_finger_step_limit_is_respected(square_plan):
     free = square_plan[2]
     assert np.abs(np.diff(free.plan.waypoints, axis=0)).max() > 0.015  # the limit below is binding
-    out = solve_grasp(get_shape("square"),
-                      GraspConfig(n_fingers=4, n_steps=2, gripper=GripperLimits(max_step=0.015)), FAST)
+    out = solve_grasp(
+        get_shape("square"), GraspConfig(n_fingers=4, n_steps=2, gripper=GripperLimits(max_step=0.015)), FAST
+    )
     assert out.plan is not None, out.reason
     assert np.abs(np.diff(out.plan.waypoints, axis=0)).max() <= 0.015 + 1e-7
 
 
 def test_time_limit_gives_no_plan_or_a_flagged_one():
-    out = solve_grasp(get_shape("square"), GraspConfig(n_fingers=4, n_steps=3), SolverOptions(time_limit=0.02))
+    out = solve_grasp(
+        get_shape("square"), GraspConfig(n_fingers=4, n_steps=3), SolverOptions(time_limit=0.02)
+    )
     assert out.result.timed_out and out.result.status in ("time_limit_no_solution", "feasible")
     assert (out.plan is None) == (out.result.status == "time_limit_no_solution")

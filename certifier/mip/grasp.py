@@ -181,11 +181,11 @@ class GraspModel:
 class GraspPlan:
     """A solution read from the model."""
 
-    waypoints: np.ndarray                                  # (T+1, N, 2)
+    waypoints: np.ndarray  # (T+1, N, 2)
     theta_schedule: tuple[float, ...]
-    goal_contacts: tuple[tuple[int, tuple[float, float]] | None, ...]   # per finger: (facet, point) or None
-    limit_contacts: dict = field(default_factory=dict)     # (t, side) -> per finger facet index or None
-    combinatorics: dict = field(default_factory=dict)      # step -> tuple of (var name, index) at 1
+    goal_contacts: tuple[tuple[int, tuple[float, float]] | None, ...]  # per finger: (facet, point) or None
+    limit_contacts: dict = field(default_factory=dict)  # (t, side) -> per finger facet index or None
+    combinatorics: dict = field(default_factory=dict)  # step -> tuple of (var name, index) at 1
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -193,11 +193,14 @@ class GraspPlan:
 
 
 def inner_dilation(part: np.ndarray, radius: float, segments_per_quarter: int) -> np.ndarray:
-    """A convex polygon *inside* ``part ⊕ B(radius)``: hull of vertices offset by ``radius`` at sampled angles."""
+    """A convex polygon *inside* ``part ⊕ B(radius)``: hull of the vertices offset by ``radius`` at sampled
+    angles."""
     if radius <= 0:
         return np.asarray(part, float)
     ang = np.arange(0.0, 2 * math.pi, (math.pi / 2) / segments_per_quarter)
-    pts = (np.asarray(part, float)[:, None, :] + radius * np.stack([np.cos(ang), np.sin(ang)], -1)[None]).reshape(-1, 2)
+    pts = (
+        np.asarray(part, float)[:, None, :] + radius * np.stack([np.cos(ang), np.sin(ang)], -1)[None]
+    ).reshape(-1, 2)
     return rows.convex_hull_vertices(pts)
 
 
@@ -270,8 +273,17 @@ class _Builder:
         self._gripper()
         self._nogoods()
         self._objective()
-        return GraspModel(m, cfg, self.shape, self.plan_shape, self.elements, self.dirs, self.candidates,
-                          self.n_regions, time.perf_counter() - t0)
+        return GraspModel(
+            m,
+            cfg,
+            self.shape,
+            self.plan_shape,
+            self.elements,
+            self.dirs,
+            self.candidates,
+            self.n_regions,
+            time.perf_counter() - t0,
+        )
 
     def _non_penetration(self) -> None:
         from certifier.geometry.freespace import free_space_regions
@@ -300,7 +312,7 @@ class _Builder:
         # parts a finger may pass through between its two loop intersections, with a common point
         combos = {}
         for j, i in pairs:
-            k = (np.mean(parts[i], axis=0) if i == j else _common_point(parts[j], parts[i]))
+            k = np.mean(parts[i], axis=0) if i == j else _common_point(parts[j], parts[i])
             if k is not None and (i == j or Polygon(parts[i]).intersects(Polygon(parts[j]))):
                 combos[(j, i)] = k
         m.H = pyo.Var(range(N), range(T), pairs, domain=pyo.Binary)
@@ -331,11 +343,15 @@ class _Builder:
             # part combination of finger n: incoming part j (from H[prv]) and outgoing part i (from H[n])
             m.cons.add(sum(m.w[n, t, c] for c in combos) == 1)
             for jj in range(P):
-                m.cons.add(sum(m.w[n, t, c] for c in combos if c[0] == jj)
-                           <= sum(m.H[prv, t, (a, jj)] for a in range(P)))
+                m.cons.add(
+                    sum(m.w[n, t, c] for c in combos if c[0] == jj)
+                    <= sum(m.H[prv, t, (a, jj)] for a in range(P))
+                )
             for ii in range(P):
-                m.cons.add(sum(m.w[n, t, c] for c in combos if c[1] == ii)
-                           <= sum(m.H[n, t, (ii, b)] for b in range(P)))
+                m.cons.add(
+                    sum(m.w[n, t, c] for c in combos if c[1] == ii)
+                    <= sum(m.H[n, t, (ii, b)] for b in range(P))
+                )
             # polyline legs: x_prv -> c_n -> x_n with c_n = p_n - sum_c w_c k_c (linear)
             kx = {c: combos[c] for c in combos}
 
@@ -345,25 +361,36 @@ class _Builder:
             def xpoint(axis: int, f: int, t=t):
                 return [(m.x[f, t, axis], 1.0)]
 
-            ends = {0: (lambda ax: xpoint(ax, prv), cpoint), 1: (cpoint, lambda ax: xpoint(ax, n))}
+            ends = {0: (lambda ax, f=prv: xpoint(ax, f), cpoint), 1: (cpoint, lambda ax, f=n: xpoint(ax, f))}
             for leg in legs:
                 m.cons.add(sum(m.cls[n, t, leg, k] for k in classes) == 1)
                 for endpoint in ends[leg]:
                     terms_perp = [(v, c * e_perp[ax]) for ax in (0, 1) for v, c in endpoint(ax)]
                     terms_e = [(v, c * e[ax]) for ax in (0, 1) for v, c in endpoint(ax)]
-                    self._gated(terms_perp, 0.0, m.cls[n, t, leg, "R"])               # e⊥·pt <= 0
-                    self._gated(terms_perp, -cfg.ray_margin, m.cls[n, t, leg, "L"], sign=-1)  # e⊥·pt >= margin
-                    self._gated(terms_e, 0.0, m.cls[n, t, leg, "B"])                  # e·pt <= 0
-                    self._gated(terms_e, 0.0, m.cls[n, t, leg, "XP"], sign=-1)        # e·pt >= 0
+                    self._gated(terms_perp, 0.0, m.cls[n, t, leg, "R"])  # e⊥·pt <= 0
+                    self._gated(
+                        terms_perp, -cfg.ray_margin, m.cls[n, t, leg, "L"], sign=-1
+                    )  # e⊥·pt >= margin
+                    self._gated(terms_e, 0.0, m.cls[n, t, leg, "B"])  # e·pt <= 0
+                    self._gated(terms_e, 0.0, m.cls[n, t, leg, "XP"], sign=-1)  # e·pt >= 0
                     self._gated(terms_e, 0.0, m.cls[n, t, leg, "XM"], sign=-1)
                 start, end = ends[leg]
                 # XP: start right (<= 0), end left (>= margin); XM the opposite
-                for gate, right, left in ((m.cls[n, t, leg, "XP"], start, end), (m.cls[n, t, leg, "XM"], end, start)):
+                for gate, right, left in (
+                    (m.cls[n, t, leg, "XP"], start, end),
+                    (m.cls[n, t, leg, "XM"], end, start),
+                ):
                     self._gated([(v, c * e_perp[ax]) for ax in (0, 1) for v, c in right(ax)], 0.0, gate)
-                    self._gated([(v, c * e_perp[ax]) for ax in (0, 1) for v, c in left(ax)], -cfg.ray_margin,
-                                gate, sign=-1)
+                    self._gated(
+                        [(v, c * e_perp[ax]) for ax in (0, 1) for v, c in left(ax)],
+                        -cfg.ray_margin,
+                        gate,
+                        sign=-1,
+                    )
         for t in range(T):
-            m.cons.add(sum(m.cls[n, t, leg, "XP"] - m.cls[n, t, leg, "XM"] for n in range(N) for leg in legs) == 1)
+            m.cons.add(
+                sum(m.cls[n, t, leg, "XP"] - m.cls[n, t, leg, "XM"] for n in range(N) for leg in legs) == 1
+            )
         self.loop_pairs = pairs
 
     def _gated(self, terms, rhs: float, gate, sign: int = 1) -> None:
@@ -389,8 +416,12 @@ class _Builder:
         lo_r, hi_r = cfg.contact_rho_margin, 1 - cfg.contact_rho_margin
         for n, side in itertools.product(range(N), sides):
             t, s = side
-            Rot = np.array([[math.cos(s * self.th[t]), -math.sin(s * self.th[t])],
-                            [math.sin(s * self.th[t]), math.cos(s * self.th[t])]])
+            Rot = np.array(
+                [
+                    [math.cos(s * self.th[t]), -math.sin(s * self.th[t])],
+                    [math.sin(s * self.th[t]), math.cos(s * self.th[t])],
+                ]
+            )
             m.cons.add(sum(m.c[n, side, f] for f in range(E)) <= 1)
             for f, el in enumerate(self.elements):
                 if el.is_vertex_point:
@@ -400,9 +431,14 @@ class _Builder:
                     m.cons.add(m.rho[n, side, f] <= hi_r * m.c[n, side, f])
             # p = Rot (sum_f c_f start_f + rho_f (end_f - start_f)) when some c_f = 1
             for ax in (0, 1):
-                target = [(m.c[n, side, f], float((Rot @ el.start)[ax])) for f, el in enumerate(self.elements)]
-                target += [(m.rho[n, side, f], float((Rot @ (el.end - el.start))[ax]))
-                           for f, el in enumerate(self.elements) if not el.is_vertex_point]
+                target = [
+                    (m.c[n, side, f], float((Rot @ el.start)[ax])) for f, el in enumerate(self.elements)
+                ]
+                target += [
+                    (m.rho[n, side, f], float((Rot @ (el.end - el.start))[ax]))
+                    for f, el in enumerate(self.elements)
+                    if not el.is_vertex_point
+                ]
                 gate_terms = [m.c[n, side, f] for f in range(E)]
                 M = self.W + self.R + cfg.pinch_translation
                 expr = m.p[n, t, ax] - m.q[side, ax] - sum(c * v for v, c in target)
@@ -413,9 +449,15 @@ class _Builder:
         m.apair = pyo.Var(sides, range(len(anti_pairs)), bounds=(0, 1))
         for side in sides:
             for d in range(Dn):
-                m.cons.add(m.cov[side, d] <= sum(m.c[n, side, f] for n in range(N)
-                                                 for f in range(E) if d in self.dirs.element_dirs[f]))
-                m.cons.add(m.cov[side, d] <= sum(m.cov[side, s] for s in self.dirs.successors[d]) + m.anti[side])
+                m.cons.add(
+                    m.cov[side, d]
+                    <= sum(
+                        m.c[n, side, f] for n in range(N) for f in range(E) if d in self.dirs.element_dirs[f]
+                    )
+                )
+                m.cons.add(
+                    m.cov[side, d] <= sum(m.cov[side, s] for s in self.dirs.successors[d]) + m.anti[side]
+                )
             m.cons.add(sum(m.cov[side, d] for d in range(Dn)) >= 1)
             if cfg.limit_rule == "isolating" or not anti_pairs:
                 m.anti[side].fix(0)
@@ -427,8 +469,17 @@ class _Builder:
 
     def _goal(self) -> None:
         cfg, m, N, T = self.cfg, self.m, self.N, self.T
-        key = (self.shape.name, shape_key(self.shape), N, cfg.finger_radius, self.segs, cfg.goal_rhos,
-               cfg.goal_pool, cfg.max_goal_candidates, cfg.screen_observability)
+        key = (
+            self.shape.name,
+            shape_key(self.shape),
+            N,
+            cfg.finger_radius,
+            self.segs,
+            cfg.goal_rhos,
+            cfg.goal_pool,
+            cfg.max_goal_candidates,
+            cfg.screen_observability,
+        )
         if self.goal_cache is not None and key in self.goal_cache:
             found = self.goal_cache[key]
         else:
@@ -517,29 +568,38 @@ def shape_key(shape: Shape) -> tuple:
 
 
 def select_goal_grasps(shape: Shape, elements: list[ContactElement], cfg: GraspConfig) -> list[GoalCandidate]:
-    """Form-closure goal grasps, best first, keeping the globally observable ones (InfeasibleError if none)."""
+    """Form-closure goal grasps, best first, keeping the globally observable ones.
+
+    Raises :class:`InfeasibleError` if there is none."""
     N = cfg.n_fingers
     pool = goal_candidates(elements, N, shape.circumradius, rhos=cfg.goal_rhos, max_candidates=cfg.goal_pool)
     if not pool:
         raise InfeasibleError(
             f"no first-order form-closure goal grasp of '{shape.name}' with {N} point fingers "
             f"exists among the sampled contacts (frictionless form closure needs at least 4 contact "
-            f"normals; concave corners count twice)")
+            f"normals; concave corners count twice)"
+        )
     chosen = []
     for cand in pool:  # best quality first; keep the globally observable ones
         if len(chosen) >= cfg.max_goal_candidates:
             break
-        if not cfg.screen_observability or other_consistent_pose(shape, cand.points, cfg.finger_radius) is None:
+        if (
+            not cfg.screen_observability
+            or other_consistent_pose(shape, cand.points, cfg.finger_radius) is None
+        ):
             chosen.append(cand)
     if not chosen:
         raise InfeasibleError(
             f"none of the {len(pool)} form-closure goal grasps of '{shape.name}' with {N} fingers "
             f"is observable: for each, another pose of the object (not a symmetric copy of the goal) "
-            f"touches every finger")
+            f"touches every finger"
+        )
     return chosen
 
 
-def build_grasp_model(shape: Shape, config: GraspConfig = GraspConfig(), goal_cache: dict | None = None) -> GraspModel:
+def build_grasp_model(
+    shape: Shape, config: GraspConfig = GraspConfig(), goal_cache: dict | None = None
+) -> GraspModel:
     """Build the trajectory MIP. Raises :class:`InfeasibleError` when no goal grasp exists.
 
     ``goal_cache`` (a dict owned by the caller) reuses the screened goal grasps between builds that
@@ -573,8 +633,13 @@ def read_plan(gm: GraspModel) -> GraspPlan:
         for idx in var:
             if _on(var[idx]):
                 comb[idx[1]].append((name, tuple(idx)))
-    return GraspPlan(wp, cfg.thetas, tuple(goal), {k: tuple(v) for k, v in limits.items()},
-                     {t: tuple(v) for t, v in comb.items()})
+    return GraspPlan(
+        wp,
+        cfg.thetas,
+        tuple(goal),
+        {k: tuple(v) for k, v in limits.items()},
+        {t: tuple(v) for t, v in comb.items()},
+    )
 
 
 @dataclass(frozen=True)
@@ -587,18 +652,26 @@ class GraspSolveOutcome:
     reason: str = ""
 
 
-def solve_grasp(shape: Shape, config: GraspConfig = GraspConfig(), options: SolverOptions = SolverOptions(),
-                goal_cache: dict | None = None) -> GraspSolveOutcome:
+def solve_grasp(
+    shape: Shape,
+    config: GraspConfig = GraspConfig(),
+    options: SolverOptions = SolverOptions(),  # noqa: B008 - frozen, immutable default
+    goal_cache: dict | None = None,
+) -> GraspSolveOutcome:
     """Build and solve; a missing goal grasp becomes an infeasible outcome with the reason."""
     t0 = time.perf_counter()
     try:
         gm = build_grasp_model(shape, config, goal_cache)
     except InfeasibleError as exc:
-        res = SolveResult("infeasible", None, None, None, time.perf_counter() - t0, 0.0, 0, 0, 0, False, str(exc))
+        res = SolveResult(
+            "infeasible", None, None, None, time.perf_counter() - t0, 0.0, 0, 0, 0, False, str(exc)
+        )
         return GraspSolveOutcome(res, None, None, str(exc))
     res = solve(gm.model, options, build_seconds=gm.build_seconds)
     plan = read_plan(gm) if res.has_solution else None
-    reason = {"infeasible": "the trajectory MIP is infeasible (no plan satisfies the sufficient conditions)",
-              "time_limit_no_solution": "time limit reached before a feasible plan was found",
-              "error": f"solver error: {res.message}"}.get(res.status, "")
+    reason = {
+        "infeasible": "the trajectory MIP is infeasible (no plan satisfies the sufficient conditions)",
+        "time_limit_no_solution": "time limit reached before a feasible plan was found",
+        "error": f"solver error: {res.message}",
+    }.get(res.status, "")
     return GraspSolveOutcome(res, plan, gm, reason)

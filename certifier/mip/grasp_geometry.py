@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 from scipy.spatial import ConvexHull, QhullError
-from shapely.geometry import Point, Polygon
+from shapely.geometry import Point
 
 from certifier.geometry import Shape
 
@@ -47,24 +47,30 @@ class ContactElement:
 class GoalCandidate:
     """A goal grasp at pose (0, 0, 0): contact points (body = world frame) and their elements."""
 
-    elements: tuple[int, ...]        # indices into the contact-element list
-    points: np.ndarray               # (m, 2) finger centres
-    quality: float                   # radius of the largest ball around 0 in the wrench hull (torque / length)
+    elements: tuple[int, ...]  # indices into the contact-element list
+    points: np.ndarray  # (m, 2) finger centres
+    quality: float  # radius of the largest ball around 0 in the wrench hull (torque / length)
 
 
 def _angle(v: np.ndarray) -> float:
     return math.atan2(float(v[1]), float(v[0]))
 
 
-def contact_elements(planning_shape: Shape, real_shape: Shape, finger_radius: float,
-                     max_offset: float | None = None, tol: float = 1e-7) -> list[ContactElement]:
+def contact_elements(
+    planning_shape: Shape,
+    real_shape: Shape,
+    finger_radius: float,
+    max_offset: float | None = None,
+    tol: float = 1e-7,
+) -> list[ContactElement]:
     """Major facets and vertex points of ``planning_shape`` (the ``real_shape`` dilated by ``finger_radius``).
 
     A major facet is a facet of the planning shape parallel to a real edge at a distance between
     ``finger_radius`` and ``max_offset`` (default ``finger_radius * 1.03``: the polygonal dilation
     lies slightly outside the true disk offset for edges not aligned with its sampling directions);
     it is clipped to the extent of that real edge, so that a disk centred anywhere on it touches the
-    real edge or stands off it by at most ``max_offset - finger_radius``. Facet indices are those of :func:`certifier.geometry.facets.facets`
+    real edge or stands off it by at most ``max_offset - finger_radius``. Facet indices are those of
+    :func:`certifier.geometry.facets.facets`
     on the planning shape.
     """
     from certifier.geometry.facets import facets
@@ -77,7 +83,9 @@ def contact_elements(planning_shape: Shape, real_shape: Shape, finger_radius: fl
     for f in facets(planning_shape):
         start, end = np.asarray(f.start, float), np.asarray(f.end, float)
         if f.is_vertex_point:
-            out.append(ContactElement(f.index, start, end, tuple(np.asarray(n, float) for n in f.normals), True))
+            out.append(
+                ContactElement(f.index, start, end, tuple(np.asarray(n, float) for n in f.normals), True)
+            )
             continue
         n = np.asarray(f.normal, float)
         t = end - start
@@ -103,10 +111,10 @@ def contact_elements(planning_shape: Shape, real_shape: Shape, finger_radius: fl
 class DirectionStructure:
     """Distinct contact-normal directions and their relations."""
 
-    angles: np.ndarray                           # (D,) radians
-    element_dirs: tuple[tuple[int, ...], ...]    # per contact element: the directions it covers
-    successors: tuple[tuple[int, ...], ...]      # per direction: directions in (tol, pi - tol) CCW
-    antipodal: tuple[tuple[int, int], ...]       # pairs d < d' with opposite directions (within tol)
+    angles: np.ndarray  # (D,) radians
+    element_dirs: tuple[tuple[int, ...], ...]  # per contact element: the directions it covers
+    successors: tuple[tuple[int, ...], ...]  # per direction: directions in (tol, pi - tol) CCW
+    antipodal: tuple[tuple[int, int], ...]  # pairs d < d' with opposite directions (within tol)
 
 
 def direction_structure(elements: list[ContactElement], tol: float = 1e-3) -> DirectionStructure:
@@ -130,8 +138,11 @@ def direction_structure(elements: list[ContactElement], tol: float = 1e-3) -> Di
     for a in ang:
         ccw = np.mod(ang - a, 2 * math.pi)
         succ.append(tuple(int(k) for k in np.nonzero((ccw > tol) & (ccw < math.pi - tol))[0]))
-    anti = tuple((i, j) for i, j in itertools.combinations(range(len(ang)), 2)
-                 if abs(math.remainder(ang[i] - ang[j] - math.pi, 2 * math.pi)) < tol)
+    anti = tuple(
+        (i, j)
+        for i, j in itertools.combinations(range(len(ang)), 2)
+        if abs(math.remainder(ang[i] - ang[j] - math.pi, 2 * math.pi)) < tol
+    )
     return DirectionStructure(ang, tuple(element_dirs), tuple(succ), anti)
 
 
@@ -174,9 +185,15 @@ def normal_lines_concurrent(points: np.ndarray, normals: np.ndarray, tol: float 
     return bool(np.max(np.abs(t @ c - b)) <= tol * scale)
 
 
-def goal_candidates(elements: list[ContactElement], n_fingers: int, length: float,
-                    rhos: tuple[float, ...] = (0.2, 0.5, 0.8), max_candidates: int = 40,
-                    per_element_set: int = 2, min_quality: float = 1e-3) -> list[GoalCandidate]:
+def goal_candidates(
+    elements: list[ContactElement],
+    n_fingers: int,
+    length: float,
+    rhos: tuple[float, ...] = (0.2, 0.5, 0.8),
+    max_candidates: int = 40,
+    per_element_set: int = 2,
+    min_quality: float = 1e-3,
+) -> list[GoalCandidate]:
     """Form-closure, observable goal grasps with at most ``n_fingers`` contacts, best quality first.
 
     Facets are sampled at the parameters ``rhos``; vertex points are used as they are. At most
@@ -192,8 +209,10 @@ def goal_candidates(elements: list[ContactElement], n_fingers: int, length: floa
                 continue
             if not spans_plane({d for i in combo for d in dirs.element_dirs[i]}, dirs):
                 continue
-            choices = [[elements[i].start] if elements[i].is_vertex_point
-                       else [elements[i].point(r) for r in rhos] for i in combo]
+            choices = [
+                [elements[i].start] if elements[i].is_vertex_point else [elements[i].point(r) for r in rhos]
+                for i in combo
+            ]
             best: list[GoalCandidate] = []
             for pts in itertools.product(*choices):
                 pp, nn = [], []
@@ -255,10 +274,16 @@ def _contact_ring(shape: Shape, finger_radius: float, band: float) -> shapely.Ge
     return outer.difference(inner) if not inner.is_empty else outer
 
 
-def other_consistent_pose(shape: Shape, points: np.ndarray, finger_radius: float, n_theta: int = 180,
-                          contact_tol: float = 2.5e-4, refine: int = 16, levels: int = 2,
-                          goal_radius: tuple[float, float] = (3e-3, math.radians(3.0)),
-                          ) -> tuple[float, float, float] | None:
+def other_consistent_pose(
+    shape: Shape,
+    points: np.ndarray,
+    finger_radius: float,
+    n_theta: int = 180,
+    contact_tol: float = 2.5e-4,
+    refine: int = 16,
+    levels: int = 2,
+    goal_radius: tuple[float, float] = (3e-3, math.radians(3.0)),
+) -> tuple[float, float, float] | None:
     """A pose far from the goal (0, 0, 0) and its symmetric copies at which every finger touches the object.
 
     Grid search over θ: at a grid orientation the contact band has half-width ``contact_tol`` plus the

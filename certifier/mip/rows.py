@@ -71,8 +71,9 @@ def minkowski_difference_hrep(p_i: np.ndarray, p_j: np.ndarray) -> tuple[np.ndar
     return halfplanes(convex_hull_vertices(diffs))
 
 
-def arc_normals(u: np.ndarray, theta_lo: float, theta_hi: float,
-                max_half_width: float = MAX_ARC_HALF_WIDTH) -> np.ndarray:
+def arc_normals(
+    u: np.ndarray, theta_lo: float, theta_hi: float, max_half_width: float = MAX_ARC_HALF_WIDTH
+) -> np.ndarray:
     """Normals ``w_k`` such that ``w_k @ p <= b`` for all k implies ``(R(θ) u) @ p <= b`` on [θ_lo, θ_hi].
 
     Note ``u · R(θ)ᵀ p = (R(θ) u) · p``. The interval is split into pieces of half-width at most
@@ -98,8 +99,9 @@ def arc_normals(u: np.ndarray, theta_lo: float, theta_hi: float,
     return np.array(out)
 
 
-def arc_rows(a: np.ndarray, b: np.ndarray, theta_lo: float, theta_hi: float,
-             max_half_width: float = MAX_ARC_HALF_WIDTH) -> tuple[np.ndarray, np.ndarray]:
+def arc_rows(
+    a: np.ndarray, b: np.ndarray, theta_lo: float, theta_hi: float, max_half_width: float = MAX_ARC_HALF_WIDTH
+) -> tuple[np.ndarray, np.ndarray]:
     """Rows ``(A', b')`` in ``p`` implying ``a_r · R(θ)ᵀ p <= b_r`` for every row r and every θ in range."""
     rows, rhs = [], []
     for a_r, b_r in zip(np.asarray(a, dtype=float), np.asarray(b, dtype=float), strict=True):

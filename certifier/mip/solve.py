@@ -64,10 +64,17 @@ class SolveResult:
     def to_dict(self) -> dict:
         """JSON-ready statistics."""
         return {
-            "status": self.status, "objective": self.objective, "bound": self.bound, "gap": self.gap,
-            "build_seconds": self.build_seconds, "solve_seconds": self.solve_seconds,
-            "n_binary": self.n_binary, "n_continuous": self.n_continuous, "n_rows": self.n_rows,
-            "timed_out": self.timed_out, "message": self.message,
+            "status": self.status,
+            "objective": self.objective,
+            "bound": self.bound,
+            "gap": self.gap,
+            "build_seconds": self.build_seconds,
+            "solve_seconds": self.solve_seconds,
+            "n_binary": self.n_binary,
+            "n_continuous": self.n_continuous,
+            "n_rows": self.n_rows,
+            "timed_out": self.timed_out,
+            "message": self.message,
         }
 
 
@@ -91,8 +98,9 @@ def _gap(objective: float | None, bound: float | None) -> float | None:
     return abs(objective - bound) / max(abs(objective), 1e-9)
 
 
-def solve(model: pyo.ConcreteModel, options: SolverOptions = SolverOptions(),
-          build_seconds: float = 0.0) -> SolveResult:
+def solve(
+    model: pyo.ConcreteModel, options: SolverOptions = SolverOptions(), build_seconds: float = 0.0
+) -> SolveResult:
     """Solve ``model`` with HiGHS; load the incumbent if there is one. Never raises a solver exception.
 
     ``build_seconds`` is the caller's model-building time, recorded in the result.
@@ -106,9 +114,14 @@ def solve(model: pyo.ConcreteModel, options: SolverOptions = SolverOptions(),
     try:
         opt = SolverFactory("highs")
         res = opt.solve(
-            model, tee=options.tee, time_limit=options.time_limit, rel_gap=options.rel_gap,
-            threads=options.threads, solver_options={"random_seed": int(options.seed), **dict(options.highs_options)},
-            raise_exception_on_nonoptimal_result=False, load_solutions=False,
+            model,
+            tee=options.tee,
+            time_limit=options.time_limit,
+            rel_gap=options.rel_gap,
+            threads=options.threads,
+            solver_options={"random_seed": int(options.seed), **dict(options.highs_options)},
+            raise_exception_on_nonoptimal_result=False,
+            load_solutions=False,
         )
         seconds = time.perf_counter() - t0
         tc = res.termination_condition
@@ -120,16 +133,42 @@ def solve(model: pyo.ConcreteModel, options: SolverOptions = SolverOptions(),
         if has:
             res.solution_loader.load_vars()
             status = "optimal" if tc == TerminationCondition.convergenceCriteriaSatisfied else "feasible"
-        elif tc in (TerminationCondition.provenInfeasible, TerminationCondition.locallyInfeasible,
-                    TerminationCondition.infeasibleOrUnbounded):
+        elif tc in (
+            TerminationCondition.provenInfeasible,
+            TerminationCondition.locallyInfeasible,
+            TerminationCondition.infeasibleOrUnbounded,
+        ):
             status = "infeasible"
         elif timed_out:
             status = "time_limit_no_solution"
         else:
-            return SolveResult("error", None, bound, None, solve_seconds=seconds, timed_out=False,
-                               message=f"HiGHS terminated with {tc}", **size)
-        return SolveResult(status, None if obj is None else float(obj), bound, _gap(obj, bound),
-                           solve_seconds=seconds, timed_out=timed_out, **size)
+            return SolveResult(
+                "error",
+                None,
+                bound,
+                None,
+                solve_seconds=seconds,
+                timed_out=False,
+                message=f"HiGHS terminated with {tc}",
+                **size,
+            )
+        return SolveResult(
+            status,
+            None if obj is None else float(obj),
+            bound,
+            _gap(obj, bound),
+            solve_seconds=seconds,
+            timed_out=timed_out,
+            **size,
+        )
     except Exception as exc:  # noqa: BLE001 - the contract: no solver exception escapes
-        return SolveResult("error", None, None, None, solve_seconds=time.perf_counter() - t0, timed_out=False,
-                           message=f"{type(exc).__name__}: {exc}", **size)
+        return SolveResult(
+            "error",
+            None,
+            None,
+            None,
+            solve_seconds=time.perf_counter() - t0,
+            timed_out=False,
+            message=f"{type(exc).__name__}: {exc}",
+            **size,
+        )

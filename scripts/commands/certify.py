@@ -19,23 +19,47 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Shape, finger count, steps, uncertainty, limits, output."""
     add_shape_argument(parser, positional=True)
     parser.add_argument("--fingers", type=int, default=3, help="number of fingers N (default: 3)")
-    parser.add_argument("--steps", type=int, default=5, help="number of straight motion segments T (default: 5)")
+    parser.add_argument(
+        "--steps", type=int, default=5, help="number of straight motion segments T (default: 5)"
+    )
     group = parser.add_mutually_exclusive_group()
-    group.add_argument("--theta0", type=float, default=22.5,
-                       help="initial orientation uncertainty ±th_1 in degrees (default: 22.5)")
-    group.add_argument("--maximize", action="store_true",
-                       help="bisect for the largest certifiable th_1 (schedule scaled with it)")
-    parser.add_argument("--rule", choices=("isolating", "antipodal"), default="isolating",
-                        help="limit-orientation rule: sound 'isolating' (positive span) or the thesis' "
-                             "'antipodal' (default: isolating)")
+    group.add_argument(
+        "--theta0",
+        type=float,
+        default=22.5,
+        help="initial orientation uncertainty ±th_1 in degrees (default: 22.5)",
+    )
+    group.add_argument(
+        "--maximize",
+        action="store_true",
+        help="bisect for the largest certifiable th_1 (schedule scaled with it)",
+    )
+    parser.add_argument(
+        "--rule",
+        choices=("isolating", "antipodal"),
+        default="isolating",
+        help="limit-orientation rule: sound 'isolating' (positive span) or the thesis' "
+        "'antipodal' (default: isolating)",
+    )
     parser.add_argument("--radius", type=float, default=None, help="finger radius in metres (default: 0.005)")
     parser.add_argument("--time-limit", type=float, default=60.0, help="seconds per MIP solve (default: 60)")
-    parser.add_argument("--improve", type=float, default=0.0,
-                        help="extra seconds to shorten the L1 finger path after a feasible plan (default: 0)")
+    parser.add_argument(
+        "--improve",
+        type=float,
+        default=0.0,
+        help="extra seconds to shorten the L1 finger path after a feasible plan (default: 0)",
+    )
     parser.add_argument("--refinements", type=int, default=3, help="re-solves after a rejection (default: 3)")
     parser.add_argument("--max-step", type=float, default=None, help="finger speed limit: metres per segment")
-    parser.add_argument("--jaw", type=int, nargs=2, action="append", metavar=("A", "B"), default=None,
-                        help="fingers A and B form a parallel jaw (repeatable)")
+    parser.add_argument(
+        "--jaw",
+        type=int,
+        nargs=2,
+        action="append",
+        metavar=("A", "B"),
+        default=None,
+        help="fingers A and B form a parallel jaw (repeatable)",
+    )
     parser.add_argument("--jaw-angle", type=float, default=0.0, help="jaw axis in degrees (default: 0 = x)")
     parser.add_argument("--min-opening", type=float, default=0.0, help="jaw opening lower bound (m)")
     parser.add_argument("--max-opening", type=float, default=math.inf, help="jaw opening upper bound (m)")
@@ -54,14 +78,27 @@ def run(args: argparse.Namespace) -> int:
     from certifier.mip.solve import SolverOptions
 
     shape = load_shape(args.shape)
-    gripper = GripperLimits(parallel_pairs=tuple(tuple(j) for j in (args.jaw or ())),
-                            jaw_direction=math.radians(args.jaw_angle), min_opening=args.min_opening,
-                            max_opening=args.max_opening, max_step=args.max_step)
-    cfg = GraspConfig(n_fingers=args.fingers, n_steps=args.steps, theta0=math.radians(args.theta0),
-                      limit_rule=args.rule, gripper=gripper,
-                      finger_radius=DEFAULTS.finger_radius if args.radius is None else args.radius)
-    opts = CertifyOptions(grasp=cfg, solver=SolverOptions(time_limit=args.time_limit, seed=args.seed),
-                          improve_seconds=args.improve, max_refinements=args.refinements)
+    gripper = GripperLimits(
+        parallel_pairs=tuple(tuple(j) for j in (args.jaw or ())),
+        jaw_direction=math.radians(args.jaw_angle),
+        min_opening=args.min_opening,
+        max_opening=args.max_opening,
+        max_step=args.max_step,
+    )
+    cfg = GraspConfig(
+        n_fingers=args.fingers,
+        n_steps=args.steps,
+        theta0=math.radians(args.theta0),
+        limit_rule=args.rule,
+        gripper=gripper,
+        finger_radius=DEFAULTS.finger_radius if args.radius is None else args.radius,
+    )
+    opts = CertifyOptions(
+        grasp=cfg,
+        solver=SolverOptions(time_limit=args.time_limit, seed=args.seed),
+        improve_seconds=args.improve,
+        max_refinements=args.refinements,
+    )
     if args.maximize:
         mres = maximize_theta(shape, opts, progress=True)
         for theta, ok, why in mres.trials:
@@ -74,8 +111,10 @@ def run(args: argparse.Namespace) -> int:
     else:
         result = certify(shape, replace(opts), progress=True)
     for it in result.iterations:
-        print(f"  iteration {it.index}: MIP {it.mip_status}, build {it.build_seconds:.2f} s, solve "
-              f"{it.solve_seconds:.2f} s, verify {it.verify_seconds:.2f} s, {it.verdicts or '-'}: {it.action}")
+        print(
+            f"  iteration {it.index}: MIP {it.mip_status}, build {it.build_seconds:.2f} s, solve "
+            f"{it.solve_seconds:.2f} s, verify {it.verify_seconds:.2f} s, {it.verdicts or '-'}: {it.action}"
+        )
     cert = result.certificate
     if cert is not None:
         cert.to_json(args.out)
@@ -83,8 +122,10 @@ def run(args: argparse.Namespace) -> int:
         if cert.initial_set is not None and cert.initial_set.inscribed_box is not None:
             hx, hy, ht = cert.initial_set.inscribed_box.half_widths
             lo, hi = cert.initial_set.theta_range
-            print(f"certified initial set: theta in [{math.degrees(lo):.2f}, {math.degrees(hi):.2f}] deg; "
-                  f"inscribed box ±{hx * 1e3:.2f} mm × ±{hy * 1e3:.2f} mm × ±{math.degrees(ht):.2f} deg")
+            print(
+                f"certified initial set: theta in [{math.degrees(lo):.2f}, {math.degrees(hi):.2f}] deg; "
+                f"inscribed box ±{hx * 1e3:.2f} mm × ±{hy * 1e3:.2f} mm × ±{math.degrees(ht):.2f} deg"
+            )
         if args.plot:
             from scripts.plan_figure import plan_figure
 

@@ -15,7 +15,9 @@ EXAMPLES = """examples:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Certificate path and options."""
     parser.add_argument("certificate", help="certificate JSON written by 'certgrasp certify'")
-    parser.add_argument("--no-rerun", action="store_true", help="only check the file, do not re-run the verifier")
+    parser.add_argument(
+        "--no-rerun", action="store_true", help="only check the file, do not re-run the verifier"
+    )
     parser.add_argument("--plot", default=None, help="draw the plan (Fig. 3-8 style) to this PNG")
     parser.add_argument("--seed", type=int, default=0, help="seed of the sampled initial poses in the plot")
 
@@ -30,10 +32,16 @@ def run(args: argparse.Namespace) -> int:
     except FormatError as exc:
         print(f"REJECTED: {exc}")
         return 2
-    print(f"{args.certificate}: {cert.shape.name}, {cert.n_fingers} fingers (radius {cert.finger_radius * 1e3:g} mm), "
-          f"{cert.n_steps} steps, rule {cert.limit_rule}, digest {cert.digest()[:16]}")
+    print(
+        f"{args.certificate}: {cert.shape.name}, {cert.n_fingers} fingers "
+        f"(radius {cert.finger_radius * 1e3:g} mm), "
+        f"{cert.n_steps} steps, rule {cert.limit_rule}, digest {cert.digest()[:16]}"
+    )
     lo, hi = cert.initial_set.theta_range
-    print(f"stored verdicts: all CERTIFIED; initial set theta in [{math.degrees(lo):.2f}, {math.degrees(hi):.2f}] deg")
+    print(
+        f"stored verdicts: all CERTIFIED; initial set theta in "
+        f"[{math.degrees(lo):.2f}, {math.degrees(hi):.2f}] deg"
+    )
     if args.plot:
         from scripts.plan_figure import plan_figure
 
