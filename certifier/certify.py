@@ -309,10 +309,11 @@ def maximize_theta(
     tol: float = math.radians(1.0),
     progress: bool = False,
 ) -> MaximizeResult:
-    """Bisection over theta0 in [lo, hi] (schedule scaled with theta0) for the largest certified value.
+    """The largest certified theta0 in [lo, hi] (schedule scaled with theta0).
 
-    Assumes certifiability is monotone in theta0 (a smaller uncertainty is easier); each trial is a
-    full :func:`certify` run, so every reported value is verifier-confirmed.
+    Descends geometrically (factor 0.7) from ``hi`` to the first certified value, then bisects between
+    it and the smallest failing value above it to ``tol`` (assumes certifiability is monotone between
+    those two). Each trial is a full :func:`certify` run, so every reported value is verifier-confirmed.
     """
     if not (0 < lo < hi < math.pi / 2):
         raise ValueError(f"need 0 < lo < hi < pi/2, got lo={lo}, hi={hi}")
@@ -333,16 +334,17 @@ def maximize_theta(
             best, best_theta = r, theta
         return r.certified
 
-    n_iter = max(1, math.ceil(math.log2((hi - lo) / tol))) + 2
-    with tqdm(total=n_iter, desc=f"maximize theta0 {shape.name}", disable=not progress) as bar:
-        if attempt(hi):
-            return MaximizeResult(best_theta, best, tuple(trials))
-        bar.update(1)
-        if not attempt(lo):
+    with tqdm(desc=f"maximize theta0 {shape.name}", disable=not progress) as bar:
+        # descend geometrically from hi until a value certifies (very small values can fail too: the
+        # verifier's orientation resolution bounds the smallest pinch it can confirm), then bisect
+        above, theta = None, hi
+        while theta >= lo and not attempt(theta):
+            above, theta = theta, theta * 0.7
+            bar.update(1)
+        if best_theta is None:
             return MaximizeResult(None, None, tuple(trials))
-        bar.update(1)
-        a, b = lo, hi
-        while b - a > tol:
+        a, b = best_theta, above
+        while b is not None and b - a > tol:
             mid = 0.5 * (a + b)
             if attempt(mid):
                 a = mid
