@@ -68,8 +68,11 @@ class EvalConfig:
     episodes: int = 100
     seed: int = 0
     episode_steps: int = 200
-    #: Episodes per cell whose trajectory the independent verifier checks (0 = off).
+    #: Episodes per cell whose trajectory the independent verifier checks (0 = off) ...
     certify_episodes: int = 10
+    #: ... and for learned agents, whose jittery trajectories keep every step (measured: ~7 s per
+    #: verification of a 17-step BC episode on the shared machine, vs < 1 s for the expert).
+    certify_episodes_learned: int = 3
     #: Run the per-step cage oracle (cage-violation metric) ...
     check_cage: bool = True
     #: ... every ``cage_stride`` control steps (and at the last step).
@@ -315,7 +318,7 @@ def evaluate(
                         env, agent, seed, pose, oracle, cert, cfg.cage_stride
                     )
                     certified = None
-                    if i < cfg.certify_episodes:
+                    if i < _certify_count(cfg, agent_name):
                         certified = episode_certified(
                             shape, fingers, float(cert.finger_radius), pose, env.config
                         )
@@ -363,7 +366,7 @@ def _cell_key(
         shape,
         pose_set,
         cfg.episode_steps,
-        cfg.certify_episodes,
+        _certify_count(cfg, agent),
         cfg.check_cage,
         cfg.cage_stride,
     ):
@@ -382,6 +385,11 @@ def _cell_key(
             if spec is not None and spec.origin:
                 h.update(Path(spec.origin).read_bytes())
     return h.hexdigest()[:20]
+
+
+def _certify_count(cfg: EvalConfig, agent: str) -> int:
+    """Episodes per cell the episode-level verifier checks for ``agent``."""
+    return cfg.certify_episodes_learned if is_learned(agent) else cfg.certify_episodes
 
 
 def _module_of(agent: str) -> str:

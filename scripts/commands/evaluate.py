@@ -37,6 +37,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=d.certify_episodes,
         help=f"episodes per cell checked by the episode-level verifier (default: {d.certify_episodes})",
     )
+    parser.add_argument(
+        "--certify-episodes-learned",
+        type=int,
+        default=d.certify_episodes_learned,
+        help=f"the same for learned agents (default: {d.certify_episodes_learned})",
+    )
     parser.add_argument("--no-certify", action="store_true", help="skip the episode-level verifier")
     parser.add_argument("--no-cage", action="store_true", help="skip the per-step cage oracle")
     parser.add_argument(
@@ -66,6 +72,7 @@ def run(args: argparse.Namespace) -> int:
         episodes=args.episodes,
         seed=args.seed,
         certify_episodes=0 if args.no_certify else args.certify_episodes,
+        certify_episodes_learned=0 if args.no_certify else args.certify_episodes_learned,
         check_cage=not args.no_cage,
         models_dir=args.models,
         certificates_dir=args.certificates,
