@@ -73,6 +73,9 @@ class EvalConfig:
     #: ... and for learned agents, whose jittery trajectories keep every step (measured: ~7 s per
     #: verification of a 17-step BC episode on the shared machine, vs < 1 s for the expert).
     certify_episodes_learned: int = 3
+    #: Pose sets whose cells the episode-level verifier checks (verification of trajectories from
+    #: the enlarged boxes took 20-40 s per episode on the triangle: skipped for time by default).
+    certify_sets: tuple[str, ...] = ("certified",)
     #: Run the per-step cage oracle (cage-violation metric) ...
     check_cage: bool = True
     #: ... every ``cage_stride`` control steps (and at the last step).
@@ -318,7 +321,7 @@ def evaluate(
                         env, agent, seed, pose, oracle, cert, cfg.cage_stride
                     )
                     certified = None
-                    if i < _certify_count(cfg, agent_name):
+                    if i < _certify_count(cfg, agent_name, set_name):
                         certified = episode_certified(
                             shape, fingers, float(cert.finger_radius), pose, env.config
                         )
@@ -366,7 +369,7 @@ def _cell_key(
         shape,
         pose_set,
         cfg.episode_steps,
-        _certify_count(cfg, agent),
+        _certify_count(cfg, agent, pose_set),
         cfg.check_cage,
         cfg.cage_stride,
     ):
@@ -387,8 +390,10 @@ def _cell_key(
     return h.hexdigest()[:20]
 
 
-def _certify_count(cfg: EvalConfig, agent: str) -> int:
-    """Episodes per cell the episode-level verifier checks for ``agent``."""
+def _certify_count(cfg: EvalConfig, agent: str, pose_set: str) -> int:
+    """Episodes of a cell the episode-level verifier checks for ``agent`` on ``pose_set``."""
+    if pose_set not in cfg.certify_sets:
+        return 0
     return cfg.certify_episodes_learned if is_learned(agent) else cfg.certify_episodes
 
 

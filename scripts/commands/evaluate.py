@@ -43,6 +43,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=d.certify_episodes_learned,
         help=f"the same for learned agents (default: {d.certify_episodes_learned})",
     )
+    parser.add_argument(
+        "--certify-sets",
+        nargs="+",
+        default=list(d.certify_sets),
+        help=f"pose sets checked by the episode-level verifier (default: {' '.join(d.certify_sets)})",
+    )
     parser.add_argument("--no-certify", action="store_true", help="skip the episode-level verifier")
     parser.add_argument("--no-cage", action="store_true", help="skip the per-step cage oracle")
     parser.add_argument(
@@ -73,6 +79,7 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed,
         certify_episodes=0 if args.no_certify else args.certify_episodes,
         certify_episodes_learned=0 if args.no_certify else args.certify_episodes_learned,
+        certify_sets=tuple(args.certify_sets),
         check_cage=not args.no_cage,
         models_dir=args.models,
         certificates_dir=args.certificates,
