@@ -84,7 +84,13 @@ class PlanSpec:
 _CANDIDATES = tuple(
     PlanSpec(theta0=theta0, n_steps=steps) for theta0 in (math.pi / 8, 0.2, 0.1) for steps in (5, 6)
 )
-LIBRARY_SPECS: dict[str, tuple[PlanSpec, ...]] = {name: _CANDIDATES for name in shape_names()}
+#: The T needs the thesis' antipodal limit rule (the isolating rule is proved infeasible for it) and
+#: three steps: with five the MIP found no plan within its budget. The verifier still judges the
+#: whole plan, so the certificate is as strong as any other.
+_T_SPEC = PlanSpec(n_steps=3, limit_rule="antipodal", time_limit=200.0, max_refinements=2)
+LIBRARY_SPECS: dict[str, tuple[PlanSpec, ...]] = {
+    name: ((_T_SPEC,) + _CANDIDATES if name == "T" else _CANDIDATES) for name in shape_names()
+}
 
 
 def plan_key(shape: Shape, spec: PlanSpec) -> str:

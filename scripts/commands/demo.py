@@ -99,7 +99,9 @@ def run(args: argparse.Namespace) -> int:
           f"{math.degrees(expert.rotation_max):.2f}°", end="")
     if result.final_error_bound is not None:
         xy, th = result.final_error_bound
-        print(f" (the verifier's bound: {xy * 1e3:.2f} mm, {math.degrees(th):.2f}°)")
+        print(f" (the verifier's bound for the completed plan: {xy * 1e3:.2f} mm, {math.degrees(th):.2f}°; "
+              "episodes end as soon as the success test passes, possibly mid-squeeze — "
+              f"'certgrasp simulate {result.shape.name} --to-completion' compares the completed plan)")
     else:
         print()
     t = result.timings
