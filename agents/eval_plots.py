@@ -52,7 +52,8 @@ def plot_success(res: Any, cfg: Any, out: Path) -> Path:
                 x + off,
                 y,
                 yerr=[np.maximum(y - lo, 0), np.maximum(hi - y, 0)],
-                marker="o",
+                marker="osD^v<>p*hX"[k % 10],
+                color=plt.get_cmap("tab20")(k % 20),
                 capsize=2,
                 label=agent,
             )
