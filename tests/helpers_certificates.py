@@ -45,3 +45,19 @@ def square_certificate() -> Certificate:
     if not cert.is_certified:
         raise AssertionError(f"the hand-made square plan is not certified: {cert.failed_properties()}")
     return cert
+
+
+def certificate_env(cert: Certificate, **kw):
+    """The main environment id set up for ``cert`` (its shape, finger count and radius)."""
+    import gymnasium as gym
+
+    import grasp_env  # noqa: F401  (registers the ids)
+
+    kwargs = {
+        "shape": cert.shape.to_dict(),
+        "n_fingers": cert.n_fingers,
+        "finger_radius": cert.finger_radius,
+        "open_hand_margin": 0.0,
+        **kw,
+    }
+    return gym.make("grasp_env/SensorlessGrasp-v0", certificate=cert, **kwargs)

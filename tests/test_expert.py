@@ -8,7 +8,7 @@ from dataclasses import replace
 import gymnasium as gym
 import numpy as np
 import pytest
-from helpers_certificates import square_certificate
+from helpers_certificates import certificate_env, square_certificate
 
 import grasp_env  # noqa: F401
 from agents.expert import CertifiedExpert, ExpertConfig
@@ -22,15 +22,7 @@ def cert():
     return square_certificate()
 
 
-def make_env(cert, **kw):
-    kwargs = {
-        "shape": cert.shape.to_dict(),
-        "n_fingers": 4,
-        "finger_radius": cert.finger_radius,
-        "open_hand_margin": 0.0,
-        **kw,
-    }
-    return gym.make(ENV, certificate=cert, **kwargs)
+make_env = certificate_env
 
 
 def test_segments_take_whole_steps_set_by_the_slowest_finger(cert):
