@@ -63,8 +63,7 @@ CASES = [
     ("verify-cage {bad_json}", "malformed JSON"),
     ("verify-cage {cert}", "expected 'certgrasp.cage'"),
     ("plans --rebuild --shapes nosuch", "not library shapes"),
-    pytest.param("verify {tampered}", "hash mismatch", marks=pytest.mark.xfail(
-        strict=True, reason="'certgrasp verify' prints 'REJECTED: ...' on stdout, not the error/hint lines")),
+    pytest.param("verify {tampered}", "hash mismatch"),
     pytest.param("evaluate --episodes 0", "--episodes"),
     pytest.param("train --algo bc --steps 0", "--steps"),
     pytest.param("certify square --fingers 1", "n_fingers"),

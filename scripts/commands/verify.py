@@ -25,13 +25,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Exit 0 if the certificate is valid and (re-)verified, 2 otherwise."""
     from certifier.certificate import Certificate
-    from certifier.errors import FormatError
 
-    try:
-        cert = Certificate.from_json(args.certificate, require_certified=True)
-    except FormatError as exc:
-        print(f"REJECTED: {exc}")
-        return 2
+    # A malformed, tampered or uncertified file raises FormatError: one error line plus a hint, exit 2.
+    cert = Certificate.from_json(args.certificate, require_certified=True)
     print(
         f"{args.certificate}: {cert.shape.name}, {cert.n_fingers} fingers "
         f"(radius {cert.finger_radius * 1e3:g} mm), "
