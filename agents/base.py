@@ -19,7 +19,7 @@ class Agent(ABC):
     #: Short name used in tables and plots.
     name: str = "agent"
 
-    def reset(self, seed: int | None = None) -> None:
+    def reset(self, seed: int | None = None) -> None:  # noqa: B027 (optional hook)
         """Start a new episode (seed any internal randomness from ``seed``)."""
 
     @abstractmethod

@@ -58,8 +58,9 @@ def draw_object(ax: Axes, shape: Shape, pose: Sequence[float] = (0.0, 0.0, 0.0),
         _fill(ax, part, **style)
 
 
-def plot_shape(shape: Shape, box_half_width: float = 0.15, ax: Axes | None = None,
-               show_regions: bool = True) -> Axes:
+def plot_shape(
+    shape: Shape, box_half_width: float = 0.15, ax: Axes | None = None, show_regions: bool = True
+) -> Axes:
     """The shape with its convex parts, facets and outward normals, vertex points and free-space regions."""
     from certifier.geometry.facets import facets
     from certifier.geometry.freespace import free_space_regions
@@ -83,15 +84,24 @@ def plot_shape(shape: Shape, box_half_width: float = 0.15, ax: Axes | None = Non
             ax.plot(mid[0] * CM, mid[1] * CM, "o", color="crimson", ms=5)
         else:
             ax.plot([f.start[0] * CM, f.end[0] * CM], [f.start[1] * CM, f.end[1] * CM], color="#08306b", lw=2)
-        ax.annotate("", xy=((mid + scale * f.normal) * CM), xytext=(mid * CM),
-                    arrowprops={"arrowstyle": "->", "color": "crimson" if f.is_vertex_point else "k", "lw": 0.8})
+        ax.annotate(
+            "",
+            xy=((mid + scale * f.normal) * CM),
+            xytext=(mid * CM),
+            arrowprops={"arrowstyle": "->", "color": "crimson" if f.is_vertex_point else "k", "lw": 0.8},
+        )
         ax.text(*((mid + 1.6 * scale * f.normal) * CM), str(f.index), fontsize=7, ha="center", va="center")
     ax.plot(0, 0, "k+", ms=8)
     return ax
 
 
-def free_component(shape: Shape, fingers: np.ndarray, theta: float, box_half_width: float,
-                   pose_xy: Sequence[float] = (0.0, 0.0)) -> Polygon | None:
+def free_component(
+    shape: Shape,
+    fingers: np.ndarray,
+    theta: float,
+    box_half_width: float,
+    pose_xy: Sequence[float] = (0.0, 0.0),
+) -> Polygon | None:
     """The connected free translation region at orientation ``theta`` containing ``pose_xy`` (or None).
 
     Computed with shapely for drawing only; the certifier's decisions come from the verifier.
@@ -106,15 +116,25 @@ def free_component(shape: Shape, fingers: np.ndarray, theta: float, box_half_wid
     return None
 
 
-def plot_cspace_slice(shape: Shape, fingers: np.ndarray, theta: float, ax: Axes | None = None,
-                      box_half_width: float = 0.15, pose_xy: Sequence[float] = (0.0, 0.0)) -> Axes:
+def plot_cspace_slice(
+    shape: Shape,
+    fingers: np.ndarray,
+    theta: float,
+    ax: Axes | None = None,
+    box_half_width: float = 0.15,
+    pose_xy: Sequence[float] = (0.0, 0.0),
+) -> Axes:
     """One C-space slice: the finger C-obstacles ``p - R(theta) O`` and the object's free component."""
     fingers = np.asarray(fingers, dtype=float)
     ax = _axes(ax, f"C-space slice, θ = {np.degrees(theta):.1f}°")
     comp = free_component(shape, fingers, theta, box_half_width, pose_xy)
     if comp is not None:
-        caged = comp.distance(shapely.box(-box_half_width, -box_half_width, box_half_width,
-                                          box_half_width).exterior) > 1e-9
+        caged = (
+            comp.distance(
+                shapely.box(-box_half_width, -box_half_width, box_half_width, box_half_width).exterior
+            )
+            > 1e-9
+        )
         _geom_patches(ax, comp, color="#a1d99b" if caged else "#fdae6b", alpha=0.7, lw=0)
     for n, p in enumerate(fingers):
         for c in c_obstacle_parts(shape, p, theta):
@@ -142,9 +162,15 @@ def plot_initial_set(initial_set: Any, ax: Axes | None = None, max_slices: int =
     return ax
 
 
-def plot_plan(shape: Shape, waypoints: np.ndarray, initial_poses: np.ndarray | None = None,
-              goal: Sequence[float] = (0.0, 0.0, 0.0), ax: Axes | None = None, title: str | None = None,
-              finger_radius: float = 0.0) -> Axes:
+def plot_plan(
+    shape: Shape,
+    waypoints: np.ndarray,
+    initial_poses: np.ndarray | None = None,
+    goal: Sequence[float] = (0.0, 0.0, 0.0),
+    ax: Axes | None = None,
+    title: str | None = None,
+    finger_radius: float = 0.0,
+) -> Axes:
     """A plan in the style of the thesis' Fig. 3-8: initial poses in grey, the goal, the finger paths."""
     waypoints = np.asarray(waypoints, dtype=float)
     ax = _axes(ax, title or f"{shape.name}: certified finger paths")
@@ -167,7 +193,9 @@ def plot_plan(shape: Shape, waypoints: np.ndarray, initial_poses: np.ndarray | N
 
 def save(fig_or_ax: Any, path: str) -> str:
     """Save the figure of an axes (or a figure) to ``path`` at 150 dpi and close it."""
-    fig = fig_or_ax.figure if hasattr(fig_or_ax, "figure") and not hasattr(fig_or_ax, "savefig") else fig_or_ax
+    fig = (
+        fig_or_ax.figure if hasattr(fig_or_ax, "figure") and not hasattr(fig_or_ax, "savefig") else fig_or_ax
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=150)
     plt.close(fig)

@@ -84,7 +84,9 @@ class SlicedPoseSet:
             raise ValueError("SlicedPoseSet needs at least one slice")
         for s in self.slices:
             if not s.theta_hi >= s.theta_lo or s.polygon.is_empty:
-                raise ValueError(f"invalid pose slice [{s.theta_lo}, {s.theta_hi}] with empty polygon or bad range")
+                raise ValueError(
+                    f"invalid pose slice [{s.theta_lo}, {s.theta_hi}] with empty polygon or bad range"
+                )
         meas = np.array([max(s.measure, 0.0) for s in self.slices])
         if meas.sum() <= 0:
             meas = np.array([max(s.polygon.area, 1e-300) for s in self.slices])
@@ -117,16 +119,20 @@ class SlicedPoseSet:
         """Whether ``pose`` lies in one of the slices."""
         x, y, th = (float(v) for v in pose)
         pt = Point(x, y)
-        return any(s.theta_lo - tol <= th <= s.theta_hi + tol and s.polygon.buffer(tol).covers(pt)
-                   for s in self.slices)
+        return any(
+            s.theta_lo - tol <= th <= s.theta_hi + tol and s.polygon.buffer(tol).covers(pt)
+            for s in self.slices
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready representation (polygons as exterior vertex lists)."""
         return {
             "kind": "sliced",
             "slices": [
-                {"theta": [s.theta_lo, s.theta_hi],
-                 "polygon": [list(map(float, xy)) for xy in np.asarray(s.polygon.exterior.coords)[:-1]]}
+                {
+                    "theta": [s.theta_lo, s.theta_hi],
+                    "polygon": [list(map(float, xy)) for xy in np.asarray(s.polygon.exterior.coords)[:-1]],
+                }
                 for s in self.slices
             ],
             "inscribed_box": None if self.inscribed_box is None else self.inscribed_box.to_dict(),
@@ -143,7 +149,8 @@ def pose_set_from_dict(data: Any) -> PoseSet:
             return PoseBox(tuple(data["half_widths"]), tuple(data.get("center", (0.0, 0.0, 0.0))))
         if data["kind"] == "sliced":
             slices = tuple(
-                PoseSlice(float(s["theta"][0]), float(s["theta"][1]), Polygon(s["polygon"])) for s in data["slices"]
+                PoseSlice(float(s["theta"][0]), float(s["theta"][1]), Polygon(s["polygon"]))
+                for s in data["slices"]
             )
             box = data.get("inscribed_box")
             return SlicedPoseSet(slices, None if box is None else pose_set_from_dict(box))

@@ -141,8 +141,10 @@ class SensorlessGraspEnv(gym.Env):
         if cfg.reward_mode in ORACLE_REWARD_MODES:
             if reward_oracle is None:
                 if cfg.reward_mode == "tracking" and certificate is None and cfg.certificate is None:
-                    raise OracleUnavailableError("reward_mode='tracking' needs a certificate (certificate=...): "
-                                                 "without one the certified trajectory is not available")
+                    raise OracleUnavailableError(
+                        "reward_mode='tracking' needs a certificate (certificate=...): "
+                        "without one the certified trajectory is not available"
+                    )
                 from grasp_env.oracle import CertifierOracle  # the default certifier oracle
 
                 reward_oracle = CertifierOracle()

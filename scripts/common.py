@@ -29,6 +29,10 @@ def add_seed_argument(parser: argparse.ArgumentParser, default: int = 0) -> None
     parser.add_argument("--seed", type=int, default=default, help=f"random seed (default: {default})")
 
 
-def add_out_argument(parser: argparse.ArgumentParser, default: str | None = None, what: str = "output") -> None:
+def add_out_argument(
+    parser: argparse.ArgumentParser, default: str | None = None, what: str = "output"
+) -> None:
     """``--out``: where the command writes its files."""
-    parser.add_argument("--out", default=default, help=f"{what} path" + (f" (default: {default})" if default else ""))
+    parser.add_argument(
+        "--out", default=default, help=f"{what} path" + (f" (default: {default})" if default else "")
+    )
