@@ -22,7 +22,7 @@ from certifier.errors import FormatError
 
 @dataclass(frozen=True)
 class PoseBox:
-    """Poses ``(x, y, θ)`` with ``|x - cx| <= hx``, ``|y - cy| <= hy``, ``|θ - cθ| <= hθ`` (metres, radians)."""
+    """Poses (x, y, θ) with |x - cx| <= hx, |y - cy| <= hy, |θ - cθ| <= hθ (metres, radians)."""
 
     half_widths: tuple[float, float, float]
     center: tuple[float, float, float] = (0.0, 0.0, 0.0)
