@@ -13,8 +13,9 @@ class Defaults:
     finger_radius: float = 0.005
     #: Half-width of the square workspace centred on the nominal object pose.
     workspace_half_width: float = 0.15
-    #: Number of fingers when a caller does not say.
-    n_fingers: int = 3
+    #: Number of fingers when a caller does not say. Four: frictionless first-order form closure needs
+    #: four contact normals, and no library shape is certifiable with three (see the README).
+    n_fingers: int = 4
 
 
 DEFAULTS = Defaults()

@@ -94,7 +94,7 @@ def _run(env, agent, seed, steps):
 
 @pytest.mark.parametrize("kind", ["centroid", "force_closure", "goldberg"])
 def test_planned_baselines_reach_their_last_waypoint(kind):
-    env = SensorlessGraspEnv(shape="T", episode_steps=150)
+    env = SensorlessGraspEnv(shape="T", n_fingers=3, episode_steps=150)
     cfg = env.config
     agent = {
         "centroid": lambda: CentroidAgent(env.shape, cfg),

@@ -102,15 +102,15 @@ def test_results_are_computed_not_stored(cert_file):
 
 
 def test_docs_links_and_pictures_exist():
-    """Every relative link and picture of the docs points at a file (the README draft's pictures too)."""
-    docs = Path(__file__).resolve().parents[1] / "docs"
-    pages = sorted(docs.glob("*.md"))
-    assert (docs / "README_draft.md") in pages
+    """Every relative link and picture of the README and the docs points at a file."""
+    root = Path(__file__).resolve().parents[1]
+    docs = root / "docs"
+    pages = [root / "README.md", *sorted(docs.glob("*.md"))]
     for page in pages:
         for target in re.findall(r"\]\(([^)#\s]+)\)", page.read_text()):
             if "://" not in target:
                 assert (page.parent / target).is_file(), f"{page.name}: broken link {target}"
-    for img in (docs / "img").iterdir():
+    for img in (p for p in (docs / "img").rglob("*") if p.is_file()):
         assert img.stat().st_size < 1_000_000, f"{img.name} is larger than 1 MB"
 
 

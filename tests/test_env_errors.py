@@ -30,7 +30,7 @@ def test_non_finite_actions_are_rejected_without_touching_the_simulation(bad: fl
 
 
 def test_out_of_range_actions_are_clipped() -> None:
-    a, b = gym.make(MAIN), gym.make(MAIN)
+    a, b = gym.make(MAIN, n_fingers=3), gym.make(MAIN, n_fingers=3)
     a.reset(seed=0)
     b.reset(seed=0)
     big = np.array([[5.0, -7.0], [0.2, 3.0], [-2.0, -0.5]], np.float32)
@@ -50,7 +50,7 @@ def test_wrong_action_shape_and_type() -> None:
 
 def test_step_before_reset() -> None:
     with pytest.raises(RuntimeError, match="reset"):
-        gym.make(MAIN, disable_env_checker=True).unwrapped.step(np.zeros((3, 2), np.float32))
+        gym.make(MAIN, n_fingers=3, disable_env_checker=True).unwrapped.step(np.zeros((3, 2), np.float32))
 
 
 @pytest.mark.parametrize("kwargs, error, match", [
@@ -108,7 +108,7 @@ class ConstantOracle:
 
 def test_oracle_reward_hook() -> None:
     oracle = ConstantOracle()
-    env = gym.make(MAIN, reward_mode="tracking", reward_oracle=oracle)
+    env = gym.make(MAIN, n_fingers=3, reward_mode="tracking", reward_oracle=oracle)
     _, info = env.reset(seed=0)
     assert oracle.resets == 1 and set(info["reward_terms"]) == {"distance", "step"}
     _, reward, *_, info = env.step(np.zeros((3, 2), np.float32))

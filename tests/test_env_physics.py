@@ -162,7 +162,7 @@ def test_speed_limit_and_workspace_clamp() -> None:
 
 
 def test_absolute_mode_reaches_targets_exactly() -> None:
-    env = gym.make(MAIN, action_mode="absolute")
+    env = gym.make(MAIN, n_fingers=3, action_mode="absolute")
     env.reset(seed=0)
     u = env.unwrapped
     a = np.array([[0.5, 0.6], [-0.6, -0.5], [0.6, -0.6]], np.float32)

@@ -37,7 +37,7 @@ def test_history_buffer_and_episode_stacking_agree():
 
 
 def test_history_stack_wrapper_shapes():
-    env = HistoryStack(SensorlessGraspEnv(shape="T", episode_steps=5), 4)
+    env = HistoryStack(SensorlessGraspEnv(shape="T", n_fingers=3, episode_steps=5), 4)
     obs, _ = env.reset(seed=0)
     assert obs.shape == (4 * 7,) and env.observation_space.contains(obs)
     obs2, *_ = env.step(np.zeros((3, 2), np.float32))
@@ -45,7 +45,7 @@ def test_history_stack_wrapper_shapes():
 
 
 def _teacher_episodes(n=3, steps=40):
-    env = SensorlessGraspEnv(shape="T", episode_steps=steps)
+    env = SensorlessGraspEnv(shape="T", n_fingers=3, episode_steps=steps)
     teacher = CentroidAgent(env.shape, env.config)
     return env, teacher, [rollout(env, teacher, s) for s in range(n)]
 
@@ -68,7 +68,7 @@ def test_bc_fits_teacher_and_round_trips(tmp_path):
 
 
 def test_dagger_aggregates_labelled_data():
-    make = lambda: SensorlessGraspEnv(shape="T", episode_steps=30)  # noqa: E731
+    make = lambda: SensorlessGraspEnv(shape="T", n_fingers=3, episode_steps=30)  # noqa: E731
     env = make()
     teacher = CentroidAgent(env.shape, env.config)
     agent, log = train_dagger(

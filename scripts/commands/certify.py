@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 
+from certifier.constants import DEFAULTS
 from scripts.common import add_out_argument, add_seed_argument, add_shape_argument, load_shape
 
 NAME = "certify"
@@ -18,7 +19,8 @@ EXAMPLES = """examples:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Shape, finger count, steps, uncertainty, limits, output."""
     add_shape_argument(parser, positional=True)
-    parser.add_argument("--fingers", type=int, default=3, help="number of fingers N (default: 3)")
+    parser.add_argument("--fingers", type=int, default=DEFAULTS.n_fingers,
+                        help=f"number of fingers N (default: {DEFAULTS.n_fingers})")
     parser.add_argument(
         "--steps", type=int, default=5, help="number of straight motion segments T (default: 5)"
     )
