@@ -2,7 +2,8 @@
 
 Ids (namespace ``grasp_env``, string entry points):
 
-* ``grasp_env/SensorlessGrasp-v0``: the default T with 4 fingers (the shipped T certificate) and a ±1 cm, ±0.1 rad pose box.
+* ``grasp_env/SensorlessGrasp-v0``: the default T with 4 fingers (as its shipped certificate) and a
+  ±1 cm, ±0.1 rad pose box.
 * ``grasp_env/SensorlessGraspEasy-v0``: a debugging variant — the 6 cm square, 4 fingers, a
   ±5 mm, ±0.05 rad pose box and 100-step episodes.
 
