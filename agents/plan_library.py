@@ -84,12 +84,13 @@ class PlanSpec:
 _CANDIDATES = tuple(
     PlanSpec(theta0=theta0, n_steps=steps) for theta0 in (math.pi / 8, 0.2, 0.1) for steps in (5, 6)
 )
-#: The T needs the thesis' antipodal limit rule (the isolating rule is proved infeasible for it) and
-#: three steps: with five the MIP found no plan within its budget. The verifier still judges the
-#: whole plan, so the certificate is as strong as any other.
-_T_SPEC = PlanSpec(n_steps=3, limit_rule="antipodal", time_limit=200.0, max_refinements=2)
+#: Concave library shapes need the thesis' antipodal limit rule (the isolating rule is proved
+#: infeasible for the T) and three steps: with five the MIP found no plan within its budget. The
+#: verifier still judges the whole plan, so these certificates are as strong as any other.
+_CONCAVE_SPEC = PlanSpec(n_steps=3, limit_rule="antipodal", time_limit=200.0, max_refinements=2)
+_CONCAVE = ("T", "L", "I-beam", "hourglass", "U", "cross")
 LIBRARY_SPECS: dict[str, tuple[PlanSpec, ...]] = {
-    name: ((_T_SPEC,) + _CANDIDATES if name == "T" else _CANDIDATES) for name in shape_names()
+    name: ((_CONCAVE_SPEC,) + _CANDIDATES if name in _CONCAVE else _CANDIDATES) for name in shape_names()
 }
 
 
