@@ -127,16 +127,14 @@ def verify_cage(
     n = config.theta_intervals
     res: dict[str, float] = {}
     while n <= config.max_theta_intervals:
-        over = SliceSpace(
+        over = SliceSpace.from_config(
             shape,
             fingers,
             r,
             n,
             bounds,
             "over",
-            quad_segs=config.quad_segs,
-            abs_margin=config.abs_margin,
-            samples=config.theta_samples,
+            config,
         )
         res = {
             "theta_intervals": n,
@@ -212,16 +210,14 @@ def find_escape(
     space: SliceSpace | None = None,
 ) -> np.ndarray | None:
     """A real escape path (k, 3) from ``q``, or None: walk the surely-free slice graph, then check exactly."""
-    under = space or SliceSpace(
+    under = space or SliceSpace.from_config(
         shape,
         fingers,
         r,
         n,
         bounds,
         "under",
-        quad_segs=config.quad_segs,
-        abs_margin=config.abs_margin,
-        samples=config.theta_samples,
+        config,
         clearance=config.refuter_clearance,
     )
     start = _join(shape, fingers, r, q, under, config)

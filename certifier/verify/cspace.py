@@ -80,6 +80,35 @@ class SliceSpace:
     _body: object = field(default=None, repr=False)
     _bounds: dict[int, np.ndarray] = field(default_factory=dict, repr=False)
 
+    @classmethod
+    def from_config(
+        cls,
+        shape: Shape,
+        fingers: np.ndarray,
+        finger_radius: float,
+        n_intervals: int,
+        bounds: tuple[float, float, float, float],
+        mode: str,
+        config: object,
+        motion: float = 0.0,
+        clearance: float = 0.0,
+    ) -> SliceSpace:
+        """A slice space with the resolution settings (``quad_segs``, ``abs_margin``,
+        ``theta_samples``) of a :class:`certifier.verify.types.VerifierConfig`."""
+        return cls(
+            shape,
+            fingers,
+            finger_radius,
+            n_intervals,
+            bounds,
+            mode,
+            motion=motion,
+            quad_segs=config.quad_segs,
+            abs_margin=config.abs_margin,
+            clearance=clearance,
+            samples=config.theta_samples,
+        )
+
     def __post_init__(self) -> None:
         if self.mode not in ("over", "under"):
             raise ValueError(f"SliceSpace mode must be 'over' or 'under', got {self.mode!r}")

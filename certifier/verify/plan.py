@@ -79,16 +79,14 @@ def verify_plan(
             witness={"finger": k},
         )
         return done(inv, inv)
-    start = SliceSpace(
+    start = SliceSpace.from_config(
         shape,
         w[0],
         r,
         n,
         bounds,
         "over",
-        quad_segs=config.quad_segs,
-        abs_margin=config.abs_margin,
-        samples=config.theta_samples,
+        config,
     )
     flood = start.flood(start.nodes_at(*q0), config.max_slices)
     if flood.escape is not None or flood.exhausted:
@@ -106,17 +104,15 @@ def verify_plan(
         windows = tqdm(windows, desc="verify plan", unit="window")
     count = 0
     for idx, win in enumerate(windows):
-        space = SliceSpace(
+        space = SliceSpace.from_config(
             shape,
             win.centres,
             r,
             n,
             bounds,
             "over",
+            config,
             motion=win.radius,
-            quad_segs=config.quad_segs,
-            abs_margin=config.abs_margin,
-            samples=config.theta_samples,
         )
         reach, failure = _advance(space, reach, config)
         count += 1
@@ -140,16 +136,14 @@ def verify_plan(
         if win.s_end == 1.0:
             steps.append(_summary(win.seg_end + 1, count, reach, g, n))
             count = 0
-    final = SliceSpace(
+    final = SliceSpace.from_config(
         shape,
         w[-1],
         r,
         n,
         bounds,
         "over",
-        quad_segs=config.quad_segs,
-        abs_margin=config.abs_margin,
-        samples=config.theta_samples,
+        config,
     )
     reach, failure = _advance(final, reach, config)
     if failure == "empty":
@@ -411,16 +405,14 @@ def initial_set(
     Every pose in it is collision-free and in the caged component. One polygon (the largest piece)
     per orientation interval, plus the largest θ-symmetric PoseBox around the nominal pose.
     """
-    under = SliceSpace(
+    under = SliceSpace.from_config(
         shape,
         fingers,
         r,
         n,
         bounds,
         "under",
-        quad_segs=config.quad_segs,
-        abs_margin=config.abs_margin,
-        samples=config.theta_samples,
+        config,
         clearance=0.0,
     )
     pieces: dict[int, Polygon] = {}
