@@ -27,6 +27,7 @@ import numpy as np
 
 from certifier.errors import FormatError
 from certifier.geometry import Shape
+from certifier.jsonio import load_json
 from certifier.pose_set import SlicedPoseSet, pose_set_from_dict
 
 CERTIFICATE_VERSION = 1
@@ -175,11 +176,7 @@ class Certificate:
         With ``require_certified`` (default) a certificate whose verdicts are not all CERTIFIED is
         refused, so an uncertified plan can never be loaded as a certified one.
         """
-        text, source = _read(path_or_text)
-        try:
-            doc = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise FormatError(f"{source}: malformed JSON ({exc})") from exc
+        doc, source = load_json(path_or_text, "certificate")
         if not isinstance(doc, dict) or doc.get("format") != CERTIFICATE_FORMAT:
             raise FormatError(f"{source}: not a certgrasp certificate (format field missing or wrong)")
         if doc.get("version") != CERTIFICATE_VERSION:
@@ -224,16 +221,6 @@ class Certificate:
 def unverified_verdicts(reason: str) -> dict[str, dict[str, Any]]:
     """UNKNOWN verdicts for all three properties with one reason (e.g. the verifier did not run)."""
     return {p: {"verdict": "UNKNOWN", "reason": reason, "witness": None, "details": {}} for p in PROPERTIES}
-
-
-def _read(path_or_text: str | Path) -> tuple[str, str]:
-    text = str(path_or_text)
-    if isinstance(path_or_text, Path) or not text.lstrip().startswith("{"):
-        path = Path(text)
-        if not path.is_file():
-            raise FormatError(f"certificate file not found: {path}")
-        return path.read_text(), str(path)
-    return text, "certificate JSON"
 
 
 def _from_payload(p: dict, source: str) -> Certificate:

@@ -20,6 +20,7 @@ import shapely
 from shapely.geometry import Polygon
 
 from certifier.errors import FormatError, ShapeError
+from certifier.jsonio import load_json
 
 #: Absolute geometric tolerance in metres (1e-9 m = 1 nm) used by validation and comparisons.
 GEOM_TOL = 1e-9
@@ -253,18 +254,7 @@ class Shape:
     @classmethod
     def from_json(cls, text_or_path: str | Path, recenter: bool = False) -> Shape:
         """Load from a JSON string or a path to a JSON file; errors name the file and the problem."""
-        text = str(text_or_path)
-        source = "shape JSON"
-        if not text.lstrip().startswith(("{", "[")):
-            path = Path(text)
-            if not path.is_file():
-                raise FormatError(f"shape file not found: {path}")
-            source = str(path)
-            text = path.read_text()
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise FormatError(f"{source}: malformed JSON ({exc})") from exc
+        data, _ = load_json(text_or_path, "shape")
         return cls.from_dict(data, recenter=recenter)
 
     # ----------------------------------------------------------------------------------------

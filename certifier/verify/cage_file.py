@@ -16,6 +16,7 @@ import numpy as np
 
 from certifier.errors import FormatError, ShapeError
 from certifier.geometry import Shape
+from certifier.jsonio import load_json
 
 CAGE_FORMAT = "certgrasp.cage"
 CAGE_VERSION = 1
@@ -58,18 +59,7 @@ def write_cage_file(
 
 def read_cage_file(path_or_text: str | Path) -> CageFile:
     """Parse a cage file (path or JSON text); :class:`FormatError` with one readable line otherwise."""
-    text = str(path_or_text)
-    source = "cage JSON"
-    if not text.lstrip().startswith("{"):
-        p = Path(text)
-        if not p.is_file():
-            raise FormatError(f"cage file not found: {p}")
-        source = str(p)
-        text = p.read_text()
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise FormatError(f"{source}: malformed JSON ({exc.msg} at line {exc.lineno})") from exc
+    data, source = load_json(path_or_text, "cage")
     if not isinstance(data, dict):
         raise FormatError(f"{source}: expected a JSON object")
     if data.get("format") != CAGE_FORMAT:
