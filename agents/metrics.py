@@ -11,6 +11,8 @@ Definitions (stated once, used by the harness and the README):
 * **Tracking distance**: mean over time steps and fingers of the distance between the agent's
   fingers and the certified trajectory at the same control step (the reference is held at its
   last point after it ends).
+* **Share within tolerance** of a pose set: the fraction of poses sampled from it that already lie
+  within the success tolerance of the goal (what "pinning the object where it lies" would pass).
 """
 
 from __future__ import annotations
@@ -54,6 +56,20 @@ def pose_l1_error(pose: Any, goal: Any, radius: float) -> float:
     if radius < 0 or not math.isfinite(radius):
         raise ValueError(f"radius must be finite and non-negative, got {radius}")
     return float(abs(p[0] - g[0]) + abs(p[1] - g[1]) + radius * abs(wrap_angle(float(p[2] - g[2]))))
+
+
+def share_within_tolerance(poses: Any, goal: Any, translation_tol: float, rotation_tol: float) -> float:
+    """Fraction of ``poses`` (M, 3) within ``translation_tol`` (m) and ``rotation_tol`` (rad) of ``goal``.
+
+    Translation error is Euclidean, rotation error wrapped to [-pi, pi), as in the success test.
+    """
+    p = np.asarray(poses, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 3 or len(p) == 0:
+        raise ValueError(f"poses must have shape (M, 3) with M >= 1, got {p.shape}")
+    g = np.asarray(goal, dtype=float)
+    et = np.hypot(p[:, 0] - g[0], p[:, 1] - g[1])
+    er = np.abs((p[:, 2] - g[2] + math.pi) % (2 * math.pi) - math.pi)
+    return float(np.mean((et <= translation_tol) & (er <= rotation_tol)))
 
 
 def tracking_distance(fingers: Any, reference: Any) -> float:

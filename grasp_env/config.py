@@ -109,9 +109,19 @@ class EnvConfig:
     # ---- observation, reward, rendering -----------------------------------------------------
     obs_type: str = "proprio"
     reward_mode: str = "sparse"
-    #: Success tolerance: translation error (m) and rotation error (rad) to the goal pose.
-    success_translation_tol: float = 0.003
-    success_rotation_tol: float = 0.05
+    #: Success tolerance: translation error (m) and rotation error (rad) to the goal pose. Every
+    #: shipped certificate's verified final error bound lies inside it (at most 0.81 mm and 0.0245
+    #: rad, I-beam and triangle; ``tests/test_success_tolerance.py``), and it is tighter than the
+    #: certified initial sets (about +-2 mm), so pinning the object where it lies does not pass
+    #: (see ``docs/environment.md``).
+    success_translation_tol: float = 0.001
+    success_rotation_tol: float = 0.03
+    #: The episode terminates on success only in a control step in which no finger moved faster
+    #: than this (m/s): the hand has stopped. A plan that is still closing in when the object
+    #: first passes the tolerance is not cut short (its recorded trajectory is then a prefix that
+    #: need not certify anything). An agent that never stops runs until truncation; ``is_success``
+    #: of the last step is the episode's outcome either way.
+    success_rest_speed: float = 0.001
     #: Immobilisation probe: displacements of this size in each probe direction must make a finger
     #: penetrate the object by at least ``probe_penetration`` (m) — see :mod:`grasp_env.rewards`.
     probe_translation: float = 0.002
@@ -136,6 +146,11 @@ class EnvConfig:
     def sim_dt(self) -> float:
         """Duration of one pymunk step (s)."""
         return 1.0 / (self.control_hz * self.substeps)
+
+    @property
+    def rest_step_travel(self) -> float:
+        """Largest finger displacement in one control step that counts as the hand at rest (m)."""
+        return self.success_rest_speed / self.control_hz
 
     @property
     def max_step_travel(self) -> float:
@@ -176,8 +191,8 @@ class EnvConfig:
             if not isinstance(v, int) or isinstance(v, bool) or v < 1:
                 raise ValueError(f"{name} must be a positive integer, got {v!r}")
         positive = ("workspace_half_width", "speed_limit", "control_hz", "collision_slop", "object_mass",
-                    "success_translation_tol", "success_rotation_tol", "probe_translation",
-                    "probe_rotation", "probe_penetration")
+                    "success_translation_tol", "success_rotation_tol", "success_rest_speed",
+                    "probe_translation", "probe_rotation", "probe_penetration")
         non_negative = ("finger_radius", "table_friction", "object_friction", "finger_friction",
                         "open_hand_margin", "min_initial_clearance")
         for name in positive + non_negative:

@@ -34,8 +34,10 @@ on their targets. Actions outside [-1, 1] are clipped; NaN/inf actions or a wron
 :mod:`grasp_env.oracle` for the exact definitions.
 
 ## Success Criteria
-Translation error <= ``success_translation_tol`` (3 mm), rotation error <= ``success_rotation_tol``
-(0.05 rad), and the object immobilised by the fingers (probe test, :mod:`grasp_env.rewards`).
+Translation error <= ``success_translation_tol`` (1 mm), rotation error <= ``success_rotation_tol``
+(0.03 rad), and the object immobilised by the fingers (probe test, :mod:`grasp_env.rewards`).
+``info["is_success"]`` is this test on the current state; the episode's outcome is its value at
+the last step.
 
 ## Starting State
 Object pose: sampled with ``self.np_random`` from ``init_pose_set`` (a pose box by default), or from
@@ -44,7 +46,8 @@ the certified initial set of a certificate (its slices or its inscribed box); po
 waypoints, else the open hand of :mod:`grasp_env.initial`.
 
 ## Episode End
-Terminated on success or when the object centre leaves the workspace square. Truncated after
+Terminated on success in a step in which the hand is at rest (no finger faster than
+``success_rest_speed``, 1 mm/s), or when the object centre leaves the workspace square. Truncated after
 ``episode_steps`` control steps (the environment does this itself; ``gym.make(...,
 max_episode_steps=k)`` adds a ``TimeLimit`` as usual).
 
@@ -116,6 +119,11 @@ def resolve_shape(spec: str | dict) -> Shape:
     return get_shape(spec)
 
 
+def _largest_move(before: list[tuple[float, float]], after: list[tuple[float, float]]) -> float:
+    """Largest finger displacement (m) between two lists of finger positions."""
+    return max(math.hypot(bx - ax, by - ay) for (bx, by), (ax, ay) in zip(before, after, strict=True))
+
+
 class SensorlessGraspEnv(gym.Env):
     """See the module docstring (Gymnasium-style sections)."""
 
@@ -154,6 +162,7 @@ class SensorlessGraspEnv(gym.Env):
         self._oracle = reward_oracle
         self._distance = ShapeDistance(self.shape)
         self._success = SuccessTest(self._distance, cfg)
+        self._rest_travel = cfg.rest_step_travel
         self._default_pose_set = config_pose_set(cfg)
         self._default_certificate = None
         if certificate is None and cfg.certificate is not None:
@@ -326,6 +335,7 @@ class SensorlessGraspEnv(gym.Env):
         """Advance one control step (``substeps`` pymunk steps)."""
         if self._scene is None:
             raise RuntimeError("call reset() before step()")
+        before = self._scene.finger_list
         targets = self._targets(action)
         self._scene.move_fingers_unchecked(targets)
         self._step += 1
@@ -333,7 +343,8 @@ class SensorlessGraspEnv(gym.Env):
         reward, terms = self._reward(pose, info)
         info["reward_terms"] = terms
         w = self.config.workspace_half_width
-        terminated = success or abs(pose[0]) > w or abs(pose[1]) > w
+        at_rest = _largest_move(before, targets) <= self._rest_travel
+        terminated = (success and at_rest) or abs(pose[0]) > w or abs(pose[1]) > w
         truncated = bool(not terminated and self._step >= self.config.episode_steps)
         return self._observation(pose), reward, terminated, truncated, info
 

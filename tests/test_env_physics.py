@@ -10,7 +10,7 @@ import pytest
 
 import grasp_env  # noqa: F401  (registers the ids)
 from grasp_env.clearance import ShapeDistance
-from grasp_env.config import GRAVITY
+from grasp_env.config import GRAVITY, EnvConfig
 from grasp_env.env import WAYPOINT_TOL
 
 MAIN, EASY = "grasp_env/SensorlessGrasp-v0", "grasp_env/SensorlessGraspEasy-v0"
@@ -144,7 +144,7 @@ def test_fingers_that_do_not_immobilise_give_no_success() -> None:
     three[3] = [0.06, 0.0]
     for _ in range(30):
         *_, info = env.step(synchronous_action(env, three))
-    assert info["translation_error"] < 3e-3 and not info["is_success"]
+    assert info["translation_error"] < EnvConfig().success_translation_tol and not info["is_success"]
 
 
 def test_speed_limit_and_workspace_clamp() -> None:

@@ -5,7 +5,14 @@ import math
 import numpy as np
 import pytest
 
-from agents.metrics import EpisodeRecord, pose_l1_error, summarise, tracking_distance, wilson_interval
+from agents.metrics import (
+    EpisodeRecord,
+    pose_l1_error,
+    share_within_tolerance,
+    summarise,
+    tracking_distance,
+    wilson_interval,
+)
 
 
 def test_wilson_known_values():
@@ -19,6 +26,19 @@ def test_wilson_known_values():
     assert wilson_interval(0, 0) == (0.0, 1.0)
     with pytest.raises(ValueError):
         wilson_interval(3, 2)
+
+
+def test_share_within_tolerance_counts_translation_and_wrapped_rotation():
+    poses = [
+        (0.0006, 0.0008, 0.0),  # 1.0 mm: on the boundary, inside
+        (0.0008, 0.0008, 0.0),  # 1.13 mm: outside
+        (0.0, 0.0, 2 * math.pi - 0.02),  # 0.02 rad after wrapping: inside
+        (0.0, 0.0, 0.04),  # outside in rotation
+    ]
+    assert share_within_tolerance(poses, (0, 0, 0), 1e-3 + 1e-12, 0.03) == pytest.approx(0.5)
+    assert share_within_tolerance(poses, (0.0008, 0.0008, 0.0), 1e-4, 0.03) == pytest.approx(0.25)
+    with pytest.raises(ValueError, match="shape"):
+        share_within_tolerance(np.zeros((0, 3)), (0, 0, 0), 1e-3, 0.03)
 
 
 def test_pose_l1_error_wraps_and_scales():

@@ -116,7 +116,8 @@ def test_episode_oracle_certifies_the_expert_and_rejects_known_failures(cert):
     assert info["certified"] is True, info["certification"]
     traj = np.stack(env._traj)
     pose0 = env._initial
-    tol = (0.003, 0.05)
+    cfg = env.unwrapped.config
+    tol = (cfg.success_translation_tol, cfg.success_rotation_tol)
     open_hand = np.repeat(traj[:1], 5, axis=0)  # never closes
     v = certify_trajectory(cert.shape, open_hand, cert.finger_radius, initial_pose=pose0, tolerances=tol)
     assert not v.certified and "observability REFUTED" in v.reason

@@ -12,6 +12,7 @@ from helpers_certificates import square_certificate
 from agents.simulate import parse_pose_set, sample_initial_poses, simulate, summarise, write_table
 from certifier.pose_set import PoseBox
 from certifier.verify import finger_clearances
+from grasp_env.config import EnvConfig
 
 
 @pytest.fixture(scope="module")
@@ -46,7 +47,9 @@ def test_expert_succeeds_from_the_certified_set_and_writes_a_table(cert, tmp_pat
     assert summary.episodes == 12 and summary.successes == 12 and summary.in_set_fraction == 1.0
     lo, hi = summary.interval
     assert 0.7 < lo < 1.0 == hi
-    assert summary.max_error_mm < 3.0 and summary.max_error_deg < math.degrees(0.05)
+    tol = EnvConfig()
+    assert summary.max_error_mm < 1e3 * tol.success_translation_tol
+    assert summary.max_error_deg < math.degrees(tol.success_rotation_tol)
     path = write_table(outcomes, tmp_path / "t.csv")
     rows = list(csv.DictReader(path.open()))
     assert len(rows) == 12 and rows[0]["success"] == "True"

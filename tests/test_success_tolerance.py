@@ -1,0 +1,107 @@
+"""The environment's success test against the shipped certificates (issue #7).
+
+Every completed certified plan must pass the success test by construction: each shipped
+certificate's verified final error bound must lie inside the environment's default tolerances.
+And the tolerances must be tighter than the certified initial sets, so that pinning the object
+where it lies does not count as success. The episode must not end on a success reached while the
+hand is still moving (the expert's recorded trajectory is then the whole plan).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from agents.metrics import share_within_tolerance
+from agents.plan_library import PLANS_DIR, expert_env, get_plan
+from certifier.trajectory import certify_trajectory
+from grasp_env.config import EnvConfig
+
+SHIPPED = sorted(p.stem for p in PLANS_DIR.glob("*.json"))
+#: Certified-set poses sampled per certificate to check that the tolerance does not contain the set.
+SAMPLES = 2000
+
+
+def test_there_are_shipped_certificates() -> None:
+    assert len(SHIPPED) >= 8, SHIPPED
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_shipped_final_error_bound_is_inside_the_success_tolerance(name: str) -> None:
+    cfg = EnvConfig()
+    cert = get_plan(name)
+    assert cert.final_error_bound is not None, f"{name}: the certificate has no verified final error bound"
+    xy, th = cert.final_error_bound
+    assert xy <= cfg.success_translation_tol, (
+        f"{name}: verified final translation bound {xy * 1e3:.3f} mm exceeds the success tolerance "
+        f"{cfg.success_translation_tol * 1e3:.3f} mm"
+    )
+    assert th <= cfg.success_rotation_tol, (
+        f"{name}: verified final rotation bound {th:.4f} rad exceeds the success tolerance "
+        f"{cfg.success_rotation_tol:.4f} rad"
+    )
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_most_certified_initial_poses_are_outside_the_success_tolerance(name: str) -> None:
+    cfg = EnvConfig()
+    cert = get_plan(name)
+    poses = cert.initial_set.sample(np.random.default_rng(0), SAMPLES)
+    tol = (cfg.success_translation_tol, cfg.success_rotation_tol)
+    share = share_within_tolerance(poses, cert.goal_pose, *tol)
+    # measured: 0.1-1.6 % on seven shapes, 30 % on the rectangle (its set is only 1.1 mm wide)
+    assert share < 0.5, f"{name}: {100 * share:.0f}% of the certified set already counts as at the goal"
+
+
+def _expert_episode(name: str, seed: int) -> tuple[list[dict], list[bool], np.ndarray, object]:
+    env, expert = expert_env(name)
+    obs, info = env.reset(seed=seed)
+    infos, terminated = [info], [False]
+    done = False
+    while not done:
+        obs, _, term, trunc, info = env.step(expert.act(obs))
+        infos.append(info)
+        terminated.append(term)
+        done = term or trunc
+    env.close()
+    return infos, terminated, np.stack([i["fingers"] for i in infos]), expert
+
+
+def test_success_while_the_hand_moves_does_not_end_the_episode() -> None:
+    # measured: on the triangle the object passes the tolerance a few steps before the plan ends
+    infos, terminated, fingers, expert = _expert_episode("triangle", seed=0)
+    cert, rest = get_plan("triangle"), EnvConfig().rest_step_travel
+    step_moves = np.linalg.norm(np.diff(fingers, axis=0), axis=2).max(axis=1)
+    moving = [i + 1 for i, d in enumerate(step_moves) if d > rest]
+    early = [i for i in moving if infos[i]["is_success"]]
+    assert early, "expected a success while the fingers still move (the case this rule is for)"
+    assert not any(terminated[i] for i in moving)
+    assert terminated[-1] and infos[-1]["is_success"]
+    np.testing.assert_allclose(fingers[-1], cert.waypoints[-1], atol=1e-9)  # the whole plan ran
+    assert len(infos) - 1 == moving[-1] + 1  # and it ended at the first step at rest
+
+
+def test_rest_speed_is_validated() -> None:
+    with pytest.raises(ValueError, match="success_rest_speed"):
+        EnvConfig.from_kwargs(success_rest_speed=-1.0)
+    with pytest.raises(ValueError, match="success_rest_speed"):
+        EnvConfig.from_kwargs(success_rest_speed=math.nan)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", SHIPPED)
+def test_episode_oracle_certifies_the_expert_on_every_shipped_shape(name: str) -> None:
+    cfg = EnvConfig()
+    infos, _, fingers, _ = _expert_episode(name, seed=1)
+    assert infos[-1]["is_success"]
+    verdict = certify_trajectory(
+        get_plan(name).shape,
+        fingers,
+        get_plan(name).finger_radius,
+        goal=cfg.goal_pose,
+        initial_pose=infos[0]["object_pose"],
+        tolerances=(cfg.success_translation_tol, cfg.success_rotation_tol),
+    )
+    assert verdict.certified, verdict.reason
