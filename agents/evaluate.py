@@ -307,14 +307,14 @@ def evaluate(
                     )
                     bar.update(cfg.episodes)
                     continue
-                key = _cell_key(cfg, agent_name, shape_name, set_name, cert, poses, seeds)
+                env = envs[start_of(agent_name)]
+                key = _cell_key(cfg, agent_name, shape_name, set_name, cert, poses, seeds, env.config)
                 cached = _load_cell(cfg, key)
                 if cached is not None:
                     res.records += cached
                     res.summaries.append(summarise(cached))
                     bar.update(cfg.episodes)
                     continue
-                env = envs[start_of(agent_name)]
                 group = []
                 for i, (pose, seed) in enumerate(zip(poses, seeds, strict=True)):
                     info, fingers, flags, spent = run_episode(
@@ -360,10 +360,27 @@ def evaluate(
 
 
 def _cell_key(
-    cfg: EvalConfig, agent: str, shape: str, pose_set: str, cert: Any, poses: np.ndarray, seeds: list[int]
+    cfg: EvalConfig,
+    agent: str,
+    shape: str,
+    pose_set: str,
+    cert: Any,
+    poses: np.ndarray,
+    seeds: list[int],
+    env_config: EnvConfig,
 ) -> str:
-    """Hash of everything a cell's episodes depend on (agent files included for learned agents)."""
+    """Hash of everything a cell's episodes depend on (agent files included for learned agents).
+
+    The environment's whole configuration is part of it (success tolerances and termination rule
+    included), and so is the source of the environment's success and termination code, so a cell
+    computed under another success test is never reused.
+    """
     h = hashlib.sha256()
+    h.update(json.dumps(env_config.to_dict(), sort_keys=True, default=str).encode())
+    for mod in ("grasp_env.env", "grasp_env.rewards", "grasp_env.config"):
+        spec = importlib.util.find_spec(mod)
+        if spec is not None and spec.origin:
+            h.update(Path(spec.origin).read_bytes())
     for part in (
         agent,
         shape,
