@@ -1,7 +1,24 @@
 """Benchmark of the certification pipeline: shapes × finger counts → CSV + markdown summary.
 
+Every instance (a library shape or a seeded random polygon ``random:SEED:V``, with N fingers) is
+certified with a list of candidate planning specs (:class:`agents.plan_library.PlanSpec`), tried in
+order until one certifies; a missing goal grasp (no form closure, or no observable grasp: independent
+of the spec) stops the list at once. Where the specs come from (``--spec``):
+
+* ``shipped`` (default): a library shape with a shipped certificate uses the spec that certificate
+  was built with (its budget from the library table); other library shapes use their library
+  candidates; random polygons use :data:`RANDOM_SPECS`.
+* ``library``: the library candidates of :data:`agents.plan_library.LIBRARY_SPECS` (random polygons:
+  :data:`RANDOM_SPECS`).
+* ``fixed``: the command-line ``--steps``, ``--theta0`` (largest first) and ``--rule`` for every shape.
+
+``--max-specs`` caps the number of candidates per instance. The finger count of a spec is replaced
+by the instance's N.
+
 For every instance: MIP size, build / solve / verify seconds, refinement iterations, status, the
-certified initial set (orientation range and inscribed box) and the final error bound; for every
+spec that certified (or the last one tried), the certified initial set (orientation range and
+inscribed box), the final error bound and the reason of a failure. Every certified certificate is
+written to ``--out`` (``cert_<shape>_N<n>.json``, loadable with ``certgrasp verify``). For every
 certified instance a geometric cross-check independent of physics and of the verifier:
 
 * ``n_check`` poses sampled (seeded) from the certified initial set: each is collision-free at the
@@ -12,8 +29,9 @@ certified instance a geometric cross-check independent of physics and of the ver
 
 Usage::
 
-    .venv/bin/python scripts/bench_certify.py --out out/bench --time-limit 30
-    .venv/bin/python scripts/bench_certify.py --shapes square T --fingers 3 4 --random 0
+    .venv/bin/python scripts/bench_certify.py --out out/bench_certify --random 12
+    .venv/bin/python scripts/bench_certify.py --shapes square T --fingers 4 --random 0
+    .venv/bin/python scripts/bench_certify.py --spec fixed --steps 5 --theta0 22.5 --rule isolating
 """
 
 from __future__ import annotations
@@ -22,6 +40,8 @@ import argparse
 import csv
 import math
 import time
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -29,17 +49,34 @@ import shapely
 from shapely.geometry import Point, box
 from tqdm import tqdm
 
-from certifier.certify import CertifyOptions, certify
-from certifier.geometry import get_shape, shape_names
-from certifier.mip.grasp import GraspConfig
+from agents.plan_library import LIBRARY_SPECS, PlanSpec, load_checked, plan_key, shipped_path
+from certifier.certificate import Certificate
+from certifier.certify import CertifyResult, certify
+from certifier.errors import FormatError
+from certifier.geometry import Shape, get_shape, shape_names
 from certifier.mip.grasp_geometry import other_consistent_pose
-from certifier.mip.solve import SolverOptions
+
+#: Candidate specs for random polygons, tried in order: the three-step antipodal spec of the concave
+#: library shapes with a smaller initial orientation uncertainty (θ₁ = 22.5° made the MIP infeasible
+#: or run out of time; for random polygons, which have no parallel opposite edges, the antipodal rule
+#: is the isolating rule).
+RANDOM_SPECS: tuple[PlanSpec, ...] = (
+    PlanSpec(
+        theta0=math.radians(10.0), n_steps=3, limit_rule="antipodal", time_limit=120.0, max_refinements=2
+    ),
+    PlanSpec(
+        theta0=math.radians(5.0), n_steps=3, limit_rule="antipodal", time_limit=120.0, max_refinements=2
+    ),
+)
+#: Vertex count of the benchmark's random polygons (``random:SEED:V``).
+RANDOM_VERTICES = 8
 
 FIELDS = [
     "shape",
     "fingers",
     "steps",
     "rule",
+    "specs_tried",
     "status",
     "certified",
     "iterations",
@@ -61,8 +98,18 @@ FIELDS = [
     "check_poses",
     "check_failures",
     "observable_check",
+    "certificate",
     "reason",
 ]
+
+
+@dataclass(frozen=True)
+class Instance:
+    """One benchmark instance: a shape, a finger count and the candidate specs (in order)."""
+
+    shape: Shape
+    n_fingers: int
+    specs: tuple[PlanSpec, ...]
 
 
 def slice_caged(shape, fingers: np.ndarray, radius: float, pose: np.ndarray, margin: float = 0.05) -> bool:
@@ -92,170 +139,265 @@ def cross_check(cert, n: int, seed: int) -> tuple[int, int]:
     return n, int(fails)
 
 
-def run_instance(shape, n_fingers: int, args) -> dict:
-    """Certify one instance (isolating rule first; the antipodal rule if the isolating MIP is infeasible)."""
+def shipped_spec(name: str) -> PlanSpec | None:
+    """The library spec (with its budget) of the shipped certificate of ``name``, or None if none loads."""
+    path = shipped_path(name)
+    if not path.is_file():
+        return None
+    try:
+        cert = load_checked(path, get_shape(name))
+    except FormatError:
+        return None
+    stored = cert.notes.get("plan_spec")
+    for spec in LIBRARY_SPECS.get(name, ()):
+        if spec.key_fields() == stored:
+            return spec
+    return None
+
+
+def candidate_specs(shape_name: str | None, mode: str, fixed: Sequence[PlanSpec]) -> tuple[PlanSpec, ...]:
+    """The specs tried for a library shape (``shape_name``) or a random polygon (None), see the module doc."""
+    if mode == "fixed":
+        return tuple(fixed)
+    if shape_name is None:
+        return RANDOM_SPECS
+    if mode == "shipped":
+        spec = shipped_spec(shape_name)
+        if spec is not None:
+            return (spec,)
+    return LIBRARY_SPECS[shape_name]
+
+
+def fixed_specs(args: argparse.Namespace) -> tuple[PlanSpec, ...]:
+    """The ``--spec fixed`` candidates: every ``--theta0`` (largest first) × rule (isolating first)."""
     rules = ["isolating", "antipodal"] if args.rule == "both" else [args.rule]
+    return tuple(
+        PlanSpec(
+            theta0=math.radians(th),
+            n_steps=args.steps,
+            limit_rule=rule,
+            time_limit=args.time_limit,
+            max_refinements=args.refinements,
+        )
+        for th in sorted(args.theta0, reverse=True)
+        for rule in rules
+    )
+
+
+def build_instances(args: argparse.Namespace) -> list[Instance]:
+    """Library shapes × ``--fingers``, then ``random:0..K-1:V`` × ``--random-fingers``."""
+    fixed = fixed_specs(args)
+    names = args.shapes if args.shapes is not None else shape_names()
+    unknown = [s for s in names if s not in shape_names()]
+    if unknown:
+        raise SystemExit(f"error: not library shapes: {unknown}; available: {shape_names()}")
+    jobs = []
+    for name in names:
+        specs = candidate_specs(name, args.spec, fixed)[: args.max_specs]
+        jobs += [Instance(get_shape(name), n, specs) for n in args.fingers]
+    for k in range(args.random):
+        shape = get_shape(f"random:{k}:{args.random_vertices}")
+        specs = candidate_specs(None, args.spec, fixed)[: args.max_specs]
+        jobs += [Instance(shape, n, specs) for n in args.random_fingers]
+    return jobs
+
+
+def goal_missing(result: CertifyResult) -> bool:
+    """Whether the run failed for lack of a goal grasp (no form closure, none observable)."""
+    return result.certificate is None and "goal grasp" in result.reason
+
+
+def with_plan_notes(cert: Certificate, shape: Shape, spec: PlanSpec, seconds: float) -> Certificate:
+    """The certificate with the plan key and spec in its notes (as the plan library writes them)."""
+    notes = {
+        **cert.notes,
+        "plan_key": plan_key(shape, spec),
+        "plan_spec": spec.key_fields(),
+        "build_seconds": round(seconds, 3),
+    }
+    return replace(cert, notes=notes)
+
+
+def run_instance(inst: Instance, n_check: int, seed: int, out: Path | None) -> dict:
+    """Certify one instance with its candidate specs; one CSV row."""
     t0 = time.perf_counter()
-    result, rule, theta0 = None, rules[0], args.theta0[0]
+    cache: dict = {}  # screened goal grasps, shared by the specs of this instance
     build = solve = verify = 0.0
-    n_iter = 0
-    cache: dict = {}  # screened goal grasps, shared by the trials of this instance
-    for theta0 in args.theta0:  # largest first: the first certified value is the reported th_1
-        for rule in rules:
-            cfg = GraspConfig(
-                n_fingers=n_fingers, n_steps=args.steps, theta0=math.radians(theta0), limit_rule=rule
-            )
-            opts = CertifyOptions(
-                grasp=cfg,
-                solver=SolverOptions(time_limit=args.time_limit, seed=args.seed),
-                max_refinements=args.refinements,
-            )
-            result = certify(shape, opts, goal_cache=cache)
-            build, solve, verify = (
-                build + result.build_seconds,
-                solve + result.solve_seconds,
-                verify + result.verify_seconds,
-            )
-            n_iter += len(result.iterations)
-            if result.certified or not (
-                result.iterations and result.iterations[0].mip_status == "infeasible"
-            ):
-                break
-        if (
-            result.certified
-            or result.certificate is None
-            and "form-closure" in result.reason
-            or "observable" in result.reason
-            and result.certificate is None
-        ):
-            break  # certified, or no goal grasp at all (independent of th_1)
+    n_iter = tried = 0
+    result: CertifyResult | None = None
+    spec = inst.specs[0]
+    for spec in inst.specs:
+        spec = replace(spec, n_fingers=inst.n_fingers)
+        result = certify(inst.shape, spec.certify_options(), goal_cache=cache)
+        tried += 1
+        build += result.build_seconds
+        solve += result.solve_seconds
+        verify += result.verify_seconds
+        n_iter += len(result.iterations)
+        if result.certified or goal_missing(result):
+            break
+    assert result is not None, "an instance has at least one spec"
     row = {k: "" for k in FIELDS}
     row.update(
-        shape=shape.name,
-        fingers=n_fingers,
-        steps=args.steps,
-        rule=rule,
+        shape=inst.shape.name,
+        fingers=inst.n_fingers,
+        steps=spec.n_steps,
+        rule=spec.limit_rule,
+        specs_tried=tried,
         certified=result.certified,
         iterations=n_iter,
         build_s=round(build, 3),
         solve_s=round(solve, 3),
         verify_s=round(verify, 3),
         total_s=round(time.perf_counter() - t0, 3),
-        theta1_deg=theta0 if result.certified else "",
+        theta1_deg=round(math.degrees(spec.theta0), 3),
         status=result.iterations[-1].mip_status if result.iterations else "no-model",
         reason=result.reason[:300],
     )
     cert = result.certificate
-    if cert is not None:
-        st = cert.solver_stats
-        row.update(n_binary=st.get("n_binary"), n_continuous=st.get("n_continuous"), n_rows=st.get("n_rows"))
-        if cert.final_error_bound is not None:
+    if cert is None:
+        return row
+    st = cert.solver_stats
+    row.update(n_binary=st.get("n_binary"), n_continuous=st.get("n_continuous"), n_rows=st.get("n_rows"))
+    if cert.final_error_bound is not None:
+        row.update(
+            final_err_mm=round(cert.final_error_bound[0] * 1e3, 4),
+            final_err_deg=round(math.degrees(cert.final_error_bound[1]), 4),
+        )
+    if cert.initial_set is not None:
+        lo, hi = cert.initial_set.theta_range
+        row.update(init_theta_lo_deg=round(math.degrees(lo), 3), init_theta_hi_deg=round(math.degrees(hi), 3))
+        if cert.initial_set.inscribed_box is not None:
+            hx, hy, ht = cert.initial_set.inscribed_box.half_widths
             row.update(
-                final_err_mm=round(cert.final_error_bound[0] * 1e3, 4),
-                final_err_deg=round(math.degrees(cert.final_error_bound[1]), 4),
+                box_x_mm=round(hx * 1e3, 3),
+                box_y_mm=round(hy * 1e3, 3),
+                box_theta_deg=round(math.degrees(ht), 3),
             )
-        if cert.initial_set is not None:
-            lo, hi = cert.initial_set.theta_range
-            row.update(
-                init_theta_lo_deg=round(math.degrees(lo), 3), init_theta_hi_deg=round(math.degrees(hi), 3)
-            )
-            if cert.initial_set.inscribed_box is not None:
-                hx, hy, ht = cert.initial_set.inscribed_box.half_widths
-                row.update(
-                    box_x_mm=round(hx * 1e3, 3),
-                    box_y_mm=round(hy * 1e3, 3),
-                    box_theta_deg=round(math.degrees(ht), 3),
-                )
-        if result.certified:
-            if args.out:
-                cert.to_json(Path(args.out) / f"cert_{shape.name}_N{n_fingers}.json")
-            n, fails = cross_check(cert, args.n_check, args.seed)
-            row.update(check_poses=n, check_failures=fails)
-            other = other_consistent_pose(cert.shape, cert.waypoints[-1], cert.finger_radius)
-            row.update(
-                observable_check="only goal" if other is None else f"other pose {np.round(other, 4).tolist()}"
-            )
+    if result.certified:
+        if out is not None:
+            path = out / f"cert_{inst.shape.name}_N{inst.n_fingers}.json"
+            with_plan_notes(cert, inst.shape, spec, result.seconds).to_json(path)
+            row.update(certificate=path.name)
+        n, fails = cross_check(cert, n_check, seed)
+        row.update(check_poses=n, check_failures=fails)
+        other = other_consistent_pose(cert.shape, cert.waypoints[-1], cert.finger_radius)
+        row.update(
+            observable_check="only goal" if other is None else f"other pose {np.round(other, 4).tolist()}"
+        )
     return row
+
+
+def _cell(r: dict, key: str) -> str:
+    return "" if r[key] in ("", None) else str(r[key])
 
 
 def summary(rows: list[dict]) -> str:
     """Markdown: per-instance table, then time-to-certificate statistics per finger count."""
     lines = [
-        "| shape | N | rule | status | certified | th1 deg | iters | bin/rows | build s | solve s | verify s "
-        "| total s | "
-        "init θ (deg) | box ±mm,±mm,±deg | final mm/deg | check | reason |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| shape | N | T | rule | th1 deg | specs | status | certified | iters | bin/rows | build s "
+        "| solve s | verify s | total s | init θ (deg) | box ±mm,±mm,±deg | final mm/deg | check | reason |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
+        init = f"{r['init_theta_lo_deg']}..{r['init_theta_hi_deg']}" if r["init_theta_lo_deg"] != "" else ""
+        bx = f"{r['box_x_mm']},{r['box_y_mm']},{r['box_theta_deg']}" if r["box_x_mm"] != "" else ""
+        err = f"{r['final_err_mm']}/{r['final_err_deg']}" if r["final_err_mm"] != "" else ""
+        size = f"{r['n_binary']}/{r['n_rows']}" if r["n_binary"] not in ("", None) else ""
+        check = (
+            f"{r['check_failures']}/{r['check_poses']} {r['observable_check']}"
+            if r["check_poses"] != ""
+            else ""
+        )
         lines.append(
-            f"| {r['shape']} | {r['fingers']} | {r['rule']} | {r['status']} | "
-            f"{'yes' if r['certified'] else 'no'} | "
-            f"{r['theta1_deg']} | {r['iterations']} | {r['n_binary']}/{r['n_rows']} | {r['build_s']} | "
-            f"{r['solve_s']} | {r['verify_s']} | "
-            f"{r['total_s']} | {r['init_theta_lo_deg']}..{r['init_theta_hi_deg']} | "
-            f"{r['box_x_mm']},{r['box_y_mm']},{r['box_theta_deg']} | "
-            f"{r['final_err_mm']}/{r['final_err_deg']} | "
-            f"{r['check_failures']}/{r['check_poses']} {r['observable_check']} | "
-            f"{'' if r['certified'] else r['reason'][:120]} |"
+            f"| {r['shape']} | {r['fingers']} | {r['steps']} | {r['rule']} | {_cell(r, 'theta1_deg')} | "
+            f"{r['specs_tried']} | {r['status']} | {'yes' if r['certified'] else 'no'} | {r['iterations']} | "
+            f"{size} | {r['build_s']} | {r['solve_s']} | {r['verify_s']} | {r['total_s']} | {init} | {bx} | "
+            f"{err} | {check} | {'' if r['certified'] else r['reason'][:160]} |"
         )
     lines.append("")
-    for n in sorted({r["fingers"] for r in rows}):
-        ok = [r for r in rows if r["fingers"] == n and r["certified"]]
-        tried = [r for r in rows if r["fingers"] == n]
-        if not ok:
-            lines.append(f"N = {n}: 0 of {len(tried)} instances certified")
-            continue
-        tt = np.array([r["total_s"] for r in ok])
-        b, s, v = (sum(r[k] for r in ok) for k in ("build_s", "solve_s", "verify_s"))
-        tot = b + s + v
-        lines.append(
-            f"N = {n}: {len(ok)} of {len(tried)} certified; time to a verified certificate: median "
-            f"{np.median(tt):.1f} s, 90th percentile {np.percentile(tt, 90):.1f} s; shares: build "
-            f"{100 * b / tot:.0f} %, solve {100 * s / tot:.0f} %, verify {100 * v / tot:.0f} %"
-        )
+    lines += counts(rows)
     return "\n".join(lines)
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Run the benchmark and write ``bench_certify.csv`` and ``bench_certify.md`` into ``--out``."""
+def counts(rows: list[dict]) -> list[str]:
+    """Certified counts (library / random) and time to a verified certificate per finger count."""
+    out = []
+    for n in sorted({r["fingers"] for r in rows}):
+        tried = [r for r in rows if r["fingers"] == n]
+        ok = [r for r in tried if r["certified"]]
+        rnd = [r for r in tried if r["shape"].startswith("random-")]
+        rnd_ok = [r for r in rnd if r["certified"]]
+        parts = f"N = {n}: {len(ok)} of {len(tried)} certified"
+        if rnd:
+            parts += f" (random polygons: {len(rnd_ok)} of {len(rnd)})"
+        if ok:
+            tt = np.array([r["total_s"] for r in ok])
+            b, s, v = (sum(r[k] for r in ok) for k in ("build_s", "solve_s", "verify_s"))
+            tot = b + s + v
+            parts += (
+                f"; time to a verified certificate: median {np.median(tt):.1f} s, 90th percentile "
+                f"{np.percentile(tt, 90):.1f} s, max {tt.max():.1f} s; shares: build {100 * b / tot:.0f} %, "
+                f"solve {100 * s / tot:.0f} %, verify {100 * v / tot:.0f} %"
+            )
+        out.append(parts)
+    return out
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """Command-line options (see the module docstring)."""
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--shapes", nargs="*", default=None, help="library shapes (default: all)")
     p.add_argument("--fingers", nargs="*", type=int, default=[2, 3, 4])
-    p.add_argument("--random", type=int, default=12, help="number of seeded random polygons random:0..K-1")
-    p.add_argument("--random-fingers", nargs="*", type=int, default=[4])
-    p.add_argument("--steps", type=int, default=5)
+    p.add_argument("--random", type=int, default=12, help="number of seeded random polygons random:0..K-1:V")
+    p.add_argument("--random-vertices", type=int, default=RANDOM_VERTICES, help="V (default: %(default)s)")
+    p.add_argument("--random-fingers", nargs="*", type=int, default=[2, 3, 4])
+    p.add_argument("--spec", choices=("shipped", "library", "fixed"), default="shipped")
+    p.add_argument(
+        "--max-specs", type=int, default=None, help="at most this many candidate specs per instance"
+    )
+    p.add_argument("--steps", type=int, default=5, help="--spec fixed: number of steps T")
     p.add_argument(
         "--theta0",
         type=float,
         nargs="*",
         default=[22.5, 15.0, 7.5],
-        help="th_1 values in degrees, tried largest first until one certifies (default: 22.5 15 7.5)",
+        help="--spec fixed: th_1 values in degrees, tried largest first (default: 22.5 15 7.5)",
     )
-    p.add_argument("--rule", choices=("isolating", "antipodal", "both"), default="both")
-    p.add_argument("--time-limit", type=float, default=15.0, help="seconds per MIP solve")
-    p.add_argument("--refinements", type=int, default=2)
+    p.add_argument("--rule", choices=("isolating", "antipodal", "both"), default="both", help="--spec fixed")
+    p.add_argument("--time-limit", type=float, default=15.0, help="--spec fixed: seconds per MIP solve")
+    p.add_argument("--refinements", type=int, default=2, help="--spec fixed: re-solves after a rejection")
     p.add_argument("--n-check", type=int, default=500)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", default="out/bench")
+    p.add_argument("--out", default="out/bench_certify")
     args = p.parse_args(argv)
-    args.theta0 = sorted(args.theta0, reverse=True)
+    if args.max_specs is not None and args.max_specs < 1:
+        p.error(f"--max-specs must be >= 1, got {args.max_specs}")
+    if args.random < 0 or args.random_vertices < 3:
+        p.error("--random must be >= 0 and --random-vertices >= 3")
+    if any(n < 2 for n in args.fingers + args.random_fingers):
+        p.error("finger counts must be >= 2")
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark; write ``bench_certify.csv``, ``bench_certify.md`` and certificates to ``--out``."""
+    args = parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    jobs = [
-        (get_shape(s), n)
-        for s in (args.shapes if args.shapes is not None else shape_names())
-        for n in args.fingers
-    ]
-    jobs += [(get_shape(f"random:{k}"), n) for k in range(args.random) for n in args.random_fingers]
+    jobs = build_instances(args)
     rows = []
     with open(out / "bench_certify.csv", "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=FIELDS)
         writer.writeheader()
-        for shape, n in tqdm(jobs, desc="bench certify"):
-            row = run_instance(shape, n, args)
+        bar = tqdm(jobs, desc="bench certify")
+        for inst in bar:
+            bar.set_postfix_str(f"{inst.shape.name} N={inst.n_fingers}")
+            row = run_instance(inst, args.n_check, args.seed, out)
             rows.append(row)
             writer.writerow(row)
             fh.flush()
+            (out / "bench_certify.md").write_text(summary(rows) + "\n")  # partial results survive a stop
     text = summary(rows)
     (out / "bench_certify.md").write_text(text + "\n")
     print(text)

@@ -1,0 +1,103 @@
+"""The certification benchmark script: spec selection, one fast instance per failure kind, the outputs."""
+
+from __future__ import annotations
+
+import csv
+import math
+
+import pytest
+
+from agents.plan_library import LIBRARY_SPECS, PlanSpec, load_checked, shipped_path
+from certifier.geometry import get_shape
+from scripts import bench_certify as bench
+
+
+def test_shipped_spec_is_the_one_the_shipped_certificate_was_built_with():
+    spec = bench.shipped_spec("square")
+    assert spec is not None and spec in LIBRARY_SPECS["square"]
+    cert = load_checked(shipped_path("square"), get_shape("square"), spec)  # raises on a key mismatch
+    assert cert.n_fingers == spec.n_fingers
+
+
+def test_candidate_specs_per_mode():
+    fixed = (PlanSpec(theta0=0.1, n_steps=4),)
+    assert bench.candidate_specs("square", "fixed", fixed) == fixed
+    assert bench.candidate_specs(None, "fixed", fixed) == fixed
+    assert bench.candidate_specs(None, "shipped", fixed) == bench.RANDOM_SPECS
+    assert bench.candidate_specs("square", "library", fixed) == LIBRARY_SPECS["square"]
+    assert bench.candidate_specs("square", "shipped", fixed) == (bench.shipped_spec("square"),)
+
+
+def test_fixed_specs_order_largest_theta_first_isolating_first():
+    args = bench.parse_args(["--spec", "fixed", "--theta0", "7.5", "22.5", "--rule", "both", "--steps", "4"])
+    specs = bench.fixed_specs(args)
+    assert [(round(math.degrees(s.theta0), 6), s.limit_rule) for s in specs] == [
+        (22.5, "isolating"),
+        (22.5, "antipodal"),
+        (7.5, "isolating"),
+        (7.5, "antipodal"),
+    ]
+    assert all(s.n_steps == 4 for s in specs)
+
+
+def test_instances_cover_library_and_random_seeds_with_every_finger_count():
+    args = bench.parse_args(
+        [
+            "--shapes",
+            "square",
+            "--fingers",
+            "2",
+            "4",
+            "--random",
+            "3",
+            "--random-vertices",
+            "6",
+            "--max-specs",
+            "1",
+        ]
+    )
+    jobs = bench.build_instances(args)
+    names = [(j.shape.name, j.n_fingers) for j in jobs]
+    assert names == [("square", 2), ("square", 4)] + [
+        (f"random-{k}-6", n) for k in range(3) for n in (2, 3, 4)
+    ]
+    assert all(len(j.specs) == 1 for j in jobs)
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [["--max-specs", "0"], ["--random", "-1"], ["--random-vertices", "2"], ["--fingers", "1"]],
+)
+def test_bad_options_are_refused(argv):
+    with pytest.raises(SystemExit):
+        bench.parse_args(argv)
+
+
+def test_unknown_library_shape_is_refused():
+    with pytest.raises(SystemExit, match="not library shapes"):
+        bench.build_instances(bench.parse_args(["--shapes", "nonagon"]))
+
+
+def test_missing_goal_grasp_stops_the_spec_list(tmp_path):
+    specs = (PlanSpec(n_steps=3), PlanSpec(n_steps=5))
+    row = bench.run_instance(bench.Instance(get_shape("square"), 2, specs), 10, 0, tmp_path)
+    assert row["certified"] is False and row["specs_tried"] == 1
+    assert "form-closure" in row["reason"] and row["certificate"] == ""
+    assert not list(tmp_path.iterdir())  # nothing written for an uncertified instance
+
+
+def test_main_writes_csv_and_markdown_for_every_instance(tmp_path, capsys):
+    out = tmp_path / "bench"
+    argv = "--shapes square --fingers 2 --random 1 --random-vertices 4 --random-fingers 2".split()
+    argv += ["--out", str(out)]
+    assert bench.main(argv) == 0
+    with open(out / "bench_certify.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [(r["shape"], r["fingers"], r["certified"]) for r in rows] == [
+        ("square", "2", "False"),
+        ("random-0-4", "2", "False"),
+    ]
+    text = (out / "bench_certify.md").read_text()
+    assert "| square | 2 |" in text and "| random-0-4 | 2 |" in text
+    assert "N = 2: 0 of 2 certified (random polygons: 0 of 1)" in text
+    assert "N = 2: 0 of 2" in capsys.readouterr().out
