@@ -20,16 +20,38 @@ meets no outside and does not reach the band's outer slices, it is a bounded com
 over-approximation of the free space over *all* orientations, hence the object is **caged** (a
 proof). Otherwise the band is doubled up to ``max_half_band`` (the full circle when that covers
 it); when the budget is spent the answer is "not proven caged" — conservative, never optimistic.
+
+Two rotation-invariant shortcuts run first (``BandCageConfig.shortcuts``; each costs tens of
+microseconds, a slice about 0.3 ms):
+
+* **Free ray** (a rejection that never changes the answer): every obstacle core lies in the disk
+  of radius ``R_c`` (its largest vertex norm) around its finger. If a straight ray from the
+  object's position misses all these disks, the position is in the unbounded free region of every
+  slice, so the band check would find no bounded region holding it: "not caged", without a slice.
+* **Chord cycle** (a proof): take a body point ``b`` and the chord function
+  ``s(ψ) = a(ψ) + a(ψ + π)``, where ``a(ψ)`` is how far the ray from ``b`` in direction ψ stays
+  inside ``K = O ⊕ B(r)``, and ``W = min_ψ s(ψ)``. Two fingers closer than ``W`` cover the
+  segment between them for *every* orientation (a point at fraction t of the segment lies within
+  ``t·d < a`` of one finger along the body ray), so a cycle of fingers with consecutive distances
+  below ``W`` is a closed curve Γ inside the obstacles of every slice. Free space cannot cross
+  Γ × S¹; if Γ winds around the current world position of ``b``, the object's free component lies
+  in the bounded inside of Γ (times S¹): **caged**. ``a`` is sampled at ``chord_directions``
+  directions on ``K`` eroded by ``(R_b + r)·π/chord_directions`` (times the chord factor), so a
+  sample bounds ``a`` for every direction within half a sample spacing; ``b`` is the candidate
+  (origin, pole of inaccessibility, part centroids) with the largest ``W``.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import shapely
-from shapely.geometry import Polygon
+import shapely.ops
+from shapely.geometry import Point, Polygon
 
 from certifier.geometry import Shape
 
@@ -49,6 +71,10 @@ class BandCageConfig:
     quad_segs: int = 2
     #: Distance (m) beyond every finger's reach at which a component counts as escaped.
     escape_margin: float = 0.01
+    #: Run the rotation-invariant shortcuts (free ray, chord cycle) before the band flood.
+    shortcuts: bool = True
+    #: Body directions sampled for the chord function of the chord-cycle test (even).
+    chord_directions: int = 1024
 
     def __post_init__(self) -> None:
         if self.n_intervals < 8:
@@ -59,6 +85,10 @@ class BandCageConfig:
             raise ValueError(f"BandCageConfig: quad_segs must be >= 1, got {self.quad_segs}")
         if not self.escape_margin > 0:
             raise ValueError("BandCageConfig: escape_margin must be positive")
+        if self.chord_directions < 16 or self.chord_directions % 2:
+            raise ValueError(
+                f"BandCageConfig: chord_directions must be even and >= 16, got {self.chord_directions}"
+            )
 
 
 @dataclass(frozen=True)
@@ -97,6 +127,10 @@ class BandCage:
             if isinstance(p, Polygon) and not p.is_empty
         ]
         self._rotated: dict[int, list[np.ndarray]] = {}
+        #: Every obstacle core lies in the disk of this radius around its finger (free-ray test).
+        self.core_radius = max((float(np.linalg.norm(g, axis=1).max()) for g in self._rings), default=0.0)
+        self.core_radius += ABS_MARGIN
+        self.chord = ChordCycle(shape, r, config.quad_segs, config.chord_directions)
 
     # ------------------------------------------------------------------------------------------
     def _interval(self, theta: float) -> int:
@@ -146,6 +180,24 @@ class BandCage:
         j0 = self._interval(theta)
         space = _Holes(self, fingers)
         point = shapely.Point(x, y)
+        if cfg.shortcuts:
+            if free_ray(np.array([x, y]), fingers, self.core_radius):
+                return CageSignal(
+                    False,
+                    "a straight ray from the object's position clears every finger's core disk",
+                    0.0,
+                    0,
+                    0,
+                )
+            if self.chord.encloses(np.array([x, y, theta]), fingers):
+                area = float(sum(g.area for g in space.holes(j0, 0) if g.covers(point)))
+                return CageSignal(
+                    True,
+                    "rotation-invariant: a cycle of fingers closer than the chord width winds around it",
+                    area,
+                    0,
+                    space.built,
+                )
         seeds = [(0, i) for i, g in enumerate(space.holes(j0, 0)) if g.covers(point)]
         if not seeds:
             return CageSignal(
@@ -178,6 +230,120 @@ class BandCage:
                     space.built,
                 )
             m = min(2 * m, cfg.max_half_band)
+
+
+def free_ray(point: np.ndarray, fingers: np.ndarray, radius: float) -> bool:
+    """Whether some straight ray from ``point`` misses every disk of ``radius`` around the fingers.
+
+    False when ``point`` lies in a disk. The directions blocked by a disk at distance ``d`` form the
+    arc of half-width ``asin(radius / d)`` around the disk's direction; a free ray exists iff these
+    arcs leave a gap, and a gap, if any, starts just after the end of some arc.
+    """
+    d = np.asarray(fingers, dtype=float) - np.asarray(point, dtype=float)[None, :]
+    dist = np.hypot(d[:, 0], d[:, 1])
+    if len(dist) == 0:
+        return True
+    if dist.min() <= radius:
+        return False
+    centre = np.arctan2(d[:, 1], d[:, 0])
+    half = np.arcsin(radius / dist)
+    candidates = centre + half + 1e-9  # just past the end of each blocked arc
+    off = np.abs((candidates[:, None] - centre[None, :] + math.pi) % (2 * math.pi) - math.pi)
+    return bool(np.any(np.all(off > half[None, :] + 1e-12, axis=1)))
+
+
+@lru_cache(maxsize=16)
+def finger_cycles(n: int) -> tuple[tuple[int, ...], ...]:
+    """Every cycle of at least three of ``n`` fingers, once per direction pair.
+
+    A cycle is the tuple of the flat indices ``i * n + j`` of its edges ``i -> j``.
+    """
+    out = []
+    for k in range(3, n + 1):
+        for sub in itertools.combinations(range(n), k):
+            for perm in itertools.permutations(sub[1:]):
+                if perm[0] < perm[-1]:
+                    cyc = (sub[0], *perm)
+                    out.append(tuple(cyc[a] * n + cyc[(a + 1) % k] for a in range(k)))
+    return tuple(out)
+
+
+class ChordCycle:
+    """The rotation-invariant chord-cycle cage proof of the module docstring, for one shape and radius."""
+
+    def __init__(self, shape: Shape, finger_radius: float, quad_segs: int, n_directions: int) -> None:
+        """Choose the body point with the widest chord width ``W`` (``W <= 0`` disables the test)."""
+        self.n_directions = int(n_directions)
+        r = float(finger_radius)
+        dilated = shape.polygon.buffer(r, quad_segs=quad_segs) if r > 0 else shape.polygon
+        poly = shape.polygon
+        candidates = [(0.0, 0.0), tuple(shapely.ops.polylabel(poly, 1e-4).coords[0])]
+        candidates += [tuple(np.asarray(p, dtype=float).mean(axis=0)) for p in shape.parts]
+        best = max(
+            ((self._width(dilated, poly, np.array(c), r, quad_segs), c) for c in candidates),
+            key=lambda t: t[0],
+        )
+        self.width = float(best[0])
+        self.ref = np.array(best[1], dtype=float)
+
+    def _width(self, dilated: Polygon, poly: Polygon, ref: np.ndarray, r: float, quad_segs: int) -> float:
+        """Sound lower bound (m) of ``min_ψ s(ψ)`` around the body point ``ref``."""
+        m = self.n_directions
+        reach = float(np.linalg.norm(np.asarray(poly.exterior.coords) - ref, axis=1).max()) + r
+        chord = 1.0 / math.cos((math.pi / 2) / quad_segs / 2)
+        inner = dilated.buffer(-(reach * math.pi / m * chord + ABS_MARGIN), quad_segs=quad_segs)
+        if inner.is_empty or not inner.contains(Point(*ref)):
+            return 0.0
+        psi = 2 * math.pi * np.arange(m) / m
+        ends = ref[None, :] + 2 * reach * np.column_stack([np.cos(psi), np.sin(psi)])
+        rays = shapely.linestrings(np.stack([np.repeat(ref[None, :], m, axis=0), ends], axis=1))
+        hits = shapely.intersection(rays, inner.boundary)
+        a = shapely.distance(shapely.points(ref), hits) - ABS_MARGIN
+        return float(np.min(a + np.roll(a, m // 2)))
+
+    def encloses(self, pose: np.ndarray, fingers: np.ndarray) -> bool:
+        """Whether a cycle of fingers with consecutive distances below ``W`` winds around the body point.
+
+        Plain Python on purpose: for a handful of fingers it is several times faster than numpy.
+        """
+        pts = np.asarray(fingers, dtype=float).reshape(-1, 2).tolist()
+        n = len(pts)
+        if self.width <= 0 or n < 3:
+            return False
+        x, y, th = (float(v) for v in pose)
+        c, s = math.cos(th), math.sin(th)
+        bx = x + c * self.ref[0] - s * self.ref[1]
+        by = y + s * self.ref[0] + c * self.ref[1]
+        rel = [(px - bx, py - by) for px, py in pts]  # fingers seen from the body point
+        phi = [math.atan2(ry, rx) for rx, ry in rel]
+        w2, tiny2, two_pi = self.width**2, ABS_MARGIN**2, 2 * math.pi
+        turn: list[float | None] = [None] * (n * n)  # angle swept along edge i -> j, None if unusable
+        for i in range(n):
+            rx, ry = rel[i]
+            for j in range(i + 1, n):
+                dx, dy = rel[j][0] - rx, rel[j][1] - ry
+                length2 = dx * dx + dy * dy
+                if length2 >= w2:
+                    continue
+                t = min(max(-(rx * dx + ry * dy) / length2, 0.0), 1.0) if length2 > 0 else 0.0
+                gx, gy = rx + t * dx, ry + t * dy
+                if gx * gx + gy * gy <= tiny2:
+                    continue  # the body point is on the segment
+                a = (phi[j] - phi[i] + math.pi) % two_pi - math.pi
+                turn[i * n + j], turn[j * n + i] = a, -a
+        if sum(v is not None for v in turn) < 6:
+            return False
+        for cycle in finger_cycles(n):
+            total = 0.0
+            for e in cycle:
+                a = turn[e]
+                if a is None:
+                    break
+                total += a
+            else:
+                if abs(total) > math.pi:
+                    return True
+        return False
 
 
 class _Holes:

@@ -1,123 +1,395 @@
-"""Benchmark of the certifier oracle: per-step cost against the physics step, and agreement with the verifier.
+"""Benchmark of the certifier reward oracle: per-step cost on and off the certified trajectory, the
+physics step cost of the same run, and agreement of the caged flag with the independent verifier.
 
-    python -m scripts.bench_oracle --shape square --episodes 5 --states 60 --seed 0
+    python -m scripts.bench_oracle --shapes square T --episodes 4 --repeats 3 --agree-states 30 --seed 0
 
-Per-step costs are medians of CPU time (``time.process_time``, all threads of this process; robust to a shared
-machine) and wall time: the environment step with the sparse reward (physics + success test), the
-certificate-mode oracle on the expert's own episodes (certificate fast path + free-area slice), and
-the band cage check alone on states off the certified trajectory. The agreement table compares the
-band check's caged flag with :func:`certifier.verify.verify_cage` on collision-free sampled states
-(scaled, jittered goal hands around random poses); a (caged=True, REFUTED) entry would be an
-optimistic error.
+For every shape with a shipped certificate, four seeded finger motions drive the environment in
+``reward_mode="certificate"`` from the certificate's initial set (:data:`MOTIONS`):
+
+* ``certified``: the certified expert (on the trajectory: the certificate's fast path);
+* ``perturbed``: the expert's action plus independent Gaussian noise every step;
+* ``agent``: the expert's action plus temporally correlated (AR(1)) noise, i.e. a policy that
+  roughly follows the plan but drifts off it smoothly, as an imperfect learned agent does;
+* ``random``: uniform random actions.
+
+The oracle's ``reward`` call is timed per step (``time.process_time``: CPU time of this process,
+robust to a shared machine; wall time is saved too). The same action sequences are replayed in a
+``reward_mode="sparse"`` environment to time the environment step without the oracle (physics +
+success test): the "physics" cost of the same run, and the ratio oracle / physics. Each timing is
+repeated ``--repeats`` times; the tables show the median over repeats of each run's median and p90.
+
+Agreement: on ``--agree-states`` states per shape and kind, drawn (seeded) from the off-trajectory
+episodes and from collision-free sampled hands (:func:`sampled_states`), the oracle's caged flag
+(``terms["caged"]``, or :meth:`BandCage.check` for sampled states) is compared with
+:func:`certifier.verify.verify_cage`; a (caged=True, REFUTED) entry would be an optimistic error.
+The shortcut-free band check (``BandCageConfig(shortcuts=False)``) is compared on the same states.
+Writes ``timing.csv``, ``agreement.csv``, ``disagreements.csv`` and ``bench_oracle.md`` to ``--out``.
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
+import sys
 import time
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
 import numpy as np
+from tqdm import tqdm
+
+DEFAULT_OUT = "out/bench_oracle"
+MOTIONS = ("certified", "perturbed", "agent", "random")
+#: Standard deviation (action units) of the perturbed motion's noise.
+PERTURB_SIGMA = 0.3
+#: AR(1) coefficient and stationary standard deviation (action units) of the agent-like motion.
+AGENT_RHO, AGENT_SIGMA = 0.9, 0.6
+#: Control steps per off-trajectory episode at most.
+MAX_STEPS = 60
+#: Finger clearance (m) required of sampled states (the verifier rejects poses in collision).
+SAMPLE_CLEARANCE = 1e-4
 
 
-def _clock() -> tuple[float, float]:
-    return time.process_time(), time.perf_counter()
+@dataclass(frozen=True)
+class Episode:
+    """One recorded episode: actions, and per oracle step the state, terms and CPU/wall seconds."""
+
+    motion: str
+    actions: list[np.ndarray]
+    poses: list[np.ndarray]
+    fingers: list[np.ndarray]
+    terms: list[dict[str, float]]
+    cpu: list[float]
+    wall: list[float]
 
 
-def _median_ms(samples: list[tuple[float, float]]) -> tuple[float, float]:
-    a = np.array(samples)
-    return float(np.median(a[:, 0]) * 1e3), float(np.median(a[:, 1]) * 1e3)
+class TimedOracle:
+    """A reward oracle proxy that times every ``reward`` call of the oracle it wraps."""
+
+    def __init__(self, oracle: Any) -> None:
+        """Wrap ``oracle`` (a :class:`grasp_env.oracle.CertifierOracle`)."""
+        self.oracle = oracle
+        self.cpu: list[float] = []
+        self.wall: list[float] = []
+
+    def reset(self, certificate: Any, shape: Any, config: Any) -> None:
+        """Forward to the wrapped oracle."""
+        self.oracle.reset(certificate, shape, config)
+
+    def reward(self, object_pose: np.ndarray, fingers: np.ndarray, step: int) -> tuple[float, dict]:
+        """Forward and record the CPU and wall time of the call."""
+        c0, w0 = time.process_time(), time.perf_counter()
+        out = self.oracle.reward(object_pose, fingers, step)
+        self.cpu.append(time.process_time() - c0)
+        self.wall.append(time.perf_counter() - w0)
+        return out
 
 
-def sampled_states(shape, waypoints, radius, n, rng):
-    """Collision-free (pose, fingers): alternately a point of the plan's finger path jittered by 1 mm,
-    and the goal hand scaled by 1..1.35 and jittered by 2 mm; poses within 4 mm and 0.3 rad."""
+def motion_actions(
+    motion: str, expert: Any, obs: Any, n_fingers: int, rng: np.random.Generator, noise: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The action of ``motion`` at this observation, and the updated AR(1) noise state."""
+    if motion == "certified":
+        return expert.act(obs), noise
+    if motion == "random":
+        return rng.uniform(-1.0, 1.0, (n_fingers, 2)).astype(np.float32), noise
+    if motion == "perturbed":
+        a = expert.act(obs) + rng.normal(0.0, PERTURB_SIGMA, (n_fingers, 2))
+        return np.clip(a, -1.0, 1.0).astype(np.float32), noise
+    if motion == "agent":
+        innovation = rng.normal(0.0, AGENT_SIGMA * np.sqrt(1 - AGENT_RHO**2), (n_fingers, 2))
+        noise = AGENT_RHO * noise + innovation
+        return np.clip(expert.act(obs) + noise, -1.0, 1.0).astype(np.float32), noise
+    raise ValueError(f"unknown motion {motion!r}; expected one of {MOTIONS}")
+
+
+def run_episode(env: Any, expert: Any, timer: TimedOracle, motion: str, seed: int) -> Episode:
+    """One seeded episode of ``motion`` in a certificate-reward environment, timing the oracle."""
+    rng = np.random.default_rng([seed, MOTIONS.index(motion)])
+    n = expert.certificate.n_fingers
+    obs, info = env.reset(seed=seed)
+    timer.cpu.clear()
+    timer.wall.clear()
+    noise = np.zeros((n, 2))
+    ep = Episode(motion, [], [], [], [], [], [])
+    for _ in range(MAX_STEPS):
+        action, noise = motion_actions(motion, expert, obs, n, rng, noise)
+        obs, _, term, trunc, info = env.step(action)
+        ep.actions.append(action)
+        ep.poses.append(np.asarray(info["object_pose"], dtype=float).copy())
+        ep.fingers.append(np.asarray(info["fingers"], dtype=float).copy())
+        ep.terms.append(dict(info["reward_terms"]))
+        if term or trunc:
+            break
+    ep.cpu.extend(timer.cpu[-len(ep.actions) :])  # the reset's call is not a step
+    ep.wall.extend(timer.wall[-len(ep.actions) :])
+    return ep
+
+
+def physics_times(env: Any, actions: list[np.ndarray], seed: int) -> tuple[list[float], list[float]]:
+    """CPU and wall seconds of each ``env.step`` replaying ``actions`` (sparse reward: no oracle)."""
+    env.reset(seed=seed)
+    cpu, wall = [], []
+    for a in actions:
+        c0, w0 = time.process_time(), time.perf_counter()
+        _, _, term, trunc, _ = env.step(a)
+        cpu.append(time.process_time() - c0)
+        wall.append(time.perf_counter() - w0)
+        if term or trunc:
+            break
+    return cpu, wall
+
+
+def sampled_states(
+    shape: Any, waypoints: np.ndarray, radius: float, n: int, rng: np.random.Generator
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Collision-free (pose, fingers) around a plan, cycling through three kinds of hands.
+
+    A point of the plan's finger path jittered by 1 mm; the goal hand scaled by 1..1.35 and
+    jittered by 2 mm; the goal hand scaled by 1.2..2, turned by up to 0.5 rad and jittered by 5 mm
+    (loose hands near the edge of caging). Poses within 4 mm and 0.3 rad of the origin.
+    """
     from certifier.verify import finger_clearances
 
     w = np.asarray(waypoints, dtype=float)
-    out = []
+    out: list[tuple[np.ndarray, np.ndarray]] = []
     while len(out) < n:
-        if len(out) % 2 == 0:
+        kind = len(out) % 3
+        if kind == 0:
             t = rng.integers(len(w) - 1)
             s = rng.uniform()
             fingers = (1 - s) * w[t] + s * w[t + 1] + rng.normal(0, 0.001, w[0].shape)
-        else:
+        elif kind == 1:
             fingers = w[-1] * rng.uniform(1.0, 1.35) + rng.normal(0, 0.002, w[0].shape)
+        else:
+            a = rng.uniform(-0.5, 0.5)
+            rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+            fingers = (w[-1] @ rot.T) * rng.uniform(1.2, 2.0) + rng.normal(0, 0.005, w[0].shape)
         pose = np.array([*rng.uniform(-0.004, 0.004, 2), rng.uniform(-0.3, 0.3)])
-        if finger_clearances(shape, fingers, radius, pose).min() > 1e-4:
+        if finger_clearances(shape, fingers, radius, pose).min() > SAMPLE_CLEARANCE:
             out.append((pose, fingers))
     return out
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Run the benchmark and print the table."""
+def _stats(samples: list[float]) -> tuple[float, float]:
+    a = np.asarray(samples) * 1e3
+    return (float(np.median(a)), float(np.percentile(a, 90))) if len(a) else (float("nan"),) * 2
+
+
+def bench_shape(name: str, args: argparse.Namespace) -> tuple[list[dict], list[dict], list[dict]]:
+    """Timing rows, agreement rows and disagreement rows of one shape."""
     from agents.plan_library import expert_env
     from certifier.verify import verify_cage
-    from grasp_env.cage_check import BandCage
+    from grasp_env.cage_check import BandCage, BandCageConfig
     from grasp_env.oracle import CertifierOracle
 
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--shape", default="square")
-    p.add_argument("--episodes", type=int, default=5)
-    p.add_argument("--states", type=int, default=60)
-    p.add_argument("--seed", type=int, default=0)
-    args = p.parse_args(argv)
-
-    env, expert = expert_env(args.shape)
+    timer = TimedOracle(CertifierOracle())
+    env, expert = expert_env(name, reward_mode="certificate", reward_oracle=timer)
+    plain, _ = expert_env(name)
     cert = expert.certificate
-    physics = []
-    for ep in range(args.episodes):
-        obs, _ = env.reset(seed=args.seed + ep)
-        done = False
-        while not done:
-            a = expert.act(obs)
-            c0, w0 = _clock()
-            obs, _, term, trunc, _ = env.step(a)
-            c1, w1 = _clock()
-            physics.append((c1 - c0, w1 - w0))
-            done = term or trunc
-    oracle = CertifierOracle()
-    env2, _ = expert_env(args.shape, reward_mode="certificate", reward_oracle=oracle)
-    inner = env2.unwrapped
-    fast = []
-    for ep in range(args.episodes):
-        obs, info = env2.reset(seed=args.seed + ep)
-        done = False
-        k = 0
-        while not done:
-            obs, _, term, trunc, info = env2.step(expert.act(obs))
-            k += 1
-            c0, w0 = _clock()
-            oracle.reward(info["object_pose"], info["fingers"], k)
-            c1, w1 = _clock()
-            fast.append((c1 - c0, w1 - w0))
-            done = term or trunc
-    del inner
-    band = BandCage(cert.shape, cert.finger_radius)
+    timing, episodes = [], {m: [] for m in MOTIONS}
+    for motion in MOTIONS:
+        runs = []
+        for rep in range(args.repeats):
+            cpu, wall, pcpu, pwall, paths = [], [], [], [], Counter()
+            for e in range(args.episodes):
+                ep = run_episode(env, expert, timer, motion, args.seed + e)
+                c, w = physics_times(plain, ep.actions, args.seed + e)
+                cpu += ep.cpu
+                wall += ep.wall
+                pcpu += c
+                pwall += w
+                paths.update(_path(t) for t in ep.terms)
+                if rep == 0:
+                    episodes[motion].append(ep)
+            runs.append((*_stats(cpu), *_stats(wall), *_stats(pcpu), *_stats(pwall), len(cpu), paths))
+        med = [float(np.median([r[k] for r in runs])) for k in range(8)]
+        timing.append(
+            {
+                "shape": name,
+                "motion": motion,
+                "steps": runs[0][8],
+                "oracle_cpu_median_ms": med[0],
+                "oracle_cpu_p90_ms": med[1],
+                "oracle_wall_median_ms": med[2],
+                "oracle_wall_p90_ms": med[3],
+                "physics_cpu_median_ms": med[4],
+                "physics_cpu_p90_ms": med[5],
+                "physics_wall_median_ms": med[6],
+                "physics_wall_p90_ms": med[7],
+                "ratio_median": med[0] / med[4],
+                "caged_fraction": runs[0][9]["certificate"] / runs[0][8] + runs[0][9]["proved"] / runs[0][8],
+                "paths": " ".join(f"{k}:{v}" for k, v in sorted(runs[0][9].items())),
+            }
+        )
     rng = np.random.default_rng(args.seed)
-    states = sampled_states(cert.shape, cert.waypoints, cert.finger_radius, args.states, rng)
-    band_t, table = [], {}
-    for pose, fingers in states:
-        c0, w0 = _clock()
-        flag = band.check(pose, fingers).caged
-        c1, w1 = _clock()
-        band_t.append((c1 - c0, w1 - w0))
-        verdict = verify_cage(cert.shape, fingers, cert.finger_radius, pose).verdict.value
-        table[(flag, verdict)] = table.get((flag, verdict), 0) + 1
-    print(f"shape {args.shape}, {len(physics)} physics steps, {len(fast)} oracle steps, {len(states)} states")
-    for label, s in (
-        ("env step (physics + success test)", physics),
-        ("oracle, certificate path", fast),
-        ("band cage check (off-trajectory)", band_t),
+    band = BandCage(cert.shape, cert.finger_radius)
+    slow = BandCage(cert.shape, cert.finger_radius, BandCageConfig(shortcuts=False))
+    kinds: dict[str, list[tuple[np.ndarray, np.ndarray, bool]]] = {}
+    for motion in MOTIONS[1:]:
+        pool = [
+            (p, f, bool(t["caged"]))
+            for ep in episodes[motion]
+            for p, f, t in zip(ep.poses, ep.fingers, ep.terms, strict=True)
+        ]
+        pick = rng.choice(len(pool), size=min(args.agree_states, len(pool)), replace=False)
+        kinds[motion] = [pool[i] for i in sorted(pick)]
+    sampled = sampled_states(cert.shape, cert.waypoints, cert.finger_radius, args.agree_states, rng)
+    kinds["sampled"] = [(p, f, band.check(p, f).caged) for p, f in sampled]
+    agreement, disagreements = [], []
+    bar = tqdm(total=sum(len(v) for v in kinds.values()), desc=f"verify {name}", file=sys.stderr)
+    for kind, states in kinds.items():
+        table: Counter = Counter()
+        for pose, fingers, flag in states:
+            res = verify_cage(cert.shape, fingers, cert.finger_radius, pose)
+            verdict = res.verdict.value
+            if res.reason.startswith("the pose is in collision"):
+                verdict = "UNKNOWN (collision)"
+            slow_flag = slow.check(pose, fingers).caged
+            table[(flag, slow_flag, verdict)] += 1
+            wrong = (flag and verdict == "REFUTED") or (not flag and verdict == "CERTIFIED")
+            if wrong or flag != slow_flag:
+                disagreements.append(
+                    {
+                        "shape": name,
+                        "kind": kind,
+                        "oracle_caged": flag,
+                        "slow_caged": slow_flag,
+                        "verdict": verdict,
+                        "direction": _direction(flag, verdict),
+                        "pose": " ".join(f"{v:.6g}" for v in pose),
+                        "fingers": " ".join(f"{v:.6g}" for v in np.ravel(fingers)),
+                    }
+                )
+            bar.update()
+        for (flag, slow_flag, verdict), count in sorted(table.items(), key=str):
+            agreement.append(
+                {
+                    "shape": name,
+                    "kind": kind,
+                    "oracle_caged": flag,
+                    "slow_caged": slow_flag,
+                    "verdict": verdict,
+                    "count": count,
+                    "direction": _direction(flag, verdict),
+                }
+            )
+    bar.close()
+    return timing, agreement, disagreements
+
+
+def _path(terms: dict[str, float]) -> str:
+    """Which path decided a step: the certificate, a proof off it, or not caged."""
+    if terms["certificate_path"]:
+        return "certificate"
+    return "proved" if terms["caged"] else "not_caged"
+
+
+def _direction(flag: bool, verdict: str) -> str:
+    if flag and verdict == "REFUTED":
+        return "OPTIMISTIC"
+    if not flag and verdict == "CERTIFIED":
+        return "conservative"
+    if verdict.startswith("UNKNOWN"):
+        return "verifier undecided"
+    return "agree"
+
+
+def write_outputs(
+    out: Path, timing: list[dict], agreement: list[dict], disagreements: list[dict], command: str
+) -> str:
+    """Write the CSV files and the markdown summary; return the markdown."""
+    out.mkdir(parents=True, exist_ok=True)
+    for fname, rows in (
+        ("timing.csv", timing),
+        ("agreement.csv", agreement),
+        ("disagreements.csv", disagreements),
     ):
-        cpu, wall = _median_ms(s)
-        print(f"  {label:<36} median {cpu:7.3f} ms CPU, {wall:7.3f} ms wall")
-    print(
-        "  agreement with verify_cage (oracle caged flag, verifier verdict): "
-        + ", ".join(f"({f}, {v}): {n}" for (f, v), n in sorted(table.items(), key=str))
+        with open(out / fname, "w", newline="") as fh:
+            if rows:
+                w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+                w.writeheader()
+                w.writerows(rows)
+    md = [
+        f"# Certificate reward oracle: per-step cost and agreement\n\nCommand: `{command}`\n",
+        "Per-step CPU time (ms), median over repeats of each run's median / p90; physics = the "
+        "environment step with the sparse reward on the same actions; paths = steps decided by the "
+        "certificate, by a cage proof off it, or not caged.\n",
+        "| shape | motion | steps | oracle median | oracle p90 | physics median | physics p90 "
+        "| oracle/physics | paths |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in timing:
+        md.append(
+            f"| {r['shape']} | {r['motion']} | {r['steps']} | {r['oracle_cpu_median_ms']:.3f} "
+            f"| {r['oracle_cpu_p90_ms']:.3f} | {r['physics_cpu_median_ms']:.3f} "
+            f"| {r['physics_cpu_p90_ms']:.3f} | {r['ratio_median']:.2f} | {r['paths']} |"
+        )
+    md += [
+        "",
+        "Agreement of the oracle's caged flag with `verify_cage` (and with the band check "
+        "without shortcuts, `slow`) on the same states:",
+        "",
+        "| shape | kind | oracle caged | slow caged | verifier | count | direction |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in agreement:
+        md.append(
+            f"| {r['shape']} | {r['kind']} | {r['oracle_caged']} | {r['slow_caged']} | {r['verdict']} "
+            f"| {r['count']} | {r['direction']} |"
+        )
+    optimistic = sum(r["count"] for r in agreement if r["direction"] == "OPTIMISTIC")
+    conservative = sum(r["count"] for r in agreement if r["direction"] == "conservative")
+    total = sum(r["count"] for r in agreement)
+    md += [
+        "",
+        f"States compared: {total}; optimistic (caged but REFUTED): {optimistic}; conservative "
+        f"(not caged but CERTIFIED): {conservative}. Every disagreement with its state: "
+        "`disagreements.csv`.",
+        "",
+    ]
+    text = "\n".join(md)
+    (out / "bench_oracle.md").write_text(text)
+    return text
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark, print the markdown summary; exit status 1 on an optimistic disagreement."""
+    from agents.plan_library import shipped_path
+
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument(
+        "--shapes", nargs="+", default=["square", "T"], help="shapes with a shipped certificate, or 'all'"
     )
-    optimistic = table.get((True, "REFUTED"), 0)
-    print(f"  optimistic disagreements (caged=True but REFUTED): {optimistic}")
-    return 0 if optimistic == 0 else 1
+    p.add_argument("--episodes", type=int, default=4, help="episodes per motion")
+    p.add_argument("--repeats", type=int, default=3, help="timing repeats (median reported)")
+    p.add_argument(
+        "--agree-states", type=int, default=30, help="states per shape and kind checked by the verifier"
+    )
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default=DEFAULT_OUT)
+    args = p.parse_args(argv)
+    for k in ("episodes", "repeats"):
+        if getattr(args, k) < 1:
+            p.error(f"--{k} must be >= 1")
+    if args.agree_states < 0:
+        p.error("--agree-states must be >= 0")
+    shipped = sorted(f.stem for f in shipped_path("square").parent.glob("*.json"))
+    shapes = shipped if args.shapes == ["all"] else args.shapes
+    unknown = sorted(set(shapes) - set(shipped))
+    if unknown:
+        p.error(f"no shipped certificate for {unknown}; shipped: {shipped}")
+    timing, agreement, disagreements = [], [], []
+    for name in tqdm(shapes, desc="shapes", file=sys.stderr):
+        t, a, d = bench_shape(name, args)
+        timing += t
+        agreement += a
+        disagreements += d
+    command = "python -m scripts.bench_oracle " + " ".join(sys.argv[1:] if argv is None else argv)
+    print(write_outputs(Path(args.out), timing, agreement, disagreements, command))
+    return 1 if any(r["direction"] == "OPTIMISTIC" for r in agreement) else 0
 
 
 if __name__ == "__main__":  # pragma: no cover
