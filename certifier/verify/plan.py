@@ -9,13 +9,19 @@ the free space at *every* instant of the sub-step. The reachable set ``R_k`` is 
 components of sub-step k that meet ``R_{k-1}`` (a configuration at the shared instant belongs to
 both sub-steps' free sets, and a continuous motion inside one sub-step stays in one component).
 ``R_0`` is the caged component of the nominal pose at the first waypoint: the certified initial set.
+
+Opt-in recording: ``verify_plan(..., on_reach=callback)`` calls ``callback`` with a
+:class:`ReachRecord` for ``R_0``, for every motion window's ``R_k`` and for the static set at the
+last waypoint, in order. Each record names the time span it covers and the finger positions
+(window centres and motion radius). The callback only observes: verdicts, results and the work
+done are the same with or without it (``None``, the default, costs one test per window).
 """
 
 from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -31,6 +37,40 @@ from certifier.verify.observe import consistent_pose_search
 from certifier.verify.types import PlanResult, PropertyResult, StepSummary, Verdict, VerifierConfig
 
 Reach = dict[int, shapely.Geometry]  # interval index -> union of reachable translation polygons
+
+
+@dataclass(frozen=True, eq=False)
+class ReachRecord:
+    """The verifier's over-approximate reachable set over one stretch of the plan.
+
+    Every pose the object can take at any instant from (``seg_start``, ``s_start``) to
+    (``seg_end``, ``s_end``) (segment index, straight-line parameter in [0, 1]) lies in ``reach``:
+    orientation interval ``j`` of ``n_intervals`` (closed range ``[-pi + j w, -pi + (j+1) w]``,
+    ``w = 2 pi / n_intervals``) maps to a shapely union of translations (x, y), valid for every θ of
+    the interval. During the span every finger stays within ``radius`` of its row of ``centres``
+    (N, 2). ``kind`` is ``"initial"`` (``R_0`` at the first waypoint), ``"window"`` (one motion
+    window) or ``"final"`` (fingers resting at the last waypoint).
+    """
+
+    kind: str
+    index: int
+    seg_start: int
+    s_start: float
+    seg_end: int
+    s_end: float
+    centres: np.ndarray
+    radius: float
+    n_intervals: int
+    reach: Reach
+
+    def contains(self, pose: Sequence[float]) -> bool:
+        """Whether the pose (x, y, θ) lies in the recorded set (closed slices)."""
+        x, y, th = (float(v) for v in pose)
+        pt = shapely.Point(x, y)
+        return any(j in self.reach and self.reach[j].covers(pt) for j in slice_of(th, self.n_intervals))
+
+
+ReachCallback = Callable[[ReachRecord], None]
 
 
 def as_waypoints(waypoints: object) -> np.ndarray:
@@ -54,8 +94,13 @@ def verify_plan(
     config: VerifierConfig | None = None,
     nominal: Sequence[float] = (0.0, 0.0, 0.0),
     progress: bool = False,
+    on_reach: ReachCallback | None = None,
 ) -> PlanResult:
-    """Verify a finger plan for every pose of the caged component of ``nominal`` at the first waypoint."""
+    """Verify a finger plan for every pose of the caged component of ``nominal`` at the first waypoint.
+
+    ``on_reach``, if given, receives a :class:`ReachRecord` for every reachable set computed (the
+    initial one, one per motion window, the final static one); it does not change the result.
+    """
     config = config or VerifierConfig()
     t0 = time.perf_counter()
     w = as_waypoints(waypoints)
@@ -94,6 +139,8 @@ def verify_plan(
         conv = inv if inv.verdict is Verdict.REFUTED else unknown
         return done(inv, conv)
     reach = _union_by_slice(start, flood.nodes)
+    if on_reach is not None:
+        on_reach(ReachRecord("initial", 0, 0, 0.0, 0, 0.0, w[0].copy(), 0.0, n, reach))
     initial = initial_set(shape, w[0], r, n, bounds, reach, config)
     steps = [_summary(0, 0, reach, g, n)]
     windows = all_windows = motion_windows(w, config.motion_step)
@@ -133,6 +180,21 @@ def verify_plan(
         if failure == "budget":
             inv = PropertyResult(Verdict.UNKNOWN, f"slice budget exhausted in {where}")
             return done(inv, unknown, initial, None, steps)
+        if on_reach is not None:
+            on_reach(
+                ReachRecord(
+                    "window",
+                    idx,
+                    win.seg_start,
+                    win.s_start,
+                    win.seg_end,
+                    win.s_end,
+                    win.centres.copy(),
+                    win.radius,
+                    n,
+                    reach,
+                )
+            )
         if win.s_end == 1.0:
             steps.append(_summary(win.seg_end + 1, count, reach, g, n))
             count = 0
@@ -157,6 +219,9 @@ def verify_plan(
     if failure is not None:  # the static end state lies inside the last sub-step's set; keep it honest
         inv = PropertyResult(Verdict.UNKNOWN, f"final static check failed ({failure})")
         return done(inv, unknown, initial, None, steps)
+    if on_reach is not None:
+        last, s_last = max(len(w) - 2, 0), (1.0 if len(w) > 1 else 0.0)
+        on_reach(ReachRecord("final", n_windows, last, s_last, last, s_last, w[-1].copy(), 0.0, n, reach))
     inv = PropertyResult(
         Verdict.CERTIFIED,
         f"the over-approximate reachable set stays bounded through all {len(w) - 1} segments "
