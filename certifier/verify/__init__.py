@@ -5,8 +5,14 @@ witness (an escape path re-checked with the exact geometry), UNKNOWN reports the
 """
 
 from certifier.verify.cage import find_escape, is_caged_fast, verify_cage
+from certifier.verify.crosscheck import (
+    CrosscheckConfig,
+    CrosscheckResult,
+    crosscheck_plan,
+    crosscheck_records,
+)
 from certifier.verify.exact import check_path, finger_clearances
-from certifier.verify.plan import verify_plan
+from certifier.verify.plan import ReachRecord, verify_plan
 from certifier.verify.types import (
     CageResult,
     PlanResult,
@@ -18,12 +24,17 @@ from certifier.verify.types import (
 
 __all__ = [
     "CageResult",
+    "CrosscheckConfig",
+    "CrosscheckResult",
     "PlanResult",
     "PropertyResult",
+    "ReachRecord",
     "StepSummary",
     "Verdict",
     "VerifierConfig",
     "check_path",
+    "crosscheck_plan",
+    "crosscheck_records",
     "find_escape",
     "finger_clearances",
     "is_caged_fast",

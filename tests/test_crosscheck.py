@@ -1,0 +1,218 @@
+"""Trajectory cross-check: the pushing model, reachable-set recording, and pass/fail on good and bad plans."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import shapely
+
+from certifier.geometry import get_shape
+from certifier.verify import (
+    CrosscheckConfig,
+    ReachRecord,
+    crosscheck_plan,
+    crosscheck_records,
+    finger_clearances,
+    verify_plan,
+)
+from certifier.verify.crosscheck import (
+    clearance_jacobian,
+    drift_step,
+    min_norm_step,
+    reach_excursion,
+    resolve_penetration,
+)
+from certifier.verify.plan import motion_windows
+
+SQUARE = get_shape("square")  # sides at +-3 cm, circumradius 3*sqrt(2) cm
+T_SHAPE = get_shape("T")
+#: Form-closure point contacts on the square's sides (moments of both signs), as in test_verify_plan.
+GRASP = np.array([[0.03, 0.01], [-0.03, -0.01], [0.01, 0.03], [-0.01, -0.03]])
+PLAN = np.stack([GRASP * k for k in (1.15, 1.08, 1.03, 1.0)])
+CFG = CrosscheckConfig()
+
+
+@pytest.fixture(scope="module")
+def recorded():
+    """The small certified plan verified once with its reachable sets recorded."""
+    records: list[ReachRecord] = []
+    res = verify_plan(SQUARE, PLAN, on_reach=records.append)
+    assert res.is_certified, (res.invariance.reason, res.convergence.reason, res.observability.reason)
+    return res, records
+
+
+@pytest.fixture(scope="module")
+def poses(recorded):
+    return recorded[0].initial_set.sample(np.random.default_rng(3), 20)
+
+
+# ------------------------------------------------------------------------------- motion model
+def test_clearance_gradient_matches_finite_differences():
+    rng = np.random.default_rng(0)
+    fingers = rng.uniform(-0.06, 0.06, (5, 2))
+    q = np.column_stack([rng.uniform(-0.01, 0.01, (7, 2)), rng.uniform(-1.0, 1.0, 7)])
+    c, jac = clearance_jacobian(T_SHAPE, fingers, 0.005, q)
+    assert np.allclose(c, finger_clearances(T_SHAPE, fingers, 0.005, q), atol=1e-15)
+    h = 1e-7
+    for k in range(3):
+        d = np.zeros(3)
+        d[k] = h
+        num = (
+            finger_clearances(T_SHAPE, fingers, 0.005, q + d)
+            - finger_clearances(T_SHAPE, fingers, 0.005, q - d)
+        ) / (2 * h)
+        assert np.max(np.abs(num - jac[..., k])) < 1e-6
+
+
+def test_finger_at_face_centre_pushes_the_square_straight_back():
+    # a point finger 1 mm inside the right face at its centre: the face moves back by exactly 1 mm
+    q, pen, jam = resolve_penetration(SQUARE, np.array([[0.029, 0.0]]), 0.0, np.zeros((1, 3)), CFG)
+    assert not jam[0] and pen[0] <= CFG.penetration_tol
+    assert np.allclose(q[0], [-0.001, 0.0, 0.0], atol=1e-12)
+
+
+def test_off_centre_push_is_the_minimum_norm_change():
+    # finger 1 mm inside the right face, 2 cm above its centre. Linearised: dc = -dx + 0.02 dθ >= 1 mm;
+    # the minimum of dx² + (ρ dθ)² gives dx = -1mm / (1 + a), dθ = 1mm * (0.02/ρ²) / (1 + a), a = 0.02²/ρ²
+    rho = SQUARE.circumradius
+    a = 0.02**2 / rho**2
+    q, pen, jam = resolve_penetration(SQUARE, np.array([[0.029, 0.02]]), 0.0, np.zeros((1, 3)), CFG)
+    assert not jam[0] and pen[0] <= CFG.penetration_tol
+    assert q[0, 0] == pytest.approx(-1e-3 / (1 + a), rel=0.02)
+    assert q[0, 2] == pytest.approx(1e-3 * (0.02 / rho**2) / (1 + a), rel=0.02)
+    assert abs(finger_clearances(SQUARE, np.array([[0.029, 0.02]]), 0.0, q)[0, 0]) <= CFG.penetration_tol
+
+
+def test_an_untouched_object_does_not_move():
+    q0 = np.array([[0.001, -0.002, 0.1]])
+    q, pen, jam = resolve_penetration(SQUARE, GRASP * 1.2, 0.0, q0, CFG)
+    assert np.array_equal(q, q0) and pen[0] == 0 and not jam[0]
+
+
+def test_squeezing_from_both_sides_is_reported_as_jammed():
+    fingers = np.array([[0.029, 0.0], [-0.029, 0.0]])  # both faces pressed 1 mm in: no pose fits
+    q, pen, jam = resolve_penetration(SQUARE, fingers, 0.0, np.zeros((1, 3)), CFG)
+    assert jam[0] and pen[0] > 1e-4
+    dq, ok = min_norm_step(np.array([[-1e-3, -1e-3]]), np.array([[[-1.0, 0, 0], [1.0, 0, 0]]]), 0.04)
+    assert not ok[0] and np.all(dq == 0)
+
+
+# ------------------------------------------------------------------------------- recording
+def test_recording_leaves_the_verifier_unchanged(recorded):
+    with_rec, records = recorded
+    plain = verify_plan(SQUARE, PLAN)
+    assert plain.verdicts() == with_rec.verdicts()
+    assert plain.final_error_bound == with_rec.final_error_bound
+    assert plain.initial_set.to_dict() == with_rec.initial_set.to_dict()
+    assert plain.steps == with_rec.steps
+    bad = verify_plan(SQUARE, PLAN[:, :3], on_reach=lambda r: None)  # a refuted plan stays refuted
+    assert bad.verdicts() == verify_plan(SQUARE, PLAN[:, :3]).verdicts()
+
+
+def test_records_cover_the_plan_in_order_with_their_fingers(recorded):
+    _, records = recorded
+    windows = motion_windows(PLAN, 1e-3)
+    assert [r.kind for r in records] == ["initial"] + ["window"] * len(windows) + ["final"]
+    assert np.array_equal(records[0].centres, PLAN[0]) and np.array_equal(records[-1].centres, PLAN[-1])
+    ends = [(0, 0.0)] + [(r.seg_end, r.s_end) for r in records[1:-2]]
+    for prev_end, rec in zip(ends, records[1:-1], strict=True):
+        start = (rec.seg_start, rec.s_start)
+        assert start == prev_end or (start == (prev_end[0] + 1, 0.0) and prev_end[1] == 1.0)
+        for t, s in ((rec.seg_start, rec.s_start), (rec.seg_end, rec.s_end)):
+            fingers = PLAN[t] + s * (PLAN[t + 1] - PLAN[t])
+            assert np.max(np.linalg.norm(fingers - rec.centres, axis=1)) <= rec.radius + 1e-12
+    assert (records[-2].seg_end, records[-2].s_end) == (len(PLAN) - 2, 1.0)
+    assert all(r.contains((0.0, 0.0, 0.0)) for r in records)  # the goal is reachable throughout
+
+
+# ------------------------------------------------------------------------------- cross-check
+def test_crosscheck_passes_on_a_certified_plan():
+    res = crosscheck_plan(SQUARE, PLAN, 0.0, 20, seed=1)
+    assert res.verifier_certified and res.passed, res.summary()
+    assert res.n_poses == 20 and res.outside == 0 and res.penetrating == 0 and res.off_goal == 0
+    assert res.excursion.max() == 0.0
+    assert res.observable
+    assert res.final_xy.max() <= res.error_bound[0] and res.final_theta.max() <= res.error_bound[1]
+    moved = np.linalg.norm(res.final_poses - res.initial_poses, axis=1)
+    assert np.median(moved) > 1e-4  # the fingers really pushed the sampled objects onto the goal
+    again = crosscheck_plan(SQUARE, PLAN, 0.0, 20, seed=1)
+    assert np.array_equal(again.final_poses, res.final_poses)  # seeded and deterministic
+
+
+@pytest.mark.parametrize("drift", ["random", "outward"])
+def test_crosscheck_with_drift_passes(recorded, poses, drift):
+    res, records = recorded
+    cfg = replace(CFG, wander=2e-5, drift=drift)
+    out = crosscheck_records(SQUARE, PLAN, 0.0, records, poses, res.final_error_bound, config=cfg, seed=5)
+    assert out.outside == 0 and out.penetrating == 0 and out.off_goal == 0, out.summary()
+
+
+def test_drift_steps_have_the_stated_length_and_direction():
+    rng = np.random.default_rng(0)
+    q = np.array([[1e-3, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    rho = SQUARE.circumradius
+    for drift in ("random", "outward"):
+        step = drift_step(q, np.zeros(3), rho, replace(CFG, wander=2e-5, drift=drift), rng)
+        assert np.allclose(np.linalg.norm(step * [1, 1, rho], axis=1), 2e-5)
+    assert np.allclose(step[0], [2e-5, 0.0, 0.0])  # outward: straight away from the goal
+
+
+def test_shrunk_reachable_sets_are_caught(recorded, poses):
+    res, records = recorded
+    shrunk = [replace(r, reach={j: g.buffer(-1e-3) for j, g in r.reach.items()}) for r in records]
+    out = crosscheck_records(SQUARE, PLAN, 0.0, shrunk, poses, res.final_error_bound)
+    assert out.outside > 0 and out.excursion.max() > CFG.reach_tol
+    assert out.worst["excursion"]["excursion_mm"] == pytest.approx(out.excursion.max() * 1e3)
+
+
+def test_a_trajectory_that_crushes_the_object_is_caught(recorded, poses):
+    res, records = recorded
+    crushing = PLAN.copy()
+    crushing[-1] = GRASP * 0.97  # the last segment drives every finger ~1 mm into the goal pose
+    out = crosscheck_records(SQUARE, crushing, 0.0, records, poses, res.final_error_bound)
+    assert out.penetrating > 0 and out.jammed.any()
+
+
+def test_a_wrong_goal_is_caught(recorded, poses):
+    res, records = recorded
+    out = crosscheck_records(SQUARE, PLAN, 0.0, records, poses, res.final_error_bound, goal=(1e-3, 0.0, 0.0))
+    assert out.off_goal == len(poses)
+
+
+def test_an_uncertified_plan_fails():
+    res = crosscheck_plan(SQUARE, PLAN[:, :3], 0.0, 5, seed=0)  # a finger removed: the object escapes
+    assert not res.verifier_certified and not res.passed and "invariance REFUTED" in res.verifier_reason
+
+
+def test_excursion_is_the_distance_to_the_set(recorded):
+    _, records = recorded
+    rec = records[0]
+    j = next(iter(rec.reach))
+    geom = rec.reach[j]
+    theta = -math.pi + (j + 0.5) * 2 * math.pi / rec.n_intervals
+    _, _, x1, _ = geom.bounds
+    far = np.array([[x1 + 0.002, geom.centroid.y, theta]])
+    exc = reach_excursion(rec, far, SQUARE.circumradius)[0]
+    point = shapely.Point(far[0, :2])
+    # the distance to the set: at most the distance within its own slice, at least the planar distance
+    assert exc <= geom.distance(point) + 1e-15
+    assert exc >= shapely.union_all(list(rec.reach.values())).distance(point) - 1e-15 > 0
+    inside = np.array([[*geom.representative_point().coords[0], theta]])
+    assert reach_excursion(rec, inside, SQUARE.circumradius)[0] == 0.0
+
+
+def test_bad_input_is_a_clear_error(recorded, poses):
+    res, records = recorded
+    with pytest.raises(ValueError, match="n_poses"):
+        crosscheck_plan(SQUARE, PLAN, 0.0, 0, seed=0)
+    with pytest.raises(ValueError, match="records"):
+        crosscheck_records(SQUARE, PLAN, 0.0, records[:-1], poses, res.final_error_bound)
+    with pytest.raises(ValueError, match="error_bound"):
+        crosscheck_records(SQUARE, PLAN, 0.0, records, poses, (-1.0, 0.0))
+    with pytest.raises(ValueError, match="model_step"):
+        CrosscheckConfig(model_step=0.0)
+    with pytest.raises(ValueError, match="drift"):
+        CrosscheckConfig(drift="sideways")
