@@ -31,6 +31,7 @@ COLUMNS = (
     ("instants", "instants", "{}"),
     ("outside", "left reach", "{}"),
     ("max_excursion_mm", "max excursion mm", "{:.3g}"),
+    ("min_depth_mm", "min depth mm", "{:.3f}"),
     ("penetrating", "penetrated", "{}"),
     ("max_penetration_mm", "max penetration mm", "{:.2g}"),
     ("off_goal", "beyond ε", "{}"),
@@ -102,6 +103,9 @@ def markdown(rows: list[dict], args: argparse.Namespace, cfg: object) -> str:
         "* *beyond ε*: final translation or orientation error (not modulo symmetry) above the "
         "certificate's `final_error_bound` ε, stated per certificate in the table (mm, degrees), "
         f"plus {cfg.final_tol:g};",
+        "* *min depth*: (information, not a check) the smallest distance of a sampled pose to the edge "
+        "of the recorded set within its orientation slice, measured at the first instant of every "
+        "record: how close the sampled motions came to the verifier's bound;",
         "* *observability*: the verifier's consistent-pose search over (x, y, θ) for the final finger "
         "positions (every pose touching all fingers lies near the goal up to symmetry).",
         "",

@@ -133,7 +133,7 @@ def test_crosscheck_passes_on_a_certified_plan():
     res = crosscheck_plan(SQUARE, PLAN, 0.0, 20, seed=1)
     assert res.verifier_certified and res.passed, res.summary()
     assert res.n_poses == 20 and res.outside == 0 and res.penetrating == 0 and res.off_goal == 0
-    assert res.excursion.max() == 0.0
+    assert res.excursion.max() == 0.0 and res.depth.min() > 0.0  # strictly inside at record starts
     assert res.observable
     assert res.final_xy.max() <= res.error_bound[0] and res.final_theta.max() <= res.error_bound[1]
     moved = np.linalg.norm(res.final_poses - res.initial_poses, axis=1)
@@ -164,7 +164,7 @@ def test_shrunk_reachable_sets_are_caught(recorded, poses):
     res, records = recorded
     shrunk = [replace(r, reach={j: g.buffer(-1e-3) for j, g in r.reach.items()}) for r in records]
     out = crosscheck_records(SQUARE, PLAN, 0.0, shrunk, poses, res.final_error_bound)
-    assert out.outside > 0 and out.excursion.max() > CFG.reach_tol
+    assert out.outside > 0 and out.excursion.max() > CFG.reach_tol and out.depth.min() == 0.0
     assert out.worst["excursion"]["excursion_mm"] == pytest.approx(out.excursion.max() * 1e3)
 
 

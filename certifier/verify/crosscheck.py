@@ -115,6 +115,8 @@ class CrosscheckResult:
     seconds: float = 0.0
     #: The final error bound the verifier computed in this run (None when it was not run or failed).
     verifier_error_bound: tuple[float, float] | None = None
+    #: Per pose, the smallest planar depth inside the recorded set at the records' first instants.
+    depth: np.ndarray | None = None
 
     @property
     def n_poses(self) -> int:
@@ -166,6 +168,10 @@ class CrosscheckResult:
             "instants": self.n_instants,
             "outside": self.outside,
             "max_excursion_mm": float(self.excursion.max(initial=0.0)) * 1e3,
+            "min_depth_mm": None if self.depth is None or not self.n_poses else float(self.depth.min()) * 1e3,
+            "median_depth_mm": None
+            if self.depth is None or not self.n_poses
+            else float(np.median(self.depth)) * 1e3,
             "penetrating": self.penetrating,
             "jammed": int(self.jammed.sum()),
             "max_penetration_mm": float(self.penetration.max(initial=0.0)) * 1e3,
@@ -342,6 +348,28 @@ def reach_excursion(record: ReachRecord, poses: np.ndarray, rho: float) -> np.nd
     return out
 
 
+def reach_depth(record: ReachRecord, poses: np.ndarray) -> np.ndarray:
+    """Planar depth (metres) of each pose inside ``record``: the distance of (x, y) to the boundary of
+    the translation set of the interval containing θ, 0 when outside it.
+
+    A figure of how close the sampled motions come to the edge of the verifier's set (within their
+    own orientation slice; the set may be narrower in a neighbouring slice).
+    """
+    poses = np.atleast_2d(poses)
+    n = record.n_intervals
+    j = np.floor(((poses[:, 2] + math.pi) % (2 * math.pi)) / (2 * math.pi / n)).astype(int) % n
+    out = np.zeros(len(poses))
+    for jj in np.unique(j):
+        geom = record.reach.get(int(jj))
+        if geom is None:
+            continue
+        sel = np.nonzero(j == jj)[0]
+        pts = shapely.points(poses[sel, :2])
+        inside = shapely.covers(geom, pts)
+        out[sel] = np.where(inside, shapely.distance(geom.boundary, pts), 0.0)
+    return out
+
+
 # --------------------------------------------------------------------------------------------
 # the cross-check
 
@@ -398,11 +426,14 @@ def crosscheck_records(
     rng = np.random.default_rng(seed)
     m = len(q)
     excursion = np.zeros(m)
+    depth = np.full(m, np.inf)
     penetration = np.zeros(m)
     jammed = np.zeros(m, dtype=bool)
     worst: dict[str, Any] = {}
 
-    def observe(rec: ReachRecord, instant: tuple[int, float]) -> None:
+    def observe(rec: ReachRecord, instant: tuple[int, float], measure_depth: bool = False) -> None:
+        if measure_depth:
+            np.minimum(depth, reach_depth(rec, q), out=depth)
         exc = reach_excursion(rec, q, rho)
         i = int(np.argmax(exc))
         if exc[i] > excursion.max(initial=0.0) and exc[i] > 0:
@@ -429,7 +460,7 @@ def crosscheck_records(
 
         iterator = tqdm(iterator, desc=f"crosscheck {shape.name}", unit="window", leave=False)
     for rec in iterator:
-        observe(rec, (rec.seg_start, rec.s_start))  # the shared instant belongs to both windows
+        observe(rec, (rec.seg_start, rec.s_start), measure_depth=True)  # the shared instant is in both
         for t, s in record_instants(rec, w, cfg.model_step):
             fingers = w[t] + s * (w[t + 1] - w[t])
             if cfg.wander > 0:
@@ -469,6 +500,7 @@ def crosscheck_records(
         config=cfg,
         worst=worst,
         seconds=time.perf_counter() - t0,
+        depth=depth,
     )
 
 
