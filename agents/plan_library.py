@@ -89,8 +89,14 @@ _CANDIDATES = tuple(
 #: verifier still judges the whole plan, so these certificates are as strong as any other.
 _CONCAVE_SPEC = PlanSpec(n_steps=3, limit_rule="antipodal", time_limit=200.0, max_refinements=2)
 _CONCAVE = ("T", "L", "I-beam", "hourglass", "U", "cross")
+#: The cross needs a smaller initial orientation uncertainty: at the pinched poses (0, 0, ±th_1) a finger
+#: on an arm's end facet (3 cm wide, 5 cm out) stays on it only for |th_1| below ~15 deg; with 22.5 deg
+#: the MIP was infeasible or out of time. With 10 deg it is certified (one no-good refinement).
+_CROSS_SPEC = replace(_CONCAVE_SPEC, theta0=math.radians(10.0))
+_FIRST: dict[str, tuple[PlanSpec, ...]] = {"cross": (_CROSS_SPEC, _CONCAVE_SPEC)}
 LIBRARY_SPECS: dict[str, tuple[PlanSpec, ...]] = {
-    name: ((_CONCAVE_SPEC,) + _CANDIDATES if name in _CONCAVE else _CANDIDATES) for name in shape_names()
+    name: _FIRST.get(name, (_CONCAVE_SPEC,) if name in _CONCAVE else ()) + _CANDIDATES
+    for name in shape_names()
 }
 
 
