@@ -4,12 +4,14 @@ Written for the per-step reward oracle (it shares no code with the independent v
 which it is tested). For fixed disk fingers the configuration space of the object is cut into
 ``n_intervals`` closed orientation intervals ``I_j`` of half-width δ. In interval j the free
 translations are *over*-approximated by the box minus the obstacle cores
-``p − R(θ_j)·core``, ``core = erode(O ⊕ B(r), e)`` with ``e = (R + r)·δ / cos(α/2)``
-(R the circumradius, α the buffer's arc step): a point of the core is inside the real C-obstacle for
-every θ in ``I_j`` (rotating it by at most δ moves it by at most ``(R + r)·δ``), so every truly free
-pose of the interval lies in the free polygons. The dilation ``O ⊕ B(r)`` is shapely's chord polygon,
-which lies inside the true disk dilation, and chord artefacts of the erosion are absorbed by the
-``1/cos(α/2)`` factor, so both approximations only shrink the obstacles.
+``p − R(θ_j)·core``, ``core = erode(∩_k R(φ_k)·(O ⊕ B(r)), e)`` with ``e = (R + r)·(δ/S) / cos(α/2)``
+(R the circumradius, α the buffer's arc step, φ_k the midpoints of S equal sub-intervals of
+[-δ, δ], ``S = core_samples``): a point of the core is inside the real C-obstacle for every θ in
+``I_j`` (every θ is within δ/S of some θ_j + φ_k, and rotating by at most δ/S moves the point by at
+most ``(R + r)·δ/S``), so every truly free pose of the interval lies in the free polygons. The
+dilation ``O ⊕ B(r)`` is shapely's chord polygon, which lies inside the true disk dilation, and
+chord artefacts of the erosion are absorbed by the ``1/cos(α/2)`` factor, so both approximations
+only shrink the obstacles.
 
 The bounded free regions of a slice are the holes of the union of its obstacle cores (the rest of
 the free plane is the unbounded outside). Starting from the hole that holds the object, a flood
@@ -19,7 +21,12 @@ neighbour's filled obstacle union meets that neighbour's outside: not caged. If 
 meets no outside and does not reach the band's outer slices, it is a bounded component of an
 over-approximation of the free space over *all* orientations, hence the object is **caged** (a
 proof). Otherwise the band is doubled up to ``max_half_band`` (the full circle when that covers
-it); when the budget is spent the answer is "not proven caged" — conservative, never optimistic.
+it); when the budget is spent, the full circle is flooded once more at the coarse resolution
+``fallback_intervals`` (wide intervals whose cores intersect ``fallback_samples`` rotated copies:
+loose cages that let the object turn all the way round are proven there in a few slices), and
+failing that the answer is "not proven caged" — conservative, never optimistic. The fallback only
+adds proofs. ``BandCageConfig(n_intervals=64, core_samples=2, max_half_band=8)`` keeps the erosion
+of the default at half the slices (cheaper, with slightly different proofs: docs/bench_oracle.md).
 
 Two rotation-invariant shortcuts run first (``BandCageConfig.shortcuts``; each costs tens of
 microseconds, a slice about 0.3 ms):
@@ -45,11 +52,12 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import numpy as np
 import shapely
+import shapely.affinity
 import shapely.ops
 from shapely.geometry import Point, Polygon
 
@@ -65,6 +73,9 @@ class BandCageConfig:
 
     #: Orientation intervals covering [-pi, pi).
     n_intervals: int = 128
+    #: Rotated copies of the body intersected per interval (1: none); the erosion shrinks by this
+    #: factor, so wider intervals (fewer slices) keep their obstacles (module docstring).
+    core_samples: int = 1
     #: Largest half-band (intervals on each side of the object's) before giving up.
     max_half_band: int = 16
     #: Segments per quarter circle of the shapely buffers (fewer = faster, slightly more conservative).
@@ -75,10 +86,16 @@ class BandCageConfig:
     shortcuts: bool = True
     #: Body directions sampled for the chord function of the chord-cycle test (even).
     chord_directions: int = 1024
+    #: When the band is undecided at ``max_half_band``, try the full circle at this coarser
+    #: resolution (0: no fallback), with ``fallback_samples`` rotated copies per interval.
+    fallback_intervals: int = 16
+    fallback_samples: int = 8
 
     def __post_init__(self) -> None:
         if self.n_intervals < 8:
             raise ValueError(f"BandCageConfig: n_intervals must be >= 8, got {self.n_intervals}")
+        if self.core_samples < 1:
+            raise ValueError(f"BandCageConfig: core_samples must be >= 1, got {self.core_samples}")
         if self.max_half_band < 1:
             raise ValueError(f"BandCageConfig: max_half_band must be >= 1, got {self.max_half_band}")
         if self.quad_segs < 1:
@@ -119,8 +136,16 @@ class BandCage:
         n, q = config.n_intervals, config.quad_segs
         chord = 1.0 / math.cos((math.pi / 2) / q / 2)
         dilated = shape.polygon.buffer(r, quad_segs=q) if r > 0 else shape.polygon
-        self.erosion = (shape.circumradius + r) * (math.pi / n) * chord + ABS_MARGIN
-        core = dilated.buffer(-self.erosion, quad_segs=q)
+        m = config.core_samples
+        self.erosion = (shape.circumradius + r) * (math.pi / n / m) * chord + ABS_MARGIN
+        body = dilated
+        for k in range(m):  # R(φ_k)·dilated at the sub-interval midpoints φ_k of [-δ, δ]
+            phi = (math.pi / n) * (2 * k + 1 - m) / m
+            if phi != 0.0:
+                body = body.intersection(
+                    shapely.affinity.rotate(dilated, phi, origin=(0, 0), use_radians=True)
+                )
+        core = body.buffer(-self.erosion, quad_segs=q)
         self._rings = [
             np.asarray(p.exterior.coords)[:-1]
             for p in getattr(core, "geoms", [core])
@@ -131,6 +156,22 @@ class BandCage:
         self.core_radius = max((float(np.linalg.norm(g, axis=1).max()) for g in self._rings), default=0.0)
         self.core_radius += ABS_MARGIN
         self.chord = ChordCycle(shape, r, config.quad_segs, config.chord_directions)
+        self._last_space: tuple[bytes, _Holes] | None = None
+        self._fallback: BandCage | None = None
+        if config.fallback_intervals:
+            fb = config.fallback_intervals
+            self._fallback = BandCage(
+                shape,
+                r,
+                replace(
+                    config,
+                    n_intervals=fb,
+                    core_samples=config.fallback_samples,
+                    max_half_band=fb // 2,
+                    shortcuts=False,
+                    fallback_intervals=0,
+                ),
+            )
 
     # ------------------------------------------------------------------------------------------
     def _interval(self, theta: float) -> int:
@@ -165,10 +206,17 @@ class BandCage:
         point = shapely.Point(x, y)
         return float(sum(g.area for g in holes if g.covers(point)))
 
+    def _space(self, fingers: np.ndarray) -> _Holes:
+        """The slices of this finger placement; those of the previous call when it had the same fingers."""
+        key = fingers.tobytes()
+        if self._last_space is None or self._last_space[0] != key:
+            self._last_space = (key, _Holes(self, fingers))
+        return self._last_space[1]
+
     def check(self, pose: np.ndarray, fingers: np.ndarray) -> CageSignal:
         """Whether the fingers provably cage the object at ``pose`` (see the module docstring)."""
         cfg = self.config
-        fingers = np.asarray(fingers, dtype=float).reshape(-1, 2)
+        fingers = np.array(fingers, dtype=float).reshape(-1, 2)  # a copy: the slices keep it
         x, y, theta = (float(v) for v in pose)
         if len(fingers) == 0 or not self._rings:
             return CageSignal(False, "no fingers" if len(fingers) == 0 else "empty obstacle core", 0.0, 0, 0)
@@ -178,7 +226,7 @@ class BandCage:
             return CageSignal(False, "the object is beyond every finger's reach", 0.0, 0, 0)
         n = cfg.n_intervals
         j0 = self._interval(theta)
-        space = _Holes(self, fingers)
+        space = self._space(fingers)
         point = shapely.Point(x, y)
         if cfg.shortcuts:
             if free_ray(np.array([x, y]), fingers, self.core_radius):
@@ -222,6 +270,16 @@ class BandCage:
                     True, f"bounded component within ±{m} of {n} orientation intervals", area, m, space.built
                 )
             if full or m >= cfg.max_half_band:
+                if self._fallback is not None and not full:
+                    coarse = self._fallback.check(pose, fingers)
+                    if coarse.caged:
+                        return CageSignal(
+                            True,
+                            f"{coarse.reason} (fallback)",
+                            area,
+                            coarse.half_band,
+                            space.built + coarse.slices,
+                        )
                 return CageSignal(
                     False,
                     f"undecided within ±{m} orientation intervals (conservatively not caged)",

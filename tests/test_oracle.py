@@ -132,3 +132,51 @@ def test_oracle_is_the_default_for_oracle_reward_modes(cert):
     assert make_env(cert, reward_mode="tracking").reset(seed=0)[1]["reward_terms"]["tracking_error"] == 0.0
     with pytest.raises(OracleUnavailableError, match="needs a certificate"):
         gym.make(ENV, reward_mode="tracking")
+
+
+def test_off_trajectory_caged_flag_is_never_optimistic(cert):
+    """Fingers drifting off the plan (expert + correlated noise): every caged step the verifier can
+    judge is certified or undecided, never refuted; and the off-trajectory proofs are not vacuous."""
+    from scripts.bench_oracle import motion_actions
+
+    env = make_env(cert, reward_mode="certificate", reward_oracle=CertifierOracle())
+    expert = CertifiedExpert(cert, env)
+    rng = np.random.default_rng(3)
+    verdicts, off = {}, 0
+    for seed in range(2):
+        obs, info = env.reset(seed=seed)
+        noise = np.zeros((4, 2))
+        for _ in range(25):
+            action, noise = motion_actions("agent", expert, obs, 4, rng, noise)
+            obs, _, term, trunc, info = env.step(action)
+            t = info["reward_terms"]
+            pose, fingers = info["object_pose"], info["fingers"]
+            if not t["certificate_path"]:
+                off += 1
+                if t["caged"] and finger_clearances(cert.shape, fingers, cert.finger_radius, pose).min() > 0:
+                    v = verify_cage(cert.shape, fingers, cert.finger_radius, pose).verdict
+                    verdicts[v] = verdicts.get(v, 0) + 1
+            if term or trunc:
+                break
+    assert off >= 20
+    assert verdicts.get(Verdict.REFUTED, 0) == 0, verdicts
+    assert verdicts.get(Verdict.CERTIFIED, 0) >= 3, verdicts
+
+
+def test_contraction_is_monotone_on_the_T_expert():
+    """On the shipped T certificate the free area shrinks at every step and the contraction rises."""
+    from agents.plan_library import expert_env
+
+    env, expert = expert_env("T", reward_mode="certificate")
+    obs, info = env.reset(seed=0)
+    terms, done = [info["reward_terms"]], False
+    while not done:
+        obs, _, term, trunc, info = env.step(expert.act(obs))
+        terms.append(info["reward_terms"])
+        done = term or trunc
+    areas = np.array([t["free_area_mm2"] for t in terms])
+    contraction = np.array([t["contraction"] for t in terms])
+    assert all(t["caged"] == 1.0 and t["certificate_path"] == 1.0 for t in terms)
+    assert np.all(np.diff(areas) <= 1e-9), areas
+    assert np.all(np.diff(contraction) >= -1e-12) and contraction[-1] > 0.9, contraction
+    assert terms[-1]["goal_grasp"] == 1.0

@@ -1,0 +1,145 @@
+"""The oracle's fast cage check: its rotation-invariant shortcuts never claim a cage the independent
+verifier refutes, never change a "caged" answer of the band flood into "not caged", and the
+soundness check below would catch an optimistic shortcut (an inflated chord width)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from agents.plan_library import get_plan
+from certifier.verify import Verdict, finger_clearances, verify_cage
+from grasp_env.cage_check import BandCage, BandCageConfig, ChordCycle, finger_cycles, free_ray
+from scripts.bench_oracle import sampled_states
+
+SHORTCUT = "rotation-invariant"
+
+
+@pytest.fixture(scope="module", params=["square", "T"])
+def case(request):
+    cert = get_plan(request.param)
+    fast = BandCage(cert.shape, cert.finger_radius)
+    slow = BandCage(cert.shape, cert.finger_radius, BandCageConfig(shortcuts=False))
+    states = sampled_states(cert.shape, cert.waypoints, cert.finger_radius, 45, np.random.default_rng(7))
+    return cert, fast, slow, states
+
+
+def test_fast_path_agrees_with_the_slow_path(case):
+    """The free ray only rejects what the band flood rejects; a shortcut proof only adds proofs."""
+    cert, fast, slow, states = case
+    reasons = {"ray": 0, "chord": 0, "same": 0}
+    for pose, fingers in states:
+        a, b = fast.check(pose, fingers), slow.check(pose, fingers)
+        if a.reason.startswith("a straight ray"):
+            assert not b.caged, (pose, fingers, b.reason)
+            reasons["ray"] += 1
+        elif a.reason.startswith(SHORTCUT):
+            assert a.caged
+            reasons["chord"] += 1
+        else:
+            assert (a.caged, a.reason, a.half_band) == (b.caged, b.reason, b.half_band)
+            reasons["same"] += 1
+        assert a.caged or not b.caged  # the shortcuts never lose a proof of the band flood
+        if a.caged and b.caged:
+            assert a.area == pytest.approx(b.area, rel=1e-12, abs=1e-15)  # same slice, same area
+    assert reasons["chord"] >= 5, reasons  # the proof shortcut is exercised
+
+
+def _shortcut_verdicts(cert, band, states) -> dict:
+    """Verifier verdicts of the states the band's chord-cycle shortcut declares caged."""
+    out: dict = {}
+    for pose, fingers in states:
+        sig = band.check(pose, fingers)
+        if sig.caged and sig.reason.startswith(SHORTCUT):
+            v = verify_cage(cert.shape, fingers, cert.finger_radius, pose).verdict
+            out[v] = out.get(v, 0) + 1
+    return out
+
+
+def test_shortcut_proofs_are_never_refuted_by_the_verifier(case):
+    cert, fast, _, states = case
+    verdicts = _shortcut_verdicts(cert, fast, states)
+    assert verdicts.get(Verdict.REFUTED, 0) == 0, verdicts
+    assert verdicts.get(Verdict.CERTIFIED, 0) >= 10, verdicts
+    # the same sample catches an optimistic shortcut: a chord width inflated by 30 %
+    wide = BandCage(cert.shape, cert.finger_radius)
+    wide.chord.width *= 1.3
+    assert _shortcut_verdicts(cert, wide, states).get(Verdict.REFUTED, 0) >= 1
+
+
+def _ring(n: int, radius: float, phase: float = 0.3) -> np.ndarray:
+    a = phase + 2 * np.pi * np.arange(n) / n
+    return radius * np.column_stack([np.cos(a), np.sin(a)])
+
+
+def test_an_inflated_chord_width_would_be_caught():
+    """Fingers spaced just above the chord width around the square: the true test declines, a 25 %
+    wider chord would claim a cage, and the verifier refutes it (the object slips out)."""
+    cert = get_plan("square")
+    chord = ChordCycle(cert.shape, cert.finger_radius, quad_segs=2, n_directions=1024)
+    wide = ChordCycle.__new__(ChordCycle)
+    wide.__dict__.update(chord.__dict__, width=1.25 * chord.width)
+    fingers = _ring(4, 1.05 * chord.width / np.sqrt(2))  # side 1.05 W
+    pose = np.zeros(3)
+    assert not chord.encloses(pose, fingers)
+    assert wide.encloses(pose, fingers)
+    assert verify_cage(cert.shape, fingers, cert.finger_radius, pose).verdict is Verdict.REFUTED
+    tight = _ring(4, 0.95 * chord.width / np.sqrt(2))
+    assert chord.encloses(pose, tight)
+    assert verify_cage(cert.shape, tight, cert.finger_radius, pose).verdict is Verdict.CERTIFIED
+
+
+def test_chord_cycle_needs_a_winding_cycle():
+    cert = get_plan("T")
+    chord = ChordCycle(cert.shape, cert.finger_radius, quad_segs=2, n_directions=256)
+    assert 0.9 * 0.0697 < chord.width < 1.1 * 0.0697  # the T's chord width through the origin
+    ring = _ring(5, 0.6 * chord.width)
+    assert chord.encloses(np.zeros(3), ring)
+    assert not chord.encloses(np.array([0.2, 0.0, 0.0]), ring)  # the ring does not wind around it
+    assert not chord.encloses(np.zeros(3), ring[:2])  # two fingers form no cycle
+    line = np.column_stack([np.linspace(-0.05, 0.05, 4), np.full(4, 0.03)])
+    assert not chord.encloses(np.zeros(3), line)
+
+
+def test_free_ray():
+    ring = _ring(6, 0.05)
+    assert not free_ray(np.zeros(2), ring, 0.03)  # the disks overlap all around
+    assert free_ray(np.zeros(2), ring, 0.02)  # gaps between the disks
+    assert free_ray(np.zeros(2), ring[:3], 0.03)  # one side is open
+    assert not free_ray(ring[0], ring, 0.001)  # the point is in a disk
+    assert free_ray(np.zeros(2), np.zeros((0, 2)), 0.03)
+
+
+def test_finger_cycles_counts():
+    assert [len(finger_cycles(n)) for n in (3, 4, 5)] == [1, 7, 37]
+    assert finger_cycles(3) == ((1, 5, 6),)  # 0 -> 1 -> 2 -> 0 as flat indices i * 3 + j
+
+
+def test_config_errors():
+    with pytest.raises(ValueError, match="chord_directions"):
+        BandCageConfig(chord_directions=15)
+
+
+def test_fallback_proofs_are_never_refuted_by_the_verifier():
+    """I-beam states of an agent drifting off the plan: the full-circle fallback proves cages the band
+    budget leaves undecided (the object may turn all the way round), and the verifier refutes none."""
+    from agents.plan_library import expert_env
+    from grasp_env.oracle import CertifierOracle
+    from scripts.bench_oracle import TimedOracle, run_episode
+
+    timer = TimedOracle(CertifierOracle())
+    env, expert = expert_env("I-beam", reward_mode="certificate", reward_oracle=timer)
+    cert = expert.certificate
+    band = BandCage(cert.shape, cert.finger_radius)
+    ep = run_episode(env, expert, timer, "agent", 0)
+    verdicts: dict = {}
+    for pose, fingers in zip(ep.poses, ep.fingers, strict=True):
+        sig = band.check(pose, fingers)
+        if sig.caged and sig.reason.endswith("(fallback)"):
+            if finger_clearances(cert.shape, fingers, cert.finger_radius, pose).min() > 0:
+                v = verify_cage(cert.shape, fingers, cert.finger_radius, pose).verdict
+                verdicts[v] = verdicts.get(v, 0) + 1
+        if sum(verdicts.values()) >= 8:
+            break
+    assert verdicts.get(Verdict.REFUTED, 0) == 0, verdicts
+    assert verdicts.get(Verdict.CERTIFIED, 0) >= 3, verdicts
