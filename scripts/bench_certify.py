@@ -29,7 +29,7 @@ certified instance a geometric cross-check independent of physics and of the ver
 
 Usage::
 
-    .venv/bin/python scripts/bench_certify.py --out out/bench_certify --random 12
+    .venv/bin/python scripts/bench_certify.py --out out/bench_certify --random 16
     .venv/bin/python scripts/bench_certify.py --shapes square T --fingers 4 --random 0
     .venv/bin/python scripts/bench_certify.py --spec fixed --steps 5 --theta0 22.5 --rule isolating
 """
@@ -57,19 +57,18 @@ from certifier.geometry import Shape, get_shape, shape_names
 from certifier.mip.grasp_geometry import other_consistent_pose
 
 #: Candidate specs for random polygons, tried in order: the three-step antipodal spec of the concave
-#: library shapes with a smaller initial orientation uncertainty (θ₁ = 22.5° made the MIP infeasible
-#: or run out of time; for random polygons, which have no parallel opposite edges, the antipodal rule
-#: is the isolating rule).
-RANDOM_SPECS: tuple[PlanSpec, ...] = (
-    PlanSpec(
-        theta0=math.radians(10.0), n_steps=3, limit_rule="antipodal", time_limit=120.0, max_refinements=2
-    ),
-    PlanSpec(
-        theta0=math.radians(5.0), n_steps=3, limit_rule="antipodal", time_limit=120.0, max_refinements=2
-    ),
+#: library shapes with a smaller initial orientation uncertainty (random polygons have no parallel
+#: opposite edges, so the antipodal rule is the isolating rule here). Pilot runs (120 s per solve):
+#: th_1 = 22.5 deg made the MIP infeasible for random:0:6 and random:1:8; th_1 = 10 deg certified
+#: random:1:8 and random:0:6.
+RANDOM_SPECS: tuple[PlanSpec, ...] = tuple(
+    PlanSpec(theta0=math.radians(deg), n_steps=3, limit_rule="antipodal", time_limit=120.0, max_refinements=2)
+    for deg in (10.0, 5.0)
 )
-#: Vertex count of the benchmark's random polygons (``random:SEED:V``).
-RANDOM_VERTICES = 8
+#: Vertex count of the benchmark's random polygons (``random:SEED:V``). With 8 vertices (the generator's
+#: default) the pilot certified 1 of seeds 0..4 at th_1 = 10 deg (seeds 0, 2, 4: time limit; 3: MIP
+#: infeasible); with 6 the polygons have at most 2 convex parts and the MIP is smaller.
+RANDOM_VERTICES = 6
 
 FIELDS = [
     "shape",
