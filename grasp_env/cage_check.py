@@ -425,18 +425,24 @@ class _Holes:
         if not todo:
             return
         rings = self.cage._rings
-        rows = []
-        for j in todo:
-            rot = self.cage._obstacle_rings(j)
-            rows.append(
-                np.concatenate(
-                    [
-                        shapely.polygons(self.fingers[:, None, :] + rot[r][None, :, :])
-                        for r in range(len(rings))
-                    ]
-                )
+        if len(rings) == 1:  # one core polygon: every obstacle of every slice in one call
+            rot = np.stack([self.cage._obstacle_rings(j)[0] for j in todo])  # (slices, vertices, 2)
+            coords = self.fingers[None, :, None, :] + rot[:, None, :, :]  # (slices, fingers, vertices, 2)
+            rows = shapely.polygons(coords.reshape(-1, *coords.shape[2:])).reshape(len(todo), -1)
+        else:
+            rows = np.array(
+                [
+                    np.concatenate(
+                        [
+                            shapely.polygons(self.fingers[:, None, :] + ring[None, :, :])
+                            for ring in self.cage._obstacle_rings(j)
+                        ]
+                    )
+                    for j in todo
+                ],
+                dtype=object,
             )
-        unions = shapely.union_all(np.array(rows, dtype=object), axis=1)
+        unions = shapely.union_all(rows, axis=1)
         for j, u in zip(todo, unions, strict=True):
             holes = [
                 Polygon(ring)
@@ -463,7 +469,8 @@ class _Holes:
         if got is None:
             u = self._unions[j]
             shells = [Polygon(p.exterior) for p in getattr(u, "geoms", [u]) if isinstance(p, Polygon)]
-            got = shapely.union_all(shells) if shells else Polygon()
+            # one component: its shell; several: their shells may nest, so unite them
+            got = shells[0] if len(shells) == 1 else shapely.union_all(shells) if shells else Polygon()
             shapely.prepare(got)
             self._filled[j] = got
         return got

@@ -7,8 +7,9 @@
 * ``caged`` (0/1), conservative: 1 only with a proof. Fast path: while a certificate is in force
   (the episode started in its certified initial set and the fingers have stayed within
   ``track_tol`` of its reference trajectory, :mod:`grasp_env.reference`), the certificate's
-  verified invariance proves the cage. Otherwise the band check of :mod:`grasp_env.cage_check`
-  (over-approximate slices around the current orientation) must prove it.
+  verified invariance proves the cage. Otherwise the check of :mod:`grasp_env.cage_check` must
+  prove it: rotation-invariant shortcuts first (a free ray rejects, a cycle of fingers closer than
+  the shape's chord width proves), then over-approximate slices around the current orientation.
 * ``contraction`` in [0, 1]: ``1 - a_t / a_ref`` while caged, where ``a_t`` is the area of the
   over-approximate free region holding the object in its orientation slice and ``a_ref`` the
   first such area of a caged step in the episode; 0 when not caged. While the certificate is in
@@ -40,7 +41,7 @@ import numpy as np
 
 from certifier.geometry import Shape
 from certifier.geometry.facets import facets
-from certifier.geometry.immobilize import is_form_closure
+from certifier.geometry.immobilize import SPAN_TOL, is_form_closure, wrench_matrix
 from certifier.geometry.shape import shape_digest
 from grasp_env.cage_check import BandCage, BandCageConfig
 from grasp_env.config import EnvConfig
@@ -52,6 +53,34 @@ TERM_KEYS_TRACKING = ("tracking_error",)
 #: Observability verdicts of finger placements off the certificate are cached on this grid (m): a
 #: placement within half a cell of a searched one reuses its verdict (the search costs seconds).
 OBSERVABLE_CACHE_GRID = 1e-4
+#: Four-contact form-closure tests whose singular value or margin lies within this of the LP's
+#: tolerance are left to the LP (:func:`form_closure`).
+FORM_CLOSURE_TIE = 1e-6
+
+
+def form_closure(points: np.ndarray, normals: np.ndarray) -> bool:
+    """:func:`certifier.geometry.immobilize.is_form_closure`, without its LP for four contacts.
+
+    Four wrenches of rank 3 balance only along the null vector ``v`` of the wrench matrix, so the
+    LP's margin (max t with ``t <= lam <= 1``, ``W lam = 0``) is ``min(v) / max(v)`` when ``v`` has
+    one strict sign and 0 otherwise. Values within :data:`FORM_CLOSURE_TIE` of the tolerance, and
+    any other number of contacts, go to the LP.
+    """
+    points = np.asarray(points, dtype=float)
+    if len(points) != 4:
+        return is_form_closure(points, normals)
+    W = wrench_matrix(points, normals)
+    W[2] /= max(float(np.abs(points).max()), 1e-12)
+    _, sv, vt = np.linalg.svd(W)
+    if abs(sv[-1] - SPAN_TOL) <= FORM_CLOSURE_TIE:
+        return is_form_closure(points, normals)
+    if sv[-1] <= SPAN_TOL:
+        return False
+    v = vt[-1] if vt[-1].sum() > 0 else -vt[-1]
+    margin = float(v.min() / v.max()) if v.min() > 0 else 0.0
+    if abs(margin - SPAN_TOL) <= FORM_CLOSURE_TIE:
+        return is_form_closure(points, normals)
+    return margin > SPAN_TOL
 
 
 @dataclass(frozen=True)
@@ -229,7 +258,7 @@ class CertifierOracle:
         if et > cfg.success_translation_tol or er > cfg.success_rotation_tol:
             return False
         points, normals = self.contacts(object_pose, fingers)
-        if len(points) < 4 or not is_form_closure(points, normals):
+        if len(points) < 4 or not form_closure(points, normals):
             return False
         return self.observable(np.asarray(fingers, dtype=float))
 

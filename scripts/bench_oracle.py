@@ -50,6 +50,8 @@ AGENT_RHO, AGENT_SIGMA = 0.9, 0.6
 MAX_STEPS = 60
 #: Finger clearance (m) required of sampled states (the verifier rejects poses in collision).
 SAMPLE_CLEARANCE = 1e-4
+#: Simulator states whose fingers must move farther than this (m) to clear the object are skipped.
+MAX_SEPARATION = 1e-3
 
 
 @dataclass(frozen=True)
@@ -173,13 +175,44 @@ def sampled_states(
     return out
 
 
+def separated(
+    shape: Any, pose: np.ndarray, fingers: np.ndarray, radius: float, clearance: float = SAMPLE_CLEARANCE
+) -> np.ndarray | None:
+    """The fingers, each one closer than ``clearance`` to the object pushed straight out to
+    ``2 * clearance`` (the simulator lets fingers sink into the object by up to a fraction of a
+    millimetre, the verifier only judges collision-free poses); None when that fails."""
+    import shapely
+    import shapely.ops
+    from shapely import affinity
+
+    from certifier.verify import finger_clearances
+
+    gaps = finger_clearances(shape, fingers, radius, pose).ravel()
+    if gaps.min() > clearance:
+        return np.asarray(fingers, dtype=float)
+    body = affinity.translate(
+        affinity.rotate(shape.polygon, float(pose[2]), origin=(0, 0), use_radians=True),
+        float(pose[0]),
+        float(pose[1]),
+    )
+    out = np.array(fingers, dtype=float)
+    for k in np.nonzero(gaps <= clearance)[0]:
+        point = shapely.Point(out[k])
+        if body.contains(point):
+            return None
+        near = np.asarray(shapely.ops.nearest_points(body.exterior, point)[0].coords[0])
+        away = out[k] - near
+        out[k] = near + away / np.linalg.norm(away) * (radius + 2 * clearance)
+    return out if finger_clearances(shape, out, radius, pose).min() > clearance else None
+
+
 def _stats(samples: list[float]) -> tuple[float, float]:
     a = np.asarray(samples) * 1e3
     return (float(np.median(a)), float(np.percentile(a, 90))) if len(a) else (float("nan"),) * 2
 
 
-def bench_shape(name: str, args: argparse.Namespace) -> tuple[list[dict], list[dict], list[dict]]:
-    """Timing rows, agreement rows and disagreement rows of one shape."""
+def bench_shape(name: str, args: argparse.Namespace) -> tuple[list[dict], list[dict], list[dict], dict]:
+    """Timing rows, agreement rows, disagreement rows and a note on the compared states of one shape."""
     from agents.plan_library import expert_env
     from certifier.verify import verify_cage
     from grasp_env.cage_check import BandCage, BandCageConfig
@@ -204,7 +237,9 @@ def bench_shape(name: str, args: argparse.Namespace) -> tuple[list[dict], list[d
                 paths.update(_path(t) for t in ep.terms)
                 if rep == 0:
                     episodes[motion].append(ep)
-            runs.append((*_stats(cpu), *_stats(wall), *_stats(pcpu), *_stats(pwall), len(cpu), paths))
+            runs.append(
+                (*_stats(cpu), *_stats(wall), *_stats(pcpu), *_stats(pwall), len(cpu), paths, max(cpu))
+            )
         med = [float(np.median([r[k] for r in runs])) for k in range(8)]
         timing.append(
             {
@@ -219,6 +254,7 @@ def bench_shape(name: str, args: argparse.Namespace) -> tuple[list[dict], list[d
                 "physics_cpu_p90_ms": med[5],
                 "physics_wall_median_ms": med[6],
                 "physics_wall_p90_ms": med[7],
+                "oracle_cpu_max_ms": 1e3 * max(r[10] for r in runs),
                 "ratio_median": med[0] / med[4],
                 "caged_fraction": runs[0][9]["certificate"] / runs[0][8] + runs[0][9]["proved"] / runs[0][8],
                 "paths": " ".join(f"{k}:{v}" for k, v in sorted(runs[0][9].items())),
@@ -228,14 +264,27 @@ def bench_shape(name: str, args: argparse.Namespace) -> tuple[list[dict], list[d
     band = BandCage(cert.shape, cert.finger_radius)
     slow = BandCage(cert.shape, cert.finger_radius, BandCageConfig(shortcuts=False))
     kinds: dict[str, list[tuple[np.ndarray, np.ndarray, bool]]] = {}
-    for motion in MOTIONS[1:]:
+    moved: list[float] = []
+    skipped = 0
+    for motion in MOTIONS:
         pool = [
             (p, f, bool(t["caged"]))
             for ep in episodes[motion]
             for p, f, t in zip(ep.poses, ep.fingers, ep.terms, strict=True)
         ]
         pick = rng.choice(len(pool), size=min(args.agree_states, len(pool)), replace=False)
-        kinds[motion] = [pool[i] for i in sorted(pick)]
+        kinds[motion] = []
+        for i in sorted(pick):
+            pose, fingers, flag = pool[i]
+            out = separated(cert.shape, pose, fingers, cert.finger_radius)
+            shift = float(np.abs(out - fingers).max()) if out is not None else np.inf
+            if shift > MAX_SEPARATION:
+                skipped += 1  # deep in the object: no nearby collision-free state
+                continue
+            if shift > 0:  # pushed out of the object: the oracle's answer for the moved fingers
+                moved.append(shift)
+                flag = band.check(pose, out).caged
+            kinds[motion].append((pose, out, flag))
     sampled = sampled_states(cert.shape, cert.waypoints, cert.finger_radius, args.agree_states, rng)
     kinds["sampled"] = [(p, f, band.check(p, f).caged) for p, f in sampled]
     agreement, disagreements = [], []
@@ -277,7 +326,15 @@ def bench_shape(name: str, args: argparse.Namespace) -> tuple[list[dict], list[d
                 }
             )
     bar.close()
-    return timing, agreement, disagreements
+    env_states = sum(len(kinds[m]) for m in MOTIONS)
+    note = {
+        "shape": name,
+        "env_states": env_states,
+        "moved": len(moved),
+        "skipped": skipped,
+        "max_shift_mm": 1e3 * max(moved, default=0.0),
+    }
+    return timing, agreement, disagreements, note
 
 
 def _path(terms: dict[str, float]) -> str:
@@ -298,7 +355,12 @@ def _direction(flag: bool, verdict: str) -> str:
 
 
 def write_outputs(
-    out: Path, timing: list[dict], agreement: list[dict], disagreements: list[dict], command: str
+    out: Path,
+    timing: list[dict],
+    agreement: list[dict],
+    disagreements: list[dict],
+    notes: list[dict],
+    command: str,
 ) -> str:
     """Write the CSV files and the markdown summary; return the markdown."""
     out.mkdir(parents=True, exist_ok=True)
@@ -316,16 +378,18 @@ def write_outputs(
         f"# Certificate reward oracle: per-step cost and agreement\n\nCommand: `{command}`\n",
         "Per-step CPU time (ms), median over repeats of each run's median / p90; physics = the "
         "environment step with the sparse reward on the same actions; paths = steps decided by the "
-        "certificate, by a cage proof off it, or not caged.\n",
-        "| shape | motion | steps | oracle median | oracle p90 | physics median | physics p90 "
+        "certificate, by a cage proof off it, or not caged; max = the slowest step of all runs (the "
+        "goal test's observability search, cached per finger placement, can take seconds).\n",
+        "| shape | motion | steps | oracle median | oracle p90 | oracle max | physics median | physics p90 "
         "| oracle/physics | paths |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in timing:
         md.append(
             f"| {r['shape']} | {r['motion']} | {r['steps']} | {r['oracle_cpu_median_ms']:.3f} "
-            f"| {r['oracle_cpu_p90_ms']:.3f} | {r['physics_cpu_median_ms']:.3f} "
-            f"| {r['physics_cpu_p90_ms']:.3f} | {r['ratio_median']:.2f} | {r['paths']} |"
+            f"| {r['oracle_cpu_p90_ms']:.3f} | {r['oracle_cpu_max_ms']:.1f} "
+            f"| {r['physics_cpu_median_ms']:.3f} | {r['physics_cpu_p90_ms']:.3f} "
+            f"| {r['ratio_median']:.2f} | {r['paths']} |"
         )
     md += [
         "",
@@ -348,6 +412,18 @@ def write_outputs(
         f"States compared: {total}; optimistic (caged but REFUTED): {optimistic}; conservative "
         f"(not caged but CERTIFIED): {conservative}. Every disagreement with its state: "
         "`disagreements.csv`.",
+        "",
+    ]
+    md += [
+        "Simulator states (kinds certified / perturbed / agent / random) whose fingers sank into the "
+        "object (contact slop) were pushed out to 0.2 mm clearance first, and the oracle's check was "
+        "re-run on the moved fingers: "
+        + "; ".join(
+            f"{n['shape']} {n['moved']} of {n['env_states']} (at most {n['max_shift_mm']:.2f} mm; "
+            f"{n['skipped']} more skipped, deeper than {MAX_SEPARATION * 1e3:g} mm)"
+            for n in notes
+        )
+        + ".",
         "",
     ]
     text = "\n".join(md)
@@ -381,14 +457,15 @@ def main(argv: list[str] | None = None) -> int:
     unknown = sorted(set(shapes) - set(shipped))
     if unknown:
         p.error(f"no shipped certificate for {unknown}; shipped: {shipped}")
-    timing, agreement, disagreements = [], [], []
+    timing, agreement, disagreements, notes = [], [], [], []
     for name in tqdm(shapes, desc="shapes", file=sys.stderr):
-        t, a, d = bench_shape(name, args)
+        t, a, d, note = bench_shape(name, args)
+        notes.append(note)
         timing += t
         agreement += a
         disagreements += d
     command = "python -m scripts.bench_oracle " + " ".join(sys.argv[1:] if argv is None else argv)
-    print(write_outputs(Path(args.out), timing, agreement, disagreements, command))
+    print(write_outputs(Path(args.out), timing, agreement, disagreements, notes, command))
     return 1 if any(r["direction"] == "OPTIMISTIC" for r in agreement) else 0
 
 

@@ -180,3 +180,30 @@ def test_contraction_is_monotone_on_the_T_expert():
     assert np.all(np.diff(areas) <= 1e-9), areas
     assert np.all(np.diff(contraction) >= -1e-12) and contraction[-1] > 0.9, contraction
     assert terms[-1]["goal_grasp"] == 1.0
+
+
+def test_four_contact_form_closure_matches_the_lp():
+    """The oracle's closed-form four-contact test gives the LP's answer on random and degenerate sets."""
+    from certifier.geometry.immobilize import is_form_closure
+    from grasp_env.oracle import form_closure
+
+    rng = np.random.default_rng(0)
+    sides = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
+    agree, positive = 0, 0
+    for k in range(400):
+        if k % 2:  # contacts on the sides of a square, outward normals
+            side = rng.integers(0, 4, 4)
+            normals = sides[side]
+            along = rng.uniform(-0.03, 0.03, 4)
+            points = 0.03 * normals + along[:, None] * normals[:, ::-1] * [1, -1]
+        else:  # arbitrary contacts
+            points = rng.uniform(-0.05, 0.05, (4, 2))
+            a = rng.uniform(-np.pi, np.pi, 4)
+            normals = np.column_stack([np.cos(a), np.sin(a)])
+        if k % 50 == 0:
+            normals[1] = normals[0]  # a repeated normal
+        got, want = form_closure(points, normals), is_form_closure(points, normals)
+        assert got == want, (points, normals)
+        agree += 1
+        positive += want
+    assert agree == 400 and 20 <= positive <= 380
