@@ -28,13 +28,13 @@ failing that the answer is "not proven caged" — conservative, never optimistic
 adds proofs. ``BandCageConfig(n_intervals=64, core_samples=2, max_half_band=8)`` keeps the erosion
 of the default at half the slices (cheaper, with slightly different proofs: docs/bench_oracle.md).
 
-Two rotation-invariant shortcuts run first (``BandCageConfig.shortcuts``; each costs tens of
-microseconds, a slice about 0.3 ms):
+Two shortcuts run first (``BandCageConfig.shortcuts``; each costs tens of microseconds, a slice
+about 0.2–0.3 ms):
 
-* **Free ray** (a rejection that never changes the answer): every obstacle core lies in the disk
-  of radius ``R_c`` (its largest vertex norm) around its finger. If a straight ray from the
-  object's position misses all these disks, the position is in the unbounded free region of every
-  slice, so the band check would find no bounded region holding it: "not caged", without a slice.
+* **Free ray** (a rejection that never changes the answer): if a straight ray from the object's
+  position misses the convex hulls of all obstacle cores of its slice (angular arcs, numpy only),
+  the position is in the unbounded free region of that slice, so the band check would find no
+  bounded region holding it: "not caged", without building the slice.
 * **Chord cycle** (a proof): take a body point ``b`` and the chord function
   ``s(ψ) = a(ψ) + a(ψ + π)``, where ``a(ψ)`` is how far the ray from ``b`` in direction ψ stays
   inside ``K = O ⊕ B(r)``, and ``W = min_ψ s(ψ)``. Two fingers closer than ``W`` cover the
@@ -152,9 +152,6 @@ class BandCage:
             if isinstance(p, Polygon) and not p.is_empty
         ]
         self._rotated: dict[int, list[np.ndarray]] = {}
-        #: Every obstacle core lies in the disk of this radius around its finger (free-ray test).
-        self.core_radius = max((float(np.linalg.norm(g, axis=1).max()) for g in self._rings), default=0.0)
-        self.core_radius += ABS_MARGIN
         self.chord = ChordCycle(shape, r, config.quad_segs, config.chord_directions)
         self._last_space: tuple[bytes, _Holes] | None = None
         self._fallback: BandCage | None = None
@@ -188,6 +185,15 @@ class BandCage:
             got = [ring @ m.T for ring in self._rings]
             self._rotated[j] = got
         return got
+
+    def slice_obstacles(self, fingers: np.ndarray, j: int) -> np.ndarray:
+        """Vertices ``(fingers * parts, vertices, 2)`` of the obstacle cores of slice ``j``."""
+        rings = self._obstacle_rings(j)
+        if len({len(g) for g in rings}) == 1:
+            return (fingers[:, None, None, :] + np.stack(rings)[None]).reshape(-1, len(rings[0]), 2)
+        size = max(len(g) for g in rings)  # pad shorter rings with their first vertex (same hull)
+        padded = np.stack([np.vstack([g, np.repeat(g[:1], size - len(g), axis=0)]) for g in rings])
+        return (fingers[:, None, None, :] + padded[None]).reshape(-1, size, 2)
 
     def slice_holes(self, fingers: np.ndarray, theta: float) -> list[Polygon]:
         """The over-approximate bounded free regions (holes) of the slice holding orientation ``theta``."""
@@ -229,14 +235,6 @@ class BandCage:
         space = self._space(fingers)
         point = shapely.Point(x, y)
         if cfg.shortcuts:
-            if free_ray(np.array([x, y]), fingers, self.core_radius):
-                return CageSignal(
-                    False,
-                    "a straight ray from the object's position clears every finger's core disk",
-                    0.0,
-                    0,
-                    0,
-                )
             if self.chord.encloses(np.array([x, y, theta]), fingers):
                 area = float(sum(g.area for g in space.holes(j0, 0) if g.covers(point)))
                 return CageSignal(
@@ -245,6 +243,14 @@ class BandCage:
                     area,
                     0,
                     space.built,
+                )
+            if free_ray(np.array([x, y]), self.slice_obstacles(fingers, j0)):
+                return CageSignal(
+                    False,
+                    "a straight ray from the object's position clears the obstacles of its slice",
+                    0.0,
+                    0,
+                    0,
                 )
         seeds = [(0, i) for i, g in enumerate(space.holes(j0, 0)) if g.covers(point)]
         if not seeds:
@@ -290,24 +296,25 @@ class BandCage:
             m = min(2 * m, cfg.max_half_band)
 
 
-def free_ray(point: np.ndarray, fingers: np.ndarray, radius: float) -> bool:
-    """Whether some straight ray from ``point`` misses every disk of ``radius`` around the fingers.
+def free_ray(point: np.ndarray, polygons: np.ndarray) -> bool:
+    """Whether some straight ray from ``point`` misses every polygon (``(k, vertices, 2)`` array).
 
-    False when ``point`` lies in a disk. The directions blocked by a disk at distance ``d`` form the
-    arc of half-width ``asin(radius / d)`` around the disk's direction; a free ray exists iff these
-    arcs leave a gap, and a gap, if any, starts just after the end of some arc.
+    Each polygon blocks the directions of its convex hull: an arc narrower than π around the point,
+    spanned by its vertices (False, conservatively, when the point is inside some hull). A free
+    direction exists iff these arcs leave a gap, and a gap, if any, starts just after an arc's end.
     """
-    d = np.asarray(fingers, dtype=float) - np.asarray(point, dtype=float)[None, :]
-    dist = np.hypot(d[:, 0], d[:, 1])
-    if len(dist) == 0:
+    rel = np.asarray(polygons, dtype=float) - np.asarray(point, dtype=float)
+    if len(rel) == 0:
         return True
-    if dist.min() <= radius:
+    ang = np.arctan2(rel[..., 1], rel[..., 0])
+    off = (ang - ang[:, :1] + math.pi) % (2 * math.pi) - math.pi  # relative to the first vertex
+    lo, hi = off.min(axis=1), off.max(axis=1)
+    if np.any(hi - lo >= math.pi - 1e-9):
         return False
-    centre = np.arctan2(d[:, 1], d[:, 0])
-    half = np.arcsin(radius / dist)
-    candidates = centre + half + 1e-9  # just past the end of each blocked arc
-    off = np.abs((candidates[:, None] - centre[None, :] + math.pi) % (2 * math.pi) - math.pi)
-    return bool(np.any(np.all(off > half[None, :] + 1e-12, axis=1)))
+    centre, half = ang[:, 0] + (lo + hi) / 2, (hi - lo) / 2
+    ends = centre + half + 1e-9  # just past the end of each blocked arc
+    gap = np.abs((ends[:, None] - centre[None, :] + math.pi) % (2 * math.pi) - math.pi)
+    return bool(np.any(np.all(gap > half[None, :] + 1e-12, axis=1)))
 
 
 @lru_cache(maxsize=16)

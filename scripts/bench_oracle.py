@@ -211,14 +211,27 @@ def _stats(samples: list[float]) -> tuple[float, float]:
     return (float(np.median(a)), float(np.percentile(a, 90))) if len(a) else (float("nan"),) * 2
 
 
+def band_config_from(args: argparse.Namespace) -> Any:
+    """The oracle's :class:`BandCageConfig` with the fields given on the command line replaced."""
+    from dataclasses import replace
+
+    from grasp_env.cage_check import BandCageConfig
+
+    fields = ("n_intervals", "core_samples", "max_half_band", "fallback_intervals")
+    return replace(
+        BandCageConfig(), **{k: getattr(args, k) for k in fields if getattr(args, k, None) is not None}
+    )
+
+
 def bench_shape(name: str, args: argparse.Namespace) -> tuple[list[dict], list[dict], list[dict], dict]:
     """Timing rows, agreement rows, disagreement rows and a note on the compared states of one shape."""
     from agents.plan_library import expert_env
     from certifier.verify import verify_cage
     from grasp_env.cage_check import BandCage, BandCageConfig
-    from grasp_env.oracle import CertifierOracle
+    from grasp_env.oracle import CertifierOracle, OracleConfig
 
-    timer = TimedOracle(CertifierOracle())
+    band_config = band_config_from(args)
+    timer = TimedOracle(CertifierOracle(OracleConfig(band=band_config)))
     env, expert = expert_env(name, reward_mode="certificate", reward_oracle=timer)
     plain, _ = expert_env(name)
     cert = expert.certificate
@@ -261,7 +274,7 @@ def bench_shape(name: str, args: argparse.Namespace) -> tuple[list[dict], list[d
             }
         )
     rng = np.random.default_rng(args.seed)
-    band = BandCage(cert.shape, cert.finger_radius)
+    band = BandCage(cert.shape, cert.finger_radius, band_config)
     slow = BandCage(cert.shape, cert.finger_radius, BandCageConfig(shortcuts=False))
     kinds: dict[str, list[tuple[np.ndarray, np.ndarray, bool]]] = {}
     moved: list[float] = []
@@ -445,6 +458,10 @@ def main(argv: list[str] | None = None) -> int:
         "--agree-states", type=int, default=30, help="states per shape and kind checked by the verifier"
     )
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--n-intervals", type=int, help="BandCageConfig.n_intervals (default: the oracle's)")
+    p.add_argument("--core-samples", type=int, help="BandCageConfig.core_samples")
+    p.add_argument("--max-half-band", type=int, help="BandCageConfig.max_half_band")
+    p.add_argument("--fallback-intervals", type=int, help="BandCageConfig.fallback_intervals (0: none)")
     p.add_argument("--out", default=DEFAULT_OUT)
     args = p.parse_args(argv)
     for k in ("episodes", "repeats"):
@@ -452,6 +469,10 @@ def main(argv: list[str] | None = None) -> int:
             p.error(f"--{k} must be >= 1")
     if args.agree_states < 0:
         p.error("--agree-states must be >= 0")
+    try:
+        band_config_from(args)
+    except ValueError as exc:
+        p.error(str(exc))
     shipped = sorted(f.stem for f in shipped_path("square").parent.glob("*.json"))
     shapes = shipped if args.shapes == ["all"] else args.shapes
     unknown = sorted(set(shapes) - set(shipped))
@@ -465,6 +486,7 @@ def main(argv: list[str] | None = None) -> int:
         agreement += a
         disagreements += d
     command = "python -m scripts.bench_oracle " + " ".join(sys.argv[1:] if argv is None else argv)
+    command += f"`\n\nBand check: `{band_config_from(args)}"
     print(write_outputs(Path(args.out), timing, agreement, disagreements, notes, command))
     return 1 if any(r["direction"] == "OPTIMISTIC" for r in agreement) else 0
 

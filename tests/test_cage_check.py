@@ -30,7 +30,7 @@ def test_fast_path_agrees_with_the_slow_path(case):
     reasons = {"ray": 0, "chord": 0, "same": 0}
     for pose, fingers in states:
         a, b = fast.check(pose, fingers), slow.check(pose, fingers)
-        if a.reason.startswith("a straight ray"):
+        if a.reason.startswith("a straight ray"):  # the slice's obstacles leave a free ray
             assert not b.caged, (pose, fingers, b.reason)
             reasons["ray"] += 1
         elif a.reason.startswith(SHORTCUT):
@@ -102,12 +102,20 @@ def test_chord_cycle_needs_a_winding_cycle():
 
 
 def test_free_ray():
+    square = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]]) * 0.01
     ring = _ring(6, 0.05)
-    assert not free_ray(np.zeros(2), ring, 0.03)  # the disks overlap all around
-    assert free_ray(np.zeros(2), ring, 0.02)  # gaps between the disks
-    assert free_ray(np.zeros(2), ring[:3], 0.03)  # one side is open
-    assert not free_ray(ring[0], ring, 0.001)  # the point is in a disk
-    assert free_ray(np.zeros(2), np.zeros((0, 2)), 0.03)
+    around = ring[:, None, :] + square[None] * 3.0  # 6 cm squares every 5 cm: they overlap
+    assert not free_ray(np.zeros(2), around)
+    assert free_ray(np.zeros(2), ring[:, None, :] + square[None])  # 2 cm squares: gaps
+    assert free_ray(np.zeros(2), around[:3])  # one side is open
+    assert not free_ray(ring[0], around)  # the point is inside a polygon
+    assert free_ray(np.zeros(2), np.zeros((0, 4, 2)))
+    cert = get_plan("T")
+    band = BandCage(cert.shape, cert.finger_radius)
+    fingers = cert.waypoints[0]
+    obstacles = band.slice_obstacles(fingers, 5)
+    assert obstacles.shape[0] == len(fingers) * len(band._obstacle_rings(5))
+    np.testing.assert_allclose(obstacles[1], fingers[1] + band._obstacle_rings(5)[0])
 
 
 def test_finger_cycles_counts():

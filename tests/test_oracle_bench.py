@@ -1,0 +1,71 @@
+"""The oracle benchmark script: its state helpers and a tiny end-to-end run (no timing assertions)."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+
+from agents.plan_library import get_plan
+from certifier.verify import finger_clearances
+from scripts import bench_oracle
+
+
+def test_separated_pushes_sunken_fingers_out():
+    cert = get_plan("square")
+    pose = np.zeros(3)
+    sunk = np.array(cert.waypoints[-1], dtype=float)  # the goal hand touches the object
+    sunk[0] -= 2e-4 * sunk[0] / np.linalg.norm(sunk[0])  # and one finger sinks in by about 0.2 mm
+    assert finger_clearances(cert.shape, sunk, cert.finger_radius, pose).min() < 0
+    out = bench_oracle.separated(cert.shape, pose, sunk, cert.finger_radius)
+    assert out is not None
+    assert finger_clearances(cert.shape, out, cert.finger_radius, pose).min() > bench_oracle.SAMPLE_CLEARANCE
+    assert np.abs(out - sunk).max() < 1e-3
+    far = sunk * 1.5  # nothing to do
+    np.testing.assert_array_equal(bench_oracle.separated(cert.shape, pose, far, cert.finger_radius), far)
+    inside = sunk.copy()
+    inside[1] = pose[:2]  # a finger centre inside the object
+    assert bench_oracle.separated(cert.shape, pose, inside, cert.finger_radius) is None
+
+
+def test_motions_are_seeded_and_leave_the_trajectory():
+    from agents.plan_library import expert_env
+    from grasp_env.oracle import CertifierOracle
+
+    timer = bench_oracle.TimedOracle(CertifierOracle())
+    env, expert = expert_env("square", reward_mode="certificate", reward_oracle=timer)
+    a = bench_oracle.run_episode(env, expert, timer, "agent", 3)
+    b = bench_oracle.run_episode(env, expert, timer, "agent", 3)
+    np.testing.assert_array_equal(np.stack(a.fingers), np.stack(b.fingers))
+    assert len(a.cpu) == len(a.actions) == len(a.terms)
+    assert not any(t["certificate_path"] for t in a.terms[2:])
+    cert_ep = bench_oracle.run_episode(env, expert, timer, "certified", 0)
+    assert all(t["certificate_path"] for t in cert_ep.terms)
+    with pytest.raises(ValueError, match="unknown motion"):
+        bench_oracle.motion_actions("wobble", expert, None, 4, np.random.default_rng(0), np.zeros((4, 2)))
+
+
+def test_tiny_run_writes_tables(tmp_path, capsys):
+    argv = [
+        "--shapes",
+        "square",
+        "--episodes",
+        "1",
+        "--repeats",
+        "1",
+        "--agree-states",
+        "2",
+        "--out",
+        str(tmp_path),
+    ]
+    assert bench_oracle.main(argv) == 0  # exit status 1 would mean an optimistic disagreement
+    with open(tmp_path / "timing.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [r["motion"] for r in rows] == list(bench_oracle.MOTIONS)
+    assert all(float(r["oracle_cpu_median_ms"]) > 0 and float(r["physics_cpu_median_ms"]) > 0 for r in rows)
+    text = (tmp_path / "bench_oracle.md").read_text()
+    assert "optimistic (caged but REFUTED): 0" in text and "| square | agent |" in text
+    assert text in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        bench_oracle.main(["--shapes", "nonexistent"])
