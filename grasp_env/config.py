@@ -122,6 +122,9 @@ class EnvConfig:
     #: need not certify anything). An agent that never stops runs until truncation; ``is_success``
     #: of the last step is the episode's outcome either way.
     success_rest_speed: float = 0.001
+    #: ... for this many consecutive control steps (1: the first step at rest with success ends the
+    #: episode; more records a hold, as in the demonstrations behaviour cloning learns from).
+    success_rest_steps: int = 1
     #: Immobilisation probe: displacements of this size in each probe direction must make a finger
     #: penetrate the object by at least ``probe_penetration`` (m) — see :mod:`grasp_env.rewards`.
     probe_translation: float = 0.002
@@ -186,7 +189,8 @@ class EnvConfig:
                              f"got {type(self.shape).__name__}")
         if not isinstance(self.n_fingers, int) or isinstance(self.n_fingers, bool) or self.n_fingers < 1:
             raise ValueError(f"n_fingers must be a positive integer, got {self.n_fingers!r}")
-        for name in ("substeps", "iterations", "episode_steps", "max_pose_draws", "render_size", "obs_size"):
+        for name in ("substeps", "iterations", "episode_steps", "max_pose_draws", "render_size", "obs_size",
+                     "success_rest_steps"):
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 1:
                 raise ValueError(f"{name} must be a positive integer, got {v!r}")

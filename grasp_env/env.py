@@ -47,7 +47,8 @@ waypoints, else the open hand of :mod:`grasp_env.initial`.
 
 ## Episode End
 Terminated on success in a step in which the hand is at rest (no finger faster than
-``success_rest_speed``, 1 mm/s), or when the object centre leaves the workspace square. Truncated after
+``success_rest_speed``, 1 mm/s), for ``success_rest_steps`` consecutive steps (1 by default), or
+when the object centre leaves the workspace square. Truncated after
 ``episode_steps`` control steps (the environment does this itself; ``gym.make(...,
 max_episode_steps=k)`` adds a ``TimeLimit`` as usual).
 
@@ -163,6 +164,7 @@ class SensorlessGraspEnv(gym.Env):
         self._distance = ShapeDistance(self.shape)
         self._success = SuccessTest(self._distance, cfg)
         self._rest_travel = cfg.rest_step_travel
+        self._rest_needed = cfg.success_rest_steps
         self._default_pose_set = config_pose_set(cfg)
         self._default_certificate = None
         if certificate is None and cfg.certificate is not None:
@@ -180,6 +182,7 @@ class SensorlessGraspEnv(gym.Env):
         self._renderer = None
         self._scene: GraspScene | None = None
         self._step = 0
+        self._rest_steps = 0  # consecutive steps with success and the hand at rest
         self._certificate = None
         self._pose_set: PoseSet = self._default_pose_set
         self.action_space = spaces.Box(-1.0, 1.0, (cfg.n_fingers, 2), np.float32)
@@ -289,6 +292,7 @@ class SensorlessGraspEnv(gym.Env):
         self._certificate = cert
         self._scene = GraspScene(self.shape, cfg, pose, fingers)
         self._step = 0
+        self._rest_steps = 0
         if self._oracle is not None and cfg.reward_mode in ORACLE_REWARD_MODES:
             self._oracle.reset(cert, self.shape, cfg)
         pose, info, _ = self._evaluate()
@@ -343,8 +347,9 @@ class SensorlessGraspEnv(gym.Env):
         reward, terms = self._reward(pose, info)
         info["reward_terms"] = terms
         w = self.config.workspace_half_width
-        at_rest = _largest_move(before, targets) <= self._rest_travel
-        terminated = (success and at_rest) or abs(pose[0]) > w or abs(pose[1]) > w
+        at_rest = success and _largest_move(before, targets) <= self._rest_travel
+        self._rest_steps = self._rest_steps + 1 if at_rest else 0
+        terminated = self._rest_steps >= self._rest_needed or abs(pose[0]) > w or abs(pose[1]) > w
         truncated = bool(not terminated and self._step >= self.config.episode_steps)
         return self._observation(pose), reward, terminated, truncated, info
 

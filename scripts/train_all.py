@@ -8,7 +8,10 @@ Run from the repository root (it takes a while; everything single-threaded, prog
 
 Each job writes ``MODELS/SHAPE/NAME/`` (see :mod:`agents.zoo`); ``MODELS/train_summary.md``
 collects wall time, environment steps and final success of every trained agent found there.
-BC learns from a Minari dataset of expert demonstrations recorded first (``agents.demos``).
+BC learns from a Minari dataset of expert demonstrations recorded first (``agents.demos``); each
+demonstration ends with the expert holding still for ``DEMO_HOLD_STEPS`` steps at the goal, since an
+episode ends only on success with the hand at rest (without the hold, 1 of ~17 samples per episode
+showed the stop, and BC kept its fingers moving ~0.45 mm per step after the plan: 0 % success).
 """
 
 from __future__ import annotations
@@ -28,6 +31,8 @@ from agents.learn.train import TrainSpec, train_agent  # noqa: E402
 #: Shape of the PPO runs, and the shapes of the cheap imitation learners (overridable on the command line).
 PPO_SHAPE = "square"
 IMITATION_SHAPES = ("square", "rectangle", "triangle")
+#: Control steps the recorded expert demonstrations hold still at the goal before they end.
+DEMO_HOLD_STEPS = 10
 
 
 def jobs(budget: str, ppo_shape: str = PPO_SHAPE, shapes: tuple[str, ...] = IMITATION_SHAPES) -> dict:
@@ -60,7 +65,7 @@ def record_dataset(shape: str, certificate: Any, episodes: int, root: Path, seed
     """Record (once) the Minari dataset of expert demonstrations BC learns from; returns its id."""
     from agents.demos import load_dataset, record_demos
 
-    dataset_id = f"certgrasp/{shape.lower()}/expert-v0"
+    dataset_id = f"certgrasp/{shape.lower()}/expert-hold{DEMO_HOLD_STEPS}-v0"
     try:
         load_dataset(dataset_id, root)
         return dataset_id
@@ -69,7 +74,15 @@ def record_dataset(shape: str, certificate: Any, episodes: int, root: Path, seed
     cert_path = root / "certificates" / f"{shape}.json"
     cert_path.parent.mkdir(parents=True, exist_ok=True)
     certificate.to_json(cert_path)
-    record_demos(cert_path, dataset_id, episodes, seed=seed, root=root, progress=True)
+    record_demos(
+        cert_path,
+        dataset_id,
+        episodes,
+        seed=seed,
+        root=root,
+        env_kwargs={"success_rest_steps": DEMO_HOLD_STEPS},
+        progress=True,
+    )
     return dataset_id
 
 

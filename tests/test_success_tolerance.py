@@ -55,8 +55,8 @@ def test_most_certified_initial_poses_are_outside_the_success_tolerance(name: st
     assert share < 0.5, f"{name}: {100 * share:.0f}% of the certified set already counts as at the goal"
 
 
-def _expert_episode(name: str, seed: int) -> tuple[list[dict], list[bool], np.ndarray, object]:
-    env, expert = expert_env(name)
+def _expert_episode(name: str, seed: int, **env_kwargs) -> tuple[list[dict], list[bool], np.ndarray, object]:
+    env, expert = expert_env(name, **env_kwargs)
     obs, info = env.reset(seed=seed)
     infos, terminated = [info], [False]
     done = False
@@ -83,11 +83,22 @@ def test_success_while_the_hand_moves_does_not_end_the_episode() -> None:
     assert len(infos) - 1 == moving[-1] + 1  # and it ended at the first step at rest
 
 
+def test_success_rest_steps_records_a_hold() -> None:
+    short, _, f_short, _ = _expert_episode("triangle", seed=0)
+    held, terminated, f_held, _ = _expert_episode("triangle", seed=0, success_rest_steps=5)
+    assert len(held) == len(short) + 4 and terminated[-1] and not any(terminated[:-1])
+    assert all(i["is_success"] for i in held[-5:])
+    np.testing.assert_array_equal(f_held[: len(f_short)], f_short)  # the same plan, then the hold
+    assert np.abs(np.diff(f_held[-6:], axis=0)).max() <= EnvConfig().rest_step_travel
+
+
 def test_rest_speed_is_validated() -> None:
     with pytest.raises(ValueError, match="success_rest_speed"):
         EnvConfig.from_kwargs(success_rest_speed=-1.0)
     with pytest.raises(ValueError, match="success_rest_speed"):
         EnvConfig.from_kwargs(success_rest_speed=math.nan)
+    with pytest.raises(ValueError, match="success_rest_steps"):
+        EnvConfig.from_kwargs(success_rest_steps=0)
 
 
 @pytest.mark.slow
