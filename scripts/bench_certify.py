@@ -258,6 +258,8 @@ def run_instance(inst: Instance, n_check: int, seed: int, out: Path | None) -> d
         return row
     st = cert.solver_stats
     row.update(n_binary=st.get("n_binary"), n_continuous=st.get("n_continuous"), n_rows=st.get("n_rows"))
+    if not result.certified:
+        return row  # the initial set and error bound of a rejected plan are not reported
     if cert.final_error_bound is not None:
         row.update(
             final_err_mm=round(cert.final_error_bound[0] * 1e3, 4),
@@ -273,18 +275,39 @@ def run_instance(inst: Instance, n_check: int, seed: int, out: Path | None) -> d
                 box_y_mm=round(hy * 1e3, 3),
                 box_theta_deg=round(math.degrees(ht), 3),
             )
-    if result.certified:
-        if out is not None:
-            path = out / f"cert_{inst.shape.name}_N{inst.n_fingers}.json"
-            with_plan_notes(cert, inst.shape, spec, result.seconds).to_json(path)
-            row.update(certificate=path.name)
-        n, fails = cross_check(cert, n_check, seed)
-        row.update(check_poses=n, check_failures=fails)
-        other = other_consistent_pose(cert.shape, cert.waypoints[-1], cert.finger_radius)
-        row.update(
-            observable_check="only goal" if other is None else f"other pose {np.round(other, 4).tolist()}"
-        )
+    if out is not None:
+        path = out / f"cert_{inst.shape.name}_N{inst.n_fingers}.json"
+        with_plan_notes(cert, inst.shape, spec, result.seconds).to_json(path)
+        row.update(certificate=path.name)
+    n, fails = cross_check(cert, n_check, seed)
+    row.update(check_poses=n, check_failures=fails)
+    other = other_consistent_pose(cert.shape, cert.waypoints[-1], cert.finger_radius)
+    row.update(observable_check="only goal" if other is None else f"other pose {np.round(other, 4).tolist()}")
     return row
+
+
+#: Columns filled only for certified instances.
+_CERTIFIED_ONLY = FIELDS[FIELDS.index("init_theta_lo_deg") : FIELDS.index("certificate") + 1]
+#: CSV columns read back as numbers by :func:`read_rows` (the others stay strings).
+_NUMERIC = ("fingers", "steps", "specs_tried", "iterations", "build_s", "solve_s", "verify_s", "total_s")
+
+
+def read_rows(path: str | Path) -> list[dict]:
+    """The rows of a ``bench_certify.csv`` with ``certified`` as bool and the timing columns as numbers."""
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    missing = [k for k in FIELDS if rows and k not in rows[0]]
+    if missing:
+        raise SystemExit(f"error: {path} is not a bench_certify CSV (missing columns {missing})")
+    for r in rows:
+        if r["certified"] not in ("True", "False"):
+            raise SystemExit(f"error: {path}: bad 'certified' value {r['certified']!r}")
+        r["certified"] = r["certified"] == "True"
+        for k in _NUMERIC:
+            r[k] = float(r[k]) if "." in r[k] else int(r[k])
+        if not r["certified"]:
+            r.update({k: "" for k in _CERTIFIED_ONLY})  # (files of earlier versions reported them)
+    return rows
 
 
 def _cell(r: dict, key: str) -> str:
@@ -299,9 +322,14 @@ def summary(rows: list[dict]) -> str:
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        init = f"{r['init_theta_lo_deg']}..{r['init_theta_hi_deg']}" if r["init_theta_lo_deg"] != "" else ""
-        bx = f"{r['box_x_mm']},{r['box_y_mm']},{r['box_theta_deg']}" if r["box_x_mm"] != "" else ""
-        err = f"{r['final_err_mm']}/{r['final_err_deg']}" if r["final_err_mm"] != "" else ""
+        ok = r["certified"]
+        init = (
+            f"{r['init_theta_lo_deg']}..{r['init_theta_hi_deg']}"
+            if ok and r["init_theta_lo_deg"] != ""
+            else ""
+        )
+        bx = f"{r['box_x_mm']},{r['box_y_mm']},{r['box_theta_deg']}" if ok and r["box_x_mm"] != "" else ""
+        err = f"{r['final_err_mm']}/{r['final_err_deg']}" if ok and r["final_err_mm"] != "" else ""
         size = f"{r['n_binary']}/{r['n_rows']}" if r["n_binary"] not in ("", None) else ""
         check = (
             f"{r['check_failures']}/{r['check_poses']} {r['observable_check']}"
@@ -369,6 +397,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--n-check", type=int, default=500)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="out/bench_certify")
+    p.add_argument(
+        "--summarize",
+        nargs="+",
+        default=None,
+        metavar="CSV",
+        help="only merge these bench_certify.csv files into one CSV and table in --out; no solving",
+    )
     args = p.parse_args(argv)
     if args.max_specs is not None and args.max_specs < 1:
         p.error(f"--max-specs must be >= 1, got {args.max_specs}")
@@ -384,6 +419,16 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    if args.summarize:
+        rows = [r for path in args.summarize for r in read_rows(path)]
+        with open(out / "bench_certify.csv", "w", newline="") as fh:
+            writer = csv.DictWriter(fh, fieldnames=FIELDS)
+            writer.writeheader()
+            writer.writerows(rows)
+        text = summary(rows)
+        (out / "bench_certify.md").write_text(text + "\n")
+        print(text)
+        return 0
     jobs = build_instances(args)
     rows = []
     with open(out / "bench_certify.csv", "w", newline="") as fh:

@@ -101,3 +101,13 @@ def test_main_writes_csv_and_markdown_for_every_instance(tmp_path, capsys):
     assert "| square | 2 |" in text and "| random-0-4 | 2 |" in text
     assert "N = 2: 0 of 2 certified (random polygons: 0 of 1)" in text
     assert "N = 2: 0 of 2" in capsys.readouterr().out
+    merged = tmp_path / "merged"
+    assert bench.main(["--summarize", str(out / "bench_certify.csv"), "--out", str(merged)]) == 0
+    assert (merged / "bench_certify.md").read_text() == text  # the table is rebuilt from the CSV alone
+
+
+def test_summarize_refuses_a_foreign_csv(tmp_path):
+    bad = tmp_path / "other.csv"
+    bad.write_text("a,b\n1,2\n")
+    with pytest.raises(SystemExit, match="not a bench_certify CSV"):
+        bench.main(["--summarize", str(bad), "--out", str(tmp_path / "o")])
