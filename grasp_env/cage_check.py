@@ -21,12 +21,13 @@ neighbour's filled obstacle union meets that neighbour's outside: not caged. If 
 meets no outside and does not reach the band's outer slices, it is a bounded component of an
 over-approximation of the free space over *all* orientations, hence the object is **caged** (a
 proof). Otherwise the band is doubled up to ``max_half_band`` (the full circle when that covers
-it); when the budget is spent, the full circle is flooded once more at the coarse resolution
-``fallback_intervals`` (wide intervals whose cores intersect ``fallback_samples`` rotated copies:
-loose cages that let the object turn all the way round are proven there in a few slices), and
-failing that the answer is "not proven caged" — conservative, never optimistic. The fallback only
-adds proofs. ``BandCageConfig(n_intervals=64, core_samples=2, max_half_band=8)`` keeps the erosion
-of the default at half the slices (cheaper, with slightly different proofs: docs/bench_oracle.md).
+it). Once the band reaches ``fallback_after`` undecided, the full circle is flooded once at the
+coarse resolution ``fallback_intervals`` (wide intervals whose cores intersect ``fallback_samples``
+rotated copies: loose cages that let the object turn all the way round are proven there in a few
+slices); failing that the band keeps widening, and when the budget is spent the answer is "not
+proven caged" — conservative, never optimistic. The fallback only adds proofs.
+``BandCageConfig(n_intervals=64, core_samples=2, max_half_band=8)`` keeps the erosion of the
+default at half the slices (cheaper, with slightly different proofs: docs/bench_oracle.md).
 
 Two shortcuts run first (``BandCageConfig.shortcuts``; each costs tens of microseconds, a slice
 about 0.2–0.3 ms):
@@ -90,6 +91,9 @@ class BandCageConfig:
     #: resolution (0: no fallback), with ``fallback_samples`` rotated copies per interval.
     fallback_intervals: int = 16
     fallback_samples: int = 8
+    #: Try the fallback as soon as the band reaches this half-width without a decision (before
+    #: widening it further); at ``max_half_band`` or above, only when the budget is spent.
+    fallback_after: int = 4
 
     def __post_init__(self) -> None:
         if self.n_intervals < 8:
@@ -102,6 +106,12 @@ class BandCageConfig:
             raise ValueError(f"BandCageConfig: quad_segs must be >= 1, got {self.quad_segs}")
         if not self.escape_margin > 0:
             raise ValueError("BandCageConfig: escape_margin must be positive")
+        if self.fallback_intervals != 0 and self.fallback_intervals < 8:
+            raise ValueError(
+                f"BandCageConfig: fallback_intervals must be 0 or >= 8, got {self.fallback_intervals}"
+            )
+        if self.fallback_samples < 1 or self.fallback_after < 1:
+            raise ValueError("BandCageConfig: fallback_samples and fallback_after must be >= 1")
         if self.chord_directions < 16 or self.chord_directions % 2:
             raise ValueError(
                 f"BandCageConfig: chord_directions must be even and >= 16, got {self.chord_directions}"
@@ -258,7 +268,7 @@ class BandCage:
                 False, "the object's position is in no bounded free region of its slice", 0.0, 0, space.built
             )
         area = float(sum(space.holes(j0, 0)[i].area for _, i in seeds))
-        m = 1
+        m, tried_fallback = 1, self._fallback is None
         while True:
             full = 2 * m + 1 >= n
             space.prepare(j0, n // 2 if full else m)
@@ -275,17 +285,19 @@ class BandCage:
                 return CageSignal(
                     True, f"bounded component within ±{m} of {n} orientation intervals", area, m, space.built
                 )
-            if full or m >= cfg.max_half_band:
-                if self._fallback is not None and not full:
-                    coarse = self._fallback.check(pose, fingers)
-                    if coarse.caged:
-                        return CageSignal(
-                            True,
-                            f"{coarse.reason} (fallback)",
-                            area,
-                            coarse.half_band,
-                            space.built + coarse.slices,
-                        )
+            done = full or m >= cfg.max_half_band
+            if not tried_fallback and not full and (done or m >= cfg.fallback_after):
+                tried_fallback = True
+                coarse = self._fallback.check(pose, fingers)
+                if coarse.caged:
+                    return CageSignal(
+                        True,
+                        f"{coarse.reason} (fallback)",
+                        area,
+                        coarse.half_band,
+                        space.built + coarse.slices,
+                    )
+            if done:
                 return CageSignal(
                     False,
                     f"undecided within ±{m} orientation intervals (conservatively not caged)",

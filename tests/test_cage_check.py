@@ -126,6 +126,10 @@ def test_finger_cycles_counts():
 def test_config_errors():
     with pytest.raises(ValueError, match="chord_directions"):
         BandCageConfig(chord_directions=15)
+    with pytest.raises(ValueError, match="fallback_intervals"):
+        BandCageConfig(fallback_intervals=4)
+    with pytest.raises(ValueError, match="core_samples"):
+        BandCageConfig(core_samples=0)
 
 
 def test_fallback_proofs_are_never_refuted_by_the_verifier():
