@@ -372,12 +372,12 @@ def _cell_key(
     """Hash of everything a cell's episodes depend on (agent files included for learned agents).
 
     The environment's whole configuration is part of it (success tolerances and termination rule
-    included), and so is the source of the environment's success and termination code, so a cell
-    computed under another success test is never reused.
+    included), and so is the source of the environment's success and termination code and of the
+    episode-level oracle, so a cell computed under another success test is never reused.
     """
     h = hashlib.sha256()
     h.update(json.dumps(env_config.to_dict(), sort_keys=True, default=str).encode())
-    for mod in ("grasp_env.env", "grasp_env.rewards", "grasp_env.config"):
+    for mod in ("grasp_env.env", "grasp_env.rewards", "grasp_env.config", "certifier.trajectory"):
         spec = importlib.util.find_spec(mod)
         if spec is not None and spec.origin:
             h.update(Path(spec.origin).read_bytes())

@@ -99,7 +99,8 @@ def test_tracking_reward(cert):
 
 def test_compress_drops_only_motionless_steps():
     w = np.array([[[0.0, 0.0]], [[1.0, 0.0]], [[1.0, 0.0]], [[2.0, 0.0]], [[2.0, 1e-9]]])
-    np.testing.assert_array_equal(compress_trajectory(w), w[[0, 1, 3]])
+    # the last recorded position always ends the plan, exactly (tests/test_trajectory.py)
+    np.testing.assert_array_equal(compress_trajectory(w), w[[0, 1, 3, 4]])
     with pytest.raises(ValueError, match="shape"):
         compress_trajectory(np.zeros((3, 2)))
 
