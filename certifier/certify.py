@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 from tqdm import tqdm
@@ -26,6 +26,23 @@ from certifier.certificate import Certificate, unverified_verdicts
 from certifier.geometry import Shape
 from certifier.mip.grasp import GraspConfig, GraspPlan, solve_grasp
 from certifier.mip.solve import SolverOptions
+
+#: Certificate note holding the verifier configuration (``dataclasses.asdict``) that gave the verdicts,
+#: when it is not the default one (after an escalation to a finer resolution, or a caller's config).
+VERIFIER_CONFIG_NOTE = "verifier_config"
+
+
+def verifier_config_of(cert: Certificate) -> Any:
+    """The ``VerifierConfig`` a certificate's verdicts were obtained with (None: the default one)."""
+    stored = cert.notes.get(VERIFIER_CONFIG_NOTE)
+    if stored is None:
+        return None
+    from certifier.verify import VerifierConfig
+
+    try:
+        return VerifierConfig(**stored)
+    except TypeError as exc:
+        raise ValueError(f"malformed verifier configuration in the certificate notes: {exc}") from exc
 
 
 @dataclass(frozen=True)
@@ -42,7 +59,8 @@ class CertifyOptions:
     verifier_config: Any = None
     #: Factor on the loop-overlap margin after each rejection (1: keep it).
     margin_growth: float = 1.0
-    #: Re-verifications of one plan at doubled orientation resolution when the verdicts are only UNKNOWN.
+    #: Re-verifications of one plan at doubled orientation resolution when the verdicts are only UNKNOWN
+    #: (each doubles the previous one; the certificate records the configuration that was used).
     verifier_escalations: int = 1
 
 
@@ -222,14 +240,18 @@ def certify(
             "iteration": k,
         }
         t_v = time.perf_counter()
-        plan_result, missing = _verify(shape, plan, cfg.finger_radius, options.verifier_config)
+        used = options.verifier_config
+        plan_result, missing = _verify(shape, plan, cfg.finger_radius, used)
         for _ in range(options.verifier_escalations):
-            finer = _finer(plan_result, options.verifier_config)
+            finer = _finer(plan_result, used)
             if finer is None:
                 break
-            plan_result, missing = _verify(shape, plan, cfg.finger_radius, finer)
+            used = finer
+            plan_result, missing = _verify(shape, plan, cfg.finger_radius, used)
         v_seconds = time.perf_counter() - t_v
         last_cert = _certificate(shape, cfg, plan, stats, plan_result, missing)
+        if used is not None:  # the verdicts hold at this resolution: re-verify with the same config
+            last_cert = replace(last_cert, notes={**last_cert.notes, VERIFIER_CONFIG_NOTE: asdict(used)})
         verdicts = {p: v["verdict"] for p, v in last_cert.verdicts.items()}
         if plan_result is None:
             iterations.append(

@@ -51,7 +51,7 @@ from tqdm import tqdm
 
 from agents.plan_library import LIBRARY_SPECS, PlanSpec, load_checked, plan_key, shipped_path
 from certifier.certificate import Certificate
-from certifier.certify import CertifyResult, certify
+from certifier.certify import CertifyResult, certify, verifier_config_of
 from certifier.errors import FormatError
 from certifier.geometry import Shape, get_shape, shape_names
 from certifier.mip.grasp_geometry import other_consistent_pose
@@ -97,6 +97,8 @@ FIELDS = [
     "check_poses",
     "check_failures",
     "observable_check",
+    "verifier_config",
+    "default_reverify",
     "certificate",
     "reason",
 ]
@@ -283,7 +285,26 @@ def run_instance(inst: Instance, n_check: int, seed: int, out: Path | None) -> d
     row.update(check_poses=n, check_failures=fails)
     other = other_consistent_pose(cert.shape, cert.waypoints[-1], cert.finger_radius)
     row.update(observable_check="only goal" if other is None else f"other pose {np.round(other, 4).tolist()}")
+    row.update(verifier_config=config_label(cert), default_reverify=default_reverify(cert))
     return row
+
+
+def config_label(cert: Certificate) -> str:
+    """``default``, or the orientation resolutions of the verifier configuration stored with the verdicts."""
+    cfg = verifier_config_of(cert)
+    if cfg is None:
+        return "default"
+    return f"plan_theta_intervals={cfg.plan_theta_intervals} obs_theta_cells={cfg.observability_theta_cells}"
+
+
+def default_reverify(cert: Certificate) -> str:
+    """The verifier re-run at its default configuration (what ``certgrasp verify`` does): verdicts."""
+    if verifier_config_of(cert) is None:
+        return "CERTIFIED (same config)"
+    res = cert.reverify()
+    if res.is_certified:
+        return "CERTIFIED"
+    return "; ".join(f"{k} {v['verdict']}" for k, v in res.verdicts().items() if v["verdict"] != "CERTIFIED")
 
 
 #: Columns filled only for certified instances.
@@ -310,6 +331,13 @@ def read_rows(path: str | Path) -> list[dict]:
     return rows
 
 
+def _verifier_cell(r: dict) -> str:
+    """``default``, or the finer resolution the verdicts came from and what the default one says."""
+    if r["verifier_config"] in ("", "default"):
+        return "default"
+    return f"finer ({r['verifier_config']}); at default: {r['default_reverify']}"
+
+
 def _cell(r: dict, key: str) -> str:
     return "" if r[key] in ("", None) else str(r[key])
 
@@ -318,8 +346,9 @@ def summary(rows: list[dict]) -> str:
     """Markdown: per-instance table, then time-to-certificate statistics per finger count."""
     lines = [
         "| shape | N | T | rule | th1 deg | specs | status | certified | iters | bin/rows | build s "
-        "| solve s | verify s | total s | init θ (deg) | box ±mm,±mm,±deg | final mm/deg | check | reason |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| solve s | verify s | total s | init θ (deg) | box ±mm,±mm,±deg | final mm/deg | check | verifier "
+        "| reason |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         ok = r["certified"]
@@ -336,11 +365,12 @@ def summary(rows: list[dict]) -> str:
             if r["check_poses"] != ""
             else ""
         )
+        verifier = "" if not ok else _verifier_cell(r)
         lines.append(
             f"| {r['shape']} | {r['fingers']} | {r['steps']} | {r['rule']} | {_cell(r, 'theta1_deg')} | "
             f"{r['specs_tried']} | {r['status']} | {'yes' if r['certified'] else 'no'} | {r['iterations']} | "
             f"{size} | {r['build_s']} | {r['solve_s']} | {r['verify_s']} | {r['total_s']} | {init} | {bx} | "
-            f"{err} | {check} | {'' if r['certified'] else r['reason'][:160]} |"
+            f"{err} | {check} | {verifier} | {'' if r['certified'] else r['reason'][:160]} |"
         )
     lines.append("")
     lines += counts(rows)
