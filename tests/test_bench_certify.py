@@ -111,3 +111,22 @@ def test_summarize_refuses_a_foreign_csv(tmp_path):
     bad.write_text("a,b\n1,2\n")
     with pytest.raises(SystemExit, match="not a bench_certify CSV"):
         bench.main(["--summarize", str(bad), "--out", str(tmp_path / "o")])
+
+
+def test_verifier_config_note_is_reported_and_the_default_resolution_rechecked():
+    from dataclasses import asdict, replace
+
+    from certifier.certify import VERIFIER_CONFIG_NOTE, verifier_config_of
+    from certifier.verify import VerifierConfig
+
+    cert = load_checked(shipped_path("square"), get_shape("square"))
+    assert verifier_config_of(cert) is None
+    assert bench.config_label(cert) == "default"
+    assert bench.default_reverify(cert) == "CERTIFIED (same config)"
+    finer = VerifierConfig(plan_theta_intervals=1024, observability_theta_cells=128)
+    noted = replace(cert, notes={**cert.notes, VERIFIER_CONFIG_NOTE: asdict(finer)})
+    assert verifier_config_of(noted) == finer
+    assert bench.config_label(noted) == "plan_theta_intervals=1024 obs_theta_cells=128"
+    assert (
+        bench.default_reverify(noted) == "CERTIFIED"
+    )  # the square is certified at the default resolution too
