@@ -33,6 +33,7 @@ COLUMNS = (
     ("max_excursion_mm", "max excursion mm", "{:.3g}"),
     ("min_depth_mm", "min depth mm", "{:.3f}"),
     ("penetrating", "penetrated", "{}"),
+    ("jammed", "jammed", "{}"),
     ("max_penetration_mm", "max penetration mm", "{:.2g}"),
     ("off_goal", "beyond ε", "{}"),
     ("eps_mm", "ε mm", "{:.3f}"),
@@ -68,11 +69,16 @@ def mode_name(drift: str, wander: float) -> str:
     return "push" if wander == 0 else f"push + {drift} drift {wander * 1e6:g} µm"
 
 
+def cell(value: object, fmt: str) -> str:
+    """A table cell: ``fmt`` applied to the value, or a dash when there is none."""
+    return "–" if value is None else fmt.format(value)
+
+
 def markdown(rows: list[dict], args: argparse.Namespace, cfg: object) -> str:
     """The markdown report: command, stated ε and tolerances, the table, and the observability search."""
     head = "| " + " | ".join(h for _, h, _ in COLUMNS) + " |"
     rule = "|" + "|".join("---" for _ in COLUMNS) + "|"
-    body = ["| " + " | ".join(f.format(r[k]) for k, _, f in COLUMNS) + " |" for r in rows]
+    body = ["| " + " | ".join(cell(r[k], f) for k, _, f in COLUMNS) + " |" for r in rows]
     obs = sorted({(r["certificate"], r["observability_detail"]) for r in rows})
     lines = [
         "# Trajectory cross-check of the shipped certificates",
@@ -81,7 +87,7 @@ def markdown(rows: list[dict], args: argparse.Namespace, cfg: object) -> str:
         "",
         "```bash",
         f".venv/bin/python -m scripts.crosscheck_certificates --poses {args.poses} --seed {args.seed} "
-        f"--modes {' '.join(args.modes)} --out {args.out}",
+        f"--modes {' '.join(args.modes)} --model-step {args.model_step:g} --out {args.out}",
         "```",
         "",
         "Model (`certifier/verify/crosscheck.py`): disk fingers follow the certificate's straight "
@@ -99,7 +105,9 @@ def markdown(rows: list[dict], args: argparse.Namespace, cfg: object) -> str:
         "* *left reach*: poses whose distance (same metric) to the verifier's recorded reachable set "
         f"of a window covering the instant exceeded {cfg.reach_tol * 1e3:g} mm at some instant;",
         f"* *penetrated*: finger penetration above {cfg.penetration_tol * 1e3:g} mm after resolution, "
-        "or no pose change could resolve it (jammed);",
+        "or no pose change could resolve it; *jammed* counts the latter (the fingers wedge the object: "
+        "the linearised minimum-norm problem is infeasible), and a jammed pose is frozen there and "
+        "no longer checked (its final error is not counted);",
         "* *beyond ε*: final translation or orientation error (not modulo symmetry) above the "
         "certificate's `final_error_bound` ε, stated per certificate in the table (mm, degrees), "
         f"plus {cfg.final_tol:g};",
@@ -119,6 +127,40 @@ def markdown(rows: list[dict], args: argparse.Namespace, cfg: object) -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+def vanishing_report(paths: list[Path], out: Path) -> int:
+    """Re-verify each certificate recording its sets; print and save the parts that vanish between windows."""
+    from tqdm import tqdm
+
+    from agents.plan_library import load_checked
+    from certifier.verify import verify_plan
+    from certifier.verify.crosscheck import vanishing_parts
+
+    lines = [
+        "| certificate | windows | vanishing parts | total area mm² | largest mm² | θ range of parts (deg) |",
+        "|---|---|---|---|---|---|",
+    ]
+    detail = {}
+    for path in tqdm(paths, desc="certificates", unit="cert"):
+        cert = load_checked(path)
+        records: list = []
+        verify_plan(cert.shape, cert.waypoints, cert.finger_radius, cert.goal_pose, on_reach=records.append)
+        parts = vanishing_parts(records)
+        detail[path.stem] = parts
+        areas = [q["area_mm2"] for q in parts]
+        ths = [q["theta_deg"] for q in parts]
+        span = f"{min(ths):.1f} … {max(ths):.1f}" if ths else "–"
+        lines.append(
+            f"| {path.stem} | {len(records) - 2} | {len(parts)} | {sum(areas):.3g} | "
+            f"{max(areas, default=0.0):.3g} | {span} |"
+        )
+    text = "\n".join(lines) + "\n"
+    (out / "vanishing.md").write_text(text)
+    (out / "vanishing.json").write_text(json.dumps(detail, indent=1) + "\n")
+    print(text)
+    print(f"wrote {out / 'vanishing.md'}, {out / 'vanishing.json'}")
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -141,7 +183,20 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--shapes", nargs="+", default=None, help="certificate names (default: every shipped one)")
     p.add_argument("--out", default="out/crosscheck", help="output directory (default out/crosscheck)")
+    p.add_argument(
+        "--model-step",
+        type=float,
+        default=CrosscheckConfig().model_step,
+        help="largest finger motion (metres) between model instants (default %(default)g)",
+    )
+    p.add_argument(
+        "--vanishing-only",
+        action="store_true",
+        help="only list the parts of each reachable set that meet nothing of the next (potential crushes)",
+    )
     args = p.parse_args(argv)
+    if not args.model_step > 0:
+        p.error(f"--model-step must be positive, got {args.model_step}")
     if args.poses < 1:
         p.error(f"--poses must be positive, got {args.poses}")
     try:
@@ -158,11 +213,13 @@ def main(argv: list[str] | None = None) -> int:
         paths = [q for q in paths if q.stem in args.shapes]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    if args.vanishing_only:
+        return vanishing_report(paths, out)
     rows, worst = [], {}
     jobs = [(path, mode) for path in paths for mode in modes]
     for path, (drift, wander) in tqdm(jobs, desc="certificates", unit="run"):
         cert = load_checked(path)
-        cfg = CrosscheckConfig(wander=wander, drift=drift)
+        cfg = CrosscheckConfig(wander=wander, drift=drift, model_step=args.model_step)
         res = crosscheck_plan(
             cert.shape,
             cert.waypoints,
@@ -191,13 +248,13 @@ def main(argv: list[str] | None = None) -> int:
         }
         rows.append(row)
         worst[f"{path.stem} / {row['mode']}"] = res.worst
-        tqdm.write(" ".join(f"{h}={f.format(row[k])}" for k, h, f in COLUMNS))
+        tqdm.write(" ".join(f"{h}={cell(row[k], f)}" for k, h, f in COLUMNS))
     with open(out / "crosscheck.csv", "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
     (out / "worst.json").write_text(json.dumps(worst, indent=1) + "\n")
-    text = markdown(rows, args, CrosscheckConfig())
+    text = markdown(rows, args, CrosscheckConfig(model_step=args.model_step))
     (out / "crosscheck.md").write_text(text)
     print(text)
     print(f"wrote {out / 'crosscheck.csv'}, {out / 'crosscheck.md'}, {out / 'worst.json'}")

@@ -24,6 +24,7 @@ from certifier.verify.crosscheck import (
     min_norm_step,
     reach_excursion,
     resolve_penetration,
+    vanishing_parts,
 )
 from certifier.verify.plan import motion_windows
 
@@ -174,6 +175,7 @@ def test_a_trajectory_that_crushes_the_object_is_caught(recorded, poses):
     crushing[-1] = GRASP * 0.97  # the last segment drives every finger ~1 mm into the goal pose
     out = crosscheck_records(SQUARE, crushing, 0.0, records, poses, res.final_error_bound)
     assert out.penetrating > 0 and out.jammed.any()
+    assert np.isnan(out.final_xy[out.jammed]).all() and out.outside == 0  # frozen where crushed
 
 
 def test_a_wrong_goal_is_caught(recorded, poses):
@@ -216,3 +218,33 @@ def test_bad_input_is_a_clear_error(recorded, poses):
         CrosscheckConfig(model_step=0.0)
     with pytest.raises(ValueError, match="drift"):
         CrosscheckConfig(drift="sideways")
+
+
+def test_vanishing_parts_flag_a_part_with_no_successor(recorded):
+    _, records = recorded
+    a = records[1]
+    assert vanishing_parts([a, a]) == []  # every part meets itself
+    j = next(iter(a.reach))
+    island = shapely.Point(0.1, 0.1).buffer(1e-3)  # 10 cm away: nothing of the next set is there
+    extra = replace(a, reach={**a.reach, j: shapely.union_all([a.reach[j], island])})
+    parts = vanishing_parts([extra, records[2]])
+    assert [p["slice"] for p in parts if p["centroid_mm"][0] > 90] == [j]
+
+
+@pytest.mark.slow
+def test_shipped_square_certificate_passes_the_crosscheck():
+    from agents.plan_library import get_plan
+
+    cert = get_plan("square")
+    res = crosscheck_plan(
+        cert.shape,
+        cert.waypoints,
+        cert.finger_radius,
+        20,
+        seed=0,
+        goal=cert.goal_pose,
+        initial_set=cert.initial_set,
+        error_bound=cert.final_error_bound,
+    )
+    assert res.passed, res.summary()
+    assert res.verifier_error_bound == pytest.approx(cert.final_error_bound)

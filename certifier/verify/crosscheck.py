@@ -45,7 +45,7 @@ import shapely
 
 from certifier.geometry import Shape
 from certifier.pose_set import PoseSet
-from certifier.verify.exact import body_points, body_signed_distance, wrap_angle
+from certifier.verify.exact import body_points, body_signed_distance, finger_clearances, wrap_angle
 from certifier.verify.plan import ReachRecord, as_waypoints, verify_plan
 from certifier.verify.types import PlanResult, PropertyResult, VerifierConfig
 
@@ -93,7 +93,9 @@ class CrosscheckResult:
 
     ``excursion`` is each pose's largest distance outside the recorded reachable sets (0 inside),
     ``penetration`` its largest finger penetration after resolution, ``final_xy`` / ``final_theta``
-    its final distance to the goal (metres, radians). ``worst`` holds the worst cases as plain dicts.
+    its final distance to the goal (metres, radians). A jammed pose (the fingers crush it: no pose
+    change resolves the penetration) is frozen at that instant and no longer checked; its final
+    figures are NaN. ``worst`` holds the worst cases as plain dicts (``jams``: the first jams).
     """
 
     initial_poses: np.ndarray
@@ -168,26 +170,32 @@ class CrosscheckResult:
             "instants": self.n_instants,
             "outside": self.outside,
             "max_excursion_mm": float(self.excursion.max(initial=0.0)) * 1e3,
-            "min_depth_mm": None if self.depth is None or not self.n_poses else float(self.depth.min()) * 1e3,
-            "median_depth_mm": None
-            if self.depth is None or not self.n_poses
-            else float(np.median(self.depth)) * 1e3,
+            "min_depth_mm": _stat(np.min, self.depth, 1e3),
+            "median_depth_mm": _stat(np.median, self.depth, 1e3),
             "penetrating": self.penetrating,
             "jammed": int(self.jammed.sum()),
             "max_penetration_mm": float(self.penetration.max(initial=0.0)) * 1e3,
             "off_goal": self.off_goal,
             "eps_mm": self.error_bound[0] * 1e3,
             "eps_deg": math.degrees(self.error_bound[1]),
-            "max_final_mm": float(self.final_xy.max(initial=0.0)) * 1e3,
-            "max_final_deg": math.degrees(float(self.final_theta.max(initial=0.0))),
-            "median_final_mm": float(np.median(self.final_xy)) * 1e3 if self.n_poses else math.nan,
-            "max_final_contact_gap_mm": float(self.final_contact_gap.max(initial=0.0)) * 1e3,
+            "max_final_mm": _stat(np.max, self.final_xy, 1e3),
+            "max_final_deg": _stat(np.max, self.final_theta, 180 / math.pi),
+            "median_final_mm": _stat(np.median, self.final_xy, 1e3),
+            "max_final_contact_gap_mm": _stat(np.max, self.final_contact_gap, 1e3),
             "final_inconsistent": int(np.sum(self.final_contact_gap > self.config.contact_tol)),
             "observability": None if obs is None else obs.verdict.value,
             "observability_eps_mm": None if obs is None else obs.details.get("eps_mm"),
             "observability_eps_deg": None if obs is None else obs.details.get("eps_deg"),
             "seconds": self.seconds,
         }
+
+
+def _stat(fn: Any, values: np.ndarray | None, scale: float) -> float | None:
+    """``fn`` of the finite entries times ``scale``; None when there are none (e.g. every pose jammed)."""
+    if values is None:
+        return None
+    v = values[np.isfinite(values)]
+    return float(fn(v)) * scale if len(v) else None
 
 
 # --------------------------------------------------------------------------------------------
@@ -370,6 +378,35 @@ def reach_depth(record: ReachRecord, poses: np.ndarray) -> np.ndarray:
     return out
 
 
+def vanishing_parts(records: Sequence[ReachRecord]) -> list[dict[str, Any]]:
+    """Parts of a recorded reachable set that meet nothing of the next one: potential crushes.
+
+    A pose of ``R_k`` (slice j) that is collision-free at the instant shared with the next record
+    lies in the next record's set in slice j or a neighbour. A connected part of ``R_k`` meeting none
+    of them therefore holds no pose that is free at that instant: an object there would be crushed.
+    The verifier drops such parts without a verdict (the parts are over-approximations, so they may
+    hold no reachable pose at all). Returns one dict per part (records, slice, area in mm², centroid in mm).
+    """
+    out: list[dict[str, Any]] = []
+    for a, b in zip(records[:-1], records[1:], strict=True):
+        n = a.n_intervals
+        for j, geom in a.reach.items():
+            nxt = [b.reach[k % n] for k in (j - 1, j, j + 1) if k % n in b.reach]
+            for part in getattr(geom, "geoms", [geom]):
+                if not any(part.intersects(x) for x in nxt):
+                    out.append(
+                        {
+                            "record_index": a.index,
+                            "record": a.kind,
+                            "slice": j,
+                            "theta_deg": math.degrees(-math.pi + (j + 0.5) * 2 * math.pi / n),
+                            "area_mm2": part.area * 1e6,
+                            "centroid_mm": [v * 1e3 for v in part.centroid.coords[0]],
+                        }
+                    )
+    return out
+
+
 # --------------------------------------------------------------------------------------------
 # the cross-check
 
@@ -432,9 +469,11 @@ def crosscheck_records(
     worst: dict[str, Any] = {}
 
     def observe(rec: ReachRecord, instant: tuple[int, float], measure_depth: bool = False) -> None:
+        live = ~jammed
         if measure_depth:
-            np.minimum(depth, reach_depth(rec, q), out=depth)
-        exc = reach_excursion(rec, q, rho)
+            depth[live] = np.minimum(depth[live], reach_depth(rec, q[live]))
+        exc = np.zeros(m)
+        exc[live] = reach_excursion(rec, q[live], rho)
         i = int(np.argmax(exc))
         if exc[i] > excursion.max(initial=0.0) and exc[i] > 0:
             worst["excursion"] = {
@@ -454,6 +493,7 @@ def crosscheck_records(
     np.maximum(penetration, np.maximum(-c0.min(axis=1), 0.0), out=penetration)
     observe(records[0], (0, 0.0))
     n_instants = 1
+    jams: list[dict[str, Any]] = []
     iterator: Any = records[1:-1]
     if progress:
         from tqdm import tqdm
@@ -463,17 +503,39 @@ def crosscheck_records(
         observe(rec, (rec.seg_start, rec.s_start), measure_depth=True)  # the shared instant is in both
         for t, s in record_instants(rec, w, cfg.model_step):
             fingers = w[t] + s * (w[t + 1] - w[t])
+            live = np.nonzero(~jammed)[0]
+            ql = q[live]
             if cfg.wander > 0:
-                q += drift_step(q, g, rho, cfg, rng)
-            q, pen, jam = resolve_penetration(shape, fingers, finger_radius, q, cfg)
-            np.maximum(penetration, pen, out=penetration)
-            jammed |= jam
+                ql = ql + drift_step(ql, g, rho, cfg, rng)
+            ql, pen, jam = resolve_penetration(shape, fingers, finger_radius, ql, cfg)
+            q[live] = ql
+            penetration[live] = np.maximum(penetration[live], pen)
+            for i in live[jam][: max(0, 10 - len(jams))]:
+                jams.append(
+                    {
+                        "pose_index": int(i),
+                        "initial_pose": q0[i].tolist(),
+                        "pose": q[i].tolist(),
+                        "segment": t,
+                        "s": s,
+                        "record_index": rec.index,
+                        "fingers": fingers.tolist(),
+                        "clearances_mm": (
+                            finger_clearances(shape, fingers, finger_radius, q[i])[0] * 1e3
+                        ).tolist(),
+                    }
+                )
+            jammed[live[jam]] = True
             observe(rec, (t, s))
             n_instants += 1
     observe(records[-1], (len(w) - 1, 0.0))
     final_gap = np.abs(clearance_jacobian(shape, w[-1], finger_radius, q)[0]).max(axis=1)
     dxy = np.linalg.norm(q[:, :2] - g[:2], axis=1)
     dth = np.abs(wrap_angle(q[:, 2] - g[2]))
+    for arr in (final_gap, dxy, dth, depth):
+        arr[jammed] = np.nan
+    if jams:
+        worst["jams"] = jams
     if m:
         i = int(np.argmax(penetration))
         worst["penetration"] = {
@@ -481,9 +543,10 @@ def crosscheck_records(
             "initial_pose": q0[i].tolist(),
             "mm": float(penetration[i]) * 1e3,
         }
-        i = int(np.argmax(dxy))
+    if np.isfinite(dxy).any():
+        i = int(np.nanargmax(dxy))
         worst["final_xy"] = {"pose_index": i, "initial_pose": q0[i].tolist(), "final_pose": q[i].tolist()}
-        i = int(np.argmax(dth))
+        i = int(np.nanargmax(dth))
         worst["final_theta"] = {"pose_index": i, "initial_pose": q0[i].tolist(), "final_pose": q[i].tolist()}
     return CrosscheckResult(
         initial_poses=q0,
@@ -532,7 +595,8 @@ def crosscheck_plan(
     )
     pose_set = initial_set if initial_set is not None else res.initial_set
     bound = error_bound if error_bound is not None else res.final_error_bound
-    if not res.is_certified or pose_set is None or bound is None or records[-1].kind != "final":
+    complete = bool(records) and records[-1].kind == "final"
+    if not res.is_certified or pose_set is None or bound is None or not complete:
         reason = "; ".join(
             f"{name} {p.verdict.value}: {p.reason}"
             for name, p in (
