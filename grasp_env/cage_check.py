@@ -27,7 +27,9 @@ rotated copies: loose cages that let the object turn all the way round are prove
 slices); failing that the band keeps widening, and when the budget is spent the answer is "not
 proven caged" — conservative, never optimistic. The fallback only adds proofs.
 ``BandCageConfig(n_intervals=64, core_samples=2, max_half_band=8)`` keeps the erosion of the
-default at half the slices (cheaper, with slightly different proofs: docs/bench_oracle.md).
+default at half the slices (cheaper, with slightly different proofs: docs/bench_oracle.md);
+``extra_core_samples`` unites the core with a less eroded sampled one (more proofs on clean
+states, fewer where the simulator's fingers sink into the object, which the erosion absorbs).
 
 Two shortcuts run first (``BandCageConfig.shortcuts``; each costs tens of microseconds, a slice
 about 0.2–0.3 ms):
@@ -77,6 +79,9 @@ class BandCageConfig:
     #: Rotated copies of the body intersected per interval (1: none); the erosion shrinks by this
     #: factor, so wider intervals (fewer slices) keep their obstacles (module docstring).
     core_samples: int = 1
+    #: When > 0, the core is the union of the cores of ``core_samples`` and of this many copies
+    #: (each is inside the C-obstacle over the whole interval, so their union is too).
+    extra_core_samples: int = 0
     #: Largest half-band (intervals on each side of the object's) before giving up.
     max_half_band: int = 16
     #: Segments per quarter circle of the shapely buffers (fewer = faster, slightly more conservative).
@@ -98,6 +103,10 @@ class BandCageConfig:
     def __post_init__(self) -> None:
         if self.n_intervals < 8:
             raise ValueError(f"BandCageConfig: n_intervals must be >= 8, got {self.n_intervals}")
+        if self.extra_core_samples < 0:
+            raise ValueError(
+                f"BandCageConfig: extra_core_samples must be >= 0, got {self.extra_core_samples}"
+            )
         if self.core_samples < 1:
             raise ValueError(f"BandCageConfig: core_samples must be >= 1, got {self.core_samples}")
         if self.max_half_band < 1:
@@ -146,16 +155,11 @@ class BandCage:
         n, q = config.n_intervals, config.quad_segs
         chord = 1.0 / math.cos((math.pi / 2) / q / 2)
         dilated = shape.polygon.buffer(r, quad_segs=q) if r > 0 else shape.polygon
-        m = config.core_samples
-        self.erosion = (shape.circumradius + r) * (math.pi / n / m) * chord + ABS_MARGIN
-        body = dilated
-        for k in range(m):  # R(φ_k)·dilated at the sub-interval midpoints φ_k of [-δ, δ]
-            phi = (math.pi / n) * (2 * k + 1 - m) / m
-            if phi != 0.0:
-                body = body.intersection(
-                    shapely.affinity.rotate(dilated, phi, origin=(0, 0), use_radians=True)
-                )
-        core = body.buffer(-self.erosion, quad_segs=q)
+        reach = shape.circumradius + r
+        self.erosion = reach * (math.pi / n / config.core_samples) * chord + ABS_MARGIN
+        core = _interval_core(dilated, reach, math.pi / n, config.core_samples, q)
+        if config.extra_core_samples:  # a union of two sound cores is a sound core
+            core = core.union(_interval_core(dilated, reach, math.pi / n, config.extra_core_samples, q))
         self._rings = [
             np.asarray(p.exterior.coords)[:-1]
             for p in getattr(core, "geoms", [core])
@@ -174,6 +178,7 @@ class BandCage:
                     config,
                     n_intervals=fb,
                     core_samples=config.fallback_samples,
+                    extra_core_samples=0,
                     max_half_band=fb // 2,
                     shortcuts=False,
                     fallback_intervals=0,
@@ -306,6 +311,22 @@ class BandCage:
                     space.built,
                 )
             m = min(2 * m, cfg.max_half_band)
+
+
+def _interval_core(
+    dilated: Polygon, reach: float, delta: float, samples: int, quad_segs: int
+) -> shapely.Geometry:
+    """``erode(∩_k R(φ_k)·dilated, e)`` for the ``samples`` sub-interval midpoints φ_k of [-δ, δ].
+
+    ``e = reach·(δ/samples)/cos(α/2)`` plus the absolute margin (module docstring).
+    """
+    body = dilated
+    for k in range(samples):
+        phi = delta * (2 * k + 1 - samples) / samples
+        if phi != 0.0:
+            body = body.intersection(shapely.affinity.rotate(dilated, phi, origin=(0, 0), use_radians=True))
+    chord = 1.0 / math.cos((math.pi / 2) / quad_segs / 2)
+    return body.buffer(-(reach * (delta / samples) * chord + ABS_MARGIN), quad_segs=quad_segs)
 
 
 def free_ray(point: np.ndarray, polygons: np.ndarray) -> bool:

@@ -217,7 +217,7 @@ def band_config_from(args: argparse.Namespace) -> Any:
 
     from grasp_env.cage_check import BandCageConfig
 
-    fields = ("n_intervals", "core_samples", "max_half_band", "fallback_intervals")
+    fields = ("n_intervals", "core_samples", "extra_core_samples", "max_half_band", "fallback_intervals")
     return replace(
         BandCageConfig(), **{k: getattr(args, k) for k in fields if getattr(args, k, None) is not None}
     )
@@ -460,6 +460,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--n-intervals", type=int, help="BandCageConfig.n_intervals (default: the oracle's)")
     p.add_argument("--core-samples", type=int, help="BandCageConfig.core_samples")
+    p.add_argument("--extra-core-samples", type=int, help="BandCageConfig.extra_core_samples")
     p.add_argument("--max-half-band", type=int, help="BandCageConfig.max_half_band")
     p.add_argument("--fallback-intervals", type=int, help="BandCageConfig.fallback_intervals (0: none)")
     p.add_argument("--out", default=DEFAULT_OUT)

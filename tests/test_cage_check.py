@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from shapely.geometry import Polygon
 
 from agents.plan_library import get_plan
 from certifier.verify import Verdict, finger_clearances, verify_cage
@@ -130,6 +131,21 @@ def test_config_errors():
         BandCageConfig(fallback_intervals=4)
     with pytest.raises(ValueError, match="core_samples"):
         BandCageConfig(core_samples=0)
+    with pytest.raises(ValueError, match="extra_core_samples"):
+        BandCageConfig(extra_core_samples=-1)
+
+
+def test_sampled_and_united_cores_contain_the_plain_core():
+    """More copies per interval erode less; the union option contains the plain core (sound either way,
+    checked against the verifier above; here the geometry)."""
+    cert = get_plan("rectangle")
+    plain = BandCage(cert.shape, cert.finger_radius)
+    sampled = BandCage(cert.shape, cert.finger_radius, BandCageConfig(core_samples=4))
+    united = BandCage(cert.shape, cert.finger_radius, BandCageConfig(extra_core_samples=4))
+    assert sampled.erosion == pytest.approx((plain.erosion - 1e-7) / 4 + 1e-7)
+    area = {k: sum(Polygon(g).area for g in b._rings) for k, b in (("plain", plain), ("united", united))}
+    assert area["united"] > area["plain"]
+    assert Polygon(united._rings[0]).buffer(1e-12).contains(Polygon(plain._rings[0]))
 
 
 def test_fallback_proofs_are_never_refuted_by_the_verifier():
