@@ -53,10 +53,8 @@ about 0.2–0.3 ms):
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass, replace
-from functools import lru_cache
 
 import numpy as np
 import shapely
@@ -166,6 +164,7 @@ class BandCage:
             if isinstance(p, Polygon) and not p.is_empty
         ]
         self._rotated: dict[int, list[np.ndarray]] = {}
+        self._padded: dict[int, np.ndarray] = {}
         self.chord = ChordCycle(shape, r, config.quad_segs, config.chord_directions)
         self._last_space: tuple[bytes, _Holes] | None = None
         self._fallback: BandCage | None = None
@@ -203,12 +202,13 @@ class BandCage:
 
     def slice_obstacles(self, fingers: np.ndarray, j: int) -> np.ndarray:
         """Vertices ``(fingers * parts, vertices, 2)`` of the obstacle cores of slice ``j``."""
-        rings = self._obstacle_rings(j)
-        if len({len(g) for g in rings}) == 1:
-            return (fingers[:, None, None, :] + np.stack(rings)[None]).reshape(-1, len(rings[0]), 2)
-        size = max(len(g) for g in rings)  # pad shorter rings with their first vertex (same hull)
-        padded = np.stack([np.vstack([g, np.repeat(g[:1], size - len(g), axis=0)]) for g in rings])
-        return (fingers[:, None, None, :] + padded[None]).reshape(-1, size, 2)
+        padded = self._padded.get(j)
+        if padded is None:
+            rings = self._obstacle_rings(j)
+            size = max(len(g) for g in rings)  # pad shorter rings with their first vertex (same hull)
+            padded = np.stack([np.vstack([g, np.repeat(g[:1], size - len(g), axis=0)]) for g in rings])
+            self._padded[j] = padded
+        return (fingers[:, None, None, :] + padded[None]).reshape(-1, padded.shape[1], 2)
 
     def slice_holes(self, fingers: np.ndarray, theta: float) -> list[Polygon]:
         """The over-approximate bounded free regions (holes) of the slice holding orientation ``theta``."""
@@ -350,22 +350,6 @@ def free_ray(point: np.ndarray, polygons: np.ndarray) -> bool:
     return bool(np.any(np.all(gap > half[None, :] + 1e-12, axis=1)))
 
 
-@lru_cache(maxsize=16)
-def finger_cycles(n: int) -> tuple[tuple[int, ...], ...]:
-    """Every cycle of at least three of ``n`` fingers, once per direction pair.
-
-    A cycle is the tuple of the flat indices ``i * n + j`` of its edges ``i -> j``.
-    """
-    out = []
-    for k in range(3, n + 1):
-        for sub in itertools.combinations(range(n), k):
-            for perm in itertools.permutations(sub[1:]):
-                if perm[0] < perm[-1]:
-                    cyc = (sub[0], *perm)
-                    out.append(tuple(cyc[a] * n + cyc[(a + 1) % k] for a in range(k)))
-    return tuple(out)
-
-
 class ChordCycle:
     """The rotation-invariant chord-cycle cage proof of the module docstring, for one shape and radius."""
 
@@ -402,7 +386,8 @@ class ChordCycle:
     def encloses(self, pose: np.ndarray, fingers: np.ndarray) -> bool:
         """Whether a cycle of fingers with consecutive distances below ``W`` winds around the body point.
 
-        Plain Python on purpose: for a handful of fingers it is several times faster than numpy.
+        Plain Python on purpose: for a handful of fingers it is several times faster than numpy;
+        O(fingers²) through the fundamental cycles of the graph of close fingers.
         """
         pts = np.asarray(fingers, dtype=float).reshape(-1, 2).tolist()
         n = len(pts)
@@ -429,18 +414,25 @@ class ChordCycle:
                     continue  # the body point is on the segment
                 a = (phi[j] - phi[i] + math.pi) % two_pi - math.pi
                 turn[i * n + j], turn[j * n + i] = a, -a
-        if sum(v is not None for v in turn) < 6:
-            return False
-        for cycle in finger_cycles(n):
-            total = 0.0
-            for e in cycle:
-                a = turn[e]
-                if a is None:
-                    break
-                total += a
-            else:
-                if abs(total) > math.pi:
-                    return True
+        # Angles accumulated along a spanning forest of the close-finger graph: an edge closing a
+        # cycle whose turns do not sum to 0 closes a walk that winds around the body point (the
+        # winding number is additive over cycles, so the fundamental cycles decide every cycle).
+        acc: list[float | None] = [None] * n
+        for root in range(n):
+            if acc[root] is not None:
+                continue
+            acc[root], stack = 0.0, [root]
+            while stack:
+                i = stack.pop()
+                for j in range(n):
+                    a = turn[i * n + j]
+                    if a is None:
+                        continue
+                    if acc[j] is None:
+                        acc[j] = acc[i] + a
+                        stack.append(j)
+                    elif abs(acc[i] + a - acc[j]) > math.pi:
+                        return True
         return False
 
 

@@ -10,7 +10,7 @@ from shapely.geometry import Polygon
 
 from agents.plan_library import get_plan
 from certifier.verify import Verdict, finger_clearances, verify_cage
-from grasp_env.cage_check import BandCage, BandCageConfig, ChordCycle, finger_cycles, free_ray
+from grasp_env.cage_check import BandCage, BandCageConfig, ChordCycle, free_ray
 from scripts.bench_oracle import sampled_states
 
 SHORTCUT = "rotation-invariant"
@@ -119,9 +119,45 @@ def test_free_ray():
     np.testing.assert_allclose(obstacles[1], fingers[1] + band._obstacle_rings(5)[0])
 
 
-def test_finger_cycles_counts():
-    assert [len(finger_cycles(n)) for n in (3, 4, 5)] == [1, 7, 37]
-    assert finger_cycles(3) == ((1, 5, 6),)  # 0 -> 1 -> 2 -> 0 as flat indices i * 3 + j
+def _encloses_by_enumeration(chord: ChordCycle, pose: np.ndarray, fingers: np.ndarray) -> bool:
+    """The chord-cycle test by brute force: every simple cycle of close fingers, its winding number."""
+    import itertools
+    import math
+
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    b = pose[:2] + np.array([[c, -s], [s, c]]) @ chord.ref
+    n = len(fingers)
+    for k in range(3, n + 1):
+        for cyc in itertools.permutations(range(n), k):
+            pts = fingers[list(cyc)]
+            nxt = np.roll(pts, -1, axis=0)
+            if np.any(np.linalg.norm(nxt - pts, axis=1) >= chord.width):
+                continue
+            d = nxt - pts
+            t = np.clip(np.einsum("ij,ij->i", b - pts, d) / np.einsum("ij,ij->i", d, d), 0, 1)
+            if np.any(np.linalg.norm(pts + t[:, None] * d - b, axis=1) <= 1e-7):
+                continue
+            ang = np.arctan2(pts[:, 1] - b[1], pts[:, 0] - b[0])
+            turn = (np.roll(ang, -1) - ang + np.pi) % (2 * np.pi) - np.pi
+            if abs(turn.sum()) > np.pi:
+                return True
+    return False
+
+
+def test_chord_cycle_matches_the_enumeration_of_cycles():
+    """The fundamental-cycle test equals the brute-force enumeration of every simple cycle."""
+    cert = get_plan("square")
+    chord = ChordCycle(cert.shape, cert.finger_radius, quad_segs=2, n_directions=256)
+    rng = np.random.default_rng(2)
+    found = 0
+    for k in range(200):
+        n = 3 + k % 3
+        fingers = rng.uniform(-0.05, 0.05, (n, 2))
+        pose = np.array([*rng.uniform(-0.01, 0.01, 2), rng.uniform(-np.pi, np.pi)])
+        got = chord.encloses(pose, fingers)
+        assert got == _encloses_by_enumeration(chord, pose, fingers), (pose, fingers)
+        found += got
+    assert 15 <= found <= 185
 
 
 def test_config_errors():
