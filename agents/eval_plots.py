@@ -39,6 +39,7 @@ def plot_success(res: Any, cfg: Any, out: Path) -> Path:
     fig, axes = plt.subplots(1, len(shapes), figsize=(4.5 * len(shapes), 4), squeeze=False, sharey=True)
     agents = _agents(res)
     x = np.arange(len(cfg.pose_sets))
+    handles: dict[str, Any] = {}  # one legend entry per agent, from whichever panel drew it
     for ax, shape in zip(axes[0], shapes, strict=True):
         for k, agent in enumerate(agents):
             rows = {s["pose_set"]: s for s in res.summaries if s["shape"] == shape and s["agent"] == agent}
@@ -48,7 +49,7 @@ def plot_success(res: Any, cfg: Any, out: Path) -> Path:
             lo = np.array([rows[p]["success_lo"] if p in rows else np.nan for p in cfg.pose_sets])
             hi = np.array([rows[p]["success_hi"] if p in rows else np.nan for p in cfg.pose_sets])
             off = (k - len(agents) / 2) * 0.02
-            ax.errorbar(
+            handles[agent] = ax.errorbar(
                 x + off,
                 y,
                 yerr=[np.maximum(y - lo, 0), np.maximum(hi - y, 0)],
@@ -62,7 +63,9 @@ def plot_success(res: Any, cfg: Any, out: Path) -> Path:
         ax.set_xlabel("initial pose set")
         ax.set_ylim(-0.03, 1.03)
     axes[0][0].set_ylabel("success rate (Wilson 95%)")
-    axes[0][-1].legend(fontsize=7, loc="center left", bbox_to_anchor=(1.0, 0.5))
+    axes[0][-1].legend(
+        list(handles.values()), list(handles), fontsize=7, loc="center left", bbox_to_anchor=(1.0, 0.5)
+    )
     path = out / "success_vs_uncertainty.png"
     fig.tight_layout()
     fig.savefig(path, dpi=130)
