@@ -72,6 +72,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the demo, print the table and the files written; 0 on completion."""
     from agents.demo import EXPERT, DemoConfig, default_demo_shape, run_demo
     from certifier.errors import FormatError
+    from grasp_env.config import EnvConfig
     from scripts.cli import UserError
 
     _check_arguments(args)
@@ -92,16 +93,18 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(str(exc), "check --shape, --fingers and --certificate") from exc
     print()
     print(result.table())
-    print("L1 = |dx| + |dy| + r|dθ| with r the circumradius; success = within 3 mm and 0.05 rad of the goal, "
-          "immobilised.")
+    env_config = EnvConfig()
+    print(f"L1 = |dx| + |dy| + r|dθ| with r the circumradius; success = within "
+          f"{env_config.success_translation_tol * 1e3:g} mm and {env_config.success_rotation_tol:g} rad of the "
+          "goal, immobilised, with the hand at rest.")
     expert = result.summaries[EXPERT]
     print(f"largest final error of the certified plan in simulation: {expert.translation_max * 1e3:.2f} mm, "
           f"{math.degrees(expert.rotation_max):.2f}°", end="")
     if result.final_error_bound is not None:
         xy, th = result.final_error_bound
         print(f" (the verifier's bound for the completed plan: {xy * 1e3:.2f} mm, {math.degrees(th):.2f}°; "
-              "episodes end as soon as the success test passes, possibly mid-squeeze — "
-              f"'certgrasp simulate {result.shape.name} --to-completion' compares the completed plan)")
+              "'certgrasp simulate "
+              f"{result.shape.name} --to-completion' compares the completed plan)")
     else:
         print()
     t = result.timings
