@@ -98,6 +98,16 @@ LIBRARY_SPECS: dict[str, tuple[PlanSpec, ...]] = {
     name: _FIRST.get(name, (_CONCAVE_SPEC,) if name in _CONCAVE else ()) + _CANDIDATES
     for name in shape_names()
 }
+#: Candidate specs for random polygons and other shapes outside the library, tried in order: the
+#: three-step antipodal spec of the concave library shapes with a smaller initial orientation
+#: uncertainty (random polygons have no parallel opposite edges, so the antipodal rule is the
+#: isolating rule here). Pilot runs (120 s per solve):
+#: th_1 = 22.5 deg made the MIP infeasible for random:0:6 and random:1:8; th_1 = 10 deg certified
+#: random:1:8 and random:0:6.
+RANDOM_POLYGON_SPECS: tuple[PlanSpec, ...] = tuple(
+    PlanSpec(theta0=math.radians(deg), n_steps=3, limit_rule="antipodal", time_limit=120.0, max_refinements=2)
+    for deg in (10.0, 5.0)
+)
 
 
 def plan_key(shape: Shape, spec: PlanSpec) -> str:
@@ -202,7 +212,7 @@ def get_plan(
 def _specs_for(shape: Shape, name: str | None, spec: PlanSpec | None) -> tuple[PlanSpec, ...]:
     if spec is not None:
         return (spec,)
-    return LIBRARY_SPECS.get(_library_name(name or ""), (PlanSpec(),))
+    return LIBRARY_SPECS.get(_library_name(name or ""), RANDOM_POLYGON_SPECS)
 
 
 def build_plan(shape: Shape, spec: PlanSpec, progress: bool = False) -> Any:

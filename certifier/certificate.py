@@ -35,6 +35,9 @@ CERTIFICATE_FORMAT = "certgrasp-certificate"
 PROPERTIES = ("invariance", "convergence", "observability")
 VERDICT_VALUES = ("CERTIFIED", "REFUTED", "UNKNOWN")
 LIMIT_RULES = ("isolating", "antipodal")
+#: Certificate note holding the verifier configuration (``dataclasses.asdict``) that gave the verdicts,
+#: when it is not the default one (after an escalation to a finer resolution, or a caller's config).
+VERIFIER_CONFIG_NOTE = "verifier_config"
 
 
 def _jsonable(obj: Any) -> Any:
@@ -208,10 +211,27 @@ class Certificate:
             final_error_bound=plan_result.final_error_bound,
         )
 
+    def verifier_config(self) -> Any:
+        """The ``VerifierConfig`` the stored verdicts were obtained with (None: the default one)."""
+        stored = self.notes.get(VERIFIER_CONFIG_NOTE)
+        if stored is None:
+            return None
+        from certifier.verify import VerifierConfig  # the verifier package, imported lazily
+
+        try:
+            return VerifierConfig(**stored)
+        except TypeError as exc:
+            raise FormatError(f"malformed verifier configuration in the certificate notes: {exc}") from exc
+
     def reverify(self, config: Any = None) -> Any:
-        """Re-run the independent verifier on the stored plan; returns its ``PlanResult``."""
+        """Re-run the independent verifier on the stored plan; returns its ``PlanResult``.
+
+        ``config`` defaults to the configuration the stored verdicts were obtained with
+        (:meth:`verifier_config`), so a certificate proved at a finer resolution is re-checked at it.
+        """
         from certifier.verify import verify_plan  # the verifier package, imported lazily
 
+        config = config if config is not None else self.verifier_config()
         kwargs = {} if config is None else {"config": config}
         return verify_plan(
             self.shape, self.waypoints, finger_radius=self.finger_radius, goal=self.goal_pose, **kwargs

@@ -22,27 +22,14 @@ from typing import Any
 
 from tqdm import tqdm
 
-from certifier.certificate import Certificate, unverified_verdicts
+from certifier.certificate import VERIFIER_CONFIG_NOTE, Certificate, unverified_verdicts
 from certifier.geometry import Shape
 from certifier.mip.grasp import GraspConfig, GraspPlan, solve_grasp
 from certifier.mip.solve import SolverOptions
 
-#: Certificate note holding the verifier configuration (``dataclasses.asdict``) that gave the verdicts,
-#: when it is not the default one (after an escalation to a finer resolution, or a caller's config).
-VERIFIER_CONFIG_NOTE = "verifier_config"
-
-
 def verifier_config_of(cert: Certificate) -> Any:
     """The ``VerifierConfig`` a certificate's verdicts were obtained with (None: the default one)."""
-    stored = cert.notes.get(VERIFIER_CONFIG_NOTE)
-    if stored is None:
-        return None
-    from certifier.verify import VerifierConfig
-
-    try:
-        return VerifierConfig(**stored)
-    except TypeError as exc:
-        raise ValueError(f"malformed verifier configuration in the certificate notes: {exc}") from exc
+    return cert.verifier_config()
 
 
 @dataclass(frozen=True)

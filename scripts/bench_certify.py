@@ -7,9 +7,9 @@ of the spec) stops the list at once. Where the specs come from (``--spec``):
 
 * ``shipped`` (default): a library shape with a shipped certificate uses the spec that certificate
   was built with (its budget from the library table); other library shapes use their library
-  candidates; random polygons use :data:`RANDOM_SPECS`.
+  candidates; random polygons use :data:`RANDOM_POLYGON_SPECS`.
 * ``library``: the library candidates of :data:`agents.plan_library.LIBRARY_SPECS` (random polygons:
-  :data:`RANDOM_SPECS`).
+  :data:`RANDOM_POLYGON_SPECS`).
 * ``fixed``: the command-line ``--steps``, ``--theta0`` (largest first) and ``--rule`` for every shape.
 
 ``--max-specs`` caps the number of candidates per instance. The finger count of a spec is replaced
@@ -49,22 +49,21 @@ import shapely
 from shapely.geometry import Point, box
 from tqdm import tqdm
 
-from agents.plan_library import LIBRARY_SPECS, PlanSpec, load_checked, plan_key, shipped_path
+from agents.plan_library import (
+    LIBRARY_SPECS,
+    RANDOM_POLYGON_SPECS,
+    PlanSpec,
+    load_checked,
+    plan_key,
+    shipped_path,
+)
 from certifier.certificate import Certificate
 from certifier.certify import CertifyResult, certify, verifier_config_of
 from certifier.errors import FormatError
 from certifier.geometry import Shape, get_shape, shape_names
 from certifier.mip.grasp_geometry import other_consistent_pose
+from certifier.verify import VerifierConfig
 
-#: Candidate specs for random polygons, tried in order: the three-step antipodal spec of the concave
-#: library shapes with a smaller initial orientation uncertainty (random polygons have no parallel
-#: opposite edges, so the antipodal rule is the isolating rule here). Pilot runs (120 s per solve):
-#: th_1 = 22.5 deg made the MIP infeasible for random:0:6 and random:1:8; th_1 = 10 deg certified
-#: random:1:8 and random:0:6.
-RANDOM_SPECS: tuple[PlanSpec, ...] = tuple(
-    PlanSpec(theta0=math.radians(deg), n_steps=3, limit_rule="antipodal", time_limit=120.0, max_refinements=2)
-    for deg in (10.0, 5.0)
-)
 #: Vertex count of the benchmark's random polygons (``random:SEED:V``). With 8 vertices (the generator's
 #: default) the pilot certified 1 of seeds 0..4 at th_1 = 10 deg (seeds 0, 2, 4: time limit; 3: MIP
 #: infeasible); with 6 the polygons have at most 2 convex parts and the MIP is smaller.
@@ -161,7 +160,7 @@ def candidate_specs(shape_name: str | None, mode: str, fixed: Sequence[PlanSpec]
     if mode == "fixed":
         return tuple(fixed)
     if shape_name is None:
-        return RANDOM_SPECS
+        return RANDOM_POLYGON_SPECS
     if mode == "shipped":
         spec = shipped_spec(shape_name)
         if spec is not None:
@@ -301,7 +300,7 @@ def default_reverify(cert: Certificate) -> str:
     """The verifier re-run at its default configuration (what ``certgrasp verify`` does): verdicts."""
     if verifier_config_of(cert) is None:
         return "CERTIFIED (same config)"
-    res = cert.reverify()
+    res = cert.reverify(VerifierConfig())
     if res.is_certified:
         return "CERTIFIED"
     return "; ".join(f"{k} {v['verdict']}" for k, v in res.verdicts().items() if v["verdict"] != "CERTIFIED")

@@ -23,7 +23,7 @@ def test_candidate_specs_per_mode():
     fixed = (PlanSpec(theta0=0.1, n_steps=4),)
     assert bench.candidate_specs("square", "fixed", fixed) == fixed
     assert bench.candidate_specs(None, "fixed", fixed) == fixed
-    assert bench.candidate_specs(None, "shipped", fixed) == bench.RANDOM_SPECS
+    assert bench.candidate_specs(None, "shipped", fixed) == bench.RANDOM_POLYGON_SPECS
     assert bench.candidate_specs("square", "library", fixed) == LIBRARY_SPECS["square"]
     assert bench.candidate_specs("square", "shipped", fixed) == (bench.shipped_spec("square"),)
 

@@ -139,3 +139,25 @@ def test_constructor_validates_fields():
     with pytest.raises(ValueError, match="verdicts"):
         replace(c, verdicts={"invariance": {"verdict": "CERTIFIED"}})
     assert not c.waypoints.flags.writeable
+
+
+def test_reverify_uses_the_stored_verifier_configuration(monkeypatch):
+    """A certificate proved at a finer resolution is re-checked at it; a malformed note is a FormatError."""
+    from dataclasses import asdict, replace
+
+    import certifier.verify as verify_pkg
+    from certifier.certificate import VERIFIER_CONFIG_NOTE
+    from certifier.errors import FormatError
+    from certifier.verify import VerifierConfig
+
+    cert = _cert()
+    finer = replace(VerifierConfig(), plan_theta_intervals=2 * VerifierConfig().plan_theta_intervals)
+    noted = replace(cert, notes={**cert.notes, VERIFIER_CONFIG_NOTE: asdict(finer)})
+    seen = []
+    monkeypatch.setattr(verify_pkg, "verify_plan", lambda *a, **k: seen.append(k.get("config")))
+    noted.reverify()
+    cert.reverify()
+    assert seen == [finer, None]
+    bad = replace(cert, notes={**cert.notes, VERIFIER_CONFIG_NOTE: {"no_such_option": 1}})
+    with pytest.raises(FormatError, match="verifier configuration"):
+        bad.reverify()

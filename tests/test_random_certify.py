@@ -13,14 +13,14 @@ from scripts.cli import main as cli_main
 @pytest.mark.slow
 def test_random_polygon_certifies_and_the_written_certificate_reverifies(tmp_path, capsys):
     """random:1 (8 vertices) with the first random spec: CERTIFIED, written, and `certgrasp verify` agrees."""
-    inst = bench.Instance(get_shape("random:1:8"), 4, bench.RANDOM_SPECS[:1])
+    inst = bench.Instance(get_shape("random:1:8"), 4, bench.RANDOM_POLYGON_SPECS[:1])
     row = bench.run_instance(inst, n_check=50, seed=0, out=tmp_path)
     assert row["certified"] is True, row["reason"]
     assert row["check_failures"] == 0 and row["observable_check"] == "only goal"
     path = tmp_path / row["certificate"]
     cert = Certificate.from_json(path, require_certified=True)
     assert cert.shape.name == "random-1-8" and cert.n_fingers == 4
-    assert cert.notes["plan_spec"]["n_steps"] == bench.RANDOM_SPECS[0].n_steps
+    assert cert.notes["plan_spec"]["n_steps"] == bench.RANDOM_POLYGON_SPECS[0].n_steps
     assert cli_main(["verify", str(path)]) == 0
     out = capsys.readouterr().out
     assert out.count("CERTIFIED") >= 3
