@@ -105,9 +105,10 @@ def markdown(rows: list[dict], args: argparse.Namespace, cfg: object) -> str:
         "* *left reach*: poses whose distance (same metric) to the verifier's recorded reachable set "
         f"of a window covering the instant exceeded {cfg.reach_tol * 1e3:g} mm at some instant;",
         f"* *penetrated*: finger penetration above {cfg.penetration_tol * 1e3:g} mm after resolution, "
-        "or no pose change could resolve it; *jammed* counts the latter (the fingers wedge the object: "
-        "the linearised minimum-norm problem is infeasible), and a jammed pose is frozen there and "
-        "no longer checked (its final error is not counted);",
+        "or no pose change could resolve it; *jammed* counts the poses the model could not resolve "
+        "(the linearised minimum-norm problem is infeasible — the fingers wedge the object — or the "
+        "penetration stays above the tolerance after the allowed steps); a jammed pose is frozen "
+        "there and no longer checked (its final error is not counted);",
         "* *beyond ε*: final translation or orientation error (not modulo symmetry) above the "
         "certificate's `final_error_bound` ε, stated per certificate in the table (mm, degrees), "
         f"plus {cfg.final_tol:g};",

@@ -24,7 +24,8 @@ model allows as well, and they explore more of the caged component than pushing 
 **Checks**, each a reported failure, never skipped: every sampled pose at every instant lies in the
 verifier's recorded reachable set of every window that covers the instant (distance to the set in
 the metric above at most ``reach_tol``); the finger penetration after resolution never exceeds
-``penetration_tol`` (an infeasible QP — the fingers crush the object — counts as a failure); the
+``penetration_tol`` (an infeasible QP — the fingers crush the object — or a penetration the
+steps do not remove counts as a failure, "jammed", and that pose is frozen there); the
 final pose is within ``ε`` (translation, orientation; not modulo symmetry, like the bound) of the
 goal. Observability is the verifier's own consistent-pose search (:mod:`certifier.verify.observe`)
 for the final fingers, reported per plan, and every final model pose is tested for consistency
@@ -93,9 +94,10 @@ class CrosscheckResult:
 
     ``excursion`` is each pose's largest distance outside the recorded reachable sets (0 inside),
     ``penetration`` its largest finger penetration after resolution, ``final_xy`` / ``final_theta``
-    its final distance to the goal (metres, radians). A jammed pose (the fingers crush it: no pose
-    change resolves the penetration) is frozen at that instant and no longer checked; its final
-    figures are NaN. ``worst`` holds the worst cases as plain dicts (``jams``: the first jams).
+    its final distance to the goal (metres, radians). A jammed pose (the linearised problem is
+    infeasible — the fingers wedge it — or the penetration stays above ``penetration_tol`` after
+    ``max_projections`` steps) is frozen at that instant and no longer checked; its final figures
+    are NaN. ``worst`` holds the worst cases as plain dicts (``jams``: the first jams).
     """
 
     initial_poses: np.ndarray
@@ -510,7 +512,10 @@ def crosscheck_records(
             ql, pen, jam = resolve_penetration(shape, fingers, finger_radius, ql, cfg)
             q[live] = ql
             penetration[live] = np.maximum(penetration[live], pen)
-            for i in live[jam][: max(0, 10 - len(jams))]:
+            infeasible = jam.copy()
+            jam = jam | (pen > cfg.penetration_tol)  # not resolved either: the model lost the pose
+            for k in np.nonzero(jam)[0][: max(0, 10 - len(jams))]:
+                i = live[k]
                 jams.append(
                     {
                         "pose_index": int(i),
@@ -520,6 +525,7 @@ def crosscheck_records(
                         "s": s,
                         "record_index": rec.index,
                         "fingers": fingers.tolist(),
+                        "reason": "infeasible" if infeasible[k] else "not converged",
                         "clearances_mm": (
                             finger_clearances(shape, fingers, finger_radius, q[i])[0] * 1e3
                         ).tolist(),
