@@ -146,7 +146,14 @@ def vanishing_report(paths: list[Path], out: Path) -> int:
     for path in tqdm(paths, desc="certificates", unit="cert"):
         cert = load_checked(path)
         records: list = []
-        verify_plan(cert.shape, cert.waypoints, cert.finger_radius, cert.goal_pose, on_reach=records.append)
+        verify_plan(
+            cert.shape,
+            cert.waypoints,
+            cert.finger_radius,
+            cert.goal_pose,
+            cert.verifier_config(),
+            on_reach=records.append,
+        )
         parts = vanishing_parts(records)
         detail[path.stem] = parts
         areas = [q["area_mm2"] for q in parts]
@@ -231,6 +238,7 @@ def main(argv: list[str] | None = None) -> int:
             initial_set=cert.initial_set,
             error_bound=cert.final_error_bound,
             config=cfg,
+            verifier_config=cert.verifier_config(),
             progress=True,
         )
         s = res.summary()
