@@ -62,7 +62,7 @@ POSE_SETS = ("certified", "box1.5", "box2")
 class EvalConfig:
     """What to evaluate and how much."""
 
-    shapes: tuple[str, ...] = ("square", "rectangle", "triangle")
+    shapes: tuple[str, ...] = ("square", "rectangle", "T")
     agents: tuple[str, ...] = DEFAULT_AGENTS
     pose_sets: tuple[str, ...] = POSE_SETS
     episodes: int = 100

@@ -30,7 +30,7 @@ from agents.learn.train import TrainSpec, train_agent  # noqa: E402
 
 #: Shape of the PPO runs, and the shapes of the cheap imitation learners (overridable on the command line).
 PPO_SHAPE = "square"
-IMITATION_SHAPES = ("square", "rectangle", "triangle")
+IMITATION_SHAPES = ("square", "rectangle", "T")
 #: Control steps the recorded expert demonstrations hold still at the goal before they end.
 DEMO_HOLD_STEPS = 10
 

@@ -248,3 +248,21 @@ def test_shipped_square_certificate_passes_the_crosscheck():
     )
     assert res.passed, res.summary()
     assert res.verifier_error_bound == pytest.approx(cert.final_error_bound)
+
+
+@pytest.mark.slow
+def test_outward_drift_wedges_the_withdrawn_triangle_plan():
+    """The triangle plan once shipped as certified: the verifier's component-level wedge check passes
+    it, but an adversarial outward drift wedges sampled objects mid-plan (why it was withdrawn)."""
+    from pathlib import Path
+
+    from certifier.certificate import Certificate
+    from certifier.verify.crosscheck import CrosscheckConfig, crosscheck_plan
+
+    cert = Certificate.from_json(Path(__file__).parent / "test_env_data" / "triangle_wedge_certificate.json")
+    res = crosscheck_plan(
+        cert.shape, cert.waypoints, cert.finger_radius, 30, seed=0, goal=cert.goal_pose,
+        initial_set=cert.initial_set, error_bound=cert.final_error_bound,
+        config=CrosscheckConfig(wander=2e-5, drift="outward"),
+    )
+    assert res.jammed.any()

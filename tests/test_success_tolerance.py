@@ -24,8 +24,9 @@ SHIPPED = sorted(p.stem for p in PLANS_DIR.glob("*.json"))
 SAMPLES = 2000
 
 
-def test_there_are_shipped_certificates() -> None:
-    assert len(SHIPPED) >= 8, SHIPPED
+def test_the_registered_environments_shapes_have_shipped_certificates() -> None:
+    # the square (SensorlessGraspEasy-v0) and the T (SensorlessGrasp-v0); the checks below are not vacuous
+    assert {"square", "T"} <= set(SHIPPED), SHIPPED
 
 
 @pytest.mark.parametrize("name", SHIPPED)
@@ -51,7 +52,7 @@ def test_most_certified_initial_poses_are_outside_the_success_tolerance(name: st
     poses = cert.initial_set.sample(np.random.default_rng(0), SAMPLES)
     tol = (cfg.success_translation_tol, cfg.success_rotation_tol)
     share = share_within_tolerance(poses, cert.goal_pose, *tol)
-    # measured: 0.1-1.6 % on seven shapes, 30 % on the rectangle (its set is only 1.1 mm wide)
+    # measured: 0.1-1.6 % on the other shapes, 30 % on the rectangle (its set is only 1.1 mm wide)
     assert share < 0.5, f"{name}: {100 * share:.0f}% of the certified set already counts as at the goal"
 
 
@@ -70,9 +71,9 @@ def _expert_episode(name: str, seed: int, **env_kwargs) -> tuple[list[dict], lis
 
 
 def test_success_while_the_hand_moves_does_not_end_the_episode() -> None:
-    # measured: on the triangle the object passes the tolerance a few steps before the plan ends
-    infos, terminated, fingers, expert = _expert_episode("triangle", seed=0)
-    cert, rest = get_plan("triangle"), EnvConfig().rest_step_travel
+    # measured: on the square the object passes the tolerance a few steps before the plan ends
+    infos, terminated, fingers, expert = _expert_episode("square", seed=0)
+    cert, rest = get_plan("square"), EnvConfig().rest_step_travel
     step_moves = np.linalg.norm(np.diff(fingers, axis=0), axis=2).max(axis=1)
     moving = [i + 1 for i, d in enumerate(step_moves) if d > rest]
     early = [i for i in moving if infos[i]["is_success"]]
@@ -84,8 +85,8 @@ def test_success_while_the_hand_moves_does_not_end_the_episode() -> None:
 
 
 def test_success_rest_steps_records_a_hold() -> None:
-    short, _, f_short, _ = _expert_episode("triangle", seed=0)
-    held, terminated, f_held, _ = _expert_episode("triangle", seed=0, success_rest_steps=5)
+    short, _, f_short, _ = _expert_episode("square", seed=0)
+    held, terminated, f_held, _ = _expert_episode("square", seed=0, success_rest_steps=5)
     assert len(held) == len(short) + 4 and terminated[-1] and not any(terminated[:-1])
     assert all(i["is_success"] for i in held[-5:])
     np.testing.assert_array_equal(f_held[: len(f_short)], f_short)  # the same plan, then the hold

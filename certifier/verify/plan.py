@@ -31,7 +31,7 @@ from shapely.geometry import Polygon, box
 from certifier.geometry import Shape
 from certifier.pose_set import PoseBox, PoseSlice, SlicedPoseSet
 from certifier.verify.cage import as_pose, check_radius, verify_cage, workspace
-from certifier.verify.cspace import Node, SliceSpace, slice_of
+from certifier.verify.cspace import Node, SliceSpace, slice_center, slice_of
 from certifier.verify.exact import finger_clearances, wrap_angle
 from certifier.verify.observe import consistent_pose_search
 from certifier.verify.types import PlanResult, PropertyResult, StepSummary, Verdict, VerifierConfig
@@ -150,6 +150,7 @@ def verify_plan(
 
         windows = tqdm(windows, desc="verify plan", unit="window")
     count = 0
+    stage: _Stage | None = None  # the previous window (the static start needs no wedge check)
     for idx, win in enumerate(windows):
         space = SliceSpace.from_config(
             shape,
@@ -161,9 +162,15 @@ def verify_plan(
             config,
             motion=win.radius,
         )
-        reach, failure = _advance(space, reach, config)
+        before = reach
+        reach, nodes, failure = _advance(space, reach, config)
         count += 1
         where = f"segments {win.seg_start}-{win.seg_end} (s up to {win.s_end:.3g})"
+        if failure is None and stage is not None:
+            wedge = _wedge_verdict(shape, w, r, n, bounds, config, stage, space, all_windows[idx - 1])
+            if wedge is not None:
+                return done(wedge, unknown, initial, None, steps)
+        stage = _Stage(space, nodes, before, _plan_point(w, win.seg_start, win.s_start))
         if failure == "escape":
             later = [(x.seg_end, x.s_end) for x in all_windows[idx:]]
             inv = _escape_verdict(shape, w, r, q0, config, later)
@@ -207,7 +214,11 @@ def verify_plan(
         "over",
         config,
     )
-    reach, failure = _advance(final, reach, config)
+    reach, _, failure = _advance(final, reach, config)
+    if failure is None and stage is not None:
+        wedge = _wedge_verdict(shape, w, r, n, bounds, config, stage, final, all_windows[-1])
+        if wedge is not None:
+            return done(wedge, unknown, initial, None, steps)
     if failure == "empty":
         inv = PropertyResult(
             Verdict.REFUTED,
@@ -245,21 +256,116 @@ def verify_plan(
     return done(inv, conv, initial, err, steps)
 
 
-def _advance(space: SliceSpace, reach: Reach, config: VerifierConfig) -> tuple[Reach, str | None]:
-    """Components of ``space`` meeting ``reach``, flood-filled; failure is 'escape', 'empty' or 'budget'."""
+def _advance(
+    space: SliceSpace, reach: Reach, config: VerifierConfig
+) -> tuple[Reach, list[Node], str | None]:
+    """Components of ``space`` meeting ``reach``, flood-filled, with their nodes; failure is
+    'escape', 'empty' or 'budget'."""
     seeds: list[Node] = []
     for j, geom in reach.items():
         for i, poly in enumerate(space.slice(j)):
             if poly.intersects(geom):
                 seeds.append((j, i))
     if not seeds:
-        return {}, "empty"
+        return {}, [], "empty"
     flood = space.flood(seeds, config.max_slices)
     if flood.exhausted:
-        return reach, "budget"
+        return reach, [], "budget"
     if flood.escape is not None:
-        return reach, "escape"
-    return _union_by_slice(space, flood.nodes), None
+        return reach, [], "escape"
+    return _union_by_slice(space, flood.nodes), flood.nodes, None
+
+
+@dataclass(frozen=True, eq=False)
+class _Stage:
+    """One motion window's reachable components: its slice space, their nodes, the reachable set
+    they were seeded from (the previous window's) and the finger positions at the window's start."""
+
+    space: SliceSpace
+    nodes: list[Node]
+    before: Reach
+    start: np.ndarray
+
+
+def _wedge_risk(stage: _Stage, following: SliceSpace, static_start: SliceSpace) -> Node | None:
+    """A node of a reachable component of ``stage`` that may hold a real pose that gets crushed.
+
+    A real motion inside a window stays in one component C of the window's over-approximate free
+    set. If C meets nothing of the ``following`` space (an over-approximation of the free set at the
+    shared instant), no real pose is in C at the window's end: an object in C at the window's start
+    would be wedged by the fingers. That is harmless only if no real pose can be in C at the start:
+    C ∩ (the previous reachable set) ∩ (the static over-approximate free set at the start instant,
+    ``static_start``) is empty. Returns a node of a component for which this is not shown, else None.
+    """
+    space = stage.space
+    members = set(stage.nodes)
+    cont = {
+        node
+        for node in stage.nodes
+        if any(p.intersects(space.polygon(node)) for p in following.slice(node[0]))
+    }
+    seen = set(cont)
+    for node in stage.nodes:
+        if node in seen:
+            continue
+        component, queue, continues = [node], [node], False
+        seen.add(node)
+        while queue:
+            for nb in space.neighbours(queue.pop()):
+                if nb not in members:
+                    continue
+                if nb in cont:
+                    continues = True
+                if nb not in seen:
+                    seen.add(nb)
+                    component.append(nb)
+                    queue.append(nb)
+        if continues:
+            continue
+        for j, i in component:
+            before = stage.before.get(j)
+            if before is None:
+                continue
+            piece = space.polygon((j, i)).intersection(before)
+            if not piece.is_empty and any(p.intersects(piece) for p in static_start.slice(j)):
+                return (j, i)
+    return None
+
+
+def _plan_point(w: np.ndarray, segment: int, s: float) -> np.ndarray:
+    """Finger positions (N, 2) at parameter ``s`` of ``segment`` of the plan."""
+    if segment >= len(w) - 1:
+        return w[-1].copy()
+    return w[segment] + s * (w[segment + 1] - w[segment])
+
+
+def _wedge_verdict(
+    shape: Shape,
+    w: np.ndarray,
+    r: float,
+    n: int,
+    bounds: tuple[float, float, float, float],
+    config: VerifierConfig,
+    stage: _Stage,
+    following: SliceSpace,
+    win: MotionWindow,
+) -> PropertyResult | None:
+    """UNKNOWN invariance if a reachable component of window ``win`` may be wedged (see
+    :func:`_wedge_risk`), else None."""
+    static_start = SliceSpace.from_config(shape, stage.start, r, n, bounds, "over", config)
+    node = _wedge_risk(stage, following, static_start)
+    if node is None:
+        return None
+    c = shapely.Point(stage.space.polygon(node).representative_point())
+    th = math.degrees(slice_center(node[0], n))
+    return PropertyResult(
+        Verdict.UNKNOWN,
+        f"a reachable part of the free space vanishes after segments {win.seg_start}-{win.seg_end} "
+        f"(s up to {win.s_end:.3g}), near ({c.x * 1e3:.3g} mm, {c.y * 1e3:.3g} mm, {th:.3g}°): the "
+        "fingers may wedge an object there",
+        witness={"segment": win.seg_end, "s": win.s_end, "pose": [c.x, c.y, math.radians(th)]},
+        details={"step": win.seg_start},
+    )
 
 
 def _union_by_slice(space: SliceSpace, nodes: list[Node]) -> Reach:

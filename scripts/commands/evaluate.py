@@ -9,7 +9,7 @@ from scripts.common import add_seed_argument
 NAME = "evaluate"
 HELP = "compare certified, classic and learned agents under pose uncertainty (tables and plots)"
 EXAMPLES = """examples:
-  certgrasp evaluate --shapes square rectangle triangle --episodes 100 --out out/eval
+  certgrasp evaluate --shapes square rectangle T --episodes 100 --out out/eval
   certgrasp evaluate --shapes square --agents expert force_closure centroid --episodes 20 --no-certify"""
 
 
