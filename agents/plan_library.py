@@ -311,9 +311,10 @@ def library_status() -> list[dict[str, Any]]:
 
 
 def expert_env(
-    shape: str, env_id: str = "grasp_env/SensorlessGrasp-v0", **env_kwargs: Any
+    shape: str | Certificate, env_id: str = "grasp_env/SensorlessGrasp-v0", **env_kwargs: Any
 ) -> tuple[Any, Any]:
-    """``(env, expert)`` for a shape with a stored certificate, ready to run without solving a MIP.
+    """``(env, expert)`` for a shape with a stored certificate (or for a loaded ``Certificate``),
+    ready to run without solving a MIP.
 
     The certifier oracle is supplied for the ``"certificate"`` and ``"tracking"`` reward modes.
     """
@@ -322,7 +323,7 @@ def expert_env(
     import grasp_env  # noqa: F401  (registers the environments)
     from agents.expert import CertifiedExpert
 
-    cert = get_plan(shape)
+    cert = shape if isinstance(shape, Certificate) else get_plan(shape)
     if env_kwargs.get("reward_mode") in ("certificate", "tracking") and "reward_oracle" not in env_kwargs:
         from grasp_env.oracle import CertifierOracle
 

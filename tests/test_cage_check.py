@@ -186,13 +186,19 @@ def test_sampled_and_united_cores_contain_the_plain_core():
 
 def test_fallback_proofs_are_never_refuted_by_the_verifier():
     """I-beam states of an agent drifting off the plan: the full-circle fallback proves cages the band
-    budget leaves undecided (the object may turn all the way round), and the verifier refutes none."""
+    budget leaves undecided (the object may turn all the way round), and the verifier refutes none.
+    (The I-beam plan is no longer shipped — the verifier's wedge check leaves it UNKNOWN — but its
+    finger motions still exercise the fallback; only the cage checks are judged here.)"""
+    from pathlib import Path
+
     from agents.plan_library import expert_env
+    from certifier.certificate import Certificate
     from grasp_env.oracle import CertifierOracle
     from scripts.bench_oracle import TimedOracle, run_episode
 
     timer = TimedOracle(CertifierOracle())
-    env, expert = expert_env("I-beam", reward_mode="certificate", reward_oracle=timer)
+    plan = Certificate.from_json(Path(__file__).parent / "test_env_data" / "ibeam_withdrawn_certificate.json")
+    env, expert = expert_env(plan, reward_mode="certificate", reward_oracle=timer)
     cert = expert.certificate
     band = BandCage(cert.shape, cert.finger_radius)
     ep = run_episode(env, expert, timer, "agent", 0)
