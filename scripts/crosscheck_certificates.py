@@ -190,6 +190,12 @@ def main(argv: list[str] | None = None) -> int:
         help="motion-model modes: push, random:METRES, outward:METRES (default: %(default)s)",
     )
     p.add_argument("--shapes", nargs="+", default=None, help="certificate names (default: every shipped one)")
+    p.add_argument(
+        "--files",
+        nargs="+",
+        default=None,
+        help="certificate files to check instead of the shipped ones (e.g. written by bench_certify.py)",
+    )
     p.add_argument("--out", default="out/crosscheck", help="output directory (default out/crosscheck)")
     p.add_argument(
         "--model-step",
@@ -212,7 +218,12 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         p.error(str(exc))
     paths = sorted(PLANS_DIR.glob("*.json"))
-    if args.shapes:
+    if args.files:
+        paths = [Path(f) for f in args.files]
+        absent = [str(q) for q in paths if not q.is_file()]
+        if absent:
+            p.error(f"no such certificate file: {', '.join(absent)}")
+    elif args.shapes:
         missing = sorted(set(args.shapes) - {q.stem for q in paths})
         if missing:
             p.error(
