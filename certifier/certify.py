@@ -27,6 +27,7 @@ from certifier.geometry import Shape
 from certifier.mip.grasp import GraspConfig, GraspPlan, solve_grasp
 from certifier.mip.solve import SolverOptions
 
+
 def verifier_config_of(cert: Certificate) -> Any:
     """The ``VerifierConfig`` a certificate's verdicts were obtained with (None: the default one)."""
     return cert.verifier_config()
