@@ -94,9 +94,9 @@ def run(args: argparse.Namespace) -> int:
     print()
     print(result.table())
     env_config = EnvConfig()
-    print(f"L1 = |dx| + |dy| + r|dθ| with r the circumradius; success = within "
-          f"{env_config.success_translation_tol * 1e3:g} mm and {env_config.success_rotation_tol:g} rad of the "
-          "goal, immobilised, with the hand at rest.")
+    tol_mm, tol_rad = env_config.success_translation_tol * 1e3, env_config.success_rotation_tol
+    print(f"L1 = |dx| + |dy| + r|dθ| with r the circumradius; success = within {tol_mm:g} mm and "
+          f"{tol_rad:g} rad of the goal, immobilised, with the hand at rest.")
     expert = result.summaries[EXPERT]
     print(f"largest final error of the certified plan in simulation: {expert.translation_max * 1e3:.2f} mm, "
           f"{math.degrees(expert.rotation_max):.2f}°", end="")
