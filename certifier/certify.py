@@ -50,6 +50,13 @@ class CertifyOptions:
     #: Re-verifications of one plan at doubled orientation resolution when the verdicts are only UNKNOWN
     #: (each doubles the previous one; the certificate records the configuration that was used).
     verifier_escalations: int = 1
+    #: Poses sampled from a verifier-certified plan's initial set for the adversarial wedge search of
+    #: :mod:`certifier.verify.crosscheck` (outward drift); a wedged pose refutes the plan, which is
+    #: then cut like any other rejection. 0 switches the search off. The verifier checks wedging only
+    #: at the component level (see docs/limitations.md), so this search is on by default.
+    wedge_search_poses: int = 64
+    #: Length (metres) of the adversary's outward drift per model instant in the wedge search.
+    wedge_search_drift: float = 2e-5
 
 
 @dataclass(frozen=True)
@@ -94,6 +101,31 @@ class CertifyResult:
     def verify_seconds(self) -> float:
         """Total verifier time over all iterations."""
         return sum(i.verify_seconds for i in self.iterations)
+
+
+def _wedge_search(cert: Certificate, options: CertifyOptions) -> str | None:
+    """Reason of a refutation if the adversarial cross-check wedges a sampled pose, else None."""
+    from certifier.verify.crosscheck import CrosscheckConfig, crosscheck_plan
+
+    res = crosscheck_plan(
+        cert.shape,
+        cert.waypoints,
+        cert.finger_radius,
+        options.wedge_search_poses,
+        seed=0,
+        goal=cert.goal_pose,
+        initial_set=cert.initial_set,
+        error_bound=cert.final_error_bound,
+        config=CrosscheckConfig(wander=options.wedge_search_drift, drift="outward"),
+        verifier_config=cert.verifier_config(),
+    )
+    jammed = int(res.jammed.sum())
+    if jammed == 0:
+        return None
+    return (
+        f"the adversarial cross-check (outward drift) wedges {jammed} of {res.n_poses} sampled initial "
+        "poses mid-plan: the fingers would crush the object"
+    )
 
 
 def _verify(shape: Shape, plan: GraspPlan, radius: float, config: Any) -> tuple[Any | None, str]:
@@ -247,6 +279,12 @@ def certify(
             )
             reason = missing
             break
+        if last_cert.is_certified and options.wedge_search_poses > 0:
+            wedged = _wedge_search(last_cert, options)
+            if wedged is not None:
+                refuted = {"verdict": "REFUTED", "reason": wedged, "witness": None, "details": {}}
+                last_cert = replace(last_cert, verdicts={**last_cert.verdicts, "invariance": refuted})
+                verdicts = {p: v["verdict"] for p, v in last_cert.verdicts.items()}
         if last_cert.is_certified:
             iterations.append(
                 Iteration(

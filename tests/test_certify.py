@@ -98,3 +98,20 @@ def test_maximize_theta_reports_a_verified_largest_value():
     assert res.best is not None and res.best.certified
     certified = [t for t, ok, _ in res.trials if ok]
     assert res.best_theta0 == max(certified)
+
+
+@pytest.mark.slow
+def test_wedge_search_passes_a_shipped_plan_and_refutes_a_wedging_one():
+    """The adversarial wedge search certify runs after the verifier: silent on the shipped square,
+    a refutation on the triangle plan withdrawn for wedging (its jam rate is about 45 %)."""
+    from pathlib import Path
+
+    from agents.plan_library import get_plan
+    from certifier.certificate import Certificate
+    from certifier.certify import CertifyOptions, _wedge_search
+
+    options = CertifyOptions(wedge_search_poses=8)
+    assert _wedge_search(get_plan("square"), options) is None
+    triangle = Certificate.from_json(Path(__file__).parent / "test_env_data" / "triangle_wedge_certificate.json")
+    reason = _wedge_search(triangle, CertifyOptions(wedge_search_poses=16))
+    assert reason is not None and "wedges" in reason
