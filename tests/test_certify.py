@@ -112,6 +112,7 @@ def test_wedge_search_passes_a_shipped_plan_and_refutes_a_wedging_one():
 
     options = CertifyOptions(wedge_search_poses=8)
     assert _wedge_search(get_plan("square"), options) is None
-    triangle = Certificate.from_json(Path(__file__).parent / "test_env_data" / "triangle_wedge_certificate.json")
+    fixture = Path(__file__).parent / "test_env_data" / "triangle_wedge_certificate.json"
+    triangle = Certificate.from_json(fixture)
     reason = _wedge_search(triangle, CertifyOptions(wedge_search_poses=16))
     assert reason is not None and "wedges" in reason

@@ -259,7 +259,8 @@ def test_outward_drift_wedges_the_withdrawn_triangle_plan():
     from certifier.certificate import Certificate
     from certifier.verify.crosscheck import CrosscheckConfig, crosscheck_plan
 
-    cert = Certificate.from_json(Path(__file__).parent / "test_env_data" / "triangle_wedge_certificate.json")
+    fixture = Path(__file__).parent / "test_env_data" / "triangle_wedge_certificate.json"
+    cert = Certificate.from_json(fixture)
     res = crosscheck_plan(
         cert.shape, cert.waypoints, cert.finger_radius, 30, seed=0, goal=cert.goal_pose,
         initial_set=cert.initial_set, error_bound=cert.final_error_bound,
