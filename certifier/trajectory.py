@@ -203,16 +203,7 @@ def certify_trajectory(
             result,
             verified_goal,
         )
-    failed = "; ".join(
-        f"{name} {p.verdict.value}: {p.reason}"
-        for name, p in (
-            ("invariance", result.invariance),
-            ("convergence", result.convergence),
-            ("observability", result.observability),
-        )
-        if p.verdict.value != "CERTIFIED"
-    )
-    return TrajectoryVerdict(False, failed + shift, plan, result, verified_goal)
+    return TrajectoryVerdict(False, result.failure_summary() + shift, plan, result, verified_goal)
 
 
 def _shift_note(verified_goal: np.ndarray, goal: np.ndarray) -> str:

@@ -603,15 +603,7 @@ def crosscheck_plan(
     bound = error_bound if error_bound is not None else res.final_error_bound
     complete = bool(records) and records[-1].kind == "final"
     if not res.is_certified or pose_set is None or bound is None or not complete:
-        reason = "; ".join(
-            f"{name} {p.verdict.value}: {p.reason}"
-            for name, p in (
-                ("invariance", res.invariance),
-                ("convergence", res.convergence),
-                ("observability", res.observability),
-            )
-            if p.verdict.value != "CERTIFIED"
-        )
+        reason = res.failure_summary()
         empty = np.zeros((0, 3))
         return CrosscheckResult(
             empty,

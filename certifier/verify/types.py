@@ -181,3 +181,15 @@ class PlanResult:
             "convergence": self.convergence.to_dict(),
             "observability": self.observability.to_dict(),
         }
+
+    def failure_summary(self) -> str:
+        """'property VERDICT: reason' for every property that is not CERTIFIED, joined by '; '."""
+        return "; ".join(
+            f"{name} {p.verdict.value}: {p.reason}"
+            for name, p in (
+                ("invariance", self.invariance),
+                ("convergence", self.convergence),
+                ("observability", self.observability),
+            )
+            if p.verdict is not Verdict.CERTIFIED
+        )
