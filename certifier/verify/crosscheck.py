@@ -47,7 +47,7 @@ import shapely
 from certifier.geometry import Shape
 from certifier.pose_set import PoseSet
 from certifier.verify.exact import body_points, body_signed_distance, finger_clearances, wrap_angle
-from certifier.verify.plan import ReachRecord, as_waypoints, verify_plan
+from certifier.verify.plan import ReachRecord, as_waypoints, plan_point, verify_plan
 from certifier.verify.types import PlanResult, PropertyResult, VerifierConfig
 
 #: Drift directions of the wander mode.
@@ -504,7 +504,7 @@ def crosscheck_records(
     for rec in iterator:
         observe(rec, (rec.seg_start, rec.s_start), measure_depth=True)  # the shared instant is in both
         for t, s in record_instants(rec, w, cfg.model_step):
-            fingers = w[t] + s * (w[t + 1] - w[t])
+            fingers = plan_point(w, t, s)
             live = np.nonzero(~jammed)[0]
             ql = q[live]
             if cfg.wander > 0:

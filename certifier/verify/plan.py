@@ -170,7 +170,7 @@ def verify_plan(
             wedge = _wedge_verdict(shape, w, r, n, bounds, config, stage, space, all_windows[idx - 1])
             if wedge is not None:
                 return done(wedge, unknown, initial, None, steps)
-        stage = _Stage(space, nodes, before, _plan_point(w, win.seg_start, win.s_start))
+        stage = _Stage(space, nodes, before, plan_point(w, win.seg_start, win.s_start))
         if failure == "escape":
             later = [(x.seg_end, x.s_end) for x in all_windows[idx:]]
             inv = _escape_verdict(shape, w, r, q0, config, later)
@@ -332,7 +332,7 @@ def _wedge_risk(stage: _Stage, following: SliceSpace, static_start: SliceSpace) 
     return None
 
 
-def _plan_point(w: np.ndarray, segment: int, s: float) -> np.ndarray:
+def plan_point(w: np.ndarray, segment: int, s: float) -> np.ndarray:
     """Finger positions (N, 2) at parameter ``s`` of ``segment`` of the plan."""
     if segment >= len(w) - 1:
         return w[-1].copy()
@@ -487,7 +487,7 @@ def _escape_verdict(
     for t, s in instants:
         if _nominal_clearance(shape, w, r, q0, config, t, s) < -1e-9:
             break
-        last = _static_refutation(shape, w[t] + s * (w[t + 1] - w[t]), r, q0, config, t, s)
+        last = _static_refutation(shape, plan_point(w, t, s), r, q0, config, t, s)
         if last.verdict is Verdict.REFUTED:
             return last
     return PropertyResult(
