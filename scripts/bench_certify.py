@@ -185,7 +185,7 @@ def fixed_specs(args: argparse.Namespace) -> tuple[PlanSpec, ...]:
 
 
 def build_instances(args: argparse.Namespace) -> list[Instance]:
-    """Library shapes × ``--fingers``, then ``random:0..K-1:V`` × ``--random-fingers``."""
+    """Library shapes × ``--fingers``, then ``random:SEED:V`` (``--seeds``, else 0..K-1) × random fingers."""
     fixed = fixed_specs(args)
     names = args.shapes if args.shapes is not None else shape_names()
     unknown = [s for s in names if s not in shape_names()]
@@ -195,7 +195,8 @@ def build_instances(args: argparse.Namespace) -> list[Instance]:
     for name in names:
         specs = candidate_specs(name, args.spec, fixed)[: args.max_specs]
         jobs += [Instance(get_shape(name), n, specs) for n in args.fingers]
-    for k in range(args.random):
+    seeds = args.seeds if args.seeds is not None else range(args.random)
+    for k in seeds:
         shape = get_shape(f"random:{k}:{args.random_vertices}")
         specs = candidate_specs(None, args.spec, fixed)[: args.max_specs]
         jobs += [Instance(shape, n, specs) for n in args.random_fingers]
@@ -390,11 +391,13 @@ def counts(rows: list[dict]) -> list[str]:
         if ok:
             tt = np.array([r["total_s"] for r in ok])
             b, s, v = (sum(r[k] for r in ok) for k in ("build_s", "solve_s", "verify_s"))
-            tot = b + s + v
+            tot = float(tt.sum())
+            rest = max(tot - b - s - v, 0.0)  # certify's wedge search, goal screening
             parts += (
                 f"; time to a verified certificate: median {np.median(tt):.1f} s, 90th percentile "
-                f"{np.percentile(tt, 90):.1f} s, max {tt.max():.1f} s; shares: build {100 * b / tot:.0f} %, "
-                f"solve {100 * s / tot:.0f} %, verify {100 * v / tot:.0f} %"
+                f"{np.percentile(tt, 90):.1f} s, max {tt.max():.1f} s; shares of the total: build "
+                f"{100 * b / tot:.0f} %, solve {100 * s / tot:.0f} %, verify {100 * v / tot:.0f} %, other "
+                f"(wedge search, goal screening) {100 * rest / tot:.0f} %"
             )
         out.append(parts)
     return out
@@ -406,6 +409,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--shapes", nargs="*", default=None, help="library shapes (default: all)")
     p.add_argument("--fingers", nargs="*", type=int, default=[2, 3, 4])
     p.add_argument("--random", type=int, default=12, help="number of seeded random polygons random:0..K-1:V")
+    p.add_argument(
+        "--seeds",
+        nargs="*",
+        type=int,
+        default=None,
+        help="random polygon seeds to run, in this order (default: 0..K-1 from --random)",
+    )
     p.add_argument("--random-vertices", type=int, default=RANDOM_VERTICES, help="V (default: %(default)s)")
     p.add_argument("--random-fingers", nargs="*", type=int, default=[2, 3, 4])
     p.add_argument("--spec", choices=("shipped", "library", "fixed"), default="shipped")
@@ -436,6 +446,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     args = p.parse_args(argv)
     if args.max_specs is not None and args.max_specs < 1:
         p.error(f"--max-specs must be >= 1, got {args.max_specs}")
+    if args.seeds is not None and any(k < 0 for k in args.seeds):
+        p.error("--seeds must be >= 0")
     if args.random < 0 or args.random_vertices < 3:
         p.error("--random must be >= 0 and --random-vertices >= 3")
     if any(n < 2 for n in args.fingers + args.random_fingers):

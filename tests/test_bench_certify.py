@@ -130,3 +130,39 @@ def test_verifier_config_note_is_reported_and_the_default_resolution_rechecked()
     assert (
         bench.default_reverify(noted) == "CERTIFIED"
     )  # the square is certified at the default resolution too
+
+
+def test_seeds_option_runs_the_listed_random_polygons_in_order():
+    args = bench.parse_args(
+        ["--shapes", "--seeds", "5", "2", "--random-fingers", "4", "--random-vertices", "6"]
+    )
+    assert [(j.shape.name, j.n_fingers) for j in bench.build_instances(args)] == [
+        ("random-5-6", 4),
+        ("random-2-6", 4),
+    ]
+    with pytest.raises(SystemExit):
+        bench.parse_args(["--seeds", "-1"])
+
+
+def test_counts_report_time_statistics_and_shares_of_the_total():
+    def row(shape, ok, b, s, v, t):
+        return {
+            "shape": shape,
+            "fingers": 4,
+            "certified": ok,
+            "build_s": b,
+            "solve_s": s,
+            "verify_s": v,
+            "total_s": t,
+        }
+
+    rows = [
+        row("random-0-6", True, 2.0, 6.0, 2.0, 10.0),
+        row("random-1-6", True, 2.0, 14.0, 2.0, 30.0),
+        row("random-2-6", False, 1.0, 99.0, 0.0, 100.0),
+    ]
+    (line,) = bench.counts(rows)
+    assert line.startswith("N = 4: 2 of 3 certified (random polygons: 2 of 3)")
+    assert "median 20.0 s" in line and "max 30.0 s" in line
+    # over the certified rows only: build 4 / 40, solve 20 / 40, verify 4 / 40, other 12 / 40
+    assert "build 10 %, solve 50 %, verify 10 %, other (wedge search, goal screening) 30 %" in line
