@@ -12,8 +12,12 @@ of the spec) stops the list at once. Where the specs come from (``--spec``):
   :data:`RANDOM_POLYGON_SPECS`).
 * ``fixed``: the command-line ``--steps``, ``--theta0`` (largest first) and ``--rule`` for every shape.
 
-``--max-specs`` caps the number of candidates per instance. The finger count of a spec is replaced
-by the instance's N.
+``--max-specs`` caps the number of candidates per instance. ``--skip-specs K`` starts the list at its
+(K+1)-th candidate: it continues instances that an earlier run left uncertified after the first K
+candidates, and ``--summarize`` then adds the two rows of such an instance into one (specs tried,
+iterations and times summed) — the same result as one run over the whole list, since the specs are
+tried in order and each run is independent of the earlier ones. The finger count of a spec is
+replaced by the instance's N.
 
 For every instance: MIP size, build / solve / verify seconds, refinement iterations, status, the
 spec that certified (or the last one tried), the certified initial set (orientation range and
@@ -184,6 +188,15 @@ def fixed_specs(args: argparse.Namespace) -> tuple[PlanSpec, ...]:
     )
 
 
+def _window(specs: tuple[PlanSpec, ...], args: argparse.Namespace) -> tuple[PlanSpec, ...]:
+    """The candidates after ``--skip-specs``, at most ``--max-specs`` of them; refuses an empty list."""
+    stop = None if args.max_specs is None else args.skip_specs + args.max_specs
+    window = specs[args.skip_specs : stop]
+    if not window:
+        raise SystemExit(f"error: --skip-specs {args.skip_specs} leaves none of the {len(specs)} candidates")
+    return window
+
+
 def build_instances(args: argparse.Namespace) -> list[Instance]:
     """Library shapes × ``--fingers``, then ``random:SEED:V`` (``--seeds``, else 0..K-1) × random fingers."""
     fixed = fixed_specs(args)
@@ -193,12 +206,12 @@ def build_instances(args: argparse.Namespace) -> list[Instance]:
         raise SystemExit(f"error: not library shapes: {unknown}; available: {shape_names()}")
     jobs = []
     for name in names:
-        specs = candidate_specs(name, args.spec, fixed)[: args.max_specs]
+        specs = _window(candidate_specs(name, args.spec, fixed), args)
         jobs += [Instance(get_shape(name), n, specs) for n in args.fingers]
     seeds = args.seeds if args.seeds is not None else range(args.random)
     for k in seeds:
         shape = get_shape(f"random:{k}:{args.random_vertices}")
-        specs = candidate_specs(None, args.spec, fixed)[: args.max_specs]
+        specs = _window(candidate_specs(None, args.spec, fixed), args)
         jobs += [Instance(shape, n, specs) for n in args.random_fingers]
     return jobs
 
@@ -331,6 +344,32 @@ def read_rows(path: str | Path) -> list[dict]:
     return rows
 
 
+#: Columns added when a continued row (``--skip-specs``) is merged with the row it continues.
+_SUMMED = ("specs_tried", "iterations", "build_s", "solve_s", "verify_s", "total_s")
+
+
+def merge_continued(rows: list[dict]) -> list[dict]:
+    """One row per (shape, N): a later row of an uncertified instance continues it (see the module doc).
+
+    The merged row keeps the first row's place and takes the later row's outcome, with the summed
+    columns added. A later row for an instance that is already certified is refused.
+    """
+    merged: dict[tuple[str, int], dict] = {}
+    for r in rows:
+        key = (r["shape"], r["fingers"])
+        prev = merged.get(key)
+        if prev is None:
+            merged[key] = dict(r)
+            continue
+        if prev["certified"]:
+            raise SystemExit(
+                f"error: {key[0]} N={key[1]} is certified in an earlier CSV; nothing to continue"
+            )
+        sums = {k: round(prev[k] + r[k], 3) for k in _SUMMED}
+        merged[key] = {**r, **sums}
+    return list(merged.values())
+
+
 def _verifier_cell(r: dict) -> str:
     """``default``, or the finer resolution the verdicts came from and what the default one says."""
     if r["verifier_config"] in ("", "default"):
@@ -422,6 +461,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument(
         "--max-specs", type=int, default=None, help="at most this many candidate specs per instance"
     )
+    p.add_argument(
+        "--skip-specs",
+        type=int,
+        default=0,
+        help="start each candidate list after its first K specs (continues an earlier run; see above)",
+    )
     p.add_argument("--steps", type=int, default=5, help="--spec fixed: number of steps T")
     p.add_argument(
         "--theta0",
@@ -446,6 +491,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     args = p.parse_args(argv)
     if args.max_specs is not None and args.max_specs < 1:
         p.error(f"--max-specs must be >= 1, got {args.max_specs}")
+    if args.skip_specs < 0:
+        p.error(f"--skip-specs must be >= 0, got {args.skip_specs}")
     if args.seeds is not None and any(k < 0 for k in args.seeds):
         p.error("--seeds must be >= 0")
     if args.random < 0 or args.random_vertices < 3:
@@ -461,7 +508,7 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     if args.summarize:
-        rows = [r for path in args.summarize for r in read_rows(path)]
+        rows = merge_continued([r for path in args.summarize for r in read_rows(path)])
         with open(out / "bench_certify.csv", "w", newline="") as fh:
             writer = csv.DictWriter(fh, fieldnames=FIELDS)
             writer.writeheader()

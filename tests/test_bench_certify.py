@@ -166,3 +166,43 @@ def test_counts_report_time_statistics_and_shares_of_the_total():
     assert "median 20.0 s" in line and "max 30.0 s" in line
     # over the certified rows only: build 4 / 40, solve 20 / 40, verify 4 / 40, other 12 / 40
     assert "build 10 %, solve 50 %, verify 10 %, other (wedge search, goal screening) 30 %" in line
+
+
+def test_skip_specs_starts_each_candidate_list_later_and_refuses_an_empty_one():
+    argv = ["--shapes", "--seeds", "0", "--random-fingers", "4", "--skip-specs", "1"]
+    (job,) = bench.build_instances(bench.parse_args(argv))
+    assert job.specs == bench.RANDOM_POLYGON_SPECS[1:]
+    (job,) = bench.build_instances(bench.parse_args(argv + ["--max-specs", "1"]))
+    assert job.specs == bench.RANDOM_POLYGON_SPECS[1:2]
+    too_many = str(len(bench.RANDOM_POLYGON_SPECS))
+    with pytest.raises(SystemExit, match="leaves none"):
+        bench.build_instances(bench.parse_args(argv[:-1] + [too_many]))
+    with pytest.raises(SystemExit):
+        bench.parse_args(["--skip-specs", "-1"])
+
+
+def _row(shape, ok, **kw):
+    row = {k: "" for k in bench.FIELDS}
+    row.update(shape=shape, fingers=4, certified=ok, specs_tried=2, iterations=3)
+    row.update(build_s=1.0, solve_s=10.0, verify_s=2.0, total_s=14.0, status="infeasible", reason="first")
+    row.update(kw)
+    return row
+
+
+def test_merge_continued_adds_a_continuation_to_the_uncertified_row_it_continues():
+    first = [_row("random-0-6", True), _row("random-2-6", False), _row("random-3-6", False)]
+    later = [_row("random-2-6", True, specs_tried=1, iterations=1, total_s=6.0, status="optimal", reason="")]
+    merged = bench.merge_continued(first + later)
+    assert [r["shape"] for r in merged] == ["random-0-6", "random-2-6", "random-3-6"]
+    two = merged[1]
+    assert two["certified"] is True and two["status"] == "optimal" and two["reason"] == ""
+    assert (two["specs_tried"], two["iterations"], two["build_s"], two["solve_s"], two["total_s"]) == (
+        3,
+        4,
+        2.0,
+        20.0,
+        20.0,
+    )
+    assert merged[2] == first[2] and merged[0] == first[0]
+    with pytest.raises(SystemExit, match="already|earlier CSV"):
+        bench.merge_continued(first + [_row("random-0-6", False)])
