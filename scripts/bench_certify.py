@@ -104,7 +104,10 @@ FIELDS = [
     "default_reverify",
     "certificate",
     "reason",
+    "history",
 ]
+#: Columns a CSV of an earlier version of this script may lack (read back as empty).
+_OPTIONAL = ("history",)
 
 
 @dataclass(frozen=True)
@@ -232,12 +235,29 @@ def with_plan_notes(cert: Certificate, shape: Shape, spec: PlanSpec, seconds: fl
     return replace(cert, notes=notes)
 
 
+def iteration_label(spec: PlanSpec, it) -> str:
+    """One solve + verify round, short: θ₁, MIP status, the verdicts that are not CERTIFIED, the action."""
+    bad = [
+        f"{p} {v}" + (" (wedge search)" if "adversarial cross-check" in it.reasons.get(p, "") else "")
+        for p, v in it.verdicts.items()
+        if v != "CERTIFIED"
+    ]
+    verdicts = ", ".join(bad) if bad else ("all CERTIFIED" if it.verdicts else "")
+    action = it.action.split(":")[0]  # "tightened step infeasible: undone, ..." -> its first clause
+    return (
+        f"{math.degrees(spec.theta0):g}°: {it.mip_status}"
+        + (f", {verdicts}" if verdicts else "")
+        + f" -> {action}"
+    )
+
+
 def run_instance(inst: Instance, n_check: int, seed: int, out: Path | None) -> dict:
     """Certify one instance with its candidate specs; one CSV row."""
     t0 = time.perf_counter()
     cache: dict = {}  # screened goal grasps, shared by the specs of this instance
     build = solve = verify = 0.0
     n_iter = tried = 0
+    history: list[str] = []
     result: CertifyResult | None = None
     spec = inst.specs[0]
     for spec in inst.specs:
@@ -248,6 +268,7 @@ def run_instance(inst: Instance, n_check: int, seed: int, out: Path | None) -> d
         solve += result.solve_seconds
         verify += result.verify_seconds
         n_iter += len(result.iterations)
+        history += [iteration_label(spec, it) for it in result.iterations]
         if result.certified or goal_missing(result):
             break
     assert result is not None, "an instance has at least one spec"
@@ -267,6 +288,7 @@ def run_instance(inst: Instance, n_check: int, seed: int, out: Path | None) -> d
         theta1_deg=round(math.degrees(spec.theta0), 3),
         status=result.iterations[-1].mip_status if result.iterations else "no-model",
         reason=result.reason[:300],
+        history="; ".join(history),
     )
     cert = result.certificate
     if cert is None:
@@ -330,10 +352,12 @@ def read_rows(path: str | Path) -> list[dict]:
     """The rows of a ``bench_certify.csv`` with ``certified`` as bool and the timing columns as numbers."""
     with open(path, newline="") as fh:
         rows = list(csv.DictReader(fh))
-    missing = [k for k in FIELDS if rows and k not in rows[0]]
+    missing = [k for k in FIELDS if rows and k not in rows[0] and k not in _OPTIONAL]
     if missing:
         raise SystemExit(f"error: {path} is not a bench_certify CSV (missing columns {missing})")
     for r in rows:
+        for k in _OPTIONAL:
+            r.setdefault(k, "")
         if r["certified"] not in ("True", "False"):
             raise SystemExit(f"error: {path}: bad 'certified' value {r['certified']!r}")
         r["certified"] = r["certified"] == "True"
@@ -366,7 +390,8 @@ def merge_continued(rows: list[dict]) -> list[dict]:
                 f"error: {key[0]} N={key[1]} is certified in an earlier CSV; nothing to continue"
             )
         sums = {k: round(prev[k] + r[k], 3) for k in _SUMMED}
-        merged[key] = {**r, **sums}
+        history = "; ".join(h for h in (prev.get("history", ""), r.get("history", "")) if h)
+        merged[key] = {**r, **sums, "history": history}
     return list(merged.values())
 
 
@@ -413,6 +438,14 @@ def summary(rows: list[dict]) -> str:
         )
     lines.append("")
     lines += counts(rows)
+    runs = [r for r in rows if r.get("history") and "goal grasp" not in r["reason"]]
+    if runs:
+        lines += [
+            "",
+            "Solve + verify rounds (every spec tried, in order) of the instances that reached the MIP:",
+            "",
+        ]
+        lines += [f"* {r['shape']} N={r['fingers']}: {r['history']}" for r in runs]
     return "\n".join(lines)
 
 

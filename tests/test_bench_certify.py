@@ -191,7 +191,9 @@ def _row(shape, ok, **kw):
 
 def test_merge_continued_adds_a_continuation_to_the_uncertified_row_it_continues():
     first = [_row("random-0-6", True), _row("random-2-6", False), _row("random-3-6", False)]
+    first[1]["history"] = "10°: infeasible -> stop"
     later = [_row("random-2-6", True, specs_tried=1, iterations=1, total_s=6.0, status="optimal", reason="")]
+    later[0]["history"] = "5°: optimal -> certified"
     merged = bench.merge_continued(first + later)
     assert [r["shape"] for r in merged] == ["random-0-6", "random-2-6", "random-3-6"]
     two = merged[1]
@@ -203,6 +205,28 @@ def test_merge_continued_adds_a_continuation_to_the_uncertified_row_it_continues
         20.0,
         20.0,
     )
+    assert two["history"] == "10°: infeasible -> stop; 5°: optimal -> certified"
     assert merged[2] == first[2] and merged[0] == first[0]
     with pytest.raises(SystemExit, match="already|earlier CSV"):
         bench.merge_continued(first + [_row("random-0-6", False)])
+
+
+def test_iteration_label_names_the_failed_verdicts_the_wedge_search_and_the_action():
+    from certifier.certify import Iteration
+
+    spec = PlanSpec(theta0=math.radians(5.0))
+    wedged = Iteration(
+        1,
+        "optimal",
+        1.0,
+        2.0,
+        3.0,
+        {"invariance": "REFUTED", "convergence": "CERTIFIED", "observability": "CERTIFIED"},
+        "no-good cut on the whole plan",
+        {"invariance": "REFUTED: the adversarial cross-check (outward drift) wedges 3 of 64 ..."},
+    )
+    assert bench.iteration_label(spec, wedged) == (
+        "5°: optimal, invariance REFUTED (wedge search) -> no-good cut on the whole plan"
+    )
+    stop = Iteration(2, "infeasible", 1.0, 2.0, 0.0, {}, "stop")
+    assert bench.iteration_label(spec, stop) == "5°: infeasible -> stop"
