@@ -53,7 +53,9 @@ class CertifyOptions:
     #: Poses sampled from a verifier-certified plan's initial set for the adversarial wedge search of
     #: :mod:`certifier.verify.crosscheck` (outward drift); a wedged pose refutes the plan, which is
     #: then cut like any other rejection. 0 switches the search off. The verifier checks wedging only
-    #: at the component level (see docs/limitations.md), so this search is on by default.
+    #: at the component level (see docs/limitations.md), so this search is on by default; it runs
+    #: inside the verifier (``VerifierConfig.wedge_search_poses``) and is stored with the verifier
+    #: configuration, so re-verifying a certificate repeats it.
     wedge_search_poses: int = 64
     #: Length (metres) of the adversary's outward drift per model instant in the wedge search.
     wedge_search_drift: float = 2e-5
@@ -103,28 +105,16 @@ class CertifyResult:
         return sum(i.verify_seconds for i in self.iterations)
 
 
-def _wedge_search(cert: Certificate, options: CertifyOptions) -> str | None:
-    """Reason of a refutation if the adversarial cross-check wedges a sampled pose, else None."""
-    from certifier.verify.crosscheck import CrosscheckConfig, crosscheck_plan
+def _searching_config(options: CertifyOptions) -> Any:
+    """The verifier configuration of ``options`` with its adversarial wedge search switched on."""
+    from certifier.verify import VerifierConfig
 
-    res = crosscheck_plan(
-        cert.shape,
-        cert.waypoints,
-        cert.finger_radius,
-        options.wedge_search_poses,
-        seed=0,
-        goal=cert.goal_pose,
-        initial_set=cert.initial_set,
-        error_bound=cert.final_error_bound,
-        config=CrosscheckConfig(wander=options.wedge_search_drift, drift="outward"),
-        verifier_config=cert.verifier_config(),
-    )
-    jammed = int(res.jammed.sum())
-    if jammed == 0:
-        return None
-    return (
-        f"the adversarial cross-check (outward drift) wedges {jammed} of {res.n_poses} sampled initial "
-        "poses mid-plan: the fingers would crush the object"
+    if options.wedge_search_poses <= 0:
+        return options.verifier_config
+    return replace(
+        options.verifier_config or VerifierConfig(),
+        wedge_search_poses=options.wedge_search_poses,
+        wedge_search_drift=options.wedge_search_drift,
     )
 
 
@@ -260,7 +250,7 @@ def certify(
             "iteration": k,
         }
         t_v = time.perf_counter()
-        used = options.verifier_config
+        used = _searching_config(options)
         plan_result, missing = _verify(shape, plan, cfg.finger_radius, used)
         for _ in range(options.verifier_escalations):
             finer = _finer(plan_result, used)
@@ -279,12 +269,6 @@ def certify(
             )
             reason = missing
             break
-        if last_cert.is_certified and options.wedge_search_poses > 0:
-            wedged = _wedge_search(last_cert, options)
-            if wedged is not None:
-                refuted = {"verdict": "REFUTED", "reason": wedged, "witness": None, "details": {}}
-                last_cert = replace(last_cert, verdicts={**last_cert.verdicts, "invariance": refuted})
-                verdicts = {p: v["verdict"] for p, v in last_cert.verdicts.items()}
         if last_cert.is_certified:
             iterations.append(
                 Iteration(

@@ -102,17 +102,35 @@ def test_maximize_theta_reports_a_verified_largest_value():
 
 @pytest.mark.slow
 def test_wedge_search_passes_a_shipped_plan_and_refutes_a_wedging_one():
-    """The adversarial wedge search certify runs after the verifier: silent on the shipped square,
-    a refutation on the triangle plan withdrawn for wedging (its jam rate is about 45 %)."""
+    """The verifier's adversarial wedge search (on in certify and ``certgrasp verify``): silent on
+    the shipped square, a refutation with a jam witness on the triangle plan withdrawn for wedging
+    (its jam rate is about 45 %)."""
+    from dataclasses import replace
     from pathlib import Path
 
     from agents.plan_library import get_plan
     from certifier.certificate import Certificate
-    from certifier.certify import CertifyOptions, _wedge_search
+    from certifier.verify import VerifierConfig
 
-    options = CertifyOptions(wedge_search_poses=8)
-    assert _wedge_search(get_plan("square"), options) is None
+    square = get_plan("square")
+    res = square.reverify(replace(square.verifier_config() or VerifierConfig(), wedge_search_poses=8))
+    assert res.is_certified and res.invariance.details["wedge_search"]["wedged"] == 0
     fixture = Path(__file__).parent / "test_env_data" / "triangle_wedge_certificate.json"
     triangle = Certificate.from_json(fixture)
-    reason = _wedge_search(triangle, CertifyOptions(wedge_search_poses=16))
-    assert reason is not None and "wedges" in reason
+    res = triangle.reverify(replace(triangle.verifier_config() or VerifierConfig(), wedge_search_poses=16))
+    assert res.invariance.verdict.value == "REFUTED" and "wedge" in res.invariance.reason
+    assert res.invariance.details["wedge_search"]["wedged"] > 0 and len(res.invariance.witness["pose"]) == 3
+    assert not res.is_certified
+
+
+def test_certify_runs_the_wedge_search_inside_the_verifier():
+    """CertifyOptions.wedge_search_poses reaches the verifier configuration (so it is stored with the
+    certificate and repeated on re-verification); 0 leaves the configuration untouched."""
+    from certifier.certify import CertifyOptions, _searching_config
+    from certifier.verify import VerifierConfig
+
+    cfg = _searching_config(CertifyOptions(wedge_search_poses=12, wedge_search_drift=3e-5))
+    assert (cfg.wedge_search_poses, cfg.wedge_search_drift) == (12, 3e-5)
+    assert _searching_config(CertifyOptions(wedge_search_poses=0)) is None
+    with pytest.raises(ValueError, match="wedge_search"):
+        VerifierConfig(wedge_search_poses=-1)

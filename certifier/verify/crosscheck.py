@@ -48,7 +48,7 @@ from certifier.geometry import Shape
 from certifier.pose_set import PoseSet
 from certifier.verify.exact import body_points, body_signed_distance, finger_clearances, wrap_angle
 from certifier.verify.plan import ReachRecord, as_waypoints, plan_point, verify_plan
-from certifier.verify.types import PlanResult, PropertyResult, VerifierConfig
+from certifier.verify.types import PlanResult, PropertyResult, Verdict, VerifierConfig
 
 #: Drift directions of the wander mode.
 DRIFTS = ("random", "outward")
@@ -632,4 +632,52 @@ def crosscheck_plan(
         observability=res.observability,
         seconds=out.seconds + res.seconds,
         verifier_error_bound=res.final_error_bound,
+    )
+
+
+def wedge_search(
+    shape: Shape,
+    waypoints: np.ndarray,
+    finger_radius: float,
+    records: Sequence[ReachRecord],
+    initial_set: PoseSet,
+    error_bound: Sequence[float],
+    goal: Sequence[float],
+    config: VerifierConfig,
+    invariance: PropertyResult,
+) -> PropertyResult:
+    """The verifier's adversarial wedge search: ``invariance`` if no sampled pose wedges, else REFUTED.
+
+    ``config.wedge_search_poses`` poses are drawn from ``initial_set`` with
+    ``numpy.random.default_rng(config.wedge_search_seed)`` and pushed through the plan by the
+    outward-drift motion model (drift ``config.wedge_search_drift`` per instant) against the
+    verifier's own ``records``. A pose the fingers wedge mid-plan refutes invariance: rigid fingers
+    could not execute the plan. Finding no wedge is evidence, not proof; the verdict says so.
+    """
+    n = config.wedge_search_poses
+    rng = np.random.default_rng(config.wedge_search_seed)
+    poses = np.atleast_2d(initial_set.sample(rng, n))
+    cc = CrosscheckConfig(wander=config.wedge_search_drift, drift="outward", contact_tol=config.contact_tol)
+    seed = config.wedge_search_seed
+    res = crosscheck_records(
+        shape, waypoints, finger_radius, records, poses, error_bound, goal, cc, seed=seed + 1
+    )
+    search = {"poses": res.n_poses, "drift_mm": config.wedge_search_drift * 1e3, "seed": seed}
+    jammed = int(res.jammed.sum())
+    if jammed == 0:
+        return replace(
+            invariance,
+            reason=f"{invariance.reason}; the adversarial wedge search wedged none of {res.n_poses} "
+            "sampled poses",
+            details={**invariance.details, "wedge_search": {**search, "wedged": 0}},
+        )
+    jam = res.worst["jams"][0]
+    x, y, th = jam["pose"]
+    return PropertyResult(
+        Verdict.REFUTED,
+        f"the fingers wedge {jammed} of {res.n_poses} sampled initial poses (adversarial outward drift); "
+        f"the first at segment {jam['segment']}, s = {jam['s']:.3g}, pose ({x * 1e3:.3g} mm, "
+        f"{y * 1e3:.3g} mm, {math.degrees(th):.3g}°): rigid fingers could not execute the plan",
+        witness={k: jam[k] for k in ("initial_pose", "pose", "segment", "s", "fingers")},
+        details={"wedge_search": {**search, "wedged": jammed}},
     )

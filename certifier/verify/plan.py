@@ -103,6 +103,15 @@ def verify_plan(
     """
     config = config or VerifierConfig()
     t0 = time.perf_counter()
+    records: list[ReachRecord] | None = [] if config.wedge_search_poses > 0 else None
+    if records is not None:
+        user_callback = on_reach
+
+        def on_reach(record: ReachRecord) -> None:
+            records.append(record)
+            if user_callback is not None:
+                user_callback(record)
+
     w = as_waypoints(waypoints)
     r = check_radius(finger_radius)
     g, q0 = as_pose(goal), as_pose(nominal)
@@ -242,6 +251,12 @@ def verify_plan(
     )
     conv, err = _convergence(shape, w[-1], r, g, final, reach, config)
     steps.append(_summary(len(w) - 1, 0, reach, g, n))
+    if records is not None and conv.verdict is Verdict.CERTIFIED and initial is not None:
+        from certifier.verify.crosscheck import wedge_search  # it drives the plan with our records
+
+        inv = wedge_search(shape, w, r, records, initial, err, g, config, inv)
+        if inv.verdict is not Verdict.CERTIFIED:
+            conv = PropertyResult(Verdict.UNKNOWN, "not evaluated: the fingers wedge a sampled object")
     if (
         observability.verdict is Verdict.REFUTED
         and observability.witness is not None

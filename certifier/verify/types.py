@@ -60,6 +60,14 @@ class VerifierConfig:
     observability_max_cells: int = 400_000
     #: Most orientation slices one flood fill may build before giving up (UNKNOWN).
     max_slices: int = 200_000
+    #: Adversarial wedge search run after a plan is otherwise certified: this many initial poses
+    #: (seeded by ``wedge_search_seed``) are pushed through the plan by the outward-drift
+    #: cross-check of :mod:`certifier.verify.crosscheck`; a wedged pose REFUTES invariance. 0 = off.
+    wedge_search_poses: int = 0
+    #: Length (metres) of the adversary's outward drift per model instant of the wedge search.
+    wedge_search_drift: float = 2e-5
+    #: Seed of the wedge search's pose sample.
+    wedge_search_seed: int = 0
 
     def __post_init__(self) -> None:
         if self.theta_intervals < 4 or self.max_theta_intervals < self.theta_intervals:
@@ -78,6 +86,8 @@ class VerifierConfig:
         ):
             if not getattr(self, name) > 0:
                 raise ValueError(f"VerifierConfig: {name} must be positive")
+        if self.wedge_search_poses < 0 or not self.wedge_search_drift > 0:
+            raise ValueError("VerifierConfig: wedge_search_poses must be >= 0, wedge_search_drift positive")
         if self.theta_samples < 1:
             raise ValueError("VerifierConfig: theta_samples must be at least 1")
         if self.quad_segs < 2:

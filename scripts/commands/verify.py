@@ -18,6 +18,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--no-rerun", action="store_true", help="only check the file, do not re-run the verifier"
     )
+    parser.add_argument(
+        "--wedge-poses",
+        type=int,
+        default=64,
+        help="initial poses of the verifier's adversarial wedge search (default: 64; 0: skip it)",
+    )
     parser.add_argument("--plot", default=None, help="draw the plan (Fig. 3-8 style) to this PNG")
     parser.add_argument("--seed", type=int, default=0, help="seed of the sampled initial poses in the plot")
 
@@ -45,11 +51,20 @@ def run(args: argparse.Namespace) -> int:
         print(f"wrote {args.plot}")
     if args.no_rerun:
         return 0
-    result = cert.reverify()
+    if args.wedge_poses < 0:
+        print("error: --wedge-poses must be >= 0")
+        return 2
+    from dataclasses import replace
+
+    from certifier.verify import VerifierConfig
+
+    config = replace(cert.verifier_config() or VerifierConfig(), wedge_search_poses=args.wedge_poses)
+    result = cert.reverify(config)
     for name, v in result.verdicts().items():
         print(f"  {name}: {v['verdict']} - {v['reason']}")
     if not result.is_certified:
         print("REJECTED: the verifier no longer certifies this plan")
         return 2
-    print("CERTIFIED (re-verified)")
+    searched = "" if args.wedge_poses else " (no wedge search: --wedge-poses 0)"
+    print(f"CERTIFIED (re-verified{searched})")
     return 0
