@@ -238,7 +238,7 @@ def with_plan_notes(cert: Certificate, shape: Shape, spec: PlanSpec, seconds: fl
 def iteration_label(spec: PlanSpec, it) -> str:
     """One solve + verify round, short: θ₁, MIP status, the verdicts that are not CERTIFIED, the action."""
     bad = [
-        f"{p} {v}" + (" (wedge search)" if "adversarial cross-check" in it.reasons.get(p, "") else "")
+        f"{p} {v}" + (" (wedge search)" if "adversarial" in it.reasons.get(p, "") else "")
         for p, v in it.verdicts.items()
         if v != "CERTIFIED"
     ]
@@ -464,12 +464,12 @@ def counts(rows: list[dict]) -> list[str]:
             tt = np.array([r["total_s"] for r in ok])
             b, s, v = (sum(r[k] for r in ok) for k in ("build_s", "solve_s", "verify_s"))
             tot = float(tt.sum())
-            rest = max(tot - b - s - v, 0.0)  # certify's wedge search, goal screening
+            rest = max(tot - b - s - v, 0.0)  # goal screening between the solves, bookkeeping
             parts += (
                 f"; time to a verified certificate: median {np.median(tt):.1f} s, 90th percentile "
                 f"{np.percentile(tt, 90):.1f} s, max {tt.max():.1f} s; shares of the total: build "
-                f"{100 * b / tot:.0f} %, solve {100 * s / tot:.0f} %, verify {100 * v / tot:.0f} %, other "
-                f"(wedge search, goal screening) {100 * rest / tot:.0f} %"
+                f"{100 * b / tot:.0f} %, solve {100 * s / tot:.0f} %, verify (with its wedge search) "
+                f"{100 * v / tot:.0f} %, other {100 * rest / tot:.0f} %"
             )
         out.append(parts)
     return out

@@ -165,7 +165,7 @@ def test_counts_report_time_statistics_and_shares_of_the_total():
     assert line.startswith("N = 4: 2 of 3 certified (random polygons: 2 of 3)")
     assert "median 20.0 s" in line and "max 30.0 s" in line
     # over the certified rows only: build 4 / 40, solve 20 / 40, verify 4 / 40, other 12 / 40
-    assert "build 10 %, solve 50 %, verify 10 %, other (wedge search, goal screening) 30 %" in line
+    assert "build 10 %, solve 50 %, verify (with its wedge search) 10 %, other 30 %" in line
 
 
 def test_skip_specs_starts_each_candidate_list_later_and_refuses_an_empty_one():
@@ -223,7 +223,7 @@ def test_iteration_label_names_the_failed_verdicts_the_wedge_search_and_the_acti
         3.0,
         {"invariance": "REFUTED", "convergence": "CERTIFIED", "observability": "CERTIFIED"},
         "no-good cut on the whole plan",
-        {"invariance": "REFUTED: the adversarial cross-check (outward drift) wedges 3 of 64 ..."},
+        {"invariance": "REFUTED: the fingers wedge 3 of 64 sampled poses (adversarial outward drift)"},
     )
     assert bench.iteration_label(spec, wedged) == (
         "5°: optimal, invariance REFUTED (wedge search) -> no-good cut on the whole plan"
