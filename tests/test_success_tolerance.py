@@ -17,7 +17,9 @@ import pytest
 from agents.metrics import share_within_tolerance
 from agents.plan_library import PLANS_DIR, expert_env, get_plan
 from certifier.trajectory import certify_trajectory
+from grasp_env.clearance import ShapeDistance
 from grasp_env.config import EnvConfig
+from grasp_env.rewards import SuccessTest
 
 SHIPPED = sorted(p.stem for p in PLANS_DIR.glob("*.json"))
 #: Certified-set poses sampled per certificate to check that the tolerance does not contain the set.
@@ -43,6 +45,55 @@ def test_shipped_final_error_bound_is_inside_the_success_tolerance(name: str) ->
         f"{name}: verified final rotation bound {th:.4f} rad exceeds the success tolerance "
         f"{cfg.success_rotation_tol:.4f} rad"
     )
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_shipped_goal_grasp_touches_the_object_and_passes_the_probe(name: str) -> None:
+    # The success test asks for an immobilised object. A goal grasp whose fingers stand off the
+    # object leaves it a small cage to rattle in instead: the withdrawn 6-step triangle plan,
+    # planned against a 16-gon disk dilation that lies 0.087 mm outside the true offset of the
+    # triangle's slanted edges, left three of its four fingers 0.087 mm off the object; the
+    # object came to rest anywhere in a 0.18 mm x 0.017 rad cage and failed the probe in 13 of
+    # 200 episodes (docs/triangle_plan.md). Measured on the shipped plans: every gap <= 1e-7 mm,
+    # probe margin 0.38-0.91 mm against the required 0.2 mm.
+    cfg = EnvConfig()
+    cert = get_plan(name)
+    dist = ShapeDistance(cert.shape)
+    fingers = np.asarray(cert.waypoints[-1], dtype=float)
+    goal = np.asarray(cert.goal_pose, dtype=float)
+    gaps = dist.signed_distance(goal[None], fingers)[0] - cert.finger_radius
+    assert np.abs(gaps).max() <= 1e-6, f"{name}: goal fingers stand off the object by {gaps * 1e3} mm"
+    assert SuccessTest(dist, cfg).immobilised(goal, fingers), f"{name}: the goal grasp fails the probe"
+
+
+def test_a_goal_grasp_with_slack_fails_the_probe_where_the_object_rests() -> None:
+    # the cause of the withdrawn triangle plan's failures (fixture with its final fingers): at a
+    # rest pose measured in simulation (0.04 mm, 0.25 deg from the goal) one finger is 0.17 mm
+    # off and the 0.03 rad probe rotation makes the others penetrate only 0.199 mm < 0.2 mm
+    from certifier.geometry import get_shape
+
+    shape = get_shape("triangle")
+    fingers = np.array(SLACK_TRIANGLE_FINGERS)
+    dist, cfg = ShapeDistance(shape), EnvConfig()
+    gaps = dist.signed_distance(np.zeros((1, 3)), fingers)[0] - 0.005
+    np.testing.assert_allclose(gaps, [8.7e-5, 8.7e-5, 0.0, 8.7e-5], atol=1e-6)
+    test = SuccessTest(dist, cfg)
+    assert test.immobilised(np.zeros(3), fingers)  # at the exact goal the probe still passes
+    assert not test.immobilised(np.array([-3.83e-5, -1.7e-6, 0.00429]), fingers)
+    # the same fingers moved onto the object (along the outward edge normals) pass with margin
+    c = math.sqrt(3) / 2
+    normals = np.array([[c, 0.5], [-c, 0.5], [0.0, -1.0], [c, 0.5]])
+    tight = fingers - gaps[:, None] * normals
+    assert test.immobilised(np.zeros(3), tight)
+
+
+#: Final waypoints of the withdrawn 6-step triangle plan (out/rebuild2/triangle.json), metres.
+SLACK_TRIANGLE_FINGERS = (
+    (0.03627214, -0.00646308),
+    (-0.02432215, 0.0142349),
+    (0.0, -0.02809401),
+    (0.01834716, 0.02458389),
+)
 
 
 @pytest.mark.parametrize("name", SHIPPED)
