@@ -105,7 +105,7 @@ class WedgeConfig:
     #: Most splits of one window cell (time, box or θ bisections) before it counts as undischarged.
     max_depth: int = 18
     #: Object speed bound V (per unit segment parameter) as a multiple of the fastest finger's speed.
-    speed_factor: float = 4.0
+    speed_factor: float = 50.0
     #: Largest ε_n (normal enclosure) accepted before a cell is split instead of solved.
     max_normal_error: float = 0.5
     #: Final-approach box X0 candidates: (h_xy metres, h_θ radians, h_s finger travel metres).
@@ -117,7 +117,7 @@ class WedgeConfig:
         (4e-5, 8e-4, 8e-5),
     )
     #: Largest finger travel (metres) before T in which a certified four-contact set may close.
-    end_tolerance: float = 1e-9
+    end_tolerance: float = 0.0
     #: Goal contacts: constraints with |g(goal, T)| at most this (metres).
     goal_contact_tol: float = 1e-9
     #: Stop at the first undischarged cell (False: record every failing window).
@@ -135,6 +135,10 @@ class _Con:
     verts: np.ndarray  # (m, 2) CCW
     normals: np.ndarray  # (m, 2) outward unit edge normals
     offsets: np.ndarray  # (m,)
+    edges: np.ndarray  # (m, 2) edge vectors
+    lengths: np.ndarray  # (m,)
+    centre: np.ndarray  # (2,) vertex mean
+    reach: float  # largest distance from centre to a vertex
 
 
 def _constraints(shape: Shape, n_fingers: int) -> list[_Con]:
@@ -144,7 +148,20 @@ def _constraints(shape: Shape, n_fingers: int) -> list[_Con]:
             v = np.asarray(part, dtype=float)
             e = np.roll(v, -1, axis=0) - v
             nrm = np.column_stack([e[:, 1], -e[:, 0]]) / np.linalg.norm(e, axis=1)[:, None]
-            out.append(_Con(i, j, v, nrm, np.einsum("ij,ij->i", nrm, v)))
+            ctr = v.mean(axis=0)
+            out.append(
+                _Con(
+                    i,
+                    j,
+                    v,
+                    nrm,
+                    np.einsum("ij,ij->i", nrm, v),
+                    e,
+                    np.linalg.norm(e, axis=1),
+                    ctr,
+                    float(np.max(np.linalg.norm(v - ctr, axis=1))),
+                )
+            )
     return out
 
 
@@ -153,8 +170,8 @@ def _closest(u: np.ndarray, con: _Con) -> tuple[float, np.ndarray]:
     v = con.verts
     if np.all(con.normals @ u <= con.offsets):
         return 0.0, u.copy()
-    e = np.roll(v, -1, axis=0) - v
-    lam = np.clip(np.einsum("ij,ij->i", u[None] - v, e) / np.einsum("ij,ij->i", e, e), 0.0, 1.0)
+    e = con.edges
+    lam = np.clip(((u[None] - v) * e).sum(axis=1) / (con.lengths * con.lengths), 0.0, 1.0)
     pts = v + lam[:, None] * e
     d = np.linalg.norm(pts - u[None], axis=1)
     k = int(np.argmin(d))
@@ -168,9 +185,8 @@ def _facet_of(u0: np.ndarray, rho: float, con: _Con) -> int | None:
     nearest point c on that facet, so there n_b = n_f exactly and τ = u × n_f.
     """
     v = con.verts
-    e = np.roll(v, -1, axis=0) - v
-    L = np.linalg.norm(e, axis=1)
-    tang = np.einsum("ij,ij->i", u0[None] - v, e) / L
+    L = con.lengths
+    tang = ((u0[None] - v) * con.edges).sum(axis=1) / L
     norm = con.normals @ u0 - con.offsets
     m = rho * (1 + _REL) + _ABS
     ok = np.nonzero((tang >= m) & (tang <= L - m) & (norm >= m))[0]
@@ -203,7 +219,10 @@ def _robust_lower(rows: Sequence[_Row], v: np.ndarray) -> np.ndarray:
     for rw in rows:
         rel = rw.pdot - v[:2]
         out.append(
-            float(rw.N0 @ rel) - rw.eN * float(np.hypot(rel[0], rel[1])) - rw.tau0 * v[2] - rw.etau * abs(v[2])
+            float(rw.N0 @ rel)
+            - rw.eN * float(np.hypot(rel[0], rel[1]))
+            - rw.tau0 * v[2]
+            - rw.etau * abs(v[2])
         )
     return np.array(out)
 
@@ -342,7 +361,10 @@ class _Prover:
             i = con.finger
             rel = pc[i] - xc
             u0 = Rt.T @ rel
-            rho = (rp[i] + rx + dth * float(np.hypot(*rel))) * (1 + _REL) + _ABS
+            rho = (rp[i] + rx + dth * math.hypot(rel[0], rel[1])) * (1 + _REL) + _ABS
+            far = math.hypot(u0[0] - con.centre[0], u0[1] - con.centre[1]) - con.reach
+            if far - rho - self.r > 1e-9:  # dist(u0, P) >= far: surely inactive
+                continue
             d0, c0 = _closest(u0, con)
             if d0 - rho - self.r > 0:
                 continue
@@ -476,7 +498,10 @@ class _Prover:
         while stack:
             cell = stack.pop()
             self.stats.cells += 1
-            if self.stats.cells > self.cfg.max_cells or time.perf_counter() - self.t_start > self.cfg.max_seconds:
+            if (
+                self.stats.cells > self.cfg.max_cells
+                or time.perf_counter() - self.t_start > self.cfg.max_seconds
+            ):
                 return cell
             if not np.any(self.w[cell.seg + 1] != self.w[cell.seg]):
                 self.stats.trivial += 1  # fingers at rest on this segment: the object may stay still
@@ -701,6 +726,9 @@ def prove_wedge_free(
                 "enclosure": status,
                 "normal_error": eps,
                 "in_final_box": prover._in_final(leaf) is not None,
+                "final_approach": seg == len(w) - 2
+                and bool(rows)
+                and {prover._name(rw.con) for rw in rows} <= set(final_info["goal_contacts"]),
             }
             prover.stats.failures.append(entry)
             if failure is None:

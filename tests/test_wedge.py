@@ -1,0 +1,143 @@
+"""Tests of the wedge-freedom proof (certifier.verify.wedge)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from shapely.geometry import box
+
+from certifier.geometry import Shape
+from certifier.verify.cspace import slice_of
+from certifier.verify.plan import ReachRecord
+from certifier.verify.types import Verdict
+from certifier.verify.wedge import (
+    WedgeConfig,
+    _Cell,
+    _closest,
+    _constraints,
+    _Prover,
+    collect_records,
+    prove_wedge_free,
+)
+
+R = 0.005
+N_INT = 512
+DATA = Path(__file__).parent / "test_env_data"
+
+
+def square() -> Shape:
+    return Shape.from_parts([[[-0.03, -0.03], [0.03, -0.03], [0.03, 0.03], [-0.03, 0.03]]], name="sq")
+
+
+def synthetic_records(w: np.ndarray, half: float = 5e-4) -> list[ReachRecord]:
+    """Hand-made reach records: the object anywhere within ±half of the origin, θ near 0, one window."""
+    reach = {j: box(-half, -half, half, half) for j in slice_of(0.0, N_INT)}
+    centres = (w[0] + w[-1]) / 2
+    rad = float(np.max(np.linalg.norm(w[-1] - w[0], axis=1))) / 2
+    return [
+        ReachRecord("initial", 0, 0, 0.0, 0, 0.0, w[0].copy(), 0.0, N_INT, reach),
+        ReachRecord("window", 0, 0, 0.0, 0, 1.0, centres, rad, N_INT, reach),
+        ReachRecord("final", 1, 0, 1.0, 0, 1.0, w[-1].copy(), 0.0, N_INT, reach),
+    ]
+
+
+def test_antipodal_squeeze_is_not_proved():
+    # Two opposite fingers close from 1 mm of clearance each to 1 mm of penetration: at s = 1/2 an
+    # object at the origin touches both and is crushed (D_0 + D_1 = ∂t g_0 + ∂t g_1 < 0 for every v).
+    w = np.array([[[0.036, 0.0], [-0.036, 0.0]], [[0.034, 0.0], [-0.034, 0.0]]])
+    res = prove_wedge_free(square(), w, R, synthetic_records(w), WedgeConfig(max_depth=10))
+    assert res.verdict is Verdict.UNKNOWN
+    assert set(res.witness["possibly_active"]) == {"finger 0/part 0", "finger 1/part 0"}
+    assert res.witness["s"][0] <= 0.5 <= res.witness["s"][1]
+
+
+def test_separating_fingers_are_proved():
+    # The same fingers moving apart: every contact opens (N·ṗ > 0), the object may stay still.
+    w = np.array([[[0.0351, 0.0], [-0.0351, 0.0]], [[0.040, 0.0], [-0.040, 0.0]]])
+    res = prove_wedge_free(square(), w, R, synthetic_records(w))
+    assert res.verdict is Verdict.CERTIFIED, res.reason
+    assert res.details["cells"] > 0
+
+
+def test_one_pushing_finger_is_proved():
+    # One finger pushes the square along x while another passes far away: the object can always
+    # move ahead of the pushing finger (a single active contact).
+    w = np.array([[[0.0352, 0.0], [0.0, 0.08]], [[0.0340, 0.0], [0.002, 0.08]]])
+    res = prove_wedge_free(square(), w, R, synthetic_records(w))
+    assert res.verdict is Verdict.CERTIFIED, res.reason
+    assert res.details["solved_cells"] > 0
+
+
+def test_incomplete_records_are_unknown():
+    w = np.array([[[0.036, 0.0], [-0.036, 0.0]], [[0.040, 0.0], [-0.040, 0.0]]])
+    recs = synthetic_records(w)[:2]
+    assert prove_wedge_free(square(), w, R, recs).verdict is Verdict.UNKNOWN
+    assert prove_wedge_free(square(), w, R, []).verdict is Verdict.UNKNOWN
+
+
+def test_enclosures_contain_true_normals_and_torques():
+    """Item 3 of the module docstring: sampled contacts of a cell lie inside its enclosures."""
+    rng = np.random.default_rng(7)
+    shape = square()
+    w = np.array([[[0.036, 0.004], [-0.02, 0.036]], [[0.0345, 0.006], [-0.018, 0.0348]]])
+    prover = _Prover(shape, w, R, WedgeConfig())
+    cons = _constraints(shape, 2)
+    checked = 0
+    for _ in range(300):
+        xc = rng.uniform(-2e-3, 2e-3, 2)
+        h = rng.uniform(1e-5, 1e-3)
+        th = rng.uniform(-0.05, 0.05)
+        dth = rng.uniform(1e-4, 5e-3)
+        sa = rng.uniform(0, 0.9)
+        sb = sa + rng.uniform(0.01, 0.1)
+        cell = _Cell(th, dth, (xc[0] - h, xc[1] - h, xc[0] + h, xc[1] + h), 0, sa, sb, 0)
+        status, rows, _ = prover._rows(cell)
+        if status != "ok":
+            continue
+        for _ in range(20):
+            x = xc + rng.uniform(-h, h, 2)
+            t = rng.uniform(th - dth, th + dth)
+            s = rng.uniform(sa, sb)
+            p = w[0] + s * (w[1] - w[0])
+            c, si = math.cos(t), math.sin(t)
+            Rm = np.array([[c, -si], [si, c]])
+            # every sample with d >= r (the enclosure's premise d = r is a special case)
+            for rw in rows:
+                con = cons[rw.con]
+                u = Rm.T @ (p[con.finger] - x)
+                d, cp = _closest(u, con)
+                if d < R:
+                    continue
+                n_b = (u - cp) / d
+                # D(v) for a random v must dominate the robust lower bound (d >= r is covered:
+                # |n_b - n0| <= |u - u0| / min(d, d0) <= rho / min(r, d0))
+                v = rng.normal(size=3) * np.array([0.01, 0.01, 0.3])
+                pdot = w[1, con.finger] - w[0, con.finger]
+                N = Rm @ n_b
+                tau = u[0] * n_b[1] - u[1] * n_b[0]
+                D = float(N @ (pdot - v[:2])) - tau * v[2]
+                rel = pdot - v[:2]
+                low = float(rw.N0 @ rel) - rw.eN * np.linalg.norm(rel) - rw.tau0 * v[2] - rw.etau * abs(v[2])
+                assert D >= low - 1e-15
+                checked += 1
+    assert checked > 100
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["triangle_wedge_certificate.json", "hourglass_wedge_certificate.json"])
+def test_wedge_fixtures_are_not_proved(name):
+    from certifier.certificate import Certificate
+
+    cert = Certificate.from_json(DATA / name, require_certified=False)
+    res, recs = collect_records(
+        cert.shape, cert.waypoints, cert.finger_radius, cert.goal_pose, cert.verifier_config()
+    )
+    assert res.invariance.verdict is Verdict.CERTIFIED
+    out = prove_wedge_free(
+        cert.shape, cert.waypoints, cert.finger_radius, recs, WedgeConfig(), cert.goal_pose
+    )
+    assert out.verdict is Verdict.UNKNOWN
+    assert out.witness["window"] < len(recs) - 2
