@@ -212,6 +212,11 @@ class _Row:
     tau0: float
     etau: float
     pdot: np.ndarray
+    #: g at the cell centre, and the gradient enclosure radii valid at *every* point of the cell
+    #: (|n_b − n0| <= ρ / (d0 − ρ); None when d0 <= ρ), for the mean-value exclusion test.
+    g0: float = 0.0
+    eN_all: float | None = None
+    etau_all: float | None = None
 
 
 def _robust_lower(rows: Sequence[_Row], v: np.ndarray) -> np.ndarray:
@@ -325,6 +330,7 @@ class _Stats:
     solved: int = 0
     vacuous: int = 0
     final_cells: int = 0
+    excluded: int = 0
     windows: int = 0
     failures: list[dict[str, Any]] = field(default_factory=list)
 
@@ -380,9 +386,12 @@ class _Prover:
                 continue
             n0 = (u0 - c0) / d0
             e_n, e_t = eps, rho + float(np.hypot(*u0)) * eps
+            e_all = rho / (d0 - rho) * (1 + _REL) + _ABS if d0 > rho else None
+            ea_n, ea_t = e_all, None if e_all is None else rho + math.hypot(u0[0], u0[1]) * e_all
             f = _facet_of(u0, rho, con)
             if f is not None:  # the whole disk |u - u0| <= rho projects into one facet's interior
                 n0, e_n, e_t = con.normals[f], 0.0, rho
+                ea_n, ea_t = 0.0, rho
             rows.append(
                 _Row(
                     k,
@@ -391,6 +400,9 @@ class _Prover:
                     _cross(u0, n0),
                     e_t * (1 + _REL) + _ABS,
                     pdot[i],
+                    d0 - self.r,
+                    None if ea_n is None else (ea_n + dth) * (1 + _REL) + _ABS,
+                    None if ea_t is None else ea_t * (1 + _REL) + _ABS,
                 )
             )
         return ("coarse" if coarse else "ok"), rows, worst
@@ -518,6 +530,9 @@ class _Prover:
                 if v is not None:
                     self.stats.solved += 1
                     continue
+                if self._exclusion_ok(cell, rows):
+                    self.stats.excluded += 1
+                    continue
                 if self._in_final(cell) is not None and self._final_ok(cell, rows):
                     continue
             if cell.depth >= self.cfg.max_depth:
@@ -527,6 +542,68 @@ class _Prover:
                 kid.v_hint = None
             stack.extend(kids)
         return None
+
+    def _never_all_active(self, cell: _Cell, rows: list[_Row], lam: np.ndarray) -> bool:
+        """Mean-value test: Σ λ_k g_k > 0 on the whole cell, so the rows are never all active at once.
+
+        g_k(z) = g_k(z0) + ∇g_k(ξ)·(z − z0) with ∇_xy g = −N, ∂_θ g = −τ, ∂_s g = N·ṗ, and N, τ
+        enclosed at every point of the cell (``eN_all``, ``etau_all``); z0 is the cell centre.
+        """
+        if any(rw.eN_all is None for rw in rows):
+            return False
+        x0, y0, x1, y1 = cell.box
+        hx, hy, ht, hs = (x1 - x0) / 2, (y1 - y0) / 2, cell.dtheta, (cell.sb - cell.sa) / 2
+        G0 = sum(lk * rw.g0 for lk, rw in zip(lam, rows, strict=True))
+        Nsum = sum(lk * rw.N0 for lk, rw in zip(lam, rows, strict=True))
+        tsum = sum(lk * rw.tau0 for lk, rw in zip(lam, rows, strict=True))
+        dsum = sum(lk * float(rw.N0 @ rw.pdot) for lk, rw in zip(lam, rows, strict=True))
+        eN = sum(lk * rw.eN_all for lk, rw in zip(lam, rows, strict=True))
+        et = sum(lk * rw.etau_all for lk, rw in zip(lam, rows, strict=True))
+        ed = sum(lk * rw.eN_all * math.hypot(*rw.pdot) for lk, rw in zip(lam, rows, strict=True))
+        bound = (
+            (abs(Nsum[0]) + eN) * hx
+            + (abs(Nsum[1]) + eN) * hy
+            + (abs(tsum) + et) * ht
+            + (abs(dsum) + ed) * hs
+        )
+        scale = sum(lam) * (abs(rows[0].g0) + self.r)
+        return bool(G0 - bound * (1 + 1e-9) > 1e-12 * scale + 1e-15)
+
+    def _exclusion_ok(self, cell: _Cell, rows: list[_Row]) -> bool:
+        """Every point of the cell has an escape velocity for its own active set.
+
+        ok(B): every point whose active set lies in B has a v. True if the LP for B succeeds; else,
+        with λ >= 0 (nearly) balancing B's nominal wrenches, if Σ λ_k g_k > 0 on the cell then
+        supp(λ) is never all active, so ok(B) follows from ok(B − {k}) for every k in supp(λ).
+        """
+        from scipy.optimize import nnls
+
+        memo: dict[frozenset, bool] = {}
+        budget = [64]
+
+        def ok(sub: frozenset) -> bool:
+            if not sub:
+                return True
+            if sub in memo:
+                return memo[sub]
+            budget[0] -= 1
+            if budget[0] < 0:
+                return False
+            rs = [rows[i] for i in sorted(sub)]
+            if len(sub) < len(rows) and self._find_v(rs, cell.seg, None) is not None:
+                memo[sub] = True
+                return True
+            A = np.array([[rw.N0[0], rw.N0[1], rw.tau0 / self.rc] for rw in rs]).T
+            big = 1e3
+            lam, _ = nnls(np.vstack([A, big * np.ones(len(rs))]), np.r_[np.zeros(3), big])
+            supp = [i for i, lk in zip(sorted(sub), lam, strict=True) if lk > 1e-12]
+            res = False
+            if supp and self._never_all_active(cell, [rows[i] for i in supp], lam[lam > 1e-12]):
+                res = all(ok(sub - {i}) for i in supp)
+            memo[sub] = res
+            return res
+
+        return ok(frozenset(range(len(rows))))
 
     # ---------------------------------------------------------------- final approach (item 4)
     def prepare_final(self, goal: np.ndarray) -> dict[str, Any]:
@@ -726,9 +803,11 @@ def prove_wedge_free(
                 "enclosure": status,
                 "normal_error": eps,
                 "in_final_box": prover._in_final(leaf) is not None,
-                "final_approach": seg == len(w) - 2
-                and bool(rows)
+                "goal_contacts_only": bool(rows)
                 and {prover._name(rw.con) for rw in rows} <= set(final_info["goal_contacts"]),
+                "window_start": [rec.seg_start, rec.s_start],
+                "budget_exhausted": prover.stats.cells > cfg.max_cells
+                or time.perf_counter() - prover.t_start > cfg.max_seconds,
             }
             prover.stats.failures.append(entry)
             if failure is None:
@@ -736,7 +815,20 @@ def prove_wedge_free(
             if cfg.stop_at_first:
                 break
     st = prover.stats
+    if failure is None:
+        until = [len(w) - 2, 1.0]
+    else:
+        until = failure["window_start"]
+    # finger travel (metres, fastest finger) from the first undischarged window to the end
+    rest = 0.0
+    if failure is not None:
+        seg0, s0 = until
+        for k in range(seg0, len(w) - 1):
+            move = float(np.max(np.linalg.norm(w[k + 1] - w[k], axis=1)))
+            rest += move * ((1.0 - s0) if k == seg0 else 1.0)
     details = {
+        "proved_until": until,
+        "undischarged_travel": rest,
         "windows_checked": st.windows,
         "windows": len(windows),
         "cells": st.cells,
@@ -745,6 +837,7 @@ def prove_wedge_free(
         "trivial_cells": st.trivial,
         "vacuous_cells": st.vacuous,
         "final_cells": st.final_cells,
+        "excluded_cells": st.excluded,
         "final": final_info,
         "failures": st.failures,
         "seconds": time.perf_counter() - t0,
@@ -755,7 +848,9 @@ def prove_wedge_free(
             f"could not discharge window {failure['window']} (segment {failure['segment']}, "
             f"s in [{failure['s'][0]:.4g}, {failure['s'][1]:.4g}], θ in "
             f"[{failure['theta_deg'][0]:.3g}°, {failure['theta_deg'][1]:.3g}°]): possibly active "
-            f"{', '.join(failure['possibly_active']) or 'none'} ({failure['enclosure']})",
+            f"{', '.join(failure['possibly_active']) or 'none'} ({failure['enclosure']}); proved only "
+            f"up to segment {until[0]}, s = {until[1]:.4g}: every reachable pose before that instant "
+            f"can be continued collision-free to it ({rest * 1e3:.3g} mm of finger travel unproved)",
             witness=failure,
             details=details,
         )
