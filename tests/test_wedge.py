@@ -71,6 +71,23 @@ def test_one_pushing_finger_is_proved():
     assert res.details["solved_cells"] > 0
 
 
+def test_never_simultaneous_contacts_are_excluded():
+    # Two fingers 0.6 mm wider apart than the square slide along its sides: each may touch it, never
+    # both at once (g_0 + g_1 = 0.6 mm); no single v serves both contacts, the exclusion test does.
+    w = np.array([[[0.0353, 0.0], [-0.0353, 0.0]], [[0.0353, 0.002], [-0.0353, 0.002]]])
+    res = prove_wedge_free(square(), w, R, synthetic_records(w))
+    assert res.verdict is Verdict.CERTIFIED, res.reason
+    assert res.details["excluded_cells"] > 0
+
+
+def test_touching_sliding_pair_is_not_proved():
+    # The same slide with the fingers exactly 70 mm apart: both contacts active at once at the origin
+    # with D_0 + D_1 = 0 for every v (a second-order case the first-order proof must not claim).
+    w = np.array([[[0.035, 0.0], [-0.035, 0.0]], [[0.035, 0.002], [-0.035, 0.002]]])
+    res = prove_wedge_free(square(), w, R, synthetic_records(w), WedgeConfig(max_depth=8))
+    assert res.verdict is Verdict.UNKNOWN
+
+
 def test_incomplete_records_are_unknown():
     w = np.array([[[0.036, 0.0], [-0.036, 0.0]], [[0.040, 0.0], [-0.040, 0.0]]])
     recs = synthetic_records(w)[:2]

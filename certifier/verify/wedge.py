@@ -51,6 +51,20 @@ u = R(θ)ᵀ(p_i(t) − x). A pose is free when every g_k >= 0 (disk fingers, r 
    relative safety margin (every radius above is also inflated for rounding). A cell with no
    possibly active constraint, or whose fingers do not move, is trivially fine (v = 0). Cells that
    fail are split (time, box or θ, whichever contributes most to ρ) down to a resolution limit.
+   V in item 2 is the largest |v| accepted over the finitely many cells.
+
+3b. Exclusion of simultaneous contact. If no v exists for the possibly active set B of a cell, take
+   λ >= 0 (NNLS) nearly balancing B's nominal wrenches and bound Σ λ_k g_k over the cell with the
+   mean-value form g(z) = g(z0) + ∇g(ξ)·(z − z0) (z = (x, y, θ, s), z0 the cell centre, ∇_xy g = −N,
+   ∂_θ g = −τ, ∂_s g = N·ṗ, N and τ enclosed at *every* point of the cell with
+   |n_b − n0| <= ρ / (d0 − ρ), or exactly in a facet slab; g is C¹ on the cell since dist >= d0 − ρ
+   > 0 there). If Σ λ g > 0 on the whole cell, the constraints of supp λ are never all active there,
+   so every point's active set misses some k in supp λ, and it suffices that every B − {k} is
+   discharged (recursively: LP or exclusion).
+
+Partial result. If every window up to the start t₁ of the first undischarged window is discharged,
+item 2 with T replaced by t₁ proves that every reachable pose before t₁ can be continued
+collision-free up to t₁; the UNKNOWN result reports t₁ (``proved_until``) and the finger travel left.
 
 4. Final approach. Near (goal, T) the goal contacts are all possibly active and positively
    dependent by design (form closure), so no v exists for the whole set. Let G be the goal contacts
