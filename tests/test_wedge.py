@@ -144,11 +144,12 @@ def test_enclosures_contain_true_normals_and_torques():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["triangle_wedge_certificate.json", "hourglass_wedge_certificate.json"])
-def test_wedge_fixtures_are_not_proved(name):
+def test_triangle_wedge_fixture_is_not_proved():
+    # The outward-drift cross-check wedges this plan at segment 2, s = 0.497 (docs/crosscheck.md);
+    # the verifier certifies its invariance, the wedge proof must stop mid-plan.
     from certifier.certificate import Certificate
 
-    cert = Certificate.from_json(DATA / name, require_certified=False)
+    cert = Certificate.from_json(DATA / "triangle_wedge_certificate.json", require_certified=False)
     res, recs = collect_records(
         cert.shape, cert.waypoints, cert.finger_radius, cert.goal_pose, cert.verifier_config()
     )
@@ -157,4 +158,23 @@ def test_wedge_fixtures_are_not_proved(name):
         cert.shape, cert.waypoints, cert.finger_radius, recs, WedgeConfig(), cert.goal_pose
     )
     assert out.verdict is Verdict.UNKNOWN
-    assert out.witness["window"] < len(recs) - 2
+    assert out.witness["segment"] == 2 and not out.witness["goal_contacts_only"]
+    assert out.details["proved_until"][0] <= 2
+
+
+@pytest.mark.slow
+def test_hourglass_wedge_fixture_is_not_proved():
+    # The strengthened verifier no longer certifies this plan's invariance (a vanishing component),
+    # so its reach records are incomplete and nothing can be proved from them.
+    from certifier.certificate import Certificate
+
+    cert = Certificate.from_json(DATA / "hourglass_wedge_certificate.json", require_certified=False)
+    res, recs = collect_records(
+        cert.shape, cert.waypoints, cert.finger_radius, cert.goal_pose, cert.verifier_config()
+    )
+    assert res.invariance.verdict is not Verdict.CERTIFIED
+    out = prove_wedge_free(
+        cert.shape, cert.waypoints, cert.finger_radius, recs, WedgeConfig(), cert.goal_pose
+    )
+    assert out.verdict is Verdict.UNKNOWN
+    assert "incomplete" in out.reason
