@@ -53,9 +53,9 @@ def test_shipped_goal_grasp_touches_the_object_and_passes_the_probe(name: str) -
     # object leaves it a small cage to rattle in instead: the withdrawn 6-step triangle plan,
     # planned against a 16-gon disk dilation that lies 0.087 mm outside the true offset of the
     # triangle's slanted edges, left three of its four fingers 0.087 mm off the object; the
-    # object came to rest anywhere in a 0.18 mm x 0.017 rad cage and failed the probe in 13 of
+    # object came to rest in a 0.18 x 0.16 mm x 0.017 rad cage and failed the probe in 13 of
     # 200 episodes (docs/triangle_plan.md). Measured on the shipped plans: every gap <= 1e-7 mm,
-    # probe margin 0.38-0.91 mm against the required 0.2 mm.
+    # probe margin (worst direction) 0.48-0.91 mm, the triangle 0.73 mm, against the required 0.2 mm.
     cfg = EnvConfig()
     cert = get_plan(name)
     dist = ShapeDistance(cert.shape)
@@ -68,8 +68,8 @@ def test_shipped_goal_grasp_touches_the_object_and_passes_the_probe(name: str) -
 
 def test_a_goal_grasp_with_slack_fails_the_probe_where_the_object_rests() -> None:
     # the cause of the withdrawn triangle plan's failures (fixture with its final fingers): at a
-    # rest pose measured in simulation (0.04 mm, 0.25 deg from the goal) one finger is 0.17 mm
-    # off and the 0.03 rad probe rotation makes the others penetrate only 0.199 mm < 0.2 mm
+    # rest pose measured in simulation (0.04 mm, 0.25 deg from the goal) only one finger touches
+    # and the 0.03 rad probe rotation pushes no finger deeper than 0.199 mm (< 0.2 mm)
     from certifier.geometry import get_shape
 
     shape = get_shape("triangle")
