@@ -395,6 +395,15 @@ def merge_continued(rows: list[dict]) -> list[dict]:
     return list(merged.values())
 
 
+def supersede(rows: list[dict], reruns: list[dict]) -> list[dict]:
+    """``rows`` with every instance of ``reruns`` replaced by its re-run row (in place); new ones appended."""
+    by_key = {(r["shape"], r["fingers"]): r for r in reruns}
+    if len(by_key) != len(reruns):
+        raise SystemExit("error: --rerun lists an instance twice")
+    out = [by_key.pop((r["shape"], r["fingers"]), r) for r in rows]
+    return out + [r for r in reruns if (r["shape"], r["fingers"]) in by_key]
+
+
 def _verifier_cell(r: dict) -> str:
     """``default``, or the finer resolution the verdicts came from and what the default one says."""
     if r["verifier_config"] in ("", "default"):
@@ -521,6 +530,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         metavar="CSV",
         help="only merge these bench_certify.csv files into one CSV and table in --out; no solving",
     )
+    p.add_argument(
+        "--rerun",
+        nargs="*",
+        default=[],
+        metavar="CSV",
+        help="with --summarize: rows of these CSVs (re-runs) replace the same instances' rows",
+    )
     args = p.parse_args(argv)
     if args.max_specs is not None and args.max_specs < 1:
         p.error(f"--max-specs must be >= 1, got {args.max_specs}")
@@ -542,6 +558,7 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     if args.summarize:
         rows = merge_continued([r for path in args.summarize for r in read_rows(path)])
+        rows = supersede(rows, [r for path in args.rerun for r in read_rows(path)])
         with open(out / "bench_certify.csv", "w", newline="") as fh:
             writer = csv.DictWriter(fh, fieldnames=FIELDS)
             writer.writeheader()

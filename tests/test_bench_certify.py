@@ -230,3 +230,18 @@ def test_iteration_label_names_the_failed_verdicts_the_wedge_search_and_the_acti
     )
     stop = Iteration(2, "infeasible", 1.0, 2.0, 0.0, {}, "stop")
     assert bench.iteration_label(spec, stop) == "5°: infeasible -> stop"
+
+
+def test_supersede_replaces_rerun_instances_in_place_and_appends_new_ones():
+    rows = [_row("random-0-6", True), _row("random-5-6", True), _row("random-9-6", False)]
+    reruns = [_row("random-5-6", False, reason="wedged"), _row("random-16-6", True)]
+    out = bench.supersede(rows, reruns)
+    assert [(r["shape"], r["certified"]) for r in out] == [
+        ("random-0-6", True),
+        ("random-5-6", False),
+        ("random-9-6", False),
+        ("random-16-6", True),
+    ]
+    assert out[1]["reason"] == "wedged"
+    with pytest.raises(SystemExit, match="twice"):
+        bench.supersede(rows, reruns + reruns[:1])
