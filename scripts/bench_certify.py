@@ -16,8 +16,9 @@ of the spec) stops the list at once. Where the specs come from (``--spec``):
 (K+1)-th candidate: it continues instances that an earlier run left uncertified after the first K
 candidates, and ``--summarize`` then adds the two rows of such an instance into one (specs tried,
 iterations and times summed) — the same result as one run over the whole list, since the specs are
-tried in order and each run is independent of the earlier ones. The finger count of a spec is
-replaced by the instance's N.
+tried in order and each run is independent of the earlier ones. ``--summarize ... --rerun CSV``
+instead replaces the rows of re-run instances (the whole list run again, e.g. after a change of
+``certify``). The finger count of a spec is replaced by the instance's N.
 
 For every instance: MIP size, build / solve / verify seconds, refinement iterations, status, the
 spec that certified (or the last one tried), the certified initial set (orientation range and
@@ -36,6 +37,9 @@ Usage::
     .venv/bin/python scripts/bench_certify.py --out out/bench_certify --random 16
     .venv/bin/python scripts/bench_certify.py --shapes square T --fingers 4 --random 0
     .venv/bin/python scripts/bench_certify.py --spec fixed --steps 5 --theta0 22.5 --rule isolating
+    .venv/bin/python scripts/bench_certify.py --shapes --seeds 5 7 --random-fingers 4 --out out/b/rerun
+    .venv/bin/python scripts/bench_certify.py --summarize out/b/bench_certify.csv --rerun \
+        out/b/rerun/bench_certify.csv --out out/b/merged
 """
 
 from __future__ import annotations
