@@ -778,7 +778,14 @@ def prove_wedge_free(
             details={"records": len(records)},
         )
     last = windows[-1]
-    if (last.seg_end, last.s_end) != (len(w) - 2, 1.0):
+    covered = (windows[0].seg_start, windows[0].s_start) == (0, 0.0) and (last.seg_end, last.s_end) == (
+        len(w) - 2,
+        1.0,
+    )
+    for a, b in zip(windows[:-1], windows[1:], strict=True):
+        end = (a.seg_end + 1, 0.0) if a.s_end == 1.0 else (a.seg_end, a.s_end)
+        covered = covered and (b.seg_start, b.s_start) in (end, (a.seg_end, a.s_end))
+    if not covered:
         return PropertyResult(Verdict.UNKNOWN, "the reach records do not cover the whole plan")
     prover = _Prover(shape, w, float(finger_radius), cfg)
     final_info = prover.prepare_final(g)
