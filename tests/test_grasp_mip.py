@@ -267,3 +267,16 @@ def test_time_limit_gives_no_plan_or_a_flagged_one():
     )
     assert out.result.timed_out and out.result.status in ("time_limit_no_solution", "feasible")
     assert (out.plan is None) == (out.result.status == "time_limit_no_solution")
+
+
+def test_auto_dilation_segments_is_exact_along_every_edge_when_possible():
+    """The planner's polygonal disk dilation has an edge parallel to every shape edge when it can
+    (2 segments per quarter circle for rectilinear shapes, 3 for the equilateral triangle), so goal
+    fingers placed on it touch the object; arbitrary edge directions fall back to 4."""
+    from certifier.geometry import get_shape
+    from certifier.mip.grasp import auto_dilation_segments
+
+    assert auto_dilation_segments(get_shape("square")) == 2
+    assert auto_dilation_segments(get_shape("T")) == 2
+    assert auto_dilation_segments(get_shape("triangle")) == 3
+    assert auto_dilation_segments(get_shape("random:0:6")) == 4

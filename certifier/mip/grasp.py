@@ -211,11 +211,21 @@ def _box_rows(A: np.ndarray, b: np.ndarray, half: float) -> np.ndarray:
 
 
 def auto_dilation_segments(shape: Shape) -> int:
-    """2 if every boundary edge normal is a multiple of 45 degrees, else 4 (see GraspConfig)."""
+    """The fewest segments per quarter circle (2 to 6) whose polygonal dilation is exact along every
+    boundary edge (every edge normal a multiple of 90 deg / k), else 4 (see GraspConfig).
+
+    2 for rectilinear shapes and 45-degree normals, 3 for the equilateral triangle (normals at
+    multiples of 30 deg). With 4 segments the triangle's slanted edges were dilated 0.087 mm too far,
+    so the goal fingers stood off the object and left it a small cage instead of a grasp.
+    """
     b = shape.boundary
     e = np.roll(b, -1, axis=0) - b
-    ang = np.arctan2(e[:, 1], e[:, 0]) / (math.pi / 4)
-    return 2 if np.all(np.abs(ang - np.round(ang)) < 1e-9) else 4
+    ang = np.arctan2(e[:, 1], e[:, 0])
+    for k in range(2, 7):
+        q = ang / ((math.pi / 2) / k)
+        if np.all(np.abs(q - np.round(q)) < 1e-9):
+            return k
+    return 4
 
 
 def _common_point(a: np.ndarray, b: np.ndarray) -> np.ndarray | None:
