@@ -93,7 +93,14 @@ _CONCAVE = ("T", "L", "I-beam", "hourglass", "U", "cross")
 #: on an arm's end facet (3 cm wide, 5 cm out) stays on it only for |th_1| below ~15 deg; with 22.5 deg
 #: the MIP was infeasible or out of time. With 10 deg it is certified (one no-good refinement).
 _CROSS_SPEC = replace(_CONCAVE_SPEC, theta0=math.radians(10.0))
-_FIRST: dict[str, tuple[PlanSpec, ...]] = {"cross": (_CROSS_SPEC, _CONCAVE_SPEC)}
+#: The U: with th_1 = 22.5 deg the 3-step plans were refuted by escapes or by certify's wedge search
+#: (the outward-drift adversary wedged 5 of 64 sampled poses; 7 solves); with 10 deg and four
+#: refinements the fifth solve is certified (solves 1-4: escapes or UNKNOWN; 671 s in all).
+_U_SPEC = replace(_CONCAVE_SPEC, theta0=math.radians(10.0), max_refinements=4)
+_FIRST: dict[str, tuple[PlanSpec, ...]] = {
+    "cross": (_CROSS_SPEC, _CONCAVE_SPEC),
+    "U": (_U_SPEC, _CONCAVE_SPEC),
+}
 LIBRARY_SPECS: dict[str, tuple[PlanSpec, ...]] = {
     name: _FIRST.get(name, (_CONCAVE_SPEC,) if name in _CONCAVE else ()) + _CANDIDATES
     for name in shape_names()
