@@ -20,6 +20,7 @@ from certifier.verify.wedge import (
     _constraints,
     _Prover,
     collect_records,
+    exact_goal_clearances,
     prove_wedge_free,
 )
 
@@ -141,6 +142,23 @@ def test_enclosures_contain_true_normals_and_torques():
                 assert D >= low - 1e-15
                 checked += 1
     assert checked > 100
+
+
+def test_exact_goal_clearances():
+    # docs/wedge_proof.md: the square's goal contacts clear the object by +4e-18 m in exact
+    # arithmetic, the rectangle's all penetrate it (by 3e-18 to 1e-17 m).
+    from certifier.certificate import Certificate
+
+    plans = Path(__file__).parent.parent / "agents" / "plans"
+    sq = Certificate.from_json(plans / "square.json")
+    rect = Certificate.from_json(plans / "rectangle.json")
+    assert [s for _, _, s in exact_goal_clearances(sq.shape, sq.waypoints[-1], sq.finger_radius)] == [1] * 4
+    assert [s for _, _, s in exact_goal_clearances(rect.shape, rect.waypoints[-1], rect.finger_radius)] == [
+        -1
+    ] * 4
+    # a hand-made exact contact: 0.5 - 0.25 == 0.25 exactly in binary
+    sq2 = Shape.from_parts([[[-0.25, -0.25], [0.25, -0.25], [0.25, 0.25], [-0.25, 0.25]]], recenter=False)
+    assert exact_goal_clearances(sq2, np.array([[0.5, 0.0]]), 0.25) == [(0, 0, 0)]
 
 
 @pytest.mark.slow

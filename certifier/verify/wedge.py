@@ -724,6 +724,40 @@ class _Prover:
         return None
 
 
+def exact_goal_clearances(
+    shape: Shape, fingers: object, finger_radius: float, tol: float = 1e-9
+) -> list[tuple[int, int, int]]:
+    """Exact signs of the goal clearances at the pose (0, 0, 0), in rational arithmetic.
+
+    For every (finger, part) whose floating-point clearance is within ``tol`` of zero, returns
+    (finger, part, sign of dist² − r²) computed with :class:`fractions.Fraction` from the stored
+    floats (at the goal pose (0, 0, 0) no rotation is involved, so this is exact).
+    """
+    from fractions import Fraction as Fr
+
+    f = np.asarray(fingers, dtype=float).reshape(-1, 2)
+    r2 = Fr(finger_radius) ** 2
+    out = []
+    for con in _constraints(shape, len(f)):
+        u = f[con.finger]
+        d, _ = _closest(u, con)
+        if abs(d - finger_radius) > tol:
+            continue
+        ux, uy = Fr(u[0]), Fr(u[1])
+        best = None
+        m = len(con.verts)
+        for a in range(m):
+            ax, ay = (Fr(v) for v in con.verts[a])
+            bx, by = (Fr(v) for v in con.verts[(a + 1) % m])
+            ex, ey = bx - ax, by - ay
+            t = min(max(((ux - ax) * ex + (uy - ay) * ey) / (ex * ex + ey * ey), Fr(0)), Fr(1))
+            d2 = (ux - ax - t * ex) ** 2 + (uy - ay - t * ey) ** 2
+            best = d2 if best is None else min(best, d2)
+        diff = best - r2
+        out.append((con.finger, con.part, (diff > 0) - (diff < 0)))
+    return out
+
+
 def _piece_list(w: np.ndarray, rec: ReachRecord) -> list[tuple[int, float, float]]:
     out = []
     for seg in range(rec.seg_start, rec.seg_end + 1):
