@@ -97,12 +97,17 @@ _CROSS_SPEC = replace(_CONCAVE_SPEC, theta0=math.radians(10.0))
 #: (the outward-drift adversary wedged 5 of 64 sampled poses; 7 solves); with 10 deg and four
 #: refinements the fifth solve is certified (solves 1-4: escapes or UNKNOWN; 671 s in all).
 _U_SPEC = replace(_CONCAVE_SPEC, theta0=math.radians(10.0), max_refinements=4)
+#: The triangle: six steps first (the shipped plan; with the dilation exact along its edges,
+#: ``auto_dilation_segments`` = 3, the five-step plan certifies too but its goal grasp resists the
+#: probe with half the margin and was not cross-checked; docs/triangle_plan.md).
+_TRIANGLE_SPEC = PlanSpec(theta0=math.pi / 8, n_steps=6)
 _FIRST: dict[str, tuple[PlanSpec, ...]] = {
+    "triangle": (_TRIANGLE_SPEC,),
     "cross": (_CROSS_SPEC, _CONCAVE_SPEC),
     "U": (_U_SPEC, _CONCAVE_SPEC),
 }
 LIBRARY_SPECS: dict[str, tuple[PlanSpec, ...]] = {
-    name: _FIRST.get(name, (_CONCAVE_SPEC,) if name in _CONCAVE else ()) + _CANDIDATES
+    name: tuple(dict.fromkeys(_FIRST.get(name, (_CONCAVE_SPEC,) if name in _CONCAVE else ()) + _CANDIDATES))
     for name in shape_names()
 }
 #: Candidate specs for random polygons and other shapes outside the library, tried in order: the
