@@ -101,7 +101,12 @@ _U_SPEC = replace(_CONCAVE_SPEC, theta0=math.radians(10.0), max_refinements=4)
 #: ``auto_dilation_segments`` = 3, the five-step plan certifies too but its goal grasp resists the
 #: probe with half the margin and was not cross-checked; docs/triangle_plan.md).
 _TRIANGLE_SPEC = PlanSpec(theta0=math.pi / 8, n_steps=6)
+#: The I-beam: the concave spec itself (th_1 = 22.5 deg, 3 steps, antipodal). Its first solve was
+#: withdrawn when the component wedge check answered UNKNOWN at 512 orientation intervals; certify's
+#: escalation to 1024 certifies the same plan (wedge search 0/64; docs/plan_I-beam.md).
+_I_BEAM_SPEC = _CONCAVE_SPEC
 _FIRST: dict[str, tuple[PlanSpec, ...]] = {
+    "I-beam": (_I_BEAM_SPEC,),
     "triangle": (_TRIANGLE_SPEC,),
     "cross": (_CROSS_SPEC, _CONCAVE_SPEC),
     "U": (_U_SPEC, _CONCAVE_SPEC),
