@@ -187,8 +187,9 @@ def test_sampled_and_united_cores_contain_the_plain_core():
 def test_fallback_proofs_are_never_refuted_by_the_verifier():
     """I-beam states of an agent drifting off the plan: the full-circle fallback proves cages the band
     budget leaves undecided (the object may turn all the way round), and the verifier refutes none.
-    (The I-beam plan is no longer shipped — the verifier's wedge check leaves it UNKNOWN — but its
-    finger motions still exercise the fallback; only the cage checks are judged here.)"""
+    (The fixture holds the I-beam plan stored before the verifier's component wedge check, which
+    leaves it UNKNOWN at 512 orientation intervals; the shipped I-beam certificate has the same
+    waypoints, CERTIFIED at 1024. Only the cage checks are judged here.)"""
     from pathlib import Path
 
     from agents.plan_library import expert_env
