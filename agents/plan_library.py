@@ -105,8 +105,15 @@ _TRIANGLE_SPEC = PlanSpec(theta0=math.pi / 8, n_steps=6)
 #: withdrawn when the component wedge check answered UNKNOWN at 512 orientation intervals; certify's
 #: escalation to 1024 certifies the same plan (wedge search 0/64; docs/plan_I-beam.md).
 _I_BEAM_SPEC = _CONCAVE_SPEC
+#: The hourglass: the concave spec itself. Its slanted edges (normals at +-38.66 deg) are exact in no
+#: dilation with 2-6 segments per quarter circle; with the automatic 4 the certified plan's goal
+#: fingers stood 0.079 mm off the object (a cage, not a grasp). The shipped plan was planned with
+#: ``dilation_segments=7`` (facet normals at multiples of 12.86 deg: 0.86 um off), which the plan key
+#: does not hash; certified on its first solve (wedge search 0/64; docs/plan_hourglass.md).
+_HOURGLASS_SPEC = _CONCAVE_SPEC
 _FIRST: dict[str, tuple[PlanSpec, ...]] = {
     "I-beam": (_I_BEAM_SPEC,),
+    "hourglass": (_HOURGLASS_SPEC,),
     "triangle": (_TRIANGLE_SPEC,),
     "cross": (_CROSS_SPEC, _CONCAVE_SPEC),
     "U": (_U_SPEC, _CONCAVE_SPEC),
