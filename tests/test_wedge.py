@@ -196,3 +196,119 @@ def test_hourglass_wedge_fixture_is_not_proved():
     )
     assert out.verdict is Verdict.UNKNOWN
     assert "incomplete" in out.reason
+
+
+# ---------------------------------------------------------------- sliding final grasp (item 5)
+# A binary-exact square (half-width 2^-5 m) and finger radius (2^-8 m): a finger at x = 2^-5 + 2^-8
+# touches it exactly, one ulp further out clears it by ~7e-18 m, one ulp in penetrates it.
+A_SQ, R_SQ = 2.0**-5, 2.0**-8
+C_SQ = A_SQ + R_SQ
+
+
+def exact_square() -> Shape:
+    return Shape.from_parts([[[-A_SQ, -A_SQ], [A_SQ, -A_SQ], [A_SQ, A_SQ], [-A_SQ, A_SQ]]], recenter=False)
+
+
+def pinwheel_slide(c: float, outward: float = 0.0) -> np.ndarray:
+    """Four fingers at distance c from the centre sliding along the four sides in form closure.
+
+    Right finger above the centre, top finger right of it, left below, bottom left (torques −, +, −, +);
+    every finger moves exactly parallel to its facet, except that the right one starts ``outward``
+    closer to the object (it then moves away from its facet).
+    """
+    start = [[c - outward, 0.010], [0.010, c], [-c, -0.010], [-0.010, -c]]
+    end = [[c, 0.014], [0.014, c], [-c, -0.014], [-0.014, -c]]
+    return np.array([start, end])
+
+
+def test_sliding_grasp_with_positive_exact_clearance_is_proved():
+    # All four goal contacts clear the object by one ulp in exact arithmetic during the whole slide:
+    # item 5 shows they are never all active near the goal, the proper subsets get a v.
+    w = pinwheel_slide(float(np.nextafter(C_SQ, 1.0)))
+    shape = exact_square()
+    assert [s for _, _, s in exact_goal_clearances(shape, w[-1], R_SQ)] == [1] * 4
+    recs = synthetic_records(w, half=2e-4)
+    res = prove_wedge_free(shape, w, R_SQ, recs, WedgeConfig(max_depth=12))
+    assert res.verdict is Verdict.CERTIFIED, res.reason
+    sl = res.details["final"]["sliding"]
+    assert sl["applies"] and sl["tail_from_s"] == 0.0
+    assert res.details["sliding_cells"] > 0
+    # without item 5 the same plan is a first-order-degenerate sliding grasp (D = 0): not proved
+    off = prove_wedge_free(shape, w, R_SQ, recs, WedgeConfig(max_depth=8, sliding=False))
+    assert off.verdict is Verdict.UNKNOWN
+    assert set(off.witness["possibly_active"]) == {f"finger {i}/part 0" for i in range(4)}
+
+
+@pytest.mark.parametrize("c", [C_SQ, float(np.nextafter(C_SQ, 0.0))])
+def test_sliding_grasp_needs_positive_exact_clearance(c):
+    # Exactly touching (clearance 0) or one ulp of penetration: the step must not apply, and the
+    # plan is not proved (the floating-point clearances are the same as in the proved case).
+    w = pinwheel_slide(c)
+    res = prove_wedge_free(exact_square(), w, R_SQ, synthetic_records(w, half=2e-4), WedgeConfig(max_depth=8))
+    sl = res.details["final"]["sliding"]
+    assert not sl["applies"] and "exact goal clearance not > 0" in sl["reason"]
+    assert res.details["sliding_cells"] == 0
+    assert res.verdict is Verdict.UNKNOWN
+
+
+def test_sliding_grasp_needs_fingers_not_moving_away():
+    # The right finger drifts outward by one ulp over the segment (exactly touching at s = 0, clear
+    # at T): its clearance is not bounded below by the goal clearance, the step must not apply.
+    c = float(np.nextafter(C_SQ, 1.0))
+    w = pinwheel_slide(c, outward=c - C_SQ)
+    assert w[0, 0, 0] == C_SQ
+    prover = _Prover(exact_square(), w, R_SQ, WedgeConfig())
+    info = prover.prepare_final(np.zeros(3))
+    gc = [k for k in range(len(prover.cons)) if prover._name(k) in info["goal_contacts"]]
+    assert len(gc) == 4
+    sl = prover.prepare_sliding(np.zeros(3), gc)
+    assert not sl["applies"] and "moves away" in sl["reason"]
+    assert prover.sliding is None
+    # the same plan without the drift passes
+    w2 = pinwheel_slide(c)
+    prover2 = _Prover(exact_square(), w2, R_SQ, WedgeConfig())
+    assert prover2.prepare_sliding(np.zeros(3), gc)["applies"]
+
+
+def test_sliding_grasp_applies_to_the_shipped_square_only_where_exact():
+    # docs/wedge_proof.md: the square's exact goal clearances are +4.3e-18 m (item 5 applies, from
+    # shortly after the antipodal instant s ≈ 0.53 of the last segment), the rectangle's penetrate.
+    from certifier.certificate import Certificate
+
+    plans = Path(__file__).parent.parent / "agents" / "plans"
+    out = {}
+    for name in ("square", "rectangle"):
+        cert = Certificate.from_json(plans / f"{name}.json")
+        prover = _Prover(cert.shape, np.asarray(cert.waypoints), cert.finger_radius, WedgeConfig())
+        info = prover.prepare_final(np.zeros(3))
+        gc = [k for k in range(len(prover.cons)) if prover._name(k) in info["goal_contacts"]]
+        out[name] = prover.prepare_sliding(np.zeros(3), gc)
+    sq = out["square"]
+    assert sq["applies"] and 0.52 < sq["tail_from_s"] < 0.6
+    assert 0 < sq["c_min"] <= sq["c_max_at_end"] < 1e-17
+    assert not out["rectangle"]["applies"] and "not > 0" in out["rectangle"]["reason"]
+
+
+@pytest.mark.slow
+def test_shipped_square_is_proved_except_near_the_antipodal_instant():
+    # docs/wedge_proof.md: with item 5 the square's sliding tail is proved; what stays undischarged
+    # is a short stretch of the last segment around s ≈ 0.53, where fingers 1 and 3 pass through an
+    # antipodal (collinear) configuration and the four goal contacts lose form closure.
+    from certifier.certificate import Certificate
+
+    cert = Certificate.from_json(Path(__file__).parent.parent / "agents" / "plans" / "square.json")
+    res, recs = collect_records(
+        cert.shape, cert.waypoints, cert.finger_radius, cert.goal_pose, cert.verifier_config()
+    )
+    assert res.invariance.verdict is Verdict.CERTIFIED
+    out = prove_wedge_free(
+        cert.shape, cert.waypoints, cert.finger_radius, recs, WedgeConfig(stop_at_first=False), cert.goal_pose
+    )
+    assert out.verdict is Verdict.UNKNOWN
+    d = out.details
+    assert d["final"]["sliding"]["applies"] and d["sliding_cells"] > 0
+    assert all(f["segment"] == 4 and f["goal_contacts_only"] for f in d["failures"])
+    assert not any(f["budget_exhausted"] for f in d["failures"])
+    seg0, s0 = d["proved_until"]
+    seg1, s1 = d["proved_after"]
+    assert seg0 == seg1 == 4 and 0.5 <= s0 < 0.53 < s1 < 0.6

@@ -85,6 +85,17 @@ collision-free up to t₁; the UNKNOWN result reports t₁ (``proved_until``) an
    details report gap. With end_tolerance = 0 a plan whose grasp instant is not proved >= T is
    UNKNOWN.
 
+5. Sliding final grasp (:meth:`_Prover.prepare_sliding`). When the plan ends with goal contacts
+   that are facet contacts whose fingers never move outward and whose goal clearances are > 0 in
+   exact rational arithmetic, a second-order (Taylor) bound and the form-closure margin show, for
+   sub-intervals of the last segment's s and pose radii ρ, that the goal contacts are never all
+   active at once at any pose within ρ of the goal (scaled by r_c in θ). A cell inside such a
+   neighbourhood is then discharged by the proper subsets (item 3b's recursion). If any goal
+   clearance is <= 0 in exact arithmetic (a crushing grasp at the 1e-17 m scale) the step does not
+   apply. With ``stop_at_first=False`` the result also reports ``proved_after``: every window after
+   the last undischarged one is discharged, so item 2 started there proves that every reachable pose
+   at or after that instant can be continued collision-free to T.
+
 Verdicts. CERTIFIED only when every cell of every window is discharged. UNKNOWN names the first
 window / cell / possibly active contacts that could not be discharged. This checker never returns
 REFUTED (it does not construct jams; the trajectory cross-check does).
@@ -110,6 +121,8 @@ from certifier.verify.types import PropertyResult, Verdict, VerifierConfig
 
 _REL = 1e-9  # relative inflation of every enclosure radius (rounding)
 _ABS = 1e-12  # absolute inflation (metres / radians) of every enclosure radius (rounding)
+#: Candidate pose radii ρ (metres, scaled pose) of the sliding-grasp neighbourhood, largest first.
+_SLIDING_RADII = tuple(1e-3 * 0.8**k for k in range(32))
 
 
 @dataclass(frozen=True)
@@ -134,6 +147,8 @@ class WedgeConfig:
     end_tolerance: float = 0.0
     #: Goal contacts: constraints with |g(goal, T)| at most this (metres).
     goal_contact_tol: float = 1e-9
+    #: Use the sliding-grasp exclusion (item 5) where it applies (exact positive goal clearances).
+    sliding: bool = True
     #: Stop at the first undischarged cell (False: record every failing window).
     stop_at_first: bool = True
     #: Most cells examined in total before giving up (UNKNOWN).
@@ -345,6 +360,7 @@ class _Stats:
     vacuous: int = 0
     final_cells: int = 0
     excluded: int = 0
+    sliding: int = 0
     windows: int = 0
     failures: list[dict[str, Any]] = field(default_factory=list)
 
@@ -362,6 +378,7 @@ class _Prover:
         self.stats = _Stats()
         self.final: dict[str, Any] | None = None
         self._last_v: np.ndarray | None = None
+        self.sliding: dict[str, Any] | None = None
         self.t_start = time.perf_counter()
 
     # ---------------------------------------------------------------- enclosures
@@ -594,6 +611,8 @@ class _Prover:
 
         memo: dict[frozenset, bool] = {}
         budget = [64]
+        slide = self._in_sliding(cell)
+        used = [False]
 
         def ok(sub: frozenset) -> bool:
             if not sub:
@@ -603,6 +622,13 @@ class _Prover:
             budget[0] -= 1
             if budget[0] < 0:
                 return False
+            if slide is not None and slide <= {rows[i].con for i in sub}:
+                # item 5: the goal contacts are never all active here; drop one of them
+                pos = [i for i in sub if rows[i].con in slide]
+                used[0] = True
+                res = all(ok(sub - {i}) for i in pos)
+                memo[sub] = res
+                return res
             rs = [rows[i] for i in sorted(sub)]
             if len(sub) < len(rows) and self._find_v(rs, cell.seg, None) is not None:
                 memo[sub] = True
@@ -617,7 +643,177 @@ class _Prover:
             memo[sub] = res
             return res
 
-        return ok(frozenset(range(len(rows))))
+        res = ok(frozenset(range(len(rows))))
+        if res and used[0]:
+            self.stats.sliding += 1
+        return res
+
+    # ---------------------------------------------------------------- sliding grasp (item 5)
+    def _in_sliding(self, cell: _Cell) -> frozenset | None:
+        """The goal contact set if the whole cell lies in the proved sliding neighbourhood, else None.
+
+        The cell's time piece must be covered by proved sub-intervals of the last segment and all its
+        poses must satisfy |(x, y, r_c θ)| <= the smallest ρ of those sub-intervals.
+        """
+        sl = self.sliding
+        if sl is None or cell.seg != self.T - 1:
+            return None
+        pieces = sl["pieces"]
+        n = len(pieces)
+        j0, j1 = max(0, int(cell.sa * n) - 1), min(n - 1, int(cell.sb * n) + 1)
+        rhos = [rho for lo, hi, rho in pieces[j0 : j1 + 1] if lo <= cell.sb and hi >= cell.sa]
+        if not rhos or any(rho is None for rho in rhos):
+            return None
+        x0, y0, x1, y1 = cell.box
+        mx = math.hypot(max(abs(x0), abs(x1)), max(abs(y0), abs(y1)))
+        mt = (abs(cell.theta) + cell.dtheta) * self.rc
+        if math.hypot(mx, mt) * (1 + _REL) + _ABS <= min(rhos):
+            return sl["contacts"]
+        return None
+
+    def prepare_sliding(self, goal: np.ndarray, gc: list[int], pieces: int = 2048) -> dict[str, Any]:
+        """Item 5: prove that the goal contacts are never all active near the goal late in the plan.
+
+        Last segment, scaled pose d = (x, y, r_c θ) around the goal (0, 0, 0), m = |G| >= 4 goal
+        contacts. Checked once for the plan, in exact rationals from the stored floats:
+
+        * every goal contact k is a facet contact (finger in facet f's outer slab at T, margin 1 µm),
+          its finger never moves outward, n_f·ṗ_i <= 0 with ṗ_i = w[T] − w[T−1] (exactly), and its
+          goal clearance c_k(1) = dist − r is > 0 (exactly) and dist <= r + 1 µm; hence
+          c_k(s) = g_k(goal, s) = c_k(1) − (1 − s) n_f·ṗ_i >= c_k(1) >= c_min > 0 on the segment
+          (affine while the finger is in the slab), and c_k(s) <= c_k(1) + (1 − s)|n_f·ṗ_i|;
+          c_min = min (dist² − r²)/(2r + 1 µm), c_k(1) <= (dist² − r²)/(2r) (rounded the safe way).
+
+        Then for each of ``pieces`` sub-intervals J = [lo, hi] of s, the largest ρ of a short list
+        passes, in floating point with relative margins 1e-9:
+
+        * slab: the finger points at both ends of J (pose 0) lie in facet f's slab with margin
+          ρ_u = ρ (1 + max|p| / r_c) >= |u(d, s) − p(s)| for |d| <= ρ (|R(θ)ᵀp − p| <= |θ||p|),
+          so for every |d| <= ρ, s in J, g_k = (R(θ) n_f)·(p − x) − h_f − r exactly (convex slab);
+        * Taylor: g_k(d, s) = c_k(s) − w_k(s)·d + e_k, w_k = (n_f, (p_i(s) × n_f) / r_c),
+          |e_k| <= H |d|² / 2 with H = (max|p| + ρ)/r_c² + 1/r_c (norm of the Hessian in d);
+        * form closure: λ >= 0, Σλ = 1, λ_min = min λ > 0 and |Σ λ_k w_k(s)| <= η on J (η includes
+          the drift |ṗ_i| |s − s_c| / r_c of the torque entries); s_min(W(s)) >= s_min(W(s_c)) − |dw|.
+          Then max_k w_k·d >= σ|d| with σ = λ_min s_min / √m − η: if the largest |w_k·d| is a
+          negative entry −A (A >= s_min|d|/√m), −η|d| <= Σλ_k w_k·d <= −λ_min A + max(0, max_k w_k·d);
+        * contradiction: ρ H <= σ; with c_max = max_k c_k(1) + (1 − lo)|n_f·ṗ_i| and
+          d_max = 2 c_max / σ: c_min − η d_max − H d_max² / 2 > 0.
+
+        Proof: at (d, s), s in J, |d| <= ρ, with every goal contact active, w_k·d = c_k(s) + e_k for
+        all k, so σ|d| <= max_k w_k·d <= c_max + H|d|²/2 <= c_max + σ|d|/2 (|d| <= ρ <= σ/H), i.e.
+        |d| <= d_max; then 0 = Σλ_k g_k >= c_min − η|d| − H|d|²/2 > 0, a contradiction. So the goal
+        contacts are never all active there, and a cell inside is discharged by the proper subsets
+        (:meth:`_exclusion_ok`). Returns the data, or a dict with the reason it does not apply.
+        """
+        from fractions import Fraction as Fr
+
+        from scipy.optimize import nnls
+
+        if self.T < 1 or len(gc) < 4 or np.any(np.asarray(goal) != 0.0):
+            return {"applies": False, "reason": "needs >= 4 goal contacts at the goal pose (0, 0, 0)"}
+        w = self.w
+        pA, pB = w[-2], w[-1]
+        pdot = pB - pA
+        rc, r = self.rc, Fr(self.r)
+        exact = {(f, q): sg for f, q, sg in exact_goal_clearances(self.shape, pB, self.r)}
+        facets, c_top, vn_hi = [], [], []
+        c_min = math.inf
+        for k in gc:
+            con = self.cons[k]
+            i = con.finger
+            if exact.get((i, con.part), 0) <= 0:
+                return {"applies": False, "reason": f"{self._name(k)}: exact goal clearance not > 0"}
+            f = _facet_of(pB[i], 1e-6, con)
+            if f is None:
+                return {"applies": False, "reason": f"{self._name(k)}: not a facet-interior contact"}
+            a, b = con.verts[f], con.verts[(f + 1) % len(con.verts)]
+            ex, ey = Fr(b[0]) - Fr(a[0]), Fr(b[1]) - Fr(a[1])
+            e2 = ex * ex + ey * ey
+            vx, vy = Fr(pB[i][0]) - Fr(pA[i][0]), Fr(pB[i][1]) - Fr(pA[i][1])  # exact ṗ_i
+            out = ey * vx - ex * vy  # |e| n_f·ṗ_i, outward normal (ey, −ex) of a CCW polygon
+            if out > 0:
+                return {"applies": False, "reason": f"{self._name(k)}: the finger moves away from its facet"}
+            cr = ey * (Fr(pB[i][0]) - Fr(a[0])) - ex * (Fr(pB[i][1]) - Fr(a[1]))  # |e| × signed distance
+            d2 = cr * cr / e2
+            if cr <= 0 or d2 - r * r <= 0 or d2 > (r + Fr(1, 10**6)) ** 2:
+                return {"applies": False, "reason": f"{self._name(k)}: facet clearance not in (0, 1 µm]"}
+            facets.append(f)
+            # dist − r = (d2 − r²)/(dist + r), r < dist <= r + 1 µm
+            c_min = min(c_min, float((d2 - r * r) / (2 * r + Fr(1, 10**6))) * (1 - 1e-9))
+            c_top.append(float((d2 - r * r) / (2 * r)) * (1 + 1e-9))
+            vn_hi.append(math.sqrt(float(out * out / e2)) * (1 + 1e-9))
+        if not c_min > 0:
+            return {"applies": False, "reason": "goal clearance lower bound not positive"}
+        m = len(gc)
+        edges = np.linspace(0.0, 1.0, pieces + 1)
+        result: list[tuple[float, float, float | None]] = []
+        worst_sigma, worst_eta = math.inf, 0.0
+        for lo_s, hi_s in zip(edges[:-1], edges[1:], strict=True):
+            ends = np.stack([pA + lo_s * pdot, pA + hi_s * pdot])
+            pmax = float(np.max(np.linalg.norm(ends, axis=2)))
+            sc, hs = (lo_s + hi_s) / 2, (hi_s - lo_s) / 2
+            Wc = np.array(
+                [
+                    [*con.normals[f], _cross(pA[con.finger] + sc * pdot[con.finger], con.normals[f]) / rc]
+                    for con, f in ((self.cons[k], f) for k, f in zip(gc, facets, strict=True))
+                ]
+            )
+            dw = np.array([float(np.hypot(*pdot[self.cons[k].finger])) * hs / rc for k in gc])
+            dw = dw * (1 + _REL) + _ABS
+            big = 1e3
+            lam, _ = nnls(np.vstack([Wc.T, big * np.ones(m)]), np.r_[np.zeros(3), big])
+            lam = lam / lam.sum()
+            lam_sum = float(np.sum(lam))
+            lmin = float(lam.min())
+            eta = float(np.linalg.norm(lam @ Wc)) * (1 + 1e-6) + 1e-14 + float(lam @ dw) * (1 + _REL)
+            smin = float(np.linalg.svd(Wc, compute_uv=False)[-1])
+            smin = smin * (1 - 1e-9) - 1e-14 - float(np.linalg.norm(dw)) * (1 + _REL)
+            # σ >= (λ_min s_min/√m − η)/Σλ; Σλ = 1 up to rounding, covered by the 1e-9 margin
+            sigma = (lmin * smin / math.sqrt(m) - eta) / lam_sum * (1 - 1e-9)
+            c_max = max(ct + (1.0 - lo_s) * vn for ct, vn in zip(c_top, vn_hi, strict=True)) * (1 + _REL)
+            got: float | None = None
+            for rho in _SLIDING_RADII:
+                if not (lmin > 1e-6 and sigma > 0):
+                    break
+                rho_u = rho * (1 + pmax / rc) * (1 + _REL) + _ABS
+                if any(
+                    _facet_of(pt[self.cons[k].finger], rho_u, self.cons[k]) != f
+                    for pt in ends
+                    for k, f in zip(gc, facets, strict=True)
+                ):
+                    continue
+                H = ((pmax + rho) / rc**2 + 1.0 / rc) * (1 + _REL)
+                if rho * H * (1 + _REL) > sigma:
+                    continue
+                dmax = 2 * c_max / sigma * (1 + _REL)
+                loss = (eta * dmax + lam_sum * H * dmax * dmax / 2) * (1 + 1e-6)
+                if lam_sum * (1 - 1e-12) * c_min - loss > 0:
+                    got = rho
+                    worst_sigma, worst_eta = min(worst_sigma, sigma), max(worst_eta, eta)
+                    break
+            result.append((float(lo_s), float(hi_s), got))
+        # the proved tail: the smallest s from which every sub-interval up to s = 1 passed
+        tail = 1.0
+        for lo_s, _, rho in reversed(result):
+            if rho is None:
+                break
+            tail = lo_s
+        n_ok = sum(rho is not None for _, _, rho in result)
+        if n_ok == 0:
+            return {"applies": False, "reason": "no sub-interval passed the slab/σ/η tests"}
+        self.sliding = {"pieces": result, "contacts": frozenset(gc)}
+        return {
+            "applies": True,
+            "proved_pieces": n_ok,
+            "pieces": pieces,
+            "tail_from_s": tail,
+            "rho_min": min(rho for _, _, rho in result if rho is not None),
+            "rho_max": max(rho for _, _, rho in result if rho is not None),
+            "c_min": c_min,
+            "c_max_at_end": max(c_top),
+            "sigma_min": worst_sigma,
+            "eta_max": worst_eta,
+        }
 
     # ---------------------------------------------------------------- final approach (item 4)
     def prepare_final(self, goal: np.ndarray) -> dict[str, Any]:
@@ -823,6 +1019,12 @@ def prove_wedge_free(
         return PropertyResult(Verdict.UNKNOWN, "the reach records do not cover the whole plan")
     prover = _Prover(shape, w, float(finger_radius), cfg)
     final_info = prover.prepare_final(g)
+    if cfg.sliding:
+        final_info["sliding"] = prover.prepare_sliding(
+            g, [k for k in range(len(prover.cons)) if prover._name(k) in final_info["goal_contacts"]]
+        )
+    else:
+        final_info["sliding"] = {"applies": False, "reason": "disabled (WedgeConfig.sliding)"}
     failure: dict[str, Any] | None = None
     for rec in windows:
         prover.stats.windows += 1
@@ -861,6 +1063,7 @@ def prove_wedge_free(
                 "goal_contacts_only": bool(rows)
                 and {prover._name(rw.con) for rw in rows} <= set(final_info["goal_contacts"]),
                 "window_start": [rec.seg_start, rec.s_start],
+                "window_end": [rec.seg_end, rec.s_end],
                 "budget_exhausted": prover.stats.cells > cfg.max_cells
                 or time.perf_counter() - prover.t_start > cfg.max_seconds,
             }
@@ -893,6 +1096,11 @@ def prove_wedge_free(
         "vacuous_cells": st.vacuous,
         "final_cells": st.final_cells,
         "excluded_cells": st.excluded,
+        "sliding_cells": st.sliding,
+        # every window after the last recorded failure is discharged: from every reachable pose at
+        # or after this instant a collision-free continuation to T exists (item 2 started there);
+        # meaningful with stop_at_first=False
+        "proved_after": None if failure is None or cfg.stop_at_first else st.failures[-1]["window_end"],
         "final": final_info,
         "failures": st.failures,
         "seconds": time.perf_counter() - t0,
