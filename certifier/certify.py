@@ -130,19 +130,11 @@ def _verify(shape: Shape, plan: GraspPlan, radius: float, config: Any) -> tuple[
 
 def _finer(plan_result: Any | None, config: Any) -> Any | None:
     """A doubled-resolution verifier config when nothing is REFUTED and something is UNKNOWN, else None."""
-    if plan_result is None or plan_result.is_certified:
-        return None
-    props = (plan_result.invariance, plan_result.convergence, plan_result.observability)
-    if any(p.verdict.value == "REFUTED" for p in props):
+    if plan_result is None or not plan_result.is_inconclusive:
         return None
     from certifier.verify import VerifierConfig
 
-    base = config or VerifierConfig()
-    return replace(
-        base,
-        plan_theta_intervals=2 * base.plan_theta_intervals,
-        observability_theta_cells=2 * base.observability_theta_cells,
-    )
+    return (config or VerifierConfig()).finer()
 
 
 def _blamed_step(plan_result: Any, n_steps: int) -> int | None:

@@ -158,14 +158,19 @@ def certify_trajectory(
     initial_pose: Sequence[float] | None = None,
     config: Any = None,
     tolerances: tuple[float, float] | None = None,
+    escalations: int = 1,
 ) -> TrajectoryVerdict:
     """Verify a recorded finger trajectory (T+1, N, 2) with the independent verifier.
 
     ``initial_pose`` (default: the nominal (0, 0, 0)) selects the caged component at the first
     recorded fingers from which the reachable sets start. ``config`` is a
     :class:`certifier.verify.VerifierConfig` (None: defaults); ``tolerances`` = (metres, radians)
-    overrides its convergence tolerances.
+    overrides its convergence tolerances. When the verdict is inconclusive (nothing REFUTED,
+    something UNKNOWN) the trajectory is verified again at doubled orientation resolution, up to
+    ``escalations`` times, as :func:`certifier.certify.certify` does for its plans.
     """
+    if escalations < 0:
+        raise ValueError(f"certify_trajectory: escalations must be >= 0, got {escalations}")
     from dataclasses import replace
 
     from certifier.verify import VerifierConfig, verify_plan
@@ -195,6 +200,13 @@ def certify_trajectory(
     result = verify_plan(
         shape, plan, finger_radius=finger_radius, goal=verified_goal, config=config, nominal=nominal
     )
+    for _ in range(escalations):
+        if not result.is_inconclusive:
+            break
+        config = config.finer()
+        result = verify_plan(
+            shape, plan, finger_radius=finger_radius, goal=verified_goal, config=config, nominal=nominal
+        )
     if result.is_certified:
         return TrajectoryVerdict(
             True,

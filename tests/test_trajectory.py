@@ -92,3 +92,54 @@ def test_certify_trajectory_verifies_the_moved_goal_with_reduced_tolerances():
     # the same final fingers squeezing tighter than the object: refuted, never certified
     w[-1, 1, 0] += 6e-9
     assert not certify_trajectory(cert.shape, w, cert.finger_radius, tolerances=tol).certified
+
+
+def _property(verdict: str):
+    from certifier.verify import PropertyResult, Verdict
+
+    return PropertyResult(Verdict(verdict), f"{verdict.lower()} for the test")
+
+
+def _plan_result(invariance: str):
+    from certifier.verify import PlanResult
+
+    return PlanResult(_property(invariance), _property("CERTIFIED"), _property("CERTIFIED"), None, None)
+
+
+def test_certify_trajectory_escalates_an_inconclusive_verdict_to_a_finer_resolution(monkeypatch):
+    from helpers_certificates import square_certificate
+
+    import certifier.verify as verify
+
+    cert = square_certificate()
+    answers = {512: "UNKNOWN", 1024: "CERTIFIED"}
+    seen: list[int] = []
+
+    def fake_verify_plan(shape, plan, finger_radius, goal, config, nominal):
+        seen.append(config.plan_theta_intervals)
+        return _plan_result(answers.get(config.plan_theta_intervals, "UNKNOWN"))
+
+    monkeypatch.setattr(verify, "verify_plan", fake_verify_plan)
+    w = np.asarray(cert.waypoints, dtype=float)
+    assert certify_trajectory(cert.shape, w, cert.finger_radius).certified
+    assert seen == [512, 1024]
+    seen.clear()
+    assert not certify_trajectory(cert.shape, w, cert.finger_radius, escalations=0).certified
+    assert seen == [512]
+    # a REFUTED verdict is final: no finer run can turn it into a certificate
+    answers[512] = "REFUTED"
+    seen.clear()
+    assert not certify_trajectory(cert.shape, w, cert.finger_radius).certified
+    assert seen == [512]
+
+
+def test_finer_config_doubles_the_plan_resolution_and_keeps_everything_else():
+    from certifier.verify import VerifierConfig
+
+    base = VerifierConfig(wedge_search_poses=8)
+    finer = base.finer()
+    assert finer.plan_theta_intervals == 2 * base.plan_theta_intervals
+    assert finer.observability_theta_cells == 2 * base.observability_theta_cells
+    assert finer.wedge_search_poses == 8 and finer.motion_step == base.motion_step
+    assert _plan_result("UNKNOWN").is_inconclusive
+    assert not _plan_result("REFUTED").is_inconclusive and not _plan_result("CERTIFIED").is_inconclusive

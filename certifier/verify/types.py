@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import Enum
 from typing import Any
 
@@ -92,6 +92,18 @@ class VerifierConfig:
             raise ValueError("VerifierConfig: theta_samples must be at least 1")
         if self.quad_segs < 2:
             raise ValueError("VerifierConfig: quad_segs must be at least 2")
+
+    def finer(self) -> VerifierConfig:
+        """This config with doubled plan orientation resolution and observability cells.
+
+        Finer orientation intervals only tighten the verifier's over-approximations, so a verdict at
+        the finer resolution is as sound as one at this one.
+        """
+        return replace(
+            self,
+            plan_theta_intervals=2 * self.plan_theta_intervals,
+            observability_theta_cells=2 * self.observability_theta_cells,
+        )
 
 
 @dataclass(frozen=True)
@@ -183,6 +195,12 @@ class PlanResult:
         return all(
             p.verdict is Verdict.CERTIFIED for p in (self.invariance, self.convergence, self.observability)
         )
+
+    @property
+    def is_inconclusive(self) -> bool:
+        """True when nothing is REFUTED and something is UNKNOWN (a finer resolution may decide it)."""
+        verdicts = [p.verdict for p in (self.invariance, self.convergence, self.observability)]
+        return Verdict.REFUTED not in verdicts and Verdict.UNKNOWN in verdicts
 
     def verdicts(self) -> dict[str, dict[str, Any]]:
         """The three property results as JSON-ready dicts, keyed by property name."""
