@@ -45,6 +45,10 @@ class PlanSpec:
     limit_rule: str = "isolating"
     finger_radius: float = DEFAULTS.finger_radius
     workspace: float = DEFAULTS.workspace_half_width
+    #: Segments per quarter circle of the planner's disk dilation (None: ``auto_dilation_segments``,
+    #: which picks one exact along every edge where 2..6 segments can be). Hashed only when set, so
+    #: the keys of specs without it are unchanged.
+    dilation_segments: int | None = None
     #: Budget (not hashed): HiGHS seconds per solve and verifier-driven refinements.
     time_limit: float = 90.0
     max_refinements: int = 3
@@ -54,6 +58,8 @@ class PlanSpec:
         d = asdict(self)
         d.pop("time_limit")
         d.pop("max_refinements")
+        if d["dilation_segments"] is None:
+            d.pop("dilation_segments")
         return d
 
     def certify_options(self) -> Any:
@@ -69,6 +75,7 @@ class PlanSpec:
             finger_radius=self.finger_radius,
             workspace=self.workspace,
             limit_rule=self.limit_rule,
+            dilation_segments=self.dilation_segments,
         )
         return CertifyOptions(
             grasp=grasp,
@@ -105,12 +112,12 @@ _TRIANGLE_SPEC = PlanSpec(theta0=math.pi / 8, n_steps=6)
 #: withdrawn when the component wedge check answered UNKNOWN at 512 orientation intervals; certify's
 #: escalation to 1024 certifies the same plan (wedge search 0/64; docs/plan_I-beam.md).
 _I_BEAM_SPEC = _CONCAVE_SPEC
-#: The hourglass: the concave spec itself. Its slanted edges (normals at +-38.66 deg) are exact in no
-#: dilation with 2-6 segments per quarter circle; with the automatic 4 the certified plan's goal
-#: fingers stood 0.079 mm off the object (a cage, not a grasp). The shipped plan was planned with
-#: ``dilation_segments=7`` (facet normals at multiples of 12.86 deg: 0.86 um off), which the plan key
-#: does not hash; certified on its first solve (wedge search 0/64; docs/plan_hourglass.md).
-_HOURGLASS_SPEC = _CONCAVE_SPEC
+#: The hourglass: the concave spec with a finer planner dilation. Its slanted edges (normals at
+#: +-38.66 deg) are exact in no dilation with 2-6 segments per quarter circle; with the automatic 4
+#: the certified plan's goal fingers stood 0.079 mm off the object (a cage, not a grasp). With 7
+#: (facet normals at multiples of 12.86 deg: 0.86 um off) it is certified on its first solve (wedge
+#: search 0/64; docs/plan_hourglass.md).
+_HOURGLASS_SPEC = replace(_CONCAVE_SPEC, dilation_segments=7)
 _FIRST: dict[str, tuple[PlanSpec, ...]] = {
     "I-beam": (_I_BEAM_SPEC,),
     "hourglass": (_HOURGLASS_SPEC,),

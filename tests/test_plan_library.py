@@ -133,3 +133,19 @@ def test_solving_writes_the_cache_and_failures_are_clear(cache, monkeypatch):
     )
     with pytest.raises(InfeasibleError, match="MIP infeasible"):
         get_plan(SQUARE, replace(SPEC, theta0=0.25), solve=True)
+
+
+def test_dilation_segments_are_hashed_only_when_set_and_reach_the_planner():
+    from dataclasses import replace
+
+    from agents.plan_library import PlanSpec, plan_key
+    from certifier.geometry import get_shape
+
+    shape = get_shape("hourglass")
+    auto = PlanSpec()
+    assert "dilation_segments" not in auto.key_fields()  # keys of earlier specs are unchanged
+    seven = replace(auto, dilation_segments=7)
+    assert seven.key_fields()["dilation_segments"] == 7
+    assert plan_key(shape, seven) != plan_key(shape, auto)
+    assert seven.certify_options().grasp.dilation_segments == 7
+    assert auto.certify_options().grasp.dilation_segments is None
