@@ -312,3 +312,21 @@ def test_shipped_square_is_proved_except_near_the_antipodal_instant():
     seg0, s0 = d["proved_until"]
     seg1, s1 = d["proved_after"]
     assert seg0 == seg1 == 4 and 0.5 <= s0 < 0.53 < s1 < 0.6
+
+
+@pytest.mark.slow
+def test_shipped_hourglass_is_proved_wedge_free():
+    # docs/wedge_proof.md: the shipped hourglass plan ends with its fingers 0.86 µm off the object
+    # (no goal contact within 1e-9 m), and every window of it is discharged: CERTIFIED.
+    from certifier.certificate import Certificate
+
+    cert = Certificate.from_json(Path(__file__).parent.parent / "agents" / "plans" / "hourglass.json")
+    res, recs = collect_records(
+        cert.shape, cert.waypoints, cert.finger_radius, cert.goal_pose, cert.verifier_config()
+    )
+    assert res.invariance.verdict is Verdict.CERTIFIED
+    out = prove_wedge_free(
+        cert.shape, cert.waypoints, cert.finger_radius, recs, WedgeConfig(), cert.goal_pose
+    )
+    assert out.verdict is Verdict.CERTIFIED, out.reason
+    assert out.details["final"]["goal_contacts"] == [] and "no finger touches" in out.reason

@@ -1117,11 +1117,17 @@ def prove_wedge_free(
             witness=failure,
             details=details,
         )
-    gap = final_info.get("end_gap_travel", 0.0) if final_info.get("certified") else 0.0
+    if not final_info["goal_contacts"]:
+        end = f"no finger touches the goal pose at T (|g| <= {cfg.goal_contact_tol:.2g} m)"
+    elif final_info.get("certified"):
+        gap = final_info["end_gap_travel"]
+        end = f"the final grasp closes within {gap:.2g} m of finger travel of the end"
+    else:
+        end = "up to T"
     return PropertyResult(
         Verdict.CERTIFIED,
         f"every reachable pose of all {len(windows)} motion windows admits a collision-free "
-        f"continuation (viability proof, {st.cells} cells, {st.lps} LPs); the final grasp closes "
-        f"within {gap:.2g} m of finger travel of the end",
+        f"continuation (viability proof, {st.cells} cells, {st.lps} LPs, {st.sliding} sliding-grasp "
+        f"cells); {end}",
         details=details,
     )
