@@ -328,18 +328,33 @@ def run_instance(inst: Instance, n_check: int, seed: int, out: Path | None) -> d
     return row
 
 
-def config_label(cert: Certificate) -> str:
-    """``default``, or the orientation resolutions of the verifier configuration stored with the verdicts."""
-    cfg = verifier_config_of(cert)
-    if cfg is None:
-        return "default"
+def _resolution_label(cfg: VerifierConfig) -> str:
+    """The orientation resolutions of a verifier configuration, as the CSV column states them."""
     return f"plan_theta_intervals={cfg.plan_theta_intervals} obs_theta_cells={cfg.observability_theta_cells}"
+
+
+#: Label of the default orientation resolution (``certify`` stores its configuration, with the wedge
+#: search, in every certificate, so a stored configuration is not by itself a finer resolution).
+_DEFAULT_RESOLUTION = _resolution_label(VerifierConfig())
+
+
+def config_label(cert: Certificate) -> str:
+    """``default``, or the orientation resolutions of the verifier configuration stored with the verdicts.
+
+    ``default`` also when a configuration is stored but its resolutions are the default ones.
+    """
+    cfg = verifier_config_of(cert)
+    if cfg is None or _resolution_label(cfg) == _DEFAULT_RESOLUTION:
+        return "default"
+    return _resolution_label(cfg)
 
 
 def default_reverify(cert: Certificate) -> str:
     """The verifier re-run at its default configuration (what ``certgrasp verify`` does): verdicts."""
     if verifier_config_of(cert) is None:
         return "CERTIFIED (same config)"
+    if config_label(cert) == "default":
+        return "CERTIFIED (same resolution)"
     res = cert.reverify(VerifierConfig())
     if res.is_certified:
         return "CERTIFIED"
@@ -410,7 +425,7 @@ def supersede(rows: list[dict], reruns: list[dict]) -> list[dict]:
 
 def _verifier_cell(r: dict) -> str:
     """``default``, or the finer resolution the verdicts came from and what the default one says."""
-    if r["verifier_config"] in ("", "default"):
+    if r["verifier_config"] in ("", "default", _DEFAULT_RESOLUTION):  # (the last: rows of earlier versions)
         return "default"
     return f"finer ({r['verifier_config']}); at default: {r['default_reverify']}"
 

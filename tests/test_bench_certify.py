@@ -245,3 +245,25 @@ def test_supersede_replaces_rerun_instances_in_place_and_appends_new_ones():
     assert out[1]["reason"] == "wedged"
     with pytest.raises(SystemExit, match="twice"):
         bench.supersede(rows, reruns + reruns[:1])
+
+
+def test_a_stored_configuration_at_the_default_resolution_is_labelled_default():
+    # certify stores its configuration (with the wedge search) in every certificate: a stored
+    # configuration at the default resolutions must not be reported as a finer one
+    from dataclasses import asdict, replace
+
+    from certifier.certify import VERIFIER_CONFIG_NOTE
+    from certifier.verify import VerifierConfig
+
+    cert = load_checked(shipped_path("square"), get_shape("square"))
+    wedge = VerifierConfig(wedge_search_poses=64)
+    noted = replace(cert, notes={**cert.notes, VERIFIER_CONFIG_NOTE: asdict(wedge)})
+    assert bench.config_label(noted) == "default"
+    assert bench.default_reverify(noted) == "CERTIFIED (same resolution)"
+    old_row = {
+        "verifier_config": "plan_theta_intervals=512 obs_theta_cells=64",
+        "default_reverify": "CERTIFIED",
+    }
+    assert bench._verifier_cell(old_row) == "default"
+    finer_row = {"verifier_config": "plan_theta_intervals=1024 obs_theta_cells=128", "default_reverify": "x"}
+    assert bench._verifier_cell(finer_row).startswith("finer (plan_theta_intervals=1024")
