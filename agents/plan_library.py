@@ -135,9 +135,13 @@ LIBRARY_SPECS: dict[str, tuple[PlanSpec, ...]] = {
 #: isolating rule here). Pilot runs (120 s per solve):
 #: th_1 = 22.5 deg made the MIP infeasible for random:0:6 and random:1:8; th_1 = 10 deg certified
 #: random:1:8 and random:0:6.
+#: A third spec, th_1 = 3 deg with five refinements, for the seeds the first two leave uncertified
+#: since certify runs the wedge search (docs/bench_certify.md, random:0..15:6, N = 4): the 10/5 deg
+#: plans of seeds 3, 5, 7 and 8 were escapes, UNKNOWN or wedged, and at 3 deg seeds 3, 5 and 8
+#: certify on the third solve and seed 7 on the fifth (its first four: UNKNOWN or escapes).
 RANDOM_POLYGON_SPECS: tuple[PlanSpec, ...] = tuple(
-    PlanSpec(theta0=math.radians(deg), n_steps=3, limit_rule="antipodal", time_limit=120.0, max_refinements=2)
-    for deg in (10.0, 5.0)
+    PlanSpec(theta0=math.radians(deg), n_steps=3, limit_rule="antipodal", time_limit=120.0, max_refinements=k)
+    for deg, k in ((10.0, 2), (5.0, 2), (3.0, 5))
 )
 
 
