@@ -137,8 +137,9 @@ LIBRARY_SPECS: dict[str, tuple[PlanSpec, ...]] = {
 #: random:1:8 and random:0:6.
 #: A third spec, th_1 = 3 deg with five refinements, for the seeds the first two leave uncertified
 #: since certify runs the wedge search (docs/bench_certify.md, random:0..15:6, N = 4): the 10/5 deg
-#: plans of seeds 3, 5, 7 and 8 were escapes, UNKNOWN or wedged, and at 3 deg seeds 3, 5 and 8
-#: certify on the third solve and seed 7 on the fifth (its first four: UNKNOWN or escapes).
+#: plans of seeds 2, 3, 5, 7 and 8 were escapes, UNKNOWN or wedged, and at 3 deg seeds 3, 5 and 8
+#: certify on the third solve, seed 7 on the fifth and seed 2 on the sixth (the earlier solves:
+#: UNKNOWN or escapes, each cut by a refinement).
 RANDOM_POLYGON_SPECS: tuple[PlanSpec, ...] = tuple(
     PlanSpec(theta0=math.radians(deg), n_steps=3, limit_rule="antipodal", time_limit=120.0, max_refinements=k)
     for deg, k in ((10.0, 2), (5.0, 2), (3.0, 5))
