@@ -289,21 +289,24 @@ def test_sliding_grasp_applies_to_the_shipped_square_only_where_exact():
     assert not out["rectangle"]["applies"] and "not > 0" in out["rectangle"]["reason"]
 
 
+def _prove_shipped(name: str, config: WedgeConfig):
+    """Collect the reach records of a shipped plan (its invariance must certify) and run the prover."""
+    from certifier.certificate import Certificate
+
+    cert = Certificate.from_json(Path(__file__).parent.parent / "agents" / "plans" / f"{name}.json")
+    res, recs = collect_records(
+        cert.shape, cert.waypoints, cert.finger_radius, cert.goal_pose, cert.verifier_config()
+    )
+    assert res.invariance.verdict is Verdict.CERTIFIED
+    return prove_wedge_free(cert.shape, cert.waypoints, cert.finger_radius, recs, config, cert.goal_pose)
+
+
 @pytest.mark.slow
 def test_shipped_square_is_proved_except_near_the_antipodal_instant():
     # docs/wedge_proof.md: with item 5 the square's sliding tail is proved; what stays undischarged
     # is a short stretch of the last segment around s ≈ 0.53, where fingers 1 and 3 pass through an
     # antipodal (collinear) configuration and the four goal contacts lose form closure.
-    from certifier.certificate import Certificate
-
-    cert = Certificate.from_json(Path(__file__).parent.parent / "agents" / "plans" / "square.json")
-    res, recs = collect_records(
-        cert.shape, cert.waypoints, cert.finger_radius, cert.goal_pose, cert.verifier_config()
-    )
-    assert res.invariance.verdict is Verdict.CERTIFIED
-    out = prove_wedge_free(
-        cert.shape, cert.waypoints, cert.finger_radius, recs, WedgeConfig(stop_at_first=False), cert.goal_pose
-    )
+    out = _prove_shipped("square", WedgeConfig(stop_at_first=False))
     assert out.verdict is Verdict.UNKNOWN
     d = out.details
     assert d["final"]["sliding"]["applies"] and d["sliding_cells"] > 0
@@ -318,15 +321,6 @@ def test_shipped_square_is_proved_except_near_the_antipodal_instant():
 def test_shipped_hourglass_is_proved_wedge_free():
     # docs/wedge_proof.md: the shipped hourglass plan ends with its fingers 0.86 µm off the object
     # (no goal contact within 1e-9 m), and every window of it is discharged: CERTIFIED.
-    from certifier.certificate import Certificate
-
-    cert = Certificate.from_json(Path(__file__).parent.parent / "agents" / "plans" / "hourglass.json")
-    res, recs = collect_records(
-        cert.shape, cert.waypoints, cert.finger_radius, cert.goal_pose, cert.verifier_config()
-    )
-    assert res.invariance.verdict is Verdict.CERTIFIED
-    out = prove_wedge_free(
-        cert.shape, cert.waypoints, cert.finger_radius, recs, WedgeConfig(), cert.goal_pose
-    )
+    out = _prove_shipped("hourglass", WedgeConfig())
     assert out.verdict is Verdict.CERTIFIED, out.reason
     assert out.details["final"]["goal_contacts"] == [] and "no finger touches" in out.reason
