@@ -96,6 +96,9 @@ _CANDIDATES = tuple(
 #: verifier still judges the whole plan, so these certificates are as strong as any other.
 _CONCAVE_SPEC = PlanSpec(n_steps=3, limit_rule="antipodal", time_limit=200.0, max_refinements=2)
 _CONCAVE = ("T", "L", "I-beam", "hourglass", "U", "cross")
+#: (The I-beam uses the concave spec as it is: its plan was withdrawn once when the component wedge
+#: check answered UNKNOWN at 512 orientation intervals; certify's escalation to 1024 certifies the
+#: same plan, wedge search 0/64; docs/plan_I-beam.md.)
 #: The cross needs a smaller initial orientation uncertainty: at the pinched poses (0, 0, ±th_1) a finger
 #: on an arm's end facet (3 cm wide, 5 cm out) stays on it only for |th_1| below ~15 deg; with 22.5 deg
 #: the MIP was infeasible or out of time. With 10 deg it is certified (one no-good refinement).
@@ -108,10 +111,6 @@ _U_SPEC = replace(_CONCAVE_SPEC, theta0=math.radians(10.0), max_refinements=4)
 #: ``auto_dilation_segments`` = 3, the five-step plan certifies too but its goal grasp resists the
 #: probe with half the margin and was not cross-checked; docs/triangle_plan.md).
 _TRIANGLE_SPEC = PlanSpec(theta0=math.pi / 8, n_steps=6)
-#: The I-beam: the concave spec itself (th_1 = 22.5 deg, 3 steps, antipodal). Its first solve was
-#: withdrawn when the component wedge check answered UNKNOWN at 512 orientation intervals; certify's
-#: escalation to 1024 certifies the same plan (wedge search 0/64; docs/plan_I-beam.md).
-_I_BEAM_SPEC = _CONCAVE_SPEC
 #: The hourglass: the concave spec with a finer planner dilation. Its slanted edges (normals at
 #: +-38.66 deg) are exact in no dilation with 2-6 segments per quarter circle; with the automatic 4
 #: the certified plan's goal fingers stood 0.079 mm off the object (a cage, not a grasp). With 7
@@ -119,7 +118,6 @@ _I_BEAM_SPEC = _CONCAVE_SPEC
 #: search 0/64; docs/plan_hourglass.md).
 _HOURGLASS_SPEC = replace(_CONCAVE_SPEC, dilation_segments=7)
 _FIRST: dict[str, tuple[PlanSpec, ...]] = {
-    "I-beam": (_I_BEAM_SPEC,),
     "hourglass": (_HOURGLASS_SPEC,),
     "triangle": (_TRIANGLE_SPEC,),
     "cross": (_CROSS_SPEC, _CONCAVE_SPEC),

@@ -17,7 +17,6 @@ import pytest
 from agents.metrics import share_within_tolerance
 from agents.plan_library import PLANS_DIR, expert_env, get_plan
 from certifier.trajectory import certify_trajectory
-from certifier.verify import VerifierConfig
 from grasp_env.clearance import ShapeDistance
 from grasp_env.config import EnvConfig
 from grasp_env.rewards import SuccessTest
@@ -160,18 +159,14 @@ def test_episode_oracle_certifies_the_expert_on_every_shipped_shape(name: str) -
     cfg = EnvConfig()
     infos, _, fingers, _ = _expert_episode(name, seed=1)
     assert infos[-1]["is_success"]
-    # judged at the orientation resolution the certificate was proved at: the I-beam's is 1024
-    # intervals (at the default 512 the component wedge check leaves its episode UNKNOWN, as it
-    # leaves the plan itself); the other certificates hold at the default
-    stored = get_plan(name).verifier_config()
-    config = None if stored is None else VerifierConfig(plan_theta_intervals=stored.plan_theta_intervals)
+    # the oracle's defaults, as evaluate and CertifierOracle run it: the I-beam's episode is UNKNOWN
+    # at 512 orientation intervals and certified after the oracle's escalation to 1024
     verdict = certify_trajectory(
         get_plan(name).shape,
         fingers,
         get_plan(name).finger_radius,
         goal=cfg.goal_pose,
         initial_pose=infos[0]["object_pose"],
-        config=config,
         tolerances=(cfg.success_translation_tol, cfg.success_rotation_tol),
     )
     assert verdict.certified, verdict.reason
