@@ -5,7 +5,7 @@ Every field is a plain JSON value (numbers, strings, lists, dicts, ``None``) so 
 metres, radians, seconds, kilograms. :meth:`EnvConfig.validate` rejects bad combinations with a
 ``ValueError`` naming the field, before any physics is built.
 
-The physical numbers below were fixed by measurement (``python -m scripts.bench_env --physics``:
+The physical numbers below were fixed by measurement (``python -m scripts.bench.env --physics``:
 a four-finger pinwheel squeeze of the easy variant's square from 20 sampled poses, then a hold).
 20 substeps of 5 ms per 10 Hz control step keep a finger at the 5 cm/s speed limit to 0.25 mm of
 travel per substep (a twentieth of the 5 mm finger radius, so it cannot tunnel). Kinematic fingers

@@ -9,7 +9,7 @@ import pytest
 
 from agents.plan_library import LIBRARY_SPECS, PlanSpec, load_checked, shipped_path
 from certifier.geometry import get_shape
-from scripts import bench_certify as bench
+from scripts.bench import certify as bench
 
 
 def test_shipped_spec_is_the_one_the_shipped_certificate_was_built_with():

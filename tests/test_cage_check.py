@@ -11,7 +11,7 @@ from shapely.geometry import Polygon
 from agents.plan_library import get_plan
 from certifier.verify import Verdict, finger_clearances, verify_cage
 from grasp_env.cage_check import BandCage, BandCageConfig, ChordCycle, free_ray
-from scripts.bench_oracle import sampled_states
+from scripts.bench.oracle import sampled_states
 
 SHORTCUT = "rotation-invariant"
 
@@ -195,7 +195,7 @@ def test_fallback_proofs_are_never_refuted_by_the_verifier():
     from agents.plan_library import expert_env
     from certifier.certificate import Certificate
     from grasp_env.oracle import CertifierOracle
-    from scripts.bench_oracle import TimedOracle, run_episode
+    from scripts.bench.oracle import TimedOracle, run_episode
 
     timer = TimedOracle(CertifierOracle())
     plan = Certificate.from_json(Path(__file__).parent / "test_env_data" / "ibeam_withdrawn_certificate.json")

@@ -138,7 +138,7 @@ def test_oracle_is_the_default_for_oracle_reward_modes(cert):
 def test_off_trajectory_caged_flag_is_never_optimistic(cert):
     """Fingers drifting off the plan (expert + correlated noise): every caged step the verifier can
     judge is certified or undecided, never refuted; and the off-trajectory proofs are not vacuous."""
-    from scripts.bench_oracle import motion_actions
+    from scripts.bench.oracle import motion_actions
 
     env = make_env(cert, reward_mode="certificate", reward_oracle=CertifierOracle())
     expert = CertifiedExpert(cert, env)

@@ -9,7 +9,7 @@ import pytest
 
 from agents.plan_library import get_plan
 from certifier.verify import finger_clearances
-from scripts import bench_oracle
+from scripts.bench import oracle as bench_oracle
 
 
 def test_separated_pushes_sunken_fingers_out():

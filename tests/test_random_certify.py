@@ -6,7 +6,7 @@ import pytest
 
 from certifier.certificate import Certificate
 from certifier.geometry import get_shape
-from scripts import bench_certify as bench
+from scripts.bench import certify as bench
 from scripts.cli import main as cli_main
 
 

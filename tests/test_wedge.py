@@ -1,4 +1,4 @@
-"""Tests of the wedge-freedom proof (certifier.verify.wedge)."""
+"""Tests of the wedge-freedom proof (research.wedge)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from certifier.geometry import Shape
 from certifier.verify.cspace import slice_of
 from certifier.verify.plan import ReachRecord
 from certifier.verify.types import Verdict
-from certifier.verify.wedge import (
+from research.wedge import (
     WedgeConfig,
     _Cell,
     _closest,

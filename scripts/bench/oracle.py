@@ -1,7 +1,7 @@
 """Benchmark of the certifier reward oracle: per-step cost on and off the certified trajectory, the
 physics step cost of the same run, and agreement of the caged flag with the independent verifier.
 
-    python -m scripts.bench_oracle --shapes square T --episodes 4 --repeats 3 --agree-states 30 --seed 0
+    python -m scripts.bench.oracle --shapes square T --episodes 4 --repeats 3 --agree-states 30 --seed 0
 
 For every shape with a shipped certificate, four seeded finger motions drive the environment in
 ``reward_mode="certificate"`` from the certificate's initial set (:data:`MOTIONS`):
@@ -486,7 +486,7 @@ def main(argv: list[str] | None = None) -> int:
         timing += t
         agreement += a
         disagreements += d
-    command = "python -m scripts.bench_oracle " + " ".join(sys.argv[1:] if argv is None else argv)
+    command = "python -m scripts.bench.oracle " + " ".join(sys.argv[1:] if argv is None else argv)
     command += f"`\n\nBand check: `{band_config_from(args)}"
     print(write_outputs(Path(args.out), timing, agreement, disagreements, notes, command))
     return 1 if any(r["direction"] == "OPTIMISTIC" for r in agreement) else 0

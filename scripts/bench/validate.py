@@ -9,7 +9,7 @@ initial poses drawn from the certified initial set, and from the same number dra
 ``validation.png`` (success rate against the box scale, and the distribution of the final pose
 error of the completed in-set runs) to ``--out``.
 
-    python -m scripts.validate_certificates --episodes 200 --seed 0 --out out/validation
+    python -m scripts.bench.validate --episodes 200 --seed 0 --out out/validation
 """
 
 from __future__ import annotations

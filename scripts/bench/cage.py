@@ -5,7 +5,7 @@ which includes Pyomo's translation to HiGHS), MIP status, and the independent ve
 time on every cage found. Writes ``results.csv``, ``solve_time_hist.png`` and ``time_vs_complexity.png``
 under ``--out`` and prints median / 90th percentile solve times per finger count.
 
-    .venv/bin/python scripts/bench_cage.py --seeds 30 --time-limit 6 --library
+    .venv/bin/python -m scripts.bench.cage --seeds 30 --time-limit 6 --library
 """
 
 from __future__ import annotations

@@ -16,7 +16,7 @@ everything that is not physics. Rates are steps per CPU-second of the benchmark 
 rates are saved too. Also reported: the cost of one ``rgb_array`` frame and of one
 96 px pixel observation.
 
-Run: ``python -m scripts.bench_env`` (or ``certgrasp bench-env``); writes
+Run: ``python -m scripts.bench.env`` (or ``certgrasp bench env``); writes
 ``out/bench_env/bench_env.json`` and ``.csv``. ``--physics`` adds the squeeze measurement behind the
 physics defaults (penetration and final pose error per variant, ``physics_sweep.csv``).
 """
@@ -306,8 +306,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "(physics_sweep.csv)")
 
 
-def main(args: argparse.Namespace) -> int:
-    """Run, print and save."""
+def main(argv: list[str] | None = None) -> int:
+    """Parse ``argv`` (default: the command line), run, print and save."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    add_arguments(parser)
+    args = parser.parse_args(argv)
     if args.steps < 1 or args.repeats < 1 or args.frames < 1:
         raise ValueError("--steps, --repeats and --frames must be positive")
     report = run_benchmark(args.env_id, args.steps, args.repeats, args.seed, args.frames)
@@ -334,6 +337,4 @@ def main(args: argparse.Namespace) -> int:
 
 
 if __name__ == "__main__":
-    _parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    add_arguments(_parser)
-    raise SystemExit(main(_parser.parse_args()))
+    raise SystemExit(main())

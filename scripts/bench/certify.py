@@ -34,11 +34,11 @@ certified instance a geometric cross-check independent of physics and of the ver
 
 Usage::
 
-    .venv/bin/python scripts/bench_certify.py --out out/bench_certify --random 16
-    .venv/bin/python scripts/bench_certify.py --shapes square T --fingers 4 --random 0
-    .venv/bin/python scripts/bench_certify.py --spec fixed --steps 5 --theta0 22.5 --rule isolating
-    .venv/bin/python scripts/bench_certify.py --shapes --seeds 5 7 --random-fingers 4 --out out/b/rerun
-    .venv/bin/python scripts/bench_certify.py --summarize out/b/bench_certify.csv --rerun \
+    .venv/bin/python -m scripts.bench.certify --out out/bench_certify --random 16
+    .venv/bin/python -m scripts.bench.certify --shapes square T --fingers 4 --random 0
+    .venv/bin/python -m scripts.bench.certify --spec fixed --steps 5 --theta0 22.5 --rule isolating
+    .venv/bin/python -m scripts.bench.certify --shapes --seeds 5 7 --random-fingers 4 --out out/b/rerun
+    .venv/bin/python -m scripts.bench.certify --summarize out/b/bench_certify.csv --rerun \
         out/b/rerun/bench_certify.csv --out out/b/merged
 """
 

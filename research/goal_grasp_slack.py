@@ -8,7 +8,7 @@ success test needs ``probe_penetration``, 0.2 mm). With ``--episodes CSV`` (the 
 ``certgrasp simulate --out``) the same margin and the largest finger gap at every episode's final
 pose, split by success (the fingers are at the last waypoint when the hand is at rest).
 
-    python -m scripts.goal_grasp_slack agents/plans/triangle.json --episodes out/triangle.csv
+    python -m research.goal_grasp_slack agents/plans/triangle.json --episodes out/triangle.csv
 """
 
 from __future__ import annotations

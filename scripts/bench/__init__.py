@@ -1,0 +1,17 @@
+"""Benchmarks and validation studies, each run one way: ``python -m scripts.bench.NAME [OPTIONS]``
+(or ``certgrasp bench NAME [OPTIONS]``).
+
+Every module here defines ``main(argv: list[str] | None = None) -> int`` and writes its tables under
+``out/``; the measured numbers they produce live in ``docs/bench_*.md`` and the docs named in each
+module's docstring.
+"""
+
+#: The benchmark modules of this package, by the NAME of ``python -m scripts.bench.NAME``.
+BENCHMARKS = {
+    "env": "environment steps/s against raw pymunk stepping of the same scene",
+    "cage": "caging MIP on random polygons and the library (thesis Fig. 2-13)",
+    "certify": "time to a verified certificate per shape and finger count",
+    "crosscheck": "sampled motions of every shipped certificate against the verifier's reachable sets",
+    "oracle": "reward oracle cost and agreement with the verifier",
+    "validate": "simulated episodes per shipped certificate inside and outside its set (Fig. 3-8/3-9)",
+}
