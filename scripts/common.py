@@ -17,7 +17,8 @@ def load_shape(spec: str) -> Shape:
 
 def add_shape_argument(parser: argparse.ArgumentParser, positional: bool = False) -> None:
     """``SHAPE`` (positional) or ``--shape``: a library name or a shape JSON file."""
-    help_ = "library shape name (see 'certgrasp shapes'), random:SEED[:N], or a shape JSON file"
+    help_ = ("library shape name (see 'certgrasp shapes'), random:SEED[:N], irregular:SEED, "
+             "or a shape JSON file")
     if positional:
         parser.add_argument("shape", metavar="SHAPE", help=help_)
     else:

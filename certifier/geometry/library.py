@@ -2,7 +2,8 @@
 
 Sizes are physical, in metres, chosen as hand-sized objects of roughly 5-15 cm: a 6 cm square, a
 10 x 5 cm rectangle, an 8 cm equilateral triangle, a T 10 cm wide and 7 cm tall, and so on. The
-random polygons have a mean radius of 4 cm (about 8 cm across).
+random polygons have a mean radius of 4 cm (about 8 cm across); the irregular shapes
+(``irregular:SEED``, :mod:`certifier.geometry.irregular`) are 3-8 cm across.
 """
 
 from __future__ import annotations
@@ -107,7 +108,8 @@ def shape_names() -> list[str]:
 
 
 def get_shape(name: str) -> Shape:
-    """A library shape by name (case-insensitive), ``random:SEED[:N]`` for a random polygon.
+    """A library shape by name (case-insensitive), ``random:SEED[:N]`` for a random polygon,
+    ``irregular:SEED`` for a seeded union of 2-3 convex polygons (:mod:`certifier.geometry.irregular`).
 
     Raises :class:`ShapeError` naming the available shapes when the name is unknown.
     """
@@ -122,10 +124,22 @@ def get_shape(name: str) -> Shape:
             raise ShapeError(f"bad random shape spec {name!r}; "
                              "use random:SEED or random:SEED:NVERTICES") from exc
         return random_polygon(seed, n_vertices=n)
+    if name.lower().startswith("irregular:"):
+        from certifier.geometry.irregular import irregular_shape
+
+        fields = name.split(":")
+        try:
+            if len(fields) != 2:
+                raise ValueError(name)
+            seed = int(fields[1])
+        except ValueError as exc:
+            raise ShapeError(f"bad irregular shape spec {name!r}; use irregular:SEED") from exc
+        return irregular_shape(seed)
     for key, make in LIBRARY.items():
         if key.lower() == name.lower():
             return make()
-    raise ShapeError(f"unknown shape {name!r}; available: {', '.join(LIBRARY)} or random:SEED[:N]")
+    raise ShapeError(f"unknown shape {name!r}; available: {', '.join(LIBRARY)}, random:SEED[:N] "
+                     "or irregular:SEED")
 
 
 def random_polygon(

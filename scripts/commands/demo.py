@@ -32,9 +32,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
     d = DemoConfig()
     parser.add_argument("--shape", default=None,
-                        help="library shape name (see 'certgrasp shapes'), random:SEED[:N], or a shape "
-                             "JSON file (default: the library default if its certificate is shipped, else "
-                             "the first shipped shape; see 'certgrasp plans')")
+                        help="library shape name (see 'certgrasp shapes'), random:SEED[:N], "
+                             "irregular:SEED, or a shape JSON file (default: the library default if its "
+                             "certificate is shipped, else the first shipped shape; see 'certgrasp plans')")
     parser.add_argument("--fingers", type=int, default=None,
                         help="number of fingers N (default: the shipped certificate's; 4 when certifying)")
     parser.add_argument("--episodes", type=int, default=d.episodes,

@@ -24,4 +24,5 @@ def run(args: argparse.Namespace) -> int:
         print(f"{name:<10} {len(s.parts):>5} {s.area * 1e4:>9.1f} {(x1 - x0) * 100:>8.1f} "
               f"{(y1 - y0) * 100:>9.1f} {s.circumradius * 100:>9.2f}")
     print("random:SEED[:N]  seeded random polygon with N vertices (default 8), mean radius 4 cm")
+    print("irregular:SEED   seeded union of 2-3 overlapping convex polygons, 3-8 cm across")
     return 0
