@@ -2,7 +2,7 @@
 
 Definitions (stated once, used by the harness and the README):
 
-* **Success rate** with the Wilson score 95% interval (z = 1.96).
+* **Success rate** with the Wilson score 95% interval (scipy's ``binomtest``).
 * **Final pose L1 error** ``|Δx| + |Δy| + r·|Δθ|`` in metres, with ``Δθ`` wrapped to [-π, π) and
   ``r`` the object's circumradius (largest distance of a point of the object from its centroid),
   so that ``r·|Δθ|`` is the largest displacement the rotation error causes on the object.
@@ -23,24 +23,23 @@ from typing import Any
 
 import numpy as np
 
-#: z value of the two-sided 95% normal quantile used by the Wilson interval.
-Z_95 = 1.959963984540054
+#: Confidence level of the success-rate intervals.
+CONFIDENCE = 0.95
 
 
-def wilson_interval(successes: int, n: int, z: float = Z_95) -> tuple[float, float]:
-    """Wilson score interval ``(lo, hi)`` of a binomial proportion; ``(0, 1)`` when ``n == 0``."""
+def wilson_interval(successes: int, n: int, confidence: float = CONFIDENCE) -> tuple[float, float]:
+    """Wilson score interval ``(lo, hi)`` of a binomial proportion; ``(0, 1)`` when ``n == 0``.
+
+    scipy's ``binomtest(successes, n).proportion_ci(confidence, method="wilson")``.
+    """
+    from scipy.stats import binomtest
+
     if n < 0 or successes < 0 or successes > n:
         raise ValueError(f"need 0 <= successes <= n, got successes={successes}, n={n}")
     if n == 0:
         return 0.0, 1.0
-    p = successes / n
-    z2 = z * z
-    denom = 1.0 + z2 / n
-    centre = (p + z2 / (2 * n)) / denom
-    half = z * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n)) / denom
-    lo = 0.0 if successes == 0 else max(0.0, centre - half)  # exact ends (no rounding residue)
-    hi = 1.0 if successes == n else min(1.0, centre + half)
-    return lo, hi
+    ci = binomtest(int(successes), int(n)).proportion_ci(confidence_level=confidence, method="wilson")
+    return float(ci.low), float(ci.high)
 
 
 def wrap_angle(a: float) -> float:

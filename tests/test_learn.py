@@ -10,7 +10,7 @@ import pytest
 from agents.baselines import CentroidAgent
 from agents.learn.bc import BCConfig, episode_arrays, train_bc
 from agents.learn.dagger import DaggerConfig, train_dagger
-from agents.learn.history import HistoryBuffer, HistoryStack, stack_episode
+from agents.learn.history import HistoryBuffer, history_stack, stack_episode
 from agents.learn.policy import TorchPolicyAgent
 from agents.learn.ppo import PPOConfig, SB3Agent, train_ppo
 from agents.learn.rollout import rollout
@@ -36,12 +36,22 @@ def test_history_buffer_and_episode_stacking_agree():
         HistoryBuffer(0)
 
 
-def test_history_stack_wrapper_shapes():
-    env = HistoryStack(SensorlessGraspEnv(shape="T", n_fingers=3, episode_steps=5), 4)
+def test_history_stack_wrapper_matches_history_buffer():
+    env = history_stack(SensorlessGraspEnv(shape="T", n_fingers=3, episode_steps=5), 4)
+    raw = SensorlessGraspEnv(shape="T", n_fingers=3, episode_steps=5)
     obs, _ = env.reset(seed=0)
+    buf = HistoryBuffer(4)
     assert obs.shape == (4 * 7,) and env.observation_space.contains(obs)
-    obs2, *_ = env.step(np.zeros((3, 2), np.float32))
-    assert np.array_equal(obs2[:-7], obs[7:])
+    assert np.array_equal(obs, buf.reset(raw.reset(seed=0)[0]))
+    rng = np.random.default_rng(0)
+    for _ in range(4):  # the window fills up and then slides, oldest observation first
+        a = rng.uniform(-1, 1, (3, 2)).astype(np.float32)
+        obs2, *_ = env.step(a)
+        assert np.array_equal(obs2[:-7], obs[7:])
+        assert np.array_equal(obs2, buf.push(raw.step(a)[0]))
+        obs = obs2
+    with pytest.raises(ValueError):
+        history_stack(SensorlessGraspEnv(shape="T", n_fingers=3, obs_type="pixels"), 2)
 
 
 def _teacher_episodes(n=3, steps=40):

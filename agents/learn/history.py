@@ -1,13 +1,12 @@
 """History stacking of the proprioceptive observation (the sensorless task is partially observed).
 
-One :class:`HistoryBuffer` implementation serves both training (the :class:`HistoryStack` wrapper)
-and evaluation (agents that stack internally), so the two always build identical inputs: the last
-``k`` observations, oldest first, the first observation of an episode repeated to fill the window.
+Training wraps the environment with Gymnasium's frame stack (:func:`history_stack`); agents that
+stack internally at evaluation (and behaviour cloning's offline data) use :class:`HistoryBuffer`,
+which builds the same inputs: the last ``k`` observations, oldest first, the first observation of
+an episode repeated to fill the window (a test checks that the two agree).
 """
 
 from __future__ import annotations
-
-from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -48,24 +47,17 @@ def stack_episode(observations: np.ndarray, k: int) -> np.ndarray:
     return np.stack(out)
 
 
-class HistoryStack(gym.Wrapper):
-    """Observation = the last ``k`` flat observations (a FrameStack for proprio vectors)."""
+def history_stack(env: gym.Env, k: int) -> gym.Env:
+    """Observation = the last ``k`` flat observations, oldest first (Gymnasium's frame stack, flattened).
 
-    def __init__(self, env: gym.Env, k: int) -> None:
-        """Wrap a Box-observation environment."""
-        super().__init__(env)
-        space = env.observation_space
-        if not isinstance(space, spaces.Box) or len(space.shape) != 1:
-            raise ValueError("HistoryStack needs a flat Box observation (obs_type 'proprio' or 'state')")
-        self._buffer = HistoryBuffer(k)
-        self.observation_space = spaces.Box(np.tile(space.low, k), np.tile(space.high, k), dtype=np.float32)
+    ``FlattenObservation(FrameStackObservation(env, k, padding_type="reset"))``: the first
+    observation of an episode fills the window, exactly as :class:`HistoryBuffer` does.
+    """
+    from gymnasium.wrappers import FlattenObservation, FrameStackObservation
 
-    def reset(self, **kwargs: Any):
-        """Reset and fill the window with the first observation."""
-        obs, info = self.env.reset(**kwargs)
-        return self._buffer.reset(obs), info
-
-    def step(self, action: Any):
-        """Step and push the new observation."""
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        return self._buffer.push(obs), reward, terminated, truncated, info
+    space = env.observation_space
+    if not isinstance(space, spaces.Box) or len(space.shape) != 1:
+        raise ValueError("history stacking needs a flat Box observation (obs_type 'proprio' or 'state')")
+    if k < 1:
+        raise ValueError(f"history length must be >= 1, got {k}")
+    return FlattenObservation(FrameStackObservation(env, k, padding_type="reset"))

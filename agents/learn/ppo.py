@@ -25,7 +25,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 from tqdm import tqdm
 
 from agents.base import Agent
-from agents.learn.history import HistoryBuffer, HistoryStack
+from agents.learn.history import HistoryBuffer, history_stack
 
 torch.set_num_threads(1)
 
@@ -54,7 +54,7 @@ class PPOConfig:
 def wrap_env(env: gym.Env, history: int) -> gym.Env:
     """Monitor (episode returns) then history stacking when ``history > 1``."""
     env = Monitor(env)
-    return HistoryStack(env, history) if history > 1 else env
+    return history_stack(env, history) if history > 1 else env
 
 
 class SB3Agent(Agent):

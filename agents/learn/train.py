@@ -34,6 +34,7 @@ class TrainSpec:
     episodes: int = 200  # BC: expert episodes; DAgger: episodes per iteration x iterations
     iterations: int = 5  # DAgger
     epochs: int = 30  # BC / DAgger
+    min_updates: int | None = None  # BC / DAgger: gradient steps per fit at least (None: BCConfig's)
     eval_episodes: int = 50
     episode_steps: int = 200
     seed: int = 0
@@ -114,7 +115,12 @@ def train_agent(
     summary: dict[str, Any] = {"agent": spec.name, "spec": asdict(spec)}
     if spec.algo in ("bc", "dagger"):
         expert = CertifiedExpert(certificate, make_env().config)
-        bc_cfg = BCConfig(history=spec.history if spec.history > 1 else 4, epochs=spec.epochs, seed=spec.seed)
+        bc_cfg = BCConfig(
+            history=spec.history if spec.history > 1 else 4,
+            epochs=spec.epochs,
+            seed=spec.seed,
+            **({} if spec.min_updates is None else {"min_updates": spec.min_updates}),
+        )
         if spec.algo == "bc":
             episodes = _demo_episodes(make_env, expert, spec.episodes, spec.seed, dataset, dataset_root)
             agent, losses = train_bc(episodes, n, bc_cfg)

@@ -3,14 +3,19 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from scripts.common import add_seed_argument
+
+#: Finished cells are cached (and reused when their inputs are unchanged) in OUT/CELLS_SUBDIR.
+CELLS_SUBDIR = "cells"
 
 NAME = "evaluate"
 HELP = "compare certified, classic and learned agents under pose uncertainty (tables and plots)"
 EXAMPLES = """examples:
   certgrasp evaluate --shapes square rectangle T --episodes 100 --out out/eval
-  certgrasp evaluate --shapes square --agents expert force_closure centroid --episodes 20 --no-certify"""
+  certgrasp evaluate --shapes square --agents expert force_closure centroid --episodes 20 --no-certify
+finished (agent, shape, pose set) cells are cached in OUT/cells and reused when unchanged"""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -83,6 +88,7 @@ def run(args: argparse.Namespace) -> int:
         check_cage=not args.no_cage,
         models_dir=args.models,
         certificates_dir=args.certificates,
+        cache_dir=str(Path(args.out) / CELLS_SUBDIR),
     )
     try:
         res = evaluate(cfg, progress=not args.quiet)

@@ -43,9 +43,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--iterations", type=int, default=5, help="DAgger iterations (default: 5)")
     parser.add_argument("--epochs", type=int, default=30, help="BC/DAgger epochs per fit (default: 30)")
+    parser.add_argument(
+        "--min-updates",
+        type=int,
+        default=None,
+        help="BC/DAgger: at least this many gradient steps per fit (default: BCConfig.min_updates)",
+    )
     parser.add_argument("--eval-episodes", type=int, default=50, help="episodes of the final evaluation")
     parser.add_argument(
         "--dataset", default=None, help="BC: Minari dataset id (default: record expert rollouts)"
+    )
+    parser.add_argument(
+        "--dataset-root",
+        default=None,
+        help="directory of the Minari datasets (default: $MINARI_DATASETS_PATH or ~/.minari/datasets)",
     )
     parser.add_argument(
         "--certificates",
@@ -63,8 +74,12 @@ def run(args: argparse.Namespace) -> int:
     from agents.learn.train import TrainSpec, train_agent
     from scripts.cli import UserError
 
-    if args.steps < 1 or args.episodes < 1 or args.history < 1 or args.iterations < 1:
-        raise UserError("--steps, --episodes, --history and --iterations must be positive")
+    if min(args.steps, args.episodes, args.history, args.iterations, args.epochs, args.eval_episodes) < 1:
+        raise UserError(
+            "--steps, --episodes, --history, --iterations, --epochs and --eval-episodes must be positive"
+        )
+    if args.min_updates is not None and args.min_updates < 0:
+        raise UserError(f"--min-updates must be >= 0, got {args.min_updates}")
     try:
         cert = load_certificate(args.shape, args.certificates)
     except FileNotFoundError as exc:
@@ -80,6 +95,7 @@ def run(args: argparse.Namespace) -> int:
         episodes=args.episodes,
         iterations=args.iterations,
         epochs=args.epochs,
+        min_updates=args.min_updates,
         eval_episodes=args.eval_episodes,
         seed=args.seed,
     )

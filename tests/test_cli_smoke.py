@@ -1,0 +1,153 @@
+"""Every ``certgrasp`` command run end to end at tiny sizes: exit status 0 and the files it promises.
+
+One case per registered command (``CASES``); a command added without a case fails
+:func:`test_every_command_has_a_smoke_case`. Commands run in-process through :func:`scripts.cli.main`
+(the console script's entry point), writing under ``tmp_path``.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agents.plan_library import shipped_path
+from scripts.cli import _command_modules, main
+
+SHIPPED_SQUARE = str(shipped_path("square"))
+
+
+@dataclass(frozen=True)
+class Case:
+    """A command line (``{tmp}`` is replaced by the test's directory) and the files it must write."""
+
+    argv: tuple[str, ...]
+    files: tuple[str, ...] = ()
+    #: Prepares ``tmp`` before the run (e.g. writes an input file).
+    setup: Callable[[Path], None] | None = None
+    #: Further checks on ``(tmp, stdout)`` after the run.
+    check: Callable[[Path, str], None] | None = None
+    id: str = field(default="")
+
+
+def _write_cage(tmp: Path) -> None:
+    from certifier.geometry import get_shape
+    from certifier.verify.cage_file import write_cage_file
+
+    # four point fingers on the axes, 33 mm from the 6 cm square's centre: a cage
+    fingers = np.array([[0.033, 0.0], [0.0, 0.033], [-0.033, 0.0], [0.0, -0.033]])
+    write_cage_file(tmp / "cage.json", get_shape("square"), fingers)
+
+
+def _loads_torch_policy(name: str) -> Callable[[Path, str], None]:
+    def check(tmp: Path, _: str) -> None:
+        from agents.learn.policy import TorchPolicyAgent
+
+        agent = TorchPolicyAgent.load(tmp / "square" / name / "policy.pt")
+        _acts(agent, json.loads((tmp / "square" / name / "train.json").read_text()))
+
+    return check
+
+
+def _loads_ppo(tmp: Path, _: str) -> None:
+    from agents.learn.ppo import SB3Agent
+
+    d = tmp / "square" / "ppo-sparse"
+    meta = json.loads((d / "train.json").read_text())
+    _acts(SB3Agent.load(d / "model.zip", 4, int(meta["history"])), meta)
+
+
+def _acts(agent, meta: dict) -> None:
+    """The loaded agent answers an observation of the training environment with a finite action."""
+    from agents.learn.train import env_factory
+    from agents.plan_library import get_plan
+
+    env = env_factory("square", get_plan("square"), "sparse", 20)()
+    obs, _ = env.reset(seed=0)
+    agent.reset(0)
+    a = agent.act(obs)
+    assert a.shape == (4, 2) and np.all(np.isfinite(a)) and meta["env_steps"] > 0
+
+
+def _json_stdout(_: Path, out: str) -> None:
+    assert isinstance(json.loads(out), dict)
+
+
+TRAIN_TINY = ("--shape", "square", "--eval-episodes", "1", "--out", "{tmp}", "--quiet")
+IMITATION_TINY = ("--episodes", "2", "--epochs", "1", "--min-updates", "5")
+
+CASES: dict[str, list[Case]] = {
+    "bench-env": [
+        Case(("bench-env", "--steps", "20", "--repeats", "1", "--frames", "1", "--out", "{tmp}"),
+             ("bench_env.json", "bench_env.csv"))
+    ],
+    "cage": [
+        Case(("cage", "square", "--fingers", "4", "--time-limit", "30", "--out", "{tmp}/cage.json",
+              "--plot", "{tmp}/cage.png"), ("cage.json", "cage.png"))
+    ],
+    "certify": [
+        Case(("certify", "square", "--fingers", "4", "--steps", "2", "--time-limit", "60",
+              "--out", "{tmp}/plan.json"), ("plan.json",))
+    ],
+    "demo": [
+        Case(("demo", "--shape", "square", "--certificate", SHIPPED_SQUARE, "--episodes", "2",
+              "--animated", "0", "--out", "{tmp}", "--quiet"), ("results.json", "plan.png"))
+    ],
+    "demos": [
+        Case(("demos", "--shape", "square", "--episodes", "1", "--out", "certgrasp/square/smoke-v0",
+              "--root", "{tmp}"), ("certgrasp/square/smoke-v0/data/metadata.json",))
+    ],
+    "evaluate": [
+        Case(("evaluate", "--shapes", "square", "--agents", "expert", "centroid", "--pose-sets",
+              "certified", "--episodes", "2", "--no-certify", "--no-cage", "--models", "{tmp}/models",
+              "--out", "{tmp}", "--quiet"), ("summary.csv", "results.md", "cells"))
+    ],
+    "plans": [Case(("plans",), check=lambda _, out: "square" in out)],
+    "shape-info": [Case(("shape-info", "square", "--json"), check=_json_stdout)],
+    "shapes": [Case(("shapes",), check=lambda _, out: "square" in out)],
+    "simulate": [Case(("simulate", "square", "--episodes", "2", "--out", "{tmp}/sim.csv"), ("sim.csv",))],
+    "train": [
+        Case(("train", "--algo", "ppo", "--steps", "2000", *TRAIN_TINY),
+             ("square/ppo-sparse/model.zip", "square/ppo-sparse/train.json"), check=_loads_ppo, id="ppo"),
+        Case(("train", "--algo", "bc", *IMITATION_TINY, *TRAIN_TINY),
+             ("square/bc/policy.pt",), check=_loads_torch_policy("bc"), id="bc"),
+        Case(("train", "--algo", "dagger", *IMITATION_TINY, "--iterations", "2", *TRAIN_TINY),
+             ("square/dagger/policy.pt",), check=_loads_torch_policy("dagger"), id="dagger"),
+    ],
+    "verify": [
+        Case(("verify", SHIPPED_SQUARE, "--wedge-poses", "0", "--plot", "{tmp}/plan.png"), ("plan.png",))
+    ],
+    "verify-cage": [Case(("verify-cage", "{tmp}/cage.json"), setup=_write_cage)],
+}
+
+PARAMS = [
+    pytest.param(name, case, id=f"{name}-{case.id}" if case.id else name)
+    for name, cases in CASES.items()
+    for case in cases
+]
+
+
+def test_every_command_has_a_smoke_case():
+    registered = {mod.NAME for mod in _command_modules()}
+    assert registered == set(CASES), (
+        f"commands without a smoke case: {sorted(registered - set(CASES))}; "
+        f"cases for unknown commands: {sorted(set(CASES) - registered)}"
+    )
+
+
+@pytest.mark.parametrize(("name", "case"), PARAMS)
+def test_command_runs_end_to_end(name, case, tmp_path, capsys):
+    if case.setup is not None:
+        case.setup(tmp_path)
+    argv = [a.replace("{tmp}", str(tmp_path)) for a in case.argv]
+    rc = main(argv)
+    out, err = capsys.readouterr()
+    assert rc == 0, f"certgrasp {' '.join(argv)} exited {rc}: {err[-2000:]}"
+    for f in case.files:
+        assert (tmp_path / f).exists(), f"certgrasp {name} did not write {f}"
+    if case.check is not None:
+        case.check(tmp_path, out)
