@@ -81,8 +81,8 @@ TRAIN_TINY = ("--shape", "square", "--eval-episodes", "1", "--out", "{tmp}", "--
 IMITATION_TINY = ("--episodes", "2", "--epochs", "1", "--min-updates", "5")
 
 CASES: dict[str, list[Case]] = {
-    "bench-env": [
-        Case(("bench-env", "--steps", "20", "--repeats", "1", "--frames", "1", "--out", "{tmp}"),
+    "bench": [
+        Case(("bench", "env", "--steps", "20", "--repeats", "1", "--frames", "1", "--out", "{tmp}"),
              ("bench_env.json", "bench_env.csv"))
     ],
     "cage": [
