@@ -39,6 +39,7 @@ from certifier.certificate import Certificate
 from certifier.constants import DEFAULTS
 from certifier.errors import FormatError, InfeasibleError
 from certifier.geometry import DEFAULT_SHAPE, Shape, get_shape, shape_names
+from certifier.geometry.symmetry import symmetry_group
 
 ENV_ID = "grasp_env/SensorlessGrasp-v0"
 #: Name of each compared method in tables and figures, in display order.
@@ -268,8 +269,9 @@ def summarise_method(name: str, rollouts: list[Rollout], shape: Shape,
     """Success count with its Wilson interval and final-pose error statistics."""
     n = len(rollouts)
     k = sum(r.success for r in rollouts)
-    l1 = np.array([pose_l1_error(r.final_pose, goal, shape.circumradius) for r in rollouts])
-    dxy = np.array([math.hypot(*(r.final_pose[:2] - np.asarray(goal[:2]))) for r in rollouts])
+    sym = symmetry_group(shape)
+    l1 = np.array([pose_l1_error(r.final_pose, goal, shape.circumradius, sym) for r in rollouts])
+    dxy = np.array([sym.distance(r.final_pose, goal)[0] for r in rollouts])
     dth = np.array([abs(r.final_info["rotation_error"]) for r in rollouts])
     steps = float(np.mean([r.n_steps for r in rollouts]))
     return MethodSummary(name, n, k, wilson_interval(k, n), float(np.median(l1)), float(l1.max()),
@@ -320,7 +322,8 @@ def write_figures(result: DemoResult, out_dir: Path, config: DemoConfig,
 
     goal = cert.goal_pose
     finals = {name: np.array([r.final_pose for r in rs]) for name, rs in result.rollouts.items()}
-    errors = {name: np.array([pose_l1_error(r.final_pose, goal, shape.circumradius) for r in rs])
+    sym = symmetry_group(shape)
+    errors = {name: np.array([pose_l1_error(r.final_pose, goal, shape.circumradius, sym) for r in rs])
               for name, rs in result.rollouts.items()}
     success = {name: np.array([r.success for r in rs]) for name, rs in result.rollouts.items()}
     label = f"L1 final-pose error [mm] (|dx|+|dy|+{shape.circumradius * 100:.2g} cm·|dθ|)"

@@ -35,6 +35,7 @@ from tqdm import tqdm
 from agents.base import Agent
 from agents.metrics import EpisodeRecord, pose_l1_error, summarise, tracking_distance
 from agents.zoo import AgentContext, build_agent, is_learned, model_dir, start_of
+from certifier.geometry.symmetry import symmetry_group
 from certifier.pose_set import PoseBox, PoseSet
 from grasp_env.config import EnvConfig
 from grasp_env.env import SensorlessGraspEnv, resolve_shape
@@ -337,7 +338,9 @@ def evaluate(
                             success=bool(info["is_success"]),
                             length=len(fingers) - 1,
                             fingers=fingers,
-                            l1_error=pose_l1_error(final, cert_cfg.goal_pose, shape.circumradius),
+                            l1_error=pose_l1_error(
+                                final, cert_cfg.goal_pose, shape.circumradius, symmetry_group(shape)
+                            ),
                             inference_seconds=spent,
                             caged_violation=cage_violation(flags),
                             certified=certified,

@@ -23,6 +23,8 @@ from typing import Any
 
 import numpy as np
 
+from certifier.geometry.symmetry import Symmetry
+
 #: Confidence level of the success-rate intervals.
 CONFIDENCE = 0.95
 
@@ -47,25 +49,37 @@ def wrap_angle(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-def pose_l1_error(pose: Any, goal: Any, radius: float) -> float:
-    """``|Δx| + |Δy| + radius·|wrap(Δθ)|`` (metres) between ``pose`` and ``goal``."""
+def pose_l1_error(pose: Any, goal: Any, radius: float, symmetry: Symmetry | None = None) -> float:
+    """``|Δx| + |Δy| + radius·|wrap(Δθ)|`` (metres) between ``pose`` and ``goal``.
+
+    With the shape's ``symmetry`` the pose's symmetric copy nearest the goal is compared (as in the
+    environment's success test).
+    """
     p, g = np.asarray(pose, dtype=float), np.asarray(goal, dtype=float)
     if p.shape != (3,) or g.shape != (3,):
         raise ValueError(f"poses must be (x, y, theta), got shapes {p.shape} and {g.shape}")
     if radius < 0 or not math.isfinite(radius):
         raise ValueError(f"radius must be finite and non-negative, got {radius}")
+    if symmetry is not None:
+        p = symmetry.nearest_copy(p, g)
     return float(abs(p[0] - g[0]) + abs(p[1] - g[1]) + radius * abs(wrap_angle(float(p[2] - g[2]))))
 
 
-def share_within_tolerance(poses: Any, goal: Any, translation_tol: float, rotation_tol: float) -> float:
+def share_within_tolerance(
+    poses: Any, goal: Any, translation_tol: float, rotation_tol: float, symmetry: Symmetry | None = None
+) -> float:
     """Fraction of ``poses`` (M, 3) within ``translation_tol`` (m) and ``rotation_tol`` (rad) of ``goal``.
 
-    Translation error is Euclidean, rotation error wrapped to [-pi, pi), as in the success test.
+    Translation error is Euclidean, rotation error wrapped to [-pi, pi), as in the success test
+    (modulo the shape's ``symmetry`` when given).
     """
     p = np.asarray(poses, dtype=float)
     if p.ndim != 2 or p.shape[1] != 3 or len(p) == 0:
         raise ValueError(f"poses must have shape (M, 3) with M >= 1, got {p.shape}")
     g = np.asarray(goal, dtype=float)
+    if symmetry is not None:
+        et, er = symmetry.errors(p, g)
+        return float(np.mean((et <= translation_tol) & (er <= rotation_tol)))
     et = np.hypot(p[:, 0] - g[0], p[:, 1] - g[1])
     er = np.abs((p[:, 2] - g[2] + math.pi) % (2 * math.pi) - math.pi)
     return float(np.mean((et <= translation_tol) & (er <= rotation_tol)))

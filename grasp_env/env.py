@@ -82,6 +82,7 @@ import numpy as np
 from gymnasium import spaces
 
 from certifier.geometry import Shape, get_shape
+from certifier.geometry.symmetry import symmetry_group
 from certifier.pose_set import PoseSet
 from grasp_env.clearance import ShapeDistance
 from grasp_env.config import ORACLE_REWARD_MODES, EnvConfig
@@ -163,6 +164,7 @@ class SensorlessGraspEnv(gym.Env):
         self._oracle = reward_oracle
         self._distance = ShapeDistance(self.shape)
         self._success = SuccessTest(self._distance, cfg)
+        self._symmetry = symmetry_group(self.shape)  # success and errors modulo the shape's symmetry
         self._rest_travel = cfg.rest_step_travel
         self._rest_needed = cfg.success_rest_steps
         self._default_pose_set = config_pose_set(cfg)
@@ -242,7 +244,7 @@ class SensorlessGraspEnv(gym.Env):
         scene = self._scene
         x, y, th = scene.pose_tuple()
         pose = (x, y, wrap_angle(th))
-        et, er = pose_error(pose, self._goal)
+        et, er = pose_error(pose, self._goal, self._symmetry)
         fingers = scene.finger_positions
         success = self._success(pose, fingers, et, er)
         n_contacts, depth = scene.contacts()

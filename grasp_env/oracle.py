@@ -43,6 +43,7 @@ from certifier.geometry import Shape
 from certifier.geometry.facets import facets
 from certifier.geometry.immobilize import SPAN_TOL, is_form_closure, wrench_matrix
 from certifier.geometry.shape import shape_digest
+from certifier.geometry.symmetry import symmetry_group
 from grasp_env.cage_check import BandCage, BandCageConfig
 from grasp_env.config import EnvConfig
 from grasp_env.reference import DEFAULT_SPEED_FRACTION, TimedPlan, timed_plan
@@ -254,7 +255,7 @@ class CertifierOracle:
     def goal_grasp(self, object_pose: np.ndarray, fingers: np.ndarray) -> bool:
         """Within the success tolerance, in first-order form closure, and observable (module docstring)."""
         cfg = self._config
-        et, er = pose_error(np.asarray(object_pose, dtype=float), cfg.goal_pose)
+        et, er = pose_error(np.asarray(object_pose, dtype=float), cfg.goal_pose, symmetry_group(self._shape))
         if et > cfg.success_translation_tol or er > cfg.success_rotation_tol:
             return False
         points, normals = self.contacts(object_pose, fingers)

@@ -3,7 +3,9 @@
 Definitions (all deterministic functions of the simulator state):
 
 * **Pose error** to the goal ``g``: translation ``e_t = ||(x, y) - (g_x, g_y)||`` (m) and rotation
-  ``e_r = |wrap(theta - g_theta)|`` (rad, wrapped to [0, pi]).
+  ``e_r = |wrap(theta - g_theta)|`` (rad, wrapped to [0, pi]), both taken to the symmetric copy of
+  the pose nearest the goal (the shape's rotational symmetry group, :mod:`certifier.geometry.symmetry`):
+  poses that place the same set are the same pose.
 * **Immobilised** (probe test): with the fingers held where they are, every probe displacement
   ``delta_u = (u_x eps_t, u_y eps_t, u_theta eps_r) / ||u||`` for the 26 directions
   ``u in {-1, 0, 1}^3 \\ {0}`` makes some finger penetrate the object at least ``probe_penetration``
@@ -27,6 +29,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from certifier.geometry.symmetry import Symmetry
 from grasp_env.clearance import ShapeDistance
 from grasp_env.config import EnvConfig
 
@@ -52,8 +55,16 @@ def wrap_angle(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-def pose_error(pose: Sequence[float], goal: Sequence[float]) -> tuple[float, float]:
-    """Translation (m) and absolute wrapped rotation (rad) error of ``pose`` to ``goal`` (Python floats)."""
+def pose_error(
+    pose: Sequence[float], goal: Sequence[float], symmetry: Symmetry | None = None
+) -> tuple[float, float]:
+    """Translation (m) and absolute rotation (rad) error of ``pose`` to ``goal`` (Python floats).
+
+    With the shape's ``symmetry`` (:func:`certifier.geometry.symmetry.symmetry_group`) the pose is
+    compared through its symmetric copy nearest the goal: a square a quarter turn off is on the goal.
+    """
+    if symmetry is not None and symmetry.order > 1:
+        return symmetry.distance(pose, goal)
     et = math.hypot(float(pose[0]) - goal[0], float(pose[1]) - goal[1])
     return et, abs(wrap_angle(float(pose[2]) - goal[2]))
 

@@ -26,6 +26,7 @@ from scipy.spatial import ConvexHull, QhullError
 from shapely.geometry import Point
 
 from certifier.geometry import Shape
+from certifier.geometry.symmetry import symmetry_group
 
 
 @dataclass(frozen=True)
@@ -239,16 +240,10 @@ def goal_candidates(
     return found[:max_candidates]
 
 
-def shape_symmetries(shape: Shape, tol: float = 1e-6) -> list[float]:
-    """Rotations θ in [0, 2π) about the body origin that map the object onto itself (always includes 0)."""
-    poly = shape.polygon
-    out = []
-    for k in range(360):
-        th = 2 * math.pi * k / 360
-        rot = shapely.affinity.rotate(poly, th, origin=(0, 0), use_radians=True)
-        if rot.symmetric_difference(poly).area <= tol * poly.area:
-            out.append(th)
-    return out
+def shape_symmetries(shape: Shape) -> list[float]:
+    """Rotations θ in [0, 2π) about the centroid that map the object onto itself (always includes 0;
+    :func:`certifier.geometry.symmetry.symmetry_group`)."""
+    return list(symmetry_group(shape).angles)
 
 
 def _touching_poses(ring: shapely.Geometry, pts: np.ndarray, th: float) -> shapely.Geometry | None:

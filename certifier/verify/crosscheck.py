@@ -26,10 +26,10 @@ verifier's recorded reachable set of every window that covers the instant (dista
 the metric above at most ``reach_tol``); the finger penetration after resolution never exceeds
 ``penetration_tol`` (an infeasible QP — the fingers crush the object — or a penetration the
 steps do not remove counts as a failure, "jammed", and that pose is frozen there); the
-final pose is within ``ε`` (translation, orientation; not modulo symmetry, like the bound) of the
-goal. Observability is the verifier's own consistent-pose search (:mod:`certifier.verify.observe`)
-for the final fingers, reported per plan, and every final model pose is tested for consistency
-with the final fingers (all clearances within the contact tolerance).
+final pose is within ``ε`` (translation, orientation; modulo the shape's rotational symmetry, like
+the bound) of the goal. Observability is the verifier's own consistent-pose search
+(:mod:`certifier.verify.observe`) for the final fingers, reported per plan, and every final model
+pose is tested for consistency with the final fingers (all clearances within the contact tolerance).
 """
 
 from __future__ import annotations
@@ -45,6 +45,7 @@ import numpy as np
 import shapely
 
 from certifier.geometry import Shape
+from certifier.geometry.symmetry import symmetry_group
 from certifier.pose_set import PoseSet
 from certifier.verify.exact import body_points, body_signed_distance, finger_clearances, wrap_angle
 from certifier.verify.plan import ReachRecord, as_waypoints, plan_point, verify_plan
@@ -536,8 +537,7 @@ def crosscheck_records(
             n_instants += 1
     observe(records[-1], (len(w) - 1, 0.0))
     final_gap = np.abs(clearance_jacobian(shape, w[-1], finger_radius, q)[0]).max(axis=1)
-    dxy = np.linalg.norm(q[:, :2] - g[:2], axis=1)
-    dth = np.abs(wrap_angle(q[:, 2] - g[2]))
+    dxy, dth = symmetry_group(shape).errors(q, g)  # like the bound: to the goal's nearest symmetric copy
     for arr in (final_gap, dxy, dth, depth):
         arr[jammed] = np.nan
     if jams:

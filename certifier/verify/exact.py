@@ -13,6 +13,7 @@ import numpy as np
 
 from certifier.geometry import Shape
 from certifier.geometry.shape import shape_digest
+from certifier.geometry.symmetry import symmetry_group
 
 
 @lru_cache(maxsize=64)
@@ -112,30 +113,12 @@ def wrap_angle(theta: float | np.ndarray) -> float | np.ndarray:
     )
 
 
-@lru_cache(maxsize=64)
-def _symmetries(digest: str, shape: Shape, max_order: int = 12) -> tuple[float, ...]:
-    from certifier.geometry.transforms import placed_polygon
-
-    poly = shape.polygon
-    for n in range(max_order, 1, -1):
-        ok = all(
-            placed_polygon(shape, (0.0, 0.0, 2 * math.pi * k / n)).symmetric_difference(poly).area
-            <= 1e-9 * poly.area
-            for k in range(1, n)
-        )
-        if ok:
-            return tuple(2 * math.pi * k / n for k in range(n))
-    return (0.0,)
-
-
 def rotational_symmetries(shape: Shape) -> tuple[float, ...]:
-    """Rotations about the centroid (radians, including 0) that map the object onto itself."""
-    return _symmetries(shape_digest(shape), shape)
+    """Rotations about the centroid (radians, including 0) that map the object onto itself
+    (:func:`certifier.geometry.symmetry.symmetry_group`)."""
+    return symmetry_group(shape).angles
 
 
 def pose_distance_mod_symmetry(shape: Shape, pose: np.ndarray, goal: np.ndarray) -> tuple[float, float]:
-    """(translation distance, smallest orientation difference over the object's rotational symmetries)."""
-    pose, goal = np.asarray(pose, dtype=float), np.asarray(goal, dtype=float)
-    dxy = float(np.linalg.norm(pose[:2] - goal[:2]))
-    dth = min(abs(wrap_angle(pose[2] - goal[2] - s)) for s in rotational_symmetries(shape))
-    return dxy, float(dth)
+    """(translation, orientation) distance from ``goal`` to the nearest symmetric copy of ``pose``."""
+    return symmetry_group(shape).distance(pose, goal)

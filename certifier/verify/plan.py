@@ -29,6 +29,7 @@ import shapely
 from shapely.geometry import Polygon, box
 
 from certifier.geometry import Shape
+from certifier.geometry.symmetry import Symmetry, symmetry_group
 from certifier.pose_set import PoseBox, PoseSlice, SlicedPoseSet
 from certifier.verify.cage import as_pose, check_radius, verify_cage, workspace
 from certifier.verify.cspace import Node, SliceSpace, slice_center, slice_of
@@ -420,11 +421,16 @@ def _convergence(
     config: VerifierConfig,
 ) -> tuple[PropertyResult, tuple[float, float]]:
     n = final.n_intervals
-    s = _summary(0, 0, reach, g, n)
-    lo, hi = s.theta_range
-    eps_xy, eps_th = float(s.max_xy_error), float(max(abs(lo - g[2]), abs(hi - g[2])))
+    sym = symmetry_group(shape)
+    eps_xy, eps_th = final_error_mod_symmetry(reach, g, n, sym)
     err = (eps_xy, eps_th)
-    details = {"eps_mm": eps_xy * 1e3, "eps_deg": math.degrees(eps_th), "slices": len(reach)}
+    details = {
+        "eps_mm": eps_xy * 1e3,
+        "eps_deg": math.degrees(eps_th),
+        "slices": len(reach),
+        "symmetry_order": sym.order,
+    }
+    lo, hi = _theta_bounds(reach, n, float(g[2]))
     gap = finger_clearances(shape, fingers, r, g)[0]
     if gap.min() < -1e-9:
         return PropertyResult(
@@ -433,11 +439,16 @@ def _convergence(
             f"(finger {int(np.argmin(gap))}, {-gap.min() * 1e3:.3g} mm)",
             details=details,
         ), err
-    pt = shapely.Point(g[0], g[1])
-    if not any(j in reach and reach[j].covers(pt) for j in slice_of(float(g[2]), n)):
+    copies = [sym.rotate_pose(g, a) for a in sym.angles]  # the goal's symmetric copies place one set
+    if not any(
+        j in reach and reach[j].covers(shapely.Point(q[0], q[1]))
+        for q in copies
+        for j in slice_of(float(q[2]), n)
+    ):
         return PropertyResult(
             Verdict.REFUTED,
-            "the goal lies outside the over-approximate final reachable set, so no initial pose ends there",
+            "the goal (and each of its symmetric copies) lies outside the over-approximate final reachable "
+            "set, so no initial pose ends there",
             witness={"theta_range": [lo, hi]},
             details=details,
         ), err
@@ -445,7 +456,8 @@ def _convergence(
         return PropertyResult(
             Verdict.CERTIFIED,
             f"every reachable final pose lies within {eps_xy * 1e3:.3g} mm and "
-            f"{math.degrees(eps_th):.3g} deg of the goal",
+            f"{math.degrees(eps_th):.3g} deg of the goal"
+            + ("" if sym.order == 1 else f" up to the shape's {sym.order}-fold rotational symmetry"),
             details=details,
         ), err
     return PropertyResult(
@@ -455,6 +467,31 @@ def _convergence(
         f"{math.degrees(config.convergence_tol_theta):.3g} deg)",
         details=details,
     ), err
+
+
+def final_error_mod_symmetry(reach: Reach, g: np.ndarray, n: int, sym: Symmetry) -> tuple[float, float]:
+    """Bound (translation m, orientation rad) on the distance of every pose of ``reach`` to ``g``,
+    each pose compared with the goal through its nearest symmetric copy (:mod:`certifier.geometry.symmetry`).
+
+    Orientation interval ``j`` (width ``w``, centre ``θ_j``) is reduced by the group rotation ``α_j``
+    nearest for its centre: every θ of it is within ``|reduced offset| + w/2`` of the goal. The copy
+    of a pose (t, θ) is at ``t + (R(θ) − R(θ + α))c``; over the interval that shift moves by at most
+    ``|c|·w`` from its value at the centre, added to the translation bound when ``α ≠ 0``.
+    """
+    w = 2 * math.pi / n
+    c = np.asarray(sym.centre, dtype=float)
+    eps_xy = eps_th = 0.0
+    for j, geom in reach.items():
+        centre = -math.pi + (j + 0.5) * w
+        d = centre - float(g[2])
+        off = float(sym.angle_offset(d))
+        alpha = off - d
+        moved = sym.rotate_pose((0.0, 0.0, centre), alpha)
+        slack = 0.0 if abs(wrap_angle(alpha)) < 1e-12 else float(np.linalg.norm(c)) * w
+        pts = shapely.get_coordinates(geom) + moved[:2]
+        eps_xy = max(eps_xy, float(np.max(np.linalg.norm(pts - g[:2], axis=1))) + slack)
+        eps_th = max(eps_th, abs(off) + w / 2)
+    return eps_xy, eps_th
 
 
 def _static_refutation(

@@ -110,8 +110,9 @@ def markdown(rows: list[dict], args: argparse.Namespace, cfg: object) -> str:
         "(the linearised minimum-norm problem is infeasible — the fingers wedge the object — or the "
         "penetration stays above the tolerance after the allowed steps); a jammed pose is frozen "
         "there and no longer checked (its final error is not counted);",
-        "* *beyond ε*: final translation or orientation error (not modulo symmetry) above the "
-        "certificate's `final_error_bound` ε, stated per certificate in the table (mm, degrees), "
+        "* *beyond ε*: final translation or orientation error (modulo the shape's rotational "
+        "symmetry) above the certificate's `final_error_bound` ε, stated per certificate in the "
+        "table (mm, degrees), "
         f"plus {cfg.final_tol:g};",
         "* *min depth*: (information, not a check) the smallest distance of a sampled pose to the edge "
         "of the recorded set within its orientation slice, measured at the first instant of every "
