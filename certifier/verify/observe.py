@@ -1,4 +1,8 @@
-"""Observability of the final grasp: which object poses touch every finger without penetration?
+"""Observability of the final grasp: which object poses touch the contact fingers without penetration?
+
+The contact fingers are those within the contact tolerance of the object at the goal; fingers that
+end clear of it (the extra fingers of a ring plan) only exclude the poses they would penetrate. A
+finger penetrating the goal, or no finger in contact, refutes observability.
 
 A sound branch-and-bound over (x, y, θ) cells: a cell is discarded only when some finger is surely
 out of contact over the whole cell (its clearance, which changes by at most
@@ -33,8 +37,9 @@ def consistent_pose_search(
             witness=(np.asarray(goal) + np.array([1.0, 0.0, 0.0])).tolist(),
         )
     gap = finger_clearances(shape, fingers, finger_radius, goal)[0]
-    if np.max(np.abs(gap)) > tol:
-        k = int(np.argmax(np.abs(gap)))
+    touching = np.abs(gap) <= tol
+    if gap.min() < -tol or not touching.any():
+        k = int(np.argmin(gap)) if gap.min() < -tol else int(np.argmax(np.abs(gap)))
         return PropertyResult(
             Verdict.REFUTED,
             f"at the goal finger {k} is {gap[k] * 1e3:+.3f} mm from the object "
@@ -42,8 +47,8 @@ def consistent_pose_search(
             details={"goal_clearances_mm": (gap * 1e3).tolist()},
         )
     rho = shape.circumradius + finger_radius + tol
-    lo = fingers.max(axis=0) - rho
-    hi = fingers.min(axis=0) + rho
+    lo = fingers[touching].max(axis=0) - rho  # the centre is within rho of every contact finger
+    hi = fingers[touching].min(axis=0) + rho
     h = config.observability_start_cell / 2
     nx, ny = (max(1, math.ceil((hi[i] - lo[i]) / (2 * h))) for i in range(2))
     nth = config.observability_theta_cells
@@ -54,7 +59,7 @@ def consistent_pose_search(
     cells = np.stack(np.meshgrid(xs, ys, ths, indexing="ij"), axis=-1).reshape(-1, 3)
     levels = 0
     while True:
-        cells = _survivors(shape, fingers, finger_radius, cells, h, hth, tol)
+        cells = _survivors(shape, fingers, finger_radius, cells, h, hth, tol, touching)
         levels += 1
         if len(cells) == 0 or h <= config.observability_min_cell:
             break
@@ -87,18 +92,20 @@ def consistent_pose_search(
     if not (~near).any():
         return PropertyResult(
             Verdict.CERTIFIED,
-            f"every pose touching all {len(fingers)} fingers within {tol * 1e3:.3g} mm lies within "
+            f"every pose touching {_which(touching)} within {tol * 1e3:.3g} mm"
+            + ("" if touching.all() else " and not penetrating the others")
+            + " lies within "
             f"{eps_xy * 1e3:.3g} mm and {math.degrees(eps_th):.3g} deg of the goal (up to symmetry)",
             details=details,
         )
     far = cells[~near]
-    gaps = np.max(np.abs(finger_clearances(shape, fingers, finger_radius, far)), axis=1)
+    gaps = np.max(_violation(finger_clearances(shape, fingers, finger_radius, far), touching), axis=1)
     order = np.argsort(gaps)
     candidates = [far[i] for i in order[:5]] + list(_spread(far, 20))
     box = np.array([4 * h, 4 * h, 4 * hth])
     for c in candidates:
         sol = least_squares(
-            lambda q: finger_clearances(shape, fingers, finger_radius, q)[0],
+            lambda q: _violation(finger_clearances(shape, fingers, finger_radius, q)[0], touching),
             c,
             bounds=(c - box, c + box),
             x_scale=np.array([1.0, 1.0, 1.0 / max(rho, 1e-9)]),
@@ -106,12 +113,12 @@ def consistent_pose_search(
         for q in (c, sol.x):
             gap = finger_clearances(shape, fingers, finger_radius, q)[0]
             dxy, dth = pose_distance_mod_symmetry(shape, q, goal)
-            if np.max(np.abs(gap)) <= tol and (
+            if np.max(_violation(gap, touching)) <= tol and (
                 dxy > config.observability_radius_xy or dth > config.observability_radius_theta
             ):
                 return PropertyResult(
                     Verdict.REFUTED,
-                    f"another pose {np.round(q, 5).tolist()} touches every finger "
+                    f"another pose {np.round(q, 5).tolist()} touches {_which(touching)} "
                     f"(within {tol * 1e3:.3g} mm): "
                     f"{dxy * 1e3:.3g} mm, {math.degrees(dth):.3g} deg from the goal",
                     witness=np.asarray(q).tolist(),
@@ -125,8 +132,24 @@ def consistent_pose_search(
     )
 
 
+def _violation(gap: np.ndarray, touching: np.ndarray) -> np.ndarray:
+    """How far each clearance is from consistent: |gap| for touching fingers, penetration for the others."""
+    return np.where(touching, np.abs(gap), np.maximum(-gap, 0.0))
+
+
+def _which(touching: np.ndarray) -> str:
+    return f"all {len(touching)} fingers" if touching.all() else f"the {int(touching.sum())} contact fingers"
+
+
 def _survivors(
-    shape: Shape, fingers: np.ndarray, r: float, cells: np.ndarray, h: float, hth: float, tol: float
+    shape: Shape,
+    fingers: np.ndarray,
+    r: float,
+    cells: np.ndarray,
+    h: float,
+    hth: float,
+    tol: float,
+    touching: np.ndarray,
 ) -> np.ndarray:
     out = []
     for chunk in np.array_split(cells, max(1, len(cells) // 50_000 + 1)):
@@ -135,7 +158,7 @@ def _survivors(
         gap = finger_clearances(shape, fingers, r, chunk)
         lever = np.linalg.norm(fingers[None, :, :] - chunk[:, None, :2], axis=2)
         slack = tol + h * math.sqrt(2) + hth * (lever + h * math.sqrt(2))
-        out.append(chunk[np.all(np.abs(gap) <= slack, axis=1)])
+        out.append(chunk[np.all(_violation(gap, touching) <= slack, axis=1)])
     return np.vstack(out) if out else np.zeros((0, 3))
 
 
