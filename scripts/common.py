@@ -37,3 +37,30 @@ def add_out_argument(
     parser.add_argument(
         "--out", default=default, help=f"{what} path" + (f" (default: {default})" if default else "")
     )
+
+
+def add_executor_arguments(parser: argparse.ArgumentParser, task_time_limit: float | None = None) -> None:
+    """``--backend``, ``--workers``, ``--address``, ``--task-time-limit``: how a batch runs.
+
+    See :mod:`certifier.executor`.
+    """
+    g = parser.add_argument_group("execution (local process pool or Ray)")
+    g.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="local process pool (default) or Ray (pip install -e '.[ray]')")
+    g.add_argument("--workers", type=int, default=None,
+                   help="worker processes (local; default 1) or tasks in flight (ray; default: its CPUs)")
+    g.add_argument("--address", default=None,
+                   help="ray only: 'auto' or HOST:PORT of a running cluster "
+                        "(default: start a local instance)")
+    g.add_argument("--task-time-limit", type=float, default=task_time_limit,
+                   help="wall-clock seconds per task; its worker is killed past it "
+                        f"(default: {task_time_limit if task_time_limit else 'none'})")
+
+
+def executor_config(args: argparse.Namespace, desc: str = "tasks") -> object:
+    """The :class:`certifier.executor.ExecutorConfig` of the options of :func:`add_executor_arguments`."""
+    from certifier.executor import ExecutorConfig
+
+    workers = args.workers if args.workers is not None else (1 if args.backend == "local" else None)
+    return ExecutorConfig(backend=args.backend, workers=workers, address=args.address,
+                          time_limit=args.task_time_limit, desc=desc)

@@ -1,0 +1,272 @@
+"""Build a certificate library for many shapes with the executor (``certgrasp library build``).
+
+Jobs are (shape, N fingers, planning spec). Each shape spec expands to shapes (``irregular:0..199``
+and ``random:0..15:6`` are inclusive seed ranges); each shape gets either one explicit spec or the
+plan library's candidate specs (:data:`agents.plan_library.LIBRARY_SPECS` for library shapes,
+:data:`~agents.plan_library.RANDOM_POLYGON_SPECS` otherwise), with N substituted. Candidates are run
+in rounds: round k certifies spec k of every (shape, N) that no earlier spec certified (all specs
+with ``all_specs``), each attempt one executor task.
+
+Results go to the library directory in the format of :mod:`agents.corpus`: the driver writes every
+finished task's record (and certificate) atomically as soon as it arrives, so a stopped build loses
+only the tasks that were running. A rerun skips every attempt with a record (``retry_failed`` repeats
+those that ended in ``error``, ``timeout`` or ``killed``) and every certified attempt whose
+certificate still loads; a certificate is written only if the independent verifier CERTIFIED it and
+it loads back with :func:`agents.plan_library.load_checked`.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import re
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+from agents import corpus
+from agents.plan_library import (
+    LIBRARY_SPECS,
+    RANDOM_POLYGON_SPECS,
+    PlanSpec,
+    build_plan,
+    load_checked,
+    plan_key,
+)
+from certifier.errors import FormatError
+from certifier.executor import OK, ExecutorConfig, Task, TaskResult, run_tasks
+from certifier.geometry import Shape, shape_names
+from certifier.geometry.shape import shape_digest
+
+#: ``PREFIX:A..B[:REST]``: an inclusive range of seeds.
+_RANGE = re.compile(r"^(?P<prefix>[A-Za-z]+):(?P<lo>\d+)\.\.(?P<hi>\d+)(?P<rest>(:.*)?)$")
+#: Largest number of shapes one range may expand to.
+MAX_RANGE = 1_000_000
+
+
+def expand_shape_specs(specs: Sequence[str]) -> list[str]:
+    """Expand seed ranges (``irregular:0..9`` -> ``irregular:0`` ... ``irregular:9``).
+
+    Keeps the order and drops repeats.
+    """
+    out: list[str] = []
+    for spec in specs:
+        m = _RANGE.match(spec)
+        if m is None:
+            out.append(spec)
+            continue
+        lo, hi = int(m["lo"]), int(m["hi"])
+        if hi < lo or hi - lo + 1 > MAX_RANGE:
+            raise ValueError(f"bad seed range in {spec!r}: need A..B with A <= B "
+                             f"and at most {MAX_RANGE} seeds")
+        out += [f"{m['prefix']}:{k}{m['rest']}" for k in range(lo, hi + 1)]
+    return list(dict.fromkeys(out))
+
+
+def load_shape_spec(spec: str) -> Shape:
+    """A library name, ``random:SEED[:N]``, ``irregular:SEED`` or a shape JSON file."""
+    from scripts.common import load_shape
+
+    return load_shape(spec)
+
+
+def candidate_specs(shape_spec: str, n_fingers: int, explicit: PlanSpec | None) -> tuple[PlanSpec, ...]:
+    """The specs tried for ``shape_spec`` with ``n_fingers`` fingers, in order."""
+    if explicit is not None:
+        return (replace(explicit, n_fingers=n_fingers),)
+    lib = {n.lower(): n for n in shape_names()}.get(shape_spec.lower())
+    specs = LIBRARY_SPECS[lib] if lib is not None else RANDOM_POLYGON_SPECS
+    return tuple(dict.fromkeys(replace(s, n_fingers=n_fingers) for s in specs))
+
+
+def certify_task(shape: dict[str, Any], spec: dict[str, Any]) -> dict[str, Any]:
+    """The executor task: certify ``shape`` (a shape dict) with ``spec`` (PlanSpec fields).
+
+    Returns ``{"certified", "reason", "seconds", "certificate"}``, the certificate as JSON text only
+    when the independent verifier CERTIFIED the plan.
+    """
+    res = build_plan(Shape.from_dict(shape), PlanSpec(**spec))
+    text = res.certificate.to_json() if res.certified else None
+    return {"certified": bool(res.certified), "reason": str(res.reason), "seconds": float(res.seconds),
+            "certificate": text}
+
+
+@dataclass(frozen=True)
+class Job:
+    """One attempt: a shape (by its spec) with N fingers and one planning spec."""
+
+    shape_spec: str
+    shape: Shape
+    n_fingers: int
+    spec: PlanSpec
+    spec_index: int
+
+    @property
+    def key(self) -> str:
+        """The plan key (content address of the result)."""
+        return plan_key(self.shape, self.spec)
+
+
+@dataclass(frozen=True)
+class BuildOptions:
+    """What to build: finger counts, one explicit spec or the candidates, rerun policy."""
+
+    fingers: tuple[int, ...] = (4,)
+    #: One spec for every shape (its n_fingers replaced); None: the plan library's candidates.
+    spec: PlanSpec | None = None
+    all_specs: bool = False
+    retry_failed: bool = False
+
+
+@dataclass
+class BuildReport:
+    """What a build did: the records of the requested jobs, tasks run, attempts skipped."""
+
+    records: list[dict[str, Any]] = field(default_factory=list)
+    ran: int = 0
+    skipped: int = 0
+
+    def table(self) -> str:
+        """The summary table (:func:`agents.corpus.summary_table`)."""
+        return corpus.summary_table(self.records)
+
+
+def _software() -> dict[str, str]:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return {"certgrasp": version("certgrasp")}
+    except PackageNotFoundError:  # pragma: no cover - running from a plain checkout
+        return {"certgrasp": "unknown"}
+
+
+def set_sizes(cert: Any) -> dict[str, Any] | None:
+    """θ range, inscribed box and volume of a certificate's certified initial set."""
+    s = cert.initial_set
+    if s is None:
+        return None
+    lo, hi = s.theta_range
+    box = s.inscribed_box
+    return {
+        "theta_range": [lo, hi],
+        "theta_width_deg": (hi - lo) * 57.29577951308232,
+        "box_half_widths": None if box is None else list(box.half_widths),
+        "volume": float(sum(max(sl.measure, 0.0) for sl in s.slices)),
+    }
+
+
+def _record(job: Job, status: str, reason: str, seconds: float, attempts: int,
+            cert_rel: str | None, sizes: dict[str, Any] | None) -> dict[str, Any]:
+    budget = {"time_limit": job.spec.time_limit, "max_refinements": job.spec.max_refinements}
+    return {
+        "format": corpus.RECORD_FORMAT,
+        "version": corpus.RECORD_VERSION,
+        "key": job.key,
+        "shape_spec": job.shape_spec,
+        "shape_name": job.shape.name,
+        "shape_digest": shape_digest(job.shape),
+        "shape": job.shape.to_dict(),
+        "n_fingers": job.n_fingers,
+        "spec": job.spec.key_fields(),
+        "budget": budget,
+        "spec_index": job.spec_index,
+        "status": status,
+        "reason": reason,
+        "seconds": round(float(seconds), 3),
+        "attempts": attempts,
+        "certificate": cert_rel,
+        "set": sizes,
+        "finished_at": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+        "software": _software(),
+    }
+
+
+def _existing(root: Path, job: Job, retry_failed: bool) -> dict[str, Any] | None:
+    """The stored record of ``job`` if it counts as done (see the module docstring), else None."""
+    path = corpus.record_path(root, job.key)
+    if not path.is_file():
+        return None
+    try:
+        rec = corpus.read_record(path)
+        if rec["status"] == corpus.CERTIFIED:
+            load_checked(root / rec["certificate"], job.shape, job.spec)
+    except FormatError:
+        return None  # corrupt or missing certificate: redo the attempt
+    if retry_failed and rec["status"] not in corpus.FINAL_STATUSES:
+        return None
+    return rec
+
+
+def _store(root: Path, job: Job, result: TaskResult) -> dict[str, Any]:
+    """Write the record (and certificate) of one finished task; returns the record."""
+    if result.status != OK:
+        rec = _record(job, result.status, result.reason, result.seconds, result.attempts, None, None)
+    else:
+        out = result.value
+        if out.get("certified") and out.get("certificate"):
+            dest = corpus.certificate_path(root, job.key)
+            corpus.atomic_write_text(dest, out["certificate"] + "\n")
+            try:
+                cert = load_checked(dest, job.shape, job.spec)
+            except FormatError as exc:
+                dest.unlink(missing_ok=True)
+                rec = _record(job, "error", f"certificate did not load back: {exc}", result.seconds,
+                              result.attempts, None, None)
+            else:
+                rec = _record(job, corpus.CERTIFIED, out["reason"], out["seconds"], result.attempts,
+                              str(dest.relative_to(root)), set_sizes(cert))
+        else:
+            rec = _record(job, corpus.NOT_CERTIFIED, out["reason"], out["seconds"], result.attempts,
+                          None, None)
+    corpus.write_record(root, rec)
+    return rec
+
+
+def build_library(
+    shape_specs: Sequence[str],
+    out: str | Path,
+    options: BuildOptions = BuildOptions(),
+    executor: ExecutorConfig | None = None,
+    task_fn: Callable[[dict[str, Any], dict[str, Any]], dict[str, Any]] = certify_task,
+) -> BuildReport:
+    """Build (or resume) the library in ``out``; see the module docstring. ``task_fn`` is the task body."""
+    root = Path(out)
+    executor = executor or ExecutorConfig()
+    specs = expand_shape_specs(shape_specs)
+    if not specs:
+        raise ValueError("no shapes given")
+    if not options.fingers or any(n < 2 for n in options.fingers):
+        raise ValueError(f"finger counts must be integers >= 2, got {list(options.fingers)}")
+    shapes = {s: load_shape_spec(s) for s in specs}
+    groups = {(s, n): candidate_specs(s, n, options.spec) for s in specs for n in options.fingers}
+    report = BuildReport()
+    done: dict[tuple[str, int], list[dict[str, Any]]] = {g: [] for g in groups}
+    rounds = max(len(v) for v in groups.values())
+    for k in range(rounds):
+        todo: dict[str, list[Job]] = {}
+        for (s, n), cands in groups.items():
+            if k >= len(cands):
+                continue
+            if not options.all_specs and any(r["status"] == corpus.CERTIFIED for r in done[(s, n)]):
+                continue
+            job = Job(s, shapes[s], n, cands[k], k)
+            rec = _existing(root, job, options.retry_failed)
+            if rec is not None:
+                done[(s, n)].append(rec)
+                report.skipped += 1
+            else:
+                todo.setdefault(job.key, []).append(job)
+        if not todo:
+            continue
+        tasks = [Task(key, task_fn, (jobs[0].shape.to_dict(), asdict(jobs[0].spec)))
+                 for key, jobs in todo.items()]
+        desc = "library build" + (f" (spec {k + 1}/{rounds})" if rounds > 1 else "")
+        for result in run_tasks(tasks, replace(executor, desc=desc)):
+            jobs = todo[result.key]
+            rec = _store(root, jobs[0], result)
+            for job in jobs:  # two specs naming the same geometry share the attempt
+                done[(job.shape_spec, job.n_fingers)].append(rec)
+            report.ran += 1
+    report.records = [r for g in groups for r in done[g]]
+    corpus.write_index(root)
+    return report

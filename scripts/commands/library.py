@@ -1,0 +1,88 @@
+"""``certgrasp library``: build a certificate library for many shapes (local pool or Ray), describe one."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+from scripts.common import add_executor_arguments, executor_config
+
+NAME = "library"
+HELP = "build a library of certificates for many shapes in parallel (resumable), or write its datasheet"
+EXAMPLES = """examples:
+  certgrasp library build --shapes square T --fingers 4 --out out/lib --workers 2
+  certgrasp library build --shapes irregular:0..199 --fingers 4 5 6 --out out/corpus \\
+      --backend ray --address auto --task-time-limit 900
+  certgrasp library build --shapes square rectangle --fingers 4 --steps 2 --theta0 5.7 --out out/tiny
+  certgrasp library datasheet out/corpus"""
+
+#: Default per-task wall-clock limit of a build (seconds): the longest candidate budget is several solves.
+DEFAULT_TASK_TIME_LIMIT = 1800.0
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Subcommands ``build`` and ``datasheet``."""
+    sub = parser.add_subparsers(dest="library_command", metavar="ACTION", required=True)
+    b = sub.add_parser("build", help="certify shapes x finger counts; a rerun skips what is done",
+                       formatter_class=argparse.RawDescriptionHelpFormatter, epilog=EXAMPLES)
+    b.add_argument("--shapes", nargs="+", required=True, metavar="SPEC",
+                   help="library names, random:SEED[:N], irregular:SEED, shape JSON files; "
+                        "SEED may be a range A..B (inclusive)")
+    b.add_argument("--fingers", type=int, nargs="+", default=[4], help="finger counts N (default: 4)")
+    b.add_argument("--out", required=True, help="library directory (created; reused on reruns)")
+    spec = b.add_argument_group("planning spec (default: the plan library's candidate specs per shape)")
+    spec.add_argument("--steps", type=int, default=None,
+                      help="one explicit spec for every shape: motion segments T")
+    spec.add_argument("--theta0", type=float, default=22.5,
+                      help="explicit spec: initial orientation uncertainty in degrees (default: 22.5)")
+    spec.add_argument("--rule", choices=("isolating", "antipodal"), default="isolating",
+                      help="explicit spec: limit-orientation rule (default: isolating)")
+    spec.add_argument("--time-limit", type=float, default=60.0,
+                      help="explicit spec: seconds per MIP solve (default: 60)")
+    spec.add_argument("--refinements", type=int, default=2,
+                      help="explicit spec: re-solves after a rejection (default: 2)")
+    b.add_argument("--all-specs", action="store_true",
+                   help="try every candidate spec, not only until the first certifies")
+    b.add_argument("--retry-failed", action="store_true",
+                   help="repeat attempts recorded as error, timeout or killed")
+    add_executor_arguments(b, task_time_limit=DEFAULT_TASK_TIME_LIMIT)
+    d = sub.add_parser("datasheet",
+                       help="write DIR/DATASHEET.md (contents, outcomes, set sizes) and print it")
+    d.add_argument("dir", metavar="DIR", help="library directory")
+    d.add_argument("--title", default="Certificate library", help="datasheet title")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Dispatch to the action."""
+    return _build(args) if args.library_command == "build" else _datasheet(args)
+
+
+def _build(args: argparse.Namespace) -> int:
+    from agents.library_build import BuildOptions, build_library
+    from agents.plan_library import PlanSpec
+    from scripts.cli import UserError
+
+    explicit = None
+    if args.steps is not None:
+        if args.steps < 1:
+            raise UserError(f"--steps must be >= 1, got {args.steps}")
+        explicit = PlanSpec(theta0=math.radians(args.theta0), n_steps=args.steps, limit_rule=args.rule,
+                            time_limit=args.time_limit, max_refinements=args.refinements)
+    options = BuildOptions(fingers=tuple(args.fingers), spec=explicit, all_specs=args.all_specs,
+                           retry_failed=args.retry_failed)
+    report = build_library(args.shapes, args.out, options, executor_config(args, "library build"))
+    print(f"{report.ran} attempt(s) run, {report.skipped} already done; records in {args.out}/records, "
+          f"certificates in {args.out}/certificates")
+    print(report.table())
+    return 0
+
+
+def _datasheet(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from agents.corpus import atomic_write_text, datasheet
+
+    text = datasheet(args.dir, args.title)
+    atomic_write_text(Path(args.dir) / "DATASHEET.md", text)
+    print(text, end="")
+    return 0
