@@ -106,6 +106,10 @@ CASES: dict[str, list[Case]] = {
               "certified", "--episodes", "2", "--no-certify", "--no-cage", "--models", "{tmp}/models",
               "--out", "{tmp}", "--quiet"), ("summary.csv", "results.md", "cells"))
     ],
+    "library": [
+        Case(("library", "build", "--shapes", "square", "--fingers", "3", "--steps", "2",
+              "--out", "{tmp}/lib", "--workers", "1"), ("lib/index.jsonl", "lib/records"))
+    ],
     "plans": [Case(("plans",), check=lambda _, out: "square" in out)],
     "shape-info": [Case(("shape-info", "square", "--json"), check=_json_stdout)],
     "shapes": [Case(("shapes",), check=lambda _, out: "square" in out)],
