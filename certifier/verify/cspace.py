@@ -236,6 +236,8 @@ class SliceSpace:
     def flood(self, seeds: list[Node], max_slices: int = 200_000, stop_on_escape: bool = True) -> FloodResult:
         """Breadth-first search of the slice graph from ``seeds``."""
         parent: dict[Node, Node | None] = {s: None for s in seeds}
+        root: dict[Node, Node] = {s: s for s in seeds}  # the seed whose BFS tree holds each node
+        links: set[tuple[Node, Node]] = set()  # pairs of trees joined by an edge
         queue = deque(seeds)
         escape: Node | None = None
         while queue:
@@ -245,12 +247,15 @@ class SliceSpace:
                 if stop_on_escape:
                     break
             if self.slices_built > max_slices:
-                return FloodResult(parent, escape, exhausted=True)
+                return FloodResult(parent, escape, exhausted=True, roots=root, links=links)
             for nb in self.neighbours(node):
                 if nb not in parent:
                     parent[nb] = node
+                    root[nb] = root[node]
                     queue.append(nb)
-        return FloodResult(parent, escape, exhausted=False)
+                elif root[nb] != root[node]:
+                    links.add((root[node], root[nb]))
+        return FloodResult(parent, escape, exhausted=False, roots=root, links=links)
 
     def polygon(self, node: Node) -> Polygon:
         """The free polygon of a node."""
@@ -264,11 +269,36 @@ class FloodResult:
     parent: dict[Node, Node | None]
     escape: Node | None
     exhausted: bool
+    roots: dict[Node, Node] = field(default_factory=dict)  # node -> the seed of its BFS tree
+    links: set[tuple[Node, Node]] = field(default_factory=set)  # seeds of trees sharing an edge
 
     @property
     def nodes(self) -> list[Node]:
         """All reached nodes."""
         return list(self.parent)
+
+    def components(self) -> list[list[Node]]:
+        """The reached nodes grouped into connected components of the slice graph.
+
+        Valid for a complete flood (not exhausted, not stopped at an escape): every reached node
+        was expanded, so every edge between two BFS trees was seen and recorded in ``links``.
+        """
+        up = {s: s for s in set(self.roots.values())}
+
+        def find(a: Node) -> Node:
+            while up[a] != a:
+                up[a] = up[up[a]]
+                a = up[a]
+            return a
+
+        for a, b in self.links:
+            ra, rb = find(a), find(b)
+            if ra != rb:
+                up[ra] = rb
+        groups: dict[Node, list[Node]] = {}
+        for node in self.parent:
+            groups.setdefault(find(self.roots[node]), []).append(node)
+        return list(groups.values())
 
     def path_to(self, node: Node) -> list[Node]:
         """Seed-to-node chain of nodes."""

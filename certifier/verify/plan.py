@@ -32,6 +32,7 @@ from certifier.geometry import Shape
 from certifier.geometry.symmetry import Symmetry, symmetry_group
 from certifier.pose_set import PoseBox, PoseSlice, SlicedPoseSet
 from certifier.verify.cage import as_pose, check_radius, verify_cage, workspace
+from certifier.verify.crush import CrushContext, CrushFailure, CrushStats, Witness, plan_instant, prove_window
 from certifier.verify.cspace import Node, SliceSpace, slice_center, slice_of
 from certifier.verify.exact import finger_clearances, wrap_angle
 from certifier.verify.observe import consistent_pose_search
@@ -161,6 +162,20 @@ def verify_plan(
         windows = tqdm(windows, desc="verify plan", unit="window")
     count = 0
     stage: _Stage | None = None  # the previous window (the static start needs no wedge check)
+    crush = CrushContext(
+        shape,
+        w,
+        r,
+        (float(g[0]), float(g[1]), float(g[2])),
+        bounds,
+        config.crush_max_depth,
+        config.crush_candidates,
+        config.crush_refute_factor,
+        config,
+    )
+    crush_stats = CrushStats()
+    witness: Witness | None = None
+    crush_open: PropertyResult | None = None  # the first window whose crush freedom is unproved
     for idx, win in enumerate(windows):
         space = SliceSpace.from_config(
             shape,
@@ -173,7 +188,7 @@ def verify_plan(
             motion=win.radius,
         )
         before = reach
-        reach, nodes, failure = _advance(space, reach, config)
+        reach, nodes, failure, components = _advance(space, reach, config)
         count += 1
         where = f"segments {win.seg_start}-{win.seg_end} (s up to {win.s_end:.3g})"
         if failure is None and stage is not None:
@@ -197,6 +212,14 @@ def verify_plan(
         if failure == "budget":
             inv = PropertyResult(Verdict.UNKNOWN, f"slice budget exhausted in {where}")
             return done(inv, unknown, initial, None, steps)
+        span = (win.seg_start + win.s_start, win.seg_end + win.s_end)
+        witness, crushed = prove_window(crush, space, components, reach, before, span, witness, crush_stats)
+        if crushed is not None:
+            # an unproved window is not final: a later instant may still refute the plan exactly
+            inv = _crush_verdict(crushed, len(w) - 1, idx, crush_stats)
+            if inv.verdict is Verdict.REFUTED:
+                return done(inv, inv, initial, None, steps)
+            crush_open = crush_open or inv
         if on_reach is not None:
             on_reach(
                 ReachRecord(
@@ -224,7 +247,7 @@ def verify_plan(
         "over",
         config,
     )
-    reach, _, failure = _advance(final, reach, config)
+    reach, _, failure, _ = _advance(final, reach, config)
     if failure is None and stage is not None:
         wedge = _wedge_verdict(shape, w, r, n, bounds, config, stage, final, all_windows[-1])
         if wedge is not None:
@@ -240,6 +263,8 @@ def verify_plan(
     if failure is not None:  # the static end state lies inside the last sub-step's set; keep it honest
         inv = PropertyResult(Verdict.UNKNOWN, f"final static check failed ({failure})")
         return done(inv, unknown, initial, None, steps)
+    if crush_open is not None:
+        return done(crush_open, unknown, initial, None, steps)
     if on_reach is not None:
         last, s_last = max(len(w) - 2, 0), (1.0 if len(w) > 1 else 0.0)
         on_reach(ReachRecord("final", n_windows, last, s_last, last, s_last, w[-1].copy(), 0.0, n, reach))
@@ -247,8 +272,15 @@ def verify_plan(
         Verdict.CERTIFIED,
         f"the over-approximate reachable set stays bounded through all {len(w) - 1} segments "
         f"({n_windows} motion windows, every finger within {config.motion_step * 500:.3g} mm of its "
-        f"window centre; {n} orientation intervals)",
-        details={"theta_intervals": n, "motion_step_mm": config.motion_step * 1e3, "windows": n_windows},
+        f"window centre; {n} orientation intervals), and every reachable component of every window "
+        f"holds an exactly collision-free pose at every instant ({crush_stats.spans} witness spans, "
+        f"{crush_stats.splits} splits; no crush)",
+        details={
+            "theta_intervals": n,
+            "motion_step_mm": config.motion_step * 1e3,
+            "windows": n_windows,
+            "crush": crush_stats.to_dict(),
+        },
     )
     conv, err = _convergence(shape, w[-1], r, g, final, reach, config)
     steps.append(_summary(len(w) - 1, 0, reach, g, n))
@@ -274,22 +306,49 @@ def verify_plan(
 
 def _advance(
     space: SliceSpace, reach: Reach, config: VerifierConfig
-) -> tuple[Reach, list[Node], str | None]:
-    """Components of ``space`` meeting ``reach``, flood-filled, with their nodes; failure is
-    'escape', 'empty' or 'budget'."""
+) -> tuple[Reach, list[Node], str | None, list[list[Node]]]:
+    """Components of ``space`` meeting ``reach``, flood-filled: (their union, their nodes, failure,
+    the nodes grouped by component); failure is 'escape', 'empty' or 'budget'."""
     seeds: list[Node] = []
     for j, geom in reach.items():
         for i, poly in enumerate(space.slice(j)):
             if poly.intersects(geom):
                 seeds.append((j, i))
     if not seeds:
-        return {}, [], "empty"
+        return {}, [], "empty", []
     flood = space.flood(seeds, config.max_slices)
     if flood.exhausted:
-        return reach, [], "budget"
+        return reach, [], "budget", []
     if flood.escape is not None:
-        return reach, [], "escape"
-    return _union_by_slice(space, flood.nodes), flood.nodes, None
+        return reach, [], "escape", []
+    return _union_by_slice(space, flood.nodes), flood.nodes, None, flood.components()
+
+
+def _crush_verdict(fail: CrushFailure, n_segments: int, window: int, stats: CrushStats) -> PropertyResult:
+    """REFUTED (no real pose survives an instant) or UNKNOWN (a component without a witness)."""
+    a, b = (plan_instant(t, n_segments) for t in (fail.t0, fail.t1))
+    x, y, th = fail.location
+    span = f"segment {a[0]} s = {a[1]:.4g} to segment {b[0]} s = {b[1]:.4g}"
+    details = {"window": window, "span": [list(a), list(b)], "crush": stats.to_dict()}
+    if fail.refuted_at is not None:
+        seg, s = plan_instant(fail.refuted_at, n_segments)
+        return PropertyResult(
+            Verdict.REFUTED,
+            f"no collision-free pose of the reachable set remains at segment {seg}, s = {s:.4g} "
+            f"(static over-approximation at {fail.refute_intervals} orientation intervals): the fingers "
+            "would crush the object",
+            witness={"segment": seg, "s": s, "crush": True},
+            details={**details, "step": seg, "refute_intervals": fail.refute_intervals},
+        )
+    return PropertyResult(
+        Verdict.UNKNOWN,
+        f"no exactly collision-free pose found in a reachable component (near ({x * 1e3:.3g} mm, "
+        f"{y * 1e3:.3g} mm, {math.degrees(th):.3g}°)) during {span} (motion window {window}), and no "
+        f"crush shown either (the static over-approximation at {fail.refute_intervals} orientation "
+        "intervals still meets the reachable set): the fingers may crush an object there",
+        witness={"segment": b[0], "s": b[1], "pose": [x, y, th]},
+        details={**details, "step": a[0]},
+    )
 
 
 @dataclass(frozen=True, eq=False)

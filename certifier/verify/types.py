@@ -68,6 +68,15 @@ class VerifierConfig:
     wedge_search_drift: float = 2e-5
     #: Seed of the wedge search's pose sample.
     wedge_search_seed: int = 0
+    #: Crush proof (:mod:`certifier.verify.crush`, always on): bisections of a motion window's time
+    #: span when no single exactly free pose of a reachable component covers it.
+    crush_max_depth: int = 6
+    #: Crush proof: nodes per component (largest first) whose exact free translations propose a
+    #: witness pose, per sub-span.
+    crush_candidates: int = 4
+    #: Crush refutation: orientation intervals of the static slices at the failing instant, as a
+    #: multiple of ``plan_theta_intervals``.
+    crush_refute_factor: int = 4
 
     def __post_init__(self) -> None:
         if self.theta_intervals < 4 or self.max_theta_intervals < self.theta_intervals:
@@ -88,6 +97,10 @@ class VerifierConfig:
                 raise ValueError(f"VerifierConfig: {name} must be positive")
         if self.wedge_search_poses < 0 or not self.wedge_search_drift > 0:
             raise ValueError("VerifierConfig: wedge_search_poses must be >= 0, wedge_search_drift positive")
+        if self.crush_max_depth < 0 or self.crush_candidates < 1 or self.crush_refute_factor < 1:
+            raise ValueError(
+                "VerifierConfig: need crush_max_depth >= 0, crush_candidates >= 1, crush_refute_factor >= 1"
+            )
         if self.theta_samples < 1:
             raise ValueError("VerifierConfig: theta_samples must be at least 1")
         if self.quad_segs < 2:

@@ -1,0 +1,422 @@
+"""Crush freedom: every reachable over-approximate component keeps an exactly free pose at every instant.
+
+The verifier's reachable set is an over-approximation. Per motion window (every finger within the
+window's radius of its centre) it flood-fills slices whose obstacles are eroded by that radius plus a
+rotation margin, so a plan whose real free space vanishes by less than the erosion would never
+empty a component and would pass. This module closes that hole at component level.
+
+Claim proved per motion window, per reachable component O of the window's slice graph (the flood of
+:func:`certifier.verify.plan.verify_plan` from the previous reachable set): at **every** instant t of
+the window O contains a pose that is collision-free with the real fingers at t, up to the verifier's
+penetration tolerance ``PENETRATION_TOL`` (1e-9 m).
+
+Argument (persistence witness). The window's time span is cut into sub-spans (bisection up to
+``VerifierConfig.crush_max_depth``). For a sub-span, a pose q = (x, y, θ) is a witness when
+
+1. q lies in O: θ in the closed orientation interval of a node of O and (x, y) in that node's
+   polygon (closed), and
+2. the object resting at q is free of every finger over the finger's actual path during the
+   sub-span. Each finger moves on straight pieces (one per plan segment the sub-span touches), so
+   with the object fixed at q the smallest clearance of finger i over a piece [a, b] is
+   ``dist([a, b], R(θ)O + (x, y)) − r`` = ``dist([u_a, u_b], O) − r`` in the body frame
+   (u = R(θ)ᵀ(p − (x, y)), a rigid motion, so segments stay segments). It is required to be
+   ``>= −PENETRATION_TOL``; for a point finger (r below the tolerance) whose piece touches O the
+   piece must miss the polygon eroded by the tolerance (GEOS's inward buffer contains the true
+   erosion: its arc vertices lie on the arcs and the chords cut inside them), so no point of the
+   path is deeper than the tolerance.
+
+Then q itself is an exactly free pose of O at every instant of the sub-span; the sub-spans tile the
+window, so O holds one at every instant. Different sub-spans may use different witnesses: the
+claim is per instant, not a motion of the object.
+
+Candidates, cheapest first: the previous witness (witnesses usually persist), the goal pose (the
+final approach, where the pocket is smaller than any erosion), then for a few nodes of O (largest
+polygon first, ``crush_candidates`` of them) the centre of the largest inscribed circle of the
+node's *exact* free translations at the sub-span's mid instant and the node's centre angle.
+
+If a sub-span at the depth limit has no witness, :func:`refute_crush` tries to show that no real
+pose survives at an instant t* of it: the static over-approximate slices at t* (motion 0,
+``crush_refute_factor`` times finer orientation intervals) meet the window's reachable set nowhere.
+The real object is always inside the reachable set and always inside every over-approximation of
+the free space, so then it has no collision-free pose at t*: the plan crushes it (REFUTED, with the
+instant as witness). Otherwise the verdict is UNKNOWN (another component may survive, or this one
+may, below the resolution).
+
+What is *not* proved: a real free pocket merged inside a larger over-approximate component could
+vanish while the component keeps other free poses (within the erosion band of the window). The
+sampled adversarial wedge search of :mod:`certifier.verify.crosscheck` stays as the second line.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import numpy as np
+import shapely
+from shapely.geometry import Polygon
+
+from certifier.geometry import Shape
+from certifier.geometry.shape import shape_digest
+from certifier.verify.cage import PENETRATION_TOL
+from certifier.verify.cspace import Node, SliceSpace, slice_center, slice_of
+from certifier.verify.exact import body_points
+
+#: Tolerance (metres) of the largest-inscribed-circle search that proposes pole candidates.
+POLE_TOLERANCE = 1e-7
+
+Reach = dict[int, shapely.Geometry]
+
+
+def plan_time_point(w: np.ndarray, t: float, segment: int | None = None) -> np.ndarray:
+    """Finger positions (N, 2) at plan time ``t`` (= segment + s), optionally on a given segment."""
+    last = len(w) - 1
+    if last == 0:
+        return w[0].copy()
+    k = min(max(int(math.floor(t)), 0), last - 1) if segment is None else segment
+    s = t - k
+    return w[k] + s * (w[k + 1] - w[k])
+
+
+def finger_pieces(w: np.ndarray, ta: float, tb: float) -> tuple[np.ndarray, np.ndarray]:
+    """Straight pieces of every finger's path over plan times [ta, tb]: starts and ends (M, 2).
+
+    One piece per finger and plan segment that the span touches, each computed on its own segment,
+    so a span straddling a waypoint uses both straight pieces.
+    """
+    last = len(w) - 1
+    if last == 0:
+        return w[0].copy(), w[0].copy()
+    k0 = min(max(int(math.floor(ta)), 0), last - 1)
+    k1 = min(max(int(math.ceil(tb)) - 1, k0), last - 1)
+    starts, ends = [], []
+    for k in range(k0, k1 + 1):
+        lo, hi = max(ta, float(k)), min(tb, float(k + 1))
+        if hi < lo:
+            continue
+        starts.append(plan_time_point(w, lo, k))
+        ends.append(plan_time_point(w, hi, k))
+    return np.concatenate(starts), np.concatenate(ends)
+
+
+@lru_cache(maxsize=64)
+def _eroded(digest: str, shape: Shape, depth: float) -> shapely.Geometry:
+    """The object polygon eroded by ``depth`` (GEOS inward buffer, a superset of the true erosion)."""
+    got = shape.polygon.buffer(-depth)
+    shapely.prepare(got)
+    return got
+
+
+@lru_cache(maxsize=64)
+def _dilated(digest: str, shape: Shape, r: float) -> shapely.Geometry:
+    """The object dilated by the finger radius (only used to propose candidates)."""
+    return shape.polygon.buffer(r) if r > 0 else shape.polygon
+
+
+def span_clearance(
+    shape: Shape, finger_radius: float, starts: np.ndarray, ends: np.ndarray, pose: Sequence[float]
+) -> float:
+    """Smallest clearance (metres) of disk fingers moving on straight pieces, object fixed at ``pose``.
+
+    Exact up to floating point for clearances above zero; for a point finger whose piece touches the
+    object it returns ``-PENETRATION_TOL`` when no point of the piece is deeper than the tolerance
+    and ``-inf`` otherwise (also ``-inf`` for a disk finger touching or crossing the polygon). The
+    pose is a valid witness iff the result is ``>= -PENETRATION_TOL``.
+    """
+    q = np.asarray(pose, dtype=float).reshape(1, 3)
+    ua = body_points(starts, q)[0]
+    ub = body_points(ends, q)[0]
+    lines = shapely.linestrings(np.stack([ua, ub], axis=1))
+    dist = shapely.distance(lines, shape.polygon)
+    gap = dist - finger_radius
+    touching = dist <= 0.0
+    if np.any(touching):
+        if finger_radius >= PENETRATION_TOL:
+            return -math.inf
+        core = _eroded(shape_digest(shape), shape, PENETRATION_TOL - finger_radius)
+        if np.any(shapely.intersects(lines[touching], core)):
+            return -math.inf
+        gap = np.where(touching, -PENETRATION_TOL, gap)
+    return float(gap.min())
+
+
+@dataclass(frozen=True)
+class Witness:
+    """An exactly free pose of a component over plan times [t0, t1] (clearance in metres)."""
+
+    pose: tuple[float, float, float]
+    t0: float
+    t1: float
+    clearance: float
+    source: str  # "previous", "goal" or "pole"
+
+
+@dataclass
+class CrushStats:
+    """What the crush proof did over a plan (for the CERTIFIED reason and the benchmark)."""
+
+    windows: int = 0
+    components: int = 0
+    max_components: int = 0
+    spans: int = 0
+    splits: int = 0
+    max_depth: int = 0
+    sources: dict[str, int] = field(default_factory=lambda: {"previous": 0, "goal": 0, "pole": 0})
+    min_clearance: float = math.inf
+    vacuous: int = 0  # components without a witness that no real pose can enter
+    seconds: float = 0.0
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready summary (clearance in mm)."""
+        return {
+            "windows": self.windows,
+            "components": self.components,
+            "max_components": self.max_components,
+            "witness_spans": self.spans,
+            "splits": self.splits,
+            "max_depth": self.max_depth,
+            "sources": dict(self.sources),
+            "min_clearance_mm": None if math.isinf(self.min_clearance) else self.min_clearance * 1e3,
+            "vacuous_components": self.vacuous,
+            "seconds": self.seconds,
+        }
+
+
+@dataclass(frozen=True)
+class CrushFailure:
+    """A component without a witness for plan times [t0, t1] at the depth limit."""
+
+    t0: float
+    t1: float
+    location: tuple[float, float, float]  # a representative pose of the component
+    refuted_at: float | None  # an instant with no real free pose in the reachable set, if shown
+    refute_intervals: int
+
+
+@dataclass
+class _Component:
+    nodes: list[Node]
+    by_interval: dict[int, list[Polygon]]
+
+
+def _component(space: SliceSpace, nodes: list[Node]) -> _Component:
+    by: dict[int, list[Polygon]] = {}
+    for j, i in nodes:
+        by.setdefault(j, []).append(space.polygon((j, i)))
+    return _Component(nodes, by)
+
+
+def _contains(comp: _Component, n: int, pose: Sequence[float]) -> bool:
+    pt = shapely.Point(float(pose[0]), float(pose[1]))
+    return any(p.covers(pt) for j in slice_of(float(pose[2]), n) for p in comp.by_interval.get(j, ()))
+
+
+def exact_free_region(
+    shape: Shape, finger_radius: float, fingers: np.ndarray, theta: float, region: Polygon
+) -> shapely.Geometry:
+    """Translations in ``region`` at orientation ``theta`` where no finger overlaps the object.
+
+    The finger dilation is GEOS's chord polygon, so this is a proposal only: every candidate taken
+    from it is re-checked by :func:`span_clearance`.
+    """
+    body = _dilated(shape_digest(shape), shape, finger_radius)
+    c, s = math.cos(theta), math.sin(theta)
+    rot = np.array([[c, -s], [s, c]])
+    obstacles = [shapely.transform(body, lambda xy, p=p: p[None, :] - xy @ rot.T) for p in fingers]
+    return region.difference(shapely.union_all(obstacles))
+
+
+def _poles(
+    shape: Shape, r: float, space: SliceSpace, comp: _Component, fingers: np.ndarray, cap: int
+) -> Iterator[tuple[float, float, float]]:
+    """Centres of the largest inscribed circles of the exact free translations of the largest nodes."""
+    polys = [space.polygon(node) for node in comp.nodes]
+    order = np.argsort(-shapely.area(np.array(polys, dtype=object)), kind="stable")[:cap]
+    for k in order:
+        j = comp.nodes[int(k)][0]
+        th = slice_center(j, space.n_intervals)
+        free = exact_free_region(shape, r, fingers, th, polys[int(k)])
+        if free.is_empty or free.area <= 0.0:
+            continue
+        centre = shapely.get_coordinates(shapely.maximum_inscribed_circle(free, POLE_TOLERANCE))[0]
+        yield (float(centre[0]), float(centre[1]), th)
+
+
+@dataclass(frozen=True)
+class CrushContext:
+    """The plan-wide inputs of the crush proof."""
+
+    shape: Shape
+    waypoints: np.ndarray
+    finger_radius: float
+    goal: tuple[float, float, float]
+    bounds: tuple[float, float, float, float]
+    max_depth: int
+    candidates: int
+    refute_factor: int
+    config: object  # the VerifierConfig (slice resolution settings of the refutation)
+
+
+def prove_window(
+    ctx: CrushContext,
+    space: SliceSpace,
+    components: list[list[Node]],
+    reach: Reach,
+    before: Reach,
+    span: tuple[float, float],
+    previous: Witness | None,
+    stats: CrushStats,
+) -> tuple[Witness | None, CrushFailure | None]:
+    """Witnesses for every component of one motion window over plan times ``span``.
+
+    Returns (the last witness found, to seed the next window; None) or (None, the first failure).
+    ``reach`` is the window's reachable set (all its components), used by the refutation; ``before``
+    the previous reachable set. A component without a witness is skipped when no real pose can be in
+    it at the window's start (:func:`entered`): a real motion inside the window never leaves the
+    component it starts in, so then the object is never in it.
+    """
+    t_start = time.perf_counter()
+    stats.windows += 1
+    stats.components += len(components)
+    stats.max_components = max(stats.max_components, len(components))
+    last = previous
+    try:
+        for nodes in components:
+            comp = _component(space, nodes)
+            got, fail = _prove_component(ctx, space, comp, span, last, stats)
+            if fail is not None and not entered(ctx, space, comp.nodes, before, span[0]):
+                stats.vacuous += 1
+                continue
+            if fail is not None:
+                return None, _failure(ctx, space, comp, reach, fail, span)
+            last = got
+        return last, None
+    finally:
+        stats.seconds += time.perf_counter() - t_start
+
+
+def _prove_component(
+    ctx: CrushContext,
+    space: SliceSpace,
+    comp: _Component,
+    span: tuple[float, float],
+    previous: Witness | None,
+    stats: CrushStats,
+) -> tuple[Witness | None, tuple[float, float] | None]:
+    n = space.n_intervals
+    w, r = ctx.waypoints, ctx.finger_radius
+    stack = [(span[0], span[1], 0)]
+    last = previous
+    while stack:
+        a, b, depth = stack.pop()
+        starts, ends = finger_pieces(w, a, b)
+        found = None
+        for pose, source in _candidates(ctx, space, comp, last, (a + b) / 2):
+            if not _contains(comp, n, pose):
+                continue
+            gap = span_clearance(ctx.shape, r, starts, ends, pose)
+            if gap >= -PENETRATION_TOL:
+                found = Witness(tuple(float(v) for v in pose), a, b, gap, source)
+                break
+        if found is not None:
+            stats.spans += 1
+            stats.sources[found.source] += 1
+            stats.min_clearance = min(stats.min_clearance, found.clearance)
+            stats.max_depth = max(stats.max_depth, depth)
+            last = found
+            continue
+        if depth >= ctx.max_depth:
+            return None, (a, b)
+        stats.splits += 1
+        mid = (a + b) / 2
+        stack.append((mid, b, depth + 1))
+        stack.append((a, mid, depth + 1))
+    return last, None
+
+
+def _candidates(
+    ctx: CrushContext, space: SliceSpace, comp: _Component, previous: Witness | None, t_mid: float
+) -> Iterator[tuple[tuple[float, float, float], str]]:
+    if previous is not None:
+        yield previous.pose, "previous"
+    yield ctx.goal, "goal"
+    fingers = plan_time_point(ctx.waypoints, t_mid)
+    for pose in _poles(ctx.shape, ctx.finger_radius, space, comp, fingers, ctx.candidates):
+        yield pose, "pole"
+
+
+def may_be_free(ctx: CrushContext, region: Reach, n: int, t: float) -> bool:
+    """False only when no pose of ``region`` (orientation intervals of ``n``) is free at plan time ``t``.
+
+    Static over-approximate slices at the fingers' positions at ``t`` (no motion allowance) with
+    ``ctx.refute_factor`` times finer intervals, each inside one interval of ``region``: every real
+    free pose at ``t`` lies in one of them.
+    """
+    f = ctx.refute_factor
+    static = SliceSpace.from_config(
+        ctx.shape, plan_time_point(ctx.waypoints, t), ctx.finger_radius, n * f, ctx.bounds, "over", ctx.config
+    )
+    for j, geom in region.items():
+        for jf in range(j * f, (j + 1) * f):
+            if any(p.intersects(geom) for p in static.slice(jf)):
+                return True
+    return False
+
+
+def refute_crush(ctx: CrushContext, reach: Reach, n: int, t: float) -> bool:
+    """True when no pose of the window's reachable set ``reach`` is free at plan time ``t``.
+
+    The real object always lies in ``reach`` and is always collision-free, so it cannot exist at
+    ``t``: the fingers crush it.
+    """
+    return not may_be_free(ctx, reach, n, t)
+
+
+def entered(ctx: CrushContext, space: SliceSpace, nodes: list[Node], before: Reach, t: float) -> bool:
+    """False only when no real pose can lie in the component ``nodes`` at the window's start ``t``.
+
+    At ``t`` the object lies in the previous reachable set ``before`` and is free, so it lies in
+    (component) ∩ ``before`` ∩ (static over-approximation at ``t``).
+    """
+    region: dict[int, list[shapely.Geometry]] = {}
+    for j, i in nodes:
+        prev = before.get(j)
+        if prev is None:
+            continue
+        piece = space.polygon((j, i)).intersection(prev)
+        if not piece.is_empty:
+            region.setdefault(j, []).append(piece)
+    joined = {j: shapely.union_all(p) for j, p in region.items()}
+    return bool(joined) and may_be_free(ctx, joined, space.n_intervals, t)
+
+
+def _failure(
+    ctx: CrushContext,
+    space: SliceSpace,
+    comp: _Component,
+    reach: Reach,
+    span: tuple[float, float],
+    window: tuple[float, float],
+) -> CrushFailure:
+    """Try to refute at the failing sub-span's end, middle and start, then the window's waypoints and end."""
+    a, b = span
+    n = space.n_intervals
+    j, i = comp.nodes[0]
+    c = space.polygon((j, i)).representative_point()
+    location = (float(c.x), float(c.y), slice_center(j, n))
+    knots = [float(k) for k in range(math.ceil(window[0]), math.floor(window[1]) + 1)]
+    for t in dict.fromkeys([b, (a + b) / 2, a, *knots, window[1]]):
+        if refute_crush(ctx, reach, n, t):
+            return CrushFailure(a, b, location, t, n * ctx.refute_factor)
+    return CrushFailure(a, b, location, None, n * ctx.refute_factor)
+
+
+def plan_instant(t: float, n_segments: int) -> tuple[int, float]:
+    """(segment, s) of plan time ``t`` (the last segment's s = 1 at the end)."""
+    if n_segments == 0:
+        return 0, 0.0
+    k = min(max(int(math.floor(t)), 0), n_segments - 1)
+    return k, float(t - k)
