@@ -8,7 +8,10 @@ reachable sets unchanged) and hands the recording to the independent verifier
 the episode's true initial pose. ``tolerances`` (the environment's success tolerances, say) replace
 the verifier's convergence tolerances: certified then means every pose of that component ends
 within them of the goal, immobilised and observable. The trajectory certifies the grasp only when invariance,
-convergence and observability are all CERTIFIED.
+convergence and observability are all CERTIFIED. Invariance includes the verifier's crush proof
+(:mod:`certifier.verify.crush`): a recording whose fingers squeeze a reachable component of the
+object's free space to nothing (fingers pressed into the object, however shallowly) is REFUTED or
+UNKNOWN, never certified.
 
 When the last recorded fingers penetrate the object at the goal (by nanometres: an agent's fingers
 reach a certified grasp only to the float32 resolution of its observations and actions), the goal

@@ -174,6 +174,18 @@ def test_flood_components_join_trees_only_through_recorded_links():
     assert [sorted(g) for g in joined.components()] == [[a, b, c]]
 
 
+def test_bench_crush_writes_its_table_section(tmp_path):
+    from scripts.bench.crush import END, START, main
+
+    doc = tmp_path / "doc.md"
+    doc.write_text(f"intro\n{START}\nold\n{END}\nafter\n")
+    assert main(["--plans", "square", "--doc", str(doc)]) == 0
+    text = doc.read_text()
+    assert text.startswith("intro\n") and text.endswith("after\n") and "old" not in text
+    row = next(line for line in text.splitlines() if line.startswith("| square |"))
+    assert "| C/C/C |" in row
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(p.stem for p in PLANS_DIR.glob("*.json")))
 def test_shipped_plans_are_proved_crush_free(name):

@@ -30,9 +30,16 @@ window, so O holds one at every instant. Different sub-spans may use different w
 claim is per instant, not a motion of the object.
 
 Candidates, cheapest first: the previous witness (witnesses usually persist), the goal pose (the
-final approach, where the pocket is smaller than any erosion), then for a few nodes of O (largest
-polygon first, ``crush_candidates`` of them) the centre of the largest inscribed circle of the
-node's *exact* free translations at the sub-span's mid instant and the node's centre angle.
+final approach, where the pocket is smaller than any erosion), both first tried over the whole
+window; then, for sub-spans, for a few nodes of O (largest polygon first, ``crush_candidates`` of
+them) the centre of the largest inscribed circle of the node's *exact* free translations at the
+sub-span's mid instant and the node's centre angle.
+
+Vacuous components. A real motion inside a window stays in one component (components are disjoint
+closed sets). At the window's start the object lies in the previous reachable set and is free, so if
+O ∩ (previous reachable set) ∩ (static over-approximate slices at the start instant) is empty
+(:func:`entered`), the object is never in O during the window and O needs no witness. This is tested
+before the bisection when neither quick candidate covers the window.
 
 If a sub-span at the depth limit has no witness, :func:`refute_crush` tries to show that no real
 pose survives at an instant t* of it: the static over-approximate slices at t* (motion 0,
@@ -167,10 +174,11 @@ class CrushStats:
     sources: dict[str, int] = field(default_factory=lambda: {"previous": 0, "goal": 0, "pole": 0})
     min_clearance: float = math.inf
     vacuous: int = 0  # components without a witness that no real pose can enter
-    seconds: float = 0.0
+    seconds: float = 0.0  # time spent in prove_window (not part of to_dict)
 
     def to_dict(self) -> dict[str, object]:
-        """JSON-ready summary (clearance in mm)."""
+        """JSON-ready summary (clearance in mm), deterministic: the seconds are left out, since the
+        summary goes into the verdict details that certificates store and hash."""
         return {
             "windows": self.windows,
             "components": self.components,
@@ -181,7 +189,6 @@ class CrushStats:
             "sources": dict(self.sources),
             "min_clearance_mm": None if math.isinf(self.min_clearance) else self.min_clearance * 1e3,
             "vacuous_components": self.vacuous,
-            "seconds": self.seconds,
         }
 
 
@@ -279,6 +286,7 @@ def prove_window(
     component it starts in, so then the object is never in it.
     """
     t_start = time.perf_counter()
+    n = space.n_intervals
     stats.windows += 1
     stats.components += len(components)
     stats.max_components = max(stats.max_components, len(components))
@@ -286,10 +294,15 @@ def prove_window(
     try:
         for nodes in components:
             comp = _component(space, nodes)
-            got, fail = _prove_component(ctx, space, comp, span, last, stats)
-            if fail is not None and not entered(ctx, space, comp.nodes, before, span[0]):
+            quick = _witness(ctx, comp, n, span, _quick_candidates(ctx, last))
+            if quick is not None:
+                _count(stats, quick, 0)
+                last = quick
+                continue
+            if not entered(ctx, space, comp.nodes, before, span[0]):
                 stats.vacuous += 1
                 continue
+            got, fail = _prove_component(ctx, space, comp, span, last, stats)
             if fail is not None:
                 return None, _failure(ctx, space, comp, reach, fail, span)
             last = got
@@ -307,25 +320,13 @@ def _prove_component(
     stats: CrushStats,
 ) -> tuple[Witness | None, tuple[float, float] | None]:
     n = space.n_intervals
-    w, r = ctx.waypoints, ctx.finger_radius
     stack = [(span[0], span[1], 0)]
     last = previous
     while stack:
         a, b, depth = stack.pop()
-        starts, ends = finger_pieces(w, a, b)
-        found = None
-        for pose, source in _candidates(ctx, space, comp, last, (a + b) / 2):
-            if not _contains(comp, n, pose):
-                continue
-            gap = span_clearance(ctx.shape, r, starts, ends, pose)
-            if gap >= -PENETRATION_TOL:
-                found = Witness(tuple(float(v) for v in pose), a, b, gap, source)
-                break
+        found = _witness(ctx, comp, n, (a, b), _candidates(ctx, space, comp, last, (a + b) / 2))
         if found is not None:
-            stats.spans += 1
-            stats.sources[found.source] += 1
-            stats.min_clearance = min(stats.min_clearance, found.clearance)
-            stats.max_depth = max(stats.max_depth, depth)
+            _count(stats, found, depth)
             last = found
             continue
         if depth >= ctx.max_depth:
@@ -337,12 +338,43 @@ def _prove_component(
     return last, None
 
 
-def _candidates(
-    ctx: CrushContext, space: SliceSpace, comp: _Component, previous: Witness | None, t_mid: float
+def _witness(
+    ctx: CrushContext,
+    comp: _Component,
+    n: int,
+    span: tuple[float, float],
+    candidates: Iterator[tuple[tuple[float, float, float], str]],
+) -> Witness | None:
+    """The first candidate that lies in the component and is exactly free over ``span``."""
+    starts, ends = finger_pieces(ctx.waypoints, *span)
+    for pose, source in candidates:
+        if not _contains(comp, n, pose):
+            continue
+        gap = span_clearance(ctx.shape, ctx.finger_radius, starts, ends, pose)
+        if gap >= -PENETRATION_TOL:
+            return Witness(tuple(float(v) for v in pose), span[0], span[1], gap, source)
+    return None
+
+
+def _count(stats: CrushStats, found: Witness, depth: int) -> None:
+    stats.spans += 1
+    stats.sources[found.source] += 1
+    stats.min_clearance = min(stats.min_clearance, found.clearance)
+    stats.max_depth = max(stats.max_depth, depth)
+
+
+def _quick_candidates(
+    ctx: CrushContext, previous: Witness | None
 ) -> Iterator[tuple[tuple[float, float, float], str]]:
     if previous is not None:
         yield previous.pose, "previous"
     yield ctx.goal, "goal"
+
+
+def _candidates(
+    ctx: CrushContext, space: SliceSpace, comp: _Component, previous: Witness | None, t_mid: float
+) -> Iterator[tuple[tuple[float, float, float], str]]:
+    yield from _quick_candidates(ctx, previous)
     fingers = plan_time_point(ctx.waypoints, t_mid)
     for pose in _poles(ctx.shape, ctx.finger_radius, space, comp, fingers, ctx.candidates):
         yield pose, "pole"

@@ -10,6 +10,10 @@ components of sub-step k that meet ``R_{k-1}`` (a configuration at the shared in
 both sub-steps' free sets, and a continuous motion inside one sub-step stays in one component).
 ``R_0`` is the caged component of the nominal pose at the first waypoint: the certified initial set.
 
+Crush freedom (:mod:`certifier.verify.crush`, always on): for every window, every component of
+``R_k`` must hold an exactly collision-free pose at every instant of the window (or be unenterable);
+otherwise invariance is REFUTED with an instant at which no pose of ``R_k`` is free, or UNKNOWN.
+
 Opt-in recording: ``verify_plan(..., on_reach=callback)`` calls ``callback`` with a
 :class:`ReachRecord` for ``R_0``, for every motion window's ``R_k`` and for the static set at the
 last waypoint, in order. Each record names the time span it covers and the finger positions

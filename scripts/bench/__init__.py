@@ -12,6 +12,7 @@ BENCHMARKS = {
     "cage": "caging MIP on random polygons and the library (thesis Fig. 2-13)",
     "certify": "time to a verified certificate per shape and finger count",
     "crosscheck": "sampled motions of every shipped certificate against the verifier's reachable sets",
+    "crush": "cost and statistics of the verifier's crush proof on the shipped certificates",
     "oracle": "reward oracle cost and agreement with the verifier",
     "validate": "simulated episodes per shipped certificate inside and outside its set (Fig. 3-8/3-9)",
 }
