@@ -13,14 +13,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from certifier.plotting import draw_object  # noqa: E402
-from grasp_env.env import resolve_shape  # noqa: E402
+from certifier.plotting import draw_object
+from grasp_env.env import resolve_shape
 
 CM = 100.0
 

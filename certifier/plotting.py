@@ -1,7 +1,8 @@
-"""Pictures of shapes, C-space slices, certified initial sets and plans (matplotlib, headless).
+"""Pictures of shapes, C-space slices, certified initial sets and plans (matplotlib).
 
 Every function draws into a given ``matplotlib.axes.Axes`` (or creates a figure) and returns the
 axes, so the commands compose them into the figures they save. Lengths are drawn in centimetres.
+The caller picks the matplotlib backend (the ``certgrasp`` CLI and the tests use Agg).
 """
 
 from __future__ import annotations
@@ -9,17 +10,14 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+import shapely
+from matplotlib.axes import Axes
+from shapely.geometry import Point, Polygon
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import shapely  # noqa: E402
-from matplotlib.axes import Axes  # noqa: E402
-from shapely.geometry import Point, Polygon  # noqa: E402
-
-from certifier.geometry.shape import Shape  # noqa: E402
-from certifier.geometry.transforms import c_obstacle_parts, placed_parts  # noqa: E402
+from certifier.geometry.shape import Shape
+from certifier.geometry.transforms import c_obstacle_parts, placed_parts
 
 CM = 100.0  # metres -> centimetres for axis labels
 FINGER_COLORS = plt.get_cmap("tab10").colors

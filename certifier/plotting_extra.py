@@ -11,19 +11,16 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+import shapely
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from shapely.geometry import Point, Polygon
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import shapely  # noqa: E402
-from matplotlib.axes import Axes  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-from shapely.geometry import Point, Polygon  # noqa: E402
-
-from certifier.geometry.shape import Shape  # noqa: E402
-from certifier.geometry.transforms import c_obstacle_polygon  # noqa: E402
-from certifier.plotting import CM, FINGER_COLORS, _axes, _geom_patches  # noqa: E402
+from certifier.geometry.shape import Shape
+from certifier.geometry.transforms import c_obstacle_polygon
+from certifier.plotting import CM, FINGER_COLORS, _axes, _geom_patches
 
 #: Colours of the methods in comparison plots (certified first, baselines after).
 METHOD_COLORS = ("#1b9e77", "#d95f02", "#7570b3", "#e7298a", "#66a61e")

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import pkgutil
 import sys
 from collections.abc import Sequence
@@ -57,6 +58,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``certgrasp`` console script."""
     from certifier.errors import FormatError, InfeasibleError, ShapeError
 
+    os.environ.setdefault("MPLBACKEND", "Agg")  # the commands save figures, never open windows
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "_run", None):

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import pytest
+from fake_certificates import FakeCertificate
 from scipy import stats
 from shapely.geometry import box
 
@@ -17,18 +18,6 @@ from certifier.geometry import get_shape
 from certifier.pose_set import PoseBox, PoseSlice, SlicedPoseSet
 
 EASY = "grasp_env/SensorlessGraspEasy-v0"
-
-
-@dataclass(frozen=True)
-class FakeCertificate:
-    """Duck-typed stand-in with exactly the fields of the Certificate contract the env reads."""
-
-    shape: Any
-    n_fingers: int
-    finger_radius: float
-    waypoints: Any
-    initial_set: Any
-    is_certified: bool = True
 
 
 def make_certificate(**changes: Any) -> FakeCertificate:

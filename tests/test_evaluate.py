@@ -1,12 +1,11 @@
 """The evaluation harness end to end on a tiny budget, and its helpers on hand-made inputs."""
 
 import csv
-import sys
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
+from fake_certificates import square_pinwheel
 
 from agents.evaluate import (
     EvalConfig,
@@ -18,9 +17,6 @@ from agents.evaluate import (
 )
 from agents.zoo import parse_ppo_name
 from certifier.pose_set import PoseBox
-
-sys.path.insert(0, str(Path(__file__).parent))
-from fake_certificates import square_pinwheel  # noqa: E402
 
 
 def test_cage_violation_definition():

@@ -8,7 +8,7 @@ from dataclasses import replace
 import gymnasium as gym
 import numpy as np
 import pytest
-from helpers_certificates import certificate_env, square_certificate
+from helpers_certificates import certificate_env
 
 import grasp_env  # noqa: F401
 from agents.expert import CertifiedExpert, ExpertConfig
@@ -16,10 +16,6 @@ from grasp_env.reference import DEFAULT_SPEED_FRACTION, timed_plan
 
 ENV = "grasp_env/SensorlessGrasp-v0"
 
-
-@pytest.fixture(scope="module")
-def cert():
-    return square_certificate()
 
 
 make_env = certificate_env

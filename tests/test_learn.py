@@ -1,11 +1,10 @@
 """Learned agents on tiny budgets: history stacking, BC, DAgger, PPO (every reward mode), save/load."""
 
 import json
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from fake_certificates import square_pinwheel
 
 from agents.baselines import CentroidAgent
 from agents.learn.bc import BCConfig, episode_arrays, train_bc
@@ -16,9 +15,6 @@ from agents.learn.ppo import PPOConfig, SB3Agent, train_ppo
 from agents.learn.rollout import rollout
 from agents.learn.train import TrainSpec, env_factory, train_agent
 from grasp_env.env import SensorlessGraspEnv
-
-sys.path.insert(0, str(Path(__file__).parent))
-from fake_certificates import square_pinwheel  # noqa: E402
 
 TINY_PPO = dict(n_envs=2, n_steps=64, batch_size=64, n_epochs=1, eval_episodes=1)
 

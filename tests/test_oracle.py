@@ -6,7 +6,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
-from helpers_certificates import certificate_env, square_certificate
+from helpers_certificates import certificate_env
 
 import grasp_env  # noqa: F401
 from agents.expert import CertifiedExpert
@@ -18,10 +18,6 @@ from grasp_env.rewards import OracleUnavailableError
 
 ENV = "grasp_env/SensorlessGrasp-v0"
 
-
-@pytest.fixture(scope="module")
-def cert():
-    return square_certificate()
 
 
 make_env = certificate_env

@@ -7,17 +7,11 @@ import math
 
 import numpy as np
 import pytest
-from helpers_certificates import square_certificate
 
 from agents.simulate import parse_pose_set, sample_initial_poses, simulate, summarise, write_table
 from certifier.pose_set import PoseBox
 from certifier.verify import finger_clearances
 from grasp_env.config import EnvConfig
-
-
-@pytest.fixture(scope="module")
-def cert():
-    return square_certificate()
 
 
 def test_pose_set_specs(cert):

@@ -11,9 +11,8 @@ import torch
 from torch import nn
 
 from agents.base import Agent
+from agents.learn import single_threaded_torch
 from agents.learn.history import HistoryBuffer
-
-torch.set_num_threads(1)
 
 
 class MLPPolicy(nn.Module):
@@ -48,6 +47,7 @@ def fit_regression(
     """Mean-squared-error regression of ``policy`` on (inputs, targets); returns the per-epoch losses."""
     if len(inputs) == 0:
         raise ValueError("no training samples")
+    single_threaded_torch()
     gen = torch.Generator().manual_seed(seed)
     x = torch.as_tensor(np.asarray(inputs, np.float32))
     y = torch.as_tensor(np.asarray(targets, np.float32).reshape(len(inputs), -1))
@@ -72,6 +72,7 @@ class TorchPolicyAgent(Agent):
 
     def __init__(self, policy: MLPPolicy, n_fingers: int, history: int = 1, name: str = "bc") -> None:
         """``history`` must match the stacking used in training."""
+        single_threaded_torch()
         self.policy, self.n_fingers, self.history, self.name = policy, n_fingers, history, name
         self._buffer = HistoryBuffer(history)
         self._started = False

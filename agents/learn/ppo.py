@@ -17,7 +17,6 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.monitor import Monitor
@@ -25,9 +24,8 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 from tqdm import tqdm
 
 from agents.base import Agent
+from agents.learn import single_threaded_torch
 from agents.learn.history import HistoryBuffer, history_stack
-
-torch.set_num_threads(1)
 
 
 @dataclass(frozen=True)
@@ -62,6 +60,7 @@ class SB3Agent(Agent):
 
     def __init__(self, model: Any, n_fingers: int, history: int = 1, name: str = "ppo") -> None:
         """``history`` must match the training wrapper."""
+        single_threaded_torch()
         self.model, self.n_fingers, self.history, self.name = model, n_fingers, history, name
         self._buffer = HistoryBuffer(history)
         self._started = False
@@ -80,6 +79,7 @@ class SB3Agent(Agent):
     @classmethod
     def load(cls, path: str | Path, n_fingers: int, history: int, name: str = "ppo") -> SB3Agent:
         """Load a saved SB3 PPO zip."""
+        single_threaded_torch()
         return cls(PPO.load(str(path), device="cpu"), n_fingers, history, name)
 
 
@@ -168,6 +168,7 @@ def train_ppo(
     cheap sparse-reward environment saves the oracle's cost).
     Returns the agent, the learning curve and a summary (wall time, environment steps, final success).
     """
+    single_threaded_torch()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     env = DummyVecEnv([lambda: wrap_env(make_env(), config.history) for _ in range(config.n_envs)])
