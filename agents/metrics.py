@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from certifier.geometry.primitives import wrap_angle
 from certifier.geometry.symmetry import Symmetry
 
 #: Confidence level of the success-rate intervals.
@@ -42,11 +43,6 @@ def wilson_interval(successes: int, n: int, confidence: float = CONFIDENCE) -> t
         return 0.0, 1.0
     ci = binomtest(int(successes), int(n)).proportion_ci(confidence_level=confidence, method="wilson")
     return float(ci.low), float(ci.high)
-
-
-def wrap_angle(a: float) -> float:
-    """``a`` wrapped to [-π, π)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def pose_l1_error(pose: Any, goal: Any, radius: float, symmetry: Symmetry | None = None) -> float:
@@ -81,7 +77,7 @@ def share_within_tolerance(
         et, er = symmetry.errors(p, g)
         return float(np.mean((et <= translation_tol) & (er <= rotation_tol)))
     et = np.hypot(p[:, 0] - g[0], p[:, 1] - g[1])
-    er = np.abs((p[:, 2] - g[2] + math.pi) % (2 * math.pi) - math.pi)
+    er = np.abs(wrap_angle(p[:, 2] - g[2]))
     return float(np.mean((et <= translation_tol) & (er <= rotation_tol)))
 
 

@@ -63,6 +63,7 @@ import shapely.ops
 from shapely.geometry import Point, Polygon
 
 from certifier.geometry import Shape
+from certifier.geometry.primitives import wrap_angle
 
 #: Absolute extra erosion (metres) absorbing floating-point error.
 ABS_MARGIN = 1e-7
@@ -340,13 +341,13 @@ def free_ray(point: np.ndarray, polygons: np.ndarray) -> bool:
     if len(rel) == 0:
         return True
     ang = np.arctan2(rel[..., 1], rel[..., 0])
-    off = (ang - ang[:, :1] + math.pi) % (2 * math.pi) - math.pi  # relative to the first vertex
+    off = wrap_angle(ang - ang[:, :1])  # relative to the first vertex
     lo, hi = off.min(axis=1), off.max(axis=1)
     if np.any(hi - lo >= math.pi - 1e-9):
         return False
     centre, half = ang[:, 0] + (lo + hi) / 2, (hi - lo) / 2
     ends = centre + half + 1e-9  # just past the end of each blocked arc
-    gap = np.abs((ends[:, None] - centre[None, :] + math.pi) % (2 * math.pi) - math.pi)
+    gap = np.abs(wrap_angle(ends[:, None] - centre[None, :]))
     return bool(np.any(np.all(gap > half[None, :] + 1e-12, axis=1)))
 
 

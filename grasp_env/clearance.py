@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from certifier.geometry import Shape
+from certifier.geometry.primitives import edge_normals
 
 
 class ShapeDistance:
@@ -23,10 +24,9 @@ class ShapeDistance:
         self._ab_len2 = np.einsum("ij,ij->i", self._ab, self._ab)
         normals, offsets = [], []
         for part in shape.parts:
-            e = np.roll(part, -1, axis=0) - part
-            n = np.column_stack([e[:, 1], -e[:, 0]]) / np.linalg.norm(e, axis=1)[:, None]
+            n, off = edge_normals(part)
             normals.append(n)
-            offsets.append(np.einsum("ij,ij->i", n, part))
+            offsets.append(off)
         self._normals = np.vstack(normals)
         self._offsets = np.concatenate(offsets)
         self._inv_len2 = 1.0 / self._ab_len2

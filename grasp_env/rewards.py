@@ -29,6 +29,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from certifier.geometry.primitives import wrap_angle
 from certifier.geometry.symmetry import Symmetry
 from grasp_env.clearance import ShapeDistance
 from grasp_env.config import EnvConfig
@@ -48,11 +49,6 @@ class RewardOracle(Protocol):
     def reward(self, object_pose: np.ndarray, fingers: np.ndarray,
                step: int) -> tuple[float, dict[str, float]]:
         """Reward of the state after ``step`` control steps, and named terms (same keys every call)."""
-
-
-def wrap_angle(a: float) -> float:
-    """``a`` wrapped to [-pi, pi)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def pose_error(

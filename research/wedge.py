@@ -115,6 +115,7 @@ import shapely
 from shapely.geometry import box as shapely_box
 
 from certifier.geometry import Shape
+from certifier.geometry.primitives import edge_vectors, rotation, unit_normals
 from certifier.verify.cspace import slice_center
 from certifier.verify.plan import ReachRecord, as_waypoints, plan_point, verify_plan
 from certifier.verify.types import PropertyResult, Verdict, VerifierConfig
@@ -175,8 +176,8 @@ def _constraints(shape: Shape, n_fingers: int) -> list[_Con]:
     for i in range(n_fingers):
         for j, part in enumerate(shape.parts):
             v = np.asarray(part, dtype=float)
-            e = np.roll(v, -1, axis=0) - v
-            nrm = np.column_stack([e[:, 1], -e[:, 0]]) / np.linalg.norm(e, axis=1)[:, None]
+            e = edge_vectors(v)
+            nrm = unit_normals(e)
             ctr = v.mean(axis=0)
             out.append(
                 _Con(
@@ -220,11 +221,6 @@ def _facet_of(u0: np.ndarray, rho: float, con: _Con) -> int | None:
     m = rho * (1 + _REL) + _ABS
     ok = np.nonzero((tang >= m) & (tang <= L - m) & (norm >= m))[0]
     return int(ok[0]) if len(ok) else None
-
-
-def _rot(th: float) -> np.ndarray:
-    c, s = math.cos(th), math.sin(th)
-    return np.array([[c, -s], [s, c]])
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> float:
@@ -391,7 +387,7 @@ class _Prover:
         pa, pb = plan_point(self.w, cell.seg, cell.sa), plan_point(self.w, cell.seg, cell.sb)
         pc, rp = (pa + pb) / 2, np.linalg.norm(pb - pa, axis=1) / 2
         pdot = self.w[cell.seg + 1] - self.w[cell.seg]
-        Rt = _rot(th)
+        Rt = rotation(th)
         rows, worst = [], 0.0
         coarse = False
         for k, con in enumerate(self.cons):
@@ -823,7 +819,7 @@ class _Prover:
         fingers = self.w[-1]
         gc = []
         for k, con in enumerate(self.cons):
-            u = _rot(goal[2]).T @ (fingers[con.finger] - goal[:2])
+            u = rotation(goal[2]).T @ (fingers[con.finger] - goal[:2])
             d, _ = _closest(u, con)
             if abs(d - self.r) <= self.cfg.goal_contact_tol:
                 gc.append(k)
@@ -873,7 +869,7 @@ class _Prover:
     ) -> float | None:
         """Lower end of the s-range of the unique common zero of the 4 constraints in X0, or None."""
         th = float(goal[2])
-        Rt = _rot(th)
+        Rt = rotation(th)
         pT = self.w[-1]
         hvec = np.array([h_xy, h_xy, h_th, h_s])
         F = np.zeros(4)

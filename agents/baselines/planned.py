@@ -21,6 +21,7 @@ import numpy as np
 
 from agents.base import Agent
 from certifier.geometry import Shape
+from certifier.geometry.primitives import wrap_angle
 from grasp_env.config import EnvConfig
 from grasp_env.reference import timed_plan
 
@@ -66,7 +67,7 @@ def route_via_circle(start: np.ndarray, targets: np.ndarray, radius: float) -> l
     start, targets = np.asarray(start, float), np.asarray(targets, float)
     a0 = np.arctan2(start[:, 1], start[:, 0])
     a1 = np.arctan2(targets[:, 1], targets[:, 0])
-    turn = (a1 - a0 + math.pi) % (2 * math.pi) - math.pi
+    turn = wrap_angle(a1 - a0)
     n_arc = max(1, int(math.ceil(np.abs(turn).max() / ARC_STEP)))
     out = [start.copy()]
     for k in range(n_arc + 1):

@@ -17,10 +17,11 @@ from certifier.geometry.immobilize import (
     positively_spans_plane,
 )
 from certifier.geometry.library import DEFAULT_SHAPE, get_shape, random_polygon, shape_names
-from certifier.geometry.shape import GEOM_TOL, Shape, rotation, shape_digest
+from certifier.geometry.primitives import edge_normals, rotate, rotation, wrap_angle
+from certifier.geometry.shape import GEOM_TOL, Shape, shape_digest
 
 __all__ = ["DEFAULT_SHAPE", "GEOM_TOL", "ContactRelations", "Facet", "ImmobilizationTable", "Region",
            "Shape", "box_from_half_width", "contact_relations", "facet_interval", "facet_regions", "facets",
            "form_closure_witness", "free_space_regions", "get_shape", "immobilization_table",
            "is_form_closure", "positively_spans_plane", "random_polygon", "region_facets", "rotation",
-           "shape_digest", "shape_names"]
+           "shape_digest", "shape_names", "edge_normals", "rotate", "wrap_angle"]

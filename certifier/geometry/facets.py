@@ -28,6 +28,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from certifier.geometry.primitives import wrap_angle
 from certifier.geometry.shape import Shape
 
 #: Default angular tolerance (radians) when comparing normal directions.
@@ -55,15 +56,8 @@ def outward_normal_angle(start: np.ndarray, end: np.ndarray) -> float:
     direction rotated by -pi/2: ``atan2(dy, dx) - pi/2``, wrapped to (-pi, pi].
     """
     d = np.asarray(end, dtype=float) - np.asarray(start, dtype=float)
-    return _wrap(math.atan2(float(d[1]), float(d[0])) - math.pi / 2)
-
-
-def _wrap(angle: float) -> float:
-    """Wrap an angle to (-pi, pi]."""
-    a = math.fmod(angle + math.pi, 2 * math.pi)
-    if a <= 0:
-        a += 2 * math.pi
-    return a - math.pi
+    a = wrap_angle(math.atan2(float(d[1]), float(d[0])) - math.pi / 2)
+    return math.pi if a == -math.pi else a  # atan2's range: a normal pointing to -x has angle pi
 
 
 @dataclass(frozen=True)

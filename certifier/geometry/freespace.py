@@ -31,6 +31,7 @@ import shapely
 from shapely.geometry import LineString, Polygon
 
 from certifier.geometry.facets import Facet, _facets_cached
+from certifier.geometry.primitives import edge_normals
 from certifier.geometry.shape import Shape
 
 Box = tuple[float, float, float, float]
@@ -128,9 +129,8 @@ def halfplane_vertices(A: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def _part_rows(part: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Outer half-planes of a CCW convex part as rows ``-n . p <= -n . v`` (i.e. ``n . p >= n . v``)."""
-    e = np.roll(part, -1, axis=0) - part
-    n = np.column_stack([e[:, 1], -e[:, 0]]) / np.linalg.norm(e, axis=1)[:, None]
-    return -n, -np.einsum("ij,ij->i", n, part)
+    n, offsets = edge_normals(part)
+    return -n, -offsets
 
 
 def _box_rows(box: Box) -> tuple[np.ndarray, np.ndarray]:

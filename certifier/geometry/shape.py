@@ -8,7 +8,6 @@ whose origin is the area centroid. Units are metres.
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from functools import cached_property
@@ -281,12 +280,6 @@ def shape_digest(shape: Shape) -> str:
         h.update(np.ascontiguousarray(p, dtype="<f8").tobytes())
         h.update(b"|")
     return h.hexdigest()
-
-
-def rotation(theta: float) -> np.ndarray:
-    """The 2x2 counter-clockwise rotation matrix R(theta)."""
-    c, s = math.cos(theta), math.sin(theta)
-    return np.array([[c, -s], [s, c]])
 
 
 def parts_as_list(parts: Sequence[np.ndarray]) -> list[list[list[float]]]:

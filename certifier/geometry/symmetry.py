@@ -28,6 +28,7 @@ import numpy as np
 import shapely
 import shapely.affinity
 
+from certifier.geometry.primitives import rotation, wrap_angle
 from certifier.geometry.shape import Shape, shape_digest
 
 #: Tolerance (metres) of the symmetry test: boundaries within this Hausdorff distance coincide.
@@ -68,14 +69,14 @@ class Symmetry:
         """The pose placing the same set as ``pose`` with orientation ``θ + alpha`` (alpha in the group)."""
         q = np.asarray(pose, dtype=float)
         c = np.asarray(self.centre, dtype=float)
-        shift = _rot(q[2]) @ c - _rot(q[2] + alpha) @ c
+        shift = rotation(q[2]) @ c - rotation(q[2] + alpha) @ c
         return np.array([q[0] + shift[0], q[1] + shift[1], q[2] + alpha])
 
     def distance(self, pose: object, goal: object) -> tuple[float, float]:
         """(translation, |orientation|) distance from ``goal`` to the nearest equivalent copy of ``pose``."""
         q = self.nearest_copy(pose, goal)
         g = np.asarray(goal, dtype=float)
-        return float(math.hypot(q[0] - g[0], q[1] - g[1])), float(abs(wrap(q[2] - g[2])))
+        return float(math.hypot(q[0] - g[0], q[1] - g[1])), float(abs(wrap_angle(q[2] - g[2])))
 
     def errors(self, poses: object, goal: object) -> tuple[np.ndarray, np.ndarray]:
         """Vectorised :meth:`distance` of poses (M, 3): translation and |orientation| errors (M,)."""
@@ -95,16 +96,6 @@ class Symmetry:
     def to_dict(self) -> dict[str, object]:
         """JSON-ready record (for certificates; re-derived from the shape on load)."""
         return {"order": self.order, "centre": list(self.centre)}
-
-
-def wrap(theta: float) -> float:
-    """Angle mapped to [-π, π)."""
-    return (float(theta) + math.pi) % (2 * math.pi) - math.pi
-
-
-def _rot(th: float) -> np.ndarray:
-    c, s = math.cos(th), math.sin(th)
-    return np.array([[c, -s], [s, c]])
 
 
 def symmetry_group(shape: Shape, tol: float = SYMMETRY_TOL) -> Symmetry:

@@ -21,7 +21,8 @@ import numpy as np
 import shapely
 from shapely.geometry import Point, Polygon
 
-from certifier.geometry.shape import Shape, rotation
+from certifier.geometry.primitives import edge_normals, rotation
+from certifier.geometry.shape import Shape
 
 Pose = Sequence[float]
 
@@ -70,8 +71,7 @@ def point_in_object(shape: Shape, pose: Pose, point: Sequence[float], tol: float
     """Whether the world point lies in the object at ``pose`` (boundary included, within ``tol``)."""
     q = inverse_transform_points(np.asarray(point, dtype=float)[None, :], pose)[0]
     for part in shape.parts:
-        e = np.roll(part, -1, axis=0) - part
-        n = np.column_stack([e[:, 1], -e[:, 0]]) / np.linalg.norm(e, axis=1)[:, None]
+        n, _ = edge_normals(part)
         if np.all(np.einsum("ij,ij->i", n, q - part) <= tol):
             return True
     return False

@@ -57,10 +57,11 @@ from shapely.geometry import Polygon
 
 from certifier.constants import DEFAULTS
 from certifier.errors import InfeasibleError
+from certifier.geometry.primitives import rotate
 from certifier.geometry.shape import Shape
 from certifier.geometry.transforms import dilated_shape, point_in_object
 from certifier.mip.cage_geometry import CageGeometry, cage_geometry
-from certifier.mip.rows import arc_rows, big_m, rotate
+from certifier.mip.rows import arc_rows, big_m
 from certifier.mip.solve import SolveResult, SolverOptions, solve
 
 MODES = ("limits", "fence")

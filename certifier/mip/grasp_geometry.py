@@ -26,6 +26,7 @@ from scipy.spatial import ConvexHull, QhullError
 from shapely.geometry import Point
 
 from certifier.geometry import Shape
+from certifier.geometry.primitives import edge_vectors, unit_normals
 from certifier.geometry.symmetry import symmetry_group
 
 
@@ -77,8 +78,8 @@ def contact_elements(
     from certifier.geometry.facets import facets
 
     real_b = real_shape.boundary
-    real_e = np.roll(real_b, -1, axis=0) - real_b
-    real_n = np.column_stack([real_e[:, 1], -real_e[:, 0]]) / np.linalg.norm(real_e, axis=1)[:, None]
+    real_e = edge_vectors(real_b)
+    real_n = unit_normals(real_e)
     limit = finger_radius * 1.03 if max_offset is None else max_offset
     out = []
     for f in facets(planning_shape):

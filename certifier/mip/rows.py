@@ -20,15 +20,10 @@ import math
 import numpy as np
 from scipy.spatial import ConvexHull
 
+from certifier.geometry.primitives import edge_vectors, rotate, unit_normals
+
 #: Maximum half-width (radians) of one arc piece in :func:`arc_normals`; wider intervals are split.
 MAX_ARC_HALF_WIDTH = math.pi / 8
-
-
-def rotate(u: np.ndarray, theta: float) -> np.ndarray:
-    """``R(theta) @ u`` for vectors ``u`` of shape (2,) or rows of shape (k, 2)."""
-    c, s = math.cos(theta), math.sin(theta)
-    u = np.asarray(u, dtype=float)
-    return np.stack([c * u[..., 0] - s * u[..., 1], s * u[..., 0] + c * u[..., 1]], axis=-1)
 
 
 def halfplanes(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -44,11 +39,10 @@ def halfplanes(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError("polygon has zero area")
     if area2 < 0:
         v = v[::-1]
-    e = np.roll(v, -1, axis=0) - v
-    length = np.linalg.norm(e, axis=1)
-    keep = length > 1e-15
-    v, e, length = v[keep], e[keep], length[keep]
-    a = np.column_stack([e[:, 1], -e[:, 0]]) / length[:, None]
+    e = edge_vectors(v)
+    keep = np.linalg.norm(e, axis=1) > 1e-15
+    v, e = v[keep], e[keep]
+    a = unit_normals(e)
     return a, np.einsum("ij,ij->i", a, v)
 
 

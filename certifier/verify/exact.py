@@ -12,6 +12,7 @@ from functools import lru_cache
 import numpy as np
 
 from certifier.geometry import Shape
+from certifier.geometry.primitives import edge_normals, wrap_angle  # noqa: F401  (wrap_angle: re-exported)
 from certifier.geometry.shape import shape_digest
 from certifier.geometry.symmetry import symmetry_group
 
@@ -26,9 +27,7 @@ def _edges(
     vecs = np.roll(ring, -1, axis=0) - ring
     halfplanes = []
     for part in shape.parts:
-        e = np.roll(part, -1, axis=0) - part
-        n = np.column_stack([e[:, 1], -e[:, 0]]) / np.linalg.norm(e, axis=1)[:, None]
-        halfplanes.append((n, np.einsum("ij,ij->i", n, part)))
+        halfplanes.append(edge_normals(part))
     return starts, vecs, tuple(halfplanes)
 
 
@@ -104,13 +103,6 @@ def check_path(
     return best >= -tol, best
 
 
-def wrap_angle(theta: float | np.ndarray) -> float | np.ndarray:
-    """Angle(s) mapped to [-pi, pi)."""
-    return (
-        (np.asarray(theta) + math.pi) % (2 * math.pi) - math.pi
-        if isinstance(theta, np.ndarray)
-        else (float(theta) + math.pi) % (2 * math.pi) - math.pi
-    )
 
 
 def rotational_symmetries(shape: Shape) -> tuple[float, ...]:
