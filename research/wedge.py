@@ -116,6 +116,7 @@ from shapely.geometry import box as shapely_box
 
 from certifier.geometry import Shape
 from certifier.geometry.primitives import edge_vectors, rotation, unit_normals
+from certifier.lp import highs
 from certifier.verify.cspace import slice_center
 from certifier.verify.plan import ReachRecord, as_waypoints, plan_point, verify_plan
 from certifier.verify.types import PropertyResult, Verdict, VerifierConfig
@@ -303,9 +304,7 @@ def _solve_lp(rows: Sequence[_Row], speed: float, rc: float) -> np.ndarray | Non
             -float(rw.N0 @ p),
             highspy.kHighsInf,
         )
-    h = highspy.Highs()
-    h.setOptionValue("output_flag", False)
-    h.setOptionValue("threads", 1)
+    h = highs()
     lp = highspy.HighsLp()
     lp.num_col_, lp.num_row_ = ncol, len(A)
     lp.col_cost_, lp.col_lower_, lp.col_upper_ = cost, lo, hi

@@ -277,7 +277,7 @@ def _greedy_cover(cov: np.ndarray, free: np.ndarray, areas: np.ndarray) -> list[
 
 def _exact_cover(cov: np.ndarray, free: np.ndarray, upper: int) -> list[int] | None:
     """Minimum set cover by MILP (HiGHS, threads=1, time-limited); None if no better point found."""
-    from certifier.geometry.immobilize import solve_lp
+    from certifier.lp import solve_lp
 
     rows = np.unique(cov[:, free].T, axis=0).astype(float)  # distinct free-cell rows x candidates
     n = cov.shape[0]

@@ -30,17 +30,15 @@ from __future__ import annotations
 
 import itertools
 import math
-import os
-import sys
 from dataclasses import dataclass
 from functools import lru_cache
 
-import highspy
 import numpy as np
 from tqdm import tqdm
 
 from certifier.geometry.facets import Facet, _facets_cached
 from certifier.geometry.shape import Shape
+from certifier.lp import solve_lp
 
 #: Tolerance of the positive-span tests (radians for the plane, LP margin for R^3).
 SPAN_TOL = 1e-9
@@ -48,65 +46,6 @@ SPAN_TOL = 1e-9
 FC_WITNESS_TRIES = 3
 #: Tables with at least this many candidate sets show a progress bar.
 TQDM_MIN_SETS = 5000
-
-
-_BANNER_DONE = False
-
-
-def _highs() -> highspy.Highs:
-    """A silent single-threaded HiGHS instance (the first one's C-level banner is swallowed)."""
-    global _BANNER_DONE
-    if _BANNER_DONE:
-        h = highspy.Highs()
-    else:
-        sys.stdout.flush()
-        saved, null = os.dup(1), os.open(os.devnull, os.O_WRONLY)
-        os.dup2(null, 1)
-        try:
-            h = highspy.Highs()
-        finally:
-            os.dup2(saved, 1)
-            os.close(saved)
-            os.close(null)
-        _BANNER_DONE = True
-    h.silent()
-    h.setOptionValue("threads", 1)
-    return h
-
-
-def solve_lp(c: np.ndarray, A: np.ndarray, row_lo: np.ndarray, row_hi: np.ndarray,
-             lb: np.ndarray, ub: np.ndarray, integer: np.ndarray | None = None,
-             time_limit: float | None = None) -> tuple[np.ndarray, float] | None:
-    """``min c.x`` s.t. ``row_lo <= A x <= row_hi``, ``lb <= x <= ub`` with HiGHS (threads=1).
-
-    Infinite bounds are allowed; ``integer`` (bool mask) makes it a MILP. Returns ``(x, objective)``
-    at an optimum (or, for a MILP stopped by ``time_limit``, the incumbent), None when infeasible,
-    unbounded or without a feasible point.
-    """
-    A = np.asarray(A, dtype=float)
-    n = A.shape[1]
-    h = _highs()
-    h.addVars(n, np.asarray(lb, dtype=float), np.asarray(ub, dtype=float))
-    idx = np.arange(n, dtype=np.int32)
-    h.changeColsCost(n, idx, np.asarray(c, dtype=float))
-    if integer is not None:
-        kinds = np.where(np.asarray(integer, dtype=bool), highspy.HighsVarType.kInteger,
-                         highspy.HighsVarType.kContinuous)
-        h.changeColsIntegrality(n, idx, kinds)
-    if time_limit is not None:
-        h.setOptionValue("time_limit", float(time_limit))
-    A = np.where(np.abs(A) < 1e-14, 0.0, A)
-    nz_r, nz_c = np.nonzero(A)
-    starts = np.searchsorted(nz_r, np.arange(A.shape[0])).astype(np.int32)
-    h.addRows(A.shape[0], np.asarray(row_lo, dtype=float), np.asarray(row_hi, dtype=float), len(nz_r),
-              starts, nz_c.astype(np.int32), A[nz_r, nz_c])
-    h.run()
-    status = h.getModelStatus()
-    if status == highspy.HighsModelStatus.kOptimal or (
-            integer is not None and status == highspy.HighsModelStatus.kTimeLimit
-            and h.getInfo().primal_solution_status == 2):  # 2 = feasible incumbent
-        return np.array(h.getSolution().col_value), float(h.getInfo().objective_function_value)
-    return None
 
 
 def _as_normals(normals: np.ndarray, what: str = "normals") -> np.ndarray:
