@@ -36,6 +36,16 @@ def _command_modules() -> list:
     return mods
 
 
+def _version() -> str:
+    """The installed package's version (``pyproject.toml``)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("certgrasp")
+    except PackageNotFoundError:  # pragma: no cover - running from a checkout without installing
+        return "unknown (not installed)"
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The top-level parser with every registered subcommand."""
     parser = argparse.ArgumentParser(
@@ -43,6 +53,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Certified sensorless grasping: shapes, cages, certified plans, simulation.",
         epilog=EPILOG,
     )
+    parser.add_argument("--version", action="version", version=f"certgrasp {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for mod in _command_modules():
         p = sub.add_parser(

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from scripts.common import add_out_argument, add_shape_argument, load_shape
+from scripts.common import add_jaw_argument, add_out_argument, add_shape_argument, degrees, load_shape
 
 NAME = "cage"
 HELP = "find finger positions that cage a shape (caging MIP + independent verifier)"
@@ -33,16 +33,6 @@ def _pair(text: str) -> tuple[float, float]:
     return a, b
 
 
-def _index_pair(text: str) -> tuple[int, int]:
-    try:
-        a, b = (int(v) for v in text.split(","))
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(
-            f"expected two comma-separated finger indices, got {text!r}"
-        ) from exc
-    return a, b
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Shape, finger count, slices, mode, workspace, options, outputs."""
     from certifier.mip.cage import OBJECTIVES, CageOptions
@@ -61,7 +51,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--theta-max",
-        type=float,
+        type=degrees(0.0, 180.0, lo_open=True),
         default=math.degrees(d.theta_max),
         help=f"orientation range ± in degrees for mode limits (default: {math.degrees(d.theta_max):g})",
     )
@@ -88,14 +78,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="add a fixed wall of points at height Y (metres) as environment fingers",
     )
     parser.add_argument("--wall-points", type=int, default=5, help="points sampling the wall (default: 5)")
-    parser.add_argument(
-        "--jaw",
-        type=_index_pair,
-        action="append",
-        default=[],
-        metavar="A,B",
-        help="fingers A and B form a parallel jaw (same y, bounded opening); repeatable",
-    )
+    add_jaw_argument(parser, "fingers A and B form a parallel jaw (same y, bounded opening); repeatable")
     parser.add_argument(
         "--jaw-opening",
         type=_pair,

@@ -6,7 +6,14 @@ import argparse
 import math
 
 from certifier.constants import DEFAULTS
-from scripts.common import add_out_argument, add_seed_argument, add_shape_argument, load_shape
+from scripts.common import (
+    add_jaw_argument,
+    add_out_argument,
+    add_seed_argument,
+    add_shape_argument,
+    degrees,
+    load_shape,
+)
 
 NAME = "certify"
 HELP = "plan an open-loop grasp with the trajectory MIP and certify it with the independent verifier"
@@ -27,7 +34,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     group = parser.add_mutually_exclusive_group()
     group.add_argument(
         "--theta0",
-        type=float,
+        type=degrees(0.0, 90.0, hi_open=True),
         default=22.5,
         help="initial orientation uncertainty ±th_1 in degrees (default: 22.5)",
     )
@@ -53,15 +60,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--refinements", type=int, default=3, help="re-solves after a rejection (default: 3)")
     parser.add_argument("--max-step", type=float, default=None, help="finger speed limit: metres per segment")
-    parser.add_argument(
-        "--jaw",
-        type=int,
-        nargs=2,
-        action="append",
-        metavar=("A", "B"),
-        default=None,
-        help="fingers A and B form a parallel jaw (repeatable)",
-    )
+    add_jaw_argument(parser, "fingers A and B form a parallel jaw (repeatable)")
     parser.add_argument("--jaw-angle", type=float, default=0.0, help="jaw axis in degrees (default: 0 = x)")
     parser.add_argument("--min-opening", type=float, default=0.0, help="jaw opening lower bound (m)")
     parser.add_argument("--max-opening", type=float, default=math.inf, help="jaw opening upper bound (m)")
