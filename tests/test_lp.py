@@ -20,7 +20,8 @@ def test_lp_and_milp():
     xi, obj_i = solve_lp(np.array([-1.0, -1.0]), A, np.full(2, -np.inf), np.array([4.0, 6.0]),
                          np.zeros(2), np.full(2, np.inf), integer=np.array([True, True]))
     assert abs(obj_i + 2.0) < 1e-9 and np.allclose(xi, np.round(xi))
-    assert solve_lp(np.zeros(1), np.ones((1, 1)), np.array([2.0]), np.array([3.0]), np.zeros(1), np.ones(1)) is None
+    infeasible = (np.zeros(1), np.ones((1, 1)), np.array([2.0]), np.array([3.0]), np.zeros(1), np.ones(1))
+    assert solve_lp(*infeasible) is None
 
 
 def test_first_solve_prints_nothing_at_the_file_descriptor_level():
