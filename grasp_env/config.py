@@ -5,17 +5,8 @@ Every field is a plain JSON value (numbers, strings, lists, dicts, ``None``) so 
 metres, radians, seconds, kilograms. :meth:`EnvConfig.validate` rejects bad combinations with a
 ``ValueError`` naming the field, before any physics is built.
 
-The physical numbers below were fixed by measurement (``python -m scripts.bench.env --physics``:
-a four-finger pinwheel squeeze of the easy variant's square from 20 sampled poses, then a hold).
-20 substeps of 5 ms per 10 Hz control step keep a finger at the 5 cm/s speed limit to 0.25 mm of
-travel per substep (a twentieth of the 5 mm finger radius, so it cannot tunnel). Kinematic fingers
-that pinch the object press about one substep of travel into it before the solver pushes it out:
-the deepest penetration was 0.54 / 0.25 / 0.11 mm with 10 / 20 / 50 substeps (0.20 / 0.10 / 0.04 mm
-when success is first declared). After the hold, a 10 µm collision slop leaves 0.010 mm penetration
-and 0.016 mm / 0.0005 rad pose error (a 0.1 mm slop: 0.100 mm and 0.060 mm / 0.0044 rad). 30 solver
-iterations instead of 10 halve the rotation error of an executed certified plan (0.003 vs 0.006
-rad) for ~15 % more physics time in contact. Finger friction 0.3 or a Coulomb table did not jam the
-squeeze (all 20 succeeded).
+The physics defaults were fixed by measurement (``python -m scripts.bench.env --physics``); the
+numbers and the reasoning are in ``docs/environment.md`` ("Physics defaults").
 """
 
 from __future__ import annotations
@@ -110,10 +101,9 @@ class EnvConfig:
     obs_type: str = "proprio"
     reward_mode: str = "sparse"
     #: Success tolerance: translation error (m) and rotation error (rad) to the goal pose. Every
-    #: shipped certificate's verified final error bound lies inside it (at most 0.81 mm and 0.0245
-    #: rad, I-beam and triangle; ``tests/test_success_tolerance.py``), and it is tighter than the
-    #: certified initial sets (about +-2 mm), so pinning the object where it lies does not pass
-    #: (see ``docs/environment.md``).
+    #: shipped certificate's verified final error bound must lie inside it
+    #: (``tests/test_success_tolerance.py``), and it should be tighter than the certified initial
+    #: sets, so that pinning the object where it lies does not pass (figures: ``docs/environment.md``).
     success_translation_tol: float = 0.001
     success_rotation_tol: float = 0.03
     #: The episode terminates on success only in a control step in which no finger moved faster
