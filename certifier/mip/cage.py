@@ -294,65 +294,118 @@ def build_cage_model(
     shape: Shape, n_fingers: int, options: CageOptions, fixed_free: np.ndarray | None = None
 ) -> _Model:
     """Build the caging MIP for ``n_fingers`` free fingers (fixed to ``fixed_free`` in verification mode)."""
-    t0 = time.perf_counter()
-    o = options
-    fence = o.mode == "fence"
-    geo = cage_geometry(shape, o.n_slices, o.theta_max, fence, o.ray_angle)
-    fixed_env = np.asarray(o.fixed_fingers, dtype=float).reshape(-1, 2)
-    if len(fixed_env):
-        fixed_env = fixed_env[np.argsort(np.arctan2(fixed_env[:, 1], fixed_env[:, 0]), kind="stable")]
-    n_slots = n_fingers + len(fixed_env)
-    edges = _edges(n_slots, o.arbitrary_loop)
-    mparts = geo.n_parts
-    allowed = list(range(mparts)) if o.loop_parts is None else sorted(set(o.loop_parts))
-    if any(not 0 <= i < mparts for i in allowed) or not allowed:
-        raise ValueError(f"loop_parts must name parts of the shape (0..{mparts - 1}), got {o.loop_parts}")
-    pairs = [(i, j) for i in allowed for j in allowed]
-    w = o.workspace_half_width
-    box = (-w, -w, w, w)
-    # C-space box of witnesses / cap points: x = p − R(θ) v with |p| <= w, |v| <= circumradius
-    cr = float(shape.circumradius)
-    cbox = (-w - cr, w + cr)
+    return _CageBuilder(shape, n_fingers, options, fixed_free).build()
 
-    m = pyo.ConcreteModel(name=f"cage_{shape.name}_{n_fingers}")
-    m.con = pyo.ConstraintList()
-    rows = _Rows(m.con)
-    slot_ids = list(range(n_slots))
-    m.p = pyo.Var(slot_ids, [0, 1], bounds=(-w, w))
-    for k, pos in enumerate(fixed_env):
-        for c in (0, 1):
-            m.p[n_fingers + k, c].fix(float(np.clip(pos[c], -w, w)))
-    if fixed_free is not None:
-        for k in range(n_fingers):
+
+class _CageBuilder:
+    """Adds the constraint groups of the caging MIP to one Pyomo model, one method per group (in the
+    order of the module docstring's conditions; the order of rows and variables is part of the model)."""
+
+    def __init__(
+        self, shape: Shape, n_fingers: int, options: CageOptions, fixed_free: np.ndarray | None
+    ) -> None:
+        self.t0 = time.perf_counter()
+        self.shape, self.n_fingers, self.o, self.fixed_free = shape, n_fingers, options, fixed_free
+        o = options
+        self.fence = o.mode == "fence"
+        self.geo = cage_geometry(shape, o.n_slices, o.theta_max, self.fence, o.ray_angle)
+        fixed_env = np.asarray(o.fixed_fingers, dtype=float).reshape(-1, 2)
+        if len(fixed_env):
+            fixed_env = fixed_env[np.argsort(np.arctan2(fixed_env[:, 1], fixed_env[:, 0]), kind="stable")]
+        self.fixed_env = fixed_env
+        self.n_slots = n_fingers + len(fixed_env)
+        self.edges = _edges(self.n_slots, o.arbitrary_loop)
+        mparts = self.geo.n_parts
+        allowed = list(range(mparts)) if o.loop_parts is None else sorted(set(o.loop_parts))
+        if any(not 0 <= i < mparts for i in allowed) or not allowed:
+            raise ValueError(f"loop_parts must name parts of the shape (0..{mparts - 1}), got {o.loop_parts}")
+        self.allowed = allowed
+        self.pairs = [(i, j) for i in allowed for j in allowed]
+        self.w = w = o.workspace_half_width
+        self.box = (-w, -w, w, w)
+        # C-space box of witnesses / cap points: x = p − R(θ) v with |p| <= w, |v| <= circumradius
+        cr = float(shape.circumradius)
+        self.cbox = (-w - cr, w + cr)
+        self.slot_ids = list(range(self.n_slots))
+        self.eid = list(range(len(self.edges)))
+        self.out_e = {k: [e for e, (a, _) in enumerate(self.edges) if a == k] for k in self.slot_ids}
+        self.in_e = {k: [e for e, (_, b) in enumerate(self.edges) if b == k] for k in self.slot_ids}
+        self.S, self.mid = len(self.geo.thetas), self.geo.mid
+        # Without the arbitrary-loop extension every edge is used, so the finger offset d_e = p_b − p_a of
+        # an edge lies in some D_ij (|d| <= diameter of O) and the witness offset r_e = p_a − x_e in O's
+        # bounding box: bounded auxiliaries that give much smaller big-M constants than the workspace box.
+        self.tight = not o.arbitrary_loop
+        self.hub_pairs = sorted(hp for hp in self.geo.hubs if hp[0] in allowed and hp[1] in allowed)
+        self.contradiction: str | None = None
+
+    def build(self) -> _Model:
+        """The model with every constraint group, its objective and the data to read a solution."""
+        self.m = pyo.ConcreteModel(name=f"cage_{self.shape.name}_{self.n_fingers}")
+        self.m.con = pyo.ConstraintList()
+        self.rows = _Rows(self.m.con)
+        self._variables()
+        self._loop_structure()
+        self._slice_activity()
+        self._persistent_intersections()
+        self._witnesses()
+        self._hubs()
+        self._enclosing()
+        self._non_penetration()
+        self._caps()
+        self._kinematics()
+        self._objective()
+        return _Model(
+            m=self.m,
+            geo=self.geo,
+            n_free=self.n_fingers,
+            slots=self.n_slots,
+            edges=self.edges,
+            pairs=self.pairs,
+            fixed=self.fixed_env,
+            build_seconds=time.perf_counter() - self.t0,
+            contradiction=self.contradiction or self.rows.contradiction,
+        )
+
+    def _variables(self) -> None:
+        """Finger positions (fixed for environment fingers and in verification mode), on-loop flags,
+        edge selections and witnesses."""
+        m, w, o = self.m, self.w, self.o
+        m.p = pyo.Var(self.slot_ids, [0, 1], bounds=(-w, w))
+        for k, pos in enumerate(self.fixed_env):
             for c in (0, 1):
-                m.p[k, c].fix(float(np.clip(fixed_free[k, c], -w, w)))
-    m.u = pyo.Var(slot_ids, domain=pyo.Binary)
-    if not o.arbitrary_loop:
-        for k in slot_ids:
-            m.u[k].fix(1)
-    eid = list(range(len(edges)))
-    m.E = pyo.Var(eid, pairs, domain=pyo.Binary)
-    m.x = pyo.Var(eid, [0, 1], bounds=cbox)
+                m.p[self.n_fingers + k, c].fix(float(np.clip(pos[c], -w, w)))
+        if self.fixed_free is not None:
+            for k in range(self.n_fingers):
+                for c in (0, 1):
+                    m.p[k, c].fix(float(np.clip(self.fixed_free[k, c], -w, w)))
+        m.u = pyo.Var(self.slot_ids, domain=pyo.Binary)
+        if not o.arbitrary_loop:
+            for k in self.slot_ids:
+                m.u[k].fix(1)
+        m.E = pyo.Var(self.eid, self.pairs, domain=pyo.Binary)
+        m.x = pyo.Var(self.eid, [0, 1], bounds=self.cbox)
 
-    # --- loop structure (CT2-CT4): degree constraints and skipping ----------------------------------
-    out_e = {k: [e for e, (a, _) in enumerate(edges) if a == k] for k in slot_ids}
-    in_e = {k: [e for e, (_, b) in enumerate(edges) if b == k] for k in slot_ids}
-    for k in slot_ids:
-        m.con.add(sum(m.E[e, i, j] for e in out_e[k] for (i, j) in pairs) == m.u[k])
-        m.con.add(sum(m.E[e, i, j] for e in in_e[k] for (i, j) in pairs) == m.u[k])
-    m.con.add(sum(m.u[k] for k in slot_ids) >= 2)
-    if o.arbitrary_loop:
-        for e, (a, b) in enumerate(edges):
-            g = sum(m.E[e, i, j] for (i, j) in pairs)
-            for lk in _between(a, b, n_slots):
-                m.con.add(g <= 1 - m.u[lk])
-            for c in (0, 1):  # unused edges have a zero witness so that sums select the used one
-                m.con.add(m.x[e, c] <= cbox[1] * g)
-                m.con.add(m.x[e, c] >= cbox[0] * g)
+    def _loop_structure(self) -> None:
+        """Loop structure (CT2-CT4): degree constraints and skipping."""
+        m, pairs, cbox = self.m, self.pairs, self.cbox
+        for k in self.slot_ids:
+            m.con.add(sum(m.E[e, i, j] for e in self.out_e[k] for (i, j) in pairs) == m.u[k])
+            m.con.add(sum(m.E[e, i, j] for e in self.in_e[k] for (i, j) in pairs) == m.u[k])
+        m.con.add(sum(m.u[k] for k in self.slot_ids) >= 2)
+        if self.o.arbitrary_loop:
+            for e, (a, b) in enumerate(self.edges):
+                g = sum(m.E[e, i, j] for (i, j) in pairs)
+                for lk in _between(a, b, self.n_slots):
+                    m.con.add(g <= 1 - m.u[lk])
+                for c in (0, 1):  # unused edges have a zero witness so that sums select the used one
+                    m.con.add(m.x[e, c] <= cbox[1] * g)
+                    m.con.add(m.x[e, c] >= cbox[0] * g)
 
-    # --- slice activity (limit orientations) ---------------------------------------------------------
-    S, mid = len(geo.thetas), geo.mid
-    if not fence:
+    def _slice_activity(self) -> None:
+        """Limit orientations: the active slices, monotone outwards from the middle three."""
+        if self.fence:
+            return
+        m, S, mid = self.m, self.S, self.mid
         m.a = pyo.Var(range(S), domain=pyo.Binary)
         for s in (mid - 1, mid, mid + 1):
             m.a[s].fix(1)
@@ -361,218 +414,219 @@ def build_cage_model(
         for s in range(1, mid):
             m.con.add(m.a[s - 1] <= m.a[s])
 
-    def interval_gate(s_lo: int, s_hi: int) -> list[Any]:
-        if fence:
+    def _interval_gate(self, s_lo: int, s_hi: int) -> list[Any]:
+        if self.fence:
             return []
-        return [m.a[s_lo]] if s_hi <= mid else [m.a[s_hi]]
+        return [self.m.a[s_lo]] if s_hi <= self.mid else [self.m.a[s_hi]]
 
-    # --- persistent intersections over every active interval (CT1, CT9-CT11) --------------------------
-    eta = o.overlap_margin
-    arc_cache = {}
-    for i, j in pairs:
-        A_d, b_d = geo.mink[(i, j)]
-        for s_lo, _s_hi, th_lo, th_hi in geo.intervals:
-            arc_cache[(i, j, s_lo)] = arc_rows(A_d, b_d - eta, th_lo, th_hi)
-    # Without the arbitrary-loop extension every edge is used, so the finger offset d_e = p_b − p_a of an
-    # edge lies in some D_ij (|d| <= diameter of O) and the witness offset r_e = p_a − x_e in O's bounding
-    # box: bounded auxiliaries that give much smaller big-M constants than the workspace box.
-    tight = not o.arbitrary_loop
-    if tight:
-        verts = np.vstack(shape.parts)
-        diam = float(np.max(np.linalg.norm(verts[:, None, :] - verts[None, :, :], axis=2)))
-        r_d = min(diam, 2 * w)
-        x0, y0, x1, y1 = shape.bounds
-        m.d = pyo.Var(eid, [0, 1], bounds=(-r_d, r_d))
-        m.r = pyo.Var(eid, [0, 1])
-        for e, (a, b) in enumerate(edges):
-            for c, (lo_c, hi_c) in enumerate(((x0, x1), (y0, y1))):
-                m.r[e, c].setlb(lo_c)
-                m.r[e, c].setub(hi_c)
-                m.con.add(m.d[e, c] == m.p[b, c] - m.p[a, c])
-                m.con.add(m.r[e, c] == m.p[a, c] - m.x[e, c])
-
-    def offset_terms(e: int, vec: np.ndarray) -> Terms:
-        a, b = edges[e]
-        if tight:
+    def _offset_terms(self, e: int, vec: np.ndarray) -> Terms:
+        m = self.m
+        a, b = self.edges[e]
+        if self.tight:
             return [(vec[0], m.d[e, 0]), (vec[1], m.d[e, 1])]
         return [(vec[0], m.p[b, 0]), (-vec[0], m.p[a, 0]), (vec[1], m.p[b, 1]), (-vec[1], m.p[a, 1])]
 
-    for e in eid:
-        for i, j in pairs:
-            for s_lo, s_hi, _, _ in geo.intervals:
-                W, rhs = arc_cache[(i, j, s_lo)]
-                gates = [m.E[e, i, j], *interval_gate(s_lo, s_hi)]
-                for wr, br in zip(W, rhs, strict=True):
-                    rows.leq(offset_terms(e, wr), br, gates)
+    def _persistent_intersections(self) -> None:
+        """Persistent intersections over every active interval (CT1, CT9-CT11)."""
+        m, geo, w = self.m, self.geo, self.w
+        eta = self.o.overlap_margin
+        arc_cache = {}
+        for i, j in self.pairs:
+            A_d, b_d = geo.mink[(i, j)]
+            for s_lo, _s_hi, th_lo, th_hi in geo.intervals:
+                arc_cache[(i, j, s_lo)] = arc_rows(A_d, b_d - eta, th_lo, th_hi)
+        if self.tight:
+            verts = np.vstack(self.shape.parts)
+            diam = float(np.max(np.linalg.norm(verts[:, None, :] - verts[None, :, :], axis=2)))
+            r_d = min(diam, 2 * w)
+            x0, y0, x1, y1 = self.shape.bounds
+            m.d = pyo.Var(self.eid, [0, 1], bounds=(-r_d, r_d))
+            m.r = pyo.Var(self.eid, [0, 1])
+            for e, (a, b) in enumerate(self.edges):
+                for c, (lo_c, hi_c) in enumerate(((x0, x1), (y0, y1))):
+                    m.r[e, c].setlb(lo_c)
+                    m.r[e, c].setub(hi_c)
+                    m.con.add(m.d[e, c] == m.p[b, c] - m.p[a, c])
+                    m.con.add(m.r[e, c] == m.p[a, c] - m.x[e, c])
+        for e in self.eid:
+            for i, j in self.pairs:
+                for s_lo, s_hi, _, _ in geo.intervals:
+                    W, rhs = arc_cache[(i, j, s_lo)]
+                    gates = [m.E[e, i, j], *self._interval_gate(s_lo, s_hi)]
+                    for wr, br in zip(W, rhs, strict=True):
+                        self.rows.leq(self._offset_terms(e, wr), br, gates)
 
-    # --- witnesses at θ = 0: x_e ∈ (p_a − P_i) ∩ (p_b − P_j) ----------------------------------------
-    for e, (a, b) in enumerate(edges):
-        for i, j in pairs:
-            for slot, part in ((a, i), (b, j)):
-                A_p, b_p = geo.part_hrep[part]
-                for ar, br in zip(A_p, b_p, strict=True):
-                    if tight:  # p_a − x = r, p_b − x = d + r
-                        t = [(ar[0], m.r[e, 0]), (ar[1], m.r[e, 1])]
-                        if slot == b:
-                            t += [(ar[0], m.d[e, 0]), (ar[1], m.d[e, 1])]
-                    else:
-                        t = [
-                            (ar[0], m.p[slot, 0]),
-                            (ar[1], m.p[slot, 1]),
-                            (-ar[0], m.x[e, 0]),
-                            (-ar[1], m.x[e, 1]),
-                        ]
-                    rows.leq(t, br, [m.E[e, i, j]])
+    def _witnesses(self) -> None:
+        """Witnesses at θ = 0: x_e ∈ (p_a − P_i) ∩ (p_b − P_j)."""
+        m = self.m
+        for e, (a, b) in enumerate(self.edges):
+            for i, j in self.pairs:
+                for slot, part in ((a, i), (b, j)):
+                    A_p, b_p = self.geo.part_hrep[part]
+                    for ar, br in zip(A_p, b_p, strict=True):
+                        if self.tight:  # p_a − x = r, p_b − x = d + r
+                            t = [(ar[0], m.r[e, 0]), (ar[1], m.r[e, 1])]
+                            if slot == b:
+                                t += [(ar[0], m.d[e, 0]), (ar[1], m.d[e, 1])]
+                        else:
+                            t = [
+                                (ar[0], m.p[slot, 0]),
+                                (ar[1], m.p[slot, 1]),
+                                (-ar[0], m.x[e, 0]),
+                                (-ar[1], m.x[e, 1]),
+                            ]
+                        self.rows.leq(t, br, [m.E[e, i, j]])
 
-    # --- hubs: entry part j, exit part i of each slot ------------------------------------------------
-    hub_pairs = sorted(hp for hp in geo.hubs if hp[0] in allowed and hp[1] in allowed)
-    m.w = pyo.Var(slot_ids, hub_pairs, bounds=(0, 1))
-    for k in slot_ids:
-        for part in allowed:
-            entry = sum(m.E[e, i, part] for e in in_e[k] for i in allowed)
-            exit_ = sum(m.E[e, part, j] for e in out_e[k] for j in allowed)
-            m.con.add(sum(m.w[k, jj, ii] for (jj, ii) in hub_pairs if jj == part) == entry)
-            m.con.add(sum(m.w[k, jj, ii] for (jj, ii) in hub_pairs if ii == part) == exit_)
+    def _hubs(self) -> None:
+        """Hubs: entry part j, exit part i of each slot."""
+        m, allowed, hub_pairs = self.m, self.allowed, self.hub_pairs
+        m.w = pyo.Var(self.slot_ids, hub_pairs, bounds=(0, 1))
+        for k in self.slot_ids:
+            for part in allowed:
+                entry = sum(m.E[e, i, part] for e in self.in_e[k] for i in allowed)
+                exit_ = sum(m.E[e, part, j] for e in self.out_e[k] for j in allowed)
+                m.con.add(sum(m.w[k, jj, ii] for (jj, ii) in hub_pairs if jj == part) == entry)
+                m.con.add(sum(m.w[k, jj, ii] for (jj, ii) in hub_pairs if ii == part) == exit_)
 
-    # --- enclosing test at θ = 0 (CT5) ----------------------------------------------------------------
-    u_dir, v_dir = geo.ray, geo.ray_normal
-    eps = o.ray_margin
-    m.F = pyo.Var(slot_ids, [0, 1], LEG_CLASSES, domain=pyo.Binary)
-    m.z = pyo.Var(domain=pyo.NonNegativeIntegers, bounds=(0, 2 * n_slots))
-
-    def point_terms(k: int, which: str, direction: np.ndarray) -> Terms:
+    def _point_terms(self, k: int, which: str, direction: np.ndarray) -> Terms:
         """direction · (loop point) as terms: 'in'/'out' witness sums or the hub of slot k."""
+        m = self.m
         if which == "hub":
             t: Terms = [(direction[0], m.p[k, 0]), (direction[1], m.p[k, 1])]
-            t += [(-float(direction @ geo.hubs[hp]), m.w[k, hp[0], hp[1]]) for hp in hub_pairs]
+            t += [(-float(direction @ self.geo.hubs[hp]), m.w[k, hp[0], hp[1]]) for hp in self.hub_pairs]
             return t
-        es = in_e[k] if which == "in" else out_e[k]
+        es = self.in_e[k] if which == "in" else self.out_e[k]
         return [(direction[c], m.x[e, c]) for e in es for c in (0, 1)]
 
-    for k in slot_ids:
-        for leg, (pa, pb) in enumerate((("in", "hub"), ("hub", "out"))):
-            F = {c: m.F[k, leg, c] for c in LEG_CLASSES}
-            m.con.add(sum(F.values()) == m.u[k])
-            al_a, al_b = point_terms(k, pa, u_dir), point_terms(k, pb, u_dir)
-            be_a, be_b = point_terms(k, pa, v_dir), point_terms(k, pb, v_dir)
-            rows.geq(be_a, eps, [F["above"]])
-            rows.geq(be_b, eps, [F["above"]])
-            rows.leq(be_a, -eps, [F["below"]])
-            rows.leq(be_b, -eps, [F["below"]])
-            rows.leq(al_a, -eps, [F["behind"]])
-            rows.leq(al_b, -eps, [F["behind"]])
-            for c, (sa, sb) in (("up", (-1, 1)), ("down", (1, -1))):
-                rows.geq([(sa * cf, v) for cf, v in be_a], eps, [F[c]])
-                rows.geq([(sb * cf, v) for cf, v in be_b], eps, [F[c]])
-                rows.geq(al_a, eps, [F[c]])
-                rows.geq(al_b, eps, [F[c]])
-    m.con.add(sum(m.F[k, leg, c] for k in slot_ids for leg in (0, 1) for c in ("up", "down")) == 2 * m.z + 1)
-
-    # --- non-penetration at the nominal pose (CT6) ----------------------------------------------------
-    np_shape = dilated_shape(shape, o.finger_radius) if o.finger_radius > 0 else shape
-    free_area = shapely.box(*box).difference(np_shape.polygon).area
-    regions = _regions(np_shape, box) if free_area > 1e-12 else []
-    contradiction = (
-        None
-        if regions
-        else (f"the workspace box ±{w:g} m leaves no free space around the object for the fingers")
-    )
-    m.R = pyo.Var(slot_ids, range(len(regions)), domain=pyo.Binary)
-    for k in slot_ids:
-        if regions:
-            m.con.add(sum(m.R[k, r] for r in range(len(regions))) == 1)
-        for r, (A_r, b_r) in enumerate(regions):
-            for ar, br in zip(A_r, b_r, strict=True):
-                rows.leq([(ar[0], m.p[k, 0]), (ar[1], m.p[k, 1])], br, [m.R[k, r]])
-
-    # --- caps: the loop's parts share a deep common point at the outermost active slices (CT7-CT8) ----
-    if not fence:
-        caps = [s for s in range(S) if s not in (mid,)]
-        m.cpt = pyo.Var(caps, [0, 1], bounds=cbox)
-        m.used = pyo.Var(slot_ids, allowed, bounds=(0, 1))
+    def _enclosing(self) -> None:
+        """Enclosing test at θ = 0 (CT5): an odd number of ray crossings by the loop's legs."""
+        m, rows, slot_ids = self.m, self.rows, self.slot_ids
+        u_dir, v_dir = self.geo.ray, self.geo.ray_normal
+        eps = self.o.ray_margin
+        m.F = pyo.Var(slot_ids, [0, 1], LEG_CLASSES, domain=pyo.Binary)
+        m.z = pyo.Var(domain=pyo.NonNegativeIntegers, bounds=(0, 2 * self.n_slots))
         for k in slot_ids:
+            for leg, (pa, pb) in enumerate((("in", "hub"), ("hub", "out"))):
+                F = {c: m.F[k, leg, c] for c in LEG_CLASSES}
+                m.con.add(sum(F.values()) == m.u[k])
+                al_a, al_b = self._point_terms(k, pa, u_dir), self._point_terms(k, pb, u_dir)
+                be_a, be_b = self._point_terms(k, pa, v_dir), self._point_terms(k, pb, v_dir)
+                rows.geq(be_a, eps, [F["above"]])
+                rows.geq(be_b, eps, [F["above"]])
+                rows.leq(be_a, -eps, [F["below"]])
+                rows.leq(be_b, -eps, [F["below"]])
+                rows.leq(al_a, -eps, [F["behind"]])
+                rows.leq(al_b, -eps, [F["behind"]])
+                for c, (sa, sb) in (("up", (-1, 1)), ("down", (1, -1))):
+                    rows.geq([(sa * cf, v) for cf, v in be_a], eps, [F[c]])
+                    rows.geq([(sb * cf, v) for cf, v in be_b], eps, [F[c]])
+                    rows.geq(al_a, eps, [F[c]])
+                    rows.geq(al_b, eps, [F[c]])
+        crossings = sum(m.F[k, leg, c] for k in slot_ids for leg in (0, 1) for c in ("up", "down"))
+        m.con.add(crossings == 2 * m.z + 1)
+
+    def _non_penetration(self) -> None:
+        """Non-penetration at the nominal pose (CT6): each finger in one free-space region."""
+        m, o, w = self.m, self.o, self.w
+        np_shape = dilated_shape(self.shape, o.finger_radius) if o.finger_radius > 0 else self.shape
+        free_area = shapely.box(*self.box).difference(np_shape.polygon).area
+        regions = _regions(np_shape, self.box) if free_area > 1e-12 else []
+        if not regions:
+            self.contradiction = (
+                f"the workspace box ±{w:g} m leaves no free space around the object for the fingers"
+            )
+        m.R = pyo.Var(self.slot_ids, range(len(regions)), domain=pyo.Binary)
+        for k in self.slot_ids:
+            if regions:
+                m.con.add(sum(m.R[k, r] for r in range(len(regions))) == 1)
+            for r, (A_r, b_r) in enumerate(regions):
+                for ar, br in zip(A_r, b_r, strict=True):
+                    self.rows.leq([(ar[0], m.p[k, 0]), (ar[1], m.p[k, 1])], br, [m.R[k, r]])
+
+    def _caps(self) -> None:
+        """Caps (CT7-CT8): the loop's parts share a deep common point at the outermost active slices."""
+        if self.fence:
+            return
+        m, S, mid, allowed = self.m, self.S, self.mid, self.allowed
+        caps = [s for s in range(S) if s not in (mid,)]
+        m.cpt = pyo.Var(caps, [0, 1], bounds=self.cbox)
+        m.used = pyo.Var(self.slot_ids, allowed, bounds=(0, 1))
+        for k in self.slot_ids:
             for part in allowed:
-                m.con.add(m.used[k, part] >= sum(m.E[e, i, part] for e in in_e[k] for i in allowed))
-                m.con.add(m.used[k, part] >= sum(m.E[e, part, j] for e in out_e[k] for j in allowed))
+                m.con.add(m.used[k, part] >= sum(m.E[e, i, part] for e in self.in_e[k] for i in allowed))
+                m.con.add(m.used[k, part] >= sum(m.E[e, part, j] for e in self.out_e[k] for j in allowed))
         for s in caps:
             if s > mid:
                 gate = m.a[s] - (m.a[s + 1] if s + 1 < S else 0)
             else:
                 gate = m.a[s] - (m.a[s - 1] if s - 1 >= 0 else 0)
-            th = float(geo.thetas[s])
-            for k in slot_ids:
+            th = float(self.geo.thetas[s])
+            for k in self.slot_ids:
                 for part in allowed:
-                    A_p, b_p = geo.part_hrep[part]
+                    A_p, b_p = self.geo.part_hrep[part]
                     A_rot = rotate(A_p, th)  # a · R(θ)ᵀ y = (R(θ) a) · y
                     for ar, br in zip(A_rot, b_p, strict=True):
-                        rows.leq(
+                        self.rows.leq(
                             [
                                 (ar[0], m.p[k, 0]),
                                 (ar[1], m.p[k, 1]),
                                 (-ar[0], m.cpt[s, 0]),
                                 (-ar[1], m.cpt[s, 1]),
                             ],
-                            br - o.cap_margin,
+                            br - self.o.cap_margin,
                             [m.used[k, part], gate],
                         )
 
-    # --- kinematic options ----------------------------------------------------------------------------
-    lo_open, hi_open = o.jaw_opening
-    for ja, jb in o.jaw_pairs:
-        if not (0 <= ja < n_fingers and 0 <= jb < n_fingers and ja != jb):
-            raise ValueError(
-                f"jaw pair {(ja, jb)} must name two different free fingers in 0..{n_fingers - 1}"
-            )
-        m.con.add(m.p[ja, 1] - m.p[jb, 1] == 0)
-        m.con.add(m.p[jb, 0] - m.p[ja, 0] >= lo_open)
-        m.con.add(m.p[jb, 0] - m.p[ja, 0] <= hi_open)
-    if (
-        o.symmetry_breaking
-        and fixed_free is None
-        and not o.jaw_pairs
-        and not len(fixed_env)
-        and not o.arbitrary_loop
-    ):
-        for k in range(1, n_fingers):
-            m.con.add(m.p[0, 1] <= m.p[k, 1])
+    def _kinematics(self) -> None:
+        """Kinematic options: parallel-jaw pairs and the symmetry-breaking order of the free fingers."""
+        m, o, n_fingers = self.m, self.o, self.n_fingers
+        lo_open, hi_open = o.jaw_opening
+        for ja, jb in o.jaw_pairs:
+            if not (0 <= ja < n_fingers and 0 <= jb < n_fingers and ja != jb):
+                raise ValueError(
+                    f"jaw pair {(ja, jb)} must name two different free fingers in 0..{n_fingers - 1}"
+                )
+            m.con.add(m.p[ja, 1] - m.p[jb, 1] == 0)
+            m.con.add(m.p[jb, 0] - m.p[ja, 0] >= lo_open)
+            m.con.add(m.p[jb, 0] - m.p[ja, 0] <= hi_open)
+        if (
+            o.symmetry_breaking
+            and self.fixed_free is None
+            and not o.jaw_pairs
+            and not len(self.fixed_env)
+            and not o.arbitrary_loop
+        ):
+            for k in range(1, n_fingers):
+                m.con.add(m.p[0, 1] <= m.p[k, 1])
 
-    # --- objective --------------------------------------------------------------------------------------
-    free = range(n_fingers)
-    if o.objective == "none" or fixed_free is not None:
-        m.obj = pyo.Objective(expr=0.0)
-    elif o.objective == "min_spread_l1":
-        m.t = pyo.Var(free, [0, 1], bounds=(0, w))
-        for k in free:
-            for c in (0, 1):
-                m.con.add(m.t[k, c] >= m.p[k, c])
-                m.con.add(m.t[k, c] >= -m.p[k, c])
-        m.obj = pyo.Objective(expr=sum(m.t[k, c] for k in free for c in (0, 1)))
-    elif o.objective == "min_spread_linf":
-        m.t = pyo.Var(bounds=(0, w))
-        for k in free:
-            for c in (0, 1):
-                m.con.add(m.t >= m.p[k, c])
-                m.con.add(m.t >= -m.p[k, c])
-        m.obj = pyo.Objective(expr=m.t)
-    else:  # max_spread_l1: |p| needs a sign binary per coordinate
-        m.t = pyo.Var(free, [0, 1], bounds=(0, w))
-        m.sgn = pyo.Var(free, [0, 1], domain=pyo.Binary)
-        for k in free:
-            for c in (0, 1):
-                m.con.add(m.t[k, c] <= m.p[k, c] + 2 * w * (1 - m.sgn[k, c]))
-                m.con.add(m.t[k, c] <= -m.p[k, c] + 2 * w * m.sgn[k, c])
-        m.obj = pyo.Objective(expr=sum(m.t[k, c] for k in free for c in (0, 1)), sense=pyo.maximize)
-    return _Model(
-        m=m,
-        geo=geo,
-        n_free=n_fingers,
-        slots=n_slots,
-        edges=edges,
-        pairs=pairs,
-        fixed=fixed_env,
-        build_seconds=time.perf_counter() - t0,
-        contradiction=contradiction or rows.contradiction,
-    )
+    def _objective(self) -> None:
+        """The linear objective on the free fingers' spread (none in verification mode)."""
+        m, o, w = self.m, self.o, self.w
+        free = range(self.n_fingers)
+        if o.objective == "none" or self.fixed_free is not None:
+            m.obj = pyo.Objective(expr=0.0)
+        elif o.objective == "min_spread_l1":
+            m.t = pyo.Var(free, [0, 1], bounds=(0, w))
+            for k in free:
+                for c in (0, 1):
+                    m.con.add(m.t[k, c] >= m.p[k, c])
+                    m.con.add(m.t[k, c] >= -m.p[k, c])
+            m.obj = pyo.Objective(expr=sum(m.t[k, c] for k in free for c in (0, 1)))
+        elif o.objective == "min_spread_linf":
+            m.t = pyo.Var(bounds=(0, w))
+            for k in free:
+                for c in (0, 1):
+                    m.con.add(m.t >= m.p[k, c])
+                    m.con.add(m.t >= -m.p[k, c])
+            m.obj = pyo.Objective(expr=m.t)
+        else:  # max_spread_l1: |p| needs a sign binary per coordinate
+            m.t = pyo.Var(free, [0, 1], bounds=(0, w))
+            m.sgn = pyo.Var(free, [0, 1], domain=pyo.Binary)
+            for k in free:
+                for c in (0, 1):
+                    m.con.add(m.t[k, c] <= m.p[k, c] + 2 * w * (1 - m.sgn[k, c]))
+                    m.con.add(m.t[k, c] <= -m.p[k, c] + 2 * w * m.sgn[k, c])
+            m.obj = pyo.Objective(expr=sum(m.t[k, c] for k in free for c in (0, 1)), sense=pyo.maximize)
 
 
 # ------------------------------------------------------------------------------------------------
