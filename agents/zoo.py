@@ -2,7 +2,7 @@
 
 Names: ``expert`` (certified plan), the classic baselines ``force_closure``, ``centroid``,
 ``goldberg``, ``random``, and learned agents loaded from a models directory laid out by
-``scripts/train_all.py`` / ``certgrasp train``: ``MODELS/SHAPE/NAME/`` holding ``policy.pt`` (BC,
+``python -m scripts.train_all`` / ``certgrasp train``: ``MODELS/SHAPE/NAME/`` holding ``policy.pt`` (BC,
 DAgger) or ``model.zip`` (PPO) plus ``train.json``. Learned names are ``bc``, ``dagger`` and
 ``ppo-REWARD`` or ``ppo-REWARD-hK`` (history of K observations).
 

@@ -2,9 +2,9 @@
 
 Run from the repository root (it takes a while; everything single-threaded, progress bars on):
 
-    .venv/bin/python scripts/train_all.py --jobs main           # PPO-dense 1M steps on the square
-    .venv/bin/python scripts/train_all.py --jobs rest           # the other PPO variants, BC, DAgger
-    .venv/bin/python scripts/train_all.py --budget smoke        # a seconds-long check of the script
+    .venv/bin/python -m scripts.train_all --jobs main           # PPO-dense 1M steps on the square
+    .venv/bin/python -m scripts.train_all --jobs rest           # the other PPO variants, BC, DAgger
+    .venv/bin/python -m scripts.train_all --budget smoke        # a seconds-long check of the script
 
 Each job writes ``MODELS/SHAPE/NAME/`` (see :mod:`agents.zoo`); ``MODELS/train_summary.md``
 collects wall time, environment steps and final success of every trained agent found there.
@@ -18,15 +18,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from agents.learn.train import TrainSpec, train_agent  # noqa: E402
+from agents.learn.train import TrainSpec, train_agent
 
 #: Shape of the PPO runs, and the shapes of the cheap imitation learners (overridable on the command line).
 PPO_SHAPE = "square"
