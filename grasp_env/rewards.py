@@ -17,7 +17,8 @@ Definitions (all deterministic functions of the simulator state):
   [-1, 1]; the cost part is 0 at the goal and -1 at the farthest corner of the workspace turned
   by pi.
 * ``"certificate"`` / ``"tracking"``: supplied by a :class:`RewardOracle` (the certifier oracle,
-  :mod:`grasp_env.oracle`); without one, the environment refuses these modes with :class:`OracleUnavailableError`.
+  :mod:`grasp_env.oracle`); without one, the environment refuses these modes with
+  :class:`OracleUnavailableError`.
 """
 
 from __future__ import annotations
