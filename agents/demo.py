@@ -206,7 +206,7 @@ def obtain_certificate(shape: Shape, config: DemoConfig, progress: bool = True,
             res.certificate.to_json(cached)
             return res.certificate, (f"certified in this run ({time.perf_counter() - t:.1f} s), cached as "
                                      f"{cached}")
-        reasons.append((f"theta0={spec.theta0:.3g} rad, {spec.n_steps} steps", res.reason))
+        reasons.append((f"theta0={math.degrees(spec.theta0):.3g} deg, {spec.n_steps} steps", res.reason))
     raise InfeasibleError(f"no certificate for {shape.name!r} with {specs[0].n_fingers} fingers: "
                           + _grouped(reasons))
 

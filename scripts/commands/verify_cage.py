@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 
 NAME = "verify-cage"
 HELP = "independently verify a cage file (CERTIFIED / REFUTED with escape path / UNKNOWN)"
@@ -56,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
             )
         if res.theta_extent is not None:
             lo, hi = res.theta_extent
-            print(f"caged orientations within: [{lo:.4f}, {hi:.4f}] rad")
+            print(f"caged orientations within: [{math.degrees(lo):.2f}, {math.degrees(hi):.2f}] deg")
         if res.escape_path is not None:
             p = res.escape_path
             print(
