@@ -30,7 +30,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from tqdm import tqdm
 
 from agents.base import Agent
 from agents.metrics import EpisodeRecord, pose_l1_error, summarise, tracking_distance
@@ -259,105 +258,153 @@ def _configs(shape_name: str, cert: Any, pose_set: PoseSet, cfg: EvalConfig) -> 
     )
 
 
+@dataclass
+class _CellInputs:
+    """What the cells of one (shape, pose set) share: configurations, environments, poses, seeds."""
+
+    cert_cfg: EnvConfig
+    envs: dict[str, SensorlessGraspEnv]
+    reference: np.ndarray
+    poses: np.ndarray
+    seeds: list[int]
+    ctx: AgentContext
+
+    def close(self) -> None:
+        """Close the environments."""
+        for env in self.envs.values():
+            env.close()
+
+
+def _cell_inputs(cfg: EvalConfig, shape_name: str, set_name: str, cert: Any) -> _CellInputs:
+    """The deterministic inputs of the (shape, pose set) cells (same in the driver and in a worker)."""
+    shape = resolve_shape(shape_name)
+    pose_set = pose_set_named(set_name, cert)
+    cert_cfg, open_cfg = _configs(shape_name, cert, pose_set, cfg)
+    envs = {
+        "certificate": SensorlessGraspEnv(**{**cert_cfg.to_dict(), "certificate": cert}),
+        "open_hand": SensorlessGraspEnv(**open_cfg.to_dict()),
+    }
+    reference = timed_plan(
+        np.asarray(cert.waypoints), cert_cfg.max_step_travel, DEFAULT_SPEED_FRACTION
+    ).trajectory(cfg.episode_steps)
+    rng = _cell_seed(cfg.seed, shape_name, set_name)
+    poses = draw_poses(list(envs.values()), pose_set, cfg.episodes, rng)
+    seeds = [int(v) for v in rng.integers(0, 2**31 - 1, cfg.episodes)]
+    ctx = AgentContext(
+        shape,
+        shape_name,
+        cert,
+        cert_cfg,
+        open_cfg,
+        theta_half_width(pose_set),
+        Path(cfg.models_dir),
+        cfg.seed,
+    )
+    return _CellInputs(cert_cfg, envs, reference, poses, seeds, ctx)
+
+
+def run_cell(
+    cfg: EvalConfig, shape_name: str, set_name: str, agent_name: str, cert: Any
+) -> list[EpisodeRecord] | None:
+    """The episodes of one (agent, shape, pose set) cell (an executor task); None without a trained model."""
+    inputs = _cell_inputs(cfg, shape_name, set_name, cert)
+    try:
+        agent = build_agent(agent_name, inputs.ctx)
+        if agent is None:
+            return None
+        shape, cert_cfg = inputs.ctx.shape, inputs.cert_cfg
+        env = inputs.envs[start_of(agent_name)]
+        oracle = CertifierOracle() if cfg.check_cage else None
+        group = []
+        for i, (pose, seed) in enumerate(zip(inputs.poses, inputs.seeds, strict=True)):
+            info, fingers, flags, spent = run_episode(env, agent, seed, pose, oracle, cert, cfg.cage_stride)
+            certified = None
+            if i < _certify_count(cfg, agent_name, set_name):
+                certified = episode_certified(shape, fingers, float(cert.finger_radius), pose, env.config)
+            final = np.asarray(info["object_pose"], float)
+            group.append(
+                EpisodeRecord(
+                    agent=agent_name,
+                    shape=shape_name,
+                    pose_set=set_name,
+                    seed=seed,
+                    initial_pose=pose,
+                    final_pose=final,
+                    success=bool(info["is_success"]),
+                    length=len(fingers) - 1,
+                    fingers=fingers,
+                    l1_error=pose_l1_error(final, cert_cfg.goal_pose, shape.circumradius,
+                                           symmetry_group(shape)),
+                    inference_seconds=spent,
+                    caged_violation=cage_violation(flags),
+                    certified=certified,
+                    tracking=tracking_distance(fingers, inputs.reference),
+                    extra={
+                        "final_penetration": float(info["penetration"]),
+                        "final_contacts": int(info["n_contacts"]),
+                    },
+                )
+            )
+        return group
+    finally:
+        inputs.close()
+
+
 def evaluate(
-    cfg: EvalConfig, progress: bool = True, certificates: dict[str, Any] | None = None
+    cfg: EvalConfig, progress: bool = True, certificates: dict[str, Any] | None = None,
+    executor: Any = None,
 ) -> EvalResult:
     """Run the whole comparison (see the module docstring).
 
-    ``certificates`` (shape name -> certificate object) overrides :func:`load_certificate`.
+    ``certificates`` (shape name -> certificate object) overrides :func:`load_certificate`. Cells
+    not in the cache run as tasks of ``executor`` (a :class:`certifier.executor.ExecutorConfig`;
+    default one local worker); each finished cell is cached as it arrives, and a failed cell raises
+    ``RuntimeError`` after the others finished.
     """
+    from dataclasses import replace
+
+    from certifier.executor import ExecutorConfig, Task, run_tasks
+
     t_start = time.time()
     res = EvalResult()
-    cells = [(s, p) for s in cfg.shapes for p in cfg.pose_sets]
-    bar = tqdm(
-        total=len(cells) * len(cfg.agents) * cfg.episodes, desc="evaluate", unit="ep", disable=not progress
-    )
+    cells: list[tuple[str, str, str, str]] = []  # (shape, pose set, agent, cache key), in table order
+    groups: dict[int, list[EpisodeRecord] | None] = {}
+    tasks = []
     for shape_name in cfg.shapes:
-        shape = resolve_shape(shape_name)
         cert = (certificates or {}).get(shape_name) or load_certificate(shape_name, cfg.certificates_dir)
-        oracle = CertifierOracle() if cfg.check_cage else None
         for set_name in cfg.pose_sets:
-            pose_set = pose_set_named(set_name, cert)
-            cert_cfg, open_cfg = _configs(shape_name, cert, pose_set, cfg)
-            envs = {
-                "certificate": SensorlessGraspEnv(**{**cert_cfg.to_dict(), "certificate": cert}),
-                "open_hand": SensorlessGraspEnv(**open_cfg.to_dict()),
-            }
-            reference = timed_plan(
-                np.asarray(cert.waypoints), cert_cfg.max_step_travel, DEFAULT_SPEED_FRACTION
-            ).trajectory(cfg.episode_steps)
-            res.references[shape_name] = reference
-            rng = _cell_seed(cfg.seed, shape_name, set_name)
-            poses = draw_poses(list(envs.values()), pose_set, cfg.episodes, rng)
-            seeds = [int(v) for v in rng.integers(0, 2**31 - 1, cfg.episodes)]
-            ctx = AgentContext(
-                shape,
-                shape_name,
-                cert,
-                cert_cfg,
-                open_cfg,
-                theta_half_width(pose_set),
-                Path(cfg.models_dir),
-                cfg.seed,
-            )
+            inputs = _cell_inputs(cfg, shape_name, set_name, cert)
+            res.references[shape_name] = inputs.reference
             for agent_name in cfg.agents:
-                agent = build_agent(agent_name, ctx)
-                if agent is None:
-                    res.skipped.append(
-                        {"agent": agent_name, "shape": shape_name, "reason": "no trained model"}
-                    )
-                    bar.update(cfg.episodes)
-                    continue
-                env = envs[start_of(agent_name)]
-                key = _cell_key(cfg, agent_name, shape_name, set_name, cert, poses, seeds, env.config)
+                env = inputs.envs[start_of(agent_name)]
+                key = _cell_key(cfg, agent_name, shape_name, set_name, cert, inputs.poses, inputs.seeds,
+                                env.config)
                 cached = _load_cell(cfg, key)
                 if cached is not None:
-                    res.records += cached
-                    res.summaries.append(summarise(cached))
-                    bar.update(cfg.episodes)
-                    continue
-                group = []
-                for i, (pose, seed) in enumerate(zip(poses, seeds, strict=True)):
-                    info, fingers, flags, spent = run_episode(
-                        env, agent, seed, pose, oracle, cert, cfg.cage_stride
-                    )
-                    certified = None
-                    if i < _certify_count(cfg, agent_name, set_name):
-                        certified = episode_certified(
-                            shape, fingers, float(cert.finger_radius), pose, env.config
-                        )
-                    final = np.asarray(info["object_pose"], float)
-                    group.append(
-                        EpisodeRecord(
-                            agent=agent_name,
-                            shape=shape_name,
-                            pose_set=set_name,
-                            seed=seed,
-                            initial_pose=pose,
-                            final_pose=final,
-                            success=bool(info["is_success"]),
-                            length=len(fingers) - 1,
-                            fingers=fingers,
-                            l1_error=pose_l1_error(
-                                final, cert_cfg.goal_pose, shape.circumradius, symmetry_group(shape)
-                            ),
-                            inference_seconds=spent,
-                            caged_violation=cage_violation(flags),
-                            certified=certified,
-                            tracking=tracking_distance(fingers, reference),
-                            extra={
-                                "final_penetration": float(info["penetration"]),
-                                "final_contacts": int(info["n_contacts"]),
-                            },
-                        )
-                    )
-                    bar.update(1)
-                res.records += group
-                res.summaries.append(summarise(group))
-                _store_cell(cfg, key, group)
-            for env in envs.values():
-                env.close()
-    bar.close()
+                    groups[len(cells)] = cached
+                else:
+                    args = (cfg, shape_name, set_name, agent_name, cert)
+                    tasks.append(Task(str(len(cells)), run_cell, args))
+                cells.append((shape_name, set_name, agent_name, key))
+            inputs.close()
+    failures = []
+    for result in run_tasks(tasks, replace(executor or ExecutorConfig(), progress=progress, desc="evaluate")):
+        idx = int(result.key)
+        if not result.ok:
+            failures.append(f"{'/'.join(cells[idx][:3])}: {result.status}: {result.reason}")
+            continue
+        groups[idx] = result.value
+        if result.value is not None:
+            _store_cell(cfg, cells[idx][3], result.value)
+    if failures:
+        raise RuntimeError("evaluation cells failed (the others are cached): " + "; ".join(failures))
+    for idx, (shape_name, _, agent_name, _) in enumerate(cells):
+        group = groups[idx]
+        if group is None:
+            res.skipped.append({"agent": agent_name, "shape": shape_name, "reason": "no trained model"})
+            continue
+        res.records += group
+        res.summaries.append(summarise(group))
     res.seconds = time.time() - t_start
     return res
 

@@ -278,11 +278,32 @@ class BuildRow:
     path: str
 
 
+def rebuild_shape(name: str) -> list[tuple[BuildRow, str | None]]:
+    """Try the specs of library shape ``name`` in order until one certifies (one executor task).
+
+    Returns one ``(row, certificate JSON or None)`` per attempt; the caller writes the certificate.
+    """
+    shape = get_shape(name)
+    out = []
+    for spec in LIBRARY_SPECS[name]:
+        t0 = time.perf_counter()
+        res = build_plan(shape, spec)
+        row = BuildRow(name, res.certified, spec.key_fields(), plan_key(shape, spec),
+                       time.perf_counter() - t0, res.reason, "")
+        out.append((row, res.certificate.to_json() if res.certified else None))
+        if res.certified:
+            break
+    return out
+
+
 def rebuild_library(
-    names: Sequence[str] | None = None, out_dir: Path = PLANS_DIR, progress: bool = True
+    names: Sequence[str] | None = None, out_dir: Path = PLANS_DIR, progress: bool = True,
+    executor: Any = None,
 ) -> list[BuildRow]:
-    """(Re)build the shipped certificates; writes only verifier-CERTIFIED ones, one tqdm step per attempt."""
-    from tqdm import tqdm
+    """(Re)build the shipped certificates, one executor task per shape (``executor``: a
+    :class:`certifier.executor.ExecutorConfig`, default one local worker); writes only verifier-CERTIFIED
+    ones (atomically), each checked to load. A failed task is a row with its reason."""
+    from certifier.executor import ExecutorConfig, Task, run_tasks
 
     names = list(names) if names else shape_names()
     unknown = [n for n in names if _library_name(n) not in LIBRARY_SPECS]
@@ -290,34 +311,27 @@ def rebuild_library(
         raise ValueError(f"not library shapes: {unknown}; available: {shape_names()}")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    rows: list[BuildRow] = []
-    total = sum(len(LIBRARY_SPECS[_library_name(n)]) for n in names)
-    with tqdm(total=total, desc="plan library", unit="attempt", disable=not progress) as bar:
-        for n in names:
-            lib = _library_name(n)
-            shape = get_shape(lib)
-            specs = LIBRARY_SPECS[lib]
-            for k, spec in enumerate(specs):
-                bar.set_postfix_str(f"{lib} theta0={spec.theta0:.3f}")
-                t0 = time.perf_counter()
-                res = build_plan(shape, spec)
-                secs = time.perf_counter() - t0
-                bar.update(1)
-                path = ""
-                if res.certified:
-                    dest = out_dir / f"{lib}.json"
-                    res.certificate.to_json(dest)
-                    load_checked(dest, shape, spec)  # what is shipped must load
-                    path = str(dest)
-                rows.append(
-                    BuildRow(
-                        lib, res.certified, spec.key_fields(), plan_key(shape, spec), secs, res.reason, path
-                    )
-                )
-                if res.certified:
-                    bar.update(len(specs) - k - 1)
-                    break
-    return rows
+    libs = list(dict.fromkeys(_library_name(n) for n in names))
+    cfg = replace(executor or ExecutorConfig(), progress=progress, desc="plan library")
+    rows: dict[str, list[BuildRow]] = {}
+    for result in run_tasks([Task(lib, rebuild_shape, (lib,)) for lib in libs], cfg):
+        lib = result.key
+        if not result.ok:
+            reason = f"{result.status}: {result.reason}"
+            rows[lib] = [BuildRow(lib, False, {}, "", result.seconds, reason, "")]
+            continue
+        rows[lib] = []
+        for row, text in result.value:
+            if text is not None:
+                dest = out_dir / f"{lib}.json"
+                tmp = dest.with_name(f".{dest.name}.tmp")
+                tmp.write_text(text + "\n")
+                os.replace(tmp, dest)
+                spec = next(s for s in LIBRARY_SPECS[lib] if plan_key(get_shape(lib), s) == row.key)
+                load_checked(dest, get_shape(lib), spec)  # what is shipped must load
+                row = replace(row, path=str(dest))
+            rows[lib].append(row)
+    return [r for lib in libs for r in rows[lib]]
 
 
 def library_status() -> list[dict[str, Any]]:

@@ -86,3 +86,12 @@ def test_cli_library_bad_input_is_a_one_line_error(tmp_path, capsys):
     assert "positive integer" in capsys.readouterr().err
     assert main(["library", "datasheet", str(tmp_path / "missing")]) == 2
     assert "not a certificate library" in capsys.readouterr().err
+
+
+def test_plans_rebuild_runs_one_executor_task_per_shape_and_reports_a_timeout(tmp_path):
+    from agents.plan_library import rebuild_library
+
+    rows = rebuild_library(["square"], tmp_path, progress=False, executor=ExecutorConfig(time_limit=2.0))
+    assert [(r.shape, r.certified) for r in rows] == [("square", False)]
+    assert rows[0].reason.startswith("timeout: time limit of 2 s")
+    assert not list(tmp_path.iterdir())  # nothing shipped

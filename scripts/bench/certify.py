@@ -47,6 +47,7 @@ from __future__ import annotations
 import argparse
 import csv
 import math
+import os
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
@@ -55,7 +56,6 @@ from pathlib import Path
 import numpy as np
 import shapely
 from shapely.geometry import Point, box
-from tqdm import tqdm
 
 from agents.plan_library import (
     LIBRARY_SPECS,
@@ -68,9 +68,11 @@ from agents.plan_library import (
 from certifier.certificate import Certificate
 from certifier.certify import CertifyResult, certify, verifier_config_of
 from certifier.errors import FormatError
+from certifier.executor import Task, TaskResult, run_tasks
 from certifier.geometry import Shape, get_shape, shape_names
 from certifier.mip.grasp_geometry import other_consistent_pose
 from certifier.verify import VerifierConfig
+from scripts.common import add_executor_arguments, executor_config
 
 #: Vertex count of the benchmark's random polygons (``random:SEED:V``). With 8 vertices (the generator's
 #: default) the pilot certified 1 of seeds 0..4 at th_1 = 10 deg (seeds 0, 2, 4: time limit; 3: MIP
@@ -328,6 +330,14 @@ def run_instance(inst: Instance, n_check: int, seed: int, out: Path | None) -> d
     return row
 
 
+def failed_row(inst: Instance, result: TaskResult) -> dict:
+    """The CSV row of an instance whose task raised, timed out or lost its worker."""
+    row = {k: "" for k in FIELDS}
+    row.update(shape=inst.shape.name, fingers=inst.n_fingers, certified=False, status=result.status,
+               total_s=round(result.seconds, 3), reason=result.reason[:300])
+    return row
+
+
 def _resolution_label(cfg: VerifierConfig) -> str:
     """The orientation resolutions of a verifier configuration, as the CSV column states them."""
     return f"plan_theta_intervals={cfg.plan_theta_intervals} obs_theta_cells={cfg.observability_theta_cells}"
@@ -556,6 +566,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         metavar="CSV",
         help="with --summarize: rows of these CSVs (re-runs) replace the same instances' rows",
     )
+    add_executor_arguments(p)
     args = p.parse_args(argv)
     if args.max_specs is not None and args.max_specs < 1:
         p.error(f"--max-specs must be >= 1, got {args.max_specs}")
@@ -587,18 +598,26 @@ def main(argv: list[str] | None = None) -> int:
         print(text)
         return 0
     jobs = build_instances(args)
-    rows = []
+    rows, order = [], []
+    tasks = [Task(f"{k}", run_instance, (inst, args.n_check, args.seed, out)) for k, inst in enumerate(jobs)]
     with open(out / "bench_certify.csv", "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=FIELDS)
         writer.writeheader()
-        bar = tqdm(jobs, desc="bench certify")
-        for inst in bar:
-            bar.set_postfix_str(f"{inst.shape.name} N={inst.n_fingers}")
-            row = run_instance(inst, args.n_check, args.seed, out)
+        for result in run_tasks(tasks, executor_config(args, "bench certify")):  # rows as tasks finish
+            inst = jobs[int(result.key)]
+            row = result.value if result.ok else failed_row(inst, result)
             rows.append(row)
+            order.append(int(result.key))
             writer.writerow(row)
             fh.flush()
             (out / "bench_certify.md").write_text(summary(rows) + "\n")  # partial results survive a stop
+    rows = [row for _, row in sorted(zip(order, rows, strict=True), key=lambda kr: kr[0])]  # job order
+    tmp = out / ".bench_certify.csv.tmp"
+    with open(tmp, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=FIELDS)
+        writer.writeheader()
+        writer.writerows(rows)
+    os.replace(tmp, out / "bench_certify.csv")
     text = summary(rows)
     (out / "bench_certify.md").write_text(text + "\n")
     print(text)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from scripts.common import add_seed_argument
+from scripts.common import add_executor_arguments, add_seed_argument, executor_config
 
 #: Finished cells are cached (and reused when their inputs are unchanged) in OUT/CELLS_SUBDIR.
 CELLS_SUBDIR = "cells"
@@ -67,6 +67,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default="out/eval", help="output directory (default: out/eval)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     add_seed_argument(parser)
+    add_executor_arguments(parser)  # one task per (agent, shape, pose set) cell
 
 
 def run(args: argparse.Namespace) -> int:
@@ -91,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
         cache_dir=str(Path(args.out) / CELLS_SUBDIR),
     )
     try:
-        res = evaluate(cfg, progress=not args.quiet)
+        res = evaluate(cfg, progress=not args.quiet, executor=executor_config(args, "evaluate"))
     except FileNotFoundError as exc:
         raise UserError(str(exc), "pass --certificates DIR with SHAPE.json certificates") from exc
     paths = write_outputs(res, cfg, args.out)

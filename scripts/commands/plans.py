@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import argparse
 
+from scripts.common import add_executor_arguments, executor_config
+
 NAME = "plans"
 HELP = "list the shipped certified plans, or rebuild them with the certifier"
 EXAMPLES = """examples:
   certgrasp plans
-  certgrasp plans --rebuild --shapes square T"""
+  certgrasp plans --rebuild --shapes square T
+  certgrasp plans --rebuild --workers 2"""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -18,6 +21,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--out", default=None, help="directory for rebuilt certificates (default: agents/plans)"
     )
+    add_executor_arguments(parser)  # one task per shape
 
 
 def run(args: argparse.Namespace) -> int:
@@ -29,12 +33,13 @@ def run(args: argparse.Namespace) -> int:
 
     if args.rebuild:
         try:
-            rows = rebuild_library(args.shapes, Path(args.out) if args.out else PLANS_DIR, progress=True)
+            rows = rebuild_library(args.shapes, Path(args.out) if args.out else PLANS_DIR, progress=True,
+                                   executor=executor_config(args, "plan library"))
         except ValueError as exc:
             raise UserError(str(exc), "run 'certgrasp shapes' for the library names") from exc
         for r in rows:
             mark = "CERTIFIED" if r.certified else "not certified"
-            spec = f"theta0={r.spec['theta0']:.3f} steps={r.spec['n_steps']}"
+            spec = f"theta0={r.spec['theta0']:.3f} steps={r.spec['n_steps']}" if r.spec else "(task failed)"
             print(f"{r.shape:<10} {spec} {mark:<13} {r.seconds:6.1f} s  {r.reason}")
     print(
         f"{'shape':<10} {'shipped':<7} {'fingers':>7} {'steps':>5} {'box (mm, mm, deg)':<22} error bound"
