@@ -95,3 +95,17 @@ def test_plans_rebuild_runs_one_executor_task_per_shape_and_reports_a_timeout(tm
     assert [(r.shape, r.certified) for r in rows] == [("square", False)]
     assert rows[0].reason.startswith("timeout: time limit of 2 s")
     assert not list(tmp_path.iterdir())  # nothing shipped
+
+
+def test_index_alone_loads_and_a_malformed_record_is_a_format_error(tmp_path):
+    import shutil
+
+    from certifier.errors import FormatError
+
+    build_library(["irregular:0"], tmp_path, ONE_SPEC, FAST, task_fn=T.fake_certify)
+    first = corpus.load_records(tmp_path)
+    shutil.rmtree(tmp_path / "records")
+    assert corpus.load_records(tmp_path) == first  # the index alone is a complete corpus
+    (tmp_path / "index.jsonl").write_text('{"format": "other"}\n')
+    with pytest.raises(FormatError, match="expected 'certgrasp.library-record'"):
+        corpus.load_records(tmp_path)
