@@ -111,6 +111,21 @@ def test_no_certificate_can_be_built_from_a_crush(crushed):
         Certificate.from_json(cert.to_json())
 
 
+def test_unrefuted_missing_witness_is_unknown_with_its_place(monkeypatch):
+    # when the exact refutation cannot show that the whole reachable set is crushed (e.g. another
+    # component survives), a component without a witness leaves invariance UNKNOWN, never CERTIFIED
+    import certifier.verify.crush as crush
+
+    monkeypatch.setattr(crush, "refute_crush", lambda *args: False)
+    res = verify_plan(SQUARE, crush_plan(0.97), config=FAST)
+    inv = res.invariance
+    assert inv.verdict is Verdict.UNKNOWN, inv.reason
+    assert res.convergence.verdict is Verdict.UNKNOWN and not res.is_certified
+    assert "no exactly collision-free pose found in a reachable component" in inv.reason
+    assert len(inv.witness["pose"]) == 3 and inv.witness["segment"] in (2, 3)
+    assert inv.details["window"] >= 0 and inv.details["crush"]["windows"] >= 1
+
+
 def test_closing_plan_keeps_its_certificate_with_witnesses():
     res = verify_plan(SQUARE, crush_plan(1.0), config=FAST)
     assert res.invariance.verdict is Verdict.CERTIFIED, res.invariance.reason
