@@ -239,6 +239,27 @@ def local_ray_options(num_cpus: int) -> dict[str, Any]:
     return {**_QUIET_RAY, "num_cpus": int(num_cpus), "runtime_env": {"env_vars": {"PYTHONPATH": path}}}
 
 
+#: Seconds to wait for a TCP connection to a ``HOST:PORT`` Ray address before giving up.
+CONNECT_TIMEOUT = 10.0
+
+
+def _check_reachable(address: str) -> None:
+    """For ``HOST:PORT``: fail fast with :class:`ExecutorError` when nothing listens there.
+
+    (``ray.init`` itself keeps retrying an unreachable head for minutes.)
+    """
+    import socket
+
+    host, sep, port = address.rpartition(":")
+    if not sep or "/" in address or not port.isdigit():
+        return  # "auto", "ray://..." and other forms: left to ray.init
+    try:
+        socket.create_connection((host, int(port)), timeout=CONNECT_TIMEOUT).close()
+    except OSError as exc:
+        raise ExecutorError(f"cannot reach a Ray head at {address}: {_describe(exc)}; start one with "
+                            "'ray start --head' or check the address") from exc
+
+
 def _ray_init(ray: Any, config: ExecutorConfig) -> bool:
     """Connect to or start Ray unless already initialised; True when this call started it."""
     if ray.is_initialized():
@@ -246,6 +267,7 @@ def _ray_init(ray: Any, config: ExecutorConfig) -> bool:
     if config.address is None:
         kwargs = local_ray_options(config.workers or os.cpu_count() or 1)
     else:
+        _check_reachable(config.address)
         kwargs = {**_QUIET_RAY, "address": config.address}
     try:
         ray.init(**kwargs)

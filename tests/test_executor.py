@@ -58,3 +58,11 @@ def test_duplicate_keys_are_refused():
     with pytest.raises(ExecutorError, match="unique"):
         list(run_tasks([Task("a", T.square, (1,)), Task("a", T.square, (2,))],
                        ExecutorConfig(progress=False)))
+
+
+def test_an_unreachable_ray_head_is_a_clear_error_not_a_hang():
+    from certifier.executor import _check_reachable
+
+    with pytest.raises(ExecutorError, match="cannot reach a Ray head at 127.0.0.1:9"):
+        _check_reachable("127.0.0.1:9")  # the discard port: nothing listens
+    _check_reachable("auto")  # left to ray.init
