@@ -23,6 +23,8 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from certifier.certificate import Certificate
 from certifier.constants import DEFAULTS
 from certifier.errors import FormatError, InfeasibleError
@@ -403,3 +405,16 @@ def _library_name(name: str) -> str:
 
 def _slug(name: str) -> str:
     return "".join(c if c.isalnum() or c in "-_" else "_" for c in name)
+
+
+def seed_candidates(shape: Shape) -> list[Any]:
+    """The shipped certificate of a library shape (same geometry) as a search candidate, else []."""
+    from certifier.planners import Candidate
+
+    for name in shape_names():
+        path = shipped_path(name)
+        if path.is_file() and shape_digest(get_shape(name)) == shape_digest(shape):
+            cert = load_checked(path, shape)
+            return [Candidate(np.asarray(cert.waypoints), "shipped", {"shape": name}, cert.goal_contacts,
+                              cert.theta_schedule, cert.limit_rule)]
+    return []

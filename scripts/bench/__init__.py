@@ -16,4 +16,5 @@ BENCHMARKS = {
     "oracle": "reward oracle cost and agreement with the verifier",
     "validate": "simulated episodes per shipped certificate inside and outside its set (Fig. 3-8/3-9)",
     "executor": "library-build speed-up of 2 workers over 1, per-task overhead of Ray vs the process pool",
+    "sets": "largest certified initial sets found by the search, per shape and finger count",
 }

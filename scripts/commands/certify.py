@@ -1,4 +1,11 @@
-"""``certgrasp certify``: plan, verify and refine a certified sensorless grasp; write the certificate."""
+"""``certgrasp certify``: plan, verify and refine a certified sensorless grasp; write the certificate.
+
+Two pipelines. The default is the search of :mod:`certifier.search` (the verifier judges the
+candidates of several planners and the largest certified set wins; ``--uncertainty`` names the
+box it must contain, ``--fingers auto`` tries N = 3 … 8). Any trajectory-MIP option (``--steps``,
+``--theta0``, ``--maximize``, ``--rule``, ``--jaw``, ``--max-step``, ``--improve``,
+``--refinements``) or ``--planner mip`` selects the original MIP → verifier → refinement pipeline.
+"""
 
 from __future__ import annotations
 
@@ -17,7 +24,14 @@ from scripts.common import (
 
 NAME = "certify"
 HELP = "plan an open-loop grasp with the trajectory MIP and certify it with the independent verifier"
+#: The MIP pipeline's options: giving any of them selects it (their defaults are applied there).
+MIP_DEFAULTS = {"steps": 5, "theta0": 22.5, "rule": "isolating", "improve": 0.0, "refinements": 3}
+#: Finger counts tried by ``--fingers auto``.
+AUTO_FINGERS = tuple(range(3, 9))
 EXAMPLES = """examples:
+  certgrasp certify T --out t.json                         (search: the largest certified set found)
+  certgrasp certify square --uncertainty 5,5,30 --out sq.json
+  certgrasp certify T --uncertainty all-orientations --fingers auto --budget 900
   certgrasp certify square --fingers 4 --steps 5 --out plan.json
   certgrasp certify T --fingers 3 --steps 5 --rule antipodal --theta0 15 --time-limit 60 --out t.json
   certgrasp certify square --fingers 4 --maximize --out best.json --plot best.png"""
@@ -26,17 +40,31 @@ EXAMPLES = """examples:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Shape, finger count, steps, uncertainty, limits, output."""
     add_shape_argument(parser, positional=True)
-    parser.add_argument("--fingers", type=int, default=DEFAULTS.n_fingers,
-                        help=f"number of fingers N (default: {DEFAULTS.n_fingers})")
+    parser.add_argument("--fingers", type=_fingers, default=DEFAULTS.n_fingers,
+                        help="number of fingers N, or 'auto' (search: N = 3..8; default: "
+                        f"{DEFAULTS.n_fingers})")
     parser.add_argument(
-        "--steps", type=int, default=5, help="number of straight motion segments T (default: 5)"
+        "--uncertainty", default=None, metavar="X,Y,THETA",
+        help="search: the initial pose box the certified set must contain, 'X,Y,THETA' in mm, mm, "
+        "degrees around the nominal pose, or 'all-orientations' (default: the largest set found)",
+    )
+    parser.add_argument("--planner", choices=("auto", "search", "mip"), default="auto",
+                        help="'search' (planners judged by the verifier), 'mip' (the trajectory MIP "
+                        "pipeline); 'auto' = mip when a MIP option is given, else search")
+    parser.add_argument("--budget", type=float, default=600.0,
+                        help="search: wall-clock seconds per finger count (default: 600)")
+    parser.add_argument("--wedge-poses", type=int, default=None,
+                        help="search: poses of the verifier's adversarial wedge search (default: "
+                        "certify's 64; 0 switches it off)")
+    parser.add_argument(
+        "--steps", type=int, default=None, help="MIP: number of straight motion segments T (default: 5)"
     )
     group = parser.add_mutually_exclusive_group()
     group.add_argument(
         "--theta0",
         type=degrees(0.0, 90.0, hi_open=True),
-        default=22.5,
-        help="initial orientation uncertainty ±th_1 in degrees (default: 22.5)",
+        default=None,
+        help="MIP: initial orientation uncertainty ±th_1 in degrees (default: 22.5)",
     )
     group.add_argument(
         "--maximize",
@@ -46,7 +74,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--rule",
         choices=("isolating", "antipodal"),
-        default="isolating",
+        default=None,
         help="limit-orientation rule: sound 'isolating' (positive span) or the thesis' "
         "'antipodal' (default: isolating)",
     )
@@ -55,10 +83,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--improve",
         type=float,
-        default=0.0,
+        default=None,
         help="extra seconds to shorten the L1 finger path after a feasible plan (default: 0)",
     )
-    parser.add_argument("--refinements", type=int, default=3, help="re-solves after a rejection (default: 3)")
+    parser.add_argument("--refinements", type=int, default=None,
+                        help="MIP: re-solves after a rejection (default: 3)")
     parser.add_argument("--max-step", type=float, default=None, help="finger speed limit: metres per segment")
     add_jaw_argument(parser, "fingers A and B form a parallel jaw (repeatable)")
     parser.add_argument("--jaw-angle", type=float, default=0.0, help="jaw axis in degrees (default: 0 = x)")
@@ -69,8 +98,73 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_seed_argument(parser)
 
 
+def _fingers(text: str) -> int | str:
+    if text.strip().lower() == "auto":
+        return "auto"
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer or 'auto', got {text!r}") from None
+
+
+def _uses_mip(args: argparse.Namespace) -> bool:
+    if args.planner != "auto":
+        return args.planner == "mip"
+    given = [k for k in MIP_DEFAULTS if getattr(args, k) is not None]
+    return bool(given or args.maximize or args.jaw or args.max_step is not None)
+
+
 def run(args: argparse.Namespace) -> int:
-    """Run the pipeline; exit 0 when certified, 2 when not (the certificate is still written, flagged)."""
+    """Run the search or the MIP pipeline (module docstring); exit 0 when certified, else 2."""
+    if _uses_mip(args):
+        return run_mip(args)
+    return run_search(args)
+
+
+def run_search(args: argparse.Namespace) -> int:
+    """The search; writes the best certified certificate; exit 0 when it contains the request."""
+    from dataclasses import replace
+
+    from agents.plan_library import seed_candidates
+    from certifier.planners import PlanRequest
+    from certifier.search import SearchOptions, search_fingers
+    from certifier.uncertainty import Uncertainty
+
+    shape = load_shape(args.shape)
+    uncertainty = None if args.uncertainty is None else Uncertainty.parse(args.uncertainty)
+    counts = AUTO_FINGERS if args.fingers == "auto" else (args.fingers,)
+    if args.budget <= 0:
+        raise ValueError(f"--budget must be positive, got {args.budget}")
+    request = PlanRequest(
+        n_fingers=counts[0],
+        finger_radius=DEFAULTS.finger_radius if args.radius is None else args.radius,
+        uncertainty=uncertainty,
+        mip_time_limit=args.time_limit,
+    )
+    options = SearchOptions(time_budget=args.budget)
+    if args.wedge_poses is not None:
+        if args.wedge_poses < 0:
+            raise ValueError(f"--wedge-poses must be >= 0, got {args.wedge_poses}")
+        judge = replace(options.judge_config(), wedge_search_poses=args.wedge_poses)
+        options = replace(options, verifier=judge)
+    n, res = search_fingers(shape, request, counts, seed_candidates(shape), options, progress=True)
+    print(f"{len(res.trials)} candidates verified with N = {n} in {res.seconds:.1f} s")
+    if res.certificate is not None:
+        res.certificate.to_json(args.out)
+        print(f"wrote {args.out} (CERTIFIED, {res.certificate.notes.get('planner')})")
+        if args.plot:
+            from scripts.plan_figure import plan_figure
+
+            plan_figure(res.certificate, args.plot, seed=args.seed)
+            print(f"wrote {args.plot}")
+    ok = res.certified and res.satisfied
+    label = "CERTIFIED: " if ok else "REQUEST NOT MET: " if res.certified else "NOT CERTIFIED: "
+    print(label + res.reason)
+    return 0 if ok else 2
+
+
+def run_mip(args: argparse.Namespace) -> int:
+    """Run the MIP pipeline; exit 0 when certified, 2 when not (the certificate is still written, flagged)."""
     from dataclasses import replace
 
     from certifier.certify import CertifyOptions, certify, maximize_theta
@@ -78,6 +172,11 @@ def run(args: argparse.Namespace) -> int:
     from certifier.mip.grasp import GraspConfig, GripperLimits
     from certifier.mip.solve import SolverOptions
 
+    for key, value in MIP_DEFAULTS.items():
+        if getattr(args, key) is None:
+            setattr(args, key, value)
+    if args.fingers == "auto":
+        raise ValueError("--fingers auto needs the search (drop the MIP options)")
     shape = load_shape(args.shape)
     gripper = GripperLimits(
         parallel_pairs=tuple(tuple(j) for j in (args.jaw or ())),

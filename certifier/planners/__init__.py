@@ -1,0 +1,31 @@
+"""Plan synthesis with the verifier as judge: planners propose, :mod:`certifier.search` verifies.
+
+* :mod:`certifier.planners.base` — :class:`PlanRequest`, :class:`Candidate`, the :class:`Planner` protocol.
+* :mod:`certifier.planners.goals` — goal grasps (the MIP's candidates, an existing plan's last waypoint).
+* :mod:`certifier.planners.mip` — the trajectory MIP.
+* :mod:`certifier.planners.ring` — ring cages closing by radial squeezes onto a goal grasp.
+* :mod:`certifier.planners.growth` — backward growth of a certified plan.
+"""
+
+from certifier.planners.base import Candidate, GivenPlans, Planner, PlanRequest, Proposals
+from certifier.planners.goals import GoalGrasp, goal_of_plan, mip_goal_grasps
+from certifier.planners.growth import GrowthOptions, GrowthPlanner
+from certifier.planners.mip import MipPlanner, MipSpec
+from certifier.planners.ring import RingOptions, RingPlanner
+
+__all__ = [
+    "Candidate",
+    "GivenPlans",
+    "GoalGrasp",
+    "GrowthOptions",
+    "GrowthPlanner",
+    "MipPlanner",
+    "MipSpec",
+    "PlanRequest",
+    "Planner",
+    "Proposals",
+    "RingOptions",
+    "RingPlanner",
+    "goal_of_plan",
+    "mip_goal_grasps",
+]

@@ -1,0 +1,114 @@
+"""Backward growth of a certified plan: prepend a waypoint that backs every finger off outward.
+
+The fingers start farther out, so the certified initial set (the caged component at the first
+waypoint) can only grow if the cage still holds while they close back onto the old start. How far
+is a question for the verifier: each round bisects the back-off ``d`` (every finger moved by ``d``
+radially away from the nominal pose), keeping the largest ``d`` whose plan is certified with a larger
+set, and then grows again from the new start. When the verifier refutes a back-off with an escape,
+its witness says where the object got out: the fingers whose directions flank the escape are backed
+off by half as much (one cheap repair) before the bisection gives up on that value.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from certifier.geometry import Shape
+from certifier.planners.base import Candidate, PlanRequest, Proposals
+from certifier.uncertainty import set_size
+
+
+@dataclass(frozen=True)
+class GrowthOptions:
+    """Bisection range and budget of :class:`GrowthPlanner` (metres)."""
+
+    max_backoff: float = 8e-3
+    bisections: int = 3
+    rounds: int = 3
+    #: Stop growing once a round adds less than this fraction of volume.
+    min_gain: float = 0.05
+
+
+class GrowthPlanner:
+    """Grows one certified plan backwards (module docstring)."""
+
+    name = "growth"
+
+    def __init__(self, seed: Candidate, seed_volume: float, options: GrowthOptions = GrowthOptions()) -> None:
+        """``seed`` must be a plan the verifier certified, with initial-set volume ``seed_volume``."""
+        self.seed, self.seed_volume, self.options = seed, seed_volume, options
+
+    def propose(self, shape: Shape, request: PlanRequest) -> Proposals:
+        """Bisected back-offs, round after round; needs the verifier's results sent back."""
+        o = self.options
+        current, best = np.asarray(self.seed.waypoints, dtype=float), self.seed_volume
+        for rnd in range(o.rounds):
+            start_volume = best
+            dirs = outward(current[0])
+            lo, hi, found = 0.0, o.max_backoff, None
+            d = hi
+            for _ in range(o.bisections):
+                offsets = d * dirs
+                for attempt in ("uniform", "repair"):
+                    w = np.concatenate([(current[0] + offsets)[None], current])
+                    result = yield self._candidate(w, rnd, d, attempt)
+                    vol = _volume(result)
+                    if vol is not None and vol > best:
+                        lo, found, best = d, w, vol
+                        break
+                    flank = escape_flank(result, current[0])
+                    if attempt == "repair" or flank is None:
+                        hi = d
+                        break
+                    offsets = offsets.copy()
+                    offsets[flank] *= 0.5
+                d = 0.5 * (lo + hi)
+            if found is None:
+                return
+            current = found
+            if best < (1 + o.min_gain) * start_volume:
+                return
+
+    def _candidate(self, w: np.ndarray, rnd: int, d: float, attempt: str) -> Candidate:
+        s = self.seed
+        params = {**s.params, "growth_round": rnd, "backoff_mm": d * 1e3}
+        if attempt == "repair":
+            params["repaired"] = True
+        return Candidate(w, f"{s.planner}+growth", params, s.goal_contacts, s.theta_schedule, s.limit_rule)
+
+
+def _volume(result: Any) -> float | None:
+    """The certified initial set's volume, or None when the plan is not certified."""
+    if result is None or not result.is_certified:
+        return None
+    size = set_size(result.initial_set)
+    return None if size is None else size.volume
+
+
+def outward(fingers: np.ndarray) -> np.ndarray:
+    """Unit vectors from the nominal pose's origin through each finger (N, 2)."""
+    f = np.asarray(fingers, dtype=float)
+    n = np.linalg.norm(f, axis=1, keepdims=True)
+    return np.where(n > 1e-12, f / np.maximum(n, 1e-12), np.array([[1.0, 0.0]]))
+
+
+def escape_flank(result: Any, fingers: np.ndarray) -> list[int] | None:
+    """The two fingers whose directions are nearest the direction of a REFUTED escape witness."""
+    if result is None or result.invariance.verdict.value != "REFUTED":
+        return None
+    witness = result.invariance.witness
+    path = None if not isinstance(witness, dict) else witness.get("escape_path")
+    if path is None or len(np.atleast_2d(path)) < 2:
+        return None
+    path = np.atleast_2d(np.asarray(path, dtype=float))
+    v = path[-1, :2] - path[0, :2]
+    if float(np.linalg.norm(v)) < 1e-9:
+        return None
+    phi = math.atan2(v[1], v[0])
+    ang = np.arctan2(fingers[:, 1], fingers[:, 0])
+    diff = np.abs((ang - phi + math.pi) % (2 * math.pi) - math.pi)
+    return [int(i) for i in np.argsort(diff)[:2]]

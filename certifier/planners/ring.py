@@ -1,0 +1,203 @@
+"""Ring cages closing onto a goal grasp.
+
+N fingers start on a circle of radius ``circumradius + r + ring_clearance`` around the nominal
+pose (collision-free for every orientation), close in ``stages`` equal radial steps to a squeeze
+radius just outside the goal grasp, and then move in two straight steps onto the goal: a
+pre-contact point, then the contact. The goal fingers' ring angles are either the outward normals
+of their goal contacts (each finger closes straight onto its facet, as a jaw would) or the
+directions of the goal points themselves (``radial``), optionally turned by a pinwheel offset;
+fingers beyond the goal's contacts sit in the widest angular gaps, close with the ring and stop
+``extra_clearance`` clear of the object at the goal. The pre-contact point is the goal point backed
+off along its normal by ``approach`` or, for ``slide``, the squeeze point projected onto the line
+of the contact's facet offset (the finger then slides along the facet onto the goal).
+
+Every candidate is judged by the verifier; the ring gives a cage of every orientation only when
+the gaps between neighbouring fingers are narrower than the object (see docs/bench_sets.md).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from certifier.geometry import Shape
+from certifier.planners.base import Candidate, PlanRequest, Proposals
+from certifier.planners.goals import GoalGrasp, ray_contact, snap_to_contact
+
+
+@dataclass(frozen=True)
+class RingOptions:
+    """The candidate grid of :class:`RingPlanner` (metres, radians)."""
+
+    ring_clearance: float = 1e-3
+    #: Start of the closing: None = the circle clearing every orientation; a gap g = each finger g
+    #: clear of the object at the nominal pose along its ray (a cage of fewer orientations).
+    start_gaps: tuple[float | None, ...] = (None, 6e-3)
+    #: Radial closing steps of the ring (before the two approach steps).
+    stages: tuple[int, ...] = (3,)
+    #: Squeeze radius: this far outside each goal finger's contact distance along its ray.
+    squeeze_gaps: tuple[float, ...] = (4e-3,)
+    #: Ring angle rule (:func:`ring_angles`): 'normal', 'radial' or 'uniform'.
+    angle_rules: tuple[str, ...] = ("normal", "radial", "uniform")
+    #: Pinwheel offsets (radians) added to every ring angle.
+    pinwheel: tuple[float, ...] = (0.0,)
+    #: Pre-contact rule: 'slide' along the facet, or a normal back-off by ``approach``.
+    approaches: tuple[str, ...] = ("slide", "normal")
+    approach: float = 2e-3
+    #: Final clearance of the fingers beyond the goal's contacts.
+    extra_clearance: float = 2e-3
+
+
+class RingPlanner:
+    """Ring cages closing by radial squeezes onto each of the given goal grasps (module docstring)."""
+
+    name = "ring"
+
+    def __init__(self, goals: list[GoalGrasp], options: RingOptions = RingOptions()) -> None:
+        """Candidates are generated for each goal grasp in order."""
+        self.goals = list(goals)
+        self.options = options
+
+    def propose(self, shape: Shape, request: PlanRequest) -> Proposals:
+        """Candidates over the option grid, goal by goal; the verifier's results are not needed."""
+        o = self.options
+        for goal in self.goals:
+            if len(goal.points) > request.n_fingers:
+                continue
+            grid = itertools.product(
+                o.start_gaps, o.angle_rules, o.pinwheel, o.stages, o.squeeze_gaps, o.approaches
+            )
+            for start, rule, twist, stages, gap, approach in grid:
+                if start is not None and start <= gap:
+                    continue
+                w = ring_plan(
+                    shape,
+                    goal,
+                    request.n_fingers,
+                    request.finger_radius,
+                    rule,
+                    twist,
+                    stages,
+                    gap,
+                    approach,
+                    o,
+                    start,
+                )
+                contacts = goal.contacts + (None,) * (request.n_fingers - len(goal.points))
+                params = {
+                    "goal": goal.source,
+                    "start_gap_mm": "circle" if start is None else start * 1e3,
+                    "angles": rule,
+                    "pinwheel_deg": math.degrees(twist),
+                    "stages": stages,
+                    "squeeze_gap_mm": gap * 1e3,
+                    "approach": approach,
+                }
+                yield Candidate(w, self.name, params, goal_contacts=contacts)
+
+
+def ring_plan(
+    shape: Shape,
+    goal: GoalGrasp,
+    n_fingers: int,
+    radius: float,
+    rule: str,
+    twist: float,
+    stages: int,
+    gap: float,
+    approach: str,
+    options: RingOptions = RingOptions(),
+    start_gap: float | None = None,
+) -> np.ndarray:
+    """Waypoints (stages + 3, n_fingers, 2): the ring, its squeezes, the pre-contact and the goal.
+
+    ``start_gap`` None starts on the circle clearing every orientation, else each finger that far
+    clear of the object at the nominal pose along its ray.
+    """
+    pts = np.asarray(goal.points, dtype=float)
+    normals = np.array([snap_to_contact(shape, p, radius)[1] for p in pts])
+    angles = ring_angles(rule, pts, normals, n_fingers, twist)
+    circle = shape.circumradius + radius + options.ring_clearance
+    starts = [
+        circle if start_gap is None else min(circle, ray_contact(shape, a, radius, start_gap)) for a in angles
+    ]
+    ends = [ray_contact(shape, a, radius, gap) for a in angles]
+    for k in range(len(pts), n_fingers):
+        ends[k] = ray_contact(shape, angles[k], radius, options.extra_clearance)
+    ends = [min(e, r0) for e, r0 in zip(ends, starts, strict=True)]
+    dirs = np.array([[math.cos(a), math.sin(a)] for a in angles])
+    extra = slice(len(pts), n_fingers)
+    rows = []
+    for i in range(stages + 1):
+        s = i / stages
+        rows.append(np.array([(r0 + s * (e - r0)) * d for r0, e, d in zip(starts, ends, dirs, strict=True)]))
+    squeeze = rows[-1]
+    pre = squeeze.copy()
+    for k, (p, n) in enumerate(zip(pts, normals, strict=True)):
+        if approach == "slide":
+            t = np.array([-n[1], n[0]])
+            pre[k] = p + float(np.dot(squeeze[k] - p, t)) * t
+        else:
+            pre[k] = p + options.approach * n
+    final = squeeze.copy()
+    final[: len(pts)] = pts
+    final[extra] = squeeze[extra]
+    rows += [pre, final]
+    return np.stack(rows)
+
+
+def ring_angles(rule: str, pts: np.ndarray, normals: np.ndarray, n_fingers: int, twist: float) -> list[float]:
+    """Ring angles: the goal fingers' first (in goal order), then the extra fingers'.
+
+    'normal': each goal finger on its contact's outward normal (a finger whose normal direction is
+    within half an even spacing of an earlier one takes its goal point's direction instead);
+    'radial': on the goal point's direction; extra fingers fill the widest gaps. 'uniform': N evenly
+    spaced angles, the goal fingers assigned to the nearest slots (least total angular mismatch over
+    12 rotations of the slots), the extra fingers on the remaining slots.
+    """
+    radial = [math.atan2(p[1], p[0]) for p in pts]
+    m = len(pts)
+    if rule == "uniform":
+        from scipy.optimize import linear_sum_assignment
+
+        best = None
+        for phi0 in np.linspace(0.0, 2 * math.pi / n_fingers, 12, endpoint=False):
+            slots = phi0 + twist + 2 * math.pi * np.arange(n_fingers) / n_fingers
+            cost = np.abs((np.array(radial)[:, None] - slots[None] + math.pi) % (2 * math.pi) - math.pi)
+            rows, cols = linear_sum_assignment(cost)
+            total = float(cost[rows, cols].sum())
+            if best is None or total < best[0]:
+                best = (total, slots, cols)
+        _, slots, cols = best
+        rest = [k for k in range(n_fingers) if k not in set(cols.tolist())]
+        return [float(slots[c]) for c in cols] + [float(slots[k]) for k in rest]
+    if rule == "normal":
+        angles: list[float] = []
+        for k, n in enumerate(normals):
+            a = math.atan2(n[1], n[0])
+            if any(abs(math.remainder(a - b, 2 * math.pi)) < math.pi / n_fingers for b in angles):
+                a = radial[k]
+            angles.append(a)
+    elif rule == "radial":
+        angles = list(radial)
+    else:
+        raise ValueError(f"ring angle rule must be 'normal', 'radial' or 'uniform', got {rule!r}")
+    angles = [a + twist for a in angles]
+    return angles + extra_angles(angles, n_fingers - m)
+
+
+def extra_angles(angles: list[float], count: int) -> list[float]:
+    """``count`` further angles, each in the middle of the widest gap between the angles so far."""
+    out: list[float] = []
+    current = [a % (2 * math.pi) for a in angles]
+    for _ in range(count):
+        srt = sorted(current)
+        gaps = [(srt[(i + 1) % len(srt)] - srt[i]) % (2 * math.pi) or 2 * math.pi for i in range(len(srt))]
+        i = int(np.argmax(gaps))
+        a = (srt[i] + gaps[i] / 2) % (2 * math.pi)
+        out.append(a)
+        current.append(a)
+    return out

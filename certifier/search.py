@@ -1,0 +1,323 @@
+"""The search for the largest certified set, with the independent verifier as the objective.
+
+:func:`search` runs the planners' candidates through :func:`certifier.verify.verify_plan` (with the
+adversarial wedge search of :class:`certifier.certify.CertifyOptions`), sends each result back to
+its planner (:mod:`certifier.planners.base`), and keeps the best *certified* plan: the one whose
+certified initial set contains the requested uncertainty, else the largest by volume. Then it grows
+the best plan backwards (:class:`certifier.planners.growth.GrowthPlanner`) while that enlarges the
+set or until the request is met. The budget is a wall-clock limit and a candidate count, checked
+between verifications. Every certificate it returns carries only the verifier's verdicts: a plan
+is certified here exactly when all three are CERTIFIED. A candidate identical to one verified
+before (two planner rules can give the same plan) gets the earlier verdict without a second run.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from certifier.certificate import VERIFIER_CONFIG_NOTE, Certificate, unverified_verdicts
+from certifier.geometry import Shape
+from certifier.geometry.symmetry import symmetry_group
+from certifier.planners.base import Candidate, Planner, PlanRequest
+from certifier.planners.growth import GrowthOptions, GrowthPlanner
+from certifier.uncertainty import SetSize, coverage_gap, set_size
+from certifier.verify import VerifierConfig, verify_plan
+from certifier.verify.types import PlanResult
+
+
+@dataclass(frozen=True)
+class SearchOptions:
+    """Budget and judge of one search."""
+
+    #: Wall-clock seconds; checked between verifications (one running verification is finished).
+    time_budget: float = 600.0
+    max_candidates: int = 60
+    #: Grow the best certified plan backwards after the planners.
+    grow: bool = True
+    #: Share of the time budget reserved for the growth (the planners stop at the rest).
+    growth_share: float = 0.4
+    growth: GrowthOptions = GrowthOptions()
+    #: Stop at the first certified plan containing the request (else keep maximising the volume).
+    stop_at_request: bool = True
+    #: The verifier configuration (None: the default one with certify's wedge search).
+    verifier: VerifierConfig | None = None
+
+    def judge_config(self) -> VerifierConfig:
+        """The verifier configuration the search judges with."""
+        if self.verifier is not None:
+            return self.verifier
+        from certifier.certify import CertifyOptions
+
+        c = CertifyOptions()
+        return VerifierConfig(
+            wedge_search_poses=c.wedge_search_poses, wedge_search_drift=c.wedge_search_drift
+        )
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One verified candidate."""
+
+    candidate: str
+    verdicts: dict[str, str]
+    size: SetSize | None
+    seconds: float
+    reason: str
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready."""
+        s = self.size
+        return {
+            "candidate": self.candidate,
+            "verdicts": self.verdicts,
+            "seconds": round(self.seconds, 3),
+            "reason": self.reason,
+            "size": None
+            if s is None
+            else {"theta_range": list(s.theta_range), "box": s.box, "volume": s.volume},
+        }
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    """The best certified plan found (None if none), whether it contains the request, and every trial."""
+
+    certificate: Certificate | None
+    satisfied: bool
+    reason: str
+    trials: tuple[Trial, ...] = ()
+    seconds: float = 0.0
+    best_size: SetSize | None = None
+
+    @property
+    def certified(self) -> bool:
+        """True only with a verifier-certified certificate."""
+        return self.certificate is not None and self.certificate.is_certified
+
+
+@dataclass
+class _State:
+    best: tuple[Candidate, PlanResult] | None = None
+    trials: list[Trial] = field(default_factory=list)
+    stop: str = ""
+
+
+def search(
+    shape: Shape,
+    request: PlanRequest,
+    planners: Sequence[Planner],
+    options: SearchOptions = SearchOptions(),
+    progress: bool = False,
+) -> SearchResult:
+    """Verify the planners' candidates, keep the best certified plan, grow it (module docstring)."""
+    t0 = time.perf_counter()
+    config = options.judge_config()
+    st = _State()
+    seen: dict[bytes, PlanResult] = {}
+
+    phase_end = [options.time_budget * (1.0 - options.growth_share if options.grow else 1.0)]
+
+    def out_of_budget() -> bool:
+        if time.perf_counter() - t0 > phase_end[0]:
+            st.stop = f"time budget of {options.time_budget:g} s spent"
+        elif len(st.trials) >= options.max_candidates:
+            st.stop = f"candidate budget of {options.max_candidates} spent"
+        return bool(st.stop)
+
+    def met() -> bool:
+        return request.uncertainty is not None and st.best is not None and _contains(request, st.best[1])
+
+    def run(planner: Planner) -> None:
+        gen = planner.propose(shape, request)
+        try:
+            cand = next(gen)
+            while True:
+                if out_of_budget() or (options.stop_at_request and met()):
+                    return
+                key = np.round(np.asarray(cand.waypoints, dtype=float), 9).tobytes()
+                if key in seen:  # the same plan from another rule: its verdict is known
+                    cand = gen.send(seen[key])
+                    continue
+                t = time.perf_counter()
+                res = verify_plan(shape, cand.waypoints, request.finger_radius, config=config)
+                seen[key] = res
+                size = set_size(res.initial_set) if res.is_certified else None
+                reason = "certified" if res.is_certified else res.failure_summary()
+                verdicts = {k: v["verdict"] for k, v in res.verdicts().items()}
+                st.trials.append(Trial(cand.describe(), verdicts, size, time.perf_counter() - t, reason))
+                if progress:
+                    print(
+                        f"  [{time.perf_counter() - t0:6.1f} s] {cand.describe()}: "
+                        f"{size.describe() if size else reason[:160]}",
+                        flush=True,
+                    )
+                if res.is_certified and _better(request, res, None if st.best is None else st.best[1]):
+                    st.best = (cand, res)
+                cand = gen.send(res)
+        except StopIteration:
+            return
+
+    for planner in planners:
+        run(planner)
+        if st.stop or (options.stop_at_request and met()):
+            break
+    if st.stop.startswith("time"):  # the planners' share is spent; the growth has its own
+        st.stop = ""
+    phase_end[0] = options.time_budget
+    while options.grow and st.best is not None and not st.stop and not (options.stop_at_request and met()):
+        before = st.best
+        vol = set_size(before[1].initial_set).volume
+        run(GrowthPlanner(before[0], vol, options.growth))
+        if st.best is before:  # growth found nothing larger
+            break
+    return _result(shape, request, st, config, time.perf_counter() - t0)
+
+
+def _contains(request: PlanRequest, res: PlanResult) -> bool:
+    return request.uncertainty is not None and request.uncertainty.contained_in(res.initial_set)
+
+
+def _better(request: PlanRequest, res: PlanResult, old: PlanResult | None) -> bool:
+    """Containing the request beats not containing it; then the larger volume."""
+    if old is None:
+        return True
+    a, b = _contains(request, res), _contains(request, old)
+    if a != b:
+        return a
+    return set_size(res.initial_set).volume > set_size(old.initial_set).volume
+
+
+def _result(
+    shape: Shape, request: PlanRequest, st: _State, config: VerifierConfig, seconds: float
+) -> SearchResult:
+    trials = tuple(st.trials)
+    if st.best is None:
+        why = st.stop or "every planner's candidates were exhausted"
+        fails = [t.reason for t in trials]
+        last = f"; last verdict: {fails[-1]}" if fails else "; no planner produced a candidate"
+        return SearchResult(
+            None, False, f"no certified plan among {len(trials)} candidates ({why}){last}", trials, seconds
+        )
+    cand, res = st.best
+    cert = certificate_of(shape, request, cand, res, config, trials, seconds)
+    size = set_size(res.initial_set)
+    if request.uncertainty is None:
+        why = f"largest certified set found: {size.describe()}"
+        return SearchResult(cert, True, why, trials, seconds, size)
+    if _contains(request, res):
+        why = f"the certified set contains the request {request.uncertainty.describe()}: {size.describe()}"
+        return SearchResult(cert, True, why, trials, seconds, size)
+    gap = coverage_gap(request.uncertainty, res.initial_set)
+    why = st.stop or "the planners and the growth found nothing larger"
+    return SearchResult(
+        cert,
+        False,
+        f"the largest certified set found ({size.describe()}) misses the request "
+        f"{request.uncertainty.describe()}: {gap}; stopped because {why}",
+        trials,
+        seconds,
+        size,
+    )
+
+
+def certificate_of(
+    shape: Shape,
+    request: PlanRequest,
+    cand: Candidate,
+    res: PlanResult,
+    config: VerifierConfig,
+    trials: tuple[Trial, ...] = (),
+    seconds: float = 0.0,
+) -> Certificate:
+    """The certificate of a verified candidate (its verdicts are the verifier's)."""
+    n = request.n_fingers
+    contacts = cand.goal_contacts if cand.goal_contacts is not None else (None,) * n
+    cert = Certificate(
+        shape=shape,
+        n_fingers=n,
+        finger_radius=request.finger_radius,
+        waypoints=cand.waypoints,
+        theta_schedule=cand.theta_schedule,
+        goal_pose=(0.0, 0.0, 0.0),
+        goal_contacts=tuple(contacts),
+        limit_rule=cand.limit_rule,
+        initial_set=None,
+        verdicts=unverified_verdicts("not verified"),
+        solver_stats={"search_seconds": round(seconds, 3), "trials": [t.to_dict() for t in trials]},
+        notes={
+            "planner": cand.describe(),
+            VERIFIER_CONFIG_NOTE: asdict(config),
+            # informational: every consumer re-derives the group from the shape
+            "symmetry": symmetry_group(shape).to_dict(),
+        },
+    )
+    return replace(cert.with_verification(res))
+
+
+def volume_mm2_rad(size: SetSize | None) -> float:
+    """A set's volume in mm²·rad (0 for none)."""
+    return 0.0 if size is None else size.volume * 1e6
+
+
+def default_planners(shape: Shape, request: PlanRequest, given: Sequence[Candidate] = ()) -> list[Planner]:
+    """The search's planners, cheapest first: the given plans (e.g. a shipped certificate), ring
+    cages onto their goal grasps and onto the MIP's goal candidates, then the trajectory MIP."""
+    from certifier.errors import InfeasibleError
+    from certifier.planners import GivenPlans, MipPlanner, RingPlanner, goal_of_plan, mip_goal_grasps
+
+    goals = []
+    for c in given:
+        try:
+            goals.append(goal_of_plan(shape, c.waypoints, request.finger_radius, c.planner))
+        except InfeasibleError:
+            continue
+    try:  # frictionless form closure needs four contact normals: four fingers where N allows
+        goals += mip_goal_grasps(shape, min(request.n_fingers, 4), request.finger_radius, max_count=2)
+    except InfeasibleError:
+        pass
+    return [GivenPlans(list(given)), RingPlanner(goals), MipPlanner()]
+
+
+def search_fingers(
+    shape: Shape,
+    request: PlanRequest,
+    finger_counts: Sequence[int],
+    given: Sequence[Candidate] = (),
+    options: SearchOptions = SearchOptions(),
+    progress: bool = False,
+) -> tuple[int, SearchResult]:
+    """:func:`search` with :func:`default_planners` for each finger count in order; returns the first
+    count whose certified set contains the request, else the count with the largest certified set."""
+    best: tuple[int, SearchResult] | None = None
+    for n in finger_counts:
+        req = replace(request, n_fingers=n)
+        if progress:
+            print(f"N = {n} fingers", flush=True)
+        res = search(shape, req, default_planners(shape, req, given), options, progress)
+        if res.certified and request.uncertainty is not None and res.satisfied:
+            return n, res
+        if best is None or _volume(res) > _volume(best[1]):
+            best = (n, res)
+    assert best is not None
+    return best
+
+
+def _volume(res: SearchResult) -> float:
+    return -1.0 if res.best_size is None else res.best_size.volume
+
+
+__all__ = [
+    "SearchOptions",
+    "SearchResult",
+    "Trial",
+    "certificate_of",
+    "default_planners",
+    "search",
+    "search_fingers",
+    "volume_mm2_rad",
+]

@@ -1,0 +1,233 @@
+"""Benchmark of the certified-set search (:mod:`certifier.search`): ``python -m scripts.bench.sets``.
+
+Per library shape × finger count: the largest certified initial set the search finds within the
+budget (θ range, inscribed box, volume) and the time to the first verified certificate; on seeded
+irregular shapes (``irregular:SEED``, :mod:`certifier.geometry.irregular`) the share certified and
+the share whose certified set contains the issue's request ``±3 mm × ±3 mm × ±20°``. Every figure is
+the independent verifier's (with certify's adversarial wedge search); cells run in ``--workers``
+processes. Writes ``OUT/bench_sets.json`` and the markdown report ``--doc`` (docs/bench_sets.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import statistics
+import sys
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+#: The issue's request for irregular shapes (metres, metres, radians).
+IRREGULAR_REQUEST = (3e-3, 3e-3, math.radians(20.0))
+#: Volumes of the shipped 4-finger sets before this search (mm²·rad, issue #13's table).
+BEFORE = {
+    "square": 12.5,
+    "rectangle": 0.38,
+    "triangle": 10.2,
+    "T": 226,
+    "L": 21.7,
+    "I-beam": 41.1,
+    "hourglass": 122,
+    "U": 1.2,
+    "cross": 17.4,
+}
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One search: shape × finger count, its best certified set and timings."""
+
+    shape: str
+    n_fingers: int
+    certified: bool
+    satisfied: bool
+    theta_lo_deg: float | None
+    theta_hi_deg: float | None
+    box_mm: float | None
+    box_deg: float | None
+    volume: float | None  # mm²·rad
+    first_seconds: float | None  # to the first verified certificate
+    seconds: float
+    trials: int
+    planner: str
+    reason: str
+
+
+def run_cell(
+    spec: str, n: int, budget: float, request: tuple[float, float, float] | None, use_seeds: bool
+) -> Cell:
+    """Search one shape with ``n`` fingers (in a worker process)."""
+    from agents.plan_library import seed_candidates
+    from certifier.geometry import get_shape
+    from certifier.planners import PlanRequest
+    from certifier.search import SearchOptions, search_fingers
+    from certifier.uncertainty import Uncertainty
+
+    shape = get_shape(spec)
+    req = PlanRequest(n_fingers=n, uncertainty=None if request is None else Uncertainty(request))
+    seeds = seed_candidates(shape) if use_seeds else []
+    t0 = time.perf_counter()
+    _, res = search_fingers(shape, req, (n,), seeds, SearchOptions(time_budget=budget))
+    secs = time.perf_counter() - t0
+    first, acc = None, 0.0
+    for t in res.trials:
+        acc += t.seconds
+        if t.size is not None:
+            first = acc
+            break
+    s = res.best_size
+    return Cell(
+        spec,
+        n,
+        res.certified,
+        res.certified and res.satisfied,
+        None if s is None else math.degrees(s.theta_range[0]),
+        None if s is None else math.degrees(s.theta_range[1]),
+        None if s is None or s.box is None else s.box[0] * 1e3,
+        None if s is None or s.box is None else math.degrees(s.box[2]),
+        None if s is None else s.volume * 1e6,
+        first,
+        secs,
+        len(res.trials),
+        "" if res.certificate is None else str(res.certificate.notes.get("planner", "")),
+        res.reason,
+    )
+
+
+def _fmt(v: float | None, spec: str = ".2f") -> str:
+    return "–" if v is None else format(v, spec)
+
+
+def report(cells: list[Cell], irregular: list[Cell], args: argparse.Namespace) -> str:
+    """The markdown report."""
+    lines = [
+        "# Certified-set search benchmark",
+        "",
+        f"`python -m scripts.bench.sets {' '.join(args.argv)}` on this machine (2 shared cores), "
+        f"{args.budget:g} s search budget per cell, {args.workers} worker(s). Figures are the independent "
+        "verifier's (all three properties CERTIFIED, with certify's 64-pose adversarial wedge search); "
+        "θ range and box of the certified initial set, volume in mm²·rad; 'first' is the verification "
+        "time until the first certified candidate. 'before' is the shipped 4-finger set's volume "
+        "before this search (issue #13).",
+        "",
+        "| shape | N | θ range | box | volume | before | × | first s | total s | trials "
+        "| best plan / why not |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for c in cells:
+        theta = (
+            "every orientation"
+            if c.theta_lo_deg is not None and c.theta_hi_deg - c.theta_lo_deg >= 359.9
+            else "–"
+            if c.theta_lo_deg is None
+            else f"{c.theta_lo_deg:.1f}°..{c.theta_hi_deg:.1f}°"
+        )
+        box = "–" if c.box_mm is None else f"±{c.box_mm:.2f} mm × ±{c.box_deg:.1f}°"
+        before = BEFORE.get(c.shape) if c.n_fingers == 4 else None
+        ratio = None if before is None or c.volume is None else c.volume / before
+        why = c.planner if c.certified else c.reason[:200].replace("|", "/")
+        lines.append(
+            f"| {c.shape} | {c.n_fingers} | {theta} | {box} | {_fmt(c.volume, '.4g')} | "
+            f"{_fmt(before, '.3g')} | {_fmt(ratio, '.3g')} | {_fmt(c.first_seconds, '.0f')} | "
+            f"{c.seconds:.0f} | {c.trials} | {why} |"
+        )
+    if irregular:
+        n = len(irregular)
+        cert = [c for c in irregular if c.certified]
+        sat = [c for c in irregular if c.satisfied]
+        times = sorted(c.first_seconds for c in cert if c.first_seconds is not None)
+        lines += [
+            "",
+            f"## Irregular shapes (`irregular:SEED`, seeds {args.irregular_start}.."
+            f"{args.irregular_start + n - 1})",
+            "",
+            f"{n} shapes (the issue asks for ≥ 50; this is what the session's CPU allowed), "
+            f"N = {args.irregular_fingers}, request ±3 mm × ±3 mm × ±20°: **{len(cert)}/{n} certified**, "
+            f"**{len(sat)}/{n} containing the request**; time to the first verified certificate: median "
+            f"{_fmt(statistics.median(times) if times else None, '.0f')} s"
+            + (
+                f", 90th percentile {times[min(len(times) - 1, int(0.9 * len(times)))]:.0f} s"
+                if times
+                else ""
+            )
+            + ". Targets (issue #13): ≥ 90 % containing the request with N ≤ 6, median ≤ 30 s, p90 ≤ 120 s.",
+            "",
+            "| seed | N | certified | θ range | box | volume | first s | why not |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
+        for c in irregular:
+            theta = "–" if c.theta_lo_deg is None else f"{c.theta_lo_deg:.1f}°..{c.theta_hi_deg:.1f}°"
+            box = "–" if c.box_mm is None else f"±{c.box_mm:.2f} mm × ±{c.box_deg:.1f}°"
+            why = "" if c.satisfied else c.reason[:200].replace("|", "/")
+            lines.append(
+                f"| {c.shape} | {c.n_fingers} | {'yes' if c.certified else 'no'} | {theta} | {box} | "
+                f"{_fmt(c.volume, '.3g')} | {_fmt(c.first_seconds, '.0f')} | {why} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def _write(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+    os.replace(tmp, path)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark (module docstring)."""
+    from certifier.geometry import shape_names
+
+    p = argparse.ArgumentParser(prog="python -m scripts.bench.sets", description=__doc__.split("\n\n")[0])
+    p.add_argument("--shapes", nargs="*", default=None, help="library shapes (default: all)")
+    p.add_argument("--fingers", type=int, nargs="+", default=[4], help="finger counts (default: 4)")
+    p.add_argument("--budget", type=float, default=300.0, help="search seconds per cell (default: 300)")
+    p.add_argument("--irregular", type=int, default=0, help="number of irregular:SEED shapes (default: 0)")
+    p.add_argument("--irregular-start", type=int, default=0, help="first irregular seed (default: 0)")
+    p.add_argument("--irregular-fingers", type=int, default=4, help="N for irregular shapes (default: 4)")
+    p.add_argument("--no-seeds", action="store_true", help="do not seed the search with the shipped plans")
+    p.add_argument("--workers", type=int, default=1, help="worker processes (default: 1)")
+    p.add_argument("--out", default="out/bench_sets", help="output directory (default: out/bench_sets)")
+    p.add_argument(
+        "--doc", default="docs/bench_sets.md", help="markdown report (default: docs/bench_sets.md)"
+    )
+    args = p.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)
+    if args.workers < 1 or args.budget <= 0:
+        p.error("--workers must be >= 1 and --budget positive")
+    shapes = shape_names() if args.shapes is None else args.shapes
+    jobs = [(s, n, args.budget, None, not args.no_seeds) for s in shapes for n in args.fingers]
+    jobs += [
+        (
+            f"irregular:{args.irregular_start + k}",
+            args.irregular_fingers,
+            args.budget,
+            IRREGULAR_REQUEST,
+            False,
+        )
+        for k in range(args.irregular)
+    ]
+    with ProcessPoolExecutor(max_workers=args.workers) as pool:
+        results = list(pool.map(run_cell, *zip(*jobs, strict=True))) if jobs else []
+    for c in results:
+        print(
+            f"{c.shape} N={c.n_fingers}: {'certified' if c.certified else 'not certified'} "
+            f"volume={_fmt(c.volume, '.4g')} box={_fmt(c.box_mm)} mm {c.seconds:.0f} s",
+            flush=True,
+        )
+    lib = [c for c in results if not c.shape.startswith("irregular:")]
+    irr = [c for c in results if c.shape.startswith("irregular:")]
+    out = Path(args.out)
+    _write(out / "bench_sets.json", json.dumps([asdict(c) for c in results], indent=1))
+    _write(Path(args.doc), report(lib, irr, args))
+    print(f"wrote {out / 'bench_sets.json'} and {args.doc}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,148 @@
+"""Planners (ring, growth), the uncertainty request, observability with clear fingers, the search."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from shapely.geometry import box
+
+from agents.plan_library import seed_candidates, shipped_path
+from certifier.certificate import Certificate
+from certifier.geometry import get_shape
+from certifier.planners import Candidate, GivenPlans, GrowthOptions, GrowthPlanner, PlanRequest, goal_of_plan
+from certifier.planners.ring import extra_angles, ring_angles, ring_plan
+from certifier.pose_set import PoseSlice, SlicedPoseSet
+from certifier.search import SearchOptions, search
+from certifier.uncertainty import Uncertainty, coverage_gap
+from certifier.verify import VerifierConfig
+from certifier.verify.exact import finger_clearances
+from certifier.verify.observe import consistent_pose_search
+from certifier.verify.types import Verdict
+
+R = 0.005
+
+
+def _square_cert() -> Certificate:
+    return Certificate.from_json(shipped_path("square"))
+
+
+def test_uncertainty_parse_and_errors() -> None:
+    u = Uncertainty.parse("5,5,30")
+    assert u.half_widths == pytest.approx((0.005, 0.005, math.radians(30)))
+    assert Uncertainty.parse("all-orientations").all_orientations
+    for bad in ("5,5", "a,b,c", "5,-1,3", "nan,1,1"):
+        with pytest.raises(ValueError, match="uncertainty"):
+            Uncertainty.parse(bad)
+
+
+def test_containment_needs_every_orientation_and_the_rectangle() -> None:
+    w = 2 * math.pi / 8
+    slices = tuple(
+        PoseSlice(-math.pi + k * w, -math.pi + (k + 1) * w, box(-0.004, -0.004, 0.004, 0.004))
+        for k in range(8)
+    )
+    full = SlicedPoseSet(slices)
+    assert Uncertainty((0.003, 0.003, math.pi)).contained_in(full)
+    assert not Uncertainty((0.005, 0.003, 0.1)).contained_in(full)
+    gappy = SlicedPoseSet(slices[:1] + slices[2:])  # no slice for θ in [-3π/4, -π/2]
+    assert "no certified pose" in coverage_gap(Uncertainty((0.0, 0.0, math.pi)), gappy)
+    assert Uncertainty((0.001, 0.001, 0.5)).contained_in(gappy)  # the gap is away from θ = 0
+
+
+def test_ring_angles_spread_and_assign() -> None:
+    assert extra_angles([0.0, math.pi], 2) == pytest.approx([math.pi / 2, 3 * math.pi / 2])
+    pts = np.array([[1.0, 0.1], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
+    uni = ring_angles("uniform", pts, pts, 8, 0.0)
+    assert len(uni) == 8 and len({round(a % (2 * math.pi), 9) for a in uni}) == 8
+    gaps = np.diff(np.sort(np.mod(uni, 2 * math.pi)))
+    assert gaps == pytest.approx([2 * math.pi / 8] * 7)
+
+
+@pytest.mark.parametrize("n", [4, 6, 8])
+def test_ring_plan_starts_clear_of_every_orientation_and_ends_on_the_goal(n: int) -> None:
+    sq = get_shape("square")
+    goal = goal_of_plan(sq, _square_cert().waypoints, R, "shipped")
+    w = ring_plan(sq, goal, n, R, "uniform" if n > 4 else "normal", 0.0, 3, 4e-3, "slide")
+    assert w.shape == (6, n, 2)
+    thetas = np.linspace(-math.pi, math.pi, 73)
+    poses = np.stack([np.zeros_like(thetas), np.zeros_like(thetas), thetas], axis=1)
+    assert finger_clearances(sq, w[0], R, poses).min() > 0  # the ring clears every orientation
+    gap = finger_clearances(sq, w[-1], R, np.zeros(3))[0]
+    assert np.abs(gap[:4]).max() < 1e-6  # the goal fingers touch
+    assert (gap[4:] > 1e-3).all()  # the extra fingers end clear
+
+
+def test_observability_ignores_clear_fingers_but_not_penetrating_ones() -> None:
+    sq, cert = get_shape("square"), _square_cert()
+    goal = cert.waypoints[-1]
+    cfg = VerifierConfig()
+    far = np.vstack([goal, [[0.06, 0.06]]])
+    res = consistent_pose_search(sq, far, R, np.zeros(3), cfg)
+    assert res.verdict is Verdict.CERTIFIED and "contact fingers" in res.reason
+    inside = np.vstack([goal, [[0.0, 0.0]]])
+    assert consistent_pose_search(sq, inside, R, np.zeros(3), cfg).verdict is Verdict.REFUTED
+
+
+def _fake(volume: float | None, escape: np.ndarray | None = None) -> SimpleNamespace:
+    """A PlanResult stand-in: certified with one slice of the given volume, or refuted."""
+    if volume is None:
+        inv = SimpleNamespace(verdict=Verdict.REFUTED, witness={"escape_path": escape})
+        return SimpleNamespace(is_certified=False, invariance=inv, initial_set=None)
+    s = SlicedPoseSet((PoseSlice(0.0, 1.0, box(0, 0, volume, 1.0)),))
+    return SimpleNamespace(
+        is_certified=True, invariance=SimpleNamespace(verdict=Verdict.CERTIFIED), initial_set=s
+    )
+
+
+def test_growth_bisects_the_backoff_and_repairs_at_the_escape() -> None:
+    w = np.array([[[0.04, 0.0], [0.0, 0.04], [-0.04, 0.0], [0.0, -0.04]]] * 2)
+    seed = Candidate(w, "seed")
+    gen = GrowthPlanner(seed, 1.0, GrowthOptions(max_backoff=8e-3, bisections=2, rounds=1)).propose(
+        get_shape("square"), PlanRequest()
+    )
+    c = next(gen)
+    assert c.params["backoff_mm"] == pytest.approx(8.0)
+    assert np.linalg.norm(c.waypoints[0, 0] - w[0, 0]) == pytest.approx(8e-3)
+    escape = np.array([[0.0, 0.0, 0.0], [0.1, 0.0, 0.0]])  # out along +x, past fingers 0 (and 1 or 3)
+    c = gen.send(_fake(None, escape))
+    assert c.params.get("repaired") and np.linalg.norm(c.waypoints[0, 0] - w[0, 0]) == pytest.approx(4e-3)
+    assert np.linalg.norm(c.waypoints[0, 2] - w[0, 2]) == pytest.approx(8e-3)
+    c = gen.send(_fake(None))  # the repair failed too: bisect down to 4 mm
+    assert c.params["backoff_mm"] == pytest.approx(4.0) and not c.params.get("repaired")
+    with pytest.raises(StopIteration):
+        gen.send(_fake(2.0))  # certified and larger: kept; the single round ends
+
+
+def test_search_keeps_the_verifier_certified_plan() -> None:
+    sq = get_shape("square")
+    seeds = seed_candidates(sq)
+    assert len(seeds) == 1
+    broken = Candidate(np.zeros((2, 4, 2)), "broken")  # every finger inside the object: refuted
+    res = search(
+        sq,
+        PlanRequest(uncertainty=Uncertainty((1e-3, 1e-3, 0.05))),
+        [GivenPlans([broken] + seeds)],
+        SearchOptions(grow=False, verifier=VerifierConfig()),
+    )
+    assert [t.verdicts["invariance"] for t in res.trials] == ["REFUTED", "CERTIFIED"]
+    assert res.certified and res.satisfied
+    assert res.certificate.notes["symmetry"]["order"] == 4
+    reloaded = Certificate.from_json(res.certificate.to_json())
+    assert reloaded.is_certified
+
+
+def test_cli_search_meets_or_reports_the_request(tmp_path, capsys) -> None:
+    from scripts.cli import main
+
+    out = tmp_path / "sq.json"
+    base = ["certify", "square", "--budget", "1", "--wedge-poses", "0", "--out", str(out)]
+    assert main(base + ["--uncertainty", "1,1,5"]) == 0
+    assert Certificate.from_json(out).is_certified
+    assert "CERTIFIED: the certified set contains the request" in capsys.readouterr().out
+    assert main(base + ["--uncertainty", "50,50,5"]) == 2
+    assert "REQUEST NOT MET" in capsys.readouterr().out
+    assert main(base + ["--uncertainty", "5,5"]) == 2
+    assert "--uncertainty must be" in capsys.readouterr().err
