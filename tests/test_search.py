@@ -117,19 +117,16 @@ def test_growth_bisects_the_backoff_and_repairs_at_the_escape() -> None:
 
 
 def test_search_keeps_the_verifier_certified_plan() -> None:
-    sq = get_shape("square")
-    seeds = seed_candidates(sq)
+    rect = get_shape("rectangle")  # its shipped MIP plan verifies in seconds
+    seeds = seed_candidates(rect)
     assert len(seeds) == 1
     broken = Candidate(np.zeros((2, 4, 2)), "broken")  # every finger inside the object: refuted
-    res = search(
-        sq,
-        PlanRequest(uncertainty=Uncertainty((1e-3, 1e-3, 0.05))),
-        [GivenPlans([broken] + seeds)],
-        SearchOptions(grow=False, verifier=VerifierConfig()),
-    )
+    request = PlanRequest(uncertainty=Uncertainty((2e-4, 2e-4, math.radians(2))))
+    options = SearchOptions(grow=False, verifier=VerifierConfig())
+    res = search(rect, request, [GivenPlans([broken] + seeds)], options)
     assert [t.verdicts["invariance"] for t in res.trials] == ["REFUTED", "CERTIFIED"]
     assert res.certified and res.satisfied
-    assert res.certificate.notes["symmetry"]["order"] == 4
+    assert res.certificate.notes["symmetry"]["order"] == 2
     reloaded = Certificate.from_json(res.certificate.to_json())
     assert reloaded.is_certified
 
@@ -137,12 +134,25 @@ def test_search_keeps_the_verifier_certified_plan() -> None:
 def test_cli_search_meets_or_reports_the_request(tmp_path, capsys) -> None:
     from scripts.cli import main
 
-    out = tmp_path / "sq.json"
-    base = ["certify", "square", "--budget", "1", "--wedge-poses", "0", "--out", str(out)]
-    assert main(base + ["--uncertainty", "1,1,5"]) == 0
+    out = tmp_path / "rect.json"
+    base = ["certify", "rectangle", "--budget", "1", "--wedge-poses", "0", "--out", str(out)]
+    assert main(base + ["--uncertainty", "0.2,0.2,2"]) == 0
     assert Certificate.from_json(out).is_certified
     assert "CERTIFIED: the certified set contains the request" in capsys.readouterr().out
     assert main(base + ["--uncertainty", "50,50,5"]) == 2
     assert "REQUEST NOT MET" in capsys.readouterr().out
     assert main(base + ["--uncertainty", "5,5"]) == 2
     assert "--uncertainty must be" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_square_ring_plan_is_certified_from_every_orientation() -> None:
+    from certifier.verify import verify_plan
+
+    sq = get_shape("square")
+    goal = goal_of_plan(sq, _square_cert().waypoints, R, "shipped")
+    w = ring_plan(sq, goal, 4, R, "normal", 0.0, 3, 4e-3, "slide")
+    res = verify_plan(sq, w, R)
+    assert res.is_certified, res.failure_summary()
+    assert Uncertainty.parse("all-orientations").contained_in(res.initial_set)
+    assert res.convergence.details["symmetry_order"] == 4

@@ -4,7 +4,7 @@ The fingers start farther out, so the certified initial set (the caged component
 waypoint) can only grow if the cage still holds while they close back onto the old start. How far
 is a question for the verifier: each round bisects the back-off ``d`` (every finger moved by ``d``
 radially away from the nominal pose), keeping the largest ``d`` whose plan is certified with a larger
-set, and then grows again from the new start. When the verifier refutes a back-off with an escape,
+set, and then grows again from the new start (bisecting below that ``d``). When the verifier refutes a back-off with an escape,
 its witness says where the object got out: the fingers whose directions flank the escape are backed
 off by half as much (one cheap repair) before the bisection gives up on that value.
 """
@@ -27,8 +27,8 @@ class GrowthOptions:
     """Bisection range and budget of :class:`GrowthPlanner` (metres)."""
 
     max_backoff: float = 8e-3
-    bisections: int = 3
-    rounds: int = 3
+    bisections: int = 4
+    rounds: int = 4
     #: Stop growing once a round adds less than this fraction of volume.
     min_gain: float = 0.05
 
@@ -46,10 +46,11 @@ class GrowthPlanner:
         """Bisected back-offs, round after round; needs the verifier's results sent back."""
         o = self.options
         current, best = np.asarray(self.seed.waypoints, dtype=float), self.seed_volume
+        limit = o.max_backoff  # later rounds bisect below the previous round's back-off
         for rnd in range(o.rounds):
             start_volume = best
             dirs = outward(current[0])
-            lo, hi, found = 0.0, o.max_backoff, None
+            lo, hi, found = 0.0, limit, None
             d = hi
             for _ in range(o.bisections):
                 offsets = d * dirs
@@ -69,7 +70,7 @@ class GrowthPlanner:
                 d = 0.5 * (lo + hi)
             if found is None:
                 return
-            current = found
+            current, limit = found, lo
             if best < (1 + o.min_gain) * start_volume:
                 return
 
