@@ -29,9 +29,9 @@ Then q itself is an exactly free pose of O at every instant of the sub-span; the
 window, so O holds one at every instant. Different sub-spans may use different witnesses: the
 claim is per instant, not a motion of the object.
 
-Candidates, cheapest first: the previous witness (witnesses usually persist), the goal pose (the
-final approach, where the pocket is smaller than any erosion), both first tried over the whole
-window; then, for sub-spans, for a few nodes of O (largest polygon first, ``crush_candidates`` of
+Candidates, cheapest first: the previous witness (witnesses usually persist), the goal pose and its
+symmetric copies (:mod:`certifier.geometry.symmetry`; the final approach, where the pocket is
+smaller than any erosion), both first tried over the whole window; then, for sub-spans, for a few nodes of O (largest polygon first, ``crush_candidates`` of
 them) the centre of the largest inscribed circle of the node's *exact* free translations at the
 sub-span's mid instant and the node's centre angle.
 
@@ -68,6 +68,7 @@ from shapely.geometry import Polygon
 
 from certifier.geometry import Shape
 from certifier.geometry.shape import shape_digest
+from certifier.geometry.symmetry import symmetry_group
 from certifier.verify.cage import PENETRATION_TOL
 from certifier.verify.cspace import Node, SliceSpace, slice_center, slice_of
 from certifier.verify.exact import body_points
@@ -368,7 +369,9 @@ def _quick_candidates(
 ) -> Iterator[tuple[tuple[float, float, float], str]]:
     if previous is not None:
         yield previous.pose, "previous"
-    yield ctx.goal, "goal"
+    sym = symmetry_group(ctx.shape)  # the goal and its symmetric copies place the same set
+    for alpha in sym.angles:
+        yield tuple(float(v) for v in sym.rotate_pose(ctx.goal, alpha)), "goal"
 
 
 def _candidates(
