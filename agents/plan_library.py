@@ -3,6 +3,9 @@
 * **Shipped**: ``agents/plans/<shape>.json``, one certificate per library shape that the
   independent verifier CERTIFIED, built by ``certgrasp plans --rebuild``. For every shape the
   planning options tried are :data:`LIBRARY_SPECS` (in order; the first that certifies is shipped).
+* **Largest sets**: ``agents/plans/largest/<shape>.json``, the largest certified initial set the
+  search found (:func:`largest_plan`; the square from every orientation, docs/sets.md). The
+  environment and the demo use the shipped MIP plans unless given one of these.
 * **Cache** for other shapes or options: ``$CERTGRASP_CACHE`` or ``~/.cache/certgrasp``, one file
   per :func:`plan_key` (a hash of the shape's geometry and the planning options).
 * **Loading re-verifies**: :meth:`Certificate.from_json` checks the content hash and refuses
@@ -33,6 +36,9 @@ from certifier.geometry.shape import shape_digest
 
 #: Directory of the certificates shipped with the package.
 PLANS_DIR = Path(__file__).resolve().parent / "plans"
+#: Certificates of the largest certified initial sets the search found (``certgrasp certify SHAPE``,
+#: docs/sets.md), one per library shape where it beat the MIP plan; loaded by :func:`largest_plan`.
+LARGEST_DIR = PLANS_DIR / "largest"
 #: Environment variable naming the cache directory.
 CACHE_ENV = "CERTGRASP_CACHE"
 
@@ -194,6 +200,19 @@ def load_checked(
         if not res.is_certified:
             raise FormatError(f"{path}: the independent verifier no longer certifies the stored plan")
     return cert
+
+
+def largest_plan(name: str, reverify: bool = False) -> Certificate:
+    """The shipped largest-set certificate of library shape ``name`` (:data:`LARGEST_DIR`).
+
+    Raises ``ValueError`` when none ships for it and :class:`FormatError` for a bad file.
+    """
+    lib = _library_name(name)
+    path = LARGEST_DIR / f"{lib}.json"
+    if not path.is_file():
+        have = sorted(p.stem for p in LARGEST_DIR.glob("*.json"))
+        raise ValueError(f"no largest-set certificate ships for {name!r} (shipped: {', '.join(have)})")
+    return load_checked(path, get_shape(lib), None, reverify)
 
 
 def find_plan_path(shape: str | Shape, spec: PlanSpec | None = None) -> Path | None:

@@ -13,9 +13,9 @@ from scripts.bench import certify as bench
 
 
 def test_shipped_spec_is_the_one_the_shipped_certificate_was_built_with():
-    spec = bench.shipped_spec("rectangle")
-    assert spec is not None and spec in LIBRARY_SPECS["rectangle"]
-    cert = load_checked(shipped_path("rectangle"), get_shape("rectangle"), spec)  # raises on a key mismatch
+    spec = bench.shipped_spec("square")
+    assert spec is not None and spec in LIBRARY_SPECS["square"]
+    cert = load_checked(shipped_path("square"), get_shape("square"), spec)  # raises on a key mismatch
     assert cert.n_fingers == spec.n_fingers
 
 
@@ -25,7 +25,7 @@ def test_candidate_specs_per_mode():
     assert bench.candidate_specs(None, "fixed", fixed) == fixed
     assert bench.candidate_specs(None, "shipped", fixed) == bench.RANDOM_POLYGON_SPECS
     assert bench.candidate_specs("square", "library", fixed) == LIBRARY_SPECS["square"]
-    assert bench.candidate_specs("rectangle", "shipped", fixed) == (bench.shipped_spec("rectangle"),)
+    assert bench.candidate_specs("square", "shipped", fixed) == (bench.shipped_spec("square"),)
 
 
 def test_fixed_specs_order_largest_theta_first_isolating_first():
@@ -119,7 +119,7 @@ def test_verifier_config_note_is_reported_and_the_default_resolution_rechecked()
     from certifier.certify import VERIFIER_CONFIG_NOTE, verifier_config_of
     from certifier.verify import VerifierConfig
 
-    cert = load_checked(shipped_path("rectangle"), get_shape("rectangle"))
+    cert = load_checked(shipped_path("square"), get_shape("square"))
     assert verifier_config_of(cert) is None
     assert bench.config_label(cert) == "default"
     assert bench.default_reverify(cert) == "CERTIFIED (same config)"
@@ -255,7 +255,7 @@ def test_a_stored_configuration_at_the_default_resolution_is_labelled_default():
     from certifier.certify import VERIFIER_CONFIG_NOTE
     from certifier.verify import VerifierConfig
 
-    cert = load_checked(shipped_path("rectangle"), get_shape("rectangle"))
+    cert = load_checked(shipped_path("square"), get_shape("square"))
     wedge = VerifierConfig(wedge_search_poses=64)
     noted = replace(cert, notes={**cert.notes, VERIFIER_CONFIG_NOTE: asdict(wedge)})
     assert bench.config_label(noted) == "default"

@@ -99,7 +99,7 @@ def test_shipped_certificates_load_and_are_certified():
     for name in shipped:
         cert = get_plan(name)
         assert cert.is_certified and cert.shape.name == name
-        assert cert.notes.get("plan_key") == status[name]["key"]
+        assert cert.notes["plan_key"] == status[name]["key"]
 
 
 def test_plans_command_lists_the_library(capsys):

@@ -156,3 +156,18 @@ def test_square_ring_plan_is_certified_from_every_orientation() -> None:
     assert res.is_certified, res.failure_summary()
     assert Uncertainty.parse("all-orientations").contained_in(res.initial_set)
     assert res.convergence.details["symmetry_order"] == 4
+
+
+def test_largest_plans_ship_and_the_square_covers_every_orientation() -> None:
+    from agents.plan_library import largest_plan
+
+    sq = largest_plan("square")
+    assert sq.is_certified and sq.n_fingers == 4
+    assert Uncertainty.parse("all-orientations").contained_in(sq.initial_set)
+    t = largest_plan("T")
+    assert (
+        t.initial_set.inscribed_box.half_widths[0]
+        > Certificate.from_json(shipped_path("T")).initial_set.inscribed_box.half_widths[0]
+    )
+    with pytest.raises(ValueError, match="no largest-set certificate"):
+        largest_plan("L")

@@ -37,7 +37,7 @@ def main(argv: list[str] | None = None) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from agents.plan_library import get_plan, library_status
+    from agents.plan_library import get_plan, largest_plan, library_status
     from agents.simulate import simulate
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -46,13 +46,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--scales", type=float, nargs="+", default=[1.5, 2.0, 3.0, 5.0])
     p.add_argument("--shapes", nargs="+", default=None)
     p.add_argument("--out", default="out/validation")
+    p.add_argument("--largest", action="store_true", help="validate the largest-set certificates instead")
     args = p.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     shapes = args.shapes or [r["shape"] for r in library_status() if r.get("shipped")]
     summaries, episodes, errors = [], [], {}
     for name in shapes:
-        cert = get_plan(name)
+        cert = largest_plan(name) if args.largest else get_plan(name)
         ex, ey, eth = set_extent(cert.initial_set)
         sets = [("certified", "certified", 1.0), ("to completion", "certified", 1.0)] + [
             (f"box x{k:g}", f"box:{k * ex * 1e3:.4f},{k * ey * 1e3:.4f},{math.degrees(k * eth):.4f}", k)
