@@ -4,9 +4,10 @@ The fingers start farther out, so the certified initial set (the caged component
 waypoint) can only grow if the cage still holds while they close back onto the old start. How far
 is a question for the verifier: each round bisects the back-off ``d`` (every finger moved by ``d``
 radially away from the nominal pose), keeping the largest ``d`` whose plan is certified with a larger
-set, and then grows again from the new start (bisecting below that ``d``). When the verifier refutes a back-off with an escape,
-its witness says where the object got out: the fingers whose directions flank the escape are backed
-off by half as much (one cheap repair) before the bisection gives up on that value.
+set, and then grows again from the new start (bisecting below that ``d``). When the verifier
+refutes a back-off with an escape, its witness says where the object got out: the fingers whose
+directions flank the escape are backed off by half as much (one cheap repair) before the bisection
+gives up on that value.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from certifier.geometry import Shape
+from certifier.geometry.primitives import wrap_angle
 from certifier.planners.base import Candidate, PlanRequest, Proposals
 from certifier.uncertainty import set_size
 
@@ -111,5 +113,5 @@ def escape_flank(result: Any, fingers: np.ndarray) -> list[int] | None:
         return None
     phi = math.atan2(v[1], v[0])
     ang = np.arctan2(fingers[:, 1], fingers[:, 0])
-    diff = np.abs((ang - phi + math.pi) % (2 * math.pi) - math.pi)
+    diff = np.abs(wrap_angle(ang - phi))
     return [int(i) for i in np.argsort(diff)[:2]]

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from certifier.geometry import Shape
+from certifier.geometry.primitives import wrap_angle
 from certifier.planners.base import Candidate, PlanRequest, Proposals
 from certifier.planners.goals import GoalGrasp, ray_contact, snap_to_contact
 
@@ -166,7 +167,7 @@ def ring_angles(rule: str, pts: np.ndarray, normals: np.ndarray, n_fingers: int,
         best = None
         for phi0 in np.linspace(0.0, 2 * math.pi / n_fingers, 12, endpoint=False):
             slots = phi0 + twist + 2 * math.pi * np.arange(n_fingers) / n_fingers
-            cost = np.abs((np.array(radial)[:, None] - slots[None] + math.pi) % (2 * math.pi) - math.pi)
+            cost = np.abs(wrap_angle(np.array(radial)[:, None] - slots[None]))
             rows, cols = linear_sum_assignment(cost)
             total = float(cost[rows, cols].sum())
             if best is None or total < best[0]:

@@ -31,9 +31,10 @@ claim is per instant, not a motion of the object.
 
 Candidates, cheapest first: the previous witness (witnesses usually persist), the goal pose and its
 symmetric copies (:mod:`certifier.geometry.symmetry`; the final approach, where the pocket is
-smaller than any erosion), both first tried over the whole window; then, for sub-spans, for a few nodes of O (largest polygon first, ``crush_candidates`` of
-them) the centre of the largest inscribed circle of the node's *exact* free translations at the
-sub-span's mid instant and the node's centre angle.
+smaller than any erosion), both first tried over the whole window; then, for sub-spans, for a few
+nodes of O (largest polygon first, ``crush_candidates`` of them) the centre of the largest inscribed
+circle of the node's *exact* free translations at the sub-span's mid instant and the node's centre
+angle.
 
 Vacuous components. A real motion inside a window stays in one component (components are disjoint
 closed sets). At the window's start the object lies in the previous reachable set and is free, so if
