@@ -6,7 +6,9 @@ metres, radians, seconds, kilograms. :meth:`EnvConfig.validate` rejects bad comb
 ``ValueError`` naming the field, before any physics is built.
 
 The physics defaults were fixed by measurement (``python -m scripts.bench.env --physics``); the
-numbers and the reasoning are in ``docs/environment.md`` ("Physics defaults").
+numbers and the reasoning are in ``docs/environment.md`` ("Physics defaults"). The penetration
+guard of :mod:`grasp_env.physics` (``max_substep_travel``, ``crush_penetration``) is measured by
+``python -m scripts.bench.physics`` (``docs/bench_physics.md``).
 """
 
 from __future__ import annotations
@@ -76,8 +78,23 @@ class EnvConfig:
     control_hz: float = 10.0
 
     # ---- physics ----------------------------------------------------------------------------
-    #: pymunk steps per control step (sim rate = control_hz * substeps).
+    #: Least number of pymunk steps per control step (nominal sim rate = control_hz * substeps).
+    #: More are taken when a finger travels farther than ``max_substep_travel`` in one of them, and
+    #: single steps are shortened when the object moves fast relative to a finger (see
+    #: :mod:`grasp_env.physics`).
     substeps: int = 20
+    #: Largest motion (m) of a finger relative to the object within one pymunk step, for fingers
+    #: that may touch the object (a twentieth of the default finger radius).
+    max_substep_travel: float = 2.5e-4
+    #: A pymunk step is shortened at most to ``sim_dt / max_substep_split``.
+    max_substep_split: int = 64
+    #: Crush guard: a pymunk step after which some finger would penetrate the object deeper than
+    #: this (m) is refused; the hand stops and the episode terminates with ``info["crushed"]``
+    #: (the fingers pinch the object, which cannot get out of the way).
+    crush_penetration: float = 4e-4
+    #: Allowance (m) in the crush guard's prediction for pymunk's position correction (bias
+    #: velocity), which the prediction from the object's velocity does not see.
+    crush_prediction_margin: float = 2e-5
     #: Solver iterations per pymunk step.
     iterations: int = 30
     #: Allowed overlap before contacts push back (m); pymunk's default 0.1 is meant for pixels.
@@ -180,15 +197,16 @@ class EnvConfig:
         if not isinstance(self.n_fingers, int) or isinstance(self.n_fingers, bool) or self.n_fingers < 1:
             raise ValueError(f"n_fingers must be a positive integer, got {self.n_fingers!r}")
         for name in ("substeps", "iterations", "episode_steps", "max_pose_draws", "render_size", "obs_size",
-                     "success_rest_steps"):
+                     "success_rest_steps", "max_substep_split"):
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 1:
                 raise ValueError(f"{name} must be a positive integer, got {v!r}")
         positive = ("workspace_half_width", "speed_limit", "control_hz", "collision_slop", "object_mass",
                     "success_translation_tol", "success_rotation_tol", "success_rest_speed",
-                    "probe_translation", "probe_rotation", "probe_penetration")
+                    "probe_translation", "probe_rotation", "probe_penetration", "max_substep_travel",
+                    "crush_penetration")
         non_negative = ("finger_radius", "table_friction", "object_friction", "finger_friction",
-                        "open_hand_margin", "min_initial_clearance")
+                        "open_hand_margin", "min_initial_clearance", "crush_prediction_margin")
         for name in positive + non_negative:
             v = getattr(self, name)
             if not isinstance(v, int | float) or isinstance(v, bool) or not math.isfinite(v):
@@ -211,6 +229,16 @@ class EnvConfig:
                 "the object; "
                 "raise substeps or control_hz, or lower speed_limit"
             )
+        if self.max_substep_travel > limit:
+            raise ValueError(f"max_substep_travel must be at most {limit * 1e3:.3g} mm (half the finger "
+                             f"radius), got {self.max_substep_travel * 1e3:.3g} mm: a finger could tunnel "
+                             "through the object")
+        if self.finger_radius > 0 and self.crush_penetration >= self.finger_radius:
+            raise ValueError(f"crush_penetration ({self.crush_penetration} m) must be smaller than "
+                             f"finger_radius ({self.finger_radius} m): a finger centre must never enter "
+                             "the object")
+        if self.crush_prediction_margin >= self.crush_penetration:
+            raise ValueError("crush_prediction_margin must be smaller than crush_penetration")
         if self.certificate is not None and not isinstance(self.certificate, str):
             raise ValueError("the certificate option must be a path string; pass objects as certificate=")
 

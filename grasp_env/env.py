@@ -47,8 +47,10 @@ waypoints, else the open hand of :mod:`grasp_env.initial`.
 
 ## Episode End
 Terminated on success in a step in which the hand is at rest (no finger faster than
-``success_rest_speed``, 1 mm/s), for ``success_rest_steps`` consecutive steps (1 by default), or
-when the object centre leaves the workspace square. Truncated after
+``success_rest_speed``, 1 mm/s), for ``success_rest_steps`` consecutive steps (1 by default), when
+the object centre leaves the workspace square, or when the crush guard stopped the hand
+(``info["crushed"]``: the fingers pinch the object and would have to penetrate it deeper than
+``crush_penetration``; the fingers stay where they stopped and the step is no success). Truncated after
 ``episode_steps`` control steps (the environment does this itself; ``gym.make(...,
 max_episode_steps=k)`` adds a ``TimeLimit`` as usual).
 
@@ -59,13 +61,18 @@ episode; same checks as the constructor's ``certificate=``).
 ## Info
 Same keys at reset and every step: ``object_pose`` (x, y, theta wrapped), ``goal_pose``,
 ``fingers`` (N, 2), ``translation_error``, ``rotation_error``, ``is_success``, ``n_contacts``
-(finger-object contact points), ``penetration`` (deepest contact, m), ``reward_terms`` (dict).
+(finger-object contact points), ``penetration`` (the deepest finger penetration, m, exact: signed
+distance of the finger centre to the object polygon minus the radius), ``crushed`` (the crush guard
+stopped the hand in this step), ``reward_terms`` (dict).
 
 ## Physics
 See :mod:`grasp_env.physics`: quasi-static table by default (``table_model="quasi_static"``), or
-Coulomb table friction (``"coulomb"``). The space is rebuilt at every reset, so seed + actions
-replay bit-identically. A pickled environment continues from the same state but, as with any
-copied pymunk space, not bit-identically (contact warm-starts are lost).
+Coulomb table friction (``"coulomb"``); velocity-driven kinematic fingers whose pymunk steps are
+sized from their motion relative to the object, and a crush guard that bounds the penetration by
+``crush_penetration`` for any action sequence (no finger passes through the object). The space
+is rebuilt at every reset, so seed + actions replay bit-identically. A pickled environment
+continues from the same state but, as with any copied pymunk space, not bit-identically (contact
+warm-starts are lost).
 
 ## Version History
 * v0: initial version.
@@ -247,7 +254,8 @@ class SensorlessGraspEnv(gym.Env):
         et, er = pose_error(pose, self._goal, self._symmetry)
         fingers = scene.finger_positions
         success = self._success(pose, fingers, et, er)
-        n_contacts, depth = scene.contacts()
+        crushed = scene.crushed
+        success = success and not crushed
         info = {
             "object_pose": np.array(pose),
             "goal_pose": np.array(self._goal),
@@ -255,8 +263,9 @@ class SensorlessGraspEnv(gym.Env):
             "translation_error": et,
             "rotation_error": er,
             "is_success": success,
-            "n_contacts": n_contacts,
-            "penetration": depth,
+            "n_contacts": scene.contacts(),
+            "penetration": scene.penetration(),
+            "crushed": crushed,
         }
         return pose, info, success
 
@@ -338,20 +347,19 @@ class SensorlessGraspEnv(gym.Env):
         return targets
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict]:
-        """Advance one control step (``substeps`` pymunk steps)."""
+        """Advance one control step (see "Physics" in the module docstring)."""
         if self._scene is None:
             raise RuntimeError("call reset() before step()")
         before = self._scene.finger_list
-        targets = self._targets(action)
-        self._scene.move_fingers_unchecked(targets)
+        crushed = self._scene.move_fingers_unchecked(self._targets(action))
         self._step += 1
         pose, info, success = self._evaluate()
         reward, terms = self._reward(pose, info)
         info["reward_terms"] = terms
         w = self.config.workspace_half_width
-        at_rest = success and _largest_move(before, targets) <= self._rest_travel
+        at_rest = success and _largest_move(before, self._scene.finger_list) <= self._rest_travel
         self._rest_steps = self._rest_steps + 1 if at_rest else 0
-        terminated = self._rest_steps >= self._rest_needed or abs(pose[0]) > w or abs(pose[1]) > w
+        terminated = crushed or self._rest_steps >= self._rest_needed or abs(pose[0]) > w or abs(pose[1]) > w
         truncated = bool(not terminated and self._step >= self.config.episode_steps)
         return self._observation(pose), reward, terminated, truncated, info
 

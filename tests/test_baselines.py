@@ -102,8 +102,11 @@ def test_planned_baselines_reach_their_last_waypoint(kind):
         "goldberg": lambda: GoldbergAgent(env.shape, cfg, 0.1),
     }[kind]()
     info = _run(env, agent, 0, 150)
-    # fingers are kinematic: unless the episode ended early on success, they end on the plan's last waypoint
-    if not info["is_success"]:
+    # fingers are kinematic: unless the episode ended early on success, or the crush guard stopped a
+    # plan that squeezes the object (the centroid plan pinches the T), they end on its last waypoint
+    if info["crushed"]:
+        assert info["penetration"] <= cfg.crush_penetration
+    elif not info["is_success"]:
         assert np.abs(info["fingers"] - agent.waypoints[-1]).max() < 1e-6
     assert info["n_contacts"] >= 1  # the plan does reach the object
     assert agent.waypoints.shape[1:] == (3, 2)
