@@ -299,21 +299,20 @@ class GraspScene:
         relative to the object in the shortest allowed step.
 
         ``state`` is the object's pose and velocity, ``pos``/``vel`` the fingers' positions and
-        velocities, ``bound`` lower bounds on their clearances now.
+        velocities, ``bound`` lower bounds on their clearances now. A finger at ``p`` moving at ``u``
+        against the object at ``x`` moving at ``(v, w)`` moves in the body frame by at most
+        ``|u - v| dt + |w| dt |p - x|`` (``|I - R(phi)| <= |phi|``).
         """
-        x, y, th, vx, vy, w = state
+        x, y, _, vx, vy, w = state
         margin, max_rel, min_dt, crush = self._margin, self._max_rel, self._min_dt, -self._crush
-        c, s = math.cos(th), math.sin(th)
-        now = [(c * (px - x) + s * (py - y), c * (py - y) - s * (px - x)) for px, py in pos]
+        spin = abs(w)
+        arms = [math.hypot(px - x, py - y) for px, py in pos] if spin else None
         for _ in range(_SHORTEN_TRIES):
-            x2, y2, th2 = x + vx * dt, y + vy * dt, th + w * dt
-            c2, s2 = math.cos(th2), math.sin(th2)
-            nxt, moves, fastest = [], [], 0.0
-            for (px, py), (ux, uy), (bx, by), lb in zip(pos, vel, now, bound, strict=True):
-                qx, qy = px + ux * dt - x2, py + uy * dt - y2
-                nx, ny = c2 * qx + s2 * qy, c2 * qy - s2 * qx  # body frame after the step
-                move = math.hypot(nx - bx, ny - by)
-                nxt.append((nx, ny))
+            moves, fastest = [], 0.0
+            for i, ((ux, uy), lb) in enumerate(zip(vel, bound, strict=True)):
+                move = math.hypot((ux - vx) * dt, (uy - vy) * dt)
+                if spin:
+                    move += spin * dt * arms[i]
                 moves.append(move)
                 if lb - move - margin < 0.0 and move > fastest:  # may touch within this step
                     fastest = move
@@ -323,10 +322,16 @@ class GraspScene:
         if fastest > max_rel:  # the object moves too fast to simulate safely (a solver blow-up)
             return dt, None
         out = []
-        for (nx, ny), move, lb in zip(nxt, moves, bound, strict=True):
+        for (px, py), (ux, uy), move, lb in zip(pos, vel, moves, bound, strict=True):
             lb = lb - move - margin  # the signed distance is 1-Lipschitz in the body-frame position
-            if lb < crush:  # not enough: evaluate exactly, at the current placement of the object
-                lb = self._point_distance(x + c * nx - s * ny, y + s * nx + c * ny) - self._radius - margin
+            if lb < crush:
+                # Not enough: evaluate exactly the relative configuration after the step, with the
+                # object at its current placement: q = x + R(-w dt) (p' - x').
+                ex, ey = px + (ux - vx) * dt - x, py + (uy - vy) * dt - y
+                if spin:
+                    c, s = math.cos(w * dt), math.sin(w * dt)
+                    ex, ey = c * ex + s * ey, c * ey - s * ex
+                lb = self._point_distance(x + ex, y + ey) - self._radius - margin
                 if lb < crush:
                     self.crush_depth = -lb
                     return dt, None

@@ -19,6 +19,16 @@ def test_bench_env_runs_at_tiny_size(tmp_path, capsys):
     assert "wrote" in capsys.readouterr().out
 
 
+def test_bench_physics_runs_at_tiny_size(tmp_path, capsys):
+    out, doc = tmp_path / "physics", tmp_path / "bench_physics.md"
+    argv = ["bench", "physics", "--shapes", "square", "--steps", "20", "--adversarial-steps", "10",
+            "--throughput-steps", "20", "--out", str(out), "--doc", str(doc)]
+    assert main(argv) == 0
+    report = json.loads((out / "bench_physics.json").read_text())
+    assert [r["policy"] for r in report["rows"]] == ["random", "squeeze", "pinch"]
+    assert "| square | pinch |" in doc.read_text()
+
+
 def test_bench_unknown_name_is_a_usage_error(capsys):
     with pytest.raises(SystemExit) as exc:
         main(["bench", "nonexistent"])

@@ -192,3 +192,84 @@ def test_truncation_after_episode_steps() -> None:
     flags = [env.step(zero)[3] for _ in range(5)]
     assert flags == [False] * 4 + [True]
     assert env.step(zero)[0][-1] == 1.0  # the elapsed fraction saturates at 1
+
+
+# ---- penetration guard (issue 14: fingers passed through a pinched object) -------------------------
+def _pinch(env: gym.Env, i: int, j: int) -> np.ndarray:
+    """Fingers i and j at full speed toward each other's position (through the object), others still."""
+    f = env.unwrapped.scene.finger_positions
+    a = np.zeros(env.action_space.shape, np.float32)
+    for k, other in ((i, j), (j, i)):
+        d = f[other] - f[k]
+        a[k] = d / np.linalg.norm(d)
+    return a
+
+
+def _exact_penetration(env: gym.Env, info: dict) -> np.ndarray:
+    sd = ShapeDistance(env.unwrapped.shape).signed_distance(info["object_pose"][None], info["fingers"])[0]
+    return env.unwrapped.config.finger_radius - sd
+
+
+@pytest.mark.parametrize("shape", ["square", "T"])
+def test_a_pinch_ends_in_a_crush_with_bounded_penetration(shape: str) -> None:
+    env = gym.make(MAIN, shape=shape, n_fingers=2)
+    cfg = env.unwrapped.config
+    _, info = env.reset(seed=3)
+    crushed_at = None
+    for t in range(60):
+        _, reward, term, trunc, info = env.step(_pinch(env, 0, 1))
+        pen = _exact_penetration(env, info)
+        assert pen.max() <= cfg.crush_penetration, f"step {t}: {pen.max() * 1e3:.3f} mm"
+        assert pen.max() < cfg.finger_radius  # no finger centre inside the object
+        if info["crushed"]:
+            crushed_at = t
+            break
+    assert crushed_at is not None and term and not info["is_success"] and reward == 0.0
+    assert info["penetration"] == pytest.approx(max(pen.max(), 0.0), abs=1e-12)  # info is exact
+    # ignoring the termination and squeezing on cannot push a finger deeper
+    for _ in range(20):
+        *_, info = env.step(_pinch(env, 0, 1))
+        assert info["crushed"] and _exact_penetration(env, info).max() <= cfg.crush_penetration
+    # moving the fingers apart again is allowed
+    *_, info = env.step(-_pinch(env, 0, 1))
+    assert not info["crushed"]
+
+
+@pytest.mark.parametrize("shape", ["square", "T"])
+@pytest.mark.parametrize("policy", ["random", "squeeze", "pinch"])
+def test_seeded_random_and_adversarial_actions_never_pass_through(shape: str, policy: str) -> None:
+    from scripts.bench.physics import run_policy
+
+    tally = run_policy(shape, policy, 2000 if policy == "random" else 400, seed=1)
+    assert tally.pass_throughs == 0
+    assert tally.max_penetration <= EnvConfig().crush_penetration
+    if policy != "random":
+        assert tally.crushed > 0  # the adversaries do pinch the object
+
+
+def test_guarded_scene_accepts_any_target_jump() -> None:
+    """A direct scene call may jump a finger far through the object: the guard stops it at the surface."""
+    env = gym.make(MAIN, shape="square", n_fingers=2).unwrapped
+    env.reset(seed=0, options={"initial_pose": [0.0, 0.0, 0.0]})
+    env.scene.move_fingers([[-0.05, 0.0], [0.05, 0.0]])
+    crushed = env.scene.move_fingers([[0.05, 0.0], [-0.05, 0.0]])  # each through the object
+    assert crushed and env.scene.crushed
+    assert np.all(env.scene.finger_positions[:, 0] * [1, -1] < -0.03)  # both still outside
+    assert env.scene.penetration() <= env.config.crush_penetration
+
+
+def test_pinch_replay_is_bit_identical() -> None:
+    from gymnasium.utils.env_checker import data_equivalence
+
+    def run() -> list:
+        env = gym.make(MAIN, shape="square", n_fingers=2)
+        out = [env.reset(seed=3)]
+        for _ in range(40):
+            out.append(env.step(_pinch(env, 0, 1)))
+            if out[-1][2]:
+                out.append(env.reset(seed=4))
+        return out
+
+    a, b = run(), run()
+    assert any(s[-1]["crushed"] for s in a if len(s) == 5)
+    assert data_equivalence(a, b, exact=True)

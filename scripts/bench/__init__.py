@@ -9,6 +9,7 @@ module's docstring.
 #: The benchmark modules of this package, by the NAME of ``python -m scripts.bench.NAME``.
 BENCHMARKS = {
     "env": "environment steps/s against raw pymunk stepping of the same scene",
+    "physics": "finger penetration, pass-throughs and crushes under random and adversarial actions",
     "cage": "caging MIP on random polygons and the library (thesis Fig. 2-13)",
     "certify": "time to a verified certificate per shape and finger count",
     "crosscheck": "sampled motions of every shipped certificate against the verifier's reachable sets",
