@@ -9,12 +9,12 @@ Two scenarios, each repeated and reported as the median:
 For each run the same action sequence drives (a) the environment (``step`` with proprio
 observations, no rendering, unwrapped, and through ``gym.make``'s wrappers), (b) "raw": a fresh
 :class:`GraspScene` of the same initial state stepped with the same finger targets and the same
-substeps through the same Chipmunk calls the environment uses, and (c) "raw_public": the same
-through pymunk's public ``Space.step`` and attribute setters. The ratio env/raw is the overhead of
-everything that is not physics. Rates are steps per CPU-second of the benchmark process
-(``time.process_time``: the cost on one core even when other jobs share the machine); wall-clock
-rates are saved too. Also reported: the cost of one ``rgb_array`` frame and of one
-96 px pixel observation.
+substeps through the same Chipmunk calls the environment uses (without its penetration guard),
+and (c) "raw_public": the same through pymunk's public ``Space.step`` and attribute setters. The
+ratio env/raw is the overhead of everything that is not raw physics. Rates are steps per
+CPU-second of the benchmark process (``time.process_time``: the cost on one core even when other
+jobs share the machine); wall-clock rates are saved too. Also reported: the cost of one
+``rgb_array`` frame and of one 96 px pixel observation.
 
 Run: ``python -m scripts.bench.env`` (or ``certgrasp bench env``); writes
 ``out/bench_env/bench_env.json`` and ``.csv``. ``--physics`` adds the squeeze measurement behind the
@@ -118,11 +118,28 @@ def _fresh_scene(env, seed: int):
     return GraspScene(env.shape, env.config, info["object_pose"], info["fingers"])
 
 
-def _time_raw(scene, targets: list) -> _Clock:
-    move = scene.move_fingers_unchecked
+def time_raw(scene, targets: list) -> _Clock:
+    """Raw pymunk stepping of ``targets`` (one list of finger positions per control step): the
+    nominal ``substeps`` Chipmunk steps with the fingers at constant velocity, then placed on their
+    targets, through the direct Chipmunk calls of :mod:`grasp_env.physics` (no guard, no skipping)."""
+    from grasp_env.physics import _LIB
+
+    cfg = scene.config
+    dt, k, inv_t = cfg.sim_dt, cfg.substeps, 1.0 / cfg.control_dt
+    set_v, set_p, step = _LIB.cpBodySetVelocity, _LIB.cpBodySetPosition, _LIB.cpSpaceStep
+    scene.space.step(dt)  # pymunk's first-step body check, outside the timing
+    space, handles = scene.space._space, [fb._body for fb in scene.fingers]
+    pos = scene.finger_list
     with _Clock() as clock:
         for goals in targets:
-            move(goals)
+            for h, g, p in zip(handles, goals, pos, strict=True):
+                set_v(h, ((g[0] - p[0]) * inv_t, (g[1] - p[1]) * inv_t))
+            for _ in range(k):
+                step(space, dt)
+            for h, g in zip(handles, goals, strict=True):
+                set_v(h, (0.0, 0.0))
+                set_p(h, g)
+            pos = goals
     return clock
 
 
@@ -182,7 +199,7 @@ def run_benchmark(env_id: str, steps: int, repeats: int, seed: int, frames: int)
             t_env = _time_env(env, actions, seed + r)
             t_wrapped = _time_env(_make(sc.env_id, steps, wrapped=True), actions, seed + r)
             targets = _targets(env, actions, seed + r)
-            t_raw = _time_raw(_fresh_scene(env, seed + r), targets)
+            t_raw = time_raw(_fresh_scene(env, seed + r), targets)
             t_pub = _time_raw_public(_fresh_scene(env, seed + r), targets)
             row = {"steps": n}
             clocks = (("env", t_env), ("env_wrapped", t_wrapped), ("raw", t_raw), ("raw_public", t_pub))

@@ -196,31 +196,14 @@ def random_episodes(env, steps: int, seed: int, record: bool) -> tuple[float, li
 
 
 def raw_rate(env, episodes: list) -> float:
-    """Control steps per CPU-second of raw pymunk stepping (nominal substeps through the same
-    Chipmunk calls, no guard, no skipping) of the recorded episodes' scenes and finger targets."""
-    from grasp_env.physics import _LIB, GraspScene
+    """Control steps per CPU-second of raw pymunk stepping (:func:`scripts.bench.env.time_raw`) of
+    the recorded episodes' scenes and finger targets."""
+    from grasp_env.physics import GraspScene
+    from scripts.bench.env import time_raw
 
-    cfg = env.config
-    dt, k = cfg.sim_dt, cfg.substeps
-    inv_t = 1.0 / cfg.control_dt
-    set_v, set_p, step = _LIB.cpBodySetVelocity, _LIB.cpBodySetPosition, _LIB.cpSpaceStep
     cpu, n = 0.0, 0
     for pose, fingers, targets in episodes:
-        scene = GraspScene(env.shape, cfg, pose, fingers)
-        scene.space.step(dt)  # pymunk's first-step body check, outside the timing
-        space, handles = scene.space._space, [fb._body for fb in scene.fingers]
-        pos = [tuple(p) for p in fingers]
-        t0 = time.process_time()
-        for goals in targets:
-            for h, g, p in zip(handles, goals, pos, strict=True):
-                set_v(h, ((g[0] - p[0]) * inv_t, (g[1] - p[1]) * inv_t))
-            for _ in range(k):
-                step(space, dt)
-            for h, g in zip(handles, goals, strict=True):
-                set_v(h, (0.0, 0.0))
-                set_p(h, g)
-            pos = goals
-        cpu += time.process_time() - t0
+        cpu += time_raw(GraspScene(env.shape, env.config, pose, fingers), targets).cpu
         n += len(targets)
     return n / max(cpu, 1e-9)
 
