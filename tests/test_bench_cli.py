@@ -24,7 +24,7 @@ def test_bench_physics_runs_at_tiny_size(tmp_path, capsys):
     argv = ["bench", "physics", "--shapes", "square", "--steps", "20", "--adversarial-steps", "10",
             "--throughput-steps", "20", "--out", str(out), "--doc", str(doc)]
     assert main(argv) == 0
-    report = json.loads((out / "bench_physics.json").read_text())
+    report = json.loads((out / "bench_physics_square.json").read_text())
     assert [r["policy"] for r in report["rows"]] == ["random", "squeeze", "pinch"]
     assert "| square | pinch |" in doc.read_text()
 
