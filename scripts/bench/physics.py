@@ -117,11 +117,9 @@ class _Crossing:
         self._polygon = shape.polygon
         shapely.prepare(self._polygon)
 
-    def __call__(self, a: np.ndarray, b: np.ndarray, da: float, db: float) -> bool:
+    def __call__(self, a: np.ndarray, b: np.ndarray) -> bool:
         from shapely.geometry import LineString
 
-        if da + db > float(np.linalg.norm(b - a)):  # 1-Lipschitz: the segment stays outside
-            return False
         return bool(self._polygon.intersects(LineString([a, b])))
 
 
@@ -160,9 +158,10 @@ def run_policy(shape_name: str, policy: str, steps: int, seed: int) -> Tally:
                            "crushed": info["crushed"]}
         tally.centre_inside += int((sd < 0.0).sum())
         a, b = _body_frame(prev_pose, prev_fingers), _body_frame(pose, fingers)
-        for k in range(len(fingers)):
-            if sd[k] >= 0.0 and sd_prev[k] >= 0.0 and crossing(a[k], b[k], sd_prev[k], sd[k]):
-                tally.crossings += 1
+        # 1-Lipschitz: a segment longer than the two end distances together may reach the polygon
+        near = (sd >= 0.0) & (sd_prev >= 0.0) & (sd + sd_prev <= np.hypot(*(b - a).T))
+        for k in np.flatnonzero(near):
+            tally.crossings += crossing(a[k], b[k])
         dtheta = abs((pose[2] - prev_pose[2] + math.pi) % (2 * math.pi) - math.pi)
         tally.max_jump = max(tally.max_jump, float(np.hypot(*(pose[:2] - prev_pose[:2]))) + reach * dtheta)
         tally.crushed += int(info["crushed"])
