@@ -245,8 +245,9 @@ def _check_match(cert: Certificate, config: DemoConfig, what: str) -> None:
 
 
 def verify_certificate(cert: Certificate) -> tuple[dict[str, str], Any]:
-    """Re-run the independent verifier; :class:`FormatError` unless all three properties are CERTIFIED."""
-    result = cert.reverify()
+    """Re-run the independent verifier; :class:`FormatError` unless all three properties are CERTIFIED
+    and the stored initial set and error bound are within what the re-run proves."""
+    result = cert.reverify()  # compares the stored claims with the re-run (FormatError on a mismatch)
     verdicts = {name: v["verdict"] for name, v in result.verdicts().items()}
     if not all(v == "CERTIFIED" for v in verdicts.values()) or result.initial_set is None:
         failed = "; ".join(f"{k} {v}: {result.verdicts()[k].get('reason', '')}"
@@ -359,6 +360,7 @@ def run_demo(shape: Shape, config: DemoConfig = DemoConfig(), out_dir: str | Pat
 
     t = time.perf_counter()
     verdicts, plan_result = verify_certificate(cert)
+    cert = cert.with_verification(plan_result)  # from here on only the re-verified set and bound
     timings["verify"] = time.perf_counter() - t
     box = cert.initial_set.inscribed_box
     log("verifier: " + ", ".join(f"{k} {v}" for k, v in verdicts.items()) + f" ({timings['verify']:.1f} s)")

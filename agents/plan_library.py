@@ -196,7 +196,10 @@ def load_checked(
         if not isinstance(stored_spec, dict) or plan_key(cert.shape, _spec_from(stored_spec)) != stored:
             raise FormatError(f"{path}: the stored plan key does not match its shape and options")
     if reverify:
-        res = cert.reverify()
+        try:
+            res = cert.reverify()
+        except FormatError as exc:  # the stored claims exceed what the re-run proves
+            raise FormatError(f"{path}: {exc}") from exc
         if not res.is_certified:
             raise FormatError(f"{path}: the independent verifier no longer certifies the stored plan")
     return cert

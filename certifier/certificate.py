@@ -5,13 +5,14 @@ nominal and goal pose both (0, 0, 0)), the orientation schedule and goal contact
 certified initial set *computed by the independent verifier*, the verifier's verdicts on invariance,
 convergence and observability, and solver statistics.
 
-File format (``CERTIFICATE_VERSION``): ``{"format": "certgrasp-certificate", "version": 1,
+File format (``CERTIFICATE_VERSION``): ``{"format": "certgrasp-certificate", "version": 2,
 "payload": {...}, "sha256": hex}``, the hash taken over the canonical JSON of the payload (sorted
 keys, no whitespace). Loading checks format, version, hash and every field, raising
 :class:`certifier.errors.FormatError` with the problem. ``from_json(..., require_certified=True)``
 (the default) refuses a certificate whose three verdicts are not all ``CERTIFIED``. The hash detects
 edits and corruption, not a forger who recomputes it: :meth:`Certificate.reverify` re-runs the
-independent verifier on the stored plan for full assurance.
+independent verifier on the stored plan and rejects a certificate whose stored initial set or final
+error bound claims more than the re-run proves (:meth:`Certificate.mismatch`).
 """
 
 from __future__ import annotations
@@ -30,7 +31,10 @@ from certifier.geometry import Shape
 from certifier.jsonio import load_json
 from certifier.pose_set import SlicedPoseSet, pose_set_from_dict
 
-CERTIFICATE_VERSION = 1
+#: Version written. 2: a slice of the initial set may carry ``holes`` (version 1 dropped them).
+CERTIFICATE_VERSION = 2
+#: Versions read (a version-1 file has no holes, so it means what it always meant).
+READABLE_VERSIONS = (1, 2)
 CERTIFICATE_FORMAT = "certgrasp-certificate"
 PROPERTIES = ("invariance", "convergence", "observability")
 VERDICT_VALUES = ("CERTIFIED", "REFUTED", "UNKNOWN")
@@ -38,6 +42,8 @@ LIMIT_RULES = ("isolating", "antipodal")
 #: Certificate note holding the verifier configuration (``dataclasses.asdict``) that gave the verdicts,
 #: when it is not the default one (after an escalation to a finer resolution, or a caller's config).
 VERIFIER_CONFIG_NOTE = "verifier_config"
+#: Tolerance (metres / radians) when a stored final error bound is compared with a re-verified one.
+BOUND_TOL = 1e-12
 
 
 def _jsonable(obj: Any) -> Any:
@@ -182,10 +188,10 @@ class Certificate:
         doc, source = load_json(path_or_text, "certificate")
         if not isinstance(doc, dict) or doc.get("format") != CERTIFICATE_FORMAT:
             raise FormatError(f"{source}: not a certgrasp certificate (format field missing or wrong)")
-        if doc.get("version") != CERTIFICATE_VERSION:
+        if doc.get("version") not in READABLE_VERSIONS:
             raise FormatError(
                 f"{source}: certificate version {doc.get('version')!r}, this program reads "
-                f"version {CERTIFICATE_VERSION}"
+                f"versions {', '.join(map(str, READABLE_VERSIONS))}"
             )
         payload = doc.get("payload")
         if not isinstance(payload, dict) or not isinstance(doc.get("sha256"), str):
@@ -223,19 +229,52 @@ class Certificate:
         except TypeError as exc:
             raise FormatError(f"malformed verifier configuration in the certificate notes: {exc}") from exc
 
-    def reverify(self, config: Any = None) -> Any:
+    def reverify(self, config: Any = None, compare: bool = True) -> Any:
         """Re-run the independent verifier on the stored plan; returns its ``PlanResult``.
 
         ``config`` defaults to the configuration the stored verdicts were obtained with
         (:meth:`verifier_config`), so a certificate proved at a finer resolution is re-checked at it.
+        With ``compare`` (the default) a re-run that certifies the plan is also compared with the
+        stored claims (:meth:`mismatch`), and :class:`FormatError` is raised when the certificate
+        claims more than the verifier proves: a forged or stale initial set or error bound.
         """
         from certifier.verify import verify_plan  # the verifier package, imported lazily
 
         config = config if config is not None else self.verifier_config()
         kwargs = {} if config is None else {"config": config}
-        return verify_plan(
+        result = verify_plan(
             self.shape, self.waypoints, finger_radius=self.finger_radius, goal=self.goal_pose, **kwargs
         )
+        if compare and result.is_certified:
+            problem = self.mismatch(result)
+            if problem is not None:
+                raise FormatError(problem)
+        return result
+
+    def mismatch(self, plan_result: Any) -> str | None:
+        """Why the stored initial set or error bound claims more than ``plan_result`` proves, or None.
+
+        The stored set must lie inside the re-verified one (slice by slice, up to
+        :data:`certifier.pose_set.SUBSET_TOL`) and the stored final error bound must be at least the
+        re-verified one (up to ``BOUND_TOL``).
+        """
+        if self.initial_set is not None:
+            if plan_result.initial_set is None:
+                return "stored initial set is not what the verifier certifies (the re-run certifies no set)"
+            why = self.initial_set.uncovered_by(plan_result.initial_set)
+            if why is not None:
+                return f"stored initial set is not what the verifier certifies: {why}"
+        if self.final_error_bound is not None:
+            got = plan_result.final_error_bound
+            if got is None:
+                return "stored final error bound is not what the verifier certifies (the re-run gives none)"
+            for stored, proved, unit in zip(self.final_error_bound, got, ("m", "rad"), strict=True):
+                if stored < proved - BOUND_TOL:
+                    return (
+                        f"stored final error bound is not what the verifier certifies: stored "
+                        f"{stored:.6g} {unit}, re-verified {proved:.6g} {unit}"
+                    )
+        return None
 
 
 def unverified_verdicts(reason: str) -> dict[str, dict[str, Any]]:

@@ -14,10 +14,15 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import shapely
 from shapely.geometry import Point, Polygon
 from shapely.prepared import prep
 
 from certifier.errors import FormatError
+
+#: Tolerance (metres for translations, radians for orientations) of :meth:`SlicedPoseSet.uncovered_by`:
+#: far below any certified set's size, far above the rounding of a JSON round trip (exact for floats).
+SUBSET_TOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -124,19 +129,64 @@ class SlicedPoseSet:
             for s in self.slices
         )
 
+    def uncovered_by(self, other: SlicedPoseSet, tol: float = SUBSET_TOL) -> str | None:
+        """Why this set is not contained in ``other`` (up to ``tol`` metres/radians), or None if it is.
+
+        Slice by slice: the orientation interval of every slice must be covered by the intervals of
+        ``other``, and its polygon must be covered by the ``tol``-dilated polygon of every slice of
+        ``other`` whose interval overlaps it (``other`` holds one polygon per interval).
+        """
+        for k, s in enumerate(self.slices):
+            overlap = [o for o in other.slices
+                       if o.theta_lo < s.theta_hi - tol and o.theta_hi > s.theta_lo + tol]
+            if s.theta_hi - s.theta_lo <= tol:  # a degenerate interval: the slices containing it
+                overlap = [o for o in other.slices if o.theta_lo - tol <= s.theta_lo <= o.theta_hi + tol]
+            covered, reach = not overlap, s.theta_lo
+            for o in sorted(overlap, key=lambda o: o.theta_lo):
+                if o.theta_lo > reach + tol:
+                    break
+                reach = max(reach, o.theta_hi)
+            else:
+                covered = bool(overlap) and reach >= s.theta_hi - tol
+            if not covered:
+                return (f"slice {k} (theta [{s.theta_lo:.9g}, {s.theta_hi:.9g}] rad) is not covered by the "
+                        "other set's orientation intervals")
+            for o in overlap:
+                if not o.polygon.buffer(tol).covers(s.polygon):
+                    excess = s.polygon.difference(o.polygon).area
+                    return (f"slice {k} (theta [{s.theta_lo:.9g}, {s.theta_hi:.9g}] rad): its polygon leaves "
+                            f"the other set's by {excess:.3g} m^2")
+        return None
+
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready representation (polygons as exterior vertex lists)."""
+        """JSON-ready representation: per slice the exterior vertex list, and ``holes`` (a list of
+        interior vertex lists) when the polygon has holes."""
         return {
             "kind": "sliced",
-            "slices": [
-                {
-                    "theta": [s.theta_lo, s.theta_hi],
-                    "polygon": [list(map(float, xy)) for xy in np.asarray(s.polygon.exterior.coords)[:-1]],
-                }
-                for s in self.slices
-            ],
+            "slices": [_slice_dict(s) for s in self.slices],
             "inscribed_box": None if self.inscribed_box is None else self.inscribed_box.to_dict(),
         }
+
+
+def _ring_list(ring: Any) -> list[list[float]]:
+    """A closed ring's vertices (without the repeated last one) as plain floats."""
+    return [list(map(float, xy)) for xy in np.asarray(ring.coords)[:-1]]
+
+
+def _slice_dict(s: PoseSlice) -> dict[str, Any]:
+    if not isinstance(s.polygon, Polygon):
+        raise ValueError(f"a pose slice needs a Polygon, got {s.polygon.geom_type}")
+    out: dict[str, Any] = {"theta": [s.theta_lo, s.theta_hi], "polygon": _ring_list(s.polygon.exterior)}
+    if s.polygon.interiors:
+        out["holes"] = [_ring_list(r) for r in s.polygon.interiors]
+    return out
+
+
+def _slice_from_dict(s: dict[str, Any]) -> PoseSlice:
+    poly = Polygon(s["polygon"], [list(h) for h in s.get("holes") or ()])
+    if not poly.is_valid:
+        raise ValueError(f"slice polygon is invalid ({shapely.is_valid_reason(poly)})")
+    return PoseSlice(float(s["theta"][0]), float(s["theta"][1]), poly)
 
 
 PoseSet = PoseBox | SlicedPoseSet
@@ -148,10 +198,7 @@ def pose_set_from_dict(data: Any) -> PoseSet:
         if data["kind"] == "box":
             return PoseBox(tuple(data["half_widths"]), tuple(data.get("center", (0.0, 0.0, 0.0))))
         if data["kind"] == "sliced":
-            slices = tuple(
-                PoseSlice(float(s["theta"][0]), float(s["theta"][1]), Polygon(s["polygon"]))
-                for s in data["slices"]
-            )
+            slices = tuple(_slice_from_dict(s) for s in data["slices"])
             box = data.get("inscribed_box")
             return SlicedPoseSet(slices, None if box is None else pose_set_from_dict(box))
     except (KeyError, TypeError, ValueError, IndexError) as exc:

@@ -155,8 +155,8 @@ def test_reverify_uses_the_stored_verifier_configuration(monkeypatch):
     noted = replace(cert, notes={**cert.notes, VERIFIER_CONFIG_NOTE: asdict(finer)})
     seen = []
     monkeypatch.setattr(verify_pkg, "verify_plan", lambda *a, **k: seen.append(k.get("config")))
-    noted.reverify()
-    cert.reverify()
+    noted.reverify(compare=False)  # the stub returns no result to compare
+    cert.reverify(compare=False)
     assert seen == [finer, None]
     bad = replace(cert, notes={**cert.notes, VERIFIER_CONFIG_NOTE: {"no_such_option": 1}})
     with pytest.raises(FormatError, match="verifier configuration"):

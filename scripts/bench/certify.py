@@ -365,7 +365,7 @@ def default_reverify(cert: Certificate) -> str:
         return "CERTIFIED (same config)"
     if config_label(cert) == "default":
         return "CERTIFIED (same resolution)"
-    res = cert.reverify(VerifierConfig())
+    res = cert.reverify(VerifierConfig(), compare=False)  # another resolution: another set
     if res.is_certified:
         return "CERTIFIED"
     return "; ".join(f"{k} {v['verdict']}" for k, v in res.verdicts().items() if v["verdict"] != "CERTIFIED")

@@ -57,14 +57,21 @@ def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from certifier.verify import VerifierConfig
+    from scripts.cli import UserError
 
     config = replace(cert.verifier_config() or VerifierConfig(), wedge_search_poses=args.wedge_poses)
-    result = cert.reverify(config)
+    result = cert.reverify(config, compare=False)
     for name, v in result.verdicts().items():
         print(f"  {name}: {v['verdict']} - {v['reason']}")
     if not result.is_certified:
         print("REJECTED: the verifier no longer certifies this plan")
         return 2
+    problem = cert.mismatch(result)
+    if problem is not None:
+        print("REJECTED: the certificate claims more than the verifier proves")
+        raise UserError(f"{args.certificate}: {problem}",
+                        "the file was forged or made by another verifier version; regenerate it with "
+                        "'certgrasp certify'")
     searched = "" if args.wedge_poses else " (no wedge search: --wedge-poses 0)"
-    print(f"CERTIFIED (re-verified{searched})")
+    print(f"CERTIFIED (re-verified{searched}; the stored initial set and error bound are confirmed)")
     return 0
