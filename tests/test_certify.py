@@ -101,10 +101,10 @@ def test_maximize_theta_reports_a_verified_largest_value():
 
 
 @pytest.mark.slow
-def test_wedge_search_passes_a_shipped_plan_and_refutes_a_wedging_one():
+def test_wedge_search_passes_a_shipped_plan_and_withdraws_a_wedging_one():
     """The verifier's adversarial wedge search (on in certify and ``certgrasp verify``): silent on
-    the shipped square, a refutation with a jam witness on the triangle plan withdrawn for wedging
-    (its jam rate is about 45 %)."""
+    the shipped square; on the triangle plan withdrawn for wedging (its jam rate is about 45 %)
+    invariance is UNKNOWN with the jam recorded: a linearised jam is no exact witness, so no REFUTED."""
     from dataclasses import replace
     from pathlib import Path
 
@@ -118,9 +118,10 @@ def test_wedge_search_passes_a_shipped_plan_and_refutes_a_wedging_one():
     fixture = Path(__file__).parent / "test_env_data" / "triangle_wedge_certificate.json"
     triangle = Certificate.from_json(fixture)
     res = triangle.reverify(replace(triangle.verifier_config() or VerifierConfig(), wedge_search_poses=16))
-    assert res.invariance.verdict.value == "REFUTED" and "wedge" in res.invariance.reason
-    assert res.invariance.details["wedge_search"]["wedged"] > 0 and len(res.invariance.witness["pose"]) == 3
-    assert not res.is_certified
+    assert res.invariance.verdict.value == "UNKNOWN" and "possible wedge" in res.invariance.reason
+    search = res.invariance.details["wedge_search"]
+    assert search["wedged"] > 0 and len(search["jam"]["pose"]) == 3
+    assert not res.is_certified and not res.is_inconclusive
 
 
 def test_certify_runs_the_wedge_search_inside_the_verifier():

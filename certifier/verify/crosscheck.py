@@ -51,6 +51,8 @@ from certifier.verify.exact import body_points, body_signed_distance, finger_cle
 from certifier.verify.plan import ReachRecord, as_waypoints, plan_point, verify_plan
 from certifier.verify.types import PlanResult, PropertyResult, Verdict, VerifierConfig
 
+#: Fields of a jam the wedge search reports.
+_JAM_KEYS = ("initial_pose", "pose", "segment", "s", "fingers", "reason")
 #: Drift directions of the wander mode.
 DRIFTS = ("random", "outward")
 
@@ -646,13 +648,21 @@ def wedge_search(
     config: VerifierConfig,
     invariance: PropertyResult,
 ) -> PropertyResult:
-    """The verifier's adversarial wedge search: ``invariance`` if no sampled pose wedges, else REFUTED.
+    """The verifier's adversarial wedge search: ``invariance`` if nothing is found, else UNKNOWN.
 
     ``config.wedge_search_poses`` poses are drawn from ``initial_set`` with
     ``numpy.random.default_rng(config.wedge_search_seed)`` and pushed through the plan by the
     outward-drift motion model (drift ``config.wedge_search_drift`` per instant) against the
-    verifier's own ``records``. A pose the fingers wedge mid-plan refutes invariance: rigid fingers
-    could not execute the plan. Finding no wedge is evidence, not proof; the verdict says so.
+    verifier's own ``records``. Two findings withdraw the certificate:
+
+    * a sampled motion leaves the recorded reachable set: the over-approximation missed a pose the
+      model reaches, a verifier bug, reported as UNKNOWN with reason ``"internal error: sampled
+      motion left the verifier's reachable set ..."``;
+    * a pose the fingers wedge mid-plan (the linearised pose-change QP is infeasible or does not
+      converge): a possible crush, UNKNOWN with the jam as ``details``. A linearised QP is not an
+      exact witness, so the search never refutes.
+
+    Finding nothing is evidence, not proof; the verdict says so.
     """
     n = config.wedge_search_poses
     rng = np.random.default_rng(config.wedge_search_seed)
@@ -664,6 +674,17 @@ def wedge_search(
     )
     search = {"poses": res.n_poses, "drift_mm": config.wedge_search_drift * 1e3, "seed": seed}
     jammed = int(res.jammed.sum())
+    if res.outside:
+        exc = res.worst.get("excursion", {})
+        return PropertyResult(
+            Verdict.UNKNOWN,
+            f"internal error: sampled motion left the verifier's reachable set ({res.outside} of "
+            f"{res.n_poses} sampled poses, up to {exc.get('excursion_mm', float('nan')):.3g} mm at "
+            f"segment {exc.get('segment')}, s = {exc.get('s', float('nan')):.3g}); the reachable set is "
+            "not an over-approximation, so nothing is certified",
+            details={"wedge_search": {**search, "outside": res.outside, "wedged": jammed,
+                                      "excursion": exc}},
+        )
     if jammed == 0:
         return replace(
             invariance,
@@ -674,10 +695,10 @@ def wedge_search(
     jam = res.worst["jams"][0]
     x, y, th = jam["pose"]
     return PropertyResult(
-        Verdict.REFUTED,
-        f"the fingers wedge {jammed} of {res.n_poses} sampled initial poses (adversarial outward drift); "
-        f"the first at segment {jam['segment']}, s = {jam['s']:.3g}, pose ({x * 1e3:.3g} mm, "
-        f"{y * 1e3:.3g} mm, {math.degrees(th):.3g}°): rigid fingers could not execute the plan",
-        witness={k: jam[k] for k in ("initial_pose", "pose", "segment", "s", "fingers")},
-        details={"wedge_search": {**search, "wedged": jammed}},
+        Verdict.UNKNOWN,
+        f"possible wedge: the linearised pose change is {jam['reason']} for {jammed} of {res.n_poses} "
+        f"sampled initial poses (adversarial outward drift), the first at segment {jam['segment']}, "
+        f"s = {jam['s']:.3g}, pose ({x * 1e3:.3g} mm, {y * 1e3:.3g} mm, {math.degrees(th):.3g}°); not an "
+        "exact witness, so neither certified nor refuted",
+        details={"wedge_search": {**search, "wedged": jammed, "jam": {k: jam[k] for k in _JAM_KEYS}}},
     )

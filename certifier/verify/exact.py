@@ -81,6 +81,23 @@ def interpolate_path(path: np.ndarray, fingers: np.ndarray, step: float) -> np.n
     return np.vstack(out)
 
 
+#: Bisection levels of :func:`check_path` below its sampling step (step / 2**40: far below 1 nm).
+MAX_REFINE_LEVELS = 40
+#: Largest number of poses :func:`check_path` evaluates before it gives up (not proved, never a pass).
+MAX_PATH_SAMPLES = 2_000_000
+
+
+def _segment_speed(a: np.ndarray, b: np.ndarray, fingers: np.ndarray) -> float:
+    """Bound on how far any finger moves in the body frame per unit of the parameter s along a->b.
+
+    The body point of finger p is u = R(θ)ᵀ(p − t), so |du| <= |dt| + |p − t|·|dθ|, and along the
+    segment |p − t| <= |p − a_xy| + |b_xy − a_xy|.
+    """
+    step = float(np.linalg.norm(b[:2] - a[:2]))
+    reach = float(np.max(np.linalg.norm(fingers - a[:2], axis=1))) + step
+    return step + abs(float(b[2] - a[2])) * reach
+
+
 def check_path(
     shape: Shape,
     fingers: np.ndarray,
@@ -89,18 +106,58 @@ def check_path(
     step: float = 1e-5,
     tol: float = 1e-9,
 ) -> tuple[bool, float]:
-    """Whether a pose path stays collision-free with static disk fingers, sampled at ``step``.
+    """Whether a piecewise-linear pose path stays collision-free with static disk fingers, *exactly*.
 
-    Returns (ok, smallest clearance in metres). Touching (clearance >= -tol) is allowed.
+    Each segment is sampled so that no finger moves more than ``step`` in the body frame between
+    samples. The clearance is 1-Lipschitz in the body-frame finger position, so on an interval
+    where the fingers move at most ``L`` it is at least ``(c0 + c1 − L) / 2`` (c0, c1 the clearances
+    at its ends). Intervals whose bound is below ``−tol`` are bisected until it is not; the path is
+    accepted only when every interval's bound is at least ``−tol`` (touching is allowed, penetration
+    deeper than ``tol`` anywhere between the samples is not). A sample deeper than ``−tol``, or more
+    than ``MAX_REFINE_LEVELS`` bisections / ``MAX_PATH_SAMPLES`` poses, rejects the path.
+
+    Returns (ok, smallest sampled clearance in metres).
     """
-    samples = interpolate_path(path, fingers, step)
-    if np.asarray(fingers).size == 0:
+    path = np.asarray(path, dtype=float).reshape(-1, 3)
+    fingers = np.asarray(fingers, dtype=float).reshape(-1, 2)
+    if fingers.size == 0:
         return True, math.inf
-    best = math.inf
-    for chunk in np.array_split(samples, max(1, len(samples) // 20_000 + 1)):
-        c = finger_clearances(shape, fingers, finger_radius, chunk)
-        best = min(best, float(c.min()))
-    return best >= -tol, best
+    best, budget = math.inf, MAX_PATH_SAMPLES
+    for a, b in zip(path[:-1], path[1:], strict=True):
+        speed = _segment_speed(a, b, fingers)
+        n = max(1, math.ceil(speed / step))
+        s = np.linspace(0.0, 1.0, n + 1)
+        c = _min_clearance(shape, fingers, finger_radius, a, b, s)
+        budget -= len(s)
+        for _ in range(MAX_REFINE_LEVELS + 1):
+            best = min(best, float(c.min()))
+            if best < -tol or budget < 0:
+                return False, best
+            lower = 0.5 * (c[:-1] + c[1:] - np.diff(s) * speed)
+            bad = np.nonzero(lower < -tol)[0]
+            if len(bad) == 0:
+                break
+            mid = 0.5 * (s[bad] + s[bad + 1])
+            cm = _min_clearance(shape, fingers, finger_radius, a, b, mid)
+            budget -= len(mid)
+            s, c = np.insert(s, bad + 1, mid), np.insert(c, bad + 1, cm)
+        else:
+            return False, best
+    if len(path) == 1:
+        best = float(finger_clearances(shape, fingers, finger_radius, path).min())
+        return best >= -tol, best
+    return True, best
+
+
+def _min_clearance(
+    shape: Shape, fingers: np.ndarray, finger_radius: float, a: np.ndarray, b: np.ndarray, s: np.ndarray
+) -> np.ndarray:
+    """Smallest finger clearance at the poses a + s·(b − a), in chunks (one value per s)."""
+    out = np.empty(len(s))
+    for idx in np.array_split(np.arange(len(s)), max(1, len(s) // 20_000 + 1)):
+        poses = a + s[idx, None] * (b - a)
+        out[idx] = finger_clearances(shape, fingers, finger_radius, poses).min(axis=1)
+    return out
 
 
 

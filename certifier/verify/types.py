@@ -211,9 +211,15 @@ class PlanResult:
 
     @property
     def is_inconclusive(self) -> bool:
-        """True when nothing is REFUTED and something is UNKNOWN (a finer resolution may decide it)."""
+        """True when nothing is REFUTED and something is UNKNOWN (a finer resolution may decide it).
+
+        An UNKNOWN from the adversarial wedge search (a possible wedge, or a sampled motion outside
+        the reachable set) is not a resolution problem, so it does not count as inconclusive.
+        """
         verdicts = [p.verdict for p in (self.invariance, self.convergence, self.observability)]
-        return Verdict.REFUTED not in verdicts and Verdict.UNKNOWN in verdicts
+        search = self.invariance.details.get("wedge_search") or {}
+        found = search.get("wedged", 0) > 0 or search.get("outside", 0) > 0
+        return Verdict.REFUTED not in verdicts and Verdict.UNKNOWN in verdicts and not found
 
     def verdicts(self) -> dict[str, dict[str, Any]]:
         """The three property results as JSON-ready dicts, keyed by property name."""
