@@ -40,6 +40,7 @@ from certifier.constants import DEFAULTS
 from certifier.errors import FormatError, InfeasibleError
 from certifier.geometry import DEFAULT_SHAPE, Shape, get_shape, shape_names
 from certifier.geometry.symmetry import symmetry_group
+from certifier.jsonio import atomic_write
 
 ENV_ID = "grasp_env/SensorlessGrasp-v0"
 #: Name of each compared method in tables and figures, in display order.
@@ -407,6 +408,6 @@ def run_demo(shape: Shape, config: DemoConfig = DemoConfig(), out_dir: str | Pat
         timings["figures"] = time.perf_counter() - t
         result.files["results"] = out / "results.json"
         timings["total"] = time.perf_counter() - t0
-        result.files["results"].write_text(json.dumps(result.to_dict(), indent=1) + "\n")
+        atomic_write(result.files["results"], json.dumps(result.to_dict(), indent=1) + "\n")
     timings["total"] = time.perf_counter() - t0
     return result

@@ -24,6 +24,7 @@ import importlib.util
 import json
 import pickle
 import time
+import warnings
 import zlib
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -35,6 +36,7 @@ from agents.base import Agent
 from agents.metrics import EpisodeRecord, pose_l1_error, summarise, tracking_distance
 from agents.zoo import AgentContext, build_agent, is_learned, model_dir, start_of
 from certifier.geometry.symmetry import symmetry_group
+from certifier.jsonio import atomic_open, atomic_write
 from certifier.pose_set import PoseBox, PoseSet
 from grasp_env.config import EnvConfig
 from grasp_env.env import SensorlessGraspEnv, resolve_shape
@@ -474,8 +476,19 @@ def _load_cell(cfg: EvalConfig, key: str) -> list[EpisodeRecord] | None:
     path = Path(cfg.cache_dir) / f"{key}.pkl"
     if not path.is_file():
         return None
-    with open(path, "rb") as fh:
-        return pickle.load(fh)
+    try:
+        with open(path, "rb") as fh:
+            group = pickle.load(fh)
+    except (pickle.UnpicklingError, EOFError, AttributeError, ImportError, IndexError, ValueError,
+            TypeError) as exc:  # a truncated or foreign file: recompute the cell, never crash
+        warnings.warn(f"evaluation cache entry {path} is unreadable ({type(exc).__name__}: {exc}); "
+                      "recomputing the cell", RuntimeWarning, stacklevel=2)
+        return None
+    if not isinstance(group, list) or not all(isinstance(r, EpisodeRecord) for r in group):
+        warnings.warn(f"evaluation cache entry {path} does not hold episode records; recomputing the cell",
+                      RuntimeWarning, stacklevel=2)
+        return None
+    return group
 
 
 def _store_cell(cfg: EvalConfig, key: str, group: list[EpisodeRecord]) -> None:
@@ -483,7 +496,7 @@ def _store_cell(cfg: EvalConfig, key: str, group: list[EpisodeRecord]) -> None:
         return
     d = Path(cfg.cache_dir)
     d.mkdir(parents=True, exist_ok=True)
-    with open(d / f"{key}.pkl", "wb") as fh:
+    with atomic_open(d / f"{key}.pkl", "wb") as fh:
         pickle.dump(group, fh)
 
 
@@ -588,11 +601,11 @@ def write_outputs(
     out.mkdir(parents=True, exist_ok=True)
     paths = {"episodes": out / "episodes.csv", "summary": out / "summary.csv", "table": out / "results.md"}
     if res.records:
-        with open(paths["episodes"], "w", newline="") as fh:
+        with atomic_open(paths["episodes"], "w", newline="") as fh:
             w = csv.DictWriter(fh, fieldnames=list(res.records[0].row()))
             w.writeheader()
             w.writerows(r.row() for r in res.records)
-    with open(paths["summary"], "w", newline="") as fh:
+    with atomic_open(paths["summary"], "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(SUMMARY_COLUMNS))
         w.writeheader()
         w.writerows({k: s[k] for k in SUMMARY_COLUMNS} for s in res.summaries)
@@ -608,7 +621,7 @@ def write_outputs(
     if skipped:
         text += "\nNot evaluated:\n" + skipped
     text += f"\nEvaluation wall time {res.seconds:.0f} s. Configuration: `{json.dumps(asdict(cfg))}`\n"
-    paths["table"].write_text(text)
+    atomic_write(paths["table"], text)
     if plots and res.records:
         from agents.eval_plots import plot_all
 

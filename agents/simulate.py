@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from agents.metrics import wilson_interval
+from certifier.jsonio import atomic_open
 from certifier.pose_set import PoseBox, PoseSet
 from grasp_env.clearance import ShapeDistance
 
@@ -247,7 +248,7 @@ def write_table(outcomes: list[EpisodeOutcome], path: str | Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     rows = [asdict(o) for o in outcomes]
-    with path.open("w", newline="") as fh:
+    with atomic_open(path, "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)

@@ -28,7 +28,8 @@ import numpy as np
 
 from certifier.errors import FormatError
 from certifier.geometry import Shape
-from certifier.jsonio import load_json
+from certifier.geometry.shape import GEOM_TOL
+from certifier.jsonio import atomic_write, load_json
 from certifier.pose_set import SlicedPoseSet, pose_set_from_dict
 
 #: Version written. 2: a slice of the initial set may carry ``holes`` (version 1 dropped them).
@@ -175,7 +176,7 @@ class Certificate:
         }
         text = json.dumps(doc, indent=indent, allow_nan=False)
         if path is not None:
-            Path(path).write_text(text + "\n")
+            atomic_write(path, text + "\n")
         return text
 
     @classmethod
@@ -284,7 +285,12 @@ def unverified_verdicts(reason: str) -> dict[str, dict[str, Any]]:
 
 def _from_payload(p: dict, source: str) -> Certificate:
     try:
-        shape = Shape.from_dict(p["shape"])
+        shape = Shape.from_dict(p["shape"], recenter=False)  # the waypoints are in this exact frame
+        if math.hypot(*shape.centroid) > GEOM_TOL:
+            raise FormatError(
+                f"the certificate's shape is not centred on its area centroid (off by "
+                f"{math.hypot(*shape.centroid) * 1e3:.3g} mm)"
+            )
         contacts = tuple(
             None if c is None else (int(c["facet"]), (float(c["point"][0]), float(c["point"][1])))
             for c in p["goal_contacts"]

@@ -1,10 +1,15 @@
-"""Reading the project's JSON files (shapes, cages, certificates) from a path or from JSON text."""
+"""Reading the project's JSON files (shapes, cages, certificates) from a path or from JSON text, and
+writing any file atomically (:func:`atomic_write`, :func:`atomic_open`)."""
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
+import tempfile
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 from certifier.errors import FormatError
 
@@ -28,3 +33,36 @@ def load_json(path_or_text: str | Path, what: str) -> tuple[Any, str]:
         return json.loads(text), source
     except json.JSONDecodeError as exc:
         raise FormatError(f"{source}: malformed JSON ({exc})") from exc
+
+
+@contextlib.contextmanager
+def atomic_open(path: str | Path, mode: str = "w", **kwargs: Any) -> Iterator[IO[Any]]:
+    """Open a temporary file next to ``path`` for writing; on success it replaces ``path`` at once.
+
+    The temporary file lives in the same directory (so :func:`os.replace` is an atomic rename on
+    POSIX and Windows), is flushed and fsynced before the rename, and is removed if the block
+    raises. A reader therefore sees the old file or the complete new one, never a partial file.
+    ``mode`` is ``"w"`` or ``"wb"``; ``kwargs`` go to :func:`open` (e.g. ``newline=""``).
+    """
+    if mode not in ("w", "wb"):
+        raise ValueError(f"atomic_open writes whole files: mode must be 'w' or 'wb', got {mode!r}")
+    target = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    try:
+        with os.fdopen(fd, mode, **kwargs) as fh:
+            yield fh
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+
+
+def atomic_write(path: str | Path, data: str | bytes) -> Path:
+    """Write ``data`` (text or bytes) to ``path`` atomically (see :func:`atomic_open`); returns the path."""
+    with atomic_open(path, "wb" if isinstance(data, bytes) else "w") as fh:
+        fh.write(data)
+    return Path(path)

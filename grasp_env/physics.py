@@ -123,7 +123,9 @@ class GraspScene:
         space.damping = 0.0 if self._quasi_static else 1.0
 
         density = config.object_mass / shape.area
-        moment = sum(polygon_moment(p, density) for p in shape.parts)
+        # overlapping parts (an "overlapping" shape JSON) would count their overlap twice: use the union
+        moment = (density * shape.polar_moment_of_area if shape.overlapping
+                  else sum(polygon_moment(p, density) for p in shape.parts))
         body = pymunk.Body(config.object_mass, moment)
         body.center_of_gravity = (0.0, 0.0)
         body.position = (float(object_pose[0]), float(object_pose[1]))

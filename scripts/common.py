@@ -4,17 +4,108 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 from pathlib import Path
 
 from certifier.geometry import DEFAULT_SHAPE, Shape, get_shape
 
+#: Most boundary vertices a shape may have in the commands: the immobilisation tables hold every set
+#: of up to four facets (C(24, <=4) = 12 950 sets at 24 vertices, about a minute), and the MIPs and
+#: free-space covers grow with them; a 200-vertex polygon would need about 70 million sets.
+MAX_SHAPE_VERTICES = 24
 
-def load_shape(spec: str) -> Shape:
-    """A library name (``T``, ``random:3``) or a path to a shape JSON file."""
+
+def load_shape(spec: str, workspace_half_width: float | None = None) -> Shape:
+    """A library name (``T``, ``random:3``) or a path to a shape JSON file, centred on its area centroid.
+
+    An off-centre JSON shape is recentred and the offset reported on stderr; a shape with more than
+    :data:`MAX_SHAPE_VERTICES` boundary vertices, or one that does not fit well inside the workspace
+    (circumradius at least half of ``workspace_half_width``, default the project's workspace), is
+    refused (``UserError``).
+    """
+    from certifier.constants import DEFAULTS
+    from certifier.geometry.shape import GEOM_TOL, centring_offset
+    from scripts.cli import UserError
+
     if spec.endswith(".json") or Path(spec).is_file():
-        return Shape.from_json(Path(spec))
-    return get_shape(spec)
+        shape = Shape.from_json(Path(spec))
+        cx, cy = centring_offset(Path(spec))
+        if math.hypot(cx, cy) > GEOM_TOL:
+            print(f"note: {spec}: shape re-centred on its area centroid (moved by ({-cx * 1e3:+.4g}, "
+                  f"{-cy * 1e3:+.4g}) mm); poses and certificates refer to the centred shape",
+              file=sys.stderr)
+    else:
+        shape = get_shape(spec)
+    half = DEFAULTS.workspace_half_width if workspace_half_width is None else workspace_half_width
+    if not shape.circumradius < 0.5 * half:
+        raise UserError(f"{shape.name}: the shape reaches {shape.circumradius:.4g} m from its centroid; the "
+                        f"fingers' workspace is ±{half:g} m, so at most {0.5 * half:g} m is accepted",
+                        "coordinates are in metres: scale the shape (e.g. centimetres -> metres)")
+    n = len(shape.boundary)
+    if n > MAX_SHAPE_VERTICES:
+        raise UserError(
+            f"{shape.name}: {n} boundary vertices, the commands accept at most {MAX_SHAPE_VERTICES}",
+            "simplify the polygon (e.g. shapely's simplify) or use fewer vertices (random:SEED:N)",
+        )
+    return shape
+
+
+#: Most fingers the planning commands accept: the goal-grasp candidates and the MIPs grow
+#: combinatorially with N (``certify square --fingers 100`` never leaves the candidate enumeration);
+#: four suffice for frictionless form closure, and no shipped plan uses more.
+MAX_FINGERS = 8
+
+
+def check_fingers(n: int, minimum: int = 2, option: str = "--fingers") -> None:
+    """``UserError`` unless ``minimum <= n <= MAX_FINGERS``."""
+    from scripts.cli import UserError
+
+    if not minimum <= n <= MAX_FINGERS:
+        raise UserError(f"{option} must be between {minimum} and {MAX_FINGERS}, got {n}",
+                        f"e.g. {option} 4 (frictionless form closure needs four contacts)")
+
+
+def check_range(value: float, option: str, low: float | None = None, high: float | None = None,
+                strict_low: bool = False, example: str = "") -> None:
+    """``UserError`` unless ``value`` is a finite number in the stated range (one line and a hint)."""
+    from scripts.cli import UserError
+
+    bad = not math.isfinite(value) if isinstance(value, float) else False
+    if low is not None:
+        bad |= value <= low if strict_low else value < low
+    if high is not None:
+        bad |= value > high
+    if bad:
+        rng = (f"greater than {low:g}" if strict_low else f"at least {low:g}") if low is not None else ""
+        if high is not None:
+            rng = f"{rng} and at most {high:g}" if rng else f"at most {high:g}"
+        raise UserError(f"{option} must be {rng or 'finite'}, got {value:g}",
+                        example or f"see --help for {option}")
+
+
+def check_writable(path: str | Path | None, option: str = "--out", directory: bool = False) -> None:
+    """``UserError`` unless ``path`` can be written: checked before any long computation.
+
+    A file path needs an existing, writable parent directory; with ``directory`` the path itself is
+    a directory that is created if missing (its nearest existing ancestor must be writable).
+    """
+    if path is None:
+        return
+    from scripts.cli import UserError
+
+    p = Path(path)
+    target = p if directory else p.parent
+    probe = target
+    while not probe.exists() and probe != probe.parent:
+        if not directory:
+            raise UserError(f"{option} {path}: the directory {target} does not exist",
+                            f"create it first (mkdir -p {target}) or choose another {option}")
+        probe = probe.parent
+    if p.is_dir() and not directory:
+        raise UserError(f"{option} {path}: is a directory", f"give a file name for {option}")
+    if not probe.is_dir() or not os.access(probe, os.W_OK):
+        raise UserError(f"{option} {path}: {probe} is not a writable directory", f"choose another {option}")
 
 
 def add_shape_argument(parser: argparse.ArgumentParser, positional: bool = False) -> None:

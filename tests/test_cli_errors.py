@@ -25,7 +25,7 @@ def files(tmp_path_factory):
     d = tmp_path_factory.mktemp("cli")
     cert = square_certificate()
     paths = {name: d / f"{name}.json" for name in
-             ("cert", "tampered", "uncertified", "bad_json", "self_intersecting", "missing")}
+             ("cert", "tampered", "uncertified", "bad_json", "self_intersecting", "missing", "ten_metres")}
     cert.to_json(paths["cert"])
     doc = json.loads(paths["cert"].read_text())
     doc["payload"]["n_fingers"] = 3
@@ -34,6 +34,9 @@ def files(tmp_path_factory):
     paths["bad_json"].write_text("{not json")
     bowtie = {"name": "bowtie", "parts": [[[0, 0], [1, 1], [1, 0], [0, 1]]]}
     paths["self_intersecting"].write_text(json.dumps(bowtie))
+    paths["ten_metres"].write_text(json.dumps({"name": "big", "parts": [[[-5, -5], [5, -5], [5, 5], [-5, 5]]]}))
+    paths["no_dir"] = d / "no_such_dir" / "plan.json"
+    paths["file_parent"] = paths["bad_json"] / "demo"
     return {k: str(v) for k, v in paths.items()}
 
 
@@ -66,9 +69,25 @@ CASES = [
     pytest.param("verify {tampered}", "hash mismatch"),
     pytest.param("evaluate --episodes 0", "--episodes"),
     pytest.param("train --algo bc --steps 0", "--steps"),
-    pytest.param("certify square --fingers 1", "n_fingers"),
-    pytest.param("certify square --steps 0", "n_steps"),
+    pytest.param("certify square --fingers 1", "--fingers"),
+    pytest.param("certify square --steps 0", "--steps"),
     pytest.param("cage square --wall 0.1 --wall-points 0", "--wall-points"),
+    # issue 14: bad input that crashed, hung or was accepted
+    ("cage square --fingers 0", "--fingers"),
+    ("certify square --fingers 100", "--fingers must be between 2 and 8"),
+    ("demo --fingers 100", "--fingers must be between 2 and 8"),
+    ("certify square --refinements -1", "--refinements"),
+    ("certify square --improve -3", "--improve"),
+    ("certify square --time-limit 0", "--time-limit"),
+    ("certify square --out {no_dir}", "does not exist"),
+    ("certify square --plot {no_dir}", "does not exist"),
+    ("cage square --out {no_dir}", "does not exist"),
+    ("demo --shape square --out {file_parent}", "not a writable directory"),
+    ("shape-info {ten_metres}", "workspace"),
+    ("certify {ten_metres}", "workspace"),
+    ("demo --shape {ten_metres}", "workspace"),
+    ("shape-info random:0:200", "boundary vertices"),
+    ("certify random:0:200", "boundary vertices"),
 ]
 
 

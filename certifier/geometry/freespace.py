@@ -30,6 +30,7 @@ import numpy as np
 import shapely
 from shapely.geometry import LineString, Polygon
 
+from certifier.errors import ShapeError
 from certifier.geometry.facets import Facet, _facets_cached
 from certifier.geometry.primitives import edge_normals
 from certifier.geometry.shape import Shape
@@ -325,7 +326,22 @@ def free_space_regions(shape: Shape, box: Box) -> list[Region]:
     ``box = (xmin, ymin, xmax, ymax)`` in the body frame (metres). Regions may overlap each other.
     Cached per (shape, box).
     """
-    return list(_free_space_cached(shape, _check_box(box)))
+    box = _check_box(box)
+    _check_fits(shape, box)
+    return list(_free_space_cached(shape, box))
+
+
+def _check_fits(shape: Shape, box: Box) -> None:
+    """:class:`ShapeError` unless the object lies strictly inside the box (else no edge line crosses
+    the box, or the free space is not a ring around the object)."""
+    x0, y0, x1, y1 = shape.bounds
+    if not (box[0] < x0 and box[1] < y0 and x1 < box[2] and y1 < box[3]):
+        raise ShapeError(
+            f"{shape.name}: the shape spans x [{x0:.4g}, {x1:.4g}] m, y [{y0:.4g}, {y1:.4g}] m and does "
+            "not fit "
+            f"inside the workspace box x [{box[0]:.4g}, {box[2]:.4g}] m, y [{box[1]:.4g}, {box[3]:.4g}] m "
+            "(coordinates are in metres; scale the shape down or enlarge the workspace)"
+        )
 
 
 # ------------------------------------------------------------------------------------------------

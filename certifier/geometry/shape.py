@@ -19,7 +19,7 @@ import shapely
 from shapely.geometry import Polygon
 
 from certifier.errors import FormatError, ShapeError
-from certifier.jsonio import load_json
+from certifier.jsonio import atomic_write, load_json
 
 #: Absolute geometric tolerance in metres (1e-9 m = 1 nm) used by validation and comparisons.
 GEOM_TOL = 1e-9
@@ -194,6 +194,21 @@ class Shape:
         pts = np.asarray(ring.coords)[:-1]
         return _drop_collinear(pts)
 
+    @cached_property
+    def polar_moment_of_area(self) -> float:
+        """Second moment of area about the body origin (m^4) of the union of the parts, so that
+        overlapping parts count their overlap once (times the density: the moment of inertia)."""
+        x, y = self.boundary[:, 0], self.boundary[:, 1]
+        xn, yn = np.roll(x, -1), np.roll(y, -1)
+        cross = x * yn - xn * y
+        return float(np.sum(cross * (x * x + x * xn + xn * xn + y * y + y * yn + yn * yn)) / 12.0)
+
+    @property
+    def centroid(self) -> tuple[float, float]:
+        """Area centroid of the union in the body frame (the origin, up to rounding, once centred)."""
+        c = self.polygon.centroid
+        return (float(c.x), float(c.y))
+
     @property
     def area(self) -> float:
         """Area in square metres."""
@@ -230,12 +245,18 @@ class Shape:
         """Serialise to JSON (exact: floats are written with full precision); optionally save."""
         text = json.dumps(self.to_dict(), indent=indent)
         if path is not None:
-            Path(path).write_text(text + "\n")
+            atomic_write(path, text + "\n")
         return text
 
     @classmethod
-    def from_dict(cls, data: Any, recenter: bool = False) -> Shape:
-        """Inverse of :meth:`to_dict`. A stored shape is already centred, so no recentring by default."""
+    def from_dict(cls, data: Any, recenter: bool | None = None) -> Shape:
+        """Inverse of :meth:`to_dict`.
+
+        ``recenter=None`` (default) moves the shape to its area centroid only when it is off by more
+        than :data:`GEOM_TOL` (a stored, already centred shape keeps its exact coordinates, so its
+        digest is unchanged); True always recentres, False never does. :func:`centring_offset` tells
+        how far a description is off-centre.
+        """
         if not isinstance(data, dict) or "parts" not in data:
             raise FormatError("shape JSON must be an object with a 'parts' list of polygons")
         fmt = data.get("format", JSON_FORMAT)
@@ -247,12 +268,16 @@ class Shape:
         name = data.get("name", "shape")
         if not isinstance(name, str):
             raise FormatError("shape JSON: 'name' must be a string")
-        return cls.from_parts(parts, name=name, recenter=recenter,
-                              allow_overlap=bool(data.get("overlapping", False)))
+        overlap = bool(data.get("overlapping", False))
+        shape = cls.from_parts(parts, name=name, recenter=bool(recenter), allow_overlap=overlap)
+        if recenter is None and math.hypot(*shape.centroid) > GEOM_TOL:
+            shape = cls.from_parts(parts, name=name, recenter=True, allow_overlap=overlap)
+        return shape
 
     @classmethod
-    def from_json(cls, text_or_path: str | Path, recenter: bool = False) -> Shape:
-        """Load from a JSON string or a path to a JSON file; errors name the file and the problem."""
+    def from_json(cls, text_or_path: str | Path, recenter: bool | None = None) -> Shape:
+        """Load from a JSON string or a path to a JSON file; errors name the file and the problem.
+        ``recenter`` as in :meth:`from_dict` (default: recentre an off-centre description)."""
         data, _ = load_json(text_or_path, "shape")
         return cls.from_dict(data, recenter=recenter)
 
@@ -269,6 +294,12 @@ class Shape:
 
     def __repr__(self) -> str:
         return f"Shape(name={self.name!r}, parts={len(self.parts)}, area={self.area * 1e4:.1f} cm^2)"
+
+
+def centring_offset(text_or_path: str | Path) -> tuple[float, float]:
+    """The area centroid (metres) of a shape description as written: what :meth:`Shape.from_json`
+    subtracts when it recentres it (reported to the user by the CLI)."""
+    return Shape.from_json(text_or_path, recenter=False).centroid
 
 
 def shape_digest(shape: Shape) -> str:

@@ -16,7 +16,7 @@ import numpy as np
 
 from certifier.errors import FormatError, ShapeError
 from certifier.geometry import Shape
-from certifier.jsonio import load_json
+from certifier.jsonio import atomic_write, load_json
 
 CAGE_FORMAT = "certgrasp.cage"
 CAGE_VERSION = 1
@@ -53,7 +53,7 @@ def write_cage_file(
     }
     text = json.dumps(data, indent=2)
     if path is not None:
-        Path(path).write_text(text + "\n")
+        atomic_write(path, text + "\n")
     return text
 
 

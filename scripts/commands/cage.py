@@ -7,7 +7,16 @@ import math
 
 import numpy as np
 
-from scripts.common import add_jaw_argument, add_out_argument, add_shape_argument, degrees, load_shape
+from scripts.common import (
+    add_jaw_argument,
+    add_out_argument,
+    add_shape_argument,
+    check_fingers,
+    check_range,
+    check_writable,
+    degrees,
+    load_shape,
+)
 
 NAME = "cage"
 HELP = "find finger positions that cage a shape (caging MIP + independent verifier)"
@@ -106,12 +115,26 @@ def wall_points(
     return tuple((float(x), float(y)) for x in np.linspace(x0, x1, n))
 
 
+def _check_arguments(args: argparse.Namespace) -> None:
+    """Reject impossible option values before the MIP is built (one line, a hint, exit 2)."""
+    check_fingers(args.fingers, minimum=1)
+    check_range(args.slices, "--slices", low=3, example="e.g. --slices 7 (odd)")
+    check_range(args.workspace, "--workspace", low=0.0, strict_low=True,
+                example="e.g. --workspace 0.15 (metres)")
+    check_range(args.finger_radius, "--finger-radius", low=0.0, example="e.g. --finger-radius 0.005 (metres)")
+    check_range(args.wall_points, "--wall-points", low=1, example="e.g. --wall-points 5")
+    check_range(args.time_limit, "--time-limit", low=0.0, strict_low=True, example="e.g. --time-limit 60")
+    check_writable(args.out)
+    check_writable(args.plot, "--plot")
+
+
 def run(args: argparse.Namespace) -> int:
     """Synthesise, print the MIP result, verify, print the verdict, write the cage file and the plot."""
     from certifier.mip.cage import CageOptions, synthesize_cage
     from certifier.mip.solve import SolverOptions
 
-    shape = load_shape(args.shape)
+    _check_arguments(args)
+    shape = load_shape(args.shape, workspace_half_width=args.workspace)
     fixed = wall_points(shape.bounds, args.wall, args.wall_points) if args.wall is not None else ()
     options = CageOptions(
         n_slices=args.slices,

@@ -18,6 +18,9 @@ from scripts.common import (
     add_out_argument,
     add_seed_argument,
     add_shape_argument,
+    check_fingers,
+    check_range,
+    check_writable,
     degrees,
     load_shape,
 )
@@ -114,6 +117,25 @@ def _uses_mip(args: argparse.Namespace) -> bool:
     return bool(given or args.maximize or args.jaw or args.max_step is not None)
 
 
+def _check_arguments(args: argparse.Namespace) -> None:
+    """Reject impossible option values before any work, naming the option (one line, a hint, exit 2)."""
+    if args.fingers != "auto":
+        check_fingers(args.fingers)
+    for name, option, low, strict, example in (
+        ("steps", "--steps", 1, False, "e.g. --steps 5"),
+        ("radius", "--radius", 0.0, False, "e.g. --radius 0.005 (metres)"),
+        ("time_limit", "--time-limit", 0.0, True, "e.g. --time-limit 60"),
+        ("improve", "--improve", 0.0, False, "e.g. --improve 10, or 0 for no improvement"),
+        ("refinements", "--refinements", 0, False, "e.g. --refinements 3"),
+        ("max_step", "--max-step", 0.0, True, "e.g. --max-step 0.02"),
+    ):
+        value = getattr(args, name, None)
+        if value is not None:
+            check_range(value, option, low=low, strict_low=strict, example=example)
+    check_writable(args.out)
+    check_writable(getattr(args, "plot", None), "--plot")
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the search or the MIP pipeline (module docstring); exit 0 when certified, else 2."""
     if _uses_mip(args):
@@ -130,6 +152,7 @@ def run_search(args: argparse.Namespace) -> int:
     from certifier.search import SearchOptions, search_fingers
     from certifier.uncertainty import Uncertainty
 
+    _check_arguments(args)
     shape = load_shape(args.shape)
     uncertainty = None if args.uncertainty is None else Uncertainty.parse(args.uncertainty)
     counts = AUTO_FINGERS if args.fingers == "auto" else (args.fingers,)
@@ -177,6 +200,7 @@ def run_mip(args: argparse.Namespace) -> int:
             setattr(args, key, value)
     if args.fingers == "auto":
         raise ValueError("--fingers auto needs the search (drop the MIP options)")
+    _check_arguments(args)
     shape = load_shape(args.shape)
     gripper = GripperLimits(
         parallel_pairs=tuple(tuple(j) for j in (args.jaw or ())),

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 
-from scripts.common import add_out_argument, add_seed_argument, load_shape
+from scripts.common import add_out_argument, add_seed_argument, check_fingers, check_writable, load_shape
 
 NAME = "demo"
 HELP = "certified plan vs force-closure baseline in simulation: table, figures, animation"
@@ -59,13 +59,13 @@ def _check_arguments(args: argparse.Namespace) -> None:
 
     if args.episodes < 1:
         raise UserError(f"--episodes must be at least 1, got {args.episodes}", "e.g. --episodes 20")
-    if args.fingers is not None and args.fingers < 2:
-        raise UserError(f"--fingers must be at least 2, got {args.fingers}",
-                        "omit --fingers to use the shipped certificate's finger count")
+    if args.fingers is not None:
+        check_fingers(args.fingers)
     if not args.time_limit > 0:
         raise UserError(f"--time-limit must be positive, got {args.time_limit:g}", "e.g. --time-limit 60")
     if args.animated < 0:
         raise UserError(f"--animated must be 0 or more, got {args.animated}", "use --animated 0 for no GIF")
+    check_writable(args.out, directory=True)
 
 
 def run(args: argparse.Namespace) -> int:
