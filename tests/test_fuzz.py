@@ -55,7 +55,7 @@ def test_any_polygon_is_a_shape_or_a_shape_error(vertices):
     try:
         regions = free_space_regions(shape, box_from_half_width(0.15))
     except ShapeError as exc:
-        assert "workspace" in str(exc)
+        assert "covers the whole workspace" in str(exc)
         return
     assert regions
 

@@ -153,8 +153,9 @@ def _arrangement_cells(rows: list[tuple[np.ndarray, np.ndarray]], box: Box) -> l
             seg = LineString([p0 - ext * d, p0 + ext * d]).intersection(box_poly)
             if not seg.is_empty and seg.length > 0:
                 lines.append(seg)
-    cells = shapely.polygonize(shapely.unary_union(lines).geoms)
-    return [c for c in cells.geoms if c.area > SLIVER_AREA]
+    # get_parts: the union is a single LineString when no edge line crosses the box
+    cells = shapely.polygonize(shapely.get_parts(shapely.unary_union(lines)))
+    return [c for c in shapely.get_parts(cells) if c.area > SLIVER_AREA]
 
 
 def _free_space_cached_impl(shape: Shape, box: Box) -> tuple[Region, ...]:
@@ -327,20 +328,19 @@ def free_space_regions(shape: Shape, box: Box) -> list[Region]:
     Cached per (shape, box).
     """
     box = _check_box(box)
-    _check_fits(shape, box)
+    _check_free(shape, box)
     return list(_free_space_cached(shape, box))
 
 
-def _check_fits(shape: Shape, box: Box) -> None:
-    """:class:`ShapeError` unless the object lies strictly inside the box (else no edge line crosses
-    the box, or the free space is not a ring around the object)."""
-    x0, y0, x1, y1 = shape.bounds
-    if not (box[0] < x0 and box[1] < y0 and x1 < box[2] and y1 < box[3]):
+def _check_free(shape: Shape, box: Box) -> None:
+    """:class:`ShapeError` when the object covers the whole box (no free space at all), e.g. a shape
+    given in the wrong unit; a box that only cuts the object is fine (the regions are clipped)."""
+    if shape.polygon.covers(shapely.box(*box)):
+        x0, y0, x1, y1 = shape.bounds
         raise ShapeError(
-            f"{shape.name}: the shape spans x [{x0:.4g}, {x1:.4g}] m, y [{y0:.4g}, {y1:.4g}] m and does "
-            "not fit "
-            f"inside the workspace box x [{box[0]:.4g}, {box[2]:.4g}] m, y [{box[1]:.4g}, {box[3]:.4g}] m "
-            "(coordinates are in metres; scale the shape down or enlarge the workspace)"
+            f"{shape.name}: the shape (x [{x0:.4g}, {x1:.4g}] m, y [{y0:.4g}, {y1:.4g}] m) covers the whole "
+            f"workspace box x [{box[0]:.4g}, {box[2]:.4g}] m, y [{box[1]:.4g}, {box[3]:.4g}] m, so there "
+            "is no free space (coordinates are in metres)"
         )
 
 
