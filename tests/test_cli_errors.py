@@ -34,7 +34,8 @@ def files(tmp_path_factory):
     paths["bad_json"].write_text("{not json")
     bowtie = {"name": "bowtie", "parts": [[[0, 0], [1, 1], [1, 0], [0, 1]]]}
     paths["self_intersecting"].write_text(json.dumps(bowtie))
-    paths["ten_metres"].write_text(json.dumps({"name": "big", "parts": [[[-5, -5], [5, -5], [5, 5], [-5, 5]]]}))
+    ten_metres = {"name": "big", "parts": [[[-5, -5], [5, -5], [5, 5], [-5, 5]]]}  # given in metres
+    paths["ten_metres"].write_text(json.dumps(ten_metres))
     paths["no_dir"] = d / "no_such_dir" / "plan.json"
     paths["file_parent"] = paths["bad_json"] / "demo"
     return {k: str(v) for k, v in paths.items()}
