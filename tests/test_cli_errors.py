@@ -89,6 +89,10 @@ CASES = [
     ("demo --shape {ten_metres}", "workspace"),
     ("shape-info random:0:200", "boundary vertices"),
     ("certify random:0:200", "boundary vertices"),
+    ("verify {cert} --wedge-poses -1", "--wedge-poses"),
+    ("verify {cert} --plot {no_dir}", "does not exist"),
+    ("simulate square --out {no_dir}", "does not exist"),
+    ("evaluate --out {file_parent}", "not a writable directory"),
 ]
 
 

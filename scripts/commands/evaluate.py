@@ -74,9 +74,11 @@ def run(args: argparse.Namespace) -> int:
     """Run the harness and write its outputs."""
     from agents.evaluate import EvalConfig, evaluate, write_outputs
     from scripts.cli import UserError
+    from scripts.common import check_writable
 
     if args.episodes < 1:
         raise UserError("--episodes must be positive")
+    check_writable(args.out, directory=True)
     cfg = EvalConfig(
         shapes=tuple(args.shapes),
         agents=tuple(args.agents),

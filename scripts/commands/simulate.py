@@ -41,10 +41,11 @@ def run(args: argparse.Namespace) -> int:
     from agents.plan_library import get_plan
     from agents.simulate import parse_pose_set, simulate, write_table
     from scripts.cli import UserError
-    from scripts.common import load_shape
+    from scripts.common import check_writable, load_shape
 
     if args.episodes < 1:
         raise UserError(f"--episodes must be at least 1, got {args.episodes}", "pass a positive number")
+    check_writable(args.out)
     shape = load_shape(args.shape)
     try:
         cert = get_plan(args.shape) if not args.shape.endswith(".json") else get_plan(shape)

@@ -31,7 +31,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Exit 0 if the certificate is valid and (re-)verified, 2 otherwise."""
     from certifier.certificate import Certificate
+    from scripts.common import check_range, check_writable
 
+    check_range(args.wedge_poses, "--wedge-poses", low=0, example="e.g. --wedge-poses 64 (0: no search)")
+    check_writable(args.plot, "--plot")
     # A malformed, tampered or uncertified file raises FormatError: one error line plus a hint, exit 2.
     cert = Certificate.from_json(args.certificate, require_certified=True)
     print(
@@ -51,9 +54,6 @@ def run(args: argparse.Namespace) -> int:
         print(f"wrote {args.plot}")
     if args.no_rerun:
         return 0
-    if args.wedge_poses < 0:
-        print("error: --wedge-poses must be >= 0")
-        return 2
     from dataclasses import replace
 
     from certifier.verify import VerifierConfig
