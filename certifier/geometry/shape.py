@@ -8,6 +8,7 @@ whose origin is the area centroid. Units are metres.
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from functools import cached_property
