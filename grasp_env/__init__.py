@@ -9,6 +9,11 @@ Ids (namespace ``grasp_env``, string entry points):
 
 ``gym.make("grasp_env:grasp_env/SensorlessGrasp-v0")`` imports the package first (useful in
 subprocesses). Every keyword of :class:`grasp_env.config.EnvConfig` can be overridden in ``gym.make``.
+
+Each id registers ``max_episode_steps`` equal to its ``episode_steps``, the step at which the
+environment truncates itself, so the ``TimeLimit`` of ``gym.make`` and the environment agree (and
+Minari stores the limit). To change the episode length pass both:
+``gym.make(ID, episode_steps=K, max_episode_steps=K)``.
 """
 
 from __future__ import annotations
@@ -18,10 +23,12 @@ from gymnasium.envs.registration import register, registry
 from grasp_env.config import EnvConfig
 
 ENTRY_POINT = "grasp_env.env:SensorlessGraspEnv"
+#: The default environment id (the one training, demonstrations and the hyperparameter files use).
+ENV_ID = "grasp_env/SensorlessGrasp-v0"
 
 #: id -> keyword arguments of the registered variants (all JSON-serialisable).
 VARIANTS: dict[str, dict] = {
-    "grasp_env/SensorlessGrasp-v0": {},
+    ENV_ID: {},
     "grasp_env/SensorlessGraspEasy-v0": {
         "shape": "square",
         "n_fingers": 4,
@@ -32,7 +39,13 @@ VARIANTS: dict[str, dict] = {
 
 for _id, _kwargs in VARIANTS.items():
     if _id not in registry:
-        register(id=_id, entry_point=ENTRY_POINT, kwargs=dict(_kwargs), nondeterministic=False)
+        register(
+            id=_id,
+            entry_point=ENTRY_POINT,
+            kwargs=dict(_kwargs),
+            nondeterministic=False,
+            max_episode_steps=int(_kwargs.get("episode_steps", EnvConfig.episode_steps)),
+        )
 
 
 def __getattr__(name: str):
@@ -44,4 +57,4 @@ def __getattr__(name: str):
     raise AttributeError(name)
 
 
-__all__ = ["ENTRY_POINT", "VARIANTS", "EnvConfig", "SensorlessGraspEnv"]
+__all__ = ["ENTRY_POINT", "ENV_ID", "VARIANTS", "EnvConfig", "SensorlessGraspEnv"]

@@ -115,8 +115,10 @@ CASES: dict[str, list[Case]] = {
     "shapes": [Case(("shapes",), check=lambda _, out: "square" in out)],
     "simulate": [Case(("simulate", "square", "--episodes", "2", "--out", "{tmp}/sim.csv"), ("sim.csv",))],
     "train": [
-        Case(("train", "--algo", "ppo", "--steps", "2000", *TRAIN_TINY),
-             ("square/ppo-sparse/model.zip", "square/ppo-sparse/train.json"), check=_loads_ppo, id="ppo"),
+        Case(("train", "--algo", "ppo", "--steps", "2000", "--eval-freq", "1000", *TRAIN_TINY),
+             tuple(f"square/ppo-sparse/{f}" for f in ("model.zip", "best_model.zip", "train.json",
+                                                       "evaluations.npz", "progress.csv", "checkpoints")),
+             check=_loads_ppo, id="ppo"),
         Case(("train", "--algo", "bc", *IMITATION_TINY, *TRAIN_TINY),
              ("square/bc/policy.pt",), check=_loads_torch_policy("bc"), id="bc"),
         Case(("train", "--algo", "dagger", *IMITATION_TINY, "--iterations", "2", *TRAIN_TINY),

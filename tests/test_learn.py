@@ -10,13 +10,16 @@ from agents.baselines import CentroidAgent
 from agents.learn.bc import BCConfig, episode_arrays, train_bc
 from agents.learn.dagger import DaggerConfig, train_dagger
 from agents.learn.history import HistoryBuffer, history_stack, stack_episode
+from agents.learn.hyperparams import load_hyperparams, parse_entry
 from agents.learn.policy import TorchPolicyAgent
 from agents.learn.ppo import PPOConfig, SB3Agent, train_ppo
 from agents.learn.rollout import rollout
 from agents.learn.train import TrainSpec, env_factory, train_agent
 from grasp_env.env import SensorlessGraspEnv
 
-TINY_PPO = dict(n_envs=2, n_steps=64, batch_size=64, n_epochs=1, eval_episodes=1)
+TINY_HP = parse_entry(
+    {"n_timesteps": 256, "policy": "MlpPolicy", "n_envs": 2, "n_steps": 64, "batch_size": 64, "n_epochs": 1}
+)
 
 
 def test_history_buffer_and_episode_stacking_agree():
@@ -95,14 +98,74 @@ def test_dagger_aggregates_labelled_data():
 def test_ppo_tiny_budget_every_reward_mode(tmp_path, reward):
     cert = square_pinwheel()
     make = env_factory("square", cert, reward, episode_steps=30)
-    cfg = PPOConfig(total_steps=256, eval_every=128, history=2 if reward == "sparse" else 1, **TINY_PPO)
+    cfg = PPOConfig(TINY_HP, eval_every=128, eval_episodes=1, history=2 if reward == "sparse" else 1)
     agent, curve, summary = train_ppo(make, 4, cfg, tmp_path, progress=False)
     assert summary["env_steps"] >= 256
-    assert [c["timesteps"] for c in curve][0] == 0 and curve[-1]["timesteps"] >= 256
-    assert (tmp_path / "model.zip").is_file() and (tmp_path / "learning_curve.csv").is_file()
+    assert [c["timesteps"] for c in curve] == [128, 256]  # EvalCallback, every 128 steps
+    for name in ("model.zip", "best_model.zip", "evaluations.npz", "progress.csv", "learning_curve.csv"):
+        assert (tmp_path / name).is_file(), name
+    assert list(tmp_path.glob("events.out.tfevents.*")) and list((tmp_path / "checkpoints").glob("*.zip"))
     back = SB3Agent.load(tmp_path / "model.zip", 4, cfg.history)
     obs, _ = make().reset(seed=1)
     assert np.allclose(back.act(obs), agent.act(obs), atol=1e-6)
+
+
+def test_ppo_normalize_saves_and_applies_the_statistics(tmp_path):
+    hp = parse_entry({"n_timesteps": 128, "n_envs": 2, "n_steps": 64, "batch_size": 64, "n_epochs": 1,
+                      "normalize": "dict(norm_obs=True, norm_reward=False)"})
+    make = env_factory("square", square_pinwheel(), "sparse", episode_steps=30)
+    agent, _, _ = train_ppo(make, 4, PPOConfig(hp, eval_every=64, eval_episodes=1), tmp_path, progress=False)
+    assert (tmp_path / "vecnormalize.pkl").is_file() and agent.normalizer is not None
+    back = SB3Agent.load(tmp_path / "best_model.zip", 4, 1)
+    obs, _ = make().reset(seed=2)
+    assert back.normalizer is not None and back.act(obs).shape == (4, 2)
+    assert not np.allclose(back.normalizer.normalize_obs(obs), obs)
+
+
+def test_every_periodic_evaluation_replays_the_same_episodes(tmp_path):
+    make = env_factory("square", square_pinwheel(), "sparse", episode_steps=10)
+    cfg = PPOConfig(TINY_HP, total_steps=384, eval_every=128, eval_episodes=3)
+    train_ppo(make, 4, cfg, tmp_path, progress=False)
+    data = np.load(tmp_path / "evaluations.npz")
+    assert data["timesteps"].tolist() == [128, 256, 384] and data["results"].shape == (3, 3)
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from agents.learn.ppo import ReseedEvalEnv
+
+    venv = make_vec_env(make, n_envs=1)
+    reseed = ReseedEvalEnv(venv, 123)
+    first = venv.reset()
+    for _ in range(12):  # past an episode end: the vector env auto-resets with its own generator
+        venv.step(np.zeros((1, 4, 2), np.float32))
+    reseed._on_step()  # what EvalCallback calls after each evaluation
+    assert np.array_equal(venv.reset(), first)
+
+
+def test_shipped_hyperparameters_are_a_zoo_entry_per_env_id():
+    import yaml
+
+    import grasp_env
+    from agents.learn.hyperparams import hyperparams_path
+
+    doc = yaml.safe_load(hyperparams_path("ppo").read_text())
+    assert set(doc) == set(grasp_env.VARIANTS)
+    hp = load_hyperparams("ppo", grasp_env.ENV_ID)
+    assert hp.n_timesteps == 1_000_000 and hp.policy == "MlpPolicy" and hp.n_envs >= 1
+    assert {"n_steps", "batch_size", "learning_rate"} <= set(hp.algo_kwargs)
+
+
+def test_hyperparameter_errors_are_clear(tmp_path):
+    bad = tmp_path / "ppo.yml"
+    bad.write_text("grasp_env/SensorlessGrasp-v0:\n  n_timesteps: 10\n  env_wrapper: [x]\n")
+    with pytest.raises(ValueError, match="not supported"):
+        load_hyperparams("ppo", "grasp_env/SensorlessGrasp-v0", bad)
+    with pytest.raises(ValueError, match="no hyperparameters for 'other-v0'"):
+        load_hyperparams("ppo", "other-v0", bad)
+    with pytest.raises(ValueError, match="policy_kwargs"):
+        parse_entry({"n_timesteps": 5, "policy_kwargs": "dict(activation_fn=nn.ReLU)"})
+    assert parse_entry({"n_timesteps": 5, "policy_kwargs": "dict(net_arch=[8, 8])"}).policy_kwargs == {
+        "net_arch": [8, 8]
+    }
 
 
 def test_train_agent_bc_writes_summary(tmp_path):

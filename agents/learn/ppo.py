@@ -1,14 +1,19 @@
-"""PPO (stable-baselines3) on the sensorless-grasp environment, every reward mode, optionally with history.
+"""PPO (stable-baselines3) on the sensorless-grasp environment, trained the SB3 way.
 
-:func:`train_ppo` trains with a tqdm progress bar, evaluates the deterministic policy every
-``eval_every`` environment steps on a fixed list of seeds (success rate and mean return), keeps
-checkpoints, and writes the learning curve as CSV. :class:`SB3Agent` runs a trained model (with the
-same history stacking) through the common :class:`~agents.base.Agent` interface.
+:func:`train_ppo` builds ``n_envs`` training environments with ``make_vec_env`` (``Monitor``, then
+the history stack when ``history > 1``, then ``VecNormalize`` when the hyperparameters ask for
+it) and trains with SB3's own machinery: ``progress_bar``, ``EvalCallback`` (the deterministic
+policy on the same evaluation seeds every time, ``best_model.zip`` and ``evaluations.npz``),
+``CheckpointCallback`` (``checkpoints/``) and the SB3 logger writing ``progress.csv`` and
+TensorBoard event files. Hyperparameters are a zoo entry (:mod:`agents.learn.hyperparams`).
+:class:`SB3Agent` runs a trained model, with the same history stacking and observation
+normalisation, through the common :class:`~agents.base.Agent` interface.
 """
 
 from __future__ import annotations
 
 import csv
+import pickle
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
@@ -18,50 +23,68 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from stable_baselines3 import PPO
-from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.monitor import Monitor
-from stable_baselines3.common.vec_env import DummyVecEnv
-from tqdm import tqdm
+from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecNormalize
 
 from agents.base import Agent
 from agents.learn import single_threaded_torch
 from agents.learn.history import HistoryBuffer, history_stack
+from agents.learn.hyperparams import Hyperparams
+from agents.learn.train import EVAL_SEED0
+
+#: File of the ``VecNormalize`` statistics next to a model trained with ``normalize``.
+VECNORMALIZE_FILE = "vecnormalize.pkl"
 
 
 @dataclass(frozen=True)
 class PPOConfig:
-    """Budget and hyper-parameters (SB3 defaults unless stated)."""
+    """Budget, evaluation and history of one run; the algorithm's hyperparameters are a zoo entry."""
 
-    total_steps: int = 1_000_000
+    hyperparams: Hyperparams
+    #: Environment steps (``None``: the entry's ``n_timesteps``).
+    total_steps: int | None = None
     history: int = 1
-    #: Environments stepped together (DummyVecEnv, one process): batches the policy's forward passes.
-    n_envs: int = 8
-    #: Rollout length per environment (n_envs * n_steps samples per update).
-    n_steps: int = 256
-    batch_size: int = 256
-    n_epochs: int = 10
-    learning_rate: float = 3e-4
-    gamma: float = 0.99
-    ent_coef: float = 0.0
     eval_every: int = 50_000
     eval_episodes: int = 20
     checkpoints: int = 4
     seed: int = 0
 
+    @property
+    def steps(self) -> int:
+        """The training budget in environment steps."""
+        return self.hyperparams.n_timesteps if self.total_steps is None else self.total_steps
 
-def wrap_env(env: gym.Env, history: int) -> gym.Env:
-    """Monitor (episode returns) then history stacking when ``history > 1``."""
-    env = Monitor(env)
-    return history_stack(env, history) if history > 1 else env
+
+class ReseedEvalEnv(BaseCallback):
+    """``callback_after_eval`` of the ``EvalCallback``: reseed its environment for the next evaluation.
+
+    ``VecEnv.seed`` applies at the next ``reset``, which is how every evaluation starts, so every
+    evaluation replays the same episodes.
+    """
+
+    def __init__(self, eval_env: VecEnv, seed: int) -> None:
+        """Seeds ``eval_env`` now (for the first evaluation) and after each evaluation."""
+        super().__init__()
+        self.eval_env, self.seed = eval_env, seed
+        eval_env.seed(seed)
+
+    def _on_step(self) -> bool:
+        self.eval_env.seed(self.seed)
+        return True
 
 
 class SB3Agent(Agent):
-    """An SB3 model as an :class:`Agent`, stacking the observation history the model was trained with."""
+    """An SB3 model as an :class:`Agent`, stacking (and normalising) observations as in training."""
 
-    def __init__(self, model: Any, n_fingers: int, history: int = 1, name: str = "ppo") -> None:
-        """``history`` must match the training wrapper."""
+    def __init__(
+        self, model: Any, n_fingers: int, history: int = 1, name: str = "ppo", normalizer: Any = None
+    ) -> None:
+        """``history`` must match the training wrapper; ``normalizer`` is its ``VecNormalize`` (or None)."""
         single_threaded_torch()
         self.model, self.n_fingers, self.history, self.name = model, n_fingers, history, name
+        self.normalizer = normalizer
         self._buffer = HistoryBuffer(history)
         self._started = False
 
@@ -73,14 +96,22 @@ class SB3Agent(Agent):
         """Deterministic action."""
         x = self._buffer.push(observation) if self._started else self._buffer.reset(observation)
         self._started = True
+        if self.normalizer is not None:
+            x = self.normalizer.normalize_obs(x).astype(np.float32)
         a, _ = self.model.predict(x, deterministic=True)
         return np.asarray(a, np.float32).reshape(self.n_fingers, 2)
 
     @classmethod
     def load(cls, path: str | Path, n_fingers: int, history: int, name: str = "ppo") -> SB3Agent:
-        """Load a saved SB3 PPO zip."""
+        """Load a saved SB3 PPO zip (and the ``vecnormalize.pkl`` next to it, if any)."""
         single_threaded_torch()
-        return cls(PPO.load(str(path), device="cpu"), n_fingers, history, name)
+        path = Path(path)
+        normalizer = None
+        stats = path.parent / VECNORMALIZE_FILE
+        if stats.is_file():
+            with open(stats, "rb") as fh:
+                normalizer = pickle.load(fh)
+        return cls(PPO.load(str(path), device="cpu"), n_fingers, history, name, normalizer)
 
 
 def evaluate_success(env: gym.Env, agent: Agent, seeds: list[int]) -> tuple[float, float]:
@@ -99,58 +130,36 @@ def evaluate_success(env: gym.Env, agent: Agent, seeds: list[int]) -> tuple[floa
     return wins / len(seeds), float(np.mean(returns))
 
 
-class _Progress(BaseCallback):
-    """tqdm bar, periodic evaluation, checkpoints and the learning curve."""
+def _vec_env(make_env: Callable[[], gym.Env], n: int, history: int, seed: int) -> VecEnv:
+    """``n`` environments (Monitor, then the history stack), stepped in one process."""
+    return make_vec_env(
+        make_env,
+        n_envs=n,
+        seed=seed,
+        vec_env_cls=DummyVecEnv,
+        wrapper_class=history_stack if history > 1 else None,
+        wrapper_kwargs={"k": history} if history > 1 else None,
+    )
 
-    def __init__(
-        self, cfg: PPOConfig, make_eval_env: Callable[[], gym.Env], n_fingers: int, out: Path, progress: bool
-    ) -> None:
-        super().__init__()
-        self.cfg, self.make_eval_env, self.n_fingers, self.out = cfg, make_eval_env, n_fingers, out
-        self.curve: list[dict[str, float]] = []
-        self.progress = progress
-        self._next_eval = cfg.eval_every
-        self._next_ckpt = cfg.total_steps // max(cfg.checkpoints, 1)
-        self._t0 = time.time()
-        self._eval_env: gym.Env | None = None
-        self._bar: tqdm | None = None
 
-    def _on_training_start(self) -> None:
-        self._bar = tqdm(total=self.cfg.total_steps, desc="ppo", unit="step", disable=not self.progress)
-        self._eval_env = self.make_eval_env()
-        self._evaluate()
-
-    def _evaluate(self) -> None:
-        agent = SB3Agent(self.model, self.n_fingers, self.cfg.history)
-        seeds = list(range(10_000_000, 10_000_000 + self.cfg.eval_episodes))
-        rate, ret = evaluate_success(self._eval_env, agent, seeds)
-        self.curve.append(
+def learning_curve(out: Path) -> list[dict[str, float]]:
+    """Rows (timesteps, eval_success, eval_return, eval_length) of the EvalCallback's ``evaluations.npz``."""
+    path = out / "evaluations.npz"
+    if not path.is_file():
+        return []
+    data = np.load(path)
+    successes = data["successes"] if "successes" in data and len(data["successes"]) else None
+    rows = []
+    for i, t in enumerate(data["timesteps"]):
+        rows.append(
             {
-                "timesteps": int(self.num_timesteps),
-                "wall_seconds": time.time() - self._t0,
-                "eval_success": rate,
-                "eval_return": ret,
+                "timesteps": int(t),
+                "eval_success": float(np.mean(successes[i])) if successes is not None else float("nan"),
+                "eval_return": float(np.mean(data["results"][i])),
+                "eval_length": float(np.mean(data["ep_lengths"][i])),
             }
         )
-
-    def _on_step(self) -> bool:
-        if self._bar is not None:
-            self._bar.update(self.num_timesteps - self._bar.n)
-        if self.num_timesteps >= self._next_eval:
-            self._next_eval += self.cfg.eval_every
-            self._evaluate()
-            if self._bar is not None:
-                self._bar.set_postfix(success=self.curve[-1]["eval_success"])
-        if self.num_timesteps >= self._next_ckpt:
-            self._next_ckpt += self.cfg.total_steps // max(self.cfg.checkpoints, 1)
-            self.model.save(str(self.out / f"checkpoint_{self.num_timesteps}.zip"))
-        return True
-
-    def _on_training_end(self) -> None:
-        if self.curve[-1]["timesteps"] != self.num_timesteps:
-            self._evaluate()
-        if self._bar is not None:
-            self._bar.close()
+    return rows
 
 
 def train_ppo(
@@ -161,44 +170,73 @@ def train_ppo(
     progress: bool = True,
     make_eval_env: Callable[[], gym.Env] | None = None,
 ) -> tuple[SB3Agent, list[dict[str, float]], dict[str, Any]]:
-    """Train PPO; writes ``model.zip``, ``checkpoint_*.zip``, ``learning_curve.csv`` to ``out_dir``.
+    """Train PPO; writes to ``out_dir``: ``model.zip``, ``best_model.zip``, ``checkpoints/``,
+    ``evaluations.npz``, ``progress.csv``, TensorBoard events, ``learning_curve.csv`` (and
+    ``vecnormalize.pkl`` with ``normalize``).
 
     ``make_env()`` builds one raw training environment; ``make_eval_env()`` (default: ``make_env``)
     the environment of the periodic evaluation (success does not depend on the reward mode, so a
     cheap sparse-reward environment saves the oracle's cost).
-    Returns the agent, the learning curve and a summary (wall time, environment steps, final success).
+    Returns the agent, the learning curve and a summary (wall time, environment steps, best model).
     """
     single_threaded_torch()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    env = DummyVecEnv([lambda: wrap_env(make_env(), config.history) for _ in range(config.n_envs)])
-    model = PPO(
-        "MlpPolicy",
-        env,
-        n_steps=config.n_steps,
-        batch_size=config.batch_size,
-        n_epochs=config.n_epochs,
-        learning_rate=config.learning_rate,
-        gamma=config.gamma,
-        ent_coef=config.ent_coef,
-        seed=config.seed,
-        device="cpu",
-        verbose=0,
-    )
-    cb = _Progress(config, make_eval_env or make_env, n_fingers, out, progress)
+    hp = config.hyperparams
+    env = _vec_env(make_env, hp.n_envs, config.history, config.seed)
+    eval_env: VecEnv = _vec_env(make_eval_env or make_env, 1, config.history, EVAL_SEED0)
+    if hp.normalize is not None:
+        gamma = float(hp.algo_kwargs.get("gamma", 0.99))
+        env = VecNormalize(env, gamma=gamma, **hp.normalize)
+        eval_env = VecNormalize(eval_env, training=False, norm_reward=False, **{
+            k: v for k, v in hp.normalize.items() if k != "norm_reward"})
+    try:
+        model = PPO(hp.policy, env, seed=config.seed, device="cpu", verbose=0,
+                    policy_kwargs=hp.policy_kwargs or None, **hp.algo_kwargs)
+    except TypeError as exc:
+        raise ValueError(f"PPO hyperparameters: {exc}") from exc
+    model.set_logger(configure(str(out), ["csv", "tensorboard"]))
+    callbacks = [
+        CheckpointCallback(
+            save_freq=max(config.steps // max(config.checkpoints, 1) // hp.n_envs, 1),
+            save_path=str(out / "checkpoints"),
+            name_prefix="model",
+            save_vecnormalize=hp.normalize is not None,
+        ),
+        EvalCallback(
+            eval_env,
+            n_eval_episodes=config.eval_episodes,
+            eval_freq=max(config.eval_every // hp.n_envs, 1),
+            best_model_save_path=str(out),
+            log_path=str(out),
+            deterministic=True,
+            verbose=0,
+            callback_after_eval=ReseedEvalEnv(eval_env, EVAL_SEED0),
+        ),
+    ]
     t0 = time.time()
-    model.learn(total_timesteps=config.total_steps, callback=cb)
+    model.learn(total_timesteps=config.steps, callback=callbacks, progress_bar=progress)
     wall = time.time() - t0
     model.save(str(out / "model.zip"))
-    with open(out / "learning_curve.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(cb.curve[0]))
-        w.writeheader()
-        w.writerows(cb.curve)
+    normalizer = None
+    if isinstance(env, VecNormalize):
+        env.save(str(out / VECNORMALIZE_FILE))
+        with open(out / VECNORMALIZE_FILE, "rb") as fh:
+            normalizer = pickle.load(fh)
+    env.close()
+    eval_env.close()
+    curve = learning_curve(out)
+    if curve:
+        with open(out / "learning_curve.csv", "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=list(curve[0]))
+            w.writeheader()
+            w.writerows(curve)
     summary = {
-        "config": asdict(config),
+        "config": {**asdict(config), "hyperparams": asdict(hp)},
         "wall_seconds": wall,
         "env_steps": int(model.num_timesteps),
-        "final_eval_success": cb.curve[-1]["eval_success"],
+        "evaluations": len(curve),
+        "best_eval_return": max((c["eval_return"] for c in curve), default=float("nan")),
         "eval_episodes": config.eval_episodes,
     }
-    return SB3Agent(model, n_fingers, config.history), cb.curve, summary
+    return SB3Agent(model, n_fingers, config.history, normalizer=normalizer), curve, summary

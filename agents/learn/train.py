@@ -20,6 +20,8 @@ from agents.zoo import model_dir, parse_ppo_name
 
 #: Seeds of the post-training evaluation episodes (disjoint from training seeds).
 EVAL_SEED0 = 10_000_000
+#: Periodic evaluations of a PPO run when its evaluation interval is not given.
+EVALUATIONS = 10
 
 
 @dataclass(frozen=True)
@@ -30,7 +32,7 @@ class TrainSpec:
     shape: str = "T"
     reward: str = "sparse"
     history: int = 1
-    steps: int = 1_000_000  # PPO environment steps
+    steps: int | None = None  # PPO environment steps (None: n_timesteps of the hyperparameters)
     episodes: int = 200  # BC: expert episodes; DAgger: episodes per iteration x iterations
     iterations: int = 5  # DAgger
     epochs: int = 30  # BC / DAgger
@@ -38,6 +40,8 @@ class TrainSpec:
     eval_episodes: int = 50
     episode_steps: int = 200
     seed: int = 0
+    hyperparams: str | None = None  # PPO: zoo-style YAML file (None: the shipped hyperparams/ppo.yml)
+    eval_freq: int | None = None  # PPO: environment steps between evaluations (None: EVALUATIONS per run)
 
     @property
     def name(self) -> str:
@@ -153,12 +157,18 @@ def train_agent(
         )
         summary["final_eval_success"] = rate
     else:
+        from agents.learn.hyperparams import load_hyperparams
+        from grasp_env import ENV_ID
+
         reward, _ = parse_ppo_name(spec.name)
+        hp = load_hyperparams("ppo", ENV_ID, spec.hyperparams)
+        steps = hp.n_timesteps if spec.steps is None else spec.steps
         cfg = PPOConfig(
-            total_steps=spec.steps,
+            hyperparams=hp,
+            total_steps=steps,
             history=spec.history,
             seed=spec.seed,
-            eval_every=max(spec.steps // 20, 1),
+            eval_every=spec.eval_freq or max(steps // EVALUATIONS, 1),
             eval_episodes=min(spec.eval_episodes, 20),
         )
         make_reward_env = env_factory(spec.shape, certificate, reward, spec.episode_steps)
@@ -169,7 +179,8 @@ def train_agent(
             make_env(), agent, list(range(EVAL_SEED0, EVAL_SEED0 + spec.eval_episodes))
         )
         summary["final_eval_success"] = rate
-        _plot_curve(curve, out / "learning_curve.png", spec.name)
+        if curve:
+            _plot_curve(curve, out / "learning_curve.png", spec.name)
     summary["history"] = history
     summary["eval_episodes"] = spec.eval_episodes
     (out / "train.json").write_text(json.dumps(summary, indent=1, default=float))
@@ -177,6 +188,7 @@ def train_agent(
 
 
 def _plot_curve(curve: list[dict[str, float]], path: Path, title: str) -> None:
+    """Evaluation success against environment steps, as a PNG."""
     import matplotlib
 
     matplotlib.use("Agg")

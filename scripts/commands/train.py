@@ -11,9 +11,13 @@ HELP = "train a learned agent (bc, dagger, ppo) against a shape's certified plan
 EXAMPLES = """examples:
   certgrasp train --algo ppo --reward certificate --shape T --steps 1000000 --seed 0
   certgrasp train --algo ppo --reward sparse --history 4 --shape T --steps 200000
+  certgrasp train --algo ppo --shape square --hyperparams my_ppo.yml
   certgrasp train --algo bc --shape square --episodes 200
   certgrasp train --algo dagger --shape T --episodes 100 --iterations 5
-files go to OUT/SHAPE/NAME/ (model, checkpoints, learning_curve.csv/.png, train.json)"""
+PPO hyperparameters: hyperparams/ppo.yml (rl-baselines3-zoo layout, entry grasp_env/SensorlessGrasp-v0).
+files go to OUT/SHAPE/NAME/: train.json; BC/DAgger policy.pt; PPO model.zip, best_model.zip,
+checkpoints/, evaluations.npz, progress.csv, TensorBoard events (tensorboard --logdir OUT),
+learning_curve.csv/.png"""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -33,7 +37,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     add_shape_argument(parser)
     parser.add_argument(
-        "--steps", type=int, default=1_000_000, help="PPO environment steps (default: 1000000)"
+        "--steps",
+        type=int,
+        default=None,
+        help="PPO environment steps (default: n_timesteps of the hyperparameter file)",
+    )
+    parser.add_argument(
+        "--hyperparams",
+        default=None,
+        metavar="YAML",
+        help="PPO hyperparameters, zoo layout, entry grasp_env/SensorlessGrasp-v0 "
+        "(default: the shipped hyperparams/ppo.yml)",
+    )
+    parser.add_argument(
+        "--eval-freq",
+        type=int,
+        default=None,
+        help="PPO: environment steps between evaluations (default: a tenth of --steps)",
     )
     parser.add_argument(
         "--episodes",
@@ -74,9 +94,11 @@ def run(args: argparse.Namespace) -> int:
     from agents.learn.train import TrainSpec, train_agent
     from scripts.cli import UserError
 
-    if min(args.steps, args.episodes, args.history, args.iterations, args.epochs, args.eval_episodes) < 1:
+    counts = (args.episodes, args.history, args.iterations, args.epochs, args.eval_episodes)
+    if min(counts) < 1 or any(v is not None and v < 1 for v in (args.steps, args.eval_freq)):
         raise UserError(
-            "--steps, --episodes, --history, --iterations, --epochs and --eval-episodes must be positive"
+            "--steps, --eval-freq, --episodes, --history, --iterations, --epochs and --eval-episodes "
+            "must be positive"
         )
     if args.min_updates is not None and args.min_updates < 0:
         raise UserError(f"--min-updates must be >= 0, got {args.min_updates}")
@@ -96,6 +118,8 @@ def run(args: argparse.Namespace) -> int:
         iterations=args.iterations,
         epochs=args.epochs,
         min_updates=args.min_updates,
+        hyperparams=args.hyperparams,
+        eval_freq=args.eval_freq,
         eval_episodes=args.eval_episodes,
         seed=args.seed,
     )

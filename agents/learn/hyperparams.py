@@ -1,0 +1,101 @@
+"""Hyperparameters as data: ``hyperparams/ALGO.yml`` keyed by environment id (rl-baselines3-zoo layout).
+
+An entry holds the zoo's own keys, ``n_timesteps`` (training budget), ``policy``, ``n_envs`` and
+``normalize`` (``VecNormalize``: a bool, a mapping or the zoo's ``"dict(norm_obs=True, ...)"``
+string), optionally ``policy_kwargs`` (a mapping or a ``"dict(...)"`` string of literals); every
+other key is passed to the stable-baselines3 algorithm. The zoo's wrapper and callback keys are
+refused (``certgrasp train`` stacks history with ``--history``).
+"""
+
+from __future__ import annotations
+
+import ast
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+#: The shipped hyperparameter files (repository root, as in rl-baselines3-zoo).
+HYPERPARAMS_DIR = Path(__file__).resolve().parents[2] / "hyperparams"
+#: Zoo keys this loader does not support.
+UNSUPPORTED_KEYS = ("env_wrapper", "frame_stack", "callback", "vec_env_wrapper")
+
+
+@dataclass(frozen=True)
+class Hyperparams:
+    """One zoo entry split into its parts."""
+
+    n_timesteps: int
+    policy: str = "MlpPolicy"
+    n_envs: int = 1
+    #: ``None``: no ``VecNormalize``; otherwise its keyword arguments.
+    normalize: dict[str, Any] | None = None
+    policy_kwargs: dict[str, Any] = field(default_factory=dict)
+    #: The remaining keys: keyword arguments of the algorithm.
+    algo_kwargs: dict[str, Any] = field(default_factory=dict)
+
+
+def hyperparams_path(algo: str) -> Path:
+    """The shipped file of ``algo`` (``hyperparams/ALGO.yml``)."""
+    return HYPERPARAMS_DIR / f"{algo}.yml"
+
+
+def load_hyperparams(algo: str, env_id: str, path: str | Path | None = None) -> Hyperparams:
+    """The entry ``env_id`` of ``path`` (default: the shipped ``hyperparams/ALGO.yml``)."""
+    import yaml
+
+    path = Path(path) if path is not None else hyperparams_path(algo)
+    if not path.is_file():
+        raise FileNotFoundError(2, "hyperparameter file not found", str(path))
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ValueError(f"{path}: not valid YAML ({exc})") from exc
+    if not isinstance(doc, dict) or env_id not in doc:
+        known = ", ".join(sorted(doc)) if isinstance(doc, dict) else "none"
+        raise ValueError(f"{path}: no hyperparameters for {env_id!r} (entries: {known})")
+    return parse_entry(doc[env_id], f"{path}: {env_id}")
+
+
+def parse_entry(entry: Mapping[str, Any], where: str = "hyperparameters") -> Hyperparams:
+    """Split a zoo entry (a mapping) into :class:`Hyperparams`; ``ValueError`` names a bad key."""
+    if not isinstance(entry, Mapping):
+        raise ValueError(f"{where}: expected a mapping of hyperparameters, got {type(entry).__name__}")
+    rest = dict(entry)
+    bad = [k for k in UNSUPPORTED_KEYS if k in rest]
+    if bad:
+        raise ValueError(f"{where}: zoo key(s) {bad} are not supported here (use --history for stacking)")
+    if "n_timesteps" not in rest:
+        raise ValueError(f"{where}: n_timesteps is missing")
+    n_timesteps = int(float(rest.pop("n_timesteps")))
+    n_envs = int(rest.pop("n_envs", 1))
+    if n_timesteps < 1 or n_envs < 1:
+        raise ValueError(f"{where}: n_timesteps and n_envs must be positive")
+    normalize = rest.pop("normalize", False)
+    if isinstance(normalize, bool):
+        normalize = {} if normalize else None
+    else:
+        normalize = _kwargs(normalize, f"{where}: normalize")
+    return Hyperparams(
+        n_timesteps=n_timesteps,
+        policy=str(rest.pop("policy", "MlpPolicy")),
+        n_envs=n_envs,
+        normalize=normalize,
+        policy_kwargs=_kwargs(rest.pop("policy_kwargs", {}), f"{where}: policy_kwargs"),
+        algo_kwargs=rest,
+    )
+
+
+def _kwargs(value: Any, where: str) -> dict[str, Any]:
+    """A mapping, or the zoo's ``"dict(key=literal, ...)"`` string, as a dict (no code is evaluated)."""
+    if isinstance(value, Mapping):
+        return dict(value)
+    if isinstance(value, str):
+        try:
+            call = ast.parse(value.strip(), mode="eval").body
+            if isinstance(call, ast.Call) and isinstance(call.func, ast.Name) and call.func.id == "dict":
+                if not call.args:
+                    return {kw.arg: ast.literal_eval(kw.value) for kw in call.keywords if kw.arg}
+        except (SyntaxError, ValueError):
+            pass
+    raise ValueError(f"{where}: expected a mapping or 'dict(key=literal, ...)', got {value!r}")
