@@ -3,16 +3,21 @@
 :func:`record_demos` rolls the certified expert out from initial poses drawn with a seeded
 generator from the certificate's certified initial set; every episode is reset with its own seed
 and ``options={"initial_pose": ...}``, both stored by Minari, so ``(seed, options, actions)``
-replays it exactly in ``dataset.recover_environment()`` (the environment spec names the
-certificate by its JSON path). Episode metadata adds the initial pose, the certificate's content
-hash, success and the final pose error. :func:`load_demos` returns flat arrays for behaviour
-cloning. Datasets live under ``root`` (or ``$MINARI_DATASETS_PATH``, Minari's default otherwise).
+replays it exactly in ``dataset.recover_environment()``. The environment spec embeds the
+certificate's JSON document (no file path), so a dataset is self-contained: it recovers its
+environment from any checkout. The dataset also stores the per-step ``infos``, the ``eval_env``
+(the same environment without recording-only options), ``author`` and ``code_permalink`` (the
+package version and git commit that recorded it). Episode metadata adds the initial pose, the
+certificate's content hash, success and the final pose error. :func:`load_demos` returns flat
+arrays for behaviour cloning. Datasets live under ``root`` (or ``$MINARI_DATASETS_PATH``, Minari's
+default otherwise).
 """
 
 from __future__ import annotations
 
 import math
 import os
+import subprocess
 import warnings
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -21,7 +26,10 @@ from typing import Any
 
 import numpy as np
 
-ENV_ID = "grasp_env/SensorlessGrasp-v0"
+from grasp_env import ENV_ID
+
+#: Default ``author`` of recorded datasets.
+AUTHOR = "certgrasp"
 
 
 @dataclass(frozen=True)
@@ -53,16 +61,22 @@ def dataset_root(root: str | Path | None):
 
 
 def record_demos(
-    certificate_path: str | Path,
+    certificate: Any,
     dataset_id: str,
     episodes: int,
     seed: int = 0,
     root: str | Path | None = None,
     env_kwargs: dict | None = None,
     progress: bool = False,
+    author: str = AUTHOR,
 ) -> Any:
-    """Record ``episodes`` expert rollouts into a new Minari dataset; returns the ``MinariDataset``."""
-    import gymnasium as gym
+    """Record ``episodes`` expert rollouts into a new Minari dataset; returns the ``MinariDataset``.
+
+    ``certificate`` is a certified certificate or the path of its JSON file (loaded and checked).
+
+    ``env_kwargs`` override environment options while recording (e.g. ``success_rest_steps``);
+    the dataset's ``eval_env`` is the environment without them.
+    """
     import minari
     from minari.data_collector import EpisodeBuffer
     from tqdm import tqdm
@@ -74,16 +88,18 @@ def record_demos(
 
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
-    path = Path(certificate_path).resolve()
-    cert = load_checked(path)
-    kwargs = {
+    cert = certificate if hasattr(certificate, "waypoints") else load_checked(Path(certificate))
+    base = {
+        "certificate": cert.to_json(indent=None),  # embedded: the spec holds no file path
         "shape": cert.shape.to_dict(),
         "n_fingers": cert.n_fingers,
         "finger_radius": cert.finger_radius,
         "open_hand_margin": 0.0,
-        **(env_kwargs or {}),
     }
-    env = gym.make(ENV_ID, certificate=str(path), **kwargs)
+    env = _make(ENV_ID, {**base, **(env_kwargs or {})})
+    eval_env = _make(ENV_ID, base)  # the dataset's eval_env: without the recording-only options
+    eval_spec = eval_env.spec
+    eval_env.close()
     expert = CertifiedExpert(cert, env)
     rng = np.random.default_rng(seed)
     poses = sample_initial_poses(
@@ -95,11 +111,12 @@ def record_demos(
         ep_seed = seed + i
         options = {"initial_pose": [float(v) for v in pose]}
         obs, info = env.reset(seed=ep_seed, options=options)
-        observations, actions, rewards, terms, truncs = [obs], [], [], [], []
+        observations, actions, rewards, terms, truncs, infos = [obs], [], [], [], [], [info]
         done = False
         while not done:
             action = expert.act(obs)
             obs, reward, terminated, truncated, info = env.step(action)
+            infos.append(info)
             observations.append(obs)
             actions.append(action)
             rewards.append(float(reward))
@@ -116,6 +133,7 @@ def record_demos(
                 rewards=rewards,
                 terminations=terms,
                 truncations=truncs,
+                infos=_stack_infos(infos),
             )
         )
         metas.append(
@@ -128,14 +146,15 @@ def record_demos(
             }
         )
     with dataset_root(root), warnings.catch_warnings():
-        warnings.filterwarnings(
-            "ignore", message=".*(description|eval_env|author|code_permalink|algorithm).*"
-        )
+        warnings.filterwarnings("ignore", message=".*author_email.*")
         ds = minari.create_dataset_from_buffers(
             dataset_id,
             buffers,
-            env=env,
+            env=env.spec,
+            eval_env=eval_spec,
             algorithm_name="certgrasp certified expert",
+            author=author,
+            code_permalink=code_reference(),
             description=f"Certified-expert rollouts, {cert.shape.name!r} ({cert.n_fingers} fingers) from"
             f" the certified initial set; certificate sha256 {digest}",
             data_format="hdf5",
@@ -143,6 +162,46 @@ def record_demos(
         ds.storage.update_episode_metadata(metas, range(len(metas)))
     env.close()
     return ds
+
+
+def _make(env_id: str, kwargs: dict[str, Any]) -> Any:
+    """``gym.make`` with the TimeLimit at the environment's own episode length (stored in the spec)."""
+    import gymnasium as gym
+
+    from grasp_env.config import EnvConfig
+
+    steps = int(kwargs.get("episode_steps", EnvConfig().episode_steps))
+    return gym.make(env_id, max_episode_steps=steps, **kwargs)
+
+
+def _stack_infos(infos: list[dict[str, Any]]) -> dict[str, Any]:
+    """Per-step info dicts (reset included) -> one dict of stacked arrays, nested dicts recursively."""
+    first = infos[0]
+    return {
+        k: _stack_infos([d[k] for d in infos])
+        if isinstance(first[k], dict)
+        else np.asarray([d[k] for d in infos])
+        for k in first
+    }
+
+
+def code_reference() -> str:
+    """``certgrasp VERSION`` and the git commit of the recording checkout (``-dirty``: local changes)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        ref = f"certgrasp {version('certgrasp')}"
+    except PackageNotFoundError:
+        ref = "certgrasp"
+    try:
+        sha = subprocess.run(
+            ["git", "describe", "--always", "--dirty", "--abbrev=40"],
+            cwd=Path(__file__).parent, capture_output=True, text=True,
+            timeout=10, check=True,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return ref
+    return f"{ref}, git commit {sha}" if sha else ref
 
 
 def load_dataset(dataset_id: str, root: str | Path | None = None) -> Any:

@@ -53,7 +53,8 @@ class EnvConfig:
     )
     #: With a certificate: sample its certified initial set by ``"slices"`` or ``"inscribed_box"``.
     certificate_sampling: str = "slices"
-    #: Path of a certificate JSON file, or ``None`` (a certificate object may be passed as the
+    #: Path of a certificate JSON file, the certificate's JSON text itself (self-contained, what
+    #: Minari datasets store), or ``None`` (a certificate object may be passed as the
     #: ``certificate=`` keyword of the environment instead; objects are not JSON-serialisable).
     certificate: str | None = None
     #: Clearance (m) between the open-hand fingers and the farthest point the object can reach from

@@ -32,7 +32,16 @@ CERTIFICATE_FIELDS = ("shape", "n_fingers", "finger_radius", "waypoints", "initi
 
 
 def load_certificate(source: Any) -> Any:
-    """A certificate object from a path (via ``certifier.certificate``) or the object itself."""
+    """A certificate object from a path or the certificate's JSON text (via ``certifier.certificate``),
+    or the object itself.
+
+    The JSON text (``Certificate.to_json()``; recognised by its leading ``{``) makes an environment
+    spec self-contained: Minari datasets store it, so they recover their environment anywhere.
+    """
+    if isinstance(source, str) and source.lstrip().startswith("{"):
+        from certifier.certificate import Certificate
+
+        return Certificate.from_json(source)
     if isinstance(source, str | Path):
         if not Path(source).is_file():
             raise FormatError(f"certificate file not found: {source}")

@@ -68,11 +68,8 @@ def record_dataset(shape: str, certificate: Any, episodes: int, root: Path, seed
         return dataset_id
     except Exception:  # noqa: BLE001 - any failure to open means: record it
         pass
-    cert_path = root / "certificates" / f"{shape}.json"
-    cert_path.parent.mkdir(parents=True, exist_ok=True)
-    certificate.to_json(cert_path)
     record_demos(
-        cert_path,
+        certificate,
         dataset_id,
         episodes,
         seed=seed,

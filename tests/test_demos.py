@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 from helpers_certificates import square_certificate
@@ -14,6 +19,7 @@ from agents.demos import (
     record_demos,
     replay_episode,
 )
+from certifier.certificate import Certificate
 
 DATASET = "certgrasp/square/test-v0"
 
@@ -77,3 +83,45 @@ def test_demos_command(tmp_path, capsys):
     assert "2 episodes" in capsys.readouterr().out
     assert main(args) == 2  # the id exists: a clear error, not an overwrite
     assert "already exists" in capsys.readouterr().err
+
+
+def test_dataset_is_self_contained_and_documented(recorded):
+    """No file path in the dataset; author, code_permalink, eval_env, infos and the time limit are stored."""
+    root, cert = recorded
+    (root / "square.json").unlink(missing_ok=True)  # the certificate file the dataset was recorded from
+    meta_path = next(root.rglob("metadata.json"))
+    text = meta_path.read_text()
+    assert str(root) not in text and "square.json" not in text
+    meta = json.loads(text)
+    assert meta["author"] and "certgrasp" in meta["code_permalink"]
+    for key in ("env_spec", "eval_env_spec"):
+        spec = json.loads(meta[key])
+        assert spec["max_episode_steps"] == spec["kwargs"].get("episode_steps", 200)
+        assert Certificate.from_json(spec["kwargs"]["certificate"]).digest() == cert.digest()
+    ds = load_dataset(DATASET, root)
+    ep = next(ds.iterate_episodes())
+    assert len(ep.infos["object_pose"]) == len(ep.observations)
+    assert bool(ep.infos["is_success"][-1])
+
+
+def test_recover_environment_from_another_checkout(recorded, tmp_path):
+    """A fresh process elsewhere (no certificate file, another working directory) replays an episode."""
+    root, _ = recorded
+    (root / "square.json").unlink(missing_ok=True)
+    script = (
+        "import minari, numpy as np\n"
+        f"ds = minari.load_dataset({DATASET!r})\n"
+        "meta = next(iter(ds.storage.get_episode_metadata([0])))\n"
+        "ep = next(ds.iterate_episodes([0]))\n"
+        "for env in (ds.recover_environment(), ds.recover_environment(eval_env=True)):\n"
+        "    opts = {k: np.asarray(v).tolist() for k, v in meta['options'].items()}\n"
+        "    obs = [env.reset(seed=int(meta['seed']), options=opts)[0]]\n"
+        "    obs += [env.step(a)[0] for a in ep.actions]\n"
+        "    assert np.array_equal(np.stack(obs), ep.observations)\n"
+        "print('replayed', len(ep.actions))\n"
+    )
+    env = {**os.environ, "MINARI_DATASETS_PATH": str(root)}
+    proc = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, env=env, capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.stdout.startswith("replayed")
