@@ -20,8 +20,10 @@ from agents.zoo import model_dir, parse_ppo_name
 
 #: Seeds of the post-training evaluation episodes (disjoint from training seeds).
 EVAL_SEED0 = 10_000_000
-#: Periodic evaluations of a PPO run when its evaluation interval is not given.
+#: Periodic evaluations of a PPO run when its evaluation interval is not given ...
 EVALUATIONS = 10
+#: ... and at most this many episodes each (the final evaluation runs ``eval_episodes``).
+PERIODIC_EVAL_EPISODES = 20
 
 
 @dataclass(frozen=True)
@@ -169,7 +171,7 @@ def train_agent(
             history=spec.history,
             seed=spec.seed,
             eval_every=spec.eval_freq or max(steps // EVALUATIONS, 1),
-            eval_episodes=min(spec.eval_episodes, 20),
+            eval_episodes=min(spec.eval_episodes, PERIODIC_EVAL_EPISODES),
         )
         make_reward_env = env_factory(spec.shape, certificate, reward, spec.episode_steps)
         agent, curve, ppo_summary = train_ppo(make_reward_env, n, cfg, out, progress, make_eval_env=make_env)

@@ -69,7 +69,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="BC/DAgger: at least this many gradient steps per fit (default: BCConfig.min_updates)",
     )
-    parser.add_argument("--eval-episodes", type=int, default=50, help="episodes of the final evaluation")
+    parser.add_argument(
+        "--eval-episodes",
+        type=int,
+        default=50,
+        help="episodes of the final evaluation (default: 50; PPO's periodic evaluations use at most 20)",
+    )
     parser.add_argument(
         "--dataset", default=None, help="BC: Minari dataset id (default: record expert rollouts)"
     )
