@@ -17,7 +17,9 @@ from __future__ import annotations
 
 import math
 import os
+import shutil
 import subprocess
+import tempfile
 import warnings
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -145,21 +147,35 @@ def record_demos(
                 "final_error_deg": math.degrees(float(info["rotation_error"])),
             }
         )
-    with dataset_root(root), warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message=".*author_email.*")
-        ds = minari.create_dataset_from_buffers(
-            dataset_id,
-            buffers,
-            env=env.spec,
-            eval_env=eval_spec,
-            algorithm_name="certgrasp certified expert",
-            author=author,
-            code_permalink=code_reference(),
-            description=f"Certified-expert rollouts, {cert.shape.name!r} ({cert.n_fingers} fingers) from"
-            f" the certified initial set; certificate sha256 {digest}",
-            data_format="hdf5",
-        )
-        ds.storage.update_episode_metadata(metas, range(len(metas)))
+    with dataset_root(root):
+        final = minari.storage.get_dataset_path(dataset_id)
+    if final.exists():
+        raise FileExistsError(f"a Minari dataset {dataset_id!r} already exists at {final}")
+    # Written under a staging root next to the final one and moved in by one rename: a reader (or a
+    # crash mid-write) never sees a partial dataset under the final id.
+    staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=final.parents[len(Path(dataset_id).parts) - 1]))
+    try:
+        with dataset_root(staging), warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message=".*author_email.*")
+            staged = minari.create_dataset_from_buffers(
+                dataset_id,
+                buffers,
+                env=env.spec,
+                eval_env=eval_spec,
+                algorithm_name="certgrasp certified expert",
+                author=author,
+                code_permalink=code_reference(),
+                description=f"Certified-expert rollouts, {cert.shape.name!r} ({cert.n_fingers} fingers) "
+                f"from the certified initial set; certificate sha256 {digest}",
+                data_format="hdf5",
+            )
+            staged.storage.update_episode_metadata(metas, range(len(metas)))
+            del staged
+        final.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(staging / dataset_id, final)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    ds = load_dataset(dataset_id, root)
     env.close()
     return ds
 

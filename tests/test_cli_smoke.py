@@ -125,7 +125,9 @@ CASES: dict[str, list[Case]] = {
              ("square/dagger/policy.pt",), check=_loads_torch_policy("dagger"), id="dagger"),
     ],
     "verify": [
-        Case(("verify", SHIPPED_SQUARE, "--wedge-poses", "0", "--plot", "{tmp}/plan.png"), ("plan.png",))
+        Case(("verify", SHIPPED_SQUARE, "--wedge-poses", "0", "--plot", "{tmp}/plan.png"), ("plan.png",)),
+        Case(("verify", SHIPPED_SQUARE, "--wedge-poses", "0", "--reissue", "{tmp}/re.json"), ("re.json",),
+             id="reissue"),
     ],
     "verify-cage": [Case(("verify-cage", "{tmp}/cage.json"), setup=_write_cage)],
 }

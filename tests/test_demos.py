@@ -125,3 +125,26 @@ def test_recover_environment_from_another_checkout(recorded, tmp_path):
                           text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert proc.stdout.startswith("replayed")
+
+
+def test_recording_is_atomic_and_never_overwrites(recorded, monkeypatch):
+    """The dataset is written under a staging root and moved in by one rename: after a recording
+    nothing is left behind, an existing id is refused untouched, and a failure mid-write leaves no
+    dataset under the final id."""
+    import minari
+
+    root, cert = recorded
+    assert not [p for p in root.iterdir() if p.name.startswith(".staging-")]
+    before = sorted(p.name for p in (root / DATASET).rglob("*"))
+    with pytest.raises(FileExistsError, match="already exists"):
+        record_demos(cert, DATASET, episodes=1, seed=0, root=root)
+    assert sorted(p.name for p in (root / DATASET).rglob("*")) == before
+
+    def fail(*args, **kwargs):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(minari, "create_dataset_from_buffers", fail)
+    with pytest.raises(OSError, match="disk full"):
+        record_demos(cert, "certgrasp/square/failed-v0", episodes=1, seed=0, root=root)
+    assert not (root / "certgrasp/square/failed-v0").exists()
+    assert not [p for p in root.iterdir() if p.name.startswith(".staging-")]

@@ -101,3 +101,22 @@ def test_demo_rejects_forged_and_writes_the_reverified_set(forged, tmp_path, cap
     proved = square_certificate().initial_set
     assert written.initial_set.to_dict() == proved.to_dict()
     assert written.initial_set.to_dict() != Certificate.from_json(forged["modest"]).initial_set.to_dict()
+
+
+def test_cli_verify_reissue_replaces_the_claims_with_the_reverified_ones(forged, tmp_path, capsys):
+    """``--reissue`` writes the plan with the verifier's own set and bound: an inflated claim (or one
+    made by another verifier version) comes back as exactly what the verifier proves."""
+    out = tmp_path / "reissued.json"
+    assert main(["verify", str(forged["inflated"]), "--wedge-poses", "0", "--reissue", str(out)]) == 0
+    assert "wrote" in capsys.readouterr().out
+    reissued = Certificate.from_json(out)
+    original = Certificate.from_json(forged["genuine"])
+    assert (reissued.waypoints == original.waypoints).all()
+    assert reissued.mismatch(reissued.reverify(compare=False)) is None
+    assert main(["verify", str(out), "--wedge-poses", "0"]) == 0
+
+
+def test_cli_verify_reissue_needs_the_rerun(forged, tmp_path, capsys):
+    rc = main(["verify", str(forged["genuine"]), "--no-rerun", "--reissue", str(tmp_path / "x.json")])
+    assert rc == 2 and "--reissue needs the verifier's re-run" in capsys.readouterr().err
+    assert not (tmp_path / "x.json").exists()

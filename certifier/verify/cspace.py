@@ -8,10 +8,12 @@ interval the translations of the object form a planar slice; both approximations
   ``A = O ⊕ B(r)`` (disk fingers of radius r), a point x of ``erode(R(θ_c)A, d)`` with
   ``d = (r_max + r)·δ + motion`` lies in ``R(θ)A`` shifted by any finger motion ≤ ``motion``, since
   rotating x by at most δ moves it by at most ``|x|·δ``. The dilation uses the inner chord polygon
-  of shapely's buffer, and the erosion is enlarged by ``1/cos(α/2)`` (α = arc step) so that chord
-  artefacts never enlarge the core. Free slices are therefore super-sets of the true free space.
+  of shapely's buffer, and the erosion is enlarged by ``1/cos(φ/2)`` (φ = the largest fillet step
+  GEOS can produce, :func:`fillet_step`: 1.5× the nominal π/(2·quad_segs), since GEOS rounds each
+  fillet's segment count) so that chord artefacts never enlarge the core. Free slices are
+  therefore super-sets of the true free space.
 * ``mode="under"`` (used to refute): obstacles are ``R(θ_c)O ⊕ B(r + r_max·δ + motion + clearance)``,
-  enlarged by ``1/cos(α/2)`` so the polygon contains the true disk dilation; every point of the free
+  enlarged by ``1/cos(φ/2)`` so the polygon contains the true disk dilation; every point of the free
   slice is truly collision-free for every θ in the interval.
 
 With ``samples = k > 1`` the rotation margin shrinks k-fold: the core is the erosion of the
@@ -312,8 +314,28 @@ def _bounds_touch(a: tuple[float, ...], b: tuple[float, ...]) -> bool:
     return a[0] <= b[2] and b[0] <= a[2] and a[1] <= b[3] and b[1] <= a[3]
 
 
+#: Largest angle one chord of a GEOS buffer fillet can span, in units of the nominal step
+#: q = π/(2·quad_segs). GEOS (like JTS, ``OffsetSegmentGenerator::addDirectedFillet``) cuts a fillet of
+#: total angle α into ``n = int(α/q + 0.5)`` equal chords, so a chord spans α/n < 1.5q (n = 1 for
+#: α just below 1.5q; α/n <= 1.25q for n >= 2), and no chord at all (α < q/2: the segment joining the
+#: offset end points spans α < q/2).
+FILLET_STEP_FACTOR = 1.5
+#: GEOS merges the two offset end points at a corner into one vertex when they are closer than 5 % of
+#: the buffer distance (a turn below 2·asin(0.025) ≈ 0.05 rad); the edge that results lies within the
+#: deficit of a chord spanning twice that turn, so every step is bounded by this angle as well (radians).
+SNAP_STEP = 0.1
+
+
+def fillet_step(quad_segs: int) -> float:
+    """An upper bound (radians) on the angle spanned by one chord of a GEOS buffer fillet."""
+    return max(FILLET_STEP_FACTOR * (math.pi / 2) / quad_segs, SNAP_STEP)
+
+
 def _chord_factor(quad_segs: int) -> float:
-    return 1.0 / math.cos((math.pi / 2) / quad_segs / 2)
+    """``1/cos(φ/2)`` for the largest fillet step φ: a buffer by ``d·factor`` has every chord of its
+    fillets at least ``d`` from the fillet's centre, so the polygon contains the disk dilation by ``d``
+    (dilation) or stays ``d`` away from the boundary (erosion at reflex corners)."""
+    return 1.0 / math.cos(fillet_step(quad_segs) / 2)
 
 
 def _margin(

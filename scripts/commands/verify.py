@@ -9,7 +9,8 @@ NAME = "verify"
 HELP = "load a certificate, check its format and hash, and re-run the independent verifier on its plan"
 EXAMPLES = """examples:
   certgrasp verify plan.json
-  certgrasp verify plan.json --no-rerun --plot plan.png"""
+  certgrasp verify plan.json --no-rerun --plot plan.png
+  certgrasp verify old.json --reissue new.json   # a file made by an older verifier version"""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -26,6 +27,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--plot", default=None, help="draw the plan (Fig. 3-8 style) to this PNG")
     parser.add_argument("--seed", type=int, default=0, help="seed of the sampled initial poses in the plot")
+    parser.add_argument(
+        "--reissue",
+        default=None,
+        metavar="PATH",
+        help="write the certificate with the re-verified initial set and error bound to PATH (for a "
+        "file made by another verifier version; the plan itself is unchanged)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -35,6 +43,11 @@ def run(args: argparse.Namespace) -> int:
 
     check_range(args.wedge_poses, "--wedge-poses", low=0, example="e.g. --wedge-poses 64 (0: no search)")
     check_writable(args.plot, "--plot")
+    check_writable(args.reissue, "--reissue")
+    if args.reissue and args.no_rerun:
+        from scripts.cli import UserError
+
+        raise UserError("--reissue needs the verifier's re-run", "drop --no-rerun")
     # A malformed, tampered or uncertified file raises FormatError: one error line plus a hint, exit 2.
     cert = Certificate.from_json(args.certificate, require_certified=True)
     print(
@@ -66,6 +79,10 @@ def run(args: argparse.Namespace) -> int:
     if not result.is_certified:
         print("REJECTED: the verifier no longer certifies this plan")
         return 2
+    if args.reissue:
+        cert.with_verification(result).to_json(args.reissue)
+        print(f"CERTIFIED (re-verified); wrote {args.reissue} with the re-verified initial set and error bound")
+        return 0
     problem = cert.mismatch(result)
     if problem is not None:
         print("REJECTED: the certificate claims more than the verifier proves")
