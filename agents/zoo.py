@@ -3,8 +3,10 @@
 Names: ``expert`` (certified plan), the classic baselines ``force_closure``, ``centroid``,
 ``goldberg``, ``random``, and learned agents loaded from a models directory laid out by
 ``python -m scripts.train_all`` / ``certgrasp train``: ``MODELS/SHAPE/NAME/`` holding ``policy.pt`` (BC,
-DAgger) or ``model.zip`` (PPO) plus ``train.json``. Learned names are ``bc``, ``dagger`` and
-``ppo-REWARD`` or ``ppo-REWARD-hK`` (history of K observations).
+DAgger) or ``model.zip`` (PPO, SAC, RecurrentPPO) plus ``train.json``. Learned names are ``bc``,
+``dagger`` and ``ALGO-REWARD[-hK][-residual][-curriculum][-shaped]`` (``agents.learn.train.TrainSpec.name``;
+ALGO ppo, sac or recurrentppo, hK a history of K observations); a residual agent is rebuilt on the
+certified expert of the evaluated environment.
 
 Each agent also says where its fingers start: ``"certificate"`` (the certificate's first waypoints,
 as in the demonstrations and in training) or ``"open_hand"`` (the environment's open hand around
@@ -23,6 +25,8 @@ from certifier.geometry import Shape
 from grasp_env.config import EnvConfig
 
 CLASSIC = ("force_closure", "centroid", "goldberg", "random")
+#: Name prefixes of agents trained by reinforcement learning (``agents.learn.ppo.SB3_ALGOS``).
+RL_PREFIXES = ("ppo-", "sac-", "recurrentppo-")
 REWARDS = ("sparse", "dense", "certificate", "tracking")
 
 
@@ -47,7 +51,7 @@ def model_dir(models_dir: str | Path, shape_name: str, agent: str) -> Path:
 
 def is_learned(name: str) -> bool:
     """Whether ``name`` is a learned agent (loaded from the models directory)."""
-    return name in ("bc", "dagger") or name.startswith("ppo-")
+    return name in ("bc", "dagger") or name.startswith(RL_PREFIXES)
 
 
 def start_of(name: str) -> str:
@@ -74,7 +78,7 @@ def build_agent(name: str, ctx: AgentContext) -> Agent | None:
     if not is_learned(name):
         raise ValueError(
             f"unknown agent {name!r}; known: expert, {', '.join(CLASSIC)}, bc, dagger, "
-            f"ppo-REWARD[-hK] with REWARD in {REWARDS}"
+            f"ppo|sac|recurrentppo-REWARD[-hK][-residual][-curriculum][-shaped] with REWARD in {REWARDS}"
         )
     d = model_dir(ctx.models_dir, ctx.shape_name, name)
     meta_path = d / "train.json"
@@ -89,7 +93,14 @@ def build_agent(name: str, ctx: AgentContext) -> Agent | None:
     else:
         from agents.learn.ppo import SB3Agent
 
-        agent = SB3Agent.load(d / "model.zip", n, int(meta["history"]))
+        spec = meta.get("spec", {})
+        agent = SB3Agent.load(d / "model.zip", n, int(meta["history"]), name, spec.get("algo", "ppo"))
+        if float(spec.get("residual", 0.0)) > 0:
+            from agents.expert import CertifiedExpert
+            from agents.learn.wrappers import ResidualAgent
+
+            expert = CertifiedExpert(ctx.certificate, ctx.cert_config)
+            agent = ResidualAgent(agent, expert, float(spec["residual"]), name)
     agent.name = name
     return agent
 

@@ -53,12 +53,30 @@ def _loads_torch_policy(name: str) -> Callable[[Path, str], None]:
     return check
 
 
-def _loads_ppo(tmp: Path, _: str) -> None:
-    from agents.learn.ppo import SB3Agent
+def _loads_sb3(name: str, algo: str) -> Callable[[Path, str], None]:
+    def check(tmp: Path, _: str) -> None:
+        from agents.learn.ppo import SB3Agent
 
-    d = tmp / "square" / "ppo-sparse"
-    meta = json.loads((d / "train.json").read_text())
-    _acts(SB3Agent.load(d / "model.zip", 4, int(meta["history"])), meta)
+        d = tmp / "square" / name
+        meta = json.loads((d / "train.json").read_text())
+        _acts(SB3Agent.load(d / "model.zip", 4, int(meta["history"]), name, algo), meta)
+
+    return check
+
+
+def _loads_residual(tmp: Path, _: str) -> None:
+    """The zoo rebuilds the residual agent on the expert; it succeeds in the training env's episode."""
+    from agents.evaluate import load_certificate
+    from agents.learn.train import env_factory
+    from agents.zoo import AgentContext, build_agent
+    from certifier.geometry import get_shape
+
+    cert = load_certificate("square", None)
+    env = env_factory("square", cert, "sparse", 40)()
+    ctx = AgentContext(get_shape("square"), "square", cert, env.config, env.config, 0.1, tmp)
+    agent = build_agent("ppo-dense-residual", ctx)
+    assert agent is not None and agent.scale == 0.2
+    _acts(agent, json.loads((tmp / "square" / "ppo-dense-residual" / "train.json").read_text()))
 
 
 def _acts(agent, meta: dict) -> None:
@@ -118,7 +136,17 @@ CASES: dict[str, list[Case]] = {
         Case(("train", "--algo", "ppo", "--steps", "2000", "--eval-freq", "1000", *TRAIN_TINY),
              tuple(f"square/ppo-sparse/{f}" for f in ("model.zip", "best_model.zip", "train.json",
                                                        "evaluations.npz", "progress.csv", "checkpoints")),
-             check=_loads_ppo, id="ppo"),
+             check=_loads_sb3("ppo-sparse", "ppo"), id="ppo"),
+        Case(("train", "--algo", "sac", "--steps", "300", "--eval-freq", "150", "--episode-steps", "20",
+              *TRAIN_TINY), ("square/sac-sparse/model.zip", "square/sac-sparse/evaluations.npz"),
+             check=_loads_sb3("sac-sparse", "sac"), id="sac"),
+        Case(("train", "--algo", "recurrentppo", "--steps", "1024", "--eval-freq", "1024",
+              "--episode-steps", "20", *TRAIN_TINY),
+             ("square/recurrentppo-sparse/model.zip", "square/recurrentppo-sparse/evaluations.npz"),
+             check=_loads_sb3("recurrentppo-sparse", "recurrentppo"), id="recurrentppo"),
+        Case(("train", "--algo", "ppo", "--reward", "dense", "--residual", "0.2", "--steps", "1024",
+              "--eval-freq", "1024", "--episode-steps", "40", *TRAIN_TINY),
+             ("square/ppo-dense-residual/model.zip",), check=_loads_residual, id="residual"),
         Case(("train", "--algo", "bc", *IMITATION_TINY, *TRAIN_TINY),
              ("square/bc/policy.pt",), check=_loads_torch_policy("bc"), id="bc"),
         Case(("train", "--algo", "dagger", *IMITATION_TINY, "--iterations", "2", *TRAIN_TINY),

@@ -176,4 +176,4 @@ def test_train_agent_bc_writes_summary(tmp_path):
     assert meta["env_steps"] == s["env_steps"] > 0 and 0.0 <= meta["final_eval_success"] <= 1.0
     assert (tmp_path / "square" / "bc" / "policy.pt").is_file()
     with pytest.raises(ValueError):
-        _ = TrainSpec(algo="sac").name
+        _ = TrainSpec(algo="a2c").name

@@ -1,6 +1,8 @@
-"""PPO (stable-baselines3) on the sensorless-grasp environment, trained the SB3 way.
+"""PPO, SAC (stable-baselines3) and RecurrentPPO (sb3-contrib) on the sensorless-grasp environment,
+trained the SB3 way.
 
-:func:`train_ppo` builds ``n_envs`` training environments with ``make_vec_env`` (``Monitor``, then
+:func:`train_ppo` (any algorithm of :data:`SB3_ALGOS`, ``PPOConfig.algo``) builds ``n_envs``
+training environments with ``make_vec_env`` (``Monitor``, then
 the history stack when ``history > 1``, then ``VecNormalize`` when the hyperparameters ask for
 it) and trains with SB3's own machinery: ``progress_bar``, ``EvalCallback`` (the deterministic
 policy on the same evaluation seeds every time, ``best_model.zip`` and ``evaluations.npz``),
@@ -22,7 +24,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from stable_baselines3 import PPO
+from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import configure
@@ -33,6 +35,23 @@ from agents.learn import single_threaded_torch
 from agents.learn.history import HistoryBuffer, history_stack
 from agents.learn.hyperparams import Hyperparams
 from agents.learn.train import EVAL_SEED0
+
+#: Algorithms of ``certgrasp train`` trained through :func:`train_ppo` (``hyperparams/ALGO.yml``).
+SB3_ALGOS = ("ppo", "sac", "recurrentppo")
+
+
+def algo_class(algo: str) -> Any:
+    """The SB3 class of ``algo`` (RecurrentPPO is imported from sb3-contrib only when asked for)."""
+    if algo == "ppo":
+        return PPO
+    if algo == "sac":
+        return SAC
+    if algo == "recurrentppo":
+        from sb3_contrib import RecurrentPPO
+
+        return RecurrentPPO
+    raise ValueError(f"unknown SB3 algorithm {algo!r}; use one of {', '.join(SB3_ALGOS)}")
+
 
 #: File of the ``VecNormalize`` statistics next to a model trained with ``normalize``.
 VECNORMALIZE_FILE = "vecnormalize.pkl"
@@ -50,6 +69,8 @@ class PPOConfig:
     eval_episodes: int = 20
     checkpoints: int = 4
     seed: int = 0
+    #: One of :data:`SB3_ALGOS`.
+    algo: str = "ppo"
 
     @property
     def steps(self) -> int:
@@ -87,23 +108,30 @@ class SB3Agent(Agent):
         self.normalizer = normalizer
         self._buffer = HistoryBuffer(history)
         self._started = False
+        self._state: Any = None  # the LSTM state of a recurrent policy (None for the others)
 
     def reset(self, seed: int | None = None) -> None:
-        """Clear the history window."""
+        """Clear the history window (and a recurrent policy's state)."""
         self._started = False
+        self._state = None
 
     def act(self, observation: Any) -> np.ndarray:
         """Deterministic action."""
-        x = self._buffer.push(observation) if self._started else self._buffer.reset(observation)
+        start = not self._started
+        x = self._buffer.reset(observation) if start else self._buffer.push(observation)
         self._started = True
         if self.normalizer is not None:
             x = self.normalizer.normalize_obs(x).astype(np.float32)
-        a, _ = self.model.predict(x, deterministic=True)
+        a, self._state = self.model.predict(
+            x, state=self._state, episode_start=np.array([start]), deterministic=True
+        )
         return np.asarray(a, np.float32).reshape(self.n_fingers, 2)
 
     @classmethod
-    def load(cls, path: str | Path, n_fingers: int, history: int, name: str = "ppo") -> SB3Agent:
-        """Load a saved SB3 PPO zip (and the ``vecnormalize.pkl`` next to it, if any)."""
+    def load(
+        cls, path: str | Path, n_fingers: int, history: int, name: str = "ppo", algo: str = "ppo"
+    ) -> SB3Agent:
+        """Load a saved SB3 ``algo`` zip (and the ``vecnormalize.pkl`` next to it, if any)."""
         single_threaded_torch()
         path = Path(path)
         normalizer = None
@@ -111,7 +139,7 @@ class SB3Agent(Agent):
         if stats.is_file():
             with open(stats, "rb") as fh:
                 normalizer = pickle.load(fh)
-        return cls(PPO.load(str(path), device="cpu"), n_fingers, history, name, normalizer)
+        return cls(algo_class(algo).load(str(path), device="cpu"), n_fingers, history, name, normalizer)
 
 
 def evaluate_success(env: gym.Env, agent: Agent, seeds: list[int]) -> tuple[float, float]:
@@ -169,8 +197,9 @@ def train_ppo(
     out_dir: str | Path,
     progress: bool = True,
     make_eval_env: Callable[[], gym.Env] | None = None,
+    extra_callbacks: tuple[BaseCallback, ...] = (),
 ) -> tuple[SB3Agent, list[dict[str, float]], dict[str, Any]]:
-    """Train PPO; writes to ``out_dir``: ``model.zip``, ``best_model.zip``, ``checkpoints/``,
+    """Train ``config.algo``; writes to ``out_dir``: ``model.zip``, ``best_model.zip``, ``checkpoints/``,
     ``evaluations.npz``, ``progress.csv``, TensorBoard events, ``learning_curve.csv`` (and
     ``vecnormalize.pkl`` with ``normalize``).
 
@@ -191,10 +220,10 @@ def train_ppo(
         eval_env = VecNormalize(eval_env, training=False, norm_reward=False, **{
             k: v for k, v in hp.normalize.items() if k != "norm_reward"})
     try:
-        model = PPO(hp.policy, env, seed=config.seed, device="cpu", verbose=0,
+        model = algo_class(config.algo)(hp.policy, env, seed=config.seed, device="cpu", verbose=0,
                     policy_kwargs=hp.policy_kwargs or None, **hp.algo_kwargs)
     except TypeError as exc:
-        raise ValueError(f"PPO hyperparameters: {exc}") from exc
+        raise ValueError(f"{config.algo} hyperparameters: {exc}") from exc
     model.set_logger(configure(str(out), ["csv", "tensorboard"]))
     callbacks = [
         CheckpointCallback(
@@ -213,6 +242,7 @@ def train_ppo(
             verbose=0,
             callback_after_eval=ReseedEvalEnv(eval_env, EVAL_SEED0),
         ),
+        *extra_callbacks,
     ]
     t0 = time.time()
     model.learn(total_timesteps=config.steps, callback=callbacks, progress_bar=progress)

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.zoo import model_dir, parse_ppo_name
+from agents.zoo import model_dir
 
 #: Seeds of the post-training evaluation episodes (disjoint from training seeds).
 EVAL_SEED0 = 10_000_000
@@ -28,7 +28,17 @@ PERIODIC_EVAL_EPISODES = 20
 
 @dataclass(frozen=True)
 class TrainSpec:
-    """What to train: algorithm (bc | dagger | ppo), reward mode and history for PPO, budgets."""
+    """What to train: algorithm (bc | dagger | ppo | sac | recurrentppo), reward and RL aids, budgets.
+
+    The RL aids (:mod:`agents.learn.wrappers`) apply to the SB3 algorithms only: ``residual`` > 0
+    learns a correction of that scale on top of the certified expert; ``curriculum`` (a scale in
+    [0, 1]) starts the initial set shrunk by it towards the nominal pose and widens it to the
+    training set (``init_scale`` times the certified set, default 1) over the first
+    ``curriculum_fraction`` of the steps; ``shaping`` > 0 adds potential-based shaping towards the
+    goal grasp; ``failure_penalty`` is subtracted when an episode terminates without success.
+    ``finger_friction`` (default: the environment's frictionless fingers) perturbs the physics the
+    certificate assumes, in training and in the final evaluation alike.
+    """
 
     algo: str
     shape: str = "T"
@@ -44,19 +54,47 @@ class TrainSpec:
     seed: int = 0
     hyperparams: str | None = None  # PPO: zoo-style YAML file (None: the shipped hyperparams/ppo.yml)
     eval_freq: int | None = None  # PPO: environment steps between evaluations (None: EVALUATIONS per run)
+    residual: float = 0.0
+    curriculum: float | None = None
+    curriculum_fraction: float = 0.5
+    shaping: float = 0.0
+    failure_penalty: float = 0.0
+    init_scale: float = 1.0
+    finger_friction: float | None = None
+
+    @property
+    def env_kwargs(self) -> dict[str, Any]:
+        """Environment options beyond the defaults (the physics perturbation)."""
+        return {} if self.finger_friction is None else {"finger_friction": self.finger_friction}
+
+    @property
+    def is_rl(self) -> bool:
+        """Whether this is an SB3 algorithm (trained by reinforcement learning)."""
+        from agents.learn.ppo import SB3_ALGOS
+
+        return self.algo in SB3_ALGOS
 
     @property
     def name(self) -> str:
         """The agent name used by the zoo and the tables."""
         if self.algo in ("bc", "dagger"):
             return self.algo
-        if self.algo == "ppo":
-            return f"ppo-{self.reward}" + (f"-h{self.history}" if self.history > 1 else "")
-        raise ValueError(f"unknown algorithm {self.algo!r}; use bc, dagger or ppo")
+        if self.is_rl:
+            return (
+                f"{self.algo}-{self.reward}"
+                + (f"-h{self.history}" if self.history > 1 else "")
+                + ("-residual" if self.residual > 0 else "")
+                + ("-curriculum" if self.curriculum is not None else "")
+                + ("-shaped" if self.shaping > 0 else "")
+            )
+        raise ValueError(f"unknown algorithm {self.algo!r}; use bc, dagger, ppo, sac or recurrentppo")
 
 
-def env_factory(shape: str, certificate: Any, reward: str = "sparse", episode_steps: int = 200):
-    """A function building the certificate-started training environment."""
+def env_factory(
+    shape: str, certificate: Any, reward: str = "sparse", episode_steps: int = 200, **env_kwargs: Any
+):
+    """A function building the certificate-started training environment (``env_kwargs``: more
+    :class:`~grasp_env.config.EnvConfig` fields)."""
     from grasp_env.env import SensorlessGraspEnv
 
     kwargs = {
@@ -65,6 +103,7 @@ def env_factory(shape: str, certificate: Any, reward: str = "sparse", episode_st
         "finger_radius": float(certificate.finger_radius),
         "reward_mode": reward,
         "episode_steps": episode_steps,
+        **env_kwargs,
     }
 
     def make():
@@ -76,6 +115,46 @@ def env_factory(shape: str, certificate: Any, reward: str = "sparse", episode_st
         return SensorlessGraspEnv(certificate=certificate, reward_oracle=oracle, **kwargs)
 
     return make
+
+
+def rl_env_factories(spec: TrainSpec, certificate: Any):
+    """(training, evaluation) environment builders of an RL ``spec``: the wrappers of its aids.
+
+    Training: ``spec.reward`` with the residual expert, failure penalty, shaping and curriculum
+    as configured; evaluation: the sparse environment on the certified set (with the residual
+    expert when ``spec.residual``), where success is judged.
+    """
+    from agents.expert import CertifiedExpert
+    from agents.learn.wrappers import FailurePenalty, GoalGraspShaping, ResidualExpert, ScaledInitialSet
+
+    kw = spec.env_kwargs
+    train_base = env_factory(spec.shape, certificate, spec.reward, spec.episode_steps, **kw)
+    eval_base = env_factory(spec.shape, certificate, "sparse", spec.episode_steps, **kw)
+    goal = np.asarray(certificate.waypoints, dtype=float)[-1]
+
+    def residual(env):
+        if spec.residual > 0:
+            env = ResidualExpert(env, CertifiedExpert(certificate, env.unwrapped.config), spec.residual)
+        return env
+
+    def make_train():
+        env = residual(train_base())
+        if spec.failure_penalty > 0:
+            env = FailurePenalty(env, spec.failure_penalty)
+        if spec.shaping > 0:
+            env = GoalGraspShaping(env, goal, spec.shaping, GAMMA_SHAPING)
+        if spec.curriculum is not None or spec.init_scale != 1.0:
+            env = ScaledInitialSet(env, spec.init_scale if spec.curriculum is None else spec.curriculum)
+        return env
+
+    def make_eval():
+        return residual(eval_base())
+
+    return make_train, make_eval
+
+
+#: Discount of the shaping potential (the hyperparameter files' gamma).
+GAMMA_SHAPING = 0.99
 
 
 def _demo_episodes(
@@ -116,7 +195,7 @@ def train_agent(
     out = model_dir(models_dir, spec.shape, spec.name)
     out.mkdir(parents=True, exist_ok=True)
     n = int(certificate.n_fingers)
-    make_env = env_factory(spec.shape, certificate, "sparse", spec.episode_steps)
+    make_env = env_factory(spec.shape, certificate, "sparse", spec.episode_steps, **spec.env_kwargs)
     t0 = time.time()
     summary: dict[str, Any] = {"agent": spec.name, "spec": asdict(spec)}
     if spec.algo in ("bc", "dagger"):
@@ -160,10 +239,10 @@ def train_agent(
         summary["final_eval_success"] = rate
     else:
         from agents.learn.hyperparams import load_hyperparams
+        from agents.learn.wrappers import CurriculumCallback, ResidualAgent
         from grasp_env import ENV_ID
 
-        reward, _ = parse_ppo_name(spec.name)
-        hp = load_hyperparams("ppo", ENV_ID, spec.hyperparams)
+        hp = load_hyperparams(spec.algo, ENV_ID, spec.hyperparams)
         steps = hp.n_timesteps if spec.steps is None else spec.steps
         cfg = PPOConfig(
             hyperparams=hp,
@@ -172,9 +251,21 @@ def train_agent(
             seed=spec.seed,
             eval_every=spec.eval_freq or max(steps // EVALUATIONS, 1),
             eval_episodes=min(spec.eval_episodes, PERIODIC_EVAL_EPISODES),
+            algo=spec.algo,
         )
-        make_reward_env = env_factory(spec.shape, certificate, reward, spec.episode_steps)
-        agent, curve, ppo_summary = train_ppo(make_reward_env, n, cfg, out, progress, make_eval_env=make_env)
+        make_train, make_eval = rl_env_factories(spec, certificate)
+        extra = ()
+        if spec.curriculum is not None:
+            extra = (
+                CurriculumCallback(spec.curriculum, steps, spec.curriculum_fraction, spec.init_scale),
+            )
+        agent, curve, ppo_summary = train_ppo(
+            make_train, n, cfg, out, progress, make_eval_env=make_eval, extra_callbacks=extra
+        )
+        agent.name = spec.name
+        if spec.residual > 0:
+            agent = ResidualAgent(agent, CertifiedExpert(certificate, make_env().config), spec.residual,
+                                  spec.name)
         history = spec.history
         summary.update(ppo_summary)
         rate, _ = evaluate_success(

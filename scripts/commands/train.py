@@ -1,4 +1,5 @@
-"""``certgrasp train``: train one learned agent (BC, DAgger or PPO with a reward mode) on a shape."""
+"""``certgrasp train``: train one learned agent (BC, DAgger, or PPO, SAC, RecurrentPPO with a reward mode
+and optional RL aids) on a shape."""
 
 from __future__ import annotations
 
@@ -7,14 +8,19 @@ import argparse
 from scripts.common import add_seed_argument, add_shape_argument
 
 NAME = "train"
-HELP = "train a learned agent (bc, dagger, ppo) against a shape's certified plan"
+HELP = "train a learned agent (bc, dagger, ppo, sac, recurrentppo) against a shape's certified plan"
 EXAMPLES = """examples:
   certgrasp train --algo ppo --reward certificate --shape T --steps 1000000 --seed 0
   certgrasp train --algo ppo --reward sparse --history 4 --shape T --steps 200000
   certgrasp train --algo ppo --shape square --hyperparams my_ppo.yml
+  certgrasp train --algo ppo --reward dense --residual 0.2 --shape square --steps 30000
+  certgrasp train --algo ppo --reward dense --curriculum 0 --shaping 0.1 --failure-penalty 2 \
+      --episode-steps 40 --shape square --steps 200000
+  certgrasp train --algo sac --reward dense --shape square --steps 20000
+  certgrasp train --algo recurrentppo --reward dense --shape square --steps 100000
   certgrasp train --algo bc --shape square --episodes 200
   certgrasp train --algo dagger --shape T --episodes 100 --iterations 5
-PPO hyperparameters: hyperparams/ppo.yml (rl-baselines3-zoo layout, entry grasp_env/SensorlessGrasp-v0).
+Hyperparameters: hyperparams/ALGO.yml (rl-baselines3-zoo layout, entry grasp_env/SensorlessGrasp-v0).
 files go to OUT/SHAPE/NAME/: train.json; BC/DAgger policy.pt; PPO model.zip, best_model.zip,
 checkpoints/, evaluations.npz, progress.csv, TensorBoard events (tensorboard --logdir OUT),
 learning_curve.csv/.png"""
@@ -22,12 +28,67 @@ learning_curve.csv/.png"""
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Algorithm, reward, history, budgets, certificate source, output."""
-    parser.add_argument("--algo", choices=("bc", "dagger", "ppo"), required=True, help="learning algorithm")
+    parser.add_argument(
+        "--algo", choices=("bc", "dagger", "ppo", "sac", "recurrentppo"), required=True,
+        help="learning algorithm",
+    )
     parser.add_argument(
         "--reward",
         choices=("sparse", "dense", "certificate", "tracking"),
         default="sparse",
-        help="PPO reward mode (default: sparse)",
+        help="RL reward mode (default: sparse)",
+    )
+    parser.add_argument(
+        "--residual",
+        type=float,
+        default=0.0,
+        metavar="SCALE",
+        help="RL: learn a correction of this scale on top of the certified expert (default: 0, off)",
+    )
+    parser.add_argument(
+        "--curriculum",
+        type=float,
+        default=None,
+        metavar="START",
+        help="RL: start the initial set scaled by START in [0, 1] and widen it to the certified set",
+    )
+    parser.add_argument(
+        "--curriculum-fraction",
+        type=float,
+        default=0.5,
+        help="RL: share of the steps over which the curriculum reaches the certified set (default: 0.5)",
+    )
+    parser.add_argument(
+        "--init-scale",
+        type=float,
+        default=1.0,
+        help="RL: train on the certified set scaled by this factor (the curriculum's end; default: 1)",
+    )
+    parser.add_argument(
+        "--finger-friction",
+        type=float,
+        default=None,
+        help="finger friction coefficient in training and evaluation, a perturbation of the "
+        "certificate's frictionless fingers (default: the environment's, 0)",
+    )
+    parser.add_argument(
+        "--shaping",
+        type=float,
+        default=0.0,
+        metavar="COEF",
+        help="RL: potential-based shaping towards the goal grasp with this weight (default: 0, off)",
+    )
+    parser.add_argument(
+        "--failure-penalty",
+        type=float,
+        default=0.0,
+        help="RL: subtracted when an episode ends by a crush or escape (default: 0)",
+    )
+    parser.add_argument(
+        "--episode-steps",
+        type=int,
+        default=200,
+        help="control steps per training and evaluation episode (default: 200)",
     )
     parser.add_argument(
         "--history",
@@ -99,12 +160,25 @@ def run(args: argparse.Namespace) -> int:
     from agents.learn.train import TrainSpec, train_agent
     from scripts.cli import UserError
 
-    counts = (args.episodes, args.history, args.iterations, args.epochs, args.eval_episodes)
+    counts = (args.episodes, args.history, args.iterations, args.epochs, args.eval_episodes,
+              args.episode_steps)
     if min(counts) < 1 or any(v is not None and v < 1 for v in (args.steps, args.eval_freq)):
         raise UserError(
-            "--steps, --eval-freq, --episodes, --history, --iterations, --epochs and --eval-episodes "
-            "must be positive"
+            "--steps, --eval-freq, --episodes, --history, --iterations, --epochs, --eval-episodes "
+            "and --episode-steps must be positive"
         )
+    if not 0.0 <= args.residual <= 2.0:
+        raise UserError(f"--residual must be in [0, 2], got {args.residual}")
+    if not 0.0 <= args.init_scale <= 10.0:
+        raise UserError(f"--init-scale must be in [0, 10], got {args.init_scale}")
+    if args.curriculum is not None and not 0.0 <= args.curriculum <= args.init_scale:
+        raise UserError(f"--curriculum must be in [0, --init-scale], got {args.curriculum}")
+    if args.finger_friction is not None and args.finger_friction < 0:
+        raise UserError(f"--finger-friction must be >= 0, got {args.finger_friction}")
+    if not 0.0 < args.curriculum_fraction <= 1.0:
+        raise UserError(f"--curriculum-fraction must be in (0, 1], got {args.curriculum_fraction}")
+    if args.shaping < 0 or args.failure_penalty < 0:
+        raise UserError("--shaping and --failure-penalty must be >= 0")
     if args.min_updates is not None and args.min_updates < 0:
         raise UserError(f"--min-updates must be >= 0, got {args.min_updates}")
     try:
@@ -126,7 +200,15 @@ def run(args: argparse.Namespace) -> int:
         hyperparams=args.hyperparams,
         eval_freq=args.eval_freq,
         eval_episodes=args.eval_episodes,
+        episode_steps=args.episode_steps,
         seed=args.seed,
+        residual=args.residual,
+        curriculum=args.curriculum,
+        curriculum_fraction=args.curriculum_fraction,
+        shaping=args.shaping,
+        failure_penalty=args.failure_penalty,
+        init_scale=args.init_scale,
+        finger_friction=args.finger_friction,
     )
     s = train_agent(spec, cert, args.out, dataset=args.dataset, progress=not args.quiet,
                     dataset_root=args.dataset_root)

@@ -1,0 +1,112 @@
+"""The RL aids of agents.learn.wrappers: curriculum scaling, residual expert, shaping, failure penalty."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from agents.expert import CertifiedExpert
+from agents.learn.train import env_factory
+from agents.learn.wrappers import (
+    CurriculumCallback,
+    FailurePenalty,
+    GoalGraspShaping,
+    ResidualAgent,
+    ResidualExpert,
+    ScaledInitialSet,
+)
+from agents.plan_library import get_plan
+
+
+@pytest.fixture(scope="module")
+def cert():
+    return get_plan("square")
+
+
+def _make(cert, reward="dense", steps=30):
+    return env_factory("square", cert, reward, steps)()
+
+
+def test_scaled_initial_set_shrinks_towards_the_nominal_pose_deterministically(cert):
+    base = _make(cert)
+    _, info = base.reset(seed=3)
+    drawn = np.asarray(info["object_pose"])
+    env = ScaledInitialSet(_make(cert), 0.5)
+    _, info = env.reset(seed=3)
+    assert np.allclose(info["object_pose"], 0.5 * drawn, atol=1e-9)
+    env.set_scale(0.0)
+    _, info = env.reset(seed=4)
+    assert np.allclose(info["object_pose"], 0.0, atol=1e-9)
+    env.set_scale(1.0)
+    _, a = env.reset(seed=5)
+    _, b = base.reset(seed=5)
+    assert np.array_equal(a["object_pose"], b["object_pose"])
+    with pytest.raises(ValueError, match="scale"):
+        env.set_scale(-1.0)
+
+
+def test_residual_of_zero_is_the_expert(cert):
+    env = _make(cert, "sparse")
+    expert = CertifiedExpert(cert, env.config)
+    res = ResidualExpert(_make(cert, "sparse"), expert, 0.2)
+    o1, _ = env.reset(seed=1)
+    o2, _ = res.reset(seed=1)
+    for _ in range(25):
+        o1, _, te1, tr1, i1 = env.step(expert.act(o1))
+        o2, _, te2, tr2, i2 = res.step(np.zeros((4, 2), np.float32))
+        assert np.array_equal(o1, o2)
+        if te1 or tr1:
+            break
+    assert (te1, tr1) == (te2, tr2) and i1["is_success"] and i2["is_success"]
+
+    class Zero:
+        def reset(self, seed=None):
+            pass
+
+        def act(self, obs):
+            return np.zeros((4, 2), np.float32)
+
+    agent = ResidualAgent(Zero(), expert, 0.2)
+    obs, _ = env.reset(seed=2)
+    assert np.array_equal(agent.act(obs), expert.act(obs))
+    with pytest.raises(ValueError, match="residual scale"):
+        ResidualExpert(env, expert, 0.0)
+
+
+def test_shaping_telescopes_to_the_potential_difference(cert):
+    gamma = 1.0  # with gamma 1 the summed shaping is exactly Phi(last) - Phi(first)
+    goal = np.asarray(cert.waypoints, float)[-1]
+    env = GoalGraspShaping(_make(cert), goal, 1.0, gamma)
+    _, info = env.reset(seed=0)
+    unit = env.unwrapped.config.max_step_travel
+    phi0 = -np.linalg.norm(info["fingers"] - goal, axis=1).mean() / unit
+    expert = CertifiedExpert(cert, env.unwrapped.config)
+    obs, total = env.reset(seed=0)[0], 0.0
+    done = False
+    while not done:  # the whole plan (it first moves the fingers away from the goal grasp, then onto it)
+        obs, _, te, tr, info = env.step(expert.act(obs))
+        total += info["shaping"]
+        done = te or tr
+    phi = -np.linalg.norm(info["fingers"] - goal, axis=1).mean() / unit
+    assert total == pytest.approx(phi - phi0, abs=1e-9) and total > 0  # the expert closes in
+
+
+def test_failure_penalty_only_on_a_failed_termination(cert):
+    env = FailurePenalty(_make(cert, "sparse"), 2.0)
+    _, info = env.reset(seed=0)
+    rewards, te = [], False
+    for _ in range(30):  # every finger straight at the centre: the crush guard ends the episode
+        f = np.asarray(info["fingers"])
+        _, r, te, tr, info = env.step((-f / np.linalg.norm(f, axis=1, keepdims=True)).astype(np.float32))
+        rewards.append(r)
+        if te or tr:
+            break
+    assert te and info["crushed"] and not info["is_success"] and rewards[-1] == -2.0
+    assert all(r == 0.0 for r in rewards[:-1])
+
+
+def test_curriculum_callback_validates_its_range():
+    with pytest.raises(ValueError, match="curriculum"):
+        CurriculumCallback(1.5, 100)
+    cb = CurriculumCallback(0.0, 100, 0.5)
+    assert cb.ramp == 50 and cb.scale == 0.0
