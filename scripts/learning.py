@@ -1,0 +1,392 @@
+"""Reinforcement-learning runs on the square and their report (docs/learning.md, its figure).
+
+``python -m scripts.learning run [--variants ...] [--seeds 0 1 2]`` trains every variant of
+:data:`VARIANTS` with ``certgrasp train``'s code path (:func:`agents.learn.train.train_agent`) into
+``OUT/models/VARIANT/seedK/``, one job at a time, and evaluates the certified expert in each
+variant's evaluation environment on the same fixed-seed episodes. ``python -m scripts.learning
+diagnose`` measures why plain RL finds no success (exploration crushes, reward scale).
+``python -m scripts.learning report`` reads the training logs (``evaluations.npz`` of the
+``EvalCallback``, ``runs.jsonl``) and writes the figure and the generated part of the page.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from dataclasses import asdict, replace
+from pathlib import Path
+
+import numpy as np
+
+from agents.learn.train import EVAL_SEED0, TrainSpec
+
+DEFAULT_OUT = Path("out/learning")
+DOC = Path("docs/learning.md")
+FIGURE = Path("docs/img/learning_curves.png")
+#: Final evaluation episodes per run (fixed seeds EVAL_SEED0...).
+FINAL_EPISODES = 100
+SHAPE = "square"
+#: Hyperparameters of the aided variants (relative to the repository root, where this script runs).
+AIDED = "hyperparams/ppo_aided.yml"
+RESIDUAL = "hyperparams/ppo_residual.yml"
+
+#: name -> (what it is, the TrainSpec of seed 0)
+VARIANTS: dict[str, tuple[str, TrainSpec]] = {
+    "residual": (
+        "PPO residual (scale 0.2) on the certified expert, dense reward, certified set",
+        TrainSpec(
+            "ppo",
+            SHAPE,
+            reward="dense",
+            residual=0.2,
+            failure_penalty=1.0,
+            episode_steps=40,
+            steps=20_000,
+            eval_freq=4_000,
+            eval_episodes=FINAL_EPISODES,
+            hyperparams=RESIDUAL,
+        ),
+    ),
+    "residual-friction": (
+        "PPO residual (scale 0.3), finger friction 1.0 (contact friction 0.5; the certificate assumes 0)",
+        TrainSpec(
+            "ppo",
+            SHAPE,
+            reward="dense",
+            residual=0.3,
+            failure_penalty=1.0,
+            episode_steps=40,
+            finger_friction=1.0,
+            steps=40_000,
+            eval_freq=8_000,
+            eval_episodes=FINAL_EPISODES,
+            hyperparams=RESIDUAL,
+        ),
+    ),
+    "ppo-curriculum": (
+        "plain PPO (no expert): curriculum 0 -> certified set over half the steps, goal-grasp "
+        "shaping 0.5, failure penalty 0.5",
+        TrainSpec(
+            "ppo",
+            SHAPE,
+            reward="dense",
+            curriculum=0.0,
+            curriculum_fraction=0.5,
+            shaping=0.5,
+            failure_penalty=0.5,
+            episode_steps=40,
+            steps=150_000,
+            eval_freq=25_000,
+            eval_episodes=FINAL_EPISODES,
+            hyperparams=AIDED,
+        ),
+    ),
+}
+
+
+def _wilson(k: int, n: int) -> tuple[float, float]:
+    from agents.metrics import wilson_interval
+
+    return wilson_interval(k, n)
+
+
+def expert_success(spec: TrainSpec, episodes: int) -> int:
+    """Successes of the certified expert in ``spec``'s evaluation environment, same seeds as the runs."""
+    from agents.evaluate import load_certificate
+    from agents.expert import CertifiedExpert
+    from agents.learn.ppo import evaluate_success
+    from agents.learn.train import env_factory
+
+    cert = load_certificate(spec.shape, None)
+    env = env_factory(spec.shape, cert, "sparse", spec.episode_steps, **spec.env_kwargs)()
+    rate, _ = evaluate_success(
+        env, CertifiedExpert(cert, env.config), list(range(EVAL_SEED0, EVAL_SEED0 + episodes))
+    )
+    return round(rate * episodes)
+
+
+def run(variants: list[str], seeds: list[int], out: Path) -> None:
+    """Train every (variant, seed), then evaluate the expert per variant; appends to ``OUT/runs.jsonl``."""
+    from agents.evaluate import load_certificate
+    from agents.learn.train import train_agent
+
+    cert = load_certificate(SHAPE, None)
+    out.mkdir(parents=True, exist_ok=True)
+    for v in variants:
+        _, base = VARIANTS[v]
+        for seed in seeds:
+            spec = replace(base, seed=seed)
+            t0 = time.time()
+            s = train_agent(spec, cert, out / "models" / v / f"seed{seed}", progress=False)
+            row = {
+                "variant": v,
+                "seed": seed,
+                "agent": spec.name,
+                "env_steps": s["env_steps"],
+                "train_seconds": s["wall_seconds"],
+                "total_seconds": time.time() - t0,
+                "final_success": s["final_eval_success"],
+                "episodes": spec.eval_episodes,
+            }
+            print(json.dumps(row), flush=True)
+            with open(out / "runs.jsonl", "a") as fh:
+                fh.write(json.dumps(row) + "\n")
+        k = expert_success(base, base.eval_episodes)
+        with open(out / "expert.jsonl", "a") as fh:
+            fh.write(json.dumps({"variant": v, "successes": k, "episodes": base.eval_episodes}) + "\n")
+
+
+#: Exploration noise levels (std of the Gaussian action, in units of the speed limit) of ``diagnose``.
+NOISE_STDS = (1.0, 0.37, 0.08, 0.0)
+DIAGNOSE_EPISODES = 30
+
+
+def diagnose(episode_steps: int = 40) -> str:
+    """Why plain RL finds no success: crushes under exploration noise, the scale of the dense reward,
+    and the goal-grasp distance along the certified plan. Returns a markdown section."""
+    from agents.evaluate import load_certificate
+    from agents.expert import CertifiedExpert
+    from agents.learn.train import env_factory
+
+    cert = load_certificate(SHAPE, None)
+    env = env_factory(SHAPE, cert, "dense", episode_steps)()
+    rows = [
+        f"| action noise std | episodes | crushed | mean length (of {episode_steps}) | success at the end |",
+        "|---|---|---|---|---|",
+    ]
+    for std in NOISE_STDS:
+        rng = np.random.default_rng(0)
+        crushed, lengths, wins = 0, [], 0
+        for ep in range(DIAGNOSE_EPISODES):
+            env.reset(seed=ep)
+            k, done, info = 0, False, {}
+            while not done:
+                a = np.clip(rng.normal(0.0, std, (cert.n_fingers, 2)), -1, 1).astype(np.float32)
+                _, _, te, tr, info = env.step(a)
+                k, done = k + 1, te or tr
+            crushed += bool(info["crushed"])
+            wins += bool(info["is_success"])
+            lengths.append(k)
+        rows.append(f"| {std} | {DIAGNOSE_EPISODES} | {crushed} | {np.mean(lengths):.1f} | {wins} |")
+    expert = CertifiedExpert(cert, env.config)
+    goal = np.asarray(cert.waypoints, float)[-1]
+    obs, info = env.reset(seed=0)
+    costs, dists, done = (
+        [info["reward_terms"]["pose_cost"]],
+        [np.linalg.norm(info["fingers"] - goal, axis=1).mean()],
+        False,
+    )
+    while not done:
+        obs, r, te, tr, info = env.step(expert.act(obs))
+        costs.append(info["reward_terms"]["pose_cost"])
+        dists.append(np.linalg.norm(info["fingers"] - goal, axis=1).mean())
+        done = te or tr
+    d = 1e3 * np.array(dists)
+    cfg = env.config
+    return DIAGNOSIS.format(
+        crush="\n".join(rows),
+        steps=episode_steps,
+        expert_len=len(costs) - 1,
+        cost0=costs[0],
+        cost1=0.5 * 1e-3 / cfg.workspace_half_width,
+        costmin=min(costs),
+        d0=d[0],
+        dmax=d.max(),
+        kmax=int(np.argmax(d)),
+        dend=d[-1],
+    )
+
+
+DIAGNOSIS = """
+## Why plain RL finds no success (measured on the square, {steps}-step episodes)
+
+Random Gaussian actions (units of the speed limit, 5 mm per step), {n} episodes from the certified
+set started at the certificate's first waypoints:
+
+{crush}
+
+* **Exploration ends in crushes.** The certificate's fingers start a few millimetres from the
+  object; the crush guard ends an episode as soon as the fingers pinch it. At SB3's default noise
+  (std 1) most exploratory episodes end after a few steps, and none succeeds.
+* **The dense reward pays for crushing.** Its per-step reward is a negative pose cost, so a
+  shorter episode is a better one while success is never seen (a first curriculum run without a
+  failure penalty, whose shaping potential was 0 at termination, learned to crush the object within
+  the first steps; that pilot is not part of this script). `FailurePenalty` removes the incentive.
+* **The dense reward barely distinguishes the start from the goal.** The pose cost of the first
+  state of the expert's episode is {cost0:.4f} per step; 1 mm of translation error costs
+  {cost1:.4f}; the expert's best state costs {costmin:.5f}. The +1 of the success test is the only
+  strong signal, and it needs the object within 1 mm / 0.03 rad *and* immobilised by the fingers.
+* **Moving straight to the goal grasp is not the certified plan.** Along the expert's episode
+  ({expert_len} steps) the mean distance of the fingers to their goal positions goes from
+  {d0:.1f} mm to {dmax:.1f} mm (step {kmax}) before it falls to {dend:.2f} mm: the funnel moves the
+  fingers around the object, so a shaping towards the goal grasp pulls away from it early on.
+""".replace("{n}", str(DIAGNOSE_EPISODES))
+
+
+def _latest(path: Path, key: str) -> dict[str, dict]:
+    rows: dict[str, dict] = {}
+    if path.is_file():
+        for line in path.read_text().splitlines():
+            r = json.loads(line)
+            rows[r[key] if key == "variant" else f"{r['variant']}/{r['seed']}"] = r
+    return rows
+
+
+def curves(out: Path, variant: str) -> tuple[np.ndarray, np.ndarray] | None:
+    """Evaluation timesteps and success per seed (seeds x evaluations) from the EvalCallback logs."""
+    runs = sorted((out / "models" / variant).glob(f"seed*/{SHAPE}/*/evaluations.npz"))
+    if not runs:
+        return None
+    data = [np.load(p) for p in runs]
+    n = min(len(d["timesteps"]) for d in data)
+    return data[0]["timesteps"][:n], np.stack([d["successes"][:n].mean(axis=1) for d in data])
+
+
+def plot(out: Path, path: Path) -> None:
+    """Mean evaluation success over seeds with a 95 % t-interval band, one panel per variant."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from scipy import stats
+
+    names = [v for v in VARIANTS if curves(out, v) is not None]
+    fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 3.2), squeeze=False)
+    for ax, v in zip(axes[0], names, strict=True):
+        t, s = curves(out, v)
+        m = s.mean(axis=0)
+        if len(s) > 1:
+            h = stats.t.ppf(0.975, len(s) - 1) * s.std(axis=0, ddof=1) / math.sqrt(len(s))
+            ax.fill_between(
+                t, np.clip(m - h, 0, 1), np.clip(m + h, 0, 1), alpha=0.25, label="95% CI of the mean"
+            )
+        for row in s:
+            ax.plot(t, row, color="grey", lw=0.6, alpha=0.6)
+        ax.plot(t, m, marker="o", ms=3, label=f"mean of {len(s)} seeds")
+        ax.set_title(v, fontsize=10)
+        ax.set_xlabel("environment steps")
+        ax.set_ylim(-0.03, 1.03)
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("success (20 fixed-seed episodes)")
+    axes[0][0].legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp.png")
+    fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    tmp.replace(path)
+
+
+def report(out: Path, doc: Path, figure: Path) -> str:
+    """The results table of docs/learning.md from ``OUT/runs.jsonl`` and ``OUT/expert.jsonl``."""
+    runs, experts = _latest(out / "runs.jsonl", "run"), _latest(out / "expert.jsonl", "variant")
+    lines = [
+        "| variant | seed | agent | env steps | train wall s | success [95% Wilson] "
+        "| expert, same episodes |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    pooled = [
+        "| variant | seeds | success pooled [95% Wilson] | mean over seeds | expert [95% Wilson] |",
+        "|---|---|---|---|---|",
+    ]
+    for v in VARIANTS:
+        rows = [r for k, r in sorted(runs.items()) if r["variant"] == v]
+        if not rows:
+            continue
+        e = experts.get(v)
+        etxt = "–"
+        if e:
+            lo, hi = _wilson(e["successes"], e["episodes"])
+            etxt = f"{e['successes']}/{e['episodes']} [{100 * lo:.0f}, {100 * hi:.0f}]"
+        wins = 0
+        for r in rows:
+            k = round(r["final_success"] * r["episodes"])
+            wins += k
+            lo, hi = _wilson(k, r["episodes"])
+            lines.append(
+                f"| {v} | {r['seed']} | {r['agent']} | {r['env_steps']} | {r['train_seconds']:.0f} | "
+                f"{k}/{r['episodes']} [{100 * lo:.0f}, {100 * hi:.0f}] | {etxt} |"
+            )
+        n = sum(r["episodes"] for r in rows)
+        lo, hi = _wilson(wins, n)
+        mean = np.mean([r["final_success"] for r in rows])
+        pooled.append(
+            f"| {v} | {len(rows)} | {wins}/{n} = {100 * wins / n:.0f}% [{100 * lo:.0f}, {100 * hi:.0f}] | "
+            f"{100 * mean:.0f}% | {etxt} |"
+        )
+    plot(out, figure)
+    specs = "\n".join(
+        f"* `{v}`: {what}. `{json.dumps({k: x for k, x in asdict(s).items() if x is not None})}`"
+        for v, (what, s) in VARIANTS.items()
+    )
+    diag = (out / "diagnosis.md").read_text() if (out / "diagnosis.md").is_file() else ""
+    text = diag + TEMPLATE.format(
+        pooled="\n".join(pooled),
+        table="\n".join(lines),
+        specs=specs,
+        figure=figure.relative_to(doc.parent) if figure.is_relative_to(doc.parent) else figure,
+    )
+    return text
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``run``, ``diagnose`` or ``report``."""
+    p = argparse.ArgumentParser(prog="python -m scripts.learning", description=__doc__.splitlines()[0])
+    p.add_argument("command", choices=("run", "diagnose", "report"))
+    p.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=list(VARIANTS))
+    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    p.add_argument("--out", type=Path, default=DEFAULT_OUT)
+    p.add_argument("--doc", type=Path, default=DOC)
+    args = p.parse_args(argv)
+    if args.command == "run":
+        run(args.variants, args.seeds, args.out)
+        return 0
+    if args.command == "diagnose":
+        args.out.mkdir(parents=True, exist_ok=True)
+        text = diagnose()
+        (args.out / "diagnosis.md").write_text(text)
+        print(text)
+        return 0
+    text = report(args.out, args.doc, FIGURE)
+    start = args.doc.read_text().split(GENERATED)[0] if args.doc.is_file() else ""
+    tmp = args.doc.with_suffix(".tmp")
+    tmp.write_text(start + GENERATED + "\n" + text)
+    tmp.replace(args.doc)
+    print(text)
+    return 0
+
+
+#: The generated part of docs/learning.md starts after this line (text above it is kept).
+GENERATED = "<!-- generated by python -m scripts.learning report: edit above this line -->"
+
+TEMPLATE = """
+## Measured results (square, certified initial set)
+
+Success = `is_success` at the episode's last step, over the fixed-seed episodes {FINAL} of
+`agents.learn.train.EVAL_SEED0` (the final evaluation of `certgrasp train`), deterministic policy.
+"expert" is the certified expert in the same environment on the same episodes.
+
+Pooled over seeds:
+
+{pooled}
+
+Per run:
+
+{table}
+
+![learning curves]({figure})
+
+Learning curves: the `EvalCallback`'s periodic evaluation (20 fixed-seed episodes of the
+certified set each, the same episodes every time), mean over seeds with a 95 % t-interval band,
+single seeds in grey.
+
+Variants (the `TrainSpec` of seed 0; seeds 1 and 2 differ only in `seed`):
+
+{specs}
+""".replace("{FINAL}", f"{EVAL_SEED0}..{EVAL_SEED0}+{FINAL_EPISODES - 1}")
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
