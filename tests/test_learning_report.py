@@ -1,4 +1,4 @@
-"""scripts.learning's report: tables with Wilson intervals and the learning-curve figure from training logs."""
+"""scripts.learning report: Wilson-interval tables and the learning-curve figure from training logs."""
 
 from __future__ import annotations
 
