@@ -101,6 +101,77 @@ def test_squeezing_from_both_sides_is_reported_as_jammed():
     assert not ok[0] and np.all(dq == 0)
 
 
+def _reference_min_norm_step(c, jac, rho, slack=0.0):
+    """One active set at a time in ``combinations`` order, keeping a strictly smaller norm: the
+    enumeration the batched :func:`min_norm_step` must reproduce exactly."""
+    from itertools import combinations
+
+    k_rows, n = c.shape
+    winv = np.array([1.0, 1.0, 1.0 / rho])
+    a, h = jac * winv, -c - slack
+    best, best_z = np.full(k_rows, np.inf), np.zeros((k_rows, 3))
+    best[np.all(h <= 0, axis=1)] = 0.0
+    feas_tol = 1e-12 * (1.0 + np.abs(h).max(axis=1, initial=0.0))
+    for size in range(1, min(3, n) + 1):
+        for subset in combinations(range(n), size):
+            a_s = a[:, list(subset), :]
+            gram = a_s @ np.swapaxes(a_s, 1, 2)
+            scale = np.prod(np.diagonal(gram, axis1=1, axis2=2), axis=1)
+            ok = np.abs(np.linalg.det(gram)) > 1e-10 * np.maximum(scale, 1e-300)
+            safe = np.where(ok[:, None, None], gram, np.eye(size)[None])
+            lam = np.linalg.solve(safe, h[:, list(subset)][..., None])[..., 0]
+            z = np.einsum("ksj,ks->kj", a_s, lam)
+            primal = np.all(np.einsum("knj,kj->kn", a, z) >= h - feas_tol[:, None], axis=1)
+            norm = np.einsum("kj,kj->k", z, z)
+            better = ok & np.all(lam >= -1e-12, axis=1) & primal & (norm < best)
+            best[better], best_z[better] = norm[better], z[better]
+    return best_z * winv, np.isfinite(best)
+
+
+def test_batched_min_norm_step_picks_the_same_active_set_as_the_enumeration():
+    # random problems, with parallel (degenerate) constraints and rotation-free rows mixed in
+    rng = np.random.default_rng(5)
+    for trial in range(200):
+        n, k = int(rng.integers(1, 7)), int(rng.integers(1, 40))
+        c = rng.normal(scale=1e-4, size=(k, n))
+        jac = rng.normal(size=(k, n, 3))
+        if trial % 3 == 0:
+            jac[:, -1] = jac[:, 0] * rng.choice([1.0, -1.0, 2.0])
+        if trial % 5 == 0:
+            jac[:, :, 2] = 0.0
+        for slack in (0.0, 1e-7):
+            got, want = min_norm_step(c, jac, 0.05, slack), _reference_min_norm_step(c, jac, 0.05, slack)
+            assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
+    assert min_norm_step(np.zeros((3, 0)), np.zeros((3, 0, 3)), 0.05)[1].all()
+
+
+def test_resolve_penetration_equals_re_evaluating_every_pose():
+    # only moved poses are re-evaluated; the result must be that of re-evaluating all of them
+    rng = np.random.default_rng(2)
+    fingers = GRASP * 1.0  # the form-closure contacts: a displaced pose penetrates some fingers
+    q0 = np.column_stack([rng.uniform(-2e-3, 2e-3, (30, 2)), rng.uniform(-0.1, 0.1, 30)])
+    q0[:5] = 0.0  # untouched poses stay where they are
+    q, pen, jam = resolve_penetration(SQUARE, fingers, 0.0, q0, CFG)
+    ref, jammed = q0.copy(), np.zeros(len(q0), dtype=bool)
+    for _ in range(CFG.max_projections):
+        c, jac = clearance_jacobian(SQUARE, fingers, 0.0, ref)
+        bad = (c.min(axis=1) < -CFG.penetration_tol * 1e-3) & ~jammed
+        if not bad.any():
+            break
+        idx = np.nonzero(bad)[0]
+        dq, ok = min_norm_step(c[idx], jac[idx], SQUARE.circumradius)
+        if not ok.all():
+            dq2, ok2 = min_norm_step(c[idx[~ok]], jac[idx[~ok]], SQUARE.circumradius, slack=CFG.penetration_tol)
+            dq[~ok], ok[~ok] = dq2, ok2
+        jammed[idx[~ok]] = True
+        ref[idx[ok]] += dq[ok]
+    c, _ = clearance_jacobian(SQUARE, fingers, 0.0, ref)
+    assert np.array_equal(q, ref) and np.array_equal(jam, jammed)
+    assert np.array_equal(pen, np.maximum(-c.min(axis=1), 0.0))
+    moved = np.any(q != q0, axis=1)
+    assert moved.sum() >= 10 and not moved[:5].any()  # some poses were pushed: the test bites
+
+
 # ------------------------------------------------------------------------------- recording
 def test_recording_leaves_the_verifier_unchanged(recorded):
     with_rec, records = recorded

@@ -38,6 +38,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+from functools import lru_cache
 from itertools import combinations
 from typing import Any
 
@@ -47,7 +48,7 @@ import shapely
 from certifier.geometry import Shape
 from certifier.geometry.symmetry import symmetry_group
 from certifier.pose_set import PoseSet
-from certifier.verify.exact import body_points, body_signed_distance, finger_clearances, wrap_angle
+from certifier.verify.exact import body_inside, body_points, finger_clearances, per_shape, wrap_angle
 from certifier.verify.plan import ReachRecord, as_waypoints, plan_point, verify_plan
 from certifier.verify.types import PlanResult, PropertyResult, Verdict, VerifierConfig
 
@@ -207,6 +208,14 @@ def _stat(fn: Any, values: np.ndarray | None, scale: float) -> float | None:
 # motion model
 
 
+def _build_ring_edges(shape: Shape) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Outer boundary vertices, edge vectors, their squared lengths and outward unit normals."""
+    ring = shape.boundary
+    vecs = np.roll(ring, -1, axis=0) - ring
+    outward = np.stack([vecs[..., 1], -vecs[..., 0]], axis=-1) / np.linalg.norm(vecs, axis=-1, keepdims=True)
+    return ring, vecs, np.einsum("ej,ej->e", vecs, vecs), outward
+
+
 def clearance_jacobian(
     shape: Shape, fingers: np.ndarray, finger_radius: float, poses: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -214,22 +223,23 @@ def clearance_jacobian(
 
     ``c = sd(R(θ)ᵀ(p − t)) − r``; ``∂c/∂t = −R(θ) n`` and ``∂c/∂θ = n_x u_y − n_y u_x`` with u the
     finger in the body frame and n the body-frame gradient of the signed distance (from the nearest
-    boundary point; the outward edge normal when the finger centre lies on the boundary).
+    boundary point; the outward edge normal when the finger centre lies on the boundary). The
+    clearance is :func:`certifier.verify.exact.finger_clearances`' (the same nearest-edge distance
+    and inside test, computed once for both outputs).
     """
     poses = np.atleast_2d(np.asarray(poses, dtype=float))
     u = body_points(fingers, poses)  # (M, N, 2)
-    sd = body_signed_distance(shape, u)
-    ring = shape.boundary
-    vecs = np.roll(ring, -1, axis=0) - ring
+    ring, vecs, lengths2, outward_e = per_shape(shape, "ring_edges", _build_ring_edges)
     rel = u[..., None, :] - ring  # (M, N, E, 2)
-    lam = np.clip(np.einsum("mnej,ej->mne", rel, vecs) / np.einsum("ej,ej->e", vecs, vecs), 0.0, 1.0)
+    lam = np.clip(np.einsum("mnej,ej->mne", rel, vecs) / lengths2, 0.0, 1.0)
     diff = rel - lam[..., None] * vecs  # u - nearest point of each edge
     dist = np.linalg.norm(diff, axis=-1)
     k = np.argmin(dist, axis=-1)
+    nearest = np.take_along_axis(dist, k[..., None], axis=-1)[..., 0]
+    sd = np.where(body_inside(shape, u), -nearest, nearest)
     d = np.take_along_axis(diff, k[..., None, None], axis=-2)[..., 0, :]
     dn = np.linalg.norm(d, axis=-1, keepdims=True)
-    edge = vecs[k]
-    outward = np.stack([edge[..., 1], -edge[..., 0]], axis=-1) / np.linalg.norm(edge, axis=-1, keepdims=True)
+    outward = outward_e[k]
     sign = np.where(sd < 0, -1.0, 1.0)[..., None]
     n_body = np.where(dn > 1e-15, sign * d / np.maximum(dn, 1e-300), outward)
     c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
@@ -239,6 +249,12 @@ def clearance_jacobian(
     return sd - finger_radius, jac
 
 
+@lru_cache(maxsize=32)
+def _active_sets(n: int, size: int) -> np.ndarray:
+    """All ``size``-subsets of ``range(n)`` in ``itertools.combinations`` order, as an (P, size) array."""
+    return np.array(list(combinations(range(n), size)), dtype=np.intp).reshape(-1, size)
+
+
 def min_norm_step(
     c: np.ndarray, jac: np.ndarray, rho: float, slack: float = 0.0
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -246,36 +262,41 @@ def min_norm_step(
 
     Solves ``min |x|²+|y|²+(ρθ)²  s.t.  c + jac·Δq >= -slack`` for each of the K rows of ``c``
     (K, N) and ``jac`` (K, N, 3) by enumerating active sets of 1-3 linearly independent constraints;
-    an optimum always has one (Carathéodory). Returns ``(Δq (K, 3), feasible (K,))``; infeasible rows
-    get Δq = 0.
+    an optimum always has one (Carathéodory). Every active set of one size is solved in one batched
+    call; the optimum is the first active set (sizes ascending, subsets in ``combinations`` order)
+    with the smallest norm among the KKT points. Returns ``(Δq (K, 3), feasible (K,))``; infeasible
+    rows get Δq = 0.
     """
     k_rows, n = c.shape
     winv = np.array([1.0, 1.0, 1.0 / rho])
     a = jac * winv  # constraints in z = W Δq: a z >= h
     h = -c - slack
-    best = np.full(k_rows, np.inf)
-    best_z = np.zeros((k_rows, 3))
     already = np.all(h <= 0, axis=1)
-    best[already] = 0.0
     feas_tol = 1e-12 * (1.0 + np.abs(h).max(axis=1, initial=0.0))
+    if n == 0 or k_rows == 0:
+        return np.zeros((k_rows, 3)), already
+    norms, steps = [], []
     for size in range(1, min(3, n) + 1):
-        for subset in combinations(range(n), size):
-            s = list(subset)
-            a_s = a[:, s, :]  # (K, s, 3)
-            gram = a_s @ np.swapaxes(a_s, 1, 2)  # (K, s, s)
-            scale = np.prod(np.diagonal(gram, axis1=1, axis2=2), axis=1)
-            ok = np.abs(np.linalg.det(gram)) > 1e-10 * np.maximum(scale, 1e-300)
-            safe = np.where(ok[:, None, None], gram, np.eye(size)[None])
-            lam = np.linalg.solve(safe, h[:, s][..., None])[..., 0]  # (K, s)
-            z = np.einsum("ksj,ks->kj", a_s, lam)
-            primal = np.all(np.einsum("knj,kj->kn", a, z) >= h - feas_tol[:, None], axis=1)
-            good = ok & np.all(lam >= -1e-12, axis=1) & primal
-            norm = np.einsum("kj,kj->k", z, z)
-            better = good & (norm < best)
-            best[better] = norm[better]
-            best_z[better] = z[better]
-    feasible = np.isfinite(best)
-    return best_z * winv, feasible
+        sets = _active_sets(n, size)  # (P, s)
+        a_s = a[:, sets, :]  # (K, P, s, 3)
+        gram = a_s @ np.swapaxes(a_s, -1, -2)  # (K, P, s, s)
+        scale = np.prod(np.diagonal(gram, axis1=-2, axis2=-1), axis=-1)
+        ok = np.abs(np.linalg.det(gram)) > 1e-10 * np.maximum(scale, 1e-300)
+        safe = np.where(ok[..., None, None], gram, np.eye(size))
+        lam = np.linalg.solve(safe, h[:, sets][..., None])[..., 0]  # (K, P, s)
+        z = np.einsum("kpsj,kps->kpj", a_s, lam)
+        primal = np.all(np.einsum("knj,kpj->kpn", a, z) >= (h - feas_tol[:, None])[:, None, :], axis=2)
+        good = ok & np.all(lam >= -1e-12, axis=2) & primal
+        norm = np.einsum("kpj,kpj->kp", z, z)
+        norms.append(np.where(good & ~np.isnan(norm), norm, np.inf))
+        steps.append(z)
+    norm = np.concatenate(norms, axis=1)
+    z = np.concatenate(steps, axis=1)
+    pick = np.argmin(norm, axis=1)  # the first of the smallest, like a strict '<' scan in order
+    rows = np.arange(k_rows)
+    found = ~already & np.isfinite(norm[rows, pick])
+    best_z = np.where(found[:, None], z[rows, pick], 0.0)
+    return best_z * winv, already | found
 
 
 def resolve_penetration(
@@ -289,13 +310,14 @@ def resolve_penetration(
 
     Returns ``(new poses (M, 3), remaining penetration (M,) metres, jammed (M,) bool)``; jammed means
     the linearised problem had no solution even allowing ``penetration_tol`` (the fingers crush it).
+    Clearances are re-evaluated only for the poses a step moved (the others keep theirs).
     """
     q = np.array(poses, dtype=float, copy=True)
     rho = shape.circumradius
     jammed = np.zeros(len(q), dtype=bool)
     trigger = config.penetration_tol * 1e-3
+    c, jac = clearance_jacobian(shape, fingers, finger_radius, q)
     for _ in range(config.max_projections):
-        c, jac = clearance_jacobian(shape, fingers, finger_radius, q)
         bad = (c.min(axis=1) < -trigger) & ~jammed
         if not bad.any():
             break
@@ -305,8 +327,10 @@ def resolve_penetration(
             dq2, ok2 = min_norm_step(c[idx[~ok]], jac[idx[~ok]], rho, slack=config.penetration_tol)
             dq[~ok], ok[~ok] = dq2, ok2
         jammed[idx[~ok]] = True
-        q[idx[ok]] += dq[ok]
-    c, _ = clearance_jacobian(shape, fingers, finger_radius, q)
+        moved = idx[ok]
+        if len(moved):
+            q[moved] += dq[ok]
+            c[moved], jac[moved] = clearance_jacobian(shape, fingers, finger_radius, q[moved])
     return q, np.maximum(-c.min(axis=1), 0.0), jammed
 
 

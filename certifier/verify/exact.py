@@ -7,20 +7,37 @@ shape, so the verifier never relies on obstacles larger than the real ones.
 from __future__ import annotations
 
 import math
-from functools import lru_cache
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
 from certifier.geometry import Shape
 from certifier.geometry.primitives import edge_normals, wrap_angle  # noqa: F401  (wrap_angle: re-exported)
-from certifier.geometry.shape import shape_digest
 from certifier.geometry.symmetry import symmetry_group
 
+_PER_SHAPE: dict[tuple[int, str], tuple[Shape, Any]] = {}
 
-@lru_cache(maxsize=64)
-def _edges(
-    digest: str, shape: Shape
-) -> tuple[np.ndarray, np.ndarray, tuple[tuple[np.ndarray, np.ndarray], ...]]:
+
+def per_shape(shape: Shape, name: str, build: Callable[[Shape], Any]) -> Any:
+    """``build(shape)``, computed once per Shape object and ``name`` (an identity cache).
+
+    For tables used in inner loops: looking one up costs no hashing of the shape's vertices. Like
+    the shape's own cached properties it relies on shapes being immutable. The entry keeps the shape
+    alive, so its ``id`` cannot be reused while the entry exists.
+    """
+    key = (id(shape), name)
+    got = _PER_SHAPE.get(key)
+    if got is not None and got[0] is shape:
+        return got[1]
+    value = build(shape)
+    if len(_PER_SHAPE) > 256:
+        _PER_SHAPE.clear()
+    _PER_SHAPE[key] = (shape, value)
+    return value
+
+
+def _build_edges(shape: Shape) -> tuple[np.ndarray, np.ndarray, tuple[tuple[np.ndarray, np.ndarray], ...]]:
     """Outer boundary edges (starts, vectors) and per-part half-planes (unit normals, offsets)."""
     ring = shape.boundary
     starts = ring.copy()
@@ -31,18 +48,30 @@ def _edges(
     return starts, vecs, tuple(halfplanes)
 
 
+def _edges(shape: Shape) -> tuple[np.ndarray, np.ndarray, tuple[tuple[np.ndarray, np.ndarray], ...]]:
+    return per_shape(shape, "edges", _build_edges)
+
+
 def body_signed_distance(shape: Shape, u: np.ndarray) -> np.ndarray:
     """Signed distance (metres, negative inside) of body-frame points ``u`` (..., 2) to the object."""
-    starts, vecs, halfplanes = _edges(shape_digest(shape), shape)
+    starts, vecs, _ = _edges(shape)
     u = np.asarray(u, dtype=float)
     flat = u.reshape(-1, 2)
     rel = flat[:, None, :] - starts[None, :, :]
     lam = np.clip(np.einsum("mkj,kj->mk", rel, vecs) / np.einsum("kj,kj->k", vecs, vecs), 0.0, 1.0)
     d = np.sqrt(np.min(np.sum((rel - lam[..., None] * vecs[None]) ** 2, axis=2), axis=1))
+    return np.where(body_inside(shape, flat), -d, d).reshape(u.shape[:-1])
+
+
+def body_inside(shape: Shape, u: np.ndarray) -> np.ndarray:
+    """Whether body-frame points ``u`` (..., 2) lie in the closed object (in some convex part)."""
+    _, _, halfplanes = _edges(shape)
+    u = np.asarray(u, dtype=float)
+    flat = u.reshape(-1, 2)
     inside = np.zeros(len(flat), dtype=bool)
     for n, b in halfplanes:
         inside |= np.all(flat @ n.T <= b[None, :], axis=1)
-    return np.where(inside, -d, d).reshape(u.shape[:-1])
+    return inside.reshape(u.shape[:-1])
 
 
 def body_points(fingers: np.ndarray, poses: np.ndarray) -> np.ndarray:
