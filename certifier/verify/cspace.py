@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -81,6 +82,9 @@ class SliceSpace:
     _slices: dict[int, list[Polygon]] = field(default_factory=dict, repr=False)
     _body: object = field(default=None, repr=False)
     _bounds: dict[int, np.ndarray] = field(default_factory=dict, repr=False)
+    _arrays: dict[int, np.ndarray] = field(default_factory=dict, repr=False)  # slices as object arrays
+    _requested: set[int] = field(default_factory=set, repr=False)  # slices asked for via slice()
+    _touch: dict[tuple[Node, Node], bool] = field(default_factory=dict, repr=False)  # tested pairs
 
     @classmethod
     def from_config(
@@ -151,8 +155,8 @@ class SliceSpace:
 
     @property
     def slices_built(self) -> int:
-        """How many slices have been computed so far."""
-        return len(self._slices)
+        """How many slices have been asked for so far (each is computed once)."""
+        return len(self._requested)
 
     def theta_range(self, j: int) -> tuple[float, float]:
         """Closed orientation range of interval ``j``."""
@@ -188,13 +192,57 @@ class SliceSpace:
     def slice(self, j: int) -> list[Polygon]:
         """The free polygons (closed) of slice ``j``: the box minus the obstacles, cached."""
         j %= self.n_intervals
+        self._requested.add(j)
         got = self._slices.get(j)
         if got is None:
-            free = self._box.difference(self.obstacles(j))
-            got = [g for g in getattr(free, "geoms", [free]) if isinstance(g, Polygon) and not g.is_empty]
-            self._slices[j] = got
-            self._bounds[j] = shapely.bounds(np.array(got, dtype=object)) if got else np.zeros((0, 4))
+            got = self._store(j, self._box.difference(self.obstacles(j)))
         return got
+
+    def build(self, js: Iterable[int]) -> None:
+        """Compute the slices ``js`` (interval indices, any integers) that are not cached yet.
+
+        The same shapely operations as :meth:`slice` (finger copies of the rotated body ring, their
+        union unless the bounding boxes are pairwise disjoint, the box minus it), run on arrays of
+        slices at once, so the polygons are identical; only fewer Python calls are made. A slice
+        built ahead here does not count in :attr:`slices_built` until :meth:`slice` asks for it.
+        """
+        n = self.n_intervals
+        todo = sorted({int(j) % n for j in js} - self._slices.keys())
+        body = self._body
+        if len(todo) < 2 or len(self.fingers) < 2 or body.is_empty:
+            return
+        rings = [_rotated_ring(body, n, j, self._body_key) for j in todo]
+        if rings[0] is None:  # not a simple polygon body: slice() builds those one by one
+            return
+        k = len(self.fingers)
+        polys = shapely.polygons(self.fingers[None, :, None, :] + np.stack(rings)[:, None, :, :])  # (J, k)
+        b = shapely.bounds(polys)
+        overlap = (
+            (b[:, :, None, 0] <= b[:, None, :, 2])
+            & (b[:, None, :, 0] <= b[:, :, None, 2])
+            & (b[:, :, None, 1] <= b[:, None, :, 3])
+            & (b[:, None, :, 1] <= b[:, :, None, 3])
+        )
+        disjoint = overlap.sum(axis=(1, 2)) == k
+        obstacles = np.empty(len(todo), dtype=object)
+        if disjoint.any():
+            obstacles[disjoint] = shapely.multipolygons(polys[disjoint])
+        if not disjoint.all():
+            obstacles[~disjoint] = shapely.union_all(polys[~disjoint], axis=1)
+        for j, free in zip(todo, shapely.difference(self._box, obstacles), strict=True):
+            self._store(j, free)
+
+    def _store(self, j: int, free: shapely.Geometry) -> list[Polygon]:
+        got = [g for g in getattr(free, "geoms", [free]) if isinstance(g, Polygon) and not g.is_empty]
+        self._slices[j] = got
+        self._arrays[j] = np.array(got, dtype=object)
+        self._bounds[j] = shapely.bounds(self._arrays[j]) if got else np.zeros((0, 4))
+        return got
+
+    def slice_array(self, j: int) -> np.ndarray:
+        """The free polygons of slice ``j`` as a numpy object array (for vectorised shapely calls)."""
+        self.slice(j)
+        return self._arrays[j % self.n_intervals]
 
     def escapes(self, node: Node) -> bool:
         """Whether the free polygon touches the workspace box boundary."""
@@ -205,25 +253,41 @@ class SliceSpace:
         return x0 <= b[0] + tol or y0 <= b[1] + tol or x1 >= b[2] - tol or y1 >= b[3] - tol
 
     def neighbours(self, node: Node) -> list[Node]:
-        """Free polygons touching ``node`` in the same or an adjacent interval."""
+        """Free polygons touching ``node`` in the same or an adjacent interval.
+
+        Candidates with overlapping bounding boxes are tested in one vectorised ``intersects`` call;
+        each unordered pair is tested once (the relation is symmetric) and remembered.
+        """
         j, i = node
         poly = self.slice(j)[i]
         pb = self._bounds[j][i]
-        out = []
-        js = {j, (j - 1) % self.n_intervals, (j + 1) % self.n_intervals}
-        for jj in sorted(js):
-            others = self.slice(jj)
+        cands: list[Node] = []
+        todo: list[int] = []
+        geoms: list[Polygon] = []
+        known: dict[int, bool] = {}
+        for jj in sorted({j, (j - 1) % self.n_intervals, (j + 1) % self.n_intervals}):
+            self.slice(jj)
             ob = self._bounds[jj]
             hit = np.nonzero(
                 (ob[:, 0] <= pb[2]) & (pb[0] <= ob[:, 2]) & (ob[:, 1] <= pb[3]) & (pb[1] <= ob[:, 3])
             )[0]
-            for k in hit:
+            for k in hit.tolist():
                 if jj == j and k == i:
                     continue
-                other = others[k]
-                if other.intersects(poly):
-                    out.append((jj, int(k)))
-        return out
+                other = (jj, k)
+                got = self._touch.get((other, node))
+                if got is None:
+                    todo.append(len(cands))
+                    geoms.append(self._slices[jj][k])
+                else:
+                    known[len(cands)] = got
+                cands.append(other)
+        if geoms:
+            touches = shapely.intersects(np.array(geoms, dtype=object), poly).tolist()
+            for idx, touch in zip(todo, touches, strict=True):
+                known[idx] = touch
+                self._touch[(node, cands[idx])] = touch
+        return [c for idx, c in enumerate(cands) if known[idx]]
 
     def nodes_at(self, x: float, y: float, theta: float) -> list[Node]:
         """Free polygons containing the translation (x, y) in the intervals containing ``theta``."""

@@ -314,10 +314,10 @@ def _advance(
     """Components of ``space`` meeting ``reach``, flood-filled: (their union, their nodes, failure,
     the nodes grouped by component); failure is 'escape', 'empty' or 'budget'."""
     seeds: list[Node] = []
+    space.build(j + d for j in reach for d in (-1, 0, 1))  # the flood asks for these first
     for j, geom in reach.items():
-        for i, poly in enumerate(space.slice(j)):
-            if poly.intersects(geom):
-                seeds.append((j, i))
+        hits = np.nonzero(shapely.intersects(geom, space.slice_array(j)))[0]
+        seeds.extend((j, int(i)) for i in hits)
     if not seeds:
         return {}, [], "empty", []
     flood = space.flood(seeds, config.max_slices)
@@ -381,7 +381,7 @@ def _wedge_risk(stage: _Stage, following: SliceSpace, static_start: SliceSpace) 
     cont = {
         node
         for node in stage.nodes
-        if any(p.intersects(space.polygon(node)) for p in following.slice(node[0]))
+        if shapely.intersects(following.slice_array(node[0]), space.polygon(node)).any()
     }
     seen = set(cont)
     for node in stage.nodes:
@@ -702,6 +702,7 @@ def initial_set(
         clearance=0.0,
     )
     pieces: dict[int, Polygon] = {}
+    under.build(reach)
     for j, geom in reach.items():
         free = under.slice(j)
         if not free:
