@@ -42,3 +42,18 @@ def test_every_benchmark_module_has_main(name):
 
     module = importlib.import_module(f"scripts.bench.{name}")
     assert callable(module.main)
+
+
+def test_bench_verify_runs_at_tiny_size(tmp_path, capsys):
+    out, doc = tmp_path / "verify", tmp_path / "bench_verify.md"
+    argv = ["bench", "verify", "--plans", "square", "--repeats", "1", "--wedge-poses", "0",
+            "--out", str(out), "--doc", str(doc)]
+    assert main(argv) == 0
+    report = json.loads((out / "bench_verify.json").read_text())
+    (row,) = report["rows"]
+    assert row["plan"] == "square" and row["verdicts"] == "C/C/C" and row["stored_set_confirmed"]
+    assert 0 < sum(row["phases"].values()) <= row["cpu"] * 1.01 + 1e-3  # phases are parts of the run
+    # compared with the first run: the same result digest (the timings differ)
+    assert main([*argv, "--compare", str(out / "bench_verify.json")]) == 0
+    line = next(x for x in doc.read_text().splitlines() if x.startswith("| square |"))
+    assert line.endswith(f"× | yes | `{row['digest']}` |")

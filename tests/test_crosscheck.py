@@ -161,7 +161,8 @@ def test_resolve_penetration_equals_re_evaluating_every_pose():
         idx = np.nonzero(bad)[0]
         dq, ok = min_norm_step(c[idx], jac[idx], SQUARE.circumradius)
         if not ok.all():
-            dq2, ok2 = min_norm_step(c[idx[~ok]], jac[idx[~ok]], SQUARE.circumradius, slack=CFG.penetration_tol)
+            rest = idx[~ok]
+            dq2, ok2 = min_norm_step(c[rest], jac[rest], SQUARE.circumradius, slack=CFG.penetration_tol)
             dq[~ok], ok[~ok] = dq2, ok2
         jammed[idx[~ok]] = True
         ref[idx[ok]] += dq[ok]

@@ -18,4 +18,5 @@ BENCHMARKS = {
     "validate": "simulated episodes per shipped certificate inside and outside its set (Fig. 3-8/3-9)",
     "executor": "library-build speed-up of 2 workers over 1, per-task overhead of Ray vs the process pool",
     "sets": "largest certified initial sets found by the search, per shape and finger count",
+    "verify": "time of the independent verifier on the shipped certificates, by phase",
 }
