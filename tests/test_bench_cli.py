@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -53,7 +54,7 @@ def test_bench_verify_runs_at_tiny_size(tmp_path, capsys):
     (row,) = report["rows"]
     assert row["plan"] == "square" and row["verdicts"] == "C/C/C" and row["stored_set_confirmed"]
     assert 0 < sum(row["phases"].values()) <= row["cpu"] * 1.01 + 1e-3  # phases are parts of the run
-    # compared with the first run: the same result digest (the timings differ)
-    assert main([*argv, "--compare", str(out / "bench_verify.json")]) == 0
+    # this checkout as its own baseline: the same result digest, alternating runs
+    assert main([*argv, "--baseline", str(Path(__file__).resolve().parents[1])]) == 0
     line = next(x for x in doc.read_text().splitlines() if x.startswith("| square |"))
     assert line.endswith(f"× | yes | `{row['digest']}` |")

@@ -1,27 +1,28 @@
 """Time of the independent verifier (``verify_plan``) on the shipped certificates, by phase.
 
     nice -n 10 python -m scripts.bench.verify [--plans square largest/T ...] [--repeats 3]
-        [--wedge-poses 64] [--config stored|default] [--compare BEFORE.json] [--out out/bench_verify]
+        [--wedge-poses 64] [--config stored|default] [--baseline DIR] [--out out/bench_verify]
         [--doc docs/bench_verify.md]
 
 Every shipped certificate (``agents/plans/*.json`` and ``agents/plans/largest/*.json``, named
 ``square``, ``largest/square``, ...) is verified ``--repeats`` times with ``verify_plan``: with its
 stored verifier configuration (``--config stored``, the default; what ``certgrasp verify`` runs) or
 ``VerifierConfig()`` (``--config default``), and ``--wedge-poses`` poses of the adversarial wedge search
-(64, certify's and the certified-set search's setting; 0 = off). Reported per plan: the median wall
-and CPU seconds (``time.process_time``: on a shared machine the CPU time varies less than the wall
-time) and the median CPU seconds of each phase, taken by timing the verifier's own functions in the
-same run: the reachable sets (``_advance``: slices, seeds, flood), the crush proof
-(``prove_window``), the wedge-risk test (``_wedge_verdict``), the initial set (``initial_set``),
-observability (``consistent_pose_search``), the adversarial wedge search (``wedge_search``) and the
-rest. ``result`` is a digest of what the verifier returned (verdicts with reasons, initial set as
-WKB, error bound, step summaries): runs of two code versions with the same digest returned the same
-result bit for bit; the table marks a plan whose repeats disagree.
+(64, certify's and the certified-set search's setting; 0 = off). Each run is a fresh process (this
+file run as a worker), so caches start cold as in ``certgrasp verify``. Reported per plan: the median
+wall and CPU seconds (``time.process_time``) and the median CPU seconds of each phase, taken by
+timing the verifier's own functions in the same run: the reachable sets (``_advance``: slices,
+seeds, flood), the crush proof (``prove_window``), the wedge-risk test (``_wedge_verdict``), the
+initial set (``initial_set``), observability (``consistent_pose_search``), the adversarial wedge
+search (``wedge_search``) and the rest. ``result`` is a digest of what the verifier returned
+(verdicts with reasons, initial set as WKB, error bound, step summaries): equal digests mean
+bit-identical results.
 
-``--compare BEFORE.json`` (the ``bench_verify.json`` of an earlier run, e.g. of the code before a
-change, run with this script from another checkout) adds the earlier medians, the speed-up and
-whether the digests agree. Writes ``bench_verify.json`` to ``--out`` and the whole ``--doc`` (both
-atomically); prints the table.
+``--baseline DIR`` (a checkout of other code, e.g. ``git worktree add /tmp/before main``) verifies
+the same certificate files with that code too, alternating run by run with this checkout's, so both
+see the same machine load; the table then gives both medians, the speed-up and whether the digests
+agree. Writes ``bench_verify.json`` to ``--out`` and the whole ``--doc`` (both atomically); prints
+the table.
 """
 
 from __future__ import annotations
@@ -29,8 +30,10 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import os
 import platform
 import statistics
+import subprocess
 import sys
 import time
 from collections.abc import Callable
@@ -98,7 +101,9 @@ class _PhaseTimer:
         self._saved: list[tuple[Any, str, Callable[..., Any]]] = []
         for label, module_name, func in PHASES:
             module = importlib.import_module(module_name)
-            original = getattr(module, func)
+            original = getattr(module, func, None)
+            if original is None:  # another code version without this function: phase not timed
+                continue
             self._saved.append((module, func, original))
             setattr(module, func, self._wrap(label, original))
 
@@ -122,44 +127,77 @@ class _PhaseTimer:
             setattr(module, func, original)
 
 
-def measure(name: str, repeats: int, wedge_poses: int, config_mode: str) -> dict[str, Any]:
-    """Verify one shipped certificate ``repeats`` times; medians of the wall, CPU and phase seconds."""
+def run_once(path: str, wedge_poses: int, config_mode: str) -> dict[str, Any]:
+    """Verify one certificate file once in this process: seconds, phase seconds, digest, verdicts."""
     from certifier.certificate import Certificate
     from certifier.verify import VerifierConfig, verify_plan
 
-    cert = Certificate.from_json(plan_path(name))
+    cert = Certificate.from_json(path)
     base = (cert.verifier_config() if config_mode == "stored" else None) or VerifierConfig()
     config = replace(base, wedge_search_poses=wedge_poses)
-    runs = []
-    for _ in range(repeats):
-        timer = _PhaseTimer()
-        try:
-            wall, cpu = time.perf_counter(), time.process_time()
-            res = verify_plan(cert.shape, cert.waypoints, cert.finger_radius, cert.goal_pose, config)
-            wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
-        finally:
-            timer.restore()
-        runs.append({"wall": wall, "cpu": cpu, "phases": dict(timer.spent), "digest": result_digest(res)})
-    digests = sorted({r["digest"] for r in runs})
-    windows = res.invariance.details.get("windows")
+    timer = _PhaseTimer()
+    try:
+        wall, cpu = time.perf_counter(), time.process_time()
+        res = verify_plan(cert.shape, cert.waypoints, cert.finger_radius, cert.goal_pose, config)
+        wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    finally:
+        timer.restore()
     return {
-        "plan": name,
+        "wall": wall,
+        "cpu": cpu,
+        "phases": dict(timer.spent),
+        "digest": result_digest(res),
         "intervals": config.plan_theta_intervals,
-        "windows": windows,
-        "wedge_poses": wedge_poses,
+        "windows": res.invariance.details.get("windows"),
         "verdicts": "/".join(
             p.verdict.value[0] for p in (res.invariance, res.convergence, res.observability)
         ),
         "stored_set_confirmed": res.is_certified and cert.mismatch(res) is None,
+    }
+
+
+def _worker(root: Path, path: Path, wedge_poses: int, config_mode: str) -> dict[str, Any]:
+    """:func:`run_once` in a fresh process importing the code of the checkout ``root``."""
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    argv = [sys.executable, str(Path(__file__).resolve()), "--worker", str(path),
+            "--wedge-poses", str(wedge_poses), "--config", config_mode]
+    done = subprocess.run(argv, env=env, capture_output=True, text=True, cwd=root)
+    if done.returncode != 0:
+        raise SystemExit(f"bench verify: the run of {path} with {root} failed:\n{done.stderr[-2000:]}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def _summary(name: str, runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """Medians over the runs of one plan and one code version."""
+    digests = sorted({r["digest"] for r in runs})
+    last = runs[-1]
+    return {
+        "plan": name,
+        **{k: last[k] for k in ("intervals", "windows", "verdicts", "stored_set_confirmed")},
         "wall": statistics.median(r["wall"] for r in runs),
         "cpu": statistics.median(r["cpu"] for r in runs),
         "phases": {
-            label: statistics.median(r["phases"][label] for r in runs) for label, _, _ in PHASES
+            label: statistics.median(r["phases"].get(label, 0.0) for r in runs) for label, _, _ in PHASES
         },
         "digest": digests[0] if len(digests) == 1 else "differs: " + ",".join(digests),
-        "repeats": repeats,
+        "repeats": len(runs),
         "runs": runs,
     }
+
+
+def measure(
+    name: str, repeats: int, wedge_poses: int, config_mode: str, baseline: Path | None = None
+) -> tuple[dict[str, Any], dict[str, Any] | None]:
+    """Verify one shipped certificate ``repeats`` times (and as often with ``baseline``, alternating)."""
+    root = Path(__file__).resolve().parents[2]
+    path = plan_path(name)
+    mine: list[dict[str, Any]] = []
+    theirs: list[dict[str, Any]] = []
+    for _ in range(repeats):
+        if baseline is not None:
+            theirs.append(_worker(baseline, path, wedge_poses, config_mode))
+        mine.append(_worker(root, path, wedge_poses, config_mode))
+    return _summary(name, mine), (_summary(name, theirs) if baseline is not None else None)
 
 
 def table(rows: list[dict[str, Any]], before: dict[str, dict[str, Any]] | None = None) -> str:
@@ -196,34 +234,33 @@ def table(rows: list[dict[str, Any]], before: dict[str, dict[str, Any]] | None =
     return "\n".join(lines) + "\n" + foot + ".\n"
 
 
-def document(report: dict[str, Any], before: dict[str, Any] | None, argv: list[str]) -> str:
+def document(report: dict[str, Any], argv: list[str]) -> str:
     """The whole markdown page of one run."""
-    rows = report["rows"]
+    rows, before = report["rows"], report.get("baseline_rows")
     lines = [
         "# Verifier timing on the shipped certificates",
         "",
         "Generated by `python -m scripts.bench.verify " + " ".join(argv) + "` "
-        f"({report['repeats']} run(s) per plan, medians; `--config {report['config']}`, "
-        f"wedge search {report['wedge_poses']} poses; Python {report['python']}, on the project machine: "
-        "2 cores shared with other jobs, so wall seconds vary with the load and CPU seconds much less).",
+        f"({report['repeats']} run(s) per plan and code version, each in a fresh process, medians; "
+        f"`--config {report['config']}`, wedge search {report['wedge_poses']} poses; Python "
+        f"{report['python']}; on the project machine: 2 cores shared with other jobs, so the seconds "
+        "vary with the load, wall seconds more than CPU seconds).",
         "",
         "Phases (CPU seconds, see the module docstring of `scripts/bench/verify.py`): *reach* = the "
         "reachable sets of all motion windows (slices, seeds, flood fill), *crush* = the crush proof, "
         "*wedge risk* = the vanishing-component test, *initial set*, *observability*, *wedge search* = "
-        "the adversarial motion model, *other* = the rest (static start, convergence). "
-        "*result* is a digest of the verifier's full result (verdicts with reasons, initial set as WKB, "
-        "error bound, step summaries); equal digests mean bit-identical results.",
+        "the adversarial motion model, *other* = the rest (static start, convergence). *result* is a "
+        "digest of the verifier's full result (verdicts with reasons, initial set as WKB, error bound, "
+        "step summaries); equal digests mean bit-identical results.",
         "",
     ]
     if before is not None:
         lines += [
-            f"*before* is `{before['label']}`: the same script run on that code "
-            f"({before['repeats']} repeats, `--config {before['config']}`, wedge search "
-            f"{before['wedge_poses']} poses).",
+            f"*before* = `{report['baseline']}`, run on the same certificate files alternately with "
+            "this checkout (same load).",
             "",
         ]
-    b = None if before is None else {r["plan"]: r for r in before["rows"]}
-    lines.append(table(rows, b))
+    lines.append(table(rows, None if before is None else {r["plan"]: r for r in before}))
     bad = [r["plan"] for r in rows if not r["stored_set_confirmed"]]
     lines.append(
         "Every stored initial set and error bound confirmed by the re-run (`Certificate.mismatch`)."
@@ -235,8 +272,6 @@ def document(report: dict[str, Any], before: dict[str, Any] | None, argv: list[s
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point."""
-    from certifier.jsonio import atomic_write
-
     argv = list(sys.argv[1:] if argv is None else argv)
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument(
@@ -246,39 +281,58 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--wedge-poses", type=int, default=64, help="poses of the wedge search (0: off)")
     ap.add_argument("--config", choices=("stored", "default"), default="stored",
                     help="the certificate's stored verifier configuration or VerifierConfig()")
-    ap.add_argument("--compare", default=None, help="bench_verify.json of an earlier run (before/after)")
-    ap.add_argument("--label", default="this checkout", help="name of this run in a later --compare")
+    ap.add_argument("--baseline", default=None,
+                    help="checkout of other code to time alternately on the same files (before/after)")
     ap.add_argument("--out", default=DEFAULT_OUT, help="directory of bench_verify.json")
     ap.add_argument("--doc", default=DEFAULT_DOC, help="markdown page to write ('-': none)")
+    ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)  # one run of one file, JSON out
     args = ap.parse_args(argv)
     if args.repeats < 1 or args.wedge_poses < 0:
         ap.error("--repeats must be at least 1 and --wedge-poses at least 0")
-    before = json.loads(Path(args.compare).read_text()) if args.compare else None
+    if args.worker is not None:
+        print(json.dumps(run_once(args.worker, args.wedge_poses, args.config)))
+        return 0
+    from certifier.jsonio import atomic_write
+
+    baseline = None
+    if args.baseline is not None:
+        baseline = Path(args.baseline).resolve()
+        if not (baseline / "certifier" / "verify" / "plan.py").is_file():
+            ap.error(f"--baseline {args.baseline}: not a checkout of this project (no certifier/verify)")
     names = args.plans if args.plans else plan_names()
-    rows = []
+    rows, before = [], []
     for name in names:
-        rows.append(measure(name, args.repeats, args.wedge_poses, args.config))
-        r = rows[-1]
-        print(f"{name}: {r['verdicts']} wall {r['wall']:.2f} s, CPU {r['cpu']:.2f} s, result {r['digest']}",
-              flush=True)
+        mine, theirs = measure(name, args.repeats, args.wedge_poses, args.config, baseline)
+        rows.append(mine)
+        msg = (
+            f"{name}: {mine['verdicts']} wall {mine['wall']:.2f} s, CPU {mine['cpu']:.2f} s, "
+            f"result {mine['digest']}"
+        )
+        if theirs is not None:
+            before.append(theirs)
+            msg += f"; before: CPU {theirs['cpu']:.2f} s, result {theirs['digest']}"
+        print(msg, flush=True)
     report = {
-        "label": args.label,
         "config": args.config,
         "wedge_poses": args.wedge_poses,
         "repeats": args.repeats,
         "python": platform.python_version(),
         "rows": rows,
     }
+    if baseline is not None:
+        report.update(baseline=str(args.baseline), baseline_rows=before)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     atomic_write(out / "bench_verify.json", json.dumps(report, indent=1))
-    print(table(rows, None if before is None else {r["plan"]: r for r in before["rows"]}))
+    print(table(rows, None if baseline is None else {r["plan"]: r for r in before}))
     print(f"wrote {out / 'bench_verify.json'}")
     if args.doc != "-":
-        atomic_write(args.doc, document(report, before, argv))
+        atomic_write(args.doc, document(report, argv))
         print(f"wrote {args.doc}")
     return 0
 
 
 if __name__ == "__main__":
+    if sys.path and Path(sys.path[0]).resolve() == Path(__file__).resolve().parent:
+        sys.path.pop(0)  # run as a file (a worker): import the project from PYTHONPATH, not scripts/bench
     raise SystemExit(main())
