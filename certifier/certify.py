@@ -1,7 +1,9 @@
 """The certification pipeline: trajectory MIP → independent verifier → refinement → :class:`Certificate`.
 
-:func:`certify` solves the MIP (feasibility first; optionally improves the L1 path length under a
-time limit), hands the plan to :func:`certifier.verify.verify_plan`, and when the verifier does not
+:func:`certify` runs rounds, one small function per stage (``_solve``, ``_verify_escalating``,
+``_refinement``, bookkept by ``_Run``): it solves the MIP (feasibility first; optionally improves the
+L1 path length under a time limit), hands the plan to :func:`certifier.verify.verify_plan`, and when
+the verifier does not
 certify all three properties, refines the model with the counterexample (when the reachable set
 escapes during the segment the verifier names, that step's loop must persist over a wider
 orientation interval; when that is infeasible or no step is named, a no-good cut on the plan's
@@ -24,8 +26,8 @@ from tqdm import tqdm
 
 from certifier.certificate import VERIFIER_CONFIG_NOTE, Certificate, unverified_verdicts
 from certifier.geometry import Shape
-from certifier.mip.grasp import GraspConfig, GraspPlan, solve_grasp
-from certifier.mip.solve import SolverOptions
+from certifier.mip.grasp import GraspConfig, GraspPlan, GraspSolveOutcome, solve_grasp
+from certifier.mip.solve import SolveResult, SolverOptions
 
 
 def verifier_config_of(cert: Certificate) -> Any:
@@ -154,6 +156,7 @@ def _blamed_step(plan_result: Any, n_steps: int) -> int | None:
 def _certificate(
     shape: Shape, cfg: GraspConfig, plan: GraspPlan, stats: dict, plan_result: Any | None, reason: str
 ) -> Certificate:
+    """The certificate of ``plan``: the verifier's verdicts and initial set, or unverified with ``reason``."""
     cert = Certificate(
         shape=shape,
         n_fingers=cfg.n_fingers,
@@ -170,6 +173,196 @@ def _certificate(
     return cert if plan_result is None else cert.with_verification(plan_result)
 
 
+def _solve(shape: Shape, cfg: GraspConfig, options: CertifyOptions, goal_cache: dict) -> GraspSolveOutcome:
+    """Solve the MIP for ``cfg``; with ``options.improve_seconds``, the L1-improved plan when one is
+    found (its result carrying the build and solve seconds of both solves)."""
+    out = solve_grasp(shape, cfg, options.solver, goal_cache)
+    if not (out.result.has_solution and options.improve_seconds > 0 and cfg.objective == "none"):
+        return out
+    better = solve_grasp(
+        shape,
+        replace(cfg, objective="l1"),
+        replace(options.solver, time_limit=options.improve_seconds),
+        goal_cache,
+    )
+    if not better.result.has_solution:
+        return out
+    combined = replace(
+        better.result,
+        build_seconds=better.result.build_seconds + out.result.build_seconds,
+        solve_seconds=better.result.solve_seconds + out.result.solve_seconds,
+    )
+    return replace(better, result=combined)
+
+
+def _round_certificate(
+    shape: Shape, cfg: GraspConfig, k: int, out: GraspSolveOutcome, plan_result: Any | None, missing: str,
+    used: Any,
+) -> Certificate:
+    """The certificate of round ``k``'s plan with its solver statistics, the verdicts and the verifier
+    configuration they hold at (``used``; None: the default one)."""
+    stats = {
+        **out.result.to_dict(),
+        "n_regions": out.model.n_regions,
+        "goal_candidates": len(out.model.candidates),
+        "iteration": k,
+    }
+    cert = _certificate(shape, cfg, out.plan, stats, plan_result, missing)
+    if used is None:
+        return cert
+    # the verdicts hold at this resolution: re-verify with the same config
+    return replace(cert, notes={**cert.notes, VERIFIER_CONFIG_NOTE: asdict(used)})
+
+
+def _unsolved_reason(out: GraspSolveOutcome, first: bool) -> str:
+    """Why a round without a plan ends the run (``first``: no refinement cut has been added yet)."""
+    if out.result.status != "infeasible":
+        return f"uncertified: {out.reason}"
+    if not first:
+        return "not certified: refinement cuts exhausted the MIP's feasible set (" + out.reason + ")"
+    return f"not certifiable: {out.reason}"
+
+
+def _verify_escalating(
+    shape: Shape, plan: GraspPlan, radius: float, options: CertifyOptions
+) -> tuple[Any | None, str, Any]:
+    """Verify ``plan``, re-verifying at doubled orientation resolution while the verdicts are only
+    inconclusive (up to ``options.verifier_escalations`` times).
+
+    Returns ``(plan_result, reason_if_missing, config_used)``; ``plan_result`` is None when the
+    verifier is not available.
+    """
+    used = _searching_config(options)
+    plan_result, missing = _verify(shape, plan, radius, used)
+    for _ in range(options.verifier_escalations):
+        finer = _finer(plan_result, used)
+        if finer is None:
+            break
+        used = finer
+        plan_result, missing = _verify(shape, plan, radius, used)
+    return plan_result, missing, used
+
+
+def _refinement(
+    cfg: GraspConfig, plan: GraspPlan, plan_result: Any, options: CertifyOptions
+) -> tuple[GraspConfig, str, tuple | None]:
+    """The next MIP configuration after a rejected plan: ``(config, action, fallback)``.
+
+    When invariance fails during a step the verifier names, that step's loop must persist over a
+    wider orientation interval, and ``fallback`` is the no-good cut on the whole plan to use should
+    the tightened step be infeasible; otherwise the whole plan is cut (``fallback`` None). With
+    ``options.margin_growth`` the loop-overlap margin grows as well.
+    """
+    step = _blamed_step(plan_result, cfg.n_steps)
+    comb = plan.combinatorics
+    whole = tuple(x for t in sorted(comb) for x in comb[t])
+    if step is not None and plan_result.invariance.verdict.value != "CERTIFIED":
+        # the reachable set leaves the loop's orientation range during segment `step`: make that
+        # step's loop persist over a wider orientation interval (a tighter step), re-solve
+        widen = list(cfg.loop_widen or (0.0,) * cfg.n_steps)
+        extra = max(cfg.thetas[step], math.radians(2.0))
+        widen[step] += extra
+        new_cfg = replace(cfg, loop_widen=tuple(widen))
+        action = f"loop of step {step} widened by {math.degrees(extra):.2f} deg"
+        fallback: tuple | None = whole
+    else:
+        new_cfg = replace(cfg, nogoods=cfg.nogoods + (whole,))
+        action = "no-good cut on the whole plan"
+        fallback = None
+    grow = options.margin_growth
+    if grow != 1.0:
+        new_cfg = replace(new_cfg, loop_margin=grow * cfg.loop_margin)
+        action += f", loop margin {cfg.loop_margin:g} -> {grow * cfg.loop_margin:g}"
+    return new_cfg, action, fallback
+
+
+#: The action of a round whose tightened step made the MIP infeasible.
+UNDO_ACTION = "tightened step infeasible: undone, no-good cut on the whole plan instead"
+
+
+class _Run:
+    """The state of one :func:`certify` run, one method per stage of a round (solve, verify, refine).
+
+    ``cfg`` is the MIP configuration of the next round, ``prev_cfg`` the one before the last
+    refinement and ``fallback`` the whole-plan no-good cut that replaces a tightened step should it
+    make the MIP infeasible.
+    """
+
+    def __init__(self, shape: Shape, options: CertifyOptions, goal_cache: dict) -> None:
+        """Start from ``options.grasp`` with no rounds."""
+        self.shape, self.options, self.goal_cache = shape, options, goal_cache
+        self.cfg = self.prev_cfg = options.grasp
+        self.fallback: tuple | None = None
+        self.iterations: list[Iteration] = []
+        self.last_cert: Certificate | None = None
+        self.reason = ""
+
+    def rounds(self, bar: tqdm) -> None:
+        """Solve, verify and refine until certified, stopped or out of refinements."""
+        for k in range(self.options.max_refinements + 1):
+            out = _solve(self.shape, self.cfg, self.options, self.goal_cache)
+            if not out.result.has_solution:
+                if out.result.status == "infeasible" and self.fallback is not None:
+                    self._undo_tightening(k, out.result)
+                    continue
+                self._record(k, out.result, 0.0, {}, "stop")
+                self.reason = _unsolved_reason(out, first=k == 0)
+                return
+            if self._verify(k, out):
+                return
+            bar.update(1)
+
+    def _record(self, k: int, res: SolveResult, v_seconds: float, verdicts: dict, action: str,
+                reasons: dict | None = None) -> None:
+        """Append round ``k`` to the iterations."""
+        self.iterations.append(Iteration(k, res.status, res.build_seconds, res.solve_seconds, v_seconds,
+                                         verdicts, action, {} if reasons is None else reasons))
+
+    def _undo_tightening(self, k: int, res: SolveResult) -> None:
+        """The tightened step removed every plan: undo it and cut the whole previous plan instead."""
+        self.cfg = replace(self.prev_cfg, nogoods=self.prev_cfg.nogoods + (self.fallback,))
+        self.fallback = None
+        self._record(k, res, 0.0, {}, UNDO_ACTION)
+
+    def _verify(self, k: int, out: GraspSolveOutcome) -> bool:
+        """Verify round ``k``'s plan and keep its certificate; refine the MIP when it is rejected.
+
+        True when the run ends here (certified, or no verifier).
+        """
+        res, cfg = out.result, self.cfg
+        t_v = time.perf_counter()
+        plan_result, missing, used = _verify_escalating(self.shape, out.plan, cfg.finger_radius, self.options)
+        v_seconds = time.perf_counter() - t_v
+        cert = self.last_cert = _round_certificate(self.shape, cfg, k, out, plan_result, missing, used)
+        verdicts = {p: v["verdict"] for p, v in cert.verdicts.items()}
+        if plan_result is None:
+            self._record(k, res, v_seconds, verdicts, "stop")
+            self.reason = missing
+            return True
+        if cert.is_certified:
+            self._record(k, res, v_seconds, verdicts, "certified")
+            self.reason = "certified by the independent verifier"
+            return True
+        new_cfg, action, self.fallback = _refinement(cfg, out.plan, plan_result, self.options)
+        self._record(k, res, v_seconds, verdicts, action, cert.failed_properties())
+        self.reason = "not certified: " + "; ".join(f"{p} {v}" for p, v in cert.failed_properties().items())
+        self.prev_cfg, self.cfg = cfg, new_cfg
+        return False
+
+    def result(self, seconds: float) -> CertifyResult:
+        """The outcome: the last certificate with every round in its solver statistics."""
+        cert = self.last_cert
+        if cert is not None:
+            cert = replace(
+                cert, solver_stats={**cert.solver_stats, "iterations": [i.to_dict() for i in self.iterations]}
+            )
+        certified = cert is not None and cert.is_certified
+        reason = self.reason
+        if not certified and self.iterations and self.iterations[-1].action not in ("stop", "certified"):
+            reason += f" (after {len(self.iterations)} iterations, refinement budget exhausted)"
+        return CertifyResult(certified, reason, cert, tuple(self.iterations), seconds)
+
+
 def certify(
     shape: Shape,
     options: CertifyOptions = CertifyOptions(),
@@ -182,138 +375,11 @@ def certify(
     """
     goal_cache = {} if goal_cache is None else goal_cache
     t_start = time.perf_counter()
-    cfg = options.grasp
-    iterations: list[Iteration] = []
-    last_cert: Certificate | None = None
-    reason = ""
-    fallback: tuple | None = None
-    prev_cfg = cfg
+    run = _Run(shape, options, goal_cache)
     bar = tqdm(total=options.max_refinements + 1, desc=f"certify {shape.name}", disable=not progress)
-    for k in range(options.max_refinements + 1):
-        out = solve_grasp(shape, cfg, options.solver, goal_cache)
-        res = out.result
-        if res.has_solution and options.improve_seconds > 0 and cfg.objective == "none":
-            better = solve_grasp(
-                shape,
-                replace(cfg, objective="l1"),
-                replace(options.solver, time_limit=options.improve_seconds),
-                goal_cache,
-            )
-            if better.result.has_solution:
-                out = better
-                res = replace(
-                    better.result,
-                    build_seconds=better.result.build_seconds + res.build_seconds,
-                    solve_seconds=better.result.solve_seconds + res.solve_seconds,
-                )
-        if not res.has_solution and res.status == "infeasible" and fallback is not None:
-            # the tightened step removed every plan: undo it and cut the whole previous plan instead
-            cfg = replace(prev_cfg, nogoods=prev_cfg.nogoods + (fallback,))
-            fallback = None
-            iterations.append(
-                Iteration(
-                    k,
-                    res.status,
-                    res.build_seconds,
-                    res.solve_seconds,
-                    0.0,
-                    {},
-                    "tightened step infeasible: undone, no-good cut on the whole plan instead",
-                )
-            )
-            continue
-        if not res.has_solution:
-            iterations.append(Iteration(k, res.status, res.build_seconds, res.solve_seconds, 0.0, {}, "stop"))
-            reason = (
-                f"not certifiable: {out.reason}"
-                if res.status == "infeasible"
-                else f"uncertified: {out.reason}"
-            )
-            if k > 0 and res.status == "infeasible":
-                reason = (
-                    "not certified: refinement cuts exhausted the MIP's feasible set (" + out.reason + ")"
-                )
-            break
-        plan = out.plan
-        stats = {
-            **res.to_dict(),
-            "n_regions": out.model.n_regions,
-            "goal_candidates": len(out.model.candidates),
-            "iteration": k,
-        }
-        t_v = time.perf_counter()
-        used = _searching_config(options)
-        plan_result, missing = _verify(shape, plan, cfg.finger_radius, used)
-        for _ in range(options.verifier_escalations):
-            finer = _finer(plan_result, used)
-            if finer is None:
-                break
-            used = finer
-            plan_result, missing = _verify(shape, plan, cfg.finger_radius, used)
-        v_seconds = time.perf_counter() - t_v
-        last_cert = _certificate(shape, cfg, plan, stats, plan_result, missing)
-        if used is not None:  # the verdicts hold at this resolution: re-verify with the same config
-            last_cert = replace(last_cert, notes={**last_cert.notes, VERIFIER_CONFIG_NOTE: asdict(used)})
-        verdicts = {p: v["verdict"] for p, v in last_cert.verdicts.items()}
-        if plan_result is None:
-            iterations.append(
-                Iteration(k, res.status, res.build_seconds, res.solve_seconds, v_seconds, verdicts, "stop")
-            )
-            reason = missing
-            break
-        if last_cert.is_certified:
-            iterations.append(
-                Iteration(
-                    k, res.status, res.build_seconds, res.solve_seconds, v_seconds, verdicts, "certified"
-                )
-            )
-            reason = "certified by the independent verifier"
-            break
-        step = _blamed_step(plan_result, cfg.n_steps)
-        comb = plan.combinatorics
-        whole = tuple(x for t in sorted(comb) for x in comb[t])
-        grow = options.margin_growth
-        if step is not None and plan_result.invariance.verdict.value != "CERTIFIED":
-            # the reachable set leaves the loop's orientation range during segment `step`: make that
-            # step's loop persist over a wider orientation interval (a tighter step), re-solve
-            widen = list(cfg.loop_widen or (0.0,) * cfg.n_steps)
-            extra = max(cfg.thetas[step], math.radians(2.0))
-            widen[step] += extra
-            new_cfg = replace(cfg, loop_widen=tuple(widen))
-            action = f"loop of step {step} widened by {math.degrees(extra):.2f} deg"
-            fallback = whole
-        else:
-            new_cfg = replace(cfg, nogoods=cfg.nogoods + (whole,))
-            action = "no-good cut on the whole plan"
-            fallback = None
-        if grow != 1.0:
-            new_cfg = replace(new_cfg, loop_margin=grow * cfg.loop_margin)
-            action += f", loop margin {cfg.loop_margin:g} -> {grow * cfg.loop_margin:g}"
-        iterations.append(
-            Iteration(
-                k,
-                res.status,
-                res.build_seconds,
-                res.solve_seconds,
-                v_seconds,
-                verdicts,
-                action,
-                last_cert.failed_properties(),
-            )
-        )
-        reason = "not certified: " + "; ".join(f"{p} {v}" for p, v in last_cert.failed_properties().items())
-        prev_cfg, cfg = cfg, new_cfg
-        bar.update(1)
+    run.rounds(bar)
     bar.close()
-    if last_cert is not None:
-        last_cert = replace(
-            last_cert,
-            solver_stats={**last_cert.solver_stats, "iterations": [i.to_dict() for i in iterations]},
-        )
-    certified = last_cert is not None and last_cert.is_certified
-    if not certified and iterations and iterations[-1].action not in ("stop", "certified"):
-        reason += f" (after {len(iterations)} iterations, refinement budget exhausted)"
-    return CertifyResult(certified, reason, last_cert, tuple(iterations), time.perf_counter() - t_start)
+    return run.result(time.perf_counter() - t_start)
 
 
 @dataclass(frozen=True)
