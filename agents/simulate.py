@@ -20,9 +20,9 @@ from typing import Any
 import numpy as np
 
 from agents.metrics import wilson_interval
+from certifier.geometry.distance import ShapeDistance
 from certifier.jsonio import atomic_open
 from certifier.pose_set import PoseBox, PoseSet
-from grasp_env.clearance import ShapeDistance
 
 AGENTS = ("expert",)
 #: Control steps the expert holds the goal grasp after the plan in ``to_completion`` runs.

@@ -89,9 +89,9 @@ import numpy as np
 from gymnasium import spaces
 
 from certifier.geometry import Shape, get_shape
+from certifier.geometry.distance import ShapeDistance
 from certifier.geometry.symmetry import symmetry_group
 from certifier.pose_set import PoseSet
-from grasp_env.clearance import ShapeDistance
 from grasp_env.config import ORACLE_REWARD_MODES, EnvConfig
 from grasp_env.initial import (
     certificate_pose_set,

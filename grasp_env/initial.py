@@ -24,8 +24,8 @@ import numpy as np
 
 from certifier.errors import FormatError
 from certifier.geometry import Shape, shape_digest
+from certifier.geometry.distance import ShapeDistance
 from certifier.pose_set import PoseBox, PoseSet, SlicedPoseSet, pose_set_from_dict
-from grasp_env.clearance import ShapeDistance
 from grasp_env.config import EnvConfig
 
 CERTIFICATE_FIELDS = ("shape", "n_fingers", "finger_radius", "waypoints", "initial_set", "is_certified")

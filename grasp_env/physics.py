@@ -47,7 +47,7 @@ import numpy as np
 import pymunk
 
 from certifier.geometry import Shape
-from grasp_env.clearance import ShapeDistance
+from certifier.geometry.distance import ShapeDistance
 from grasp_env.config import GRAVITY, EnvConfig
 
 OBJECT_COLLISION_TYPE = 1

@@ -30,9 +30,9 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from certifier.geometry.distance import ShapeDistance
 from certifier.geometry.primitives import wrap_angle
 from certifier.geometry.symmetry import Symmetry
-from grasp_env.clearance import ShapeDistance
 from grasp_env.config import EnvConfig
 
 

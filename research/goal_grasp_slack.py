@@ -40,7 +40,7 @@ def probe_margin(
 def main(argv: list[str] | None = None) -> int:
     """Print the goal-grasp report."""
     from certifier.certificate import Certificate
-    from grasp_env.clearance import ShapeDistance
+    from certifier.geometry.distance import ShapeDistance
     from grasp_env.config import EnvConfig
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])

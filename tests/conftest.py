@@ -2,7 +2,8 @@
 
 Helpers live in modules next to the tests and are imported by name (pytest puts this directory on
 ``sys.path``): :mod:`helpers_certificates` (a small verifier-certified square plan) and
-:mod:`fake_certificates` (a duck-typed certificate for plumbing tests, never a verified plan).
+:mod:`fake_certificates` (a duck-typed certificate for plumbing tests, never a verified plan),
+:mod:`helpers_geometry` (shapely reference geometry to check the vectorised one against).
 """
 
 from __future__ import annotations

@@ -12,11 +12,12 @@ import math
 
 import numpy as np
 import pytest
+from helpers_geometry import shapely_signed_distance
 from shapely.geometry import Polygon
 
 from certifier.errors import InfeasibleError
 from certifier.geometry import get_shape, random_polygon, shape_names
-from certifier.geometry.transforms import c_obstacle_parts, signed_distance
+from certifier.geometry.transforms import c_obstacle_parts
 from certifier.mip.cage import CageOptions, CageSolution, check_cage_mip, synthesize_cage
 from certifier.mip.solve import SolverOptions
 from certifier.verify import Verdict, verify_cage
@@ -34,7 +35,7 @@ def _check_semantics(shape, sol: CageSolution) -> None:
     assert sol.found and sol.slots is not None and sol.limits is not None
     r = sol.options.finger_radius
     for p in sol.slots:  # non-penetration at the nominal pose
-        assert signed_distance(shape, (0, 0, 0), p) >= r - 1e-6
+        assert shapely_signed_distance(shape, (0, 0, 0), p) >= r - 1e-6
     lo, hi = sol.limits
     for th in np.linspace(lo, hi, 13):
         for a, b, i, j in sol.loop:  # the selected C-obstacle polygons overlap (depth margin > 0)

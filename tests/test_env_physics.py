@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import grasp_env  # noqa: F401  (registers the ids)
-from grasp_env.clearance import ShapeDistance
+from certifier.geometry.distance import ShapeDistance
 from grasp_env.config import GRAVITY, EnvConfig
 from grasp_env.env import WAYPOINT_TOL
 

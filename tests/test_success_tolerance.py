@@ -16,10 +16,10 @@ import pytest
 
 from agents.metrics import share_within_tolerance
 from agents.plan_library import PLANS_DIR, expert_env, get_plan
+from certifier.geometry.distance import ShapeDistance
 from certifier.trajectory import certify_trajectory
-from grasp_env.clearance import ShapeDistance
 from grasp_env.config import EnvConfig
-from grasp_env.rewards import SuccessTest
+from grasp_env.rewards import SuccessTest, probe_directions
 
 SHIPPED = sorted(p.stem for p in PLANS_DIR.glob("*.json"))
 #: Certified-set poses sampled per certificate to check that the tolerance does not contain the set.
@@ -170,3 +170,10 @@ def test_episode_oracle_certifies_the_expert_on_every_shipped_shape(name: str) -
         tolerances=(cfg.success_translation_tol, cfg.success_rotation_tol),
     )
     assert verdict.certified, verdict.reason
+
+
+def test_probe_directions_are_26_distinct_unit_vectors() -> None:
+    u = probe_directions()
+    assert u.shape == (26, 3)
+    np.testing.assert_allclose(np.linalg.norm(u, axis=1), 1.0)
+    assert len({tuple(np.round(v, 9)) for v in u}) == 26

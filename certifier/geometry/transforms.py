@@ -19,7 +19,7 @@ from collections.abc import Sequence
 
 import numpy as np
 import shapely
-from shapely.geometry import Point, Polygon
+from shapely.geometry import Polygon
 
 from certifier.geometry.primitives import edge_normals, rotation
 from certifier.geometry.shape import Shape
@@ -75,14 +75,6 @@ def point_in_object(shape: Shape, pose: Pose, point: Sequence[float], tol: float
         if np.all(np.einsum("ij,ij->i", n, q - part) <= tol):
             return True
     return False
-
-
-def signed_distance(shape: Shape, pose: Pose, point: Sequence[float]) -> float:
-    """Signed distance (metres) from a world point to the object boundary: negative inside."""
-    q = inverse_transform_points(np.asarray(point, dtype=float)[None, :], pose)[0]
-    poly = shape.polygon
-    d = poly.exterior.distance(Point(q))
-    return -d if poly.covers(Point(q)) else d
 
 
 def dilated_shape(shape: Shape, radius: float, segments_per_quarter: int = 4) -> Shape:

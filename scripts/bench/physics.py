@@ -11,7 +11,7 @@ are reset when they end, with seeds drawn from the benchmark's generator):
 
 Measured after every control step, independently of the environment's own bookkeeping: the exact
 penetration of every finger (signed distance of its centre to the object polygon by
-:class:`grasp_env.clearance.ShapeDistance`, minus the radius); *pass-throughs*: a finger centre
+:class:`certifier.geometry.distance.ShapeDistance`, minus the radius); *pass-throughs*: a finger centre
 inside the object polygon, or the straight body-frame segment between a finger centre's positions
 before and after the step crossing the polygon; crush terminations (``info["crushed"]``); the
 largest object displacement in one step (translation plus circumradius times rotation).
@@ -133,7 +133,7 @@ def _make_env(shape_name: str):
 
 def run_policy(shape_name: str, policy: str, steps: int, seed: int) -> Tally:
     """Run and measure ``steps`` control steps of ``policy`` on ``shape_name``."""
-    from grasp_env.clearance import ShapeDistance
+    from certifier.geometry.distance import ShapeDistance
 
     env = _make_env(shape_name)
     cfg = env.config

@@ -1,16 +1,20 @@
-"""Vectorised signed distances between finger centres and the object at many poses.
+"""Signed distances between points and the object (the one definition, vectorised).
 
-Used at reset (an initial pose must not overlap a finger) and for the immobilisation probe of the
-success test, where shapely would be too slow. Exact for the union of convex parts: the distance is
-taken to the outer boundary of the union, negative inside.
+The signed distance of a point to the object is its Euclidean distance to the outer boundary of the
+union of convex parts, negative inside (a point is inside when it lies in some part's half-planes,
+boundary included). Exact up to floating point, 1-Lipschitz in the point. Used for the env's reset,
+crush guard and immobilisation probe and for any caller that needs many points at many poses, where
+shapely would be too slow.
 """
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
-from certifier.geometry import Shape
 from certifier.geometry.primitives import edge_normals
+from certifier.geometry.shape import Shape, shape_digest
 
 
 class ShapeDistance:
@@ -40,8 +44,16 @@ class ShapeDistance:
         c, s = np.cos(poses[:, 2:3]), np.sin(poses[:, 2:3])               # (P, 1)
         dx = points[None, :, 0] - poses[:, 0:1]                            # (P, M)
         dy = points[None, :, 1] - poses[:, 1:2]
-        qx, qy = c * dx + s * dy, c * dy - s * dx                          # body frame
-        rx = qx[..., None] - self._a[:, 0]                                 # (P, M, E)
+        return self._body(c * dx + s * dy, c * dy - s * dx)               # body frame
+
+    def body(self, u: np.ndarray) -> np.ndarray:
+        """Signed distances (...) of body-frame points ``u`` (..., 2) to the object."""
+        u = np.asarray(u, dtype=float)
+        return self._body(u[..., 0], u[..., 1])
+
+    def _body(self, qx: np.ndarray, qy: np.ndarray) -> np.ndarray:
+        """Signed distances of the body-frame points with coordinates ``qx``, ``qy`` (same shape)."""
+        rx = qx[..., None] - self._a[:, 0]                                 # (..., E)
         ry = qy[..., None] - self._a[:, 1]
         t = np.clip((rx * self._ab[:, 0] + ry * self._ab[:, 1]) * self._inv_len2, 0.0, 1.0)
         ex, ey = rx - t * self._ab[:, 0], ry - t * self._ab[:, 1]
@@ -51,3 +63,19 @@ class ShapeDistance:
         for sl in self._part_slices:
             inside |= side[..., sl].max(axis=-1) <= 0.0
         return np.where(inside, -dist, dist)
+
+
+@lru_cache(maxsize=64)
+def _cached(digest: str, shape: Shape) -> ShapeDistance:
+    """One :class:`ShapeDistance` per shape geometry (``digest`` is the cache key)."""
+    return ShapeDistance(shape)
+
+
+def shape_distance(shape: Shape) -> ShapeDistance:
+    """The (cached) :class:`ShapeDistance` of ``shape``."""
+    return _cached(shape_digest(shape), shape)
+
+
+def body_signed_distance(shape: Shape, u: np.ndarray) -> np.ndarray:
+    """Signed distance (metres, negative inside) of body-frame points ``u`` (..., 2) to the object."""
+    return shape_distance(shape).body(u)
