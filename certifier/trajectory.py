@@ -111,8 +111,7 @@ def contact_goal(
     ``GOAL_SHIFT_LIMIT`` per coordinate from ``goal``. ``None`` when even the best pose leaves a
     finger deeper than half the tolerance (the fingers squeeze tighter than the object).
     """
-    from scipy.optimize import linprog
-
+    from certifier.lp import solve_lp
     from certifier.verify import finger_clearances
 
     f = np.asarray(fingers, dtype=float).reshape(-1, 2)
@@ -140,16 +139,18 @@ def contact_goal(
         # dq = dq+ - dq-: first reach the clearance target t (weight CLEARANCE_WEIGHT), then move
         # as little as possible (L1), |q + dq - g| <= limit
         room = np.concatenate([g + GOAL_SHIFT_LIMIT - q, q - g + GOAL_SHIFT_LIMIT]) / LP_UNIT
-        res = linprog(
-            c=[1.0] * 6 + [-CLEARANCE_WEIGHT],
-            A_ub=np.hstack([-jac, jac, np.ones((len(jac), 1))]),
-            b_ub=gap[near] / LP_UNIT,
-            bounds=[(0.0, max(0.0, v)) for v in room] + [(None, CLEARANCE_TARGET / LP_UNIT)],
-            method="highs",
+        res = solve_lp(
+            c=np.array([1.0] * 6 + [-CLEARANCE_WEIGHT]),
+            A=np.hstack([-jac, jac, np.ones((len(jac), 1))]),
+            row_lo=np.full(len(jac), -np.inf),
+            row_hi=gap[near] / LP_UNIT,
+            lb=np.array([0.0] * 6 + [-np.inf]),
+            ub=np.append(np.maximum(0.0, room), CLEARANCE_TARGET / LP_UNIT),
         )
-        if res.status != 0:
+        if res is None:
             return None
-        q = q + (res.x[:3] - res.x[3:6]) * LP_UNIT
+        x = res[0]
+        q = q + (x[:3] - x[3:6]) * LP_UNIT
     return q if gaps(q).min() >= -GOAL_PENETRATION_TOL / 2 else None
 
 
