@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from agents.metrics import wilson_interval
+from certifier.constants import DEFAULTS
 from certifier.geometry.distance import ShapeDistance
 from certifier.jsonio import atomic_open
 from certifier.pose_set import PoseBox, PoseSet
@@ -89,6 +90,12 @@ def parse_pose_set(spec: str, certificate: Any) -> PoseSet:
             ) from exc
         if min(x, y, deg) < 0 or not all(map(math.isfinite, (x, y, deg))):
             raise ValueError(f"bad pose set {spec!r}: half-widths must be finite and non-negative")
+        reach = DEFAULTS.workspace_half_width * 1e3
+        if max(x, y) >= reach:
+            raise ValueError(f"bad pose set {spec!r}: the translation half-widths must be below the "
+                             f"workspace half-width, {reach:g} mm")
+        if deg > 180.0:
+            raise ValueError(f"bad pose set {spec!r}: the orientation half-width must be at most 180 degrees")
         return PoseBox((x * 1e-3, y * 1e-3, math.radians(deg)))
     raise ValueError(f"bad pose set {spec!r}: use 'certified' or 'box:X,Y,DEG'")
 

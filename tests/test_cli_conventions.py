@@ -29,6 +29,8 @@ def test_one_jaw_syntax_and_the_old_one_still_parses(command, capsys):
 @pytest.mark.parametrize("argv, fragment", [
     (["certify", "T", "--theta0", "100"], "--theta0: must be in [0, 90) degrees, got 100"),
     (["cage", "T", "--theta-max", "200"], "--theta-max: must be in (0, 180] degrees, got 200"),
+    (["library", "build", "--shapes", "T", "--out", "x", "--steps", "2", "--theta0", "100"],
+     "--theta0: must be in [0, 90) degrees, got 100"),
     (["certify", "T", "--jaw", "0,x"], "--jaw: expected two comma-separated finger indices"),
 ])
 def test_bad_values_are_answered_in_the_units_of_the_option(argv, fragment, capsys):

@@ -93,6 +93,15 @@ CASES = [
     ("verify {cert} --plot {no_dir}", "does not exist"),
     ("simulate square --out {no_dir}", "does not exist"),
     ("evaluate --out {file_parent}", "not a writable directory"),
+    # answers in the units of the option (mm and degrees in box:X,Y,DEG), naming the option
+    ("simulate square --pose-set box:500,500,20", "below the workspace half-width, 150 mm"),
+    ("simulate square --pose-set box:5,5,400", "at most 180 degrees"),
+    ("cage square --slices 4", "--slices must be odd"),
+    ("cage square --wall nan", "--wall must be finite"),
+    ("certify square --steps 2 --jaw 0,1 --jaw-angle nan", "--jaw-angle must be finite"),
+    ("certify square --steps 2 --jaw 0,1 --min-opening 0.2 --max-opening 0.1",
+     "--max-opening must be at least --min-opening (0.2 m), got 0.1 m"),
+    ("certify square --steps 2 --jaw 0,9", "--jaw 0,9: no finger 9"),
 ]
 
 

@@ -119,10 +119,17 @@ def _check_arguments(args: argparse.Namespace) -> None:
     """Reject impossible option values before the MIP is built (one line, a hint, exit 2)."""
     check_fingers(args.fingers, minimum=1)
     check_range(args.slices, "--slices", low=3, example="e.g. --slices 7 (odd)")
+    if args.slices % 2 == 0:
+        from scripts.cli import UserError
+
+        raise UserError(f"--slices must be odd (the nominal orientation is a slice), got {args.slices}",
+                        f"e.g. --slices {args.slices + 1}")
     check_range(args.workspace, "--workspace", low=0.0, strict_low=True,
                 example="e.g. --workspace 0.15 (metres)")
     check_range(args.finger_radius, "--finger-radius", low=0.0, example="e.g. --finger-radius 0.005 (metres)")
     check_range(args.wall_points, "--wall-points", low=1, example="e.g. --wall-points 5")
+    if args.wall is not None:
+        check_range(args.wall, "--wall", example="e.g. --wall -0.035 (metres)")
     check_range(args.time_limit, "--time-limit", low=0.0, strict_low=True, example="e.g. --time-limit 60")
     check_writable(args.out)
     check_writable(args.plot, "--plot")

@@ -132,8 +132,27 @@ def _check_arguments(args: argparse.Namespace) -> None:
         value = getattr(args, name, None)
         if value is not None:
             check_range(value, option, low=low, strict_low=strict, example=example)
+    _check_gripper(args)
     check_writable(args.out)
     check_writable(getattr(args, "plot", None), "--plot")
+
+
+def _check_gripper(args: argparse.Namespace) -> None:
+    """The jaw options, answered in their own names and units (degrees, metres)."""
+    from scripts.cli import UserError
+
+    check_range(args.jaw_angle, "--jaw-angle", example="e.g. --jaw-angle 90 (degrees)")
+    check_range(args.min_opening, "--min-opening", low=0.0, example="e.g. --min-opening 0.02 (metres)")
+    if math.isnan(args.max_opening) or not args.min_opening <= args.max_opening:
+        raise UserError(f"--max-opening must be at least --min-opening ({args.min_opening:g} m), "
+                        f"got {args.max_opening:g} m", "e.g. --max-opening 0.1 (metres; default: unbounded)")
+    if args.fingers == "auto":
+        return
+    for a, b in args.jaw or ():
+        bad = [f for f in (a, b) if not 0 <= f < args.fingers]
+        if bad or a == b:
+            what = f"no finger {bad[0]} (0..{args.fingers - 1})" if bad else "the same finger twice"
+            raise UserError(f"--jaw {a},{b}: {what}", "e.g. --jaw 0,1 (two different finger indices)")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 
-from scripts.common import add_executor_arguments, executor_config
+from scripts.common import add_executor_arguments, degrees, executor_config
 
 NAME = "library"
 HELP = "build a library of certificates for many shapes in parallel (resumable), or write its datasheet"
@@ -33,7 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     spec = b.add_argument_group("planning spec (default: the plan library's candidate specs per shape)")
     spec.add_argument("--steps", type=int, default=None,
                       help="one explicit spec for every shape: motion segments T")
-    spec.add_argument("--theta0", type=float, default=22.5,
+    spec.add_argument("--theta0", type=degrees(0.0, 90.0, hi_open=True), default=22.5,
                       help="explicit spec: initial orientation uncertainty in degrees (default: 22.5)")
     spec.add_argument("--rule", choices=("isolating", "antipodal"), default="isolating",
                       help="explicit spec: limit-orientation rule (default: isolating)")
