@@ -72,11 +72,11 @@ class EvalConfig:
     episode_steps: int = 200
     #: Episodes per cell whose trajectory the independent verifier checks (0 = off) ...
     certify_episodes: int = 10
-    #: ... and for learned agents, whose jittery trajectories keep every step (measured: ~7 s per
-    #: verification of a 17-step BC episode on the shared machine, vs < 1 s for the expert).
+    #: ... and for learned agents, whose jittery trajectories keep every step (each verification
+    #: costs several times an expert episode's, whose plan compresses to a few segments).
     certify_episodes_learned: int = 3
-    #: Pose sets whose cells the episode-level verifier checks (verification of trajectories from
-    #: the enlarged boxes took 20-40 s per episode on the triangle: skipped for time by default).
+    #: Pose sets whose cells the episode-level verifier checks (trajectories from the enlarged boxes
+    #: take far longer to verify: skipped for time by default).
     certify_sets: tuple[str, ...] = ("certified",)
     #: Run the per-step cage oracle (cage-violation metric) ...
     check_cage: bool = True

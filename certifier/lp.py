@@ -1,7 +1,8 @@
 """The one LP/MILP helper of the project: HiGHS through highspy, silent and single-threaded.
 
 The Pyomo models (certifier.mip) go through :mod:`certifier.mip.solve`; every small LP written
-directly as arrays (form closure, positive span, the free-space set cover, research provers) uses
+directly as arrays (form closure, positive span, the free-space set cover, the trajectory oracle's
+goal-contact LP in :mod:`certifier.trajectory`, research provers) uses
 :func:`solve_lp` or, for a model built another way, :func:`highs`.
 """
 

@@ -31,8 +31,8 @@ default at half the slices (cheaper, with slightly different proofs: docs/bench_
 ``extra_core_samples`` unites the core with a less eroded sampled one (more proofs on clean
 states, fewer where the simulator's fingers sink into the object, which the erosion absorbs).
 
-Two shortcuts run first (``BandCageConfig.shortcuts``; each costs tens of microseconds, a slice
-about 0.2–0.3 ms):
+Two shortcuts run first (``BandCageConfig.shortcuts``; each is much cheaper than building a slice,
+costs in docs/bench_oracle.md):
 
 * **Free ray** (a rejection that never changes the answer): if a straight ray from the object's
   position misses the convex hulls of all obstacle cores of its slice (angular arcs, numpy only),

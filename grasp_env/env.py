@@ -329,7 +329,7 @@ class SensorlessGraspEnv(gym.Env):
         step, lim, absolute = self._max_travel, self._limit, self._absolute
         step2 = step * step
         targets = []
-        # conditional expressions instead of min/max: 3x faster on this hot path
+        # conditional expressions instead of min/max: faster on this hot path
         for (px, py), (ax, ay) in zip(self._scene.finger_list, rows, strict=True):
             ax = -1.0 if ax < -1.0 else (1.0 if ax > 1.0 else ax)
             ay = -1.0 if ay < -1.0 else (1.0 if ay > 1.0 else ay)

@@ -67,7 +67,7 @@ CONTACT_FREE_CLEARANCE = 1e-6
 
 
 def _chipmunk():
-    """pymunk's cffi library and ffi: direct Chipmunk calls skip ~4 µs of Python bookkeeping per
+    """pymunk's cffi library and ffi: direct Chipmunk calls skip pymunk's Python bookkeeping per
     ``Space.step`` and give the point queries and body states of the penetration guard."""
     try:
         from pymunk._chipmunk import ffi, lib

@@ -107,7 +107,7 @@ class Renderer:
         for p in self._to_px(np.asarray(fingers, dtype=float), size):
             pygame.draw.circle(surf, pal.finger, p, rad)
         pygame.draw.rect(surf, pal.border, pygame.Rect(0, 0, size, size), width)
-        # tobytes is row-major RGB already (5-10x faster than surfarray + transpose); copy -> writable
+        # tobytes is row-major RGB already (faster than surfarray + transpose); copy -> writable
         return np.frombuffer(pygame.image.tobytes(surf, "RGB"), np.uint8).reshape(size, size, 3).copy()
 
     def _draw_initial_set(self, surf: object, size: int, pose_set: PoseSet, width: int) -> None:

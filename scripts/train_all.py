@@ -10,8 +10,8 @@ Each job writes ``MODELS/SHAPE/NAME/`` (see :mod:`agents.zoo`); ``MODELS/train_s
 collects wall time, environment steps and final success of every trained agent found there.
 BC learns from a Minari dataset of expert demonstrations recorded first (``agents.demos``); each
 demonstration ends with the expert holding still for ``DEMO_HOLD_STEPS`` steps at the goal, since an
-episode ends only on success with the hand at rest (without the hold, 1 of ~17 samples per episode
-showed the stop, and BC kept its fingers moving ~0.45 mm per step after the plan: 0 % success).
+episode ends only on success with the hand at rest (without the hold, hardly any sample showed the
+stop, and BC kept its fingers moving after the plan and never succeeded; docs/train_summary.md).
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ def jobs(budget: str, ppo_shape: str = PPO_SHAPE, shapes: tuple[str, ...] = IMIT
                 TrainSpec("ppo", ppo_shape, reward="sparse", steps=150_000),
                 TrainSpec("ppo", ppo_shape, reward="tracking", steps=150_000),
                 TrainSpec("ppo", ppo_shape, reward="dense", history=4, steps=150_000),
-                # the certifier oracle costs ~9 ms per step (measured): a smaller budget
+                # the certifier oracle makes every step costlier (docs/bench_oracle.md): a smaller budget
                 TrainSpec("ppo", ppo_shape, reward="certificate", steps=50_000),
             ]
             + [TrainSpec("bc", s, episodes=200, epochs=30) for s in shapes]

@@ -29,8 +29,8 @@ from grasp_env.reference import timed_plan
 ARC_STEP = math.radians(15.0)
 #: Planned depth (m) of the final finger positions inside the *nominal* object (0: exactly touching).
 #: Kinematic fingers cannot press with a force, so a positive depth squeezes the simulated object
-#: into a penetrating state (measured: 1 mm planned gave 1.4-2.0 mm of penetration on the square);
-#: the baselines therefore stop at the planned contacts, as the certified plan does.
+#: into a penetrating state deeper than planned; the baselines therefore stop at the planned
+#: contacts, as the certified plan does.
 PRESS = 0.0
 
 
