@@ -81,7 +81,8 @@ def run(args: argparse.Namespace) -> int:
         return 2
     if args.reissue:
         cert.with_verification(result).to_json(args.reissue)
-        print(f"CERTIFIED (re-verified); wrote {args.reissue} with the re-verified initial set and error bound")
+        print(f"CERTIFIED (re-verified); wrote {args.reissue} with the re-verified initial set and "
+              "error bound")
         return 0
     problem = cert.mismatch(result)
     if problem is not None:
