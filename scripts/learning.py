@@ -4,7 +4,8 @@
 :data:`VARIANTS` with ``certgrasp train``'s code path (:func:`agents.learn.train.train_agent`) into
 ``OUT/models/VARIANT/seedK/``, one job at a time, and evaluates the certified expert in each
 variant's evaluation environment on the same fixed-seed episodes. ``python -m scripts.learning
-diagnose`` measures why plain RL finds no success (exploration crushes, reward scale).
+diagnose`` measures why plain RL finds no success (exploration crushes, reward scale);
+``cross`` evaluates the residual models and the expert with and without the friction perturbation.
 ``python -m scripts.learning report`` reads the training logs (``evaluations.npz`` of the
 ``EvalCallback``, ``runs.jsonl``) and writes the figure and the generated part of the page.
 """
@@ -225,6 +226,90 @@ set started at the certificate's first waypoints:
 """.replace("{n}", str(DIAGNOSE_EPISODES))
 
 
+#: Evaluation conditions of ``cross``: name -> environment options.
+CONDITIONS = {"nominal": {}, "finger friction 1.0": {"finger_friction": 1.0}}
+
+
+def cross(out: Path, variants: tuple[str, ...] = ("residual", "residual-friction")) -> None:
+    """Every residual model (and the expert) in every condition of :data:`CONDITIONS`, the same
+    fixed-seed episodes; writes ``OUT/cross.jsonl``."""
+    from agents.evaluate import load_certificate
+    from agents.expert import CertifiedExpert
+    from agents.learn.ppo import SB3Agent, evaluate_success
+    from agents.learn.train import env_factory
+    from agents.learn.wrappers import ResidualAgent
+
+    cert = load_certificate(SHAPE, None)
+    seeds = list(range(EVAL_SEED0, EVAL_SEED0 + FINAL_EPISODES))
+    rows = []
+    for cond, kw in CONDITIONS.items():
+        env = env_factory(SHAPE, cert, "sparse", VARIANTS["residual"][1].episode_steps, **kw)()
+        expert = CertifiedExpert(cert, env.config)
+        rate, _ = evaluate_success(env, expert, seeds)
+        rows.append(
+            {
+                "agent": "expert",
+                "condition": cond,
+                "successes": round(rate * len(seeds)),
+                "episodes": len(seeds),
+                "seeds": 0,
+            }
+        )
+        for v in variants:
+            _, spec = VARIANTS[v]
+            wins, n, k = 0, 0, 0
+            for model in sorted((out / "models" / v).glob(f"seed*/{SHAPE}/{spec.name}/model.zip")):
+                policy = SB3Agent.load(model, int(cert.n_fingers), 1)
+                rate, _ = evaluate_success(env, ResidualAgent(policy, expert, spec.residual), seeds)
+                wins, n, k = wins + round(rate * len(seeds)), n + len(seeds), k + 1
+            if k:
+                rows.append({"agent": v, "condition": cond, "successes": wins, "episodes": n, "seeds": k})
+    with open(out / "cross.jsonl", "w") as fh:
+        fh.writelines(json.dumps(r) + "\n" for r in rows)
+    for r in rows:
+        print(json.dumps(r))
+
+
+def _cross_table(out: Path) -> str:
+    path = out / "cross.jsonl"
+    if not path.is_file():
+        return ""
+    rows = [json.loads(line) for line in path.read_text().splitlines()]
+    conds = list(dict.fromkeys(r["condition"] for r in rows))
+    agents = list(dict.fromkeys(r["agent"] for r in rows))
+    lines = [
+        "| trained as | seeds | " + " | ".join(f"evaluated: {c}" for c in conds) + " |",
+        "|---|---|" + "---|" * len(conds),
+    ]
+    for a in agents:
+        cells, seeds = [], 0
+        for c in conds:
+            r = next((r for r in rows if r["agent"] == a and r["condition"] == c), None)
+            if r is None:
+                cells.append("–")
+                continue
+            seeds = r["seeds"]
+            lo, hi = _wilson(r["successes"], r["episodes"])
+            cells.append(
+                f"{r['successes']}/{r['episodes']} = {100 * r['successes'] / r['episodes']:.0f}% "
+                f"[{100 * lo:.0f}, {100 * hi:.0f}]"
+            )
+        lines.append(f"| {a} | {seeds or '–'} | " + " | ".join(cells) + " |")
+    return CROSS.format(table="\n".join(lines), n=FINAL_EPISODES)
+
+
+CROSS = """
+### Residual RL under a perturbation the certificate does not cover
+
+The final models of both residual variants (all seeds pooled) and the certified expert, each in
+both conditions, on the same {n} fixed-seed episodes of the certified set per seed
+(`python -m scripts.learning cross`). Finger friction 1.0 with the object's 0.5 gives contacts a
+friction coefficient of 0.5; the certificates assume frictionless fingers.
+
+{table}
+"""
+
+
 def _latest(path: Path, key: str) -> dict[str, dict]:
     rows: dict[str, dict] = {}
     if path.is_file():
@@ -253,6 +338,7 @@ def plot(out: Path, path: Path) -> None:
     from scipy import stats
 
     names = [v for v in VARIANTS if curves(out, v) is not None]
+    experts = _latest(out / "expert.jsonl", "variant")
     fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 3.2), squeeze=False)
     for ax, v in zip(axes[0], names, strict=True):
         t, s = curves(out, v)
@@ -265,8 +351,18 @@ def plot(out: Path, path: Path) -> None:
         for row in s:
             ax.plot(t, row, color="grey", lw=0.6, alpha=0.6)
         ax.plot(t, m, marker="o", ms=3, label=f"mean of {len(s)} seeds")
+        if v in experts:
+            e = experts[v]
+            ax.axhline(
+                e["successes"] / e["episodes"],
+                color="k",
+                ls="--",
+                lw=0.8,
+                label=f"certified expert ({e['episodes']} episodes)",
+            )
         ax.set_title(v, fontsize=10)
         ax.set_xlabel("environment steps")
+        ax.ticklabel_format(axis="x", style="sci", scilimits=(3, 3))
         ax.set_ylim(-0.03, 1.03)
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel("success (20 fixed-seed episodes)")
@@ -323,6 +419,7 @@ def report(out: Path, doc: Path, figure: Path) -> str:
     )
     diag = (out / "diagnosis.md").read_text() if (out / "diagnosis.md").is_file() else ""
     text = diag + TEMPLATE.format(
+        cross=_cross_table(out),
         pooled="\n".join(pooled),
         table="\n".join(lines),
         specs=specs,
@@ -332,9 +429,9 @@ def report(out: Path, doc: Path, figure: Path) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``run``, ``diagnose`` or ``report``."""
+    """``run``, ``diagnose``, ``cross`` or ``report``."""
     p = argparse.ArgumentParser(prog="python -m scripts.learning", description=__doc__.splitlines()[0])
-    p.add_argument("command", choices=("run", "diagnose", "report"))
+    p.add_argument("command", choices=("run", "diagnose", "cross", "report"))
     p.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=list(VARIANTS))
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     p.add_argument("--out", type=Path, default=DEFAULT_OUT)
@@ -342,6 +439,9 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     if args.command == "run":
         run(args.variants, args.seeds, args.out)
+        return 0
+    if args.command == "cross":
+        cross(args.out)
         return 0
     if args.command == "diagnose":
         args.out.mkdir(parents=True, exist_ok=True)
@@ -364,8 +464,9 @@ GENERATED = "<!-- generated by python -m scripts.learning report: edit above thi
 TEMPLATE = """
 ## Measured results (square, certified initial set)
 
-Success = `is_success` at the episode's last step, over the fixed-seed episodes {FINAL} of
-`agents.learn.train.EVAL_SEED0` (the final evaluation of `certgrasp train`), deterministic policy.
+Success = `is_success` at the episode's last step over the {N} episodes reset with seeds
+{FINAL} (from `agents.learn.train.EVAL_SEED0`: the final evaluation of `certgrasp train`),
+deterministic policy, 40-step episodes.
 "expert" is the certified expert in the same environment on the same episodes.
 
 Pooled over seeds:
@@ -375,6 +476,7 @@ Pooled over seeds:
 Per run:
 
 {table}
+{cross}
 
 ![learning curves]({figure})
 
@@ -385,7 +487,7 @@ single seeds in grey.
 Variants (the `TrainSpec` of seed 0; seeds 1 and 2 differ only in `seed`):
 
 {specs}
-""".replace("{FINAL}", f"{EVAL_SEED0}..{EVAL_SEED0}+{FINAL_EPISODES - 1}")
+""".replace("{FINAL}", f"{EVAL_SEED0}–{EVAL_SEED0 + FINAL_EPISODES - 1}").replace("{N}", str(FINAL_EPISODES))
 
 
 if __name__ == "__main__":
