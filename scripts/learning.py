@@ -18,6 +18,7 @@ import math
 import time
 from dataclasses import asdict, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -82,6 +83,39 @@ VARIANTS: dict[str, tuple[str, TrainSpec]] = {
             eval_freq=25_000,
             eval_episodes=FINAL_EPISODES,
             hyperparams=AIDED,
+        ),
+    ),
+    "ppo-sparse-shaped": (
+        "plain PPO (no expert): sparse reward (no per-step cost, so no gain from ending an episode) "
+        "+ goal-grasp shaping 0.5, no failure penalty, curriculum 0 -> certified set over half the steps",
+        TrainSpec(
+            "ppo",
+            SHAPE,
+            reward="sparse",
+            curriculum=0.0,
+            curriculum_fraction=0.5,
+            shaping=0.5,
+            episode_steps=40,
+            steps=100_000,
+            eval_freq=10_000,
+            eval_episodes=FINAL_EPISODES,
+            hyperparams=AIDED,
+        ),
+    ),
+    "sac-sparse-shaped": (
+        "plain SAC (no expert, hyperparams/sac.yml): sparse reward + goal-grasp shaping 0.5, "
+        "curriculum 0 -> certified set over half the steps",
+        TrainSpec(
+            "sac",
+            SHAPE,
+            reward="sparse",
+            curriculum=0.0,
+            curriculum_fraction=0.5,
+            shaping=0.5,
+            episode_steps=40,
+            steps=20_000,
+            eval_freq=4_000,
+            eval_episodes=FINAL_EPISODES,
         ),
     ),
 }
@@ -149,6 +183,7 @@ def diagnose(episode_steps: int = 40) -> str:
     and the goal-grasp distance along the certified plan. Returns a markdown section."""
     from agents.evaluate import load_certificate
     from agents.expert import CertifiedExpert
+    from agents.learn.ppo import evaluate_success
     from agents.learn.train import env_factory
 
     cert = load_certificate(SHAPE, None)
@@ -186,6 +221,10 @@ def diagnose(episode_steps: int = 40) -> str:
         done = te or tr
     d = 1e3 * np.array(dists)
     cfg = env.config
+    sparse = env_factory(SHAPE, cert, "sparse", episode_steps)()
+    straight, _ = evaluate_success(
+        sparse, StraightToGoalGrasp(cert, cfg), list(range(EVAL_SEED0, EVAL_SEED0 + FINAL_EPISODES))
+    )
     return DIAGNOSIS.format(
         crush="\n".join(rows),
         steps=episode_steps,
@@ -197,7 +236,30 @@ def diagnose(episode_steps: int = 40) -> str:
         dmax=d.max(),
         kmax=int(np.argmax(d)),
         dend=d[-1],
+        straight=round(straight * FINAL_EPISODES),
+        n_final=FINAL_EPISODES,
     )
+
+
+class StraightToGoalGrasp:
+    """Scripted sensorless policy: every finger straight to its goal position (the certificate's last
+    waypoint) at the speed limit, then hold. A target a proprioceptive policy can represent exactly."""
+
+    name = "straight-to-goal-grasp"
+
+    def __init__(self, cert: Any, config: Any) -> None:
+        """Goal fingers from ``cert``, scales from the environment ``config``."""
+        self.goal = np.asarray(cert.waypoints, float)[-1]
+        self.w, self.step = config.workspace_half_width, config.max_step_travel
+
+    def reset(self, seed: int | None = None) -> None:
+        """Stateless."""
+
+    def act(self, obs: Any) -> np.ndarray:
+        """Displacement towards the goal grasp, at most one step of travel per finger."""
+        n = len(self.goal)
+        d = (self.goal - np.asarray(obs[: 2 * n], float).reshape(n, 2) * self.w) / self.step
+        return (d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1.0)).astype(np.float32)
 
 
 DIAGNOSIS = """
@@ -223,6 +285,10 @@ set started at the certificate's first waypoints:
   ({expert_len} steps) the mean distance of the fingers to their goal positions goes from
   {d0:.1f} mm to {dmax:.1f} mm (step {kmax}) before it falls to {dend:.2f} mm: the funnel moves the
   fingers around the object, so a shaping towards the goal grasp pulls away from it early on.
+* **Yet the goal grasp alone suffices on the square.** A scripted sensorless policy that moves
+  every finger straight to its goal position and holds (`StraightToGoalGrasp`) succeeds in
+  {straight}/{n_final} episodes of the certified set (the final-evaluation seeds below): the
+  target is a simple function of the proprioceptive observation.
 """.replace("{n}", str(DIAGNOSE_EPISODES))
 
 
@@ -268,6 +334,84 @@ def cross(out: Path, variants: tuple[str, ...] = ("residual", "residual-friction
         fh.writelines(json.dumps(r) + "\n" for r in rows)
     for r in rows:
         print(json.dumps(r))
+
+
+#: Variants trained without the expert (their outcome is summarised by :func:`plain_outcomes`).
+PLAIN = ("ppo-curriculum", "ppo-sparse-shaped", "sac-sparse-shaped")
+
+
+def plain_outcomes(out: Path) -> None:
+    """Where the plain RL agents' fingers end: per model, over the final-evaluation episodes, the
+    median distance of each finger to its goal position, crushes, the median object error, and
+    successes; writes ``OUT/plain.jsonl``."""
+    from agents.evaluate import load_certificate
+    from agents.learn.ppo import SB3Agent
+    from agents.learn.train import env_factory
+
+    cert = load_certificate(SHAPE, None)
+    goal = np.asarray(cert.waypoints, float)[-1]
+    rows = []
+    for v in PLAIN:
+        _, spec = VARIANTS[v]
+        env = env_factory(SHAPE, cert, "sparse", spec.episode_steps)()
+        for model in sorted((out / "models" / v).glob(f"seed*/{SHAPE}/{spec.name}/model.zip")):
+            agent = SB3Agent.load(model, int(cert.n_fingers), 1, v, spec.algo)
+            dist, err, crushed, wins = [], [], 0, 0
+            for s in range(EVAL_SEED0, EVAL_SEED0 + FINAL_EPISODES):
+                obs, info = env.reset(seed=s)
+                agent.reset(s)
+                done = False
+                while not done:
+                    obs, _, te, tr, info = env.step(agent.act(obs))
+                    done = te or tr
+                dist.append(np.linalg.norm(np.asarray(info["fingers"]) - goal, axis=1))
+                err.append(info["translation_error"])
+                crushed += bool(info["crushed"])
+                wins += bool(info["is_success"])
+            rows.append(
+                {
+                    "variant": v,
+                    "seed": int(model.parts[-4][4:]),
+                    "finger_goal_mm": [round(1e3 * float(x), 2) for x in np.median(dist, axis=0)],
+                    "object_error_mm": round(1e3 * float(np.median(err)), 2),
+                    "crushed": crushed,
+                    "successes": wins,
+                    "episodes": FINAL_EPISODES,
+                }
+            )
+    with open(out / "plain.jsonl", "w") as fh:
+        fh.writelines(json.dumps(r) + "\n" for r in rows)
+    for r in rows:
+        print(json.dumps(r))
+
+
+def _plain_table(out: Path) -> str:
+    path = out / "plain.jsonl"
+    if not path.is_file():
+        return ""
+    lines = [
+        "| variant | seed | final distance of each finger to its goal position, median mm "
+        "| object error median mm | crushed | success |",
+        "|---|---|---|---|---|---|",
+    ]
+    for line in path.read_text().splitlines():
+        r = json.loads(line)
+        d = ", ".join(f"{x:.2f}" for x in r["finger_goal_mm"])
+        lines.append(
+            f"| {r['variant']} | {r['seed']} | {d} | {r['object_error_mm']:.2f} | "
+            f"{r['crushed']}/{r['episodes']} | {r['successes']}/{r['episodes']} |"
+        )
+    return PLAIN_TEXT.format(table="\n".join(lines), n=FINAL_EPISODES)
+
+
+PLAIN_TEXT = """
+### Where the plain RL agents end
+
+The final models of the variants trained without the expert, on the {n} final-evaluation
+episodes (`python -m scripts.learning cross`):
+
+{table}
+"""
 
 
 def _cross_table(out: Path) -> str:
@@ -339,8 +483,12 @@ def plot(out: Path, path: Path) -> None:
 
     names = [v for v in VARIANTS if curves(out, v) is not None]
     experts = _latest(out / "expert.jsonl", "variant")
-    fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 3.2), squeeze=False)
-    for ax, v in zip(axes[0], names, strict=True):
+    cols = min(3, len(names))
+    rows = math.ceil(len(names) / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.2 * rows), squeeze=False)
+    for ax in axes.flat[len(names):]:
+        ax.set_visible(False)
+    for ax, v in zip(axes.flat, names, strict=False):
         t, s = curves(out, v)
         m = s.mean(axis=0)
         if len(s) > 1:
@@ -365,7 +513,8 @@ def plot(out: Path, path: Path) -> None:
         ax.ticklabel_format(axis="x", style="sci", scilimits=(3, 3))
         ax.set_ylim(-0.03, 1.03)
         ax.grid(alpha=0.3)
-    axes[0][0].set_ylabel("success (20 fixed-seed episodes)")
+    for row in axes:
+        row[0].set_ylabel("success (20 fixed-seed episodes)")
     axes[0][0].legend(fontsize=7, loc="lower right")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -419,7 +568,7 @@ def report(out: Path, doc: Path, figure: Path) -> str:
     )
     diag = (out / "diagnosis.md").read_text() if (out / "diagnosis.md").is_file() else ""
     text = diag + TEMPLATE.format(
-        cross=_cross_table(out),
+        cross=_cross_table(out) + _plain_table(out),
         pooled="\n".join(pooled),
         table="\n".join(lines),
         specs=specs,
@@ -442,6 +591,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.command == "cross":
         cross(args.out)
+        plain_outcomes(args.out)
         return 0
     if args.command == "diagnose":
         args.out.mkdir(parents=True, exist_ok=True)
