@@ -78,3 +78,48 @@ def test_shipped_certificate_reverifies_to_its_stored_set_and_bound(name):
     assert res.initial_set.inscribed_box.half_widths == pytest.approx(
         cert.initial_set.inscribed_box.half_widths, rel=1e-12, abs=1e-15
     )
+
+
+def _reference_inscribed_box(pieces, n):
+    """The box search without skipping: every window's pieces intersected."""
+    import math
+
+    from certifier.pose_set import PoseBox
+    from certifier.verify.cspace import slice_of
+    from certifier.verify.plan import _square_half_size
+
+    w, centre = 2 * math.pi / n, slice_of(0.0, n)
+    right = max(centre) if len(centre) > 1 else centre[0]
+    best, best_vol = None, 0.0
+    for m in range(1, n // 2 + 1):
+        js = ([(right - m + k) % n for k in range(2 * m)] if len(centre) > 1
+              else [(right - m + 1 + k) % n for k in range(2 * m - 1)])
+        if any(j not in pieces for j in js):
+            break
+        common = pieces[js[0]]
+        for j in js[1:]:
+            common = common.intersection(pieces[j])
+        hth = m * w if len(centre) > 1 else (m - 0.5) * w
+        h = _square_half_size(common)
+        if h > 0 and h * h * hth > best_vol:
+            best, best_vol = PoseBox((h, h, hth)), h * h * hth
+    return best
+
+
+@pytest.mark.parametrize(
+    "path", ["square", "largest/T", pytest.param("largest/square", marks=pytest.mark.slow)]
+)
+def test_inscribed_box_skipping_windows_finds_the_same_box(path):
+    import math
+
+    from agents.plan_library import PLANS_DIR
+    from certifier.verify.plan import _inscribed_box
+
+    cert = Certificate.from_json(PLANS_DIR / f"{path}.json")
+    n = (cert.verifier_config() or VerifierConfig()).plan_theta_intervals
+    w = 2 * math.pi / n
+    pieces = {round((s.theta_lo + math.pi) / w) % n: s.polygon for s in cert.initial_set.slices}
+    space = _space(cert.shape, cert.waypoints[0], cert.finger_radius, n)
+    got = _inscribed_box(pieces, space)
+    assert got == _reference_inscribed_box(pieces, n) and got is not None
+    assert got.half_widths == pytest.approx(cert.initial_set.inscribed_box.half_widths, rel=1e-12)

@@ -717,14 +717,28 @@ def initial_set(
     return SlicedPoseSet(slices, _inscribed_box(pieces, under))
 
 
+#: Slack (metres) of the bound that lets :func:`_inscribed_box` skip a candidate box: more than the
+#: bisection's resolution in :func:`_square_half_size` (its first bracket, at most the workspace
+#: size, over 2**30: below 1e-9 m for any workspace under 1 m) plus the rounding of GEOS overlays.
+_BOX_BOUND_SLACK = 1e-9
+
+
 def _inscribed_box(pieces: dict[int, Polygon], space: SliceSpace) -> PoseBox | None:
-    """Largest box [±h]x[±h]x[±hθ] around the origin inside the sliced set (hθ a multiple of the interval)."""
+    """Largest box [±h]x[±h]x[±hθ] around the origin inside the sliced set (hθ a multiple of the interval).
+
+    For each half-width m (in intervals) the box's h is the square half-size of the intersection of
+    the 2m pieces around θ = 0. That intersection lies in the intersection of the two outermost
+    pieces of every window up to m, so the square half-size of those pairs (plus
+    ``_BOX_BOUND_SLACK``) bounds h; a window whose bound cannot beat the best volume so far is skipped
+    without intersecting all its pieces (it would not have been chosen), which gives the same box.
+    """
     n = space.n_intervals
     w = 2 * math.pi / n
     centre = slice_of(0.0, n)
     right = max(centre) if len(centre) > 1 else centre[0]
     best, best_vol = None, 0.0
     common: shapely.Geometry | None = None
+    bound = math.inf
     for m in range(1, n // 2 + 1):
         js = (
             [(right - m + k) % n for k in range(2 * m)]
@@ -733,10 +747,15 @@ def _inscribed_box(pieces: dict[int, Polygon], space: SliceSpace) -> PoseBox | N
         )
         if any(j not in pieces for j in js):
             break
+        hth = m * w if len(centre) > 1 else (m - 0.5) * w
+        if best is not None:
+            pair = pieces[js[0]] if len(js) == 1 else pieces[js[0]].intersection(pieces[js[-1]])
+            bound = min(bound, _square_half_size(pair) + _BOX_BOUND_SLACK)
+            if bound * bound * hth <= best_vol:
+                continue
         common = pieces[js[0]]
         for j in js[1:]:
             common = common.intersection(pieces[j])
-        hth = m * w if len(centre) > 1 else (m - 0.5) * w
         h = _square_half_size(common)
         if h > 0 and h * h * hth > best_vol:
             best, best_vol = PoseBox((h, h, hth)), h * h * hth
