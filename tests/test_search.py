@@ -100,9 +100,8 @@ def _fake(volume: float | None, escape: np.ndarray | None = None) -> SimpleNames
 def test_growth_bisects_the_backoff_and_repairs_at_the_escape() -> None:
     w = np.array([[[0.04, 0.0], [0.0, 0.04], [-0.04, 0.0], [0.0, -0.04]]] * 2)
     seed = Candidate(w, "seed")
-    gen = GrowthPlanner(seed, 1.0, GrowthOptions(max_backoff=8e-3, bisections=2, rounds=1)).propose(
-        get_shape("square"), PlanRequest()
-    )
+    gen = GrowthPlanner(seed, 1.0, GrowthOptions(max_backoff=8e-3, bisections=2, rounds=1, finger_bisections=0)
+    ).propose(get_shape("square"), PlanRequest())
     c = next(gen)
     assert c.params["backoff_mm"] == pytest.approx(8.0)
     assert np.linalg.norm(c.waypoints[0, 0] - w[0, 0]) == pytest.approx(8e-3)
@@ -114,6 +113,29 @@ def test_growth_bisects_the_backoff_and_repairs_at_the_escape() -> None:
     assert c.params["backoff_mm"] == pytest.approx(4.0) and not c.params.get("repaired")
     with pytest.raises(StopIteration):
         gen.send(_fake(2.0))  # certified and larger: kept; the single round ends
+
+
+def test_growth_backs_single_fingers_off_further_after_the_uniform_step() -> None:
+    w = np.array([[[0.04, 0.0], [0.0, 0.04], [-0.04, 0.0], [0.0, -0.04]]] * 2)
+    opts = GrowthOptions(max_backoff=8e-3, bisections=1, rounds=1, finger_bisections=2)
+    gen = GrowthPlanner(Candidate(w, "seed"), 1.0, opts).propose(get_shape("square"), PlanRequest())
+    c = next(gen)  # uniform 8 mm
+    uniform = c.waypoints
+    c = gen.send(_fake(2.0))  # certified: finger 0 alone goes 8 mm further
+    assert c.params["finger0_extra_mm"] == pytest.approx(8.0)
+    assert np.linalg.norm(c.waypoints[0, 0]) == pytest.approx(0.056)
+    np.testing.assert_allclose(c.waypoints[0, 1:], uniform[0, 1:])
+    np.testing.assert_allclose(c.waypoints[1:], uniform[1:])  # the same prepended row, no new one
+    c = gen.send(_fake(None))  # refuted: bisect finger 0's extra to 4 mm
+    assert c.params["finger0_extra_mm"] == pytest.approx(4.0)
+    c = gen.send(_fake(3.0))  # certified and larger: kept, on to finger 1 (finger 0's extra recorded)
+    assert c.params["finger0_extra_mm"] == pytest.approx(4.0)
+    assert c.params["finger1_extra_mm"] == pytest.approx(8.0)
+    assert np.linalg.norm(c.waypoints[0, 0]) == pytest.approx(0.052)
+    c = gen.send(_fake(2.5))  # certified but smaller than the best: not kept
+    assert "finger1_extra_mm" in c.params and c.params["finger1_extra_mm"] == pytest.approx(4.0)
+    c = gen.send(_fake(None))
+    assert c.params["finger2_extra_mm"] == pytest.approx(8.0) and "finger1_extra_mm" not in c.params
 
 
 def test_search_keeps_the_verifier_certified_plan() -> None:

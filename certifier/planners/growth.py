@@ -7,7 +7,10 @@ radially away from the nominal pose), keeping the largest ``d`` whose plan is ce
 set, and then grows again from the new start (bisecting below that ``d``). When the verifier
 refutes a back-off with an escape, its witness says where the object got out: the fingers whose
 directions flank the escape are backed off by half as much (one cheap repair) before the bisection
-gives up on that value.
+gives up on that value. After the uniform bisection of a round, each finger in turn is backed
+off further on its own (bisected again), keeping every extra back-off the verifier certifies with a
+larger set: the uniform back-off stops at the first finger pair that opens an escape, while the
+other fingers can often go farther.
 """
 
 from __future__ import annotations
@@ -33,6 +36,8 @@ class GrowthOptions:
     rounds: int = 4
     #: Stop growing once a round adds less than this fraction of volume.
     min_gain: float = 0.05
+    #: Bisections of each finger's own extra back-off after a round's uniform one (0: none).
+    finger_bisections: int = 2
 
 
 class GrowthPlanner:
@@ -72,15 +77,33 @@ class GrowthPlanner:
                 d = 0.5 * (lo + hi)
             if found is None:
                 return
+            kept: dict[int, float] = {}  # finger -> extra back-off kept this round
+            for i in range(len(dirs)) if o.finger_bisections else ():
+                f_lo, f_hi = 0.0, max(limit - lo, lo)
+                e = f_hi
+                for _ in range(o.finger_bisections):
+                    w = found.copy()
+                    w[0, i] += e * dirs[i]
+                    result = yield self._candidate(w, rnd, lo, "finger", {**kept, i: e})
+                    vol = _volume(result)
+                    if vol is not None and vol > best:
+                        kept[i], best, found = e, vol, w
+                        break
+                    f_hi = e
+                    e = 0.5 * (f_lo + f_hi)
             current, limit = found, lo
             if best < (1 + o.min_gain) * start_volume:
                 return
 
-    def _candidate(self, w: np.ndarray, rnd: int, d: float, attempt: str) -> Candidate:
+    def _candidate(
+        self, w: np.ndarray, rnd: int, d: float, attempt: str, extras: dict[int, float] | None = None
+    ) -> Candidate:
         s = self.seed
         params = {**s.params, "growth_round": rnd, "backoff_mm": d * 1e3}
         if attempt == "repair":
             params["repaired"] = True
+        for i, e in sorted((extras or {}).items()):
+            params[f"finger{i}_extra_mm"] = e * 1e3
         return Candidate(w, f"{s.planner}+growth", params, s.goal_contacts, s.theta_schedule, s.limit_rule)
 
 
