@@ -431,12 +431,21 @@ def _slug(name: str) -> str:
 
 def seed_candidates(shape: Shape) -> list[Any]:
     """The shipped certificate of a library shape (same geometry) as a search candidate, else []."""
+    return _seed(shape, shipped_path, "shipped")
+
+
+def largest_seed_candidates(shape: Shape) -> list[Any]:
+    """The shipped largest-set certificate of a library shape (same geometry) as a candidate, else []."""
+    return _seed(shape, lambda name: LARGEST_DIR / f"{name}.json", "largest")
+
+
+def _seed(shape: Shape, path_of: Any, label: str) -> list[Any]:
     from certifier.planners import Candidate
 
     for name in shape_names():
-        path = shipped_path(name)
+        path = path_of(name)
         if path.is_file() and shape_digest(get_shape(name)) == shape_digest(shape):
             cert = load_checked(path, shape)
-            return [Candidate(np.asarray(cert.waypoints), "shipped", {"shape": name}, cert.goal_contacts,
+            return [Candidate(np.asarray(cert.waypoints), label, {"shape": name}, cert.goal_contacts,
                               cert.theta_schedule, cert.limit_rule)]
     return []

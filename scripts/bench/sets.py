@@ -5,7 +5,11 @@ budget (θ range, inscribed box, volume) and the time to the first verified cert
 irregular shapes (``irregular:SEED``, :mod:`certifier.geometry.irregular`) the share certified and
 the share whose certified set contains the issue's request ``±3 mm × ±3 mm × ±20°``. Every figure is
 the independent verifier's (with certify's adversarial wedge search); cells run in ``--workers``
-processes. Writes ``OUT/bench_sets.json`` and the markdown report ``--doc`` (docs/bench_sets.md).
+processes. Writes ``OUT/bench_sets.json`` and the markdown report ``--doc`` (docs/bench_sets.md);
+``--save DIR`` also writes each cell's best certificate to ``DIR/SHAPE-N.json`` (the files shipped
+in ``agents/plans/largest/`` come from such a run). The search is seeded with the shipped MIP plan
+of a library shape and, with ``--seed-largest``, also with its shipped largest-set plan (then the
+search starts from the best set known and tries to grow it; the report says so).
 """
 
 from __future__ import annotations
@@ -59,10 +63,16 @@ class Cell:
 
 
 def run_cell(
-    spec: str, n: int, budget: float, request: tuple[float, float, float] | None, use_seeds: bool
+    spec: str,
+    n: int,
+    budget: float,
+    request: tuple[float, float, float] | None,
+    use_seeds: bool,
+    seed_largest: bool = False,
+    save: str | None = None,
 ) -> Cell:
-    """Search one shape with ``n`` fingers (in a worker process)."""
-    from agents.plan_library import seed_candidates
+    """Search one shape with ``n`` fingers (in a worker process); optionally save its certificate."""
+    from agents.plan_library import largest_seed_candidates, seed_candidates
     from certifier.geometry import get_shape
     from certifier.planners import PlanRequest
     from certifier.search import SearchOptions, search_fingers
@@ -71,9 +81,14 @@ def run_cell(
     shape = get_shape(spec)
     req = PlanRequest(n_fingers=n, uncertainty=None if request is None else Uncertainty(request))
     seeds = seed_candidates(shape) if use_seeds else []
+    if seed_largest:
+        seeds = largest_seed_candidates(shape) + seeds
     t0 = time.perf_counter()
     _, res = search_fingers(shape, req, (n,), seeds, SearchOptions(time_budget=budget))
     secs = time.perf_counter() - t0
+    if save is not None and res.certificate is not None:
+        Path(save).mkdir(parents=True, exist_ok=True)
+        res.certificate.to_json(Path(save) / f"{spec.replace(':', '_')}-{n}.json")
     first, acc = None, 0.0
     for t in res.trials:
         acc += t.seconds
@@ -113,7 +128,14 @@ def report(cells: list[Cell], irregular: list[Cell], args: argparse.Namespace) -
         "verifier's (all three properties CERTIFIED, with certify's 64-pose adversarial wedge search); "
         "θ range and box of the certified initial set, volume in mm²·rad; 'first' is the verification "
         "time until the first certified candidate. 'before' is the shipped 4-finger set's volume "
-        "before this search (issue #13).",
+        "before this search (issue #13)."
+        + (
+            " Seeded with the shipped largest-set plans (`--seed-largest`): a cell starts from the "
+            "best set an earlier search found and tries to grow it, so 'first' is the seed's "
+            "verification."
+            if args.seed_largest
+            else ""
+        ),
         "",
         "| shape | N | θ range | box | volume | before | × | first s | total s | trials "
         "| best plan / why not |",
@@ -191,6 +213,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--irregular-start", type=int, default=0, help="first irregular seed (default: 0)")
     p.add_argument("--irregular-fingers", type=int, default=4, help="N for irregular shapes (default: 4)")
     p.add_argument("--no-seeds", action="store_true", help="do not seed the search with the shipped plans")
+    p.add_argument(
+        "--seed-largest", action="store_true", help="also seed with the shipped largest-set plans"
+    )
+    p.add_argument("--save", default=None, help="write each cell's best certificate to this directory")
     p.add_argument("--workers", type=int, default=1, help="worker processes (default: 1)")
     p.add_argument("--out", default="out/bench_sets", help="output directory (default: out/bench_sets)")
     p.add_argument(
@@ -201,7 +227,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.workers < 1 or args.budget <= 0:
         p.error("--workers must be >= 1 and --budget positive")
     shapes = shape_names() if args.shapes is None else args.shapes
-    jobs = [(s, n, args.budget, None, not args.no_seeds) for s in shapes for n in args.fingers]
+    jobs = [
+        (s, n, args.budget, None, not args.no_seeds, args.seed_largest, args.save)
+        for s in shapes
+        for n in args.fingers
+    ]
     jobs += [
         (
             f"irregular:{args.irregular_start + k}",
@@ -209,6 +239,8 @@ def main(argv: list[str] | None = None) -> int:
             args.budget,
             IRREGULAR_REQUEST,
             False,
+            False,
+            args.save,
         )
         for k in range(args.irregular)
     ]
