@@ -100,8 +100,8 @@ def _fake(volume: float | None, escape: np.ndarray | None = None) -> SimpleNames
 def test_growth_bisects_the_backoff_and_repairs_at_the_escape() -> None:
     w = np.array([[[0.04, 0.0], [0.0, 0.04], [-0.04, 0.0], [0.0, -0.04]]] * 2)
     seed = Candidate(w, "seed")
-    gen = GrowthPlanner(seed, 1.0, GrowthOptions(max_backoff=8e-3, bisections=2, rounds=1, finger_bisections=0)
-    ).propose(get_shape("square"), PlanRequest())
+    opts = GrowthOptions(max_backoff=8e-3, bisections=2, rounds=1, finger_bisections=0)
+    gen = GrowthPlanner(seed, 1.0, opts).propose(get_shape("square"), PlanRequest())
     c = next(gen)
     assert c.params["backoff_mm"] == pytest.approx(8.0)
     assert np.linalg.norm(c.waypoints[0, 0] - w[0, 0]) == pytest.approx(8e-3)
