@@ -36,7 +36,9 @@ class SearchOptions:
 
     #: Wall-clock seconds; checked between verifications (one running verification is finished).
     time_budget: float = 600.0
-    max_candidates: int = 60
+    #: Most candidates verified; most are refuted in under a second (an escape at the first
+    #: waypoint), so the time budget is what normally limits the search.
+    max_candidates: int = 200
     #: Grow the best certified plan backwards after the planners.
     grow: bool = True
     #: Share of the time budget reserved for the growth (the planners stop at the rest).
