@@ -193,3 +193,14 @@ def test_largest_plans_ship_and_the_square_covers_every_orientation() -> None:
     )
     with pytest.raises(ValueError, match="no largest-set certificate"):
         largest_plan("L")
+
+
+def test_ring_fingers_needed_follows_the_gap_and_the_minimum_width() -> None:
+    from certifier.planners.ring import min_width, ring_fingers_needed, ring_gap
+
+    sq, rect = get_shape("square"), get_shape("rectangle")
+    assert min_width(sq) == pytest.approx(0.06) and min_width(rect) == pytest.approx(0.05)
+    n = ring_fingers_needed(rect, R)
+    assert ring_gap(rect, n, R) < 0.05 <= ring_gap(rect, n - 1, R)
+    assert ring_fingers_needed(sq, R) == 4  # the 4-finger ring that certifies the square (slow test)
+    assert ring_fingers_needed(rect, R, max_fingers=n - 1) is None

@@ -12,7 +12,10 @@ off along its normal by ``approach`` or, for ``slide``, the squeeze point projec
 of the contact's facet offset (the finger then slides along the facet onto the goal).
 
 Every candidate is judged by the verifier; the ring gives a cage of every orientation only when
-the gaps between neighbouring fingers are narrower than the object (see docs/bench_sets.md).
+the gaps between neighbouring fingers are narrower than the object: :func:`ring_fingers_needed`
+is the smallest N whose evenly spaced ring on the clearing circle leaves gaps narrower than the
+object's minimum width (a necessary condition for a convex object, a heuristic for a concave one;
+the verifier decides).
 """
 
 from __future__ import annotations
@@ -202,3 +205,32 @@ def extra_angles(angles: list[float], count: int) -> list[float]:
         out.append(a)
         current.append(a)
     return out
+
+
+def min_width(shape: Shape) -> float:
+    """The object's minimum width: the narrowest strip holding its convex hull (exact, over hull edges)."""
+    hull = np.asarray(shape.polygon.convex_hull.exterior.coords)[:-1]
+    best = math.inf
+    for a, b in zip(hull, np.roll(hull, -1, axis=0), strict=True):
+        e = b - a
+        n = np.array([-e[1], e[0]]) / max(float(np.linalg.norm(e)), 1e-15)
+        best = min(best, float(np.max(np.abs((hull - a) @ n))))
+    return best
+
+
+def ring_gap(shape: Shape, n_fingers: int, radius: float, options: RingOptions = RingOptions()) -> float:
+    """Free gap between neighbouring disk fingers evenly spaced on the circle clearing every orientation."""
+    circle = shape.circumradius + radius + options.ring_clearance
+    return 2.0 * circle * math.sin(math.pi / n_fingers) - 2.0 * radius
+
+
+def ring_fingers_needed(
+    shape: Shape, radius: float, max_fingers: int = 8, options: RingOptions = RingOptions()
+) -> int | None:
+    """Smallest N (3 … ``max_fingers``) whose evenly spaced clearing ring has gaps narrower than
+    :func:`min_width`, else None."""
+    w = min_width(shape)
+    for n in range(3, max_fingers + 1):
+        if ring_gap(shape, n, radius, options) < w:
+            return n
+    return None
