@@ -447,5 +447,5 @@ def _seed(shape: Shape, path_of: Any, label: str) -> list[Any]:
         if path.is_file() and shape_digest(get_shape(name)) == shape_digest(shape):
             cert = load_checked(path, shape)
             return [Candidate(np.asarray(cert.waypoints), label, {"shape": name}, cert.goal_contacts,
-                              cert.theta_schedule, cert.limit_rule)]
+                              cert.theta_schedule, cert.limit_rule, cert.verifier_config())]
     return []

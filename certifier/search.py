@@ -8,7 +8,10 @@ the best plan backwards (:class:`certifier.planners.growth.GrowthPlanner`) while
 set or until the request is met. The budget is a wall-clock limit and a candidate count, checked
 between verifications. Every certificate it returns carries only the verifier's verdicts: a plan
 is certified here exactly when all three are CERTIFIED. A candidate identical to one verified
-before (two planner rules can give the same plan) gets the earlier verdict without a second run.
+before (two planner rules can give the same plan) gets the earlier verdict without a second run. A
+candidate that carries a verifier configuration (a shipped certificate proved at a finer
+resolution, and the plans grown from it) is judged at that resolution, with the search's wedge
+search, and its certificate records that configuration.
 """
 
 from __future__ import annotations
@@ -141,12 +144,14 @@ def search(
             while True:
                 if out_of_budget() or (options.stop_at_request and met()):
                     return
-                key = np.round(np.asarray(cand.waypoints, dtype=float), 9).tobytes()
+                key = np.round(np.asarray(cand.waypoints, dtype=float), 9).tobytes() + repr(
+                    _judge(cand, config)
+                ).encode()
                 if key in seen:  # the same plan from another rule: its verdict is known
                     cand = gen.send(seen[key])
                     continue
                 t = time.perf_counter()
-                res = verify_plan(shape, cand.waypoints, request.finger_radius, config=config)
+                res = verify_plan(shape, cand.waypoints, request.finger_radius, config=_judge(cand, config))
                 seen[key] = res
                 size = set_size(res.initial_set) if res.is_certified else None
                 reason = "certified" if res.is_certified else res.failure_summary()
@@ -180,6 +185,19 @@ def search(
     return _result(shape, request, st, config, time.perf_counter() - t0)
 
 
+def _judge(cand: Candidate, config: VerifierConfig) -> VerifierConfig:
+    """The configuration ``cand`` is verified with: its own (a certificate's resolution) with the
+    search's wedge search, else the search's."""
+    if cand.verifier is None:
+        return config
+    return replace(
+        cand.verifier,
+        wedge_search_poses=config.wedge_search_poses,
+        wedge_search_drift=config.wedge_search_drift,
+        wedge_search_seed=config.wedge_search_seed,
+    )
+
+
 def _contains(request: PlanRequest, res: PlanResult) -> bool:
     return request.uncertainty is not None and request.uncertainty.contained_in(res.initial_set)
 
@@ -206,7 +224,7 @@ def _result(
             None, False, f"no certified plan among {len(trials)} candidates ({why}){last}", trials, seconds
         )
     cand, res = st.best
-    cert = certificate_of(shape, request, cand, res, config, trials, seconds)
+    cert = certificate_of(shape, request, cand, res, _judge(cand, config), trials, seconds)
     size = set_size(res.initial_set)
     if request.uncertainty is None:
         why = f"largest certified set found: {size.describe()}"

@@ -204,3 +204,27 @@ def test_ring_fingers_needed_follows_the_gap_and_the_minimum_width() -> None:
     assert ring_gap(rect, n, R) < 0.05 <= ring_gap(rect, n - 1, R)
     assert ring_fingers_needed(sq, R) == 4  # the 4-finger ring that certifies the square (slow test)
     assert ring_fingers_needed(rect, R, max_fingers=n - 1) is None
+
+
+def test_a_candidate_is_judged_at_its_certificate_resolution(monkeypatch) -> None:
+    import certifier.search as search_mod
+    from certifier.certificate import VERIFIER_CONFIG_NOTE
+
+    (seed,) = seed_candidates(get_shape("I-beam"))  # certified at 1024 plan orientation intervals
+    assert seed.verifier.plan_theta_intervals == 1024
+    used = []
+
+    def fake_verify(shape, waypoints, radius, config):
+        used.append(config)
+        res = _fake(1.0)
+        res.verdicts = lambda: {k: {"verdict": "CERTIFIED"} for k in ("invariance", "convergence")}
+        return res
+
+    monkeypatch.setattr(search_mod, "verify_plan", fake_verify)
+    monkeypatch.setattr(search_mod.Certificate, "with_verification", lambda self, res: self)
+    options = SearchOptions(grow=False, verifier=VerifierConfig(wedge_search_poses=3))
+    plain = Candidate(seed.waypoints[::-1].copy(), "plain")
+    res = search(get_shape("I-beam"), PlanRequest(), [GivenPlans([seed, plain])], options)
+    assert [c.plan_theta_intervals for c in used] == [1024, VerifierConfig().plan_theta_intervals]
+    assert all(c.wedge_search_poses == 3 for c in used)  # the search's wedge search either way
+    assert res.certificate.notes[VERIFIER_CONFIG_NOTE]["plan_theta_intervals"] == 1024

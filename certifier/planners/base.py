@@ -50,6 +50,10 @@ class Candidate:
     goal_contacts: tuple[Any, ...] | None = None
     theta_schedule: tuple[float, ...] = ()
     limit_rule: str = "isolating"
+    #: The verifier configuration a certificate of this plan (or of the plan it grew from) was
+    #: certified with, e.g. a finer resolution; the search judges it at that resolution with its own
+    #: wedge search (None: the search's configuration).
+    verifier: Any = None
 
     def describe(self) -> str:
         """'planner(k=v, ...)'."""

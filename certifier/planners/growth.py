@@ -104,7 +104,9 @@ class GrowthPlanner:
             params["repaired"] = True
         for i, e in sorted((extras or {}).items()):
             params[f"finger{i}_extra_mm"] = e * 1e3
-        return Candidate(w, f"{s.planner}+growth", params, s.goal_contacts, s.theta_schedule, s.limit_rule)
+        return Candidate(
+            w, f"{s.planner}+growth", params, s.goal_contacts, s.theta_schedule, s.limit_rule, s.verifier
+        )
 
 
 def _volume(result: Any) -> float | None:
