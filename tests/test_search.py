@@ -228,3 +228,18 @@ def test_a_candidate_is_judged_at_its_certificate_resolution(monkeypatch) -> Non
     assert [c.plan_theta_intervals for c in used] == [1024, VerifierConfig().plan_theta_intervals]
     assert all(c.wedge_search_poses == 3 for c in used)  # the search's wedge search either way
     assert res.certificate.notes[VERIFIER_CONFIG_NOTE]["plan_theta_intervals"] == 1024
+
+
+@pytest.mark.parametrize("name", ["U", "L", "T", "hourglass"])
+def test_growth_directions_back_every_finger_away_from_the_object(name: str) -> None:
+    from certifier.planners.growth import backoff_directions, outward
+
+    shape = get_shape(name)
+    first = seed_candidates(shape)[0].waypoints[0]
+    before = finger_clearances(shape, first, R, np.zeros(3))[0]
+    dirs = backoff_directions(shape, first, "auto")
+    gain = finger_clearances(shape, first + 1e-3 * dirs, R, np.zeros(3))[0] - before
+    assert np.all(gain >= 0.5e-3)
+    if name == "U":  # its shipped start has fingers in the pocket: the radial ray goes into the object
+        radial = finger_clearances(shape, first + 1e-3 * outward(first), R, np.zeros(3))[0] - before
+        assert np.any(radial < 0)

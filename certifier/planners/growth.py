@@ -2,15 +2,18 @@
 
 The fingers start farther out, so the certified initial set (the caged component at the first
 waypoint) can only grow if the cage still holds while they close back onto the old start. How far
-is a question for the verifier: each round bisects the back-off ``d`` (every finger moved by ``d``
-radially away from the nominal pose), keeping the largest ``d`` whose plan is certified with a larger
-set, and then grows again from the new start (bisecting below that ``d``). When the verifier
-refutes a back-off with an escape, its witness says where the object got out: the fingers whose
-directions flank the escape are backed off by half as much (one cheap repair) before the bisection
-gives up on that value. After the uniform bisection of a round, each finger in turn is backed
-off further on its own (bisected again), keeping every extra back-off the verifier certifies with a
-larger set: the uniform back-off stops at the first finger pair that opens an escape, while the
-other fingers can often go farther.
+is a question for the verifier: each round bisects the back-off ``d``, keeping the largest ``d``
+whose plan is certified with a larger set, and then grows again from the new start (bisecting
+below that ``d``). Every finger moves by ``d`` away from the nominal pose: along the ray from its
+origin, or, where that ray gains little clearance (a finger in a pocket near the origin), along
+the normal of the object's nearest boundary point, so it backs out of the pocket instead of into
+the object (:func:`backoff_directions`). When the verifier refutes a back-off with an escape, its
+witness says where the object got out: the fingers whose directions flank the escape are backed
+off by half as much (one cheap repair) before the bisection gives up on that value. After the
+uniform bisection of a round, each finger in turn is backed off further on its own (bisected
+again), keeping every extra back-off the verifier certifies with a larger set: the uniform
+back-off stops at the first finger pair that opens an escape, while the other fingers can often
+go farther.
 """
 
 from __future__ import annotations
@@ -38,6 +41,12 @@ class GrowthOptions:
     min_gain: float = 0.05
     #: Bisections of each finger's own extra back-off after a round's uniform one (0: none).
     finger_bisections: int = 2
+    #: Back-off directions (:func:`backoff_directions`): 'auto', 'radial' or 'away'.
+    directions: str = "auto"
+
+    def __post_init__(self) -> None:
+        if self.directions not in ("auto", "away", "radial"):
+            raise ValueError(f"growth directions must be 'auto', 'away' or 'radial', got {self.directions!r}")
 
 
 class GrowthPlanner:
@@ -56,7 +65,7 @@ class GrowthPlanner:
         limit = o.max_backoff  # later rounds bisect below the previous round's back-off
         for rnd in range(o.rounds):
             start_volume = best
-            dirs = outward(current[0])
+            dirs = backoff_directions(shape, current[0], o.directions)
             lo, hi, found = 0.0, limit, None
             d = hi
             for _ in range(o.bisections):
@@ -122,6 +131,52 @@ def outward(fingers: np.ndarray) -> np.ndarray:
     f = np.asarray(fingers, dtype=float)
     n = np.linalg.norm(f, axis=1, keepdims=True)
     return np.where(n > 1e-12, f / np.maximum(n, 1e-12), np.array([[1.0, 0.0]]))
+
+
+def away(shape: Shape, fingers: np.ndarray) -> np.ndarray:
+    """Unit vectors (N, 2) that increase each finger's clearance fastest at the nominal pose: from
+    the object's nearest boundary point to the finger centre, averaged over the edges at the same
+    distance (the bisector at a concave corner); a finger inside the object gets :func:`outward`."""
+    f = np.asarray(fingers, dtype=float)
+    out = outward(f)
+    rings = [shape.polygon.exterior, *shape.polygon.interiors]
+    edges = np.concatenate([np.stack([c[:-1], c[1:]], axis=1) for c in (np.asarray(r.coords) for r in rings)])
+    a, e = edges[:, 0], edges[:, 1] - edges[:, 0]
+    for i, p in enumerate(f):
+        t = np.clip(np.einsum("ij,ij->i", p - a, e) / np.maximum(np.einsum("ij,ij->i", e, e), 1e-30), 0, 1)
+        v = p - (a + t[:, None] * e)
+        d = np.linalg.norm(v, axis=1)
+        near = d <= d.min() + 1e-7
+        if d.min() < 1e-9 or shape.polygon.contains(_point(p)):
+            continue
+        u = (v[near] / d[near, None]).sum(axis=0)
+        if float(np.linalg.norm(u)) > 1e-9:
+            out[i] = u / np.linalg.norm(u)
+    return out
+
+
+def backoff_directions(shape: Shape, fingers: np.ndarray, rule: str) -> np.ndarray:
+    """Growth directions (N, 2): 'radial' (:func:`outward`), 'away' (:func:`away`), or 'auto': radial
+    where moving 1 mm radially gains at least 0.5 mm of clearance, else away (a finger in a pocket
+    near the origin would otherwise be pushed into the object)."""
+    from certifier.verify.exact import finger_clearances
+
+    radial = outward(fingers)
+    if rule == "radial":
+        return radial
+    off = away(shape, fingers)
+    if rule == "away":
+        return off
+    f = np.asarray(fingers, dtype=float)
+    before = finger_clearances(shape, f, 0.0, np.zeros(3))[0]
+    after = finger_clearances(shape, f + 1e-3 * radial, 0.0, np.zeros(3))[0]
+    return np.where((after - before >= 0.5e-3)[:, None], radial, off)
+
+
+def _point(p: np.ndarray):  # noqa: ANN202 - a shapely Point
+    import shapely
+
+    return shapely.Point(float(p[0]), float(p[1]))
 
 
 def escape_flank(result: Any, fingers: np.ndarray) -> list[int] | None:
