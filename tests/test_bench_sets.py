@@ -20,7 +20,8 @@ def test_largest_seed_is_the_shipped_largest_plan() -> None:
 
 def test_report_names_the_seeding_and_the_cells(tmp_path) -> None:
     cell = bench.Cell("rectangle", 4, True, False, -23.2, 23.2, 3.27, 11.2, 42.0, 25.0, 100.0, 45, "x", "")
-    args = type("A", (), {"argv": ["--seed-largest"], "budget": 60.0, "workers": 1, "seed_largest": True})()
+    args = type("A", (), {"argv": ["--seed-largest"], "budget": 60.0, "workers": 1, "seed_largest": True,
+                          "growth_share": 0.5})()
     text = bench.report([cell], [], args)
     assert "Seeded with the shipped largest-set plans" in text
     assert "| rectangle | 4 | -23.2°..23.2° | ±3.27 mm × ±11.2° | 42 | 0.38 | 111 |" in text

@@ -70,6 +70,7 @@ def run_cell(
     use_seeds: bool,
     seed_largest: bool = False,
     save: str | None = None,
+    growth_share: float = 0.4,
 ) -> Cell:
     """Search one shape with ``n`` fingers (in a worker process); optionally save its certificate."""
     from agents.plan_library import largest_seed_candidates, seed_candidates
@@ -84,7 +85,8 @@ def run_cell(
     if seed_largest:
         seeds = largest_seed_candidates(shape) + seeds
     t0 = time.perf_counter()
-    _, res = search_fingers(shape, req, (n,), seeds, SearchOptions(time_budget=budget))
+    options = SearchOptions(time_budget=budget, growth_share=growth_share)
+    _, res = search_fingers(shape, req, (n,), seeds, options)
     secs = time.perf_counter() - t0
     if save is not None and res.certificate is not None:
         Path(save).mkdir(parents=True, exist_ok=True)
@@ -124,7 +126,8 @@ def report(cells: list[Cell], irregular: list[Cell], args: argparse.Namespace) -
         "# Certified-set search benchmark",
         "",
         f"`python -m scripts.bench.sets {' '.join(args.argv)}` on this machine (2 shared cores), "
-        f"{args.budget:g} s search budget per cell, {args.workers} worker(s). Figures are the independent "
+        f"{args.budget:g} s search budget per cell ({args.growth_share:.0%} of it reserved for the "
+        f"growth), {args.workers} worker(s). Figures are the independent "
         "verifier's (all three properties CERTIFIED, with certify's 64-pose adversarial wedge search); "
         "θ range and box of the certified initial set, volume in mm²·rad; 'first' is the verification "
         "time until the first certified candidate. 'before' is the shipped 4-finger set's volume "
@@ -217,6 +220,9 @@ def main(argv: list[str] | None = None) -> int:
         "--seed-largest", action="store_true", help="also seed with the shipped largest-set plans"
     )
     p.add_argument("--save", default=None, help="write each cell's best certificate to this directory")
+    p.add_argument(
+        "--growth-share", type=float, default=0.4, help="share of the budget reserved for the growth (0.4)"
+    )
     p.add_argument("--workers", type=int, default=1, help="worker processes (default: 1)")
     p.add_argument("--out", default="out/bench_sets", help="output directory (default: out/bench_sets)")
     p.add_argument(
@@ -224,11 +230,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = p.parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)
-    if args.workers < 1 or args.budget <= 0:
-        p.error("--workers must be >= 1 and --budget positive")
+    if args.workers < 1 or args.budget <= 0 or not 0 <= args.growth_share < 1:
+        p.error("--workers must be >= 1, --budget positive and --growth-share in [0, 1)")
     shapes = shape_names() if args.shapes is None else args.shapes
     jobs = [
-        (s, n, args.budget, None, not args.no_seeds, args.seed_largest, args.save)
+        (s, n, args.budget, None, not args.no_seeds, args.seed_largest, args.save, args.growth_share)
         for s in shapes
         for n in args.fingers
     ]
@@ -241,6 +247,7 @@ def main(argv: list[str] | None = None) -> int:
             False,
             False,
             args.save,
+            args.growth_share,
         )
         for k in range(args.irregular)
     ]
