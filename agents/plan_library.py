@@ -446,6 +446,9 @@ def _seed(shape: Shape, path_of: Any, label: str) -> list[Any]:
         path = path_of(name)
         if path.is_file() and shape_digest(get_shape(name)) == shape_digest(shape):
             cert = load_checked(path, shape)
-            return [Candidate(np.asarray(cert.waypoints), label, {"shape": name}, cert.goal_contacts,
+            params = {"shape": name}
+            if "planner" in cert.notes:  # a search's certificate: how its plan was made
+                params["plan"] = str(cert.notes["planner"])
+            return [Candidate(np.asarray(cert.waypoints), label, params, cert.goal_contacts,
                               cert.theta_schedule, cert.limit_rule, cert.verifier_config())]
     return []
