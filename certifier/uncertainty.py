@@ -123,3 +123,29 @@ def set_size(pose_set: SlicedPoseSet | None) -> SetSize | None:
         None if b is None else tuple(float(v) for v in b.half_widths),
         float(sum(s.measure for s in pose_set.slices)),
     )
+
+
+def max_translation_at(pose_set: SlicedPoseSet | None, theta_half: float, tol: float = 1e-5) -> float | None:
+    """Largest t (metres, to ``tol``) such that ``pose_set`` contains ±t × ±t × ±``theta_half``;
+    None when it does not even hold the nominal position over ±``theta_half``."""
+    if pose_set is None or not Uncertainty((0.0, 0.0, theta_half)).contained_in(pose_set):
+        return None
+    lo, hi = 0.0, 0.2
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if Uncertainty((mid, mid, theta_half)).contained_in(pose_set) else (lo, mid)
+    return lo
+
+
+def max_rotation_at(pose_set: SlicedPoseSet | None, xy_half: float, tol: float = 1e-4) -> float | None:
+    """Largest θ half-width (radians, to ``tol``; π: every orientation) such that ``pose_set``
+    contains ±``xy_half`` × ±``xy_half`` × ±θ; None when it does not hold ±``xy_half`` at θ = 0."""
+    if pose_set is None or not Uncertainty((xy_half, xy_half, 0.0)).contained_in(pose_set):
+        return None
+    if Uncertainty((xy_half, xy_half, math.pi)).contained_in(pose_set):
+        return math.pi
+    lo, hi = 0.0, math.pi
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if Uncertainty((xy_half, xy_half, mid)).contained_in(pose_set) else (lo, mid)
+    return lo

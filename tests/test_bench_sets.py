@@ -24,7 +24,27 @@ def test_report_names_the_seeding_and_the_cells(tmp_path) -> None:
                           "growth_share": 0.5})()
     text = bench.report([cell], [], args)
     assert "Seeded with the shipped largest-set plans" in text
-    assert "| rectangle | 4 | -23.2°..23.2° | ±3.27 mm × ±11.2° | 42 | 0.38 | 111 |" in text
+    assert "| rectangle | 4 | -23.2°..23.2° | ±3.27 mm × ±11.2° | 42 | 0.38 | 111 | – | – | – |" in text
     doc = tmp_path / "doc.md"
     assert bench.main(["--shapes", "--out", str(tmp_path), "--doc", str(doc), "--save", str(tmp_path)]) == 0
     assert doc.read_text().startswith("# Certified-set search benchmark")
+
+
+def test_report_only_adds_the_target_figures_of_saved_certificates(tmp_path) -> None:
+    import json
+    from dataclasses import asdict
+
+    from agents.plan_library import shipped_path
+
+    cell = bench.Cell("T", 4, True, False, -21.8, 21.8, 1.7, 9.1, 224.0, 20.0, 30.0, 1, "shipped", "")
+    (tmp_path / "bench_sets.json").write_text(json.dumps([asdict(cell)]))
+    (tmp_path / "T-4.json").write_text(shipped_path("T").read_text())
+    doc = tmp_path / "doc.md"
+    argv = ["--report-only", "--out", str(tmp_path), "--save", str(tmp_path), "--doc", str(doc)]
+    assert bench.main(argv) == 0
+    row = next(line for line in doc.read_text().splitlines() if line.startswith("| T | 4 |"))
+    from certifier.certificate import Certificate
+
+    figures = bench.target_figures(Certificate.from_json(shipped_path("T")).initial_set)
+    t20 = figures["xy_at_20_mm"]
+    assert t20 is not None and f"| ±{t20:.2f} mm |" in row  # the MIP T's set spans ±21.8°

@@ -192,7 +192,20 @@ def test_largest_plans_ship_and_the_square_covers_every_orientation() -> None:
         > Certificate.from_json(shipped_path("T")).initial_set.inscribed_box.half_widths[0]
     )
     with pytest.raises(ValueError, match="no largest-set certificate"):
-        largest_plan("L")
+        largest_plan("irregular:0")
+
+
+def test_every_shipped_largest_set_is_certified_and_beats_the_mip_plan() -> None:
+    from agents.plan_library import LARGEST_DIR, largest_plan
+    from certifier.uncertainty import set_size
+
+    names = sorted(p.stem for p in LARGEST_DIR.glob("*.json"))
+    assert {"square", "T"} <= set(names)
+    for name in names:
+        big = largest_plan(name)
+        assert big.is_certified and big.shape.name == name
+        mip = Certificate.from_json(shipped_path(name))
+        assert set_size(big.initial_set).volume > set_size(mip.initial_set).volume, name
 
 
 def test_ring_fingers_needed_follows_the_gap_and_the_minimum_width() -> None:
@@ -243,3 +256,18 @@ def test_growth_directions_back_every_finger_away_from_the_object(name: str) -> 
     if name == "U":  # its shipped start has fingers in the pocket: the radial ray goes into the object
         radial = finger_clearances(shape, first + 1e-3 * outward(first), R, np.zeros(3))[0] - before
         assert np.any(radial < 0)
+
+
+def test_target_figures_of_a_set() -> None:
+    from certifier.uncertainty import max_rotation_at, max_translation_at
+
+    sq4 = box(-4e-3, -4e-3, 4e-3, 4e-3)
+    narrow = SlicedPoseSet(tuple(PoseSlice(a, a + 0.25, sq4) for a in (-0.5, -0.25, 0, 0.25)))
+    assert max_translation_at(narrow, 0.35) == pytest.approx(4e-3, abs=2e-5)
+    assert max_rotation_at(narrow, 3e-3) == pytest.approx(0.5, abs=2e-4)
+    assert max_translation_at(narrow, 0.6) is None and max_rotation_at(narrow, 5e-3) is None
+    edges = np.linspace(-math.pi, math.pi, 9)
+    sq6 = box(-6e-3, -6e-3, 6e-3, 6e-3)
+    full = SlicedPoseSet(tuple(PoseSlice(a, b, sq6) for a, b in zip(edges, edges[1:], strict=False)))
+    assert max_rotation_at(full, 5e-3) == math.pi
+    assert max_translation_at(full, math.pi) == pytest.approx(6e-3, abs=2e-5)

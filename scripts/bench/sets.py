@@ -23,11 +23,14 @@ import sys
 import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 #: The issue's request for irregular shapes (metres, metres, radians).
 IRREGULAR_REQUEST = (3e-3, 3e-3, math.radians(20.0))
+#: The issue's targets for library shapes: ±5 mm translation at ±20° (N = 4), ±5 mm over every
+#: orientation (N ≤ 8).
+TARGET_XY, TARGET_THETA = 5e-3, math.radians(20.0)
 #: Volumes of the shipped 4-finger sets before this search (mm²·rad, issue #13's table).
 BEFORE = {
     "square": 12.5,
@@ -60,6 +63,31 @@ class Cell:
     trials: int
     planner: str
     reason: str
+    #: Against the issue's targets: the largest ±t (mm) contained at ±20°, the largest ±θ (degrees)
+    #: contained at ±5 mm, and the largest ±t contained over every orientation (None: none).
+    xy_at_20_mm: float | None = None
+    theta_at_5_deg: float | None = None
+    xy_every_mm: float | None = None
+
+
+def saved_path(save: str, spec: str, n: int) -> Path:
+    """Where ``--save`` puts the certificate of shape ``spec`` with ``n`` fingers."""
+    return Path(save) / f"{spec.replace(':', '_')}-{n}.json"
+
+
+def target_figures(pose_set) -> dict[str, float | None]:  # noqa: ANN001 - a SlicedPoseSet or None
+    """The :class:`Cell` target fields of a certified initial set."""
+    from certifier.uncertainty import max_rotation_at, max_translation_at
+
+    def mm(v: float | None) -> float | None:
+        return None if v is None else v * 1e3
+
+    rot = max_rotation_at(pose_set, TARGET_XY)
+    return {
+        "xy_at_20_mm": mm(max_translation_at(pose_set, TARGET_THETA)),
+        "theta_at_5_deg": None if rot is None else math.degrees(rot),
+        "xy_every_mm": mm(max_translation_at(pose_set, math.pi)),
+    }
 
 
 def run_cell(
@@ -90,7 +118,7 @@ def run_cell(
     secs = time.perf_counter() - t0
     if save is not None and res.certificate is not None:
         Path(save).mkdir(parents=True, exist_ok=True)
-        res.certificate.to_json(Path(save) / f"{spec.replace(':', '_')}-{n}.json")
+        res.certificate.to_json(saved_path(save, spec, n))
     first, acc = None, 0.0
     for t in res.trials:
         acc += t.seconds
@@ -113,6 +141,7 @@ def run_cell(
         len(res.trials),
         "" if res.certificate is None else str(res.certificate.notes.get("planner", "")),
         res.reason,
+        **target_figures(None if res.certificate is None else res.certificate.initial_set),
     )
 
 
@@ -140,9 +169,15 @@ def report(cells: list[Cell], irregular: list[Cell], args: argparse.Namespace) -
             else ""
         ),
         "",
-        "| shape | N | θ range | box | volume | before | × | first s | total s | trials "
-        "| best plan / why not |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "",
+        "Targets (issue #13): with N = 4 a box of ±5 mm × ±20° and 10× the 'before' volume; with "
+        "N ≤ 8 every orientation with ±5 mm. '±t @ 20°' is the largest ±t × ±t × ±20° box the set "
+        "contains, '±θ @ 5 mm' the largest ±5 mm × ±θ box, '±t @ all θ' the largest translation box "
+        "held over every orientation ('–': none, not even the nominal position).",
+        "",
+        "| shape | N | θ range | box | volume | before | × | ±t @ 20° | ±θ @ 5 mm | ±t @ all θ "
+        "| first s | total s | trials | best plan / why not |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for c in cells:
         theta = (
@@ -156,10 +191,13 @@ def report(cells: list[Cell], irregular: list[Cell], args: argparse.Namespace) -
         before = BEFORE.get(c.shape) if c.n_fingers == 4 else None
         ratio = None if before is None or c.volume is None else c.volume / before
         why = c.planner if c.certified else c.reason[:200].replace("|", "/")
+        t20 = "–" if c.xy_at_20_mm is None else f"±{c.xy_at_20_mm:.2f} mm"
+        th5 = "–" if c.theta_at_5_deg is None else f"±{c.theta_at_5_deg:.1f}°"
+        tall = "–" if c.xy_every_mm is None else f"±{c.xy_every_mm:.2f} mm"
         lines.append(
             f"| {c.shape} | {c.n_fingers} | {theta} | {box} | {_fmt(c.volume, '.4g')} | "
-            f"{_fmt(before, '.3g')} | {_fmt(ratio, '.3g')} | {_fmt(c.first_seconds, '.0f')} | "
-            f"{c.seconds:.0f} | {c.trials} | {why} |"
+            f"{_fmt(before, '.3g')} | {_fmt(ratio, '.3g')} | {t20} | {th5} | {tall} | "
+            f"{_fmt(c.first_seconds, '.0f')} | {c.seconds:.0f} | {c.trials} | {why} |"
         )
     if irregular:
         n = len(irregular)
@@ -221,6 +259,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--save", default=None, help="write each cell's best certificate to this directory")
     p.add_argument(
+        "--report-only",
+        action="store_true",
+        help="run nothing: rewrite --doc from OUT/bench_sets.json (target figures from the --save files)",
+    )
+    p.add_argument(
         "--growth-share", type=float, default=0.4, help="share of the budget reserved for the growth (0.4)"
     )
     p.add_argument("--workers", type=int, default=1, help="worker processes (default: 1)")
@@ -232,6 +275,8 @@ def main(argv: list[str] | None = None) -> int:
     args.argv = list(sys.argv[1:] if argv is None else argv)
     if args.workers < 1 or args.budget <= 0 or not 0 <= args.growth_share < 1:
         p.error("--workers must be >= 1, --budget positive and --growth-share in [0, 1)")
+    if args.report_only:
+        return _report_only(args)
     shapes = shape_names() if args.shapes is None else args.shapes
     jobs = [
         (s, n, args.budget, None, not args.no_seeds, args.seed_largest, args.save, args.growth_share)
@@ -265,6 +310,25 @@ def main(argv: list[str] | None = None) -> int:
     _write(out / "bench_sets.json", json.dumps([asdict(c) for c in results], indent=1))
     _write(Path(args.doc), report(lib, irr, args))
     print(f"wrote {out / 'bench_sets.json'} and {args.doc}")
+    return 0
+
+
+def _report_only(args: argparse.Namespace) -> int:
+    """Rewrite the report of an earlier run, with the target figures of its saved certificates."""
+    from certifier.certificate import Certificate
+
+    rows = json.loads((Path(args.out) / "bench_sets.json").read_text())
+    cells = []
+    for row in rows:
+        c = Cell(**row)
+        path = None if args.save is None else saved_path(args.save, c.shape, c.n_fingers)
+        if path is not None and path.is_file():
+            c = replace(c, **target_figures(Certificate.from_json(path).initial_set))
+        cells.append(c)
+    lib = [c for c in cells if not c.shape.startswith("irregular:")]
+    irr = [c for c in cells if c.shape.startswith("irregular:")]
+    _write(Path(args.doc), report(lib, irr, args))
+    print(f"wrote {args.doc}")
     return 0
 
 
