@@ -145,6 +145,36 @@ def run_cell(
     )
 
 
+def ring_section(shapes: list[str]) -> list[str]:
+    """Markdown: per shape, the ring criterion for caging every orientation (geometry only)."""
+    from certifier.constants import DEFAULTS
+    from certifier.geometry import get_shape
+    from certifier.planners.ring import min_width, ring_fingers_needed, ring_gap
+
+    if not shapes:
+        return []
+    r = DEFAULTS.finger_radius
+    out = [
+        "",
+        "## Every orientation: the ring criterion",
+        "",
+        f"N evenly spaced disk fingers (radius {r * 1e3:g} mm) on the circle clearing every orientation "
+        "leave gaps narrower than the object's minimum width from N on (`ring_fingers_needed`); "
+        "necessary for a convex object, a heuristic for a concave one. The verifier decides.",
+        "",
+        "| shape | minimum width mm | gap at N = 4 mm | N needed (≤ 8) |",
+        "|---|---|---|---|",
+    ]
+    for name in shapes:
+        shape = get_shape(name)
+        need = ring_fingers_needed(shape, r)
+        out.append(
+            f"| {name} | {min_width(shape) * 1e3:.1f} | {ring_gap(shape, 4, r) * 1e3:.1f} | "
+            f"{'–' if need is None else need} |"
+        )
+    return out
+
+
 def _fmt(v: float | None, spec: str = ".2f") -> str:
     return "–" if v is None else format(v, spec)
 
@@ -154,7 +184,13 @@ def report(cells: list[Cell], irregular: list[Cell], args: argparse.Namespace) -
     lines = [
         "# Certified-set search benchmark",
         "",
-        f"`python -m scripts.bench.sets {' '.join(args.argv)}` on this machine (2 shared cores), "
+        f"`python -m scripts.bench.sets {' '.join(a for a in args.argv if a != '--report-only')}` "
+        + (
+            "(this report rewritten from that run's JSON and saved certificates with `--report-only`) "
+            if getattr(args, "report_only", False)
+            else ""
+        )
+        + "on this machine (2 shared cores), "
         f"{args.budget:g} s search budget per cell ({args.growth_share:.0%} of it reserved for the "
         f"growth), {args.workers} worker(s). Figures are the independent "
         "verifier's (all three properties CERTIFIED, with certify's 64-pose adversarial wedge search); "
@@ -199,6 +235,7 @@ def report(cells: list[Cell], irregular: list[Cell], args: argparse.Namespace) -
             f"{_fmt(before, '.3g')} | {_fmt(ratio, '.3g')} | {t20} | {th5} | {tall} | "
             f"{_fmt(c.first_seconds, '.0f')} | {c.seconds:.0f} | {c.trials} | {why} |"
         )
+    lines += ring_section(sorted({c.shape for c in cells}, key=[c.shape for c in cells].index))
     if irregular:
         n = len(irregular)
         cert = [c for c in irregular if c.certified]
@@ -261,7 +298,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--report-only",
         action="store_true",
-        help="run nothing: rewrite --doc from OUT/bench_sets.json (target figures from the --save files)",
+        help="run nothing: rewrite --doc from OUT/bench_sets.json (target figures from the --save files); "
+        "pass the run's other options again, the report states them",
     )
     p.add_argument(
         "--growth-share", type=float, default=0.4, help="share of the budget reserved for the growth (0.4)"
