@@ -113,7 +113,7 @@ _CONCAVE = ("T", "L", "I-beam", "hourglass", "U", "cross")
 _CROSS_SPEC = replace(_CONCAVE_SPEC, theta0=math.radians(10.0))
 #: The U: with th_1 = 22.5 deg the 3-step plans were refuted by escapes or by certify's wedge search
 #: (the outward-drift adversary wedged 5 of 64 sampled poses; 7 solves); with 10 deg and four
-#: refinements the fifth solve is certified (solves 1-4: escapes or UNKNOWN; 671 s in all).
+#: refinements the fifth solve is certified (solves 1-4: escapes or UNKNOWN).
 _U_SPEC = replace(_CONCAVE_SPEC, theta0=math.radians(10.0), max_refinements=4)
 #: The triangle: six steps first (the shipped plan; with the dilation exact along its edges,
 #: ``auto_dilation_segments`` = 3, the five-step plan certifies too but its goal grasp resists the
@@ -138,7 +138,7 @@ LIBRARY_SPECS: dict[str, tuple[PlanSpec, ...]] = {
 #: Candidate specs for random polygons and other shapes outside the library, tried in order: the
 #: three-step antipodal spec of the concave library shapes with a smaller initial orientation
 #: uncertainty (random polygons have no parallel opposite edges, so the antipodal rule is the
-#: isolating rule here). Pilot runs (120 s per solve):
+#: isolating rule here). Pilot runs (with a 120 s limit per solve):
 #: th_1 = 22.5 deg made the MIP infeasible for random:0:6 and random:1:8; th_1 = 10 deg certified
 #: random:1:8 and random:0:6.
 #: A third spec, th_1 = 3 deg with five refinements, for the seeds the first two leave uncertified
