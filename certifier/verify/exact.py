@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from certifier.geometry import Shape
+from certifier.geometry.distance import ShapeDistance
 from certifier.geometry.primitives import edge_normals, wrap_angle  # noqa: F401  (wrap_angle: re-exported)
 from certifier.geometry.symmetry import symmetry_group
 
@@ -37,35 +38,23 @@ def per_shape(shape: Shape, name: str, build: Callable[[Shape], Any]) -> Any:
     return value
 
 
-def _build_edges(shape: Shape) -> tuple[np.ndarray, np.ndarray, tuple[tuple[np.ndarray, np.ndarray], ...]]:
-    """Outer boundary edges (starts, vectors) and per-part half-planes (unit normals, offsets)."""
-    ring = shape.boundary
-    starts = ring.copy()
-    vecs = np.roll(ring, -1, axis=0) - ring
-    halfplanes = []
-    for part in shape.parts:
-        halfplanes.append(edge_normals(part))
-    return starts, vecs, tuple(halfplanes)
-
-
-def _edges(shape: Shape) -> tuple[np.ndarray, np.ndarray, tuple[tuple[np.ndarray, np.ndarray], ...]]:
-    return per_shape(shape, "edges", _build_edges)
+def _halfplanes(shape: Shape) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+    """Per-part half-planes (unit normals, offsets) of ``shape``, computed once per shape object."""
+    return per_shape(shape, "halfplanes", lambda sh: tuple(edge_normals(part) for part in sh.parts))
 
 
 def body_signed_distance(shape: Shape, u: np.ndarray) -> np.ndarray:
-    """Signed distance (metres, negative inside) of body-frame points ``u`` (..., 2) to the object."""
-    starts, vecs, _ = _edges(shape)
-    u = np.asarray(u, dtype=float)
-    flat = u.reshape(-1, 2)
-    rel = flat[:, None, :] - starts[None, :, :]
-    lam = np.clip(np.einsum("mkj,kj->mk", rel, vecs) / np.einsum("kj,kj->k", vecs, vecs), 0.0, 1.0)
-    d = np.sqrt(np.min(np.sum((rel - lam[..., None] * vecs[None]) ** 2, axis=2), axis=1))
-    return np.where(body_inside(shape, flat), -d, d).reshape(u.shape[:-1])
+    """Signed distance (metres, negative inside) of body-frame points ``u`` (..., 2) to the object.
+
+    The one definition, :class:`certifier.geometry.distance.ShapeDistance`, looked up per shape
+    object (:func:`per_shape`, no hashing in the verifier's inner loops).
+    """
+    return per_shape(shape, "distance", ShapeDistance).body(u)
 
 
 def body_inside(shape: Shape, u: np.ndarray) -> np.ndarray:
     """Whether body-frame points ``u`` (..., 2) lie in the closed object (in some convex part)."""
-    _, _, halfplanes = _edges(shape)
+    halfplanes = _halfplanes(shape)
     u = np.asarray(u, dtype=float)
     flat = u.reshape(-1, 2)
     inside = np.zeros(len(flat), dtype=bool)
