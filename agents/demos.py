@@ -148,12 +148,13 @@ def record_demos(
             }
         )
     with dataset_root(root):
-        final = minari.storage.get_dataset_path(dataset_id)
+        datasets = minari.storage.get_dataset_path()  # the root directory of every dataset
+    final = datasets / dataset_id
     if final.exists():
         raise FileExistsError(f"a Minari dataset {dataset_id!r} already exists at {final}")
     # Written under a staging root next to the final one and moved in by one rename: a reader (or a
     # crash mid-write) never sees a partial dataset under the final id.
-    staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=final.parents[len(Path(dataset_id).parts) - 1]))
+    staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=datasets))
     try:
         with dataset_root(staging), warnings.catch_warnings():
             warnings.filterwarnings("ignore", message=".*author_email.*")
