@@ -19,15 +19,14 @@ interrupted build never leaves a truncated file. :func:`load_records` reads the 
 from __future__ import annotations
 
 import json
-import os
 import statistics
-import tempfile
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from certifier.errors import FormatError
+from certifier.jsonio import atomic_write
 
 #: Format tag and version of a record (bump the version when a field changes meaning).
 RECORD_FORMAT = "certgrasp.library-record"
@@ -38,22 +37,6 @@ RECORD_STATUSES = (CERTIFIED, NOT_CERTIFIED, "error", "timeout", "killed")
 #: Statuses a rerun does not repeat unless asked to retry failures.
 FINAL_STATUSES = (CERTIFIED, NOT_CERTIFIED)
 CERT_DIR, RECORD_DIR, INDEX_FILE = "certificates", "records", "index.jsonl"
-
-
-def atomic_write_text(path: str | Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file in the same directory and ``os.replace``."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def certificate_path(root: str | Path, key: str) -> Path:
@@ -70,7 +53,7 @@ def write_record(root: str | Path, record: dict[str, Any]) -> Path:
     """Validate and write one record atomically; returns its path."""
     check_record(record, "record")
     path = record_path(root, record["key"])
-    atomic_write_text(path, json.dumps(record, indent=1, sort_keys=True, allow_nan=False) + "\n")
+    atomic_write(path, json.dumps(record, indent=1, sort_keys=True, allow_nan=False) + "\n")
     return path
 
 
@@ -133,7 +116,7 @@ def write_index(root: str | Path) -> Path:
     records = load_records(root)
     lines = [json.dumps(r, sort_keys=True, separators=(",", ":"), allow_nan=False) for r in records]
     path = Path(root) / INDEX_FILE
-    atomic_write_text(path, "".join(line + "\n" for line in lines))
+    atomic_write(path, "".join(line + "\n" for line in lines))
     return path
 
 

@@ -17,6 +17,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from certifier.plotting import draw_object
+from certifier.plotting import save as save_figure
 from grasp_env.env import resolve_shape
 
 CM = 100.0
@@ -64,9 +65,7 @@ def plot_success(res: Any, cfg: Any, out: Path) -> Path:
         list(handles.values()), list(handles), fontsize=7, loc="center left", bbox_to_anchor=(1.0, 0.5)
     )
     path = out / "success_vs_uncertainty.png"
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    save_figure(fig, path, dpi=130)
     return path
 
 
@@ -94,9 +93,7 @@ def plot_l1(res: Any, shape: str, pose_set: str, out: Path) -> Path | None:
     ax.set_title(f"{shape}, {pose_set} initial poses")
     ax.tick_params(axis="x", rotation=45)
     path = out / f"l1_boxplot_{shape.replace(':', '_')}.png"
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    save_figure(fig, path, dpi=130)
     return path
 
 
@@ -131,9 +128,7 @@ def plot_overlay(res: Any, shape_name: str, pose_set: str, n: int, out: Path) ->
         f"{shape_name}: finger paths and final object poses, {pose_set} initial poses [cm]", fontsize=9
     )
     path = out / f"overlay_{shape_name.replace(':', '_')}.png"
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    save_figure(fig, path, dpi=130)
     return path
 
 

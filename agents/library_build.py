@@ -37,6 +37,7 @@ from certifier.errors import FormatError
 from certifier.executor import OK, ExecutorConfig, Task, TaskResult, run_tasks
 from certifier.geometry import Shape, shape_names
 from certifier.geometry.shape import shape_digest
+from certifier.jsonio import atomic_write
 
 #: ``PREFIX:A..B[:REST]``: an inclusive range of seeds.
 _RANGE = re.compile(r"^(?P<prefix>[A-Za-z]+):(?P<lo>\d+)\.\.(?P<hi>\d+)(?P<rest>(:.*)?)$")
@@ -205,7 +206,7 @@ def _store(root: Path, job: Job, result: TaskResult) -> dict[str, Any]:
         out = result.value
         if out.get("certified") and out.get("certificate"):
             dest = corpus.certificate_path(root, job.key)
-            corpus.atomic_write_text(dest, out["certificate"] + "\n")
+            atomic_write(dest, out["certificate"] + "\n")
             try:
                 cert = load_checked(dest, job.shape, job.spec)
             except FormatError as exc:

@@ -33,6 +33,7 @@ from certifier.constants import DEFAULTS
 from certifier.errors import FormatError, InfeasibleError
 from certifier.geometry import Shape, get_shape, shape_names
 from certifier.geometry.shape import shape_digest
+from certifier.jsonio import atomic_write
 
 #: Directory of the certificates shipped with the package.
 PLANS_DIR = Path(__file__).resolve().parent / "plans"
@@ -348,9 +349,7 @@ def rebuild_library(
         for row, text in result.value:
             if text is not None:
                 dest = out_dir / f"{lib}.json"
-                tmp = dest.with_name(f".{dest.name}.tmp")
-                tmp.write_text(text + "\n")
-                os.replace(tmp, dest)
+                atomic_write(dest, text + "\n")
                 spec = next(s for s in LIBRARY_SPECS[lib] if plan_key(get_shape(lib), s) == row.key)
                 load_checked(dest, get_shape(lib), spec)  # what is shipped must load
                 row = replace(row, path=str(dest))

@@ -1,13 +1,14 @@
 """Reading the project's JSON files (shapes, cages, certificates) from a path or from JSON text, and
-writing any file atomically (:func:`atomic_write`, :func:`atomic_open`)."""
+writing any file atomically (:func:`atomic_write`, :func:`atomic_open`, :func:`atomic_write_csv`)."""
 
 from __future__ import annotations
 
 import contextlib
+import csv
 import json
 import os
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import IO, Any
 
@@ -42,11 +43,13 @@ def atomic_open(path: str | Path, mode: str = "w", **kwargs: Any) -> Iterator[IO
     The temporary file lives in the same directory (so :func:`os.replace` is an atomic rename on
     POSIX and Windows), is flushed and fsynced before the rename, and is removed if the block
     raises. A reader therefore sees the old file or the complete new one, never a partial file.
-    ``mode`` is ``"w"`` or ``"wb"``; ``kwargs`` go to :func:`open` (e.g. ``newline=""``).
+    Missing parent directories are created. ``mode`` is ``"w"`` or ``"wb"``; ``kwargs`` go to
+    :func:`open` (e.g. ``newline=""``).
     """
     if mode not in ("w", "wb"):
         raise ValueError(f"atomic_open writes whole files: mode must be 'w' or 'wb', got {mode!r}")
     target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
     try:
         with os.fdopen(fd, mode, **kwargs) as fh:
@@ -65,4 +68,24 @@ def atomic_write(path: str | Path, data: str | bytes) -> Path:
     """Write ``data`` (text or bytes) to ``path`` atomically (see :func:`atomic_open`); returns the path."""
     with atomic_open(path, "wb" if isinstance(data, bytes) else "w") as fh:
         fh.write(data)
+    return Path(path)
+
+
+def atomic_write_csv(
+    path: str | Path, rows: Sequence[Mapping[str, Any]], fieldnames: Sequence[str] | None = None,
+    extrasaction: str = "raise",
+) -> Path:
+    """Write ``rows`` as a CSV with a header to ``path`` atomically (see :func:`atomic_open`).
+
+    ``fieldnames`` default to the keys of the first row; ``extrasaction`` is
+    :class:`csv.DictWriter`'s (``"ignore"`` drops keys outside ``fieldnames``). Returns the path.
+    """
+    if fieldnames is None:
+        if not rows:
+            raise ValueError(f"{path}: no rows and no field names to write")
+        fieldnames = list(rows[0])
+    with atomic_open(path, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(fieldnames), extrasaction=extrasaction)
+        writer.writeheader()
+        writer.writerows(rows)
     return Path(path)

@@ -8,6 +8,7 @@ The caller picks the matplotlib backend (the ``certgrasp`` CLI and the tests use
 from __future__ import annotations
 
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import matplotlib.pyplot as plt
@@ -18,6 +19,7 @@ from shapely.geometry import Point, Polygon
 
 from certifier.geometry.shape import Shape
 from certifier.geometry.transforms import c_obstacle_parts, placed_parts
+from certifier.jsonio import atomic_open
 
 CM = 100.0  # metres -> centimetres for axis labels
 FINGER_COLORS = plt.get_cmap("tab10").colors
@@ -189,12 +191,18 @@ def plot_plan(
     return ax
 
 
-def save(fig_or_ax: Any, path: str) -> str:
-    """Save the figure of an axes (or a figure) to ``path`` at 150 dpi and close it."""
+def save(fig_or_ax: Any, path: str | Path, dpi: int = 150) -> str | Path:
+    """Lay out the figure of an axes (or a figure), write it to ``path`` atomically and close it.
+
+    The image format follows the file suffix (``.png``, ``.svg``, ``.pdf``); the file appears only
+    once complete (:func:`certifier.jsonio.atomic_open`). Returns ``path``.
+    """
     fig = (
         fig_or_ax.figure if hasattr(fig_or_ax, "figure") and not hasattr(fig_or_ax, "savefig") else fig_or_ax
     )
     fig.tight_layout()
-    fig.savefig(path, dpi=150)
+    fmt = Path(path).suffix.lstrip(".") or "png"
+    with atomic_open(path, "wb") as fh:
+        fig.savefig(fh, dpi=dpi, format=fmt)
     plt.close(fig)
     return path

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.learn.train import TrainSpec, train_agent
+from certifier.jsonio import atomic_write
 
 #: Shape of the PPO runs, and the shapes of the cheap imitation learners (overridable on the command line).
 PPO_SHAPE = "square"
@@ -131,7 +132,7 @@ def main(argv: list[str] | None = None) -> int:
             f"success {100 * s['final_eval_success']:.0f}%",
             flush=True,
         )
-    (models / "train_summary.md").write_text(summary_table(models))
+    atomic_write(models / "train_summary.md", summary_table(models))
     return 0
 
 

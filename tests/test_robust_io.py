@@ -13,7 +13,7 @@ import pytest
 from fake_certificates import square_pinwheel
 
 from certifier.geometry import Shape, get_shape
-from certifier.jsonio import atomic_open, atomic_write
+from certifier.jsonio import atomic_open, atomic_write, atomic_write_csv
 
 
 def test_atomic_write_replaces_whole_files_and_cleans_up(tmp_path):
@@ -66,6 +66,41 @@ def test_certificate_and_shape_writers_are_atomic(tmp_path, monkeypatch):
     with pytest.raises(OSError, match="disk full"):
         get_shape("square").to_json(path)
     assert path.read_text() == before and len(list(tmp_path.iterdir())) == 1
+
+
+def test_csv_and_figure_writers_are_atomic(tmp_path, monkeypatch):
+    """CSV tables and figures go through the atomic writer: a failed write keeps the old file, a new
+    file lands in a directory created on the way, and no temporary file is left behind."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    import certifier.jsonio as jsonio
+    from certifier.plotting import save
+
+    table = tmp_path / "deep" / "rows.csv"
+    atomic_write_csv(table, [{"a": 1, "b": 2}, {"a": 3, "b": 4}])
+    assert table.read_text().splitlines() == ["a,b", "1,2", "3,4"]
+    atomic_write_csv(table, [{"a": 5, "b": 6, "c": 7}], ["a", "b"], extrasaction="ignore")
+    assert table.read_text().splitlines() == ["a,b", "5,6"]
+    with pytest.raises(ValueError, match="no rows"):
+        atomic_write_csv(tmp_path / "empty.csv", [])
+    figure = tmp_path / "fig.png"
+    save(plt.subplots()[0], figure)
+    png = figure.read_bytes()
+    assert png.startswith(b"\x89PNG")
+
+    def failing_fsync(fd: int) -> None:
+        raise OSError("disk full")
+
+    monkeypatch.setattr(jsonio.os, "fsync", failing_fsync)
+    with pytest.raises(OSError, match="disk full"):
+        save(plt.subplots()[0], figure)
+    with pytest.raises(OSError, match="disk full"):
+        atomic_write_csv(table, [{"a": 0, "b": 0}])
+    assert figure.read_bytes() == png and table.read_text().splitlines() == ["a,b", "5,6"]
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["deep", "fig.png", "rows.csv"]
 
 
 def test_corrupt_evaluation_cache_entry_is_recomputed_with_a_warning(tmp_path):

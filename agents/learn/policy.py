@@ -13,6 +13,7 @@ from torch import nn
 from agents.base import Agent
 from agents.learn import single_threaded_torch
 from agents.learn.history import HistoryBuffer
+from certifier.jsonio import atomic_open, atomic_write
 
 
 class MLPPolicy(nn.Module):
@@ -93,8 +94,8 @@ class TorchPolicyAgent(Agent):
     def save(self, path: str | Path) -> None:
         """Weights (``.pt``) plus a JSON of the architecture next to them."""
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        torch.save(self.policy.state_dict(), path)
+        with atomic_open(path, "wb") as fh:
+            torch.save(self.policy.state_dict(), fh)
         meta = {
             "obs_dim": self.policy.obs_dim,
             "act_dim": self.policy.act_dim,
@@ -103,7 +104,7 @@ class TorchPolicyAgent(Agent):
             "history": self.history,
             "name": self.name,
         }
-        path.with_suffix(".json").write_text(json.dumps(meta, indent=1))
+        atomic_write(path.with_suffix(".json"), json.dumps(meta, indent=1))
 
     @classmethod
     def load(cls, path: str | Path) -> TorchPolicyAgent:

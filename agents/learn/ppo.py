@@ -5,7 +5,8 @@ trained the SB3 way.
 training environments with ``make_vec_env`` (``Monitor``, then
 the history stack when ``history > 1``, then ``VecNormalize`` when the hyperparameters ask for
 it) and trains with SB3's own machinery: ``progress_bar``, ``EvalCallback`` (the deterministic
-policy on the same evaluation seeds every time, ``best_model.zip`` and ``evaluations.npz``),
+policy on the same evaluation seeds every time, ``evaluations.npz``, and ``best_model.zip`` written
+atomically by :class:`SaveBestModel`),
 ``CheckpointCallback`` (``checkpoints/``) and the SB3 logger writing ``progress.csv`` and
 TensorBoard event files. Hyperparameters are a zoo entry (:mod:`agents.learn.hyperparams`).
 :class:`SB3Agent` runs a trained model, with the same history stacking and observation
@@ -14,7 +15,6 @@ normalisation, through the common :class:`~agents.base.Agent` interface.
 
 from __future__ import annotations
 
-import csv
 import pickle
 import time
 from collections.abc import Callable
@@ -35,6 +35,7 @@ from agents.learn import single_threaded_torch
 from agents.learn.history import HistoryBuffer, history_stack
 from agents.learn.hyperparams import Hyperparams
 from agents.learn.train import EVAL_SEED0
+from certifier.jsonio import atomic_open, atomic_write_csv
 
 #: Algorithms of ``certgrasp train`` trained through :func:`train_ppo` (``hyperparams/ALGO.yml``).
 SB3_ALGOS = ("ppo", "sac", "recurrentppo")
@@ -93,6 +94,24 @@ class ReseedEvalEnv(BaseCallback):
 
     def _on_step(self) -> bool:
         self.eval_env.seed(self.seed)
+        return True
+
+
+class SaveBestModel(BaseCallback):
+    """``callback_on_new_best`` of the ``EvalCallback``: write the new best model atomically.
+
+    SB3's own ``best_model_save_path`` overwrites the previous best in place, so a crash during the
+    write would lose it; this writes a temporary file and renames it over the old one.
+    """
+
+    def __init__(self, path: Path) -> None:
+        """The best model goes to ``path`` (a ``.zip``)."""
+        super().__init__()
+        self.path = Path(path)
+
+    def _on_step(self) -> bool:
+        with atomic_open(self.path, "wb") as fh:
+            self.model.save(fh)
         return True
 
 
@@ -236,7 +255,7 @@ def train_ppo(
             eval_env,
             n_eval_episodes=config.eval_episodes,
             eval_freq=max(config.eval_every // hp.n_envs, 1),
-            best_model_save_path=str(out),
+            callback_on_new_best=SaveBestModel(out / "best_model.zip"),
             log_path=str(out),
             deterministic=True,
             verbose=0,
@@ -247,20 +266,19 @@ def train_ppo(
     t0 = time.time()
     model.learn(total_timesteps=config.steps, callback=callbacks, progress_bar=progress)
     wall = time.time() - t0
-    model.save(str(out / "model.zip"))
+    with atomic_open(out / "model.zip", "wb") as fh:
+        model.save(fh)
     normalizer = None
     if isinstance(env, VecNormalize):
-        env.save(str(out / VECNORMALIZE_FILE))
+        with atomic_open(out / VECNORMALIZE_FILE, "wb") as fh:
+            pickle.dump(env, fh)
         with open(out / VECNORMALIZE_FILE, "rb") as fh:
             normalizer = pickle.load(fh)
     env.close()
     eval_env.close()
     curve = learning_curve(out)
     if curve:
-        with open(out / "learning_curve.csv", "w", newline="") as fh:
-            w = csv.DictWriter(fh, fieldnames=list(curve[0]))
-            w.writeheader()
-            w.writerows(curve)
+        atomic_write_csv(out / "learning_curve.csv", curve)
     summary = {
         "config": {**asdict(config), "hyperparams": asdict(hp)},
         "wall_seconds": wall,

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from agents.zoo import model_dir
+from certifier.jsonio import atomic_write
 
 #: Seeds of the post-training evaluation episodes (disjoint from training seeds).
 EVAL_SEED0 = 10_000_000
@@ -276,7 +277,7 @@ def train_agent(
             _plot_curve(curve, out / "learning_curve.png", spec.name)
     summary["history"] = history
     summary["eval_episodes"] = spec.eval_episodes
-    (out / "train.json").write_text(json.dumps(summary, indent=1, default=float))
+    atomic_write(out / "train.json", json.dumps(summary, indent=1, default=float))
     return summary
 
 
@@ -287,12 +288,12 @@ def _plot_curve(curve: list[dict[str, float]], path: Path, title: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from certifier.plotting import save as save_figure
+
     fig, ax = plt.subplots(figsize=(5, 3.2))
     ax.plot([c["timesteps"] for c in curve], [c["eval_success"] for c in curve], marker="o", ms=3)
     ax.set_xlabel("environment steps")
     ax.set_ylabel("evaluation success rate")
     ax.set_ylim(-0.03, 1.03)
     ax.set_title(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    save_figure(fig, path, dpi=130)

@@ -22,6 +22,7 @@ import numpy as np
 from tqdm import tqdm
 
 from certifier.geometry import Shape, get_shape, random_polygon, shape_names
+from certifier.jsonio import atomic_write
 from certifier.mip.cage import CageOptions, synthesize_cage
 from certifier.mip.solve import SolverOptions
 from certifier.verify import verify_cage
@@ -137,6 +138,8 @@ def plot(rows: list[Row], out: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from certifier.plotting import save as save_figure
+
     fingers = sorted({r.n_fingers for r in rows})
     fig, ax = plt.subplots(figsize=(6, 4))
     t_all = [r.solve_s for r in rows]
@@ -152,9 +155,7 @@ def plot(rows: list[Row], out: Path) -> None:
     ax.set_ylabel("instances")
     ax.set_title("Cage synthesis: solve-time histogram")
     ax.legend()
-    fig.tight_layout()
-    fig.savefig(out / "solve_time_hist.png", dpi=150)
-    plt.close(fig)
+    save_figure(fig, out / "solve_time_hist.png")
 
     fig, ax = plt.subplots(figsize=(6, 4))
     markers = {"found": "o", "infeasible": "x", "timed_out": "^", "error": "s"}
@@ -175,9 +176,7 @@ def plot(rows: list[Row], out: Path) -> None:
     ax.set_ylabel("solve time [s]")
     ax.set_title("Solve time vs problem complexity")
     ax.legend(fontsize=6, ncol=2)
-    fig.tight_layout()
-    fig.savefig(out / "time_vs_complexity.png", dpi=150)
-    plt.close(fig)
+    save_figure(fig, out / "time_vs_complexity.png")
 
 
 def agreement(cfg: BenchConfig, per_shape: int = 40, seed: int = 0) -> list[dict]:
@@ -265,7 +264,7 @@ def main(argv: list[str] | None = None) -> int:
         import json
 
         res = agreement(cfg, per_shape=a.agreement)
-        (out / "agreement.json").write_text(json.dumps(res, indent=1) + "\n")
+        atomic_write(out / "agreement.json", json.dumps(res, indent=1) + "\n")
         acc = sum(r["default"] == "found" for r in res)
         fine = sum(r["fine"] == "found" for r in res)
         print(
@@ -293,7 +292,7 @@ def main(argv: list[str] | None = None) -> int:
             fh.flush()
     plot(rows, out)
     text = summarise(rows) + f"\nwall time {time.perf_counter() - t0:.0f} s; config {cfg}"
-    (out / "summary.txt").write_text(text + "\n")
+    atomic_write(out / "summary.txt", text + "\n")
     print(text)
     bad = [r for r in rows if r.verdict == "REFUTED"]
     for r in bad:

@@ -47,7 +47,6 @@ from __future__ import annotations
 import argparse
 import csv
 import math
-import os
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
@@ -70,6 +69,7 @@ from certifier.certify import CertifyResult, certify, verifier_config_of
 from certifier.errors import FormatError
 from certifier.executor import Task, TaskResult, run_tasks
 from certifier.geometry import Shape, get_shape, shape_names
+from certifier.jsonio import atomic_write, atomic_write_csv
 from certifier.mip.grasp_geometry import other_consistent_pose
 from certifier.verify import VerifierConfig
 from scripts.common import add_executor_arguments, executor_config
@@ -581,6 +581,14 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return args
 
 
+def write_results(out: Path, rows: list[dict]) -> str:
+    """Write ``bench_certify.csv`` and ``bench_certify.md`` to ``out`` atomically; returns the summary."""
+    atomic_write_csv(out / "bench_certify.csv", rows, FIELDS)
+    text = summary(rows)
+    atomic_write(out / "bench_certify.md", text + "\n")
+    return text
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark; write ``bench_certify.csv``, ``bench_certify.md`` and certificates to ``--out``."""
     args = parse_args(argv)
@@ -589,13 +597,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.summarize:
         rows = merge_continued([r for path in args.summarize for r in read_rows(path)])
         rows = supersede(rows, [r for path in args.rerun for r in read_rows(path)])
-        with open(out / "bench_certify.csv", "w", newline="") as fh:
-            writer = csv.DictWriter(fh, fieldnames=FIELDS)
-            writer.writeheader()
-            writer.writerows(rows)
-        text = summary(rows)
-        (out / "bench_certify.md").write_text(text + "\n")
-        print(text)
+        print(write_results(out, rows))
         return 0
     jobs = build_instances(args)
     rows, order = [], []
@@ -610,16 +612,9 @@ def main(argv: list[str] | None = None) -> int:
             order.append(int(result.key))
             writer.writerow(row)
             fh.flush()
-            (out / "bench_certify.md").write_text(summary(rows) + "\n")  # partial results survive a stop
+            atomic_write(out / "bench_certify.md", summary(rows) + "\n")  # partial results survive a stop
     rows = [row for _, row in sorted(zip(order, rows, strict=True), key=lambda kr: kr[0])]  # job order
-    tmp = out / ".bench_certify.csv.tmp"
-    with open(tmp, "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=FIELDS)
-        writer.writeheader()
-        writer.writerows(rows)
-    os.replace(tmp, out / "bench_certify.csv")
-    text = summary(rows)
-    (out / "bench_certify.md").write_text(text + "\n")
+    text = write_results(out, rows)
     print(text)
     return 0
 

@@ -17,11 +17,12 @@ consistent-pose search (observability). Writes ``crosscheck.csv``, ``crosscheck.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 import sys
 from pathlib import Path
+
+from certifier.jsonio import atomic_write, atomic_write_csv
 
 #: Columns of the printed and saved table: (key in the row, header, format).
 COLUMNS = (
@@ -166,8 +167,8 @@ def vanishing_report(paths: list[Path], out: Path) -> int:
             f"{max(areas, default=0.0):.3g} | {span} |"
         )
     text = "\n".join(lines) + "\n"
-    (out / "vanishing.md").write_text(text)
-    (out / "vanishing.json").write_text(json.dumps(detail, indent=1) + "\n")
+    atomic_write(out / "vanishing.md", text)
+    atomic_write(out / "vanishing.json", json.dumps(detail, indent=1) + "\n")
     print(text)
     print(f"wrote {out / 'vanishing.md'}, {out / 'vanishing.json'}")
     return 0
@@ -271,13 +272,10 @@ def main(argv: list[str] | None = None) -> int:
         rows.append(row)
         worst[f"{path.stem} / {row['mode']}"] = res.worst
         tqdm.write(" ".join(f"{h}={cell(row[k], f)}" for k, h, f in COLUMNS))
-    with open(out / "crosscheck.csv", "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-    (out / "worst.json").write_text(json.dumps(worst, indent=1) + "\n")
+    atomic_write_csv(out / "crosscheck.csv", rows)
+    atomic_write(out / "worst.json", json.dumps(worst, indent=1) + "\n")
     text = markdown(rows, args, CrosscheckConfig(model_step=args.model_step))
-    (out / "crosscheck.md").write_text(text)
+    atomic_write(out / "crosscheck.md", text)
     print(text)
     print(f"wrote {out / 'crosscheck.csv'}, {out / 'crosscheck.md'}, {out / 'worst.json'}")
     return 0 if all(r["passed"] for r in rows) else 1

@@ -15,14 +15,13 @@ replaces the part of ``--doc`` between the markers ``<!-- bench_crush:start -->`
 from __future__ import annotations
 
 import argparse
-import os
-import tempfile
 import time
 from pathlib import Path
 
 import certifier.verify.plan as plan_module
 from agents.plan_library import PLANS_DIR, shipped_path
 from certifier.certificate import Certificate
+from certifier.jsonio import atomic_write
 
 START, END = "<!-- bench_crush:start -->", "<!-- bench_crush:end -->"
 DEFAULT_DOC = "docs/crush_proof.md"
@@ -102,10 +101,7 @@ def write_section(doc: Path, text: str) -> None:
     head, rest = body.split(START, 1)
     _, tail = rest.split(END, 1)
     new = f"{head}{START}\n{text}{END}{tail}"
-    fd, tmp = tempfile.mkstemp(dir=doc.parent, prefix=f".{doc.name}.")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(new)
-    os.replace(tmp, doc)
+    atomic_write(doc, new)
 
 
 def main(argv: list[str] | None = None) -> int:

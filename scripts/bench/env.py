@@ -24,7 +24,6 @@ physics defaults (penetration and final pose error per variant, ``physics_sweep.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import os
 import platform
@@ -34,6 +33,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from certifier.jsonio import atomic_write, atomic_write_csv
 
 DEFAULT_OUT = "out/bench_env"
 #: The squeeze scenario's goal (a first-order form-closure grasp of the 6 cm square, 5 mm disks).
@@ -279,14 +280,11 @@ def save(report: dict, out: Path) -> tuple[Path, Path]:
     """Write the JSON report and a CSV with one row per scenario."""
     out.mkdir(parents=True, exist_ok=True)
     jpath, cpath = out / "bench_env.json", out / "bench_env.csv"
-    jpath.write_text(json.dumps(report, indent=2) + "\n")
+    atomic_write(jpath, json.dumps(report, indent=2) + "\n")
     cols = ["scenario", "env_id", "steps", "repeats", "env_steps_per_s", "env_wrapped_steps_per_s",
             "raw_steps_per_s", "raw_public_steps_per_s", "ratio_env_to_raw", "ratio_env_to_raw_public",
             "env_steps_per_wall_s", "raw_steps_per_wall_s", "ratio_env_to_raw_wall"]
-    with cpath.open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=cols, extrasaction="ignore")
-        w.writeheader()
-        w.writerows(report["scenarios"])
+    atomic_write_csv(cpath, report["scenarios"], cols, extrasaction="ignore")
     return jpath, cpath
 
 
@@ -345,10 +343,7 @@ def main(argv: list[str] | None = None) -> int:
         path = Path(args.out) / "physics_sweep.csv"
         cols = ["variant", "success_rate", "max_penetration_m", "penetration_at_success_m",
                 "final_penetration_m", "final_translation_error_m", "final_rotation_error_rad"]
-        with path.open("w", newline="") as fh:
-            w = csv.DictWriter(fh, fieldnames=cols, extrasaction="ignore")
-            w.writeheader()
-            w.writerows(rows)
+        atomic_write_csv(path, rows, cols, extrasaction="ignore")
         print(f"wrote {path}")
     return 0
 

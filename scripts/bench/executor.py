@@ -27,10 +27,10 @@ import time
 from collections import Counter
 from pathlib import Path
 
-from agents.corpus import atomic_write_text
 from agents.library_build import BuildOptions, build_library
 from agents.plan_library import PlanSpec
 from certifier.executor import ExecutorConfig, Task, local_ray_options, run_tasks
+from certifier.jsonio import atomic_write
 
 
 def noop() -> None:
@@ -203,9 +203,9 @@ def main(argv: list[str] | None = None) -> int:
                         time_limit=args.solve_limit, max_refinements=0)
         speed = bench_speedup([f"irregular:{k}" for k in range(args.shapes)], spec, args.task_limit)
     text = report(speed, overhead, args)
-    atomic_write_text(args.doc, text)
+    atomic_write(args.doc, text)
     raw = Path(args.raw)
-    atomic_write_text(raw, json.dumps({"speed": speed, "overhead": overhead}, indent=1, default=str) + "\n")
+    atomic_write(raw, json.dumps({"speed": speed, "overhead": overhead}, indent=1, default=str) + "\n")
     print(text)
     return 0
 

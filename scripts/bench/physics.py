@@ -39,6 +39,8 @@ from pathlib import Path
 
 import numpy as np
 
+from certifier.jsonio import atomic_write
+
 DEFAULT_OUT = "out/bench_physics"
 DEFAULT_DOC = "docs/bench_physics.md"
 POLICIES = ("random", "squeeze", "pinch")
@@ -247,14 +249,6 @@ def throughput(shape_name: str, steps: int, seed: int) -> dict:
     return row
 
 
-def _write(path: Path, text: str) -> None:
-    """Write atomically (temporary file + rename)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def render_markdown(report: dict) -> str:
     """The ``docs/bench_physics.md`` page of a report."""
     cfg, machine = report["config"], report["machine"]
@@ -358,10 +352,10 @@ def main(argv: list[str] | None = None) -> int:
                               "cpus": os.cpu_count(), "load_average_1min_at_end": os.getloadavg()[0]},
                   "rows": rows, "throughput": rates}
         path = out / f"bench_physics_{name}.json"
-        _write(path, json.dumps(report, indent=2) + "\n")
+        atomic_write(path, json.dumps(report, indent=2) + "\n")
         print(f"wrote {path}")
     if args.doc:
-        _write(Path(args.doc), render_markdown(load_reports(out)))
+        atomic_write(Path(args.doc), render_markdown(load_reports(out)))
         print(f"wrote {args.doc}")
     return 0
 

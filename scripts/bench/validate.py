@@ -39,6 +39,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from agents.plan_library import get_plan, largest_plan, library_status
     from agents.simulate import simulate
+    from certifier.plotting import save as save_figure
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--episodes", type=int, default=200)
@@ -109,8 +110,7 @@ def main(argv: list[str] | None = None) -> int:
     axes[2].set(xlabel="final rotation error (deg)", ylabel="episodes", title="in-set error, plan completed")
     for a in axes:
         a.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out / "validation.png", dpi=120)
+    save_figure(fig, out / "validation.png", dpi=120)
     print(f"wrote {out / 'summary.csv'}, {out / 'episodes.csv'}, {out / 'validation.png'}")
     return 0
 

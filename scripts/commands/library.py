@@ -80,9 +80,10 @@ def _build(args: argparse.Namespace) -> int:
 def _datasheet(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from agents.corpus import atomic_write_text, datasheet
+    from agents.corpus import datasheet
+    from certifier.jsonio import atomic_write
 
     text = datasheet(args.dir, args.title)
-    atomic_write_text(Path(args.dir) / "DATASHEET.md", text)
+    atomic_write(Path(args.dir) / "DATASHEET.md", text)
     print(text, end="")
     return 0
