@@ -23,6 +23,7 @@ def test_the_three_places_are_where_the_map_says():
         ("certifier/mip/grasp.py", "def _non_penetration("),
         ("certifier/mip/rows.py", "def arc_rows("),
         ("certifier/verify/plan.py", "def _advance("),
+        ("certifier/verify/plan.py", "def window("),
         ("certifier/verify/cspace.py", "class SliceSpace"),
         ("grasp_env/rewards.py", "def builtin_reward("),
         ("grasp_env/env.py", "def _reward("),

@@ -27,6 +27,7 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 import shapely
@@ -106,31 +107,96 @@ def verify_plan(
 
     ``on_reach``, if given, receives a :class:`ReachRecord` for every reachable set computed (the
     initial one, one per motion window, the final static one); it does not change the result.
+
+    Stages (one method of :class:`_PlanRun` each; the first that decides the plan answers):
+    the nominal pose's clearance, the caged component at the first waypoint (``R_0``, the
+    certified initial set), one reachable-set step per motion window (with the wedge and crush
+    checks), the static set at the last waypoint, then convergence, the wedge search and
+    observability.
     """
-    config = config or VerifierConfig()
-    t0 = time.perf_counter()
-    records: list[ReachRecord] | None = [] if config.wedge_search_poses > 0 else None
-    if records is not None:
-        user_callback = on_reach
+    run = _PlanRun(shape, waypoints, finger_radius, goal, config or VerifierConfig(), nominal, on_reach)
+    for stage in (run.nominal_clearance, run.start, lambda: run.motion(progress), run.last_waypoint):
+        decided = stage()
+        if decided is not None:
+            return decided
+    return run.conclude()
 
-        def on_reach(record: ReachRecord) -> None:
-            records.append(record)
-            if user_callback is not None:
-                user_callback(record)
 
-    w = as_waypoints(waypoints)
-    r = check_radius(finger_radius)
-    g, q0 = as_pose(goal), as_pose(nominal)
-    n = config.plan_theta_intervals
-    bounds, _, _ = workspace(shape, w.reshape(-1, 2), r, config.escape_margin)
-    unknown = PropertyResult(Verdict.UNKNOWN, "not evaluated: invariance is not certified")
-    observability = consistent_pose_search(shape, w[-1], r, g, config)
+class _PlanRun:
+    """The state that the stages of one :func:`verify_plan` call share (plan, resolution, reachable
+    set, certified initial set, per-waypoint summaries, crush bookkeeping). Each stage returns the
+    :class:`PlanResult` when it decides the plan, else None."""
 
-    def done(inv, conv, init=None, err=None, steps=()):
-        return PlanResult(inv, conv, observability, init, err, tuple(steps), time.perf_counter() - t0)
+    def __init__(
+        self,
+        shape: Shape,
+        waypoints: object,
+        finger_radius: float,
+        goal: Sequence[float],
+        config: VerifierConfig,
+        nominal: Sequence[float],
+        on_reach: ReachCallback | None,
+    ) -> None:
+        self.t0 = time.perf_counter()
+        self.shape, self.config = shape, config
+        # the wedge search (at the end) drives the plan with the records of every reachable set
+        self.records: list[ReachRecord] | None = [] if config.wedge_search_poses > 0 else None
+        self.user_on_reach = on_reach
+        self.w = as_waypoints(waypoints)
+        self.r = check_radius(finger_radius)
+        self.g, self.q0 = as_pose(goal), as_pose(nominal)
+        self.n = config.plan_theta_intervals
+        self.bounds = workspace(shape, self.w.reshape(-1, 2), self.r, config.escape_margin)[0]
+        self.unknown = PropertyResult(Verdict.UNKNOWN, "not evaluated: invariance is not certified")
+        self.observability = consistent_pose_search(shape, self.w[-1], self.r, self.g, config)
+        self.reach: Reach = {}
+        self.initial: SlicedPoseSet | None = None
+        self.steps: list[StepSummary] = []
+        self.windows = motion_windows(self.w, config.motion_step)
+        self.stage: _Stage | None = None  # the previous window (the static start needs no wedge check)
+        self.crush_stats = CrushStats()
+        self.crush_open: PropertyResult | None = None  # the first window whose crush freedom is unproved
+        self.witness: Witness | None = None  # the crush proof's last witness (carried across windows)
+        self.substeps = 0  # windows since the last waypoint
+        self.final: SliceSpace | None = None  # the static space at the last waypoint
 
-    gap = finger_clearances(shape, w[0], r, q0)[0]
-    if gap.min() < -1e-9:
+    @property
+    def recording(self) -> bool:
+        return self.records is not None or self.user_on_reach is not None
+
+    def record(self, record: ReachRecord) -> None:
+        """Hand a reachable set to the wedge search's records and to the caller's ``on_reach``."""
+        if self.records is not None:
+            self.records.append(record)
+        if self.user_on_reach is not None:
+            self.user_on_reach(record)
+
+    def space(self, fingers: np.ndarray, **kw: Any) -> SliceSpace:
+        """The over-approximate free space of the fingers at ``fingers`` (``motion=`` for a window)."""
+        return SliceSpace.from_config(
+            self.shape, fingers, self.r, self.n, self.bounds, "over", self.config, **kw
+        )
+
+    def done(
+        self,
+        inv: PropertyResult,
+        conv: PropertyResult,
+        err: tuple[float, float] | None = None,
+    ) -> PlanResult:
+        return PlanResult(
+            inv, conv, self.observability, self.initial, err, tuple(self.steps), time.perf_counter() - self.t0
+        )
+
+    def refuted_or_unknown(self, inv: PropertyResult) -> PlanResult:
+        """Invariance ``inv`` not certified: convergence is refuted with it, else not evaluated."""
+        return self.done(inv, inv if inv.verdict is Verdict.REFUTED else self.unknown)
+
+    # ---- stage 1: the nominal pose ------------------------------------------------------------
+    def nominal_clearance(self) -> PlanResult | None:
+        """REFUTED when the nominal pose overlaps a finger at the first waypoint."""
+        gap = finger_clearances(self.shape, self.w[0], self.r, self.q0)[0]
+        if gap.min() >= -1e-9:
+            return None
         k = int(np.argmin(gap))
         inv = PropertyResult(
             Verdict.REFUTED,
@@ -138,94 +204,88 @@ def verify_plan(
             f"waypoint (penetration {-gap[k] * 1e3:.3g} mm)",
             witness={"finger": k},
         )
-        return done(inv, inv)
-    start = SliceSpace.from_config(
-        shape,
-        w[0],
-        r,
-        n,
-        bounds,
-        "over",
-        config,
-    )
-    flood = start.flood(start.nodes_at(*q0), config.max_slices)
-    if flood.escape is not None or flood.exhausted:
-        inv = _static_refutation(shape, w[0], r, q0, config, 0, 0.0)
-        conv = inv if inv.verdict is Verdict.REFUTED else unknown
-        return done(inv, conv)
-    reach = _union_by_slice(start, flood.nodes)
-    if on_reach is not None:
-        on_reach(ReachRecord("initial", 0, 0, 0.0, 0, 0.0, w[0].copy(), 0.0, n, reach))
-    initial = initial_set(shape, w[0], r, n, bounds, reach, config)
-    steps = [_summary(0, 0, reach, g, n)]
-    windows = all_windows = motion_windows(w, config.motion_step)
-    n_windows = len(windows)
-    if progress:
-        from tqdm import tqdm
+        return self.done(inv, inv)
 
-        windows = tqdm(windows, desc="verify plan", unit="window")
-    count = 0
-    stage: _Stage | None = None  # the previous window (the static start needs no wedge check)
-    crush = CrushContext(
-        shape,
-        w,
-        r,
-        (float(g[0]), float(g[1]), float(g[2])),
-        bounds,
-        config.crush_max_depth,
-        config.crush_candidates,
-        config.crush_refute_factor,
-        config,
-    )
-    crush_stats = CrushStats()
-    witness: Witness | None = None
-    crush_open: PropertyResult | None = None  # the first window whose crush freedom is unproved
-    for idx, win in enumerate(windows):
-        space = SliceSpace.from_config(
-            shape,
-            win.centres,
-            r,
-            n,
-            bounds,
-            "over",
-            config,
-            motion=win.radius,
-        )
-        before = reach
-        reach, nodes, failure, components = _advance(space, reach, config)
-        count += 1
-        where = f"segments {win.seg_start}-{win.seg_end} (s up to {win.s_end:.3g})"
-        if failure is None and stage is not None:
-            wedge = _wedge_verdict(shape, w, r, n, bounds, config, stage, space, all_windows[idx - 1])
-            if wedge is not None:
-                return done(wedge, unknown, initial, None, steps)
-        stage = _Stage(space, nodes, before, plan_point(w, win.seg_start, win.s_start))
-        if failure == "escape":
-            later = [(x.seg_end, x.s_end) for x in all_windows[idx:]]
-            inv = _escape_verdict(shape, w, r, q0, config, later)
-            conv = inv if inv.verdict is Verdict.REFUTED else unknown
-            return done(inv, conv, initial, None, steps)
-        if failure == "empty":
-            inv = PropertyResult(
-                Verdict.REFUTED,
-                f"no collision-free pose remains in {where}: the fingers would crush the object",
-                witness={"segment": win.seg_end, "s": win.s_end},
-                details={"step": win.seg_start},
+    # ---- stage 2: R_0, the certified initial set ------------------------------------------------
+    def start(self) -> PlanResult | None:
+        """Flood the caged component of the nominal pose at the first waypoint; its surely-free part
+        is the certified initial set. An escape or an exhausted budget decides the plan."""
+        w, n = self.w, self.n
+        start = self.space(w[0])
+        flood = start.flood(start.nodes_at(*self.q0), self.config.max_slices)
+        if flood.escape is not None or flood.exhausted:
+            return self.refuted_or_unknown(
+                _static_refutation(self.shape, w[0], self.r, self.q0, self.config, 0, 0.0)
             )
-            return done(inv, inv, initial, None, steps)
-        if failure == "budget":
-            inv = PropertyResult(Verdict.UNKNOWN, f"slice budget exhausted in {where}")
-            return done(inv, unknown, initial, None, steps)
+        self.reach = _union_by_slice(start, flood.nodes)
+        if self.recording:
+            self.record(ReachRecord("initial", 0, 0, 0.0, 0, 0.0, w[0].copy(), 0.0, n, self.reach))
+        self.initial = initial_set(self.shape, w[0], self.r, n, self.bounds, self.reach, self.config)
+        self.steps.append(_summary(0, 0, self.reach, self.g, n))
+        return None
+
+    # ---- stage 3: one reachable-set step per motion window ---------------------------------------
+    def motion(self, progress: bool) -> PlanResult | None:
+        """Advance the reachable set through every motion window (:meth:`window`)."""
+        g = self.g
+        crush = CrushContext(
+            self.shape,
+            self.w,
+            self.r,
+            (float(g[0]), float(g[1]), float(g[2])),
+            self.bounds,
+            self.config.crush_max_depth,
+            self.config.crush_candidates,
+            self.config.crush_refute_factor,
+            self.config,
+        )
+        windows: Sequence[MotionWindow] = self.windows
+        if progress:
+            from tqdm import tqdm
+
+            windows = tqdm(windows, desc="verify plan", unit="window")
+        for idx, win in enumerate(windows):
+            decided = self.window(idx, win, crush)
+            if decided is not None:
+                return decided
+        return None
+
+    def window(self, idx: int, win: MotionWindow, crush: CrushContext) -> PlanResult | None:
+        """``R_k`` of one window (:func:`_advance`), then the previous window's wedge check, the
+        reachable set's failures (escape, emptied, budget) and this window's crush-freedom proof."""
+        space = self.space(win.centres, motion=win.radius)
+        before = self.reach
+        self.reach, nodes, failure, components = _advance(space, before, self.config)
+        self.substeps += 1
+        if failure is None and self.stage is not None:
+            wedge = _wedge_verdict(
+                self.shape,
+                self.w,
+                self.r,
+                self.n,
+                self.bounds,
+                self.config,
+                self.stage,
+                space,
+                self.windows[idx - 1],
+            )
+            if wedge is not None:
+                return self.done(wedge, self.unknown)
+        self.stage = _Stage(space, nodes, before, plan_point(self.w, win.seg_start, win.s_start))
+        if failure is not None:
+            return self.window_failure(idx, win, failure)
         span = (win.seg_start + win.s_start, win.seg_end + win.s_end)
-        witness, crushed = prove_window(crush, space, components, reach, before, span, witness, crush_stats)
+        self.witness, crushed = prove_window(
+            crush, space, components, self.reach, before, span, self.witness, self.crush_stats
+        )
         if crushed is not None:
             # an unproved window is not final: a later instant may still refute the plan exactly
-            inv = _crush_verdict(crushed, len(w) - 1, idx, crush_stats)
+            inv = _crush_verdict(crushed, len(self.w) - 1, idx, self.crush_stats)
             if inv.verdict is Verdict.REFUTED:
-                return done(inv, inv, initial, None, steps)
-            crush_open = crush_open or inv
-        if on_reach is not None:
-            on_reach(
+                return self.done(inv, inv)
+            self.crush_open = self.crush_open or inv
+        if self.recording:
+            self.record(
                 ReachRecord(
                     "window",
                     idx,
@@ -235,77 +295,132 @@ def verify_plan(
                     win.s_end,
                     win.centres.copy(),
                     win.radius,
-                    n,
-                    reach,
+                    self.n,
+                    self.reach,
                 )
             )
         if win.s_end == 1.0:
-            steps.append(_summary(win.seg_end + 1, count, reach, g, n))
-            count = 0
-    final = SliceSpace.from_config(
-        shape,
-        w[-1],
-        r,
-        n,
-        bounds,
-        "over",
-        config,
-    )
-    reach, _, failure, _ = _advance(final, reach, config)
-    if failure is None and stage is not None:
-        wedge = _wedge_verdict(shape, w, r, n, bounds, config, stage, final, all_windows[-1])
-        if wedge is not None:
-            return done(wedge, unknown, initial, None, steps)
-    if failure == "empty":
-        inv = PropertyResult(
-            Verdict.REFUTED,
-            "no collision-free pose remains at the last waypoint: the fingers would crush the object",
-            witness={"segment": len(w) - 1, "substep": 0},
-            details={"step": len(w) - 2},
-        )
-        return done(inv, inv, initial, None, steps)
-    if failure is not None:  # the static end state lies inside the last sub-step's set; keep it honest
-        inv = PropertyResult(Verdict.UNKNOWN, f"final static check failed ({failure})")
-        return done(inv, unknown, initial, None, steps)
-    if crush_open is not None:
-        return done(crush_open, unknown, initial, None, steps)
-    if on_reach is not None:
-        last, s_last = max(len(w) - 2, 0), (1.0 if len(w) > 1 else 0.0)
-        on_reach(ReachRecord("final", n_windows, last, s_last, last, s_last, w[-1].copy(), 0.0, n, reach))
-    inv = PropertyResult(
-        Verdict.CERTIFIED,
-        f"the over-approximate reachable set stays bounded through all {len(w) - 1} segments "
-        f"({n_windows} motion windows, every finger within {config.motion_step * 500:.3g} mm of its "
-        f"window centre; {n} orientation intervals), and every reachable component of every window "
-        f"holds an exactly collision-free pose at every instant ({crush_stats.spans} witness spans, "
-        f"{crush_stats.splits} splits; no crush)",
-        details={
-            "theta_intervals": n,
-            "motion_step_mm": config.motion_step * 1e3,
-            "windows": n_windows,
-            "crush": crush_stats.to_dict(),
-        },
-    )
-    conv, err = _convergence(shape, w[-1], r, g, final, reach, config)
-    steps.append(_summary(len(w) - 1, 0, reach, g, n))
-    if records is not None and conv.verdict is Verdict.CERTIFIED and initial is not None:
-        from certifier.verify.crosscheck import wedge_search  # it drives the plan with our records
+            self.steps.append(_summary(win.seg_end + 1, self.substeps, self.reach, self.g, self.n))
+            self.substeps = 0
+        return None
 
-        inv = wedge_search(shape, w, r, records, initial, err, g, config, inv)
-        if inv.verdict is not Verdict.CERTIFIED:
-            conv = PropertyResult(Verdict.UNKNOWN, "not evaluated: the fingers wedge a sampled object")
-    if (
-        observability.verdict is Verdict.REFUTED
-        and observability.witness is not None
-        and len(observability.witness) == 3
-    ):
-        # say whether the other consistent pose could actually be reached from the initial set
-        x, y, th = (float(v) for v in observability.witness)
-        reachable = any(j in reach and reach[j].covers(shapely.Point(x, y)) for j in slice_of(th, n))
-        observability = replace(
-            observability, details={**observability.details, "witness_reachable": reachable}
+    def window_failure(self, idx: int, win: MotionWindow, failure: str) -> PlanResult:
+        """The verdict of a window whose reachable set escapes, empties or exhausts the budget."""
+        where = f"segments {win.seg_start}-{win.seg_end} (s up to {win.s_end:.3g})"
+        if failure == "escape":
+            later = [(x.seg_end, x.s_end) for x in self.windows[idx:]]
+            return self.refuted_or_unknown(
+                _escape_verdict(self.shape, self.w, self.r, self.q0, self.config, later)
+            )
+        if failure == "empty":
+            inv = PropertyResult(
+                Verdict.REFUTED,
+                f"no collision-free pose remains in {where}: the fingers would crush the object",
+                witness={"segment": win.seg_end, "s": win.s_end},
+                details={"step": win.seg_start},
+            )
+            return self.done(inv, inv)
+        return self.done(PropertyResult(Verdict.UNKNOWN, f"slice budget exhausted in {where}"), self.unknown)
+
+    # ---- stage 4: the fingers at rest at the last waypoint ----------------------------------------
+    def last_waypoint(self) -> PlanResult | None:
+        """The static reachable set at the last waypoint (with the last window's wedge check); an
+        unproved crush window of stage 3 decides here, after every window had its chance to refute."""
+        w = self.w
+        self.final = self.space(w[-1])
+        self.reach, _, failure, _ = _advance(self.final, self.reach, self.config)
+        if failure is None and self.stage is not None:
+            wedge = _wedge_verdict(
+                self.shape,
+                w,
+                self.r,
+                self.n,
+                self.bounds,
+                self.config,
+                self.stage,
+                self.final,
+                self.windows[-1],
+            )
+            if wedge is not None:
+                return self.done(wedge, self.unknown)
+        if failure == "empty":
+            inv = PropertyResult(
+                Verdict.REFUTED,
+                "no collision-free pose remains at the last waypoint: the fingers would crush the object",
+                witness={"segment": len(w) - 1, "substep": 0},
+                details={"step": len(w) - 2},
+            )
+            return self.done(inv, inv)
+        if failure is not None:  # the static end state lies inside the last sub-step's set; keep it honest
+            return self.done(
+                PropertyResult(Verdict.UNKNOWN, f"final static check failed ({failure})"), self.unknown
+            )
+        if self.crush_open is not None:
+            return self.done(self.crush_open, self.unknown)
+        if self.recording:
+            last, s_last = max(len(w) - 2, 0), (1.0 if len(w) > 1 else 0.0)
+            self.record(
+                ReachRecord(
+                    "final",
+                    len(self.windows),
+                    last,
+                    s_last,
+                    last,
+                    s_last,
+                    w[-1].copy(),
+                    0.0,
+                    self.n,
+                    self.reach,
+                )
+            )
+        return None
+
+    # ---- stage 5: invariance certified; convergence, wedge search, observability ------------------
+    def conclude(self) -> PlanResult:
+        """Invariance CERTIFIED; then convergence on the final set, the adversarial wedge search
+        (when configured) and whether an observability counter-example is reachable."""
+        inv = self.certified_invariance()
+        conv, err = _convergence(self.shape, self.w[-1], self.r, self.g, self.final, self.reach, self.config)
+        self.steps.append(_summary(len(self.w) - 1, 0, self.reach, self.g, self.n))
+        if self.records is not None and conv.verdict is Verdict.CERTIFIED and self.initial is not None:
+            from certifier.verify.crosscheck import wedge_search  # it drives the plan with our records
+
+            inv = wedge_search(
+                self.shape, self.w, self.r, self.records, self.initial, err, self.g, self.config, inv
+            )
+            if inv.verdict is not Verdict.CERTIFIED:
+                conv = PropertyResult(Verdict.UNKNOWN, "not evaluated: the fingers wedge a sampled object")
+        self.observability = self.observability_reachability()
+        return self.done(inv, conv, err)
+
+    def certified_invariance(self) -> PropertyResult:
+        """The CERTIFIED invariance result with the resolution and crush-proof statistics."""
+        n, n_windows, config = self.n, len(self.windows), self.config
+        return PropertyResult(
+            Verdict.CERTIFIED,
+            f"the over-approximate reachable set stays bounded through all {len(self.w) - 1} segments "
+            f"({n_windows} motion windows, every finger within {config.motion_step * 500:.3g} mm of its "
+            f"window centre; {n} orientation intervals), and every reachable component of every window "
+            f"holds an exactly collision-free pose at every instant ({self.crush_stats.spans} witness spans, "
+            f"{self.crush_stats.splits} splits; no crush)",
+            details={
+                "theta_intervals": n,
+                "motion_step_mm": config.motion_step * 1e3,
+                "windows": n_windows,
+                "crush": self.crush_stats.to_dict(),
+            },
         )
-    return done(inv, conv, initial, err, steps)
+
+    def observability_reachability(self) -> PropertyResult:
+        """The observability result, noting whether a refuting consistent pose is reachable."""
+        obs = self.observability
+        if obs.verdict is not Verdict.REFUTED or obs.witness is None or len(obs.witness) != 3:
+            return obs
+        # say whether the other consistent pose could actually be reached from the initial set
+        x, y, th = (float(v) for v in obs.witness)
+        reach, n = self.reach, self.n
+        reachable = any(j in reach and reach[j].covers(shapely.Point(x, y)) for j in slice_of(th, n))
+        return replace(obs, details={**obs.details, "witness_reachable": reachable})
 
 
 def _advance(
