@@ -63,7 +63,7 @@ import shapely.ops
 from shapely.geometry import Point, Polygon
 
 from certifier.geometry import Shape
-from certifier.geometry.primitives import wrap_angle
+from certifier.geometry.primitives import rotate_xy, rotation, wrap_angle
 
 #: Absolute extra erosion (metres) absorbing floating-point error.
 ABS_MARGIN = 1e-7
@@ -195,8 +195,7 @@ class BandCage:
         got = self._rotated.get(j)
         if got is None:
             th = -math.pi + (j + 0.5) * 2 * math.pi / self.config.n_intervals
-            c, s = math.cos(th), math.sin(th)
-            m = np.array([[-c, s], [-s, -c]])  # x -> -R(θ) x
+            m = -rotation(th)  # x -> -R(θ) x
             got = [ring @ m.T for ring in self._rings]
             self._rotated[j] = got
         return got
@@ -395,9 +394,8 @@ class ChordCycle:
         if self.width <= 0 or n < 3:
             return False
         x, y, th = (float(v) for v in pose)
-        c, s = math.cos(th), math.sin(th)
-        bx = x + c * self.ref[0] - s * self.ref[1]
-        by = y + s * self.ref[0] + c * self.ref[1]
+        rx, ry = rotate_xy(self.ref[0], self.ref[1], th)
+        bx, by = x + rx, y + ry
         rel = [(px - bx, py - by) for px, py in pts]  # fingers seen from the body point
         phi = [math.atan2(ry, rx) for rx, ry in rel]
         w2, tiny2, two_pi = self.width**2, ABS_MARGIN**2, 2 * math.pi

@@ -32,7 +32,6 @@ independent verifier whether the recorded trajectory itself certifies the grasp
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -42,6 +41,7 @@ import numpy as np
 from certifier.geometry import Shape
 from certifier.geometry.facets import facets
 from certifier.geometry.immobilize import SPAN_TOL, is_form_closure, wrench_matrix
+from certifier.geometry.primitives import unrotate
 from certifier.geometry.shape import shape_digest
 from certifier.geometry.symmetry import symmetry_group
 from grasp_env.cage_check import BandCage, BandCageConfig
@@ -232,9 +232,7 @@ class CertifierOracle:
         """
         r, o = self._config.finger_radius, self.options
         x, y, th = (float(v) for v in object_pose)
-        c, s = math.cos(th), math.sin(th)
-        d = np.asarray(fingers, dtype=float) - np.array([x, y])
-        body = np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]])
+        body = unrotate(np.asarray(fingers, dtype=float) - np.array([x, y]), th)
         start, edge, normal, corners, corner_normals = self._facet_arrays
         rel = body[:, None, :] - start[None]
         u = np.einsum("nfk,fk->nf", rel, edge) / np.einsum("fk,fk->f", edge, edge)

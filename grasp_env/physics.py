@@ -48,6 +48,7 @@ import pymunk
 
 from certifier.geometry import Shape
 from certifier.geometry.distance import ShapeDistance
+from certifier.geometry.primitives import unrotate_xy
 from grasp_env.config import GRAVITY, EnvConfig
 
 OBJECT_COLLISION_TYPE = 1
@@ -331,8 +332,7 @@ class GraspScene:
                 # object at its current placement: q = x + R(-w dt) (p' - x').
                 ex, ey = px + (ux - vx) * dt - x, py + (uy - vy) * dt - y
                 if spin:
-                    c, s = math.cos(w * dt), math.sin(w * dt)
-                    ex, ey = c * ex + s * ey, c * ey - s * ex
+                    ex, ey = unrotate_xy(ex, ey, w * dt)
                 lb = self._point_distance(x + ex, y + ey) - self._radius - margin
                 if lb < crush:
                     self.crush_depth = -lb

@@ -9,13 +9,13 @@ along its body x axis) and the fingers as red disks (at least 2 px wide).
 
 from __future__ import annotations
 
-import math
 import os
 from dataclasses import dataclass
 
 import numpy as np
 
 from certifier.geometry import Shape
+from certifier.geometry.transforms import transform_points
 from certifier.pose_set import PoseBox, PoseSet
 
 os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
@@ -51,8 +51,7 @@ def _pygame():
 
 
 def _placed(part: np.ndarray, pose: np.ndarray) -> np.ndarray:
-    c, s = math.cos(pose[2]), math.sin(pose[2])
-    return part @ np.array([[c, s], [-s, c]]) + pose[:2]
+    return transform_points(part, pose)
 
 
 class Renderer:

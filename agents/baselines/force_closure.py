@@ -32,6 +32,7 @@ from shapely.geometry import LineString
 
 from agents.baselines.planned import PRESS, PlannedAgent, route_via_circle
 from certifier.geometry import Shape, shape_digest
+from certifier.geometry.primitives import edge_vectors, unit_normals
 from grasp_env.config import EnvConfig
 
 
@@ -66,15 +67,15 @@ def contact_candidates(
     poly = shape.polygon
     reach = 4.0 * shape.circumradius + 1.0
     pts, nrm = [], []
+    edges = edge_vectors(b)
+    outwards = unit_normals(edges)  # counter-clockwise boundary
     for i in range(len(b)):
-        a, c = b[i], b[(i + 1) % len(b)]
-        d = c - a
+        a, d, outward = b[i], edges[i], outwards[i]
         length = float(np.linalg.norm(d))
         usable = length - 2 * cfg.edge_margin
         if usable <= 0:
             continue
         k = max(1, int(usable // cfg.spacing) + 1)
-        outward = np.array([d[1], -d[0]]) / length  # counter-clockwise boundary
         for s in np.linspace(cfg.edge_margin, length - cfg.edge_margin, k) if k > 1 else [length / 2]:
             p = a + d * (s / length)
             ray = LineString([tuple(p + outward * (finger_radius + 1e-4)), tuple(p + outward * reach)])

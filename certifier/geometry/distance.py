@@ -13,7 +13,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from certifier.geometry.primitives import edge_normals
+from certifier.geometry.primitives import edge_normals, unrotate_xy
 from certifier.geometry.shape import Shape, shape_digest
 
 
@@ -41,10 +41,9 @@ class ShapeDistance:
         """Signed distances (P, M) from world ``points`` (M, 2) to the object at ``poses`` (P, 3)."""
         poses = np.asarray(poses, dtype=float).reshape(-1, 3)
         points = np.asarray(points, dtype=float).reshape(-1, 2)
-        c, s = np.cos(poses[:, 2:3]), np.sin(poses[:, 2:3])               # (P, 1)
         dx = points[None, :, 0] - poses[:, 0:1]                            # (P, M)
         dy = points[None, :, 1] - poses[:, 1:2]
-        return self._body(c * dx + s * dy, c * dy - s * dx)               # body frame
+        return self._body(*unrotate_xy(dx, dy, poses[:, 2:3]))            # body frame
 
     def body(self, u: np.ndarray) -> np.ndarray:
         """Signed distances (...) of body-frame points ``u`` (..., 2) to the object."""

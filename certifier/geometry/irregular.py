@@ -40,6 +40,7 @@ import shapely
 from shapely.geometry import Polygon
 
 from certifier.errors import ShapeError
+from certifier.geometry.primitives import rotation
 from certifier.geometry.shape import Shape
 
 #: Bounds (metres) of the overall size, the largest distance between two points of the shape.
@@ -82,8 +83,7 @@ def _part(rng: np.random.Generator) -> np.ndarray:
     phi = rng.uniform(0.0, 2 * math.pi)
     scale = rng.uniform(0.6, 1.0)
     pts = np.column_stack([np.cos(angles), b * np.sin(angles)])
-    c, s = math.cos(phi), math.sin(phi)
-    return scale * pts @ np.array([[c, s], [-s, c]])
+    return scale * pts @ rotation(phi).T  # rows rotated by phi
 
 
 def _part_ok(pts: np.ndarray) -> bool:

@@ -1,9 +1,12 @@
 """Planar primitives shared by the MIP rows, the verifier's exact checks and the environment: angle
 wrapping, rotations, edge normals (one definition each).
 
-Conventions: angles in radians; :func:`wrap_angle` maps to ``[-pi, pi)``. ``R(theta)`` rotates
-counter-clockwise. A polygon's vertices are counter-clockwise, edge ``k`` runs from vertex ``k`` to
-vertex ``k + 1`` (cyclically), and its outward unit normal is the edge direction turned by ``-pi/2``.
+Conventions: angles in radians; :func:`wrap_angle` maps to ``[-pi, pi)``, :func:`angle_distance`
+is the distance on the circle. ``R(theta)`` rotates counter-clockwise (:func:`rotation` as a
+matrix; :func:`rotate` / :func:`unrotate` apply ``R`` / ``R.T`` to vectors, per vector angles
+allowed; ``rotate_xy`` / ``unrotate_xy`` on components, for scalar loops). A polygon's vertices
+are counter-clockwise, edge ``k`` runs from vertex ``k`` to vertex ``k + 1`` (cyclically), and its
+outward unit normal is the edge direction turned by ``-pi/2``.
 The verifier shares these arithmetic helpers with the MIP, not its models.
 """
 
@@ -21,17 +24,49 @@ def wrap_angle(theta: float | np.ndarray) -> float | np.ndarray:
     return (float(theta) + math.pi) % (2 * math.pi) - math.pi
 
 
+def _cos_sin(theta: float | np.ndarray) -> tuple[float | np.ndarray, float | np.ndarray]:
+    """``cos``, ``sin`` of a float (``math``) or elementwise of an array (``numpy``)."""
+    if isinstance(theta, np.ndarray):
+        return np.cos(theta), np.sin(theta)
+    t = float(theta)
+    return math.cos(t), math.sin(t)
+
+
 def rotation(theta: float) -> np.ndarray:
     """The 2x2 counter-clockwise rotation matrix R(theta)."""
     c, s = math.cos(theta), math.sin(theta)
     return np.array([[c, -s], [s, c]])
 
 
-def rotate(u: np.ndarray, theta: float) -> np.ndarray:
-    """``R(theta) @ u`` for vectors ``u`` of shape (2,) or rows of shape (k, 2)."""
-    c, s = math.cos(theta), math.sin(theta)
+def rotate_xy(x: float | np.ndarray, y: float | np.ndarray, theta: float | np.ndarray) -> tuple:
+    """Components of ``R(theta) @ (x, y)``; floats or arrays, broadcast together (plain floats stay
+    plain, for scalar inner loops)."""
+    c, s = _cos_sin(theta)
+    return c * x - s * y, s * x + c * y
+
+
+def unrotate_xy(x: float | np.ndarray, y: float | np.ndarray, theta: float | np.ndarray) -> tuple:
+    """Components of ``R(theta).T @ (x, y)`` (the inverse rotation), like :func:`rotate_xy`."""
+    c, s = _cos_sin(theta)
+    return c * x + s * y, c * y - s * x
+
+
+def rotate(u: np.ndarray, theta: float | np.ndarray) -> np.ndarray:
+    """``R(theta) @ u`` for vectors ``u`` of shape (..., 2); an array ``theta`` rotates each vector
+    by its own angle (broadcast against ``u[..., 0]``)."""
     u = np.asarray(u, dtype=float)
-    return np.stack([c * u[..., 0] - s * u[..., 1], s * u[..., 0] + c * u[..., 1]], axis=-1)
+    return np.stack(rotate_xy(u[..., 0], u[..., 1], theta), axis=-1)
+
+
+def unrotate(u: np.ndarray, theta: float | np.ndarray) -> np.ndarray:
+    """``R(theta).T @ u`` for vectors ``u`` of shape (..., 2) (world to body frame), like :func:`rotate`."""
+    u = np.asarray(u, dtype=float)
+    return np.stack(unrotate_xy(u[..., 0], u[..., 1], theta), axis=-1)
+
+
+def angle_distance(a: float, b: float) -> float:
+    """``|a - b|`` on the circle, in ``[0, pi]`` (exact IEEE remainder, no rounding of the wrap)."""
+    return abs(math.remainder(a - b, 2 * math.pi))
 
 
 def edge_vectors(vertices: np.ndarray) -> np.ndarray:

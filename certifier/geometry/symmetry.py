@@ -28,7 +28,7 @@ import numpy as np
 import shapely
 import shapely.affinity
 
-from certifier.geometry.primitives import rotation, wrap_angle
+from certifier.geometry.primitives import rotate, rotation, wrap_angle
 from certifier.geometry.shape import Shape, shape_digest
 
 #: Tolerance (metres) of the symmetry test: boundaries within this Hausdorff distance coincide.
@@ -86,11 +86,7 @@ class Symmetry:
         off = self.angle_offset(d)
         alpha = off - d
         c = np.asarray(self.centre, dtype=float)
-        rc = np.stack([np.cos(q[:, 2]) * c[0] - np.sin(q[:, 2]) * c[1],
-                       np.sin(q[:, 2]) * c[0] + np.cos(q[:, 2]) * c[1]], axis=1)
-        t2 = q[:, 2] + alpha
-        rc2 = np.stack([np.cos(t2) * c[0] - np.sin(t2) * c[1], np.sin(t2) * c[0] + np.cos(t2) * c[1]], axis=1)
-        xy = q[:, :2] + rc - rc2
+        xy = q[:, :2] + rotate(c, q[:, 2]) - rotate(c, q[:, 2] + alpha)
         return np.linalg.norm(xy - g[:2], axis=1), np.abs(off)
 
     def to_dict(self) -> dict[str, object]:

@@ -47,6 +47,7 @@ from shapely.geometry import Polygon
 from certifier.constants import DEFAULTS
 from certifier.errors import InfeasibleError
 from certifier.geometry import Shape
+from certifier.geometry.primitives import rotation
 from certifier.geometry.transforms import dilated_shape
 from certifier.mip import rows
 from certifier.mip.grasp_geometry import (
@@ -426,12 +427,7 @@ class _Builder:
         lo_r, hi_r = cfg.contact_rho_margin, 1 - cfg.contact_rho_margin
         for n, side in itertools.product(range(N), sides):
             t, s = side
-            Rot = np.array(
-                [
-                    [math.cos(s * self.th[t]), -math.sin(s * self.th[t])],
-                    [math.sin(s * self.th[t]), math.cos(s * self.th[t])],
-                ]
-            )
+            Rot = rotation(s * self.th[t])
             m.cons.add(sum(m.c[n, side, f] for f in range(E)) <= 1)
             for f, el in enumerate(self.elements):
                 if el.is_vertex_point:

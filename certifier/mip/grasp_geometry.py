@@ -26,7 +26,7 @@ from scipy.spatial import ConvexHull, QhullError
 from shapely.geometry import Point
 
 from certifier.geometry import Shape
-from certifier.geometry.primitives import edge_vectors, unit_normals
+from certifier.geometry.primitives import angle_distance, edge_vectors, unit_normals
 from certifier.geometry.symmetry import symmetry_group
 
 
@@ -128,7 +128,7 @@ def direction_structure(elements: list[ContactElement], tol: float = 1e-3) -> Di
         for n in el.normals:
             a = _angle(n)
             for k, b in enumerate(angles):
-                if abs(math.remainder(a - b, 2 * math.pi)) < tol:
+                if angle_distance(a, b) < tol:
                     dirs.append(k)
                     break
             else:
@@ -143,7 +143,7 @@ def direction_structure(elements: list[ContactElement], tol: float = 1e-3) -> Di
     anti = tuple(
         (i, j)
         for i, j in itertools.combinations(range(len(ang)), 2)
-        if abs(math.remainder(ang[i] - ang[j] - math.pi, 2 * math.pi)) < tol
+        if angle_distance(ang[i] - ang[j], math.pi) < tol
     )
     return DirectionStructure(ang, tuple(element_dirs), tuple(succ), anti)
 
@@ -294,7 +294,7 @@ def other_consistent_pose(
     syms = shape_symmetries(shape)
 
     def far_pose(th: float, inter: shapely.Geometry, dth: float) -> tuple[float, float, float] | None:
-        near_sym = any(abs(math.remainder(th - s, 2 * math.pi)) <= goal_radius[1] + dth for s in syms)
+        near_sym = any(angle_distance(th, s) <= goal_radius[1] + dth for s in syms)
         for g in getattr(inter, "geoms", [inter]):
             if g.is_empty:
                 continue

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from certifier.geometry import Shape
-from certifier.geometry.primitives import wrap_angle
+from certifier.geometry.primitives import angle_distance, edge_vectors, unit_normals, wrap_angle
 from certifier.planners.base import Candidate, PlanRequest, Proposals
 from certifier.planners.goals import GoalGrasp, ray_contact, snap_to_contact
 
@@ -182,7 +182,7 @@ def ring_angles(rule: str, pts: np.ndarray, normals: np.ndarray, n_fingers: int,
         angles: list[float] = []
         for k, n in enumerate(normals):
             a = math.atan2(n[1], n[0])
-            if any(abs(math.remainder(a - b, 2 * math.pi)) < math.pi / n_fingers for b in angles):
+            if any(angle_distance(a, b) < math.pi / n_fingers for b in angles):
                 a = radial[k]
             angles.append(a)
     elif rule == "radial":
@@ -210,12 +210,8 @@ def extra_angles(angles: list[float], count: int) -> list[float]:
 def min_width(shape: Shape) -> float:
     """The object's minimum width: the narrowest strip holding its convex hull (exact, over hull edges)."""
     hull = np.asarray(shape.polygon.convex_hull.exterior.coords)[:-1]
-    best = math.inf
-    for a, b in zip(hull, np.roll(hull, -1, axis=0), strict=True):
-        e = b - a
-        n = np.array([-e[1], e[0]]) / max(float(np.linalg.norm(e)), 1e-15)
-        best = min(best, float(np.max(np.abs((hull - a) @ n))))
-    return best
+    normals = unit_normals(edge_vectors(hull))  # hull edges have positive length
+    return min(float(np.max(np.abs((hull - a) @ n))) for a, n in zip(hull, normals, strict=True))
 
 
 def ring_gap(shape: Shape, n_fingers: int, radius: float, options: RingOptions = RingOptions()) -> float:

@@ -46,6 +46,7 @@ import numpy as np
 import shapely
 
 from certifier.geometry import Shape
+from certifier.geometry.primitives import edge_vectors, rotate, unit_normals
 from certifier.geometry.symmetry import symmetry_group
 from certifier.pose_set import PoseSet
 from certifier.verify.exact import body_inside, body_points, finger_clearances, per_shape, wrap_angle
@@ -211,8 +212,8 @@ def _stat(fn: Any, values: np.ndarray | None, scale: float) -> float | None:
 def _build_ring_edges(shape: Shape) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Outer boundary vertices, edge vectors, their squared lengths and outward unit normals."""
     ring = shape.boundary
-    vecs = np.roll(ring, -1, axis=0) - ring
-    outward = np.stack([vecs[..., 1], -vecs[..., 0]], axis=-1) / np.linalg.norm(vecs, axis=-1, keepdims=True)
+    vecs = edge_vectors(ring)
+    outward = unit_normals(vecs)
     return ring, vecs, np.einsum("ej,ej->e", vecs, vecs), outward
 
 
@@ -242,8 +243,7 @@ def clearance_jacobian(
     outward = outward_e[k]
     sign = np.where(sd < 0, -1.0, 1.0)[..., None]
     n_body = np.where(dn > 1e-15, sign * d / np.maximum(dn, 1e-300), outward)
-    c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
-    n_world = np.stack([c * n_body[..., 0] - s * n_body[..., 1], s * n_body[..., 0] + c * n_body[..., 1]], -1)
+    n_world = rotate(n_body, poses[:, 2][:, None])
     dth = n_body[..., 0] * u[..., 1] - n_body[..., 1] * u[..., 0]
     jac = np.concatenate([-n_world, dth[..., None]], axis=-1)
     return sd - finger_radius, jac

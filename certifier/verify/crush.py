@@ -68,6 +68,7 @@ import shapely
 from shapely.geometry import Polygon
 
 from certifier.geometry import Shape
+from certifier.geometry.primitives import rotation
 from certifier.geometry.shape import shape_digest
 from certifier.geometry.symmetry import symmetry_group
 from certifier.verify.cage import PENETRATION_TOL
@@ -232,8 +233,7 @@ def exact_free_region(
     from it is re-checked by :func:`span_clearance`.
     """
     body = _dilated(shape_digest(shape), shape, finger_radius)
-    c, s = math.cos(theta), math.sin(theta)
-    rot = np.array([[c, -s], [s, c]])
+    rot = rotation(theta)
     obstacles = [shapely.transform(body, lambda xy, p=p: p[None, :] - xy @ rot.T) for p in fingers]
     return region.difference(shapely.union_all(obstacles))
 

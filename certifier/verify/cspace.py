@@ -40,6 +40,7 @@ import shapely.affinity
 from shapely.geometry import Polygon, box
 
 from certifier.geometry import Shape
+from certifier.geometry.primitives import rotation
 from certifier.geometry.shape import shape_digest
 
 Node = tuple[int, int]  # (interval index j, polygon index within the slice)
@@ -184,8 +185,7 @@ class SliceSpace:
                 return shapely.multipolygons(polys)
             return shapely.union_all(polys)
         th = slice_center(j, self.n_intervals)
-        c, s = math.cos(th), math.sin(th)
-        rot = np.array([[c, -s], [s, c]])
+        rot = rotation(th)
         parts = [shapely.transform(body, lambda xy, p=p: p[None, :] - xy @ rot.T) for p in self.fingers]
         return shapely.union_all(parts)
 
@@ -475,9 +475,8 @@ def _rotated_ring(body: shapely.Geometry, n: int, j: int, key: tuple) -> np.ndar
     ring = None
     if isinstance(body, Polygon) and not body.interiors:
         th = slice_center(j, n)
-        c, s = math.cos(th), math.sin(th)
         xy = np.asarray(body.exterior.coords)
-        ring = -(xy @ np.array([[c, -s], [s, c]]).T)
+        ring = -(xy @ rotation(th).T)
     if len(_RING_CACHE) > 100_000:
         _RING_CACHE.clear()
     _RING_CACHE[k] = ring

@@ -14,7 +14,7 @@ import numpy as np
 
 from certifier.geometry import Shape
 from certifier.geometry.distance import ShapeDistance
-from certifier.geometry.primitives import edge_normals, wrap_angle  # noqa: F401  (wrap_angle: re-exported)
+from certifier.geometry.primitives import edge_normals, unrotate, wrap_angle  # noqa: F401  (wrap_angle: re-exported)
 from certifier.geometry.symmetry import symmetry_group
 
 _PER_SHAPE: dict[tuple[int, str], tuple[Shape, Any]] = {}
@@ -68,8 +68,7 @@ def body_points(fingers: np.ndarray, poses: np.ndarray) -> np.ndarray:
     poses = np.atleast_2d(np.asarray(poses, dtype=float))
     fingers = np.asarray(fingers, dtype=float).reshape(-1, 2)
     d = fingers[None, :, :] - poses[:, None, :2]
-    c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
-    return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], axis=-1)
+    return unrotate(d, poses[:, 2][:, None])
 
 
 def finger_clearances(

@@ -153,6 +153,7 @@ def sampled_states(
     jittered by 2 mm; the goal hand scaled by 1.2..2, turned by up to 0.5 rad and jittered by 5 mm
     (loose hands near the edge of caging). Poses within 4 mm and 0.3 rad of the origin.
     """
+    from certifier.geometry.primitives import rotation
     from certifier.verify import finger_clearances
 
     w = np.asarray(waypoints, dtype=float)
@@ -167,8 +168,7 @@ def sampled_states(
             fingers = w[-1] * rng.uniform(1.0, 1.35) + rng.normal(0, 0.002, w[0].shape)
         else:
             a = rng.uniform(-0.5, 0.5)
-            rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
-            fingers = (w[-1] @ rot.T) * rng.uniform(1.2, 2.0) + rng.normal(0, 0.005, w[0].shape)
+            fingers = (w[-1] @ rotation(a).T) * rng.uniform(1.2, 2.0) + rng.normal(0, 0.005, w[0].shape)
         pose = np.array([*rng.uniform(-0.004, 0.004, 2), rng.uniform(-0.3, 0.3)])
         if finger_clearances(shape, fingers, radius, pose).min() > SAMPLE_CLEARANCE:
             out.append((pose, fingers))

@@ -105,9 +105,9 @@ def _pinch_pair(env) -> tuple[int, int]:
 
 
 def _body_frame(pose: np.ndarray, points: np.ndarray) -> np.ndarray:
-    c, s = math.cos(pose[2]), math.sin(pose[2])
-    d = points - pose[:2]
-    return np.column_stack([c * d[:, 0] + s * d[:, 1], c * d[:, 1] - s * d[:, 0]])
+    from certifier.geometry.primitives import unrotate
+
+    return unrotate(points - pose[:2], pose[2])
 
 
 class _Crossing:
@@ -136,6 +136,7 @@ def _make_env(shape_name: str):
 def run_policy(shape_name: str, policy: str, steps: int, seed: int) -> Tally:
     """Run and measure ``steps`` control steps of ``policy`` on ``shape_name``."""
     from certifier.geometry.distance import ShapeDistance
+    from certifier.geometry.primitives import wrap_angle
 
     env = _make_env(shape_name)
     cfg = env.config
@@ -164,7 +165,7 @@ def run_policy(shape_name: str, policy: str, steps: int, seed: int) -> Tally:
         near = (sd >= 0.0) & (sd_prev >= 0.0) & (sd + sd_prev <= np.hypot(*(b - a).T))
         for k in np.flatnonzero(near):
             tally.crossings += crossing(a[k], b[k])
-        dtheta = abs((pose[2] - prev_pose[2] + math.pi) % (2 * math.pi) - math.pi)
+        dtheta = abs(wrap_angle(pose[2] - prev_pose[2]))
         tally.max_jump = max(tally.max_jump, float(np.hypot(*(pose[:2] - prev_pose[:2]))) + reach * dtheta)
         tally.crushed += int(info["crushed"])
         if term or trunc:
