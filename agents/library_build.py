@@ -1,8 +1,10 @@
 """Build a certificate library for many shapes with the executor (``certgrasp library build``).
 
 Jobs are (shape, N fingers, planning spec). Each shape spec expands to shapes (``irregular:0..199``
-and ``random:0..15:6`` are inclusive seed ranges); each shape gets either one explicit spec or the
-plan library's candidate specs (:data:`agents.plan_library.LIBRARY_SPECS` for library shapes,
+and ``random:0..15:6`` are inclusive seed ranges); each shape gets either one explicit spec (a
+trajectory-MIP :class:`~agents.plan_library.PlanSpec` or a certified-set
+:class:`~agents.plan_library.SearchSpec`) or the plan library's candidate MIP specs
+(:data:`agents.plan_library.LIBRARY_SPECS` for library shapes,
 :data:`~agents.plan_library.RANDOM_POLYGON_SPECS` otherwise), with N substituted. Candidates are run
 in rounds: round k certifies spec k of every (shape, N) that no earlier spec certified (all specs
 with ``all_specs``), each attempt one executor task.
@@ -29,9 +31,10 @@ from agents.plan_library import (
     LIBRARY_SPECS,
     RANDOM_POLYGON_SPECS,
     PlanSpec,
-    build_plan,
+    SearchSpec,
     load_checked,
     plan_key,
+    spec_from_dict,
 )
 from certifier.errors import FormatError
 from certifier.executor import OK, ExecutorConfig, Task, TaskResult, run_tasks
@@ -71,7 +74,8 @@ def load_shape_spec(spec: str) -> Shape:
     return load_shape(spec)
 
 
-def candidate_specs(shape_spec: str, n_fingers: int, explicit: PlanSpec | None) -> tuple[PlanSpec, ...]:
+def candidate_specs(shape_spec: str, n_fingers: int, explicit: PlanSpec | SearchSpec | None
+                    ) -> tuple[PlanSpec | SearchSpec, ...]:
     """The specs tried for ``shape_spec`` with ``n_fingers`` fingers, in order."""
     if explicit is not None:
         return (replace(explicit, n_fingers=n_fingers),)
@@ -80,13 +84,19 @@ def candidate_specs(shape_spec: str, n_fingers: int, explicit: PlanSpec | None) 
     return tuple(dict.fromkeys(replace(s, n_fingers=n_fingers) for s in specs))
 
 
+def spec_dict(spec: PlanSpec | SearchSpec) -> dict[str, Any]:
+    """Every field of ``spec`` (budget included) tagged with its planner: what a task receives."""
+    return {"planner": spec.planner, **asdict(spec)}
+
+
 def certify_task(shape: dict[str, Any], spec: dict[str, Any]) -> dict[str, Any]:
-    """The executor task: certify ``shape`` (a shape dict) with ``spec`` (PlanSpec fields).
+    """The executor task: certify ``shape`` (a shape dict) with ``spec`` (the fields of a
+    :class:`PlanSpec`, or of a :class:`SearchSpec` tagged ``planner: search``).
 
     Returns ``{"certified", "reason", "seconds", "certificate"}``, the certificate as JSON text only
     when the independent verifier CERTIFIED the plan.
     """
-    res = build_plan(Shape.from_dict(shape), PlanSpec(**spec))
+    res = spec_from_dict(spec).build(Shape.from_dict(shape))
     text = res.certificate.to_json() if res.certified else None
     return {"certified": bool(res.certified), "reason": str(res.reason), "seconds": float(res.seconds),
             "certificate": text}
@@ -99,7 +109,7 @@ class Job:
     shape_spec: str
     shape: Shape
     n_fingers: int
-    spec: PlanSpec
+    spec: PlanSpec | SearchSpec
     spec_index: int
 
     @property
@@ -114,7 +124,7 @@ class BuildOptions:
 
     fingers: tuple[int, ...] = (4,)
     #: One spec for every shape (its n_fingers replaced); None: the plan library's candidates.
-    spec: PlanSpec | None = None
+    spec: PlanSpec | SearchSpec | None = None
     all_specs: bool = False
     retry_failed: bool = False
 
@@ -158,7 +168,7 @@ def set_sizes(cert: Any) -> dict[str, Any] | None:
 
 def _record(job: Job, status: str, reason: str, seconds: float, attempts: int,
             cert_rel: str | None, sizes: dict[str, Any] | None) -> dict[str, Any]:
-    budget = {"time_limit": job.spec.time_limit, "max_refinements": job.spec.max_refinements}
+    budget = job.spec.budget()
     return {
         "format": corpus.RECORD_FORMAT,
         "version": corpus.RECORD_VERSION,
@@ -259,7 +269,7 @@ def build_library(
                 todo.setdefault(job.key, []).append(job)
         if not todo:
             continue
-        tasks = [Task(key, task_fn, (jobs[0].shape.to_dict(), asdict(jobs[0].spec)))
+        tasks = [Task(key, task_fn, (jobs[0].shape.to_dict(), spec_dict(jobs[0].spec)))
                  for key, jobs in todo.items()]
         desc = "library build" + (f" (spec {k + 1}/{rounds})" if rounds > 1 else "")
         for result in run_tasks(tasks, replace(executor, desc=desc)):

@@ -62,6 +62,8 @@ class PlanSpec:
     time_limit: float = 90.0
     max_refinements: int = 3
 
+    planner = "mip"
+
     def key_fields(self) -> dict[str, Any]:
         """The fields that define the planning problem (the budget is excluded)."""
         d = asdict(self)
@@ -70,6 +72,14 @@ class PlanSpec:
         if d["dilation_segments"] is None:
             d.pop("dilation_segments")
         return d
+
+    def build(self, shape: Shape, progress: bool = False) -> Any:
+        """Plan and certify ``shape`` with these options (:func:`build_plan`)."""
+        return build_plan(shape, self, progress)
+
+    def budget(self) -> dict[str, Any]:
+        """What bounds the run without being hashed."""
+        return {"time_limit": self.time_limit, "max_refinements": self.max_refinements}
 
     def certify_options(self) -> Any:
         """The :class:`certifier.certify.CertifyOptions` of this spec (single-threaded HiGHS)."""
@@ -91,6 +101,78 @@ class PlanSpec:
             solver=SolverOptions(time_limit=self.time_limit, threads=1),
             max_refinements=self.max_refinements,
         )
+
+
+@dataclass(frozen=True)
+class SearchSpec:
+    """Options of a certificate found by the certified-set search (:mod:`certifier.search`).
+
+    The search verifies at most ``max_candidates`` candidates (a share of them kept for the growth)
+    and, with ``time_budget`` None, has no wall-clock limit, so its result is a function of the shape
+    and these options alone: the plan key names one result on every machine. A time budget makes the
+    result depend on the machine's speed; it is recorded in the certificate's notes but not hashed.
+    ``uncertainty`` is the box the certified set must contain, in the CLI's syntax (``'X,Y,THETA'``
+    in mm, mm, degrees, or ``'all-orientations'``; None: the largest set found).
+    """
+
+    n_fingers: int = 4
+    finger_radius: float = DEFAULTS.finger_radius
+    uncertainty: str | None = None
+    max_candidates: int = DEFAULTS.search_candidates
+    wedge_search_poses: int = 64
+    #: Seconds per trajectory-MIP solve inside the search (hashed: it changes which plans it finds).
+    mip_time_limit: float = 30.0
+    #: Budget (not hashed): wall-clock seconds, None for none.
+    time_budget: float | None = None
+
+    planner = "search"
+
+    def __post_init__(self) -> None:
+        if self.max_candidates < 1:
+            raise ValueError(f"max_candidates must be >= 1, got {self.max_candidates}")
+        if self.time_budget is not None and not self.time_budget > 0:
+            raise ValueError(f"time_budget must be positive or None, got {self.time_budget}")
+        if self.uncertainty is not None:
+            from certifier.uncertainty import Uncertainty
+
+            Uncertainty.parse(self.uncertainty)  # ValueError naming the problem
+
+    def key_fields(self) -> dict[str, Any]:
+        """The fields that define the search (the wall-clock budget is excluded), tagged ``planner``."""
+        d = asdict(self)
+        d.pop("time_budget")
+        return {"planner": self.planner, **d}
+
+    def build(self, shape: Shape, progress: bool = False) -> Any:
+        """Run the search (seeded with the shipped plan of a library shape); a
+        :class:`~certifier.search.SearchResult` whose certificate carries the plan key."""
+        from certifier.planners import PlanRequest
+        from certifier.search import SearchOptions, default_planners, search
+        from certifier.uncertainty import Uncertainty
+
+        request = PlanRequest(
+            n_fingers=self.n_fingers,
+            finger_radius=self.finger_radius,
+            uncertainty=None if self.uncertainty is None else Uncertainty.parse(self.uncertainty),
+            mip_time_limit=self.mip_time_limit,
+        )
+        options = SearchOptions(
+            time_budget=math.inf if self.time_budget is None else self.time_budget,
+            max_candidates=self.max_candidates,
+        )
+        options = replace(options, verifier=replace(options.judge_config(),
+                                                    wedge_search_poses=self.wedge_search_poses))
+        given = seed_candidates(shape)
+        res = search(shape, request, default_planners(shape, request, given), options, progress)
+        if res.certificate is None:
+            return res
+        notes = {**res.certificate.notes, "plan_key": plan_key(shape, self), "plan_spec": self.key_fields(),
+                 "build_seconds": round(res.seconds, 3), "time_budget": self.time_budget}
+        return replace(res, certificate=replace(res.certificate, notes=notes))
+
+    def budget(self) -> dict[str, Any]:
+        """What bounds the run without being hashed."""
+        return {"time_budget": self.time_budget}
 
 
 #: Candidate specs per library shape, tried in order by the library build. Four fingers: with
@@ -153,7 +235,7 @@ RANDOM_POLYGON_SPECS: tuple[PlanSpec, ...] = tuple(
 )
 
 
-def plan_key(shape: Shape, spec: PlanSpec) -> str:
+def plan_key(shape: Shape, spec: PlanSpec | SearchSpec) -> str:
     """SHA-256 (hex, 16 chars) of the shape geometry and the planning options."""
     text = json.dumps({"shape": shape_digest(shape), "spec": spec.key_fields()}, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
@@ -176,7 +258,8 @@ def cached_path(shape: Shape, spec: PlanSpec) -> Path:
 
 
 def load_checked(
-    path: str | Path, shape: Shape | None = None, spec: PlanSpec | None = None, reverify: bool = False
+    path: str | Path, shape: Shape | None = None, spec: PlanSpec | SearchSpec | None = None,
+    reverify: bool = False,
 ) -> Certificate:
     """Load a stored certificate, refusing corrupted, uncertified or mismatched ones (:class:`FormatError`).
 
@@ -194,7 +277,7 @@ def load_checked(
             )
     elif stored is not None:
         stored_spec = cert.notes.get("plan_spec")
-        if not isinstance(stored_spec, dict) or plan_key(cert.shape, _spec_from(stored_spec)) != stored:
+        if not isinstance(stored_spec, dict) or plan_key(cert.shape, spec_from_dict(stored_spec)) != stored:
             raise FormatError(f"{path}: the stored plan key does not match its shape and options")
     if reverify:
         try:
@@ -410,10 +493,17 @@ def expert_env(
     return env, CertifiedExpert(cert, env)
 
 
-def _spec_from(d: dict) -> PlanSpec:
+def spec_from_dict(d: dict) -> PlanSpec | SearchSpec:
+    """The spec a ``key_fields()`` (or ``asdict``) dict describes: a :class:`SearchSpec` when it is
+    tagged ``planner: search``, else a :class:`PlanSpec`; :class:`FormatError` names a bad one."""
+    d = dict(d)
+    kind = d.pop("planner", "mip")
+    cls = {"mip": PlanSpec, "search": SearchSpec}.get(kind)
+    if cls is None:
+        raise FormatError(f"malformed plan options {d}: unknown planner {kind!r}")
     try:
-        return PlanSpec(**d)
-    except TypeError as exc:
+        return cls(**d)
+    except (TypeError, ValueError) as exc:
         raise FormatError(f"malformed plan options {d}: {exc}") from exc
 
 

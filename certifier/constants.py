@@ -1,4 +1,4 @@
-"""Physical defaults shared by the certifier and the environment (one place for each number)."""
+"""Defaults shared by the certifier, the environment and the CLI (one place for each number)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 @dataclass(frozen=True)
 class Defaults:
-    """Default physical parameters, SI units (metres, radians)."""
+    """Default parameters, SI units (metres, radians)."""
 
     #: Radius of the disk fingers in simulation; certificates plan against the object dilated by it.
     finger_radius: float = 0.005
@@ -16,6 +16,9 @@ class Defaults:
     #: Number of fingers when a caller does not say. Four: frictionless first-order form closure needs
     #: four contact normals, and no library shape is certifiable with three (see the README).
     n_fingers: int = 4
+    #: Candidates a reproducible certified-set search (no wall-clock budget) verifies per shape and
+    #: finger count, as in a library build's search spec.
+    search_candidates: int = 60
 
 
 DEFAULTS = Defaults()

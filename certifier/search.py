@@ -38,13 +38,16 @@ class SearchOptions:
     """Budget and judge of one search."""
 
     #: Wall-clock seconds; checked between verifications (one running verification is finished).
+    #: ``math.inf``: none, so that the candidate count alone bounds the search and its result does
+    #: not depend on the machine's speed.
     time_budget: float = 600.0
     #: Most candidates verified; most are refuted in under a second (an escape at the first
     #: waypoint), so the time budget is what normally limits the search.
     max_candidates: int = 200
     #: Grow the best certified plan backwards after the planners.
     grow: bool = True
-    #: Share of the time budget reserved for the growth (the planners stop at the rest).
+    #: Share of the time budget and of the candidates reserved for the growth (the planners stop
+    #: at the rest).
     growth_share: float = 0.4
     growth: GrowthOptions = GrowthOptions()
     #: Stop at the first certified plan containing the request (else keep maximising the volume).
@@ -125,12 +128,14 @@ def search(
     st = _State()
     seen: dict[bytes, PlanResult] = {}
 
-    phase_end = [options.time_budget * (1.0 - options.growth_share if options.grow else 1.0)]
+    planners_share = 1.0 - options.growth_share if options.grow else 1.0
+    # (seconds, candidates) at which the current phase ends: the planners' share, then the whole
+    phase_end = [options.time_budget * planners_share, max(1, round(options.max_candidates * planners_share))]
 
     def out_of_budget() -> bool:
         if time.perf_counter() - t0 > phase_end[0]:
             st.stop = f"time budget of {options.time_budget:g} s spent"
-        elif len(st.trials) >= options.max_candidates:
+        elif len(st.trials) >= phase_end[1]:
             st.stop = f"candidate budget of {options.max_candidates} spent"
         return bool(st.stop)
 
@@ -173,9 +178,9 @@ def search(
         run(planner)
         if st.stop or (options.stop_at_request and met()):
             break
-    if st.stop.startswith("time"):  # the planners' share is spent; the growth has its own
-        st.stop = ""
-    phase_end[0] = options.time_budget
+    if st.stop and len(st.trials) < options.max_candidates:  # the planners' share is spent;
+        st.stop = ""  # the growth has its own
+    phase_end[:] = [options.time_budget, options.max_candidates]
     while options.grow and st.best is not None and not st.stop and not (options.stop_at_request and met()):
         before = st.best
         vol = set_size(before[1].initial_set).volume

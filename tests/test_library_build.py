@@ -9,8 +9,9 @@ import pytest
 
 from agents import corpus
 from agents.library_build import BuildOptions, build_library, candidate_specs, expand_shape_specs
-from agents.plan_library import LIBRARY_SPECS, RANDOM_POLYGON_SPECS, PlanSpec
+from agents.plan_library import LIBRARY_SPECS, RANDOM_POLYGON_SPECS, PlanSpec, SearchSpec, load_checked
 from certifier.executor import ExecutorConfig
+from certifier.geometry import get_shape
 from scripts.cli import main
 
 FAST = ExecutorConfig(workers=2, time_limit=3.0, progress=False)
@@ -77,6 +78,37 @@ def test_cli_library_build_and_datasheet(tmp_path, capsys):
     assert rec["status"] == "not_certified" and "form-closure" in rec["reason"]
     assert main(["library", "datasheet", str(out)]) == 0
     assert (out / "DATASHEET.md").read_text().startswith("# Certificate library")
+
+
+def test_search_spec_build_splits_its_candidates_and_a_rerun_does_no_work(tmp_path, capsys):
+    """The real search (rectangle: its shipped plan verifies in seconds) through the CLI: three
+    candidates, two for the planners (the shipped plan, a ring) and one for the growth; the record and
+    certificate name the search spec, the certificate loads against it, and a rerun is skipped."""
+    out = tmp_path / "lib"
+    argv = ["library", "build", "--shapes", "rectangle", "--planner", "search", "--candidates", "3",
+            "--out", str(out), "--workers", "1"]
+    assert main(argv) == 0
+    (rec,) = corpus.load_records(out)
+    assert rec["status"] == "certified" and rec["spec"]["planner"] == "search"
+    assert rec["budget"] == {"time_budget": None}
+    cert = load_checked(out / rec["certificate"], get_shape("rectangle"), SearchSpec(max_candidates=3))
+    planners = [t["candidate"].split("(")[0] for t in cert.solver_stats["trials"]]
+    assert planners[:2] == ["shipped", "ring"] and planners[2].endswith("growth") and len(planners) == 3
+    capsys.readouterr()
+    assert main(argv) == 0
+    assert "0 attempt(s) run, 1 already done" in capsys.readouterr().out
+
+
+def test_cli_library_search_flags_need_the_search_planner(tmp_path, capsys):
+    base = ["library", "build", "--shapes", "square", "--out", str(tmp_path)]
+    assert main(base + ["--candidates", "5"]) == 2
+    assert "--candidates needs --planner search" in capsys.readouterr().err
+    assert main(base + ["--planner", "search", "--steps", "2"]) == 2
+    assert "--steps is a trajectory-MIP option" in capsys.readouterr().err
+    assert main(base + ["--planner", "search", "--uncertainty", "5,5"]) == 2
+    assert "--uncertainty must be" in capsys.readouterr().err
+    assert main(base + ["--planner", "search", "--candidates", "0"]) == 2
+    assert "max_candidates must be >= 1" in capsys.readouterr().err
 
 
 def test_cli_library_bad_input_is_a_one_line_error(tmp_path, capsys):

@@ -11,12 +11,14 @@ from helpers_certificates import square_certificate
 from agents.plan_library import (
     PLANS_DIR,
     PlanSpec,
+    SearchSpec,
     cached_path,
     find_plan_path,
     get_plan,
     library_status,
     load_checked,
     plan_key,
+    spec_from_dict,
 )
 from certifier.errors import FormatError
 from certifier.geometry import get_shape, shape_names
@@ -42,6 +44,23 @@ def test_plan_key_depends_on_the_problem_not_on_the_budget():
     assert plan_key(SQUARE, SPEC) != plan_key(SQUARE, replace(SPEC, theta0=0.31))
     assert plan_key(SQUARE, SPEC) != plan_key(get_shape("rectangle"), SPEC)
     assert plan_key(SQUARE, SPEC) != plan_key(SQUARE, replace(SPEC, n_fingers=5))
+
+
+def test_search_spec_keys_round_trip_and_bad_specs_are_named():
+    spec = SearchSpec(uncertainty="1,1,5", max_candidates=7)
+    assert spec_from_dict(spec.key_fields()) == spec and spec_from_dict(SPEC.key_fields()) == SPEC
+    assert plan_key(SQUARE, spec) == plan_key(SQUARE, replace(spec, time_budget=30.0))  # not hashed
+    assert plan_key(SQUARE, spec) != plan_key(SQUARE, replace(spec, max_candidates=8))
+    assert plan_key(SQUARE, spec) != plan_key(SQUARE, replace(spec, uncertainty=None))
+    assert plan_key(SQUARE, SearchSpec()) != plan_key(SQUARE, PlanSpec())
+    with pytest.raises(FormatError, match="unknown planner 'magic'"):
+        spec_from_dict({"planner": "magic"})
+    with pytest.raises(FormatError, match="max_candidates must be >= 1"):
+        spec_from_dict({"planner": "search", "max_candidates": 0})
+    with pytest.raises(ValueError, match="--uncertainty must be"):
+        SearchSpec(uncertainty="5,5")
+    with pytest.raises(ValueError, match="time_budget must be positive"):
+        SearchSpec(time_budget=0.0)
 
 
 def test_cache_round_trip(cache):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 
+from certifier.constants import DEFAULTS
 from scripts.common import add_executor_arguments, degrees, executor_config
 
 NAME = "library"
@@ -14,6 +15,8 @@ EXAMPLES = """examples:
   certgrasp library build --shapes irregular:0..199 --fingers 4 5 6 --out out/corpus \\
       --backend ray --address auto --task-time-limit 900
   certgrasp library build --shapes square rectangle --fingers 4 --steps 2 --theta0 5.7 --out out/tiny
+  certgrasp library build --shapes irregular:0..49 --fingers 4 --planner search --candidates 60 \
+      --out out/irregular
   certgrasp library datasheet out/corpus"""
 
 #: Default per-task wall-clock limit of a build (seconds): the longest candidate budget is several solves.
@@ -30,7 +33,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "SEED may be a range A..B (inclusive)")
     b.add_argument("--fingers", type=int, nargs="+", default=[4], help="finger counts N (default: 4)")
     b.add_argument("--out", required=True, help="library directory (created; reused on reruns)")
-    spec = b.add_argument_group("planning spec (default: the plan library's candidate specs per shape)")
+    spec = b.add_argument_group("planning spec (default: the plan library's candidate MIP specs per shape)")
+    spec.add_argument("--planner", choices=("mip", "search"), default="mip",
+                      help="'mip': the trajectory MIP specs below; 'search': the certified-set search "
+                           "(planners judged by the verifier, the largest certified set kept)")
+    spec.add_argument("--candidates", type=int, default=None,
+                      help=f"search: candidates verified per shape and N (default: "
+                           f"{DEFAULTS.search_candidates}); with no --budget the result does not depend "
+                           "on the machine's speed")
+    spec.add_argument("--uncertainty", default=None, metavar="X,Y,THETA",
+                      help="search: the box the certified set must contain, 'X,Y,THETA' in mm, mm, "
+                           "degrees, or 'all-orientations' (default: the largest set found)")
+    spec.add_argument("--budget", type=float, default=None,
+                      help="search: wall-clock seconds per shape and N (default: none; not part of "
+                           "the plan key)")
     spec.add_argument("--steps", type=int, default=None,
                       help="one explicit spec for every shape: motion segments T")
     spec.add_argument("--theta0", type=degrees(0.0, 90.0, hi_open=True), default=22.5,
@@ -59,11 +75,25 @@ def run(args: argparse.Namespace) -> int:
 
 def _build(args: argparse.Namespace) -> int:
     from agents.library_build import BuildOptions, build_library
-    from agents.plan_library import PlanSpec
+    from agents.plan_library import PlanSpec, SearchSpec
     from scripts.cli import UserError
 
-    explicit = None
-    if args.steps is not None:
+    explicit: PlanSpec | SearchSpec | None = None
+    search_flags = [f for f in ("candidates", "uncertainty", "budget") if getattr(args, f) is not None]
+    if args.planner == "search":
+        if args.steps is not None:
+            raise UserError("--steps is a trajectory-MIP option; drop it or use --planner mip")
+        try:
+            explicit = SearchSpec(
+                uncertainty=args.uncertainty,
+                max_candidates=DEFAULTS.search_candidates if args.candidates is None else args.candidates,
+                time_budget=args.budget,
+            )
+        except ValueError as exc:
+            raise UserError(str(exc)) from exc
+    elif search_flags:
+        raise UserError(f"--{search_flags[0]} needs --planner search")
+    elif args.steps is not None:
         if args.steps < 1:
             raise UserError(f"--steps must be >= 1, got {args.steps}")
         explicit = PlanSpec(theta0=math.radians(args.theta0), n_steps=args.steps, limit_rule=args.rule,
