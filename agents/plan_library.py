@@ -108,9 +108,10 @@ class SearchSpec:
     """Options of a certificate found by the certified-set search (:mod:`certifier.search`).
 
     The search verifies at most ``max_candidates`` candidates (a share of them kept for the growth)
-    and, with ``time_budget`` None, has no wall-clock limit, so its result is a function of the shape
-    and these options alone: the plan key names one result on every machine. A time budget makes the
-    result depend on the machine's speed; it is recorded in the certificate's notes but not hashed.
+    and, with ``time_budget`` None, has no wall-clock limit of its own, so the machine's speed decides
+    nothing but the trajectory MIP's solves, which stop at ``mip_time_limit`` (HiGHS may return a
+    different incumbent, or none, on a slower machine). A time budget makes the whole result depend
+    on the machine's speed; it is recorded in the certificate's notes but not hashed.
     ``uncertainty`` is the box the certified set must contain, in the CLI's syntax (``'X,Y,THETA'``
     in mm, mm, degrees, or ``'all-orientations'``; None: the largest set found).
     """
