@@ -26,7 +26,8 @@ from scripts.common import (
 )
 
 NAME = "certify"
-HELP = "plan an open-loop grasp with the trajectory MIP and certify it with the independent verifier"
+HELP = ("find a certified open-loop grasp: planners propose, the independent verifier judges, the "
+        "largest certified set wins (or the trajectory-MIP pipeline with --planner mip)")
 #: The MIP pipeline's options: giving any of them selects it (their defaults are applied there).
 MIP_DEFAULTS = {"steps": 5, "theta0": 22.5, "rule": "isolating", "improve": 0.0, "refinements": 3}
 #: Finger counts tried by ``--fingers auto``.
