@@ -191,6 +191,16 @@ class _PlanRun:
         """Invariance ``inv`` not certified: convergence is refuted with it, else not evaluated."""
         return self.done(inv, inv if inv.verdict is Verdict.REFUTED else self.unknown)
 
+    def wedged(self, following: SliceSpace, previous: MotionWindow) -> PlanResult | None:
+        """UNKNOWN invariance when a reachable component of the ``previous`` window may be wedged
+        before ``following`` (:func:`_wedge_verdict`); None when it is not, or at the static start."""
+        if self.stage is None:
+            return None
+        wedge = _wedge_verdict(
+            self.shape, self.w, self.r, self.n, self.bounds, self.config, self.stage, following, previous
+        )
+        return None if wedge is None else self.done(wedge, self.unknown)
+
     # ---- stage 1: the nominal pose ------------------------------------------------------------
     def nominal_clearance(self) -> PlanResult | None:
         """REFUTED when the nominal pose overlaps a finger at the first waypoint."""
@@ -257,20 +267,9 @@ class _PlanRun:
         before = self.reach
         self.reach, nodes, failure, components = _advance(space, before, self.config)
         self.substeps += 1
-        if failure is None and self.stage is not None:
-            wedge = _wedge_verdict(
-                self.shape,
-                self.w,
-                self.r,
-                self.n,
-                self.bounds,
-                self.config,
-                self.stage,
-                space,
-                self.windows[idx - 1],
-            )
-            if wedge is not None:
-                return self.done(wedge, self.unknown)
+        wedged = self.wedged(space, self.windows[idx - 1]) if failure is None else None
+        if wedged is not None:
+            return wedged
         self.stage = _Stage(space, nodes, before, plan_point(self.w, win.seg_start, win.s_start))
         if failure is not None:
             return self.window_failure(idx, win, failure)
@@ -329,20 +328,9 @@ class _PlanRun:
         w = self.w
         self.final = self.space(w[-1])
         self.reach, _, failure, _ = _advance(self.final, self.reach, self.config)
-        if failure is None and self.stage is not None:
-            wedge = _wedge_verdict(
-                self.shape,
-                w,
-                self.r,
-                self.n,
-                self.bounds,
-                self.config,
-                self.stage,
-                self.final,
-                self.windows[-1],
-            )
-            if wedge is not None:
-                return self.done(wedge, self.unknown)
+        wedged = self.wedged(self.final, self.windows[-1]) if failure is None else None
+        if wedged is not None:
+            return wedged
         if failure == "empty":
             inv = PropertyResult(
                 Verdict.REFUTED,
