@@ -13,7 +13,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from certifier.geometry.primitives import edge_normals, unrotate_xy
+from certifier.geometry.primitives import edge_normals, edge_vectors, unrotate_xy
 from certifier.geometry.shape import Shape, shape_digest
 
 
@@ -24,7 +24,7 @@ class ShapeDistance:
         """Prepare the arrays of ``shape``."""
         ring = shape.boundary
         self._a = ring
-        self._ab = np.roll(ring, -1, axis=0) - ring
+        self._ab = edge_vectors(ring)
         self._ab_len2 = np.einsum("ij,ij->i", self._ab, self._ab)
         normals, offsets = [], []
         for part in shape.parts:

@@ -12,8 +12,8 @@ optimal over this candidate family (one supporting edge line per part), not a pr
 convex cover; for a convex k-gon it is k, which is the true minimum.
 
 Tolerance: arrangement cells smaller than :data:`SLIVER_AREA` (1e-14 m^2) are ignored, so the union
-equals ``box \\ interior(O)`` up to such slivers (measured symmetric differences
-are ~1e-16 m^2; the tests assert < 1e-12 m^2).
+equals ``box \\ interior(O)`` up to such slivers (the tests assert a symmetric difference below
+1e-12 m^2).
 
 Regions may overlap each other (that only gives the planner more freedom); together they cover
 ``box \\ interior(O)`` and none meets ``interior(O)``. Rows are unit-normalised; the four box rows are

@@ -40,7 +40,7 @@ import shapely
 from shapely.geometry import Polygon
 
 from certifier.errors import ShapeError
-from certifier.geometry.primitives import rotation
+from certifier.geometry.primitives import edge_vectors, rotation
 from certifier.geometry.shape import Shape
 
 #: Bounds (metres) of the overall size, the largest distance between two points of the shape.
@@ -89,7 +89,7 @@ def _part(rng: np.random.Generator) -> np.ndarray:
 def _part_ok(pts: np.ndarray) -> bool:
     """Convex, counter-clockwise, no near-flat vertex, no short edge."""
     k = len(pts)
-    edges = np.roll(pts, -1, axis=0) - pts
+    edges = edge_vectors(pts)
     lengths = np.linalg.norm(edges, axis=1)
     diameter = max(np.linalg.norm(pts[i] - pts[j]) for i in range(k) for j in range(i + 1, k))
     if lengths.min() < MIN_EDGE_FRACTION * diameter:
@@ -136,7 +136,7 @@ def _outline(union: Polygon, scale: float) -> np.ndarray | None:
     pts = np.round(np.asarray(ring.coords)[:-1] * scale / GRID) * GRID
     if not Polygon(pts).is_valid:
         return None
-    if np.linalg.norm(np.roll(pts, -1, axis=0) - pts, axis=1).min() < MIN_EDGE:
+    if np.linalg.norm(edge_vectors(pts), axis=1).min() < MIN_EDGE:
         return None
     return pts
 

@@ -47,7 +47,7 @@ from shapely.geometry import Polygon
 from certifier.constants import DEFAULTS
 from certifier.errors import InfeasibleError
 from certifier.geometry import Shape
-from certifier.geometry.primitives import rotation
+from certifier.geometry.primitives import edge_vectors, rotation
 from certifier.geometry.transforms import dilated_shape
 from certifier.mip import rows
 from certifier.mip.grasp_geometry import (
@@ -216,11 +216,11 @@ def auto_dilation_segments(shape: Shape) -> int:
     boundary edge (every edge normal a multiple of 90 deg / k), else 4 (see GraspConfig).
 
     2 for rectilinear shapes and 45-degree normals, 3 for the equilateral triangle (normals at
-    multiples of 30 deg). With 4 segments the triangle's slanted edges were dilated 0.087 mm too far,
-    so the goal fingers stood off the object and left it a small cage instead of a grasp.
+    multiples of 30 deg). A dilation that is not exact along an edge pushes that edge out too far, so
+    goal fingers planned against it stand off the object and leave it a small cage, not a grasp.
     """
     b = shape.boundary
-    e = np.roll(b, -1, axis=0) - b
+    e = edge_vectors(b)
     ang = np.arctan2(e[:, 1], e[:, 0])
     for k in range(2, 7):
         q = ang / ((math.pi / 2) / k)
