@@ -2,8 +2,9 @@
 
 :func:`run_demo` does, in order and with every number computed in the run:
 
-1. **Certificate.** The plan library's shipped certificate for the shape and finger count, or a new
-   one from :func:`certifier.certify.certify` (MIP → verifier → refinement, with a progress bar)
+1. **Certificate.** The plan library's shipped certificate for the shape and finger count
+   (``DemoConfig.plan``: the largest certified set shipped, by default, else the MIP plan), or a
+   new one from :func:`certifier.certify.certify` (MIP → verifier → refinement, with a progress bar)
    when none is shipped. No certificate → :class:`certifier.errors.InfeasibleError`.
 2. **Verification.** The independent verifier re-checks the plan (:meth:`Certificate.reverify`);
    unless all three properties are CERTIFIED the demo stops with a :class:`FormatError`.
@@ -66,6 +67,9 @@ class DemoConfig:
     finger_radius: float = DEFAULTS.finger_radius
     #: Control steps per episode (the environment truncates after this many).
     episode_steps: int = 200
+    #: Which shipped certificate of a library shape: ``"largest"`` (the largest certified set,
+    #: ``agents/plans/largest/``; the MIP plan if none ships) or ``"mip"`` (``agents/plans/``).
+    plan: str = "largest"
     #: Ignore the shipped certificate and certify from scratch.
     recertify: bool = False
     #: Path of a certificate JSON file to use instead of the shipped one (checked like any other).
@@ -83,6 +87,8 @@ class DemoConfig:
             raise ValueError("animation_stride and episode_steps must be >= 1")
         if not self.certify_time_limit > 0:
             raise ValueError(f"certify_time_limit must be positive, got {self.certify_time_limit}")
+        if self.plan not in ("largest", "mip"):
+            raise ValueError(f"plan must be 'largest' or 'mip', got {self.plan!r}")
 
 
 @dataclass(frozen=True)
@@ -173,7 +179,8 @@ def obtain_certificate(shape: Shape, config: DemoConfig, progress: bool = True,
     """The certificate the demo runs, with a sentence saying where it came from.
 
     ``config.certificate`` (a file) if given; else the plan library's shipped certificate of a
-    library shape (when its finger count and radius match the request and ``recertify`` is off);
+    library shape (``config.plan``: the largest certified set, then the MIP plan; the first whose
+    finger count and radius match the request, unless ``recertify``);
     else a cached or newly certified plan for the first of :func:`candidate_specs` that certifies
     (:func:`agents.plan_library.build_plan`: MIP → verifier → refinement, with a progress bar; the
     result is cached). :class:`InfeasibleError` when no plan certifies; :class:`FormatError` for a
@@ -186,10 +193,12 @@ def obtain_certificate(shape: Shape, config: DemoConfig, progress: bool = True,
         _check_match(cert, config, f"{config.certificate}")
         return cert, f"certificate file {config.certificate}"
     in_library = shape.name in shape_names() and get_shape(shape.name) == shape
-    if in_library and not config.recertify and lib.shipped_path(shape.name).is_file():
-        cert = lib.load_checked(lib.shipped_path(shape.name), shape)
-        if _matches(cert, config):
-            return cert, f"shipped certificate {lib.shipped_path(shape.name).name} of the plan library"
+    if in_library and not config.recertify:
+        for path, what in shipped_candidates(shape.name, config.plan):
+            cert = lib.load_checked(path, shape)
+            if _matches(cert, config):
+                where = path.relative_to(lib.PLANS_DIR.parent)
+                return cert, f"shipped {what} certificate {where} of the plan library"
     specs = candidate_specs(shape, config, in_library)
     for spec in specs:
         cached = lib.cached_path(shape, spec)
@@ -210,6 +219,17 @@ def obtain_certificate(shape: Shape, config: DemoConfig, progress: bool = True,
         reasons.append((f"theta0={math.degrees(spec.theta0):.3g} deg, {spec.n_steps} steps", res.reason))
     raise InfeasibleError(f"no certificate for {shape.name!r} with {specs[0].n_fingers} fingers: "
                           + _grouped(reasons))
+
+
+def shipped_candidates(name: str, plan: str) -> list[tuple[Path, str]]:
+    """The shipped certificate files of library shape ``name`` in the order the demo tries them, each
+    with what it is: for ``plan="largest"`` the largest-set one, then the MIP one; for ``"mip"`` the
+    MIP one only."""
+    from agents import plan_library as lib
+
+    files = [(lib.LARGEST_DIR / f"{name}.json", "largest-set")] if plan == "largest" else []
+    files.append((lib.shipped_path(name), "MIP"))
+    return [(p, what) for p, what in files if p.is_file()]
 
 
 def _grouped(reasons: list[tuple[str, str]]) -> str:

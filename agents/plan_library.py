@@ -5,7 +5,9 @@
   planning options tried are :data:`LIBRARY_SPECS` (in order; the first that certifies is shipped).
 * **Largest sets**: ``agents/plans/largest/<shape>.json``, the largest certified initial set the
   search found (:func:`largest_plan`; the square from every orientation, docs/sets.md). The
-  environment and the demo use the shipped MIP plans unless given one of these.
+  certified environment id (``grasp_env/SensorlessGraspCertified-v0``), :func:`expert_env` and
+  ``certgrasp demo`` use these by default; ``plan="mip"`` (``--plan mip``) picks the MIP plan
+  (:func:`library_plan`).
 * **Cache** for other shapes or options: ``$CERTGRASP_CACHE`` or ``~/.cache/certgrasp``, one file
   per :func:`plan_key` (a hash of the shape's geometry and the planning options).
 * **Loading re-verifies**: :meth:`Certificate.from_json` checks the content hash and refuses
@@ -40,6 +42,9 @@ PLANS_DIR = Path(__file__).resolve().parent / "plans"
 #: Certificates of the largest certified initial sets the search found (``certgrasp certify SHAPE``,
 #: docs/sets.md), one per library shape where it beat the MIP plan; loaded by :func:`largest_plan`.
 LARGEST_DIR = PLANS_DIR / "largest"
+#: Which shipped certificate of a library shape :func:`library_plan` loads: ``"largest"``
+#: (:data:`LARGEST_DIR`, the default) or ``"mip"`` (:data:`PLANS_DIR`, the trajectory MIP's plan).
+PLAN_CHOICES = ("largest", "mip")
 #: Environment variable naming the cache directory.
 CACHE_ENV = "CERTGRASP_CACHE"
 
@@ -303,6 +308,23 @@ def largest_plan(name: str, reverify: bool = False) -> Certificate:
     return load_checked(path, get_shape(lib), None, reverify)
 
 
+def library_plan(shape: str, plan: str = "largest", reverify: bool = False) -> Certificate:
+    """The certificate ``plan`` (:data:`PLAN_CHOICES`) of ``shape``: :func:`largest_plan` for
+    ``"largest"``; :func:`get_plan` (shipped, else cached) for ``"mip"``.
+
+    Raises ``ValueError`` for an unknown ``plan`` or a plan that is not stored, and
+    :class:`FormatError` for a bad file.
+    """
+    if plan not in PLAN_CHOICES:
+        raise ValueError(f"plan must be one of {', '.join(map(repr, PLAN_CHOICES))}, got {plan!r}")
+    if plan == "largest":
+        try:
+            return largest_plan(shape, reverify)
+        except ValueError as exc:
+            raise ValueError(f"{exc}; plan='mip' loads the MIP plan or a cached one") from exc
+    return get_plan(shape, reverify=reverify)
+
+
 def find_plan_path(shape: str | Shape, spec: PlanSpec | None = None) -> Path | None:
     """The stored certificate :func:`get_plan` would load: shipped (library, no ``spec``), else cached."""
     name = shape if isinstance(shape, str) else None
@@ -465,32 +487,41 @@ def library_status() -> list[dict[str, Any]]:
     return out
 
 
+def plan_env_kwargs(cert: Certificate) -> dict[str, Any]:
+    """Environment options that match a certificate: its shape, finger count and radius; no open-hand
+    margin (the fingers start at the certificate's first waypoints)."""
+    return {
+        "shape": cert.shape.to_dict(),
+        "n_fingers": cert.n_fingers,
+        "finger_radius": cert.finger_radius,
+        "open_hand_margin": 0.0,
+    }
+
+
 def expert_env(
-    shape: str | Certificate, env_id: str = "grasp_env/SensorlessGrasp-v0", **env_kwargs: Any
+    shape: str | Certificate,
+    env_id: str = "grasp_env/SensorlessGrasp-v0",
+    plan: str = "largest",
+    **env_kwargs: Any,
 ) -> tuple[Any, Any]:
     """``(env, expert)`` for a shape with a stored certificate (or for a loaded ``Certificate``),
     ready to run without solving a MIP.
 
-    The certifier oracle is supplied for the ``"certificate"`` and ``"tracking"`` reward modes.
+    A shape name loads its ``plan`` (:func:`library_plan`: the largest certified set by default,
+    ``"mip"`` for the MIP plan or a cached one). The certifier oracle is supplied for the
+    ``"certificate"`` and ``"tracking"`` reward modes.
     """
     import gymnasium as gym
 
     import grasp_env  # noqa: F401  (registers the environments)
     from agents.expert import CertifiedExpert
 
-    cert = shape if isinstance(shape, Certificate) else get_plan(shape)
+    cert = shape if isinstance(shape, Certificate) else library_plan(shape, plan)
     if env_kwargs.get("reward_mode") in ("certificate", "tracking") and "reward_oracle" not in env_kwargs:
         from grasp_env.oracle import CertifierOracle
 
         env_kwargs["reward_oracle"] = CertifierOracle()
-    kwargs = {
-        "shape": cert.shape.to_dict(),
-        "n_fingers": cert.n_fingers,
-        "finger_radius": cert.finger_radius,
-        "open_hand_margin": 0.0,
-        **env_kwargs,
-    }
-    env = gym.make(env_id, certificate=cert, **kwargs)
+    env = gym.make(env_id, certificate=cert, **{**plan_env_kwargs(cert), **env_kwargs})
     return env, CertifiedExpert(cert, env)
 
 

@@ -6,6 +6,15 @@ Ids (namespace ``grasp_env``, string entry points):
   ±1 cm, ±0.1 rad pose box.
 * ``grasp_env/SensorlessGraspEasy-v0``: a debugging variant — the 6 cm square, 4 fingers, a
   ±5 mm, ±0.05 rad pose box and 100-step episodes.
+* ``grasp_env/SensorlessGraspCertified-v0``: a library shape on its shipped certified plan
+  (keywords ``shape``, default the T, and ``plan``: ``"largest"``, the default, the largest
+  certified set shipped, or ``"mip"``, the MIP plan). Initial poses are drawn from the certified
+  initial set and the fingers start at the plan's first waypoints, so the certified expert
+  succeeds by construction. Built by :class:`agents.certified_env.CertifiedGraspEnv` (the plan
+  library owns the shipped certificates); registered here by its entry-point string only.
+
+The first two ids use no certificate (their pose boxes are not certified sets); pass
+``certificate=`` to use one.
 
 ``gym.make("grasp_env:grasp_env/SensorlessGrasp-v0")`` imports the package first (useful in
 subprocesses). Every keyword of :class:`grasp_env.config.EnvConfig` can be overridden in ``gym.make``.
@@ -37,11 +46,20 @@ VARIANTS: dict[str, dict] = {
     },
 }
 
-for _id, _kwargs in VARIANTS.items():
+#: The id of the environment on a shipped certified plan, and its entry point (in ``agents``).
+CERTIFIED_ENV_ID = "grasp_env/SensorlessGraspCertified-v0"
+CERTIFIED_ENTRY_POINT = "agents.certified_env:CertifiedGraspEnv"
+#: id -> (entry point, keyword arguments) of every registered id.
+_REGISTERED: dict[str, tuple[str, dict]] = {
+    **{i: (ENTRY_POINT, kw) for i, kw in VARIANTS.items()},
+    CERTIFIED_ENV_ID: (CERTIFIED_ENTRY_POINT, {"shape": "T", "plan": "largest"}),
+}
+
+for _id, (_entry, _kwargs) in _REGISTERED.items():
     if _id not in registry:
         register(
             id=_id,
-            entry_point=ENTRY_POINT,
+            entry_point=_entry,
             kwargs=dict(_kwargs),
             nondeterministic=False,
             max_episode_steps=int(_kwargs.get("episode_steps", EnvConfig.episode_steps)),
@@ -57,4 +75,12 @@ def __getattr__(name: str):
     raise AttributeError(name)
 
 
-__all__ = ["ENTRY_POINT", "ENV_ID", "VARIANTS", "EnvConfig", "SensorlessGraspEnv"]
+__all__ = [
+    "CERTIFIED_ENTRY_POINT",
+    "CERTIFIED_ENV_ID",
+    "ENTRY_POINT",
+    "ENV_ID",
+    "VARIANTS",
+    "EnvConfig",
+    "SensorlessGraspEnv",
+]

@@ -164,7 +164,7 @@ def test_contraction_is_monotone_on_the_T_expert():
     """On the shipped T certificate the free area shrinks at every step and the contraction rises."""
     from agents.plan_library import expert_env
 
-    env, expert = expert_env("T", reward_mode="certificate")
+    env, expert = expert_env("T", plan="mip", reward_mode="certificate")
     obs, info = env.reset(seed=0)
     terms, done = [info["reward_terms"]], False
     while not done:

@@ -34,7 +34,7 @@ def test_motions_are_seeded_and_leave_the_trajectory():
     from grasp_env.oracle import CertifierOracle
 
     timer = bench_oracle.TimedOracle(CertifierOracle())
-    env, expert = expert_env("square", reward_mode="certificate", reward_oracle=timer)
+    env, expert = expert_env("square", plan="mip", reward_mode="certificate", reward_oracle=timer)
     a = bench_oracle.run_episode(env, expert, timer, "agent", 3)
     b = bench_oracle.run_episode(env, expert, timer, "agent", 3)
     np.testing.assert_array_equal(np.stack(a.fingers), np.stack(b.fingers))

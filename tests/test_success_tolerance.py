@@ -108,7 +108,7 @@ def test_most_certified_initial_poses_are_outside_the_success_tolerance(name: st
 
 
 def _expert_episode(name: str, seed: int, **env_kwargs) -> tuple[list[dict], list[bool], np.ndarray, object]:
-    env, expert = expert_env(name, **env_kwargs)
+    env, expert = expert_env(name, plan="mip", **env_kwargs)  # the MIP plans this file tests
     obs, info = env.reset(seed=seed)
     infos, terminated = [info], [False]
     done = False

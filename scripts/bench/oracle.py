@@ -232,8 +232,9 @@ def bench_shape(name: str, args: argparse.Namespace) -> tuple[list[dict], list[d
 
     band_config = band_config_from(args)
     timer = TimedOracle(CertifierOracle(OracleConfig(band=band_config)))
-    env, expert = expert_env(name, reward_mode="certificate", reward_oracle=timer)
-    plain, _ = expert_env(name)
+    # the MIP plans (docs/bench_oracle.md measures them; the largest-set plans are not benchmarked here)
+    env, expert = expert_env(name, plan="mip", reward_mode="certificate", reward_oracle=timer)
+    plain, _ = expert_env(name, plan="mip")
     cert = expert.certificate
     timing, episodes = [], {m: [] for m in MOTIONS}
     for motion in MOTIONS:

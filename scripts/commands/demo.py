@@ -10,18 +10,20 @@ from scripts.common import add_out_argument, add_seed_argument, check_fingers, c
 NAME = "demo"
 HELP = "certified plan vs force-closure baseline in simulation: table, figures, animation"
 DESCRIPTION = (
-    "The main job. Takes the shipped certificate of the shape (or certifies one, with a progress bar),\n"
-    "re-checks it with the independent verifier, runs the certified expert and the force-closure\n"
-    "baseline from the same uncertain initial poses (drawn from the certified initial set with --seed),\n"
-    "prints success rates and final-pose errors, and writes to --out: certificate.json, plan.png\n"
-    "(Fig. 3-8 style), cspace.png (shape, initial set, C-space slices), funnel.png (the caged free\n"
-    "component at every waypoint), errors.png (Fig. 3-10 style), rollouts.gif (several rollouts\n"
-    "overlaid) and results.json. Runs offline on the CPU."
+    "The main job. Takes the shape's shipped certificate (--plan: the largest certified set, by default,\n"
+    "or the MIP plan; certifies one, with a progress bar, when none is shipped), re-checks it with the\n"
+    "independent verifier, runs the certified expert and the force-closure baseline from the same\n"
+    "uncertain initial poses (drawn from the certified initial set with --seed), prints success rates\n"
+    "and final-pose errors, and writes to --out: certificate.json, plan.png (Fig. 3-8 style), cspace.png\n"
+    "(shape, initial set, C-space slices), funnel.png (the caged free component at every waypoint),\n"
+    "errors.png (Fig. 3-10 style), rollouts.gif (several rollouts overlaid) and results.json. Runs\n"
+    "offline on the CPU."
 )
 EXAMPLES = """examples:
   certgrasp demo
   certgrasp demo --episodes 20 --out out/quick
   certgrasp demo --shape square --fingers 4 --seed 3
+  certgrasp demo --plan mip
   certgrasp demo --certificate plan.json --shape square --fingers 4
   certgrasp demo --shape my_polygon.json --fingers 4 --time-limit 60"""
 
@@ -43,6 +45,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_out_argument(parser, default="out/demo", what="output directory")
     parser.add_argument("--certificate", default=None, metavar="FILE",
                         help="use this certificate JSON instead of the shipped one")
+    parser.add_argument("--plan", choices=("largest", "mip"), default=d.plan,
+                        help="which shipped certificate of a library shape: 'largest' (the largest "
+                             "certified set, agents/plans/largest/; the MIP plan where none ships) or 'mip' "
+                             f"(the trajectory MIP's plan, agents/plans/) (default: {d.plan})")
     parser.add_argument("--recertify", action="store_true",
                         help="ignore shipped and cached certificates and certify from scratch")
     parser.add_argument("--time-limit", type=float, default=d.certify_time_limit,
@@ -79,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
     shape = load_shape(args.shape if args.shape is not None else default_demo_shape())
     config = DemoConfig(n_fingers=args.fingers, episodes=args.episodes, seed=args.seed,
                         animated_rollouts=args.animated, certify_time_limit=args.time_limit,
-                        recertify=args.recertify, certificate=args.certificate)
+                        recertify=args.recertify, certificate=args.certificate, plan=args.plan)
     try:
         result = run_demo(shape, config, out_dir=args.out, progress=not args.quiet)
     except FormatError as exc:
