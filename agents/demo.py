@@ -197,7 +197,7 @@ def obtain_certificate(shape: Shape, config: DemoConfig, progress: bool = True,
         for path, what in shipped_candidates(shape.name, config.plan):
             cert = lib.load_checked(path, shape)
             if _matches(cert, config):
-                where = path.relative_to(lib.PLANS_DIR.parent)
+                where = path.relative_to(lib.PLANS_DIR.parent.parent)  # agents/plans/...
                 return cert, f"shipped {what} certificate {where} of the plan library"
     specs = candidate_specs(shape, config, in_library)
     for spec in specs:

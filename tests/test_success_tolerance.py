@@ -15,13 +15,15 @@ import numpy as np
 import pytest
 
 from agents.metrics import share_within_tolerance
-from agents.plan_library import PLANS_DIR, expert_env, get_plan
+from agents.plan_library import LARGEST_DIR, PLANS_DIR, expert_env, get_plan, library_plan
 from certifier.geometry.distance import ShapeDistance
 from certifier.trajectory import certify_trajectory
 from grasp_env.config import EnvConfig
 from grasp_env.rewards import SuccessTest, probe_directions
 
 SHIPPED = sorted(p.stem for p in PLANS_DIR.glob("*.json"))
+#: The largest-set certificates (the default plans of grasp_env/SensorlessGraspCertified-v0 and the demo).
+LARGEST = sorted(p.stem for p in LARGEST_DIR.glob("*.json"))
 #: Certified-set poses sampled per certificate to check that the tolerance does not contain the set.
 SAMPLES = 2000
 
@@ -31,10 +33,10 @@ def test_the_registered_environments_shapes_have_shipped_certificates() -> None:
     assert {"square", "T"} <= set(SHIPPED), SHIPPED
 
 
-@pytest.mark.parametrize("name", SHIPPED)
-def test_shipped_final_error_bound_is_inside_the_success_tolerance(name: str) -> None:
+@pytest.mark.parametrize("name, plan", [(n, "mip") for n in SHIPPED] + [(n, "largest") for n in LARGEST])
+def test_shipped_final_error_bound_is_inside_the_success_tolerance(name: str, plan: str) -> None:
     cfg = EnvConfig()
-    cert = get_plan(name)
+    cert = library_plan(name, plan)
     assert cert.final_error_bound is not None, f"{name}: the certificate has no verified final error bound"
     xy, th = cert.final_error_bound
     assert xy <= cfg.success_translation_tol, (
