@@ -181,38 +181,27 @@ class SearchSpec:
         return {"time_budget": self.time_budget}
 
 
-#: Candidate specs per library shape, tried in order by the library build. Four fingers: with
-#: frictionless point contacts first-order form closure needs four normals (three fingers on the
-#: T are proved infeasible by the trajectory MIP).
-#: Larger initial orientation uncertainty first; a sixth step gives the MIP room where five are not enough.
+#: Candidate specs per library shape, tried in order by the library build (why each shape has the
+#: specs it has, with the runs that chose them: docs/plan_specs.md). Four fingers: with frictionless
+#: point contacts first-order form closure needs four normals. Larger initial orientation
+#: uncertainty first; a sixth step gives the MIP room where five are not enough.
 _CANDIDATES = tuple(
     PlanSpec(theta0=theta0, n_steps=steps) for theta0 in (math.pi / 8, 0.2, 0.1) for steps in (5, 6)
 )
-#: Concave library shapes need the thesis' antipodal limit rule (the isolating rule is proved
-#: infeasible for the T) and three steps: with five the MIP found no plan within its budget. The
-#: verifier still judges the whole plan, so these certificates are as strong as any other.
+#: Concave library shapes: the thesis' antipodal limit rule (the isolating rule is infeasible for
+#: the T) and three steps. The verifier still judges the whole plan, so these certificates are as
+#: strong as any other.
 _CONCAVE_SPEC = PlanSpec(n_steps=3, limit_rule="antipodal", time_limit=200.0, max_refinements=2)
 _CONCAVE = ("T", "L", "I-beam", "hourglass", "U", "cross")
-#: (The I-beam uses the concave spec as it is: its plan was withdrawn once when the component wedge
-#: check answered UNKNOWN at 512 orientation intervals; certify's escalation to 1024 certifies the
-#: same plan, wedge search 0/64; docs/plan_I-beam.md.)
-#: The cross needs a smaller initial orientation uncertainty: at the pinched poses (0, 0, ±th_1) a finger
-#: on an arm's end facet (3 cm wide, 5 cm out) stays on it only for |th_1| below ~15 deg; with 22.5 deg
-#: the MIP was infeasible or out of time. With 10 deg it is certified (one no-good refinement).
+#: The cross: a smaller initial orientation uncertainty keeps a finger on an arm's end facet at the
+#: pinched poses (0, 0, ±th_1).
 _CROSS_SPEC = replace(_CONCAVE_SPEC, theta0=math.radians(10.0))
-#: The U: with th_1 = 22.5 deg the 3-step plans were refuted by escapes or by certify's wedge search
-#: (the outward-drift adversary wedged 5 of 64 sampled poses; 7 solves); with 10 deg and four
-#: refinements the fifth solve is certified (solves 1-4: escapes or UNKNOWN).
+#: The U: a smaller initial orientation uncertainty and more refinements.
 _U_SPEC = replace(_CONCAVE_SPEC, theta0=math.radians(10.0), max_refinements=4)
-#: The triangle: six steps first (the shipped plan; with the dilation exact along its edges,
-#: ``auto_dilation_segments`` = 3, the five-step plan certifies too but its goal grasp resists the
-#: probe with half the margin and was not cross-checked; docs/triangle_plan.md).
+#: The triangle: six steps first (the shipped plan; docs/triangle_plan.md).
 _TRIANGLE_SPEC = PlanSpec(theta0=math.pi / 8, n_steps=6)
-#: The hourglass: the concave spec with a finer planner dilation. Its slanted edges (normals at
-#: +-38.66 deg) are exact in no dilation with 2-6 segments per quarter circle; with the automatic 4
-#: the certified plan's goal fingers stood 0.079 mm off the object (a cage, not a grasp). With 7
-#: (facet normals at multiples of 12.86 deg: 0.86 um off) it is certified on its first solve (wedge
-#: search 0/64; docs/plan_hourglass.md).
+#: The hourglass: the concave spec with a planner dilation of 7 segments per quarter circle, the
+#: fewest along which its slanted edges are nearly exact (docs/plan_hourglass.md).
 _HOURGLASS_SPEC = replace(_CONCAVE_SPEC, dilation_segments=7)
 _FIRST: dict[str, tuple[PlanSpec, ...]] = {
     "hourglass": (_HOURGLASS_SPEC,),
@@ -225,16 +214,9 @@ LIBRARY_SPECS: dict[str, tuple[PlanSpec, ...]] = {
     for name in shape_names()
 }
 #: Candidate specs for random polygons and other shapes outside the library, tried in order: the
-#: three-step antipodal spec of the concave library shapes with a smaller initial orientation
-#: uncertainty (random polygons have no parallel opposite edges, so the antipodal rule is the
-#: isolating rule here). Pilot runs (with a 120 s limit per solve):
-#: th_1 = 22.5 deg made the MIP infeasible for random:0:6 and random:1:8; th_1 = 10 deg certified
-#: random:1:8 and random:0:6.
-#: A third spec, th_1 = 3 deg with five refinements, for the seeds the first two leave uncertified
-#: since certify runs the wedge search (docs/bench_certify.md, random:0..15:6, N = 4): the 10/5 deg
-#: plans of seeds 2, 3, 5, 7 and 8 were escapes, UNKNOWN or wedged, and at 3 deg seeds 3, 5 and 8
-#: certify on the third solve, seed 7 on the fifth and seed 2 on the sixth (the earlier solves:
-#: UNKNOWN or escapes, each cut by a refinement).
+#: three-step antipodal spec of the concave library shapes with smaller initial orientation
+#: uncertainties (random polygons have no parallel opposite edges, so the antipodal rule is the
+#: isolating rule here), the last with more refinements (docs/plan_specs.md).
 RANDOM_POLYGON_SPECS: tuple[PlanSpec, ...] = tuple(
     PlanSpec(theta0=math.radians(deg), n_steps=3, limit_rule="antipodal", time_limit=120.0, max_refinements=k)
     for deg, k in ((10.0, 2), (5.0, 2), (3.0, 5))
