@@ -98,3 +98,16 @@ def test_the_demo_takes_the_largest_set_unless_told_otherwise():
     assert names[0].parent == LARGEST_DIR and len(names) == 2
     with pytest.raises(ValueError, match="plan must be"):
         DemoConfig(plan="biggest")
+
+
+def test_the_certified_env_pickles_and_vectorises(t_env):
+    import pickle
+
+    t_env.reset(seed=1)
+    copy = pickle.loads(pickle.dumps(t_env))
+    assert copy.unwrapped.plan_certificate.digest() == t_env.unwrapped.plan_certificate.digest()
+    action = np.full(t_env.action_space.shape, 0.3, np.float32)
+    np.testing.assert_array_equal(t_env.step(action)[0], copy.step(action)[0])
+    venv = gym.make_vec(ID, num_envs=2, vectorization_mode="sync")
+    assert venv.reset(seed=0)[0].shape == (2, *t_env.observation_space.shape)
+    venv.close()
