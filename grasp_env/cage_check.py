@@ -21,11 +21,19 @@ neighbour's filled obstacle union meets that neighbour's outside: not caged. If 
 meets no outside and does not reach the band's outer slices, it is a bounded component of an
 over-approximation of the free space over *all* orientations, hence the object is **caged** (a
 proof). Otherwise the band is doubled up to ``max_half_band`` (the full circle when that covers
-it). Once the band reaches ``fallback_after`` undecided, the full circle is flooded once at the
-coarse resolution ``fallback_intervals`` (wide intervals whose cores intersect ``fallback_samples``
-rotated copies: loose cages that let the object turn all the way round are proven there in a few
-slices); failing that the band keeps widening, and when the budget is spent the answer is "not
-proven caged" — conservative, never optimistic. The fallback only adds proofs.
+it). The full circle is also flooded once at the coarse resolution ``fallback_intervals`` (wide
+intervals whose cores intersect ``fallback_samples`` rotated copies, the same erosion as the fine
+slices): loose cages that let the object turn far or all the way round are proven there in a few
+slices. By default (``fallback_after=0``) this coarse flood runs first, right after the object's
+own fine slice; with ``fallback_after=M > 0`` it runs once the band reaches ±M undecided. When the
+budget is spent the answer is "not proven caged" — conservative, never optimistic. The fallback
+only adds proofs (each of the two floods is a proof on its own).
+
+The ``"clipper"`` backend (:class:`_ClipHoles`, the default when pyclipper is installed) builds
+the slices one at a time as the flood reaches them, with Clipper's integer polygon operations;
+the ``"geos"`` backend (:class:`_Holes`, shapely) is the reference it is tested
+against (the same flags on the benchmark's states; its predicates are strict where Clipper's ask for
+positive area, which only matters for zero-area contacts no true path can use).
 ``BandCageConfig(n_intervals=64, core_samples=2, max_half_band=8)`` keeps the erosion of the
 default at half the slices (cheaper, with slightly different proofs: docs/bench_oracle.md);
 ``extra_core_samples`` unites the core with a less eroded sampled one (more proofs on clean
@@ -55,6 +63,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 import shapely
@@ -65,8 +74,18 @@ from shapely.geometry import Point, Polygon
 from certifier.geometry import Shape
 from certifier.geometry.primitives import rotate_xy, rotation, wrap_angle
 
+try:  # Clipper's integer polygon operations: the fast backend of the slices (GEOS otherwise)
+    import pyclipper
+except ImportError:  # pragma: no cover - pyclipper is a dependency; GEOS is the reference backend
+    pyclipper = None
+
 #: Absolute extra erosion (metres) absorbing floating-point error.
 ABS_MARGIN = 1e-7
+#: Clipper units per metre (the ``"clipper"`` backend rounds coordinates to 1 nm, a hundredth of
+#: :data:`ABS_MARGIN`).
+CLIP_SCALE = 1e9
+#: The slice backends (:class:`BandCageConfig.backend`).
+BACKENDS = ("auto", "clipper", "geos")
 
 
 @dataclass(frozen=True)
@@ -95,11 +114,18 @@ class BandCageConfig:
     #: resolution (0: no fallback), with ``fallback_samples`` rotated copies per interval.
     fallback_intervals: int = 16
     fallback_samples: int = 8
-    #: Try the fallback as soon as the band reaches this half-width without a decision (before
-    #: widening it further); at ``max_half_band`` or above, only when the budget is spent.
-    fallback_after: int = 4
+    #: Try the fallback first (0), or as soon as the band reaches this half-width without a decision
+    #: (before widening it further); at ``max_half_band`` or above, only when the budget is spent.
+    fallback_after: int = 0
+    #: Polygon library of the slices: ``"clipper"`` (pyclipper, integer coordinates), ``"geos"``
+    #: (shapely; the reference the tests compare with) or ``"auto"`` (clipper when installed).
+    backend: str = "auto"
 
     def __post_init__(self) -> None:
+        if self.backend not in BACKENDS:
+            raise ValueError(f"BandCageConfig: backend must be one of {BACKENDS}, got {self.backend!r}")
+        if self.backend == "clipper" and pyclipper is None:
+            raise ValueError("BandCageConfig: backend='clipper' needs pyclipper (pip install pyclipper)")
         if self.n_intervals < 8:
             raise ValueError(f"BandCageConfig: n_intervals must be >= 8, got {self.n_intervals}")
         if self.extra_core_samples < 0:
@@ -118,8 +144,8 @@ class BandCageConfig:
             raise ValueError(
                 f"BandCageConfig: fallback_intervals must be 0 or >= 8, got {self.fallback_intervals}"
             )
-        if self.fallback_samples < 1 or self.fallback_after < 1:
-            raise ValueError("BandCageConfig: fallback_samples and fallback_after must be >= 1")
+        if self.fallback_samples < 1 or self.fallback_after < 0:
+            raise ValueError("BandCageConfig: fallback_samples must be >= 1 and fallback_after >= 0")
         if self.chord_directions < 16 or self.chord_directions % 2:
             raise ValueError(
                 f"BandCageConfig: chord_directions must be even and >= 16, got {self.chord_directions}"
@@ -167,7 +193,9 @@ class BandCage:
         self._rotated: dict[int, list[np.ndarray]] = {}
         self._padded: dict[int, np.ndarray] = {}
         self.chord = ChordCycle(shape, r, config.quad_segs, config.chord_directions)
-        self._last_space: tuple[bytes, _Holes] | None = None
+        self._last_space: tuple[bytes, _Holes | _ClipHoles] | None = None
+        clip = config.backend == "clipper" or (config.backend == "auto" and pyclipper is not None)
+        self._space_type = _ClipHoles if clip else _Holes
         self._fallback: BandCage | None = None
         if config.fallback_intervals:
             fb = config.fallback_intervals
@@ -210,28 +238,37 @@ class BandCage:
             self._padded[j] = padded
         return (fingers[:, None, None, :] + padded[None]).reshape(-1, padded.shape[1], 2)
 
-    def slice_holes(self, fingers: np.ndarray, theta: float) -> list[Polygon]:
-        """The over-approximate bounded free regions (holes) of the slice holding orientation ``theta``."""
-        fingers = np.asarray(fingers, dtype=float).reshape(-1, 2)
-        if len(fingers) == 0 or not self._rings:
-            return []
-        return _Holes(self, fingers).holes(self._interval(theta), 0)
+    def slice_holes(self, fingers: np.ndarray, theta: float) -> tuple[Any, int]:
+        """The over-approximate bounded free regions (holes) of the slice holding orientation ``theta``.
 
-    def slice_area(self, pose: np.ndarray, fingers: np.ndarray, holes: list[Polygon] | None = None) -> float:
+        An opaque handle for :meth:`slice_area` (the backend's slices and the slice index).
+        """
+        fingers = np.array(fingers, dtype=float).reshape(-1, 2)
+        j = self._interval(theta)
+        if len(fingers) == 0 or not self._rings:
+            return None, j
+        space = self._space_type(self, fingers)
+        space.holes(j, 0)
+        return space, j
+
+    def slice_area(
+        self, pose: np.ndarray, fingers: np.ndarray, holes: tuple[Any, int] | None = None
+    ) -> float:
         """Area (m²) of the over-approximate bounded free region holding the object in its slice (0: none).
 
         ``holes`` may pass precomputed :meth:`slice_holes` of the same fingers and slice.
         """
         x, y, theta = (float(v) for v in pose)
-        holes = self.slice_holes(fingers, theta) if holes is None else holes
-        point = shapely.Point(x, y)
-        return float(sum(g.area for g in holes if g.covers(point)))
+        space, j = self.slice_holes(fingers, theta) if holes is None else holes
+        if space is None:
+            return 0.0
+        return float(sum(space.area(j, i) for i in space.covering(j, x, y)))
 
-    def _space(self, fingers: np.ndarray) -> _Holes:
+    def _space(self, fingers: np.ndarray) -> _Holes | _ClipHoles:
         """The slices of this finger placement; those of the previous call when it had the same fingers."""
         key = fingers.tobytes()
         if self._last_space is None or self._last_space[0] != key:
-            self._last_space = (key, _Holes(self, fingers))
+            self._last_space = (key, self._space_type(self, fingers))
         return self._last_space[1]
 
     def check(self, pose: np.ndarray, fingers: np.ndarray) -> CageSignal:
@@ -248,10 +285,9 @@ class BandCage:
         n = cfg.n_intervals
         j0 = self._interval(theta)
         space = self._space(fingers)
-        point = shapely.Point(x, y)
         if cfg.shortcuts:
             if self.chord.encloses(np.array([x, y, theta]), fingers):
-                area = float(sum(g.area for g in space.holes(j0, 0) if g.covers(point)))
+                area = float(sum(space.area(j0, i) for i in space.covering(j0, x, y)))
                 return CageSignal(
                     True,
                     "rotation-invariant: a cycle of fingers closer than the chord width winds around it",
@@ -267,13 +303,19 @@ class BandCage:
                     0,
                     0,
                 )
-        seeds = [(0, i) for i, g in enumerate(space.holes(j0, 0)) if g.covers(point)]
+        seeds = [(0, i) for i in space.covering(j0, x, y)]
         if not seeds:
             return CageSignal(
                 False, "the object's position is in no bounded free region of its slice", 0.0, 0, space.built
             )
-        area = float(sum(space.holes(j0, 0)[i].area for _, i in seeds))
+        area = float(sum(space.area(j0, i) for _, i in seeds))
         m, tried_fallback = 1, self._fallback is None
+        if not tried_fallback and cfg.fallback_after == 0:  # the coarse full circle first
+            tried_fallback = True
+            coarse = self._fallback.check(pose, fingers)
+            if coarse.caged:
+                return CageSignal(True, f"{coarse.reason} (fallback)", area, coarse.half_band,
+                                  space.built + coarse.slices)
         while True:
             full = 2 * m + 1 >= n
             space.prepare(j0, n // 2 if full else m)
@@ -511,14 +553,132 @@ class _Holes:
         self.holes(j0, k)
         return self._boxes[(j0 + k) % self.cage.config.n_intervals]
 
+    def covering(self, j0: int, x: float, y: float) -> list[int]:
+        """Indices of the holes of slice ``j0`` that cover the point (boundary included)."""
+        point = shapely.Point(x, y)
+        return [i for i, g in enumerate(self.holes(j0, 0)) if g.covers(point)]
 
-def _band_flood(space: _Holes, j0: int, seeds: list[tuple[int, int]], m: int | None) -> str:
+    def area(self, j0: int, i: int) -> float:
+        """Area (m²) of hole ``i`` of slice ``j0``."""
+        return float(self.holes(j0, 0)[i].area)
+
+    def inside_filled(self, j0: int, k: int, i: int, kk: int) -> bool:
+        """Whether hole ``i`` of offset ``k`` lies strictly inside the filled obstacle union of ``kk``."""
+        return bool(self.filled(j0, kk).contains_properly(self.holes(j0, k)[i]))
+
+    def overlap(self, j0: int, k: int, i: int, kk: int, ii: int) -> bool:
+        """Whether hole ``i`` of offset ``k`` and hole ``ii`` of offset ``kk`` intersect."""
+        return bool(self.holes(j0, kk)[ii].intersects(self.holes(j0, k)[i]))
+
+
+class _ClipHoles:
+    """:class:`_Holes` on Clipper's integer polygons (``pyclipper``): the same slices, cheaper.
+
+    Coordinates are rounded to :data:`CLIP_SCALE` units per metre (at most half a unit, well below
+    :data:`ABS_MARGIN`, which the cores' erosion adds on top of what soundness needs). Clipper's
+    integer union, difference and intersection replace GEOS's. The flood's predicates ask for
+    *positive-area* overlaps: a true free path that crosses the boundary angle between two slices
+    at a point ``x`` is free with a disk of radius about ``ABS_MARGIN`` around ``x`` (the cores are
+    eroded by that much more than needed), and that disk lies in both slices' holes, or in a hole
+    and the neighbour's unbounded outside; rounding (one unit) cannot remove a disk of 100 units,
+    so zero-area contacts between polygons connect nothing a true path could use.
+    """
+
+    def __init__(self, cage: BandCage, fingers: np.ndarray) -> None:
+        self.cage, self.fingers = cage, fingers
+        self._holes: dict[int, list[list[list[int]]]] = {}
+        self._solid: dict[int, list[list[list[int]]]] = {}
+        self._boxes: dict[int, np.ndarray] = {}
+        self._inside: dict[tuple[int, int, int], bool] = {}
+        self._overlap: dict[tuple[int, int, int, int], bool] = {}
+
+    @property
+    def built(self) -> int:
+        return len(self._holes)
+
+    def prepare(self, j0: int, m: int) -> None:
+        """Nothing to do: slices are built one by one when first asked for (:meth:`holes`)."""
+
+    def _build(self, j: int) -> None:
+        cl = pyclipper.Pyclipper()
+        for ring in self.cage._obstacle_rings(j):
+            pts = np.rint((self.fingers[:, None, :] + ring[None, :, :]) * CLIP_SCALE).astype(np.int64)
+            cl.AddPaths(pts.tolist(), pyclipper.PT_SUBJECT, True)
+        tree = cl.Execute2(pyclipper.CT_UNION, pyclipper.PFT_NONZERO, pyclipper.PFT_NONZERO)
+        holes, solid, boxes, stack = [], [], [], list(tree.Childs)
+        while stack:
+            node = stack.pop()
+            if node.IsHole:
+                ring = node.Contour
+                holes.append(ring)
+                xs, ys = zip(*ring, strict=True)
+                boxes.append((min(xs), min(ys), max(xs), max(ys)))
+            else:
+                solid.append(node.Contour)
+            stack.extend(node.Childs)
+        self._holes[j], self._solid[j] = holes, solid
+        self._boxes[j] = np.array(boxes, dtype=float).reshape(-1, 4)
+
+    def _slice(self, j0: int, k: int) -> int:
+        j = (j0 + k) % self.cage.config.n_intervals
+        if j not in self._holes:
+            self._build(j)
+        return j
+
+    def holes(self, j0: int, k: int) -> list[list[list[int]]]:
+        """Holes (integer rings) of the slice at offset ``k`` from ``j0``."""
+        return self._holes[self._slice(j0, k)]
+
+    def boxes(self, j0: int, k: int) -> np.ndarray:
+        """Bounding boxes (Clipper units) of :meth:`holes`."""
+        return self._boxes[self._slice(j0, k)]
+
+    def covering(self, j0: int, x: float, y: float) -> list[int]:
+        """Indices of the holes of slice ``j0`` that cover the point (boundary included)."""
+        pt = (int(round(x * CLIP_SCALE)), int(round(y * CLIP_SCALE)))
+        return [i for i, h in enumerate(self.holes(j0, 0)) if pyclipper.PointInPolygon(pt, h) != 0]
+
+    def area(self, j0: int, i: int) -> float:
+        """Area (m²) of hole ``i`` of slice ``j0``."""
+        return abs(pyclipper.Area(self.holes(j0, 0)[i])) / CLIP_SCALE**2
+
+    def inside_filled(self, j0: int, k: int, i: int, kk: int) -> bool:
+        """Whether hole ``i`` of offset ``k`` minus the filled obstacle union of ``kk`` has no area."""
+        j, jj = self._slice(j0, k), self._slice(j0, kk)
+        key = (j, i, jj)
+        got = self._inside.get(key)
+        if got is None:
+            solid = self._solid[jj]
+            got = False
+            if solid:
+                cl = pyclipper.Pyclipper()
+                cl.AddPath(self._holes[j][i], pyclipper.PT_SUBJECT, True)
+                cl.AddPaths(solid, pyclipper.PT_CLIP, True)
+                got = not cl.Execute(pyclipper.CT_DIFFERENCE, pyclipper.PFT_NONZERO, pyclipper.PFT_NONZERO)
+            self._inside[key] = got
+        return got
+
+    def overlap(self, j0: int, k: int, i: int, kk: int, ii: int) -> bool:
+        """Whether hole ``i`` of offset ``k`` and hole ``ii`` of offset ``kk`` overlap with positive area."""
+        j, jj = self._slice(j0, k), self._slice(j0, kk)
+        key = (j, i, jj, ii) if j < jj else (jj, ii, j, i)
+        got = self._overlap.get(key)
+        if got is None:
+            cl = pyclipper.Pyclipper()
+            cl.AddPath(self._holes[j][i], pyclipper.PT_SUBJECT, True)
+            cl.AddPath(self._holes[jj][ii], pyclipper.PT_CLIP, True)
+            got = bool(cl.Execute(pyclipper.CT_INTERSECTION, pyclipper.PFT_NONZERO, pyclipper.PFT_NONZERO))
+            self._overlap[key] = got
+        return got
+
+
+def _band_flood(space: _Holes | _ClipHoles, j0: int, seeds: list[tuple[int, int]], m: int | None) -> str:
     """Flood holes from ``seeds`` (offset k, hole i) within offsets [-m, m] (the full circle when None).
 
     ``"closed"`` when the component never reaches the band's outer offsets and never meets the
     unbounded free region of a neighbouring slice; ``"outside"`` when it meets one (a hole that is
-    not strictly inside the neighbour's filled obstacle union overlaps that neighbour's outside);
-    ``"open"`` when it reaches the band's outer offsets.
+    not inside the neighbour's filled obstacle union overlaps that neighbour's outside);
+    ``"open"`` when it reaches the band's outer offsets. Slices are built as the flood reaches them.
     """
     n = space.cage.config.n_intervals
     seen = set(seeds)
@@ -527,22 +687,20 @@ def _band_flood(space: _Holes, j0: int, seeds: list[tuple[int, int]], m: int | N
         k, i = stack.pop()
         if m is not None and abs(k) >= m:
             return "open"
-        poly = space.holes(j0, k)[i]
         pb = space.boxes(j0, k)[i]
         for dk in (-1, 1):
             kk = k + dk
             if m is None:
                 kk = (kk + n // 2) % n - n // 2  # wrap on the full circle
-            if not space.filled(j0, kk).contains_properly(poly):
+            if not space.inside_filled(j0, k, i, kk):
                 return "outside"
             ob = space.boxes(j0, kk)
             hit = np.nonzero(
                 (ob[:, 0] <= pb[2]) & (pb[0] <= ob[:, 2]) & (ob[:, 1] <= pb[3]) & (pb[1] <= ob[:, 3])
             )[0]
-            others = space.holes(j0, kk)
             for ii in hit:
                 node = (kk, int(ii))
-                if node not in seen and others[ii].intersects(poly):
+                if node not in seen and space.overlap(j0, k, i, kk, int(ii)):
                     seen.add(node)
                     stack.append(node)
     return "closed"

@@ -60,14 +60,20 @@ FORM_CLOSURE_TIE = 1e-6
 
 
 def form_closure(points: np.ndarray, normals: np.ndarray) -> bool:
-    """:func:`certifier.geometry.immobilize.is_form_closure`, without its LP for four contacts.
+    """:func:`certifier.geometry.immobilize.is_form_closure`, without its LP unless a case is a near-tie.
 
     Four wrenches of rank 3 balance only along the null vector ``v`` of the wrench matrix, so the
     LP's margin (max t with ``t <= lam <= 1``, ``W lam = 0``) is ``min(v) / max(v)`` when ``v`` has
-    one strict sign and 0 otherwise. Values within :data:`FORM_CLOSURE_TIE` of the tolerance, and
-    any other number of contacts, go to the LP.
+    one strict sign and 0 otherwise (then ``min(v) / max(v) < 0``: no closure, decided without the LP
+    unless the ratio is a near-tie). Five or more go to :func:`_spans_decisively`. Ratios within
+    :data:`FORM_CLOSURE_TIE` of the tolerance, and fewer than four contacts, go to the LP.
     """
     points = np.asarray(points, dtype=float)
+    if len(points) > 4:
+        W = wrench_matrix(points, normals)
+        W[2] /= max(float(np.abs(points).max()), 1e-12)
+        got = _spans_decisively(W)
+        return is_form_closure(points, normals) if got is None else got
     if len(points) != 4:
         return is_form_closure(points, normals)
     W = wrench_matrix(points, normals)
@@ -78,10 +84,38 @@ def form_closure(points: np.ndarray, normals: np.ndarray) -> bool:
     if sv[-1] <= SPAN_TOL:
         return False
     v = vt[-1] if vt[-1].sum() > 0 else -vt[-1]
-    margin = float(v.min() / v.max()) if v.min() > 0 else 0.0
-    if abs(margin - SPAN_TOL) <= FORM_CLOSURE_TIE:
+    ratio = float(v.min() / v.max())  # the margin when positive; mixed signs (< 0): margin 0
+    if abs(ratio - SPAN_TOL) <= FORM_CLOSURE_TIE:
         return is_form_closure(points, normals)
-    return margin > SPAN_TOL
+    return ratio > SPAN_TOL
+
+
+def _spans_decisively(W: np.ndarray) -> bool | None:
+    """Whether the columns of ``W`` (3 x k) positively span R³, or None for a near-tie.
+
+    Rank-3 columns fail to span positively iff a closed half-space ``c . x <= 0`` holds them all, and
+    such a ``c`` can be taken orthogonal to two of them (:func:`certifier.geometry.immobilize.
+    positively_spans_r3`); positive spanning is what the LP of ``is_form_closure`` decides (rank 3 and
+    a strictly positive balance). Decisive only when the smallest singular value of the normalised
+    columns and every product with a candidate ``c`` (the two columns defining it excluded) are
+    farther than :data:`FORM_CLOSURE_TIE` from 0.
+    """
+    U = W / np.linalg.norm(W, axis=0)
+    if np.linalg.svd(U, compute_uv=False)[-1] <= FORM_CLOSURE_TIE:
+        return None
+    k = U.shape[1]
+    ii, jj = np.triu_indices(k, 1)
+    c = np.cross(U[:, ii].T, U[:, jj].T)
+    norms = np.linalg.norm(c, axis=1)
+    if np.any(norms <= FORM_CLOSURE_TIE):
+        return None  # two (nearly) parallel columns: leave it to the LP
+    dots = (c / norms[:, None]) @ U
+    dots[np.arange(len(ii)), ii] = np.nan  # the defining columns are orthogonal to c
+    dots[np.arange(len(jj)), jj] = np.nan
+    if np.any(np.abs(dots[~np.isnan(dots)]) <= FORM_CLOSURE_TIE):
+        return None
+    hi, lo = np.nanmax(dots, axis=1), np.nanmin(dots, axis=1)
+    return bool(np.all(hi > 0) and np.all(lo < 0))
 
 
 @dataclass(frozen=True)
@@ -119,7 +153,9 @@ class CertifierOracle:
         self._a_ref: float | None = None
         self._observable_cache: dict[bytes, bool] = {}
         self._facet_arrays: tuple = ()
-        self._ref_holes: dict[tuple[int, int], list] = {}
+        self._ref_holes: dict[tuple[int, int], Any] = {}
+        self._inv_edge2 = np.zeros(0)
+        self._symmetry: Any = None
 
     # ------------------------------------------------------------------------------------------
     def reset(self, certificate: Any, shape: Any, config: EnvConfig) -> None:
@@ -145,6 +181,9 @@ class CertifierOracle:
                 np.array([f.start for f in vps]).reshape(-1, 2),
                 [np.array(f.normals) for f in vps],
             )
+            edge_vec = self._facet_arrays[1]
+            self._inv_edge2 = 1.0 / np.einsum("fk,fk->f", edge_vec, edge_vec)
+            self._symmetry = symmetry_group(shape)
         if certificate is not self._cert:
             self._ref_holes = {}
         self._shape, self._config, self._cert = shape, config, certificate
@@ -235,11 +274,13 @@ class CertifierOracle:
         body = unrotate(np.asarray(fingers, dtype=float) - np.array([x, y]), th)
         start, edge, normal, corners, corner_normals = self._facet_arrays
         rel = body[:, None, :] - start[None]
-        u = np.einsum("nfk,fk->nf", rel, edge) / np.einsum("fk,fk->f", edge, edge)
+        u = np.einsum("nfk,fk->nf", rel, edge) * self._inv_edge2
         foot = start[None] + np.clip(u, 0.0, 1.0)[..., None] * edge[None]
         off = body[:, None, :] - foot
-        gap = np.linalg.norm(off, axis=2) - r
+        gap = np.sqrt(np.einsum("nfk,nfk->nf", off, off)) - r
         ok = (np.abs(gap) <= o.contact_tol) & (u > o.facet_end_margin) & (u < 1 - o.facet_end_margin)
+        if not ok.any() and r > 0:
+            return np.zeros((0, 2)), np.zeros((0, 2))
         ok &= np.einsum("nfk,fk->nf", off, normal) > 0
         n_idx, f_idx = np.nonzero(ok)
         points, normals = [foot[n_idx, f_idx]], [normal[f_idx]]
@@ -253,7 +294,7 @@ class CertifierOracle:
     def goal_grasp(self, object_pose: np.ndarray, fingers: np.ndarray) -> bool:
         """Within the success tolerance, in first-order form closure, and observable (module docstring)."""
         cfg = self._config
-        et, er = pose_error(np.asarray(object_pose, dtype=float), cfg.goal_pose, symmetry_group(self._shape))
+        et, er = pose_error(np.asarray(object_pose, dtype=float), cfg.goal_pose, self._symmetry)
         if et > cfg.success_translation_tol or er > cfg.success_rotation_tol:
             return False
         points, normals = self.contacts(object_pose, fingers)

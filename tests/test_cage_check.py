@@ -214,3 +214,24 @@ def test_fallback_proofs_are_never_refuted_by_the_verifier():
             break
     assert verdicts.get(Verdict.REFUTED, 0) == 0, verdicts
     assert verdicts.get(Verdict.CERTIFIED, 0) >= 3, verdicts
+
+
+@pytest.mark.parametrize("name", ["U", "hourglass"])
+def test_clipper_slices_agree_with_the_geos_reference(name):
+    """The Clipper backend (the default) and the GEOS reference give the same flags and free areas,
+    with the coarse flood first (the default) or after the band reaches ±4 (the former order)."""
+    cert = get_plan(name)
+    states = sampled_states(cert.shape, cert.waypoints, cert.finger_radius, 18, np.random.default_rng(3))
+    states += [(p, f * np.array([1.0, 1.6])) for p, f in states[:6]]  # hands opened along y: loose or open
+    geos = BandCage(cert.shape, cert.finger_radius, BandCageConfig(backend="geos", fallback_after=4))
+    clip = BandCage(cert.shape, cert.finger_radius, BandCageConfig(backend="clipper"))
+    caged = 0
+    for pose, fingers in states:
+        a, b = geos.check(pose, fingers), clip.check(pose, fingers)
+        assert a.caged == b.caged, (pose, fingers, a.reason, b.reason)
+        if a.caged and b.caged:
+            assert b.area == pytest.approx(a.area, rel=1e-6)
+        caged += a.caged
+    assert 3 <= caged <= len(states) - 2, caged  # both answers occur
+    with pytest.raises(ValueError, match="backend"):
+        BandCageConfig(backend="cgal")

@@ -204,3 +204,29 @@ def test_four_contact_form_closure_matches_the_lp():
         agree += 1
         positive += want
     assert agree == 400 and 20 <= positive <= 380
+
+
+def test_many_contact_form_closure_matches_the_lp():
+    """Five to eight contacts: the decisive half-space test gives the LP's answer (ties go to the LP)."""
+    from certifier.geometry.immobilize import is_form_closure
+    from grasp_env.oracle import form_closure
+
+    rng = np.random.default_rng(1)
+    sides = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
+    positive = 0
+    for k in range(400):
+        n = 5 + k % 4
+        if k % 2:
+            normals = sides[rng.integers(0, 4, n)]
+            along = rng.uniform(-0.03, 0.03, n)
+            points = 0.03 * normals + along[:, None] * normals[:, ::-1] * [1, -1]
+        else:
+            points = rng.uniform(-0.05, 0.05, (n, 2))
+            a = rng.uniform(-np.pi, np.pi, n)
+            normals = np.column_stack([np.cos(a), np.sin(a)])
+        if k % 25 == 0:
+            normals[1], points[1] = normals[0], points[0]  # a repeated contact
+        want = is_form_closure(points, normals)
+        assert form_closure(points, normals) == want, (points, normals)
+        positive += want
+    assert 40 <= positive <= 360

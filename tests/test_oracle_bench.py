@@ -56,16 +56,22 @@ def test_tiny_run_writes_tables(tmp_path, capsys):
         "1",
         "--agree-states",
         "2",
+        "--plans",
+        "mip",
+        "largest",
         "--out",
         str(tmp_path),
     ]
     assert bench_oracle.main(argv) == 0  # exit status 1 would mean an optimistic disagreement
     with open(tmp_path / "timing.csv") as fh:
         rows = list(csv.DictReader(fh))
-    assert [r["motion"] for r in rows] == list(bench_oracle.MOTIONS)
+    assert [(r["plan"], r["motion"]) for r in rows] == [
+        (p, m) for p in ("mip", "largest") for m in bench_oracle.MOTIONS
+    ]
     assert all(float(r["oracle_cpu_median_ms"]) > 0 and float(r["physics_cpu_median_ms"]) > 0 for r in rows)
     text = (tmp_path / "bench_oracle.md").read_text()
-    assert "optimistic (caged but REFUTED): 0" in text and "| square | agent |" in text
+    assert "optimistic (caged but REFUTED): 0" in text
+    assert "| square | mip | agent |" in text and "| square | largest | certified |" in text
     assert text in capsys.readouterr().out
     with pytest.raises(SystemExit):
         bench_oracle.main(["--shapes", "nonexistent"])

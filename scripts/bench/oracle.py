@@ -42,6 +42,8 @@ from tqdm import tqdm
 
 DEFAULT_OUT = "out/bench_oracle"
 MOTIONS = ("certified", "perturbed", "agent", "random")
+#: The shipped certificate sets a run can cover (``--plans``).
+PLANS = ("mip", "largest")
 #: Standard deviation (action units) of the perturbed motion's noise.
 PERTURB_SIGMA = 0.3
 #: AR(1) coefficient and stationary standard deviation (action units) of the agent-like motion.
@@ -223,8 +225,14 @@ def band_config_from(args: argparse.Namespace) -> Any:
     )
 
 
-def bench_shape(name: str, args: argparse.Namespace) -> tuple[list[dict], list[dict], list[dict], dict]:
-    """Timing rows, agreement rows, disagreement rows and a note on the compared states of one shape."""
+def bench_shape(
+    name: str, args: argparse.Namespace, plan: str = "mip"
+) -> tuple[list[dict], list[dict], list[dict], dict]:
+    """Timing rows, agreement rows, disagreement rows and a note on the compared states of one shape.
+
+    ``plan``: ``"mip"`` (the shipped MIP certificate, agents/plans/) or ``"largest"`` (the shipped
+    largest-set certificate, agents/plans/largest/).
+    """
     from agents.plan_library import expert_env
     from certifier.verify import verify_cage
     from grasp_env.cage_check import BandCage, BandCageConfig
@@ -232,9 +240,8 @@ def bench_shape(name: str, args: argparse.Namespace) -> tuple[list[dict], list[d
 
     band_config = band_config_from(args)
     timer = TimedOracle(CertifierOracle(OracleConfig(band=band_config)))
-    # the MIP plans (docs/bench_oracle.md measures them; the largest-set plans are not benchmarked here)
-    env, expert = expert_env(name, plan="mip", reward_mode="certificate", reward_oracle=timer)
-    plain, _ = expert_env(name, plan="mip")
+    env, expert = expert_env(name, plan=plan, reward_mode="certificate", reward_oracle=timer)
+    plain, _ = expert_env(name, plan=plan)
     cert = expert.certificate
     timing, episodes = [], {m: [] for m in MOTIONS}
     for motion in MOTIONS:
@@ -258,6 +265,7 @@ def bench_shape(name: str, args: argparse.Namespace) -> tuple[list[dict], list[d
         timing.append(
             {
                 "shape": name,
+                "plan": plan,
                 "motion": motion,
                 "steps": runs[0][8],
                 "oracle_cpu_median_ms": med[0],
@@ -302,7 +310,7 @@ def bench_shape(name: str, args: argparse.Namespace) -> tuple[list[dict], list[d
     sampled = sampled_states(cert.shape, cert.waypoints, cert.finger_radius, args.agree_states, rng)
     kinds["sampled"] = [(p, f, band.check(p, f).caged) for p, f in sampled]
     agreement, disagreements = [], []
-    bar = tqdm(total=sum(len(v) for v in kinds.values()), desc=f"verify {name}", file=sys.stderr)
+    bar = tqdm(total=sum(len(v) for v in kinds.values()), desc=f"verify {name} ({plan})", file=sys.stderr)
     for kind, states in kinds.items():
         table: Counter = Counter()
         for pose, fingers, flag in states:
@@ -317,6 +325,7 @@ def bench_shape(name: str, args: argparse.Namespace) -> tuple[list[dict], list[d
                 disagreements.append(
                     {
                         "shape": name,
+                        "plan": plan,
                         "kind": kind,
                         "oracle_caged": flag,
                         "slow_caged": slow_flag,
@@ -331,6 +340,7 @@ def bench_shape(name: str, args: argparse.Namespace) -> tuple[list[dict], list[d
             agreement.append(
                 {
                     "shape": name,
+                    "plan": plan,
                     "kind": kind,
                     "oracle_caged": flag,
                     "slow_caged": slow_flag,
@@ -343,6 +353,7 @@ def bench_shape(name: str, args: argparse.Namespace) -> tuple[list[dict], list[d
     env_states = sum(len(kinds[m]) for m in MOTIONS)
     note = {
         "shape": name,
+        "plan": plan,
         "env_states": env_states,
         "moved": len(moved),
         "skipped": skipped,
@@ -376,14 +387,16 @@ def write_outputs(
     notes: list[dict],
     command: str,
 ) -> str:
-    """Write the CSV files and the markdown summary; return the markdown."""
+    """Write the CSV files and the markdown summary (each atomically); return the markdown."""
+    from certifier.jsonio import atomic_open, atomic_write
+
     out.mkdir(parents=True, exist_ok=True)
     for fname, rows in (
         ("timing.csv", timing),
         ("agreement.csv", agreement),
         ("disagreements.csv", disagreements),
     ):
-        with open(out / fname, "w", newline="") as fh:
+        with atomic_open(out / fname, "w", newline="") as fh:
             if rows:
                 w = csv.DictWriter(fh, fieldnames=list(rows[0]))
                 w.writeheader()
@@ -394,13 +407,13 @@ def write_outputs(
         "environment step with the sparse reward on the same actions; paths = steps decided by the "
         "certificate, by a cage proof off it, or not caged; max = the slowest step of all runs (the "
         "goal test's observability search, cached per finger placement, can take seconds).\n",
-        "| shape | motion | steps | oracle median | oracle p90 | oracle max | physics median | physics p90 "
-        "| oracle/physics | paths |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| shape | plan | motion | steps | oracle median | oracle p90 | oracle max | physics median "
+        "| physics p90 | oracle/physics | paths |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in timing:
         md.append(
-            f"| {r['shape']} | {r['motion']} | {r['steps']} | {r['oracle_cpu_median_ms']:.3f} "
+            f"| {r['shape']} | {r['plan']} | {r['motion']} | {r['steps']} | {r['oracle_cpu_median_ms']:.3f} "
             f"| {r['oracle_cpu_p90_ms']:.3f} | {r['oracle_cpu_max_ms']:.1f} "
             f"| {r['physics_cpu_median_ms']:.3f} | {r['physics_cpu_p90_ms']:.3f} "
             f"| {r['ratio_median']:.2f} | {r['paths']} |"
@@ -410,12 +423,13 @@ def write_outputs(
         "Agreement of the oracle's caged flag with `verify_cage` (and with the band check "
         "without shortcuts, `slow`) on the same states:",
         "",
-        "| shape | kind | oracle caged | slow caged | verifier | count | direction |",
-        "|---|---|---|---|---|---|---|",
+        "| shape | plan | kind | oracle caged | slow caged | verifier | count | direction |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for r in agreement:
         md.append(
-            f"| {r['shape']} | {r['kind']} | {r['oracle_caged']} | {r['slow_caged']} | {r['verdict']} "
+            f"| {r['shape']} | {r['plan']} | {r['kind']} | {r['oracle_caged']} | {r['slow_caged']} "
+            f"| {r['verdict']} "
             f"| {r['count']} | {r['direction']} |"
         )
     optimistic = sum(r["count"] for r in agreement if r["direction"] == "OPTIMISTIC")
@@ -433,7 +447,8 @@ def write_outputs(
         "object (contact slop) were pushed out to 0.2 mm clearance first, and the oracle's check was "
         "re-run on the moved fingers: "
         + "; ".join(
-            f"{n['shape']} {n['moved']} of {n['env_states']} (at most {n['max_shift_mm']:.2f} mm; "
+            f"{n['shape']} ({n['plan']}) {n['moved']} of {n['env_states']} "
+            f"(at most {n['max_shift_mm']:.2f} mm; "
             f"{n['skipped']} more skipped, deeper than {MAX_SEPARATION * 1e3:g} mm)"
             for n in notes
         )
@@ -441,7 +456,7 @@ def write_outputs(
         "",
     ]
     text = "\n".join(md)
-    (out / "bench_oracle.md").write_text(text)
+    atomic_write(out / "bench_oracle.md", text)
     return text
 
 
@@ -459,6 +474,13 @@ def main(argv: list[str] | None = None) -> int:
         "--agree-states", type=int, default=30, help="states per shape and kind checked by the verifier"
     )
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--plans",
+        nargs="+",
+        choices=PLANS,
+        default=["mip"],
+        help="shipped certificates: the MIP plans (agents/plans/), the largest sets (agents/plans/largest/)",
+    )
     p.add_argument("--n-intervals", type=int, help="BandCageConfig.n_intervals (default: the oracle's)")
     p.add_argument("--core-samples", type=int, help="BandCageConfig.core_samples")
     p.add_argument("--extra-core-samples", type=int, help="BandCageConfig.extra_core_samples")
@@ -481,12 +503,14 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         p.error(f"no shipped certificate for {unknown}; shipped: {shipped}")
     timing, agreement, disagreements, notes = [], [], [], []
-    for name in tqdm(shapes, desc="shapes", file=sys.stderr):
-        t, a, d, note = bench_shape(name, args)
+    jobs = [(name, plan) for plan in args.plans for name in shapes]
+    for name, plan in tqdm(jobs, desc="plans", file=sys.stderr):
+        t, a, d, note = bench_shape(name, args, plan)
         notes.append(note)
         timing += t
         agreement += a
         disagreements += d
+        write_outputs(Path(args.out), timing, agreement, disagreements, notes, "(partial: run in progress)")
     command = "python -m scripts.bench.oracle " + " ".join(sys.argv[1:] if argv is None else argv)
     command += f"`\n\nBand check: `{band_config_from(args)}"
     print(write_outputs(Path(args.out), timing, agreement, disagreements, notes, command))
