@@ -75,3 +75,12 @@ def test_tiny_run_writes_tables(tmp_path, capsys):
     assert text in capsys.readouterr().out
     with pytest.raises(SystemExit):
         bench_oracle.main(["--shapes", "nonexistent"])
+
+
+@pytest.mark.slow
+def test_ppo_throughput_times_both_rewards():
+    """The PPO throughput helper (``--ppo-steps``) trains with the certificate and the sparse reward."""
+    row = bench_oracle.ppo_throughput("square", "mip", 64, 0)
+    assert row["certificate_env_steps"] >= 64 and row["sparse_env_steps"] >= 64  # at least one rollout
+    assert row["certificate_cpu_s"] > 0 and row["sparse_cpu_s"] > 0
+    assert row["hours_per_1M_cpu"] == pytest.approx(1e6 / row["certificate_steps_per_cpu_s"] / 3600)

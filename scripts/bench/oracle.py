@@ -362,6 +362,61 @@ def bench_shape(
     return timing, agreement, disagreements, note
 
 
+def ppo_throughput(name: str, plan: str, steps: int, seed: int) -> dict:
+    """Training-loop CPU time of PPO with the certificate reward, and with the sparse reward (no oracle).
+
+    ``certgrasp train --algo ppo``'s environments and hyperparameters (hyperparams/ppo.yml, 8
+    environments, every episode from the certificate's first waypoints) through
+    :func:`agents.learn.ppo.train_ppo`, with no periodic evaluation; the CPU time between
+    ``model.learn``'s start and end (rollouts and updates, not imports, model setup or saving) is
+    taken by a callback. The projection to 1 M steps is linear.
+    """
+    import tempfile
+
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from agents.learn.hyperparams import load_hyperparams
+    from agents.learn.ppo import PPOConfig, train_ppo
+    from agents.learn.train import TrainSpec, rl_env_factories
+    from agents.plan_library import get_plan, largest_plan
+    from grasp_env import ENV_ID
+
+    class LoopTimer(BaseCallback):
+        def _on_training_start(self) -> None:
+            self.t0 = time.process_time()
+
+        def _on_step(self) -> bool:
+            return True
+
+        def _on_training_end(self) -> None:
+            self.cpu = time.process_time() - self.t0
+
+    cert = largest_plan(name) if plan == "largest" else get_plan(name)
+    row: dict[str, Any] = {"shape": name, "plan": plan}
+    for reward in ("certificate", "sparse"):
+        spec = TrainSpec("ppo", name, reward=reward, steps=steps, seed=seed)
+        cfg = PPOConfig(
+            hyperparams=load_hyperparams("ppo", ENV_ID, None),
+            total_steps=steps,
+            seed=seed,
+            eval_every=100 * steps,  # never during the run
+            eval_episodes=1,
+            checkpoints=1,
+        )
+        make_train, make_eval = rl_env_factories(spec, cert)
+        timer = LoopTimer()
+        with tempfile.TemporaryDirectory() as tmp:
+            _, _, summary = train_ppo(
+                make_train, cert.n_fingers, cfg, tmp, progress=False, make_eval_env=make_eval,
+                extra_callbacks=(timer,),
+            )
+        row[f"{reward}_env_steps"] = int(summary["env_steps"])
+        row[f"{reward}_cpu_s"] = timer.cpu
+        row[f"{reward}_steps_per_cpu_s"] = summary["env_steps"] / timer.cpu
+    row["hours_per_1M_cpu"] = 1e6 / row["certificate_steps_per_cpu_s"] / 3600
+    return row
+
+
 def _path(terms: dict[str, float]) -> str:
     """Which path decided a step: the certificate, a proof off it, or not caged."""
     if terms["certificate_path"]:
@@ -386,6 +441,7 @@ def write_outputs(
     disagreements: list[dict],
     notes: list[dict],
     command: str,
+    ppo: list[dict] | None = None,
 ) -> str:
     """Write the CSV files and the markdown summary (each atomically); return the markdown."""
     from certifier.jsonio import atomic_open, atomic_write
@@ -395,6 +451,7 @@ def write_outputs(
         ("timing.csv", timing),
         ("agreement.csv", agreement),
         ("disagreements.csv", disagreements),
+        ("ppo_throughput.csv", ppo or []),
     ):
         with atomic_open(out / fname, "w", newline="") as fh:
             if rows:
@@ -455,6 +512,23 @@ def write_outputs(
         + ".",
         "",
     ]
+    if ppo:
+        md += [
+            "PPO training loop (rollouts and updates, CPU seconds; hyperparams/ppo.yml, 8 environments) "
+            "with the certificate reward and, on the same budget, the sparse reward (no oracle); "
+            "1 M steps projected linearly from the certificate-reward rate:",
+            "",
+            "| shape | plan | env steps | certificate: steps per CPU s | sparse: steps per CPU s "
+            "| CPU hours per 1 M steps (certificate) |",
+            "|---|---|---|---|---|---|",
+        ]
+        md += [
+            f"| {r['shape']} | {r['plan']} | {r['certificate_env_steps']} "
+            f"| {r['certificate_steps_per_cpu_s']:.0f} | {r['sparse_steps_per_cpu_s']:.0f} "
+            f"| {r['hours_per_1M_cpu']:.2f} |"
+            for r in ppo
+        ]
+        md.append("")
     text = "\n".join(md)
     atomic_write(out / "bench_oracle.md", text)
     return text
@@ -481,6 +555,12 @@ def main(argv: list[str] | None = None) -> int:
         default=["mip"],
         help="shipped certificates: the MIP plans (agents/plans/), the largest sets (agents/plans/largest/)",
     )
+    p.add_argument(
+        "--ppo-steps",
+        type=int,
+        default=0,
+        help="also time PPO training with the certificate reward for this many steps per plan (0: no)",
+    )
     p.add_argument("--n-intervals", type=int, help="BandCageConfig.n_intervals (default: the oracle's)")
     p.add_argument("--core-samples", type=int, help="BandCageConfig.core_samples")
     p.add_argument("--extra-core-samples", type=int, help="BandCageConfig.extra_core_samples")
@@ -493,6 +573,8 @@ def main(argv: list[str] | None = None) -> int:
             p.error(f"--{k} must be >= 1")
     if args.agree_states < 0:
         p.error("--agree-states must be >= 0")
+    if args.ppo_steps < 0:
+        p.error("--ppo-steps must be >= 0")
     try:
         band_config_from(args)
     except ValueError as exc:
@@ -502,7 +584,7 @@ def main(argv: list[str] | None = None) -> int:
     unknown = sorted(set(shapes) - set(shipped))
     if unknown:
         p.error(f"no shipped certificate for {unknown}; shipped: {shipped}")
-    timing, agreement, disagreements, notes = [], [], [], []
+    timing, agreement, disagreements, notes, ppo = [], [], [], [], []
     jobs = [(name, plan) for plan in args.plans for name in shapes]
     for name, plan in tqdm(jobs, desc="plans", file=sys.stderr):
         t, a, d, note = bench_shape(name, args, plan)
@@ -510,10 +592,13 @@ def main(argv: list[str] | None = None) -> int:
         timing += t
         agreement += a
         disagreements += d
-        write_outputs(Path(args.out), timing, agreement, disagreements, notes, "(partial: run in progress)")
+        if args.ppo_steps:
+            ppo.append(ppo_throughput(name, plan, args.ppo_steps, args.seed))
+        partial = "(partial: run in progress)"
+        write_outputs(Path(args.out), timing, agreement, disagreements, notes, partial, ppo)
     command = "python -m scripts.bench.oracle " + " ".join(sys.argv[1:] if argv is None else argv)
     command += f"`\n\nBand check: `{band_config_from(args)}"
-    print(write_outputs(Path(args.out), timing, agreement, disagreements, notes, command))
+    print(write_outputs(Path(args.out), timing, agreement, disagreements, notes, command, ppo))
     return 1 if any(r["direction"] == "OPTIMISTIC" for r in agreement) else 0
 
 
