@@ -5,7 +5,7 @@ The public API, imported on first use (``import agents`` loads neither torch nor
     from agents import CertifiedExpert, expert_env, baselines
 
 ``agents.learn`` (BC, DAgger, PPO; needs the ``learn`` extra), ``agents.evaluate`` (the comparison
-harness) and ``agents.demos`` (Minari demonstrations) are imported from their modules.
+harness) and ``agents.datasets`` (Minari demonstrations) are imported from their modules.
 """
 
 from certifier._lazy import lazy_package

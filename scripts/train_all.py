@@ -8,7 +8,7 @@ Run from the repository root (it takes a while; everything single-threaded, prog
 
 Each job writes ``MODELS/SHAPE/NAME/`` (see :mod:`agents.zoo`); ``MODELS/train_summary.md``
 collects wall time, environment steps and final success of every trained agent found there.
-BC learns from a Minari dataset of expert demonstrations recorded first (``agents.demos``); each
+BC learns from a Minari dataset of expert demonstrations recorded first (``agents.datasets``); each
 demonstration ends with the expert holding still for ``DEMO_HOLD_STEPS`` steps at the goal, since an
 episode ends only on success with the hand at rest (without the hold, hardly any sample showed the
 stop, and BC kept its fingers moving after the plan and never succeeded; docs/train_summary.md).
@@ -61,7 +61,7 @@ def jobs(budget: str, ppo_shape: str = PPO_SHAPE, shapes: tuple[str, ...] = IMIT
 
 def record_dataset(shape: str, certificate: Any, episodes: int, root: Path, seed: int) -> str:
     """Record (once) the Minari dataset of expert demonstrations BC learns from; returns its id."""
-    from agents.demos import load_dataset, record_demos
+    from agents.datasets import load_dataset, record_demos
 
     dataset_id = f"certgrasp/{shape.lower()}/expert-hold{DEMO_HOLD_STEPS}-v0"
     try:

@@ -2,7 +2,7 @@
 
 Our own small PyTorch code (the ``imitation`` package does not support gymnasium 1.x). Training
 data are episodes of observations (T+1, d) and actions (T, N, 2): the Minari demonstrations of
-:mod:`agents.demos` or expert rollouts recorded with :func:`agents.learn.rollout.rollout`.
+:mod:`agents.datasets` or expert rollouts recorded with :func:`agents.learn.rollout.rollout`.
 """
 
 from __future__ import annotations

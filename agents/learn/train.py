@@ -163,7 +163,7 @@ def _demo_episodes(
 ) -> list[tuple[np.ndarray, np.ndarray]]:
     """(observations, actions) episodes: the first ``n`` of Minari ``dataset``, else expert rollouts."""
     if dataset is not None:
-        from agents.demos import load_demos
+        from agents.datasets import load_demos
 
         arr = load_demos(dataset, dataset_root)
         episodes = []

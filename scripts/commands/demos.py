@@ -33,7 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Record the dataset and print where it went."""
-    from agents.demos import dataset_root, record_demos
+    from agents.datasets import dataset_root, record_demos
     from agents.plan_library import find_plan_path, get_plan
     from scripts.cli import UserError
 

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from helpers_certificates import square_certificate
 
-from agents.demos import (
+from agents.datasets import (
     dataset_root,
     episode_metadata,
     load_dataset,
