@@ -289,9 +289,13 @@ def volume_mm2_rad(size: SetSize | None) -> float:
     return 0.0 if size is None else size.volume * 1e6
 
 
-def default_planners(shape: Shape, request: PlanRequest, given: Sequence[Candidate] = ()) -> list[Planner]:
+def default_planners(
+    shape: Shape, request: PlanRequest, given: Sequence[Candidate] = (), ring_options: Any = None
+) -> list[Planner]:
     """The search's planners, cheapest first: the given plans (e.g. a shipped certificate), ring
-    cages onto their goal grasps and onto the MIP's goal candidates, then the trajectory MIP."""
+    cages onto their goal grasps and onto the MIP's goal candidates, then the trajectory MIP.
+    ``ring_options``: the ring planner's :class:`~certifier.planners.ring.RingOptions` (None: its
+    defaults)."""
     from certifier.errors import InfeasibleError
     from certifier.planners import GivenPlans, MipPlanner, RingPlanner, goal_of_plan, mip_goal_grasps
 
@@ -305,7 +309,8 @@ def default_planners(shape: Shape, request: PlanRequest, given: Sequence[Candida
         goals += mip_goal_grasps(shape, min(request.n_fingers, 4), request.finger_radius, max_count=2)
     except InfeasibleError:
         pass
-    return [GivenPlans(list(given)), RingPlanner(goals), MipPlanner()]
+    ring = RingPlanner(goals) if ring_options is None else RingPlanner(goals, ring_options)
+    return [GivenPlans(list(given)), ring, MipPlanner()]
 
 
 def search_fingers(

@@ -48,3 +48,26 @@ def test_report_only_adds_the_target_figures_of_saved_certificates(tmp_path) -> 
     figures = bench.target_figures(Certificate.from_json(shipped_path("T")).initial_set)
     t20 = figures["xy_at_20_mm"]
     assert t20 is not None and f"| ±{t20:.2f} mm |" in row  # the MIP T's set spans ±21.8°
+
+
+def test_failure_kinds_and_the_tally_in_the_report() -> None:
+    esc = (
+        "invariance REFUTED: the object at the nominal pose can escape at the first waypoint: escape "
+        "path; convergence REFUTED: the object at the nominal pose can escape"
+    )
+    crush = "invariance REFUTED: no collision-free pose remains at segment 3; convergence UNKNOWN: ..."
+    wedge = (
+        "invariance UNKNOWN: a reachable part of the free space vanishes after segments 1-1: the "
+        "fingers may wedge an object there; convergence UNKNOWN: not evaluated"
+    )
+    conv = "convergence UNKNOWN: the final reachable set spans 2.4 mm"
+    assert [bench.failure_kind(r) for r in (esc, crush, wedge, conv, "")] == [
+        "escape", "crush", "wedge", "convergence", "other"]
+    none = (None,) * 6
+    cell = bench.Cell("cross", 8, False, False, *none, 50.0, 3, "", "no certified plan",
+                      failures={"wedge": 2, "escape": 1})
+    opts = {"argv": [], "budget": 60.0, "workers": 1, "seed_largest": False, "growth_share": 0.0,
+            "ring_only": True, "ray_phases": ["auto"], "all_orientations": True}
+    args = type("A", (), opts)()
+    text = bench.report([cell], [], args)
+    assert "failed: escape 1, wedge 2. no certified plan |" in text and "Ring planner only" in text

@@ -217,6 +217,9 @@ def test_ring_fingers_needed_follows_the_gap_and_the_minimum_width() -> None:
     assert ring_gap(rect, n, R) < 0.05 <= ring_gap(rect, n - 1, R)
     assert ring_fingers_needed(sq, R) == 4  # the 4-finger ring that certifies the square (slow test)
     assert ring_fingers_needed(rect, R, max_fingers=n - 1) is None
+    # a ring that also clears every orientation translated by ±5 mm is wider: the square needs one more
+    assert ring_gap(sq, 4, R, clearance=7.5e-3) > 0.06 > ring_gap(sq, 5, R, clearance=7.5e-3)
+    assert ring_fingers_needed(sq, R, clearance=7.5e-3) == 5
 
 
 def test_a_candidate_is_judged_at_its_certificate_resolution(monkeypatch) -> None:
@@ -271,3 +274,27 @@ def test_target_figures_of_a_set() -> None:
     full = SlicedPoseSet(tuple(PoseSlice(a, b, sq6) for a, b in zip(edges, edges[1:], strict=False)))
     assert max_rotation_at(full, 5e-3) == math.pi
     assert max_translation_at(full, math.pi) == pytest.approx(6e-3, abs=2e-5)
+
+
+def test_ray_ring_starts_clear_of_every_orientation_with_a_5mm_box_and_ends_on_its_contacts() -> None:
+    from certifier.planners.ring import RingOptions, RingPlanner, auto_phases, ray_ring_plan
+
+    tri = get_shape("triangle")
+    w, contacts = ray_ring_plan(tri, 6, R, math.radians(30), 3)  # edge normals and vertex directions
+    assert w.shape == (6, 6, 2)
+    thetas = np.linspace(-math.pi, math.pi, 145)
+    for dx, dy in ((0.005, 0.005), (-0.005, 0.005), (0.005, -0.005), (-0.005, -0.005)):
+        poses = np.stack([np.full_like(thetas, dx), np.full_like(thetas, dy), thetas], axis=1)
+        assert finger_clearances(tri, w[0], R, poses).min() > 0
+    gap = finger_clearances(tri, w[-1], R, np.zeros(3))[0]
+    touching = [c is not None for c in contacts]
+    assert touching == [True, False] * 3  # the rays at the vertices end clear
+    assert np.abs(gap[touching]).max() < 1e-6 and (gap[~np.array(touching)] > 1e-3).all()
+    _, every2 = ray_ring_plan(get_shape("cross"), 8, R, math.radians(45), 3, contact_every=2)
+    assert [c is not None for c in every2] == [True, False] * 4  # the pockets touch, the arm rays end clear
+    assert [round(math.degrees(a), 6) for a in auto_phases(get_shape("cross"), 4)] == [0.0, 45.0]
+    with pytest.raises(ValueError, match="ray ring"):
+        ray_ring_plan(tri, 6, R, 0.0, 0)
+    cands = list(RingPlanner([], RingOptions(ray_phases=("auto",), ray_start_clearances=(7.5e-3,))).propose(
+        get_shape("square"), PlanRequest(n_fingers=4)))
+    assert [c.params["goal"] for c in cands] == ["rays"] and cands[0].params["phase_deg"] == 0.0

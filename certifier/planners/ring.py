@@ -11,6 +11,17 @@ fingers beyond the goal's contacts sit in the widest angular gaps, close with th
 off along its normal by ``approach`` or, for ``slide``, the squeeze point projected onto the line
 of the contact's facet offset (the finger then slides along the facet onto the goal).
 
+**Ray rings** (every orientation with N fingers, issue #13): N evenly spaced fingers at a given phase
+start ``ray_start_clearance`` beyond the circumradius (so every orientation with a translation box
+of ±5 mm clears them) and each closes along its own ray onto the object at the nominal pose: its
+goal is the ray's own contact point (a finger whose ray meets a convex vertex, or that is not a
+contact finger by ``ray_contact_every``, ends ``extra_clearance`` clear). With N a multiple of the
+shape's symmetry order and a phase on the shape's features, the closing formation keeps the shape's
+rotational symmetry, so the squeeze's pieces of the free space are not forced into several
+orientations that are not symmetric copies of each other (an evenly spaced ring of N fingers alone
+is symmetric under turns of 2π/N: the orientations θ and θ + 2π/N then close alike, and only one
+of them can end on the goal).
+
 Every candidate is judged by the verifier; the ring gives a cage of every orientation only when
 the gaps between neighbouring fingers are narrower than the object: :func:`ring_fingers_needed`
 is the smallest N whose evenly spaced ring on the clearing circle leaves gaps narrower than the
@@ -23,13 +34,16 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+import shapely
+from shapely.ops import nearest_points
 
 from certifier.geometry import Shape
 from certifier.geometry.primitives import angle_distance, edge_vectors, unit_normals, wrap_angle
 from certifier.planners.base import Candidate, PlanRequest, Proposals
-from certifier.planners.goals import GoalGrasp, ray_contact, snap_to_contact
+from certifier.planners.goals import GoalGrasp, _facets_of, ray_contact, snap_to_contact
 
 
 @dataclass(frozen=True)
@@ -53,6 +67,19 @@ class RingOptions:
     approach: float = 2e-3
     #: Final clearance of the fingers beyond the goal's contacts.
     extra_clearance: float = 2e-3
+    #: Ray rings (:func:`ray_ring_plan`): the phases (radians, the first finger's ring angle) to
+    #: try, or "auto" (:func:`auto_phases`: the shape's facet normals and concave-corner
+    #: bisectors modulo the ring spacing); empty: no ray rings.
+    ray_phases: tuple[float | str, ...] = ()
+    #: Starts of a ray ring: this far beyond the circumradius plus the finger radius (7.5 mm: clear
+    #: of every orientation translated by up to ±5 mm in x and y; 1 mm: a tighter cage).
+    ray_start_clearances: tuple[float, ...] = (7.5e-3, 1e-3)
+    #: Ray rings: every m-th finger (from finger 0) is a contact finger; the others end clear.
+    ray_contact_every: tuple[int, ...] = (1,)
+    #: Ray rings: the contact fingers' goal points move this far along their facets, alternately
+    #: counter-clockwise and clockwise (contacts on the rays alone, e.g. on a square's face centres,
+    #: let the object turn a few degrees at the goal: no form closure); only the approach moves.
+    ray_contact_shift: float = 5e-3
 
 
 class RingPlanner:
@@ -68,6 +95,23 @@ class RingPlanner:
     def propose(self, shape: Shape, request: PlanRequest) -> Proposals:
         """Candidates over the option grid, goal by goal; the verifier's results are not needed."""
         o = self.options
+        phases: list[float] = []
+        for ph in o.ray_phases:
+            phases += auto_phases(shape, request.n_fingers) if ph == "auto" else [float(ph)]
+        rays = itertools.product(phases, o.ray_contact_every, o.ray_start_clearances, o.stages)
+        for phase, every, clear, stages in rays:
+            w, contacts = ray_ring_plan(
+                shape, request.n_fingers, request.finger_radius, phase, stages, every, o, clear
+            )
+            params = {
+                "goal": "rays",
+                "phase_deg": math.degrees(phase),
+                "contact_every": every,
+                "start_clear_mm": clear * 1e3,
+                "stages": stages,
+                "squeeze_gap_mm": o.squeeze_gaps[0] * 1e3,
+            }
+            yield Candidate(w, self.name, params, goal_contacts=contacts)
         for goal in self.goals:
             if len(goal.points) > request.n_fingers:
                 continue
@@ -153,6 +197,114 @@ def ring_plan(
     return np.stack(rows)
 
 
+def ray_ring_plan(
+    shape: Shape,
+    n_fingers: int,
+    radius: float,
+    phase: float,
+    stages: int,
+    contact_every: int = 1,
+    options: RingOptions = RingOptions(),
+    start_clearance: float | None = None,
+) -> tuple[np.ndarray, tuple[Any, ...]]:
+    """A ray ring (module docstring): waypoints (stages + 3, N, 2) and the goal contacts per finger.
+
+    Finger i sits at ring angle ``phase + 2πi/N``, starts ``start_clearance`` (None: the first of
+    ``options.ray_start_clearances``) beyond the circumradius plus ``radius``, closes in ``stages``
+    equal radial steps to ``options.squeeze_gaps[0]`` (contact fingers) or
+    ``options.extra_clearance`` (the others) off the object along its ray, then a contact finger
+    backs off ``options.approach`` along its contact normal (the pre-contact row) and touches. A
+    contact finger is one whose index is a multiple of ``contact_every`` and whose ray meets an
+    edge or a concave corner (not a convex vertex); on an edge its goal point moves
+    ``options.ray_contact_shift`` along the edge, alternately counter-clockwise and clockwise (so
+    that the goal contacts can hold the object against turning). Goal contacts: (facet index,
+    point) per contact finger, None for the others.
+    """
+    if n_fingers < 2 or stages < 1 or contact_every < 1:
+        raise ValueError(
+            f"ray ring needs n_fingers >= 2, stages >= 1, contact_every >= 1; got {n_fingers}, {stages}, "
+            f"{contact_every}"
+        )
+    angles = [phase + 2.0 * math.pi * i / n_fingers for i in range(n_fingers)]
+    dirs = np.array([[math.cos(a), math.sin(a)] for a in angles])
+    clear = options.ray_start_clearances[0] if start_clearance is None else start_clearance
+    start = shape.circumradius + radius + clear
+    squeeze_gap = options.squeeze_gaps[0]
+    ends, final, normals, is_contact = [], [], [], []
+    for i, (a, d) in enumerate(zip(angles, dirs, strict=True)):
+        touch = ray_contact(shape, a, radius, 0.0)
+        point, normal = snap_to_contact(shape, touch * d, radius)
+        contact = i % contact_every == 0 and not _at_convex_vertex(shape, point, radius)
+        if contact and options.ray_contact_shift and not _at_corner(shape, point, radius):
+            sign = 1.0 if sum(is_contact) % 2 == 0 else -1.0
+            tangent = np.array([-normal[1], normal[0]])
+            point, normal = snap_to_contact(shape, point + sign * options.ray_contact_shift * tangent, radius)
+        is_contact.append(contact)
+        normals.append(normal)
+        if contact:
+            final.append(point)
+            ends.append(ray_contact(shape, a, radius, squeeze_gap))
+        else:
+            ends.append(ray_contact(shape, a, radius, options.extra_clearance))
+            final.append(ends[-1] * d)
+    if not any(is_contact):
+        raise ValueError("ray ring: no finger's ray meets an edge or a concave corner")
+    ends = [min(e, start) for e in ends]
+    rows = [np.array([(start + (i / stages) * (e - start)) * d for e, d in zip(ends, dirs, strict=True)])
+            for i in range(stages + 1)]
+    pre = rows[-1].copy()
+    for k in range(n_fingers):
+        if is_contact[k]:
+            pre[k] = final[k] + options.approach * normals[k]
+    rows += [pre, np.array(final)]
+    pts = np.array([f for f, c in zip(final, is_contact, strict=True) if c])
+    facets = iter(_facets_of(shape, pts))
+    contacts = tuple(
+        (int(next(facets)), (float(f[0]), float(f[1]))) if c else None
+        for f, c in zip(final, is_contact, strict=True)
+    )
+    return np.stack(rows), contacts
+
+
+def auto_phases(shape: Shape, n_fingers: int, tol: float = math.radians(0.5)) -> list[float]:
+    """Ray-ring phases on the shape's features: the outward normals of its facets and the bisectors
+    of its concave corners, each modulo the ring spacing 2π/N, distinct to ``tol``, ascending."""
+    from certifier.geometry import facets
+
+    period = 2.0 * math.pi / n_fingers
+    out: list[float] = []
+    for f in facets(shape):
+        n = np.sum(f.normals, axis=0) if f.is_vertex_point else f.normal
+        a = math.atan2(float(n[1]), float(n[0])) % period
+        if all(min(abs(a - b), period - abs(a - b)) > tol for b in out):
+            out.append(a)
+    return sorted(out)
+
+
+def _at_convex_vertex(shape: Shape, point: np.ndarray, radius: float, tol: float = 1e-6) -> bool:
+    """Whether the object's boundary point nearest the disk centre ``point`` is a convex vertex."""
+    return _vertex_kind(shape, point, tol) == "convex"
+
+
+def _at_corner(shape: Shape, point: np.ndarray, radius: float, tol: float = 1e-6) -> bool:
+    """Whether the object's boundary point nearest the disk centre ``point`` is any vertex."""
+    return _vertex_kind(shape, point, tol) is not None
+
+
+def _vertex_kind(shape: Shape, point: np.ndarray, tol: float) -> str | None:
+    """'convex' or 'concave' when the boundary point nearest ``point`` is a vertex, else None."""
+    poly = shape.polygon
+    b = np.array(nearest_points(poly.boundary, shapely.Point(float(point[0]), float(point[1])))[0].coords[0])
+    ring = np.asarray(poly.exterior.coords)[:-1]
+    ccw = poly.exterior.is_ccw
+    for i, v in enumerate(ring):
+        if np.linalg.norm(b - v) < tol:
+            a, c = ring[i - 1], ring[(i + 1) % len(ring)]
+            cross = (v[0] - a[0]) * (c[1] - v[1]) - (v[1] - a[1]) * (c[0] - v[0])
+            return "convex" if (cross > 0) == ccw else "concave"
+    return None
+
+
 def ring_angles(rule: str, pts: np.ndarray, normals: np.ndarray, n_fingers: int, twist: float) -> list[float]:
     """Ring angles: the goal fingers' first (in goal order), then the extra fingers'.
 
@@ -214,19 +366,32 @@ def min_width(shape: Shape) -> float:
     return min(float(np.max(np.abs((hull - a) @ n))) for a, n in zip(hull, normals, strict=True))
 
 
-def ring_gap(shape: Shape, n_fingers: int, radius: float, options: RingOptions = RingOptions()) -> float:
-    """Free gap between neighbouring disk fingers evenly spaced on the circle clearing every orientation."""
-    circle = shape.circumradius + radius + options.ring_clearance
+def ring_gap(
+    shape: Shape,
+    n_fingers: int,
+    radius: float,
+    options: RingOptions = RingOptions(),
+    clearance: float | None = None,
+) -> float:
+    """Free gap between neighbouring disk fingers evenly spaced on the circle clearing every
+    orientation by ``clearance`` (None: ``options.ring_clearance``; 7.5 mm also clears every
+    orientation translated by ±5 mm)."""
+    clear = options.ring_clearance if clearance is None else clearance
+    circle = shape.circumradius + radius + clear
     return 2.0 * circle * math.sin(math.pi / n_fingers) - 2.0 * radius
 
 
 def ring_fingers_needed(
-    shape: Shape, radius: float, max_fingers: int = 8, options: RingOptions = RingOptions()
+    shape: Shape,
+    radius: float,
+    max_fingers: int = 8,
+    options: RingOptions = RingOptions(),
+    clearance: float | None = None,
 ) -> int | None:
-    """Smallest N (3 … ``max_fingers``) whose evenly spaced clearing ring has gaps narrower than
-    :func:`min_width`, else None."""
+    """Smallest N (3 … ``max_fingers``) whose evenly spaced ring clearing every orientation by
+    ``clearance`` (:func:`ring_gap`) has gaps narrower than :func:`min_width`, else None."""
     w = min_width(shape)
     for n in range(3, max_fingers + 1):
-        if ring_gap(shape, n, radius, options) < w:
+        if ring_gap(shape, n, radius, options, clearance) < w:
             return n
     return None

@@ -68,6 +68,31 @@ class Cell:
     xy_at_20_mm: float | None = None
     theta_at_5_deg: float | None = None
     xy_every_mm: float | None = None
+    #: Per failed condition (:func:`failure_kind`), how many of the cell's candidates it refuted.
+    failures: dict[str, int] | None = None
+
+
+#: Failure conditions a trial's reason is sorted into (:func:`failure_kind`), in report order.
+FAILURE_KINDS = ("escape", "crush", "wedge", "convergence", "observability", "other")
+
+
+def failure_kind(reason: str) -> str:
+    """The condition a verifier failure summary names first: an escape at the first waypoint or
+    during the plan, a proven crush (no collision-free pose remains), a possible wedge (a reachable
+    part vanishes or the wedge search jams: UNKNOWN), else convergence, observability or other."""
+    r = reason.lower()
+    inv = r.split("; convergence")[0] if r.startswith("invariance") else ""
+    if "escape" in inv:
+        return "escape"
+    if "no collision-free pose remains" in inv or ("refuted" in inv and "crush" in inv):
+        return "crush"
+    if inv and ("wedge" in inv or "vanishes" in inv or "crush" in inv):
+        return "wedge"
+    if "convergence" in r:
+        return "convergence"
+    if "observability" in r:
+        return "observability"
+    return "other"
 
 
 def saved_path(save: str, spec: str, n: int) -> Path:
@@ -99,22 +124,36 @@ def run_cell(
     seed_largest: bool = False,
     save: str | None = None,
     growth_share: float = 0.4,
+    ring_only: bool = False,
+    ray_phases: tuple[float | str, ...] = (),
+    all_orientations: bool = False,
 ) -> Cell:
-    """Search one shape with ``n`` fingers (in a worker process); optionally save its certificate."""
+    """Search one shape with ``n`` fingers (in a worker process); optionally save its certificate.
+
+    ``ring_only``: only the ring planner's candidates, no growth; ``ray_phases``: the ring
+    planner's ray rings (:class:`certifier.planners.ring.RingOptions`); ``all_orientations``:
+    request every orientation (the search stops at the first certificate that holds it)."""
     from agents.plan_library import largest_seed_candidates, seed_candidates
     from certifier.geometry import get_shape
-    from certifier.planners import PlanRequest
-    from certifier.search import SearchOptions, search_fingers
+    from certifier.planners import PlanRequest, RingOptions
+    from certifier.search import SearchOptions, default_planners, search
     from certifier.uncertainty import Uncertainty
 
     shape = get_shape(spec)
-    req = PlanRequest(n_fingers=n, uncertainty=None if request is None else Uncertainty(request))
+    unc = Uncertainty.parse("all-orientations") if all_orientations else None
+    if request is not None:
+        unc = Uncertainty(request)
+    req = PlanRequest(n_fingers=n, uncertainty=unc)
     seeds = seed_candidates(shape) if use_seeds else []
     if seed_largest:
         seeds = largest_seed_candidates(shape) + seeds
     t0 = time.perf_counter()
-    options = SearchOptions(time_budget=budget, growth_share=growth_share)
-    _, res = search_fingers(shape, req, (n,), seeds, options)
+    options = SearchOptions(time_budget=budget, growth_share=growth_share, grow=not ring_only)
+    ring = RingOptions(ray_phases=tuple(ray_phases)) if ray_phases else None
+    planners = default_planners(shape, req, seeds, ring)
+    if ring_only:
+        planners = [p for p in planners if p.name == "ring"]
+    res = search(shape, req, planners, options)
     secs = time.perf_counter() - t0
     if save is not None and res.certificate is not None:
         Path(save).mkdir(parents=True, exist_ok=True)
@@ -142,35 +181,50 @@ def run_cell(
         "" if res.certificate is None else str(res.certificate.notes.get("planner", "")),
         res.reason,
         **target_figures(None if res.certificate is None else res.certificate.initial_set),
+        failures=_tally(res.trials),
     )
+
+
+def _tally(trials) -> dict[str, int]:  # noqa: ANN001 - a sequence of certifier.search.Trial
+    """Per failure condition, how many trials failed on it (certified trials are not counted)."""
+    out: dict[str, int] = {}
+    for t in trials:
+        if t.size is None:
+            k = failure_kind(t.reason)
+            out[k] = out.get(k, 0) + 1
+    return out
 
 
 def ring_section(shapes: list[str]) -> list[str]:
     """Markdown: per shape, the ring criterion for caging every orientation (geometry only)."""
     from certifier.constants import DEFAULTS
     from certifier.geometry import get_shape
-    from certifier.planners.ring import min_width, ring_fingers_needed, ring_gap
+    from certifier.planners.ring import RingOptions, min_width, ring_fingers_needed, ring_gap
 
     if not shapes:
         return []
     r = DEFAULTS.finger_radius
+    start5 = RingOptions().ray_start_clearances[0]  # clears every orientation translated by ±5 mm
     out = [
         "",
         "## Every orientation: the ring criterion",
         "",
         f"N evenly spaced disk fingers (radius {r * 1e3:g} mm) on the circle clearing every orientation "
         "leave gaps narrower than the object's minimum width from N on (`ring_fingers_needed`); "
-        "necessary for a convex object, a heuristic for a concave one. The verifier decides.",
+        "necessary for a convex object, a heuristic for a concave one. The verifier decides. "
+        f"A ring {start5 * 1e3:g} mm beyond the circumradius also clears every orientation "
+        "translated by ±5 mm (the every-orientation target's box), and needs more fingers.",
         "",
-        "| shape | minimum width mm | gap at N = 4 mm | N needed (≤ 8) |",
-        "|---|---|---|---|",
+        "| shape | minimum width mm | gap at N = 4 mm | N needed (≤ 8) | N needed with ±5 mm |",
+        "|---|---|---|---|---|",
     ]
     for name in shapes:
         shape = get_shape(name)
         need = ring_fingers_needed(shape, r)
+        need5 = ring_fingers_needed(shape, r, clearance=start5)
         out.append(
             f"| {name} | {min_width(shape) * 1e3:.1f} | {ring_gap(shape, 4, r) * 1e3:.1f} | "
-            f"{'–' if need is None else need} |"
+            f"{'–' if need is None else need} | {'–' if need5 is None else need5} |"
         )
     return out
 
@@ -203,6 +257,28 @@ def report(cells: list[Cell], irregular: list[Cell], args: argparse.Namespace) -
             "verification."
             if args.seed_largest
             else ""
+        )
+        + (
+            " Ring planner only (`--ring-only`): no MIP, no growth."
+            if getattr(args, "ring_only", False)
+            else ""
+        )
+        + (
+            f" Ray rings at phases {', '.join(getattr(args, 'ray_phases', []))} (degrees; 'auto': the "
+            "shape's facet normals and concave-corner bisectors modulo the ring spacing)."
+            if getattr(args, "ray_phases", [])
+            else ""
+        )
+        + (
+            " Request: every orientation (a cell stops at its first certificate holding it)."
+            if getattr(args, "all_orientations", False)
+            else ""
+        )
+        + (
+            " 'best plan / why not' of a cell without a certificate starts with the number of its "
+            "candidates that failed on each condition: escape (the object gets out), crush (REFUTED: "
+            "no collision-free pose remains), wedge (UNKNOWN: a reachable part vanishes, a possible "
+            "crush), convergence, observability."
         ),
         "",
         "",
@@ -227,6 +303,9 @@ def report(cells: list[Cell], irregular: list[Cell], args: argparse.Namespace) -
         before = BEFORE.get(c.shape) if c.n_fingers == 4 else None
         ratio = None if before is None or c.volume is None else c.volume / before
         why = c.planner if c.certified else c.reason[:200].replace("|", "/")
+        if not c.certified and c.failures:
+            tally = ", ".join(f"{k} {c.failures[k]}" for k in FAILURE_KINDS if c.failures.get(k))
+            why = f"failed: {tally}. {why}"
         t20 = "–" if c.xy_at_20_mm is None else f"±{c.xy_at_20_mm:.2f} mm"
         th5 = "–" if c.theta_at_5_deg is None else f"±{c.theta_at_5_deg:.1f}°"
         tall = "–" if c.xy_every_mm is None else f"±{c.xy_every_mm:.2f} mm"
@@ -304,6 +383,22 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--growth-share", type=float, default=0.4, help="share of the budget reserved for the growth (0.4)"
     )
+    p.add_argument(
+        "--ring-only",
+        action="store_true",
+        help="library cells: the ring planner's candidates only, no growth"
+    )
+    p.add_argument(
+        "--ray-phases",
+        nargs="*",
+        default=[],
+        help="ray rings of the ring planner: phases in degrees or 'auto' (default: none)",
+    )
+    p.add_argument(
+        "--all-orientations",
+        action="store_true",
+        help="library cells request every orientation (stop at the first certificate holding it)",
+    )
     p.add_argument("--workers", type=int, default=1, help="worker processes (default: 1)")
     p.add_argument("--out", default="out/bench_sets", help="output directory (default: out/bench_sets)")
     p.add_argument(
@@ -313,11 +408,16 @@ def main(argv: list[str] | None = None) -> int:
     args.argv = list(sys.argv[1:] if argv is None else argv)
     if args.workers < 1 or args.budget <= 0 or not 0 <= args.growth_share < 1:
         p.error("--workers must be >= 1, --budget positive and --growth-share in [0, 1)")
+    try:
+        phases = tuple(a if a == "auto" else math.radians(float(a)) for a in args.ray_phases)
+    except ValueError:
+        p.error(f"--ray-phases takes degrees or 'auto', got {args.ray_phases}")
     if args.report_only:
         return _report_only(args)
     shapes = shape_names() if args.shapes is None else args.shapes
     jobs = [
-        (s, n, args.budget, None, not args.no_seeds, args.seed_largest, args.save, args.growth_share)
+        (s, n, args.budget, None, not args.no_seeds, args.seed_largest, args.save, args.growth_share,
+         args.ring_only, phases, args.all_orientations)
         for s in shapes
         for n in args.fingers
     ]
@@ -331,6 +431,9 @@ def main(argv: list[str] | None = None) -> int:
             False,
             args.save,
             args.growth_share,
+            False,
+            (),
+            False,
         )
         for k in range(args.irregular)
     ]
