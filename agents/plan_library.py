@@ -8,6 +8,9 @@
   certified environment id (``grasp_env/SensorlessGraspCertified-v0``), :func:`expert_env` and
   ``certgrasp demo`` use these by default; ``plan="mip"`` (``--plan mip``) picks the MIP plan
   (:func:`library_plan`).
+* **Every orientation**: :func:`every_orientation_plan`, per library shape the shipped certificate
+  with the fewest fingers (N <= 8) whose certified initial set holds every orientation (issue #13):
+  a largest-set certificate that does, or ``agents/plans/largest/every_orientation/<shape>-N<n>.json``.
 * **Cache** for other shapes or options: ``$CERTGRASP_CACHE`` or ``~/.cache/certgrasp``, one file
   per :func:`plan_key` (a hash of the shape's geometry and the planning options).
 * **Loading re-verifies**: :meth:`Certificate.from_json` checks the content hash and refuses
@@ -45,6 +48,9 @@ LARGEST_DIR = PLANS_DIR / "largest"
 #: Which shipped certificate of a library shape :func:`library_plan` loads: ``"largest"``
 #: (:data:`LARGEST_DIR`, the default) or ``"mip"`` (:data:`PLANS_DIR`, the trajectory MIP's plan).
 PLAN_CHOICES = ("largest", "mip")
+#: Certificates certified from every orientation, named ``<shape>-N<n>.json``, beyond the largest-set
+#: ones (:func:`every_orientation_plan`).
+EVERY_ORIENTATION_DIR = LARGEST_DIR / "every_orientation"
 #: Environment variable naming the cache directory.
 CACHE_ENV = "CERTGRASP_CACHE"
 
@@ -305,6 +311,29 @@ def library_plan(shape: str, plan: str = "largest", reverify: bool = False) -> C
         except ValueError as exc:
             raise ValueError(f"{exc}; plan='mip' loads the MIP plan or a cached one") from exc
     return get_plan(shape, reverify=reverify)
+
+
+def every_orientation_plan(name: str, reverify: bool = False) -> Certificate:
+    """The shipped certificate of library shape ``name`` whose certified initial set holds every
+    orientation (at the nominal position), with the fewest fingers: the files
+    :data:`EVERY_ORIENTATION_DIR` ``/<shape>-N<n>.json`` and the largest-set certificate
+    (:data:`LARGEST_DIR`) when its set holds every orientation (the square's 4-finger ring).
+
+    Raises ``ValueError`` when none ships for it and :class:`FormatError` for a bad file.
+    """
+    from certifier.uncertainty import Uncertainty
+
+    lib = _library_name(name)
+    every = Uncertainty.parse("all-orientations")
+    found: list[Certificate] = []
+    for path in sorted(EVERY_ORIENTATION_DIR.glob(f"{lib}-N*.json")) + [LARGEST_DIR / f"{lib}.json"]:
+        if path.is_file():
+            cert = load_checked(path, get_shape(lib), None, reverify)
+            if every.contained_in(cert.initial_set):
+                found.append(cert)
+    if not found:
+        raise ValueError(f"no every-orientation certificate ships for {name!r}")
+    return min(found, key=lambda c: c.n_fingers)
 
 
 def find_plan_path(shape: str | Shape, spec: PlanSpec | None = None) -> Path | None:

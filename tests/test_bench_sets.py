@@ -67,7 +67,8 @@ def test_failure_kinds_and_the_tally_in_the_report() -> None:
     cell = bench.Cell("cross", 8, False, False, *none, 50.0, 3, "", "no certified plan",
                       failures={"wedge": 2, "escape": 1})
     opts = {"argv": [], "budget": 60.0, "workers": 1, "seed_largest": False, "growth_share": 0.0,
-            "ring_only": True, "ray_phases": ["auto"], "all_orientations": True}
+            "ring_only": True, "ray_phases": ["auto"], "uncertainty": "5,5,180"}
     args = type("A", (), opts)()
     text = bench.report([cell], [], args)
     assert "failed: escape 1, wedge 2. no certified plan |" in text and "Ring planner only" in text
+    assert "request `5,5,180`" in text

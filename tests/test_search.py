@@ -295,6 +295,21 @@ def test_ray_ring_starts_clear_of_every_orientation_with_a_5mm_box_and_ends_on_i
     assert [round(math.degrees(a), 6) for a in auto_phases(get_shape("cross"), 4)] == [0.0, 45.0]
     with pytest.raises(ValueError, match="ray ring"):
         ray_ring_plan(tri, 6, R, 0.0, 0)
-    cands = list(RingPlanner([], RingOptions(ray_phases=("auto",), ray_start_clearances=(7.5e-3,))).propose(
-        get_shape("square"), PlanRequest(n_fingers=4)))
+    opts = RingOptions(ray_phases=("auto",), ray_start_clearances=(7.5e-3,), ray_contact_every=(1,))
+    cands = list(RingPlanner([], opts).propose(get_shape("square"), PlanRequest(n_fingers=4)))
     assert [c.params["goal"] for c in cands] == ["rays"] and cands[0].params["phase_deg"] == 0.0
+
+
+def test_every_orientation_plans_hold_every_orientation_with_the_fewest_fingers() -> None:
+    from agents.plan_library import EVERY_ORIENTATION_DIR, every_orientation_plan, largest_plan
+
+    sq = every_orientation_plan("square")  # the 4-finger ring of the largest-set plans
+    assert sq.n_fingers == 4 and sq.waypoints.tobytes() == largest_plan("square").waypoints.tobytes()
+    for path in EVERY_ORIENTATION_DIR.glob("*.json"):
+        name, n = path.stem.rsplit("-N", 1)
+        cert = every_orientation_plan(name)  # loading checks the hash and the three CERTIFIED verdicts
+        assert Uncertainty.parse("all-orientations").contained_in(cert.initial_set)
+        assert cert.n_fingers <= int(n)
+    for name in ("rectangle", "irregular:0"):  # no every-orientation certificate (docs/sets.md)
+        with pytest.raises(ValueError, match="no every-orientation certificate"):
+            every_orientation_plan(name)

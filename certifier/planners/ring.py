@@ -74,8 +74,9 @@ class RingOptions:
     #: Starts of a ray ring: this far beyond the circumradius plus the finger radius (7.5 mm: clear
     #: of every orientation translated by up to ±5 mm in x and y; 1 mm: a tighter cage).
     ray_start_clearances: tuple[float, ...] = (7.5e-3, 1e-3)
-    #: Ray rings: every m-th finger (from finger 0) is a contact finger; the others end clear.
-    ray_contact_every: tuple[int, ...] = (1,)
+    #: Ray rings: every m-th finger (from finger 0) is a contact finger; the others end clear
+    #: (tried in this order: half the fingers on contacts certified the square with 8 fingers).
+    ray_contact_every: tuple[int, ...] = (2, 1)
     #: Ray rings: the contact fingers' goal points move this far along their facets, alternately
     #: counter-clockwise and clockwise (contacts on the rays alone, e.g. on a square's face centres,
     #: let the object turn a few degrees at the goal: no form closure); only the approach moves.

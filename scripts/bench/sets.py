@@ -126,13 +126,14 @@ def run_cell(
     growth_share: float = 0.4,
     ring_only: bool = False,
     ray_phases: tuple[float | str, ...] = (),
-    all_orientations: bool = False,
+    uncertainty: str | None = None,
 ) -> Cell:
     """Search one shape with ``n`` fingers (in a worker process); optionally save its certificate.
 
     ``ring_only``: only the ring planner's candidates, no growth; ``ray_phases``: the ring
-    planner's ray rings (:class:`certifier.planners.ring.RingOptions`); ``all_orientations``:
-    request every orientation (the search stops at the first certificate that holds it)."""
+    planner's ray rings (:class:`certifier.planners.ring.RingOptions`); ``uncertainty``: the
+    request of a library cell (``Uncertainty.parse``, e.g. ``'5,5,180'``: every orientation with
+    ±5 mm; the search stops at the first certificate that holds it)."""
     from agents.plan_library import largest_seed_candidates, seed_candidates
     from certifier.geometry import get_shape
     from certifier.planners import PlanRequest, RingOptions
@@ -140,7 +141,7 @@ def run_cell(
     from certifier.uncertainty import Uncertainty
 
     shape = get_shape(spec)
-    unc = Uncertainty.parse("all-orientations") if all_orientations else None
+    unc = None if uncertainty is None else Uncertainty.parse(uncertainty)
     if request is not None:
         unc = Uncertainty(request)
     req = PlanRequest(n_fingers=n, uncertainty=unc)
@@ -270,8 +271,9 @@ def report(cells: list[Cell], irregular: list[Cell], args: argparse.Namespace) -
             else ""
         )
         + (
-            " Request: every orientation (a cell stops at its first certificate holding it)."
-            if getattr(args, "all_orientations", False)
+            f" Library cells request `{args.uncertainty}` (`Uncertainty.parse`; a cell stops at its first "
+            "certificate holding it)."
+            if getattr(args, "uncertainty", None)
             else ""
         )
         + (
@@ -395,9 +397,10 @@ def main(argv: list[str] | None = None) -> int:
         help="ray rings of the ring planner: phases in degrees or 'auto' (default: none)",
     )
     p.add_argument(
-        "--all-orientations",
-        action="store_true",
-        help="library cells request every orientation (stop at the first certificate holding it)",
+        "--uncertainty",
+        default=None,
+        help="library cells request this set ('X,Y,THETA' mm, mm, degrees, or 'all-orientations'; "
+        "'5,5,180': every orientation with ±5 mm); a cell stops at its first certificate holding it",
     )
     p.add_argument("--workers", type=int, default=1, help="worker processes (default: 1)")
     p.add_argument("--out", default="out/bench_sets", help="output directory (default: out/bench_sets)")
@@ -417,7 +420,7 @@ def main(argv: list[str] | None = None) -> int:
     shapes = shape_names() if args.shapes is None else args.shapes
     jobs = [
         (s, n, args.budget, None, not args.no_seeds, args.seed_largest, args.save, args.growth_share,
-         args.ring_only, phases, args.all_orientations)
+         args.ring_only, phases, args.uncertainty)
         for s in shapes
         for n in args.fingers
     ]
@@ -433,7 +436,7 @@ def main(argv: list[str] | None = None) -> int:
             args.growth_share,
             False,
             (),
-            False,
+            None,
         )
         for k in range(args.irregular)
     ]
