@@ -25,9 +25,11 @@ it). The full circle is also flooded once at the coarse resolution ``fallback_in
 intervals whose cores intersect ``fallback_samples`` rotated copies, the same erosion as the fine
 slices): loose cages that let the object turn far or all the way round are proven there in a few
 slices. By default (``fallback_after=0``) this coarse flood runs first, right after the object's
-own fine slice; with ``fallback_after=M > 0`` it runs once the band reaches ±M undecided. When the
-budget is spent the answer is "not proven caged" — conservative, never optimistic. The fallback
-only adds proofs (each of the two floods is a proof on its own).
+own fine slice, followed by one more full-circle flood at ``middle_intervals`` (same erosion again),
+and only then the fine band; with ``fallback_after=M > 0`` the coarse flood runs once the band
+reaches ±M undecided (and no middle one). When the budget is spent the answer is "not proven
+caged" — conservative, never optimistic. Each flood is a proof on its own, so the answer is
+"caged" iff one of them proves it; the extra resolutions only add proofs.
 
 The ``"clipper"`` backend (:class:`_ClipHoles`, the default when pyclipper is installed) builds
 the slices one at a time as the flood reaches them, with Clipper's integer polygon operations;
@@ -117,6 +119,10 @@ class BandCageConfig:
     #: Try the fallback first (0), or as soon as the band reaches this half-width without a decision
     #: (before widening it further); at ``max_half_band`` or above, only when the budget is spent.
     fallback_after: int = 0
+    #: With ``fallback_after=0``: after the coarse flood, try the full circle at this intermediate
+    #: resolution (0: none), with ``n_intervals / middle_intervals`` times ``core_samples`` rotated
+    #: copies per interval (the same erosion as the fine slices), before the fine band.
+    middle_intervals: int = 32
     #: Polygon library of the slices: ``"clipper"`` (pyclipper, integer coordinates), ``"geos"``
     #: (shapely; the reference the tests compare with) or ``"auto"`` (clipper when installed).
     backend: str = "auto"
@@ -143,6 +149,13 @@ class BandCageConfig:
         if self.fallback_intervals != 0 and self.fallback_intervals < 8:
             raise ValueError(
                 f"BandCageConfig: fallback_intervals must be 0 or >= 8, got {self.fallback_intervals}"
+            )
+        if self.middle_intervals and (
+            self.middle_intervals < 8 or self.n_intervals % self.middle_intervals
+        ):
+            raise ValueError(
+                "BandCageConfig: middle_intervals must be 0 or >= 8 and divide n_intervals, "
+                f"got {self.middle_intervals} for {self.n_intervals}"
             )
         if self.fallback_samples < 1 or self.fallback_after < 0:
             raise ValueError("BandCageConfig: fallback_samples must be >= 1 and fallback_after >= 0")
@@ -210,6 +223,24 @@ class BandCage:
                     max_half_band=fb // 2,
                     shortcuts=False,
                     fallback_intervals=0,
+                    middle_intervals=0,
+                ),
+            )
+        self._middle: BandCage | None = None
+        if config.middle_intervals:
+            mid = config.middle_intervals
+            self._middle = BandCage(
+                shape,
+                r,
+                replace(
+                    config,
+                    n_intervals=mid,
+                    core_samples=config.core_samples * (config.n_intervals // mid),
+                    extra_core_samples=0,
+                    max_half_band=mid // 2,
+                    shortcuts=False,
+                    fallback_intervals=0,
+                    middle_intervals=0,
                 ),
             )
 
@@ -316,6 +347,11 @@ class BandCage:
             if coarse.caged:
                 return CageSignal(True, f"{coarse.reason} (fallback)", area, coarse.half_band,
                                   space.built + coarse.slices)
+            if self._middle is not None:
+                middle = self._middle.check(pose, fingers)
+                if middle.caged:
+                    return CageSignal(True, f"{middle.reason} (middle)", area, middle.half_band,
+                                      space.built + coarse.slices + middle.slices)
         while True:
             full = 2 * m + 1 >= n
             space.prepare(j0, n // 2 if full else m)

@@ -184,6 +184,26 @@ def test_sampled_and_united_cores_contain_the_plain_core():
     assert Polygon(united._rings[0]).buffer(1e-12).contains(Polygon(plain._rings[0]))
 
 
+def test_middle_resolution_proofs_are_never_refuted_by_the_verifier():
+    """States the coarse flood leaves unproven and the middle resolution (32 intervals, 4 copies each)
+    proves: the verifier refutes none (hands around the I-beam's plan, loose or turned)."""
+    cert = get_plan("I-beam")
+    band = BandCage(cert.shape, cert.finger_radius)
+    states = sampled_states(cert.shape, cert.waypoints, cert.finger_radius, 150, np.random.default_rng(11))
+    verdicts: dict = {}
+    for pose, fingers in states:
+        sig = band.check(pose, fingers)
+        if sig.caged and sig.reason.endswith("(middle)"):
+            v = verify_cage(cert.shape, fingers, cert.finger_radius, pose).verdict
+            verdicts[v] = verdicts.get(v, 0) + 1
+        if sum(verdicts.values()) >= 6:
+            break
+    assert verdicts.get(Verdict.REFUTED, 0) == 0, verdicts
+    assert verdicts.get(Verdict.CERTIFIED, 0) >= 3, verdicts
+    with pytest.raises(ValueError, match="middle_intervals"):
+        BandCageConfig(middle_intervals=24)  # does not divide 128
+
+
 def test_fallback_proofs_are_never_refuted_by_the_verifier():
     """I-beam states of an agent drifting off the plan: the full-circle fallback proves cages the band
     budget leaves undecided (the object may turn all the way round), and the verifier refutes none.

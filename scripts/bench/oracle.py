@@ -559,7 +559,13 @@ def main(argv: list[str] | None = None) -> int:
         "--ppo-steps",
         type=int,
         default=0,
-        help="also time PPO training with the certificate reward for this many steps per plan (0: no)",
+        help="also time PPO training with the certificate reward for this many steps (0: no)",
+    )
+    p.add_argument(
+        "--ppo-shapes",
+        nargs="+",
+        default=["square", "T", "U", "I-beam"],
+        help="shapes (MIP plans) whose PPO training is timed with --ppo-steps",
     )
     p.add_argument("--n-intervals", type=int, help="BandCageConfig.n_intervals (default: the oracle's)")
     p.add_argument("--core-samples", type=int, help="BandCageConfig.core_samples")
@@ -592,7 +598,7 @@ def main(argv: list[str] | None = None) -> int:
         timing += t
         agreement += a
         disagreements += d
-        if args.ppo_steps:
+        if args.ppo_steps and plan == "mip" and name in args.ppo_shapes:
             ppo.append(ppo_throughput(name, plan, args.ppo_steps, args.seed))
         partial = "(partial: run in progress)"
         write_outputs(Path(args.out), timing, agreement, disagreements, notes, partial, ppo)
