@@ -238,19 +238,22 @@ def test_fallback_proofs_are_never_refuted_by_the_verifier():
 
 @pytest.mark.parametrize("name", ["U", "hourglass"])
 def test_clipper_slices_agree_with_the_geos_reference(name):
-    """The Clipper backend (the default) and the GEOS reference give the same flags and free areas,
-    with the coarse flood first (the default) or after the band reaches ±4 (the former order)."""
+    """The Clipper backend (the default) and the GEOS reference give the same flags and free areas
+    (same order of floods); the former order (coarse flood after ±4, no middle level) proves no
+    state the default does not."""
     cert = get_plan(name)
     states = sampled_states(cert.shape, cert.waypoints, cert.finger_radius, 18, np.random.default_rng(3))
-    states += [(p, f * np.array([1.0, 1.6])) for p, f in states[:6]]  # hands opened along y: loose or open
-    geos = BandCage(cert.shape, cert.finger_radius, BandCageConfig(backend="geos", fallback_after=4))
+    states += [(p, f * 2.5) for p, f in states[:6]]  # hands opened 2.5-fold: open
+    geos = BandCage(cert.shape, cert.finger_radius, BandCageConfig(backend="geos"))
     clip = BandCage(cert.shape, cert.finger_radius, BandCageConfig(backend="clipper"))
+    former = BandCage(cert.shape, cert.finger_radius, BandCageConfig(fallback_after=4, middle_intervals=0))
     caged = 0
     for pose, fingers in states:
         a, b = geos.check(pose, fingers), clip.check(pose, fingers)
         assert a.caged == b.caged, (pose, fingers, a.reason, b.reason)
         if a.caged and b.caged:
             assert b.area == pytest.approx(a.area, rel=1e-6)
+        assert b.caged or not former.check(pose, fingers).caged
         caged += a.caged
     assert 3 <= caged <= len(states) - 2, caged  # both answers occur
     with pytest.raises(ValueError, match="backend"):
