@@ -246,8 +246,13 @@ def report(cells: list[Cell], irregular: list[Cell], args: argparse.Namespace) -
             else ""
         )
         + "on this machine (2 shared cores), "
-        f"{args.budget:g} s search budget per cell ({args.growth_share:.0%} of it reserved for the "
-        f"growth), {args.workers} worker(s). Figures are the independent "
+        f"{args.budget:g} s search budget per cell ("
+        + (
+            "no growth"
+            if getattr(args, "ring_only", False)
+            else f"{args.growth_share:.0%} of it reserved for the growth"
+        )
+        + f"), {args.workers} worker(s). Figures are the independent "
         "verifier's (all three properties CERTIFIED, with certify's 64-pose adversarial wedge search); "
         "θ range and box of the certified initial set, volume in mm²·rad; 'first' is the verification "
         "time until the first certified candidate. 'before' is the shipped 4-finger set's volume "
