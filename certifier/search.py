@@ -76,6 +76,8 @@ class Trial:
     size: SetSize | None
     seconds: float
     reason: str
+    #: Seconds since the search started when this verification finished (planning time included).
+    elapsed: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready."""
@@ -84,6 +86,7 @@ class Trial:
             "candidate": self.candidate,
             "verdicts": self.verdicts,
             "seconds": round(self.seconds, 3),
+            "elapsed": round(self.elapsed, 3),
             "reason": self.reason,
             "size": None
             if s is None
@@ -143,15 +146,20 @@ def search(
         return request.uncertainty is not None and st.best is not None and _contains(request, st.best[1])
 
     def run(planner: Planner) -> None:
+        if out_of_budget():
+            return
+        if hasattr(planner, "deadline"):  # a planner that may work long between candidates (the MIP)
+            planner.deadline = t0 + phase_end[0]
         gen = planner.propose(shape, request)
         try:
             cand = next(gen)
             while True:
                 if out_of_budget() or (options.stop_at_request and met()):
                     return
-                key = np.round(np.asarray(cand.waypoints, dtype=float), 9).tobytes() + repr(
-                    _judge(cand, config)
-                ).encode()
+                key = (
+                    np.round(np.asarray(cand.waypoints, dtype=float), 9).tobytes()
+                    + repr(_judge(cand, config)).encode()
+                )
                 if key in seen:  # the same plan from another rule: its verdict is known
                     cand = gen.send(seen[key])
                     continue
@@ -161,7 +169,8 @@ def search(
                 size = set_size(res.initial_set) if res.is_certified else None
                 reason = "certified" if res.is_certified else res.failure_summary()
                 verdicts = {k: v["verdict"] for k, v in res.verdicts().items()}
-                st.trials.append(Trial(cand.describe(), verdicts, size, time.perf_counter() - t, reason))
+                now = time.perf_counter()
+                st.trials.append(Trial(cand.describe(), verdicts, size, now - t, reason, now - t0))
                 if progress:
                     print(
                         f"  [{time.perf_counter() - t0:6.1f} s] {cand.describe()}: "
@@ -178,8 +187,8 @@ def search(
         run(planner)
         if st.stop or (options.stop_at_request and met()):
             break
-    if st.stop and len(st.trials) < options.max_candidates:  # the planners' share is spent;
-        st.stop = ""  # the growth has its own
+    if options.grow and st.stop and len(st.trials) < options.max_candidates:  # the planners' share
+        st.stop = ""  # is spent; the growth has its own
     phase_end[:] = [options.time_budget, options.max_candidates]
     while options.grow and st.best is not None and not st.stop and not (options.stop_at_request and met()):
         before = st.best
@@ -187,7 +196,8 @@ def search(
         run(GrowthPlanner(before[0], vol, options.growth))
         if st.best is before:  # growth found nothing larger
             break
-    return _result(shape, request, st, config, time.perf_counter() - t0)
+    notes = tuple(n for p in planners for n in getattr(p, "notes", ()))
+    return _result(shape, request, st, config, time.perf_counter() - t0, notes)
 
 
 def _judge(cand: Candidate, config: VerifierConfig) -> VerifierConfig:
@@ -218,15 +228,25 @@ def _better(request: PlanRequest, res: PlanResult, old: PlanResult | None) -> bo
 
 
 def _result(
-    shape: Shape, request: PlanRequest, st: _State, config: VerifierConfig, seconds: float
+    shape: Shape,
+    request: PlanRequest,
+    st: _State,
+    config: VerifierConfig,
+    seconds: float,
+    notes: tuple[str, ...] = (),
 ) -> SearchResult:
     trials = tuple(st.trials)
     if st.best is None:
         why = st.stop or "every planner's candidates were exhausted"
         fails = [t.reason for t in trials]
         last = f"; last verdict: {fails[-1]}" if fails else "; no planner produced a candidate"
+        goals = "".join(f"; {n}" for n in notes)
         return SearchResult(
-            None, False, f"no certified plan among {len(trials)} candidates ({why}){last}", trials, seconds
+            None,
+            False,
+            f"no certified plan among {len(trials)} candidates ({why}){last}{goals}",
+            trials,
+            seconds,
         )
     cand, res = st.best
     cert = certificate_of(shape, request, cand, res, _judge(cand, config), trials, seconds)
@@ -292,12 +312,13 @@ def volume_mm2_rad(size: SetSize | None) -> float:
 def default_planners(
     shape: Shape, request: PlanRequest, given: Sequence[Candidate] = (), ring_options: Any = None
 ) -> list[Planner]:
-    """The search's planners, cheapest first: the given plans (e.g. a shipped certificate), ring
-    cages onto their goal grasps and onto the MIP's goal candidates, then the trajectory MIP.
-    ``ring_options``: the ring planner's :class:`~certifier.planners.ring.RingOptions` (None: its
-    defaults)."""
+    """The search's planners, cheapest first: the given plans (e.g. a shipped certificate), funnels
+    straight onto their goal grasps and onto the MIP's goal candidates, ring cages onto the same
+    goals, then the trajectory MIP. ``ring_options``: the ring planner's
+    :class:`~certifier.planners.ring.RingOptions` (None: its defaults)."""
     from certifier.errors import InfeasibleError
-    from certifier.planners import GivenPlans, MipPlanner, RingPlanner, goal_of_plan, mip_goal_grasps
+    from certifier.planners import FunnelPlanner, GivenPlans, MipPlanner, RingPlanner, goal_of_plan
+    from certifier.planners.goals import goal_grasps
 
     goals = []
     for c in given:
@@ -305,12 +326,12 @@ def default_planners(
             goals.append(goal_of_plan(shape, c.waypoints, request.finger_radius, c.planner))
         except InfeasibleError:
             continue
-    try:  # frictionless form closure needs four contact normals: four fingers where N allows
-        goals += mip_goal_grasps(shape, min(request.n_fingers, 4), request.finger_radius, max_count=2)
-    except InfeasibleError:
-        pass
+    found, notes = goal_grasps(shape, request.n_fingers, request.finger_radius)
+    goals += found
+    funnel = FunnelPlanner(goals)
+    funnel.notes = notes
     ring = RingPlanner(goals) if ring_options is None else RingPlanner(goals, ring_options)
-    return [GivenPlans(list(given)), ring, MipPlanner()]
+    return [GivenPlans(list(given)), funnel, ring, MipPlanner()]
 
 
 def search_fingers(

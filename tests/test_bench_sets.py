@@ -20,9 +20,12 @@ def test_largest_seed_is_the_shipped_largest_plan() -> None:
 
 def test_report_names_the_seeding_and_the_cells(tmp_path) -> None:
     cell = bench.Cell("rectangle", 4, True, False, -23.2, 23.2, 3.27, 11.2, 42.0, 25.0, 100.0, 45, "x", "")
-    args = type("A", (), {"argv": ["--seed-largest"], "budget": 60.0, "workers": 1, "seed_largest": True,
-                          "growth_share": 0.5})()
-    text = bench.report([cell], [], args)
+    args = type(
+        "A",
+        (),
+        {"argv": ["--seed-largest"], "budget": 60.0, "workers": 1, "seed_largest": True, "growth_share": 0.5},
+    )()
+    text = bench.report([cell], args)
     assert "Seeded with the shipped largest-set plans" in text
     assert "| rectangle | 4 | -23.2°..23.2° | ±3.27 mm × ±11.2° | 42 | 0.38 | 111 | – | – | – |" in text
     doc = tmp_path / "doc.md"
@@ -69,6 +72,111 @@ def test_failure_kinds_and_the_tally_in_the_report() -> None:
     opts = {"argv": [], "budget": 60.0, "workers": 1, "seed_largest": False, "growth_share": 0.0,
             "ring_only": True, "ray_phases": ["auto"], "uncertainty": "5,5,180"}
     args = type("A", (), opts)()
-    text = bench.report([cell], [], args)
+    text = bench.report([cell], args)
     assert "failed: escape 1, wedge 2. no certified plan |" in text and "Ring planner only" in text
     assert "request `5,5,180`" in text
+
+
+def _irr(
+    seed: int, n: int, certified: bool, first: float | None, seconds: float, reason: str = ""
+) -> bench.Cell:
+    size = (-10.0, 12.0, 1.2, 2.1, 5.0) if certified else (None,) * 5
+    return bench.Cell(
+        f"irregular:{seed}",
+        n,
+        certified,
+        False,
+        *size,
+        first,
+        seconds,
+        3,
+        "funnel(x)" if certified else "",
+        reason,
+        first_wall_seconds=first,
+        theta_at_3_deg=None,
+    )
+
+
+def test_irregular_report_counts_shapes_escalation_and_failures() -> None:
+    cells = [
+        _irr(0, 4, True, 10.0, 40.0),
+        _irr(1, 4, False, None, 50.0, "no certified plan ...; possible wedge: x"),
+        _irr(1, 6, True, 20.0, 45.0),
+        _irr(
+            2,
+            4,
+            False,
+            None,
+            30.0,
+            "no certified plan; goal grasps with 4 contacts: none of the 40 "
+            "form-closure goal grasps is observable; no goal grasp for the funnel and the ring: x",
+        ),
+        _irr(2, 6, False, None, 30.0, "no goal grasp for the funnel and the ring, none is observable"),
+    ]
+    assert bench.shape_time(cells[1:3]) == 70.0  # the failed N = 4 counts toward the shape's time
+    args = type(
+        "A",
+        (),
+        {
+            "argv": ["--irregular", "3"],
+            "budget": 40.0,
+            "growth_share": 0.5,
+            "workers": 1,
+            "irregular_fingers": [4, 6],
+            "escalate": True,
+        },
+    )()
+    text = bench.irregular_report(cells, args)
+    assert "**Certified with N ≤ 6: 2/3 (67 %)**; with N = 4: 1/3 run; with N = 6: 1/2 run" in text
+    assert "median 40 s, 90th percentile 70 s over the 2 certified shapes" in text
+    assert "no observable form-closure goal grasp: 1" in text
+    assert text.count("| 1 | ") == 2  # seed 1 has a row per finger count
+    assert "union of 2–3 overlapping random convex polygons" in text
+    assert "requested shapes" not in text
+    args.irregular = 5
+    assert "**3 of the 5 requested shapes** were measured" in bench.irregular_report(cells, args)
+
+
+def test_irregular_benchmark_resumes_from_its_checkpoint(tmp_path, monkeypatch) -> None:
+    import json
+    from dataclasses import asdict
+
+    (tmp_path / "bench_sets_irregular.json").write_text(json.dumps([asdict(_irr(0, 4, True, 5.0, 9.0))]))
+    ran = []
+
+    def fake(spec, counts, *rest):
+        ran.append(spec)
+        return [_irr(int(spec.split(":")[1]), counts[0], False, None, 1.0, "x")]
+
+    monkeypatch.setattr(bench, "run_irregular", fake)
+    monkeypatch.setattr(bench, "ProcessPoolExecutor", _InlinePool)
+    doc = tmp_path / "irr.md"
+    argv = ["--shapes", "--irregular", "2", "--resume", "--out", str(tmp_path), "--irregular-doc", str(doc)]
+    assert bench.main(argv) == 0
+    assert ran == ["irregular:1"]  # irregular:0 was in the checkpoint
+    rows = json.loads((tmp_path / "bench_sets_irregular.json").read_text())
+    assert [r["shape"] for r in rows] == ["irregular:0", "irregular:1"]
+    assert "**Certified with N ≤ 4: 1/2 (50 %)**" in doc.read_text()
+
+
+class _InlinePool:
+    """A ProcessPoolExecutor stand-in that runs each task at once (monkeypatched functions stay)."""
+
+    def __init__(self, max_workers: int = 1) -> None:
+        pass
+
+    def __enter__(self) -> _InlinePool:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        return None
+
+    def submit(self, fn, *args):
+        from concurrent.futures import Future
+
+        f: Future = Future()
+        f.set_result(fn(*args))
+        return f
+
+    def map(self, fn, *its):
+        return map(fn, *its)

@@ -3,18 +3,22 @@
 * :mod:`certifier.planners.base` — :class:`PlanRequest`, :class:`Candidate`, the :class:`Planner` protocol.
 * :mod:`certifier.planners.goals` — goal grasps (the MIP's candidates, an existing plan's last waypoint).
 * :mod:`certifier.planners.mip` — the trajectory MIP.
+* :mod:`certifier.planners.funnel` — funnels straight onto a goal grasp from a bisected back-off.
 * :mod:`certifier.planners.ring` — ring cages closing by radial squeezes onto a goal grasp.
 * :mod:`certifier.planners.growth` — backward growth of a certified plan.
 """
 
 from certifier.planners.base import Candidate, GivenPlans, Planner, PlanRequest, Proposals
-from certifier.planners.goals import GoalGrasp, goal_of_plan, mip_goal_grasps
+from certifier.planners.funnel import FunnelOptions, FunnelPlanner
+from certifier.planners.goals import GoalGrasp, goal_grasps, goal_of_plan, mip_goal_grasps
 from certifier.planners.growth import GrowthOptions, GrowthPlanner
 from certifier.planners.mip import MipPlanner, MipSpec
 from certifier.planners.ring import RingOptions, RingPlanner
 
 __all__ = [
     "Candidate",
+    "FunnelOptions",
+    "FunnelPlanner",
     "GivenPlans",
     "GoalGrasp",
     "GrowthOptions",
@@ -26,6 +30,7 @@ __all__ = [
     "Proposals",
     "RingOptions",
     "RingPlanner",
+    "goal_grasps",
     "goal_of_plan",
     "mip_goal_grasps",
 ]

@@ -9,7 +9,7 @@ polygonal dilation that may stand a fraction of a millimetre off.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -87,10 +87,19 @@ def goal_of_plan(shape: Shape, waypoints: np.ndarray, radius: float, source: str
     return GoalGrasp(pts.copy(), _facets_of(shape, pts), source)
 
 
-def mip_goal_grasps(shape: Shape, n_contacts: int, radius: float, max_count: int = 4) -> list[GoalGrasp]:
+def mip_goal_grasps(
+    shape: Shape,
+    n_contacts: int,
+    radius: float,
+    max_count: int = 4,
+    goal_pool: int | None = None,
+    rhos: tuple[float, ...] | None = None,
+) -> list[GoalGrasp]:
     """The trajectory MIP's observable form-closure goal grasps with ``n_contacts`` fingers, snapped.
 
-    Raises :class:`InfeasibleError` with the MIP's reason when there is none.
+    ``goal_pool`` and ``rhos`` override the MIP's candidate pool size and facet sampling
+    (:class:`certifier.mip.grasp.GraspConfig`). Raises :class:`InfeasibleError` with the MIP's
+    reason (no form-closure grasp, or none observable) when there is none.
     """
     from certifier.geometry.transforms import dilated_shape
     from certifier.mip.grasp import GraspConfig, auto_dilation_segments, select_goal_grasps
@@ -99,6 +108,124 @@ def mip_goal_grasps(shape: Shape, n_contacts: int, radius: float, max_count: int
     plan_shape = dilated_shape(shape, radius, auto_dilation_segments(shape))
     elements = contact_elements(plan_shape, shape, radius)
     cfg = GraspConfig(n_fingers=n_contacts, finger_radius=radius, max_goal_candidates=max_count)
+    if goal_pool is not None:
+        cfg = replace(cfg, goal_pool=goal_pool)
+    if rhos is not None:
+        cfg = replace(cfg, goal_rhos=tuple(rhos))
+    out = []
+    for k, cand in enumerate(select_goal_grasps(shape, elements, cfg)):
+        pts = np.array([snap_to_contact(shape, p, radius)[0] for p in np.asarray(cand.points)])
+        out.append(GoalGrasp(pts, _facets_of(shape, pts), f"mip-goal-{k}"))
+    return out
+
+
+#: Goal-grasp search of :func:`goal_grasps`: the MIP's pool, the pool judged with extra fingers
+#: (at most this many candidates), and the larger pool of other contact sets.
+MIP_GOAL_POOL = 40
+EXTRA_FINGER_TRIES = 12
+LARGE_GOAL_POOL = 120
+
+
+def goal_grasps(
+    shape: Shape, n_fingers: int, radius: float, max_count: int = 1
+) -> tuple[list[GoalGrasp], tuple[str, ...]]:
+    """Up to ``max_count`` observable form-closure goal grasps for ``n_fingers`` fingers, and why
+    the earlier tries failed (each screen stops at ``max_count``, so 1 is the cheapest).
+
+    Frictionless form closure needs four contact normals (a finger in a concave corner gives two),
+    so the grasps have min(N, 4) contacts first. The tries, in order, until one gives a grasp:
+
+    1. the trajectory MIP's pool of form-closure grasps (best quality first), screened by its
+       observability test (no other pose, up to symmetry, touches every contact finger);
+    2. when N exceeds a grasp's contacts: the same pool judged by the verifier's observability test
+       with the funnel's extra fingers in place (they end clear of the object and exclude every
+       pose they would penetrate, so a grasp whose contacts alone admit another pose can pass);
+    3. a larger pool (:data:`LARGE_GOAL_POOL`): other contact sets, screened as in 1;
+    4. with N > 4, grasps of up to N contacts, screened as in 1.
+
+    The notes name each failed try and the test that failed.
+    """
+    notes: list[str] = []
+    m = min(n_fingers, 4)
+
+    def screened(contacts: int, pool: int) -> list[GoalGrasp]:
+        try:
+            found = mip_goal_grasps(shape, contacts, radius, max_count, goal_pool=pool)
+            if pool == MIP_GOAL_POOL and contacts <= 4:
+                return found
+            tag = f"mip-goal-pool{pool}" + ("" if contacts <= 4 else f"-{contacts}contacts")
+            return [GoalGrasp(g.points, g.facets, g.source.replace("mip-goal", tag)) for g in found]
+        except InfeasibleError as e:
+            notes.append(f"goal grasps with {contacts} contacts from a pool of {pool}: {e}")
+            return []
+
+    found = screened(m, MIP_GOAL_POOL)
+    if not found:
+        found = _observable_with_extra_fingers(shape, n_fingers, radius, max_count, notes)
+    if not found:
+        found = screened(m, LARGE_GOAL_POOL)
+    if not found and n_fingers > 4:
+        found = screened(n_fingers, MIP_GOAL_POOL)
+    if not found:
+        notes.append("no goal grasp for the funnel and the ring: every try above failed")
+    return found, tuple(notes)
+
+
+def _observable_with_extra_fingers(
+    shape: Shape, n_fingers: int, radius: float, max_count: int, notes: list[str]
+) -> list[GoalGrasp]:
+    """Try 2 of :func:`goal_grasps`: the MIP's unscreened pool, judged by the verifier's observability
+    test with the funnel's extra fingers at their final positions."""
+    from certifier.planners.funnel import FunnelOptions, extra_fingers
+    from certifier.verify.observe import consistent_pose_search
+    from certifier.verify.types import Verdict, VerifierConfig
+
+    try:
+        pool = _unscreened(shape, min(n_fingers, 4), radius, EXTRA_FINGER_TRIES)
+    except InfeasibleError as e:
+        notes.append(f"goal grasps judged with extra fingers: {e}")
+        return []
+    pool = [g for g in pool if len(g.points) < n_fingers]
+    if not pool:
+        notes.append(
+            f"goal grasps judged with extra fingers: every grasp has {min(n_fingers, 4)} contacts, "
+            "no finger is left"
+        )
+        return []
+    out, config, gap = [], VerifierConfig(), FunnelOptions().extra_clearance
+    last = ""
+    for g in pool:
+        final = np.concatenate([g.points, extra_fingers(shape, g.points, n_fingers, radius, gap)])
+        res = consistent_pose_search(shape, final, radius, np.zeros(3), config)
+        if res.verdict is Verdict.CERTIFIED:
+            out.append(GoalGrasp(g.points, g.facets, g.source.replace("mip-goal", "mip-goal-extra")))
+            if len(out) >= max_count:
+                break
+        else:
+            last = res.reason
+    if not out:
+        notes.append(
+            f"goal grasps judged with extra fingers: none of the {len(pool)} best grasps with fewer "
+            f"than {n_fingers} contacts is observable with the extra fingers in place (last: {last[:160]})"
+        )
+    return out
+
+
+def _unscreened(shape: Shape, n_contacts: int, radius: float, count: int) -> list[GoalGrasp]:
+    """The best ``count`` form-closure grasps of the MIP's pool, without the observability screen."""
+    from certifier.geometry.transforms import dilated_shape
+    from certifier.mip.grasp import GraspConfig, auto_dilation_segments, select_goal_grasps
+    from certifier.mip.grasp_geometry import contact_elements
+
+    plan_shape = dilated_shape(shape, radius, auto_dilation_segments(shape))
+    elements = contact_elements(plan_shape, shape, radius)
+    cfg = GraspConfig(
+        n_fingers=n_contacts,
+        finger_radius=radius,
+        max_goal_candidates=count,
+        goal_pool=MIP_GOAL_POOL,
+        screen_observability=False,
+    )
     out = []
     for k, cand in enumerate(select_goal_grasps(shape, elements, cfg)):
         pts = np.array([snap_to_contact(shape, p, radius)[0] for p in np.asarray(cand.points)])

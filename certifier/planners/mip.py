@@ -4,6 +4,7 @@ no-good cut on its combinatorics when the verifier rejects it."""
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, replace
 
 from certifier.geometry import Shape
@@ -39,6 +40,9 @@ class MipPlanner:
         """Each spec is solved once plus ``refinements`` re-solves after a rejection."""
         self.specs, self.refinements = specs, refinements
         self.goal_cache: dict = {}
+        #: ``time.perf_counter()`` after which no solve starts, and which clips each solve's limit
+        #: (set by the search to the end of the planners' share of its budget; None: no limit).
+        self.deadline: float | None = None
 
     def propose(self, shape: Shape, request: PlanRequest) -> Proposals:
         """Solved plans, spec by spec; a rejected plan's combinatorics are cut from the next solve."""
@@ -51,9 +55,12 @@ class MipPlanner:
                 limit_rule=spec.limit_rule,
             )
             for k in range(self.refinements + 1):
-                out = solve_grasp(
-                    shape, cfg, SolverOptions(time_limit=request.mip_time_limit, threads=1), self.goal_cache
-                )
+                limit = request.mip_time_limit
+                if self.deadline is not None:
+                    limit = min(limit, self.deadline - time.perf_counter())
+                    if limit < 1.0:  # the search's budget is spent: a failed solve yields nothing
+                        return
+                out = solve_grasp(shape, cfg, SolverOptions(time_limit=limit, threads=1), self.goal_cache)
                 if out.plan is None:
                     break
                 params = {

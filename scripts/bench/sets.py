@@ -2,14 +2,19 @@
 
 Per library shape × finger count: the largest certified initial set the search finds within the
 budget (θ range, inscribed box, volume) and the time to the first verified certificate; on seeded
-irregular shapes (``irregular:SEED``, :mod:`certifier.geometry.irregular`) the share certified and
-the share whose certified set contains the issue's request ``±3 mm × ±3 mm × ±20°``. Every figure is
-the independent verifier's (with certify's adversarial wedge search); cells run in ``--workers``
-processes. Writes ``OUT/bench_sets.json`` and the markdown report ``--doc`` (docs/bench_sets.md);
-``--save DIR`` also writes each cell's best certificate to ``DIR/SHAPE-N.json`` (the files shipped
-in ``agents/plans/largest/`` come from such a run). The search is seeded with the shipped MIP plan
-of a library shape and, with ``--seed-largest``, also with its shipped largest-set plan (then the
-search starts from the best set known and tries to grow it; the report says so).
+irregular shapes (``irregular:SEED``, :mod:`certifier.geometry.irregular`) the share certified, the
+share whose certified set contains the issue's request ``±3 mm × ±3 mm × ±20°``, the set sizes and
+the wall-clock time to the first verified certificate, per finger count (``--irregular-fingers 4 6
+--escalate`` tries 6 only where 4 certified nothing). Every figure is the independent verifier's
+(with certify's adversarial wedge search); cells run in ``--workers`` processes. Writes
+``OUT/bench_sets.json`` and the markdown report ``--doc`` (docs/bench_sets.md) for the library
+shapes, and ``OUT/bench_sets_irregular.json`` and ``--irregular-doc``
+(docs/bench_sets_irregular.md) for the irregular ones, both rewritten after every shape (a
+checkpoint: ``--resume`` skips the shapes already done). ``--save DIR`` also writes each cell's
+best certificate to ``DIR/SHAPE-N.json`` (the files shipped in ``agents/plans/largest/`` come from
+such a run). The search is seeded with the shipped MIP plan of a library shape and, with
+``--seed-largest``, also with its shipped largest-set plan (then the search starts from the best set
+known and tries to grow it; the report says so).
 """
 
 from __future__ import annotations
@@ -71,6 +76,12 @@ class Cell:
     #: Per failed condition (:func:`failure_kind`), how many of the cell's candidates it refuted.
     failures: dict[str, int] | None = None
 
+    #: Wall-clock seconds from the start of the cell (goal grasps and planning included) to the end
+    #: of the first certified verification (None: none certified; absent in older runs).
+    first_wall_seconds: float | None = None
+    #: The largest ±θ (degrees) contained at ±3 mm (the irregular request's translation).
+    theta_at_3_deg: float | None = None
+
 
 #: Failure conditions a trial's reason is sorted into (:func:`failure_kind`), in report order.
 FAILURE_KINDS = ("escape", "crush", "wedge", "convergence", "observability", "other")
@@ -107,11 +118,14 @@ def target_figures(pose_set) -> dict[str, float | None]:  # noqa: ANN001 - a Sli
     def mm(v: float | None) -> float | None:
         return None if v is None else v * 1e3
 
-    rot = max_rotation_at(pose_set, TARGET_XY)
+    def deg(v: float | None) -> float | None:
+        return None if v is None else math.degrees(v)
+
     return {
         "xy_at_20_mm": mm(max_translation_at(pose_set, TARGET_THETA)),
-        "theta_at_5_deg": None if rot is None else math.degrees(rot),
+        "theta_at_5_deg": deg(max_rotation_at(pose_set, TARGET_XY)),
         "xy_every_mm": mm(max_translation_at(pose_set, math.pi)),
+        "theta_at_3_deg": deg(max_rotation_at(pose_set, IRREGULAR_REQUEST[0])),
     }
 
 
@@ -159,11 +173,12 @@ def run_cell(
     if save is not None and res.certificate is not None:
         Path(save).mkdir(parents=True, exist_ok=True)
         res.certificate.to_json(saved_path(save, spec, n))
-    first, acc = None, 0.0
+    first, acc, first_wall = None, 0.0, None
+    setup = secs - res.seconds  # goal grasps and planner construction before the search's clock
     for t in res.trials:
         acc += t.seconds
         if t.size is not None:
-            first = acc
+            first, first_wall = acc, setup + t.elapsed
             break
     s = res.best_size
     return Cell(
@@ -183,6 +198,7 @@ def run_cell(
         res.reason,
         **target_figures(None if res.certificate is None else res.certificate.initial_set),
         failures=_tally(res.trials),
+        first_wall_seconds=first_wall,
     )
 
 
@@ -194,6 +210,24 @@ def _tally(trials) -> dict[str, int]:  # noqa: ANN001 - a sequence of certifier.
             k = failure_kind(t.reason)
             out[k] = out.get(k, 0) + 1
     return out
+
+
+def run_irregular(
+    spec: str,
+    counts: tuple[int, ...],
+    budget: float,
+    save: str | None,
+    growth_share: float,
+    escalate: bool,
+) -> list[Cell]:
+    """One irregular shape with each finger count in order (with ``escalate``, the next count only
+    when the previous one certified nothing)."""
+    cells = []
+    for n in counts:
+        cells.append(run_cell(spec, n, budget, IRREGULAR_REQUEST, False, False, save, growth_share))
+        if escalate and cells[-1].certified:
+            break
+    return cells
 
 
 def ring_section(shapes: list[str]) -> list[str]:
@@ -234,8 +268,8 @@ def _fmt(v: float | None, spec: str = ".2f") -> str:
     return "–" if v is None else format(v, spec)
 
 
-def report(cells: list[Cell], irregular: list[Cell], args: argparse.Namespace) -> str:
-    """The markdown report."""
+def report(cells: list[Cell], args: argparse.Namespace) -> str:
+    """The markdown report of the library shapes."""
     lines = [
         "# Certified-set search benchmark",
         "",
@@ -322,37 +356,168 @@ def report(cells: list[Cell], irregular: list[Cell], args: argparse.Namespace) -
             f"{_fmt(c.first_seconds, '.0f')} | {c.seconds:.0f} | {c.trials} | {why} |"
         )
     lines += ring_section(sorted({c.shape for c in cells}, key=[c.shape for c in cells].index))
-    if irregular:
-        n = len(irregular)
-        cert = [c for c in irregular if c.certified]
-        sat = [c for c in irregular if c.satisfied]
-        times = sorted(c.first_seconds for c in cert if c.first_seconds is not None)
-        lines += [
-            "",
-            f"## Irregular shapes (`irregular:SEED`, seeds {args.irregular_start}.."
-            f"{args.irregular_start + n - 1})",
-            "",
-            f"{n} shapes (the issue asks for ≥ 50; this is what the session's CPU allowed), "
-            f"N = {args.irregular_fingers}, request ±3 mm × ±3 mm × ±20°: **{len(cert)}/{n} certified**, "
-            f"**{len(sat)}/{n} containing the request**; time to the first verified certificate: median "
-            f"{_fmt(statistics.median(times) if times else None, '.0f')} s"
-            + (
-                f", 90th percentile {times[min(len(times) - 1, int(0.9 * len(times)))]:.0f} s"
-                if times
-                else ""
-            )
-            + ". Targets (issue #13): ≥ 90 % containing the request with N ≤ 6, median ≤ 30 s, p90 ≤ 120 s.",
-            "",
-            "| seed | N | certified | θ range | box | volume | first s | why not |",
-            "|---|---|---|---|---|---|---|---|",
-        ]
-        for c in irregular:
+    return "\n".join(lines) + "\n"
+
+
+def _pct(values: list[float], q: float) -> float | None:
+    """The q-quantile (nearest rank) of ``values``, None for none."""
+    v = sorted(values)
+    return None if not v else v[min(len(v) - 1, max(0, math.ceil(q * len(v)) - 1))]
+
+
+def irregular_failure_kind(reason: str) -> str:
+    """A short name for why a cell certified nothing (from the search's reason)."""
+    r = reason.lower()
+    if "no goal grasp for the funnel" in r:
+        if "is observable" in r:
+            return "no observable form-closure goal grasp"
+        return "no form-closure goal grasp"
+    if "possible wedge" in r or "may wedge" in r:
+        return "possible wedge (UNKNOWN)"
+    if "can escape" in r:
+        return "escape (REFUTED)"
+    if "observability" in r:
+        return "observability not certified"
+    if "convergence" in r:
+        return "convergence not certified"
+    return "other"
+
+
+def _count(by_shape: dict[str, list[Cell]], n: int, certified: bool) -> int:
+    """Shapes run with ``n`` fingers (that certified, with ``certified``)."""
+    return sum(
+        1 for v in by_shape.values() if any(c.n_fingers == n and (c.certified or not certified) for c in v)
+    )
+
+
+def shape_time(cells: list[Cell]) -> float | None:
+    """Seconds to the first verified certificate of one shape over its escalating finger counts: the
+    full time of the counts that certified nothing plus the certifying count's time to its first."""
+    spent = 0.0
+    for c in cells:
+        if c.certified and c.first_wall_seconds is not None:
+            return spent + c.first_wall_seconds
+        spent += c.seconds
+    return None
+
+
+def irregular_report(cells: list[Cell], args: argparse.Namespace) -> str:
+    """The markdown report of the irregular shapes (docs/bench_sets_irregular.md)."""
+    by_shape: dict[str, list[Cell]] = {}
+    for c in cells:
+        by_shape.setdefault(c.shape, []).append(c)
+    for v in by_shape.values():
+        v.sort(key=lambda c: c.n_fingers)
+    seeds = sorted(by_shape, key=lambda s: int(s.split(":")[1]))
+    n = len(seeds)
+    counts = sorted({c.n_fingers for c in cells})
+    best = {
+        s: max((c for c in by_shape[s] if c.certified), key=lambda c: c.volume or 0.0, default=None)
+        for s in seeds
+    }
+    cert = [s for s in seeds if best[s] is not None]
+    sat = [s for s in seeds if any(c.satisfied for c in by_shape[s])]
+    times = [t for s in seeds if (t := shape_time(by_shape[s])) is not None]
+    med, p90 = (statistics.median(times) if times else None), _pct(times, 0.9)
+    vols = [best[s].volume for s in cert if best[s].volume is not None]
+    spans = [best[s].theta_hi_deg - best[s].theta_lo_deg for s in cert if best[s].theta_lo_deg is not None]
+    boxes = [best[s].box_mm for s in cert if best[s].box_mm is not None]
+    th3 = [best[s].theta_at_3_deg or 0.0 for s in cert]
+    t20 = [best[s].xy_at_20_mm or 0.0 for s in cert]
+    share = 100.0 * len(cert) / n if n else 0.0
+    cmd = " ".join(a for a in args.argv if a != "--report-only")
+    lines = [
+        "# Certified-set search benchmark: irregular shapes",
+        "",
+        f"`python -m scripts.bench.sets {cmd}`"
+        + (
+            " (this report rewritten from its checkpoint with `--report-only`)"
+            if getattr(args, "report_only", False)
+            else ""
+        )
+        + " on this machine (2 cores shared with other jobs, run "
+        f"with `nice -n 19`), {args.budget:g} s search budget per shape and finger count "
+        f"({args.growth_share:.0%} of it reserved for the growth), {args.workers} worker(s), finger "
+        f"counts {', '.join(map(str, args.irregular_fingers))}"
+        + (" (the next count only for a shape the previous one did not certify)" if args.escalate else "")
+        + ".",
+        "",
+        "**Shapes**: `irregular:SEED` from `certifier.geometry.irregular` (seeds "
+        f"{seeds[0].split(':')[1] if seeds else '–'}..{seeds[-1].split(':')[1] if seeds else '–'}): "
+        "a union of 2–3 overlapping random convex polygons (3–6 vertices each, on random ellipses), "
+        "scaled to a diameter drawn uniformly in 3–8 cm, drawn from `numpy.random.default_rng(SEED)` "
+        "(the module docstring states every draw). Fingers: disks of radius 5 mm. **Planners**: the "
+        "search's defaults (`certifier.search.default_planners`): no given plan; funnels straight "
+        "onto the first observable form-closure goal grasp with a verifier-bisected back-off "
+        "(`certifier.planners.funnel`); ring cages onto the same goal; the trajectory MIP; then "
+        "backward growth of the best certified plan. Every figure is the independent verifier's "
+        "(all three properties CERTIFIED, with certify's 64-pose adversarial wedge search).",
+        "",
+        "## Summary",
+        "",
+        *(
+            [
+                f"**{n} of the {args.irregular} requested shapes** were measured (the run was cut at its "
+                "checkpoint for the session's CPU time; the issue asks for ≥ 50).",
+                "",
+            ]
+            if n < getattr(args, "irregular", n)
+            else []
+        ),
+        f"* **Certified with N ≤ {max(counts) if counts else '–'}: {len(cert)}/{n} ({share:.0f} %)**"
+        + "".join(
+            f"; with N = {k}: {_count(by_shape, k, True)}/{_count(by_shape, k, False)} run" for k in counts
+        )
+        + ". Target ≥ 90 %.",
+        f"* **Containing the request ±3 mm × ±3 mm × ±20°: {len(sat)}/{n}**. Target: every certified set.",
+        f"* **Time to the first verified certificate** (wall clock from the start of the shape's search, "
+        f"goal grasps included, summed over the finger counts tried before): median {_fmt(med, '.0f')} s, "
+        f"90th percentile {_fmt(p90, '.0f')} s over the {len(times)} certified shapes. Targets: "
+        "median ≤ 30 s, 90th percentile ≤ 120 s.",
+        "* **Set sizes** (the largest certified set per shape): volume median "
+        f"{_fmt(statistics.median(vols) if vols else None, '.3g')} mm²·rad (range "
+        f"{_fmt(min(vols) if vols else None, '.3g')}–{_fmt(max(vols) if vols else None, '.3g')}); "
+        f"θ range width median {_fmt(statistics.median(spans) if spans else None, '.1f')}°; inscribed box "
+        f"median ±{_fmt(statistics.median(boxes) if boxes else None)} mm; the largest ±θ held at ±3 mm: "
+        f"median {_fmt(statistics.median(th3) if th3 else None, '.1f')}° (0 where ±3 mm is not held even "
+        "at θ = 0), max "
+        f"{_fmt(max(th3) if th3 else None, '.1f')}°; the largest ±t held at ±20°: max "
+        f"{_fmt(max(t20) if t20 else None)} mm.",
+    ]
+    fails: dict[str, int] = {}
+    for s in seeds:
+        if best[s] is None:
+            k = irregular_failure_kind(by_shape[s][-1].reason)
+            fails[k] = fails.get(k, 0) + 1
+    if fails:
+        lines.append(
+            "* **Not certified**, by the last finger count's reason: "
+            + ", ".join(f"{k}: {v}" for k, v in sorted(fails.items(), key=lambda kv: -kv[1]))
+            + "."
+        )
+    lines += [
+        "",
+        "## Per shape and finger count",
+        "",
+        "'first s' is the wall-clock time of that finger count's search to its first certificate; "
+        "'±θ @ 3 mm' the largest ±3 mm × ±3 mm × ±θ box in the set, '±t @ 20°' the largest "
+        "±t × ±t × ±20° box ('–': none).",
+        "",
+        "| seed | N | certified | θ range | box | volume | ±θ @ 3 mm | ±t @ 20° | first s | total s | trials "
+        "| best plan / why not |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for s in seeds:
+        for c in by_shape[s]:
             theta = "–" if c.theta_lo_deg is None else f"{c.theta_lo_deg:.1f}°..{c.theta_hi_deg:.1f}°"
             box = "–" if c.box_mm is None else f"±{c.box_mm:.2f} mm × ±{c.box_deg:.1f}°"
-            why = "" if c.satisfied else c.reason[:200].replace("|", "/")
+            th = "–" if c.theta_at_3_deg is None else f"±{c.theta_at_3_deg:.1f}°"
+            tt = "–" if c.xy_at_20_mm is None else f"±{c.xy_at_20_mm:.2f} mm"
+            why = (c.planner if c.certified else c.reason)[:240].replace("|", "/")
             lines.append(
-                f"| {c.shape} | {c.n_fingers} | {'yes' if c.certified else 'no'} | {theta} | {box} | "
-                f"{_fmt(c.volume, '.3g')} | {_fmt(c.first_seconds, '.0f')} | {why} |"
+                f"| {s.split(':')[1]} | {c.n_fingers} | {'yes' if c.certified else 'no'} | {theta} | {box} | "
+                f"{_fmt(c.volume, '.3g')} | {th} | {tt} | {_fmt(c.first_wall_seconds, '.0f')} | "
+                f"{c.seconds:.0f} | {c.trials} | {why} |"
             )
     return "\n".join(lines) + "\n"
 
@@ -375,11 +540,22 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--budget", type=float, default=300.0, help="search seconds per cell (default: 300)")
     p.add_argument("--irregular", type=int, default=0, help="number of irregular:SEED shapes (default: 0)")
     p.add_argument("--irregular-start", type=int, default=0, help="first irregular seed (default: 0)")
-    p.add_argument("--irregular-fingers", type=int, default=4, help="N for irregular shapes (default: 4)")
-    p.add_argument("--no-seeds", action="store_true", help="do not seed the search with the shipped plans")
     p.add_argument(
-        "--seed-largest", action="store_true", help="also seed with the shipped largest-set plans"
+        "--irregular-fingers", type=int, nargs="+", default=[4], help="N for irregular shapes (default: 4)"
     )
+    p.add_argument(
+        "--escalate",
+        action="store_true",
+        help="irregular shapes: run the next --irregular-fingers count only where the previous one "
+        "certified nothing",
+    )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="irregular shapes: keep the shapes already in OUT/bench_sets_irregular.json (the checkpoint)",
+    )
+    p.add_argument("--no-seeds", action="store_true", help="do not seed the search with the shipped plans")
+    p.add_argument("--seed-largest", action="store_true", help="also seed with the shipped largest-set plans")
     p.add_argument("--save", default=None, help="write each cell's best certificate to this directory")
     p.add_argument(
         "--report-only",
@@ -412,6 +588,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--doc", default="docs/bench_sets.md", help="markdown report (default: docs/bench_sets.md)"
     )
+    p.add_argument(
+        "--irregular-doc",
+        default="docs/bench_sets_irregular.md",
+        help="markdown report of the irregular shapes (default: docs/bench_sets_irregular.md)",
+    )
     args = p.parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)
     if args.workers < 1 or args.budget <= 0 or not 0 <= args.growth_share < 1:
@@ -420,8 +601,11 @@ def main(argv: list[str] | None = None) -> int:
         phases = tuple(a if a == "auto" else math.radians(float(a)) for a in args.ray_phases)
     except ValueError:
         p.error(f"--ray-phases takes degrees or 'auto', got {args.ray_phases}")
+    if args.irregular < 0 or args.irregular_start < 0 or min(args.irregular_fingers) < 2:
+        p.error("--irregular and --irregular-start must be >= 0, --irregular-fingers at least 2")
     if args.report_only:
         return _report_only(args)
+    out = Path(args.out)
     shapes = shape_names() if args.shapes is None else args.shapes
     jobs = [
         (s, n, args.budget, None, not args.no_seeds, args.seed_largest, args.save, args.growth_share,
@@ -429,44 +613,76 @@ def main(argv: list[str] | None = None) -> int:
         for s in shapes
         for n in args.fingers
     ]
-    jobs += [
-        (
-            f"irregular:{args.irregular_start + k}",
-            args.irregular_fingers,
-            args.budget,
-            IRREGULAR_REQUEST,
-            False,
-            False,
-            args.save,
-            args.growth_share,
-            False,
-            (),
-            None,
-        )
-        for k in range(args.irregular)
-    ]
-    with ProcessPoolExecutor(max_workers=args.workers) as pool:
-        results = list(pool.map(run_cell, *zip(*jobs, strict=True))) if jobs else []
-    for c in results:
-        print(
-            f"{c.shape} N={c.n_fingers}: {'certified' if c.certified else 'not certified'} "
-            f"volume={_fmt(c.volume, '.4g')} box={_fmt(c.box_mm)} mm {c.seconds:.0f} s",
-            flush=True,
-        )
-    lib = [c for c in results if not c.shape.startswith("irregular:")]
-    irr = [c for c in results if c.shape.startswith("irregular:")]
-    out = Path(args.out)
-    _write(out / "bench_sets.json", json.dumps([asdict(c) for c in results], indent=1))
-    _write(Path(args.doc), report(lib, irr, args))
-    print(f"wrote {out / 'bench_sets.json'} and {args.doc}")
+    if jobs or not args.irregular:
+        with ProcessPoolExecutor(max_workers=args.workers) as pool:
+            lib = list(pool.map(run_cell, *zip(*jobs, strict=True))) if jobs else []
+        for c in lib:
+            print(
+                f"{c.shape} N={c.n_fingers}: {'certified' if c.certified else 'not certified'} "
+                f"volume={_fmt(c.volume, '.4g')} box={_fmt(c.box_mm)} mm {c.seconds:.0f} s",
+                flush=True,
+            )
+        _write(out / "bench_sets.json", json.dumps([asdict(c) for c in lib], indent=1))
+        _write(Path(args.doc), report(lib, args))
+        print(f"wrote {out / 'bench_sets.json'} and {args.doc}")
+    if args.irregular:
+        run_irregular_benchmark(args, out)
     return 0
+
+
+def run_irregular_benchmark(args: argparse.Namespace, out: Path) -> list[Cell]:
+    """The irregular shapes, one task per shape, checkpointed: after each shape the JSON
+    (OUT/bench_sets_irregular.json) and the report are rewritten, and ``--resume`` skips the shapes
+    already in the JSON."""
+    from concurrent.futures import as_completed
+
+    from tqdm import tqdm
+
+    path = out / "bench_sets_irregular.json"
+    cells = [Cell(**row) for row in json.loads(path.read_text())] if args.resume and path.is_file() else []
+    done = {c.shape for c in cells}
+    specs = [f"irregular:{args.irregular_start + k}" for k in range(args.irregular)]
+    todo = [s for s in specs if s not in done]
+    cells = [c for c in cells if c.shape in set(specs)]
+    counts = tuple(args.irregular_fingers)
+    with ProcessPoolExecutor(max_workers=args.workers) as pool:
+        futures = [
+            pool.submit(run_irregular, s, counts, args.budget, args.save, args.growth_share, args.escalate)
+            for s in todo
+        ]
+        bar = tqdm(as_completed(futures), total=len(futures), desc="irregular shapes", file=sys.stderr)
+        for fut in bar:
+            new = fut.result()
+            cells += new
+            bar.write(
+                "; ".join(
+                    f"{c.shape} N={c.n_fingers}: {'certified' if c.certified else 'not certified'} "
+                    f"volume={_fmt(c.volume, '.4g')} first={_fmt(c.first_wall_seconds, '.0f')} s "
+                    f"total={c.seconds:.0f} s"
+                    for c in new
+                )
+            )
+            _write(path, json.dumps([asdict(c) for c in cells], indent=1))
+            _write(Path(args.irregular_doc), irregular_report(cells, args))
+    _write(path, json.dumps([asdict(c) for c in cells], indent=1))
+    _write(Path(args.irregular_doc), irregular_report(cells, args))
+    print(f"wrote {path} and {args.irregular_doc}")
+    return cells
 
 
 def _report_only(args: argparse.Namespace) -> int:
     """Rewrite the report of an earlier run, with the target figures of its saved certificates."""
     from certifier.certificate import Certificate
 
-    rows = json.loads((Path(args.out) / "bench_sets.json").read_text())
+    out = Path(args.out)
+    irr_path = out / "bench_sets_irregular.json"
+    if args.irregular and irr_path.is_file():
+        cells = [Cell(**row) for row in json.loads(irr_path.read_text())]
+        _write(Path(args.irregular_doc), irregular_report(cells, args))
+        print(f"wrote {args.irregular_doc}")
+    if not (out / "bench_sets.json").is_file() and args.irregular:
+        return 0
+    rows = json.loads((out / "bench_sets.json").read_text())
     cells = []
     for row in rows:
         c = Cell(**row)
@@ -475,8 +691,7 @@ def _report_only(args: argparse.Namespace) -> int:
             c = replace(c, **target_figures(Certificate.from_json(path).initial_set))
         cells.append(c)
     lib = [c for c in cells if not c.shape.startswith("irregular:")]
-    irr = [c for c in cells if c.shape.startswith("irregular:")]
-    _write(Path(args.doc), report(lib, irr, args))
+    _write(Path(args.doc), report(lib, args))
     print(f"wrote {args.doc}")
     return 0
 

@@ -1,0 +1,201 @@
+"""The funnel planner: back-off directions, the plan's geometry, the verifier-driven bisection."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from agents.plan_library import shipped_path
+from certifier.certificate import Certificate
+from certifier.geometry import get_shape
+from certifier.planners import FunnelOptions, FunnelPlanner, GoalGrasp, PlanRequest, goal_of_plan
+from certifier.planners.funnel import extra_fingers, funnel_directions, funnel_plan
+from certifier.planners.goals import snap_to_contact
+from certifier.search import SearchOptions, search
+from certifier.verify import VerifierConfig
+from certifier.verify.exact import finger_clearances
+from certifier.verify.observe import consistent_pose_search
+from certifier.verify.types import Verdict
+
+R = 0.005
+
+
+def _clearance(shape, pts: np.ndarray) -> np.ndarray:
+    return finger_clearances(shape, np.atleast_2d(pts), R, np.zeros(3))[0]
+
+
+def _corner_contacts(shape, backoff: float) -> list[np.ndarray]:
+    """Contacts (sampled along the offset boundary) whose back-off along the contact normal collides:
+    next to a concave corner sharper than a right angle the normal leads into the other edge."""
+    off = shape.polygon.buffer(R, quad_segs=32).exterior
+    out = []
+    for s in np.linspace(0.0, off.length, 1000, endpoint=False):
+        p, n = snap_to_contact(shape, np.array(off.interpolate(s).coords[0]), R)
+        if abs(_clearance(shape, p)[0]) < 1e-7 and _clearance(shape, p + backoff * n)[0] < 0:
+            out.append(p)
+    return out
+
+
+def _goal(shape, points: list[np.ndarray]) -> GoalGrasp:
+    return GoalGrasp(np.array(points), (None,) * len(points), "test")
+
+
+def test_funnel_backs_corner_fingers_off_without_collision() -> None:
+    shape = get_shape("irregular:0")
+    d = 2e-3
+    corner = _corner_contacts(shape, d)
+    assert corner, "the test needs a contact whose normal back-off collides"
+    far = [snap_to_contact(shape, 0.2 * np.array([math.cos(a), math.sin(a)]), R)[0] for a in (0.5, 2.6, 4.4)]
+    goal = _goal(shape, [corner[0], *far])
+    dirs = funnel_directions(shape, goal.points, R, d)
+    assert dirs is not None
+    s = np.linspace(0.05, 1.0, 40)[:, None]
+    for p, u in zip(goal.points, dirs, strict=True):
+        assert _clearance(shape, p + s * d * u).min() > 0  # the whole back-off segment is free
+    w = funnel_plan(shape, goal, 6, R, d)
+    assert w.shape == (3, 6, 2)
+    assert _clearance(shape, w[0]).min() > 0  # no start finger collides, extra fingers included
+    assert _clearance(shape, w[1]).min() > 0  # nor at the pre-contact point
+    np.testing.assert_allclose(_clearance(shape, w[-1])[:4], 0.0, atol=1e-6)  # the goal fingers touch
+    opts = FunnelOptions()
+    assert (_clearance(shape, w[-1])[4:] > opts.extra_clearance - 1e-5).all()  # the extras end clear
+    assert (_clearance(shape, w[0])[4:] > opts.extra_clearance + d - 1e-5).all()
+    two = funnel_plan(shape, goal, 4, R, 0.6e-3)  # too short for a pre-contact point
+    assert two.shape == (2, 4, 2)
+    with pytest.raises(ValueError, match="more than"):
+        funnel_plan(shape, goal, 3, R, d)
+
+
+def _fake(certified: bool) -> SimpleNamespace:
+    return SimpleNamespace(is_certified=certified)
+
+
+def test_funnel_bisects_the_backoff_with_the_verifier() -> None:
+    sq = get_shape("square")
+    goal = goal_of_plan(sq, Certificate.from_json(shipped_path("square")).waypoints, R, "shipped")
+    opts = FunnelOptions(start_backoff=2e-3, max_backoff=8e-3, max_trials=5, resolution=0.5e-3)
+    gen = FunnelPlanner([goal, goal], opts).propose(sq, PlanRequest())
+    seen = [next(gen).params["backoff_mm"]]
+    for verdict in (True, False, True, False):  # 2 ok, 4 no, 3 ok, 3.5 no
+        seen.append(gen.send(_fake(verdict)).params["backoff_mm"])
+    assert seen == pytest.approx([2.0, 4.0, 3.0, 3.5, 3.25])
+    with pytest.raises(StopIteration):  # certified with the first goal: the second is not tried
+        gen.send(_fake(True))
+    gen = FunnelPlanner([goal], opts).propose(sq, PlanRequest())
+    seen = [next(gen).params["backoff_mm"]]
+    with pytest.raises(StopIteration):
+        while True:
+            seen.append(gen.send(_fake(False)).params["backoff_mm"])
+    assert seen == pytest.approx([2.0, 1.0, 0.5, 0.25])  # halved down to the smallest back-off
+
+
+def test_a_funnel_onto_the_square_goal_is_certified() -> None:
+    sq = get_shape("square")
+    goal = goal_of_plan(sq, Certificate.from_json(shipped_path("square")).waypoints, R, "shipped")
+    planner = FunnelPlanner([goal], FunnelOptions(start_backoff=1e-3, max_trials=1))
+    res = search(sq, PlanRequest(), [planner], SearchOptions(grow=False, verifier=VerifierConfig()))
+    assert [t.candidate for t in res.trials] == ["funnel(goal=shipped, backoff_mm=1)"]
+    assert res.certified and res.certificate.initial_set is not None
+    assert res.trials[0].elapsed >= res.trials[0].seconds > 0
+
+
+@pytest.mark.slow
+def test_the_default_search_certifies_an_irregular_shape_with_four_fingers() -> None:
+    shape = get_shape("irregular:0")
+    from certifier.search import default_planners
+
+    req = PlanRequest(n_fingers=4)
+    planners = default_planners(shape, req)
+    funnel = next(p for p in planners if isinstance(p, FunnelPlanner))
+    assert funnel.goals and all(len(g.points) <= 4 for g in funnel.goals)
+    res = search(shape, req, [funnel], SearchOptions(time_budget=60, grow=False))
+    assert res.certified
+    assert res.certificate.waypoints.shape[1:] == (4, 2)
+
+
+def test_funnel_moves_to_the_next_goal_when_observability_is_refuted() -> None:
+    sq = get_shape("square")
+    goal = goal_of_plan(sq, Certificate.from_json(shipped_path("square")).waypoints, R, "shipped")
+    other = GoalGrasp(goal.points, goal.facets, "other")
+    gen = FunnelPlanner([goal, other]).propose(sq, PlanRequest())
+    assert next(gen).params["goal"] == "shipped"
+    refuted = SimpleNamespace(is_certified=False, observability=SimpleNamespace(verdict=Verdict.REFUTED))
+    assert gen.send(refuted).params == {"goal": "other", "backoff_mm": 2.0}
+
+
+def test_goal_grasps_judge_three_contact_grasps_with_the_extra_finger(monkeypatch) -> None:
+    from certifier.errors import InfeasibleError
+    from certifier.planners import goals
+
+    shape = get_shape("irregular:2")
+
+    def none_observable(*args, **kwargs):
+        raise InfeasibleError("none of the 40 form-closure goal grasps is observable")
+
+    monkeypatch.setattr(goals, "mip_goal_grasps", none_observable)
+    fake = [
+        _goal(
+            shape, [snap_to_contact(shape, 0.2 * np.array([math.cos(a), math.sin(a)]), R)[0] for a in angles]
+        )
+        for angles in ((0.3, 2.4, 4.2), (1.0, 3.0, 5.0), (0.0, 2.1, 4.2))
+    ]
+    monkeypatch.setattr(goals, "_unscreened", lambda *a: fake)
+    found, notes = goals.goal_grasps(shape, 4, R)
+    assert "is observable" in notes[0]
+    for g in found:  # what passed is what the verifier's observability test certifies
+        final = np.concatenate(
+            [g.points, extra_fingers(shape, g.points, 4, R, FunnelOptions().extra_clearance)]
+        )
+        assert (
+            consistent_pose_search(shape, final, R, np.zeros(3), VerifierConfig()).verdict
+            is Verdict.CERTIFIED
+        )
+    assert found or any("none of the" in n for n in notes)
+    monkeypatch.setattr(goals, "_unscreened", lambda *a: [])
+    found, notes = goals.goal_grasps(shape, 4, R)
+    assert not found and notes[-1].startswith("no goal grasp for the funnel and the ring")
+
+
+def test_request_funnel_starts_clear_of_the_requested_box_and_ends_on_the_goal() -> None:
+    from certifier.planners.funnel import request_funnel
+    from certifier.uncertainty import Uncertainty
+
+    sq = get_shape("square")
+    goal = goal_of_plan(sq, Certificate.from_json(shipped_path("square")).waypoints, R, "shipped")
+    req = PlanRequest(n_fingers=5, uncertainty=Uncertainty((3e-3, 3e-3, math.radians(20))))
+    w = request_funnel(sq, goal, req, 1e-3, 1.0)
+    assert w.shape == (3, 5, 2)
+    poses = np.array(
+        [(x, y, t) for t in np.linspace(-0.349, 0.349, 9) for x in (-3e-3, 3e-3) for y in (-3e-3, 3e-3)]
+    )
+    assert finger_clearances(sq, w[0], R, poses).min() > 0  # clear over the request's corners
+    np.testing.assert_allclose(w[-1][:4], goal.points)
+    smaller = request_funnel(sq, goal, req, 1e-3, 0.6)
+    assert np.linalg.norm(smaller[0] - smaller[-1], axis=1).max() < np.linalg.norm(w[0] - w[-1], axis=1).max()
+    everything = PlanRequest(uncertainty=Uncertainty((0.0, 0.0, math.pi)))
+    assert request_funnel(sq, goal, everything, 1e-3, 1.0) is None
+    gen = FunnelPlanner([goal]).propose(sq, req)
+    next(gen)
+    assert gen.send(_fake(True)).params["request_scale"] == 1.0  # first certified: the request's funnel
+
+
+def test_the_mip_planner_starts_no_solve_past_the_search_deadline(monkeypatch) -> None:
+    import time
+
+    from certifier.planners import MipPlanner
+    from certifier.planners import mip as mip_module
+
+    def no_solve(*args, **kwargs):
+        raise AssertionError("a solve started past the deadline")
+
+    monkeypatch.setattr(mip_module, "solve_grasp", no_solve)
+    planner = MipPlanner()
+    planner.deadline = time.perf_counter() - 1.0
+    assert list(planner.propose(get_shape("square"), PlanRequest())) == []
+    res = search(
+        get_shape("square"), PlanRequest(), [MipPlanner()], SearchOptions(time_budget=1e-9, grow=False)
+    )
+    assert not res.trials and "time budget" in res.reason  # the spent budget stops the MIP before its solve
