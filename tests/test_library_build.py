@@ -82,7 +82,7 @@ def test_cli_library_build_and_datasheet(tmp_path, capsys):
 
 def test_search_spec_build_splits_its_candidates_and_a_rerun_does_no_work(tmp_path, capsys):
     """The real search (rectangle: its shipped plan verifies in seconds) through the CLI: three
-    candidates, two for the planners (the shipped plan, a ring) and one for the growth; the record and
+    candidates, two for the planners (the shipped plan, a funnel) and one for the growth; the record and
     certificate name the search spec, the certificate loads against it, and a rerun is skipped."""
     out = tmp_path / "lib"
     argv = ["library", "build", "--shapes", "rectangle", "--planner", "search", "--candidates", "3",
@@ -93,7 +93,7 @@ def test_search_spec_build_splits_its_candidates_and_a_rerun_does_no_work(tmp_pa
     assert rec["budget"] == {"time_budget": None}
     cert = load_checked(out / rec["certificate"], get_shape("rectangle"), SearchSpec(max_candidates=3))
     planners = [t["candidate"].split("(")[0] for t in cert.solver_stats["trials"]]
-    assert planners[:2] == ["shipped", "ring"] and planners[2].endswith("growth") and len(planners) == 3
+    assert planners[:2] == ["shipped", "funnel"] and planners[2].endswith("growth") and len(planners) == 3
     capsys.readouterr()
     assert main(argv) == 0
     assert "0 attempt(s) run, 1 already done" in capsys.readouterr().out
