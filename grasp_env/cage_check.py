@@ -74,7 +74,7 @@ import shapely.ops
 from shapely.geometry import Point, Polygon
 
 from certifier.geometry import Shape
-from certifier.geometry.primitives import rotate_xy, rotation, wrap_angle
+from certifier.geometry.primitives import interval_index, rotate_xy, rotation, wrap_angle
 
 try:  # Clipper's integer polygon operations: the fast backend of the slices (GEOS otherwise)
     import pyclipper
@@ -246,8 +246,7 @@ class BandCage:
 
     # ------------------------------------------------------------------------------------------
     def _interval(self, theta: float) -> int:
-        n = self.config.n_intervals
-        return int(math.floor(((theta + math.pi) % (2 * math.pi)) / (2 * math.pi / n))) % n
+        return interval_index(theta, self.config.n_intervals)
 
     def _obstacle_rings(self, j: int) -> list[np.ndarray]:
         """Rings of ``-R(θ_j)·core`` (the C-obstacle of a finger at the origin), cached per interval."""

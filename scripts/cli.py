@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import os
 import pkgutil
 import sys
 from collections.abc import Sequence
 
 import scripts.commands as commands_pkg
+from scripts.common import use_file_backend
 
 EPILOG = "Run 'certgrasp COMMAND --help' for a command's options and examples."
 
@@ -69,7 +69,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``certgrasp`` console script."""
     from certifier.errors import FormatError, InfeasibleError, ShapeError
 
-    os.environ.setdefault("MPLBACKEND", "Agg")  # the commands save figures, never open windows
+    use_file_backend()  # the commands save figures, never open windows
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "_run", None):

@@ -16,6 +16,12 @@ from certifier.geometry import DEFAULT_SHAPE, Shape, get_shape
 MAX_SHAPE_VERTICES = 24
 
 
+def use_file_backend() -> None:
+    """Make matplotlib draw to files (Agg) unless the user chose a backend (``MPLBACKEND``); call it
+    at a command's entry, before pyplot is imported. Library code never picks the backend."""
+    os.environ.setdefault("MPLBACKEND", "Agg")
+
+
 def load_shape(spec: str, workspace_half_width: float | None = None) -> Shape:
     """A library name (``T``, ``random:3``) or a path to a shape JSON file, centred on its area centroid.
 

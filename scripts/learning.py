@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from agents.learn.train import EVAL_SEED0, TrainSpec
+from scripts.common import use_file_backend
 
 DEFAULT_OUT = Path("out/learning")
 DOC = Path("docs/learning.md")
@@ -475,9 +476,6 @@ def curves(out: Path, variant: str) -> tuple[np.ndarray, np.ndarray] | None:
 
 def plot(out: Path, path: Path) -> None:
     """Mean evaluation success over seeds with a 95 % t-interval band, one panel per variant."""
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from scipy import stats
 
@@ -579,6 +577,7 @@ def report(out: Path, doc: Path, figure: Path) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """``run``, ``diagnose``, ``cross`` or ``report``."""
+    use_file_backend()
     p = argparse.ArgumentParser(prog="python -m scripts.learning", description=__doc__.splitlines()[0])
     p.add_argument("command", choices=("run", "diagnose", "cross", "report"))
     p.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=list(VARIANTS))

@@ -283,9 +283,6 @@ def train_agent(
 
 def _plot_curve(curve: list[dict[str, float]], path: Path, title: str) -> None:
     """Evaluation success against environment steps, as a PNG."""
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     from certifier.plotting import save as save_figure

@@ -1,5 +1,5 @@
 """Planar primitives shared by the MIP rows, the verifier's exact checks and the environment: angle
-wrapping, rotations, edge normals (one definition each).
+wrapping and orientation intervals, rotations, edge normals (one definition each).
 
 Conventions: angles in radians; :func:`wrap_angle` maps to ``[-pi, pi)``, :func:`angle_distance`
 is the distance on the circle. ``R(theta)`` rotates counter-clockwise (:func:`rotation` as a
@@ -22,6 +22,15 @@ def wrap_angle(theta: float | np.ndarray) -> float | np.ndarray:
     if isinstance(theta, np.ndarray):
         return (theta + math.pi) % (2 * math.pi) - math.pi
     return (float(theta) + math.pi) % (2 * math.pi) - math.pi
+
+
+def interval_index(theta: float | np.ndarray, n_intervals: int) -> int | np.ndarray:
+    """Index ``j`` of the orientation interval ``[-pi + j w, -pi + (j + 1) w)``, ``w = 2 pi / n``,
+    that holds ``theta`` (wrapped first); an int for a float, an int array for an array."""
+    w = 2 * math.pi / n_intervals
+    if isinstance(theta, np.ndarray):
+        return np.floor(((theta + math.pi) % (2 * math.pi)) / w).astype(int) % n_intervals
+    return int(math.floor(((float(theta) + math.pi) % (2 * math.pi)) / w)) % n_intervals
 
 
 def _cos_sin(theta: float | np.ndarray) -> tuple[float | np.ndarray, float | np.ndarray]:

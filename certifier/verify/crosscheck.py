@@ -46,7 +46,7 @@ import numpy as np
 import shapely
 
 from certifier.geometry import Shape
-from certifier.geometry.primitives import edge_vectors, rotate, unit_normals
+from certifier.geometry.primitives import edge_vectors, interval_index, rotate, unit_normals
 from certifier.geometry.symmetry import symmetry_group
 from certifier.pose_set import PoseSet
 from certifier.verify.exact import body_inside, body_points, finger_clearances, per_shape, wrap_angle
@@ -364,7 +364,7 @@ def reach_excursion(record: ReachRecord, poses: np.ndarray, rho: float) -> np.nd
     n = record.n_intervals
     width = 2 * math.pi / n
     out = np.zeros(len(poses))
-    j = np.floor(((poses[:, 2] + math.pi) % (2 * math.pi)) / width).astype(int) % n
+    j = interval_index(poses[:, 2], n)
     inside = np.zeros(len(poses), dtype=bool)
     for jj in np.unique(j):
         sel = np.nonzero(j == jj)[0]
@@ -394,7 +394,7 @@ def reach_depth(record: ReachRecord, poses: np.ndarray) -> np.ndarray:
     """
     poses = np.atleast_2d(poses)
     n = record.n_intervals
-    j = np.floor(((poses[:, 2] + math.pi) % (2 * math.pi)) / (2 * math.pi / n)).astype(int) % n
+    j = interval_index(poses[:, 2], n)
     out = np.zeros(len(poses))
     for jj in np.unique(j):
         geom = record.reach.get(int(jj))

@@ -40,7 +40,7 @@ import shapely.affinity
 from shapely.geometry import Polygon, box
 
 from certifier.geometry import Shape
-from certifier.geometry.primitives import rotation
+from certifier.geometry.primitives import interval_index, rotation
 from certifier.geometry.shape import shape_digest
 
 Node = tuple[int, int]  # (interval index j, polygon index within the slice)
@@ -55,7 +55,7 @@ def slice_of(theta: float, n_intervals: int) -> list[int]:
     """Intervals whose closed range contains ``theta`` (two when it lies on a shared boundary)."""
     w = 2 * math.pi / n_intervals
     x = ((theta + math.pi) % (2 * math.pi)) / w
-    j = int(math.floor(x)) % n_intervals
+    j = interval_index(theta, n_intervals)
     out = [j]
     frac = x - math.floor(x)
     if frac < 1e-12:

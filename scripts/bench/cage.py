@@ -26,6 +26,7 @@ from certifier.jsonio import atomic_write
 from certifier.mip.cage import CageOptions, synthesize_cage
 from certifier.mip.solve import SolverOptions
 from certifier.verify import verify_cage
+from scripts.common import use_file_backend
 
 
 @dataclass(frozen=True)
@@ -133,9 +134,6 @@ def summarise(rows: list[Row]) -> str:
 
 def plot(rows: list[Row], out: Path) -> None:
     """Histogram of solve times per finger count; solve time against model binaries."""
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     from certifier.plotting import save as save_figure
@@ -232,6 +230,7 @@ def agreement(cfg: BenchConfig, per_shape: int = 40, seed: int = 0) -> list[dict
 
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and write the CSV, the figures and the summary."""
+    use_file_backend()
     d = BenchConfig()
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seeds", type=int, default=d.seeds, help=f"random polygons (default {d.seeds})")

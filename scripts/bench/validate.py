@@ -22,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+from scripts.common import use_file_backend
+
 
 def set_extent(initial_set) -> tuple[float, float, float]:
     """Largest |x|, |y| (m) and |θ| (rad) of a sliced initial set."""
@@ -32,9 +34,7 @@ def set_extent(initial_set) -> tuple[float, float, float]:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the validation and write the table and plot."""
-    import matplotlib
-
-    matplotlib.use("Agg")
+    use_file_backend()
     import matplotlib.pyplot as plt
 
     from agents.plan_library import get_plan, largest_plan, library_status
