@@ -2,8 +2,8 @@
 
 * The object is one dynamic body with one ``pymunk.Poly`` per convex part of the :class:`Shape`; its
   body origin is the shape's area centroid, so ``body.position`` and ``body.angle`` *are* the pose
-  ``(x, y, theta)`` of the project convention (mass and moment are computed here, not by pymunk,
-  so the centre of gravity is exactly the origin).
+  ``(x, y, theta)`` of the project convention (mass and moment are given explicitly, the moment
+  about the origin, so the centre of gravity is exactly the origin).
 * ``table_model="quasi_static"``: ``space.damping = 0`` zeroes the object's velocity at every pymunk
   step, so it moves only while a finger pushes it (no sliding, no spinning) — the model the
   certificates assume. ``"coulomb"``: the object keeps its momentum and is braked by a pivot joint
@@ -81,11 +81,10 @@ _LIB, _FFI = _chipmunk()
 
 
 def polygon_moment(vertices: np.ndarray, density: float) -> float:
-    """Second moment of area of a polygon about the origin times ``density`` (kg m^2)."""
-    x, y = vertices[:, 0], vertices[:, 1]
-    xn, yn = np.roll(x, -1), np.roll(y, -1)
-    cross = x * yn - xn * y
-    return float(density * np.sum(cross * (x * x + x * xn + xn * xn + y * y + y * yn + yn * yn)) / 12.0)
+    """Moment of inertia (kg m^2) about the origin of a uniform convex polygon of areal ``density``
+    (pymunk's ``moment_for_poly`` and ``area_for_poly``)."""
+    pts = [(float(x), float(y)) for x, y in vertices]
+    return float(pymunk.moment_for_poly(density * pymunk.area_for_poly(pts), pts))
 
 
 def friction_radius(shape: Shape) -> float:
