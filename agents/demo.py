@@ -87,8 +87,9 @@ class DemoConfig:
             raise ValueError("animation_stride and episode_steps must be >= 1")
         if not self.certify_time_limit > 0:
             raise ValueError(f"certify_time_limit must be positive, got {self.certify_time_limit}")
-        if self.plan not in ("largest", "mip"):
-            raise ValueError(f"plan must be 'largest' or 'mip', got {self.plan!r}")
+        from agents.plan_library import check_plan_choice
+
+        check_plan_choice(self.plan)
 
 
 @dataclass(frozen=True)

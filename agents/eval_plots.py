@@ -1,7 +1,8 @@
 """Plots of the comparison: success against uncertainty, final L1 error box plot, trajectory overlays.
 
-* ``success_vs_uncertainty.png``: per shape, the success rate (Wilson 95% bars) of each agent on the
-  pose sets in order of size (certified set, 1.5×, 2× box).
+* ``success_vs_uncertainty.png``: per shape (a grid of up to three columns), the success rate
+  (Wilson 95% bars) of each agent on the pose sets in the configured order (by default the
+  certified set, its box 2× and 5×, every orientation).
 * ``l1_boxplot_SHAPE.png``: the final pose L1 error per agent on the certified set (log scale; cf.
   the thesis' Fig. 3-10).
 * ``overlay_SHAPE.png``: per agent, the finger paths of many episodes over the nominal object, the
@@ -34,7 +35,12 @@ def _agents(res: Any) -> list[str]:
 def plot_success(res: Any, cfg: Any, out: Path) -> Path:
     """Success rate vs pose-set size, one panel per shape."""
     shapes = list(cfg.shapes)
-    fig, axes = plt.subplots(1, len(shapes), figsize=(4.5 * len(shapes), 4), squeeze=False, sharey=True)
+    cols = min(3, len(shapes))
+    rows = -(-len(shapes) // cols)
+    fig, grid = plt.subplots(rows, cols, figsize=(4.5 * cols, 3.6 * rows), squeeze=False, sharey=True)
+    for ax in grid.ravel()[len(shapes):]:
+        ax.set_visible(False)
+    axes = [list(grid.ravel()[: len(shapes)])]
     agents = _agents(res)
     x = np.arange(len(cfg.pose_sets))
     handles: dict[str, Any] = {}  # one legend entry per agent, from whichever panel drew it
@@ -60,8 +66,9 @@ def plot_success(res: Any, cfg: Any, out: Path) -> Path:
         ax.set_title(shape)
         ax.set_xlabel("initial pose set")
         ax.set_ylim(-0.03, 1.03)
-    axes[0][0].set_ylabel("success rate (Wilson 95%)")
-    axes[0][-1].legend(
+    for row in grid:
+        row[0].set_ylabel("success rate (Wilson 95%)")
+    grid[0][-1].legend(
         list(handles.values()), list(handles), fontsize=7, loc="center left", bbox_to_anchor=(1.0, 0.5)
     )
     path = out / "success_vs_uncertainty.png"

@@ -1,8 +1,11 @@
 """The comparison harness: every agent × shape × initial-pose set on the same fixed seeds.
 
-For each shape the certificate (the certified plan and its verifier-computed initial set) defines
-the finger count, the finger radius and three pose sets: ``certified`` (samples of the certified
-initial set), ``box1.5`` and ``box2`` (its largest inscribed pose box scaled by 1.5 and 2). The
+For each shape the certificate (the certified plan and its verifier-computed initial set; for a
+library shape the shipped plan ``EvalConfig.plan`` picks, :func:`agents.plan_library.library_plan`:
+the largest certified set by default) defines the finger count, the finger radius and the pose sets
+(:data:`POSE_SETS`): ``certified`` (samples of the certified initial set), ``boxF`` (its largest
+inscribed pose box scaled by F: ``box2``, ``box5``, or any other factor such as ``box1.5``) and
+``all-orientations`` (the inscribed box's translation with every orientation). The
 initial poses of a (shape, pose set) cell are drawn once from a seeded Generator and replayed for
 every agent (each must be clear of both finger starts, see :mod:`agents.zoo`). Per episode the
 harness records the final pose, success (the environment's test), the L1 error
@@ -34,7 +37,7 @@ import numpy as np
 
 from agents.base import Agent
 from agents.metrics import EpisodeRecord, pose_l1_error, summarise, tracking_distance
-from agents.zoo import AgentContext, build_agent, is_learned, model_dir, start_of
+from agents.zoo import AgentContext, build_agent, is_learned, model_dir, model_unavailable, start_of
 from certifier.geometry.symmetry import symmetry_group
 from certifier.jsonio import atomic_open, atomic_write
 from certifier.pose_set import PoseBox, PoseSet
@@ -57,7 +60,10 @@ DEFAULT_AGENTS = (
     "ppo-tracking",
     "ppo-dense-h4",
 )
-POSE_SETS = ("certified", "box1.5", "box2")
+#: The default pose sets: the certified initial set, its inscribed box scaled 2x and 5x, every orientation.
+POSE_SETS = ("certified", "box2", "box5", "all-orientations")
+#: Name of the pose set with the inscribed box's translation and every orientation.
+ALL_ORIENTATIONS = "all-orientations"
 
 
 @dataclass(frozen=True)
@@ -65,6 +71,8 @@ class EvalConfig:
     """What to evaluate and how much."""
 
     shapes: tuple[str, ...] = ("square", "rectangle", "T")
+    #: Which shipped certificate of a library shape (:data:`agents.plan_library.PLAN_CHOICES`).
+    plan: str = "largest"
     agents: tuple[str, ...] = DEFAULT_AGENTS
     pose_sets: tuple[str, ...] = POSE_SETS
     episodes: int = 100
@@ -102,11 +110,13 @@ class EvalResult:
     seconds: float = 0.0
 
 
-def load_certificate(shape_name: str, certificates_dir: str | None) -> Any:
+def load_certificate(shape_name: str, certificates_dir: str | None, plan: str = "largest") -> Any:
     """The certified certificate of ``shape_name`` from ``certificates_dir/SHAPE.json`` or the plan library.
 
-    The plan library returns the shipped or cached certificate, or solves and verifies one (and
-    caches it) when neither exists; a certificate the verifier does not certify is never returned.
+    The plan library (:func:`agents.plan_library.library_plan`) returns the shipped certificate
+    ``plan`` of a library shape (``"largest"``: the largest certified set; ``"mip"``: the MIP plan),
+    or for ``"mip"`` a cached certificate, solving and verifying one (and caching it) when none
+    exists; a certificate the verifier does not certify is never returned.
     """
     from certifier.certificate import Certificate
 
@@ -115,26 +125,41 @@ def load_certificate(shape_name: str, certificates_dir: str | None) -> Any:
         if not path.is_file():
             raise FileNotFoundError(f"no certificate {path} for shape {shape_name!r}")
         return Certificate.from_json(path)
-    from agents.plan_library import get_plan
+    from agents.plan_library import library_plan
 
-    return get_plan(shape_name, solve=True)
+    return library_plan(shape_name, plan, solve=True)
 
 
-def pose_set_named(name: str, certificate: Any) -> PoseSet:
-    """``certified`` = the certificate's initial set; ``boxF`` = its inscribed box scaled by F."""
-    init = certificate.initial_set
-    if name == "certified":
-        return init
+def parse_pose_set_name(name: str) -> float | None:
+    """Check a pose set's name: the box factor F of ``boxF`` (> 0), None for ``certified`` and
+    ``all-orientations``; ``ValueError`` naming the accepted forms otherwise."""
+    forms = f"use 'certified', 'boxF' (e.g. box2) or '{ALL_ORIENTATIONS}'"
+    if name in ("certified", ALL_ORIENTATIONS):
+        return None
     if name.startswith("box"):
         try:
             factor = float(name[3:])
         except ValueError as exc:
-            raise ValueError(f"pose set {name!r}: expected 'certified' or 'boxF' (e.g. box1.5)") from exc
-        box = init.inscribed_box
-        if not isinstance(box, PoseBox) or factor <= 0:
-            raise ValueError(f"pose set {name!r} needs the certificate's inscribed box and a positive factor")
-        return box.scaled(factor)
-    raise ValueError(f"unknown pose set {name!r}; use 'certified' or 'boxF'")
+            raise ValueError(f"pose set {name!r}: F of boxF is not a number; {forms}") from exc
+        if not factor > 0 or not np.isfinite(factor):
+            raise ValueError(f"pose set {name!r}: the factor of boxF must be positive and finite")
+        return factor
+    raise ValueError(f"unknown pose set {name!r}; {forms}")
+
+
+def pose_set_named(name: str, certificate: Any) -> PoseSet:
+    """``certified`` = the certificate's initial set; ``boxF`` = its inscribed box scaled by F;
+    ``all-orientations`` = the inscribed box's translation half-widths with every orientation."""
+    factor = parse_pose_set_name(name)
+    init = certificate.initial_set
+    if name == "certified":
+        return init
+    box = init.inscribed_box
+    if not isinstance(box, PoseBox):
+        raise ValueError(f"pose set {name!r} needs the certificate's inscribed box")
+    if name == ALL_ORIENTATIONS:
+        return PoseBox((box.half_widths[0], box.half_widths[1], float(np.pi)), box.center[:2] + (0.0,))
+    return box.scaled(factor)
 
 
 def theta_half_width(pose_set: PoseSet) -> float:
@@ -371,13 +396,21 @@ def evaluate(
     res = EvalResult()
     cells: list[tuple[str, str, str, str]] = []  # (shape, pose set, agent, cache key), in table order
     groups: dict[int, list[EpisodeRecord] | None] = {}
+    unavailable: dict[int, str] = {}  # cell -> why its learned agent cannot run (no task, no cache)
     tasks = []
     for shape_name in cfg.shapes:
-        cert = (certificates or {}).get(shape_name) or load_certificate(shape_name, cfg.certificates_dir)
+        cert = (certificates or {}).get(shape_name) or load_certificate(shape_name, cfg.certificates_dir,
+                                                                        cfg.plan)
         for set_name in cfg.pose_sets:
             inputs = _cell_inputs(cfg, shape_name, set_name, cert)
             res.references[shape_name] = inputs.reference
             for agent_name in cfg.agents:
+                reason = model_unavailable(agent_name, inputs.ctx)
+                if reason is not None:
+                    unavailable[len(cells)] = reason
+                    groups[len(cells)] = None
+                    cells.append((shape_name, set_name, agent_name, ""))
+                    continue
                 env = inputs.envs[start_of(agent_name)]
                 key = _cell_key(cfg, agent_name, shape_name, set_name, cert, inputs.poses, inputs.seeds,
                                 env.config)
@@ -403,7 +436,8 @@ def evaluate(
     for idx, (shape_name, _, agent_name, _) in enumerate(cells):
         group = groups[idx]
         if group is None:
-            res.skipped.append({"agent": agent_name, "shape": shape_name, "reason": "no trained model"})
+            res.skipped.append({"agent": agent_name, "shape": shape_name,
+                                "reason": unavailable.get(idx, "no trained model")})
             continue
         res.records += group
         res.summaries.append(summarise(group))
@@ -425,7 +459,9 @@ def _cell_key(
 
     The environment's whole configuration is part of it (success tolerances and termination rule
     included), and so is the source of the environment's success and termination code and of the
-    episode-level oracle, so a cell computed under another success test is never reused.
+    episode-level oracle, so a cell computed under another success test is never reused; so are
+    the plan choice (``cfg.plan``) and the certificate's content hash (its initial set, from which
+    the pose sets come, included), so a cell of one shipped plan is never reused for another.
     """
     h = hashlib.sha256()
     h.update(json.dumps(env_config.to_dict(), sort_keys=True, default=str).encode())
@@ -443,6 +479,7 @@ def _cell_key(
         cfg.cage_stride,
     ):
         h.update(repr(part).encode())
+    h.update(repr(("plan", cfg.plan, cert.digest())).encode())
     h.update(np.asarray(cert.waypoints, dtype=float).tobytes())
     h.update(np.asarray(poses, dtype=float).tobytes())
     h.update(repr(seeds).encode())

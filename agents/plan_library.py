@@ -296,21 +296,33 @@ def largest_plan(name: str, reverify: bool = False) -> Certificate:
     return load_checked(path, get_shape(lib), None, reverify)
 
 
-def library_plan(shape: str, plan: str = "largest", reverify: bool = False) -> Certificate:
+def library_plan(shape: str | Shape, plan: str = "largest", reverify: bool = False,
+                 solve: bool = False, progress: bool = False) -> Certificate:
     """The certificate ``plan`` (:data:`PLAN_CHOICES`) of ``shape``: :func:`largest_plan` for
-    ``"largest"``; :func:`get_plan` (shipped, else cached) for ``"mip"``.
+    ``"largest"`` (library shape names only); :func:`get_plan` (shipped, else cached, else solved
+    when ``solve``) for ``"mip"``. Every command and harness that picks a stored plan goes through
+    this selector.
 
     Raises ``ValueError`` for an unknown ``plan`` or a plan that is not stored, and
     :class:`FormatError` for a bad file.
     """
-    if plan not in PLAN_CHOICES:
-        raise ValueError(f"plan must be one of {', '.join(map(repr, PLAN_CHOICES))}, got {plan!r}")
+    check_plan_choice(plan)
     if plan == "largest":
+        if not isinstance(shape, str):
+            raise ValueError(f"plan='largest' needs a library shape name, got the shape {shape.name!r}; "
+                             "plan='mip' loads a cached plan or certifies one")
         try:
             return largest_plan(shape, reverify)
         except ValueError as exc:
             raise ValueError(f"{exc}; plan='mip' loads the MIP plan or a cached one") from exc
-    return get_plan(shape, reverify=reverify)
+    return get_plan(shape, solve=solve, progress=progress, reverify=reverify)
+
+
+def check_plan_choice(plan: str) -> str:
+    """``plan`` if it is one of :data:`PLAN_CHOICES`, else ``ValueError`` naming them."""
+    if plan not in PLAN_CHOICES:
+        raise ValueError(f"plan must be one of {', '.join(map(repr, PLAN_CHOICES))}, got {plan!r}")
+    return plan
 
 
 def every_orientation_plan(name: str, reverify: bool = False) -> Certificate:

@@ -3,7 +3,8 @@
 Names: ``expert`` (certified plan), the classic baselines ``force_closure``, ``centroid``,
 ``goldberg``, ``random``, and learned agents loaded from a models directory laid out by
 ``python -m scripts.train_all`` / ``certgrasp train``: ``MODELS/SHAPE/NAME/`` holding ``policy.pt`` (BC,
-DAgger) or ``model.zip`` (PPO, SAC, RecurrentPPO) plus ``train.json``. Learned names are ``bc``,
+DAgger) or ``model.zip`` (PPO, SAC, RecurrentPPO) plus ``train.json`` (with the content hash of the
+certificate the agent learned from: a model is used only with that certificate). Learned names are ``bc``,
 ``dagger`` and ``ALGO-REWARD[-hK][-residual][-curriculum][-shaped]`` (``agents.learn.train.TrainSpec.name``;
 ALGO ppo, sac or recurrentppo, hK a history of K observations); a residual agent is rebuilt on the
 certified expert of the evaluated environment.
@@ -59,8 +60,29 @@ def start_of(name: str) -> str:
     return "open_hand" if name in CLASSIC else "certificate"
 
 
+def model_unavailable(name: str, ctx: AgentContext) -> str | None:
+    """Why the learned agent ``name`` cannot run in ``ctx`` (None when it can, or when ``name`` is not
+    learned): no trained model for the shape, or a model trained on another certificate than
+    ``ctx.certificate`` (its ``train.json`` records the content hash of the certificate it learned
+    from; a policy trained on one plan's start and trajectory is not the agent of another plan)."""
+    if not is_learned(name):
+        return None
+    meta_path = model_dir(ctx.models_dir, ctx.shape_name, name) / "train.json"
+    if not meta_path.is_file():
+        return "no trained model"
+    stored = json.loads(meta_path.read_text()).get("certificate_digest")
+    if stored is None:
+        return "its train.json records no certificate (trained before plans were recorded): retrain it"
+    want = ctx.certificate.digest()
+    if stored != want:
+        return (f"trained on another certificate ({stored[:12]}, evaluated plan {want[:12]}): retrain it "
+                "on this plan")
+    return None
+
+
 def build_agent(name: str, ctx: AgentContext) -> Agent | None:
-    """The agent ``name`` for ``ctx``; ``None`` when a learned agent has no trained model for this shape."""
+    """The agent ``name`` for ``ctx``; ``None`` when a learned agent cannot run here
+    (:func:`model_unavailable`)."""
     from agents.baselines import CentroidAgent, ForceClosureAgent, GoldbergAgent, RandomAgent
 
     if name == "expert":
@@ -80,11 +102,10 @@ def build_agent(name: str, ctx: AgentContext) -> Agent | None:
             f"unknown agent {name!r}; known: expert, {', '.join(CLASSIC)}, bc, dagger, "
             f"ppo|sac|recurrentppo-REWARD[-hK][-residual][-curriculum][-shaped] with REWARD in {REWARDS}"
         )
-    d = model_dir(ctx.models_dir, ctx.shape_name, name)
-    meta_path = d / "train.json"
-    if not meta_path.is_file():
+    if model_unavailable(name, ctx) is not None:
         return None
-    meta = json.loads(meta_path.read_text())
+    d = model_dir(ctx.models_dir, ctx.shape_name, name)
+    meta = json.loads((d / "train.json").read_text())
     n = ctx.cert_config.n_fingers
     if name in ("bc", "dagger"):
         from agents.learn.policy import TorchPolicyAgent

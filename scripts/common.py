@@ -124,6 +124,18 @@ def add_shape_argument(parser: argparse.ArgumentParser, positional: bool = False
         parser.add_argument("--shape", default=DEFAULT_SHAPE, help=f"{help_} (default: {DEFAULT_SHAPE})")
 
 
+def add_plan_argument(parser: argparse.ArgumentParser, what: str = "") -> None:
+    """``--plan largest|mip``: which shipped certificate of a library shape the command uses
+    (:func:`agents.plan_library.library_plan`); ``what`` adds a sentence to the help."""
+    from agents.plan_library import PLAN_CHOICES
+
+    parser.add_argument(
+        "--plan", choices=PLAN_CHOICES, default=PLAN_CHOICES[0],
+        help="which shipped certificate of a library shape: 'largest' (the largest certified set, "
+             "agents/plans/largest/) or 'mip' (the trajectory MIP's plan, agents/plans/; for other "
+             f"shapes a cached or newly certified MIP plan){what} (default: {PLAN_CHOICES[0]})")
+
+
 def add_seed_argument(parser: argparse.ArgumentParser, default: int = 0) -> None:
     """``--seed``: the seed of every random draw of the command."""
     parser.add_argument("--seed", type=int, default=default, help=f"random seed (default: {default})")

@@ -5,6 +5,10 @@ Run from the repository root (it takes a while; everything single-threaded, prog
     .venv/bin/python -m scripts.train_all --jobs main           # PPO-dense 1M steps on the square
     .venv/bin/python -m scripts.train_all --jobs rest           # the other PPO variants, BC, DAgger
     .venv/bin/python -m scripts.train_all --budget smoke        # a seconds-long check of the script
+    .venv/bin/python -m scripts.train_all --jobs rest --agents bc dagger --shapes all   # every library shape
+
+``--plan`` picks the shipped certificate every agent learns from (``largest``, the default: the
+largest certified set; ``mip``: the trajectory MIP's plan; :func:`agents.plan_library.library_plan`).
 
 Each job writes ``MODELS/SHAPE/NAME/`` (see :mod:`agents.zoo`); ``MODELS/train_summary.md``
 collects wall time, environment steps and final success of every trained agent found there.
@@ -24,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.learn.train import TrainSpec, train_agent
+from agents.plan_library import PLAN_CHOICES
 from certifier.jsonio import atomic_write
 
 #: Shape of the PPO runs, and the shapes of the cheap imitation learners (overridable on the command line).
@@ -59,11 +64,17 @@ def jobs(budget: str, ppo_shape: str = PPO_SHAPE, shapes: tuple[str, ...] = IMIT
     raise ValueError(f"unknown budget {budget!r}; use full or smoke")
 
 
+def dataset_id_for(shape: str, certificate: Any) -> str:
+    """Minari id of the demonstrations of ``certificate``: the shape and the certificate's content hash,
+    so demonstrations of another plan (or of a re-issued one) are never reused."""
+    return f"certgrasp/{shape.lower()}/expert-{certificate.digest()[:12]}-hold{DEMO_HOLD_STEPS}-v0"
+
+
 def record_dataset(shape: str, certificate: Any, episodes: int, root: Path, seed: int) -> str:
     """Record (once) the Minari dataset of expert demonstrations BC learns from; returns its id."""
     from agents.datasets import load_dataset, record_demos
 
-    dataset_id = f"certgrasp/{shape.lower()}/expert-hold{DEMO_HOLD_STEPS}-v0"
+    dataset_id = dataset_id_for(shape, certificate)
     try:
         load_dataset(dataset_id, root)
         return dataset_id
@@ -98,17 +109,22 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--budget", choices=("full", "smoke"), default="full")
     p.add_argument("--ppo-shape", default=PPO_SHAPE, help=f"shape of the PPO runs (default: {PPO_SHAPE})")
-    p.add_argument("--shapes", nargs="+", default=list(IMITATION_SHAPES), help="shapes of BC and DAgger")
+    p.add_argument("--shapes", nargs="+", default=list(IMITATION_SHAPES),
+                   help="shapes of BC and DAgger ('all': every library shape)")
+    p.add_argument("--plan", choices=PLAN_CHOICES, default=PLAN_CHOICES[0],
+                   help=f"shipped certificate the agents learn from (default: {PLAN_CHOICES[0]})")
     p.add_argument("--jobs", choices=("main", "rest", "all"), default="all")
     p.add_argument("--agents", nargs="+", default=None, help="only these agents (e.g. bc dagger)")
     p.add_argument("--models", default="out/models")
     p.add_argument("--datasets", default="out/datasets", help="Minari datasets root")
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args(argv)
-    from agents.plan_library import get_plan
+    from agents.plan_library import library_plan
+    from certifier.geometry import shape_names
 
     models = Path(args.models)
-    selected = jobs(args.budget, args.ppo_shape, tuple(args.shapes))
+    shapes = tuple(shape_names()) if args.shapes == ["all"] else tuple(args.shapes)
+    selected = jobs(args.budget, args.ppo_shape, shapes)
     specs = [spec for part in ("main", "rest") if args.jobs in (part, "all") for spec in selected[part]]
     if args.agents:
         specs = [spec for spec in specs if spec.name in args.agents]
@@ -117,7 +133,7 @@ def main(argv: list[str] | None = None) -> int:
     for spec in specs:
         spec = replace(spec, seed=args.seed)
         t0 = time.time()
-        cert = get_plan(spec.shape, solve=True)
+        cert = library_plan(spec.shape, args.plan, solve=True)
         dataset = (
             record_dataset(spec.shape, cert, spec.episodes, Path(args.datasets), args.seed)
             if spec.algo == "bc"

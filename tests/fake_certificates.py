@@ -24,6 +24,18 @@ class FakeCertificate:
     goal_pose: tuple = (0.0, 0.0, 0.0)
     is_certified: bool = True
 
+    def digest(self) -> str:
+        """A content hash of the fields (as :meth:`certifier.certificate.Certificate.digest` names one)."""
+        import hashlib
+        import json
+
+        from certifier.geometry.shape import shape_digest
+
+        text = json.dumps([shape_digest(self.shape), self.n_fingers, self.finger_radius,
+                           np.asarray(self.waypoints, float).tolist(), self.initial_set.to_dict(),
+                           list(self.goal_pose)], sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()
+
 
 def square_pinwheel() -> FakeCertificate:
     """A four-finger pinwheel squeeze of the 6 cm square from a ±2 mm, ±0.03 rad set."""

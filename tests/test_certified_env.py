@@ -87,6 +87,15 @@ def test_library_plan_and_expert_env_default_to_the_largest_set():
     assert expert.certificate.digest() == get_plan("T").digest()
 
 
+def test_library_plan_refuses_what_it_cannot_select():
+    with pytest.raises(ValueError, match="plan must be one of 'largest', 'mip'"):
+        library_plan("T", "biggest")
+    with pytest.raises(ValueError, match="needs a library shape name"):
+        library_plan(get_shape("T"), "largest")
+    with pytest.raises(ValueError, match="no largest-set certificate ships for 'random:3'.*plan='mip'"):
+        library_plan("random:3")
+
+
 def test_the_demo_takes_the_largest_set_unless_told_otherwise():
     shape = get_shape("T")
     cert, source = obtain_certificate(shape, DemoConfig(), log=lambda _: None)

@@ -102,6 +102,12 @@ CASES = [
     ("certify square --steps 2 --jaw 0,1 --min-opening 0.2 --max-opening 0.1",
      "--max-opening must be at least --min-opening (0.2 m), got 0.1 m"),
     ("certify square --steps 2 --jaw 0,9", "--jaw 0,9: no finger 9"),
+    # --plan: a largest set ships for library shapes only; evaluate's shape and pose-set choices
+    ("simulate random:3", "no largest-set certificate ships for 'random:3'"),
+    ("demos --shape random:3 --out certgrasp/r3/x-v0", "no largest-set certificate ships"),
+    ("evaluate --all --shapes square", "--all and --shapes exclude each other"),
+    ("evaluate --pose-sets ball", "unknown pose set 'ball'"),
+    ("evaluate --pose-sets box0", "must be positive"),
 ]
 
 

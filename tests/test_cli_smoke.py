@@ -95,6 +95,46 @@ def _json_stdout(_: Path, out: str) -> None:
     assert isinstance(json.loads(out), dict)
 
 
+def _prints_plan(plan: str) -> Callable[[Path, str], None]:
+    """The command ran on the square's ``plan`` certificate: it prints that plan and its digest."""
+    def check(_: Path, out: str) -> None:
+        from agents.plan_library import library_plan
+
+        other = "mip" if plan == "largest" else "largest"
+        digest = library_plan("square", plan).digest()[:12]
+        other_digest = library_plan("square", other).digest()[:12]
+        assert f"{plan} plan, cert" in out and digest in out and other_digest not in out, out
+
+    return check
+
+
+def _evaluated_plan(plan: str) -> Callable[[Path, str], None]:
+    """The evaluation's configuration names ``plan`` and its certified set is that plan's."""
+    def check(tmp: Path, _: str) -> None:
+        import csv
+
+        from agents.plan_library import library_plan
+
+        assert f'"plan": "{plan}"' in (tmp / "results.md").read_text()
+        cert = library_plan("square", plan)
+        rows = list(csv.DictReader(open(tmp / "episodes.csv")))
+        assert rows and all(cert.initial_set.contains(tuple(float(r[k]) for k in ("x0", "y0", "theta0")))
+                            for r in rows), rows[:1]
+
+    return check
+
+
+def _trained_on(plan: str, name: str) -> Callable[[Path, str], None]:
+    """The model records the digest of the ``plan`` certificate it learned from."""
+    def check(tmp: Path, _: str) -> None:
+        from agents.plan_library import library_plan
+
+        meta = json.loads((tmp / "square" / name / "train.json").read_text())
+        assert meta["certificate_digest"] == library_plan("square", plan).digest()
+
+    return check
+
+
 TRAIN_TINY = ("--shape", "square", "--eval-episodes", "1", "--out", "{tmp}", "--quiet")
 IMITATION_TINY = ("--episodes", "2", "--epochs", "1", "--min-updates", "5")
 
@@ -117,12 +157,22 @@ CASES: dict[str, list[Case]] = {
     ],
     "demos": [
         Case(("demos", "--shape", "square", "--episodes", "1", "--out", "certgrasp/square/smoke-v0",
-              "--root", "{tmp}"), ("certgrasp/square/smoke-v0/data/metadata.json",))
+              "--root", "{tmp}"), ("certgrasp/square/smoke-v0/data/metadata.json",),
+             check=lambda _, out: "largest plan" in out),
+        Case(("demos", "--shape", "square", "--plan", "mip", "--episodes", "1", "--out",
+              "certgrasp/square/smoke-v0", "--root", "{tmp}"),
+             ("certgrasp/square/smoke-v0/data/metadata.json",),
+             check=lambda _, out: "mip plan" in out, id="mip"),
     ],
     "evaluate": [
         Case(("evaluate", "--shapes", "square", "--agents", "expert", "centroid", "--pose-sets",
               "certified", "--episodes", "2", "--no-certify", "--no-cage", "--models", "{tmp}/models",
-              "--out", "{tmp}", "--quiet"), ("summary.csv", "results.md", "cells"))
+              "--out", "{tmp}", "--quiet"), ("summary.csv", "results.md", "cells"),
+             check=_evaluated_plan("largest")),
+        Case(("evaluate", "--shapes", "square", "--plan", "mip", "--agents", "expert", "--pose-sets",
+              "certified", "--episodes", "2", "--no-certify", "--no-cage", "--models", "{tmp}/models",
+              "--out", "{tmp}", "--quiet"), ("summary.csv", "results.md", "cells"),
+             check=_evaluated_plan("mip"), id="mip"),
     ],
     "library": [
         Case(("library", "build", "--shapes", "square", "--fingers", "3", "--steps", "2",
@@ -131,7 +181,11 @@ CASES: dict[str, list[Case]] = {
     "plans": [Case(("plans",), check=lambda _, out: "square" in out)],
     "shape-info": [Case(("shape-info", "square", "--json"), check=_json_stdout)],
     "shapes": [Case(("shapes",), check=lambda _, out: "square" in out)],
-    "simulate": [Case(("simulate", "square", "--episodes", "2", "--out", "{tmp}/sim.csv"), ("sim.csv",))],
+    "simulate": [
+        Case(("simulate", "square", "--episodes", "2", "--out", "{tmp}/sim.csv"), ("sim.csv",),
+             check=_prints_plan("largest")),
+        Case(("simulate", "square", "--plan", "mip", "--episodes", "2"), check=_prints_plan("mip"), id="mip"),
+    ],
     "train": [
         Case(("train", "--algo", "ppo", "--steps", "2000", "--eval-freq", "1000", *TRAIN_TINY),
              tuple(f"square/ppo-sparse/{f}" for f in ("model.zip", "best_model.zip", "train.json",
@@ -149,6 +203,8 @@ CASES: dict[str, list[Case]] = {
              ("square/ppo-dense-residual/model.zip",), check=_loads_residual, id="residual"),
         Case(("train", "--algo", "bc", *IMITATION_TINY, *TRAIN_TINY),
              ("square/bc/policy.pt",), check=_loads_torch_policy("bc"), id="bc"),
+        Case(("train", "--algo", "bc", "--plan", "mip", *IMITATION_TINY, *TRAIN_TINY),
+             ("square/bc/policy.pt",), check=_trained_on("mip", "bc"), id="bc-mip"),
         Case(("train", "--algo", "dagger", *IMITATION_TINY, "--iterations", "2", *TRAIN_TINY),
              ("square/dagger/policy.pt",), check=_loads_torch_policy("dagger"), id="dagger"),
     ],

@@ -8,11 +8,16 @@ import pytest
 from fake_certificates import square_pinwheel
 
 from agents.evaluate import (
+    POSE_SETS,
     EvalConfig,
+    _cell_inputs,
+    _cell_key,
     cage_violation,
     evaluate,
+    load_certificate,
     markdown_table,
     pose_set_named,
+    theta_half_width,
     write_outputs,
 )
 from agents.zoo import parse_ppo_name
@@ -31,8 +36,16 @@ def test_pose_sets_and_names():
     assert pose_set_named("certified", cert) is cert.initial_set
     b = pose_set_named("box1.5", cert)
     assert isinstance(b, PoseBox) and b.half_widths == pytest.approx((0.003, 0.003, 0.045))
-    with pytest.raises(ValueError):
-        pose_set_named("ball", cert)
+    b5 = pose_set_named("box5", cert)
+    assert isinstance(b5, PoseBox) and b5.half_widths == pytest.approx((0.01, 0.01, 0.15))
+    every = pose_set_named("all-orientations", cert)
+    assert every.half_widths == pytest.approx((0.002, 0.002, np.pi)) and every.center == (0.0, 0.0, 0.0)
+    assert theta_half_width(every) == pytest.approx(np.pi)
+    assert POSE_SETS == ("certified", "box2", "box5", "all-orientations")
+    for bad, fragment in (("ball", "unknown pose set"), ("boxx", "not a number"), ("box0", "positive"),
+                          ("box-2", "positive")):
+        with pytest.raises(ValueError, match=fragment):
+            pose_set_named(bad, cert)
     assert parse_ppo_name("ppo-certificate-h4") == ("certificate", 4)
     with pytest.raises(ValueError):
         parse_ppo_name("ppo-shaped")
@@ -117,3 +130,47 @@ def test_paired_comparison_on_hand_made_records():
     (row,) = paired_comparison(recs)
     assert row["pairs"] == 3 and row["ratio"] == pytest.approx(5.0)
     assert row["expert_closer_share"] == pytest.approx(2 / 3)
+
+
+def test_cell_key_distinguishes_the_plans():
+    """A cell of one shipped plan is never reused for another: the plan choice and the certificate's
+    content hash are part of the cache key, whatever else (poses, seeds, environment) is equal."""
+    cfg = EvalConfig(shapes=("square",), episodes=2, cache_dir=None)
+    largest, mip = (load_certificate("square", None, plan) for plan in ("largest", "mip"))
+    assert largest.digest() != mip.digest()
+    inputs = _cell_inputs(cfg, "square", "certified", largest)
+    try:
+        args = ("expert", "square", "certified")
+        rest = (inputs.poses, inputs.seeds, inputs.cert_cfg)
+
+        def key(c, cert):
+            return _cell_key(c, *args, cert, *rest)
+
+        assert key(cfg, largest) == key(cfg, largest)  # deterministic
+        assert key(cfg, largest) != key(cfg, mip)  # another certificate, same poses and seeds
+        assert key(cfg, largest) != key(replace(cfg, plan="mip"), largest)  # another plan label
+    finally:
+        inputs.close()
+    with pytest.raises(ValueError, match="plan must be one of"):
+        load_certificate("square", None, "biggest")
+
+
+def test_models_trained_on_another_certificate_are_skipped(tmp_path):
+    """A learned agent runs only with the certificate its train.json names; otherwise it is reported
+    as skipped with the reason, and no cell is run or cached for it."""
+    import json
+
+    cert = square_pinwheel()
+    models = tmp_path / "models"
+    for name, meta in (("bc", {"certificate_digest": "0" * 64}), ("dagger", {})):
+        (models / "square" / name).mkdir(parents=True)
+        (models / "square" / name / "train.json").write_text(json.dumps(meta))
+    cfg = EvalConfig(shapes=("square",), agents=("expert", "bc", "dagger"), pose_sets=("certified",),
+                     episodes=1, certify_episodes=0, check_cage=False, episode_steps=40,
+                     models_dir=str(models), cache_dir=str(tmp_path / "cells"))
+    res = evaluate(cfg, progress=False, certificates={"square": cert})
+    reasons = {s["agent"]: s["reason"] for s in res.skipped}
+    assert set(reasons) == {"bc", "dagger"} and [s["agent"] for s in res.summaries] == ["expert"]
+    assert "trained on another certificate" in reasons["bc"]
+    assert "records no certificate" in reasons["dagger"]
+    assert len(list((tmp_path / "cells").glob("*.pkl"))) == 1  # the expert's cell only

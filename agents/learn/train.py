@@ -198,7 +198,8 @@ def train_agent(
     n = int(certificate.n_fingers)
     make_env = env_factory(spec.shape, certificate, "sparse", spec.episode_steps, **spec.env_kwargs)
     t0 = time.time()
-    summary: dict[str, Any] = {"agent": spec.name, "spec": asdict(spec)}
+    summary: dict[str, Any] = {"agent": spec.name, "spec": asdict(spec),
+                               "certificate_digest": certificate.digest()}
     if spec.algo in ("bc", "dagger"):
         expert = CertifiedExpert(certificate, make_env().config)
         bc_cfg = BCConfig(

@@ -378,7 +378,7 @@ def ppo_throughput(name: str, plan: str, steps: int, seed: int) -> dict:
     from agents.learn.hyperparams import load_hyperparams
     from agents.learn.ppo import PPOConfig, train_ppo
     from agents.learn.train import TrainSpec, rl_env_factories
-    from agents.plan_library import get_plan, largest_plan
+    from agents.plan_library import library_plan
     from grasp_env import ENV_ID
 
     class LoopTimer(BaseCallback):
@@ -391,7 +391,7 @@ def ppo_throughput(name: str, plan: str, steps: int, seed: int) -> dict:
         def _on_training_end(self) -> None:
             self.cpu = time.process_time() - self.t0
 
-    cert = largest_plan(name) if plan == "largest" else get_plan(name)
+    cert = library_plan(name, plan)
     row: dict[str, Any] = {"shape": name, "plan": plan}
     for reward in ("certificate", "sparse"):
         spec = TrainSpec("ppo", name, reward=reward, steps=steps, seed=seed)

@@ -37,7 +37,7 @@ def main(argv: list[str] | None = None) -> int:
     use_file_backend()
     import matplotlib.pyplot as plt
 
-    from agents.plan_library import get_plan, largest_plan, library_status
+    from agents.plan_library import library_plan, library_status
     from agents.simulate import simulate
     from certifier.plotting import save as save_figure
 
@@ -54,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
     shapes = args.shapes or [r["shape"] for r in library_status() if r.get("shipped")]
     summaries, episodes, errors = [], [], {}
     for name in shapes:
-        cert = largest_plan(name) if args.largest else get_plan(name)
+        cert = library_plan(name, "largest" if args.largest else "mip")
         ex, ey, eth = set_extent(cert.initial_set)
         sets = [("certified", "certified", 1.0), ("to completion", "certified", 1.0)] + [
             (f"box x{k:g}", f"box:{k * ex * 1e3:.4f},{k * ey * 1e3:.4f},{math.degrees(k * eth):.4f}", k)

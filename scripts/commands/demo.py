@@ -5,7 +5,14 @@ from __future__ import annotations
 import argparse
 import math
 
-from scripts.common import add_out_argument, add_seed_argument, check_fingers, check_writable, load_shape
+from scripts.common import (
+    add_out_argument,
+    add_plan_argument,
+    add_seed_argument,
+    check_fingers,
+    check_writable,
+    load_shape,
+)
 
 NAME = "demo"
 HELP = "certified plan vs force-closure baseline in simulation: table, figures, animation"
@@ -45,10 +52,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_out_argument(parser, default="out/demo", what="output directory")
     parser.add_argument("--certificate", default=None, metavar="FILE",
                         help="use this certificate JSON instead of the shipped one")
-    parser.add_argument("--plan", choices=("largest", "mip"), default=d.plan,
-                        help="which shipped certificate of a library shape: 'largest' (the largest "
-                             "certified set, agents/plans/largest/; the MIP plan where none ships) or 'mip' "
-                             f"(the trajectory MIP's plan, agents/plans/) (default: {d.plan})")
+    add_plan_argument(parser, "; with 'largest' the MIP plan where no largest set ships")
     parser.add_argument("--recertify", action="store_true",
                         help="ignore shipped and cached certificates and certify from scratch")
     parser.add_argument("--time-limit", type=float, default=d.certify_time_limit,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from scripts.common import add_executor_arguments, add_seed_argument, executor_config
+from scripts.common import add_executor_arguments, add_plan_argument, add_seed_argument, executor_config
 
 #: Finished cells are cached (and reused when their inputs are unchanged) in OUT/CELLS_SUBDIR.
 CELLS_SUBDIR = "cells"
@@ -13,9 +13,12 @@ CELLS_SUBDIR = "cells"
 NAME = "evaluate"
 HELP = "compare certified, classic and learned agents under pose uncertainty (tables and plots)"
 EXAMPLES = """examples:
+  certgrasp evaluate --all --episodes 50 --out out/eval/all
   certgrasp evaluate --shapes square rectangle T --episodes 100 --out out/eval
-  certgrasp evaluate --shapes square --agents expert force_closure centroid --episodes 20 --no-certify
-finished (agent, shape, pose set) cells are cached in OUT/cells and reused when unchanged"""
+  certgrasp evaluate --shapes square --plan mip --agents expert centroid --episodes 20 --no-certify
+--all: every library shape (every agent and pose set unless --agents / --pose-sets narrow them).
+Finished (agent, shape, pose set) cells are cached in OUT/cells and reused only when their inputs
+(plan and certificate included) are unchanged, so an interrupted run resumes where it stopped."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -24,14 +27,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
     d = EvalConfig()
     parser.add_argument(
-        "--shapes", nargs="+", default=list(d.shapes), help=f"shapes (default: {' '.join(d.shapes)})"
+        "--shapes", nargs="+", default=None, help=f"shapes (default: {' '.join(d.shapes)})"
     )
+    parser.add_argument("--all", action="store_true",
+                        help="every library shape (see 'certgrasp shapes'); not with --shapes")
+    add_plan_argument(parser)
     parser.add_argument("--agents", nargs="+", default=list(DEFAULT_AGENTS), help="agents (default: all)")
     parser.add_argument(
         "--pose-sets",
         nargs="+",
         default=list(POSE_SETS),
-        help="'certified' and/or boxF (inscribed box scaled by F) (default: certified box1.5 box2)",
+        help="'certified', boxF (the certified set's inscribed box scaled by F, e.g. box2) and/or "
+        f"'all-orientations' (its translation, every orientation) (default: {' '.join(POSE_SETS)})",
     )
     parser.add_argument(
         "--episodes", type=int, default=d.episodes, help=f"episodes per cell (default: {d.episodes})"
@@ -72,15 +79,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the harness and write its outputs."""
-    from agents.evaluate import EvalConfig, evaluate, write_outputs
+    from agents.evaluate import EvalConfig, evaluate, load_certificate, parse_pose_set_name, write_outputs
+    from certifier.geometry import shape_names
     from scripts.cli import UserError
     from scripts.common import check_writable
 
     if args.episodes < 1:
         raise UserError("--episodes must be positive")
+    if args.all and args.shapes is not None:
+        raise UserError("--all and --shapes exclude each other", "pass one of them")
+    for name in args.pose_sets:
+        try:
+            parse_pose_set_name(name)
+        except ValueError as exc:
+            raise UserError(str(exc)) from exc
     check_writable(args.out, directory=True)
+    shapes = tuple(shape_names()) if args.all else tuple(args.shapes or EvalConfig().shapes)
     cfg = EvalConfig(
-        shapes=tuple(args.shapes),
+        shapes=shapes,
+        plan=args.plan,
         agents=tuple(args.agents),
         pose_sets=tuple(args.pose_sets),
         episodes=args.episodes,
@@ -93,10 +110,16 @@ def run(args: argparse.Namespace) -> int:
         certificates_dir=args.certificates,
         cache_dir=str(Path(args.out) / CELLS_SUBDIR),
     )
-    try:
-        res = evaluate(cfg, progress=not args.quiet, executor=executor_config(args, "evaluate"))
-    except FileNotFoundError as exc:
-        raise UserError(str(exc), "pass --certificates DIR with SHAPE.json certificates") from exc
+    certificates = {}
+    for shape in shapes:
+        try:
+            certificates[shape] = load_certificate(shape, cfg.certificates_dir, cfg.plan)
+        except FileNotFoundError as exc:
+            raise UserError(str(exc), "pass --certificates DIR with SHAPE.json certificates") from exc
+        except ValueError as exc:
+            raise UserError(str(exc), "use --plan mip for shapes without a shipped largest set") from exc
+    res = evaluate(cfg, progress=not args.quiet, certificates=certificates,
+                   executor=executor_config(args, "evaluate"))
     paths = write_outputs(res, cfg, args.out)
     print(paths["table"].read_text())
     for k, p in paths.items():

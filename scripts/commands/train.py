@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import argparse
 
-from scripts.common import add_seed_argument, add_shape_argument
+from scripts.common import add_plan_argument, add_seed_argument, add_shape_argument
 
 NAME = "train"
 HELP = "train a learned agent (bc, dagger, ppo, sac, recurrentppo) against a shape's certified plan"
@@ -20,6 +20,7 @@ EXAMPLES = """examples:
   certgrasp train --algo recurrentppo --reward dense --shape square --steps 100000
   certgrasp train --algo bc --shape square --episodes 200
   certgrasp train --algo dagger --shape T --episodes 100 --iterations 5
+  certgrasp train --algo bc --shape T --plan mip --episodes 200
 Hyperparameters: hyperparams/ALGO.yml (rl-baselines3-zoo layout, entry grasp_env/SensorlessGrasp-v0).
 files go to OUT/SHAPE/NAME/: train.json; BC/DAgger policy.pt; PPO model.zip, best_model.zip,
 checkpoints/, evaluations.npz, progress.csv, TensorBoard events (tensorboard --logdir OUT),
@@ -97,6 +98,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="observations stacked as the policy input (default: 1 for PPO, 4 for BC/DAgger)",
     )
     add_shape_argument(parser)
+    add_plan_argument(parser, "; the model records the certificate it learned from")
     parser.add_argument(
         "--steps",
         type=int,
@@ -182,11 +184,13 @@ def run(args: argparse.Namespace) -> int:
     if args.min_updates is not None and args.min_updates < 0:
         raise UserError(f"--min-updates must be >= 0, got {args.min_updates}")
     try:
-        cert = load_certificate(args.shape, args.certificates)
+        cert = load_certificate(args.shape, args.certificates, args.plan)
     except FileNotFoundError as exc:
         raise UserError(
             str(exc), "build certificates with 'certgrasp certify' or pass --certificates DIR"
         ) from exc
+    except ValueError as exc:
+        raise UserError(str(exc), "use --plan mip for shapes without a shipped largest set") from exc
     spec = TrainSpec(
         algo=args.algo,
         shape=args.shape,
