@@ -369,6 +369,7 @@ def run_cell(
                     extra={
                         "final_penetration": float(info["penetration"]),
                         "final_contacts": int(info["n_contacts"]),
+                        "crushed": bool(info.get("crushed", False)),
                     },
                 )
             )
@@ -554,6 +555,9 @@ SUMMARY_COLUMNS = (
     "tracking_mean",
     "length_mean",
     "inference_ms_per_step",
+    "penetration_p90",
+    "penetration_max",
+    "crushed_rate",
 )
 
 
@@ -609,12 +613,18 @@ def paired_table(rows: list[dict], a: str = "expert", b: str = "force_closure") 
 
 
 def markdown_table(summaries: list[dict[str, Any]]) -> str:
-    """The results table: success [Wilson 95%], L1 median / p90 (mm), violations, certified share, ..."""
+    """The results table: success [Wilson 95%], L1 median / p90 (mm), violations, certified share,
+    final finger penetration (p90 / max, mm; missing in summaries of older runs: –), crushed share, ..."""
     head = (
         "| agent | shape | pose set | n | success [95% CI] | L1 median mm | L1 p90 mm | cage violation "
-        "| certified (n) | tracking mm | length | ms/step |"
+        "| certified (n) | penetration p90 / max mm | crushed | tracking mm | length | ms/step |"
     )
-    lines = [head, "|" + "---|" * 12]
+    lines = [head, "|" + "---|" * 14]
+
+    nan = float("nan")
+
+    def mm(v: float) -> str:
+        return "–" if v != v else f"{1e3 * v:.2f}"
 
     def pct(v: float) -> str:
         return "–" if v != v else f"{100 * v:.0f}%"
@@ -624,7 +634,9 @@ def markdown_table(summaries: list[dict[str, Any]]) -> str:
             f"| {s['agent']} | {s['shape']} | {s['pose_set']} | {s['episodes']} | "
             f"{100 * s['success_rate']:.0f}% [{100 * s['success_lo']:.0f}, {100 * s['success_hi']:.0f}] | "
             f"{1e3 * s['l1_median']:.2f} | {1e3 * s['l1_p90']:.2f} | {pct(s['cage_violation_rate'])} | "
-            f"{pct(s['certified_share'])} ({s['certified_checked']}) | {1e3 * s['tracking_mean']:.1f} | "
+            f"{pct(s['certified_share'])} ({s['certified_checked']}) | "
+            f"{mm(s.get('penetration_p90', nan))} / {mm(s.get('penetration_max', nan))} | "
+            f"{pct(s.get('crushed_rate', nan))} | {1e3 * s['tracking_mean']:.1f} | "
             f"{s['length_mean']:.0f} | {s['inference_ms_per_step']:.3f} |"
         )
     return "\n".join(lines) + "\n"
@@ -657,7 +669,10 @@ def write_outputs(
         text += paired_table(pairs)
     if skipped:
         text += "\nNot evaluated:\n" + skipped
+    from agents.datasets import code_reference
+
     text += f"\nEvaluation wall time {res.seconds:.0f} s. Configuration: `{json.dumps(asdict(cfg))}`\n"
+    text += f"\nCode: {code_reference()}\n"
     atomic_write(paths["table"], text)
     if plots and res.records:
         from agents.eval_plots import plot_all

@@ -155,6 +155,8 @@ def summarise(records: list[EpisodeRecord]) -> dict[str, Any]:
     cert, n_cert = _rate([r.certified for r in records])
     track = [r.tracking for r in records if r.tracking is not None]
     steps = sum(r.length for r in records)
+    pen = [float(r.extra["final_penetration"]) for r in records if "final_penetration" in r.extra]
+    crushed, _ = _rate([r.extra.get("crushed") for r in records])
     return {
         "agent": records[0].agent,
         "shape": records[0].shape,
@@ -172,4 +174,9 @@ def summarise(records: list[EpisodeRecord]) -> dict[str, Any]:
         "tracking_mean": float(np.mean(track)) if track else float("nan"),
         "length_mean": float(np.mean([r.length for r in records])),
         "inference_ms_per_step": 1e3 * sum(r.inference_seconds for r in records) / max(steps, 1),
+        #: Deepest finger penetration at the episode's end (m): 90th percentile and maximum.
+        "penetration_p90": float(np.percentile(pen, 90)) if pen else float("nan"),
+        "penetration_max": float(np.max(pen)) if pen else float("nan"),
+        #: Share of episodes the simulator's crush guard ended (a finger 0.4 mm deep).
+        "crushed_rate": crushed,
     }

@@ -92,13 +92,31 @@ def record_dataset(shape: str, certificate: Any, episodes: int, root: Path, seed
     return dataset_id
 
 
+def already_trained(models: Path, spec: TrainSpec, certificate: Any) -> bool:
+    """Whether ``MODELS/SHAPE/NAME/train.json`` records exactly ``spec`` trained on ``certificate``."""
+    from dataclasses import asdict
+
+    from agents.zoo import model_dir
+
+    path = model_dir(models, spec.shape, spec.name) / "train.json"
+    if not path.is_file():
+        return False
+    meta = json.loads(path.read_text())
+    stored = json.dumps(meta.get("spec"), sort_keys=True)
+    same_spec = stored == json.dumps(asdict(spec), sort_keys=True, default=str)
+    return same_spec and meta.get("certificate_digest") == certificate.digest()
+
+
 def summary_table(models: Path) -> str:
     """Markdown table of every ``train.json`` under ``models``."""
-    rows = ["| agent | shape | env steps | wall time s | final success (episodes) |", "|---|---|---|---|---|"]
+    rows = ["| agent | shape | certificate | env steps | wall time s | final success (episodes) |",
+            "|---|---|---|---|---|---|"]
     for meta_path in sorted(models.glob("*/*/train.json")):
         m = json.loads(meta_path.read_text())
         rows.append(
-            f"| {m['agent']} | {meta_path.parent.parent.name} | {m['env_steps']} | "
+            f"| {m['agent']} | {meta_path.parent.parent.name} | "
+            f"{str(m.get('certificate_digest', '–'))[:12]} | "
+            f"{m['env_steps']} | "
             f"{m['wall_seconds']:.0f} | {100 * m['final_eval_success']:.0f}% ({m['eval_episodes']}) |"
         )
     return "\n".join(rows) + "\n"
@@ -118,6 +136,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--models", default="out/models")
     p.add_argument("--datasets", default="out/datasets", help="Minari datasets root")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--resume", action="store_true",
+                   help="skip jobs whose train.json records the same spec and certificate "
+                        "(a cut run resumes)")
     args = p.parse_args(argv)
     from agents.plan_library import library_plan
     from certifier.geometry import shape_names
@@ -134,6 +155,10 @@ def main(argv: list[str] | None = None) -> int:
         spec = replace(spec, seed=args.seed)
         t0 = time.time()
         cert = library_plan(spec.shape, args.plan, solve=True)
+        if args.resume and already_trained(models, spec, cert):
+            print(f"{spec.name} {spec.shape}: trained on this certificate already (--resume), skipped",
+                  flush=True)
+            continue
         dataset = (
             record_dataset(spec.shape, cert, spec.episodes, Path(args.datasets), args.seed)
             if spec.algo == "bc"

@@ -80,11 +80,14 @@ def _loads_residual(tmp: Path, _: str) -> None:
 
 
 def _acts(agent, meta: dict) -> None:
-    """The loaded agent answers an observation of the training environment with a finite action."""
+    """The loaded agent answers an observation of the training environment (on the certificate the
+    model records) with a finite action."""
     from agents.learn.train import env_factory
-    from agents.plan_library import get_plan
+    from agents.plan_library import PLAN_CHOICES, library_plan
 
-    env = env_factory("square", get_plan("square"), "sparse", 20)()
+    (cert,) = [c for c in (library_plan("square", p) for p in PLAN_CHOICES)
+               if c.digest() == meta["certificate_digest"]]
+    env = env_factory("square", cert, "sparse", 20)()
     obs, _ = env.reset(seed=0)
     agent.reset(0)
     a = agent.act(obs)

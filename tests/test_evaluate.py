@@ -114,6 +114,10 @@ def test_markdown_table_formats_a_row():
     }
     row = markdown_table([s]).splitlines()[2]
     assert "80% [49, 94]" in row and "1.20" in row and "| – |" in row and "50% (2)" in row
+    assert "| – / – | – |" in row  # a summary of an older run without penetration columns
+    s.update(penetration_p90=0.0004, penetration_max=0.00051, crushed_rate=0.1)
+    row = markdown_table([s]).splitlines()[2]
+    assert "| 0.40 / 0.51 | 10% |" in row
 
 
 def test_paired_comparison_on_hand_made_records():

@@ -1,0 +1,228 @@
+"""Write the comparison's tables into docs/results_table.md and the README from one evaluation run.
+
+    .venv/bin/certgrasp evaluate --all --episodes 50 --out out/eval/all
+    .venv/bin/python -m scripts.results_report out/eval/all
+
+Reads ``OUT/summary.csv`` and the configuration and code lines of ``OUT/results.md`` (written by
+:func:`agents.evaluate.write_outputs`), and replaces the marked sections (``<!-- results:start -->``
+... ``<!-- results:end -->``) of ``--doc`` (the full table, a success matrix per pose set, the
+imitation learners' 95 % check and every cell where a learned agent beats the certified expert)
+and ``--readme`` (the success matrix on the certified sets, success per pose set pooled over the
+shapes, and the same lists), so nothing in them is typed by hand. The success and L1 plots are
+copied to ``--img``. Files are written atomically.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import shutil
+from pathlib import Path
+from typing import Any
+
+from agents.evaluate import markdown_table
+from agents.metrics import wilson_interval
+from certifier.jsonio import atomic_write
+
+START, END = "<!-- results:start -->", "<!-- results:end -->"
+#: Learned agents whose success the issue asks to be at least this on every shipped shape.
+IMITATION = ("bc", "dagger")
+IMITATION_TARGET = 0.95
+#: Plots copied from the run into the docs.
+PLOTS = ("success_vs_uncertainty.png", "l1_boxplot_square.png")
+LABELS = {
+    "expert": "certified expert",
+    "force_closure": "force closure (Ferrari–Canny, open loop)",
+    "centroid": "close toward the centroid",
+    "goldberg": "Goldberg squeeze (2 fingers as jaws)",
+    "random": "random",
+    "bc": "behaviour cloning",
+    "dagger": "DAgger (expert labeller)",
+}
+
+
+def read_run(out: Path) -> tuple[list[dict[str, Any]], dict[str, Any], str, str]:
+    """Summaries (numbers as floats), the evaluation configuration, the code line and the wall time line."""
+    with open(out / "summary.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    if not rows:
+        raise SystemExit(f"results_report: {out / 'summary.csv'} holds no cells")
+    for r in rows:
+        for k, v in r.items():
+            if k not in ("agent", "shape", "pose_set"):
+                r[k] = float(v) if v not in ("", "nan") else math.nan
+        r["episodes"] = int(r["episodes"])
+        r["cage_checked"] = int(r["cage_checked"])
+        r["certified_checked"] = int(r["certified_checked"])
+    text = (out / "results.md").read_text()
+    config, code, wall = {}, "", ""
+    for line in text.splitlines():
+        if line.startswith("Evaluation wall time"):
+            wall = line.split(".")[0]
+            config = json.loads(line.split("Configuration: `", 1)[1].rstrip("`"))
+        if line.startswith("Code: "):
+            code = line[len("Code: "):]
+    return rows, config, code, wall
+
+
+def command_of(config: dict[str, Any], out: Path) -> str:
+    """The ``certgrasp evaluate`` command line of a configuration."""
+    from certifier.geometry import shape_names
+
+    shapes = ("--all" if list(config["shapes"]) == list(shape_names())
+              else "--shapes " + " ".join(config["shapes"]))
+    return (f"certgrasp evaluate {shapes} --plan {config['plan']} --agents {' '.join(config['agents'])} "
+            f"--pose-sets {' '.join(config['pose_sets'])} --episodes {config['episodes']} "
+            f"--certify-episodes {config['certify_episodes']} "
+            f"--certify-episodes-learned {config['certify_episodes_learned']} --seed {config['seed']} "
+            f"--out {out}")
+
+
+def _cells(rows: list[dict[str, Any]]) -> dict[tuple[str, str, str], dict[str, Any]]:
+    return {(r["agent"], r["shape"], r["pose_set"]): r for r in rows}
+
+
+def _order(rows: list[dict[str, Any]], key: str) -> list[str]:
+    seen: list[str] = []
+    for r in rows:
+        if r[key] not in seen:
+            seen.append(r[key])
+    return seen
+
+
+def success_matrix(rows: list[dict[str, Any]], pose_set: str, ci: bool = False) -> str:
+    """Agents × shapes: success rate on ``pose_set`` (with the Wilson 95 % interval when ``ci``)."""
+    cells = _cells(rows)
+    shapes = _order(rows, "shape")
+    lines = ["| agent | " + " | ".join(shapes) + " |", "|---|" + "---|" * len(shapes)]
+    for agent in _order(rows, "agent"):
+        vals = []
+        for shape in shapes:
+            c = cells.get((agent, shape, pose_set))
+            if c is None:
+                vals.append("–")
+            elif ci:
+                vals.append(f"{100 * c['success_rate']:.0f} [{100 * c['success_lo']:.0f}, "
+                            f"{100 * c['success_hi']:.0f}]")
+            else:
+                vals.append(f"{100 * c['success_rate']:.0f}")
+        lines.append(f"| {LABELS.get(agent, agent)} | " + " | ".join(vals) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def pooled_table(rows: list[dict[str, Any]]) -> str:
+    """Agents × pose sets: successes pooled over the shapes evaluated (k/n, %, Wilson 95 %)."""
+    sets = _order(rows, "pose_set")
+    lines = ["| agent | " + " | ".join(sets) + " |", "|---|" + "---|" * len(sets)]
+    for agent in _order(rows, "agent"):
+        vals = []
+        for ps in sets:
+            group = [r for r in rows if r["agent"] == agent and r["pose_set"] == ps]
+            n = sum(r["episodes"] for r in group)
+            k = round(sum(r["success_rate"] * r["episodes"] for r in group))
+            if n == 0:
+                vals.append("–")
+                continue
+            lo, hi = wilson_interval(k, n)
+            vals.append(f"{100 * k / n:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}] ({len(group)} shapes)")
+        lines.append(f"| {LABELS.get(agent, agent)} | " + " | ".join(vals) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def imitation_check(rows: list[dict[str, Any]], pose_set: str = "certified") -> str:
+    """Per imitation learner: the shapes where it reaches :data:`IMITATION_TARGET` on ``pose_set``,
+    and those it misses."""
+    out = []
+    for agent in IMITATION:
+        group = [r for r in rows if r["agent"] == agent and r["pose_set"] == pose_set]
+        if not group:
+            out.append(f"- {LABELS[agent]}: not evaluated.")
+            continue
+        met = [r["shape"] for r in group if r["success_rate"] >= IMITATION_TARGET]
+        missed = [f"{r['shape']} {100 * r['success_rate']:.0f} %" for r in group
+                  if r["success_rate"] < IMITATION_TARGET]
+        out.append(f"- {LABELS[agent]}: ≥ {100 * IMITATION_TARGET:.0f} % on {len(met)} of {len(group)} shapes"
+                   + (f"; below on {', '.join(missed)}" if missed else "") + ".")
+    return "\n".join(out) + "\n"
+
+
+def learned_vs_expert(rows: list[dict[str, Any]]) -> str:
+    """Every cell where a learned agent's success exceeds the certified expert's on the same poses,
+    marked when the Wilson intervals do not overlap; and the number of cells where it is lower."""
+    cells = _cells(rows)
+    better, worse, ties = [], 0, 0
+    for (agent, shape, ps), c in cells.items():
+        e = cells.get(("expert", shape, ps))
+        if agent not in IMITATION or e is None:
+            continue
+        if c["success_rate"] > e["success_rate"]:
+            sep = " (intervals separate)" if c["success_lo"] > e["success_hi"] else ""
+            better.append(f"{LABELS[agent]} on {shape}, {ps}: {100 * c['success_rate']:.0f} % vs "
+                          f"{100 * e['success_rate']:.0f} %{sep}")
+        elif c["success_rate"] < e["success_rate"]:
+            worse += 1
+        else:
+            ties += 1
+    head = (f"- Learned (BC, DAgger) vs the certified expert, same poses: higher in {len(better)} cells, "
+            f"equal in {ties}, lower in {worse}.")
+    return head + "".join(f"\n  - {b}" for b in better) + "\n"
+
+
+def doc_section(rows: list[dict[str, Any]], config: dict[str, Any], code: str, wall: str, out: Path) -> str:
+    """The generated part of docs/results_table.md."""
+    parts = [f"Generated by `python -m scripts.results_report {out}` from\n`{command_of(config, out)}`\n"
+             f"({code}; {wall.lower()}).\n",
+             "### Success (%) per pose set\n"]
+    for ps in _order(rows, "pose_set"):
+        parts.append(f"**{ps}**\n\n" + success_matrix(rows, ps))
+    parts.append("### Checks\n\n" + imitation_check(rows) + learned_vs_expert(rows))
+    parts.append("### Every cell\n\n" + markdown_table(rows))
+    return "\n".join(parts)
+
+
+def readme_section(rows: list[dict[str, Any]], config: dict[str, Any], code: str, out: Path) -> str:
+    """The generated part of the README's results section."""
+    return "\n".join([
+        f"Generated by `python -m scripts.results_report {out}` from `{command_of(config, out)}` ({code}).\n",
+        "Success on the certified initial sets (%, Wilson 95 % intervals and every other column in "
+        "[docs/results_table.md](docs/results_table.md)):\n",
+        success_matrix(rows, "certified"),
+        "Success per pose set, pooled over the shapes:\n",
+        pooled_table(rows),
+        imitation_check(rows) + learned_vs_expert(rows),
+    ])
+
+
+def replace_section(path: Path, text: str) -> None:
+    """Replace the marked section of ``path`` by ``text`` (atomic write)."""
+    body = path.read_text()
+    if START not in body or END not in body:
+        raise SystemExit(f"results_report: {path} has no {START} ... {END} section")
+    head, rest = body.split(START, 1)
+    _, tail = rest.split(END, 1)
+    atomic_write(path, f"{head}{START}\n{text}{END}{tail}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("out", type=Path, help="the evaluation's --out directory")
+    ap.add_argument("--doc", type=Path, default=Path("docs/results_table.md"))
+    ap.add_argument("--readme", type=Path, default=Path("README.md"))
+    ap.add_argument("--img", type=Path, default=Path("docs/img/results"))
+    args = ap.parse_args(argv)
+    rows, config, code, wall = read_run(args.out)
+    replace_section(args.doc, doc_section(rows, config, code, wall, args.out))
+    replace_section(args.readme, readme_section(rows, config, code, args.out))
+    args.img.mkdir(parents=True, exist_ok=True)
+    for name in PLOTS:
+        if (args.out / name).is_file():
+            shutil.copyfile(args.out / name, args.img / name)
+    print(f"wrote {args.doc}, {args.readme}, plots in {args.img}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,88 @@
+"""The results report: tables generated from an evaluation's summary into the marked doc sections."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+
+from agents.evaluate import SUMMARY_COLUMNS, EvalConfig
+from scripts.results_report import END, START, main
+
+
+def _row(agent: str, shape: str, pose_set: str, k: int, n: int = 20) -> dict:
+    from agents.metrics import wilson_interval
+
+    lo, hi = wilson_interval(k, n)
+    base = {c: 0.0 for c in SUMMARY_COLUMNS}
+    base.update(agent=agent, shape=shape, pose_set=pose_set, episodes=n, success_rate=k / n,
+                success_lo=lo, success_hi=hi, cage_checked=n, certified_checked=0,
+                certified_share=float("nan"), penetration_p90=2e-4, penetration_max=3e-4)
+    return base
+
+
+def _fake_run(out: Path) -> None:
+    rows = [_row("expert", "square", "certified", 20), _row("bc", "square", "certified", 20),
+            _row("expert", "T", "certified", 20), _row("bc", "T", "certified", 16),
+            _row("expert", "T", "box5", 2), _row("bc", "T", "box5", 12)]
+    out.mkdir()
+    with open(out / "summary.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(SUMMARY_COLUMNS))
+        w.writeheader()
+        w.writerows(rows)
+    cfg = EvalConfig(shapes=("square", "T"), agents=("expert", "bc"), pose_sets=("certified", "box5"),
+                     episodes=20)
+    from dataclasses import asdict
+
+    (out / "results.md").write_text(f"| table |\n\nEvaluation wall time 12 s. Configuration: "
+                                    f"`{json.dumps(asdict(cfg))}`\n\nCode: certgrasp 0.1, git commit abc\n")
+
+
+def test_report_replaces_only_the_marked_sections(tmp_path):
+    out = tmp_path / "run"
+    _fake_run(out)
+    doc, readme = tmp_path / "doc.md", tmp_path / "README.md"
+    for p in (doc, readme):
+        p.write_text(f"hand-written head\n{START}\nold table\n{END}\nhand-written tail\n")
+    assert main([str(out), "--doc", str(doc), "--readme", str(readme), "--img", str(tmp_path / "img")]) == 0
+    text = doc.read_text()
+    assert text.startswith("hand-written head\n") and text.endswith("hand-written tail\n")
+    assert "old table" not in text and "git commit abc" in text
+    assert "--shapes square T --plan largest --agents expert bc --pose-sets certified box5" in text
+    assert "≥ 95 % on 1 of 2 shapes; below on T 80 %" in text  # 16/20 on the T
+    assert "behaviour cloning on T, box5: 60 % vs 10 % (intervals separate)" in text
+    assert "higher in 1 cells, equal in 1, lower in 1" in text
+    assert "0.20 / 0.30" in text  # penetration p90 / max in mm
+    pooled = readme.read_text()
+    assert "| certified expert | 100 | 100 |" in pooled  # success matrix, certified set
+    assert "90 % [" in pooled and "(2 shapes)" in pooled  # bc pooled on the certified sets: 36/40
+
+
+def test_report_refuses_a_doc_without_markers(tmp_path):
+    out = tmp_path / "run"
+    _fake_run(out)
+    (tmp_path / "doc.md").write_text("no markers\n")
+    with pytest.raises(SystemExit, match="no <!-- results:start -->"):
+        main([str(out), "--doc", str(tmp_path / "doc.md"), "--readme", str(tmp_path / "doc.md")])
+
+
+def test_train_all_resume_skips_only_the_same_spec_and_certificate(tmp_path):
+    from dataclasses import asdict
+
+    from agents.learn.train import TrainSpec
+    from agents.plan_library import library_plan
+    from scripts.train_all import already_trained
+
+    spec = TrainSpec("bc", "square", episodes=2, epochs=1)
+    largest, mip = library_plan("square"), library_plan("square", "mip")
+    assert not already_trained(tmp_path, spec, largest)
+    d = tmp_path / "square" / "bc"
+    d.mkdir(parents=True)
+    (d / "train.json").write_text(json.dumps({"spec": asdict(spec), "certificate_digest": largest.digest()}))
+    assert already_trained(tmp_path, spec, largest)
+    assert not already_trained(tmp_path, spec, mip)
+    from dataclasses import replace
+
+    assert not already_trained(tmp_path, replace(spec, epochs=2), largest)
