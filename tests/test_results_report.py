@@ -86,3 +86,21 @@ def test_train_all_resume_skips_only_the_same_spec_and_certificate(tmp_path):
     from dataclasses import replace
 
     assert not already_trained(tmp_path, replace(spec, epochs=2), largest)
+
+
+def test_failure_breakdown_counts_the_failures_of_a_missed_cell():
+    from scripts.results_report import failure_breakdown
+
+    rows = [_row("bc", "T", "certified", 2, n=4), _row("dagger", "T", "certified", 4, n=4)]
+
+    def ep(agent, success, length, crushed, l1):
+        return {"agent": agent, "shape": "T", "pose_set": "certified", "success": str(success),
+                "length": str(length), "crushed": str(crushed), "l1_error": str(l1),
+                "final_penetration": "0.0003", "tracking": "0.002"}
+
+    episodes = [ep("bc", 1, 20, False, 1e-4), ep("bc", 1, 22, False, 2e-4), ep("bc", 0, 200, False, 0.03),
+                ep("bc", 0, 31, True, 0.004)] + [ep("dagger", 1, 20, False, 1e-4)] * 4
+    text = failure_breakdown(rows, episodes, 200)
+    (line,) = [s for s in text.splitlines() if s.startswith("| behaviour cloning")]
+    assert line.startswith("| behaviour cloning | T | 2/4 | 1 | 1 | 0 | 30.00 |")  # median of the two: upper
+    assert "DAgger" not in text  # 100 %: not a miss
