@@ -103,4 +103,4 @@ def test_failure_breakdown_counts_the_failures_of_a_missed_cell():
     text = failure_breakdown(rows, episodes, 200)
     (line,) = [s for s in text.splitlines() if s.startswith("| behaviour cloning")]
     assert line.startswith("| behaviour cloning | T | 2/4 | 1 | 1 | 0 | 30.00 |")  # median of the two: upper
-    assert "DAgger" not in text  # 100 %: not a miss
+    assert "| DAgger" not in text  # 100 %: not a miss
