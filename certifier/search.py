@@ -167,7 +167,13 @@ def search(
                 res = verify_plan(shape, cand.waypoints, request.finger_radius, config=_judge(cand, config))
                 seen[key] = res
                 size = set_size(res.initial_set) if res.is_certified else None
-                reason = "certified" if res.is_certified else res.failure_summary()
+                reason = (
+                    res.failure_summary()
+                    if not res.is_certified
+                    else "certified" if size is not None
+                    else "certified, but the certified initial set is empty (no surely-free pose at the "
+                    "verifier's resolution): not kept"
+                )
                 verdicts = {k: v["verdict"] for k, v in res.verdicts().items()}
                 now = time.perf_counter()
                 st.trials.append(Trial(cand.describe(), verdicts, size, now - t, reason, now - t0))
@@ -177,7 +183,7 @@ def search(
                         f"{size.describe() if size else reason[:160]}",
                         flush=True,
                     )
-                if res.is_certified and _better(request, res, None if st.best is None else st.best[1]):
+                if size is not None and _better(request, res, None if st.best is None else st.best[1]):
                     st.best = (cand, res)
                 cand = gen.send(res)
         except StopIteration:
