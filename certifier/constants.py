@@ -19,6 +19,12 @@ class Defaults:
     #: Candidates a reproducible certified-set search (no wall-clock budget) verifies per shape and
     #: finger count, as in a library build's search spec.
     search_candidates: int = 60
+    #: Work units (:class:`certifier.verify.limits.WorkCosts`, about one orientation slice each) one
+    #: candidate's verification may use inside the certified-set search before it counts as UNKNOWN.
+    search_candidate_work: float = 100_000.0
+    #: Wall-clock seconds one candidate's verification may take inside the search (the guard against
+    #: what the work count misses; the search also clips it to what is left of its budget).
+    search_candidate_seconds: float = 120.0
 
 
 DEFAULTS = Defaults()

@@ -6,8 +6,14 @@ its planner (:mod:`certifier.planners.base`), and keeps the best *certified* pla
 certified initial set contains the requested uncertainty, else the largest by volume. Then it grows
 the best plan backwards (:class:`certifier.planners.growth.GrowthPlanner`) while that enlarges the
 set or until the request is met. The budget is a wall-clock limit and a candidate count, checked
-between verifications. Every certificate it returns carries only the verifier's verdicts: a plan
-is certified here exactly when all three are CERTIFIED. A candidate identical to one verified
+between verifications, and a limit on each verification
+(:class:`certifier.verify.limits.VerificationLimit`: ``candidate_work`` work units and
+``candidate_seconds``, the latter clipped to what is left of the time budget), so no single
+verification runs past the budget; a verification stopped by its limit is an UNKNOWN trial
+like any other non-certified one (its reason names the limit), sent back to its planner, and the
+search goes on or stops with the best certificate found so far. Every certificate it returns
+carries only the verifier's verdicts: a plan is certified here exactly when all three are
+CERTIFIED. A candidate identical to one verified
 before (two planner rules can give the same plan) gets the earlier verdict without a second run. A
 candidate that carries a verifier configuration (a shipped certificate proved at a finer
 resolution, and the plans grown from it) is judged at that resolution, with the search's wedge
@@ -24,23 +30,35 @@ from typing import Any
 import numpy as np
 
 from certifier.certificate import VERIFIER_CONFIG_NOTE, Certificate, unverified_verdicts
+from certifier.constants import DEFAULTS
 from certifier.geometry import Shape
 from certifier.geometry.symmetry import symmetry_group
 from certifier.planners.base import Candidate, Planner, PlanRequest
 from certifier.planners.growth import GrowthOptions, GrowthPlanner
 from certifier.uncertainty import SetSize, coverage_gap, set_size
 from certifier.verify import VerifierConfig, verify_plan
+from certifier.verify.limits import VerificationLimit
 from certifier.verify.types import PlanResult
+
+#: Shortest time limit (seconds) a verification is started with (when the phase is nearly spent).
+MIN_CANDIDATE_SECONDS = 0.01
 
 
 @dataclass(frozen=True)
 class SearchOptions:
     """Budget and judge of one search."""
 
-    #: Wall-clock seconds; checked between verifications (one running verification is finished).
-    #: ``math.inf``: none, so that the candidate count alone bounds the search and its result does
-    #: not depend on the machine's speed.
+    #: Wall-clock seconds; checked between verifications, and no verification runs past it.
+    #: ``math.inf``: none, so that the candidate count and the work limit bound the search and its
+    #: result does not depend on the machine's speed (unless a single verification reaches
+    #: ``candidate_seconds``, the guard).
     time_budget: float = 600.0
+    #: Work units (:class:`certifier.verify.limits.WorkCosts`) one candidate's verification may use;
+    #: past it the candidate is UNKNOWN. Deterministic: it does not depend on the machine's speed.
+    candidate_work: float = DEFAULTS.search_candidate_work
+    #: Wall-clock seconds one candidate's verification may take (the guard against what the work
+    #: count misses; also clipped to what is left of the time budget).
+    candidate_seconds: float = DEFAULTS.search_candidate_seconds
     #: Most candidates verified; most are refuted in under a second (an escape at the first
     #: waypoint), so the time budget is what normally limits the search.
     max_candidates: int = 200
@@ -54,6 +72,19 @@ class SearchOptions:
     stop_at_request: bool = True
     #: The verifier configuration (None: the default one with certify's wedge search).
     verifier: VerifierConfig | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("time_budget", "candidate_work", "candidate_seconds"):
+            v = getattr(self, name)
+            if not v > 0:  # also rejects NaN
+                raise ValueError(f"SearchOptions: {name} must be positive (math.inf for none), got {v!r}")
+
+    def candidate_limit(self, remaining: float) -> VerificationLimit:
+        """The limit of one candidate's verification with ``remaining`` seconds left of the budget."""
+        return VerificationLimit(
+            seconds=max(min(self.candidate_seconds, remaining), MIN_CANDIDATE_SECONDS),
+            work=self.candidate_work,
+        )
 
     def judge_config(self) -> VerifierConfig:
         """The verifier configuration the search judges with."""
@@ -78,15 +109,23 @@ class Trial:
     reason: str
     #: Seconds since the search started when this verification finished (planning time included).
     elapsed: float = 0.0
+    #: The verification was stopped by its limit (:class:`~certifier.verify.limits.VerificationLimit`):
+    #: "time" or "work"; "" when it ran to its verdict.
+    limit: str = ""
+    #: Work units the verification spent (:class:`certifier.verify.limits.WorkCosts`; deterministic).
+    work: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready."""
+        """JSON-ready (``limit`` only when one was reached, so other trials keep their format)."""
         s = self.size
+        extra = {"limit": self.limit} if self.limit else {}
         return {
+            **extra,
             "candidate": self.candidate,
             "verdicts": self.verdicts,
             "seconds": round(self.seconds, 3),
             "elapsed": round(self.elapsed, 3),
+            "work": round(self.work, 1),
             "reason": self.reason,
             "size": None
             if s is None
@@ -164,7 +203,10 @@ def search(
                     cand = gen.send(seen[key])
                     continue
                 t = time.perf_counter()
-                res = verify_plan(shape, cand.waypoints, request.finger_radius, config=_judge(cand, config))
+                limit = options.candidate_limit(options.time_budget - (t - t0))
+                res = verify_plan(
+                    shape, cand.waypoints, request.finger_radius, config=_judge(cand, config), limit=limit
+                )
                 seen[key] = res
                 size = set_size(res.initial_set) if res.is_certified else None
                 reason = (
@@ -176,7 +218,10 @@ def search(
                 )
                 verdicts = {k: v["verdict"] for k, v in res.verdicts().items()}
                 now = time.perf_counter()
-                st.trials.append(Trial(cand.describe(), verdicts, size, now - t, reason, now - t0))
+                hit = _limit_kind(res) if res.limit_reached else ""
+                st.trials.append(
+                    Trial(cand.describe(), verdicts, size, now - t, reason, now - t0, hit, res.work)
+                )
                 if progress:
                     print(
                         f"  [{time.perf_counter() - t0:6.1f} s] {cand.describe()}: "
@@ -204,6 +249,15 @@ def search(
             break
     notes = tuple(n for p in planners for n in getattr(p, "notes", ()))
     return _result(shape, request, st, config, time.perf_counter() - t0, notes)
+
+
+def _limit_kind(res: PlanResult) -> str:
+    """"time" or "work" when a verification limit stopped ``res``, else ""."""
+    for p in (res.invariance, res.observability):
+        got = p.details.get("limit")
+        if got:
+            return str(got.get("kind", ""))
+    return ""
 
 
 def _judge(cand: Candidate, config: VerifierConfig) -> VerifierConfig:

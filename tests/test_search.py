@@ -90,10 +90,16 @@ def _fake(volume: float | None, escape: np.ndarray | None = None) -> SimpleNames
     """A PlanResult stand-in: certified with one slice of the given volume, or refuted."""
     if volume is None:
         inv = SimpleNamespace(verdict=Verdict.REFUTED, witness={"escape_path": escape})
-        return SimpleNamespace(is_certified=False, invariance=inv, initial_set=None)
+        return SimpleNamespace(
+            is_certified=False, invariance=inv, initial_set=None, limit_reached=False, work=0.0
+        )
     s = SlicedPoseSet((PoseSlice(0.0, 1.0, box(0, 0, volume, 1.0)),))
     return SimpleNamespace(
-        is_certified=True, invariance=SimpleNamespace(verdict=Verdict.CERTIFIED), initial_set=s
+        is_certified=True,
+        invariance=SimpleNamespace(verdict=Verdict.CERTIFIED),
+        initial_set=s,
+        limit_reached=False,
+        work=0.0,
     )
 
 
@@ -157,7 +163,8 @@ def test_cli_search_meets_or_reports_the_request(tmp_path, capsys) -> None:
     from scripts.cli import main
 
     out = tmp_path / "rect.json"
-    base = ["certify", "rectangle", "--budget", "1", "--wedge-poses", "0", "--out", str(out)]
+    # the budget bounds every verification too: 4 s hold the shipped plan's (about 1 s under load)
+    base = ["certify", "rectangle", "--budget", "4", "--wedge-poses", "0", "--out", str(out)]
     assert main(base + ["--uncertainty", "0.2,0.2,2"]) == 0
     assert Certificate.from_json(out).is_certified
     assert "CERTIFIED: the certified set contains the request" in capsys.readouterr().out
@@ -230,7 +237,7 @@ def test_a_candidate_is_judged_at_its_certificate_resolution(monkeypatch) -> Non
     assert seed.verifier.plan_theta_intervals == 1024
     used = []
 
-    def fake_verify(shape, waypoints, radius, config):
+    def fake_verify(shape, waypoints, radius, config, limit=None):
         used.append(config)
         res = _fake(1.0)
         res.verdicts = lambda: {k: {"verdict": "CERTIFIED"} for k in ("invariance", "convergence")}
@@ -313,3 +320,19 @@ def test_every_orientation_plans_hold_every_orientation_with_the_fewest_fingers(
     for name in ("rectangle", "irregular:0"):  # no every-orientation certificate (docs/sets.md)
         with pytest.raises(ValueError, match="no every-orientation certificate"):
             every_orientation_plan(name)
+
+
+def test_a_certified_plan_with_an_empty_initial_set_is_recorded_not_kept(monkeypatch) -> None:
+    import certifier.search as search_mod
+
+    def fake_verify(shape, waypoints, radius, config, limit=None):
+        res = _fake(1.0)
+        res.initial_set = None  # certified, but no surely-free pose at the verifier's resolution
+        res.verdicts = lambda: {k: {"verdict": "CERTIFIED"} for k in ("invariance", "convergence")}
+        return res
+
+    monkeypatch.setattr(search_mod, "verify_plan", fake_verify)
+    plans = GivenPlans([Candidate(np.zeros((2, 4, 2)), "empty")])
+    res = search(get_shape("square"), PlanRequest(), [plans], SearchOptions(verifier=VerifierConfig()))
+    assert not res.certified and res.certificate is None  # and the growth has nothing to grow
+    assert "initial set is empty" in res.trials[0].reason

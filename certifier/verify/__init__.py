@@ -1,7 +1,8 @@
 """Independent verifier of cages and certified-grasp plans (shares only geometry with the MIPs).
 
 Three-valued: CERTIFIED is a proof (every approximation is conservative), REFUTED carries a real
-witness (an escape path re-checked with the exact geometry), UNKNOWN reports the resolution reached.
+witness (an escape path re-checked with the exact geometry), UNKNOWN reports the resolution reached
+(or the :class:`VerificationLimit` of the call, when one was reached).
 """
 
 from certifier.verify.cage import find_escape, is_caged_fast, verify_cage
@@ -12,6 +13,7 @@ from certifier.verify.crosscheck import (
     crosscheck_records,
 )
 from certifier.verify.exact import check_path, finger_clearances
+from certifier.verify.limits import VerificationLimit
 from certifier.verify.plan import ReachRecord, verify_plan
 from certifier.verify.types import (
     CageResult,
@@ -31,6 +33,7 @@ __all__ = [
     "ReachRecord",
     "StepSummary",
     "Verdict",
+    "VerificationLimit",
     "VerifierConfig",
     "check_path",
     "crosscheck_plan",

@@ -50,6 +50,7 @@ from certifier.geometry.primitives import edge_vectors, interval_index, rotate, 
 from certifier.geometry.symmetry import symmetry_group
 from certifier.pose_set import PoseSet
 from certifier.verify.exact import body_inside, body_points, finger_clearances, per_shape, wrap_angle
+from certifier.verify.limits import charge
 from certifier.verify.plan import ReachRecord, as_waypoints, plan_point, verify_plan
 from certifier.verify.types import PlanResult, PropertyResult, Verdict, VerifierConfig
 
@@ -533,6 +534,7 @@ def crosscheck_records(
         for t, s in record_instants(rec, w, cfg.model_step):
             fingers = plan_point(w, t, s)
             live = np.nonzero(~jammed)[0]
+            charge("wedge_step", len(live))
             ql = q[live]
             if cfg.wander > 0:
                 ql = ql + drift_step(ql, g, rho, cfg, rng)

@@ -74,6 +74,7 @@ from certifier.geometry.symmetry import symmetry_group
 from certifier.verify.cage import PENETRATION_TOL
 from certifier.verify.cspace import Node, SliceSpace, slice_center, slice_of
 from certifier.verify.exact import body_points
+from certifier.verify.limits import charge
 
 #: Tolerance (metres) of the largest-inscribed-circle search that proposes pole candidates.
 POLE_TOLERANCE = 1e-7
@@ -247,6 +248,7 @@ def _poles(
     for k in order:
         j = comp.nodes[int(k)][0]
         th = slice_center(j, space.n_intervals)
+        charge("crush_pole")
         free = exact_free_region(shape, r, fingers, th, polys[int(k)])
         if free.is_empty or free.area <= 0.0:
             continue
@@ -352,6 +354,7 @@ def _witness(
     for pose, source in candidates:
         if not _contains(comp, n, pose):
             continue
+        charge("crush_witness")
         gap = span_clearance(ctx.shape, ctx.finger_radius, starts, ends, pose)
         if gap >= -PENETRATION_TOL:
             return Witness(tuple(float(v) for v in pose), span[0], span[1], gap, source)

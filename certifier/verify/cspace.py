@@ -42,6 +42,7 @@ from shapely.geometry import Polygon, box
 from certifier.geometry import Shape
 from certifier.geometry.primitives import interval_index, rotation
 from certifier.geometry.shape import shape_digest
+from certifier.verify.limits import charge
 
 Node = tuple[int, int]  # (interval index j, polygon index within the slice)
 
@@ -233,6 +234,7 @@ class SliceSpace:
             self._store(j, free)
 
     def _store(self, j: int, free: shapely.Geometry) -> list[Polygon]:
+        charge("slice")
         got = [g for g in getattr(free, "geoms", [free]) if isinstance(g, Polygon) and not g.is_empty]
         self._slices[j] = got
         self._arrays[j] = np.array(got, dtype=object)
@@ -308,6 +310,7 @@ class SliceSpace:
         escape: Node | None = None
         while queue:
             node = queue.popleft()
+            charge("flood_step")
             if self.escapes(node):
                 escape = node
                 if stop_on_escape:

@@ -16,6 +16,7 @@ from certifier.geometry import Shape
 from certifier.geometry.distance import ShapeDistance
 from certifier.geometry.primitives import edge_normals, unrotate, wrap_angle  # noqa: F401  (wrap_angle: re-exported)
 from certifier.geometry.symmetry import symmetry_group
+from certifier.verify.limits import charge
 
 _PER_SHAPE: dict[tuple[int, str], tuple[Shape, Any]] = {}
 
@@ -172,6 +173,7 @@ def _min_clearance(
     """Smallest finger clearance at the poses a + s·(b − a), in chunks (one value per s)."""
     out = np.empty(len(s))
     for idx in np.array_split(np.arange(len(s)), max(1, len(s) // 20_000 + 1)):
+        charge("path_sample", len(idx))
         poses = a + s[idx, None] * (b - a)
         out[idx] = finger_clearances(shape, fingers, finger_radius, poses).min(axis=1)
     return out

@@ -21,6 +21,7 @@ from scipy.optimize import least_squares
 
 from certifier.geometry import Shape
 from certifier.verify.exact import finger_clearances, pose_distance_mod_symmetry
+from certifier.verify.limits import charge
 from certifier.verify.types import PropertyResult, Verdict, VerifierConfig
 
 
@@ -155,6 +156,7 @@ def _survivors(
     for chunk in np.array_split(cells, max(1, len(cells) // 50_000 + 1)):
         if len(chunk) == 0:
             continue
+        charge("observability_cell", len(chunk))
         gap = finger_clearances(shape, fingers, r, chunk)
         lever = np.linalg.norm(fingers[None, :, :] - chunk[:, None, :2], axis=2)
         slack = tol + h * math.sqrt(2) + hth * (lever + h * math.sqrt(2))

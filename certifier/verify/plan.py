@@ -40,6 +40,14 @@ from certifier.verify.cage import as_pose, check_radius, verify_cage, workspace
 from certifier.verify.crush import CrushContext, CrushFailure, CrushStats, Witness, plan_instant, prove_window
 from certifier.verify.cspace import Node, SliceSpace, slice_center, slice_of
 from certifier.verify.exact import finger_clearances, wrap_angle
+from certifier.verify.limits import (
+    LimitReached,
+    VerificationLimit,
+    active_meter,
+    charge,
+    metered,
+    set_stage,
+)
 from certifier.verify.observe import consistent_pose_search
 from certifier.verify.types import PlanResult, PropertyResult, StepSummary, Verdict, VerifierConfig
 
@@ -102,11 +110,19 @@ def verify_plan(
     nominal: Sequence[float] = (0.0, 0.0, 0.0),
     progress: bool = False,
     on_reach: ReachCallback | None = None,
+    limit: VerificationLimit | None = None,
 ) -> PlanResult:
     """Verify a finger plan for every pose of the caged component of ``nominal`` at the first waypoint.
 
     ``on_reach``, if given, receives a :class:`ReachRecord` for every reachable set computed (the
     initial one, one per motion window, the final static one); it does not change the result.
+
+    ``limit`` (:class:`certifier.verify.limits.VerificationLimit`) bounds this call's work and
+    wall-clock time. Within it the result is the same as without it; when a bound is reached
+    (or one of an enclosing :func:`~certifier.verify.limits.metered` block), every property not
+    decided yet is UNKNOWN with a reason naming the limit and the stage, and its details carry
+    ``"limit"`` (the work counts); such a result is never certified and not
+    :attr:`~certifier.verify.types.PlanResult.is_inconclusive` (a finer resolution costs more).
 
     Stages (one method of :class:`_PlanRun` each; the first that decides the plan answers):
     the nominal pose's clearance, the caged component at the first waypoint (``R_0``, the
@@ -114,12 +130,17 @@ def verify_plan(
     checks), the static set at the last waypoint, then convergence, the wedge search and
     observability.
     """
-    run = _PlanRun(shape, waypoints, finger_radius, goal, config or VerifierConfig(), nominal, on_reach)
-    for stage in (run.nominal_clearance, run.start, lambda: run.motion(progress), run.last_waypoint):
-        decided = stage()
-        if decided is not None:
-            return decided
-    return run.conclude()
+    with metered(limit):
+        run = _PlanRun(shape, waypoints, finger_radius, goal, config or VerifierConfig(), nominal, on_reach)
+        try:
+            run.observe()
+            for stage in (run.nominal_clearance, run.start, lambda: run.motion(progress), run.last_waypoint):
+                decided = stage()
+                if decided is not None:
+                    return decided
+            return run.conclude()
+        except LimitReached as exc:
+            return run.limited(exc)
 
 
 class _PlanRun:
@@ -148,7 +169,7 @@ class _PlanRun:
         self.n = config.plan_theta_intervals
         self.bounds = workspace(shape, self.w.reshape(-1, 2), self.r, config.escape_margin)[0]
         self.unknown = PropertyResult(Verdict.UNKNOWN, "not evaluated: invariance is not certified")
-        self.observability = consistent_pose_search(shape, self.w[-1], self.r, self.g, config)
+        self.observability: PropertyResult | None = None  # the first stage, :meth:`observe`
         self.reach: Reach = {}
         self.initial: SlicedPoseSet | None = None
         self.steps: list[StepSummary] = []
@@ -183,9 +204,33 @@ class _PlanRun:
         conv: PropertyResult,
         err: tuple[float, float] | None = None,
     ) -> PlanResult:
+        assert self.observability is not None
+        meter = active_meter()
         return PlanResult(
-            inv, conv, self.observability, self.initial, err, tuple(self.steps), time.perf_counter() - self.t0
+            inv,
+            conv,
+            self.observability,
+            self.initial,
+            err,
+            tuple(self.steps),
+            time.perf_counter() - self.t0,
+            0.0 if meter is None else meter.work,
         )
+
+    def limited(self, exc: LimitReached) -> PlanResult:
+        """The result of a verification stopped by a limit: invariance UNKNOWN with the limit's
+        reason (convergence not evaluated), observability too when it was not decided yet."""
+        details = {"limit": {"kind": exc.kind, **exc.details}}
+        hit = PropertyResult(Verdict.UNKNOWN, exc.reason, details=details)
+        if self.observability is None:
+            self.observability = hit
+        return self.done(hit, replace(self.unknown, details={"limit": {"kind": exc.kind}}))
+
+    # ---- stage 0: observability of the final fingers (independent of the motion) -----------------
+    def observe(self) -> None:
+        """Whether the final fingers determine the goal pose (:func:`consistent_pose_search`)."""
+        set_stage("the observability search")
+        self.observability = consistent_pose_search(self.shape, self.w[-1], self.r, self.g, self.config)
 
     def refuted_or_unknown(self, inv: PropertyResult) -> PlanResult:
         """Invariance ``inv`` not certified: convergence is refuted with it, else not evaluated."""
@@ -221,15 +266,18 @@ class _PlanRun:
         """Flood the caged component of the nominal pose at the first waypoint; its surely-free part
         is the certified initial set. An escape or an exhausted budget decides the plan."""
         w, n = self.w, self.n
+        set_stage("the initial set (the caged component at the first waypoint)")
         start = self.space(w[0])
         flood = start.flood(start.nodes_at(*self.q0), self.config.max_slices)
         if flood.escape is not None or flood.exhausted:
+            set_stage("the escape refutation at the first waypoint")
             return self.refuted_or_unknown(
                 _static_refutation(self.shape, w[0], self.r, self.q0, self.config, 0, 0.0)
             )
         self.reach = _union_by_slice(start, flood.nodes)
         if self.recording:
             self.record(ReachRecord("initial", 0, 0, 0.0, 0, 0.0, w[0].copy(), 0.0, n, self.reach))
+        set_stage("the certified initial set (its surely-free part and inscribed box)")
         self.initial = initial_set(self.shape, w[0], self.r, n, self.bounds, self.reach, self.config)
         self.steps.append(_summary(0, 0, self.reach, self.g, n))
         return None
@@ -263,6 +311,8 @@ class _PlanRun:
     def window(self, idx: int, win: MotionWindow, crush: CrushContext) -> PlanResult | None:
         """``R_k`` of one window (:func:`_advance`), then the previous window's wedge check, the
         reachable set's failures (escape, emptied, budget) and this window's crush-freedom proof."""
+        where = f"motion window {idx} of {len(self.windows)} (segment {win.seg_end}, s up to {win.s_end:.3g})"
+        set_stage(f"the reachable set of {where}")
         space = self.space(win.centres, motion=win.radius)
         before = self.reach
         self.reach, nodes, failure, components = _advance(space, before, self.config)
@@ -274,6 +324,7 @@ class _PlanRun:
         if failure is not None:
             return self.window_failure(idx, win, failure)
         span = (win.seg_start + win.s_start, win.seg_end + win.s_end)
+        set_stage(f"the crush proof of {where}")
         self.witness, crushed = prove_window(
             crush, space, components, self.reach, before, span, self.witness, self.crush_stats
         )
@@ -307,6 +358,7 @@ class _PlanRun:
         """The verdict of a window whose reachable set escapes, empties or exhausts the budget."""
         where = f"segments {win.seg_start}-{win.seg_end} (s up to {win.s_end:.3g})"
         if failure == "escape":
+            set_stage(f"the escape refutation of motion window {idx} of {len(self.windows)} ({where})")
             later = [(x.seg_end, x.s_end) for x in self.windows[idx:]]
             return self.refuted_or_unknown(
                 _escape_verdict(self.shape, self.w, self.r, self.q0, self.config, later)
@@ -326,6 +378,7 @@ class _PlanRun:
         """The static reachable set at the last waypoint (with the last window's wedge check); an
         unproved crush window of stage 3 decides here, after every window had its chance to refute."""
         w = self.w
+        set_stage("the static set at the last waypoint")
         self.final = self.space(w[-1])
         self.reach, _, failure, _ = _advance(self.final, self.reach, self.config)
         wedged = self.wedged(self.final, self.windows[-1]) if failure is None else None
@@ -368,11 +421,13 @@ class _PlanRun:
         """Invariance CERTIFIED; then convergence on the final set, the adversarial wedge search
         (when configured) and whether an observability counter-example is reachable."""
         inv = self.certified_invariance()
+        set_stage("the convergence check")
         conv, err = _convergence(self.shape, self.w[-1], self.r, self.g, self.final, self.reach, self.config)
         self.steps.append(_summary(len(self.w) - 1, 0, self.reach, self.g, self.n))
         if self.records is not None and conv.verdict is Verdict.CERTIFIED and self.initial is not None:
             from certifier.verify.crosscheck import wedge_search  # it drives the plan with our records
 
+            set_stage("the adversarial wedge search")
             inv = wedge_search(
                 self.shape, self.w, self.r, self.records, self.initial, err, self.g, self.config, inv
             )
@@ -402,6 +457,7 @@ class _PlanRun:
     def observability_reachability(self) -> PropertyResult:
         """The observability result, noting whether a refuting consistent pose is reachable."""
         obs = self.observability
+        assert obs is not None
         if obs.verdict is not Verdict.REFUTED or obs.witness is None or len(obs.witness) != 3:
             return obs
         # say whether the other consistent pose could actually be reached from the initial set
@@ -852,11 +908,13 @@ def _inscribed_box(pieces: dict[int, Polygon], space: SliceSpace) -> PoseBox | N
             break
         hth = m * w if len(centre) > 1 else (m - 0.5) * w
         if best is not None:
+            charge("box_overlay")
             pair = pieces[js[0]] if len(js) == 1 else pieces[js[0]].intersection(pieces[js[-1]])
             bound = min(bound, _square_half_size(pair) + _BOX_BOUND_SLACK)
             if bound * bound * hth <= best_vol:
                 continue
         common = pieces[js[0]]
+        charge("box_overlay", len(js) - 1)
         for j in js[1:]:
             common = common.intersection(pieces[j])
         h = _square_half_size(common)
@@ -869,6 +927,7 @@ def _square_half_size(poly: shapely.Geometry) -> float:
     """Largest h with the square [±h]^2 inside ``poly`` (0 if the origin is outside)."""
     if poly.is_empty or not poly.covers(shapely.Point(0.0, 0.0)):
         return 0.0
+    charge("box_fit")
     lo, hi = 0.0, max(abs(v) for v in poly.bounds)
     for _ in range(30):
         mid = (lo + hi) / 2

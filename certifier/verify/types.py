@@ -201,6 +201,9 @@ class PlanResult:
     final_error_bound: tuple[float, float] | None
     steps: tuple[StepSummary, ...] = ()
     seconds: float = 0.0
+    #: Work units spent (:class:`certifier.verify.limits.WorkCosts`); like ``seconds``, not part of
+    #: any certificate.
+    work: float = 0.0
 
     @property
     def is_certified(self) -> bool:
@@ -214,12 +217,24 @@ class PlanResult:
         """True when nothing is REFUTED and something is UNKNOWN (a finer resolution may decide it).
 
         An UNKNOWN from the adversarial wedge search (a possible wedge, or a sampled motion outside
-        the reachable set) is not a resolution problem, so it does not count as inconclusive.
+        the reachable set) is not a resolution problem, so it does not count as inconclusive; nor
+        does a verification stopped by a limit (a finer resolution would cost more).
         """
         verdicts = [p.verdict for p in (self.invariance, self.convergence, self.observability)]
         search = self.invariance.details.get("wedge_search") or {}
         found = search.get("wedged", 0) > 0 or search.get("outside", 0) > 0
-        return Verdict.REFUTED not in verdicts and Verdict.UNKNOWN in verdicts and not found
+        return (
+            Verdict.REFUTED not in verdicts
+            and Verdict.UNKNOWN in verdicts
+            and not found
+            and not self.limit_reached
+        )
+
+    @property
+    def limit_reached(self) -> bool:
+        """True when a :class:`certifier.verify.limits.VerificationLimit` stopped the verification
+        (its UNKNOWN properties carry ``details["limit"]``)."""
+        return any("limit" in p.details for p in (self.invariance, self.convergence, self.observability))
 
     def verdicts(self) -> dict[str, dict[str, Any]]:
         """The three property results as JSON-ready dicts, keyed by property name."""

@@ -10,6 +10,7 @@ HELP = "load a certificate, check its format and hash, and re-run the independen
 EXAMPLES = """examples:
   certgrasp verify plan.json
   certgrasp verify plan.json --no-rerun --plot plan.png
+  certgrasp verify plan.json --time-limit 60             # UNKNOWN (exit 2) if the re-run needs longer
   certgrasp verify old.json --reissue new.json   # a file made by an older verifier version"""
 
 
@@ -24,6 +25,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=int,
         default=64,
         help="initial poses of the verifier's adversarial wedge search (default: 64; 0: skip it)",
+    )
+    parser.add_argument(
+        "--time-limit",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="stop the verifier's re-run after this many wall-clock seconds: the plan is then not "
+        "re-verified (UNKNOWN, exit 2), never certified (default: none)",
+    )
+    parser.add_argument(
+        "--work-limit",
+        type=float,
+        default=None,
+        metavar="UNITS",
+        help="the same with a machine-independent bound: work units of the verifier "
+        "(certifier.verify.limits.WorkCosts, about one orientation slice each; default: none)",
     )
     parser.add_argument("--plot", default=None, help="draw the plan (Fig. 3-8 style) to this PNG")
     parser.add_argument("--seed", type=int, default=0, help="seed of the sampled initial poses in the plot")
@@ -42,6 +59,9 @@ def run(args: argparse.Namespace) -> int:
     from scripts.common import check_range, check_writable
 
     check_range(args.wedge_poses, "--wedge-poses", low=0, example="e.g. --wedge-poses 64 (0: no search)")
+    for value, option in ((args.time_limit, "--time-limit"), (args.work_limit, "--work-limit")):
+        if value is not None:
+            check_range(value, option, low=0.0, strict_low=True, example=f"e.g. {option} 60")
     check_writable(args.plot, "--plot")
     check_writable(args.reissue, "--reissue")
     if args.reissue and args.no_rerun:
@@ -70,12 +90,22 @@ def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from certifier.verify import VerifierConfig
+    from certifier.verify.limits import VerificationLimit, metered
     from scripts.cli import UserError
 
     config = replace(cert.verifier_config() or VerifierConfig(), wedge_search_poses=args.wedge_poses)
-    result = cert.reverify(config, compare=False)
+    limit = VerificationLimit(
+        seconds=math.inf if args.time_limit is None else args.time_limit,
+        work=math.inf if args.work_limit is None else args.work_limit,
+    )
+    with metered(limit):  # the re-run inside answers UNKNOWN when the limit is reached
+        result = cert.reverify(config, compare=False)
     for name, v in result.verdicts().items():
         print(f"  {name}: {v['verdict']} - {v['reason']}")
+    if result.limit_reached:
+        print(f"NOT RE-VERIFIED: the verifier stopped at its limit ({limit.describe()}); the stored "
+              "verdicts were not re-checked")
+        return 2
     if not result.is_certified:
         print("REJECTED: the verifier no longer certifies this plan")
         return 2
