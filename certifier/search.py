@@ -374,22 +374,23 @@ def default_planners(
 ) -> list[Planner]:
     """The search's planners, cheapest first: the given plans (e.g. a shipped certificate), funnels
     straight onto their goal grasps and onto the MIP's goal candidates, ring cages onto the same
-    goals, then the trajectory MIP. ``ring_options``: the ring planner's
-    :class:`~certifier.planners.ring.RingOptions` (None: its defaults)."""
+    goals, then the trajectory MIP. The goal grasps are searched for when the funnel first needs
+    them (:class:`certifier.planners.goals.GoalSource`), so the search's budget covers them.
+    ``ring_options``: the ring planner's :class:`~certifier.planners.ring.RingOptions` (None: its
+    defaults)."""
     from certifier.errors import InfeasibleError
     from certifier.planners import FunnelPlanner, GivenPlans, MipPlanner, RingPlanner, goal_of_plan
-    from certifier.planners.goals import goal_grasps
+    from certifier.planners.goals import GoalSource
 
-    goals = []
+    given_goals = []
     for c in given:
         try:
-            goals.append(goal_of_plan(shape, c.waypoints, request.finger_radius, c.planner))
+            given_goals.append(goal_of_plan(shape, c.waypoints, request.finger_radius, c.planner))
         except InfeasibleError:
             continue
-    found, notes = goal_grasps(shape, request.n_fingers, request.finger_radius)
-    goals += found
+    # computed when the funnel first needs them, inside the search's budget (its deadline)
+    goals = GoalSource(shape, request.n_fingers, request.finger_radius, given_goals)
     funnel = FunnelPlanner(goals)
-    funnel.notes = notes
     ring = RingPlanner(goals) if ring_options is None else RingPlanner(goals, ring_options)
     return [GivenPlans(list(given)), funnel, ring, MipPlanner()]
 

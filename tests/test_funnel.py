@@ -199,3 +199,32 @@ def test_the_mip_planner_starts_no_solve_past_the_search_deadline(monkeypatch) -
         get_shape("square"), PlanRequest(), [MipPlanner()], SearchOptions(time_budget=1e-9, grow=False)
     )
     assert not res.trials and "time budget" in res.reason  # the spent budget stops the MIP before its solve
+
+
+def test_goal_grasps_are_searched_on_first_use_within_the_search_budget(monkeypatch) -> None:
+    from certifier.planners import goals
+    from certifier.search import default_planners
+
+    calls = []
+
+    def fake(shape, n_fingers, radius, max_count=1, deadline=None):
+        calls.append(deadline)
+        return [], ("no grasp (fake)",)
+
+    monkeypatch.setattr(goals, "goal_grasps", fake)
+    sq = get_shape("square")
+    planners = default_planners(sq, PlanRequest())
+    assert calls == []  # nothing is computed before the search's clock starts
+    funnel = next(p for p in planners if isinstance(p, FunnelPlanner))
+    res = search(sq, PlanRequest(), [funnel], SearchOptions(time_budget=30, grow=False))
+    assert len(calls) == 1 and calls[0] is not None  # once, with the search's deadline
+    assert not res.trials and "no grasp (fake)" in res.reason
+
+
+def test_goal_grasps_stop_at_their_deadline() -> None:
+    import time
+
+    from certifier.planners import goals
+
+    found, notes = goals.goal_grasps(get_shape("square"), 4, R, deadline=time.perf_counter() - 1.0)
+    assert not found and "reached its deadline" in notes[-1]

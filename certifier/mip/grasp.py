@@ -573,10 +573,13 @@ def shape_key(shape: Shape) -> tuple:
     return tuple(tuple(map(tuple, np.round(p, 12))) for p in shape.parts)
 
 
-def select_goal_grasps(shape: Shape, elements: list[ContactElement], cfg: GraspConfig) -> list[GoalCandidate]:
+def select_goal_grasps(
+    shape: Shape, elements: list[ContactElement], cfg: GraspConfig, deadline: float | None = None
+) -> list[GoalCandidate]:
     """Form-closure goal grasps, best first, keeping the globally observable ones.
 
-    Raises :class:`InfeasibleError` if there is none."""
+    ``deadline`` (a ``time.perf_counter()`` value): screen no further candidate past it (the grasps
+    chosen so far are returned). Raises :class:`InfeasibleError` if there is none."""
     N = cfg.n_fingers
     pool = goal_candidates(elements, N, shape.circumradius, rhos=cfg.goal_rhos, max_candidates=cfg.goal_pool)
     if not pool:
@@ -586,9 +589,19 @@ def select_goal_grasps(shape: Shape, elements: list[ContactElement], cfg: GraspC
             f"normals; concave corners count twice)"
         )
     chosen = []
+    screened = 0
     for cand in pool:  # best quality first; keep the globally observable ones
         if len(chosen) >= cfg.max_goal_candidates:
             break
+        if deadline is not None and time.perf_counter() > deadline:
+            if not chosen:
+                raise InfeasibleError(
+                    f"the observability screen of the {len(pool)} form-closure goal grasps of "
+                    f"'{shape.name}' with {N} fingers stopped at its deadline after {screened} of them "
+                    "(none observable so far)"
+                )
+            break
+        screened += 1
         if (
             not cfg.screen_observability
             or other_consistent_pose(shape, cand.points, cfg.finger_radius) is None

@@ -9,6 +9,8 @@ polygonal dilation that may stand a fraction of a millimetre off.
 from __future__ import annotations
 
 import math
+import time
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -94,12 +96,14 @@ def mip_goal_grasps(
     max_count: int = 4,
     goal_pool: int | None = None,
     rhos: tuple[float, ...] | None = None,
+    deadline: float | None = None,
 ) -> list[GoalGrasp]:
     """The trajectory MIP's observable form-closure goal grasps with ``n_contacts`` fingers, snapped.
 
     ``goal_pool`` and ``rhos`` override the MIP's candidate pool size and facet sampling
-    (:class:`certifier.mip.grasp.GraspConfig`). Raises :class:`InfeasibleError` with the MIP's
-    reason (no form-closure grasp, or none observable) when there is none.
+    (:class:`certifier.mip.grasp.GraspConfig`); ``deadline`` (``time.perf_counter()``) stops the
+    observability screen. Raises :class:`InfeasibleError` with the MIP's reason (no form-closure
+    grasp, none observable, or the deadline reached first) when there is none.
     """
     from certifier.geometry.transforms import dilated_shape
     from certifier.mip.grasp import GraspConfig, auto_dilation_segments, select_goal_grasps
@@ -113,7 +117,7 @@ def mip_goal_grasps(
     if rhos is not None:
         cfg = replace(cfg, goal_rhos=tuple(rhos))
     out = []
-    for k, cand in enumerate(select_goal_grasps(shape, elements, cfg)):
+    for k, cand in enumerate(select_goal_grasps(shape, elements, cfg, deadline)):
         pts = np.array([snap_to_contact(shape, p, radius)[0] for p in np.asarray(cand.points)])
         out.append(GoalGrasp(pts, _facets_of(shape, pts), f"mip-goal-{k}"))
     return out
@@ -127,7 +131,7 @@ LARGE_GOAL_POOL = 120
 
 
 def goal_grasps(
-    shape: Shape, n_fingers: int, radius: float, max_count: int = 1
+    shape: Shape, n_fingers: int, radius: float, max_count: int = 1, deadline: float | None = None
 ) -> tuple[list[GoalGrasp], tuple[str, ...]]:
     """Up to ``max_count`` observable form-closure goal grasps for ``n_fingers`` fingers, and why
     the earlier tries failed (each screen stops at ``max_count``, so 1 is the cheapest).
@@ -143,14 +147,21 @@ def goal_grasps(
     3. a larger pool (:data:`LARGE_GOAL_POOL`): other contact sets, screened as in 1;
     4. with N > 4, grasps of up to N contacts, screened as in 1.
 
-    The notes name each failed try and the test that failed.
+    The notes name each failed try and the test that failed. ``deadline`` (``time.perf_counter()``,
+    e.g. the end of a search's budget) stops the search: no try starts, and no grasp is screened,
+    past it (the grasps found so far are returned, and a note says so).
     """
     notes: list[str] = []
     m = min(n_fingers, 4)
 
+    def late() -> bool:
+        return deadline is not None and time.perf_counter() > deadline
+
     def screened(contacts: int, pool: int) -> list[GoalGrasp]:
+        if late():
+            return []
         try:
-            found = mip_goal_grasps(shape, contacts, radius, max_count, goal_pool=pool)
+            found = mip_goal_grasps(shape, contacts, radius, max_count, goal_pool=pool, deadline=deadline)
             if pool == MIP_GOAL_POOL and contacts <= 4:
                 return found
             tag = f"mip-goal-pool{pool}" + ("" if contacts <= 4 else f"-{contacts}contacts")
@@ -160,19 +171,63 @@ def goal_grasps(
             return []
 
     found = screened(m, MIP_GOAL_POOL)
-    if not found:
-        found = _observable_with_extra_fingers(shape, n_fingers, radius, max_count, notes)
+    if not found and not late():
+        found = _observable_with_extra_fingers(shape, n_fingers, radius, max_count, notes, deadline)
     if not found:
         found = screened(m, LARGE_GOAL_POOL)
     if not found and n_fingers > 4:
         found = screened(n_fingers, MIP_GOAL_POOL)
-    if not found:
+    if not found and late():
+        notes.append("no goal grasp for the funnel and the ring: the goal-grasp search reached its deadline "
+                     "(the search's time budget) before the tries above found one")
+    elif not found:
         notes.append("no goal grasp for the funnel and the ring: every try above failed")
     return found, tuple(notes)
 
 
+class GoalSource:
+    """The goal grasps of the funnel and ring planners: ``given`` ones first, then
+    :func:`goal_grasps`, computed on first use, so that a search's budget covers their cost.
+
+    The search sets :attr:`deadline` (the end of its planners' share) before asking for them; the
+    search for goal grasps stops there. Iterating yields the goals; :attr:`notes` says why the
+    tries of :func:`goal_grasps` failed (empty until computed).
+    """
+
+    def __init__(self, shape: Shape, n_fingers: int, radius: float, given: Sequence[GoalGrasp] = ()) -> None:
+        """Nothing is computed here."""
+        self.shape, self.n_fingers, self.radius = shape, n_fingers, radius
+        self.given = list(given)
+        self.deadline: float | None = None
+        self.notes: tuple[str, ...] = ()
+        self._goals: list[GoalGrasp] | None = None
+
+    def goals(self) -> list[GoalGrasp]:
+        """The goal grasps (computed once)."""
+        if self._goals is None:
+            found, self.notes = goal_grasps(self.shape, self.n_fingers, self.radius, deadline=self.deadline)
+            self._goals = self.given + found
+        return self._goals
+
+    def __iter__(self) -> Iterator[GoalGrasp]:
+        return iter(self.goals())
+
+    def __len__(self) -> int:
+        return len(self.goals())
+
+
+def goal_list(goals: Sequence[GoalGrasp] | GoalSource) -> list[GoalGrasp] | GoalSource:
+    """``goals`` as a planner keeps them: a :class:`GoalSource` as it is (lazy), else a list copy."""
+    return goals if isinstance(goals, GoalSource) else list(goals)
+
+
 def _observable_with_extra_fingers(
-    shape: Shape, n_fingers: int, radius: float, max_count: int, notes: list[str]
+    shape: Shape,
+    n_fingers: int,
+    radius: float,
+    max_count: int,
+    notes: list[str],
+    deadline: float | None = None,
 ) -> list[GoalGrasp]:
     """Try 2 of :func:`goal_grasps`: the MIP's unscreened pool, judged by the verifier's observability
     test with the funnel's extra fingers at their final positions."""
@@ -194,7 +249,10 @@ def _observable_with_extra_fingers(
         return []
     out, config, gap = [], VerifierConfig(), FunnelOptions().extra_clearance
     last = ""
-    for g in pool:
+    for k, g in enumerate(pool):
+        if deadline is not None and time.perf_counter() > deadline:
+            last = f"stopped at the deadline after {k} of them"
+            break
         final = np.concatenate([g.points, extra_fingers(shape, g.points, n_fingers, radius, gap)])
         res = consistent_pose_search(shape, final, radius, np.zeros(3), config)
         if res.verdict is Verdict.CERTIFIED:

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -43,7 +44,14 @@ from shapely.ops import nearest_points
 from certifier.geometry import Shape
 from certifier.geometry.primitives import angle_distance, edge_vectors, unit_normals, wrap_angle
 from certifier.planners.base import Candidate, PlanRequest, Proposals
-from certifier.planners.goals import GoalGrasp, _facets_of, ray_contact, snap_to_contact
+from certifier.planners.goals import (
+    GoalGrasp,
+    GoalSource,
+    _facets_of,
+    goal_list,
+    ray_contact,
+    snap_to_contact,
+)
 
 
 @dataclass(frozen=True)
@@ -88,10 +96,21 @@ class RingPlanner:
 
     name = "ring"
 
-    def __init__(self, goals: list[GoalGrasp], options: RingOptions = RingOptions()) -> None:
-        """Candidates are generated for each goal grasp in order."""
-        self.goals = list(goals)
+    def __init__(self, goals: Sequence[GoalGrasp] | GoalSource, options: RingOptions = RingOptions()) -> None:
+        """Candidates are generated for each goal grasp in order (a :class:`GoalSource` is computed
+        when the first goal is needed)."""
+        self.goals = goal_list(goals)
         self.options = options
+
+    @property
+    def deadline(self) -> float | None:
+        """The end of the search's planners' share (``time.perf_counter()``), for a lazy goal source."""
+        return self.goals.deadline if isinstance(self.goals, GoalSource) else None
+
+    @deadline.setter
+    def deadline(self, value: float | None) -> None:
+        if isinstance(self.goals, GoalSource):
+            self.goals.deadline = value
 
     def propose(self, shape: Shape, request: PlanRequest) -> Proposals:
         """Candidates over the option grid, goal by goal; the verifier's results are not needed."""
