@@ -534,6 +534,7 @@ def crosscheck_records(
         for t, s in record_instants(rec, w, cfg.model_step):
             fingers = plan_point(w, t, s)
             live = np.nonzero(~jammed)[0]
+            charge("wedge_instant")
             charge("wedge_step", len(live))
             ql = q[live]
             if cfg.wander > 0:

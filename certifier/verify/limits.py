@@ -51,7 +51,9 @@ class WorkCosts:
     path_sample: float = 0.001
     #: One cell evaluated by the observability branch and bound.
     observability_cell: float = 0.001
-    #: One instant of one sampled pose simulated by the adversarial wedge search.
+    #: One model instant of the adversarial wedge search (the finger step, the reachable-set checks).
+    wedge_instant: float = 8.0
+    #: One sampled pose moved at one instant of the wedge search (the pose-change QPs).
     wedge_step: float = 0.05
     #: One polygon intersection of the certified initial set's inscribed box search.
     box_overlay: float = 0.5

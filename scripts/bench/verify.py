@@ -9,8 +9,9 @@ Every shipped certificate (``agents/plans/*.json`` and ``agents/plans/largest/*.
 stored verifier configuration (``--config stored``, the default; what ``certgrasp verify`` runs) or
 ``VerifierConfig()`` (``--config default``), and ``--wedge-poses`` poses of the adversarial wedge search
 (64, certify's and the certified-set search's setting; 0 = off). Each run is a fresh process (this
-file run as a worker), so caches start cold as in ``certgrasp verify``. Reported per plan: the median
-wall and CPU seconds (``time.process_time``) and the median CPU seconds of each phase, taken by
+file run as a worker), so caches start cold as in ``certgrasp verify``. Reported per plan: the
+work units of :mod:`certifier.verify.limits` (deterministic), the median wall and CPU seconds
+(``time.process_time``) and the median CPU seconds of each phase, taken by
 timing the verifier's own functions in the same run: the reachable sets (``_advance``: slices,
 seeds, flood), the crush proof (``prove_window``), the wedge-risk test (``_wedge_verdict``), the
 initial set (``initial_set``), observability (``consistent_pose_search``), the adversarial wedge
@@ -149,6 +150,7 @@ def run_once(path: str, wedge_poses: int, config_mode: str) -> dict[str, Any]:
         "digest": result_digest(res),
         "intervals": config.plan_theta_intervals,
         "windows": res.invariance.details.get("windows"),
+        "work": getattr(res, "work", None),  # work units (certifier.verify.limits), None for older code
         "verdicts": "/".join(
             p.verdict.value[0] for p in (res.invariance, res.convergence, res.observability)
         ),
@@ -174,6 +176,7 @@ def _summary(name: str, runs: list[dict[str, Any]]) -> dict[str, Any]:
     return {
         "plan": name,
         **{k: last[k] for k in ("intervals", "windows", "verdicts", "stored_set_confirmed")},
+        "work": last.get("work"),  # deterministic: the same in every run
         "wall": statistics.median(r["wall"] for r in runs),
         "cpu": statistics.median(r["cpu"] for r in runs),
         "phases": {
@@ -203,7 +206,7 @@ def measure(
 def table(rows: list[dict[str, Any]], before: dict[str, dict[str, Any]] | None = None) -> str:
     """Markdown table of :func:`measure` rows (with the earlier run's medians when given)."""
     labels = [label for label, _, _ in PHASES]
-    head = ["plan", "intervals", "windows", "verdicts", "wall s", "CPU s"]
+    head = ["plan", "intervals", "windows", "verdicts", "work units", "wall s", "CPU s"]
     head += [*(f"{x} s" for x in labels), "other s"]
     if before is not None:
         head += ["CPU s before", "speed-up", "same result"]
@@ -212,7 +215,8 @@ def table(rows: list[dict[str, Any]], before: dict[str, dict[str, Any]] | None =
     for r in rows:
         other = r["cpu"] - sum(r["phases"].values())
         cells = [
-            r["plan"], str(r["intervals"]), str(r["windows"]), r["verdicts"], f"{r['wall']:.2f}",
+            r["plan"], str(r["intervals"]), str(r["windows"]), r["verdicts"],
+            "–" if r.get("work") is None else f"{r['work']:.0f}", f"{r['wall']:.2f}",
             f"{r['cpu']:.2f}", *(f"{r['phases'][x]:.2f}" for x in labels), f"{max(other, 0.0):.2f}",
         ]
         if before is not None:
@@ -249,7 +253,10 @@ def document(report: dict[str, Any], argv: list[str]) -> str:
         "Phases (CPU seconds, see the module docstring of `scripts/bench/verify.py`): *reach* = the "
         "reachable sets of all motion windows (slices, seeds, flood fill), *crush* = the crush proof, "
         "*wedge risk* = the vanishing-component test, *initial set*, *observability*, *wedge search* = "
-        "the adversarial motion model, *other* = the rest (static start, convergence). *result* is a "
+        "the adversarial motion model, *other* = the rest (static start, convergence). *work units* = the "
+        "verifier's deterministic work count (`certifier.verify.limits.WorkCosts`; what a "
+        "`VerificationLimit(work=...)` bounds, e.g. the certified-set search's per-candidate limit). "
+        "*result* is a "
         "digest of the verifier's full result (verdicts with reasons, initial set as WKB, error bound, "
         "step summaries); equal digests mean bit-identical results.",
         "",
