@@ -37,6 +37,8 @@ RECORD_STATUSES = (CERTIFIED, NOT_CERTIFIED, "error", "timeout", "killed")
 #: Statuses a rerun does not repeat unless asked to retry failures.
 FINAL_STATUSES = (CERTIFIED, NOT_CERTIFIED)
 CERT_DIR, RECORD_DIR, INDEX_FILE = "certificates", "records", "index.jsonl"
+#: The irregular benchmark's request (issue #13 item 7): ±3 mm × ±3 mm × ±20° (metres, radians).
+BENCHMARK_REQUEST = (3e-3, 3e-3, 0.3490658503988659)
 
 
 def certificate_path(root: str | Path, key: str) -> Path:

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import re
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -93,13 +94,49 @@ def certify_task(shape: dict[str, Any], spec: dict[str, Any]) -> dict[str, Any]:
     """The executor task: certify ``shape`` (a shape dict) with ``spec`` (the fields of a
     :class:`PlanSpec`, or of a :class:`SearchSpec` tagged ``planner: search``).
 
-    Returns ``{"certified", "reason", "seconds", "certificate"}``, the certificate as JSON text only
-    when the independent verifier CERTIFIED the plan.
+    Returns ``{"certified", "reason", "seconds", "certificate", "search"}``, the certificate as JSON
+    text only when the independent verifier CERTIFIED the plan; ``search`` (None for a MIP spec) is
+    :func:`search_summary` of a certified-set search.
     """
+    t0 = time.perf_counter()
     res = spec_from_dict(spec).build(Shape.from_dict(shape))
+    wall = time.perf_counter() - t0
     text = res.certificate.to_json() if res.certified else None
     return {"certified": bool(res.certified), "reason": str(res.reason), "seconds": float(res.seconds),
-            "certificate": text}
+            "certificate": text, "search": search_summary(res, wall)}
+
+
+#: Characters of a trial's failure reason kept in a record.
+TRIAL_REASON_CHARS = 240
+
+
+def search_summary(res: Any, wall_seconds: float) -> dict[str, Any] | None:
+    """What a record keeps of a certified-set search (None for a result without trials).
+
+    ``wall_seconds`` is the task's whole build (goal grasps and planner construction, which run
+    before the search's clock starts, included); ``setup_seconds`` is that part, so the wall-clock
+    time to the first verified certificate is ``setup_seconds`` plus the first certified trial's
+    ``elapsed`` (``first_certificate_seconds``, None when none certified). Each trial keeps its
+    candidate, whether it certified, its verification time, its ``elapsed`` since the search
+    started, its set volume in m²·rad (certified) and its reason (truncated).
+    """
+    trials = getattr(res, "trials", None)
+    if trials is None:
+        return None
+    setup = max(0.0, wall_seconds - float(res.seconds))
+    first = next((t.elapsed for t in trials if t.size is not None), None)
+    return {
+        "satisfied": bool(getattr(res, "satisfied", False)) and bool(res.certified),
+        "wall_seconds": round(wall_seconds, 3),
+        "setup_seconds": round(setup, 3),
+        "first_certificate_seconds": None if first is None else round(setup + first, 3),
+        "trials": [
+            {"candidate": t.candidate, "certified": t.size is not None, "seconds": round(t.seconds, 3),
+             "elapsed": round(t.elapsed, 3), "volume": None if t.size is None else t.size.volume,
+             "reason": " ".join(str(t.reason).split())[:TRIAL_REASON_CHARS]}
+            for t in trials
+        ],
+    }
 
 
 @dataclass(frozen=True)
@@ -152,22 +189,36 @@ def _software() -> dict[str, str]:
 
 
 def set_sizes(cert: Any) -> dict[str, Any] | None:
-    """θ range, inscribed box and volume of a certificate's certified initial set."""
+    """θ range, inscribed box and volume of a certificate's certified initial set, and its figures
+    against the irregular benchmark's request :data:`agents.corpus.BENCHMARK_REQUEST` (±x × ±y × ±θ):
+    whether it contains it, the largest ±θ (degrees) held at ±x and the largest ±t (mm) held at ±θ
+    (None: not even at θ = 0, resp. t = 0)."""
+    import math
+
+    from certifier.uncertainty import Uncertainty, max_rotation_at, max_translation_at
+
     s = cert.initial_set
     if s is None:
         return None
     lo, hi = s.theta_range
     box = s.inscribed_box
+    req = corpus.BENCHMARK_REQUEST
+    rot = max_rotation_at(s, req[0])
+    trans = max_translation_at(s, req[2])
     return {
         "theta_range": [lo, hi],
-        "theta_width_deg": (hi - lo) * 57.29577951308232,
+        "theta_width_deg": math.degrees(hi - lo),
         "box_half_widths": None if box is None else list(box.half_widths),
         "volume": float(sum(max(sl.measure, 0.0) for sl in s.slices)),
+        "contains_request": bool(Uncertainty(req).contained_in(s)),
+        "theta_at_request_xy_deg": None if rot is None else math.degrees(rot),
+        "xy_at_request_theta_mm": None if trans is None else trans * 1e3,
     }
 
 
 def _record(job: Job, status: str, reason: str, seconds: float, attempts: int,
-            cert_rel: str | None, sizes: dict[str, Any] | None) -> dict[str, Any]:
+            cert_rel: str | None, sizes: dict[str, Any] | None,
+            search: dict[str, Any] | None = None) -> dict[str, Any]:
     budget = job.spec.budget()
     return {
         "format": corpus.RECORD_FORMAT,
@@ -187,6 +238,7 @@ def _record(job: Job, status: str, reason: str, seconds: float, attempts: int,
         "attempts": attempts,
         "certificate": cert_rel,
         "set": sizes,
+        "search": search,
         "finished_at": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
         "software": _software(),
     }
@@ -225,10 +277,10 @@ def _store(root: Path, job: Job, result: TaskResult) -> dict[str, Any]:
                               result.attempts, None, None)
             else:
                 rec = _record(job, corpus.CERTIFIED, out["reason"], out["seconds"], result.attempts,
-                              str(dest.relative_to(root)), set_sizes(cert))
+                              str(dest.relative_to(root)), set_sizes(cert), out.get("search"))
         else:
             rec = _record(job, corpus.NOT_CERTIFIED, out["reason"], out["seconds"], result.attempts,
-                          None, None)
+                          None, None, out.get("search"))
     corpus.write_record(root, rec)
     return rec
 
