@@ -179,13 +179,6 @@ class BuildReport:
         return corpus.summary_table(self.records)
 
 
-def _software() -> dict[str, str]:
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return {"certgrasp": version("certgrasp")}
-    except PackageNotFoundError:  # pragma: no cover - running from a plain checkout
-        return {"certgrasp": "unknown"}
 
 
 def set_sizes(cert: Any) -> dict[str, Any] | None:
@@ -219,6 +212,7 @@ def set_sizes(cert: Any) -> dict[str, Any] | None:
 def _record(job: Job, status: str, reason: str, seconds: float, attempts: int,
             cert_rel: str | None, sizes: dict[str, Any] | None,
             search: dict[str, Any] | None = None) -> dict[str, Any]:
+    software = corpus.code_version()
     budget = job.spec.budget()
     return {
         "format": corpus.RECORD_FORMAT,
@@ -240,7 +234,7 @@ def _record(job: Job, status: str, reason: str, seconds: float, attempts: int,
         "set": sizes,
         "search": search,
         "finished_at": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
-        "software": _software(),
+        "software": software,
     }
 
 
@@ -291,8 +285,11 @@ def build_library(
     options: BuildOptions = BuildOptions(),
     executor: ExecutorConfig | None = None,
     task_fn: Callable[[dict[str, Any], dict[str, Any]], dict[str, Any]] = certify_task,
+    command: str | None = None,
 ) -> BuildReport:
-    """Build (or resume) the library in ``out``; see the module docstring. ``task_fn`` is the task body."""
+    """Build (or resume) the library in ``out``; see the module docstring. ``task_fn`` is the task body;
+    ``command`` (the command line, if any) goes into the build log ``builds.jsonl``
+    (:func:`agents.corpus.record_build`) with the options and the code commit."""
     root = Path(out)
     executor = executor or ExecutorConfig()
     specs = expand_shape_specs(shape_specs)
@@ -301,6 +298,16 @@ def build_library(
     if not options.fingers or any(n < 2 for n in options.fingers):
         raise ValueError(f"finger counts must be integers >= 2, got {list(options.fingers)}")
     shapes = {s: load_shape_spec(s) for s in specs}
+    corpus.record_build(root, {
+        "command": command,
+        "shape_specs": list(shape_specs),
+        "fingers": list(options.fingers),
+        "spec": None if options.spec is None else spec_dict(options.spec),
+        "all_specs": options.all_specs,
+        "retry_failed": options.retry_failed,
+        "executor": {"backend": executor.backend, "workers": executor.workers,
+                     "task_time_limit": executor.time_limit},
+    })
     groups = {(s, n): candidate_specs(s, n, options.spec) for s in specs for n in options.fingers}
     report = BuildReport()
     done: dict[tuple[str, int], list[dict[str, Any]]] = {g: [] for g in groups}

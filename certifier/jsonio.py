@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import gzip
 import json
 import os
 import tempfile
@@ -18,9 +19,9 @@ from certifier.errors import FormatError
 def load_json(path_or_text: str | Path, what: str) -> tuple[Any, str]:
     """Parse ``path_or_text`` and return ``(data, source)``; :class:`FormatError` names the problem.
 
-    A :class:`~pathlib.Path`, or a string that does not start with ``{`` or ``[``, is read as a file;
-    ``what`` (e.g. ``"shape"``) names the kind of document in the messages, and ``source`` is the
-    file name or ``"<what> JSON"``.
+    A :class:`~pathlib.Path`, or a string that does not start with ``{`` or ``[``, is read as a file
+    (gzip-compressed when its name ends in ``.gz``); ``what`` (e.g. ``"shape"``) names the kind of
+    document in the messages, and ``source`` is the file name or ``"<what> JSON"``.
     """
     text = str(path_or_text)
     source = f"{what} JSON"
@@ -29,11 +30,28 @@ def load_json(path_or_text: str | Path, what: str) -> tuple[Any, str]:
         if not path.is_file():
             raise FormatError(f"{what} file not found: {path}")
         source = str(path)
-        text = path.read_text()
+        text = read_text(path)
     try:
         return json.loads(text), source
     except json.JSONDecodeError as exc:
         raise FormatError(f"{source}: malformed JSON ({exc})") from exc
+
+
+def read_text(path: str | Path) -> str:
+    """The UTF-8 text of ``path``, decompressed when its name ends in ``.gz``; a corrupt gzip
+    stream is a :class:`FormatError`."""
+    path = Path(path)
+    if path.suffix != ".gz":
+        return path.read_text()
+    try:
+        return gzip.decompress(path.read_bytes()).decode()
+    except (OSError, EOFError, UnicodeDecodeError) as exc:
+        raise FormatError(f"{path}: not a readable gzip file ({exc})") from exc
+
+
+def gzip_bytes(text: str) -> bytes:
+    """``text`` gzip-compressed reproducibly (no file name, time stamp 0), for files kept in git."""
+    return gzip.compress(text.encode(), compresslevel=9, mtime=0)
 
 
 @contextlib.contextmanager

@@ -72,6 +72,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     use_file_backend()  # the commands save figures, never open windows
     parser = build_parser()
     args = parser.parse_args(argv)
+    args._argv = list(sys.argv[1:] if argv is None else argv)  # the command line, for build logs
     if not getattr(args, "_run", None):
         parser.print_help()
         return 0

@@ -64,7 +64,7 @@ def test_candidate_rounds_stop_at_the_first_certified_spec_and_records_load(tmp_
     assert len(entries) == len(RANDOM_POLYGON_SPECS) and not any(e.certified for e in entries)
     assert entries[0].shape.name == "irregular-0" and entries[0].certificate() is None
     sheet = corpus.datasheet(tmp_path)
-    assert "1 shapes, 3 attempts" in sheet and "not_certified: 1" in sheet
+    assert "**1 shapes**, 3 attempts" in sheet and "not_certified: 1" in sheet
 
 
 def test_cli_library_build_and_datasheet(tmp_path, capsys):

@@ -31,8 +31,16 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
+from agents.corpus import (  # noqa: F401 - re-exported: the bench's failure classes live with the corpus
+    BENCHMARK_REQUEST,
+    FAILURE_KINDS,
+    failure_kind,
+    irregular_failure_kind,
+    quantile,
+)
+
 #: The issue's request for irregular shapes (metres, metres, radians).
-IRREGULAR_REQUEST = (3e-3, 3e-3, math.radians(20.0))
+IRREGULAR_REQUEST = BENCHMARK_REQUEST
 #: The issue's targets for library shapes: ±5 mm translation at ±20° (N = 4), ±5 mm over every
 #: orientation (N ≤ 8).
 TARGET_XY, TARGET_THETA = 5e-3, math.radians(20.0)
@@ -81,29 +89,6 @@ class Cell:
     first_wall_seconds: float | None = None
     #: The largest ±θ (degrees) contained at ±3 mm (the irregular request's translation).
     theta_at_3_deg: float | None = None
-
-
-#: Failure conditions a trial's reason is sorted into (:func:`failure_kind`), in report order.
-FAILURE_KINDS = ("escape", "crush", "wedge", "convergence", "observability", "other")
-
-
-def failure_kind(reason: str) -> str:
-    """The condition a verifier failure summary names first: an escape at the first waypoint or
-    during the plan, a proven crush (no collision-free pose remains), a possible wedge (a reachable
-    part vanishes or the wedge search jams: UNKNOWN), else convergence, observability or other."""
-    r = reason.lower()
-    inv = r.split("; convergence")[0] if r.startswith("invariance") else ""
-    if "escape" in inv:
-        return "escape"
-    if "no collision-free pose remains" in inv or ("refuted" in inv and "crush" in inv):
-        return "crush"
-    if inv and ("wedge" in inv or "vanishes" in inv or "crush" in inv):
-        return "wedge"
-    if "convergence" in r:
-        return "convergence"
-    if "observability" in r:
-        return "observability"
-    return "other"
 
 
 def saved_path(save: str, spec: str, n: int) -> Path:
@@ -360,27 +345,8 @@ def report(cells: list[Cell], args: argparse.Namespace) -> str:
 
 
 def _pct(values: list[float], q: float) -> float | None:
-    """The q-quantile (nearest rank) of ``values``, None for none."""
-    v = sorted(values)
-    return None if not v else v[min(len(v) - 1, max(0, math.ceil(q * len(v)) - 1))]
-
-
-def irregular_failure_kind(reason: str) -> str:
-    """A short name for why a cell certified nothing (from the search's reason)."""
-    r = reason.lower()
-    if "no goal grasp for the funnel" in r:
-        if "is observable" in r:
-            return "no observable form-closure goal grasp"
-        return "no form-closure goal grasp"
-    if "possible wedge" in r or "may wedge" in r:
-        return "possible wedge (UNKNOWN)"
-    if "can escape" in r:
-        return "escape (REFUTED)"
-    if "observability" in r:
-        return "observability not certified"
-    if "convergence" in r:
-        return "convergence not certified"
-    return "other"
+    """The q-quantile (nearest rank) of ``values``, None for none (:func:`agents.corpus.quantile`)."""
+    return quantile(values, q)
 
 
 def _count(by_shape: dict[str, list[Cell]], n: int, certified: bool) -> int:
@@ -426,10 +392,12 @@ def irregular_report(cells: list[Cell], args: argparse.Namespace) -> str:
     t20 = [best[s].xy_at_20_mm or 0.0 for s in cert]
     share = 100.0 * len(cert) / n if n else 0.0
     cmd = " ".join(a for a in args.argv if a != "--report-only")
+    source = getattr(args, "source", None)
     lines = [
         "# Certified-set search benchmark: irregular shapes",
         "",
-        f"`python -m scripts.bench.sets {cmd}`"
+        source
+        or f"`python -m scripts.bench.sets {cmd}`"
         + (
             " (this report rewritten from its checkpoint with `--report-only`)"
             if getattr(args, "report_only", False)
@@ -583,6 +551,13 @@ def main(argv: list[str] | None = None) -> int:
         help="library cells request this set ('X,Y,THETA' mm, mm, degrees, or 'all-orientations'; "
         "'5,5,180': every orientation with ±5 mm); a cell stops at its first certificate holding it",
     )
+    p.add_argument(
+        "--from-corpus",
+        default=None,
+        metavar="DIR",
+        help="run nothing: write --irregular-doc from the records of a corpus built by "
+        "'certgrasp library build --planner search' (its seeds --irregular-start .. + --irregular - 1)",
+    )
     p.add_argument("--workers", type=int, default=1, help="worker processes (default: 1)")
     p.add_argument("--out", default="out/bench_sets", help="output directory (default: out/bench_sets)")
     p.add_argument(
@@ -603,6 +578,10 @@ def main(argv: list[str] | None = None) -> int:
         p.error(f"--ray-phases takes degrees or 'auto', got {args.ray_phases}")
     if args.irregular < 0 or args.irregular_start < 0 or min(args.irregular_fingers) < 2:
         p.error("--irregular and --irregular-start must be >= 0, --irregular-fingers at least 2")
+    if args.from_corpus is not None:
+        if not args.irregular:
+            p.error("--from-corpus needs --irregular N (the number of seeds to report)")
+        return _from_corpus(args)
     if args.report_only:
         return _report_only(args)
     out = Path(args.out)
@@ -668,6 +647,88 @@ def run_irregular_benchmark(args: argparse.Namespace, out: Path) -> list[Cell]:
     _write(Path(args.irregular_doc), irregular_report(cells, args))
     print(f"wrote {path} and {args.irregular_doc}")
     return cells
+
+
+def cell_of_record(entry) -> Cell:  # noqa: ANN001 - an agents.corpus.CorpusEntry
+    """The :class:`Cell` of one corpus record of the certified-set search (its certificate loaded
+    with the checked loader for the plan's name)."""
+    rec = entry.record
+    search = rec.get("search") or {}
+    trials = entry.trials
+    st = rec.get("set") or {}
+    lo, hi = st.get("theta_range") or (None, None)
+    box = st.get("box_half_widths")
+    first, acc = None, 0.0
+    for t in trials:
+        acc += float(t["seconds"])
+        if t.get("certified"):
+            first = acc
+            break
+    cert = entry.certificate()
+    tally: dict[str, int] = {}
+    for t in trials:
+        if not t.get("certified"):
+            k = failure_kind(str(t.get("reason", "")))
+            tally[k] = tally.get(k, 0) + 1
+    reason = str(rec["reason"]) if rec["status"] in ("certified", "not_certified") else (
+        f"{rec['status']}: {rec['reason']}")
+    return Cell(
+        entry.shape_spec,
+        entry.n_fingers,
+        entry.certified,
+        entry.certified and bool(search.get("satisfied")),
+        None if lo is None else math.degrees(lo),
+        None if hi is None else math.degrees(hi),
+        None if not box else box[0] * 1e3,
+        None if not box else math.degrees(box[2]),
+        None if not st else st["volume"] * 1e6,
+        first,
+        float(search.get("wall_seconds", rec["seconds"])),
+        len(trials),
+        "" if cert is None else str(cert.notes.get("planner", "")),
+        reason,
+        xy_at_20_mm=st.get("xy_at_request_theta_mm"),
+        theta_at_3_deg=st.get("theta_at_request_xy_deg"),
+        failures=tally,
+        first_wall_seconds=search.get("first_certificate_seconds"),
+    )
+
+
+def _from_corpus(args: argparse.Namespace) -> int:
+    """Write the irregular report from the records of a corpus (``--from-corpus DIR``): seeds
+    ``--irregular-start`` .. ``+ --irregular - 1`` of its ``irregular:SEED`` shapes, every finger
+    count recorded; nothing is run."""
+    from agents import corpus
+    from certifier.search import SearchOptions
+
+    root = Path(args.from_corpus)
+    wanted = {f"irregular:{args.irregular_start + k}" for k in range(args.irregular)}
+    entries = [e for e in corpus.iter_corpus(root) if e.shape_spec in wanted]
+    if not entries:
+        raise SystemExit(f"{root}: no records of the requested irregular seeds")
+    cells = [cell_of_record(e) for e in entries]
+    builds = corpus.load_builds(root)
+    budgets = sorted({str((e.record.get("budget") or {}).get("time_budget")) for e in entries})
+    counts = sorted({e.n_fingers for e in entries})
+    runs = "; ".join(
+        f"`{b.get('command') or '?'}` at commit `{str((b.get('code') or {}).get('commit') or '?')[:12]}` "
+        f"({b.get('started_at', '?')}{', ' + b['note'] if b.get('note') else ''})" for b in builds
+    ) or "no build log"
+    args.irregular_fingers, args.escalate = counts, len(counts) > 1
+    args.source = (
+        f"`python -m scripts.bench.sets {' '.join(args.argv)}`: nothing was run for this report; it reads "
+        f"the records of the corpus `{root.as_posix()}` (the first {args.irregular} seeds of the "
+        f"corpus are this benchmark), built with {runs}. Search budget {', '.join(budgets)} s per shape "
+        f"and finger count ({SearchOptions().growth_share:.0%} of it reserved for the growth), finger "
+        f"counts {', '.join(map(str, counts))}"
+        + (" (a larger count only on shapes a smaller one did not certify, into the same corpus)"
+           if len(counts) > 1 else "")
+        + "; this machine (2 cores shared with other jobs, builds run with `nice -n 19`). A `timeout` "
+        "row is a task stopped at the build's time limit (its certificate, if any, lost)."
+    )
+    _write(Path(args.irregular_doc), irregular_report(cells, args))
+    print(f"wrote {args.irregular_doc} from {len(cells)} records of {root}")
+    return 0
 
 
 def _report_only(args: argparse.Namespace) -> int:

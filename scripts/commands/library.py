@@ -9,7 +9,8 @@ from certifier.constants import DEFAULTS
 from scripts.common import add_executor_arguments, degrees, executor_config
 
 NAME = "library"
-HELP = "build a library of certificates for many shapes in parallel (resumable), or write its datasheet"
+HELP = ("build a library of certificates for many shapes in parallel (resumable), write its datasheet, "
+        "or pack it as a versioned dataset")
 EXAMPLES = """examples:
   certgrasp library build --shapes square T --fingers 4 --out out/lib --workers 2
   certgrasp library build --shapes irregular:0..199 --fingers 4 5 6 --out out/corpus \\
@@ -17,7 +18,8 @@ EXAMPLES = """examples:
   certgrasp library build --shapes square rectangle --fingers 4 --steps 2 --theta0 5.7 --out out/tiny
   certgrasp library build --shapes irregular:0..49 --fingers 4 --planner search --candidates 60 \
       --out out/irregular
-  certgrasp library datasheet out/corpus"""
+  certgrasp library datasheet out/corpus
+  certgrasp library pack out/corpus data/corpus/irregular-v1 --name certgrasp-irregular --version v1"""
 
 #: Default per-task wall-clock limit of a build (seconds): the longest candidate budget is several solves.
 DEFAULT_TASK_TIME_LIMIT = 1800.0
@@ -65,12 +67,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     d = sub.add_parser("datasheet",
                        help="write DIR/DATASHEET.md (contents, outcomes, set sizes) and print it")
     d.add_argument("dir", metavar="DIR", help="library directory")
-    d.add_argument("--title", default="Certificate library", help="datasheet title")
+    d.add_argument("--title", default=None,
+                   help="datasheet title (default: a dataset's manifest title, else 'Certificate library')")
+    pk = sub.add_parser("pack", help="write a library as a versioned dataset: MANIFEST.json (generator, "
+                        "builds, commits, SHA-256 of every file), index.jsonl, gzip-compressed "
+                        "certificates, DATASHEET.md")
+    pk.add_argument("dir", metavar="DIR", help="library directory (a build's --out)")
+    pk.add_argument("dest", metavar="DEST", help="dataset directory (created or updated)")
+    pk.add_argument("--name", required=True, help="dataset name, e.g. certgrasp-irregular")
+    pk.add_argument("--version", required=True, dest="dataset_version", help="version tag, e.g. v1")
+    pk.add_argument("--title", default=None, help="datasheet title (default: the name and version)")
 
 
 def run(args: argparse.Namespace) -> int:
     """Dispatch to the action."""
-    return _build(args) if args.library_command == "build" else _datasheet(args)
+    return {"build": _build, "datasheet": _datasheet, "pack": _pack}[args.library_command](args)
 
 
 def _build(args: argparse.Namespace) -> int:
@@ -100,7 +111,11 @@ def _build(args: argparse.Namespace) -> int:
                             time_limit=args.time_limit, max_refinements=args.refinements)
     options = BuildOptions(fingers=tuple(args.fingers), spec=explicit, all_specs=args.all_specs,
                            retry_failed=args.retry_failed)
-    report = build_library(args.shapes, args.out, options, executor_config(args, "library build"))
+    import shlex
+
+    command = "certgrasp " + shlex.join(args._argv) if getattr(args, "_argv", None) else None
+    report = build_library(args.shapes, args.out, options, executor_config(args, "library build"),
+                           command=command)
     print(f"{report.ran} attempt(s) run, {report.skipped} already done; records in {args.out}/records, "
           f"certificates in {args.out}/certificates")
     print(report.table())
@@ -113,7 +128,22 @@ def _datasheet(args: argparse.Namespace) -> int:
     from agents.corpus import datasheet
     from certifier.jsonio import atomic_write
 
-    text = datasheet(args.dir, args.title)
+    from agents.corpus import load_manifest
+
+    manifest = load_manifest(args.dir) if Path(args.dir).is_dir() else None
+    title = args.title or (manifest or {}).get("title") or "Certificate library"
+    text = datasheet(args.dir, title)
     atomic_write(Path(args.dir) / "DATASHEET.md", text)
     print(text, end="")
+    return 0
+
+
+def _pack(args: argparse.Namespace) -> int:
+    from agents.corpus import pack
+
+    title = args.title or f"{args.name} {args.dataset_version}"
+    manifest = pack(args.dir, args.dest, args.name, args.dataset_version, title)
+    c = manifest["counts"]
+    print(f"packed {c['shapes']} shapes, {c['attempts']} attempts, {c['certificates']} certificates "
+          f"into {args.dest} (MANIFEST.json, index.jsonl, certificates/, DATASHEET.md)")
     return 0

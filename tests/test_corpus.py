@@ -1,0 +1,143 @@
+"""The corpus as a dataset (agents.corpus): build log, pack, checked loader, datasheet, bench report."""
+
+from __future__ import annotations
+
+import gzip
+import json
+
+import executor_tasks as T
+import pytest
+
+from agents import corpus
+from agents.library_build import BuildOptions, build_library
+from agents.plan_library import SearchSpec
+from certifier.errors import FormatError
+from certifier.executor import ExecutorConfig
+from scripts.cli import main
+
+FAST = ExecutorConfig(workers=1, time_limit=30.0, progress=False)
+SEARCH = BuildOptions(fingers=(4,), spec=SearchSpec(uncertainty="3,3,20", time_budget=5.0))
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    """A 2-shape library (irregular:0 'certified' with a relabelled certificate, irregular:1 not),
+    built once by a command that asked for 3 shapes."""
+    lib = tmp_path_factory.mktemp("corpus") / "lib"
+    build_library(["irregular:0..1"], lib, SEARCH, FAST, task_fn=T.relabelled_certified,
+                  command="certgrasp library build --shapes irregular:0..2")
+    # the build log says what was asked for: make it a partial corpus of 3 planned shapes
+    log = lib / corpus.BUILDS_FILE
+    entry = json.loads(log.read_text())
+    log.write_text(json.dumps({**entry, "shape_specs": ["irregular:0..2"]}) + "\n")
+    return lib
+
+
+@pytest.fixture
+def library(built, tmp_path):
+    """A fresh copy of :func:`built` per test."""
+    import shutil
+
+    return shutil.copytree(built, tmp_path / "lib")
+
+
+def test_the_build_log_names_the_command_options_and_commit(library):
+    (entry,) = corpus.load_builds(library)
+    assert entry["command"] == "certgrasp library build --shapes irregular:0..2"
+    assert entry["fingers"] == [4] and entry["spec"]["planner"] == "search"
+    assert entry["spec"]["time_budget"] == 5.0 and entry["executor"]["task_time_limit"] == 30.0
+    assert set(entry["code"]) == {"certgrasp", "commit", "dirty"}
+
+
+def test_pack_writes_a_checked_dataset_that_loads_from_its_index(library, tmp_path):
+    dest = tmp_path / "ds"
+    manifest = corpus.pack(library, dest, "test-corpus", "v0")
+    assert manifest["counts"] == {"shapes": 2, "attempts": 2, "certificates": 1}
+    assert manifest["generators"][0]["parameters"]["SIZE_RANGE"] == [0.03, 0.08]
+    assert [b["command"] for b in manifest["builds"]] == ["certgrasp library build --shapes irregular:0..2"]
+    assert not (dest / corpus.RECORD_DIR).exists()
+    (cert_file,) = (dest / corpus.CERT_DIR).glob("*.json.gz")
+    assert gzip.decompress(cert_file.read_bytes()).startswith(b"{")
+    assert cert_file.stat().st_size < (library / corpus.CERT_DIR / cert_file.name[:-3]).stat().st_size
+    entries = list(corpus.iter_corpus(dest))
+    assert [(e.shape_spec, e.certified) for e in entries] == [("irregular:0", True), ("irregular:1", False)]
+    cert = entries[0].certificate()
+    assert cert.notes["plan_key"] == entries[0].record["key"] and cert.is_certified
+    assert entries[1].certificate() is None
+    assert entries[1].failure == "not_certified: no certified plan among 1 candidates"
+    assert [t["candidate"] for t in entries[0].trials] == ["funnel(a)", "funnel(b)"]
+    assert corpus.check_manifest(dest)["name"] == "test-corpus"
+    # packing again is reproducible: the same certificate bytes
+    before = cert_file.read_bytes()
+    corpus.pack(library, dest, "test-corpus", "v0")
+    assert cert_file.read_bytes() == before
+
+
+def test_the_datasheet_is_computed_from_the_records(library, tmp_path):
+    dest = tmp_path / "ds"
+    corpus.pack(library, dest, "test-corpus", "v0", title="Test corpus")
+    sheet = (dest / corpus.DATASHEET_FILE).read_text()
+    assert sheet.startswith("# Test corpus\n")
+    assert "Dataset **`test-corpus`**, version **`v0`**" in sheet
+    assert "**2 of the 3 planned shapes**" in sheet and "Not yet built: 1 shapes (irregular:2)" in sheet
+    assert "**Certified with N ≤ 4: 1/2 (50.0 %)**" in sheet
+    assert "**Certified set containing ±3 mm × ±3 mm × ±20°: 0/2**" in sheet
+    # time to the first certificate: the task's setup (2 s) plus the certified trial's elapsed (2.5 s)
+    assert "min / p10 / median / p90 / max (shapes): 4 / 4 / 4 / 4 / 4 (1)" in sheet
+    assert "by the last attempt's reason: other: 1" in sheet
+    assert "Verified candidates: 3 (1 certified); the others by the condition the verifier failed " \
+           "first: escape: 2" in sheet
+    assert "`certgrasp library build --shapes irregular:0..2`" in sheet
+
+
+def test_a_modified_or_malformed_dataset_is_a_clear_error(library, tmp_path):
+    dest = tmp_path / "ds"
+    corpus.pack(library, dest, "test-corpus", "v0")
+    index = dest / corpus.INDEX_FILE
+    good = index.read_text()
+    index.write_text(good.replace('"irregular:1"', '"irregular:7"'))
+    with pytest.raises(FormatError, match="SHA-256 differs from the manifest"):
+        list(corpus.iter_corpus(dest))
+    index.write_text(good)
+    (cert_file,) = (dest / corpus.CERT_DIR).glob("*.json.gz")
+    cert_file.write_bytes(b"not gzip")
+    with pytest.raises(FormatError, match="SHA-256 differs"):
+        corpus.check_manifest(dest)
+    with pytest.raises(FormatError, match="not a readable gzip file"):
+        next(corpus.iter_corpus(dest)).certificate()
+    # a record whose certificate belongs to another record is refused by the plan-key check
+    (dest / corpus.MANIFEST_FILE).unlink()
+    first, second = (json.loads(x) for x in good.splitlines())
+    second.update(status="certified", certificate=first["certificate"])
+    index.write_text(json.dumps(second) + "\n")
+    cert_file.write_bytes(gzip.compress((library / corpus.CERT_DIR / cert_file.name[:-3]).read_bytes()))
+    with pytest.raises(FormatError, match="is for shape 'irregular-0', not 'irregular-1'"):
+        next(corpus.iter_corpus(dest)).certificate()
+    index.write_text('{"format": "certgrasp.library-record", "version": 1, "key": "k"}\n')
+    with pytest.raises(FormatError, match=r"index.jsonl:1: record lacks shape_spec"):
+        corpus.load_records(dest)
+    (dest / corpus.MANIFEST_FILE).write_text('{"format": "other"}')
+    with pytest.raises(FormatError, match="expected 'certgrasp.corpus'"):
+        list(corpus.iter_corpus(dest))
+
+
+def test_cli_library_pack_and_the_bench_report_from_the_corpus(library, tmp_path, capsys):
+    from scripts.bench import sets as bench
+
+    dest = tmp_path / "ds"
+    assert main(["library", "pack", str(library), str(dest), "--name", "c", "--version", "v9"]) == 0
+    assert "packed 2 shapes, 2 attempts, 1 certificates" in capsys.readouterr().out
+    assert main(["library", "datasheet", str(dest)]) == 0
+    assert (dest / "DATASHEET.md").read_text().startswith("# c v9\n")
+    doc = tmp_path / "irr.md"
+    assert bench.main(["--from-corpus", str(dest), "--irregular", "2", "--irregular-doc", str(doc)]) == 0
+    text = doc.read_text()
+    assert "nothing was run for this report; it reads the records of the corpus" in text
+    assert "`certgrasp library build --shapes irregular:0..2`" in text
+    assert "**Certified with N ≤ 4: 1/2 (50 %)**" in text
+    assert "| 0 | 4 | yes |" in text and "funnel(b)" in text
+    assert "| 1 | 4 | no |" in text
+    assert "median 4 s" in text  # the record's wall-clock time to the first certificate
+    with pytest.raises(SystemExit):
+        bench.main(["--from-corpus", str(dest), "--irregular", "1", "--irregular-start", "5",
+                    "--irregular-doc", str(doc)])
