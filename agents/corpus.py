@@ -52,6 +52,9 @@ RECORD_STATUSES = (CERTIFIED, NOT_CERTIFIED, "error", "timeout", "killed")
 FINAL_STATUSES = (CERTIFIED, NOT_CERTIFIED)
 CERT_DIR, RECORD_DIR, INDEX_FILE = "certificates", "records", "index.jsonl"
 BUILDS_FILE, MANIFEST_FILE, DATASHEET_FILE = "builds.jsonl", "MANIFEST.json", "DATASHEET.md"
+#: The irregular-shape corpus shipped in the repository (a packed dataset; load it with
+#: ``iter_corpus(SHIPPED_CORPUS)``).
+SHIPPED_CORPUS = Path(__file__).resolve().parent.parent / "data" / "irregular-corpus"
 #: Format tag and version of a packed dataset's manifest.
 DATASET_FORMAT, DATASET_VERSION = "certgrasp.corpus", 1
 #: The irregular benchmark's request (issue #13 item 7): ±3 mm × ±3 mm × ±20° (metres, radians).

@@ -164,6 +164,9 @@ class BuildOptions:
     spec: PlanSpec | SearchSpec | None = None
     all_specs: bool = False
     retry_failed: bool = False
+    #: Finger counts in the given order, each only for the shapes no earlier count certified (a
+    #: corpus's "certified with N <= k" at the cost of the larger counts on the failures only).
+    escalate: bool = False
 
 
 @dataclass
@@ -298,6 +301,20 @@ def build_library(
     if not options.fingers or any(n < 2 for n in options.fingers):
         raise ValueError(f"finger counts must be integers >= 2, got {list(options.fingers)}")
     shapes = {s: load_shape_spec(s) for s in specs}
+    if options.escalate and len(options.fingers) > 1:
+        report = BuildReport()
+        todo_specs = list(specs)
+        for n in options.fingers:
+            if not todo_specs:
+                break
+            part = build_library(todo_specs, root, replace(options, fingers=(n,), escalate=False),
+                                 executor, task_fn, command)
+            report.records += part.records
+            report.ran += part.ran
+            report.skipped += part.skipped
+            certified = {r["shape_spec"] for r in part.records if r["status"] == corpus.CERTIFIED}
+            todo_specs = [x for x in todo_specs if x not in certified]
+        return report
     corpus.record_build(root, {
         "command": command,
         "shape_specs": list(shape_specs),
@@ -305,6 +322,7 @@ def build_library(
         "spec": None if options.spec is None else spec_dict(options.spec),
         "all_specs": options.all_specs,
         "retry_failed": options.retry_failed,
+        "escalate": options.escalate,
         "executor": {"backend": executor.backend, "workers": executor.workers,
                      "task_time_limit": executor.time_limit},
     })

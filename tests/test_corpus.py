@@ -141,3 +141,16 @@ def test_cli_library_pack_and_the_bench_report_from_the_corpus(library, tmp_path
     with pytest.raises(SystemExit):
         bench.main(["--from-corpus", str(dest), "--irregular", "1", "--irregular-start", "5",
                     "--irregular-doc", str(doc)])
+
+
+def test_escalate_tries_a_larger_finger_count_only_where_a_smaller_one_certified_nothing(library):
+    from dataclasses import replace
+
+    report = build_library(["irregular:0..1"], library, replace(SEARCH, fingers=(4, 6), escalate=True), FAST,
+                           task_fn=T.relabelled_certified)
+    assert report.ran == 1 and report.skipped == 2  # N = 4 done before; N = 6 on irregular:1 only
+    got = sorted((r["shape_spec"], r["n_fingers"], r["status"]) for r in corpus.load_records(library))
+    assert got == [("irregular:0", 4, "certified"), ("irregular:1", 4, "not_certified"),
+                   ("irregular:1", 6, "not_certified")]
+    sheet = corpus.datasheet(library)
+    assert "**Certified with N ≤ 6: 1/2 (50.0 %)**; with N = 6: 0 of the 1 shapes tried with 6 fingers" in sheet

@@ -94,6 +94,12 @@ def test_search_spec_build_splits_its_candidates_and_a_rerun_does_no_work(tmp_pa
     cert = load_checked(out / rec["certificate"], get_shape("rectangle"), SearchSpec(max_candidates=3))
     planners = [t["candidate"].split("(")[0] for t in cert.solver_stats["trials"]]
     assert planners[:2] == ["shipped", "funnel"] and planners[2].endswith("growth") and len(planners) == 3
+    # the record keeps the search's trials and the wall time to the first verified certificate
+    search = rec["search"]
+    assert [t["candidate"] for t in search["trials"]] == [t["candidate"] for t in cert.solver_stats["trials"]]
+    first = next(t["elapsed"] for t in search["trials"] if t["certified"])
+    assert search["first_certificate_seconds"] == pytest.approx(search["setup_seconds"] + first, abs=2e-3)
+    assert search["wall_seconds"] >= search["first_certificate_seconds"] > 0
     capsys.readouterr()
     assert main(argv) == 0
     assert "0 attempt(s) run, 1 already done" in capsys.readouterr().out

@@ -13,8 +13,8 @@ HELP = ("build a library of certificates for many shapes in parallel (resumable)
         "or pack it as a versioned dataset")
 EXAMPLES = """examples:
   certgrasp library build --shapes square T --fingers 4 --out out/lib --workers 2
-  certgrasp library build --shapes irregular:0..199 --fingers 4 5 6 --out out/corpus \\
-      --backend ray --address auto --task-time-limit 900
+  certgrasp library build --shapes irregular:0..199 --fingers 4 6 --escalate --out out/corpus \\
+      --planner search --budget 30 --backend ray --address auto --task-time-limit 900
   certgrasp library build --shapes square rectangle --fingers 4 --steps 2 --theta0 5.7 --out out/tiny
   certgrasp library build --shapes irregular:0..49 --fingers 4 --planner search --candidates 60 \
       --out out/irregular
@@ -63,6 +63,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help="try every candidate spec, not only until the first certifies")
     b.add_argument("--retry-failed", action="store_true",
                    help="repeat attempts recorded as error, timeout or killed")
+    b.add_argument("--escalate", action="store_true",
+                   help="the finger counts in order, each only on the shapes no earlier count certified")
     add_executor_arguments(b, task_time_limit=DEFAULT_TASK_TIME_LIMIT)
     d = sub.add_parser("datasheet",
                        help="write DIR/DATASHEET.md (contents, outcomes, set sizes) and print it")
@@ -110,7 +112,7 @@ def _build(args: argparse.Namespace) -> int:
         explicit = PlanSpec(theta0=math.radians(args.theta0), n_steps=args.steps, limit_rule=args.rule,
                             time_limit=args.time_limit, max_refinements=args.refinements)
     options = BuildOptions(fingers=tuple(args.fingers), spec=explicit, all_specs=args.all_specs,
-                           retry_failed=args.retry_failed)
+                           retry_failed=args.retry_failed, escalate=args.escalate)
     import shlex
 
     command = "certgrasp " + shlex.join(args._argv) if getattr(args, "_argv", None) else None
