@@ -470,6 +470,22 @@ def attempt_wall_seconds(record: dict[str, Any]) -> float:
     return float(record["seconds"] if wall is None else wall)
 
 
+def time_split(record: dict[str, Any]) -> tuple[float, float, float, float, int] | None:
+    """How a certified search's time to its first certificate splits: (set-up seconds before the
+    search's clock, seconds from its start to the end of the last refuted candidate before the
+    first certified one, the verification seconds of those refuted candidates, the first certified
+    candidate's verification seconds, its 1-based position); None without the search's trials."""
+    search = record.get("search") or {}
+    trials = search.get("trials") or []
+    k = next((i for i, t in enumerate(trials) if t.get("certified")), None)
+    if k is None or search.get("setup_seconds") is None:
+        return None
+    first = trials[k]
+    before = float(first["elapsed"]) - float(first["seconds"])
+    refuted = sum(float(t["seconds"]) for t in trials[:k])
+    return float(search["setup_seconds"]), before, refuted, float(first["seconds"]), k + 1
+
+
 @dataclass(frozen=True)
 class ShapeOutcome:
     """One shape over its finger counts: its attempts (by N), the best certified one (largest
@@ -661,6 +677,18 @@ def datasheet(root: str | Path, title: str = "Certificate library") -> str:
     lines.append("- **Wall-clock seconds to the first verified certificate** (goal grasps included; the "
                  "whole time of smaller finger counts that certified nothing added), min / p10 / median / "
                  f"p90 / max (shapes): {_dist(times, '.0f')}.")
+    split = [time_split(r) for o in outcomes for r in o.records[:1]
+             if r["status"] == CERTIFIED and time_split(r) is not None]
+    if split:
+        lines.append(
+            "- **Where that time goes** (shapes certified by their first attempt, median s): goal grasps and "
+            f"planner set-up before the search {statistics.median(x[0] for x in split):.1f}, planning and "
+            f"verifying the candidates refuted before the first certified one "
+            f"{statistics.median(x[1] for x in split):.1f} (verification alone "
+            f"{statistics.median(x[2] for x in split):.1f}), the first certified candidate's verification "
+            f"{statistics.median(x[3] for x in split):.1f}; its position in the search's order: "
+            f"{_dist([x[4] for x in split], '.0f')}. A warm start that only reorders the candidates can "
+            "save at most the middle part.")
     best = [b for o in outcomes if (b := o.best) is not None and b.get("set")]
     sets = [b["set"] for b in best]
     boxes = [s["box_half_widths"] for s in sets if s.get("box_half_widths")]
