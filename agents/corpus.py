@@ -32,6 +32,7 @@ import datetime as _dt
 import hashlib
 import json
 import math
+import os
 import statistics
 import subprocess
 from collections.abc import Iterator, Sequence
@@ -55,6 +56,8 @@ BUILDS_FILE, MANIFEST_FILE, DATASHEET_FILE = "builds.jsonl", "MANIFEST.json", "D
 #: The irregular-shape corpus shipped in the repository (a packed dataset; load it with
 #: ``iter_corpus(SHIPPED_CORPUS)``).
 SHIPPED_CORPUS = Path(__file__).resolve().parent.parent / "data" / "irregular-corpus"
+#: Environment variable naming the code commit when the code runs outside a git checkout.
+COMMIT_ENV = "CERTGRASP_CODE_COMMIT"
 #: Format tag and version of a packed dataset's manifest.
 DATASET_FORMAT, DATASET_VERSION = "certgrasp.corpus", 1
 #: The irregular benchmark's request (issue #13 item 7): ±3 mm × ±3 mm × ±20° (metres, radians).
@@ -227,7 +230,8 @@ def iter_corpus(root: str | Path, status: str | None = None) -> Iterator[CorpusE
 
 def code_version() -> dict[str, Any]:
     """The certgrasp package version and, in a git checkout, its commit and whether the work tree
-    had uncommitted changes (None outside a checkout)."""
+    had uncommitted changes (None outside a checkout, unless :data:`COMMIT_ENV` names the commit
+    of an exported copy, e.g. ``git archive`` on cluster nodes: then ``dirty`` is None)."""
     from importlib.metadata import PackageNotFoundError, version
 
     try:
@@ -246,6 +250,8 @@ def code_version() -> dict[str, Any]:
 
     commit = git("rev-parse", "HEAD")
     dirty = None if commit is None else bool(git("status", "--porcelain", "--untracked-files=no"))
+    if commit is None and os.environ.get(COMMIT_ENV):
+        commit = os.environ[COMMIT_ENV]
     return {"certgrasp": pkg, "commit": commit, "dirty": dirty}
 
 
