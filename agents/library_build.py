@@ -289,10 +289,12 @@ def build_library(
     executor: ExecutorConfig | None = None,
     task_fn: Callable[[dict[str, Any], dict[str, Any]], dict[str, Any]] = certify_task,
     command: str | None = None,
+    log_build: bool = True,
 ) -> BuildReport:
     """Build (or resume) the library in ``out``; see the module docstring. ``task_fn`` is the task body;
     ``command`` (the command line, if any) goes into the build log ``builds.jsonl``
-    (:func:`agents.corpus.record_build`) with the options and the code commit."""
+    (:func:`agents.corpus.record_build`) with the options and the code commit (``log_build``: write
+    that line; the finger counts of an escalating build are its parts and log nothing)."""
     root = Path(out)
     executor = executor or ExecutorConfig()
     specs = expand_shape_specs(shape_specs)
@@ -301,6 +303,18 @@ def build_library(
     if not options.fingers or any(n < 2 for n in options.fingers):
         raise ValueError(f"finger counts must be integers >= 2, got {list(options.fingers)}")
     shapes = {s: load_shape_spec(s) for s in specs}
+    if log_build:
+        corpus.record_build(root, {
+            "command": command,
+            "shape_specs": list(shape_specs),
+            "fingers": list(options.fingers),
+            "spec": None if options.spec is None else spec_dict(options.spec),
+            "all_specs": options.all_specs,
+            "retry_failed": options.retry_failed,
+            "escalate": options.escalate,
+            "executor": {"backend": executor.backend, "workers": executor.workers,
+                         "task_time_limit": executor.time_limit},
+        })
     if options.escalate and len(options.fingers) > 1:
         report = BuildReport()
         todo_specs = list(specs)
@@ -308,24 +322,13 @@ def build_library(
             if not todo_specs:
                 break
             part = build_library(todo_specs, root, replace(options, fingers=(n,), escalate=False),
-                                 executor, task_fn, command)
+                                 executor, task_fn, command, log_build=False)
             report.records += part.records
             report.ran += part.ran
             report.skipped += part.skipped
             certified = {r["shape_spec"] for r in part.records if r["status"] == corpus.CERTIFIED}
             todo_specs = [x for x in todo_specs if x not in certified]
         return report
-    corpus.record_build(root, {
-        "command": command,
-        "shape_specs": list(shape_specs),
-        "fingers": list(options.fingers),
-        "spec": None if options.spec is None else spec_dict(options.spec),
-        "all_specs": options.all_specs,
-        "retry_failed": options.retry_failed,
-        "escalate": options.escalate,
-        "executor": {"backend": executor.backend, "workers": executor.workers,
-                     "task_time_limit": executor.time_limit},
-    })
     groups = {(s, n): candidate_specs(s, n, options.spec) for s in specs for n in options.fingers}
     report = BuildReport()
     done: dict[tuple[str, int], list[dict[str, Any]]] = {g: [] for g in groups}
