@@ -444,8 +444,12 @@ def failure_kind(reason: str) -> str:
 
 
 def irregular_failure_kind(reason: str) -> str:
-    """A short name for why a search certified nothing (from the search's reason)."""
+    """A short name for why a search certified nothing (from the search's reason; a reason
+    ``timeout: …``, ``error: …`` or ``killed: …`` is the executor's)."""
     r = reason.lower()
+    for status in ("timeout", "error", "killed"):
+        if r.startswith(status + ":"):
+            return status
     if "no goal grasp for the funnel" in r:
         if "is observable" in r:
             return "no observable form-closure goal grasp"
