@@ -118,7 +118,8 @@ def search_summary(res: Any, wall_seconds: float) -> dict[str, Any] | None:
     time to the first verified certificate is ``setup_seconds`` plus the first certified trial's
     ``elapsed`` (``first_certificate_seconds``, None when none certified). Each trial keeps its
     candidate, whether it certified, its verification time, its ``elapsed`` since the search
-    started, its set volume in m²·rad (certified) and its reason (truncated).
+    started, its set volume in m²·rad (certified), its reason (truncated), the verification limit
+    that stopped it (``"time"``, ``"work"``, ``""``: none) and the work units it spent.
     """
     trials = getattr(res, "trials", None)
     if trials is None:
@@ -133,7 +134,8 @@ def search_summary(res: Any, wall_seconds: float) -> dict[str, Any] | None:
         "trials": [
             {"candidate": t.candidate, "certified": t.size is not None, "seconds": round(t.seconds, 3),
              "elapsed": round(t.elapsed, 3), "volume": None if t.size is None else t.size.volume,
-             "reason": " ".join(str(t.reason).split())[:TRIAL_REASON_CHARS]}
+             "reason": " ".join(str(t.reason).split())[:TRIAL_REASON_CHARS],
+             "limit": getattr(t, "limit", ""), "work": round(float(getattr(t, "work", 0.0)), 1)}
             for t in trials
         ],
     }
