@@ -451,6 +451,8 @@ def irregular_failure_kind(reason: str) -> str:
         if r.startswith(status + ":"):
             return status
     if "no goal grasp for the funnel" in r:
+        if "reached its deadline" in r:
+            return "goal-grasp search out of time"
         if "is observable" in r:
             return "no observable form-closure goal grasp"
         return "no form-closure goal grasp"

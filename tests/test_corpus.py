@@ -155,3 +155,14 @@ def test_escalate_tries_a_larger_finger_count_only_where_a_smaller_one_certified
                    ("irregular:1", 6, "not_certified")]
     sheet = corpus.datasheet(library)
     assert "**Certified with N ≤ 6: 1/2 (50.0 %)**; with N = 6: 0 of the 1 shapes tried with 6 fingers" in sheet
+
+
+def test_failure_kinds_name_the_executor_and_the_goal_grasp_deadline():
+    assert corpus.irregular_failure_kind("timeout: time limit of 150 s exceeded") == "timeout"
+    assert corpus.irregular_failure_kind("error: AttributeError: x") == "error"
+    deadline = ("no certified plan among 0 candidates; no goal grasp for the funnel and the ring: the "
+                "goal-grasp search reached its deadline (the search's time budget) before the tries above")
+    assert corpus.irregular_failure_kind(deadline) == "goal-grasp search out of time"
+    assert corpus.irregular_failure_kind("no goal grasp for the funnel; none is observable") == (
+        "no observable form-closure goal grasp")
+    assert corpus.quantile([3.0, 1.0, 2.0], 0.9) == 3.0 and corpus.quantile([], 0.5) is None
