@@ -209,13 +209,7 @@ def search(
                 )
                 seen[key] = res
                 size = set_size(res.initial_set) if res.is_certified else None
-                reason = (
-                    res.failure_summary()
-                    if not res.is_certified
-                    else "certified" if size is not None
-                    else "certified, but the certified initial set is empty (no surely-free pose at the "
-                    "verifier's resolution): not kept"
-                )
+                reason = "certified" if res.is_certified else res.failure_summary()
                 verdicts = {k: v["verdict"] for k, v in res.verdicts().items()}
                 now = time.perf_counter()
                 hit = _limit_kind(res) if res.limit_reached else ""
@@ -228,7 +222,7 @@ def search(
                         f"{size.describe() if size else reason[:160]}",
                         flush=True,
                     )
-                if size is not None and _better(request, res, None if st.best is None else st.best[1]):
+                if res.is_certified and _better(request, res, None if st.best is None else st.best[1]):
                     st.best = (cand, res)
                 cand = gen.send(res)
         except StopIteration:

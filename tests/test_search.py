@@ -322,17 +322,16 @@ def test_every_orientation_plans_hold_every_orientation_with_the_fewest_fingers(
             every_orientation_plan(name)
 
 
-def test_a_certified_plan_with_an_empty_initial_set_is_recorded_not_kept(monkeypatch) -> None:
-    import certifier.search as search_mod
+def test_a_plan_that_covers_no_initial_pose_is_not_kept() -> None:
+    """The square's goal grasp held still: every proof holds for the touching pose, but no initial
+    pose is surely free, so the verifier does not certify it and the search keeps nothing."""
+    from agents.plan_library import get_plan
 
-    def fake_verify(shape, waypoints, radius, config, limit=None):
-        res = _fake(1.0)
-        res.initial_set = None  # certified, but no surely-free pose at the verifier's resolution
-        res.verdicts = lambda: {k: {"verdict": "CERTIFIED"} for k in ("invariance", "convergence")}
-        return res
-
-    monkeypatch.setattr(search_mod, "verify_plan", fake_verify)
-    plans = GivenPlans([Candidate(np.zeros((2, 4, 2)), "empty")])
-    res = search(get_shape("square"), PlanRequest(), [plans], SearchOptions(verifier=VerifierConfig()))
-    assert not res.certified and res.certificate is None  # and the growth has nothing to grow
+    c = get_plan("square")
+    still = np.stack([c.waypoints[-1], c.waypoints[-1]])
+    plans = GivenPlans([Candidate(still, "still")])
+    options = SearchOptions(verifier=VerifierConfig(), grow=False)
+    res = search(get_shape("square"), PlanRequest(finger_radius=c.finger_radius), [plans], options)
+    assert not res.certified and res.certificate is None
+    assert res.trials[0].verdicts["invariance"] == "UNKNOWN"
     assert "initial set is empty" in res.trials[0].reason

@@ -54,6 +54,19 @@ def test_initial_set_is_collision_free_and_caged(good_plan):
         assert verify_cage(SQUARE, first, 0.0, pose).verdict is Verdict.CERTIFIED
 
 
+def test_a_proof_over_no_initial_pose_is_not_certified():
+    """Fingers already gripping the square: invariance holds for the touching pose, but the
+    certified initial set is empty, so invariance is UNKNOWN, not a vacuous CERTIFIED."""
+    from agents.plan_library import get_plan
+
+    c = get_plan("square")
+    still = np.stack([c.waypoints[-1], c.waypoints[-1]])
+    res = verify_plan(get_shape("square"), still, c.finger_radius)
+    assert res.initial_set is None and not res.is_certified
+    assert res.invariance.verdict is Verdict.UNKNOWN and "initial set is empty" in res.invariance.reason
+    assert res.convergence.verdict is Verdict.CERTIFIED  # the rest is still judged
+
+
 def test_open_hand_is_refuted_with_a_real_escape():
     res = verify_plan(SQUARE, closing(GRASP, (1.8, 1.3, 1.0)))
     assert res.invariance.verdict is Verdict.REFUTED

@@ -421,6 +421,13 @@ class _PlanRun:
         """Invariance CERTIFIED; then convergence on the final set, the adversarial wedge search
         (when configured) and whether an observability counter-example is reachable."""
         inv = self.certified_invariance()
+        if self.initial is None:  # a proof about no initial pose certifies nothing
+            inv = PropertyResult(
+                Verdict.UNKNOWN,
+                "the certified initial set is empty: no pose of the caged component at the first "
+                "waypoint is surely collision-free at this resolution (the proof covers no initial pose)",
+                details=inv.details,
+            )
         set_stage("the convergence check")
         conv, err = _convergence(self.shape, self.w[-1], self.r, self.g, self.final, self.reach, self.config)
         self.steps.append(_summary(len(self.w) - 1, 0, self.reach, self.g, self.n))
