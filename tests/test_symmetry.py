@@ -82,3 +82,12 @@ def test_env_success_error_is_modulo_symmetry() -> None:
     env = gym.make(list(grasp_env.VARIANTS)[0], shape="square")
     _, info = env.reset(seed=0, options={"initial_pose": [0.0, 0.0, math.pi / 2 + 0.01]})
     assert info["rotation_error"] == pytest.approx(0.01)
+
+
+def test_the_group_is_looked_up_by_identity_and_agrees_with_the_geometry_cache() -> None:
+    sq = get_shape("square")
+    first = symmetry_group(sq)
+    assert symmetry_group(sq) is first  # no re-hashing of the vertices per call
+    copy = Shape.from_parts([p.copy() for p in sq.parts], name=sq.name, recenter=False)
+    assert copy is not sq and symmetry_group(copy) == first  # another object, the same geometry
+    assert symmetry_group(sq, tol=1e-3).order == first.order  # another tolerance is its own entry

@@ -95,8 +95,25 @@ class Symmetry:
 
 
 def symmetry_group(shape: Shape, tol: float = SYMMETRY_TOL) -> Symmetry:
-    """The rotational symmetry group of ``shape`` about its area centroid (cached per geometry)."""
-    return _group(shape_digest(shape), shape, float(tol))
+    """The rotational symmetry group of ``shape`` about its area centroid (cached per geometry).
+
+    Looked up first by the shape object's identity (shapes are immutable): the geometry cache's key
+    hashes every vertex, which cost more than the distance computed with the group when called once
+    per pose (the observability search's surviving cells). The entry keeps the shape alive, so its
+    ``id`` cannot be reused while the entry exists.
+    """
+    tol = float(tol)
+    hit = _BY_ID.get(id(shape))
+    if hit is not None and hit[0] is shape and hit[1] == tol:
+        return hit[2]
+    group = _group(shape_digest(shape), shape, tol)
+    if len(_BY_ID) > 256:
+        _BY_ID.clear()
+    _BY_ID[id(shape)] = (shape, tol, group)
+    return group
+
+
+_BY_ID: dict[int, tuple[Shape, float, Symmetry]] = {}
 
 
 @lru_cache(maxsize=256)

@@ -20,6 +20,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from certifier.geometry import Shape
+from certifier.geometry.symmetry import symmetry_group
 from certifier.verify.exact import finger_clearances, pose_distance_mod_symmetry
 from certifier.verify.limits import charge
 from certifier.verify.types import PropertyResult, Verdict, VerifierConfig
@@ -85,7 +86,8 @@ def consistent_pose_search(
         return PropertyResult(
             Verdict.UNKNOWN, "no consistent cell survived, although the goal is consistent", details=details
         )
-    dist = np.array([pose_distance_mod_symmetry(shape, c, goal) for c in cells])
+    sym = symmetry_group(shape)  # once, not per cell (the same group and arithmetic)
+    dist = np.array([sym.distance(c, goal) for c in cells])
     near = (dist[:, 0] <= config.observability_radius_xy) & (dist[:, 1] <= config.observability_radius_theta)
     eps_xy = float(np.max(dist[near, 0])) + h * math.sqrt(2) if near.any() else math.nan
     eps_th = float(np.max(dist[near, 1])) + hth if near.any() else math.nan
