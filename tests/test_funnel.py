@@ -228,3 +228,13 @@ def test_goal_grasps_stop_at_their_deadline() -> None:
 
     found, notes = goals.goal_grasps(get_shape("square"), 4, R, deadline=time.perf_counter() - 1.0)
     assert not found and "reached its deadline" in notes[-1]
+
+
+def test_the_mip_build_screens_no_goal_grasp_past_its_deadline() -> None:
+    import time
+
+    from certifier.mip.grasp import GraspConfig, solve_grasp
+
+    past = time.perf_counter() - 1.0
+    out = solve_grasp(get_shape("square"), GraspConfig(n_fingers=4, n_steps=2), deadline=past)
+    assert out.plan is None and "stopped at its deadline" in out.reason

@@ -245,8 +245,10 @@ def _common_point(a: np.ndarray, b: np.ndarray) -> np.ndarray | None:
 class _Builder:
     """Adds the constraint groups to one Pyomo model (kept as a class to share bounds and indices)."""
 
-    def __init__(self, shape: Shape, cfg: GraspConfig, goal_cache: dict | None = None) -> None:
-        self.shape, self.cfg, self.goal_cache = shape, cfg, goal_cache
+    def __init__(
+        self, shape: Shape, cfg: GraspConfig, goal_cache: dict | None = None, deadline: float | None = None
+    ) -> None:
+        self.shape, self.cfg, self.goal_cache, self.deadline = shape, cfg, goal_cache, deadline
         self.N, self.T = cfg.n_fingers, cfg.n_steps
         self.th = cfg.thetas + (0.0,)  # th[T] = 0: the goal
         self.W = cfg.workspace
@@ -490,10 +492,11 @@ class _Builder:
             found = self.goal_cache[key]
         else:
             try:
-                found = select_goal_grasps(self.shape, self.elements, cfg)
+                found = select_goal_grasps(self.shape, self.elements, cfg, self.deadline)
             except InfeasibleError as exc:
                 found = exc
-            if self.goal_cache is not None:
+            late = self.deadline is not None and time.perf_counter() > self.deadline
+            if self.goal_cache is not None and not late:  # a screen cut short is not remembered
                 self.goal_cache[key] = found
         if isinstance(found, InfeasibleError):
             raise InfeasibleError(str(found))
@@ -617,14 +620,17 @@ def select_goal_grasps(
 
 
 def build_grasp_model(
-    shape: Shape, config: GraspConfig = GraspConfig(), goal_cache: dict | None = None
+    shape: Shape,
+    config: GraspConfig = GraspConfig(),
+    goal_cache: dict | None = None,
+    deadline: float | None = None,
 ) -> GraspModel:
     """Build the trajectory MIP. Raises :class:`InfeasibleError` when no goal grasp exists.
 
     ``goal_cache`` (a dict owned by the caller) reuses the screened goal grasps between builds that
     differ only in schedule, rule or refinement cuts.
     """
-    return _Builder(shape, config, goal_cache).build()
+    return _Builder(shape, config, goal_cache, deadline).build()
 
 
 def _on(v) -> bool:
@@ -676,11 +682,15 @@ def solve_grasp(
     config: GraspConfig = GraspConfig(),
     options: SolverOptions = SolverOptions(),  # noqa: B008 - frozen, immutable default
     goal_cache: dict | None = None,
+    deadline: float | None = None,
 ) -> GraspSolveOutcome:
-    """Build and solve; a missing goal grasp becomes an infeasible outcome with the reason."""
+    """Build and solve; a missing goal grasp becomes an infeasible outcome with the reason.
+
+    ``deadline`` (``time.perf_counter()``) bounds the goal grasps' observability screen of the build
+    (:func:`select_goal_grasps`); the solve is bounded by ``options.time_limit``."""
     t0 = time.perf_counter()
     try:
-        gm = build_grasp_model(shape, config, goal_cache)
+        gm = build_grasp_model(shape, config, goal_cache, deadline)
     except InfeasibleError as exc:
         res = SolveResult(
             "infeasible", None, None, None, time.perf_counter() - t0, 0.0, 0, 0, 0, False, str(exc)

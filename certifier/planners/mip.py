@@ -60,7 +60,8 @@ class MipPlanner:
                     limit = min(limit, self.deadline - time.perf_counter())
                     if limit < 1.0:  # the search's budget is spent: a failed solve yields nothing
                         return
-                out = solve_grasp(shape, cfg, SolverOptions(time_limit=limit, threads=1), self.goal_cache)
+                options = SolverOptions(time_limit=limit, threads=1)
+                out = solve_grasp(shape, cfg, options, self.goal_cache, self.deadline)
                 if out.plan is None:
                     break
                 params = {
