@@ -51,6 +51,8 @@ class WorkCosts:
     path_sample: float = 0.001
     #: One cell evaluated by the observability branch and bound.
     observability_cell: float = 0.001
+    #: One surviving cell's distance to the goal modulo symmetry (a Python-level loop).
+    observability_distance: float = 0.05
     #: One model instant of the adversarial wedge search (the finger step, the reachable-set checks).
     wedge_instant: float = 8.0
     #: One sampled pose moved at one instant of the wedge search (the pose-change QPs).

@@ -25,6 +25,9 @@ from certifier.verify.exact import finger_clearances, pose_distance_mod_symmetry
 from certifier.verify.limits import charge
 from certifier.verify.types import PropertyResult, Verdict, VerifierConfig
 
+#: Cells whose distance to the goal is computed between two charges of a verification limit.
+DISTANCE_CHUNK = 1000
+
 
 def consistent_pose_search(
     shape: Shape, fingers: np.ndarray, finger_radius: float, goal: np.ndarray, config: VerifierConfig
@@ -87,7 +90,11 @@ def consistent_pose_search(
             Verdict.UNKNOWN, "no consistent cell survived, although the goal is consistent", details=details
         )
     sym = symmetry_group(shape)  # once, not per cell (the same group and arithmetic)
-    dist = np.array([sym.distance(c, goal) for c in cells])
+    dist = np.empty((len(cells), 2))
+    for start in range(0, len(cells), DISTANCE_CHUNK):  # charged per chunk: a limit can stop it
+        part = cells[start : start + DISTANCE_CHUNK]
+        charge("observability_distance", len(part))
+        dist[start : start + len(part)] = [sym.distance(c, goal) for c in part]
     near = (dist[:, 0] <= config.observability_radius_xy) & (dist[:, 1] <= config.observability_radius_theta)
     eps_xy = float(np.max(dist[near, 0])) + h * math.sqrt(2) if near.any() else math.nan
     eps_th = float(np.max(dist[near, 1])) + hth if near.any() else math.nan
