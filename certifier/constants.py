@@ -21,9 +21,9 @@ class Defaults:
     search_candidates: int = 60
     #: Work units (:class:`certifier.verify.limits.WorkCosts`, about one orientation slice each) one
     #: candidate's verification may use inside the certified-set search before it counts as UNKNOWN:
-    #: about twice what the most expensive shipped plan needs with the wedge search (the work column
-    #: of docs/bench_verify.md, ``python -m scripts.bench.verify``).
-    search_candidate_work: float = 100_000.0
+    #: about three times what the most expensive shipped plan measured needs with the wedge search
+    #: (the work column of docs/bench_verify_limits.md, ``python -m scripts.bench.verify``).
+    search_candidate_work: float = 300_000.0
     #: Wall-clock seconds one candidate's verification may take inside the search: the guard against
     #: what the work count misses, above what the work limit takes on a loaded machine (the search
     #: also clips it to what is left of its budget).
