@@ -23,10 +23,12 @@ def _row(agent: str, shape: str, pose_set: str, k: int, n: int = 20) -> dict:
     return base
 
 
-def _fake_run(out: Path) -> None:
-    rows = [_row("expert", "square", "certified", 20), _row("bc", "square", "certified", 20),
-            _row("expert", "T", "certified", 20), _row("bc", "T", "certified", 16),
-            _row("expert", "T", "box5", 2), _row("bc", "T", "box5", 12)]
+ROWS = [_row("expert", "square", "certified", 20), _row("bc", "square", "certified", 20),
+        _row("expert", "T", "certified", 20), _row("bc", "T", "certified", 16),
+        _row("expert", "T", "box5", 2), _row("bc", "T", "box5", 12)]
+
+
+def _fake_run(out: Path, rows: list[dict] = ROWS) -> None:
     out.mkdir()
     with open(out / "summary.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(SUMMARY_COLUMNS))
@@ -104,3 +106,20 @@ def test_failure_breakdown_counts_the_failures_of_a_missed_cell():
     (line,) = [s for s in text.splitlines() if s.startswith("| behaviour cloning")]
     assert line.startswith("| behaviour cloning | T | 2/4 | 1 | 1 | 0 | 30.00 |")  # median of the two: upper
     assert "| DAgger" not in text  # 100 %: not a miss
+
+
+def test_report_combines_runs_with_disjoint_cells(tmp_path):
+    """The certified sets from one run, the larger sets from another: one table; a cell in both refuses."""
+    _fake_run(tmp_path / "a", ROWS[:4])
+    _fake_run(tmp_path / "b", ROWS[4:])
+    doc = tmp_path / "doc.md"
+    doc.write_text(f"{START}\n{END}\n")
+    argv = ["--doc", str(doc), "--readme", str(doc), "--img", str(tmp_path / "img")]
+    assert main([str(tmp_path / "a"), str(tmp_path / "b"), *argv]) == 0
+    text = doc.read_text()
+    assert text.count("git commit abc") == 2  # one provenance line per run (README section here)
+    assert "behaviour cloning on T, box5: 60 % vs 10 %" in text
+    assert (tmp_path / "img" / "success_vs_uncertainty.png").stat().st_size > 0
+    _fake_run(tmp_path / "c", ROWS[3:5])
+    with pytest.raises(SystemExit, match="cell bc/T/certified is in both"):
+        main([str(tmp_path / "a"), str(tmp_path / "c"), *argv])
