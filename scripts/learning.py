@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from agents.learn.train import EVAL_SEED0, TrainSpec
+from agents.plan_library import PLAN_CHOICES
 from scripts.common import use_file_backend
 
 DEFAULT_OUT = Path("out/learning")
@@ -128,14 +129,14 @@ def _wilson(k: int, n: int) -> tuple[float, float]:
     return wilson_interval(k, n)
 
 
-def expert_success(spec: TrainSpec, episodes: int) -> int:
+def expert_success(spec: TrainSpec, episodes: int, plan: str = "largest") -> int:
     """Successes of the certified expert in ``spec``'s evaluation environment, same seeds as the runs."""
     from agents.evaluate import load_certificate
     from agents.expert import CertifiedExpert
     from agents.learn.ppo import evaluate_success
     from agents.learn.train import env_factory
 
-    cert = load_certificate(spec.shape, None)
+    cert = load_certificate(spec.shape, None, plan)
     env = env_factory(spec.shape, cert, "sparse", spec.episode_steps, **spec.env_kwargs)()
     rate, _ = evaluate_success(
         env, CertifiedExpert(cert, env.config), list(range(EVAL_SEED0, EVAL_SEED0 + episodes))
@@ -143,12 +144,12 @@ def expert_success(spec: TrainSpec, episodes: int) -> int:
     return round(rate * episodes)
 
 
-def run(variants: list[str], seeds: list[int], out: Path) -> None:
+def run(variants: list[str], seeds: list[int], out: Path, plan: str = "largest") -> None:
     """Train every (variant, seed), then evaluate the expert per variant; appends to ``OUT/runs.jsonl``."""
     from agents.evaluate import load_certificate
     from agents.learn.train import train_agent
 
-    cert = load_certificate(SHAPE, None)
+    cert = load_certificate(SHAPE, None, plan)
     out.mkdir(parents=True, exist_ok=True)
     for v in variants:
         _, base = VARIANTS[v]
@@ -169,7 +170,7 @@ def run(variants: list[str], seeds: list[int], out: Path) -> None:
             print(json.dumps(row), flush=True)
             with open(out / "runs.jsonl", "a") as fh:
                 fh.write(json.dumps(row) + "\n")
-        k = expert_success(base, base.eval_episodes)
+        k = expert_success(base, base.eval_episodes, plan)
         with open(out / "expert.jsonl", "a") as fh:
             fh.write(json.dumps({"variant": v, "successes": k, "episodes": base.eval_episodes}) + "\n")
 
@@ -179,7 +180,7 @@ NOISE_STDS = (1.0, 0.37, 0.08, 0.0)
 DIAGNOSE_EPISODES = 30
 
 
-def diagnose(episode_steps: int = 40) -> str:
+def diagnose(episode_steps: int = 40, plan: str = "largest") -> str:
     """Why plain RL finds no success: crushes under exploration noise, the scale of the dense reward,
     and the goal-grasp distance along the certified plan. Returns a markdown section."""
     from agents.evaluate import load_certificate
@@ -187,7 +188,7 @@ def diagnose(episode_steps: int = 40) -> str:
     from agents.learn.ppo import evaluate_success
     from agents.learn.train import env_factory
 
-    cert = load_certificate(SHAPE, None)
+    cert = load_certificate(SHAPE, None, plan)
     env = env_factory(SHAPE, cert, "dense", episode_steps)()
     rows = [
         f"| action noise std | episodes | crushed | mean length (of {episode_steps}) | success at the end |",
@@ -297,7 +298,8 @@ set started at the certificate's first waypoints:
 CONDITIONS = {"nominal": {}, "finger friction 1.0": {"finger_friction": 1.0}}
 
 
-def cross(out: Path, variants: tuple[str, ...] = ("residual", "residual-friction")) -> None:
+def cross(out: Path, variants: tuple[str, ...] = ("residual", "residual-friction"),
+          plan: str = "largest") -> None:
     """Every residual model (and the expert) in every condition of :data:`CONDITIONS`, the same
     fixed-seed episodes; writes ``OUT/cross.jsonl``."""
     from agents.evaluate import load_certificate
@@ -306,7 +308,7 @@ def cross(out: Path, variants: tuple[str, ...] = ("residual", "residual-friction
     from agents.learn.train import env_factory
     from agents.learn.wrappers import ResidualAgent
 
-    cert = load_certificate(SHAPE, None)
+    cert = load_certificate(SHAPE, None, plan)
     seeds = list(range(EVAL_SEED0, EVAL_SEED0 + FINAL_EPISODES))
     rows = []
     for cond, kw in CONDITIONS.items():
@@ -341,7 +343,7 @@ def cross(out: Path, variants: tuple[str, ...] = ("residual", "residual-friction
 PLAIN = ("ppo-curriculum", "ppo-sparse-shaped", "sac-sparse-shaped")
 
 
-def plain_outcomes(out: Path) -> None:
+def plain_outcomes(out: Path, plan: str = "largest") -> None:
     """Where the plain RL agents' fingers end: per model, over the final-evaluation episodes, the
     median distance of each finger to its goal position, crushes, the median object error, and
     successes; writes ``OUT/plain.jsonl``."""
@@ -349,7 +351,7 @@ def plain_outcomes(out: Path) -> None:
     from agents.learn.ppo import SB3Agent
     from agents.learn.train import env_factory
 
-    cert = load_certificate(SHAPE, None)
+    cert = load_certificate(SHAPE, None, plan)
     goal = np.asarray(cert.waypoints, float)[-1]
     rows = []
     for v in PLAIN:
@@ -584,17 +586,19 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     p.add_argument("--out", type=Path, default=DEFAULT_OUT)
     p.add_argument("--doc", type=Path, default=DOC)
+    p.add_argument("--plan", choices=PLAN_CHOICES, default=PLAN_CHOICES[0],
+                   help="the square's shipped certificate (the runs of docs/learning.md used 'mip')")
     args = p.parse_args(argv)
     if args.command == "run":
-        run(args.variants, args.seeds, args.out)
+        run(args.variants, args.seeds, args.out, args.plan)
         return 0
     if args.command == "cross":
-        cross(args.out)
-        plain_outcomes(args.out)
+        cross(args.out, plan=args.plan)
+        plain_outcomes(args.out, args.plan)
         return 0
     if args.command == "diagnose":
         args.out.mkdir(parents=True, exist_ok=True)
-        text = diagnose()
+        text = diagnose(plan=args.plan)
         (args.out / "diagnosis.md").write_text(text)
         print(text)
         return 0
