@@ -123,3 +123,11 @@ def test_report_combines_runs_with_disjoint_cells(tmp_path):
     _fake_run(tmp_path / "c", ROWS[3:5])
     with pytest.raises(SystemExit, match="cell bc/T/certified is in both"):
         main([str(tmp_path / "a"), str(tmp_path / "c"), *argv])
+
+
+def test_imitation_diag_reports_a_missing_model(tmp_path, capsys):
+    from scripts.imitation_diag import main as diag
+
+    assert diag(["--shapes", "square", "--agents", "bc", "--episodes", "1", "--models", str(tmp_path)]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].startswith("| agent | shape | success") and out[2] == "| bc | square | no trained model |"
