@@ -26,6 +26,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from agents.evaluate import markdown_table
 from agents.metrics import wilson_interval
 from certifier.jsonio import atomic_write
@@ -261,6 +263,43 @@ def combined(runs: list[Run]) -> list[dict[str, Any]]:
     return rows
 
 
+def pose_coverage(runs: list[Run]) -> str:
+    """Per shape and pose set: how many of the initial poses run lie outside the certified initial set
+    (modulo the shape's rotational symmetry) and the largest |θ| among them (modulo symmetry). Poses
+    that overlap either finger start are redrawn by the harness, so a large set holds only the poses
+    the first waypoints leave room for; this says how far beyond the guarantee a cell really went."""
+    from agents.evaluate import load_certificate
+    from certifier.geometry.symmetry import symmetry_group
+
+    lines = []
+    for run in runs:
+        if run.config.get("certificates_dir"):
+            continue
+        first_agent = run.config["agents"][0] if run.config.get("agents") else None
+        for shape in run.config["shapes"]:
+            cert = load_certificate(shape, None, run.config["plan"])
+            sym = symmetry_group(cert.shape)
+            for ps in run.config["pose_sets"]:
+                cell = (first_agent, shape, ps)
+                eps = [e for e in run.episodes if (e["agent"], e["shape"], e["pose_set"]) == cell]
+                if not eps:
+                    continue
+                poses = [np.array([float(e["x0"]), float(e["y0"]), float(e["theta0"])]) for e in eps]
+                outside = sum(not any(cert.initial_set.contains(sym.rotate_pose(q, a)) for a in sym.angles)
+                              for q in poses)
+                theta = max(abs(float(sym.angle_offset(q[2]))) for q in poses)
+                share = 100 * outside / len(poses)
+                lines.append(f"| {shape} | {ps} | {len(poses)} | {outside} ({share:.0f} %) | "
+                             f"{math.degrees(theta):.1f} |")
+    if not lines:
+        return ""
+    return ("Initial poses run per shape and pose set (the same for every agent): how many lie outside the "
+            "certified initial set (modulo the shape's symmetry), and the largest |θ| among them (modulo "
+            "symmetry). Poses overlapping a finger start are redrawn, so the larger sets hold only what the "
+            "first fingers leave room for.\n\n| shape | pose set | poses | outside the certified set | "
+            "largest abs(θ) ° |\n|---|---|---|---|---|\n" + "\n".join(lines) + "\n")
+
+
 def doc_section(runs: list[Run]) -> str:
     """The generated part of docs/results_table.md."""
     rows = combined(runs)
@@ -272,6 +311,9 @@ def doc_section(runs: list[Run]) -> str:
         breakdown = failure_breakdown(run.rows, run.episodes, int(run.config.get("episode_steps", 200)))
         if breakdown:
             parts.append(breakdown)
+    coverage = pose_coverage(runs)
+    if coverage:
+        parts.append("### Initial poses\n\n" + coverage)
     parts.append("### Every cell\n\n" + markdown_table(rows))
     return "\n".join(parts)
 

@@ -6,6 +6,7 @@ import csv
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from agents.evaluate import SUMMARY_COLUMNS, EvalConfig
@@ -131,3 +132,15 @@ def test_imitation_diag_reports_a_missing_model(tmp_path, capsys):
     assert diag(["--shapes", "square", "--agents", "bc", "--episodes", "1", "--models", str(tmp_path)]) == 0
     out = capsys.readouterr().out.splitlines()
     assert out[0].startswith("| agent | shape | success") and out[2] == "| bc | square | no trained model |"
+
+
+def test_pose_coverage_counts_poses_outside_the_certified_set(tmp_path):
+    """Modulo symmetry: the square turned by 90° at the nominal position is inside; 5 cm off is not."""
+    from scripts.results_report import Run, pose_coverage
+
+    cfg = {"shapes": ["square"], "pose_sets": ["box5"], "agents": ["expert"], "plan": "largest"}
+    cell = {"agent": "expert", "shape": "square", "pose_set": "box5"}
+    eps = [{**cell, "x0": str(x), "y0": "0", "theta0": str(t)}
+           for x, t in ((0.0, 0.0), (0.0, np.pi / 2), (0.05, 0.1))]
+    text = pose_coverage([Run(tmp_path, [], cfg, "", "", eps)])
+    assert "| square | box5 | 3 | 1 (33 %) | 5.7 |" in text
