@@ -34,7 +34,7 @@ import numpy as np
 
 from certifier.geometry import Shape
 from certifier.planners.base import Candidate, PlanRequest, Proposals
-from certifier.planners.goals import GoalGrasp, GoalSource, goal_list, ray_contact, snap_to_contact
+from certifier.planners.goals import GoalDrivenPlanner, GoalGrasp, GoalSource, ray_contact, snap_to_contact
 from certifier.planners.ring import extra_angles
 from certifier.verify.exact import finger_clearances
 
@@ -79,7 +79,7 @@ class FunnelOptions:
             raise ValueError("FunnelOptions: extra_clearance must be positive")
 
 
-class FunnelPlanner:
+class FunnelPlanner(GoalDrivenPlanner):
     """Funnels onto each goal grasp with a verifier-bisected back-off (module docstring)."""
 
     name = "funnel"
@@ -89,23 +89,13 @@ class FunnelPlanner:
     ) -> None:
         """Candidates are generated for each goal grasp in order (a :class:`GoalSource` is computed
         when the first goal is needed)."""
-        self.goals = goal_list(goals)
+        super().__init__(goals)
         self.options = options
 
     @property
     def notes(self) -> tuple[str, ...]:
         """Why the goal-grasp tries failed (a lazy goal source's notes, once computed)."""
         return self.goals.notes if isinstance(self.goals, GoalSource) else ()
-
-    @property
-    def deadline(self) -> float | None:
-        """The end of the search's planners' share (``time.perf_counter()``), for a lazy goal source."""
-        return self.goals.deadline if isinstance(self.goals, GoalSource) else None
-
-    @deadline.setter
-    def deadline(self, value: float | None) -> None:
-        if isinstance(self.goals, GoalSource):
-            self.goals.deadline = value
 
     def propose(self, shape: Shape, request: PlanRequest) -> Proposals:
         """Bisected back-offs per goal grasp; needs the verifier's results sent back."""

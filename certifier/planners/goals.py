@@ -221,6 +221,26 @@ def goal_list(goals: Sequence[GoalGrasp] | GoalSource) -> list[GoalGrasp] | Goal
     return goals if isinstance(goals, GoalSource) else list(goals)
 
 
+class GoalDrivenPlanner:
+    """Base of the planners that work goal grasp by goal grasp (funnel, ring): keeps the goals (a
+    :class:`GoalSource` as it is, computed when the first goal is needed) and passes the search's
+    :attr:`deadline` on to it."""
+
+    def __init__(self, goals: Sequence[GoalGrasp] | GoalSource) -> None:
+        """Candidates are generated for each goal grasp in order."""
+        self.goals = goal_list(goals)
+
+    @property
+    def deadline(self) -> float | None:
+        """The end of the search's planners' share (``time.perf_counter()``), for a lazy goal source."""
+        return self.goals.deadline if isinstance(self.goals, GoalSource) else None
+
+    @deadline.setter
+    def deadline(self, value: float | None) -> None:
+        if isinstance(self.goals, GoalSource):
+            self.goals.deadline = value
+
+
 def _observable_with_extra_fingers(
     shape: Shape,
     n_fingers: int,

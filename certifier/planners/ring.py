@@ -45,10 +45,10 @@ from certifier.geometry import Shape
 from certifier.geometry.primitives import angle_distance, edge_vectors, unit_normals, wrap_angle
 from certifier.planners.base import Candidate, PlanRequest, Proposals
 from certifier.planners.goals import (
+    GoalDrivenPlanner,
     GoalGrasp,
     GoalSource,
     _facets_of,
-    goal_list,
     ray_contact,
     snap_to_contact,
 )
@@ -91,7 +91,7 @@ class RingOptions:
     ray_contact_shift: float = 5e-3
 
 
-class RingPlanner:
+class RingPlanner(GoalDrivenPlanner):
     """Ring cages closing by radial squeezes onto each of the given goal grasps (module docstring)."""
 
     name = "ring"
@@ -99,18 +99,8 @@ class RingPlanner:
     def __init__(self, goals: Sequence[GoalGrasp] | GoalSource, options: RingOptions = RingOptions()) -> None:
         """Candidates are generated for each goal grasp in order (a :class:`GoalSource` is computed
         when the first goal is needed)."""
-        self.goals = goal_list(goals)
+        super().__init__(goals)
         self.options = options
-
-    @property
-    def deadline(self) -> float | None:
-        """The end of the search's planners' share (``time.perf_counter()``), for a lazy goal source."""
-        return self.goals.deadline if isinstance(self.goals, GoalSource) else None
-
-    @deadline.setter
-    def deadline(self, value: float | None) -> None:
-        if isinstance(self.goals, GoalSource):
-            self.goals.deadline = value
 
     def propose(self, shape: Shape, request: PlanRequest) -> Proposals:
         """Candidates over the option grid, goal by goal; the verifier's results are not needed."""
