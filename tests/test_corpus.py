@@ -166,3 +166,31 @@ def test_failure_kinds_name_the_executor_and_the_goal_grasp_deadline():
     assert corpus.irregular_failure_kind("no goal grasp for the funnel; none is observable") == (
         "no observable form-closure goal grasp")
     assert corpus.quantile([3.0, 1.0, 2.0], 0.9) == 3.0 and corpus.quantile([], 0.5) is None
+
+
+def test_the_shipped_corpus_matches_its_manifest_and_its_datasheet_is_generated():
+    manifest = corpus.check_manifest(corpus.SHIPPED_CORPUS)  # every file's SHA-256
+    assert manifest["name"] == "certgrasp-irregular" and manifest["counts"]["shapes"] >= 50
+    shipped = (corpus.SHIPPED_CORPUS / corpus.DATASHEET_FILE).read_text()
+    assert shipped == corpus.datasheet(corpus.SHIPPED_CORPUS, manifest["title"])
+
+
+def test_the_irregular_benchmark_doc_is_the_report_of_the_corpus_records(tmp_path):
+    from pathlib import Path
+
+    from scripts.bench import sets as bench
+
+    doc = tmp_path / "irr.md"
+    assert bench.main(["--from-corpus", "data/irregular-corpus", "--irregular", "50",
+                       "--irregular-doc", str(doc)]) == 0
+    shipped = (Path(__file__).resolve().parent.parent / "docs" / "bench_sets_irregular.md").read_text()
+    # the first paragraph names the command (here with another --irregular-doc); the rest is equal
+    assert doc.read_text().split("\n\n", 2)[2] == shipped.split("\n\n", 2)[2]
+
+
+@pytest.mark.slow
+def test_every_shipped_certificate_loads_checked_and_one_reverifies():
+    entries = list(corpus.iter_corpus(corpus.SHIPPED_CORPUS, status=corpus.CERTIFIED))
+    certs = [e.certificate() for e in entries]
+    assert certs and all(c.is_certified for c in certs)
+    assert entries[0].certificate(reverify=True).is_certified
