@@ -460,16 +460,15 @@ def _cell_key(
 
     The environment's whole configuration is part of it (success tolerances and termination rule
     included), and so is the source of the environment's success and termination code and of the
-    episode-level oracle, so a cell computed under another success test is never reused; so are
+    episode-level oracle and the independent verifier it runs (:func:`_verdict_sources`), so a cell
+    computed under another success test or verifier is never reused; so are
     the plan choice (``cfg.plan``) and the certificate's content hash (its initial set, from which
     the pose sets come, included), so a cell of one shipped plan is never reused for another.
     """
     h = hashlib.sha256()
     h.update(json.dumps(env_config.to_dict(), sort_keys=True, default=str).encode())
-    for mod in ("grasp_env.env", "grasp_env.rewards", "grasp_env.config", "certifier.trajectory"):
-        spec = importlib.util.find_spec(mod)
-        if spec is not None and spec.origin:
-            h.update(Path(spec.origin).read_bytes())
+    for path in _verdict_sources():
+        h.update(path.read_bytes())
     for part in (
         agent,
         shape,
@@ -495,6 +494,28 @@ def _cell_key(
             if spec is not None and spec.origin:
                 h.update(Path(spec.origin).read_bytes())
     return h.hexdigest()[:20]
+
+
+#: Modules whose source decides a cell's success, termination and oracle verdicts (hashed into the key).
+_VERDICT_MODULES = ("grasp_env.env", "grasp_env.rewards", "grasp_env.config", "certifier.trajectory")
+#: Packages whose every module is hashed too: the independent verifier the episode-level oracle runs.
+_VERDICT_PACKAGES = ("certifier.verify",)
+
+
+def _verdict_sources() -> list[Path]:
+    """Source files of :data:`_VERDICT_MODULES` and of every module of :data:`_VERDICT_PACKAGES`, in a
+    fixed order (a change to the verifier invalidates the cached cells' certification column)."""
+    paths = []
+    for mod in _VERDICT_MODULES:
+        spec = importlib.util.find_spec(mod)
+        if spec is not None and spec.origin:
+            paths.append(Path(spec.origin))
+    for pkg in _VERDICT_PACKAGES:
+        spec = importlib.util.find_spec(pkg)
+        if spec is not None and spec.submodule_search_locations:
+            for loc in spec.submodule_search_locations:
+                paths += sorted(Path(loc).glob("*.py"))
+    return paths
 
 
 def _certify_count(cfg: EvalConfig, agent: str, pose_set: str) -> int:

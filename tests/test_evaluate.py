@@ -178,3 +178,12 @@ def test_models_trained_on_another_certificate_are_skipped(tmp_path):
     assert "trained on another certificate" in reasons["bc"]
     assert "records no certificate" in reasons["dagger"]
     assert len(list((tmp_path / "cells").glob("*.pkl"))) == 1  # the expert's cell only
+
+
+def test_cell_key_hashes_the_verifier_sources():
+    """The episode-level oracle runs the independent verifier: its modules are part of every cell's key."""
+    from agents.evaluate import _verdict_sources
+
+    names = {(p.parent.name, p.name) for p in _verdict_sources()}
+    assert {("verify", "plan.py"), ("verify", "crush.py"), ("certifier", "trajectory.py"),
+            ("grasp_env", "env.py")} <= names
