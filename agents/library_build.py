@@ -20,6 +20,7 @@ it loads back with :func:`agents.plan_library.load_checked`.
 from __future__ import annotations
 
 import datetime as _dt
+import math
 import re
 import time
 from collections.abc import Callable, Sequence
@@ -135,7 +136,7 @@ def search_summary(res: Any, wall_seconds: float) -> dict[str, Any] | None:
             {"candidate": t.candidate, "certified": t.size is not None, "seconds": round(t.seconds, 3),
              "elapsed": round(t.elapsed, 3), "volume": None if t.size is None else t.size.volume,
              "reason": " ".join(str(t.reason).split())[:TRIAL_REASON_CHARS],
-             "limit": getattr(t, "limit", ""), "work": round(float(getattr(t, "work", 0.0)), 1)}
+             "limit": t.limit, "work": round(t.work, 1)}
             for t in trials
         ],
     }
@@ -191,8 +192,6 @@ def set_sizes(cert: Any) -> dict[str, Any] | None:
     against the irregular benchmark's request :data:`agents.corpus.BENCHMARK_REQUEST` (±x × ±y × ±θ):
     whether it contains it, the largest ±θ (degrees) held at ±x and the largest ±t (mm) held at ±θ
     (None: not even at θ = 0, resp. t = 0)."""
-    import math
-
     from certifier.uncertainty import Uncertainty, max_rotation_at, max_translation_at
 
     s = cert.initial_set

@@ -212,7 +212,7 @@ def search(
                 reason = "certified" if res.is_certified else res.failure_summary()
                 verdicts = {k: v["verdict"] for k, v in res.verdicts().items()}
                 now = time.perf_counter()
-                hit = _limit_kind(res) if res.limit_reached else ""
+                hit = res.limit_kind if res.limit_reached else ""
                 st.trials.append(
                     Trial(cand.describe(), verdicts, size, now - t, reason, now - t0, hit, res.work)
                 )
@@ -243,15 +243,6 @@ def search(
             break
     notes = tuple(n for p in planners for n in getattr(p, "notes", ()))
     return _result(shape, request, st, config, time.perf_counter() - t0, notes)
-
-
-def _limit_kind(res: PlanResult) -> str:
-    """"time" or "work" when a verification limit stopped ``res``, else ""."""
-    for p in (res.invariance, res.observability):
-        got = p.details.get("limit")
-        if got:
-            return str(got.get("kind", ""))
-    return ""
 
 
 def _judge(cand: Candidate, config: VerifierConfig) -> VerifierConfig:

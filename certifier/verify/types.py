@@ -231,9 +231,18 @@ class PlanResult:
         )
 
     @property
+    def limit_kind(self) -> str:
+        """``"time"`` or ``"work"`` when a :class:`certifier.verify.limits.VerificationLimit` stopped
+        the verification (its UNKNOWN properties carry ``details["limit"]``), else ``""``."""
+        for p in (self.invariance, self.convergence, self.observability):
+            got = p.details.get("limit")
+            if got:
+                return str(got.get("kind", ""))
+        return ""
+
+    @property
     def limit_reached(self) -> bool:
-        """True when a :class:`certifier.verify.limits.VerificationLimit` stopped the verification
-        (its UNKNOWN properties carry ``details["limit"]``)."""
+        """True when a :class:`certifier.verify.limits.VerificationLimit` stopped the verification."""
         return any("limit" in p.details for p in (self.invariance, self.convergence, self.observability))
 
     def verdicts(self) -> dict[str, dict[str, Any]]:
