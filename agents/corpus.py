@@ -323,7 +323,9 @@ def load_manifest(root: str | Path) -> dict[str, Any] | None:
         raise FormatError(f"{path}: format {doc.get('format') if isinstance(doc, dict) else None!r}, "
                           f"expected {DATASET_FORMAT!r}")
     if doc.get("version") != DATASET_VERSION:
-        raise FormatError(f"{path}: dataset version {doc.get('version')!r}, this build reads {DATASET_VERSION}")
+        raise FormatError(
+            f"{path}: dataset version {doc.get('version')!r}, this build reads {DATASET_VERSION}"
+        )
     if not isinstance(doc.get("files"), dict):
         raise FormatError(f"{path}: manifest lacks its 'files' digests")
     return doc
@@ -655,17 +657,18 @@ def datasheet(root: str | Path, title: str = "Certificate library") -> str:
     for b in builds:
         note = f" ({b['note']})" if b.get("note") else ""
         code = b.get("code") or {}
+        dirty = " (uncommitted changes)" if code.get("dirty") else ""
         lines.append(f"- {b.get('started_at', '?')}: `{b.get('command', '?')}` at commit "
-                     f"`{str(code.get('commit') or '?')[:12]}`{' (uncommitted changes)' if code.get('dirty') else ''}"
-                     f"{note}")
+                     f"`{str(code.get('commit') or '?')[:12]}`{dirty}{note}")
     if not builds:
         lines.append("- no build log (`builds.jsonl`) in this library")
     specs = sorted({json.dumps(r["spec"], sort_keys=True) for r in records})
     budgets = sorted({json.dumps(r.get("budget"), sort_keys=True) for r in records})
     lines += ["", f"Planning specs (hashed into the plan key): {'; '.join(f'`{x}`' for x in specs)}. "
-              f"Budgets (not hashed): {'; '.join(f'`{x}`' for x in budgets)}. The search (`certifier.search`) "
-              "judges every candidate with the independent verifier; a record is `certified` only with "
-              "all three verdicts CERTIFIED, and its certificate loaded back with the checked loader.", ""]
+              f"Budgets (not hashed): {'; '.join(f'`{x}`' for x in budgets)}. "
+              "The search (`certifier.search`) judges every candidate with the independent verifier; "
+              "a record is `certified` only with all three verdicts CERTIFIED, and its certificate "
+              "loaded back with the checked loader.", ""]
     for g in generator_description(shapes):
         lines.append(f"- Shapes `{g['spec']}`: `{g['function']}`"
                      + (f" ({g['description']}, drawn from `{g['rng']}`; parameters "
@@ -679,7 +682,8 @@ def datasheet(root: str | Path, title: str = "Certificate library") -> str:
         cert_k = [o for o in tried if any(r["status"] == CERTIFIED and int(r["n_fingers"]) == k
                                           for r in o.records)]
         upto = sum(o.certified_with(k) for o in outcomes)
-        lines.append(f"- **Certified with N ≤ {k}: {upto}/{n_shapes} ({100.0 * upto / max(n_shapes, 1):.1f} %)**; "
+        share = 100.0 * upto / max(n_shapes, 1)
+        lines.append(f"- **Certified with N ≤ {k}: {upto}/{n_shapes} ({share:.1f} %)**; "
                      f"with N = {k}: {len(cert_k)} of the {len(tried)} shapes tried with {k} fingers.")
     sat = sum(o.contains_request for o in outcomes)
     req = BENCHMARK_REQUEST
@@ -727,9 +731,10 @@ def datasheet(root: str | Path, title: str = "Certificate library") -> str:
     ]
     trials = [t for r in records for t in ((r.get("search") or {}).get("trials") or [])]
     if trials:
-        lines.append(f"- Verified candidates: {len(trials)} ({sum(bool(t.get('certified')) for t in trials)} "
-                     "certified); the others by the condition the verifier failed first: "
-                     f"{_tally([failure_kind(str(t.get('reason', ''))) for t in trials if not t.get('certified')])}.")
+        n_certified = sum(bool(t.get("certified")) for t in trials)
+        failed = [failure_kind(str(t.get("reason", ""))) for t in trials if not t.get("certified")]
+        lines.append(f"- Verified candidates: {len(trials)} ({n_certified} certified); the others by the "
+                     f"condition the verifier failed first: {_tally(failed)}.")
     lines += ["", "Most frequent failure reasons (status: first 80 characters):", ""]
     lines += [f"- {count} × {text}" for text, count in failure_reasons(records)] or ["- none"]
     lines += [
@@ -745,10 +750,10 @@ def datasheet(root: str | Path, title: str = "Certificate library") -> str:
         "key (hash of the shape geometry and the planning options).",
         f"- `{INDEX_FILE}`{f' (and `{RECORD_DIR}/<key>.json`)' if manifest is None else ''}: one record per "
         "attempt: the shape itself (`shape`, convex parts in metres) and its spec, N, the spec, the status "
-        "(`certified`, `not_certified`, or the executor's `timeout`, `error`, `killed`) and reason, the set's "
-        "sizes (`set`), and for the search `search`: wall and setup seconds, the time to the first verified "
-        "certificate, whether the request was met, and every verified candidate with its verdict, "
-        "`elapsed` seconds and set volume (reasons truncated).",
+        "(`certified`, `not_certified`, or the executor's `timeout`, `error`, `killed`) and reason, the "
+        "set's sizes (`set`), and for the search `search`: wall and setup seconds, the time to the "
+        "first verified certificate, whether the request was met, and every verified candidate with "
+        "its verdict, `elapsed` seconds and set volume (reasons truncated).",
         "- Load it from a checkout: `from agents.corpus import iter_corpus; for e in iter_corpus(DIR): "
         "e.shape, e.record, e.failure, e.certificate()`; `certificate()` uses the checked loader (content "
         "hash, verdicts, shape and plan key against the record), `certificate(reverify=True)` re-runs the "

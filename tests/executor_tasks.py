@@ -78,10 +78,10 @@ def square_record(shape: dict, spec: dict) -> dict:
 
 def relabelled_certified(shape: dict, spec: dict) -> dict:
     """A library-build task body answering "certified" at once, for format tests only: the shipped
-    cross MIP certificate (a small file) relabelled with this shape and the plan key of (shape, spec) (its verdicts
-    are the cross's, so it is no certificate of this shape; the checked loader accepts it because
-    it re-runs no verifier). Shapes named ``*-1`` are answered "not certified" instead. The search
-    summary is made up: two trials, the second certified at 2.5 s."""
+    cross MIP certificate (a small file) relabelled with this shape and the plan key of (shape,
+    spec) (its verdicts are the cross's, so it is no certificate of this shape; the checked loader
+    accepts it because it re-runs no verifier). Shapes named ``*-1`` are answered "not certified"
+    instead. The search summary is made up: two trials, the second certified at 2.5 s."""
     from dataclasses import replace
 
     from agents.plan_library import PLANS_DIR, plan_key, spec_from_dict

@@ -149,12 +149,14 @@ def test_escalate_tries_a_larger_finger_count_only_where_a_smaller_one_certified
     report = build_library(["irregular:0..1"], library, replace(SEARCH, fingers=(4, 6), escalate=True), FAST,
                            task_fn=T.relabelled_certified)
     assert report.ran == 1 and report.skipped == 2  # N = 4 done before; N = 6 on irregular:1 only
-    assert [(b["fingers"], b["escalate"]) for b in corpus.load_builds(library)] == [([4], False), ([4, 6], True)]
+    builds = [(b["fingers"], b["escalate"]) for b in corpus.load_builds(library)]
+    assert builds == [([4], False), ([4, 6], True)]
     got = sorted((r["shape_spec"], r["n_fingers"], r["status"]) for r in corpus.load_records(library))
     assert got == [("irregular:0", 4, "certified"), ("irregular:1", 4, "not_certified"),
                    ("irregular:1", 6, "not_certified")]
     sheet = corpus.datasheet(library)
-    assert "**Certified with N ≤ 6: 1/2 (50.0 %)**; with N = 6: 0 of the 1 shapes tried with 6 fingers" in sheet
+    assert ("**Certified with N ≤ 6: 1/2 (50.0 %)**; with N = 6: 0 of the 1 shapes tried with 6 fingers"
+            in sheet)
 
 
 def test_failure_kinds_name_the_executor_and_the_goal_grasp_deadline():

@@ -127,10 +127,8 @@ def _build(args: argparse.Namespace) -> int:
 def _datasheet(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from agents.corpus import datasheet
+    from agents.corpus import datasheet, load_manifest
     from certifier.jsonio import atomic_write
-
-    from agents.corpus import load_manifest
 
     manifest = load_manifest(args.dir) if Path(args.dir).is_dir() else None
     title = args.title or (manifest or {}).get("title") or "Certificate library"
