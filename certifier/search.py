@@ -364,7 +364,14 @@ def default_planners(
     ``ring_options``: the ring planner's :class:`~certifier.planners.ring.RingOptions` (None: its
     defaults)."""
     from certifier.errors import InfeasibleError
-    from certifier.planners import FunnelPlanner, GivenPlans, MipPlanner, RingPlanner, goal_of_plan
+    from certifier.planners import (
+        FunnelOptions,
+        FunnelPlanner,
+        GivenPlans,
+        MipPlanner,
+        RingPlanner,
+        goal_of_plan,
+    )
     from certifier.planners.goals import GoalSource
 
     given_goals = []
@@ -374,8 +381,11 @@ def default_planners(
         except InfeasibleError:
             continue
     # computed when the funnel first needs them, inside the search's budget (its deadline)
-    goals = GoalSource(shape, request.n_fingers, request.finger_radius, given_goals)
-    funnel = FunnelPlanner(goals)
+    funnel_options = FunnelOptions()
+    goals = GoalSource(
+        shape, request.n_fingers, request.finger_radius, given_goals, max_count=funnel_options.max_goals
+    )
+    funnel = FunnelPlanner(goals, funnel_options)
     ring = RingPlanner(goals) if ring_options is None else RingPlanner(goals, ring_options)
     return [GivenPlans(list(given)), funnel, ring, MipPlanner()]
 

@@ -76,13 +76,13 @@ def _fake(certified: bool) -> SimpleNamespace:
 def test_funnel_bisects_the_backoff_with_the_verifier() -> None:
     sq = get_shape("square")
     goal = goal_of_plan(sq, Certificate.from_json(shipped_path("square")).waypoints, R, "shipped")
-    opts = FunnelOptions(start_backoff=2e-3, max_backoff=8e-3, max_trials=5, resolution=0.5e-3)
+    opts = FunnelOptions(start_backoff=2e-3, max_backoff=8e-3, max_trials=5, resolution=0.5e-3, max_goals=1)
     gen = FunnelPlanner([goal, goal], opts).propose(sq, PlanRequest())
     seen = [next(gen).params["backoff_mm"]]
     for verdict in (True, False, True, False):  # 2 ok, 4 no, 3 ok, 3.5 no
         seen.append(gen.send(_fake(verdict)).params["backoff_mm"])
     assert seen == pytest.approx([2.0, 4.0, 3.0, 3.5, 3.25])
-    with pytest.raises(StopIteration):  # certified with the first goal: the second is not tried
+    with pytest.raises(StopIteration):  # certified with the first goal, max_goals=1: no second
         gen.send(_fake(True))
     gen = FunnelPlanner([goal], opts).propose(sq, PlanRequest())
     seen = [next(gen).params["backoff_mm"]]
@@ -90,6 +90,61 @@ def test_funnel_bisects_the_backoff_with_the_verifier() -> None:
         while True:
             seen.append(gen.send(_fake(False)).params["backoff_mm"])
     assert seen == pytest.approx([2.0, 1.0, 0.5, 0.25])  # halved down to the smallest back-off
+
+
+def _lanes(planner: FunnelPlanner, shape, request: PlanRequest, verdict) -> list[dict]:
+    """Every candidate's params, each answered by ``verdict(params)``."""
+    gen = planner.propose(shape, request)
+    seen = [next(gen).params]
+    try:
+        while True:
+            seen.append(gen.send(_fake(verdict(seen[-1]))).params)
+    except StopIteration:
+        return seen
+
+
+def test_funnel_bisects_several_goals_until_max_goals_have_certified() -> None:
+    sq = get_shape("square")
+    goal = goal_of_plan(sq, Certificate.from_json(shipped_path("square")).waypoints, R, "shipped")
+    goals = [GoalGrasp(goal.points, goal.facets, f"g{k}") for k in range(4)]
+    opts = FunnelOptions(max_trials=2, max_goals=2)
+    # g0 never certifies (it does not count), g1 and g2 certify at 2 mm: g3 is not tried
+    seen = _lanes(FunnelPlanner(goals, opts), sq, PlanRequest(), lambda p: p["goal"] != "g0")
+    assert [(p["goal"], round(p["backoff_mm"], 6)) for p in seen] == [
+        ("g0", 2.0), ("g0", 1.0), ("g1", 2.0), ("g1", 4.0), ("g2", 2.0), ("g2", 4.0)
+    ]
+    assert all("extra_start_mm" not in p for p in seen)  # 4 contacts, 4 fingers: no extra fingers
+
+
+def test_funnel_runs_a_lane_per_extra_finger_start() -> None:
+    shape = get_shape("irregular:0")
+    angles = (0.5, 2.6, 4.4, 5.5)
+    pts = [snap_to_contact(shape, 0.2 * np.array([math.cos(a), math.sin(a)]), R)[0] for a in angles]
+    goal = _goal(shape, pts)
+    opts = FunnelOptions(max_trials=2, extra_starts=(None, 4e-3))
+    seen = _lanes(FunnelPlanner([goal], opts), shape, PlanRequest(n_fingers=6), lambda p: True)
+    assert [(p.get("extra_start_mm"), round(p["backoff_mm"], 6)) for p in seen] == [
+        (None, 2.0), (None, 4.0), (4.0, 2.0), (4.0, 4.0)
+    ]
+    w = funnel_plan(shape, goal, 6, R, 6e-3, opts, extra_start=4e-3)
+    assert _clearance(shape, w[0])[4:] == pytest.approx(4e-3, abs=2e-6)  # the extras start 4 mm clear
+    assert _clearance(shape, w[-1])[4:] == pytest.approx(opts.extra_clearance, abs=2e-6)
+    with pytest.raises(ValueError, match="extra_starts"):
+        FunnelOptions(extra_starts=(0.0,))
+
+
+def test_funnel_lanes_share_the_time_to_the_deadline() -> None:
+    import time
+
+    sq = get_shape("square")
+    goal = goal_of_plan(sq, Certificate.from_json(shipped_path("square")).waypoints, R, "shipped")
+    goals = [GoalGrasp(goal.points, goal.facets, f"g{k}") for k in range(2)]
+    planner = FunnelPlanner(goals, FunnelOptions(max_trials=3, lane_trials=1))
+    planner.deadline = time.perf_counter() - 1.0  # past: every lane runs its lane_trials only
+    seen = _lanes(planner, sq, PlanRequest(), lambda p: True)
+    assert [(p["goal"], round(p["backoff_mm"], 6)) for p in seen] == [("g0", 2.0), ("g1", 2.0)]
+    planner.deadline = None  # no deadline: full bisections
+    assert len(_lanes(planner, sq, PlanRequest(), lambda p: True)) == 6
 
 
 def test_a_funnel_onto_the_square_goal_is_certified() -> None:
@@ -177,9 +232,22 @@ def test_request_funnel_starts_clear_of_the_requested_box_and_ends_on_the_goal()
     assert np.linalg.norm(smaller[0] - smaller[-1], axis=1).max() < np.linalg.norm(w[0] - w[-1], axis=1).max()
     everything = PlanRequest(uncertainty=Uncertainty((0.0, 0.0, math.pi)))
     assert request_funnel(sq, goal, everything, 1e-3, 1.0) is None
-    gen = FunnelPlanner([goal]).propose(sq, req)
-    next(gen)
-    assert gen.send(_fake(True)).params["request_scale"] == 1.0  # first certified: the request's funnel
+    # after every lane, onto the first certified lane's goal at its largest back-off (4 mm), once
+    seen = _lanes(FunnelPlanner([goal], FunnelOptions(max_trials=2)), sq, req, lambda p: True)
+    assert [(p.get("extra_start_mm"), round(p["backoff_mm"], 6), p.get("request_scale")) for p in seen] == [
+        (None, 2.0, None),
+        (None, 4.0, None),
+        (4.0, 2.0, None),  # the first lane failed nowhere: the fixed-extras lane starts at 2 mm
+        (4.0, 4.0, None),
+        (None, 4.0, 1.0),
+        (None, 4.0, 0.6),
+    ]
+    # a first lane that fails at 4 mm: the fixed-extras lane starts there
+    seen = _lanes(FunnelPlanner([goal], FunnelOptions(max_trials=2)), sq, PlanRequest(n_fingers=5),
+                  lambda p: p["backoff_mm"] < 3.0 or "extra_start_mm" in p)
+    assert [(p.get("extra_start_mm"), round(p["backoff_mm"], 6)) for p in seen] == [
+        (None, 2.0), (None, 4.0), (4.0, 4.0), (4.0, 8.0)
+    ]
 
 
 def test_the_mip_planner_starts_no_solve_past_the_search_deadline(monkeypatch) -> None:
@@ -238,3 +306,28 @@ def test_the_mip_build_screens_no_goal_grasp_past_its_deadline() -> None:
     past = time.perf_counter() - 1.0
     out = solve_grasp(get_shape("square"), GraspConfig(n_fingers=4, n_steps=2), deadline=past)
     assert out.plan is None and "stopped at its deadline" in out.reason
+
+
+def test_goal_source_screens_for_more_goals_only_when_asked(monkeypatch) -> None:
+    from certifier.planners import goals as goals_module
+
+    sq = get_shape("square")
+    goal = goal_of_plan(sq, Certificate.from_json(shipped_path("square")).waypoints, R, "shipped")
+    found = [GoalGrasp(goal.points + 1e-3 * k, goal.facets, f"mip-goal-{k}") for k in range(3)]
+    calls = []
+
+    def fake(shape, n_fingers, radius, max_count=1, deadline=None):
+        calls.append(max_count)
+        return found[:max_count], (f"note {max_count}",)
+
+    monkeypatch.setattr(goals_module, "goal_grasps", fake)
+    given = GoalGrasp(goal.points, goal.facets, "given")
+    source = goals_module.GoalSource(sq, 4, R, [given], max_count=3)
+    it = iter(source)
+    assert [next(it).source, next(it).source] == ["given", "mip-goal-0"]
+    assert calls == [1]  # the first found goal: the cheapest screen only
+    assert [g.source for g in it] == ["mip-goal-1", "mip-goal-2"]  # the first is not repeated
+    assert calls == [1, 3] and source.notes == ("note 1", "note 3")
+    assert len(source) == 4 and calls == [1, 3]  # computed once per count
+    with pytest.raises(ValueError, match="max_count"):
+        goals_module.GoalSource(sq, 4, R, max_count=0)

@@ -9,17 +9,24 @@ the most clearance at ``d`` with the whole segment collision-free at the nominal
 (:func:`funnel_directions`): a finger in a concave corner touches two edges, and backing it off
 along one edge's normal would push it into the other. Fingers beyond the goal's contacts (N larger
 than the grasp) sit in the widest angular gaps between the goal fingers (seen from the origin),
-start ``d + extra_clearance`` clear of the object along their ray and end ``extra_clearance``
-clear, closing the gaps through which the object would otherwise escape at a larger ``d``.
+start ``d + extra_clearance`` clear of the object along their ray (or a fixed clearance, below) and
+end ``extra_clearance`` clear, closing the gaps through which the object would otherwise escape at
+a larger ``d``.
 
 How far ``d`` may go is the verifier's question: the planner bisects it, per goal grasp, starting at
 ``start_backoff``, doubling while the verifier certifies (up to ``max_backoff``) and halving when it
 does not (down to ``min_backoff``); the result of every candidate comes back through
-``generator.send``. After a goal's first certified back-off, when the user requested an
-uncertainty, the planner also proposes funnels whose fingers each start just clear of the object
-over the requested box (:func:`request_funnel`, per finger, not one uniform back-off). A refuted
-observability (a property of the final fingers, the same for every
-back-off) moves on to the next goal at once. The search then grows the best funnel backwards
+``generator.send``. A goal with fewer contacts than fingers gets one more bisection per fixed
+start clearance of the extra fingers (``extra_starts``), beginning at the back-off the first one
+could not certify: extra fingers that stay near the object leave less room for the escapes that
+stop the goal fingers' back-off. The planner goes on to the next goal grasps until ``max_goals``
+of them have certified (the search keeps the largest set; different goals give very different
+sets), sharing the time left until the search's deadline among the bisections still to run
+(``share_time``). After all the bisections, when the user requested an uncertainty, the planner
+also proposes funnels onto the first certified goal whose fingers each start just clear of the
+object over the requested box (:func:`request_funnel`, per finger, not one uniform back-off). A
+refuted observability (a property of the final fingers, the same for every back-off) moves on to
+the next goal at once. The search then grows the best funnel backwards
 (:class:`certifier.planners.growth.GrowthPlanner`) to enlarge its set. Nothing here is a
 certificate: only the verifier's three CERTIFIED verdicts are.
 """
@@ -27,8 +34,10 @@ certificate: only the verifier's three CERTIFIED verdicts are.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+import time
+from collections.abc import Generator, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -60,10 +69,24 @@ class FunnelOptions:
     turn_step: float = math.radians(5.0)
     #: Final clearance of the fingers beyond the goal's contacts.
     extra_clearance: float = 2e-3
-    #: Stop after the first goal grasp that certifies (the growth then enlarges it).
-    first_goal_only: bool = True
-    #: After the first certified back-off of a goal, with a requested uncertainty: funnels whose
-    #: fingers each start just clear of the object over the request (scaled by these factors).
+    #: Stop after this many goal grasps have certified (in order; a goal that certifies nothing does
+    #: not count): the search keeps the largest set and the growth enlarges it (1: the first goal
+    #: that certifies only).
+    max_goals: int = 3
+    #: Start clearances of the fingers beyond the goal's contacts, one bisection of the goal fingers'
+    #: back-off per entry (a *lane*): None = ``backoff + extra_clearance`` (they back off with the
+    #: goal fingers); a number = that far clear of the object at the start whatever the back-off
+    #: (they then leave less room to escape through their gaps as the goal fingers back off farther).
+    #: Only for goals with fewer contacts than fingers.
+    extra_starts: tuple[float | None, ...] = (None, 4e-3)
+    #: Share the time left until the search's deadline (:attr:`FunnelPlanner.deadline`) equally
+    #: among the lanes still to run: a lane starts no further candidate past its share once it has
+    #: run ``lane_trials`` of them, so a long bisection of the first goal cannot starve the others.
+    share_time: bool = True
+    lane_trials: int = 4
+    #: After the lanes, with a requested uncertainty: funnels onto the goal of the first lane that
+    #: certified whose fingers each start just clear of the object over the request (scaled by
+    #: these factors).
     request_scales: tuple[float, ...] = (1.0, 0.6)
     #: Clearance over the sampled request poses of such a start.
     request_margin: float = 0.5e-3
@@ -77,6 +100,10 @@ class FunnelOptions:
             raise ValueError("FunnelOptions: need 0 <= max_turn <= pi/2 and turn_step > 0")
         if not self.extra_clearance > 0:
             raise ValueError("FunnelOptions: extra_clearance must be positive")
+        if self.max_goals < 1 or self.lane_trials < 1 or not self.extra_starts:
+            raise ValueError("FunnelOptions: max_goals and lane_trials must be >= 1, extra_starts non-empty")
+        if any(e is not None and not e > 0 for e in self.extra_starts):
+            raise ValueError("FunnelOptions: every extra_starts entry must be None or positive")
 
 
 class FunnelPlanner(GoalDrivenPlanner):
@@ -91,55 +118,123 @@ class FunnelPlanner(GoalDrivenPlanner):
         when the first goal is needed)."""
         super().__init__(goals)
         self.options = options
+        self._deadline: float | None = None
 
     @property
     def notes(self) -> tuple[str, ...]:
         """Why the goal-grasp tries failed (a lazy goal source's notes, once computed)."""
         return self.goals.notes if isinstance(self.goals, GoalSource) else ()
 
+    @property
+    def deadline(self) -> float | None:
+        """The end of the search's planners' share (``time.perf_counter()``): the lanes share the time
+        left until then (``FunnelOptions.share_time``); a lazy goal source stops there too."""
+        return self._deadline
+
+    @deadline.setter
+    def deadline(self, value: float | None) -> None:
+        self._deadline = value
+        GoalDrivenPlanner.deadline.fset(self, value)  # type: ignore[attr-defined]
+
     def propose(self, shape: Shape, request: PlanRequest) -> Proposals:
-        """Bisected back-offs per goal grasp; needs the verifier's results sent back."""
+        """Bisected back-offs per goal grasp and extra-finger start (a lane), the lanes of one goal
+        after another until ``max_goals`` goals have certified; needs the verifier's results sent
+        back. A goal's later lanes (fixed extra-finger starts) begin their bisection at the back-off
+        its first lane could not certify (they exist to go farther). Last, with a requested
+        uncertainty: the request funnels (:func:`request_funnel`) of the first lane that certified,
+        at its largest certified back-off (last: they seldom certify, docs/sets.md)."""
         o = self.options
-        for goal in self.goals:
-            if len(goal.points) > request.n_fingers:
+        n = request.n_fingers
+        certified = 0
+        first: tuple[GoalGrasp, float] | None = None  # the first certified lane's goal and back-off
+        for goal in self.goals:  # a lazy source computes more goals only when asked for them
+            if len(goal.points) > n:
                 continue
-            lo, hi = 0.0, math.inf  # largest certified, smallest not certified
-            d = o.start_backoff
-            for _ in range(o.max_trials):
-                w = funnel_plan(shape, goal, request.n_fingers, request.finger_radius, d, o)
-                if w is None:  # no collision-free start at this back-off
+            extras = o.extra_starts if len(goal.points) < n else (None,)
+            goal_ok, first_fail = False, None
+            for j, extra in enumerate(extras):
+                lanes_left = len(extras) - j + max(o.max_goals - certified - 1, 0) * len(o.extra_starts)
+                lane_end = self._lane_end(lanes_left)
+                d0 = first_fail if j and first_fail is not None else o.start_backoff
+                lo, hi, unobservable = yield from self._bisect(shape, request, goal, extra, d0, lane_end)
+                if unobservable:  # the final fingers, the same in every lane: next goal
+                    break
+                if j == 0:
+                    first_fail = hi if math.isfinite(hi) else None
+                if lo > 0.0:
+                    goal_ok = True
+                    first = first or (goal, lo)
+            certified += goal_ok
+            if certified >= o.max_goals:  # before asking a lazy source for another goal
+                break
+        if first is not None and request.uncertainty is not None:  # last: they rarely certify
+            yield from self._request_funnels(shape, request, *first)
+
+    def _lane_end(self, lanes_left: int) -> float | None:
+        """When a lane starts no further candidate (after ``lane_trials``): an equal share of the time
+        left until the deadline among the ``lanes_left`` lanes still to run."""
+        if not self.options.share_time or self._deadline is None:
+            return None
+        return time.perf_counter() + max(self._deadline - time.perf_counter(), 0.0) / max(lanes_left, 1)
+
+    def _request_funnels(
+        self, shape: Shape, request: PlanRequest, goal: GoalGrasp, backoff: float
+    ) -> Proposals:
+        """The request funnels of ``goal`` at a certified ``backoff`` (one per ``request_scales``)."""
+        contacts = goal.contacts + (None,) * (request.n_fingers - len(goal.points))
+        params: dict[str, Any] = {"goal": goal.source, "backoff_mm": backoff * 1e3}
+        for scale in self.options.request_scales:
+            wr = request_funnel(shape, goal, request, backoff, scale, self.options)
+            if wr is not None:
+                yield Candidate(wr, self.name, {**params, "request_scale": scale}, contacts)
+
+    def _bisect(
+        self,
+        shape: Shape,
+        request: PlanRequest,
+        goal: GoalGrasp,
+        extra: float | None,
+        first: float,
+        lane_end: float | None,
+    ) -> Generator[Candidate, Any, tuple[float, float, bool]]:
+        """One lane: the back-off bisection of ``goal`` from ``first`` with the extra fingers starting
+        ``extra`` clear (None: with the back-off). Returns the largest certified back-off (0: none),
+        the smallest one not certified (inf: none) and whether observability was refuted."""
+        o = self.options
+        n = request.n_fingers
+        lo, hi = 0.0, math.inf  # largest certified, smallest not certified
+        d = first
+        for trial in range(o.max_trials):
+            if trial >= o.lane_trials and lane_end is not None and time.perf_counter() > lane_end:
+                break
+            w = funnel_plan(shape, goal, n, request.finger_radius, d, o, extra)
+            if w is None:  # no collision-free start at this back-off
+                hi = d
+            else:
+                contacts = goal.contacts + (None,) * (n - len(goal.points))
+                params: dict[str, Any] = {"goal": goal.source, "backoff_mm": d * 1e3}
+                if extra is not None:
+                    params["extra_start_mm"] = extra * 1e3
+                result = yield Candidate(w, self.name, params, goal_contacts=contacts)
+                if result is not None and result.is_certified:
+                    lo = d
+                elif _unobservable(result):
+                    return lo, hi, True
+                else:
                     hi = d
-                else:
-                    contacts = goal.contacts + (None,) * (request.n_fingers - len(goal.points))
-                    params = {"goal": goal.source, "backoff_mm": d * 1e3}
-                    result = yield Candidate(w, self.name, params, goal_contacts=contacts)
-                    if result is not None and result.is_certified:
-                        if lo == 0.0 and request.uncertainty is not None:  # first certified: try the request
-                            for scale in o.request_scales:
-                                wr = request_funnel(shape, goal, request, d, scale, o)
-                                if wr is not None:
-                                    yield Candidate(
-                                        wr, self.name, {**params, "request_scale": scale}, contacts
-                                    )
-                        lo = d
-                    elif _unobservable(result):  # the final fingers, so every back-off: next goal
-                        break
-                    else:
-                        hi = d
-                if hi == math.inf:
-                    d = min(2.0 * d, o.max_backoff)
-                    if d <= lo:
-                        break
-                elif lo == 0.0:
-                    d = 0.5 * d
-                    if d < o.min_backoff:
-                        break
-                else:
-                    if hi - lo < o.resolution:
-                        break
-                    d = 0.5 * (lo + hi)
-            if lo > 0.0 and o.first_goal_only:
-                return
+            if hi == math.inf:
+                d = min(2.0 * d, o.max_backoff)
+                if d <= lo:
+                    break
+            elif lo == 0.0:
+                d = 0.5 * d
+                if d < o.min_backoff:
+                    break
+            else:
+                if hi - lo < o.resolution:
+                    break
+                d = 0.5 * (lo + hi)
+        return lo, hi, False
 
 
 def funnel_directions(
@@ -235,11 +330,14 @@ def funnel_plan(
     radius: float,
     backoff: float,
     options: FunnelOptions = FunnelOptions(),
+    extra_start: float | None = None,
 ) -> np.ndarray | None:
     """Waypoints (3 or 2, n_fingers, 2): start, pre-contact (when ``backoff >= 2 approach``), goal.
 
-    None when a goal finger has no collision-free back-off segment or an extra finger's ray has no
-    room (see the module docstring for the geometry).
+    The fingers beyond the goal's contacts start ``extra_start`` clear of the object (None:
+    ``backoff + options.extra_clearance``) and end ``options.extra_clearance`` clear. None when a
+    goal finger has no collision-free back-off segment or an extra finger's ray has no room (see the
+    module docstring for the geometry).
     """
     pts = np.asarray(goal.points, dtype=float)
     m = len(pts)
@@ -252,7 +350,8 @@ def funnel_plan(
     end = np.zeros((n_fingers, 2))
     start[:m], end[:m] = pts + backoff * dirs, pts
     pre_frac = options.approach / backoff
-    start[m:] = extra_fingers(shape, pts, n_fingers, radius, options.extra_clearance + backoff)
+    gap0 = options.extra_clearance + backoff if extra_start is None else extra_start
+    start[m:] = extra_fingers(shape, pts, n_fingers, radius, gap0)
     end[m:] = extra_fingers(shape, pts, n_fingers, radius, options.extra_clearance)
     if pre_frac <= 0.5:
         pre = end + pre_frac * (start - end)

@@ -190,30 +190,59 @@ class GoalSource:
     :func:`goal_grasps`, computed on first use, so that a search's budget covers their cost.
 
     The search sets :attr:`deadline` (the end of its planners' share) before asking for them; the
-    search for goal grasps stops there. Iterating yields the goals; :attr:`notes` says why the
-    tries of :func:`goal_grasps` failed (empty until computed).
+    search for goal grasps stops there. Iterating yields the goals: the given ones, the first found
+    one (the cheapest screen, ``max_count=1``), and only when the consumer asks for more, the others
+    of up to ``max_count`` (a second screen), so that a planner's first candidate does not wait for
+    goals it may never use. :attr:`notes` says why the tries of :func:`goal_grasps` failed (empty
+    until computed).
     """
 
-    def __init__(self, shape: Shape, n_fingers: int, radius: float, given: Sequence[GoalGrasp] = ()) -> None:
-        """Nothing is computed here."""
+    def __init__(
+        self,
+        shape: Shape,
+        n_fingers: int,
+        radius: float,
+        given: Sequence[GoalGrasp] = (),
+        max_count: int = 1,
+    ) -> None:
+        """Nothing is computed here. ``max_count``: the most grasps :func:`goal_grasps` finds."""
+        if max_count < 1:
+            raise ValueError(f"GoalSource: max_count must be >= 1, got {max_count}")
         self.shape, self.n_fingers, self.radius = shape, n_fingers, radius
         self.given = list(given)
+        self.max_count = max_count
         self.deadline: float | None = None
         self.notes: tuple[str, ...] = ()
-        self._goals: list[GoalGrasp] | None = None
+        self._found: dict[int, list[GoalGrasp]] = {}
+
+    def _search(self, count: int) -> list[GoalGrasp]:
+        """:func:`goal_grasps` with ``max_count=count`` (computed once per count)."""
+        if count not in self._found:
+            found, notes = goal_grasps(self.shape, self.n_fingers, self.radius, count, deadline=self.deadline)
+            self._found[count] = found
+            self.notes = tuple(dict.fromkeys(self.notes + notes))
+        return self._found[count]
 
     def goals(self) -> list[GoalGrasp]:
-        """The goal grasps (computed once)."""
-        if self._goals is None:
-            found, self.notes = goal_grasps(self.shape, self.n_fingers, self.radius, deadline=self.deadline)
-            self._goals = self.given + found
-        return self._goals
+        """All the goal grasps: the given ones and up to ``max_count`` found ones (computed once)."""
+        return list(iter(self))  # (list(self) would ask __len__, i.e. this method)
 
     def __iter__(self) -> Iterator[GoalGrasp]:
-        return iter(self.goals())
+        yield from self.given
+        first = self._search(1)
+        yield from first
+        if self.max_count > 1 and first:
+            for g in self._search(self.max_count):
+                if not any(_same_grasp(g, f) for f in first):
+                    yield g
 
     def __len__(self) -> int:
         return len(self.goals())
+
+
+def _same_grasp(a: GoalGrasp, b: GoalGrasp) -> bool:
+    """The same finger points (to 1 µm)."""
+    return a.points.shape == b.points.shape and bool(np.allclose(a.points, b.points, rtol=0.0, atol=1e-6))
 
 
 def goal_list(goals: Sequence[GoalGrasp] | GoalSource) -> list[GoalGrasp] | GoalSource:
