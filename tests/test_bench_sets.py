@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from agents.plan_library import largest_plan, largest_seed_candidates, seed_candidates
 from certifier.geometry import get_shape
@@ -180,3 +181,66 @@ class _InlinePool:
 
     def map(self, fn, *its):
         return map(fn, *its)
+
+
+def test_comparison_alternates_the_codes_and_reports_both(tmp_path, monkeypatch) -> None:
+    import json
+    from dataclasses import replace
+
+    ran = []
+
+    def fake(tree, spec, n, budget, growth_share):
+        code = "this" if tree != str(tmp_path / "base") else "baseline"
+        ran.append((spec, n, code))
+        vol = 8.0 if code == "this" else 2.0
+        return replace(_irr(int(spec.split(":")[1]), n, True, 3.0, 9.0), volume=vol)
+
+    (tmp_path / "base" / "scripts" / "bench").mkdir(parents=True)
+    (tmp_path / "base" / "scripts" / "bench" / "sets.py").write_text("")
+    (tmp_path / "base" / "COMMIT").write_text("abcdef0123456789\n")
+    monkeypatch.setattr(bench, "run_cell_in", fake)
+    doc = tmp_path / "cmp.md"
+    argv = [
+        "--against",
+        str(tmp_path / "base"),
+        "--irregular",
+        "2",
+        "--irregular-fingers",
+        "4",
+        "6",
+        "--budget",
+        "5",
+        "--out",
+        str(tmp_path),
+        "--irregular-doc",
+        str(doc),
+    ]
+    assert bench.main(argv) == 0
+    # both codes per cell, the first alternating with seed + N
+    assert ran[:4] == [
+        ("irregular:0", 4, "baseline"),
+        ("irregular:0", 4, "this"),
+        ("irregular:0", 6, "baseline"),
+        ("irregular:0", 6, "this"),
+    ]
+    assert ran[4:6] == [("irregular:1", 4, "this"), ("irregular:1", 4, "baseline")]
+    rows = json.loads((tmp_path / "bench_sets_irregular_compare.json").read_text())
+    assert len(rows) == 8 and {r["code"] for r in rows} == {"baseline", "this"}
+    text = doc.read_text()
+    assert "commit `abcdef012345`" in text
+    assert "| 4 | this | 2/2 | 0/2 | 8 (8) |" in text and "| 4 | baseline | 2/2 | 0/2 | 2 (2) |" in text
+    assert "| ≤ 6 | this |" in text
+    assert "this code 4, baseline 0, equal 0 (of 4)" in text
+    assert "| 1 | 6 | 2 → 8 |" in text
+    ran.clear()
+    assert bench.main([*argv, "--resume"]) == 0
+    assert ran == []  # every pair in the checkpoint
+
+
+@pytest.mark.slow
+def test_a_cell_runs_in_another_source_tree() -> None:
+    from pathlib import Path
+
+    here = str(Path(bench.__file__).resolve().parents[2])
+    cell = bench.run_cell_in(here, "irregular:0", 4, 0.5, 0.4)
+    assert cell.shape == "irregular:0" and cell.n_fingers == 4 and cell.seconds > 0

@@ -498,6 +498,221 @@ def _write(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
+#: What a comparison subprocess runs: one irregular cell with the code of its working directory
+#: (``run_cell``'s signature is the same in the baseline), printed as one JSON line after ``CELL``.
+_CELL_SCRIPT = (
+    "import json, sys\n"
+    "from dataclasses import asdict\n"
+    "from scripts.bench.sets import IRREGULAR_REQUEST, run_cell\n"
+    "a = json.loads(sys.argv[1])\n"
+    "c = run_cell(a['spec'], a['n'], a['budget'], tuple(IRREGULAR_REQUEST), False, False, None,\n"
+    "             a['growth'])\n"
+    "print('CELL' + json.dumps(asdict(c)), flush=True)\n"
+)
+
+
+def run_cell_in(tree: str, spec: str, n: int, budget: float, growth_share: float) -> Cell:
+    """One irregular cell (the irregular request, no seeds) run in a fresh process with the code of
+    the source tree ``tree`` (its ``scripts.bench.sets.run_cell``), so that two versions of the
+    search are measured alike (each pays its own imports)."""
+    import subprocess
+
+    arg = json.dumps({"spec": spec, "n": n, "budget": budget, "growth": growth_share})
+    env = {**os.environ, "PYTHONPATH": str(Path(tree).resolve())}
+    done = subprocess.run(
+        [sys.executable, "-c", _CELL_SCRIPT, arg],
+        cwd=tree,
+        env=env,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    rows = [line[4:] for line in done.stdout.splitlines() if line.startswith("CELL")]
+    if done.returncode != 0 or not rows:
+        raise RuntimeError(f"{tree}: cell {spec} N={n} failed ({done.returncode}): {done.stderr[-2000:]}")
+    row = json.loads(rows[-1])
+    known = set(Cell.__dataclass_fields__)
+    return Cell(**{k: v for k, v in row.items() if k in known})
+
+
+def tree_commit(tree: str) -> str:
+    """The commit of a source tree (``git rev-parse HEAD``, '+changes' when it has uncommitted ones),
+    or the first line of its COMMIT file (a ``git archive`` copy), else '?'."""
+    import subprocess
+
+    git = subprocess.run(
+        ["git", "-C", tree, "rev-parse", "--short=12", "HEAD"], capture_output=True, text=True
+    )
+    if git.returncode == 0 and (Path(tree) / ".git").exists():
+        dirty = subprocess.run(
+            ["git", "-C", tree, "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+        ).stdout.strip()
+        return git.stdout.strip() + ("+changes" if dirty else "")
+    f = Path(tree) / "COMMIT"
+    return f.read_text().split()[0][:12] if f.is_file() else "?"
+
+
+def run_comparison(args: argparse.Namespace, out: Path) -> list[dict]:
+    """``--against DIR``: every irregular shape × finger count run with the code of DIR (the baseline)
+    and with this tree's, one after the other, alternating which goes first (by seed), one process
+    each; checkpointed after every pair (``--resume`` keeps the pairs done)."""
+    path = out / "bench_sets_irregular_compare.json"
+    rows: list[dict] = json.loads(path.read_text()) if args.resume and path.is_file() else []
+    done = {(r["shape"], r["n_fingers"], r["code"]) for r in rows}
+    here = str(Path(__file__).resolve().parents[2])
+    trees = {"baseline": args.against, "this": here}
+    args.commits = {k: tree_commit(v) for k, v in trees.items()}
+    for k in range(args.irregular):
+        seed = args.irregular_start + k
+        spec = f"irregular:{seed}"
+        for n in args.irregular_fingers:
+            order = ("baseline", "this") if (seed + n) % 2 == 0 else ("this", "baseline")
+            for code in order:
+                if (spec, n, code) in done:
+                    continue
+                cell = run_cell_in(trees[code], spec, n, args.budget, args.growth_share)
+                rows.append({"code": code, "order": order.index(code), **asdict(cell)})
+                print(
+                    f"{spec} N={n} {code}: {'certified' if cell.certified else 'not certified'} "
+                    f"volume={_fmt(cell.volume, '.4g')} first={_fmt(cell.first_wall_seconds, '.0f')} s "
+                    f"total={cell.seconds:.0f} s",
+                    flush=True,
+                )
+                _write(path, json.dumps(rows, indent=1))
+            _write(Path(args.irregular_doc), comparison_report(rows, args))
+    _write(Path(args.irregular_doc), comparison_report(rows, args))
+    print(f"wrote {path} and {args.irregular_doc}")
+    return rows
+
+
+def _stats(cells: list[Cell]) -> dict[str, object]:
+    """Summary figures of one code version's cells of one finger count (or best over counts)."""
+    cert = [c for c in cells if c.certified]
+    times = [c.first_wall_seconds for c in cert if c.first_wall_seconds is not None]
+    vols = [c.volume for c in cert if c.volume is not None]
+
+    def med(v: list[float]) -> float | None:
+        return statistics.median(v) if v else None
+
+    return {
+        "n": len(cells),
+        "certified": len(cert),
+        "satisfied": sum(1 for c in cells if c.satisfied),
+        "volume": med(vols),
+        "volume_mean": statistics.fmean(vols) if vols else None,
+        "box": med([c.box_mm or 0.0 for c in cert]),
+        "span": med([c.theta_hi_deg - c.theta_lo_deg for c in cert if c.theta_lo_deg is not None]),
+        "th3": med([c.theta_at_3_deg or 0.0 for c in cert]),
+        "th3_max": max((c.theta_at_3_deg or 0.0 for c in cert), default=None),
+        "t20_max": max((c.xy_at_20_mm or 0.0 for c in cert), default=None),
+        "first": med(times),
+        "first_p90": _pct(times, 0.9),
+        "trials": med([float(c.trials) for c in cells]),
+    }
+
+
+def comparison_report(rows: list[dict], args: argparse.Namespace) -> str:
+    """The markdown report of ``--against`` (e.g. docs/bench_sets_irregular_request.md)."""
+    cells: dict[tuple[str, int, str], Cell] = {}
+    for r in rows:
+        known = {k: v for k, v in r.items() if k in Cell.__dataclass_fields__}
+        cells[(r["shape"], r["n_fingers"], r["code"])] = Cell(**known)
+    pairs = sorted(
+        {(s, n) for s, n, _ in cells if (s, n, "baseline") in cells and (s, n, "this") in cells},
+        key=lambda p: (int(p[0].split(":")[1]), p[1]),
+    )
+    seeds = sorted({s for s, _ in pairs}, key=lambda s: int(s.split(":")[1]))
+    counts = sorted({n for _, n in pairs})
+    commits = getattr(args, "commits", {})
+    cmd = " ".join(args.argv)
+    lines = [
+        "# Certified-set search on irregular shapes with the request ±3 mm × ±20°: baseline against "
+        "this code",
+        "",
+        f"`python -m scripts.bench.sets {cmd}` on this machine (2 cores shared with other jobs, run with "
+        f"`nice -n 19`): {len(seeds)} shapes × finger counts {', '.join(map(str, counts))}, each cell run "
+        f"twice in the same run, once with the baseline code (`{args.against}`, commit "
+        f"`{commits.get('baseline', '?')}`) and once with this tree's (commit `{commits.get('this', '?')}`), "
+        "one after the other in fresh processes, alternating which goes first; "
+        f"{args.budget:g} s search budget per cell ({args.growth_share:.0%} of it for the growth), the "
+        "request ±3 mm × ±3 mm × ±20° (`--uncertainty 3,3,20`), no seed plans. The budget is wall clock, so "
+        "the load of the shared machine changes how many candidates a cell verifies: compare the two "
+        "codes within this run only. Every figure is the independent verifier's (all three properties "
+        "CERTIFIED, with certify's 64-pose adversarial wedge search).",
+        "",
+        "## Summary",
+        "",
+        "Per finger count and, last, the better of the counts per shape ('N ≤ max'); 'box' is the inscribed "
+        "box's ±translation (0 for a certified set without one), 'θ span' the width of the θ range, "
+        "'±θ @ 3 mm' the largest ±θ held with ±3 mm (0 where ±3 mm is not held), '±t @ 20°' the largest "
+        "±t held at ±20°; medians over the certified cells; 'first' the wall-clock seconds to the first "
+        "verified certificate (goal grasps included).",
+        "",
+        "| N | code | certified | containing the request | volume median (mean) mm²·rad | box median | "
+        "θ span median | ±θ @ 3 mm median (max) | ±t @ 20° max | first median / p90 s | trials median |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    groups: list[tuple[str, dict[str, list[Cell]]]] = []
+    for n in counts:
+        groups.append(
+            (str(n), {c: [cells[(s, n, c)] for s, m in pairs if m == n] for c in ("baseline", "this")})
+        )
+    if len(counts) > 1:
+        best: dict[str, list[Cell]] = {}
+        for code in ("baseline", "this"):
+            best[code] = []
+            for s in seeds:
+                mine = [cells[(s, n, code)] for n in counts if (s, n) in pairs]
+                top = max(mine, key=lambda c: (c.satisfied, c.certified, c.volume or 0.0))
+                best[code].append(top)
+        groups.append((f"≤ {max(counts)}", best))
+    for label, by_code in groups:
+        for code in ("baseline", "this"):
+            st = _stats(by_code[code])
+            lines.append(
+                f"| {label} | {code} | {st['certified']}/{st['n']} | {st['satisfied']}/{st['n']} | "
+                f"{_fmt(st['volume'], '.3g')} ({_fmt(st['volume_mean'], '.3g')}) | ±{_fmt(st['box'])} mm | "
+                f"{_fmt(st['span'], '.1f')}° | ±{_fmt(st['th3'], '.1f')}° (±{_fmt(st['th3_max'], '.1f')}°) | "
+                f"±{_fmt(st['t20_max'])} mm | {_fmt(st['first'], '.0f')} / {_fmt(st['first_p90'], '.0f')} | "
+                f"{_fmt(st['trials'], '.0f')} |"
+            )
+    wins = {"this": 0, "baseline": 0, "tie": 0}
+    for s, n in pairs:
+        a, b = cells[(s, n, "baseline")].volume or 0.0, cells[(s, n, "this")].volume or 0.0
+        wins["tie" if abs(a - b) <= 1e-9 * max(a, b, 1.0) else "this" if b > a else "baseline"] += 1
+    lines += [
+        "",
+        f"Larger certified set per cell: this code {wins['this']}, baseline {wins['baseline']}, "
+        f"equal {wins['tie']} (of {len(pairs)}).",
+        "",
+        "## Per shape and finger count",
+        "",
+        "| seed | N | volume baseline → this | box baseline → this | θ range baseline → this | ±θ @ 3 mm → | "
+        "first s → | trials → | this code's best plan / why not |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+
+    def theta(c: Cell) -> str:
+        return "–" if c.theta_lo_deg is None else f"{c.theta_lo_deg:.1f}..{c.theta_hi_deg:.1f}°"
+
+    def box(c: Cell) -> str:
+        return "–" if c.box_mm is None else f"±{c.box_mm:.2f} mm × ±{c.box_deg:.1f}°"
+
+    for s, n in pairs:
+        a, b = cells[(s, n, "baseline")], cells[(s, n, "this")]
+        why = (b.planner if b.certified else b.reason)[:200].replace("|", "/")
+        lines.append(
+            f"| {s.split(':')[1]} | {n} | {_fmt(a.volume, '.3g')} → {_fmt(b.volume, '.3g')} | "
+            f"{box(a)} → {box(b)} | {theta(a)} → {theta(b)} | "
+            f"{_fmt(a.theta_at_3_deg, '.1f')} → {_fmt(b.theta_at_3_deg, '.1f')} | "
+            f"{_fmt(a.first_wall_seconds, '.0f')} → {_fmt(b.first_wall_seconds, '.0f')} | "
+            f"{a.trials} → {b.trials} | {why} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark (module docstring)."""
     from certifier.geometry import shape_names
@@ -558,6 +773,14 @@ def main(argv: list[str] | None = None) -> int:
         help="run nothing: write --irregular-doc from the records of a corpus built by "
         "'certgrasp library build --planner search' (its seeds --irregular-start .. + --irregular - 1)",
     )
+    p.add_argument(
+        "--against",
+        default=None,
+        metavar="DIR",
+        help="irregular shapes: run every cell with the code of the source tree DIR (the baseline, e.g. "
+        "a git archive of main) and with this tree's, alternating, one process each; writes "
+        "OUT/bench_sets_irregular_compare.json and --irregular-doc as a comparison",
+    )
     p.add_argument("--workers", type=int, default=1, help="worker processes (default: 1)")
     p.add_argument("--out", default="out/bench_sets", help="output directory (default: out/bench_sets)")
     p.add_argument(
@@ -578,6 +801,11 @@ def main(argv: list[str] | None = None) -> int:
         p.error(f"--ray-phases takes degrees or 'auto', got {args.ray_phases}")
     if args.irregular < 0 or args.irregular_start < 0 or min(args.irregular_fingers) < 2:
         p.error("--irregular and --irregular-start must be >= 0, --irregular-fingers at least 2")
+    if args.against is not None:
+        if not args.irregular or not (Path(args.against) / "scripts" / "bench" / "sets.py").is_file():
+            p.error("--against needs --irregular N and a source tree with scripts/bench/sets.py")
+        run_comparison(args, Path(args.out))
+        return 0
     if args.from_corpus is not None:
         if not args.irregular:
             p.error("--from-corpus needs --irregular N (the number of seeds to report)")
