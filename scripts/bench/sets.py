@@ -682,6 +682,23 @@ def comparison_report(rows: list[dict], args: argparse.Namespace) -> str:
     for s, n in pairs:
         a, b = cells[(s, n, "baseline")].volume or 0.0, cells[(s, n, "this")].volume or 0.0
         wins["tie" if abs(a - b) <= 1e-9 * max(a, b, 1.0) else "this" if b > a else "baseline"] += 1
+    lines += ["", "Failed candidates by the condition the verifier names first (summed over the cells; "
+              "'escape' includes an over-approximate reachable set that reaches the escape boundary "
+              "without a real escape found, UNKNOWN) and, for the cells without a certificate, why:", ""]
+    for code in ("baseline", "this"):
+        tally: dict[str, int] = {}
+        why: dict[str, int] = {}
+        for s_, n in pairs:
+            c = cells[(s_, n, code)]
+            for k, v in (c.failures or {}).items():
+                tally[k] = tally.get(k, 0) + v
+            if not c.certified:
+                k = irregular_failure_kind(c.reason)
+                why[k] = why.get(k, 0) + 1
+        lines.append(
+            f"* {code}: " + (", ".join(f"{k} {tally[k]}" for k in FAILURE_KINDS if tally.get(k)) or "none")
+            + "; not certified: " + (", ".join(f"{k} {v}" for k, v in sorted(why.items())) or "none") + "."
+        )
     lines += [
         "",
         f"Larger certified set per cell: this code {wins['this']}, baseline {wins['baseline']}, "
