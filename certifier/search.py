@@ -11,7 +11,9 @@ between verifications, and a limit on each verification
 ``candidate_seconds``, the latter clipped to what is left of the time budget), so no single
 verification runs past the budget; a verification stopped by its limit is an UNKNOWN trial
 like any other non-certified one (its reason names the limit), sent back to its planner, and the
-search goes on or stops with the best certificate found so far. Every certificate it returns
+search goes on or stops with the best certificate found so far. When the growth of the best plan
+finds nothing larger, the search grows the next largest certified plan of another goal grasp or
+funnel lane (``SearchOptions.growth_seeds``). Every certificate it returns
 carries only the verifier's verdicts: a plan is certified here exactly when all three are
 CERTIFIED. A candidate identical to one verified
 before (two planner rules can give the same plan) gets the earlier verdict without a second run. A
@@ -68,12 +70,18 @@ class SearchOptions:
     #: at the rest).
     growth_share: float = 0.4
     growth: GrowthOptions = GrowthOptions()
+    #: Certified plans the growth starts from, largest first: when the growth of one stops without
+    #: a larger set than the best so far, the next one is grown (the planners' best certified plan
+    #: per goal grasp and funnel lane, :func:`_growth_seeds`), while the growth's budget lasts.
+    growth_seeds: int = 3
     #: Stop at the first certified plan containing the request (else keep maximising the volume).
     stop_at_request: bool = True
     #: The verifier configuration (None: the default one with certify's wedge search).
     verifier: VerifierConfig | None = None
 
     def __post_init__(self) -> None:
+        if self.growth_seeds < 1:
+            raise ValueError(f"SearchOptions: growth_seeds must be >= 1, got {self.growth_seeds}")
         for name in ("time_budget", "candidate_work", "candidate_seconds"):
             v = getattr(self, name)
             if not v > 0:  # also rejects NaN
@@ -155,6 +163,8 @@ class _State:
     best: tuple[Candidate, PlanResult] | None = None
     trials: list[Trial] = field(default_factory=list)
     stop: str = ""
+    #: Every certified candidate, in order, with its set's volume.
+    certified: list[tuple[Candidate, PlanResult, float]] = field(default_factory=list)
 
 
 def search(
@@ -222,6 +232,8 @@ def search(
                         f"{size.describe() if size else reason[:160]}",
                         flush=True,
                     )
+                if res.is_certified and size is not None:
+                    st.certified.append((cand, res, size.volume))
                 if res.is_certified and _better(request, res, None if st.best is None else st.best[1]):
                     st.best = (cand, res)
                 cand = gen.send(res)
@@ -235,14 +247,34 @@ def search(
     if options.grow and st.stop and len(st.trials) < options.max_candidates:  # the planners' share
         st.stop = ""  # is spent; the growth has its own
     phase_end[:] = [options.time_budget, options.max_candidates]
-    while options.grow and st.best is not None and not st.stop and not (options.stop_at_request and met()):
+    seeds = _growth_seeds(st.certified, st.best)[: options.growth_seeds]
+    current = None if st.best is None else (st.best[0], set_size(st.best[1].initial_set).volume)
+    while options.grow and current is not None and not st.stop and not (options.stop_at_request and met()):
         before = st.best
-        vol = set_size(before[1].initial_set).volume
-        run(GrowthPlanner(before[0], vol, options.growth))
-        if st.best is before:  # growth found nothing larger
-            break
+        run(GrowthPlanner(current[0], current[1], options.growth))
+        if st.best is not before:  # a larger set: grow it again
+            current = (st.best[0], set_size(st.best[1].initial_set).volume)
+            continue
+        seeds = [sd for sd in seeds if sd[0] is not current[0]]  # nothing larger: the next seed
+        current = seeds.pop(0) if seeds else None
     notes = tuple(n for p in planners for n in getattr(p, "notes", ()))
     return _result(shape, request, st, config, time.perf_counter() - t0, notes)
+
+
+def _growth_seeds(
+    certified: list[tuple[Candidate, PlanResult, float]], best: tuple[Candidate, PlanResult] | None
+) -> list[tuple[Candidate, float]]:
+    """The plans the growth may start from, the best first: the planners' largest certified plan per
+    planner, goal grasp and funnel lane (the extra fingers' start), largest first."""
+    top: dict[tuple[str, str, str], tuple[Candidate, float]] = {}
+    for cand, _, vol in certified:
+        key = (cand.planner, str(cand.params.get("goal")), str(cand.params.get("extra_start_mm")))
+        if key not in top or vol > top[key][1]:
+            top[key] = (cand, vol)
+    out = sorted(top.values(), key=lambda cv: -cv[1])
+    if best is not None:
+        out = [cv for cv in out if cv[0] is best[0]] + [cv for cv in out if cv[0] is not best[0]]
+    return out
 
 
 def _judge(cand: Candidate, config: VerifierConfig) -> VerifierConfig:

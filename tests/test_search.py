@@ -335,3 +335,49 @@ def test_a_plan_that_covers_no_initial_pose_is_not_kept() -> None:
     assert not res.certified and res.certificate is None
     assert res.trials[0].verdicts["invariance"] == "UNKNOWN"
     assert "initial set is empty" in res.trials[0].reason
+
+
+def test_the_growth_moves_to_the_next_seed_when_the_best_does_not_grow(monkeypatch) -> None:
+    from dataclasses import replace
+
+    import certifier.search as search_mod
+
+    grown = []
+
+    class FakeGrowth:  # one candidate per seed: its waypoints scaled by 1.01
+        name = "growth"
+
+        def __init__(self, seed, volume, options) -> None:
+            self.seed = seed
+
+        def propose(self, shape, request):
+            grown.append(self.seed.params["goal"])
+            w = np.asarray(self.seed.waypoints) * 1.01
+            yield Candidate(w, "funnel+growth", {**self.seed.params, "g": 1})
+
+    rng = np.random.default_rng(0)
+    plans = {k: rng.normal(size=(2, 4, 2)) for k in "abcd"}
+    volume = {np.round(plans[k], 9).tobytes(): v for k, v in zip("abcd", (3.0, 2.0, 1.0, 0.5), strict=True)}
+    volume[np.round(plans["b"] * 1.01, 9).tobytes()] = 5.0  # only b's growth certifies, larger than a
+
+    def fake_verify(shape, waypoints, radius, config, limit=None):
+        vol = volume.get(np.round(np.asarray(waypoints), 9).tobytes())
+        res = _fake(None if vol is None else vol * 1e-6)
+        res.verdicts = lambda: {}
+        res.failure_summary = lambda: "invariance REFUTED: escape"
+        return res
+
+    monkeypatch.setattr(search_mod, "verify_plan", fake_verify)
+    monkeypatch.setattr(search_mod, "GrowthPlanner", FakeGrowth)
+    monkeypatch.setattr(search_mod.Certificate, "with_verification", lambda self, res: self)
+    given = [Candidate(plans[k], "funnel", {"goal": k}) for k in "abcd"]
+    opts = SearchOptions(verifier=VerifierConfig(), growth_seeds=3, time_budget=1e6)
+    res = search(get_shape("square"), PlanRequest(), [GivenPlans(given)], opts)
+    # a does not grow, b does (5 > 3) and its grown plan is grown again, then c; d is past growth_seeds
+    assert grown == ["a", "b", "b", "c"]
+    assert res.certificate.notes["planner"] == "funnel+growth(goal=b, g=1)"
+    grown.clear()
+    search(get_shape("square"), PlanRequest(), [GivenPlans(given)], replace(opts, growth_seeds=1))
+    assert grown == ["a"]  # one seed: the best only
+    with pytest.raises(ValueError, match="growth_seeds"):
+        SearchOptions(growth_seeds=0)
