@@ -14,7 +14,11 @@ checkpoint: ``--resume`` skips the shapes already done). ``--save DIR`` also wri
 best certificate to ``DIR/SHAPE-N.json`` (the files shipped in ``agents/plans/largest/`` come from
 such a run). The search is seeded with the shipped MIP plan of a library shape and, with
 ``--seed-largest``, also with its shipped largest-set plan (then the search starts from the best set
-known and tries to grow it; the report says so).
+known and tries to grow it; the report says so). ``--against DIR`` compares two versions of the
+search on the irregular shapes: every shape × finger count runs once with the code of the source
+tree DIR (e.g. ``git archive`` of main, with a ``COMMIT`` file naming its commit) and once with this
+tree's, one after the other in fresh processes, alternating which goes first, and the report
+(``--irregular-doc``, e.g. docs/bench_sets_irregular_request.md) puts the two side by side.
 """
 
 from __future__ import annotations
