@@ -27,15 +27,13 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from agents.learn.train import TrainSpec, train_agent
+from agents.learn.train import DEMO_HOLD_STEPS, TrainSpec, imitation_configs, train_agent
 from agents.plan_library import PLAN_CHOICES
 from certifier.jsonio import atomic_write
 
 #: Shape of the PPO runs, and the shapes of the cheap imitation learners (overridable on the command line).
 PPO_SHAPE = "square"
 IMITATION_SHAPES = ("square", "rectangle", "T")
-#: Control steps the recorded expert demonstrations hold still at the goal before they end.
-DEMO_HOLD_STEPS = 10
 
 
 def jobs(budget: str, ppo_shape: str = PPO_SHAPE, shapes: tuple[str, ...] = IMITATION_SHAPES) -> dict:
@@ -104,7 +102,12 @@ def already_trained(models: Path, spec: TrainSpec, certificate: Any) -> bool:
     meta = json.loads(path.read_text())
     stored = json.dumps(meta.get("spec"), sort_keys=True)
     same_spec = stored == json.dumps(asdict(spec), sort_keys=True, default=str)
-    return same_spec and meta.get("certificate_digest") == certificate.digest()
+    same_learner = True
+    if spec.algo in ("bc", "dagger"):  # the learner settings of the hyperparameter file, too
+        cfg, beta = imitation_configs(spec)
+        learner = asdict(cfg) | ({"beta": beta} if spec.algo == "dagger" else {})
+        same_learner = meta.get("learner") == json.loads(json.dumps(learner))
+    return same_spec and same_learner and meta.get("certificate_digest") == certificate.digest()
 
 
 def summary_table(models: Path) -> str:

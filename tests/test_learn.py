@@ -10,8 +10,15 @@ from agents.baselines import CentroidAgent
 from agents.learn.bc import BCConfig, episode_arrays, train_bc
 from agents.learn.dagger import DaggerConfig, train_dagger
 from agents.learn.history import HistoryBuffer, history_stack, stack_episode
-from agents.learn.hyperparams import load_hyperparams, parse_entry
-from agents.learn.policy import TorchPolicyAgent
+from agents.learn.hyperparams import load_hyperparams, load_imitation_hyperparams, parse_entry
+from agents.learn.policy import (
+    MIN_STD,
+    MLPPolicy,
+    TorchPolicyAgent,
+    commanded_targets,
+    speed_clip,
+    step_scale_of,
+)
 from agents.learn.ppo import PPOConfig, SB3Agent, train_ppo
 from agents.learn.rollout import rollout
 from agents.learn.train import TrainSpec, env_factory, train_agent
@@ -59,21 +66,116 @@ def _teacher_episodes(n=3, steps=40):
     return env, teacher, [rollout(env, teacher, s) for s in range(n)]
 
 
-def test_bc_fits_teacher_and_round_trips(tmp_path):
+@pytest.mark.parametrize("action,normalize", [("target", True), ("delta", True), ("delta", False)])
+def test_bc_fits_teacher_and_round_trips(tmp_path, action, normalize):
     env, teacher, eps = _teacher_episodes()
     data = [(e.observations, e.actions) for e in eps]
-    x, y = episode_arrays(data, 2)
+    scale = step_scale_of(env.config)
+    x, y = episode_arrays(data, 2, action, scale)
     assert x.shape == (sum(len(e.actions) for e in eps), 2 * 7) and y.shape[1] == 6
-    agent, losses = train_bc(data, 3, BCConfig(history=2, epochs=40, hidden=(32,)))
+    cfg = BCConfig(history=2, epochs=40, hidden=(32,), min_updates=500, action=action, normalize=normalize)
+    agent, losses = train_bc(data, 3, cfg, step_scale=scale)
     assert losses[-1] < 0.5 * losses[0]
+    assert agent.policy.squash == (action == "delta" and not normalize)
     agent.save(tmp_path / "p.pt")
     back = TorchPolicyAgent.load(tmp_path / "p.pt")
+    assert (back.action, back.policy.normalize) == (action, normalize)
     obs, _ = env.reset(seed=9)
     agent.reset()
     back.reset()
-    assert np.allclose(agent.act(obs), back.act(obs))
+    a = agent.act(obs)
+    assert np.allclose(a, back.act(obs)) and np.linalg.norm(a, axis=1).max() <= 1 + 1e-6
     with pytest.raises(ValueError):
         episode_arrays([(np.zeros((3, 7)), np.zeros((3, 3, 2)))], 1)
+
+
+def test_target_labels_are_the_commanded_finger_positions():
+    env = SensorlessGraspEnv(shape="T", n_fingers=3, episode_steps=5)
+    obs, info = env.reset(seed=0)
+    action = np.array([[0.5, 0.0], [2.0, 2.0], [-0.3, 0.4]], np.float32)  # the second beyond the limit
+    target = commanded_targets(obs[None], action[None], step_scale_of(env.config))[0].reshape(3, 2)
+    _, _, _, _, info = env.step(action)
+    # the fingers move to the commanded positions (none touches the object yet)
+    assert np.allclose(target * env.config.workspace_half_width, info["fingers"], atol=1e-6)
+    assert np.allclose(speed_clip(action)[1], [2**-0.5, 2**-0.5])
+    with pytest.raises(ValueError, match="step_scale"):
+        episode_arrays([(np.zeros((4, 7)), np.zeros((3, 3, 2)))], 1, "target", None)
+    with pytest.raises(ValueError, match="unknown action"):
+        BCConfig(action="absolute")
+
+
+def test_target_agent_turns_a_predicted_position_into_the_delta_action():
+    """A policy that predicts where the fingers should be commands the displacement to get there."""
+    import torch
+
+    policy = MLPPolicy(7, 6, (4,), squash=False)
+    goal = np.array([0.1, 0.0, -0.1, 0.0, 0.0, 0.05], np.float32)
+    with torch.no_grad():
+        for p in policy.parameters():
+            p.zero_()
+        policy.net[-1].bias.copy_(torch.as_tensor(goal))
+    scale = 0.01
+    agent = TorchPolicyAgent(policy, 3, 1, "bc", "target", scale)
+    obs = np.array([0.1, 0.005, -0.2, 0.0, 0.0, 0.05, 0.0], np.float32)
+    a = agent.act(obs)
+    assert np.allclose(a, [[0.0, -0.5], [1.0, 0.0], [0.0, 0.0]], atol=1e-5)  # 0.1 away: clipped to 1
+    with pytest.raises(ValueError, match="step_scale"):
+        TorchPolicyAgent(policy, 3, 1, "bc", "target", None)
+
+
+def test_normalization_uses_the_data_and_a_floor_on_the_deviation():
+    import torch
+
+    policy = MLPPolicy(2, 1, (4,), squash=False, normalize=True)
+    x = np.array([[0.0, 5.0], [2.0, 5.0]], np.float32)  # the second feature is constant
+    policy.set_normalization(x, np.array([[1.0], [3.0]], np.float32))
+    assert np.allclose(policy.in_mean.numpy(), [1.0, 5.0])
+    assert np.allclose(policy.in_std.numpy(), [1.0, MIN_STD])
+    assert np.allclose(policy.normalize_targets(torch.tensor([[3.0]])).numpy(), [[1.0]])
+    with pytest.raises(ValueError):
+        MLPPolicy(2, 1).set_normalization(x, x[:, :1])
+
+
+def test_legacy_policy_files_load_as_tanh_deltas(tmp_path):
+    """Models saved before the normalisation and target options load unchanged."""
+    import json
+
+    import torch
+
+    policy = MLPPolicy(7, 6, (8,))
+    torch.save(policy.state_dict(), tmp_path / "p.pt")
+    meta = {"obs_dim": 7, "act_dim": 6, "hidden": [8], "n_fingers": 3, "history": 1, "name": "bc"}
+    (tmp_path / "p.json").write_text(json.dumps(meta))
+    back = TorchPolicyAgent.load(tmp_path / "p.pt")
+    assert back.policy.squash and not back.policy.normalize and back.action == "delta"
+    obs = np.linspace(-0.5, 0.5, 7).astype(np.float32)
+    with torch.no_grad():
+        expect = policy(torch.as_tensor(obs[None])).numpy()[0].reshape(3, 2)
+    assert np.allclose(back.act(obs), expect)
+
+
+def test_imitation_hyperparameter_files():
+    from grasp_env import ENV_ID
+
+    bc = load_imitation_hyperparams("bc", ENV_ID)
+    dagger = load_imitation_hyperparams("dagger", ENV_ID)
+    assert BCConfig(**bc).action in ("target", "delta") and 0 < dagger.pop("beta") <= 1
+    assert BCConfig(**dagger).hidden == tuple(dagger["hidden"])
+    with pytest.raises(ValueError, match="no hyperparameters"):
+        load_imitation_hyperparams("bc", "nope-v0")
+    with pytest.raises(ValueError):
+        load_imitation_hyperparams("ppo", ENV_ID)
+
+
+def test_imitation_hyperparameters_refuse_unknown_keys(tmp_path):
+    path = tmp_path / "bc.yml"
+    path.write_text("env-v0:\n  history: 2\n  beta: 0.5\n")
+    with pytest.raises(ValueError, match="unknown key"):
+        load_imitation_hyperparams("bc", "env-v0", path)  # beta is DAgger's
+    assert load_imitation_hyperparams("dagger", "env-v0", path) == {"history": 2, "beta": 0.5}
+    path.write_text("env-v0:\n  hidden: 64\n")
+    with pytest.raises(ValueError, match="hidden"):
+        load_imitation_hyperparams("bc", "env-v0", path)
 
 
 def test_dagger_aggregates_labelled_data():

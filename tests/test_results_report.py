@@ -58,6 +58,7 @@ def test_report_replaces_only_the_marked_sections(tmp_path):
     assert "behaviour cloning on T, box5: 60 % vs 10 % (intervals separate)" in text
     assert "higher in 1 cells, equal in 1, lower in 1" in text
     assert "0.20 / 0.30" in text  # penetration p90 / max in mm
+    assert "Not in these tables: the pose sets box2, all-orientations, which no run above covers" in text
     pooled = readme.read_text()
     assert "| certified expert | 100 | 100 |" in pooled  # success matrix, certified set
     assert "90 % [" in pooled and "(2 shapes)" in pooled  # bc pooled on the certified sets: 36/40
@@ -83,12 +84,19 @@ def test_train_all_resume_skips_only_the_same_spec_and_certificate(tmp_path):
     assert not already_trained(tmp_path, spec, largest)
     d = tmp_path / "square" / "bc"
     d.mkdir(parents=True)
-    (d / "train.json").write_text(json.dumps({"spec": asdict(spec), "certificate_digest": largest.digest()}))
+    from agents.learn.train import imitation_configs
+
+    learner = asdict(imitation_configs(spec)[0])
+    meta = {"spec": asdict(spec), "certificate_digest": largest.digest(), "learner": learner}
+    (d / "train.json").write_text(json.dumps(meta))
     assert already_trained(tmp_path, spec, largest)
     assert not already_trained(tmp_path, spec, mip)
     from dataclasses import replace
 
     assert not already_trained(tmp_path, replace(spec, epochs=2), largest)
+    # the learner settings of the hyperparameter file changed since: retrain
+    (d / "train.json").write_text(json.dumps(meta | {"learner": learner | {"normalize": False}}))
+    assert not already_trained(tmp_path, spec, largest)
 
 
 def test_failure_breakdown_counts_the_failures_of_a_missed_cell():

@@ -18,7 +18,7 @@ from tqdm import tqdm
 
 from agents.base import Agent
 from agents.learn.bc import BCConfig, train_bc
-from agents.learn.policy import TorchPolicyAgent
+from agents.learn.policy import TorchPolicyAgent, step_scale_of
 from agents.learn.rollout import rollout
 
 
@@ -52,6 +52,7 @@ def train_dagger(
 ) -> tuple[TorchPolicyAgent, DaggerLog]:
     """Run DAgger; returns the final learner and the log."""
     env = make_env()
+    scale = step_scale_of(env.unwrapped.config)
     rng = np.random.default_rng(config.seed)
     data: list[tuple[np.ndarray, np.ndarray]] = []
     log = DaggerLog()
@@ -71,7 +72,7 @@ def train_dagger(
             data.append((ep.observations, ep.labels))
             wins += ep.success
             log.env_steps += len(ep.actions)
-        learner, _ = train_bc(data, n_fingers, config.bc, name="dagger")
+        learner, _ = train_bc(data, n_fingers, config.bc, name="dagger", step_scale=scale)
         log.beta.append(beta)
         log.rollout_success.append(wins / config.episodes_per_iteration)
         log.samples.append(sum(len(a) for _, a in data))

@@ -99,3 +99,58 @@ def _kwargs(value: Any, where: str) -> dict[str, Any]:
         except (SyntaxError, ValueError):
             pass
     raise ValueError(f"{where}: expected a mapping or 'dict(key=literal, ...)', got {value!r}")
+
+
+#: Keys of an imitation entry (``hyperparams/bc.yml``, ``hyperparams/dagger.yml``) and the
+#: :class:`agents.learn.bc.BCConfig` field each sets; DAgger's entries may also set ``beta``.
+IMITATION_KEYS = {
+    "history": "history",
+    "hidden": "hidden",
+    "min_updates": "min_updates",
+    "batch_size": "batch_size",
+    "learning_rate": "lr",
+    "normalize": "normalize",
+    "action": "action",
+}
+DAGGER_KEYS = ("beta",)
+
+
+def load_imitation_hyperparams(algo: str, env_id: str, path: str | Path | None = None) -> dict[str, Any]:
+    """The entry ``env_id`` of ``path`` (default: the shipped ``hyperparams/ALGO.yml``, ALGO bc or
+    dagger) as keyword arguments: :class:`~agents.learn.bc.BCConfig` fields, plus ``beta`` for DAgger.
+
+    The budgets (demonstrations, iterations, epochs) are not part of it: ``certgrasp train`` flags.
+    ``ValueError`` names an unknown key or a malformed value.
+    """
+    import yaml
+
+    if algo not in ("bc", "dagger"):
+        raise ValueError(f"imitation hyperparameters are for bc or dagger, not {algo!r}")
+    path = Path(path) if path is not None else hyperparams_path(algo)
+    if not path.is_file():
+        raise FileNotFoundError(2, "hyperparameter file not found", str(path))
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ValueError(f"{path}: not valid YAML ({exc})") from exc
+    if not isinstance(doc, dict) or env_id not in doc:
+        known = ", ".join(sorted(doc)) if isinstance(doc, dict) else "none"
+        raise ValueError(f"{path}: no hyperparameters for {env_id!r} (entries: {known})")
+    entry = doc[env_id]
+    where = f"{path}: {env_id}"
+    if not isinstance(entry, Mapping):
+        raise ValueError(f"{where}: expected a mapping of hyperparameters, got {type(entry).__name__}")
+    allowed = set(IMITATION_KEYS) | (set(DAGGER_KEYS) if algo == "dagger" else set())
+    bad = sorted(set(entry) - allowed)
+    if bad:
+        raise ValueError(f"{where}: unknown key(s) {bad}; allowed: {sorted(allowed)}")
+    out: dict[str, Any] = {}
+    for key, value in entry.items():
+        if key == "hidden":
+            if not isinstance(value, list | tuple) or not all(isinstance(h, int) for h in value):
+                raise ValueError(f"{where}: hidden must be a list of layer widths, got {value!r}")
+            value = tuple(value)
+        elif key in ("learning_rate", "beta"):
+            value = float(value)
+        out[IMITATION_KEYS.get(key, key)] = value
+    return out

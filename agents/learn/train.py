@@ -19,6 +19,12 @@ import numpy as np
 from agents.zoo import model_dir
 from certifier.jsonio import atomic_write
 
+#: Control steps the expert demonstrations (BC) and DAgger's rollouts hold still at the goal
+#: before they end (``success_rest_steps`` while recording; the evaluation ends at the first step at
+#: rest). Without the hold hardly any sample shows the stop: BC kept its fingers moving after the
+#: plan, and DAgger, whose rollouts then ended at the plan's last step, extrapolated beyond it
+#: (docs/train_summary.md).
+DEMO_HOLD_STEPS = 10
 #: Seeds of the post-training evaluation episodes (disjoint from training seeds).
 EVAL_SEED0 = 10_000_000
 #: Periodic evaluations of a PPO run when its evaluation interval is not given ...
@@ -53,7 +59,7 @@ class TrainSpec:
     eval_episodes: int = 50
     episode_steps: int = 200
     seed: int = 0
-    hyperparams: str | None = None  # PPO: zoo-style YAML file (None: the shipped hyperparams/ppo.yml)
+    hyperparams: str | None = None  # zoo-style YAML file (None: the shipped hyperparams/ALGO.yml)
     eval_freq: int | None = None  # PPO: environment steps between evaluations (None: EVALUATIONS per run)
     residual: float = 0.0
     curriculum: float | None = None
@@ -158,6 +164,24 @@ def rl_env_factories(spec: TrainSpec, certificate: Any):
 GAMMA_SHAPING = 0.99
 
 
+def imitation_configs(spec: TrainSpec) -> tuple[Any, float]:
+    """The behaviour-cloning fit of a BC or DAgger ``spec`` and DAgger's β: the entry of its
+    hyperparameter file (:func:`~agents.learn.hyperparams.load_imitation_hyperparams`), with the
+    spec's ``history`` (when > 1), ``epochs``, ``min_updates`` (when given) and ``seed``."""
+    from agents.learn.bc import BCConfig
+    from agents.learn.dagger import DaggerConfig
+    from agents.learn.hyperparams import load_imitation_hyperparams
+    from grasp_env import ENV_ID
+
+    kw = load_imitation_hyperparams(spec.algo, ENV_ID, spec.hyperparams)
+    beta = float(kw.pop("beta", DaggerConfig.beta))
+    if spec.history > 1:
+        kw["history"] = spec.history
+    if spec.min_updates is not None:
+        kw["min_updates"] = spec.min_updates
+    return BCConfig(**{**kw, "epochs": spec.epochs, "seed": spec.seed}), beta
+
+
 def _demo_episodes(
     make_env, expert, n: int, seed: int, dataset: str | None, dataset_root: str | None = None
 ) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -189,8 +213,9 @@ def train_agent(
 ) -> dict[str, Any]:
     """Train ``spec`` and save it; returns the summary written to ``train.json``."""
     from agents.expert import CertifiedExpert
-    from agents.learn.bc import BCConfig, train_bc
+    from agents.learn.bc import train_bc
     from agents.learn.dagger import DaggerConfig, train_dagger
+    from agents.learn.policy import step_scale_of
     from agents.learn.ppo import PPOConfig, evaluate_success, train_ppo
 
     out = model_dir(models_dir, spec.shape, spec.name)
@@ -201,16 +226,16 @@ def train_agent(
     summary: dict[str, Any] = {"agent": spec.name, "spec": asdict(spec),
                                "certificate_digest": certificate.digest()}
     if spec.algo in ("bc", "dagger"):
-        expert = CertifiedExpert(certificate, make_env().config)
-        bc_cfg = BCConfig(
-            history=spec.history if spec.history > 1 else 4,
-            epochs=spec.epochs,
-            seed=spec.seed,
-            **({} if spec.min_updates is None else {"min_updates": spec.min_updates}),
-        )
+        env_cfg = make_env().config
+        expert = CertifiedExpert(certificate, env_cfg)
+        make_hold_env = env_factory(spec.shape, certificate, "sparse", spec.episode_steps,
+                                    **spec.env_kwargs, success_rest_steps=DEMO_HOLD_STEPS)
+        bc_cfg, beta = imitation_configs(spec)
+        summary["learner"] = asdict(bc_cfg) | ({"beta": beta} if spec.algo == "dagger" else {})
         if spec.algo == "bc":
-            episodes = _demo_episodes(make_env, expert, spec.episodes, spec.seed, dataset, dataset_root)
-            agent, losses = train_bc(episodes, n, bc_cfg)
+            episodes = _demo_episodes(make_hold_env, expert, spec.episodes, spec.seed, dataset,
+                                      dataset_root)
+            agent, losses = train_bc(episodes, n, bc_cfg, step_scale=step_scale_of(env_cfg))
             summary.update(
                 env_steps=int(sum(len(a) for _, a in episodes)),
                 final_loss=losses[-1],
@@ -220,10 +245,10 @@ def train_agent(
         else:
             per_it = max(1, spec.episodes // spec.iterations)
             agent, log = train_dagger(
-                make_env,
+                make_hold_env,
                 expert,
                 n,
-                DaggerConfig(spec.iterations, per_it, bc=bc_cfg, seed=spec.seed),
+                DaggerConfig(spec.iterations, per_it, beta, bc=bc_cfg, seed=spec.seed),
                 progress,
             )
             summary.update(

@@ -109,8 +109,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--hyperparams",
         default=None,
         metavar="YAML",
-        help="PPO hyperparameters, zoo layout, entry grasp_env/SensorlessGrasp-v0 "
-        "(default: the shipped hyperparams/ppo.yml)",
+        help="hyperparameters, zoo layout, entry grasp_env/SensorlessGrasp-v0 "
+        "(default: the shipped hyperparams/ALGO.yml; BC and DAgger: the learner settings)",
     )
     parser.add_argument(
         "--eval-freq",
@@ -130,7 +130,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--min-updates",
         type=int,
         default=None,
-        help="BC/DAgger: at least this many gradient steps per fit (default: BCConfig.min_updates)",
+        help="BC/DAgger: at least this many gradient steps per fit (default: the hyperparameter file's)",
     )
     parser.add_argument(
         "--eval-episodes",
