@@ -6,8 +6,8 @@
 # hidden (MLP widths), min_updates (gradient steps per fit at least), batch_size, learning_rate,
 # normalize (standardise inputs and targets on the training data), action ("target": the network
 # predicts the fingers' next commanded positions, turned into the delta action from the sensed
-# fingers; "delta": it predicts the delta action). Why these values: docs/train_summary.md
-# ("Why BC and DAgger crushed the object, and the fix").
+# fingers; "delta": it predicts the delta action). Why these values (normalize is what matters;
+# delta measured at least as well as target): docs/train_summary.md.
 grasp_env/SensorlessGrasp-v0: &imitation-defaults
   history: 4
   hidden: [128, 128]
@@ -15,7 +15,7 @@ grasp_env/SensorlessGrasp-v0: &imitation-defaults
   batch_size: 256
   learning_rate: !!float 1e-3
   normalize: true
-  action: target
+  action: delta
 
 grasp_env/SensorlessGraspEasy-v0:
   <<: *imitation-defaults

@@ -12,7 +12,7 @@ grasp_env/SensorlessGrasp-v0: &imitation-defaults
   batch_size: 256
   learning_rate: !!float 1e-3
   normalize: true
-  action: target
+  action: delta
   beta: 0.5
 
 grasp_env/SensorlessGraspEasy-v0:

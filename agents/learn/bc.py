@@ -7,9 +7,11 @@ data are episodes of observations (T+1, d) and actions (T, N, 2): the Minari dem
 The policy predicts either the delta action itself or the fingers' commanded next positions
 (``action``, :data:`agents.learn.policy.ACTION_PARAMS`), from inputs and towards targets
 standardised on the training data (``normalize``). Measured on the largest certified sets
-(docs/train_summary.md): the raw observation puts a control step 0.005 apart in time and 0.25 mm
+(docs/train_summary.md): the raw observation puts control steps 0.005 apart in time and 0.25 mm
 of finger position 0.0017 apart, and an unnormalised tanh network regressing deltas did not resolve
-the final squeeze to the fraction of a millimetre the crush guard leaves.
+the final squeeze to the fraction of a millimetre the crush guard leaves; standardising fixed it,
+with either parametrisation (the shipped ``hyperparams/bc.yml`` uses deltas, which measured
+slightly better).
 """
 
 from __future__ import annotations
@@ -46,7 +48,7 @@ class BCConfig:
     #: Standardise inputs and targets on the training data (:class:`MLPPolicy` ``normalize``).
     normalize: bool = True
     #: What the network predicts: ``"target"`` (next finger positions) or ``"delta"`` (the action).
-    action: str = "target"
+    action: str = "delta"
     seed: int = 0
 
     def __post_init__(self) -> None:
