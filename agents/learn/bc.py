@@ -10,8 +10,8 @@ standardised on the training data (``normalize``). Measured on the largest certi
 (docs/train_summary.md): the raw observation puts control steps 0.005 apart in time and 0.25 mm
 of finger position 0.0017 apart, and an unnormalised tanh network regressing deltas did not resolve
 the final squeeze to the fraction of a millimetre the crush guard leaves; standardising fixed it,
-with either parametrisation (the shipped ``hyperparams/bc.yml`` uses deltas, which measured
-slightly better).
+with either parametrisation (the shipped ``hyperparams/bc.yml`` uses deltas, which measured at least
+as well in the training check).
 """
 
 from __future__ import annotations
