@@ -24,6 +24,7 @@ from certifier.verify.crosscheck import (
     min_norm_step,
     reach_excursion,
     resolve_penetration,
+    tunnelling,
     vanishing_parts,
 )
 from certifier.verify.plan import motion_windows
@@ -171,6 +172,43 @@ def test_resolve_penetration_equals_re_evaluating_every_pose():
     assert np.array_equal(pen, np.maximum(-c.min(axis=1), 0.0))
     moved = np.any(q != q0, axis=1)
     assert moved.sum() >= 10 and not moved[:5].any()  # some poses were pushed: the test bites
+
+
+def test_a_push_does_not_tunnel_but_a_jump_across_a_finger_does():
+    finger = np.array([[0.029, 0.0]])  # a point finger 1 mm inside the right face
+    q, _, jam = resolve_penetration(SQUARE, finger, 0.0, np.zeros((1, 3)), CFG)
+    assert not jam[0] and not tunnelling(SQUARE, finger, 0.0, np.zeros((1, 3)), q, CFG)[0]
+    # the same penetration "removed" by moving the square 6 cm left, across the finger: a jump
+    across = np.array([[0.06, 0.0, 0.0]])
+    assert finger_clearances(SQUARE, finger, 0.0, across)[0, 0] > 0
+    assert tunnelling(SQUARE, finger, 0.0, np.zeros((1, 3)), across, CFG)[0]
+    assert not tunnelling(SQUARE, finger, 0.0, np.zeros((1, 3)), np.zeros((1, 3)), CFG)[0]
+
+
+def test_a_wedged_object_is_jammed_not_teleported_out_of_the_reachable_set():
+    """Regression: a 6-finger funnel plan on irregular:1 whose fingers wedge a sampled object at
+    segment 0, s ~ 0.70 (no collision-free pose within 2 mm, 2.5° of it). The near-singular
+    linearised QP "resolved" the wedge by a 44 mm, 51° step through a finger, out of the verifier's
+    reachable set, so the wedge search blamed the verifier ("internal error: sampled motion left
+    the verifier's reachable set") instead of reporting the wedge."""
+    import json
+    from pathlib import Path
+
+    fixture = Path(__file__).parent / "test_env_data" / "irregular1_funnel_tunnel_plan.json"
+    data = json.loads(fixture.read_text())
+    shape, w, r = get_shape(data["shape"]), np.array(data["waypoints"]), data["finger_radius"]
+    records: list[ReachRecord] = []
+    verify_plan(shape, w, r, on_reach=records.append)
+    assert records[-1].kind == "final"
+    start = np.array([[-0.003276187694041432, -0.006405356305299568, 0.1520995550444385]])
+    res = crosscheck_records(
+        shape, w, r, records, start, (1.0, math.pi), config=CrosscheckConfig(wander=2e-5, drift="outward")
+    )
+    assert res.outside == 0, res.worst.get("excursion")
+    assert res.jammed[0] and res.worst["jams"][0]["reason"] == "tunnelling"
+    jam = res.worst["jams"][0]
+    assert (jam["segment"], jam["s"]) == (0, pytest.approx(0.703125))
+    assert np.linalg.norm(np.subtract(jam["pose"][:2], start[0, :2])) < 2e-3  # frozen before the jump
 
 
 # ------------------------------------------------------------------------------- recording

@@ -25,7 +25,13 @@ model allows as well, and they explore more of the caged component than pushing 
 verifier's recorded reachable set of every window that covers the instant (distance to the set in
 the metric above at most ``reach_tol``); the finger penetration after resolution never exceeds
 ``penetration_tol`` (an infeasible QP — the fingers crush the object — or a penetration the
-steps do not remove counts as a failure, "jammed", and that pose is frozen there); the
+steps do not remove counts as a failure, "jammed", and that pose is frozen there). A resolution is
+also a jam ("tunnelling") when the straight pose path from the pose before it to the pose after it
+goes deeper into a finger than twice the penetration it started from (and ``penetration_tol``):
+to first order every constraint of the linearised step improves monotonically along that path, so
+a deeper path is no push but a jump through a finger or a gap narrower than the object, which a
+near-singular wedge QP produces (a 44 mm, 51° step while the fingers move 50 µm); the pose is
+frozen before the jump. The
 final pose is within ``ε`` (translation, orientation; modulo the shape's rotational symmetry, like
 the bound) of the goal. Observability is the verifier's own consistent-pose search
 (:mod:`certifier.verify.observe`) for the final fingers, reported per plan, and every final model
@@ -74,6 +80,9 @@ class CrosscheckConfig:
     final_tol: float = 1e-9
     #: Re-linearisations of the pose-change QP per instant.
     max_projections: int = 25
+    #: Largest spacing (metres, same metric) of the samples of a resolution's straight pose path in
+    #: the tunnelling test; resolutions shorter than this are not tested.
+    tunnel_step: float = 5e-5
     #: Length (metres, same metric) of the free drift per instant; 0 = pure pushing.
     wander: float = 0.0
     #: Direction of the drift: "random" (seeded, uniform) or "outward" (away from the goal: an
@@ -83,7 +92,7 @@ class CrosscheckConfig:
     contact_tol: float = VerifierConfig().contact_tol
 
     def __post_init__(self) -> None:
-        for name in ("model_step", "penetration_tol", "reach_tol"):
+        for name in ("model_step", "penetration_tol", "reach_tol", "tunnel_step"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"CrosscheckConfig: {name} must be positive, got {getattr(self, name)}")
         if self.final_tol < 0 or self.wander < 0:
@@ -335,6 +344,39 @@ def resolve_penetration(
     return q, np.maximum(-c.min(axis=1), 0.0), jammed
 
 
+def tunnelling(
+    shape: Shape,
+    fingers: np.ndarray,
+    finger_radius: float,
+    before: np.ndarray,
+    after: np.ndarray,
+    config: CrosscheckConfig,
+) -> np.ndarray:
+    """Whether each pose change ``before`` -> ``after`` (M, 3) jumps through a finger: bool (M,).
+
+    The straight pose path is sampled at spacing at most ``config.tunnel_step`` (metric
+    |Δx|²+|Δy|²+(ρΔθ)², ends included); a change tunnels when the deepest finger penetration along
+    it exceeds ``max(2 p, p + penetration_tol)``, p the penetration at ``before``. A push removing
+    a penetration to first order never gets deeper than its start along that path (each linearised
+    constraint is affine in the path parameter and met at the end), so only a jump across a finger
+    or through a gap narrower than the object fails the test. Changes shorter than ``tunnel_step``
+    are not tested (False).
+    """
+    before = np.atleast_2d(np.asarray(before, dtype=float))
+    after = np.atleast_2d(np.asarray(after, dtype=float))
+    metric = np.array([1.0, 1.0, shape.circumradius])
+    length = np.linalg.norm((after - before) * metric, axis=1)
+    out = np.zeros(len(before), dtype=bool)
+    for i in np.nonzero(length > config.tunnel_step)[0]:
+        k = math.ceil(length[i] / config.tunnel_step)
+        t = np.linspace(0.0, 1.0, k + 1)[:, None]
+        path = before[i] + t * (after[i] - before[i])
+        depth = np.maximum(-finger_clearances(shape, fingers, finger_radius, path), 0.0)
+        start = float(depth[0].max(initial=0.0))
+        out[i] = float(depth.max(initial=0.0)) > max(2.0 * start, start + config.penetration_tol)
+    return out
+
+
 def drift_step(
     poses: np.ndarray, goal: np.ndarray, rho: float, config: CrosscheckConfig, rng: np.random.Generator
 ) -> np.ndarray:
@@ -539,11 +581,17 @@ def crosscheck_records(
             ql = q[live]
             if cfg.wander > 0:
                 ql = ql + drift_step(ql, g, rho, cfg, rng)
+            before = ql
             ql, pen, jam = resolve_penetration(shape, fingers, finger_radius, ql, cfg)
+            tunnel = ~jam & tunnelling(shape, fingers, finger_radius, before, ql, cfg)
+            if tunnel.any():  # a jump, not a push: freeze the pose where the fingers wedged it
+                ql[tunnel] = before[tunnel]
+                c_before = finger_clearances(shape, fingers, finger_radius, before[tunnel])
+                pen[tunnel] = np.maximum(-c_before.min(axis=1), 0.0)
             q[live] = ql
             penetration[live] = np.maximum(penetration[live], pen)
             infeasible = jam.copy()
-            jam = jam | (pen > cfg.penetration_tol)  # not resolved either: the model lost the pose
+            jam = jam | tunnel | (pen > cfg.penetration_tol)  # not resolved either: the model lost the pose
             for k in np.nonzero(jam)[0][: max(0, 10 - len(jams))]:
                 i = live[k]
                 jams.append(
@@ -555,7 +603,9 @@ def crosscheck_records(
                         "s": s,
                         "record_index": rec.index,
                         "fingers": fingers.tolist(),
-                        "reason": "infeasible" if infeasible[k] else "not converged",
+                        "reason": (
+                            "infeasible" if infeasible[k] else "tunnelling" if tunnel[k] else "not converged"
+                        ),
                         "clearances_mm": (
                             finger_clearances(shape, fingers, finger_radius, q[i])[0] * 1e3
                         ).tolist(),
