@@ -367,13 +367,18 @@ def tunnelling(
     metric = np.array([1.0, 1.0, shape.circumradius])
     length = np.linalg.norm((after - before) * metric, axis=1)
     out = np.zeros(len(before), dtype=bool)
-    for i in np.nonzero(length > config.tunnel_step)[0]:
-        k = math.ceil(length[i] / config.tunnel_step)
-        t = np.linspace(0.0, 1.0, k + 1)[:, None]
-        path = before[i] + t * (after[i] - before[i])
-        depth = np.maximum(-finger_clearances(shape, fingers, finger_radius, path), 0.0)
-        start = float(depth[0].max(initial=0.0))
-        out[i] = float(depth.max(initial=0.0)) > max(2.0 * start, start + config.penetration_tol)
+    idx = np.nonzero(length > config.tunnel_step)[0]
+    if len(idx) == 0 or np.asarray(fingers).size == 0:
+        return out
+    ks = np.ceil(length[idx] / config.tunnel_step).astype(np.intp)  # pieces per path
+    offsets = np.concatenate([[0], np.cumsum(ks + 1)[:-1]])  # each path's first sample
+    owner = np.repeat(np.arange(len(idx)), ks + 1)
+    t = (np.arange(len(owner)) - offsets[owner]) / ks[owner]  # 0, 1/k, ..., 1 per path
+    a, b = before[idx][owner], after[idx][owner]
+    clear = finger_clearances(shape, fingers, finger_radius, a + t[:, None] * (b - a))
+    depth = np.maximum(-clear.min(axis=1), 0.0)
+    start = depth[offsets]
+    out[idx] = np.maximum.reduceat(depth, offsets) > np.maximum(2.0 * start, start + config.penetration_tol)
     return out
 
 
