@@ -109,8 +109,10 @@ def markdown(rows: list[dict], args: argparse.Namespace, cfg: object) -> str:
         f"* *penetrated*: finger penetration above {cfg.penetration_tol * 1e3:g} mm after resolution, "
         "or no pose change could resolve it; *jammed* counts the poses the model could not resolve "
         "(the linearised minimum-norm problem is infeasible — the fingers wedge the object — or the "
-        "penetration stays above the tolerance after the allowed steps); a jammed pose is frozen "
-        "there and no longer checked (its final error is not counted);",
+        "penetration stays above the tolerance after the allowed steps, or the change tunnels: its "
+        "straight pose path goes deeper into a finger than twice the penetration it removes, a jump "
+        "through a finger, not a push); a jammed pose is frozen there and no longer checked (its final "
+        "error is not counted);",
         "* *beyond ε*: final translation or orientation error (modulo the shape's rotational "
         "symmetry) above the certificate's `final_error_bound` ε, stated per certificate in the "
         "table (mm, degrees), "
