@@ -9,8 +9,9 @@ inscribed pose box scaled by F: ``box2``, ``box5``, or any other factor such as 
 initial poses of a (shape, pose set) cell are drawn once from a seeded Generator and replayed for
 every agent (each must be clear of both finger starts, see :mod:`agents.zoo`). Per episode the
 harness records the final pose, success (the environment's test), the L1 error
-(:mod:`agents.metrics`, r = circumradius), the finger trajectory, the per-step cage flag of the
-certifier oracle (conservative: a proof or nothing), the tracking distance to the certified
+(:mod:`agents.metrics`, r = circumradius), the finger trajectory, the per-step cage state
+(:func:`cage_state`: the certifier oracle's proof, else the independent verifier's verdict on that
+state; "unproven" is kept apart from a refuted cage), the tracking distance to the certified
 reference, inference time,
 and for the first ``certify_episodes`` episodes of each cell whether the independent verifier
 certifies the agent's own finger trajectory.
@@ -86,10 +87,13 @@ class EvalConfig:
     #: Pose sets whose cells the episode-level verifier checks (trajectories from the enlarged boxes
     #: take far longer to verify: skipped for time by default).
     certify_sets: tuple[str, ...] = ("certified",)
-    #: Run the per-step cage oracle (cage-violation metric) ...
+    #: Run the per-step cage oracle (cage-violation and cage-unproven metrics) ...
     check_cage: bool = True
-    #: ... every ``cage_stride`` control steps (and at the last step).
+    #: ... every ``cage_stride`` control steps (and at the last step) ...
     cage_stride: int = 5
+    #: ... and ask the independent verifier about the states the oracle does not prove caged, after
+    #: its first proof (:func:`run_episode`); False: such states stay "unproven" (none "escaped").
+    resolve_cage: bool = True
     #: Directory of finished (agent, shape, pose set) cells, reused when their inputs are unchanged.
     cache_dir: str | None = "out/eval/cells"
     models_dir: str = "out/models"
@@ -207,11 +211,16 @@ def run_episode(
     oracle: CertifierOracle | None = None,
     certificate: Any = None,
     cage_stride: int = 1,
-) -> tuple[dict[str, Any], np.ndarray, list[bool] | None, float]:
-    """One episode from ``pose``: final info, fingers (T+1, N, 2), per-step cage flags, inference seconds.
+    resolve_cage: bool = True,
+) -> tuple[dict[str, Any], np.ndarray, list[str] | None, float]:
+    """One episode from ``pose``: final info, fingers (T+1, N, 2), per-step cage states, inference seconds.
 
-    The cage flags come from the certifier oracle's conservative ``caged`` term (a proof: the
-    certificate while the fingers follow it, else the band check), computed on the true state.
+    The cage states (:data:`CAGE_STATES`) come from :func:`cage_state` on the true state: the
+    certifier oracle's conservative ``caged`` term (a proof: the certificate while the fingers
+    follow it, else the band check), and where it proves nothing (with ``resolve_cage``) the
+    independent verifier's verdict, asked only where it can change :func:`cage_outcome`: after the
+    first step the oracle proves caged and until the first proven escape (an episode the oracle
+    never proves caged stays "unproven"; the verifier costs up to about a second per state).
     """
     obs, info = env.reset(seed=seed, options={"initial_pose": pose.tolist()})
     agent.reset(seed)
@@ -219,7 +228,7 @@ def run_episode(
     flags = None
     if oracle is not None:
         oracle.reset(certificate, env.shape, env.config)
-        flags = [_caged(oracle, info, 0)]
+        flags = [cage_state(oracle, info, 0, False)]
     step = 0
     spent, done = 0.0, False
     while not done:
@@ -231,24 +240,82 @@ def run_episode(
         fingers.append(info["fingers"].copy())
         done = terminated or truncated
         if flags is not None and (step % cage_stride == 0 or done):
-            flags.append(_caged(oracle, info, step))
+            # the verifier only where it can change the outcome: after a proven cage, before an escape
+            ask = resolve_cage and "caged" in flags and "escaped" not in flags
+            flags.append(cage_state(oracle, info, step, ask))
     return info, np.stack(fingers), flags, spent
 
 
-def _caged(oracle: CertifierOracle, info: dict[str, Any], step: int) -> bool:
-    return bool(
-        oracle.caged(np.asarray(info["object_pose"], float), np.asarray(info["fingers"], float), step)[0]
-    )
+#: Per-step cage states of an episode: proven caged, proven escaped (REFUTED), neither.
+CAGE_STATES = ("caged", "escaped", "unproven")
+#: Thinning (m) of penetrating fingers beyond their penetration for the verifier's cage proof.
+CAGE_THIN_MARGIN = 1e-6
 
 
-def cage_violation(flags: list[bool] | None) -> bool | None:
-    """True when the oracle could not prove a cage at some step after the first caged one, or never."""
+def cage_state(oracle: CertifierOracle, info: dict[str, Any], step: int, resolve: bool = True) -> str:
+    """The state after ``step`` control steps: ``"caged"``, ``"escaped"`` or ``"unproven"``.
+
+    ``"caged"`` when the oracle proves the cage, else (``resolve``) when the independent verifier
+    (:func:`certifier.verify.verify_cage`) certifies it: at the true finger radius, or, where the
+    simulator lets fingers sink into the object (the verifier does not judge poses in collision),
+    with the fingers thinned by their penetration plus :data:`CAGE_THIN_MARGIN` at the same
+    centres (a cage of thinner fingers is a cage of the real ones: their free component holding
+    the object lies inside the thinner fingers'). ``"escaped"`` only when the verifier refutes the
+    cage of a collision-free state at the true radius. Everything else is ``"unproven"``.
+    """
+    pose = np.asarray(info["object_pose"], float)
+    fingers = np.asarray(info["fingers"], float)
+    if oracle.caged(pose, fingers, step)[0]:
+        return "caged"
+    if not resolve:
+        return "unproven"
+    from certifier.verify import finger_clearances, verify_cage
+
+    shape, radius = oracle._shape, float(oracle._config.finger_radius)
+    gap = float(finger_clearances(shape, fingers, radius, pose).min())
+    if gap < 0:
+        radius += gap - CAGE_THIN_MARGIN
+        if radius <= 0:
+            return "unproven"
+    verdict = verify_cage(shape, fingers, radius, pose).verdict.value
+    if verdict == "CERTIFIED":
+        return "caged"
+    return "escaped" if verdict == "REFUTED" and gap >= 0 else "unproven"
+
+
+def cage_outcome(flags: list[str] | list[bool] | None) -> str | None:
+    """``"kept"``, ``"violated"`` or ``"unproven"`` for an episode's per-step cage states.
+
+    From the first caged step on (the whole episode if none is caged): ``"violated"`` when some
+    step is proven escaped, ``"unproven"`` when some step is not proven caged (or none ever is),
+    else ``"kept"``. Booleans are read as oracle flags (True caged, False unproven: the oracle
+    never refutes). None without flags.
+    """
     if flags is None:
         return None
-    if True not in flags:
-        return True
-    first = flags.index(True)
-    return not all(flags[first:])
+    states = [("caged" if f else "unproven") if isinstance(f, bool | np.bool_) else f for f in flags]
+    bad = set(states) - set(CAGE_STATES)
+    if bad:
+        raise ValueError(f"unknown cage states {sorted(bad)}; expected {CAGE_STATES}")
+    tail = states[states.index("caged"):] if "caged" in states else states
+    if "escaped" in tail:
+        return "violated"
+    if "caged" not in states or "unproven" in tail:
+        return "unproven"
+    return "kept"
+
+
+def cage_violation(flags: list[str] | list[bool] | None) -> bool | None:
+    """True when a step from the first caged one on is proven escaped (:func:`cage_outcome`)."""
+    outcome = cage_outcome(flags)
+    return None if outcome is None else outcome == "violated"
+
+
+def cage_unproven(flags: list[str] | list[bool] | None) -> bool | None:
+    """True when no escape is proven but some step from the first caged one on (or every step, when
+    none is caged) is not proven caged (:func:`cage_outcome`)."""
+    outcome = cage_outcome(flags)
+    return None if outcome is None else outcome == "unproven"
 
 
 def episode_certified(
@@ -344,7 +411,8 @@ def run_cell(
         oracle = CertifierOracle() if cfg.check_cage else None
         group = []
         for i, (pose, seed) in enumerate(zip(inputs.poses, inputs.seeds, strict=True)):
-            info, fingers, flags, spent = run_episode(env, agent, seed, pose, oracle, cert, cfg.cage_stride)
+            info, fingers, flags, spent = run_episode(env, agent, seed, pose, oracle, cert, cfg.cage_stride,
+                                                      cfg.resolve_cage)
             certified = None
             if i < _certify_count(cfg, agent_name, set_name):
                 certified = episode_certified(shape, fingers, float(cert.finger_radius), pose, env.config)
@@ -364,6 +432,7 @@ def run_cell(
                                            symmetry_group(shape)),
                     inference_seconds=spent,
                     caged_violation=cage_violation(flags),
+                    cage_unproven=cage_unproven(flags),
                     certified=certified,
                     tracking=tracking_distance(fingers, inputs.reference),
                     extra={
@@ -477,6 +546,7 @@ def _cell_key(
         _certify_count(cfg, agent, pose_set),
         cfg.check_cage,
         cfg.cage_stride,
+        ("cage states", CAGE_STATES, cfg.resolve_cage, CAGE_THIN_MARGIN),
     ):
         h.update(repr(part).encode())
     h.update(repr(("plan", cfg.plan, cert.digest())).encode())
@@ -570,6 +640,7 @@ SUMMARY_COLUMNS = (
     "l1_median",
     "l1_p90",
     "cage_violation_rate",
+    "cage_unproven_rate",
     "cage_checked",
     "certified_share",
     "certified_checked",
@@ -634,13 +705,15 @@ def paired_table(rows: list[dict], a: str = "expert", b: str = "force_closure") 
 
 
 def markdown_table(summaries: list[dict[str, Any]]) -> str:
-    """The results table: success [Wilson 95%], L1 median / p90 (mm), violations, certified share,
+    """The results table: success [Wilson 95%], L1 median / p90 (mm), cage violation (a proven escape) and
+    unproven (missing in summaries of older runs, whose "violation" meant unproven: –), certified share,
     final finger penetration (p90 / max, mm; missing in summaries of older runs: –), crushed share, ..."""
     head = (
         "| agent | shape | pose set | n | success [95% CI] | L1 median mm | L1 p90 mm | cage violation "
-        "| certified (n) | penetration p90 / max mm | crushed | tracking mm | length | ms/step |"
+        "| cage unproven | certified (n) | penetration p90 / max mm | crushed | tracking mm | length "
+        "| ms/step |"
     )
-    lines = [head, "|" + "---|" * 14]
+    lines = [head, "|" + "---|" * 15]
 
     nan = float("nan")
 
@@ -655,6 +728,7 @@ def markdown_table(summaries: list[dict[str, Any]]) -> str:
             f"| {s['agent']} | {s['shape']} | {s['pose_set']} | {s['episodes']} | "
             f"{100 * s['success_rate']:.0f}% [{100 * s['success_lo']:.0f}, {100 * s['success_hi']:.0f}] | "
             f"{1e3 * s['l1_median']:.2f} | {1e3 * s['l1_p90']:.2f} | {pct(s['cage_violation_rate'])} | "
+            f"{pct(s.get('cage_unproven_rate', nan))} | "
             f"{pct(s['certified_share'])} ({s['certified_checked']}) | "
             f"{mm(s.get('penetration_p90', nan))} / {mm(s.get('penetration_max', nan))} | "
             f"{pct(s.get('crushed_rate', nan))} | {1e3 * s['tracking_mean']:.1f} | "

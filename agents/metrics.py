@@ -109,7 +109,8 @@ class EpisodeRecord:
     fingers: np.ndarray  #: (T+1, N, 2) finger positions, reset included
     l1_error: float
     inference_seconds: float  #: total time spent in the agent's act/predict
-    caged_violation: bool | None = None  #: None: no per-step oracle was run
+    caged_violation: bool | None = None  #: a proven escape after a cage; None: no per-step oracle was run
+    cage_unproven: bool | None = None  #: no escape proven, but some step not proven caged; None: not run
     certified: bool | None = None  #: None: the episode-level oracle was not run
     tracking: float | None = None  #: mean distance to the certified trajectory (m)
     extra: dict = field(default_factory=dict)
@@ -132,6 +133,7 @@ class EpisodeRecord:
             "l1_error": self.l1_error,
             "inference_ms_per_step": 1e3 * self.inference_seconds / max(self.length, 1),
             "cage_violation": "" if self.caged_violation is None else int(self.caged_violation),
+            "cage_unproven": "" if self.cage_unproven is None else int(self.cage_unproven),
             "certified": "" if self.certified is None else int(self.certified),
             "tracking": "" if self.tracking is None else self.tracking,
             **self.extra,
@@ -152,6 +154,7 @@ def summarise(records: list[EpisodeRecord]) -> dict[str, Any]:
     lo, hi = wilson_interval(k, n)
     l1 = np.array([r.l1_error for r in records])
     viol, n_viol = _rate([r.caged_violation for r in records])
+    unproven, _ = _rate([getattr(r, "cage_unproven", None) for r in records])
     cert, n_cert = _rate([r.certified for r in records])
     track = [r.tracking for r in records if r.tracking is not None]
     steps = sum(r.length for r in records)
@@ -168,6 +171,7 @@ def summarise(records: list[EpisodeRecord]) -> dict[str, Any]:
         "l1_median": float(np.median(l1)),
         "l1_p90": float(np.percentile(l1, 90)),
         "cage_violation_rate": viol,
+        "cage_unproven_rate": unproven,
         "cage_checked": n_viol,
         "certified_share": cert,
         "certified_checked": n_cert,

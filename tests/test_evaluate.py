@@ -12,11 +12,14 @@ from agents.evaluate import (
     EvalConfig,
     _cell_inputs,
     _cell_key,
+    cage_outcome,
+    cage_unproven,
     cage_violation,
     evaluate,
     load_certificate,
     markdown_table,
     pose_set_named,
+    run_episode,
     theta_half_width,
     write_outputs,
 )
@@ -25,10 +28,54 @@ from certifier.pose_set import PoseBox
 
 
 def test_cage_violation_definition():
-    assert cage_violation(None) is None
-    assert cage_violation([False, False]) is True  # never caged
-    assert cage_violation([False, True, True]) is False  # caged once reached, and kept
-    assert cage_violation([True, True, False, True]) is True
+    assert cage_violation(None) is None and cage_unproven(None) is None
+    # oracle flags (booleans): False is "not proven", never an escape
+    assert cage_outcome([False, False]) == "unproven"  # never proven caged
+    assert cage_outcome([False, True, True]) == "kept"  # caged once reached, and kept
+    assert cage_violation([True, True, False, True]) is False and cage_unproven([True, True, False, True])
+    # cage states: only a proven escape after a cage is a violation
+    assert cage_outcome(["caged", "unproven", "caged"]) == "unproven"
+    assert cage_violation(["caged", "unproven", "escaped"]) is True
+    assert cage_outcome(["escaped", "caged", "caged"]) == "kept"  # before the cage: not a lost cage
+    assert cage_outcome(["unproven", "escaped"]) == "violated"  # never caged, escape proven
+    with pytest.raises(ValueError, match="unknown cage states"):
+        cage_outcome(["caged", "maybe"])
+
+
+class _Offset:
+    """The expert with its action shifted: fingers off the certificate by micrometres (like BC's)."""
+
+    def __init__(self, agent, shift):
+        self.agent, self.shift = agent, shift
+
+    def reset(self, seed):
+        self.agent.reset(seed)
+
+    def act(self, obs):
+        return np.clip(self.agent.act(obs) + self.shift, -1.0, 1.0)
+
+
+def test_off_certificate_grasp_is_not_a_cage_violation():
+    """Issue #15: on the rectangle's largest plan the band check cannot prove the final squeeze off the
+    certificate; the verifier does, so an episode a hair off the certified path is not "violated"."""
+    from agents.zoo import build_agent
+    from grasp_env.oracle import CertifierOracle
+
+    cfg = EvalConfig(shapes=("rectangle",), agents=("expert",), pose_sets=("certified",), episodes=1)
+    cert = load_certificate("rectangle", None, cfg.plan)
+    inputs = _cell_inputs(cfg, "rectangle", "certified", cert)
+    agent = _Offset(build_agent("expert", inputs.ctx), 0.02)
+    env, oracle = inputs.envs["certificate"], CertifierOracle()
+    runs = {
+        resolve: run_episode(env, agent, inputs.seeds[0], inputs.poses[0], oracle, cert, 5, resolve)
+        for resolve in (False, True)
+    }
+    info, fingers, flags, _ = runs[True]
+    assert info["is_success"] and not oracle._in_force  # succeeded, off the certificate
+    assert "unproven" in runs[False][2]  # the oracle alone proves no cage at some step
+    assert set(flags) == {"caged"}  # the verifier certifies those states
+    assert cage_violation(flags) is False and cage_unproven(flags) is False
+    assert cage_unproven(runs[False][2]) is True and cage_violation(runs[False][2]) is False
 
 
 def test_pose_sets_and_names():
@@ -115,6 +162,9 @@ def test_markdown_table_formats_a_row():
     row = markdown_table([s]).splitlines()[2]
     assert "80% [49, 94]" in row and "1.20" in row and "| – |" in row and "50% (2)" in row
     assert "| – / – | – |" in row  # a summary of an older run without penetration columns
+    assert "| – | – | 50% (2) |" in row  # no cage check run; an older run without the unproven column
+    s.update(cage_violation_rate=0.0, cage_unproven_rate=0.25)
+    assert "| 0% | 25% | 50% (2) |" in markdown_table([s]).splitlines()[2]
     s.update(penetration_p90=0.0004, penetration_max=0.00051, crushed_rate=0.1)
     row = markdown_table([s]).splitlines()[2]
     assert "| 0.40 / 0.51 | 10% |" in row
