@@ -68,7 +68,7 @@ def replay(shape_name: str, agents: list[str], episodes: int, models_dir: str) -
 
 def tally(shape_name: str, episodes: list[dict[str, Any]]) -> str:
     """The report: flagged episodes, the verifier's verdicts on unproven states, band check on the expert."""
-    from agents.evaluate import EvalConfig, cage_violation, load_certificate
+    from agents.evaluate import EvalConfig, cage_unproven, load_certificate
     from certifier.verify import finger_clearances, verify_cage
     from grasp_env.cage_check import BandCage
     from grasp_env.oracle import OracleConfig
@@ -80,7 +80,7 @@ def tally(shape_name: str, episodes: list[dict[str, Any]]) -> str:
     for ep in episodes:
         a, rows = ep["agent"], ep["rows"]
         count[a] += 1
-        flagged[a] += int(bool(cage_violation([r["caged"] for r in rows])))
+        flagged[a] += int(bool(cage_unproven([r["caged"] for r in rows])))  # the oracle flags alone
         off = next(((r["step"], round(r["offset"] * 1e3, 3)) for r in rows if not r["by_cert"]), None)
         first_off.setdefault(a, set()).add(off)
         for r in rows:
@@ -92,7 +92,7 @@ def tally(shape_name: str, episodes: list[dict[str, Any]]) -> str:
             radius = cert.finger_radius - max(0.0, -gap) - THIN_MARGIN
             res = verify_cage(cert.shape, r["fingers"], radius, r["pose"])
             verdicts[(a, r["step"], res.verdict.value)] += 1
-    lines = [f"{shape_name}: episodes {dict(count)}, flagged by cage_violation {dict(flagged)}",
+    lines = [f"{shape_name}: episodes {dict(count)}, flagged by the oracle alone {dict(flagged)}",
              f"first checked step off the certificate (step, max offset mm): {first_off}",
              f"verifier on the oracle's unproven states (agent, step, verdict): {sorted(verdicts.items())}",
              f"band check on the expert's states (step, proven): {sorted(expert_band.items())}"]

@@ -10,7 +10,7 @@ from research.cage_column import main, replay, tally
 def test_expert_episode_stays_on_the_certificate():
     episodes = replay("rectangle", ["expert"], 1, "out/models")
     assert all(r["by_cert"] and r["caged"] for r in episodes[0]["rows"])
-    assert "flagged by cage_violation {'expert': 0}" in tally("rectangle", episodes)
+    assert "flagged by the oracle alone {'expert': 0}" in tally("rectangle", episodes)
 
 
 def test_rejects_no_episodes():
