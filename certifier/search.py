@@ -24,8 +24,9 @@ search, and its certificate records that configuration.
 
 from __future__ import annotations
 
+import itertools
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
@@ -36,6 +37,7 @@ from certifier.constants import DEFAULTS
 from certifier.geometry import Shape
 from certifier.geometry.symmetry import symmetry_group
 from certifier.planners.base import Candidate, Planner, PlanRequest
+from certifier.planners.goals import GoalGrasp
 from certifier.planners.growth import GrowthOptions, GrowthPlanner
 from certifier.uncertainty import SetSize, coverage_gap, set_size
 from certifier.verify import VerifierConfig, verify_plan
@@ -387,14 +389,19 @@ def volume_mm2_rad(size: SetSize | None) -> float:
 
 
 def default_planners(
-    shape: Shape, request: PlanRequest, given: Sequence[Candidate] = (), ring_options: Any = None
+    shape: Shape,
+    request: PlanRequest,
+    given: Sequence[Candidate] = (),
+    ring_options: Any = None,
+    goals: Iterable[GoalGrasp] = (),
 ) -> list[Planner]:
     """The search's planners, cheapest first: the given plans (e.g. a shipped certificate), funnels
-    straight onto their goal grasps and onto the MIP's goal candidates, ring cages onto the same
-    goals, then the trajectory MIP. The goal grasps are searched for when the funnel first needs
-    them (:class:`certifier.planners.goals.GoalSource`), so the search's budget covers them.
-    ``ring_options``: the ring planner's :class:`~certifier.planners.ring.RingOptions` (None: its
-    defaults)."""
+    straight onto their goal grasps, then onto ``goals`` (e.g. a warm start's proposals, drawn one
+    by one when the funnel reaches them), then onto the MIP's goal candidates, ring cages onto the
+    same goals, then the trajectory MIP. The MIP's goal grasps are searched for only when the funnel
+    asks past the goals before them (:class:`certifier.planners.goals.GoalSource`), so the search's
+    budget covers them. ``ring_options``: the ring planner's
+    :class:`~certifier.planners.ring.RingOptions` (None: its defaults)."""
     from certifier.errors import InfeasibleError
     from certifier.planners import (
         FunnelOptions,
@@ -414,11 +421,10 @@ def default_planners(
             continue
     # computed when the funnel first needs them, inside the search's budget (its deadline)
     funnel_options = FunnelOptions()
-    goals = GoalSource(
-        shape, request.n_fingers, request.finger_radius, given_goals, max_count=funnel_options.max_goals
-    )
-    funnel = FunnelPlanner(goals, funnel_options)
-    ring = RingPlanner(goals) if ring_options is None else RingPlanner(goals, ring_options)
+    source = GoalSource(shape, request.n_fingers, request.finger_radius,
+                        itertools.chain(given_goals, goals), max_count=funnel_options.max_goals)
+    funnel = FunnelPlanner(source, funnel_options)
+    ring = RingPlanner(source) if ring_options is None else RingPlanner(source, ring_options)
     return [GivenPlans(list(given)), funnel, ring, MipPlanner()]
 
 
@@ -429,15 +435,18 @@ def search_fingers(
     given: Sequence[Candidate] = (),
     options: SearchOptions = SearchOptions(),
     progress: bool = False,
+    warm_start: Callable[[Shape, int], Iterable[GoalGrasp]] | None = None,
 ) -> tuple[int, SearchResult]:
     """:func:`search` with :func:`default_planners` for each finger count in order; returns the first
-    count whose certified set contains the request, else the count with the largest certified set."""
+    count whose certified set contains the request, else the count with the largest certified set.
+    ``warm_start(shape, n_fingers)``: goal grasps the funnel tries before the MIP's (lazily)."""
     best: tuple[int, SearchResult] | None = None
     for n in finger_counts:
         req = replace(request, n_fingers=n)
         if progress:
             print(f"N = {n} fingers", flush=True)
-        res = search(shape, req, default_planners(shape, req, given), options, progress)
+        goals = () if warm_start is None else warm_start(shape, n)
+        res = search(shape, req, default_planners(shape, req, given, goals=goals), options, progress)
         if res.certified and request.uncertainty is not None and res.satisfied:
             return n, res
         if best is None or _volume(res) > _volume(best[1]):

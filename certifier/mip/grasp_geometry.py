@@ -187,6 +187,10 @@ def normal_lines_concurrent(points: np.ndarray, normals: np.ndarray, tol: float 
     return bool(np.max(np.abs(t @ c - b)) <= tol * scale)
 
 
+#: Smallest wrench-hull ball radius (torque / length) of a goal grasp's form closure.
+MIN_GOAL_QUALITY = 1e-3
+
+
 def goal_candidates(
     elements: list[ContactElement],
     n_fingers: int,
@@ -194,7 +198,7 @@ def goal_candidates(
     rhos: tuple[float, ...] = (0.2, 0.5, 0.8),
     max_candidates: int = 40,
     per_element_set: int = 2,
-    min_quality: float = 1e-3,
+    min_quality: float = MIN_GOAL_QUALITY,
 ) -> list[GoalCandidate]:
     """Form-closure, observable goal grasps with at most ``n_fingers`` contacts, best quality first.
 

@@ -14,8 +14,9 @@ end ``extra_clearance`` clear, closing the gaps through which the object would o
 a larger ``d``.
 
 How far ``d`` may go is the verifier's question: the planner bisects it, per goal grasp, starting at
-``start_backoff``, doubling while the verifier certifies (up to ``max_backoff``) and halving when it
-does not (down to ``min_backoff``); the result of every candidate comes back through
+``start_backoff`` (or the goal's own ``backoff``, e.g. a warm start's, and for at most its own
+``max_trials`` if it has one), doubling while the verifier certifies (up to ``max_backoff``) and
+halving when it does not (down to ``min_backoff``); the result of every candidate comes back through
 ``generator.send``. A goal with fewer contacts than fingers gets one more bisection per fixed
 start clearance of the extra fingers (``extra_starts``), beginning at the back-off the first one
 could not certify: extra fingers that stay near the object leave less room for the escapes that
@@ -155,7 +156,7 @@ class FunnelPlanner(GoalDrivenPlanner):
             for j, extra in enumerate(extras):
                 lanes_left = len(extras) - j + max(o.max_goals - certified - 1, 0) * len(o.extra_starts)
                 lane_end = self._lane_end(lanes_left)
-                d0 = first_fail if j and first_fail is not None else o.start_backoff
+                d0 = first_fail if j and first_fail is not None else self._start(goal)
                 lo, hi, unobservable = yield from self._bisect(shape, request, goal, extra, d0, lane_end)
                 if unobservable:  # the final fingers, the same in every lane: next goal
                     break
@@ -169,6 +170,14 @@ class FunnelPlanner(GoalDrivenPlanner):
                 break
         if first is not None and request.uncertainty is not None:  # last: they rarely certify
             yield from self._request_funnels(shape, request, *first)
+
+    def _start(self, goal: GoalGrasp) -> float:
+        """The first back-off of ``goal``'s first lane: its own (e.g. a warm start's, clipped to the
+        options' range), else ``start_backoff``."""
+        o = self.options
+        if goal.backoff is None:
+            return o.start_backoff
+        return min(max(goal.backoff, o.min_backoff), o.max_backoff)
 
     def _lane_end(self, lanes_left: int) -> float | None:
         """When a lane starts no further candidate (after ``lane_trials``): an equal share of the time
@@ -204,7 +213,7 @@ class FunnelPlanner(GoalDrivenPlanner):
         n = request.n_fingers
         lo, hi = 0.0, math.inf  # largest certified, smallest not certified
         d = first
-        for trial in range(o.max_trials):
+        for trial in range(o.max_trials if goal.max_trials is None else goal.max_trials):
             if trial >= o.lane_trials and lane_end is not None and time.perf_counter() > lane_end:
                 break
             w = funnel_plan(shape, goal, n, request.finger_radius, d, o, extra)

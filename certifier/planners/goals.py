@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -28,11 +28,15 @@ CONTACT_TOL = 2e-4
 
 @dataclass(frozen=True, eq=False)
 class GoalGrasp:
-    """Finger centres (m, 2) at the goal pose, their facets (or None) and where they came from."""
+    """Finger centres (m, 2) at the goal pose, their facets (or None) and where they came from;
+    ``backoff`` (metres) and ``max_trials`` are the funnel's first back-off and most candidates for
+    this goal (None: the funnel's options)."""
 
     points: np.ndarray
     facets: tuple[int | None, ...]
     source: str
+    backoff: float | None = None
+    max_trials: int | None = None
 
     @property
     def contacts(self) -> tuple[Any, ...]:
@@ -193,8 +197,11 @@ class GoalSource:
     search for goal grasps stops there. Iterating yields the goals: the given ones, the first found
     one (the cheapest screen, ``max_count=1``), and only when the consumer asks for more, the others
     of up to ``max_count`` (a second screen), so that a planner's first candidate does not wait for
-    goals it may never use. :attr:`notes` says why the tries of :func:`goal_grasps` failed (empty
-    until computed).
+    goals it may never use. ``given`` may be any iterable (e.g. a warm start's proposals, screened
+    one by one): its goals are drawn only as far as a consumer iterates (each once, kept for later
+    iterations), so a given goal that certifies spares the goal-grasp search as long as no consumer
+    asks for more. :attr:`notes` says why the tries of :func:`goal_grasps` failed (empty until
+    computed).
     """
 
     def __init__(
@@ -202,14 +209,16 @@ class GoalSource:
         shape: Shape,
         n_fingers: int,
         radius: float,
-        given: Sequence[GoalGrasp] = (),
+        given: Iterable[GoalGrasp] = (),
         max_count: int = 1,
     ) -> None:
-        """Nothing is computed here. ``max_count``: the most grasps :func:`goal_grasps` finds."""
+        """Nothing is computed (or drawn from ``given``) here. ``max_count``: the most grasps
+        :func:`goal_grasps` finds."""
         if max_count < 1:
             raise ValueError(f"GoalSource: max_count must be >= 1, got {max_count}")
         self.shape, self.n_fingers, self.radius = shape, n_fingers, radius
-        self.given = list(given)
+        self.given: list[GoalGrasp] = []  # drawn so far
+        self._pending = iter(given)
         self.max_count = max_count
         self.deadline: float | None = None
         self.notes: tuple[str, ...] = ()
@@ -223,12 +232,24 @@ class GoalSource:
             self.notes = tuple(dict.fromkeys(self.notes + notes))
         return self._found[count]
 
+    def _given(self) -> Iterator[GoalGrasp]:
+        """The given goals, drawn from ``given`` only as far as the consumer goes."""
+        k = 0
+        while True:
+            if k == len(self.given):
+                nxt = next(self._pending, None)
+                if nxt is None:
+                    return
+                self.given.append(nxt)
+            yield self.given[k]
+            k += 1
+
     def goals(self) -> list[GoalGrasp]:
         """All the goal grasps: the given ones and up to ``max_count`` found ones (computed once)."""
         return list(iter(self))  # (list(self) would ask __len__, i.e. this method)
 
     def __iter__(self) -> Iterator[GoalGrasp]:
-        yield from self.given
+        yield from self._given()
         first = self._search(1)
         yield from first
         if self.max_count > 1 and first:
