@@ -152,7 +152,11 @@ CASES: dict[str, list[Case]] = {
     ],
     "certify": [
         Case(("certify", "square", "--fingers", "4", "--steps", "2", "--time-limit", "60",
-              "--out", "{tmp}/plan.json"), ("plan.json",))
+              "--out", "{tmp}/plan.json"), ("plan.json",)),
+        # a corpus shape: its own certified goal is the nearest exemplar's, so the first candidate
+        # (a funnel onto it) certifies within the budget
+        Case(("certify", "irregular:0", "--warm-start", "--budget", "20", "--out", "{tmp}/plan.json"),
+             ("plan.json",), check=lambda _, out: "goal=warm-irregular:0" in out, id="warm-start"),
     ],
     "demo": [
         Case(("demo", "--shape", "square", "--certificate", SHIPPED_SQUARE, "--episodes", "2",

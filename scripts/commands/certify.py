@@ -36,6 +36,7 @@ EXAMPLES = """examples:
   certgrasp certify T --out t.json                         (search: the largest certified set found)
   certgrasp certify square --uncertainty 5,5,30 --out sq.json
   certgrasp certify T --uncertainty all-orientations --fingers auto --budget 900
+  certgrasp certify irregular:205 --warm-start --budget 30 --out irr.json   (goals from the corpus)
   certgrasp certify square --fingers 4 --steps 5 --out plan.json
   certgrasp certify T --fingers 3 --steps 5 --rule antipodal --theta0 15 --time-limit 60 --out t.json
   certgrasp certify square --fingers 4 --maximize --out best.json --plot best.png"""
@@ -57,6 +58,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "pipeline); 'auto' = mip when a MIP option is given, else search")
     parser.add_argument("--budget", type=float, default=600.0,
                         help="search: wall-clock seconds per finger count (default: 600)")
+    parser.add_argument(
+        "--warm-start", nargs="?", const="corpus", default=None, metavar="CORPUS_OR_MODEL",
+        help="search: the funnel first tries goal grasps transferred from the most similar certified "
+        "shapes of a corpus directory or a warm-start model JSON (no value: the shipped irregular-shape "
+        "corpus); the MIP's goal grasps remain the fallback",
+    )
     parser.add_argument("--wedge-poses", type=int, default=None,
                         help="search: poses of the verifier's adversarial wedge search (default: "
                         "certify's 64; 0 switches it off)")
@@ -190,7 +197,17 @@ def run_search(args: argparse.Namespace) -> int:
             raise ValueError(f"--wedge-poses must be >= 0, got {args.wedge_poses}")
         judge = replace(options.judge_config(), wedge_search_poses=args.wedge_poses)
         options = replace(options, verifier=judge)
-    n, res = search_fingers(shape, request, counts, seed_candidates(shape), options, progress=True)
+    hook = None
+    if args.warm_start is not None:
+        from agents.corpus import SHIPPED_CORPUS
+        from agents.warmstart import load_model, warm_start
+
+        source = SHIPPED_CORPUS if args.warm_start == "corpus" else args.warm_start
+        model = load_model(source)
+        print(f"warm start: {len(model.exemplars)} certified shapes from {source}")
+        hook = warm_start(model, request.finger_radius)
+    n, res = search_fingers(shape, request, counts, seed_candidates(shape), options, progress=True,
+                            warm_start=hook)
     print(f"{len(res.trials)} candidates verified with N = {n} in {res.seconds:.1f} s")
     if res.certificate is not None:
         res.certificate.to_json(args.out)
