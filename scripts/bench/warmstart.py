@@ -3,7 +3,8 @@
 A warm-start model (:mod:`certifier.planners.warmstart`) is fitted on the certified shapes of the
 corpus with seeds ``--fit`` (default 0..159) and the certified-set search is run on the held-out
 seeds ``--seeds`` (default 160..199) of the same corpus twice per shape, with and without the
-model's goal-grasp proposals, in alternating order (the even shapes without first), in one
+model's goal-grasp proposals, in alternating order (the even shapes without first, swapped in each
+further repeat), in one
 process, one run at a time, with the corpus's spec (N = 4, request ±3 mm × ±3 mm × ±20°, 30 s
 budget, certify's 64-pose wedge search; see the corpus MANIFEST). Per run: whether it certified,
 the wall-clock seconds from the start of the search to its first verified certificate (goal grasps
@@ -17,7 +18,9 @@ Every figure is the independent verifier's.
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
+import math
 import os
 import statistics
 import sys
@@ -89,11 +92,23 @@ def _dist(xs: list[float], fmt: str = ".1f") -> str:
             f"min {min(xs):{fmt}}, max {max(xs):{fmt}} ({len(xs)})")
 
 
+def median_run(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """The run of median time to the first certificate (the lower median; a run that certified
+    nothing counts as infinitely slow)."""
+    runs = sorted(runs, key=lambda r: (math.inf if r["first_seconds"] is None else r["first_seconds"],
+                                       r.get("repeat", 0)))
+    return runs[(len(runs) - 1) // 2]
+
+
 def report(rows: list[dict[str, Any]], meta: dict[str, Any]) -> str:
-    """The markdown report of the runs ``rows``."""
-    by: dict[int, dict[str, dict[str, Any]]] = {}
+    """The markdown report of the runs ``rows`` (per shape and mode, the :func:`median_run`)."""
+    groups: dict[tuple[int, str], list[dict[str, Any]]] = {}
     for r in rows:
-        by.setdefault(int(r["seed"]), {})[r["mode"]] = r
+        groups.setdefault((int(r["seed"]), r["mode"]), []).append(r)
+    by: dict[int, dict[str, dict[str, Any]]] = {}
+    for (seed, mode), runs in groups.items():
+        by.setdefault(seed, {})[mode] = median_run(runs)
+    reps = sorted({len(g) for g in groups.values()})
     pairs = {s: m for s, m in sorted(by.items()) if all(k in m for k in MODES)}
     n = len(pairs)
     cert = {k: sum(m[k]["certified"] for m in pairs.values()) for k in MODES}
@@ -108,7 +123,7 @@ def report(rows: list[dict[str, Any]], meta: dict[str, Any]) -> str:
     warm_verify = [r["first_verify_seconds"] for r in from_warm]
     screened = [len(m["warm"]["warm_screened"] or []) for m in pairs.values()]
     passed = [sum(w is None for _, w in (m["warm"]["warm_screened"] or [])) for m in pairs.values()]
-    loads = [r["load_1min"] for m in pairs.values() for r in m.values()]
+    loads = [r["load_1min"] for r in rows]
     gain = [m for m in both if m["warm"]["first_seconds"] < m["baseline"]["first_seconds"]]
     lost = [s for s, m in pairs.items() if m["baseline"]["certified"] and not m["warm"]["certified"]]
     won = [s for s, m in pairs.items() if m["warm"]["certified"] and not m["baseline"]["certified"]]
@@ -129,8 +144,9 @@ def report(rows: list[dict[str, Any]], meta: dict[str, Any]) -> str:
         f"holds the {meta['exemplars']} certified shapes of the corpus `data/irregular-corpus` with seeds "
         f"{meta['fit']} (fitted in {meta['fit_seconds']:.1f} s, not counted below); the searches run on the "
         f"held-out seeds {meta['seeds']} of the same corpus ({n} shapes measured{stopped}). "
-        f"Each shape is searched twice in the same process, alternately (even shapes without the warm start "
-        f"first): **baseline** = the search as shipped (funnels onto the MIP pool's observable form-closure "
+        f"Each shape is searched with and without the warm start in the same process, alternately (even "
+        f"shapes without it first in the first repeat, swapped in the next): **baseline** = the search "
+        f"as shipped (funnels onto the MIP pool's observable form-closure "
         f"goal grasps, rings, the MIP, growth); **warm** = the same search whose funnel first tries up to "
         f"{o.max_goals} goal grasps transferred from the {o.neighbours} nearest corpus shapes (descriptor: "
         f"radial profile at {PROFILE_ANGLES} angles, scale-free, best rotation and reflection; contacts "
@@ -186,9 +202,11 @@ def report(rows: list[dict[str, Any]], meta: dict[str, Any]) -> str:
             f"{w['first_candidate'] or 'none'} | {f(w['first_verify_seconds'], '.2f')} | "
             f"{sum(x is None for _, x in scr)} / {len(scr)} | {f(b['volume_mm2_rad'], '.3g')} | "
             f"{f(w['volume_mm2_rad'], '.3g')} |")
-    lines += ["", "Times and volumes come from one run per shape and mode (no repeats: the budget of the "
-              "session allowed one pair per shape), so a single shape's ratio carries the noise of a loaded "
-              "machine; the medians over shapes are the figures to read.", ""]
+    lines += ["", f"Per shape and mode the figures are those of the median run of its "
+              f"{'/'.join(map(str, reps))} repeat(s) (the lower median of the time to the first certificate; "
+              "a run that certified nothing counts as infinitely slow; the repeats run after every shape's "
+              "first pair), so a single shape's ratio carries the noise of a loaded machine; the medians "
+              "over shapes are the figures to read.", ""]
     return "\n".join(lines)
 
 
@@ -211,6 +229,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="held-out seeds searched (default: 160 199)")
     p.add_argument("--budget", type=float, default=BUDGET,
                    help=f"search seconds per run (default: {BUDGET:g})")
+    p.add_argument("--repeats", type=int, default=1,
+                   help="passes over the shapes (each shape's first pair first; default: 1)")
     p.add_argument("--out", default="out/bench_warmstart", help="output directory")
     p.add_argument("--doc", default="docs/bench_warmstart.md", help="markdown report")
     p.add_argument("--resume", action="store_true", help="skip the shapes already in OUT/results.jsonl")
@@ -243,16 +263,16 @@ def main(argv: list[str] | None = None) -> int:
     if args.resume and meta_path.is_file():
         meta = {**json.loads(meta_path.read_text()), "planned": hi - lo + 1}
     atomic_write(meta_path, json.dumps(meta, indent=1) + "\n")
-    done = {(int(r["seed"]), r["mode"]) for r in rows}
-    for k, seed in enumerate(range(lo, hi + 1)):
-        order = MODES if k % 2 == 0 else MODES[::-1]
+    done = {(int(r["seed"]), r["mode"], int(r.get("repeat", 0))) for r in rows}
+    for rep, (k, seed) in itertools.product(range(args.repeats), enumerate(range(lo, hi + 1))):
+        order = MODES if (k + rep) % 2 == 0 else MODES[::-1]
         for mode in order:
-            if (seed, mode) in done:
+            if (seed, mode, rep) in done:
                 continue
-            r = run_one(seed, model if mode == "warm" else None, args.budget)
+            r = {**run_one(seed, model if mode == "warm" else None, args.budget), "repeat": rep}
             rows.append(r)
             atomic_write(results, "".join(json.dumps(x, sort_keys=True) + "\n" for x in rows))
-            print(f"irregular:{seed} {mode}: certified={r['certified']} first={r['first_seconds']} "
+            print(f"irregular:{seed} {mode} #{rep}: certified={r['certified']} first={r['first_seconds']} "
                   f"({r['first_candidate']}) load={r['load_1min']}", flush=True)
         atomic_write(args.doc, report(rows, meta))
     print(f"wrote {args.doc}")
