@@ -6,6 +6,7 @@
 * :mod:`certifier.planners.funnel` — funnels straight onto a goal grasp from a bisected back-off.
 * :mod:`certifier.planners.ring` — ring cages closing by radial squeezes onto a goal grasp.
 * :mod:`certifier.planners.growth` — backward growth of a certified plan.
+* :mod:`certifier.planners.warmstart` — goal grasps transferred from similar certified shapes.
 """
 
 from certifier.planners.base import Candidate, GivenPlans, Planner, PlanRequest, Proposals
