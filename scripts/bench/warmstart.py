@@ -129,6 +129,17 @@ def report(rows: list[dict[str, Any]], meta: dict[str, Any]) -> str:
     won = [s for s, m in pairs.items() if m["warm"]["certified"] and not m["baseline"]["certified"]]
     screen_s = [m["warm"]["warm_seconds"] for m in pairs.values() if m["warm"]["warm_seconds"] is not None]
     o = WarmStartOptions()
+    run_first = {k: [r["first_seconds"] for r in rows if r["mode"] == k and r["first_seconds"] is not None]
+                 for k in MODES}
+    same: dict[tuple[int, int], dict[str, dict[str, Any]]] = {}
+    for r in rows:
+        same.setdefault((int(r["seed"]), int(r.get("repeat", 0))), {})[r["mode"]] = r
+    timed = [p for p in same.values()
+             if all(k in p and p[k]["first_seconds"] is not None for k in MODES)]
+    gains = [p["baseline"]["first_seconds"] - p["warm"]["first_seconds"] for p in timed
+             if p["warm"]["first_from_warm"]]
+    losses = [p["warm"]["first_seconds"] - p["baseline"]["first_seconds"] for p in timed
+              if not p["warm"]["first_from_warm"]]
     med = {k: statistics.median(v) if v else None for k, v in first.items()}
     stopped = ("" if n == meta["planned"]
                else f" of the {meta['planned']} planned: the run was stopped at the deadline")
@@ -172,6 +183,11 @@ def report(rows: list[dict[str, Any]], meta: dict[str, Any]) -> str:
         f"* **First certificate from a transferred goal**: {len(from_warm)}/{n} shapes; on those, time to "
         f"it {_dist(warm_first, '.2f')}, of which the certified candidate's own verification "
         f"{_dist(warm_verify, '.2f')}.",
+        f"* **Over all runs** ({len(rows)}; each (shape, repeat) pair run back to back): time to the first "
+        f"certificate, baseline {_dist(run_first['baseline'])}; warm {_dist(run_first['warm'])}; where the "
+        f"warm start's first certificate came from a transferred goal it gained "
+        f"{_dist(gains, '.2f')} s over the baseline of the same pair; where it did not (the proposals "
+        f"failed and the MIP pool's goal certified), it lost {_dist(losses, '.2f')} s.",
         f"* **Target under a second**: "
         f"{sum(t < 1.0 for t in first['warm'])}/{n} shapes certified within 1 s with the warm start "
         f"({sum(t < 1.0 for t in first['baseline'])}/{n} without).",
@@ -203,7 +219,8 @@ def report(rows: list[dict[str, Any]], meta: dict[str, Any]) -> str:
             f"{sum(x is None for _, x in scr)} / {len(scr)} | {f(b['volume_mm2_rad'], '.3g')} | "
             f"{f(w['volume_mm2_rad'], '.3g')} |")
     lines += ["", f"Per shape and mode the figures are those of the median run of its "
-              f"{'/'.join(map(str, reps))} repeat(s) (the lower median of the time to the first certificate; "
+              f"{'/'.join(map(str, reps))} repeat(s) (the lower median of the time to the first "
+              "certificate, i.e. the faster of two; "
               "a run that certified nothing counts as infinitely slow; the repeats run after every shape's "
               "first pair), so a single shape's ratio carries the noise of a loaded machine; the medians "
               "over shapes are the figures to read.", ""]
