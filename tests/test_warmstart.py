@@ -185,3 +185,22 @@ def test_search_with_a_warm_start_records_the_transferred_goal_in_its_trials(mod
     _, res = search_fingers(shape, request, (4,), (), options, warm_start=warm_start(full, R))
     assert res.trials and "goal=warm-irregular:0" in res.trials[0].candidate
     assert res.certified and "warm-irregular:0" in res.certificate.notes["planner"]
+
+
+def test_bench_warmstart_runs_at_tiny_size_and_reports(tmp_path, capsys) -> None:
+    import json
+
+    from scripts.cli import main
+
+    out, doc = tmp_path / "ws", tmp_path / "bench_warmstart.md"
+    argv = ["bench", "warmstart", "--seeds", "174", "174", "--budget", "3", "--out", str(out),
+            "--doc", str(doc)]
+    assert main(argv) == 0
+    rows = [json.loads(x) for x in (out / "results.jsonl").read_text().splitlines()]
+    assert sorted(r["mode"] for r in rows) == ["baseline", "warm"]
+    warm = next(r for r in rows if r["mode"] == "warm")
+    assert warm["warm_screened"] and all(r["seed"] == 174 for r in rows)
+    assert "| 174 |" in doc.read_text() and "held-out seeds 174..174" in doc.read_text()
+    assert main(["bench", "warmstart", "--report-only", "--out", str(out), "--doc", str(doc)]) == 0
+    with pytest.raises(SystemExit):  # the searched seeds must be held out of the fitted ones
+        main(["bench", "warmstart", "--fit", "0", "10", "--seeds", "5", "6", "--out", str(out)])

@@ -19,4 +19,5 @@ BENCHMARKS = {
     "executor": "library-build speed-up of 2 workers over 1, per-task overhead of Ray vs the process pool",
     "sets": "largest certified initial sets found by the search, per shape and finger count",
     "verify": "time of the independent verifier on the shipped certificates, by phase",
+    "warmstart": "time to a verified certificate with and without warm starts from the corpus, held out",
 }
