@@ -61,8 +61,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--warm-start", nargs="?", const="corpus", default=None, metavar="CORPUS_OR_MODEL",
         help="search: the funnel first tries goal grasps transferred from the most similar certified "
-        "shapes of a corpus directory or a warm-start model JSON (no value: the shipped irregular-shape "
-        "corpus); the MIP's goal grasps remain the fallback",
+        "shapes of a corpus directory or a warm-start model JSON (written by agents.warmstart.save_model; "
+        "no value: the shipped irregular-shape corpus); the MIP's goal grasps remain the fallback",
     )
     parser.add_argument("--wedge-poses", type=int, default=None,
                         help="search: poses of the verifier's adversarial wedge search (default: "
