@@ -12,7 +12,7 @@ from agents.corpus import SHIPPED_CORPUS
 from agents.warmstart import fit, load_model, plan_backoff, save_model, seed_range, warm_start
 from certifier.errors import FormatError
 from certifier.geometry import Shape
-from certifier.planners import FunnelPlanner, GoalGrasp, PlanRequest
+from certifier.planners import FunnelOptions, FunnelPlanner, GoalGrasp, PlanRequest
 from certifier.planners.goals import GoalSource
 from certifier.planners.warmstart import (
     PROFILE_ANGLES,
@@ -145,7 +145,8 @@ def test_funnel_starts_at_the_goals_own_backoff_and_stops_at_its_trials(model) -
     shape = load_shape("irregular:0")
     entry = next(e for e in model.exemplars if e.name == "irregular:0")
     goal = GoalGrasp(np.array(entry.contacts), (None,) * len(entry.contacts), "warm-x", 1e-3, 2)
-    gen = FunnelPlanner([goal]).propose(shape, PlanRequest(n_fingers=4, finger_radius=R))
+    one_lane = FunnelOptions(extra_starts=(None,))  # one bisection per goal (main's lanes aside)
+    gen = FunnelPlanner([goal], one_lane).propose(shape, PlanRequest(n_fingers=4, finger_radius=R))
     first = next(gen)
     assert first.params["backoff_mm"] == pytest.approx(1.0)
     refuted = type("R", (), {"is_certified": False, "observability": None})()
