@@ -42,6 +42,14 @@ def hyperparams_path(algo: str) -> Path:
 
 def load_hyperparams(algo: str, env_id: str, path: str | Path | None = None) -> Hyperparams:
     """The entry ``env_id`` of ``path`` (default: the shipped ``hyperparams/ALGO.yml``)."""
+    entry, where = _read_entry(algo, env_id, path)
+    return parse_entry(entry, where)
+
+
+def _read_entry(algo: str, env_id: str, path: str | Path | None) -> tuple[Any, str]:
+    """The raw entry ``env_id`` of ``path`` (default: the shipped ``hyperparams/ALGO.yml``) and where
+    it is, for error messages; ``FileNotFoundError`` / ``ValueError`` name a missing file, invalid
+    YAML or a missing entry."""
     import yaml
 
     path = Path(path) if path is not None else hyperparams_path(algo)
@@ -54,7 +62,7 @@ def load_hyperparams(algo: str, env_id: str, path: str | Path | None = None) -> 
     if not isinstance(doc, dict) or env_id not in doc:
         known = ", ".join(sorted(doc)) if isinstance(doc, dict) else "none"
         raise ValueError(f"{path}: no hyperparameters for {env_id!r} (entries: {known})")
-    return parse_entry(doc[env_id], f"{path}: {env_id}")
+    return doc[env_id], f"{path}: {env_id}"
 
 
 def parse_entry(entry: Mapping[str, Any], where: str = "hyperparameters") -> Hyperparams:
@@ -122,22 +130,9 @@ def load_imitation_hyperparams(algo: str, env_id: str, path: str | Path | None =
     The budgets (demonstrations, iterations, epochs) are not part of it: ``certgrasp train`` flags.
     ``ValueError`` names an unknown key or a malformed value.
     """
-    import yaml
-
     if algo not in ("bc", "dagger"):
         raise ValueError(f"imitation hyperparameters are for bc or dagger, not {algo!r}")
-    path = Path(path) if path is not None else hyperparams_path(algo)
-    if not path.is_file():
-        raise FileNotFoundError(2, "hyperparameter file not found", str(path))
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise ValueError(f"{path}: not valid YAML ({exc})") from exc
-    if not isinstance(doc, dict) or env_id not in doc:
-        known = ", ".join(sorted(doc)) if isinstance(doc, dict) else "none"
-        raise ValueError(f"{path}: no hyperparameters for {env_id!r} (entries: {known})")
-    entry = doc[env_id]
-    where = f"{path}: {env_id}"
+    entry, where = _read_entry(algo, env_id, path)
     if not isinstance(entry, Mapping):
         raise ValueError(f"{where}: expected a mapping of hyperparameters, got {type(entry).__name__}")
     allowed = set(IMITATION_KEYS) | (set(DAGGER_KEYS) if algo == "dagger" else set())
