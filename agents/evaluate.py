@@ -228,7 +228,7 @@ def run_episode(
     flags = None
     if oracle is not None:
         oracle.reset(certificate, env.shape, env.config)
-        flags = [cage_state(oracle, info, 0, False)]
+        flags = [cage_state(oracle, env.shape, env.config.finger_radius, info, 0, False)]
     step = 0
     spent, done = 0.0, False
     while not done:
@@ -242,7 +242,7 @@ def run_episode(
         if flags is not None and (step % cage_stride == 0 or done):
             # the verifier only where it can change the outcome: after a proven cage, before an escape
             ask = resolve_cage and "caged" in flags and "escaped" not in flags
-            flags.append(cage_state(oracle, info, step, ask))
+            flags.append(cage_state(oracle, env.shape, env.config.finger_radius, info, step, ask))
     return info, np.stack(fingers), flags, spent
 
 
@@ -252,8 +252,16 @@ CAGE_STATES = ("caged", "escaped", "unproven")
 CAGE_THIN_MARGIN = 1e-6
 
 
-def cage_state(oracle: CertifierOracle, info: dict[str, Any], step: int, resolve: bool = True) -> str:
-    """The state after ``step`` control steps: ``"caged"``, ``"escaped"`` or ``"unproven"``.
+def cage_state(
+    oracle: CertifierOracle,
+    shape: Any,
+    finger_radius: float,
+    info: dict[str, Any],
+    step: int,
+    resolve: bool = True,
+) -> str:
+    """The state after ``step`` control steps: ``"caged"``, ``"escaped"`` or ``"unproven"``
+    (``shape`` and ``finger_radius``: the episode's, as the oracle was reset with).
 
     ``"caged"`` when the oracle proves the cage, else (``resolve``) when the independent verifier
     (:func:`certifier.verify.verify_cage`) certifies it: at the true finger radius, or, where the
@@ -271,7 +279,7 @@ def cage_state(oracle: CertifierOracle, info: dict[str, Any], step: int, resolve
         return "unproven"
     from certifier.verify import finger_clearances, verify_cage
 
-    shape, radius = oracle._shape, float(oracle._config.finger_radius)
+    radius = float(finger_radius)
     gap = float(finger_clearances(shape, fingers, radius, pose).min())
     if gap < 0:
         radius += gap - CAGE_THIN_MARGIN
