@@ -119,23 +119,11 @@ class FunnelPlanner(GoalDrivenPlanner):
         when the first goal is needed)."""
         super().__init__(goals)
         self.options = options
-        self._deadline: float | None = None
 
     @property
     def notes(self) -> tuple[str, ...]:
         """Why the goal-grasp tries failed (a lazy goal source's notes, once computed)."""
         return self.goals.notes if isinstance(self.goals, GoalSource) else ()
-
-    @property
-    def deadline(self) -> float | None:
-        """The end of the search's planners' share (``time.perf_counter()``): the lanes share the time
-        left until then (``FunnelOptions.share_time``); a lazy goal source stops there too."""
-        return self._deadline
-
-    @deadline.setter
-    def deadline(self, value: float | None) -> None:
-        self._deadline = value
-        GoalDrivenPlanner.deadline.fset(self, value)  # type: ignore[attr-defined]
 
     def propose(self, shape: Shape, request: PlanRequest) -> Proposals:
         """Bisected back-offs per goal grasp and extra-finger start (a lane), the lanes of one goal

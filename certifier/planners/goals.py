@@ -279,14 +279,17 @@ class GoalDrivenPlanner:
     def __init__(self, goals: Sequence[GoalGrasp] | GoalSource) -> None:
         """Candidates are generated for each goal grasp in order."""
         self.goals = goal_list(goals)
+        self._deadline: float | None = None
 
     @property
     def deadline(self) -> float | None:
-        """The end of the search's planners' share (``time.perf_counter()``), for a lazy goal source."""
-        return self.goals.deadline if isinstance(self.goals, GoalSource) else None
+        """The end of the search's planners' share (``time.perf_counter()``; None: none), passed on
+        to a lazy goal source."""
+        return self._deadline
 
     @deadline.setter
     def deadline(self, value: float | None) -> None:
+        self._deadline = value
         if isinstance(self.goals, GoalSource):
             self.goals.deadline = value
 
