@@ -32,3 +32,11 @@ class Agent(ABC):
         if episode_start is not None and bool(np.any(episode_start)):
             self.reset()
         return self.act(observation), state
+
+
+def speed_clip(delta: np.ndarray, box: bool = True) -> np.ndarray:
+    """Delta actions (..., N, 2) as the environment executes them: each component clipped to
+    [-1, 1] (``box``), then each finger's displacement shortened to norm 1, keeping its direction."""
+    d = np.clip(delta, -1.0, 1.0) if box else np.asarray(delta, dtype=np.float64)
+    norms = np.linalg.norm(d, axis=-1, keepdims=True)
+    return (d / np.maximum(norms, 1.0)).astype(np.float32)

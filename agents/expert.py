@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.base import Agent
+from agents.base import Agent, speed_clip
 from grasp_env.config import EnvConfig
 from grasp_env.reference import DEFAULT_SPEED_FRACTION, TimedPlan, timed_plan
 
@@ -113,9 +113,7 @@ class CertifiedExpert(Agent):
         if cfg.action_mode == "absolute":
             action = target / self._limit
         else:
-            delta = (target - fingers) / cfg.max_step_travel
-            norms = np.linalg.norm(delta, axis=1, keepdims=True)
-            action = delta / np.maximum(norms, 1.0)  # keep each finger's direction when clipping
+            action = speed_clip((target - fingers) / cfg.max_step_travel, box=False)  # keeps directions
         return np.clip(action, -1.0, 1.0).astype(np.float32)
 
     def predict(

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.base import Agent
+from agents.base import Agent, speed_clip
 from certifier.geometry import Shape
 from certifier.geometry.primitives import wrap_angle
 from grasp_env.config import EnvConfig
@@ -40,9 +40,7 @@ def action_towards(target: np.ndarray, fingers: np.ndarray, config: EnvConfig) -
         return np.clip(target / (config.workspace_half_width - config.finger_radius), -1, 1).astype(
             np.float32
         )
-    delta = (target - fingers) / config.max_step_travel
-    norms = np.linalg.norm(delta, axis=1, keepdims=True)
-    return np.clip(delta / np.maximum(norms, 1.0), -1.0, 1.0).astype(np.float32)
+    return np.clip(speed_clip((target - fingers) / config.max_step_travel, box=False), -1.0, 1.0)
 
 
 def decode_proprio(observation: Any, config: EnvConfig) -> tuple[np.ndarray, int]:

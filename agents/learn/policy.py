@@ -10,7 +10,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from agents.base import Agent
+from agents.base import Agent, speed_clip
 from agents.learn import single_threaded_torch
 from agents.learn.history import HistoryBuffer
 from certifier.jsonio import atomic_open, atomic_write
@@ -139,14 +139,6 @@ def step_scale_of(config: Any) -> float:
     """The largest finger step per control step in observation units of an ``EnvConfig``
     (``max_step_travel / workspace_half_width``): what the ``"target"`` parametrisation needs."""
     return float(config.max_step_travel / config.workspace_half_width)
-
-
-def speed_clip(delta: np.ndarray, box: bool = True) -> np.ndarray:
-    """Delta actions (..., N, 2) as the environment executes them: each component clipped to
-    [-1, 1] (``box``), then each finger's displacement shortened to norm 1, keeping its direction."""
-    d = np.clip(delta, -1.0, 1.0) if box else np.asarray(delta, dtype=np.float64)
-    norms = np.linalg.norm(d, axis=-1, keepdims=True)
-    return (d / np.maximum(norms, 1.0)).astype(np.float32)
 
 
 def commanded_targets(observations: np.ndarray, actions: np.ndarray, step_scale: float) -> np.ndarray:
