@@ -15,6 +15,10 @@ only the tasks that were running. A rerun skips every attempt with a record (``r
 those that ended in ``error``, ``timeout`` or ``killed``) and every certified attempt whose
 certificate still loads; a certificate is written only if the independent verifier CERTIFIED it and
 it loads back with :func:`agents.plan_library.load_checked`.
+
+With a warm-start model (:attr:`BuildOptions.warm_start`, a search spec only) every task's funnel tries
+the model's transferred goal grasps first; the model travels with each task and its digest becomes part
+of the spec, so of the plan key.
 """
 
 from __future__ import annotations
@@ -91,16 +95,25 @@ def spec_dict(spec: PlanSpec | SearchSpec) -> dict[str, Any]:
     return {"planner": spec.planner, **asdict(spec)}
 
 
-def certify_task(shape: dict[str, Any], spec: dict[str, Any]) -> dict[str, Any]:
+def certify_task(shape: dict[str, Any], spec: dict[str, Any],
+                 warm_start: dict[str, Any] | None = None) -> dict[str, Any]:
     """The executor task: certify ``shape`` (a shape dict) with ``spec`` (the fields of a
-    :class:`PlanSpec`, or of a :class:`SearchSpec` tagged ``planner: search``).
+    :class:`PlanSpec`, or of a :class:`SearchSpec` tagged ``planner: search``); ``warm_start``: the
+    dict of the warm-start model a search spec names (it travels with the task, so a cluster's
+    workers need no file of it).
 
     Returns ``{"certified", "reason", "seconds", "certificate", "search"}``, the certificate as JSON
     text only when the independent verifier CERTIFIED the plan; ``search`` (None for a MIP spec) is
     :func:`search_summary` of a certified-set search.
     """
     t0 = time.perf_counter()
-    res = spec_from_dict(spec).build(Shape.from_dict(shape))
+    plan_spec = spec_from_dict(spec)
+    if warm_start is None:
+        res = plan_spec.build(Shape.from_dict(shape))
+    else:
+        from certifier.planners.warmstart import WarmStartModel
+
+        res = plan_spec.build(Shape.from_dict(shape), warm_start=WarmStartModel.from_dict(warm_start))
     wall = time.perf_counter() - t0
     text = res.certificate.to_json() if res.certified else None
     return {"certified": bool(res.certified), "reason": str(res.reason), "seconds": float(res.seconds),
@@ -170,6 +183,9 @@ class BuildOptions:
     #: Finger counts in the given order, each only for the shapes no earlier count certified (a
     #: corpus's "certified with N <= k" at the cost of the larger counts on the failures only).
     escalate: bool = False
+    #: A :class:`~certifier.planners.warmstart.WarmStartModel` whose goal grasps the search's funnel
+    #: tries first (needs a :class:`SearchSpec`; its digest becomes part of the plan key).
+    warm_start: Any = None
 
 
 @dataclass
@@ -303,6 +319,12 @@ def build_library(
         raise ValueError("no shapes given")
     if not options.fingers or any(n < 2 for n in options.fingers):
         raise ValueError(f"finger counts must be integers >= 2, got {list(options.fingers)}")
+    warm = options.warm_start
+    if warm is not None:
+        if not isinstance(options.spec, SearchSpec):
+            raise ValueError("a warm start needs the certified-set search (a SearchSpec), "
+                             "not the trajectory MIP's specs")
+        options = replace(options, spec=replace(options.spec, warm_start=warm.digest()))
     shapes = {s: load_shape_spec(s) for s in specs}
     if log_build:
         corpus.record_build(root, {
@@ -313,6 +335,8 @@ def build_library(
             "all_specs": options.all_specs,
             "retry_failed": options.retry_failed,
             "escalate": options.escalate,
+            "warm_start": None if warm is None else {"digest": warm.digest(),
+                                                     "exemplars": len(warm.exemplars)},
             "executor": {"backend": executor.backend, "workers": executor.workers,
                          "task_time_limit": executor.time_limit},
         })
@@ -350,7 +374,8 @@ def build_library(
                 todo.setdefault(job.key, []).append(job)
         if not todo:
             continue
-        tasks = [Task(key, task_fn, (jobs[0].shape.to_dict(), spec_dict(jobs[0].spec)))
+        extra = () if warm is None else (warm.to_dict(),)
+        tasks = [Task(key, task_fn, (jobs[0].shape.to_dict(), spec_dict(jobs[0].spec), *extra))
                  for key, jobs in todo.items()]
         desc = "library build" + (f" (spec {k + 1}/{rounds})" if rounds > 1 else "")
         for result in run_tasks(tasks, replace(executor, desc=desc)):

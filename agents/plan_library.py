@@ -136,6 +136,10 @@ class SearchSpec:
     mip_time_limit: float = 30.0
     #: Budget (not hashed): wall-clock seconds, None for none.
     time_budget: float | None = None
+    #: The digest (:meth:`~certifier.planners.warmstart.WarmStartModel.digest`) of the warm-start
+    #: model whose transferred goal grasps the funnel tries first (hashed); None: no warm start, and
+    #: then the field is left out of the key, so keys of searches without one are what they were.
+    warm_start: str | None = None
 
     planner = "search"
 
@@ -153,14 +157,25 @@ class SearchSpec:
         """The fields that define the search (the wall-clock budget is excluded), tagged ``planner``."""
         d = asdict(self)
         d.pop("time_budget")
+        if d["warm_start"] is None:
+            d.pop("warm_start")
         return {"planner": self.planner, **d}
 
-    def build(self, shape: Shape, progress: bool = False) -> Any:
+    def build(self, shape: Shape, progress: bool = False, warm_start: Any = None) -> Any:
         """Run the search (seeded with the shipped plan of a library shape); a
-        :class:`~certifier.search.SearchResult` whose certificate carries the plan key."""
+        :class:`~certifier.search.SearchResult` whose certificate carries the plan key.
+
+        ``warm_start``: the :class:`~certifier.planners.warmstart.WarmStartModel` the spec names by
+        its digest (required exactly when the spec names one; :class:`ValueError` otherwise)."""
+        from agents.warmstart import warm_start as warm_start_hook
         from certifier.planners import PlanRequest
         from certifier.search import SearchOptions, default_planners, search
         from certifier.uncertainty import Uncertainty
+
+        given_digest = None if warm_start is None else warm_start.digest()
+        if given_digest != self.warm_start:
+            raise ValueError(f"the search spec names warm-start model {self.warm_start}, "
+                             f"but the build was given {given_digest}")
 
         request = PlanRequest(
             n_fingers=self.n_fingers,
@@ -175,7 +190,9 @@ class SearchSpec:
         options = replace(options, verifier=replace(options.judge_config(),
                                                     wedge_search_poses=self.wedge_search_poses))
         given = seed_candidates(shape)
-        res = search(shape, request, default_planners(shape, request, given), options, progress)
+        goals = (() if warm_start is None
+                 else warm_start_hook(warm_start, self.finger_radius)(shape, self.n_fingers))
+        res = search(shape, request, default_planners(shape, request, given, goals=goals), options, progress)
         if res.certificate is None:
             return res
         notes = {**res.certificate.notes, "plan_key": plan_key(shape, self), "plan_spec": self.key_fields(),

@@ -150,6 +150,28 @@ def add_out_argument(
     )
 
 
+def add_warm_start_argument(parser: argparse.ArgumentParser) -> None:
+    """``--warm-start [CORPUS_OR_MODEL]``: transferred goal grasps (:func:`warm_start_model`)."""
+    parser.add_argument(
+        "--warm-start", nargs="?", const="corpus", default=None, metavar="CORPUS_OR_MODEL",
+        help="search: the funnel first tries goal grasps transferred from the most similar certified "
+        "shapes of a corpus directory or a warm-start model JSON (written by agents.warmstart.save_model; "
+        "no value: the shipped irregular-shape corpus); the MIP's goal grasps remain the fallback",
+    )
+
+
+def warm_start_model(value: str) -> object:
+    """The :class:`~certifier.planners.warmstart.WarmStartModel` of a ``--warm-start`` value ('corpus':
+    the shipped corpus); prints what it loaded. :class:`~certifier.errors.FormatError` names a bad source."""
+    from agents.corpus import SHIPPED_CORPUS
+    from agents.warmstart import load_model
+
+    source = SHIPPED_CORPUS if value == "corpus" else value
+    model = load_model(source)
+    print(f"warm start: {len(model.exemplars)} certified shapes from {source}")
+    return model
+
+
 def add_executor_arguments(parser: argparse.ArgumentParser, task_time_limit: float | None = None) -> None:
     """``--backend``, ``--workers``, ``--address``, ``--task-time-limit``: how a batch runs.
 

@@ -205,3 +205,52 @@ def test_bench_warmstart_runs_at_tiny_size_and_reports(tmp_path, capsys) -> None
     assert main(["bench", "warmstart", "--report-only", "--out", str(out), "--doc", str(doc)]) == 0
     with pytest.raises(SystemExit):  # the searched seeds must be held out of the fitted ones
         main(["bench", "warmstart", "--fit", "0", "10", "--seeds", "5", "6", "--out", str(out)])
+
+
+def test_model_digest_names_its_content() -> None:
+    small = fit(SHIPPED_CORPUS, seed_range(0, 9))
+    again = WarmStartModel.from_dict(small.to_dict())
+    assert again.digest() == small.digest() and len(small.digest()) == 16
+    assert WarmStartModel(small.exemplars[1:]).digest() != small.digest()
+
+
+def test_library_build_with_a_warm_start_keys_records_and_reruns(tmp_path, capsys) -> None:
+    """``certgrasp library build --warm-start MODEL``: the model's digest enters the spec and the plan
+    key (a build without it is another attempt), the funnel tries the transferred goal first, the
+    certificate loads against the spec, and a rerun does no work."""
+    from agents import corpus
+    from agents.plan_library import SearchSpec, load_checked, plan_key
+    from scripts.cli import main
+
+    small = fit(SHIPPED_CORPUS, seed_range(0, 9))
+    path = save_model(small, tmp_path / "model.json")
+    out = tmp_path / "lib"
+    argv = ["library", "build", "--shapes", "irregular:0", "--planner", "search", "--candidates", "2",
+            "--warm-start", str(path), "--out", str(out), "--workers", "1"]
+    assert main(argv) == 0
+    (rec,) = corpus.load_records(out)
+    assert rec["status"] == "certified" and rec["spec"]["warm_start"] == small.digest()
+    spec = SearchSpec(max_candidates=2, warm_start=small.digest())
+    shape = load_shape("irregular:0")
+    assert rec["key"] == plan_key(shape, spec) != plan_key(shape, SearchSpec(max_candidates=2))
+    assert "warm-irregular:0" in rec["search"]["trials"][0]["candidate"]
+    cert = load_checked(out / rec["certificate"], shape, spec)
+    assert cert.notes["plan_spec"]["warm_start"] == small.digest()
+    capsys.readouterr()
+    assert main(argv) == 0
+    assert "0 attempt(s) run, 1 already done" in capsys.readouterr().out
+    assert corpus.load_builds(out)[-1]["warm_start"] == {"digest": small.digest(),
+                                                         "exemplars": len(small.exemplars)}
+
+
+def test_a_warm_start_spec_needs_its_model_and_the_search() -> None:
+    from agents.library_build import BuildOptions, build_library
+    from agents.plan_library import PlanSpec, SearchSpec
+
+    small = fit(SHIPPED_CORPUS, seed_range(0, 9))
+    with pytest.raises(ValueError, match="warm-start model"):
+        SearchSpec(warm_start="0123456789abcdef").build(load_shape("irregular:0"))
+    with pytest.raises(ValueError, match="warm-start model"):
+        SearchSpec().build(load_shape("irregular:0"), warm_start=small)
+    with pytest.raises(ValueError, match="needs the certified-set search"):
+        build_library(["irregular:0"], "unused", BuildOptions(spec=PlanSpec(), warm_start=small))

@@ -24,6 +24,8 @@ lives in :mod:`agents.warmstart`.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 import time
 from collections.abc import Iterator, Sequence
@@ -392,6 +394,11 @@ class WarmStartModel:
         """JSON-ready, with format tag and version."""
         return {"format": MODEL_FORMAT, "version": MODEL_VERSION, "profile_angles": PROFILE_ANGLES,
                 "exemplars": [e.to_dict() for e in self.exemplars]}
+
+    def digest(self) -> str:
+        """SHA-256 (hex, 16 chars) of :meth:`to_dict` as canonical JSON: names the model in plan keys."""
+        text = json.dumps(self.to_dict(), sort_keys=True, allow_nan=False, separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
 
     @classmethod
     def from_dict(cls, d: Any, source: str = "warm-start model") -> WarmStartModel:

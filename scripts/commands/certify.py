@@ -18,11 +18,13 @@ from scripts.common import (
     add_out_argument,
     add_seed_argument,
     add_shape_argument,
+    add_warm_start_argument,
     check_fingers,
     check_range,
     check_writable,
     degrees,
     load_shape,
+    warm_start_model,
 )
 
 NAME = "certify"
@@ -58,12 +60,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "pipeline); 'auto' = mip when a MIP option is given, else search")
     parser.add_argument("--budget", type=float, default=600.0,
                         help="search: wall-clock seconds per finger count (default: 600)")
-    parser.add_argument(
-        "--warm-start", nargs="?", const="corpus", default=None, metavar="CORPUS_OR_MODEL",
-        help="search: the funnel first tries goal grasps transferred from the most similar certified "
-        "shapes of a corpus directory or a warm-start model JSON (written by agents.warmstart.save_model; "
-        "no value: the shipped irregular-shape corpus); the MIP's goal grasps remain the fallback",
-    )
+    add_warm_start_argument(parser)
     parser.add_argument("--wedge-poses", type=int, default=None,
                         help="search: poses of the verifier's adversarial wedge search (default: "
                         "certify's 64; 0 switches it off)")
@@ -199,13 +196,9 @@ def run_search(args: argparse.Namespace) -> int:
         options = replace(options, verifier=judge)
     hook = None
     if args.warm_start is not None:
-        from agents.corpus import SHIPPED_CORPUS
-        from agents.warmstart import load_model, warm_start
+        from agents.warmstart import warm_start
 
-        source = SHIPPED_CORPUS if args.warm_start == "corpus" else args.warm_start
-        model = load_model(source)
-        print(f"warm start: {len(model.exemplars)} certified shapes from {source}")
-        hook = warm_start(model, request.finger_radius)
+        hook = warm_start(warm_start_model(args.warm_start), request.finger_radius)
     n, res = search_fingers(shape, request, counts, seed_candidates(shape), options, progress=True,
                             warm_start=hook)
     print(f"{len(res.trials)} candidates verified with N = {n} in {res.seconds:.1f} s")

@@ -6,7 +6,13 @@ import argparse
 import math
 
 from certifier.constants import DEFAULTS
-from scripts.common import add_executor_arguments, degrees, executor_config
+from scripts.common import (
+    add_executor_arguments,
+    add_warm_start_argument,
+    degrees,
+    executor_config,
+    warm_start_model,
+)
 
 NAME = "library"
 HELP = ("build a library of certificates for many shapes in parallel (resumable), write its datasheet, "
@@ -18,6 +24,8 @@ EXAMPLES = """examples:
   certgrasp library build --shapes square rectangle --fingers 4 --steps 2 --theta0 5.7 --out out/tiny
   certgrasp library build --shapes irregular:0..49 --fingers 4 --planner search --candidates 60 \
       --out out/irregular
+  certgrasp library build --shapes parts/*.json --fingers 4 --planner search --budget 60 \
+      --warm-start --out out/parts            (goal grasps transferred from the shipped corpus)
   certgrasp library datasheet out/corpus
   certgrasp library pack out/corpus data/corpus/irregular-v1 --name certgrasp-irregular --version v1"""
 
@@ -49,6 +57,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     spec.add_argument("--budget", type=float, default=None,
                       help="search: wall-clock seconds per shape and N (default: none; not part of "
                            "the plan key)")
+    add_warm_start_argument(spec)
     spec.add_argument("--steps", type=int, default=None,
                       help="one explicit spec for every shape: motion segments T")
     spec.add_argument("--theta0", type=degrees(0.0, 90.0, hi_open=True), default=22.5,
@@ -92,7 +101,8 @@ def _build(args: argparse.Namespace) -> int:
     from scripts.cli import UserError
 
     explicit: PlanSpec | SearchSpec | None = None
-    search_flags = [f for f in ("candidates", "uncertainty", "budget") if getattr(args, f) is not None]
+    search_flags = [f for f in ("candidates", "uncertainty", "budget", "warm_start")
+                    if getattr(args, f) is not None]
     if args.planner == "search":
         if args.steps is not None:
             raise UserError("--steps is a trajectory-MIP option; drop it or use --planner mip")
@@ -105,14 +115,15 @@ def _build(args: argparse.Namespace) -> int:
         except ValueError as exc:
             raise UserError(str(exc)) from exc
     elif search_flags:
-        raise UserError(f"--{search_flags[0]} needs --planner search")
+        raise UserError(f"--{search_flags[0].replace('_', '-')} needs --planner search")
     elif args.steps is not None:
         if args.steps < 1:
             raise UserError(f"--steps must be >= 1, got {args.steps}")
         explicit = PlanSpec(theta0=math.radians(args.theta0), n_steps=args.steps, limit_rule=args.rule,
                             time_limit=args.time_limit, max_refinements=args.refinements)
+    warm = None if args.warm_start is None else warm_start_model(args.warm_start)
     options = BuildOptions(fingers=tuple(args.fingers), spec=explicit, all_specs=args.all_specs,
-                           retry_failed=args.retry_failed, escalate=args.escalate)
+                           retry_failed=args.retry_failed, escalate=args.escalate, warm_start=warm)
     import shlex
 
     command = "certgrasp " + shlex.join(args._argv) if getattr(args, "_argv", None) else None
