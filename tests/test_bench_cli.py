@@ -58,3 +58,52 @@ def test_bench_verify_runs_at_tiny_size(tmp_path, capsys):
     assert main([*argv, "--baseline", str(Path(__file__).resolve().parents[1])]) == 0
     line = next(x for x in doc.read_text().splitlines() if x.startswith("| square |"))
     assert line.endswith(f"× | yes | `{row['digest']}` |")
+
+
+def _csv(path: Path) -> list[dict[str, str]]:
+    import csv
+
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_bench_cage_runs_at_tiny_size(tmp_path, capsys):
+    out = tmp_path / "cage"
+    assert main(["bench", "cage", "--seeds", "1", "--fingers", "3", "--time-limit", "5", "--no-library",
+                 "--out", str(out)]) == 0
+    (row,) = _csv(out / "results.csv")
+    assert row["n_fingers"] == "3" and row["status"] in ("found", "infeasible", "timeout")
+    if row["status"] == "found":  # every cage the MIP finds is judged by the verifier
+        assert row["verdict"] in ("CERTIFIED", "REFUTED", "UNKNOWN")
+    assert (out / "solve_time_hist.png").is_file() and "N=3: 1 instances" in capsys.readouterr().out
+
+
+def test_bench_crosscheck_runs_at_tiny_size(tmp_path):
+    out = tmp_path / "cc"
+    assert main(["bench", "crosscheck", "--poses", "3", "--modes", "push", "--shapes", "square",
+                 "--out", str(out)]) == 0
+    (row,) = _csv(out / "crosscheck.csv")
+    assert (row["certificate"], row["mode"], row["poses"]) == ("square", "push", "3")
+    assert row["jammed"] == "0" and row["passed"] == "True"
+    assert "square" in (out / "crosscheck.md").read_text()
+
+
+def test_bench_validate_runs_at_tiny_size(tmp_path):
+    out = tmp_path / "val"
+    assert main(["bench", "validate", "--episodes", "2", "--scales", "1", "--shapes", "square",
+                 "--out", str(out)]) == 0
+    rows = _csv(out / "summary.csv")
+    certified = next(r for r in rows if r["pose_set"] == "certified")
+    assert certified["episodes"] == "2" and certified["in_set_fraction"] == "1.0"
+    assert int(certified["successes"]) == 2  # the expert inside its certified set
+
+
+def test_bench_executor_overhead_runs_at_tiny_size(tmp_path):
+    doc, raw = tmp_path / "ex.md", tmp_path / "ex.json"
+    assert main(["bench", "executor", "--skip-speedup", "--empty", "3", "--repeats", "1",
+                 "--doc", str(doc), "--raw", str(raw)]) == 0
+    report = json.loads(raw.read_text())
+    assert report["speed"] is None and set(report["overhead"]) == {"local", "ray"}
+    for backend in ("local", "ray"):
+        assert report["overhead"][backend]["n"] == 3 and report["overhead"][backend]["per_task"] > 0
+    assert "| ray | 3 × 1 |" in doc.read_text()
