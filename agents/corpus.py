@@ -24,6 +24,8 @@ parameters, the builds with their commands and code commits, counts, and the SHA
 ``index.jsonl`` (every record, the records being the source of truth), ``certificates/<key>.json.gz``
 (gzip-compressed, read transparently by :func:`certifier.jsonio.load_json`) and ``DATASHEET.md``.
 :func:`iter_corpus` reads both forms; on a dataset it first checks the index against the manifest.
+:func:`unpack` (``certgrasp library unpack``) turns a dataset back into a library, to resume or
+extend it and pack its next version.
 """
 
 from __future__ import annotations
@@ -401,6 +403,34 @@ def pack(src: str | Path, dest: str | Path, name: str, dataset_version: str,
     atomic_write(dest / MANIFEST_FILE, json.dumps(manifest, indent=1, sort_keys=True, allow_nan=False) + "\n")
     atomic_write(dest / DATASHEET_FILE, datasheet(dest, manifest["title"]))
     return manifest
+
+
+def unpack(src: str | Path, dest: str | Path, command: str | None = None) -> int:
+    """Write dataset ``src`` back as a library directory ``dest`` (records, plain certificates, the
+    builds of its manifest as ``builds.jsonl`` plus one line for this step), so that
+    ``certgrasp library build --out DEST`` resumes or extends it and :func:`pack` writes its next
+    version; returns the number of records. The dataset is checked first (every file against its
+    manifest, every certificate with the checked loader); ``dest`` must not hold a library yet."""
+    src, dest = Path(src), Path(dest)
+    manifest = check_manifest(src)
+    if (dest / RECORD_DIR).is_dir() or (dest / BUILDS_FILE).is_file():
+        raise FileExistsError(f"{dest}: already holds a library; unpack into a new directory")
+    records = load_records(src)
+    for rec in records:
+        rec = dict(rec)
+        if rec["status"] == CERTIFIED:
+            CorpusEntry(src, rec).certificate()  # checked before it is unpacked
+            rel = certificate_path(dest, rec["key"]).relative_to(dest)
+            atomic_write(dest / rel, read_text(src / rec["certificate"]))
+            rec["certificate"] = str(rel)
+        write_record(dest, rec)
+    builds = "".join(json.dumps(b, sort_keys=True, allow_nan=False) + "\n" for b in manifest["builds"])
+    atomic_write(dest / BUILDS_FILE, builds)
+    record_build(dest, {"command": command, "unpacked_from": {
+        "name": manifest["name"], "dataset_version": manifest["dataset_version"],
+        "index_sha256": manifest["files"][INDEX_FILE]}})
+    write_index(dest)
+    return len(records)
 
 
 # ------------------------------------------------------------------------------------------------

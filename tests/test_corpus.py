@@ -196,3 +196,31 @@ def test_every_shipped_certificate_loads_checked_and_one_reverifies():
     certs = [e.certificate() for e in entries]
     assert certs and all(c.is_certified for c in certs)
     assert entries[0].certificate(reverify=True).is_certified
+
+
+def test_unpack_turns_a_dataset_back_into_a_library_that_resumes_and_repacks(library, tmp_path, capsys):
+    """pack -> unpack -> build (a rerun does no work; a new shape is one new task) -> pack: the records
+    and certificates survive the round trip and the build log keeps every step."""
+    from dataclasses import replace
+
+    ds, lib2, ds2 = tmp_path / "ds", tmp_path / "lib2", tmp_path / "ds2"
+    corpus.pack(library, ds, "c", "v1")
+    assert main(["library", "unpack", str(ds), str(lib2)]) == 0
+    assert "unpacked 2 records" in capsys.readouterr().out
+    strip = lambda rs: sorted((r["key"], r["status"], r["reason"]) for r in rs)  # noqa: E731
+    assert strip(corpus.load_records(lib2)) == strip(corpus.load_records(library))
+    (cert_entry,) = list(corpus.iter_corpus(lib2, status=corpus.CERTIFIED))
+    assert cert_entry.record["certificate"].endswith(".json") and cert_entry.certificate() is not None
+    report = build_library(["irregular:0..1"], lib2, SEARCH, FAST, task_fn=T.relabelled_certified)
+    assert (report.ran, report.skipped) == (0, 2)
+    report = build_library(["irregular:0..1"], lib2, replace(SEARCH, fingers=(4, 6), escalate=True), FAST,
+                           task_fn=T.relabelled_certified)
+    assert report.ran == 1  # N = 6 on the shape N = 4 did not certify
+    builds = corpus.load_builds(lib2)
+    assert len(builds) == len(corpus.load_builds(library)) + 3 and "unpacked_from" in builds[-3]
+    assert builds[-3]["unpacked_from"]["dataset_version"] == "v1"
+    manifest = corpus.pack(lib2, ds2, "c", "v2")
+    assert manifest["counts"] == {"shapes": 2, "attempts": 3, "certificates": 1}
+    # unpacking over a library would mix two histories: a one-line error, exit status 2
+    assert main(["library", "unpack", str(ds), str(lib2)]) == 2
+    assert "already holds a library" in capsys.readouterr().err

@@ -16,7 +16,7 @@ from scripts.common import (
 
 NAME = "library"
 HELP = ("build a library of certificates for many shapes in parallel (resumable), write its datasheet, "
-        "or pack it as a versioned dataset")
+        "pack it as a versioned dataset, or unpack one to extend it")
 EXAMPLES = """examples:
   certgrasp library build --shapes square T --fingers 4 --out out/lib --workers 2
   certgrasp library build --shapes irregular:0..199 --fingers 4 6 --escalate --out out/corpus \\
@@ -27,7 +27,8 @@ EXAMPLES = """examples:
   certgrasp library build --shapes parts/*.json --fingers 4 --planner search --budget 60 \
       --warm-start --out out/parts            (goal grasps transferred from the shipped corpus)
   certgrasp library datasheet out/corpus
-  certgrasp library pack out/corpus data/corpus/irregular-v1 --name certgrasp-irregular --version v1"""
+  certgrasp library pack out/corpus data/corpus/irregular-v1 --name certgrasp-irregular --version v1
+  certgrasp library unpack data/irregular-corpus out/corpus2      (then build --out out/corpus2, pack)"""
 
 #: Default per-task wall-clock limit of a build (seconds): the longest candidate budget is several solves.
 DEFAULT_TASK_TIME_LIMIT = 1800.0
@@ -88,11 +89,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     pk.add_argument("--name", required=True, help="dataset name, e.g. certgrasp-irregular")
     pk.add_argument("--version", required=True, dest="dataset_version", help="version tag, e.g. v1")
     pk.add_argument("--title", default=None, help="datasheet title (default: the name and version)")
+    up = sub.add_parser("unpack", help="write a packed dataset back as a library directory (records, "
+                        "certificates, build log), to resume or extend it with 'build --out DIR' and pack "
+                        "its next version")
+    up.add_argument("dataset", metavar="DATASET", help="dataset directory (with MANIFEST.json)")
+    up.add_argument("dir", metavar="DIR", help="new library directory")
 
 
 def run(args: argparse.Namespace) -> int:
     """Dispatch to the action."""
-    return {"build": _build, "datasheet": _datasheet, "pack": _pack}[args.library_command](args)
+    return {"build": _build, "datasheet": _datasheet, "pack": _pack,
+            "unpack": _unpack}[args.library_command](args)
 
 
 def _build(args: argparse.Namespace) -> int:
@@ -157,4 +164,20 @@ def _pack(args: argparse.Namespace) -> int:
     c = manifest["counts"]
     print(f"packed {c['shapes']} shapes, {c['attempts']} attempts, {c['certificates']} certificates "
           f"into {args.dest} (MANIFEST.json, index.jsonl, certificates/, DATASHEET.md)")
+    return 0
+
+
+def _unpack(args: argparse.Namespace) -> int:
+    import shlex
+
+    from agents.corpus import unpack
+    from scripts.cli import UserError
+
+    command = "certgrasp " + shlex.join(args._argv) if getattr(args, "_argv", None) else None
+    try:
+        n = unpack(args.dataset, args.dir, command)
+    except FileExistsError as exc:
+        raise UserError(str(exc)) from exc
+    print(f"unpacked {n} records into {args.dir}; resume or extend it with "
+          f"'certgrasp library build --out {args.dir} ...', then pack it again")
     return 0
