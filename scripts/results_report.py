@@ -8,9 +8,10 @@ Reads ``OUT/summary.csv``, ``OUT/episodes.csv`` and the configuration and code l
 cells must not overlap, e.g. the certified sets at one episode count and the larger sets at
 another), and replaces the marked sections (``<!-- results:start -->``
 ... ``<!-- results:end -->``) of ``--doc`` (the full table, a success matrix per pose set, the
-imitation learners' 95 % check and every cell where a learned agent beats the certified expert)
-and ``--readme`` (the success matrix on the certified sets, success per pose set pooled over the
-shapes, and the same lists), so nothing in them is typed by hand. The success plot is drawn from
+imitation learners' 95 % check, every cell where a learned agent beats the certified expert and
+the cage check's outcomes per pose set) and ``--readme`` (the success matrix on the certified sets,
+success and cage outcomes per pose set pooled over the shapes, and the same lists), so nothing in
+them is typed by hand. The success plot is drawn from
 the combined cells and the square's L1 box plot copied, into ``--img``. Files are written
 atomically.
 """
@@ -136,6 +137,33 @@ def pooled_table(rows: list[dict[str, Any]]) -> str:
             vals.append(f"{100 * k / n:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}] ({len(group)} shapes)")
         lines.append(f"| {LABELS.get(agent, agent)} | " + " | ".join(vals) + " |")
     return "\n".join(lines) + "\n"
+
+
+def cage_table(rows: list[dict[str, Any]]) -> str:
+    """Agents × pose sets: the per-step cage check's episode outcomes pooled over the shapes, as
+    kept / proven escape / unproven of the episodes checked (:func:`agents.evaluate.cage_outcome`:
+    "escape" only where the verifier refutes the cage after a caged step; "unproven" where some step
+    from the first caged one on, or every step, is neither proven caged nor refuted)."""
+    sets = _order(rows, "pose_set")
+    lines = ["| agent | " + " | ".join(sets) + " |", "|---|" + "---|" * len(sets)]
+    for agent in _order(rows, "agent"):
+        vals = []
+        for ps in sets:
+            group = [r for r in rows if r["agent"] == agent and r["pose_set"] == ps and r["cage_checked"] > 0]
+            n = sum(r["cage_checked"] for r in group)
+            if n == 0:
+                vals.append("–")
+                continue
+            rates = [(r["cage_violation_rate"], r.get("cage_unproven_rate", math.nan)) for r in group]
+            if any(math.isnan(v) for pair in rates for v in pair):  # an older run: no unproven column
+                vals.append("–")
+                continue
+            escaped = sum(round(v * r["cage_checked"]) for (v, _), r in zip(rates, group, strict=True))
+            unproven = sum(round(u * r["cage_checked"]) for (_, u), r in zip(rates, group, strict=True))
+            vals.append(f"{n - escaped - unproven} / {escaped} / {unproven} ({n})")
+        lines.append(f"| {LABELS.get(agent, agent)} | " + " | ".join(vals) + " |")
+    return ("Cage check per pose set, episodes pooled over the shapes: kept / proven escape / unproven "
+            "(episodes checked):\n\n" + "\n".join(lines) + "\n")
 
 
 def imitation_check(rows: list[dict[str, Any]], pose_set: str = "certified") -> str:
@@ -320,6 +348,7 @@ def doc_section(runs: list[Run]) -> str:
     for ps in _order(rows, "pose_set"):
         parts.append(f"**{ps}**\n\n" + success_matrix(rows, ps))
     parts.append("### Checks\n\n" + imitation_check(rows) + learned_vs_expert(rows))
+    parts.append("### Cage check\n\n" + cage_table(rows))
     for run in runs:
         breakdown = failure_breakdown(run.rows, run.episodes, int(run.config.get("episode_steps", 200)))
         if breakdown:
@@ -341,6 +370,7 @@ def readme_section(runs: list[Run]) -> str:
         success_matrix(rows, "certified"),
         "Success per pose set, pooled over the shapes:\n",
         pooled_table(rows),
+        cage_table(rows),
         imitation_check(rows) + learned_vs_expert(rows),
     ])
 

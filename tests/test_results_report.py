@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -152,3 +153,22 @@ def test_pose_coverage_counts_poses_outside_the_certified_set(tmp_path):
            for x, t in ((0.0, 0.0), (0.0, np.pi / 2), (0.05, 0.1))]
     text = pose_coverage([Run(tmp_path, [], cfg, "", "", eps)])
     assert "| square | box5 | 3 | 1 (33 %) | 5.7 |" in text
+
+
+def test_cage_table_keeps_proven_escapes_apart_from_unproven_episodes(tmp_path):
+    """Pooled over the shapes: kept / proven escape / unproven of the checked episodes; a run without
+    the unproven column (older code, whose "violation" meant unproven) shows no count."""
+    from scripts.results_report import cage_table
+
+    rows = [_row("expert", "square", "certified", 20) | {"cage_violation_rate": 0.1,
+                                                         "cage_unproven_rate": 0.25},
+            _row("expert", "T", "certified", 10, n=10) | {"cage_unproven_rate": 0.5},
+            _row("bc", "T", "certified", 20) | {"cage_unproven_rate": math.nan}]
+    text = cage_table(rows)
+    assert "| certified expert | 18 / 2 / 10 (30) |" in text  # 20: 2 escaped, 5 unproven; 10: 5 unproven
+    assert "| behaviour cloning | – |" in text
+    _fake_run(tmp_path / "run", rows[:2])
+    doc = tmp_path / "doc.md"
+    doc.write_text(f"{START}\n{END}\n")
+    assert main([str(tmp_path / "run"), "--doc", str(doc), "--readme", str(doc), "--img", str(tmp_path)]) == 0
+    assert "| certified expert | 18 / 2 / 10 (30) |" in doc.read_text()
