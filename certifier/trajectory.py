@@ -108,8 +108,10 @@ def contact_goal(
     (``GOAL_PENETRATION_TOL``); otherwise the nearest pose at which the smallest clearance of the
     fingers within ``band`` of the object reaches ``CLEARANCE_TARGET``, or failing that is largest,
     from a linearisation of the clearances (a small linear programme, a few Newton steps), at most
-    ``GOAL_SHIFT_LIMIT`` per coordinate from ``goal``. ``None`` when even the best pose leaves a
-    finger deeper than half the tolerance (the fingers squeeze tighter than the object).
+    ``GOAL_SHIFT_LIMIT`` per coordinate from ``goal``; where that fails (central slopes at a kink
+    of the clearance), the pose of largest smallest clearance found by :func:`_refined_goal`.
+    ``None`` when even the best pose leaves a finger deeper than half the tolerance (the fingers
+    squeeze tighter than the object).
     """
     from certifier.lp import solve_lp
     from certifier.verify import finger_clearances
@@ -148,10 +150,28 @@ def contact_goal(
             ub=np.append(np.maximum(0.0, room), CLEARANCE_TARGET / LP_UNIT),
         )
         if res is None:
-            return None
+            break
         x = res[0]
         q = q + (x[:3] - x[3:6]) * LP_UNIT
-    return q if gaps(q).min() >= -GOAL_PENETRATION_TOL / 2 else None
+    if gaps(q).min() >= -GOAL_PENETRATION_TOL / 2:
+        return q
+    return _refined_goal(shape, f, finger_radius, g)
+
+
+def _refined_goal(
+    shape: Shape, fingers: np.ndarray, finger_radius: float, goal: np.ndarray
+) -> np.ndarray | None:
+    """The fallback of :func:`contact_goal` where its central slopes mislead it (a finger in a
+    reflex corner, where the clearance has a kink): the pose of largest smallest clearance
+    (:func:`certifier.verify.witness_refine.refine_pose`, one-sided slopes) when it keeps every
+    finger within half the tolerance and lies within ``GOAL_SHIFT_LIMIT`` per coordinate of ``goal``."""
+    from certifier.verify.witness_refine import refine_pose
+
+    pose, clearance = refine_pose(shape, finger_radius, fingers, fingers, goal)
+    q = np.asarray(pose, dtype=float)
+    if clearance >= -GOAL_PENETRATION_TOL / 2 and np.abs(q - goal).max() <= GOAL_SHIFT_LIMIT:
+        return q
+    return None
 
 
 def certify_trajectory(

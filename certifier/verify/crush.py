@@ -73,8 +73,8 @@ from certifier.geometry.shape import shape_digest
 from certifier.geometry.symmetry import symmetry_group
 from certifier.verify.cage import PENETRATION_TOL
 from certifier.verify.cspace import Node, SliceSpace, slice_center, slice_of
-from certifier.verify.exact import body_points
 from certifier.verify.limits import charge
+from certifier.verify.witness_refine import piece_distances, refine_pose
 
 #: Tolerance (metres) of the largest-inscribed-circle search that proposes pole candidates.
 POLE_TOLERANCE = 1e-7
@@ -137,11 +137,7 @@ def span_clearance(
     and ``-inf`` otherwise (also ``-inf`` for a disk finger touching or crossing the polygon). The
     pose is a valid witness iff the result is ``>= -PENETRATION_TOL``.
     """
-    q = np.asarray(pose, dtype=float).reshape(1, 3)
-    ua = body_points(starts, q)[0]
-    ub = body_points(ends, q)[0]
-    lines = shapely.linestrings(np.stack([ua, ub], axis=1))
-    dist = shapely.distance(lines, shape.polygon)
+    lines, dist = piece_distances(shape, starts, ends, pose)
     gap = dist - finger_radius
     touching = dist <= 0.0
     if np.any(touching):
@@ -162,7 +158,7 @@ class Witness:
     t0: float
     t1: float
     clearance: float
-    source: str  # "previous", "goal" or "pole"
+    source: str  # "previous", "goal", "pole" or "refined"
 
 
 @dataclass
@@ -334,7 +330,14 @@ def _prove_component(
             last = found
             continue
         if depth >= ctx.max_depth:
-            return None, (a, b)
+            # last resort (only where the proof would fail): refine the quick candidates into the
+            # pocket of a near-immobilising squeeze; the pose must pass the same exact check
+            found = _witness(ctx, comp, n, (a, b), _refined_candidates(ctx, comp, n, last, (a, b)))
+            if found is None:
+                return None, (a, b)
+            _count(stats, found, depth)
+            last = found
+            continue
         stats.splits += 1
         mid = (a + b) / 2
         stack.append((mid, b, depth + 1))
@@ -363,7 +366,9 @@ def _witness(
 
 def _count(stats: CrushStats, found: Witness, depth: int) -> None:
     stats.spans += 1
-    stats.sources[found.source] += 1
+    # "refined" appears only when used, so the statistics of proofs that never need it (and the
+    # certificates storing them) are unchanged
+    stats.sources[found.source] = stats.sources.get(found.source, 0) + 1
     stats.min_clearance = min(stats.min_clearance, found.clearance)
     stats.max_depth = max(stats.max_depth, depth)
 
@@ -385,6 +390,20 @@ def _candidates(
     fingers = plan_time_point(ctx.waypoints, t_mid)
     for pose in _poles(ctx.shape, ctx.finger_radius, space, comp, fingers, ctx.candidates):
         yield pose, "pole"
+
+
+def _refined_candidates(
+    ctx: CrushContext, comp: _Component, n: int, previous: Witness | None, span: tuple[float, float]
+) -> Iterator[tuple[tuple[float, float, float], str]]:
+    """The quick candidates lying in the component, each refined by :func:`refine_pose` over the
+    fingers' pieces of ``span`` (proposals: :func:`_witness` checks them exactly)."""
+    starts, ends = finger_pieces(ctx.waypoints, *span)
+    seen: set[tuple[float, float, float]] = set()
+    for pose, _ in _quick_candidates(ctx, previous):
+        if pose in seen or not _contains(comp, n, pose):
+            continue
+        seen.add(pose)
+        yield refine_pose(ctx.shape, ctx.finger_radius, starts, ends, pose)[0], "refined"
 
 
 def may_be_free(ctx: CrushContext, region: Reach, n: int, t: float) -> bool:

@@ -47,6 +47,9 @@ class WorkCosts:
     #: One exact free region built to propose crush witnesses (a shapely difference and an
     #: inscribed-circle search).
     crush_pole: float = 2.0
+    #: One trust-region step of the crush proof's last-resort witness refinement
+    #: (:mod:`certifier.verify.witness_refine`: seven piece-clearance evaluations and a small LP).
+    crush_refine: float = 1.0
     #: One pose evaluated by an exact path check (:func:`certifier.verify.exact.check_path`).
     path_sample: float = 0.001
     #: One cell evaluated by the observability branch and bound.
