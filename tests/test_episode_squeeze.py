@@ -115,7 +115,12 @@ def test_contact_goal_clears_a_finger_in_the_crosss_reflex_corner():
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["L", "I-beam", "U", "cross"])
 def test_the_experts_recorded_squeeze_is_certified(name):
-    verdict = _certify(name, *_expert_recording(name))
+    from helpers_squeeze import deepest_squeeze
+
+    fingers, pose = _expert_recording(name)
+    depth, _ = deepest_squeeze(library_plan(name).shape, library_plan(name).finger_radius, fingers)
+    assert depth >= -PENETRATION_TOL  # a pose within the tolerance exists at every squeeze step
+    verdict = _certify(name, fingers, pose)
     assert verdict.certified, verdict.reason
 
 
@@ -123,8 +128,10 @@ def test_the_experts_recorded_squeeze_is_certified(name):
 def test_the_rectangle_experts_recording_squeezes_deeper_than_the_tolerance():
     # float32 proprioception leaves the rectangle's two x fingers 4.4 nm closer than the object is
     # wide at one recorded step of the final slide: no pose is free there, so no certificate
+    from helpers_squeeze import deepest_squeeze
+
     fingers, pose = _expert_recording("rectangle")
-    shape, r = library_plan("rectangle").shape, library_plan("rectangle").finger_radius
-    best = min(refine_pose(shape, r, f, f, (0.0, 0.0, 0.0))[1] for f in fingers[-7:])
-    assert best < -PENETRATION_TOL
+    plan = library_plan("rectangle")
+    depth, _ = deepest_squeeze(plan.shape, plan.finger_radius, fingers)
+    assert depth < -PENETRATION_TOL
     assert not _certify("rectangle", fingers, pose).certified

@@ -10,7 +10,9 @@ a fraction of a nanometre and some ten nanoradians away is free up to the verifi
 :func:`refine_pose` climbs from a start pose to a pose maximising the smallest clearance of the
 fingers over their straight pieces (:func:`piece_gaps`), by trust-region linear programmes on
 one-sided finite-difference slopes, a step being kept only when the exact smallest clearance
-grows. It proves nothing: the crush proof accepts the pose only after its own exact check
+grows, then a Nelder-Mead polish (the slopes stall where a penetrating finger's clearance has a
+convex kink: the MIP I-beam's squeeze, -1.13 nm after the programmes, -0.999 nm after the polish).
+It proves nothing: the crush proof accepts the pose only after its own exact check
 (:func:`certifier.verify.crush.span_clearance` and membership of the component), so a wrong slope
 or a local optimum can only cost a witness, never certify a crushed object.
 """
@@ -49,6 +51,10 @@ class RefineConfig:
     lp_unit: float = 1e-9
     #: Largest total move (m per coordinate) from the start pose: the pocket is near it.
     max_move: float = 1e-5
+    #: Nelder-Mead polish after the linear programmes (they stall where a penetrating finger's
+    #: clearance has a convex kink): most clearance evaluations, and the initial simplex size (m).
+    polish_evaluations: int = 600
+    polish_step: float = 1e-9
 
 
 REFINE = RefineConfig()
@@ -131,4 +137,37 @@ def refine_pose(
             radius *= cfg.grow
         else:
             radius *= cfg.shrink
+    q, best = _polish(shape, finger_radius, starts, ends, q, best, scale, cfg)
     return (float(q[0]), float(q[1]), float(q[2])), best
+
+
+def _polish(
+    shape: Shape,
+    finger_radius: float,
+    starts: np.ndarray,
+    ends: np.ndarray,
+    q: np.ndarray,
+    best: float,
+    scale: np.ndarray,
+    cfg: RefineConfig,
+) -> tuple[np.ndarray, float]:
+    """Nelder-Mead on the smallest piece clearance from ``q`` (derivative-free: kinks do not trap
+    it); the better of its result and ``q``."""
+    from scipy.optimize import minimize
+
+    unit = cfg.polish_step * scale
+
+    def loss(z: np.ndarray) -> float:
+        return -float(piece_gaps(shape, finger_radius, starts, ends, q + z * unit).min()) / cfg.polish_step
+
+    charge("crush_refine", max(1, cfg.polish_evaluations // 7))
+    simplex = np.vstack([np.zeros(3), np.eye(3)])
+    res = minimize(loss, np.zeros(3), method="Nelder-Mead",
+                   options={"initial_simplex": simplex, "maxfev": cfg.polish_evaluations,
+                            "xatol": 1e-4, "fatol": 1e-6})
+    cand = q + np.asarray(res.x, dtype=float) * unit
+    if np.abs(cand - q).max() > 0 and -float(res.fun) * cfg.polish_step > best:
+        gap = float(piece_gaps(shape, finger_radius, starts, ends, cand).min())
+        if gap > best:
+            return cand, gap
+    return q, best
