@@ -1,7 +1,9 @@
-"""The RL aids of agents.learn.wrappers: curriculum scaling, residual expert, shaping, failure penalty."""
+"""The RL aids of agents.learn.wrappers: curriculum scaling, residual expert, shaping, goal-grasp cost,
+failure penalty."""
 
 from __future__ import annotations
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -10,6 +12,7 @@ from agents.learn.train import env_factory
 from agents.learn.wrappers import (
     CurriculumCallback,
     FailurePenalty,
+    GoalGraspCost,
     GoalGraspShaping,
     ResidualAgent,
     ResidualExpert,
@@ -110,3 +113,39 @@ def test_curriculum_callback_validates_its_range():
         CurriculumCallback(1.5, 100)
     cb = CurriculumCallback(0.0, 100, 0.5)
     assert cb.ramp == 50 and cb.scale == 0.0
+
+
+def test_goal_grasp_cost_is_the_distance_paid_every_step_and_vanishes_at_the_goal(cert):
+    goal = np.asarray(cert.waypoints, float)[-1]
+    env = GoalGraspCost(_make(cert, "sparse"), goal, 0.5)
+    plain = _make(cert, "sparse")
+    unit = plain.config.max_step_travel
+    expert = CertifiedExpert(cert, plain.config)
+    obs, _ = env.reset(seed=0)
+    plain.reset(seed=0)
+    done, costs = False, []
+    while not done:
+        a = expert.act(obs)
+        obs, r, te, tr, info = env.step(a)
+        _, r0, *_ = plain.step(a)
+        d = np.linalg.norm(info["fingers"] - goal, axis=1).mean() / unit
+        assert info["goal_cost"] == pytest.approx(0.5 * d) and r == pytest.approx(r0 - 0.5 * d)
+        costs.append(info["goal_cost"])
+        done = te or tr
+    assert info["is_success"] and costs[0] > 0.1 and costs[-1] < 1e-6  # the plan ends on the goal grasp
+    with pytest.raises(ValueError, match="goal-grasp cost"):
+        GoalGraspCost(plain, goal, 0.0)
+
+
+def test_train_spec_applies_the_goal_cost_in_training_only(cert):
+    from agents.learn.train import TrainSpec, rl_env_factories
+
+    spec = TrainSpec("ppo", "square", shaping=1.0, goal_cost=0.1, failure_penalty=2.0, episode_steps=15)
+    assert spec.name == "ppo-sparse-shaped-goalcost"
+    make_train, make_eval = rl_env_factories(spec, cert)
+    train, layers = make_train(), []
+    while isinstance(train, gym.Wrapper):
+        layers.append(type(train).__name__)
+        train = train.env
+    assert layers[:3] == ["GoalGraspCost", "GoalGraspShaping", "FailurePenalty"]
+    assert not isinstance(make_eval(), GoalGraspCost)

@@ -66,6 +66,7 @@ class TrainSpec:
     curriculum_fraction: float = 0.5
     shaping: float = 0.0
     failure_penalty: float = 0.0
+    goal_cost: float = 0.0
     init_scale: float = 1.0
     finger_friction: float | None = None
 
@@ -93,6 +94,7 @@ class TrainSpec:
                 + ("-residual" if self.residual > 0 else "")
                 + ("-curriculum" if self.curriculum is not None else "")
                 + ("-shaped" if self.shaping > 0 else "")
+                + ("-goalcost" if self.goal_cost > 0 else "")
             )
         raise ValueError(f"unknown algorithm {self.algo!r}; use bc, dagger, ppo, sac or recurrentppo")
 
@@ -127,12 +129,18 @@ def env_factory(
 def rl_env_factories(spec: TrainSpec, certificate: Any):
     """(training, evaluation) environment builders of an RL ``spec``: the wrappers of its aids.
 
-    Training: ``spec.reward`` with the residual expert, failure penalty, shaping and curriculum
-    as configured; evaluation: the sparse environment on the certified set (with the residual
+    Training: ``spec.reward`` with the residual expert, failure penalty, shaping, goal-grasp cost
+    and curriculum as configured; evaluation: the sparse environment on the certified set (with the residual
     expert when ``spec.residual``), where success is judged.
     """
     from agents.expert import CertifiedExpert
-    from agents.learn.wrappers import FailurePenalty, GoalGraspShaping, ResidualExpert, ScaledInitialSet
+    from agents.learn.wrappers import (
+        FailurePenalty,
+        GoalGraspCost,
+        GoalGraspShaping,
+        ResidualExpert,
+        ScaledInitialSet,
+    )
 
     kw = spec.env_kwargs
     train_base = env_factory(spec.shape, certificate, spec.reward, spec.episode_steps, **kw)
@@ -150,6 +158,8 @@ def rl_env_factories(spec: TrainSpec, certificate: Any):
             env = FailurePenalty(env, spec.failure_penalty)
         if spec.shaping > 0:
             env = GoalGraspShaping(env, goal, spec.shaping, GAMMA_SHAPING)
+        if spec.goal_cost > 0:
+            env = GoalGraspCost(env, goal, spec.goal_cost)
         if spec.curriculum is not None or spec.init_scale != 1.0:
             env = ScaledInitialSet(env, spec.init_scale if spec.curriculum is None else spec.curriculum)
         return env

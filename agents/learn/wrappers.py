@@ -13,6 +13,12 @@
   ``Φ = −mean_n |p_n − g_n| / max_step_travel``, the policy still sees only its fingers. Φ of a
   terminal state is its own value, not 0: with 0, ending an episode far from the goal (a crush)
   would earn a bonus of ``−coef Φ``.
+* :class:`GoalGraspCost` — a per-step cost ``coef · mean_n |p_n − g_n| / max_step_travel``: the
+  fingers' distance to the same goal grasp, paid in every step (not a potential difference). Unlike
+  the shaping it changes the task's optimum (to "reach the goal grasp soon and stay"): with
+  bootstrapped time-outs a potential-based term telescopes to ``−Φ(s_0)`` whatever the policy does,
+  so once the value function has learned it, it stops paying for closing the fingers, and plain PPO
+  drifted away from the grasp it had first approached (docs/learning.md).
 * :class:`FailurePenalty` — ``−penalty`` when an episode terminates without success (the crush
   guard stopped the hand, or the object left the workspace). Without it the ``dense`` reward, a
   negative cost in every step, pays an agent for ending its episodes early: the first PPO runs
@@ -146,8 +152,7 @@ class GoalGraspShaping(gym.Wrapper):
         self._phi = 0.0
 
     def _potential(self, info: dict[str, Any]) -> float:
-        d = np.linalg.norm(np.asarray(info["fingers"], float) - self.goal, axis=1)
-        return -float(d.mean()) / self.unit
+        return -goal_grasp_distance(info, self.goal, self.unit)
 
     def reset(self, **kwargs: Any):
         """Reset and record the potential of the first state."""
@@ -163,6 +168,30 @@ class GoalGraspShaping(gym.Wrapper):
         self._phi = phi
         info = {**info, "shaping": shaped}
         return obs, float(r) + shaped, te, tr, info
+
+
+def goal_grasp_distance(info: dict[str, Any], goal: np.ndarray, unit: float) -> float:
+    """Mean distance of ``info["fingers"]`` to ``goal`` (both (N, 2), metres) in units of ``unit``."""
+    return float(np.linalg.norm(np.asarray(info["fingers"], float) - goal, axis=1).mean()) / unit
+
+
+class GoalGraspCost(gym.Wrapper):
+    """Subtracts ``coef`` times the fingers' mean distance to the goal grasp from every step's reward."""
+
+    def __init__(self, env: gym.Env, goal_fingers: Any, coef: float) -> None:
+        """``goal_fingers`` (N, 2) in metres; ``coef > 0``; distances in control steps of travel."""
+        super().__init__(env)
+        if not np.isfinite(coef) or coef <= 0:
+            raise ValueError(f"goal-grasp cost must be finite and > 0, got {coef}")
+        self.goal = np.asarray(goal_fingers, dtype=float)
+        self.coef = float(coef)
+        self.unit = float(env.unwrapped.config.max_step_travel)
+
+    def step(self, action: Any):
+        """Step and subtract the cost of the state reached."""
+        obs, r, te, tr, info = self.env.step(action)
+        cost = self.coef * goal_grasp_distance(info, self.goal, self.unit)
+        return obs, float(r) - cost, te, tr, {**info, "goal_cost": cost}
 
 
 class FailurePenalty(gym.Wrapper):

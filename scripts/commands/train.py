@@ -16,6 +16,8 @@ EXAMPLES = """examples:
   certgrasp train --algo ppo --reward dense --residual 0.2 --shape square --steps 30000
   certgrasp train --algo ppo --reward dense --curriculum 0 --shaping 0.1 --failure-penalty 2 \
       --episode-steps 40 --shape square --steps 200000
+  certgrasp train --algo ppo --reward sparse --shaping 1 --goal-cost 0.1 --failure-penalty 2 \
+      --episode-steps 15 --hyperparams hyperparams/ppo_goal.yml --shape square --steps 1000000
   certgrasp train --algo sac --reward dense --shape square --steps 20000
   certgrasp train --algo recurrentppo --reward dense --shape square --steps 100000
   certgrasp train --algo bc --shape square --episodes 200
@@ -78,6 +80,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=0.0,
         metavar="COEF",
         help="RL: potential-based shaping towards the goal grasp with this weight (default: 0, off)",
+    )
+    parser.add_argument(
+        "--goal-cost",
+        type=float,
+        default=0.0,
+        metavar="COEF",
+        help="RL: subtract COEF x the fingers' mean distance to the goal grasp (in steps of travel) "
+        "in every step (default: 0, off)",
     )
     parser.add_argument(
         "--failure-penalty",
@@ -179,8 +189,8 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--finger-friction must be >= 0, got {args.finger_friction}")
     if not 0.0 < args.curriculum_fraction <= 1.0:
         raise UserError(f"--curriculum-fraction must be in (0, 1], got {args.curriculum_fraction}")
-    if args.shaping < 0 or args.failure_penalty < 0:
-        raise UserError("--shaping and --failure-penalty must be >= 0")
+    if min(args.shaping, args.failure_penalty, args.goal_cost) < 0:
+        raise UserError("--shaping, --goal-cost and --failure-penalty must be >= 0")
     if args.min_updates is not None and args.min_updates < 0:
         raise UserError(f"--min-updates must be >= 0, got {args.min_updates}")
     try:
@@ -211,6 +221,7 @@ def run(args: argparse.Namespace) -> int:
         curriculum_fraction=args.curriculum_fraction,
         shaping=args.shaping,
         failure_penalty=args.failure_penalty,
+        goal_cost=args.goal_cost,
         init_scale=args.init_scale,
         finger_friction=args.finger_friction,
     )
