@@ -5,7 +5,8 @@
 ``OUT/models/VARIANT/seedK/``, one job at a time, and evaluates the certified expert in each
 variant's evaluation environment on the same fixed-seed episodes. ``python -m scripts.learning
 diagnose`` measures why plain RL finds no success (exploration crushes, reward scale);
-``cross`` evaluates the residual models and the expert with and without the friction perturbation.
+``cross`` evaluates the residual models and the expert with and without the friction perturbation;
+``outcomes`` records how the plain agents' evaluation episodes end.
 ``python -m scripts.learning report`` reads the training logs (``evaluations.npz`` of the
 ``EvalCallback``, ``runs.jsonl``) and writes the figure and the generated part of the page.
 """
@@ -35,6 +36,22 @@ SHAPE = "square"
 #: Hyperparameters of the aided variants (relative to the repository root, where this script runs).
 AIDED = "hyperparams/ppo_aided.yml"
 RESIDUAL = "hyperparams/ppo_residual.yml"
+GOAL = "hyperparams/ppo_goal.yml"
+#: The goal-grasp variant's training environment: sparse reward, potential-based shaping and a
+#: per-step cost towards the goal grasp, a failure penalty, 15-step episodes (the expert needs 9).
+GOAL_SPEC = TrainSpec(
+    "ppo",
+    SHAPE,
+    reward="sparse",
+    shaping=1.0,
+    goal_cost=0.1,
+    failure_penalty=2.0,
+    episode_steps=15,
+    steps=1_000_000,
+    eval_freq=50_000,
+    eval_episodes=FINAL_EPISODES,
+    hyperparams=GOAL,
+)
 
 #: name -> (what it is, the TrainSpec of seed 0)
 VARIANTS: dict[str, tuple[str, TrainSpec]] = {
@@ -120,6 +137,23 @@ VARIANTS: dict[str, tuple[str, TrainSpec]] = {
             eval_episodes=FINAL_EPISODES,
         ),
     ),
+    "ppo-shaped": (
+        "plain PPO (no expert): sparse reward + goal-grasp shaping 1.0 only, 40-step episodes, "
+        "hyperparams/ppo_goal.yml (the goal-grasp variant without its goal cost, failure penalty "
+        "and shorter episodes)",
+        replace(GOAL_SPEC, goal_cost=0.0, failure_penalty=0.0, episode_steps=40, steps=300_000,
+                eval_freq=25_000),
+    ),
+    "ppo-goal": (
+        "plain PPO (no expert, no demonstrations, proprio observations): sparse reward + goal-grasp "
+        "shaping 1.0 + goal-grasp cost 0.1 per step + failure penalty 2, 15-step episodes, "
+        "hyperparams/ppo_goal.yml",
+        GOAL_SPEC,
+    ),
+    "ppo-goal-T": (
+        "the goal-grasp variant on the T (its largest certified set), 300 k steps",
+        replace(GOAL_SPEC, shape="T", steps=300_000, eval_freq=25_000),
+    ),
 }
 
 
@@ -149,10 +183,10 @@ def run(variants: list[str], seeds: list[int], out: Path, plan: str = "largest")
     from agents.evaluate import load_certificate
     from agents.learn.train import train_agent
 
-    cert = load_certificate(SHAPE, None, plan)
     out.mkdir(parents=True, exist_ok=True)
     for v in variants:
         _, base = VARIANTS[v]
+        cert = load_certificate(base.shape, None, plan)
         for seed in seeds:
             spec = replace(base, seed=seed)
             t0 = time.time()
@@ -178,11 +212,15 @@ def run(variants: list[str], seeds: list[int], out: Path, plan: str = "largest")
 #: Exploration noise levels (std of the Gaussian action, in units of the speed limit) of ``diagnose``.
 NOISE_STDS = (1.0, 0.37, 0.08, 0.0)
 DIAGNOSE_EPISODES = 30
+#: Radial offsets (mm, + = away from the object's centre) of the goal grasp that ``diagnose`` gives
+#: the scripted straight-to-goal policy: how precisely the fingers must stop.
+GOAL_OFFSETS_MM = (-0.3, -0.2, 0.0, 0.25, 0.5, 1.0)
 
 
 def diagnose(episode_steps: int = 40, plan: str = "largest") -> str:
     """Why plain RL finds no success: crushes under exploration noise, the scale of the dense reward,
-    and the goal-grasp distance along the certified plan. Returns a markdown section."""
+    the goal-grasp distance along the certified plan, and how precisely the straight-to-goal-grasp
+    policy must stop (its success with the goal grasp offset radially). Returns a markdown section."""
     from agents.evaluate import load_certificate
     from agents.expert import CertifiedExpert
     from agents.learn.ppo import evaluate_success
@@ -194,6 +232,7 @@ def diagnose(episode_steps: int = 40, plan: str = "largest") -> str:
         f"| action noise std | episodes | crushed | mean length (of {episode_steps}) | success at the end |",
         "|---|---|---|---|---|",
     ]
+    noise = {}
     for std in NOISE_STDS:
         rng = np.random.default_rng(0)
         crushed, lengths, wins = 0, [], 0
@@ -207,6 +246,7 @@ def diagnose(episode_steps: int = 40, plan: str = "largest") -> str:
             crushed += bool(info["crushed"])
             wins += bool(info["is_success"])
             lengths.append(k)
+        noise[std] = (crushed, float(np.mean(lengths)))
         rows.append(f"| {std} | {DIAGNOSE_EPISODES} | {crushed} | {np.mean(lengths):.1f} | {wins} |")
     expert = CertifiedExpert(cert, env.config)
     goal = np.asarray(cert.waypoints, float)[-1]
@@ -224,34 +264,49 @@ def diagnose(episode_steps: int = 40, plan: str = "largest") -> str:
     d = 1e3 * np.array(dists)
     cfg = env.config
     sparse = env_factory(SHAPE, cert, "sparse", episode_steps)()
-    straight, _ = evaluate_success(
-        sparse, StraightToGoalGrasp(cert, cfg), list(range(EVAL_SEED0, EVAL_SEED0 + FINAL_EPISODES))
-    )
+    seeds = list(range(EVAL_SEED0, EVAL_SEED0 + FINAL_EPISODES))
+    straight, _ = evaluate_success(sparse, StraightToGoalGrasp(cert, cfg), seeds)
+    offsets = ["| goal grasp offset, mm (+ = outwards) | success |", "|---|---|"]
+    for mm in GOAL_OFFSETS_MM:
+        rate, _ = evaluate_success(sparse, StraightToGoalGrasp(cert, cfg, 1e-3 * mm),
+                                   seeds[:DIAGNOSE_EPISODES])
+        offsets.append(f"| {mm:+.2f} | {round(rate * DIAGNOSE_EPISODES)}/{DIAGNOSE_EPISODES} |")
+    kmax = int(np.argmax(d))
+    crush1, len1 = noise[NOISE_STDS[0]]
     return DIAGNOSIS.format(
         crush="\n".join(rows),
+        crushes=f"{crush1} of the {DIAGNOSE_EPISODES} exploratory episodes end in the crush guard "
+        f"(mean length {len1:.1f} of {episode_steps} steps)",
         steps=episode_steps,
         expert_len=len(costs) - 1,
         cost0=costs[0],
         cost1=0.5 * 1e-3 / cfg.workspace_half_width,
         costmin=min(costs),
-        d0=d[0],
-        dmax=d.max(),
-        kmax=int(np.argmax(d)),
-        dend=d[-1],
+        funnel=(
+            f"goes from {d[0]:.1f} mm to {d.max():.1f} mm (step {kmax}) before it falls to {d[-1]:.2f} mm: "
+            "the funnel moves the fingers around the object, so a shaping towards the goal grasp pulls "
+            "away from it early on"
+            if kmax > 0
+            else f"falls from {d[0]:.1f} mm to {d[-1]:.2f} mm and is never larger than at the start: on "
+            "this plan a shaping towards the goal grasp points the way the certified plan goes"
+        ),
         straight=round(straight * FINAL_EPISODES),
         n_final=FINAL_EPISODES,
+        offsets="\n".join(offsets),
     )
 
 
 class StraightToGoalGrasp:
     """Scripted sensorless policy: every finger straight to its goal position (the certificate's last
-    waypoint) at the speed limit, then hold. A target a proprioceptive policy can represent exactly."""
+    waypoint, optionally moved ``offset`` metres radially away from the origin) at the speed limit,
+    then hold. A target a proprioceptive policy can represent exactly."""
 
     name = "straight-to-goal-grasp"
 
-    def __init__(self, cert: Any, config: Any) -> None:
+    def __init__(self, cert: Any, config: Any, offset: float = 0.0) -> None:
         """Goal fingers from ``cert``, scales from the environment ``config``."""
-        self.goal = np.asarray(cert.waypoints, float)[-1]
+        goal = np.asarray(cert.waypoints, float)[-1]
+        self.goal = goal + offset * goal / np.linalg.norm(goal, axis=1, keepdims=True)
         self.w, self.step = config.workspace_half_width, config.max_step_travel
 
     def reset(self, seed: int | None = None) -> None:
@@ -274,7 +329,7 @@ set started at the certificate's first waypoints:
 
 * **Exploration ends in crushes.** The certificate's fingers start a few millimetres from the
   object; the crush guard ends an episode as soon as the fingers pinch it. At SB3's default noise
-  (std 1) most exploratory episodes end after a few steps, and none succeeds.
+  (std 1) {crushes}, and none succeeds.
 * **The dense reward pays for crushing.** Its per-step reward is a negative pose cost, so a
   shorter episode is a better one while success is never seen (a first curriculum run without a
   failure penalty, whose shaping potential was 0 at termination, learned to crush the object within
@@ -283,14 +338,16 @@ set started at the certificate's first waypoints:
   state of the expert's episode is {cost0:.4f} per step; 1 mm of translation error costs
   {cost1:.4f}; the expert's best state costs {costmin:.5f}. The +1 of the success test is the only
   strong signal, and it needs the object within 1 mm / 0.03 rad *and* immobilised by the fingers.
-* **Moving straight to the goal grasp is not the certified plan.** Along the expert's episode
-  ({expert_len} steps) the mean distance of the fingers to their goal positions goes from
-  {d0:.1f} mm to {dmax:.1f} mm (step {kmax}) before it falls to {dend:.2f} mm: the funnel moves the
-  fingers around the object, so a shaping towards the goal grasp pulls away from it early on.
+* **The goal grasp along the certified plan.** Along the expert's episode ({expert_len} steps) the
+  mean distance of the fingers to their goal positions {funnel}.
 * **Yet the goal grasp alone suffices on the square.** A scripted sensorless policy that moves
   every finger straight to its goal position and holds (`StraightToGoalGrasp`) succeeds in
   {straight}/{n_final} episodes of the certified set (the final-evaluation seeds below): the
   target is a simple function of the proprioceptive observation.
+* **It must stop precisely.** The same policy with every finger's goal moved radially by an offset
+  (the first {n} of those episodes):
+
+{offsets}
 """.replace("{n}", str(DIAGNOSE_EPISODES))
 
 
@@ -340,45 +397,46 @@ def cross(out: Path, variants: tuple[str, ...] = ("residual", "residual-friction
 
 
 #: Variants trained without the expert (their outcome is summarised by :func:`plain_outcomes`).
-PLAIN = ("ppo-curriculum", "ppo-sparse-shaped", "sac-sparse-shaped")
+PLAIN = ("ppo-curriculum", "ppo-sparse-shaped", "sac-sparse-shaped", "ppo-shaped", "ppo-goal", "ppo-goal-T")
 
 
 def plain_outcomes(out: Path, plan: str = "largest") -> None:
-    """Where the plain RL agents' fingers end: per model, over the final-evaluation episodes, the
-    median distance of each finger to its goal position, crushes, the median object error, and
-    successes; writes ``OUT/plain.jsonl``."""
+    """Where the plain RL agents' episodes end: per model, over the final-evaluation episodes, the
+    median distance of each finger to its goal position, the median object error, and how the
+    episodes end (success, crush guard, time-out without success, other termination: the object
+    left the workspace); writes ``OUT/plain.jsonl``."""
     from agents.evaluate import load_certificate
     from agents.learn.ppo import SB3Agent
     from agents.learn.train import env_factory
 
-    cert = load_certificate(SHAPE, None, plan)
-    goal = np.asarray(cert.waypoints, float)[-1]
     rows = []
     for v in PLAIN:
         _, spec = VARIANTS[v]
-        env = env_factory(SHAPE, cert, "sparse", spec.episode_steps)()
-        for model in sorted((out / "models" / v).glob(f"seed*/{SHAPE}/{spec.name}/model.zip")):
+        cert = load_certificate(spec.shape, None, plan)
+        goal = np.asarray(cert.waypoints, float)[-1]
+        env = env_factory(spec.shape, cert, "sparse", spec.episode_steps)()
+        for model in sorted((out / "models" / v).glob(f"seed*/{spec.shape}/{spec.name}/model.zip")):
             agent = SB3Agent.load(model, int(cert.n_fingers), 1, v, spec.algo)
-            dist, err, crushed, wins = [], [], 0, 0
+            dist, err, ends = [], [], {"successes": 0, "crushed": 0, "timed_out": 0, "escaped": 0}
             for s in range(EVAL_SEED0, EVAL_SEED0 + FINAL_EPISODES):
                 obs, info = env.reset(seed=s)
                 agent.reset(s)
-                done = False
+                done, te = False, False
                 while not done:
                     obs, _, te, tr, info = env.step(agent.act(obs))
                     done = te or tr
                 dist.append(np.linalg.norm(np.asarray(info["fingers"]) - goal, axis=1))
                 err.append(info["translation_error"])
-                crushed += bool(info["crushed"])
-                wins += bool(info["is_success"])
+                end = ("successes" if info["is_success"] else "crushed" if info["crushed"]
+                       else "escaped" if te else "timed_out")
+                ends[end] += 1
             rows.append(
                 {
                     "variant": v,
                     "seed": int(model.parts[-4][4:]),
                     "finger_goal_mm": [round(1e3 * float(x), 2) for x in np.median(dist, axis=0)],
                     "object_error_mm": round(1e3 * float(np.median(err)), 2),
-                    "crushed": crushed,
-                    "successes": wins,
+                    **ends,
                     "episodes": FINAL_EPISODES,
                 }
             )
@@ -394,24 +452,25 @@ def _plain_table(out: Path) -> str:
         return ""
     lines = [
         "| variant | seed | final distance of each finger to its goal position, median mm "
-        "| object error median mm | crushed | success |",
-        "|---|---|---|---|---|---|",
+        "| object error median mm | success | crushed | timed out without success |",
+        "|---|---|---|---|---|---|---|",
     ]
     for line in path.read_text().splitlines():
         r = json.loads(line)
         d = ", ".join(f"{x:.2f}" for x in r["finger_goal_mm"])
+        timed = f"{r['timed_out']}/{r['episodes']}" if "timed_out" in r else "–"
         lines.append(
             f"| {r['variant']} | {r['seed']} | {d} | {r['object_error_mm']:.2f} | "
-            f"{r['crushed']}/{r['episodes']} | {r['successes']}/{r['episodes']} |"
+            f"{r['successes']}/{r['episodes']} | {r['crushed']}/{r['episodes']} | {timed} |"
         )
     return PLAIN_TEXT.format(table="\n".join(lines), n=FINAL_EPISODES)
 
 
 PLAIN_TEXT = """
-### Where the plain RL agents end
+### Where the plain RL agents' episodes end
 
 The final models of the variants trained without the expert, on the {n} final-evaluation
-episodes (`python -m scripts.learning cross`):
+episodes (`python -m scripts.learning outcomes`):
 
 {table}
 """
@@ -468,7 +527,7 @@ def _latest(path: Path, key: str) -> dict[str, dict]:
 
 def curves(out: Path, variant: str) -> tuple[np.ndarray, np.ndarray] | None:
     """Evaluation timesteps and success per seed (seeds x evaluations) from the EvalCallback logs."""
-    runs = sorted((out / "models" / variant).glob(f"seed*/{SHAPE}/*/evaluations.npz"))
+    runs = sorted((out / "models" / variant).glob(f"seed*/{VARIANTS[variant][1].shape}/*/evaluations.npz"))
     if not runs:
         return None
     data = [np.load(p) for p in runs]
@@ -524,8 +583,9 @@ def plot(out: Path, path: Path) -> None:
     tmp.replace(path)
 
 
-def report(out: Path, doc: Path, figure: Path) -> str:
-    """The results table of docs/learning.md from ``OUT/runs.jsonl`` and ``OUT/expert.jsonl``."""
+def results_tables(out: Path) -> tuple[str, str]:
+    """(pooled, per-run) markdown tables of ``OUT/runs.jsonl`` and ``OUT/expert.jsonl``, in the
+    order of :data:`VARIANTS` (the latest row of each variant and seed)."""
     runs, experts = _latest(out / "runs.jsonl", "run"), _latest(out / "expert.jsonl", "variant")
     lines = [
         "| variant | seed | agent | env steps | train wall s | success [95% Wilson] "
@@ -561,6 +621,66 @@ def report(out: Path, doc: Path, figure: Path) -> str:
             f"| {v} | {len(rows)} | {wins}/{n} = {100 * wins / n:.0f}% [{100 * lo:.0f}, {100 * hi:.0f}] | "
             f"{100 * mean:.0f}% | {etxt} |"
         )
+    return "\n".join(pooled), "\n".join(lines)
+
+
+#: Rows of the tables this report generated from the runs on the square's MIP plan (their training
+#: logs were not kept) and the figure drawn from them; :func:`report` appends them as they are.
+ARCHIVE = Path("docs/data/learning_mip")
+ARCHIVE_FIGURE = Path("docs/img/learning_curves_mip.png")
+
+
+def _relative(path: Path, doc: Path) -> Path:
+    return path.relative_to(doc.parent) if path.is_relative_to(doc.parent) else path
+
+
+def archived_section(archive: Path, doc: Path) -> str:
+    """The earlier runs' section from ``archive`` (``runs.jsonl``, ``expert.jsonl``, ``cross.jsonl``,
+    ``plain.jsonl``, ``diagnosis.md``), or "" when it holds no runs."""
+    if not (archive / "runs.jsonl").is_file():
+        return ""
+    pooled, table = results_tables(archive)
+    diag = (archive / "diagnosis.md").read_text() if (archive / "diagnosis.md").is_file() else ""
+    return ARCHIVED.format(
+        archive=archive.as_posix(),
+        pooled=pooled,
+        table=table,
+        diag=diag.replace("\n## ", "\n### ").strip(),
+        cross=_cross_table(archive).replace("\n### ", "\n#### ") + _plain_table(archive).replace(
+            "\n### ", "\n#### "),
+        figure=_relative(ARCHIVE_FIGURE, doc).as_posix(),
+    )
+
+
+ARCHIVED = """
+## Earlier runs on the square's MIP plan
+
+Before the default plan became the square's largest certified set, every variant ran on its MIP
+plan (`--plan mip`: a smaller certified set whose funnel moves the fingers around the object).
+Those training logs were not kept: `{archive}/` holds the rows of the tables this report generated
+from them (transcribed from docs/learning.md at commit a1d56ee) and the diagnosis, re-run with
+`python -m scripts.learning diagnose --plan mip --out {archive}` (identical to the one generated
+then); the figure is the one drawn from those logs.
+
+{diag}
+
+Pooled over seeds (40-step episodes):
+
+{pooled}
+
+Per run:
+
+{table}
+{cross}
+
+![learning curves, MIP plan]({figure})
+"""
+
+
+def report(out: Path, doc: Path, figure: Path, archive: Path | None = ARCHIVE) -> str:
+    """The generated part of docs/learning.md from ``OUT/runs.jsonl`` and ``OUT/expert.jsonl`` (and
+    the other logs of ``OUT``), the figure, and the archived runs of ``archive``."""
+    pooled, table = results_tables(out)
     plot(out, figure)
     specs = "\n".join(
         f"* `{v}`: {what}. `{json.dumps({k: x for k, x in asdict(s).items() if x is not None})}`"
@@ -569,19 +689,19 @@ def report(out: Path, doc: Path, figure: Path) -> str:
     diag = (out / "diagnosis.md").read_text() if (out / "diagnosis.md").is_file() else ""
     text = diag + TEMPLATE.format(
         cross=_cross_table(out) + _plain_table(out),
-        pooled="\n".join(pooled),
-        table="\n".join(lines),
+        pooled=pooled,
+        table=table,
         specs=specs,
-        figure=figure.relative_to(doc.parent) if figure.is_relative_to(doc.parent) else figure,
+        figure=_relative(figure, doc).as_posix(),
     )
-    return text
+    return text + (archived_section(archive, doc) if archive is not None else "")
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``run``, ``diagnose``, ``cross`` or ``report``."""
+    """``run``, ``diagnose``, ``cross``, ``outcomes`` or ``report``."""
     use_file_backend()
     p = argparse.ArgumentParser(prog="python -m scripts.learning", description=__doc__.splitlines()[0])
-    p.add_argument("command", choices=("run", "diagnose", "cross", "report"))
+    p.add_argument("command", choices=("run", "diagnose", "cross", "outcomes", "report"))
     p.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=list(VARIANTS))
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     p.add_argument("--out", type=Path, default=DEFAULT_OUT)
@@ -594,6 +714,9 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.command == "cross":
         cross(args.out, plan=args.plan)
+        plain_outcomes(args.out, args.plan)
+        return 0
+    if args.command == "outcomes":
         plain_outcomes(args.out, args.plan)
         return 0
     if args.command == "diagnose":
@@ -615,11 +738,15 @@ def main(argv: list[str] | None = None) -> int:
 GENERATED = "<!-- generated by python -m scripts.learning report: edit above this line -->"
 
 TEMPLATE = """
-## Measured results (square, certified initial set)
+## Measured results (largest certified sets)
 
+Every variant trains and is evaluated on its shape's largest certified set
+(`agents/plans/largest/SHAPE.json`, the default plan of `certgrasp train` and of
+`grasp_env/SensorlessGraspCertified-v0`; the square's holds every orientation); all run on the
+square except `ppo-goal-T`, which runs on the T.
 Success = `is_success` at the episode's last step over the {N} episodes reset with seeds
 {FINAL} (from `agents.learn.train.EVAL_SEED0`: the final evaluation of `certgrasp train`),
-deterministic policy, 40-step episodes.
+deterministic policy, the variant's episode length (`episode_steps` of its `TrainSpec` below).
 "expert" is the certified expert in the same environment on the same episodes.
 
 Pooled over seeds:

@@ -32,3 +32,51 @@ def test_report_pools_seeds_with_wilson_intervals_and_draws_the_curves(tmp_path)
     assert "| residual | 3 | 285/300 = 95% [92, 97] | 95% | 100/100 [96, 100] |" in text
     assert "| residual | 1 | ppo-dense-residual | 8192 | 10 | 90/100 [83, 94] | 100/100 [96, 100] |" in text
     assert fig.is_file() and fig.stat().st_size > 1000
+
+
+def test_report_appends_the_archived_runs_and_the_plain_outcomes(tmp_path):
+    _fake_logs(tmp_path)
+    archive = tmp_path / "archive"
+    archive.mkdir()
+    (archive / "runs.jsonl").write_text(json.dumps(
+        {"variant": "ppo-curriculum", "seed": 0, "agent": "ppo-dense-curriculum-shaped", "env_steps": 150528,
+         "train_seconds": 238.0, "final_success": 0.0, "episodes": 100}) + "\n")
+    (archive / "plain.jsonl").write_text(json.dumps(
+        {"variant": "ppo-curriculum", "seed": 0, "finger_goal_mm": [1.0, 2.0, 3.0, 4.0],
+         "object_error_mm": 1.5, "crushed": 0, "successes": 0, "episodes": 100}) + "\n")
+    (tmp_path / "plain.jsonl").write_text(json.dumps(
+        {"variant": "ppo-goal", "seed": 1, "finger_goal_mm": [0.1, 0.2, 0.3, 0.4], "object_error_mm": 0.05,
+         "successes": 97, "crushed": 2, "timed_out": 1, "escaped": 0, "episodes": 100}) + "\n")
+    text = learning.report(tmp_path, tmp_path / "learning.md", tmp_path / "c.png", archive)
+    main, earlier = text.split("## Earlier runs on the square's MIP plan")
+    assert "| residual | 3 | 285/300 = 95% [92, 97]" in main and "| ppo-curriculum |" not in main
+    assert "| ppo-goal | 1 | 0.10, 0.20, 0.30, 0.40 | 0.05 | 97/100 | 2/100 | 1/100 |" in main
+    assert "| ppo-curriculum | 1 | 0/100 = 0% [0, 4] | 0% | – |" in earlier
+    assert "| ppo-curriculum | 0 | 1.00, 2.00, 3.00, 4.00 | 1.50 | 0/100 | 0/100 | – |" in earlier
+    assert "| residual |" not in earlier
+    alone = learning.report(tmp_path, tmp_path / "learning.md", tmp_path / "c.png", tmp_path / "none")
+    assert alone.strip() == main.strip()  # no archive: no section
+
+
+def test_the_shipped_archive_matches_the_variants():
+    rows = [json.loads(line) for line in (learning.ARCHIVE / "runs.jsonl").read_text().splitlines()]
+    assert {r["variant"] for r in rows} <= set(learning.VARIANTS) and len(rows) == 9
+    assert learning.ARCHIVE_FIGURE.is_file()
+
+
+def test_straight_to_goal_grasp_must_stop_on_the_goal_grasp():
+    from agents.evaluate import load_certificate
+    from agents.learn.train import env_factory
+
+    cert = load_certificate("square", None, "largest")
+    env = env_factory("square", cert, "sparse", 15)()
+    outcomes = []
+    for offset in (0.0, -0.6e-3, 2e-3):  # on the goal grasp, pressed 0.6 mm inwards, 2 mm short
+        agent = learning.StraightToGoalGrasp(cert, env.config, offset)
+        obs, info = env.reset(seed=1)
+        done = False
+        while not done:
+            obs, _, te, tr, info = env.step(agent.act(obs))
+            done = te or tr
+        outcomes.append((info["is_success"], info["crushed"]))
+    assert outcomes == [(True, False), (False, True), (False, False)]
