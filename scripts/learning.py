@@ -150,6 +150,14 @@ VARIANTS: dict[str, tuple[str, TrainSpec]] = {
         "hyperparams/ppo_goal.yml",
         GOAL_SPEC,
     ),
+    "ppo-goal-no-shaping": (
+        "ablation of ppo-goal: without the potential-based shaping, 300 k steps",
+        replace(GOAL_SPEC, shaping=0.0, steps=300_000, eval_freq=25_000),
+    ),
+    "ppo-goal-40-steps": (
+        "ablation of ppo-goal: 40-step episodes, 300 k steps",
+        replace(GOAL_SPEC, episode_steps=40, steps=300_000, eval_freq=25_000),
+    ),
     "ppo-goal-T": (
         "the goal-grasp variant on the T (its largest certified set), 300 k steps",
         replace(GOAL_SPEC, shape="T", steps=300_000, eval_freq=25_000),
@@ -397,7 +405,8 @@ def cross(out: Path, variants: tuple[str, ...] = ("residual", "residual-friction
 
 
 #: Variants trained without the expert (their outcome is summarised by :func:`plain_outcomes`).
-PLAIN = ("ppo-curriculum", "ppo-sparse-shaped", "sac-sparse-shaped", "ppo-shaped", "ppo-goal", "ppo-goal-T")
+PLAIN = ("ppo-curriculum", "ppo-sparse-shaped", "sac-sparse-shaped", "ppo-shaped", "ppo-goal",
+         "ppo-goal-no-shaping", "ppo-goal-40-steps", "ppo-goal-T")
 
 
 def plain_outcomes(out: Path, plan: str = "largest") -> None:
