@@ -666,10 +666,11 @@ ARCHIVED = """
 
 Before the default plan became the square's largest certified set, every variant ran on its MIP
 plan (`--plan mip`: a smaller certified set whose funnel moves the fingers around the object).
-Those training logs were not kept: `{archive}/` holds the rows of the tables this report generated
-from them (transcribed from docs/learning.md at commit a1d56ee) and the diagnosis, re-run with
-`python -m scripts.learning diagnose --plan mip --out {archive}` (identical to the one generated
-then); the figure is the one drawn from those logs.
+Those training logs were not kept: `{archive}/` holds the rows of the tables this report
+generated from them (transcribed from docs/learning.md at commit a1d56ee) and the diagnosis of
+`python -m scripts.learning diagnose --plan mip --out {archive}` (re-run with today's script;
+its measurements are those of then, plus the goal-offset test); the figure is the one drawn from
+those logs.
 
 {diag}
 
