@@ -62,15 +62,23 @@ def start_of(name: str) -> str:
 
 def model_unavailable(name: str, ctx: AgentContext) -> str | None:
     """Why the learned agent ``name`` cannot run in ``ctx`` (None when it can, or when ``name`` is not
-    learned): no trained model for the shape, or a model trained on another certificate than
+    learned): no trained model for the shape, a model trained on another certificate than
     ``ctx.certificate`` (its ``train.json`` records the content hash of the certificate it learned
-    from; a policy trained on one plan's start and trajectory is not the agent of another plan)."""
+    from; a policy trained on one plan's start and trajectory is not the agent of another plan), or
+    one trained with another episode length than ``ctx.cert_config`` (the observation ends with the
+    elapsed fraction ``step / episode_steps``, so another length shows the policy other states)."""
     if not is_learned(name):
         return None
     meta_path = model_dir(ctx.models_dir, ctx.shape_name, name) / "train.json"
     if not meta_path.is_file():
         return "no trained model"
-    stored = json.loads(meta_path.read_text()).get("certificate_digest")
+    meta = json.loads(meta_path.read_text())
+    trained_steps = (meta.get("spec") or {}).get("episode_steps")
+    if trained_steps is not None and int(trained_steps) != ctx.cert_config.episode_steps:
+        return (f"trained with {trained_steps}-step episodes, evaluated with {ctx.cert_config.episode_steps} "
+                f"(the observation's elapsed fraction would differ): evaluate it with --episode-steps "
+                f"{trained_steps}")
+    stored = meta.get("certificate_digest")
     if stored is None:
         return "its train.json records no certificate (trained before plans were recorded): retrain it"
     want = ctx.certificate.digest()

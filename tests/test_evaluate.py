@@ -216,17 +216,21 @@ def test_models_trained_on_another_certificate_are_skipped(tmp_path):
 
     cert = square_pinwheel()
     models = tmp_path / "models"
-    for name, meta in (("bc", {"certificate_digest": "0" * 64}), ("dagger", {})):
+    short = {"certificate_digest": cert.digest(), "spec": {"episode_steps": 15}}
+    for name, meta in (("bc", {"certificate_digest": "0" * 64}), ("dagger", {}), ("ppo-short", short)):
         (models / "square" / name).mkdir(parents=True)
         (models / "square" / name / "train.json").write_text(json.dumps(meta))
-    cfg = EvalConfig(shapes=("square",), agents=("expert", "bc", "dagger"), pose_sets=("certified",),
-                     episodes=1, certify_episodes=0, check_cage=False, episode_steps=40,
-                     models_dir=str(models), cache_dir=str(tmp_path / "cells"))
+    cfg = EvalConfig(shapes=("square",), agents=("expert", "bc", "dagger", "ppo-short"),
+                     pose_sets=("certified",), episodes=1, certify_episodes=0, check_cage=False,
+                     episode_steps=40, models_dir=str(models), cache_dir=str(tmp_path / "cells"))
     res = evaluate(cfg, progress=False, certificates={"square": cert})
     reasons = {s["agent"]: s["reason"] for s in res.skipped}
-    assert set(reasons) == {"bc", "dagger"} and [s["agent"] for s in res.summaries] == ["expert"]
+    assert set(reasons) == {"bc", "dagger", "ppo-short"} and [s["agent"] for s in res.summaries] == ["expert"]
     assert "trained on another certificate" in reasons["bc"]
     assert "records no certificate" in reasons["dagger"]
+    # the observation holds step / episode_steps: a policy trained on 15-step episodes sees other
+    # states in 40-step ones, so it is not run there
+    assert "trained with 15-step episodes, evaluated with 40" in reasons["ppo-short"]
     assert len(list((tmp_path / "cells").glob("*.pkl"))) == 1  # the expert's cell only
 
 

@@ -44,6 +44,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--episodes", type=int, default=d.episodes, help=f"episodes per cell (default: {d.episodes})"
     )
     parser.add_argument(
+        "--episode-steps", type=int, default=d.episode_steps,
+        help=f"control steps per episode (default: {d.episode_steps}); a learned agent runs only at the "
+        "length it was trained with (its observation holds the elapsed fraction of the episode)",
+    )
+    parser.add_argument(
         "--certify-episodes",
         type=int,
         default=d.certify_episodes,
@@ -86,6 +91,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.episodes < 1:
         raise UserError("--episodes must be positive")
+    if args.episode_steps < 1:
+        raise UserError("--episode-steps must be positive")
     if args.all and args.shapes is not None:
         raise UserError("--all and --shapes exclude each other", "pass one of them")
     for name in args.pose_sets:
@@ -101,6 +108,7 @@ def run(args: argparse.Namespace) -> int:
         agents=tuple(args.agents),
         pose_sets=tuple(args.pose_sets),
         episodes=args.episodes,
+        episode_steps=args.episode_steps,
         seed=args.seed,
         certify_episodes=0 if args.no_certify else args.certify_episodes,
         certify_episodes_learned=0 if args.no_certify else args.certify_episodes_learned,
