@@ -395,7 +395,9 @@ def default_planners(
     ring_options: Any = None,
     goals: Iterable[GoalGrasp] = (),
 ) -> list[Planner]:
-    """The search's planners, cheapest first: the given plans (e.g. a shipped certificate), funnels
+    """The search's planners, cheapest first: the given plans (e.g. a shipped certificate); with a
+    requested box (not every orientation), cage-first connections from a start cage of the box to
+    the given plans (:class:`certifier.planners.cagefirst.CageFirstPlanner`); funnels
     straight onto their goal grasps, then onto ``goals`` (e.g. a warm start's proposals, drawn one
     by one when the funnel reaches them), then onto the MIP's goal candidates, ring cages onto the
     same goals, then the trajectory MIP. The MIP's goal grasps are searched for only when the funnel
@@ -425,7 +427,13 @@ def default_planners(
                         itertools.chain(given_goals, goals), max_count=funnel_options.max_goals)
     funnel = FunnelPlanner(source, funnel_options)
     ring = RingPlanner(source) if ring_options is None else RingPlanner(source, ring_options)
-    return [GivenPlans(list(given)), funnel, ring, MipPlanner()]
+    first: list[Planner] = [GivenPlans(list(given))]
+    u = request.uncertainty
+    if u is not None and not u.all_orientations and given:
+        from certifier.planners.cagefirst import CageFirstPlanner
+
+        first.append(CageFirstPlanner(list(given)))
+    return [*first, funnel, ring, MipPlanner()]
 
 
 def search_fingers(

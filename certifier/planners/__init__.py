@@ -6,10 +6,13 @@
 * :mod:`certifier.planners.funnel` — funnels straight onto a goal grasp from a bisected back-off.
 * :mod:`certifier.planners.ring` — ring cages closing by radial squeezes onto a goal grasp.
 * :mod:`certifier.planners.growth` — backward growth of a certified plan.
+* :mod:`certifier.planners.startcage` — start cages whose caged component holds a requested box.
+* :mod:`certifier.planners.cagefirst` — a start cage connected to a certified plan by staged moves.
 * :mod:`certifier.planners.warmstart` — goal grasps transferred from similar certified shapes.
 """
 
 from certifier.planners.base import Candidate, GivenPlans, Planner, PlanRequest, Proposals
+from certifier.planners.cagefirst import CageFirstOptions, CageFirstPlanner
 from certifier.planners.funnel import FunnelOptions, FunnelPlanner
 from certifier.planners.goals import GoalGrasp, goal_grasps, goal_of_plan, mip_goal_grasps
 from certifier.planners.growth import GrowthOptions, GrowthPlanner
@@ -17,6 +20,8 @@ from certifier.planners.mip import MipPlanner, MipSpec
 from certifier.planners.ring import RingOptions, RingPlanner
 
 __all__ = [
+    "CageFirstOptions",
+    "CageFirstPlanner",
     "Candidate",
     "FunnelOptions",
     "FunnelPlanner",

@@ -143,6 +143,31 @@ def verify_plan(
             return run.limited(exc)
 
 
+def start_set(
+    shape: Shape,
+    fingers: object,
+    finger_radius: float = 0.0,
+    config: VerifierConfig | None = None,
+    nominal: Sequence[float] = (0.0, 0.0, 0.0),
+) -> tuple[PropertyResult | None, SlicedPoseSet | None]:
+    """The certified initial set a plan starting with the static ``fingers`` would have: the stage
+    of :func:`verify_plan` that floods the caged component of ``nominal`` at the first waypoint
+    (same resolution, same surely-free part), without the motion, convergence or observability.
+
+    Returns (None, the set) when the component is bounded, else (the invariance verdict, None): the
+    nominal pose in collision, an escape (REFUTED with its path) or an unresolved flood (UNKNOWN).
+    A plan that starts here certifies at most this set; only :func:`verify_plan` certifies one.
+    """
+    f = np.asarray(fingers, dtype=float)
+    run = _PlanRun(shape, np.stack([f, f]), finger_radius, nominal, config or VerifierConfig(), nominal, None)
+    run.observability = PropertyResult(Verdict.UNKNOWN, "not evaluated: the start set only")
+    for stage in (run.nominal_clearance, run.start):
+        decided = stage()
+        if decided is not None:
+            return decided.invariance, None
+    return None, run.initial
+
+
 class _PlanRun:
     """The state that the stages of one :func:`verify_plan` call share (plan, resolution, reachable
     set, certified initial set, per-waypoint summaries, crush bookkeeping). Each stage returns the

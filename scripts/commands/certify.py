@@ -171,7 +171,7 @@ def run_search(args: argparse.Namespace) -> int:
     """The search; writes the best certified certificate; exit 0 when it contains the request."""
     from dataclasses import replace
 
-    from agents.plan_library import seed_candidates
+    from agents.plan_library import largest_seed_candidates, seed_candidates
     from certifier.planners import PlanRequest
     from certifier.search import SearchOptions, search_fingers
     from certifier.uncertainty import Uncertainty
@@ -199,7 +199,10 @@ def run_search(args: argparse.Namespace) -> int:
         from agents.warmstart import warm_start
 
         hook = warm_start(warm_start_model(args.warm_start), request.finger_radius)
-    n, res = search_fingers(shape, request, counts, seed_candidates(shape), options, progress=True,
+    given = seed_candidates(shape)
+    if uncertainty is not None and not uncertainty.all_orientations:  # a box: start from the largest
+        given = largest_seed_candidates(shape) + given  # shipped set (the cage-first planner's seed)
+    n, res = search_fingers(shape, request, counts, given, options, progress=True,
                             warm_start=hook)
     print(f"{len(res.trials)} candidates verified with N = {n} in {res.seconds:.1f} s")
     if res.certificate is not None:
