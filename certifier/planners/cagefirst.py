@@ -7,8 +7,8 @@ already cages the requested box (:func:`certifier.planners.startcage.search_star
 the boundary of the box's swept object) and connects it to a certified seed plan's first waypoint
 by a staged motion, then runs the seed plan:
 
-1. the seed itself (the search has verified it already, so its verdict comes from the search's
-   cache): only a certified seed is connected;
+1. the seeds themselves (the search has verified them already, so their verdicts come from the
+   search's cache): only certified seeds are connected, the largest set first;
 2. the start cage, its fingers matched to the seed's start (the assignment with the least total
    travel), moved onto the seed's start all at once (``direct``) or **one finger at a time**
    (``sequential``: the other fingers hold the cage while one moves), or half of them and then
@@ -53,7 +53,7 @@ class CageFirstOptions:
     orders: int = 4
     #: Bisections of the start's pull toward the seed (λ = 1, then halves).
     pull_bisections: int = 3
-    #: Seeds connected (the given certified plans, in order).
+    #: Seeds connected (the given plans the verifier certifies, the largest set first).
     max_seeds: int = 2
     #: Also try the two-group schedules (half of the fingers, then the other half).
     pairs: bool = True
@@ -90,13 +90,15 @@ class CageFirstPlanner:
         u = request.uncertainty
         if u is None or u.all_orientations:
             return
-        seeds = [c for c in self.seeds if np.asarray(c.waypoints).shape[1] == request.n_fingers]
-        for seed in seeds[: self.options.max_seeds]:
+        certified: list[tuple[float, int, Candidate]] = []
+        fitting = [c for c in self.seeds if np.asarray(c.waypoints).shape[1] == request.n_fingers]
+        for k, seed in enumerate(fitting):
             result = yield seed
-            if result is None or not result.is_certified:
-                continue
-            seed_volume = set_size(result.initial_set).volume
-            yield from self._connect(shape, request, seed, seed_volume)
+            vol = _volume(result)
+            if vol is not None:
+                certified.append((vol, k, seed))
+        for vol, _, seed in sorted(certified, key=lambda t: (-t[0], t[1]))[: self.options.max_seeds]:
+            yield from self._connect(shape, request, seed, vol)
 
     def _connect(self, shape: Shape, request: PlanRequest, seed: Candidate, seed_volume: float) -> Proposals:
         o = self.options

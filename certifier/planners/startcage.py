@@ -46,6 +46,13 @@ class StartCageOptions:
     margin: float = 0.6e-3
     #: Orientation step (radians) of the swept-object sampling; the chord error is dilated away.
     theta_step: float = math.radians(1.0)
+    #: Free-coordinate refinement (:func:`refine_start_cage`): finger steps (metres), largest
+    #: first, box-scale levels of the clearance interpolation, and most cage checks.
+    refine_steps: tuple[float, ...] = (4e-3, 2e-3, 1e-3, 0.5e-3)
+    refine_levels: int = 20
+    refine_checks: int = 120
+    #: Ring placements refined (the best caging ones; the ``initial`` placement is refined too).
+    refine_starts: int = 3
     #: Cage checks (coarse): first and finest orientation resolution of :func:`verify_cage`.
     theta_intervals: int = 64
     max_theta_intervals: int = 256
@@ -156,6 +163,94 @@ class _Scorer:
         return lo if lo > 0 or self.caged(params, 0.0) else -1.0
 
 
+class _Clearance:
+    """Per finger, the largest box scale (continuous, in [0, 1]; -1: touching the nominal object)
+    whose swept object the finger clears by ``finger_radius + margin``."""
+
+    def __init__(self, shape: Shape, half_widths: tuple[float, float, float], r: float,
+                 options: StartCageOptions) -> None:
+        self.scales = np.linspace(0.0, 1.0, options.refine_levels + 1)
+        self.regions = [swept_object(shape, tuple(s * h for h in half_widths), options.theta_step)
+                        for s in self.scales]
+        self.need = r + options.margin
+
+    def of(self, fingers: np.ndarray) -> np.ndarray:
+        out = []
+        for p in np.asarray(fingers, dtype=float):
+            pt = shapely.Point(float(p[0]), float(p[1]))
+            d = np.array([reg.distance(pt) for reg in self.regions]) - self.need  # decreasing in s
+            if d[0] < 0:
+                out.append(-1.0)
+                continue
+            k = int(np.argmax(d < 0)) if np.any(d < 0) else len(d)
+            if k == len(d):
+                out.append(1.0)
+                continue
+            s0, s1, d0, d1 = self.scales[k - 1], self.scales[k], d[k - 1], d[k]
+            out.append(float(s0 + (s1 - s0) * d0 / (d0 - d1)))
+        return np.array(out)
+
+
+def refine_start_cage(
+    shape: Shape,
+    fingers: np.ndarray,
+    half_widths: tuple[float, float, float],
+    finger_radius: float,
+    options: StartCageOptions = StartCageOptions(),
+    deadline: float | None = None,
+    clearance: _Clearance | None = None,
+) -> tuple[np.ndarray, float, int]:
+    """A coordinate search over the 2N finger coordinates from a caging placement: a move is kept
+    when it raises the sorted per-finger box scales (the lowest first, each capped at 1) and the
+    fingers still cage the object (:func:`verify_cage` CERTIFIED). Returns (fingers, the box scale
+    they clear, i.e. the lowest finger's, cage checks); a placement that does not cage is returned
+    as it is with scale -1."""
+    cl = clearance or _Clearance(shape, half_widths, finger_radius, options)
+    config = VerifierConfig(theta_intervals=options.theta_intervals,
+                            max_theta_intervals=options.max_theta_intervals)
+
+    def spent() -> bool:
+        return checks >= options.refine_checks or (deadline is not None and time.perf_counter() > deadline)
+
+    def caged(f: np.ndarray) -> bool:
+        return verify_cage(shape, f, finger_radius, (0.0, 0.0, 0.0), config).verdict is Verdict.CERTIFIED
+
+    cur = np.array(fingers, dtype=float)
+    checks = 1
+    if not caged(cur):
+        return cur, -1.0, checks
+    key = np.sort(np.minimum(cl.of(cur), 1.0))
+    for step in options.refine_steps:
+        improved = True
+        while improved and key[0] < 1.0 and checks < options.refine_checks:
+            improved = False
+            for i in np.argsort(np.minimum(cl.of(cur), 1.0)):  # the lowest finger first
+                for move in ((step, 0.0), (-step, 0.0), (0.0, step), (0.0, -step)):
+                    if spent():
+                        return cur, float(key[0]), checks
+                    trial = cur.copy()
+                    trial[i] += move
+                    tkey = np.sort(np.minimum(cl.of(trial), 1.0))
+                    if tkey[0] < 0 or not _lex_greater(tkey, key):
+                        continue
+                    checks += 1
+                    if caged(trial):
+                        cur, key, improved = trial, tkey, True
+                        break
+                if improved:
+                    break
+    return cur, float(key[0]), checks
+
+
+def _lex_greater(a: np.ndarray, b: np.ndarray, tol: float = 1e-6) -> bool:
+    for x, y in zip(a, b, strict=True):
+        if x > y + tol:
+            return True
+        if x < y - tol:
+            return False
+    return False
+
+
 def search_start_cage(
     shape: Shape,
     n_fingers: int,
@@ -211,7 +306,7 @@ def search_start_cage(
             for i in range(n_fingers):
                 for sign in (1, -1):
                     if late():
-                        return _result(sc, best, history)
+                        return _refined(shape, sc, best, history, initial, deadline)
                     trial = list(best[1])
                     trial[i] = (trial[i] + sign * step) % 1.0
                     s = sc.score(tuple(trial))
@@ -224,7 +319,29 @@ def search_start_cage(
                 break
         if not improved or best[0] >= 1.0:
             break
-    return _result(sc, best, history)
+    return _refined(shape, sc, best, history, initial, deadline)
+
+
+def _refined(shape: Shape, sc: _Scorer, best: tuple[float, tuple[float, ...]],
+             history: list[tuple[float, tuple[float, ...]]], initial: np.ndarray | None,
+             deadline: float | None) -> StartCage:
+    """The ring search's best few placements, and ``initial`` as it is, refined in free coordinates
+    (:func:`refine_start_cage`); the best of all."""
+    ring = _result(sc, best, history)
+    if ring.scale >= 1.0 or not sc.o.refine_steps or sc.o.refine_checks < 2:
+        return ring
+    cl = _Clearance(shape, sc.half, sc.r, sc.o)
+    out = ring
+    tops = sorted((h for h in history if h[0] >= 0), key=lambda h: -h[0])[: sc.o.refine_starts]
+    starts = [place(sc.ring(max(score, 0.0)), params) for score, params in tops]
+    for start in starts + ([] if initial is None else [np.asarray(initial, dtype=float)]):
+        f, scale, checks = refine_start_cage(shape, start, sc.half, sc.r, sc.o, deadline, cl)
+        sc.checks += checks
+        if scale > out.scale:
+            out = StartCage(f, out.params, scale, 0, ring.history)
+        if out.scale >= 1.0:
+            break
+    return StartCage(out.fingers, out.params, out.scale, sc.checks, ring.history)
 
 
 def _result(sc: _Scorer, best: tuple[float, tuple[float, ...]],

@@ -67,6 +67,8 @@ class Row:
     after_planner: str = ""
     connect_seconds: float = 0.0
     candidates: int = 0
+    #: Box scale of the start cage the planner found (with its default, smaller budget).
+    planner_cage_scale: float | None = None
     attempts: list[dict] = field(default_factory=list)
 
 
@@ -100,7 +102,8 @@ def ceiling(row: Row, starts: int, seed: int) -> None:
 
     shape = get_shape(row.shape)
     initial = largest_plan(row.shape).waypoints[0]
-    options = StartCageOptions(random_starts=starts, passes=3, steps=(0.06, 0.03, 0.015, 0.0075), seed=seed)
+    options = StartCageOptions(random_starts=starts, passes=3, steps=(0.06, 0.03, 0.015, 0.0075),
+                               refine_checks=300, seed=seed)
     t0 = time.perf_counter()
     cage = search_start_cage(shape, 4, (TARGET_XY, TARGET_XY, TARGET_THETA), DEFAULTS.finger_radius,
                              options, initial=initial)
@@ -128,6 +131,7 @@ def connect(row: Row, budget: float, save: str | None) -> None:
     res = search(shape, req, [GivenPlans(seeds), planner], SearchOptions(time_budget=budget, grow=False))
     row.connect_seconds = time.perf_counter() - t0
     row.candidates = len(res.trials)
+    row.planner_cage_scale = planner.cages[0].scale if planner.cages else None
     first = res.trials[0] if res.trials else None
     if first is not None and first.size is not None:  # the shipped plan, judged by the search
         from agents.plan_library import largest_plan
@@ -189,8 +193,11 @@ def report(rows: list[Row], args: argparse.Namespace, commit: str) -> str:
         "The start-cage search (`certifier.planners.startcage.search_start_cage`: fingers on the "
         "boundary of the box's swept object dilated by the finger radius + 0.6 mm, seeded with the "
         f"shipped largest plan's start, then {args.starts} seeded random placements and a coordinate "
-        "search; score = the largest box scale s in [0, 1] whose finger boundary cages the object, "
-        "by `verify_cage` at 64–256 orientation intervals), then the verifier's caged component of the "
+        "search on the ring positions; score = the largest box scale s in [0, 1] whose finger boundary "
+        "cages the object, by `verify_cage` at 64–256 orientation intervals; then the best ring "
+        "placements and the shipped start refined in free coordinates, `refine_start_cage`, 300 cage "
+        "checks each: a finger step is kept when it raises the per-finger box clearances and the "
+        "fingers still cage), then the verifier's caged component of the "
         "best placement at the plan resolution (`certifier.verify.plan.start_set`, the certified "
         "initial set a plan starting there would have at most). 'scale' 1 means the box fits; "
         "'±t @ 20°': the largest ±t × ±t held over ±20°; '±θ @ 5 mm': the largest ±θ held at ±5 mm.",
@@ -216,16 +223,17 @@ def report(rows: list[Row], args: argparse.Namespace, commit: str) -> str:
         f"no growth, budget {args.budget:g} s per shape: before = the shipped set, after = the "
         "search's best certified set.",
         "",
-        "| shape | before: θ range, box, volume | after: θ range, box, volume | contains ±5 mm × ±20° "
-        "after | candidates | seconds |",
-        "|---|---|---|---|---|---|",
+        "| shape | planner's start cage: box scale | before: θ range, box, volume | after: θ range, box, "
+        "volume | contains ±5 mm × ±20° after | candidates | seconds |",
+        "|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         b, a = r.before, r.after
         better = a.volume is not None and b.volume is not None and a.volume > b.volume * (1 + 1e-9)
         after = f"{_theta(a)}, {_box(a)}, {_f(a.volume, '.4g')}" if better else "the same (nothing larger)"
         lines.append(
-            f"| {r.shape} | {_theta(b)}, {_box(b)}, {_f(b.volume, '.4g')} | {after}"
+            f"| {r.shape} | {_f(r.planner_cage_scale, '.3g')} | {_theta(b)}, {_box(b)}, "
+            f"{_f(b.volume, '.4g')} | {after}"
             f" | {'yes' if a.contains else 'no'} | {r.candidates} | {r.connect_seconds:.0f} |"
         )
     lines += ["", "Verdicts of the connection candidates (condition, where it failed: count):", ""]

@@ -200,8 +200,8 @@ def run_search(args: argparse.Namespace) -> int:
 
         hook = warm_start(warm_start_model(args.warm_start), request.finger_radius)
     given = seed_candidates(shape)
-    if uncertainty is not None and not uncertainty.all_orientations:  # a box: start from the largest
-        given = largest_seed_candidates(shape) + given  # shipped set (the cage-first planner's seed)
+    if uncertainty is not None and not uncertainty.all_orientations:  # a box: also the shipped largest
+        given = given + largest_seed_candidates(shape)  # set (a seed of the cage-first planner)
     n, res = search_fingers(shape, request, counts, given, options, progress=True,
                             warm_start=hook)
     print(f"{len(res.trials)} candidates verified with N = {n} in {res.seconds:.1f} s")

@@ -1,0 +1,144 @@
+"""Start cages of a requested box and the cage-first planner (certifier.planners.startcage, cagefirst)."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from shapely.geometry import box
+
+from agents.plan_library import largest_plan, shipped_path
+from certifier.certificate import Certificate
+from certifier.geometry import get_shape
+from certifier.planners import CageFirstOptions, CageFirstPlanner, Candidate, PlanRequest
+from certifier.planners.cagefirst import Attempt, _Order, _postpone, failing_segment, matched, staged
+from certifier.planners.startcage import StartCageOptions, finger_boundary, search_start_cage, swept_object
+from certifier.pose_set import PoseSlice, SlicedPoseSet
+from certifier.search import default_planners
+from certifier.uncertainty import Uncertainty, set_size
+from certifier.verify import verify_plan
+from certifier.verify.exact import finger_clearances
+from certifier.verify.plan import start_set
+from certifier.verify.types import Verdict
+
+R = 0.005
+BOX = (5e-3, 5e-3, math.radians(20))
+
+
+def test_the_finger_boundary_keeps_every_pose_of_the_box_clear() -> None:
+    tri = get_shape("triangle")
+    opts = StartCageOptions()
+    ring = finger_boundary(tri, BOX, R, opts)
+    pts = np.asarray(ring.coords)[::7]
+    rng = np.random.default_rng(1)
+    poses = np.column_stack([rng.uniform(-BOX[0], BOX[0], 60), rng.uniform(-BOX[1], BOX[1], 60),
+                             rng.uniform(-BOX[2], BOX[2], 60)])
+    poses = np.vstack([poses, [[BOX[0], BOX[1], BOX[2]], [-BOX[0], BOX[1], -BOX[2]]]])
+    for q in poses:
+        gap = finger_clearances(tri, pts, R, q)[0]
+        assert gap.min() >= opts.margin - 1e-6, q
+    # and the boundary is tight: the swept object reaches within the margin of it
+    swept = swept_object(tri, BOX, opts.theta_step)
+    assert swept.exterior.distance(ring) == pytest.approx(R + opts.margin, abs=2e-4)
+    assert swept.area > tri.polygon.area * 1.3  # ±20° and ±5 mm sweep much more than the object
+
+
+def test_the_triangle_has_a_start_cage_holding_5mm_and_20_degrees() -> None:
+    tri = get_shape("triangle")
+    start = np.asarray(largest_plan("triangle").waypoints[0])  # projected onto the box's boundary
+    cage = search_start_cage(tri, 4, BOX, R, StartCageOptions(random_starts=1, passes=0), initial=start)
+    assert cage.scale == 1.0 and cage.checks == 1
+    verdict, pose_set = start_set(tri, cage.fingers, R)
+    assert verdict is None
+    assert Uncertainty(BOX).contained_in(pose_set)  # the verifier's caged component holds the box
+
+
+def test_start_set_is_the_plan_verifiers_initial_set_and_refutes_an_open_start() -> None:
+    cert = Certificate.from_json(shipped_path("square"))
+    sq = cert.shape
+    verdict, pose_set = start_set(sq, cert.waypoints[0], cert.finger_radius)
+    assert verdict is None
+    full = verify_plan(sq, cert.waypoints, cert.finger_radius)
+    assert set_size(pose_set).volume == pytest.approx(set_size(full.initial_set).volume, rel=1e-9)
+    open_start = np.array([[0.06, 0.0], [0.0, 0.06]])  # two fingers on one side: the square slides away
+    verdict, pose_set = start_set(sq, open_start, R)
+    assert pose_set is None and verdict.verdict is Verdict.REFUTED and "escape" in verdict.reason
+    verdict, pose_set = start_set(sq, np.zeros((4, 2)), R)  # fingers inside the object
+    assert pose_set is None and verdict.verdict is Verdict.REFUTED and "collision" in verdict.reason
+
+
+def test_staged_moves_groups_in_order_and_matched_minimises_travel() -> None:
+    a = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
+    b = 0.5 * a
+    w = staged(a, b, None)
+    assert w.shape == (2, 4, 2)
+    w = staged(a, b, _Order([(2,), (0,), (1, 3)], 1))
+    assert w.shape == (4, 4, 2)
+    np.testing.assert_allclose(w[1], np.array([a[0], a[1], b[2], a[3]]))
+    np.testing.assert_allclose(w[2], np.array([b[0], a[1], b[2], a[3]]))
+    np.testing.assert_allclose(w[3], b)
+    perm = a[[2, 0, 3, 1]]
+    np.testing.assert_allclose(matched(perm, b), a)
+
+
+def test_postpone_moves_the_failing_group_last() -> None:
+    order = _Order([(0,), (1,), (2,), (3,)], 3)
+    nxt = _postpone(order, 1, 4)
+    assert nxt.groups == [(0,), (2,), (3,), (1,)] and nxt.left == 2
+    assert _postpone(order, 7, 4).groups == [(1,), (2,), (3,), (0,)]  # past the connection: the first
+    assert _postpone(_Order([(0,), (1,)], 1), 0, 2) is None  # no orders left
+    res = SimpleNamespace(invariance=SimpleNamespace(details={"step": 3}, witness=None))
+    assert failing_segment(res) == 3
+    assert Attempt({}, 2, None, 3, "x").where == "seed" and Attempt({}, 4, None, 3, "x").where == "connection"
+
+
+def _fake(volume: float | None) -> SimpleNamespace:
+    s = None if volume is None else SlicedPoseSet((PoseSlice(-0.5, 0.5, box(0, 0, volume, 1)),))  # measure: volume
+    inv = SimpleNamespace(details={"step": 0}, witness=None, verdict=Verdict.UNKNOWN)
+    return SimpleNamespace(is_certified=volume is not None, initial_set=s, invariance=inv,
+                           failure_summary=lambda: "invariance UNKNOWN: test")
+
+
+def test_the_planner_connects_only_a_certified_seed_from_a_cage_of_the_box() -> None:
+    tri = get_shape("triangle")
+    w = np.array(largest_plan("triangle").waypoints)
+    seed = Candidate(w, "seed")
+    req = PlanRequest(uncertainty=Uncertainty(BOX))
+    opts = CageFirstOptions(orders=1, pull_bisections=1, pairs=False, joins=1,
+                            start=StartCageOptions(random_starts=4, passes=0))
+    gen = CageFirstPlanner([seed], opts).propose(tri, req)
+    assert next(gen) is seed
+    with pytest.raises(StopIteration):
+        gen.send(_fake(None))  # not certified: nothing to connect
+    planner = CageFirstPlanner([seed], opts)
+    gen = planner.propose(tri, req)
+    next(gen)
+    c = gen.send(_fake(0.04))  # certified: the direct connection from the start cage
+    assert c.params["cagefirst"] == "direct" and c.params["join"] == 0
+    np.testing.assert_allclose(c.waypoints[1:], w)  # the start, then the whole seed plan
+    start = c.waypoints[0]
+    assert planner.cages[0].scale == 1.0
+    assert finger_clearances(tri, start, R, (BOX[0], -BOX[1], BOX[2]))[0].min() > 0
+    c = gen.send(_fake(None))  # failed: one finger at a time, the longest travel first
+    assert c.params["cagefirst"] == "sequential" and len(c.waypoints) == len(w) + 4
+    travel = np.linalg.norm(start - w[0], axis=1)
+    first = int(c.params["order"].split("-")[0])
+    assert travel[first] == pytest.approx(travel.max())
+    with pytest.raises(StopIteration):
+        gen.send(_fake(0.01))  # certified but smaller than the seed: no more orders, joins or pulls
+    assert [a.volume for a in planner.log] == [None, 0.01]
+
+
+def test_the_search_runs_the_cage_first_planner_only_for_a_box_with_given_plans() -> None:
+    tri = get_shape("triangle")
+    seed = Candidate(np.array(Certificate.from_json(shipped_path("triangle")).waypoints), "seed")
+
+    def names(request: PlanRequest, given: list[Candidate]) -> list[str]:
+        return [p.name for p in default_planners(tri, request, given)]
+
+    assert "cagefirst" in names(PlanRequest(uncertainty=Uncertainty(BOX)), [seed])
+    assert "cagefirst" not in names(PlanRequest(), [seed])
+    assert "cagefirst" not in names(PlanRequest(uncertainty=Uncertainty((0.0, 0.0, math.pi))), [seed])
+    assert "cagefirst" not in names(PlanRequest(uncertainty=Uncertainty(BOX)), [])
