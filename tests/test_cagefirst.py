@@ -142,3 +142,22 @@ def test_the_search_runs_the_cage_first_planner_only_for_a_box_with_given_plans(
     assert "cagefirst" not in names(PlanRequest(), [seed])
     assert "cagefirst" not in names(PlanRequest(uncertainty=Uncertainty((0.0, 0.0, math.pi))), [seed])
     assert "cagefirst" not in names(PlanRequest(uncertainty=Uncertainty(BOX)), [])
+
+
+def test_a_partial_pull_that_certifies_seeds_the_next_round() -> None:
+    tri = get_shape("triangle")
+    w = np.array(largest_plan("triangle").waypoints)
+    req = PlanRequest(uncertainty=Uncertainty(BOX))
+    opts = CageFirstOptions(orders=0, pull_bisections=2, pairs=False, joins=1, rounds=2,
+                            start=StartCageOptions(random_starts=1, passes=0))
+    planner = CageFirstPlanner([Candidate(w, "seed")], opts)
+    gen = planner.propose(tri, req)
+    next(gen)
+    full = gen.send(_fake(0.04))  # the whole way (λ = 1): refuted
+    half = gen.send(_fake(None))  # half way: certified, larger than the seed
+    assert full.params["pull"] == 1.0 and half.params["pull"] == 0.5
+    np.testing.assert_allclose(half.waypoints[0], 0.5 * (full.waypoints[0] + w[0]))
+    nxt = gen.send(_fake(0.08))  # round 1 starts from the half-way plan, again the whole way
+    assert nxt.params["cagefirst_round"] == 1 and nxt.params["pull"] == 1.0
+    np.testing.assert_allclose(nxt.waypoints[0], full.waypoints[0])
+    np.testing.assert_allclose(nxt.waypoints[1:], half.waypoints)

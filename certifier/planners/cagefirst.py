@@ -21,7 +21,8 @@ by a staged motion, then runs the seed plan:
    which wedge poses beyond the seed's own set;
 3. when no schedule certifies, the start is pulled toward the seed's start (``start + λ ·
    (cage − start)``, λ bisected) and step 2 is repeated, so a partial way out of the seed can still
-   give a larger set than the seed's.
+   give a larger set than the seed's; a certified plan short of the cage (λ < 1) becomes the seed
+   of the next round (``rounds``), which pulls its start toward the cage again.
 
 Every candidate is a plan the verifier judges; the search keeps the certified one with the
 largest set (or the first containing the request).
@@ -53,6 +54,9 @@ class CageFirstOptions:
     orders: int = 4
     #: Bisections of the start's pull toward the seed (λ = 1, then halves).
     pull_bisections: int = 3
+    #: Rounds: a round that certifies a larger set short of the start cage (λ < 1) is followed by
+    #: one from its certified plan toward the start cage again.
+    rounds: int = 3
     #: Seeds connected (the given plans the verifier certifies, the largest set first).
     max_seeds: int = 2
     #: Also try the two-group schedules (half of the fingers, then the other half).
@@ -63,9 +67,9 @@ class CageFirstOptions:
     start: StartCageOptions = field(default_factory=StartCageOptions)
 
     def __post_init__(self) -> None:
-        if self.orders < 0 or self.pull_bisections < 1 or self.max_seeds < 1 or (self.joins or 1) < 1:
+        if self.orders < 0 or min(self.pull_bisections, self.max_seeds, self.rounds, self.joins or 1) < 1:
             raise ValueError("CageFirstOptions: need orders >= 0, pull_bisections >= 1, max_seeds >= 1, "
-                             "joins >= 1 (or None)")
+                             "rounds >= 1, joins >= 1 (or None)")
 
 
 class CageFirstPlanner:
@@ -101,17 +105,31 @@ class CageFirstPlanner:
             yield from self._connect(shape, request, seed, vol)
 
     def _connect(self, shape: Shape, request: PlanRequest, seed: Candidate, seed_volume: float) -> Proposals:
-        o = self.options
+        """The start cage of the request, then ``rounds`` pull bisections: each round connects from
+        the start cage toward the last round's certified winner (the seed at first)."""
         w_seed = np.asarray(seed.waypoints, dtype=float)
         cage = search_start_cage(shape, request.n_fingers, request.uncertainty.half_widths,
-                                 request.finger_radius, o.start, initial=w_seed[0], deadline=self.deadline)
+                                 request.finger_radius, self.options.start, initial=w_seed[0],
+                                 deadline=self.deadline)
         self.cages.append(cage)
         self.notes.append(f"cagefirst: start cage at box scale {cage.scale:g} ({cage.checks} cage checks)")
         if cage.scale < 0:
             return
-        target = matched(cage.fingers, w_seed[0])
-        best = seed_volume
+        current, best = w_seed, seed_volume
+        for rnd in range(self.options.rounds):
+            won = yield from self._round(seed, current, matched(cage.fingers, current[0]), best, cage, rnd)
+            if won is None:
+                return
+            current, best, lam = won
+            if lam >= 1.0:  # the start cage itself is connected
+                return
+
+    def _round(self, seed: Candidate, w_seed: np.ndarray, target: np.ndarray, best: float, cage: StartCage,
+               rnd: int):  # noqa: ANN202 - a generator returning (waypoints, volume, pull) or None
+        """One pull bisection from ``w_seed`` toward ``target`` (module docstring, steps 2 and 3)."""
+        o = self.options
         lo, hi, lam = 0.0, 1.0, 1.0
+        found = None
         for _ in range(o.pull_bisections):
             start = w_seed[0] + lam * (target - w_seed[0])
             won = False
@@ -120,13 +138,13 @@ class CageFirstPlanner:
                     while True:
                         prefix = staged(start, w_seed[k], order)
                         w = np.concatenate([prefix, w_seed[k + 1:]])
-                        cand = self._candidate(seed, w, cage, lam, k, schedule, order)
+                        cand = self._candidate(seed, w, cage, lam, k, schedule, order, rnd)
                         result = yield cand
                         vol = _volume(result)
                         self.log.append(Attempt(cand.params, len(prefix) - 1, vol, failing_segment(result),
                                                 "" if result is None else result.failure_summary()))
                         if vol is not None and vol > best:
-                            best, won = vol, True
+                            best, won, found = vol, True, (w, vol, lam)
                             break
                         seg = failing_segment(result)
                         if order is None or (seg is not None and seg >= len(prefix) - 1):
@@ -140,8 +158,9 @@ class CageFirstPlanner:
                     break
             lo, hi = (lam, hi) if won else (lo, lam)
             if won and lam >= 1.0:
-                return
+                break
             lam = 0.5 * (lo + hi)
+        return found
 
     def _schedules(self, start: np.ndarray, end: np.ndarray):  # noqa: ANN202 - a generator of schedules
         """('direct', None); ('sequential', order) one finger at a time, the longest travel first
@@ -164,9 +183,11 @@ class CageFirstPlanner:
             yield "pairs", _Order([a, b], 2)
 
     def _candidate(self, seed: Candidate, w: np.ndarray, cage: StartCage, lam: float, join: int,
-                   schedule: str, order: _Order | None) -> Candidate:
+                   schedule: str, order: _Order | None, rnd: int = 0) -> Candidate:
         params: dict[str, Any] = {**seed.params, "cagefirst": schedule, "pull": lam, "join": join,
                                   "cage_scale": cage.scale}
+        if rnd:
+            params["cagefirst_round"] = rnd
         if order is not None:
             params["order"] = "-".join("".join(str(i) for i in g) for g in order.groups)
         return Candidate(w, f"{seed.planner}+cagefirst", params, seed.goal_contacts, seed.theta_schedule,
