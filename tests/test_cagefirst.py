@@ -95,7 +95,8 @@ def test_postpone_moves_the_failing_group_last() -> None:
 
 
 def _fake(volume: float | None) -> SimpleNamespace:
-    s = None if volume is None else SlicedPoseSet((PoseSlice(-0.5, 0.5, box(0, 0, volume, 1)),))  # measure: volume
+    # one slice whose measure is ``volume``
+    s = None if volume is None else SlicedPoseSet((PoseSlice(-0.5, 0.5, box(0, 0, volume, 1)),))
     inv = SimpleNamespace(details={"step": 0}, witness=None, verdict=Verdict.UNKNOWN)
     return SimpleNamespace(is_certified=volume is not None, initial_set=s, invariance=inv,
                            failure_summary=lambda: "invariance UNKNOWN: test")

@@ -41,6 +41,7 @@ from certifier.geometry import Shape
 from certifier.planners.base import Candidate, PlanRequest, Proposals
 from certifier.planners.startcage import StartCage, StartCageOptions, search_start_cage
 from certifier.uncertainty import set_size
+from certifier.verify.exact import finger_clearances
 
 #: Finger travel (metres) below which a finger is treated as not moving in a sequential schedule.
 STILL = 1e-7
@@ -117,15 +118,16 @@ class CageFirstPlanner:
             return
         current, best = w_seed, seed_volume
         for rnd in range(self.options.rounds):
-            won = yield from self._round(seed, current, matched(cage.fingers, current[0]), best, cage, rnd)
+            target = matched(cage.fingers, current[0])
+            won = yield from self._round(shape, request.finger_radius, seed, current, target, best, cage, rnd)
             if won is None:
                 return
             current, best, lam = won
             if lam >= 1.0:  # the start cage itself is connected
                 return
 
-    def _round(self, seed: Candidate, w_seed: np.ndarray, target: np.ndarray, best: float, cage: StartCage,
-               rnd: int):  # noqa: ANN202 - a generator returning (waypoints, volume, pull) or None
+    def _round(self, shape: Shape, radius: float, seed: Candidate, w_seed: np.ndarray, target: np.ndarray,
+               best: float, cage: StartCage, rnd: int):  # noqa: ANN202 - generator: (waypoints, volume, pull)
         """One pull bisection from ``w_seed`` toward ``target`` (module docstring, steps 2 and 3)."""
         o = self.options
         lo, hi, lam = 0.0, 1.0, 1.0
@@ -133,7 +135,10 @@ class CageFirstPlanner:
         for _ in range(o.pull_bisections):
             start = w_seed[0] + lam * (target - w_seed[0])
             won = False
-            for k in range(len(w_seed) - 1 if o.joins is None else min(o.joins, len(w_seed) - 1)):
+            joins = len(w_seed) - 1 if o.joins is None else min(o.joins, len(w_seed) - 1)
+            if finger_clearances(shape, start, radius, np.zeros(3))[0].min() < 0:
+                joins = 0  # the pulled start overlaps the nominal object (refuted at once): not proposed
+            for k in range(joins):
                 for schedule, order in self._schedules(start, w_seed[k]):
                     while True:
                         prefix = staged(start, w_seed[k], order)

@@ -164,7 +164,13 @@ def _kind(reason: str) -> str:
         return "verification limit"
     if "no exactly collision-free pose found" in reason:
         return "crush unproved"
-    return failure_kind(reason)
+    inv = reason.split("; convergence")[0]
+    if "collision with finger" in inv:
+        return "start overlaps the object"
+    if "escape" in inv and "UNKNOWN" in inv:
+        return "escape boundary reached (UNKNOWN)"
+    kind = failure_kind(reason)
+    return "escape (REFUTED)" if kind == "escape" else kind
 
 
 def _f(v: float | None, spec: str = ".2f") -> str:
