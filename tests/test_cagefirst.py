@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from shapely.geometry import box
 
-from agents.plan_library import largest_plan, shipped_path
+from agents.plan_library import shipped_path
 from certifier.certificate import Certificate
 from certifier.geometry import get_shape
 from certifier.planners import CageFirstOptions, CageFirstPlanner, Candidate, PlanRequest
@@ -25,6 +25,15 @@ from certifier.verify.types import Verdict
 
 R = 0.005
 BOX = (5e-3, 5e-3, math.radians(20))
+#: The start of the triangle's ring plan (its largest set before the cage-first planner), metres.
+RING_START = 1e-3 * np.array([[29.526, 17.047], [-29.526, 17.047], [-44.089, -8.177], [0.0, -34.094]])
+
+
+def _triangle_seed() -> np.ndarray:
+    """A seed plan for the planner's tests (they send fake verdicts): the ring start, then the
+    shipped MIP plan of the triangle."""
+    mip = np.asarray(Certificate.from_json(shipped_path("triangle")).waypoints)
+    return np.concatenate([RING_START[None], mip])
 
 
 def test_the_finger_boundary_keeps_every_pose_of_the_box_clear() -> None:
@@ -47,8 +56,8 @@ def test_the_finger_boundary_keeps_every_pose_of_the_box_clear() -> None:
 
 def test_the_triangle_has_a_start_cage_holding_5mm_and_20_degrees() -> None:
     tri = get_shape("triangle")
-    start = np.asarray(largest_plan("triangle").waypoints[0])  # projected onto the box's boundary
-    cage = search_start_cage(tri, 4, BOX, R, StartCageOptions(random_starts=1, passes=0), initial=start)
+    opts = StartCageOptions(random_starts=1, passes=0)
+    cage = search_start_cage(tri, 4, BOX, R, opts, initial=RING_START)  # projected onto the boundary
     assert cage.scale == 1.0 and cage.checks == 1
     verdict, pose_set = start_set(tri, cage.fingers, R)
     assert verdict is None
@@ -104,7 +113,7 @@ def _fake(volume: float | None) -> SimpleNamespace:
 
 def test_the_planner_connects_only_a_certified_seed_from_a_cage_of_the_box() -> None:
     tri = get_shape("triangle")
-    w = np.array(largest_plan("triangle").waypoints)
+    w = _triangle_seed()
     seed = Candidate(w, "seed")
     req = PlanRequest(uncertainty=Uncertainty(BOX))
     opts = CageFirstOptions(orders=1, pull_bisections=1, pairs=False, joins=1,
@@ -147,7 +156,7 @@ def test_the_search_runs_the_cage_first_planner_only_for_a_box_with_given_plans(
 
 def test_a_partial_pull_that_certifies_seeds_the_next_round() -> None:
     tri = get_shape("triangle")
-    w = np.array(largest_plan("triangle").waypoints)
+    w = _triangle_seed()
     req = PlanRequest(uncertainty=Uncertainty(BOX))
     opts = CageFirstOptions(orders=0, pull_bisections=2, pairs=False, joins=1, rounds=2,
                             start=StartCageOptions(random_starts=1, passes=0))
