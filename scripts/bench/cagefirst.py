@@ -185,14 +185,15 @@ def _box(s: SetFigures) -> str:
     return "–" if s.box_mm is None else f"±{s.box_mm:.2f} mm × ±{s.box_deg:.1f}°"
 
 
-def report(rows: list[Row], args: argparse.Namespace, commit: str) -> str:
-    """The markdown report."""
+def report(rows: list[Row], args: argparse.Namespace, commit: str, regenerated: str = "") -> str:
+    """The markdown report (``regenerated``: the commit that rewrote it from the run's JSON)."""
+    again = f"; report rewritten from its JSON by `--report-only` at {regenerated}" if regenerated else ""
     lines = [
         "# Cage-first sets: start cages holding ±5 mm × ±20°, connected to the shipped plans (issue #13)",
         "",
         f"Written by `python -m scripts.bench.cagefirst {' '.join(args.argv)}` at commit {commit} "
-        f"({platform.python_version()}, `nice -n 19`, one process on the shared 2 cores). 4 fingers of "
-        "radius 5 mm; every set is the independent verifier's.",
+        f"({platform.python_version()}, `nice -n 19`, one process on the shared 2 cores{again}). 4 fingers "
+        "of radius 5 mm; every set is the independent verifier's.",
         "",
         "## Ceiling: can 4 static fingers cage the whole box?",
         "",
@@ -242,11 +243,12 @@ def report(rows: list[Row], args: argparse.Namespace, commit: str) -> str:
             f"{_f(b.volume, '.4g')} | {after}"
             f" | {'yes' if a.contains else 'no'} | {r.candidates} | {r.connect_seconds:.0f} |"
         )
-    lines += ["", "Verdicts of the connection candidates (condition, where it failed: count):", ""]
+    lines += ["", "Verdicts of the connection candidates (condition, where it failed: count; "
+              "'certified' counts every certified candidate, larger than the set so far or not):", ""]
     for r in rows:
         tally = Counter(
-            "certified" if at["volume"] is not None else f"{at['kind']} in the {at['where'] or '?'} part"
-            for at in r.attempts
+            "certified" if at["volume"] is not None
+            else f"{_kind(at['reason'])} in the {at['where'] or '?'} part" for at in r.attempts
         )
         joins = Counter(at["params"].get("join") for at in r.attempts)
         text = ", ".join(f"{k}: {v}" for k, v in tally.most_common()) or "no candidate"
@@ -280,12 +282,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--save", default=None, help="write larger cage-first certificates to this directory")
     p.add_argument("--out", default="out/bench_cagefirst", help="output directory")
     p.add_argument("--doc", default="docs/bench_sets_cagefirst.md", help="markdown report")
+    p.add_argument("--report-only", action="store_true",
+                   help="rewrite --doc from OUT/bench_cagefirst.json (the run's command and commit in it)")
     args = p.parse_args(argv)
     args.argv = argv
     if args.starts < 1 or not args.budget > 0:
         p.error("--starts must be >= 1 and --budget positive")
     out = Path(args.out)
     commit = _commit()
+    if args.report_only:
+        return _report_only(args, out, commit)
     rows: list[Row] = []
     for name in args.shapes:
         row = Row(name)
@@ -296,9 +302,41 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{name}: before {row.before.volume}, after {row.after.volume} ({row.after_planner[:80]})",
                   flush=True)
         rows.append(row)
-        _write(out / "bench_cagefirst.json", json.dumps([asdict(r) for r in rows], indent=1))
+        run = {"argv": argv, "commit": commit, "rows": [asdict(r) for r in rows]}
+        _write(out / "bench_cagefirst.json", json.dumps(run, indent=1))
         _write(Path(args.doc), report(rows, args, commit))
     return 0
+
+
+def _report_only(args: argparse.Namespace, out: Path, commit: str) -> int:
+    """Rewrite the report from a run's JSON; a JSON without its run's command and commit (a list of
+    rows, written before they were recorded) is refused unless RUN_ARGV and RUN_COMMIT say them."""
+    import os
+
+    data = json.loads((out / "bench_cagefirst.json").read_text())
+    if isinstance(data, list):
+        run_argv, run_commit = os.environ.get("RUN_ARGV"), os.environ.get("RUN_COMMIT")
+        if not run_argv or not run_commit:
+            raise SystemExit("bench_cagefirst.json has no run command/commit: set RUN_ARGV and RUN_COMMIT")
+        data = {"argv": run_argv.split(), "commit": run_commit, "rows": data}
+    rows = []
+    for r in data["rows"]:
+        sets = {k: SetFigures(**r.pop(k)) for k in ("cage_set", "before", "after")}
+        rows.append(Row(**r, **sets))
+    run_args = argparse.Namespace(**{**vars(args), "argv": data["argv"]})
+    for k, v in _parsed(data["argv"]).items():
+        setattr(run_args, k, v)
+    _write(Path(args.doc), report(rows, run_args, data["commit"], commit))
+    return 0
+
+
+def _parsed(argv: list[str]) -> dict:
+    """The run's --starts and --budget (what the report states)."""
+    out: dict = {}
+    for flag, key, kind in (("--starts", "starts", int), ("--budget", "budget", float)):
+        if flag in argv:
+            out[key] = kind(argv[argv.index(flag) + 1])
+    return out
 
 
 if __name__ == "__main__":
