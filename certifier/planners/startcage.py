@@ -10,8 +10,11 @@ free), at a normalised arc-length position ``t`` along that boundary; the positi
 random (seeded) and improved by a coordinate search. A placement's score is the largest scale
 ``s`` in [0, 1] (bisected) such that the fingers at the same positions on the boundary of the
 box scaled by ``s`` cage the object (:func:`certifier.verify.cage.verify_cage`, CERTIFIED only):
-``s = 1`` meets the request. Nothing here is a certificate: the certified set of a plan is the
-verifier's (:func:`certifier.verify.plan.start_set` computes the one of a static start).
+``s = 1`` meets the request. The best few caging placements (and an ``initial`` one, e.g. a
+certified plan's start) are then refined in free finger coordinates (:func:`refine_start_cage`:
+a finger step is kept when it raises the fingers' clearances of the scaled boxes and the fingers
+still cage). Nothing here is a certificate: the certified set of a plan is the verifier's
+(:func:`certifier.verify.plan.start_set` computes the one of a static start).
 """
 
 from __future__ import annotations
