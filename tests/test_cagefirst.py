@@ -171,3 +171,35 @@ def test_a_partial_pull_that_certifies_seeds_the_next_round() -> None:
     assert nxt.params["cagefirst_round"] == 1 and nxt.params["pull"] == 1.0
     np.testing.assert_allclose(nxt.waypoints[0], full.waypoints[0])
     np.testing.assert_allclose(nxt.waypoints[1:], half.waypoints)
+
+
+def test_capped_forwards_the_verdicts_and_stops_at_its_limit() -> None:
+    from certifier.planners.base import capped
+
+    received: list[object] = []
+
+    def planner():
+        for k in range(10):
+            received.append((yield k))
+
+    gen = capped(planner(), 3)
+    assert next(gen) == 0 and gen.send("r0") == 1 and gen.send("r1") == 2
+    with pytest.raises(StopIteration):
+        gen.send("r2")
+    assert received == ["r0", "r1"]  # the last verdict reaches no further proposal: the planner is closed
+    assert list(capped(planner(), 12)) == list(range(10)) and list(capped(planner(), 0)) == []
+
+
+def test_cagefirst_proposes_at_most_its_candidate_limit() -> None:
+    """The partial-pull scenario above, capped at two candidates: the seed and the first connection."""
+    tri = get_shape("triangle")
+    opts = CageFirstOptions(orders=0, pull_bisections=2, pairs=False, joins=1, rounds=2, max_candidates=2,
+                            start=StartCageOptions(random_starts=1, passes=0))
+    gen = CageFirstPlanner([Candidate(_triangle_seed(), "seed")], opts).propose(
+        tri, PlanRequest(uncertainty=Uncertainty(BOX)))
+    next(gen)
+    assert gen.send(_fake(0.04)).params["pull"] == 1.0
+    with pytest.raises(StopIteration):
+        gen.send(_fake(None))  # the half-way pull would be next, past the limit
+    with pytest.raises(ValueError, match="max_candidates"):
+        CageFirstOptions(max_candidates=0)

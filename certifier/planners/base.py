@@ -69,6 +69,27 @@ def _fmt(v: Any) -> str:
 Proposals = Generator[Candidate, Any, None]
 
 
+def capped(proposals: Proposals, limit: int) -> Proposals:
+    """The first ``limit`` candidates of ``proposals``, each verifier result sent back into it; then
+    ``proposals`` is closed (a planner's share of a search's candidates)."""
+    if limit < 1:
+        proposals.close()
+        return
+    try:
+        candidate = next(proposals)
+    except StopIteration:
+        return
+    for proposed in range(1, limit + 1):
+        result = yield candidate
+        if proposed == limit:
+            break
+        try:
+            candidate = proposals.send(result)
+        except StopIteration:
+            return
+    proposals.close()
+
+
 class Planner(Protocol):
     """A source of candidate plans (see the module docstring)."""
 

@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 
 from certifier.geometry import Shape
-from certifier.planners.base import Candidate, PlanRequest, Proposals
+from certifier.planners.base import Candidate, PlanRequest, Proposals, capped
 from certifier.planners.startcage import StartCage, StartCageOptions, search_start_cage
 from certifier.uncertainty import set_size
 from certifier.verify.exact import finger_clearances
@@ -66,11 +66,15 @@ class CageFirstOptions:
     joins: int | None = None
     #: The start-cage search.
     start: StartCageOptions = field(default_factory=StartCageOptions)
+    #: Most candidates proposed (seeds included), so that the planners after it in a search keep a
+    #: share of its candidates where no connection certifies the request (the triangle's took 87).
+    max_candidates: int = 100
 
     def __post_init__(self) -> None:
-        if self.orders < 0 or min(self.pull_bisections, self.max_seeds, self.rounds, self.joins or 1) < 1:
+        if (self.orders < 0 or min(self.pull_bisections, self.max_seeds, self.rounds, self.joins or 1,
+                                   self.max_candidates) < 1):
             raise ValueError("CageFirstOptions: need orders >= 0, pull_bisections >= 1, max_seeds >= 1, "
-                             "rounds >= 1, joins >= 1 (or None)")
+                             "rounds >= 1, joins >= 1 (or None), max_candidates >= 1")
 
 
 class CageFirstPlanner:
@@ -91,7 +95,11 @@ class CageFirstPlanner:
         self.cages: list[StartCage] = []
 
     def propose(self, shape: Shape, request: PlanRequest) -> Proposals:
-        """For each seed: the seed, then staged connections from the start cage (module docstring)."""
+        """For each seed: the seed, then staged connections from the start cage (module docstring);
+        at most ``options.max_candidates`` in all."""
+        return capped(self._propose(shape, request), self.options.max_candidates)
+
+    def _propose(self, shape: Shape, request: PlanRequest) -> Proposals:
         u = request.uncertainty
         if u is None or u.all_orientations:
             return
