@@ -158,11 +158,16 @@ VARIANTS: dict[str, tuple[str, TrainSpec]] = {
         "ablation of ppo-goal: 40-step episodes, 300 k steps",
         replace(GOAL_SPEC, episode_steps=40, steps=300_000, eval_freq=25_000),
     ),
-    "ppo-goal-T": (
-        "the goal-grasp variant on the T (its largest certified set), 300 k steps",
-        replace(GOAL_SPEC, shape="T", steps=300_000, eval_freq=25_000),
-    ),
 }
+#: The library shapes other than the square that the goal-grasp variant runs on (``ppo-goal-SHAPE``).
+GOAL_SHAPES = ("T", "rectangle", "triangle", "L", "I-beam", "hourglass", "U", "cross")
+VARIANTS.update({
+    f"ppo-goal-{shape}": (
+        f"the goal-grasp variant on the {shape} (its largest certified set), 300 k steps",
+        replace(GOAL_SPEC, shape=shape, steps=300_000, eval_freq=25_000),
+    )
+    for shape in GOAL_SHAPES
+})
 
 
 def _wilson(k: int, n: int) -> tuple[float, float]:
@@ -406,7 +411,7 @@ def cross(out: Path, variants: tuple[str, ...] = ("residual", "residual-friction
 
 #: Variants trained without the expert (their outcome is summarised by :func:`plain_outcomes`).
 PLAIN = ("ppo-curriculum", "ppo-sparse-shaped", "sac-sparse-shaped", "ppo-shaped", "ppo-goal",
-         "ppo-goal-no-shaping", "ppo-goal-40-steps", "ppo-goal-T")
+         "ppo-goal-no-shaping", "ppo-goal-40-steps", *(f"ppo-goal-{shape}" for shape in GOAL_SHAPES))
 
 
 def plain_outcomes(out: Path, plan: str = "largest") -> None:
@@ -753,7 +758,7 @@ TEMPLATE = """
 Every variant trains and is evaluated on its shape's largest certified set
 (`agents/plans/largest/SHAPE.json`, the default plan of `certgrasp train` and of
 `grasp_env/SensorlessGraspCertified-v0`; the square's holds every orientation); all run on the
-square except `ppo-goal-T`, which runs on the T.
+square except `ppo-goal-SHAPE`, which runs on SHAPE.
 Success = `is_success` at the episode's last step over the {N} episodes reset with seeds
 {FINAL} (from `agents.learn.train.EVAL_SEED0`: the final evaluation of `certgrasp train`),
 deterministic policy, the variant's episode length (`episode_steps` of its `TrainSpec` below).
