@@ -177,14 +177,22 @@ def _wilson(k: int, n: int) -> tuple[float, float]:
 
 
 def expert_success(spec: TrainSpec, episodes: int, plan: str = "largest") -> int:
-    """Successes of the certified expert in ``spec``'s evaluation environment, same seeds as the runs."""
+    """Successes of the certified expert in ``spec``'s evaluation environment, same seeds as the runs;
+    where its certified plan needs more control steps than ``spec``'s episodes have (the goal-grasp
+    variant's 15 on the longer plans), in episodes of the plan's length instead."""
     from agents.evaluate import load_certificate
     from agents.expert import CertifiedExpert
     from agents.learn.ppo import evaluate_success
     from agents.learn.train import env_factory
+    from grasp_env.reference import DEFAULT_SPEED_FRACTION, timed_plan
 
     cert = load_certificate(spec.shape, None, plan)
     env = env_factory(spec.shape, cert, "sparse", spec.episode_steps, **spec.env_kwargs)()
+    waypoints = np.asarray(cert.waypoints)
+    needed = timed_plan(waypoints, env.config.max_step_travel, DEFAULT_SPEED_FRACTION).n_steps
+    if needed > spec.episode_steps:
+        env.close()
+        env = env_factory(spec.shape, cert, "sparse", needed, **spec.env_kwargs)()
     rate, _ = evaluate_success(
         env, CertifiedExpert(cert, env.config), list(range(EVAL_SEED0, EVAL_SEED0 + episodes))
     )
