@@ -167,7 +167,6 @@ class SearchSpec:
 
         ``warm_start``: the :class:`~certifier.planners.warmstart.WarmStartModel` the spec names by
         its digest (required exactly when the spec names one; :class:`ValueError` otherwise)."""
-        from agents.warmstart import warm_start as warm_start_hook
         from certifier.planners import PlanRequest
         from certifier.search import SearchOptions, default_planners, search
         from certifier.uncertainty import Uncertainty
@@ -190,8 +189,7 @@ class SearchSpec:
         options = replace(options, verifier=replace(options.judge_config(),
                                                     wedge_search_poses=self.wedge_search_poses))
         given = seed_candidates(shape)
-        goals = (() if warm_start is None
-                 else warm_start_hook(warm_start, self.finger_radius)(shape, self.n_fingers))
+        goals = () if warm_start is None else warm_start.proposals(shape, self.n_fingers, self.finger_radius)
         res = search(shape, request, default_planners(shape, request, given, goals=goals), options, progress)
         if res.certificate is None:
             return res
