@@ -72,7 +72,7 @@ def test_bench_cage_runs_at_tiny_size(tmp_path, capsys):
     assert main(["bench", "cage", "--seeds", "1", "--fingers", "3", "--time-limit", "5", "--no-library",
                  "--out", str(out)]) == 0
     (row,) = _csv(out / "results.csv")
-    assert row["n_fingers"] == "3" and row["status"] in ("found", "infeasible", "timeout")
+    assert row["n_fingers"] == "3" and row["status"] in ("found", "infeasible", "timed_out")  # not "error"
     if row["status"] == "found":  # every cage the MIP finds is judged by the verifier
         assert row["verdict"] in ("CERTIFIED", "REFUTED", "UNKNOWN")
     assert (out / "solve_time_hist.png").is_file() and "N=3: 1 instances" in capsys.readouterr().out
