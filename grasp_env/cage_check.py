@@ -11,7 +11,9 @@ translations are *over*-approximated by the box minus the obstacle cores
 most ``(R + r)·δ/S``), so every truly free pose of the interval lies in the free polygons. The
 dilation ``O ⊕ B(r)`` is shapely's chord polygon, which lies inside the true disk dilation, and
 chord artefacts of the erosion are absorbed by the ``1/cos(α/2)`` factor, so both approximations
-only shrink the obstacles.
+only shrink the obstacles. The core's rings are then simplified from the inside
+(:func:`inner_simplify`, ``simplify_tol``): cutting off low convex ears removes points of the core
+and adds none, so the simplified core is sound too, with fewer vertices (cheaper slices).
 
 The bounded free regions of a slice are the holes of the union of its obstacle cores (the rest of
 the free plane is the unbounded outside). Starting from the hole that holds the object, a flood
@@ -126,6 +128,10 @@ class BandCageConfig:
     #: Polygon library of the slices: ``"clipper"`` (pyclipper, integer coordinates), ``"geos"``
     #: (shapely; the reference the tests compare with) or ``"auto"`` (clipper when installed).
     backend: str = "auto"
+    #: Convex vertices of every core whose ear (the triangle it spans with its neighbours, holding no
+    #: other vertex) is lower than this (m) are cut off, smallest first: an inner approximation with
+    #: fewer vertices (cheaper slices, slightly smaller obstacles; 0: none).
+    simplify_tol: float = 1e-4
 
     def __post_init__(self) -> None:
         if self.backend not in BACKENDS:
@@ -159,6 +165,8 @@ class BandCageConfig:
             )
         if self.fallback_samples < 1 or self.fallback_after < 0:
             raise ValueError("BandCageConfig: fallback_samples must be >= 1 and fallback_after >= 0")
+        if not (self.simplify_tol >= 0 and math.isfinite(self.simplify_tol)):
+            raise ValueError(f"BandCageConfig: simplify_tol must be finite and >= 0, got {self.simplify_tol}")
         if self.chord_directions < 16 or self.chord_directions % 2:
             raise ValueError(
                 f"BandCageConfig: chord_directions must be even and >= 16, got {self.chord_directions}"
@@ -199,12 +207,13 @@ class BandCage:
         if config.extra_core_samples:  # a union of two sound cores is a sound core
             core = core.union(_interval_core(dilated, reach, math.pi / n, config.extra_core_samples, q))
         self._rings = [
-            np.asarray(p.exterior.coords)[:-1]
+            inner_simplify(np.asarray(p.exterior.coords)[:-1], config.simplify_tol)
             for p in getattr(core, "geoms", [core])
             if isinstance(p, Polygon) and not p.is_empty
         ]
         self._rotated: dict[int, list[np.ndarray]] = {}
         self._padded: dict[int, np.ndarray] = {}
+        self._clip: dict[int, list[np.ndarray]] = {}
         self.chord = ChordCycle(shape, r, config.quad_segs, config.chord_directions)
         self._last_space: tuple[bytes, _Holes | _ClipHoles] | None = None
         clip = config.backend == "clipper" or (config.backend == "auto" and pyclipper is not None)
@@ -256,6 +265,13 @@ class BandCage:
             m = -rotation(th)  # x -> -R(θ) x
             got = [ring @ m.T for ring in self._rings]
             self._rotated[j] = got
+        return got
+
+    def _clip_rings(self, j: int) -> list[np.ndarray]:
+        """:meth:`_obstacle_rings` in Clipper's integer units (rounded), cached per interval."""
+        got = self._clip.get(j)
+        if got is None:
+            got = self._clip[j] = [np.rint(g * CLIP_SCALE).astype(np.int64) for g in self._obstacle_rings(j)]
         return got
 
     def slice_obstacles(self, fingers: np.ndarray, j: int) -> np.ndarray:
@@ -406,6 +422,49 @@ def _interval_core(
     return body.buffer(-(reach * (delta / samples) * chord + ABS_MARGIN), quad_segs=quad_segs)
 
 
+def inner_simplify(ring: np.ndarray, tol: float) -> np.ndarray:
+    """``ring`` (a simple polygon's ``(k, 2)`` vertices, not closed) with ears lower than ``tol`` cut off.
+
+    Repeatedly removes the convex vertex of smallest height over the chord of its two neighbours,
+    among those lower than ``tol`` whose triangle with the neighbours holds no other vertex (boundary
+    included). Such a triangle is an ear of the simple polygon, so the result is the polygon minus the
+    ear: still simple and contained in the input, which makes it a sound (smaller) core. Returns
+    the input unchanged when ``tol <= 0`` or when the result fails a containment check.
+    """
+    pts = np.asarray(ring, dtype=float)
+    if tol <= 0 or len(pts) <= 3:
+        return pts
+    sign = 1.0 if Polygon(pts).exterior.is_ccw else -1.0  # convex vertices turn with the ring
+    while len(pts) > 3:
+        prev, nxt = np.roll(pts, 1, axis=0), np.roll(pts, -1, axis=0)
+        cross = sign * _cross(prev, pts, nxt)
+        chord = np.linalg.norm(nxt - prev, axis=1)
+        height = np.where((chord > 0) & (cross > 0), cross / np.where(chord > 0, chord, 1.0), np.inf)
+        cut = None
+        for i in np.argsort(height):
+            if not height[i] < tol:  # reflex, straight and high vertices are inf or >= tol
+                break
+            others = np.delete(pts, [(i - 1) % len(pts), i, (i + 1) % len(pts)], axis=0)
+            a, v, c = prev[i], pts[i], nxt[i]
+            d1, d2, d3 = (sign * _cross(p, q, others) for p, q in ((a, v), (v, c), (c, a)))
+            if not np.any((d1 >= 0) & (d2 >= 0) & (d3 >= 0)):  # no vertex in or on the ear
+                cut = int(i)
+                break
+        if cut is None:
+            break
+        pts = np.delete(pts, cut, axis=0)
+    before, after = Polygon(ring), Polygon(pts)
+    if not after.is_valid or after.difference(before).area > 1e-9 * before.area:  # pragma: no cover
+        return np.asarray(ring, dtype=float)
+    return pts
+
+
+def _cross(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """z-component of ``(b - a) x (c - a)`` (row-wise, broadcasting)."""
+    ab, ac = b - a, c - a
+    return ab[..., 0] * ac[..., 1] - ab[..., 1] * ac[..., 0]
+
+
 def free_ray(point: np.ndarray, polygons: np.ndarray) -> bool:
     """Whether some straight ray from ``point`` misses every polygon (``(k, vertices, 2)`` array).
 
@@ -520,7 +579,7 @@ class _Holes:
         self._holes: dict[int, list[Polygon]] = {}
         self._filled: dict[int, shapely.Geometry] = {}
         self._unions: dict[int, shapely.Geometry] = {}
-        self._boxes: dict[int, np.ndarray] = {}
+        self._boxes: dict[int, list[tuple[float, float, float, float]]] = {}
 
     @property
     def built(self) -> int:
@@ -560,7 +619,7 @@ class _Holes:
             ]
             self._holes[j] = holes
             self._unions[j] = u
-            self._boxes[j] = shapely.bounds(np.array(holes, dtype=object)) if holes else np.zeros((0, 4))
+            self._boxes[j] = [tuple(b) for b in shapely.bounds(np.array(holes, dtype=object)).tolist()]
 
     def holes(self, j0: int, k: int) -> list[Polygon]:
         """Holes of the slice at offset ``k`` from ``j0``."""
@@ -583,7 +642,7 @@ class _Holes:
             self._filled[j] = got
         return got
 
-    def boxes(self, j0: int, k: int) -> np.ndarray:
+    def boxes(self, j0: int, k: int) -> list[tuple[float, float, float, float]]:
         """Bounding boxes of :meth:`holes`."""
         self.holes(j0, k)
         return self._boxes[(j0 + k) % self.cage.config.n_intervals]
@@ -609,7 +668,8 @@ class _Holes:
 class _ClipHoles:
     """:class:`_Holes` on Clipper's integer polygons (``pyclipper``): the same slices, cheaper.
 
-    Coordinates are rounded to :data:`CLIP_SCALE` units per metre (at most half a unit, well below
+    Coordinates are rounded to :data:`CLIP_SCALE` units per metre (the fingers and the rotated core
+    vertices each to the nearest unit, so a coordinate moves by at most one unit, well below
     :data:`ABS_MARGIN`, which the cores' erosion adds on top of what soundness needs). Clipper's
     integer union, difference and intersection replace GEOS's. The flood's predicates ask for
     *positive-area* overlaps: a true free path that crosses the boundary angle between two slices
@@ -621,9 +681,10 @@ class _ClipHoles:
 
     def __init__(self, cage: BandCage, fingers: np.ndarray) -> None:
         self.cage, self.fingers = cage, fingers
+        self._fingers = np.rint(fingers * CLIP_SCALE).astype(np.int64)
         self._holes: dict[int, list[list[list[int]]]] = {}
         self._solid: dict[int, list[list[list[int]]]] = {}
-        self._boxes: dict[int, np.ndarray] = {}
+        self._boxes: dict[int, list[tuple[int, int, int, int]]] = {}
         self._inside: dict[tuple[int, int, int], bool] = {}
         self._overlap: dict[tuple[int, int, int, int], bool] = {}
 
@@ -636,23 +697,17 @@ class _ClipHoles:
 
     def _build(self, j: int) -> None:
         cl = pyclipper.Pyclipper()
-        for ring in self.cage._obstacle_rings(j):
-            pts = np.rint((self.fingers[:, None, :] + ring[None, :, :]) * CLIP_SCALE).astype(np.int64)
-            cl.AddPaths(pts.tolist(), pyclipper.PT_SUBJECT, True)
-        tree = cl.Execute2(pyclipper.CT_UNION, pyclipper.PFT_NONZERO, pyclipper.PFT_NONZERO)
-        holes, solid, boxes, stack = [], [], [], list(tree.Childs)
-        while stack:
-            node = stack.pop()
-            if node.IsHole:
-                ring = node.Contour
-                holes.append(ring)
-                xs, ys = zip(*ring, strict=True)
+        for ring in self.cage._clip_rings(j):
+            cl.AddPaths((self._fingers[:, None, :] + ring[None, :, :]).tolist(), pyclipper.PT_SUBJECT, True)
+        holes, solid, boxes = [], [], []
+        for path in cl.Execute(pyclipper.CT_UNION, pyclipper.PFT_NONZERO, pyclipper.PFT_NONZERO):
+            if pyclipper.Orientation(path):  # positive area: an outer contour
+                solid.append(path)
+            else:  # negative area: a hole of the union
+                holes.append(path)
+                xs, ys = zip(*path, strict=True)
                 boxes.append((min(xs), min(ys), max(xs), max(ys)))
-            else:
-                solid.append(node.Contour)
-            stack.extend(node.Childs)
-        self._holes[j], self._solid[j] = holes, solid
-        self._boxes[j] = np.array(boxes, dtype=float).reshape(-1, 4)
+        self._holes[j], self._solid[j], self._boxes[j] = holes, solid, boxes
 
     def _slice(self, j0: int, k: int) -> int:
         j = (j0 + k) % self.cage.config.n_intervals
@@ -664,7 +719,7 @@ class _ClipHoles:
         """Holes (integer rings) of the slice at offset ``k`` from ``j0``."""
         return self._holes[self._slice(j0, k)]
 
-    def boxes(self, j0: int, k: int) -> np.ndarray:
+    def boxes(self, j0: int, k: int) -> list[tuple[int, int, int, int]]:
         """Bounding boxes (Clipper units) of :meth:`holes`."""
         return self._boxes[self._slice(j0, k)]
 
@@ -722,20 +777,17 @@ def _band_flood(space: _Holes | _ClipHoles, j0: int, seeds: list[tuple[int, int]
         k, i = stack.pop()
         if m is not None and abs(k) >= m:
             return "open"
-        pb = space.boxes(j0, k)[i]
+        x0, y0, x1, y1 = space.boxes(j0, k)[i]
         for dk in (-1, 1):
             kk = k + dk
             if m is None:
                 kk = (kk + n // 2) % n - n // 2  # wrap on the full circle
             if not space.inside_filled(j0, k, i, kk):
                 return "outside"
-            ob = space.boxes(j0, kk)
-            hit = np.nonzero(
-                (ob[:, 0] <= pb[2]) & (pb[0] <= ob[:, 2]) & (ob[:, 1] <= pb[3]) & (pb[1] <= ob[:, 3])
-            )[0]
-            for ii in hit:
-                node = (kk, int(ii))
-                if node not in seen and space.overlap(j0, k, i, kk, int(ii)):
-                    seen.add(node)
-                    stack.append(node)
+            for ii, (u0, v0, u1, v1) in enumerate(space.boxes(j0, kk)):
+                if u0 <= x1 and x0 <= u1 and v0 <= y1 and y0 <= v1:  # bounding boxes meet
+                    node = (kk, ii)
+                    if node not in seen and space.overlap(j0, k, i, kk, ii):
+                        seen.add(node)
+                        stack.append(node)
     return "closed"

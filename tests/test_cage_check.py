@@ -10,7 +10,7 @@ from shapely.geometry import Polygon
 
 from agents.plan_library import get_plan
 from certifier.verify import Verdict, finger_clearances, verify_cage
-from grasp_env.cage_check import BandCage, BandCageConfig, ChordCycle, free_ray
+from grasp_env.cage_check import BandCage, BandCageConfig, ChordCycle, free_ray, inner_simplify
 from scripts.bench.oracle import sampled_states
 
 SHORTCUT = "rotation-invariant"
@@ -169,6 +169,51 @@ def test_config_errors():
         BandCageConfig(core_samples=0)
     with pytest.raises(ValueError, match="extra_core_samples"):
         BandCageConfig(extra_core_samples=-1)
+
+
+def test_inner_simplify_cuts_only_ears_inside_the_polygon():
+    """The simplified ring lies inside the input, keeps its reflex vertices, and never cuts an ear that
+    holds another vertex; tol 0 changes nothing."""
+    # a square whose top edge carries a shallow convex bump, and a reflex notch at the bottom
+    ring = np.array([[0, 0], [0.4, 0], [0.5, 0.05], [0.6, 0], [1, 0], [1, 1], [0.5, 1.0004], [0, 1]])
+    assert np.array_equal(inner_simplify(ring, 0.0), ring)
+    out = inner_simplify(ring, 1e-3)
+    assert len(out) == len(ring) - 1 and not any(np.allclose(p, [0.5, 1.0004]) for p in out)
+    assert any(np.allclose(p, [0.5, 0.05]) for p in out)  # the notch's reflex vertex stays
+    assert Polygon(ring).covers(Polygon(out))
+    # the bump's ear holds the tip of a spike rising from the bottom edge: nothing may be cut
+    spike = np.array(
+        [[0, 0], [0.49, 0], [0.5, 1.0005], [0.51, 0], [1, 0], [1, 1], [0.5, 1.001], [0, 1]], dtype=float
+    )
+    assert Polygon(spike).is_valid
+    assert np.array_equal(inner_simplify(spike, 2e-3), spike)
+    assert len(inner_simplify(np.delete(spike, [1, 2, 3], axis=0), 2e-3)) == len(spike) - 4  # no spike: cut
+    for name in ("cross", "U"):
+        cert = get_plan(name)
+        simple, plain = (
+            BandCage(cert.shape, cert.finger_radius, BandCageConfig(simplify_tol=t)) for t in (1e-4, 0.0)
+        )
+        for a, b in ((simple, plain), (simple._fallback, plain._fallback), (simple._middle, plain._middle)):
+            assert len(a._rings) == len(b._rings)
+            for ra, rb in zip(a._rings, b._rings, strict=True):
+                assert len(ra) <= len(rb) and Polygon(rb).buffer(1e-12).contains(Polygon(ra))
+                assert Polygon(rb).area - Polygon(ra).area <= 1e-3 * Polygon(rb).area
+        assert len(simple._fallback._rings[0]) < len(plain._fallback._rings[0])  # it does simplify
+    with pytest.raises(ValueError, match="simplify_tol"):
+        BandCageConfig(simplify_tol=-1.0)
+
+
+@pytest.mark.parametrize("name", ["U", "I-beam"])
+def test_simplified_cores_prove_only_what_the_plain_cores_prove(name):
+    """Smaller obstacles can only lose proofs: on hands around the plan (and opened ones) every cage the
+    simplified check proves, the unsimplified one proves too, and the two differ on few states."""
+    cert = get_plan(name)
+    states = sampled_states(cert.shape, cert.waypoints, cert.finger_radius, 30, np.random.default_rng(5))
+    simple = BandCage(cert.shape, cert.finger_radius)
+    plain = BandCage(cert.shape, cert.finger_radius, BandCageConfig(simplify_tol=0.0))
+    flags = [(simple.check(p, f).caged, plain.check(p, f).caged) for p, f in states]
+    assert all(b for a, b in flags if a), flags
+    assert sum(a for a, _ in flags) >= 5 and sum(a != b for a, b in flags) <= 2, flags
 
 
 def test_sampled_and_united_cores_contain_the_plain_core():

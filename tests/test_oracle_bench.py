@@ -84,3 +84,32 @@ def test_ppo_throughput_times_both_rewards():
     assert row["certificate_env_steps"] >= 64 and row["sparse_env_steps"] >= 64  # at least one rollout
     assert row["certificate_cpu_s"] > 0 and row["sparse_cpu_s"] > 0
     assert row["hours_per_1M_cpu"] == pytest.approx(1e6 / row["certificate_steps_per_cpu_s"] / 3600)
+
+
+def test_baseline_revision_is_timed_on_the_same_states(tmp_path):
+    """``--baseline REV`` loads the cage check of a git revision and times it beside the current one."""
+    import shutil
+    import subprocess
+
+    root = bench_oracle.Path(bench_oracle.__file__).resolve().parents[2]
+    if shutil.which("git") is None or subprocess.run(
+        ["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True
+    ).returncode:
+        pytest.skip("not a git checkout")
+    argv = ["--shapes", "T", "--episodes", "1", "--repeats", "1", "--agree-states", "0"]
+    argv += ["--out", str(tmp_path)]
+    assert bench_oracle.main([*argv, "--baseline", "HEAD"]) == 0
+    with open(tmp_path / "baseline.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    motions = {r["motion"] for r in rows}
+    assert motions <= set(bench_oracle.MOTIONS) and "random" in motions
+    for r in rows:
+        assert float(r["baseline_cpu_median_ms"]) > 0 and float(r["now_cpu_median_ms"]) > 0
+        assert 0 <= int(r["baseline_caged"]) <= int(r["states"])
+        assert 0 <= int(r["now_caged"]) <= int(r["states"])
+    text = (tmp_path / "bench_oracle.md").read_text()
+    assert "baseline: `grasp_env/cage_check.py` at `HEAD`" in text and "Load average" in text
+    module = bench_oracle.load_revision_module("HEAD")
+    assert hasattr(module, "BandCage")
+    with pytest.raises(SystemExit):
+        bench_oracle.main([*argv, "--baseline", "no-such-revision"])

@@ -23,6 +23,11 @@ episodes and from collision-free sampled hands (:func:`sampled_states`), the ora
 (``terms["caged"]``, or :meth:`BandCage.check` for sampled states) is compared with
 :func:`certifier.verify.verify_cage`; a (caged=True, REFUTED) entry would be an optimistic error.
 The shortcut-free band check (``BandCageConfig(shortcuts=False)``) is compared on the same states.
+With ``--baseline REV``, the off-trajectory states of the timed episodes are also checked, alternately,
+by :meth:`BandCage.check` of the default configuration and by the cage check of git revision ``REV``
+(``grasp_env/cage_check.py`` of that commit, loaded from git: the previous implementation measured in
+the same run): CPU ms per check, median over repeats, and the states each proves caged
+(``baseline.csv``). The load average of the machine at the start and end of the run is recorded.
 Writes ``timing.csv``, ``agreement.csv``, ``disagreements.csv`` and ``bench_oracle.md`` to ``--out``.
 """
 
@@ -30,8 +35,11 @@ from __future__ import annotations
 
 import argparse
 import csv
+import os
+import subprocess
 import sys
 import time
+import types
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
@@ -226,9 +234,10 @@ def band_config_from(args: argparse.Namespace) -> Any:
 
 
 def bench_shape(
-    name: str, args: argparse.Namespace, plan: str = "mip"
-) -> tuple[list[dict], list[dict], list[dict], dict]:
-    """Timing rows, agreement rows, disagreement rows and a note on the compared states of one shape.
+    name: str, args: argparse.Namespace, plan: str = "mip", baseline: Any = None
+) -> tuple[list[dict], list[dict], list[dict], dict, list[dict]]:
+    """Timing rows, agreement rows, disagreement rows, a note on the compared states of one shape, and
+    the rows of :func:`baseline_rows` (none without a ``baseline`` module).
 
     ``plan``: ``"mip"`` (the shipped MIP certificate, agents/plans/) or ``"largest"`` (the shipped
     largest-set certificate, agents/plans/largest/).
@@ -282,6 +291,7 @@ def bench_shape(
                 "paths": " ".join(f"{k}:{v}" for k, v in sorted(runs[0][9].items())),
             }
         )
+    versus = [] if baseline is None else baseline_rows(name, plan, cert, episodes, baseline, args.repeats)
     rng = np.random.default_rng(args.seed)
     band = BandCage(cert.shape, cert.finger_radius, band_config)
     slow = BandCage(cert.shape, cert.finger_radius, BandCageConfig(shortcuts=False))
@@ -359,7 +369,77 @@ def bench_shape(
         "skipped": skipped,
         "max_shift_mm": 1e3 * max(moved, default=0.0),
     }
-    return timing, agreement, disagreements, note
+    return timing, agreement, disagreements, note, versus
+
+
+def load_revision_module(rev: str, path: str = "grasp_env/cage_check.py") -> types.ModuleType:
+    """The module ``path`` as of git revision ``rev`` (read with ``git show``, run in a new namespace).
+
+    Raises ``ValueError`` when git cannot show the file (unknown revision, not a checkout).
+    """
+    root = Path(__file__).resolve().parents[2]
+    got = subprocess.run(["git", "-C", str(root), "show", f"{rev}:{path}"], capture_output=True, text=True)
+    if got.returncode:
+        raise ValueError(f"git show {rev}:{path} failed: {got.stderr.strip()}")
+    name = f"_baseline_{path.replace('/', '_').removesuffix('.py')}_{rev}"
+    module = types.ModuleType(name)
+    module.__file__ = f"{rev}:{path}"
+    sys.modules[name] = module  # dataclasses look their module up
+    exec(compile(got.stdout, module.__file__, "exec"), module.__dict__)  # the project's own code
+    return module
+
+
+def baseline_rows(
+    name: str, plan: str, cert: Any, episodes: dict[str, list[Episode]], baseline: Any, repeats: int
+) -> list[dict]:
+    """CPU ms of the default :class:`BandCage` and of the ``baseline`` module's on the same states.
+
+    The states are the off-trajectory steps (not decided by the certificate) of the recorded
+    episodes of each motion, in episode order (as the oracle sees them); each repeat times both
+    checks alternately on every state and takes each one's median; the rows hold the median over
+    repeats and the number of states each proves caged.
+    """
+    from grasp_env.cage_check import BandCage
+
+    now = BandCage(cert.shape, cert.finger_radius)
+    then = baseline.BandCage(cert.shape, cert.finger_radius)
+    rows = []
+    for motion in MOTIONS:
+        states = [
+            (p, f)
+            for ep in episodes[motion]
+            for p, f, t in zip(ep.poses, ep.fingers, ep.terms, strict=True)
+            if not t["certificate_path"]
+        ]
+        if not states:
+            continue
+        medians: dict[str, list[float]] = {"now": [], "then": []}
+        caged: dict[str, int] = {}
+        for _ in range(repeats):
+            cpu: dict[str, list[float]] = {"now": [], "then": []}
+            caged = {"now": 0, "then": 0}
+            for pose, fingers in states:
+                for key, band in (("then", then), ("now", now)):
+                    c0 = time.process_time()
+                    caged[key] += band.check(pose, fingers).caged
+                    cpu[key].append(time.process_time() - c0)
+            for key in medians:
+                medians[key].append(float(np.median(cpu[key])) * 1e3)
+        then_ms, now_ms = float(np.median(medians["then"])), float(np.median(medians["now"]))
+        rows.append(
+            {
+                "shape": name,
+                "plan": plan,
+                "motion": motion,
+                "states": len(states),
+                "baseline_cpu_median_ms": then_ms,
+                "now_cpu_median_ms": now_ms,
+                "speedup": then_ms / now_ms if now_ms > 0 else float("nan"),
+                "baseline_caged": caged["then"],
+                "now_caged": caged["now"],
+            }
+        )
+    return rows
 
 
 def ppo_throughput(name: str, plan: str, steps: int, seed: int) -> dict:
@@ -442,8 +522,13 @@ def write_outputs(
     notes: list[dict],
     command: str,
     ppo: list[dict] | None = None,
+    versus: list[dict] | None = None,
+    load: str = "",
 ) -> str:
-    """Write the CSV files and the markdown summary (each atomically); return the markdown."""
+    """Write the CSV files and the markdown summary (each atomically); return the markdown.
+
+    ``versus``: rows of :func:`baseline_rows`; ``load``: a sentence on the machine's load.
+    """
     from certifier.jsonio import atomic_open, atomic_write
 
     out.mkdir(parents=True, exist_ok=True)
@@ -452,6 +537,7 @@ def write_outputs(
         ("agreement.csv", agreement),
         ("disagreements.csv", disagreements),
         ("ppo_throughput.csv", ppo or []),
+        ("baseline.csv", versus or []),
     ):
         with atomic_open(out / fname, "w", newline="") as fh:
             if rows:
@@ -460,6 +546,7 @@ def write_outputs(
                 w.writerows(rows)
     md = [
         f"# Certificate reward oracle: per-step cost and agreement\n\nCommand: `{command}`\n",
+        *([f"{load}\n"] if load else []),
         "Per-step CPU time (ms), median over repeats of each run's median / p90; physics = the "
         "environment step with the sparse reward on the same actions; paths = steps decided by the "
         "certificate, by a cage proof off it, or not caged; max = the slowest step of all runs (the "
@@ -512,6 +599,23 @@ def write_outputs(
         + ".",
         "",
     ]
+    if versus:
+        md += [
+            "Cage check alone (`BandCage.check`, CPU ms, median over repeats of each run's median) on the "
+            "off-trajectory states of the timed episodes, the baseline revision's check and the current "
+            "one alternately on every state; caged = states each proves caged:",
+            "",
+            "| shape | plan | motion | states | baseline median | now median | speed-up | baseline caged "
+            "| now caged |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
+        md += [
+            f"| {r['shape']} | {r['plan']} | {r['motion']} | {r['states']} "
+            f"| {r['baseline_cpu_median_ms']:.3f} | {r['now_cpu_median_ms']:.3f} | {r['speedup']:.2f} "
+            f"| {r['baseline_caged']} | {r['now_caged']} |"
+            for r in versus
+        ]
+        md.append("")
     if ppo:
         md += [
             "PPO training loop (rollouts and updates, CPU seconds; hyperparams/ppo.yml, 8 environments) "
@@ -572,6 +676,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--extra-core-samples", type=int, help="BandCageConfig.extra_core_samples")
     p.add_argument("--max-half-band", type=int, help="BandCageConfig.max_half_band")
     p.add_argument("--fallback-intervals", type=int, help="BandCageConfig.fallback_intervals (0: none)")
+    p.add_argument(
+        "--baseline",
+        metavar="REV",
+        help="also time the cage check of this git revision on the same off-trajectory states",
+    )
     p.add_argument("--out", default=DEFAULT_OUT)
     args = p.parse_args(argv)
     for k in ("episodes", "repeats"):
@@ -590,21 +699,34 @@ def main(argv: list[str] | None = None) -> int:
     unknown = sorted(set(shapes) - set(shipped))
     if unknown:
         p.error(f"no shipped certificate for {unknown}; shipped: {shipped}")
-    timing, agreement, disagreements, notes, ppo = [], [], [], [], []
+    try:
+        baseline = None if args.baseline is None else load_revision_module(args.baseline)
+    except ValueError as exc:
+        p.error(str(exc))
+    load_start = os.getloadavg()
+    timing, agreement, disagreements, notes, ppo, versus = [], [], [], [], [], []
     jobs = [(name, plan) for plan in args.plans for name in shapes]
     for name, plan in tqdm(jobs, desc="plans", file=sys.stderr):
-        t, a, d, note = bench_shape(name, args, plan)
+        t, a, d, note, v = bench_shape(name, args, plan, baseline)
         notes.append(note)
         timing += t
         agreement += a
         disagreements += d
+        versus += v
         if args.ppo_steps and plan == "mip" and name in args.ppo_shapes:
             ppo.append(ppo_throughput(name, plan, args.ppo_steps, args.seed))
         partial = "(partial: run in progress)"
-        write_outputs(Path(args.out), timing, agreement, disagreements, notes, partial, ppo)
+        write_outputs(Path(args.out), timing, agreement, disagreements, notes, partial, ppo, versus)
     command = "python -m scripts.bench.oracle " + " ".join(sys.argv[1:] if argv is None else argv)
     command += f"`\n\nBand check: `{band_config_from(args)}"
-    print(write_outputs(Path(args.out), timing, agreement, disagreements, notes, command, ppo))
+    if baseline is not None:
+        command += f"`; baseline: `grasp_env/cage_check.py` at `{args.baseline}"
+    load = (
+        "Load average (1, 5, 15 min) of the machine: "
+        + " at the start, ".join(", ".join(f"{v:.2f}" for v in la) for la in (load_start, os.getloadavg()))
+        + f" at the end ({os.cpu_count()} CPUs)."
+    )
+    print(write_outputs(Path(args.out), timing, agreement, disagreements, notes, command, ppo, versus, load))
     return 1 if any(r["direction"] == "OPTIMISTIC" for r in agreement) else 0
 
 
