@@ -29,9 +29,16 @@ slices): loose cages that let the object turn far or all the way round are prove
 slices. By default (``fallback_after=0``) this coarse flood runs first, right after the object's
 own fine slice, followed by one more full-circle flood at ``middle_intervals`` (same erosion again),
 and only then the fine band; with ``fallback_after=M > 0`` the coarse flood runs once the band
-reaches ±M undecided (and no middle one). When the budget is spent the answer is "not proven
-caged" — conservative, never optimistic. Each flood is a proof on its own, so the answer is
-"caged" iff one of them proves it; the extra resolutions only add proofs.
+reaches ±M undecided (and no middle one). After a check whose floods proved no cage
+(``band_after_open``), the fine band runs before the middle flood, and a fine band that meets the
+unbounded free region ends the check: the middle cores intersect the fine cores of the intervals
+they span (``erode(∩ R·D) = ∩ R·erode(D)``, up to the polygons' approximation of the erosion), so
+the middle free space contains the fine one and its component of the object contains the fine
+component, which is unbounded — the middle flood could not prove the cage either (were the
+approximation to break this, a proof would be forgone, which is conservative). When the budget
+is spent the answer is "not proven caged" — conservative, never optimistic. Each flood is a proof
+on its own, so the answer is "caged" iff one of them proves it (whatever their order); the extra
+resolutions only add proofs.
 
 The ``"clipper"`` backend (:class:`_ClipHoles`, the default when pyclipper is installed) builds
 the slices one at a time as the flood reaches them, with Clipper's integer polygon operations;
@@ -132,6 +139,10 @@ class BandCageConfig:
     #: other vertex) is lower than this (m) are cut off, smallest first: an inner approximation with
     #: fewer vertices (cheaper slices, slightly smaller obstacles; 0: none).
     simplify_tol: float = 1e-4
+    #: After a check whose floods proved no cage, run the fine band before the middle flood; a fine
+    #: band that meets the unbounded free region then answers "not caged" without the middle flood
+    #: (module docstring). Consecutive states of an episode are mostly decided alike.
+    band_after_open: bool = True
 
     def __post_init__(self) -> None:
         if self.backend not in BACKENDS:
@@ -216,6 +227,7 @@ class BandCage:
         self._clip: dict[int, list[np.ndarray]] = {}
         self.chord = ChordCycle(shape, r, config.quad_segs, config.chord_directions)
         self._last_space: tuple[bytes, _Holes | _ClipHoles] | None = None
+        self._last_open = False  # the floods of the last check proved no cage (band_after_open)
         clip = config.backend == "clipper" or (config.backend == "auto" and pyclipper is not None)
         self._space_type = _ClipHoles if clip else _Holes
         self._fallback: BandCage | None = None
@@ -355,55 +367,64 @@ class BandCage:
                 False, "the object's position is in no bounded free region of its slice", 0.0, 0, space.built
             )
         area = float(sum(space.area(j0, i) for _, i in seeds))
-        m, tried_fallback = 1, self._fallback is None
+        tried_fallback, extra = self._fallback is None, 0  # extra: slices of the coarser floods
+        middle_first = not (cfg.band_after_open and self._last_open)
         if not tried_fallback and cfg.fallback_after == 0:  # the coarse full circle first
             tried_fallback = True
             coarse = self._fallback.check(pose, fingers)
+            extra += coarse.slices
             if coarse.caged:
-                return CageSignal(True, f"{coarse.reason} (fallback)", area, coarse.half_band,
-                                  space.built + coarse.slices)
-            if self._middle is not None:
+                return self._proved(f"{coarse.reason} (fallback)", area, coarse, space.built + extra)
+            if self._middle is not None and middle_first:
                 middle = self._middle.check(pose, fingers)
+                extra += middle.slices
                 if middle.caged:
-                    return CageSignal(True, f"{middle.reason} (middle)", area, middle.half_band,
-                                      space.built + coarse.slices + middle.slices)
+                    return self._proved(f"{middle.reason} (middle)", area, middle, space.built + extra)
+        m = 1
         while True:
             full = 2 * m + 1 >= n
             space.prepare(j0, n // 2 if full else m)
             outcome = _band_flood(space, j0, seeds, None if full else m)
             if outcome == "outside":
+                self._last_open = True
                 return CageSignal(
                     False,
                     "the over-approximate component meets the unbounded free region",
                     area,
                     m,
-                    space.built,
+                    space.built + extra,
                 )
             if outcome == "closed":
-                return CageSignal(
-                    True, f"bounded component within ±{m} of {n} orientation intervals", area, m, space.built
-                )
+                reason = f"bounded component within ±{m} of {n} orientation intervals"
+                return self._proved(reason, area, m, space.built + extra)
             done = full or m >= cfg.max_half_band
             if not tried_fallback and not full and (done or m >= cfg.fallback_after):
                 tried_fallback = True
                 coarse = self._fallback.check(pose, fingers)
+                extra += coarse.slices
                 if coarse.caged:
-                    return CageSignal(
-                        True,
-                        f"{coarse.reason} (fallback)",
-                        area,
-                        coarse.half_band,
-                        space.built + coarse.slices,
-                    )
+                    return self._proved(f"{coarse.reason} (fallback)", area, coarse, space.built + extra)
             if done:
+                if self._middle is not None and not middle_first and cfg.fallback_after == 0:
+                    middle = self._middle.check(pose, fingers)
+                    extra += middle.slices
+                    if middle.caged:
+                        return self._proved(f"{middle.reason} (middle)", area, middle, space.built + extra)
+                self._last_open = True
                 return CageSignal(
                     False,
                     f"undecided within ±{m} orientation intervals (conservatively not caged)",
                     area,
                     m,
-                    space.built,
+                    space.built + extra,
                 )
             m = min(2 * m, cfg.max_half_band)
+
+    def _proved(self, reason: str, area: float, band: int | CageSignal, slices: int) -> CageSignal:
+        """A proof (``band``: the half-band reached, or the coarser flood's signal that proved it)."""
+        self._last_open = False
+        half_band = band.half_band if isinstance(band, CageSignal) else band
+        return CageSignal(True, reason, area, half_band, slices)
 
 
 def _interval_core(

@@ -37,8 +37,8 @@ def test_fast_path_agrees_with_the_slow_path(case):
         elif a.reason.startswith(SHORTCUT):
             assert a.caged
             reasons["chord"] += 1
-        else:
-            assert (a.caged, a.reason, a.half_band) == (b.caged, b.reason, b.half_band)
+        else:  # the same floods (their order follows each check's own history: band_after_open)
+            assert a.caged == b.caged, (pose, fingers, a.reason, b.reason)
             reasons["same"] += 1
         assert a.caged or not b.caged  # the shortcuts never lose a proof of the band flood
         if a.caged and b.caged:
@@ -303,3 +303,25 @@ def test_clipper_slices_agree_with_the_geos_reference(name):
     assert 3 <= caged <= len(states) - 2, caged  # both answers occur
     with pytest.raises(ValueError, match="backend"):
         BandCageConfig(backend="cgal")
+
+
+def test_band_after_open_keeps_the_flags_and_saves_slices():
+    """Random hands around the U's largest plan (episode order, as the oracle sees them): running the
+    fine band before the middle flood after an unproven check gives the same caged flags and builds
+    fewer slices in all."""
+    from agents.plan_library import expert_env
+    from grasp_env.oracle import CertifierOracle
+    from scripts.bench.oracle import TimedOracle, run_episode
+
+    timer = TimedOracle(CertifierOracle())
+    env, expert = expert_env("U", plan="largest", reward_mode="certificate", reward_oracle=timer)
+    cert = expert.certificate
+    episodes = [run_episode(env, expert, timer, "random", seed) for seed in (0, 1)]
+    states = [(p, f) for ep in episodes for p, f in zip(ep.poses, ep.fingers, strict=True)]
+    now = BandCage(cert.shape, cert.finger_radius)
+    before = BandCage(cert.shape, cert.finger_radius, BandCageConfig(band_after_open=False))
+    a = [now.check(p, f) for p, f in states]
+    b = [before.check(p, f) for p, f in states]
+    assert [s.caged for s in a] == [s.caged for s in b]
+    assert 3 <= sum(s.caged for s in a) <= len(states) - 10, [s.caged for s in a]
+    assert sum(s.slices for s in a) < sum(s.slices for s in b)
