@@ -12,8 +12,10 @@ most ``(R + r)·δ/S``), so every truly free pose of the interval lies in the fr
 dilation ``O ⊕ B(r)`` is shapely's chord polygon, which lies inside the true disk dilation, and
 chord artefacts of the erosion are absorbed by the ``1/cos(α/2)`` factor, so both approximations
 only shrink the obstacles. The core's rings are then simplified from the inside
-(:func:`inner_simplify`, ``simplify_tol``): cutting off low convex ears removes points of the core
-and adds none, so the simplified core is sound too, with fewer vertices (cheaper slices).
+(:func:`inner_simplify`, ``simplify_tol``; ``fallback_simplify_tol`` for the coarse level below,
+whose intersected copies leave a saw-tooth of low teeth in the concave corners): cutting off low
+convex ears removes points of the core and adds none, so the simplified core is sound too, with
+fewer vertices (cheaper slices), and it can only lose proofs, never add one.
 
 The bounded free regions of a slice are the holes of the union of its obstacle cores (the rest of
 the free plane is the unbounded outside). Starting from the hole that holds the object, a flood
@@ -139,6 +141,9 @@ class BandCageConfig:
     #: other vertex) is lower than this (m) are cut off, smallest first: an inner approximation with
     #: fewer vertices (cheaper slices, slightly smaller obstacles; 0: none).
     simplify_tol: float = 1e-4
+    #: ``simplify_tol`` of the coarse (fallback) level: its cores intersect many rotated copies, whose
+    #: eroded concave corners interleave into a saw-tooth of low convex teeth (cut off at this height).
+    fallback_simplify_tol: float = 1e-3
     #: After a check whose floods proved no cage, run the fine band before the middle flood; a fine
     #: band that meets the unbounded free region then answers "not caged" without the middle flood
     #: (module docstring). Consecutive states of an episode are mostly decided alike.
@@ -176,8 +181,10 @@ class BandCageConfig:
             )
         if self.fallback_samples < 1 or self.fallback_after < 0:
             raise ValueError("BandCageConfig: fallback_samples must be >= 1 and fallback_after >= 0")
-        if not (self.simplify_tol >= 0 and math.isfinite(self.simplify_tol)):
-            raise ValueError(f"BandCageConfig: simplify_tol must be finite and >= 0, got {self.simplify_tol}")
+        for name in ("simplify_tol", "fallback_simplify_tol"):
+            tol = getattr(self, name)
+            if not (tol >= 0 and math.isfinite(tol)):
+                raise ValueError(f"BandCageConfig: {name} must be finite and >= 0, got {tol}")
         if self.chord_directions < 16 or self.chord_directions % 2:
             raise ValueError(
                 f"BandCageConfig: chord_directions must be even and >= 16, got {self.chord_directions}"
@@ -240,6 +247,7 @@ class BandCage:
                     config,
                     n_intervals=fb,
                     core_samples=config.fallback_samples,
+                    simplify_tol=config.fallback_simplify_tol,
                     extra_core_samples=0,
                     max_half_band=fb // 2,
                     shortcuts=False,

@@ -14,6 +14,8 @@ from grasp_env.cage_check import BandCage, BandCageConfig, ChordCycle, free_ray,
 from scripts.bench.oracle import sampled_states
 
 SHORTCUT = "rotation-invariant"
+#: The cage check with unsimplified cores.
+PLAIN = BandCageConfig(simplify_tol=0.0, fallback_simplify_tol=0.0)
 
 
 @pytest.fixture(scope="module", params=["square", "T"])
@@ -190,17 +192,20 @@ def test_inner_simplify_cuts_only_ears_inside_the_polygon():
     assert len(inner_simplify(np.delete(spike, [1, 2, 3], axis=0), 2e-3)) == len(spike) - 4  # no spike: cut
     for name in ("cross", "U"):
         cert = get_plan(name)
-        simple, plain = (
-            BandCage(cert.shape, cert.finger_radius, BandCageConfig(simplify_tol=t)) for t in (1e-4, 0.0)
-        )
-        for a, b in ((simple, plain), (simple._fallback, plain._fallback), (simple._middle, plain._middle)):
+        simple = BandCage(cert.shape, cert.finger_radius)
+        plain = BandCage(cert.shape, cert.finger_radius, PLAIN)
+        levels = [(simple, plain, 1e-3), (simple._middle, plain._middle, 1e-3)]
+        levels.append((simple._fallback, plain._fallback, 0.05))  # saw-tooth cut at 1 mm: a few % of area
+        for a, b, loss in levels:
             assert len(a._rings) == len(b._rings)
             for ra, rb in zip(a._rings, b._rings, strict=True):
                 assert len(ra) <= len(rb) and Polygon(rb).buffer(1e-12).contains(Polygon(ra))
-                assert Polygon(rb).area - Polygon(ra).area <= 1e-3 * Polygon(rb).area
-        assert len(simple._fallback._rings[0]) < len(plain._fallback._rings[0])  # it does simplify
-    with pytest.raises(ValueError, match="simplify_tol"):
-        BandCageConfig(simplify_tol=-1.0)
+                assert Polygon(rb).area - Polygon(ra).area <= loss * Polygon(rb).area
+        assert len(simple._fallback._rings[0]) < len(plain._fallback._rings[0]) / 2  # it does simplify
+        assert len(simple._middle._rings[0]) < len(plain._middle._rings[0])
+    for name in ("simplify_tol", "fallback_simplify_tol"):
+        with pytest.raises(ValueError, match=name):
+            BandCageConfig(**{name: -1.0})
 
 
 @pytest.mark.parametrize("name", ["U", "I-beam"])
@@ -210,7 +215,7 @@ def test_simplified_cores_prove_only_what_the_plain_cores_prove(name):
     cert = get_plan(name)
     states = sampled_states(cert.shape, cert.waypoints, cert.finger_radius, 30, np.random.default_rng(5))
     simple = BandCage(cert.shape, cert.finger_radius)
-    plain = BandCage(cert.shape, cert.finger_radius, BandCageConfig(simplify_tol=0.0))
+    plain = BandCage(cert.shape, cert.finger_radius, PLAIN)
     flags = [(simple.check(p, f).caged, plain.check(p, f).caged) for p, f in states]
     assert all(b for a, b in flags if a), flags
     assert sum(a for a, _ in flags) >= 5 and sum(a != b for a, b in flags) <= 2, flags
