@@ -137,9 +137,9 @@ class BandCageConfig:
     #: Polygon library of the slices: ``"clipper"`` (pyclipper, integer coordinates), ``"geos"``
     #: (shapely; the reference the tests compare with) or ``"auto"`` (clipper when installed).
     backend: str = "auto"
-    #: Convex vertices of every core whose ear (the triangle it spans with its neighbours, holding no
-    #: other vertex) is lower than this (m) are cut off, smallest first: an inner approximation with
-    #: fewer vertices (cheaper slices, slightly smaller obstacles; 0: none).
+    #: Convex vertices of the fine and middle cores whose ear (the triangle each spans with its
+    #: neighbours, holding no other vertex) is lower than this (m) are cut off, lowest first: an inner
+    #: approximation with fewer vertices (cheaper slices, slightly smaller obstacles; 0: none).
     simplify_tol: float = 1e-4
     #: ``simplify_tol`` of the coarse (fallback) level: its cores intersect many rotated copies, whose
     #: eroded concave corners interleave into a saw-tooth of low convex teeth (cut off at this height).
