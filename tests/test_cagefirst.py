@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from types import SimpleNamespace
 
 import numpy as np
@@ -14,11 +15,18 @@ from certifier.certificate import Certificate
 from certifier.geometry import get_shape
 from certifier.planners import CageFirstOptions, CageFirstPlanner, Candidate, PlanRequest
 from certifier.planners.cagefirst import Attempt, _Order, _postpone, failing_segment, matched, staged
-from certifier.planners.startcage import StartCageOptions, finger_boundary, search_start_cage, swept_object
+from certifier.planners.startcage import (
+    StartCageOptions,
+    evolve_start_cage,
+    finger_boundary,
+    search_start_cage,
+    swept_object,
+)
 from certifier.pose_set import PoseSlice, SlicedPoseSet
 from certifier.search import default_planners
 from certifier.uncertainty import Uncertainty, set_size
 from certifier.verify import verify_plan
+from certifier.verify.cage import verify_cage
 from certifier.verify.exact import finger_clearances
 from certifier.verify.plan import start_set
 from certifier.verify.types import Verdict
@@ -203,3 +211,36 @@ def test_cagefirst_proposes_at_most_its_candidate_limit() -> None:
         gen.send(_fake(None))  # the half-way pull would be next, past the limit
     with pytest.raises(ValueError, match="max_candidates"):
         CageFirstOptions(max_candidates=0)
+
+
+def test_the_evolution_strategy_grows_a_square_cage_to_the_whole_box() -> None:
+    sq = get_shape("square")
+    inner = np.array([[0.04, 0.0], [0.0, 0.04], [-0.04, 0.0], [0.0, -0.04]])  # cages, clears ~0.56 of the box
+    opts = StartCageOptions(es_restarts=1, es_iterations=150)
+    fingers, scale, checks = evolve_start_cage(sq, 4, BOX, R, opts, starts=[inner])
+    assert scale == 1.0 and 0 < checks <= 151
+    assert verify_cage(sq, fingers, R).verdict is Verdict.CERTIFIED
+    verdict, pose_set = start_set(sq, fingers, R)
+    assert verdict is None and Uncertainty(BOX).contained_in(pose_set)
+    again = evolve_start_cage(sq, 4, BOX, R, opts, starts=[inner])  # seeded: the same result
+    np.testing.assert_array_equal(again[0], fingers)
+    # a start that does not cage (all fingers on one side) is skipped for a random one, or nothing
+    one_side = np.array([[0.06, 0.0], [0.06, 0.02], [0.06, 0.04], [0.06, 0.06]])
+    fingers, scale, _ = evolve_start_cage(sq, 4, BOX, R, replace(opts, es_iterations=1), starts=[one_side])
+    assert fingers.shape != one_side.shape or not np.array_equal(fingers, one_side)
+    caged = scale >= 0 and verify_cage(sq, fingers, R).verdict is Verdict.CERTIFIED
+    assert caged or (scale == -1.0 and fingers.shape == (0, 2))
+    with pytest.raises(ValueError, match="starts must be placements"):
+        evolve_start_cage(sq, 4, BOX, R, opts, starts=[inner[:3]])
+    with pytest.raises(ValueError, match="es_restarts"):
+        StartCageOptions(es_restarts=-1)
+
+
+def test_the_search_runs_the_evolution_strategy_after_the_ring_search() -> None:
+    sq = get_shape("square")
+    ring_only = StartCageOptions(random_starts=1, passes=0, refine_checks=0)
+    base = search_start_cage(sq, 4, BOX, R, ring_only)
+    assert 0 <= base.scale < 1.0
+    cage = search_start_cage(sq, 4, BOX, R, replace(ring_only, es_restarts=1, es_iterations=150))
+    assert cage.scale > base.scale and cage.checks > base.checks
+    assert verify_cage(sq, cage.fingers, R).verdict is Verdict.CERTIFIED

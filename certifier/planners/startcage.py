@@ -14,13 +14,16 @@ box scaled by ``s`` cage the object (:func:`certifier.verify.cage.verify_cage`, 
 certified plan's start) are then refined in free finger coordinates (:func:`refine_start_cage`:
 a finger step is kept when it raises the fingers' clearances of the scaled boxes and the fingers
 still cage). Nothing here is a certificate: the certified set of a plan is the verifier's
-(:func:`certifier.verify.plan.start_set` computes the one of a static start).
+(:func:`certifier.verify.plan.start_set` computes the one of a static start). Optionally
+(``es_restarts``) a seeded evolution strategy in free coordinates follows
+(:func:`evolve_start_cage`), a less local search scored the same way.
 """
 
 from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -30,6 +33,9 @@ import shapely.affinity
 from certifier.geometry import Shape
 from certifier.verify.cage import verify_cage
 from certifier.verify.types import Verdict, VerifierConfig
+
+#: Random draws per evolution-strategy restart before it is skipped (:func:`evolve_start_cage`).
+ES_DRAWS = 10
 
 
 @dataclass(frozen=True)
@@ -60,12 +66,26 @@ class StartCageOptions:
     theta_intervals: int = 64
     max_theta_intervals: int = 256
     seed: int = 0
+    #: Free-coordinate evolution strategy after the refinement (:func:`evolve_start_cage`), for a
+    #: search less local than the coordinate steps: restarts (0: none, the default), iterations per
+    #: restart, first and smallest mutation step (metres), and the box-scale range of the rings its
+    #: random starts are drawn on.
+    es_restarts: int = 0
+    es_iterations: int = 150
+    es_sigma: float = 4e-3
+    es_min_sigma: float = 2e-4
+    es_start_scales: tuple[float, float] = (0.3, 0.9)
 
     def __post_init__(self) -> None:
         if self.random_starts < 1 or self.passes < 0 or self.scale_bisections < 1:
             raise ValueError("StartCageOptions: need random_starts >= 1, passes >= 0, scale_bisections >= 1")
         if not self.margin >= 0 or not self.theta_step > 0 or not all(s > 0 for s in self.steps):
             raise ValueError("StartCageOptions: margin >= 0, theta_step > 0 and positive steps required")
+        lo, hi = self.es_start_scales
+        if (self.es_restarts < 0 or self.es_iterations < 1 or not 0 < self.es_min_sigma <= self.es_sigma
+                or not 0 <= lo <= hi <= 1):
+            raise ValueError("StartCageOptions: need es_restarts >= 0, es_iterations >= 1, "
+                             "0 < es_min_sigma <= es_sigma and 0 <= es_start_scales[0] <= [1] <= 1")
 
 
 @dataclass(frozen=True)
@@ -245,6 +265,14 @@ def refine_start_cage(
     return cur, float(key[0]), checks
 
 
+def _spread(rng: np.random.Generator, n_fingers: int) -> tuple[float, ...]:
+    """Evenly spaced ring positions at a random phase, jittered (sorted, in [0, 1))."""
+    phase = rng.uniform(0, 1)
+    jitter = rng.normal(0, 0.35 / n_fingers, n_fingers)
+    even = (phase + np.arange(n_fingers) / n_fingers + jitter) % 1.0
+    return tuple(float(v) for v in np.sort(even))
+
+
 def _lex_greater(a: np.ndarray, b: np.ndarray, tol: float = 1e-6) -> bool:
     for x, y in zip(a, b, strict=True):
         if x > y + tol:
@@ -286,10 +314,7 @@ def search_start_cage(
         if k % 2:  # independent positions
             starts.append(tuple(float(v) for v in np.sort(rng.uniform(0, 1, n_fingers))))
         else:  # evenly spaced, jittered
-            phase = rng.uniform(0, 1)
-            jitter = rng.normal(0, 0.35 / n_fingers, n_fingers)
-            even = (phase + np.arange(n_fingers) / n_fingers + jitter) % 1.0
-            starts.append(tuple(float(v) for v in np.sort(even)))
+            starts.append(_spread(rng, n_fingers))
 
     def late() -> bool:
         return deadline is not None and bool(history) and time.perf_counter() > deadline
@@ -309,7 +334,7 @@ def search_start_cage(
             for i in range(n_fingers):
                 for sign in (1, -1):
                     if late():
-                        return _refined(shape, sc, best, history, initial, deadline)
+                        return _refined(shape, n_fingers, sc, best, history, initial, deadline)
                     trial = list(best[1])
                     trial[i] = (trial[i] + sign * step) % 1.0
                     s = sc.score(tuple(trial))
@@ -322,29 +347,126 @@ def search_start_cage(
                 break
         if not improved or best[0] >= 1.0:
             break
-    return _refined(shape, sc, best, history, initial, deadline)
+    return _refined(shape, n_fingers, sc, best, history, initial, deadline)
 
 
-def _refined(shape: Shape, sc: _Scorer, best: tuple[float, tuple[float, ...]],
+def _refined(shape: Shape, n_fingers: int, sc: _Scorer, best: tuple[float, tuple[float, ...]],
              history: list[tuple[float, tuple[float, ...]]], initial: np.ndarray | None,
              deadline: float | None) -> StartCage:
     """The ring search's best few placements, and ``initial`` as it is, refined in free coordinates
-    (:func:`refine_start_cage`); the best of all."""
+    (:func:`refine_start_cage`), then the evolution strategy (:func:`evolve_start_cage`, when
+    ``es_restarts``); the best of all."""
     ring = _result(sc, best, history)
-    if ring.scale >= 1.0 or not sc.o.refine_steps or sc.o.refine_checks < 2:
+    if ring.scale >= 1.0:
         return ring
-    cl = _Clearance(shape, sc.half, sc.r, sc.o)
-    out = ring
-    tops = sorted((h for h in history if h[0] >= 0), key=lambda h: -h[0])[: sc.o.refine_starts]
-    starts = [place(sc.ring(max(score, 0.0)), params) for score, params in tops]
-    for start in starts + ([] if initial is None else [np.asarray(initial, dtype=float)]):
-        f, scale, checks = refine_start_cage(shape, start, sc.half, sc.r, sc.o, deadline, cl)
+    out, cl = ring, None
+    if sc.o.refine_steps and sc.o.refine_checks >= 2:
+        cl = _Clearance(shape, sc.half, sc.r, sc.o)
+        tops = sorted((h for h in history if h[0] >= 0), key=lambda h: -h[0])[: sc.o.refine_starts]
+        starts = [place(sc.ring(max(score, 0.0)), params) for score, params in tops]
+        for start in starts + ([] if initial is None else [np.asarray(initial, dtype=float)]):
+            f, scale, checks = refine_start_cage(shape, start, sc.half, sc.r, sc.o, deadline, cl)
+            sc.checks += checks
+            if scale > out.scale:
+                out = StartCage(f, out.params, scale, 0, ring.history)
+            if out.scale >= 1.0:
+                break
+    if out.scale < 1.0 and sc.o.es_restarts:
+        caging = sorted((h for h in history if h[0] >= 0), key=lambda h: -h[0])
+        f, scale, checks = evolve_start_cage(shape, n_fingers, sc.half, sc.r, sc.o, deadline,
+                                             cl or _Clearance(shape, sc.half, sc.r, sc.o),
+                                             [place(sc.ring(max(sc_, 0.0)), p) for sc_, p in caging])
         sc.checks += checks
         if scale > out.scale:
             out = StartCage(f, out.params, scale, 0, ring.history)
-        if out.scale >= 1.0:
-            break
     return StartCage(out.fingers, out.params, out.scale, sc.checks, ring.history)
+
+
+def evolve_start_cage(
+    shape: Shape,
+    n_fingers: int,
+    half_widths: tuple[float, float, float],
+    finger_radius: float,
+    options: StartCageOptions = StartCageOptions(),
+    deadline: float | None = None,
+    clearance: _Clearance | None = None,
+    starts: Sequence[np.ndarray] = (),
+) -> tuple[np.ndarray, float, int]:
+    """A (1+1) evolution strategy in the 2N free finger coordinates, ``options.es_restarts`` times.
+
+    Each restart starts from the next of ``starts`` (placements (N, 2), e.g. the ring search's
+    caging ones), and once they are used up from seeded random positions on the finger boundary of
+    the box scaled by a random s in ``es_start_scales`` (a start that does not cage is skipped; at
+    most :data:`ES_DRAWS` draws per restart). A mutation moves each finger with probability 1/2
+    (at least one) by a Gaussian step of the current size; it is kept when the sorted per-finger
+    box scales (the lowest first, each capped at 1, as in :func:`refine_start_cage`) do not drop
+    and the fingers still cage the object (:func:`verify_cage` CERTIFIED). The step grows 1.3-fold
+    after a gain (to at most four times ``es_sigma``) and shrinks 0.93-fold otherwise; a restart
+    ends after ``es_iterations`` mutations, below ``es_min_sigma``, at scale 1 or past
+    ``deadline``. Returns (the best fingers, the box scale they clear, cage checks); scale -1 (and
+    no fingers) when no start caged.
+    """
+    if n_fingers < 2:
+        raise ValueError(f"n_fingers must be at least 2, got {n_fingers}")
+    o = options
+    cl = clearance or _Clearance(shape, half_widths, finger_radius, o)
+    config = VerifierConfig(theta_intervals=o.theta_intervals, max_theta_intervals=o.max_theta_intervals)
+    rng = np.random.default_rng([o.seed, 1])  # a stream of its own: the ring search's draws are unchanged
+    rings: dict[float, shapely.LinearRing] = {}
+    checks = 0
+
+    def late() -> bool:
+        return deadline is not None and time.perf_counter() > deadline
+
+    def caged(f: np.ndarray) -> bool:
+        nonlocal checks
+        checks += 1
+        return verify_cage(shape, f, finger_radius, (0.0, 0.0, 0.0), config).verdict is Verdict.CERTIFIED
+
+    def key_of(f: np.ndarray) -> np.ndarray:
+        return np.sort(np.minimum(cl.of(f), 1.0))
+
+    best_f, best_key = np.zeros((0, 2)), np.full(n_fingers, -1.0)
+    given = [np.asarray(f, dtype=float) for f in starts]
+    if any(f.shape != (n_fingers, 2) for f in given):
+        raise ValueError(f"starts must be placements of shape ({n_fingers}, 2)")
+    for _ in range(o.es_restarts):
+        start = None
+        while given and start is None and not late():
+            f = given.pop(0)
+            if key_of(f)[0] >= 0 and caged(f):
+                start = f
+        for _draw in range(0 if start is not None else ES_DRAWS):
+            if late():
+                break
+            s = round(float(rng.uniform(*o.es_start_scales)), 3)
+            if s not in rings:
+                rings[s] = finger_boundary(shape, tuple(s * h for h in half_widths), finger_radius, o)
+            f = place(rings[s], _spread(rng, n_fingers))
+            if key_of(f)[0] >= 0 and caged(f):
+                start = f
+                break
+        if start is None:
+            continue
+        cur, key, sigma = start, key_of(start), o.es_sigma
+        for _it in range(o.es_iterations):
+            if late() or key[0] >= 1.0 or sigma < o.es_min_sigma:
+                break
+            mask = rng.uniform(size=n_fingers) < 0.5
+            mask[rng.integers(n_fingers)] = True
+            trial = cur + rng.normal(0.0, sigma, cur.shape) * mask[:, None]
+            tkey = key_of(trial)
+            if tkey[0] >= 0 and not _lex_greater(key, tkey) and caged(trial):
+                if _lex_greater(tkey, key):
+                    sigma = min(1.3 * sigma, 4 * o.es_sigma)
+                cur, key = trial, tkey
+            else:
+                sigma *= 0.93
+        if _lex_greater(key, best_key):
+            best_f, best_key = cur, key
+        if best_key[0] >= 1.0 or late():
+            break
+    return best_f, float(best_key[0]), checks
 
 
 def _result(sc: _Scorer, best: tuple[float, tuple[float, ...]],

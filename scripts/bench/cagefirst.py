@@ -33,8 +33,8 @@ from pathlib import Path
 
 from scripts.bench.sets import TARGET_THETA, TARGET_XY, _write, target_figures
 
-#: The shapes issue #13's box is missed on with the shipped largest sets.
-SHAPES = ("T", "L", "triangle", "I-beam", "cross", "rectangle", "U")
+#: The library shapes the benchmark runs by default (the hourglass's grown set holds the box already).
+SHAPES = ("square", "T", "L", "triangle", "I-beam", "cross", "rectangle", "U")
 
 
 @dataclass
@@ -92,7 +92,7 @@ def figures(pose_set) -> SetFigures:  # noqa: ANN001 - a SlicedPoseSet or None
     )
 
 
-def ceiling(row: Row, starts: int, seed: int) -> None:
+def ceiling(row: Row, starts: int, seed: int, es_restarts: int = 0) -> None:
     """The start-cage search and the verifier's caged component of its best placement."""
     from agents.plan_library import largest_plan
     from certifier.constants import DEFAULTS
@@ -103,7 +103,7 @@ def ceiling(row: Row, starts: int, seed: int) -> None:
     shape = get_shape(row.shape)
     initial = largest_plan(row.shape).waypoints[0]
     options = StartCageOptions(random_starts=starts, passes=3, steps=(0.06, 0.03, 0.015, 0.0075),
-                               refine_checks=300, seed=seed)
+                               refine_checks=300, seed=seed, es_restarts=es_restarts)
     t0 = time.perf_counter()
     cage = search_start_cage(shape, 4, (TARGET_XY, TARGET_XY, TARGET_THETA), DEFAULTS.finger_radius,
                              options, initial=initial)
@@ -204,7 +204,7 @@ def report(rows: list[Row], args: argparse.Namespace, commit: str, regenerated: 
         "cages the object, by `verify_cage` at 64–256 orientation intervals; then the best ring "
         "placements and the shipped start refined in free coordinates, `refine_start_cage`, 300 cage "
         "checks each: a finger step is kept when it raises the per-finger box clearances and the "
-        "fingers still cage), then the verifier's caged component of the "
+        f"fingers still cage{_es(args)}), then the verifier's caged component of the "
         "best placement at the plan resolution (`certifier.verify.plan.start_set`, the certified "
         "initial set a plan starting there would have at most). 'scale' 1 means the box fits; "
         "'±t @ 20°': the largest ±t × ±t held over ±20°; '±θ @ 5 mm': the largest ±θ held at ±5 mm.",
@@ -230,9 +230,9 @@ def report(rows: list[Row], args: argparse.Namespace, commit: str, regenerated: 
         f"no growth, budget {args.budget:g} s per shape: before = the shipped set, after = the "
         "search's best certified set.",
         "",
-        "| shape | planner's start cage: box scale | before: θ range, box, volume | after: θ range, box, "
-        "volume | contains ±5 mm × ±20° after | candidates | seconds |",
-        "|---|---|---|---|---|---|---|",
+        "| shape | planner's start cage: box scale | before: θ range, box, volume | contains ±5 mm × ±20° "
+        "before | after: θ range, box, volume | contains ±5 mm × ±20° after | candidates | seconds |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         b, a = r.before, r.after
@@ -240,7 +240,7 @@ def report(rows: list[Row], args: argparse.Namespace, commit: str, regenerated: 
         after = f"{_theta(a)}, {_box(a)}, {_f(a.volume, '.4g')}" if better else "the same (nothing larger)"
         lines.append(
             f"| {r.shape} | {_f(r.planner_cage_scale, '.3g')} | {_theta(b)}, {_box(b)}, "
-            f"{_f(b.volume, '.4g')} | {after}"
+            f"{_f(b.volume, '.4g')} | {'yes' if b.contains else 'no'} | {after}"
             f" | {'yes' if a.contains else 'no'} | {r.candidates} | {r.connect_seconds:.0f} |"
         )
     lines += ["", "Verdicts of the connection candidates (condition, where it failed: count; "
@@ -257,6 +257,16 @@ def report(rows: list[Row], args: argparse.Namespace, commit: str, regenerated: 
         if first is not None:
             lines.append(f"  First failure ({first['params']}): {first['reason']}")
     return "\n".join(lines) + "\n"
+
+
+def _es(args: argparse.Namespace) -> str:
+    """The evolution strategy's part of the ceiling's description ('' without it)."""
+    k = getattr(args, "es_restarts", 0)
+    if not k:
+        return ""
+    return (f"; then {k} restart{'s' if k != 1 else ''} of a (1+1) evolution strategy in the 8 free "
+            "finger coordinates, `evolve_start_cage`, from the ring search's caging placements, scored "
+            "the same way")
 
 
 def _commit() -> str:
@@ -278,6 +288,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--starts", type=int, default=96, help="random start placements (default: 96)")
     p.add_argument("--seed", type=int, default=0, help="seed of the start-cage search (default: 0)")
     p.add_argument("--budget", type=float, default=240.0, help="connection search seconds per shape (240)")
+    p.add_argument("--es-restarts", type=int, default=0,
+                   help="restarts of the start-cage search's free-coordinate evolution strategy (default: 0)")
     p.add_argument("--no-connect", action="store_true", help="only the ceiling")
     p.add_argument("--save", default=None, help="write larger cage-first certificates to this directory")
     p.add_argument("--out", default="out/bench_cagefirst", help="output directory")
@@ -286,8 +298,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="rewrite --doc from OUT/bench_cagefirst.json (the run's command and commit in it)")
     args = p.parse_args(argv)
     args.argv = argv
-    if args.starts < 1 or not args.budget > 0:
-        p.error("--starts must be >= 1 and --budget positive")
+    if args.starts < 1 or not args.budget > 0 or args.es_restarts < 0:
+        p.error("--starts must be >= 1, --budget positive and --es-restarts >= 0")
     out = Path(args.out)
     commit = _commit()
     if args.report_only:
@@ -295,7 +307,7 @@ def main(argv: list[str] | None = None) -> int:
     rows: list[Row] = []
     for name in args.shapes:
         row = Row(name)
-        ceiling(row, args.starts, args.seed)
+        ceiling(row, args.starts, args.seed, args.es_restarts)
         print(f"{name}: ceiling scale {row.cage_scale:g}, {row.cage_set}", flush=True)
         if not args.no_connect:
             connect(row, args.budget, args.save)
@@ -333,7 +345,8 @@ def _report_only(args: argparse.Namespace, out: Path, commit: str) -> int:
 def _parsed(argv: list[str]) -> dict:
     """The run's --starts and --budget (what the report states)."""
     out: dict = {}
-    for flag, key, kind in (("--starts", "starts", int), ("--budget", "budget", float)):
+    for flag, key, kind in (("--starts", "starts", int), ("--budget", "budget", float),
+                            ("--es-restarts", "es_restarts", int)):
         if flag in argv:
             out[key] = kind(argv[argv.index(flag) + 1])
     return out
