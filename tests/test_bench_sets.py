@@ -76,6 +76,16 @@ def test_failure_kinds_and_the_tally_in_the_report() -> None:
     text = bench.report([cell], args)
     assert "failed: escape 1, wedge 2. no certified plan |" in text and "Ring planner only" in text
     assert "request `5,5,180`" in text
+    assert "Ray rings start" not in text
+    args.ray_start_clearances = ["-0.2"]
+    assert "Ray rings start -0.2 mm beyond the circumradius" in bench.report([cell], args)
+
+
+def test_ray_start_clearances_need_ray_phases_and_millimetres() -> None:
+    with pytest.raises(SystemExit):
+        bench.main(["--shapes", "cross", "--ray-start-clearances", "-0.2"])
+    with pytest.raises(SystemExit):
+        bench.main(["--shapes", "cross", "--ray-phases", "45", "--ray-start-clearances", "x"])
 
 
 def _irr(

@@ -130,13 +130,16 @@ def run_cell(
     ring_only: bool = False,
     ray_phases: tuple[float | str, ...] = (),
     uncertainty: str | None = None,
+    ray_start_clearances: tuple[float, ...] = (),
 ) -> Cell:
     """Search one shape with ``n`` fingers (in a worker process); optionally save its certificate.
 
     ``ring_only``: only the ring planner's candidates, no growth; ``ray_phases``: the ring
     planner's ray rings (:class:`certifier.planners.ring.RingOptions`); ``uncertainty``: the
     request of a library cell (``Uncertainty.parse``, e.g. ``'5,5,180'``: every orientation with
-    ±5 mm; the search stops at the first certificate that holds it)."""
+    ±5 mm; the search stops at the first certificate that holds it); ``ray_start_clearances``
+    (metres; empty: the ring's defaults): where the ray rings start, beyond the circumradius plus
+    the finger radius (negative: inside that circle, a cage of fewer orientations)."""
     from agents.plan_library import largest_seed_candidates, seed_candidates
     from certifier.geometry import get_shape
     from certifier.planners import PlanRequest, RingOptions
@@ -153,7 +156,11 @@ def run_cell(
         seeds = largest_seed_candidates(shape) + seeds
     t0 = time.perf_counter()
     options = SearchOptions(time_budget=budget, growth_share=growth_share, grow=not ring_only)
-    ring = RingOptions(ray_phases=tuple(ray_phases)) if ray_phases else None
+    ring = None
+    if ray_phases:
+        ring = RingOptions(ray_phases=tuple(ray_phases))
+        if ray_start_clearances:
+            ring = replace(ring, ray_start_clearances=tuple(ray_start_clearances))
     planners = default_planners(shape, req, seeds, ring)
     if ring_only:
         planners = [p for p in planners if p.name == "ring"]
@@ -296,6 +303,12 @@ def report(cells: list[Cell], args: argparse.Namespace) -> str:
             f" Ray rings at phases {', '.join(getattr(args, 'ray_phases', []))} (degrees; 'auto': the "
             "shape's facet normals and concave-corner bisectors modulo the ring spacing)."
             if getattr(args, "ray_phases", [])
+            else ""
+        )
+        + (
+            f" Ray rings start {', '.join(getattr(args, 'ray_start_clearances', []))} mm beyond the "
+            "circumradius plus the finger radius (negative: inside that circle)."
+            if getattr(args, "ray_start_clearances", [])
             else ""
         )
         + (
@@ -782,6 +795,13 @@ def main(argv: list[str] | None = None) -> int:
         help="ray rings of the ring planner: phases in degrees or 'auto' (default: none)",
     )
     p.add_argument(
+        "--ray-start-clearances",
+        nargs="*",
+        default=[],
+        help="ray rings: starts in mm beyond the circumradius plus the finger radius, negative inside "
+        "it (default: the ring's, 7.5 and 1)",
+    )
+    p.add_argument(
         "--uncertainty",
         default=None,
         help="library cells request this set ('X,Y,THETA' mm, mm, degrees, or 'all-orientations'; "
@@ -820,6 +840,12 @@ def main(argv: list[str] | None = None) -> int:
         phases = tuple(a if a == "auto" else math.radians(float(a)) for a in args.ray_phases)
     except ValueError:
         p.error(f"--ray-phases takes degrees or 'auto', got {args.ray_phases}")
+    try:
+        starts = tuple(float(v) * 1e-3 for v in args.ray_start_clearances)
+    except ValueError:
+        p.error(f"--ray-start-clearances takes millimetres, got {args.ray_start_clearances}")
+    if starts and not phases:
+        p.error("--ray-start-clearances needs --ray-phases")
     if args.irregular < 0 or args.irregular_start < 0 or min(args.irregular_fingers) < 2:
         p.error("--irregular and --irregular-start must be >= 0, --irregular-fingers at least 2")
     if args.against is not None:
@@ -837,7 +863,7 @@ def main(argv: list[str] | None = None) -> int:
     shapes = shape_names() if args.shapes is None else args.shapes
     jobs = [
         (s, n, args.budget, None, not args.no_seeds, args.seed_largest, args.save, args.growth_share,
-         args.ring_only, phases, args.uncertainty)
+         args.ring_only, phases, args.uncertainty, starts)
         for s in shapes
         for n in args.fingers
     ]
