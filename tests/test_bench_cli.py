@@ -107,3 +107,16 @@ def test_bench_executor_overhead_runs_at_tiny_size(tmp_path):
     for backend in ("local", "ray"):
         assert report["overhead"][backend]["n"] == 3 and report["overhead"][backend]["per_task"] > 0
     assert "| ray | 3 × 1 |" in doc.read_text()
+
+
+def test_bench_validate_takes_certificate_files(tmp_path):
+    out = tmp_path / "val"
+    cert = Path(__file__).resolve().parents[1] / "agents" / "plans" / "square.json"
+    assert main(["bench", "validate", "--episodes", "2", "--scales", "1", "--files", str(cert),
+                 "--out", str(out)]) == 0
+    rows = _csv(out / "summary.csv")
+    assert {r["shape"] for r in rows} == {"square"}
+    certified = next(r for r in rows if r["pose_set"] == "certified")
+    assert certified["episodes"] == "2" and int(certified["successes"]) == 2
+    with pytest.raises(SystemExit):
+        main(["bench", "validate", "--files", str(cert), "--largest", "--out", str(out)])

@@ -7,7 +7,8 @@ initial poses drawn from the certified initial set, and from the same number dra
 (no early success termination) to compare the final error with the certified bound. Writes
 ``episodes.csv`` (every episode), ``summary.csv`` (one row per shape and pose set) and
 ``validation.png`` (success rate against the box scale, and the distribution of the final pose
-error of the completed in-set runs) to ``--out``.
+error of the completed in-set runs) to ``--out``. ``--files`` validates certificate files instead
+(each loaded only if its verdicts are all CERTIFIED; the rows are named by the file's stem).
 
     python -m scripts.bench.validate --episodes 200 --seed 0 --out out/validation
 """
@@ -48,13 +49,24 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--shapes", nargs="+", default=None)
     p.add_argument("--out", default="out/validation")
     p.add_argument("--largest", action="store_true", help="validate the largest-set certificates instead")
+    p.add_argument("--files", nargs="+", default=None,
+                   help="certificate files to validate instead of shipped ones (rows named by the file stem)")
     args = p.parse_args(argv)
+    if args.files and (args.shapes or args.largest):
+        p.error("--files replaces --shapes and --largest")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    shapes = args.shapes or [r["shape"] for r in library_status() if r.get("shipped")]
+    if args.files:
+        from certifier.certificate import Certificate
+
+        plans = {Path(f).stem: Certificate.from_json(Path(f), require_certified=True) for f in args.files}
+    else:
+        shipped = args.shapes or [r["shape"] for r in library_status() if r.get("shipped")]
+        plans = {name: None for name in shipped}
+    shapes = list(plans)
     summaries, episodes, errors = [], [], {}
     for name in shapes:
-        cert = library_plan(name, "largest" if args.largest else "mip")
+        cert = plans[name] or library_plan(name, "largest" if args.largest else "mip")
         ex, ey, eth = set_extent(cert.initial_set)
         sets = [("certified", "certified", 1.0), ("to completion", "certified", 1.0)] + [
             (f"box x{k:g}", f"box:{k * ex * 1e3:.4f},{k * ey * 1e3:.4f},{math.degrees(k * eth):.4f}", k)
