@@ -89,6 +89,16 @@ class RingOptions:
     #: counter-clockwise and clockwise (contacts on the rays alone, e.g. on a square's face centres,
     #: let the object turn a few degrees at the goal: no form closure); only the approach moves.
     ray_contact_shift: float = 5e-3
+    #: Staged ray rings with holders (:func:`held_ray_plan`): the fingers that are not contact
+    #: fingers start this far beyond the start circle and hold the cage there while the contact
+    #: fingers close; each value is a candidate (empty: none). Not in the search by default: no
+    #: library shape certified with them (docs/sets.md, every orientation).
+    ray_hold_clearances: tuple[float, ...] = ()
+    #: Held ray rings: the contact fingers close to this clearance before their goal step.
+    ray_hold_squeeze_gap: float = 3e-4
+    #: Held ray rings: a holder whose ray meets a convex vertex ends on the edge before it (toward
+    #: the previous finger), this far from the vertex (so that the goal holds against turning).
+    ray_hold_vertex_offset: float = 10e-3
 
 
 class RingPlanner(GoalDrivenPlanner):
@@ -122,6 +132,15 @@ class RingPlanner(GoalDrivenPlanner):
                 "squeeze_gap_mm": o.squeeze_gaps[0] * 1e3,
             }
             yield Candidate(w, self.name, params, goal_contacts=contacts)
+            if every < 2:
+                continue
+            for hold in o.ray_hold_clearances:
+                try:
+                    w, contacts = held_ray_plan(shape, request.n_fingers, request.finger_radius, phase,
+                                                stages, every, o, clear, hold)
+                except ValueError:
+                    continue
+                yield Candidate(w, self.name, {**params, "hold_clear_mm": hold * 1e3}, goal_contacts=contacts)
         for goal in self.goals:
             if len(goal.points) > request.n_fingers:
                 continue
@@ -216,10 +235,12 @@ def ray_ring_plan(
     contact_every: int = 1,
     options: RingOptions = RingOptions(),
     start_clearance: float | None = None,
+    angles: Sequence[float] | None = None,
 ) -> tuple[np.ndarray, tuple[Any, ...]]:
     """A ray ring (module docstring): waypoints (stages + 3, N, 2) and the goal contacts per finger.
 
-    Finger i sits at ring angle ``phase + 2πi/N``, starts ``start_clearance`` (None: the first of
+    Finger i sits at ring angle ``phase + 2πi/N`` (or ``angles[i]`` when given: N = len(angles),
+    e.g. :func:`grouped_angles`), starts ``start_clearance`` (None: the first of
     ``options.ray_start_clearances``) beyond the circumradius plus ``radius``, closes in ``stages``
     equal radial steps to ``options.squeeze_gaps[0]`` (contact fingers) or
     ``options.extra_clearance`` (the others) off the object along its ray, then a contact finger
@@ -235,7 +256,10 @@ def ray_ring_plan(
             f"ray ring needs n_fingers >= 2, stages >= 1, contact_every >= 1; got {n_fingers}, {stages}, "
             f"{contact_every}"
         )
-    angles = [phase + 2.0 * math.pi * i / n_fingers for i in range(n_fingers)]
+    if angles is None:
+        angles = [phase + 2.0 * math.pi * i / n_fingers for i in range(n_fingers)]
+    elif len(angles) != n_fingers:
+        raise ValueError(f"ray ring: {len(angles)} angles for {n_fingers} fingers")
     dirs = np.array([[math.cos(a), math.sin(a)] for a in angles])
     clear = options.ray_start_clearances[0] if start_clearance is None else start_clearance
     start = shape.circumradius + radius + clear
@@ -405,3 +429,116 @@ def ring_fingers_needed(
         if ring_gap(shape, n, radius, options, clearance) < w:
             return n
     return None
+
+
+def grouped_angles(phase: float, order: int, offsets: Sequence[float]) -> list[float]:
+    """Ring angles of ``order`` identical groups, one per turn of 2π/``order`` (the shape's rotational
+    symmetry), each with its fingers at ``phase + offset`` (radians) for the ``offsets`` in order:
+    finger ``g·len(offsets) + j`` at ``phase + 2πg/order + offsets[j]``.
+
+    Unlike an evenly spaced ring of N = order·len(offsets) fingers (symmetric under turns of 2π/N),
+    the formation is symmetric under turns of 2π/order only (for offsets that are not themselves
+    evenly spaced), so orientations that are not symmetric copies of each other do not close alike.
+    """
+    if order < 1 or not offsets:
+        raise ValueError(f"grouped ring needs order >= 1 and at least one offset, got {order}, {offsets}")
+    return [phase + 2.0 * math.pi * g / order + float(d) for g in range(order) for d in offsets]
+
+
+def held_ray_plan(
+    shape: Shape,
+    n_fingers: int,
+    radius: float,
+    phase: float,
+    stages: int,
+    contact_every: int,
+    options: RingOptions = RingOptions(),
+    start_clearance: float | None = None,
+    hold_clearance: float = 0.0,
+    angles: Sequence[float] | None = None,
+) -> tuple[np.ndarray, tuple[Any, ...]]:
+    """A staged ray ring: waypoints (stages + 4, N, 2) and the goal contacts per finger.
+
+    The contact fingers of :func:`ray_ring_plan` (every ``contact_every``-th, on an edge or a
+    concave corner) start on the circle ``start_clearance`` beyond the circumradius plus ``radius``
+    and close alone, in ``stages`` equal radial steps, to ``options.ray_hold_squeeze_gap`` off the
+    object along their rays (a first squeeze that orients: with the contact fingers on the shape's
+    features, the squeeze's stable poses are the goal's); the other fingers (holders) start
+    ``hold_clearance`` farther out and hold the cage there. Then each holder whose ray meets a
+    convex vertex moves past the vertex onto the edge before it (toward the previous finger),
+    ``options.ray_hold_vertex_offset`` from the vertex (a waypoint clear of the vertex, then
+    ``options.approach`` off the edge, then the contact), while the contact fingers move
+    ``options.ray_contact_shift`` clockwise along their facets onto their goal points, all in the
+    same sense (so that with the holders' contacts the goal holds the object against turning both
+    ways). Holders whose rays meet no convex vertex stay where they hold.
+    """
+    if contact_every < 2:
+        raise ValueError(f"a held ray ring needs contact_every >= 2 (holders), got {contact_every}")
+    if hold_clearance < 0:
+        raise ValueError(f"hold_clearance must be >= 0, got {hold_clearance}")
+    base, contacts = ray_ring_plan(shape, n_fingers, radius, phase, stages, contact_every, options,
+                                   start_clearance, angles)
+    n = base.shape[1]
+    ring = float(np.linalg.norm(base[0, 0]))
+    dirs = base[0] / np.linalg.norm(base[0], axis=1, keepdims=True)
+    is_contact = [c is not None for c in contacts]
+    rows = [base[0].copy()]
+    squeeze = base[0].copy()
+    for k in range(n):
+        if is_contact[k]:
+            a = math.atan2(float(dirs[k, 1]), float(dirs[k, 0]))
+            squeeze[k] = min(ring, ray_contact(shape, a, radius, options.ray_hold_squeeze_gap)) * dirs[k]
+        else:
+            rows[0][k] = (ring + hold_clearance) * dirs[k]
+    for i in range(1, stages + 1):
+        row = rows[0].copy()
+        row[is_contact] = base[0][is_contact] + (i / stages) * (squeeze[is_contact] - base[0][is_contact])
+        rows.append(row)
+    final = rows[-1].copy()
+    clear_row, pre_row = rows[-1].copy(), rows[-1].copy()
+    out_contacts: list[Any] = list(contacts)
+    for k in range(n):
+        if is_contact[k]:
+            point = squeeze[k]
+            p, normal = snap_to_contact(shape, point, radius)
+            tangent = np.array([-normal[1], normal[0]])
+            if options.ray_contact_shift and not _at_corner(shape, p, radius):
+                p, normal = snap_to_contact(shape, p - options.ray_contact_shift * tangent, radius)
+            final[k] = p
+            continue
+        held = _vertex_contact(shape, radius, dirs[k], dirs[(k - 1) % n], options)
+        if held is None:
+            continue
+        clear_row[k], pre_row[k], final[k] = held
+    pts = np.array([final[k] for k in range(n) if is_contact[k] or not np.allclose(final[k], rows[-1][k])])
+    facets = iter(_facets_of(shape, pts))
+    for k in range(n):
+        touching = is_contact[k] or not np.allclose(final[k], rows[-1][k])
+        out_contacts[k] = (int(next(facets)), (float(final[k][0]), float(final[k][1]))) if touching else None
+    rows += [clear_row, pre_row, final]
+    return np.stack(rows), tuple(out_contacts)
+
+
+def _vertex_contact(shape: Shape, radius: float, direction: np.ndarray, previous: np.ndarray,
+                    options: RingOptions) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """For a holder on the ray ``direction``: (a point clear of the vertex its ray meets, the
+    pre-contact point, the contact point) on the edge before the vertex toward the finger on the
+    ray ``previous``, or None when the ray meets no convex vertex."""
+    a = math.atan2(float(direction[1]), float(direction[0]))
+    touch = ray_contact(shape, a, radius, 0.0) * direction
+    if not _at_convex_vertex(shape, touch, radius):
+        return None
+    poly = shape.polygon
+    b = np.array(nearest_points(poly.boundary, shapely.Point(float(touch[0]), float(touch[1])))[0].coords[0])
+    ring = np.asarray(poly.exterior.coords)[:-1]
+    i = int(np.argmin(np.linalg.norm(ring - b, axis=1)))
+    neighbours = [ring[i - 1], ring[(i + 1) % len(ring)]]
+    # the neighbouring vertex on the side of the previous finger's ray
+    side = max(neighbours, key=lambda v: float(np.dot((v - b) / np.linalg.norm(v - b), previous)))
+    along = (side - b) / np.linalg.norm(side - b)
+    near = b + options.ray_hold_vertex_offset * along + 1e-4 * direction
+    point, normal = snap_to_contact(shape, near, radius)
+    bisector = direction / np.linalg.norm(direction)
+    out = normal + bisector
+    clear = b + (radius + options.approach + 5e-3) * out / np.linalg.norm(out)
+    return clear, point + options.approach * normal, point

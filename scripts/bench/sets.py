@@ -131,6 +131,7 @@ def run_cell(
     ray_phases: tuple[float | str, ...] = (),
     uncertainty: str | None = None,
     ray_start_clearances: tuple[float, ...] = (),
+    ray_holds: tuple[float, ...] = (),
 ) -> Cell:
     """Search one shape with ``n`` fingers (in a worker process); optionally save its certificate.
 
@@ -139,7 +140,8 @@ def run_cell(
     request of a library cell (``Uncertainty.parse``, e.g. ``'5,5,180'``: every orientation with
     ±5 mm; the search stops at the first certificate that holds it); ``ray_start_clearances``
     (metres; empty: the ring's defaults): where the ray rings start, beyond the circumradius plus
-    the finger radius (negative: inside that circle, a cage of fewer orientations)."""
+    the finger radius (negative: inside that circle, a cage of fewer orientations); ``ray_holds``: the
+    ray rings' holder clearances (metres; :func:`certifier.planners.ring.held_ray_plan`, staged rings)."""
     from agents.plan_library import largest_seed_candidates, seed_candidates
     from certifier.geometry import get_shape
     from certifier.planners import PlanRequest, RingOptions
@@ -158,7 +160,7 @@ def run_cell(
     options = SearchOptions(time_budget=budget, growth_share=growth_share, grow=not ring_only)
     ring = None
     if ray_phases:
-        ring = RingOptions(ray_phases=tuple(ray_phases))
+        ring = RingOptions(ray_phases=tuple(ray_phases), ray_hold_clearances=tuple(ray_holds))
         if ray_start_clearances:
             ring = replace(ring, ray_start_clearances=tuple(ray_start_clearances))
     planners = default_planners(shape, req, seeds, ring)
@@ -309,6 +311,14 @@ def report(cells: list[Cell], args: argparse.Namespace) -> str:
             f" Ray rings start {', '.join(getattr(args, 'ray_start_clearances', []))} mm beyond the "
             "circumradius plus the finger radius (negative: inside that circle)."
             if getattr(args, "ray_start_clearances", [])
+            else ""
+        )
+        + (
+            f" Staged ray rings with holders {', '.join(f'{h:g}' for h in getattr(args, 'ray_hold', []))} mm "
+            "beyond the start circle (`--ray-hold`: the contact fingers close first while the others hold "
+            "the cage, then the holders move onto contacts beside their vertices; "
+            "`certifier.planners.ring.held_ray_plan`)."
+            if getattr(args, "ray_hold", [])
             else ""
         )
         + (
@@ -802,6 +812,14 @@ def main(argv: list[str] | None = None) -> int:
         "it (default: the ring's, 7.5 and 1)",
     )
     p.add_argument(
+        "--ray-hold",
+        type=float,
+        nargs="*",
+        default=[],
+        help="ray rings: also staged rings whose holders start this many mm beyond the start circle "
+        "(default: none)",
+    )
+    p.add_argument(
         "--uncertainty",
         default=None,
         help="library cells request this set ('X,Y,THETA' mm, mm, degrees, or 'all-orientations'; "
@@ -863,7 +881,7 @@ def main(argv: list[str] | None = None) -> int:
     shapes = shape_names() if args.shapes is None else args.shapes
     jobs = [
         (s, n, args.budget, None, not args.no_seeds, args.seed_largest, args.save, args.growth_share,
-         args.ring_only, phases, args.uncertainty, starts)
+         args.ring_only, phases, args.uncertainty, starts, tuple(h * 1e-3 for h in args.ray_hold))
         for s in shapes
         for n in args.fingers
     ]

@@ -1,0 +1,215 @@
+"""Every-orientation closings (issue #13): a pushing screen at every orientation, then the verifier.
+
+For each candidate closing of a library shape (ray rings of :mod:`certifier.planners.ring`: evenly
+spaced, grouped, and staged rings whose holders keep the cage while the contact fingers close
+first), two figures:
+
+* **Pushing screen** (:func:`push_screen`, not a proof): the trajectory cross-check's motion model
+  (:mod:`certifier.verify.crosscheck`: quasi-static pushing with a small outward drift, an
+  adversary pressing the object against the fingers) drives seeded poses at every orientation
+  (modulo the shape's rotational symmetry, ±1 mm in x and y, those collision-free at the first
+  waypoint) through the plan, with no reachable set to check against; counted: poses the fingers
+  jam (the linearised pose change is infeasible: a wedge or crush of that motion), poses that end
+  within 2 mm and 0.03 rad of the goal (modulo the symmetry), and the rest.
+* **Verifier** (``--verify``): :func:`certifier.verify.verify_plan` with its default configuration
+  (no wedge search, no time limit): the three verdicts and the invariance reason, which names where
+  the reachable set failed.
+
+A candidate the screen passes can still fail the verifier: the verifier's object may move anywhere
+in its free component (it can slip out between fingers that are still far apart and be trapped
+there later), the screen's object only drifts while it is pushed.
+
+    .venv/bin/python -m scripts.bench.orient --verify --doc docs/bench_orient.md
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import shapely
+
+from certifier.geometry import Shape, get_shape
+from certifier.geometry.symmetry import symmetry_group
+from certifier.jsonio import atomic_write
+
+
+@dataclass(frozen=True)
+class ScreenOptions:
+    """Poses and motion model of :func:`push_screen` (metres, radians)."""
+
+    poses: int = 120
+    xy: float = 1e-3
+    drift: float = 2e-5
+    model_step: float = 2e-4
+    seed: int = 0
+    goal_tol: tuple[float, float] = (2e-3, 0.03)
+
+
+def push_screen(shape: Shape, waypoints: np.ndarray, radius: float,
+                options: ScreenOptions = ScreenOptions()) -> dict[str, object]:
+    """The pushing screen of one plan (module docstring): counts of poses, jammed, at the goal, other,
+    and the initial orientations (degrees) of the first jammed poses with the segment of each jam."""
+    from certifier.verify.crosscheck import CrosscheckConfig, crosscheck_records
+    from certifier.verify.exact import finger_clearances
+    from certifier.verify.plan import ReachRecord
+
+    w = np.asarray(waypoints, dtype=float)
+    if w.ndim != 3 or w.shape[0] < 2 or w.shape[2] != 2:
+        raise ValueError(f"waypoints must be (T+1, N, 2) with T >= 1, got {w.shape}")
+    k = symmetry_group(shape).order
+    rng = np.random.default_rng(options.seed)
+    n = options.poses
+    q = np.column_stack([rng.uniform(-options.xy, options.xy, n), rng.uniform(-options.xy, options.xy, n),
+                         np.linspace(-math.pi / k, math.pi / k, n, endpoint=False)])
+    q = q[finger_clearances(shape, w[0], radius, q).min(axis=1) > 0]
+    everything = {0: shapely.box(-1.0, -1.0, 1.0, 1.0)}  # one orientation interval: no reach check
+
+    def record(kind: str, index: int, seg: int, s0: float, s1: float, row: int) -> ReachRecord:
+        return ReachRecord(kind, index, seg, s0, seg, s1, w[row], 0.0, 1, everything)
+
+    last = len(w) - 1
+    records = ([record("initial", 0, 0, 0.0, 0.0, 0)]
+               + [record("window", t + 1, t, 0.0, 1.0, t) for t in range(last)]
+               + [record("final", last + 1, last, 0.0, 0.0, last)])
+    cfg = CrosscheckConfig(model_step=options.model_step, wander=options.drift,
+                           drift="outward" if options.drift else "random")
+    res = crosscheck_records(shape, w, radius, records, q, options.goal_tol, (0.0, 0.0, 0.0), cfg,
+                             seed=options.seed)
+    at_goal = (~res.jammed) & (res.final_xy <= options.goal_tol[0]) & (res.final_theta <= options.goal_tol[1])
+    jams = res.worst.get("jams", [])
+    return {
+        "poses": len(q),
+        "jammed": int(res.jammed.sum()),
+        "at_goal": int(at_goal.sum()),
+        "other": int(((~res.jammed) & ~at_goal).sum()),
+        "jam_segments": sorted({int(j["segment"]) for j in jams}),
+        "jam_theta_deg": [round(math.degrees(j["initial_pose"][2]), 1) for j in jams[:3]],
+    }
+
+
+@dataclass(frozen=True)
+class Closing:
+    """One candidate: its shape, a label, and how to build its waypoints (radius -> (T+1, N, 2))."""
+
+    shape: str
+    label: str
+    build: Callable[[float], np.ndarray]
+
+
+def closings() -> list[Closing]:
+    """The candidates of docs/bench_orient.md (the shapes' feature phases, module docstring)."""
+    from certifier.planners.ring import RingOptions, grouped_angles, held_ray_plan, ray_ring_plan
+
+    o = RingOptions()
+    deg = math.radians
+    out: list[Closing] = []
+
+    def ray(shape: str, n: int, phase: float, every: int, clear: float, angles: list[float] | None = None,
+            label: str = "") -> None:
+        s = get_shape(shape)
+        name = f"ray ring N={n}, phase {phase:g}°, every {every}, start +{clear * 1e3:g} mm"
+        out.append(Closing(shape, label or name,
+                           lambda r: ray_ring_plan(s, n, r, deg(phase), 3, every, o, clear, angles)[0]))
+
+    def held(shape: str, n: int, phase: float, clear: float, hold: float) -> None:
+        s = get_shape(shape)
+        out.append(Closing(shape, f"held ray ring N={n}, phase {phase:g}°, start +{clear * 1e3:g} mm, "
+                           f"holders +{hold * 1e3:g} mm",
+                           lambda r: held_ray_plan(s, n, r, deg(phase), 3, 2, o, clear, hold)[0]))
+
+    for every in (2, 1):
+        ray("triangle", 6, -90, every, 1e-3)
+    for d in (20, 40):
+        ang = grouped_angles(deg(-90), 3, (0.0, deg(d)))
+        ray("triangle", 6, -90, 1, 1e-3, ang,
+            f"grouped ring N=6 (3 pairs 0°/{d}°), phase -90°, every 1, start +1 mm")
+    for clear, hold in ((1e-3, 0.0), (1e-3, 10e-3), (1e-3, 22.8e-3), (7.5e-3, 16.3e-3)):
+        held("triangle", 6, -90, clear, hold)
+    for n, phase in ((3, 45), (3, 15), (4, 45), (4, 0), (8, 0)):
+        ray("cross", n, phase, 1, 1e-3)
+    held("cross", 8, 45, 1e-3, 10e-3)
+    return out
+
+
+def run(verify: bool, options: ScreenOptions, shapes: list[str] | None) -> list[dict[str, object]]:
+    """Screen (and verify) every candidate, in order."""
+    from certifier.constants import DEFAULTS
+    from certifier.verify.plan import verify_plan
+    from certifier.verify.types import VerifierConfig
+
+    rows = []
+    for c in closings():
+        if shapes and c.shape not in shapes:
+            continue
+        shape = get_shape(c.shape)
+        w = c.build(DEFAULTS.finger_radius)
+        t0 = time.perf_counter()
+        row: dict[str, object] = {"shape": c.shape, "candidate": c.label, "fingers": w.shape[1],
+                                  **push_screen(shape, w, DEFAULTS.finger_radius, options),
+                                  "screen_s": round(time.perf_counter() - t0, 1)}
+        if verify:
+            t0 = time.perf_counter()
+            res = verify_plan(shape, w, DEFAULTS.finger_radius, config=VerifierConfig())
+            row.update({"invariance": res.invariance.verdict.value,
+                        "convergence": res.convergence.verdict.value,
+                        "observability": res.observability.verdict.value,
+                        "why": res.invariance.reason.split(";")[0][:230],
+                        "verify_s": round(time.perf_counter() - t0, 1)})
+        print(row, flush=True)
+        rows.append(row)
+    return rows
+
+
+def report(rows: list[dict[str, object]], argv: list[str], options: ScreenOptions) -> str:
+    """docs/bench_orient.md from the rows."""
+    head = ["shape", "candidate", "N", "screen: jammed / at goal / other of poses", "jam segments",
+            "invariance", "convergence", "observability", "verifier: where invariance failed", "verify s"]
+    lines = [
+        "# Every-orientation closings: pushing screen and verifier",
+        "",
+        f"`python -m scripts.bench.orient {' '.join(argv)}` on this machine (2 shared cores, one process, "
+        "`nice -n 19`). Written by the script; see its docstring for the screen's model "
+        f"({options.poses} poses at every orientation modulo the symmetry, ±{options.xy * 1e3:g} mm, "
+        f"outward drift {options.drift * 1e3:g} mm per instant) and the verifier's run (default "
+        "configuration, no wedge search). The screen is not a proof; only the verifier's verdicts count.",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|" + "---|" * len(head),
+    ]
+    for r in rows:
+        screen = f"{r['jammed']} / {r['at_goal']} / {r['other']} of {r['poses']}"
+        segs = ", ".join(str(s) for s in r["jam_segments"]) or "–"
+        lines.append("| " + " | ".join(str(v) for v in (
+            r["shape"], r["candidate"], r["fingers"], screen, segs, r.get("invariance", "–"),
+            r.get("convergence", "–"), r.get("observability", "–"), str(r.get("why", "–")).replace("|", "/"),
+            r.get("verify_s", "–"))) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the screen (module docstring)."""
+    p = argparse.ArgumentParser(prog="python -m scripts.bench.orient", description=__doc__.split("\n\n")[0])
+    p.add_argument("--verify", action="store_true", help="also run the verifier on every candidate")
+    p.add_argument("--shapes", nargs="*", default=None, help="only these shapes")
+    p.add_argument("--poses", type=int, default=ScreenOptions.poses, help="screen poses per candidate")
+    p.add_argument("--doc", default=None, help="write the markdown report here")
+    args = p.parse_args(argv)
+    if args.poses < 1:
+        p.error("--poses must be >= 1")
+    options = ScreenOptions(poses=args.poses)
+    rows = run(args.verify, options, args.shapes)
+    if args.doc:
+        atomic_write(Path(args.doc), report(rows, list(sys.argv[1:] if argv is None else argv), options))
+        print(f"wrote {args.doc}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
