@@ -94,3 +94,13 @@ def test_push_screen_passes_the_held_triangle_ring_and_jams_the_cross_tip_pinch(
     assert f"| cross | x | 4 | {counts} | 0 |" in text
     with pytest.raises(ValueError, match="waypoints"):
         push_screen(cross, w[:1], R, opts)
+
+
+def test_orient_benchmark_runs_at_tiny_size(tmp_path) -> None:
+    from scripts.bench.orient import main
+
+    doc = tmp_path / "orient.md"
+    assert main(["--shapes", "triangle", "--poses", "4", "--doc", str(doc)]) == 0
+    text = doc.read_text()
+    assert "| triangle | held ray ring N=6" in text and "| triangle | cage first: 4-finger ring" in text
+    assert "| cross |" not in text  # only the shapes asked for

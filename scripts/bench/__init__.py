@@ -15,6 +15,7 @@ BENCHMARKS = {
     "crosscheck": "sampled motions of every shipped certificate against the verifier's reachable sets",
     "crush": "cost and statistics of the verifier's crush proof on the shipped certificates",
     "oracle": "reward oracle cost and agreement with the verifier",
+    "orient": "every-orientation closings: a pushing screen at every orientation, then the verifier",
     "validate": "simulated episodes per shipped certificate inside and outside its set (Fig. 3-8/3-9)",
     "executor": "library-build speed-up of 2 workers over 1, per-task overhead of Ray vs the process pool",
     "sets": "largest certified initial sets found by the search, per shape and finger count",

@@ -2,7 +2,8 @@
 
 For each candidate closing of a library shape (ray rings of :mod:`certifier.planners.ring`: evenly
 spaced, grouped, and staged rings whose holders keep the cage while the contact fingers close
-first), two figures:
+first; and cage-first connections, :mod:`certifier.planners.cagefirst`'s schedules, from a ring
+that cages every orientation onto the shape's shipped largest-set plan), two figures:
 
 * **Pushing screen** (:func:`push_screen`, not a proof): the trajectory cross-check's motion model
   (:mod:`certifier.verify.crosscheck`: quasi-static pushing with a small outward drift, an
@@ -25,6 +26,7 @@ there later), the screen's object only drifts while it is pushed.
 from __future__ import annotations
 
 import argparse
+import itertools
 import math
 import sys
 import time
@@ -135,7 +137,50 @@ def closings() -> list[Closing]:
     for n, phase in ((3, 45), (3, 15), (4, 45), (4, 0), (8, 0)):
         ray("cross", n, phase, 1, 1e-3)
     held("cross", 8, 45, 1e-3, 10e-3)
+    for shape, phase in (("triangle", 0.0), ("cross", 45.0)):
+        out += cage_first(shape, phase)
     return out
+
+
+def cage_first(shape_name: str, phase: float, clearance: float = 1e-3) -> list[Closing]:
+    """Cage-first connections (:mod:`certifier.planners.cagefirst`'s schedules) from a 4-finger ring
+    clearing every orientation by ``clearance`` (first finger at ``phase`` degrees) onto the first
+    waypoint of the shape's shipped largest-set plan, then that plan: all fingers at once, one at a
+    time (longest travel first), and each split into two pairs (either pair first)."""
+    from agents.plan_library import largest_plan
+    from certifier.planners.cagefirst import _Order, matched, staged
+
+    shape = get_shape(shape_name)
+    plan = largest_plan(shape_name)
+    seed = np.asarray(plan.waypoints, dtype=float)
+    n, r0 = seed.shape[1], plan.finger_radius
+    out: list[Closing] = []
+    start = matched(_ring(shape, n, r0, math.radians(phase), clearance), seed[0])
+
+    def add(label: str, order: _Order | None) -> None:
+        def build(r: float) -> np.ndarray:
+            if not math.isclose(r, r0):
+                raise ValueError(f"the shipped plan's finger radius is {r0}, not {r}")
+            return np.concatenate([staged(start, seed[0], order), seed[1:]])
+
+        out.append(Closing(shape_name, f"cage first: {n}-finger ring (phase {phase:g}°, "
+                           f"+{clearance * 1e3:g} mm) onto the shipped largest plan, {label}", build))
+
+    travel = np.linalg.norm(start - seed[0], axis=1)
+    add("all at once", None)
+    longest = [int(i) for i in np.argsort(-travel)]
+    add("one at a time " + "-".join(map(str, longest)), _Order([(i,) for i in longest], 1))
+    for pair in itertools.combinations(range(n), 2):
+        rest = tuple(i for i in range(n) if i not in pair)
+        add(f"pair {pair[0]}{pair[1]} first", _Order([pair, rest], 1))
+    return out
+
+
+def _ring(shape: Shape, n: int, radius: float, phase: float, clearance: float) -> np.ndarray:
+    """N evenly spaced fingers (the first at ``phase`` radians) ``clearance`` beyond the circumradius."""
+    r = shape.circumradius + radius + clearance
+    a = phase + 2 * math.pi * np.arange(n) / n
+    return np.column_stack([r * np.cos(a), r * np.sin(a)])
 
 
 def run(verify: bool, options: ScreenOptions, shapes: list[str] | None) -> list[dict[str, object]]:
