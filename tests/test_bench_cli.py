@@ -98,6 +98,14 @@ def test_bench_validate_runs_at_tiny_size(tmp_path):
     assert int(certified["successes"]) == 2  # the expert inside its certified set
 
 
+def test_bench_validate_scales_an_every_orientation_set_to_at_most_180_degrees(tmp_path):
+    out = tmp_path / "val"
+    assert main(["bench", "validate", "--largest", "--episodes", "1", "--scales", "2", "--shapes", "square",
+                 "--out", str(out)]) == 0  # the square's largest set holds every orientation
+    (box,) = [r for r in _csv(out / "summary.csv") if r["pose_set"] == "box x2"]
+    assert box["spec"].endswith(",180.0000")
+
+
 def test_bench_executor_overhead_runs_at_tiny_size(tmp_path):
     doc, raw = tmp_path / "ex.md", tmp_path / "ex.json"
     assert main(["bench", "executor", "--skip-speedup", "--empty", "3", "--repeats", "1",

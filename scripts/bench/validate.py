@@ -3,9 +3,9 @@
 For every library shape with a shipped certificate: the certified expert runs from ``--episodes``
 initial poses drawn from the certified initial set, and from the same number drawn from pose boxes
 ``k`` times the certified set's extent (``k`` in ``--scales``; box half-widths are the set's largest
-|x|, |y| and |θ|) to show where the guarantee ends; the in-set poses are also run to completion
-(no early success termination) to compare the final error with the certified bound. Writes
-``episodes.csv`` (every episode), ``summary.csv`` (one row per shape and pose set) and
+|x|, |y| and |θ|, the orientation at most ±180°) to show where the guarantee ends; the in-set poses
+are also run to completion (no early success termination) to compare the final error with the
+certified bound. Writes ``episodes.csv`` (every episode), ``summary.csv`` (one row per shape and pose set) and
 ``validation.png`` (success rate against the box scale, and the distribution of the final pose
 error of the completed in-set runs) to ``--out``. ``--files`` validates certificate files instead
 (each loaded only if its verdicts are all CERTIFIED; the rows are named by the file's stem).
@@ -24,6 +24,11 @@ from pathlib import Path
 import numpy as np
 
 from scripts.common import use_file_backend
+
+
+def _degrees(half_width: float) -> float:
+    """An orientation half-width in degrees, at most 180 (a scaled every-orientation set)."""
+    return min(math.degrees(half_width), 180.0)
 
 
 def set_extent(initial_set) -> tuple[float, float, float]:
@@ -69,7 +74,7 @@ def main(argv: list[str] | None = None) -> int:
         cert = plans[name] or library_plan(name, "largest" if args.largest else "mip")
         ex, ey, eth = set_extent(cert.initial_set)
         sets = [("certified", "certified", 1.0), ("to completion", "certified", 1.0)] + [
-            (f"box x{k:g}", f"box:{k * ex * 1e3:.4f},{k * ey * 1e3:.4f},{math.degrees(k * eth):.4f}", k)
+            (f"box x{k:g}", f"box:{k * ex * 1e3:.4f},{k * ey * 1e3:.4f},{_degrees(k * eth):.4f}", k)
             for k in args.scales
         ]
         for label, spec, k in sets:
