@@ -23,11 +23,16 @@ from typing import Any
 
 import numpy as np
 
+from agents.learn.hyperparams import HYPERPARAMS_DIR, load_shape_settings, parse_settings
 from agents.learn.train import EVAL_SEED0, TrainSpec
 from agents.plan_library import PLAN_CHOICES
 from scripts.common import use_file_backend
+from scripts.learning_records import archive_records
 
 DEFAULT_OUT = Path("out/learning")
+#: Settings trials (``run --set``), one run directory each, and their place in the archive.
+DEFAULT_TRIALS = Path("out/trials")
+TRIALS_DIR = "trials"
 DOC = Path("docs/learning.md")
 FIGURE = Path("docs/img/learning_curves.png")
 #: Final evaluation episodes per run (fixed seeds EVAL_SEED0...).
@@ -47,8 +52,8 @@ GOAL_SPEC = TrainSpec(
     goal_cost=0.1,
     failure_penalty=2.0,
     episode_steps=15,
-    steps=1_000_000,
-    eval_freq=50_000,
+    steps=300_000,
+    eval_freq=25_000,
     eval_episodes=FINAL_EPISODES,
     hyperparams=GOAL,
 )
@@ -141,33 +146,43 @@ VARIANTS: dict[str, tuple[str, TrainSpec]] = {
         "plain PPO (no expert): sparse reward + goal-grasp shaping 1.0 only, 40-step episodes, "
         "hyperparams/ppo_goal.yml (the goal-grasp variant without its goal cost, failure penalty "
         "and shorter episodes)",
-        replace(GOAL_SPEC, goal_cost=0.0, failure_penalty=0.0, episode_steps=40, steps=300_000,
-                eval_freq=25_000),
+        replace(GOAL_SPEC, goal_cost=0.0, failure_penalty=0.0, episode_steps=40),
     ),
     "ppo-goal": (
         "plain PPO (no expert, no demonstrations, proprio observations): sparse reward + goal-grasp "
         "shaping 1.0 + goal-grasp cost 0.1 per step + failure penalty 2, 15-step episodes, "
-        "hyperparams/ppo_goal.yml",
+        "300 k steps, hyperparams/ppo_goal.yml",
         GOAL_SPEC,
     ),
     "ppo-goal-no-shaping": (
-        "ablation of ppo-goal: without the potential-based shaping, 300 k steps",
-        replace(GOAL_SPEC, shaping=0.0, steps=300_000, eval_freq=25_000),
+        "ablation of ppo-goal: without the potential-based shaping",
+        replace(GOAL_SPEC, shaping=0.0),
     ),
     "ppo-goal-40-steps": (
-        "ablation of ppo-goal: 40-step episodes, 300 k steps",
-        replace(GOAL_SPEC, episode_steps=40, steps=300_000, eval_freq=25_000),
+        "ablation of ppo-goal: 40-step episodes",
+        replace(GOAL_SPEC, episode_steps=40),
     ),
 }
 #: The library shapes other than the square that the goal-grasp variant runs on (``ppo-goal-SHAPE``).
 GOAL_SHAPES = ("T", "rectangle", "triangle", "L", "I-beam", "hourglass", "U", "cross")
-VARIANTS.update({
-    f"ppo-goal-{shape}": (
-        f"the goal-grasp variant on the {shape} (its largest certified set), 300 k steps",
-        replace(GOAL_SPEC, shape=shape, steps=300_000, eval_freq=25_000),
-    )
-    for shape in GOAL_SHAPES
-})
+#: Per-shape settings of ``ppo-goal-SHAPE`` where the shared ones of :data:`GOAL_SPEC` fail (data,
+#: measured in docs/learning.md): shape -> TrainSpec fields.
+GOAL_SHAPE_SETTINGS = HYPERPARAMS_DIR / "ppo_goal_shapes.yml"
+
+
+def _goal_variant(shape: str, settings: dict[str, Any]) -> tuple[str, TrainSpec]:
+    """The goal-grasp variant on ``shape`` (300 k steps) with its per-shape ``settings``."""
+    spec = replace(GOAL_SPEC, shape=shape, steps=300_000, eval_freq=25_000, **settings)
+    what = f"the goal-grasp variant on the {shape} (its largest certified set), {spec.steps // 1000} k steps"
+    if settings:
+        what += ", per-shape settings " + ", ".join(f"{k} {v}" for k, v in settings.items()) + (
+            f" ({GOAL_SHAPE_SETTINGS.parent.name}/{GOAL_SHAPE_SETTINGS.name})")
+    return what, spec
+
+
+_SHAPE_SETTINGS = load_shape_settings(GOAL_SHAPE_SETTINGS)
+VARIANTS.update({f"ppo-goal-{shape}": _goal_variant(shape, _SHAPE_SETTINGS.get(shape, {}))
+                 for shape in GOAL_SHAPES})
 
 
 def _wilson(k: int, n: int) -> tuple[float, float]:
@@ -199,14 +214,18 @@ def expert_success(spec: TrainSpec, episodes: int, plan: str = "largest") -> int
     return round(rate * episodes)
 
 
-def run(variants: list[str], seeds: list[int], out: Path, plan: str = "largest") -> None:
-    """Train every (variant, seed), then evaluate the expert per variant; appends to ``OUT/runs.jsonl``."""
+def run(variants: list[str], seeds: list[int], out: Path, plan: str = "largest",
+        overrides: dict[str, Any] | None = None) -> None:
+    """Train every (variant, seed), then evaluate the expert per variant; appends to ``OUT/runs.jsonl``.
+    ``overrides`` (TrainSpec fields, e.g. from ``--set``) replace the variants' settings: a trial of
+    other settings, recorded in each row."""
     from agents.evaluate import load_certificate
     from agents.learn.train import train_agent
 
     out.mkdir(parents=True, exist_ok=True)
+    overrides = overrides or {}
     for v in variants:
-        _, base = VARIANTS[v]
+        base = replace(VARIANTS[v][1], **overrides)
         cert = load_certificate(base.shape, None, plan)
         for seed in seeds:
             spec = replace(base, seed=seed)
@@ -221,13 +240,17 @@ def run(variants: list[str], seeds: list[int], out: Path, plan: str = "largest")
                 "total_seconds": time.time() - t0,
                 "final_success": s["final_eval_success"],
                 "episodes": spec.eval_episodes,
+                "episode_steps": spec.episode_steps,
+                "certificate_digest": s["certificate_digest"],
+                **({"overrides": overrides} if overrides else {}),
             }
             print(json.dumps(row), flush=True)
             with open(out / "runs.jsonl", "a") as fh:
                 fh.write(json.dumps(row) + "\n")
         k = expert_success(base, base.eval_episodes, plan)
         with open(out / "expert.jsonl", "a") as fh:
-            fh.write(json.dumps({"variant": v, "successes": k, "episodes": base.eval_episodes}) + "\n")
+            fh.write(json.dumps({"variant": v, "successes": k, "episodes": base.eval_episodes,
+                                 "certificate_digest": cert.digest()}) + "\n")
 
 
 #: Exploration noise levels (std of the Gaussian action, in units of the speed limit) of ``diagnose``.
@@ -436,10 +459,13 @@ def plain_outcomes(out: Path, plan: str = "largest") -> None:
         _, spec = VARIANTS[v]
         cert = load_certificate(spec.shape, None, plan)
         goal = np.asarray(cert.waypoints, float)[-1]
-        env = env_factory(spec.shape, cert, "sparse", spec.episode_steps)()
         for model in sorted((out / "models" / v).glob(f"seed*/{spec.shape}/{spec.name}/model.zip")):
+            # the episode length the model was trained with (a --set trial may differ from VARIANTS)
+            trained = json.loads((model.parent / "train.json").read_text())["spec"]
+            env = env_factory(spec.shape, cert, "sparse", int(trained["episode_steps"]))()
             agent = SB3Agent.load(model, int(cert.n_fingers), 1, v, spec.algo)
-            dist, err, ends = [], [], {"successes": 0, "crushed": 0, "timed_out": 0, "escaped": 0}
+            dist, err = [], []
+            ends = {"successes": 0, "success_at_limit": 0, "crushed": 0, "timed_out": 0, "escaped": 0}
             for s in range(EVAL_SEED0, EVAL_SEED0 + FINAL_EPISODES):
                 obs, info = env.reset(seed=s)
                 agent.reset(s)
@@ -452,6 +478,7 @@ def plain_outcomes(out: Path, plan: str = "largest") -> None:
                 end = ("successes" if info["is_success"] else "crushed" if info["crushed"]
                        else "escaped" if te else "timed_out")
                 ends[end] += 1
+                ends["success_at_limit"] += bool(info["is_success"] and not te)
             rows.append(
                 {
                     "variant": v,
@@ -474,16 +501,19 @@ def _plain_table(out: Path) -> str:
         return ""
     lines = [
         "| variant | seed | final distance of each finger to its goal position, median mm "
-        "| object error median mm | success | crushed | timed out without success |",
-        "|---|---|---|---|---|---|---|",
+        "| object error median mm | success | of which at the step limit | crushed "
+        "| timed out without success |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for line in path.read_text().splitlines():
         r = json.loads(line)
         d = ", ".join(f"{x:.2f}" for x in r["finger_goal_mm"])
-        timed = f"{r['timed_out']}/{r['episodes']}" if "timed_out" in r else "–"
+        n = r["episodes"]
+        timed = f"{r['timed_out']}/{n}" if "timed_out" in r else "–"
+        limit = f"{r['success_at_limit']}/{n}" if "success_at_limit" in r else "–"
         lines.append(
             f"| {r['variant']} | {r['seed']} | {d} | {r['object_error_mm']:.2f} | "
-            f"{r['successes']}/{r['episodes']} | {r['crushed']}/{r['episodes']} | {timed} |"
+            f"{r['successes']}/{n} | {limit} | {r['crushed']}/{n} | {timed} |"
         )
     return PLAIN_TEXT.format(table="\n".join(lines), n=FINAL_EPISODES)
 
@@ -492,7 +522,9 @@ PLAIN_TEXT = """
 ### Where the plain RL agents' episodes end
 
 The final models of the variants trained without the expert, on the {n} final-evaluation
-episodes (`python -m scripts.learning outcomes`):
+episodes (`python -m scripts.learning outcomes`). "At the step limit": successes judged at the
+episode's last step while the hand was still moving (the environment ends an episode on success
+only once the hand is at rest; at the time limit it judges the state as it is).
 
 {table}
 """
@@ -648,8 +680,11 @@ def results_tables(out: Path) -> tuple[str, str]:
 
 #: Rows of the tables this report generated from the runs on the square's MIP plan (their training
 #: logs were not kept) and the figure drawn from them; :func:`report` appends them as they are.
-ARCHIVE = Path("docs/data/learning_mip")
-ARCHIVE_FIGURE = Path("docs/img/learning_curves_mip.png")
+MIP_ARCHIVE = Path("docs/data/learning_mip")
+#: The records of the runs on the largest certified sets (:mod:`scripts.learning_records`): the
+#: report writes the page from them.
+ARCHIVE = Path("docs/data/learning_largest")
+MIP_FIGURE = Path("docs/img/learning_curves_mip.png")
 
 
 def _relative(path: Path, doc: Path) -> Path:
@@ -670,7 +705,7 @@ def archived_section(archive: Path, doc: Path) -> str:
         diag=diag.replace("\n## ", "\n### ").strip(),
         cross=_cross_table(archive).replace("\n### ", "\n#### ") + _plain_table(archive).replace(
             "\n### ", "\n#### "),
-        figure=_relative(ARCHIVE_FIGURE, doc).as_posix(),
+        figure=_relative(MIP_FIGURE, doc).as_posix(),
     )
 
 
@@ -700,7 +735,44 @@ Per run:
 """
 
 
-def report(out: Path, doc: Path, figure: Path, archive: Path | None = ARCHIVE) -> str:
+def trials_section(trials: Path) -> str:
+    """The table of the settings trials archived under ``trials/TAG/`` (each a run directory of
+    ``run --set ...``: its ``runs.jsonl`` and, from ``outcomes``, its ``plain.jsonl``), or ""."""
+    lines = []
+    for d in sorted(p for p in trials.glob("*") if (p / "runs.jsonl").is_file()):
+        ends = _latest(d / "plain.jsonl", "run")
+        for key, r in sorted(_latest(d / "runs.jsonl", "run").items()):
+            n = r["episodes"]
+            e = ends.get(key)
+            settings = ", ".join(f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}"
+                                 for k, v in (r.get("overrides") or {}).items()) or "the shared ones"
+            how = "–"
+            if e is not None:
+                how = (f"{e['crushed']} crushed, {e['timed_out']} timed out, "
+                       f"{e.get('success_at_limit', 0)} of the successes at the step limit; fingers "
+                       + ", ".join(f"{x:.2f}" for x in e["finger_goal_mm"]) + " mm from their goal")
+            lines.append(f"| {d.name} | {r['variant']} | {settings} | {r['seed']} | {r['env_steps']} | "
+                         f"{round(r['final_success'] * n)}/{n} | {how} |")
+    if not lines:
+        return ""
+    head = ["| trial | variant | settings (replacing the variant's) | seed | env steps | success "
+            "| how the episodes end (median finger distances) |", "|---|---|---|---|---|---|---|"]
+    return TRIALS.format(table="\n".join(head + lines), archive=trials.as_posix(), n=FINAL_EPISODES)
+
+
+TRIALS = """
+### Per-shape settings tried
+
+Runs of `python -m scripts.learning run --variants ppo-goal-SHAPE --seeds 0 --set KEY=VALUE ...
+--out out/trials/TAG` (then `outcomes --out out/trials/TAG`), on the same {n} final-evaluation
+episodes, archived in `{archive}/TAG/`; the chosen settings are in `hyperparams/ppo_goal_shapes.yml`
+and their runs in the tables above.
+
+{table}
+"""
+
+
+def report(out: Path, doc: Path, figure: Path, archive: Path | None = MIP_ARCHIVE) -> str:
     """The generated part of docs/learning.md from ``OUT/runs.jsonl`` and ``OUT/expert.jsonl`` (and
     the other logs of ``OUT``), the figure, and the archived runs of ``archive``."""
     pooled, table = results_tables(out)
@@ -710,8 +782,13 @@ def report(out: Path, doc: Path, figure: Path, archive: Path | None = ARCHIVE) -
         for v, (what, s) in VARIANTS.items()
     )
     diag = (out / "diagnosis.md").read_text() if (out / "diagnosis.md").is_file() else ""
+    from scripts.learning_compare import COMPARE_FILE, compare_section
+    from scripts.learning_records import RECORD_KEYS, merge_rows, read_rows
+
+    compared = merge_rows(read_rows(out / COMPARE_FILE), [], RECORD_KEYS[COMPARE_FILE])
     text = diag + TEMPLATE.format(
-        cross=_cross_table(out) + _plain_table(out),
+        cross=_cross_table(out) + _plain_table(out) + trials_section(out / TRIALS_DIR)
+        + compare_section(compared),
         pooled=pooled,
         table=table,
         specs=specs,
@@ -724,20 +801,37 @@ def main(argv: list[str] | None = None) -> int:
     """``run``, ``diagnose``, ``cross``, ``outcomes`` or ``report``."""
     use_file_backend()
     p = argparse.ArgumentParser(prog="python -m scripts.learning", description=__doc__.splitlines()[0])
-    p.add_argument("command", choices=("run", "diagnose", "cross", "outcomes", "report"))
+    p.add_argument("command", choices=("run", "diagnose", "cross", "outcomes", "compare", "report"))
     p.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=list(VARIANTS))
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     p.add_argument("--out", type=Path, default=DEFAULT_OUT)
     p.add_argument("--doc", type=Path, default=DOC)
+    p.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE", dest="overrides",
+                   help="run: other settings for the variants (TrainSpec fields of "
+                   "hyperparams/ppo_goal_shapes.yml), recorded in runs.jsonl; use another --out")
+    p.add_argument("--archive", type=Path, default=ARCHIVE,
+                   help="report: the archive the records of --out are merged into and the page is "
+                   f"written from (default {ARCHIVE})")
+    p.add_argument("--trials", type=Path, default=DEFAULT_TRIALS,
+                   help="report: directory of settings trials (one run directory per trial, "
+                   f"archived under ARCHIVE/{TRIALS_DIR}/; default {DEFAULT_TRIALS})")
+    p.add_argument("--figure", type=Path, default=FIGURE, help=f"report: the figure (default {FIGURE})")
+    p.add_argument("--seed", type=int, default=0, help="compare: the harness's pose seed (default 0)")
     p.add_argument("--plan", choices=PLAN_CHOICES, default=PLAN_CHOICES[0],
                    help="the square's shipped certificate (the runs of docs/learning.md used 'mip')")
     args = p.parse_args(argv)
     if args.command == "run":
-        run(args.variants, args.seeds, args.out, args.plan)
+        run(args.variants, args.seeds, args.out, args.plan, parse_settings(args.overrides))
         return 0
     if args.command == "cross":
         cross(args.out, plan=args.plan)
         plain_outcomes(args.out, args.plan)
+        return 0
+    if args.command == "compare":
+        from scripts.learning_compare import compare
+
+        goal = [v for v in args.variants if v == "ppo-goal" or v.removeprefix("ppo-goal-") in GOAL_SHAPES]
+        compare(args.out, goal, args.seeds, args.seed)
         return 0
     if args.command == "outcomes":
         plain_outcomes(args.out, args.plan)
@@ -748,7 +842,11 @@ def main(argv: list[str] | None = None) -> int:
         (args.out / "diagnosis.md").write_text(text)
         print(text)
         return 0
-    text = report(args.out, args.doc, FIGURE)
+    if (args.out / "runs.jsonl").is_file():
+        archive_records(args.out, args.archive)
+    for trial in sorted(p for p in args.trials.glob("*") if (p / "runs.jsonl").is_file()):
+        archive_records(trial, args.archive / TRIALS_DIR / trial.name)
+    text = report(args.archive, args.doc, args.figure)
     start = args.doc.read_text().split(GENERATED)[0] if args.doc.is_file() else ""
     tmp = args.doc.with_suffix(".tmp")
     tmp.write_text(start + GENERATED + "\n" + text)

@@ -50,18 +50,18 @@ def test_report_appends_the_archived_runs_and_the_plain_outcomes(tmp_path):
     text = learning.report(tmp_path, tmp_path / "learning.md", tmp_path / "c.png", archive)
     main, earlier = text.split("## Earlier runs on the square's MIP plan")
     assert "| residual | 3 | 285/300 = 95% [92, 97]" in main and "| ppo-curriculum |" not in main
-    assert "| ppo-goal | 1 | 0.10, 0.20, 0.30, 0.40 | 0.05 | 97/100 | 2/100 | 1/100 |" in main
+    assert "| ppo-goal | 1 | 0.10, 0.20, 0.30, 0.40 | 0.05 | 97/100 | – | 2/100 | 1/100 |" in main
     assert "| ppo-curriculum | 1 | 0/100 = 0% [0, 4] | 0% | – |" in earlier
-    assert "| ppo-curriculum | 0 | 1.00, 2.00, 3.00, 4.00 | 1.50 | 0/100 | 0/100 | – |" in earlier
+    assert "| ppo-curriculum | 0 | 1.00, 2.00, 3.00, 4.00 | 1.50 | 0/100 | – | 0/100 | – |" in earlier
     assert "| residual |" not in earlier
     alone = learning.report(tmp_path, tmp_path / "learning.md", tmp_path / "c.png", tmp_path / "none")
     assert alone.strip() == main.strip()  # no archive: no section
 
 
 def test_the_shipped_archive_matches_the_variants():
-    rows = [json.loads(line) for line in (learning.ARCHIVE / "runs.jsonl").read_text().splitlines()]
+    rows = [json.loads(line) for line in (learning.MIP_ARCHIVE / "runs.jsonl").read_text().splitlines()]
     assert {r["variant"] for r in rows} <= set(learning.VARIANTS) and len(rows) == 9
-    assert learning.ARCHIVE_FIGURE.is_file()
+    assert learning.MIP_FIGURE.is_file()
 
 
 def test_straight_to_goal_grasp_must_stop_on_the_goal_grasp():

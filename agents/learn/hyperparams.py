@@ -149,3 +149,73 @@ def load_imitation_hyperparams(algo: str, env_id: str, path: str | Path | None =
             value = float(value)
         out[IMITATION_KEYS.get(key, key)] = value
     return out
+
+
+#: Fields of :class:`agents.learn.train.TrainSpec` a per-shape settings file may set, and their types.
+SHAPE_SETTING_TYPES: dict[str, type] = {
+    "episode_steps": int,
+    "steps": int,
+    "eval_freq": int,
+    "goal_cost": float,
+    "failure_penalty": float,
+    "shaping": float,
+    "hyperparams": str,
+}
+
+
+def check_settings(entry: Any, where: str) -> dict[str, Any]:
+    """``entry`` (a mapping of :data:`SHAPE_SETTING_TYPES` fields) checked and typed; ``ValueError``
+    names an unknown field or a value of the wrong type or sign."""
+    import math
+
+    if not isinstance(entry, Mapping):
+        raise ValueError(f"{where}: expected a mapping of settings, got {type(entry).__name__}")
+    bad = sorted(set(entry) - set(SHAPE_SETTING_TYPES))
+    if bad:
+        raise ValueError(f"{where}: unknown setting(s) {bad}; allowed: {sorted(SHAPE_SETTING_TYPES)}")
+    settings: dict[str, Any] = {}
+    for key, value in entry.items():
+        kind = SHAPE_SETTING_TYPES[key]
+        if kind is int and (isinstance(value, bool) or not isinstance(value, int) or value < 1):
+            raise ValueError(f"{where}: {key} must be a positive integer, got {value!r}")
+        if kind is float:
+            if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(
+                    value) or value < 0:
+                raise ValueError(f"{where}: {key} must be a finite number >= 0, got {value!r}")
+            value = float(value)
+        if kind is str and not isinstance(value, str):
+            raise ValueError(f"{where}: {key} must be a string, got {value!r}")
+        settings[key] = value
+    return settings
+
+
+def parse_settings(pairs: list[str]) -> dict[str, Any]:
+    """``["KEY=VALUE", ...]`` (values in YAML syntax) as checked settings (:func:`check_settings`)."""
+    import yaml
+
+    entry = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep:
+            raise ValueError(f"expected KEY=VALUE, got {pair!r}")
+        entry[key.strip()] = yaml.safe_load(value)
+    return check_settings(entry, "--set")
+
+
+def load_shape_settings(path: str | Path) -> dict[str, dict[str, Any]]:
+    """Per-shape overrides of a training variant: ``{shape: {field: value}}`` from the YAML ``path``
+    (top-level keys shape names, values mappings of :data:`SHAPE_SETTING_TYPES` fields; an empty
+    file is no override). ``FileNotFoundError`` / ``ValueError`` name a missing file, invalid YAML,
+    an unknown field or a value of the wrong type or sign."""
+    import yaml
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(2, "per-shape settings file not found", str(path))
+    try:
+        doc = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as exc:
+        raise ValueError(f"{path}: not valid YAML ({exc})") from exc
+    if not isinstance(doc, Mapping):
+        raise ValueError(f"{path}: expected a mapping of shape names, got {type(doc).__name__}")
+    return {str(shape): check_settings(entry, f"{path}: {shape}") for shape, entry in doc.items()}

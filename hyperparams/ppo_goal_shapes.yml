@@ -1,0 +1,8 @@
+# Per-shape settings of the goal-grasp PPO variant (`python -m scripts.learning run --variants
+# ppo-goal-SHAPE`) where the shared ones of scripts/learning.py's GOAL_SPEC (15-step episodes, goal
+# cost 0.1, failure penalty 2, shaping 1, 300 k steps, hyperparams/ppo_goal.yml) fail.
+# shape -> TrainSpec fields (episode_steps, steps, eval_freq, goal_cost, failure_penalty, shaping,
+# hyperparams: another rl-baselines3-zoo file for the PPO arguments). These are settings of the
+# training environment's wrappers and episode length, which the zoo's per-env-id entries cannot
+# express (every shape is the one id grasp_env/SensorlessGrasp-v0 with another `shape`); why each
+# value: docs/learning.md.
