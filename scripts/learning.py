@@ -1,14 +1,17 @@
-"""Reinforcement-learning runs on the square and their report (docs/learning.md, its figure).
+"""Reinforcement-learning runs on the library shapes and their report (docs/learning.md, its figure).
 
-``python -m scripts.learning run [--variants ...] [--seeds 0 1 2]`` trains every variant of
-:data:`VARIANTS` with ``certgrasp train``'s code path (:func:`agents.learn.train.train_agent`) into
-``OUT/models/VARIANT/seedK/``, one job at a time, and evaluates the certified expert in each
-variant's evaluation environment on the same fixed-seed episodes. ``python -m scripts.learning
-diagnose`` measures why plain RL finds no success (exploration crushes, reward scale);
-``cross`` evaluates the residual models and the expert with and without the friction perturbation;
-``outcomes`` records how the plain agents' evaluation episodes end.
-``python -m scripts.learning report`` reads the training logs (``evaluations.npz`` of the
-``EvalCallback``, ``runs.jsonl``) and writes the figure and the generated part of the page.
+``python -m scripts.learning run [--variants ...] [--seeds 0 1 2] [--set KEY=VALUE ...]`` trains
+every variant of :data:`VARIANTS` (the goal-grasp variant's per-shape settings come from
+``hyperparams/ppo_goal_shapes.yml``; ``--set`` tries others) with ``certgrasp train``'s code path
+(:func:`agents.learn.train.train_agent`) into ``OUT/models/VARIANT/seedK/``, one job at a time, and
+evaluates the certified expert in each variant's evaluation environment on the same fixed-seed
+episodes (``expert`` does that alone). ``diagnose`` measures why plain RL finds no success
+(exploration crushes, reward scale); ``cross`` evaluates the residual models and the expert with and
+without the friction perturbation; ``outcomes`` records how the plain agents' evaluation episodes
+end; ``compare`` runs the goal-grasp models and the expert in the evaluation harness
+(:mod:`scripts.learning_compare`). ``report`` merges the records of ``--out`` and ``--trials`` into
+the archive in git (:mod:`scripts.learning_records`) and writes the figure and the generated part
+of the page from the archive alone.
 """
 
 from __future__ import annotations
@@ -247,10 +250,17 @@ def run(variants: list[str], seeds: list[int], out: Path, plan: str = "largest",
             print(json.dumps(row), flush=True)
             with open(out / "runs.jsonl", "a") as fh:
                 fh.write(json.dumps(row) + "\n")
-        k = expert_success(base, base.eval_episodes, plan)
-        with open(out / "expert.jsonl", "a") as fh:
-            fh.write(json.dumps({"variant": v, "successes": k, "episodes": base.eval_episodes,
-                                 "certificate_digest": cert.digest()}) + "\n")
+        expert_row(v, base, cert, out, plan)
+
+
+def expert_row(variant: str, spec: TrainSpec, cert: Any, out: Path, plan: str = "largest") -> None:
+    """The certified expert on ``spec``'s final-evaluation episodes (:func:`expert_success`),
+    appended to ``OUT/expert.jsonl``."""
+    k = expert_success(spec, spec.eval_episodes, plan)
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "expert.jsonl", "a") as fh:
+        fh.write(json.dumps({"variant": variant, "successes": k, "episodes": spec.eval_episodes,
+                             "certificate_digest": cert.digest()}) + "\n")
 
 
 #: Exploration noise levels (std of the Gaussian action, in units of the speed limit) of ``diagnose``.
@@ -798,10 +808,11 @@ def report(out: Path, doc: Path, figure: Path, archive: Path | None = MIP_ARCHIV
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``run``, ``diagnose``, ``cross``, ``outcomes`` or ``report``."""
+    """``run``, ``expert``, ``diagnose``, ``cross``, ``outcomes``, ``compare`` or ``report``."""
     use_file_backend()
     p = argparse.ArgumentParser(prog="python -m scripts.learning", description=__doc__.splitlines()[0])
-    p.add_argument("command", choices=("run", "diagnose", "cross", "outcomes", "compare", "report"))
+    p.add_argument("command",
+                   choices=("run", "expert", "diagnose", "cross", "outcomes", "compare", "report"))
     p.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=list(VARIANTS))
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     p.add_argument("--out", type=Path, default=DEFAULT_OUT)
@@ -826,6 +837,13 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "cross":
         cross(args.out, plan=args.plan)
         plain_outcomes(args.out, args.plan)
+        return 0
+    if args.command == "expert":
+        from agents.evaluate import load_certificate
+
+        for v in args.variants:
+            spec = replace(VARIANTS[v][1], **parse_settings(args.overrides))
+            expert_row(v, spec, load_certificate(spec.shape, None, args.plan), args.out, args.plan)
         return 0
     if args.command == "compare":
         from scripts.learning_compare import compare

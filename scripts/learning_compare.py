@@ -40,27 +40,34 @@ def expert_episode_steps(certificate: Any, episode_steps: int) -> int:
     return max(int(episode_steps), int(needed))
 
 
-def _cell(shape: str, cert: Any, agent: str, pose_set: str, steps: int, models: Path, cache: Path,
-          seed: int) -> dict[str, Any]:
-    """One harness cell's summary (or ``{"skipped": reason}``)."""
+def _cells(shape: str, cert: Any, agent: str, pose_sets: tuple[str, ...], steps: int, models: Path,
+           cache: Path, seed: int) -> dict[str, dict[str, Any]]:
+    """pose set -> the harness summary of ``agent`` on it (or ``{"skipped": reason}``); the sets of
+    one call share an episode budget (one pool of harness workers); a set whose poses cannot be drawn
+    (e.g. none clears the open hand's fingers) is retried alone and skipped with the reason."""
     from agents.evaluate import EvalConfig, evaluate
 
-    learned = agent != "expert"
     cfg = EvalConfig(
-        shapes=(shape,), agents=(agent,), pose_sets=(pose_set,),
-        episodes=EPISODES.get(pose_set, OTHER_EPISODES), episode_steps=steps, seed=seed,
+        shapes=(shape,), agents=(agent,), pose_sets=pose_sets,
+        episodes=EPISODES.get(pose_sets[0], OTHER_EPISODES), episode_steps=steps, seed=seed,
         certify_episodes=CERTIFY_EPISODES, certify_episodes_learned=CERTIFY_EPISODES_LEARNED,
         models_dir=str(models), cache_dir=str(cache),
     )
     try:
         res = evaluate(cfg, progress=False, certificates={shape: cert})
-    except ValueError as exc:  # e.g. no pose of the set clears the open hand's fingers
-        return {"skipped": str(exc)}
+    except ValueError as exc:
+        if len(pose_sets) == 1:
+            return {pose_sets[0]: {"skipped": str(exc)}}
+        out: dict[str, dict[str, Any]] = {}
+        for one in pose_sets:
+            out |= _cells(shape, cert, agent, (one,), steps, models, cache, seed)
+        return out
     if res.skipped:
-        return {"skipped": res.skipped[0]["reason"]}
-    summary = res.summaries[0]
-    return {k: (float(v) if isinstance(v, np.floating) else v) for k, v in summary.items()} | {
-        "learned": learned, "seconds": res.seconds}
+        return {one: {"skipped": res.skipped[0]["reason"]} for one in pose_sets}
+    return {
+        summary["pose_set"]: {k: (float(v) if isinstance(v, np.floating) else v) for k, v in summary.items()}
+        for summary in res.summaries
+    }
 
 
 def compare(out: Path, variants: list[str], seeds: list[int], seed: int = 0) -> list[dict[str, Any]]:
@@ -82,14 +89,18 @@ def compare(out: Path, variants: list[str], seeds: list[int], seed: int = 0) -> 
                 continue
             trained = json.loads((model_dir(models, spec.shape, spec.name) / "train.json").read_text())
             steps = int(trained["spec"]["episode_steps"])
-            for pose_set in POSE_SETS:
-                for agent, n_steps in ((spec.name, steps), ("expert", expert_episode_steps(cert, steps))):
-                    cache = out / "compare" / "cells"
-                    cell = _cell(spec.shape, cert, agent, pose_set, n_steps, models, cache, seed)
-                    row = {"variant": v, "seed": k, "shape": spec.shape, "pose_set": pose_set,
+            groups = [tuple(p for p in POSE_SETS if p in EPISODES),
+                      tuple(p for p in POSE_SETS if p not in EPISODES)]
+            for agent, n_steps in ((spec.name, steps), ("expert", expert_episode_steps(cert, steps))):
+                cells: dict[str, dict[str, Any]] = {}
+                cache = out / "compare" / "cells"
+                for group in groups:
+                    cells |= _cells(spec.shape, cert, agent, group, n_steps, models, cache, seed)
+                for pose_set in POSE_SETS:
+                    row = {**cells.get(pose_set, {"skipped": "not evaluated"}),
+                           "variant": v, "seed": k, "shape": spec.shape, "pose_set": pose_set,
                            "agent": "expert" if agent == "expert" else "ppo", "name": agent,
-                           "episode_steps": n_steps, "certificate_digest": cert.digest(), "code": code,
-                           **cell}
+                           "episode_steps": n_steps, "certificate_digest": cert.digest(), "code": code}
                     print(json.dumps({x: row[x] for x in ("variant", "pose_set", "agent")} | {
                         "success": row.get("success_rate"), "skipped": row.get("skipped")}), flush=True)
                     rows.append(row)
