@@ -653,8 +653,8 @@ def results_tables(out: Path) -> tuple[str, str]:
     runs, experts = _latest(out / "runs.jsonl", "run"), _latest(out / "expert.jsonl", "variant")
     lines = [
         "| variant | seed | agent | env steps | train wall s | success [95% Wilson] "
-        "| expert, same episodes |",
-        "|---|---|---|---|---|---|---|",
+        "| expert, same episodes | certificate |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     pooled = [
         "| variant | seeds | success pooled [95% Wilson] | mean over seeds | expert [95% Wilson] |",
@@ -674,9 +674,12 @@ def results_tables(out: Path) -> tuple[str, str]:
             k = round(r["final_success"] * r["episodes"])
             wins += k
             lo, hi = _wilson(k, r["episodes"])
+            digest = r.get("certificate_digest")
             lines.append(
-                f"| {v} | {r['seed']} | {r['agent']} | {r['env_steps']} | {r['train_seconds']:.0f} | "
-                f"{k}/{r['episodes']} [{100 * lo:.0f}, {100 * hi:.0f}] | {etxt} |"
+                f"| {v} | {r['seed']}{' ' + NOTE_MARK if r.get('note') else ''} | {r['agent']} | "
+                f"{r['env_steps']} | {r['train_seconds']:.0f} | "
+                f"{k}/{r['episodes']} [{100 * lo:.0f}, {100 * hi:.0f}] | {etxt} | "
+                f"{'`' + digest[:12] + '`' if digest else '–'} |"
             )
         n = sum(r["episodes"] for r in rows)
         lo, hi = _wilson(wins, n)
@@ -685,7 +688,14 @@ def results_tables(out: Path) -> tuple[str, str]:
             f"| {v} | {len(rows)} | {wins}/{n} = {100 * wins / n:.0f}% [{100 * lo:.0f}, {100 * hi:.0f}] | "
             f"{100 * mean:.0f}% | {etxt} |"
         )
+    notes = sorted({r["note"] for r in runs.values() if r.get("note")})
+    if notes:
+        lines.append("\n" + NOTE_MARK + " " + "; ".join(notes) + ".")
     return "\n".join(pooled), "\n".join(lines)
+
+
+#: Marks the runs whose row carries a ``note`` (how the record came about).
+NOTE_MARK = "†"
 
 
 #: Rows of the tables this report generated from the runs on the square's MIP plan (their training
@@ -882,7 +892,10 @@ TEMPLATE = """
 Every variant trains and is evaluated on its shape's largest certified set
 (`agents/plans/largest/SHAPE.json`, the default plan of `certgrasp train` and of
 `grasp_env/SensorlessGraspCertified-v0`; the square's holds every orientation); all run on the
-square except `ppo-goal-SHAPE`, which runs on SHAPE.
+square except `ppo-goal-SHAPE`, which runs on SHAPE. "certificate": the first 12 hex digits of the
+SHA-256 content hash of the certificate the run trained on (`train.json`'s `certificate_digest`).
+The records are archived in `docs/data/learning_largest/` (`python -m scripts.learning report`
+regenerates this part of the page from them alone).
 Success = `is_success` at the episode's last step over the {N} episodes reset with seeds
 {FINAL} (from `agents.learn.train.EVAL_SEED0`: the final evaluation of `certgrasp train`),
 deterministic policy, the variant's episode length (`episode_steps` of its `TrainSpec` below).

@@ -30,7 +30,8 @@ def test_report_pools_seeds_with_wilson_intervals_and_draws_the_curves(tmp_path)
     fig = tmp_path / "curves.png"
     text = learning.report(tmp_path, tmp_path / "learning.md", fig)
     assert "| residual | 3 | 285/300 = 95% [92, 97] | 95% | 100/100 [96, 100] |" in text
-    assert "| residual | 1 | ppo-dense-residual | 8192 | 10 | 90/100 [83, 94] | 100/100 [96, 100] |" in text
+    row = "| residual | 1 | ppo-dense-residual | 8192 | 10 | 90/100 [83, 94] | 100/100 [96, 100] | – |"
+    assert row in text
     assert fig.is_file() and fig.stat().st_size > 1000
 
 
