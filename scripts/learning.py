@@ -522,9 +522,12 @@ def _plain_table(out: Path) -> str:
         timed = f"{r['timed_out']}/{n}" if "timed_out" in r else "–"
         limit = f"{r['success_at_limit']}/{n}" if "success_at_limit" in r else "–"
         lines.append(
-            f"| {r['variant']} | {r['seed']} | {d} | {r['object_error_mm']:.2f} | "
-            f"{r['successes']}/{n} | {limit} | {r['crushed']}/{n} | {timed} |"
+            f"| {r['variant']} | {r['seed']}{' ' + NOTE_MARK if r.get('note') else ''} | {d} | "
+            f"{r['object_error_mm']:.2f} | {r['successes']}/{n} | {limit} | {r['crushed']}/{n} | {timed} |"
         )
+    notes = sorted({json.loads(line).get("note") for line in path.read_text().splitlines()} - {None})
+    if notes:
+        lines.append("\n" + NOTE_MARK + " " + "; ".join(notes) + ".")
     return PLAIN_TEXT.format(table="\n".join(lines), n=FINAL_EPISODES)
 
 

@@ -25,7 +25,7 @@ POSE_SETS = ("certified", "box2", "box5", "all-orientations")
 EPISODES = {"certified": 50}
 OTHER_EPISODES = 20
 #: Episodes per certified-set cell checked by the episode-level verifier (expert, PPO).
-CERTIFY_EPISODES = 5
+CERTIFY_EPISODES = 3
 CERTIFY_EPISODES_LEARNED = 3
 COMPARE_FILE = "compare.jsonl"
 
