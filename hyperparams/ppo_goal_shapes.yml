@@ -6,3 +6,8 @@
 # training environment's wrappers and episode length, which the zoo's per-env-id entries cannot
 # express (every shape is the one id grasp_env/SensorlessGrasp-v0 with another `shape`); why each
 # value: docs/learning.md.
+hourglass:
+  # its farthest finger's straight way to the goal grasp takes 19.8 control steps at the speed limit:
+  # with the shared 15 steps it times out 24 mm short; with 25 the policy crushes after reaching
+  # the grasp (failure penalty 2 or 5), as the square does with 40 (trials hg25, hg25p5, hg20)
+  episode_steps: 20
