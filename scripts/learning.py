@@ -350,6 +350,72 @@ def diagnose(episode_steps: int = 40, plan: str = "largest") -> str:
     )
 
 
+def straight_outcomes(out: Path, plan: str = "largest") -> list[dict[str, Any]]:
+    """:class:`StraightToGoalGrasp` on every shape of the goal-grasp variants, in its variant's
+    episodes (the first :data:`DIAGNOSE_EPISODES` final-evaluation seeds): how its episodes end, the
+    farthest finger's straight way in control steps at the speed limit, and the certified plan's
+    control steps; writes ``OUT/straight.jsonl``."""
+    from agents.evaluate import load_certificate
+    from agents.learn.train import env_factory
+    from grasp_env.reference import DEFAULT_SPEED_FRACTION, timed_plan
+
+    rows = []
+    for v in ("ppo-goal", *(f"ppo-goal-{shape}" for shape in GOAL_SHAPES)):
+        spec = VARIANTS[v][1]
+        cert = load_certificate(spec.shape, None, plan)
+        env = env_factory(spec.shape, cert, "sparse", spec.episode_steps)()
+        cfg = env.config
+        wp = np.asarray(cert.waypoints, float)
+        agent = StraightToGoalGrasp(cert, cfg)
+        ends = {"successes": 0, "crushed": 0, "timed_out": 0, "escaped": 0}
+        for s in range(EVAL_SEED0, EVAL_SEED0 + DIAGNOSE_EPISODES):
+            obs, info = env.reset(seed=s)
+            done, te = False, False
+            while not done:
+                obs, _, te, tr, info = env.step(agent.act(obs))
+                done = te or tr
+            ends["successes" if info["is_success"] else "crushed" if info["crushed"]
+                 else "escaped" if te else "timed_out"] += 1
+        rows.append({
+            "variant": v, "shape": spec.shape, "episode_steps": spec.episode_steps,
+            "farthest_straight_steps": round(float(np.linalg.norm(wp[-1] - wp[0], axis=1).max()
+                                                   / cfg.max_step_travel), 1),
+            "plan_steps": timed_plan(wp, cfg.max_step_travel, DEFAULT_SPEED_FRACTION).n_steps,
+            **ends, "episodes": DIAGNOSE_EPISODES, "certificate_digest": cert.digest(),
+        })
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "straight.jsonl", "w") as fh:
+        fh.writelines(json.dumps(r) + "\n" for r in rows)
+    return rows
+
+
+def _straight_table(out: Path) -> str:
+    rows = _latest(out / "straight.jsonl", "variant")
+    if not rows:
+        return ""
+    lines = ["| shape | episode steps | farthest finger's straight way, steps | certified plan, steps "
+             "| success | crushed | timed out |", "|---|---|---|---|---|---|---|"]
+    for r in rows.values():
+        n = r["episodes"]
+        lines.append(f"| {r['shape']} | {r['episode_steps']} | {r['farthest_straight_steps']:.1f} | "
+                     f"{r['plan_steps']} | {r['successes']}/{n} | {r['crushed']}/{n} | "
+                     f"{r['timed_out']}/{n} |")
+    return STRAIGHT.format(table="\n".join(lines), n=DIAGNOSE_EPISODES)
+
+
+STRAIGHT = """
+### The scripted straight-to-goal policy on every shape
+
+`StraightToGoalGrasp` (every finger straight to its goal position at the speed limit, then hold; no
+learning) in each goal-grasp variant's episodes, the first {n} final-evaluation episodes
+(`python -m scripts.learning straight`). "Farthest finger's straight way": the largest distance
+from a finger's start to its goal position in control steps at the speed limit (5 mm); "certified
+plan": the expert's control steps.
+
+{table}
+"""
+
+
 class StraightToGoalGrasp:
     """Scripted sensorless policy: every finger straight to its goal position (the certificate's last
     waypoint, optionally moved ``offset`` metres radially away from the origin) at the speed limit,
@@ -810,7 +876,7 @@ def report(out: Path, doc: Path, figure: Path, archive: Path | None = MIP_ARCHIV
 
     compared = merge_rows(read_rows(out / COMPARE_FILE), [], RECORD_KEYS[COMPARE_FILE])
     text = diag + TEMPLATE.format(
-        cross=_cross_table(out) + _plain_table(out) + trials_section(out / TRIALS_DIR)
+        cross=_cross_table(out) + _plain_table(out) + _straight_table(out) + trials_section(out / TRIALS_DIR)
         + compare_section(compared),
         pooled=pooled,
         table=table,
@@ -825,7 +891,8 @@ def main(argv: list[str] | None = None) -> int:
     use_file_backend()
     p = argparse.ArgumentParser(prog="python -m scripts.learning", description=__doc__.splitlines()[0])
     p.add_argument("command",
-                   choices=("run", "expert", "diagnose", "cross", "outcomes", "compare", "report"))
+                   choices=("run", "expert", "diagnose", "straight", "cross", "outcomes", "compare",
+                            "report"))
     p.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=list(VARIANTS))
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     p.add_argument("--out", type=Path, default=DEFAULT_OUT)
@@ -863,6 +930,10 @@ def main(argv: list[str] | None = None) -> int:
 
         goal = [v for v in args.variants if v == "ppo-goal" or v.removeprefix("ppo-goal-") in GOAL_SHAPES]
         compare(args.out, goal, args.seeds, args.seed)
+        return 0
+    if args.command == "straight":
+        for r in straight_outcomes(args.out, args.plan):
+            print(json.dumps(r))
         return 0
     if args.command == "outcomes":
         plain_outcomes(args.out, args.plan)

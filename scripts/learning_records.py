@@ -23,6 +23,7 @@ RECORD_KEYS: dict[str, tuple[str, ...]] = {
     "plain.jsonl": ("variant", "seed"),
     "cross.jsonl": ("agent", "condition"),
     "compare.jsonl": ("variant", "seed", "agent", "pose_set"),
+    "straight.jsonl": ("variant",),
 }
 #: Text records copied as they are (the newest replaces the archived one).
 TEXT_FILES = ("diagnosis.md",)

@@ -123,3 +123,12 @@ def test_the_comparison_table_and_where_ppo_differs():
     assert "| U | certified | – | 15 | not run: no trained model |" in table
     text = where_they_differ(rows)
     assert "U box2 (18 vs 4 of 20)" in text and "Below it: nowhere" in text and "other 1 cells" in text
+
+
+def test_the_straight_to_goal_table(tmp_path):
+    (tmp_path / "straight.jsonl").write_text(json.dumps(
+        {"variant": "ppo-goal-hourglass", "shape": "hourglass", "episode_steps": 20,
+         "farthest_straight_steps": 19.8, "plan_steps": 35, "successes": 30, "crushed": 0, "timed_out": 0,
+         "escaped": 0, "episodes": 30}) + "\n")
+    assert "| hourglass | 20 | 19.8 | 35 | 30/30 | 0/30 | 0/30 |" in learning._straight_table(tmp_path)
+    assert learning._straight_table(tmp_path / "none") == ""
