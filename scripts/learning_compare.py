@@ -5,8 +5,8 @@ the certified sets (``python -m scripts.learning compare``; its table in docs/le
 observation holds the elapsed fraction of the episode), and the results tables of the README run
 200-step episodes. Here every PPO model (``OUT/models/VARIANT/seedK``, the ``MODELS/SHAPE/AGENT``
 layout the harness reads with ``--models``) runs in episodes of its own length, and the certified
-expert on the same seeded poses in episodes of that length or of its plan's length where the plan
-is longer (the rule of the training script's expert column): one harness cell per agent, shape and
+expert on the same seeded poses in episodes of that length where its plan fits in them, else of
+the harness's default length (:func:`expert_episode_steps`): one harness cell per agent, shape and
 pose set, each the same as ``certgrasp evaluate --shapes SHAPE --agents AGENT --pose-sets SET
 --episode-steps N --models OUT/models/VARIANT/seedK``.
 """
@@ -31,13 +31,17 @@ COMPARE_FILE = "compare.jsonl"
 
 
 def expert_episode_steps(certificate: Any, episode_steps: int) -> int:
-    """``episode_steps``, or the certified plan's control steps where they are more."""
+    """``episode_steps`` where the certified plan fits in them, else the harness's default episode
+    length (that of the README's results tables): in episodes of exactly the plan's length the
+    expert's last step may come before the hand is at rest, and the episode-level verifier then
+    does not certify the episode (the rectangle's and the L's)."""
+    from agents.evaluate import EvalConfig
     from grasp_env.config import EnvConfig
     from grasp_env.reference import DEFAULT_SPEED_FRACTION, timed_plan
 
     needed = timed_plan(np.asarray(certificate.waypoints), EnvConfig().max_step_travel,
                         DEFAULT_SPEED_FRACTION).n_steps
-    return max(int(episode_steps), int(needed))
+    return int(episode_steps) if needed <= episode_steps else EvalConfig().episode_steps
 
 
 def _cells(shape: str, cert: Any, agent: str, pose_sets: tuple[str, ...], steps: int, models: Path,
@@ -181,10 +185,12 @@ COMPARE_TEXT = """
 {seeds} of every goal-grasp variant, in the harness of `certgrasp evaluate` (the same seeded initial
 poses, success test, cage oracle and episode-level verifier as the README's results tables) at the
 episode length it was trained with, and the certified expert on the same poses in episodes of that
-length or of its plan's length where the plan is longer. Pose sets as in the results tables:
-`certified`, `box2` and `box5` (the inscribed box scaled 2× and 5×), `all-orientations`;
-{n_cert} episodes on the certified set, {n_other} on the others; the episode-level verifier checks
-{c_learned} PPO and {c_expert} expert episodes of each certified-set cell. Code: {code}.
+length where its certified plan fits in it, else in the results tables' 200-step episodes (an
+episode ends on success once the hand is at rest, so the longer limit only lets the plan finish).
+Pose sets as in the results tables: `certified`, `box2` and `box5` (the inscribed box scaled 2×
+and 5×), `all-orientations`; {n_cert} episodes on the certified set, {n_other} on the others; the
+episode-level verifier checks {c_learned} PPO and {c_expert} expert episodes of each certified-set
+cell. Code: {code}.
 
 {table}
 
