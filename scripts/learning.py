@@ -700,7 +700,8 @@ def plot(out: Path, path: Path) -> None:
                 lw=0.8,
                 label=f"certified expert ({e['episodes']} episodes)",
             )
-        ax.set_title(v, fontsize=10)
+        shape = VARIANTS[v][1].shape
+        ax.set_title(v if v.endswith(shape) else f"{v} ({shape})", fontsize=10)
         ax.set_xlabel("environment steps")
         ax.ticklabel_format(axis="x", style="sci", scilimits=(3, 3))
         ax.set_ylim(-0.03, 1.03)

@@ -132,3 +132,20 @@ def test_the_straight_to_goal_table(tmp_path):
          "escaped": 0, "episodes": 30}) + "\n")
     assert "| hourglass | 20 | 19.8 | 35 | 30/30 | 0/30 | 0/30 |" in learning._straight_table(tmp_path)
     assert learning._straight_table(tmp_path / "none") == ""
+
+
+def test_the_shipped_page_is_the_report_of_the_shipped_archive(tmp_path):
+    archive = learning.ARCHIVE
+    runs = read_rows(archive / "runs.jsonl")
+    assert {f"ppo-goal-{s}" for s in learning.GOAL_SHAPES} | {"ppo-goal"} <= {r["variant"] for r in runs}
+    assert not list(archive.rglob("*.zip")) and not list(archive.rglob("*.pkl"))
+    for r in runs:
+        if "certificate_digest" in r:  # a run of this archive (not a transcribed row): its records are kept
+            assert list((archive / "models" / r["variant"] / f"seed{r['seed']}").glob("*/*/evaluations.npz"))
+
+    def body(text):
+        return [line for line in text.strip().splitlines() if not line.startswith("![learning curves](")]
+
+    text = learning.report(archive, learning.DOC, tmp_path / "c.png")
+    page = learning.DOC.read_text().split(learning.GENERATED)[1]
+    assert body(text) == body(page)
