@@ -164,17 +164,21 @@ class _Scorer:
         self.config = VerifierConfig(theta_intervals=options.theta_intervals,
                                      max_theta_intervals=options.max_theta_intervals)
         self.rings: dict[float, shapely.LinearRing] = {}
-        self.checks = 0
+        self.checks = 0  # cage checks run (verify_cage calls)
 
     def ring(self, s: float) -> shapely.LinearRing:
         if s not in self.rings:
             self.rings[s] = finger_boundary(self.shape, tuple(s * h for h in self.half), self.r, self.o)
         return self.rings[s]
 
-    def caged(self, params: tuple[float, ...], s: float) -> bool:
+    def cages(self, fingers: np.ndarray) -> bool:
+        """Whether ``fingers`` (N, 2) cage the object at the nominal pose (verify_cage CERTIFIED)."""
         self.checks += 1
-        res = verify_cage(self.shape, place(self.ring(s), params), self.r, (0.0, 0.0, 0.0), self.config)
+        res = verify_cage(self.shape, fingers, self.r, (0.0, 0.0, 0.0), self.config)
         return res.verdict is Verdict.CERTIFIED
+
+    def caged(self, params: tuple[float, ...], s: float) -> bool:
+        return self.cages(place(self.ring(s), params))
 
     def score(self, params: tuple[float, ...]) -> float:
         if self.caged(params, 1.0):
@@ -213,6 +217,10 @@ class _Clearance:
             out.append(float(s0 + (s1 - s0) * d0 / (d0 - d1)))
         return np.array(out)
 
+    def key(self, fingers: np.ndarray) -> np.ndarray:
+        """The per-finger scales of :meth:`of`, each capped at 1, sorted (the lowest first)."""
+        return np.sort(np.minimum(self.of(fingers), 1.0))
+
 
 def refine_start_cage(
     shape: Shape,
@@ -229,40 +237,34 @@ def refine_start_cage(
     they clear, i.e. the lowest finger's, cage checks); a placement that does not cage is returned
     as it is with scale -1."""
     cl = clearance or _Clearance(shape, half_widths, finger_radius, options)
-    config = VerifierConfig(theta_intervals=options.theta_intervals,
-                            max_theta_intervals=options.max_theta_intervals)
+    sc = _Scorer(shape, half_widths, finger_radius, options)
 
     def spent() -> bool:
-        return checks >= options.refine_checks or (deadline is not None and time.perf_counter() > deadline)
-
-    def caged(f: np.ndarray) -> bool:
-        return verify_cage(shape, f, finger_radius, (0.0, 0.0, 0.0), config).verdict is Verdict.CERTIFIED
+        return sc.checks >= options.refine_checks or (deadline is not None and time.perf_counter() > deadline)
 
     cur = np.array(fingers, dtype=float)
-    checks = 1
-    if not caged(cur):
-        return cur, -1.0, checks
-    key = np.sort(np.minimum(cl.of(cur), 1.0))
+    if not sc.cages(cur):
+        return cur, -1.0, sc.checks
+    key = cl.key(cur)
     for step in options.refine_steps:
         improved = True
-        while improved and key[0] < 1.0 and checks < options.refine_checks:
+        while improved and key[0] < 1.0 and sc.checks < options.refine_checks:
             improved = False
             for i in np.argsort(np.minimum(cl.of(cur), 1.0)):  # the lowest finger first
                 for move in ((step, 0.0), (-step, 0.0), (0.0, step), (0.0, -step)):
                     if spent():
-                        return cur, float(key[0]), checks
+                        return cur, float(key[0]), sc.checks
                     trial = cur.copy()
                     trial[i] += move
-                    tkey = np.sort(np.minimum(cl.of(trial), 1.0))
+                    tkey = cl.key(trial)
                     if tkey[0] < 0 or not _lex_greater(tkey, key):
                         continue
-                    checks += 1
-                    if caged(trial):
+                    if sc.cages(trial):
                         cur, key, improved = trial, tkey, True
                         break
                 if improved:
                     break
-    return cur, float(key[0]), checks
+    return cur, float(key[0]), sc.checks
 
 
 def _spread(rng: np.random.Generator, n_fingers: int) -> tuple[float, ...]:
@@ -360,10 +362,11 @@ def _refined(shape: Shape, n_fingers: int, sc: _Scorer, best: tuple[float, tuple
     if ring.scale >= 1.0:
         return ring
     out, cl = ring, None
+    caging = [place(sc.ring(score), params)  # the ring search's caging placements, best first
+              for score, params in sorted((h for h in history if h[0] >= 0), key=lambda h: -h[0])]
     if sc.o.refine_steps and sc.o.refine_checks >= 2:
         cl = _Clearance(shape, sc.half, sc.r, sc.o)
-        tops = sorted((h for h in history if h[0] >= 0), key=lambda h: -h[0])[: sc.o.refine_starts]
-        starts = [place(sc.ring(max(score, 0.0)), params) for score, params in tops]
+        starts = caging[: sc.o.refine_starts]
         for start in starts + ([] if initial is None else [np.asarray(initial, dtype=float)]):
             f, scale, checks = refine_start_cage(shape, start, sc.half, sc.r, sc.o, deadline, cl)
             sc.checks += checks
@@ -372,10 +375,8 @@ def _refined(shape: Shape, n_fingers: int, sc: _Scorer, best: tuple[float, tuple
             if out.scale >= 1.0:
                 break
     if out.scale < 1.0 and sc.o.es_restarts:
-        caging = sorted((h for h in history if h[0] >= 0), key=lambda h: -h[0])
         f, scale, checks = evolve_start_cage(shape, n_fingers, sc.half, sc.r, sc.o, deadline,
-                                             cl or _Clearance(shape, sc.half, sc.r, sc.o),
-                                             [place(sc.ring(max(sc_, 0.0)), p) for sc_, p in caging])
+                                             cl or _Clearance(shape, sc.half, sc.r, sc.o), caging)
         sc.checks += checks
         if scale > out.scale:
             out = StartCage(f, out.params, scale, 0, ring.history)
@@ -410,21 +411,11 @@ def evolve_start_cage(
         raise ValueError(f"n_fingers must be at least 2, got {n_fingers}")
     o = options
     cl = clearance or _Clearance(shape, half_widths, finger_radius, o)
-    config = VerifierConfig(theta_intervals=o.theta_intervals, max_theta_intervals=o.max_theta_intervals)
+    sc = _Scorer(shape, half_widths, finger_radius, o)
     rng = np.random.default_rng([o.seed, 1])  # a stream of its own: the ring search's draws are unchanged
-    rings: dict[float, shapely.LinearRing] = {}
-    checks = 0
 
     def late() -> bool:
         return deadline is not None and time.perf_counter() > deadline
-
-    def caged(f: np.ndarray) -> bool:
-        nonlocal checks
-        checks += 1
-        return verify_cage(shape, f, finger_radius, (0.0, 0.0, 0.0), config).verdict is Verdict.CERTIFIED
-
-    def key_of(f: np.ndarray) -> np.ndarray:
-        return np.sort(np.minimum(cl.of(f), 1.0))
 
     best_f, best_key = np.zeros((0, 2)), np.full(n_fingers, -1.0)
     given = [np.asarray(f, dtype=float) for f in starts]
@@ -434,29 +425,27 @@ def evolve_start_cage(
         start = None
         while given and start is None and not late():
             f = given.pop(0)
-            if key_of(f)[0] >= 0 and caged(f):
+            if cl.key(f)[0] >= 0 and sc.cages(f):
                 start = f
         for _draw in range(0 if start is not None else ES_DRAWS):
             if late():
                 break
             s = round(float(rng.uniform(*o.es_start_scales)), 3)
-            if s not in rings:
-                rings[s] = finger_boundary(shape, tuple(s * h for h in half_widths), finger_radius, o)
-            f = place(rings[s], _spread(rng, n_fingers))
-            if key_of(f)[0] >= 0 and caged(f):
+            f = place(sc.ring(s), _spread(rng, n_fingers))
+            if cl.key(f)[0] >= 0 and sc.cages(f):
                 start = f
                 break
         if start is None:
             continue
-        cur, key, sigma = start, key_of(start), o.es_sigma
+        cur, key, sigma = start, cl.key(start), o.es_sigma
         for _it in range(o.es_iterations):
             if late() or key[0] >= 1.0 or sigma < o.es_min_sigma:
                 break
             mask = rng.uniform(size=n_fingers) < 0.5
             mask[rng.integers(n_fingers)] = True
             trial = cur + rng.normal(0.0, sigma, cur.shape) * mask[:, None]
-            tkey = key_of(trial)
-            if tkey[0] >= 0 and not _lex_greater(key, tkey) and caged(trial):
+            tkey = cl.key(trial)
+            if tkey[0] >= 0 and not _lex_greater(key, tkey) and sc.cages(trial):
                 if _lex_greater(tkey, key):
                     sigma = min(1.3 * sigma, 4 * o.es_sigma)
                 cur, key = trial, tkey
@@ -466,7 +455,7 @@ def evolve_start_cage(
             best_f, best_key = cur, key
         if best_key[0] >= 1.0 or late():
             break
-    return best_f, float(best_key[0]), checks
+    return best_f, float(best_key[0]), sc.checks
 
 
 def _result(sc: _Scorer, best: tuple[float, tuple[float, ...]],
