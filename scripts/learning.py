@@ -30,7 +30,7 @@ from agents.learn.hyperparams import HYPERPARAMS_DIR, load_shape_settings, parse
 from agents.learn.train import EVAL_SEED0, TrainSpec
 from agents.plan_library import PLAN_CHOICES
 from scripts.common import use_file_backend
-from scripts.learning_records import archive_records
+from scripts.learning_records import archive_records, read_rows
 
 DEFAULT_OUT = Path("out/learning")
 #: Settings trials (``run --set``), one run directory each, and their place in the archive.
@@ -572,8 +572,8 @@ def plain_outcomes(out: Path, plan: str = "largest") -> None:
 
 
 def _plain_table(out: Path) -> str:
-    path = out / "plain.jsonl"
-    if not path.is_file():
+    rows = read_rows(out / "plain.jsonl")
+    if not rows:
         return ""
     lines = [
         "| variant | seed | final distance of each finger to its goal position, median mm "
@@ -581,8 +581,7 @@ def _plain_table(out: Path) -> str:
         "| timed out without success |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    for line in path.read_text().splitlines():
-        r = json.loads(line)
+    for r in rows:
         d = ", ".join(f"{x:.2f}" for x in r["finger_goal_mm"])
         n = r["episodes"]
         timed = f"{r['timed_out']}/{n}" if "timed_out" in r else "–"
@@ -591,7 +590,7 @@ def _plain_table(out: Path) -> str:
             f"| {r['variant']} | {r['seed']}{' ' + NOTE_MARK if r.get('note') else ''} | {d} | "
             f"{r['object_error_mm']:.2f} | {r['successes']}/{n} | {limit} | {r['crushed']}/{n} | {timed} |"
         )
-    notes = sorted({json.loads(line).get("note") for line in path.read_text().splitlines()} - {None})
+    notes = sorted({r.get("note") for r in rows} - {None})
     if notes:
         lines.append("\n" + NOTE_MARK + " " + "; ".join(notes) + ".")
     return PLAIN_TEXT.format(table="\n".join(lines), n=FINAL_EPISODES)
@@ -610,10 +609,9 @@ only once the hand is at rest; at the time limit it judges the state as it is).
 
 
 def _cross_table(out: Path) -> str:
-    path = out / "cross.jsonl"
-    if not path.is_file():
+    rows = read_rows(out / "cross.jsonl")
+    if not rows:
         return ""
-    rows = [json.loads(line) for line in path.read_text().splitlines()]
     conds = list(dict.fromkeys(r["condition"] for r in rows))
     agents = list(dict.fromkeys(r["agent"] for r in rows))
     lines = [
@@ -651,10 +649,8 @@ friction coefficient of 0.5; the certificates assume frictionless fingers.
 
 def _latest(path: Path, key: str) -> dict[str, dict]:
     rows: dict[str, dict] = {}
-    if path.is_file():
-        for line in path.read_text().splitlines():
-            r = json.loads(line)
-            rows[r[key] if key == "variant" else f"{r['variant']}/{r['seed']}"] = r
+    for r in read_rows(path):
+        rows[r[key] if key == "variant" else f"{r['variant']}/{r['seed']}"] = r
     return rows
 
 
@@ -873,7 +869,7 @@ def report(out: Path, doc: Path, figure: Path, archive: Path | None = MIP_ARCHIV
     )
     diag = (out / "diagnosis.md").read_text() if (out / "diagnosis.md").is_file() else ""
     from scripts.learning_compare import COMPARE_FILE, compare_section
-    from scripts.learning_records import RECORD_KEYS, merge_rows, read_rows
+    from scripts.learning_records import RECORD_KEYS, merge_rows
 
     compared = merge_rows(read_rows(out / COMPARE_FILE), [], RECORD_KEYS[COMPARE_FILE])
     text = diag + TEMPLATE.format(
