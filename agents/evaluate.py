@@ -38,7 +38,15 @@ import numpy as np
 
 from agents.base import Agent
 from agents.metrics import EpisodeRecord, pose_l1_error, summarise, tracking_distance
-from agents.zoo import AgentContext, build_agent, is_learned, model_dir, model_unavailable, start_of
+from agents.zoo import (
+    AgentContext,
+    build_agent,
+    is_learned,
+    model_dir,
+    model_unavailable,
+    start_of,
+    trained_env_options,
+)
 from certifier.geometry.symmetry import symmetry_group
 from certifier.jsonio import atomic_open, atomic_write
 from certifier.pose_set import PoseBox, PoseSet
@@ -416,6 +424,10 @@ def run_cell(
             return None
         shape, cert_cfg = inputs.ctx.shape, inputs.cert_cfg
         env = inputs.envs[start_of(agent_name)]
+        observe = trained_env_options(agent_name, inputs.ctx)
+        if observe:  # a model trained on another observation than proprio sees that one here too
+            env = inputs.envs["observed"] = SensorlessGraspEnv(
+                **{**env.config.to_dict(), **observe, "certificate": cert})
         oracle = CertifierOracle() if cfg.check_cage else None
         group = []
         for i, (pose, seed) in enumerate(zip(inputs.poses, inputs.seeds, strict=True)):

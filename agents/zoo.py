@@ -88,6 +88,20 @@ def model_unavailable(name: str, ctx: AgentContext) -> str | None:
     return None
 
 
+def trained_env_options(name: str, ctx: AgentContext) -> dict[str, Any]:
+    """Environment options a learned agent ``name`` must be run with beyond ``ctx``'s configuration:
+    the observation it was trained on (``obs_type``, ``obs_size``, from its ``train.json``; none for
+    proprio models, the others' default, and for agents that are not learned or not trained)."""
+    if not is_learned(name):
+        return {}
+    meta_path = model_dir(ctx.models_dir, ctx.shape_name, name) / "train.json"
+    if not meta_path.is_file():
+        return {}
+    from agents.learn.train import trained_obs_kwargs
+
+    return trained_obs_kwargs(json.loads(meta_path.read_text()))
+
+
 def build_agent(name: str, ctx: AgentContext) -> Agent | None:
     """The agent ``name`` for ``ctx``; ``None`` when a learned agent cannot run here
     (:func:`model_unavailable`)."""

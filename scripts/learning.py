@@ -188,6 +188,38 @@ VARIANTS.update({f"ppo-goal-{shape}": _goal_variant(shape, _SHAPE_SETTINGS.get(s
                  for shape in GOAL_SHAPES})
 
 
+#: The privileged closed-loop upper bounds of what sensing buys (``ppo-goal-OBS-SHAPE``): the
+#: goal-grasp variant of the shape, its settings unchanged, on observations that show the object.
+#: ``state``: proprio + the object's pose, on every shape; ``pixels``: a rendered frame of
+#: :data:`PIXEL_OBS_SIZE` pixels a side beside proprio (``pixels_proprio``, SB3's
+#: ``MultiInputPolicy``, :data:`PIXEL_HYPERPARAMS`) on :data:`PIXEL_SHAPES`, at
+#: :data:`PIXEL_STEPS` steps (rendering makes its steps dear; docs/learning.md).
+STATE_SHAPES = ("square", *GOAL_SHAPES)
+PIXEL_SHAPES = ("square",)
+PIXEL_OBS_SIZE = 64
+PIXEL_STEPS = 100_000
+PIXEL_HYPERPARAMS = "hyperparams/ppo_goal_pixels.yml"
+
+
+def _privileged_variant(shape: str, obs: str) -> tuple[str, TrainSpec]:
+    """The goal-grasp variant of ``shape`` on the observation ``obs`` ("state" or "pixels")."""
+    proprio = "ppo-goal" if shape == "square" else f"ppo-goal-{shape}"
+    base = VARIANTS[proprio][1]
+    if obs == "state":
+        return (f"privileged upper bound: {proprio} (the goal-grasp variant on the {shape}) on state "
+                "observations (proprio + the object's x, y, cos θ, sin θ), its settings unchanged"
+                ), replace(base, obs_type="state")
+    spec = replace(base, obs_type="pixels_proprio", obs_size=PIXEL_OBS_SIZE, steps=PIXEL_STEPS,
+                   eval_freq=PIXEL_STEPS // 10, hyperparams=PIXEL_HYPERPARAMS)
+    return (f"privileged upper bound: the goal-grasp variant on the {shape} on a {PIXEL_OBS_SIZE} × "
+            f"{PIXEL_OBS_SIZE} rendered frame beside proprio (pixels_proprio, {PIXEL_HYPERPARAMS}), "
+            f"{PIXEL_STEPS // 1000} k steps"), spec
+
+
+VARIANTS.update({f"ppo-goal-state-{shape}": _privileged_variant(shape, "state") for shape in STATE_SHAPES})
+VARIANTS.update({f"ppo-goal-pixels-{shape}": _privileged_variant(shape, "pixels") for shape in PIXEL_SHAPES})
+
+
 def _wilson(k: int, n: int) -> tuple[float, float]:
     from agents.metrics import wilson_interval
 
@@ -205,6 +237,7 @@ def expert_success(spec: TrainSpec, episodes: int, plan: str = "largest") -> int
     from grasp_env.reference import DEFAULT_SPEED_FRACTION, timed_plan
 
     cert = load_certificate(spec.shape, None, plan)
+    spec = replace(spec, obs_type="proprio", obs_size=None)  # the expert reads the fingers only
     env = env_factory(spec.shape, cert, "sparse", spec.episode_steps, **spec.env_kwargs)()
     waypoints = np.asarray(cert.waypoints)
     needed = timed_plan(waypoints, env.config.max_step_travel, DEFAULT_SPEED_FRACTION).n_steps
@@ -518,7 +551,8 @@ def cross(out: Path, variants: tuple[str, ...] = ("residual", "residual-friction
 
 #: Variants trained without the expert (their outcome is summarised by :func:`plain_outcomes`).
 PLAIN = ("ppo-curriculum", "ppo-sparse-shaped", "sac-sparse-shaped", "ppo-shaped", "ppo-goal",
-         "ppo-goal-no-shaping", "ppo-goal-40-steps", *(f"ppo-goal-{shape}" for shape in GOAL_SHAPES))
+         "ppo-goal-no-shaping", "ppo-goal-40-steps", *(f"ppo-goal-{shape}" for shape in GOAL_SHAPES),
+         *(v for v in VARIANTS if v.startswith(("ppo-goal-state-", "ppo-goal-pixels-"))))
 
 
 def plain_outcomes(out: Path, plan: str = "largest") -> None:
@@ -528,7 +562,7 @@ def plain_outcomes(out: Path, plan: str = "largest") -> None:
     left the workspace); writes ``OUT/plain.jsonl``."""
     from agents.evaluate import load_certificate
     from agents.learn.ppo import SB3Agent
-    from agents.learn.train import env_factory
+    from agents.learn.train import env_factory, trained_obs_kwargs
 
     rows = []
     for v in PLAIN:
@@ -537,8 +571,9 @@ def plain_outcomes(out: Path, plan: str = "largest") -> None:
         goal = np.asarray(cert.waypoints, float)[-1]
         for model in sorted((out / "models" / v).glob(f"seed*/{spec.shape}/{spec.name}/model.zip")):
             # the episode length the model was trained with (a --set trial may differ from VARIANTS)
-            trained = json.loads((model.parent / "train.json").read_text())["spec"]
-            env = env_factory(spec.shape, cert, "sparse", int(trained["episode_steps"]))()
+            meta = json.loads((model.parent / "train.json").read_text())
+            env = env_factory(spec.shape, cert, "sparse", int(meta["spec"]["episode_steps"]),
+                              **trained_obs_kwargs(meta))()
             agent = SB3Agent.load(model, int(cert.n_fingers), 1, v, spec.algo)
             dist, err = [], []
             ends = {"successes": 0, "success_at_limit": 0, "crushed": 0, "timed_out": 0, "escaped": 0}

@@ -82,16 +82,33 @@ def _loads_residual(tmp: Path, _: str) -> None:
 def _acts(agent, meta: dict) -> None:
     """The loaded agent answers an observation of the training environment (on the certificate the
     model records) with a finite action."""
-    from agents.learn.train import env_factory
+    from agents.learn.train import env_factory, trained_obs_kwargs
     from agents.plan_library import PLAN_CHOICES, library_plan
 
     (cert,) = [c for c in (library_plan("square", p) for p in PLAN_CHOICES)
                if c.digest() == meta["certificate_digest"]]
-    env = env_factory("square", cert, "sparse", 20)()
+    env = env_factory("square", cert, "sparse", 20, **trained_obs_kwargs(meta))()
     obs, _ = env.reset(seed=0)
     agent.reset(0)
     a = agent.act(obs)
     assert a.shape == (4, 2) and np.all(np.isfinite(a)) and meta["env_steps"] > 0
+
+
+def _evaluates_on_state(tmp: Path, _: str) -> None:
+    """A model trained on state observations records them, and the evaluation harness's cell runs it
+    on them (a proprio observation would not fit its input)."""
+    from agents.evaluate import EvalConfig, run_cell
+    from agents.plan_library import library_plan
+
+    name = "ppo-sparse-state"
+    meta = json.loads((tmp / "square" / name / "train.json").read_text())
+    assert meta["spec"]["obs_type"] == "state"
+    _loads_sb3(name, "ppo")(tmp, _)
+    cfg = EvalConfig(shapes=("square",), agents=(name,), pose_sets=("certified",), episodes=1,
+                     certify_episodes=0, certify_episodes_learned=0, check_cage=False, episode_steps=15,
+                     models_dir=str(tmp), cache_dir=None)
+    records = run_cell(cfg, "square", "certified", name, library_plan("square", "largest"))
+    assert records is not None and [r.agent for r in records] == [name] and records[0].length >= 1
 
 
 def _json_stdout(_: Path, out: str) -> None:
@@ -212,6 +229,9 @@ CASES: dict[str, list[Case]] = {
               "--episode-steps", "15", "--hyperparams", "hyperparams/ppo_goal.yml", "--steps", "1024",
               "--eval-freq", "1024", *TRAIN_TINY), ("square/ppo-sparse-shaped-goalcost/model.zip",),
              check=_loads_sb3("ppo-sparse-shaped-goalcost", "ppo"), id="goal-cost"),
+        Case(("train", "--algo", "ppo", "--obs-type", "state", "--episode-steps", "15", "--hyperparams",
+              "hyperparams/ppo_goal.yml", "--steps", "1024", "--eval-freq", "1024", *TRAIN_TINY),
+             ("square/ppo-sparse-state/model.zip",), check=_evaluates_on_state, id="state"),
         Case(("train", "--algo", "bc", *IMITATION_TINY, *TRAIN_TINY),
              ("square/bc/policy.pt",), check=_loads_torch_policy("bc"), id="bc"),
         Case(("train", "--algo", "bc", "--plan", "mip", *IMITATION_TINY, *TRAIN_TINY),
@@ -254,3 +274,14 @@ def test_command_runs_end_to_end(name, case, tmp_path, capsys):
         assert (tmp_path / f).exists(), f"certgrasp {name} did not write {f}"
     if case.check is not None:
         case.check(tmp_path, out)
+
+
+def test_train_rejects_an_unknown_or_untrainable_observation_type(tmp_path, capsys):
+    """``--obs-type`` takes the environment's observation types only, and BC (flat observations)
+    refuses pixels with the reason."""
+    with pytest.raises(SystemExit) as exc:
+        main(["train", "--algo", "ppo", "--obs-type", "sonar", "--out", str(tmp_path)])
+    assert exc.value.code == 2 and "invalid choice: 'sonar'" in capsys.readouterr().err
+    rc = main(["train", "--algo", "bc", "--obs-type", "pixels", "--shape", "square", "--out", str(tmp_path)])
+    assert rc != 0 and "needs an SB3 algorithm" in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())

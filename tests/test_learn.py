@@ -279,3 +279,45 @@ def test_train_agent_bc_writes_summary(tmp_path):
     assert (tmp_path / "square" / "bc" / "policy.pt").is_file()
     with pytest.raises(ValueError):
         _ = TrainSpec(algo="a2c").name
+
+
+def test_train_spec_rejects_unknown_and_untrainable_observation_types():
+    with pytest.raises(ValueError, match="unknown obs_type 'sonar'"):
+        TrainSpec("ppo", obs_type="sonar")
+    with pytest.raises(ValueError, match="needs an SB3 algorithm"):
+        TrainSpec("dagger", obs_type="pixels_proprio")
+    with pytest.raises(ValueError, match="history must be 1"):
+        TrainSpec("ppo", obs_type="pixels", history=4)
+    spec = TrainSpec("ppo", obs_type="pixels_proprio", obs_size=36)
+    assert spec.name == "ppo-sparse-pixels_proprio"
+    assert spec.env_kwargs == {"obs_type": "pixels_proprio", "obs_size": 36, "render_initial_set": False}
+    assert TrainSpec("ppo").env_kwargs == {} and TrainSpec("ppo").name == "ppo-sparse"
+
+
+def test_pixel_observations_train_save_and_run_through_the_zoo(tmp_path):
+    """A MultiInputPolicy on pixels_proprio trains (images transposed alike for training and the
+    periodic evaluation, VecNormalize on the proprio key only), saves, and runs from the zoo in an
+    environment with the observation it was trained on."""
+    from agents.learn.train import trained_obs_kwargs
+    from agents.zoo import AgentContext, build_agent, trained_env_options
+    from certifier.geometry import get_shape
+
+    hp = tmp_path / "pixels.yml"
+    hp.write_text("grasp_env/SensorlessGrasp-v0:\n  n_timesteps: 32\n  policy: MultiInputPolicy\n"
+                  "  n_envs: 2\n  n_steps: 16\n  batch_size: 16\n  n_epochs: 1\n"
+                  "  normalize: \"dict(norm_obs_keys=['agent_pos'])\"\n")
+    cert = square_pinwheel()
+    spec = TrainSpec("ppo", "square", steps=32, eval_freq=32, eval_episodes=1, episode_steps=8,
+                     hyperparams=str(hp), obs_type="pixels_proprio", obs_size=36)
+    s = train_agent(spec, cert, tmp_path, progress=False)
+    assert s["env_steps"] >= 32 and 0.0 <= s["final_eval_success"] <= 1.0
+    meta = json.loads((tmp_path / "square" / spec.name / "train.json").read_text())
+    env = env_factory("square", cert, "sparse", 8, **trained_obs_kwargs(meta))()
+    ctx = AgentContext(get_shape("square"), "square", cert, env.config, env.config, 0.1, tmp_path)
+    assert trained_env_options(spec.name, ctx) == spec.env_kwargs
+    agent = build_agent(spec.name, ctx)
+    obs, _ = env.reset(seed=0)
+    assert obs["pixels"].shape == (36, 36, 3)
+    agent.reset(0)
+    a = agent.act(obs)
+    assert a.shape == (4, 2) and np.all(np.isfinite(a))

@@ -28,7 +28,8 @@ from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import configure
-from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecNormalize
+from stable_baselines3.common.preprocessing import is_image_space, is_image_space_channels_first
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecNormalize, VecTransposeImage
 
 from agents.base import Agent
 from agents.learn import single_threaded_torch
@@ -137,10 +138,15 @@ class SB3Agent(Agent):
     def act(self, observation: Any) -> np.ndarray:
         """Deterministic action."""
         start = not self._started
-        x = self._buffer.reset(observation) if start else self._buffer.push(observation)
+        if self.history > 1:
+            x = self._buffer.reset(observation) if start else self._buffer.push(observation)
+        else:  # as the environment gives it (an image or a dict of pixel observations stays one)
+            x = observation
         self._started = True
         if self.normalizer is not None:
-            x = self.normalizer.normalize_obs(x).astype(np.float32)
+            x = self.normalizer.normalize_obs(x)
+            if isinstance(x, np.ndarray):
+                x = x.astype(np.float32)
         a, self._state = self.model.predict(
             x, state=self._state, episode_start=np.array([start]), deterministic=True
         )
@@ -187,6 +193,12 @@ def _vec_env(make_env: Callable[[], gym.Env], n: int, history: int, seed: int) -
         wrapper_class=history_stack if history > 1 else None,
         wrapper_kwargs={"k": history} if history > 1 else None,
     )
+
+
+def _has_channels_last_image(space: gym.Space) -> bool:
+    """Whether ``space`` (or a subspace of a ``Dict``) is an (H, W, C) image, which SB3 transposes."""
+    subspaces = space.spaces.values() if isinstance(space, gym.spaces.Dict) else (space,)
+    return any(is_image_space(s) and not is_image_space_channels_first(s) for s in subspaces)
 
 
 def learning_curve(out: Path) -> list[dict[str, float]]:
@@ -238,6 +250,11 @@ def train_ppo(
         env = VecNormalize(env, gamma=gamma, **hp.normalize)
         eval_env = VecNormalize(eval_env, training=False, norm_reward=False, **{
             k: v for k, v in hp.normalize.items() if k != "norm_reward"})
+    normalized = env if isinstance(env, VecNormalize) else None
+    if _has_channels_last_image(env.observation_space):
+        # SB3 would transpose the training images only, and the EvalCallback's normalisation sync
+        # then fails on the differently wrapped evaluation env: wrap both alike
+        env, eval_env = VecTransposeImage(env), VecTransposeImage(eval_env)
     try:
         model = algo_class(config.algo)(hp.policy, env, seed=config.seed, device="cpu", verbose=0,
                     policy_kwargs=hp.policy_kwargs or None, **hp.algo_kwargs)
@@ -269,9 +286,9 @@ def train_ppo(
     with atomic_open(out / "model.zip", "wb") as fh:
         model.save(fh)
     normalizer = None
-    if isinstance(env, VecNormalize):
+    if normalized is not None:
         with atomic_open(out / VECNORMALIZE_FILE, "wb") as fh:
-            pickle.dump(env, fh)
+            pickle.dump(normalized, fh)
         with open(out / VECNORMALIZE_FILE, "rb") as fh:
             normalizer = pickle.load(fh)
     env.close()

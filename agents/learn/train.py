@@ -44,7 +44,11 @@ class TrainSpec:
     ``curriculum_fraction`` of the steps; ``shaping`` > 0 adds potential-based shaping towards the
     goal grasp; ``failure_penalty`` is subtracted when an episode terminates without success.
     ``finger_friction`` (default: the environment's frictionless fingers) perturbs the physics the
-    certificate assumes, in training and in the final evaluation alike.
+    certificate assumes, in training and in the final evaluation alike. ``obs_type`` is the
+    environment's observation (:data:`grasp_env.config.OBS_TYPES`; default the sensorless
+    ``"proprio"``; ``"state"`` adds the object pose, the pixel types a rendered frame of
+    ``obs_size`` pixels a side, default the environment's), in training and every evaluation; the
+    pixel types need an SB3 algorithm, an image policy in the hyperparameters and ``history`` 1.
     """
 
     algo: str
@@ -69,11 +73,31 @@ class TrainSpec:
     goal_cost: float = 0.0
     init_scale: float = 1.0
     finger_friction: float | None = None
+    obs_type: str = "proprio"
+    obs_size: int | None = None  # pixel observations: frame side (None: the environment's default)
+
+    def __post_init__(self) -> None:
+        """Reject an unknown observation type and the combinations it cannot train."""
+        from grasp_env.config import OBS_TYPES
+
+        if self.obs_type not in OBS_TYPES:
+            raise ValueError(f"unknown obs_type {self.obs_type!r}; use one of {', '.join(OBS_TYPES)}")
+        if self.obs_type in PIXEL_OBS_TYPES:
+            if self.algo in ("bc", "dagger"):
+                raise ValueError(f"obs_type {self.obs_type!r} needs an SB3 algorithm (BC and DAgger "
+                                 "fit a policy on flat observations: use 'proprio' or 'state')")
+            if self.history > 1:
+                raise ValueError(f"obs_type {self.obs_type!r} cannot be stacked (history must be 1)")
+        if self.obs_size is not None and self.obs_size < 8:
+            raise ValueError(f"obs_size must be >= 8 pixels, got {self.obs_size}")
 
     @property
     def env_kwargs(self) -> dict[str, Any]:
-        """Environment options beyond the defaults (the physics perturbation)."""
-        return {} if self.finger_friction is None else {"finger_friction": self.finger_friction}
+        """Environment options beyond the defaults (the physics perturbation, the observation)."""
+        kw: dict[str, Any] = {}
+        if self.finger_friction is not None:
+            kw["finger_friction"] = self.finger_friction
+        return kw | obs_kwargs(self.obs_type, self.obs_size)
 
     @property
     def is_rl(self) -> bool:
@@ -95,8 +119,33 @@ class TrainSpec:
                 + ("-curriculum" if self.curriculum is not None else "")
                 + ("-shaped" if self.shaping > 0 else "")
                 + ("-goalcost" if self.goal_cost > 0 else "")
+                + (f"-{self.obs_type}" if self.obs_type != "proprio" else "")
             )
         raise ValueError(f"unknown algorithm {self.algo!r}; use bc, dagger, ppo, sac or recurrentppo")
+
+
+#: Observation types rendered as images (an image policy, no history stacking, no BC).
+PIXEL_OBS_TYPES = ("pixels", "pixels_proprio")
+
+
+def obs_kwargs(obs_type: str = "proprio", obs_size: int | None = None) -> dict[str, Any]:
+    """The environment options of an observation type (none for the default ``"proprio"``).
+
+    Pixel observations are drawn without the initial-set overlay (``render_initial_set``): it is the
+    same picture in every episode, and drawing the slices of a large certified set costs far more
+    than the scene (docs/learning.md).
+    """
+    kw: dict[str, Any] = {} if obs_type == "proprio" else {"obs_type": obs_type}
+    if obs_type in PIXEL_OBS_TYPES:
+        kw["render_initial_set"] = False
+    return kw | ({} if obs_size is None else {"obs_size": int(obs_size)})
+
+
+def trained_obs_kwargs(train_meta: dict[str, Any]) -> dict[str, Any]:
+    """The observation options a model was trained with, from its ``train.json`` (none for models
+    trained before the field existed, which saw proprio observations)."""
+    spec = train_meta.get("spec") or {}
+    return obs_kwargs(spec.get("obs_type", "proprio"), spec.get("obs_size"))
 
 
 def env_factory(

@@ -4,8 +4,13 @@ and optional RL aids) on a shape."""
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
 
+from grasp_env.config import OBS_TYPES
 from scripts.common import add_plan_argument, add_seed_argument, add_shape_argument
+
+if TYPE_CHECKING:
+    from agents.learn.train import TrainSpec
 
 NAME = "train"
 HELP = "train a learned agent (bc, dagger, ppo, sac, recurrentppo) against a shape's certified plan"
@@ -19,6 +24,8 @@ EXAMPLES = """examples:
   certgrasp train --algo ppo --reward sparse --shaping 1 --goal-cost 0.1 --failure-penalty 2 \
       --episode-steps 15 --hyperparams hyperparams/ppo_goal.yml --shape square --steps 1000000
   certgrasp train --algo sac --reward dense --shape square --steps 20000
+  certgrasp train --algo ppo --obs-type state --reward sparse --shaping 1 --goal-cost 0.1 \
+      --failure-penalty 2 --episode-steps 15 --hyperparams hyperparams/ppo_goal.yml --shape U
   certgrasp train --algo recurrentppo --reward dense --shape square --steps 100000
   certgrasp train --algo bc --shape square --episodes 200
   certgrasp train --algo dagger --shape T --episodes 100 --iterations 5
@@ -102,6 +109,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="control steps per training and evaluation episode (default: 200)",
     )
     parser.add_argument(
+        "--obs-type",
+        choices=OBS_TYPES,
+        default="proprio",
+        help="observation in training and evaluation: proprio (default, sensorless), state (privileged: "
+        "+ the object pose), pixels or pixels_proprio (a rendered frame; SB3 algorithms with an image "
+        "policy, e.g. --hyperparams hyperparams/ppo_goal_pixels.yml)",
+    )
+    parser.add_argument(
+        "--obs-size",
+        type=int,
+        default=None,
+        metavar="PIXELS",
+        help="pixel observations: side of the rendered frame (default: the environment's)",
+    )
+    parser.add_argument(
         "--history",
         type=int,
         default=1,
@@ -169,7 +191,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Train, save, print the summary line."""
     from agents.evaluate import load_certificate
-    from agents.learn.train import TrainSpec, train_agent
+    from agents.learn.train import train_agent
     from scripts.cli import UserError
 
     counts = (args.episodes, args.history, args.iterations, args.epochs, args.eval_episodes,
@@ -201,7 +223,24 @@ def run(args: argparse.Namespace) -> int:
         ) from exc
     except ValueError as exc:
         raise UserError(str(exc), "use --plan mip for shapes without a shipped largest set") from exc
-    spec = TrainSpec(
+    try:
+        spec = _spec(args)
+    except ValueError as exc:  # an observation type the algorithm cannot train (TrainSpec's checks)
+        raise UserError(str(exc)) from exc
+    s = train_agent(spec, cert, args.out, dataset=args.dataset, progress=not args.quiet,
+                    dataset_root=args.dataset_root)
+    print(
+        f"{s['agent']} on {args.shape}: {s['env_steps']} environment steps in {s['wall_seconds']:.0f} s; "
+        f"final success {100 * s['final_eval_success']:.0f}% over {s['eval_episodes']} episodes"
+    )
+    return 0
+
+
+def _spec(args: argparse.Namespace) -> TrainSpec:
+    """The TrainSpec of the parsed arguments (``ValueError`` for a combination it rejects)."""
+    from agents.learn.train import TrainSpec
+
+    return TrainSpec(
         algo=args.algo,
         shape=args.shape,
         reward=args.reward,
@@ -224,11 +263,6 @@ def run(args: argparse.Namespace) -> int:
         goal_cost=args.goal_cost,
         init_scale=args.init_scale,
         finger_friction=args.finger_friction,
+        obs_type=args.obs_type,
+        obs_size=args.obs_size,
     )
-    s = train_agent(spec, cert, args.out, dataset=args.dataset, progress=not args.quiet,
-                    dataset_root=args.dataset_root)
-    print(
-        f"{s['agent']} on {args.shape}: {s['env_steps']} environment steps in {s['wall_seconds']:.0f} s; "
-        f"final success {100 * s['final_eval_success']:.0f}% over {s['eval_episodes']} episodes"
-    )
-    return 0
