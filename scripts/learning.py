@@ -197,7 +197,7 @@ VARIANTS.update({f"ppo-goal-{shape}": _goal_variant(shape, _SHAPE_SETTINGS.get(s
 STATE_SHAPES = ("square", *GOAL_SHAPES)
 PIXEL_SHAPES = ("square",)
 PIXEL_OBS_SIZE = 64
-PIXEL_STEPS = 100_000
+PIXEL_STEPS = 80_000
 PIXEL_HYPERPARAMS = "hyperparams/ppo_goal_pixels.yml"
 
 
@@ -643,6 +643,50 @@ only once the hand is at rest; at the time limit it judges the state as it is).
 """
 
 
+def _privileged_table(out: Path) -> str:
+    """Per shape with a privileged run: the proprio goal-grasp variant beside its state (and pixels)
+    upper bound, pooled success over seeds and how seed 0's final-evaluation episodes end."""
+    runs, plain = _latest(out / "runs.jsonl", "run"), _latest(out / "plain.jsonl", "run")
+    lines = ["| shape | observation | variant | seeds | success pooled [95% Wilson] | seed 0: crushed "
+             "| seed 0: timed out | seed 0: object error median mm | seed 0: fingers' goal distance "
+             "median mm |", "|---|---|---|---|---|---|---|---|---|"]
+    for shape in STATE_SHAPES:
+        privileged = [f"ppo-goal-{obs}-{shape}" for obs in ("state", "pixels")]
+        if not any(r["variant"] in privileged for r in runs.values()):
+            continue
+        for v in ("ppo-goal" if shape == "square" else f"ppo-goal-{shape}", *privileged):
+            rows = [r for r in runs.values() if r["variant"] == v]
+            if not rows:
+                continue
+            wins = sum(round(r["final_success"] * r["episodes"]) for r in rows)
+            n = sum(r["episodes"] for r in rows)
+            lo, hi = _wilson(wins, n)
+            end = plain.get(f"{v}/0")
+            ends = ("–",) * 4 if end is None else (
+                f"{end['crushed']}/{end['episodes']}",
+                f"{end['timed_out']}/{end['episodes']}" if "timed_out" in end else "–",
+                f"{end['object_error_mm']:.2f}", ", ".join(f"{x:.2f}" for x in end["finger_goal_mm"]))
+            obs = VARIANTS[v][1].obs_type
+            lines.append(f"| {shape} | {obs} | {v} | {len(rows)} | {wins}/{n} = {100 * wins / n:.0f}% "
+                         f"[{100 * lo:.0f}, {100 * hi:.0f}] | " + " | ".join(ends) + " |")
+    if len(lines) == 2:
+        return ""
+    return PRIVILEGED.format(table="\n".join(lines), n=FINAL_EPISODES)
+
+
+PRIVILEGED = """
+### Privileged observations: what sensing buys
+
+The goal-grasp variant of each shape (proprio observations, sensorless) beside the same settings
+on observations that show the object (`ppo-goal-state-SHAPE`: proprio + the object's x, y, cos θ,
+sin θ; `ppo-goal-pixels-SHAPE`: a rendered frame beside proprio, its own budget), on the same {n}
+final-evaluation episodes per seed; how the episodes end and the median final errors of seed 0
+from `python -m scripts.learning outcomes` ("Where the plain RL agents' episodes end").
+
+{table}
+"""
+
+
 def _cross_table(out: Path) -> str:
     rows = read_rows(out / "cross.jsonl")
     if not rows:
@@ -908,8 +952,8 @@ def report(out: Path, doc: Path, figure: Path, archive: Path | None = MIP_ARCHIV
 
     compared = merge_rows(read_rows(out / COMPARE_FILE), [], RECORD_KEYS[COMPARE_FILE])
     text = diag + TEMPLATE.format(
-        cross=_cross_table(out) + _plain_table(out) + _straight_table(out) + trials_section(out / TRIALS_DIR)
-        + compare_section(compared),
+        cross=_cross_table(out) + _plain_table(out) + _privileged_table(out) + _straight_table(out)
+        + trials_section(out / TRIALS_DIR) + compare_section(compared),
         pooled=pooled,
         table=table,
         specs=specs,

@@ -81,3 +81,22 @@ def test_straight_to_goal_grasp_must_stop_on_the_goal_grasp():
             done = te or tr
         outcomes.append((info["is_success"], info["crushed"]))
     assert outcomes == [(True, False), (False, True), (False, False)]
+
+
+def test_privileged_table_sets_each_state_run_beside_its_proprio_variant(tmp_path):
+    def run(variant, seed, wins):
+        return {"variant": variant, "seed": seed, "final_success": wins / 100, "episodes": 100}
+
+    rows = [run("ppo-goal-U", 0, 26), run("ppo-goal-U", 1, 58), run("ppo-goal-state-U", 0, 90),
+            run("ppo-goal-T", 0, 100)]
+    (tmp_path / "runs.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    (tmp_path / "plain.jsonl").write_text(json.dumps(
+        {"variant": "ppo-goal-state-U", "seed": 0, "finger_goal_mm": [0.1, 0.2, 0.3, 0.4],
+         "object_error_mm": 0.25, "successes": 90, "crushed": 6, "timed_out": 4, "episodes": 100}) + "\n")
+    text = learning._privileged_table(tmp_path)
+    assert "| U | proprio | ppo-goal-U | 2 | 84/200 = 42% [35, 49] | – | – | – | – |" in text
+    assert ("| U | state | ppo-goal-state-U | 1 | 90/100 = 90% [83, 94] | 6/100 | 4/100 | 0.25 | "
+            "0.10, 0.20, 0.30, 0.40 |") in text
+    assert "| T |" not in text  # no privileged run on the T
+    (tmp_path / "runs.jsonl").write_text(json.dumps(run("ppo-goal-T", 0, 100)) + "\n")
+    assert learning._privileged_table(tmp_path) == ""
