@@ -5,9 +5,10 @@ Names: ``expert`` (certified plan), the classic baselines ``force_closure``, ``c
 ``python -m scripts.train_all`` / ``certgrasp train``: ``MODELS/SHAPE/NAME/`` holding ``policy.pt`` (BC,
 DAgger) or ``model.zip`` (PPO, SAC, RecurrentPPO) plus ``train.json`` (with the content hash of the
 certificate the agent learned from: a model is used only with that certificate). Learned names are ``bc``,
-``dagger`` and ``ALGO-REWARD[-hK][-residual][-curriculum][-shaped]`` (``agents.learn.train.TrainSpec.name``;
-ALGO ppo, sac or recurrentppo, hK a history of K observations); a residual agent is rebuilt on the
-certified expert of the evaluated environment.
+``dagger`` and ``ALGO-REWARD[-hK][-residual][-curriculum][-shaped][-goalcost][-OBS]``
+(``agents.learn.train.TrainSpec.name``; ALGO ppo, sac or recurrentppo, hK a history of K
+observations, OBS an observation type other than proprio, which the agent is then run on); a
+residual agent is rebuilt on the certified expert of the evaluated environment.
 
 Each agent also says where its fingers start: ``"certificate"`` (the certificate's first waypoints,
 as in the demonstrations and in training) or ``"open_hand"`` (the environment's open hand around
@@ -91,7 +92,7 @@ def model_unavailable(name: str, ctx: AgentContext) -> str | None:
 def trained_env_options(name: str, ctx: AgentContext) -> dict[str, Any]:
     """Environment options a learned agent ``name`` must be run with beyond ``ctx``'s configuration:
     the observation it was trained on (``obs_type``, ``obs_size``, from its ``train.json``; none for
-    proprio models, the others' default, and for agents that are not learned or not trained)."""
+    models trained on the default proprio observation, and for agents not learned or not trained)."""
     if not is_learned(name):
         return {}
     meta_path = model_dir(ctx.models_dir, ctx.shape_name, name) / "train.json"

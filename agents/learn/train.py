@@ -133,7 +133,7 @@ def obs_kwargs(obs_type: str = "proprio", obs_size: int | None = None) -> dict[s
 
     Pixel observations are drawn without the initial-set overlay (``render_initial_set``): it is the
     same picture in every episode, and drawing the slices of a large certified set costs far more
-    than the scene (docs/learning.md).
+    than drawing the scene.
     """
     kw: dict[str, Any] = {} if obs_type == "proprio" else {"obs_type": obs_type}
     if obs_type in PIXEL_OBS_TYPES:
