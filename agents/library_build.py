@@ -12,8 +12,10 @@ with ``all_specs``), each attempt one executor task.
 Results go to the library directory in the format of :mod:`agents.corpus`: the driver writes every
 finished task's record (and certificate) atomically as soon as it arrives, so a stopped build loses
 only the tasks that were running. A rerun skips every attempt with a record (``retry_failed`` repeats
-those that ended in ``error``, ``timeout`` or ``killed``) and every certified attempt whose
-certificate still loads; a certificate is written only if the independent verifier CERTIFIED it and
+those that ended in ``error``, ``timeout`` or ``killed``; ``retry_not_certified`` also those the
+search or MIP finished without a certificate, e.g. after a fix of the search or with a larger
+budget, the new record replacing the old one) and every certified attempt whose certificate still
+loads; a certificate is written only if the independent verifier CERTIFIED it and
 it loads back with :func:`agents.plan_library.load_checked`.
 
 With a warm-start model (:attr:`BuildOptions.warm_start`, a search spec only) every task's funnel tries
@@ -180,6 +182,8 @@ class BuildOptions:
     spec: PlanSpec | SearchSpec | None = None
     all_specs: bool = False
     retry_failed: bool = False
+    #: Also repeat attempts recorded as ``not_certified`` (the new record replaces the old one).
+    retry_not_certified: bool = False
     #: Finger counts in the given order, each only for the shapes no earlier count certified (a
     #: corpus's "certified with N <= k" at the cost of the larger counts on the failures only).
     escalate: bool = False
@@ -258,7 +262,8 @@ def _record(job: Job, status: str, reason: str, seconds: float, attempts: int,
     }
 
 
-def _existing(root: Path, job: Job, retry_failed: bool) -> dict[str, Any] | None:
+def _existing(root: Path, job: Job, retry_failed: bool, retry_not_certified: bool = False
+              ) -> dict[str, Any] | None:
     """The stored record of ``job`` if it counts as done (see the module docstring), else None."""
     path = corpus.record_path(root, job.key)
     if not path.is_file():
@@ -270,6 +275,8 @@ def _existing(root: Path, job: Job, retry_failed: bool) -> dict[str, Any] | None
     except FormatError:
         return None  # corrupt or missing certificate: redo the attempt
     if retry_failed and rec["status"] not in corpus.FINAL_STATUSES:
+        return None
+    if retry_not_certified and rec["status"] == corpus.NOT_CERTIFIED:
         return None
     return rec
 
@@ -334,6 +341,7 @@ def build_library(
             "spec": None if options.spec is None else spec_dict(options.spec),
             "all_specs": options.all_specs,
             "retry_failed": options.retry_failed,
+            "retry_not_certified": options.retry_not_certified,
             "escalate": options.escalate,
             "warm_start": None if warm is None else {"digest": warm.digest(),
                                                      "exemplars": len(warm.exemplars)},
@@ -366,7 +374,7 @@ def build_library(
             if not options.all_specs and any(r["status"] == corpus.CERTIFIED for r in done[(s, n)]):
                 continue
             job = Job(s, shapes[s], n, cands[k], k)
-            rec = _existing(root, job, options.retry_failed)
+            rec = _existing(root, job, options.retry_failed, options.retry_not_certified)
             if rec is not None:
                 done[(s, n)].append(rec)
                 report.skipped += 1

@@ -54,6 +54,11 @@ def test_failures_are_recorded_the_rest_finish_and_a_rerun_does_no_work(tmp_path
                             retry_failed=True), FAST, task_fn=T.square_record)
     assert retried.ran == 3 and retried.skipped == 1
     assert sorted(r["status"] for r in retried.records) == ["not_certified"] * 4
+    # --retry-not-certified repeats the attempts that finished without a certificate too
+    again = build_library(["irregular:0..3"], tmp_path, BuildOptions(fingers=(3,), spec=PlanSpec(n_steps=2),
+                          retry_not_certified=True), FAST, task_fn=T.fake_certify)
+    assert again.ran == 4 and again.skipped == 0
+    assert sorted(r["status"] for r in again.records) == ["error", "killed", "not_certified", "timeout"]
 
 
 def test_candidate_rounds_stop_at_the_first_certified_spec_and_records_load(tmp_path):

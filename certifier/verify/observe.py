@@ -9,12 +9,18 @@ out of contact over the whole cell (its clearance, which changes by at most
 ``|Δt| + |Δθ|·|p − t_c|`` across the cell, stays beyond the contact tolerance). Surviving cells are
 bisected down to the minimum size. If all survivors lie within the stated radius of the goal (up to
 the object's rotational symmetry) the final pose is CERTIFIED observable to that resolution; a
-survivor far away is polished by least squares into a real consistent pose (REFUTED witness).
+survivor far away is polished by least squares into a real consistent pose (REFUTED witness). When
+no witness is found, only the far survivors are bisected further (at most
+``observability_far_levels`` levels past the minimum size): a far cell that only survived by its
+cell-size slack, next to the consistent set around the goal, is discarded there or lands near the
+goal, so the verdict does not hinge on the uniform resolution (the branch-and-bound stays sound:
+every cell dropped has a finger surely out of contact over it).
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -90,25 +96,80 @@ def consistent_pose_search(
             Verdict.UNKNOWN, "no consistent cell survived, although the goal is consistent", details=details
         )
     sym = symmetry_group(shape)  # once, not per cell (the same group and arithmetic)
+    sizes = np.tile([h, hth], (len(cells), 1))  # half-sizes (xy, θ) of each cell
+    dist = _distances(sym, cells, goal)
+    details["far_levels"] = 0
+    while True:
+        near = (dist[:, 0] <= config.observability_radius_xy) & (
+            dist[:, 1] <= config.observability_radius_theta
+        )
+        eps_xy = float(np.max(dist[near, 0] + sizes[near, 0] * math.sqrt(2))) if near.any() else math.nan
+        eps_th = float(np.max(dist[near, 1] + sizes[near, 1])) if near.any() else math.nan
+        details.update(
+            {"eps_mm": eps_xy * 1e3, "eps_deg": math.degrees(eps_th), "far_cells": int((~near).sum())}
+        )
+        if not (~near).any():
+            return PropertyResult(
+                Verdict.CERTIFIED,
+                f"every pose touching {_which(touching)} within {tol * 1e3:.3g} mm"
+                + ("" if touching.all() else " and not penetrating the others")
+                + " lies within "
+                f"{eps_xy * 1e3:.3g} mm and {math.degrees(eps_th):.3g} deg of the goal (up to symmetry)",
+                details=details,
+            )
+        far, half = cells[~near], sizes[~near][0]  # the far cells all have the latest (smallest) size
+        witness = _polished_witness(
+            shape, fingers, finger_radius, goal, config, touching, far, half, rho, details
+        )
+        if witness is not None:
+            return witness
+        if details["far_levels"] >= config.observability_far_levels or (
+            len(far) * 8 > config.observability_max_cells
+        ):
+            break
+        # bisect the far cells only; the near ones keep their size
+        fh, fth = half / 2
+        off = np.array([[dx, dy, dt] for dx in (-1, 1) for dy in (-1, 1) for dt in (-1, 1)], dtype=float)
+        children = (far[:, None, :] + off[None] * np.array([fh, fh, fth])).reshape(-1, 3)
+        children = _survivors(shape, fingers, finger_radius, children, fh, fth, tol, touching)
+        details["far_levels"] += 1
+        cells = np.vstack([cells[near], children])
+        sizes = np.vstack([sizes[near], np.tile([fh, fth], (len(children), 1))])
+        dist = np.vstack([dist[near], _distances(sym, children, goal)])
+    return PropertyResult(
+        Verdict.UNKNOWN,
+        f"{len(far)} candidate cells far from the goal could not be "
+        f"resolved at cell size {2 * half[0] * 1e3:.3g} mm",
+        details=details,
+    )
+
+
+def _distances(sym: Any, cells: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """(translation, rotation) distance of each cell centre to the goal, up to symmetry (charged)."""
     dist = np.empty((len(cells), 2))
     for start in range(0, len(cells), DISTANCE_CHUNK):  # charged per chunk: a limit can stop it
         part = cells[start : start + DISTANCE_CHUNK]
         charge("observability_distance", len(part))
         dist[start : start + len(part)] = [sym.distance(c, goal) for c in part]
-    near = (dist[:, 0] <= config.observability_radius_xy) & (dist[:, 1] <= config.observability_radius_theta)
-    eps_xy = float(np.max(dist[near, 0])) + h * math.sqrt(2) if near.any() else math.nan
-    eps_th = float(np.max(dist[near, 1])) + hth if near.any() else math.nan
-    details.update({"eps_mm": eps_xy * 1e3, "eps_deg": math.degrees(eps_th), "far_cells": int((~near).sum())})
-    if not (~near).any():
-        return PropertyResult(
-            Verdict.CERTIFIED,
-            f"every pose touching {_which(touching)} within {tol * 1e3:.3g} mm"
-            + ("" if touching.all() else " and not penetrating the others")
-            + " lies within "
-            f"{eps_xy * 1e3:.3g} mm and {math.degrees(eps_th):.3g} deg of the goal (up to symmetry)",
-            details=details,
-        )
-    far = cells[~near]
+    return dist.reshape(-1, 2)
+
+
+def _polished_witness(
+    shape: Shape,
+    fingers: np.ndarray,
+    finger_radius: float,
+    goal: np.ndarray,
+    config: VerifierConfig,
+    touching: np.ndarray,
+    far: np.ndarray,
+    half: np.ndarray,
+    rho: float,
+    details: dict[str, Any],
+) -> PropertyResult | None:
+    """A REFUTED result with a real consistent pose far from the goal, polished by least squares from
+    the far cells (half-sizes ``half`` = (xy, θ)), or None when none is found."""
+    tol = config.contact_tol
+    h, hth = float(half[0]), float(half[1])
     gaps = np.max(_violation(finger_clearances(shape, fingers, finger_radius, far), touching), axis=1)
     order = np.argsort(gaps)
     candidates = [far[i] for i in order[:5]] + list(_spread(far, 20))
@@ -134,12 +195,7 @@ def consistent_pose_search(
                     witness=np.asarray(q).tolist(),
                     details={**details, "witness_clearances_mm": (gap * 1e3).tolist()},
                 )
-    return PropertyResult(
-        Verdict.UNKNOWN,
-        f"{int((~near).sum())} candidate cells far from the goal could not be "
-        f"resolved at cell size {2 * h * 1e3:.3g} mm",
-        details=details,
-    )
+    return None
 
 
 def _violation(gap: np.ndarray, touching: np.ndarray) -> np.ndarray:

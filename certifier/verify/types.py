@@ -58,6 +58,9 @@ class VerifierConfig:
     observability_radius_theta: float = math.radians(3.0)
     #: Most cells the observability search keeps at one level before giving up (UNKNOWN).
     observability_max_cells: int = 400_000
+    #: Levels the observability search bisects only the cells far from the goal past the smallest
+    #: cell size, when no witness is found in them (0: stop at the smallest size, UNKNOWN).
+    observability_far_levels: int = 3
     #: Most orientation slices one flood fill may build before giving up (UNKNOWN).
     max_slices: int = 200_000
     #: Adversarial wedge search run after a plan is otherwise certified: this many initial poses
@@ -101,6 +104,8 @@ class VerifierConfig:
             raise ValueError(
                 "VerifierConfig: need crush_max_depth >= 0, crush_candidates >= 1, crush_refute_factor >= 1"
             )
+        if self.observability_far_levels < 0:
+            raise ValueError("VerifierConfig: observability_far_levels must be >= 0")
         if self.theta_samples < 1:
             raise ValueError("VerifierConfig: theta_samples must be at least 1")
         if self.quad_segs < 2:

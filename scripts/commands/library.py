@@ -73,6 +73,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help="try every candidate spec, not only until the first certifies")
     b.add_argument("--retry-failed", action="store_true",
                    help="repeat attempts recorded as error, timeout or killed")
+    b.add_argument("--retry-not-certified", action="store_true",
+                   help="also repeat attempts recorded as not_certified (after a fix of the search, or "
+                        "with a larger --budget); the new record replaces the old one")
     b.add_argument("--escalate", action="store_true",
                    help="the finger counts in order, each only on the shapes no earlier count certified")
     add_executor_arguments(b, task_time_limit=DEFAULT_TASK_TIME_LIMIT)
@@ -130,7 +133,8 @@ def _build(args: argparse.Namespace) -> int:
                             time_limit=args.time_limit, max_refinements=args.refinements)
     warm = None if args.warm_start is None else warm_start_model(args.warm_start)
     options = BuildOptions(fingers=tuple(args.fingers), spec=explicit, all_specs=args.all_specs,
-                           retry_failed=args.retry_failed, escalate=args.escalate, warm_start=warm)
+                           retry_failed=args.retry_failed, retry_not_certified=args.retry_not_certified,
+                           escalate=args.escalate, warm_start=warm)
     import shlex
 
     command = "certgrasp " + shlex.join(args._argv) if getattr(args, "_argv", None) else None
