@@ -112,7 +112,8 @@ def test_a_held_out_shape_gets_screened_proposals_in_a_deterministic_order(model
     again = list(model.proposals(shape, 4, R))
     assert [g.source for g in again] == [g.source for g in goals]
     assert all(np.array_equal(a.points, b.points) for a, b in zip(again, goals, strict=True))
-    assert list(model.proposals(shape, 5, R)) == []  # no exemplar with 5 fingers
+    absent = min(set(range(3, 9)) - {e.n_fingers for e in model.exemplars})
+    assert list(model.proposals(shape, absent, R)) == []  # no exemplar with that finger count
 
 
 def test_goal_source_draws_given_goals_lazily_and_searches_only_past_them(monkeypatch) -> None:
