@@ -1,6 +1,6 @@
-"""The environment on a shipped certified plan: ``grasp_env/SensorlessGraspCertified-v0``.
+"""The environment on a shipped certified plan: ``grasp_env/SensorlessGraspCertified-v1`` (and -v0).
 
-``gym.make("grasp_env/SensorlessGraspCertified-v0", shape="T", plan="largest")`` builds a
+``gym.make("grasp_env/SensorlessGraspCertified-v1", shape="T", plan="largest")`` builds a
 :class:`grasp_env.env.SensorlessGraspEnv` whose initial poses are drawn from the certified initial
 set of a library shape's shipped certificate and whose fingers start at its first waypoints, so the
 certified expert (:class:`agents.expert.CertifiedExpert`) succeeds on every episode by construction
@@ -34,7 +34,7 @@ class CertifiedGraspEnv(SensorlessGraspEnv):
 
         if "certificate" in kwargs:
             raise ValueError("SensorlessGraspCertified takes its certificate from plan=; pass a certificate "
-                             "to grasp_env/SensorlessGrasp-v0 instead")
+                             "to grasp_env/SensorlessGrasp-v1 instead")
         if not isinstance(shape, str):
             raise ValueError(f"shape must be a library shape name (see 'certgrasp shapes'), got {shape!r}")
         cert = library_plan(shape, plan)

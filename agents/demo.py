@@ -14,7 +14,7 @@
 4. **Rollouts.** The certified expert (:class:`agents.expert.CertifiedExpert`, started at the
    certificate's first waypoints) and the force-closure baseline
    (:class:`agents.baselines.ForceClosureAgent`, started from the open hand around the same
-   initial set) in ``grasp_env/SensorlessGrasp-v0``, one episode per pose.
+   initial set) in ``grasp_env/SensorlessGrasp-v1``, one episode per pose.
 5. **Outputs** in ``out_dir``: ``certificate.json``, ``plan.png`` (Fig. 3-8 style: sampled initial
    poses in grey, the goal, the finger paths), ``cspace.png`` (shape, initial set, C-space slices
    with the loop), ``funnel.png`` (the enclosed free component at θ = 0 at every waypoint),
@@ -42,8 +42,10 @@ from certifier.errors import FormatError, InfeasibleError
 from certifier.geometry import DEFAULT_SHAPE, Shape, get_shape, shape_names
 from certifier.geometry.symmetry import symmetry_group
 from certifier.jsonio import atomic_write
+from grasp_env import LATEST_ENV_ID
 
-ENV_ID = "grasp_env/SensorlessGrasp-v0"
+#: The demo runs on the newcomer's default id (the current physics).
+ENV_ID = LATEST_ENV_ID
 #: Name of each compared method in tables and figures, in display order.
 EXPERT, BASELINE = "certified", "force-closure"
 

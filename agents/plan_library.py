@@ -5,7 +5,7 @@
   planning options tried are :data:`LIBRARY_SPECS` (in order; the first that certifies is shipped).
 * **Largest sets**: ``agents/plans/largest/<shape>.json``, the largest certified initial set the
   search found (:func:`largest_plan`; the square from every orientation, docs/sets.md). The
-  certified environment id (``grasp_env/SensorlessGraspCertified-v0``), :func:`expert_env` and
+  certified environment id (``grasp_env/SensorlessGraspCertified-v1``), :func:`expert_env` and
   ``certgrasp demo`` use these by default; ``plan="mip"`` (``--plan mip``) picks the MIP plan
   (:func:`library_plan`).
 * **Every orientation**: :func:`every_orientation_plan`, per library shape the shipped certificate
@@ -538,7 +538,7 @@ def plan_env_kwargs(cert: Certificate) -> dict[str, Any]:
 
 def expert_env(
     shape: str | Certificate,
-    env_id: str = "grasp_env/SensorlessGrasp-v0",
+    env_id: str | None = None,
     plan: str = "largest",
     **env_kwargs: Any,
 ) -> tuple[Any, Any]:
@@ -547,11 +547,12 @@ def expert_env(
 
     A shape name loads its ``plan`` (:func:`library_plan`: the largest certified set by default,
     ``"mip"`` for the MIP plan or a cached one). The certifier oracle is supplied for the
-    ``"certificate"`` and ``"tracking"`` reward modes.
+    ``"certificate"`` and ``"tracking"`` reward modes. ``env_id`` defaults to
+    :data:`grasp_env.LATEST_ENV_ID`.
     """
     import gymnasium as gym
 
-    import grasp_env  # noqa: F401  (registers the environments)
+    import grasp_env
     from agents.expert import CertifiedExpert
 
     cert = shape if isinstance(shape, Certificate) else library_plan(shape, plan)
@@ -559,6 +560,7 @@ def expert_env(
         from grasp_env.oracle import CertifierOracle
 
         env_kwargs["reward_oracle"] = CertifierOracle()
+    env_id = env_id or grasp_env.LATEST_ENV_ID
     env = gym.make(env_id, certificate=cert, **{**plan_env_kwargs(cert), **env_kwargs})
     return env, CertifiedExpert(cert, env)
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import csv
 import math
+import time
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -47,6 +48,8 @@ class EpisodeOutcome:
     error_mm: float
     error_deg: float
     max_penetration_mm: float
+    #: Whether the episode ended with the crush guard stopping the hand (``info["crushed"]``).
+    crushed: bool = False
     note: str = ""
 
 
@@ -63,6 +66,9 @@ class SimulationSummary:
     mean_error_deg: float
     max_error_deg: float
     in_set_fraction: float
+    #: CPU seconds of this process spent in the episodes (environment construction and pose
+    #: sampling excluded); 0 when not measured.
+    cpu_s: float = 0.0
 
     def line(self) -> str:
         """One human-readable line."""
@@ -160,11 +166,13 @@ def run_episode(
         1e3 * float(info["translation_error"]),
         math.degrees(float(info["rotation_error"])),
         1e3 * depth,
+        bool(info["crushed"]),
     )
 
 
-def summarise(outcomes: list[EpisodeOutcome]) -> SimulationSummary:
-    """Success rate with its Wilson interval and the final pose error statistics."""
+def summarise(outcomes: list[EpisodeOutcome], cpu_s: float = 0.0) -> SimulationSummary:
+    """Success rate with its Wilson interval and the final pose error statistics (``cpu_s``: the
+    episodes' CPU seconds, recorded as given)."""
     if not outcomes:
         raise ValueError("no episodes to summarise")
     k = sum(o.success for o in outcomes)
@@ -181,6 +189,7 @@ def summarise(outcomes: list[EpisodeOutcome]) -> SimulationSummary:
         float(e_deg.mean()),
         float(e_deg.max()),
         float(np.mean([o.in_certified_set for o in outcomes])),
+        float(cpu_s),
     )
 
 
@@ -193,8 +202,12 @@ def simulate(
     env_kwargs: dict | None = None,
     progress: bool = False,
     to_completion: bool = False,
+    env_id: str | None = None,
 ) -> tuple[list[EpisodeOutcome], SimulationSummary]:
     """Run ``episodes`` episodes of ``agent`` on the certificate's shape (see the module docstring).
+
+    ``env_id``: the environment id (default :data:`grasp_env.LATEST_ENV_ID`; a ``-v0`` id replays
+    the old physics).
 
     ``to_completion``: the environment's success tolerances are made negligible, so no episode ends
     early on success; every episode runs the whole plan plus :data:`HOLD_STEPS` and ``success``
@@ -207,6 +220,7 @@ def simulate(
 
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
+    env_id = env_id or grasp_env.LATEST_ENV_ID
     kwargs = {
         "shape": certificate.shape.to_dict(),
         "n_fingers": certificate.n_fingers,
@@ -214,7 +228,7 @@ def simulate(
         "open_hand_margin": 0.0,
         **(env_kwargs or {}),
     }
-    env = gym.make("grasp_env/SensorlessGrasp-v0", certificate=certificate, **kwargs)
+    env = gym.make(env_id, certificate=certificate, **kwargs)
     pol = make_agent(agent, certificate, env)
     if to_completion:
         if certificate.final_error_bound is None:
@@ -225,7 +239,7 @@ def simulate(
             episode_steps=int(pol.n_steps) + HOLD_STEPS,
         )
         env.close()
-        env = gym.make("grasp_env/SensorlessGrasp-v0", certificate=certificate, **kwargs)
+        env = gym.make(env_id, certificate=certificate, **kwargs)
         pol = make_agent(agent, certificate, env)
     rng = np.random.default_rng(seed)
     sset = parse_pose_set(pose_set, certificate)
@@ -233,6 +247,7 @@ def simulate(
     poses = sample_initial_poses(sset, rng, episodes, certificate.shape, fingers0, certificate.finger_radius)
     init = certificate.initial_set
     outcomes = []
+    cpu = time.process_time()
     for i, pose in enumerate(
         tqdm(
             poses, desc=f"simulate {certificate.shape.name} {pose_set}", unit="episode", disable=not progress
@@ -246,8 +261,9 @@ def simulate(
                 out, success=bool(within), note="to completion: success = within the certified bound"
             )
         outcomes.append(out)
+    cpu = time.process_time() - cpu
     env.close()
-    return outcomes, summarise(outcomes)
+    return outcomes, summarise(outcomes, cpu)
 
 
 def write_table(outcomes: list[EpisodeOutcome], path: str | Path) -> Path:

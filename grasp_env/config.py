@@ -31,6 +31,26 @@ GRAVITY = 9.81
 
 
 @dataclass(frozen=True)
+class PhysicsVersion:
+    """The physics options that differ between environment versions (``-v0`` and ``-v1`` ids)."""
+
+    #: :attr:`EnvConfig.substep_growth` of this version.
+    substep_growth: float | None
+
+    def overrides(self) -> dict[str, Any]:
+        """The version's options as ``gym.make`` keyword arguments (JSON values)."""
+        return asdict(self)
+
+
+#: The ``-v0`` physics (unlimited step growth), the :class:`EnvConfig` defaults.
+PHYSICS_V0 = PhysicsVersion(substep_growth=None)
+#: The ``-v1`` physics (step growth at most 2); the ``-v1`` ids pass it to :class:`EnvConfig`,
+#: whose own defaults stay the ``-v0`` physics so that code building the environment directly
+#: (training, evaluation) reproduces its recorded results.
+PHYSICS_V1 = PhysicsVersion(substep_growth=2.0)
+
+
+@dataclass(frozen=True)
 class EnvConfig:
     """All options of :class:`grasp_env.env.SensorlessGraspEnv` (JSON-serialisable keyword arguments)."""
 
@@ -96,6 +116,13 @@ class EnvConfig:
     #: Allowance (m) in the crush guard's prediction for pymunk's position correction (bias
     #: velocity), which the prediction from the object's velocity does not see.
     crush_prediction_margin: float = 2e-5
+    #: Largest ratio between the lengths of consecutive pymunk steps after a shortened one
+    #: (``None``: unlimited, the physics of the ``-v0`` ids). Chipmunk warm-starts every contact
+    #: with its last impulse times that ratio, which the quasi-static table (velocity zeroed every
+    #: step) does not need; after a step shortened 20-64 times the inflated warm start can grow
+    #: without bound in a multi-finger contact until the crush guard stops the hand (see
+    #: ``docs/bench_fidelity.md``).
+    substep_growth: float | None = PHYSICS_V0.substep_growth
     #: Solver iterations per pymunk step.
     iterations: int = 30
     #: Allowed overlap before contacts push back (m); pymunk's default 0.1 is meant for pixels.
@@ -238,6 +265,13 @@ class EnvConfig:
             raise ValueError(f"crush_penetration ({self.crush_penetration} m) must be smaller than "
                              f"finger_radius ({self.finger_radius} m): a finger centre must never enter "
                              "the object")
+        if self.substep_growth is not None and (
+            not isinstance(self.substep_growth, int | float) or isinstance(self.substep_growth, bool)
+            or not math.isfinite(self.substep_growth) or self.substep_growth <= 1.0
+        ):
+            raise ValueError(
+                f"substep_growth must be None or a finite number above 1, got {self.substep_growth!r}"
+            )
         if self.crush_prediction_margin >= self.crush_penetration:
             raise ValueError("crush_prediction_margin must be smaller than crush_penetration")
         if self.certificate is not None and not isinstance(self.certificate, str):

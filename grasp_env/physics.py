@@ -24,7 +24,12 @@ finally pass through. A control step therefore runs as follows.
    the object is predicted (the object moves by its current velocity in pymunk's position update;
    the solver's position correction is bounded by ``crush_prediction_margin``). The step is
    shortened (down to ``sim_dt / max_substep_split``) until no finger that could touch the object
-   moves more than ``max_substep_travel`` relative to it, so no contact is skipped.
+   moves more than ``max_substep_travel`` relative to it, so no contact is skipped. With
+   ``substep_growth`` set, a step is at most that many times longer than the previous one:
+   Chipmunk warm-starts each contact with its last impulse times the ratio of the step lengths,
+   and after a shortened step an unlimited ratio inflates the warm start of a multi-finger contact
+   step after step (the object's velocity reaches absurd values, the guard holds it, the next step
+   is short again) until the guard stops the hand although the plan is feasible.
 3. A running lower bound on every finger's clearance (the signed distance is 1-Lipschitz in the
    finger's body-frame position) is refreshed by an exact evaluation at the predicted
    configuration whenever it drops below ``-crush_penetration``. If the exact prediction is still
@@ -116,6 +121,8 @@ class GraspScene:
         self._min_dt = config.sim_dt / config.max_substep_split
         self._crush = config.crush_penetration
         self._margin = config.crush_prediction_margin
+        self._growth = config.substep_growth
+        self._last_dt = 0.0  # length of the last pymunk step (Chipmunk's prev_dt)
         space = pymunk.Space()
         space.gravity = (0.0, 0.0)
         space.iterations = config.iterations
@@ -207,6 +214,7 @@ class GraspScene:
         return [self._point_distance(px, py) - r for px, py in self._positions]
 
     def _space_step(self, dt: float) -> None:
+        self._last_dt = dt
         if self.space._bodies_to_check:  # first step: let pymunk validate the bodies
             self.space.step(dt)
         else:
@@ -272,9 +280,12 @@ class GraspScene:
         pos = [list(p) for p in self._positions]
         bound = list(self._clearance)  # lower bounds on the clearances after the last pymunk step
         ob = self._object
+        growth = self._growth
         remaining = T
         while remaining > _TIME_EPS * T:
             dt = dt_nom if dt_nom < remaining else remaining
+            if growth and self._last_dt and dt > growth * self._last_dt:
+                dt = growth * self._last_dt
             p, v = lib.cpBodyGetPosition(ob), lib.cpBodyGetVelocity(ob)
             state = (p.x, p.y, lib.cpBodyGetAngle(ob), v.x, v.y, lib.cpBodyGetAngularVelocity(ob))
             dt, new_bound = self._plan(state, pos, vel, bound, dt)

@@ -19,7 +19,7 @@ from agents.expert import CertifiedExpert
 from agents.plan_library import LARGEST_DIR, PLAN_CHOICES, expert_env, get_plan, largest_plan, library_plan
 from certifier.geometry import get_shape
 
-ID = grasp_env.CERTIFIED_ENV_ID
+ID = grasp_env.LATEST_CERTIFIED_ENV_ID
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +32,8 @@ def t_env():
 def test_the_certified_id_defaults_to_the_largest_T_plan(t_env):
     cert = t_env.unwrapped.plan_certificate
     assert cert.digest() == largest_plan("T").digest() != get_plan("T").digest()
-    assert t_env.spec.kwargs == {"shape": "T", "plan": "largest"}
+    physics = grasp_env.PHYSICS_VERSIONS["v1"].overrides()
+    assert t_env.spec.kwargs == {"shape": "T", "plan": "largest", **physics}
     json.loads(t_env.spec.to_json())  # Minari stores this
     assert t_env.spec.max_episode_steps == t_env.unwrapped.config.episode_steps
 

@@ -18,14 +18,15 @@ from grasp_env.config import OBS_TYPES, EnvConfig
 IDS = list(grasp_env.VARIANTS)
 
 
-@pytest.mark.parametrize("env_id", IDS)
+@pytest.mark.parametrize("env_id", grasp_env.VARIANT_IDS)
 @pytest.mark.parametrize("obs_type", OBS_TYPES)
 def test_check_env_gymnasium_and_sb3(env_id: str, obs_type: str) -> None:
+    env = gym.make(env_id, obs_type=obs_type, render_mode="rgb_array")  # -v0: Gymnasium's "out of date"
+    plain = gym.make(env_id, obs_type=obs_type)
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # any checker warning fails the test
-        env = gym.make(env_id, obs_type=obs_type, render_mode="rgb_array")
         check_env(env.unwrapped)
-        sb3_check_env(gym.make(env_id, obs_type=obs_type).unwrapped)
+        sb3_check_env(plain.unwrapped)
     env.close()
 
 

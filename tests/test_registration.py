@@ -10,7 +10,7 @@ import grasp_env
 from grasp_env.config import EnvConfig
 
 
-@pytest.mark.parametrize("env_id", sorted(grasp_env.VARIANTS))
+@pytest.mark.parametrize("env_id", grasp_env.VARIANT_IDS)
 def test_registered_time_limit_is_the_environment_episode_length(env_id):
     spec = gym.spec(env_id)
     assert spec.max_episode_steps == EnvConfig.from_kwargs(**spec.kwargs).episode_steps

@@ -10,6 +10,12 @@ certified bound. Writes ``episodes.csv`` (every episode), ``summary.csv`` (one r
 error of the completed in-set runs) to ``--out``. ``--files`` validates certificate files instead
 (each loaded only if its verdicts are all CERTIFIED; the rows are named by the file's stem).
 
+The episodes run on ``--env-id`` (default :data:`grasp_env.LATEST_ENV_ID`); ``--compare-env-id``
+runs the in-set poses once more on another id (row ``certified on ID``, e.g. the ``-v0`` physics).
+Every row records the CPU seconds of this process and the control steps it took, so the two ids'
+costs are compared on the same poses in the same run. ``run.json`` records the command, the
+commit and the machine; :mod:`scripts.bench.validate_doc` renders one or more such runs as a page.
+
     python -m scripts.bench.validate --episodes 200 --seed 0 --out out/validation
 """
 
@@ -17,7 +23,12 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import math
+import os
+import platform
+import sys
+import time
 from dataclasses import asdict
 from pathlib import Path
 
@@ -56,6 +67,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--largest", action="store_true", help="validate the largest-set certificates instead")
     p.add_argument("--files", nargs="+", default=None,
                    help="certificate files to validate instead of shipped ones (rows named by the file stem)")
+    p.add_argument("--env-id", default=None, help="environment id (default: grasp_env.LATEST_ENV_ID)")
+    p.add_argument("--compare-env-id", default=None,
+                   help="also run the in-set poses on this id (e.g. grasp_env/SensorlessGrasp-v0)")
     args = p.parse_args(argv)
     if args.files and (args.shapes or args.largest):
         p.error("--files replaces --shapes and --largest")
@@ -68,19 +82,24 @@ def main(argv: list[str] | None = None) -> int:
     else:
         shipped = args.shapes or [r["shape"] for r in library_status() if r.get("shipped")]
         plans = {name: None for name in shipped}
+    import grasp_env
+
+    env_id = args.env_id or grasp_env.LATEST_ENV_ID
     shapes = list(plans)
     summaries, episodes, errors = [], [], {}
     for name in shapes:
         cert = plans[name] or library_plan(name, "largest" if args.largest else "mip")
         ex, ey, eth = set_extent(cert.initial_set)
-        sets = [("certified", "certified", 1.0), ("to completion", "certified", 1.0)] + [
-            (f"box x{k:g}", f"box:{k * ex * 1e3:.4f},{k * ey * 1e3:.4f},{_degrees(k * eth):.4f}", k)
+        sets = [("certified", "certified", 1.0, env_id), ("to completion", "certified", 1.0, env_id)] + [
+            (f"box x{k:g}", f"box:{k * ex * 1e3:.4f},{k * ey * 1e3:.4f},{_degrees(k * eth):.4f}", k, env_id)
             for k in args.scales
         ]
-        for label, spec, k in sets:
-            outcomes, s = simulate(
-                cert, args.episodes, args.seed, spec, progress=True, to_completion=label == "to completion"
-            )
+        if args.compare_env_id:
+            sets.insert(1, (f"certified on {args.compare_env_id}", "certified", 1.0, args.compare_env_id))
+        for label, spec, k, run_id in sets:
+            outcomes, s = simulate(cert, args.episodes, args.seed, spec, progress=True,
+                                   to_completion=label == "to completion", env_id=run_id)
+            steps = sum(o.steps for o in outcomes)
             print(f"{name:<10} {label:<10} {s.line()}")
             summaries.append(
                 {
@@ -88,9 +107,13 @@ def main(argv: list[str] | None = None) -> int:
                     "pose_set": label,
                     "spec": spec,
                     "scale": k,
+                    "env_id": run_id,
                     **{key: val for key, val in asdict(s).items() if key != "interval"},
                     "interval_lo": s.interval[0],
                     "interval_hi": s.interval[1],
+                    "crushed": sum(o.crushed for o in outcomes),
+                    "control_steps": steps,
+                    "ms_per_step": 1e3 * s.cpu_s / steps,
                 }
             )
             for o in outcomes:
@@ -107,7 +130,8 @@ def main(argv: list[str] | None = None) -> int:
             w.writerows(rows)
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
     for name in shapes:
-        rows = [r for r in summaries if r["shape"] == name and r["pose_set"] != "to completion"]
+        rows = [r for r in summaries if r["shape"] == name and r["env_id"] == env_id
+                and r["pose_set"] != "to completion"]
         ks = [r["scale"] for r in rows]
         rate = np.array([r["rate"] for r in rows])
         lo = rate - np.array([r["interval_lo"] for r in rows])
@@ -128,8 +152,25 @@ def main(argv: list[str] | None = None) -> int:
     for a in axes:
         a.legend(fontsize=8)
     save_figure(fig, out / "validation.png", dpi=120)
+    _write_run(out, args, env_id, argv)
     print(f"wrote {out / 'summary.csv'}, {out / 'episodes.csv'}, {out / 'validation.png'}")
     return 0
+
+
+def _write_run(out: Path, args: argparse.Namespace, env_id: str, argv: list[str] | None) -> None:
+    """``run.json``: the command, the commit, the ids and the machine of this run."""
+    from scripts.bench.sets import tree_commit
+
+    run = {
+        "argv": list(sys.argv[1:] if argv is None else argv),
+        "commit": tree_commit(str(Path(__file__).resolve().parents[2])),
+        "date_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime()),
+        "env_id": env_id,
+        "compare_env_id": args.compare_env_id,
+        "machine": {"platform": platform.platform(), "python": platform.python_version(),
+                    "cpus": os.cpu_count(), "load_average_1min_at_end": os.getloadavg()[0]},
+    }
+    (out / "run.json").write_text(json.dumps(run, indent=2) + "\n")
 
 
 if __name__ == "__main__":  # pragma: no cover
