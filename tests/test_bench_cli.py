@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import csv
 import json
 from pathlib import Path
 
 import pytest
 
-from scripts.bench import BENCHMARKS
+from scripts.bench import BENCHMARKS, validate_doc
 from scripts.cli import main
 
 
@@ -91,11 +92,27 @@ def test_bench_crosscheck_runs_at_tiny_size(tmp_path):
 def test_bench_validate_runs_at_tiny_size(tmp_path):
     out = tmp_path / "val"
     assert main(["bench", "validate", "--episodes", "2", "--scales", "1", "--shapes", "square",
-                 "--out", str(out)]) == 0
+                 "--compare-env-id", "grasp_env/SensorlessGrasp-v0", "--out", str(out)]) == 0
     rows = _csv(out / "summary.csv")
     certified = next(r for r in rows if r["pose_set"] == "certified")
     assert certified["episodes"] == "2" and certified["in_set_fraction"] == "1.0"
     assert int(certified["successes"]) == 2  # the expert inside its certified set
+    assert [r["pose_set"] for r in rows] == ["certified", "certified on grasp_env/SensorlessGrasp-v0",
+                                             "to completion", "box x1"]
+    assert certified["env_id"] == "grasp_env/SensorlessGrasp-v1"
+    assert all(float(r["ms_per_step"]) > 0 and r["crushed"] == "0" for r in rows)
+    run = json.loads((out / "run.json").read_text())
+    assert run["compare_env_id"] == "grasp_env/SensorlessGrasp-v0" and run["argv"][0] == "--episodes"
+    # one in-set episode marked as a crush-guard failure: the rendered page must list it
+    episodes = _csv(out / "episodes.csv")
+    episodes[1].update(success="False", crushed="True")
+    with (out / "episodes.csv").open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(episodes[0]))
+        w.writeheader()
+        w.writerows(episodes)
+    page = validate_doc.render([validate_doc.load_run(out)])
+    assert "| square | `grasp_env/SensorlessGrasp-v1` | 1 |" in page and "| yes |" in page
+    assert "`grasp_env/SensorlessGrasp-v1` / `grasp_env/SensorlessGrasp-v0`" in page
 
 
 def test_bench_validate_scales_an_every_orientation_set_to_at_most_180_degrees(tmp_path):

@@ -17,6 +17,7 @@ BENCHMARKS = {
     "oracle": "reward oracle cost and agreement with the verifier",
     "orient": "every-orientation closings: a pushing screen at every orientation, then the verifier",
     "validate": "simulated episodes per shipped certificate inside and outside its set (Fig. 3-8/3-9)",
+    "fidelity": "physics settings on certified episodes that -v0 stops with the crush guard; their cost",
     "executor": "library-build speed-up of 2 workers over 1, per-task overhead of Ray vs the process pool",
     "sets": "largest certified initial sets found by the search, per shape and finger count",
     "verify": "time of the independent verifier on the shipped certificates, by phase",

@@ -83,8 +83,10 @@ def main(argv: list[str] | None = None) -> int:
         shipped = args.shapes or [r["shape"] for r in library_status() if r.get("shipped")]
         plans = {name: None for name in shipped}
     import grasp_env
+    from scripts.bench.sets import tree_commit
 
     env_id = args.env_id or grasp_env.LATEST_ENV_ID
+    commit = tree_commit(str(Path(__file__).resolve().parents[2]))  # the code this run imported
     shapes = list(plans)
     summaries, episodes, errors = [], [], {}
     for name in shapes:
@@ -152,18 +154,16 @@ def main(argv: list[str] | None = None) -> int:
     for a in axes:
         a.legend(fontsize=8)
     save_figure(fig, out / "validation.png", dpi=120)
-    _write_run(out, args, env_id, argv)
+    _write_run(out, args, env_id, argv, commit)
     print(f"wrote {out / 'summary.csv'}, {out / 'episodes.csv'}, {out / 'validation.png'}")
     return 0
 
 
-def _write_run(out: Path, args: argparse.Namespace, env_id: str, argv: list[str] | None) -> None:
-    """``run.json``: the command, the commit, the ids and the machine of this run."""
-    from scripts.bench.sets import tree_commit
-
+def _write_run(out: Path, args: argparse.Namespace, env_id: str, argv: list[str] | None, commit: str) -> None:
+    """``run.json``: the command, the commit (at the start), the ids and the machine of this run."""
     run = {
         "argv": list(sys.argv[1:] if argv is None else argv),
-        "commit": tree_commit(str(Path(__file__).resolve().parents[2])),
+        "commit": commit,
         "date_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime()),
         "env_id": env_id,
         "compare_env_id": args.compare_env_id,
