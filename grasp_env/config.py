@@ -116,12 +116,11 @@ class EnvConfig:
     #: Allowance (m) in the crush guard's prediction for pymunk's position correction (bias
     #: velocity), which the prediction from the object's velocity does not see.
     crush_prediction_margin: float = 2e-5
-    #: Largest ratio between the lengths of consecutive pymunk steps after a shortened one
-    #: (``None``: unlimited, the physics of the ``-v0`` ids). Chipmunk warm-starts every contact
-    #: with its last impulse times that ratio, which the quasi-static table (velocity zeroed every
-    #: step) does not need; after a step shortened 20-64 times the inflated warm start can grow
-    #: without bound in a multi-finger contact until the crush guard stops the hand (see
-    #: ``docs/bench_fidelity.md``).
+    #: Largest ratio between the lengths of consecutive pymunk steps (``None``: unlimited, the
+    #: physics of the ``-v0`` ids). Chipmunk warm-starts every contact with its last impulse times
+    #: that ratio, which the quasi-static table (velocity zeroed every step) does not need; after a
+    #: shortened step the inflated warm start can grow without bound in a multi-finger contact
+    #: until the crush guard stops the hand (``docs/environment.md``, "Versions").
     substep_growth: float | None = PHYSICS_V0.substep_growth
     #: Solver iterations per pymunk step.
     iterations: int = 30
