@@ -8,7 +8,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import grasp_env  # noqa: F401  (registers the ids)
+import grasp_env  # registers the ids
 from certifier.geometry.distance import ShapeDistance
 from grasp_env.config import GRAVITY, EnvConfig
 from grasp_env.env import WAYPOINT_TOL
@@ -210,9 +210,10 @@ def _exact_penetration(env: gym.Env, info: dict) -> np.ndarray:
     return env.unwrapped.config.finger_radius - sd
 
 
+@pytest.mark.parametrize("version", ["v0", "v1"])
 @pytest.mark.parametrize("shape", ["square", "T"])
-def test_a_pinch_ends_in_a_crush_with_bounded_penetration(shape: str) -> None:
-    env = gym.make(MAIN, shape=shape, n_fingers=2)
+def test_a_pinch_ends_in_a_crush_with_bounded_penetration(shape: str, version: str) -> None:
+    env = gym.make(grasp_env.versioned(MAIN, version), shape=shape, n_fingers=2)
     cfg = env.unwrapped.config
     _, info = env.reset(seed=3)
     crushed_at = None
@@ -235,12 +236,15 @@ def test_a_pinch_ends_in_a_crush_with_bounded_penetration(shape: str) -> None:
     assert not info["crushed"]
 
 
+@pytest.mark.parametrize("version", ["v0", "v1"])
 @pytest.mark.parametrize("shape", ["square", "T"])
 @pytest.mark.parametrize("policy", ["random", "squeeze", "pinch"])
-def test_seeded_random_and_adversarial_actions_never_pass_through(shape: str, policy: str) -> None:
+def test_seeded_random_and_adversarial_actions_never_pass_through(shape: str, policy: str,
+                                                                   version: str) -> None:
     from scripts.bench.physics import run_policy
 
-    tally = run_policy(shape, policy, 2000 if policy == "random" else 400, seed=1)
+    tally = run_policy(shape, policy, 2000 if policy == "random" else 400, seed=1,
+                       env_id=grasp_env.versioned(MAIN, version))
     assert tally.pass_throughs == 0
     assert tally.max_penetration <= EnvConfig().crush_penetration
     if policy != "random":

@@ -125,20 +125,24 @@ class _Crossing:
         return bool(self._polygon.intersects(LineString([a, b])))
 
 
-def _make_env(shape_name: str):
+#: The id this benchmark measures (its page was recorded on the -v0 physics).
+ENV_ID = "grasp_env/SensorlessGrasp-v0"
+
+
+def _make_env(shape_name: str, env_id: str = ENV_ID):
     import gymnasium as gym
 
     import grasp_env  # noqa: F401
 
-    return gym.make("grasp_env/SensorlessGrasp-v0", shape=shape_name).unwrapped
+    return gym.make(env_id, shape=shape_name).unwrapped
 
 
-def run_policy(shape_name: str, policy: str, steps: int, seed: int) -> Tally:
-    """Run and measure ``steps`` control steps of ``policy`` on ``shape_name``."""
+def run_policy(shape_name: str, policy: str, steps: int, seed: int, env_id: str = ENV_ID) -> Tally:
+    """Run and measure ``steps`` control steps of ``policy`` on ``shape_name`` (on ``env_id``)."""
     from certifier.geometry.distance import ShapeDistance
     from certifier.geometry.primitives import wrap_angle
 
-    env = _make_env(shape_name)
+    env = _make_env(shape_name, env_id)
     cfg = env.config
     dist = ShapeDistance(env.shape)
     crossing = _Crossing(env.shape)
