@@ -39,16 +39,16 @@ def _truth(value: str) -> bool:
     return value == "True"
 
 
-def render(runs: list[dict[str, Any]]) -> str:
-    """The page (see the module docstring)."""
+def render(runs: list[dict[str, Any]], title: str = TITLE) -> str:
+    """The page (see the module docstring) under the heading ``title``."""
     summary = [r for run in runs for r in run["summary"]]
     episodes = [r for run in runs for r in run["episodes"]]
     ids = list(dict.fromkeys(r["env_id"] for r in summary))
     shapes = list(dict.fromkeys(r["shape"] for r in summary))
     n = int(summary[0]["episodes"])
-    lines = [TITLE, ""]
+    lines = [title, ""]
     lines.append(
-        f"The certified expert on each largest-set certificate from {n} initial poses drawn from the "
+        f"The certified expert on each certificate from {n} initial poses drawn from the "
         "certified initial set (stopping at success), the same poses run to the plan's end (\"to "
         "completion\", success = final error within the certified bound), and poses from a box around "
         "the nominal pose (`box xK`: K times the set's extent). The in-set poses also run on the "
@@ -74,7 +74,7 @@ def render(runs: list[dict[str, Any]]) -> str:
         short = [f"{r['shape']} {r['successes']}" for r in rows if r["successes"] != r["episodes"]]
         crushed = sum(int(r["crushed"]) for r in rows)
         text = f"**In the certified set on `{env_id}`: {len(full)} of {len(rows)} shapes {n}/{n}"
-        text += (f"; {', '.join(short)} of {n}** ({crushed} of the failures are crush-guard stops)."
+        text += (f"; {', '.join(short)} of {n}** (crush-guard stops among them: {crushed})."
                  if short else ".**")
         lines.append(text)
     lines += [
@@ -156,8 +156,9 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("runs", nargs="+", help="output directories of scripts.bench.validate")
     p.add_argument("--doc", default=None)
+    p.add_argument("--title", default=TITLE, help="the page's heading (markdown)")
     args = p.parse_args(argv)
-    text = render([load_run(Path(d)) for d in args.runs])
+    text = render([load_run(Path(d)) for d in args.runs], args.title)
     if args.doc:
         atomic_write(Path(args.doc), text)
         print(f"wrote {args.doc}")
