@@ -72,6 +72,8 @@ class PPOConfig:
     seed: int = 0
     #: One of :data:`SB3_ALGOS`.
     algo: str = "ppo"
+    #: Reset seed of the periodic evaluations' episodes (every evaluation replays the same ones).
+    eval_seed: int = EVAL_SEED0
 
     @property
     def steps(self) -> int:
@@ -232,7 +234,7 @@ def train_ppo(
     out.mkdir(parents=True, exist_ok=True)
     hp = config.hyperparams
     env = _vec_env(make_env, hp.n_envs, config.history, config.seed)
-    eval_env: VecEnv = _vec_env(make_eval_env or make_env, 1, config.history, EVAL_SEED0)
+    eval_env: VecEnv = _vec_env(make_eval_env or make_env, 1, config.history, config.eval_seed)
     if hp.normalize is not None:
         gamma = float(hp.algo_kwargs.get("gamma", 0.99))
         env = VecNormalize(env, gamma=gamma, **hp.normalize)
@@ -259,7 +261,7 @@ def train_ppo(
             log_path=str(out),
             deterministic=True,
             verbose=0,
-            callback_after_eval=ReseedEvalEnv(eval_env, EVAL_SEED0),
+            callback_after_eval=ReseedEvalEnv(eval_env, config.eval_seed),
         ),
         *extra_callbacks,
     ]
