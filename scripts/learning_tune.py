@@ -9,7 +9,8 @@ baseline at the same budget. Each trial trains one PPO run per training seed thr
 :func:`agents.learn.ppo.train_ppo` with the environments of
 :func:`agents.learn.train.rl_env_factories` (the pipeline of ``certgrasp train``), reports the
 periodic evaluations to a ``MedianPruner``, and scores the mean over its seeds of the deterministic
-policy's success on ``--eval-episodes`` fixed-seed episodes from :data:`TUNE_EVAL_SEED0`, disjoint
+policy's success (plus a tie-break below one success, :func:`objective`) on ``--eval-episodes``
+fixed-seed episodes from :data:`TUNE_EVAL_SEED0`, disjoint
 from the final-evaluation episodes of ``scripts.learning`` (so a setting confirmed there is tested
 on episodes and training seeds the sweep never saw). Every finished trial is appended to
 ``OUT/trials.jsonl`` (the study record; ``--storage sqlite:///...`` also keeps Optuna's own).
@@ -228,7 +229,7 @@ def run_trial(trial: Any, config: TuneConfig, out: Path, params: dict[str, Any] 
 
     from agents.evaluate import load_certificate
     from agents.learn.hyperparams import load_hyperparams
-    from agents.learn.ppo import PPOConfig, evaluate_success, train_ppo
+    from agents.learn.ppo import PPOConfig, train_ppo
     from agents.learn.train import rl_env_factories
     from grasp_env import ENV_ID
 
@@ -238,7 +239,7 @@ def run_trial(trial: Any, config: TuneConfig, out: Path, params: dict[str, Any] 
     hp = load_hyperparams("ppo", ENV_ID, hp_file)
     cert = load_certificate(config.shape, None, config.plan)
     seeds_eval = list(range(TUNE_EVAL_SEED0, TUNE_EVAL_SEED0 + config.eval_episodes))
-    successes, env_steps, t0 = [], 0, time.time()
+    successes, closeness, env_steps, t0 = [], [], 0, time.time()
     trial.set_user_attr("params", params)
     for seed in config.seeds:
         spec = trial_spec(config.shape, params, config.steps, seed, hp_file)
@@ -256,11 +257,44 @@ def run_trial(trial: Any, config: TuneConfig, out: Path, params: dict[str, Any] 
             trial.set_user_attr("successes", successes)
             trial.set_user_attr("seconds", time.time() - t0)
             raise optuna.TrialPruned()
-        rate, _ = evaluate_success(make_eval(), agent, seeds_eval)
+        rate, close = evaluate_closeness(make_eval(), agent, seeds_eval)
         successes.append(rate)
+        closeness.append(close)
         trial.set_user_attr("successes", successes)
+        trial.set_user_attr("closeness", closeness)
     trial.set_user_attr("seconds", time.time() - t0)
-    return float(np.mean(successes))
+    return objective(successes, closeness)
+
+
+#: Weight of the closeness tie-break in the objective: below one success in the 50 episodes (0.02),
+#: so the objective orders trials by success first; where none succeeds (every trial of a budget
+#: too short for the sparse success), by how near the object ends to the goal pose.
+CLOSENESS_WEIGHT = 0.01
+
+
+def objective(successes: list[float], closeness: list[float]) -> float:
+    """Mean success over the training seeds + :data:`CLOSENESS_WEIGHT` x their mean closeness."""
+    return float(np.mean(successes) + CLOSENESS_WEIGHT * np.mean(closeness))
+
+
+def evaluate_closeness(env: Any, agent: Any, seeds: list[int]) -> tuple[float, float]:
+    """Success rate of ``agent`` over episodes reset with ``seeds`` and their mean closeness
+    1 / (1 + e), e = max(translation error / its success tolerance, rotation error / its tolerance)
+    at the last step (e <= 1, closeness >= 0.5 where the pose is within the success tolerances)."""
+    cfg = env.unwrapped.config
+    wins, close = 0, []
+    for s in seeds:
+        obs, _ = env.reset(seed=s)
+        agent.reset(s)
+        done, info = False, {}
+        while not done:
+            obs, _, te, tr, info = env.step(agent.act(obs))
+            done = te or tr
+        wins += bool(info.get("is_success", False))
+        e = max(info["translation_error"] / cfg.success_translation_tol,
+                abs(info["rotation_error"]) / cfg.success_rotation_tol)
+        close.append(1.0 / (1.0 + e))
+    return wins / len(seeds), float(np.mean(close))
 
 
 def make_study(config: TuneConfig, storage: str | None = None, name: str | None = None) -> Any:
@@ -282,6 +316,7 @@ def trial_row(trial: Any) -> dict[str, Any]:
         "state": trial.state.name,
         "value": trial.value,
         "successes": trial.user_attrs.get("successes", []),
+        "closeness": trial.user_attrs.get("closeness", []),
         "seconds": trial.user_attrs.get("seconds"),
         "env_steps": trial.user_attrs.get("env_steps", 0),
         "params": trial.user_attrs.get("params", trial.params),
@@ -336,7 +371,7 @@ def best_command(record_dir: Path, shape: str, zoo: Path) -> str:
     best = best_trial(read_record(record_dir / RECORD))
     write_zoo_file(best["params"], zoo, f"PPO arguments of trial {best['trial']} of the Optuna sweep on the "
                    f"{shape}\n(python -m scripts.learning_tune; docs/bench_tune.md), objective "
-                   f"{best['value']:.3f}.")
+                   f"{best['value']:.4f}.")
     env = " ".join(f"{k}={round(best['params'][k], 4)}" for k in ENV_KEYS)  # YAML-readable numbers
     return f"--set {env} hyperparams={zoo.as_posix()}"
 
@@ -351,16 +386,17 @@ COLUMNS = (("learning_rate", "lr", "{:.2e}"), ("n_steps", "n_steps", "{}"), ("ba
 def trials_table(rows: list[dict[str, Any]]) -> str:
     """Markdown table of a sweep's trials (parameters, state, per-seed success, objective)."""
     head = ("| trial | state | " + " | ".join(c[1] for c in COLUMNS)
-            + " | success per seed | objective | wall s |")
-    lines = [head, "|" + "---|" * (len(COLUMNS) + 5)]
+            + " | success per seed | closeness per seed | objective | wall s |")
+    lines = [head, "|" + "---|" * (len(COLUMNS) + 6)]
     for r in rows:
         p = r["params"]
         vals = " | ".join(fmt.format(p[k]) for k, _, fmt in COLUMNS)
         per = ", ".join(f"{s:.2f}" for s in r["successes"]) or "–"
-        obj = "–" if r["value"] is None else f"{r['value']:.3f}"
+        close = ", ".join(f"{c:.3f}" for c in r.get("closeness", [])) or "–"
+        obj = "–" if r["value"] is None else f"{r['value']:.4f}"
         name = f"{r['trial']}{' (untuned)' if r.get('baseline') else ''}"
         secs = "–" if r.get("seconds") is None else f"{r['seconds']:.0f}"
-        lines.append(f"| {name} | {r['state'].lower()} | {vals} | {per} | {obj} | {secs} |")
+        lines.append(f"| {name} | {r['state'].lower()} | {vals} | {per} | {close} | {obj} | {secs} |")
     return "\n".join(lines)
 
 
@@ -412,7 +448,7 @@ def report(archive: Path, doc: Path, confirm: dict[str, str]) -> str:
             shape=d.name, cfg=cfg, n=len(rows), seeds=" ".join(map(str, cfg["seeds"])),
             budget=cfg["trials"] * len(cfg["seeds"]) * cfg["steps"], done=states["COMPLETE"],
             pruned=states["PRUNED"], wall=wall / 60, steps=steps, archive=d.as_posix(),
-            best="–" if best is None else f"trial {best['trial']}, objective {best['value']:.3f}",
+            best="–" if best is None else f"trial {best['trial']}, objective {best['value']:.4f}",
             table=trials_table(rows)))
         if d.name in confirm:
             variant = "ppo-goal" if d.name == "square" else f"ppo-goal-{d.name}"
@@ -439,8 +475,11 @@ the untuned setting), `MedianPruner` ({cfg[pruner_startup_trials]} start-up tria
 {seeds} = {budget} environment steps; ran {n} trials ({done} complete, {pruned} pruned;
 {steps} environment steps trained in all), {wall:.0f} min of trial wall time.
 Objective: the mean over the training seeds of the final deterministic policy's success on
-{cfg[eval_episodes]} episodes reset with seeds from 20 000 000 (the same for every trial). Best:
-{best}. Success per seed: of a pruned trial, its completed seeds only.
+{cfg[eval_episodes]} episodes reset with seeds from 20 000 000 (the same for every trial), plus
+0.01 × their mean closeness 1/(1 + e), e the larger of the final translation and rotation errors in
+units of their success tolerances (a tie-break below one success: where no trial succeeds it ranks
+them by how near the object ends to the goal pose). Best:
+{best}. Per seed: of a pruned trial, its completed seeds only.
 
 {table}
 """

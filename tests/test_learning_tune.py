@@ -44,7 +44,9 @@ def test_sweep_writes_its_record(swept):
     assert rows[0].get("baseline") and rows[0]["params"] == tune.baseline_params("square")
     assert rows[1]["params"] != rows[0]["params"]
     for r in rows:
-        assert r["state"] == "COMPLETE" and 0.0 <= r["value"] <= 1.0
+        assert r["state"] == "COMPLETE" and 0.0 <= r["value"] <= 1.0 + tune.CLOSENESS_WEIGHT
+        assert r["value"] == pytest.approx(tune.objective(r["successes"], r["closeness"]))
+        assert len(r["closeness"]) == 1 and 0.0 < r["closeness"][0] <= 1.0
         assert len(r["successes"]) == 1 and r["env_steps"] >= 256 and r["intermediate"]
         assert _in_space(r["params"], "square")
         hp = load_hyperparams("ppo", ENV_ID, swept / "runs" / f"trial{r['trial']:03d}" / "ppo.yml")
@@ -81,6 +83,11 @@ def test_sampler_is_seeded_and_baselines_lie_in_the_space():
         assert _in_space(tune.baseline_params(shape), shape)
     with pytest.raises(ValueError, match="no goal-grasp variant"):
         tune.variant_spec("nonagon")
+
+
+def test_one_success_in_the_episodes_outweighs_any_closeness():
+    assert tune.objective([1 / 50], [0.0]) > tune.objective([0.0], [1.0])
+    assert tune.objective([0.0], [0.4]) > tune.objective([0.0], [0.3])
 
 
 def test_best_trial_needs_a_completed_trial():
