@@ -46,6 +46,8 @@ ARCHIVE = Path("docs/data/tune")
 DOC = Path("docs/bench_tune.md")
 RECORD = "trials.jsonl"
 CONFIG = "config.json"
+#: An optional hand-written note of an archived sweep (how it was run and stopped), shown under its table.
+NOTE = "note.md"
 #: Settings trials of ``scripts.learning`` (``--confirm TAG`` reads ``TRIALS/TAG/runs.jsonl``).
 LEARNING_ARCHIVE = Path("docs/data/learning_largest")
 
@@ -450,6 +452,8 @@ def report(archive: Path, doc: Path, confirm: dict[str, str]) -> str:
             pruned=states["PRUNED"], wall=wall / 60, steps=steps, archive=d.as_posix(),
             best="–" if best is None else f"trial {best['trial']}, objective {best['value']:.4f}",
             table=trials_table(rows)))
+        if (d / NOTE).is_file():
+            parts.append((d / NOTE).read_text())
         if d.name in confirm:
             variant = "ppo-goal" if d.name == "square" else f"ppo-goal-{d.name}"
             parts.append(confirm_section(confirm[d.name], variant))
