@@ -435,9 +435,9 @@ CONFIRM = """
 """
 
 
-def report(archive: Path, doc: Path, confirm: dict[str, str]) -> str:
+def report(archive: Path, doc: Path, confirm: dict[str, str], learning: Path = LEARNING_ARCHIVE) -> str:
     """``doc``'s text from every sweep archived under ``archive/SHAPE/`` (``confirm``: shape -> the
-    learning archive's trial tag of its confirmation runs)."""
+    trial tag of its confirmation runs in the ``learning`` archive of ``scripts.learning``)."""
     parts = [PAGE_HEAD]
     for d in sorted(p for p in archive.glob("*") if (p / RECORD).is_file()):
         cfg = json.loads((d / CONFIG).read_text())
@@ -456,7 +456,7 @@ def report(archive: Path, doc: Path, confirm: dict[str, str]) -> str:
             parts.append((d / NOTE).read_text())
         if d.name in confirm:
             variant = "ppo-goal" if d.name == "square" else f"ppo-goal-{d.name}"
-            parts.append(confirm_section(confirm[d.name], variant))
+            parts.append(confirm_section(confirm[d.name], variant, learning))
     return "\n".join(parts)
 
 

@@ -93,3 +93,25 @@ def test_one_success_in_the_episodes_outweighs_any_closeness():
 def test_best_trial_needs_a_completed_trial():
     with pytest.raises(ValueError, match="no completed trial"):
         tune.best_trial([{"trial": 0, "state": "PRUNED", "value": None}])
+
+
+def test_report_shows_the_note_and_the_confirmation(swept, tmp_path):
+    archive, learning = tmp_path / "archive", tmp_path / "learning"
+    (archive / "square").mkdir(parents=True)
+    for name in (tune.CONFIG, tune.RECORD):
+        (archive / "square" / name).write_text((swept / name).read_text())
+    (archive / "square" / tune.NOTE).write_text("Stopped by hand.\n")
+    (learning / "trials" / "sq-tuned").mkdir(parents=True)
+
+    def rows(variant: str, ks: list[int]) -> str:
+        return "".join(json.dumps({"variant": variant, "seed": s, "final_success": k / 100, "episodes": 100})
+                       + "\n" for s, k in enumerate(ks))
+
+    (learning / "runs.jsonl").write_text(rows("ppo-goal", [10, 0, 5]) + rows("ppo-goal-T", [99, 99, 99]))
+    (learning / "trials" / "sq-tuned" / "runs.jsonl").write_text(rows("ppo-goal", [50, 40, 30]))
+    page = tune.report(archive, tmp_path / "doc.md", {"square": "sq-tuned"}, learning)
+    assert "Stopped by hand." in page
+    section = tune.confirm_section("sq-tuned", "ppo-goal", learning)
+    assert section in page and "| untuned | 0, 1, 2 | 10, 0, 5 | 15/300 = 5% [3, 8] |" in section
+    assert "| tuned (trial sq-tuned) | 0, 1, 2 | 50, 40, 30 | 120/300 = 40% [35, 46] |" in section
+    assert tune.confirm_section("absent", "ppo-goal", learning) == ""
