@@ -1,5 +1,7 @@
 # PPO arguments of trial 7 of the Optuna sweep on the hourglass
 # (python -m scripts.learning_tune; docs/bench_tune.md), objective 0.0048.
+# Not a default: at 300 k steps on seeds 0-2 it scored 46/300, below the untuned 82/300
+# (docs/learning.md, trial hg-tuned).
 grasp_env/SensorlessGrasp-v0:
   n_timesteps: 1000000.0
   policy: MlpPolicy

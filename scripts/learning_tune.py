@@ -413,7 +413,7 @@ def confirm_section(tag: str, variant: str, archive: Path = LEARNING_ARCHIVE) ->
         return ""
     base = {r["seed"]: r for r in read_rows(archive / "runs.jsonl") if r["variant"] == variant}
     lines = ["| setting | seeds | success per seed | pooled [95% Wilson] |", "|---|---|---|---|"]
-    for label, rows in (("untuned", base), (f"tuned (trial {tag})", tuned)):
+    for label, rows in (("untuned", base), (f"tuned ({tag})", tuned)):
         seeds = sorted(rows)
         ks = [round(rows[s]["final_success"] * rows[s]["episodes"]) for s in seeds]
         n = sum(rows[s]["episodes"] for s in seeds)

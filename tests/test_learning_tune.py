@@ -113,5 +113,5 @@ def test_report_shows_the_note_and_the_confirmation(swept, tmp_path):
     assert "Stopped by hand." in page
     section = tune.confirm_section("sq-tuned", "ppo-goal", learning)
     assert section in page and "| untuned | 0, 1, 2 | 10, 0, 5 | 15/300 = 5% [3, 8] |" in section
-    assert "| tuned (trial sq-tuned) | 0, 1, 2 | 50, 40, 30 | 120/300 = 40% [35, 46] |" in section
+    assert "| tuned (sq-tuned) | 0, 1, 2 | 50, 40, 30 | 120/300 = 40% [35, 46] |" in section
     assert tune.confirm_section("absent", "ppo-goal", learning) == ""
