@@ -1,6 +1,6 @@
 """A seeded Optuna sweep of the goal-grasp PPO variant on one shape, the rl-baselines3-zoo way.
 
-``python -m scripts.learning_tune sweep --shape hourglass --trials 16 --steps 80000 --seeds 1000 1001``
+``python -m scripts.learning_tune sweep --shape hourglass --trials 16 --steps 65536 --seeds 1000 1001``
 samples PPO's hyperparameters (learning rate, rollout length, batch size, gamma, GAE lambda, entropy
 coefficient, initial log-std, clip range, network width) and the goal-grasp training environment's
 settings (failure penalty, goal cost, shaping, episode steps) with a seeded ``TPESampler``; the first
@@ -91,16 +91,16 @@ class TuneConfig:
 
     shape: str = "hourglass"
     trials: int = 16
-    steps: int = 80_000
+    steps: int = 65_536
     seeds: tuple[int, ...] = (1000, 1001)
-    eval_every: int = 20_000
+    eval_every: int = 16_384
     periodic_episodes: int = 20
     eval_episodes: int = 50
     sampler_seed: int = 0
     startup_trials: int = 5
     pruner_startup_trials: int = 4
     #: Environment steps of a trial (counted over its seeds) before the pruner may stop it.
-    pruner_warmup_steps: int = 40_000
+    pruner_warmup_steps: int = 32_768
     timeout: float | None = None
     plan: str = "largest"
 
