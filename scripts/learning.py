@@ -166,6 +166,13 @@ VARIANTS: dict[str, tuple[str, TrainSpec]] = {
         replace(GOAL_SPEC, episode_steps=40),
     ),
 }
+#: The square's goal-grasp variant at 1 M steps: the previous session's seed 0 (imported), kept apart
+#: from the 300 k-step seeds of ``ppo-goal`` so that no mean mixes the two budgets.
+VARIANTS["ppo-goal-1M"] = (
+    "the square's goal-grasp variant at 1 M steps (the previous session's seed 0, imported; not "
+    "pooled with ppo-goal's 300 k-step seeds)",
+    replace(GOAL_SPEC, steps=1_000_000),
+)
 #: The library shapes other than the square that the goal-grasp variant runs on (``ppo-goal-SHAPE``).
 GOAL_SHAPES = ("T", "rectangle", "triangle", "L", "I-beam", "hourglass", "U", "cross")
 #: Per-shape settings of ``ppo-goal-SHAPE`` where the shared ones of :data:`GOAL_SPEC` fail (data,
@@ -186,6 +193,29 @@ def _goal_variant(shape: str, settings: dict[str, Any]) -> tuple[str, TrainSpec]
 _SHAPE_SETTINGS = load_shape_settings(GOAL_SHAPE_SETTINGS)
 VARIANTS.update({f"ppo-goal-{shape}": _goal_variant(shape, _SHAPE_SETTINGS.get(shape, {}))
                  for shape in GOAL_SHAPES})
+
+#: SAC and RecurrentPPO on the goal-grasp task of ``ppo-goal`` (same reward wrappers, episodes and
+#: evaluation), on the square and the T: ``ALGO-goal`` and ``ALGO-goal-T``. Step budgets sized to the
+#: shared machine (their throughput in docs/learning.md), not to convergence.
+OTHER_ALGOS: dict[str, tuple[str, int]] = {
+    "sac": ("hyperparams/sac_goal.yml", 32_000),
+    "recurrentppo": ("hyperparams/recurrentppo_goal.yml", 100_000),
+}
+OTHER_ALGO_SHAPES = ("square", "T")
+
+
+def _algo_variant(algo: str, shape: str) -> tuple[str, TrainSpec]:
+    """``algo`` (:data:`OTHER_ALGOS`) on the goal-grasp task of ``ppo-goal`` on ``shape``."""
+    hyperparams, steps = OTHER_ALGOS[algo]
+    spec = replace(GOAL_SPEC, algo=algo, shape=shape, steps=steps, eval_freq=steps // 10,
+                   hyperparams=hyperparams)
+    what = (f"{algo} on the goal-grasp task of ppo-goal on the {shape} (its largest certified set), "
+            f"{steps // 1000} k steps, {hyperparams}")
+    return what, spec
+
+
+VARIANTS.update({f"{algo}-goal" + ("" if shape == SHAPE else f"-{shape}"): _algo_variant(algo, shape)
+                 for algo in OTHER_ALGOS for shape in OTHER_ALGO_SHAPES})
 
 
 def _wilson(k: int, n: int) -> tuple[float, float]:
@@ -518,7 +548,9 @@ def cross(out: Path, variants: tuple[str, ...] = ("residual", "residual-friction
 
 #: Variants trained without the expert (their outcome is summarised by :func:`plain_outcomes`).
 PLAIN = ("ppo-curriculum", "ppo-sparse-shaped", "sac-sparse-shaped", "ppo-shaped", "ppo-goal",
-         "ppo-goal-no-shaping", "ppo-goal-40-steps", *(f"ppo-goal-{shape}" for shape in GOAL_SHAPES))
+         "ppo-goal-1M", "ppo-goal-no-shaping", "ppo-goal-40-steps",
+         *(f"ppo-goal-{shape}" for shape in GOAL_SHAPES),
+         *(v for v in VARIANTS if v.split("-goal")[0] in OTHER_ALGOS))
 
 
 def plain_outcomes(out: Path, plan: str = "largest") -> None:
