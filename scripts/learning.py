@@ -995,8 +995,9 @@ TEMPLATE = """
 Every variant trains and is evaluated on its shape's largest certified set
 (`agents/plans/largest/SHAPE.json`, the default plan of `certgrasp train` and of
 `grasp_env/SensorlessGraspCertified-v0`; the square's holds every orientation); all run on the
-square except `ppo-goal-SHAPE`, which runs on SHAPE. "certificate": the first 12 hex digits of the
-SHA-256 content hash of the certificate the run trained on (`train.json`'s `certificate_digest`).
+square except `ppo-goal-SHAPE` (on SHAPE) and `ALGO-goal-T` (on the T). "certificate": the first
+12 hex digits of the SHA-256 content hash of the certificate the run trained on (`train.json`'s
+`certificate_digest`).
 The records are archived in `docs/data/learning_largest/` (`python -m scripts.learning report`
 regenerates this part of the page from them alone).
 Success = `is_success` at the episode's last step over the {N} episodes reset with seeds
