@@ -23,7 +23,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from dataclasses import replace
+from dataclasses import MISSING, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -90,6 +90,11 @@ def record_dataset(shape: str, certificate: Any, episodes: int, root: Path, seed
     return dataset_id
 
 
+def _field_defaults() -> dict[str, Any]:
+    """The default of every :class:`TrainSpec` field that has one."""
+    return {f.name: f.default for f in fields(TrainSpec) if f.default is not MISSING}
+
+
 def already_trained(models: Path, spec: TrainSpec, certificate: Any) -> bool:
     """Whether ``MODELS/SHAPE/NAME/train.json`` records exactly ``spec`` trained on ``certificate``."""
     from dataclasses import asdict
@@ -100,7 +105,8 @@ def already_trained(models: Path, spec: TrainSpec, certificate: Any) -> bool:
     if not path.is_file():
         return False
     meta = json.loads(path.read_text())
-    stored = json.dumps(meta.get("spec"), sort_keys=True)
+    # a field added to TrainSpec after the model was trained: that run had the field's default
+    stored = json.dumps({**_field_defaults(), **(meta.get("spec") or {})}, sort_keys=True)
     same_spec = stored == json.dumps(asdict(spec), sort_keys=True, default=str)
     same_learner = True
     if spec.algo in ("bc", "dagger"):  # the learner settings of the hyperparameter file, too

@@ -92,7 +92,14 @@ def test_train_all_resume_skips_only_the_same_spec_and_certificate(tmp_path):
     (d / "train.json").write_text(json.dumps(meta))
     assert already_trained(tmp_path, spec, largest)
     assert not already_trained(tmp_path, spec, mip)
+    # a record written before TrainSpec had its observation fields: that run had their defaults
+    old = {k: v for k, v in meta["spec"].items() if k not in ("obs_type", "obs_size")}
+    (d / "train.json").write_text(json.dumps(meta | {"spec": old}))
+    assert already_trained(tmp_path, spec, largest)
+    (d / "train.json").write_text(json.dumps(meta))
     from dataclasses import replace
+
+    assert not already_trained(tmp_path, replace(spec, obs_type="state"), largest)
 
     assert not already_trained(tmp_path, replace(spec, epochs=2), largest)
     # the learner settings of the hyperparameter file changed since: retrain
