@@ -30,7 +30,7 @@ from agents.learn.hyperparams import HYPERPARAMS_DIR, load_shape_settings, parse
 from agents.learn.train import EVAL_SEED0, TrainSpec
 from agents.plan_library import PLAN_CHOICES
 from scripts.common import use_file_backend
-from scripts.learning_records import archive_records, read_rows
+from scripts.learning_records import archive_records, read_rows, write_rows
 
 DEFAULT_OUT = Path("out/learning")
 #: Settings trials (``run --set``), one run directory each, and their place in the archive.
@@ -447,8 +447,7 @@ def straight_outcomes(out: Path, plan: str = "largest") -> list[dict[str, Any]]:
             **ends, "episodes": DIAGNOSE_EPISODES, "certificate_digest": cert.digest(),
         })
     out.mkdir(parents=True, exist_ok=True)
-    with open(out / "straight.jsonl", "w") as fh:
-        fh.writelines(json.dumps(r) + "\n" for r in rows)
+    write_rows(out / "straight.jsonl", rows)
     return rows
 
 
@@ -573,8 +572,7 @@ def cross(out: Path, variants: tuple[str, ...] = ("residual", "residual-friction
                 wins, n, k = wins + round(rate * len(seeds)), n + len(seeds), k + 1
             if k:
                 rows.append({"agent": v, "condition": cond, "successes": wins, "episodes": n, "seeds": k})
-    with open(out / "cross.jsonl", "w") as fh:
-        fh.writelines(json.dumps(r) + "\n" for r in rows)
+    write_rows(out / "cross.jsonl", rows)
     for r in rows:
         print(json.dumps(r))
 
@@ -632,8 +630,7 @@ def plain_outcomes(out: Path, plan: str = "largest") -> None:
                     "episodes": FINAL_EPISODES,
                 }
             )
-    with open(out / "plain.jsonl", "w") as fh:
-        fh.writelines(json.dumps(r) + "\n" for r in rows)
+    write_rows(out / "plain.jsonl", rows)
     for r in rows:
         print(json.dumps(r))
 

@@ -47,6 +47,11 @@ def read_rows(path: Path) -> list[dict]:
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 
 
+def write_rows(path: Path, rows: list[dict]) -> Path:
+    """Write ``rows`` as a JSON-lines file at ``path``, atomically; returns the path."""
+    return atomic_write(path, "".join(json.dumps(r) + "\n" for r in rows))
+
+
 def run_dirs(out: Path) -> list[Path]:
     """The run directories ``models/VARIANT/seedK/SHAPE/AGENT`` of ``out`` that its ``runs.jsonl``
     names (a directory left by an interrupted run is not archived)."""
@@ -71,8 +76,7 @@ def archive_records(out: Path, archive: Path) -> list[Path]:
         if not new:
             continue
         rows = merge_rows(read_rows(archive / name), new, key)
-        atomic_write(archive / name, "".join(json.dumps(r) + "\n" for r in rows))
-        written.append(archive / name)
+        written.append(write_rows(archive / name, rows))
     for name in TEXT_FILES:
         if (out / name).is_file():
             shutil.copyfile(out / name, archive / name)

@@ -35,6 +35,7 @@ import numpy as np
 
 from agents.learn.hyperparams import HYPERPARAMS_DIR
 from agents.learn.train import TrainSpec
+from certifier.jsonio import atomic_write
 
 #: Reset seeds of the sweep's evaluation episodes (periodic and final); the final evaluation of
 #: ``scripts.learning`` uses ``EVAL_SEED0`` = 10 000 000 onwards, these never meet it.
@@ -185,8 +186,7 @@ def write_zoo_file(params: dict[str, Any], path: Path, comment: str = "") -> Pat
 
     path.parent.mkdir(parents=True, exist_ok=True)
     head = "".join(f"# {line}\n" for line in comment.splitlines())
-    path.write_text(head + yaml.safe_dump({ENV_ID: zoo_entry(params)}, sort_keys=False))
-    return path
+    return atomic_write(path, head + yaml.safe_dump({ENV_ID: zoo_entry(params)}, sort_keys=False))
 
 
 def trial_spec(shape: str, params: dict[str, Any], steps: int, seed: int, hyperparams: Path) -> TrainSpec:
@@ -337,7 +337,7 @@ def sweep(config: TuneConfig, out: Path, storage: str | None = None) -> Any:
     out.mkdir(parents=True, exist_ok=True)
     if storage is None:  # a new in-memory study: a new record
         (out / RECORD).unlink(missing_ok=True)
-    (out / CONFIG).write_text(json.dumps(asdict(config) | {"space": asdict(SPACE)}, indent=1))
+    atomic_write(out / CONFIG, json.dumps(asdict(config) | {"space": asdict(SPACE)}, indent=1))
     study = make_study(config, storage)
     study.enqueue_trial(baseline_params(config.shape), user_attrs={"baseline": True})
 
@@ -535,7 +535,7 @@ def main(argv: list[str] | None = None) -> int:
             shutil.copyfile(out / name, dest / name)
     confirm = dict(pair.split("=", 1) for pair in args.confirm)
     text = report(args.archive, args.doc, confirm)
-    args.doc.write_text(text)
+    atomic_write(args.doc, text)
     print(text)
     return 0
 

@@ -22,7 +22,6 @@ commit and the machine; :mod:`scripts.bench.validate_doc` renders one or more su
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 import os
@@ -34,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from certifier.jsonio import atomic_write, atomic_write_csv
 from scripts.common import use_file_backend
 
 
@@ -126,10 +126,7 @@ def main(argv: list[str] | None = None) -> int:
                     np.array([o.error_deg for o in outcomes]),
                 )
     for fname, rows in (("summary.csv", summaries), ("episodes.csv", episodes)):
-        with (out / fname).open("w", newline="") as fh:
-            w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-            w.writeheader()
-            w.writerows(rows)
+        atomic_write_csv(out / fname, rows)
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
     for name in shapes:
         rows = [r for r in summaries if r["shape"] == name and r["env_id"] == env_id
@@ -170,7 +167,7 @@ def _write_run(out: Path, args: argparse.Namespace, env_id: str, argv: list[str]
         "machine": {"platform": platform.platform(), "python": platform.python_version(),
                     "cpus": os.cpu_count(), "load_average_1min_at_end": os.getloadavg()[0]},
     }
-    (out / "run.json").write_text(json.dumps(run, indent=2) + "\n")
+    atomic_write(out / "run.json", json.dumps(run, indent=2) + "\n")
 
 
 if __name__ == "__main__":  # pragma: no cover
