@@ -8,10 +8,10 @@ evaluates the certified expert in each variant's evaluation environment on the s
 episodes (``expert`` does that alone). ``diagnose`` measures why plain RL finds no success
 (exploration crushes, reward scale); ``cross`` evaluates the residual models and the expert with and
 without the friction perturbation; ``outcomes`` records how the plain agents' evaluation episodes
-end; ``compare`` runs the goal-grasp models and the expert in the evaluation harness
-(:mod:`scripts.learning_compare`). ``report`` merges the records of ``--out`` and ``--trials`` into
-the archive in git (:mod:`scripts.learning_records`) and writes the figure and the generated part
-of the page from the archive alone.
+end; ``entropy`` sets SAC's entropy bonus beside the task's rewards; ``compare`` runs the goal-grasp
+models and the expert in the evaluation harness (:mod:`scripts.learning_compare`). ``report`` merges
+the records of ``--out`` and ``--trials`` into the archive in git (:mod:`scripts.learning_records`)
+and writes the figure and the generated part of the page from the archive alone.
 """
 
 from __future__ import annotations
@@ -202,11 +202,16 @@ OTHER_ALGOS: dict[str, tuple[str, int]] = {
     "recurrentppo": ("hyperparams/recurrentppo_goal.yml", 100_000),
 }
 OTHER_ALGO_SHAPES = ("square", "T")
+#: The second round of SAC and RecurrentPPO on the same task (``NAME`` on the square, ``NAME-T`` on the
+#: T): NAME -> (algorithm, hyperparameters, steps); why these settings: docs/learning.md.
+RETUNED_ALGOS: dict[str, tuple[str, str, int]] = {
+    "sac-goal-lowent": ("sac", "hyperparams/sac_goal_lowent.yml", 100_000),
+    "recurrentppo-goal-300k": ("recurrentppo", "hyperparams/recurrentppo_goal.yml", 300_000),
+}
 
 
-def _algo_variant(algo: str, shape: str) -> tuple[str, TrainSpec]:
-    """``algo`` (:data:`OTHER_ALGOS`) on the goal-grasp task of ``ppo-goal`` on ``shape``."""
-    hyperparams, steps = OTHER_ALGOS[algo]
+def _algo_variant(algo: str, shape: str, hyperparams: str, steps: int) -> tuple[str, TrainSpec]:
+    """``algo`` with ``hyperparams`` for ``steps`` on the goal-grasp task of ``ppo-goal`` on ``shape``."""
     spec = replace(GOAL_SPEC, algo=algo, shape=shape, steps=steps, eval_freq=steps // 10,
                    hyperparams=hyperparams)
     what = (f"{algo} on the goal-grasp task of ppo-goal on the {shape} (its largest certified set), "
@@ -214,8 +219,14 @@ def _algo_variant(algo: str, shape: str) -> tuple[str, TrainSpec]:
     return what, spec
 
 
-VARIANTS.update({f"{algo}-goal" + ("" if shape == SHAPE else f"-{shape}"): _algo_variant(algo, shape)
+def _shape_suffix(shape: str) -> str:
+    return "" if shape == SHAPE else f"-{shape}"
+
+
+VARIANTS.update({f"{algo}-goal{_shape_suffix(shape)}": _algo_variant(algo, shape, *OTHER_ALGOS[algo])
                  for algo in OTHER_ALGOS for shape in OTHER_ALGO_SHAPES})
+VARIANTS.update({f"{name}{_shape_suffix(shape)}": _algo_variant(algo, shape, hp, steps)
+                 for name, (algo, hp, steps) in RETUNED_ALGOS.items() for shape in OTHER_ALGO_SHAPES})
 
 
 #: The privileged closed-loop upper bounds of what sensing buys (``ppo-goal-OBS-SHAPE``): the
@@ -583,6 +594,133 @@ PLAIN = ("ppo-curriculum", "ppo-sparse-shaped", "sac-sparse-shaped", "ppo-shaped
          *(f"ppo-goal-{shape}" for shape in GOAL_SHAPES),
          *(v for v in VARIANTS if v.split("-goal")[0] in OTHER_ALGOS),
          *(v for v in VARIANTS if v.startswith(("ppo-goal-state-", "ppo-goal-pixels-"))))
+
+
+#: Stochastic-policy samples per observation of ``entropy`` (its estimate of -log pi).
+ENTROPY_SAMPLES = 256
+#: Episodes (the first final-evaluation seeds) over which ``entropy`` measures the per-step rewards.
+ENTROPY_EPISODES = 10
+
+
+def _sac_alpha(model: Any) -> float:
+    """The entropy coefficient of an SB3 SAC model as it stands (learned or fixed)."""
+    if model.log_ent_coef is not None:
+        return float(model.log_ent_coef.detach().exp().item())
+    return float(model.ent_coef_tensor.item())
+
+
+def _neg_log_prob(model: Any, observations: list[np.ndarray]) -> float:
+    """Mean -log pi (nats) of ``ENTROPY_SAMPLES`` stochastic actions per observation of ``model``'s actor."""
+    import torch
+
+    x = torch.as_tensor(np.repeat(np.asarray(observations, np.float32), ENTROPY_SAMPLES, axis=0))
+    with torch.no_grad():
+        _, log_prob = model.actor.action_log_prob(x)
+    return float(-log_prob.mean())
+
+
+def _episodes(env: Any, agent: Any, seeds: list[int]) -> tuple[list[np.ndarray], list[float]]:
+    """The observations ``agent`` acted on and the rewards of ``env`` over episodes reset with ``seeds``."""
+    seen, rewards = [], []
+    for s in seeds:
+        obs, _ = env.reset(seed=s)
+        agent.reset(s)
+        done = False
+        while not done:
+            seen.append(obs)
+            obs, r, te, tr, _ = env.step(agent.act(obs))
+            rewards.append(float(r))
+            done = te or tr
+    return seen, rewards
+
+
+class HoldStill:
+    """Scripted policy: every finger stays where it is (the zero action)."""
+
+    name = "hold-still"
+
+    def __init__(self, n_fingers: int) -> None:
+        """Actions for ``n_fingers`` fingers."""
+        self.n = int(n_fingers)
+
+    def reset(self, seed: int | None = None) -> None:
+        """Stateless."""
+
+    def act(self, obs: Any) -> np.ndarray:
+        """The zero displacement."""
+        return np.zeros((self.n, 2), np.float32)
+
+
+def sac_entropy(out: Path, plan: str = "largest") -> list[dict[str, Any]]:
+    """SAC's entropy bonus against the task's rewards, per SAC variant on the square: the entropy
+    coefficient and -log pi (the bonus per step of SAC's soft return is their product) of the
+    untrained model (seed 0) at the first observations of the final-evaluation episodes, and of every
+    trained model in ``OUT/models`` along its deterministic episodes; beside them the per-step training
+    reward of the straight-to-goal policy and of holding still. Writes ``OUT/entropy.jsonl``."""
+    from agents.evaluate import load_certificate
+    from agents.learn import single_threaded_torch
+    from agents.learn.hyperparams import load_hyperparams
+    from agents.learn.ppo import SB3Agent, algo_class
+    from agents.learn.train import rl_env_factories
+    from grasp_env import ENV_ID
+
+    single_threaded_torch()
+    seeds = list(range(EVAL_SEED0, EVAL_SEED0 + ENTROPY_EPISODES))
+    rows = []
+    for v in ("sac-goal", *(n for n, (algo, _, _) in RETUNED_ALGOS.items() if algo == "sac")):
+        spec = VARIANTS[v][1]
+        cert = load_certificate(spec.shape, None, plan)
+        env = rl_env_factories(spec, cert)[0]()
+        cfg = env.unwrapped.config
+
+        _, straight = _episodes(env, StraightToGoalGrasp(cert, cfg), seeds)
+        _, still = _episodes(env, HoldStill(int(cert.n_fingers)), seeds)
+        scale = {"reward_straight": round(float(np.mean(straight)), 3),
+                 "reward_still": round(float(np.mean(still)), 3)}
+        hp = load_hyperparams("sac", ENV_ID, spec.hyperparams)
+        if hp.normalize is not None:
+            raise ValueError(f"{v}: entropy reads the actor on raw observations; {spec.hyperparams} "
+                             "normalises them")
+        untrained = algo_class("sac")(hp.policy, env, seed=0, device="cpu",
+                                      policy_kwargs=hp.policy_kwargs or None, **hp.algo_kwargs)
+        first = [env.reset(seed=s)[0] for s in seeds]
+        models = [("untrained", untrained, first)]
+        for path in sorted((out / "models" / v).glob(f"seed*/{spec.shape}/{spec.name}/model.zip")):
+            agent = SB3Agent.load(path, int(cert.n_fingers), 1, v, "sac")
+            models.append((path.parts[-4], agent.model, _episodes(env, agent, seeds)[0]))
+        for name, model, observations in models:
+            alpha, nlp = _sac_alpha(model), _neg_log_prob(model, observations)
+            rows.append({"variant": v, "model": name, "ent_coef": round(alpha, 4),
+                         "neg_log_prob": round(nlp, 2), "bonus": round(alpha * nlp, 3), **scale,
+                         "certificate_digest": cert.digest()})
+    write_rows(out / "entropy.jsonl", rows)
+    return rows
+
+
+def _entropy_table(out: Path) -> str:
+    rows = read_rows(out / "entropy.jsonl")
+    if not rows:
+        return ""
+    lines = ["| variant | model | entropy coefficient | −log π, nats per step | entropy bonus per step "
+             "| training reward per step: straight-to-goal policy | holding still |",
+             "|---|---|---|---|---|---|---|"]
+    lines += [f"| {r['variant']} | {r['model']} | {r['ent_coef']:g} | {r['neg_log_prob']:.2f} | "
+              f"{r['bonus']:.3f} | {r['reward_straight']:.3f} | {r['reward_still']:.3f} |" for r in rows]
+    return ENTROPY.format(table="\n".join(lines), n=ENTROPY_EPISODES, k=ENTROPY_SAMPLES)
+
+
+ENTROPY = """
+### SAC's entropy bonus against the task's rewards
+
+`python -m scripts.learning entropy`: per SAC variant on the square, the entropy coefficient α and
+−log π of its stochastic policy ({k} samples per observation; SAC's soft return adds α · (−log π)
+per step), untrained (seed 0, at the first observation of the first {n} final-evaluation episodes)
+and for every trained model (along its deterministic episodes of those seeds), beside the mean
+per-step training reward (the goal-grasp task's wrappers) of the scripted straight-to-goal policy
+and of holding still, on the same episodes.
+
+{table}
+"""
 
 
 def plain_outcomes(out: Path, plan: str = "largest") -> None:
@@ -981,7 +1119,8 @@ def report(out: Path, doc: Path, figure: Path, archive: Path | None = MIP_ARCHIV
 
     compared = merge_rows(read_rows(out / COMPARE_FILE), [], RECORD_KEYS[COMPARE_FILE])
     text = diag + TEMPLATE.format(
-        cross=_cross_table(out) + _plain_table(out) + _privileged_table(out) + _straight_table(out)
+        cross=_cross_table(out) + _plain_table(out) + _entropy_table(out) + _privileged_table(out)
+        + _straight_table(out)
         + trials_section(out / TRIALS_DIR) + compare_section(compared),
         pooled=pooled,
         table=table,
@@ -997,7 +1136,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m scripts.learning", description=__doc__.splitlines()[0])
     p.add_argument("command",
                    choices=("run", "expert", "diagnose", "straight", "cross", "outcomes", "compare",
-                            "report"))
+                            "entropy", "report"))
     p.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=list(VARIANTS))
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     p.add_argument("--out", type=Path, default=DEFAULT_OUT)
@@ -1042,6 +1181,10 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.command == "outcomes":
         plain_outcomes(args.out, args.plan)
+        return 0
+    if args.command == "entropy":
+        for r in sac_entropy(args.out, args.plan):
+            print(json.dumps(r))
         return 0
     if args.command == "diagnose":
         args.out.mkdir(parents=True, exist_ok=True)

@@ -24,6 +24,7 @@ RECORD_KEYS: dict[str, tuple[str, ...]] = {
     "cross.jsonl": ("agent", "condition"),
     "compare.jsonl": ("variant", "seed", "agent", "pose_set"),
     "straight.jsonl": ("variant",),
+    "entropy.jsonl": ("variant", "model"),
 }
 #: Text records copied as they are (the newest replaces the archived one).
 TEXT_FILES = ("diagnosis.md",)

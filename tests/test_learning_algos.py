@@ -15,11 +15,14 @@ from scripts.learning_records import read_rows
 
 def test_the_other_algorithms_share_the_goal_grasp_task_of_ppo_goal():
     goal = learning.VARIANTS["ppo-goal"][1]
-    for algo in learning.OTHER_ALGOS:
+    prefixes = {f"{algo}-goal": algo for algo in learning.OTHER_ALGOS}
+    prefixes |= {name: algo for name, (algo, _, _) in learning.RETUNED_ALGOS.items()}
+    for prefix, algo in prefixes.items():
         for shape in learning.OTHER_ALGO_SHAPES:
-            name = f"{algo}-goal" + ("" if shape == "square" else f"-{shape}")
+            name = prefix + ("" if shape == "square" else f"-{shape}")
             spec = learning.VARIANTS[name][1]
             assert spec.algo == algo and spec.shape == shape and name in learning.PLAIN
+            assert (learning.HYPERPARAMS_DIR.parent / spec.hyperparams).is_file()
             assert replace(spec, algo="ppo", shape="square", steps=goal.steps, eval_freq=goal.eval_freq,
                            hyperparams=goal.hyperparams) == goal
     assert learning.VARIANTS["ppo-goal-1M"][1].steps == 1_000_000
@@ -44,3 +47,50 @@ def test_a_tiny_run_of_sac_and_recurrentppo_writes_loadable_models(tmp_path):
         fingers = int(load_certificate(spec.shape, None, "largest").n_fingers)
         agent = SB3Agent.load(d / "model.zip", fingers, 1, r["variant"], spec.algo)
         assert agent.model.__class__.__name__ == {"sac": "SAC", "recurrentppo": "RecurrentPPO"}[spec.algo]
+
+
+def test_a_recurrent_agent_carries_its_lstm_state_within_an_episode_and_resets_it():
+    """SB3Agent on a RecurrentPPO model feeds ``predict`` the previous state and ``episode_start``
+    True only at an episode's first step: its actions equal a hand-written rollout that does so, and
+    differ from one that restarts the state every step (so the state is not ignored)."""
+    import numpy as np
+    from sb3_contrib import RecurrentPPO
+
+    from agents.learn.train import env_factory
+
+    spec = learning.VARIANTS["recurrentppo-goal"][1]
+    cert = load_certificate(spec.shape, None, "largest")
+    env = env_factory(spec.shape, cert, "sparse", 6)()
+    model = RecurrentPPO("MlpLstmPolicy", env, seed=0, device="cpu", n_steps=8, batch_size=8,
+                         policy_kwargs={"lstm_hidden_size": 8, "net_arch": [8]})
+    agent = SB3Agent(model, int(cert.n_fingers), 1, "recurrentppo")
+    # large observations make the LSTM's state matter for the untrained policy's output
+    obs_seq = [np.full(env.observation_space.shape, v, np.float32) for v in (1.0, -1.0, 1.0, -1.0)]
+
+    def by_hand(restart_every_step: bool) -> list[np.ndarray]:
+        state, acts = None, []
+        for k, obs in enumerate(obs_seq):
+            start = restart_every_step or k == 0
+            a, state = model.predict(obs, state=None if start else state,
+                                     episode_start=np.array([start]), deterministic=True)
+            acts.append(np.asarray(a).reshape(-1))
+        return acts
+
+    for _ in range(2):  # the second episode starts from a cleared state, as the first
+        agent.reset(0)
+        got = [agent.act(obs).reshape(-1) for obs in obs_seq]
+        np.testing.assert_allclose(got, by_hand(False), atol=1e-6)
+    assert not np.allclose(got[1:], by_hand(True)[1:], atol=1e-4)
+
+
+def test_entropy_sets_the_untrained_sac_bonus_beside_the_task_rewards(tmp_path):
+    """``entropy`` writes one untrained row per SAC variant whose bonus is α × −log π, with α the
+    initial coefficient of its hyperparameters (SB3's 'auto' starts at 1), and renders its table."""
+    rows = learning.sac_entropy(tmp_path)
+    assert [r["variant"] for r in rows] == ["sac-goal", "sac-goal-lowent"]
+    assert [r["ent_coef"] for r in rows] == [1.0, 0.01] and {r["model"] for r in rows} == {"untrained"}
+    for r in rows:
+        assert r["neg_log_prob"] > 0 and abs(r["bonus"] - r["ent_coef"] * r["neg_log_prob"]) < 0.01
+        assert r["reward_straight"] > 0 > r["reward_still"]
+    assert read_rows(tmp_path / "entropy.jsonl") == rows
+    assert "| sac-goal-lowent | untrained | 0.01 |" in learning._entropy_table(tmp_path)
