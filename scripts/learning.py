@@ -206,7 +206,7 @@ OTHER_ALGO_SHAPES = ("square", "T")
 #: T): NAME -> (algorithm, hyperparameters, steps); why these settings: docs/learning.md.
 RETUNED_ALGOS: dict[str, tuple[str, str, int]] = {
     "sac-goal-lowent": ("sac", "hyperparams/sac_goal_lowent.yml", 100_000),
-    "recurrentppo-goal-300k": ("recurrentppo", "hyperparams/recurrentppo_goal.yml", 300_000),
+    "recurrentppo-goal-200k": ("recurrentppo", "hyperparams/recurrentppo_goal.yml", 200_000),
 }
 
 
