@@ -1095,10 +1095,11 @@ def trials_section(trials: Path) -> str:
 TRIALS = """
 ### Per-shape settings tried
 
-Runs of `python -m scripts.learning run --variants ppo-goal-SHAPE --seeds 0 --set KEY=VALUE ...
+Runs of `python -m scripts.learning run --variants VARIANT --seeds 0 --set KEY=VALUE ...
 --out out/trials/TAG` (then `outcomes --out out/trials/TAG`), on the same {n} final-evaluation
-episodes, archived in `{archive}/TAG/`; the chosen settings are in `hyperparams/ppo_goal_shapes.yml`
-and their runs in the tables above.
+episodes, archived in `{archive}/TAG/` (most of them `ppo-goal-SHAPE`; `rppo-300k` is RecurrentPPO's
+longer budget); the chosen per-shape settings are in `hyperparams/ppo_goal_shapes.yml` and their runs
+in the tables above.
 
 {table}
 """
