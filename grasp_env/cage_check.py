@@ -31,16 +31,25 @@ slices): loose cages that let the object turn far or all the way round are prove
 slices. By default (``fallback_after=0``) this coarse flood runs first, right after the object's
 own fine slice, followed by one more full-circle flood at ``middle_intervals`` (same erosion again),
 and only then the fine band; with ``fallback_after=M > 0`` the coarse flood runs once the band
-reaches ±M undecided (and no middle one). After a check whose floods proved no cage
-(``band_after_open``), the fine band runs before the middle flood, and a fine band that meets the
-unbounded free region ends the check: the middle cores intersect the fine cores of the intervals
-they span (``erode(∩ R·D) = ∩ R·erode(D)``, up to the polygons' approximation of the erosion), so
-the middle free space contains the fine one and its component of the object contains the fine
-component, which is unbounded — the middle flood could not prove the cage either (were the
-approximation to break this, a proof would be forgone, which is conservative). When the budget
-is spent the answer is "not proven caged" — conservative, never optimistic. Each flood is a proof
-on its own, so the answer is "caged" iff one of them proves it (whatever their order); the extra
-resolutions only add proofs.
+reaches ±M undecided (and no middle one).
+
+The three levels are nested: with the default resolutions the sample angles of the middle and coarse
+cores are fine interval centres, so a middle core is the intersection of the fine cores of the
+intervals it spans and a coarse core that of the middle ones (``erode(∩ R·D) = ∩ R·erode(D)``, up
+to the polygons' approximation of the erosion; the coarser simplification only removes more).
+Hence the coarse free space contains the middle one, which contains the fine one, and a component
+of a finer level lies in the component of the same object at a coarser one: a finer level that
+finds its component meeting the unbounded free region, or a middle flood that proves no cage,
+means that no coarser level can prove the cage, and such coarser floods are skipped (were the
+approximation to break this, a proof would be forgone, which is conservative). The order of the
+floods follows the previous check: after a check that proved no cage (``band_after_open``) the
+fine band runs first, then the middle flood and the coarse one (``coarse_after_open``; without it,
+the coarse flood first, then the fine band, then the middle flood); after a proof by the middle or
+fine level for which the coarse flood had failed (``skip_coarse_after_miss``) the next check starts
+with the middle flood, and the one after that with the coarse flood again; otherwise coarse,
+middle, fine. When the budget is spent the answer is "not proven caged" — conservative, never
+optimistic. Each flood is a proof on its own, so the answer is "caged" iff one of the floods run
+proves it, and the order only changes which floods run, by the nesting above.
 
 The ``"clipper"`` backend (:class:`_ClipHoles`, the default when pyclipper is installed) builds
 the slices one at a time as the flood reaches them, with Clipper's integer polygon operations;
@@ -74,6 +83,7 @@ costs in docs/bench_oracle.md):
 
 from __future__ import annotations
 
+import gc
 import math
 from dataclasses import dataclass, replace
 from typing import Any
@@ -148,6 +158,20 @@ class BandCageConfig:
     #: band that meets the unbounded free region then answers "not caged" without the middle flood
     #: (module docstring). Consecutive states of an episode are mostly decided alike.
     band_after_open: bool = True
+    #: With ``band_after_open`` (and ``fallback_after=0``): after an unproven check the coarse flood
+    #: also waits for the fine band, and a fine band that meets the unbounded free region skips it
+    #: (the coarse cores intersect the fine cores of the intervals they span, like the middle ones).
+    coarse_after_open: bool = True
+    #: After a check that the middle or fine level proved once the coarse flood had failed, run the
+    #: middle flood first in the next check, without the coarse one (which cannot prove what the
+    #: middle one refutes, and which a proof by the middle one makes redundant); the check after
+    #: that tries the coarse flood first again.
+    skip_coarse_after_miss: bool = True
+    #: Pause Python's cyclic garbage collector during :meth:`BandCage.check`: a check allocates
+    #: thousands of short-lived lists (Clipper's integer paths), which trigger repeated collections
+    #: that find nothing to collect (the slices hold no reference cycles; they are freed by reference
+    #: counting when the next check replaces them).
+    pause_gc: bool = True
 
     def __post_init__(self) -> None:
         if self.backend not in BACKENDS:
@@ -235,6 +259,7 @@ class BandCage:
         self.chord = ChordCycle(shape, r, config.quad_segs, config.chord_directions)
         self._last_space: tuple[bytes, _Holes | _ClipHoles] | None = None
         self._last_open = False  # the floods of the last check proved no cage (band_after_open)
+        self._coarse_missed = False  # the last check's coarse flood failed where a finer one proved
         clip = config.backend == "clipper" or (config.backend == "auto" and pyclipper is not None)
         self._space_type = _ClipHoles if clip else _Holes
         self._fallback: BandCage | None = None
@@ -255,6 +280,13 @@ class BandCage:
                     middle_intervals=0,
                 ),
             )
+        # the coarse cores intersect the fine (and middle) cores of the intervals they span when their
+        # sample angles are sub-interval centres of the fine ones (module docstring)
+        subs, mid = config.n_intervals * config.core_samples, config.middle_intervals
+        self._coarse_nested = bool(config.fallback_intervals) and (
+            config.fallback_intervals * config.fallback_samples == subs
+            and (not mid or config.fallback_samples % (subs // mid) == 0)
+        )
         self._middle: BandCage | None = None
         if config.middle_intervals:
             mid = config.middle_intervals
@@ -338,7 +370,20 @@ class BandCage:
         return self._last_space[1]
 
     def check(self, pose: np.ndarray, fingers: np.ndarray) -> CageSignal:
-        """Whether the fingers provably cage the object at ``pose`` (see the module docstring)."""
+        """Whether the fingers provably cage the object at ``pose`` (see the module docstring).
+
+        With ``pause_gc`` the cyclic garbage collector is paused during the check (and restored
+        after it, also on an error); the answer does not depend on it.
+        """
+        if not (self.config.pause_gc and gc.isenabled()):
+            return self._check(pose, fingers)
+        gc.disable()
+        try:
+            return self._check(pose, fingers)
+        finally:
+            gc.enable()
+
+    def _check(self, pose: np.ndarray, fingers: np.ndarray) -> CageSignal:
         cfg = self.config
         fingers = np.array(fingers, dtype=float).reshape(-1, 2)  # a copy: the slices keep it
         x, y, theta = (float(v) for v in pose)
@@ -375,62 +420,81 @@ class BandCage:
                 False, "the object's position is in no bounded free region of its slice", 0.0, 0, space.built
             )
         area = float(sum(space.area(j0, i) for _, i in seeds))
-        tried_fallback, extra = self._fallback is None, 0  # extra: slices of the coarser floods
-        middle_first = not (cfg.band_after_open and self._last_open)
-        if not tried_fallback and cfg.fallback_after == 0:  # the coarse full circle first
-            tried_fallback = True
-            coarse = self._fallback.check(pose, fingers)
-            extra += coarse.slices
-            if coarse.caged:
-                return self._proved(f"{coarse.reason} (fallback)", area, coarse, space.built + extra)
-            if self._middle is not None and middle_first:
-                middle = self._middle.check(pose, fingers)
-                extra += middle.slices
-                if middle.caged:
-                    return self._proved(f"{middle.reason} (middle)", area, middle, space.built + extra)
-        m = 1
+        outcome, m, extra = "open", 0, 0  # extra: slices of the coarser floods
+        middle_failed = fine_outside = coarse_failed = False
+        for level in self._levels():
+            if level == "fine":
+                outcome, m, coarse = self._fine_band(space, j0, seeds, pose, fingers)
+                if coarse is not None:  # the coarse flood run from the band (fallback_after > 0)
+                    extra += coarse.slices
+                    if coarse.caged:
+                        return self._proved(f"{coarse.reason} (fallback)", area, coarse, space.built + extra)
+                if outcome == "closed":
+                    reason = f"bounded component within ±{m} of {n} orientation intervals"
+                    return self._proved(reason, area, m, space.built + extra, coarse_failed)
+                fine_outside = outcome == "outside"
+                continue
+            if (fine_outside and (level == "middle" or self._coarse_nested)) or (
+                level == "coarse" and middle_failed and self._coarse_nested
+            ):
+                continue  # a coarser level cannot prove what a finer one refuted (module docstring)
+            sub = self._fallback if level == "coarse" else self._middle
+            if sub is None:
+                continue
+            got = sub.check(pose, fingers)
+            extra += got.slices
+            if got.caged:
+                label = "fallback" if level == "coarse" else "middle"
+                return self._proved(f"{got.reason} ({label})", area, got, space.built + extra, coarse_failed)
+            middle_failed = middle_failed or level == "middle"
+            coarse_failed = coarse_failed or level == "coarse"
+        self._last_open, self._coarse_missed = True, False
+        if outcome == "outside":
+            reason = "the over-approximate component meets the unbounded free region"
+        else:
+            reason = f"undecided within ±{m} orientation intervals (conservatively not caged)"
+        return CageSignal(False, reason, area, m, space.built + extra)
+
+    def _levels(self) -> tuple[str, ...]:
+        """The order of the floods of this check, from the previous check's outcome (module docstring)."""
+        cfg = self.config
+        if cfg.fallback_after > 0:  # the coarse flood runs from inside the fine band
+            return ("fine",)
+        if cfg.band_after_open and self._last_open:
+            return ("fine", "middle", "coarse") if cfg.coarse_after_open else ("coarse", "fine", "middle")
+        if cfg.skip_coarse_after_miss and self._coarse_missed:
+            return ("middle", "fine", "coarse")
+        return ("coarse", "middle", "fine")
+
+    def _fine_band(
+        self, space: _Holes | _ClipHoles, j0: int, seeds: list[tuple[int, int]], pose: Any, fingers: Any
+    ) -> tuple[str, int, CageSignal | None]:
+        """The fine band flood, doubled from ±1 up to ``max_half_band``: (outcome, half-band, the coarse
+        flood's signal when ``fallback_after > 0`` ran it from the band, else None)."""
+        cfg, n = self.config, self.config.n_intervals
+        hook = self._fallback is not None and cfg.fallback_after > 0
+        m, flood, coarse = 1, _BandFlood(space, j0, seeds), None
         while True:
             full = 2 * m + 1 >= n
             space.prepare(j0, n // 2 if full else m)
-            outcome = _band_flood(space, j0, seeds, None if full else m)
-            if outcome == "outside":
-                self._last_open = True
-                return CageSignal(
-                    False,
-                    "the over-approximate component meets the unbounded free region",
-                    area,
-                    m,
-                    space.built + extra,
-                )
-            if outcome == "closed":
-                reason = f"bounded component within ±{m} of {n} orientation intervals"
-                return self._proved(reason, area, m, space.built + extra)
+            outcome = flood.run(None if full else m)
+            if outcome != "open":
+                return outcome, m, coarse
             done = full or m >= cfg.max_half_band
-            if not tried_fallback and not full and (done or m >= cfg.fallback_after):
-                tried_fallback = True
+            if hook and coarse is None and not full and (done or m >= cfg.fallback_after):
                 coarse = self._fallback.check(pose, fingers)
-                extra += coarse.slices
                 if coarse.caged:
-                    return self._proved(f"{coarse.reason} (fallback)", area, coarse, space.built + extra)
+                    return "open", m, coarse
             if done:
-                if self._middle is not None and not middle_first and cfg.fallback_after == 0:
-                    middle = self._middle.check(pose, fingers)
-                    extra += middle.slices
-                    if middle.caged:
-                        return self._proved(f"{middle.reason} (middle)", area, middle, space.built + extra)
-                self._last_open = True
-                return CageSignal(
-                    False,
-                    f"undecided within ±{m} orientation intervals (conservatively not caged)",
-                    area,
-                    m,
-                    space.built + extra,
-                )
+                return "open", m, coarse
             m = min(2 * m, cfg.max_half_band)
 
-    def _proved(self, reason: str, area: float, band: int | CageSignal, slices: int) -> CageSignal:
-        """A proof (``band``: the half-band reached, or the coarser flood's signal that proved it)."""
-        self._last_open = False
+    def _proved(
+        self, reason: str, area: float, band: int | CageSignal, slices: int, coarse_failed: bool = False
+    ) -> CageSignal:
+        """A proof (``band``: the half-band reached, or the coarser flood's signal that proved it;
+        ``coarse_failed``: the coarse flood ran in this check and did not prove it)."""
+        self._last_open, self._coarse_missed = False, coarse_failed
         half_band = band.half_band if isinstance(band, CageSignal) else band
         return CageSignal(True, reason, area, half_band, slices)
 
@@ -791,32 +855,55 @@ class _ClipHoles:
         return got
 
 
-def _band_flood(space: _Holes | _ClipHoles, j0: int, seeds: list[tuple[int, int]], m: int | None) -> str:
-    """Flood holes from ``seeds`` (offset k, hole i) within offsets [-m, m] (the full circle when None).
+class _BandFlood:
+    """A flood fill over holes of neighbouring slices from ``seeds`` (offset k, hole i), resumable as
+    the band widens: :meth:`run` continues from where the previous, narrower band stopped.
 
-    ``"closed"`` when the component never reaches the band's outer offsets and never meets the
-    unbounded free region of a neighbouring slice; ``"outside"`` when it meets one (a hole that is
-    not inside the neighbour's filled obstacle union overlaps that neighbour's outside);
-    ``"open"`` when it reaches the band's outer offsets. Slices are built as the flood reaches them.
+    A component's outcome within a band does not depend on the order in which its holes are
+    visited, except which of "outside" and "open" comes first when both occur: "closed" (the
+    proof) holds for a band iff every hole reachable within it is strictly inside both neighbours'
+    filled unions and none lies on the band's outer offsets, and the holes a narrower band visited
+    are all reachable within the wider one.
     """
-    n = space.cage.config.n_intervals
-    seen = set(seeds)
-    stack = list(seeds)
-    while stack:
-        k, i = stack.pop()
-        if m is not None and abs(k) >= m:
-            return "open"
-        x0, y0, x1, y1 = space.boxes(j0, k)[i]
-        for dk in (-1, 1):
-            kk = k + dk
-            if m is None:
-                kk = (kk + n // 2) % n - n // 2  # wrap on the full circle
-            if not space.inside_filled(j0, k, i, kk):
-                return "outside"
-            for ii, (u0, v0, u1, v1) in enumerate(space.boxes(j0, kk)):
-                if u0 <= x1 and x0 <= u1 and v0 <= y1 and y0 <= v1:  # bounding boxes meet
-                    node = (kk, ii)
-                    if node not in seen and space.overlap(j0, k, i, kk, ii):
-                        seen.add(node)
-                        stack.append(node)
-    return "closed"
+
+    def __init__(self, space: _Holes | _ClipHoles, j0: int, seeds: list[tuple[int, int]]) -> None:
+        self.space, self.j0 = space, j0
+        self.seen = set(seeds)
+        self.stack = list(seeds)
+        self.beyond: list[tuple[int, int]] = []  # reached on a narrower band's outer offsets
+
+    def run(self, m: int | None) -> str:
+        """Flood within offsets [-m, m] (the full circle when None).
+
+        ``"closed"`` when the component never reaches the band's outer offsets and never meets the
+        unbounded free region of a neighbouring slice; ``"outside"`` when it meets one (a hole that
+        is not inside the neighbour's filled obstacle union overlaps that neighbour's outside);
+        ``"open"`` when it reaches the band's outer offsets. Slices are built as the flood reaches
+        them.
+        """
+        space, j0, seen, stack = self.space, self.j0, self.seen, self.stack
+        n = space.cage.config.n_intervals
+        if self.beyond:
+            inside = [node for node in self.beyond if m is None or abs(node[0]) < m]
+            self.beyond = [node for node in self.beyond if not (m is None or abs(node[0]) < m)]
+            stack.extend(inside)
+        while stack:
+            k, i = stack.pop()
+            if m is not None and abs(k) >= m:
+                self.beyond.append((k, i))
+                return "open"
+            x0, y0, x1, y1 = space.boxes(j0, k)[i]
+            for dk in (-1, 1):
+                kk = k + dk
+                if m is None:
+                    kk = (kk + n // 2) % n - n // 2  # wrap on the full circle
+                if not space.inside_filled(j0, k, i, kk):
+                    stack.append((k, i))  # not expanded: a later run meets the same outside
+                    return "outside"
+                for ii, (u0, v0, u1, v1) in enumerate(space.boxes(j0, kk)):
+                    if u0 <= x1 and x0 <= u1 and v0 <= y1 and y0 <= v1:  # bounding boxes meet
+                        node = (kk, ii)
+                        if node not in seen and space.overlap(j0, k, i, kk, ii):
+                            seen.add(node)
+                            stack.append(node)
+        return "open" if self.beyond else "closed"
