@@ -330,3 +330,126 @@ def test_band_after_open_keeps_the_flags_and_saves_slices():
     assert [s.caged for s in a] == [s.caged for s in b]
     assert 3 <= sum(s.caged for s in a) <= len(states) - 10, [s.caged for s in a]
     assert sum(s.slices for s in a) < sum(s.slices for s in b)
+
+
+#: The fine band alone (no coarse or middle flood).
+FINE_ONLY = BandCageConfig(fallback_intervals=0, middle_intervals=0)
+#: The flood order of main before the adaptive one (coarse, middle, fine; after an unproven check
+#: coarse, fine, middle), every flood run from scratch and the collector left running.
+FORMER_ORDER = BandCageConfig(coarse_after_open=False, skip_coarse_after_miss=False, pause_gc=False)
+
+
+def _episode_states(name: str, plan: str, motion: str, seeds: tuple[int, ...]) -> tuple:
+    """(certificate, off-trajectory states in episode order) of seeded benchmark episodes."""
+    from agents.plan_library import expert_env
+    from grasp_env.oracle import CertifierOracle
+    from scripts.bench.oracle import TimedOracle, run_episode
+
+    timer = TimedOracle(CertifierOracle())
+    env, expert = expert_env(name, plan=plan, reward_mode="certificate", reward_oracle=timer)
+    episodes = [run_episode(env, expert, timer, motion, seed) for seed in seeds]
+    states = [
+        (p, f)
+        for ep in episodes
+        for p, f, t in zip(ep.poses, ep.fingers, ep.terms, strict=True)
+        if not t["certificate_path"]
+    ]
+    return expert.certificate, states
+
+
+@pytest.mark.parametrize(
+    ("name", "plan", "motion"),
+    [("U", "largest", "random"), ("L", "largest", "perturbed"), ("U", "mip", "perturbed")],
+)
+def test_adaptive_flood_order_keeps_the_flags_and_saves_slices(name, plan, motion):
+    """Benchmark episodes off the plan, in episode order (as the oracle sees them): the adaptive order
+    with the nested skips gives the caged flags and free areas of the former order and builds fewer
+    slices in all; each state is decided alike by a fresh check (no history) too."""
+    cert, states = _episode_states(name, plan, motion, (0, 1))
+    now = BandCage(cert.shape, cert.finger_radius)
+    former = BandCage(cert.shape, cert.finger_radius, FORMER_ORDER)
+    a = [now.check(p, f) for p, f in states]
+    b = [former.check(p, f) for p, f in states]
+    assert [s.caged for s in a] == [s.caged for s in b]
+    assert [s.area for s in a] == pytest.approx([s.area for s in b], rel=1e-12, abs=1e-15)
+    assert 2 <= sum(s.caged for s in a) <= len(states) - 1 or name == "U" and plan == "mip", [
+        s.caged for s in a
+    ]
+    assert sum(s.slices for s in a) < sum(s.slices for s in b)
+    fresh = [BandCage(cert.shape, cert.finger_radius).check(p, f).caged for p, f in states[:12]]
+    assert fresh == [s.caged for s in a[:12]]
+
+
+def test_the_levels_are_nested():
+    """The premise of the skips, on hands around the U's, L's and I-beam's plans (tight, loose and
+    turned ones): a coarse proof is a middle proof too, and when the fine band (alone) meets the
+    unbounded free region, neither the middle nor the coarse flood proves the cage."""
+    counts = {"coarse": 0, "outside": 0}
+    for name in ("U", "L", "I-beam"):
+        cert = get_plan(name)
+        rng = np.random.default_rng(13)
+        states = sampled_states(cert.shape, cert.waypoints, cert.finger_radius, 45, rng)
+        states += [(p, f * 1.25) for p, f in states[::3]]  # looser hands: more of them leak
+        full = BandCage(cert.shape, cert.finger_radius)
+        fine = BandCage(cert.shape, cert.finger_radius, FINE_ONLY)
+        assert full._coarse_nested
+        for pose, fingers in states:
+            coarse, middle = full._fallback.check(pose, fingers), full._middle.check(pose, fingers)
+            if coarse.caged:
+                counts["coarse"] += 1
+                assert middle.caged, (name, pose, fingers)
+            if fine.check(pose, fingers).reason.startswith("the over-approximate component meets"):
+                counts["outside"] += 1
+                assert not middle.caged and not coarse.caged, (name, pose, fingers)
+    assert counts["coarse"] >= 5 and counts["outside"] >= 2, counts
+    # coarse sample angles off the fine grid: not nested, the coarse flood is never skipped
+    assert not BandCage(cert.shape, cert.finger_radius, BandCageConfig(fallback_samples=6))._coarse_nested
+
+
+def test_resumed_band_flood_proves_what_a_fresh_flood_proves():
+    """The fine band resumed as it widens is "closed" at a half-band exactly when a flood started afresh
+    at that half-band is (loose hands around the U's plan)."""
+    from grasp_env.cage_check import _BandFlood, _ClipHoles
+
+    cert = get_plan("U")
+    band = BandCage(cert.shape, cert.finger_radius)
+    states = sampled_states(cert.shape, cert.waypoints, cert.finger_radius, 24, np.random.default_rng(17))
+    outcomes = {"closed": 0, "other": 0}
+    for pose, fingers in states:
+        space = _ClipHoles(band, np.asarray(fingers, dtype=float))
+        j0 = band._interval(float(pose[2]))
+        seeds = [(0, i) for i in space.covering(j0, float(pose[0]), float(pose[1]))]
+        if not seeds:
+            continue
+        resumed = _BandFlood(space, j0, seeds)
+        for m in (1, 2, 4, 8, 16):
+            got, fresh = resumed.run(m), _BandFlood(space, j0, seeds).run(m)
+            assert (got == "closed") == (fresh == "closed"), (pose, fingers, m, got, fresh)
+            outcomes["closed" if got == "closed" else "other"] += 1
+            if got != "open":
+                break
+    assert outcomes["closed"] >= 3 and outcomes["other"] >= 3, outcomes
+
+
+def test_pause_gc_restores_the_collector():
+    """The collector runs again after a check (also when the check fails), stays off when it was off,
+    and the answer is the same without the pause."""
+    import gc
+
+    cert = get_plan("U")
+    rng = np.random.default_rng(2)
+    pose, fingers = sampled_states(cert.shape, cert.waypoints, cert.finger_radius, 1, rng)[0]
+    paused = BandCage(cert.shape, cert.finger_radius)
+    running = BandCage(cert.shape, cert.finger_radius, BandCageConfig(pause_gc=False))
+    assert gc.isenabled()
+    assert paused.check(pose, fingers) == running.check(pose, fingers)
+    assert gc.isenabled()
+    with pytest.raises(ValueError):
+        paused.check(pose[:2], fingers)  # a pose without its angle
+    assert gc.isenabled()
+    gc.disable()
+    try:
+        paused.check(pose, fingers)
+        assert not gc.isenabled()
+    finally:
+        gc.enable()

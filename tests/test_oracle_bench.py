@@ -107,9 +107,37 @@ def test_baseline_revision_is_timed_on_the_same_states(tmp_path):
         assert float(r["baseline_cpu_median_ms"]) > 0 and float(r["now_cpu_median_ms"]) > 0
         assert 0 <= int(r["baseline_caged"]) <= int(r["states"])
         assert 0 <= int(r["now_caged"]) <= int(r["states"])
+        assert int(r["flags_differ"]) == 0  # the same code
     text = (tmp_path / "bench_oracle.md").read_text()
     assert "baseline: `grasp_env/cage_check.py` at `HEAD`" in text and "Load average" in text
     module = bench_oracle.load_revision_module("HEAD")
     assert hasattr(module, "BandCage")
     with pytest.raises(SystemExit):
         bench_oracle.main([*argv, "--baseline", "no-such-revision"])
+
+
+def test_baseline_rows_count_the_states_whose_flags_differ():
+    """A baseline that never proves a cage differs from the current check on every state it proves."""
+    import types
+
+    from agents.plan_library import expert_env
+    from grasp_env.cage_check import CageSignal
+    from grasp_env.oracle import CertifierOracle
+
+    class NeverCaged:
+        def __init__(self, shape, radius):
+            pass
+
+        def check(self, pose, fingers):
+            return CageSignal(False, "never", 0.0, 0, 0)
+
+    timer = bench_oracle.TimedOracle(CertifierOracle())
+    env, expert = expert_env("square", reward_mode="certificate", reward_oracle=timer)
+    episodes = {m: [] for m in bench_oracle.MOTIONS}
+    episodes["perturbed"] = [bench_oracle.run_episode(env, expert, timer, "perturbed", 0)]
+    rows = bench_oracle.baseline_rows(
+        "square", "mip", expert.certificate, episodes, types.SimpleNamespace(BandCage=NeverCaged), 1
+    )
+    assert [r["motion"] for r in rows] == ["perturbed"]
+    assert rows[0]["baseline_caged"] == 0 and rows[0]["now_caged"] >= 1
+    assert rows[0]["flags_differ"] == rows[0]["now_caged"]

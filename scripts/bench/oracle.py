@@ -23,11 +23,12 @@ episodes and from collision-free sampled hands (:func:`sampled_states`), the ora
 (``terms["caged"]``, or :meth:`BandCage.check` for sampled states) is compared with
 :func:`certifier.verify.verify_cage`; a (caged=True, REFUTED) entry would be an optimistic error.
 The shortcut-free band check (``BandCageConfig(shortcuts=False)``) is compared on the same states.
-With ``--baseline REV``, the off-trajectory states of the timed episodes are also checked, alternately,
-by :meth:`BandCage.check` of the default configuration and by the cage check of git revision ``REV``
-(``grasp_env/cage_check.py`` of that commit, loaded from git: the previous implementation measured in
-the same run): CPU ms per check, median over repeats, and the states each proves caged
-(``baseline.csv``). The load average of the machine at the start and end of the run is recorded.
+With ``--baseline REV``, the off-trajectory states of the timed episodes are also checked, in
+alternate passes, by :meth:`BandCage.check` of the default configuration and by the cage check of
+git revision ``REV`` (``grasp_env/cage_check.py`` of that commit, loaded from git: the previous
+implementation measured in the same run): CPU ms per check, median over repeats, the states each
+proves caged and the states whose flags differ (``baseline.csv``). The load average of the machine
+at the start and end of the run is recorded.
 Writes ``timing.csv``, ``agreement.csv``, ``disagreements.csv`` and ``bench_oracle.md`` to ``--out``.
 """
 
@@ -35,6 +36,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import gc
 import os
 import subprocess
 import sys
@@ -395,9 +397,10 @@ def baseline_rows(
     """CPU ms of the default :class:`BandCage` and of the ``baseline`` module's on the same states.
 
     The states are the off-trajectory steps (not decided by the certificate) of the recorded
-    episodes of each motion, in episode order (as the oracle sees them); each repeat times both
-    checks alternately on every state and takes each one's median; the rows hold the median over
-    repeats and the number of states each proves caged.
+    episodes of each motion, in episode order (as the oracle sees them); each repeat times the
+    baseline's check on all of them, then the current one (alternate passes, each after a full
+    garbage collection, so that neither pays for collecting the other's objects) and takes each
+    one's median; the rows hold the median over repeats and the number of states each proves caged.
     """
     from grasp_env.cage_check import BandCage
 
@@ -414,17 +417,16 @@ def baseline_rows(
         if not states:
             continue
         medians: dict[str, list[float]] = {"now": [], "then": []}
-        caged: dict[str, int] = {}
+        flags: dict[str, list[bool]] = {}
         for _ in range(repeats):
-            cpu: dict[str, list[float]] = {"now": [], "then": []}
-            caged = {"now": 0, "then": 0}
-            for pose, fingers in states:
-                for key, band in (("then", then), ("now", now)):
+            for key, band in (("then", then), ("now", now)):
+                gc.collect()  # neither check's collections scan the other's garbage
+                cpu, flags[key] = [], []
+                for pose, fingers in states:
                     c0 = time.process_time()
-                    caged[key] += band.check(pose, fingers).caged
-                    cpu[key].append(time.process_time() - c0)
-            for key in medians:
-                medians[key].append(float(np.median(cpu[key])) * 1e3)
+                    flags[key].append(band.check(pose, fingers).caged)
+                    cpu.append(time.process_time() - c0)
+                medians[key].append(float(np.median(cpu)) * 1e3)
         then_ms, now_ms = float(np.median(medians["then"])), float(np.median(medians["now"]))
         rows.append(
             {
@@ -435,8 +437,9 @@ def baseline_rows(
                 "baseline_cpu_median_ms": then_ms,
                 "now_cpu_median_ms": now_ms,
                 "speedup": then_ms / now_ms if now_ms > 0 else float("nan"),
-                "baseline_caged": caged["then"],
-                "now_caged": caged["now"],
+                "baseline_caged": sum(flags["then"]),
+                "now_caged": sum(flags["now"]),
+                "flags_differ": sum(a != b for a, b in zip(flags["then"], flags["now"], strict=True)),
             }
         )
     return rows
@@ -603,18 +606,21 @@ def write_outputs(
         md += [
             "Cage check alone (`BandCage.check`, CPU ms, median over repeats of each run's median) on the "
             "off-trajectory states of the timed episodes, the baseline revision's check and the current "
-            "one alternately on every state; caged = states each proves caged:",
+            "one in alternate passes over all of them (each after a full garbage collection); caged = "
+            "states each proves caged; differ = states whose caged flags differ (last repeat):",
             "",
             "| shape | plan | motion | states | baseline median | now median | speed-up | baseline caged "
-            "| now caged |",
-            "|---|---|---|---|---|---|---|---|---|",
+            "| now caged | differ |",
+            "|---|---|---|---|---|---|---|---|---|---|",
         ]
         md += [
             f"| {r['shape']} | {r['plan']} | {r['motion']} | {r['states']} "
             f"| {r['baseline_cpu_median_ms']:.3f} | {r['now_cpu_median_ms']:.3f} | {r['speedup']:.2f} "
-            f"| {r['baseline_caged']} | {r['now_caged']} |"
+            f"| {r['baseline_caged']} | {r['now_caged']} | {r['flags_differ']} |"
             for r in versus
         ]
+        differ = sum(r["flags_differ"] for r in versus)
+        md += ["", f"States whose caged flags differ between the baseline and the current check: {differ}."]
         md.append("")
     if ppo:
         md += [
