@@ -44,10 +44,10 @@ means that no coarser level can prove the cage, and such coarser floods are skip
 approximation to break this, a proof would be forgone, which is conservative). The order of the
 floods follows the previous check: after a check that proved no cage (``band_after_open``) the
 fine band runs first, then the middle flood and the coarse one (``coarse_after_open``; without it,
-the coarse flood first, then the fine band, then the middle flood); after a proof by the middle or
-fine level for which the coarse flood had failed (``skip_coarse_after_miss``) the next check starts
-with the middle flood, and the one after that with the coarse flood again; otherwise coarse,
-middle, fine. When the budget is spent the answer is "not proven caged" — conservative, never
+the coarse flood first, then the fine band, then the middle flood); after a proof by the middle
+flood for which the coarse flood had failed (``skip_coarse_after_miss``) the next check starts with
+the middle flood, and the one after that with the coarse flood again; otherwise coarse, middle,
+fine. When the budget is spent the answer is "not proven caged" — conservative, never
 optimistic. Each flood is a proof on its own, so the answer is "caged" iff one of the floods run
 proves it, and the order only changes which floods run, by the nesting above.
 
@@ -162,10 +162,10 @@ class BandCageConfig:
     #: also waits for the fine band, and a fine band that meets the unbounded free region skips it
     #: (the coarse cores intersect the fine cores of the intervals they span, like the middle ones).
     coarse_after_open: bool = True
-    #: After a check that the middle or fine level proved once the coarse flood had failed, run the
-    #: middle flood first in the next check, without the coarse one (which cannot prove what the
-    #: middle one refutes, and which a proof by the middle one makes redundant); the check after
-    #: that tries the coarse flood first again.
+    #: After a check that the middle flood proved once the coarse flood had failed, run the middle
+    #: flood first in the next check, without the coarse one (which cannot prove what the middle one
+    #: refutes, and which a proof by the middle one makes redundant); the check after that tries
+    #: the coarse flood first again.
     skip_coarse_after_miss: bool = True
     #: Pause Python's cyclic garbage collector during :meth:`BandCage.check`: a check allocates
     #: thousands of short-lived lists (Clipper's integer paths), which trigger repeated collections
@@ -431,7 +431,7 @@ class BandCage:
                         return self._proved(f"{coarse.reason} (fallback)", area, coarse, space.built + extra)
                 if outcome == "closed":
                     reason = f"bounded component within ±{m} of {n} orientation intervals"
-                    return self._proved(reason, area, m, space.built + extra, coarse_failed)
+                    return self._proved(reason, area, m, space.built + extra)
                 fine_outside = outcome == "outside"
                 continue
             if (fine_outside and (level == "middle" or self._coarse_nested)) or (
@@ -445,7 +445,8 @@ class BandCage:
             extra += got.slices
             if got.caged:
                 label = "fallback" if level == "coarse" else "middle"
-                return self._proved(f"{got.reason} ({label})", area, got, space.built + extra, coarse_failed)
+                missed = coarse_failed and level == "middle"
+                return self._proved(f"{got.reason} ({label})", area, got, space.built + extra, missed)
             middle_failed = middle_failed or level == "middle"
             coarse_failed = coarse_failed or level == "coarse"
         self._last_open, self._coarse_missed = True, False
@@ -490,11 +491,11 @@ class BandCage:
             m = min(2 * m, cfg.max_half_band)
 
     def _proved(
-        self, reason: str, area: float, band: int | CageSignal, slices: int, coarse_failed: bool = False
+        self, reason: str, area: float, band: int | CageSignal, slices: int, coarse_missed: bool = False
     ) -> CageSignal:
         """A proof (``band``: the half-band reached, or the coarser flood's signal that proved it;
-        ``coarse_failed``: the coarse flood ran in this check and did not prove it)."""
-        self._last_open, self._coarse_missed = False, coarse_failed
+        ``coarse_missed``: the middle flood proved it after the coarse one had failed)."""
+        self._last_open, self._coarse_missed = False, coarse_missed
         half_band = band.half_band if isinstance(band, CageSignal) else band
         return CageSignal(True, reason, area, half_band, slices)
 
