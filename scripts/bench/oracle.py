@@ -23,12 +23,12 @@ episodes and from collision-free sampled hands (:func:`sampled_states`), the ora
 (``terms["caged"]``, or :meth:`BandCage.check` for sampled states) is compared with
 :func:`certifier.verify.verify_cage`; a (caged=True, REFUTED) entry would be an optimistic error.
 The shortcut-free band check (``BandCageConfig(shortcuts=False)``) is compared on the same states.
-With ``--baseline REV``, the off-trajectory states of the timed episodes are also checked, in
-alternate passes, by :meth:`BandCage.check` of the default configuration and by the cage check of
-git revision ``REV`` (``grasp_env/cage_check.py`` of that commit, loaded from git: the previous
-implementation measured in the same run): CPU ms per check, median over repeats, the states each
-proves caged and the states whose flags differ (``baseline.csv``). The load average of the machine
-at the start and end of the run is recorded.
+With ``--baseline REV``, the off-trajectory states of the timed episodes are also checked,
+alternately (with the cyclic garbage collector off), by :meth:`BandCage.check` of the default
+configuration and by the cage check of git revision ``REV`` (``grasp_env/cage_check.py`` of that
+commit, loaded from git: the previous implementation measured in the same run): CPU ms per check,
+median over repeats, the states each proves caged and the states whose flags differ
+(``baseline.csv``). The load average of the machine at the start and end of the run is recorded.
 Writes ``timing.csv``, ``agreement.csv``, ``disagreements.csv`` and ``bench_oracle.md`` to ``--out``.
 """
 
@@ -397,10 +397,12 @@ def baseline_rows(
     """CPU ms of the default :class:`BandCage` and of the ``baseline`` module's on the same states.
 
     The states are the off-trajectory steps (not decided by the certificate) of the recorded
-    episodes of each motion, in episode order (as the oracle sees them); each repeat times the
-    baseline's check on all of them, then the current one (alternate passes, each after a full
-    garbage collection, so that neither pays for collecting the other's objects) and takes each
-    one's median; the rows hold the median over repeats and the number of states each proves caged.
+    episodes of each motion, in episode order (as the oracle sees them); each repeat times both
+    checks alternately on every state, with Python's cyclic garbage collector off (so that neither
+    pays for collecting the other's objects; the current check's own pause of the collector,
+    ``BandCageConfig.pause_gc``, then saves nothing here) and takes each one's median; the rows hold
+    the median over repeats, the number of states each proves caged and the number of states whose
+    flags differ (last repeat).
     """
     from grasp_env.cage_check import BandCage
 
@@ -419,14 +421,20 @@ def baseline_rows(
         medians: dict[str, list[float]] = {"now": [], "then": []}
         flags: dict[str, list[bool]] = {}
         for _ in range(repeats):
-            for key, band in (("then", then), ("now", now)):
-                gc.collect()  # neither check's collections scan the other's garbage
-                cpu, flags[key] = [], []
+            cpu: dict[str, list[float]] = {"now": [], "then": []}
+            flags = {"now": [], "then": []}
+            gc.collect()
+            gc.disable()  # neither check pays for collecting the other's objects
+            try:
                 for pose, fingers in states:
-                    c0 = time.process_time()
-                    flags[key].append(band.check(pose, fingers).caged)
-                    cpu.append(time.process_time() - c0)
-                medians[key].append(float(np.median(cpu)) * 1e3)
+                    for key, band in (("then", then), ("now", now)):
+                        c0 = time.process_time()
+                        flags[key].append(band.check(pose, fingers).caged)
+                        cpu[key].append(time.process_time() - c0)
+            finally:
+                gc.enable()
+            for key in medians:
+                medians[key].append(float(np.median(cpu[key])) * 1e3)
         then_ms, now_ms = float(np.median(medians["then"])), float(np.median(medians["now"]))
         rows.append(
             {
@@ -606,8 +614,10 @@ def write_outputs(
         md += [
             "Cage check alone (`BandCage.check`, CPU ms, median over repeats of each run's median) on the "
             "off-trajectory states of the timed episodes, the baseline revision's check and the current "
-            "one in alternate passes over all of them (each after a full garbage collection); caged = "
-            "states each proves caged; differ = states whose caged flags differ (last repeat):",
+            "one alternately on every state, with Python's cyclic garbage collector off (neither pays "
+            "for collecting the other's objects, and the current check's pause of the collector saves "
+            "nothing here); caged = states each proves caged; differ = states whose caged flags differ "
+            "(last repeat):",
             "",
             "| shape | plan | motion | states | baseline median | now median | speed-up | baseline caged "
             "| now caged | differ |",
