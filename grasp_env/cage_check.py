@@ -28,10 +28,10 @@ proof). Otherwise the band is doubled up to ``max_half_band`` (the full circle w
 it). The full circle is also flooded once at the coarse resolution ``fallback_intervals`` (wide
 intervals whose cores intersect ``fallback_samples`` rotated copies, the same erosion as the fine
 slices): loose cages that let the object turn far or all the way round are proven there in a few
-slices. By default (``fallback_after=0``) this coarse flood runs first, right after the object's
-own fine slice, followed by one more full-circle flood at ``middle_intervals`` (same erosion again),
-and only then the fine band; with ``fallback_after=M > 0`` the coarse flood runs once the band
-reaches ±M undecided (and no middle one).
+slices. By default (``fallback_after=0``) one more full-circle flood runs at ``middle_intervals``
+(same erosion again), and the three floods follow the object's own fine slice in the order below;
+with ``fallback_after=M > 0`` the coarse flood runs once the band reaches ±M undecided (and no
+middle one). The fine band's flood resumes where the narrower band stopped when it widens.
 
 The three levels are nested: with the default resolutions the sample angles of the middle and coarse
 cores are fine interval centres, so a middle core is the intersection of the fine cores of the
@@ -49,7 +49,8 @@ flood for which the coarse flood had failed (``skip_coarse_after_miss``) the nex
 the middle flood, and the one after that with the coarse flood again; otherwise coarse, middle,
 fine. When the budget is spent the answer is "not proven caged" — conservative, never
 optimistic. Each flood is a proof on its own, so the answer is "caged" iff one of the floods run
-proves it, and the order only changes which floods run, by the nesting above.
+proves it, and the order only changes which floods run, by the nesting above. The cyclic garbage
+collector is paused during a check (``pause_gc``).
 
 The ``"clipper"`` backend (:class:`_ClipHoles`, the default when pyclipper is installed) builds
 the slices one at a time as the flood reaches them, with Clipper's integer polygon operations;

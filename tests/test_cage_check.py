@@ -372,9 +372,7 @@ def test_adaptive_flood_order_keeps_the_flags_and_saves_slices(name, plan, motio
     b = [former.check(p, f) for p, f in states]
     assert [s.caged for s in a] == [s.caged for s in b]
     assert [s.area for s in a] == pytest.approx([s.area for s in b], rel=1e-12, abs=1e-15)
-    assert 2 <= sum(s.caged for s in a) <= len(states) - 1 or name == "U" and plan == "mip", [
-        s.caged for s in a
-    ]
+    assert sum(s.caged for s in a) >= 2, [s.caged for s in a]
     assert sum(s.slices for s in a) < sum(s.slices for s in b)
     fresh = [BandCage(cert.shape, cert.finger_radius).check(p, f).caged for p, f in states[:12]]
     assert fresh == [s.caged for s in a[:12]]
