@@ -47,8 +47,13 @@ pose survives at an instant t* of it: the static over-approximate slices at t* (
 ``crush_refute_factor`` times finer orientation intervals) meet the window's reachable set nowhere.
 The real object is always inside the reachable set and always inside every over-approximation of
 the free space, so then it has no collision-free pose at t*: the plan crushes it (REFUTED, with the
-instant as witness). Otherwise the verdict is UNKNOWN (another component may survive, or this one
-may, below the resolution).
+instant as witness). Failing that, :func:`_refute_component` tries the same for the component alone:
+an instant t* of the window (from the sub-span's start on) at which the static slices meet the
+component nowhere, and an exactly checked motion of the object from the nominal pose into the
+component at the sub-span's start (:func:`certifier.verify.crush_entry.entry_path`, seeded at the
+goal and at the component's poles). A real motion inside the window never leaves the component,
+so that object has no collision-free pose at t*: REFUTED, the motion in the witness. Otherwise the
+verdict is UNKNOWN (another component may survive, or this one may, below the resolution).
 
 What is *not* proved: a real free pocket merged inside a larger over-approximate component could
 vanish while the component keeps other free poses (within the erosion band of the window). The
@@ -72,6 +77,7 @@ from certifier.geometry.primitives import rotation
 from certifier.geometry.shape import shape_digest
 from certifier.geometry.symmetry import symmetry_group
 from certifier.verify.cage import PENETRATION_TOL
+from certifier.verify.crush_entry import EntryConfig, EntryPath, best_nearby, entry_path
 from certifier.verify.cspace import Node, SliceSpace, slice_center, slice_of
 from certifier.verify.limits import charge
 from certifier.verify.witness_refine import piece_distances, refine_pose
@@ -201,6 +207,9 @@ class CrushFailure:
     location: tuple[float, float, float]  # a representative pose of the component
     refuted_at: float | None  # an instant with no real free pose in the reachable set, if shown
     refute_intervals: int
+    #: When set, ``refuted_at`` is an instant with no free pose in this component only, and this
+    #: exactly checked motion brings the object into the component at plan time ``t0``.
+    entry: EntryPath | None = None
 
 
 @dataclass
@@ -265,6 +274,7 @@ class CrushContext:
     candidates: int
     refute_factor: int
     config: object  # the VerifierConfig (slice resolution settings of the refutation)
+    nominal: tuple[float, float, float] = (0.0, 0.0, 0.0)  # where entry paths start
 
 
 def prove_window(
@@ -469,7 +479,69 @@ def _failure(
     for t in dict.fromkeys([b, (a + b) / 2, a, *knots, window[1]]):
         if refute_crush(ctx, reach, n, t):
             return CrushFailure(a, b, location, t, n * ctx.refute_factor)
+    shown = _refute_component(ctx, space, comp, span, window)
+    if shown is not None:
+        return CrushFailure(a, b, location, shown[0], n * ctx.refute_factor, shown[1])
     return CrushFailure(a, b, location, None, n * ctx.refute_factor)
+
+
+def entry_config(config: object) -> EntryConfig:
+    """The entry-path budget of a VerifierConfig (:mod:`certifier.verify.crush_entry`)."""
+    return EntryConfig(
+        steps=int(getattr(config, "crush_entry_steps", EntryConfig.steps)),
+        evaluations=int(getattr(config, "crush_entry_evaluations", EntryConfig.evaluations)),
+        path_step=float(getattr(config, "path_check_step", EntryConfig.path_step)),
+    )
+
+
+def _refute_component(
+    ctx: CrushContext,
+    space: SliceSpace,
+    comp: _Component,
+    span: tuple[float, float],
+    window: tuple[float, float],
+) -> tuple[float, EntryPath] | None:
+    """(t*, entry path) when the component holds no free pose at an instant t* >= ``span[0]`` of the
+    window (static over-approximation at ``refute_factor`` times finer intervals, as
+    :func:`refute_crush` for the whole set) and an exactly checked motion (:func:`entry_path`) takes
+    the object from the nominal pose into the component at ``span[0]``. A real motion inside the
+    window stays in the component, so such an object has no collision-free pose at t*."""
+    cfg = entry_config(ctx.config)
+    if cfg.steps <= 0:
+        return None
+    a, b = span
+    n = space.n_intervals
+    region = {j: shapely.union_all(polys) for j, polys in comp.by_interval.items()}
+    knots = [float(k) for k in range(math.ceil(a), math.floor(window[1]) + 1)]
+    instants = [t for t in dict.fromkeys([b, window[1], *knots]) if a <= t <= window[1]]
+    t_star = None
+    for t in instants:
+        if refute_crush(ctx, region, n, t):
+            t_star = t
+            break
+    if t_star is None:
+        return None
+    fingers = plan_time_point(ctx.waypoints, a)
+    for seed in _entry_seeds(ctx, space, comp, fingers):
+        # the seed itself, then the pose of largest clearance near it
+        better = best_nearby(ctx.shape, fingers, ctx.finger_radius, np.array(seed), cfg)
+        for pose in (tuple(float(v) for v in better), seed):
+            if not _contains(comp, n, pose):
+                continue
+            path = entry_path(ctx.shape, ctx.waypoints, ctx.finger_radius, ctx.nominal, pose, a, cfg)
+            if path is not None:
+                return t_star, path
+    return None
+
+
+def _entry_seeds(
+    ctx: CrushContext, space: SliceSpace, comp: _Component, fingers: np.ndarray
+) -> Iterator[tuple[float, float, float]]:
+    """Target poses of an entry path: the goal and its symmetric copies (a squeeze's last free pose),
+    then the poles of the component's largest nodes at the fingers ``fingers``."""
+    for pose, _ in _quick_candidates(ctx, None):
+        yield pose
+    yield from _poles(ctx.shape, ctx.finger_radius, space, comp, fingers, ctx.candidates)
 
 
 def plan_instant(t: float, n_segments: int) -> tuple[int, float]:

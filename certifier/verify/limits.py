@@ -50,6 +50,9 @@ class WorkCosts:
     #: One trust-region step of the crush proof's last-resort witness refinement
     #: (:mod:`certifier.verify.witness_refine`: seven piece-clearance evaluations and a small LP).
     crush_refine: float = 1.0
+    #: One pose proposal step of the crush refutation's entry path search
+    #: (:mod:`certifier.verify.crush_entry`: seven static clearance evaluations of a Nelder-Mead run).
+    crush_entry: float = 1.0
     #: One pose evaluated by an exact path check (:func:`certifier.verify.exact.check_path`).
     path_sample: float = 0.001
     #: One cell evaluated by the observability branch and bound.

@@ -321,6 +321,7 @@ class _PlanRun:
             self.config.crush_candidates,
             self.config.crush_refute_factor,
             self.config,
+            (float(self.q0[0]), float(self.q0[1]), float(self.q0[2])),
         )
         windows: Sequence[MotionWindow] = self.windows
         if progress:
@@ -525,6 +526,18 @@ def _crush_verdict(fail: CrushFailure, n_segments: int, window: int, stats: Crus
     x, y, th = fail.location
     span = f"segment {a[0]} s = {a[1]:.4g} to segment {b[0]} s = {b[1]:.4g}"
     details = {"window": window, "span": [list(a), list(b)], "crush": stats.to_dict()}
+    if fail.refuted_at is not None and fail.entry is not None:
+        seg, s = plan_instant(fail.refuted_at, n_segments)
+        return PropertyResult(
+            Verdict.REFUTED,
+            f"an exactly checked motion ({len(fail.entry.times)} rests and moves) takes the object from "
+            f"the nominal pose into a reachable component (near ({x * 1e3:.3g} mm, {y * 1e3:.3g} mm, "
+            f"{math.degrees(th):.3g}°)) at segment {a[0]} s = {a[1]:.4g} (motion window {window}), and no "
+            f"pose of that component is free at segment {seg}, s = {s:.4g} (static over-approximation at "
+            f"{fail.refute_intervals} orientation intervals): the fingers would crush the object",
+            witness={"segment": seg, "s": s, "crush": True, "entry": fail.entry.to_dict()},
+            details={**details, "step": seg, "refute_intervals": fail.refute_intervals},
+        )
     if fail.refuted_at is not None:
         seg, s = plan_instant(fail.refuted_at, n_segments)
         return PropertyResult(

@@ -80,6 +80,12 @@ class VerifierConfig:
     #: Crush refutation: orientation intervals of the static slices at the failing instant, as a
     #: multiple of ``plan_theta_intervals``.
     crush_refute_factor: int = 4
+    #: Crush refutation of one component (:mod:`certifier.verify.crush_entry`), tried only where the
+    #: proof failed and the whole reachable set is not crushed: most rest-and-move steps of the
+    #: exactly checked motion that brings the object from the nominal pose into the component
+    #: (0: off), and Nelder-Mead evaluations per proposed pose.
+    crush_entry_steps: int = 400
+    crush_entry_evaluations: int = 200
 
     def __post_init__(self) -> None:
         if self.theta_intervals < 4 or self.max_theta_intervals < self.theta_intervals:
@@ -100,6 +106,8 @@ class VerifierConfig:
                 raise ValueError(f"VerifierConfig: {name} must be positive")
         if self.wedge_search_poses < 0 or not self.wedge_search_drift > 0:
             raise ValueError("VerifierConfig: wedge_search_poses must be >= 0, wedge_search_drift positive")
+        if self.crush_entry_steps < 0 or self.crush_entry_evaluations < 1:
+            raise ValueError("VerifierConfig: need crush_entry_steps >= 0, crush_entry_evaluations >= 1")
         if self.crush_max_depth < 0 or self.crush_candidates < 1 or self.crush_refute_factor < 1:
             raise ValueError(
                 "VerifierConfig: need crush_max_depth >= 0, crush_candidates >= 1, crush_refute_factor >= 1"
