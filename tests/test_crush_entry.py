@@ -146,3 +146,14 @@ def test_crushed_component_without_an_entry_stays_unknown(monkeypatch):
     res = verify_plan(SQUARE, crush_plan(0.97), config=FAST)
     assert res.invariance.verdict is Verdict.UNKNOWN and not res.is_certified, res.invariance.reason
     assert "no exactly collision-free pose found" in res.invariance.reason
+
+
+def test_orient_benchmark_summarises_an_entry_motion():
+    from scripts.bench.orient import entry_summary
+
+    assert entry_summary(SQUARE, CLOSING, 0.0, None) == "–"
+    assert entry_summary(SQUARE, CLOSING, 0.0, {"segment": 1, "s": 0.5}) == "–"
+    path = entry_path(SQUARE, CLOSING, 0.0, (0.0, 0.0, 0.0), (0.0005, -0.0003, 0.01), 2.5)
+    assert path is not None
+    text = entry_summary(SQUARE, CLOSING, 0.0, {"segment": 2, "s": 0.75, "entry": path.to_dict()})
+    assert text.startswith(f"{len(path.times)} rests; clearance ") and "at the crush instant" in text

@@ -14,7 +14,9 @@ that cages every orientation onto the shape's shipped largest-set plan), two fig
   within 2 mm and 0.03 rad of the goal (modulo the symmetry), and the rest.
 * **Verifier** (``--verify``): :func:`certifier.verify.verify_plan` with its default configuration
   (no wedge search, no time limit): the three verdicts and the invariance reason, which names where
-  the reachable set failed.
+  the reachable set failed; for a crush refuted per component (:mod:`certifier.verify.crush_entry`)
+  the entry motion's rests and the clearance of its last pose at the entry and, near it, at the
+  refuting instant (:func:`entry_summary`, a local search, not a proof).
 
 A candidate the screen passes can still fail the verifier: the verifier's object may move anywhere
 in its free component (it can slip out between fingers that are still far apart and be trapped
@@ -183,6 +185,28 @@ def _ring(shape: Shape, n: int, radius: float, phase: float, clearance: float) -
     return np.column_stack([r * np.cos(a), r * np.sin(a)])
 
 
+def entry_summary(shape: Shape, w: np.ndarray, radius: float, witness: dict | None) -> str:
+    """For a crush refuted per component (an ``"entry"`` motion in the witness): its rests, and the
+    smallest finger clearance of its last pose at the entry instant against the largest found near
+    that pose (Nelder-Mead, a local search, no proof) at the refuting instant; "–" otherwise."""
+    from certifier.verify.crush import plan_time_point
+    from certifier.verify.crush_entry import EntryConfig, best_nearby
+    from certifier.verify.exact import finger_clearances
+
+    if not witness or "entry" not in witness:
+        return "–"
+    times, poses = np.asarray(witness["entry"]["times"]), np.asarray(witness["entry"]["poses"])
+    q, t_star = poses[-1], witness["segment"] + witness["s"]
+
+    def gap(pose: np.ndarray, t: float) -> float:
+        return float(finger_clearances(shape, plan_time_point(w, t), radius, pose[None])[0].min())
+
+    near = best_nearby(shape, plan_time_point(w, t_star), radius, q,
+                       EntryConfig(evaluations=2000, enough=math.inf))
+    return (f"{len(times)} rests; clearance {gap(q, float(times[-1])) * 1e6:.3g} µm at the entry, "
+            f"best near it {gap(near, t_star) * 1e6:.3g} µm at the crush instant")
+
+
 def run(verify: bool, options: ScreenOptions, shapes: list[str] | None) -> list[dict[str, object]]:
     """Screen (and verify) every candidate, in order."""
     from certifier.constants import DEFAULTS
@@ -206,7 +230,8 @@ def run(verify: bool, options: ScreenOptions, shapes: list[str] | None) -> list[
                         "convergence": res.convergence.verdict.value,
                         "observability": res.observability.verdict.value,
                         "why": res.invariance.reason.split(";")[0][:230],
-                        "verify_s": round(time.perf_counter() - t0, 1)})
+                        "verify_s": round(time.perf_counter() - t0, 1),
+                        "entry": entry_summary(shape, w, DEFAULTS.finger_radius, res.invariance.witness)})
         print(row, flush=True)
         rows.append(row)
     return rows
@@ -215,7 +240,8 @@ def run(verify: bool, options: ScreenOptions, shapes: list[str] | None) -> list[
 def report(rows: list[dict[str, object]], argv: list[str], options: ScreenOptions) -> str:
     """docs/bench_orient.md from the rows."""
     head = ["shape", "candidate", "N", "screen: jammed / at goal / other of poses", "jam segments",
-            "invariance", "convergence", "observability", "verifier: where invariance failed", "verify s"]
+            "invariance", "convergence", "observability", "verifier: where invariance failed", "verify s",
+            "entry motion (REFUTED per component)"]
     lines = [
         "# Every-orientation closings: pushing screen and verifier",
         "",
@@ -234,7 +260,7 @@ def report(rows: list[dict[str, object]], argv: list[str], options: ScreenOption
         lines.append("| " + " | ".join(str(v) for v in (
             r["shape"], r["candidate"], r["fingers"], screen, segs, r.get("invariance", "–"),
             r.get("convergence", "–"), r.get("observability", "–"), str(r.get("why", "–")).replace("|", "/"),
-            r.get("verify_s", "–"))) + " |")
+            r.get("verify_s", "–"), r.get("entry", "–"))) + " |")
     return "\n".join(lines) + "\n"
 
 
