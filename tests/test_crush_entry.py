@@ -115,7 +115,7 @@ def _only_per_component(monkeypatch):
     real = crush.refute_crush
 
     def refute(ctx, reach, n, t):
-        if sys._getframe(1).f_code.co_name != "_refute_component":
+        if sys._getframe(1).f_code.co_name != "refute_component":
             return False
         return real(ctx, reach, n, t)
 
@@ -157,3 +157,46 @@ def test_orient_benchmark_summarises_an_entry_motion():
     assert path is not None
     text = entry_summary(SQUARE, CLOSING, 0.0, {"segment": 2, "s": 0.75, "entry": path.to_dict()})
     assert text.startswith(f"{len(path.times)} rests; clearance ") and "at the crush instant" in text
+
+
+@pytest.mark.slow
+def test_cross_tip_pinch_wedge_is_refuted_with_a_checked_entry():
+    # four fingers closing into the cross's pockets pinch the arm tips of a cross turned about 37°:
+    # the reachable part there vanishes between two motion windows (UNKNOWN "may wedge" before)
+    from dataclasses import replace
+
+    from certifier.planners.ring import RingOptions, ray_ring_plan
+
+    cross = get_shape("cross")
+    w = ray_ring_plan(cross, 4, 0.005, math.radians(45), 3, 1, RingOptions(), 1e-3)[0]
+    cfg = VerifierConfig(observability_theta_cells=16)
+    before = verify_plan(cross, w, 0.005, config=replace(cfg, crush_entry_steps=0))
+    assert before.invariance.verdict is Verdict.UNKNOWN and "may wedge" in before.invariance.reason
+    res = verify_plan(cross, w, 0.005, config=cfg)
+    inv = res.invariance
+    assert inv.verdict is Verdict.REFUTED and res.convergence.verdict is Verdict.REFUTED, inv.reason
+    assert "exactly checked motion" in inv.reason
+    entry = inv.witness["entry"]
+    path = EntryPath(*(np.asarray(entry[k]) for k in ("start_path", "times", "poses")))
+    assert _dense_clearance(cross, w, 0.005, path) >= -PENETRATION_TOL
+
+
+@pytest.mark.slow
+def test_triangle_ray_ring_wedge_is_refuted_where_the_part_vanishes():
+    # the evenly spaced 6-finger ring: a reachable part vanishes between two windows of segment 3
+    from dataclasses import replace
+
+    from certifier.planners.ring import RingOptions, ray_ring_plan
+
+    tri = get_shape("triangle")
+    w = ray_ring_plan(tri, 6, 0.005, math.radians(-90), 3, 2, RingOptions(), 1e-3)[0]
+    cfg = VerifierConfig(observability_theta_cells=16)
+    before = verify_plan(tri, w, 0.005, config=replace(cfg, crush_entry_steps=0))
+    assert before.invariance.verdict is Verdict.UNKNOWN and "may wedge" in before.invariance.reason
+    res = verify_plan(tri, w, 0.005, config=cfg)
+    inv = res.invariance
+    assert inv.verdict is Verdict.REFUTED, inv.reason
+    assert "vanishes" in inv.reason and "exactly checked motion" in inv.reason
+    entry = inv.witness["entry"]
+    path = EntryPath(*(np.asarray(entry[k]) for k in ("start_path", "times", "poses")))
+    assert _dense_clearance(tri, w, 0.005, path) >= -PENETRATION_TOL

@@ -245,20 +245,29 @@ def exact_free_region(
 
 
 def _poles(
-    shape: Shape, r: float, space: SliceSpace, comp: _Component, fingers: np.ndarray, cap: int
+    shape: Shape,
+    r: float,
+    space: SliceSpace,
+    comp: _Component,
+    fingers: np.ndarray,
+    cap: int,
+    angles: int = 1,
 ) -> Iterator[tuple[float, float, float]]:
-    """Centres of the largest inscribed circles of the exact free translations of the largest nodes."""
+    """Centres of the largest inscribed circles of the exact free translations of the largest nodes,
+    at ``angles`` orientations evenly spread over each node's interval (1: its centre angle)."""
     polys = [space.polygon(node) for node in comp.nodes]
     order = np.argsort(-shapely.area(np.array(polys, dtype=object)), kind="stable")[:cap]
+    width = 2 * math.pi / space.n_intervals
     for k in order:
         j = comp.nodes[int(k)][0]
-        th = slice_center(j, space.n_intervals)
-        charge("crush_pole")
-        free = exact_free_region(shape, r, fingers, th, polys[int(k)])
-        if free.is_empty or free.area <= 0.0:
-            continue
-        centre = shapely.get_coordinates(shapely.maximum_inscribed_circle(free, POLE_TOLERANCE))[0]
-        yield (float(centre[0]), float(centre[1]), th)
+        for m in range(angles):
+            th = slice_center(j, space.n_intervals) + width * ((m + 0.5) / angles - 0.5)
+            charge("crush_pole")
+            free = exact_free_region(shape, r, fingers, th, polys[int(k)])
+            if free.is_empty or free.area <= 0.0:
+                continue
+            centre = shapely.get_coordinates(shapely.maximum_inscribed_circle(free, POLE_TOLERANCE))[0]
+            yield (float(centre[0]), float(centre[1]), th)
 
 
 @dataclass(frozen=True)
@@ -501,34 +510,48 @@ def _refute_component(
     span: tuple[float, float],
     window: tuple[float, float],
 ) -> tuple[float, EntryPath] | None:
-    """(t*, entry path) when the component holds no free pose at an instant t* >= ``span[0]`` of the
-    window (static over-approximation at ``refute_factor`` times finer intervals, as
-    :func:`refute_crush` for the whole set) and an exactly checked motion (:func:`entry_path`) takes
-    the object from the nominal pose into the component at ``span[0]``. A real motion inside the
-    window stays in the component, so such an object has no collision-free pose at t*."""
+    """:func:`refute_component` for a component without a witness on the sub-span ``span`` of the
+    window ``window``: entry at the sub-span's start, crush instants its end, the window's end and
+    the window's waypoints."""
+    a, b = span
+    knots = [float(k) for k in range(math.ceil(a), math.floor(window[1]) + 1)]
+    instants = [t for t in dict.fromkeys([b, window[1], *knots]) if a <= t <= window[1]]
+    return refute_component(ctx, space, comp.nodes, a, instants)
+
+
+def refute_component(
+    ctx: CrushContext, space: SliceSpace, nodes: list[Node], t_entry: float, instants: Sequence[float]
+) -> tuple[float, EntryPath] | None:
+    """(t*, entry path) when the component ``nodes`` of ``space`` holds no free pose at one of
+    ``instants`` (t* >= ``t_entry``; the static over-approximation at ``refute_factor`` times finer
+    intervals meets it nowhere, :func:`refute_crush`) and an exactly checked motion
+    (:func:`entry_path`) takes the object from the nominal pose into it at ``t_entry``; else None.
+
+    ``space`` must over-approximate the free space at every instant from ``t_entry`` to t* (one
+    motion window): a real motion in that time stays in the component, so the object brought
+    there has no collision-free pose at t*.
+    """
     cfg = entry_config(ctx.config)
     if cfg.steps <= 0:
         return None
-    a, b = span
+    comp = _component(space, nodes)
     n = space.n_intervals
     region = {j: shapely.union_all(polys) for j, polys in comp.by_interval.items()}
-    knots = [float(k) for k in range(math.ceil(a), math.floor(window[1]) + 1)]
-    instants = [t for t in dict.fromkeys([b, window[1], *knots]) if a <= t <= window[1]]
     t_star = None
     for t in instants:
-        if refute_crush(ctx, region, n, t):
+        if t >= t_entry and refute_crush(ctx, region, n, t):
             t_star = t
             break
     if t_star is None:
         return None
-    fingers = plan_time_point(ctx.waypoints, a)
+    fingers = plan_time_point(ctx.waypoints, t_entry)
     for seed in _entry_seeds(ctx, space, comp, fingers):
         # the seed itself, then the pose of largest clearance near it
         better = best_nearby(ctx.shape, fingers, ctx.finger_radius, np.array(seed), cfg)
         for pose in (tuple(float(v) for v in better), seed):
             if not _contains(comp, n, pose):
                 continue
-            path = entry_path(ctx.shape, ctx.waypoints, ctx.finger_radius, ctx.nominal, pose, a, cfg)
+            path = entry_path(ctx.shape, ctx.waypoints, ctx.finger_radius, ctx.nominal, pose, t_entry, cfg)
             if path is not None:
                 return t_star, path
     return None
@@ -538,10 +561,16 @@ def _entry_seeds(
     ctx: CrushContext, space: SliceSpace, comp: _Component, fingers: np.ndarray
 ) -> Iterator[tuple[float, float, float]]:
     """Target poses of an entry path: the goal and its symmetric copies (a squeeze's last free pose),
-    then the poles of the component's largest nodes at the fingers ``fingers``."""
+    then the poles of the component's nodes (largest first) at the fingers ``fingers``, at the
+    entry configuration's ``seed_angles`` orientations per node, then a point of every node (the
+    caller moves each seed to the nearby pose of largest clearance)."""
     for pose, _ in _quick_candidates(ctx, None):
         yield pose
-    yield from _poles(ctx.shape, ctx.finger_radius, space, comp, fingers, ctx.candidates)
+    angles = entry_config(ctx.config).seed_angles
+    yield from _poles(ctx.shape, ctx.finger_radius, space, comp, fingers, len(comp.nodes), angles)
+    for node in comp.nodes:  # no exact free translations found: a point of each node, refined
+        c = space.polygon(node).representative_point()
+        yield (float(c.x), float(c.y), slice_center(node[0], space.n_intervals))
 
 
 def plan_instant(t: float, n_segments: int) -> tuple[int, float]:

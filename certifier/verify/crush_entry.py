@@ -57,6 +57,9 @@ class EntryConfig:
     #: x, y and circumradius × θ) from the current one.
     enough: float = 2e-3
     max_move: float = 5e-3
+    #: Orientations per node of the component at which seed poses are proposed (the centres of the
+    #: exact free translations' largest inscribed circles).
+    seed_angles: int = 9
     #: Moves to poses of larger clearance (fingers at the first waypoint) tried before connecting
     #: the first rest pose to the nominal pose.
     start_rounds: int = 4

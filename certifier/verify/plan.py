@@ -37,7 +37,15 @@ from certifier.geometry import Shape
 from certifier.geometry.symmetry import Symmetry, symmetry_group
 from certifier.pose_set import PoseBox, PoseSlice, SlicedPoseSet
 from certifier.verify.cage import as_pose, check_radius, verify_cage, workspace
-from certifier.verify.crush import CrushContext, CrushFailure, CrushStats, Witness, plan_instant, prove_window
+from certifier.verify.crush import (
+    CrushContext,
+    CrushFailure,
+    CrushStats,
+    Witness,
+    plan_instant,
+    prove_window,
+    refute_component,
+)
 from certifier.verify.cspace import Node, SliceSpace, slice_center, slice_of
 from certifier.verify.exact import finger_clearances, wrap_angle
 from certifier.verify.limits import (
@@ -203,6 +211,7 @@ class _PlanRun:
         self.crush_stats = CrushStats()
         self.crush_open: PropertyResult | None = None  # the first window whose crush freedom is unproved
         self.witness: Witness | None = None  # the crush proof's last witness (carried across windows)
+        self.crush_ctx: CrushContext | None = None  # the crush proof's inputs (set by :meth:`motion`)
         self.substeps = 0  # windows since the last waypoint
         self.final: SliceSpace | None = None  # the static space at the last waypoint
 
@@ -263,13 +272,15 @@ class _PlanRun:
 
     def wedged(self, following: SliceSpace, previous: MotionWindow) -> PlanResult | None:
         """UNKNOWN invariance when a reachable component of the ``previous`` window may be wedged
-        before ``following`` (:func:`_wedge_verdict`); None when it is not, or at the static start."""
+        before ``following``, REFUTED when an object brought into it is shown crushed
+        (:func:`_wedge_verdict`); None when it is not, or at the static start."""
         if self.stage is None:
             return None
         wedge = _wedge_verdict(
-            self.shape, self.w, self.r, self.n, self.bounds, self.config, self.stage, following, previous
+            self.shape, self.w, self.r, self.n, self.bounds, self.config, self.stage, following, previous,
+            self.crush_ctx,
         )
-        return None if wedge is None else self.done(wedge, self.unknown)
+        return None if wedge is None else self.refuted_or_unknown(wedge)
 
     # ---- stage 1: the nominal pose ------------------------------------------------------------
     def nominal_clearance(self) -> PlanResult | None:
@@ -311,7 +322,7 @@ class _PlanRun:
     def motion(self, progress: bool) -> PlanResult | None:
         """Advance the reachable set through every motion window (:meth:`window`)."""
         g = self.g
-        crush = CrushContext(
+        crush = self.crush_ctx = CrushContext(
             self.shape,
             self.w,
             self.r,
@@ -570,15 +581,19 @@ class _Stage:
     start: np.ndarray
 
 
-def _wedge_risk(stage: _Stage, following: SliceSpace, static_start: SliceSpace) -> Node | None:
-    """A node of a reachable component of ``stage`` that may hold a real pose that gets crushed.
+def _wedge_risk(
+    stage: _Stage, following: SliceSpace, static_start: SliceSpace
+) -> tuple[Node, list[Node]] | None:
+    """A node of a reachable component of ``stage`` that may hold a real pose that gets crushed,
+    with that component's nodes.
 
     A real motion inside a window stays in one component C of the window's over-approximate free
     set. If C meets nothing of the ``following`` space (an over-approximation of the free set at the
     shared instant), no real pose is in C at the window's end: an object in C at the window's start
     would be wedged by the fingers. That is harmless only if no real pose can be in C at the start:
     C ∩ (the previous reachable set) ∩ (the static over-approximate free set at the start instant,
-    ``static_start``) is empty. Returns a node of a component for which this is not shown, else None.
+    ``static_start``) is empty. Returns a node of a component for which this is not shown and the
+    component, else None.
     """
     space = stage.space
     members = set(stage.nodes)
@@ -611,7 +626,7 @@ def _wedge_risk(stage: _Stage, following: SliceSpace, static_start: SliceSpace) 
                 continue
             piece = space.polygon((j, i)).intersection(before)
             if not piece.is_empty and any(p.intersects(piece) for p in static_start.slice(j)):
-                return (j, i)
+                return (j, i), component
     return None
 
 
@@ -632,15 +647,34 @@ def _wedge_verdict(
     stage: _Stage,
     following: SliceSpace,
     win: MotionWindow,
+    crush: CrushContext | None = None,
 ) -> PropertyResult | None:
     """UNKNOWN invariance if a reachable component of window ``win`` may be wedged (see
-    :func:`_wedge_risk`), else None."""
+    :func:`_wedge_risk`), else None; REFUTED when, with ``crush`` given, the component is shown
+    crushed at the window's end with an object brought into it at the window's start
+    (:func:`certifier.verify.crush.refute_component`)."""
     static_start = SliceSpace.from_config(shape, stage.start, r, n, bounds, "over", config)
-    node = _wedge_risk(stage, following, static_start)
-    if node is None:
+    risk = _wedge_risk(stage, following, static_start)
+    if risk is None:
         return None
+    node, component = risk
     c = shapely.Point(stage.space.polygon(node).representative_point())
     th = math.degrees(slice_center(node[0], n))
+    t0, t1 = win.seg_start + win.s_start, win.seg_end + win.s_end
+    shown = None if crush is None else refute_component(crush, stage.space, component, t0, [t1])
+    if shown is not None:
+        return PropertyResult(
+            Verdict.REFUTED,
+            f"a reachable part of the free space vanishes after segments {win.seg_start}-{win.seg_end} "
+            f"(s up to {win.s_end:.3g}), near ({c.x * 1e3:.3g} mm, {c.y * 1e3:.3g} mm, {th:.3g}°), and an "
+            f"exactly checked motion ({len(shown[1].times)} rests and moves) takes the object from the "
+            f"nominal pose into it at segment {win.seg_start} s = {win.s_start:.4g}; no pose of it is free "
+            f"at the window's end (static over-approximation at {n * crush.refute_factor} orientation "
+            "intervals): the fingers would crush the object",
+            witness={"segment": win.seg_end, "s": win.s_end, "crush": True, "entry": shown[1].to_dict(),
+                     "pose": [c.x, c.y, math.radians(th)]},
+            details={"step": win.seg_start, "refute_intervals": n * crush.refute_factor},
+        )
     return PropertyResult(
         Verdict.UNKNOWN,
         f"a reachable part of the free space vanishes after segments {win.seg_start}-{win.seg_end} "
