@@ -62,6 +62,7 @@ sampled adversarial wedge search of :mod:`certifier.verify.crosscheck` stays as 
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from collections.abc import Iterator, Sequence
@@ -545,10 +546,11 @@ def refute_component(
     if t_star is None:
         return None
     fingers = plan_time_point(ctx.waypoints, t_entry)
-    for seed in _entry_seeds(ctx, space, comp, fingers):
-        # the seed itself, then the pose of largest clearance near it
-        better = best_nearby(ctx.shape, fingers, ctx.finger_radius, np.array(seed), cfg)
-        for pose in (tuple(float(v) for v in better), seed):
+    for seed in itertools.islice(_entry_seeds(ctx, space, comp, fingers), cfg.seeds):
+        # the pose of largest clearance near the seed, then the seed itself
+        moved = best_nearby(ctx.shape, fingers, ctx.finger_radius, np.array(seed), cfg)
+        better = tuple(float(v) for v in moved)
+        for pose in dict.fromkeys((better, tuple(float(v) for v in seed))):
             if not _contains(comp, n, pose):
                 continue
             path = entry_path(ctx.shape, ctx.waypoints, ctx.finger_radius, ctx.nominal, pose, t_entry, cfg)

@@ -57,6 +57,8 @@ class EntryConfig:
     #: x, y and circumradius × θ) from the current one.
     enough: float = 2e-3
     max_move: float = 5e-3
+    #: Most seed poses tried per component (each one entry search).
+    seeds: int = 32
     #: Orientations per node of the component at which seed poses are proposed (the centres of the
     #: exact free translations' largest inscribed circles).
     seed_angles: int = 9
