@@ -142,15 +142,17 @@ def test_finely_sampled_trajectory_gives_the_same_verdicts_with_merged_windows()
 def test_a_vanishing_reachable_component_is_not_certified():
     """The hourglass plan once shipped as certified lets a reachable free component vanish mid-plan
     (the trajectory cross-check wedged sampled objects at about (-6.0 mm, -2.7 mm, -27.9 deg)):
-    the verifier must not certify it, and must say where the object may be wedged."""
+    the verifier must not certify it. It refutes it (UNKNOWN "may wedge" before the per-component
+    crush refutation) with an exactly checked motion that ends where the cross-check wedged."""
     from pathlib import Path
 
     from certifier.certificate import Certificate
 
     cert = Certificate.from_json(Path(__file__).parent / "test_env_data" / "hourglass_wedge_certificate.json")
     res = cert.reverify()
-    assert res.invariance.verdict is Verdict.UNKNOWN
-    assert "wedge" in res.invariance.reason
-    x, y, th = res.invariance.witness["pose"]
+    assert res.invariance.verdict is Verdict.REFUTED, res.invariance.reason
+    assert "crush" in res.invariance.reason and res.invariance.witness["crush"] is True
+    x, y, th = res.invariance.witness["entry"]["poses"][-1]
     assert abs(x + 0.006) < 0.002 and abs(y + 0.0027) < 0.002 and abs(math.degrees(th) + 27.9) < 2.0
+    assert len(res.invariance.witness["pose"]) == 3
     assert not res.is_certified

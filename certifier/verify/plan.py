@@ -546,7 +546,8 @@ def _crush_verdict(fail: CrushFailure, n_segments: int, window: int, stats: Crus
             f"{math.degrees(th):.3g}°)) at segment {a[0]} s = {a[1]:.4g} (motion window {window}), and no "
             f"pose of that component is free at segment {seg}, s = {s:.4g} (static over-approximation at "
             f"{fail.refute_intervals} orientation intervals): the fingers would crush the object",
-            witness={"segment": seg, "s": s, "crush": True, "entry": fail.entry.to_dict()},
+            witness={"segment": seg, "s": s, "crush": True, "pose": [x, y, th],
+                     "entry": fail.entry.to_dict()},
             details={**details, "step": seg, "refute_intervals": fail.refute_intervals},
         )
     if fail.refuted_at is not None:
