@@ -99,16 +99,25 @@ def test_the_same_squeeze_pressed_a_few_nanometres_deeper_is_refused(triangle):
     assert verdict.verdicts()["invariance"] in ("UNKNOWN", "REFUTED"), verdict.reason
 
 
+#: The final fingers (m) the expert recorded (float32 proprioception, episode seed 0) on the cross's
+#: grown MIP plan, its largest-set certificate until the ray ring replaced it: one finger in a
+#: reflex corner 1.03 nm inside the cross at the goal.
+CROSS_RECORDED_FINAL = np.array([
+    [0.020000001023444382, -0.0440000021620748], [-0.020000000540054075, 0.01999999974842988],
+    [0.04400000039104256, -0.02000000080082443], [0.019999998973411558, -0.03950000161296583],
+])
+
+
 def test_contact_goal_clears_a_finger_in_the_crosss_reflex_corner():
-    # the cross expert's final fingers: 1.03 nm inside at the goal; contact_goal's central slopes
-    # alone left the goal unmoved (convergence REFUTED), the one-sided refinement moves it < 1 nm
-    fingers, _ = _expert_recording("cross")
-    shape, r = library_plan("cross").shape, library_plan("cross").finger_radius
+    # contact_goal's central slopes alone left the goal unmoved (convergence REFUTED), the
+    # one-sided refinement moves it < 1 nm
+    fingers = CROSS_RECORDED_FINAL
+    shape, r = get_shape("cross"), RADIUS
     goal = np.zeros(3)
-    assert finger_clearances(shape, fingers[-1], r, goal[None]).min() < -PENETRATION_TOL
-    moved = contact_goal(shape, fingers[-1], r, goal)
+    assert finger_clearances(shape, fingers, r, goal[None]).min() < -PENETRATION_TOL
+    moved = contact_goal(shape, fingers, r, goal)
     assert moved is not None
-    assert finger_clearances(shape, fingers[-1], r, moved[None]).min() >= -PENETRATION_TOL / 2
+    assert finger_clearances(shape, fingers, r, moved[None]).min() >= -PENETRATION_TOL / 2
     assert np.abs(moved - goal).max() <= 1e-6
 
 
