@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -254,3 +256,29 @@ def test_a_cell_runs_in_another_source_tree() -> None:
     here = str(Path(bench.__file__).resolve().parents[2])
     cell = bench.run_cell_in(here, "irregular:0", 4, 0.5, 0.4)
     assert cell.shape == "irregular:0" and cell.n_fingers == 4 and cell.seconds > 0
+
+
+def test_ray_tally_counts_ray_rings_per_start_and_the_report_lists_them() -> None:
+    from certifier.search import Trial
+
+    ray = "ring(goal=rays, phase_deg=45, contact_every={e}, start_clear_mm={s}, stages=3, squeeze_gap_mm=4)"
+    esc = "invariance REFUTED: the object at the nominal pose can escape at the first waypoint: escape path"
+    conv = "convergence UNKNOWN: the final reachable set spans 2.4 mm"
+    trials = [
+        Trial(ray.format(e=1, s=-0.2), {}, object(), 1.0, ""),  # certified (a set size)
+        Trial(ray.format(e=2, s=-0.2), {}, None, 1.0, esc),
+        Trial(ray.format(e=1, s=-5), {}, None, 1.0, conv),
+        Trial("ring(goal=mip-goal-0, rule=normal)", {}, None, 1.0, esc),  # not a ray ring
+    ]
+    tally = bench.ray_tally(trials)
+    assert tally == {"-0.2": {"candidates": 2, "certified": 1, "escape": 1},
+                     "-5": {"candidates": 1, "certified": 0, "convergence": 1}}
+    none = (None,) * 6
+    cell = bench.Cell("T", 4, False, False, *none, 9.0, 4, "", "no certified plan", ray_failures=tally)
+    args = type("A", (), {"argv": [], "budget": 60.0, "workers": 1, "seed_largest": False,
+                          "growth_share": 0.0, "ring_only": True})()
+    text = bench.report([cell], args)
+    assert "## Ray rings by start clearance" in text
+    assert "| T | 4 | -0.2 | 2 | 1 | 1 | 0 | 0 | 0 | 0 | 0 |" in text
+    assert text.index("| T | 4 | -0.2 |") < text.index("| T | 4 | -5 |")
+    assert "Ray rings by start clearance" not in bench.report([replace(cell, ray_failures=None)], args)

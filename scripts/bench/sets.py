@@ -27,6 +27,7 @@ import argparse
 import json
 import math
 import os
+import re
 import statistics
 import sys
 import tempfile
@@ -93,6 +94,8 @@ class Cell:
     first_wall_seconds: float | None = None
     #: The largest ±θ (degrees) contained at ±3 mm (the irregular request's translation).
     theta_at_3_deg: float | None = None
+    #: The ray-ring candidates per start clearance (:func:`ray_tally`; None: absent in older runs).
+    ray_failures: dict[str, dict[str, int]] | None = None
 
 
 def saved_path(save: str, spec: str, n: int) -> Path:
@@ -197,6 +200,7 @@ def run_cell(
         **target_figures(None if res.certificate is None else res.certificate.initial_set),
         failures=_tally(res.trials),
         first_wall_seconds=first_wall,
+        ray_failures=ray_tally(res.trials) or None,
     )
 
 
@@ -207,6 +211,52 @@ def _tally(trials) -> dict[str, int]:  # noqa: ANN001 - a sequence of certifier.
         if t.size is None:
             k = failure_kind(t.reason)
             out[k] = out.get(k, 0) + 1
+    return out
+
+
+#: A ray ring's start clearance (mm) in its candidate's description (the ring planner's parameters).
+_RAY_START = re.compile(r"goal=rays,.*start_clear_mm=([-+0-9.e]+)")
+
+
+def ray_tally(trials) -> dict[str, dict[str, int]]:  # noqa: ANN001 - a sequence of certifier.search.Trial
+    """Per ray-ring start clearance (mm, as the candidates name it): how many ray-ring candidates
+    were verified (``candidates``), how many certified (``certified``) and how many failed on each
+    condition (:func:`failure_kind`). Other candidates are not counted."""
+    out: dict[str, dict[str, int]] = {}
+    for t in trials:
+        m = _RAY_START.search(t.candidate)
+        if m is None:
+            continue
+        row = out.setdefault(m.group(1), {"candidates": 0, "certified": 0})
+        row["candidates"] += 1
+        kind = "certified" if t.size is not None else failure_kind(t.reason)
+        row[kind] = row.get(kind, 0) + 1
+    return out
+
+
+def ray_section(cells: list[Cell]) -> list[str]:
+    """Markdown: per cell with ray-ring candidates, their verdicts per start clearance."""
+    rows = [c for c in cells if c.ray_failures]
+    if not rows:
+        return []
+    out = [
+        "",
+        "## Ray rings by start clearance",
+        "",
+        "The cell's ray-ring candidates (all phases and contact patterns) per start clearance (mm "
+        "beyond the circumradius plus the finger radius): how many the verifier judged, how many it "
+        "certified, and the first condition each of the others failed on (as in 'why not' above).",
+        "",
+        "| shape | N | start mm | candidates | certified | " + " | ".join(FAILURE_KINDS) + " |",
+        "|---|---|---|---|---|" + "---|" * len(FAILURE_KINDS),
+    ]
+    for c in rows:
+        for start in sorted(c.ray_failures, key=float, reverse=True):
+            row = c.ray_failures[start]
+            out.append(
+                f"| {c.shape} | {c.n_fingers} | {start} | {row['candidates']} | {row['certified']} | "
+                + " | ".join(str(row.get(k, 0)) for k in FAILURE_KINDS) + " |"
+            )
     return out
 
 
@@ -367,6 +417,7 @@ def report(cells: list[Cell], args: argparse.Namespace) -> str:
             f"{_fmt(before, '.3g')} | {_fmt(ratio, '.3g')} | {t20} | {th5} | {tall} | "
             f"{_fmt(c.first_seconds, '.0f')} | {c.seconds:.0f} | {c.trials} | {why} |"
         )
+    lines += ray_section(cells)
     lines += ring_section(sorted({c.shape for c in cells}, key=[c.shape for c in cells].index))
     return "\n".join(lines) + "\n"
 
