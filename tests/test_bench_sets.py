@@ -67,8 +67,11 @@ def test_failure_kinds_and_the_tally_in_the_report() -> None:
         "fingers may wedge an object there; convergence UNKNOWN: not evaluated"
     )
     conv = "convergence UNKNOWN: the final reachable set spans 2.4 mm"
-    assert [bench.failure_kind(r) for r in (esc, crush, wedge, conv, "")] == [
-        "escape", "crush", "wedge", "convergence", "other"]
+    start = ("invariance REFUTED: the nominal pose is in collision with finger 0 at the first waypoint "
+             "(penetration 2.1 mm); convergence REFUTED: the nominal pose is in collision with finger 0")
+    assert [bench.bench_failure_kind(r) for r in (esc, crush, wedge, conv, start, "")] == [
+        "escape", "crush", "wedge", "convergence", "start", "other"]
+    assert bench.failure_kind(start) == "convergence"  # the corpus's records keep that
     none = (None,) * 6
     cell = bench.Cell("cross", 8, False, False, *none, 50.0, 3, "", "no certified plan",
                       failures={"wedge": 2, "escape": 1})
@@ -279,6 +282,6 @@ def test_ray_tally_counts_ray_rings_per_start_and_the_report_lists_them() -> Non
                           "growth_share": 0.0, "ring_only": True})()
     text = bench.report([cell], args)
     assert "## Ray rings by start clearance" in text
-    assert "| T | 4 | -0.2 | 2 | 1 | 1 | 0 | 0 | 0 | 0 | 0 |" in text
+    assert "| T | 4 | -0.2 | 2 | 1 | 0 | 1 | 0 | 0 | 0 | 0 | 0 |" in text
     assert text.index("| T | 4 | -0.2 |") < text.index("| T | 4 | -5 |")
     assert "Ray rings by start clearance" not in bench.report([replace(cell, ray_failures=None)], args)

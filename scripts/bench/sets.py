@@ -44,6 +44,8 @@ from agents.corpus import (  # noqa: F401 - re-exported: the bench's failure cla
     quantile,
 )
 
+#: The conditions this benchmark sorts a library cell's failed candidates into (:func:`bench_failure_kind`).
+BENCH_FAILURE_KINDS = ("start", *FAILURE_KINDS)
 #: The issue's request for irregular shapes (metres, metres, radians).
 IRREGULAR_REQUEST = BENCHMARK_REQUEST
 #: The issue's targets for library shapes: ±5 mm translation at ±20° (N = 4), ±5 mm over every
@@ -204,12 +206,22 @@ def run_cell(
     )
 
 
+def bench_failure_kind(reason: str) -> str:
+    """:func:`failure_kind`, except that a plan whose first waypoint's fingers collide with the
+    object at the nominal pose is ``"start"`` (``failure_kind`` counts it under convergence, the
+    corpus's records keep that)."""
+    r = reason.lower()
+    if r.startswith("invariance") and "nominal pose is in collision" in r.split("; convergence")[0]:
+        return "start"
+    return failure_kind(reason)
+
+
 def _tally(trials) -> dict[str, int]:  # noqa: ANN001 - a sequence of certifier.search.Trial
     """Per failure condition, how many trials failed on it (certified trials are not counted)."""
     out: dict[str, int] = {}
     for t in trials:
         if t.size is None:
-            k = failure_kind(t.reason)
+            k = bench_failure_kind(t.reason)
             out[k] = out.get(k, 0) + 1
     return out
 
@@ -221,7 +233,7 @@ _RAY_START = re.compile(r"goal=rays,.*start_clear_mm=([-+0-9.e]+)")
 def ray_tally(trials) -> dict[str, dict[str, int]]:  # noqa: ANN001 - a sequence of certifier.search.Trial
     """Per ray-ring start clearance (mm, as the candidates name it): how many ray-ring candidates
     were verified (``candidates``), how many certified (``certified``) and how many failed on each
-    condition (:func:`failure_kind`). Other candidates are not counted."""
+    condition (:func:`bench_failure_kind`). Other candidates are not counted."""
     out: dict[str, dict[str, int]] = {}
     for t in trials:
         m = _RAY_START.search(t.candidate)
@@ -229,7 +241,7 @@ def ray_tally(trials) -> dict[str, dict[str, int]]:  # noqa: ANN001 - a sequence
             continue
         row = out.setdefault(m.group(1), {"candidates": 0, "certified": 0})
         row["candidates"] += 1
-        kind = "certified" if t.size is not None else failure_kind(t.reason)
+        kind = "certified" if t.size is not None else bench_failure_kind(t.reason)
         row[kind] = row.get(kind, 0) + 1
     return out
 
@@ -247,15 +259,15 @@ def ray_section(cells: list[Cell]) -> list[str]:
         "beyond the circumradius plus the finger radius): how many the verifier judged, how many it "
         "certified, and the first condition each of the others failed on (as in 'why not' above).",
         "",
-        "| shape | N | start mm | candidates | certified | " + " | ".join(FAILURE_KINDS) + " |",
-        "|---|---|---|---|---|" + "---|" * len(FAILURE_KINDS),
+        "| shape | N | start mm | candidates | certified | " + " | ".join(BENCH_FAILURE_KINDS) + " |",
+        "|---|---|---|---|---|" + "---|" * len(BENCH_FAILURE_KINDS),
     ]
     for c in rows:
         for start in sorted(c.ray_failures, key=float, reverse=True):
             row = c.ray_failures[start]
             out.append(
                 f"| {c.shape} | {c.n_fingers} | {start} | {row['candidates']} | {row['certified']} | "
-                + " | ".join(str(row.get(k, 0)) for k in FAILURE_KINDS) + " |"
+                + " | ".join(str(row.get(k, 0)) for k in BENCH_FAILURE_KINDS) + " |"
             )
     return out
 
@@ -379,7 +391,8 @@ def report(cells: list[Cell], args: argparse.Namespace) -> str:
         )
         + (
             " 'best plan / why not' of a cell without a certificate starts with the number of its "
-            "candidates that failed on each condition: escape (the object gets out), crush (REFUTED: "
+            "candidates that failed on each condition: start (the first waypoint's fingers collide "
+            "with the object at the nominal pose), escape (the object gets out), crush (REFUTED: "
             "no collision-free pose remains), wedge (UNKNOWN: a reachable part vanishes, a possible "
             "crush), convergence, observability."
         ),
@@ -407,7 +420,7 @@ def report(cells: list[Cell], args: argparse.Namespace) -> str:
         ratio = None if before is None or c.volume is None else c.volume / before
         why = c.planner if c.certified else c.reason[:200].replace("|", "/")
         if not c.certified and c.failures:
-            tally = ", ".join(f"{k} {c.failures[k]}" for k in FAILURE_KINDS if c.failures.get(k))
+            tally = ", ".join(f"{k} {c.failures[k]}" for k in BENCH_FAILURE_KINDS if c.failures.get(k))
             why = f"failed: {tally}. {why}"
         t20 = "–" if c.xy_at_20_mm is None else f"±{c.xy_at_20_mm:.2f} mm"
         th5 = "–" if c.theta_at_5_deg is None else f"±{c.theta_at_5_deg:.1f}°"
