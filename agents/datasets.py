@@ -71,8 +71,12 @@ def record_demos(
     env_kwargs: dict | None = None,
     progress: bool = False,
     author: str = AUTHOR,
+    env_id: str = ENV_ID,
 ) -> Any:
     """Record ``episodes`` expert rollouts into a new Minari dataset; returns the ``MinariDataset``.
+
+    ``env_id`` is the registered id the episodes run in (its version's physics; stored in the
+    dataset's environment spec, default :data:`grasp_env.ENV_ID`).
 
     ``certificate`` is a certified certificate or the path of its JSON file (loaded and checked).
 
@@ -98,8 +102,8 @@ def record_demos(
         "finger_radius": cert.finger_radius,
         "open_hand_margin": 0.0,
     }
-    env = _make(ENV_ID, {**base, **(env_kwargs or {})})
-    eval_env = _make(ENV_ID, base)  # the dataset's eval_env: without the recording-only options
+    env = _make(env_id, {**base, **(env_kwargs or {})})
+    eval_env = _make(env_id, base)  # the dataset's eval_env: without the recording-only options
     eval_spec = eval_env.spec
     eval_env.close()
     expert = CertifiedExpert(cert, env)

@@ -50,6 +50,7 @@ from agents.zoo import (
 from certifier.geometry.symmetry import symmetry_group
 from certifier.jsonio import atomic_open, atomic_write
 from certifier.pose_set import PoseBox, PoseSet
+from grasp_env import LATEST_VERSION, physics_of
 from grasp_env.config import EnvConfig
 from grasp_env.env import SensorlessGraspEnv, resolve_shape
 from grasp_env.oracle import CertifierOracle
@@ -109,6 +110,15 @@ class EvalConfig:
     certificates_dir: str | None = None
     #: Episodes drawn per agent in the trajectory overlays.
     overlay_episodes: int = 30
+    #: Environment version whose physics every episode runs on (:data:`grasp_env.PHYSICS_VERSIONS`;
+    #: the newcomer's default, :data:`grasp_env.LATEST_VERSION`); part of every cell's cache key and
+    #: of the configuration written with the results, and learned agents run only at the version
+    #: they were trained on.
+    env_version: str = LATEST_VERSION
+
+    def __post_init__(self) -> None:
+        """Reject an unknown environment version (``ValueError`` naming the known ones)."""
+        physics_of(self.env_version)
 
 
 @dataclass
@@ -361,6 +371,7 @@ def _configs(shape_name: str, cert: Any, pose_set: PoseSet, cfg: EvalConfig) -> 
         "n_fingers": int(cert.n_fingers),
         "finger_radius": float(cert.finger_radius),
         "episode_steps": cfg.episode_steps,
+        **physics_of(cfg.env_version).overrides(),
     }
     return (
         EnvConfig.from_kwargs(**common),
@@ -552,9 +563,11 @@ def _cell_key(
     episode-level oracle and the independent verifier it runs (:func:`_verdict_sources`), so a cell
     computed under another success test or verifier is never reused; so are
     the plan choice (``cfg.plan``) and the certificate's content hash (its initial set, from which
-    the pose sets come, included), so a cell of one shipped plan is never reused for another.
+    the pose sets come, included), so a cell of one shipped plan is never reused for another, and
+    the environment version (``cfg.env_version``), so cells of two physics are never mixed.
     """
     h = hashlib.sha256()
+    h.update(repr(("env version", cfg.env_version)).encode())
     h.update(json.dumps(env_config.to_dict(), sort_keys=True, default=str).encode())
     for path in _verdict_sources():
         h.update(path.read_bytes())

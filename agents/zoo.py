@@ -67,7 +67,9 @@ def model_unavailable(name: str, ctx: AgentContext) -> str | None:
     ``ctx.certificate`` (its ``train.json`` records the content hash of the certificate it learned
     from; a policy trained on one plan's start and trajectory is not the agent of another plan), or
     one trained with another episode length than ``ctx.cert_config`` (the observation ends with the
-    elapsed fraction ``step / episode_steps``, so another length shows the policy other states)."""
+    elapsed fraction ``step / episode_steps``, so another length shows the policy other states), or
+    one trained on another environment version's physics than ``ctx.cert_config`` has (its
+    ``train.json``'s ``spec.env_version``; results of two physics are never mixed)."""
     if not is_learned(name):
         return None
     meta_path = model_dir(ctx.models_dir, ctx.shape_name, name) / "train.json"
@@ -86,6 +88,17 @@ def model_unavailable(name: str, ctx: AgentContext) -> str | None:
     if stored != want:
         return (f"trained on another certificate ({stored[:12]}, evaluated plan {want[:12]}): retrain it "
                 "on this plan")
+    from agents.learn.train import trained_env_version
+    from grasp_env import physics_of, version_of
+
+    trained_version = trained_env_version(meta)
+    physics = physics_of(trained_version).overrides()
+    if any(getattr(ctx.cert_config, k) != v for k, v in physics.items()):
+        evaluated = version_of(ctx.cert_config)
+        where = f"the -{evaluated} physics" if evaluated else "physics of no environment version"
+        retrain = f"retrain it with --env-version {evaluated} or " if evaluated else ""
+        return (f"trained on the -{trained_version} physics, evaluated on {where}: {retrain}evaluate it "
+                f"with --env-version {trained_version}")
     return None
 
 

@@ -65,10 +65,25 @@ CERTIFIED_ENV_ID = "grasp_env/SensorlessGraspCertified-v0"
 CERTIFIED_ENTRY_POINT = "agents.certified_env:CertifiedGraspEnv"
 
 
-def versioned(env_id: str, version: str = LATEST_VERSION) -> str:
-    """``env_id`` (any registered version) with the version suffix ``version`` (``"v0"``, ``"v1"``)."""
+def physics_of(version: str) -> PhysicsVersion:
+    """The physics options of environment version ``version`` (``"v0"``, ``"v1"``); ``ValueError``
+    naming the known versions otherwise."""
     if version not in PHYSICS_VERSIONS:
         raise ValueError(f"unknown environment version {version!r}; known: {sorted(PHYSICS_VERSIONS)}")
+    return PHYSICS_VERSIONS[version]
+
+
+def version_of(config: EnvConfig) -> str | None:
+    """The environment version whose physics options ``config`` has (None: those of no version)."""
+    for version, physics in PHYSICS_VERSIONS.items():
+        if all(getattr(config, k) == v for k, v in physics.overrides().items()):
+            return version
+    return None
+
+
+def versioned(env_id: str, version: str = LATEST_VERSION) -> str:
+    """``env_id`` (any registered version) with the version suffix ``version`` (``"v0"``, ``"v1"``)."""
+    physics_of(version)
     base, sep, old = env_id.rpartition("-")
     if not sep or old not in PHYSICS_VERSIONS:
         raise ValueError(f"{env_id!r} does not end in a known version suffix {sorted(PHYSICS_VERSIONS)}")
@@ -129,5 +144,7 @@ __all__ = [
     "VARIANT_IDS",
     "EnvConfig",
     "SensorlessGraspEnv",
+    "physics_of",
+    "version_of",
     "versioned",
 ]

@@ -136,6 +136,18 @@ def add_plan_argument(parser: argparse.ArgumentParser, what: str = "") -> None:
              f"shapes a cached or newly certified MIP plan){what} (default: {PLAN_CHOICES[0]})")
 
 
+def add_env_version_argument(parser: argparse.ArgumentParser, default: str, what: str = "") -> None:
+    """``--env-version v0|v1``: the environment version whose physics the command runs
+    (:data:`grasp_env.PHYSICS_VERSIONS`; an unknown version is an argparse error); ``what`` adds a
+    sentence to the help."""
+    from grasp_env import PHYSICS_VERSIONS
+
+    parser.add_argument(
+        "--env-version", choices=sorted(PHYSICS_VERSIONS), default=default,
+        help="environment version whose physics every episode runs on ('v1': the current physics, "
+             f"'v0': the earlier one, docs/environment.md#versions){what} (default: {default})")
+
+
 def add_seed_argument(parser: argparse.ArgumentParser, default: int = 0) -> None:
     """``--seed``: the seed of every random draw of the command."""
     parser.add_argument("--seed", type=int, default=default, help=f"random seed (default: {default})")

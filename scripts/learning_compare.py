@@ -50,9 +50,10 @@ def _cells(shape: str, cert: Any, agent: str, pose_sets: tuple[str, ...], steps:
     one call share an episode budget (one pool of harness workers); a set whose poses cannot be drawn
     (e.g. none clears the open hand's fingers) is retried alone and skipped with the reason."""
     from agents.evaluate import EvalConfig, evaluate
+    from agents.learn.train import TRAIN_ENV_VERSION
 
-    cfg = EvalConfig(
-        shapes=(shape,), agents=(agent,), pose_sets=pose_sets,
+    cfg = EvalConfig(  # on the physics the RL runs of scripts.learning train on (TrainSpec's default)
+        shapes=(shape,), agents=(agent,), pose_sets=pose_sets, env_version=TRAIN_ENV_VERSION,
         episodes=EPISODES.get(pose_sets[0], OTHER_EPISODES), episode_steps=steps, seed=seed,
         certify_episodes=CERTIFY_EPISODES, certify_episodes_learned=CERTIFY_EPISODES_LEARNED,
         models_dir=str(models), cache_dir=str(cache),

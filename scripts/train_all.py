@@ -6,8 +6,12 @@ Run from the repository root (it takes a while; everything single-threaded, prog
     .venv/bin/python -m scripts.train_all --jobs rest           # the other PPO variants, BC, DAgger
     .venv/bin/python -m scripts.train_all --budget smoke        # a seconds-long check of the script
     .venv/bin/python -m scripts.train_all --jobs rest --agents bc dagger --shapes all   # every library shape
+    .venv/bin/python -m scripts.train_all --jobs rest --agents bc dagger --shapes all --env-version v1
 
-``--plan`` picks the shipped certificate every agent learns from (``largest``, the default: the
+``--env-version`` is the environment version every job trains on (default ``v0``, the recorded
+RL runs'; the README's BC and DAgger learn on ``v1``, the version ``certgrasp evaluate`` runs by
+default, which runs a model only on the version it was trained on). ``--plan`` picks the shipped
+certificate every agent learns from (``largest``, the default: the
 largest certified set; ``mip``: the trajectory MIP's plan; :func:`agents.plan_library.library_plan`).
 
 Each job writes ``MODELS/SHAPE/NAME/`` (see :mod:`agents.zoo`); ``MODELS/train_summary.md``
@@ -27,9 +31,10 @@ from dataclasses import MISSING, fields, replace
 from pathlib import Path
 from typing import Any
 
-from agents.learn.train import DEMO_HOLD_STEPS, TrainSpec, imitation_configs, train_agent
+from agents.learn.train import DEMO_HOLD_STEPS, TRAIN_ENV_VERSION, TrainSpec, imitation_configs, train_agent
 from agents.plan_library import PLAN_CHOICES
 from certifier.jsonio import atomic_write
+from scripts.common import add_env_version_argument
 
 #: Shape of the PPO runs, and the shapes of the cheap imitation learners (overridable on the command line).
 PPO_SHAPE = "square"
@@ -62,17 +67,22 @@ def jobs(budget: str, ppo_shape: str = PPO_SHAPE, shapes: tuple[str, ...] = IMIT
     raise ValueError(f"unknown budget {budget!r}; use full or smoke")
 
 
-def dataset_id_for(shape: str, certificate: Any) -> str:
-    """Minari id of the demonstrations of ``certificate``: the shape and the certificate's content hash,
-    so demonstrations of another plan (or of a re-issued one) are never reused."""
-    return f"certgrasp/{shape.lower()}/expert-{certificate.digest()[:12]}-hold{DEMO_HOLD_STEPS}-v0"
+def dataset_id_for(shape: str, certificate: Any, env_version: str = TRAIN_ENV_VERSION) -> str:
+    """Minari id of the demonstrations of ``certificate`` on the physics of ``env_version``: the shape,
+    the certificate's content hash and (but for ``-v0``, whose ids predate versions) the environment
+    version, so demonstrations of another plan (or of a re-issued one) or physics are never reused."""
+    physics = "" if env_version == "v0" else f"-env{env_version}"
+    return f"certgrasp/{shape.lower()}/expert-{certificate.digest()[:12]}-hold{DEMO_HOLD_STEPS}{physics}-v0"
 
 
-def record_dataset(shape: str, certificate: Any, episodes: int, root: Path, seed: int) -> str:
-    """Record (once) the Minari dataset of expert demonstrations BC learns from; returns its id."""
+def record_dataset(shape: str, certificate: Any, episodes: int, root: Path, seed: int,
+                   env_version: str = TRAIN_ENV_VERSION) -> str:
+    """Record (once) the Minari dataset of expert demonstrations BC learns from, in the environment
+    of ``env_version``; returns its id."""
     from agents.datasets import load_dataset, record_demos
+    from grasp_env import ENV_ID, versioned
 
-    dataset_id = dataset_id_for(shape, certificate)
+    dataset_id = dataset_id_for(shape, certificate, env_version)
     try:
         load_dataset(dataset_id, root)
         return dataset_id
@@ -86,6 +96,7 @@ def record_dataset(shape: str, certificate: Any, episodes: int, root: Path, seed
         root=root,
         env_kwargs={"success_rest_steps": DEMO_HOLD_STEPS},
         progress=True,
+        env_id=versioned(ENV_ID, env_version),
     )
     return dataset_id
 
@@ -118,13 +129,16 @@ def already_trained(models: Path, spec: TrainSpec, certificate: Any) -> bool:
 
 def summary_table(models: Path) -> str:
     """Markdown table of every ``train.json`` under ``models``."""
-    rows = ["| agent | shape | certificate | env steps | wall time s | final success (episodes) |",
-            "|---|---|---|---|---|---|"]
+    from agents.learn.train import trained_env_version
+
+    rows = ["| agent | shape | certificate | env version | env steps | wall time s "
+            "| final success (episodes) |",
+            "|---|---|---|---|---|---|---|"]
     for meta_path in sorted(models.glob("*/*/train.json")):
         m = json.loads(meta_path.read_text())
         rows.append(
             f"| {m['agent']} | {meta_path.parent.parent.name} | "
-            f"{str(m.get('certificate_digest', '–'))[:12]} | "
+            f"{str(m.get('certificate_digest', '–'))[:12]} | -{trained_env_version(m)} | "
             f"{m['env_steps']} | "
             f"{m['wall_seconds']:.0f} | {100 * m['final_eval_success']:.0f}% ({m['eval_episodes']}) |"
         )
@@ -145,6 +159,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--models", default="out/models")
     p.add_argument("--datasets", default="out/datasets", help="Minari datasets root")
     p.add_argument("--seed", type=int, default=0)
+    add_env_version_argument(p, TRAIN_ENV_VERSION, "; the BC demonstrations are recorded on it too")
     p.add_argument("--resume", action="store_true",
                    help="skip jobs whose train.json records the same spec and certificate "
                         "(a cut run resumes)")
@@ -161,7 +176,7 @@ def main(argv: list[str] | None = None) -> int:
     log = models / "train_log.jsonl"
     models.mkdir(parents=True, exist_ok=True)
     for spec in specs:
-        spec = replace(spec, seed=args.seed)
+        spec = replace(spec, seed=args.seed, env_version=args.env_version)
         t0 = time.time()
         cert = library_plan(spec.shape, args.plan, solve=True)
         if args.resume and already_trained(models, spec, cert):
@@ -169,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
                   flush=True)
             continue
         dataset = (
-            record_dataset(spec.shape, cert, spec.episodes, Path(args.datasets), args.seed)
+            record_dataset(spec.shape, cert, spec.episodes, Path(args.datasets), args.seed, spec.env_version)
             if spec.algo == "bc"
             else None
         )

@@ -106,7 +106,7 @@ def _evaluates_on_state(tmp: Path, _: str) -> None:
     _loads_sb3(name, "ppo")(tmp, _)
     cfg = EvalConfig(shapes=("square",), agents=(name,), pose_sets=("certified",), episodes=1,
                      certify_episodes=0, certify_episodes_learned=0, check_cage=False, episode_steps=15,
-                     models_dir=str(tmp), cache_dir=None)
+                     models_dir=str(tmp), cache_dir=None, env_version=meta["spec"]["env_version"])
     records = run_cell(cfg, "square", "certified", name, library_plan("square", "largest"))
     assert records is not None and [r.agent for r in records] == [name] and records[0].length >= 1
 

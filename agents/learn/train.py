@@ -25,6 +25,10 @@ from certifier.jsonio import atomic_write
 #: plan, and DAgger, whose rollouts then ended at the plan's last step, extrapolated beyond it
 #: (docs/train_summary.md).
 DEMO_HOLD_STEPS = 10
+#: The environment version (:data:`grasp_env.PHYSICS_VERSIONS`) a :class:`TrainSpec` trains on by
+#: default: ``-v0``, on which the recorded RL runs were measured (``train.json`` files written before
+#: the field existed count as trained on it).
+TRAIN_ENV_VERSION = "v0"
 #: Seeds of the post-training evaluation episodes (disjoint from training seeds).
 EVAL_SEED0 = 10_000_000
 #: Periodic evaluations of a PPO run when its evaluation interval is not given ...
@@ -49,6 +53,9 @@ class TrainSpec:
     ``"proprio"``; ``"state"`` adds the object pose, the pixel types a rendered frame of
     ``obs_size`` pixels a side, default the environment's), in training and every evaluation; the
     pixel types need an SB3 algorithm, an image policy in the hyperparameters and ``history`` 1.
+    ``env_version`` is the environment's physics version (``"v0"`` or ``"v1"``,
+    :data:`grasp_env.PHYSICS_VERSIONS`) in training and every evaluation; the evaluation harness
+    runs a model only at the version it was trained on (:func:`agents.zoo.model_unavailable`).
     """
 
     algo: str
@@ -75,10 +82,14 @@ class TrainSpec:
     finger_friction: float | None = None
     obs_type: str = "proprio"
     obs_size: int | None = None  # pixel observations: frame side (None: the environment's default)
+    env_version: str = TRAIN_ENV_VERSION
 
     def __post_init__(self) -> None:
-        """Reject an unknown observation type and the combinations it cannot train."""
+        """Reject an unknown observation type or environment version and the combinations it cannot train."""
+        from grasp_env import physics_of
         from grasp_env.config import OBS_TYPES
+
+        physics_of(self.env_version)  # ValueError naming the known versions
 
         if self.obs_type not in OBS_TYPES:
             raise ValueError(f"unknown obs_type {self.obs_type!r}; use one of {', '.join(OBS_TYPES)}")
@@ -93,8 +104,9 @@ class TrainSpec:
 
     @property
     def env_kwargs(self) -> dict[str, Any]:
-        """Environment options beyond the defaults (the physics perturbation, the observation)."""
-        kw: dict[str, Any] = {}
+        """Environment options beyond the defaults (the version's physics, the physics perturbation,
+        the observation)."""
+        kw = physics_kwargs(self.env_version)
         if self.finger_friction is not None:
             kw["finger_friction"] = self.finger_friction
         return kw | obs_kwargs(self.obs_type, self.obs_size)
@@ -139,6 +151,22 @@ def obs_kwargs(obs_type: str = "proprio", obs_size: int | None = None) -> dict[s
     if obs_type in PIXEL_OBS_TYPES:
         kw["render_initial_set"] = False
     return kw | ({} if obs_size is None else {"obs_size": int(obs_size)})
+
+
+def physics_kwargs(env_version: str) -> dict[str, Any]:
+    """The physics options of environment version ``env_version`` that differ from
+    :class:`~grasp_env.config.EnvConfig`'s defaults (none for ``-v0``, whose physics they are)."""
+    from grasp_env import physics_of
+    from grasp_env.config import EnvConfig
+
+    default = EnvConfig()
+    return {k: v for k, v in physics_of(env_version).overrides().items() if getattr(default, k) != v}
+
+
+def trained_env_version(train_meta: dict[str, Any]) -> str:
+    """The environment version a model was trained on, from its ``train.json`` (models trained
+    before the field existed: :data:`TRAIN_ENV_VERSION`)."""
+    return str((train_meta.get("spec") or {}).get("env_version", TRAIN_ENV_VERSION))
 
 
 def trained_obs_kwargs(train_meta: dict[str, Any]) -> dict[str, Any]:

@@ -5,7 +5,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from scripts.common import add_executor_arguments, add_plan_argument, add_seed_argument, executor_config
+from scripts.common import (
+    add_env_version_argument,
+    add_executor_arguments,
+    add_plan_argument,
+    add_seed_argument,
+    executor_config,
+)
 
 #: Finished cells are cached (and reused when their inputs are unchanged) in OUT/CELLS_SUBDIR.
 CELLS_SUBDIR = "cells"
@@ -16,9 +22,11 @@ EXAMPLES = """examples:
   certgrasp evaluate --all --episodes 50 --out out/eval/all
   certgrasp evaluate --shapes square rectangle T --episodes 100 --out out/eval
   certgrasp evaluate --shapes square --plan mip --agents expert centroid --episodes 20 --no-certify
+  certgrasp evaluate --shapes T --agents expert bc --env-version v0 --out out/eval/v0
 --all: every library shape (every agent and pose set unless --agents / --pose-sets narrow them).
 Finished (agent, shape, pose set) cells are cached in OUT/cells and reused only when their inputs
-(plan and certificate included) are unchanged, so an interrupted run resumes where it stopped."""
+(plan, certificate and environment version included) are unchanged, so an interrupted run resumes
+where it stopped."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -32,6 +40,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--all", action="store_true",
                         help="every library shape (see 'certgrasp shapes'); not with --shapes")
     add_plan_argument(parser)
+    add_env_version_argument(parser, d.env_version, "; learned agents run only on the version they were "
+                             "trained on, and cached cells of another version are never reused")
     parser.add_argument("--agents", nargs="+", default=list(DEFAULT_AGENTS), help="agents (default: all)")
     parser.add_argument(
         "--pose-sets",
@@ -117,6 +127,7 @@ def run(args: argparse.Namespace) -> int:
         models_dir=args.models,
         certificates_dir=args.certificates,
         cache_dir=str(Path(args.out) / CELLS_SUBDIR),
+        env_version=args.env_version,
     )
     certificates = {}
     for shape in shapes:

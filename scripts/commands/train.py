@@ -7,7 +7,7 @@ import argparse
 from typing import TYPE_CHECKING
 
 from grasp_env.config import OBS_TYPES
-from scripts.common import add_plan_argument, add_seed_argument, add_shape_argument
+from scripts.common import add_env_version_argument, add_plan_argument, add_seed_argument, add_shape_argument
 
 if TYPE_CHECKING:
     from agents.learn.train import TrainSpec
@@ -30,6 +30,7 @@ EXAMPLES = """examples:
   certgrasp train --algo bc --shape square --episodes 200
   certgrasp train --algo dagger --shape T --episodes 100 --iterations 5
   certgrasp train --algo bc --shape T --plan mip --episodes 200
+  certgrasp train --algo bc --shape T --env-version v1   # on the -v1 physics, as 'certgrasp evaluate'
 Hyperparameters: hyperparams/ALGO.yml (rl-baselines3-zoo layout, entry grasp_env/SensorlessGrasp-v0).
 files go to OUT/SHAPE/NAME/: train.json; BC/DAgger policy.pt; PPO model.zip, best_model.zip,
 checkpoints/, evaluations.npz, progress.csv, TensorBoard events (tensorboard --logdir OUT),
@@ -37,7 +38,9 @@ learning_curve.csv/.png"""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Algorithm, reward, history, budgets, certificate source, output."""
+    """Algorithm, reward, history, budgets, certificate source, output, environment version."""
+    from agents.learn.train import TRAIN_ENV_VERSION
+
     parser.add_argument(
         "--algo", choices=("bc", "dagger", "ppo", "sac", "recurrentppo"), required=True,
         help="learning algorithm",
@@ -185,6 +188,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--out", default="out/models", help="models directory (default: out/models)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_env_version_argument(parser, TRAIN_ENV_VERSION, "; 'certgrasp evaluate' runs the model only "
+                             "at this version (the recorded RL runs trained on v0)")
     add_seed_argument(parser)
 
 
@@ -265,4 +270,5 @@ def _spec(args: argparse.Namespace) -> TrainSpec:
         finger_friction=args.finger_friction,
         obs_type=args.obs_type,
         obs_size=args.obs_size,
+        env_version=args.env_version,
     )
