@@ -29,6 +29,16 @@ def test_bench_physics_runs_at_tiny_size(tmp_path, capsys):
     report = json.loads((out / "bench_physics_square.json").read_text())
     assert [r["policy"] for r in report["rows"]] == ["random", "squeeze", "pinch"]
     assert "| square | pinch |" in doc.read_text()
+    # the default is the -v1 physics, recorded in the report and on the page
+    assert report["env_id"] == "grasp_env/SensorlessGrasp-v1" and report["config"]["substep_growth"] == 2.0
+    assert "on `grasp_env/SensorlessGrasp-v1`" in doc.read_text()
+    assert main(argv[:-2] + ["--env-version", "v0", "--out", str(tmp_path / "v0")]) == 0
+    v0 = json.loads((tmp_path / "v0" / "bench_physics_square.json").read_text())
+    assert v0["env_id"] == "grasp_env/SensorlessGrasp-v0" and v0["config"]["substep_growth"] is None
+    (out / "bench_physics_other.json").write_text(json.dumps({**v0, "command": "x"}))
+    capsys.readouterr()
+    assert main(["bench", "physics", "--render-only", "--out", str(out), "--doc", str(doc)]) != 0
+    assert "different ids" in capsys.readouterr().err  # one page never mixes two physics
 
 
 def test_bench_unknown_name_is_a_usage_error(capsys):
