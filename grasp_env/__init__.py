@@ -43,7 +43,7 @@ ENTRY_POINT = "grasp_env.env:SensorlessGraspEnv"
 #: recorded results were measured on it).
 ENV_ID = "grasp_env/SensorlessGrasp-v0"
 #: The current physics version of every id and the newcomer's default id (demo, ``certgrasp
-#: simulate``, ``agents.expert_env``).
+#: simulate``, ``certgrasp evaluate``, ``agents.expert_env``).
 LATEST_VERSION = "v1"
 #: Version suffix -> the physics options its ids pass to :class:`EnvConfig`.
 PHYSICS_VERSIONS: dict[str, PhysicsVersion] = {"v0": PHYSICS_V0, "v1": PHYSICS_V1}
