@@ -23,10 +23,11 @@ episodes and from collision-free sampled hands (:func:`sampled_states`), the ora
 (``terms["caged"]``, or :meth:`BandCage.check` for sampled states) is compared with
 :func:`certifier.verify.verify_cage`; a (caged=True, REFUTED) entry would be an optimistic error.
 The shortcut-free band check (``BandCageConfig(shortcuts=False)``) is compared on the same states.
-With ``--baseline REV``, the off-trajectory states of the timed episodes are also checked, alternately,
-by :meth:`BandCage.check` of the default configuration and by the cage check of git revision ``REV``
-(``grasp_env/cage_check.py`` of that commit, loaded from git: the previous implementation measured in
-the same run): CPU ms per check, median over repeats, and the states each proves caged
+With ``--baseline REV``, the off-trajectory states of the timed episodes are also checked,
+alternately (with the cyclic garbage collector off), by :meth:`BandCage.check` of the default
+configuration and by the cage check of git revision ``REV`` (``grasp_env/cage_check.py`` of that
+commit, loaded from git: the previous implementation measured in the same run): CPU ms per check,
+median over repeats, the states each proves caged and the states whose flags differ
 (``baseline.csv``). The load average of the machine at the start and end of the run is recorded.
 Writes ``timing.csv``, ``agreement.csv``, ``disagreements.csv`` and ``bench_oracle.md`` to ``--out``.
 """
@@ -35,6 +36,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import gc
 import os
 import subprocess
 import sys
@@ -396,8 +398,11 @@ def baseline_rows(
 
     The states are the off-trajectory steps (not decided by the certificate) of the recorded
     episodes of each motion, in episode order (as the oracle sees them); each repeat times both
-    checks alternately on every state and takes each one's median; the rows hold the median over
-    repeats and the number of states each proves caged.
+    checks alternately on every state, with Python's cyclic garbage collector off (so that neither
+    pays for collecting the other's objects; the current check's own pause of the collector,
+    ``BandCageConfig.pause_gc``, then saves nothing here) and takes each one's median; the rows hold
+    the median over repeats, the number of states each proves caged and the number of states whose
+    flags differ (last repeat).
     """
     from grasp_env.cage_check import BandCage
 
@@ -414,15 +419,20 @@ def baseline_rows(
         if not states:
             continue
         medians: dict[str, list[float]] = {"now": [], "then": []}
-        caged: dict[str, int] = {}
+        flags: dict[str, list[bool]] = {}
         for _ in range(repeats):
             cpu: dict[str, list[float]] = {"now": [], "then": []}
-            caged = {"now": 0, "then": 0}
-            for pose, fingers in states:
-                for key, band in (("then", then), ("now", now)):
-                    c0 = time.process_time()
-                    caged[key] += band.check(pose, fingers).caged
-                    cpu[key].append(time.process_time() - c0)
+            flags = {"now": [], "then": []}
+            gc.collect()
+            gc.disable()  # neither check pays for collecting the other's objects
+            try:
+                for pose, fingers in states:
+                    for key, band in (("then", then), ("now", now)):
+                        c0 = time.process_time()
+                        flags[key].append(band.check(pose, fingers).caged)
+                        cpu[key].append(time.process_time() - c0)
+            finally:
+                gc.enable()
             for key in medians:
                 medians[key].append(float(np.median(cpu[key])) * 1e3)
         then_ms, now_ms = float(np.median(medians["then"])), float(np.median(medians["now"]))
@@ -435,8 +445,9 @@ def baseline_rows(
                 "baseline_cpu_median_ms": then_ms,
                 "now_cpu_median_ms": now_ms,
                 "speedup": then_ms / now_ms if now_ms > 0 else float("nan"),
-                "baseline_caged": caged["then"],
-                "now_caged": caged["now"],
+                "baseline_caged": sum(flags["then"]),
+                "now_caged": sum(flags["now"]),
+                "flags_differ": sum(a != b for a, b in zip(flags["then"], flags["now"], strict=True)),
             }
         )
     return rows
@@ -603,18 +614,23 @@ def write_outputs(
         md += [
             "Cage check alone (`BandCage.check`, CPU ms, median over repeats of each run's median) on the "
             "off-trajectory states of the timed episodes, the baseline revision's check and the current "
-            "one alternately on every state; caged = states each proves caged:",
+            "one alternately on every state, with Python's cyclic garbage collector off (neither pays "
+            "for collecting the other's objects, and the current check's pause of the collector saves "
+            "nothing here); caged = states each proves caged; differ = states whose caged flags differ "
+            "(last repeat):",
             "",
             "| shape | plan | motion | states | baseline median | now median | speed-up | baseline caged "
-            "| now caged |",
-            "|---|---|---|---|---|---|---|---|---|",
+            "| now caged | differ |",
+            "|---|---|---|---|---|---|---|---|---|---|",
         ]
         md += [
             f"| {r['shape']} | {r['plan']} | {r['motion']} | {r['states']} "
             f"| {r['baseline_cpu_median_ms']:.3f} | {r['now_cpu_median_ms']:.3f} | {r['speedup']:.2f} "
-            f"| {r['baseline_caged']} | {r['now_caged']} |"
+            f"| {r['baseline_caged']} | {r['now_caged']} | {r['flags_differ']} |"
             for r in versus
         ]
+        differ = sum(r["flags_differ"] for r in versus)
+        md += ["", f"States whose caged flags differ between the baseline and the current check: {differ}."]
         md.append("")
     if ppo:
         md += [
