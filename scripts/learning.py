@@ -621,17 +621,11 @@ def _neg_log_prob(model: Any, observations: list[np.ndarray]) -> float:
 
 def _episodes(env: Any, agent: Any, seeds: list[int]) -> tuple[list[np.ndarray], list[float]]:
     """The observations ``agent`` acted on and the rewards of ``env`` over episodes reset with ``seeds``."""
-    seen, rewards = [], []
-    for s in seeds:
-        obs, _ = env.reset(seed=s)
-        agent.reset(s)
-        done = False
-        while not done:
-            seen.append(obs)
-            obs, r, te, tr, _ = env.step(agent.act(obs))
-            rewards.append(float(r))
-            done = te or tr
-    return seen, rewards
+    from agents.learn.rollout import rollout
+
+    episodes = [rollout(env, agent, s) for s in seeds]
+    return ([o for e in episodes for o in e.observations[:-1]],
+            [float(r) for e in episodes for r in e.rewards])
 
 
 class HoldStill:

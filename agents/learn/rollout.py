@@ -14,13 +14,15 @@ from agents.base import Agent
 
 @dataclass
 class Episode:
-    """One recorded episode: observations (T+1, d), executed actions (T, N, 2), labels (T, N, 2) or None."""
+    """One recorded episode: observations (T+1, d), executed actions (T, N, 2), labels (T, N, 2) or
+    None, and the environment's rewards (T,)."""
 
     observations: np.ndarray
     actions: np.ndarray
     labels: np.ndarray | None
     success: bool
     seed: int
+    rewards: np.ndarray
 
 
 def rollout(
@@ -39,7 +41,7 @@ def rollout(
     actor.reset(seed)
     if labeller is not None:
         labeller.reset(seed)
-    observations, actions, labels = [np.asarray(obs, np.float32)], [], []
+    observations, actions, labels, rewards = [np.asarray(obs, np.float32)], [], [], []
     done = False
     while not done:
         a = actor.act(obs)
@@ -48,7 +50,8 @@ def rollout(
             labels.append(lab)
             if choose is not None:
                 a = choose(a, lab)
-        obs, _, terminated, truncated, info = env.step(a)
+        obs, reward, terminated, truncated, info = env.step(a)
+        rewards.append(float(reward))
         observations.append(np.asarray(obs, np.float32))
         actions.append(np.asarray(a, np.float32))
         done = terminated or truncated
@@ -58,4 +61,5 @@ def rollout(
         np.stack(labels) if labels else None,
         bool(info.get("is_success", False)),
         seed,
+        np.asarray(rewards, np.float64),
     )
