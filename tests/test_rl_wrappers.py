@@ -94,8 +94,9 @@ def test_shaping_telescopes_to_the_potential_difference(cert):
     assert total == pytest.approx(phi - phi0, abs=1e-9) and total > 0  # the expert closes in
 
 
-def test_failure_penalty_only_on_a_failed_termination(cert):
-    env = FailurePenalty(_make(cert, "sparse"), 2.0)
+@pytest.mark.parametrize("per_step", [0.0, 0.5])
+def test_failure_penalty_only_on_a_failed_termination(cert, per_step):
+    env = FailurePenalty(_make(cert, "sparse"), 2.0, per_step)
     _, info = env.reset(seed=0)
     rewards, te = [], False
     for _ in range(30):  # every finger straight at the centre: the crush guard ends the episode
@@ -104,8 +105,12 @@ def test_failure_penalty_only_on_a_failed_termination(cert):
         rewards.append(r)
         if te or tr:
             break
-    assert te and info["crushed"] and not info["is_success"] and rewards[-1] == -2.0
+    left = 30 - len(rewards)  # the episode's 30 steps less those taken
+    assert te and info["crushed"] and not info["is_success"] and left > 0
+    assert rewards[-1] == pytest.approx(-2.0 - per_step * left)
     assert all(r == 0.0 for r in rewards[:-1])
+    with pytest.raises(ValueError, match="failure penalty"):
+        FailurePenalty(_make(cert, "sparse"), 1.0, -0.1)
 
 
 def test_curriculum_callback_validates_its_range():
@@ -149,3 +154,38 @@ def test_train_spec_applies_the_goal_cost_in_training_only(cert):
         train = train.env
     assert layers[:3] == ["GoalGraspCost", "GoalGraspShaping", "FailurePenalty"]
     assert not isinstance(make_eval(), GoalGraspCost)
+
+
+def test_waypoint_cost_follows_the_certified_reference_and_is_zero_for_the_expert(cert):
+    from agents.learn.train import TrainSpec, rl_env_factories
+    from agents.learn.wrappers import plan_schedule
+
+    plain = _make(cert, "sparse")
+    schedule = plan_schedule(cert, plain.config.max_step_travel)
+    assert schedule.ndim == 3 and np.allclose(schedule[0], cert.waypoints[0])
+    assert np.allclose(schedule[-1], cert.waypoints[-1])
+    spec = TrainSpec("ppo", "square", waypoint_cost=0.2, failure_penalty=2.0, episode_steps=30)
+    assert spec.name == "ppo-sparse-waypoints"
+    env = rl_env_factories(spec, cert)[0]()
+    expert = CertifiedExpert(cert, plain.config)
+    unit = plain.config.max_step_travel
+    obs, _ = env.reset(seed=0)
+    done, k, costs = False, 0, []
+    while not done:
+        obs, r, te, tr, info = env.step(expert.act(obs))
+        k += 1
+        target = schedule[min(k, len(schedule) - 1)]
+        d = np.linalg.norm(info["fingers"] - target, axis=1).mean() / unit
+        assert info["goal_cost"] == pytest.approx(0.2 * d)
+        costs.append(info["goal_cost"])
+        done = te or tr
+    # the expert ends on its reference's goal (in contact the fingers lag behind the reference)
+    assert info["is_success"] and costs[-1] < 1e-3
+    held = np.zeros((cert.n_fingers, 2), np.float32)  # holding still falls behind the reference
+    obs, _ = env.reset(seed=0)
+    lag = [env.step(held)[4]["goal_cost"] for _ in range(3)]
+    k = np.arange(1, 4)
+    expected = [0.2 * np.linalg.norm(schedule[i] - schedule[0], axis=1).mean() / unit for i in k]
+    assert lag == pytest.approx(expected) and lag[2] > lag[0] > 0
+    with pytest.raises(ValueError, match="targets"):
+        GoalGraspCost(plain, np.zeros((2, 3)), 0.1)

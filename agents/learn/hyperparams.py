@@ -157,7 +157,9 @@ SHAPE_SETTING_TYPES: dict[str, type] = {
     "steps": int,
     "eval_freq": int,
     "goal_cost": float,
+    "waypoint_cost": float,
     "failure_penalty": float,
+    "failure_penalty_per_step": float,
     "shaping": float,
     "hyperparams": str,
 }

@@ -46,7 +46,10 @@ class TrainSpec:
     [0, 1]) starts the initial set shrunk by it towards the nominal pose and widens it to the
     training set (``init_scale`` times the certified set, default 1) over the first
     ``curriculum_fraction`` of the steps; ``shaping`` > 0 adds potential-based shaping towards the
-    goal grasp; ``failure_penalty`` is subtracted when an episode terminates without success.
+    goal grasp, ``goal_cost`` > 0 a per-step cost towards it, ``waypoint_cost`` > 0 one towards the
+    certified plan's reference positions at the same control step (the certificate as a reward
+    oracle, no expert actions); ``failure_penalty`` is subtracted when an episode terminates without
+    success, plus ``failure_penalty_per_step`` per control step it had left.
     ``finger_friction`` (default: the environment's frictionless fingers) perturbs the physics the
     certificate assumes, in training and in the final evaluation alike. ``obs_type`` is the
     environment's observation (:data:`grasp_env.config.OBS_TYPES`; default the sensorless
@@ -78,6 +81,11 @@ class TrainSpec:
     shaping: float = 0.0
     failure_penalty: float = 0.0
     goal_cost: float = 0.0
+    #: A per-step cost towards the certified plan's reference positions at the same control step
+    #: (:func:`~agents.learn.wrappers.plan_schedule`) with this weight (None: off).
+    waypoint_cost: float | None = None
+    #: Added to ``failure_penalty`` per control step a failed episode had left (None: off).
+    failure_penalty_per_step: float | None = None
     init_scale: float = 1.0
     finger_friction: float | None = None
     obs_type: str = "proprio"
@@ -131,6 +139,7 @@ class TrainSpec:
                 + ("-curriculum" if self.curriculum is not None else "")
                 + ("-shaped" if self.shaping > 0 else "")
                 + ("-goalcost" if self.goal_cost > 0 else "")
+                + ("-waypoints" if self.waypoint_cost else "")
                 + (f"-{self.obs_type}" if self.obs_type != "proprio" else "")
             )
         raise ValueError(f"unknown algorithm {self.algo!r}; use bc, dagger, ppo, sac or recurrentppo")
@@ -217,6 +226,7 @@ def rl_env_factories(spec: TrainSpec, certificate: Any):
         GoalGraspShaping,
         ResidualExpert,
         ScaledInitialSet,
+        plan_schedule,
     )
 
     kw = spec.env_kwargs
@@ -231,12 +241,15 @@ def rl_env_factories(spec: TrainSpec, certificate: Any):
 
     def make_train():
         env = residual(train_base())
-        if spec.failure_penalty > 0:
-            env = FailurePenalty(env, spec.failure_penalty)
+        if spec.failure_penalty > 0 or spec.failure_penalty_per_step:
+            env = FailurePenalty(env, spec.failure_penalty, spec.failure_penalty_per_step or 0.0)
         if spec.shaping > 0:
             env = GoalGraspShaping(env, goal, spec.shaping, GAMMA_SHAPING)
         if spec.goal_cost > 0:
             env = GoalGraspCost(env, goal, spec.goal_cost)
+        if spec.waypoint_cost:
+            schedule = plan_schedule(certificate, env.unwrapped.config.max_step_travel)
+            env = GoalGraspCost(env, schedule, spec.waypoint_cost)
         if spec.curriculum is not None or spec.init_scale != 1.0:
             env = ScaledInitialSet(env, spec.init_scale if spec.curriculum is None else spec.curriculum)
         return env

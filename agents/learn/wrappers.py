@@ -19,10 +19,15 @@
   bootstrapped time-outs a potential-based term telescopes to ``−Φ(s_0)`` whatever the policy does,
   so once the value function has learned it, it stops paying for closing the fingers, and plain PPO
   drifted away from the grasp it had first approached (docs/learning.md).
+  With a schedule of targets (K+1, N, 2) instead of one grasp, the target after k control steps is
+  row min(k, K): with the certified plan's reference positions (:func:`plan_schedule`) this is a
+  cost of the distance to the certified trajectory at the same time (the certificate as a reward
+  oracle; the policy still sees only its fingers and the time).
 * :class:`FailurePenalty` — ``−penalty`` when an episode terminates without success (the crush
   guard stopped the hand, or the object left the workspace). Without it the ``dense`` reward, a
   negative cost in every step, pays an agent for ending its episodes early: the first PPO runs
-  learned to crush the object within two steps.
+  learned to crush the object within two steps. Optionally it also charges a rate per control step
+  the episode had left.
 
 All draws come from the wrapped environment's seeded ``np_random``.
 """
@@ -176,37 +181,84 @@ def goal_grasp_distance(info: dict[str, Any], goal: np.ndarray, unit: float) -> 
 
 
 class GoalGraspCost(gym.Wrapper):
-    """Subtracts ``coef`` times the fingers' mean distance to the goal grasp from every step's reward."""
+    """Subtracts ``coef`` times the fingers' mean distance to their target from every step's reward.
+
+    The target is the goal grasp (``goal_fingers`` of shape (N, 2)) or, with a schedule of shape
+    (K+1, N, 2), its row ``min(k, K)`` after ``k`` control steps of the episode.
+    """
 
     def __init__(self, env: gym.Env, goal_fingers: Any, coef: float) -> None:
-        """``goal_fingers`` (N, 2) in metres; ``coef > 0``; distances in control steps of travel."""
+        """``goal_fingers`` (N, 2) or (K+1, N, 2) in metres; ``coef > 0``; distances in control steps
+        of travel."""
         super().__init__(env)
         if not np.isfinite(coef) or coef <= 0:
             raise ValueError(f"goal-grasp cost must be finite and > 0, got {coef}")
-        self.goal = np.asarray(goal_fingers, dtype=float)
+        goal = np.asarray(goal_fingers, dtype=float)
+        if goal.ndim == 2:
+            goal = goal[None]
+        if goal.ndim != 3 or goal.shape[2] != 2 or len(goal) == 0 or not np.all(np.isfinite(goal)):
+            raise ValueError(
+                f"goal-grasp targets must be finite, shape (N, 2) or (K+1, N, 2), got {goal.shape}")
+        self.schedule = goal
         self.coef = float(coef)
         self.unit = float(env.unwrapped.config.max_step_travel)
+        self._k = 0
+
+    @property
+    def goal(self) -> np.ndarray:
+        """The last target (the goal grasp), shape (N, 2)."""
+        return self.schedule[-1]
+
+    def reset(self, **kwargs: Any):
+        """Reset and restart the schedule."""
+        self._k = 0
+        return self.env.reset(**kwargs)
 
     def step(self, action: Any):
         """Step and subtract the cost of the state reached."""
         obs, r, te, tr, info = self.env.step(action)
-        cost = self.coef * goal_grasp_distance(info, self.goal, self.unit)
+        self._k += 1
+        target = self.schedule[min(self._k, len(self.schedule) - 1)]
+        cost = self.coef * goal_grasp_distance(info, target, self.unit)
         return obs, float(r) - cost, te, tr, {**info, "goal_cost": cost}
 
 
-class FailurePenalty(gym.Wrapper):
-    """Subtracts ``penalty`` from the reward of a step that terminates the episode without success."""
+def plan_schedule(certificate: Any, max_step_travel: float) -> np.ndarray:
+    """The certified reference positions after 0, 1, ... control steps until the goal, (K+1, N, 2):
+    the trajectory the certified expert follows (:mod:`grasp_env.reference`, same speed fraction)."""
+    from grasp_env.reference import DEFAULT_SPEED_FRACTION, timed_plan
 
-    def __init__(self, env: gym.Env, penalty: float) -> None:
-        """``penalty >= 0``."""
+    return timed_plan(np.asarray(certificate.waypoints, dtype=float), max_step_travel,
+                      DEFAULT_SPEED_FRACTION).trajectory()
+
+
+class FailurePenalty(gym.Wrapper):
+    """Subtracts ``penalty`` (plus ``per_remaining_step`` times the control steps the episode had
+    left) from the reward of a step that terminates the episode without success.
+
+    The second part makes a termination cost what the steps it skips would have cost at that rate,
+    so that with a per-step cost (:class:`GoalGraspCost`) ending an episode early is no escape from
+    it, while a failure near the time limit costs little more than ``penalty``.
+    """
+
+    def __init__(self, env: gym.Env, penalty: float, per_remaining_step: float = 0.0) -> None:
+        """``penalty >= 0``, ``per_remaining_step >= 0``."""
         super().__init__(env)
-        if penalty < 0:
-            raise ValueError(f"failure penalty must be >= 0, got {penalty}")
-        self.penalty = float(penalty)
+        if penalty < 0 or per_remaining_step < 0:
+            raise ValueError(f"failure penalty must be >= 0, got {penalty}, {per_remaining_step} per step")
+        self.penalty, self.per_remaining_step = float(penalty), float(per_remaining_step)
+        self._k = 0
+
+    def reset(self, **kwargs: Any):
+        """Reset the step count."""
+        self._k = 0
+        return self.env.reset(**kwargs)
 
     def step(self, action: Any):
         """Step; penalise a termination that is not a success."""
         obs, r, te, tr, info = self.env.step(action)
+        self._k += 1
         if te and not info.get("is_success", False):
-            r = float(r) - self.penalty
+            left = max(int(self.env.unwrapped.config.episode_steps) - self._k, 0)
+            r = float(r) - self.penalty - self.per_remaining_step * left
         return obs, r, te, tr, info
