@@ -194,6 +194,32 @@ _SHAPE_SETTINGS = load_shape_settings(GOAL_SHAPE_SETTINGS)
 VARIANTS.update({f"ppo-goal-{shape}": _goal_variant(shape, _SHAPE_SETTINGS.get(shape, {}))
                  for shape in GOAL_SHAPES})
 
+#: The certificate as a reward oracle (``ppo-waypoints-SHAPE``) on the shapes where the goal-grasp
+#: variant stays below 80 %: plain PPO (no expert actions, no demonstrations, proprio observations)
+#: with a per-step cost towards the certified plan's reference positions at the same control step
+#: in place of the goal-grasp cost and shaping; episodes a few steps longer than the plan. Per-shape
+#: settings (episode length, budget) in ``hyperparams/ppo_waypoints_shapes.yml``.
+WAYPOINT_SPEC = replace(GOAL_SPEC, goal_cost=0.0, shaping=0.0, waypoint_cost=0.1, failure_penalty=10.0)
+WAYPOINT_SHAPES = ("I-beam", "U", "hourglass")
+WAYPOINT_SHAPE_SETTINGS = HYPERPARAMS_DIR / "ppo_waypoints_shapes.yml"
+
+
+def _waypoint_variant(shape: str, settings: dict[str, Any]) -> tuple[str, TrainSpec]:
+    """The waypoint-cost variant on ``shape`` with its per-shape ``settings``."""
+    spec = replace(WAYPOINT_SPEC, shape=shape, **settings)
+    what = (f"plain PPO (no expert actions, no demonstrations, proprio observations) on the {shape} "
+            f"(its largest certified set): sparse reward + a cost {spec.waypoint_cost:g} per step towards "
+            f"the certified plan's reference finger positions at the same control step + failure "
+            f"penalty {spec.failure_penalty:g}, {spec.episode_steps}-step episodes, "
+            f"{spec.steps // 1000} k steps, {spec.hyperparams} "
+            f"({WAYPOINT_SHAPE_SETTINGS.parent.name}/{WAYPOINT_SHAPE_SETTINGS.name})")
+    return what, spec
+
+
+_WAYPOINT_SETTINGS = load_shape_settings(WAYPOINT_SHAPE_SETTINGS)
+VARIANTS.update({f"ppo-waypoints-{shape}": _waypoint_variant(shape, _WAYPOINT_SETTINGS.get(shape, {}))
+                 for shape in WAYPOINT_SHAPES})
+
 #: SAC and RecurrentPPO on the goal-grasp task of ``ppo-goal`` (same reward wrappers, episodes and
 #: evaluation), on the square and the T: ``ALGO-goal`` and ``ALGO-goal-T``. Step budgets sized to the
 #: shared machine (their throughput in docs/learning.md), not to convergence.
@@ -592,6 +618,7 @@ def cross(out: Path, variants: tuple[str, ...] = ("residual", "residual-friction
 PLAIN = ("ppo-curriculum", "ppo-sparse-shaped", "sac-sparse-shaped", "ppo-shaped", "ppo-goal",
          "ppo-goal-1M", "ppo-goal-no-shaping", "ppo-goal-40-steps",
          *(f"ppo-goal-{shape}" for shape in GOAL_SHAPES),
+         *(f"ppo-waypoints-{shape}" for shape in WAYPOINT_SHAPES),
          *(v for v in VARIANTS if v.split("-goal")[0] in OTHER_ALGOS),
          *(v for v in VARIANTS if v.startswith(("ppo-goal-state-", "ppo-goal-pixels-"))))
 
@@ -904,20 +931,37 @@ def curves(out: Path, variant: str) -> tuple[np.ndarray, np.ndarray] | None:
     return data[0]["timesteps"][:n], np.stack([d["successes"][:n].mean(axis=1) for d in data])
 
 
+def _panels(out: Path) -> list[tuple[str, str, Path]]:
+    """(title, variant, run directory) of the figure's panels: every variant with curves in ``out``,
+    then every variant of a settings trial (``out/trials/TAG``) with curves of two seeds or more."""
+    panels = []
+    for v in VARIANTS:
+        if curves(out, v) is not None:
+            shape = VARIANTS[v][1].shape
+            panels.append((v if v.endswith(shape) else f"{v} ({shape})", v, out))
+    for d in sorted(p for p in (out / TRIALS_DIR).glob("*") if (p / "models").is_dir()):
+        for v in VARIANTS:
+            c = curves(d, v)
+            if c is not None and len(c[1]) >= 2:
+                panels.append((f"{v}, trial {d.name}", v, d))
+    return panels
+
+
 def plot(out: Path, path: Path) -> None:
-    """Mean evaluation success over seeds with a 95 % t-interval band, one panel per variant."""
+    """Mean evaluation success over seeds with a 95 % t-interval band, one panel per variant (and per
+    settings trial of several seeds, :func:`_panels`)."""
     import matplotlib.pyplot as plt
     from scipy import stats
 
-    names = [v for v in VARIANTS if curves(out, v) is not None]
-    experts = _latest(out / "expert.jsonl", "variant")
-    cols = min(3, len(names))
-    rows = math.ceil(len(names) / cols)
+    panels = _panels(out)
+    cols = min(3, len(panels))
+    rows = math.ceil(len(panels) / cols)
     fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.2 * rows), squeeze=False)
-    for ax in axes.flat[len(names):]:
+    for ax in axes.flat[len(panels):]:
         ax.set_visible(False)
-    for ax, v in zip(axes.flat, names, strict=False):
-        t, s = curves(out, v)
+    for ax, (title, v, d) in zip(axes.flat, panels, strict=False):
+        experts = _latest(d / "expert.jsonl", "variant")
+        t, s = curves(d, v)
         m = s.mean(axis=0)
         if len(s) > 1:
             h = stats.t.ppf(0.975, len(s) - 1) * s.std(axis=0, ddof=1) / math.sqrt(len(s))
@@ -936,8 +980,7 @@ def plot(out: Path, path: Path) -> None:
                 lw=0.8,
                 label=f"certified expert ({e['episodes']} episodes)",
             )
-        shape = VARIANTS[v][1].shape
-        ax.set_title(v if v.endswith(shape) else f"{v} ({shape})", fontsize=10)
+        ax.set_title(title, fontsize=10)
         ax.set_xlabel("environment steps")
         ax.ticklabel_format(axis="x", style="sci", scilimits=(3, 3))
         ax.set_ylim(-0.03, 1.03)
@@ -1064,7 +1107,7 @@ Per run:
 def trials_section(trials: Path) -> str:
     """The table of the settings trials archived under ``trials/TAG/`` (each a run directory of
     ``run --set ...``: its ``runs.jsonl`` and, from ``outcomes``, its ``plain.jsonl``), or ""."""
-    lines = []
+    lines, pooled = [], {}
     for d in sorted(p for p in trials.glob("*") if (p / "runs.jsonl").is_file()):
         ends = _latest(d / "plain.jsonl", "run")
         for key, r in sorted(_latest(d / "runs.jsonl", "run").items()):
@@ -1072,6 +1115,8 @@ def trials_section(trials: Path) -> str:
             e = ends.get(key)
             settings = ", ".join(f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}"
                                  for k, v in (r.get("overrides") or {}).items()) or "the shared ones"
+            pooled.setdefault((d.name, r["variant"], settings), []).append(
+                (r["seed"], round(r["final_success"] * n), n))
             how = "–"
             if e is not None:
                 how = (f"{e['crushed']} crushed, {e['timed_out']} timed out, "
@@ -1083,7 +1128,20 @@ def trials_section(trials: Path) -> str:
         return ""
     head = ["| trial | variant | settings (replacing the variant's) | seed | env steps | success "
             "| how the episodes end (median finger distances) |", "|---|---|---|---|---|---|---|"]
-    return TRIALS.format(table="\n".join(head + lines), archive=trials.as_posix(), n=FINAL_EPISODES)
+    pooled_lines = ["| trial | variant | settings (replacing the variant's) | seeds | per seed "
+                    "| success pooled [95% Wilson] |", "|---|---|---|---|---|---|"]
+    for (tag, v, settings), runs in pooled.items():
+        if len(runs) < 2:
+            continue
+        k, n = sum(r[1] for r in runs), sum(r[2] for r in runs)
+        lo, hi = _wilson(k, n)
+        per_seed = ", ".join(f"{kk}/{nn}" for _, kk, nn in sorted(runs))
+        pooled_lines.append(f"| {tag} | {v} | {settings} | {len(runs)} | {per_seed} | "
+                            f"{k}/{n} = {100 * k / n:.0f}% [{100 * lo:.0f}, {100 * hi:.0f}] |")
+    pooled_table = ("\n\nPooled over the seeds of the trials run on several seeds:\n\n"
+                    + "\n".join(pooled_lines)) if len(pooled_lines) > 2 else ""
+    return TRIALS.format(table="\n".join(head + lines) + pooled_table, archive=trials.as_posix(),
+                         n=FINAL_EPISODES)
 
 
 TRIALS = """
