@@ -194,13 +194,14 @@ _SHAPE_SETTINGS = load_shape_settings(GOAL_SHAPE_SETTINGS)
 VARIANTS.update({f"ppo-goal-{shape}": _goal_variant(shape, _SHAPE_SETTINGS.get(shape, {}))
                  for shape in GOAL_SHAPES})
 
-#: The certificate as a reward oracle (``ppo-waypoints-SHAPE``) on the shapes where the goal-grasp
-#: variant stays below 80 %: plain PPO (no expert actions, no demonstrations, proprio observations)
-#: with a per-step cost towards the certified plan's reference positions at the same control step
-#: in place of the goal-grasp cost and shaping; episodes a few steps longer than the plan. Per-shape
-#: settings (episode length, budget) in ``hyperparams/ppo_waypoints_shapes.yml``.
+#: The certificate as a reward oracle (``ppo-waypoints-SHAPE``) on a shape where the goal-grasp
+#: variant stays below 80 % (the I-beam, where it crushes every episode): plain PPO (no expert
+#: actions, no demonstrations, proprio observations) with a per-step cost towards the certified
+#: plan's reference positions at the same control step in place of the goal-grasp cost and shaping,
+#: a failure penalty of 10 (with 2 it learned to crush at once, docs/learning.md); episodes a few
+#: steps longer than the plan. Per-shape settings in ``hyperparams/ppo_waypoints_shapes.yml``.
 WAYPOINT_SPEC = replace(GOAL_SPEC, goal_cost=0.0, shaping=0.0, waypoint_cost=0.1, failure_penalty=10.0)
-WAYPOINT_SHAPES = ("I-beam", "U", "hourglass")
+WAYPOINT_SHAPES = ("I-beam",)
 WAYPOINT_SHAPE_SETTINGS = HYPERPARAMS_DIR / "ppo_waypoints_shapes.yml"
 
 
@@ -1150,8 +1151,9 @@ TRIALS = """
 Runs of `python -m scripts.learning run --variants VARIANT --seeds 0 --set KEY=VALUE ...
 --out out/trials/TAG` (then `outcomes --out out/trials/TAG`), on the same {n} final-evaluation
 episodes, archived in `{archive}/TAG/` (most of them `ppo-goal-SHAPE`; `rppo-300k` is RecurrentPPO's
-longer budget); the chosen per-shape settings are in `hyperparams/ppo_goal_shapes.yml` and their runs
-in the tables above.
+longer budget, `hg-1M` the hourglass's goal-grasp variant at 1 M steps, `ibwp-rem` another failure
+penalty of `ppo-waypoints-I-beam`); the chosen per-shape settings are in
+`hyperparams/ppo_goal_shapes.yml` and their runs in the tables above.
 
 {table}
 """
