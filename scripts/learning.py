@@ -1151,8 +1151,8 @@ TRIALS = """
 Runs of `python -m scripts.learning run --variants VARIANT --seeds 0 --set KEY=VALUE ...
 --out out/trials/TAG` (then `outcomes --out out/trials/TAG`), on the same {n} final-evaluation
 episodes, archived in `{archive}/TAG/` (most of them `ppo-goal-SHAPE`; `rppo-300k` is RecurrentPPO's
-longer budget, `hg-1M` the hourglass's goal-grasp variant at 1 M steps, `ibwp-rem` another failure
-penalty of `ppo-waypoints-I-beam`); the chosen per-shape settings are in
+longer budget, `hg-1M` and `U-1M` the hourglass's and the U's goal-grasp variants at 1 M steps,
+`ibwp-rem` another failure penalty of `ppo-waypoints-I-beam`); the chosen per-shape settings are in
 `hyperparams/ppo_goal_shapes.yml` and their runs in the tables above.
 
 {table}
