@@ -73,10 +73,13 @@ def coverage_gap(request: Uncertainty, pose_set: SlicedPoseSet) -> str | None:
     hx, hy, ht = request.half_widths
     lo, hi = (-math.pi, math.pi) if request.all_orientations else (-ht, ht)
     rect = box(-hx, -hy, hx, hy) if hx > 0 or hy > 0 else box(-1e-12, -1e-12, 1e-12, 1e-12)
-    reached = lo
+    reached, checked = lo, False
     for s in sorted(pose_set.slices, key=lambda s: s.theta_lo):
-        if s.theta_hi < lo or s.theta_lo > hi:
+        # slices within the tolerance of the interval are checked too: a request of one orientation
+        # (θ half-width 0) between two slices that meet there (θ ends ±2e-16) checks both
+        if s.theta_hi < lo - THETA_GAP_TOL or s.theta_lo > hi + THETA_GAP_TOL:
             continue
+        checked = True
         if s.theta_lo > reached + THETA_GAP_TOL:
             return f"no certified pose at θ = {math.degrees(reached):.3g}°"
         if not s.polygon.covers(rect):
@@ -85,7 +88,7 @@ def coverage_gap(request: Uncertainty, pose_set: SlicedPoseSet) -> str | None:
                 "does not hold the requested translations"
             )
         reached = max(reached, s.theta_hi)
-    if reached < hi - THETA_GAP_TOL:
+    if not checked or reached < hi - THETA_GAP_TOL:
         return f"no certified pose at θ = {math.degrees(reached):.3g}°"
     return None
 

@@ -16,7 +16,7 @@ from certifier.planners import Candidate, GivenPlans, GrowthOptions, GrowthPlann
 from certifier.planners.ring import extra_angles, ring_angles, ring_plan
 from certifier.pose_set import PoseSlice, SlicedPoseSet
 from certifier.search import SearchOptions, search
-from certifier.uncertainty import Uncertainty, coverage_gap
+from certifier.uncertainty import Uncertainty, coverage_gap, max_rotation_at, max_translation_at
 from certifier.verify import VerifierConfig
 from certifier.verify.exact import finger_clearances
 from certifier.verify.observe import consistent_pose_search
@@ -50,6 +50,19 @@ def test_containment_needs_every_orientation_and_the_rectangle() -> None:
     gappy = SlicedPoseSet(slices[:1] + slices[2:])  # no slice for θ in [-3π/4, -π/2]
     assert "no certified pose" in coverage_gap(Uncertainty((0.0, 0.0, math.pi)), gappy)
     assert Uncertainty((0.001, 0.001, 0.5)).contained_in(gappy)  # the gap is away from θ = 0
+
+
+def test_a_request_of_one_orientation_is_checked_against_the_slices_meeting_there() -> None:
+    """θ half-width 0 between two slices whose ends round to ±2e-16 (as the verifier's do): both
+    slices are checked, so a translation neither holds is not contained (it was, for any size)."""
+    small, large = box(-0.002, -0.002, 0.002, 0.002), box(-0.01, -0.01, 0.01, 0.01)
+    meeting = SlicedPoseSet((PoseSlice(-0.1, -2e-16, small), PoseSlice(2e-16, 0.1, large)))
+    assert Uncertainty((0.001, 0.001, 0.0)).contained_in(meeting)
+    assert not Uncertainty((0.005, 0.005, 0.0)).contained_in(meeting)  # the left slice misses it
+    assert max_translation_at(meeting, 0.0) == pytest.approx(0.002, abs=2e-5)
+    far = SlicedPoseSet((PoseSlice(0.2, 0.3, large),))  # no slice near θ = 0 at all
+    assert "no certified pose" in coverage_gap(Uncertainty((0.0, 0.0, 0.0)), far)
+    assert max_rotation_at(far, 0.001) is None
 
 
 def test_ring_angles_spread_and_assign() -> None:
