@@ -501,22 +501,38 @@ def rebuild_library(
     return [r for lib in libs for r in rows[lib]]
 
 
-def library_status() -> list[dict[str, Any]]:
-    """Per library shape: whether a certificate is shipped, its options, inscribed box and error bound."""
+#: The box the set-size columns of :func:`library_status` are read at (issue #13's target):
+#: the translation held over ±20° and the rotation held at ±5 mm.
+HELD_AT_THETA = math.radians(20.0)
+HELD_AT_XY = 0.005
+
+
+def library_status(plan: str = "mip") -> list[dict[str, Any]]:
+    """Per library shape, the shipped certificate ``plan`` (:data:`PLAN_CHOICES`) as measured from
+    its file: whether one ships (``error``: why a file was refused), its fingers, steps, plan key,
+    certified initial set (``size``: :class:`~certifier.uncertainty.SetSize`; ``box``: the
+    inscribed box's half-widths), the largest ±t held over ±20° (``held_xy``, m) and ±θ held at
+    ±5 mm (``held_theta``, rad; None: not even the nominal pose) and the final error bound."""
+    from certifier.uncertainty import max_rotation_at, max_translation_at, set_size
+
+    check_plan_choice(plan)
     out = []
     for name in shape_names():
-        path = shipped_path(name)
-        row: dict[str, Any] = {"shape": name, "shipped": path.is_file()}
+        path = (LARGEST_DIR / f"{name}.json") if plan == "largest" else shipped_path(name)
+        row: dict[str, Any] = {"shape": name, "plan": plan, "shipped": path.is_file()}
         if path.is_file():
             try:
                 cert = load_checked(path, get_shape(name))
-                box = cert.initial_set.inscribed_box
+                size = set_size(cert.initial_set)
                 row.update(
                     n_fingers=cert.n_fingers,
                     key=cert.notes.get("plan_key"),
                     steps=cert.n_steps,
                     theta0=cert.notes.get("plan_spec", {}).get("theta0"),
-                    box=None if box is None else box.half_widths,
+                    size=size,
+                    box=None if size is None else size.box,
+                    held_xy=max_translation_at(cert.initial_set, HELD_AT_THETA),
+                    held_theta=max_rotation_at(cert.initial_set, HELD_AT_XY),
                     error_bound=cert.final_error_bound,
                 )
             except FormatError as exc:

@@ -400,14 +400,15 @@ def success_plot(rows: list[dict[str, Any]], path: Path) -> Path:
     return path
 
 
-def replace_section(path: Path, text: str) -> None:
-    """Replace the marked section of ``path`` by ``text`` (atomic write)."""
+def replace_section(path: Path, text: str, start: str = START, end: str = END) -> None:
+    """Replace the section of ``path`` between the markers ``start`` and ``end`` by ``text``
+    (atomic write); ``SystemExit`` naming the file when it has no such section."""
     body = path.read_text()
-    if START not in body or END not in body:
-        raise SystemExit(f"results_report: {path} has no {START} ... {END} section")
-    head, rest = body.split(START, 1)
-    _, tail = rest.split(END, 1)
-    atomic_write(path, f"{head}{START}\n{text}{END}{tail}")
+    if start not in body or end not in body:
+        raise SystemExit(f"{path} has no {start} ... {end} section")
+    head, rest = body.split(start, 1)
+    _, tail = rest.split(end, 1)
+    atomic_write(path, f"{head}{start}\n{text}{end}{tail}")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import replace
+from pathlib import Path
 
 import pytest
 from helpers_certificates import square_certificate
@@ -15,6 +17,7 @@ from agents.plan_library import (
     cached_path,
     find_plan_path,
     get_plan,
+    library_plan,
     library_status,
     load_checked,
     plan_key,
@@ -126,8 +129,54 @@ def test_plans_command_lists_the_library(capsys):
 
     assert main(["plans"]) == 0
     out = capsys.readouterr().out
-    assert all(name in out for name in shape_names()) and "yes" in out
+    largest, mip = out.split("trajectory-MIP plans")
+    assert "largest certified sets" in largest and "every orientation" in largest  # the square's ring
+    for part in (largest, mip):
+        assert all(name in part for name in shape_names()) and "not shipped" not in part
+    assert main(["plans", "--plan", "mip", "--shapes", "T"]) == 0
+    out = capsys.readouterr().out
+    assert "largest" not in out and "T " in out and "square" not in out
     assert main(["plans", "--rebuild", "--shapes", "nonsense"]) == 2
+
+
+def test_library_status_measures_the_shipped_sets():
+    """The largest sets hold at least the MIP plans' boxes (they are the largest found), and the held
+    figures agree with the set: ±t over ±20° is held, a little more is not."""
+    from certifier.uncertainty import Uncertainty
+
+    largest = {r["shape"]: r for r in library_status("largest")}
+    mip = {r["shape"]: r for r in library_status("mip")}
+    for name in shape_names():
+        big, small = largest[name], mip[name]
+        assert big["size"].volume >= small["size"].volume > 0
+        if big["held_xy"] is not None:
+            pose_set = library_plan(name, "largest").initial_set
+            t, th = big["held_xy"], math.radians(20.0)
+            assert Uncertainty((t, t, th)).contained_in(pose_set)
+            assert not Uncertainty((t + 1e-4, t + 1e-4, th)).contained_in(pose_set)
+    with pytest.raises(ValueError, match="largest"):
+        library_status("nonsense")
+
+
+def test_the_readme_table_of_shipped_sets_is_the_files(tmp_path):
+    """The README's table is what ``scripts.plans_report`` writes from the shipped files (re-run it
+    after changing a plan); the report rewrites only its section and draws the picture."""
+    from scripts.plans_report import END, START, main, sets_markdown
+
+    readme = Path(__file__).resolve().parents[1] / "README.md"
+    block = readme.read_text().split(START, 1)[1].split(END, 1)[0]
+    assert block == "\n" + sets_markdown(library_status("largest"), library_status("mip")), (
+        "README.md's shipped-sets table is stale: run python -m scripts.plans_report"
+    )
+    doc = tmp_path / "README.md"
+    doc.write_text(f"head\n{START}\nold\n{END}\ntail\n")
+    assert main(["--readme", str(doc), "--img", str(tmp_path / "sets.png")]) == 0
+    text = doc.read_text()
+    assert text.startswith("head\n") and text.endswith("tail\n") and "old" not in text and block in text
+    assert (tmp_path / "sets.png").stat().st_size > 10_000
+    doc.write_text("no markers")
+    with pytest.raises(SystemExit, match="no <!-- plans:start -->"):
+        main(["--readme", str(doc), "--no-plot"])
 
 
 def test_solving_writes_the_cache_and_failures_are_clear(cache, monkeypatch):
