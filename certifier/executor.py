@@ -7,7 +7,9 @@ Submit a list of :class:`Task` (a picklable top-level function with its argument
 * ``error`` when the function raised (the reason names the exception and its message);
 * ``timeout`` when it ran longer than the per-task time limit (its worker process is killed);
 * ``killed`` when its worker process died twice (a worker that dies, e.g. by a signal or the
-  out-of-memory killer, has its task retried ``kill_retries`` times, once by default).
+  out-of-memory killer, has its task retried ``kill_retries`` times, once by default) A worker that
+  dies before the pool recorded its task breaks pebble's pool, which aborts every pending task:
+  the pool is replaced and each aborted task counts as a worker death of its own).
 
 Backends (:class:`ExecutorConfig`):
 
@@ -176,13 +178,25 @@ def run_tasks(tasks: Sequence[Task], config: ExecutorConfig = ExecutorConfig()) 
 
 
 def _run_local(tasks: list[Task], config: ExecutorConfig) -> Iterator[TaskResult]:
-    """The pebble process-pool backend."""
+    """The pebble process-pool backend.
+
+    A worker that dies while its task runs expires that task (``ProcessExpired``). One that dies
+    before the pool has recorded which task it took (a race under load) breaks the whole pool
+    (``BrokenProcessPool``: every pending task is aborted): then a fresh pool takes the aborted
+    tasks, each as a worker death of its own (retried up to ``kill_retries`` times).
+    """
+    from concurrent.futures.process import BrokenProcessPool
+
     from pebble import ProcessExpired, ProcessPool
 
     if not tasks:
         return
     workers = min(int(config.workers or 1), len(tasks))
-    pool = ProcessPool(max_workers=workers, context=multiprocessing.get_context(START_METHOD))
+
+    def new_pool() -> Any:
+        return ProcessPool(max_workers=workers, context=multiprocessing.get_context(START_METHOD))
+
+    pool = new_pool()
     pending: dict[Any, tuple[Task, int, float]] = {}
 
     def submit(task: Task, attempt: int) -> None:
@@ -190,26 +204,55 @@ def _run_local(tasks: list[Task], config: ExecutorConfig) -> Iterator[TaskResult
                             timeout=config.time_limit)
         pending[fut] = (task, attempt, time.perf_counter())
 
+    def died(task: Task, attempt: int, t0: float, why: str) -> TaskResult | None:
+        """Resubmit a task whose worker died, or its ``killed`` result once out of retries."""
+        if attempt <= config.kill_retries:
+            submit(task, attempt + 1)
+            return None
+        return _killed(task, why, time.perf_counter() - t0, attempt)
+
+    def settle(futures: Any, aborted: list[tuple[Task, int, float]],
+               broken: bool = False) -> Iterator[TaskResult]:
+        """The results of finished futures; the tasks a broken pool aborted go to ``aborted`` (and,
+        once the pool is ``broken``, those whose worker died: they are resubmitted to the next)."""
+        for fut in futures:
+            task, attempt, t0 = pending.pop(fut)
+            try:
+                outcome = fut.result()
+            except TimeoutError:
+                yield _timed_out(task, float(config.time_limit or 0.0), attempt)
+            except ProcessExpired as exc:
+                if broken:
+                    aborted.append((task, attempt, t0))
+                    continue
+                result = died(task, attempt, t0, f"exit code {exc.exitcode}")
+                if result is not None:
+                    yield result
+            except BrokenProcessPool:
+                aborted.append((task, attempt, t0))
+            except Exception as exc:  # e.g. an argument or a result that cannot be pickled
+                yield TaskResult(task.key, ERROR, None, _describe(exc), time.perf_counter() - t0, attempt)
+            else:
+                yield _finished(task, outcome, attempt)
+
     try:
         for t in tasks:
             submit(t, 1)
         while pending:
+            aborted: list[tuple[Task, int, float]] = []
             done, _ = wait(list(pending), return_when=FIRST_COMPLETED)
-            for fut in done:
-                task, attempt, t0 = pending.pop(fut)
-                try:
-                    outcome = fut.result()
-                except TimeoutError:
-                    yield _timed_out(task, float(config.time_limit or 0.0), attempt)
-                except ProcessExpired as exc:
-                    if attempt <= config.kill_retries:
-                        submit(task, attempt + 1)
-                    else:
-                        yield _killed(task, f"exit code {exc.exitcode}", time.perf_counter() - t0, attempt)
-                except Exception as exc:  # e.g. an argument or a result that cannot be pickled
-                    yield TaskResult(task.key, ERROR, None, _describe(exc), time.perf_counter() - t0, attempt)
-                else:
-                    yield _finished(task, outcome, attempt)
+            yield from settle(done, aborted)
+            if aborted:  # the pool is broken and aborts every other pending task too
+                done, _ = wait(list(pending))
+                yield from settle(done, aborted, broken=True)
+                pool.stop()
+                pool.join()
+                pool = new_pool()
+                why = "worker pool broken: a worker died before the pool recorded its task"
+                for task, attempt, t0 in aborted:
+                    result = died(task, attempt, t0, why)
+                    if result is not None:
+                        yield result
         pool.close()
     finally:
         if pending:

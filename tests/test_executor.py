@@ -40,7 +40,55 @@ def test_raise_timeout_and_killed_worker_are_recorded_and_the_rest_finish(tmp_pa
 
 def test_no_retry_when_kill_retries_is_zero(tmp_path):
     out = _run([Task("x", T.die_once, (str(tmp_path / "m"),))], workers=1, kill_retries=0)
-    assert out["x"].status == KILLED and out["x"].attempts == 1
+    assert out["x"].status == KILLED and out["x"].attempts == 1, out["x"].reason
+
+
+class _BreakingPool:
+    """A stand-in for pebble's pool whose first ``breaks`` scheduled tasks are aborted with
+    ``BrokenProcessPool`` (what pebble does when a worker dies before it records the task)."""
+
+    made: list[_BreakingPool] = []
+    breaks = 1
+
+    def __init__(self, **_: object) -> None:
+        self.stopped = False
+        _BreakingPool.made.append(self)
+
+    def schedule(self, fn, args=(), kwargs=None, timeout=None):  # noqa: ANN001, ANN201 - pebble's API
+        from concurrent.futures import Future
+        from concurrent.futures.process import BrokenProcessPool
+
+        fut: Future = Future()
+        if _BreakingPool.breaks > 0:
+            _BreakingPool.breaks -= 1
+            fut.set_exception(BrokenProcessPool("All workers expired"))
+        else:
+            fut.set_result(fn(*args, **(kwargs or {})))
+        return fut
+
+    def stop(self) -> None:
+        self.stopped = True
+
+    def close(self) -> None:
+        pass
+
+    def join(self) -> None:
+        pass
+
+
+@pytest.mark.parametrize("retries", [0, 1])
+def test_a_broken_pool_is_replaced_and_its_aborted_tasks_count_as_worker_deaths(monkeypatch, retries):
+    import pebble
+
+    monkeypatch.setattr(pebble, "ProcessPool", _BreakingPool)
+    _BreakingPool.made, _BreakingPool.breaks = [], 1
+    out = _run([Task("a", T.square, (2,)), Task("b", T.square, (3,))], workers=2, kill_retries=retries)
+    assert out["b"].status == OK and out["b"].value == 9 and out["b"].attempts == 1
+    if retries:  # "a" ran again in a fresh pool
+        assert out["a"].status == OK and out["a"].value == 4 and out["a"].attempts == 2
+    else:
+        assert out["a"].status == KILLED and "worker pool broken" in out["a"].reason
+    assert len(_BreakingPool.made) == 2 and _BreakingPool.made[0].stopped
 
 
 @pytest.mark.parametrize("kwargs, message", [
