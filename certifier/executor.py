@@ -7,9 +7,9 @@ Submit a list of :class:`Task` (a picklable top-level function with its argument
 * ``error`` when the function raised (the reason names the exception and its message);
 * ``timeout`` when it ran longer than the per-task time limit (its worker process is killed);
 * ``killed`` when its worker process died twice (a worker that dies, e.g. by a signal or the
-  out-of-memory killer, has its task retried ``kill_retries`` times, once by default) A worker that
-  dies before the pool recorded its task breaks pebble's pool, which aborts every pending task:
-  the pool is replaced and each aborted task counts as a worker death of its own).
+  out-of-memory killer, has its task retried ``kill_retries`` times, once by default; a worker
+  that dies before the pool recorded its task breaks pebble's pool, which aborts every pending
+  task: the pool is replaced and each aborted task counts as a worker death of its own).
 
 Backends (:class:`ExecutorConfig`):
 
