@@ -244,3 +244,37 @@ def test_the_search_runs_the_evolution_strategy_after_the_ring_search() -> None:
     cage = search_start_cage(sq, 4, BOX, R, replace(ring_only, es_restarts=1, es_iterations=150))
     assert cage.scale > base.scale and cage.checks > base.checks
     assert verify_cage(sq, cage.fingers, R).verdict is Verdict.CERTIFIED
+
+
+def test_the_search_connects_its_own_best_plan_when_no_planner_did(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A box request with no given plan: the best certified plan of the planners is handed to a
+    cage-first planner before the growth; a plan a cage-first planner already had is not."""
+    import certifier.search as search_mod
+    from certifier.planners.base import GivenPlans
+    from certifier.search import SearchOptions, _unconnected_best, search
+    from certifier.verify import VerifierConfig
+
+    connected: list[list[Candidate]] = []
+
+    class Recorder(CageFirstPlanner):
+        def propose(self, shape, request):  # noqa: ANN001, ANN202 - records its seeds, proposes nothing
+            connected.append(self.seeds)
+            yield from ()
+
+    monkeypatch.setattr(search_mod, "CageFirstPlanner", Recorder)
+    tri = get_shape("triangle")
+    plan = Candidate(np.array(Certificate.from_json(shipped_path("triangle")).waypoints), "found")
+    opts = SearchOptions(grow=False, max_candidates=5, time_budget=120.0, verifier=VerifierConfig())
+    req = PlanRequest(uncertainty=Uncertainty((0.05, 0.05, 1.0)))  # far beyond the plan's set
+    res = search(tri, req, [GivenPlans([plan])], opts)
+    assert res.certified and not res.satisfied
+    assert connected == [[plan]]
+    connected.clear()
+    search(tri, req, [GivenPlans([plan])], replace(opts, connect_best=False))
+    assert connected == []
+    best = (plan, None)
+    assert not _unconnected_best(req, best, [GivenPlans([plan]), Recorder([plan])])  # connected already
+    assert _unconnected_best(req, best, [GivenPlans([plan]), Recorder([])])
+    assert not _unconnected_best(PlanRequest(), best, [])  # no box requested
+    assert not _unconnected_best(PlanRequest(uncertainty=Uncertainty((0.0, 0.0, math.pi))), best, [])
+    assert not _unconnected_best(req, None, [])
