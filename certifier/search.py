@@ -87,6 +87,8 @@ class SearchOptions:
     #: planners, connect a start cage of the box to the best certified plan so far (cage first,
     #: :class:`certifier.planners.cagefirst.CageFirstPlanner`) before the growth, unless a
     #: planner already connected that plan (the given plans are connected among the planners).
+    #: The connection gets half of the time and candidates left after the planners (all of them
+    #: without the growth).
     connect_best: bool = True
 
     def __post_init__(self) -> None:
@@ -258,7 +260,13 @@ def search(
         st.stop = ""  # is spent; the growth has its own
     phase_end[:] = [options.time_budget, options.max_candidates]
     if options.connect_best and not st.stop and not met() and _unconnected_best(request, st.best, planners):
+        share = 0.5 if options.grow else 1.0  # of what is left; the growth gets the rest
+        now, left = time.perf_counter() - t0, options.max_candidates - len(st.trials)
+        phase_end[:] = [now + (options.time_budget - now) * share,
+                        len(st.trials) + max(1, round(left * share))]
         run(CageFirstPlanner([st.best[0]]))
+        st.stop = "" if len(st.trials) < options.max_candidates else st.stop
+        phase_end[:] = [options.time_budget, options.max_candidates]
     seeds = _growth_seeds(st.certified, st.best)[: options.growth_seeds]
     current = None if st.best is None else (st.best[0], set_size(st.best[1].initial_set).volume)
     while options.grow and current is not None and not st.stop and not (options.stop_at_request and met()):
