@@ -39,7 +39,7 @@ from certifier.constants import DEFAULTS
 from certifier.geometry import Shape
 from certifier.geometry.symmetry import symmetry_group
 from certifier.planners.base import Candidate, Planner, PlanRequest
-from certifier.planners.cagefirst import CageFirstPlanner
+from certifier.planners.cagefirst import CageFirstOptions, CageFirstPlanner
 from certifier.planners.goals import GoalGrasp
 from certifier.planners.growth import GrowthOptions, GrowthPlanner
 from certifier.uncertainty import SetSize, coverage_gap, set_size
@@ -90,6 +90,9 @@ class SearchOptions:
     #: The connection gets half of the time and candidates left after the planners (all of them
     #: without the growth).
     connect_best: bool = True
+    #: The options of that connection (:class:`certifier.planners.cagefirst.CageFirstOptions`): two
+    #: candidates per pull value, so that the shorter pulls are reached within that share.
+    connect: CageFirstOptions = CageFirstOptions(per_pull=2)
 
     def __post_init__(self) -> None:
         if self.growth_seeds < 1:
@@ -264,7 +267,7 @@ def search(
         now, left = time.perf_counter() - t0, options.max_candidates - len(st.trials)
         phase_end[:] = [now + (options.time_budget - now) * share,
                         len(st.trials) + max(1, round(left * share))]
-        run(CageFirstPlanner([st.best[0]]))
+        run(CageFirstPlanner([st.best[0]], options.connect))
         st.stop = "" if len(st.trials) < options.max_candidates else st.stop
         phase_end[:] = [options.time_budget, options.max_candidates]
     seeds = _growth_seeds(st.certified, st.best)[: options.growth_seeds]

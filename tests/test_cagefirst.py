@@ -181,6 +181,23 @@ def test_a_partial_pull_that_certifies_seeds_the_next_round() -> None:
     np.testing.assert_allclose(nxt.waypoints[1:], half.waypoints)
 
 
+def test_per_pull_caps_the_candidates_of_one_pull_before_the_bisection_moves_on() -> None:
+    """With one candidate per pull value, a failed direct connection at λ = 1 is followed by the
+    half-way pull, not by the sequential schedule at λ = 1."""
+    tri = get_shape("triangle")
+    req = PlanRequest(uncertainty=Uncertainty(BOX))
+    opts = CageFirstOptions(orders=2, pull_bisections=2, pairs=False, joins=1, per_pull=1,
+                            start=StartCageOptions(random_starts=1, passes=0))
+    gen = CageFirstPlanner([Candidate(_triangle_seed(), "seed")], opts).propose(tri, req)
+    next(gen)
+    full = gen.send(_fake(0.04))
+    assert full.params["pull"] == 1.0 and full.params["cagefirst"] == "direct"
+    half = gen.send(_fake(None))
+    assert half.params["pull"] == 0.5 and half.params["cagefirst"] == "direct"
+    with pytest.raises(ValueError, match="per_pull"):
+        CageFirstOptions(per_pull=0)
+
+
 def test_capped_forwards_the_verdicts_and_stops_at_its_limit() -> None:
     from certifier.planners.base import capped
 
