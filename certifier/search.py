@@ -3,11 +3,9 @@
 :func:`search` runs the planners' candidates through :func:`certifier.verify.verify_plan` (with the
 adversarial wedge search of :class:`certifier.certify.CertifyOptions`), sends each result back to
 its planner (:mod:`certifier.planners.base`), and keeps the best *certified* plan: the one whose
-certified initial set contains the requested uncertainty, else the largest by volume. With a
-requested box that no certified plan contains yet, it connects a start cage of the box to the best
-plan so far (``SearchOptions.connect_best``). Then it grows the best plan backwards
-(:class:`certifier.planners.growth.GrowthPlanner`) while that enlarges the set or until the
-request is met. The budget is a wall-clock limit and a candidate count, checked
+certified initial set contains the requested uncertainty, else the largest by volume. Then it grows
+the best plan backwards (:class:`certifier.planners.growth.GrowthPlanner`) while that enlarges the
+set or until the request is met. The budget is a wall-clock limit and a candidate count, checked
 between verifications, and a limit on each verification
 (:class:`certifier.verify.limits.VerificationLimit`: ``candidate_work`` work units and
 ``candidate_seconds``, the latter clipped to what is left of the time budget), so no single
@@ -39,7 +37,6 @@ from certifier.constants import DEFAULTS
 from certifier.geometry import Shape
 from certifier.geometry.symmetry import symmetry_group
 from certifier.planners.base import Candidate, Planner, PlanRequest
-from certifier.planners.cagefirst import CageFirstOptions, CageFirstPlanner
 from certifier.planners.goals import GoalGrasp
 from certifier.planners.growth import GrowthOptions, GrowthPlanner
 from certifier.uncertainty import SetSize, coverage_gap, set_size
@@ -83,16 +80,6 @@ class SearchOptions:
     stop_at_request: bool = True
     #: The verifier configuration (None: the default one with certify's wedge search).
     verifier: VerifierConfig | None = None
-    #: With a requested box (not every orientation) that no certified plan contains after the
-    #: planners, connect a start cage of the box to the best certified plan so far (cage first,
-    #: :class:`certifier.planners.cagefirst.CageFirstPlanner`) before the growth, unless a
-    #: planner already connected that plan (the given plans are connected among the planners).
-    #: The connection gets half of the time and candidates left after the planners (all of them
-    #: without the growth).
-    connect_best: bool = True
-    #: The options of that connection (:class:`certifier.planners.cagefirst.CageFirstOptions`): two
-    #: candidates per pull value, so that the shorter pulls are reached within that share.
-    connect: CageFirstOptions = CageFirstOptions(per_pull=2)
 
     def __post_init__(self) -> None:
         if self.growth_seeds < 1:
@@ -262,14 +249,6 @@ def search(
     if options.grow and st.stop and len(st.trials) < options.max_candidates:  # the planners' share
         st.stop = ""  # is spent; the growth has its own
     phase_end[:] = [options.time_budget, options.max_candidates]
-    if options.connect_best and not st.stop and not met() and _unconnected_best(request, st.best, planners):
-        share = 0.5 if options.grow else 1.0  # of what is left; the growth gets the rest
-        now, left = time.perf_counter() - t0, options.max_candidates - len(st.trials)
-        phase_end[:] = [now + (options.time_budget - now) * share,
-                        len(st.trials) + max(1, round(left * share))]
-        run(CageFirstPlanner([st.best[0]], options.connect))
-        st.stop = "" if len(st.trials) < options.max_candidates else st.stop
-        phase_end[:] = [options.time_budget, options.max_candidates]
     seeds = _growth_seeds(st.certified, st.best)[: options.growth_seeds]
     current = None if st.best is None else (st.best[0], set_size(st.best[1].initial_set).volume)
     while options.grow and current is not None and not st.stop and not (options.stop_at_request and met()):
@@ -282,15 +261,6 @@ def search(
         current = seeds.pop(0) if seeds else None
     notes = tuple(n for p in planners for n in getattr(p, "notes", ()))
     return _result(shape, request, st, config, time.perf_counter() - t0, notes)
-
-
-def _unconnected_best(request: PlanRequest, best: tuple[Candidate, PlanResult] | None,
-                      planners: Sequence[Planner]) -> bool:
-    """A box request (not every orientation) and a best plan no cage-first planner was given."""
-    u = request.uncertainty
-    if u is None or u.all_orientations or best is None:
-        return False
-    return not any(best[0] is seed for p in planners if isinstance(p, CageFirstPlanner) for seed in p.seeds)
 
 
 def _growth_seeds(
@@ -460,6 +430,8 @@ def default_planners(
     first: list[Planner] = [GivenPlans(list(given))]
     u = request.uncertainty
     if u is not None and not u.all_orientations and given:
+        from certifier.planners.cagefirst import CageFirstPlanner
+
         first.append(CageFirstPlanner(list(given)))
     return [*first, funnel, ring, MipPlanner()]
 

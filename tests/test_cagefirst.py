@@ -181,23 +181,6 @@ def test_a_partial_pull_that_certifies_seeds_the_next_round() -> None:
     np.testing.assert_allclose(nxt.waypoints[1:], half.waypoints)
 
 
-def test_per_pull_caps_the_candidates_of_one_pull_before_the_bisection_moves_on() -> None:
-    """With one candidate per pull value, a failed direct connection at λ = 1 is followed by the
-    half-way pull, not by the sequential schedule at λ = 1."""
-    tri = get_shape("triangle")
-    req = PlanRequest(uncertainty=Uncertainty(BOX))
-    opts = CageFirstOptions(orders=2, pull_bisections=2, pairs=False, joins=1, per_pull=1,
-                            start=StartCageOptions(random_starts=1, passes=0))
-    gen = CageFirstPlanner([Candidate(_triangle_seed(), "seed")], opts).propose(tri, req)
-    next(gen)
-    full = gen.send(_fake(0.04))
-    assert full.params["pull"] == 1.0 and full.params["cagefirst"] == "direct"
-    half = gen.send(_fake(None))
-    assert half.params["pull"] == 0.5 and half.params["cagefirst"] == "direct"
-    with pytest.raises(ValueError, match="per_pull"):
-        CageFirstOptions(per_pull=0)
-
-
 def test_capped_forwards_the_verdicts_and_stops_at_its_limit() -> None:
     from certifier.planners.base import capped
 
@@ -261,37 +244,3 @@ def test_the_search_runs_the_evolution_strategy_after_the_ring_search() -> None:
     cage = search_start_cage(sq, 4, BOX, R, replace(ring_only, es_restarts=1, es_iterations=150))
     assert cage.scale > base.scale and cage.checks > base.checks
     assert verify_cage(sq, cage.fingers, R).verdict is Verdict.CERTIFIED
-
-
-def test_the_search_connects_its_own_best_plan_when_no_planner_did(monkeypatch: pytest.MonkeyPatch) -> None:
-    """A box request with no given plan: the best certified plan of the planners is handed to a
-    cage-first planner before the growth; a plan a cage-first planner already had is not."""
-    import certifier.search as search_mod
-    from certifier.planners.base import GivenPlans
-    from certifier.search import SearchOptions, _unconnected_best, search
-    from certifier.verify import VerifierConfig
-
-    connected: list[list[Candidate]] = []
-
-    class Recorder(CageFirstPlanner):
-        def propose(self, shape, request):  # noqa: ANN001, ANN202 - records its seeds, proposes nothing
-            connected.append(self.seeds)
-            yield from ()
-
-    monkeypatch.setattr(search_mod, "CageFirstPlanner", Recorder)
-    tri = get_shape("triangle")
-    plan = Candidate(np.array(Certificate.from_json(shipped_path("triangle")).waypoints), "found")
-    opts = SearchOptions(grow=False, max_candidates=5, time_budget=120.0, verifier=VerifierConfig())
-    req = PlanRequest(uncertainty=Uncertainty((0.05, 0.05, 1.0)))  # far beyond the plan's set
-    res = search(tri, req, [GivenPlans([plan])], opts)
-    assert res.certified and not res.satisfied
-    assert connected == [[plan]]
-    connected.clear()
-    search(tri, req, [GivenPlans([plan])], replace(opts, connect_best=False))
-    assert connected == []
-    best = (plan, None)
-    assert not _unconnected_best(req, best, [GivenPlans([plan]), Recorder([plan])])  # connected already
-    assert _unconnected_best(req, best, [GivenPlans([plan]), Recorder([])])
-    assert not _unconnected_best(PlanRequest(), best, [])  # no box requested
-    assert not _unconnected_best(PlanRequest(uncertainty=Uncertainty((0.0, 0.0, math.pi))), best, [])
-    assert not _unconnected_best(req, None, [])

@@ -69,18 +69,12 @@ class CageFirstOptions:
     #: Most candidates proposed (seeds included), so that the planners after it in a search keep a
     #: share of its candidates where no connection certifies the request (the triangle's took 87).
     max_candidates: int = 100
-    #: Most connection candidates tried per pull value λ (every join and schedule counted) before
-    #: the bisection takes the value as failed (None: all of them). A small number reaches the
-    #: shorter pulls sooner, which matters under a short time budget.
-    per_pull: int | None = None
 
     def __post_init__(self) -> None:
         if (self.orders < 0 or min(self.pull_bisections, self.max_seeds, self.rounds, self.joins or 1,
-                                   self.max_candidates) < 1
-                or (self.per_pull is not None and self.per_pull < 1)):
+                                   self.max_candidates) < 1):
             raise ValueError("CageFirstOptions: need orders >= 0, pull_bisections >= 1, max_seeds >= 1, "
-                             "rounds >= 1, joins >= 1 (or None), max_candidates >= 1, per_pull >= 1 "
-                             "(or None)")
+                             "rounds >= 1, joins >= 1 (or None), max_candidates >= 1")
 
 
 class CageFirstPlanner:
@@ -148,14 +142,13 @@ class CageFirstPlanner:
         found = None
         for _ in range(o.pull_bisections):
             start = w_seed[0] + lam * (target - w_seed[0])
-            won, tried = False, 0
+            won = False
             joins = len(w_seed) - 1 if o.joins is None else min(o.joins, len(w_seed) - 1)
             if finger_clearances(shape, start, radius, np.zeros(3))[0].min() < 0:
                 joins = 0  # the pulled start overlaps the nominal object (refuted at once): not proposed
             for k in range(joins):
                 for schedule, order in self._schedules(start, w_seed[k]):
-                    while o.per_pull is None or tried < o.per_pull:
-                        tried += 1
+                    while True:
                         prefix = staged(start, w_seed[k], order)
                         w = np.concatenate([prefix, w_seed[k + 1:]])
                         cand = self._candidate(seed, w, cage, lam, k, schedule, order, rnd)
