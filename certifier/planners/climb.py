@@ -1,0 +1,299 @@
+"""Volume climb: walk a certified plan's start outward one finger move at a time, judged by the verifier.
+
+The backward growth (:mod:`certifier.planners.growth`) backs every finger off along a fixed
+direction and stops at the first back-off that opens an escape; the cage-first planner
+(:mod:`certifier.planners.cagefirst`) jumps to a far start cage and must connect to it. This
+planner walks instead, in rounds. From a certified plan's first waypoint ``p_0`` a static hill
+climb moves one finger at a time by ``h·d`` (one of ``directions`` unit vectors ``d``, ``h`` from
+``steps``, halved when no move gains), keeping a move when it raises the key (robust, volume) of the
+new placement: *volume* is that of the caged component of the nominal pose with the static fingers
+(:func:`certifier.verify.plan.start_set`, the largest certified initial set a plan starting there
+can have), *robust* says whether that component stays bounded with every finger eroded by
+``robust_margin`` (the verifier's motion windows erode the fingers by half their motion, and a
+cage whose gaps are that tight leaks while a finger moves). The walk ``p_0, p_1, …, p_K`` is then
+run backwards as a plan prefix: ``p_k, p_{k-1}, …, p_0`` and the seed plan after it (the finger
+moved last in the walk closes first, the others hold the cage; collinear moves of one finger are
+one segment, :func:`merge_collinear`). The verifier judges the prefixes, ``k`` bisected between
+the last certified one and ``K``; the largest certified set becomes the seed of the next round.
+A round whose first move does not certify bans that move (finger and direction) at that start
+and walks again (``retries``).
+
+The static score is only a screen: a start whose caged component is large may still let the object
+escape while the fingers close, wedge or crush it; nothing here is a certificate. Every proposed
+plan is judged by the verifier, and the search keeps what it certifies.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from certifier.geometry import Shape
+from certifier.planners.base import Candidate, PlanRequest, Proposals, capped
+from certifier.planners.cagefirst import STILL, _Order, _postpone, failing_segment, staged
+from certifier.uncertainty import set_size
+from certifier.verify.plan import start_set
+from certifier.verify.types import VerifierConfig
+
+
+@dataclass(frozen=True)
+class ClimbOptions:
+    """Moves, budget and screen of :class:`VolumeClimbPlanner` (metres)."""
+
+    #: Finger step sizes of the static walk, largest first (the next when no move of one gains).
+    steps: tuple[float, ...] = (3e-3, 1.5e-3, 0.75e-3)
+    #: Move directions per finger: unit vectors at angles 2πk/directions.
+    directions: int = 8
+    #: Least relative gain of the static caged volume for a move of a robust walk to be kept.
+    min_gain: float = 0.005
+    #: Moves of one static walk at most (the prefix has at most this many segments).
+    max_walk: int = 24
+    #: Rounds (each walks from the last certified start) and walks per round after a failed one.
+    rounds: int = 6
+    retries: int = 2
+    #: Largest distance of a finger from the nominal pose's origin (keeps the fingers in the workspace).
+    max_radius: float = 0.12
+    #: Finger erosion of the robustness key (None: volume only).
+    robust_margin: float | None = 0.55e-3
+    #: Seeds climbed (the given plans the verifier certifies, the largest set first).
+    max_seeds: int = 1
+    #: One-finger-at-a-time orders tried per prefix after its walk order (0: the walk order only).
+    orders: int = 3
+    #: Most candidates proposed (seeds included).
+    max_candidates: int = 200
+
+    def __post_init__(self) -> None:
+        steps = list(self.steps)
+        if not steps or any(not s > 0 for s in steps) or steps != sorted(steps, reverse=True):
+            raise ValueError(f"ClimbOptions: steps must be positive and decreasing, got {self.steps}")
+        counts = (self.directions, self.max_walk, self.rounds, self.max_seeds, self.max_candidates)
+        if min(counts) < 1 or self.retries < 0 or self.orders < 0:
+            raise ValueError("ClimbOptions: directions, max_walk, rounds, max_seeds, max_candidates "
+                             "must be >= 1, retries and orders >= 0")
+        if not self.min_gain >= 0 or not self.max_radius > 0:
+            raise ValueError("ClimbOptions: need min_gain >= 0 and max_radius > 0")
+        if self.robust_margin is not None and not self.robust_margin > 0:
+            raise ValueError(f"ClimbOptions: robust_margin must be positive or None, got "
+                             f"{self.robust_margin}")
+
+
+@dataclass(frozen=True)
+class Walk:
+    """A static walk: placements ``p_0 … p_K`` (K+1, N, 2), the (finger, direction) of each move,
+    and each placement's static caged volume (m²·rad) and robustness."""
+
+    placements: np.ndarray
+    moves: tuple[tuple[int, int], ...]
+    volumes: tuple[float, ...]
+    robust: tuple[bool, ...]
+
+
+class VolumeClimbPlanner:
+    """Walks a certified plan's start outward one finger move at a time (module docstring)."""
+
+    name = "climb"
+
+    def __init__(self, seeds: list[Candidate], options: ClimbOptions = ClimbOptions()) -> None:
+        """``seeds``: plans to climb from (each is proposed first; only a certified one is climbed)."""
+        self.seeds, self.options = list(seeds), options
+        #: Set by the search: a :func:`time.perf_counter` time past which no walk is started or extended.
+        self.deadline: float | None = None
+        #: What the planner found (for the search's notes).
+        self.notes: list[str] = []
+        #: Per round: (walk length K, prefix length certified (0: none), certified volume m²·rad).
+        self.rounds: list[tuple[int, int, float]] = []
+        #: Every prefix proposed: (round, k, certified volume or None, failure summary).
+        self.log: list[tuple[int, int, float | None, str]] = []
+
+    def propose(self, shape: Shape, request: PlanRequest) -> Proposals:
+        """The seeds, then the rounds from the largest certified one (module docstring); at most
+        ``options.max_candidates`` candidates in all."""
+        return capped(self._propose(shape, request), self.options.max_candidates)
+
+    def _propose(self, shape: Shape, request: PlanRequest) -> Proposals:
+        certified: list[tuple[float, int, Candidate]] = []
+        fitting = [c for c in self.seeds if np.asarray(c.waypoints).shape[1] == request.n_fingers]
+        for k, seed in enumerate(fitting):
+            vol = _volume((yield seed))
+            if vol is not None:
+                certified.append((vol, k, seed))
+        for vol, _, seed in sorted(certified, key=lambda t: (-t[0], t[1]))[: self.options.max_seeds]:
+            yield from self._climb(shape, request.finger_radius, seed, vol)
+
+    def _late(self) -> bool:
+        return self.deadline is not None and time.perf_counter() > self.deadline
+
+    def _climb(self, shape: Shape, radius: float, seed: Candidate, volume: float) -> Proposals:
+        o = self.options
+        config = seed.verifier or VerifierConfig()
+        plan = np.asarray(seed.waypoints, dtype=float)
+        for rnd in range(o.rounds):
+            banned: set[tuple[int, int]] = set()
+            won = False
+            for _ in range(o.retries + 1):
+                if self._late():
+                    break
+                walk = static_walk(shape, plan[0], radius, config, o, banned, self._late)
+                if len(walk.moves) == 0:
+                    break
+                lo, hi, best = 0, len(walk.moves), None  # prefix 0 (the plan itself) is certified
+                k = hi
+                while lo < hi and not self._late():
+                    won_k = yield from self._prefix(seed, plan, walk, rnd, k, volume)
+                    if won_k is not None:
+                        lo, best = k, won_k
+                    else:
+                        hi = k - 1
+                    k = max(lo + 1, (lo + hi + 1) // 2) if lo < hi else lo
+                if best is not None:
+                    plan, volume, won = best[0], best[1], True
+                    self.rounds.append((len(walk.moves), lo, volume))
+                    break
+                self.rounds.append((len(walk.moves), 0, volume))
+                banned.add(walk.moves[0])  # the first move itself did not certify: walk without it
+            if not won:
+                break
+        self.notes.append(f"climb: {len(self.rounds)} walks, certified volume {volume * 1e6:.4g} mm²·rad")
+
+    def _prefix(self, seed: Candidate, plan: np.ndarray, walk: Walk, rnd: int, k: int,
+                volume: float):  # noqa: ANN202 - generator: (waypoints, volume) or None
+        """The walk's prefix ``k`` run backwards, then (``orders``) each finger straight from ``p_k``
+        back to ``p_0`` one at a time, the longest travel first and the finger of a failing segment
+        moved last in the next order; the first certified plan larger than ``volume``, or None."""
+        start, end = walk.placements[k], walk.placements[0]
+        travel = np.linalg.norm(start - end, axis=1)
+        moving = [int(i) for i in np.argsort(-travel) if travel[i] > STILL]
+        order = (_Order([(i,) for i in moving], self.options.orders)
+                 if len(moving) > 1 and self.options.orders else None)
+        schedules: list[tuple[str, np.ndarray]] = [("walk", merge_collinear(walk.placements[: k + 1][::-1]))]
+        while True:
+            name, prefix = schedules.pop(0)
+            w = np.concatenate([prefix, plan[1:]])
+            result = yield self._candidate(seed, w, rnd, k, walk, name)
+            vol = _volume(result)
+            why = "" if result is None or vol is not None else result.failure_summary()
+            self.log.append((rnd, k, vol, why))
+            if vol is not None and vol > volume:
+                return w, vol
+            if name != "walk":
+                seg = failing_segment(result)
+                if seg is None or seg >= len(prefix) - 1:
+                    return None  # the seed's part failed: another order does not help
+                order = _postpone(order, seg, len(prefix) - 1)
+            if order is None:
+                return None
+            schedules.append(("-".join(str(g[0]) for g in order.groups), staged(start, end, order)))
+
+    def _candidate(self, seed: Candidate, w: np.ndarray, rnd: int, k: int, walk: Walk,
+                   schedule: str = "walk") -> Candidate:
+        params: dict[str, Any] = {**seed.params, "climb_round": rnd, "climb_moves": k,
+                                  "climb_order": schedule,
+                                  "climb_static_mm2rad": round(walk.volumes[k] * 1e6, 2)}
+        return Candidate(w, f"{seed.planner}+climb", params, seed.goal_contacts, seed.theta_schedule,
+                         seed.limit_rule, seed.verifier)
+
+
+def static_walk(shape: Shape, start: np.ndarray, radius: float, config: VerifierConfig,
+                options: ClimbOptions = ClimbOptions(), banned: set[tuple[int, int]] | None = None,
+                late: Any = None) -> Walk:
+    """The static hill climb of the module docstring from ``start`` (N, 2): steepest ascent of the key
+    (robust, volume) over single-finger moves; ``banned`` (finger, direction) pairs are not taken
+    as the first move; ``late()`` (optional) stops the walk early."""
+    o = options
+    dirs = unit_directions(o.directions)
+    cur = np.asarray(start, dtype=float).copy()
+    v0 = static_volume(shape, cur, radius, config)
+    if v0 is None:
+        raise ValueError("static_walk: the start does not cage the object")
+    placements, moves, volumes = [cur.copy()], [], [v0]
+    robust = [_robust(shape, cur, radius, config, o)]
+    level = 0
+    while level < len(o.steps) and len(moves) < o.max_walk and not (late is not None and late()):
+        best = None
+        for i in range(len(cur)):
+            for k, d in enumerate(dirs):
+                if not moves and banned and (i, k) in banned:
+                    continue
+                f = cur.copy()
+                f[i] = f[i] + o.steps[level] * d
+                if float(np.linalg.norm(f[i])) > o.max_radius:
+                    continue
+                v = static_volume(shape, f, radius, config)
+                if v is None:
+                    continue
+                gain = v > (1 + o.min_gain) * volumes[-1]
+                if robust[-1] and not gain:
+                    continue  # a robust walk keeps only gains
+                r = _robust(shape, f, radius, config, o)
+                if robust[-1] and not r:
+                    continue
+                if not robust[-1] and not r and not gain:
+                    continue
+                key = (r, v)
+                if best is None or key > best[0]:
+                    best = (key, f, (i, k))
+        if best is None:
+            level += 1
+            continue
+        (r, v), cur, mv = best
+        placements.append(cur.copy())
+        moves.append(mv)
+        volumes.append(v)
+        robust.append(r)
+    return Walk(np.stack(placements), tuple(moves), tuple(volumes), tuple(robust))
+
+
+def _robust(shape: Shape, fingers: np.ndarray, radius: float, config: VerifierConfig,
+            o: ClimbOptions) -> bool:
+    if o.robust_margin is None:
+        return True
+    return static_volume(shape, fingers, max(radius - o.robust_margin, 0.0), config) is not None
+
+
+def unit_directions(n: int) -> np.ndarray:
+    """``n`` unit vectors (n, 2) at angles 2πk/n."""
+    a = 2 * math.pi * np.arange(n) / n
+    return np.stack([np.cos(a), np.sin(a)], axis=1)
+
+
+def merge_collinear(waypoints: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+    """``waypoints`` (T+1, N, 2) without the interior waypoints where every finger goes straight on:
+    ``w[t] = w[t-1] + a·(w[t+1] - w[t-1])`` with one ``a`` in (0, 1) for all fingers (the finger
+    paths and their common timing are the same straight segment)."""
+    w = [np.asarray(p, dtype=float) for p in np.asarray(waypoints, dtype=float)]
+    out = [w[0]]
+    for t in range(1, len(w) - 1):
+        a, b, c = out[-1], w[t], w[t + 1]
+        full, part = c - a, b - a
+        n2 = float(np.sum(full * full))
+        alpha = float(np.sum(part * full)) / n2 if n2 > 0 else -1.0
+        if 0 < alpha < 1 and float(np.max(np.abs(part - alpha * full))) <= tol:
+            continue
+        out.append(b)
+    out.append(w[-1])
+    return np.stack(out)
+
+
+def static_volume(shape: Shape, fingers: np.ndarray, radius: float, config: VerifierConfig) -> float | None:
+    """Volume (m²·rad) of the caged component of the nominal pose with the static ``fingers``
+    (:func:`certifier.verify.plan.start_set`); None when the object is not caged there."""
+    verdict, pose_set = start_set(shape, fingers, radius, config)
+    if verdict is not None or pose_set is None:
+        return None
+    size = set_size(pose_set)
+    return None if size is None else size.volume
+
+
+def _volume(result: Any) -> float | None:
+    if result is None or not result.is_certified:
+        return None
+    size = set_size(result.initial_set)
+    return None if size is None else size.volume
+
+
+__all__ = ["ClimbOptions", "VolumeClimbPlanner", "Walk", "merge_collinear", "static_volume", "static_walk",
+           "unit_directions"]

@@ -1,0 +1,166 @@
+"""The volume climb (certifier.planners.climb): static walks, collinear merging, the prefix bisection."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from agents.plan_library import shipped_path
+from certifier.certificate import Certificate
+from certifier.planners import Candidate, PlanRequest
+from certifier.planners import climb as climb_mod
+from certifier.planners.climb import (
+    ClimbOptions,
+    VolumeClimbPlanner,
+    Walk,
+    merge_collinear,
+    static_volume,
+    static_walk,
+    unit_directions,
+)
+from certifier.verify.types import VerifierConfig
+
+
+def test_unit_directions_are_unit_vectors_evenly_spaced() -> None:
+    d = unit_directions(8)
+    assert d.shape == (8, 2)
+    assert np.allclose(np.linalg.norm(d, axis=1), 1.0)
+    assert np.allclose(d[2], [0.0, 1.0], atol=1e-12)
+
+
+def test_merge_collinear_drops_only_straight_on_waypoints() -> None:
+    a = np.zeros((2, 2))
+    b = a.copy()
+    b[0] = [1.0, 0.0]  # finger 0 one step along +x
+    c = a.copy()
+    c[0] = [3.0, 0.0]  # and further on the same line: b is dropped
+    d = c.copy()
+    d[1] = [0.0, 2.0]  # then finger 1 moves: a corner, kept
+    e = d.copy()
+    e[0] = [3.0, 1.0]  # finger 0 turns: kept
+    w = np.stack([a, b, c, d, e])
+    m = merge_collinear(w)
+    assert len(m) == 4
+    assert np.array_equal(m[0], a) and np.array_equal(m[1], c) and np.array_equal(m[2], d)
+    assert np.array_equal(m[-1], e)
+    # both fingers moving in proportion is one straight segment too
+    both = np.stack([a, a + 0.5, a + 1.0])
+    assert len(merge_collinear(both)) == 2
+    # going back is not straight on
+    back = np.stack([a, b, a])
+    assert len(merge_collinear(back)) == 3
+
+
+@pytest.mark.parametrize("kw", [{"steps": ()}, {"steps": (1e-3, 2e-3)}, {"steps": (0.0,)}, {"directions": 0},
+                                {"retries": -1}, {"robust_margin": 0.0}, {"max_radius": 0.0},
+                                {"min_gain": -0.1}])
+def test_options_reject_bad_values(kw: dict) -> None:
+    with pytest.raises(ValueError):
+        ClimbOptions(**kw)
+
+
+def test_a_static_walk_moves_one_finger_per_step_and_keeps_its_key_rising() -> None:
+    cert = Certificate.from_json(shipped_path("square"))
+    sq, r = cert.shape, cert.finger_radius
+    config = VerifierConfig(plan_theta_intervals=128)  # coarse: the walk's mechanics, fast
+    opts = ClimbOptions(steps=(2e-3,), directions=4, max_walk=1)
+    start = np.asarray(cert.waypoints[0], dtype=float)
+    walk = static_walk(sq, start, r, config, opts)
+    assert np.array_equal(walk.placements[0], start)
+    assert len(walk.moves) == len(walk.placements) - 1 >= 1
+    dirs = unit_directions(4)
+    for k, (i, j) in enumerate(walk.moves):
+        step = walk.placements[k + 1] - walk.placements[k]
+        assert np.allclose(step[i], 2e-3 * dirs[j])
+        assert np.allclose(np.delete(step, i, axis=0), 0.0)  # the other fingers hold
+        assert walk.volumes[k + 1] == pytest.approx(static_volume(sq, walk.placements[k + 1], r, config))
+        # the key (robust, volume) rises: a robust walk stays robust and gains volume
+        if walk.robust[k]:
+            assert walk.robust[k + 1] and walk.volumes[k + 1] > walk.volumes[k]
+    # a banned first move is not taken
+    again = static_walk(sq, start, r, config, opts, banned={walk.moves[0]})
+    assert not again.moves or again.moves[0] != walk.moves[0]
+
+
+def test_a_start_that_does_not_cage_is_refused() -> None:
+    cert = Certificate.from_json(shipped_path("square"))
+    far = np.array([[0.1, 0.0], [0.0, 0.1], [-0.1, 0.0], [0.0, -0.1]])
+    assert static_volume(cert.shape, far, cert.finger_radius, VerifierConfig()) is None
+    with pytest.raises(ValueError, match="does not cage"):
+        static_walk(cert.shape, far, cert.finger_radius, VerifierConfig())
+
+
+def test_the_planner_bisects_the_walk_with_the_verifiers_verdicts(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Fake walks and verdicts: the seed (volume 1) is certified; of the first walk's prefixes the
+    verifier certifies k <= 2 only (k = 2: volume 3), so k = 4, 2, 3 are proposed and k = 2 kept; the
+    second walk's first move fails, so it is banned and the walk repeated once, then the climb stops."""
+    seed_w = np.zeros((3, 4, 2))
+    seed_w[:, :, 0] = np.arange(4)  # any distinct plan
+    seed = Candidate(seed_w, "given")
+    walks: list[tuple] = []
+
+    def fake_walk(shape, start, radius, config, options, banned, late):  # noqa: ANN001, ANN202
+        walks.append((start.copy(), set(banned)))
+        pl = np.stack([start + 1e-3 * k for k in range(5)])
+        return Walk(pl, tuple((k % 4, 0) for k in range(4)), tuple(float(k) for k in range(5)), (True,) * 5)
+
+    monkeypatch.setattr(climb_mod, "static_walk", fake_walk)
+    monkeypatch.setattr(climb_mod, "_volume", lambda res: getattr(res, "volume", None))
+    planner = VolumeClimbPlanner([seed], ClimbOptions(rounds=2, retries=1, orders=0))
+    gen = planner.propose(None, PlanRequest(n_fingers=4))  # type: ignore[arg-type]
+    assert next(gen) is seed
+    cand = gen.send(SimpleNamespace(volume=1.0))
+    proposed = []
+    verdicts = {4: None, 2: 3.0, 3: None}
+    try:
+        while True:
+            k = cand.params["climb_moves"]
+            proposed.append((cand.params["climb_round"], k))
+            rnd = cand.params["climb_round"]
+            vol = verdicts[k] if rnd == 0 else None
+            cand = gen.send(None if vol is None else SimpleNamespace(volume=vol, failure_summary=lambda: ""))
+    except StopIteration:
+        pass
+    assert proposed[:3] == [(0, 4), (0, 2), (0, 3)]
+    assert planner.rounds[0] == (4, 2, 3.0)
+    # round 1 starts at the certified prefix's first waypoint: p_2 of the first walk
+    assert np.allclose(walks[1][0], seed_w[0] + 2e-3)
+    # its prefixes fail down to k = 1: the first move is banned and the walk repeated once
+    assert [p for p in proposed[3:] if p[1] == 1]
+    assert walks[2][1] == {(0, 0)} and len(walks) == 3
+
+
+def test_a_failed_walk_prefix_is_retried_one_finger_at_a_time(monkeypatch: pytest.MonkeyPatch) -> None:
+    """After the walk order fails, each finger goes straight from p_k back to p_0 on its own, the
+    longest travel first; a failure in that connection moves the failing segment's finger last."""
+    seed_w = np.zeros((2, 4, 2))
+    seed_w[:, :, 0] = np.arange(4)
+    seed = Candidate(seed_w, "given")
+    travel = np.array([[3e-3, 0], [0, 1e-3], [0, 0], [-2e-3, 0]])
+
+    def fake_walk(shape, start, radius, config, options, banned, late):  # noqa: ANN001, ANN202
+        pl = np.stack([start, start + travel])
+        return Walk(pl, ((0, 0),), (1.0, 2.0), (True, True))
+
+    monkeypatch.setattr(climb_mod, "static_walk", fake_walk)
+    monkeypatch.setattr(climb_mod, "_volume", lambda res: getattr(res, "volume", None))
+    planner = VolumeClimbPlanner([seed], ClimbOptions(rounds=1, retries=0, orders=2))
+    gen = planner.propose(None, PlanRequest(n_fingers=4))  # type: ignore[arg-type]
+    next(gen)
+    walk_cand = gen.send(SimpleNamespace(volume=1.0))
+    assert walk_cand.params["climb_order"] == "walk"
+    fail = SimpleNamespace(invariance=SimpleNamespace(details={"step": 0}, witness=None),
+                           failure_summary=lambda: "escape")
+    first = gen.send(fail)
+    assert first.params["climb_order"] == "0-3-1"  # finger 2 does not move
+    w = first.waypoints
+    assert len(w) == 4 + len(seed_w) - 1
+    assert np.allclose(w[0], seed_w[0] + travel) and np.allclose(w[3], seed_w[0])
+    assert np.allclose(w[1][0], seed_w[0][0]) and np.allclose(w[1][1:], (seed_w[0] + travel)[1:])
+    second = gen.send(fail)  # failed in segment 0 (finger 0's move): finger 0 moves last
+    assert second.params["climb_order"] == "3-1-0"
+    with pytest.raises(StopIteration):
+        gen.send(fail)  # the orders are used up
+    assert planner.rounds == [(1, 0, 1.0)]
