@@ -1,0 +1,214 @@
+"""Benchmark of the volume climb (issue #13): ``python -m scripts.bench.climb``.
+
+Per library shape with 4 fingers:
+
+* **climb**: the search (:func:`certifier.search.search`) with the shipped largest plan as the seed
+  of :class:`certifier.planners.climb.VolumeClimbPlanner` (its defaults), no growth, no request
+  (maximise the volume): the certified set before (the shipped plan, judged by the search) and
+  after, × the issue's table, the walks (length, prefix certified, volume) and every prefix
+  candidate's verdict;
+* **static ceiling** (``--ceiling``): the static walk alone (:func:`certifier.planners.climb.static_walk`
+  without the robustness key, steps 3, 1.5, 0.75 mm, up to ``--ceiling-moves`` moves) from the
+  shipped start and, with ``--ceiling-cage``, from the cage-first start cage of the box scale
+  search: the largest caged component of the nominal pose found for 4 static fingers
+  (:func:`certifier.verify.plan.start_set`). A plan's certified set is contained in its start's
+  caged component, so this bounds what a plan from these starts can certify; it is a local
+  search, not a proof of the maximum.
+
+Every set figure is the independent verifier's. Writes ``OUT/bench_climb.json`` (after every
+shape) and the markdown report ``--doc``; ``--save DIR`` writes each shape's certificate when the
+climb's plan is larger than the shipped one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+from collections import Counter
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from scripts.bench.cagefirst import SetFigures, _box, _commit, _f, _kind, _theta, figures
+from scripts.bench.sets import BEFORE, _write
+
+#: The library shapes the benchmark runs by default.
+SHAPES = ("L",)
+
+
+@dataclass
+class Row:
+    """One shape's climb and static ceiling."""
+
+    shape: str
+    before: SetFigures = field(default_factory=SetFigures)
+    after: SetFigures = field(default_factory=SetFigures)
+    after_planner: str = ""
+    seconds: float = 0.0
+    candidates: int = 0
+    #: (walk length, prefix certified, certified volume mm²·rad) per walk.
+    walks: list[list[float]] = field(default_factory=list)
+    attempts: list[dict] = field(default_factory=list)
+    #: Static ceiling: (start, volume mm²·rad, moves, seconds, fingers mm) per start.
+    ceiling: list[dict] = field(default_factory=list)
+
+
+def climb(row: Row, budget: float, save: str | None) -> None:
+    """The search with the shipped largest plan as the climb's seed (no growth, no request)."""
+    from agents.plan_library import largest_plan, largest_seed_candidates
+    from certifier.geometry import get_shape
+    from certifier.planners import PlanRequest
+    from certifier.planners.climb import VolumeClimbPlanner
+    from certifier.search import SearchOptions, search
+
+    shape = get_shape(row.shape)
+    planner = VolumeClimbPlanner(largest_seed_candidates(shape))
+    t0 = time.perf_counter()
+    res = search(shape, PlanRequest(n_fingers=4), [planner],
+                 SearchOptions(time_budget=budget, grow=False, max_candidates=400))
+    row.seconds = time.perf_counter() - t0
+    row.candidates = len(res.trials)
+    if res.trials and res.trials[0].size is not None:
+        row.before = figures(largest_plan(row.shape).initial_set)
+    if res.certificate is not None:
+        row.after = figures(res.certificate.initial_set)
+        row.after_planner = str(res.certificate.notes.get("planner", ""))
+        if save is not None and "climb" in row.after_planner:
+            Path(save).mkdir(parents=True, exist_ok=True)
+            res.certificate.to_json(Path(save) / f"{row.shape}.json")
+    row.walks = [[k, lo, vol * 1e6] for k, lo, vol in planner.rounds]
+    row.attempts = [{"round": rnd, "k": k, "volume": None if vol is None else vol * 1e6,
+                     "kind": _kind(why), "reason": why[:300]} for rnd, k, vol, why in planner.log]
+
+
+def ceiling(row: Row, moves: int, with_cage: bool) -> None:
+    """The static walk without the robustness key from the shipped start (and the start cage)."""
+    import numpy as np
+
+    from agents.plan_library import largest_plan
+    from certifier.constants import DEFAULTS
+    from certifier.geometry import get_shape
+    from certifier.planners.climb import ClimbOptions, static_walk
+    from certifier.verify.types import VerifierConfig
+
+    shape = get_shape(row.shape)
+    cert = largest_plan(row.shape)
+    config = cert.verifier_config() or VerifierConfig()
+    starts = [("shipped start", np.asarray(cert.waypoints[0], dtype=float))]
+    if with_cage:
+        from certifier.planners.startcage import StartCageOptions, search_start_cage
+        from scripts.bench.sets import TARGET_THETA, TARGET_XY
+
+        cage = search_start_cage(shape, 4, (TARGET_XY, TARGET_XY, TARGET_THETA), DEFAULTS.finger_radius,
+                                 StartCageOptions(), initial=starts[0][1])
+        if cage.scale >= 0:
+            starts.append((f"start cage (box scale {cage.scale:.3g})", cage.fingers))
+    opts = ClimbOptions(robust_margin=None, max_walk=moves)
+    for name, start in starts:
+        t0 = time.perf_counter()
+        walk = static_walk(shape, start, cert.finger_radius, config, opts)
+        row.ceiling.append({"start": name, "start_volume": walk.volumes[0] * 1e6,
+                            "volume": walk.volumes[-1] * 1e6, "moves": len(walk.moves),
+                            "seconds": time.perf_counter() - t0,
+                            "fingers_mm": np.round(walk.placements[-1] * 1e3, 2).tolist()})
+
+
+def report(rows: list[Row], args: argparse.Namespace, commit: str) -> str:
+    """The markdown report."""
+    lines = [
+        "# Volume climb: certified sets grown one finger move at a time (issue #13)",
+        "",
+        f"Written by `python -m scripts.bench.climb {' '.join(args.argv)}` at commit {commit} "
+        f"({platform.python_version()}, `nice -n 19`, one process on the shared 2 cores). 4 fingers of "
+        "radius 5 mm; every set is the independent verifier's (all three properties CERTIFIED, with the "
+        "search's 64-pose wedge search).",
+        "",
+        "The planner (`certifier.planners.climb.VolumeClimbPlanner`, defaults): from the shipped largest "
+        "plan's start, a static hill climb moves one finger at a time by 3, 1.5 or 0.75 mm in one of 8 "
+        "directions, keeping the move that most raises (robust, volume): the volume of the nominal "
+        "pose's caged component with the static fingers, and whether that component stays bounded "
+        "with every finger eroded by 0.55 mm (the verifier's motion windows erode the fingers by half "
+        "their motion). The walk is run backwards as a plan prefix (the finger moved last closes "
+        "first), its length bisected by the verifier; a failing prefix is also tried with each finger "
+        "straight back on its own (3 orders). The largest certified prefix seeds the next walk. "
+        f"Search budget {args.budget:g} s per shape, no growth.",
+        "",
+        "| shape | before: θ range, box, volume (× table) | after: θ range, box, volume (× table) | "
+        "candidates | seconds |",
+        "|---|---|---|---|---|",
+    ]
+    for r in rows:
+        b, a = r.before, r.after
+        table = BEFORE.get(r.shape)
+        better = a.volume is not None and b.volume is not None and a.volume > b.volume * (1 + 1e-9)
+        after = f"{_theta(a)}, {_box(a)}, {_f(a.volume, '.4g')}{_times(a.volume, table)}" if better \
+            else "the same (nothing larger)"
+        before = f"{_theta(b)}, {_box(b)}, {_f(b.volume, '.4g')}{_times(b.volume, table)}"
+        lines.append(f"| {r.shape} | {before} | {after} | {r.candidates} | {r.seconds:.0f} |")
+    lines += ["", "Walks (moves in the walk, prefix certified (0: none), certified volume mm²·rad after it) "
+              "and the verdicts of the prefix candidates (condition: count):", ""]
+    for r in rows:
+        walks = "; ".join(f"{int(k)} moves, prefix {int(lo)}, {v:.4g}" for k, lo, v in r.walks) or "none"
+        tally = Counter("certified" if at["volume"] is not None else at["kind"] for at in r.attempts)
+        lines.append(f"* **{r.shape}**: walks: {walks}. Candidates: "
+                     + (", ".join(f"{k}: {v}" for k, v in tally.most_common()) or "none") + ".")
+        if r.after_planner:
+            lines.append(f"  Best plan: `{r.after_planner}`.")
+    if any(r.ceiling for r in rows):
+        lines += ["", "## Static ceiling", "",
+                  "The static walk alone, without the robustness key (volume only, steps 3, 1.5, "
+                  f"0.75 mm, at most {args.ceiling_moves} moves): the largest caged component of the nominal "
+                  "pose found for 4 static fingers. A plan's certified set lies in its start's caged "
+                  "component; this is a local search from the starts named, not a proof of the maximum.",
+                  "", "| shape | start | its caged volume | walk's caged volume (× table) | moves | "
+                  "seconds | fingers (mm) |", "|---|---|---|---|---|---|---|"]
+        for r in rows:
+            for c in r.ceiling:
+                lines.append(f"| {r.shape} | {c['start']} | {c['start_volume']:.4g} | {c['volume']:.4g}"
+                             f"{_times(c['volume'], BEFORE.get(r.shape))} | {c['moves']} | "
+                             f"{c['seconds']:.0f} | {c['fingers_mm']} |")
+    return "\n".join(lines) + "\n"
+
+
+def _times(volume: float | None, table: float | None) -> str:
+    return "" if volume is None or not table else f" ({volume / table:.1f}×)"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark (module docstring)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--shapes", nargs="*", default=list(SHAPES), help="library shapes (default: L)")
+    p.add_argument("--budget", type=float, default=1800.0, help="search seconds per shape (1800)")
+    p.add_argument("--no-climb", action="store_true", help="only the static ceiling")
+    p.add_argument("--ceiling", action="store_true", help="also the static ceiling")
+    p.add_argument("--ceiling-moves", type=int, default=40, help="moves of the ceiling's walk (40)")
+    p.add_argument("--ceiling-cage", action="store_true", help="the ceiling also from the start cage")
+    p.add_argument("--save", default=None, help="write larger climb certificates to this directory")
+    p.add_argument("--out", default="out/bench_climb", help="output directory")
+    p.add_argument("--doc", default="docs/bench_sets_climb.md", help="markdown report")
+    args = p.parse_args(argv)
+    args.argv = argv
+    if not args.budget > 0 or args.ceiling_moves < 1:
+        p.error("--budget must be positive and --ceiling-moves >= 1")
+    out, commit = Path(args.out), _commit()
+    rows: list[Row] = []
+    for name in args.shapes:
+        row = Row(name)
+        if not args.no_climb:
+            climb(row, args.budget, args.save)
+            print(f"{name}: before {row.before.volume}, after {row.after.volume}", flush=True)
+        if args.ceiling or args.no_climb:
+            ceiling(row, args.ceiling_moves, args.ceiling_cage)
+            print(f"{name}: ceiling {row.ceiling}", flush=True)
+        rows.append(row)
+        _write(out / "bench_climb.json", json.dumps({"argv": argv, "commit": commit,
+                                                     "rows": [asdict(r) for r in rows]}, indent=1))
+        _write(Path(args.doc), report(rows, args, commit))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
