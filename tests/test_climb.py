@@ -108,7 +108,7 @@ def test_the_planner_bisects_the_walk_with_the_verifiers_verdicts(monkeypatch: p
 
     monkeypatch.setattr(climb_mod, "static_walk", fake_walk)
     monkeypatch.setattr(climb_mod, "_volume", lambda res: getattr(res, "volume", None))
-    planner = VolumeClimbPlanner([seed], ClimbOptions(rounds=2, retries=1, orders=0))
+    planner = VolumeClimbPlanner([seed], ClimbOptions(rounds=2, retries=1, orders=0, stepwise_moves=0))
     gen = planner.propose(None, PlanRequest(n_fingers=4))  # type: ignore[arg-type]
     assert next(gen) is seed
     cand = gen.send(SimpleNamespace(volume=1.0))
@@ -146,7 +146,7 @@ def test_a_failed_walk_prefix_is_retried_one_finger_at_a_time(monkeypatch: pytes
 
     monkeypatch.setattr(climb_mod, "static_walk", fake_walk)
     monkeypatch.setattr(climb_mod, "_volume", lambda res: getattr(res, "volume", None))
-    planner = VolumeClimbPlanner([seed], ClimbOptions(rounds=1, retries=0, orders=2))
+    planner = VolumeClimbPlanner([seed], ClimbOptions(rounds=1, retries=0, orders=2, stepwise_moves=0))
     gen = planner.propose(None, PlanRequest(n_fingers=4))  # type: ignore[arg-type]
     next(gen)
     walk_cand = gen.send(SimpleNamespace(volume=1.0))
@@ -164,3 +164,47 @@ def test_a_failed_walk_prefix_is_retried_one_finger_at_a_time(monkeypatch: pytes
     with pytest.raises(StopIteration):
         gen.send(fail)  # the orders are used up
     assert planner.rounds == [(1, 0, 1.0)]
+
+
+def test_after_the_walks_single_moves_are_judged_one_by_one(monkeypatch: pytest.MonkeyPatch) -> None:
+    """No walk gains; the verified single moves: of the ranked moves that gain static volume, the
+    best ``tries`` are proposed with the moved start prepended; the first certified larger is kept
+    and the ranking is redone from it; a step with none certified halves, and the climb stops."""
+    seed_w = np.zeros((2, 4, 2))
+    seed_w[:, :, 0] = np.arange(4)
+    seed = Candidate(seed_w, "given")
+
+    def no_walk(shape, start, radius, config, options, banned, late):  # noqa: ANN001, ANN202
+        return Walk(start[None], (), (1.0,), (True,))
+
+    calls = []
+
+    def fake_ranked(shape, start, radius, config, options, step, volume, late=None):  # noqa: ANN001, ANN202
+        calls.append((step, volume))
+        moved = [start.copy() for _ in range(3)]
+        for j, f in enumerate(moved):
+            f[j, 0] += step
+        # (robust, static volume): the third move does not gain and is never proposed
+        return [((True, volume * 3), moved[0], (0, 0)), ((False, volume * 2), moved[1], (1, 0)),
+                ((True, volume), moved[2], (2, 0))]
+
+    monkeypatch.setattr(climb_mod, "static_walk", no_walk)
+    monkeypatch.setattr(climb_mod, "ranked_moves", fake_ranked)
+    monkeypatch.setattr(climb_mod, "_volume", lambda res: getattr(res, "volume", None))
+    planner = VolumeClimbPlanner([seed], ClimbOptions(steps=(2e-3, 1e-3), tries=3, stepwise_moves=5))
+    gen = planner.propose(None, PlanRequest(n_fingers=4))  # type: ignore[arg-type]
+    next(gen)
+    c1 = gen.send(SimpleNamespace(volume=1.0))
+    assert c1.params["climb_order"] == "single" and np.allclose(c1.waypoints[0][0], seed_w[0][0] + [2e-3, 0])
+    assert np.allclose(c1.waypoints[1:], seed_w)
+    c2 = gen.send(None)  # not certified: the next ranked move
+    assert np.allclose(c2.waypoints[0][1], seed_w[0][1] + [2e-3, 0])
+    c3 = gen.send(SimpleNamespace(volume=2.0))  # certified larger: kept, the ranking redone from it
+    assert calls[-1] == (2e-3, 2.0) and len(c3.waypoints) == len(c2.waypoints) + 1
+    c4 = gen.send(None)
+    c5 = gen.send(None)  # both gaining moves of the 2 mm step failed: 1 mm
+    assert calls[-1] == (1e-3, 2.0) and c4 is not c5
+    gen.send(None)
+    with pytest.raises(StopIteration):
+        gen.send(None)
+    assert planner.steps_taken == 1

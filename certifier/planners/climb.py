@@ -63,6 +63,10 @@ class ClimbOptions:
     max_seeds: int = 1
     #: One-finger-at-a-time orders tried per prefix after its walk order (0: the walk order only).
     orders: int = 3
+    #: After the walks: verified single moves kept at most (0: none), and the best-ranked moves
+    #: proposed per step size before it halves.
+    stepwise_moves: int = 20
+    tries: int = 3
     #: Most candidates proposed (seeds included).
     max_candidates: int = 200
 
@@ -70,10 +74,11 @@ class ClimbOptions:
         steps = list(self.steps)
         if not steps or any(not s > 0 for s in steps) or steps != sorted(steps, reverse=True):
             raise ValueError(f"ClimbOptions: steps must be positive and decreasing, got {self.steps}")
-        counts = (self.directions, self.max_walk, self.rounds, self.max_seeds, self.max_candidates)
-        if min(counts) < 1 or self.retries < 0 or self.orders < 0:
-            raise ValueError("ClimbOptions: directions, max_walk, rounds, max_seeds, max_candidates "
-                             "must be >= 1, retries and orders >= 0")
+        counts = (self.directions, self.max_walk, self.rounds, self.max_seeds, self.max_candidates,
+                  self.tries)
+        if min(counts) < 1 or min(self.retries, self.orders, self.stepwise_moves) < 0:
+            raise ValueError("ClimbOptions: directions, max_walk, rounds, max_seeds, max_candidates, "
+                             "tries must be >= 1; retries, orders, stepwise_moves >= 0")
         if not self.min_gain >= 0 or not self.max_radius > 0:
             raise ValueError("ClimbOptions: need min_gain >= 0 and max_radius > 0")
         if self.robust_margin is not None and not self.robust_margin > 0:
@@ -106,8 +111,11 @@ class VolumeClimbPlanner:
         self.notes: list[str] = []
         #: Per round: (walk length K, prefix length certified (0: none), certified volume m²·rad).
         self.rounds: list[tuple[int, int, float]] = []
-        #: Every prefix proposed: (round, k, certified volume or None, failure summary).
+        #: Every prefix proposed: (round (-1: a verified single move), k, certified volume or None,
+        #: failure summary).
         self.log: list[tuple[int, int, float | None, str]] = []
+        #: Verified single moves kept after the walks.
+        self.steps_taken = 0
 
     def propose(self, shape: Shape, request: PlanRequest) -> Proposals:
         """The seeds, then the rounds from the largest certified one (module docstring); at most
@@ -157,7 +165,35 @@ class VolumeClimbPlanner:
                 banned.add(walk.moves[0])  # the first move itself did not certify: walk without it
             if not won:
                 break
-        self.notes.append(f"climb: {len(self.rounds)} walks, certified volume {volume * 1e6:.4g} mm²·rad")
+        volume = yield from self._stepwise(shape, radius, config, seed, plan, volume)
+        self.notes.append(f"climb: {len(self.rounds)} walks, {self.steps_taken} verified single moves, "
+                          f"certified volume {volume * 1e6:.4g} mm²·rad")
+
+    def _stepwise(self, shape: Shape, radius: float, config: VerifierConfig, seed: Candidate,
+                  plan: np.ndarray, volume: float):  # noqa: ANN202 - generator: the final volume
+        """After the walks: single moves of the start, each judged by the verifier at once (the
+        ``tries`` best by static key (robust, volume) among those whose static volume beats the
+        certified one by ``min_gain``); the first certified larger is kept, else the step halves."""
+        o = self.options
+        level = 0
+        while level < len(o.steps) and self.steps_taken < o.stepwise_moves and not self._late():
+            ranked = ranked_moves(shape, plan[0], radius, config, o, o.steps[level], volume, self._late)
+            won = False
+            gaining = [m for m in ranked if m[0][1] > (1 + o.min_gain) * volume]
+            for (_, v), f, _ in gaining[: o.tries]:
+                head = merge_collinear(np.stack([f, *plan[:2]]))
+                w = np.concatenate([head, plan[2:]])
+                result = yield self._candidate(seed, w, -1, self.steps_taken + 1, v, "single")
+                vol = _volume(result)
+                why = "" if result is None or vol is not None else result.failure_summary()
+                self.log.append((-1, 1, vol, why))
+                if vol is not None and vol > volume:
+                    plan, volume, won = w, vol, True
+                    self.steps_taken += 1
+                    break
+            if not won:
+                level += 1
+        return volume
 
     def _prefix(self, seed: Candidate, plan: np.ndarray, walk: Walk, rnd: int, k: int,
                 volume: float):  # noqa: ANN202 - generator: (waypoints, volume) or None
@@ -173,7 +209,7 @@ class VolumeClimbPlanner:
         while True:
             name, prefix = schedules.pop(0)
             w = np.concatenate([prefix, plan[1:]])
-            result = yield self._candidate(seed, w, rnd, k, walk, name)
+            result = yield self._candidate(seed, w, rnd, k, walk.volumes[k], name)
             vol = _volume(result)
             why = "" if result is None or vol is not None else result.failure_summary()
             self.log.append((rnd, k, vol, why))
@@ -188,11 +224,11 @@ class VolumeClimbPlanner:
                 return None
             schedules.append(("-".join(str(g[0]) for g in order.groups), staged(start, end, order)))
 
-    def _candidate(self, seed: Candidate, w: np.ndarray, rnd: int, k: int, walk: Walk,
+    def _candidate(self, seed: Candidate, w: np.ndarray, rnd: int, k: int, static: float,
                    schedule: str = "walk") -> Candidate:
         params: dict[str, Any] = {**seed.params, "climb_round": rnd, "climb_moves": k,
                                   "climb_order": schedule,
-                                  "climb_static_mm2rad": round(walk.volumes[k] * 1e6, 2)}
+                                  "climb_static_mm2rad": round(static * 1e6, 2)}
         return Candidate(w, f"{seed.planner}+climb", params, seed.goal_contacts, seed.theta_schedule,
                          seed.limit_rule, seed.verifier)
 
@@ -204,7 +240,6 @@ def static_walk(shape: Shape, start: np.ndarray, radius: float, config: Verifier
     (robust, volume) over single-finger moves; ``banned`` (finger, direction) pairs are not taken
     as the first move; ``late()`` (optional) stops the walk early."""
     o = options
-    dirs = unit_directions(o.directions)
     cur = np.asarray(start, dtype=float).copy()
     v0 = static_volume(shape, cur, radius, config)
     if v0 is None:
@@ -213,38 +248,49 @@ def static_walk(shape: Shape, start: np.ndarray, radius: float, config: Verifier
     robust = [_robust(shape, cur, radius, config, o)]
     level = 0
     while level < len(o.steps) and len(moves) < o.max_walk and not (late is not None and late()):
-        best = None
-        for i in range(len(cur)):
-            for k, d in enumerate(dirs):
-                if not moves and banned and (i, k) in banned:
-                    continue
-                f = cur.copy()
-                f[i] = f[i] + o.steps[level] * d
-                if float(np.linalg.norm(f[i])) > o.max_radius:
-                    continue
-                v = static_volume(shape, f, radius, config)
-                if v is None:
-                    continue
-                gain = v > (1 + o.min_gain) * volumes[-1]
-                if robust[-1] and not gain:
-                    continue  # a robust walk keeps only gains
-                r = _robust(shape, f, radius, config, o)
-                if robust[-1] and not r:
-                    continue
-                if not robust[-1] and not r and not gain:
-                    continue
-                key = (r, v)
-                if best is None or key > best[0]:
-                    best = (key, f, (i, k))
-        if best is None:
+        ranked = ranked_moves(shape, cur, radius, config, o, o.steps[level], volumes[-1], late,
+                              banned if not moves else None, robust[-1])
+        if not ranked:
             level += 1
             continue
-        (r, v), cur, mv = best
+        (r, v), cur, mv = ranked[0]
         placements.append(cur.copy())
         moves.append(mv)
         volumes.append(v)
         robust.append(r)
     return Walk(np.stack(placements), tuple(moves), tuple(volumes), tuple(robust))
+
+
+def ranked_moves(shape: Shape, start: np.ndarray, radius: float, config: VerifierConfig,
+                 options: ClimbOptions, step: float, volume: float, late: Any = None,
+                 banned: set[tuple[int, int]] | None = None, robust_only: bool = False,
+                 ) -> list[tuple[tuple[bool, float], np.ndarray, tuple[int, int]]]:
+    """The single-finger moves of ``start`` by ``step`` that raise the key (robust, volume) over a
+    start of static volume ``volume``: robust moves that gain ``min_gain`` of volume, and unless
+    ``robust_only`` also moves that only gain volume or only become robust; best key first, each as
+    (key, fingers, (finger, direction)). ``banned`` (finger, direction) pairs are skipped."""
+    o = options
+    out = []
+    for i in range(len(start)):
+        for k, d in enumerate(unit_directions(o.directions)):
+            if (late is not None and late()) or (banned and (i, k) in banned):
+                continue
+            f = np.array(start, dtype=float)
+            f[i] = f[i] + step * d
+            if float(np.linalg.norm(f[i])) > o.max_radius:
+                continue
+            v = static_volume(shape, f, radius, config)
+            if v is None:
+                continue
+            gain = v > (1 + o.min_gain) * volume
+            if robust_only and not gain:
+                continue
+            r = _robust(shape, f, radius, config, o)
+            if (robust_only and not r) or not (gain or r):
+                continue
+            out.append(((r, v), f, (i, k)))
+    out.sort(key=lambda t: t[0], reverse=True)
+    return out
 
 
 def _robust(shape: Shape, fingers: np.ndarray, radius: float, config: VerifierConfig,
@@ -295,5 +341,5 @@ def _volume(result: Any) -> float | None:
     return None if size is None else size.volume
 
 
-__all__ = ["ClimbOptions", "VolumeClimbPlanner", "Walk", "merge_collinear", "static_volume", "static_walk",
-           "unit_directions"]
+__all__ = ["ClimbOptions", "VolumeClimbPlanner", "Walk", "merge_collinear", "ranked_moves", "static_volume",
+           "static_walk", "unit_directions"]
