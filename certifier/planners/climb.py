@@ -51,10 +51,10 @@ class ClimbOptions:
     #: Least relative gain of the static caged volume for a move of a robust walk to be kept.
     min_gain: float = 0.005
     #: Moves of one static walk at most (the prefix has at most this many segments).
-    max_walk: int = 24
+    max_walk: int = 12
     #: Rounds (each walks from the last certified start) and walks per round after a failed one.
-    rounds: int = 6
-    retries: int = 2
+    rounds: int = 3
+    retries: int = 1
     #: Largest distance of a finger from the nominal pose's origin (keeps the fingers in the workspace).
     max_radius: float = 0.12
     #: Finger erosion of the robustness key (None: volume only).
@@ -66,7 +66,7 @@ class ClimbOptions:
     #: After the walks: verified single moves kept at most (0: none), and the best-ranked moves
     #: proposed per step size before it halves.
     stepwise_moves: int = 20
-    tries: int = 3
+    tries: int = 4
     #: Most candidates proposed (seeds included).
     max_candidates: int = 200
 

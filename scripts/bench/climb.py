@@ -132,7 +132,9 @@ def report(rows: list[Row], args: argparse.Namespace, commit: str) -> str:
         "with every finger eroded by 0.55 mm (the verifier's motion windows erode the fingers by half "
         "their motion). The walk is run backwards as a plan prefix (the finger moved last closes "
         "first), its length bisected by the verifier; a failing prefix is also tried with each finger "
-        "straight back on its own (3 orders). The largest certified prefix seeds the next walk. "
+        "straight back on its own (3 orders). The largest certified prefix seeds the next walk (3 "
+        "rounds, one more walk without a failed first move); then single moves are judged one at a "
+        "time (the 4 best-ranked per step size, 20 kept at most). "
         f"Search budget {args.budget:g} s per shape, no growth.",
         "",
         "| shape | before: θ range, box, volume (× table) | after: θ range, box, volume (× table) | "
