@@ -8,11 +8,13 @@
 * :mod:`certifier.planners.growth` — backward growth of a certified plan.
 * :mod:`certifier.planners.startcage` — start cages whose caged component holds a requested box.
 * :mod:`certifier.planners.cagefirst` — a start cage connected to a certified plan by staged moves.
+* :mod:`certifier.planners.climb` — a certified plan's start walked outward one finger move at a time.
 * :mod:`certifier.planners.warmstart` — goal grasps transferred from similar certified shapes.
 """
 
 from certifier.planners.base import Candidate, GivenPlans, Planner, PlanRequest, Proposals
 from certifier.planners.cagefirst import CageFirstOptions, CageFirstPlanner
+from certifier.planners.climb import ClimbOptions, VolumeClimbPlanner
 from certifier.planners.funnel import FunnelOptions, FunnelPlanner
 from certifier.planners.goals import GoalGrasp, goal_grasps, goal_of_plan, mip_goal_grasps
 from certifier.planners.growth import GrowthOptions, GrowthPlanner
@@ -23,6 +25,7 @@ __all__ = [
     "CageFirstOptions",
     "CageFirstPlanner",
     "Candidate",
+    "ClimbOptions",
     "FunnelOptions",
     "FunnelPlanner",
     "GivenPlans",
@@ -36,6 +39,7 @@ __all__ = [
     "Proposals",
     "RingOptions",
     "RingPlanner",
+    "VolumeClimbPlanner",
     "goal_grasps",
     "goal_of_plan",
     "mip_goal_grasps",
