@@ -124,6 +124,16 @@ def report(rows: list[Row], args: argparse.Namespace, commit: str) -> str:
         f"({platform.python_version()}, `nice -n 19`, one process on the shared 2 cores). 4 fingers of "
         "radius 5 mm; every set is the independent verifier's (all three properties CERTIFIED, with the "
         "search's 64-pose wedge search).",
+    ]
+    if not getattr(args, "no_climb", False):
+        lines += _climb_section(rows, args)
+    if any(r.ceiling for r in rows):
+        lines += _ceiling_section(rows, args)
+    return "\n".join(lines) + "\n"
+
+
+def _climb_section(rows: list[Row], args: argparse.Namespace) -> list[str]:
+    lines = [
         "",
         "The planner (`certifier.planners.climb.VolumeClimbPlanner`, defaults): from the shipped largest "
         "plan's start, a static hill climb moves one finger at a time by 3, 1.5 or 0.75 mm in one of 8 "
@@ -158,20 +168,23 @@ def report(rows: list[Row], args: argparse.Namespace, commit: str) -> str:
                      + (", ".join(f"{k}: {v}" for k, v in tally.most_common()) or "none") + ".")
         if r.after_planner:
             lines.append(f"  Best plan: `{r.after_planner}`.")
-    if any(r.ceiling for r in rows):
-        lines += ["", "## Static ceiling", "",
-                  "The static walk alone, without the robustness key (volume only, steps 3, 1.5, "
-                  f"0.75 mm, at most {args.ceiling_moves} moves): the largest caged component of the nominal "
-                  "pose found for 4 static fingers. A plan's certified set lies in its start's caged "
-                  "component; this is a local search from the starts named, not a proof of the maximum.",
-                  "", "| shape | start | its caged volume | walk's caged volume (× table) | moves | "
-                  "seconds | fingers (mm) |", "|---|---|---|---|---|---|---|"]
-        for r in rows:
-            for c in r.ceiling:
-                lines.append(f"| {r.shape} | {c['start']} | {c['start_volume']:.4g} | {c['volume']:.4g}"
-                             f"{_times(c['volume'], BEFORE.get(r.shape))} | {c['moves']} | "
-                             f"{c['seconds']:.0f} | {c['fingers_mm']} |")
-    return "\n".join(lines) + "\n"
+    return lines
+
+
+def _ceiling_section(rows: list[Row], args: argparse.Namespace) -> list[str]:
+    lines = ["", "## Static ceiling", "",
+             "The static walk alone, without the robustness key (volume only, steps 3, 1.5, "
+             f"0.75 mm, at most {args.ceiling_moves} moves): the largest caged component of the nominal "
+             "pose found for 4 static fingers. A plan's certified set lies in its start's caged "
+             "component; this is a local search from the starts named, not a proof of the maximum.",
+             "", "| shape | start | its caged volume | walk's caged volume (× table) | moves | "
+             "seconds | fingers (mm) |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        for c in r.ceiling:
+            lines.append(f"| {r.shape} | {c['start']} | {c['start_volume']:.4g} | {c['volume']:.4g}"
+                         f"{_times(c['volume'], BEFORE.get(r.shape))} | {c['moves']} | "
+                         f"{c['seconds']:.0f} | {c['fingers_mm']} |")
+    return lines
 
 
 def _times(volume: float | None, table: float | None) -> str:
