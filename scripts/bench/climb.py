@@ -83,8 +83,9 @@ def climb(row: Row, budget: float, save: str | None) -> None:
                      "kind": _kind(why), "reason": why[:300]} for rnd, k, vol, why in planner.log]
 
 
-def ceiling(row: Row, moves: int, with_cage: bool) -> None:
-    """The static walk without the robustness key from the shipped start (and the start cage)."""
+def ceiling(row: Row, moves: int, with_cage: bool, random_starts: int = 0, seed: int = 0) -> None:
+    """The static walk without the robustness key from the shipped start (and the start cage, and
+    the best of ``random_starts`` seeded random placements)."""
     import numpy as np
 
     from agents.plan_library import largest_plan
@@ -105,6 +106,8 @@ def ceiling(row: Row, moves: int, with_cage: bool) -> None:
                                  StartCageOptions(), initial=starts[0][1])
         if cage.scale >= 0:
             starts.append((f"start cage (box scale {cage.scale:.3g})", cage.fingers))
+    if random_starts:
+        starts.append(_best_random(shape, cert.finger_radius, config, random_starts, seed))
     opts = ClimbOptions(robust_margin=None, max_walk=moves)
     for name, start in starts:
         t0 = time.perf_counter()
@@ -113,6 +116,30 @@ def ceiling(row: Row, moves: int, with_cage: bool) -> None:
                             "volume": walk.volumes[-1] * 1e6, "moves": len(walk.moves),
                             "seconds": time.perf_counter() - t0,
                             "fingers_mm": np.round(walk.placements[-1] * 1e3, 2).tolist()})
+
+
+def _best_random(shape, radius: float, config, count: int, seed: int):  # noqa: ANN001, ANN202
+    """('best of K random placements', fingers): ``count`` seeded placements of 4 fingers evenly
+    spaced (jittered, random phase) on the finger boundary of the ±5 mm × ±20° box scaled by a random
+    s in [0, 1.2], the one whose static caged component is largest."""
+    import numpy as np
+
+    from certifier.planners.climb import static_volume
+    from certifier.planners.startcage import _spread, finger_boundary, place
+    from scripts.bench.sets import TARGET_THETA, TARGET_XY
+
+    rng = np.random.default_rng(seed)
+    best, best_v = None, -1.0
+    for _ in range(count):
+        s = float(rng.uniform(0.0, 1.2))
+        ring = finger_boundary(shape, (s * TARGET_XY, s * TARGET_XY, s * TARGET_THETA), radius)
+        f = place(ring, _spread(rng, 4))
+        v = static_volume(shape, f, radius, config)
+        if v is not None and v > best_v:
+            best, best_v = f, v
+    if best is None:
+        raise SystemExit(f"none of the {count} random placements cages the object")
+    return (f"best of {count} random placements (seed {seed})", best)
 
 
 def report(rows: list[Row], args: argparse.Namespace, commit: str) -> str:
@@ -201,13 +228,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--ceiling", action="store_true", help="also the static ceiling")
     p.add_argument("--ceiling-moves", type=int, default=40, help="moves of the ceiling's walk (40)")
     p.add_argument("--ceiling-cage", action="store_true", help="the ceiling also from the start cage")
+    p.add_argument("--ceiling-random", type=int, default=0,
+                   help="the ceiling also from the best of this many seeded random placements (0)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random placements (0)")
     p.add_argument("--save", default=None, help="write larger climb certificates to this directory")
     p.add_argument("--out", default="out/bench_climb", help="output directory")
     p.add_argument("--doc", default="docs/bench_sets_climb.md", help="markdown report")
     args = p.parse_args(argv)
     args.argv = argv
-    if not args.budget > 0 or args.ceiling_moves < 1:
-        p.error("--budget must be positive and --ceiling-moves >= 1")
+    if not args.budget > 0 or args.ceiling_moves < 1 or args.ceiling_random < 0:
+        p.error("--budget must be positive, --ceiling-moves >= 1 and --ceiling-random >= 0")
     out, commit = Path(args.out), _commit()
     rows: list[Row] = []
     for name in args.shapes:
@@ -216,7 +246,7 @@ def main(argv: list[str] | None = None) -> int:
             climb(row, args.budget, args.save)
             print(f"{name}: before {row.before.volume}, after {row.after.volume}", flush=True)
         if args.ceiling or args.no_climb:
-            ceiling(row, args.ceiling_moves, args.ceiling_cage)
+            ceiling(row, args.ceiling_moves, args.ceiling_cage, args.ceiling_random, args.seed)
             print(f"{name}: ceiling {row.ceiling}", flush=True)
         rows.append(row)
         _write(out / "bench_climb.json", json.dumps({"argv": argv, "commit": commit,
