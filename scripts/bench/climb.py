@@ -144,13 +144,17 @@ def _best_random(shape, radius: float, config, count: int, seed: int):  # noqa: 
 
 def report(rows: list[Row], args: argparse.Namespace, commit: str) -> str:
     """The markdown report."""
+    static = getattr(args, "no_climb", False)
     lines = [
-        "# Volume climb: certified sets grown one finger move at a time (issue #13)",
+        "# Static 4-finger ceilings of the volume climb (issue #13)" if static
+        else "# Volume climb: certified sets grown one finger move at a time (issue #13)",
         "",
         f"Written by `python -m scripts.bench.climb {' '.join(args.argv)}` at commit {commit} "
         f"({platform.python_version()}, `nice -n 19`, one process on the shared 2 cores). 4 fingers of "
-        "radius 5 mm; every set is the independent verifier's (all three properties CERTIFIED, with the "
-        "search's 64-pose wedge search).",
+        + ("radius 5 mm; every volume is the verifier's caged component of the nominal pose with static "
+           "fingers (`certifier.verify.plan.start_set`), not a certified plan." if static else
+           "radius 5 mm; every set is the independent verifier's (all three properties CERTIFIED, with "
+           "the search's 64-pose wedge search)."),
     ]
     if not getattr(args, "no_climb", False):
         lines += _climb_section(rows, args)
