@@ -123,6 +123,17 @@ def test_bench_validate_runs_at_tiny_size(tmp_path):
     page = validate_doc.render([validate_doc.load_run(out)])
     assert "| square | `grasp_env/SensorlessGrasp-v1` | 1 |" in page and "| yes |" in page
     assert "`grasp_env/SensorlessGrasp-v1` / `grasp_env/SensorlessGrasp-v0`" in page
+    # a later run of the same shape supersedes the earlier run's rows; other shapes' rows stay
+    first = validate_doc.load_run(out)
+    other = {**first, "summary": [{**r, "shape": "T"} for r in first["summary"]],
+             "episodes": [{**e, "shape": "T"} for e in first["episodes"]]}
+    rerun = {**first, "summary": [{**r, "successes": "1"} for r in first["summary"]], "episodes": []}
+    kept = validate_doc.supersede([first, other, rerun])
+    assert [k["shapes"] for k in kept] == [["T"], ["square"]]
+    assert all(r["successes"] == "1" for r in kept[1]["summary"])
+    page = validate_doc.render([first, other, rerun])
+    assert page.count("| square | certified |") == 1 and page.count("| T | certified |") == 1
+    assert "rows shown: T." in page and "rows shown: square." in page
 
 
 def test_bench_validate_scales_an_every_orientation_set_to_at_most_180_degrees(tmp_path):
