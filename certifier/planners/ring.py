@@ -89,6 +89,11 @@ class RingOptions:
     #: counter-clockwise and clockwise (contacts on the rays alone, e.g. on a square's face centres,
     #: let the object turn a few degrees at the goal: no form closure); only the approach moves.
     ray_contact_shift: float = 5e-3
+    #: Ray rings: how the fingers close, each a candidate: False = equal radial steps from the
+    #: start circle, True = an offset closing (:func:`offset_radii`: the formation follows the
+    #: object's offset contour, breaking the ring's N-fold symmetry; tried on the T, L and U, none
+    #: certified: docs/bench_orient_TLU.md).
+    ray_offset: tuple[bool, ...] = (False,)
     #: Staged ray rings with holders (:func:`held_ray_plan`): the fingers that are not contact
     #: fingers start this far beyond the start circle and hold the cage there while the contact
     #: fingers close; each value is a candidate (empty: none). Not in the search by default: no
@@ -118,10 +123,10 @@ class RingPlanner(GoalDrivenPlanner):
         phases: list[float] = []
         for ph in o.ray_phases:
             phases += auto_phases(shape, request.n_fingers) if ph == "auto" else [float(ph)]
-        rays = itertools.product(phases, o.ray_contact_every, o.ray_start_clearances, o.stages)
-        for phase, every, clear, stages in rays:
+        rays = itertools.product(phases, o.ray_contact_every, o.ray_start_clearances, o.stages, o.ray_offset)
+        for phase, every, clear, stages, offset in rays:
             w, contacts = ray_ring_plan(
-                shape, request.n_fingers, request.finger_radius, phase, stages, every, o, clear
+                shape, request.n_fingers, request.finger_radius, phase, stages, every, o, clear, offset=offset
             )
             params = {
                 "goal": "rays",
@@ -130,9 +135,10 @@ class RingPlanner(GoalDrivenPlanner):
                 "start_clear_mm": clear * 1e3,
                 "stages": stages,
                 "squeeze_gap_mm": o.squeeze_gaps[0] * 1e3,
+                **({"closing": "offset"} if offset else {}),
             }
             yield Candidate(w, self.name, params, goal_contacts=contacts)
-            if every < 2:
+            if every < 2 or offset:
                 continue
             for hold in o.ray_hold_clearances:
                 try:
@@ -236,6 +242,7 @@ def ray_ring_plan(
     options: RingOptions = RingOptions(),
     start_clearance: float | None = None,
     angles: Sequence[float] | None = None,
+    offset: bool = False,
 ) -> tuple[np.ndarray, tuple[Any, ...]]:
     """A ray ring (module docstring): waypoints (stages + 3, N, 2) and the goal contacts per finger.
 
@@ -250,6 +257,12 @@ def ray_ring_plan(
     ``options.ray_contact_shift`` along the edge, alternately counter-clockwise and clockwise (so
     that the goal contacts can hold the object against turning). Goal contacts: (facet index,
     point) per contact finger, None for the others.
+
+    ``offset`` (an offset closing, :func:`offset_radii`): instead of equal radial steps, stage k puts
+    every finger on its ray where it is g_k clear of the object at the nominal pose, for ``stages``
+    clearances g_k falling evenly from the largest start clearance to the squeeze gap, a finger
+    waiting on the start circle until that contour reaches it (the formation then has the object's
+    shape, not the ring's N-fold symmetry, from the first step).
     """
     if n_fingers < 2 or stages < 1 or contact_every < 1:
         raise ValueError(
@@ -284,8 +297,13 @@ def ray_ring_plan(
     if not any(is_contact):
         raise ValueError("ray ring: no finger's ray meets an edge or a concave corner")
     ends = [min(e, start) for e in ends]
-    rows = [np.array([(start + (i / stages) * (e - start)) * d for e, d in zip(ends, dirs, strict=True)])
-            for i in range(stages + 1)]
+    if offset:
+        gaps = [squeeze_gap if c else options.extra_clearance for c in is_contact]
+        radii = offset_radii(shape, list(angles), radius, start, gaps, stages)
+        rows = [r[:, None] * dirs for r in radii]
+    else:
+        rows = [np.array([(start + (i / stages) * (e - start)) * d for e, d in zip(ends, dirs, strict=True)])
+                for i in range(stages + 1)]
     pre = rows[-1].copy()
     for k in range(n_fingers):
         if is_contact[k]:
@@ -298,6 +316,25 @@ def ray_ring_plan(
         for f, c in zip(final, is_contact, strict=True)
     )
     return np.stack(rows), contacts
+
+
+def offset_radii(shape: Shape, angles: Sequence[float], radius: float, start: float,
+                 end_gaps: Sequence[float], stages: int) -> list[np.ndarray]:
+    """The finger radii (stages + 1 rows of N) of an offset closing (:func:`ray_ring_plan`): row k
+    puts finger i on its ray ``max(g_k, end_gaps[i])`` clear of the object at the nominal pose, at
+    most at ``start``, for clearances g_k falling evenly from the largest clearance of the start
+    circle (row 0: every finger on the circle) to 0 (the last row: every finger at its end gap)."""
+    from certifier.verify.exact import finger_clearances
+
+    a = np.asarray(angles, dtype=float)
+    ring = start * np.column_stack([np.cos(a), np.sin(a)])
+    g0 = float(finger_clearances(shape, ring, radius, np.zeros(3))[0].max())
+    rows = []
+    for k in range(stages + 1):
+        g = g0 * (1.0 - k / stages)
+        rows.append(np.array([min(start, ray_contact(shape, float(ai), radius, max(g, e)))
+                              for ai, e in zip(a, end_gaps, strict=True)]))
+    return rows
 
 
 def auto_phases(shape: Shape, n_fingers: int, tol: float = math.radians(0.5)) -> list[float]:

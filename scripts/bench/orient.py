@@ -12,6 +12,10 @@ that cages every orientation onto the shape's shipped largest-set plan), two fig
   waypoint) through the plan, with no reachable set to check against; counted: poses the fingers
   jam (the linearised pose change is infeasible: a wedge or crush of that motion), poses that end
   within 2 mm and 0.03 rad of the goal (modulo the symmetry), and the rest.
+* **Survival basins** (``--basins``, :func:`certifier.planners.basins.survival_basins`, not a
+  proof): on a grid of poses at every orientation, the pieces of the set of poses still free that
+  the closing squeezes to nothing away from the goal (pockets: a crush or a possible wedge for
+  the verifier), with the orientation, plan time and grid size of the largest.
 * **Verifier** (``--verify``): :func:`certifier.verify.verify_plan` with its default configuration
   (no wedge search, no time limit): the three verdicts and the invariance reason, which names where
   the reachable set failed; for a crush refuted per component (:mod:`certifier.verify.crush_entry`)
@@ -23,6 +27,7 @@ in its free component (it can slip out between fingers that are still far apart 
 there later), the screen's object only drifts while it is pushed.
 
     .venv/bin/python -m scripts.bench.orient --verify --doc docs/bench_orient.md
+    .venv/bin/python -m scripts.bench.orient --shapes T L U --basins --verify --doc docs/bench_orient_TLU.md
 """
 
 from __future__ import annotations
@@ -116,11 +121,13 @@ def closings() -> list[Closing]:
     out: list[Closing] = []
 
     def ray(shape: str, n: int, phase: float, every: int, clear: float, angles: list[float] | None = None,
-            label: str = "") -> None:
+            label: str = "", offset: bool = False, stages: int = 3) -> None:
         s = get_shape(shape)
-        name = f"ray ring N={n}, phase {phase:g}°, every {every}, start +{clear * 1e3:g} mm"
+        name = (f"{'offset' if offset else 'ray'} ring N={n}, phase {phase:g}°, every {every}, "
+                f"start +{clear * 1e3:g} mm" + (f", {stages} stages" if stages != 3 else ""))
         out.append(Closing(shape, label or name,
-                           lambda r: ray_ring_plan(s, n, r, deg(phase), 3, every, o, clear, angles)[0]))
+                           lambda r: ray_ring_plan(s, n, r, deg(phase), stages, every, o, clear, angles,
+                                                   offset)[0]))
 
     def held(shape: str, n: int, phase: float, clear: float, hold: float) -> None:
         s = get_shape(shape)
@@ -141,7 +148,23 @@ def closings() -> list[Closing]:
     held("cross", 8, 45, 1e-3, 10e-3)
     for shape, phase in (("triangle", 0.0), ("cross", 45.0)):
         out += cage_first(shape, phase)
+    # the shapes without rotational symmetry: evenly spaced rays and offset closings (the formation
+    # follows the object's offset contour), at the phases with the fewest survival pockets
+    for shape, n, phase, every, offset in TLU_CLOSINGS:
+        ray(shape, n, phase, every, 1e-3, offset=offset, stages=6 if offset else 3)
     return out
+
+
+#: The T, L and U candidates (shape, N, phase degrees, contact every, offset closing).
+TLU_CLOSINGS: tuple[tuple[str, int, float, int, bool], ...] = (
+    ("T", 6, 0.0, 1, False),
+    ("T", 8, 0.0, 2, False),
+    ("T", 6, 30.0, 1, True),
+    ("L", 6, 0.0, 1, False),
+    ("L", 6, 45.0, 1, True),
+    ("U", 8, 0.0, 1, False),
+    ("U", 8, 0.0, 1, True),
+)
 
 
 def cage_first(shape_name: str, phase: float, clearance: float = 1e-3) -> list[Closing]:
@@ -207,7 +230,24 @@ def entry_summary(shape: Shape, w: np.ndarray, radius: float, witness: dict | No
             f"best near it {gap(near, t_star) * 1e6:.3g} µm at the crush instant")
 
 
-def run(verify: bool, options: ScreenOptions, shapes: list[str] | None) -> list[dict[str, object]]:
+#: The survival screen's grid in this benchmark (coarser than the default: seconds per candidate).
+BASIN_GRID_KW = {"xy": 20e-3, "xy_step": 2e-3, "thetas": 120}
+
+
+def basin_summary(shape: Shape, w: np.ndarray, radius: float) -> dict[str, object]:
+    """The survival screen's figures of one plan: pockets, their total grid size, the largest."""
+    from certifier.planners.basins import ScreenGrid, survival_basins
+
+    res = survival_basins(shape, w, radius, ScreenGrid(**BASIN_GRID_KW))
+    pk = sorted(res.pockets, key=lambda b: -b.size)
+    big = "–" if not pk else (f"{math.degrees(pk[0].pose[2]):.0f}° at t={pk[0].level:.2f} "
+                              f"({pk[0].size} poses)")
+    return {"pockets": len(pk), "pocket_poses": sum(b.size for b in pk), "largest_pocket": big,
+            "basin_poses": res.initial_poses, "goal_births": len(res.births) - len(pk)}
+
+
+def run(verify: bool, options: ScreenOptions, shapes: list[str] | None,
+        basins: bool = False) -> list[dict[str, object]]:
     """Screen (and verify) every candidate, in order."""
     from certifier.constants import DEFAULTS
     from certifier.verify.plan import verify_plan
@@ -223,6 +263,8 @@ def run(verify: bool, options: ScreenOptions, shapes: list[str] | None) -> list[
         row: dict[str, object] = {"shape": c.shape, "candidate": c.label, "fingers": w.shape[1],
                                   **push_screen(shape, w, DEFAULTS.finger_radius, options),
                                   "screen_s": round(time.perf_counter() - t0, 1)}
+        if basins:
+            row.update(basin_summary(shape, w, DEFAULTS.finger_radius))
         if verify:
             t0 = time.perf_counter()
             res = verify_plan(shape, w, DEFAULTS.finger_radius, config=VerifierConfig())
@@ -254,13 +296,26 @@ def report(rows: list[dict[str, object]], argv: list[str], options: ScreenOption
         "| " + " | ".join(head) + " |",
         "|" + "---|" * len(head),
     ]
+    basins = any("pockets" in r for r in rows)
+    if basins:
+        head.insert(5, "survival screen: pockets (grid poses), largest")
+        lines[-2] = "| " + " | ".join(head) + " |"
+        lines[-1] = "|" + "---|" * len(head)
+        lines[2] += (f" Survival screen (`--basins`): grid ±{BASIN_GRID_KW['xy'] * 1e3:g} mm at "
+                     f"{BASIN_GRID_KW['xy_step'] * 1e3:g} mm, {BASIN_GRID_KW['thetas']} orientations; a "
+                     "pocket is a piece of the still-free poses that the closing squeezes to nothing away "
+                     "from the goal (`certifier.planners.basins`).")
     for r in rows:
         screen = f"{r['jammed']} / {r['at_goal']} / {r['other']} of {r['poses']}"
         segs = ", ".join(str(s) for s in r["jam_segments"]) or "–"
-        lines.append("| " + " | ".join(str(v) for v in (
-            r["shape"], r["candidate"], r["fingers"], screen, segs, r.get("invariance", "–"),
-            r.get("convergence", "–"), r.get("observability", "–"), str(r.get("why", "–")).replace("|", "/"),
-            r.get("verify_s", "–"), r.get("entry", "–"))) + " |")
+        cells = [r["shape"], r["candidate"], r["fingers"], screen, segs, r.get("invariance", "–"),
+                 r.get("convergence", "–"), r.get("observability", "–"),
+                 str(r.get("why", "–")).replace("|", "/"),
+                 r.get("verify_s", "–"), r.get("entry", "–")]
+        if basins:
+            cells.insert(5, f"{r['pockets']} ({r['pocket_poses']}), {r['largest_pocket']}" if "pockets" in r
+                         else "–")
+        lines.append("| " + " | ".join(str(v) for v in cells) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -269,13 +324,14 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m scripts.bench.orient", description=__doc__.split("\n\n")[0])
     p.add_argument("--verify", action="store_true", help="also run the verifier on every candidate")
     p.add_argument("--shapes", nargs="*", default=None, help="only these shapes")
+    p.add_argument("--basins", action="store_true", help="also run the survival screen on every candidate")
     p.add_argument("--poses", type=int, default=ScreenOptions.poses, help="screen poses per candidate")
     p.add_argument("--doc", default=None, help="write the markdown report here")
     args = p.parse_args(argv)
     if args.poses < 1:
         p.error("--poses must be >= 1")
     options = ScreenOptions(poses=args.poses)
-    rows = run(args.verify, options, args.shapes)
+    rows = run(args.verify, options, args.shapes, args.basins)
     if args.doc:
         atomic_write(Path(args.doc), report(rows, list(sys.argv[1:] if argv is None else argv), options))
         print(f"wrote {args.doc}")
