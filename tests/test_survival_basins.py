@@ -26,11 +26,25 @@ def test_survival_screen_passes_the_square_ring_certified_from_every_orientation
     assert res.summary().startswith("no pocket")
 
 
+def test_survival_screen_finds_pockets_of_a_five_finger_ring_on_the_square() -> None:
+    # five evenly spaced fingers on a four-fold shape: the verifier certifies none of these rings
+    sq = get_shape("square")
+    w, _ = ray_ring_plan(sq, 5, R, 0.0, 3, 1, RingOptions(), 1e-3)
+    res = survival_basins(sq, w, R, COARSE)
+    assert len(res.pockets) >= 4
+    # the pockets come in the square's quarter-turn copies, born at the same instant
+    first = max(res.pockets, key=lambda b: b.size)
+    copies = [b for b in res.pockets if b.level == first.level and b.size == first.size]
+    turns = sorted(round(math.degrees(b.pose[2] - first.pose[2])) % 360 for b in copies)
+    assert turns == [0, 90, 180, 270]
+
+
+@pytest.mark.slow
 def test_survival_screen_finds_the_T_pocket_the_verifier_crushes() -> None:
     # the verifier refutes this ring: a component near 168° is crushed at segment 2, s = 0.94
     t = get_shape("T")
     w, _ = ray_ring_plan(t, 6, R, 0.0, 3, 1, RingOptions(), 1e-3)
-    res = survival_basins(t, w, R, COARSE)
+    res = survival_basins(t, w, R, ScreenGrid(xy=30e-3, xy_step=2e-3, thetas=120))
     flipped = [b for b in res.pockets
                if abs(abs(b.pose[2]) - math.pi) < math.radians(25) and 2 < b.level < 3.2]
     assert flipped and max(b.size for b in flipped) > 100
@@ -86,7 +100,9 @@ def test_orient_report_adds_the_survival_column_only_when_screened() -> None:
            "jam_segments": []}
     plain = report([row], [], ScreenOptions())
     assert "survival screen" not in plain
-    text = report([{**row, "pockets": 2, "pocket_poses": 40, "largest_pocket": "175° at t=2.90 (30 poses)"}],
-                  ["--basins"], ScreenOptions())
-    assert "| survival screen: pockets (grid poses), largest |" in text
-    assert "| T | x | 6 | 0 / 1 / 2 of 3 | – | 2 (40), 175° at t=2.90 (30 poses) |" in text
+    screened = {**row, "pockets": 2, "pocket_poses": 40, "largest_pocket": "175° at t=2.90 (30 poses)",
+                "near_turn": 0.75}
+    text = report([screened], ["--basins"], ScreenOptions())
+    col = "survival screen: pockets (grid poses), largest; share within 10° of a turn by k·360°/N"
+    assert f"| {col} |" in text
+    assert "| T | x | 6 | 0 / 1 / 2 of 3 | – | 2 (40), 175° at t=2.90 (30 poses); 75% |" in text

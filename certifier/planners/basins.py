@@ -65,13 +65,16 @@ class Birth:
     """One piece of the squeezed set: born (closed to nothing) at plan time ``level``, merged into
     an older piece at plan time ``merge`` (going back in time; None: never, the oldest piece); a
     grid pose where it closes, its largest size (grid poses) while separate, and whether it holds
-    a goal pose (within ``ScreenGrid.goal_tol`` modulo the symmetry) while separate."""
+    a goal pose (within ``ScreenGrid.goal_tol`` modulo the symmetry) while separate, and whether it
+    reaches the grid's edge then."""
 
     level: float
     merge: float | None
     pose: tuple[float, float, float]
     size: int
     goal: bool
+    #: Whether the piece reaches the grid's x or y edge while separate (its maximum may lie beyond).
+    edge: bool = False
 
 
 @dataclass(frozen=True)
@@ -90,8 +93,13 @@ class BasinScreen:
 
     @property
     def pockets(self) -> tuple[Birth, ...]:
-        """The births that are not the goal's: pieces the closing crushes."""
-        return tuple(b for b in self.births if not b.goal)
+        """The births that are not the goal's and lie inside the grid: pieces the closing crushes."""
+        return tuple(b for b in self.births if not b.goal and not b.edge)
+
+    @property
+    def edge_births(self) -> tuple[Birth, ...]:
+        """The births that are not the goal's and reach the grid's edge (undecided by the screen)."""
+        return tuple(b for b in self.births if not b.goal and b.edge)
 
     def summary(self) -> str:
         """One line: pockets (θ of each, degrees, and their levels), survivors, edge."""
@@ -105,6 +113,8 @@ class BasinScreen:
         tail = ""
         if self.survivors:
             tail = f"; {self.survivors_off_goal} of {self.survivors} survivors off the goal"
+        edge = len(self.edge_births)
+        tail += f"; {edge} more at the grid edge" if edge else ""
         return head + tail + ("; initial component reaches the grid edge" if self.open_edge else "")
 
 
@@ -183,6 +193,9 @@ def survival_basins(shape: Shape, waypoints: np.ndarray, radius: float, grid: Sc
     turn = 2 * math.pi / group.order
     dtheta = np.abs((gt + turn / 2) % turn - turn / 2)
     goal_mask = (np.hypot(gx, gy) <= grid.goal_tol[0]) & (dtheta <= grid.goal_tol[1])
+    edge_mask = np.zeros(sig.shape, dtype=bool)
+    edge_mask[[0, -1]] = True
+    edge_mask[:, [0, -1]] = True
     levels = np.unique(sig[sig >= 0])[::-1]
     level_index = {float(v): i for i, v in enumerate(levels)}
     active: list[dict] = []  # births: representative cell, level, merge level, largest size, goal
@@ -190,6 +203,7 @@ def survival_basins(shape: Shape, waypoints: np.ndarray, radius: float, grid: Sc
         lab, n = _label(sig >= v)
         sizes = np.bincount(lab.ravel(), minlength=n + 1)
         goal_labels = set(np.unique(lab[goal_mask]).tolist()) - {0}
+        edge_labels = set(np.unique(lab[edge_mask]).tolist()) - {0}
         owners: dict[int, list[dict]] = {}
         for b in active:
             if b["merge"] is None:
@@ -199,11 +213,13 @@ def survival_basins(shape: Shape, waypoints: np.ndarray, radius: float, grid: Sc
             if not members:
                 cells = np.argwhere((lab == c) & (sig == v))
                 rep = tuple(int(i) for i in cells[0])
-                members = [{"rep": rep, "level": float(v), "merge": None, "size": 0, "goal": False}]
+                members = [{"rep": rep, "level": float(v), "merge": None, "size": 0, "goal": False,
+                            "edge": False}]
                 active += members
             members.sort(key=lambda b: -b["level"])
             members[0]["size"] = int(sizes[c])
             members[0]["goal"] = members[0]["goal"] or c in goal_labels
+            members[0]["edge"] = members[0]["edge"] or c in edge_labels
             for b in members[1:]:
                 b["merge"] = float(v)
     births = []
@@ -213,7 +229,7 @@ def survival_basins(shape: Shape, waypoints: np.ndarray, radius: float, grid: Sc
             continue
         i, j, t = b["rep"]
         births.append(Birth(b["level"], b["merge"], (float(xs[i]), float(xs[j]), float(th[t])), b["size"],
-                            bool(b["goal"])))
+                            bool(b["goal"]), bool(b["edge"])))
     surv = np.argwhere(sig > end)
     off = int(np.sum(~goal_mask[tuple(surv.T)])) if len(surv) else 0
     return BasinScreen(tuple(births), int(initial.sum()), open_edge, len(surv), off, end)

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import itertools
+import json
 import math
 import sys
 import time
@@ -231,7 +232,7 @@ def entry_summary(shape: Shape, w: np.ndarray, radius: float, witness: dict | No
 
 
 #: The survival screen's grid in this benchmark (coarser than the default: seconds per candidate).
-BASIN_GRID_KW = {"xy": 20e-3, "xy_step": 2e-3, "thetas": 120}
+BASIN_GRID_KW = {"xy": 30e-3, "xy_step": 2e-3, "thetas": 120}
 
 
 def basin_summary(shape: Shape, w: np.ndarray, radius: float) -> dict[str, object]:
@@ -242,16 +243,24 @@ def basin_summary(shape: Shape, w: np.ndarray, radius: float) -> dict[str, objec
     pk = sorted(res.pockets, key=lambda b: -b.size)
     big = "–" if not pk else (f"{math.degrees(pk[0].pose[2]):.0f}° at t={pk[0].level:.2f} "
                               f"({pk[0].size} poses)")
-    return {"pockets": len(pk), "pocket_poses": sum(b.size for b in pk), "largest_pocket": big,
+    turn = 2 * math.pi / w.shape[1]  # the evenly spaced ring's turn
+    near = sum(b.size for b in pk if abs((b.pose[2] + turn / 2) % turn - turn / 2) <= math.radians(10))
+    total = sum(b.size for b in pk)
+    return {"pockets": len(pk), "pocket_poses": total, "largest_pocket": big,
+            "near_turn": None if not total else near / total, "edge_births": len(res.edge_births),
             "basin_poses": res.initial_poses, "goal_births": len(res.births) - len(pk)}
 
 
 def run(verify: bool, options: ScreenOptions, shapes: list[str] | None,
-        basins: bool = False) -> list[dict[str, object]]:
-    """Screen (and verify) every candidate, in order."""
+        basins: bool = False, time_limit: float = math.inf) -> list[dict[str, object]]:
+    """Screen (and verify) every candidate, in order; ``time_limit``: wall-clock seconds per
+    verification (:class:`certifier.verify.limits.VerificationLimit`; reached: UNKNOWN)."""
     from certifier.constants import DEFAULTS
+    from certifier.verify.limits import VerificationLimit
     from certifier.verify.plan import verify_plan
     from certifier.verify.types import VerifierConfig
+
+    limit = None if math.isinf(time_limit) else VerificationLimit(seconds=time_limit)
 
     rows = []
     for c in closings():
@@ -267,7 +276,7 @@ def run(verify: bool, options: ScreenOptions, shapes: list[str] | None,
             row.update(basin_summary(shape, w, DEFAULTS.finger_radius))
         if verify:
             t0 = time.perf_counter()
-            res = verify_plan(shape, w, DEFAULTS.finger_radius, config=VerifierConfig())
+            res = verify_plan(shape, w, DEFAULTS.finger_radius, config=VerifierConfig(), limit=limit)
             row.update({"invariance": res.invariance.verdict.value,
                         "convergence": res.convergence.verdict.value,
                         "observability": res.observability.verdict.value,
@@ -298,13 +307,15 @@ def report(rows: list[dict[str, object]], argv: list[str], options: ScreenOption
     ]
     basins = any("pockets" in r for r in rows)
     if basins:
-        head.insert(5, "survival screen: pockets (grid poses), largest")
+        head.insert(5, "survival screen: pockets (grid poses), largest; share within 10° of a turn "
+                    "by k·360°/N")
         lines[-2] = "| " + " | ".join(head) + " |"
         lines[-1] = "|" + "---|" * len(head)
         lines[2] += (f" Survival screen (`--basins`): grid ±{BASIN_GRID_KW['xy'] * 1e3:g} mm at "
                      f"{BASIN_GRID_KW['xy_step'] * 1e3:g} mm, {BASIN_GRID_KW['thetas']} orientations; a "
                      "pocket is a piece of the still-free poses that the closing squeezes to nothing away "
-                     "from the goal (`certifier.planners.basins`).")
+                     "from the goal (`certifier.planners.basins`); pieces that reach the grid's x or y edge "
+                     "are counted apart (undecided by the screen).")
     for r in rows:
         screen = f"{r['jammed']} / {r['at_goal']} / {r['other']} of {r['poses']}"
         segs = ", ".join(str(s) for s in r["jam_segments"]) or "–"
@@ -313,8 +324,10 @@ def report(rows: list[dict[str, object]], argv: list[str], options: ScreenOption
                  str(r.get("why", "–")).replace("|", "/"),
                  r.get("verify_s", "–"), r.get("entry", "–")]
         if basins:
-            cells.insert(5, f"{r['pockets']} ({r['pocket_poses']}), {r['largest_pocket']}" if "pockets" in r
-                         else "–")
+            share = r.get("near_turn")
+            edge = f"; {r['edge_births']} more at the grid edge" if r.get("edge_births") else ""
+            cells.insert(5, (f"{r['pockets']} ({r['pocket_poses']}), {r['largest_pocket']}; "
+                             + ("–" if share is None else f"{share:.0%}") + edge) if "pockets" in r else "–")
         lines.append("| " + " | ".join(str(v) for v in cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -325,13 +338,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--verify", action="store_true", help="also run the verifier on every candidate")
     p.add_argument("--shapes", nargs="*", default=None, help="only these shapes")
     p.add_argument("--basins", action="store_true", help="also run the survival screen on every candidate")
+    p.add_argument("--time-limit", type=float, default=math.inf,
+                   help="wall-clock seconds per verification (default: none; reached: UNKNOWN)")
     p.add_argument("--poses", type=int, default=ScreenOptions.poses, help="screen poses per candidate")
     p.add_argument("--doc", default=None, help="write the markdown report here")
+    p.add_argument("--json", default=None, help="also write the rows as JSON here")
     args = p.parse_args(argv)
-    if args.poses < 1:
-        p.error("--poses must be >= 1")
+    if args.poses < 1 or not args.time_limit > 0:
+        p.error("--poses must be >= 1 and --time-limit positive")
     options = ScreenOptions(poses=args.poses)
-    rows = run(args.verify, options, args.shapes, args.basins)
+    rows = run(args.verify, options, args.shapes, args.basins, args.time_limit)
+    if args.json:
+        atomic_write(Path(args.json), json.dumps(rows, indent=1))
     if args.doc:
         atomic_write(Path(args.doc), report(rows, list(sys.argv[1:] if argv is None else argv), options))
         print(f"wrote {args.doc}")
