@@ -8,8 +8,10 @@ evaluates the certified expert in each variant's evaluation environment on the s
 episodes (``expert`` does that alone). ``diagnose`` measures why plain RL finds no success
 (exploration crushes, reward scale); ``cross`` evaluates the residual models and the expert with and
 without the friction perturbation; ``outcomes`` records how the plain agents' evaluation episodes
-end; ``entropy`` sets SAC's entropy bonus beside the task's rewards; ``compare`` runs the goal-grasp
-models and the expert in the evaluation harness (:mod:`scripts.learning_compare`). ``report`` merges
+end; ``entropy`` sets SAC's entropy bonus beside the task's rewards; ``critic`` SAC's value of
+stopping at the goal grasp beside what stopping earns (:mod:`scripts.learning_critic`); ``compare``
+runs the goal-grasp models and the expert in the evaluation harness
+(:mod:`scripts.learning_compare`). ``report`` merges
 the records of ``--out`` and ``--trials`` into the archive in git (:mod:`scripts.learning_records`)
 and writes the figure and the generated part of the page from the archive alone.
 """
@@ -602,6 +604,10 @@ ENTROPY_SAMPLES = 256
 ENTROPY_EPISODES = 10
 
 
+#: The SAC variants on the square's goal-grasp task (``entropy`` and ``critic`` read their models).
+SAC_GOAL = ("sac-goal", *(n for n, (algo, _, _) in RETUNED_ALGOS.items() if algo == "sac"))
+
+
 def _sac_alpha(model: Any) -> float:
     """The entropy coefficient of an SB3 SAC model as it stands (learned or fixed)."""
     if model.log_ent_coef is not None:
@@ -661,7 +667,7 @@ def sac_entropy(out: Path, plan: str = "largest") -> list[dict[str, Any]]:
     single_threaded_torch()
     seeds = list(range(EVAL_SEED0, EVAL_SEED0 + ENTROPY_EPISODES))
     rows = []
-    for v in ("sac-goal", *(n for n, (algo, _, _) in RETUNED_ALGOS.items() if algo == "sac")):
+    for v in SAC_GOAL:
         spec = VARIANTS[v][1]
         cert = load_certificate(spec.shape, None, plan)
         env = rl_env_factories(spec, cert)[0]()
@@ -1110,11 +1116,13 @@ def report(out: Path, doc: Path, figure: Path, archive: Path | None = MIP_ARCHIV
     )
     diag = (out / "diagnosis.md").read_text() if (out / "diagnosis.md").is_file() else ""
     from scripts.learning_compare import COMPARE_FILE, compare_section
+    from scripts.learning_critic import CRITIC_FILE, critic_table
     from scripts.learning_records import RECORD_KEYS, merge_rows
 
     compared = merge_rows(read_rows(out / COMPARE_FILE), [], RECORD_KEYS[COMPARE_FILE])
     text = diag + TEMPLATE.format(
-        cross=_cross_table(out) + _plain_table(out) + _entropy_table(out) + _privileged_table(out)
+        cross=_cross_table(out) + _plain_table(out) + _entropy_table(out)
+        + critic_table(read_rows(out / CRITIC_FILE)) + _privileged_table(out)
         + _straight_table(out)
         + trials_section(out / TRIALS_DIR) + compare_section(compared),
         pooled=pooled,
@@ -1131,7 +1139,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m scripts.learning", description=__doc__.splitlines()[0])
     p.add_argument("command",
                    choices=("run", "expert", "diagnose", "straight", "cross", "outcomes", "compare",
-                            "entropy", "report"))
+                            "entropy", "critic", "report"))
     p.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=list(VARIANTS))
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     p.add_argument("--out", type=Path, default=DEFAULT_OUT)
@@ -1179,6 +1187,12 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.command == "entropy":
         for r in sac_entropy(args.out, args.plan):
+            print(json.dumps(r))
+        return 0
+    if args.command == "critic":
+        from scripts.learning_critic import critic
+
+        for r in critic(args.out, {v: VARIANTS[v][1] for v in SAC_GOAL}, args.plan):
             print(json.dumps(r))
         return 0
     if args.command == "diagnose":

@@ -25,6 +25,7 @@ RECORD_KEYS: dict[str, tuple[str, ...]] = {
     "compare.jsonl": ("variant", "seed", "agent", "pose_set"),
     "straight.jsonl": ("variant",),
     "entropy.jsonl": ("variant", "model"),
+    "critic.jsonl": ("variant", "model"),
 }
 #: Text records copied as they are (the newest replaces the archived one).
 TEXT_FILES = ("diagnosis.md",)

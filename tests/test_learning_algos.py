@@ -94,3 +94,35 @@ def test_entropy_sets_the_untrained_sac_bonus_beside_the_task_rewards(tmp_path):
         assert r["reward_straight"] > 0 > r["reward_still"]
     assert read_rows(tmp_path / "entropy.jsonl") == rows
     assert "| sac-goal-lowent | untrained | 0.01 |" in learning._entropy_table(tmp_path)
+
+
+def test_critic_sets_sacs_values_beside_the_returns_of_its_action_and_of_stopping(tmp_path):
+    """``critic`` writes one row per saved SAC model with finite critic values and returns, counts
+    within its episodes and a table row; its "stop" replay repeats an episode exactly when the
+    prefix is the whole episode (the measurement relies on the environment being deterministic)."""
+    import math
+
+    import numpy as np
+    from stable_baselines3 import SAC
+
+    from agents.learn.train import EVAL_SEED0, rl_env_factories
+    from scripts import learning_critic
+
+    spec = learning.VARIANTS["sac-goal-lowent"][1]
+    cert = load_certificate(spec.shape, None, "largest")
+    env = rl_env_factories(spec, cert)[0]()
+    d = tmp_path / "models" / "sac-goal-lowent" / "seed0" / spec.shape / spec.name
+    SAC("MlpPolicy", env, seed=0, device="cpu", policy_kwargs={"net_arch": [8, 8]}).save(d / "model.zip")
+    rows = learning_critic.critic(tmp_path, {"sac-goal-lowent": spec})
+    assert [(r["variant"], r["model"], r["episodes"]) for r in rows] == [
+        ("sac-goal-lowent", "seed0", learning_critic.CRITIC_EPISODES)]
+    r = rows[0]
+    assert all(math.isfinite(r[k]) for k in ("q_policy", "q_stop", "return_policy", "return_stop"))
+    assert 0 <= r["reached_success"] <= r["episodes"] and 0 <= r["stop_success"] <= r["episodes"]
+    assert read_rows(tmp_path / learning_critic.CRITIC_FILE) == rows
+    assert "| sac-goal-lowent | seed0 |" in learning_critic.critic_table(rows)
+    agent = SB3Agent.load(d / "model.zip", int(cert.n_fingers), 1, "sac", "sac")
+    ep = learning_critic._episode(env, EVAL_SEED0, agent.act)
+    replay = learning_critic._episode(env, EVAL_SEED0, lambda _o: np.zeros((4, 2), np.float32),
+                                      prefix=ep["actions"])
+    assert replay["rewards"] == ep["rewards"] and replay["success"] == ep["success"]

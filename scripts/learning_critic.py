@@ -1,0 +1,146 @@
+"""SAC's critic at the goal grasp: what it expects of stopping there against what stopping earns
+(``python -m scripts.learning critic``; its table in docs/learning.md).
+
+For every trained SAC model of ``OUT/models`` the deterministic policy runs the first
+:data:`CRITIC_EPISODES` final-evaluation episodes in its training environment (the goal-grasp task's
+reward wrappers). At the first state whose object pose passes the success test (else the last state
+an action was taken from) the critic's value of the policy's action and of the zero action (every
+finger stays) is set beside the discounted return that follows each: the policy's own rest of the
+episode, and the same episode replayed up to that state and then held still. A critic that values
+stopping as low as pushing on, where stopping earns more, has never seen the stop tried there.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+#: Records of ``critic`` and the episodes (the first final-evaluation seeds) per model.
+CRITIC_FILE = "critic.jsonl"
+CRITIC_EPISODES = 10
+
+
+def _q(model: Any, obs: np.ndarray, action: np.ndarray) -> float:
+    """The smaller of SAC's twin critics at (``obs``, ``action``), the value its targets use."""
+    import torch
+
+    o = torch.as_tensor(np.asarray(obs, np.float32)[None])
+    a = torch.as_tensor(np.asarray(action, np.float32).reshape(1, -1))
+    with torch.no_grad():
+        return float(torch.min(torch.cat(model.critic(o, a), dim=1)))
+
+
+def _episode(env: Any, seed: int, act: Any, prefix: list[np.ndarray] | None = None) -> dict[str, list]:
+    """One episode reset with ``seed``: the actions of ``prefix`` first (if given), then ``act(obs)``
+    until it ends; its observations acted on, actions, rewards and per-step success."""
+    obs, _ = env.reset(seed=seed)
+    out: dict[str, list] = {"obs": [], "actions": [], "rewards": [], "success": []}
+    done, k = False, 0
+    while not done:
+        a = prefix[k] if prefix is not None and k < len(prefix) else act(obs)
+        out["obs"].append(obs)
+        out["actions"].append(np.asarray(a, np.float32))
+        obs, r, te, tr, info = env.step(a)
+        out["rewards"].append(float(r))
+        out["success"].append(bool(info["is_success"]))
+        done, k = te or tr, k + 1
+    return out
+
+
+def _discounted(rewards: list[float], gamma: float) -> float:
+    return float(sum(r * gamma**i for i, r in enumerate(rewards)))
+
+
+def critic_rows(variant: str, spec: Any, cert: Any, models: list[Path], seeds: list[int]) -> list[dict]:
+    """One row per SAC model file of ``models`` (``.../seedK/SHAPE/AGENT/model.zip``) of ``variant``
+    (its TrainSpec ``spec``, certificate ``cert``), over the episodes reset with ``seeds``."""
+    from agents.learn.ppo import SB3Agent
+    from agents.learn.train import rl_env_factories
+
+    env = rl_env_factories(spec, cert)[0]()
+    n = int(cert.n_fingers)
+    still = np.zeros((n, 2), np.float32)
+
+    def hold(_obs: Any) -> np.ndarray:
+        return still
+
+    rows = []
+    for path in models:
+        agent = SB3Agent.load(path, n, 1, variant, "sac")
+        model, gamma = agent.model, float(agent.model.gamma)
+        acc: dict[str, list[float]] = {k: [] for k in ("q_policy", "q_stop", "return_policy", "return_stop",
+                                                       "step", "policy_step_norm")}
+        reached = stop_success = 0
+        for s in seeds:
+            ep = _episode(env, s, agent.act)
+            # the state after step j is observation j + 1; the policy acts on it at step j + 1
+            k = next((j + 1 for j, ok in enumerate(ep["success"]) if ok and j + 1 < len(ep["obs"])),
+                     len(ep["obs"]) - 1)
+            reached += any(ep["success"])
+            held = _episode(env, s, hold, prefix=ep["actions"][:k])
+            stop_success += held["success"][-1]
+            obs, a = ep["obs"][k], ep["actions"][k]
+            acc["q_policy"].append(_q(model, obs, a))
+            acc["q_stop"].append(_q(model, obs, still))
+            acc["return_policy"].append(_discounted(ep["rewards"][k:], gamma))
+            acc["return_stop"].append(_discounted(held["rewards"][k:], gamma))
+            acc["step"].append(k)
+            acc["policy_step_norm"].append(float(np.linalg.norm(a.reshape(n, 2), axis=1).max()))
+        rows.append({"variant": variant, "model": path.parts[-4], "episodes": len(seeds),
+                     "reached_success": reached, "stop_success": stop_success,
+                     **{k: round(float(np.mean(v)), 3) for k, v in acc.items()},
+                     "certificate_digest": cert.digest()})
+    return rows
+
+
+def critic_table(rows: list[dict]) -> str:
+    """The markdown section of ``critic`` rows ("" without rows)."""
+    if not rows:
+        return ""
+    lines = ["| variant | model | episodes that reached a success state | step | policy's largest finger "
+             "step (of the speed limit) | critic: policy's action | return: policy's | critic: stop "
+             "| return: stop, then hold | success after the stop |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    lines += [f"| {r['variant']} | {r['model']} | {r['reached_success']}/{r['episodes']} | {r['step']:.1f} | "
+              f"{r['policy_step_norm']:.2f} | {r['q_policy']:.2f} | {r['return_policy']:.2f} | "
+              f"{r['q_stop']:.2f} | {r['return_stop']:.2f} | {r['stop_success']}/{r['episodes']} |"
+              for r in rows]
+    return CRITIC_TEXT.format(table="\n".join(lines), n=CRITIC_EPISODES)
+
+
+CRITIC_TEXT = """
+### SAC's critic at the goal grasp
+
+`python -m scripts.learning critic`: every trained SAC model's deterministic policy on the first
+{n} final-evaluation episodes in its training environment (the task's reward wrappers). At the
+first state that passes the success test (else the last state acted on; "step": its mean index),
+the critic's value (the smaller of the twin critics) of the policy's action and of the zero action
+("stop": every finger stays), beside the discounted return that actually follows each: the
+policy's own rest of the episode, and the episode replayed to that state and then held still.
+Means over the episodes.
+
+{table}
+"""
+
+
+def critic(out: Path, specs: dict[str, Any], plan: str = "largest") -> list[dict]:
+    """:func:`critic_rows` for every trained model in ``OUT/models`` of the SAC variants ``specs``
+    (name -> TrainSpec); writes ``OUT/critic.jsonl`` and returns its rows."""
+    from agents.evaluate import load_certificate
+    from agents.learn import single_threaded_torch
+    from agents.learn.train import EVAL_SEED0
+    from scripts.learning_records import write_rows
+
+    single_threaded_torch()
+    seeds = list(range(EVAL_SEED0, EVAL_SEED0 + CRITIC_EPISODES))
+    rows = []
+    for v, spec in specs.items():
+        if spec.algo != "sac":
+            raise ValueError(f"{v}: critic reads SAC's Q-function; {v} is {spec.algo}")
+        models = sorted((out / "models" / v).glob(f"seed*/{spec.shape}/{spec.name}/model.zip"))
+        if models:
+            rows += critic_rows(v, spec, load_certificate(spec.shape, None, plan), models, seeds)
+    write_rows(out / CRITIC_FILE, rows)
+    return rows
