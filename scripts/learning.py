@@ -9,7 +9,8 @@ episodes (``expert`` does that alone). ``diagnose`` measures why plain RL finds 
 (exploration crushes, reward scale); ``cross`` evaluates the residual models and the expert with and
 without the friction perturbation; ``outcomes`` records how the plain agents' evaluation episodes
 end; ``entropy`` sets SAC's entropy bonus beside the task's rewards; ``critic`` SAC's value of
-stopping at the goal grasp beside what stopping earns (:mod:`scripts.learning_critic`); ``compare``
+stopping at the goal grasp beside what stopping earns, ``noise`` what exploration noise does there
+(:mod:`scripts.learning_critic`); ``compare``
 runs the goal-grasp models and the expert in the evaluation harness
 (:mod:`scripts.learning_compare`). ``report`` merges
 the records of ``--out`` and ``--trials`` into the archive in git (:mod:`scripts.learning_records`)
@@ -204,11 +205,14 @@ OTHER_ALGOS: dict[str, tuple[str, int]] = {
     "recurrentppo": ("hyperparams/recurrentppo_goal.yml", 100_000),
 }
 OTHER_ALGO_SHAPES = ("square", "T")
-#: The second round of SAC and RecurrentPPO on the same task (``NAME`` on the square, ``NAME-T`` on the
-#: T): NAME -> (algorithm, hyperparameters, steps); why these settings: docs/learning.md.
+#: The second and third rounds of SAC and RecurrentPPO on the same task (``NAME`` on the square,
+#: ``NAME-T`` on the T): NAME -> (algorithm, hyperparameters, steps); why these settings:
+#: docs/learning.md.
 RETUNED_ALGOS: dict[str, tuple[str, str, int]] = {
     "sac-goal-lowent": ("sac", "hyperparams/sac_goal_lowent.yml", 100_000),
     "recurrentppo-goal-200k": ("recurrentppo", "hyperparams/recurrentppo_goal.yml", 200_000),
+    "recurrentppo-goal-lowstd": ("recurrentppo", "hyperparams/recurrentppo_goal_lowstd.yml", 200_000),
+    "sac-goal-norm": ("sac", "hyperparams/sac_goal_norm.yml", 100_000),
 }
 
 
@@ -678,16 +682,18 @@ def sac_entropy(out: Path, plan: str = "largest") -> list[dict[str, Any]]:
         scale = {"reward_straight": round(float(np.mean(straight)), 3),
                  "reward_still": round(float(np.mean(still)), 3)}
         hp = load_hyperparams("sac", ENV_ID, spec.hyperparams)
-        if hp.normalize is not None:
-            raise ValueError(f"{v}: entropy reads the actor on raw observations; {spec.hyperparams} "
-                             "normalises them")
+        # the untrained actor reads raw observations (a fresh VecNormalize passes them unchanged), a
+        # trained one what its VecNormalize statistics make of them
         untrained = algo_class("sac")(hp.policy, env, seed=0, device="cpu",
                                       policy_kwargs=hp.policy_kwargs or None, **hp.algo_kwargs)
         first = [env.reset(seed=s)[0] for s in seeds]
         models = [("untrained", untrained, first)]
         for path in sorted((out / "models" / v).glob(f"seed*/{spec.shape}/{spec.name}/model.zip")):
             agent = SB3Agent.load(path, int(cert.n_fingers), 1, v, "sac")
-            models.append((path.parts[-4], agent.model, _episodes(env, agent, seeds)[0]))
+            seen = _episodes(env, agent, seeds)[0]
+            if agent.normalizer is not None:
+                seen = [agent.normalizer.normalize_obs(o) for o in seen]
+            models.append((path.parts[-4], agent.model, seen))
         for name, model, observations in models:
             alpha, nlp = _sac_alpha(model), _neg_log_prob(model, observations)
             rows.append({"variant": v, "model": name, "ent_coef": round(alpha, 4),
@@ -1116,13 +1122,14 @@ def report(out: Path, doc: Path, figure: Path, archive: Path | None = MIP_ARCHIV
     )
     diag = (out / "diagnosis.md").read_text() if (out / "diagnosis.md").is_file() else ""
     from scripts.learning_compare import COMPARE_FILE, compare_section
-    from scripts.learning_critic import CRITIC_FILE, critic_table
+    from scripts.learning_critic import CRITIC_FILE, NOISE_FILE, critic_table, noise_table
     from scripts.learning_records import RECORD_KEYS, merge_rows
 
     compared = merge_rows(read_rows(out / COMPARE_FILE), [], RECORD_KEYS[COMPARE_FILE])
     text = diag + TEMPLATE.format(
         cross=_cross_table(out) + _plain_table(out) + _entropy_table(out)
-        + critic_table(read_rows(out / CRITIC_FILE)) + _privileged_table(out)
+        + critic_table(read_rows(out / CRITIC_FILE)) + noise_table(read_rows(out / NOISE_FILE))
+        + _privileged_table(out)
         + _straight_table(out)
         + trials_section(out / TRIALS_DIR) + compare_section(compared),
         pooled=pooled,
@@ -1139,7 +1146,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m scripts.learning", description=__doc__.splitlines()[0])
     p.add_argument("command",
                    choices=("run", "expert", "diagnose", "straight", "cross", "outcomes", "compare",
-                            "entropy", "critic", "report"))
+                            "entropy", "critic", "noise", "report"))
     p.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=list(VARIANTS))
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     p.add_argument("--out", type=Path, default=DEFAULT_OUT)
@@ -1193,6 +1200,12 @@ def main(argv: list[str] | None = None) -> int:
         from scripts.learning_critic import critic
 
         for r in critic(args.out, {v: VARIANTS[v][1] for v in SAC_GOAL}, args.plan):
+            print(json.dumps(r))
+        return 0
+    if args.command == "noise":
+        from scripts.learning_critic import goal_noise
+
+        for r in goal_noise(args.out, VARIANTS["ppo-goal"][1], args.plan):
             print(json.dumps(r))
         return 0
     if args.command == "diagnose":

@@ -8,6 +8,12 @@ an action was taken from) the critic's value of the policy's action and of the z
 finger stays) is set beside the discounted return that follows each: the policy's own rest of the
 episode, and the same episode replayed up to that state and then held still. A critic that values
 stopping as low as pushing on, where stopping earns more, has never seen the stop tried there.
+
+``python -m scripts.learning noise`` measures what exploration noise does at the goal grasp: the
+scripted straight-to-goal policy brings the fingers there, then one step of its (zero) action plus
+Gaussian noise of each standard deviation of :data:`NOISE_STDS` (units of the speed limit, as the
+policies' actions): how often that step ends in the crush guard and how often the state stays a
+success.
 """
 
 from __future__ import annotations
@@ -20,6 +26,13 @@ import numpy as np
 #: Records of ``critic`` and the episodes (the first final-evaluation seeds) per model.
 CRITIC_FILE = "critic.jsonl"
 CRITIC_EPISODES = 10
+#: Records of ``noise``: its standard deviations, episodes (the first final-evaluation seeds), noisy
+#: steps per episode and the seed of its noise.
+NOISE_FILE = "noise.jsonl"
+NOISE_STDS = (0.37, 0.2, 0.1, 0.05)
+NOISE_EPISODES = 20
+NOISE_REPEATS = 10
+NOISE_SEED = 0
 
 
 def _q(model: Any, obs: np.ndarray, action: np.ndarray) -> float:
@@ -82,6 +95,8 @@ def critic_rows(variant: str, spec: Any, cert: Any, models: list[Path], seeds: l
             held = _episode(env, s, hold, prefix=ep["actions"][:k])
             stop_success += held["success"][-1]
             obs, a = ep["obs"][k], ep["actions"][k]
+            if agent.normalizer is not None:  # the critic reads what the policy reads
+                obs = agent.normalizer.normalize_obs(obs)
             acc["q_policy"].append(_q(model, obs, a))
             acc["q_stop"].append(_q(model, obs, still))
             acc["return_policy"].append(_discounted(ep["rewards"][k:], gamma))
@@ -144,3 +159,67 @@ def critic(out: Path, specs: dict[str, Any], plan: str = "largest") -> list[dict
             rows += critic_rows(v, spec, load_certificate(spec.shape, None, plan), models, seeds)
     write_rows(out / CRITIC_FILE, rows)
     return rows
+
+
+def goal_noise(out: Path, spec: Any, plan: str = "largest") -> list[dict]:
+    """One row per standard deviation of :data:`NOISE_STDS` (see the module docstring) in ``spec``'s
+    evaluation environment; writes ``OUT/noise.jsonl`` and returns its rows. The straight-to-goal
+    policy must reach a success state within the episode (``ValueError`` otherwise)."""
+    from agents.evaluate import load_certificate
+    from agents.learn.train import EVAL_SEED0, rl_env_factories
+    from scripts.learning import StraightToGoalGrasp
+    from scripts.learning_records import write_rows
+
+    cert = load_certificate(spec.shape, None, plan)
+    env = rl_env_factories(spec, cert)[1]()
+    straight = StraightToGoalGrasp(cert, env.unwrapped.config)
+    rng = np.random.default_rng(NOISE_SEED)
+    seeds = list(range(EVAL_SEED0, EVAL_SEED0 + NOISE_EPISODES))
+    reach = {}
+    for s in seeds:  # steps until the straight-to-goal policy first reaches a success state
+        ep = _episode(env, s, straight.act)
+        if not any(ep["success"]):
+            raise ValueError(f"the straight-to-goal policy reaches no success state in episode {s}")
+        reach[s] = ep["actions"][: ep["success"].index(True) + 1]
+    rows = []
+    for std in NOISE_STDS:
+        crushed = success = 0
+        for s in seeds:
+            for _ in range(NOISE_REPEATS):
+                obs, _ = env.reset(seed=s)
+                for a in reach[s]:
+                    obs, *_ = env.step(a)
+                noise = rng.normal(0.0, std, (int(cert.n_fingers), 2)).astype(np.float32)
+                *_, info = env.step(straight.act(obs) + noise)
+                crushed += bool(info["crushed"])
+                success += bool(info["is_success"])
+        rows.append({"variant": spec.shape, "std": std, "steps": len(seeds) * NOISE_REPEATS,
+                     "crushed": crushed, "success": success, "certificate_digest": cert.digest()})
+    write_rows(out / NOISE_FILE, rows)
+    return rows
+
+
+def noise_table(rows: list[dict]) -> str:
+    """The markdown section of ``noise`` rows ("" without rows)."""
+    if not rows:
+        return ""
+    lines = ["| shape | noise std (of the speed limit) | noisy steps | crushed | still a success |",
+             "|---|---|---|---|---|"]
+    lines += [f"| {r['variant']} | {r['std']:g} | {r['steps']} | {r['crushed']}/{r['steps']} | "
+              f"{r['success']}/{r['steps']} |" for r in rows]
+    return NOISE_TEXT.format(table="\n".join(lines), n=NOISE_EPISODES, k=NOISE_REPEATS)
+
+
+NOISE_TEXT = """
+### Exploration noise at the goal grasp
+
+`python -m scripts.learning noise`: the scripted straight-to-goal policy brings the fingers to the
+goal grasp (its first success state) in each of the first {n} final-evaluation episodes, then
+takes one step of its own action (what remains of the way, about zero) plus Gaussian noise of the
+given standard deviation per action component, {k} times per episode (seeded): how often that step
+ends in the crush guard, and how often the state after it is still a success. PPO's and
+RecurrentPPO's training noise is such a Gaussian (std `exp(log_std)`; `log_std_init` −1: 0.37,
+−1.6: 0.20).
+
+{table}
+"""

@@ -26,6 +26,7 @@ RECORD_KEYS: dict[str, tuple[str, ...]] = {
     "straight.jsonl": ("variant",),
     "entropy.jsonl": ("variant", "model"),
     "critic.jsonl": ("variant", "model"),
+    "noise.jsonl": ("variant", "std"),
 }
 #: Text records copied as they are (the newest replaces the archived one).
 TEXT_FILES = ("diagnosis.md",)

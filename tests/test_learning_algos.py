@@ -87,8 +87,8 @@ def test_entropy_sets_the_untrained_sac_bonus_beside_the_task_rewards(tmp_path):
     """``entropy`` writes one untrained row per SAC variant whose bonus is α × −log π, with α the
     initial coefficient of its hyperparameters (SB3's 'auto' starts at 1), and renders its table."""
     rows = learning.sac_entropy(tmp_path)
-    assert [r["variant"] for r in rows] == ["sac-goal", "sac-goal-lowent"]
-    assert [r["ent_coef"] for r in rows] == [1.0, 0.01] and {r["model"] for r in rows} == {"untrained"}
+    assert [r["variant"] for r in rows] == ["sac-goal", "sac-goal-lowent", "sac-goal-norm"]
+    assert [r["ent_coef"] for r in rows] == [1.0, 0.01, 0.01] and {r["model"] for r in rows} == {"untrained"}
     for r in rows:
         assert r["neg_log_prob"] > 0 and abs(r["bonus"] - r["ent_coef"] * r["neg_log_prob"]) < 0.01
         assert r["reward_straight"] > 0 > r["reward_still"]
@@ -126,3 +126,17 @@ def test_critic_sets_sacs_values_beside_the_returns_of_its_action_and_of_stoppin
     replay = learning_critic._episode(env, EVAL_SEED0, lambda _o: np.zeros((4, 2), np.float32),
                                       prefix=ep["actions"])
     assert replay["rewards"] == ep["rewards"] and replay["success"] == ep["success"]
+
+
+def test_noise_counts_crushes_and_successes_of_one_noisy_step_at_the_goal_grasp(tmp_path):
+    """``noise`` writes one row per standard deviation and renders its table; a crushed step is
+    never a success."""
+    from scripts import learning_critic
+
+    spec = learning.VARIANTS["ppo-goal"][1]
+    rows = learning_critic.goal_noise(tmp_path, spec)
+    steps = learning_critic.NOISE_EPISODES * learning_critic.NOISE_REPEATS
+    assert [r["std"] for r in rows] == list(learning_critic.NOISE_STDS)
+    assert all(r["steps"] == steps and r["crushed"] + r["success"] <= steps for r in rows)
+    assert read_rows(tmp_path / learning_critic.NOISE_FILE) == rows
+    assert "| square | 0.37 | 200 |" in learning_critic.noise_table(rows)
