@@ -4,9 +4,12 @@
 # hyperparams/sac_goal_lowent.yml (fixed entropy coefficient 0.01) with one change: VecNormalize on
 # the observations (not the rewards, so that the coefficient keeps its scale against them), as PPO
 # and RecurrentPPO have it. The finger positions are divided by the workspace half-width (150 mm),
-# so the 0.3 mm between the goal grasp and a crush is 0.002 of the observation's range; normalised
-# by their running standard deviation the fingers' positions resolve it better. Chosen from
-# one-seed settings trials of 50 k steps (docs/learning.md, "Per-shape settings tried").
+# so the 0.3 mm between the goal grasp and a crush is 0.002 in observation units; normalised
+# by their running standard deviation they span more of the networks' input (the hypothesis this
+# round tested). Of the one-seed settings trials of 50 k steps (docs/learning.md, "Per-shape
+# settings tried"; none succeeded) the only one whose periodic evaluations, once crushing, stopped
+# crushing for a while (40 k steps). The variant runs 50 k steps (scripts/learning.py), not
+# n_timesteps.
 grasp_env/SensorlessGrasp-v0: &grasp-defaults
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'

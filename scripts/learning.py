@@ -212,7 +212,7 @@ RETUNED_ALGOS: dict[str, tuple[str, str, int]] = {
     "sac-goal-lowent": ("sac", "hyperparams/sac_goal_lowent.yml", 100_000),
     "recurrentppo-goal-200k": ("recurrentppo", "hyperparams/recurrentppo_goal.yml", 200_000),
     "recurrentppo-goal-lowstd": ("recurrentppo", "hyperparams/recurrentppo_goal_lowstd.yml", 200_000),
-    "sac-goal-norm": ("sac", "hyperparams/sac_goal_norm.yml", 100_000),
+    "sac-goal-norm": ("sac", "hyperparams/sac_goal_norm.yml", 50_000),
 }
 
 
@@ -1104,8 +1104,9 @@ TRIALS = """
 Runs of `python -m scripts.learning run --variants VARIANT --seeds 0 --set KEY=VALUE ...
 --out out/trials/TAG` (then `outcomes --out out/trials/TAG`), on the same {n} final-evaluation
 episodes, archived in `{archive}/TAG/` (most of them `ppo-goal-SHAPE`; `rppo-300k` is RecurrentPPO's
-longer budget); the chosen per-shape settings are in `hyperparams/ppo_goal_shapes.yml` and their runs
-in the tables above.
+longer budget, `rppo-std02` and the `sac-*` trials the third round of RecurrentPPO and SAC, a trial's
+own zoo file archived beside it as `hyperparams.yml` and resolved in its `train.json`); the chosen
+per-shape settings are in `hyperparams/ppo_goal_shapes.yml` and their runs in the tables above.
 
 {table}
 """
