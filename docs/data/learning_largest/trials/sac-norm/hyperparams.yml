@@ -1,0 +1,15 @@
+grasp_env/SensorlessGrasp-v0: &grasp-defaults
+  n_timesteps: !!float 1e5
+  policy: 'MlpPolicy'
+  n_envs: 1
+  normalize: "dict(norm_obs=True, norm_reward=False)"
+  learning_rate: !!float 3e-4
+  buffer_size: 300000
+  batch_size: 256
+  learning_starts: 1000
+  gamma: 0.99
+  tau: 0.005
+  train_freq: 4
+  gradient_steps: 1
+  ent_coef: 0.01
+  policy_kwargs: "dict(net_arch=[64, 64])"
