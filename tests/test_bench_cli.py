@@ -166,3 +166,16 @@ def test_bench_validate_takes_certificate_files(tmp_path):
     assert certified["episodes"] == "2" and int(certified["successes"]) == 2
     with pytest.raises(SystemExit):
         main(["bench", "validate", "--files", str(cert), "--largest", "--out", str(out)])
+
+
+@pytest.mark.parametrize("name, extra", [("climb", []), ("cagefirst", ["--starts", "1"])])
+def test_bench_set_growth_runs_at_tiny_size(tmp_path, name, extra):
+    """The cage-first and volume-climb benchmarks end to end on the square with a 5 s budget: their
+    JSON and report are written, and the square's shipped set is what the search judged first."""
+    out = tmp_path / name
+    assert main(["bench", name, "--shapes", "square", "--budget", "5", *extra, "--out", str(out),
+                 "--doc", str(out / "doc.md")]) == 0
+    record = json.loads((out / f"bench_{name}.json").read_text())
+    assert [r["shape"] for r in record["rows"]] == ["square"] and record["argv"][:2] == ["--shapes", "square"]
+    assert "| square |" in (out / "doc.md").read_text()
+

@@ -20,6 +20,8 @@ BENCHMARKS = {
     "fidelity": "physics settings on certified episodes that -v0 stops with the crush guard; their cost",
     "executor": "library-build speed-up of 2 workers over 1, per-task overhead of Ray vs the process pool",
     "sets": "largest certified initial sets found by the search, per shape and finger count",
+    "cagefirst": "start cages holding a requested box, connected to the shipped plans (cage first)",
+    "climb": "the volume climb: a plan's start walked outward one verifier-judged finger move at a time",
     "verify": "time of the independent verifier on the shipped certificates, by phase",
     "warmstart": "time to a verified certificate with and without warm starts from the corpus, held out",
 }

@@ -30,6 +30,7 @@ import time
 from collections import Counter
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any
 
 from scripts.bench.sets import TARGET_THETA, TARGET_XY, _write, target_figures
 
@@ -92,6 +93,23 @@ def figures(pose_set) -> SetFigures:  # noqa: ANN001 - a SlicedPoseSet or None
     )
 
 
+def record_outcome(row: Any, res: Any, planner: str, save: str | None) -> None:
+    """Fill ``row``'s ``before`` (the shipped largest set, when the search judged it first),
+    ``after`` and ``after_planner`` from the search result ``res``; with ``save``, write its
+    certificate to ``SAVE/<shape>.json`` when ``planner`` made it."""
+    first = res.trials[0] if res.trials else None
+    if first is not None and first.size is not None:  # the shipped plan, judged by the search
+        from agents.plan_library import largest_plan
+
+        row.before = figures(largest_plan(row.shape).initial_set)
+    if res.certificate is not None:
+        row.after = figures(res.certificate.initial_set)
+        row.after_planner = str(res.certificate.notes.get("planner", ""))
+        if save is not None and planner in row.after_planner:
+            Path(save).mkdir(parents=True, exist_ok=True)
+            res.certificate.to_json(Path(save) / f"{row.shape}.json")
+
+
 def ceiling(row: Row, starts: int, seed: int, es_restarts: int = 0) -> None:
     """The start-cage search and the verifier's caged component of its best placement."""
     from agents.plan_library import largest_plan
@@ -132,17 +150,7 @@ def connect(row: Row, budget: float, save: str | None) -> None:
     row.connect_seconds = time.perf_counter() - t0
     row.candidates = len(res.trials)
     row.planner_cage_scale = planner.cages[0].scale if planner.cages else None
-    first = res.trials[0] if res.trials else None
-    if first is not None and first.size is not None:  # the shipped plan, judged by the search
-        from agents.plan_library import largest_plan
-
-        row.before = figures(largest_plan(row.shape).initial_set)
-    if res.certificate is not None:
-        row.after = figures(res.certificate.initial_set)
-        row.after_planner = str(res.certificate.notes.get("planner", ""))
-        if save is not None and "cagefirst" in row.after_planner:
-            Path(save).mkdir(parents=True, exist_ok=True)
-            res.certificate.to_json(Path(save) / f"{row.shape}.json")
+    record_outcome(row, res, "cagefirst", save)
     keys = ("cagefirst", "pull", "join", "order")
     row.attempts = [
         {"params": {k: v for k, v in a.params.items() if k in keys},

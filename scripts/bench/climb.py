@@ -31,7 +31,7 @@ from collections import Counter
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from scripts.bench.cagefirst import SetFigures, _box, _commit, _f, _kind, _theta, figures
+from scripts.bench.cagefirst import SetFigures, _box, _commit, _f, _kind, _theta, record_outcome
 from scripts.bench.sets import BEFORE, _write
 
 #: The library shapes the benchmark runs by default.
@@ -57,7 +57,7 @@ class Row:
 
 def climb(row: Row, budget: float, save: str | None) -> None:
     """The search with the shipped largest plan as the climb's seed (no growth, no request)."""
-    from agents.plan_library import largest_plan, largest_seed_candidates
+    from agents.plan_library import largest_seed_candidates
     from certifier.geometry import get_shape
     from certifier.planners import PlanRequest
     from certifier.planners.climb import VolumeClimbPlanner
@@ -70,14 +70,7 @@ def climb(row: Row, budget: float, save: str | None) -> None:
                  SearchOptions(time_budget=budget, grow=False, max_candidates=400), progress=True)
     row.seconds = time.perf_counter() - t0
     row.candidates = len(res.trials)
-    if res.trials and res.trials[0].size is not None:
-        row.before = figures(largest_plan(row.shape).initial_set)
-    if res.certificate is not None:
-        row.after = figures(res.certificate.initial_set)
-        row.after_planner = str(res.certificate.notes.get("planner", ""))
-        if save is not None and "climb" in row.after_planner:
-            Path(save).mkdir(parents=True, exist_ok=True)
-            res.certificate.to_json(Path(save) / f"{row.shape}.json")
+    record_outcome(row, res, "climb", save)
     row.walks = [[k, lo, vol * 1e6] for k, lo, vol in planner.rounds]
     row.attempts = [{"round": rnd, "k": k, "volume": None if vol is None else vol * 1e6,
                      "kind": _kind(why), "reason": why[:300]} for rnd, k, vol, why in planner.log]
