@@ -14,7 +14,7 @@ from agents.plan_library import shipped_path
 from certifier.certificate import Certificate
 from certifier.geometry import get_shape
 from certifier.planners import CageFirstOptions, CageFirstPlanner, Candidate, PlanRequest
-from certifier.planners.cagefirst import Attempt, _Order, _postpone, failing_segment, matched, staged
+from certifier.planners.cagefirst import Attempt, CloseOrder, failing_segment, matched, postpone, staged
 from certifier.planners.startcage import (
     StartCageOptions,
     evolve_start_cage,
@@ -91,7 +91,7 @@ def test_staged_moves_groups_in_order_and_matched_minimises_travel() -> None:
     b = 0.5 * a
     w = staged(a, b, None)
     assert w.shape == (2, 4, 2)
-    w = staged(a, b, _Order([(2,), (0,), (1, 3)], 1))
+    w = staged(a, b, CloseOrder([(2,), (0,), (1, 3)], 1))
     assert w.shape == (4, 4, 2)
     np.testing.assert_allclose(w[1], np.array([a[0], a[1], b[2], a[3]]))
     np.testing.assert_allclose(w[2], np.array([b[0], a[1], b[2], a[3]]))
@@ -101,11 +101,11 @@ def test_staged_moves_groups_in_order_and_matched_minimises_travel() -> None:
 
 
 def test_postpone_moves_the_failing_group_last() -> None:
-    order = _Order([(0,), (1,), (2,), (3,)], 3)
-    nxt = _postpone(order, 1, 4)
+    order = CloseOrder([(0,), (1,), (2,), (3,)], 3)
+    nxt = postpone(order, 1, 4)
     assert nxt.groups == [(0,), (2,), (3,), (1,)] and nxt.left == 2
-    assert _postpone(order, 7, 4).groups == [(1,), (2,), (3,), (0,)]  # past the connection: the first
-    assert _postpone(_Order([(0,), (1,)], 1), 0, 2) is None  # no orders left
+    assert postpone(order, 7, 4).groups == [(1,), (2,), (3,), (0,)]  # past the connection: the first
+    assert postpone(CloseOrder([(0,), (1,)], 1), 0, 2) is None  # no orders left
     res = SimpleNamespace(invariance=SimpleNamespace(details={"step": 3}, witness=None))
     assert failing_segment(res) == 3
     assert Attempt({}, 2, None, 3, "x").where == "seed" and Attempt({}, 4, None, 3, "x").where == "connection"

@@ -162,7 +162,7 @@ class CageFirstPlanner:
                         seg = failing_segment(result)
                         if order is None or (seg is not None and seg >= len(prefix) - 1):
                             break  # the seed's part failed: the next schedule (or join) instead
-                        order = _postpone(order, seg, len(prefix) - 1)
+                        order = postpone(order, seg, len(prefix) - 1)
                         if order is None:
                             break
                     if won:
@@ -184,7 +184,7 @@ class CageFirstPlanner:
         travel = np.linalg.norm(start - end, axis=1)
         moving = [int(i) for i in np.argsort(-travel) if travel[i] > STILL]
         if self.options.orders and len(moving) > 1:
-            yield "sequential", _Order([(i,) for i in moving], self.options.orders)
+            yield "sequential", CloseOrder([(i,) for i in moving], self.options.orders)
         if not self.options.pairs or len(moving) < 4 or len(moving) % 2:
             return
         half = len(moving) // 2
@@ -193,10 +193,10 @@ class CageFirstPlanner:
                 continue  # each split once
             rest = tuple(i for i in sorted(moving) if i not in group)
             a, b = sorted((group, rest), key=lambda g: -float(travel[list(g)].sum()))
-            yield "pairs", _Order([a, b], 2)
+            yield "pairs", CloseOrder([a, b], 2)
 
     def _candidate(self, seed: Candidate, w: np.ndarray, cage: StartCage, lam: float, join: int,
-                   schedule: str, order: _Order | None, rnd: int = 0) -> Candidate:
+                   schedule: str, order: CloseOrder | None, rnd: int = 0) -> Candidate:
         params: dict[str, Any] = {**seed.params, "cagefirst": schedule, "pull": lam, "join": join,
                                   "cage_scale": cage.scale}
         if rnd:
@@ -228,14 +228,14 @@ class Attempt:
 
 
 @dataclass
-class _Order:
+class CloseOrder:
     """Groups of fingers moved one group after the other, and how many more orders may be tried."""
 
     groups: list[tuple[int, ...]]
     left: int
 
 
-def _postpone(order: _Order, segment: int | None, n_connection: int) -> _Order | None:
+def postpone(order: CloseOrder, segment: int | None, n_connection: int) -> CloseOrder | None:
     """The next order: the group moved in the failing ``segment`` of the connection moved last (with
     no segment in the connection, the first group moved last); None when the orders are used up
     or the order would not change."""
@@ -246,10 +246,10 @@ def _postpone(order: _Order, segment: int | None, n_connection: int) -> _Order |
     nxt = [g for g in order.groups if g != moved] + [moved]
     if nxt == order.groups:
         return None
-    return _Order(nxt, order.left - 1)
+    return CloseOrder(nxt, order.left - 1)
 
 
-def staged(start: np.ndarray, end: np.ndarray, order: _Order | None) -> np.ndarray:
+def staged(start: np.ndarray, end: np.ndarray, order: CloseOrder | None) -> np.ndarray:
     """Waypoints (K+1, N, 2) from ``start`` to ``end``: straight (``order`` None), or moving the
     groups of ``order`` one after the other (each finger straight from its start to its end;
     fingers in no group move together at the end)."""

@@ -34,7 +34,7 @@ import numpy as np
 
 from certifier.geometry import Shape
 from certifier.planners.base import Candidate, PlanRequest, Proposals, capped
-from certifier.planners.cagefirst import STILL, _Order, _postpone, failing_segment, staged
+from certifier.planners.cagefirst import STILL, CloseOrder, failing_segment, postpone, staged
 from certifier.uncertainty import set_size
 from certifier.verify.plan import start_set
 from certifier.verify.types import VerifierConfig
@@ -203,7 +203,7 @@ class VolumeClimbPlanner:
         start, end = walk.placements[k], walk.placements[0]
         travel = np.linalg.norm(start - end, axis=1)
         moving = [int(i) for i in np.argsort(-travel) if travel[i] > STILL]
-        order = (_Order([(i,) for i in moving], self.options.orders)
+        order = (CloseOrder([(i,) for i in moving], self.options.orders)
                  if len(moving) > 1 and self.options.orders else None)
         schedules: list[tuple[str, np.ndarray]] = [("walk", merge_collinear(walk.placements[: k + 1][::-1]))]
         while True:
@@ -219,7 +219,7 @@ class VolumeClimbPlanner:
                 seg = failing_segment(result)
                 if seg is None or seg >= len(prefix) - 1:
                     return None  # the seed's part failed: another order does not help
-                order = _postpone(order, seg, len(prefix) - 1)
+                order = postpone(order, seg, len(prefix) - 1)
             if order is None:
                 return None
             schedules.append(("-".join(str(g[0]) for g in order.groups), staged(start, end, order)))

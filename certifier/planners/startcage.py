@@ -267,7 +267,7 @@ def refine_start_cage(
     return cur, float(key[0]), sc.checks
 
 
-def _spread(rng: np.random.Generator, n_fingers: int) -> tuple[float, ...]:
+def spread_positions(rng: np.random.Generator, n_fingers: int) -> tuple[float, ...]:
     """Evenly spaced ring positions at a random phase, jittered (sorted, in [0, 1))."""
     phase = rng.uniform(0, 1)
     jitter = rng.normal(0, 0.35 / n_fingers, n_fingers)
@@ -316,7 +316,7 @@ def search_start_cage(
         if k % 2:  # independent positions
             starts.append(tuple(float(v) for v in np.sort(rng.uniform(0, 1, n_fingers))))
         else:  # evenly spaced, jittered
-            starts.append(_spread(rng, n_fingers))
+            starts.append(spread_positions(rng, n_fingers))
 
     def late() -> bool:
         return deadline is not None and bool(history) and time.perf_counter() > deadline
@@ -431,7 +431,7 @@ def evolve_start_cage(
             if late():
                 break
             s = round(float(rng.uniform(*o.es_start_scales)), 3)
-            f = place(sc.ring(s), _spread(rng, n_fingers))
+            f = place(sc.ring(s), spread_positions(rng, n_fingers))
             if cl.key(f)[0] >= 0 and sc.cages(f):
                 start = f
                 break

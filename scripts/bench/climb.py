@@ -118,7 +118,7 @@ def _best_random(shape, radius: float, config, count: int, seed: int):  # noqa: 
     import numpy as np
 
     from certifier.planners.climb import static_volume
-    from certifier.planners.startcage import _spread, finger_boundary, place
+    from certifier.planners.startcage import finger_boundary, place, spread_positions
     from scripts.bench.sets import TARGET_THETA, TARGET_XY
 
     rng = np.random.default_rng(seed)
@@ -126,7 +126,7 @@ def _best_random(shape, radius: float, config, count: int, seed: int):  # noqa: 
     for _ in range(count):
         s = float(rng.uniform(0.0, 1.2))
         ring = finger_boundary(shape, (s * TARGET_XY, s * TARGET_XY, s * TARGET_THETA), radius)
-        f = place(ring, _spread(rng, 4))
+        f = place(ring, spread_positions(rng, 4))
         v = static_volume(shape, f, radius, config)
         if v is not None and v > best_v:
             best, best_v = f, v

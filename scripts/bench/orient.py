@@ -174,7 +174,7 @@ def cage_first(shape_name: str, phase: float, clearance: float = 1e-3) -> list[C
     waypoint of the shape's shipped largest-set plan, then that plan: all fingers at once, one at a
     time (longest travel first), and each split into two pairs (either pair first)."""
     from agents.plan_library import largest_plan
-    from certifier.planners.cagefirst import _Order, matched, staged
+    from certifier.planners.cagefirst import CloseOrder, matched, staged
 
     shape = get_shape(shape_name)
     plan = largest_plan(shape_name)
@@ -183,7 +183,7 @@ def cage_first(shape_name: str, phase: float, clearance: float = 1e-3) -> list[C
     out: list[Closing] = []
     start = matched(_ring(shape, n, r0, math.radians(phase), clearance), seed[0])
 
-    def add(label: str, order: _Order | None) -> None:
+    def add(label: str, order: CloseOrder | None) -> None:
         def build(r: float) -> np.ndarray:
             if not math.isclose(r, r0):
                 raise ValueError(f"the shipped plan's finger radius is {r0}, not {r}")
@@ -195,10 +195,10 @@ def cage_first(shape_name: str, phase: float, clearance: float = 1e-3) -> list[C
     travel = np.linalg.norm(start - seed[0], axis=1)
     add("all at once", None)
     longest = [int(i) for i in np.argsort(-travel)]
-    add("one at a time " + "-".join(map(str, longest)), _Order([(i,) for i in longest], 1))
+    add("one at a time " + "-".join(map(str, longest)), CloseOrder([(i,) for i in longest], 1))
     for pair in itertools.combinations(range(n), 2):
         rest = tuple(i for i in range(n) if i not in pair)
-        add(f"pair {pair[0]}{pair[1]} first", _Order([pair, rest], 1))
+        add(f"pair {pair[0]}{pair[1]} first", CloseOrder([pair, rest], 1))
     return out
 
 
