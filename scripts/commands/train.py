@@ -100,10 +100,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "in every step (default: 0, off)",
     )
     parser.add_argument(
+        "--waypoint-cost",
+        type=float,
+        default=None,
+        metavar="COEF",
+        help="RL: subtract COEF x the fingers' mean distance to the certified plan's reference "
+        "positions at the same control step (the certificate as a reward oracle; default: off)",
+    )
+    parser.add_argument(
         "--failure-penalty",
         type=float,
         default=0.0,
         help="RL: subtracted when an episode ends by a crush or escape (default: 0)",
+    )
+    parser.add_argument(
+        "--failure-penalty-per-step",
+        type=float,
+        default=None,
+        metavar="PENALTY",
+        help="RL: added to --failure-penalty per control step the failed episode had left (default: off)",
     )
     parser.add_argument(
         "--episode-steps",
@@ -216,8 +231,10 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--finger-friction must be >= 0, got {args.finger_friction}")
     if not 0.0 < args.curriculum_fraction <= 1.0:
         raise UserError(f"--curriculum-fraction must be in (0, 1], got {args.curriculum_fraction}")
-    if min(args.shaping, args.failure_penalty, args.goal_cost) < 0:
-        raise UserError("--shaping, --goal-cost and --failure-penalty must be >= 0")
+    optional = [v for v in (args.waypoint_cost, args.failure_penalty_per_step) if v is not None]
+    if min(args.shaping, args.failure_penalty, args.goal_cost, *optional) < 0:
+        raise UserError("--shaping, --goal-cost, --waypoint-cost, --failure-penalty and "
+                        "--failure-penalty-per-step must be >= 0")
     if args.min_updates is not None and args.min_updates < 0:
         raise UserError(f"--min-updates must be >= 0, got {args.min_updates}")
     try:
@@ -265,7 +282,9 @@ def _spec(args: argparse.Namespace) -> TrainSpec:
         curriculum_fraction=args.curriculum_fraction,
         shaping=args.shaping,
         failure_penalty=args.failure_penalty,
+        failure_penalty_per_step=args.failure_penalty_per_step,
         goal_cost=args.goal_cost,
+        waypoint_cost=args.waypoint_cost,
         init_scale=args.init_scale,
         finger_friction=args.finger_friction,
         obs_type=args.obs_type,
