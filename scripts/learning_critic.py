@@ -45,21 +45,21 @@ def _q(model: Any, obs: np.ndarray, action: np.ndarray) -> float:
         return float(torch.min(torch.cat(model.critic(o, a), dim=1)))
 
 
-def _episode(env: Any, seed: int, act: Any, prefix: list[np.ndarray] | None = None) -> dict[str, list]:
-    """One episode reset with ``seed``: the actions of ``prefix`` first (if given), then ``act(obs)``
-    until it ends; its observations acted on, actions, rewards and per-step success."""
-    obs, _ = env.reset(seed=seed)
-    out: dict[str, list] = {"obs": [], "actions": [], "rewards": [], "success": []}
-    done, k = False, 0
-    while not done:
-        a = prefix[k] if prefix is not None and k < len(prefix) else act(obs)
-        out["obs"].append(obs)
-        out["actions"].append(np.asarray(a, np.float32))
-        obs, r, te, tr, info = env.step(a)
-        out["rewards"].append(float(r))
-        out["success"].append(bool(info["is_success"]))
-        done, k = te or tr, k + 1
-    return out
+class _Replay:
+    """An agent that takes the actions of ``prefix`` in turn, then holds every finger still."""
+
+    name = "replay-then-hold"
+
+    def __init__(self, prefix: Any, n_fingers: int) -> None:
+        self.prefix, self.still, self._k = list(prefix), np.zeros((n_fingers, 2), np.float32), 0
+
+    def reset(self, seed: int | None = None) -> None:
+        self._k = 0
+
+    def act(self, _observation: Any) -> np.ndarray:
+        a = self.prefix[self._k] if self._k < len(self.prefix) else self.still
+        self._k += 1
+        return a
 
 
 def _discounted(rewards: list[float], gamma: float) -> float:
@@ -70,15 +70,12 @@ def critic_rows(variant: str, spec: Any, cert: Any, models: list[Path], seeds: l
     """One row per SAC model file of ``models`` (``.../seedK/SHAPE/AGENT/model.zip``) of ``variant``
     (its TrainSpec ``spec``, certificate ``cert``), over the episodes reset with ``seeds``."""
     from agents.learn.ppo import SB3Agent
+    from agents.learn.rollout import rollout
     from agents.learn.train import rl_env_factories
 
     env = rl_env_factories(spec, cert)[0]()
     n = int(cert.n_fingers)
     still = np.zeros((n, 2), np.float32)
-
-    def hold(_obs: Any) -> np.ndarray:
-        return still
-
     rows = []
     for path in models:
         agent = SB3Agent.load(path, n, 1, variant, "sac")
@@ -87,20 +84,20 @@ def critic_rows(variant: str, spec: Any, cert: Any, models: list[Path], seeds: l
                                                        "step", "policy_step_norm")}
         reached = stop_success = 0
         for s in seeds:
-            ep = _episode(env, s, agent.act)
+            ep = rollout(env, agent, s)
+            steps = len(ep.actions)
             # the state after step j is observation j + 1; the policy acts on it at step j + 1
-            k = next((j + 1 for j, ok in enumerate(ep["success"]) if ok and j + 1 < len(ep["obs"])),
-                     len(ep["obs"]) - 1)
-            reached += any(ep["success"])
-            held = _episode(env, s, hold, prefix=ep["actions"][:k])
-            stop_success += held["success"][-1]
-            obs, a = ep["obs"][k], ep["actions"][k]
+            k = next((j + 1 for j, ok in enumerate(ep.step_success) if ok and j + 1 < steps), steps - 1)
+            reached += bool(ep.step_success.any())
+            held = rollout(env, _Replay(ep.actions[:k], n), s)
+            stop_success += bool(held.step_success[-1])
+            obs, a = ep.observations[k], ep.actions[k]
             if agent.normalizer is not None:  # the critic reads what the policy reads
                 obs = agent.normalizer.normalize_obs(obs)
             acc["q_policy"].append(_q(model, obs, a))
             acc["q_stop"].append(_q(model, obs, still))
-            acc["return_policy"].append(_discounted(ep["rewards"][k:], gamma))
-            acc["return_stop"].append(_discounted(held["rewards"][k:], gamma))
+            acc["return_policy"].append(_discounted(ep.rewards[k:], gamma))
+            acc["return_stop"].append(_discounted(held.rewards[k:], gamma))
             acc["step"].append(k)
             acc["policy_step_norm"].append(float(np.linalg.norm(a.reshape(n, 2), axis=1).max()))
         rows.append({"variant": variant, "model": path.parts[-4], "episodes": len(seeds),
@@ -166,6 +163,7 @@ def goal_noise(out: Path, spec: Any, plan: str = "largest") -> list[dict]:
     evaluation environment; writes ``OUT/noise.jsonl`` and returns its rows. The straight-to-goal
     policy must reach a success state within the episode (``ValueError`` otherwise)."""
     from agents.evaluate import load_certificate
+    from agents.learn.rollout import rollout
     from agents.learn.train import EVAL_SEED0, rl_env_factories
     from scripts.learning import StraightToGoalGrasp
     from scripts.learning_records import write_rows
@@ -177,10 +175,10 @@ def goal_noise(out: Path, spec: Any, plan: str = "largest") -> list[dict]:
     seeds = list(range(EVAL_SEED0, EVAL_SEED0 + NOISE_EPISODES))
     reach = {}
     for s in seeds:  # steps until the straight-to-goal policy first reaches a success state
-        ep = _episode(env, s, straight.act)
-        if not any(ep["success"]):
+        ep = rollout(env, straight, s)
+        if not ep.step_success.any():
             raise ValueError(f"the straight-to-goal policy reaches no success state in episode {s}")
-        reach[s] = ep["actions"][: ep["success"].index(True) + 1]
+        reach[s] = ep.actions[: int(np.argmax(ep.step_success)) + 1]
     rows = []
     for std in NOISE_STDS:
         crushed = success = 0

@@ -105,6 +105,7 @@ def test_critic_sets_sacs_values_beside_the_returns_of_its_action_and_of_stoppin
     import numpy as np
     from stable_baselines3 import SAC
 
+    from agents.learn.rollout import rollout
     from agents.learn.train import EVAL_SEED0, rl_env_factories
     from scripts import learning_critic
 
@@ -122,10 +123,9 @@ def test_critic_sets_sacs_values_beside_the_returns_of_its_action_and_of_stoppin
     assert read_rows(tmp_path / learning_critic.CRITIC_FILE) == rows
     assert "| sac-goal-lowent | seed0 |" in learning_critic.critic_table(rows)
     agent = SB3Agent.load(d / "model.zip", int(cert.n_fingers), 1, "sac", "sac")
-    ep = learning_critic._episode(env, EVAL_SEED0, agent.act)
-    replay = learning_critic._episode(env, EVAL_SEED0, lambda _o: np.zeros((4, 2), np.float32),
-                                      prefix=ep["actions"])
-    assert replay["rewards"] == ep["rewards"] and replay["success"] == ep["success"]
+    ep = rollout(env, agent, EVAL_SEED0)
+    replay = rollout(env, learning_critic._Replay(ep.actions, 4), EVAL_SEED0)
+    assert np.array_equal(replay.rewards, ep.rewards) and np.array_equal(replay.step_success, ep.step_success)
 
 
 def test_noise_counts_crushes_and_successes_of_one_noisy_step_at_the_goal_grasp(tmp_path):

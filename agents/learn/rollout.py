@@ -15,7 +15,8 @@ from agents.base import Agent
 @dataclass
 class Episode:
     """One recorded episode: observations (T+1, d), executed actions (T, N, 2), labels (T, N, 2) or
-    None, and the environment's rewards (T,)."""
+    None, the environment's rewards (T,) and whether the state after each step passed the success
+    test (T,)."""
 
     observations: np.ndarray
     actions: np.ndarray
@@ -23,6 +24,7 @@ class Episode:
     success: bool
     seed: int
     rewards: np.ndarray
+    step_success: np.ndarray
 
 
 def rollout(
@@ -41,7 +43,7 @@ def rollout(
     actor.reset(seed)
     if labeller is not None:
         labeller.reset(seed)
-    observations, actions, labels, rewards = [np.asarray(obs, np.float32)], [], [], []
+    observations, actions, labels, rewards, step_success = [np.asarray(obs, np.float32)], [], [], [], []
     done = False
     while not done:
         a = actor.act(obs)
@@ -52,6 +54,7 @@ def rollout(
                 a = choose(a, lab)
         obs, reward, terminated, truncated, info = env.step(a)
         rewards.append(float(reward))
+        step_success.append(bool(info.get("is_success", False)))
         observations.append(np.asarray(obs, np.float32))
         actions.append(np.asarray(a, np.float32))
         done = terminated or truncated
@@ -62,4 +65,5 @@ def rollout(
         bool(info.get("is_success", False)),
         seed,
         np.asarray(rewards, np.float64),
+        np.asarray(step_success, bool),
     )
