@@ -352,6 +352,7 @@ def run(variants: list[str], seeds: list[int], out: Path, plan: str = "largest",
                 "episodes": spec.eval_episodes,
                 "episode_steps": spec.episode_steps,
                 "certificate_digest": s["certificate_digest"],
+                "env_version": spec.env_version,
                 **({"overrides": overrides} if overrides else {}),
             }
             print(json.dumps(row), flush=True)
@@ -628,6 +629,10 @@ PLAIN = ("ppo-curriculum", "ppo-sparse-shaped", "sac-sparse-shaped", "ppo-shaped
          *(f"ppo-waypoints-{shape}" for shape in WAYPOINT_SHAPES),
          *(v for v in VARIANTS if v.split("-goal")[0] in OTHER_ALGOS),
          *(v for v in VARIANTS if v.startswith(("ppo-goal-state-", "ppo-goal-pixels-"))))
+
+
+#: The variants ``physics`` evaluates by default: the goal-grasp PPO variants on proprio observations.
+PHYSICS_DEFAULT = ("ppo-goal", "ppo-goal-1M", *(f"ppo-goal-{shape}" for shape in GOAL_SHAPES))
 
 
 #: Stochastic-policy samples per observation of ``entropy`` (its estimate of -log pi).
@@ -1009,18 +1014,43 @@ def plot(out: Path, path: Path) -> None:
     tmp.replace(path)
 
 
-def results_tables(out: Path) -> tuple[str, str]:
+#: The physics version of the run records written before ``runs.jsonl`` recorded it: every one of
+#: them trained and was evaluated on ``-v0`` (``TrainSpec``'s only version then).
+RECORDED_ENV_VERSION = "v0"
+
+
+def shipped_digests(plan: str = "largest") -> dict[str, str]:
+    """shape -> the content hash of its shipped ``plan`` certificate, for every shape of :data:`VARIANTS`."""
+    from agents.evaluate import load_certificate
+
+    shapes = sorted({spec.shape for _, spec in VARIANTS.values()})
+    return {shape: load_certificate(shape, None, plan).digest() for shape in shapes}
+
+
+def older_plan(row: dict[str, Any], shipped: dict[str, str] | None, shape: str | None = None) -> bool:
+    """Whether ``row`` records a certificate digest other than its shape's in ``shipped`` (a run on an
+    earlier plan of that shape; False without ``shipped`` or a recorded digest)."""
+    if shipped is None or not row.get("certificate_digest"):
+        return False
+    shape = shape or row.get("shape") or VARIANTS[row["variant"]][1].shape
+    return shape in shipped and row["certificate_digest"] != shipped[shape]
+
+
+def results_tables(out: Path, shipped: dict[str, str] | None = None) -> tuple[str, str]:
     """(pooled, per-run) markdown tables of ``OUT/runs.jsonl`` and ``OUT/expert.jsonl``, in the
-    order of :data:`VARIANTS` (the latest row of each variant and seed)."""
+    order of :data:`VARIANTS` (the latest row of each variant and seed), with the physics version
+    each run trained and was evaluated on. With ``shipped`` (:func:`shipped_digests`) a run on
+    another certificate than its shape's shipped one is marked in the per-run table and pooled on
+    a row of its own, labelled as measured on an older plan."""
     runs, experts = _latest(out / "runs.jsonl", "run"), _latest(out / "expert.jsonl", "variant")
     lines = [
         "| variant | seed | agent | env steps | train wall s | success [95% Wilson] "
-        "| expert, same episodes | certificate |",
-        "|---|---|---|---|---|---|---|---|",
+        "| expert, same episodes | certificate | physics |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     pooled = [
-        "| variant | seeds | success pooled [95% Wilson] | mean over seeds | expert [95% Wilson] |",
-        "|---|---|---|---|---|",
+        "| variant | seeds | success pooled [95% Wilson] | mean over seeds | expert [95% Wilson] | physics |",
+        "|---|---|---|---|---|---|",
     ]
     for v in VARIANTS:
         rows = [r for k, r in sorted(runs.items()) if r["variant"] == v]
@@ -1031,25 +1061,33 @@ def results_tables(out: Path) -> tuple[str, str]:
         if e:
             lo, hi = _wilson(e["successes"], e["episodes"])
             etxt = f"{e['successes']}/{e['episodes']} [{100 * lo:.0f}, {100 * hi:.0f}]"
-        wins = 0
+            if older_plan(e, shipped, VARIANTS[v][1].shape):
+                etxt += " (older plan)"
+        groups: dict[tuple[str, str], list[dict]] = {}
         for r in rows:
             k = round(r["final_success"] * r["episodes"])
-            wins += k
             lo, hi = _wilson(k, r["episodes"])
             digest = r.get("certificate_digest")
+            older = older_plan(r, shipped)
+            physics = r.get("env_version", RECORDED_ENV_VERSION)
+            label = f"{v} (older plan `{digest[:12]}`)" if older else v
+            groups.setdefault((label, physics), []).append(r)
             lines.append(
                 f"| {v} | {r['seed']}{' ' + NOTE_MARK if r.get('note') else ''} | {r['agent']} | "
                 f"{r['env_steps']} | {r['train_seconds']:.0f} | "
                 f"{k}/{r['episodes']} [{100 * lo:.0f}, {100 * hi:.0f}] | {etxt} | "
-                f"{'`' + digest[:12] + '`' if digest else '–'} |"
+                f"{'`' + digest[:12] + '`' if digest else '–'}{' (older plan)' if older else ''} | "
+                f"{physics} |"
             )
-        n = sum(r["episodes"] for r in rows)
-        lo, hi = _wilson(wins, n)
-        mean = np.mean([r["final_success"] for r in rows])
-        pooled.append(
-            f"| {v} | {len(rows)} | {wins}/{n} = {100 * wins / n:.0f}% [{100 * lo:.0f}, {100 * hi:.0f}] | "
-            f"{100 * mean:.0f}% | {etxt} |"
-        )
+        for (label, physics), group in groups.items():
+            wins = sum(round(r["final_success"] * r["episodes"]) for r in group)
+            n = sum(r["episodes"] for r in group)
+            lo, hi = _wilson(wins, n)
+            mean = np.mean([r["final_success"] for r in group])
+            pooled.append(
+                f"| {label} | {len(group)} | {wins}/{n} = {100 * wins / n:.0f}% [{100 * lo:.0f}, "
+                f"{100 * hi:.0f}] | {100 * mean:.0f}% | {etxt} | {physics} |"
+            )
     notes = sorted({r["note"] for r in runs.values() if r.get("note")})
     if notes:
         lines.append("\n" + NOTE_MARK + " " + "; ".join(notes) + ".")
@@ -1176,7 +1214,8 @@ and resolved in its `train.json`); the chosen per-shape settings are in
 def report(out: Path, doc: Path, figure: Path, archive: Path | None = MIP_ARCHIVE) -> str:
     """The generated part of docs/learning.md from ``OUT/runs.jsonl`` and ``OUT/expert.jsonl`` (and
     the other logs of ``OUT``), the figure, and the archived runs of ``archive``."""
-    pooled, table = results_tables(out)
+    shipped = shipped_digests()
+    pooled, table = results_tables(out, shipped)
     plot(out, figure)
     specs = "\n".join(
         f"* `{v}`: {what}. `{json.dumps({k: x for k, x in asdict(s).items() if x is not None})}`"
@@ -1185,14 +1224,18 @@ def report(out: Path, doc: Path, figure: Path, archive: Path | None = MIP_ARCHIV
     diag = (out / "diagnosis.md").read_text() if (out / "diagnosis.md").is_file() else ""
     from scripts.learning_compare import COMPARE_FILE, compare_section
     from scripts.learning_critic import CRITIC_FILE, NOISE_FILE, critic_table, noise_table
+    from scripts.learning_physics import PHYSICS_FILE, physics_table
     from scripts.learning_records import RECORD_KEYS, merge_rows
 
-    compared = merge_rows(read_rows(out / COMPARE_FILE), [], RECORD_KEYS[COMPARE_FILE])
+    compared = [r | {"shape": f"{r['shape']} (older plan `{r['certificate_digest'][:12]}`)"}
+                if older_plan(r, shipped) else r
+                for r in merge_rows(read_rows(out / COMPARE_FILE), [], RECORD_KEYS[COMPARE_FILE])]
     text = diag + TEMPLATE.format(
         cross=_cross_table(out) + _plain_table(out) + _entropy_table(out)
         + critic_table(read_rows(out / CRITIC_FILE)) + noise_table(read_rows(out / NOISE_FILE))
         + _privileged_table(out)
         + _straight_table(out)
+        + physics_table(read_rows(out / PHYSICS_FILE), _latest(out / "runs.jsonl", "run"))
         + trials_section(out / TRIALS_DIR) + compare_section(compared),
         pooled=pooled,
         table=table,
@@ -1208,7 +1251,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m scripts.learning", description=__doc__.splitlines()[0])
     p.add_argument("command",
                    choices=("run", "expert", "diagnose", "straight", "cross", "outcomes", "compare",
-                            "entropy", "critic", "noise", "report"))
+                            "entropy", "critic", "noise", "physics", "report"))
     p.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=list(VARIANTS))
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     p.add_argument("--out", type=Path, default=DEFAULT_OUT)
@@ -1224,6 +1267,9 @@ def main(argv: list[str] | None = None) -> int:
                    f"archived under ARCHIVE/{TRIALS_DIR}/; default {DEFAULT_TRIALS})")
     p.add_argument("--figure", type=Path, default=FIGURE, help=f"report: the figure (default {FIGURE})")
     p.add_argument("--seed", type=int, default=0, help="compare: the harness's pose seed (default 0)")
+    p.add_argument("--models", type=Path, default=None,
+                   help="physics: the run directories' models (VARIANT/seedK/...; default OUT/models); "
+                   "the rows are merged into OUT/physics.jsonl")
     p.add_argument("--plan", choices=PLAN_CHOICES, default=PLAN_CHOICES[0],
                    help="the square's shipped certificate (the runs of docs/learning.md used 'mip')")
     args = p.parse_args(argv)
@@ -1246,6 +1292,19 @@ def main(argv: list[str] | None = None) -> int:
 
         goal = [v for v in args.variants if v == "ppo-goal" or v.removeprefix("ppo-goal-") in GOAL_SHAPES]
         compare(args.out, goal, args.seeds, args.seed)
+        return 0
+    if args.command == "physics":
+        from scripts.learning_physics import PHYSICS_FILE, physics_rows
+        from scripts.learning_records import RECORD_KEYS, merge_rows
+
+        chosen = args.variants if args.variants != list(VARIANTS) else list(PHYSICS_DEFAULT)
+        rows = physics_rows(args.models or args.out / "models", {v: VARIANTS[v][1] for v in chosen},
+                            args.plan)
+        for r in rows:
+            print(json.dumps(r))
+        path = args.out / PHYSICS_FILE
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_rows(path, merge_rows(read_rows(path), rows, RECORD_KEYS[PHYSICS_FILE]))
         return 0
     if args.command == "straight":
         for r in straight_outcomes(args.out, args.plan):
@@ -1300,7 +1359,11 @@ Every variant trains and is evaluated on its shape's largest certified set
 `grasp_env/SensorlessGraspCertified-v0`; the square's holds every orientation); all run on the
 square except `ppo-goal-SHAPE` (on SHAPE) and `ALGO-goal-T` (on the T). "certificate": the first
 12 hex digits of the SHA-256 content hash of the certificate the run trained on (`train.json`'s
-`certificate_digest`).
+`certificate_digest`); a run on another certificate than its shape's shipped one is marked "older
+plan" and pooled on a row of its own: it is not a figure of the plan that ships. "physics": the
+environment version the run trained and was evaluated on (`TrainSpec.env_version`; records that
+predate the field were all on `-v0`), while `certgrasp evaluate`, BC and DAgger and the default env
+ids use `-v1` (the same models on both: "The RL models on the other physics version" below).
 The records are archived in `docs/data/learning_largest/` (`python -m scripts.learning report`
 regenerates this part of the page from them alone).
 Success = `is_success` at the episode's last step over the {N} episodes reset with seeds

@@ -13,8 +13,11 @@ from scripts import learning
 from scripts.learning_compare import compare_table, where_they_differ
 from scripts.learning_records import archive_records, merge_rows, read_rows
 
+SQUARE_DIGEST = learning.shipped_digests()["square"]
 
-def _run_dir(out, variant, seed, shape="square", agent="ppo-sparse-shaped-goalcost", wins=20):
+
+def _run_dir(out, variant, seed, shape="square", agent="ppo-sparse-shaped-goalcost", wins=20,
+             digest=SQUARE_DIGEST):
     d = out / "models" / variant / f"seed{seed}" / shape / agent
     d.mkdir(parents=True)
     np.savez(d / "evaluations.npz", timesteps=np.array([25_000, 50_000]),
@@ -23,7 +26,7 @@ def _run_dir(out, variant, seed, shape="square", agent="ppo-sparse-shaped-goalco
     (d / "train.json").write_text(json.dumps({"spec": {"episode_steps": 15}}))
     (d / "model.zip").write_bytes(b"not archived")
     row = {"variant": variant, "seed": seed, "agent": agent, "env_steps": 50_000, "train_seconds": 9.0,
-           "final_success": wins / 20, "episodes": 100, "certificate_digest": "ab" * 32}
+           "final_success": wins / 20, "episodes": 100, "certificate_digest": digest}
     with open(out / "runs.jsonl", "a") as fh:
         fh.write(json.dumps(row) + "\n")
 
