@@ -224,6 +224,32 @@ _WAYPOINT_SETTINGS = load_shape_settings(WAYPOINT_SHAPE_SETTINGS)
 VARIANTS.update({f"ppo-waypoints-{shape}": _waypoint_variant(shape, _WAYPOINT_SETTINGS.get(shape, {}))
                  for shape in WAYPOINT_SHAPES})
 
+#: The asymmetric actor-critic (``ppo-asym-SHAPE``) on the shapes where the goal-grasp variant on
+#: proprio stays below 80 % but its privileged ``state`` twin learns (docs/learning.md): the
+#: goal-grasp variant of the shape, its settings unchanged, with a critic that also sees the object's
+#: pose in training (:mod:`agents.learn.asymmetric`); the policy reads proprio only, in training and
+#: at test time. Per-shape settings in ``hyperparams/ppo_asym_shapes.yml``.
+ASYM_SHAPES = ("I-beam", "U")
+ASYM_SHAPE_SETTINGS = HYPERPARAMS_DIR / "ppo_asym_shapes.yml"
+
+
+def _asym_variant(shape: str, settings: dict[str, Any]) -> tuple[str, TrainSpec]:
+    """The asymmetric actor-critic on ``shape``: its goal-grasp variant with a privileged critic."""
+    spec = replace(VARIANTS[f"ppo-goal-{shape}"][1], critic_obs="state", **settings)
+    what = (f"asymmetric actor-critic PPO on the {shape} (no expert, no demonstrations): the policy "
+            f"reads proprio observations only, the value function in training also the object's "
+            f"pose; otherwise ppo-goal-{shape}, {spec.episode_steps}-step episodes, "
+            f"{spec.steps // 1000} k steps")
+    if settings:
+        what += ", per-shape settings " + ", ".join(f"{k} {v}" for k, v in settings.items()) + (
+            f" ({ASYM_SHAPE_SETTINGS.parent.name}/{ASYM_SHAPE_SETTINGS.name})")
+    return what, spec
+
+
+_ASYM_SETTINGS = load_shape_settings(ASYM_SHAPE_SETTINGS)
+VARIANTS.update({f"ppo-asym-{shape}": _asym_variant(shape, _ASYM_SETTINGS.get(shape, {}))
+                 for shape in ASYM_SHAPES})
+
 #: SAC and RecurrentPPO on the goal-grasp task of ``ppo-goal`` (same reward wrappers, episodes and
 #: evaluation), on the square and the T: ``ALGO-goal`` and ``ALGO-goal-T``. Step budgets sized to the
 #: shared machine (their throughput in docs/learning.md), not to convergence.
@@ -626,6 +652,7 @@ PLAIN = ("ppo-curriculum", "ppo-sparse-shaped", "sac-sparse-shaped", "ppo-shaped
          "ppo-goal-1M", "ppo-goal-no-shaping", "ppo-goal-40-steps",
          *(f"ppo-goal-{shape}" for shape in GOAL_SHAPES),
          *(f"ppo-waypoints-{shape}" for shape in WAYPOINT_SHAPES),
+         *(f"ppo-asym-{shape}" for shape in ASYM_SHAPES),
          *(v for v in VARIANTS if v.split("-goal")[0] in OTHER_ALGOS),
          *(v for v in VARIANTS if v.startswith(("ppo-goal-state-", "ppo-goal-pixels-"))))
 
@@ -852,7 +879,8 @@ def _privileged_table(out: Path) -> str:
              "| seed 0: timed out | seed 0: object error median mm | seed 0: fingers' goal distance "
              "median mm |", "|---|---|---|---|---|---|---|---|---|"]
     for shape in STATE_SHAPES:
-        privileged = [f"ppo-goal-{obs}-{shape}" for obs in ("state", "pixels")]
+        privileged = [f"ppo-goal-{obs}-{shape}" for obs in ("state", "pixels")] + (
+            [f"ppo-asym-{shape}"] if shape in ASYM_SHAPES else [])
         if not any(r["variant"] in privileged for r in runs.values()):
             continue
         for v in ("ppo-goal" if shape == "square" else f"ppo-goal-{shape}", *privileged):
@@ -867,7 +895,8 @@ def _privileged_table(out: Path) -> str:
                 f"{end['crushed']}/{end['episodes']}",
                 f"{end['timed_out']}/{end['episodes']}" if "timed_out" in end else "–",
                 f"{end['object_error_mm']:.2f}", ", ".join(f"{x:.2f}" for x in end["finger_goal_mm"]))
-            obs = VARIANTS[v][1].obs_type
+            spec = VARIANTS[v][1]
+            obs = spec.obs_type + (f" (critic: {spec.critic_obs})" if spec.critic_obs else "")
             lines.append(f"| {shape} | {obs} | {v} | {len(rows)} | {wins}/{n} = {100 * wins / n:.0f}% "
                          f"[{100 * lo:.0f}, {100 * hi:.0f}] | " + " | ".join(ends) + " |")
     if len(lines) == 2:
@@ -880,7 +909,9 @@ PRIVILEGED = """
 
 The goal-grasp variant of each shape (proprio observations, sensorless) beside the same settings
 on observations that show the object (`ppo-goal-state-SHAPE`: proprio + the object's x, y, cos θ,
-sin θ; `ppo-goal-pixels-SHAPE`: a rendered frame beside proprio, its own budget), on the same {n}
+sin θ; `ppo-goal-pixels-SHAPE`: a rendered frame beside proprio, its own budget; `ppo-asym-SHAPE`:
+the asymmetric actor-critic, whose policy reads proprio only, in training and at test time, while
+its value function sees the state in training), on the same {n}
 final-evaluation episodes per seed; how the episodes end and the median final errors of seed 0
 from `python -m scripts.learning outcomes` ("Where the plain RL agents' episodes end").
 

@@ -162,6 +162,7 @@ SHAPE_SETTING_TYPES: dict[str, type] = {
     "failure_penalty_per_step": float,
     "shaping": float,
     "hyperparams": str,
+    "critic_obs": str,
 }
 
 

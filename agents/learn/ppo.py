@@ -33,6 +33,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecNormalize, 
 
 from agents.base import Agent
 from agents.learn import single_threaded_torch
+from agents.learn.asymmetric import AsymmetricActorCriticPolicy, pad_privileged
 from agents.learn.history import HistoryBuffer, history_stack
 from agents.learn.hyperparams import Hyperparams
 from agents.learn.train import EVAL_SEED0
@@ -75,6 +76,10 @@ class PPOConfig:
     algo: str = "ppo"
     #: Reset seed of the periodic evaluations' episodes (every evaluation replays the same ones).
     eval_seed: int = EVAL_SEED0
+    #: > 0: asymmetric actor-critic (PPO with ``MlpPolicy`` only): the last ``privileged_dims``
+    #: observation entries are seen by the critic, not by the actor
+    #: (:class:`~agents.learn.asymmetric.AsymmetricActorCriticPolicy`).
+    privileged_dims: int = 0
 
     @property
     def steps(self) -> int:
@@ -131,6 +136,10 @@ class SB3Agent(Agent):
         self._buffer = HistoryBuffer(history)
         self._started = False
         self._state: Any = None  # the LSTM state of a recurrent policy (None for the others)
+        #: entries an asymmetric policy's actor ignores, padded with NaN onto proprio observations
+        self.privileged_dims = int(getattr(getattr(model, "policy", None), "privileged_dims", 0))
+        space = getattr(model, "observation_space", None)
+        self._model_dim = int(space.shape[-1]) if getattr(space, "shape", None) else 0
 
     def reset(self, seed: int | None = None) -> None:
         """Clear the history window (and a recurrent policy's state)."""
@@ -145,6 +154,8 @@ class SB3Agent(Agent):
         else:  # as the environment gives it (an image or a dict of pixel observations stays one)
             x = observation
         self._started = True
+        if self.privileged_dims and np.shape(x)[-1] == self._model_dim - self.privileged_dims:
+            x = pad_privileged(x, self.privileged_dims)
         if self.normalizer is not None:
             x = self.normalizer.normalize_obs(x)
             if isinstance(x, np.ndarray):
@@ -223,6 +234,17 @@ def learning_curve(out: Path) -> list[dict[str, float]]:
     return rows
 
 
+def _policy(config: PPOConfig) -> tuple[Any, dict[str, Any]]:
+    """The policy (a name or, for the asymmetric actor-critic, the class) and its keyword arguments."""
+    hp = config.hyperparams
+    if not config.privileged_dims:
+        return hp.policy, dict(hp.policy_kwargs)
+    if config.algo != "ppo" or hp.policy != "MlpPolicy":
+        raise ValueError("the asymmetric actor-critic needs PPO with MlpPolicy, got "
+                         f"{config.algo} with {hp.policy}")
+    return AsymmetricActorCriticPolicy, {**hp.policy_kwargs, "privileged_dims": config.privileged_dims}
+
+
 def train_ppo(
     make_env: Callable[[], gym.Env],
     n_fingers: int,
@@ -257,9 +279,10 @@ def train_ppo(
         # SB3 would transpose the training images only, and the EvalCallback's normalisation sync
         # then fails on the differently wrapped evaluation env: wrap both alike
         env, eval_env = VecTransposeImage(env), VecTransposeImage(eval_env)
+    policy, policy_kwargs = _policy(config)
     try:
-        model = algo_class(config.algo)(hp.policy, env, seed=config.seed, device="cpu", verbose=0,
-                    policy_kwargs=hp.policy_kwargs or None, **hp.algo_kwargs)
+        model = algo_class(config.algo)(policy, env, seed=config.seed, device="cpu", verbose=0,
+                    policy_kwargs=policy_kwargs or None, **hp.algo_kwargs)
     except TypeError as exc:
         raise ValueError(f"{config.algo} hyperparameters: {exc}") from exc
     model.set_logger(configure(str(out), ["csv", "tensorboard"]))

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -91,6 +91,10 @@ class TrainSpec:
     obs_type: str = "proprio"
     obs_size: int | None = None  # pixel observations: frame side (None: the environment's default)
     env_version: str = TRAIN_ENV_VERSION
+    #: Asymmetric actor-critic (PPO only): the critic's observation in training
+    #: (:data:`agents.learn.asymmetric.CRITIC_OBS_TYPES`), the actor's being ``obs_type`` "proprio"
+    #: (None: one observation for both).
+    critic_obs: str | None = None
 
     def __post_init__(self) -> None:
         """Reject an unknown observation type or environment version and the combinations it cannot train."""
@@ -107,6 +111,15 @@ class TrainSpec:
                                  "fit a policy on flat observations: use 'proprio' or 'state')")
             if self.history > 1:
                 raise ValueError(f"obs_type {self.obs_type!r} cannot be stacked (history must be 1)")
+        if self.critic_obs is not None:
+            from agents.learn.asymmetric import CRITIC_OBS_TYPES
+
+            if self.critic_obs not in CRITIC_OBS_TYPES:
+                raise ValueError(f"unknown critic_obs {self.critic_obs!r}; use one of "
+                                 f"{', '.join(CRITIC_OBS_TYPES)}")
+            if self.algo != "ppo" or self.obs_type != "proprio" or self.history > 1 or self.residual > 0:
+                raise ValueError("critic_obs (asymmetric actor-critic) needs algo 'ppo', obs_type "
+                                 "'proprio', history 1 and no residual")
         if self.obs_size is not None and self.obs_size < 8:
             raise ValueError(f"obs_size must be >= 8 pixels, got {self.obs_size}")
 
@@ -141,6 +154,7 @@ class TrainSpec:
                 + ("-goalcost" if self.goal_cost > 0 else "")
                 + ("-waypoints" if self.waypoint_cost else "")
                 + (f"-{self.obs_type}" if self.obs_type != "proprio" else "")
+                + ("-asym" if self.critic_obs is not None else "")
             )
         raise ValueError(f"unknown algorithm {self.algo!r}; use bc, dagger, ppo, sac or recurrentppo")
 
@@ -217,7 +231,9 @@ def rl_env_factories(spec: TrainSpec, certificate: Any):
 
     Training: ``spec.reward`` with the residual expert, failure penalty, shaping, goal-grasp cost
     and curriculum as configured; evaluation: the sparse environment on the certified set (with the residual
-    expert when ``spec.residual``), where success is judged.
+    expert when ``spec.residual``), where success is judged. With ``spec.critic_obs`` training
+    gives that observation and the evaluation its proprio observations padded with NaN to its size
+    (:class:`~agents.learn.asymmetric.PadPrivileged`).
     """
     from agents.expert import CertifiedExpert
     from agents.learn.wrappers import (
@@ -230,8 +246,18 @@ def rl_env_factories(spec: TrainSpec, certificate: Any):
     )
 
     kw = spec.env_kwargs
-    train_base = env_factory(spec.shape, certificate, spec.reward, spec.episode_steps, **kw)
+    train_kw = kw if spec.critic_obs is None else kw | obs_kwargs(spec.critic_obs)
+    train_base = env_factory(spec.shape, certificate, spec.reward, spec.episode_steps, **train_kw)
     eval_base = env_factory(spec.shape, certificate, "sparse", spec.episode_steps, **kw)
+    if spec.critic_obs is not None:  # the proprio evaluation padded to the critic's observation
+        from agents.learn.asymmetric import PadPrivileged
+
+        space = env_factory(spec.shape, certificate, "sparse", spec.episode_steps,
+                            **train_kw)().observation_space
+        proprio_base = eval_base
+
+        def eval_base():
+            return PadPrivileged(proprio_base(), space)
     goal = np.asarray(certificate.waypoints, dtype=float)[-1]
 
     def residual(env):
@@ -381,6 +407,9 @@ def train_agent(
             algo=spec.algo,
         )
         make_train, make_eval = rl_env_factories(spec, certificate)
+        if spec.critic_obs is not None:
+            cfg = replace(cfg, privileged_dims=int(make_train().observation_space.shape[-1]
+                                                   - make_env().observation_space.shape[-1]))
         extra = ()
         if spec.curriculum is not None:
             extra = (
