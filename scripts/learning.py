@@ -798,7 +798,8 @@ def plain_outcomes(out: Path, plan: str = "largest") -> None:
         _, spec = VARIANTS[v]
         cert = load_certificate(spec.shape, None, plan)
         goal = np.asarray(cert.waypoints, float)[-1]
-        for model in sorted((out / "models" / v).glob(f"seed*/{spec.shape}/{spec.name}/model.zip")):
+        # every agent of the variant's run directories: a --set trial may train another agent name
+        for model in sorted((out / "models" / v).glob(f"seed*/{spec.shape}/*/model.zip")):
             # the episode length the model was trained with (a --set trial may differ from VARIANTS)
             meta = json.loads((model.parent / "train.json").read_text())
             env = env_factory(spec.shape, cert, "sparse", int(meta["spec"]["episode_steps"]),

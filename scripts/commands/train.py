@@ -108,6 +108,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "positions at the same control step (the certificate as a reward oracle; default: off)",
     )
     parser.add_argument(
+        "--critic-obs",
+        choices=("state",),
+        default=None,
+        help="RL (PPO): asymmetric actor-critic, the value function also sees this privileged "
+        "observation in training while the policy reads --obs-type proprio only (default: off)",
+    )
+    parser.add_argument(
         "--failure-penalty",
         type=float,
         default=0.0,
@@ -290,4 +297,5 @@ def _spec(args: argparse.Namespace) -> TrainSpec:
         obs_type=args.obs_type,
         obs_size=args.obs_size,
         env_version=args.env_version,
+        critic_obs=args.critic_obs,
     )
