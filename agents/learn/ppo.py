@@ -55,6 +55,19 @@ def algo_class(algo: str) -> Any:
     raise ValueError(f"unknown SB3 algorithm {algo!r}; use one of {', '.join(SB3_ALGOS)}")
 
 
+def _model_class(algo: str, hp: Hyperparams) -> Any:
+    """The class trained for ``algo``: :class:`~agents.learn.hold.HoldStillSAC` when a SAC entry sets
+    ``hold_prob`` (an exploration that sometimes holds still), else :func:`algo_class`; a
+    ``hold_prob`` for another algorithm is a ``ValueError``. Its models load as plain SAC."""
+    if "hold_prob" not in hp.algo_kwargs:
+        return algo_class(algo)
+    if algo != "sac":
+        raise ValueError(f"hold_prob is a SAC exploration setting, not one of {algo!r}")
+    from agents.learn.hold import HoldStillSAC
+
+    return HoldStillSAC
+
+
 #: File of the ``VecNormalize`` statistics next to a model trained with ``normalize``.
 VECNORMALIZE_FILE = "vecnormalize.pkl"
 
@@ -258,7 +271,7 @@ def train_ppo(
         # then fails on the differently wrapped evaluation env: wrap both alike
         env, eval_env = VecTransposeImage(env), VecTransposeImage(eval_env)
     try:
-        model = algo_class(config.algo)(hp.policy, env, seed=config.seed, device="cpu", verbose=0,
+        model = _model_class(config.algo, hp)(hp.policy, env, seed=config.seed, device="cpu", verbose=0,
                     policy_kwargs=hp.policy_kwargs or None, **hp.algo_kwargs)
     except TypeError as exc:
         raise ValueError(f"{config.algo} hyperparameters: {exc}") from exc
