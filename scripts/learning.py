@@ -232,7 +232,7 @@ OTHER_ALGOS: dict[str, tuple[str, int]] = {
     "recurrentppo": ("hyperparams/recurrentppo_goal.yml", 100_000),
 }
 OTHER_ALGO_SHAPES = ("square", "T")
-#: The second and third rounds of SAC and RecurrentPPO on the same task (``NAME`` on the square,
+#: The second, third and fourth rounds of SAC and RecurrentPPO on the same task (``NAME`` on the square,
 #: ``NAME-T`` on the T): NAME -> (algorithm, hyperparameters, steps); why these settings:
 #: docs/learning.md.
 RETUNED_ALGOS: dict[str, tuple[str, str, int]] = {
@@ -240,6 +240,7 @@ RETUNED_ALGOS: dict[str, tuple[str, str, int]] = {
     "recurrentppo-goal-200k": ("recurrentppo", "hyperparams/recurrentppo_goal.yml", 200_000),
     "recurrentppo-goal-lowstd": ("recurrentppo", "hyperparams/recurrentppo_goal_lowstd.yml", 200_000),
     "sac-goal-norm": ("sac", "hyperparams/sac_goal_norm.yml", 50_000),
+    "sac-goal-hold": ("sac", "hyperparams/sac_goal_hold.yml", 100_000),
 }
 
 
@@ -692,7 +693,7 @@ def sac_entropy(out: Path, plan: str = "largest") -> list[dict[str, Any]]:
     from agents.evaluate import load_certificate
     from agents.learn import single_threaded_torch
     from agents.learn.hyperparams import load_hyperparams
-    from agents.learn.ppo import SB3Agent, algo_class
+    from agents.learn.ppo import SB3Agent, model_class
     from agents.learn.train import rl_env_factories
     from grasp_env import ENV_ID
 
@@ -712,7 +713,7 @@ def sac_entropy(out: Path, plan: str = "largest") -> list[dict[str, Any]]:
         hp = load_hyperparams("sac", ENV_ID, spec.hyperparams)
         # the untrained actor reads raw observations (a fresh VecNormalize passes them unchanged), a
         # trained one what its VecNormalize statistics make of them
-        untrained = algo_class("sac")(hp.policy, env, seed=0, device="cpu",
+        untrained = model_class("sac", hp)(hp.policy, env, seed=0, device="cpu",
                                       policy_kwargs=hp.policy_kwargs or None, **hp.algo_kwargs)
         first = [env.reset(seed=s)[0] for s in seeds]
         models = [("untrained", untrained, first)]

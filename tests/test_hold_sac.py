@@ -12,7 +12,7 @@ from agents.evaluate import load_certificate
 from agents.learn import single_threaded_torch
 from agents.learn.hold import HoldStillSAC
 from agents.learn.hyperparams import parse_entry
-from agents.learn.ppo import _model_class
+from agents.learn.ppo import model_class
 from agents.learn.train import env_factory
 
 STEPS = 200
@@ -63,7 +63,7 @@ def test_bad_hold_settings_are_refused():
     with pytest.raises(ValueError, match="hold_prob"):
         HoldStillSAC("MlpPolicy", _env(), hold_prob=1.0, **KW)
     hp = parse_entry({"n_timesteps": 10, "hold_prob": 0.1})
-    assert _model_class("sac", hp) is HoldStillSAC
+    assert model_class("sac", hp) is HoldStillSAC
     with pytest.raises(ValueError, match="SAC exploration"):
-        _model_class("ppo", hp)
-    assert _model_class("sac", parse_entry({"n_timesteps": 10})) is SAC
+        model_class("ppo", hp)
+    assert model_class("sac", parse_entry({"n_timesteps": 10})) is SAC

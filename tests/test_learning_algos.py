@@ -87,8 +87,9 @@ def test_entropy_sets_the_untrained_sac_bonus_beside_the_task_rewards(tmp_path):
     """``entropy`` writes one untrained row per SAC variant whose bonus is α × −log π, with α the
     initial coefficient of its hyperparameters (SB3's 'auto' starts at 1), and renders its table."""
     rows = learning.sac_entropy(tmp_path)
-    assert [r["variant"] for r in rows] == ["sac-goal", "sac-goal-lowent", "sac-goal-norm"]
-    assert [r["ent_coef"] for r in rows] == [1.0, 0.01, 0.01] and {r["model"] for r in rows} == {"untrained"}
+    assert [r["variant"] for r in rows] == ["sac-goal", "sac-goal-lowent", "sac-goal-norm", "sac-goal-hold"]
+    assert [r["ent_coef"] for r in rows] == [1.0, 0.01, 0.01, 0.01]
+    assert {r["model"] for r in rows} == {"untrained"}
     for r in rows:
         assert r["neg_log_prob"] > 0 and abs(r["bonus"] - r["ent_coef"] * r["neg_log_prob"]) < 0.01
         assert r["reward_straight"] > 0 > r["reward_still"]

@@ -55,7 +55,7 @@ def algo_class(algo: str) -> Any:
     raise ValueError(f"unknown SB3 algorithm {algo!r}; use one of {', '.join(SB3_ALGOS)}")
 
 
-def _model_class(algo: str, hp: Hyperparams) -> Any:
+def model_class(algo: str, hp: Hyperparams) -> Any:
     """The class trained for ``algo``: :class:`~agents.learn.hold.HoldStillSAC` when a SAC entry sets
     ``hold_prob`` (an exploration that sometimes holds still), else :func:`algo_class`; a
     ``hold_prob`` for another algorithm is a ``ValueError``. Its models load as plain SAC."""
@@ -271,7 +271,7 @@ def train_ppo(
         # then fails on the differently wrapped evaluation env: wrap both alike
         env, eval_env = VecTransposeImage(env), VecTransposeImage(eval_env)
     try:
-        model = _model_class(config.algo, hp)(hp.policy, env, seed=config.seed, device="cpu", verbose=0,
+        model = model_class(config.algo, hp)(hp.policy, env, seed=config.seed, device="cpu", verbose=0,
                     policy_kwargs=hp.policy_kwargs or None, **hp.algo_kwargs)
     except TypeError as exc:
         raise ValueError(f"{config.algo} hyperparameters: {exc}") from exc
