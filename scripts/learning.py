@@ -1214,9 +1214,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     p.add_argument("--out", type=Path, default=DEFAULT_OUT)
     p.add_argument("--doc", type=Path, default=DOC)
-    p.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE", dest="overrides",
+    p.add_argument("--set", nargs="+", action="extend", default=[], metavar="KEY=VALUE",
+                   dest="overrides",
                    help="run: other settings for the variants (TrainSpec fields of "
-                   "hyperparams/ppo_goal_shapes.yml), recorded in runs.jsonl; use another --out")
+                   "hyperparams/ppo_goal_shapes.yml), recorded in runs.jsonl; use another --out; "
+                   "repeated --set flags add up")
     p.add_argument("--archive", type=Path, default=ARCHIVE,
                    help="report: the archive the records of --out are merged into and the page is "
                    f"written from (default {ARCHIVE})")

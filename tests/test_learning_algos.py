@@ -141,3 +141,13 @@ def test_noise_counts_crushes_and_successes_of_one_noisy_step_at_the_goal_grasp(
     assert all(r["steps"] == steps and r["crushed"] + r["success"] <= steps for r in rows)
     assert read_rows(tmp_path / learning_critic.NOISE_FILE) == rows
     assert "| square | 0.37 | 200 |" in learning_critic.noise_table(rows)
+
+
+
+def test_repeated_set_flags_add_up(monkeypatch, tmp_path):
+    """``--set A=1 --set B=2`` passes both settings to ``run`` (argparse's default kept only the last)."""
+    seen = {}
+    monkeypatch.setattr(learning, "run", lambda variants, seeds, out, plan, overrides: seen.update(overrides))
+    assert learning.main(["run", "--variants", "sac-goal-hold", "--out", str(tmp_path),
+                          "--set", "steps=500", "--set", "eval_freq=100", "hyperparams=x.yml"]) == 0
+    assert seen == {"steps": 500, "eval_freq": 100, "hyperparams": "x.yml"}
