@@ -1166,7 +1166,8 @@ Runs of `python -m scripts.learning run --variants VARIANT --seeds 0 --set KEY=V
 episodes, archived in `{archive}/TAG/` (most of them `ppo-goal-SHAPE`; `rppo-300k` is RecurrentPPO's
 longer budget, `hg-1M` and `U-1M` the hourglass's and the U's goal-grasp variants at 1 M steps,
 `ibwp-rem` another failure penalty of `ppo-waypoints-I-beam`, `rppo-std02` and the `sac-*` trials the
-third round of RecurrentPPO and SAC, a trial's own zoo file archived beside it as `hyperparams.yml`
+third round of RecurrentPPO and SAC, `sac-hold01` the fourth round's SAC with holds in its exploration
+(run at the variant's 100 k steps), a trial's own zoo file archived beside it as `hyperparams.yml`
 and resolved in its `train.json`); the chosen per-shape settings are in
 `hyperparams/ppo_goal_shapes.yml` and their runs in the tables above.
 

@@ -1,0 +1,20 @@
+# trial sac-hold03: hyperparams/sac_goal_hold.yml with hold_prob 0.3 (agents/learn/hold.py)
+grasp_env/SensorlessGrasp-v0: &grasp-defaults
+  n_timesteps: !!float 1e5
+  policy: 'MlpPolicy'
+  n_envs: 1
+  normalize: false
+  learning_rate: !!float 3e-4
+  buffer_size: 300000
+  batch_size: 256
+  learning_starts: 1000
+  gamma: 0.99
+  tau: 0.005
+  train_freq: 4
+  gradient_steps: 1
+  ent_coef: 0.01
+  hold_prob: 0.3
+  policy_kwargs: "dict(net_arch=[64, 64])"
+
+grasp_env/SensorlessGraspEasy-v0:
+  <<: *grasp-defaults
