@@ -28,11 +28,13 @@ def test_raise_timeout_and_killed_worker_are_recorded_and_the_rest_finish(tmp_pa
         Task("dies-once", T.die_once, (str(tmp_path / "marker"),)),
         Task("after", T.sleep, (0.01,)),
     ]
-    out = _run(tasks, workers=2, time_limit=8.0)
+    # a limit far above a worker's start-up on a loaded machine (at 8 s a replacement worker that
+    # had not yet started the dying task was timed out under a load of 10)
+    out = _run(tasks, workers=2, time_limit=20.0)
     assert set(out) == {t.key for t in tasks}
     assert out["ok"].value == 9 and out["after"].status == OK
     assert out["raises"].status == ERROR and out["raises"].reason == "ValueError: boom"
-    assert out["slow"].status == TIMEOUT and "time limit of 8 s" in out["slow"].reason
+    assert out["slow"].status == TIMEOUT and "time limit of 20 s" in out["slow"].reason
     assert out["dies"].status == KILLED and out["dies"].attempts == 2 and "worker died" in out["dies"].reason
     assert out["dies-once"].status == OK and out["dies-once"].value == "survived"
     assert out["dies-once"].attempts == 2  # retried once after its worker was killed
