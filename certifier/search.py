@@ -5,15 +5,20 @@ adversarial wedge search of :class:`certifier.certify.CertifyOptions`), sends ea
 its planner (:mod:`certifier.planners.base`), and keeps the best *certified* plan: the one whose
 certified initial set contains the requested uncertainty, else the largest by volume. Then it grows
 the best plan backwards (:class:`certifier.planners.growth.GrowthPlanner`) while that enlarges the
-set or until the request is met. The budget is a wall-clock limit and a candidate count, checked
-between verifications, and a limit on each verification
-(:class:`certifier.verify.limits.VerificationLimit`: ``candidate_work`` work units and
-``candidate_seconds``, the latter clipped to what is left of the time budget), so no single
-verification runs past the budget; a verification stopped by its limit is an UNKNOWN trial
-like any other non-certified one (its reason names the limit), sent back to its planner, and the
-search goes on or stops with the best certificate found so far. When the growth of the best plan
-finds nothing larger, the search grows the next largest certified plan of another goal grasp or
-funnel lane (``SearchOptions.growth_seeds``). Every certificate it returns
+set or until the request is met, and last climbs the static caged volume from the best plan's start
+one finger move at a time (:class:`certifier.planners.climb.VolumeClimbPlanner`, the verifier
+bisecting how much of each walk certifies). The three phases share the budget: the growth and the
+climb each have a share reserved (``SearchOptions.growth_share``, ``climb_share``), the planners
+stop at the rest, and what an earlier phase leaves unused goes to the next. The budget is a
+wall-clock limit and a candidate count, checked between verifications, and a limit on each
+verification (:class:`certifier.verify.limits.VerificationLimit`: ``candidate_work`` work units and
+``candidate_seconds``, the latter clipped to what is left of the current phase), so no single
+verification runs past its phase (a slow planner candidate cannot eat the growth's and the climb's
+shares); a verification stopped by its limit is an UNKNOWN trial like any other non-certified one
+(its reason names the limit), sent back to its planner, and the search goes on or stops with the
+best certificate found so far. When the growth of the best plan finds nothing larger, the search
+grows the next largest certified plan of another goal grasp or funnel lane
+(``SearchOptions.growth_seeds``). Every certificate it returns
 carries only the verifier's verdicts: a plan is certified here exactly when all three are
 CERTIFIED. A candidate identical to one verified
 before (two planner rules can give the same plan) gets the earlier verdict without a second run. A
@@ -37,6 +42,7 @@ from certifier.constants import DEFAULTS
 from certifier.geometry import Shape
 from certifier.geometry.symmetry import symmetry_group
 from certifier.planners.base import Candidate, Planner, PlanRequest
+from certifier.planners.climb import ClimbOptions, VolumeClimbPlanner, static_volume
 from certifier.planners.goals import GoalGrasp
 from certifier.planners.growth import GrowthOptions, GrowthPlanner
 from certifier.uncertainty import SetSize, coverage_gap, set_size
@@ -61,7 +67,7 @@ class SearchOptions:
     #: past it the candidate is UNKNOWN. Deterministic: it does not depend on the machine's speed.
     candidate_work: float = DEFAULTS.search_candidate_work
     #: Wall-clock seconds one candidate's verification may take (the guard against what the work
-    #: count misses; also clipped to what is left of the time budget).
+    #: count misses; also clipped to what is left of the current phase of the budget).
     candidate_seconds: float = DEFAULTS.search_candidate_seconds
     #: Most candidates verified; most are refuted in under a second (an escape at the first
     #: waypoint), so the time budget is what normally limits the search.
@@ -69,9 +75,17 @@ class SearchOptions:
     #: Grow the best certified plan backwards after the planners.
     grow: bool = True
     #: Share of the time budget and of the candidates reserved for the growth (the planners stop
-    #: at the rest).
-    growth_share: float = 0.4
+    #: at what the growth and the climb leave).
+    growth_share: float = 0.2
     growth: GrowthOptions = GrowthOptions()
+    #: Climb the best certified plan's start after the growth (:mod:`certifier.planners.climb`).
+    climb: bool = True
+    #: Share of the time budget and of the candidates reserved for the climb (the last phase).
+    climb_share: float = 0.2
+    #: The climb's moves: walks of one move (a walk cut by the phase's end is never judged, and one
+    #: static volume costs tens of milliseconds, so a short phase must not spend itself walking), four
+    #: directions per finger, four rounds, then the verified single moves.
+    climb_options: ClimbOptions = ClimbOptions(directions=4, max_walk=1, rounds=4)
     #: Certified plans the growth starts from, largest first: when the growth of one stops without
     #: a larger set than the best so far, the next one is grown (the planners' best certified plan
     #: per goal grasp and funnel lane, :func:`_growth_seeds`), while the growth's budget lasts.
@@ -88,9 +102,25 @@ class SearchOptions:
             v = getattr(self, name)
             if not v > 0:  # also rejects NaN
                 raise ValueError(f"SearchOptions: {name} must be positive (math.inf for none), got {v!r}")
+        for name in ("growth_share", "climb_share"):
+            v = getattr(self, name)
+            if not 0 <= v < 1:
+                raise ValueError(f"SearchOptions: {name} must be in [0, 1), got {v!r}")
+        if not sum(self.shares()) < 1:
+            raise ValueError(f"SearchOptions: growth_share + climb_share must be below 1 (the planners "
+                             f"need a share), got {self.growth_share!r} + {self.climb_share!r}")
+
+    def shares(self) -> tuple[float, float]:
+        """The shares of the budget reserved for the growth and the climb (0 for a phase switched off)."""
+        return (self.growth_share if self.grow else 0.0, self.climb_share if self.climb else 0.0)
+
+    def phase_ends(self) -> tuple[float, float, float]:
+        """The fractions of the budget at which the planners', the growth's and the climb's phases end."""
+        growth, climb = self.shares()
+        return (1.0 - growth - climb, 1.0 - climb, 1.0)
 
     def candidate_limit(self, remaining: float) -> VerificationLimit:
-        """The limit of one candidate's verification with ``remaining`` seconds left of the budget."""
+        """The limit of one candidate's verification with ``remaining`` seconds left of its phase."""
         return VerificationLimit(
             seconds=max(min(self.candidate_seconds, remaining), MIN_CANDIDATE_SECONDS),
             work=self.candidate_work,
@@ -153,6 +183,8 @@ class SearchResult:
     trials: tuple[Trial, ...] = ()
     seconds: float = 0.0
     best_size: SetSize | None = None
+    #: What the planners and the phases report (the goal grasps searched, what the climb did).
+    notes: tuple[str, ...] = ()
 
     @property
     def certified(self) -> bool:
@@ -182,9 +214,16 @@ def search(
     st = _State()
     seen: dict[bytes, PlanResult] = {}
 
-    planners_share = 1.0 - options.growth_share if options.grow else 1.0
-    # (seconds, candidates) at which the current phase ends: the planners' share, then the whole
-    phase_end = [options.time_budget * planners_share, max(1, round(options.max_candidates * planners_share))]
+    ends = options.phase_ends()
+    # (seconds, candidates) at which the current phase ends: the planners', the growth's, the climb's
+    phase_end = [0.0, 0]
+
+    def enter(fraction: float) -> None:
+        """Start the phase that ends at ``fraction`` of the budget (what the last one left is its)."""
+        phase_end[:] = [options.time_budget * fraction, max(1, round(options.max_candidates * fraction))]
+        st.stop = ""  # set again by out_of_budget() if this phase has nothing left either
+
+    enter(ends[0])
 
     def out_of_budget() -> bool:
         if time.perf_counter() - t0 > phase_end[0]:
@@ -215,7 +254,7 @@ def search(
                     cand = gen.send(seen[key])
                     continue
                 t = time.perf_counter()
-                limit = options.candidate_limit(options.time_budget - (t - t0))
+                limit = options.candidate_limit(phase_end[0] - (t - t0))  # the phase's end, not the budget's
                 res = verify_plan(
                     shape, cand.waypoints, request.finger_radius, config=_judge(cand, config), limit=limit
                 )
@@ -246,21 +285,44 @@ def search(
         run(planner)
         if st.stop or (options.stop_at_request and met()):
             break
-    if options.grow and st.stop and len(st.trials) < options.max_candidates:  # the planners' share
-        st.stop = ""  # is spent; the growth has its own
-    phase_end[:] = [options.time_budget, options.max_candidates]
-    seeds = _growth_seeds(st.certified, st.best)[: options.growth_seeds]
-    current = None if st.best is None else (st.best[0], set_size(st.best[1].initial_set).volume)
-    while options.grow and current is not None and not st.stop and not (options.stop_at_request and met()):
-        before = st.best
-        run(GrowthPlanner(current[0], current[1], options.growth))
-        if st.best is not before:  # a larger set: grow it again
-            current = (st.best[0], set_size(st.best[1].initial_set).volume)
-            continue
-        seeds = [sd for sd in seeds if sd[0] is not current[0]]  # nothing larger: the next seed
-        current = seeds.pop(0) if seeds else None
-    notes = tuple(n for p in planners for n in getattr(p, "notes", ()))
-    return _result(shape, request, st, config, time.perf_counter() - t0, notes)
+    notes = [n for p in planners for n in getattr(p, "notes", ())]
+    if options.grow and st.best is not None and not (options.stop_at_request and met()):
+        enter(ends[1])
+        seeds = _growth_seeds(st.certified, st.best)[: options.growth_seeds]
+        current = (st.best[0], set_size(st.best[1].initial_set).volume)
+        while current is not None and not st.stop and not (options.stop_at_request and met()):
+            before = st.best
+            run(GrowthPlanner(current[0], current[1], options.growth))
+            if st.best is not before:  # a larger set: grow it again
+                current = (st.best[0], set_size(st.best[1].initial_set).volume)
+                continue
+            seeds = [sd for sd in seeds if sd[0] is not current[0]]  # nothing larger: the next seed
+            current = seeds.pop(0) if seeds else None
+    if options.climb and st.best is not None and not (options.stop_at_request and met()):
+        enter(ends[2])
+        start = st.best
+        if static_volume(shape, np.asarray(start[0].waypoints)[0], request.finger_radius,
+                         _judge(start[0], config)) is None:
+            notes.append("climb: not run (the best plan's first waypoint does not cage the nominal pose "
+                         "statically)")
+        else:
+            climber = VolumeClimbPlanner([start[0]], options.climb_options)
+            first = len(st.trials)
+            run(climber)
+            notes.append(_climb_note(climber, start[1], st.best[1], len(st.trials) - first, st.stop))
+    return _result(shape, request, st, config, time.perf_counter() - t0, tuple(notes))
+
+
+def _climb_note(climber: VolumeClimbPlanner, start: PlanResult, best: PlanResult, trials: int,
+                stop: str) -> str:
+    """What the climb phase did: candidates verified, walks (moves, prefix certified), single moves
+    kept, and the certified volume before and after."""
+    walks = ", ".join(f"{lo}/{k}" for k, lo, _ in climber.rounds) or "none"
+    before, after = (volume_mm2_rad(set_size(r.initial_set)) for r in (start, best))
+    why = f"; stopped: {stop}" if stop else ""
+    return (f"climb: {trials} candidates verified, walks (moves certified/walked) {walks}, "
+            f"{climber.steps_taken} single moves kept; certified volume {before:.4g} -> {after:.4g} "
+            f"mm²·rad{why}")
 
 
 def _growth_seeds(
@@ -326,18 +388,19 @@ def _result(
             f"no certified plan among {len(trials)} candidates ({why}){last}{goals}",
             trials,
             seconds,
+            notes=notes,
         )
     cand, res = st.best
     cert = certificate_of(shape, request, cand, res, _judge(cand, config), trials, seconds)
     size = set_size(res.initial_set)
     if request.uncertainty is None:
         why = f"largest certified set found: {size.describe()}"
-        return SearchResult(cert, True, why, trials, seconds, size)
+        return SearchResult(cert, True, why, trials, seconds, size, notes)
     if _contains(request, res):
         why = f"the certified set contains the request {request.uncertainty.describe()}: {size.describe()}"
-        return SearchResult(cert, True, why, trials, seconds, size)
+        return SearchResult(cert, True, why, trials, seconds, size, notes)
     gap = coverage_gap(request.uncertainty, res.initial_set)
-    why = st.stop or "the planners and the growth found nothing larger"
+    why = st.stop or "the planners, the growth and the climb found nothing larger"
     return SearchResult(
         cert,
         False,
@@ -346,6 +409,7 @@ def _result(
         trials,
         seconds,
         size,
+        notes,
     )
 
 

@@ -204,7 +204,7 @@ def test_comparison_alternates_the_codes_and_reports_both(tmp_path, monkeypatch)
 
     ran = []
 
-    def fake(tree, spec, n, budget, growth_share):
+    def fake(tree, spec, n, budget, growth_share, library=None, climb=True):
         code = "this" if tree != str(tmp_path / "base") else "baseline"
         ran.append((spec, n, code))
         vol = 8.0 if code == "this" else 2.0

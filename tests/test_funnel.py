@@ -151,7 +151,8 @@ def test_a_funnel_onto_the_square_goal_is_certified() -> None:
     sq = get_shape("square")
     goal = goal_of_plan(sq, Certificate.from_json(shipped_path("square")).waypoints, R, "shipped")
     planner = FunnelPlanner([goal], FunnelOptions(start_backoff=1e-3, max_trials=1))
-    res = search(sq, PlanRequest(), [planner], SearchOptions(grow=False, verifier=VerifierConfig()))
+    options = SearchOptions(grow=False, climb=False, verifier=VerifierConfig())
+    res = search(sq, PlanRequest(), [planner], options)
     assert [t.candidate for t in res.trials] == ["funnel(goal=shipped, backoff_mm=1)"]
     assert res.certified and res.certificate.initial_set is not None
     assert res.trials[0].elapsed >= res.trials[0].seconds > 0
@@ -166,7 +167,7 @@ def test_the_default_search_certifies_an_irregular_shape_with_four_fingers() -> 
     planners = default_planners(shape, req)
     funnel = next(p for p in planners if isinstance(p, FunnelPlanner))
     assert funnel.goals and all(len(g.points) <= 4 for g in funnel.goals)
-    res = search(shape, req, [funnel], SearchOptions(time_budget=60, grow=False))
+    res = search(shape, req, [funnel], SearchOptions(time_budget=60, grow=False, climb=False))
     assert res.certified
     assert res.certificate.waypoints.shape[1:] == (4, 2)
 
@@ -264,7 +265,8 @@ def test_the_mip_planner_starts_no_solve_past_the_search_deadline(monkeypatch) -
     planner.deadline = time.perf_counter() - 1.0
     assert list(planner.propose(get_shape("square"), PlanRequest())) == []
     res = search(
-        get_shape("square"), PlanRequest(), [MipPlanner()], SearchOptions(time_budget=1e-9, grow=False)
+        get_shape("square"), PlanRequest(), [MipPlanner()],
+        SearchOptions(time_budget=1e-9, grow=False, climb=False),
     )
     assert not res.trials and "time budget" in res.reason  # the spent budget stops the MIP before its solve
 
@@ -284,7 +286,7 @@ def test_goal_grasps_are_searched_on_first_use_within_the_search_budget(monkeypa
     planners = default_planners(sq, PlanRequest())
     assert calls == []  # nothing is computed before the search's clock starts
     funnel = next(p for p in planners if isinstance(p, FunnelPlanner))
-    res = search(sq, PlanRequest(), [funnel], SearchOptions(time_budget=30, grow=False))
+    res = search(sq, PlanRequest(), [funnel], SearchOptions(time_budget=30, grow=False, climb=False))
     assert len(calls) == 1 and calls[0] is not None  # once, with the search's deadline
     assert not res.trials and "no grasp (fake)" in res.reason
 

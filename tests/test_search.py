@@ -163,7 +163,7 @@ def test_search_keeps_the_verifier_certified_plan() -> None:
     assert len(seeds) == 1
     broken = Candidate(np.zeros((2, 4, 2)), "broken")  # every finger inside the object: refuted
     request = PlanRequest(uncertainty=Uncertainty((2e-4, 2e-4, math.radians(2))))
-    options = SearchOptions(grow=False, verifier=VerifierConfig())
+    options = SearchOptions(grow=False, climb=False, verifier=VerifierConfig())
     res = search(rect, request, [GivenPlans([broken] + seeds)], options)
     assert [t.verdicts["invariance"] for t in res.trials] == ["REFUTED", "CERTIFIED"]
     assert res.certified and res.satisfied
@@ -258,7 +258,7 @@ def test_a_candidate_is_judged_at_its_certificate_resolution(monkeypatch) -> Non
 
     monkeypatch.setattr(search_mod, "verify_plan", fake_verify)
     monkeypatch.setattr(search_mod.Certificate, "with_verification", lambda self, res: self)
-    options = SearchOptions(grow=False, verifier=VerifierConfig(wedge_search_poses=3))
+    options = SearchOptions(grow=False, climb=False, verifier=VerifierConfig(wedge_search_poses=3))
     plain = Candidate(seed.waypoints[::-1].copy(), "plain")
     res = search(get_shape("I-beam"), PlanRequest(), [GivenPlans([seed, plain])], options)
     assert [c.plan_theta_intervals for c in used] == [1024, VerifierConfig().plan_theta_intervals]
@@ -343,7 +343,7 @@ def test_a_plan_that_covers_no_initial_pose_is_not_kept() -> None:
     c = get_plan("square")
     still = np.stack([c.waypoints[-1], c.waypoints[-1]])
     plans = GivenPlans([Candidate(still, "still")])
-    options = SearchOptions(verifier=VerifierConfig(), grow=False)
+    options = SearchOptions(verifier=VerifierConfig(), grow=False, climb=False)
     res = search(get_shape("square"), PlanRequest(finger_radius=c.finger_radius), [plans], options)
     assert not res.certified and res.certificate is None
     assert res.trials[0].verdicts["invariance"] == "UNKNOWN"

@@ -90,7 +90,8 @@ def test_search_candidate_limit_clips_to_the_remaining_time() -> None:
 
 def test_search_records_a_limited_candidate_and_keeps_the_earlier_best(unlimited) -> None:
     # SHORT fits the work limit, LONG (certified without a limit, with a larger set) does not
-    options = SearchOptions(grow=False, verifier=VerifierConfig(), candidate_work=unlimited.work + 50.0)
+    options = SearchOptions(grow=False, climb=False, verifier=VerifierConfig(),
+                            candidate_work=unlimited.work + 50.0)
     plans = GivenPlans([Candidate(SHORT, "short"), Candidate(LONG, "long")])
     res = search(SQUARE, PlanRequest(finger_radius=0.0), [plans], options)
     short, long = res.trials

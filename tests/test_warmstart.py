@@ -183,7 +183,7 @@ def test_search_with_a_warm_start_records_the_transferred_goal_in_its_trials(mod
     shape = load_shape("irregular:0")  # in the corpus: its own certified goal is the nearest
     full = fit(SHIPPED_CORPUS, seed_range(0, 9))
     request = PlanRequest(n_fingers=4, finger_radius=R)
-    options = SearchOptions(time_budget=math.inf, max_candidates=2, grow=False)
+    options = SearchOptions(time_budget=math.inf, max_candidates=2, grow=False, climb=False)
     _, res = search_fingers(shape, request, (4,), (), options, warm_start=warm_start(full, R))
     assert res.trials and "goal=warm-irregular:0" in res.trials[0].candidate
     assert res.certified and "warm-irregular:0" in res.certificate.notes["planner"]

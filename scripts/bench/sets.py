@@ -15,7 +15,8 @@ best certificate to ``DIR/SHAPE-N.json`` (the files shipped in ``agents/plans/la
 such a run). The search is seeded with the shipped MIP plan of a library shape and, with
 ``--seed-largest``, also with its shipped largest-set plan (then the search starts from the best set
 known and tries to grow it; the report says so). ``--against DIR`` compares two versions of the
-search on the irregular shapes: every shape × finger count runs once with the code of the source
+search on the irregular shapes (or, without ``--irregular``, on the library ``--shapes``, seeded as
+``--seed-largest`` says, without a request): every shape × finger count runs once with the code of the source
 tree DIR (e.g. ``git archive`` of main, with a ``COMMIT`` file naming its commit) and once with this
 tree's, one after the other in fresh processes, alternating which goes first, and the report
 (``--irregular-doc``, e.g. docs/bench_sets_irregular_request.md) puts the two side by side.
@@ -131,12 +132,13 @@ def run_cell(
     use_seeds: bool,
     seed_largest: bool = False,
     save: str | None = None,
-    growth_share: float = 0.4,
+    growth_share: float | None = None,
     ring_only: bool = False,
     ray_phases: tuple[float | str, ...] = (),
     uncertainty: str | None = None,
     ray_start_clearances: tuple[float, ...] = (),
     ray_holds: tuple[float, ...] = (),
+    climb: bool = True,
 ) -> Cell:
     """Search one shape with ``n`` fingers (in a worker process); optionally save its certificate.
 
@@ -146,11 +148,13 @@ def run_cell(
     ±5 mm; the search stops at the first certificate that holds it); ``ray_start_clearances``
     (metres; empty: the ring's defaults): where the ray rings start, beyond the circumradius plus
     the finger radius (negative: inside that circle, a cage of fewer orientations); ``ray_holds``: the
-    ray rings' holder clearances (metres; :func:`certifier.planners.ring.held_ray_plan`, staged rings)."""
+    ray rings' holder clearances (metres; :func:`certifier.planners.ring.held_ray_plan`, staged rings).
+    ``growth_share`` (None: the search's default) and ``climb``: the search's phases
+    (:func:`search_options`)."""
     from agents.plan_library import largest_seed_candidates, seed_candidates
     from certifier.geometry import get_shape
     from certifier.planners import PlanRequest, RingOptions
-    from certifier.search import SearchOptions, default_planners, search
+    from certifier.search import default_planners, search
     from certifier.uncertainty import Uncertainty
 
     shape = get_shape(spec)
@@ -162,7 +166,7 @@ def run_cell(
     if seed_largest:
         seeds = largest_seed_candidates(shape) + seeds
     t0 = time.perf_counter()
-    options = SearchOptions(time_budget=budget, growth_share=growth_share, grow=not ring_only)
+    options = search_options(budget, growth_share, climb, ring_only)
     ring = None
     if ray_phases:
         ring = RingOptions(ray_phases=tuple(ray_phases), ray_hold_clearances=tuple(ray_holds))
@@ -204,6 +208,26 @@ def run_cell(
         first_wall_seconds=first_wall,
         ray_failures=ray_tally(res.trials) or None,
     )
+
+
+def search_options(budget: float, growth_share: float | None = None, climb: bool = True,
+                   ring_only: bool = False):  # noqa: ANN201 - a certifier.search.SearchOptions (lazy import)
+    """The search options of one cell: the budget, the growth's share (None: the search's default), the
+    climb on or off; ``ring_only``: neither growth nor climb."""
+    from certifier.search import SearchOptions
+
+    shares = {} if growth_share is None else {"growth_share": growth_share}
+    return SearchOptions(time_budget=budget, grow=not ring_only, climb=climb and not ring_only, **shares)
+
+
+def phases_text(args: argparse.Namespace) -> str:
+    """How a run's budget is split between the search's phases, for the reports."""
+    if getattr(args, "ring_only", False):
+        return "no growth, no climb"
+    o = search_options(1.0, args.growth_share, not getattr(args, "no_climb", False))
+    growth, climb = o.shares()
+    return f"{growth:.0%} of it reserved for the growth, " + (
+        f"{climb:.0%} for the climb" if o.climb else "no climb")
 
 
 def bench_failure_kind(reason: str) -> str:
@@ -277,14 +301,16 @@ def run_irregular(
     counts: tuple[int, ...],
     budget: float,
     save: str | None,
-    growth_share: float,
+    growth_share: float | None,
     escalate: bool,
+    climb: bool = True,
 ) -> list[Cell]:
     """One irregular shape with each finger count in order (with ``escalate``, the next count only
     when the previous one certified nothing)."""
     cells = []
     for n in counts:
-        cells.append(run_cell(spec, n, budget, IRREGULAR_REQUEST, False, False, save, growth_share))
+        cells.append(run_cell(spec, n, budget, IRREGULAR_REQUEST, False, False, save, growth_share,
+                              climb=climb))
         if escalate and cells[-1].certified:
             break
     return cells
@@ -341,11 +367,7 @@ def report(cells: list[Cell], args: argparse.Namespace) -> str:
         )
         + "on this machine (2 shared cores), "
         f"{args.budget:g} s search budget per cell ("
-        + (
-            "no growth"
-            if getattr(args, "ring_only", False)
-            else f"{args.growth_share:.0%} of it reserved for the growth"
-        )
+        + phases_text(args)
         + f"), {args.workers} worker(s). Figures are the independent "
         "verifier's (all three properties CERTIFIED, with certify's 64-pose adversarial wedge search); "
         "θ range and box of the certified initial set, volume in mm²·rad; 'first' is the verification "
@@ -496,7 +518,7 @@ def irregular_report(cells: list[Cell], args: argparse.Namespace) -> str:
         )
         + " on this machine (2 cores shared with other jobs, run "
         f"with `nice -n 19`), {args.budget:g} s search budget per shape and finger count "
-        f"({args.growth_share:.0%} of it reserved for the growth), {args.workers} worker(s), finger "
+        f"({phases_text(args)}), {args.workers} worker(s), finger "
         f"counts {', '.join(map(str, args.irregular_fingers))}"
         + (" (the next count only for a shape the previous one did not certify)" if args.escalate else "")
         + ".",
@@ -589,26 +611,35 @@ def _write(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-#: What a comparison subprocess runs: one irregular cell with the code of its working directory
-#: (``run_cell``'s signature is the same in the baseline), printed as one JSON line after ``CELL``.
+#: What a comparison subprocess runs: one cell with the code of its working directory (``run_cell``'s
+#: first eight parameters are the same in the baseline; the keywords only those the run was given,
+#: so each code otherwise runs its own defaults), printed as one JSON line after ``CELL``.
 _CELL_SCRIPT = (
     "import json, sys\n"
     "from dataclasses import asdict\n"
     "from scripts.bench.sets import IRREGULAR_REQUEST, run_cell\n"
     "a = json.loads(sys.argv[1])\n"
-    "c = run_cell(a['spec'], a['n'], a['budget'], tuple(IRREGULAR_REQUEST), False, False, None,\n"
-    "             a['growth'])\n"
+    "req = tuple(IRREGULAR_REQUEST) if a['irregular'] else None\n"
+    "c = run_cell(a['spec'], a['n'], a['budget'], req, a['seeds'], a['largest'], None, **a['kw'])\n"
     "print('CELL' + json.dumps(asdict(c)), flush=True)\n"
 )
 
 
-def run_cell_in(tree: str, spec: str, n: int, budget: float, growth_share: float) -> Cell:
-    """One irregular cell (the irregular request, no seeds) run in a fresh process with the code of
-    the source tree ``tree`` (its ``scripts.bench.sets.run_cell``), so that two versions of the
-    search are measured alike (each pays its own imports)."""
+def run_cell_in(tree: str, spec: str, n: int, budget: float, growth_share: float | None = None,
+                library: tuple[bool, bool] | None = None, climb: bool = True) -> Cell:
+    """One cell run in a fresh process with the code of the source tree ``tree`` (its
+    ``scripts.bench.sets.run_cell``), so that two versions of the search are measured alike (each
+    pays its own imports): an irregular cell (the irregular request, no seeds), or with ``library``
+    = (use_seeds, seed_largest) a library cell without a request. ``growth_share`` (None: the
+    tree's default) and ``climb=False`` are passed only when given."""
     import subprocess
 
-    arg = json.dumps({"spec": spec, "n": n, "budget": budget, "growth": growth_share})
+    kw: dict[str, object] = {} if growth_share is None else {"growth_share": growth_share}
+    if not climb:
+        kw["climb"] = False
+    seeds, largest = library or (False, False)
+    arg = json.dumps({"spec": spec, "n": n, "budget": budget, "kw": kw, "irregular": library is None,
+                      "seeds": seeds, "largest": largest})
     env = {**os.environ, "PYTHONPATH": str(Path(tree).resolve())}
     done = subprocess.run(
         [sys.executable, "-c", _CELL_SCRIPT, arg],
@@ -645,41 +676,61 @@ def tree_commit(tree: str) -> str:
     return f.read_text().split()[0][:12] if f.is_file() else "?"
 
 
+def comparison_cells(args: argparse.Namespace) -> list[tuple[str, int, int]]:
+    """The cells of ``--against``, each (shape, finger count, index): the irregular shapes with
+    ``--irregular N``, else the library shapes ``--shapes`` × ``--fingers``."""
+    if args.irregular:
+        return [(f"irregular:{args.irregular_start + k}", n, args.irregular_start + k)
+                for k in range(args.irregular) for n in args.irregular_fingers]
+    return [(s, n, k) for k, s in enumerate(args.shapes or ()) for n in args.fingers]
+
+
 def run_comparison(args: argparse.Namespace, out: Path) -> list[dict]:
-    """``--against DIR``: every irregular shape × finger count run with the code of DIR (the baseline)
-    and with this tree's, one after the other, alternating which goes first (by seed), one process
-    each; checkpointed after every pair (``--resume`` keeps the pairs done)."""
-    path = out / "bench_sets_irregular_compare.json"
+    """``--against DIR``: every cell (:func:`comparison_cells`) run with the code of DIR (the baseline)
+    and with this tree's, one after the other, alternating which goes first (by index + N), one
+    process each; checkpointed after every pair (``--resume`` keeps the pairs done). The irregular
+    cells write OUT/bench_sets_irregular_compare.json and ``--irregular-doc``, the library cells
+    (seeded as ``--no-seeds`` / ``--seed-largest`` say, no request) OUT/bench_sets_compare.json and
+    ``--doc``."""
+    irregular = bool(args.irregular)
+    path = out / ("bench_sets_irregular_compare.json" if irregular else "bench_sets_compare.json")
+    doc = Path(args.irregular_doc if irregular else args.doc)
+    library = None if irregular else (not args.no_seeds, args.seed_largest)
     rows: list[dict] = json.loads(path.read_text()) if args.resume and path.is_file() else []
     done = {(r["shape"], r["n_fingers"], r["code"]) for r in rows}
     here = str(Path(__file__).resolve().parents[2])
     trees = {"baseline": args.against, "this": here}
     args.commits = {k: tree_commit(v) for k, v in trees.items()}
-    for k in range(args.irregular):
-        seed = args.irregular_start + k
-        spec = f"irregular:{seed}"
-        for n in args.irregular_fingers:
-            order = ("baseline", "this") if (seed + n) % 2 == 0 else ("this", "baseline")
-            for code in order:
-                if (spec, n, code) in done:
-                    continue
-                cell = run_cell_in(trees[code], spec, n, args.budget, args.growth_share)
-                rows.append({"code": code, "order": order.index(code), **asdict(cell)})
-                print(
-                    f"{spec} N={n} {code}: {'certified' if cell.certified else 'not certified'} "
-                    f"volume={_fmt(cell.volume, '.4g')} first={_fmt(cell.first_wall_seconds, '.0f')} s "
-                    f"total={cell.seconds:.0f} s",
-                    flush=True,
-                )
-                _write(path, json.dumps(rows, indent=1))
-            _write(Path(args.irregular_doc), comparison_report(rows, args))
-    _write(Path(args.irregular_doc), comparison_report(rows, args))
-    print(f"wrote {path} and {args.irregular_doc}")
+    for spec, n, index in comparison_cells(args):
+        order = ("baseline", "this") if (index + n) % 2 == 0 else ("this", "baseline")
+        for code in order:
+            if (spec, n, code) in done:
+                continue
+            cell = run_cell_in(trees[code], spec, n, args.budget, args.growth_share, library,
+                               not args.no_climb)
+            rows.append({"code": code, "order": order.index(code), **asdict(cell)})
+            print(
+                f"{spec} N={n} {code}: {'certified' if cell.certified else 'not certified'} "
+                f"volume={_fmt(cell.volume, '.4g')} first={_fmt(cell.first_wall_seconds, '.0f')} s "
+                f"total={cell.seconds:.0f} s",
+                flush=True,
+            )
+            _write(path, json.dumps(rows, indent=1))
+        _write(doc, comparison_report(rows, args))
+    _write(doc, comparison_report(rows, args))
+    print(f"wrote {path} and {doc}")
     return rows
 
 
-def _stats(cells: list[Cell]) -> dict[str, object]:
-    """Summary figures of one code version's cells of one finger count (or best over counts)."""
+def holds_irregular_request(c: Cell) -> bool:
+    """Whether a cell's certified set holds the irregular request ±3 mm × ±3 mm × ±20° (its largest ±θ
+    at ±3 mm reaches 20°; for a cell that requested it, :attr:`Cell.satisfied` says so directly)."""
+    return c.certified and (c.theta_at_3_deg or 0.0) >= math.degrees(IRREGULAR_REQUEST[2]) - 1e-6
+
+
+def _stats(cells: list[Cell], library: bool = False) -> dict[str, object]:
+    """Summary figures of one code version's cells of one finger count (or best over counts);
+    ``library``: 'satisfied' counts the sets holding the irregular request (no request was made)."""
     cert = [c for c in cells if c.certified]
     times = [c.first_wall_seconds for c in cert if c.first_wall_seconds is not None]
     vols = [c.volume for c in cert if c.volume is not None]
@@ -690,7 +741,7 @@ def _stats(cells: list[Cell]) -> dict[str, object]:
     return {
         "n": len(cells),
         "certified": len(cert),
-        "satisfied": sum(1 for c in cells if c.satisfied),
+        "satisfied": sum(1 for c in cells if (holds_irregular_request(c) if library else c.satisfied)),
         "volume": med(vols),
         "volume_mean": statistics.fmean(vols) if vols else None,
         "box": med([c.box_mm or 0.0 for c in cert]),
@@ -710,25 +761,40 @@ def comparison_report(rows: list[dict], args: argparse.Namespace) -> str:
     for r in rows:
         known = {k: v for k, v in r.items() if k in Cell.__dataclass_fields__}
         cells[(r["shape"], r["n_fingers"], r["code"])] = Cell(**known)
+    library = not bool(getattr(args, "irregular", 1))
+
+    def key(spec: str) -> tuple[int, str]:
+        return (int(spec.split(":")[1]), "") if spec.startswith("irregular:") else (-1, spec)
+
     pairs = sorted(
         {(s, n) for s, n, _ in cells if (s, n, "baseline") in cells and (s, n, "this") in cells},
-        key=lambda p: (int(p[0].split(":")[1]), p[1]),
+        key=lambda p: (key(p[0]), p[1]),
     )
-    seeds = sorted({s for s, _ in pairs}, key=lambda s: int(s.split(":")[1]))
+    seeds = sorted({s for s, _ in pairs}, key=key)
     counts = sorted({n for _, n in pairs})
     commits = getattr(args, "commits", {})
     cmd = " ".join(args.argv)
+    if args.growth_share is None and not getattr(args, "no_climb", False):
+        shares = f"each code with its own default phase shares (this code: {phases_text(args)})"
+    else:
+        shares = f"this code: {phases_text(args)}; the baseline given the same options"
+    if library:
+        title = "library shapes"
+        what = ("no request (the largest set found), seeded with the shipped MIP plan"
+                + (" and the shipped largest-set plan" if args.seed_largest else "")
+                if not args.no_seeds else "no request (the largest set found), no seed plans")
+    else:
+        title = "irregular shapes with the request ±3 mm × ±20°"
+        what = "the request ±3 mm × ±3 mm × ±20° (`--uncertainty 3,3,20`), no seed plans"
     lines = [
-        "# Certified-set search on irregular shapes with the request ±3 mm × ±20°: baseline against "
-        "this code",
+        f"# Certified-set search on {title}: baseline against this code",
         "",
         f"`python -m scripts.bench.sets {cmd}` on this machine (2 cores shared with other jobs, run with "
         f"`nice -n 19`): {len(seeds)} shapes × finger counts {', '.join(map(str, counts))}, each cell run "
         f"twice in the same run, once with the baseline code (`{args.against}`, commit "
         f"`{commits.get('baseline', '?')}`) and once with this tree's (commit `{commits.get('this', '?')}`), "
         "one after the other in fresh processes, alternating which goes first; "
-        f"{args.budget:g} s search budget per cell ({args.growth_share:.0%} of it for the growth), the "
-        "request ±3 mm × ±3 mm × ±20° (`--uncertainty 3,3,20`), no seed plans. The budget is wall clock, so "
+        f"{args.budget:g} s search budget per cell ({shares}), {what}. The budget is wall clock, so "
         "the load of the shared machine changes how many candidates a cell verifies: compare the two "
         "codes within this run only. Every figure is the independent verifier's (all three properties "
         "CERTIFIED, with certify's 64-pose adversarial wedge search).",
@@ -741,7 +807,8 @@ def comparison_report(rows: list[dict], args: argparse.Namespace) -> str:
         "±t held at ±20°; medians over the certified cells; 'first' the wall-clock seconds to the first "
         "verified certificate (goal grasps included).",
         "",
-        "| N | code | certified | containing the request | volume median (mean) mm²·rad | box median | "
+        f"| N | code | certified | {'holding ±3 mm × ±20°' if library else 'containing the request'} | "
+        "volume median (mean) mm²·rad | box median | "
         "θ span median | ±θ @ 3 mm median (max) | ±t @ 20° max | first median / p90 s | trials median |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
@@ -761,7 +828,7 @@ def comparison_report(rows: list[dict], args: argparse.Namespace) -> str:
         groups.append((f"≤ {max(counts)}", best))
     for label, by_code in groups:
         for code in ("baseline", "this"):
-            st = _stats(by_code[code])
+            st = _stats(by_code[code], library)
             lines.append(
                 f"| {label} | {code} | {st['certified']}/{st['n']} | {st['satisfied']}/{st['n']} | "
                 f"{_fmt(st['volume'], '.3g')} ({_fmt(st['volume_mean'], '.3g')}) | ±{_fmt(st['box'])} mm | "
@@ -797,7 +864,8 @@ def comparison_report(rows: list[dict], args: argparse.Namespace) -> str:
         "",
         "## Per shape and finger count",
         "",
-        "| seed | N | volume baseline → this | box baseline → this | θ range baseline → this | ±θ @ 3 mm → | "
+        f"| {'shape' if library else 'seed'} | N | volume baseline → this | box baseline → this | "
+        "θ range baseline → this | ±θ @ 3 mm → | "
         "first s → | trials → | this code's best plan / why not |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
@@ -812,7 +880,7 @@ def comparison_report(rows: list[dict], args: argparse.Namespace) -> str:
         a, b = cells[(s, n, "baseline")], cells[(s, n, "this")]
         why = (b.planner if b.certified else b.reason)[:200].replace("|", "/")
         lines.append(
-            f"| {s.split(':')[1]} | {n} | {_fmt(a.volume, '.3g')} → {_fmt(b.volume, '.3g')} | "
+            f"| {s.split(':')[-1]} | {n} | {_fmt(a.volume, '.3g')} → {_fmt(b.volume, '.3g')} | "
             f"{box(a)} → {box(b)} | {theta(a)} → {theta(b)} | "
             f"{_fmt(a.theta_at_3_deg, '.1f')} → {_fmt(b.theta_at_3_deg, '.1f')} | "
             f"{_fmt(a.first_wall_seconds, '.0f')} → {_fmt(b.first_wall_seconds, '.0f')} | "
@@ -855,8 +923,11 @@ def main(argv: list[str] | None = None) -> int:
         "pass the run's other options again, the report states them",
     )
     p.add_argument(
-        "--growth-share", type=float, default=0.4, help="share of the budget reserved for the growth (0.4)"
+        "--growth-share", type=float, default=None,
+        help="share of the budget reserved for the growth (default: the search's)"
     )
+    p.add_argument("--no-climb", action="store_true",
+                   help="skip the search's last phase, the volume climb (certifier.planners.climb)")
     p.add_argument(
         "--ring-only",
         action="store_true",
@@ -900,7 +971,8 @@ def main(argv: list[str] | None = None) -> int:
         "--against",
         default=None,
         metavar="DIR",
-        help="irregular shapes: run every cell with the code of the source tree DIR (the baseline, e.g. "
+        help="irregular shapes (else the library --shapes): run every cell with the code of the source tree "
+        "DIR (the baseline, e.g. "
         "a git archive of main) and with this tree's, alternating, one process each; writes "
         "OUT/bench_sets_irregular_compare.json and --irregular-doc as a comparison",
     )
@@ -916,8 +988,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = p.parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)
-    if args.workers < 1 or args.budget <= 0 or not 0 <= args.growth_share < 1:
-        p.error("--workers must be >= 1, --budget positive and --growth-share in [0, 1)")
+    if args.workers < 1 or args.budget <= 0:
+        p.error("--workers must be >= 1 and --budget positive")
+    try:
+        search_options(args.budget, args.growth_share, not args.no_climb)
+    except ValueError as exc:
+        p.error(f"--growth-share: {exc}")
     try:
         phases = tuple(a if a == "auto" else math.radians(float(a)) for a in args.ray_phases)
     except ValueError:
@@ -931,8 +1007,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.irregular < 0 or args.irregular_start < 0 or min(args.irregular_fingers) < 2:
         p.error("--irregular and --irregular-start must be >= 0, --irregular-fingers at least 2")
     if args.against is not None:
-        if not args.irregular or not (Path(args.against) / "scripts" / "bench" / "sets.py").is_file():
-            p.error("--against needs --irregular N and a source tree with scripts/bench/sets.py")
+        tree_ok = (Path(args.against) / "scripts" / "bench" / "sets.py").is_file()
+        if not (args.irregular or args.shapes) or not tree_ok:
+            p.error("--against needs --irregular N or --shapes, and a source tree with scripts/bench/sets.py")
         run_comparison(args, Path(args.out))
         return 0
     if args.from_corpus is not None:
@@ -945,7 +1022,8 @@ def main(argv: list[str] | None = None) -> int:
     shapes = shape_names() if args.shapes is None else args.shapes
     jobs = [
         (s, n, args.budget, None, not args.no_seeds, args.seed_largest, args.save, args.growth_share,
-         args.ring_only, phases, args.uncertainty, starts, tuple(h * 1e-3 for h in args.ray_hold))
+         args.ring_only, phases, args.uncertainty, starts, tuple(h * 1e-3 for h in args.ray_hold),
+         not args.no_climb)
         for s in shapes
         for n in args.fingers
     ]
@@ -983,7 +1061,8 @@ def run_irregular_benchmark(args: argparse.Namespace, out: Path) -> list[Cell]:
     counts = tuple(args.irregular_fingers)
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         futures = [
-            pool.submit(run_irregular, s, counts, args.budget, args.save, args.growth_share, args.escalate)
+            pool.submit(run_irregular, s, counts, args.budget, args.save, args.growth_share, args.escalate,
+                        not args.no_climb)
             for s in todo
         ]
         bar = tqdm(as_completed(futures), total=len(futures), desc="irregular shapes", file=sys.stderr)
@@ -1056,7 +1135,6 @@ def _from_corpus(args: argparse.Namespace) -> int:
     ``--irregular-start`` .. ``+ --irregular - 1`` of its ``irregular:SEED`` shapes, every finger
     count recorded; nothing is run."""
     from agents import corpus
-    from certifier.search import SearchOptions
 
     root = Path(args.from_corpus)
     wanted = {f"irregular:{args.irregular_start + k}" for k in range(args.irregular)}
@@ -1076,7 +1154,7 @@ def _from_corpus(args: argparse.Namespace) -> int:
         f"`python -m scripts.bench.sets {' '.join(args.argv)}`: nothing was run for this report; it reads "
         f"the records of the corpus `{root.as_posix()}` (the first {args.irregular} seeds of the "
         f"corpus are this benchmark), built with {runs}. Search budget {', '.join(budgets)} s per shape "
-        f"and finger count ({SearchOptions().growth_share:.0%} of it reserved for the growth), finger "
+        f"and finger count (the search's default phase shares at the build's commit), finger "
         f"counts {', '.join(map(str, counts))}"
         + (" (a larger count only on shapes a smaller one did not certify, into the same corpus)"
            if len(counts) > 1 else "")
