@@ -309,6 +309,7 @@ def search(
             climber = VolumeClimbPlanner([start[0]], options.climb_options)
             first = len(st.trials)
             run(climber)
+            out_of_budget()  # a climb stopped by its deadline: say that the budget was spent
             notes.append(_climb_note(climber, start[1], st.best[1], len(st.trials) - first, st.stop))
     return _result(shape, request, st, config, time.perf_counter() - t0, tuple(notes))
 

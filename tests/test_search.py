@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from types import SimpleNamespace
 
 import numpy as np
@@ -176,13 +177,21 @@ def test_cli_search_meets_or_reports_the_request(tmp_path, capsys) -> None:
     from scripts.cli import main
 
     out = tmp_path / "rect.json"
-    # the budget bounds every verification too: 4 s hold the shipped plan's (about 1 s under load)
-    base = ["certify", "rectangle", "--budget", "4", "--wedge-poses", "0", "--out", str(out)]
+    # the planners' phase (60 % of the budget) bounds their verifications: 3.6 s hold the shipped
+    # plan's (about 1 s under load)
+    base = ["certify", "rectangle", "--budget", "6", "--wedge-poses", "0", "--out", str(out)]
     assert main(base + ["--uncertainty", "0.2,0.2,2"]) == 0
     assert Certificate.from_json(out).is_certified
-    assert "CERTIFIED: the certified set contains the request" in capsys.readouterr().out
+    text = capsys.readouterr().out
+    assert "CERTIFIED: the certified set contains the request" in text
+    assert "climb:" not in text  # the request is met: the search stops before its later phases
     assert main(base + ["--uncertainty", "50,50,5"]) == 2
-    assert "REQUEST NOT MET" in capsys.readouterr().out
+    text = capsys.readouterr().out
+    assert "REQUEST NOT MET" in text
+    (note,) = [line for line in text.splitlines() if line.strip().startswith("climb: ")]
+    assert "candidates verified" in note and "certified volume" in note  # the climb phase ran
+    assert main(base + ["--uncertainty", "50,50,5", "--no-climb", "--budget", "3"]) == 2
+    assert "climb:" not in capsys.readouterr().out
     assert main(base + ["--uncertainty", "5,5"]) == 2
     assert "--uncertainty must be" in capsys.readouterr().err
 
@@ -394,3 +403,103 @@ def test_the_growth_moves_to_the_next_seed_when_the_best_does_not_grow(monkeypat
     assert grown == ["a"]  # one seed: the best only
     with pytest.raises(ValueError, match="growth_seeds"):
         SearchOptions(growth_seeds=0)
+
+
+class _FakeClimb:
+    """Stands in for VolumeClimbPlanner: proposes its seed, then the seed's waypoints scaled by 1.01."""
+
+    name = "climb"
+    made: list[_FakeClimb] = []
+
+    def __init__(self, seeds, options) -> None:
+        self.seeds, self.deadline, self.rounds, self.steps_taken = list(seeds), None, [], 0
+        _FakeClimb.made.append(self)
+
+    def propose(self, shape, request):
+        seed = self.seeds[0]
+        yield seed  # verified before: the search answers from its cache
+        self.rounds.append((1, 1, 0.0))
+        self.steps_taken = 1
+        yield Candidate(np.asarray(seed.waypoints) * 1.01, "given+climb", {"climb_round": 0})
+
+
+def _phased_search(monkeypatch, volumes: dict[float, float | None], **kw):
+    """A search over one given plan whose candidates' verdicts are looked up by their scale in
+    ``volumes`` (a plan's first coordinate over the seed's); records each verification's time limit."""
+    import certifier.search as search_mod
+
+    rng = np.random.default_rng(1)
+    seed = rng.normal(size=(2, 4, 2)) + 5.0
+    limits: list[tuple[float, float]] = []  # (scale, limit seconds)
+
+    def fake_verify(shape, waypoints, radius, config, limit=None):
+        scale = round(float(np.asarray(waypoints)[0, 0, 0] / seed[0, 0, 0]), 4)
+        limits.append((scale, limit.seconds))
+        vol = volumes.get(scale)
+        res = _fake(None if vol is None else vol * 1e-6)
+        res.verdicts = lambda: {}
+        res.failure_summary = lambda: "invariance REFUTED: escape"
+        return res
+
+    class Growth:  # one candidate: the plan scaled by 1.5
+        name = "growth"
+
+        def __init__(self, plan, volume, options) -> None:
+            self.plan = plan
+
+        def propose(self, shape, request):
+            yield Candidate(np.asarray(self.plan.waypoints) * 1.5, "given+growth", {})
+
+    _FakeClimb.made.clear()
+    monkeypatch.setattr(search_mod, "verify_plan", fake_verify)
+    monkeypatch.setattr(search_mod, "GrowthPlanner", Growth)
+    monkeypatch.setattr(search_mod, "VolumeClimbPlanner", _FakeClimb)
+    monkeypatch.setattr(search_mod, "static_volume", lambda *a: 1.0)
+    monkeypatch.setattr(search_mod.Certificate, "with_verification", lambda self, res: self)
+    opts = SearchOptions(verifier=VerifierConfig(), time_budget=1000.0, candidate_seconds=900.0, **kw)
+    res = search(get_shape("square"), PlanRequest(), [GivenPlans([Candidate(seed, "given")])], opts)
+    return res, limits
+
+
+def test_the_climb_runs_last_from_the_best_plan_and_the_notes_say_what_it_did(monkeypatch) -> None:
+    res, limits = _phased_search(monkeypatch, {1.0: 2.0, 1.5: None, 1.01: 3.0})
+    # the given plan, its growth (refuted), then the climb from the given plan (its seed answered from
+    # the cache, not verified again) whose larger certified plan wins
+    assert [s for s, _ in limits] == [1.0, 1.5, 1.01]
+    assert [t.candidate for t in res.trials][-1] == "given+climb(climb_round=0)"
+    assert res.certificate.notes["planner"] == "given+climb(climb_round=0)"
+    (climber,) = _FakeClimb.made
+    assert climber.seeds[0].planner == "given" and climber.deadline is not None
+    (note,) = [n for n in res.notes if n.startswith("climb:")]
+    assert "1 candidates verified" in note and "2 -> 3 mm²·rad" in note and "1/1" in note
+    res, limits = _phased_search(monkeypatch, {1.0: 2.0, 1.5: None, 1.01: 3.0}, climb=False)
+    assert [s for s, _ in limits] == [1.0, 1.5] and not _FakeClimb.made
+    assert not any(n.startswith("climb:") for n in res.notes)
+
+
+def test_each_verification_is_limited_to_the_end_of_its_phase(monkeypatch) -> None:
+    # budget 1000 s: the planners end at 60 %, the growth at 80 %, the climb at 100 %; a verification
+    # may not run past its phase (it used to be limited by the whole budget only)
+    _, limits = _phased_search(monkeypatch, {1.0: 2.0, 1.5: None, 1.01: 3.0})
+    (_, planners), (_, growth), (_, climb) = limits
+    assert 590.0 < planners <= 600.0 and 790.0 < growth <= 800.0 and 890.0 <= climb <= 900.0
+    _, limits = _phased_search(monkeypatch, {1.0: 2.0, 1.5: None}, growth_share=0.5, climb=False)
+    (_, planners), (_, growth) = limits
+    assert 490.0 < planners <= 500.0 and growth == 900.0  # candidate_seconds bounds the last phase
+    with pytest.raises(ValueError, match="below 1"):
+        SearchOptions(growth_share=0.5, climb_share=0.5)
+    with pytest.raises(ValueError, match="climb_share"):
+        SearchOptions(climb_share=-0.1)
+
+
+def test_a_verification_stopped_at_the_end_of_its_phase_is_unknown() -> None:
+    """Real verifier: the square's shipped plan needs far more than the planners' 0.05 s phase (5 % of
+    a 1 s budget), so its verification is stopped there and answers UNKNOWN, not CERTIFIED."""
+    plans = GivenPlans(seed_candidates(get_shape("square")))
+    opts = SearchOptions(time_budget=1.0, growth_share=0.95, climb=False,
+                         verifier=VerifierConfig(wedge_search_poses=0))
+    res = search(get_shape("square"), PlanRequest(), [plans], opts)
+    (trial,) = res.trials
+    assert trial.limit == "time" and trial.verdicts["invariance"] == "UNKNOWN"
+    assert re.search(r"time limit of 0\.0[0-5]\d* s", trial.reason), trial.reason  # not the budget's 1 s
+    assert not res.certified and res.certificate is None

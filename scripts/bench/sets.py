@@ -99,6 +99,9 @@ class Cell:
     theta_at_3_deg: float | None = None
     #: The ray-ring candidates per start clearance (:func:`ray_tally`; None: absent in older runs).
     ray_failures: dict[str, dict[str, int]] | None = None
+    #: What the search's climb phase did (its note in :attr:`certifier.search.SearchResult.notes`;
+    #: None: no climb phase, or a run of code without one).
+    climb: str | None = None
 
 
 def saved_path(save: str, spec: str, n: int) -> Path:
@@ -207,6 +210,7 @@ def run_cell(
         failures=_tally(res.trials),
         first_wall_seconds=first_wall,
         ray_failures=ray_tally(res.trials) or None,
+        climb=next((n for n in getattr(res, "notes", ()) if n.startswith("climb")), None),
     )
 
 
@@ -752,6 +756,7 @@ def _stats(cells: list[Cell], library: bool = False) -> dict[str, object]:
         "first": med(times),
         "first_p90": _pct(times, 0.9),
         "trials": med([float(c.trials) for c in cells]),
+        "climbed": sum(1 for c in cert if "+climb" in c.planner),
     }
 
 
@@ -809,8 +814,9 @@ def comparison_report(rows: list[dict], args: argparse.Namespace) -> str:
         "",
         f"| N | code | certified | {'holding ±3 mm × ±20°' if library else 'containing the request'} | "
         "volume median (mean) mm²·rad | box median | "
-        "θ span median | ±θ @ 3 mm median (max) | ±t @ 20° max | first median / p90 s | trials median |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "θ span median | ±θ @ 3 mm median (max) | ±t @ 20° max | first median / p90 s | trials median | "
+        "best plan from the climb |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     groups: list[tuple[str, dict[str, list[Cell]]]] = []
     for n in counts:
@@ -834,7 +840,7 @@ def comparison_report(rows: list[dict], args: argparse.Namespace) -> str:
                 f"{_fmt(st['volume'], '.3g')} ({_fmt(st['volume_mean'], '.3g')}) | ±{_fmt(st['box'])} mm | "
                 f"{_fmt(st['span'], '.1f')}° | ±{_fmt(st['th3'], '.1f')}° (±{_fmt(st['th3_max'], '.1f')}°) | "
                 f"±{_fmt(st['t20_max'])} mm | {_fmt(st['first'], '.0f')} / {_fmt(st['first_p90'], '.0f')} | "
-                f"{_fmt(st['trials'], '.0f')} |"
+                f"{_fmt(st['trials'], '.0f')} | {st['climbed']} |"
             )
     wins = {"this": 0, "baseline": 0, "tie": 0}
     for s, n in pairs:
@@ -866,8 +872,8 @@ def comparison_report(rows: list[dict], args: argparse.Namespace) -> str:
         "",
         f"| {'shape' if library else 'seed'} | N | volume baseline → this | box baseline → this | "
         "θ range baseline → this | ±θ @ 3 mm → | "
-        "first s → | trials → | this code's best plan / why not |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "first s → | trials → | this code's best plan / why not | this code's climb |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
 
     def theta(c: Cell) -> str:
@@ -875,6 +881,9 @@ def comparison_report(rows: list[dict], args: argparse.Namespace) -> str:
 
     def box(c: Cell) -> str:
         return "–" if c.box_mm is None else f"±{c.box_mm:.2f} mm × ±{c.box_deg:.1f}°"
+
+    def climbed(c: Cell) -> str:
+        return (c.climb or "–").removeprefix("climb: ").replace("|", "/")
 
     for s, n in pairs:
         a, b = cells[(s, n, "baseline")], cells[(s, n, "this")]
@@ -884,7 +893,7 @@ def comparison_report(rows: list[dict], args: argparse.Namespace) -> str:
             f"{box(a)} → {box(b)} | {theta(a)} → {theta(b)} | "
             f"{_fmt(a.theta_at_3_deg, '.1f')} → {_fmt(b.theta_at_3_deg, '.1f')} | "
             f"{_fmt(a.first_wall_seconds, '.0f')} → {_fmt(b.first_wall_seconds, '.0f')} | "
-            f"{a.trials} → {b.trials} | {why} |"
+            f"{a.trials} → {b.trials} | {why} | {climbed(b)} |"
         )
     return "\n".join(lines) + "\n"
 
