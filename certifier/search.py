@@ -5,11 +5,12 @@ adversarial wedge search of :class:`certifier.certify.CertifyOptions`), sends ea
 its planner (:mod:`certifier.planners.base`), and keeps the best *certified* plan: the one whose
 certified initial set contains the requested uncertainty, else the largest by volume. Then it grows
 the best plan backwards (:class:`certifier.planners.growth.GrowthPlanner`) while that enlarges the
-set or until the request is met, and last climbs the static caged volume from the best plan's start
-one finger move at a time (:class:`certifier.planners.climb.VolumeClimbPlanner`, the verifier
-bisecting how much of each walk certifies). The three phases share the budget: the growth and the
-climb each have a share reserved (``SearchOptions.growth_share``, ``climb_share``), the planners
-stop at the rest, and what an earlier phase leaves unused goes to the next. The budget is a
+set or until the request is met, and, when ``SearchOptions.climb`` is set (off by default: it gave
+no larger set at the budgets measured, docs/sets.md), last climbs the static caged volume from the
+best plan's start one finger move at a time (:class:`certifier.planners.climb.VolumeClimbPlanner`,
+the verifier bisecting how much of each walk certifies). The phases share the budget: the growth
+and the climb each have a share reserved (``SearchOptions.growth_share``, ``climb_share``), the
+planners stop at the rest, and what an earlier phase leaves unused goes to the next. The budget is a
 wall-clock limit and a candidate count, checked between verifications, and a limit on each
 verification (:class:`certifier.verify.limits.VerificationLimit`: ``candidate_work`` work units and
 ``candidate_seconds``, the latter clipped to what is left of the current phase), so no single
@@ -76,15 +77,16 @@ class SearchOptions:
     grow: bool = True
     #: Share of the time budget and of the candidates reserved for the growth (the planners stop
     #: at what the growth and the climb leave).
-    growth_share: float = 0.2
+    growth_share: float = 0.4
     growth: GrowthOptions = GrowthOptions()
-    #: Climb the best certified plan's start after the growth (:mod:`certifier.planners.climb`).
-    climb: bool = True
+    #: Climb the best certified plan's start after the growth (:mod:`certifier.planners.climb`); off
+    #: by default (no larger set in the A/B runs of docs/sets.md, section "The climb in the search").
+    climb: bool = False
     #: Share of the time budget and of the candidates reserved for the climb (the last phase).
     climb_share: float = 0.2
-    #: The climb's moves: walks of one move (a walk cut by the phase's end is never judged, and one
-    #: static volume costs tens of milliseconds, so a short phase must not spend itself walking), four
-    #: directions per finger, four rounds, then the verified single moves.
+    #: The climb's moves: walks of one move (a walk cut by the phase's end is never judged, and each
+    #: move of a walk ranks every single-finger move by static caged volumes, so a short phase must
+    #: not spend itself walking), four directions per finger, four rounds, then verified single moves.
     climb_options: ClimbOptions = ClimbOptions(directions=4, max_walk=1, rounds=4)
     #: Certified plans the growth starts from, largest first: when the growth of one stops without
     #: a larger set than the best so far, the next one is grown (the planners' best certified plan
@@ -219,7 +221,7 @@ def search(
     phase_end = [0.0, 0]
 
     def enter(fraction: float) -> None:
-        """Start the phase that ends at ``fraction`` of the budget (what the last one left is its)."""
+        """Start the phase that ends at ``fraction`` of the budget (with what earlier phases left)."""
         phase_end[:] = [options.time_budget * fraction, max(1, round(options.max_candidates * fraction))]
         st.stop = ""  # set again by out_of_budget() if this phase has nothing left either
 
@@ -311,7 +313,8 @@ def search(
             run(climber)
             out_of_budget()  # a climb stopped by its deadline: say that the budget was spent
             notes.append(_climb_note(climber, start[1], st.best[1], len(st.trials) - first, st.stop))
-    return _result(shape, request, st, config, time.perf_counter() - t0, tuple(notes))
+    phases = "the planners, the growth and the climb" if options.climb else "the planners and the growth"
+    return _result(shape, request, st, config, time.perf_counter() - t0, tuple(notes), phases)
 
 
 def _climb_note(climber: VolumeClimbPlanner, start: PlanResult, best: PlanResult, trials: int,
@@ -376,6 +379,7 @@ def _result(
     config: VerifierConfig,
     seconds: float,
     notes: tuple[str, ...] = (),
+    phases: str = "the planners and the growth",
 ) -> SearchResult:
     trials = tuple(st.trials)
     if st.best is None:
@@ -401,7 +405,7 @@ def _result(
         why = f"the certified set contains the request {request.uncertainty.describe()}: {size.describe()}"
         return SearchResult(cert, True, why, trials, seconds, size, notes)
     gap = coverage_gap(request.uncertainty, res.initial_set)
-    why = st.stop or "the planners, the growth and the climb found nothing larger"
+    why = st.stop or f"{phases} found nothing larger"
     return SearchResult(
         cert,
         False,

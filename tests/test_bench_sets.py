@@ -204,7 +204,7 @@ def test_comparison_alternates_the_codes_and_reports_both(tmp_path, monkeypatch)
 
     ran = []
 
-    def fake(tree, spec, n, budget, growth_share, library=None, climb=True):
+    def fake(tree, spec, n, budget, growth_share, library=None, climb=False):
         code = "this" if tree != str(tmp_path / "base") else "baseline"
         ran.append((spec, n, code))
         vol = 8.0 if code == "this" else 2.0
@@ -250,6 +250,41 @@ def test_comparison_alternates_the_codes_and_reports_both(tmp_path, monkeypatch)
     ran.clear()
     assert bench.main([*argv, "--resume"]) == 0
     assert ran == []  # every pair in the checkpoint
+
+
+def test_comparison_of_library_shapes_passes_the_seeds_and_reports_the_climb(tmp_path, monkeypatch) -> None:
+    from dataclasses import replace
+
+    ran = []
+
+    def fake(tree, spec, n, budget, growth_share, library=None, climb=False):
+        code = "this" if tree != str(tmp_path / "base") else "baseline"
+        ran.append((spec, code, library, climb, growth_share))
+        cell = replace(_irr(0, n, True, 3.0, 9.0), shape=spec, theta_at_3_deg=25.0 if spec == "U" else 4.0)
+        if code == "this":
+            cell = replace(cell, planner="shipped+climb(x)", volume=7.0, climb="climb: 3 candidates verified")
+        return cell
+
+    (tmp_path / "base" / "scripts" / "bench").mkdir(parents=True)
+    (tmp_path / "base" / "scripts" / "bench" / "sets.py").write_text("")
+    monkeypatch.setattr(bench, "run_cell_in", fake)
+    doc = tmp_path / "lib.md"
+    argv = ["--against", str(tmp_path / "base"), "--shapes", "T", "U", "--seed-largest", "--budget", "5",
+            "--out", str(tmp_path), "--doc", str(doc)]
+    assert bench.main(argv) == 0
+    # library cells: seeded (shipped MIP and largest plans), each code at its own default shares
+    assert {(s, c) for s, c, *_ in ran} == {(s, c) for s in ("T", "U") for c in ("baseline", "this")}
+    assert all(lib == (True, True) and not climb and share is None for _, _, lib, climb, share in ran)
+    assert (tmp_path / "bench_sets_compare.json").is_file()
+    text = doc.read_text()
+    assert "on library shapes" in text and "shipped largest-set plan" in text
+    # U holds ±3 mm at ±25°: one of two sets holds ±3 mm × ±20° for either code; the climb's plan wins
+    assert "| 4 | this | 2/2 | 1/2 | 7 (7) |" in text and text.count("| 2 |\n") >= 1
+    assert "| T | 4 | 5 → 7 |" in text and "3 candidates verified |" in text
+    ran.clear()
+    assert bench.main([*argv, "--climb", "--growth-share", "0.3"]) == 0
+    # the climb for this tree only (a baseline may have none), the growth share for both
+    assert all(climb == (code == "this") and share == 0.3 for _, code, _, climb, share in ran)
 
 
 @pytest.mark.slow

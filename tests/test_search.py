@@ -184,14 +184,12 @@ def test_cli_search_meets_or_reports_the_request(tmp_path, capsys) -> None:
     assert Certificate.from_json(out).is_certified
     text = capsys.readouterr().out
     assert "CERTIFIED: the certified set contains the request" in text
-    assert "climb:" not in text  # the request is met: the search stops before its later phases
-    assert main(base + ["--uncertainty", "50,50,5"]) == 2
+    assert main(base + ["--uncertainty", "50,50,5", "--budget", "3"]) == 2
     text = capsys.readouterr().out
-    assert "REQUEST NOT MET" in text
-    (note,) = [line for line in text.splitlines() if line.strip().startswith("climb: ")]
+    assert "REQUEST NOT MET" in text and "climb:" not in text  # no climb by default
+    assert main(base + ["--uncertainty", "50,50,5", "--climb"]) == 2
+    (note,) = [line for line in capsys.readouterr().out.splitlines() if line.strip().startswith("climb: ")]
     assert "candidates verified" in note and "certified volume" in note  # the climb phase ran
-    assert main(base + ["--uncertainty", "50,50,5", "--no-climb", "--budget", "3"]) == 2
-    assert "climb:" not in capsys.readouterr().out
     assert main(base + ["--uncertainty", "5,5"]) == 2
     assert "--uncertainty must be" in capsys.readouterr().err
 
@@ -462,7 +460,7 @@ def _phased_search(monkeypatch, volumes: dict[float, float | None], **kw):
 
 
 def test_the_climb_runs_last_from_the_best_plan_and_the_notes_say_what_it_did(monkeypatch) -> None:
-    res, limits = _phased_search(monkeypatch, {1.0: 2.0, 1.5: None, 1.01: 3.0})
+    res, limits = _phased_search(monkeypatch, {1.0: 2.0, 1.5: None, 1.01: 3.0}, climb=True)
     # the given plan, its growth (refuted), then the climb from the given plan (its seed answered from
     # the cache, not verified again) whose larger certified plan wins
     assert [s for s, _ in limits] == [1.0, 1.5, 1.01]
@@ -472,7 +470,7 @@ def test_the_climb_runs_last_from_the_best_plan_and_the_notes_say_what_it_did(mo
     assert climber.seeds[0].planner == "given" and climber.deadline is not None
     (note,) = [n for n in res.notes if n.startswith("climb:")]
     assert "1 candidates verified" in note and "2 -> 3 mm²·rad" in note and "1/1" in note
-    res, limits = _phased_search(monkeypatch, {1.0: 2.0, 1.5: None, 1.01: 3.0}, climb=False)
+    res, limits = _phased_search(monkeypatch, {1.0: 2.0, 1.5: None, 1.01: 3.0})  # the default: no climb
     assert [s for s, _ in limits] == [1.0, 1.5] and not _FakeClimb.made
     assert not any(n.startswith("climb:") for n in res.notes)
 
@@ -480,14 +478,14 @@ def test_the_climb_runs_last_from_the_best_plan_and_the_notes_say_what_it_did(mo
 def test_each_verification_is_limited_to_the_end_of_its_phase(monkeypatch) -> None:
     # budget 1000 s: the planners end at 60 %, the growth at 80 %, the climb at 100 %; a verification
     # may not run past its phase (it used to be limited by the whole budget only)
-    _, limits = _phased_search(monkeypatch, {1.0: 2.0, 1.5: None, 1.01: 3.0})
+    _, limits = _phased_search(monkeypatch, {1.0: 2.0, 1.5: None, 1.01: 3.0}, climb=True, growth_share=0.2)
     (_, planners), (_, growth), (_, climb) = limits
     assert 590.0 < planners <= 600.0 and 790.0 < growth <= 800.0 and 890.0 <= climb <= 900.0
     _, limits = _phased_search(monkeypatch, {1.0: 2.0, 1.5: None}, growth_share=0.5, climb=False)
     (_, planners), (_, growth) = limits
     assert 490.0 < planners <= 500.0 and growth == 900.0  # candidate_seconds bounds the last phase
     with pytest.raises(ValueError, match="below 1"):
-        SearchOptions(growth_share=0.5, climb_share=0.5)
+        SearchOptions(growth_share=0.5, climb=True, climb_share=0.5)
     with pytest.raises(ValueError, match="climb_share"):
         SearchOptions(climb_share=-0.1)
 

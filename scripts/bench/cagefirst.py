@@ -146,8 +146,7 @@ def connect(row: Row, budget: float, save: str | None) -> None:
     planner = CageFirstPlanner(seeds)
     req = PlanRequest(n_fingers=4, uncertainty=Uncertainty((TARGET_XY, TARGET_XY, TARGET_THETA)))
     t0 = time.perf_counter()
-    options = SearchOptions(time_budget=budget, grow=False, climb=False)
-    res = search(shape, req, [GivenPlans(seeds), planner], options)
+    res = search(shape, req, [GivenPlans(seeds), planner], SearchOptions(time_budget=budget, grow=False))
     row.connect_seconds = time.perf_counter() - t0
     row.candidates = len(res.trials)
     row.planner_cage_scale = planner.cages[0].scale if planner.cages else None

@@ -67,8 +67,7 @@ def climb(row: Row, budget: float, save: str | None) -> None:
     planner = VolumeClimbPlanner(largest_seed_candidates(shape))
     t0 = time.perf_counter()
     res = search(shape, PlanRequest(n_fingers=4), [planner],
-                 SearchOptions(time_budget=budget, grow=False, climb=False, max_candidates=400),
-                 progress=True)
+                 SearchOptions(time_budget=budget, grow=False, max_candidates=400), progress=True)
     row.seconds = time.perf_counter() - t0
     row.candidates = len(res.trials)
     record_outcome(row, res, "climb", save)

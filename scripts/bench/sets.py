@@ -141,7 +141,7 @@ def run_cell(
     uncertainty: str | None = None,
     ray_start_clearances: tuple[float, ...] = (),
     ray_holds: tuple[float, ...] = (),
-    climb: bool = True,
+    climb: bool = False,
 ) -> Cell:
     """Search one shape with ``n`` fingers (in a worker process); optionally save its certificate.
 
@@ -214,7 +214,7 @@ def run_cell(
     )
 
 
-def search_options(budget: float, growth_share: float | None = None, climb: bool = True,
+def search_options(budget: float, growth_share: float | None = None, climb: bool = False,
                    ring_only: bool = False):  # noqa: ANN201 - a certifier.search.SearchOptions (lazy import)
     """The search options of one cell: the budget, the growth's share (None: the search's default), the
     climb on or off; ``ring_only``: neither growth nor climb."""
@@ -228,7 +228,7 @@ def phases_text(args: argparse.Namespace) -> str:
     """How a run's budget is split between the search's phases, for the reports."""
     if getattr(args, "ring_only", False):
         return "no growth, no climb"
-    o = search_options(1.0, args.growth_share, not getattr(args, "no_climb", False))
+    o = search_options(1.0, args.growth_share, getattr(args, "climb", False))
     growth, climb = o.shares()
     return f"{growth:.0%} of it reserved for the growth, " + (
         f"{climb:.0%} for the climb" if o.climb else "no climb")
@@ -307,7 +307,7 @@ def run_irregular(
     save: str | None,
     growth_share: float | None,
     escalate: bool,
-    climb: bool = True,
+    climb: bool = False,
 ) -> list[Cell]:
     """One irregular shape with each finger count in order (with ``escalate``, the next count only
     when the previous one certified nothing)."""
@@ -630,17 +630,18 @@ _CELL_SCRIPT = (
 
 
 def run_cell_in(tree: str, spec: str, n: int, budget: float, growth_share: float | None = None,
-                library: tuple[bool, bool] | None = None, climb: bool = True) -> Cell:
+                library: tuple[bool, bool] | None = None, climb: bool = False) -> Cell:
     """One cell run in a fresh process with the code of the source tree ``tree`` (its
     ``scripts.bench.sets.run_cell``), so that two versions of the search are measured alike (each
     pays its own imports): an irregular cell (the irregular request, no seeds), or with ``library``
     = (use_seeds, seed_largest) a library cell without a request. ``growth_share`` (None: the
-    tree's default) and ``climb=False`` are passed only when given."""
+    tree's default) and ``climb=True`` are passed only when given (so a baseline whose ``run_cell``
+    has no ``climb`` runs)."""
     import subprocess
 
     kw: dict[str, object] = {} if growth_share is None else {"growth_share": growth_share}
-    if not climb:
-        kw["climb"] = False
+    if climb:
+        kw["climb"] = True
     seeds, largest = library or (False, False)
     arg = json.dumps({"spec": spec, "n": n, "budget": budget, "kw": kw, "irregular": library is None,
                       "seeds": seeds, "largest": largest})
@@ -711,7 +712,7 @@ def run_comparison(args: argparse.Namespace, out: Path) -> list[dict]:
             if (spec, n, code) in done:
                 continue
             cell = run_cell_in(trees[code], spec, n, args.budget, args.growth_share, library,
-                               not args.no_climb)
+                               args.climb and code == "this")
             rows.append({"code": code, "order": order.index(code), **asdict(cell)})
             print(
                 f"{spec} N={n} {code}: {'certified' if cell.certified else 'not certified'} "
@@ -779,10 +780,10 @@ def comparison_report(rows: list[dict], args: argparse.Namespace) -> str:
     counts = sorted({n for _, n in pairs})
     commits = getattr(args, "commits", {})
     cmd = " ".join(args.argv)
-    if args.growth_share is None and not getattr(args, "no_climb", False):
-        shares = f"each code with its own default phase shares (this code: {phases_text(args)})"
+    if args.growth_share is None:
+        shares = f"each code with its own default phase shares, this code with {phases_text(args)}"
     else:
-        shares = f"this code: {phases_text(args)}; the baseline given the same options"
+        shares = f"this code: {phases_text(args)}; the baseline given the same growth share"
     if library:
         title = "library shapes"
         what = ("no request (the largest set found), seeded with the shipped MIP plan"
@@ -935,8 +936,9 @@ def main(argv: list[str] | None = None) -> int:
         "--growth-share", type=float, default=None,
         help="share of the budget reserved for the growth (default: the search's)"
     )
-    p.add_argument("--no-climb", action="store_true",
-                   help="skip the search's last phase, the volume climb (certifier.planners.climb)")
+    p.add_argument("--climb", action="store_true",
+                   help="add the search's last phase, the volume climb (certifier.planners.climb; with "
+                   "--against: this tree's cells only)")
     p.add_argument(
         "--ring-only",
         action="store_true",
@@ -1000,7 +1002,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.workers < 1 or args.budget <= 0:
         p.error("--workers must be >= 1 and --budget positive")
     try:
-        search_options(args.budget, args.growth_share, not args.no_climb)
+        search_options(args.budget, args.growth_share, args.climb)
     except ValueError as exc:
         p.error(f"--growth-share: {exc}")
     try:
@@ -1032,7 +1034,7 @@ def main(argv: list[str] | None = None) -> int:
     jobs = [
         (s, n, args.budget, None, not args.no_seeds, args.seed_largest, args.save, args.growth_share,
          args.ring_only, phases, args.uncertainty, starts, tuple(h * 1e-3 for h in args.ray_hold),
-         not args.no_climb)
+         args.climb)
         for s in shapes
         for n in args.fingers
     ]
@@ -1071,7 +1073,7 @@ def run_irregular_benchmark(args: argparse.Namespace, out: Path) -> list[Cell]:
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         futures = [
             pool.submit(run_irregular, s, counts, args.budget, args.save, args.growth_share, args.escalate,
-                        not args.no_climb)
+                        args.climb)
             for s in todo
         ]
         bar = tqdm(as_completed(futures), total=len(futures), desc="irregular shapes", file=sys.stderr)

@@ -60,9 +60,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "pipeline); 'auto' = mip when a MIP option is given, else search")
     parser.add_argument("--budget", type=float, default=600.0,
                         help="search: wall-clock seconds per finger count (default: 600)")
-    parser.add_argument("--no-climb", action="store_true",
-                        help="search: skip its last phase, the volume climb from the best certified "
-                        "plan's start (certifier.planners.climb; default: on)")
+    parser.add_argument("--climb", action="store_true",
+                        help="search: add a last phase, the volume climb from the best certified plan's "
+                        "start (certifier.planners.climb; default: off, docs/sets.md)")
     add_warm_start_argument(parser)
     parser.add_argument("--wedge-poses", type=int, default=None,
                         help="search: poses of the verifier's adversarial wedge search (default: "
@@ -191,7 +191,7 @@ def run_search(args: argparse.Namespace) -> int:
         uncertainty=uncertainty,
         mip_time_limit=args.time_limit,
     )
-    options = SearchOptions(time_budget=args.budget, climb=not args.no_climb)
+    options = SearchOptions(time_budget=args.budget, climb=args.climb)
     if args.wedge_poses is not None:
         if args.wedge_poses < 0:
             raise ValueError(f"--wedge-poses must be >= 0, got {args.wedge_poses}")
