@@ -10,6 +10,7 @@ inscribed box and volume, the figures the search, the CLI and the benchmark repo
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from shapely.geometry import box
@@ -133,11 +134,7 @@ def max_translation_at(pose_set: SlicedPoseSet | None, theta_half: float, tol: f
     None when it does not even hold the nominal position over ±``theta_half``."""
     if pose_set is None or not Uncertainty((0.0, 0.0, theta_half)).contained_in(pose_set):
         return None
-    lo, hi = 0.0, 0.2
-    while hi - lo > tol:
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if Uncertainty((mid, mid, theta_half)).contained_in(pose_set) else (lo, mid)
-    return lo
+    return _largest(lambda t: Uncertainty((t, t, theta_half)).contained_in(pose_set), 0.2, tol)
 
 
 def max_rotation_at(pose_set: SlicedPoseSet | None, xy_half: float, tol: float = 1e-4) -> float | None:
@@ -147,8 +144,32 @@ def max_rotation_at(pose_set: SlicedPoseSet | None, xy_half: float, tol: float =
         return None
     if Uncertainty((xy_half, xy_half, math.pi)).contained_in(pose_set):
         return math.pi
-    lo, hi = 0.0, math.pi
+    return _largest(lambda t: Uncertainty((xy_half, xy_half, t)).contained_in(pose_set), math.pi, tol)
+
+
+def max_box_scale(pose_set: SlicedPoseSet | None, half_widths: tuple[float, float, float],
+                  tol: float = 1e-3, s_max: float = 4.0) -> float | None:
+    """Largest s in [0, ``s_max``] (bisected to ``tol`` from that fixed interval, so equal sets give
+    equal values) such that ``pose_set`` contains the box s·``half_widths`` (θ part capped at π:
+    every orientation); None when it does not even contain the nominal pose."""
+    if not all(math.isfinite(v) and v >= 0 for v in half_widths) or not max(half_widths) > 0:
+        raise ValueError(f"max_box_scale: half-widths must be finite, >= 0 and not all 0, got {half_widths}")
+    if not (tol > 0 and s_max > 0):
+        raise ValueError(f"max_box_scale: need tol > 0 and s_max > 0, got {tol}, {s_max}")
+
+    def holds(s: float) -> bool:
+        hx, hy, ht = (s * v for v in half_widths)
+        return Uncertainty((hx, hy, min(ht, math.pi))).contained_in(pose_set)
+
+    if pose_set is None or not holds(0.0):
+        return None
+    return s_max if holds(s_max) else _largest(holds, s_max, tol)
+
+
+def _largest(holds: Callable[[float], bool], hi: float, tol: float) -> float:
+    """Bisection on [0, ``hi``] of a monotone test true at 0: the last value found true, to ``tol``."""
+    lo = 0.0
     while hi - lo > tol:
         mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if Uncertainty((xy_half, xy_half, mid)).contained_in(pose_set) else (lo, mid)
+        lo, hi = (mid, hi) if holds(mid) else (lo, mid)
     return lo

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import math
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from shapely.geometry import box as shapely_box
 
 from agents.plan_library import shipped_path
 from certifier.certificate import Certificate
@@ -15,12 +17,21 @@ from certifier.planners.climb import (
     ClimbOptions,
     VolumeClimbPlanner,
     Walk,
+    gains,
     merge_collinear,
+    set_score,
     static_volume,
     static_walk,
     unit_directions,
 )
+from certifier.pose_set import PoseSlice, SlicedPoseSet
+from certifier.uncertainty import Uncertainty, max_box_scale
 from certifier.verify.types import VerifierConfig
+
+
+def _fake_score(res, options):  # noqa: ANN001, ANN202 - a fake verdict's volume as its score
+    vol = getattr(res, "volume", None)
+    return None if vol is None else (vol,)
 
 
 def test_unit_directions_are_unit_vectors_evenly_spaced() -> None:
@@ -107,7 +118,7 @@ def test_the_planner_bisects_the_walk_with_the_verifiers_verdicts(monkeypatch: p
         return Walk(pl, tuple((k % 4, 0) for k in range(4)), tuple(float(k) for k in range(5)), (True,) * 5)
 
     monkeypatch.setattr(climb_mod, "static_walk", fake_walk)
-    monkeypatch.setattr(climb_mod, "_volume", lambda res: getattr(res, "volume", None))
+    monkeypatch.setattr(climb_mod, "_score", _fake_score)
     planner = VolumeClimbPlanner([seed], ClimbOptions(rounds=2, retries=1, orders=0, stepwise_moves=0))
     gen = planner.propose(None, PlanRequest(n_fingers=4))  # type: ignore[arg-type]
     assert next(gen) is seed
@@ -145,7 +156,7 @@ def test_a_failed_walk_prefix_is_retried_one_finger_at_a_time(monkeypatch: pytes
         return Walk(pl, ((0, 0),), (1.0, 2.0), (True, True))
 
     monkeypatch.setattr(climb_mod, "static_walk", fake_walk)
-    monkeypatch.setattr(climb_mod, "_volume", lambda res: getattr(res, "volume", None))
+    monkeypatch.setattr(climb_mod, "_score", _fake_score)
     planner = VolumeClimbPlanner([seed], ClimbOptions(rounds=1, retries=0, orders=2, stepwise_moves=0))
     gen = planner.propose(None, PlanRequest(n_fingers=4))  # type: ignore[arg-type]
     next(gen)
@@ -179,8 +190,9 @@ def test_after_the_walks_single_moves_are_judged_one_by_one(monkeypatch: pytest.
 
     calls = []
 
-    def fake_ranked(shape, start, radius, config, options, step, volume, late=None):  # noqa: ANN001, ANN202
-        calls.append((step, volume))
+    def fake_ranked(shape, start, radius, config, options, step, score, late=None):  # noqa: ANN001, ANN202
+        calls.append((step, score[-1]))
+        volume = score[-1]
         moved = [start.copy() for _ in range(3)]
         for j, f in enumerate(moved):
             f[j, 0] += step
@@ -190,7 +202,7 @@ def test_after_the_walks_single_moves_are_judged_one_by_one(monkeypatch: pytest.
 
     monkeypatch.setattr(climb_mod, "static_walk", no_walk)
     monkeypatch.setattr(climb_mod, "ranked_moves", fake_ranked)
-    monkeypatch.setattr(climb_mod, "_volume", lambda res: getattr(res, "volume", None))
+    monkeypatch.setattr(climb_mod, "_score", _fake_score)
     planner = VolumeClimbPlanner([seed], ClimbOptions(steps=(2e-3, 1e-3), tries=3, stepwise_moves=5))
     gen = planner.propose(None, PlanRequest(n_fingers=4))  # type: ignore[arg-type]
     next(gen)
@@ -208,3 +220,88 @@ def test_after_the_walks_single_moves_are_judged_one_by_one(monkeypatch: pytest.
     with pytest.raises(StopIteration):
         gen.send(None)
     assert planner.steps_taken == 1
+
+
+def _rect_set(hx: float, hy: float, ht: float, n: int = 8) -> SlicedPoseSet:
+    """A pose set of ``n`` slices over [-ht, ht], each the rectangle ±hx × ±hy."""
+    edges = np.linspace(-ht, ht, n + 1)
+    return SlicedPoseSet(tuple(PoseSlice(float(a), float(b), shapely_box(-hx, -hy, hx, hy))
+                               for a, b in zip(edges[:-1], edges[1:], strict=True)))
+
+
+def test_max_box_scale_is_the_bottleneck_of_the_scaled_box() -> None:
+    """±4 mm × ±2 mm × ±30° holds s·(±5 mm × ±5 mm × ±20°) up to the y bottleneck s = 0.4; with
+    ±0.6 rad it is the θ range that binds (s = 1.5 of ±0.4 rad)."""
+    box = (5e-3, 5e-3, math.radians(20))
+    s = max_box_scale(_rect_set(4e-3, 2e-3, math.radians(30)), box, tol=1e-4)
+    assert s == pytest.approx(0.4, abs=1e-4)
+    assert Uncertainty(tuple(s * v for v in box)).contained_in(_rect_set(4e-3, 2e-3, math.radians(30)))
+    theta_bound = max_box_scale(_rect_set(1.0, 1.0, 0.6), (1e-3, 1e-3, 0.4), tol=1e-4)
+    assert theta_bound == pytest.approx(1.5, abs=1e-4)
+    assert max_box_scale(_rect_set(1.0, 1.0, 0.6), (1e-3, 1e-3, 0.1)) == 4.0  # capped at s_max
+    off = SlicedPoseSet((PoseSlice(-0.1, 0.1, shapely_box(1e-3, 1e-3, 2e-3, 2e-3)),))
+    assert max_box_scale(off, box) is None and max_box_scale(None, box) is None
+    with pytest.raises(ValueError):
+        max_box_scale(off, (0.0, 0.0, 0.0))
+
+
+def test_box_scores_rank_the_scale_before_the_volume() -> None:
+    box = (5e-3, 5e-3, math.radians(20))
+    opts = ClimbOptions(objective="box", box=box)
+    wide, tall = _rect_set(4e-3, 2e-3, math.radians(30)), _rect_set(3e-3, 3e-3, math.radians(20))
+    sw, st = set_score(wide, opts), set_score(tall, opts)
+    assert sw is not None and st is not None
+    assert sw[1] > st[1] and st[0] > sw[0]  # the wide set has more volume, the tall one a larger box
+    assert gains(st, sw, 0.0) and not gains(sw, st, 0.0)
+    assert set_score(wide) == (pytest.approx(sw[1]),)  # the volume objective: the volume alone
+    assert gains((0.5, 1.1), (0.5, 1.0), 0.05) and not gains((0.5, 1.04), (0.5, 1.0), 0.05)
+    assert not gains((0.4, 9.0), (0.5, 1.0), 0.0)
+    with pytest.raises(ValueError, match="needs options.box"):
+        set_score(wide, ClimbOptions(objective="box"))
+
+
+@pytest.mark.parametrize("kw", [{"objective": "area"}, {"box": (0.0, 0.0, 0.0)}, {"box": (1e-3, -1e-3, 0.1)},
+                                {"box": (1e-3, 0.1)}])
+def test_box_options_reject_bad_values(kw: dict) -> None:
+    with pytest.raises(ValueError):
+        ClimbOptions(**kw)
+
+
+def test_the_box_objective_needs_a_box() -> None:
+    planner = VolumeClimbPlanner([], ClimbOptions(objective="box"))
+    with pytest.raises(ValueError, match="box objective"):
+        planner.propose(None, PlanRequest(n_fingers=4))  # type: ignore[arg-type]
+    # the request's uncertainty is the box when the options give none
+    request = PlanRequest(n_fingers=4, uncertainty=Uncertainty((5e-3, 5e-3, 0.35)))
+    assert list(planner.propose(None, request)) == []  # type: ignore[arg-type]
+
+
+def test_the_box_climb_keeps_a_larger_box_over_a_larger_volume(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Fake verdicts scored (box scale, volume): of a walk's prefixes, k = 2 has more volume but a
+    smaller box than the seed, k = 1 a larger box with less volume; the climb keeps k = 1."""
+    seed_w = np.zeros((3, 4, 2))
+    seed_w[:, :, 0] = np.arange(4)
+    seed = Candidate(seed_w, "given")
+
+    def fake_walk(shape, start, radius, config, options, banned, late):  # noqa: ANN001, ANN202
+        pl = np.stack([start + 1e-3 * k for k in range(3)])
+        return Walk(pl, ((0, 0), (1, 0)), (1.0, 2.0, 3.0), (True,) * 3)
+
+    monkeypatch.setattr(climb_mod, "static_walk", fake_walk)
+    monkeypatch.setattr(climb_mod, "_score", lambda res, o: getattr(res, "score", None))
+    planner = VolumeClimbPlanner([seed], ClimbOptions(objective="box", box=(5e-3, 5e-3, 0.35), rounds=1,
+                                                      retries=0, orders=0, stepwise_moves=0))
+    gen = planner.propose(None, PlanRequest(n_fingers=4))  # type: ignore[arg-type]
+    assert next(gen) is seed
+    verdicts = {2: (0.3, 5.0), 1: (0.6, 0.5)}
+    cand = gen.send(SimpleNamespace(score=(0.5, 1.0)))
+    proposed = []
+    with pytest.raises(StopIteration):
+        while True:
+            k = cand.params["climb_moves"]
+            proposed.append(k)
+            cand = gen.send(SimpleNamespace(score=verdicts[k], failure_summary=lambda: ""))
+    assert proposed == [2, 1]
+    assert planner.best is not None and planner.best[1] == (0.6, 0.5)
+    assert planner.best[0].params["climb_moves"] == 1
+    assert planner.rounds == [(2, 1, 0.5)]

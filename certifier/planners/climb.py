@@ -18,6 +18,13 @@ the last certified one and ``K``; the largest certified set becomes the seed of 
 A round whose first move does not certify bans that move (finger and direction) at that start
 and walks again (``retries``).
 
+The *objective* (``ClimbOptions.objective``) is what the climb raises, for the static screen and
+for the certified sets alike: ``"volume"`` (the default, above) or ``"box"``: the largest scale
+``s`` such that the set contains ``s·box`` (:func:`certifier.uncertainty.max_box_scale`; ``box``
+from the options, else the request's uncertainty), ties broken by the volume. A move or a plan
+gains when its score (scale, volume) beats the current one: a larger scale, or the same scale and
+``min_gain`` more volume.
+
 The static score is only a screen: a start whose caged component is large may still let the object
 escape while the fingers close, wedge or crush it; nothing here is a certificate. Every proposed
 plan is judged by the verifier, and the search keeps what it certifies.
@@ -27,7 +34,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -35,9 +42,16 @@ import numpy as np
 from certifier.geometry import Shape
 from certifier.planners.base import Candidate, PlanRequest, Proposals, capped
 from certifier.planners.cagefirst import STILL, CloseOrder, failing_segment, postpone, staged
-from certifier.uncertainty import set_size
+from certifier.pose_set import SlicedPoseSet
+from certifier.uncertainty import max_box_scale, set_size
 from certifier.verify.plan import start_set
 from certifier.verify.types import VerifierConfig
+
+#: The objectives of :class:`ClimbOptions`.
+OBJECTIVES = ("volume", "box")
+#: A score: (volume,) for the volume objective, (box scale, volume) for the box objective
+#: (m²·rad; scale -1: not even the nominal pose), compared lexicographically.
+Score = tuple[float, ...]
 
 
 @dataclass(frozen=True)
@@ -69,6 +83,10 @@ class ClimbOptions:
     tries: int = 4
     #: Most candidates proposed (seeds included).
     max_candidates: int = 200
+    #: What the climb raises (module docstring): "volume" or "box".
+    objective: str = "volume"
+    #: Half-widths (m, m, rad) of the box objective's box (None: the request's uncertainty).
+    box: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
         steps = list(self.steps)
@@ -81,6 +99,12 @@ class ClimbOptions:
                              "tries must be >= 1; retries, orders, stepwise_moves >= 0")
         if not self.min_gain >= 0 or not self.max_radius > 0:
             raise ValueError("ClimbOptions: need min_gain >= 0 and max_radius > 0")
+        if self.objective not in OBJECTIVES:
+            raise ValueError(f"ClimbOptions: objective must be one of {OBJECTIVES}, got {self.objective!r}")
+        box = self.box
+        if box is not None and (len(box) != 3 or not all(math.isfinite(v) and v >= 0 for v in box)
+                                or not max(box) > 0):
+            raise ValueError(f"ClimbOptions: box must be 3 finite half-widths >= 0, not all 0, got {box}")
         if self.robust_margin is not None and not self.robust_margin > 0:
             raise ValueError(f"ClimbOptions: robust_margin must be positive or None, got "
                              f"{self.robust_margin}")
@@ -89,12 +113,17 @@ class ClimbOptions:
 @dataclass(frozen=True)
 class Walk:
     """A static walk: placements ``p_0 … p_K`` (K+1, N, 2), the (finger, direction) of each move,
-    and each placement's static caged volume (m²·rad) and robustness."""
+    and each placement's static caged volume (m²·rad), robustness and score (empty: the volumes)."""
 
     placements: np.ndarray
     moves: tuple[tuple[int, int], ...]
     volumes: tuple[float, ...]
     robust: tuple[bool, ...]
+    scores: tuple[Score, ...] = ()
+
+    def score(self, k: int) -> Score:
+        """Placement ``k``'s static score."""
+        return self.scores[k] if self.scores else (self.volumes[k],)
 
 
 class VolumeClimbPlanner:
@@ -116,29 +145,46 @@ class VolumeClimbPlanner:
         self.log: list[tuple[int, int, float | None, str]] = []
         #: Verified single moves kept after the walks.
         self.steps_taken = 0
+        #: The climb's best certified plan by its objective and that plan's score (the seed climbed
+        #: when nothing beat it; None before a seed is certified). The search keeps its own best.
+        self.best: tuple[Candidate, Score] | None = None
 
     def propose(self, shape: Shape, request: PlanRequest) -> Proposals:
         """The seeds, then the rounds from the largest certified one (module docstring); at most
-        ``options.max_candidates`` candidates in all."""
-        return capped(self._propose(shape, request), self.options.max_candidates)
+        ``options.max_candidates`` candidates in all. The box objective needs ``options.box`` or
+        the request's uncertainty (ValueError)."""
+        o = self.options
+        if o.objective == "box" and o.box is None:
+            if request.uncertainty is None:
+                raise ValueError("VolumeClimbPlanner: the box objective needs options.box or a request "
+                                 "uncertainty")
+            o = replace(o, box=request.uncertainty.half_widths)
+        return capped(self._propose(shape, request, o), o.max_candidates)
 
-    def _propose(self, shape: Shape, request: PlanRequest) -> Proposals:
-        certified: list[tuple[float, int, Candidate]] = []
+    def _propose(self, shape: Shape, request: PlanRequest, o: ClimbOptions) -> Proposals:
+        certified: list[tuple[Score, int, Candidate]] = []
         fitting = [c for c in self.seeds if np.asarray(c.waypoints).shape[1] == request.n_fingers]
         for k, seed in enumerate(fitting):
-            vol = _volume((yield seed))
-            if vol is not None:
-                certified.append((vol, k, seed))
-        for vol, _, seed in sorted(certified, key=lambda t: (-t[0], t[1]))[: self.options.max_seeds]:
-            yield from self._climb(shape, request.finger_radius, seed, vol)
+            score = _score((yield seed), o)
+            if score is not None:
+                certified.append((score, k, seed))
+        certified.sort(key=lambda t: t[1])
+        certified.sort(key=lambda t: t[0], reverse=True)  # stable: the best score, then the given order
+        for score, _, seed in certified[: o.max_seeds]:
+            yield from self._climb(shape, request.finger_radius, seed, score, o)
 
     def _late(self) -> bool:
         return self.deadline is not None and time.perf_counter() > self.deadline
 
-    def _climb(self, shape: Shape, radius: float, seed: Candidate, volume: float) -> Proposals:
-        o = self.options
+    def _keep(self, cand: Candidate, score: Score) -> None:
+        if self.best is None or gains(score, self.best[1], 0.0):
+            self.best = (cand, score)
+
+    def _climb(self, shape: Shape, radius: float, seed: Candidate, score: Score,
+               o: ClimbOptions) -> Proposals:
         config = seed.verifier or VerifierConfig()
         plan = np.asarray(seed.waypoints, dtype=float)
+        self._keep(seed, score)
         for rnd in range(o.rounds):
             banned: set[tuple[int, int]] = set()
             won = False
@@ -150,71 +196,77 @@ class VolumeClimbPlanner:
                     break
                 lo, hi, best = 0, len(walk.moves), None  # prefix 0 (the plan itself) is certified
                 k = hi
+                if self._late():
+                    break  # the walk ran out of time: nothing judged, nothing to record
                 while lo < hi and not self._late():
-                    won_k = yield from self._prefix(seed, plan, walk, rnd, k, volume)
+                    won_k = yield from self._prefix(seed, plan, walk, rnd, k, score, o)
                     if won_k is not None:
                         lo, best = k, won_k
                     else:
                         hi = k - 1
                     k = max(lo + 1, (lo + hi + 1) // 2) if lo < hi else lo
                 if best is not None:
-                    plan, volume, won = best[0], best[1], True
-                    self.rounds.append((len(walk.moves), lo, volume))
+                    plan, score, won = best[0], best[1], True
+                    self.rounds.append((len(walk.moves), lo, score[-1]))
                     break
-                self.rounds.append((len(walk.moves), 0, volume))
+                self.rounds.append((len(walk.moves), 0, score[-1]))
                 banned.add(walk.moves[0])  # the first move itself did not certify: walk without it
             if not won:
                 break
-        volume = yield from self._stepwise(shape, radius, config, seed, plan, volume)
+        score = yield from self._stepwise(shape, radius, config, seed, plan, score, o)
+        box = "" if len(score) == 1 else f", box scale {score[0]:.4g}"
         self.notes.append(f"climb: {len(self.rounds)} walks, {self.steps_taken} verified single moves, "
-                          f"certified volume {volume * 1e6:.4g} mm²·rad")
+                          f"certified volume {score[-1] * 1e6:.4g} mm²·rad{box}")
 
     def _stepwise(self, shape: Shape, radius: float, config: VerifierConfig, seed: Candidate,
-                  plan: np.ndarray, volume: float):  # noqa: ANN202 - generator: the final volume
+                  plan: np.ndarray, score: Score, o: ClimbOptions):  # noqa: ANN202 - generator: the final score
         """After the walks: single moves of the start, each judged by the verifier at once (the
-        ``tries`` best by static key (robust, volume) among those whose static volume beats the
-        certified one by ``min_gain``); the first certified larger is kept, else the step halves."""
-        o = self.options
+        ``tries`` best by static key (robust, score) among those whose static score gains
+        ``min_gain`` over the certified one); the first certified better is kept, else the step halves."""
         level = 0
         while level < len(o.steps) and self.steps_taken < o.stepwise_moves and not self._late():
-            ranked = ranked_moves(shape, plan[0], radius, config, o, o.steps[level], volume, self._late)
+            ranked = ranked_moves(shape, plan[0], radius, config, o, o.steps[level], score, self._late)
             won = False
-            gaining = [m for m in ranked if m[0][1] > (1 + o.min_gain) * volume]
-            for (_, v), f, _ in gaining[: o.tries]:
+            gaining = [m for m in ranked if gains(m[0][1:], score, o.min_gain)]
+            for key, f, _ in gaining[: o.tries]:
                 head = merge_collinear(np.stack([f, *plan[:2]]))
                 w = np.concatenate([head, plan[2:]])
-                result = yield self._candidate(seed, w, -1, self.steps_taken + 1, v, "single")
-                vol = _volume(result)
-                why = "" if result is None or vol is not None else result.failure_summary()
-                self.log.append((-1, 1, vol, why))
-                if vol is not None and vol > volume:
-                    plan, volume, won = w, vol, True
+                cand = self._candidate(seed, w, -1, self.steps_taken + 1, key[-1], "single")
+                result = yield cand
+                new = _score(result, o)
+                why = "" if result is None or new is not None else result.failure_summary()
+                self.log.append((-1, 1, None if new is None else new[-1], why))
+                if new is not None and gains(new, score, 0.0):
+                    plan, score, won = w, new, True
+                    self._keep(cand, new)
                     self.steps_taken += 1
                     break
             if not won:
                 level += 1
-        return volume
+        return score
 
     def _prefix(self, seed: Candidate, plan: np.ndarray, walk: Walk, rnd: int, k: int,
-                volume: float):  # noqa: ANN202 - generator: (waypoints, volume) or None
+                score: Score, o: ClimbOptions):  # noqa: ANN202 - generator: (waypoints, score) or None
         """The walk's prefix ``k`` run backwards, then (``orders``) each finger straight from ``p_k``
         back to ``p_0`` one at a time, the longest travel first and the finger of a failing segment
-        moved last in the next order; the first certified plan larger than ``volume``, or None."""
+        moved last in the next order; the first certified plan better than ``score``, or None."""
         start, end = walk.placements[k], walk.placements[0]
         travel = np.linalg.norm(start - end, axis=1)
         moving = [int(i) for i in np.argsort(-travel) if travel[i] > STILL]
-        order = (CloseOrder([(i,) for i in moving], self.options.orders)
-                 if len(moving) > 1 and self.options.orders else None)
+        order = (CloseOrder([(i,) for i in moving], o.orders)
+                 if len(moving) > 1 and o.orders else None)
         schedules: list[tuple[str, np.ndarray]] = [("walk", merge_collinear(walk.placements[: k + 1][::-1]))]
         while True:
             name, prefix = schedules.pop(0)
             w = np.concatenate([prefix, plan[1:]])
-            result = yield self._candidate(seed, w, rnd, k, walk.volumes[k], name)
-            vol = _volume(result)
-            why = "" if result is None or vol is not None else result.failure_summary()
-            self.log.append((rnd, k, vol, why))
-            if vol is not None and vol > volume:
-                return w, vol
+            cand = self._candidate(seed, w, rnd, k, walk.score(k)[-1], name)
+            result = yield cand
+            new = _score(result, o)
+            why = "" if result is None or new is not None else result.failure_summary()
+            self.log.append((rnd, k, None if new is None else new[-1], why))
+            if new is not None and gains(new, score, 0.0):
+                self._keep(cand, new)
+                return w, new
             if name != "walk":
                 seg = failing_segment(result)
                 if seg is None or seg >= len(prefix) - 1:
@@ -233,42 +285,65 @@ class VolumeClimbPlanner:
                          seed.limit_rule, seed.verifier)
 
 
+def gains(new: Score, old: Score, min_gain: float) -> bool:
+    """Whether score ``new`` beats ``old``: a larger box scale, or the same (none) and more than
+    ``min_gain`` relative volume."""
+    if new[:-1] != old[:-1]:
+        return new[:-1] > old[:-1]
+    return new[-1] > (1 + min_gain) * old[-1]
+
+
+def set_score(pose_set: SlicedPoseSet | None, options: ClimbOptions = ClimbOptions()) -> Score | None:
+    """The score of ``pose_set`` under ``options.objective`` (module docstring; the box objective
+    needs ``options.box``); None for no set."""
+    size = set_size(pose_set)
+    if size is None:
+        return None
+    if options.objective == "volume":
+        return (size.volume,)
+    if options.box is None:
+        raise ValueError("set_score: the box objective needs options.box")
+    s = max_box_scale(pose_set, options.box)
+    return (-1.0 if s is None else s, size.volume)
+
+
 def static_walk(shape: Shape, start: np.ndarray, radius: float, config: VerifierConfig,
                 options: ClimbOptions = ClimbOptions(), banned: set[tuple[int, int]] | None = None,
                 late: Any = None) -> Walk:
     """The static hill climb of the module docstring from ``start`` (N, 2): steepest ascent of the key
-    (robust, volume) over single-finger moves; ``banned`` (finger, direction) pairs are not taken
+    (robust, score) over single-finger moves; ``banned`` (finger, direction) pairs are not taken
     as the first move; ``late()`` (optional) stops the walk early."""
     o = options
     cur = np.asarray(start, dtype=float).copy()
-    v0 = static_volume(shape, cur, radius, config)
-    if v0 is None:
+    s0 = static_score(shape, cur, radius, config, o)
+    if s0 is None:
         raise ValueError("static_walk: the start does not cage the object")
-    placements, moves, volumes = [cur.copy()], [], [v0]
+    placements, moves, scores = [cur.copy()], [], [s0]
     robust = [_robust(shape, cur, radius, config, o)]
     level = 0
     while level < len(o.steps) and len(moves) < o.max_walk and not (late is not None and late()):
-        ranked = ranked_moves(shape, cur, radius, config, o, o.steps[level], volumes[-1], late,
+        ranked = ranked_moves(shape, cur, radius, config, o, o.steps[level], scores[-1], late,
                               banned if not moves else None, robust[-1])
         if not ranked:
             level += 1
             continue
-        (r, v), cur, mv = ranked[0]
+        key, cur, mv = ranked[0]
         placements.append(cur.copy())
         moves.append(mv)
-        volumes.append(v)
-        robust.append(r)
-    return Walk(np.stack(placements), tuple(moves), tuple(volumes), tuple(robust))
+        scores.append(tuple(key[1:]))
+        robust.append(key[0])
+    return Walk(np.stack(placements), tuple(moves), tuple(s[-1] for s in scores), tuple(robust),
+                tuple(scores))
 
 
 def ranked_moves(shape: Shape, start: np.ndarray, radius: float, config: VerifierConfig,
-                 options: ClimbOptions, step: float, volume: float, late: Any = None,
+                 options: ClimbOptions, step: float, score: Score, late: Any = None,
                  banned: set[tuple[int, int]] | None = None, robust_only: bool = False,
-                 ) -> list[tuple[tuple[bool, float], np.ndarray, tuple[int, int]]]:
-    """The single-finger moves of ``start`` by ``step`` that raise the key (robust, volume) over a
-    start of static volume ``volume``: robust moves that gain ``min_gain`` of volume, and unless
-    ``robust_only`` also moves that only gain volume or only become robust; best key first, each as
-    (key, fingers, (finger, direction)). ``banned`` (finger, direction) pairs are skipped."""
+                 ) -> list[tuple[tuple, np.ndarray, tuple[int, int]]]:
+    """The single-finger moves of ``start`` by ``step`` that raise the key (robust, score) over a
+    start of static score ``score``: robust moves that gain (:func:`gains`, ``min_gain``), and unless
+    ``robust_only`` also moves that only gain or only become robust; best key first, each as
+    ((robust, *score), fingers, (finger, direction)). ``banned`` (finger, direction) pairs are skipped."""
     o = options
     out = []
     for i in range(len(start)):
@@ -279,16 +354,16 @@ def ranked_moves(shape: Shape, start: np.ndarray, radius: float, config: Verifie
             f[i] = f[i] + step * d
             if float(np.linalg.norm(f[i])) > o.max_radius:
                 continue
-            v = static_volume(shape, f, radius, config)
+            v = static_score(shape, f, radius, config, o)
             if v is None:
                 continue
-            gain = v > (1 + o.min_gain) * volume
+            gain = gains(v, score, o.min_gain)
             if robust_only and not gain:
                 continue
             r = _robust(shape, f, radius, config, o)
             if (robust_only and not r) or not (gain or r):
                 continue
-            out.append(((r, v), f, (i, k)))
+            out.append(((r, *v), f, (i, k)))
     out.sort(key=lambda t: t[0], reverse=True)
     return out
 
@@ -327,19 +402,26 @@ def merge_collinear(waypoints: np.ndarray, tol: float = 1e-9) -> np.ndarray:
 def static_volume(shape: Shape, fingers: np.ndarray, radius: float, config: VerifierConfig) -> float | None:
     """Volume (m²·rad) of the caged component of the nominal pose with the static ``fingers``
     (:func:`certifier.verify.plan.start_set`); None when the object is not caged there."""
+    score = static_score(shape, fingers, radius, config)
+    return None if score is None else score[-1]
+
+
+def static_score(shape: Shape, fingers: np.ndarray, radius: float, config: VerifierConfig,
+                 options: ClimbOptions = ClimbOptions()) -> Score | None:
+    """The score (:func:`set_score`) of the caged component of the nominal pose with the static
+    ``fingers`` (:func:`certifier.verify.plan.start_set`); None when the object is not caged there."""
     verdict, pose_set = start_set(shape, fingers, radius, config)
     if verdict is not None or pose_set is None:
         return None
-    size = set_size(pose_set)
-    return None if size is None else size.volume
+    return set_score(pose_set, options)
 
 
-def _volume(result: Any) -> float | None:
+def _score(result: Any, options: ClimbOptions) -> Score | None:
+    """The score of a verification result's certified set (None: not certified)."""
     if result is None or not result.is_certified:
         return None
-    size = set_size(result.initial_set)
-    return None if size is None else size.volume
+    return set_score(result.initial_set, options)
 
 
-__all__ = ["ClimbOptions", "VolumeClimbPlanner", "Walk", "merge_collinear", "ranked_moves", "static_volume",
-           "static_walk", "unit_directions"]
+__all__ = ["OBJECTIVES", "ClimbOptions", "Score", "VolumeClimbPlanner", "Walk", "gains", "merge_collinear",
+           "ranked_moves", "set_score", "static_score", "static_volume", "static_walk", "unit_directions"]
