@@ -7,6 +7,14 @@ Per library shape with 4 fingers:
   (maximise the volume): the certified set before (the shipped plan, judged by the search) and
   after, × the issue's table, the walks (length, prefix certified, volume) and every prefix
   candidate's verdict;
+* **box objective** (``--objective box``): the same search with the climb raising the box scale
+  instead (``ClimbOptions(objective="box")``, box ``--box``, default ±5 mm × ±5 mm × ±20°): the
+  largest scale s with s·box inside the set, ties broken by the volume. "After" is the climb's best
+  plan by that score (:attr:`VolumeClimbPlanner.best`), verified once more by a search of that plan
+  alone (which makes its certificate); with ``--rejudge N`` the first N candidates left UNKNOWN
+  because their reachable set reached the escape boundary are verified again with each override
+  of ``--rejudge-set`` (``VerifierConfig`` fields, default ``escape_margin=0.05``: a larger escape
+  region), to see what bounds those verdicts;
 * **static ceiling** (``--ceiling``): the static walk alone (:func:`certifier.planners.climb.static_walk`
   without the robustness key, steps 3, 1.5, 0.75 mm, up to ``--ceiling-moves`` moves) from the
   shipped start and, with ``--ceiling-cage``, from the cage-first start cage of the box scale
@@ -24,16 +32,24 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import platform
 import sys
 import time
 from collections import Counter
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from scripts.bench.cagefirst import SetFigures, _box, _commit, _f, _kind, _theta, record_outcome
 from scripts.bench.sets import BEFORE, _write
 
+if TYPE_CHECKING:
+    from certifier.planners.climb import ClimbOptions
+
+#: The failure kind (:func:`scripts.bench.cagefirst._kind`) of an UNKNOWN at the escape boundary.
+ESCAPE_BOUNDARY = "escape boundary reached (UNKNOWN)"
 #: The library shapes the benchmark runs by default.
 SHAPES = ("L",)
 
@@ -53,27 +69,118 @@ class Row:
     attempts: list[dict] = field(default_factory=list)
     #: Static ceiling: (start, volume mm²·rad, moves, seconds, fingers mm) per start.
     ceiling: list[dict] = field(default_factory=list)
+    #: Box objective: the box scale of the set before and after (-1: not even the nominal pose).
+    before_scale: float | None = None
+    after_scale: float | None = None
+    #: Escape-boundary UNKNOWNs verified again with a verifier override.
+    rejudged: list[dict] = field(default_factory=list)
 
 
-def climb(row: Row, budget: float, save: str | None) -> None:
-    """The search with the shipped largest plan as the climb's seed (no growth, no request)."""
-    from agents.plan_library import largest_seed_candidates
+class Recording:
+    """A planner that passes another's candidates through and keeps every (candidate, verdict)."""
+
+    name = "climb"
+
+    def __init__(self, inner: Any) -> None:
+        """``inner``: the planner recorded (its ``deadline`` and ``notes`` are passed through)."""
+        self.inner = inner
+        self.judged: list[tuple[Any, Any]] = []
+
+    @property
+    def deadline(self) -> float | None:
+        """The inner planner's deadline (set by the search)."""
+        return self.inner.deadline
+
+    @deadline.setter
+    def deadline(self, value: float | None) -> None:
+        self.inner.deadline = value
+
+    @property
+    def notes(self) -> list[str]:
+        """The inner planner's notes."""
+        return self.inner.notes
+
+    def propose(self, shape: Any, request: Any) -> Iterator[Any]:
+        """The inner planner's candidates, each verdict recorded and sent on."""
+        gen = self.inner.propose(shape, request)
+        try:
+            cand = next(gen)
+            while True:
+                res = yield cand
+                self.judged.append((cand, res))
+                cand = gen.send(res)
+        except StopIteration:
+            return
+
+
+def climb(row: Row, budget: float, save: str | None, options: ClimbOptions | None = None,
+          rejudge: int = 0, overrides: tuple[tuple[str, float], ...] = ()) -> None:
+    """The search with the shipped largest plan as the climb's seed (no growth, no request); with
+    the box objective, "after" is the climb's best plan by its score; ``rejudge`` escape-boundary
+    UNKNOWNs verified again with each of the verifier ``overrides`` (field, value)."""
+    from agents.plan_library import largest_plan, largest_seed_candidates
     from certifier.geometry import get_shape
-    from certifier.planners import PlanRequest
-    from certifier.planners.climb import VolumeClimbPlanner
+    from certifier.planners import GivenPlans, PlanRequest
+    from certifier.planners.climb import ClimbOptions, VolumeClimbPlanner, set_score
     from certifier.search import SearchOptions, search
 
+    options = options or ClimbOptions()
     shape = get_shape(row.shape)
-    planner = VolumeClimbPlanner(largest_seed_candidates(shape))
+    planner = VolumeClimbPlanner(largest_seed_candidates(shape), options)
+    recording = Recording(planner)
     t0 = time.perf_counter()
-    res = search(shape, PlanRequest(n_fingers=4), [planner],
+    res = search(shape, PlanRequest(n_fingers=4), [recording],
                  SearchOptions(time_budget=budget, grow=False, max_candidates=400), progress=True)
     row.seconds = time.perf_counter() - t0
     row.candidates = len(res.trials)
     record_outcome(row, res, "climb", save)
+    if options.objective == "box":
+        row.before_scale = _scale(set_score(largest_plan(row.shape).initial_set, options))
+        row.after_scale = row.before_scale
+        best = planner.best
+        if best is not None and "climb" in best[0].planner:  # a climbed plan beat the seed
+            again = search(shape, PlanRequest(n_fingers=4), [GivenPlans([best[0]])],
+                           SearchOptions(grow=False), progress=True)
+            if again.certificate is None or not again.certified:
+                raise SystemExit(f"{row.shape}: the climb's best plan did not certify again")
+            record_outcome(row, again, "climb", save)
+            row.after_scale = _scale(set_score(again.certificate.initial_set, options))
+    radius = PlanRequest(n_fingers=4).finger_radius
+    row.rejudged = _rejudge(shape, radius, recording.judged, rejudge, overrides)
     row.walks = [[k, lo, vol * 1e6] for k, lo, vol in planner.rounds]
     row.attempts = [{"round": rnd, "k": k, "volume": None if vol is None else vol * 1e6,
                      "kind": _kind(why), "reason": why[:300]} for rnd, k, vol, why in planner.log]
+
+
+def _scale(score: tuple[float, ...] | None) -> float | None:
+    return None if score is None else score[0]
+
+
+def _rejudge(shape: Any, radius: float, judged: list[tuple[Any, Any]], count: int,
+             overrides: tuple[tuple[str, float], ...]) -> list[dict]:
+    """The first ``count`` candidates UNKNOWN at the escape boundary, verified with each override
+    (field, value) of the candidate's own configuration (the search's candidate limit)."""
+    from dataclasses import replace
+
+    from certifier.search import SearchOptions
+    from certifier.verify.plan import verify_plan
+
+    out: list[dict] = []
+    opts = SearchOptions()
+    unknown = [(c, r) for c, r in judged if r is not None and not r.is_certified
+               and _kind(r.failure_summary()) == ESCAPE_BOUNDARY][:count]
+    for j, (cand, res) in enumerate(unknown):
+        for name, value in overrides:
+            config = replace(cand.verifier or opts.judge_config(), **{name: value})
+            t0 = time.perf_counter()
+            again = verify_plan(shape, cand.waypoints, radius, config=config,
+                                limit=opts.candidate_limit(opts.candidate_seconds))
+            why = "certified" if again.is_certified else again.failure_summary()
+            out.append({"candidate": j, "plan": cand.describe()[-160:], "override": f"{name}={value:g}",
+                        "seconds": time.perf_counter() - t0, "before": res.failure_summary()[:300],
+                        "kind": "certified" if again.is_certified else _kind(why), "after": why[:300]})
+            print(f"  rejudged candidate {j} with {name}={value:g}: {out[-1]['kind']}", flush=True)
+    return out
 
 
 def ceiling(row: Row, moves: int, with_cage: bool, random_starts: int = 0, seed: int = 0) -> None:
@@ -138,9 +245,12 @@ def _best_random(shape, radius: float, config, count: int, seed: int):  # noqa: 
 def report(rows: list[Row], args: argparse.Namespace, commit: str) -> str:
     """The markdown report."""
     static = getattr(args, "no_climb", False)
+    box = getattr(args, "objective", "volume") == "box"
+    title = ("# Static 4-finger ceilings of the volume climb (issue #13)" if static
+             else "# Box climb: certified sets climbed toward a box, one finger move at a time (issue #13)"
+             if box else "# Volume climb: certified sets grown one finger move at a time (issue #13)")
     lines = [
-        "# Static 4-finger ceilings of the volume climb (issue #13)" if static
-        else "# Volume climb: certified sets grown one finger move at a time (issue #13)",
+        title,
         "",
         f"Written by `python -m scripts.bench.climb {' '.join(args.argv)}` at commit {commit} "
         f"({platform.python_version()}, `nice -n 19`, one process on the shared 2 cores). 4 fingers of "
@@ -150,7 +260,9 @@ def report(rows: list[Row], args: argparse.Namespace, commit: str) -> str:
            "the search's 64-pose wedge search)."),
     ]
     if not getattr(args, "no_climb", False):
-        lines += _climb_section(rows, args)
+        lines += _box_section(rows, args) if box else _climb_section(rows, args)
+        if any(r.rejudged for r in rows):
+            lines += _rejudge_section(rows)
     if any(r.ceiling for r in rows):
         lines += _ceiling_section(rows, args)
     return "\n".join(lines) + "\n"
@@ -195,6 +307,63 @@ def _climb_section(rows: list[Row], args: argparse.Namespace) -> list[str]:
     return lines
 
 
+def _box_section(rows: list[Row], args: argparse.Namespace) -> list[str]:
+    hx, hy, ht = args.box_mm_deg
+    lines = [
+        "",
+        "The planner (`certifier.planners.climb.VolumeClimbPlanner` with `ClimbOptions(objective=\"box\")`, "
+        "otherwise its defaults) walks and judges as the volume climb (docs/bench_sets_climb.md) but "
+        f"raises the *box scale*: the largest s such that the set contains s·(±{hx:g} mm × ±{hy:g} mm × "
+        f"±{ht:g}°) (`certifier.uncertainty.max_box_scale`, bisected to 0.001 on [0, 4]; s ≥ 1: the box "
+        "is held), ties broken by the volume. A move or plan counts only when its score beats the "
+        "current one; the verifier judges every candidate, and \"after\" is the climb's best certified "
+        "plan by that score, verified once more on its own. "
+        f"Search budget {args.budget:g} s per shape, no growth. ±xy at ±20°: the largest translation "
+        "half-width held over the whole θ range (`max_translation_at`; –: not even the nominal "
+        "position over that range).",
+        "",
+        "| shape | box scale before → after | ±xy at ±20° before → after (mm) | volume before → after "
+        "(mm²·rad) | θ range after | box after | candidates | seconds |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        b, a = r.before, r.after
+        changed = r.after_scale is not None and r.before_scale is not None and r.after_scale > r.before_scale
+        a = a if changed else b
+        lines.append(f"| {r.shape} | {_f(r.before_scale, '.3f')} → {_f(r.after_scale, '.3f')} | "
+                     f"{_f(b.xy_at_20_mm)} → {_f(a.xy_at_20_mm)} | "
+                     f"{_f(b.volume, '.4g')} → {_f(a.volume, '.4g')} | {_theta(a)} | {_box(a)} | "
+                     f"{r.candidates} | {r.seconds:.0f} |")
+    lines += ["", "Walks (moves in the walk, prefix certified (0: none), certified volume mm²·rad after it) "
+              "and the verdicts of the climb's candidates (condition: count; \"certified\" counts every "
+              "certified candidate, kept or not):", ""]
+    for r in rows:
+        walks = "; ".join(f"{int(k)} moves, prefix {int(lo)}, {v:.4g}" for k, lo, v in r.walks) or "none"
+        tally = Counter("certified" if at["volume"] is not None else at["kind"] for at in r.attempts)
+        lines.append(f"* **{r.shape}**: walks: {walks}. Candidates: "
+                     + (", ".join(f"{k}: {v}" for k, v in tally.most_common()) or "none") + ".")
+        if r.after_planner and r.after_scale is not None and r.before_scale is not None \
+                and r.after_scale > r.before_scale:
+            lines.append(f"  Best plan: `{r.after_planner}`.")
+    return lines
+
+
+def _rejudge_section(rows: list[Row]) -> list[str]:
+    lines = ["", "## Escape-boundary UNKNOWNs with a larger escape region", "",
+             "Candidates the verifier left UNKNOWN because the over-approximate reachable set reached "
+             "the escape boundary (the first ones, in the order proposed), verified again with one "
+             "`VerifierConfig` field changed (`escape_margin`: the escape box's distance beyond every "
+             "finger's reach, 0.01 m in the search; `motion_step`: the largest finger motion in one "
+             "motion window, 1 mm):", "",
+             "| shape | candidate | override | verdict again | seconds | reason again |",
+             "|---|---|---|---|---|---|"]
+    for r in rows:
+        for j in r.rejudged:
+            lines.append(f"| {r.shape} | {j['candidate']} | `{j['override']}` | {j['kind']} | "
+                         f"{j['seconds']:.0f} | {j['after'][:200]} |")
+    return lines
+
+
 def _ceiling_section(rows: list[Row], args: argparse.Namespace) -> list[str]:
     lines = ["", "## Static ceiling", "",
              "The static walk alone, without the robustness key (volume only, steps 3, 1.5, "
@@ -215,6 +384,46 @@ def _times(volume: float | None, table: float | None) -> str:
     return "" if volume is None or not table else f" ({volume / table:.1f}×)"
 
 
+def _options(p: argparse.ArgumentParser, args: argparse.Namespace) -> ClimbOptions:
+    """The climb's options from ``--objective`` and ``--box`` (also sets ``args.box_mm_deg``)."""
+    from certifier.planners.climb import ClimbOptions
+    from certifier.uncertainty import Uncertainty
+
+    try:
+        box = Uncertainty.parse(args.box)
+    except ValueError as e:
+        p.error(str(e).replace("--uncertainty", "--box"))
+    hx, hy, ht = box.half_widths
+    args.box_mm_deg = (hx * 1e3, hy * 1e3, math.degrees(ht))
+    if args.objective == "volume":
+        return ClimbOptions()
+    try:
+        return ClimbOptions(objective="box", box=box.half_widths)
+    except ValueError as e:
+        p.error(str(e))
+
+
+def _overrides(p: argparse.ArgumentParser, items: list[str]) -> tuple[tuple[str, float], ...]:
+    """``FIELD=VALUE`` items as (field, value), each checked by building the VerifierConfig."""
+    from dataclasses import fields, replace
+
+    from certifier.verify.types import VerifierConfig
+
+    names = {f.name for f in fields(VerifierConfig)}
+    out = []
+    for item in items:
+        name, _, text = item.partition("=")
+        try:
+            value = float(text)
+            if name not in names:
+                raise ValueError(f"no VerifierConfig field {name!r}")
+            replace(VerifierConfig(), **{name: value})
+        except (ValueError, TypeError) as e:
+            p.error(f"--rejudge-set {item!r}: {e}")
+        out.append((name, value))
+    return tuple(out)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark (module docstring)."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -228,19 +437,35 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--ceiling-random", type=int, default=0,
                    help="the ceiling also from the best of this many seeded random placements (0)")
     p.add_argument("--seed", type=int, default=0, help="seed of the random placements (0)")
+    p.add_argument("--objective", choices=("volume", "box"), default="volume",
+                   help="what the climb raises (volume)")
+    p.add_argument("--box", default="5,5,20",
+                   help="the box objective's box 'X,Y,THETA' (mm, mm, degrees; 5,5,20)")
+    p.add_argument("--rejudge", type=int, default=0,
+                   help="escape-boundary UNKNOWNs verified again with a larger escape margin (0)")
+    p.add_argument("--rejudge-set", nargs="+", default=["escape_margin=0.05"], metavar="FIELD=VALUE",
+                   help="VerifierConfig overrides they are verified with, one at a time "
+                        "(escape_margin=0.05)")
     p.add_argument("--save", default=None, help="write larger climb certificates to this directory")
     p.add_argument("--out", default="out/bench_climb", help="output directory")
-    p.add_argument("--doc", default="docs/bench_sets_climb.md", help="markdown report")
+    p.add_argument("--doc", default=None, help="markdown report (docs/bench_sets_climb.md, with "
+                   "--objective box docs/bench_sets_climb_box.md)")
     args = p.parse_args(argv)
     args.argv = argv
     if not args.budget > 0 or args.ceiling_moves < 1 or args.ceiling_random < 0:
         p.error("--budget must be positive, --ceiling-moves >= 1 and --ceiling-random >= 0")
+    if args.rejudge < 0:
+        p.error("--rejudge must be >= 0")
+    overrides = _overrides(p, args.rejudge_set)
+    options = _options(p, args)
+    if args.doc is None:
+        args.doc = "docs/bench_sets_climb_box.md" if args.objective == "box" else "docs/bench_sets_climb.md"
     out, commit = Path(args.out), _commit()
     rows: list[Row] = []
     for name in args.shapes:
         row = Row(name)
         if not args.no_climb:
-            climb(row, args.budget, args.save)
+            climb(row, args.budget, args.save, options, args.rejudge, overrides)
             print(f"{name}: before {row.before.volume}, after {row.after.volume}", flush=True)
         if args.ceiling or args.no_climb:
             ceiling(row, args.ceiling_moves, args.ceiling_cage, args.ceiling_random, args.seed)

@@ -1,0 +1,38 @@
+"""The climb benchmark's command line and its recording planner (scripts.bench.climb)."""
+
+from __future__ import annotations
+
+import pytest
+
+from scripts.bench.climb import Recording, main
+
+
+@pytest.mark.parametrize("argv", [["--box", "5,5"], ["--box", "0,0,0", "--objective", "box"],
+                                  ["--rejudge-set", "no_such_field=1"], ["--rejudge-set", "motion_step=-1"],
+                                  ["--rejudge-set", "escape_margin"], ["--rejudge", "-1"]])
+def test_bad_arguments_exit_before_any_work(argv: list[str], capsys: pytest.CaptureFixture) -> None:
+    with pytest.raises(SystemExit) as e:
+        main(["--shapes", "no-such-shape", *argv])
+    assert e.value.code == 2
+    assert "error" in capsys.readouterr().err
+
+
+def test_the_recording_planner_passes_candidates_and_verdicts_through() -> None:
+    class Inner:
+        deadline = None
+        notes = ["n"]
+
+        def propose(self, shape, request):  # noqa: ANN001, ANN202
+            got = yield "a"
+            got = yield f"b after {got}"
+            assert got == "vb"
+
+    rec = Recording(Inner())
+    rec.deadline = 5.0
+    assert rec.inner.deadline == 5.0 and rec.notes == ["n"]
+    gen = rec.propose(None, None)
+    assert next(gen) == "a"
+    assert gen.send("va") == "b after va"
+    with pytest.raises(StopIteration):
+        gen.send("vb")
+    assert rec.judged == [("a", "va"), ("b after va", "vb")]
