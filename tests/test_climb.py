@@ -305,3 +305,20 @@ def test_the_box_climb_keeps_a_larger_box_over_a_larger_volume(monkeypatch: pyte
     assert planner.best is not None and planner.best[1] == (0.6, 0.5)
     assert planner.best[0].params["climb_moves"] == 1
     assert planner.rounds == [(2, 1, 0.5)]
+
+
+def test_max_volume_ratio_skips_moves_that_take_in_too_much_set() -> None:
+    cert = Certificate.from_json(shipped_path("square"))
+    config = VerifierConfig(plan_theta_intervals=128)
+    start = np.asarray(cert.waypoints[0], dtype=float)
+    free = ClimbOptions(steps=(2e-3,), directions=4, robust_margin=None, min_gain=0.0)
+    vol = static_volume(cert.shape, start, cert.finger_radius, config)
+    moves = climb_mod.ranked_moves(cert.shape, start, cert.finger_radius, config, free, 2e-3, (vol,))
+    assert moves, "some 2 mm move gains volume"
+    ratio = 1 + 0.5 * (max(m[0][1] for m in moves) / vol - 1)  # between 1 and the largest gain
+    capped_opts = ClimbOptions(steps=(2e-3,), directions=4, robust_margin=None, min_gain=0.0,
+                               max_volume_ratio=ratio)
+    kept = climb_mod.ranked_moves(cert.shape, start, cert.finger_radius, config, capped_opts, 2e-3, (vol,))
+    assert len(kept) < len(moves) and all(m[0][1] <= ratio * vol for m in kept)
+    with pytest.raises(ValueError):
+        ClimbOptions(max_volume_ratio=1.0)

@@ -87,6 +87,9 @@ class ClimbOptions:
     objective: str = "volume"
     #: Half-widths (m, m, rad) of the box objective's box (None: the request's uncertainty).
     box: tuple[float, float, float] | None = None
+    #: Largest static volume of a move's start, as a multiple of the current start's (None: any).
+    #: A move that takes in much new set is one the closing fingers must carry to the old start.
+    max_volume_ratio: float | None = None
 
     def __post_init__(self) -> None:
         steps = list(self.steps)
@@ -105,6 +108,9 @@ class ClimbOptions:
         if box is not None and (len(box) != 3 or not all(math.isfinite(v) and v >= 0 for v in box)
                                 or not max(box) > 0):
             raise ValueError(f"ClimbOptions: box must be 3 finite half-widths >= 0, not all 0, got {box}")
+        if self.max_volume_ratio is not None and not self.max_volume_ratio > 1:
+            raise ValueError(f"ClimbOptions: max_volume_ratio must be > 1 or None, got "
+                             f"{self.max_volume_ratio}")
         if self.robust_margin is not None and not self.robust_margin > 0:
             raise ValueError(f"ClimbOptions: robust_margin must be positive or None, got "
                              f"{self.robust_margin}")
@@ -343,7 +349,8 @@ def ranked_moves(shape: Shape, start: np.ndarray, radius: float, config: Verifie
     """The single-finger moves of ``start`` by ``step`` that raise the key (robust, score) over a
     start of static score ``score``: robust moves that gain (:func:`gains`, ``min_gain``), and unless
     ``robust_only`` also moves that only gain or only become robust; best key first, each as
-    ((robust, *score), fingers, (finger, direction)). ``banned`` (finger, direction) pairs are skipped."""
+    ((robust, *score), fingers, (finger, direction)). ``banned`` (finger, direction) pairs and moves
+    past ``max_volume_ratio`` are skipped."""
     o = options
     out = []
     for i in range(len(start)):
@@ -355,7 +362,7 @@ def ranked_moves(shape: Shape, start: np.ndarray, radius: float, config: Verifie
             if float(np.linalg.norm(f[i])) > o.max_radius:
                 continue
             v = static_score(shape, f, radius, config, o)
-            if v is None:
+            if v is None or (o.max_volume_ratio is not None and v[-1] > o.max_volume_ratio * score[-1]):
                 continue
             gain = gains(v, score, o.min_gain)
             if robust_only and not gain:

@@ -311,7 +311,7 @@ def _box_section(rows: list[Row], args: argparse.Namespace) -> list[str]:
     hx, hy, ht = args.box_mm_deg
     lines = [
         "",
-        "The planner (`certifier.planners.climb.VolumeClimbPlanner` with `ClimbOptions(objective=\"box\")`, "
+        f"The planner (`certifier.planners.climb.VolumeClimbPlanner` with `{_options_text(args)}`, "
         "otherwise its defaults) walks and judges as the volume climb (docs/bench_sets_climb.md) but "
         f"raises the *box scale*: the largest s such that the set contains s·(±{hx:g} mm × ±{hy:g} mm × "
         f"±{ht:g}°) (`certifier.uncertainty.max_box_scale`, bisected to 0.001 on [0, 4]; s ≥ 1: the box "
@@ -348,13 +348,36 @@ def _box_section(rows: list[Row], args: argparse.Namespace) -> list[str]:
     return lines
 
 
+def _options_text(args: argparse.Namespace) -> str:
+    """The benchmark's ClimbOptions as the fields it sets (the box in mm and degrees)."""
+    parts = [f"objective=\"{args.objective}\""]
+    if args.objective == "box":
+        parts.append("box=(" + ", ".join(f"{v:g}" for v in args.box_mm_deg) + ") mm, mm, °")
+    if args.steps is not None:
+        parts.append("steps=(" + ", ".join(f"{v:g}" for v in args.steps) + ") mm")
+    if args.max_volume_ratio is not None:
+        parts.append(f"max_volume_ratio={args.max_volume_ratio:g}")
+    return "ClimbOptions(" + ", ".join(parts) + ")"
+
+
 def _rejudge_section(rows: list[Row]) -> list[str]:
     lines = ["", "## Escape-boundary UNKNOWNs with a larger escape region", "",
              "Candidates the verifier left UNKNOWN because the over-approximate reachable set reached "
              "the escape boundary (the first ones, in the order proposed), verified again with one "
              "`VerifierConfig` field changed (`escape_margin`: the escape box's distance beyond every "
              "finger's reach, 0.01 m in the search; `motion_step`: the largest finger motion in one "
-             "motion window, 1 mm):", "",
+             "motion window, 1 mm).", "",
+             "What bounds the region (`certifier.verify.cage.workspace`, `SliceSpace.escapes`): the free "
+             "space is built inside the square of half-width reach + `escape_margin` around the mean of "
+             "every waypoint's fingers, reach = the largest finger distance from that centre + the "
+             "shape's circumradius + the finger radius, and a component escapes when it touches the "
+             "square's edge. A pose there is farther than reach from the centre, so the object touches "
+             "no finger at any instant of the plan and can translate away: the component is unbounded "
+             "in the over-approximation whatever the margin. A larger region only adds free space to "
+             "flood; it cannot turn these UNKNOWNs into CERTIFIED. They come from the over-approximation "
+             "(each finger eroded by half its motion in a window) together with the refuter finding no "
+             "real escape from the nominal pose; `motion_step` is the resolution that shrinks that "
+             "erosion (sound: a finer window only tightens the over-approximation).", "",
              "| shape | candidate | override | verdict again | seconds | reason again |",
              "|---|---|---|---|---|---|"]
     for r in rows:
@@ -395,10 +418,13 @@ def _options(p: argparse.ArgumentParser, args: argparse.Namespace) -> ClimbOptio
         p.error(str(e).replace("--uncertainty", "--box"))
     hx, hy, ht = box.half_widths
     args.box_mm_deg = (hx * 1e3, hy * 1e3, math.degrees(ht))
-    if args.objective == "volume":
-        return ClimbOptions()
+    kw: dict[str, Any] = {"max_volume_ratio": args.max_volume_ratio}
+    if args.steps is not None:
+        kw["steps"] = tuple(v * 1e-3 for v in args.steps)
+    if args.objective == "box":
+        kw.update(objective="box", box=box.half_widths)
     try:
-        return ClimbOptions(objective="box", box=box.half_widths)
+        return ClimbOptions(**kw)
     except ValueError as e:
         p.error(str(e))
 
@@ -441,6 +467,10 @@ def main(argv: list[str] | None = None) -> int:
                    help="what the climb raises (volume)")
     p.add_argument("--box", default="5,5,20",
                    help="the box objective's box 'X,Y,THETA' (mm, mm, degrees; 5,5,20)")
+    p.add_argument("--steps", type=float, nargs="+", default=None,
+                   help="the climb's finger steps, mm, largest first (ClimbOptions' 3 1.5 0.75)")
+    p.add_argument("--max-volume-ratio", type=float, default=None,
+                   help="skip moves whose static volume exceeds this multiple of the current (none)")
     p.add_argument("--rejudge", type=int, default=0,
                    help="escape-boundary UNKNOWNs verified again with a larger escape margin (0)")
     p.add_argument("--rejudge-set", nargs="+", default=["escape_margin=0.05"], metavar="FIELD=VALUE",
