@@ -36,3 +36,23 @@ def test_the_recording_planner_passes_candidates_and_verdicts_through() -> None:
     with pytest.raises(StopIteration):
         gen.send("vb")
     assert rec.judged == [("a", "va"), ("b after va", "vb")]
+
+
+def test_append_keeps_the_other_shapes_rows_with_their_command(tmp_path) -> None:  # noqa: ANN001
+    """A row written before ``--append`` existed gets the file's command, commit and options; the
+    report then names each row's command (no shape is run: the shape list is empty)."""
+    import json
+    from dataclasses import asdict
+
+    from scripts.bench.climb import Row
+
+    old = ["--shapes", "cross", "--objective", "box", "--budget", "77", "--steps", "1", "0.5"]
+    path = tmp_path / "bench_climb.json"
+    path.write_text(json.dumps({"argv": old, "commit": "abc", "rows": [asdict(Row("cross"))]}))
+    doc = tmp_path / "doc.md"
+    argv = ["--shapes", "--objective", "box", "--append", "--out", str(tmp_path), "--doc", str(doc)]
+    assert main(argv) == 0
+    text = doc.read_text()
+    assert "at commit abc" in text and "budget 77 s" in text and "steps=(1, 0.5) mm" in text
+    rows = json.loads(path.read_text())["rows"]
+    assert [r["shape"] for r in rows] == ["cross"] and rows[0]["budget"] == 77

@@ -74,6 +74,16 @@ class Row:
     after_scale: float | None = None
     #: Escape-boundary UNKNOWNs verified again with a verifier override.
     rejudged: list[dict] = field(default_factory=list)
+    #: The command, commit, climb options and budget of the run that made this row (``--append``).
+    command: str = ""
+    commit: str = ""
+    options: str = ""
+    budget: float = 0.0
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Row:
+        """A row as written to ``bench_climb.json``."""
+        return cls(**{**d, "before": SetFigures(**d["before"]), "after": SetFigures(**d["after"])})
 
 
 class Recording:
@@ -249,10 +259,14 @@ def report(rows: list[Row], args: argparse.Namespace, commit: str) -> str:
     title = ("# Static 4-finger ceilings of the volume climb (issue #13)" if static
              else "# Box climb: certified sets climbed toward a box, one finger move at a time (issue #13)"
              if box else "# Volume climb: certified sets grown one finger move at a time (issue #13)")
+    commands = {r.command for r in rows if r.command}
+    written = (f"`python -m scripts.bench.climb {' '.join(args.argv)}` at commit {commit}"
+               if len(commands) <= 1 else "`python -m scripts.bench.climb`, one run per shape "
+               "(commands and commits below the table, later runs with `--append`)")
     lines = [
         title,
         "",
-        f"Written by `python -m scripts.bench.climb {' '.join(args.argv)}` at commit {commit} "
+        f"Written by {written} "
         f"({platform.python_version()}, `nice -n 19`, one process on the shared 2 cores). 4 fingers of "
         + ("radius 5 mm; every volume is the verifier's caged component of the nominal pose with static "
            "fingers (`certifier.verify.plan.start_set`), not a certified plan." if static else
@@ -311,14 +325,15 @@ def _box_section(rows: list[Row], args: argparse.Namespace) -> list[str]:
     hx, hy, ht = args.box_mm_deg
     lines = [
         "",
-        f"The planner (`certifier.planners.climb.VolumeClimbPlanner` with `{_options_text(args)}`, "
-        "otherwise its defaults) walks and judges as the volume climb (docs/bench_sets_climb.md) but "
+        "The planner (`certifier.planners.climb.VolumeClimbPlanner` with the box objective, each row's "
+        "options below, otherwise its defaults) walks and judges as the volume climb "
+        "(docs/bench_sets_climb.md) but "
         f"raises the *box scale*: the largest s such that the set contains s·(±{hx:g} mm × ±{hy:g} mm × "
         f"±{ht:g}°) (`certifier.uncertainty.max_box_scale`, bisected to 0.001 on [0, 4]; s ≥ 1: the box "
         "is held), ties broken by the volume. A move or plan counts only when its score beats the "
         "current one; the verifier judges every candidate, and \"after\" is the climb's best certified "
         "plan by that score, verified once more on its own. "
-        f"Search budget {args.budget:g} s per shape, no growth. ±xy at ±20°: the largest translation "
+        "No growth. ±xy at ±20°: the largest translation "
         "half-width held over the whole θ range (`max_translation_at`; –: not even the nominal "
         "position over that range).",
         "",
@@ -338,9 +353,12 @@ def _box_section(rows: list[Row], args: argparse.Namespace) -> list[str]:
               "and the verdicts of the climb's candidates (condition: count; \"certified\" counts every "
               "certified candidate, kept or not):", ""]
     for r in rows:
+        lines.append(f"* **{r.shape}**: `{r.options}`, search budget {r.budget:g} s"
+                     + (f"; `python -m scripts.bench.climb {r.command}` at commit {r.commit}" if r.command
+                        else "") + ".")
         walks = "; ".join(f"{int(k)} moves, prefix {int(lo)}, {v:.4g}" for k, lo, v in r.walks) or "none"
         tally = Counter("certified" if at["volume"] is not None else at["kind"] for at in r.attempts)
-        lines.append(f"* **{r.shape}**: walks: {walks}. Candidates: "
+        lines.append(f"  Walks: {walks}. Candidates: "
                      + (", ".join(f"{k}: {v}" for k, v in tally.most_common()) or "none") + ".")
         if r.after_planner and r.after_scale is not None and r.before_scale is not None \
                 and r.after_scale > r.before_scale:
@@ -450,6 +468,24 @@ def _overrides(p: argparse.ArgumentParser, items: list[str]) -> tuple[tuple[str,
     return tuple(out)
 
 
+def _kept_rows(p: argparse.ArgumentParser, path: Path, shapes: list[str]) -> list[Row]:
+    """The rows of ``path`` for shapes not run again; a row without its command (written before
+    ``--append`` existed) gets the file's command and commit, its options and budget from them."""
+    data = json.loads(path.read_text())
+    rows = []
+    for d in data["rows"]:
+        if d["shape"] in shapes:
+            continue
+        row = Row.from_dict(d)
+        if not row.command:
+            old = p.parse_args(data["argv"])
+            _options(p, old)
+            row.command, row.commit = " ".join(data["argv"]), data["commit"]
+            row.options, row.budget = _options_text(old), old.budget
+        rows.append(row)
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark (module docstring)."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -476,6 +512,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--rejudge-set", nargs="+", default=["escape_margin=0.05"], metavar="FIELD=VALUE",
                    help="VerifierConfig overrides they are verified with, one at a time "
                         "(escape_margin=0.05)")
+    p.add_argument("--append", action="store_true",
+                   help="keep the other shapes' rows of OUT/bench_climb.json (each with its own command)")
     p.add_argument("--save", default=None, help="write larger climb certificates to this directory")
     p.add_argument("--out", default="out/bench_climb", help="output directory")
     p.add_argument("--doc", default=None, help="markdown report (docs/bench_sets_climb.md, with "
@@ -492,8 +530,11 @@ def main(argv: list[str] | None = None) -> int:
         args.doc = "docs/bench_sets_climb_box.md" if args.objective == "box" else "docs/bench_sets_climb.md"
     out, commit = Path(args.out), _commit()
     rows: list[Row] = []
+    if args.append and (out / "bench_climb.json").is_file():
+        rows = _kept_rows(p, out / "bench_climb.json", args.shapes)
     for name in args.shapes:
-        row = Row(name)
+        row = Row(name, command=" ".join(argv), commit=commit, options=_options_text(args),
+                  budget=args.budget)
         if not args.no_climb:
             climb(row, args.budget, args.save, options, args.rejudge, overrides)
             print(f"{name}: before {row.before.volume}, after {row.after.volume}", flush=True)
@@ -501,10 +542,16 @@ def main(argv: list[str] | None = None) -> int:
             ceiling(row, args.ceiling_moves, args.ceiling_cage, args.ceiling_random, args.seed)
             print(f"{name}: ceiling {row.ceiling}", flush=True)
         rows.append(row)
-        _write(out / "bench_climb.json", json.dumps({"argv": argv, "commit": commit,
-                                                     "rows": [asdict(r) for r in rows]}, indent=1))
-        _write(Path(args.doc), report(rows, args, commit))
+        _save(rows, args, argv, commit, out)
+    if not args.shapes and rows:  # --append with no shape: the kept rows' report
+        _save(rows, args, argv, commit, out)
     return 0
+
+
+def _save(rows: list[Row], args: argparse.Namespace, argv: list[str], commit: str, out: Path) -> None:
+    _write(out / "bench_climb.json", json.dumps({"argv": argv, "commit": commit,
+                                                 "rows": [asdict(r) for r in rows]}, indent=1))
+    _write(Path(args.doc), report(rows, args, commit))
 
 
 if __name__ == "__main__":
