@@ -322,3 +322,37 @@ def test_max_volume_ratio_skips_moves_that_take_in_too_much_set() -> None:
     assert len(kept) < len(moves) and all(m[0][1] <= ratio * vol for m in kept)
     with pytest.raises(ValueError):
         ClimbOptions(max_volume_ratio=1.0)
+
+
+def test_max_theta_skips_moves_whose_cage_turns_too_far() -> None:
+    cert = Certificate.from_json(shipped_path("square"))
+    config = VerifierConfig(plan_theta_intervals=128)
+    start = np.asarray(cert.waypoints[0], dtype=float)
+    free = ClimbOptions(steps=(2e-3,), directions=4, robust_margin=None, min_gain=0.0)
+    vol = static_volume(cert.shape, start, cert.finger_radius, config)
+    moves = climb_mod.ranked_moves(cert.shape, start, cert.finger_radius, config, free, 2e-3, (vol,))
+
+    def reach(f: np.ndarray) -> float:
+        _, ps = climb_mod.start_set(cert.shape, f, cert.finger_radius, config)
+        return max(abs(t) for t in ps.theta_range)
+
+    turns = sorted(reach(m[1]) for m in moves)
+    assert turns[0] < turns[-1], "the moves' cages reach different orientations"
+    cap = 0.5 * (turns[0] + turns[-1])
+    kept = climb_mod.ranked_moves(cert.shape, start, cert.finger_radius, config,
+                                  ClimbOptions(steps=(2e-3,), directions=4, robust_margin=None, min_gain=0.0,
+                                               max_theta=cap), 2e-3, (vol,))
+    assert 0 < len(kept) < len(moves) and all(reach(m[1]) <= cap for m in kept)
+
+
+def test_joint_moves_move_every_finger_along_its_turned_radial_direction() -> None:
+    start = np.array([[2.0, 0.0], [0.0, 3.0], [-1.0, 0.0]])
+    single = list(climb_mod._moves(start, 0.5, ClimbOptions(directions=4)))
+    assert len(single) == 12 and all(mv[0] >= 0 for _, mv in single)
+    joint = [(f, mv) for f, mv in climb_mod._moves(start, 0.5, ClimbOptions(directions=4, joint_moves=True))
+             if mv[0] == -1]
+    assert [mv for _, mv in joint] == [(-1, k) for k in range(4)]
+    out, ccw, inward = (f for f, _ in joint[:3])
+    assert np.allclose(out, [[2.5, 0.0], [0.0, 3.5], [-1.5, 0.0]])  # radially outward
+    assert np.allclose(ccw, [[2.0, 0.5], [-0.5, 3.0], [-1.0, -0.5]])  # turned 90° counter-clockwise
+    assert np.allclose(inward, [[1.5, 0.0], [0.0, 2.5], [-0.5, 0.0]])

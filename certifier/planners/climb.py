@@ -25,6 +25,12 @@ from the options, else the request's uncertainty), ties broken by the volume. A 
 gains when its score (scale, volume) beats the current one: a larger scale, or the same scale and
 ``min_gain`` more volume.
 
+Options that restrict or widen the static moves (defaults: off): ``max_volume_ratio`` skips a move
+whose caged component grows past that multiple of the current one, ``max_theta`` one whose
+component reaches beyond that orientation, and ``joint_moves`` also moves every finger at once
+(radially out, in, or turned 90° either way), the only kind of move that can widen a box bounded
+on every side alike.
+
 The static score is only a screen: a start whose caged component is large may still let the object
 escape while the fingers close, wedge or crush it; nothing here is a certificate. Every proposed
 plan is judged by the verifier, and the search keeps what it certifies.
@@ -90,6 +96,13 @@ class ClimbOptions:
     #: Largest static volume of a move's start, as a multiple of the current start's (None: any).
     #: A move that takes in much new set is one the closing fingers must carry to the old start.
     max_volume_ratio: float | None = None
+    #: Also move every finger at once by the step, along its outward radial direction turned by
+    #: 0, 90, 180 or 270° (move (-1, k)): a set whose box is bounded on every side alike (a symmetric
+    #: cage) gains no box scale from one finger's move.
+    joint_moves: bool = False
+    #: Largest |θ| (radians) a move's static caged component may reach (None: any): poses turned
+    #: beyond the seed's certified range are ones its plan was never shown to carry.
+    max_theta: float | None = None
 
     def __post_init__(self) -> None:
         steps = list(self.steps)
@@ -111,6 +124,8 @@ class ClimbOptions:
         if self.max_volume_ratio is not None and not self.max_volume_ratio > 1:
             raise ValueError(f"ClimbOptions: max_volume_ratio must be > 1 or None, got "
                              f"{self.max_volume_ratio}")
+        if self.max_theta is not None and not self.max_theta > 0:
+            raise ValueError(f"ClimbOptions: max_theta must be positive or None, got {self.max_theta}")
         if self.robust_margin is not None and not self.robust_margin > 0:
             raise ValueError(f"ClimbOptions: robust_margin must be positive or None, got "
                              f"{self.robust_margin}")
@@ -346,33 +361,53 @@ def ranked_moves(shape: Shape, start: np.ndarray, radius: float, config: Verifie
                  options: ClimbOptions, step: float, score: Score, late: Any = None,
                  banned: set[tuple[int, int]] | None = None, robust_only: bool = False,
                  ) -> list[tuple[tuple, np.ndarray, tuple[int, int]]]:
-    """The single-finger moves of ``start`` by ``step`` that raise the key (robust, score) over a
-    start of static score ``score``: robust moves that gain (:func:`gains`, ``min_gain``), and unless
-    ``robust_only`` also moves that only gain or only become robust; best key first, each as
+    """The moves of ``start`` by ``step`` (one finger's; with ``joint_moves`` also every finger's)
+    that raise the key (robust, score) over a start of static score ``score``: robust moves that
+    gain (:func:`gains`, ``min_gain``), and unless ``robust_only`` also moves that only gain or only
+    become robust; best key first, each as
     ((robust, *score), fingers, (finger, direction)). ``banned`` (finger, direction) pairs and moves
-    past ``max_volume_ratio`` are skipped."""
+    past ``max_volume_ratio`` or ``max_theta`` are skipped."""
     o = options
     out = []
-    for i in range(len(start)):
-        for k, d in enumerate(unit_directions(o.directions)):
-            if (late is not None and late()) or (banned and (i, k) in banned):
-                continue
-            f = np.array(start, dtype=float)
-            f[i] = f[i] + step * d
-            if float(np.linalg.norm(f[i])) > o.max_radius:
-                continue
-            v = static_score(shape, f, radius, config, o)
-            if v is None or (o.max_volume_ratio is not None and v[-1] > o.max_volume_ratio * score[-1]):
-                continue
-            gain = gains(v, score, o.min_gain)
-            if robust_only and not gain:
-                continue
-            r = _robust(shape, f, radius, config, o)
-            if (robust_only and not r) or not (gain or r):
-                continue
-            out.append(((r, *v), f, (i, k)))
+    for f, (i, k) in _moves(start, step, o):
+        if (late is not None and late()) or (banned and (i, k) in banned):
+            continue
+        moved = np.any(f != start, axis=1)
+        if float(np.max(np.linalg.norm(f[moved], axis=1), initial=0.0)) > o.max_radius:
+            continue
+        pose_set = _static_set(shape, f, radius, config)
+        v = None if pose_set is None else set_score(pose_set, o)
+        if v is None or (o.max_volume_ratio is not None and v[-1] > o.max_volume_ratio * score[-1]):
+            continue
+        if o.max_theta is not None and max(abs(t) for t in pose_set.theta_range) > o.max_theta:
+            continue
+        gain = gains(v, score, o.min_gain)
+        if robust_only and not gain:
+            continue
+        r = _robust(shape, f, radius, config, o)
+        if (robust_only and not r) or not (gain or r):
+            continue
+        out.append(((r, *v), f, (i, k)))
     out.sort(key=lambda t: t[0], reverse=True)
     return out
+
+
+def _moves(start: np.ndarray, step: float, o: ClimbOptions):  # noqa: ANN202 - generator
+    """(fingers, (finger, direction)) of every move of ``start`` by ``step``: each finger along each
+    of ``directions`` unit vectors, then (``joint_moves``) all fingers at once (finger -1)."""
+    start = np.asarray(start, dtype=float)
+    for i in range(len(start)):
+        for k, d in enumerate(unit_directions(o.directions)):
+            f = start.copy()
+            f[i] = f[i] + step * d
+            yield f, (i, k)
+    if o.joint_moves:
+        norms = np.linalg.norm(start, axis=1, keepdims=True)
+        radial = start / np.where(norms > 0, norms, 1.0)
+        for k, (c, s) in enumerate(((1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (0.0, -1.0))):
+            turned = np.stack([c * radial[:, 0] - s * radial[:, 1],
+                               s * radial[:, 0] + c * radial[:, 1]], axis=1)
+            yield start + step * turned, (-1, k)
 
 
 def _robust(shape: Shape, fingers: np.ndarray, radius: float, config: VerifierConfig,
@@ -417,10 +452,14 @@ def static_score(shape: Shape, fingers: np.ndarray, radius: float, config: Verif
                  options: ClimbOptions = ClimbOptions()) -> Score | None:
     """The score (:func:`set_score`) of the caged component of the nominal pose with the static
     ``fingers`` (:func:`certifier.verify.plan.start_set`); None when the object is not caged there."""
+    pose_set = _static_set(shape, fingers, radius, config)
+    return None if pose_set is None else set_score(pose_set, options)
+
+
+def _static_set(shape: Shape, fingers: np.ndarray, radius: float,
+                config: VerifierConfig) -> SlicedPoseSet | None:
     verdict, pose_set = start_set(shape, fingers, radius, config)
-    if verdict is not None or pose_set is None:
-        return None
-    return set_score(pose_set, options)
+    return None if verdict is not None else pose_set
 
 
 def _score(result: Any, options: ClimbOptions) -> Score | None:

@@ -375,6 +375,10 @@ def _options_text(args: argparse.Namespace) -> str:
         parts.append("steps=(" + ", ".join(f"{v:g}" for v in args.steps) + ") mm")
     if args.max_volume_ratio is not None:
         parts.append(f"max_volume_ratio={args.max_volume_ratio:g}")
+    if getattr(args, "joint_moves", False):
+        parts.append("joint_moves=True")
+    if getattr(args, "max_theta", None) is not None:
+        parts.append(f"max_theta={args.max_theta:g}°")
     return "ClimbOptions(" + ", ".join(parts) + ")"
 
 
@@ -436,7 +440,9 @@ def _options(p: argparse.ArgumentParser, args: argparse.Namespace) -> ClimbOptio
         p.error(str(e).replace("--uncertainty", "--box"))
     hx, hy, ht = box.half_widths
     args.box_mm_deg = (hx * 1e3, hy * 1e3, math.degrees(ht))
-    kw: dict[str, Any] = {"max_volume_ratio": args.max_volume_ratio}
+    kw: dict[str, Any] = {"max_volume_ratio": args.max_volume_ratio,
+                          "max_theta": None if args.max_theta is None else math.radians(args.max_theta),
+                          "joint_moves": args.joint_moves}
     if args.steps is not None:
         kw["steps"] = tuple(v * 1e-3 for v in args.steps)
     if args.objective == "box":
@@ -507,6 +513,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="the climb's finger steps, mm, largest first (ClimbOptions' 3 1.5 0.75)")
     p.add_argument("--max-volume-ratio", type=float, default=None,
                    help="skip moves whose static volume exceeds this multiple of the current (none)")
+    p.add_argument("--joint-moves", action="store_true", help="also move every finger at once (off)")
+    p.add_argument("--max-theta", type=float, default=None,
+                   help="skip moves whose static caged component reaches beyond this |θ|, degrees (none)")
     p.add_argument("--rejudge", type=int, default=0,
                    help="escape-boundary UNKNOWNs verified again with a larger escape margin (0)")
     p.add_argument("--rejudge-set", nargs="+", default=["escape_margin=0.05"], metavar="FIELD=VALUE",
