@@ -56,3 +56,11 @@ def test_append_keeps_the_other_shapes_rows_with_their_command(tmp_path) -> None
     assert "at commit abc" in text and "budget 77 s" in text and "steps=(1, 0.5) mm" in text
     rows = json.loads(path.read_text())["rows"]
     assert [r["shape"] for r in rows] == ["cross"] and rows[0]["budget"] == 77
+    # --merge adds another file's rows (the same shape too), each with its own command
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "bench_climb.json").write_text(json.dumps({"argv": old[:2] + ["--budget", "55"], "commit": "def",
+                                                        "rows": [asdict(Row("cross"))]}))
+    assert main([*argv, "--merge", str(other / "bench_climb.json")]) == 0
+    assert [r["budget"] for r in json.loads(path.read_text())["rows"]] == [77, 55]
+    assert "at commit def" in doc.read_text()

@@ -356,3 +356,24 @@ def test_joint_moves_move_every_finger_along_its_turned_radial_direction() -> No
     assert np.allclose(out, [[2.5, 0.0], [0.0, 3.5], [-1.5, 0.0]])  # radially outward
     assert np.allclose(ccw, [[2.0, 0.5], [-0.5, 3.0], [-1.0, -0.5]])  # turned 90° counter-clockwise
     assert np.allclose(inward, [[1.5, 0.0], [0.0, 2.5], [-0.5, 0.0]])
+
+
+def test_the_climbs_candidates_carry_its_motion_step(monkeypatch: pytest.MonkeyPatch) -> None:
+    seed_w = np.zeros((2, 4, 2))
+    seed_w[:, :, 0] = np.arange(4)
+    seed = Candidate(seed_w, "given", verifier=VerifierConfig(plan_theta_intervals=256))
+
+    def fake_walk(shape, start, radius, config, options, banned, late):  # noqa: ANN001, ANN202
+        return Walk(np.stack([start, start + 1e-3]), ((0, 0),), (1.0, 2.0), (True, True))
+
+    monkeypatch.setattr(climb_mod, "static_walk", fake_walk)
+    monkeypatch.setattr(climb_mod, "_score", _fake_score)
+    for step, want in ((None, 1e-3), (5e-4, 5e-4)):
+        planner = VolumeClimbPlanner([seed], ClimbOptions(rounds=1, retries=0, orders=0, stepwise_moves=0,
+                                                          motion_step=step))
+        gen = planner.propose(None, PlanRequest(n_fingers=4))  # type: ignore[arg-type]
+        assert next(gen) is seed
+        cand = gen.send(SimpleNamespace(volume=1.0))
+        assert cand.verifier.motion_step == want and cand.verifier.plan_theta_intervals == 256
+    with pytest.raises(ValueError):
+        ClimbOptions(motion_step=0.0)

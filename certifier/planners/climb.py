@@ -100,6 +100,10 @@ class ClimbOptions:
     #: 0, 90, 180 or 270° (move (-1, k)): a set whose box is bounded on every side alike (a symmetric
     #: cage) gains no box scale from one finger's move.
     joint_moves: bool = False
+    #: Largest finger motion (metres) of one verifier motion window for the climb's candidates (None:
+    #: the seed's). Finer windows erode the fingers less (sound: they only tighten the
+    #: over-approximation) and turn escape-boundary UNKNOWNs into verdicts, at more windows' cost.
+    motion_step: float | None = None
     #: Largest |θ| (radians) a move's static caged component may reach (None: any): poses turned
     #: beyond the seed's certified range are ones its plan was never shown to carry.
     max_theta: float | None = None
@@ -124,6 +128,8 @@ class ClimbOptions:
         if self.max_volume_ratio is not None and not self.max_volume_ratio > 1:
             raise ValueError(f"ClimbOptions: max_volume_ratio must be > 1 or None, got "
                              f"{self.max_volume_ratio}")
+        if self.motion_step is not None and not self.motion_step > 0:
+            raise ValueError(f"ClimbOptions: motion_step must be positive or None, got {self.motion_step}")
         if self.max_theta is not None and not self.max_theta > 0:
             raise ValueError(f"ClimbOptions: max_theta must be positive or None, got {self.max_theta}")
         if self.robust_margin is not None and not self.robust_margin > 0:
@@ -166,6 +172,7 @@ class VolumeClimbPlanner:
         self.log: list[tuple[int, int, float | None, str]] = []
         #: Verified single moves kept after the walks.
         self.steps_taken = 0
+        self._options = options
         #: The climb's best certified plan by its objective and that plan's score (the seed climbed
         #: when nothing beat it; None before a seed is certified). The search keeps its own best.
         self.best: tuple[Candidate, Score] | None = None
@@ -180,6 +187,7 @@ class VolumeClimbPlanner:
                 raise ValueError("VolumeClimbPlanner: the box objective needs options.box or a request "
                                  "uncertainty")
             o = replace(o, box=request.uncertainty.half_widths)
+        self._options = o
         return capped(self._propose(shape, request, o), o.max_candidates)
 
     def _propose(self, shape: Shape, request: PlanRequest, o: ClimbOptions) -> Proposals:
@@ -302,8 +310,13 @@ class VolumeClimbPlanner:
         params: dict[str, Any] = {**seed.params, "climb_round": rnd, "climb_moves": k,
                                   "climb_order": schedule,
                                   "climb_static_mm2rad": round(static * 1e6, 2)}
+        verifier = seed.verifier
+        step = self._options.motion_step
+        if step is not None:
+            verifier = replace(verifier or VerifierConfig(), motion_step=step)
+            params["motion_step_mm"] = step * 1e3
         return Candidate(w, f"{seed.planner}+climb", params, seed.goal_contacts, seed.theta_schedule,
-                         seed.limit_rule, seed.verifier)
+                         seed.limit_rule, verifier)
 
 
 def gains(new: Score, old: Score, min_gain: float) -> bool:

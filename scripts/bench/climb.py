@@ -375,6 +375,8 @@ def _options_text(args: argparse.Namespace) -> str:
         parts.append("steps=(" + ", ".join(f"{v:g}" for v in args.steps) + ") mm")
     if args.max_volume_ratio is not None:
         parts.append(f"max_volume_ratio={args.max_volume_ratio:g}")
+    if getattr(args, "motion_step", None) is not None:
+        parts.append(f"motion_step={args.motion_step:g} mm")
     if getattr(args, "joint_moves", False):
         parts.append("joint_moves=True")
     if getattr(args, "max_theta", None) is not None:
@@ -442,7 +444,8 @@ def _options(p: argparse.ArgumentParser, args: argparse.Namespace) -> ClimbOptio
     args.box_mm_deg = (hx * 1e3, hy * 1e3, math.degrees(ht))
     kw: dict[str, Any] = {"max_volume_ratio": args.max_volume_ratio,
                           "max_theta": None if args.max_theta is None else math.radians(args.max_theta),
-                          "joint_moves": args.joint_moves}
+                          "joint_moves": args.joint_moves,
+                          "motion_step": None if args.motion_step is None else args.motion_step * 1e-3}
     if args.steps is not None:
         kw["steps"] = tuple(v * 1e-3 for v in args.steps)
     if args.objective == "box":
@@ -514,6 +517,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--max-volume-ratio", type=float, default=None,
                    help="skip moves whose static volume exceeds this multiple of the current (none)")
     p.add_argument("--joint-moves", action="store_true", help="also move every finger at once (off)")
+    p.add_argument("--motion-step", type=float, default=None,
+                   help="the verifier's motion step for the climb's candidates, mm (the seed's)")
     p.add_argument("--max-theta", type=float, default=None,
                    help="skip moves whose static caged component reaches beyond this |θ|, degrees (none)")
     p.add_argument("--rejudge", type=int, default=0,
@@ -523,6 +528,8 @@ def main(argv: list[str] | None = None) -> int:
                         "(escape_margin=0.05)")
     p.add_argument("--append", action="store_true",
                    help="keep the other shapes' rows of OUT/bench_climb.json (each with its own command)")
+    p.add_argument("--merge", nargs="*", default=[], metavar="JSON",
+                   help="also keep the rows of these bench_climb.json files (as --append does)")
     p.add_argument("--save", default=None, help="write larger climb certificates to this directory")
     p.add_argument("--out", default="out/bench_climb", help="output directory")
     p.add_argument("--doc", default=None, help="markdown report (docs/bench_sets_climb.md, with "
@@ -541,6 +548,8 @@ def main(argv: list[str] | None = None) -> int:
     rows: list[Row] = []
     if args.append and (out / "bench_climb.json").is_file():
         rows = _kept_rows(p, out / "bench_climb.json", args.shapes)
+    for path in args.merge:
+        rows += _kept_rows(p, Path(path), args.shapes)
     for name in args.shapes:
         row = Row(name, command=" ".join(argv), commit=commit, options=_options_text(args),
                   budget=args.budget)
