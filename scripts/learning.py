@@ -258,7 +258,7 @@ OTHER_ALGOS: dict[str, tuple[str, int]] = {
     "recurrentppo": ("hyperparams/recurrentppo_goal.yml", 100_000),
 }
 OTHER_ALGO_SHAPES = ("square", "T")
-#: The second and third rounds of SAC and RecurrentPPO on the same task (``NAME`` on the square,
+#: The second, third and fourth rounds of SAC and RecurrentPPO on the same task (``NAME`` on the square,
 #: ``NAME-T`` on the T): NAME -> (algorithm, hyperparameters, steps); why these settings:
 #: docs/learning.md.
 RETUNED_ALGOS: dict[str, tuple[str, str, int]] = {
@@ -266,6 +266,7 @@ RETUNED_ALGOS: dict[str, tuple[str, str, int]] = {
     "recurrentppo-goal-200k": ("recurrentppo", "hyperparams/recurrentppo_goal.yml", 200_000),
     "recurrentppo-goal-lowstd": ("recurrentppo", "hyperparams/recurrentppo_goal_lowstd.yml", 200_000),
     "sac-goal-norm": ("sac", "hyperparams/sac_goal_norm.yml", 50_000),
+    "sac-goal-hold": ("sac", "hyperparams/sac_goal_hold.yml", 100_000),
 }
 
 
@@ -719,7 +720,7 @@ def sac_entropy(out: Path, plan: str = "largest") -> list[dict[str, Any]]:
     from agents.evaluate import load_certificate
     from agents.learn import single_threaded_torch
     from agents.learn.hyperparams import load_hyperparams
-    from agents.learn.ppo import SB3Agent, algo_class
+    from agents.learn.ppo import SB3Agent, model_class
     from agents.learn.train import rl_env_factories
     from grasp_env import ENV_ID
 
@@ -739,7 +740,7 @@ def sac_entropy(out: Path, plan: str = "largest") -> list[dict[str, Any]]:
         hp = load_hyperparams("sac", ENV_ID, spec.hyperparams)
         # the untrained actor reads raw observations (a fresh VecNormalize passes them unchanged), a
         # trained one what its VecNormalize statistics make of them
-        untrained = algo_class("sac")(hp.policy, env, seed=0, device="cpu",
+        untrained = model_class("sac", hp)(hp.policy, env, seed=0, device="cpu",
                                       policy_kwargs=hp.policy_kwargs or None, **hp.algo_kwargs)
         first = [env.reset(seed=s)[0] for s in seeds]
         models = [("untrained", untrained, first)]
@@ -1198,7 +1199,8 @@ episodes, archived in `{archive}/TAG/` (most of them `ppo-goal-SHAPE`; `rppo-300
 longer budget, `hg-1M` and `U-1M` the hourglass's and the U's goal-grasp variants at 1 M steps,
 `ibwp-rem` another failure penalty of `ppo-waypoints-I-beam`, `Uasym-std02` a smaller initial
 noise for `ppo-asym-U`, `rppo-std02` and the `sac-*` trials the
-third round of RecurrentPPO and SAC, a trial's own zoo file archived beside it as `hyperparams.yml`
+third round of RecurrentPPO and SAC, `sac-hold01` the fourth round's SAC with holds in its exploration
+(run at the variant's 100 k steps), a trial's own zoo file archived beside it as `hyperparams.yml`
 and resolved in its `train.json`); the chosen per-shape settings are in
 `hyperparams/ppo_goal_shapes.yml` and their runs in the tables above.
 
@@ -1246,9 +1248,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     p.add_argument("--out", type=Path, default=DEFAULT_OUT)
     p.add_argument("--doc", type=Path, default=DOC)
-    p.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE", dest="overrides",
+    p.add_argument("--set", nargs="+", action="extend", default=[], metavar="KEY=VALUE",
+                   dest="overrides",
                    help="run: other settings for the variants (TrainSpec fields of "
-                   "hyperparams/ppo_goal_shapes.yml), recorded in runs.jsonl; use another --out")
+                   "hyperparams/ppo_goal_shapes.yml), recorded in runs.jsonl; use another --out; "
+                   "repeated --set flags add up")
     p.add_argument("--archive", type=Path, default=ARCHIVE,
                    help="report: the archive the records of --out are merged into and the page is "
                    f"written from (default {ARCHIVE})")
