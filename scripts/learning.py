@@ -224,6 +224,32 @@ _WAYPOINT_SETTINGS = load_shape_settings(WAYPOINT_SHAPE_SETTINGS)
 VARIANTS.update({f"ppo-waypoints-{shape}": _waypoint_variant(shape, _WAYPOINT_SETTINGS.get(shape, {}))
                  for shape in WAYPOINT_SHAPES})
 
+#: The asymmetric actor-critic (``ppo-asym-SHAPE``) on the shapes where the goal-grasp variant on
+#: proprio stays below 80 % but its privileged ``state`` twin learns (docs/learning.md): the
+#: goal-grasp variant of the shape, its settings unchanged, with a critic that also sees the object's
+#: pose in training (:mod:`agents.learn.asymmetric`); the policy reads proprio only, in training and
+#: at test time. Per-shape settings in ``hyperparams/ppo_asym_shapes.yml``.
+ASYM_SHAPES = ("I-beam", "U")
+ASYM_SHAPE_SETTINGS = HYPERPARAMS_DIR / "ppo_asym_shapes.yml"
+
+
+def _asym_variant(shape: str, settings: dict[str, Any]) -> tuple[str, TrainSpec]:
+    """The asymmetric actor-critic on ``shape``: its goal-grasp variant with a privileged critic."""
+    spec = replace(VARIANTS[f"ppo-goal-{shape}"][1], critic_obs="state", **settings)
+    what = (f"asymmetric actor-critic PPO on the {shape} (no expert, no demonstrations): the policy "
+            f"reads proprio observations only, the value function in training also the object's "
+            f"pose; otherwise ppo-goal-{shape}, {spec.episode_steps}-step episodes, "
+            f"{spec.steps // 1000} k steps")
+    if settings:
+        what += ", per-shape settings " + ", ".join(f"{k} {v}" for k, v in settings.items()) + (
+            f" ({ASYM_SHAPE_SETTINGS.parent.name}/{ASYM_SHAPE_SETTINGS.name})")
+    return what, spec
+
+
+_ASYM_SETTINGS = load_shape_settings(ASYM_SHAPE_SETTINGS)
+VARIANTS.update({f"ppo-asym-{shape}": _asym_variant(shape, _ASYM_SETTINGS.get(shape, {}))
+                 for shape in ASYM_SHAPES})
+
 #: SAC and RecurrentPPO on the goal-grasp task of ``ppo-goal`` (same reward wrappers, episodes and
 #: evaluation), on the square and the T: ``ALGO-goal`` and ``ALGO-goal-T``. Step budgets sized to the
 #: shared machine (their throughput in docs/learning.md), not to convergence.
@@ -232,7 +258,7 @@ OTHER_ALGOS: dict[str, tuple[str, int]] = {
     "recurrentppo": ("hyperparams/recurrentppo_goal.yml", 100_000),
 }
 OTHER_ALGO_SHAPES = ("square", "T")
-#: The second and third rounds of SAC and RecurrentPPO on the same task (``NAME`` on the square,
+#: The second, third and fourth rounds of SAC and RecurrentPPO on the same task (``NAME`` on the square,
 #: ``NAME-T`` on the T): NAME -> (algorithm, hyperparameters, steps); why these settings:
 #: docs/learning.md.
 RETUNED_ALGOS: dict[str, tuple[str, str, int]] = {
@@ -240,6 +266,7 @@ RETUNED_ALGOS: dict[str, tuple[str, str, int]] = {
     "recurrentppo-goal-200k": ("recurrentppo", "hyperparams/recurrentppo_goal.yml", 200_000),
     "recurrentppo-goal-lowstd": ("recurrentppo", "hyperparams/recurrentppo_goal_lowstd.yml", 200_000),
     "sac-goal-norm": ("sac", "hyperparams/sac_goal_norm.yml", 50_000),
+    "sac-goal-hold": ("sac", "hyperparams/sac_goal_hold.yml", 100_000),
 }
 
 
@@ -627,6 +654,7 @@ PLAIN = ("ppo-curriculum", "ppo-sparse-shaped", "sac-sparse-shaped", "ppo-shaped
          "ppo-goal-1M", "ppo-goal-no-shaping", "ppo-goal-40-steps",
          *(f"ppo-goal-{shape}" for shape in GOAL_SHAPES),
          *(f"ppo-waypoints-{shape}" for shape in WAYPOINT_SHAPES),
+         *(f"ppo-asym-{shape}" for shape in ASYM_SHAPES),
          *(v for v in VARIANTS if v.split("-goal")[0] in OTHER_ALGOS),
          *(v for v in VARIANTS if v.startswith(("ppo-goal-state-", "ppo-goal-pixels-"))))
 
@@ -697,7 +725,7 @@ def sac_entropy(out: Path, plan: str = "largest") -> list[dict[str, Any]]:
     from agents.evaluate import load_certificate
     from agents.learn import single_threaded_torch
     from agents.learn.hyperparams import load_hyperparams
-    from agents.learn.ppo import SB3Agent, algo_class
+    from agents.learn.ppo import SB3Agent, model_class
     from agents.learn.train import rl_env_factories
     from grasp_env import ENV_ID
 
@@ -717,7 +745,7 @@ def sac_entropy(out: Path, plan: str = "largest") -> list[dict[str, Any]]:
         hp = load_hyperparams("sac", ENV_ID, spec.hyperparams)
         # the untrained actor reads raw observations (a fresh VecNormalize passes them unchanged), a
         # trained one what its VecNormalize statistics make of them
-        untrained = algo_class("sac")(hp.policy, env, seed=0, device="cpu",
+        untrained = model_class("sac", hp)(hp.policy, env, seed=0, device="cpu",
                                       policy_kwargs=hp.policy_kwargs or None, **hp.algo_kwargs)
         first = [env.reset(seed=s)[0] for s in seeds]
         models = [("untrained", untrained, first)]
@@ -776,7 +804,8 @@ def plain_outcomes(out: Path, plan: str = "largest") -> None:
         _, spec = VARIANTS[v]
         cert = load_certificate(spec.shape, None, plan)
         goal = np.asarray(cert.waypoints, float)[-1]
-        for model in sorted((out / "models" / v).glob(f"seed*/{spec.shape}/{spec.name}/model.zip")):
+        # every agent of the variant's run directories: a --set trial may train another agent name
+        for model in sorted((out / "models" / v).glob(f"seed*/{spec.shape}/*/model.zip")):
             # the episode length the model was trained with (a --set trial may differ from VARIANTS)
             meta = json.loads((model.parent / "train.json").read_text())
             env = env_factory(spec.shape, cert, "sparse", int(meta["spec"]["episode_steps"]),
@@ -857,7 +886,8 @@ def _privileged_table(out: Path) -> str:
              "| seed 0: timed out | seed 0: object error median mm | seed 0: fingers' goal distance "
              "median mm |", "|---|---|---|---|---|---|---|---|---|"]
     for shape in STATE_SHAPES:
-        privileged = [f"ppo-goal-{obs}-{shape}" for obs in ("state", "pixels")]
+        privileged = [f"ppo-goal-{obs}-{shape}" for obs in ("state", "pixels")] + (
+            [f"ppo-asym-{shape}"] if shape in ASYM_SHAPES else [])
         if not any(r["variant"] in privileged for r in runs.values()):
             continue
         for v in ("ppo-goal" if shape == "square" else f"ppo-goal-{shape}", *privileged):
@@ -872,7 +902,8 @@ def _privileged_table(out: Path) -> str:
                 f"{end['crushed']}/{end['episodes']}",
                 f"{end['timed_out']}/{end['episodes']}" if "timed_out" in end else "–",
                 f"{end['object_error_mm']:.2f}", ", ".join(f"{x:.2f}" for x in end["finger_goal_mm"]))
-            obs = VARIANTS[v][1].obs_type
+            spec = VARIANTS[v][1]
+            obs = spec.obs_type + (f" (critic: {spec.critic_obs})" if spec.critic_obs else "")
             lines.append(f"| {shape} | {obs} | {v} | {len(rows)} | {wins}/{n} = {100 * wins / n:.0f}% "
                          f"[{100 * lo:.0f}, {100 * hi:.0f}] | " + " | ".join(ends) + " |")
     if len(lines) == 2:
@@ -885,7 +916,9 @@ PRIVILEGED = """
 
 The goal-grasp variant of each shape (proprio observations, sensorless) beside the same settings
 on observations that show the object (`ppo-goal-state-SHAPE`: proprio + the object's x, y, cos θ,
-sin θ; `ppo-goal-pixels-SHAPE`: a rendered frame beside proprio, its own budget), on the same {n}
+sin θ; `ppo-goal-pixels-SHAPE`: a rendered frame beside proprio, its own budget; `ppo-asym-SHAPE`:
+the asymmetric actor-critic, whose policy reads proprio only, in training and at test time, while
+its value function sees the state in training), on the same {n}
 final-evaluation episodes per seed; how the episodes end and the median final errors of seed 0
 from `python -m scripts.learning outcomes` ("Where the plain RL agents' episodes end").
 
@@ -1202,8 +1235,10 @@ Runs of `python -m scripts.learning run --variants VARIANT --seeds 0 --set KEY=V
 --out out/trials/TAG` (then `outcomes --out out/trials/TAG`), on the same {n} final-evaluation
 episodes, archived in `{archive}/TAG/` (most of them `ppo-goal-SHAPE`; `rppo-300k` is RecurrentPPO's
 longer budget, `hg-1M` and `U-1M` the hourglass's and the U's goal-grasp variants at 1 M steps,
-`ibwp-rem` another failure penalty of `ppo-waypoints-I-beam`, `rppo-std02` and the `sac-*` trials the
-third round of RecurrentPPO and SAC, a trial's own zoo file archived beside it as `hyperparams.yml`
+`ibwp-rem` another failure penalty of `ppo-waypoints-I-beam`, `Uasym-std02` a smaller initial
+noise for `ppo-asym-U`, `rppo-std02` and the `sac-*` trials the
+third round of RecurrentPPO and SAC, `sac-hold01` the fourth round's SAC with holds in its exploration
+(run at the variant's 100 k steps), a trial's own zoo file archived beside it as `hyperparams.yml`
 and resolved in its `train.json`); the chosen per-shape settings are in
 `hyperparams/ppo_goal_shapes.yml` and their runs in the tables above.
 
@@ -1256,9 +1291,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     p.add_argument("--out", type=Path, default=DEFAULT_OUT)
     p.add_argument("--doc", type=Path, default=DOC)
-    p.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE", dest="overrides",
+    p.add_argument("--set", nargs="+", action="extend", default=[], metavar="KEY=VALUE",
+                   dest="overrides",
                    help="run: other settings for the variants (TrainSpec fields of "
-                   "hyperparams/ppo_goal_shapes.yml), recorded in runs.jsonl; use another --out")
+                   "hyperparams/ppo_goal_shapes.yml), recorded in runs.jsonl; use another --out; "
+                   "repeated --set flags add up")
     p.add_argument("--archive", type=Path, default=ARCHIVE,
                    help="report: the archive the records of --out are merged into and the page is "
                    f"written from (default {ARCHIVE})")

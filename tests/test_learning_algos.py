@@ -87,8 +87,9 @@ def test_entropy_sets_the_untrained_sac_bonus_beside_the_task_rewards(tmp_path):
     """``entropy`` writes one untrained row per SAC variant whose bonus is α × −log π, with α the
     initial coefficient of its hyperparameters (SB3's 'auto' starts at 1), and renders its table."""
     rows = learning.sac_entropy(tmp_path)
-    assert [r["variant"] for r in rows] == ["sac-goal", "sac-goal-lowent", "sac-goal-norm"]
-    assert [r["ent_coef"] for r in rows] == [1.0, 0.01, 0.01] and {r["model"] for r in rows} == {"untrained"}
+    assert [r["variant"] for r in rows] == ["sac-goal", "sac-goal-lowent", "sac-goal-norm", "sac-goal-hold"]
+    assert [r["ent_coef"] for r in rows] == [1.0, 0.01, 0.01, 0.01]
+    assert {r["model"] for r in rows} == {"untrained"}
     for r in rows:
         assert r["neg_log_prob"] > 0 and abs(r["bonus"] - r["ent_coef"] * r["neg_log_prob"]) < 0.01
         assert r["reward_straight"] > 0 > r["reward_still"]
@@ -140,3 +141,13 @@ def test_noise_counts_crushes_and_successes_of_one_noisy_step_at_the_goal_grasp(
     assert all(r["steps"] == steps and r["crushed"] + r["success"] <= steps for r in rows)
     assert read_rows(tmp_path / learning_critic.NOISE_FILE) == rows
     assert "| square | 0.37 | 200 |" in learning_critic.noise_table(rows)
+
+
+
+def test_repeated_set_flags_add_up(monkeypatch, tmp_path):
+    """``--set A=1 --set B=2`` passes both settings to ``run`` (argparse's default kept only the last)."""
+    seen = {}
+    monkeypatch.setattr(learning, "run", lambda variants, seeds, out, plan, overrides: seen.update(overrides))
+    assert learning.main(["run", "--variants", "sac-goal-hold", "--out", str(tmp_path),
+                          "--set", "steps=500", "--set", "eval_freq=100", "hyperparams=x.yml"]) == 0
+    assert seen == {"steps": 500, "eval_freq": 100, "hyperparams": "x.yml"}
