@@ -491,6 +491,7 @@ def straight_outcomes(out: Path, plan: str = "largest") -> list[dict[str, Any]]:
     farthest finger's straight way in control steps at the speed limit, and the certified plan's
     control steps; writes ``OUT/straight.jsonl``."""
     from agents.evaluate import load_certificate
+    from agents.learn.rollout import episode_ends
     from agents.learn.train import env_factory
     from grasp_env.reference import DEFAULT_SPEED_FRACTION, timed_plan
 
@@ -502,15 +503,7 @@ def straight_outcomes(out: Path, plan: str = "largest") -> list[dict[str, Any]]:
         cfg = env.config
         wp = np.asarray(cert.waypoints, float)
         agent = StraightToGoalGrasp(cert, cfg)
-        ends = {"successes": 0, "crushed": 0, "timed_out": 0, "escaped": 0}
-        for s in range(EVAL_SEED0, EVAL_SEED0 + DIAGNOSE_EPISODES):
-            obs, info = env.reset(seed=s)
-            done, te = False, False
-            while not done:
-                obs, _, te, tr, info = env.step(agent.act(obs))
-                done = te or tr
-            ends["successes" if info["is_success"] else "crushed" if info["crushed"]
-                 else "escaped" if te else "timed_out"] += 1
+        ends = episode_ends(env, agent, range(EVAL_SEED0, EVAL_SEED0 + DIAGNOSE_EPISODES))
         rows.append({
             "variant": v, "shape": spec.shape, "episode_steps": spec.episode_steps,
             "farthest_straight_steps": round(float(np.linalg.norm(wp[-1] - wp[0], axis=1).max()
@@ -797,6 +790,7 @@ def plain_outcomes(out: Path, plan: str = "largest") -> None:
     left the workspace); writes ``OUT/plain.jsonl``."""
     from agents.evaluate import load_certificate
     from agents.learn.ppo import SB3Agent
+    from agents.learn.rollout import rollout
     from agents.learn.train import env_factory, trained_obs_kwargs
 
     rows = []
@@ -814,18 +808,11 @@ def plain_outcomes(out: Path, plan: str = "largest") -> None:
             dist, err = [], []
             ends = {"successes": 0, "success_at_limit": 0, "crushed": 0, "timed_out": 0, "escaped": 0}
             for s in range(EVAL_SEED0, EVAL_SEED0 + FINAL_EPISODES):
-                obs, info = env.reset(seed=s)
-                agent.reset(s)
-                done, te = False, False
-                while not done:
-                    obs, _, te, tr, info = env.step(agent.act(obs))
-                    done = te or tr
-                dist.append(np.linalg.norm(np.asarray(info["fingers"]) - goal, axis=1))
-                err.append(info["translation_error"])
-                end = ("successes" if info["is_success"] else "crushed" if info["crushed"]
-                       else "escaped" if te else "timed_out")
-                ends[end] += 1
-                ends["success_at_limit"] += bool(info["is_success"] and not te)
+                ep = rollout(env, agent, s)
+                dist.append(np.linalg.norm(np.asarray(ep.final_info["fingers"]) - goal, axis=1))
+                err.append(ep.final_info["translation_error"])
+                ends[ep.end] += 1
+                ends["success_at_limit"] += bool(ep.success and not ep.terminated)
             rows.append(
                 {
                     "variant": v,

@@ -26,23 +26,6 @@ PHYSICS_FILE = "physics.jsonl"
 VERSIONS = ("v0", "v1")
 
 
-def episode_ends(env: Any, agent: Any, seeds: list[int]) -> dict[str, int]:
-    """How the episodes reset with ``seeds`` end: successes, crush-guard stops, time-outs without
-    success, other terminations (the object left the workspace)."""
-    ends = {"successes": 0, "crushed": 0, "timed_out": 0, "escaped": 0}
-    for s in seeds:
-        obs, info = env.reset(seed=s)
-        agent.reset(s)
-        done, te = False, False
-        while not done:
-            obs, _, te, tr, info = env.step(agent.act(obs))
-            done = te or tr
-        end = ("successes" if info["is_success"] else "crushed" if info["crushed"]
-               else "escaped" if te else "timed_out")
-        ends[end] += 1
-    return ends
-
-
 def model_paths(models: Path, variant: str, spec: Any) -> list[Path]:
     """The ``model.zip`` of every seed of ``variant`` under ``models`` (seed order)."""
     found = (models / variant).glob(f"seed*/{spec.shape}/{spec.name}/model.zip")
@@ -57,6 +40,7 @@ def physics_rows(models: Path, variants: dict[str, Any], plan: str = "largest",
     shipped ``plan`` (its episodes would start elsewhere)."""
     from agents.evaluate import load_certificate
     from agents.learn.ppo import SB3Agent
+    from agents.learn.rollout import episode_ends
     from agents.learn.train import EVAL_SEED0, env_factory, trained_env_version
     from scripts.learning import expert_success
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
@@ -15,8 +15,8 @@ from agents.base import Agent
 @dataclass
 class Episode:
     """One recorded episode: observations (T+1, d), executed actions (T, N, 2), labels (T, N, 2) or
-    None, the environment's rewards (T,) and whether the state after each step passed the success
-    test (T,)."""
+    None, the environment's rewards (T,), whether the state after each step passed the success
+    test (T,), the last step's ``info`` and whether the episode was terminated (not truncated)."""
 
     observations: np.ndarray
     actions: np.ndarray
@@ -25,6 +25,20 @@ class Episode:
     seed: int
     rewards: np.ndarray
     step_success: np.ndarray
+    final_info: dict[str, Any]
+    terminated: bool
+
+    @property
+    def end(self) -> str:
+        """How the episode ended: ``"successes"`` (the success test held at the end),
+        ``"crushed"`` (the crush guard stopped it), ``"escaped"`` (terminated otherwise: the object
+        left the workspace) or ``"timed_out"`` (truncated without success): the keys of the
+        outcome counts in the learning records."""
+        if self.success:
+            return "successes"
+        if self.final_info.get("crushed", False):
+            return "crushed"
+        return "escaped" if self.terminated else "timed_out"
 
 
 def rollout(
@@ -66,4 +80,18 @@ def rollout(
         seed,
         np.asarray(rewards, np.float64),
         np.asarray(step_success, bool),
+        dict(info),
+        bool(terminated),
     )
+
+
+#: The ways an episode ends (:attr:`Episode.end`), the keys of :func:`episode_ends`.
+ENDS = ("successes", "crushed", "timed_out", "escaped")
+
+
+def episode_ends(env: gym.Env, actor: Agent, seeds: Iterable[int]) -> dict[str, int]:
+    """How the episodes of ``actor`` reset with ``seeds`` end: a count per key of :data:`ENDS`."""
+    ends = dict.fromkeys(ENDS, 0)
+    for s in seeds:
+        ends[rollout(env, actor, s).end] += 1
+    return ends
