@@ -307,13 +307,19 @@ def test_the_box_climb_keeps_a_larger_box_over_a_larger_volume(monkeypatch: pyte
     assert planner.rounds == [(2, 1, 0.5)]
 
 
-def test_max_volume_ratio_skips_moves_that_take_in_too_much_set() -> None:
+def _square_moves():  # noqa: ANN202 - (certificate, config, start, static volume, ranked moves)
+    """The 2 mm moves of the square's shipped start ranked without a cap (4 directions, no screen)."""
     cert = Certificate.from_json(shipped_path("square"))
     config = VerifierConfig(plan_theta_intervals=128)
     start = np.asarray(cert.waypoints[0], dtype=float)
     free = ClimbOptions(steps=(2e-3,), directions=4, robust_margin=None, min_gain=0.0)
     vol = static_volume(cert.shape, start, cert.finger_radius, config)
-    moves = climb_mod.ranked_moves(cert.shape, start, cert.finger_radius, config, free, 2e-3, (vol,))
+    return cert, config, start, vol, climb_mod.ranked_moves(cert.shape, start, cert.finger_radius,
+                                                            config, free, 2e-3, (vol,))
+
+
+def test_max_volume_ratio_skips_moves_that_take_in_too_much_set() -> None:
+    cert, config, start, vol, moves = _square_moves()
     assert moves, "some 2 mm move gains volume"
     ratio = 1 + 0.5 * (max(m[0][1] for m in moves) / vol - 1)  # between 1 and the largest gain
     capped_opts = ClimbOptions(steps=(2e-3,), directions=4, robust_margin=None, min_gain=0.0,
@@ -325,12 +331,7 @@ def test_max_volume_ratio_skips_moves_that_take_in_too_much_set() -> None:
 
 
 def test_max_theta_skips_moves_whose_cage_turns_too_far() -> None:
-    cert = Certificate.from_json(shipped_path("square"))
-    config = VerifierConfig(plan_theta_intervals=128)
-    start = np.asarray(cert.waypoints[0], dtype=float)
-    free = ClimbOptions(steps=(2e-3,), directions=4, robust_margin=None, min_gain=0.0)
-    vol = static_volume(cert.shape, start, cert.finger_radius, config)
-    moves = climb_mod.ranked_moves(cert.shape, start, cert.finger_radius, config, free, 2e-3, (vol,))
+    cert, config, start, vol, moves = _square_moves()
 
     def reach(f: np.ndarray) -> float:
         _, ps = climb_mod.start_set(cert.shape, f, cert.finger_radius, config)
