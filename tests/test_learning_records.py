@@ -4,6 +4,7 @@ archive alone; per-shape settings as data; the harness comparison's tables."""
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -96,6 +97,10 @@ def test_shape_settings_are_checked_data(tmp_path):
         with pytest.raises(ValueError, match=msg):
             load_shape_settings(good)
     assert parse_settings(["episode_steps=30", "goal_cost=0.3"]) == {"episode_steps": 30, "goal_cost": 0.3}
+    # the physics version as a run setting; an unknown one is refused by the TrainSpec it builds
+    assert parse_settings(["env_version=v1"]) == {"env_version": "v1"}
+    with pytest.raises(ValueError, match="v9"):
+        replace(learning.VARIANTS["ppo-goal"][1], **parse_settings(["env_version=v9"]))
     with pytest.raises(ValueError, match="KEY=VALUE"):
         parse_settings(["episode_steps"])
 

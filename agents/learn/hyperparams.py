@@ -163,6 +163,7 @@ SHAPE_SETTING_TYPES: dict[str, type] = {
     "shaping": float,
     "hyperparams": str,
     "critic_obs": str,
+    "env_version": str,
 }
 
 
