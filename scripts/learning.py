@@ -791,7 +791,7 @@ def plain_outcomes(out: Path, plan: str = "largest") -> None:
     from agents.evaluate import load_certificate
     from agents.learn.ppo import SB3Agent
     from agents.learn.rollout import rollout
-    from agents.learn.train import env_factory, trained_obs_kwargs
+    from agents.learn.train import env_factory, physics_kwargs, trained_env_version, trained_obs_kwargs
 
     rows = []
     for v in PLAIN:
@@ -802,8 +802,10 @@ def plain_outcomes(out: Path, plan: str = "largest") -> None:
         for model in sorted((out / "models" / v).glob(f"seed*/{spec.shape}/*/model.zip")):
             # the episode length the model was trained with (a --set trial may differ from VARIANTS)
             meta = json.loads((model.parent / "train.json").read_text())
+            # on the observations and the physics the model was trained with
             env = env_factory(spec.shape, cert, "sparse", int(meta["spec"]["episode_steps"]),
-                              **trained_obs_kwargs(meta))()
+                              **trained_obs_kwargs(meta),
+                              **physics_kwargs(trained_env_version(meta)))()
             agent = SB3Agent.load(model, int(cert.n_fingers), 1, v, spec.algo)
             dist, err = [], []
             ends = {"successes": 0, "success_at_limit": 0, "crushed": 0, "timed_out": 0, "escaped": 0}
@@ -1225,7 +1227,9 @@ longer budget, `hg-1M` and `U-1M` the hourglass's and the U's goal-grasp variant
 `ibwp-rem` another failure penalty of `ppo-waypoints-I-beam`, `Uasym-std02` a smaller initial
 noise for `ppo-asym-U`, `rppo-std02` and the `sac-*` trials the
 third round of RecurrentPPO and SAC, `sac-hold01` the fourth round's SAC with holds in its exploration
-(run at the variant's 100 k steps), a trial's own zoo file archived beside it as `hyperparams.yml`
+(run at the variant's 100 k steps), `v1-ppo-goal` and `v1-ppo-goal-T` the square's and the T's
+goal-grasp variants trained on the `-v1` physics (`--set env_version=v1`), a trial's own zoo file
+archived beside it as `hyperparams.yml`
 and resolved in its `train.json`); the chosen per-shape settings are in
 `hyperparams/ppo_goal_shapes.yml` and their runs in the tables above.
 
