@@ -987,6 +987,11 @@ def _panels(out: Path) -> list[tuple[str, str, Path]]:
     return panels
 
 
+#: Resolution of the learning-curve figure: its panels grow with the variants and trials, and the
+#: docs' pictures stay under 1 MB (tests/test_demo.py).
+FIGURE_DPI = 90
+
+
 def plot(out: Path, path: Path) -> None:
     """Mean evaluation success over seeds with a 95 % t-interval band, one panel per variant (and per
     settings trial of several seeds, :func:`_panels`)."""
@@ -1031,7 +1036,7 @@ def plot(out: Path, path: Path) -> None:
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp.png")
-    fig.savefig(tmp, dpi=120)
+    fig.savefig(tmp, dpi=FIGURE_DPI)
     plt.close(fig)
     tmp.replace(path)
 
