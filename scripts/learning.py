@@ -183,14 +183,19 @@ GOAL_SHAPES = ("T", "rectangle", "triangle", "L", "I-beam", "hourglass", "U", "c
 GOAL_SHAPE_SETTINGS = HYPERPARAMS_DIR / "ppo_goal_shapes.yml"
 
 
+def _settings_note(settings: dict[str, Any], source: Path) -> str:
+    """``", per-shape settings K V, ... (DIR/FILE)"`` for a variant's description, or "" without any."""
+    if not settings:
+        return ""
+    listed = ", ".join(f"{k} {v}" for k, v in settings.items())
+    return f", per-shape settings {listed} ({source.parent.name}/{source.name})"
+
+
 def _goal_variant(shape: str, settings: dict[str, Any]) -> tuple[str, TrainSpec]:
     """The goal-grasp variant on ``shape`` (300 k steps) with its per-shape ``settings``."""
     spec = replace(GOAL_SPEC, shape=shape, steps=300_000, eval_freq=25_000, **settings)
     what = f"the goal-grasp variant on the {shape} (its largest certified set), {spec.steps // 1000} k steps"
-    if settings:
-        what += ", per-shape settings " + ", ".join(f"{k} {v}" for k, v in settings.items()) + (
-            f" ({GOAL_SHAPE_SETTINGS.parent.name}/{GOAL_SHAPE_SETTINGS.name})")
-    return what, spec
+    return what + _settings_note(settings, GOAL_SHAPE_SETTINGS), spec
 
 
 _SHAPE_SETTINGS = load_shape_settings(GOAL_SHAPE_SETTINGS)
@@ -240,10 +245,7 @@ def _asym_variant(shape: str, settings: dict[str, Any]) -> tuple[str, TrainSpec]
             f"reads proprio observations only, the value function in training also the object's "
             f"pose; otherwise ppo-goal-{shape}, {spec.episode_steps}-step episodes, "
             f"{spec.steps // 1000} k steps")
-    if settings:
-        what += ", per-shape settings " + ", ".join(f"{k} {v}" for k, v in settings.items()) + (
-            f" ({ASYM_SHAPE_SETTINGS.parent.name}/{ASYM_SHAPE_SETTINGS.name})")
-    return what, spec
+    return what + _settings_note(settings, ASYM_SHAPE_SETTINGS), spec
 
 
 _ASYM_SETTINGS = load_shape_settings(ASYM_SHAPE_SETTINGS)
