@@ -189,3 +189,60 @@ def test_waypoint_cost_follows_the_certified_reference_and_is_zero_for_the_exper
     assert lag == pytest.approx(expected) and lag[2] > lag[0] > 0
     with pytest.raises(ValueError, match="targets"):
         GoalGraspCost(plain, np.zeros((2, 3)), 0.1)
+
+
+def test_route_schedule_moves_every_finger_along_its_own_waypoints_at_the_expert_speed():
+    from agents.learn.wrappers import plan_schedule, route_schedule
+    from grasp_env.reference import DEFAULT_SPEED_FRACTION
+
+    cert = get_plan("U")  # a plan whose fingers travel routes of very different lengths
+    step = 0.005
+    sched = route_schedule(cert, step)
+    wp = np.asarray(cert.waypoints, float)
+    assert np.allclose(sched[0], wp[0]) and np.allclose(sched[-1], wp[-1])
+    travel = np.linalg.norm(np.diff(sched, axis=0), axis=2)
+    assert travel.max() <= DEFAULT_SPEED_FRACTION * step + 1e-12
+    lengths = np.linalg.norm(np.diff(wp, axis=0), axis=2).sum(axis=0)
+    assert len(sched) - 1 == int(np.ceil(lengths.max() / (DEFAULT_SPEED_FRACTION * step)))
+    # each finger arrives after ceil(its route's length / speed) steps and holds: the shorter ones
+    # earlier
+    v = DEFAULT_SPEED_FRACTION * step
+    arrived = [int(np.argmax(np.all(np.isclose(sched[:, n], wp[-1, n], atol=1e-12), axis=1)))
+               for n in range(wp.shape[1])]
+    assert arrived == [int(np.ceil(x / v)) for x in lengths]
+    short = int(np.argmin(lengths))
+    assert np.allclose(sched[-3:, short], wp[-1, short])
+    # every target lies on its finger's polyline
+    for n in range(wp.shape[1]):
+        a, b = wp[:-1, n], wp[1:, n]
+        ab = b - a
+        t = np.clip(np.einsum("ksd,sd->ks", sched[:, n, None] - a, ab)
+                    / np.maximum((ab ** 2).sum(1), 1e-30), 0, 1)
+        gap = np.linalg.norm(sched[:, n, None] - (a + t[..., None] * ab), axis=2).min(axis=1)
+        assert gap.max() < 1e-9
+    # the fingers do not wait for each other: shorter than the certified plan's synchronised timing
+    assert len(sched) < len(plan_schedule(cert, step))
+    with pytest.raises(ValueError, match="max_step_travel"):
+        route_schedule(cert, 0.0)
+
+
+def test_waypoint_timing_per_finger_charges_the_distance_to_the_route_schedule(cert):
+    from agents.learn.train import TrainSpec, rl_env_factories
+    from agents.learn.wrappers import route_schedule, waypoint_schedule
+
+    spec = TrainSpec("ppo", "square", waypoint_cost=0.2, waypoint_timing="per-finger", episode_steps=20)
+    env = rl_env_factories(spec, cert)[0]()
+    unit = env.unwrapped.config.max_step_travel
+    schedule = route_schedule(cert, unit)
+    assert np.array_equal(waypoint_schedule(cert, unit, "per-finger"), schedule)
+    env.reset(seed=0)
+    held = np.zeros((cert.n_fingers, 2), np.float32)
+    lag = [env.step(held)[4]["goal_cost"] for _ in range(3)]
+    expected = [0.2 * np.linalg.norm(schedule[i] - schedule[0], axis=1).mean() / unit for i in (1, 2, 3)]
+    assert lag == pytest.approx(expected)
+    with pytest.raises(ValueError, match="unknown waypoint timing"):
+        waypoint_schedule(cert, unit, "fast")
+    with pytest.raises(ValueError, match="unknown waypoint_timing"):
+        TrainSpec("ppo", "square", waypoint_cost=0.2, waypoint_timing="fast")
+    with pytest.raises(ValueError, match="needs a waypoint_cost"):
+        TrainSpec("ppo", "square", waypoint_timing="per-finger")

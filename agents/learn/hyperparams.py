@@ -158,6 +158,7 @@ SHAPE_SETTING_TYPES: dict[str, type] = {
     "eval_freq": int,
     "goal_cost": float,
     "waypoint_cost": float,
+    "waypoint_timing": str,
     "failure_penalty": float,
     "failure_penalty_per_step": float,
     "shaping": float,

@@ -84,6 +84,10 @@ class TrainSpec:
     #: A per-step cost towards the certified plan's reference positions at the same control step
     #: (:func:`~agents.learn.wrappers.plan_schedule`) with this weight (None: off).
     waypoint_cost: float | None = None
+    #: How the waypoint cost times its targets (:data:`agents.learn.wrappers.WAYPOINT_TIMINGS`;
+    #: None: "plan", the certified plan's synchronised segments; "per-finger": every finger along its
+    #: own waypoints at the expert's speed, :func:`~agents.learn.wrappers.route_schedule`).
+    waypoint_timing: str | None = None
     #: Added to ``failure_penalty`` per control step a failed episode had left (None: off).
     failure_penalty_per_step: float | None = None
     init_scale: float = 1.0
@@ -120,6 +124,14 @@ class TrainSpec:
             if self.algo != "ppo" or self.obs_type != "proprio" or self.history > 1 or self.residual > 0:
                 raise ValueError("critic_obs (asymmetric actor-critic) needs algo 'ppo', obs_type "
                                  "'proprio', history 1 and no residual")
+        if self.waypoint_timing is not None:
+            from agents.learn.wrappers import WAYPOINT_TIMINGS
+
+            if self.waypoint_timing not in WAYPOINT_TIMINGS:
+                raise ValueError(f"unknown waypoint_timing {self.waypoint_timing!r}; use one of "
+                                 f"{', '.join(WAYPOINT_TIMINGS)}")
+            if not self.waypoint_cost:
+                raise ValueError("waypoint_timing needs a waypoint_cost > 0")
         if self.obs_size is not None and self.obs_size < 8:
             raise ValueError(f"obs_size must be >= 8 pixels, got {self.obs_size}")
 
@@ -242,7 +254,7 @@ def rl_env_factories(spec: TrainSpec, certificate: Any):
         GoalGraspShaping,
         ResidualExpert,
         ScaledInitialSet,
-        plan_schedule,
+        waypoint_schedule,
     )
 
     kw = spec.env_kwargs
@@ -274,7 +286,8 @@ def rl_env_factories(spec: TrainSpec, certificate: Any):
         if spec.goal_cost > 0:
             env = GoalGraspCost(env, goal, spec.goal_cost)
         if spec.waypoint_cost:
-            schedule = plan_schedule(certificate, env.unwrapped.config.max_step_travel)
+            schedule = waypoint_schedule(certificate, env.unwrapped.config.max_step_travel,
+                                         spec.waypoint_timing or "plan")
             env = GoalGraspCost(env, schedule, spec.waypoint_cost)
         if spec.curriculum is not None or spec.init_scale != 1.0:
             env = ScaledInitialSet(env, spec.init_scale if spec.curriculum is None else spec.curriculum)

@@ -232,6 +232,48 @@ def plan_schedule(certificate: Any, max_step_travel: float) -> np.ndarray:
                       DEFAULT_SPEED_FRACTION).trajectory()
 
 
+#: How a waypoint cost times its targets: ``"plan"`` the certified plan's synchronised segments
+#: (:func:`plan_schedule`), ``"per-finger"`` every finger along its own waypoints (:func:`route_schedule`).
+WAYPOINT_TIMINGS = ("plan", "per-finger")
+
+
+def route_schedule(certificate: Any, max_step_travel: float) -> np.ndarray:
+    """Every finger along its own route through the certificate's waypoints, (K+1, N, 2).
+
+    Finger n's route is the polyline of its waypoints; after k control steps its target is the point
+    at arc length ``min(k v, L_n)`` (``v`` the expert's speed fraction of ``max_step_travel``,
+    ``L_n`` the route's length): the fingers do not wait for each other at the waypoints as in the
+    certified plan (:func:`plan_schedule`), so the schedule is as long as the longest route alone
+    (K = ceil(max_n L_n / v)). The route of the plan, not its timing: it goes round the object where
+    the plan does, the time is that of the farthest finger."""
+    from grasp_env.reference import DEFAULT_SPEED_FRACTION, STEP_COUNT_RTOL
+
+    wp = np.asarray(certificate.waypoints, dtype=float)
+    if wp.ndim != 3 or wp.shape[2] != 2 or len(wp) == 0 or not np.all(np.isfinite(wp)):
+        raise ValueError(f"waypoints must be finite, shape (T+1, N, 2), got {wp.shape}")
+    if not np.isfinite(max_step_travel) or max_step_travel <= 0:
+        raise ValueError(f"max_step_travel must be finite and > 0, got {max_step_travel}")
+    v = DEFAULT_SPEED_FRACTION * float(max_step_travel)
+    seg = np.linalg.norm(np.diff(wp, axis=0), axis=2)  # (T, N)
+    arc = np.vstack([np.zeros((1, wp.shape[1])), np.cumsum(seg, axis=0)])  # (T+1, N)
+    k_max = int(np.ceil(arc[-1].max() / v * (1.0 - STEP_COUNT_RTOL))) if arc[-1].max() > 0 else 0
+    out = np.empty((k_max + 1, wp.shape[1], 2))
+    for n in range(wp.shape[1]):
+        s = np.minimum(np.arange(k_max + 1) * v, arc[-1, n])
+        for d in range(2):
+            out[:, n, d] = np.interp(s, arc[:, n], wp[:, n, d])
+    return out
+
+
+def waypoint_schedule(certificate: Any, max_step_travel: float, timing: str = "plan") -> np.ndarray:
+    """The waypoint cost's targets with ``timing`` of :data:`WAYPOINT_TIMINGS`."""
+    if timing == "plan":
+        return plan_schedule(certificate, max_step_travel)
+    if timing == "per-finger":
+        return route_schedule(certificate, max_step_travel)
+    raise ValueError(f"unknown waypoint timing {timing!r}; use one of {', '.join(WAYPOINT_TIMINGS)}")
+
+
 class FailurePenalty(gym.Wrapper):
     """Subtracts ``penalty`` (plus ``per_remaining_step`` times the control steps the episode had
     left) from the reward of a step that terminates the episode without success.
