@@ -491,7 +491,8 @@ def straight_outcomes(out: Path, plan: str = "largest") -> list[dict[str, Any]]:
     """:class:`StraightToGoalGrasp` on every shape of the goal-grasp variants, in its variant's
     episodes (the first :data:`DIAGNOSE_EPISODES` final-evaluation seeds): how its episodes end, the
     farthest finger's straight way in control steps at the speed limit, and the certified plan's
-    control steps; writes ``OUT/straight.jsonl``."""
+    control steps; beside it :class:`RouteTracking` (the per-finger routes through the plan's
+    waypoints) in episodes of at least its schedule's length; writes ``OUT/straight.jsonl``."""
     from agents.evaluate import load_certificate
     from agents.learn.rollout import episode_ends
     from agents.learn.train import env_factory
@@ -505,13 +506,19 @@ def straight_outcomes(out: Path, plan: str = "largest") -> list[dict[str, Any]]:
         cfg = env.config
         wp = np.asarray(cert.waypoints, float)
         agent = StraightToGoalGrasp(cert, cfg)
-        ends = episode_ends(env, agent, range(EVAL_SEED0, EVAL_SEED0 + DIAGNOSE_EPISODES))
+        seeds = range(EVAL_SEED0, EVAL_SEED0 + DIAGNOSE_EPISODES)
+        ends = episode_ends(env, agent, seeds)
+        route = RouteTracking(cert, cfg)
+        route_episode = max(spec.episode_steps, route.n_steps)
+        route_env = env_factory(spec.shape, cert, "sparse", route_episode)()
         rows.append({
             "variant": v, "shape": spec.shape, "episode_steps": spec.episode_steps,
             "farthest_straight_steps": round(float(np.linalg.norm(wp[-1] - wp[0], axis=1).max()
                                                    / cfg.max_step_travel), 1),
             "plan_steps": timed_plan(wp, cfg.max_step_travel, DEFAULT_SPEED_FRACTION).n_steps,
             **ends, "episodes": DIAGNOSE_EPISODES, "certificate_digest": cert.digest(),
+            "route_steps": route.n_steps, "route_episode_steps": route_episode,
+            "route": episode_ends(route_env, route, seeds),
         })
     out.mkdir(parents=True, exist_ok=True)
     write_rows(out / "straight.jsonl", rows)
@@ -523,12 +530,16 @@ def _straight_table(out: Path) -> str:
     if not rows:
         return ""
     lines = ["| shape | episode steps | farthest finger's straight way, steps | certified plan, steps "
-             "| success | crushed | timed out |", "|---|---|---|---|---|---|---|"]
+             "| success | crushed | timed out | per-finger routes, steps (episode) | routes: success "
+             "| routes: crushed | routes: timed out |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows.values():
         n = r["episodes"]
+        route = r.get("route")
+        routes = (f"{r['route_steps']} ({r['route_episode_steps']}) | {route['successes']}/{n} | "
+                  f"{route['crushed']}/{n} | {route['timed_out']}/{n}" if route else "– | – | – | –")
         lines.append(f"| {r['shape']} | {r['episode_steps']} | {r['farthest_straight_steps']:.1f} | "
                      f"{r['plan_steps']} | {r['successes']}/{n} | {r['crushed']}/{n} | "
-                     f"{r['timed_out']}/{n} |")
+                     f"{r['timed_out']}/{n} | {routes} |")
     return STRAIGHT.format(table="\n".join(lines), n=DIAGNOSE_EPISODES)
 
 
@@ -539,10 +550,47 @@ STRAIGHT = """
 learning) in each goal-grasp variant's episodes, the first {n} final-evaluation episodes
 (`python -m scripts.learning straight`). "Farthest finger's straight way": the largest distance
 from a finger's start to its goal position in control steps at the speed limit (5 mm); "certified
-plan": the expert's control steps.
+plan": the expert's control steps. "Per-finger routes": `RouteTracking`, every finger along its own
+route through the plan's waypoints at the expert's speed without waiting for the others
+(`agents.learn.wrappers.route_schedule`, the targets of `waypoint_timing: per-finger`), in episodes
+of the variant's length or the schedule's, whichever is longer (in brackets).
 
 {table}
 """
+
+
+class RouteTracking:
+    """Scripted sensorless policy: after k control steps every finger heads for its target of
+    :func:`~agents.learn.wrappers.route_schedule` (its own route through the certificate's
+    waypoints), at most the speed limit per step; open loop in time like the expert, but not
+    synchronised at the waypoints."""
+
+    name = "route-tracking"
+
+    def __init__(self, cert: Any, config: Any) -> None:
+        """Schedule from ``cert``, scales from the environment ``config``."""
+        from agents.learn.wrappers import route_schedule
+
+        self.schedule = route_schedule(cert, config.max_step_travel)
+        self.w, self.step = config.workspace_half_width, config.max_step_travel
+        self._k = 0
+
+    @property
+    def n_steps(self) -> int:
+        """Control steps until every finger's target is its goal position."""
+        return len(self.schedule) - 1
+
+    def reset(self, seed: int | None = None) -> None:
+        """Restart the schedule."""
+        self._k = 0
+
+    def act(self, obs: Any) -> np.ndarray:
+        """Displacement towards the next target, at most one step of travel per finger."""
+        n = self.schedule.shape[1]
+        self._k += 1
+        target = self.schedule[min(self._k, self.n_steps)]
+        d = (target - np.asarray(obs[: 2 * n], float).reshape(n, 2) * self.w) / self.step
+        return (d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1.0)).astype(np.float32)
 
 
 class StraightToGoalGrasp:

@@ -83,6 +83,20 @@ def test_straight_to_goal_grasp_must_stop_on_the_goal_grasp():
     assert outcomes == [(True, False), (False, True), (False, False)]
 
 
+def test_on_the_u_the_per_finger_routes_go_round_where_the_straight_way_crushes():
+    from agents.evaluate import load_certificate
+    from agents.learn.rollout import episode_ends
+    from agents.learn.train import EVAL_SEED0, env_factory
+
+    cert = load_certificate("U", None, "largest")
+    route = learning.RouteTracking(cert, env_factory("U", cert, "sparse", 15)().config)
+    env = env_factory("U", cert, "sparse", route.n_steps)()
+    seeds = range(EVAL_SEED0, EVAL_SEED0 + 3)  # the first three: two crush on the straight way
+    straight = episode_ends(env, learning.StraightToGoalGrasp(cert, env.config), seeds)
+    assert straight["crushed"] == 2 and straight["successes"] == 0
+    assert episode_ends(env, route, seeds)["successes"] == 3
+
+
 def test_privileged_table_sets_each_state_run_beside_its_proprio_variant(tmp_path):
     def run(variant, seed, wins):
         return {"variant": variant, "seed": seed, "final_success": wins / 100, "episodes": 100}
