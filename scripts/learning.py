@@ -492,7 +492,8 @@ def straight_outcomes(out: Path, plan: str = "largest") -> list[dict[str, Any]]:
     episodes (the first :data:`DIAGNOSE_EPISODES` final-evaluation seeds): how its episodes end, the
     farthest finger's straight way in control steps at the speed limit, and the certified plan's
     control steps; beside it :class:`RouteTracking` (the per-finger routes through the plan's
-    waypoints) in episodes of at least its schedule's length; writes ``OUT/straight.jsonl``."""
+    waypoints) in episodes of at least its schedule's length, without and with Gaussian action noise
+    of :data:`ROUTE_NOISE_STDS` (seeded); writes ``OUT/straight.jsonl``."""
     from agents.evaluate import load_certificate
     from agents.learn.rollout import episode_ends
     from agents.learn.train import env_factory
@@ -519,6 +520,8 @@ def straight_outcomes(out: Path, plan: str = "largest") -> list[dict[str, Any]]:
             **ends, "episodes": DIAGNOSE_EPISODES, "certificate_digest": cert.digest(),
             "route_steps": route.n_steps, "route_episode_steps": route_episode,
             "route": episode_ends(route_env, route, seeds),
+            "route_noise": [{"std": std, **episode_ends(route_env, NoisyActions(route, std, ROUTE_NOISE_SEED),
+                                                        seeds)} for std in ROUTE_NOISE_STDS],
         })
     out.mkdir(parents=True, exist_ok=True)
     write_rows(out / "straight.jsonl", rows)
@@ -531,15 +534,18 @@ def _straight_table(out: Path) -> str:
         return ""
     lines = ["| shape | episode steps | farthest finger's straight way, steps | certified plan, steps "
              "| success | crushed | timed out | per-finger routes, steps (episode) | routes: success "
-             "| routes: crushed | routes: timed out |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| routes: crushed | routes: timed out | routes with action noise: success, crushed |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows.values():
         n = r["episodes"]
         route = r.get("route")
         routes = (f"{r['route_steps']} ({r['route_episode_steps']}) | {route['successes']}/{n} | "
                   f"{route['crushed']}/{n} | {route['timed_out']}/{n}" if route else "– | – | – | –")
+        noisy = "; ".join(f"std {e['std']:g}: {e['successes']}/{n}, {e['crushed']}/{n}"
+                          for e in r.get("route_noise", [])) or "–"
         lines.append(f"| {r['shape']} | {r['episode_steps']} | {r['farthest_straight_steps']:.1f} | "
                      f"{r['plan_steps']} | {r['successes']}/{n} | {r['crushed']}/{n} | "
-                     f"{r['timed_out']}/{n} | {routes} |")
+                     f"{r['timed_out']}/{n} | {routes} | {noisy} |")
     return STRAIGHT.format(table="\n".join(lines), n=DIAGNOSE_EPISODES)
 
 
@@ -553,10 +559,39 @@ from a finger's start to its goal position in control steps at the speed limit (
 plan": the expert's control steps. "Per-finger routes": `RouteTracking`, every finger along its own
 route through the plan's waypoints at the expert's speed without waiting for the others
 (`agents.learn.wrappers.route_schedule`, the targets of `waypoint_timing: per-finger`), in episodes
-of the variant's length or the schedule's, whichever is longer (in brackets).
+of the variant's length or the schedule's, whichever is longer (in brackets); "with action noise":
+the same with seeded Gaussian noise of that std (in units of the speed limit, as PPO's exploration
+noise: `log_std_init` −1 starts at 0.37) added to every action, clipped.
 
 {table}
 """
+
+
+#: Exploration-noise levels (std, units of the speed limit) at which ``straight`` runs the routes, and
+#: the noise generator's seed.
+ROUTE_NOISE_STDS = (0.1, 0.25)
+ROUTE_NOISE_SEED = 0
+
+
+class NoisyActions:
+    """``agent``'s actions plus Gaussian noise of std ``std`` (units of the speed limit), clipped to
+    the action box; the generator is seeded once (episodes draw in turn)."""
+
+    def __init__(self, agent: Any, std: float, seed: int) -> None:
+        """``std >= 0``."""
+        if not np.isfinite(std) or std < 0:
+            raise ValueError(f"noise std must be finite and >= 0, got {std}")
+        self.agent, self.std, self.name = agent, float(std), f"{agent.name}+noise{std:g}"
+        self.rng = np.random.default_rng(seed)
+
+    def reset(self, seed: int | None = None) -> None:
+        """Reset the wrapped agent."""
+        self.agent.reset(seed)
+
+    def act(self, obs: Any) -> np.ndarray:
+        """The wrapped action plus noise, clipped to [-1, 1]."""
+        a = np.asarray(self.agent.act(obs), float)
+        return np.clip(a + self.rng.normal(0.0, self.std, a.shape), -1.0, 1.0).astype(np.float32)
 
 
 class RouteTracking:

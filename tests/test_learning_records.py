@@ -138,16 +138,18 @@ def test_the_straight_to_goal_table(tmp_path):
         {"variant": "ppo-goal-hourglass", "shape": "hourglass", "episode_steps": 20,
          "farthest_straight_steps": 19.8, "plan_steps": 35, "successes": 30, "crushed": 0, "timed_out": 0,
          "escaped": 0, "episodes": 30}) + "\n")
-    assert "| hourglass | 20 | 19.8 | 35 | 30/30 | 0/30 | 0/30 | – | – | – | – |" in learning._straight_table(
-        tmp_path)
+    row = "| hourglass | 20 | 19.8 | 35 | 30/30 | 0/30 | 0/30 | – | – | – | – | – |"
+    assert row in learning._straight_table(tmp_path)
     assert learning._straight_table(tmp_path / "none") == ""
     (tmp_path / "straight.jsonl").write_text(json.dumps(
         {"variant": "ppo-goal-U", "shape": "U", "episode_steps": 15, "farthest_straight_steps": 12.0,
          "plan_steps": 36, "successes": 0, "crushed": 20, "timed_out": 10, "escaped": 0, "episodes": 30,
          "route_steps": 28, "route_episode_steps": 28,
-         "route": {"successes": 30, "crushed": 0, "timed_out": 0, "escaped": 0}}) + "\n")
-    assert ("| U | 15 | 12.0 | 36 | 0/30 | 20/30 | 10/30 | 28 (28) | 30/30 | 0/30 | 0/30 |"
-            in learning._straight_table(tmp_path))
+         "route": {"successes": 30, "crushed": 0, "timed_out": 0, "escaped": 0},
+         "route_noise": [{"std": 0.1, "successes": 4, "crushed": 26, "timed_out": 0, "escaped": 0}]}) + "\n")
+    row = ("| U | 15 | 12.0 | 36 | 0/30 | 20/30 | 10/30 | 28 (28) | 30/30 | 0/30 | 0/30 | "
+           "std 0.1: 4/30, 26/30 |")
+    assert row in learning._straight_table(tmp_path)
 
 
 def test_the_shipped_page_is_the_report_of_the_shipped_archive(tmp_path):

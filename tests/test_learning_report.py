@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 
 from scripts import learning
 
@@ -95,6 +96,10 @@ def test_on_the_u_the_per_finger_routes_go_round_where_the_straight_way_crushes(
     straight = episode_ends(env, learning.StraightToGoalGrasp(cert, env.config), seeds)
     assert straight["crushed"] == 2 and straight["successes"] == 0
     assert episode_ends(env, route, seeds)["successes"] == 3
+    noisy = learning.NoisyActions(route, 0.25, 0)  # the routes graze the object: noise crushes
+    assert episode_ends(env, noisy, seeds)["crushed"] >= 2
+    with pytest.raises(ValueError, match="noise std"):
+        learning.NoisyActions(route, -0.1, 0)
 
 
 def test_privileged_table_sets_each_state_run_beside_its_proprio_variant(tmp_path):
