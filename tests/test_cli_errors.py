@@ -71,6 +71,7 @@ CASES = [
     pytest.param("evaluate --episodes 0", "--episodes"),
     pytest.param("train --algo bc --steps 0", "--steps"),
     pytest.param("train --algo ppo --waypoint-cost -1", "--waypoint-cost"),
+    pytest.param("train --algo ppo --waypoint-timing per-finger", "--waypoint-timing needs"),
     pytest.param("certify square --fingers 1", "--fingers"),
     pytest.param("certify square --steps 0", "--steps"),
     pytest.param("cage square --wall 0.1 --wall-points 0", "--wall-points"),

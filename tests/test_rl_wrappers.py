@@ -246,3 +246,15 @@ def test_waypoint_timing_per_finger_charges_the_distance_to_the_route_schedule(c
         TrainSpec("ppo", "square", waypoint_cost=0.2, waypoint_timing="fast")
     with pytest.raises(ValueError, match="needs a waypoint_cost"):
         TrainSpec("ppo", "square", waypoint_timing="per-finger")
+
+
+def test_the_cli_offers_every_waypoint_timing():
+    import argparse
+
+    from agents.learn.wrappers import WAYPOINT_TIMINGS
+    from scripts.commands import train as train_command
+
+    parser = argparse.ArgumentParser()
+    train_command.add_arguments(parser)
+    actions = {a.dest: a for a in parser._actions}
+    assert tuple(actions["waypoint_timing"].choices) == WAYPOINT_TIMINGS

@@ -108,6 +108,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "positions at the same control step (the certificate as a reward oracle; default: off)",
     )
     parser.add_argument(
+        "--waypoint-timing",
+        choices=("plan", "per-finger"),
+        default=None,
+        help="RL, with --waypoint-cost: the reference positions' timing, 'plan' (default: the certified "
+        "plan's synchronised segments) or 'per-finger' (every finger along its own waypoints at the "
+        "expert's speed, not waiting for the others)",
+    )
+    parser.add_argument(
         "--critic-obs",
         choices=("state",),
         default=None,
@@ -242,6 +250,8 @@ def run(args: argparse.Namespace) -> int:
     if min(args.shaping, args.failure_penalty, args.goal_cost, *optional) < 0:
         raise UserError("--shaping, --goal-cost, --waypoint-cost, --failure-penalty and "
                         "--failure-penalty-per-step must be >= 0")
+    if args.waypoint_timing is not None and not args.waypoint_cost:
+        raise UserError("--waypoint-timing needs --waypoint-cost > 0")
     if args.min_updates is not None and args.min_updates < 0:
         raise UserError(f"--min-updates must be >= 0, got {args.min_updates}")
     try:
@@ -292,6 +302,7 @@ def _spec(args: argparse.Namespace) -> TrainSpec:
         failure_penalty_per_step=args.failure_penalty_per_step,
         goal_cost=args.goal_cost,
         waypoint_cost=args.waypoint_cost,
+        waypoint_timing=args.waypoint_timing,
         init_scale=args.init_scale,
         finger_friction=args.finger_friction,
         obs_type=args.obs_type,
