@@ -1315,7 +1315,8 @@ Runs of `python -m scripts.learning run --variants VARIANT --seeds 0 --set KEY=V
 episodes, archived in `{archive}/TAG/` (most of them `ppo-goal-SHAPE`; `rppo-300k` is RecurrentPPO's
 longer budget, `hg-1M` and `U-1M` the hourglass's and the U's goal-grasp variants at 1 M steps,
 `ibwp-rem` another failure penalty of `ppo-waypoints-I-beam`, `Uasym-std02` a smaller initial
-noise for `ppo-asym-U`, `rppo-std02` and the `sac-*` trials the
+noise for `ppo-asym-U` and the other `Uasym-*` its failure penalty per remaining step and the
+per-finger waypoint cost (`waypoint_timing per-finger`), `rppo-std02` and the `sac-*` trials the
 third round of RecurrentPPO and SAC, `sac-hold01` the fourth round's SAC with holds in its exploration
 (run at the variant's 100 k steps), `v1-ppo-goal` and `v1-ppo-goal-T` the square's and the T's
 goal-grasp variants trained on the `-v1` physics (`--set env_version=v1`), a trial's own zoo file
