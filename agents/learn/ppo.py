@@ -247,9 +247,18 @@ def learning_curve(out: Path) -> list[dict[str, float]]:
     return rows
 
 
-def _policy(config: PPOConfig) -> tuple[Any, dict[str, Any]]:
-    """The policy (a name or, for the asymmetric actor-critic, the class) and its keyword arguments."""
+def sb3_policy(config: PPOConfig) -> tuple[Any, dict[str, Any]]:
+    """The policy (a name or, for the asymmetric actor-critic and SAC with ``action_power`` in its
+    ``policy_kwargs``, :class:`~agents.learn.power.PowerActionSACPolicy`, the class) and its keyword
+    arguments."""
     hp = config.hyperparams
+    if "action_power" in hp.policy_kwargs:  # SAC acting in a power-law action space
+        if config.algo != "sac" or hp.policy != "MlpPolicy" or config.privileged_dims:
+            raise ValueError("action_power needs SAC with MlpPolicy (no asymmetric critic), got "
+                             f"{config.algo} with {hp.policy}")
+        from agents.learn.power import PowerActionSACPolicy
+
+        return PowerActionSACPolicy, dict(hp.policy_kwargs)
     if not config.privileged_dims:
         return hp.policy, dict(hp.policy_kwargs)
     if config.algo != "ppo" or hp.policy != "MlpPolicy":
@@ -292,7 +301,7 @@ def train_ppo(
         # SB3 would transpose the training images only, and the EvalCallback's normalisation sync
         # then fails on the differently wrapped evaluation env: wrap both alike
         env, eval_env = VecTransposeImage(env), VecTransposeImage(eval_env)
-    policy, policy_kwargs = _policy(config)
+    policy, policy_kwargs = sb3_policy(config)
     try:
         model = model_class(config.algo, hp)(policy, env, seed=config.seed, device="cpu", verbose=0,
                     policy_kwargs=policy_kwargs or None, **hp.algo_kwargs)
