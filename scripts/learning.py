@@ -10,7 +10,8 @@ episodes (``expert`` does that alone). ``diagnose`` measures why plain RL finds 
 without the friction perturbation; ``outcomes`` records how the plain agents' evaluation episodes
 end; ``entropy`` sets SAC's entropy bonus beside the task's rewards; ``critic`` SAC's value of
 stopping at the goal grasp beside what stopping earns, ``noise`` what exploration noise does there
-(:mod:`scripts.learning_critic`); ``compare``
+(:mod:`scripts.learning_critic`), ``sacprobe`` whether its critic tells the stop from a push and
+how often its training behaviour tries the stop (:mod:`scripts.learning_sacprobe`); ``compare``
 runs the goal-grasp models and the expert in the evaluation harness
 (:mod:`scripts.learning_compare`). ``report`` merges
 the records of ``--out`` and ``--trials`` into the archive in git (:mod:`scripts.learning_records`)
@@ -720,7 +721,7 @@ def sac_entropy(out: Path, plan: str = "largest") -> list[dict[str, Any]]:
     from agents.evaluate import load_certificate
     from agents.learn import single_threaded_torch
     from agents.learn.hyperparams import load_hyperparams
-    from agents.learn.ppo import SB3Agent, model_class
+    from agents.learn.ppo import PPOConfig, SB3Agent, model_class, sb3_policy
     from agents.learn.train import rl_env_factories
     from grasp_env import ENV_ID
 
@@ -740,8 +741,9 @@ def sac_entropy(out: Path, plan: str = "largest") -> list[dict[str, Any]]:
         hp = load_hyperparams("sac", ENV_ID, spec.hyperparams)
         # the untrained actor reads raw observations (a fresh VecNormalize passes them unchanged), a
         # trained one what its VecNormalize statistics make of them
-        untrained = model_class("sac", hp)(hp.policy, env, seed=0, device="cpu",
-                                      policy_kwargs=hp.policy_kwargs or None, **hp.algo_kwargs)
+        policy, policy_kwargs = sb3_policy(PPOConfig(hp, algo="sac"))
+        untrained = model_class("sac", hp)(policy, env, seed=0, device="cpu",
+                                      policy_kwargs=policy_kwargs or None, **hp.algo_kwargs)
         first = [env.reset(seed=s)[0] for s in seeds]
         models = [("untrained", untrained, first)]
         for path in sorted((out / "models" / v).glob(f"seed*/{spec.shape}/{spec.name}/model.zip")):
@@ -1259,13 +1261,15 @@ def report(out: Path, doc: Path, figure: Path, archive: Path | None = MIP_ARCHIV
     from scripts.learning_critic import CRITIC_FILE, NOISE_FILE, critic_table, noise_table
     from scripts.learning_physics import PHYSICS_FILE, physics_table
     from scripts.learning_records import RECORD_KEYS, merge_rows
+    from scripts.learning_sacprobe import PROBE_FILE, probe_table
 
     compared = [r | {"shape": f"{r['shape']} (older plan `{r['certificate_digest'][:12]}`)"}
                 if older_plan(r, shipped) else r
                 for r in merge_rows(read_rows(out / COMPARE_FILE), [], RECORD_KEYS[COMPARE_FILE])]
     text = diag + TEMPLATE.format(
         cross=_cross_table(out) + _plain_table(out) + _entropy_table(out)
-        + critic_table(read_rows(out / CRITIC_FILE)) + noise_table(read_rows(out / NOISE_FILE))
+        + critic_table(read_rows(out / CRITIC_FILE)) + probe_table(read_rows(out / PROBE_FILE))
+        + noise_table(read_rows(out / NOISE_FILE))
         + _privileged_table(out)
         + _straight_table(out)
         + physics_table(read_rows(out / PHYSICS_FILE), _latest(out / "runs.jsonl", "run"))
@@ -1284,7 +1288,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m scripts.learning", description=__doc__.splitlines()[0])
     p.add_argument("command",
                    choices=("run", "expert", "diagnose", "straight", "cross", "outcomes", "compare",
-                            "entropy", "critic", "noise", "physics", "report"))
+                            "entropy", "critic", "noise", "sacprobe", "physics", "report"))
     p.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=list(VARIANTS))
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     p.add_argument("--out", type=Path, default=DEFAULT_OUT)
@@ -1304,7 +1308,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0, help="compare: the harness's pose seed (default 0)")
     p.add_argument("--models", type=Path, default=None,
                    help="physics: the run directories' models (VARIANT/seedK/...; default OUT/models); "
-                   "the rows are merged into OUT/physics.jsonl")
+                   "the rows are merged into OUT/physics.jsonl; sacprobe: RUN/models of one run "
+                   "directory, the rows merged into OUT/sac_probe.jsonl")
     p.add_argument("--plan", choices=PLAN_CHOICES, default=PLAN_CHOICES[0],
                    help="the square's shipped certificate (the runs of docs/learning.md used 'mip')")
     args = p.parse_args(argv)
@@ -1357,6 +1362,19 @@ def main(argv: list[str] | None = None) -> int:
 
         for r in critic(args.out, {v: VARIANTS[v][1] for v in SAC_GOAL}, args.plan):
             print(json.dumps(r))
+        return 0
+    if args.command == "sacprobe":
+        from scripts.learning_records import RECORD_KEYS, merge_rows
+        from scripts.learning_sacprobe import PROBE_FILE, probe_rows
+
+        if args.models is None:
+            raise SystemExit("sacprobe needs --models RUN/models (a run directory's models)")
+        rows = probe_rows(args.models, args.plan)
+        for r in rows:
+            print(json.dumps(r))
+        path = args.out / PROBE_FILE
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_rows(path, merge_rows(read_rows(path), rows, RECORD_KEYS[PROBE_FILE]))
         return 0
     if args.command == "noise":
         from scripts.learning_critic import goal_noise

@@ -36,11 +36,15 @@ NOISE_SEED = 0
 
 
 def _q(model: Any, obs: np.ndarray, action: np.ndarray) -> float:
-    """The smaller of SAC's twin critics at (``obs``, ``action``), the value its targets use."""
+    """The smaller of SAC's twin critics at (``obs``, environment ``action``), the value its targets
+    use; the critic reads the action as the replay buffer stores it (the policy's ``scale_action``:
+    the identity on this [-1, 1] box, the inverse power map for
+    :class:`~agents.learn.power.PowerActionSACPolicy`)."""
     import torch
 
     o = torch.as_tensor(np.asarray(obs, np.float32)[None])
-    a = torch.as_tensor(np.asarray(action, np.float32).reshape(1, -1))
+    scaled = model.policy.scale_action(np.asarray(action, np.float32).reshape(model.action_space.shape))
+    a = torch.as_tensor(np.asarray(scaled, np.float32).reshape(1, -1))
     with torch.no_grad():
         return float(torch.min(torch.cat(model.critic(o, a), dim=1)))
 

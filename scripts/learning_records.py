@@ -27,6 +27,7 @@ RECORD_KEYS: dict[str, tuple[str, ...]] = {
     "entropy.jsonl": ("variant", "model"),
     "critic.jsonl": ("variant", "model"),
     "noise.jsonl": ("variant", "std"),
+    "sac_probe.jsonl": ("run", "variant", "model"),
     "physics.jsonl": ("variant", "seed", "trained_on", "evaluated_on"),
 }
 #: Text records copied as they are (the newest replaces the archived one).
