@@ -1268,7 +1268,9 @@ def report(out: Path, doc: Path, figure: Path, archive: Path | None = MIP_ARCHIV
                 for r in merge_rows(read_rows(out / COMPARE_FILE), [], RECORD_KEYS[COMPARE_FILE])]
     text = diag + TEMPLATE.format(
         cross=_cross_table(out) + _plain_table(out) + _entropy_table(out)
-        + critic_table(read_rows(out / CRITIC_FILE)) + probe_table(read_rows(out / PROBE_FILE))
+        + critic_table(read_rows(out / CRITIC_FILE))
+        + probe_table([r for d in (out, *sorted((out / TRIALS_DIR).glob("*")))
+                       for r in read_rows(d / PROBE_FILE)])
         + noise_table(read_rows(out / NOISE_FILE))
         + _privileged_table(out)
         + _straight_table(out)
@@ -1309,7 +1311,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--models", type=Path, default=None,
                    help="physics: the run directories' models (VARIANT/seedK/...; default OUT/models); "
                    "the rows are merged into OUT/physics.jsonl; sacprobe: RUN/models of one run "
-                   "directory, the rows merged into OUT/sac_probe.jsonl")
+                   "directory, the rows merged into OUT/sac_probe.jsonl (the report reads it in "
+                   "ARCHIVE and in every archived trial)")
     p.add_argument("--plan", choices=PLAN_CHOICES, default=PLAN_CHOICES[0],
                    help="the square's shipped certificate (the runs of docs/learning.md used 'mip')")
     args = p.parse_args(argv)

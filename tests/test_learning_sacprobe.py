@@ -82,3 +82,24 @@ def test_probe_rows_count_consistently_and_render(tmp_path, monkeypatch):
     assert len(r["q"]) == len(r["returns"]) == len(learning_sacprobe.STEP_SCALES)
     assert "| trial | seed0 |" in learning_sacprobe.probe_table(rows)
     assert learning_sacprobe.PROBE_FILE in RECORD_KEYS and learning_sacprobe.probe_table([]) == ""
+
+
+def test_sacs_replay_buffer_bootstraps_time_outs_and_ends_crushes():
+    """On the goal-grasp training environment SB3 stores a 15-step time-out as a time-out (its
+    target bootstraps) and a crush as a termination carrying the failure penalty: the stop's value
+    is not wrong by the handling of episode ends."""
+    from agents.learn.ppo import _vec_env
+
+    single_threaded_torch()
+    cert = load_certificate(SPEC.shape, None, "largest")
+    env = _vec_env(rl_env_factories(SPEC, cert)[0], 1, 1, 0)
+    model = SAC("MlpPolicy", env, learning_starts=10_000, seed=0, device="cpu",
+                policy_kwargs={"net_arch": [8]}).learn(600)  # warm-up only: uniform random actions
+    buf = model.replay_buffer
+    done, timeout, reward = buf.dones[: buf.pos, 0], buf.timeouts[: buf.pos, 0], buf.rewards[: buf.pos, 0]
+    ends = np.flatnonzero(done)
+    lengths = np.diff(np.concatenate([[-1], ends]))
+    assert timeout.sum() > 0 and np.all(done[timeout > 0] == 1)
+    assert np.all(lengths[timeout[ends] > 0] == SPEC.episode_steps)  # a crush at the last step is a crush
+    terminal = (done > 0) & (timeout == 0)
+    assert terminal.sum() > 0 and np.all(reward[terminal] < -SPEC.failure_penalty + 1.0)
