@@ -1236,7 +1236,9 @@ longer budget, `hg-1M` and `U-1M` the hourglass's and the U's goal-grasp variant
 `ibwp-rem` another failure penalty of `ppo-waypoints-I-beam`, `Uasym-std02` a smaller initial
 noise for `ppo-asym-U`, `rppo-std02` and the `sac-*` trials the
 third round of RecurrentPPO and SAC, `sac-hold01` the fourth round's SAC with holds in its exploration
-(run at the variant's 100 k steps), `v1-ppo-goal` and `v1-ppo-goal-T` the square's and the T's
+(run at the variant's 100 k steps), `sac-utd1`, `sac-pow3` and `sac-pow3e3g2` the fifth round's SAC
+(one gradient step per environment step, a power-law action scale; the variant `sac-goal-hold` with
+their own zoo files and 50 k steps), `v1-ppo-goal` and `v1-ppo-goal-T` the square's and the T's
 goal-grasp variants trained on the `-v1` physics (`--set env_version=v1`), a trial's own zoo file
 archived beside it as `hyperparams.yml`
 and resolved in its `train.json`); the chosen per-shape settings are in
