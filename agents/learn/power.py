@@ -1,15 +1,14 @@
 """SAC with a power-law action scale: finer resolution of small finger steps for its critic.
 
-SAC's critic on the goal-grasp task is flat over the actions at the goal grasp: there the
-difference between stopping and a step of a tenth of the speed limit (0.5 mm) is the difference
-between a success and a crush, and a critic whose action inputs span [-1, 1] does not resolve it
-(docs/learning.md, "SAC's critic at the goal grasp"). :class:`PowerActionSACPolicy` lets the agent
-act in a space whose component ``a`` becomes the environment's ``sign(a) |a|^p`` (``p`` =
-``action_power`` >= 1; 1 is SAC unchanged): with ``p`` = 3 a step of 0.05 of the speed limit is the
-agent's 0.37. The map is applied where SB3 converts between the policy's [-1, 1] and the
-environment's action box (``scale_action``/``unscale_action``), so the replay buffer, the critic and
-the entropy live in the agent's space while the environment, the task and its reward are unchanged,
-and ``predict`` (training, every evaluation, a loaded model: the class and ``action_power`` are
+At the goal grasp of the goal-grasp task a small fraction of the speed limit decides between a
+success and a crush, and SAC's critic, whose action inputs span [-1, 1], was measured flat over such
+steps there (docs/learning.md, "SAC at the goal grasp, probed"). :class:`PowerActionSACPolicy` lets
+the agent act in a space whose component ``a`` becomes the environment's ``sign(a) |a|^p`` (``p`` =
+``action_power`` >= 1; 1 is SAC unchanged): with ``p`` = 3 an environment step of 0.05 of the speed
+limit is the agent's 0.05^(1/3) = 0.37. The map is applied where SB3 converts between the policy's
+[-1, 1] and the environment's action box (``scale_action``/``unscale_action``), so the replay buffer,
+the critic and the entropy live in the agent's space while the environment, the task and its reward
+are unchanged, and ``predict`` (training, every evaluation, a loaded model: the class and ``action_power`` are
 saved with the model) returns environment actions.
 """
 
