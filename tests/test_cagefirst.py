@@ -14,7 +14,16 @@ from agents.plan_library import shipped_path
 from certifier.certificate import Certificate
 from certifier.geometry import get_shape
 from certifier.planners import CageFirstOptions, CageFirstPlanner, Candidate, PlanRequest
-from certifier.planners.cagefirst import Attempt, CloseOrder, failing_segment, matched, postpone, staged
+from certifier.planners.cagefirst import (
+    Attempt,
+    CloseOrder,
+    failing_segment,
+    lift,
+    matched,
+    matched_lift,
+    postpone,
+    staged,
+)
 from certifier.planners.startcage import (
     StartCageOptions,
     evolve_start_cage,
@@ -244,3 +253,57 @@ def test_the_search_runs_the_evolution_strategy_after_the_ring_search() -> None:
     cage = search_start_cage(sq, 4, BOX, R, replace(ring_only, es_restarts=1, es_iterations=150))
     assert cage.scale > base.scale and cage.checks > base.checks
     assert verify_cage(sq, cage.fingers, R).verdict is Verdict.CERTIFIED
+
+
+def test_a_seed_with_fewer_fingers_is_lifted_extras_parked_then_holding_the_cage() -> None:
+    """N = 5 from a 4-finger seed: first the seed with the fifth finger parked clear of every pose
+    (the seed's own plan), then the 5-finger start cage of the box connected with the extra finger
+    holding still until the seed's fingers are at the seed's start, then retreating and staying."""
+    tri = get_shape("triangle")
+    w = _triangle_seed()
+    contacts = ((0, (0.0, 0.0)),) * 4
+    opts = CageFirstOptions(orders=1, pull_bisections=1, pairs=False, joins=1,
+                            start=StartCageOptions(random_starts=4, passes=0))
+    planner = CageFirstPlanner([Candidate(w, "seed", goal_contacts=contacts)], opts)
+    gen = planner.propose(tri, PlanRequest(n_fingers=5, uncertainty=Uncertainty(BOX)))
+    parked = next(gen)
+    assert parked.planner == "seed+lift" and parked.params["lifted_from"] == 4
+    assert parked.waypoints.shape == (len(w), 5, 2) and parked.goal_contacts == (*contacts, None)
+    np.testing.assert_allclose(parked.waypoints[:, :4], w)
+    extra = parked.waypoints[:, 4]
+    np.testing.assert_allclose(extra, extra[:1].repeat(len(w), axis=0))  # still
+    far = tri.circumradius + R + opts.park_clearance
+    assert np.linalg.norm(extra[0]) == pytest.approx(far)
+    c = gen.send(_fake(0.04))  # the parked seed certified: the direct connection from the cage
+    assert planner.cages[0].scale == 1.0 and c.params["cagefirst"] == "direct"
+    cage, wp = planner.cages[0].fingers, c.waypoints
+    assert wp.shape == (len(w) + 2, 5, 2) and c.goal_contacts == (*contacts, None)
+    assert sorted(map(tuple, np.round(wp[0], 12))) == sorted(map(tuple, np.round(cage, 12)))
+    assert finger_clearances(tri, wp[0], R, (BOX[0], -BOX[1], BOX[2]))[0].min() > 0
+    np.testing.assert_allclose(wp[1, :4], w[0])  # the seed's fingers at its start ...
+    np.testing.assert_allclose(wp[1, 4], wp[0, 4])  # ... while the extra finger holds the cage
+    np.testing.assert_allclose(wp[2, :4], w[0])  # then only the extra finger moves: it retreats
+    clear = [finger_clearances(tri, wp[k], R, np.zeros(3))[0][4] for k in (1, 2)]
+    gap = clear[1] - clear[0]
+    assert gap == pytest.approx(opts.extra_retreat, abs=1e-9)
+    np.testing.assert_allclose(wp[3:, :4], w[1:])  # and the seed runs, the extra finger parked
+    np.testing.assert_allclose(wp[3:, 4], wp[2:3, 4].repeat(len(w) - 1, axis=0))
+    c = gen.send(_fake(None))  # one finger at a time: the extra one never moves in the connection
+    assert c.params["cagefirst"] == "sequential" and "4" not in c.params["order"]
+
+
+def test_lift_and_matched_lift_keep_the_seed_fingers_first() -> None:
+    tri = get_shape("triangle")
+    w = _triangle_seed()
+    cage = np.vstack([w[0][::-1] * 1.1, [[0.0, 0.09]]])  # the seed's start, reversed and widened, + one
+    m = matched_lift(cage, np.vstack([w[0], [[0.0, 0.1]]]), 4)
+    np.testing.assert_allclose(m[:4], w[0] * 1.1)
+    np.testing.assert_allclose(m[4], [0.0, 0.09])
+    held = lift(tri, w, m[4:], 0.0)
+    assert held.shape == (len(w), 5, 2) and np.all(held[:, 4] == m[4])
+    with pytest.raises(ValueError, match="extra finger"):
+        lift(tri, w, np.zeros((0, 2)), 0.01)
+    with pytest.raises(ValueError, match="matched_lift"):
+        matched_lift(cage, w[0], 4)
+    with pytest.raises(ValueError, match="extra_retreat"):
+        CageFirstOptions(extra_retreat=-1.0)

@@ -24,6 +24,15 @@ by a staged motion, then runs the seed plan:
    give a larger set than the seed's; a certified plan short of the cage (λ < 1) becomes the seed
    of the next round (``rounds``), which pulls its start toward the cage again.
 
+A seed with fewer fingers than the request (e.g. a shipped 4-finger plan for N = 5) is *lifted*
+(``CageFirstOptions.extra_retreat``): the extra fingers' job is the start cage. The lifted seed is
+first proposed with the extra fingers parked far from the object for the whole plan (the seed's own
+set, as an N-finger plan, :func:`parked_extras`); then the start cage of the box is searched with N
+fingers (seeded with that parked placement), the seed's fingers are matched to N of its fingers
+with the least travel (:func:`matched_lift`) and the others are the extras: they hold still while
+the seed's fingers move onto the seed's start as above, then retreat from the object and stay
+there while the seed runs (:func:`lift`), ending clear of the object (no goal contact).
+
 Every candidate is a plan the verifier judges; the search keeps the certified one with the
 largest set (or the first containing the request).
 """
@@ -32,13 +41,16 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
+import shapely
+import shapely.ops
 
 from certifier.geometry import Shape
 from certifier.planners.base import Candidate, PlanRequest, Proposals, capped
+from certifier.planners.ring import extra_angles
 from certifier.planners.startcage import StartCage, StartCageOptions, search_start_cage
 from certifier.uncertainty import set_size
 from certifier.verify.exact import finger_clearances
@@ -69,12 +81,22 @@ class CageFirstOptions:
     #: Most candidates proposed (seeds included), so that the planners after it in a search keep a
     #: share of its candidates where no connection certifies the request (the triangle's took 87).
     max_candidates: int = 100
+    #: Seeds with fewer fingers than requested are lifted (module docstring): after the connection
+    #: the extra fingers retreat this far (metres) from the nominal object and stay (0: they hold
+    #: still at the start cage to the end; None: such seeds are not used).
+    extra_retreat: float | None = 20e-3
+    #: Where the lifted seed's first candidate parks the extra fingers: this far (metres) beyond the
+    #: circumradius plus the finger radius, in the widest gaps between the seed's start fingers.
+    park_clearance: float = 20e-3
 
     def __post_init__(self) -> None:
         if (self.orders < 0 or min(self.pull_bisections, self.max_seeds, self.rounds, self.joins or 1,
                                    self.max_candidates) < 1):
             raise ValueError("CageFirstOptions: need orders >= 0, pull_bisections >= 1, max_seeds >= 1, "
                              "rounds >= 1, joins >= 1 (or None), max_candidates >= 1")
+        if (self.extra_retreat is not None and not self.extra_retreat >= 0) or not self.park_clearance > 0:
+            raise ValueError("CageFirstOptions: need extra_retreat >= 0 (or None) and park_clearance > 0, "
+                             f"got {self.extra_retreat!r}, {self.park_clearance!r}")
 
 
 class CageFirstPlanner:
@@ -104,18 +126,24 @@ class CageFirstPlanner:
         if u is None or u.all_orientations:
             return
         certified: list[tuple[float, int, Candidate]] = []
-        fitting = [c for c in self.seeds if np.asarray(c.waypoints).shape[1] == request.n_fingers]
-        for k, seed in enumerate(fitting):
+        n, o = request.n_fingers, self.options
+        for k, seed in enumerate(self.seeds):
+            m = np.asarray(seed.waypoints).shape[1]
+            if m < n and o.extra_retreat is not None:  # lifted: first the seed with parked extras
+                seed = parked_extras(shape, seed, n, request.finger_radius, o.park_clearance)
+            elif m != n:
+                continue
             result = yield seed
             vol = _volume(result)
             if vol is not None:
                 certified.append((vol, k, seed))
-        for vol, _, seed in sorted(certified, key=lambda t: (-t[0], t[1]))[: self.options.max_seeds]:
+        for vol, _, seed in sorted(certified, key=lambda t: (-t[0], t[1]))[: o.max_seeds]:
             yield from self._connect(shape, request, seed, vol)
 
     def _connect(self, shape: Shape, request: PlanRequest, seed: Candidate, seed_volume: float) -> Proposals:
         """The start cage of the request, then ``rounds`` pull bisections: each round connects from
-        the start cage toward the last round's certified winner (the seed at first)."""
+        the start cage toward the last round's certified winner (the seed at first). A lifted seed
+        (``lifted_from`` in its parameters) is connected with its extra fingers holding the cage."""
         w_seed = np.asarray(seed.waypoints, dtype=float)
         cage = search_start_cage(shape, request.n_fingers, request.uncertainty.half_widths,
                                  request.finger_radius, self.options.start, initial=w_seed[0],
@@ -124,9 +152,16 @@ class CageFirstPlanner:
         self.notes.append(f"cagefirst: start cage at box scale {cage.scale:g} ({cage.checks} cage checks)")
         if cage.scale < 0:
             return
+        m = int(seed.params.get("lifted_from", request.n_fingers))
+        if m < request.n_fingers:  # the extras: the cage fingers the seed's fingers do not go to
+            retreat = float(self.options.extra_retreat or 0.0)
+            extras = matched_lift(cage.fingers, w_seed[0], m)[m:]
+            w_seed = lift(shape, w_seed[:, :m], extras, retreat)
+            seed = replace(seed, waypoints=w_seed,
+                           params={**seed.params, "extra_retreat_mm": round(retreat * 1e3, 3)})
         current, best = w_seed, seed_volume
         for rnd in range(self.options.rounds):
-            target = matched(cage.fingers, current[0])
+            target = matched_lift(cage.fingers, current[0], m)
             won = yield from self._round(shape, request.finger_radius, seed, current, target, best, cage, rnd)
             if won is None:
                 return
@@ -268,6 +303,74 @@ def staged(start: np.ndarray, end: np.ndarray, order: CloseOrder | None) -> np.n
     return np.stack(out)
 
 
+def matched_lift(fingers: np.ndarray, starts: np.ndarray, m: int) -> np.ndarray:
+    """``fingers`` (N, 2) reordered for a plan starting at ``starts`` (N, 2) whose first ``m`` fingers
+    are a seed's: the m of them going to ``starts[:m]`` with the least total travel first, then the
+    others matched to ``starts[m:]`` (the extra fingers) with the least travel (:func:`matched`);
+    ``m = N``: :func:`matched`."""
+    f, t = np.asarray(fingers, dtype=float), np.asarray(starts, dtype=float)
+    if f.shape != t.shape or not 1 <= m <= len(f) <= 8:
+        raise ValueError(f"matched_lift: fingers {f.shape} and starts {t.shape} must agree, "
+                         f"1 <= m = {m} <= N <= 8")
+    if m == len(f):
+        return matched(f, t)
+    cost = np.linalg.norm(f[:, None] - t[None, :m], axis=2)
+    best = min(itertools.permutations(range(len(f)), m), key=lambda p: sum(cost[p[i], i] for i in range(m)))
+    rest = [i for i in range(len(f)) if i not in best]
+    return np.concatenate([f[list(best)], matched(f[rest], t[m:])])
+
+
+def retreated(shape: Shape, points: np.ndarray, distance: float) -> np.ndarray:
+    """``points`` (K, 2) moved ``distance`` (metres) straight away from the nearest point of the
+    object at the nominal pose (from its centre for a point on the boundary)."""
+    out = []
+    for p in np.asarray(points, dtype=float):
+        q = shapely.ops.nearest_points(shape.polygon, shapely.Point(*p))[0]
+        d = p - np.array([q.x, q.y])
+        if np.linalg.norm(d) < 1e-9:
+            d = p
+        if np.linalg.norm(d) < 1e-12:
+            raise ValueError("retreated: a point at the object's centre has no direction to retreat")
+        out.append(p + distance * d / np.linalg.norm(d))
+    return np.array(out).reshape(-1, 2)
+
+
+def lift(shape: Shape, waypoints: np.ndarray, extras: np.ndarray, retreat: float) -> np.ndarray:
+    """A seed plan (T+1, M, 2) with extra fingers (K, 2) appended: they stand at ``extras`` at the
+    first waypoint, then (one segment in which only they move) retreat ``retreat`` metres from
+    the nominal object (:func:`retreated`) and stay there while the seed runs: (T+2, M+K, 2);
+    ``retreat = 0``: they stand still throughout, (T+1, M+K, 2)."""
+    w, e = np.asarray(waypoints, dtype=float), np.asarray(extras, dtype=float).reshape(-1, 2)
+    if w.ndim != 3 or w.shape[2] != 2 or not len(e):
+        raise ValueError(f"lift: need waypoints (T+1, M, 2) and at least one extra finger, got {w.shape}, "
+                         f"{e.shape}")
+    if not retreat >= 0:
+        raise ValueError(f"lift: retreat must be >= 0, got {retreat!r}")
+    if retreat == 0:
+        return np.concatenate([w, np.broadcast_to(e, (len(w), *e.shape))], axis=1)
+    parked = retreated(shape, e, retreat)
+    rest = np.concatenate([w, np.broadcast_to(parked, (len(w), *e.shape))], axis=1)
+    return np.concatenate([np.concatenate([w[:1], e[None]], axis=1), rest])
+
+
+def parked_extras(shape: Shape, seed: Candidate, n_fingers: int, radius: float,
+                  clearance: float) -> Candidate:
+    """``seed`` as an ``n_fingers`` plan: the extra fingers stand still for the whole plan
+    ``clearance`` beyond the circumradius plus ``radius``, each in the middle of the widest angular
+    gap between the seed's start fingers (and the extras so far); they end clear of the object."""
+    w = np.asarray(seed.waypoints, dtype=float)
+    m = w.shape[1]
+    if not m < n_fingers:
+        raise ValueError(f"parked_extras: the seed has {m} fingers, not fewer than {n_fingers}")
+    far = shape.circumradius + radius + clearance
+    angles = extra_angles([math.atan2(p[1], p[0]) for p in w[0]], n_fingers - m)
+    extras = far * np.array([[math.cos(a), math.sin(a)] for a in angles])
+    contacts = None if seed.goal_contacts is None else (*seed.goal_contacts, *(None,) * (n_fingers - m))
+    params = {**seed.params, "lifted_from": m}
+    return replace(seed, waypoints=lift(shape, w, extras, 0.0), planner=f"{seed.planner}+lift",
+                   params=params, goal_contacts=contacts)
+
+
 def matched(fingers: np.ndarray, targets: np.ndarray) -> np.ndarray:
     """``fingers`` (N, 2) reordered so that finger i goes to ``targets[i]`` with the least total
     travel (all N! assignments for N <= 8)."""
@@ -300,4 +403,15 @@ def _volume(result: Any) -> float | None:
     return None if size is None else size.volume
 
 
-__all__ = ["Attempt", "CageFirstOptions", "CageFirstPlanner", "failing_segment", "matched", "staged"]
+__all__ = [
+    "Attempt",
+    "CageFirstOptions",
+    "CageFirstPlanner",
+    "failing_segment",
+    "lift",
+    "matched",
+    "matched_lift",
+    "parked_extras",
+    "retreated",
+    "staged",
+]
