@@ -178,8 +178,21 @@ def render(summaries: Sequence[dict[str, Any]], config: ReportConfig = CONFIG) -
             lines.append(f"* **{shape}**: none of N = {', '.join(map(str, tried))} in these runs; the "
                          f"largest set found (N = {best['n_fingers']}, {_num(best['volume'], '.4g')} "
                          f"mm²·rad) holds {_pm(best['xy_at_20_mm'], ' mm', '.2f')} at ±20° and "
-                         f"{_pm(best['theta_at_5_deg'], '°', '.1f')} at ±5 mm.")
+                         f"{_pm(best['theta_at_5_deg'], '°', '.1f')} at ±5 mm." + _why(cells, config))
     return "\n".join(lines) + "\n"
+
+
+def _why(cells: Sequence[dict[str, Any]], config: ReportConfig) -> str:
+    """Per cell with lifted candidates: its start-cage scales and what the lifted candidates failed on."""
+    parts = []
+    for c in cells:
+        fam = c["by_planner"].get("lift")
+        if fam:
+            scales = ", ".join(f"{v:g}" for v in c["cage_scales"]) or "– (no connection proposed)"
+            parts.append(f"N = {c['n_fingers']}: start cage scale {scales}, lifted candidates "
+                         f"{fam['candidates']} ({fam['certified']} certified, the seeds' own sets "
+                         f"among them; failed on {_failures(fam, config.kinds)})")
+    return (" Why: " + "; ".join(parts) + ".") if parts else ""
 
 
 def main(argv: Sequence[str] | None = None) -> int:
