@@ -24,7 +24,8 @@ def _trial(candidate: str, reason: str, certified: bool) -> dict:
 
 TRIALS = [
     _trial("largest+lift(shape=T, lifted_from=4)", "certified", True),
-    _trial("largest+lift+cagefirst(shape=T, lifted_from=4, cagefirst=direct, cage_scale=1)",
+    _trial("largest+lift+cagefirst(shape=T, plan=x+cagefirst(cage_scale=0.5), lifted_from=4, "
+           "cagefirst=direct, cage_scale=1)",
            "invariance REFUTED: the object at the nominal pose can escape at segment 0", False),
     _trial("largest+lift+cagefirst(shape=T, lifted_from=4, cagefirst=sequential, cage_scale=1)",
            "certified", True),
@@ -34,13 +35,16 @@ TRIALS = [
 
 
 def test_trials_are_tallied_by_planner_family_and_cage_scale() -> None:
-    assert planner_family(TRIALS[1]["candidate"]) == "lift"
+    assert planner_family(TRIALS[0]["candidate"]) == "lift: parked"
+    assert planner_family(TRIALS[1]["candidate"]) == "lift: connection"
+    assert planner_family("largest+lift+growth(lifted_from=4, backoff_mm=4)") == "growth"
     assert planner_family("shipped+cagefirst(join=0)") == "cagefirst"
     assert planner_family("shipped+growth(backoff_mm=4)") == "growth"
     tally = tally_by_planner(TRIALS)
-    assert tally["lift"] == {"candidates": 3, "certified": 2, "escape": 1}
+    assert tally["lift: parked"] == {"candidates": 1, "certified": 1}
+    assert tally["lift: connection"] == {"candidates": 2, "certified": 1, "escape": 1}
     assert tally["funnel"] == {"candidates": 1, "certified": 0, "wedge": 1}
-    assert cage_scales(TRIALS) == [1.0]
+    assert cage_scales(TRIALS) == [1.0]  # the connections' own, not the seed's 0.5
 
 
 def test_the_report_names_the_smallest_n_holding_the_box_and_regenerates(tmp_path: Path) -> None:
@@ -56,7 +60,8 @@ def test_the_report_names_the_smallest_n_holding_the_box_and_regenerates(tmp_pat
     assert "`python -m scripts.bench.sets --shapes T L --fingers 5`" in text
     assert "* **T**: N = 5 (N tried: 5, 6)." in text
     assert "* **L**: none of N = 5 in these runs" in text and "no box at ±20°" in text
-    assert "| lift | T | 5 | lift | 3 | 2 | escape 1 | 1 |" in text
+    assert "| lift | T | 5 | lift: connection | 2 | 1 | escape 1 | 1 |" in text
+    assert "N = 5: start cage scale 1, 2 connections of a lifted seed" not in text  # T holds the box
     assert json.loads((data / "lift.json").read_text())["cells"][0]["trials_recorded"] == 4
     doc.unlink()
     assert main(["--from-data", "--data", str(data), "--doc", str(doc)]) == 0

@@ -46,14 +46,15 @@ _COMMAND = re.compile(r"`(python -m scripts\.bench\.sets[^`]*)`")
 
 
 def planner_family(candidate: str) -> str:
-    """A trial's planner family from its description: 'lift' (a seed with fewer fingers lifted:
-    parked extras or a connection), 'cagefirst', or the planner's name ('funnel', 'ring', ...)."""
-    head = candidate.split("(", 1)[0]
-    if "+lift" in head or "lifted_from=" in candidate:
-        return "lift"
-    if "cagefirst" in head:
-        return "cagefirst"
-    return head.split("+")[-1]
+    """A trial's planner family from its description: 'lift: parked' (a seed with fewer fingers,
+    its extra fingers parked), 'lift: connection' (its start cage connected with the extras holding
+    it), else the last planner that made it ('cagefirst', 'growth', 'funnel', 'ring', ...)."""
+    parts = candidate.split("(", 1)[0].split("+")
+    if parts[-1] == "lift":
+        return "lift: parked"
+    if parts[-1] == "cagefirst" and "lift" in parts:
+        return "lift: connection"
+    return parts[-1]
 
 
 def summarise_run(label: str, run_dir: str | Path) -> dict[str, Any]:
@@ -89,12 +90,13 @@ def tally_by_planner(trials: Sequence[dict[str, Any]]) -> dict[str, dict[str, in
 
 
 def cage_scales(trials: Sequence[dict[str, Any]]) -> list[float]:
-    """The distinct start-cage box scales the cage-first candidates name, in order of appearance."""
+    """The distinct start-cage box scales of the cage-first connections (lifted or not), in order."""
     seen: list[float] = []
     for t in trials:
-        m = _CAGE_SCALE.search(t["candidate"])
-        if m and float(m.group(1)) not in seen:
-            seen.append(float(m.group(1)))
+        found = _CAGE_SCALE.findall(t["candidate"])  # the last one is this candidate's, the others its seed's
+        if planner_family(t["candidate"]) in ("lift: connection", "cagefirst") and found:
+            if float(found[-1]) not in seen:
+                seen.append(float(found[-1]))
     return seen
 
 
@@ -148,11 +150,12 @@ def render(summaries: Sequence[dict[str, Any]], config: ReportConfig = CONFIG) -
                 f"{str(why)[:220].replace('|', '/')} |")
     lines += ["", "## What the candidates failed on, by planner", "",
               "From the trials recorded in each cell's best certificate (a cell without a certificate "
-              "records none). 'lift': a shipped plan with fewer fingers than N lifted by the cage-first "
-              "planner (`CageFirstOptions.extra_retreat`: its own set with the extra fingers parked, "
-              "then connections from an N-finger start cage of the box with the extra fingers holding it); "
-              "'start cage scale': the box scale the cage-first candidates' N-finger start cage holds "
-              "(1: the whole box).", "",
+              "records none). 'lift: parked': a shipped plan with fewer fingers than N lifted by the "
+              "cage-first planner (`CageFirstOptions.extra_retreat`) with its extra fingers parked clear "
+              "of the object (its own set); 'lift: connection': an N-finger start cage of the box "
+              "connected to it with the extra fingers holding the cage, then retreating; a planner "
+              "name after it (e.g. growth) is that planner's candidate made from such a plan; "
+              "'start cage scale': the box scale the connections' start cage holds (1: the whole box).", "",
               "| run | shape | N | planner | candidates | certified | failed on | start cage scale |",
               "|---|---|---|---|---|---|---|---|"]
     for s in summaries:
@@ -164,7 +167,7 @@ def render(summaries: Sequence[dict[str, Any]], config: ReportConfig = CONFIG) -
             for fam, t in sorted(c["by_planner"].items()):
                 lines.append(f"| {s['label']} | {c['shape']} | {c['n_fingers']} | {fam} | "
                              f"{t['candidates']} | {t['certified']} | {_failures(t, config.kinds)} | "
-                             f"{scales if fam == 'lift' else '–'} |")
+                             f"{scales if fam in ('lift: connection', 'cagefirst') else '–'} |")
     lines += ["", "## Smallest N found holding the box", ""]
     shapes = list(dict.fromkeys(c["shape"] for s in summaries for c in s["cells"]))
     for shape in shapes:
@@ -186,12 +189,12 @@ def _why(cells: Sequence[dict[str, Any]], config: ReportConfig) -> str:
     """Per cell with lifted candidates: its start-cage scales and what the lifted candidates failed on."""
     parts = []
     for c in cells:
-        fam = c["by_planner"].get("lift")
-        if fam:
+        if "lift: parked" in c["by_planner"]:
+            fam = c["by_planner"].get("lift: connection", {"candidates": 0, "certified": 0})
             scales = ", ".join(f"{v:g}" for v in c["cage_scales"]) or "– (no connection proposed)"
-            parts.append(f"N = {c['n_fingers']}: start cage scale {scales}, lifted candidates "
-                         f"{fam['candidates']} ({fam['certified']} certified, the seeds' own sets "
-                         f"among them; failed on {_failures(fam, config.kinds)})")
+            parts.append(f"N = {c['n_fingers']}: start cage scale {scales}, {fam['candidates']} "
+                         f"connections of a lifted seed, {fam['certified']} certified, failed on "
+                         f"{_failures(fam, config.kinds)}")
     return (" Why: " + "; ".join(parts) + ".") if parts else ""
 
 
