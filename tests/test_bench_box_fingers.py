@@ -55,9 +55,10 @@ def test_the_report_names_the_smallest_n_holding_the_box_and_regenerates(tmp_pat
     (run / "T-5.json").write_text(json.dumps({"payload": {"solver_stats": {"trials": TRIALS}}}))
     (run / "report.md").write_text("# x\n\n`python -m scripts.bench.sets --shapes T L --fingers 5` on ...\n")
     doc, data = tmp_path / "doc.md", tmp_path / "data"
-    assert main(["--run", f"lift={run}", "--data", str(data), "--doc", str(doc)]) == 0
+    args = ["--run", f"lift={run}", "--note", "lift=at abc123", "--data", str(data), "--doc", str(doc)]
+    assert main(args) == 0
     text = doc.read_text()
-    assert "`python -m scripts.bench.sets --shapes T L --fingers 5`" in text
+    assert "`python -m scripts.bench.sets --shapes T L --fingers 5` (at abc123)" in text
     assert "* **T**: N = 5 (N tried: 5, 6)." in text
     assert "* **L**: none of N = 5 in these runs" in text and "no box at ±20°" in text
     assert "| lift | T | 5 | lift: connection | 2 | 1 | escape 1 | 1 |" in text

@@ -132,7 +132,8 @@ def render(summaries: Sequence[dict[str, Any]], config: ReportConfig = CONFIG) -
         "",
     ]
     for s in summaries:
-        lines.append(f"* **{s['label']}**: `{s['command'] or 'command not recorded'}`")
+        note = f" ({s['note']})" if s.get("note") else ""
+        lines.append(f"* **{s['label']}**: `{s['command'] or 'command not recorded'}`{note}")
     lines += ["", "## Cells", "",
               "| run | shape | N | holds the box | θ range | box | volume | ±t @ 20° | ±θ @ 5 mm | seconds | "
               "candidates | best plan / why not |",
@@ -204,6 +205,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                                 description=(__doc__ or "").split("\n")[0])
     p.add_argument("--run", action="append", default=[], metavar="LABEL=DIR",
                    help="a scripts.bench.sets run directory (repeatable, in report order)")
+    p.add_argument("--note", action="append", default=[], metavar="LABEL=TEXT",
+                   help="what the report says about a run besides its command (e.g. the code it ran)")
     p.add_argument("--from-data", action="store_true",
                    help="rewrite the report from the summaries in --data (labels from --run or all)")
     p.add_argument("--data", default=CONFIG.data_dir,
@@ -225,8 +228,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     else:
         if not runs:
             p.error("give --run LABEL=DIR (or --from-data)")
+        notes = dict(item.partition("=")[::2] for item in args.note)
         for label, path in runs:
-            s = summarise_run(label, path)
+            s = {**summarise_run(label, path), "note": notes.get(label, "")}
             text = json.dumps(s, indent=1, ensure_ascii=False) + "\n"
             atomic_write(Path(args.data) / f"{label}.json", text)
             summaries.append(s)
