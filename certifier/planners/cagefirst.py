@@ -28,8 +28,8 @@ A seed with fewer fingers than the request (e.g. a shipped 4-finger plan for N =
 (``CageFirstOptions.extra_retreat``): the extra fingers' job is the start cage. The lifted seed is
 first proposed with the extra fingers parked far from the object for the whole plan (the seed's own
 set, as an N-finger plan, :func:`parked_extras`); then the start cage of the box is searched with N
-fingers (seeded with that parked placement), the seed's fingers are matched to N of its fingers
-with the least travel (:func:`matched_lift`) and the others are the extras: they hold still while
+fingers (seeded with that parked placement), the seed's M fingers are matched to M of the cage's
+N fingers with the least travel (:func:`matched_lift`) and the others are the extras: they hold still while
 the seed's fingers move onto the seed's start as above, then retreat from the object and stay
 there while the seed runs (:func:`lift`), ending clear of the object (no goal contact).
 
