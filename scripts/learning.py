@@ -10,7 +10,8 @@ episodes (``expert`` does that alone). ``diagnose`` measures why plain RL finds 
 without the friction perturbation; ``outcomes`` records how the plain agents' evaluation episodes
 end; ``entropy`` sets SAC's entropy bonus beside the task's rewards; ``critic`` SAC's value of
 stopping at the goal grasp beside what stopping earns, ``noise`` what exploration noise does there
-(:mod:`scripts.learning_critic`); ``compare``
+(:mod:`scripts.learning_critic`); ``approach`` how the goal-grasp agents arrive at the goal grasp
+(:mod:`scripts.learning_approach`); ``compare``
 runs the goal-grasp models and the expert in the evaluation harness
 (:mod:`scripts.learning_compare`). ``report`` merges
 the records of ``--out`` and ``--trials`` into the archive in git (:mod:`scripts.learning_records`)
@@ -1255,6 +1256,7 @@ def report(out: Path, doc: Path, figure: Path, archive: Path | None = MIP_ARCHIV
         for v, (what, s) in VARIANTS.items()
     )
     diag = (out / "diagnosis.md").read_text() if (out / "diagnosis.md").is_file() else ""
+    from scripts.learning_approach import APPROACH_FILE, approach_table
     from scripts.learning_compare import COMPARE_FILE, compare_section
     from scripts.learning_critic import CRITIC_FILE, NOISE_FILE, critic_table, noise_table
     from scripts.learning_physics import PHYSICS_FILE, physics_table
@@ -1269,6 +1271,7 @@ def report(out: Path, doc: Path, figure: Path, archive: Path | None = MIP_ARCHIV
         + _privileged_table(out)
         + _straight_table(out)
         + physics_table(read_rows(out / PHYSICS_FILE), _latest(out / "runs.jsonl", "run"))
+        + approach_table(read_rows(out / APPROACH_FILE))
         + trials_section(out / TRIALS_DIR) + compare_section(compared),
         pooled=pooled,
         table=table,
@@ -1279,12 +1282,13 @@ def report(out: Path, doc: Path, figure: Path, archive: Path | None = MIP_ARCHIV
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``run``, ``expert``, ``diagnose``, ``cross``, ``outcomes``, ``compare`` or ``report``."""
+    """``run``, ``expert``, ``diagnose``, ``cross``, ``outcomes``, ``compare``, ``approach`` or
+    ``report`` (and the other subcommands of the module docstring)."""
     use_file_backend()
     p = argparse.ArgumentParser(prog="python -m scripts.learning", description=__doc__.splitlines()[0])
     p.add_argument("command",
                    choices=("run", "expert", "diagnose", "straight", "cross", "outcomes", "compare",
-                            "entropy", "critic", "noise", "physics", "report"))
+                            "entropy", "critic", "noise", "physics", "approach", "report"))
     p.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=list(VARIANTS))
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     p.add_argument("--out", type=Path, default=DEFAULT_OUT)
@@ -1303,8 +1307,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--figure", type=Path, default=FIGURE, help=f"report: the figure (default {FIGURE})")
     p.add_argument("--seed", type=int, default=0, help="compare: the harness's pose seed (default 0)")
     p.add_argument("--models", type=Path, default=None,
-                   help="physics: the run directories' models (VARIANT/seedK/...; default OUT/models); "
-                   "the rows are merged into OUT/physics.jsonl")
+                   help="physics, approach: the run directories' models (VARIANT/seedK/...; default "
+                   "OUT/models); the rows are merged into OUT/physics.jsonl, OUT/approach.jsonl")
     p.add_argument("--plan", choices=PLAN_CHOICES, default=PLAN_CHOICES[0],
                    help="the square's shipped certificate (the runs of docs/learning.md used 'mip')")
     args = p.parse_args(argv)
@@ -1340,6 +1344,19 @@ def main(argv: list[str] | None = None) -> int:
         path = args.out / PHYSICS_FILE
         path.parent.mkdir(parents=True, exist_ok=True)
         write_rows(path, merge_rows(read_rows(path), rows, RECORD_KEYS[PHYSICS_FILE]))
+        return 0
+    if args.command == "approach":
+        from scripts.learning_approach import APPROACH_FILE, approach_rows
+        from scripts.learning_records import RECORD_KEYS, merge_rows
+
+        chosen = args.variants if args.variants != list(VARIANTS) else list(PHYSICS_DEFAULT)
+        rows = approach_rows(args.models or args.out / "models", {v: VARIANTS[v][1] for v in chosen},
+                             args.plan)
+        for r in rows:
+            print(json.dumps(r))
+        path = args.out / APPROACH_FILE
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_rows(path, merge_rows(read_rows(path), rows, RECORD_KEYS[APPROACH_FILE]))
         return 0
     if args.command == "straight":
         for r in straight_outcomes(args.out, args.plan):

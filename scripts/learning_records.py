@@ -28,6 +28,7 @@ RECORD_KEYS: dict[str, tuple[str, ...]] = {
     "critic.jsonl": ("variant", "model"),
     "noise.jsonl": ("variant", "std"),
     "physics.jsonl": ("variant", "seed", "trained_on", "evaluated_on"),
+    "approach.jsonl": ("variant", "seed", "settings"),
 }
 #: Text records copied as they are (the newest replaces the archived one).
 TEXT_FILES = ("diagnosis.md",)
