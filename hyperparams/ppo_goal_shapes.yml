@@ -11,3 +11,10 @@ hourglass:
   # with the shared 15 steps it times out 24 mm short; with 25 the policy crushes after reaching
   # the grasp (failure penalty 2 or 5), as the square does with 40 (trials hg25, hg25p5, hg20)
   episode_steps: 20
+cross:
+  # with the shared settings (log_std_init -1 of ppo_goal.yml) seeds 0 and 2 reach its ray-ring goal
+  # grasp and crush every episode: seed 0 passes it at half the speed limit and crushes in the next
+  # step with a finger 0.35 mm past its goal position, seed 2 drifts past it (100/300; `approach`
+  # in docs/learning.md); with log_std_init -1.6 (noise std 0.20) 291/300 over 3 seeds (trial
+  # cross-std16)
+  hyperparams: hyperparams/ppo_goal_lowstd.yml
