@@ -1238,7 +1238,8 @@ third round of RecurrentPPO and SAC, `sac-hold01` the fourth round's SAC with ho
 (run at the variant's 100 k steps), `v1-ppo-goal` and `v1-ppo-goal-T` the square's and the T's
 goal-grasp variants trained on the `-v1` physics (`--set env_version=v1`), `cross-std16` the cross's
 goal-grasp variant with less initial exploration noise (`hyperparams/ppo_goal_lowstd.yml`,
-`log_std_init` −1.6 for −1), a trial's own zoo file
+`log_std_init` −1.6 for −1; its setting since), `cross-shared` the cross's three runs with the
+shared settings, the variant's records until then, a trial's own zoo file
 archived beside it as `hyperparams.yml`
 and resolved in its `train.json`); the chosen per-shape settings are in
 `hyperparams/ppo_goal_shapes.yml` and their runs in the tables above.
