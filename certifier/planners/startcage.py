@@ -149,6 +149,61 @@ def finger_boundary(shape: Shape, half_widths: tuple[float, float, float], finge
     return shapely.LinearRing(np.roll(xy, -k, axis=0))
 
 
+def nearest_clear_distance(shape: Shape, half_widths: tuple[float, float, float], finger_radius: float,
+                           theta_step: float = math.radians(0.25)) -> float:
+    """A lower bound (metres) on the distance from the nominal pose's origin of every finger centre
+    that keeps each pose of the box ``[±hx] × [±hy] × [±hθ]`` collision-free.
+
+    Such a centre lies outside the union of the object over the box dilated by ``finger_radius``.
+    The union is taken over orientations sampled every ``theta_step`` (both ends included) without
+    the chord dilation of :func:`swept_object`, and the disk is shapely's inscribed polygon: a
+    subset of the true region, so the distance from the origin to its boundary (holes included)
+    can only be smaller than the true one. 0 when the origin itself is outside the region.
+    """
+    hx, hy, ht = (float(v) for v in half_widths)
+    if not (theta_step > 0 and finger_radius >= 0 and min(hx, hy, ht) >= 0):
+        raise ValueError("nearest_clear_distance: need theta_step > 0, finger_radius >= 0 and "
+                         f"half-widths >= 0, got {theta_step}, {finger_radius}, {half_widths}")
+    k = max(1, math.ceil(2 * ht / theta_step)) if ht > 0 else 0
+    thetas = np.linspace(-ht, ht, k + 1) if k else np.array([0.0])
+    corners = [(sx * hx, sy * hy) for sx in (-1, 1) for sy in (-1, 1)]
+    parts = [_plus_box(shapely.affinity.rotate(shape.polygon, float(th), origin=(0.0, 0.0),
+                                                use_radians=True), corners) for th in thetas]
+    region = shapely.union_all(parts).buffer(finger_radius, quad_segs=32)
+    origin = shapely.Point(0.0, 0.0)
+    return float(region.boundary.distance(origin)) if region.contains(origin) else 0.0
+
+
+def turning_scale(shape: Shape, half_widths: tuple[float, float, float], finger_radius: float,
+                  tol: float = 1e-3, s_max: float = 1.0, theta_step: float = math.radians(0.25)) -> float:
+    """The largest box scale s in [0, ``s_max``] (bisected to ``tol``) at which some finger centre
+    that keeps s·box free may still lie within ``circumradius + finger_radius`` of the origin
+    (:func:`nearest_clear_distance`); ``s_max`` when that holds there.
+
+    Beyond it every finger of every start whose fingers keep s·box free is farther than that
+    from the origin, so the object turns through every orientation at the nominal position without
+    touching a finger: the caged component of the nominal pose (a plan's certified initial set at
+    most) then holds every orientation, or is unbounded. A set holding s·box with a bounded θ range
+    needs s ≤ this scale. The nearest distance grows with s (the swept regions are nested), which
+    the bisection assumes.
+    """
+    if not (tol > 0 and s_max > 0):
+        raise ValueError(f"turning_scale: need tol > 0 and s_max > 0, got {tol}, {s_max}")
+    limit = shape.circumradius + finger_radius
+
+    def blocks(s: float) -> bool:
+        return nearest_clear_distance(shape, tuple(s * v for v in half_widths), finger_radius,
+                                      theta_step) <= limit
+
+    if blocks(s_max):
+        return s_max
+    lo, hi = 0.0, s_max
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if blocks(mid) else (lo, mid)
+    return lo
+
+
 def place(ring: shapely.LinearRing, params: tuple[float, ...]) -> np.ndarray:
     """Finger centres (N, 2) at normalised arc lengths ``params`` (mod 1) along ``ring``."""
     pts = [ring.interpolate(float(t) % 1.0, normalized=True) for t in params]
