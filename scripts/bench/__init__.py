@@ -22,6 +22,7 @@ BENCHMARKS = {
     "sets": "largest certified initial sets found by the search, per shape and finger count",
     "cagefirst": "start cages holding a requested box, connected to the shipped plans (cage first)",
     "climb": "the volume climb: a plan's start walked outward one verifier-judged finger move at a time",
+    "turning": "box scales beyond which every start holding the box lets the object turn freely",
     "verify": "time of the independent verifier on the shipped certificates, by phase",
     "warmstart": "time to a verified certificate with and without warm starts from the corpus, held out",
 }
