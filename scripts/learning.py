@@ -11,7 +11,8 @@ without the friction perturbation; ``outcomes`` records how the plain agents' ev
 end; ``entropy`` sets SAC's entropy bonus beside the task's rewards; ``critic`` SAC's value of
 stopping at the goal grasp beside what stopping earns, ``noise`` what exploration noise does there
 (:mod:`scripts.learning_critic`), ``sacprobe`` whether its critic tells the stop from a push and
-how often its training behaviour tries the stop (:mod:`scripts.learning_sacprobe`); ``compare``
+how often its training behaviour tries the stop (:mod:`scripts.learning_sacprobe`); ``approach``
+how the goal-grasp agents arrive at the goal grasp (:mod:`scripts.learning_approach`); ``compare``
 runs the goal-grasp models and the expert in the evaluation harness
 (:mod:`scripts.learning_compare`). ``report`` merges
 the records of ``--out`` and ``--trials`` into the archive in git (:mod:`scripts.learning_records`)
@@ -1239,7 +1240,10 @@ third round of RecurrentPPO and SAC, `sac-hold01` the fourth round's SAC with ho
 (run at the variant's 100 k steps), `sac-utd1`, `sac-pow3` and `sac-pow3e3g2` the fifth round's SAC
 (one gradient step per environment step, a power-law action scale; the variant `sac-goal-hold` with
 their own zoo files and 50 k steps), `v1-ppo-goal` and `v1-ppo-goal-T` the square's and the T's
-goal-grasp variants trained on the `-v1` physics (`--set env_version=v1`), a trial's own zoo file
+goal-grasp variants trained on the `-v1` physics (`--set env_version=v1`), `cross-std16` the cross's
+goal-grasp variant with less initial exploration noise (`hyperparams/ppo_goal_lowstd.yml`,
+`log_std_init` −1.6 for −1; its setting since), `cross-shared` the cross's three runs with the
+shared settings, the variant's records until then, a trial's own zoo file
 archived beside it as `hyperparams.yml`
 and resolved in its `train.json`); the chosen per-shape settings are in
 `hyperparams/ppo_goal_shapes.yml` and their runs in the tables above.
@@ -1259,6 +1263,7 @@ def report(out: Path, doc: Path, figure: Path, archive: Path | None = MIP_ARCHIV
         for v, (what, s) in VARIANTS.items()
     )
     diag = (out / "diagnosis.md").read_text() if (out / "diagnosis.md").is_file() else ""
+    from scripts.learning_approach import APPROACH_FILE, approach_table
     from scripts.learning_compare import COMPARE_FILE, compare_section
     from scripts.learning_critic import CRITIC_FILE, NOISE_FILE, critic_table, noise_table
     from scripts.learning_physics import PHYSICS_FILE, physics_table
@@ -1277,6 +1282,7 @@ def report(out: Path, doc: Path, figure: Path, archive: Path | None = MIP_ARCHIV
         + _privileged_table(out)
         + _straight_table(out)
         + physics_table(read_rows(out / PHYSICS_FILE), _latest(out / "runs.jsonl", "run"))
+        + approach_table(read_rows(out / APPROACH_FILE))
         + trials_section(out / TRIALS_DIR) + compare_section(compared),
         pooled=pooled,
         table=table,
@@ -1287,12 +1293,13 @@ def report(out: Path, doc: Path, figure: Path, archive: Path | None = MIP_ARCHIV
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``run``, ``expert``, ``diagnose``, ``cross``, ``outcomes``, ``compare`` or ``report``."""
+    """``run``, ``expert``, ``diagnose``, ``cross``, ``outcomes``, ``compare``, ``approach`` or
+    ``report`` (and the other subcommands of the module docstring)."""
     use_file_backend()
     p = argparse.ArgumentParser(prog="python -m scripts.learning", description=__doc__.splitlines()[0])
     p.add_argument("command",
                    choices=("run", "expert", "diagnose", "straight", "cross", "outcomes", "compare",
-                            "entropy", "critic", "noise", "sacprobe", "physics", "report"))
+                            "entropy", "critic", "noise", "sacprobe", "physics", "approach", "report"))
     p.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=list(VARIANTS))
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     p.add_argument("--out", type=Path, default=DEFAULT_OUT)
@@ -1311,10 +1318,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--figure", type=Path, default=FIGURE, help=f"report: the figure (default {FIGURE})")
     p.add_argument("--seed", type=int, default=0, help="compare: the harness's pose seed (default 0)")
     p.add_argument("--models", type=Path, default=None,
-                   help="physics: the run directories' models (VARIANT/seedK/...; default OUT/models); "
-                   "the rows are merged into OUT/physics.jsonl; sacprobe: RUN/models of one run "
-                   "directory, the rows merged into OUT/sac_probe.jsonl (the report reads it in "
-                   "ARCHIVE and in every archived trial)")
+                   help="physics, approach: the run directories' models (VARIANT/seedK/...; default "
+                   "OUT/models); the rows are merged into OUT/physics.jsonl, OUT/approach.jsonl; "
+                   "sacprobe: RUN/models of one run directory, the rows merged into OUT/sac_probe.jsonl "
+                   "(the report reads it in ARCHIVE and in every archived trial)")
     p.add_argument("--plan", choices=PLAN_CHOICES, default=PLAN_CHOICES[0],
                    help="the square's shipped certificate (the runs of docs/learning.md used 'mip')")
     args = p.parse_args(argv)
@@ -1350,6 +1357,19 @@ def main(argv: list[str] | None = None) -> int:
         path = args.out / PHYSICS_FILE
         path.parent.mkdir(parents=True, exist_ok=True)
         write_rows(path, merge_rows(read_rows(path), rows, RECORD_KEYS[PHYSICS_FILE]))
+        return 0
+    if args.command == "approach":
+        from scripts.learning_approach import APPROACH_FILE, approach_rows
+        from scripts.learning_records import RECORD_KEYS, merge_rows
+
+        chosen = args.variants if args.variants != list(VARIANTS) else list(PHYSICS_DEFAULT)
+        rows = approach_rows(args.models or args.out / "models", {v: VARIANTS[v][1] for v in chosen},
+                             args.plan)
+        for r in rows:
+            print(json.dumps(r))
+        path = args.out / APPROACH_FILE
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_rows(path, merge_rows(read_rows(path), rows, RECORD_KEYS[APPROACH_FILE]))
         return 0
     if args.command == "straight":
         for r in straight_outcomes(args.out, args.plan):

@@ -29,6 +29,7 @@ RECORD_KEYS: dict[str, tuple[str, ...]] = {
     "noise.jsonl": ("variant", "std"),
     "sac_probe.jsonl": ("run", "variant", "model"),
     "physics.jsonl": ("variant", "seed", "trained_on", "evaluated_on"),
+    "approach.jsonl": ("variant", "seed", "settings"),
 }
 #: Text records copied as they are (the newest replaces the archived one).
 TEXT_FILES = ("diagnosis.md",)
