@@ -27,7 +27,9 @@ RECORD_KEYS: dict[str, tuple[str, ...]] = {
     "entropy.jsonl": ("variant", "model"),
     "critic.jsonl": ("variant", "model"),
     "noise.jsonl": ("variant", "std"),
+    "sac_probe.jsonl": ("run", "variant", "model"),
     "physics.jsonl": ("variant", "seed", "trained_on", "evaluated_on"),
+    "approach.jsonl": ("variant", "seed", "settings"),
 }
 #: Text records copied as they are (the newest replaces the archived one).
 TEXT_FILES = ("diagnosis.md",)
