@@ -1376,6 +1376,18 @@ def report(out: Path, doc: Path, figure: Path, archive: Path | None = MIP_ARCHIV
     return text + (archived_section(archive, doc) if archive is not None else "")
 
 
+def emit_rows(out: Path, file: str, rows: list[dict[str, Any]]) -> None:
+    """Print ``rows`` (one JSON object per line) and merge them into ``out/file`` by that file's
+    record keys (:data:`scripts.learning_records.RECORD_KEYS`), replacing rows with the same key."""
+    from scripts.learning_records import RECORD_KEYS, merge_rows
+
+    for r in rows:
+        print(json.dumps(r))
+    path = out / file
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_rows(path, merge_rows(read_rows(path), rows, RECORD_KEYS[file]))
+
+
 def main(argv: list[str] | None = None) -> int:
     """``run``, ``expert``, ``diagnose``, ``cross``, ``outcomes``, ``compare``, ``approach`` or
     ``report`` (and the other subcommands of the module docstring)."""
@@ -1429,31 +1441,15 @@ def main(argv: list[str] | None = None) -> int:
         goal = [v for v in args.variants if v == "ppo-goal" or v.removeprefix("ppo-goal-") in GOAL_SHAPES]
         compare(args.out, goal, args.seeds, args.seed)
         return 0
-    if args.command == "physics":
-        from scripts.learning_physics import PHYSICS_FILE, physics_rows
-        from scripts.learning_records import RECORD_KEYS, merge_rows
-
-        chosen = args.variants if args.variants != list(VARIANTS) else list(PHYSICS_DEFAULT)
-        rows = physics_rows(args.models or args.out / "models", {v: VARIANTS[v][1] for v in chosen},
-                            args.plan)
-        for r in rows:
-            print(json.dumps(r))
-        path = args.out / PHYSICS_FILE
-        path.parent.mkdir(parents=True, exist_ok=True)
-        write_rows(path, merge_rows(read_rows(path), rows, RECORD_KEYS[PHYSICS_FILE]))
-        return 0
-    if args.command == "approach":
+    if args.command in ("physics", "approach"):
         from scripts.learning_approach import APPROACH_FILE, approach_rows
-        from scripts.learning_records import RECORD_KEYS, merge_rows
+        from scripts.learning_physics import PHYSICS_FILE, physics_rows
 
+        file, rows_of = {"physics": (PHYSICS_FILE, physics_rows),
+                         "approach": (APPROACH_FILE, approach_rows)}[args.command]
         chosen = args.variants if args.variants != list(VARIANTS) else list(PHYSICS_DEFAULT)
-        rows = approach_rows(args.models or args.out / "models", {v: VARIANTS[v][1] for v in chosen},
-                             args.plan)
-        for r in rows:
-            print(json.dumps(r))
-        path = args.out / APPROACH_FILE
-        path.parent.mkdir(parents=True, exist_ok=True)
-        write_rows(path, merge_rows(read_rows(path), rows, RECORD_KEYS[APPROACH_FILE]))
+        emit_rows(args.out, file, rows_of(args.models or args.out / "models",
+                                          {v: VARIANTS[v][1] for v in chosen}, args.plan))
         return 0
     if args.command == "straight":
         for r in straight_outcomes(args.out, args.plan):
@@ -1473,17 +1469,11 @@ def main(argv: list[str] | None = None) -> int:
             print(json.dumps(r))
         return 0
     if args.command == "sacprobe":
-        from scripts.learning_records import RECORD_KEYS, merge_rows
         from scripts.learning_sacprobe import PROBE_FILE, probe_rows
 
         if args.models is None:
             raise SystemExit("sacprobe needs --models RUN/models (a run directory's models)")
-        rows = probe_rows(args.models, args.plan)
-        for r in rows:
-            print(json.dumps(r))
-        path = args.out / PROBE_FILE
-        path.parent.mkdir(parents=True, exist_ok=True)
-        write_rows(path, merge_rows(read_rows(path), rows, RECORD_KEYS[PROBE_FILE]))
+        emit_rows(args.out, PROBE_FILE, probe_rows(args.models, args.plan))
         return 0
     if args.command == "noise":
         from scripts.learning_critic import goal_noise

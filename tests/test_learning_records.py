@@ -167,3 +167,14 @@ def test_the_shipped_page_is_the_report_of_the_shipped_archive(tmp_path):
     text = learning.report(archive, learning.DOC, tmp_path / "c.png")
     page = learning.DOC.read_text().split(learning.GENERATED)[1]
     assert body(text) == body(page)
+
+
+def test_emit_rows_prints_the_rows_and_replaces_those_with_the_same_key(tmp_path, capsys):
+    def row(seed: int, value: int) -> dict:
+        return {"variant": "a", "seed": seed, "settings": "s", "v": value}
+
+    learning.emit_rows(tmp_path / "new", "approach.jsonl", [row(0, 1), row(1, 2)])
+    learning.emit_rows(tmp_path / "new", "approach.jsonl", [row(1, 3)])
+    rows = read_rows(tmp_path / "new" / "approach.jsonl")
+    assert [r["v"] for r in rows] == [1, 3]  # the seed-1 row replaced in place
+    assert [json.loads(line)["v"] for line in capsys.readouterr().out.splitlines()] == [1, 2, 3]
