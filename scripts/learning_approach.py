@@ -115,6 +115,7 @@ def approach_rows(models: Path, variants: dict[str, Any], plan: str = "largest",
     from agents.evaluate import load_certificate
     from agents.learn.ppo import SB3Agent
     from agents.learn.train import EVAL_SEED0, TrainSpec, rl_env_factories
+    from scripts.learning_records import check_trained_on
 
     known = {f.name for f in fields(TrainSpec)}
     rows = []
@@ -124,10 +125,7 @@ def approach_rows(models: Path, variants: dict[str, Any], plan: str = "largest",
         found = (models / variant).glob(f"seed*/{base.shape}/*/model.zip")
         for model in sorted(found, key=lambda p: int(p.parts[-4][4:])):
             meta = json.loads((model.parent / "train.json").read_text())
-            if meta.get("certificate_digest") != cert.digest():
-                raise ValueError(f"{model} was trained on certificate "
-                                 f"{str(meta.get('certificate_digest'))[:12]}, not on the shipped "
-                                 f"{plan} plan of the {base.shape} ({cert.digest()[:12]})")
+            check_trained_on(model, meta, cert.digest(), f"{plan} plan of the {base.shape}")
             spec = TrainSpec(**{k: v for k, v in meta["spec"].items() if k in known})
             if spec.critic_obs is not None or spec.history > 1 or spec.residual > 0:
                 raise ValueError(f"{model}: approach traces plain proprio PPO models only")

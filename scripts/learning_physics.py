@@ -43,17 +43,15 @@ def physics_rows(models: Path, variants: dict[str, Any], plan: str = "largest",
     from agents.learn.rollout import episode_ends
     from agents.learn.train import EVAL_SEED0, env_factory, trained_env_version
     from scripts.learning import expert_success
+    from scripts.learning_records import check_trained_on
 
     rows = []
     for variant, base in variants.items():
         cert = load_certificate(base.shape, None, plan)
         experts: dict[tuple[str, int, int], int] = {}
         for model in model_paths(models, variant, base):
-            meta = json.loads((model.parent / "train.json").read_text())
-            digest = meta.get("certificate_digest")
-            if digest != cert.digest():
-                raise ValueError(f"{model} was trained on certificate {str(digest)[:12]}, not on the "
-                                 f"shipped {plan} plan of the {base.shape} ({cert.digest()[:12]})")
+            meta, digest = json.loads((model.parent / "train.json").read_text()), cert.digest()
+            check_trained_on(model, meta, digest, f"{plan} plan of the {base.shape}")
             steps, episodes = int(meta["spec"]["episode_steps"]), int(meta["spec"]["eval_episodes"])
             seeds = list(range(EVAL_SEED0, EVAL_SEED0 + episodes))
             agent = SB3Agent.load(model, int(cert.n_fingers), base.history, variant, base.algo)

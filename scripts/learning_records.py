@@ -37,6 +37,16 @@ TEXT_FILES = ("diagnosis.md",)
 RUN_FILES = ("evaluations.npz", "train.json")
 
 
+def check_trained_on(model: Path, meta: dict, digest: str, shipped: str) -> None:
+    """``ValueError`` when ``model`` (a run directory's ``model.zip``, ``meta`` its ``train.json``)
+    was trained on another certificate than ``digest``, the ``shipped`` plan (e.g. "largest plan
+    of the square"): its episodes would start elsewhere, and its rows would name the wrong one."""
+    trained = meta.get("certificate_digest")
+    if trained != digest:
+        raise ValueError(f"{model} was trained on certificate {str(trained)[:12]}, not on the "
+                         f"shipped {shipped} ({digest[:12]})")
+
+
 def merge_rows(old: list[dict], new: list[dict], key: tuple[str, ...]) -> list[dict]:
     """``old`` then ``new`` rows, one per ``key`` (a row of ``new`` replaces the ``old`` row with its
     key in place; new keys are appended in their order)."""

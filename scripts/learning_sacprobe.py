@@ -104,6 +104,7 @@ def probe_rows(models: Path, plan: str = "largest") -> list[dict[str, Any]]:
     from agents.learn import single_threaded_torch
     from agents.learn.ppo import SB3Agent
     from agents.learn.train import EVAL_SEED0, TrainSpec, rl_env_factories
+    from scripts.learning_records import check_trained_on
 
     single_threaded_torch()
     seeds = list(range(EVAL_SEED0, EVAL_SEED0 + PROBE_EPISODES))
@@ -114,6 +115,7 @@ def probe_rows(models: Path, plan: str = "largest") -> list[dict[str, Any]]:
         if spec.algo != "sac":
             continue
         cert = load_certificate(spec.shape, None, plan)
+        check_trained_on(path, meta, cert.digest(), f"{plan} plan of the {spec.shape}")
         env = rl_env_factories(spec, cert)[0]()
         agent = SB3Agent.load(path, int(cert.n_fingers), spec.history, path.parts[-5], "sac")
         if agent.normalizer is not None:

@@ -7,6 +7,7 @@ import math
 from dataclasses import asdict
 
 import numpy as np
+import pytest
 from stable_baselines3 import SAC
 
 from agents.evaluate import load_certificate
@@ -68,7 +69,7 @@ def test_probe_rows_count_consistently_and_render(tmp_path, monkeypatch):
     d = tmp_path / "trial" / "models" / "sac-goal-hold" / "seed0" / SPEC.shape / SPEC.name
     d.mkdir(parents=True)
     model.save(d / "model.zip")
-    meta = {"spec": asdict(SPEC), "env_steps": 0,
+    meta = {"spec": asdict(SPEC), "env_steps": 0, "certificate_digest": cert.digest(),
             "config": {"hyperparams": {"algo_kwargs": {"hold_prob": 0.5}}}}
     (d / "train.json").write_text(json.dumps(meta))
     rows = learning_sacprobe.probe_rows(tmp_path / "trial" / "models")
@@ -103,3 +104,12 @@ def test_sacs_replay_buffer_bootstraps_time_outs_and_ends_crushes():
     assert np.all(lengths[timeout[ends] > 0] == SPEC.episode_steps)  # a crush at the last step is a crush
     terminal = (done > 0) & (timeout == 0)
     assert terminal.sum() > 0 and np.all(reward[terminal] < -SPEC.failure_penalty + 1.0)
+
+
+def test_probe_refuses_a_model_of_another_certificate(tmp_path):
+    d = tmp_path / "trial" / "models" / "sac-goal-hold" / "seed0" / SPEC.shape / SPEC.name
+    d.mkdir(parents=True)
+    (d / "model.zip").write_bytes(b"never loaded")
+    (d / "train.json").write_text(json.dumps({"spec": asdict(SPEC), "certificate_digest": "ab" * 32}))
+    with pytest.raises(ValueError, match="abababababab"):
+        learning_sacprobe.probe_rows(tmp_path / "trial" / "models")
